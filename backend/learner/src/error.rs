@@ -1,0 +1,81 @@
+//! The learner's one error type.
+
+use thiserror::Error;
+
+/// Everything the learner can refuse. Each variant names the offending field,
+/// so a caller (CLI, HTTP, bridge) can point the user at it.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum LearnerError {
+    /// A number that must be finite was NaN or infinite.
+    #[error("{field} must be a finite number, got {value}")]
+    NotFinite { field: String, value: f64 },
+    /// A number outside the range it must lie in.
+    #[error("{field} = {value} is out of range: {expected}")]
+    OutOfRange {
+        field: String,
+        value: f64,
+        expected: String,
+    },
+    /// A collection of the wrong size (axes, table points, polyline vertices).
+    #[error("{field}: {message}")]
+    Invalid { field: String, message: String },
+}
+
+impl LearnerError {
+    pub(crate) fn out_of_range(field: impl Into<String>, value: f64, expected: &str) -> Self {
+        Self::OutOfRange {
+            field: field.into(),
+            value,
+            expected: expected.to_owned(),
+        }
+    }
+
+    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The name of the field this error is about (`"learning_rate"`, `"axes[1].force_n"`).
+    pub fn field(&self) -> &str {
+        match self {
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::Invalid { field, .. } => field,
+        }
+    }
+}
+
+/// Checks that `value` is finite.
+pub fn finite(field: &str, value: f64) -> Result<f64, LearnerError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(LearnerError::NotFinite {
+            field: field.to_owned(),
+            value,
+        })
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub fn positive(field: &str, value: f64) -> Result<f64, LearnerError> {
+    finite(field, value)?;
+    if value > 0.0 {
+        Ok(value)
+    } else {
+        Err(LearnerError::out_of_range(field, value, "must be > 0"))
+    }
+}
+
+/// Checks that `value` is finite and not negative.
+pub fn non_negative(field: &str, value: f64) -> Result<f64, LearnerError> {
+    finite(field, value)?;
+    if value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(LearnerError::out_of_range(field, value, "must be >= 0"))
+    }
+}

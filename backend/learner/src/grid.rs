@@ -1,0 +1,299 @@
+//! The spatial grid that a learned profile lives on, and the profile itself.
+//!
+//! Nodes sit at `s_i = i·Δs` for `i = 0 … n−1`, the last one at `L` (the last
+//! cell may be shorter). Values between nodes are linear interpolations; a
+//! read outside `[0, L]` is clamped to the nearest end.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{LearnerError, positive};
+
+/// The most nodes a grid may have (10 million: 10 km at 1 mm).
+pub const MAX_NODES: usize = 10_000_000;
+
+/// A uniform grid over `[0, length]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    /// `L`: the extent of the indexed coordinate (metres along the path, or
+    /// seconds for a time-indexed learner).
+    pub length: f64,
+    /// `Δs`: the distance between neighbouring nodes.
+    pub cell: f64,
+}
+
+impl Grid {
+    /// A validated grid.
+    ///
+    /// # Errors
+    /// `length` or `cell` not finite or not positive, `cell > length`, or more
+    /// than [`MAX_NODES`] nodes.
+    pub fn new(length: f64, cell: f64) -> Result<Self, LearnerError> {
+        let grid = Self { length, cell };
+        grid.validate("grid")?;
+        Ok(grid)
+    }
+
+    /// Checks the grid, naming fields under `field`.
+    ///
+    /// # Errors
+    /// As [`Grid::new`].
+    pub fn validate(&self, field: &str) -> Result<(), LearnerError> {
+        positive(&format!("{field}.length"), self.length)?;
+        positive(&format!("{field}.cell"), self.cell)?;
+        if self.cell > self.length {
+            return Err(LearnerError::out_of_range(
+                format!("{field}.cell"),
+                self.cell,
+                "must not exceed grid.length",
+            ));
+        }
+        let nodes = (self.length / self.cell).ceil() + 1.0;
+        if nodes > MAX_NODES as f64 {
+            return Err(LearnerError::out_of_range(
+                format!("{field}.cell"),
+                self.cell,
+                &format!("gives {nodes} nodes, at most {MAX_NODES} allowed"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The number of nodes.
+    pub fn nodes(&self) -> usize {
+        // A tiny relative slack keeps L = k·Δs from getting an extra node.
+        ((self.length / self.cell) * (1.0 - 1e-12)).ceil() as usize + 1
+    }
+
+    /// The coordinate of node `i`.
+    #[inline]
+    pub fn node_s(&self, i: usize) -> f64 {
+        (i as f64 * self.cell).min(self.length)
+    }
+
+    /// The coordinate of every node.
+    pub fn node_positions(&self) -> impl Iterator<Item = f64> + '_ {
+        (0..self.nodes()).map(|i| self.node_s(i))
+    }
+}
+
+/// Values on the nodes of a [`Grid`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Profile {
+    grid: Grid,
+    values: Vec<f64>,
+}
+
+impl Profile {
+    /// A profile equal to `value` everywhere.
+    pub fn constant(grid: Grid, value: f64) -> Self {
+        Self {
+            grid,
+            values: vec![value; grid.nodes()],
+        }
+    }
+
+    /// A profile sampled from `f` at every node.
+    pub fn from_fn(grid: Grid, f: impl Fn(f64) -> f64) -> Self {
+        Self {
+            grid,
+            values: grid.node_positions().map(f).collect(),
+        }
+    }
+
+    /// A profile from explicit node values.
+    ///
+    /// # Errors
+    /// The wrong number of values, or a non-finite one.
+    pub fn from_values(grid: Grid, values: Vec<f64>) -> Result<Self, LearnerError> {
+        if values.len() != grid.nodes() {
+            return Err(LearnerError::invalid(
+                "values",
+                format!(
+                    "expected {} node values, got {}",
+                    grid.nodes(),
+                    values.len()
+                ),
+            ));
+        }
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(LearnerError::NotFinite {
+                field: format!("values[{i}]"),
+                value: values[i],
+            });
+        }
+        Ok(Self { grid, values })
+    }
+
+    /// The grid the profile lives on.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The node values.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// The value at `s` by linear interpolation, clamped to `[0, L]`.
+    #[inline]
+    pub fn at(&self, s: f64) -> f64 {
+        let n = self.values.len();
+        if n == 1 || s <= 0.0 {
+            return self.values[0];
+        }
+        let x = s / self.grid.cell;
+        let i = x as usize; // floor for x ≥ 0; saturates for huge values
+        if i >= n - 1 {
+            return self.values[n - 1];
+        }
+        let s0 = i as f64 * self.grid.cell;
+        let s1 = self.grid.node_s(i + 1);
+        let w = ((s - s0) / (s1 - s0)).min(1.0);
+        self.values[i] + w * (self.values[i + 1] - self.values[i])
+    }
+
+    /// Copies the values of `other` (same grid) into `self` without allocating.
+    pub fn copy_from(&mut self, other: &Profile) {
+        self.values.copy_from_slice(&other.values);
+    }
+
+    /// Root-mean-square difference to `other` over the nodes.
+    pub fn rms_difference(&self, other: &Profile) -> f64 {
+        let sum: f64 = self
+            .values
+            .iter()
+            .zip(&other.values)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
+        (sum / self.values.len() as f64).sqrt()
+    }
+
+    /// Writes the straight segment from `(s0, y0)` to `(s1, y1)` into every
+    /// node it crosses. The segment is half-open at its start: a node exactly
+    /// at `s0` is not written (it was written by the previous segment), one
+    /// exactly at `s1` is. Works in both directions. Calls `visited` with each
+    /// node index written.
+    #[inline]
+    pub fn write_segment(
+        &mut self,
+        (s0, y0): (f64, f64),
+        (s1, y1): (f64, f64),
+        mut visited: impl FnMut(usize),
+    ) {
+        if s1 == s0 {
+            return;
+        }
+        let last = self.values.len() - 1;
+        let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
+        // Nodes with lo < s_i ≤ hi (forward) or lo ≤ s_i < hi (backward).
+        let first = ((lo / self.grid.cell).floor().max(0.0) as usize).min(last);
+        let slope = (y1 - y0) / (s1 - s0);
+        let mut i = first;
+        while i <= last {
+            let si = self.grid.node_s(i);
+            if si > hi {
+                break;
+            }
+            let inside = if s0 < s1 {
+                si > lo && si <= hi
+            } else {
+                si >= lo && si < hi
+            };
+            if inside {
+                self.values[i] = y0 + slope * (si - s0);
+                visited(i);
+            }
+            i += 1;
+        }
+    }
+
+    /// Writes `y` into the node at `s` if `s` is a node (within 1e-9 of a
+    /// cell). Returns the index written.
+    pub fn write_if_node(&mut self, s: f64, y: f64) -> Option<usize> {
+        let x = s / self.grid.cell;
+        let i = x.round();
+        if i < 0.0 || i as usize >= self.values.len() {
+            return None;
+        }
+        let i = i as usize;
+        if (self.grid.node_s(i) - s).abs() <= 1e-9 * self.grid.cell.max(1.0) {
+            self.values[i] = y;
+            Some(i)
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(length: f64, cell: f64) -> Grid {
+        Grid::new(length, cell).unwrap()
+    }
+
+    #[test]
+    fn node_count_includes_both_ends_and_a_short_last_cell() {
+        assert_eq!(grid(1.0, 0.25).nodes(), 5);
+        assert_eq!(grid(1.0, 0.3).nodes(), 5);
+        assert_eq!(grid(1.0, 0.3).node_s(4), 1.0);
+        assert_eq!(grid(0.3, 0.1).nodes(), 4);
+    }
+
+    #[test]
+    fn interpolation_is_exact_at_nodes_and_clamped_at_the_ends() {
+        let p = Profile::from_fn(grid(1.0, 0.3), |s| 2.0 * s);
+        assert_eq!(p.at(-5.0), 0.0);
+        assert_eq!(p.at(0.0), 0.0);
+        assert!((p.at(0.15) - 0.3).abs() < 1e-12);
+        // Inside the short last cell [0.9, 1.0].
+        assert!((p.at(0.95) - 1.9).abs() < 1e-12);
+        assert_eq!(p.at(1.0), 2.0);
+        assert_eq!(p.at(7.0), 2.0);
+        assert_eq!(p.at(f64::MAX), 2.0);
+    }
+
+    #[test]
+    fn segment_writes_every_crossed_node_and_skipped_ones_are_interpolated() {
+        let mut p = Profile::constant(grid(1.0, 0.1), -1.0);
+        let mut seen = Vec::new();
+        // One big step from 0.05 to 0.45 skips nodes 0.1 … 0.4.
+        p.write_segment((0.05, 0.0), (0.45, 4.0), |i| seen.push(i));
+        assert_eq!(seen, vec![1, 2, 3, 4]);
+        for (i, want) in [(1, 0.5), (2, 1.5), (3, 2.5), (4, 3.5)] {
+            assert!((p.values()[i] - want).abs() < 1e-12, "node {i}");
+        }
+        // Nodes never reached keep their value.
+        assert_eq!(p.values()[0], -1.0);
+        assert_eq!(p.values()[5], -1.0);
+    }
+
+    #[test]
+    fn backward_segment_writes_the_same_nodes() {
+        let mut p = Profile::constant(grid(1.0, 0.1), 0.0);
+        let mut seen = Vec::new();
+        p.write_segment((0.45, 4.0), (0.05, 0.0), |i| seen.push(i));
+        assert_eq!(seen, vec![1, 2, 3, 4]);
+        assert!((p.values()[1] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn consecutive_segments_write_a_shared_node_once() {
+        let mut p = Profile::constant(grid(1.0, 0.1), 0.0);
+        let mut seen = Vec::new();
+        p.write_segment((0.0, 0.0), (0.1, 1.0), |i| seen.push(i));
+        p.write_segment((0.1, 1.0), (0.2, 2.0), |i| seen.push(i));
+        assert_eq!(seen, vec![1, 2]);
+    }
+
+    #[test]
+    fn grid_refuses_bad_bounds_naming_the_field() {
+        assert_eq!(Grid::new(0.0, 0.1).unwrap_err().field(), "grid.length");
+        assert_eq!(Grid::new(1.0, -0.1).unwrap_err().field(), "grid.cell");
+        assert_eq!(Grid::new(1.0, 2.0).unwrap_err().field(), "grid.cell");
+        assert_eq!(Grid::new(1e9, 1e-6).unwrap_err().field(), "grid.cell");
+        assert_eq!(Grid::new(f64::NAN, 0.1).unwrap_err().field(), "grid.length");
+    }
+}

@@ -1,0 +1,383 @@
+//! The spatial iterative learning law: samples in, references out.
+
+use crate::config::{Indexing, LearnerConfig};
+use crate::error::LearnerError;
+use crate::filter::SecondOrder;
+use crate::grid::Profile;
+use crate::metrics::{ErrorStats, TrialMetrics, norm};
+
+/// One measurement of the robot, in path coordinates. The slices hold one
+/// value per normal axis.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    /// Time (s); only checked to be finite and non-decreasing.
+    pub t_s: f64,
+    /// Progress along the path (m).
+    pub s_m: f64,
+    /// `v = ds/dt` (m/s); negative on a return pass.
+    pub speed_m_s: f64,
+    /// Offset of the robot from the nominal path along each normal (m).
+    pub position_m: &'a [f64],
+    /// Rate of that offset (m/s).
+    pub velocity_m_s: &'a [f64],
+    /// Measured force along each normal (N).
+    pub force_n: &'a [f64],
+}
+
+#[derive(Debug, Clone)]
+struct AxisState {
+    /// `x̂d_{j−1}`: the profile the current pass reads.
+    previous: Profile,
+    /// `x̂d_j`: the profile the current pass writes.
+    current: Profile,
+    /// The profile when the trial began, for the trial's change metric.
+    at_trial_start: Profile,
+    /// `e0f` and its rate: the force filter, eq. (15).
+    filter: SecondOrder,
+    /// The last value of `x̂d_j` computed while moving: held while stopped.
+    held: Option<f64>,
+    /// The last point written in this pass, `(index, value)`.
+    last_point: Option<(f64, f64)>,
+    /// The learned value as the reference follows it (first-order smoothed).
+    smoothed: Option<f64>,
+    /// The last two references sent, `xr_{n−1}` and `xr_{n−2}` (None before
+    /// the first tick of a trial).
+    sent: Option<(f64, f64)>,
+}
+
+/// The sILC learner for one session: owns the learned profile of every axis.
+///
+/// Call [`begin_trial`](Self::begin_trial), then [`tick`](Self::tick) at the
+/// control rate, then [`end_trial`](Self::end_trial). Between ticks nothing is
+/// allocated.
+#[derive(Debug, Clone)]
+pub struct Learner {
+    config: LearnerConfig,
+    axes: Vec<AxisState>,
+    references: Vec<f64>,
+    force_errors: Vec<f64>,
+    in_trial: bool,
+    trial_t0: f64,
+    last_t: f64,
+    direction: i8,
+    visited: Vec<bool>,
+    visited_count: usize,
+    stats: ErrorStats,
+}
+
+impl Learner {
+    /// A learner whose initial path is the nominal path itself (zero offset).
+    ///
+    /// # Errors
+    /// An invalid configuration.
+    pub fn new(config: LearnerConfig) -> Result<Self, LearnerError> {
+        config.validate()?;
+        let initial = vec![Profile::constant(config.grid, 0.0); config.axes.len()];
+        Self::with_initial(config, initial)
+    }
+
+    /// A learner starting from given profiles (an accepted path, a recorded
+    /// demonstration), one per axis, on the configured grid.
+    ///
+    /// # Errors
+    /// An invalid configuration, or profiles that do not match it.
+    pub fn with_initial(
+        config: LearnerConfig,
+        initial: Vec<Profile>,
+    ) -> Result<Self, LearnerError> {
+        config.validate()?;
+        if initial.len() != config.axes.len() {
+            return Err(LearnerError::invalid(
+                "initial_path",
+                format!("needs {} axes, got {}", config.axes.len(), initial.len()),
+            ));
+        }
+        if let Some(i) = initial.iter().position(|p| *p.grid() != config.grid) {
+            return Err(LearnerError::invalid(
+                format!("initial_path[{i}]"),
+                "lies on a different grid than the learner's",
+            ));
+        }
+        let axes = initial
+            .into_iter()
+            .map(|p| AxisState {
+                current: p.clone(),
+                at_trial_start: p.clone(),
+                previous: p,
+                filter: SecondOrder::default(),
+                held: None,
+                last_point: None,
+                smoothed: None,
+                sent: None,
+            })
+            .collect::<Vec<_>>();
+        let n_axes = axes.len();
+        Ok(Self {
+            visited: vec![false; config.grid.nodes()],
+            config,
+            axes,
+            references: vec![0.0; n_axes],
+            force_errors: vec![0.0; n_axes],
+            in_trial: false,
+            trial_t0: 0.0,
+            last_t: f64::NEG_INFINITY,
+            direction: 0,
+            visited_count: 0,
+            stats: ErrorStats::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    /// The number of normal axes.
+    pub fn axes(&self) -> usize {
+        self.axes.len()
+    }
+
+    /// The learned profile of each axis: after [`end_trial`](Self::end_trial),
+    /// the result of that trial; during a trial, what has been written so far.
+    pub fn profiles(&self) -> impl Iterator<Item = &Profile> {
+        self.axes.iter().map(|a| &a.current)
+    }
+
+    /// The learned profile of axis `i`.
+    pub fn profile(&self, i: usize) -> &Profile {
+        &self.axes[i].current
+    }
+
+    /// Whether a trial is running.
+    pub fn in_trial(&self) -> bool {
+        self.in_trial
+    }
+
+    /// Starts a trial at time `t0_s`: the robot is at rest at its start pose
+    /// on the current profile, the filter is reset.
+    pub fn begin_trial(&mut self, t0_s: f64) {
+        for axis in &mut self.axes {
+            axis.filter = SecondOrder::default();
+            axis.held = None;
+            axis.last_point = None;
+            axis.sent = None;
+            axis.smoothed = None;
+            axis.previous.copy_from(&axis.current);
+            axis.at_trial_start.copy_from(&axis.current);
+        }
+        self.visited.fill(false);
+        self.visited_count = 0;
+        self.stats = ErrorStats::default();
+        self.direction = 0;
+        self.trial_t0 = t0_s;
+        self.last_t = f64::NEG_INFINITY;
+        self.in_trial = true;
+    }
+
+    /// The offset (per axis) of the start pose: the current profile at `s`.
+    pub fn start_offset(&self, axis: usize, s_m: f64) -> f64 {
+        self.axes[axis]
+            .current
+            .at(self.index_of(s_m, self.trial_t0))
+    }
+
+    fn index_of(&self, s_m: f64, t_s: f64) -> f64 {
+        match self.config.indexing {
+            Indexing::Space => s_m,
+            Indexing::Time => t_s - self.trial_t0,
+        }
+    }
+
+    /// One control tick: takes the measured state, updates the profile
+    /// (eq. 21), and returns the reference offset per axis (eq. 18).
+    ///
+    /// # Errors
+    /// A sample with the wrong number of axes, a non-finite value or a time
+    /// running backwards is refused, and nothing in the learner changes.
+    /// Calling it outside a trial is refused too.
+    pub fn tick(&mut self, sample: &Sample<'_>) -> Result<&[f64], LearnerError> {
+        self.check(sample)?;
+        let cfg = &self.config;
+        let dt = cfg.control_period_s;
+        let speed = sample.speed_m_s;
+        let moving = speed.abs() >= cfg.stop_speed_m_s;
+        let v_eff = speed.abs().max(cfg.min_speed_m_s);
+        let index = match cfg.indexing {
+            Indexing::Space => sample.s_m,
+            Indexing::Time => sample.t_s - self.trial_t0,
+        };
+
+        if moving && cfg.indexing == Indexing::Space {
+            let direction = if speed > 0.0 { 1 } else { -1 };
+            if self.direction != 0 && direction != self.direction {
+                // A reversal starts a new pass, which learns from the last one.
+                for axis in &mut self.axes {
+                    axis.previous.copy_from(&axis.current);
+                    axis.last_point = None;
+                }
+            }
+            self.direction = direction;
+        }
+
+        let lambda = cfg.learning_rate_m_n;
+        let follow = dt / (cfg.reference_time_constant_s + dt);
+        let visited = &mut self.visited;
+        let visited_count = &mut self.visited_count;
+        for (i, axis) in self.axes.iter_mut().enumerate() {
+            let ef = sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m);
+            self.force_errors[i] = ef;
+            // ev = ė = ẋ − ẋr: the measured rate against the rate of the
+            // reference in force (the robot starts at rest on its reference).
+            let (last, before) = *axis
+                .sent
+                .get_or_insert((sample.position_m[i], sample.position_m[i]));
+            let ev = sample.velocity_m_s[i] - (last - before) / dt;
+            // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
+            axis.filter.step(&cfg.impedance, v_eff, ef, dt);
+            let xd_hat = if moving {
+                // eq. (21): x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v
+                let value = axis.previous.at(index) - lambda * ef + ev / v_eff;
+                let mut mark = |node: usize| {
+                    if i == 0 && !visited[node] {
+                        visited[node] = true;
+                        *visited_count += 1;
+                    }
+                };
+                match axis.last_point {
+                    Some(from) => axis.current.write_segment(from, (index, value), &mut mark),
+                    None => {
+                        if let Some(node) = axis.current.write_if_node(index, value) {
+                            mark(node);
+                        }
+                    }
+                }
+                axis.last_point = Some((index, value));
+                axis.held = Some(value);
+                value
+            } else {
+                // Stopped: no update; keep the value of the previous moment.
+                *axis.held.get_or_insert_with(|| axis.previous.at(index))
+            };
+            // The reference follows x̂d through a first-order lag: x̂d depends
+            // on ef, which depends on where the robot is, which is x̂d. In
+            // continuous time the robot's dynamics resolve that loop; at a
+            // tick rate it needs λ·ke < 2τ/dt + 1 to stay stable.
+            let smoothed = axis.smoothed.get_or_insert(axis.previous.at(index));
+            *smoothed += follow * (xd_hat - *smoothed);
+            // eq. (18): xr = e0f + x̂d_j(s)
+            let xr = axis.filter.y + *smoothed;
+            axis.sent = Some((xr, last));
+            self.references[i] = xr;
+        }
+        self.stats.push(norm(&self.force_errors));
+        self.last_t = sample.t_s;
+        Ok(&self.references)
+    }
+
+    fn check(&self, sample: &Sample<'_>) -> Result<(), LearnerError> {
+        if !self.in_trial {
+            return Err(LearnerError::invalid("trial", "no trial is running"));
+        }
+        let n = self.axes.len();
+        for (field, len) in [
+            ("position_m", sample.position_m.len()),
+            ("velocity_m_s", sample.velocity_m_s.len()),
+            ("force_n", sample.force_n.len()),
+        ] {
+            if len != n {
+                return Err(LearnerError::invalid(
+                    field,
+                    format!("expected {n} axes, got {len}"),
+                ));
+            }
+        }
+        let scalars = [
+            ("t_s", sample.t_s),
+            ("s_m", sample.s_m),
+            ("speed_m_s", sample.speed_m_s),
+        ];
+        for (field, value) in scalars {
+            if !value.is_finite() {
+                return Err(LearnerError::NotFinite {
+                    field: field.to_owned(),
+                    value,
+                });
+            }
+        }
+        for (field, values) in [
+            ("position_m", sample.position_m),
+            ("velocity_m_s", sample.velocity_m_s),
+            ("force_n", sample.force_n),
+        ] {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(LearnerError::NotFinite {
+                    field: format!("{field}[{i}]"),
+                    value: values[i],
+                });
+            }
+        }
+        if sample.t_s < self.last_t {
+            return Err(LearnerError::out_of_range(
+                "t_s",
+                sample.t_s,
+                "time must not run backwards within a trial",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Ends the trial and keeps what it learned.
+    pub fn end_trial(&mut self) -> TrialMetrics {
+        let metrics = self.metrics();
+        for axis in &mut self.axes {
+            axis.previous.copy_from(&axis.current);
+            axis.at_trial_start.copy_from(&axis.current);
+        }
+        self.in_trial = false;
+        metrics
+    }
+
+    /// Ends the trial and throws away what it learned (the profile returns to
+    /// what it was when the trial began). Returns the figures of the part run.
+    pub fn discard_trial(&mut self) -> TrialMetrics {
+        let metrics = self.metrics();
+        for axis in &mut self.axes {
+            axis.current.copy_from(&axis.at_trial_start);
+            axis.previous.copy_from(&axis.at_trial_start);
+        }
+        self.in_trial = false;
+        metrics
+    }
+
+    /// The figures of the trial so far.
+    pub fn metrics(&self) -> TrialMetrics {
+        let change_sq: f64 = self
+            .axes
+            .iter()
+            .map(|a| a.current.rms_difference(&a.at_trial_start).powi(2))
+            .sum::<f64>()
+            / self.axes.len() as f64;
+        TrialMetrics {
+            samples: self.stats.count(),
+            mean_abs_force_error_n: self.stats.mean_abs(),
+            rms_force_error_n: self.stats.rms(),
+            max_abs_force_error_n: self.stats.max_abs(),
+            profile_change_rms_m: change_sq.sqrt(),
+            coverage: self.visited_count as f64 / self.visited.len() as f64,
+        }
+    }
+
+    /// Replaces the learned profiles (a reset to the initial path, or an
+    /// imported one). Refused during a trial.
+    ///
+    /// # Errors
+    /// During a trial, or profiles that do not match the configuration.
+    pub fn set_profiles(&mut self, profiles: Vec<Profile>) -> Result<(), LearnerError> {
+        if self.in_trial {
+            return Err(LearnerError::invalid("trial", "a trial is running"));
+        }
+        let fresh = Self::with_initial(self.config.clone(), profiles)?;
+        self.axes = fresh.axes;
+        Ok(())
+    }
+}

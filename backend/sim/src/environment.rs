@@ -1,0 +1,118 @@
+//! What the robot touches: a surface `f = ke(s)·(x − x0(s))`, or a person.
+
+use serde::{Deserialize, Serialize};
+use silc_learner::{NominalPath, SpatialFunction};
+
+use crate::error::SimError;
+use crate::teacher::{Teacher, TeacherSpec};
+
+/// The simulated environment, as a scenario describes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EnvironmentSpec {
+    /// A compliant surface: `f = ke(s)·(x − x0(s))` along each normal.
+    Surface {
+        /// `ke(s)` (N/m), must stay positive along the path.
+        stiffness_n_m: SpatialFunction,
+        /// `x0(s)` (m) per normal axis: the surface's rest position.
+        rest_position_m: Vec<SpatialFunction>,
+    },
+    /// A simulated human teacher.
+    Teacher(TeacherSpec),
+}
+
+/// The environment during a run.
+#[derive(Debug, Clone)]
+pub enum Environment {
+    Surface {
+        stiffness: SpatialFunction,
+        rest: Vec<SpatialFunction>,
+    },
+    Teacher(Teacher),
+}
+
+impl Environment {
+    /// Builds the environment for `path` with `axes` normal axes.
+    ///
+    /// # Errors
+    /// Invalid parameters: a stiffness that is not positive along the path, a
+    /// rest position per axis missing, bad obstacles.
+    pub fn new(spec: &EnvironmentSpec, path: &NominalPath, axes: usize) -> Result<Self, SimError> {
+        match spec {
+            EnvironmentSpec::Surface {
+                stiffness_n_m,
+                rest_position_m,
+            } => {
+                stiffness_n_m.validate("environment.stiffness_n_m")?;
+                let min = stiffness_n_m.min_over(path.length(), 1001);
+                if min.is_nan() || min <= 0.0 {
+                    return Err(SimError::invalid(
+                        "environment.stiffness_n_m",
+                        format!("must be > 0 along the whole path (minimum {min})"),
+                    ));
+                }
+                if rest_position_m.len() != axes {
+                    return Err(SimError::invalid(
+                        "environment.rest_position_m",
+                        format!(
+                            "needs one function per normal axis ({axes}), got {}",
+                            rest_position_m.len()
+                        ),
+                    ));
+                }
+                for (i, f) in rest_position_m.iter().enumerate() {
+                    f.validate(&format!("environment.rest_position_m[{i}]"))?;
+                }
+                Ok(Self::Surface {
+                    stiffness: stiffness_n_m.clone(),
+                    rest: rest_position_m.clone(),
+                })
+            }
+            EnvironmentSpec::Teacher(spec) => {
+                Ok(Self::Teacher(Teacher::new(spec.clone(), path, axes)?))
+            }
+        }
+    }
+
+    /// A new trial begins.
+    pub fn reset(&mut self) {
+        if let Self::Teacher(t) = self {
+            t.reset();
+        }
+    }
+
+    /// The force on the robot along each normal, after `dt_s` more time.
+    #[inline]
+    pub fn force(
+        &mut self,
+        s: f64,
+        speed: f64,
+        position: &[f64],
+        velocity: &[f64],
+        dt_s: f64,
+        out: &mut [f64],
+    ) {
+        match self {
+            Self::Surface { stiffness, rest } => {
+                let ke = stiffness.eval(s);
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = ke * (position[i] - rest[i].eval(s));
+                }
+            }
+            Self::Teacher(t) => t.step(s, speed, position, velocity, dt_s, out),
+        }
+    }
+
+    /// `xd(s)`, the offset that gives the desired force `fd` along axis `i`:
+    /// `x0 + fd/ke`. Known to the simulator, never to the learner.
+    #[inline]
+    pub fn target(&self, s: f64, axis: usize, fd: f64) -> f64 {
+        match self {
+            Self::Surface { stiffness, rest } => rest[axis].eval(s) + fd / stiffness.eval(s),
+            Self::Teacher(t) => {
+                let base = if axis == 0 { t.wanted_at(s) } else { 0.0 };
+                base + fd / t.stiffness()
+            }
+        }
+    }
+}

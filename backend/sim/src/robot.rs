@@ -1,0 +1,77 @@
+//! The simulated robot: its closed loop under impedance control.
+
+use silc_learner::{Impedance, SecondOrder};
+
+/// The closed loop of an impedance-controlled robot along each normal,
+/// eq. (10): `m·ë + v·c·ė + k·e = −ef` with `e = x − xr`. With the reference's
+/// rate and acceleration fed forward (controller eq. 8), the error obeys the
+/// target impedance exactly, whatever the reference does.
+///
+/// With `speed_scaled_damping = false` and `k = 0` it is the plain impedance
+/// model eq. (32), `m·ẍ + c·ẋ = −ef`, which follows the push passively.
+#[derive(Debug, Clone)]
+pub struct ClosedLoopRobot {
+    model: Impedance,
+    speed_scaled_damping: bool,
+    /// Per axis: the reference in force, its rate, and the error state.
+    reference: Vec<f64>,
+    reference_rate: Vec<f64>,
+    error: Vec<SecondOrder>,
+}
+
+impl ClosedLoopRobot {
+    /// A robot with `axes` normal axes.
+    pub fn new(model: Impedance, speed_scaled_damping: bool, axes: usize) -> Self {
+        Self {
+            model,
+            speed_scaled_damping,
+            reference: vec![0.0; axes],
+            reference_rate: vec![0.0; axes],
+            error: vec![SecondOrder::default(); axes],
+        }
+    }
+
+    /// Puts the robot at rest at `offsets` with the reference on it.
+    pub fn reset(&mut self, offsets: impl IntoIterator<Item = f64>) {
+        for (i, o) in offsets.into_iter().enumerate() {
+            self.reference[i] = o;
+            self.reference_rate[i] = 0.0;
+            self.error[i] = SecondOrder::default();
+        }
+    }
+
+    /// The offset `x` of axis `i` (m).
+    #[inline]
+    pub fn position(&self, i: usize) -> f64 {
+        self.reference[i] + self.error[i].y
+    }
+
+    /// The rate `ẋ` of axis `i` (m/s).
+    #[inline]
+    pub fn velocity(&self, i: usize) -> f64 {
+        self.reference_rate[i] + self.error[i].ydot
+    }
+
+    /// Takes the new references and integrates the closed loop over `dt_s`
+    /// with the force error `ef` held over the step.
+    #[inline]
+    pub fn step(
+        &mut self,
+        references: &[f64],
+        force_error: &[f64],
+        speed_m_s: f64,
+        min_speed_m_s: f64,
+        dt_s: f64,
+    ) {
+        let scale = if self.speed_scaled_damping {
+            speed_m_s.abs().max(min_speed_m_s)
+        } else {
+            1.0
+        };
+        for (i, &xr) in references.iter().enumerate() {
+            self.reference_rate[i] = (xr - self.reference[i]) / dt_s;
+            self.reference[i] = xr;
+            self.error[i].step(&self.model, scale, -force_error[i], dt_s);
+        }
+    }
+}

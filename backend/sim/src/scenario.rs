@@ -1,0 +1,642 @@
+//! Scenarios: a path, a learner, a world and a speed profile; the paper's
+//! set-ups built in; and the runner that plays one with a chosen method.
+
+use serde::{Deserialize, Serialize};
+use silc_learner::{
+    AxisConfig, ErrorStats, Grid, Impedance, Indexing, Learner, LearnerConfig, NominalPath,
+    PathSpec, Profile, SineTerm, SpatialFunction,
+};
+
+use crate::environment::{Environment, EnvironmentSpec};
+use crate::error::{SimError, non_negative, positive};
+use crate::method::{Controller, Method, Rbfnn, RbfnnSpec};
+use crate::obstacle::{Obstacle, Pass, Shape};
+use crate::robot::ClosedLoopRobot;
+use crate::speed::SpeedProfile;
+use crate::teacher::TeacherSpec;
+use crate::world::{World, WorldSetup};
+
+/// A whole simulated experiment, as a JSON or TOML file describes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioConfig {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// The nominal path (2-D: one normal axis; 3-D: two).
+    pub path: PathSpec,
+    /// The target impedance and force filter `m, c, k`.
+    pub impedance: Impedance,
+    /// `λ` (m/N).
+    pub learning_rate_m_n: f64,
+    #[serde(default = "defaults::min_speed")]
+    pub min_speed_m_s: f64,
+    #[serde(default = "defaults::stop_speed")]
+    pub stop_speed_m_s: f64,
+    /// How quickly the reference follows the learned profile (s).
+    #[serde(default = "defaults::reference_time_constant")]
+    pub reference_time_constant_s: f64,
+    /// `Δs` of the learned profile (m).
+    #[serde(default = "defaults::grid_cell")]
+    pub grid_cell_m: f64,
+    /// `fd(s)` per normal axis (N); missing axes get 0.
+    #[serde(default)]
+    pub desired_force_n: Vec<SpatialFunction>,
+    /// The initial path as an offset from the nominal per axis (m); a
+    /// straight line (zero) when absent.
+    #[serde(default)]
+    pub initial_path_m: Option<Vec<SpatialFunction>>,
+    pub environment: EnvironmentSpec,
+    pub speed: SpeedProfile,
+    #[serde(default = "defaults::iterations")]
+    pub iterations: usize,
+    #[serde(default = "defaults::rate")]
+    pub rate_hz: f64,
+    /// Standard deviation of the force sensor's noise (N).
+    #[serde(default)]
+    pub force_noise_n: f64,
+    #[serde(default)]
+    pub seed: u64,
+    /// The simulated robot's own impedance, if it differs from the target.
+    #[serde(default)]
+    pub robot_impedance: Option<Impedance>,
+    /// Parameters of the RBF-network baseline.
+    #[serde(default)]
+    pub rbfnn: RbfnnSpec,
+}
+
+mod defaults {
+    pub fn min_speed() -> f64 {
+        silc_learner::config::DEFAULT_MIN_SPEED_M_S
+    }
+    pub fn stop_speed() -> f64 {
+        silc_learner::config::DEFAULT_STOP_SPEED_M_S
+    }
+    pub fn reference_time_constant() -> f64 {
+        silc_learner::config::DEFAULT_REFERENCE_TIME_CONSTANT_S
+    }
+    pub fn grid_cell() -> f64 {
+        1e-3
+    }
+    pub fn iterations() -> usize {
+        10
+    }
+    pub fn rate() -> f64 {
+        1000.0
+    }
+}
+
+/// The most iterations one run may have.
+pub const MAX_ITERATIONS: usize = 1000;
+/// The control rates a simulation accepts (Hz).
+pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 100_000.0);
+
+/// The names of the built-in scenarios.
+pub const BUILT_IN: [&str; 8] = [
+    "surface-fd0",
+    "surface-fd1",
+    "surface-fd-ramp",
+    "speed-up",
+    "speed-down",
+    "impedance-ke5",
+    "teach-one-obstacle",
+    "teach-two-obstacles",
+];
+
+/// The paper's surface, `x0(s) = sin s + sin(s/2)`.
+pub fn paper_surface() -> SpatialFunction {
+    SpatialFunction::Sines {
+        offset: 0.0,
+        terms: vec![
+            SineTerm {
+                amplitude: 1.0,
+                wavenumber: 1.0,
+                phase: 0.0,
+            },
+            SineTerm {
+                amplitude: 1.0,
+                wavenumber: 0.5,
+                phase: 0.0,
+            },
+        ],
+    }
+}
+
+fn surface(
+    name: &str,
+    description: &str,
+    stiffness: f64,
+    fd: SpatialFunction,
+    speed: SpeedProfile,
+) -> ScenarioConfig {
+    ScenarioConfig {
+        name: name.to_owned(),
+        description: description.to_owned(),
+        path: PathSpec::line(&[0.0, 0.0], &[std::f64::consts::TAU, 0.0]),
+        impedance: Impedance::PAPER_SURFACE,
+        learning_rate_m_n: 0.35,
+        min_speed_m_s: defaults::min_speed(),
+        stop_speed_m_s: defaults::stop_speed(),
+        reference_time_constant_s: defaults::reference_time_constant(),
+        grid_cell_m: 1e-3,
+        desired_force_n: vec![fd],
+        initial_path_m: None,
+        environment: EnvironmentSpec::Surface {
+            stiffness_n_m: SpatialFunction::constant(stiffness),
+            rest_position_m: vec![paper_surface()],
+        },
+        speed,
+        iterations: 10,
+        rate_hz: 1000.0,
+        force_noise_n: 0.0,
+        seed: 0,
+        robot_impedance: None,
+        rbfnn: RbfnnSpec::default(),
+    }
+}
+
+fn teaching(name: &str, description: &str, obstacles: Vec<Obstacle>) -> ScenarioConfig {
+    ScenarioConfig {
+        name: name.to_owned(),
+        description: description.to_owned(),
+        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
+        impedance: Impedance::PAPER_TEACHING,
+        learning_rate_m_n: 0.08,
+        min_speed_m_s: defaults::min_speed(),
+        stop_speed_m_s: defaults::stop_speed(),
+        reference_time_constant_s: defaults::reference_time_constant(),
+        grid_cell_m: 1e-3,
+        desired_force_n: vec![SpatialFunction::constant(0.0)],
+        initial_path_m: None,
+        environment: EnvironmentSpec::Teacher(TeacherSpec {
+            obstacles,
+            ..TeacherSpec::default()
+        }),
+        speed: SpeedProfile::Linear {
+            a_m_s: 0.1,
+            b_m_s: 0.01,
+        },
+        iterations: 5,
+        rate_hz: 1000.0,
+        force_noise_n: 0.0,
+        seed: 0,
+        robot_impedance: None,
+        rbfnn: RbfnnSpec::default(),
+    }
+}
+
+/// The obstacle of the paper's first teaching experiment: a block in the
+/// middle of the path, to be cleared from above.
+pub fn one_obstacle() -> Vec<Obstacle> {
+    vec![Obstacle {
+        shape: Shape::Rectangle {
+            center_m: [0.7, 0.0],
+            size_m: [0.08, 0.12],
+        },
+        pass: Pass::Above,
+    }]
+}
+
+/// The obstacles of the second experiment: one cleared from above, one from
+/// below.
+pub fn two_obstacles() -> Vec<Obstacle> {
+    vec![
+        Obstacle {
+            shape: Shape::Rectangle {
+                center_m: [0.61, -0.01],
+                size_m: [0.06, 0.1],
+            },
+            pass: Pass::Above,
+        },
+        Obstacle {
+            shape: Shape::Circle {
+                center_m: [0.79, 0.04],
+                radius_m: 0.04,
+            },
+            pass: Pass::Below,
+        },
+    ]
+}
+
+/// A built-in scenario by name (see [`BUILT_IN`]).
+///
+/// # Errors
+/// An unknown name.
+pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
+    let paper_speed = SpeedProfile::Linear {
+        a_m_s: 0.1,
+        b_m_s: 0.01,
+    };
+    let zero = SpatialFunction::constant(0.0);
+    Ok(match name {
+        "surface-fd0" => surface(
+            name,
+            "Surface exploration, fd = 0 (paper Figs. 2-3)",
+            1.0,
+            zero,
+            paper_speed,
+        ),
+        "surface-fd1" => surface(
+            name,
+            "Surface exploration, fd = 1 N: the path ends parallel to the surface (Fig. 4)",
+            1.0,
+            SpatialFunction::constant(1.0),
+            paper_speed,
+        ),
+        "surface-fd-ramp" => surface(
+            name,
+            "Surface exploration, fd = 1 - s/(2 pi) N (Fig. 5)",
+            1.0,
+            SpatialFunction::Linear {
+                intercept: 1.0,
+                slope: -1.0 / std::f64::consts::TAU,
+            },
+            paper_speed,
+        ),
+        "speed-up" => surface(
+            name,
+            "Speed rising from trial to trial, v = 1 + j/50 (Fig. 6)",
+            1.0,
+            zero,
+            SpeedProfile::Linear {
+                a_m_s: 1.0,
+                b_m_s: 0.02,
+            },
+        ),
+        "speed-down" => surface(
+            name,
+            "Speed falling from trial to trial, v = 1 - j/50 (Fig. 7)",
+            1.0,
+            zero,
+            SpeedProfile::Linear {
+                a_m_s: 1.0,
+                b_m_s: -0.02,
+            },
+        ),
+        "impedance-ke5" => surface(
+            name,
+            "A stiffer surface, ke = 5 N/m (Fig. 8)",
+            5.0,
+            zero,
+            paper_speed,
+        ),
+        "teach-one-obstacle" => teaching(
+            name,
+            "Teaching by demonstration around one obstacle (experiment 1, Fig. 11)",
+            one_obstacle(),
+        ),
+        "teach-two-obstacles" => teaching(
+            name,
+            "Teaching by demonstration, one obstacle above and one below (experiment 2, Fig. 12)",
+            two_obstacles(),
+        ),
+        _ => return Err(SimError::UnknownScenario(name.to_owned())),
+    })
+}
+
+/// The methods the paper compares on each built-in scenario (sILC first).
+pub fn paper_methods(name: &str) -> &'static [Method] {
+    match name {
+        "speed-up" | "speed-down" => &[Method::Silc, Method::TimeIlc],
+        "impedance-ke5" => &[Method::Silc, Method::Impedance],
+        "teach-one-obstacle" | "teach-two-obstacles" => &[Method::Silc, Method::Rbfnn],
+        _ => &[Method::Silc],
+    }
+}
+
+impl ScenarioConfig {
+    /// Checks everything that does not need the path built.
+    ///
+    /// # Errors
+    /// The first field out of range.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.iterations == 0 || self.iterations > MAX_ITERATIONS {
+            return Err(SimError::invalid(
+                "iterations",
+                format!("must be between 1 and {MAX_ITERATIONS}"),
+            ));
+        }
+        positive("rate_hz", self.rate_hz)?;
+        if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&self.rate_hz) {
+            return Err(SimError::invalid(
+                "rate_hz",
+                format!(
+                    "must be between {} and {} Hz",
+                    RATE_RANGE_HZ.0, RATE_RANGE_HZ.1
+                ),
+            ));
+        }
+        non_negative("force_noise_n", self.force_noise_n)?;
+        self.speed.validate("speed")?;
+        self.rbfnn.validate("rbfnn")?;
+        if let Some(r) = &self.robot_impedance {
+            r.validate("robot_impedance")?;
+        }
+        Ok(())
+    }
+
+    fn axes(&self, path: &NominalPath) -> Result<usize, SimError> {
+        let axes = path.normal_axes();
+        if self.desired_force_n.len() > axes {
+            return Err(SimError::invalid(
+                "desired_force_n",
+                format!(
+                    "has {} entries, the path has {axes} normal axes",
+                    self.desired_force_n.len()
+                ),
+            ));
+        }
+        Ok(axes)
+    }
+
+    fn desired_forces(&self, axes: usize) -> Vec<SpatialFunction> {
+        (0..axes)
+            .map(|i| self.desired_force_n.get(i).cloned().unwrap_or_default())
+            .collect()
+    }
+
+    /// The learner configuration for `method` (sILC or time-based ILC).
+    /// `time_span_s` is the longest trial, for the time-indexed grid.
+    ///
+    /// # Errors
+    /// Invalid learner parameters.
+    pub fn learner_config(
+        &self,
+        path: &NominalPath,
+        indexing: Indexing,
+        time_span: Option<(f64, f64)>,
+    ) -> Result<LearnerConfig, SimError> {
+        let axes = self.axes(path)?;
+        let grid = match (indexing, time_span) {
+            (Indexing::Time, Some((span_s, mean_speed))) => {
+                let cell = (self.grid_cell_m / mean_speed).max(1.0 / self.rate_hz);
+                Grid::new(span_s, cell.min(span_s))?
+            }
+            _ => Grid {
+                length: path.length(),
+                cell: self.grid_cell_m,
+            },
+        };
+        let config = LearnerConfig {
+            impedance: self.impedance,
+            learning_rate_m_n: self.learning_rate_m_n,
+            min_speed_m_s: self.min_speed_m_s,
+            stop_speed_m_s: self.stop_speed_m_s,
+            reference_time_constant_s: self.reference_time_constant_s,
+            control_period_s: 1.0 / self.rate_hz,
+            grid,
+            indexing,
+            axes: self
+                .desired_forces(axes)
+                .into_iter()
+                .map(|desired_force_n| AxisConfig { desired_force_n })
+                .collect(),
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The initial profiles on `grid`.
+    ///
+    /// # Errors
+    /// An initial path with the wrong number of axes or bad numbers.
+    pub fn initial_profiles(&self, grid: Grid, axes: usize) -> Result<Vec<Profile>, SimError> {
+        match &self.initial_path_m {
+            None => Ok(vec![Profile::constant(grid, 0.0); axes]),
+            Some(functions) => {
+                if functions.len() != axes {
+                    return Err(SimError::invalid(
+                        "initial_path_m",
+                        format!(
+                            "needs one function per normal axis ({axes}), got {}",
+                            functions.len()
+                        ),
+                    ));
+                }
+                functions
+                    .iter()
+                    .enumerate()
+                    .map(|(i, f)| {
+                        f.validate(&format!("initial_path_m[{i}]"))?;
+                        Ok(Profile::from_fn(grid, |s| f.eval(s)))
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+/// What to change of a scenario for one run.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    pub iterations: Option<usize>,
+    pub rate_hz: Option<f64>,
+    pub seed: Option<u64>,
+    /// Record every n-th tick of each trial (`None`: record nothing).
+    pub record_every: Option<usize>,
+}
+
+/// One recorded tick (axis 0 and, on 3-D paths, axis 1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Recorded {
+    pub t_s: f64,
+    pub s_m: f64,
+    pub x_m: [f64; 2],
+    pub xd_m: [f64; 2],
+    pub f_n: [f64; 2],
+    pub fd_n: [f64; 2],
+    pub reference_m: [f64; 2],
+}
+
+/// One trial's figures, as `silc simulate --json` prints them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IterationReport {
+    pub iteration: usize,
+    /// Mean speed along the path over the trial (m/s).
+    pub speed_m_s: f64,
+    pub mean_abs_force_error_n: f64,
+    pub rms_force_error_n: f64,
+    pub max_abs_force_error_n: f64,
+    /// RMS of `x − xd` over the trial (m).
+    pub rms_path_error_m: f64,
+    #[serde(skip)]
+    pub duration_s: f64,
+    #[serde(skip)]
+    pub samples: Vec<Recorded>,
+    /// The learned profile after the trial (learning methods only).
+    #[serde(skip)]
+    pub profile: Option<Vec<Profile>>,
+}
+
+/// A whole run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    pub scenario: String,
+    pub method: Method,
+    pub rate_hz: f64,
+    pub iterations: Vec<IterationReport>,
+    #[serde(skip)]
+    pub axes: usize,
+}
+
+/// Plays `config` with `method`.
+///
+/// # Errors
+/// An invalid scenario, or a sample the learner refused (which would be a
+/// bug in the simulator: it only makes finite numbers from valid input).
+pub fn run(
+    config: &ScenarioConfig,
+    method: Method,
+    options: RunOptions,
+) -> Result<RunReport, SimError> {
+    let mut config = config.clone();
+    if let Some(n) = options.iterations {
+        config.iterations = n;
+    }
+    if let Some(r) = options.rate_hz {
+        config.rate_hz = r;
+    }
+    if let Some(s) = options.seed {
+        config.seed = s;
+    }
+    config.validate()?;
+    let path = NominalPath::new(&config.path)?;
+    let axes = config.axes(&path)?;
+    let length = path.length();
+    let dt = 1.0 / config.rate_hz;
+    let plans: Vec<_> = (1..=config.iterations)
+        .map(|j| config.speed.plan(j, length))
+        .collect();
+    let longest = plans.iter().map(|p| p.duration(length)).fold(0.0, f64::max);
+    let time_span = (1.1 * longest + 1.0, plans[0].mean_speed(length));
+
+    let space_grid = Grid {
+        length,
+        cell: config.grid_cell_m,
+    };
+    space_grid.validate("grid_cell_m")?;
+    let initial = config.initial_profiles(space_grid, axes)?;
+    let mut controller = match method {
+        Method::Silc => {
+            let cfg = config.learner_config(&path, Indexing::Space, None)?;
+            Controller::Learning(Box::new(Learner::with_initial(cfg, initial.clone())?))
+        }
+        Method::TimeIlc => {
+            let cfg = config.learner_config(&path, Indexing::Time, Some(time_span))?;
+            // In time, the initial path is the spatial one at the first trial's pace.
+            let v0 = time_span.1;
+            let profiles = initial
+                .iter()
+                .map(|p| Profile::from_fn(cfg.grid, |t| p.at(t * v0)))
+                .collect();
+            Controller::Learning(Box::new(Learner::with_initial(cfg, profiles)?))
+        }
+        Method::Impedance => {
+            config.learner_config(&path, Indexing::Space, None)?;
+            Controller::Impedance {
+                references: initial.iter().map(|p| p.at(0.0)).collect(),
+            }
+        }
+        Method::Rbfnn => {
+            config.learner_config(&path, Indexing::Space, None)?;
+            Controller::Rbfnn(Rbfnn::new(config.rbfnn, axes))
+        }
+    };
+    let robot_model = config.robot_impedance.unwrap_or(config.impedance);
+    let robot = match method {
+        // eq. (32): m·ẍ + c·ẋ = ke·(x0 − x), no stiffness, damping not scaled by v.
+        Method::Impedance => ClosedLoopRobot::new(
+            Impedance {
+                stiffness_n_m: 0.0,
+                ..robot_model
+            },
+            false,
+            axes,
+        ),
+        _ => ClosedLoopRobot::new(robot_model, true, axes),
+    };
+    let environment = Environment::new(&config.environment, &path, axes)?;
+    let mut world = World::new(WorldSetup {
+        path,
+        environment,
+        robot,
+        desired_force: config.desired_forces(axes),
+        dt_s: dt,
+        min_speed_m_s: config.min_speed_m_s,
+        noise_n: config.force_noise_n,
+        seed: config.seed,
+    });
+
+    let mut iterations = Vec::with_capacity(config.iterations);
+    let mut start: Vec<f64> = initial.iter().map(|p| p.at(0.0)).collect();
+    for (j, plan) in plans.into_iter().enumerate() {
+        let duration_limit = 2.0 * plan.duration(length) + 10.0;
+        let mean_speed = plan.mean_speed(length);
+        if let Some(l) = controller.learner() {
+            start = (0..axes).map(|i| l.start_offset(i, 0.0)).collect();
+        } else if let Controller::Impedance { references } = &controller {
+            start.clone_from(references);
+        }
+        world.begin_trial(plan, &start);
+        controller.begin_trial(0.0);
+        let mut force_stats = ErrorStats::default();
+        let mut path_sq = 0.0;
+        let mut ticks = 0usize;
+        let mut samples = Vec::new();
+        while !world.finished() && world.time() < duration_limit {
+            world.sense();
+            let references = controller.tick(&world.sample(), world.force_error(), dt)?;
+            let mut reference = [0.0; 2];
+            reference[..axes].copy_from_slice(references);
+            force_stats.push(silc_learner::metrics::norm(world.force_error()));
+            let mut xd = [0.0; 2];
+            for (i, t) in xd.iter_mut().enumerate().take(axes) {
+                *t = world.target(i);
+                path_sq += (world.position()[i] - *t).powi(2);
+            }
+            if let Some(every) = options.record_every
+                && ticks.is_multiple_of(every.max(1))
+            {
+                let (s_m, _) = world.progress();
+                let mut rec = Recorded {
+                    t_s: world.time(),
+                    s_m,
+                    x_m: [0.0; 2],
+                    xd_m: xd,
+                    f_n: [0.0; 2],
+                    fd_n: [0.0; 2],
+                    reference_m: reference,
+                };
+                for i in 0..axes {
+                    rec.x_m[i] = world.position()[i];
+                    rec.f_n[i] = world.force()[i];
+                    rec.fd_n[i] = world.desired_force(i);
+                }
+                samples.push(rec);
+            }
+            world.actuate(&reference[..axes]);
+            ticks += 1;
+        }
+        controller.end_trial();
+        iterations.push(IterationReport {
+            iteration: j + 1,
+            speed_m_s: mean_speed,
+            mean_abs_force_error_n: force_stats.mean_abs(),
+            rms_force_error_n: force_stats.rms(),
+            max_abs_force_error_n: force_stats.max_abs(),
+            rms_path_error_m: (path_sq / (ticks.max(1) * axes) as f64).sqrt(),
+            duration_s: world.time(),
+            samples,
+            profile: controller
+                .learner()
+                .map(|l| l.profiles().cloned().collect()),
+        });
+    }
+    Ok(RunReport {
+        scenario: config.name.clone(),
+        method,
+        rate_hz: config.rate_hz,
+        iterations,
+        axes,
+    })
+}

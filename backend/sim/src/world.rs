@@ -1,0 +1,200 @@
+//! The simulated world of one trial: the robot's closed loop, what it
+//! touches, its progress along the path and a noisy force sensor.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use silc_learner::{NominalPath, Sample, SpatialFunction};
+
+use crate::environment::Environment;
+use crate::robot::ClosedLoopRobot;
+use crate::speed::SpeedPlan;
+
+/// The most normal axes (3-D path).
+const AXES: usize = 2;
+
+/// The robot, the environment and the clock, stepped at the control rate:
+/// [`sense`](Self::sense), let a controller decide, [`actuate`](Self::actuate).
+#[derive(Debug, Clone)]
+pub struct World {
+    path: NominalPath,
+    environment: Environment,
+    robot: ClosedLoopRobot,
+    desired_force: Vec<SpatialFunction>,
+    axes: usize,
+    dt_s: f64,
+    min_speed_m_s: f64,
+    noise_n: f64,
+    rng: ChaCha8Rng,
+    plan: SpeedPlan,
+    /// Time since the trial began (s).
+    t_s: f64,
+    s_m: f64,
+    speed_m_s: f64,
+    position: [f64; AXES],
+    velocity: [f64; AXES],
+    force: [f64; AXES],
+    force_error: [f64; AXES],
+}
+
+/// What [`World::new`] needs.
+#[derive(Debug, Clone)]
+pub struct WorldSetup {
+    pub path: NominalPath,
+    pub environment: Environment,
+    pub robot: ClosedLoopRobot,
+    pub desired_force: Vec<SpatialFunction>,
+    pub dt_s: f64,
+    pub min_speed_m_s: f64,
+    /// Standard deviation of the force sensor's white noise (N).
+    pub noise_n: f64,
+    pub seed: u64,
+}
+
+impl World {
+    pub fn new(setup: WorldSetup) -> Self {
+        let axes = setup.desired_force.len();
+        Self {
+            path: setup.path,
+            environment: setup.environment,
+            robot: setup.robot,
+            desired_force: setup.desired_force,
+            axes,
+            dt_s: setup.dt_s,
+            min_speed_m_s: setup.min_speed_m_s,
+            noise_n: setup.noise_n,
+            rng: ChaCha8Rng::seed_from_u64(setup.seed),
+            plan: SpeedPlan::Constant(0.0),
+            t_s: 0.0,
+            s_m: 0.0,
+            speed_m_s: 0.0,
+            position: [0.0; AXES],
+            velocity: [0.0; AXES],
+            force: [0.0; AXES],
+            force_error: [0.0; AXES],
+        }
+    }
+
+    /// The nominal path.
+    pub fn path(&self) -> &NominalPath {
+        &self.path
+    }
+
+    /// The environment.
+    pub fn environment(&self) -> &Environment {
+        &self.environment
+    }
+
+    /// Starts a trial at `s = 0`, the robot at rest at `start_offsets`.
+    pub fn begin_trial(&mut self, plan: SpeedPlan, start_offsets: &[f64]) {
+        self.plan = plan;
+        self.t_s = 0.0;
+        self.s_m = 0.0;
+        self.speed_m_s = self.plan.at(0.0);
+        self.robot.reset(start_offsets.iter().copied());
+        self.environment.reset();
+    }
+
+    /// Whether the robot has reached the end of the path.
+    pub fn finished(&self) -> bool {
+        self.s_m >= self.path.length()
+    }
+
+    /// Time since the trial began (s).
+    pub fn time(&self) -> f64 {
+        self.t_s
+    }
+
+    /// Measures the state: position, velocity and the (noisy) force, which
+    /// the environment produces over the coming step. Read it with
+    /// [`sample`](Self::sample).
+    #[inline]
+    pub fn sense(&mut self) {
+        let n = self.axes;
+        for i in 0..n {
+            self.position[i] = self.robot.position(i);
+            self.velocity[i] = self.robot.velocity(i);
+        }
+        self.environment.force(
+            self.s_m,
+            self.speed_m_s,
+            &self.position[..n],
+            &self.velocity[..n],
+            self.dt_s,
+            &mut self.force[..n],
+        );
+        for i in 0..n {
+            if self.noise_n > 0.0 {
+                self.force[i] += self.noise_n * gaussian(&mut self.rng);
+            }
+            self.force_error[i] = self.force[i] - self.desired_force[i].eval(self.s_m);
+        }
+    }
+
+    /// The state measured by the last [`sense`](Self::sense).
+    #[inline]
+    pub fn sample(&self) -> Sample<'_> {
+        let n = self.axes;
+        Sample {
+            t_s: self.t_s,
+            s_m: self.s_m,
+            speed_m_s: self.speed_m_s,
+            position_m: &self.position[..n],
+            velocity_m_s: &self.velocity[..n],
+            force_n: &self.force[..n],
+        }
+    }
+
+    /// The force error `f − fd` per axis at the last [`sense`](Self::sense).
+    pub fn force_error(&self) -> &[f64] {
+        &self.force_error[..self.axes]
+    }
+
+    /// The position per axis at the last [`sense`](Self::sense).
+    pub fn position(&self) -> &[f64] {
+        &self.position[..self.axes]
+    }
+
+    /// The measured force per axis at the last [`sense`](Self::sense).
+    pub fn force(&self) -> &[f64] {
+        &self.force[..self.axes]
+    }
+
+    /// `s` and the speed at the last [`sense`](Self::sense).
+    pub fn progress(&self) -> (f64, f64) {
+        (self.s_m, self.speed_m_s)
+    }
+
+    /// `xd` of axis `i` at the current `s`.
+    pub fn target(&self, axis: usize) -> f64 {
+        let fd = self.desired_force[axis].eval(self.s_m);
+        self.environment.target(self.s_m, axis, fd)
+    }
+
+    /// `fd` of axis `i` at the current `s`.
+    pub fn desired_force(&self, axis: usize) -> f64 {
+        self.desired_force[axis].eval(self.s_m)
+    }
+
+    /// Sends the references, integrates one control period, moves along the
+    /// path.
+    #[inline]
+    pub fn actuate(&mut self, references: &[f64]) {
+        self.robot.step(
+            references,
+            &self.force_error[..self.axes],
+            self.speed_m_s,
+            self.min_speed_m_s,
+            self.dt_s,
+        );
+        self.s_m += self.speed_m_s * self.dt_s;
+        self.t_s += self.dt_s;
+        self.speed_m_s = self.plan.at(self.t_s);
+    }
+}
+
+/// A standard normal number (Box–Muller).
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}

@@ -1,0 +1,103 @@
+//! `silc simulate`: one scenario, one method, a row per trial.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use silc_sim::{Method, RunOptions, RunReport, ScenarioConfig};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A built-in scenario: surface-fd0, surface-fd1, surface-fd-ramp,
+    /// speed-up, speed-down, impedance-ke5, teach-one-obstacle,
+    /// teach-two-obstacles.
+    #[arg(long, required_unless_present = "config", conflicts_with = "config")]
+    scenario: Option<String>,
+    /// A scenario file in JSON (.json) or TOML (.toml); see the README.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// silc, time-ilc, impedance or rbfnn.
+    #[arg(long, default_value = "silc")]
+    method: String,
+    /// Number of trials (default: the scenario's; 10, or 5 for teaching).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Control rate in Hz (default: the scenario's, 1000).
+    #[arg(long)]
+    rate_hz: Option<f64>,
+    /// Seed for the random parts (sensor noise, human-like speed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print one JSON object on stdout instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Print the scenario itself as JSON (a starting point for --config) and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+/// Loads a scenario from `--scenario` or `--config`.
+pub fn load_scenario(name: Option<&str>, config: Option<&Path>) -> anyhow::Result<ScenarioConfig> {
+    match (name, config) {
+        (Some(name), None) => Ok(silc_sim::built_in(name)?),
+        (None, Some(path)) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let scenario: ScenarioConfig = match path.extension().and_then(|e| e.to_str()) {
+                Some("json") => serde_json::from_str(&text)
+                    .with_context(|| format!("parsing {}", path.display()))?,
+                Some("toml") => {
+                    toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?
+                }
+                _ => bail!("--config: {} must end in .json or .toml", path.display()),
+            };
+            Ok(scenario)
+        }
+        _ => bail!("give either --scenario NAME or --config FILE"),
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let scenario = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    if args.print_config {
+        println!("{}", serde_json::to_string_pretty(&scenario)?);
+        return Ok(());
+    }
+    let method = Method::parse(&args.method)?;
+    if let Some(0) = args.iterations {
+        bail!("--iterations must be at least 1");
+    }
+    let options = RunOptions {
+        iterations: args.iterations,
+        rate_hz: args.rate_hz,
+        seed: args.seed,
+        record_every: None,
+    };
+    let report = silc_sim::run(&scenario, method, options)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print!("{}", table(&report));
+    }
+    Ok(())
+}
+
+/// The human-readable table of a run.
+pub fn table(report: &RunReport) -> String {
+    let mut out = format!(
+        "scenario {}  method {}  rate {} Hz\n",
+        report.scenario, report.method, report.rate_hz
+    );
+    out.push_str("trial  speed m/s  mean|ef| N  rms ef N  max|ef| N  rms path err m\n");
+    for it in &report.iterations {
+        out.push_str(&format!(
+            "{:>5}  {:>9.3}  {:>10.4}  {:>8.4}  {:>9.4}  {:>14.5}\n",
+            it.iteration,
+            it.speed_m_s,
+            it.mean_abs_force_error_n,
+            it.rms_force_error_n,
+            it.max_abs_force_error_n,
+            it.rms_path_error_m
+        ));
+    }
+    out
+}
