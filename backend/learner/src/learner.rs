@@ -40,9 +40,6 @@ struct AxisState {
     last_point: Option<(f64, f64)>,
     /// The learned value as the reference follows it (first-order smoothed).
     smoothed: Option<f64>,
-    /// The last two references sent, `xr_{n−1}` and `xr_{n−2}` (None before
-    /// the first tick of a trial).
-    sent: Option<(f64, f64)>,
 }
 
 /// The sILC learner for one session: owns the learned profile of every axis.
@@ -108,7 +105,6 @@ impl Learner {
                 held: None,
                 last_point: None,
                 smoothed: None,
-                sent: None,
             })
             .collect::<Vec<_>>();
         let n_axes = axes.len();
@@ -160,7 +156,6 @@ impl Learner {
             axis.filter = SecondOrder::default();
             axis.held = None;
             axis.last_point = None;
-            axis.sent = None;
             axis.smoothed = None;
             axis.previous.copy_from(&axis.current);
             axis.at_trial_start.copy_from(&axis.current);
@@ -226,12 +221,12 @@ impl Learner {
         for (i, axis) in self.axes.iter_mut().enumerate() {
             let ef = sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m);
             self.force_errors[i] = ef;
-            // ev = ė = ẋ − ẋr: the measured rate against the rate of the
-            // reference in force (the robot starts at rest on its reference).
-            let (last, before) = *axis
-                .sent
-                .get_or_insert((sample.position_m[i], sample.position_m[i]));
-            let ev = sample.velocity_m_s[i] - (last - before) / dt;
+            // ev = ė, estimated by the filter: when the robot matches the
+            // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
+            // instead would differentiate the reference and feed it back at
+            // 1/(v·dt): a robot that lags or sticks would make the reference
+            // run away. The estimate has no such loop.
+            let ev = -axis.filter.ydot;
             // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
             axis.filter.step(&cfg.impedance, v_eff, ef, dt);
             let xd_hat = if moving {
@@ -265,9 +260,7 @@ impl Learner {
             let smoothed = axis.smoothed.get_or_insert(axis.previous.at(index));
             *smoothed += follow * (xd_hat - *smoothed);
             // eq. (18): xr = e0f + x̂d_j(s)
-            let xr = axis.filter.y + *smoothed;
-            axis.sent = Some((xr, last));
-            self.references[i] = xr;
+            self.references[i] = axis.filter.y + *smoothed;
         }
         self.stats.push(norm(&self.force_errors));
         self.last_t = sample.t_s;
@@ -379,5 +372,184 @@ impl Learner {
         let fresh = Self::with_initial(self.config.clone(), profiles)?;
         self.axes = fresh.axes;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Grid, Impedance, SpatialFunction};
+
+    fn learner() -> Learner {
+        let grid = Grid::new(1.0, 0.01).unwrap();
+        let cfg = LearnerConfig::single_axis(
+            Impedance::PAPER_SURFACE,
+            0.35,
+            grid,
+            1e-3,
+            SpatialFunction::constant(0.0),
+        );
+        Learner::new(cfg).unwrap()
+    }
+
+    fn sample<'a>(t: f64, s: f64, v: f64, x: &'a [f64], f: &'a [f64]) -> Sample<'a> {
+        Sample {
+            t_s: t,
+            s_m: s,
+            speed_m_s: v,
+            position_m: x,
+            velocity_m_s: &[0.0],
+            force_n: f,
+        }
+    }
+
+    #[test]
+    fn a_trial_at_zero_speed_changes_nothing() {
+        let mut l = learner();
+        let before = l.profile(0).clone();
+        l.begin_trial(0.0);
+        for n in 0..2000 {
+            l.tick(&sample(n as f64 * 1e-3, 0.3, 0.0, &[0.0], &[5.0]))
+                .unwrap();
+        }
+        let m = l.end_trial();
+        assert_eq!(*l.profile(0), before);
+        assert_eq!(m.coverage, 0.0);
+        assert_eq!(m.profile_change_rms_m, 0.0);
+    }
+
+    #[test]
+    fn stopping_holds_the_previous_value() {
+        let mut l = learner();
+        l.begin_trial(0.0);
+        let mut t = 0.0;
+        let mut s = 0.0;
+        let mut last = 0.0;
+        for _ in 0..200 {
+            last = l.tick(&sample(t, s, 0.1, &[0.0], &[1.0])).unwrap()[0];
+            s += 0.1e-3;
+            t += 1e-3;
+        }
+        let written = l.profile(0).values().to_vec();
+        // Stopped with a large push: the profile is untouched and the learned
+        // part of the reference is held (only the filter term moves).
+        let held = l.axes[0].held.unwrap();
+        for _ in 0..500 {
+            l.tick(&sample(t, s, 0.0, &[0.0], &[50.0])).unwrap();
+            t += 1e-3;
+        }
+        assert_eq!(l.profile(0).values(), &written[..]);
+        assert_eq!(l.axes[0].held, Some(held));
+        assert!(last.is_finite());
+    }
+
+    #[test]
+    fn one_over_v_is_clamped_at_min_speed() {
+        // At a crawl (above the stop threshold, below v_min) the update uses
+        // v_min: ev/v with ev = −ė0f is the same at 2 mm/s as at v_min.
+        let run = |speed: f64| {
+            let mut l = learner();
+            l.begin_trial(0.0);
+            l.tick(&sample(0.0, 0.0, 0.1, &[0.0], &[1.0])).unwrap();
+            l.tick(&sample(1e-3, 0.0, speed, &[0.0], &[1.0])).unwrap();
+            l.axes[0].held.unwrap()
+        };
+        assert_eq!(run(0.002), run(0.05));
+        assert_ne!(run(0.05), run(0.1));
+    }
+
+    #[test]
+    fn non_finite_samples_are_refused_and_change_nothing() {
+        let mut l = learner();
+        l.begin_trial(0.0);
+        l.tick(&sample(0.0, 0.0, 0.1, &[0.0], &[1.0])).unwrap();
+        let snapshot = l.clone();
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let err = l
+                .tick(&sample(1e-3, 0.01, 0.1, &[0.0], &[bad]))
+                .unwrap_err();
+            assert_eq!(err.field(), "force_n[0]");
+            let err = l.tick(&sample(1e-3, bad, 0.1, &[0.0], &[0.0])).unwrap_err();
+            assert_eq!(err.field(), "s_m");
+            let err = l
+                .tick(&sample(1e-3, 0.01, bad, &[0.0], &[0.0]))
+                .unwrap_err();
+            assert_eq!(err.field(), "speed_m_s");
+            let err = l
+                .tick(&sample(1e-3, 0.01, 0.1, &[bad], &[0.0]))
+                .unwrap_err();
+            assert_eq!(err.field(), "position_m[0]");
+        }
+        assert_eq!(l.profile(0), snapshot.profile(0));
+        assert_eq!(l.metrics(), snapshot.metrics());
+        assert!(l.tick(&sample(-1.0, 0.0, 0.1, &[0.0], &[0.0])).is_err());
+        assert_eq!(
+            l.tick(&sample(0.0, 0.0, 0.1, &[0.0, 1.0], &[0.0]))
+                .unwrap_err()
+                .field(),
+            "position_m"
+        );
+    }
+
+    #[test]
+    fn a_return_pass_learns_from_the_forward_pass() {
+        let mut l = learner();
+        l.begin_trial(0.0);
+        let (mut t, mut s) = (0.0, 0.0);
+        // Forward to 0.5 m with a constant push of 1 N, then back to 0.
+        while s < 0.5 {
+            l.tick(&sample(t, s, 0.1, &[0.0], &[1.0])).unwrap();
+            s += 1e-4;
+            t += 1e-3;
+        }
+        let after_forward = l.profile(0).at(0.25);
+        while s > 0.0 {
+            l.tick(&sample(t, s, -0.1, &[0.0], &[1.0])).unwrap();
+            s -= 1e-4;
+            t += 1e-3;
+        }
+        let m = l.end_trial();
+        let after_return = l.profile(0).at(0.25);
+        assert!(after_forward < -0.1, "forward pass learned {after_forward}");
+        // The return pass reads what the forward pass wrote and adds its own
+        // correction against the same push.
+        assert!(
+            after_return < after_forward - 0.02,
+            "{after_return} vs {after_forward}"
+        );
+        assert!((m.coverage - 0.51).abs() < 0.011, "coverage {}", m.coverage);
+    }
+
+    #[test]
+    fn discarding_a_trial_restores_the_profile() {
+        let mut l = learner();
+        let before = l.profile(0).clone();
+        l.begin_trial(0.0);
+        for n in 0..100 {
+            l.tick(&sample(
+                n as f64 * 1e-3,
+                n as f64 * 1e-3,
+                1.0,
+                &[0.0],
+                &[2.0],
+            ))
+            .unwrap();
+        }
+        assert_ne!(*l.profile(0), before);
+        l.discard_trial();
+        assert_eq!(*l.profile(0), before);
+    }
+
+    #[test]
+    fn config_refuses_a_negative_learning_rate() {
+        let grid = Grid::new(1.0, 0.01).unwrap();
+        let cfg = LearnerConfig::single_axis(
+            Impedance::PAPER_SURFACE,
+            -0.1,
+            grid,
+            1e-3,
+            SpatialFunction::constant(0.0),
+        );
+        assert_eq!(Learner::new(cfg).unwrap_err().field(), "learning_rate_m_n");
     }
 }

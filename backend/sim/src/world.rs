@@ -30,6 +30,8 @@ pub struct World {
     t_s: f64,
     s_m: f64,
     speed_m_s: f64,
+    /// Set once a tick has been taken at the end of the path.
+    done: bool,
     position: [f64; AXES],
     velocity: [f64; AXES],
     force: [f64; AXES],
@@ -67,6 +69,7 @@ impl World {
             t_s: 0.0,
             s_m: 0.0,
             speed_m_s: 0.0,
+            done: false,
             position: [0.0; AXES],
             velocity: [0.0; AXES],
             force: [0.0; AXES],
@@ -89,14 +92,16 @@ impl World {
         self.plan = plan;
         self.t_s = 0.0;
         self.s_m = 0.0;
+        self.done = false;
         self.speed_m_s = self.plan.at(0.0);
         self.robot.reset(start_offsets.iter().copied());
         self.environment.reset();
     }
 
-    /// Whether the robot has reached the end of the path.
+    /// Whether the trial is over: the robot reached the end of the path and
+    /// one tick was taken there.
     pub fn finished(&self) -> bool {
-        self.s_m >= self.path.length()
+        self.done
     }
 
     /// Time since the trial began (s).
@@ -186,7 +191,12 @@ impl World {
             self.min_speed_m_s,
             self.dt_s,
         );
-        self.s_m += self.speed_m_s * self.dt_s;
+        let length = self.path.length();
+        if self.s_m >= length {
+            self.done = true;
+        }
+        // Stop exactly at the end, so the last tick is taken at s = L.
+        self.s_m = (self.s_m + self.speed_m_s * self.dt_s).min(length);
         self.t_s += self.dt_s;
         self.speed_m_s = self.plan.at(self.t_s);
     }
