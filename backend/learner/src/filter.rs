@@ -48,27 +48,62 @@ impl Impedance {
     }
 }
 
-/// The state `(y, ẏ)` of a second-order system.
+/// The state `(y, ẏ)` of a second-order system, with the step's
+/// coefficients cached for the last damping scale and period used (the speed
+/// changes seldom from tick to tick, so the division is mostly saved).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SecondOrder {
     pub y: f64,
     pub ydot: f64,
+    cache: Option<StepCoefficients>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepCoefficients {
+    key: (f64, f64, Impedance),
+    a: f64,
+    b: f64,
+    inv_mass: f64,
+    inv_det: f64,
 }
 
 impl SecondOrder {
+    /// A state at `y` with rate `ydot`.
+    pub fn new(y: f64, ydot: f64) -> Self {
+        Self {
+            y,
+            ydot,
+            cache: None,
+        }
+    }
+
     /// Advances `m·ÿ + damping_scale·c·ẏ + k·y = u` by `dt_s` with `u` held over
     /// the step, by the trapezoidal rule: A-stable, so neither a stiff
     /// environment nor a vanishing damping makes it blow up.
     #[inline]
     pub fn step(&mut self, model: &Impedance, damping_scale: f64, u: f64, dt_s: f64) {
-        let a = model.stiffness_n_m / model.mass_kg;
-        let b = damping_scale * model.damping_n_s_m / model.mass_kg;
         let h = dt_s;
+        let key = (damping_scale, dt_s, *model);
+        let c = match self.cache {
+            Some(c) if c.key == key => c,
+            _ => {
+                let a = model.stiffness_n_m / model.mass_kg;
+                let b = damping_scale * model.damping_n_s_m / model.mass_kg;
+                let c = StepCoefficients {
+                    key,
+                    a,
+                    b,
+                    inv_mass: 1.0 / model.mass_kg,
+                    inv_det: 1.0 / (1.0 + 0.5 * h * b + 0.25 * h * h * a),
+                };
+                self.cache = Some(c);
+                c
+            }
+        };
         let r0 = self.y + 0.5 * h * self.ydot;
-        let r1 = self.ydot + 0.5 * h * (-a * self.y - b * self.ydot) + h * u / model.mass_kg;
-        let inv_det = 1.0 / (1.0 + 0.5 * h * b + 0.25 * h * h * a);
-        self.y = (r0 * (1.0 + 0.5 * h * b) + 0.5 * h * r1) * inv_det;
-        self.ydot = (r1 - 0.5 * h * a * r0) * inv_det;
+        let r1 = self.ydot + 0.5 * h * (-c.a * self.y - c.b * self.ydot) + h * u * c.inv_mass;
+        self.y = (r0 * (1.0 + 0.5 * h * c.b) + 0.5 * h * r1) * c.inv_det;
+        self.ydot = (r1 - 0.5 * h * c.a * r0) * c.inv_det;
     }
 }
 
@@ -114,7 +149,7 @@ mod tests {
             damping_n_s_m: 1.0,
             stiffness_n_m: 1e9,
         };
-        let mut state = SecondOrder { y: 1.0, ydot: 0.0 };
+        let mut state = SecondOrder::new(1.0, 0.0);
         for _ in 0..100_000 {
             state.step(&stiff, 0.0, 0.0, 1e-3);
         }

@@ -77,11 +77,41 @@ impl Grid {
     }
 }
 
-/// Values on the nodes of a [`Grid`].
+/// Values on the nodes of a [`Grid`]. Deserialising checks the grid, the
+/// number of values and that each is finite.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "ProfileData", into = "ProfileData")]
 pub struct Profile {
     grid: Grid,
     values: Vec<f64>,
+    /// `1/Δs`, so that a lookup multiplies instead of dividing.
+    inv_cell: f64,
+}
+
+/// The serialised form of a [`Profile`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProfileData {
+    grid: Grid,
+    values: Vec<f64>,
+}
+
+impl TryFrom<ProfileData> for Profile {
+    type Error = LearnerError;
+
+    fn try_from(data: ProfileData) -> Result<Self, Self::Error> {
+        data.grid.validate("grid")?;
+        Profile::from_values(data.grid, data.values)
+    }
+}
+
+impl From<Profile> for ProfileData {
+    fn from(p: Profile) -> Self {
+        Self {
+            grid: p.grid,
+            values: p.values,
+        }
+    }
 }
 
 impl Profile {
@@ -90,6 +120,7 @@ impl Profile {
         Self {
             grid,
             values: vec![value; grid.nodes()],
+            inv_cell: 1.0 / grid.cell,
         }
     }
 
@@ -98,6 +129,7 @@ impl Profile {
         Self {
             grid,
             values: grid.node_positions().map(f).collect(),
+            inv_cell: 1.0 / grid.cell,
         }
     }
 
@@ -122,7 +154,11 @@ impl Profile {
                 value: values[i],
             });
         }
-        Ok(Self { grid, values })
+        Ok(Self {
+            grid,
+            values,
+            inv_cell: 1.0 / grid.cell,
+        })
     }
 
     /// The grid the profile lives on.
@@ -142,15 +178,20 @@ impl Profile {
         if n == 1 || s <= 0.0 {
             return self.values[0];
         }
-        let x = s / self.grid.cell;
+        let x = s * self.inv_cell;
         let i = x as usize; // floor for x ≥ 0; saturates for huge values
         if i >= n - 1 {
             return self.values[n - 1];
         }
-        let s0 = i as f64 * self.grid.cell;
-        let s1 = self.grid.node_s(i + 1);
-        let w = ((s - s0) / (s1 - s0)).min(1.0);
-        self.values[i] + w * (self.values[i + 1] - self.values[i])
+        let w = if i + 2 == n {
+            // The last cell may be shorter.
+            let s0 = i as f64 * self.grid.cell;
+            ((s - s0) / (self.grid.length - s0)).min(1.0)
+        } else {
+            x - i as f64
+        };
+        let (a, b) = (self.values[i], self.values[i + 1]);
+        a + w * (b - a)
     }
 
     /// Copies the values of `other` (same grid) into `self` without allocating.
@@ -186,8 +227,19 @@ impl Profile {
         }
         let last = self.values.len() - 1;
         let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
+        // Fast path: both ends inside one uniform cell, away from its nodes.
+        let (x_lo, x_hi) = (lo * self.inv_cell, hi * self.inv_cell);
+        let cell = x_lo.floor();
+        if cell >= 0.0
+            && x_hi.floor() == cell
+            && (cell as usize) + 2 < last + 1
+            && x_lo > cell
+            && x_hi > cell
+        {
+            return;
+        }
         // Nodes with lo < s_i ≤ hi (forward) or lo ≤ s_i < hi (backward).
-        let first = ((lo / self.grid.cell).floor().max(0.0) as usize).min(last);
+        let first = ((lo * self.inv_cell).floor().max(0.0) as usize).min(last);
         let slope = (y1 - y0) / (s1 - s0);
         let mut i = first;
         while i <= last {

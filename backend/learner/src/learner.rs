@@ -309,10 +309,14 @@ impl Learner {
                 });
             }
         }
-        if sample.t_s < self.last_t {
+        self.check_time(sample.t_s)
+    }
+
+    fn check_time(&self, t_s: f64) -> Result<(), LearnerError> {
+        if t_s < self.last_t {
             return Err(LearnerError::out_of_range(
                 "t_s",
-                sample.t_s,
+                t_s,
                 "time must not run backwards within a trial",
             ));
         }

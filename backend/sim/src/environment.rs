@@ -81,37 +81,38 @@ impl Environment {
         }
     }
 
-    /// The force on the robot along each normal, after `dt_s` more time.
+    /// The force on the robot along each normal after `dt_s` more time, and
+    /// `xd(s)`, the offset per axis that would give the desired force `fd`:
+    /// `x0 + fd/ke` (known to the simulator, never to the learner).
     #[inline]
-    pub fn force(
+    #[allow(clippy::too_many_arguments)]
+    pub fn sense(
         &mut self,
         s: f64,
         speed: f64,
         position: &[f64],
         velocity: &[f64],
+        desired_force: &[f64],
         dt_s: f64,
-        out: &mut [f64],
+        force: &mut [f64],
+        target: &mut [f64],
     ) {
         match self {
             Self::Surface { stiffness, rest } => {
                 let ke = stiffness.eval(s);
-                for (i, o) in out.iter_mut().enumerate() {
-                    *o = ke * (position[i] - rest[i].eval(s));
+                for i in 0..force.len() {
+                    let x0 = rest[i].eval(s);
+                    force[i] = ke * (position[i] - x0);
+                    target[i] = x0 + desired_force[i] / ke;
                 }
             }
-            Self::Teacher(t) => t.step(s, speed, position, velocity, dt_s, out),
-        }
-    }
-
-    /// `xd(s)`, the offset that gives the desired force `fd` along axis `i`:
-    /// `x0 + fd/ke`. Known to the simulator, never to the learner.
-    #[inline]
-    pub fn target(&self, s: f64, axis: usize, fd: f64) -> f64 {
-        match self {
-            Self::Surface { stiffness, rest } => rest[axis].eval(s) + fd / stiffness.eval(s),
             Self::Teacher(t) => {
-                let base = if axis == 0 { t.wanted_at(s) } else { 0.0 };
-                base + fd / t.stiffness()
+                t.step(s, speed, position, velocity, dt_s, force);
+                let wanted = t.wanted_at(s);
+                for (i, x) in target.iter_mut().enumerate() {
+                    let base = if i == 0 { wanted } else { 0.0 };
+                    *x = base + desired_force[i] / t.stiffness();
+                }
             }
         }
     }

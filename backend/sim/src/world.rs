@@ -36,6 +36,8 @@ pub struct World {
     velocity: [f64; AXES],
     force: [f64; AXES],
     force_error: [f64; AXES],
+    desired: [f64; AXES],
+    target: [f64; AXES],
 }
 
 /// What [`World::new`] needs.
@@ -74,6 +76,8 @@ impl World {
             velocity: [0.0; AXES],
             force: [0.0; AXES],
             force_error: [0.0; AXES],
+            desired: [0.0; AXES],
+            target: [0.0; AXES],
         }
     }
 
@@ -118,20 +122,23 @@ impl World {
         for i in 0..n {
             self.position[i] = self.robot.position(i);
             self.velocity[i] = self.robot.velocity(i);
+            self.desired[i] = self.desired_force[i].eval(self.s_m);
         }
-        self.environment.force(
+        self.environment.sense(
             self.s_m,
             self.speed_m_s,
             &self.position[..n],
             &self.velocity[..n],
+            &self.desired[..n],
             self.dt_s,
             &mut self.force[..n],
+            &mut self.target[..n],
         );
         for i in 0..n {
             if self.noise_n > 0.0 {
                 self.force[i] += self.noise_n * gaussian(&mut self.rng);
             }
-            self.force_error[i] = self.force[i] - self.desired_force[i].eval(self.s_m);
+            self.force_error[i] = self.force[i] - self.desired[i];
         }
     }
 
@@ -169,15 +176,14 @@ impl World {
         (self.s_m, self.speed_m_s)
     }
 
-    /// `xd` of axis `i` at the current `s`.
+    /// `xd` of axis `i` at the last [`sense`](Self::sense).
     pub fn target(&self, axis: usize) -> f64 {
-        let fd = self.desired_force[axis].eval(self.s_m);
-        self.environment.target(self.s_m, axis, fd)
+        self.target[axis]
     }
 
-    /// `fd` of axis `i` at the current `s`.
+    /// `fd` of axis `i` at the last [`sense`](Self::sense).
     pub fn desired_force(&self, axis: usize) -> f64 {
-        self.desired_force[axis].eval(self.s_m)
+        self.desired[axis]
     }
 
     /// Sends the references, integrates one control period, moves along the

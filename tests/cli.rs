@@ -1,0 +1,159 @@
+//! The `silc` command line, run as a user runs it.
+
+use std::process::Command;
+
+fn silc(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(args)
+        .output()
+        .expect("silc runs")
+}
+
+#[test]
+fn simulate_json_prints_one_object_with_the_documented_fields() {
+    let out = silc(&["simulate", "--scenario", "teach-one-obstacle", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    assert_eq!(v["scenario"], "teach-one-obstacle");
+    assert_eq!(v["method"], "silc");
+    assert_eq!(v["rate_hz"], 1000.0);
+    let its = v["iterations"].as_array().unwrap();
+    assert_eq!(its.len(), 5);
+    for (i, it) in its.iter().enumerate() {
+        assert_eq!(it["iteration"], i + 1);
+        for key in [
+            "speed_m_s",
+            "mean_abs_force_error_n",
+            "rms_force_error_n",
+            "max_abs_force_error_n",
+            "rms_path_error_m",
+        ] {
+            assert!(it[key].as_f64().unwrap().is_finite(), "{key}");
+        }
+    }
+    let first = its[0]["mean_abs_force_error_n"].as_f64().unwrap();
+    let last = its[4]["mean_abs_force_error_n"].as_f64().unwrap();
+    assert!(last < first);
+}
+
+#[test]
+fn the_example_toml_scenario_and_a_printed_json_config_run() {
+    let out = silc(&[
+        "simulate",
+        "--config",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/examples/wavy-surface.toml"),
+        "--iterations",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("wavy-surface"));
+
+    let dir = tempdir();
+    let printed = silc(&["simulate", "--scenario", "impedance-ke5", "--print-config"]);
+    let file = dir.join("ke5.json");
+    std::fs::write(&file, &printed.stdout).unwrap();
+    let out = silc(&[
+        "simulate",
+        "--config",
+        file.to_str().unwrap(),
+        "--method",
+        "impedance",
+        "--iterations",
+        "1",
+        "--rate-hz",
+        "200",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn bad_input_is_refused_naming_the_field() {
+    let out = silc(&["simulate", "--scenario", "surface-fd0", "--rate-hz", "1e9"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("rate_hz"));
+    let out = silc(&["simulate", "--scenario", "surface-fd0", "--method", "pid"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("method"));
+
+    let dir = tempdir();
+    let file = dir.join("bad.json");
+    let mut cfg: serde_json::Value = serde_json::from_slice(
+        &silc(&["simulate", "--scenario", "surface-fd0", "--print-config"]).stdout,
+    )
+    .unwrap();
+    cfg["learning_rate_m_n"] = serde_json::json!(-0.35);
+    std::fs::write(&file, cfg.to_string()).unwrap();
+    let out = silc(&["simulate", "--config", file.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("learning_rate_m_n"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    cfg["learning_rate_m_n"] = serde_json::json!(0.35);
+    cfg["surprise"] = serde_json::json!(1);
+    std::fs::write(&file, cfg.to_string()).unwrap();
+    let out = silc(&["simulate", "--config", file.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("surprise"));
+}
+
+#[test]
+fn reproduce_writes_csv_plots_and_the_summary() {
+    let dir = tempdir();
+    let out = silc(&[
+        "reproduce",
+        "--out",
+        dir.to_str().unwrap(),
+        "--csv-rate-hz",
+        "10",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in silc_sim::BUILT_IN {
+        assert!(dir.join(format!("{name}.svg")).is_file(), "{name}.svg");
+        assert!(
+            dir.join(format!("{name}-silc.csv")).is_file(),
+            "{name}-silc.csv"
+        );
+    }
+    for extra in [
+        "speed-up-time-ilc.csv",
+        "impedance-ke5-impedance.csv",
+        "teach-two-obstacles-rbfnn.csv",
+    ] {
+        assert!(dir.join(extra).is_file(), "{extra}");
+    }
+    let csv = std::fs::read_to_string(dir.join("surface-fd0-silc.csv")).unwrap();
+    assert!(csv.starts_with("iteration,t_s,s_m,x_m,xd_m,f_n,fd_n,reference_m\n"));
+    let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(summary.contains("Table I") && summary.contains("6.47"));
+    let svg = std::fs::read_to_string(dir.join("teach-one-obstacle.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("path per trial"));
+}
+
+fn tempdir() -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "silc-cli-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
