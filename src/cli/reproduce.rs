@@ -154,8 +154,8 @@ fn table_i_section(_out: &Path) -> anyhow::Result<String> {
     s.push_str(
         "\nBoth fall trial after trial. The simulated teacher pushes far less than the person in the paper's \
          Sawyer experiment: in the ideal closed loop eq. (10) the robot follows the learned profile exactly \
-         (x = x̂d), and the term ev/v of eq. (21) lets it yield to a push within the trial, so a few tenths of \
-         a newton suffice to guide it. Table I also cannot come from the paper's own model with its stated \
+         (x = x̂d), and the term ev/v of eq. (21) lets it yield to a push within the trial, so less than a tenth \
+         of a newton suffices to guide it. Table I also cannot come from the paper's own model with its stated \
          parameters: its trial-to-trial ratio (about 0.64) means λ·ke ≈ 0.56, ke ≈ 7 N/m at λ = 0.08, and a \
          mean force of 6.5 N would then need the robot a mean 0.9 m off the taught path of a 0.4 m path. \
          The real robot resisted the person (it was position-controlled, with friction and a filtered force \
