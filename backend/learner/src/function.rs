@@ -119,7 +119,7 @@ impl SpatialFunction {
 }
 
 /// Linear interpolation in sorted `(x, y)` points, held at both ends.
-pub(crate) fn interpolate_table(points: &[(f64, f64)], x: f64) -> f64 {
+pub fn interpolate_table(points: &[(f64, f64)], x: f64) -> f64 {
     match points {
         [] => 0.0,
         [(_, y)] => *y,

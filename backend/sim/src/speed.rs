@@ -136,7 +136,7 @@ impl SpeedPlan {
     pub fn at(&self, t_s: f64) -> f64 {
         match self {
             Self::Constant(v) => *v,
-            Self::Table(points) => interpolate(points, t_s),
+            Self::Table(points) => silc_learner::function::interpolate_table(points, t_s),
         }
     }
 
@@ -174,19 +174,6 @@ impl SpeedPlan {
     /// The mean speed over a trial of `length_m` (m/s).
     pub fn mean_speed(&self, length_m: f64) -> f64 {
         length_m / self.duration(length_m)
-    }
-}
-
-fn interpolate(points: &[(f64, f64)], t: f64) -> f64 {
-    let i = points.partition_point(|p| p.0 <= t);
-    if i == 0 {
-        points[0].1
-    } else if i == points.len() {
-        points[i - 1].1
-    } else {
-        let (t0, v0) = points[i - 1];
-        let (t1, v1) = points[i];
-        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
     }
 }
 
