@@ -152,14 +152,15 @@ fn table_i_section(_out: &Path) -> anyhow::Result<String> {
         );
     }
     s.push_str(
-        "\nBoth fall trial after trial. The simulated teacher pushes far less than the person in the paper's \
-         Sawyer experiment: in the ideal closed loop eq. (10) the robot follows the learned profile exactly \
-         (x = x̂d), and the term ev/v of eq. (21) lets it yield to a push within the trial, so less than a tenth \
-         of a newton suffices to guide it. Table I also cannot come from the paper's own model with its stated \
-         parameters: its trial-to-trial ratio (about 0.64) means λ·ke ≈ 0.56, ke ≈ 7 N/m at λ = 0.08, and a \
-         mean force of 6.5 N would then need the robot a mean 0.9 m off the taught path of a 0.4 m path. \
-         The real robot resisted the person (it was position-controlled, with friction and a filtered force \
-         estimate); the simulation reproduces the method, not that hardware.\n",
+        "\nBoth fall trial after trial, but the simulated teacher pushes far less than the person in the \
+         paper's Sawyer experiment. No model of robot or teacher can close that gap at the paper's λ = 0.08 m/N: \
+         eq. (21) moves the profile at s by λ·ef(s) in every trial, so removing a detour d(s) takes forces \
+         that sum over the trials to about d(s)/λ (less where the term ev/v helps). Table I's five trials sum \
+         to 16.5 N and 16.3 N and are not finished, which needs a mean detour of more than 1.3 m on a 0.4 m \
+         path. In the simulated closed loop the robot also follows the learned profile exactly (x = x̂d), and \
+         ev/v lets it yield to a push within the trial, so a tenth of a newton suffices to guide it around \
+         the obstacle; the teacher's stiffness hardly matters. The real robot was position-controlled and its \
+         force was estimated from joint torques; the simulation reproduces the method, not that hardware.\n",
     );
     Ok(s)
 }
