@@ -45,3 +45,8 @@ pub(crate) fn positive(field: &str, value: f64) -> Result<f64, SimError> {
 pub(crate) fn non_negative(field: &str, value: f64) -> Result<f64, SimError> {
     Ok(silc_learner::error::non_negative(field, value)?)
 }
+
+/// Checks a finite number.
+pub(crate) fn finite(field: &str, value: f64) -> Result<f64, SimError> {
+    Ok(silc_learner::error::finite(field, value)?)
+}

@@ -3,6 +3,7 @@
 //! profiles, its baselines (time-based ILC, impedance control, an RBF-network
 //! intention estimator) and its set-ups as built-in scenarios. Pure: no I/O.
 
+pub mod arm;
 pub mod environment;
 pub mod error;
 pub mod method;
@@ -13,14 +14,15 @@ pub mod speed;
 pub mod teacher;
 pub mod world;
 
+pub use arm::{Arm, ArmPlant, ArmSpec};
 pub use environment::{Environment, EnvironmentSpec};
 pub use error::SimError;
 pub use method::{Method, RbfnnSpec};
 pub use obstacle::{Obstacle, Pass, Shape};
 pub use scenario::{
-    BUILT_IN, IterationReport, Recorded, RunOptions, RunReport, ScenarioConfig, built_in,
-    paper_methods, run,
+    BUILT_IN, IterationReport, Prepared, Recorded, RunOptions, RunReport, ScenarioConfig, built_in,
+    paper_methods, play, run,
 };
 pub use speed::{SpeedPlan, SpeedProfile};
 pub use teacher::TeacherSpec;
-pub use world::{World, WorldSetup};
+pub use world::{Command, Measured, Plant, World, WorldSetup};

@@ -2,7 +2,7 @@
 //! trial interface.
 
 use serde::{Deserialize, Serialize};
-use silc_learner::{Learner, LearnerError, Sample};
+use silc_learner::{Impedance, Learner, LearnerError, Sample, SecondOrder};
 
 use crate::error::{SimError, positive};
 
@@ -18,15 +18,19 @@ pub enum Method {
     Impedance,
     /// The RBF-network intention estimator updated in time (paper §V).
     Rbfnn,
+    /// A demonstration: the robot follows the push with no learning, its
+    /// reference a mass and damper without stiffness (zero-gravity guidance).
+    Passive,
 }
 
 impl Method {
     /// Every method, in the paper's order.
-    pub const ALL: [Method; 4] = [
+    pub const ALL: [Method; 5] = [
         Method::Silc,
         Method::TimeIlc,
         Method::Impedance,
         Method::Rbfnn,
+        Method::Passive,
     ];
 
     /// The name used on the command line and in JSON.
@@ -36,6 +40,7 @@ impl Method {
             Self::TimeIlc => "time-ilc",
             Self::Impedance => "impedance",
             Self::Rbfnn => "rbfnn",
+            Self::Passive => "passive",
         }
     }
 
@@ -50,7 +55,9 @@ impl Method {
             .ok_or_else(|| {
                 SimError::invalid(
                     "method",
-                    format!("unknown method {name:?}; known: silc, time-ilc, impedance, rbfnn"),
+                    format!(
+                        "unknown method {name:?}; known: silc, time-ilc, impedance, rbfnn, passive"
+                    ),
                 )
             })
     }
@@ -169,13 +176,56 @@ pub enum Controller {
         references: Vec<f64>,
     },
     Rbfnn(Rbfnn),
+    /// A demonstration: per axis, the reference's start and its motion
+    /// under `m·ÿ + c·ẏ = −ef`.
+    Passive {
+        model: Impedance,
+        start: Vec<f64>,
+        motion: Vec<SecondOrder>,
+        references: Vec<f64>,
+    },
 }
 
 impl Controller {
+    /// A demonstration controller: the reference moves as a mass `m` with
+    /// damping `c` (not scaled by the speed) under the push, no stiffness.
+    pub fn passive(model: Impedance, axes: usize) -> Self {
+        Self::Passive {
+            model: Impedance {
+                stiffness_n_m: 0.0,
+                ..model
+            },
+            start: vec![0.0; axes],
+            motion: vec![SecondOrder::default(); axes],
+            references: vec![0.0; axes],
+        }
+    }
+
+    /// Where the robot starts the next trial, per axis: the learned
+    /// profile's start, the constant reference, or the nominal path.
+    pub fn start_offsets(&self, axes: usize) -> Vec<f64> {
+        match self {
+            Self::Learning(l) => (0..axes).map(|i| l.start_offset(i, 0.0)).collect(),
+            Self::Impedance { references } => references.clone(),
+            Self::Passive { start, .. } => start.clone(),
+            Self::Rbfnn(_) => vec![0.0; axes],
+        }
+    }
+
     /// Starts a trial at `t0_s`.
     pub fn begin_trial(&mut self, t0_s: f64) {
-        if let Self::Learning(l) = self {
-            l.begin_trial(t0_s);
+        match self {
+            Self::Learning(l) => l.begin_trial(t0_s),
+            Self::Passive {
+                start,
+                motion,
+                references,
+                ..
+            } => {
+                references.clone_from(start);
+                motion.fill(SecondOrder::default());
+            }
+            _ => {}
         }
     }
 
@@ -194,6 +244,24 @@ impl Controller {
             Self::Learning(l) => l.tick(sample),
             Self::Impedance { references } => Ok(references),
             Self::Rbfnn(n) => Ok(n.tick(sample, force_error, dt_s)),
+            Self::Passive {
+                model,
+                start,
+                motion,
+                references,
+            } => {
+                for (i, m) in motion.iter_mut().enumerate() {
+                    if !force_error[i].is_finite() {
+                        return Err(LearnerError::NotFinite {
+                            field: format!("force_n[{i}]"),
+                            value: force_error[i],
+                        });
+                    }
+                    m.step(model, 1.0, -force_error[i], dt_s);
+                    references[i] = start[i] + m.y;
+                }
+                Ok(references)
+            }
         }
     }
 

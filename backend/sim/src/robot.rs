@@ -40,6 +40,11 @@ impl ClosedLoopRobot {
         }
     }
 
+    /// How many normal axes.
+    pub fn axes(&self) -> usize {
+        self.reference.len()
+    }
+
     /// The offset `x` of axis `i` (m).
     #[inline]
     pub fn position(&self, i: usize) -> f64 {

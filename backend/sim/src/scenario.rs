@@ -7,14 +7,15 @@ use silc_learner::{
     PathSpec, Profile, SineTerm, SpatialFunction,
 };
 
+use crate::arm::{ArmPlant, ArmSpec};
 use crate::environment::{Environment, EnvironmentSpec};
 use crate::error::{SimError, non_negative, positive};
 use crate::method::{Controller, Method, Rbfnn, RbfnnSpec};
 use crate::obstacle::{Obstacle, Pass, Shape};
 use crate::robot::ClosedLoopRobot;
-use crate::speed::SpeedProfile;
+use crate::speed::{SpeedPlan, SpeedProfile};
 use crate::teacher::TeacherSpec;
-use crate::world::{World, WorldSetup};
+use crate::world::{Plant, World, WorldSetup};
 
 /// A whole simulated experiment, as a JSON or TOML file describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -479,6 +480,146 @@ pub struct RunReport {
     pub axes: usize,
 }
 
+/// A scenario ready to play: the options applied and checked, the path
+/// built, a speed plan per trial, the method's controller.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub config: ScenarioConfig,
+    pub method: Method,
+    pub path: NominalPath,
+    pub axes: usize,
+    pub plans: Vec<SpeedPlan>,
+    pub controller: Controller,
+}
+
+impl ScenarioConfig {
+    /// Applies `options`, checks everything and builds the controller.
+    ///
+    /// # Errors
+    /// An invalid scenario.
+    pub fn prepare(&self, method: Method, options: RunOptions) -> Result<Prepared, SimError> {
+        let mut config = self.clone();
+        if let Some(n) = options.iterations {
+            config.iterations = n;
+        }
+        if let Some(r) = options.rate_hz {
+            config.rate_hz = r;
+        }
+        if let Some(s) = options.seed {
+            config.seed = s;
+        }
+        config.validate()?;
+        let path = NominalPath::new(&config.path)?;
+        let axes = config.axes(&path)?;
+        let length = path.length();
+        let plans: Vec<_> = (1..=config.iterations)
+            .map(|j| config.speed.plan(j, length))
+            .collect();
+        let longest = plans.iter().map(|p| p.duration(length)).fold(0.0, f64::max);
+        let time_span = (1.1 * longest + 1.0, plans[0].mean_speed(length));
+
+        let space_grid = Grid {
+            length,
+            cell: config.grid_cell_m,
+        };
+        space_grid.validate("grid_cell_m")?;
+        let initial = config.initial_profiles(space_grid, axes)?;
+        let controller = match method {
+            Method::Silc => {
+                let cfg = config.learner_config(&path, Indexing::Space, None)?;
+                Controller::Learning(Box::new(Learner::with_initial(cfg, initial.clone())?))
+            }
+            Method::TimeIlc => {
+                let cfg = config.learner_config(&path, Indexing::Time, Some(time_span))?;
+                // In time, the initial path is the spatial one at the first trial's pace.
+                let v0 = time_span.1;
+                let profiles = initial
+                    .iter()
+                    .map(|p| Profile::from_fn(cfg.grid, |t| p.at(t * v0)))
+                    .collect();
+                Controller::Learning(Box::new(Learner::with_initial(cfg, profiles)?))
+            }
+            Method::Impedance => {
+                config.learner_config(&path, Indexing::Space, None)?;
+                Controller::Impedance {
+                    references: initial.iter().map(|p| p.at(0.0)).collect(),
+                }
+            }
+            Method::Rbfnn => {
+                config.learner_config(&path, Indexing::Space, None)?;
+                Controller::Rbfnn(Rbfnn::new(config.rbfnn, axes))
+            }
+            Method::Passive => {
+                config.learner_config(&path, Indexing::Space, None)?;
+                Controller::passive(config.impedance, axes)
+            }
+        };
+        Ok(Prepared {
+            config,
+            method,
+            path,
+            axes,
+            plans,
+            controller,
+        })
+    }
+}
+
+impl Prepared {
+    fn setup<P>(&self, robot: P) -> Result<WorldSetup<P>, SimError> {
+        Ok(WorldSetup {
+            path: self.path.clone(),
+            environment: Environment::new(&self.config.environment, &self.path, self.axes)?,
+            robot,
+            desired_force: self.config.desired_forces(self.axes),
+            dt_s: 1.0 / self.config.rate_hz,
+            min_speed_m_s: self.config.min_speed_m_s,
+            noise_n: self.config.force_noise_n,
+            seed: self.config.seed,
+        })
+    }
+
+    /// The simulated world with the ideal closed loop eq. (10) as the robot.
+    ///
+    /// # Errors
+    /// An invalid environment.
+    pub fn world(&self) -> Result<World, SimError> {
+        let model = self.config.robot_impedance.unwrap_or(self.config.impedance);
+        let robot = match self.method {
+            // eq. (32): m·ẍ + c·ẋ = ke·(x0 − x), no stiffness, damping not scaled by v.
+            Method::Impedance => ClosedLoopRobot::new(
+                Impedance {
+                    stiffness_n_m: 0.0,
+                    ..model
+                },
+                false,
+                self.axes,
+            ),
+            _ => ClosedLoopRobot::new(model, true, self.axes),
+        };
+        Ok(World::new(self.setup(robot)?))
+    }
+
+    /// The simulated world with the two-link arm as the robot.
+    ///
+    /// # Errors
+    /// A 3-D path, a path out of the arm's reach, an invalid environment.
+    pub fn arm_world(&self, spec: ArmSpec) -> Result<World<ArmPlant>, SimError> {
+        let model = self.config.robot_impedance.unwrap_or(self.config.impedance);
+        let plant = ArmPlant::new(spec, model)?;
+        plant.check_reach(&self.path, ARM_REACH_MARGIN_M)?;
+        Ok(World::new(self.setup(plant)?))
+    }
+
+    /// Where the robot starts the next trial.
+    pub fn start_offsets(&self) -> Vec<f64> {
+        self.controller.start_offsets(self.axes)
+    }
+}
+
+/// How far off the nominal path the arm must be able to reach (m).
+const ARM_REACH_MARGIN_M: f64 = 0.15;
+
 /// Plays `config` with `method`.
 ///
 /// # Errors
@@ -489,95 +630,36 @@ pub fn run(
     method: Method,
     options: RunOptions,
 ) -> Result<RunReport, SimError> {
-    let mut config = config.clone();
-    if let Some(n) = options.iterations {
-        config.iterations = n;
-    }
-    if let Some(r) = options.rate_hz {
-        config.rate_hz = r;
-    }
-    if let Some(s) = options.seed {
-        config.seed = s;
-    }
-    config.validate()?;
-    let path = NominalPath::new(&config.path)?;
-    let axes = config.axes(&path)?;
+    let prepared = config.prepare(method, options)?;
+    let world = prepared.world()?;
+    play(prepared, world, options)
+}
+
+/// Plays a prepared scenario in `world`.
+///
+/// # Errors
+/// As [`run`], and a robot fault.
+pub fn play<P: Plant>(
+    prepared: Prepared,
+    mut world: World<P>,
+    options: RunOptions,
+) -> Result<RunReport, SimError> {
+    let Prepared {
+        config,
+        method,
+        path,
+        axes,
+        plans,
+        mut controller,
+    } = prepared;
     let length = path.length();
     let dt = 1.0 / config.rate_hz;
-    let plans: Vec<_> = (1..=config.iterations)
-        .map(|j| config.speed.plan(j, length))
-        .collect();
-    let longest = plans.iter().map(|p| p.duration(length)).fold(0.0, f64::max);
-    let time_span = (1.1 * longest + 1.0, plans[0].mean_speed(length));
-
-    let space_grid = Grid {
-        length,
-        cell: config.grid_cell_m,
-    };
-    space_grid.validate("grid_cell_m")?;
-    let initial = config.initial_profiles(space_grid, axes)?;
-    let mut controller = match method {
-        Method::Silc => {
-            let cfg = config.learner_config(&path, Indexing::Space, None)?;
-            Controller::Learning(Box::new(Learner::with_initial(cfg, initial.clone())?))
-        }
-        Method::TimeIlc => {
-            let cfg = config.learner_config(&path, Indexing::Time, Some(time_span))?;
-            // In time, the initial path is the spatial one at the first trial's pace.
-            let v0 = time_span.1;
-            let profiles = initial
-                .iter()
-                .map(|p| Profile::from_fn(cfg.grid, |t| p.at(t * v0)))
-                .collect();
-            Controller::Learning(Box::new(Learner::with_initial(cfg, profiles)?))
-        }
-        Method::Impedance => {
-            config.learner_config(&path, Indexing::Space, None)?;
-            Controller::Impedance {
-                references: initial.iter().map(|p| p.at(0.0)).collect(),
-            }
-        }
-        Method::Rbfnn => {
-            config.learner_config(&path, Indexing::Space, None)?;
-            Controller::Rbfnn(Rbfnn::new(config.rbfnn, axes))
-        }
-    };
-    let robot_model = config.robot_impedance.unwrap_or(config.impedance);
-    let robot = match method {
-        // eq. (32): m·ẍ + c·ẋ = ke·(x0 − x), no stiffness, damping not scaled by v.
-        Method::Impedance => ClosedLoopRobot::new(
-            Impedance {
-                stiffness_n_m: 0.0,
-                ..robot_model
-            },
-            false,
-            axes,
-        ),
-        _ => ClosedLoopRobot::new(robot_model, true, axes),
-    };
-    let environment = Environment::new(&config.environment, &path, axes)?;
-    let mut world = World::new(WorldSetup {
-        path,
-        environment,
-        robot,
-        desired_force: config.desired_forces(axes),
-        dt_s: dt,
-        min_speed_m_s: config.min_speed_m_s,
-        noise_n: config.force_noise_n,
-        seed: config.seed,
-    });
-
     let mut iterations = Vec::with_capacity(config.iterations);
-    let mut start: Vec<f64> = initial.iter().map(|p| p.at(0.0)).collect();
     for (j, plan) in plans.into_iter().enumerate() {
         let duration_limit = 2.0 * plan.duration(length) + 10.0;
         let mean_speed = plan.mean_speed(length);
-        if let Some(l) = controller.learner() {
-            start = (0..axes).map(|i| l.start_offset(i, 0.0)).collect();
-        } else if let Controller::Impedance { references } = &controller {
-            start.clone_from(references);
-        }
-        world.begin_trial(plan, &start);
+        let start = controller.start_offsets(axes);
+        world.begin_trial(plan, &start)?;
         controller.begin_trial(0.0);
         let mut force_stats = ErrorStats::default();
         let mut path_sq = 0.0;
@@ -614,7 +696,7 @@ pub fn run(
                 }
                 samples.push(rec);
             }
-            world.actuate(&reference[..axes]);
+            world.actuate(&reference[..axes])?;
             ticks += 1;
         }
         controller.end_trial();

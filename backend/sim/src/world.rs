@@ -6,19 +6,101 @@ use rand_chacha::ChaCha8Rng;
 use silc_learner::{NominalPath, Sample, SpatialFunction};
 
 use crate::environment::Environment;
+use crate::error::SimError;
 use crate::robot::ClosedLoopRobot;
 use crate::speed::SpeedPlan;
 
 /// The most normal axes (3-D path).
 const AXES: usize = 2;
 
+/// What a plant is told each control period.
+#[derive(Debug, Clone, Copy)]
+pub struct Command<'a> {
+    /// Planned progress along the path and its rate.
+    pub s_m: f64,
+    pub speed_m_s: f64,
+    /// The reference offset per normal axis.
+    pub references: &'a [f64],
+    /// The force the environment exerts along each normal (N), and `f − fd`.
+    pub force: &'a [f64],
+    pub force_error: &'a [f64],
+    /// The lowest speed the damping is scaled with (eq. 10).
+    pub min_speed_m_s: f64,
+}
+
+/// What a plant's sensors read: progress, speed, offsets and their rates.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Measured {
+    pub s_m: f64,
+    pub speed_m_s: f64,
+    pub position: [f64; AXES],
+    pub velocity: [f64; AXES],
+}
+
+/// A robot the world can move: the ideal closed loop eq. (10)
+/// ([`ClosedLoopRobot`]) or the arm with full dynamics
+/// ([`ArmPlant`](crate::arm::ArmPlant)).
+pub trait Plant {
+    /// Puts the robot at rest at `s = 0` with the reference on `offsets`.
+    ///
+    /// # Errors
+    /// The start pose cannot be reached.
+    fn reset(&mut self, path: &NominalPath, offsets: &[f64]) -> Result<(), SimError>;
+    /// Reads the sensors; `planned` is where the plan has the robot.
+    fn measure(&self, path: &NominalPath, planned_s_m: f64, planned_speed_m_s: f64) -> Measured;
+    /// Integrates one control period.
+    ///
+    /// # Errors
+    /// The robot faulted (a joint limit, a singularity).
+    fn step(
+        &mut self,
+        path: &NominalPath,
+        command: &Command<'_>,
+        dt_s: f64,
+    ) -> Result<(), SimError>;
+}
+
+impl Plant for ClosedLoopRobot {
+    fn reset(&mut self, _path: &NominalPath, offsets: &[f64]) -> Result<(), SimError> {
+        ClosedLoopRobot::reset(self, offsets.iter().copied());
+        Ok(())
+    }
+
+    #[inline]
+    fn measure(&self, _path: &NominalPath, s_m: f64, speed_m_s: f64) -> Measured {
+        let mut m = Measured {
+            s_m,
+            speed_m_s,
+            ..Measured::default()
+        };
+        for i in 0..self.axes() {
+            m.position[i] = self.position(i);
+            m.velocity[i] = self.velocity(i);
+        }
+        m
+    }
+
+    #[inline]
+    fn step(&mut self, _path: &NominalPath, c: &Command<'_>, dt_s: f64) -> Result<(), SimError> {
+        ClosedLoopRobot::step(
+            self,
+            c.references,
+            c.force_error,
+            c.speed_m_s,
+            c.min_speed_m_s,
+            dt_s,
+        );
+        Ok(())
+    }
+}
+
 /// The robot, the environment and the clock, stepped at the control rate:
 /// [`sense`](Self::sense), let a controller decide, [`actuate`](Self::actuate).
 #[derive(Debug, Clone)]
-pub struct World {
+pub struct World<P = ClosedLoopRobot> {
     path: NominalPath,
     environment: Environment,
-    robot: ClosedLoopRobot,
+    robot: P,
     desired_force: Vec<SpatialFunction>,
     axes: usize,
     dt_s: f64,
@@ -28,10 +110,17 @@ pub struct World {
     plan: SpeedPlan,
     /// Time since the trial began (s).
     t_s: f64,
+    /// Planned progress and speed.
+    plan_s_m: f64,
+    plan_speed_m_s: f64,
+    /// Measured progress and speed.
     s_m: f64,
     speed_m_s: f64,
     /// Set once a tick has been taken at the end of the path.
     done: bool,
+    /// The planned trial's end (s): a robot that lags the plan gets a
+    /// second more to arrive.
+    plan_end_s: f64,
     position: [f64; AXES],
     velocity: [f64; AXES],
     force: [f64; AXES],
@@ -42,10 +131,10 @@ pub struct World {
 
 /// What [`World::new`] needs.
 #[derive(Debug, Clone)]
-pub struct WorldSetup {
+pub struct WorldSetup<P = ClosedLoopRobot> {
     pub path: NominalPath,
     pub environment: Environment,
-    pub robot: ClosedLoopRobot,
+    pub robot: P,
     pub desired_force: Vec<SpatialFunction>,
     pub dt_s: f64,
     pub min_speed_m_s: f64,
@@ -54,8 +143,11 @@ pub struct WorldSetup {
     pub seed: u64,
 }
 
-impl World {
-    pub fn new(setup: WorldSetup) -> Self {
+/// How close to the path's end (m) a lagging robot must come to finish.
+const END_TOLERANCE_M: f64 = 1e-3;
+
+impl<P: Plant> World<P> {
+    pub fn new(setup: WorldSetup<P>) -> Self {
         let axes = setup.desired_force.len();
         Self {
             path: setup.path,
@@ -69,9 +161,12 @@ impl World {
             rng: ChaCha8Rng::seed_from_u64(setup.seed),
             plan: SpeedPlan::Constant(0.0),
             t_s: 0.0,
+            plan_s_m: 0.0,
+            plan_speed_m_s: 0.0,
             s_m: 0.0,
             speed_m_s: 0.0,
             done: false,
+            plan_end_s: 0.0,
             position: [0.0; AXES],
             velocity: [0.0; AXES],
             force: [0.0; AXES],
@@ -91,15 +186,26 @@ impl World {
         &self.environment
     }
 
+    /// The robot.
+    pub fn robot(&self) -> &P {
+        &self.robot
+    }
+
     /// Starts a trial at `s = 0`, the robot at rest at `start_offsets`.
-    pub fn begin_trial(&mut self, plan: SpeedPlan, start_offsets: &[f64]) {
+    ///
+    /// # Errors
+    /// The robot cannot reach the start.
+    pub fn begin_trial(&mut self, plan: SpeedPlan, start_offsets: &[f64]) -> Result<(), SimError> {
+        self.plan_end_s = plan.duration(self.path.length());
         self.plan = plan;
         self.t_s = 0.0;
-        self.s_m = 0.0;
+        self.plan_s_m = 0.0;
         self.done = false;
-        self.speed_m_s = self.plan.at(0.0);
-        self.robot.reset(start_offsets.iter().copied());
+        self.plan_speed_m_s = self.plan.at(0.0);
+        self.s_m = 0.0;
+        self.speed_m_s = self.plan_speed_m_s;
         self.environment.reset();
+        self.robot.reset(&self.path, start_offsets)
     }
 
     /// Whether the trial is over: the robot reached the end of the path and
@@ -119,9 +225,14 @@ impl World {
     #[inline]
     pub fn sense(&mut self) {
         let n = self.axes;
+        let m = self
+            .robot
+            .measure(&self.path, self.plan_s_m, self.plan_speed_m_s);
+        self.s_m = m.s_m;
+        self.speed_m_s = m.speed_m_s;
+        self.position = m.position;
+        self.velocity = m.velocity;
         for i in 0..n {
-            self.position[i] = self.robot.position(i);
-            self.velocity[i] = self.robot.velocity(i);
             self.desired[i] = self.desired_force[i].eval(self.s_m);
         }
         self.environment.sense(
@@ -188,23 +299,35 @@ impl World {
 
     /// Sends the references, integrates one control period, moves along the
     /// path.
+    ///
+    /// # Errors
+    /// The robot faulted.
     #[inline]
-    pub fn actuate(&mut self, references: &[f64]) {
+    pub fn actuate(&mut self, references: &[f64]) -> Result<(), SimError> {
+        let n = self.axes;
         self.robot.step(
-            references,
-            &self.force_error[..self.axes],
-            self.speed_m_s,
-            self.min_speed_m_s,
+            &self.path,
+            &Command {
+                s_m: self.plan_s_m,
+                speed_m_s: self.plan_speed_m_s,
+                references,
+                force: &self.force[..n],
+                force_error: &self.force_error[..n],
+                min_speed_m_s: self.min_speed_m_s,
+            },
             self.dt_s,
-        );
+        )?;
         let length = self.path.length();
-        if self.s_m >= length {
+        if self.plan_s_m >= length
+            && (self.s_m >= length - END_TOLERANCE_M || self.t_s > self.plan_end_s + 1.0)
+        {
             self.done = true;
         }
         // Stop exactly at the end, so the last tick is taken at s = L.
-        self.s_m = (self.s_m + self.speed_m_s * self.dt_s).min(length);
+        self.plan_s_m = (self.plan_s_m + self.plan_speed_m_s * self.dt_s).min(length);
         self.t_s += self.dt_s;
-        self.speed_m_s = self.plan.at(self.t_s);
+        self.plan_speed_m_s = self.plan.at(self.t_s);
+        Ok(())
     }
 }
 
