@@ -1,7 +1,9 @@
 //! The command line: one subcommand a module.
 
 mod reproduce;
+mod robot_sim;
 mod simulate;
+mod teach;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +22,11 @@ enum Command {
     /// Run every paper scenario with every method the paper compares; write
     /// CSV files, plots and a summary beside the paper's figures.
     Reproduce(reproduce::Args),
+    /// Run trials on a robot through the adapter interface: the simulated
+    /// robot, the two-link arm, or a real robot over the bridge.
+    Teach(teach::Args),
+    /// The simulated robot or arm as a separate process on the robot bridge.
+    RobotSim(robot_sim::Args),
 }
 
 /// Runs the chosen subcommand.
@@ -30,5 +37,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Reproduce(args) => reproduce::run(args),
+        Command::Teach(args) => teach::run(args),
+        Command::RobotSim(args) => robot_sim::run(args),
     }
 }

@@ -272,6 +272,13 @@ impl Controller {
         }
     }
 
+    /// Ends a trial cut short: a learner forgets what it learned in it.
+    pub fn abort_trial(&mut self) {
+        if let Self::Learning(l) = self {
+            l.discard_trial();
+        }
+    }
+
     /// The learner, for the learning methods.
     pub fn learner(&self) -> Option<&Learner> {
         match self {

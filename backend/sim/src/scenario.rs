@@ -350,7 +350,8 @@ impl ScenarioConfig {
         Ok(axes)
     }
 
-    fn desired_forces(&self, axes: usize) -> Vec<SpatialFunction> {
+    /// `fd(s)` per axis (the missing ones zero).
+    pub fn desired_forces(&self, axes: usize) -> Vec<SpatialFunction> {
         (0..axes)
             .map(|i| self.desired_force_n.get(i).cloned().unwrap_or_default())
             .collect()

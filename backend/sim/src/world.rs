@@ -214,6 +214,22 @@ impl<P: Plant> World<P> {
         self.done
     }
 
+    /// Whether the tick just sensed is the trial's last: the plan is at the
+    /// end of the path and the robot there too (or a second late).
+    pub fn at_end(&self) -> bool {
+        let length = self.path.length();
+        self.plan_s_m >= length
+            && (self.s_m >= length - END_TOLERANCE_M || self.t_s > self.plan_end_s + 1.0)
+    }
+
+    /// Stops the plan: from now the robot is told to stay where it is along
+    /// the path.
+    pub fn hold(&mut self) {
+        self.plan = SpeedPlan::Constant(0.0);
+        self.plan_speed_m_s = 0.0;
+        self.plan_end_s = f64::INFINITY;
+    }
+
     /// Time since the trial began (s).
     pub fn time(&self) -> f64 {
         self.t_s
@@ -317,12 +333,10 @@ impl<P: Plant> World<P> {
             },
             self.dt_s,
         )?;
-        let length = self.path.length();
-        if self.plan_s_m >= length
-            && (self.s_m >= length - END_TOLERANCE_M || self.t_s > self.plan_end_s + 1.0)
-        {
+        if self.at_end() {
             self.done = true;
         }
+        let length = self.path.length();
         // Stop exactly at the end, so the last tick is taken at s = L.
         self.plan_s_m = (self.plan_s_m + self.plan_speed_m_s * self.dt_s).min(length);
         self.t_s += self.dt_s;

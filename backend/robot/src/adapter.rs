@@ -1,0 +1,181 @@
+//! The one interface every robot speaks: describe itself, start a trial,
+//! report its state each tick, take a reference, hold, end the trial.
+
+use serde::{Deserialize, Serialize};
+use silc_learner::PathSpec;
+
+use crate::error::RobotError;
+
+/// The most normal axes (a 3-D path has two).
+pub const MAX_AXES: usize = 2;
+
+/// Who keeps the control clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Clock {
+    /// The trial runner paces the ticks (simulated robots).
+    Runner,
+    /// The robot does: [`Robot::read_state`] waits for its next state.
+    Robot,
+}
+
+/// An axis-aligned box in the robot's base frame (m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Workspace {
+    pub min_m: [f64; 3],
+    pub max_m: [f64; 3],
+}
+
+impl Workspace {
+    /// Whether `p` (2-D points have z = 0) lies inside.
+    pub fn contains(&self, p: &[f64; 3]) -> bool {
+        (0..3).all(|k| p[k] >= self.min_m[k] && p[k] <= self.max_m[k])
+    }
+
+    /// The box around `points` grown by `margin_m` on every side.
+    pub fn around(points: impl IntoIterator<Item = [f64; 3]>, margin_m: f64) -> Self {
+        let mut min = [f64::INFINITY; 3];
+        let mut max = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for k in 0..3 {
+                min[k] = min[k].min(p[k] - margin_m);
+                max[k] = max[k].max(p[k] + margin_m);
+            }
+        }
+        Self {
+            min_m: min,
+            max_m: max,
+        }
+    }
+}
+
+/// What the robot itself can take (its driver or model says so).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotLimits {
+    pub max_force_n: f64,
+    pub max_speed_m_s: f64,
+    pub workspace: Workspace,
+}
+
+/// How a robot describes itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotInfo {
+    pub name: String,
+    /// `sim`, `arm` or `bridge`.
+    pub kind: String,
+    /// Normal axes it reports and takes references for.
+    pub axes: usize,
+    /// Control rate (Hz).
+    pub rate_hz: f64,
+    pub limits: RobotLimits,
+    pub clock: Clock,
+    /// A simulated robot (which may be pushed from the browser).
+    pub simulated: bool,
+}
+
+/// What a trial asks of the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialPlan {
+    /// 1 for the first trial of a session.
+    pub trial: u32,
+    pub path: PathSpec,
+    /// The offset along each normal at `s = 0` (m): the start pose.
+    pub start_offsets: [f64; MAX_AXES],
+    /// The speed along the path (m/s); `None`: the robot's own pace (a
+    /// simulated teacher's speed profile, a person moving it).
+    pub speed_m_s: Option<f64>,
+}
+
+/// The robot's state at one tick, in path coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct State {
+    /// Time since the trial began (s).
+    pub t_s: f64,
+    pub s_m: f64,
+    pub speed_m_s: f64,
+    /// Offset from the nominal path along each normal (m), its rate (m/s),
+    /// the measured force along it (N).
+    pub position_m: [f64; MAX_AXES],
+    pub velocity_m_s: [f64; MAX_AXES],
+    pub force_n: [f64; MAX_AXES],
+    /// The path that would give the desired force, where the robot knows it
+    /// (simulators only; never shown to the learner).
+    pub target_m: Option<[f64; MAX_AXES]>,
+    /// The robot has reached the end of the path: this is the last tick.
+    pub at_end: bool,
+}
+
+impl State {
+    /// Whether every number is finite.
+    pub fn is_finite(&self) -> bool {
+        [self.t_s, self.s_m, self.speed_m_s]
+            .iter()
+            .chain(&self.position_m)
+            .chain(&self.velocity_m_s)
+            .chain(&self.force_n)
+            .chain(self.target_m.iter().flatten())
+            .all(|v| v.is_finite())
+    }
+}
+
+/// Every robot: simulated, the arm, or a real one behind the bridge.
+///
+/// A trial is `start_trial`, then per tick `read_state` and
+/// `send_reference`, until a state says `at_end`; then `end_trial`. `hold`
+/// may come at any time in a trial: the robot stops where it is.
+pub trait Robot: Send {
+    fn info(&self) -> &RobotInfo;
+
+    /// Moves to the start pose and gets ready to go along the path.
+    ///
+    /// # Errors
+    /// A plan the robot cannot follow, a lost link, a fault.
+    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError>;
+
+    /// The state at the next tick.
+    ///
+    /// # Errors
+    /// A lost link, a fault, a limit (behind the safety decorator).
+    fn read_state(&mut self) -> Result<State, RobotError>;
+
+    /// The reference offset per normal axis for this tick (m). A safety
+    /// decorator may clamp it in place: afterwards it holds what was sent.
+    ///
+    /// # Errors
+    /// A lost link, a limit (behind the safety decorator).
+    fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError>;
+
+    /// Stops where it is and stays there.
+    ///
+    /// # Errors
+    /// A lost link.
+    fn hold(&mut self) -> Result<(), RobotError>;
+
+    /// The trial is over (`completed` or not).
+    ///
+    /// # Errors
+    /// A lost link.
+    fn end_trial(&mut self, completed: bool) -> Result<(), RobotError>;
+}
+
+impl<R: Robot + ?Sized> Robot for Box<R> {
+    fn info(&self) -> &RobotInfo {
+        (**self).info()
+    }
+    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
+        (**self).start_trial(plan)
+    }
+    fn read_state(&mut self) -> Result<State, RobotError> {
+        (**self).read_state()
+    }
+    fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
+        (**self).send_reference(reference)
+    }
+    fn hold(&mut self) -> Result<(), RobotError> {
+        (**self).hold()
+    }
+    fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
+        (**self).end_trial(completed)
+    }
+}

@@ -1,0 +1,395 @@
+//! The robot side of the bridge: serves any local [`Robot`] (the simulated
+//! robot or arm in `silc robot-sim`) to a silc server. It keeps the clock,
+//! sends a state each tick, applies the reference that answers it, and
+//! holds when no reference came for the server's hold time (20 ms).
+
+use std::net::{TcpStream, ToSocketAddrs};
+use std::time::{Duration, Instant};
+
+use silc_learner::PathSpec;
+
+use crate::adapter::{MAX_AXES, Robot, State, TrialPlan};
+use crate::error::RobotError;
+use crate::protocol::{
+    Frame, FrameReader, Hello, ReadError, StateFrame, TrialStart, Welcome, error_code,
+    reference_flags, state_flags, write_frame,
+};
+
+/// How the driver runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriverOptions {
+    /// Tick at the robot's rate in real time (`true`), or as soon as each
+    /// reference arrives (lockstep, for tests of simulated robots).
+    pub real_time: bool,
+    /// Stop after this many trials (`None`: until the server goes away).
+    pub max_trials: Option<u32>,
+    /// Keep trying to connect for this long.
+    pub connect_timeout: Duration,
+}
+
+impl Default for DriverOptions {
+    fn default() -> Self {
+        Self {
+            real_time: true,
+            max_trials: None,
+            connect_timeout: Duration::from_secs(10),
+        }
+    }
+}
+
+/// What the driver saw.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DriverReport {
+    pub trials: u32,
+    pub ticks: u64,
+    /// Round trip per answered tick, state sent to reference received (µs).
+    pub round_trip_us: Vec<u32>,
+    /// Ticks whose reference had not arrived by the next tick.
+    pub missed: u64,
+    /// Times the watchdog made the robot hold.
+    pub holds: u64,
+}
+
+impl DriverReport {
+    /// The `q`-quantile of the round trips (µs).
+    pub fn round_trip_quantile(&self, q: f64) -> Option<u32> {
+        if self.round_trip_us.is_empty() {
+            return None;
+        }
+        let mut v = self.round_trip_us.clone();
+        v.sort_unstable();
+        let i = ((v.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+        Some(v[i])
+    }
+}
+
+/// Why the driver stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    #[error("cannot connect: {0}")]
+    Connect(String),
+    #[error("link lost: {0}")]
+    LinkLost(String),
+    #[error("protocol error: {0}")]
+    Protocol(String),
+    #[error("server error {code}: {message}")]
+    Server { code: u16, message: String },
+}
+
+struct Link {
+    stream: TcpStream,
+    reader: FrameReader,
+    scratch: Vec<u8>,
+}
+
+impl Link {
+    fn send(&mut self, frame: &Frame) -> Result<(), DriverError> {
+        write_frame(&mut self.stream, frame, &mut self.scratch)
+            .map_err(|e| DriverError::LinkLost(e.to_string()))
+    }
+
+    fn receive(&mut self, deadline: Instant) -> Result<Option<Frame>, DriverError> {
+        match self.reader.read(&mut self.stream, deadline) {
+            Ok(Some(Frame::Error { code, message })) => Err(DriverError::Server { code, message }),
+            Ok(f) => Ok(f),
+            Err(ReadError::Protocol(e)) => {
+                let _ = self.send(&Frame::Error {
+                    code: e.code(),
+                    message: e.to_string(),
+                });
+                let _ = self.stream.shutdown(std::net::Shutdown::Both);
+                Err(DriverError::Protocol(e.to_string()))
+            }
+            Err(e) => Err(DriverError::LinkLost(e.to_string())),
+        }
+    }
+}
+
+/// Connects to the server at `addr` and serves `robot` until the server
+/// goes away or `max_trials` are done. Whatever ends it, the robot is left
+/// holding.
+///
+/// # Errors
+/// The server cannot be reached, the link broke, or the server broke the
+/// protocol.
+pub fn drive<R: Robot>(
+    robot: &mut R,
+    addr: impl ToSocketAddrs + Clone,
+    options: DriverOptions,
+) -> Result<DriverReport, DriverError> {
+    let mut report = DriverReport::default();
+    let result = serve(robot, addr, options, &mut report);
+    if result.is_err() {
+        let _ = robot.hold();
+    }
+    result.map(|()| report)
+}
+
+fn connect(addr: impl ToSocketAddrs + Clone, timeout: Duration) -> Result<TcpStream, DriverError> {
+    let until = Instant::now() + timeout;
+    loop {
+        match TcpStream::connect(addr.clone()) {
+            Ok(s) => return Ok(s),
+            Err(e) if Instant::now() >= until => return Err(DriverError::Connect(e.to_string())),
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    }
+}
+
+fn serve<R: Robot>(
+    robot: &mut R,
+    addr: impl ToSocketAddrs + Clone,
+    options: DriverOptions,
+    report: &mut DriverReport,
+) -> Result<(), DriverError> {
+    let stream = connect(addr, options.connect_timeout)?;
+    stream
+        .set_nodelay(true)
+        .map_err(|e| DriverError::Connect(e.to_string()))?;
+    let mut link = Link {
+        stream,
+        reader: FrameReader::default(),
+        scratch: Vec::with_capacity(256),
+    };
+    let info = robot.info().clone();
+    let w = info.limits.workspace;
+    link.send(&Frame::Hello(Hello {
+        axes: info.axes as u8,
+        dims: info.axes as u8 + 1,
+        rate_hz: info.rate_hz,
+        max_force_n: info.limits.max_force_n,
+        max_speed_m_s: info.limits.max_speed_m_s,
+        workspace_min_m: w.min_m,
+        workspace_max_m: w.max_m,
+        name: info.name.clone(),
+    }))?;
+    let welcome = match link.receive(Instant::now() + Duration::from_secs(5))? {
+        Some(Frame::Welcome(w)) => w,
+        other => {
+            return Err(DriverError::Protocol(format!(
+                "expected welcome, got {other:?}"
+            )));
+        }
+    };
+    let heartbeat = Duration::from_micros(u64::from(welcome.heartbeat_us.max(1000)));
+    let mut beat = 0u32;
+    loop {
+        if options.max_trials.is_some_and(|m| report.trials >= m) {
+            return Ok(());
+        }
+        match link.receive(Instant::now() + heartbeat) {
+            Ok(None) => {
+                beat = beat.wrapping_add(1);
+                link.send(&Frame::Heartbeat { seq: beat })?;
+            }
+            Ok(Some(Frame::TrialStart(start))) => {
+                let plan = plan_of(&start);
+                if let Err(e) = robot.start_trial(&plan) {
+                    link.send(&Frame::Error {
+                        code: error_code::REFUSED,
+                        message: e.to_string(),
+                    })?;
+                    continue;
+                }
+                link.send(&Frame::Ready { trial: start.trial })?;
+                run_trial(robot, &mut link, &welcome, options, report)?;
+                report.trials += 1;
+            }
+            Ok(Some(Frame::Heartbeat { .. } | Frame::TrialEnd { .. })) => {}
+            Ok(Some(other)) => {
+                return Err(DriverError::Protocol(format!(
+                    "unexpected frame kind {} outside a trial",
+                    other.kind()
+                )));
+            }
+            // The server closing between trials is the normal end.
+            Err(DriverError::LinkLost(_)) if report.trials > 0 => return Ok(()),
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+fn plan_of(start: &TrialStart) -> TrialPlan {
+    TrialPlan {
+        trial: start.trial,
+        path: PathSpec {
+            points: start
+                .points
+                .iter()
+                .map(|p| p[..start.dims as usize].to_vec())
+                .collect(),
+        },
+        start_offsets: start.start_offsets_m,
+        speed_m_s: (start.speed_m_s > 0.0).then_some(start.speed_m_s),
+    }
+}
+
+fn state_frame(seq: u32, s: &State, holding: bool) -> StateFrame {
+    let mut flags = 0;
+    if s.at_end {
+        flags |= state_flags::END;
+    }
+    if holding {
+        flags |= state_flags::HOLDING;
+    }
+    if s.target_m.is_some() {
+        flags |= state_flags::TARGET;
+    }
+    StateFrame {
+        seq,
+        flags,
+        t_s: s.t_s,
+        s_m: s.s_m,
+        speed_m_s: s.speed_m_s,
+        position_m: s.position_m,
+        velocity_m_s: s.velocity_m_s,
+        force_n: s.force_n,
+        target_m: s.target_m.unwrap_or([0.0; MAX_AXES]),
+    }
+}
+
+fn run_trial<R: Robot>(
+    robot: &mut R,
+    link: &mut Link,
+    welcome: &Welcome,
+    options: DriverOptions,
+    report: &mut DriverReport,
+) -> Result<(), DriverError> {
+    let axes = robot.info().axes;
+    let period = Duration::from_secs_f64(1.0 / robot.info().rate_hz);
+    let hold_after = Duration::from_micros(u64::from(welcome.hold_after_us));
+    // The watchdog counts ticks without a reference, so a robot that itself
+    // ran late does not blame the server for it.
+    let hold_ticks = (hold_after.as_secs_f64() / period.as_secs_f64())
+        .ceil()
+        .max(1.0) as u32;
+    let mut unanswered = 0u32;
+    let mut next_tick = Instant::now();
+    let mut reference = [0.0; MAX_AXES];
+    let mut holding = false;
+    let mut seq = 0u32;
+    let mut ended = false;
+    let fault = |e: RobotError| DriverError::Protocol(format!("the robot failed: {e}"));
+    loop {
+        if options.real_time && Instant::now() > next_tick + period {
+            // Woken late: start the schedule again from now.
+            next_tick = Instant::now();
+        }
+        let state = match robot.read_state() {
+            Ok(s) => s,
+            Err(e) => {
+                let _ = robot.hold();
+                link.send(&Frame::Error {
+                    code: error_code::FAULT,
+                    message: e.to_string(),
+                })?;
+                return Err(fault(e));
+            }
+        };
+        seq += 1;
+        link.send(&Frame::State(state_frame(seq, &state, holding)))?;
+        let sent = Instant::now();
+        report.ticks += 1;
+        // Wait for the answer until the next tick (real time) or the hold
+        // time (lockstep).
+        let deadline = if options.real_time {
+            next_tick + period
+        } else {
+            sent + hold_after
+        };
+        let mut answered = false;
+        while !answered {
+            match link.receive(deadline)? {
+                Some(Frame::Reference(r)) if r.seq == seq => {
+                    report
+                        .round_trip_us
+                        .push(u32::try_from(sent.elapsed().as_micros()).unwrap_or(u32::MAX));
+                    answered = true;
+                    if r.flags & reference_flags::HOLD != 0 {
+                        holding = true;
+                        robot.hold().map_err(fault)?;
+                    } else if !holding {
+                        reference[..axes].copy_from_slice(&r.offsets_m[..axes]);
+                    }
+                }
+                Some(Frame::Reference(r)) if r.seq < seq => {} // late: superseded
+                Some(Frame::Reference(r)) => {
+                    return Err(DriverError::Protocol(format!(
+                        "reference for state {} before state {} was sent",
+                        r.seq, r.seq
+                    )));
+                }
+                Some(Frame::TrialEnd { .. }) => {
+                    ended = true;
+                    break;
+                }
+                Some(Frame::Heartbeat { .. }) => {}
+                Some(other) => {
+                    return Err(DriverError::Protocol(format!(
+                        "unexpected frame kind {} during a trial",
+                        other.kind()
+                    )));
+                }
+                None => break,
+            }
+        }
+        if ended {
+            let _ = robot.hold();
+            robot.end_trial(false).map_err(fault)?;
+            return Ok(());
+        }
+        if answered {
+            unanswered = 0;
+        } else {
+            report.missed += 1;
+            unanswered += 1;
+        }
+        if !holding && unanswered >= hold_ticks {
+            holding = true;
+            report.holds += 1;
+            tracing::warn!("no reference for {unanswered} ticks ({hold_after:?}): holding");
+            robot.hold().map_err(fault)?;
+        }
+        // The physics goes on, with the last reference.
+        let mut command = reference;
+        robot.send_reference(&mut command[..axes]).map_err(fault)?;
+        if state.at_end && answered {
+            // Wait for the server to close the trial.
+            let until = Instant::now() + Duration::from_secs(1);
+            loop {
+                match link.receive(until)? {
+                    Some(Frame::TrialEnd { completed, .. }) => {
+                        robot.end_trial(completed).map_err(fault)?;
+                        return Ok(());
+                    }
+                    Some(Frame::Heartbeat { .. } | Frame::Reference(_)) => {}
+                    Some(other) => {
+                        return Err(DriverError::Protocol(format!(
+                            "unexpected frame kind {} after the last state",
+                            other.kind()
+                        )));
+                    }
+                    None => {
+                        robot.end_trial(false).map_err(fault)?;
+                        return Ok(());
+                    }
+                }
+            }
+        }
+        if options.real_time {
+            next_tick += period;
+            let now = Instant::now();
+            if next_tick > now {
+                let wait = next_tick - now;
+                if let Some(sleep) = wait.checked_sub(Duration::from_micros(150)) {
+                    std::thread::sleep(sleep);
+                }
+                while Instant::now() < next_tick {
+                    std::hint::spin_loop();
+                }
+            } else {
+                next_tick = now;
+            }
+        }
+    }
+}

@@ -1,0 +1,199 @@
+//! The simulated robots as adapters: the ideal closed loop eq. (10) and the
+//! two-link arm, each with the scenario's surface or simulated teacher.
+
+use silc_learner::{NominalPath, PathSpec};
+use silc_sim::{ArmPlant, ArmSpec, Plant, Prepared, SpeedPlan, SpeedProfile, World};
+
+use crate::adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
+use crate::error::RobotError;
+
+/// A simulated robot in a simulated world.
+#[derive(Debug)]
+pub struct SimRobot<P = silc_sim::robot::ClosedLoopRobot> {
+    info: RobotInfo,
+    world: World<P>,
+    speed: SpeedProfile,
+    path: PathSpec,
+    length_m: f64,
+    axes: usize,
+    in_trial: bool,
+    reference: [f64; MAX_AXES],
+}
+
+impl SimRobot {
+    /// The ideal closed loop of the scenario (the method's robot model).
+    ///
+    /// # Errors
+    /// An invalid environment.
+    pub fn new(prepared: &Prepared, name: impl Into<String>) -> Result<Self, RobotError> {
+        let world = prepared.world()?;
+        // The ideal closed loop is not a machine: its limits only catch
+        // numbers running away.
+        let limits = RobotLimits {
+            max_force_n: 1e6,
+            max_speed_m_s: 1e6,
+            workspace: Workspace::around(path_points(&prepared.path), 10.0),
+        };
+        Ok(Self::with_world(
+            prepared,
+            world,
+            name.into(),
+            "sim",
+            limits,
+        ))
+    }
+}
+
+impl SimRobot<ArmPlant> {
+    /// The two-link arm driven by controller eq. (8).
+    ///
+    /// # Errors
+    /// A path the arm cannot follow, an invalid environment.
+    pub fn arm(
+        prepared: &Prepared,
+        spec: ArmSpec,
+        name: impl Into<String>,
+    ) -> Result<Self, RobotError> {
+        let reach = spec.link_lengths_m[0] + spec.link_lengths_m[1];
+        let base = spec.base_m;
+        let world = prepared.arm_world(spec)?;
+        let limits = RobotLimits {
+            max_force_n: 50.0,
+            max_speed_m_s: 1.0,
+            workspace: Workspace {
+                min_m: [base[0] - reach, base[1] - reach, 0.0],
+                max_m: [base[0] + reach, base[1] + reach, 0.0],
+            },
+        };
+        Ok(Self::with_world(
+            prepared,
+            world,
+            name.into(),
+            "arm",
+            limits,
+        ))
+    }
+
+    /// The arm's joint angles and rates.
+    pub fn joints(&self) -> Option<(nalgebra::Vector2<f64>, nalgebra::Vector2<f64>)> {
+        self.world.robot().arm().map(silc_sim::Arm::joints)
+    }
+}
+
+fn path_points(path: &NominalPath) -> impl Iterator<Item = [f64; 3]> + '_ {
+    path.points().iter().map(|p| [p.x, p.y, p.z])
+}
+
+impl<P: Plant> SimRobot<P> {
+    fn with_world(
+        prepared: &Prepared,
+        world: World<P>,
+        name: String,
+        kind: &str,
+        limits: RobotLimits,
+    ) -> Self {
+        Self {
+            info: RobotInfo {
+                name,
+                kind: kind.into(),
+                axes: prepared.axes,
+                rate_hz: prepared.config.rate_hz,
+                limits,
+                clock: Clock::Runner,
+                simulated: true,
+            },
+            world,
+            speed: prepared.config.speed.clone(),
+            path: prepared.config.path.clone(),
+            length_m: prepared.path.length(),
+            axes: prepared.axes,
+            in_trial: false,
+            reference: [0.0; MAX_AXES],
+        }
+    }
+
+    /// The simulated world.
+    pub fn world(&self) -> &World<P> {
+        &self.world
+    }
+}
+
+impl<P: Plant + Send> Robot for SimRobot<P> {
+    fn info(&self) -> &RobotInfo {
+        &self.info
+    }
+
+    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
+        if plan.path != self.path {
+            return Err(RobotError::invalid(
+                "path",
+                "the simulated world is built around its scenario's path; this plan has another",
+            ));
+        }
+        if plan.trial == 0 {
+            return Err(RobotError::invalid("trial", "trials are numbered from 1"));
+        }
+        let speed = match plan.speed_m_s {
+            Some(v) if v.is_finite() && v > 0.0 => SpeedPlan::Constant(v),
+            Some(v) => {
+                return Err(RobotError::invalid(
+                    "speed_m_s",
+                    format!("must be finite and > 0, got {v}"),
+                ));
+            }
+            None => self.speed.plan(plan.trial as usize, self.length_m),
+        };
+        self.world
+            .begin_trial(speed, &plan.start_offsets[..self.axes])?;
+        self.reference = plan.start_offsets;
+        self.in_trial = true;
+        Ok(())
+    }
+
+    fn read_state(&mut self) -> Result<State, RobotError> {
+        if !self.in_trial {
+            return Err(RobotError::invalid("trial", "no trial is running"));
+        }
+        self.world.sense();
+        let sample = self.world.sample();
+        let mut state = State {
+            t_s: sample.t_s,
+            s_m: sample.s_m,
+            speed_m_s: sample.speed_m_s,
+            at_end: self.world.at_end(),
+            ..State::default()
+        };
+        let n = self.axes;
+        state.position_m[..n].copy_from_slice(sample.position_m);
+        state.velocity_m_s[..n].copy_from_slice(sample.velocity_m_s);
+        state.force_n[..n].copy_from_slice(sample.force_n);
+        let mut target = [0.0; MAX_AXES];
+        for (i, t) in target.iter_mut().enumerate().take(n) {
+            *t = self.world.target(i);
+        }
+        state.target_m = Some(target);
+        Ok(state)
+    }
+
+    fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
+        if reference.len() != self.axes {
+            return Err(RobotError::invalid(
+                "reference",
+                format!("expected {} axes, got {}", self.axes, reference.len()),
+            ));
+        }
+        self.reference[..self.axes].copy_from_slice(reference);
+        self.world.actuate(reference)?;
+        Ok(())
+    }
+
+    fn hold(&mut self) -> Result<(), RobotError> {
+        self.world.hold();
+        Ok(())
+    }
+
+    fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
+        self.in_trial = false;
+        Ok(())
+    }
+}

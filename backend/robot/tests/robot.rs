@@ -1,0 +1,636 @@
+//! The adapter interface, the bridge (server and robot side, in one
+//! process over loopback), the watchdogs and the safety limits.
+
+use std::io::Write;
+use std::net::TcpStream;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use silc_learner::Grid;
+use silc_robot::protocol::{
+    Frame, FrameReader, Hello, ReferenceFrame, StateFrame, error_code, state_flags, write_frame,
+};
+use silc_robot::{
+    AbortReason, BridgeConfig, BridgeListener, DriverOptions, Event, Guarded, LimitKind, Outputs,
+    Pace, Robot, Runner, SafetyConfig, SimRobot, TrialPlan, TrialReport, TrialSpec, TrialStatus,
+    drive,
+};
+use silc_sim::{Method, Prepared, RunOptions, built_in};
+
+fn prepare(name: &str, rate_hz: f64, iterations: usize) -> Prepared {
+    built_in(name)
+        .unwrap()
+        .prepare(
+            Method::Silc,
+            RunOptions {
+                iterations: Some(iterations),
+                rate_hz: Some(rate_hz),
+                ..RunOptions::default()
+            },
+        )
+        .unwrap()
+}
+
+fn spec(p: &Prepared, j: usize, start: &[f64]) -> TrialSpec {
+    let mut start_offsets = [0.0; 2];
+    start_offsets[..start.len()].copy_from_slice(start);
+    let length = p.path.length();
+    TrialSpec {
+        plan: TrialPlan {
+            trial: j as u32,
+            path: p.config.path.clone(),
+            start_offsets,
+            speed_m_s: None,
+        },
+        desired_force: p.config.desired_forces(p.axes),
+        grid: Grid {
+            length,
+            cell: p.config.grid_cell_m,
+        },
+        max_duration_s: 2.0 * p.plans[j - 1].duration(length) + 10.0,
+    }
+}
+
+/// Plays every trial of `p` on `robot`; returns the reports and, per trial,
+/// the samples storage received.
+fn play<R: Robot>(robot: R, p: &Prepared) -> (Vec<TrialReport>, Vec<u64>) {
+    let (tx, rx) = mpsc::sync_channel(100_000);
+    let out = Outputs {
+        storage: tx,
+        live: None,
+    };
+    let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
+    let mut reports = Vec::new();
+    for j in 1..=p.plans.len() {
+        let start = runner.controller().start_offsets(p.axes);
+        let r = runner.run_trial(&spec(p, j, &start), &out);
+        let done = r.status != TrialStatus::Completed;
+        reports.push(r);
+        if done {
+            break;
+        }
+    }
+    drop(out);
+    let mut kept = vec![0u64; reports.len()];
+    for e in rx.try_iter() {
+        if let Event::Samples { trial, samples } = e {
+            kept[trial as usize - 1] += samples.len() as u64;
+        }
+    }
+    (reports, kept)
+}
+
+const SILC_SCENARIOS: [&str; 8] = [
+    "surface-fd0",
+    "surface-fd1",
+    "surface-fd-ramp",
+    "speed-up",
+    "speed-down",
+    "impedance-ke5",
+    "teach-one-obstacle",
+    "teach-two-obstacles",
+];
+
+#[test]
+fn adapter_interface_gives_the_simulators_results() {
+    for name in SILC_SCENARIOS {
+        let p = prepare(name, 200.0, 3);
+        let direct = silc_sim::play(p.clone(), p.world().unwrap(), RunOptions::default()).unwrap();
+        let robot = Guarded::new(
+            SimRobot::new(&p, "sim").unwrap(),
+            SafetyConfig::simulation(),
+        )
+        .unwrap();
+        let (reports, kept) = play(robot, &p);
+        assert_eq!(
+            reports.len(),
+            direct.iterations.len(),
+            "{name}: {:?}",
+            reports.last().map(|r| &r.status)
+        );
+        for (r, d) in reports.iter().zip(&direct.iterations) {
+            assert_eq!(r.status, TrialStatus::Completed, "{name}");
+            // Tolerance: the same arithmetic in the same order, so equal
+            // to rounding.
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+            assert!(
+                close(r.mean_abs_force_error_n, d.mean_abs_force_error_n),
+                "{name} trial {}: {} vs {}",
+                r.trial,
+                r.mean_abs_force_error_n,
+                d.mean_abs_force_error_n
+            );
+            assert!(close(r.max_abs_force_error_n, d.max_abs_force_error_n));
+            assert!(close(r.rms_path_error_m.unwrap(), d.rms_path_error_m));
+        }
+        for (r, k) in reports.iter().zip(kept) {
+            assert_eq!(r.samples, k, "{name}: storage lost samples");
+        }
+    }
+}
+
+/// Serves `p`'s simulated robot over the bridge in a thread (lockstep) and
+/// plays the trials on the server side.
+fn play_over_bridge(p: &Prepared) -> (Vec<TrialReport>, silc_robot::DriverReport) {
+    let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let p2 = p.clone();
+    let trials = p.plans.len() as u32;
+    let driver = std::thread::spawn(move || {
+        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
+        drive(
+            &mut robot,
+            addr,
+            DriverOptions {
+                real_time: false,
+                max_trials: Some(trials),
+                ..DriverOptions::default()
+            },
+        )
+        .unwrap()
+    });
+    let robot = listener.accept().unwrap();
+    assert_eq!(robot.info().name, "robot-sim");
+    let guarded = Guarded::new(robot, SafetyConfig::simulation()).unwrap();
+    let (reports, _) = play(guarded, p);
+    let report = driver.join().unwrap();
+    (reports, report)
+}
+
+#[test]
+fn bridge_gives_the_simulators_results() {
+    for name in ["surface-fd1", "speed-down", "teach-two-obstacles"] {
+        let p = prepare(name, 200.0, 3);
+        let direct = silc_sim::play(p.clone(), p.world().unwrap(), RunOptions::default()).unwrap();
+        let (reports, driver) = play_over_bridge(&p);
+        assert_eq!(driver.trials, 3, "{name}");
+        assert_eq!(driver.holds, 0, "{name}");
+        for (r, d) in reports.iter().zip(&direct.iterations) {
+            assert_eq!(r.status, TrialStatus::Completed, "{name}: {:?}", r.status);
+            // Floats cross the wire as their bytes: equal to rounding.
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+            assert!(
+                close(r.mean_abs_force_error_n, d.mean_abs_force_error_n),
+                "{name} trial {}: {} vs {}",
+                r.trial,
+                r.mean_abs_force_error_n,
+                d.mean_abs_force_error_n
+            );
+            assert!(
+                close(r.rms_path_error_m.unwrap(), d.rms_path_error_m),
+                "{name}"
+            );
+        }
+    }
+}
+
+/// A fake driver: handshake, then the test scripts the frames.
+struct FakeDriver {
+    stream: TcpStream,
+    reader: FrameReader,
+    scratch: Vec<u8>,
+}
+
+impl FakeDriver {
+    fn connect(addr: std::net::SocketAddr) -> Self {
+        let stream = TcpStream::connect(addr).unwrap();
+        stream.set_nodelay(true).unwrap();
+        let mut d = Self {
+            stream,
+            reader: FrameReader::default(),
+            scratch: Vec::new(),
+        };
+        d.send(&Frame::Hello(Hello {
+            axes: 1,
+            dims: 2,
+            rate_hz: 1000.0,
+            max_force_n: 40.0,
+            max_speed_m_s: 0.5,
+            workspace_min_m: [-2.0, -2.0, 0.0],
+            workspace_max_m: [2.0, 2.0, 0.0],
+            name: "fake".into(),
+        }));
+        assert!(matches!(d.recv(), Some(Frame::Welcome(_))));
+        d
+    }
+
+    fn send(&mut self, f: &Frame) {
+        write_frame(&mut self.stream, f, &mut self.scratch).unwrap();
+    }
+
+    fn recv(&mut self) -> Option<Frame> {
+        self.reader
+            .read(&mut self.stream, Instant::now() + Duration::from_secs(5))
+            .ok()
+            .flatten()
+    }
+
+    /// Answers the trial start with ready.
+    fn accept_trial(&mut self) {
+        match self.recv() {
+            Some(Frame::TrialStart(t)) => self.send(&Frame::Ready { trial: t.trial }),
+            other => panic!("expected a trial start, got {other:?}"),
+        }
+    }
+
+    fn state(&mut self, seq: u32, force: f64) {
+        self.send(&Frame::State(StateFrame {
+            seq,
+            flags: 0,
+            t_s: f64::from(seq) * 1e-3,
+            s_m: f64::from(seq) * 1e-4,
+            speed_m_s: 0.1,
+            force_n: [force, 0.0],
+            ..StateFrame::default()
+        }));
+    }
+}
+
+/// A server for one trial with `fake` scripted in a thread.
+fn server_trial(
+    script: impl FnOnce(FakeDriver) + Send + 'static,
+    safety: SafetyConfig,
+) -> (TrialReport, u64, Duration) {
+    let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let fake = std::thread::spawn(move || script(FakeDriver::connect(addr)));
+    let robot = listener.accept().unwrap();
+    let p = prepare("teach-one-obstacle", 1000.0, 1);
+    let guarded = Guarded::new(robot, safety).unwrap();
+    let started = Instant::now();
+    let (mut reports, kept) = play(guarded, &p);
+    let took = started.elapsed();
+    fake.join().unwrap();
+    (reports.remove(0), kept[0], took)
+}
+
+fn answer(d: &mut FakeDriver) -> ReferenceFrame {
+    loop {
+        match d.recv() {
+            Some(Frame::Reference(r)) => return r,
+            Some(Frame::Heartbeat { .. }) => {}
+            other => panic!("expected a reference, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn silent_robot_ends_the_trial_as_link_lost_keeping_its_samples() {
+    let (report, kept, _) = server_trial(
+        |mut d| {
+            d.accept_trial();
+            for seq in 1..=50 {
+                d.state(seq, 0.0);
+                answer(&mut d);
+            }
+            let silent_from = Instant::now();
+            // Silence: the server must give up after its 100 ms.
+            match d.recv() {
+                Some(Frame::Error { code, .. }) => assert_eq!(code, error_code::WATCHDOG),
+                other => panic!("expected the watchdog's error, got {other:?}"),
+            }
+            let waited = silent_from.elapsed();
+            assert!(
+                waited >= Duration::from_millis(100),
+                "gave up after {waited:?}"
+            );
+            assert!(waited < Duration::from_secs(2), "took {waited:?}");
+        },
+        SafetyConfig::collaborative(),
+    );
+    assert_eq!(report.samples, 50);
+    assert_eq!(kept, 50);
+    match report.status {
+        TrialStatus::Aborted {
+            reason: AbortReason::LinkLost { message },
+        } => assert!(message.contains("no state for 100 ms"), "{message}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn closed_link_ends_the_trial_as_link_lost_at_once() {
+    let (report, kept, took) = server_trial(
+        |mut d| {
+            d.accept_trial();
+            for seq in 1..=30 {
+                d.state(seq, 0.0);
+                answer(&mut d);
+            }
+            // The process dies: the socket closes.
+            drop(d);
+        },
+        SafetyConfig::collaborative(),
+    );
+    assert_eq!((report.samples, kept), (30, 30));
+    assert!(matches!(
+        report.status,
+        TrialStatus::Aborted {
+            reason: AbortReason::LinkLost { .. }
+        }
+    ));
+    assert!(took < Duration::from_secs(2), "{took:?}");
+}
+
+/// A frame that breaks the protocol closes the link; nothing of it reaches
+/// the learner (the samples before it are kept).
+#[test]
+fn bad_frames_close_the_link_and_reach_nothing() {
+    type Bad = fn(&mut FakeDriver);
+    let cases: [(&str, Bad); 5] = [
+        ("non-finite", |d| {
+            let mut buf = Vec::new();
+            Frame::State(StateFrame {
+                seq: 11,
+                ..StateFrame::default()
+            })
+            .encode(&mut buf);
+            let at = 8 + 8 + 8 * 7;
+            buf[at..at + 8].copy_from_slice(&f64::INFINITY.to_le_bytes());
+            d.stream.write_all(&buf).unwrap();
+        }),
+        ("out of order", |d| d.state(5, 0.0)),
+        ("oversized", |d| {
+            let mut h = b"SB\x01\x05".to_vec();
+            h.extend_from_slice(&(1u32 << 30).to_le_bytes());
+            d.stream.write_all(&h).unwrap();
+        }),
+        ("garbage", |d| {
+            d.stream.write_all(b"{\"state\": 1}\n").unwrap()
+        }),
+        ("wrong size", |d| {
+            let mut buf = Vec::new();
+            Frame::Heartbeat { seq: 1 }.encode(&mut buf);
+            buf[3] = 5; // a state kind with a heartbeat's payload
+            d.stream.write_all(&buf).unwrap();
+        }),
+    ];
+    for (name, bad) in cases {
+        let (report, kept, _) = server_trial(
+            move |mut d| {
+                d.accept_trial();
+                for seq in 1..=10 {
+                    d.state(seq, 0.0);
+                    answer(&mut d);
+                }
+                bad(&mut d);
+                // The server says why and closes.
+                match d.recv() {
+                    Some(Frame::Error { .. }) | None => {}
+                    other => panic!("{name}: expected the link closed, got {other:?}"),
+                }
+            },
+            SafetyConfig::collaborative(),
+        );
+        assert_eq!((report.samples, kept), (10, 10), "{name}");
+        assert!(
+            matches!(
+                report.status,
+                TrialStatus::Aborted {
+                    reason: AbortReason::Protocol { .. }
+                }
+            ),
+            "{name}: {:?}",
+            report.status
+        );
+    }
+}
+
+#[test]
+fn force_limit_aborts_holds_and_says_where() {
+    let (report, _, _) = server_trial(
+        |mut d| {
+            d.accept_trial();
+            for seq in 1..=20 {
+                d.state(seq, if seq < 20 { 1.0 } else { 55.0 });
+                if seq < 20 {
+                    answer(&mut d);
+                }
+            }
+            // The server holds the robot.
+            let r = answer(&mut d);
+            assert_eq!(r.flags & silc_robot::protocol::reference_flags::HOLD, 1);
+        },
+        SafetyConfig::collaborative(),
+    );
+    match report.status {
+        TrialStatus::Aborted {
+            reason: AbortReason::Limit(v),
+        } => {
+            assert_eq!(v.limit, LimitKind::Force);
+            assert_eq!((v.value, v.bound), (55.0, 40.0));
+            assert!((v.s_m - 20.0 * 1e-4).abs() < 1e-12 && (v.t_s - 0.02).abs() < 1e-12);
+            assert!(
+                v.to_string()
+                    .contains("force limit exceeded: 55.0000 N > 40.0000 N")
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The robot side: when the server stops answering, the robot holds after
+/// its watchdog's 20 ticks (20 ms at 1 kHz) and says so in its states.
+#[test]
+fn robot_holds_when_references_stop() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let p = prepare("teach-one-obstacle", 1000.0, 1);
+    let p2 = p.clone();
+    let driver = std::thread::spawn(move || {
+        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
+        drive(&mut robot, addr, DriverOptions::default())
+    });
+    let (mut stream, _) = listener.accept().unwrap();
+    stream.set_nodelay(true).unwrap();
+    let mut reader = FrameReader::default();
+    let mut scratch = Vec::new();
+    let far = || Instant::now() + Duration::from_secs(5);
+    assert!(matches!(
+        reader.read(&mut stream, far()).unwrap(),
+        Some(Frame::Hello(_))
+    ));
+    let welcome = silc_robot::protocol::Welcome {
+        hold_after_us: 20_000,
+        link_timeout_us: 100_000,
+        heartbeat_us: 50_000,
+    };
+    write_frame(&mut stream, &Frame::Welcome(welcome), &mut scratch).unwrap();
+    let start = silc_robot::protocol::TrialStart {
+        trial: 1,
+        axes: 1,
+        dims: 2,
+        speed_m_s: 0.0,
+        start_offsets_m: [0.0; 2],
+        points: p
+            .config
+            .path
+            .points
+            .iter()
+            .map(|q| [q[0], q[1], 0.0])
+            .collect(),
+    };
+    write_frame(&mut stream, &Frame::TrialStart(start), &mut scratch).unwrap();
+    let mut last_answered_t = None;
+    let mut held_at = None;
+    let mut held_s = None;
+    let mut speed_after_hold = Vec::new();
+    while let Ok(Some(frame)) = reader.read(&mut stream, far()) {
+        let Frame::State(s) = frame else { continue };
+        if s.flags & state_flags::HOLDING != 0 {
+            if held_at.is_none() {
+                held_at = Some(s.t_s);
+                held_s = Some(s.s_m);
+            }
+            speed_after_hold.push(s.speed_m_s);
+            if speed_after_hold.len() > 50 {
+                break;
+            }
+            continue;
+        }
+        if s.seq <= 100 {
+            let r = ReferenceFrame {
+                seq: s.seq,
+                ..ReferenceFrame::default()
+            };
+            write_frame(&mut stream, &Frame::Reference(r), &mut scratch).unwrap();
+            last_answered_t = Some(s.t_s);
+        }
+    }
+    drop(stream);
+    let gap = held_at.expect("the robot never held") - last_answered_t.unwrap();
+    assert!(gap <= 0.021 + 1e-9, "held {gap} s after the last reference");
+    // Holding: the robot no longer moves along the path.
+    assert!(
+        speed_after_hold.iter().skip(2).all(|v| v.abs() < 1e-9),
+        "{speed_after_hold:?}"
+    );
+    assert!(held_s.unwrap() > 0.0);
+    assert!(
+        driver.join().unwrap().is_err(),
+        "the link closed under the driver"
+    );
+}
+
+#[test]
+fn every_limit_trips_and_is_reported() {
+    use silc_robot::{Action, Limit};
+    // The simulated teacher's push around the obstacle, against limits
+    // tightened one at a time.
+    let p = prepare("teach-one-obstacle", 500.0, 1);
+    let base = SafetyConfig::collaborative();
+    let cases = [
+        (
+            LimitKind::Force,
+            SafetyConfig {
+                force_n: Limit::abort(0.02),
+                ..base
+            },
+        ),
+        (
+            LimitKind::ReferenceStep,
+            SafetyConfig {
+                reference_step_m: Limit::abort(1e-5),
+                ..base
+            },
+        ),
+        (
+            LimitKind::Speed,
+            SafetyConfig {
+                speed_m_s: Limit::abort(0.08),
+                ..base
+            },
+        ),
+        (
+            LimitKind::Workspace,
+            SafetyConfig {
+                workspace: Some(silc_robot::Workspace {
+                    min_m: [0.4, -0.01, 0.0],
+                    max_m: [1.0, 0.01, 0.0],
+                }),
+                ..base
+            },
+        ),
+        (
+            LimitKind::Deviation,
+            SafetyConfig {
+                deviation_m: Limit::abort(0.01),
+                ..base
+            },
+        ),
+    ];
+    for (kind, config) in cases {
+        let robot = Guarded::new(SimRobot::new(&p, "sim").unwrap(), config).unwrap();
+        let (reports, _) = play(robot, &p);
+        match &reports[0].status {
+            TrialStatus::Aborted {
+                reason: AbortReason::Limit(v),
+            } => {
+                assert_eq!(v.limit, kind, "{v}");
+                assert!(v.value > v.bound, "{v}");
+                assert!(v.s_m >= 0.0 && v.t_s >= 0.0, "{v}");
+            }
+            other => panic!("{kind:?}: {other:?}"),
+        }
+    }
+    // Clamping instead: the trial completes and the reference stays within.
+    let config = SafetyConfig {
+        deviation_m: Limit::clamp(0.01),
+        reference_step_m: Limit {
+            value: 1e-4,
+            action: Action::Clamp,
+        },
+        ..SafetyConfig::simulation()
+    };
+    let robot = Guarded::new(SimRobot::new(&p, "sim").unwrap(), config).unwrap();
+    let (tx, rx) = mpsc::sync_channel(100_000);
+    let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
+    let report = runner.run_trial(
+        &spec(&p, 1, &[0.0]),
+        &Outputs {
+            storage: tx,
+            live: None,
+        },
+    );
+    assert_eq!(report.status, TrialStatus::Completed);
+    let clamps = runner.robot().clamps();
+    assert!(clamps.deviation > 0, "{clamps:?}");
+    let max_ref = rx
+        .try_iter()
+        .filter_map(|e| match e {
+            Event::Samples { samples, .. } => Some(samples),
+            _ => None,
+        })
+        .flat_map(|s| s.iter().map(|x| x.reference_m[0].abs()).collect::<Vec<_>>())
+        .fold(0.0, f64::max);
+    assert!(max_ref <= 0.01 + 1e-12, "{max_ref}");
+}
+
+#[test]
+fn demonstration_traces_the_teachers_path() {
+    let p = built_in("teach-one-obstacle")
+        .unwrap()
+        .prepare(
+            Method::Passive,
+            RunOptions {
+                iterations: Some(1),
+                rate_hz: Some(500.0),
+                ..RunOptions::default()
+            },
+        )
+        .unwrap();
+    let robot = Guarded::new(
+        SimRobot::new(&p, "sim").unwrap(),
+        SafetyConfig::simulation(),
+    )
+    .unwrap();
+    let (reports, _) = play(robot, &p);
+    let r = &reports[0];
+    assert_eq!(r.status, TrialStatus::Completed);
+    let traced = &r.traced.as_ref().expect("a demonstration traces")[0];
+    assert!(r.profile.is_none(), "nothing is learned");
+    // Around the obstacle (centre x = 0.7, s = 0.2) the person pushed the
+    // robot up; before the ramp it stayed on the nominal.
+    assert!(traced.at(0.2) > 0.02, "{}", traced.at(0.2));
+    assert!(traced.at(0.02).abs() < 1e-3, "{}", traced.at(0.02));
+}

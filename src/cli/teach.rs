@@ -1,0 +1,313 @@
+//! `silc teach`: trials on a robot through the adapter interface — the
+//! simulated robot, the two-link arm, or a real robot over the bridge — with
+//! safety limits, on the real-time runner thread.
+
+use std::path::PathBuf;
+use std::sync::mpsc;
+
+use anyhow::{Context, bail};
+use serde::Serialize;
+use silc_learner::{Grid, SpatialFunction};
+use silc_robot::{
+    BridgeConfig, BridgeListener, Event, Guarded, Outputs, Pace, Robot, Runner, SafetyConfig,
+    SimRobot, TrialPlan, TrialReport, TrialSpec, TrialStatus,
+};
+use silc_sim::{ArmSpec, Method, Prepared, RunOptions, ScenarioConfig};
+
+use super::simulate::load_scenario;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// sim (the ideal closed loop), arm (the two-link arm with full
+    /// dynamics) or bridge:ADDR (listen at ADDR for a robot's driver).
+    #[arg(long, default_value = "sim")]
+    robot: String,
+    /// A built-in scenario (see `silc simulate --help`).
+    #[arg(long, required_unless_present = "config", conflicts_with = "config")]
+    scenario: Option<String>,
+    /// A scenario file in JSON or TOML.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// silc, time-ilc, impedance, rbfnn, or passive (a demonstration: the
+    /// robot follows the push, nothing is learned).
+    #[arg(long, default_value = "silc")]
+    method: String,
+    /// Number of trials (default: the scenario's).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Seed for the random parts of the simulation.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// How fast a simulated robot runs: a factor of real time, or max.
+    #[arg(long, default_value = "max")]
+    time_scale: String,
+    /// Safety limits in JSON or TOML (the fields of `SafetyConfig`); the
+    /// default suits the robot (see the README).
+    #[arg(long)]
+    safety: Option<PathBuf>,
+    /// Write the path the robot traced in the last trial as a scenario's
+    /// `initial_path_m` (JSON) — with --method passive, a demonstration.
+    #[arg(long)]
+    save_path: Option<PathBuf>,
+    /// Print one JSON object on stdout instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One trial as `--json` prints it: `silc simulate`'s fields, and how the
+/// trial ended.
+#[derive(Debug, Serialize)]
+struct Row {
+    iteration: u32,
+    speed_m_s: f64,
+    mean_abs_force_error_n: f64,
+    rms_force_error_n: f64,
+    max_abs_force_error_n: f64,
+    /// Unknown (null) for a real robot.
+    rms_path_error_m: Option<f64>,
+    status: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    abort_reason: Option<String>,
+    samples: u64,
+    deadline_misses: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct Output {
+    scenario: String,
+    method: Method,
+    robot: String,
+    rate_hz: f64,
+    iterations: Vec<Row>,
+}
+
+/// Parses `--time-scale`.
+pub fn parse_pace(text: &str) -> anyhow::Result<Pace> {
+    if text == "max" {
+        return Ok(Pace::AsFastAsPossible);
+    }
+    match text.parse::<f64>() {
+        Ok(k) if k.is_finite() && k > 0.0 => Ok(Pace::Scaled(k)),
+        _ => bail!("--time-scale: {text:?} is neither a positive number nor max"),
+    }
+}
+
+fn load_safety(path: Option<&PathBuf>) -> anyhow::Result<Option<SafetyConfig>> {
+    let Some(path) = path else { return Ok(None) };
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let config: SafetyConfig = if path.extension().is_some_and(|e| e == "toml") {
+        toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?
+    } else {
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?
+    };
+    Ok(Some(config))
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let scenario = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    let method = Method::parse(&args.method)?;
+    if let Some(0) = args.iterations {
+        bail!("--iterations must be at least 1");
+    }
+    let pace = parse_pace(&args.time_scale)?;
+    let safety = load_safety(args.safety.as_ref())?;
+    let options = RunOptions {
+        iterations: args.iterations,
+        seed: args.seed,
+        ..RunOptions::default()
+    };
+    let (robot, prepared): (Box<dyn Robot>, Prepared) = match args.robot.as_str() {
+        "sim" => {
+            let prepared = scenario.prepare(method, options)?;
+            (Box::new(SimRobot::new(&prepared, "sim")?), prepared)
+        }
+        "arm" => {
+            let prepared = scenario.prepare(method, options)?;
+            let arm = SimRobot::arm(&prepared, ArmSpec::default(), "arm")?;
+            (Box::new(arm), prepared)
+        }
+        other => match other.strip_prefix("bridge:") {
+            Some(addr) => {
+                let listener = BridgeListener::bind(addr, BridgeConfig::default())
+                    .with_context(|| format!("--robot: cannot listen at {addr}"))?;
+                eprintln!("listening for a robot driver at {}", listener.local_addr()?);
+                let robot = listener.accept()?;
+                // The learner runs at the robot's rate.
+                let prepared = scenario.prepare(
+                    method,
+                    RunOptions {
+                        rate_hz: Some(robot.info().rate_hz),
+                        ..options
+                    },
+                )?;
+                (Box::new(robot), prepared)
+            }
+            None => bail!("--robot: {other:?} is none of sim, arm, bridge:ADDR"),
+        },
+    };
+    let safety = safety.unwrap_or_else(|| SafetyConfig::for_robot(robot.info()));
+    let robot = Guarded::new(robot, safety)?;
+    let reports = play(robot, &prepared, pace)?;
+
+    if let Some(path) = &args.save_path {
+        save_traced(path, &reports)?;
+    }
+    let output = Output {
+        scenario: prepared.config.name.clone(),
+        method,
+        robot: args.robot.clone(),
+        rate_hz: prepared.config.rate_hz,
+        iterations: reports.iter().map(row).collect(),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&output)?);
+    } else {
+        print!("{}", table(&output));
+    }
+    Ok(())
+}
+
+/// The trial's spec for trial `j` (from 1).
+fn spec(prepared: &Prepared, j: usize, start: &[f64]) -> TrialSpec {
+    let config: &ScenarioConfig = &prepared.config;
+    let mut start_offsets = [0.0; 2];
+    start_offsets[..start.len()].copy_from_slice(start);
+    let length = prepared.path.length();
+    TrialSpec {
+        plan: TrialPlan {
+            trial: j as u32,
+            path: config.path.clone(),
+            start_offsets,
+            speed_m_s: None,
+        },
+        desired_force: config.desired_forces(prepared.axes),
+        grid: Grid {
+            length,
+            cell: config.grid_cell_m,
+        },
+        max_duration_s: 2.0 * prepared.plans[j - 1].duration(length) + 10.0,
+    }
+}
+
+/// Runs the trials on the real-time thread; this thread keeps the samples.
+fn play<R: Robot + 'static>(
+    robot: R,
+    prepared: &Prepared,
+    pace: Pace,
+) -> anyhow::Result<Vec<TrialReport>> {
+    let (tx, rx) = mpsc::sync_channel::<Event>(1024);
+    let prepared = prepared.clone();
+    let mut runner = Runner::new(robot, prepared.controller.clone(), pace);
+    let worker = std::thread::Builder::new()
+        .name("silc-rt".into())
+        .spawn(move || {
+            let out = Outputs {
+                storage: tx,
+                live: None,
+            };
+            for j in 1..=prepared.plans.len() {
+                let start = runner.controller().start_offsets(prepared.axes);
+                let report = runner.run_trial(&spec(&prepared, j, &start), &out);
+                if report.status != TrialStatus::Completed {
+                    break;
+                }
+            }
+        })?;
+    let mut reports = Vec::new();
+    let mut kept = 0u64;
+    for event in rx {
+        match event {
+            Event::Samples { samples, .. } => kept += samples.len() as u64,
+            Event::Ended(report) => {
+                if report.samples != kept {
+                    bail!(
+                        "trial {}: {} samples ran, {kept} reached storage",
+                        report.trial,
+                        report.samples
+                    );
+                }
+                kept = 0;
+                reports.push(*report);
+            }
+            Event::Started { .. } => {}
+        }
+    }
+    worker
+        .join()
+        .map_err(|_| anyhow::anyhow!("the real-time thread panicked"))?;
+    Ok(reports)
+}
+
+fn row(r: &TrialReport) -> Row {
+    let (status, abort_reason) = match &r.status {
+        TrialStatus::Completed => ("completed", None),
+        TrialStatus::Aborted { reason } => ("aborted", Some(reason.to_string())),
+    };
+    Row {
+        iteration: r.trial,
+        speed_m_s: r.speed_m_s,
+        mean_abs_force_error_n: r.mean_abs_force_error_n,
+        rms_force_error_n: r.rms_force_error_n,
+        max_abs_force_error_n: r.max_abs_force_error_n,
+        rms_path_error_m: r.rms_path_error_m,
+        status,
+        abort_reason,
+        samples: r.samples,
+        deadline_misses: r.deadline_misses,
+    }
+}
+
+fn table(o: &Output) -> String {
+    let mut out = format!(
+        "scenario {}  method {}  robot {}  rate {} Hz\n",
+        o.scenario, o.method, o.robot, o.rate_hz
+    );
+    out.push_str("trial  speed m/s  mean|ef| N  rms ef N  max|ef| N  rms path err m  status\n");
+    for r in &o.iterations {
+        let path = r
+            .rms_path_error_m
+            .map_or_else(|| "-".to_owned(), |p| format!("{p:.5}"));
+        out.push_str(&format!(
+            "{:>5}  {:>9.3}  {:>10.4}  {:>8.4}  {:>9.4}  {:>14}  {}{}\n",
+            r.iteration,
+            r.speed_m_s,
+            r.mean_abs_force_error_n,
+            r.rms_force_error_n,
+            r.max_abs_force_error_n,
+            path,
+            r.status,
+            r.abort_reason
+                .as_ref()
+                .map(|a| format!(": {a}"))
+                .unwrap_or_default()
+        ));
+    }
+    out
+}
+
+/// Writes the last trial's traced path (or learned profile) as
+/// `initial_path_m`: one table function per axis.
+fn save_traced(path: &PathBuf, reports: &[TrialReport]) -> anyhow::Result<()> {
+    let Some(last) = reports.last() else {
+        bail!("--save-path: no trial ran");
+    };
+    let profiles = last
+        .traced
+        .as_ref()
+        .or(last.profile.as_ref())
+        .context("--save-path: this method neither traces nor learns a path")?;
+    let functions: Vec<SpatialFunction> = profiles
+        .iter()
+        .map(|p| SpatialFunction::Table {
+            points: p
+                .grid()
+                .node_positions()
+                .zip(p.values().iter().copied())
+                .collect(),
+        })
+        .collect();
+    std::fs::write(path, serde_json::to_string_pretty(&functions)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
