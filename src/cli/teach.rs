@@ -35,16 +35,21 @@ pub struct Args {
     /// Number of trials (default: the scenario's).
     #[arg(long)]
     iterations: Option<usize>,
+    /// Control rate of a simulated robot in Hz (default: the scenario's); a
+    /// bridge robot declares its own.
+    #[arg(long)]
+    rate_hz: Option<f64>,
     /// Seed for the random parts of the simulation.
     #[arg(long)]
     seed: Option<u64>,
     /// How fast a simulated robot runs: a factor of real time, or max.
     #[arg(long, default_value = "max")]
     time_scale: String,
-    /// Safety limits in JSON or TOML (the fields of `SafetyConfig`); the
-    /// default suits the robot (see the README).
+    /// Safety limits: collaborative, simulation, or a JSON or TOML file with
+    /// every limit (see the README). Default: collaborative, or simulation
+    /// for the ideal simulated robot.
     #[arg(long)]
-    safety: Option<PathBuf>,
+    safety: Option<String>,
     /// Write the path the robot traced in the last trial as a scenario's
     /// `initial_path_m` (JSON) — with --method passive, a demonstration.
     #[arg(long)]
@@ -92,8 +97,13 @@ pub fn parse_pace(text: &str) -> anyhow::Result<Pace> {
     }
 }
 
-fn load_safety(path: Option<&PathBuf>) -> anyhow::Result<Option<SafetyConfig>> {
-    let Some(path) = path else { return Ok(None) };
+fn load_safety(arg: Option<&str>) -> anyhow::Result<Option<SafetyConfig>> {
+    let path = match arg {
+        None => return Ok(None),
+        Some("collaborative") => return Ok(Some(SafetyConfig::collaborative())),
+        Some("simulation") => return Ok(Some(SafetyConfig::simulation())),
+        Some(file) => std::path::Path::new(file),
+    };
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let config: SafetyConfig = if path.extension().is_some_and(|e| e == "toml") {
@@ -111,9 +121,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--iterations must be at least 1");
     }
     let pace = parse_pace(&args.time_scale)?;
-    let safety = load_safety(args.safety.as_ref())?;
+    let safety = load_safety(args.safety.as_deref())?;
     let options = RunOptions {
         iterations: args.iterations,
+        rate_hz: args.rate_hz,
         seed: args.seed,
         ..RunOptions::default()
     };
@@ -129,6 +140,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         other => match other.strip_prefix("bridge:") {
             Some(addr) => {
+                if args.rate_hz.is_some() {
+                    bail!("--rate-hz: a bridge robot declares its own rate");
+                }
                 let listener = BridgeListener::bind(addr, BridgeConfig::default())
                     .with_context(|| format!("--robot: cannot listen at {addr}"))?;
                 eprintln!("listening for a robot driver at {}", listener.local_addr()?);

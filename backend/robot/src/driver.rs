@@ -15,6 +15,9 @@ use crate::protocol::{
     reference_flags, state_flags, write_frame,
 };
 
+/// How long a lockstep tick waits for its reference.
+const LOCKSTEP_WAIT: Duration = Duration::from_secs(1);
+
 /// How the driver runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriverOptions {
@@ -290,12 +293,12 @@ fn run_trial<R: Robot>(
         link.send(&Frame::State(state_frame(seq, &state, holding)))?;
         let sent = Instant::now();
         report.ticks += 1;
-        // Wait for the answer until the next tick (real time) or the hold
-        // time (lockstep).
+        // Wait for the answer until the next tick (real time), or up to a
+        // second (lockstep: a simulated robot's time stands still meanwhile).
         let deadline = if options.real_time {
             next_tick + period
         } else {
-            sent + hold_after
+            sent + LOCKSTEP_WAIT
         };
         let mut answered = false;
         while !answered {

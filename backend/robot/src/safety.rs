@@ -129,12 +129,15 @@ pub struct SafetyConfig {
 impl SafetyConfig {
     /// Defaults for a small collaborative arm next to a person: 40 N (below
     /// the quasi-static contact limits of ISO/TS 15066 for the hand and
-    /// arm), 0.5 m/s (at most 0.5 mm per tick at 1 kHz), 0.3 m off the
-    /// nominal path.
+    /// arm), 0.5 m/s, a reference step of at most 0.5 mm per tick, 0.3 m
+    /// off the nominal path; every one aborts. (Clamping the reference
+    /// inside the learning loop slows it down where the learner expects it
+    /// to follow, which can make the loop oscillate: an abort says plainly
+    /// what happened.)
     pub const fn collaborative() -> Self {
         Self {
             force_n: Limit::abort(40.0),
-            reference_step_m: Limit::clamp(5e-4),
+            reference_step_m: Limit::abort(5e-4),
             speed_m_s: Limit::abort(0.5),
             workspace: None,
             workspace_action: Action::Abort,

@@ -411,7 +411,11 @@ fn force_limit_aborts_holds_and_says_where() {
             let r = answer(&mut d);
             assert_eq!(r.flags & silc_robot::protocol::reference_flags::HOLD, 1);
         },
-        SafetyConfig::collaborative(),
+        SafetyConfig {
+            // The learner's first reaction to 1 N is a step of λ·ef = 8 cm.
+            reference_step_m: silc_robot::Limit::clamp(1.0),
+            ..SafetyConfig::collaborative()
+        },
     );
     match report.status {
         TrialStatus::Aborted {

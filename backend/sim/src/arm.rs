@@ -494,15 +494,18 @@ impl Plant for ArmPlant {
             .ok_or_else(|| SimError::invalid("trial", "the arm has not been started"))?;
         let p = path.to_cartesian(c.s_m, c.references);
         let xr = Vector2::new(p.x, p.y);
+        let (t, n) = frame_2d(path, c.s_m);
         let (xr_rate, xr_accel) = match self.last {
             Some((x0, v0)) => {
                 let v = (xr - x0) / dt_s;
                 (v, (v - v0) / dt_s)
             }
-            None => (Vector2::zeros(), Vector2::zeros()),
+            // The first tick: the plan's velocity, so that its step from
+            // rest is not differenced into an acceleration spike; the
+            // tracker takes the tool up to speed.
+            None => (t * c.speed_m_s, Vector2::zeros()),
         };
         self.last = Some((xr, xr_rate));
-        let (t, n) = frame_2d(path, c.s_m);
         let rot = Matrix2::from_columns(&[t, n]);
         let in_base = |tangent: f64, normal: f64| {
             rot * Matrix2::new(tangent, 0.0, 0.0, normal) * rot.transpose()

@@ -1,0 +1,383 @@
+//! `silc teach` on every kind of robot, and the robot bridge between real
+//! processes: `silc robot-sim` and the Python example driver.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn silc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_silc"))
+}
+
+fn json(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+fn forces(v: &Value) -> Vec<f64> {
+    v["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|it| it["mean_abs_force_error_n"].as_f64().unwrap())
+        .collect()
+}
+
+/// `silc teach --robot bridge:127.0.0.1:0 ARGS…`, started; returns the
+/// child and the address it listens at.
+fn bridge_server(args: &[&str]) -> (Child, String) {
+    let mut child = silc()
+        .args(["teach", "--robot", "bridge:127.0.0.1:0", "--json"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let mut lines = BufReader::new(stderr).lines();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("the server says where it listens")
+            .unwrap();
+        if let Some(a) = line.strip_prefix("listening for a robot driver at ") {
+            break a.trim().to_owned();
+        }
+    };
+    // Keep draining stderr so the server never blocks on it.
+    std::thread::spawn(move || for _ in lines {});
+    (child, addr)
+}
+
+fn finish(child: Child) -> Value {
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "the server failed");
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+#[test]
+fn teach_on_the_simulated_robot_matches_simulate() {
+    for scenario in ["teach-two-obstacles", "speed-up"] {
+        let args = ["--scenario", scenario, "--iterations", "3", "--json"];
+        let sim = json(&silc().arg("simulate").args(args).output().unwrap());
+        let teach = json(
+            &silc()
+                .args(["teach", "--robot", "sim"])
+                .args(args)
+                .output()
+                .unwrap(),
+        );
+        assert_eq!(teach["scenario"], sim["scenario"]);
+        assert_eq!(teach["rate_hz"], sim["rate_hz"]);
+        for (t, s) in teach["iterations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(sim["iterations"].as_array().unwrap())
+        {
+            assert_eq!(t["status"], "completed");
+            // The measured mean speed (from the ticks) against the plan's.
+            let (a, b) = (
+                t["speed_m_s"].as_f64().unwrap(),
+                s["speed_m_s"].as_f64().unwrap(),
+            );
+            assert!((a - b).abs() <= 1e-3 * b, "{scenario} speed: {a} vs {b}");
+            for key in [
+                "mean_abs_force_error_n",
+                "rms_force_error_n",
+                "max_abs_force_error_n",
+                "rms_path_error_m",
+            ] {
+                let (a, b) = (t[key].as_f64().unwrap(), s[key].as_f64().unwrap());
+                assert!(
+                    (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+                    "{scenario} {key}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn teach_on_the_arm_learns_and_refuses_paths_out_of_reach() {
+    let v = json(
+        &silc()
+            .args([
+                "teach",
+                "--robot",
+                "arm",
+                "--scenario",
+                "teach-two-obstacles",
+                "--json",
+            ])
+            .output()
+            .unwrap(),
+    );
+    let f = forces(&v);
+    assert_eq!(f.len(), 5);
+    assert!(f[4] < 0.1 * f[0], "{f:?}");
+    let out = silc()
+        .args(["teach", "--robot", "arm", "--scenario", "surface-fd0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("path.points") && err.contains("arm cannot follow"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bridge_with_robot_sim_gives_the_simulators_results() {
+    // Tolerance: bit-identical floats cross the wire, so equal to 1e-9.
+    for (scenario, robot) in [("surface-fd-ramp", "sim"), ("teach-one-obstacle", "arm")] {
+        let (server, addr) = bridge_server(&[
+            "--scenario",
+            scenario,
+            "--iterations",
+            "3",
+            "--safety",
+            "simulation",
+        ]);
+        let sim = silc()
+            .args([
+                "robot-sim",
+                "--connect",
+                &addr,
+                "--scenario",
+                scenario,
+                "--robot",
+                robot,
+            ])
+            .args(["--lockstep", "--rate-hz", "250"])
+            .output()
+            .unwrap();
+        assert!(
+            sim.status.success(),
+            "{}",
+            String::from_utf8_lossy(&sim.stderr)
+        );
+        let over_bridge = finish(server);
+        let direct = json(
+            &silc()
+                .args(["teach", "--robot", robot, "--scenario", scenario])
+                .args(["--iterations", "3", "--json"])
+                .args(["--time-scale", "max"])
+                .output()
+                .unwrap(),
+        );
+        assert_eq!(over_bridge["rate_hz"], 250.0);
+        let a = forces(&over_bridge);
+        assert_eq!(a.len(), 3, "{over_bridge}");
+        if robot == "sim" {
+            let s = json(
+                &silc()
+                    .args(["simulate", "--scenario", scenario, "--iterations", "3"])
+                    .args(["--rate-hz", "250", "--json"])
+                    .output()
+                    .unwrap(),
+            );
+            for (x, y) in a.iter().zip(forces(&s)) {
+                assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{scenario}: {x} vs {y}");
+            }
+        } else {
+            // The arm at 250 Hz against the arm at 1 kHz: the same learning.
+            let d = forces(&direct);
+            assert!(a[2] < 0.2 * a[0] && d[2] < 0.2 * d[0], "{a:?} {d:?}");
+        }
+    }
+}
+
+#[test]
+fn killed_robot_sim_ends_the_trial_as_link_lost_with_its_samples() {
+    let (server, addr) = bridge_server(&["--scenario", "teach-one-obstacle", "--iterations", "2"]);
+    // Real time: a trial lasts about 3.6 s; kill it a second in.
+    let mut sim = silc()
+        .args([
+            "robot-sim",
+            "--connect",
+            &addr,
+            "--scenario",
+            "teach-one-obstacle",
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1200));
+    let killed = Instant::now();
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+    let v = finish(server);
+    let its = v["iterations"].as_array().unwrap();
+    assert_eq!(its.len(), 1, "{v}");
+    assert_eq!(its[0]["status"], "aborted");
+    let reason = its[0]["abort_reason"].as_str().unwrap();
+    assert!(reason.starts_with("link lost"), "{reason}");
+    // Every state received was kept: about a second's worth at 1 kHz.
+    let samples = its[0]["samples"].as_u64().unwrap();
+    assert!(samples > 100, "{samples}");
+    assert!(killed.elapsed() < Duration::from_secs(10));
+}
+
+#[test]
+fn python_example_driver_runs_trials_over_the_bridge() {
+    let (server, addr) = bridge_server(&["--scenario", "teach-one-obstacle", "--iterations", "3"]);
+    let py = Command::new("python3")
+        .args([
+            "drivers/python/silc_driver.py",
+            "--connect",
+            &addr,
+            "--lockstep",
+            "--trials",
+            "3",
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("python3 runs");
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let v = finish(server);
+    assert_eq!(v["rate_hz"], 500.0, "the learner runs at the driver's rate");
+    let its = v["iterations"].as_array().unwrap();
+    assert!(its.iter().all(|it| it["status"] == "completed"), "{v}");
+    assert!(
+        its.iter().all(|it| it["rms_path_error_m"].is_null()),
+        "a real robot knows no xd"
+    );
+    let f = forces(&v);
+    assert!(f[2] < 0.1 * f[0], "{f:?}");
+}
+
+#[test]
+fn a_demonstration_becomes_the_initial_path() {
+    let dir = std::env::temp_dir().join(format!("silc-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let traced = dir.join("traced.json");
+    let v = json(
+        &silc()
+            .args([
+                "teach",
+                "--robot",
+                "sim",
+                "--scenario",
+                "teach-one-obstacle",
+            ])
+            .args([
+                "--method",
+                "passive",
+                "--iterations",
+                "1",
+                "--json",
+                "--save-path",
+            ])
+            .arg(&traced)
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(v["method"], "passive");
+    // The scenario again, starting from the demonstrated path.
+    let mut scenario: Value = serde_json::from_slice(
+        &silc()
+            .args([
+                "simulate",
+                "--scenario",
+                "teach-one-obstacle",
+                "--print-config",
+            ])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap();
+    scenario["initial_path_m"] = serde_json::from_slice(&std::fs::read(&traced).unwrap()).unwrap();
+    let config = dir.join("from-demo.json");
+    std::fs::write(&config, scenario.to_string()).unwrap();
+    let from_demo = json(
+        &silc()
+            .args(["simulate", "--json", "--config"])
+            .arg(&config)
+            .output()
+            .unwrap(),
+    );
+    let straight = json(
+        &silc()
+            .args(["simulate", "--json", "--scenario", "teach-one-obstacle"])
+            .output()
+            .unwrap(),
+    );
+    // Starting from the demonstration, the first trial needs less push.
+    assert!(
+        forces(&from_demo)[0] < 0.5 * forces(&straight)[0],
+        "{:?} vs {:?}",
+        forces(&from_demo),
+        forces(&straight)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn safety_file_limits_trip_and_are_reported() {
+    let dir = std::env::temp_dir().join(format!("silc-safety-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("safety.toml");
+    std::fs::write(
+        &file,
+        r#"
+workspace_action = "abort"
+force_n = { value = 0.03, action = "abort" }
+reference_step_m = { value = 0.01, action = "clamp" }
+speed_m_s = { value = 1.0, action = "abort" }
+deviation_m = { value = 0.5, action = "abort" }
+"#,
+    )
+    .unwrap();
+    let v = json(
+        &silc()
+            .args([
+                "teach",
+                "--robot",
+                "sim",
+                "--scenario",
+                "teach-one-obstacle",
+                "--json",
+                "--safety",
+            ])
+            .arg(&file)
+            .output()
+            .unwrap(),
+    );
+    let it = &v["iterations"][0];
+    assert_eq!(it["status"], "aborted");
+    let reason = it["abort_reason"].as_str().unwrap();
+    assert!(
+        reason.starts_with("force limit exceeded") && reason.contains("> 0.0300 N at s ="),
+        "{reason}"
+    );
+    // A bad limit is refused with its field.
+    std::fs::write(&file, "force_n = { value = -1.0, action = \"abort\" }\nreference_step_m = { value = 0.01, action = \"clamp\" }\nspeed_m_s = { value = 1.0, action = \"abort\" }\ndeviation_m = { value = 0.5, action = \"abort\" }\nworkspace_action = \"abort\"\n").unwrap();
+    let out = silc()
+        .args([
+            "teach",
+            "--robot",
+            "sim",
+            "--scenario",
+            "teach-one-obstacle",
+            "--safety",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("safety.force_n.value"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
