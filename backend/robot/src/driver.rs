@@ -290,8 +290,10 @@ fn run_trial<R: Robot>(
             }
         };
         seq += 1;
-        link.send(&Frame::State(state_frame(seq, &state, holding)))?;
+        // Timed from before the send: on one CPU the server may answer
+        // before the send returns.
         let sent = Instant::now();
+        link.send(&Frame::State(state_frame(seq, &state, holding)))?;
         report.ticks += 1;
         // Wait for the answer until the next tick (real time), or up to a
         // second (lockstep: a simulated robot's time stands still meanwhile).

@@ -9,6 +9,7 @@ pub mod bridge;
 pub mod driver;
 pub mod error;
 pub mod protocol;
+pub mod realtime;
 pub mod runner;
 pub mod safety;
 pub mod sim;
