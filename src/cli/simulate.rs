@@ -5,22 +5,45 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use silc_sim::{Method, RunOptions, RunReport, ScenarioConfig};
 
+/// Which scenario, and how much of it: shared by `simulate` and `teach`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub struct ScenarioArgs {
     /// A built-in scenario: surface-fd0, surface-fd1, surface-fd-ramp,
     /// speed-up, speed-down, impedance-ke5, teach-one-obstacle,
     /// teach-two-obstacles.
     #[arg(long, required_unless_present = "config", conflicts_with = "config")]
-    scenario: Option<String>,
+    pub scenario: Option<String>,
     /// A scenario file in JSON (.json) or TOML (.toml); see the README.
     #[arg(long)]
-    config: Option<PathBuf>,
-    /// silc, time-ilc, impedance or rbfnn.
+    pub config: Option<PathBuf>,
+    /// silc, time-ilc, impedance, rbfnn, or passive (a demonstration: the
+    /// robot follows the push, nothing is learned).
     #[arg(long, default_value = "silc")]
-    method: String,
+    pub method: String,
     /// Number of trials (default: the scenario's; 10, or 5 for teaching).
     #[arg(long)]
-    iterations: Option<usize>,
+    pub iterations: Option<usize>,
+}
+
+impl ScenarioArgs {
+    /// The scenario, the method and the trial count, checked.
+    ///
+    /// # Errors
+    /// An unknown scenario or method, an unreadable file, zero trials.
+    pub fn load(&self) -> anyhow::Result<(ScenarioConfig, Method)> {
+        let scenario = load_scenario(self.scenario.as_deref(), self.config.as_deref())?;
+        let method = Method::parse(&self.method)?;
+        if let Some(0) = self.iterations {
+            bail!("--iterations must be at least 1");
+        }
+        Ok((scenario, method))
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Control rate in Hz (default: the scenario's, 1000).
     #[arg(long)]
     rate_hz: Option<f64>,
@@ -57,17 +80,13 @@ pub fn load_scenario(name: Option<&str>, config: Option<&Path>) -> anyhow::Resul
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let scenario = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    let (scenario, method) = args.scenario.load()?;
     if args.print_config {
         println!("{}", serde_json::to_string_pretty(&scenario)?);
         return Ok(());
     }
-    let method = Method::parse(&args.method)?;
-    if let Some(0) = args.iterations {
-        bail!("--iterations must be at least 1");
-    }
     let options = RunOptions {
-        iterations: args.iterations,
+        iterations: args.scenario.iterations,
         rate_hz: args.rate_hz,
         seed: args.seed,
         record_every: None,

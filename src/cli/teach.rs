@@ -7,14 +7,14 @@ use std::sync::mpsc;
 
 use anyhow::{Context, bail};
 use serde::Serialize;
-use silc_learner::{Grid, SpatialFunction};
+use silc_learner::SpatialFunction;
 use silc_robot::{
     BridgeConfig, BridgeListener, Event, Guarded, Outputs, Pace, Robot, Runner, SafetyConfig,
-    SimRobot, TrialPlan, TrialReport, TrialSpec, TrialStatus,
+    SimRobot, TrialReport, TrialSpec, TrialStatus,
 };
-use silc_sim::{ArmSpec, Method, Prepared, RunOptions, ScenarioConfig};
+use silc_sim::{ArmSpec, Method, Prepared, RunOptions};
 
-use super::simulate::load_scenario;
+use super::simulate::ScenarioArgs;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -22,19 +22,8 @@ pub struct Args {
     /// dynamics) or bridge:ADDR (listen at ADDR for a robot's driver).
     #[arg(long, default_value = "sim")]
     robot: String,
-    /// A built-in scenario (see `silc simulate --help`).
-    #[arg(long, required_unless_present = "config", conflicts_with = "config")]
-    scenario: Option<String>,
-    /// A scenario file in JSON or TOML.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// silc, time-ilc, impedance, rbfnn, or passive (a demonstration: the
-    /// robot follows the push, nothing is learned).
-    #[arg(long, default_value = "silc")]
-    method: String,
-    /// Number of trials (default: the scenario's).
-    #[arg(long)]
-    iterations: Option<usize>,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Control rate of a simulated robot in Hz (default: the scenario's); a
     /// bridge robot declares its own.
     #[arg(long)]
@@ -115,15 +104,11 @@ fn load_safety(arg: Option<&str>) -> anyhow::Result<Option<SafetyConfig>> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let scenario = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
-    let method = Method::parse(&args.method)?;
-    if let Some(0) = args.iterations {
-        bail!("--iterations must be at least 1");
-    }
+    let (scenario, method) = args.scenario.load()?;
     let pace = parse_pace(&args.time_scale)?;
     let safety = load_safety(args.safety.as_deref())?;
     let options = RunOptions {
-        iterations: args.iterations,
+        iterations: args.scenario.iterations,
         rate_hz: args.rate_hz,
         seed: args.seed,
         ..RunOptions::default()
@@ -182,28 +167,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The trial's spec for trial `j` (from 1).
-fn spec(prepared: &Prepared, j: usize, start: &[f64]) -> TrialSpec {
-    let config: &ScenarioConfig = &prepared.config;
-    let mut start_offsets = [0.0; 2];
-    start_offsets[..start.len()].copy_from_slice(start);
-    let length = prepared.path.length();
-    TrialSpec {
-        plan: TrialPlan {
-            trial: j as u32,
-            path: config.path.clone(),
-            start_offsets,
-            speed_m_s: None,
-        },
-        desired_force: config.desired_forces(prepared.axes),
-        grid: Grid {
-            length,
-            cell: config.grid_cell_m,
-        },
-        max_duration_s: 2.0 * prepared.plans[j - 1].duration(length) + 10.0,
-    }
-}
-
 /// Runs the trials on the real-time thread; this thread keeps the samples.
 fn play<R: Robot + 'static>(
     robot: R,
@@ -222,7 +185,7 @@ fn play<R: Robot + 'static>(
             };
             for j in 1..=prepared.plans.len() {
                 let start = runner.controller().start_offsets(prepared.axes);
-                let report = runner.run_trial(&spec(&prepared, j, &start), &out);
+                let report = runner.run_trial(&TrialSpec::for_scenario(&prepared, j, &start), &out);
                 if report.status != TrialStatus::Completed {
                     break;
                 }

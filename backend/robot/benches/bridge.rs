@@ -10,10 +10,9 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 
-use silc_learner::Grid;
 use silc_robot::{
     BridgeConfig, BridgeListener, DriverOptions, DriverReport, Guarded, Outputs, Pace, Robot,
-    Runner, SafetyConfig, SimRobot, TrialPlan, TrialSpec, drive,
+    Runner, SafetyConfig, SimRobot, TrialSpec, drive,
 };
 use silc_sim::{Method, Prepared, RunOptions, SpeedProfile, built_in};
 
@@ -45,21 +44,8 @@ fn server(seconds: f64) {
     // Storage drains on its own thread, as in the server.
     let storage = std::thread::spawn(move || rx.iter().count());
     let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
-    let length = p.path.length();
-    let spec = TrialSpec {
-        plan: TrialPlan {
-            trial: 1,
-            path: p.config.path.clone(),
-            start_offsets: [0.0; 2],
-            speed_m_s: None,
-        },
-        desired_force: p.config.desired_forces(p.axes),
-        grid: Grid {
-            length,
-            cell: p.config.grid_cell_m,
-        },
-        max_duration_s: seconds * 2.0 + 10.0,
-    };
+    let mut spec = TrialSpec::for_scenario(&p, 1, &[0.0]);
+    spec.max_duration_s = seconds * 2.0 + 10.0;
     let worker = std::thread::Builder::new()
         .name("silc-rt".into())
         .spawn(move || {

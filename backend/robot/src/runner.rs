@@ -162,6 +162,36 @@ pub struct TrialSpec {
     pub max_duration_s: f64,
 }
 
+impl TrialSpec {
+    /// Trial `j` (from 1) of a prepared scenario, starting at `start` (the
+    /// offset per axis), at the robot's own pace, with twice the planned
+    /// duration and 10 s to reach the end.
+    pub fn for_scenario(prepared: &silc_sim::Prepared, j: usize, start: &[f64]) -> Self {
+        let config = &prepared.config;
+        let mut start_offsets = [0.0; MAX_AXES];
+        start_offsets[..start.len()].copy_from_slice(start);
+        let length = prepared.path.length();
+        let planned = prepared
+            .plans
+            .get(j.saturating_sub(1))
+            .map_or(0.0, |p| p.duration(length));
+        Self {
+            plan: TrialPlan {
+                trial: j as u32,
+                path: config.path.clone(),
+                start_offsets,
+                speed_m_s: None,
+            },
+            desired_force: config.desired_forces(prepared.axes),
+            grid: Grid {
+                length,
+                cell: config.grid_cell_m,
+            },
+            max_duration_s: 2.0 * planned + 10.0,
+        }
+    }
+}
+
 /// Samples per batch; a batch also leaves after [`BATCH_MAX_AGE`].
 const BATCH_SAMPLES: usize = 50;
 const BATCH_MAX_AGE: Duration = Duration::from_millis(50);

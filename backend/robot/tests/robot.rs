@@ -6,14 +6,12 @@ use std::net::TcpStream;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use silc_learner::Grid;
 use silc_robot::protocol::{
     Frame, FrameReader, Hello, ReferenceFrame, StateFrame, error_code, state_flags, write_frame,
 };
 use silc_robot::{
     AbortReason, BridgeConfig, BridgeListener, DriverOptions, Event, Guarded, LimitKind, Outputs,
-    Pace, Robot, Runner, SafetyConfig, SimRobot, TrialPlan, TrialReport, TrialSpec, TrialStatus,
-    drive,
+    Pace, Robot, Runner, SafetyConfig, SimRobot, TrialReport, TrialSpec, TrialStatus, drive,
 };
 use silc_sim::{Method, Prepared, RunOptions, built_in};
 
@@ -32,23 +30,7 @@ fn prepare(name: &str, rate_hz: f64, iterations: usize) -> Prepared {
 }
 
 fn spec(p: &Prepared, j: usize, start: &[f64]) -> TrialSpec {
-    let mut start_offsets = [0.0; 2];
-    start_offsets[..start.len()].copy_from_slice(start);
-    let length = p.path.length();
-    TrialSpec {
-        plan: TrialPlan {
-            trial: j as u32,
-            path: p.config.path.clone(),
-            start_offsets,
-            speed_m_s: None,
-        },
-        desired_force: p.config.desired_forces(p.axes),
-        grid: Grid {
-            length,
-            cell: p.config.grid_cell_m,
-        },
-        max_duration_s: 2.0 * p.plans[j - 1].duration(length) + 10.0,
-    }
+    TrialSpec::for_scenario(p, j, start)
 }
 
 /// Plays every trial of `p` on `robot`; returns the reports and, per trial,
@@ -637,4 +619,44 @@ fn demonstration_traces_the_teachers_path() {
     // robot up; before the ramp it stayed on the nominal.
     assert!(traced.at(0.2) > 0.02, "{}", traced.at(0.2));
     assert!(traced.at(0.02).abs() < 1e-3, "{}", traced.at(0.02));
+}
+
+/// A live view that never reads loses batches (counted); storage loses none.
+#[test]
+fn slow_live_view_drops_and_storage_keeps_everything() {
+    let p = prepare("teach-one-obstacle", 1000.0, 1);
+    let robot = Guarded::new(
+        SimRobot::new(&p, "sim").unwrap(),
+        SafetyConfig::simulation(),
+    )
+    .unwrap();
+    let (storage, stored) = mpsc::sync_channel(8);
+    let (live, _unread) = mpsc::sync_channel(1);
+    // Storage drains slowly on its own thread: the runner waits, never drops.
+    let keeper = std::thread::spawn(move || {
+        let mut n = 0u64;
+        for e in stored {
+            if let Event::Samples { samples, .. } = e {
+                n += samples.len() as u64;
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+        n
+    });
+    let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
+    let report = runner.run_trial(
+        &spec(&p, 1, &[0.0]),
+        &Outputs {
+            storage,
+            live: Some(live),
+        },
+    );
+    drop(runner);
+    assert_eq!(report.status, TrialStatus::Completed);
+    assert!(report.live_dropped > 0, "{}", report.live_dropped);
+    assert!(
+        report.storage_waits > 0,
+        "storage was slower than the trial"
+    );
+    assert_eq!(keeper.join().unwrap(), report.samples);
 }
