@@ -2,6 +2,7 @@
 
 mod reproduce;
 mod robot_sim;
+mod serve;
 mod simulate;
 mod teach;
 
@@ -17,6 +18,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The app: teaching sessions on robots, kept in SQLite, behind a REST
+    /// API and a live WebSocket.
+    Serve(serve::Args),
     /// Simulate a scenario trial by trial and print the figures of each trial.
     Simulate(simulate::Args),
     /// Run every paper scenario with every method the paper compares; write
@@ -33,8 +37,17 @@ enum Command {
 ///
 /// # Errors
 /// Whatever the subcommand reports; printed by `main`.
+/// The log filter the command line asks for, if any.
+pub fn log_level(cli: &Cli) -> Option<&str> {
+    match &cli.command {
+        Command::Serve(args) => args.log_level(),
+        _ => None,
+    }
+}
+
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Serve(args) => serve::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Teach(args) => teach::run(args),

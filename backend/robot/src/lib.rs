@@ -22,4 +22,4 @@ pub use runner::{
     AbortReason, Event, Outputs, Pace, Runner, TrialReport, TrialSample, TrialSpec, TrialStatus,
 };
 pub use safety::{Action, Guarded, Limit, LimitKind, SafetyConfig, Violation};
-pub use sim::SimRobot;
+pub use sim::{HandInput, SimRobot};

@@ -228,6 +228,11 @@ impl<R: Robot> Runner<R> {
         &mut self.robot
     }
 
+    /// The robot back, for its next runner.
+    pub fn into_robot(self) -> R {
+        self.robot
+    }
+
     pub fn controller(&self) -> &Controller {
         &self.controller
     }

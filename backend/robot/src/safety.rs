@@ -277,6 +277,11 @@ impl<R: Robot> Guarded<R> {
         &mut self.inner
     }
 
+    /// The robot without its limits.
+    pub fn into_inner(self) -> R {
+        self.inner
+    }
+
     fn axes(&self) -> usize {
         self.inner.info().axes
     }

@@ -7,6 +7,43 @@ use silc_sim::{ArmPlant, ArmSpec, Plant, Prepared, SpeedPlan, SpeedProfile, Worl
 use crate::adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
 use crate::error::RobotError;
 
+/// A hand pushing a simulated robot from outside (the operator's browser):
+/// the latest push per axis, which lapses when not renewed.
+#[derive(Debug, Default)]
+pub struct HandInput {
+    push: std::sync::Mutex<Option<HandPush>>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct HandPush {
+    force_n: [f64; MAX_AXES],
+    replace: bool,
+    at: std::time::Instant,
+}
+
+/// A push lapses this long after it was given.
+const HAND_HOLD: std::time::Duration = std::time::Duration::from_millis(250);
+
+impl HandInput {
+    /// Pushes with `force_n` per axis (already checked and clamped by the
+    /// caller), on top of the scenario's environment or instead of it.
+    pub fn push(&self, force_n: [f64; MAX_AXES], replace: bool) {
+        if let Ok(mut p) = self.push.lock() {
+            *p = Some(HandPush {
+                force_n,
+                replace,
+                at: std::time::Instant::now(),
+            });
+        }
+    }
+
+    /// The push in force now, if any.
+    fn current(&self) -> Option<HandPush> {
+        let p = (*self.push.lock().ok()?)?;
+        (p.at.elapsed() <= HAND_HOLD).then_some(p)
+    }
+}
+
 /// A simulated robot in a simulated world.
 #[derive(Debug)]
 pub struct SimRobot<P = silc_sim::robot::ClosedLoopRobot> {
@@ -18,6 +55,7 @@ pub struct SimRobot<P = silc_sim::robot::ClosedLoopRobot> {
     axes: usize,
     in_trial: bool,
     reference: [f64; MAX_AXES],
+    hand: Option<std::sync::Arc<HandInput>>,
 }
 
 impl SimRobot {
@@ -109,7 +147,14 @@ impl<P: Plant> SimRobot<P> {
             axes: prepared.axes,
             in_trial: false,
             reference: [0.0; MAX_AXES],
+            hand: None,
         }
+    }
+
+    /// Lets `hand` push the robot.
+    pub fn with_hand(mut self, hand: std::sync::Arc<HandInput>) -> Self {
+        self.hand = Some(hand);
+        self
     }
 
     /// The simulated world.
@@ -153,6 +198,14 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
     fn read_state(&mut self) -> Result<State, RobotError> {
         if !self.in_trial {
             return Err(RobotError::invalid("trial", "no trial is running"));
+        }
+        if let Some(hand) = &self.hand {
+            match hand.current() {
+                Some(p) => self
+                    .world
+                    .set_external_force(&p.force_n[..self.axes], p.replace),
+                None => self.world.set_external_force(&[], false),
+            }
         }
         self.world.sense();
         let sample = self.world.sample();

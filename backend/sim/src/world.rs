@@ -127,6 +127,10 @@ pub struct World<P = ClosedLoopRobot> {
     force_error: [f64; AXES],
     desired: [f64; AXES],
     target: [f64; AXES],
+    /// A force from outside the scenario (a hand in the browser), and
+    /// whether it replaces the environment's.
+    external: [f64; AXES],
+    external_replaces: bool,
 }
 
 /// What [`World::new`] needs.
@@ -173,7 +177,20 @@ impl<P: Plant> World<P> {
             force_error: [0.0; AXES],
             desired: [0.0; AXES],
             target: [0.0; AXES],
+            external: [0.0; AXES],
+            external_replaces: false,
         }
+    }
+
+    /// A force on the robot from outside the scenario, per axis (N), on top
+    /// of the environment's or (`replace`) instead of it, from the next
+    /// [`sense`](Self::sense) on.
+    pub fn set_external_force(&mut self, force: &[f64], replace: bool) {
+        self.external = [0.0; AXES];
+        for (e, f) in self.external.iter_mut().zip(force) {
+            *e = *f;
+        }
+        self.external_replaces = replace;
     }
 
     /// The nominal path.
@@ -262,6 +279,11 @@ impl<P: Plant> World<P> {
             &mut self.target[..n],
         );
         for i in 0..n {
+            if self.external_replaces {
+                self.force[i] = self.external[i];
+            } else {
+                self.force[i] += self.external[i];
+            }
             if self.noise_n > 0.0 {
                 self.force[i] += self.noise_n * gaussian(&mut self.rng);
             }

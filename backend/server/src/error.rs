@@ -1,0 +1,192 @@
+//! One error shape for the whole API: `{"error": {"code", "message",
+//! "field"}}` with the right status.
+
+use axum::extract::rejection::{BytesRejection, JsonRejection};
+use axum::extract::{FromRequest, Request};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use utoipa::ToSchema;
+
+/// An API error.
+#[derive(Debug, Clone)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub code: &'static str,
+    pub message: String,
+    pub field: Option<String>,
+}
+
+/// The body of every error response.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorBody {
+    pub error: ErrorDetail,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorDetail {
+    /// Machine-readable: `malformed_json`, `invalid`, `not_found`,
+    /// `conflict`, `too_large`, `unsupported_media_type`, `unauthorized`,
+    /// `internal`.
+    pub code: String,
+    pub message: String,
+    /// The field at fault, where there is one (`scenario.learning_rate_m_n`).
+    pub field: Option<String>,
+}
+
+impl ApiError {
+    pub fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        Self {
+            status,
+            code,
+            message: message.into(),
+            field: None,
+        }
+    }
+
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: Some(field.into()),
+            ..Self::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid", message)
+        }
+    }
+
+    pub fn not_found(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, "not_found", message)
+    }
+
+    pub fn conflict(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::CONFLICT, "conflict", message)
+    }
+
+    pub fn internal(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if self.status.is_server_error() {
+            tracing::error!("{}: {}", self.code, self.message);
+        }
+        let body = ErrorBody {
+            error: ErrorDetail {
+                code: self.code.into(),
+                message: self.message,
+                field: self.field,
+            },
+        };
+        (self.status, axum::Json(body)).into_response()
+    }
+}
+
+impl From<silc_storage::StorageError> for ApiError {
+    fn from(e: silc_storage::StorageError) -> Self {
+        match e {
+            silc_storage::StorageError::NotFound { .. } => Self::not_found(e.to_string()),
+            e => Self::internal(e.to_string()),
+        }
+    }
+}
+
+impl From<silc_sim::SimError> for ApiError {
+    fn from(e: silc_sim::SimError) -> Self {
+        let field = e
+            .field()
+            .map_or_else(|| "scenario".to_owned(), |f| format!("scenario.{f}"));
+        Self::invalid(field, e.to_string())
+    }
+}
+
+impl From<silc_robot::RobotError> for ApiError {
+    fn from(e: silc_robot::RobotError) -> Self {
+        match &e {
+            silc_robot::RobotError::Invalid { field, .. } => {
+                Self::invalid(field.clone(), e.to_string())
+            }
+            _ => Self::new(StatusCode::SERVICE_UNAVAILABLE, "robot", e.to_string()),
+        }
+    }
+}
+
+/// A JSON body, read strictly: `Content-Type: application/json` (else 415),
+/// well-formed (else 400), of the right shape (else 422, naming the field).
+#[derive(Debug)]
+pub struct Body<T>(pub T);
+
+impl<S, T> FromRequest<S> for Body<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let json = req
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|v| {
+                v.split(';')
+                    .next()
+                    .is_some_and(|m| m.trim() == "application/json")
+            });
+        if !json {
+            return Err(ApiError::new(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported_media_type",
+                "send the body as Content-Type: application/json",
+            ));
+        }
+        let bytes =
+            axum::body::Bytes::from_request(req, state)
+                .await
+                .map_err(|e: BytesRejection| {
+                    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                        ApiError::new(
+                            StatusCode::PAYLOAD_TOO_LARGE,
+                            "too_large",
+                            "the body is over the size limit",
+                        )
+                    } else {
+                        ApiError::new(StatusCode::BAD_REQUEST, "malformed_body", e.body_text())
+                    }
+                })?;
+        parse(&bytes).map(Body)
+    }
+}
+
+/// Parses JSON strictly (see [`Body`]).
+///
+/// # Errors
+/// 400 for JSON that is not well-formed, 422 naming the field otherwise.
+pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    // Well-formed at all? (NaN, Infinity and trailing garbage are not.)
+    if let Err(e) = serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+        return Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            "malformed_json",
+            e.to_string(),
+        ));
+    }
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let field = if path == "." { None } else { Some(path) };
+        let mut err = ApiError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "invalid",
+            e.inner().to_string(),
+        );
+        err.field = field;
+        err
+    })
+}
+
+/// Axum's own JSON rejections in the same shape (for extractors not ours).
+impl From<JsonRejection> for ApiError {
+    fn from(e: JsonRejection) -> Self {
+        Self::new(e.status(), "invalid", e.body_text())
+    }
+}

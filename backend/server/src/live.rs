@@ -1,0 +1,216 @@
+//! `GET /api/v1/sessions/{id}/live`: a WebSocket with the session's trials
+//! as they happen, decimated to the rate the client asks for; and, for a
+//! simulated robot, the operator's hand pushing it.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, Query, State};
+use axum::response::Response;
+use serde::Deserialize;
+use serde_json::json;
+use tokio::sync::broadcast::error::RecvError;
+
+use crate::api::trial_out;
+use crate::app::{AppState, Live};
+use crate::error::ApiError;
+
+/// A client message may be at most this long (bytes).
+pub const MAX_MESSAGE: usize = 4096;
+/// At most this many pushes per second per connection.
+const PUSHES_PER_SECOND: u32 = 200;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LiveQuery {
+    /// Samples per second to send (default 100; at most the robot's rate).
+    pub rate_hz: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+enum ClientMessage {
+    /// Push the simulated robot: force per normal axis (N), held for 250 ms.
+    Push {
+        force_n: Vec<f64>,
+        /// `add` (on top of the simulated teacher, default) or `replace`.
+        #[serde(default)]
+        mode: Option<String>,
+    },
+}
+
+/// The live stream of a session.
+///
+/// Server messages (JSON text): `{"type": "trial_started", "trial": n}`,
+/// `{"type": "samples", "trial": n, "samples": [{"t_s", "s_m",
+/// "speed_m_s", "position_m", "force_n", "reference_m"}, …]}`,
+/// `{"type": "trial_ended", "trial": {…as GET trials/{n}…}}`, `{"type":
+/// "lagged", "dropped": k}` when the client fell behind, `{"type": "error",
+/// …}` for a refused client message. Client messages: `{"type": "push",
+/// "force_n": [f], "mode": "add"|"replace"}` (simulated robots only).
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/live", params(("id" = i64, Path), ("rate_hz" = Option<f64>, Query)),
+    responses((status = 101, description = "WebSocket"), (status = 404, body = crate::error::ErrorBody), (status = 422, body = crate::error::ErrorBody)))]
+pub async fn live(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<i64>,
+    Query(q): Query<LiveQuery>,
+    ws: WebSocketUpgrade,
+) -> Result<Response, ApiError> {
+    let session = state.storage.session(id).await?;
+    let rate = q.rate_hz.unwrap_or(100.0);
+    if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
+        return Err(ApiError::invalid("rate_hz", "must be in (0, 100000]"));
+    }
+    let rx = state.live(id).subscribe();
+    let threshold = session.accept_threshold_n;
+    Ok(ws
+        .max_message_size(MAX_MESSAGE)
+        .max_frame_size(MAX_MESSAGE)
+        .on_upgrade(move |socket| run(socket, state, id, rate, threshold, rx)))
+}
+
+async fn run(
+    mut socket: WebSocket,
+    state: Arc<AppState>,
+    session_id: i64,
+    rate_hz: f64,
+    threshold: f64,
+    mut rx: tokio::sync::broadcast::Receiver<Arc<Live>>,
+) {
+    let every = 1.0 / rate_hz;
+    let mut next_t = f64::NEG_INFINITY;
+    let mut pushes = 0u32;
+    let mut window = Instant::now();
+    loop {
+        tokio::select! {
+            msg = rx.recv() => {
+                let text = match msg {
+                    Ok(m) => match &*m {
+                        Live::Started { trial } => {
+                            next_t = f64::NEG_INFINITY;
+                            json!({"type": "trial_started", "trial": trial}).to_string()
+                        }
+                        Live::Samples { trial, samples } => {
+                            let picked: Vec<_> = samples
+                                .iter()
+                                .filter(|s| {
+                                    if s.t_s + 1e-9 >= next_t {
+                                        next_t = s.t_s + every;
+                                        true
+                                    } else {
+                                        false
+                                    }
+                                })
+                                .map(|s| json!({
+                                    "t_s": s.t_s, "s_m": s.s_m, "speed_m_s": s.speed_m_s,
+                                    "position_m": s.position_m, "force_n": s.force_n, "reference_m": s.reference_m,
+                                }))
+                                .collect();
+                            if picked.is_empty() {
+                                continue;
+                            }
+                            json!({"type": "samples", "trial": trial, "samples": picked}).to_string()
+                        }
+                        Live::Ended { trial, .. } => {
+                            json!({"type": "trial_ended", "trial": trial_out((**trial).clone(), threshold)}).to_string()
+                        }
+                    },
+                    Err(RecvError::Lagged(n)) => json!({"type": "lagged", "dropped": n}).to_string(),
+                    Err(RecvError::Closed) => return,
+                };
+                // A client that cannot take it within a second is dropped.
+                match tokio::time::timeout(Duration::from_secs(1), socket.send(Message::Text(text.into()))).await {
+                    Ok(Ok(())) => {}
+                    _ => return,
+                }
+            }
+            incoming = socket.recv() => {
+                let Some(Ok(msg)) = incoming else { return };
+                let reply = match msg {
+                    Message::Text(t) => {
+                        if window.elapsed() >= Duration::from_secs(1) {
+                            window = Instant::now();
+                            pushes = 0;
+                        }
+                        pushes += 1;
+                        if pushes > PUSHES_PER_SECOND {
+                            Some(json!({"type": "error", "code": "rate_limited", "message": format!("at most {PUSHES_PER_SECOND} pushes a second")}))
+                        } else {
+                            handle(&state, session_id, t.as_str()).err()
+                        }
+                    }
+                    Message::Binary(_) => Some(json!({"type": "error", "code": "invalid", "message": "send JSON text"})),
+                    Message::Close(_) => return,
+                    _ => None,
+                };
+                if let Some(r) = reply
+                    && socket.send(Message::Text(r.to_string().into())).await.is_err()
+                {
+                    return;
+                }
+            }
+        }
+    }
+}
+
+/// Applies one client message, or says why not.
+fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_json::Value> {
+    let err = |code: &str, field: Option<&str>, message: String| json!({"type": "error", "code": code, "field": field, "message": message});
+    let msg: ClientMessage = crate::error::parse(text.as_bytes())
+        .map_err(|e| err(e.code, e.field.as_deref(), e.message))?;
+    let ClientMessage::Push { force_n, mode } = msg;
+    let replace = match mode.as_deref() {
+        None | Some("add") => false,
+        Some("replace") => true,
+        Some(other) => {
+            return Err(err(
+                "invalid",
+                Some("mode"),
+                format!("{other:?} is neither add nor replace"),
+            ));
+        }
+    };
+    if force_n.is_empty() || force_n.len() > silc_robot::MAX_AXES {
+        return Err(err(
+            "invalid",
+            Some("force_n"),
+            "one or two forces (N), one per normal axis".into(),
+        ));
+    }
+    if force_n.iter().any(|f| !f.is_finite()) {
+        return Err(err(
+            "invalid",
+            Some("force_n"),
+            "forces must be finite".into(),
+        ));
+    }
+    let running = state.running.lock().expect("running lock");
+    let Some(r) = running.values().find(|r| r.session_id == session_id) else {
+        return Err(err(
+            "conflict",
+            None,
+            "no trial is running on this session".into(),
+        ));
+    };
+    let Some(hand) = &r.hand else {
+        return Err(err(
+            "refused",
+            None,
+            "a real robot cannot be pushed from the browser".into(),
+        ));
+    };
+    // Clamp to the force limit, keeping the direction.
+    let norm = force_n.iter().map(|f| f * f).sum::<f64>().sqrt();
+    let k = if norm > r.force_limit_n {
+        r.force_limit_n / norm
+    } else {
+        1.0
+    };
+    let mut f = [0.0; silc_robot::MAX_AXES];
+    for (o, v) in f.iter_mut().zip(&force_n) {
+        *o = v * k;
+    }
+    hand.push(f, replace);
+    Ok(())
+}

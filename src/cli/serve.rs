@@ -1,0 +1,86 @@
+//! `silc serve`: the app. Teaching sessions on robots, kept in SQLite,
+//! behind the REST API and the live WebSocket.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use silc_server::{RobotSpec, Server, ServerConfig};
+
+use super::teach::parse_pace;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Where to listen. Anything but loopback needs --token.
+    #[arg(long, env = "SILC_ADDR", default_value = "127.0.0.1:8080")]
+    addr: SocketAddr,
+    /// The SQLite file (created and migrated at start).
+    #[arg(long, env = "SILC_DB", default_value = "./silc.db")]
+    db: PathBuf,
+    /// Robots to register: sim (a simulated robot with the simulated
+    /// teacher or surface of each session), arm (the two-link arm), or
+    /// bridge:LISTEN_ADDR (a real robot's driver connects there). Repeat,
+    /// or separate with commas.
+    #[arg(
+        long,
+        env = "SILC_ROBOTS",
+        value_delimiter = ',',
+        default_value = "sim"
+    )]
+    robot: Vec<String>,
+    /// Token required on every state-changing request (Authorization:
+    /// Bearer TOKEN).
+    #[arg(long, env = "SILC_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// How fast simulated robots run: 1 is real time, a factor, or max.
+    #[arg(long, env = "SILC_SIM_TIME_SCALE", default_value = "1")]
+    sim_time_scale: String,
+    /// Log filter: error, warn, info, debug, trace (or a tracing filter).
+    /// Also SILC_LOG.
+    #[arg(long)]
+    log_level: Option<String>,
+}
+
+impl Args {
+    /// The log filter asked for, if any.
+    pub fn log_level(&self) -> Option<&str> {
+        self.log_level.as_deref()
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let robots = args
+        .robot
+        .iter()
+        .map(|r| RobotSpec::parse(r).map_err(|e| anyhow::anyhow!("--robot: {e}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let pace = parse_pace(&args.sim_time_scale).context("--sim-time-scale")?;
+    if args.token.as_deref().is_some_and(str::is_empty) {
+        anyhow::bail!("--token: must not be empty");
+    }
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let server = Server::start(ServerConfig {
+            addr: args.addr,
+            db: args.db.clone(),
+            robots,
+            token: args.token,
+            pace,
+        })
+        .await?;
+        eprintln!(
+            "silc listening on http://{} (database {})",
+            server.addr,
+            args.db.display()
+        );
+        server
+            .run(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await?;
+        Ok(())
+    })
+}
