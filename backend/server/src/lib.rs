@@ -21,7 +21,6 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use silc_robot::Pace;
 use silc_storage::Storage;
-use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::timeout::TimeoutLayer;
 
 pub use app::{AppState, RobotSpec};
@@ -172,7 +171,7 @@ pub fn router(state: Arc<AppState>, token: Option<String>) -> Router {
     Router::new()
         .nest("/api/v1", api)
         .layer(middleware::from_fn_with_state(Arc::new(token), auth))
-        .layer(RequestBodyLimitLayer::new(BODY_LIMIT))
+        .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
             REQUEST_TIMEOUT,

@@ -1,0 +1,508 @@
+//! `silc serve` end to end: a real server on port 0 with a real SQLite file,
+//! spoken to over HTTP and the live WebSocket.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+/// A temporary directory, removed when dropped.
+struct Dir(PathBuf);
+
+impl Dir {
+    fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("silc-server-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+struct Server {
+    child: Child,
+    addr: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn serve(db: &Path, extra: &[&str]) -> Server {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+        .arg(db)
+        .args(extra)
+        .env_remove("SILC_TOKEN")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let addr = loop {
+        let line = lines
+            .next()
+            .expect("the server says where it listens")
+            .unwrap();
+        if let Some(rest) = line.strip_prefix("silc listening on http://") {
+            break rest.split_whitespace().next().unwrap().to_owned();
+        }
+    };
+    std::thread::spawn(move || for _ in lines {});
+    Server { child, addr }
+}
+
+/// One HTTP/1.1 request; returns the status and the body.
+fn http(
+    addr: &str,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> (u16, Vec<u8>) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    let mut req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        body.len()
+    );
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    req.push_str("\r\n");
+    s.write_all(req.as_bytes()).unwrap();
+    // A server may answer (413) and close before taking the whole body.
+    let _ = s.write_all(body);
+    let mut raw = Vec::new();
+    let _ = s.read_to_end(&mut raw);
+    let split = raw
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("a response");
+    let head = String::from_utf8_lossy(&raw[..split]).to_string();
+    let status: u16 = head.split_whitespace().nth(1).unwrap().parse().unwrap();
+    let mut body = raw[split + 4..].to_vec();
+    if head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
+        body = dechunk(&body);
+    }
+    (status, body)
+}
+
+fn dechunk(mut b: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    loop {
+        let line_end = b.windows(2).position(|w| w == b"\r\n").unwrap();
+        let n =
+            usize::from_str_radix(std::str::from_utf8(&b[..line_end]).unwrap().trim(), 16).unwrap();
+        if n == 0 {
+            return out;
+        }
+        out.extend_from_slice(&b[line_end + 2..line_end + 2 + n]);
+        b = &b[line_end + 4 + n..];
+    }
+}
+
+fn get(addr: &str, path: &str) -> (u16, Value) {
+    let (status, body) = http(addr, "GET", path, &[], b"");
+    (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
+}
+
+fn post(addr: &str, path: &str, body: &Value) -> (u16, Value) {
+    let (status, body) = http(
+        addr,
+        "POST",
+        path,
+        &[("Content-Type", "application/json")],
+        body.to_string().as_bytes(),
+    );
+    (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
+}
+
+fn wait_trial(addr: &str, session: i64, n: i64) -> Value {
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        let (_, t) = get(addr, &format!("/api/v1/sessions/{session}/trials/{n}"));
+        if t["status"] != "running" {
+            return t;
+        }
+        assert!(Instant::now() < until, "trial {n} never ended");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_scripted_session_learns_accepts_and_is_watched_live() {
+    let dir = Dir::new("script");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "10"]);
+    let a = server.addr.as_str();
+    let (status, robots) = get(a, "/api/v1/robots");
+    assert_eq!(status, 200);
+    let robot = robots[0]["id"].as_i64().unwrap();
+    let (status, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "one obstacle", "robot_id": robot, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    assert_eq!(session["obstacles"].as_array().unwrap().len(), 1);
+
+    // Watch live from the start, at 50 samples a second.
+    let (mut ws, _) =
+        tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live?rate_hz=50")).unwrap();
+    let watcher = std::thread::spawn(move || {
+        let (mut started, mut ended, mut samples, mut last_t) = (0, 0, 0usize, f64::NEG_INFINITY);
+        while ended < 5 {
+            let msg = ws.read().unwrap();
+            let tungstenite::Message::Text(t) = msg else {
+                continue;
+            };
+            let v: Value = serde_json::from_str(&t).unwrap();
+            match v["type"].as_str().unwrap() {
+                "trial_started" => {
+                    started += 1;
+                    last_t = f64::NEG_INFINITY;
+                }
+                "trial_ended" => ended += 1,
+                "samples" => {
+                    for s in v["samples"].as_array().unwrap() {
+                        let t = s["t_s"].as_f64().unwrap();
+                        // Decimated to 50 Hz: at least 20 ms apart.
+                        assert!(t - last_t >= 0.02 - 1e-9, "{t} after {last_t}");
+                        last_t = t;
+                        samples += 1;
+                    }
+                }
+                other => panic!("unexpected {other}"),
+            }
+        }
+        (started, ended, samples)
+    });
+
+    let mut forces = Vec::new();
+    for n in 1..=5 {
+        let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202, "{t}");
+        assert_eq!(t["number"], n);
+        let t = wait_trial(a, id, n);
+        assert_eq!(t["status"], "completed", "{t}");
+        forces.push(t["mean_abs_force_error_n"].as_f64().unwrap());
+        assert!(t["samples"].as_i64().unwrap() > 1000);
+    }
+    assert!(forces[4] < 0.05 * forces[0], "the force falls: {forces:?}");
+    let (_, trials) = get(a, &format!("/api/v1/sessions/{id}/trials"));
+    assert_eq!(trials.as_array().unwrap().len(), 5);
+    for key in [
+        "mean_abs_force_error_n",
+        "rms_force_error_n",
+        "max_abs_force_error_n",
+    ] {
+        assert!(trials[0][key].as_f64().is_some(), "{key}");
+    }
+
+    // Samples as JSON and CSV, the same count.
+    let (status, samples) = get(a, &format!("/api/v1/sessions/{id}/trials/1/samples"));
+    assert_eq!(status, 200);
+    let n = samples.as_array().unwrap().len();
+    assert_eq!(n as i64, trials[0]["samples"].as_i64().unwrap());
+    let (status, csv) = http(
+        a,
+        "GET",
+        &format!("/api/v1/sessions/{id}/trials/1/samples"),
+        &[("Accept", "text/csv")],
+        b"",
+    );
+    assert_eq!(status, 200);
+    let csv = String::from_utf8(csv).unwrap();
+    assert!(csv.starts_with("t_s,s_m,"));
+    assert_eq!(csv.lines().count(), n + 1);
+
+    // The profile after trial 5, accepted as version 1.
+    let (status, profile) = get(a, &format!("/api/v1/sessions/{id}/profiles/5"));
+    assert_eq!(status, 200);
+    let values = profile["profiles"][0]["values"].as_array().unwrap();
+    let peak = values
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!(
+        peak > 0.05,
+        "the learned path rises over the obstacle: {peak}"
+    );
+    let (status, accepted) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
+    assert_eq!(status, 201, "{accepted}");
+    assert_eq!(
+        (
+            accepted["version"].as_i64(),
+            accepted["trial_number"].as_i64()
+        ),
+        (Some(1), Some(5))
+    );
+    let (status, again) = get(a, &format!("/api/v1/accepted-paths/{}", accepted["id"]));
+    assert_eq!(status, 200);
+    assert_eq!(again["path"], accepted["path"]);
+    let (_, list) = get(a, &format!("/api/v1/sessions/{id}/accepted-paths"));
+    assert_eq!(list.as_array().unwrap().len(), 1);
+
+    let (started, ended, samples) = watcher.join().unwrap();
+    assert_eq!((started, ended), (5, 5));
+    // About 3.6 s of trial at 50 Hz each.
+    assert!(samples > 5 * 100, "{samples}");
+
+    // A reset: the old trials stay, as history.
+    let (status, s) = post(a, &format!("/api/v1/sessions/{id}/reset"), &json!({}));
+    assert_eq!((status, s["epoch"].as_i64()), (200, Some(1)));
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
+    assert_eq!(status, 409, "nothing learned since the reset");
+
+    let (status, doc) = get(a, "/api/v1/openapi.json");
+    assert_eq!(status, 200);
+    assert!(doc["openapi"].as_str().unwrap().starts_with('3'));
+    assert!(doc["paths"]["/api/v1/sessions/{id}/trials"]["post"].is_object());
+}
+
+#[test]
+fn kill_9_during_a_trial_leaves_it_interrupted_with_its_samples() {
+    let dir = Dir::new("kill");
+    let db = dir.0.join("silc.db");
+    let mut server = serve(&db, &[]);
+    let a = server.addr.clone();
+    let (_, session) = post(
+        &a,
+        "/api/v1/sessions",
+        &json!({"name": "k", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = session["id"].as_i64().unwrap();
+    let (status, _) = post(&a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202);
+    // Real time: a second into the 3.6 s trial.
+    std::thread::sleep(Duration::from_millis(1200));
+    server.child.kill().unwrap(); // SIGKILL
+    server.child.wait().unwrap();
+    let server = serve(&db, &[]);
+    let (_, t) = get(&server.addr, &format!("/api/v1/sessions/{id}/trials/1"));
+    assert_eq!(t["status"], "interrupted", "{t}");
+    let kept = t["samples"].as_i64().unwrap();
+    // Batches are written at least every 250 ms.
+    assert!(kept >= 500, "{kept}");
+    let (_, samples) = get(
+        &server.addr,
+        &format!("/api/v1/sessions/{id}/trials/1/samples"),
+    );
+    assert_eq!(samples.as_array().unwrap().len() as i64, kept);
+}
+
+#[test]
+fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
+    let dir = Dir::new("bridge");
+    let server = serve(
+        &dir.0.join("silc.db"),
+        &["--robot", "sim,bridge:127.0.0.1:0"],
+    );
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let bridge = robots
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["kind"] == "bridge")
+        .unwrap()
+        .clone();
+    let listen = bridge["address"].as_str().unwrap().to_owned();
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args([
+            "robot-sim",
+            "--connect",
+            &listen,
+            "--scenario",
+            "teach-one-obstacle",
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(10);
+    while get(a, "/api/v1/robots")
+        .1
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["connected"] != true || r["kind"] != "bridge")
+    {
+        assert!(Instant::now() < until, "the driver never connected");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (status, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "b", "robot_id": bridge["id"], "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    std::thread::sleep(Duration::from_millis(800));
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+    let t = wait_trial(a, id, 1);
+    assert_eq!(t["status"], "aborted");
+    assert!(
+        t["abort_reason"].as_str().unwrap().starts_with("link lost"),
+        "{t}"
+    );
+    assert!(t["samples"].as_i64().unwrap() > 100, "{t}");
+    // The robot is free again, and says it has no driver.
+    let (status, e) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 409, "{e}");
+}
+
+#[test]
+fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
+    let dir = Dir::new("bad");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "1"]);
+    let a = server.addr.as_str();
+    let json_h = [("Content-Type", "application/json")];
+    // (what, body, headers, status, field named)
+    type Case<'a> = (
+        &'a str,
+        Vec<u8>,
+        &'a [(&'a str, &'a str)],
+        u16,
+        Option<&'a str>,
+    );
+    let cases: Vec<Case> = vec![
+        ("malformed", b"{\"name\": ".to_vec(), &json_h, 400, None),
+        ("NaN", b"{\"name\": \"x\", \"robot_id\": 1, \"preset\": \"teach-one-obstacle\", \"accept_threshold_n\": NaN}".to_vec(), &json_h, 400, None),
+        ("infinity", b"{\"name\": \"x\", \"robot_id\": 1, \"preset\": \"teach-one-obstacle\", \"accept_threshold_n\": 1e999}".to_vec(), &json_h, 422, Some("accept_threshold_n")),
+        ("wrong type", br#"{"name": "x", "robot_id": "one", "preset": "teach-one-obstacle"}"#.to_vec(), &json_h, 422, Some("robot_id")),
+        ("unknown field", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "colour": "red"}"#.to_vec(), &json_h, 422, None),
+        ("negative lambda", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"learning_rate_m_n": -0.1}}"#.to_vec(), &json_h, 422, Some("scenario.learning_rate_m_n")),
+        ("unknown scenario field", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"lambda": 1}}"#.to_vec(), &json_h, 422, Some("scenario")),
+        ("unknown preset", br#"{"name": "x", "robot_id": 1, "preset": "nope"}"#.to_vec(), &json_h, 422, Some("preset")),
+        ("no robot", br#"{"name": "x", "robot_id": 99, "preset": "teach-one-obstacle"}"#.to_vec(), &json_h, 422, Some("robot_id")),
+        ("not json", b"name=x".to_vec(), &[("Content-Type", "application/x-www-form-urlencoded")], 415, None),
+        ("oversized", {
+            let mut b = b"{\"name\": \"".to_vec();
+            b.extend(std::iter::repeat_n(b'x', 2 << 20));
+            b.extend_from_slice(b"\"}");
+            b
+        }, &json_h, 413, None),
+    ];
+    for (name, body, headers, want, field) in cases {
+        let (status, body) = http(a, "POST", "/api/v1/sessions", headers, &body);
+        assert_eq!(status, want, "{name}: {}", String::from_utf8_lossy(&body));
+        let v: Value =
+            serde_json::from_slice(&body).unwrap_or_else(|_| panic!("{name}: the error shape"));
+        assert!(
+            v["error"]["code"].is_string() && v["error"]["message"].is_string(),
+            "{name}: {v}"
+        );
+        if let Some(f) = field {
+            assert!(
+                v["error"]["field"]
+                    .as_str()
+                    .unwrap_or_default()
+                    .starts_with(f),
+                "{name}: {v}"
+            );
+        }
+    }
+    let (_, sessions) = get(a, "/api/v1/sessions");
+    assert_eq!(sessions.as_array().unwrap().len(), 0, "nothing stored");
+
+    // Not found, in the same shape.
+    let (status, v) = get(a, "/api/v1/sessions/42");
+    assert_eq!(
+        (status, v["error"]["code"].as_str()),
+        (404, Some("not_found"))
+    );
+
+    // Concurrent starts: one runs, the other is refused.
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "c", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    let path = format!("/api/v1/sessions/{id}/trials");
+    let starts: Vec<_> = (0..4)
+        .map(|_| {
+            let (a, p) = (a.to_owned(), path.clone());
+            std::thread::spawn(move || post(&a, &p, &json!({})).0)
+        })
+        .collect();
+    let mut codes: Vec<u16> = starts.into_iter().map(|h| h.join().unwrap()).collect();
+    codes.sort_unstable();
+    assert_eq!(codes, [202, 409, 409, 409]);
+    // While it runs: no obstacle changes; then stop it.
+    let (status, _) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/obstacles"),
+        &json!({"shape": {"kind": "circle", "center_m": [0.6, 0.0], "radius_m": 0.02}, "pass": "below"}),
+    );
+    assert_eq!(status, 409);
+    let (status, _) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/trials/1/stop"),
+        &json!({}),
+    );
+    assert_eq!(status, 202);
+    let t = wait_trial(a, id, 1);
+    assert_eq!(t["status"], "aborted");
+    assert_eq!(t["abort_reason"], "stopped by the operator");
+    let (_, trials) = get(a, &path);
+    assert_eq!(
+        trials.as_array().unwrap().len(),
+        1,
+        "the refused starts stored nothing"
+    );
+}
+
+#[test]
+fn a_token_guards_every_change_and_non_loopback_needs_one() {
+    let dir = Dir::new("token");
+    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["serve", "--addr", "0.0.0.0:0", "--db"])
+        .arg(dir.0.join("a.db"))
+        .env_remove("SILC_TOKEN")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("without a token"));
+
+    let server = serve(&dir.0.join("b.db"), &["--token", "s3cret"]);
+    let a = server.addr.as_str();
+    let body = json!({"name": "t", "robot_id": 1, "preset": "teach-one-obstacle"}).to_string();
+    let (status, _) = http(
+        a,
+        "POST",
+        "/api/v1/sessions",
+        &[("Content-Type", "application/json")],
+        body.as_bytes(),
+    );
+    assert_eq!(status, 401);
+    let (status, _) = http(
+        a,
+        "POST",
+        "/api/v1/sessions",
+        &[
+            ("Content-Type", "application/json"),
+            ("Authorization", "Bearer s3cret"),
+        ],
+        body.as_bytes(),
+    );
+    assert_eq!(status, 201);
+    // Reading needs no token.
+    assert_eq!(get(a, "/api/v1/sessions").0, 200);
+}
