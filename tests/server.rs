@@ -506,3 +506,164 @@ fn a_token_guards_every_change_and_non_loopback_needs_one() {
     // Reading needs no token.
     assert_eq!(get(a, "/api/v1/sessions").0, 200);
 }
+
+fn patch(addr: &str, path: &str, body: &Value) -> (u16, Value) {
+    let (status, body) = http(
+        addr,
+        "PATCH",
+        path,
+        &[("Content-Type", "application/json")],
+        body.to_string().as_bytes(),
+    );
+    (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
+}
+
+#[test]
+fn obstacles_parameters_demonstrations_and_the_operators_push() {
+    let dir = Dir::new("ops");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "10"]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "ops", "robot_id": 1, "preset": "teach-two-obstacles", "overrides": {"learning_rate_m_n": 0.06}}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    assert_eq!(s["scenario"]["learning_rate_m_n"], 0.06);
+    let obstacles = s["obstacles"].as_array().unwrap();
+    assert_eq!(obstacles.len(), 2);
+    let oid = obstacles[1]["id"].as_i64().unwrap();
+
+    // Move one, add one, remove one; a bad one is refused with its field.
+    let (status, o) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}/obstacles/{oid}"),
+        &json!({"shape": {"center_m": [0.8, -0.01]}}),
+    );
+    assert_eq!(status, 200, "{o}");
+    assert_eq!(o["shape"]["center_m"], json!([0.8, -0.01]));
+    let (status, added) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/obstacles"),
+        &json!({"shape": {"kind": "circle", "center_m": [0.55, 0.0], "radius_m": 0.01}, "pass": "above"}),
+    );
+    assert_eq!(status, 201, "{added}");
+    let (status, bad) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/obstacles"),
+        &json!({"shape": {"kind": "circle", "center_m": [0.55, 0.0], "radius_m": -1.0}, "pass": "above"}),
+    );
+    assert_eq!(status, 422, "{bad}");
+    assert!(
+        bad["error"]["field"].as_str().unwrap().contains("radius_m"),
+        "{bad}"
+    );
+    let (status, _) = http(
+        a,
+        "DELETE",
+        &format!("/api/v1/sessions/{id}/obstacles/{}", added["id"]),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 204);
+    let (_, list) = get(a, &format!("/api/v1/sessions/{id}/obstacles"));
+    assert_eq!(list.as_array().unwrap().len(), 2);
+
+    // Parameters: a bad patch changes nothing.
+    let (status, e) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"overrides": {"impedance": {"mass_kg": 0.0}}}),
+    );
+    assert_eq!(status, 422, "{e}");
+    let (status, s2) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"name": "renamed", "accept_threshold_n": 0.2}),
+    );
+    assert_eq!((status, s2["name"].as_str()), (200, Some("renamed")));
+    assert_eq!(s2["scenario"]["impedance"]["mass_kg"], 1.0);
+
+    // A demonstration: the robot follows; its path becomes the initial path.
+    let (status, t) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/trials"),
+        &json!({"kind": "demonstration", "use_as_initial_path": true}),
+    );
+    assert_eq!(status, 202, "{t}");
+    let t = wait_trial(a, id, 1);
+    assert_eq!(
+        (t["kind"].as_str(), t["status"].as_str()),
+        (Some("demonstration"), Some("completed"))
+    );
+    let until = Instant::now() + Duration::from_secs(5);
+    let s3 = loop {
+        let (_, s3) = get(a, &format!("/api/v1/sessions/{id}"));
+        if s3["scenario"]["initial_path_m"].is_array() {
+            break s3;
+        }
+        assert!(
+            Instant::now() < until,
+            "the demonstration never became the initial path"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(s3["epoch"], 1);
+
+    // The operator pushes the simulated robot through the live socket.
+    let (mut ws, _) =
+        tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live?rate_hz=1000")).unwrap();
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202);
+    let push = |ws: &mut tungstenite::WebSocket<_>, v: Value| {
+        ws.send(tungstenite::Message::Text(v.to_string().into()))
+            .unwrap()
+    };
+    let mut pushed_force = None;
+    let mut errors = Vec::new();
+    let mut sent = false;
+    while pushed_force.is_none() {
+        let msg = ws.read().unwrap();
+        let tungstenite::Message::Text(t) = msg else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        match v["type"].as_str().unwrap() {
+            "samples" if !sent => {
+                push(
+                    &mut ws,
+                    json!({"type": "push", "force_n": [5.0], "mode": "replace"}),
+                );
+                push(&mut ws, json!({"type": "push", "force_n": [f64::MAX]}));
+                push(&mut ws, json!({"type": "push", "force": [1.0]}));
+                sent = true;
+            }
+            "samples" => {
+                for s in v["samples"].as_array().unwrap() {
+                    if s["force_n"][0].as_f64().unwrap() >= 4.99 {
+                        pushed_force = s["force_n"][0].as_f64();
+                    }
+                }
+            }
+            "error" => errors.push(v),
+            "trial_ended" => panic!("the push never showed: {errors:?}"),
+            _ => {}
+        }
+    }
+    // The unknown field was refused, naming it.
+    assert!(errors.iter().any(|e| e["code"] == "invalid"), "{errors:?}");
+    let _ = wait_trial(a, id, 2);
+
+    // Archive, then no more trials; delete.
+    let (status, s4) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"status": "archived"}),
+    );
+    assert_eq!((status, s4["status"].as_str()), (200, Some("archived")));
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 409);
+    let (status, _) = http(a, "DELETE", &format!("/api/v1/sessions/{id}"), &[], b"");
+    assert_eq!(status, 204);
+    assert_eq!(get(a, &format!("/api/v1/sessions/{id}")).0, 404);
+}
