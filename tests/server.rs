@@ -215,8 +215,10 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     // Samples as JSON and CSV, the same count.
     let (status, samples) = get(a, &format!("/api/v1/sessions/{id}/trials/1/samples"));
     assert_eq!(status, 200);
-    let n = samples.as_array().unwrap().len();
+    let n = samples["count"].as_u64().unwrap() as usize;
     assert_eq!(n as i64, trials[0]["samples"].as_i64().unwrap());
+    assert_eq!(samples["f_n"].as_array().unwrap().len(), n);
+    assert_eq!(samples["t_s"][1], 0.001);
     let (status, csv) = http(
         a,
         "GET",
@@ -301,7 +303,11 @@ fn kill_9_during_a_trial_leaves_it_interrupted_with_its_samples() {
         &server.addr,
         &format!("/api/v1/sessions/{id}/trials/1/samples"),
     );
-    assert_eq!(samples.as_array().unwrap().len() as i64, kept);
+    assert_eq!(samples["count"].as_i64().unwrap(), kept);
+    assert_eq!(
+        samples["reference_m"].as_array().unwrap().len() as i64,
+        kept
+    );
 }
 
 #[test]

@@ -192,9 +192,11 @@ impl TrialSpec {
     }
 }
 
-/// Samples per batch; a batch also leaves after [`BATCH_MAX_AGE`].
-const BATCH_SAMPLES: usize = 50;
-const BATCH_MAX_AGE: Duration = Duration::from_millis(50);
+/// Samples per batch (10 ms at 1 kHz, so that the live view lags little);
+/// a batch also leaves after [`BATCH_MAX_AGE`]. Storage gathers batches
+/// into larger writes.
+const BATCH_SAMPLES: usize = 10;
+const BATCH_MAX_AGE: Duration = Duration::from_millis(10);
 
 /// Runs trials of one robot with one controller.
 pub struct Runner<R> {

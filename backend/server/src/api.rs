@@ -189,9 +189,14 @@ pub struct ObstacleOut {
     pub pass: String,
 }
 
+/// Merges `over` into `base`: objects field by field, anything else
+/// replaced; an object whose `kind` changes (a speed profile, a shape, a
+/// function) is replaced whole.
 fn merge(base: &mut Value, over: &Value) {
     match (base, over) {
-        (Value::Object(b), Value::Object(o)) => {
+        (Value::Object(b), Value::Object(o))
+            if o.get("kind").is_none_or(|k| b.get("kind") == Some(k)) =>
+        {
             for (k, v) in o {
                 match b.get_mut(k) {
                     Some(slot) if slot.is_object() && v.is_object() => merge(slot, v),
@@ -585,10 +590,6 @@ pub async fn patch_obstacle(
     if !v.is_object() {
         return Err(ApiError::invalid("obstacle", "must be an object"));
     }
-    // A new shape kind replaces the shape; otherwise fields merge.
-    if v.get("shape").and_then(|s| s.get("kind")).is_some() {
-        current["shape"] = Value::Null;
-    }
     merge(&mut current, &v);
     let o = check_obstacle(current, &s.config)?;
     let mut all = session_obstacles(&state, id, Some(oid)).await?;
@@ -642,6 +643,10 @@ pub struct TrialOut {
     pub rms_force_error_n: Option<f64>,
     pub max_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
+    /// Ticks that missed their deadline (simulated robots, paced by the server).
+    pub deadline_misses: Option<i64>,
+    /// Sample batches the live stream could not take (it never slows the loop).
+    pub live_dropped: Option<i64>,
     /// The mean |force error| fell below the session's threshold: accepting
     /// the learned path is suggested.
     pub suggest_accept: bool,
@@ -665,6 +670,8 @@ pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
         rms_force_error_n: t.rms_force_error_n,
         max_abs_force_error_n: t.max_abs_force_error_n,
         rms_path_error_m: t.rms_path_error_m,
+        deadline_misses: t.deadline_misses,
+        live_dropped: t.live_dropped,
         suggest_accept: suggest,
     }
 }
@@ -760,9 +767,43 @@ pub async fn get_trial(
     )))
 }
 
-/// Every sample of a trial: JSON (default) or CSV (`Accept: text/csv`).
+/// The columns of a trial's samples, as named in JSON and CSV.
+const SAMPLE_COLUMNS: [&str; 11] = [
+    "t_s",
+    "s_m",
+    "speed_m_s",
+    "x_m",
+    "x2_m",
+    "v_m_s",
+    "v2_m_s",
+    "f_n",
+    "f2_n",
+    "reference_m",
+    "reference2_m",
+];
+
+fn sample_row(s: &silc_robot::TrialSample) -> [f64; 11] {
+    [
+        s.t_s,
+        s.s_m,
+        s.speed_m_s,
+        s.position_m[0],
+        s.position_m[1],
+        s.velocity_m_s[0],
+        s.velocity_m_s[1],
+        s.force_n[0],
+        s.force_n[1],
+        s.reference_m[0],
+        s.reference_m[1],
+    ]
+}
+
+/// Every sample of a trial, by columns: `{"count": n, "t_s": […], "s_m":
+/// […], …}` (JSON, the default), or CSV with a header row (`Accept:
+/// text/csv`). Columns: time, progress, speed, offset, its rate, force and
+/// reference per normal axis (the second axis is 0 on a 2-D path).
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/trials/{n}/samples", params(("id" = i64, Path), ("n" = i64, Path)),
-    responses((status = 200, description = "JSON array of samples, or CSV with a header row"), (status = 404, body = ErrorBody)))]
+    responses((status = 200, description = "JSON columns, or CSV with a header row"), (status = 404, body = ErrorBody)))]
 pub async fn trial_samples(
     State(state): AppRef,
     Path((id, n)): Path<(i64, i64)>,
@@ -775,36 +816,93 @@ pub async fn trial_samples(
         .get(header::ACCEPT)
         .and_then(|v| v.to_str().ok())
         .is_some_and(|a| a.contains("text/csv"));
-    if csv {
-        let mut out = String::with_capacity(samples.len() * 120 + 128);
-        out.push_str("t_s,s_m,speed_m_s,x_m,x2_m,v_m_s,v2_m_s,f_n,f2_n,reference_m,reference2_m\n");
-        let mut buf = ryu::Buffer::new();
-        for s in &samples {
-            let fields = [
-                s.t_s,
-                s.s_m,
-                s.speed_m_s,
-                s.position_m[0],
-                s.position_m[1],
-                s.velocity_m_s[0],
-                s.velocity_m_s[1],
-                s.force_n[0],
-                s.force_n[1],
-                s.reference_m[0],
-                s.reference_m[1],
-            ];
-            for (k, v) in fields.iter().enumerate() {
-                if k > 0 {
-                    out.push(',');
-                }
-                out.push_str(buf.format(*v));
-            }
-            out.push('\n');
+    // Formatting 6 million numbers: off the async workers.
+    let body = tokio::task::spawn_blocking(move || {
+        if csv {
+            samples_csv(&samples)
+        } else {
+            samples_json(&samples)
         }
-        return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], out).into_response());
+    })
+    .await
+    .map_err(|e| ApiError::internal(e.to_string()))?;
+    let kind = if csv {
+        "text/csv; charset=utf-8"
+    } else {
+        "application/json"
+    };
+    Ok(([(header::CONTENT_TYPE, kind)], body).into_response())
+}
+
+fn samples_csv(samples: &[silc_robot::TrialSample]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(samples.len() * 120 + 128);
+    out.extend_from_slice(SAMPLE_COLUMNS.join(",").as_bytes());
+    out.push(b'\n');
+    let mut buf = ryu::Buffer::new();
+    for s in samples {
+        for (k, v) in sample_row(s).iter().enumerate() {
+            if k > 0 {
+                out.push(b',');
+            }
+            out.extend_from_slice(buf.format(*v).as_bytes());
+        }
+        out.push(b'\n');
     }
-    let body = serde_json::to_vec(&samples).map_err(|e| ApiError::internal(e.to_string()))?;
-    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+    out
+}
+
+fn sample_column(s: &silc_robot::TrialSample, k: usize) -> f64 {
+    match k {
+        0 => s.t_s,
+        1 => s.s_m,
+        2 => s.speed_m_s,
+        3 | 4 => s.position_m[k - 3],
+        5 | 6 => s.velocity_m_s[k - 5],
+        7 | 8 => s.force_n[k - 7],
+        _ => s.reference_m[k - 9],
+    }
+}
+
+/// One column as `,"name":[…]`.
+fn json_column(samples: &[silc_robot::TrialSample], k: usize) -> Vec<u8> {
+    let mut out = Vec::with_capacity(samples.len() * 20 + 32);
+    out.extend_from_slice(format!(",\"{}\":[", SAMPLE_COLUMNS[k]).as_bytes());
+    let mut buf = ryu::Buffer::new();
+    for (i, s) in samples.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        // Stored samples are finite (the runner refuses others).
+        out.extend_from_slice(buf.format(sample_column(s, k)).as_bytes());
+    }
+    out.push(b']');
+    out
+}
+
+fn samples_json(samples: &[silc_robot::TrialSample]) -> Vec<u8> {
+    // The columns formatted on every core.
+    let threads = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZero::get)
+        .clamp(1, 4);
+    let mut columns: Vec<Vec<u8>> = vec![Vec::new(); SAMPLE_COLUMNS.len()];
+    std::thread::scope(|scope| {
+        let chunk = SAMPLE_COLUMNS.len().div_ceil(threads);
+        for (t, slots) in columns.chunks_mut(chunk).enumerate() {
+            scope.spawn(move || {
+                for (j, slot) in slots.iter_mut().enumerate() {
+                    *slot = json_column(samples, t * chunk + j);
+                }
+            });
+        }
+    });
+    let total: usize = columns.iter().map(Vec::len).sum();
+    let mut out = Vec::with_capacity(total + 32);
+    out.extend_from_slice(format!("{{\"count\":{}", samples.len()).as_bytes());
+    for c in &columns {
+        out.extend_from_slice(c);
+    }
+    out.push(b'}');
+    out
 }
 
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/trials/{n}/stop", params(("id" = i64, Path), ("n" = i64, Path)),

@@ -29,6 +29,11 @@ pub enum Live {
     Samples {
         trial: i64,
         samples: Arc<Vec<TrialSample>>,
+        /// The message at full rate, serialised once for every client that
+        /// takes every sample.
+        full_rate: std::sync::OnceLock<Arc<str>>,
+        /// When the batch left the control loop (ms since the Unix epoch).
+        sent_unix_ms: f64,
     },
     Ended {
         trial: Box<silc_storage::Trial>,
@@ -353,6 +358,11 @@ pub async fn start_trial(
     std::thread::Builder::new()
         .name(format!("silc-rt-{robot_id}"))
         .spawn(move || {
+            // Real-time priority where the system grants it (root or an
+            // rtprio limit): the loop keeps its period under load.
+            if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
+                tracing::debug!("the control thread keeps normal priority: {e}");
+            }
             let mut runner = Runner::new(robot, controller, pace);
             let flag = runner.stop_flag();
             // Forward the operator's stop to the runner.
@@ -496,13 +506,25 @@ fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial
     for e in rx {
         let msg = match e {
             Event::Started { .. } => Live::Started { trial },
-            Event::Samples { samples, .. } => Live::Samples { trial, samples },
+            Event::Samples { samples, .. } => Live::Samples {
+                trial,
+                samples,
+                full_rate: std::sync::OnceLock::new(),
+                sent_unix_ms: unix_ms(),
+            },
             // The writer announces the end, with the stored figures.
             Event::Ended(_) => continue,
         };
         // No subscriber is fine; a slow one lags on its own.
         let _ = live.send(Arc::new(msg));
     }
+}
+
+/// Now, in ms since the Unix epoch.
+pub fn unix_ms() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64() * 1e3)
 }
 
 /// Stores a trial's samples in batches (at least every 250 ms) and its end.
@@ -566,6 +588,8 @@ fn store_trial(
         rms_force_error_n: report.rms_force_error_n,
         max_abs_force_error_n: report.max_abs_force_error_n,
         rms_path_error_m: report.rms_path_error_m,
+        deadline_misses: report.deadline_misses,
+        live_dropped: report.live_dropped,
         profile: profile.as_deref(),
     };
     let stored = match rt.block_on(state.storage.finish_trial(trial.id, &end)) {
@@ -612,18 +636,11 @@ fn keep_demonstration(
         .collect();
     scenario["initial_path_m"] = serde_json::to_value(&functions).unwrap_or_default();
     let rt = state.runtime.clone();
-    let result = rt.block_on(async {
-        let mut s = state.storage.session(session_id).await?;
-        s.config = scenario.to_string();
-        state
-            .storage
-            .update_session(
-                &s,
-                &format!("{{\"initial_path_from_demonstration\": {number}}}"),
-            )
-            .await?;
-        state.storage.reset_session(session_id).await
-    });
+    let result = rt.block_on(state.storage.replace_initial_path(
+        session_id,
+        &scenario.to_string(),
+        &format!("{{\"initial_path_from_trial\": {number}}}"),
+    ));
     if let Err(e) = result {
         tracing::error!("keeping demonstration {number} failed: {e}");
     }

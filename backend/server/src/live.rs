@@ -43,8 +43,9 @@ enum ClientMessage {
 /// The live stream of a session.
 ///
 /// Server messages (JSON text): `{"type": "trial_started", "trial": n}`,
-/// `{"type": "samples", "trial": n, "samples": [{"t_s", "s_m",
-/// "speed_m_s", "position_m", "force_n", "reference_m"}, …]}`,
+/// `{"type": "samples", "trial": n, "sent_unix_ms": when the batch left the
+/// control loop, "samples": [{"t_s", "s_m", "speed_m_s", "position_m",
+/// "force_n", "reference_m"}, …]}`,
 /// `{"type": "trial_ended", "trial": {…as GET trials/{n}…}}`, `{"type":
 /// "lagged", "dropped": k}` when the client fell behind, `{"type": "error",
 /// …}` for a refused client message. Client messages: `{"type": "push",
@@ -91,26 +92,35 @@ async fn run(
                             next_t = f64::NEG_INFINITY;
                             json!({"type": "trial_started", "trial": trial}).to_string()
                         }
-                        Live::Samples { trial, samples } => {
-                            let picked: Vec<_> = samples
-                                .iter()
-                                .filter(|s| {
-                                    if s.t_s + 1e-9 >= next_t {
-                                        next_t = s.t_s + every;
-                                        true
-                                    } else {
-                                        false
-                                    }
-                                })
-                                .map(|s| json!({
-                                    "t_s": s.t_s, "s_m": s.s_m, "speed_m_s": s.speed_m_s,
-                                    "position_m": s.position_m, "force_n": s.force_n, "reference_m": s.reference_m,
-                                }))
-                                .collect();
-                            if picked.is_empty() {
-                                continue;
+                        Live::Samples { trial, samples, full_rate, sent_unix_ms } => {
+                            let Some(last) = samples.last() else { continue };
+                            let first = samples[0].t_s;
+                            let spacing = if samples.len() > 1 {
+                                (last.t_s - first) / (samples.len() - 1) as f64
+                            } else {
+                                f64::INFINITY
+                            };
+                            if every <= spacing + 1e-12 && first + 1e-9 >= next_t {
+                                // Every sample: the shared message.
+                                next_t = last.t_s + every;
+                                full_rate.get_or_init(|| samples_message(*trial, *sent_unix_ms, samples.iter()).into()).to_string()
+                            } else {
+                                let picked: Vec<_> = samples
+                                    .iter()
+                                    .filter(|s| {
+                                        if s.t_s + 1e-9 >= next_t {
+                                            next_t = s.t_s + every;
+                                            true
+                                        } else {
+                                            false
+                                        }
+                                    })
+                                    .collect();
+                                if picked.is_empty() {
+                                    continue;
+                                }
+                                samples_message(*trial, *sent_unix_ms, picked.into_iter())
                             }
-                            json!({"type": "samples", "trial": trial, "samples": picked}).to_string()
                         }
                         Live::Ended { trial, .. } => {
                             json!({"type": "trial_ended", "trial": trial_out((**trial).clone(), threshold)}).to_string()
@@ -152,6 +162,24 @@ async fn run(
             }
         }
     }
+}
+
+/// A `samples` message.
+fn samples_message<'a>(
+    trial: i64,
+    sent_unix_ms: f64,
+    samples: impl Iterator<Item = &'a silc_robot::TrialSample>,
+) -> String {
+    let list: Vec<_> = samples
+        .map(|s| {
+            json!({
+                "t_s": s.t_s, "s_m": s.s_m, "speed_m_s": s.speed_m_s,
+                "position_m": s.position_m, "force_n": s.force_n, "reference_m": s.reference_m,
+            })
+        })
+        .collect();
+    json!({"type": "samples", "trial": trial, "sent_unix_ms": sent_unix_ms, "samples": list})
+        .to_string()
 }
 
 /// Applies one client message, or says why not.

@@ -94,6 +94,8 @@ pub struct Trial {
     pub rms_force_error_n: Option<f64>,
     pub max_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
+    pub deadline_misses: Option<i64>,
+    pub live_dropped: Option<i64>,
 }
 
 /// How a trial ended, with its figures.
@@ -107,6 +109,10 @@ pub struct TrialEnd<'a> {
     pub rms_force_error_n: f64,
     pub max_abs_force_error_n: f64,
     pub rms_path_error_m: Option<f64>,
+    /// Ticks that missed their deadline (runner-paced robots).
+    pub deadline_misses: u64,
+    /// Sample batches the live view could not take.
+    pub live_dropped: u64,
     /// The learned profile after the trial (JSON), for learning trials.
     pub profile: Option<&'a str>,
 }
@@ -330,6 +336,33 @@ impl Storage {
         Ok(updated)
     }
 
+    /// Gives a session a new scenario (with a new initial path) and starts a
+    /// new epoch from it, in one transaction.
+    ///
+    /// # Errors
+    /// No such session, a database error (nothing changes).
+    pub async fn replace_initial_path(
+        &self,
+        id: i64,
+        config: &str,
+        detail: &str,
+    ) -> Result<Session> {
+        let mut tx = self.pool.begin().await?;
+        let s: Session = sqlx::query_as(
+            "UPDATE sessions SET config = ?, epoch = epoch + 1,
+                 updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE id = ? RETURNING *",
+        )
+        .bind(config)
+        .bind(id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| not_found("session", id))?;
+        event(&mut tx, id, "demonstration", detail).await?;
+        tx.commit().await?;
+        Ok(s)
+    }
+
     /// Deletes a session and everything it holds.
     ///
     /// # Errors
@@ -505,6 +538,40 @@ impl Storage {
         Ok(())
     }
 
+    /// Appends many samples in batches of `batch` in one transaction (an
+    /// import, or a benchmark of the store).
+    ///
+    /// # Errors
+    /// A database error (nothing is stored).
+    pub async fn append_all_samples(
+        &self,
+        trial_id: i64,
+        samples: &[TrialSample],
+        batch: usize,
+    ) -> Result<()> {
+        let mut tx = self.pool.begin().await?;
+        let mut data = Vec::with_capacity(batch * SAMPLE_FIELDS * 8);
+        for (k, chunk) in samples.chunks(batch.max(1)).enumerate() {
+            data.clear();
+            for s in chunk {
+                for v in sample_fields(s) {
+                    data.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            sqlx::query(
+                "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES (?, ?, ?, ?)",
+            )
+            .bind(trial_id)
+            .bind((k * batch) as i64)
+            .bind(chunk.len() as i64)
+            .bind(&data[..])
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
     /// Ends a trial with its figures and profile, in one transaction.
     ///
     /// # Errors
@@ -515,7 +582,7 @@ impl Storage {
             "UPDATE trials SET status = ?, abort_reason = ?, ended_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now'),
                  samples = (SELECT COALESCE(SUM(count), 0) FROM sample_batches WHERE trial_id = ?),
                  speed_m_s = ?, mean_abs_force_error_n = ?, rms_force_error_n = ?,
-                 max_abs_force_error_n = ?, rms_path_error_m = ?
+                 max_abs_force_error_n = ?, rms_path_error_m = ?, deadline_misses = ?, live_dropped = ?
              WHERE id = ? RETURNING *",
         )
         .bind(end.status)
@@ -526,6 +593,8 @@ impl Storage {
         .bind(end.rms_force_error_n)
         .bind(end.max_abs_force_error_n)
         .bind(end.rms_path_error_m)
+        .bind(end.deadline_misses as i64)
+        .bind(end.live_dropped as i64)
         .bind(trial_id)
         .fetch_optional(&mut *tx)
         .await?
@@ -820,6 +889,8 @@ mod tests {
             rms_force_error_n: 0.6,
             max_abs_force_error_n: 1.0,
             rms_path_error_m: None,
+            deadline_misses: 0,
+            live_dropped: 0,
             profile: Some("[1, 2]"),
         };
         let t = db.finish_trial(t.id, &end).await.unwrap();
