@@ -358,7 +358,23 @@ fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
     let id = session["id"].as_i64().unwrap();
     let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
     assert_eq!(status, 202, "{t}");
-    std::thread::sleep(Duration::from_millis(800));
+    // A real robot cannot be pushed from the browser.
+    let (mut ws, _) = tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live")).unwrap();
+    ws.send(tungstenite::Message::Text(
+        json!({"type": "push", "force_n": [1.0]}).to_string().into(),
+    ))
+    .unwrap();
+    loop {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        if v["type"] == "error" {
+            assert_eq!(v["code"], "refused", "{v}");
+            break;
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
     sim.kill().unwrap();
     sim.wait().unwrap();
     let t = wait_trial(a, id, 1);

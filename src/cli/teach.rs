@@ -7,7 +7,7 @@ use std::sync::mpsc;
 
 use anyhow::{Context, bail};
 use serde::Serialize;
-use silc_learner::SpatialFunction;
+use silc_learner::{Profile, SpatialFunction};
 use silc_robot::{
     BridgeConfig, BridgeListener, Event, Guarded, Outputs, Pace, Robot, Runner, SafetyConfig,
     SimRobot, TrialReport, TrialSpec, TrialStatus,
@@ -179,6 +179,10 @@ fn play<R: Robot + 'static>(
     let worker = std::thread::Builder::new()
         .name("silc-rt".into())
         .spawn(move || {
+            // Real-time priority where the system grants it.
+            if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
+                tracing::debug!("the control thread keeps normal priority: {e}");
+            }
             let out = Outputs {
                 storage: tx,
                 live: None,
@@ -274,16 +278,7 @@ fn save_traced(path: &PathBuf, reports: &[TrialReport]) -> anyhow::Result<()> {
         .as_ref()
         .or(last.profile.as_ref())
         .context("--save-path: this method neither traces nor learns a path")?;
-    let functions: Vec<SpatialFunction> = profiles
-        .iter()
-        .map(|p| SpatialFunction::Table {
-            points: p
-                .grid()
-                .node_positions()
-                .zip(p.values().iter().copied())
-                .collect(),
-        })
-        .collect();
+    let functions: Vec<SpatialFunction> = profiles.iter().map(Profile::to_function).collect();
     std::fs::write(path, serde_json::to_string_pretty(&functions)?)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())

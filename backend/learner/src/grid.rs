@@ -210,6 +210,18 @@ impl Profile {
         (sum / self.values.len() as f64).sqrt()
     }
 
+    /// The profile as a table function of `s` (one point per node), as a
+    /// scenario's `initial_path_m` takes it.
+    pub fn to_function(&self) -> crate::SpatialFunction {
+        crate::SpatialFunction::Table {
+            points: self
+                .grid
+                .node_positions()
+                .zip(self.values.iter().copied())
+                .collect(),
+        }
+    }
+
     /// Writes the straight segment from `(s0, y0)` to `(s1, y1)` into every
     /// node it crosses. The segment is half-open at its start: a node exactly
     /// at `s0` is not written (it was written by the previous segment), one

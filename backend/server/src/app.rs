@@ -624,16 +624,7 @@ fn keep_demonstration(
     let Ok(mut scenario) = serde_json::from_str::<serde_json::Value>(scenario_json) else {
         return;
     };
-    let functions: Vec<SpatialFunction> = traced
-        .iter()
-        .map(|p| SpatialFunction::Table {
-            points: p
-                .grid()
-                .node_positions()
-                .zip(p.values().iter().copied())
-                .collect(),
-        })
-        .collect();
+    let functions: Vec<SpatialFunction> = traced.iter().map(Profile::to_function).collect();
     scenario["initial_path_m"] = serde_json::to_value(&functions).unwrap_or_default();
     let rt = state.runtime.clone();
     let result = rt.block_on(state.storage.replace_initial_path(
