@@ -652,28 +652,43 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
         let v: Value = serde_json::from_str(&t).unwrap();
         match v["type"].as_str().unwrap() {
             "samples" if !sent => {
+                // Far over the limit: clamped to it (the simulation's 1000 N).
                 push(
                     &mut ws,
-                    json!({"type": "push", "force_n": [5.0], "mode": "replace"}),
+                    json!({"type": "push", "force_n": [1e308], "mode": "replace"}),
                 );
-                push(&mut ws, json!({"type": "push", "force_n": [f64::MAX]}));
                 push(&mut ws, json!({"type": "push", "force": [1.0]}));
                 sent = true;
             }
             "samples" => {
                 for s in v["samples"].as_array().unwrap() {
-                    if s["force_n"][0].as_f64().unwrap() >= 4.99 {
+                    if s["force_n"][0].as_f64().unwrap() > 1.0 {
                         pushed_force = s["force_n"][0].as_f64();
                     }
                 }
             }
             "error" => errors.push(v),
-            "trial_ended" => panic!("the push never showed: {errors:?}"),
+            "trial_ended" => panic!("the push never showed: {errors:?} {v}"),
             _ => {}
         }
     }
-    // The unknown field was refused, naming it.
-    assert!(errors.iter().any(|e| e["code"] == "invalid"), "{errors:?}");
+    assert_eq!(
+        pushed_force,
+        Some(1000.0),
+        "the push, clamped to the force limit"
+    );
+    // The unknown field was refused, naming it (the reply may come later).
+    while !errors.iter().any(|e| e["code"] == "invalid") {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        match v["type"].as_str().unwrap() {
+            "error" => errors.push(v),
+            "trial_ended" => panic!("the refusal never came: {errors:?}"),
+            _ => {}
+        }
+    }
     let _ = wait_trial(a, id, 2);
 
     // Archive, then no more trials; delete.

@@ -35,6 +35,9 @@ pub struct Args {
     /// How fast simulated robots run: 1 is real time, a factor, or max.
     #[arg(long, env = "SILC_SIM_TIME_SCALE", default_value = "1")]
     sim_time_scale: String,
+    /// The built operator UI to serve at `/`.
+    #[arg(long, env = "SILC_UI", default_value = "frontend/dist")]
+    ui: PathBuf,
     /// Log filter: error, warn, info, debug, trace (or a tracing filter).
     /// Also SILC_LOG.
     #[arg(long)]
@@ -69,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             robots,
             token: args.token,
             pace,
+            ui: Some(args.ui.clone()),
         })
         .await?;
         eprintln!(

@@ -37,6 +37,7 @@ async fn start(
         robots: vec![RobotSpec::Sim],
         token: None,
         pace,
+        ui: None,
     })
     .await
     .unwrap();

@@ -222,7 +222,9 @@ fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<O
         e
     })?;
     // Everything the learner and the world would refuse, refused now.
-    scenario.prepare(Method::Silc, RunOptions::default())?;
+    scenario
+        .prepare(Method::Silc, RunOptions::default())?
+        .world()?;
     let obstacles = match &mut scenario.environment {
         EnvironmentSpec::Teacher(t) => std::mem::take(&mut t.obstacles),
         EnvironmentSpec::Surface { .. } => Vec::new(),
@@ -508,16 +510,14 @@ fn check_obstacle(value: Value, state_scenario: &str) -> ApiResult<Obstacle> {
     Ok(o)
 }
 
-async fn check_all_obstacles(
-    state: &AppState,
-    session: &silc_storage::Session,
-    obstacles: &[Obstacle],
-) -> ApiResult<()> {
+/// Whether the simulated teacher still finds a way with `obstacles`.
+fn check_all_obstacles(session: &silc_storage::Session, obstacles: &[Obstacle]) -> ApiResult<()> {
     let scenario = scenario_with_obstacles(&session.config, obstacles)?;
+    // Building the world plans the teacher's way around them.
     scenario
         .prepare(Method::Silc, RunOptions::default())
+        .and_then(|p| p.world())
         .map_err(|e| ApiError::invalid("shape", format!("with this obstacle: {e}")))?;
-    let _ = state;
     Ok(())
 }
 
@@ -553,7 +553,7 @@ pub async fn create_obstacle(
     let o = check_obstacle(v, &s.config)?;
     let mut all = session_obstacles(&state, id, None).await?;
     all.push(o);
-    check_all_obstacles(&state, &s, &all).await?;
+    check_all_obstacles(&s, &all)?;
     let row = state
         .storage
         .insert_obstacle(
@@ -594,7 +594,7 @@ pub async fn patch_obstacle(
     let o = check_obstacle(current, &s.config)?;
     let mut all = session_obstacles(&state, id, Some(oid)).await?;
     all.push(o);
-    check_all_obstacles(&state, &s, &all).await?;
+    check_all_obstacles(&s, &all)?;
     state
         .storage
         .update_obstacle(

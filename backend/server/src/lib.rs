@@ -44,6 +44,8 @@ pub struct ServerConfig {
     pub token: Option<String>,
     /// How fast simulated robots run.
     pub pace: Pace,
+    /// The operator's UI (the built `frontend/dist`), served at `/`.
+    pub ui: Option<PathBuf>,
 }
 
 /// Why the server cannot start.
@@ -115,7 +117,7 @@ impl Server {
             addr: config.addr,
             source,
         })?;
-        let router = router(Arc::clone(&state), config.token);
+        let router = router(Arc::clone(&state), config.token, config.ui.as_deref());
         Ok(Self {
             addr,
             state,
@@ -138,8 +140,8 @@ impl Server {
     }
 }
 
-/// The whole HTTP surface.
-pub fn router(state: Arc<AppState>, token: Option<String>) -> Router {
+/// The whole HTTP surface: the API under `/api/v1`, the UI at `/`.
+pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path::Path>) -> Router {
     use api::*;
     let api = Router::new()
         .route("/robots", get(list_robots).post(create_robot))
@@ -168,8 +170,35 @@ pub fn router(state: Arc<AppState>, token: Option<String>) -> Router {
         .route("/sessions/{id}/live", get(live::live))
         .route("/openapi.json", get(openapi))
         .fallback(|| async { ApiError::not_found("no such route") });
+    let ui_service = match ui {
+        Some(dir) if dir.join("index.html").is_file() => {
+            let index = dir.join("index.html");
+            Router::new().fallback_service(
+                tower_http::services::ServeDir::new(dir)
+                    .fallback(tower_http::services::ServeFile::new(index)),
+            )
+        }
+        other => {
+            let shown =
+                other.map_or_else(|| "frontend/dist".to_owned(), |d| d.display().to_string());
+            Router::new().fallback(move || {
+                let shown = shown.clone();
+                async move {
+                    (
+                        StatusCode::NOT_FOUND,
+                        [(header::CONTENT_TYPE, "text/plain; charset=utf-8")],
+                        format!(
+                            "silc's UI is not built ({shown}/index.html is missing). Start with `bash scripts/start.sh`, \
+                             or build it: npm --prefix frontend ci && npm --prefix frontend run build. The API is at /api/v1.\n"
+                        ),
+                    )
+                }
+            })
+        }
+    };
     Router::new()
         .nest("/api/v1", api)
+        .merge(ui_service)
         .layer(middleware::from_fn_with_state(Arc::new(token), auth))
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TimeoutLayer::with_status_code(

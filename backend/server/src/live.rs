@@ -229,7 +229,8 @@ fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_jso
         ));
     };
     // Clamp to the force limit, keeping the direction.
-    let norm = force_n.iter().map(|f| f * f).sum::<f64>().sqrt();
+    // hypot: no overflow for huge (finite) pushes.
+    let norm = force_n.iter().fold(0.0_f64, |a, &f| a.hypot(f));
     let k = if norm > r.force_limit_n {
         r.force_limit_n / norm
     } else {
@@ -237,7 +238,8 @@ fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_jso
     };
     let mut f = [0.0; silc_robot::MAX_AXES];
     for (o, v) in f.iter_mut().zip(&force_n) {
-        *o = v * k;
+        // Scaling can round an ulp past the limit: clamp too.
+        *o = (v * k).clamp(-r.force_limit_n, r.force_limit_n);
     }
     hand.push(f, replace);
     Ok(())

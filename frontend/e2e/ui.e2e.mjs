@@ -1,0 +1,117 @@
+// Browser end-to-end test of the operator's UI: a real server (the debug
+// `silc` binary, a fresh SQLite file), Debian's chromium through
+// playwright-core. Saves a screenshot of each main view.
+//
+//   node frontend/e2e/ui.e2e.mjs            (from the repository root)
+
+import { chromium } from "playwright-core";
+import { spawn } from "node:child_process";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join } from "node:path";
+import { createInterface } from "node:readline";
+import assert from "node:assert/strict";
+
+const bin = process.env.SILC_BIN ?? "target/debug/silc";
+const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
+mkdirSync(shots, { recursive: true });
+const dir = mkdtempSync(join(tmpdir(), "silc-ui-"));
+
+const server = spawn(bin, ["serve", "--addr", "127.0.0.1:0", "--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"], {
+  stdio: ["ignore", "ignore", "pipe"],
+});
+const addr = await new Promise((resolve, reject) => {
+  const lines = createInterface({ input: server.stderr });
+  lines.on("line", (l) => {
+    const m = l.match(/silc listening on (http:\/\/\S+)/);
+    if (m) resolve(m[1]);
+  });
+  server.on("exit", (c) => reject(new Error(`server exited ${c}`)));
+});
+
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+  headless: true,
+  args: ["--no-sandbox", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"],
+});
+let failed = false;
+try {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
+  page.on("dialog", (d) => d.accept());
+  page.on("pageerror", (e) => { console.error("page error:", e); failed = true; });
+  page.on("console", (m) => console.error("console:", m.text()));
+  globalThis.page = page;
+  await page.goto(addr);
+
+  // Create a session from the form; a bad value is shown at its field first.
+  await page.getByRole("button", { name: "New session…" }).click();
+  await page.getByLabel("Name").fill("UI teaching");
+  await page.getByLabel("Preset").selectOption("teach-one-obstacle");
+  await page.getByLabel("λ (m/N)").fill("-1");
+  await page.getByRole("button", { name: "Create" }).click();
+  await page.locator(".field-error").first().waitFor();
+  assert.match(await page.locator(".field-error").first().textContent(), /learning_rate_m_n|> 0|positive/);
+  await page.screenshot({ path: join(shots, "new-session.png") });
+  await page.getByLabel("λ (m/N)").fill("0.08");
+  await page.getByRole("button", { name: "Create" }).click();
+  await page.locator("#session-dialog").waitFor({ state: "hidden" });
+
+  // Draw an obstacle below the path with the mouse.
+  await page.getByRole("button", { name: "Rectangle" }).click();
+  await page.getByLabel("Pass the new obstacle").selectOption("above");
+  const box = await page.locator("#workspace").boundingBox();
+  const before = await (await fetch(`${addr}/api/v1/sessions/1/obstacles`)).json();
+  await page.mouse.move(box.x + box.width * 0.3, box.y + box.height * 0.48);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.34, box.y + box.height * 0.55, { steps: 5 });
+  await page.mouse.up();
+  let after = before;
+  for (let i = 0; i < 100 && after.length === before.length; i++) {
+    await new Promise((r) => setTimeout(r, 50));
+    after = await (await fetch(`${addr}/api/v1/sessions/1/obstacles`)).json();
+  }
+  assert.equal(after.length, before.length + 1);
+  await page.getByRole("button", { name: "Select" }).click();
+
+  // Five trials with the simulated teacher; the live view receives data.
+  for (let n = 1; n <= 5; n++) {
+    await page.getByRole("button", { name: "▶ Start trial" }).click();
+    await page.waitForFunction((k) => document.getElementById("status").textContent.startsWith(`trial ${k} done`), n, { timeout: 30000 });
+    if (n === 3) await page.screenshot({ path: join(shots, "workspace-trials.png") });
+  }
+  const received = Number(await page.evaluate(() => document.body.dataset.liveSamples ?? "0"));
+  assert.ok(received > 1000, `live samples received: ${received}`);
+  await page.waitForFunction(() => [...document.querySelectorAll("#history li")].filter((li) => li.textContent.includes("mean |ef|")).length === 5);
+  const means = await page.locator("#history li").allTextContents();
+  const forces = means.map((t) => Number(t.match(/mean \|ef\| ([\d.e+-]+)/)?.[1])).filter((x) => !Number.isNaN(x));
+  assert.equal(forces.length, 5);
+  assert.ok(forces[4] < forces[0] * 0.2, `the bars fall: ${forces}`);
+  await page.screenshot({ path: join(shots, "bars-and-force.png") });
+
+  // Accept; after a reload the accepted path is in the history.
+  await page.getByRole("button", { name: "Accept path…" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("accepted as version 1"));
+  await page.reload();
+  await page.locator("#history li.accepted").first().waitFor();
+  assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1/);
+  await page.screenshot({ path: join(shots, "history.png") });
+
+  // Reset (confirmed): learning starts again.
+  await page.getByRole("button", { name: "Reset…" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("reset"));
+  const session = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
+  assert.equal(session.epoch, 1);
+  console.log(`ui e2e: ok (${received} live samples, forces ${forces.map((f) => f.toFixed(4)).join(" ")})`);
+} catch (e) {
+  console.error(e);
+  const trials = await (await fetch(`${addr}/api/v1/sessions/1/trials`)).json().catch(() => null);
+  console.error("trials:", JSON.stringify(trials));
+  console.error("status:", await globalThis.page?.locator("#status").textContent());
+  await globalThis.page?.screenshot({ path: join(shots, "failure.png") });
+  failed = true;
+} finally {
+  await browser.close();
+  server.kill();
+  rmSync(dir, { recursive: true, force: true });
+}
+process.exit(failed ? 1 : 0);

@@ -1,0 +1,43 @@
+// A fixed-size series buffer for the live chart: appends at full rate,
+// keeps the latest `capacity` points, hands uPlot plain arrays.
+
+export class Series {
+  private t: Float64Array;
+  private y: Float64Array;
+  private start = 0;
+  private len = 0;
+
+  constructor(readonly capacity: number) {
+    this.t = new Float64Array(capacity);
+    this.y = new Float64Array(capacity);
+  }
+
+  clear(): void {
+    this.start = 0;
+    this.len = 0;
+  }
+
+  push(t: number, y: number): void {
+    const i = (this.start + this.len) % this.capacity;
+    this.t[i] = t;
+    this.y[i] = y;
+    if (this.len < this.capacity) this.len++;
+    else this.start = (this.start + 1) % this.capacity;
+  }
+
+  get length(): number {
+    return this.len;
+  }
+
+  /** The points in order, as two arrays. */
+  arrays(): [number[], number[]] {
+    const ts = new Array<number>(this.len);
+    const ys = new Array<number>(this.len);
+    for (let k = 0; k < this.len; k++) {
+      const i = (this.start + k) % this.capacity;
+      ts[k] = this.t[i];
+      ys[k] = this.y[i];
+    }
+    return [ts, ys];
+  }
+}

@@ -1,0 +1,60 @@
+// The session's live stream, reconnecting by itself.
+
+import type { Trial } from "./api";
+
+export interface LiveSample { t_s: number; s_m: number; speed_m_s: number; position_m: number[]; force_n: number[]; reference_m: number[] }
+export type LiveMessage =
+  | { type: "trial_started"; trial: number }
+  | { type: "samples"; trial: number; sent_unix_ms: number; samples: LiveSample[] }
+  | { type: "trial_ended"; trial: Trial }
+  | { type: "lagged"; dropped: number }
+  | { type: "error"; code: string; message: string; field?: string };
+
+/** The delay before reconnect attempt `n` (ms): doubling, at most 5 s. */
+export function backoff(n: number): number {
+  return Math.min(250 * 2 ** n, 5000);
+}
+
+export class LiveClient {
+  private ws: WebSocket | null = null;
+  private attempts = 0;
+  private closed = false;
+  private lastPush = 0;
+
+  constructor(
+    private path: string,
+    private onMessage: (m: LiveMessage) => void,
+    private onLink: (up: boolean) => void,
+  ) {
+    this.open();
+  }
+
+  private open(): void {
+    const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}${this.path}`;
+    const ws = new WebSocket(url);
+    this.ws = ws;
+    ws.onopen = () => {
+      this.attempts = 0;
+      this.onLink(true);
+    };
+    ws.onmessage = (e) => this.onMessage(JSON.parse(e.data) as LiveMessage);
+    ws.onclose = () => {
+      if (this.closed) return;
+      this.onLink(false);
+      setTimeout(() => this.open(), backoff(this.attempts++));
+    };
+  }
+
+  /** Pushes the simulated robot (N per axis), at most 100 times a second. */
+  push(force: number[]): void {
+    const now = performance.now();
+    if (now - this.lastPush < 10 || this.ws?.readyState !== WebSocket.OPEN) return;
+    this.lastPush = now;
+    this.ws.send(JSON.stringify({ type: "push", force_n: force }));
+  }
+
+  close(): void {
+    this.closed = true;
+    this.ws?.close();
+  }
+}

@@ -1,0 +1,79 @@
+import { describe, expect, it } from "vitest";
+import { View, Polyline, profilePoints, hit, shapeFromDrag } from "./geometry";
+import { Series } from "./buffer";
+import { barHeights } from "./bars";
+import { backoff } from "./live";
+import { request, ApiError } from "./api";
+
+describe("view", () => {
+  it("round-trips world and canvas points and fits a box", () => {
+    const v = new View();
+    v.fit([0.5, -0.1], [0.9, 0.1], 800, 400, 40);
+    const [px, py] = v.toPx([0.7, 0]);
+    expect(px).toBeCloseTo(400);
+    expect(py).toBeCloseTo(200);
+    const w = v.toWorld(v.toPx([0.61, 0.02]));
+    expect(w[0]).toBeCloseTo(0.61);
+    expect(w[1]).toBeCloseTo(0.02);
+  });
+  it("zooms about the pointer", () => {
+    const v = new View(100, 0, 0);
+    const before = v.toWorld([50, 50]);
+    v.zoomAt([50, 50], 2);
+    const after = v.toWorld([50, 50]);
+    expect(after[0]).toBeCloseTo(before[0]);
+    expect(after[1]).toBeCloseTo(before[1]);
+  });
+});
+
+describe("path", () => {
+  it("offsets along the left normal", () => {
+    const p = new Polyline([[0.5, 0], [0.9, 0]]);
+    expect(p.length).toBeCloseTo(0.4);
+    const [x, y] = p.at(0.2, 0.05);
+    expect(x).toBeCloseTo(0.7);
+    expect(y).toBeCloseTo(0.05);
+    const pts = profilePoints(p, 0.1, [0, 0.1, 0, 0, 0]);
+    expect(pts[1][1]).toBeCloseTo(0.1);
+    expect(pts[4][0]).toBeCloseTo(0.9);
+  });
+  it("hit-tests and draws shapes from a drag", () => {
+    const r = shapeFromDrag("rectangle", [0.6, 0.1], [0.7, -0.1]);
+    expect(r.center_m[0]).toBeCloseTo(0.65);
+    expect(hit(r, [0.65, 0])).toBe(true);
+    expect(hit(r, [0.75, 0])).toBe(false);
+    const c = shapeFromDrag("circle", [0, 0], [0.03, 0.04]);
+    expect(c.radius_m).toBeCloseTo(0.05);
+    expect(hit(c, [0.049, 0])).toBe(true);
+  });
+});
+
+describe("series", () => {
+  it("keeps the latest points in order", () => {
+    const s = new Series(3);
+    for (let i = 0; i < 5; i++) s.push(i, i * 10);
+    expect(s.arrays()).toEqual([[2, 3, 4], [20, 30, 40]]);
+  });
+});
+
+describe("bars and reconnects", () => {
+  it("scale to the largest bar or the threshold", () => {
+    const { heights } = barHeights([{ label: "1", value: 2 }, { label: "2", value: 1 }], 0.5, 100);
+    expect(heights).toEqual([100, 50]);
+  });
+  it("back off up to 5 s", () => {
+    expect(backoff(0)).toBe(250);
+    expect(backoff(10)).toBe(5000);
+  });
+});
+
+describe("api errors", () => {
+  it("carry the server's code, message and field", async () => {
+    const fake = (async () =>
+      new Response(JSON.stringify({ error: { code: "invalid", message: "must be > 0", field: "scenario.learning_rate_m_n" } }), { status: 422 })) as typeof fetch;
+    const err = (await request("POST", "/sessions", {}, fake).catch((e: unknown) => e)) as ApiError;
+    expect(err).toBeInstanceOf(ApiError);
+    expect(err.status).toBe(422);
+    expect(err.field).toBe("scenario.learning_rate_m_n");
+  });
+});
