@@ -243,8 +243,20 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         peak > 0.05,
         "the learned path rises over the obstacle: {peak}"
     );
-    let (status, accepted) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
+    let (status, e) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/accept"),
+        &json!({"name": "x".repeat(201)}),
+    );
+    assert_eq!((status, e["error"]["field"].as_str()), (422, Some("name")));
+    let (status, accepted) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/accept"),
+        &json!({"name": "around the block", "comment": "five trials"}),
+    );
     assert_eq!(status, 201, "{accepted}");
+    assert_eq!(accepted["name"], "around the block");
+    assert_eq!(accepted["comment"], "five trials");
     assert_eq!(
         (
             accepted["version"].as_i64(),

@@ -45,15 +45,16 @@ try {
 
   // Create a session from the form; a bad value is shown at its field first.
   await page.getByRole("button", { name: "New session…" }).click();
-  await page.getByLabel("Name").fill("UI teaching");
-  await page.getByLabel("Preset").selectOption("teach-one-obstacle");
-  await page.getByLabel("λ (m/N)").fill("-1");
-  await page.getByRole("button", { name: "Create" }).click();
+  const form = page.locator("#session-form");
+  await form.getByLabel("Name").fill("UI teaching");
+  await form.getByLabel("Preset").selectOption("teach-one-obstacle");
+  await form.getByLabel("λ (m/N)").fill("-1");
+  await form.getByRole("button", { name: "Create" }).click();
   await page.locator(".field-error").first().waitFor();
   assert.match(await page.locator(".field-error").first().textContent(), /learning_rate_m_n|> 0|positive/);
   await page.screenshot({ path: join(shots, "new-session.png") });
-  await page.getByLabel("λ (m/N)").fill("0.08");
-  await page.getByRole("button", { name: "Create" }).click();
+  await form.getByLabel("λ (m/N)").fill("0.08");
+  await form.getByRole("button", { name: "Create" }).click();
   await page.locator("#session-dialog").waitFor({ state: "hidden" });
 
   // Draw an obstacle below the path with the mouse.
@@ -90,10 +91,13 @@ try {
 
   // Accept; after a reload the accepted path is in the history.
   await page.getByRole("button", { name: "Accept path…" }).click();
+  await page.locator("#accept-form").getByLabel("Name").fill("around the block");
+  await page.locator("#accept-form").getByLabel("Comment").fill("five trials, force below threshold");
+  await page.locator("#accept-form").getByRole("button", { name: "Accept" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("accepted as version 1"));
   await page.reload();
   await page.locator("#history li.accepted").first().waitFor();
-  assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1/);
+  assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1 “around the block”/);
   await page.screenshot({ path: join(shots, "history.png") });
 
   // Reset (confirmed): learning starts again.

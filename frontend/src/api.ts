@@ -16,7 +16,7 @@ export interface Trial {
 }
 export interface ProfileData { grid: { length: number; cell: number }; values: number[] }
 export interface Profile { trial: number | null; path: { points: number[][] }; profiles: ProfileData[] }
-export interface Accepted { id: number; version: number; trial_number: number | null; created_at: string; path: { path: { points: number[][] }; profiles: ProfileData[] } }
+export interface Accepted { id: number; version: number; trial_number: number | null; created_at: string; name: string | null; comment: string | null; path: { path: { points: number[][] }; profiles: ProfileData[] } }
 export interface Samples { count: number; t_s: number[]; s_m: number[]; x_m: number[]; f_n: number[]; reference_m: number[] }
 
 /** An error answered by the server: `{"error": {"code", "message", "field"}}`. */
@@ -61,7 +61,7 @@ export const api = {
   stopTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/stop`, {}),
   profile: (id: number, n: number) => request<Profile>("GET", `/sessions/${id}/profiles/${n}`),
   samples: (id: number, n: number) => request<Samples>("GET", `/sessions/${id}/trials/${n}/samples`),
-  accept: (id: number) => request<Accepted>("POST", `/sessions/${id}/accept`, {}),
+  accept: (id: number, body: { name?: string; comment?: string } = {}) => request<Accepted>("POST", `/sessions/${id}/accept`, body),
   reset: (id: number) => request<Session>("POST", `/sessions/${id}/reset`, {}),
   accepted: (id: number) => request<Accepted[]>("GET", `/sessions/${id}/accepted-paths`),
   addObstacle: (id: number, o: Omit<Obstacle, "id">) => request<Obstacle>("POST", `/sessions/${id}/obstacles`, o),

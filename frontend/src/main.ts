@@ -448,7 +448,7 @@ function renderTrials(accepted: Awaited<ReturnType<typeof api.accepted>>): void 
   }
   for (const a of accepted) {
     const li = document.createElement("li");
-    li.textContent = `accepted path v${a.version} (trial ${a.trial_number ?? "–"}), ${a.created_at}`;
+    li.textContent = `accepted path v${a.version}${a.name ? ` “${a.name}”` : ""} (trial ${a.trial_number ?? "–"}), ${a.created_at}${a.comment ? ` — ${a.comment}` : ""}`;
     li.className = "accepted";
     hist.append(li);
   }
@@ -540,15 +540,26 @@ $("stop").addEventListener("click", stop);
 document.addEventListener("keydown", (e) => {
   if (e.key === "Escape") stop();
 });
-$("accept").addEventListener("click", async () => {
+const acceptDialog = $<HTMLDialogElement>("accept-dialog");
+const acceptForm = $<HTMLFormElement>("accept-form");
+$("accept").addEventListener("click", () => {
+  if (!state.session) return;
+  (acceptForm.querySelector(".error") as HTMLElement).textContent = "";
+  acceptDialog.showModal();
+});
+$("accept-cancel").addEventListener("click", () => acceptDialog.close());
+acceptForm.addEventListener("submit", async (e) => {
+  e.preventDefault();
   const s = state.session;
   if (!s) return;
+  const field = (n: string) => (acceptForm.elements.namedItem(n) as HTMLInputElement).value.trim();
   try {
-    const a = await api.accept(s.id);
-    say(`accepted as version ${a.version}`);
+    const a = await api.accept(s.id, { name: field("name") || undefined, comment: field("comment") || undefined });
+    acceptDialog.close();
+    say(`accepted as version ${a.version}${a.name ? ` (${a.name})` : ""}`);
     await loadSession(s.id);
-  } catch (e) {
-    showError(e);
+  } catch (err) {
+    (acceptForm.querySelector(".error") as HTMLElement).textContent = err instanceof ApiError ? err.message : String(err);
   }
 });
 $("reset").addEventListener("click", async () => {

@@ -624,6 +624,29 @@ pub async fn delete_obstacle(
 
 // --- trials ---
 
+/// A body that may be empty (the defaults) or JSON, read strictly.
+fn optional_body<T: serde::de::DeserializeOwned + Default>(
+    headers: &HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> ApiResult<T> {
+    let body = body.map_err(crate::error::body_rejection)?;
+    if body.is_empty() {
+        return Ok(T::default());
+    }
+    let json = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/json"));
+    if !json {
+        return Err(ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported_media_type",
+            "send the body as Content-Type: application/json",
+        ));
+    }
+    crate::error::parse(&body)
+}
+
 /// A trial, with the figures named as in `silc simulate --json`.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct TrialOut {
@@ -694,24 +717,9 @@ pub async fn create_trial(
     State(state): AppRef,
     Path(id): Path<i64>,
     headers: HeaderMap,
-    body: axum::body::Bytes,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<(StatusCode, Json<TrialOut>)> {
-    let input: TrialIn = if body.is_empty() {
-        TrialIn::default()
-    } else {
-        let json = headers
-            .get(header::CONTENT_TYPE)
-            .and_then(|v| v.to_str().ok())
-            .is_some_and(|v| v.starts_with("application/json"));
-        if !json {
-            return Err(ApiError::new(
-                StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "unsupported_media_type",
-                "send the body as Content-Type: application/json",
-            ));
-        }
-        crate::error::parse(&body)?
-    };
+    let input: TrialIn = optional_body(&headers, body)?;
     let kind = match (input.kind.as_deref(), input.use_as_initial_path) {
         (None | Some("learning"), None | Some(false)) => TrialKind::Learning,
         (None | Some("learning"), Some(true)) => {
@@ -974,6 +982,18 @@ pub struct AcceptedOut {
     #[schema(value_type = Object)]
     pub path: Value,
     pub created_at: String,
+    pub name: Option<String>,
+    pub comment: Option<String>,
+}
+
+/// Accepting: an optional name and comment.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AcceptIn {
+    /// At most 200 characters.
+    pub name: Option<String>,
+    /// At most 2000 characters.
+    pub comment: Option<String>,
 }
 
 fn accepted_out(a: silc_storage::AcceptedPath) -> AcceptedOut {
@@ -984,15 +1004,35 @@ fn accepted_out(a: silc_storage::AcceptedPath) -> AcceptedOut {
         trial_number: a.trial_number,
         path: serde_json::from_str(&a.path).unwrap_or(Value::Null),
         created_at: a.created_at,
+        name: a.name,
+        comment: a.comment,
     }
 }
 
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/accept", params(("id" = i64, Path)),
-    responses((status = 201, body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/accept", params(("id" = i64, Path)), request_body(content = Option<AcceptIn>),
+    responses((status = 201, body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn accept(
     State(state): AppRef,
     Path(id): Path<i64>,
+    headers: HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<(StatusCode, Json<AcceptedOut>)> {
+    let input: AcceptIn = optional_body(&headers, body)?;
+    let name = input
+        .name
+        .as_deref()
+        .map(str::trim)
+        .filter(|n| !n.is_empty());
+    if name.is_some_and(|n| n.chars().count() > 200) {
+        return Err(ApiError::invalid("name", "at most 200 characters"));
+    }
+    if input
+        .comment
+        .as_ref()
+        .is_some_and(|c| c.chars().count() > 2000)
+    {
+        return Err(ApiError::invalid("comment", "at most 2000 characters"));
+    }
     let s = state.storage.session(id).await?;
     if session_busy(&state, id) {
         return Err(ApiError::conflict(
@@ -1009,7 +1049,13 @@ pub async fn accept(
     });
     let a = state
         .storage
-        .accept(id, Some(trial), &path.to_string())
+        .accept(
+            id,
+            Some(trial),
+            &path.to_string(),
+            name,
+            input.comment.as_deref(),
+        )
         .await?;
     Ok((StatusCode::CREATED, Json(accepted_out(a))))
 }
@@ -1095,7 +1141,8 @@ pub async fn get_accepted(
         TrialOut,
         TrialIn,
         ProfileOut,
-        AcceptedOut
+        AcceptedOut,
+        AcceptIn
     ))
 )]
 pub struct ApiDoc;

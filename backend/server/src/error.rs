@@ -139,21 +139,23 @@ where
                 "send the body as Content-Type: application/json",
             ));
         }
-        let bytes =
-            axum::body::Bytes::from_request(req, state)
-                .await
-                .map_err(|e: BytesRejection| {
-                    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                        ApiError::new(
-                            StatusCode::PAYLOAD_TOO_LARGE,
-                            "too_large",
-                            "the body is over the size limit",
-                        )
-                    } else {
-                        ApiError::new(StatusCode::BAD_REQUEST, "malformed_body", e.body_text())
-                    }
-                })?;
+        let bytes = axum::body::Bytes::from_request(req, state)
+            .await
+            .map_err(body_rejection)?;
         parse(&bytes).map(Body)
+    }
+}
+
+/// A body that could not be read: over the limit (413) or broken (400).
+pub fn body_rejection(e: BytesRejection) -> ApiError {
+    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "too_large",
+            format!("the body is over {} bytes", crate::BODY_LIMIT),
+        )
+    } else {
+        ApiError::new(StatusCode::BAD_REQUEST, "malformed_body", e.body_text())
     }
 }
 

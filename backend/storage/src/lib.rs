@@ -126,6 +126,8 @@ pub struct AcceptedPath {
     /// The path (JSON).
     pub path: String,
     pub created_at: String,
+    pub name: Option<String>,
+    pub comment: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
@@ -712,17 +714,21 @@ impl Storage {
         session_id: i64,
         trial_number: Option<i64>,
         path: &str,
+        name: Option<&str>,
+        comment: Option<&str>,
     ) -> Result<AcceptedPath> {
         let mut tx = self.pool.begin().await?;
         let a: AcceptedPath = sqlx::query_as(
-            "INSERT INTO accepted_paths (session_id, version, trial_number, path)
-             SELECT ?, COALESCE((SELECT MAX(version) FROM accepted_paths WHERE session_id = ?), 0) + 1, ?, ?
+            "INSERT INTO accepted_paths (session_id, version, trial_number, path, name, comment)
+             SELECT ?, COALESCE((SELECT MAX(version) FROM accepted_paths WHERE session_id = ?), 0) + 1, ?, ?, ?, ?
              RETURNING *",
         )
         .bind(session_id)
         .bind(session_id)
         .bind(trial_number)
         .bind(path)
+        .bind(name)
+        .bind(comment)
         .fetch_one(&mut *tx)
         .await?;
         event(
@@ -898,8 +904,18 @@ mod tests {
         assert_eq!(db.samples(t.id).await.unwrap(), all);
         assert_eq!(db.profile(s.id, 1).await.unwrap(), "[1, 2]");
         assert_eq!(db.current_profile(s.id).await.unwrap().unwrap().0, 1);
-        let a1 = db.accept(s.id, Some(1), "{\"p\": 1}").await.unwrap();
-        let a2 = db.accept(s.id, Some(1), "{\"p\": 2}").await.unwrap();
+        let a1 = db
+            .accept(s.id, Some(1), "{\"p\": 1}", Some("first"), None)
+            .await
+            .unwrap();
+        let a2 = db
+            .accept(s.id, Some(1), "{\"p\": 2}", None, Some("better"))
+            .await
+            .unwrap();
+        assert_eq!(
+            (a1.name.as_deref(), a2.comment.as_deref()),
+            (Some("first"), Some("better"))
+        );
         assert_eq!((a1.version, a2.version), (1, 2));
         // Immutable.
         assert!(
