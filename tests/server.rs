@@ -364,7 +364,14 @@ fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
     let (status, session) = post(
         a,
         "/api/v1/sessions",
-        &json!({"name": "b", "robot_id": bridge["id"], "preset": "teach-one-obstacle"}),
+        &json!({"name": "b", "robot_id": bridge["id"], "preset": "teach-one-obstacle",
+            // Wide limits: under load late references make the simulated
+            // robot jump, which the collaborative limits would stop.
+            "safety": {"force_n": {"value": 1000.0, "action": "abort"},
+                       "reference_step_m": {"value": 1.0, "action": "clamp"},
+                       "speed_m_s": {"value": 1000.0, "action": "abort"},
+                       "deviation_m": {"value": 10.0, "action": "abort"},
+                       "workspace_action": "abort"}}),
     );
     assert_eq!(status, 201, "{session}");
     let id = session["id"].as_i64().unwrap();

@@ -197,7 +197,16 @@ fn bridge_with_robot_sim_gives_the_simulators_results() {
 
 #[test]
 fn killed_robot_sim_ends_the_trial_as_link_lost_with_its_samples() {
-    let (server, addr) = bridge_server(&["--scenario", "teach-one-obstacle", "--iterations", "2"]);
+    // Simulation limits: under load a burst of late references makes the
+    // simulated robot jump, which the collaborative speed limit would stop.
+    let (server, addr) = bridge_server(&[
+        "--scenario",
+        "teach-one-obstacle",
+        "--iterations",
+        "2",
+        "--safety",
+        "simulation",
+    ]);
     // Real time: a trial lasts about 3.6 s; kill it a second in.
     let mut sim = silc()
         .args([
