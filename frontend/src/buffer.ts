@@ -41,3 +41,31 @@ export class Series {
     return [ts, ys];
   }
 }
+
+/**
+ * A min/max envelope of `ys` over `xs` in about `buckets` columns: each
+ * column keeps its first, lowest and highest points, so peaks survive.
+ * Short series come back whole.
+ */
+export function envelope(xs: number[], ys: number[][], buckets: number): [number[], ...number[][]] {
+  if (xs.length <= buckets * 3) return [xs, ...ys];
+  const size = Math.ceil(xs.length / buckets);
+  const ox: number[] = [];
+  const oy: number[][] = ys.map(() => []);
+  const y = ys[0];
+  for (let start = 0; start < xs.length; start += size) {
+    const end = Math.min(start + size, xs.length);
+    let lo = start;
+    let hi = start;
+    for (let i = start; i < end; i++) {
+      if (y[i] < y[lo]) lo = i;
+      if (y[i] > y[hi]) hi = i;
+    }
+    const picks = [...new Set([start, lo, hi])].sort((a, b) => a - b);
+    for (const i of picks) {
+      ox.push(xs[i]);
+      ys.forEach((series, k) => oy[k].push(series[i]));
+    }
+  }
+  return [ox, ...oy];
+}

@@ -1,6 +1,6 @@
 import { describe, expect, it } from "vitest";
 import { View, Polyline, profilePoints, hit, shapeFromDrag } from "./geometry";
-import { Series } from "./buffer";
+import { Series, envelope } from "./buffer";
 import { barHeights } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
@@ -53,6 +53,20 @@ describe("series", () => {
     const s = new Series(3);
     for (let i = 0; i < 5; i++) s.push(i, i * 10);
     expect(s.arrays()).toEqual([[2, 3, 4], [20, 30, 40]]);
+  });
+});
+
+describe("envelope", () => {
+  it("keeps peaks while thinning long series", () => {
+    const xs = Array.from({ length: 10000 }, (_, i) => i);
+    const ys = xs.map((i) => (i === 4321 ? 100 : Math.sin(i / 100)));
+    const [ex, ey] = envelope(xs, [ys], 100);
+    expect(ex.length).toBeLessThan(400);
+    expect(Math.max(...ey)).toBe(100);
+    expect(ex).toEqual([...ex].sort((a, b) => a - b));
+  });
+  it("leaves short series alone", () => {
+    expect(envelope([1, 2], [[3, 4]], 100)).toEqual([[1, 2], [3, 4]]);
   });
 });
 

@@ -4,7 +4,7 @@ import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import { api, ApiError, type Obstacle, type Session, type Trial, type Profile } from "./api";
-import { Series } from "./buffer";
+import { Series, envelope } from "./buffer";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, ramp, type Point, type ShapeLike } from "./geometry";
 import { drawBars } from "./bars";
 import { LiveClient, type LiveMessage } from "./live";
@@ -71,14 +71,20 @@ const sChart = new uPlot(
 );
 
 let chartsDirty = false;
-function redrawCharts(): void {
-  if (!chartsDirty) return;
+let chartsAt = 0;
+function redrawCharts(now: number): void {
+  // Every sample reaches the charts, which redraw at most 30 times a second
+  // from a min/max envelope of about two points per pixel.
+  if (!chartsDirty || now - chartsAt < 33) return;
   chartsDirty = false;
-  timeChart.setData(forceNow.arrays() as uPlot.AlignedData);
+  chartsAt = now;
+  const [t, f] = forceNow.arrays();
+  timeChart.setData(envelope(t, [f], 840) as uPlot.AlignedData);
   // uPlot needs one x for all series: the previous trial on this trial's s.
-  const { s, f, prevS, prevF } = forceS;
-  const prev = s.map((x) => interpolate(prevS, prevF, x));
-  sChart.setData([s, f, prev] as uPlot.AlignedData);
+  const { s, f: fs, prevS, prevF } = forceS;
+  const [xs, ys] = envelope(s, [fs], 840);
+  const prev = xs.map((x) => interpolate(prevS, prevF, x));
+  sChart.setData([xs, ys, prev] as uPlot.AlignedData);
 }
 
 function interpolate(xs: number[], ys: number[], x: number): number | null {
@@ -122,17 +128,25 @@ function fit(): void {
 
 let drag: { kind: "draw" | "move" | "push" | "pan"; from: Point; at: Point; start?: Point } | null = null;
 
-function draw(): void {
-  const g = canvas.getContext("2d");
+/** The parts that change only with the session or the view, drawn once. */
+const layer = document.createElement("canvas");
+let layerKey = "";
+
+function staticKey(): string {
+  return [view.scale, view.ox, view.oy, canvas.width, canvas.height, state.profiles.size, [...state.hidden].join(","),
+    JSON.stringify(state.session?.obstacles ?? []), selected, state.accepted ? 1 : 0, state.session?.id, state.trials.length].join("|");
+}
+
+function drawStatic(): void {
+  layer.width = canvas.width;
+  layer.height = canvas.height;
+  const g = layer.getContext("2d");
   if (!g) return;
-  g.setTransform(1, 0, 0, 1, 0, 0);
-  g.clearRect(0, 0, canvas.width, canvas.height);
+  g.clearRect(0, 0, layer.width, layer.height);
   drawGrid(g);
   const p = path();
   if (!p) return;
-  // Obstacles.
   for (const o of state.session?.obstacles ?? []) drawShape(g, o.shape, o.pass === "above" ? "rgba(41,128,185,0.25)" : "rgba(142,68,173,0.25)", o.id === selected);
-  // The nominal path.
   line(g, p.points, "#555", 1.5, [6, 4]);
   // Every trial's path, pale to strong, the latest bold.
   const shown = state.trials.filter((t) => state.profiles.has(t.number));
@@ -146,6 +160,21 @@ function draw(): void {
     const pr = state.accepted[0];
     line(g, profilePoints(p, pr.grid.cell, pr.values), "#27ae60", 2.5, [2, 3]);
   }
+}
+
+function draw(): void {
+  const g = canvas.getContext("2d");
+  if (!g) return;
+  const key = staticKey();
+  if (key !== layerKey) {
+    drawStatic();
+    layerKey = key;
+  }
+  g.setTransform(1, 0, 0, 1, 0, 0);
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  g.drawImage(layer, 0, 0);
+  const p = path();
+  if (!p) return;
   // The robot, live.
   if (state.live) {
     const [px, py] = view.toPx(p.at(state.live.s, state.live.x));
@@ -662,13 +691,68 @@ form.addEventListener("submit", async (e) => {
 
 // --- the frame loop ---
 
-function frame(): void {
-  redrawCharts();
+/** With `?bench`: how long each frame's drawing took (ms). */
+const frameWork: number[] = [];
+
+function frame(now: number): void {
+  const t0 = performance.now();
+  redrawCharts(now);
   if (state.live) draw();
+  frameWork.push(performance.now() - t0);
+  if (frameWork.length > 10_000) frameWork.splice(0, 5_000);
   requestAnimationFrame(frame);
 }
+
+/**
+ * The frame-time benchmark (`?bench`): 20 trial paths of 5 000 points on the
+ * workspace and a synthetic live stream at 1 kHz in 10 ms messages for
+ * `seconds`; resolves to the frame times (ms). Used by `e2e/frame-bench.mjs`.
+ */
+async function frameBench(seconds: number): Promise<{ intervals: number[]; work: number[] }> {
+  const points = 5000;
+  const length = 0.4;
+  state.session = {
+    id: 0, name: "bench", robot_id: 0, status: "active", epoch: 0,
+    scenario: { path: { points: [[0.5, 0], [0.9, 0]] } }, safety: {}, accept_threshold_n: 0.05,
+    obstacles: [{ id: 1, shape: { kind: "rectangle", center_m: [0.7, 0], size_m: [0.08, 0.12] }, pass: "above" }],
+    trials: 20, trial_running: true,
+  };
+  state.trials = [];
+  for (let n = 1; n <= 20; n++) {
+    const values = Array.from({ length: points }, (_, i) => 0.08 * (1 - 0.7 ** n) * Math.sin((Math.PI * i) / (points - 1)) ** 2);
+    state.trials.push({ number: n, kind: "learning", status: "completed", abort_reason: null, epoch: 0, samples: 0, speed_m_s: 0.1,
+      mean_abs_force_error_n: 0.1 * 0.7 ** n, rms_force_error_n: null, max_abs_force_error_n: null, suggest_accept: false });
+    state.profiles.set(n, { trial: n, path: state.session.scenario.path, profiles: [{ grid: { length, cell: length / (points - 1) }, values }] });
+  }
+  fit();
+  onLive({ type: "trial_started", trial: 21 });
+  let t = 0;
+  const feed = setInterval(() => {
+    const samples = [];
+    for (let k = 0; k < 10; k++, t += 0.001) {
+      samples.push({ t_s: t, s_m: (t * 0.1) % length, speed_m_s: 0.1, position_m: [0.05 * Math.sin(t), 0], force_n: [Math.sin(7 * t), 0], reference_m: [0, 0] });
+    }
+    onLive({ type: "samples", trial: 21, sent_unix_ms: Date.now(), samples });
+  }, 10);
+  const frames: number[] = [];
+  frameWork.length = 0;
+  await new Promise<void>((done) => {
+    let last = performance.now();
+    const end = last + seconds * 1000;
+    const tick = (now: number) => {
+      frames.push(now - last);
+      last = now;
+      if (now < end) requestAnimationFrame(tick);
+      else done();
+    };
+    requestAnimationFrame(tick);
+  });
+  clearInterval(feed);
+  return { intervals: frames.slice(5), work: frameWork.slice(5) };
+}
+(window as unknown as { silcFrameBench: typeof frameBench }).silcFrameBench = frameBench;
 
 window.addEventListener("resize", resize);
 resize();
 requestAnimationFrame(frame);
-loadSessions().catch(showError);
+if (!new URLSearchParams(location.search).has("bench")) loadSessions().catch(showError);
