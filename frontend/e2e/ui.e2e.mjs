@@ -100,6 +100,15 @@ try {
   assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1 “around the block”/);
   await page.screenshot({ path: join(shots, "history.png") });
 
+  // Replay trial 2: its path drawn, its force charted.
+  await page.getByRole("button", { name: "replay trial 2" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("replaying trial 2"));
+  // The tablet size: everything still reachable.
+  await page.setViewportSize({ width: 1024, height: 768 });
+  await page.getByRole("button", { name: "■ Stop" }).waitFor();
+  await page.screenshot({ path: join(shots, "tablet.png"), fullPage: true });
+  await page.setViewportSize({ width: 1280, height: 800 });
+
   // Reset (confirmed): learning starts again.
   await page.getByRole("button", { name: "Reset…" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("reset"));

@@ -21,11 +21,12 @@ interface State {
   robotKind: string;
   live: { s: number; x: number; f: number } | null;
   trip: Point | null;
+  replay: Point[] | null;
 }
 
 const state: State = {
   session: null, trials: [], profiles: new Map(), hidden: new Set(), accepted: null,
-  running: null, robotKind: "sim", live: null, trip: null,
+  running: null, robotKind: "sim", live: null, trip: null, replay: null,
 };
 
 const view = new View();
@@ -35,6 +36,14 @@ let forceS: { s: number[]; f: number[]; prevS: number[]; prevF: number[] } = { s
 let live: LiveClient | null = null;
 let tool: "select" | "rectangle" | "circle" = "select";
 let selected: number | null = null;
+
+/** A message that stays until dismissed: an aborted trial, a lost link. */
+function alarm(text: string): void {
+  const a = $("alert");
+  a.querySelector("span")!.textContent = text;
+  a.hidden = false;
+}
+$("alert-close").addEventListener("click", () => ($("alert").hidden = true));
 
 function say(text: string, kind: "info" | "error" = "info"): void {
   const el = $("status");
@@ -54,7 +63,7 @@ const timeChart = new uPlot(
     width: 420, height: 170, title: "force (N) against time (s)",
     scales: { x: { time: false } },
     series: [{}, { label: "f − fd", stroke: "#c0392b", width: 1.5 }],
-    axes: [{}, {}],
+    axes: [{}, { size: 64 }],
   },
   [[], []],
   $("force-time"),
@@ -64,7 +73,7 @@ const sChart = new uPlot(
     width: 420, height: 170, title: "force (N) against s (m)",
     scales: { x: { time: false } },
     series: [{}, { label: "this trial", stroke: "#c0392b", width: 1.5 }, { label: "previous", stroke: "rgba(0,0,0,0.25)", width: 1 }],
-    axes: [{}, {}],
+    axes: [{}, { size: 64 }],
   },
   [[], [], []],
   $("force-s"),
@@ -104,7 +113,10 @@ function interpolate(xs: number[], ys: number[], x: number): number | null {
 
 // --- workspace ---
 
+let lastBars: { bars: { label: string; value: number }[]; threshold: number } | null = null;
+
 function resize(): void {
+  if (lastBars) drawBars($<HTMLCanvasElement>("bars"), lastBars.bars, lastBars.threshold);
   const r = canvas.getBoundingClientRect();
   canvas.width = Math.max(r.width, 300) * devicePixelRatio;
   canvas.height = Math.max(r.height, 200) * devicePixelRatio;
@@ -175,6 +187,7 @@ function draw(): void {
   g.drawImage(layer, 0, 0);
   const p = path();
   if (!p) return;
+  if (state.replay) line(g, state.replay, "#000", 2);
   // The robot, live.
   if (state.live) {
     const [px, py] = view.toPx(p.at(state.live.s, state.live.x));
@@ -416,7 +429,13 @@ async function loadSession(id: number, refit = false): Promise<void> {
     state.profiles.clear();
     state.hidden.clear();
     live?.close();
-    live = new LiveClient(`/api/v1/sessions/${id}/live?rate_hz=1000`, onLive, (up) => say(up ? "connected" : "reconnecting…", up ? "info" : "error"));
+    let wasDown = false;
+    live = new LiveClient(`/api/v1/sessions/${id}/live?rate_hz=1000`, onLive, (up) => {
+      say(up ? "connected" : "the server is not answering: reconnecting…", up ? "info" : "error");
+      // Back after a restart: what happened meanwhile is in the database.
+      if (up && wasDown && state.session) loadSession(state.session.id).catch(showError);
+      wasDown = !up;
+    });
   }
   await loadTrials();
   if (refit || changed) fit();
@@ -445,7 +464,8 @@ async function loadTrials(): Promise<void> {
 function renderTrials(accepted: Awaited<ReturnType<typeof api.accepted>>): void {
   const s = state.session!;
   const current = state.trials.filter((t) => t.epoch === s.epoch && t.kind === "learning" && t.mean_abs_force_error_n !== null);
-  drawBars($<HTMLCanvasElement>("bars"), current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n! })), s.accept_threshold_n);
+  lastBars = { bars: current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n! })), threshold: s.accept_threshold_n };
+  drawBars($<HTMLCanvasElement>("bars"), lastBars.bars, lastBars.threshold);
   const last = state.trials[state.trials.length - 1];
   $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch);
   const toggles = $("trial-toggles");
@@ -493,7 +513,14 @@ async function replayTrial(n: number): Promise<void> {
   for (let i = 0; i < d.count; i++) forceNow.push(d.t_s[i], d.f_n[i]);
   forceS = { s: d.s_m, f: d.f_n, prevS: forceS.prevS, prevF: forceS.prevF };
   chartsDirty = true;
-  say(`replaying trial ${n}`);
+  const p = path();
+  if (p) {
+    const step = Math.max(1, Math.floor(d.count / 4000));
+    state.replay = [];
+    for (let i = 0; i < d.count; i += step) state.replay.push(p.at(d.s_m[i], d.x_m[i]));
+  }
+  draw();
+  say(`replaying trial ${n}: its force on the charts, its path in black on the workspace`);
 }
 
 function onLive(m: LiveMessage): void {
@@ -501,6 +528,8 @@ function onLive(m: LiveMessage): void {
     case "trial_started":
       state.running = m.trial;
       state.trip = null;
+      state.replay = null;
+      $("alert").hidden = true;
       forceS = { s: [], f: [], prevS: forceS.s, prevF: forceS.f };
       forceNow.clear();
       say(`trial ${m.trial} running`);
@@ -522,6 +551,8 @@ function onLive(m: LiveMessage): void {
       const t = m.trial;
       if (t.status !== "completed") {
         say(`trial ${t.number} ${t.status}: ${t.abort_reason ?? ""}`, "error");
+        const lost = t.abort_reason?.startsWith("link lost") ? "The robot link was lost. " : "";
+        alarm(`${lost}Trial ${t.number} was ${t.status}: ${t.abort_reason ?? "no reason given"}. The robot holds.`);
         const p = path();
         if (p && state.live && t.abort_reason?.includes("limit")) state.trip = p.at(state.live.s, state.live.x);
       } else {
