@@ -73,6 +73,14 @@ try {
   }
   assert.equal(after.length, before.length + 1);
   await page.getByRole("button", { name: "Select" }).click();
+  // The keyboard's way: by numbers; a bad radius is refused with the reason.
+  await page.getByRole("button", { name: "Add by numbers…" }).click();
+  const of = page.locator("#obstacle-form");
+  await of.getByLabel("Shape").selectOption("circle");
+  await of.getByLabel("radius (m)").fill("-1");
+  await of.getByRole("button", { name: "Add" }).click();
+  await of.locator(".error").filter({ hasText: "radius_m" }).waitFor();
+  await of.getByRole("button", { name: "Cancel" }).click();
 
   // Five trials with the simulated teacher; the live view receives data.
   for (let n = 1; n <= 5; n++) {

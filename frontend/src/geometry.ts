@@ -96,3 +96,35 @@ export function ramp(i: number, n: number): string {
   const hue = 210 - 170 * t;
   return `hsl(${hue.toFixed(0)} 70% ${(70 - 25 * t).toFixed(0)}%)`;
 }
+
+/** A function of s as the server describes one (`desired_force_n`, …). */
+export type SpatialFunction =
+  | { kind: "constant"; value: number }
+  | { kind: "linear"; intercept: number; slope: number }
+  | { kind: "table"; points: [number, number][] }
+  | { kind: "sines"; offset?: number; terms: { amplitude: number; wavenumber: number; phase?: number }[] };
+
+/** Its value at `s` (a table is interpolated and held at its ends). */
+export function evaluate(f: SpatialFunction | undefined, s: number): number {
+  if (!f) return 0;
+  switch (f.kind) {
+    case "constant":
+      return f.value;
+    case "linear":
+      return f.intercept + f.slope * s;
+    case "sines":
+      return (f.offset ?? 0) + f.terms.reduce((a, t) => a + t.amplitude * Math.sin(t.wavenumber * s + (t.phase ?? 0)), 0);
+    case "table": {
+      const p = f.points;
+      if (p.length === 0) return 0;
+      if (s <= p[0][0]) return p[0][1];
+      for (let i = 1; i < p.length; i++) {
+        if (s <= p[i][0]) {
+          const w = (s - p[i - 1][0]) / (p[i][0] - p[i - 1][0]);
+          return p[i - 1][1] + (p[i][1] - p[i - 1][1]) * w;
+        }
+      }
+      return p[p.length - 1][1];
+    }
+  }
+}

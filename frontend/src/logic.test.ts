@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { View, Polyline, profilePoints, hit, shapeFromDrag } from "./geometry";
+import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate } from "./geometry";
 import { Series, envelope } from "./buffer";
 import { barHeights } from "./bars";
 import { backoff } from "./live";
@@ -45,6 +45,17 @@ describe("path", () => {
     const c = shapeFromDrag("circle", [0, 0], [0.03, 0.04]);
     expect(c.radius_m).toBeCloseTo(0.05);
     expect(hit(c, [0.049, 0])).toBe(true);
+  });
+});
+
+describe("desired force", () => {
+  it("evaluates every kind the server sends", () => {
+    expect(evaluate({ kind: "constant", value: 1 }, 3)).toBe(1);
+    expect(evaluate({ kind: "linear", intercept: 1, slope: -0.5 }, 2)).toBe(0);
+    expect(evaluate({ kind: "table", points: [[0, 0], [1, 2]] }, 0.25)).toBeCloseTo(0.5);
+    expect(evaluate({ kind: "table", points: [[0, 0], [1, 2]] }, 5)).toBe(2);
+    expect(evaluate({ kind: "sines", terms: [{ amplitude: 2, wavenumber: 1 }] }, Math.PI / 2)).toBeCloseTo(2);
+    expect(evaluate(undefined, 1)).toBe(0);
   });
 });
 

@@ -5,7 +5,7 @@ import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import { api, ApiError, type Obstacle, type Session, type Trial, type Profile } from "./api";
 import { Series, envelope } from "./buffer";
-import { View, Polyline, profilePoints, hit, shapeFromDrag, ramp, type Point, type ShapeLike } from "./geometry";
+import { View, Polyline, profilePoints, hit, shapeFromDrag, ramp, evaluate, type Point, type ShapeLike, type SpatialFunction } from "./geometry";
 import { drawBars } from "./bars";
 import { LiveClient, type LiveMessage } from "./live";
 
@@ -32,7 +32,14 @@ const state: State = {
 const view = new View();
 const canvas = $<HTMLCanvasElement>("workspace");
 const forceNow = new Series(20_000);
-let forceS: { s: number[]; f: number[]; prevS: number[]; prevF: number[] } = { s: [], f: [], prevS: [], prevF: [] };
+const desiredNow = new Series(20_000);
+let forceS: { s: number[]; f: number[]; fd: number[]; prevS: number[]; prevF: number[] } = { s: [], f: [], fd: [], prevS: [], prevF: [] };
+
+/** `fd(s)` of the session's first normal axis. */
+function desired(s: number): number {
+  const fds = state.session?.scenario.desired_force_n as SpatialFunction[] | undefined;
+  return evaluate(fds?.[0], s);
+}
 let live: LiveClient | null = null;
 let tool: "select" | "rectangle" | "circle" = "select";
 let selected: number | null = null;
@@ -62,20 +69,20 @@ const timeChart = new uPlot(
   {
     width: 420, height: 170, title: "force (N) against time (s)",
     scales: { x: { time: false } },
-    series: [{}, { label: "f − fd", stroke: "#c0392b", width: 1.5 }],
+    series: [{}, { label: "force f", stroke: "#c0392b", width: 1.5 }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4] }],
     axes: [{}, { size: 64 }],
   },
-  [[], []],
+  [[], [], []],
   $("force-time"),
 );
 const sChart = new uPlot(
   {
     width: 420, height: 170, title: "force (N) against s (m)",
     scales: { x: { time: false } },
-    series: [{}, { label: "this trial", stroke: "#c0392b", width: 1.5 }, { label: "previous", stroke: "rgba(0,0,0,0.25)", width: 1 }],
+    series: [{}, { label: "this trial", stroke: "#c0392b", width: 1.5 }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4] }, { label: "previous trial", stroke: "rgba(0,0,0,0.25)", width: 1 }],
     axes: [{}, { size: 64 }],
   },
-  [[], [], []],
+  [[], [], [], []],
   $("force-s"),
 );
 
@@ -88,12 +95,13 @@ function redrawCharts(now: number): void {
   chartsDirty = false;
   chartsAt = now;
   const [t, f] = forceNow.arrays();
-  timeChart.setData(envelope(t, [f], 840) as uPlot.AlignedData);
+  const [, fdt] = desiredNow.arrays();
+  timeChart.setData(envelope(t, [f, fdt], 840) as uPlot.AlignedData);
   // uPlot needs one x for all series: the previous trial on this trial's s.
-  const { s, f: fs, prevS, prevF } = forceS;
-  const [xs, ys] = envelope(s, [fs], 840);
+  const { s, f: fs, fd, prevS, prevF } = forceS;
+  const [xs, ys, yd] = envelope(s, [fs, fd], 840);
   const prev = xs.map((x) => interpolate(prevS, prevF, x));
-  sChart.setData([xs, ys, prev] as uPlot.AlignedData);
+  sChart.setData([xs, ys, yd, prev] as uPlot.AlignedData);
 }
 
 function interpolate(xs: number[], ys: number[], x: number): number | null {
@@ -394,6 +402,34 @@ document.querySelectorAll<HTMLButtonElement>("[data-tool]").forEach((b) =>
   }),
 );
 $("delete-obstacle").addEventListener("click", deleteSelected);
+
+// Obstacles by numbers: the keyboard's way to draw.
+const obstacleDialog = $<HTMLDialogElement>("obstacle-dialog");
+const obstacleForm = $<HTMLFormElement>("obstacle-form");
+$("add-obstacle").addEventListener("click", () => {
+  (obstacleForm.querySelector(".error") as HTMLElement).textContent = "";
+  obstacleDialog.showModal();
+});
+$("obstacle-cancel").addEventListener("click", () => obstacleDialog.close());
+obstacleForm.addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const s = state.session;
+  if (!s) return;
+  const v = (n: string) => (obstacleForm.elements.namedItem(n) as HTMLInputElement).value;
+  const num = (n: string) => Number(v(n));
+  const kind = v("kind") as "rectangle" | "circle";
+  const shape = kind === "circle"
+    ? { kind, center_m: [num("cx"), num("cy")] as [number, number], radius_m: num("r") }
+    : { kind, center_m: [num("cx"), num("cy")] as [number, number], size_m: [num("w"), num("h")] as [number, number] };
+  try {
+    await api.addObstacle(s.id, { shape, pass: v("pass") as Obstacle["pass"] });
+    obstacleDialog.close();
+    await loadSession(s.id);
+  } catch (err) {
+    (obstacleForm.querySelector(".error") as HTMLElement).textContent =
+      err instanceof ApiError ? `${err.message}${err.field ? ` (${err.field})` : ""}` : String(err);
+  }
+});
 $("fit").addEventListener("click", fit);
 
 // --- sessions, trials ---
@@ -481,6 +517,23 @@ function renderTrials(accepted: Awaited<ReturnType<typeof api.accepted>>): void 
     });
     toggles.append(li);
   }
+  const olist = $("obstacle-list");
+  olist.innerHTML = "";
+  for (const o of s.obstacles) {
+    const li = document.createElement("li");
+    const c = o.shape.center_m;
+    li.textContent = `${o.shape.kind} at (${c[0].toFixed(3)}, ${c[1].toFixed(3)}) m, pass ${o.pass} `;
+    const del = document.createElement("button");
+    del.type = "button";
+    del.textContent = "delete";
+    del.setAttribute("aria-label", `delete the ${o.shape.kind} at ${c[0].toFixed(2)}, ${c[1].toFixed(2)}`);
+    del.addEventListener("click", async () => {
+      selected = o.id;
+      await deleteSelected();
+    });
+    li.append(del);
+    olist.append(li);
+  }
   const hist = $("history");
   hist.innerHTML = "";
   for (const t of state.trials) {
@@ -510,8 +563,12 @@ async function replayTrial(n: number): Promise<void> {
   if (!s) return;
   const d = await api.samples(s.id, n);
   forceNow.clear();
-  for (let i = 0; i < d.count; i++) forceNow.push(d.t_s[i], d.f_n[i]);
-  forceS = { s: d.s_m, f: d.f_n, prevS: forceS.prevS, prevF: forceS.prevF };
+  desiredNow.clear();
+  for (let i = 0; i < d.count; i++) {
+    forceNow.push(d.t_s[i], d.f_n[i]);
+    desiredNow.push(d.t_s[i], desired(d.s_m[i]));
+  }
+  forceS = { s: d.s_m, f: d.f_n, fd: d.s_m.map(desired), prevS: forceS.prevS, prevF: forceS.prevF };
   chartsDirty = true;
   const p = path();
   if (p) {
@@ -530,17 +587,21 @@ function onLive(m: LiveMessage): void {
       state.trip = null;
       state.replay = null;
       $("alert").hidden = true;
-      forceS = { s: [], f: [], prevS: forceS.s, prevF: forceS.f };
+      forceS = { s: [], f: [], fd: [], prevS: forceS.s, prevF: forceS.f };
       forceNow.clear();
+      desiredNow.clear();
       say(`trial ${m.trial} running`);
       break;
     case "samples":
       for (const smp of m.samples) {
-        const ef = smp.force_n[0];
-        forceNow.push(smp.t_s, ef);
+        const f = smp.force_n[0];
+        const fd = desired(smp.s_m);
+        forceNow.push(smp.t_s, f);
+        desiredNow.push(smp.t_s, fd);
         forceS.s.push(smp.s_m);
-        forceS.f.push(ef);
-        state.live = { s: smp.s_m, x: smp.position_m[0], f: ef };
+        forceS.f.push(f);
+        forceS.fd.push(fd);
+        state.live = { s: smp.s_m, x: smp.position_m[0], f };
       }
       chartsDirty = true;
       // For the browser tests: how much the live view has received.
