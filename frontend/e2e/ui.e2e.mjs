@@ -17,17 +17,22 @@ const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
 mkdirSync(shots, { recursive: true });
 const dir = mkdtempSync(join(tmpdir(), "silc-ui-"));
 
-const server = spawn(bin, ["serve", "--addr", "127.0.0.1:0", "--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"], {
-  stdio: ["ignore", "ignore", "pipe"],
-});
-const addr = await new Promise((resolve, reject) => {
-  const lines = createInterface({ input: server.stderr });
-  lines.on("line", (l) => {
-    const m = l.match(/silc listening on (http:\/\/\S+)/);
-    if (m) resolve(m[1]);
+function startServer(listen) {
+  const child = spawn(bin, ["serve", "--addr", listen, "--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"], {
+    stdio: ["ignore", "ignore", "pipe"],
   });
-  server.on("exit", (c) => reject(new Error(`server exited ${c}`)));
-});
+  const ready = new Promise((resolve, reject) => {
+    const lines = createInterface({ input: child.stderr });
+    lines.on("line", (l) => {
+      const m = l.match(/silc listening on (http:\/\/\S+)/);
+      if (m) resolve(m[1]);
+    });
+    child.on("exit", (c) => reject(new Error(`server exited ${c}`)));
+  });
+  return { child, ready };
+}
+let server = startServer("127.0.0.1:0");
+const addr = await server.ready;
 
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
@@ -108,6 +113,14 @@ try {
   assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1 “around the block”/);
   await page.screenshot({ path: join(shots, "history.png") });
 
+  // The server restarts: the page reconnects by itself and shows it all.
+  server.child.kill("SIGKILL");
+  await page.waitForFunction(() => document.getElementById("status").textContent.includes("reconnecting"));
+  server = startServer(addr.replace("http://", ""));
+  await server.ready;
+  await page.waitForFunction(() => document.getElementById("status").textContent === "connected", null, { timeout: 20000 });
+  await page.locator("#history li.accepted").first().waitFor();
+
   // Replay trial 2: its path drawn, its force charted.
   await page.getByRole("button", { name: "replay trial 2" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("replaying trial 2"));
@@ -132,7 +145,7 @@ try {
   failed = true;
 } finally {
   await browser.close();
-  server.kill();
+  server.child.kill();
   rmSync(dir, { recursive: true, force: true });
 }
 process.exit(failed ? 1 : 0);
