@@ -1,0 +1,607 @@
+//! Accepted paths for other robots: the path as Cartesian samples, placed in
+//! the target robot's base frame, timed for its limits, and written in the
+//! export formats. Pure: numbers in, text out.
+
+use nalgebra::{Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+use silc_learner::{NominalPath, PathSpec, Profile};
+use std::fmt::Write as _;
+
+/// The canonical JSON's format version.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Why an export cannot be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExportError {
+    #[error("{field}: {message}")]
+    Invalid { field: String, message: String },
+    #[error("{count} point(s) outside the target's workspace, the first at s = {first_s_m:.4} m")]
+    OutOfReach { count: usize, first_s_m: f64 },
+}
+
+impl ExportError {
+    fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The field at fault, if any.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Invalid { field, .. } => Some(field),
+            Self::OutOfReach { .. } => Some("frame"),
+        }
+    }
+}
+
+/// A format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Format {
+    Json,
+    Csv,
+    Ros2Path,
+    Urscript,
+}
+
+impl Format {
+    pub const NAMES: [&str; 4] = ["json", "csv", "ros2-path", "urscript"];
+
+    /// # Errors
+    /// An unknown name (the message lists the known ones).
+    pub fn parse(name: &str) -> Result<Self, ExportError> {
+        match name {
+            "json" => Ok(Self::Json),
+            "csv" => Ok(Self::Csv),
+            "ros2-path" => Ok(Self::Ros2Path),
+            "urscript" => Ok(Self::Urscript),
+            "ros2-joint-trajectory" => Err(ExportError::invalid(
+                "format",
+                "ros2-joint-trajectory needs inverse kinematics, which this build does not have yet",
+            )),
+            other => Err(ExportError::invalid(
+                "format",
+                format!(
+                    "unknown format {other:?}; known: {}",
+                    Self::NAMES.join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// The media type of the result.
+    pub fn media_type(self) -> &'static str {
+        match self {
+            Self::Json => "application/json",
+            Self::Csv => "text/csv; charset=utf-8",
+            Self::Ros2Path => "application/yaml",
+            Self::Urscript => "text/plain; charset=utf-8",
+        }
+    }
+}
+
+/// Where the target robot's base is: the path's point `p` goes to
+/// `R·p + translation` (rotation as roll, pitch, yaw about x, y, z, rad).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    pub translation_m: [f64; 3],
+    pub rotation_rpy_rad: [f64; 3],
+}
+
+/// An axis-aligned box the target can reach, in its base frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reach {
+    pub min_m: [f64; 3],
+    pub max_m: [f64; 3],
+}
+
+/// The target robot's limits for the time law.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    pub max_velocity_m_s: f64,
+    pub max_acceleration_m_s2: f64,
+    pub sample_period_s: f64,
+}
+
+impl Limits {
+    /// # Errors
+    /// A limit that is not finite and > 0, a period over a second.
+    pub fn validate(&self) -> Result<(), ExportError> {
+        for (field, v) in [
+            ("max_velocity_m_s", self.max_velocity_m_s),
+            ("max_acceleration_m_s2", self.max_acceleration_m_s2),
+            ("sample_period_s", self.sample_period_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ExportError::invalid(
+                    field,
+                    format!("must be finite and > 0, got {v}"),
+                ));
+            }
+        }
+        if self.sample_period_s > 1.0 {
+            return Err(ExportError::invalid("sample_period_s", "at most 1 s"));
+        }
+        Ok(())
+    }
+}
+
+/// One point of the path, with its time where the path is timed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PathSample {
+    pub s_m: f64,
+    pub position_m: [f64; 3],
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub t_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub speed_m_s: Option<f64>,
+}
+
+/// What an export describes besides the samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct About {
+    pub session_id: i64,
+    pub session_name: String,
+    pub accepted_path_id: i64,
+    pub version: i64,
+    /// The session's scenario: path, learner parameters, desired force.
+    pub scenario: serde_json::Value,
+}
+
+/// The canonical export (JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Canonical {
+    pub format: String,
+    pub format_version: u32,
+    pub units: Units,
+    /// The frame the positions are in.
+    pub frame: Placement,
+    pub about: About,
+    /// The nominal path and the learned offsets per normal axis, as stored:
+    /// enough to make the same path the initial path of a new session.
+    pub nominal_path: PathSpec,
+    pub offsets: Vec<Profile>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub limits: Option<Limits>,
+    pub samples: Vec<PathSample>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Units {
+    pub length: String,
+    pub time: String,
+}
+
+/// The accepted path as Cartesian samples: one per grid node of the
+/// learned profile, in the session's frame.
+///
+/// # Errors
+/// A nominal path or profiles that do not fit each other.
+pub fn sample_path(path: &PathSpec, offsets: &[Profile]) -> Result<Vec<PathSample>, ExportError> {
+    let nominal = NominalPath::new(path)
+        .map_err(|e| ExportError::invalid(e.field().to_owned(), e.to_string()))?;
+    if offsets.len() != nominal.normal_axes() {
+        return Err(ExportError::invalid(
+            "profiles",
+            format!(
+                "{} offset profiles for a path with {} normal axes",
+                offsets.len(),
+                nominal.normal_axes()
+            ),
+        ));
+    }
+    let grid = *offsets[0].grid();
+    if (grid.length - nominal.length()).abs() > 1e-6 * nominal.length().max(1.0) {
+        return Err(ExportError::invalid(
+            "profiles",
+            "the profile's length is not the path's",
+        ));
+    }
+    Ok(grid
+        .node_positions()
+        .map(|s| {
+            let o: Vec<f64> = offsets.iter().map(|p| p.at(s)).collect();
+            let c = nominal.to_cartesian(s, &o);
+            PathSample {
+                s_m: s,
+                position_m: [c.x, c.y, c.z],
+                t_s: None,
+                speed_m_s: None,
+            }
+        })
+        .collect())
+}
+
+/// Moves the samples into the target's base frame; checks the reach.
+///
+/// # Errors
+/// Non-finite placement numbers; points outside `reach`.
+pub fn place(
+    samples: &mut [PathSample],
+    placement: &Placement,
+    reach: Option<&Reach>,
+) -> Result<(), ExportError> {
+    for (k, v) in placement
+        .translation_m
+        .iter()
+        .chain(&placement.rotation_rpy_rad)
+        .enumerate()
+    {
+        if !v.is_finite() {
+            return Err(ExportError::invalid(
+                if k < 3 {
+                    "frame.translation_m"
+                } else {
+                    "frame.rotation_rpy_rad"
+                },
+                "must be finite",
+            ));
+        }
+    }
+    let [r, p, y] = placement.rotation_rpy_rad;
+    let rot = Rotation3::from_euler_angles(r, p, y);
+    let t = Vector3::from(placement.translation_m);
+    let mut outside = Vec::new();
+    for smp in samples.iter_mut() {
+        let q = rot * Vector3::from(smp.position_m) + t;
+        smp.position_m = [q.x, q.y, q.z];
+        if let Some(b) = reach
+            && (0..3).any(|k| q[k] < b.min_m[k] || q[k] > b.max_m[k])
+        {
+            outside.push(smp.s_m);
+        }
+    }
+    if let Some(&first) = outside.first() {
+        return Err(ExportError::OutOfReach {
+            count: outside.len(),
+            first_s_m: first,
+        });
+    }
+    Ok(())
+}
+
+/// Times the path for `limits`: at rest at both ends, the speed along the
+/// path at most `max_velocity`, the acceleration — along the path, and
+/// across it on curves (`v²·κ`) — at most `max_acceleration`; resampled
+/// every `sample_period`. The speed profile is the fastest one under those
+/// limits (forward and backward passes over the geometric samples).
+///
+/// # Errors
+/// Invalid limits, a path of fewer than two distinct points.
+pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSample>, ExportError> {
+    limits.validate()?;
+    // Arc length along the Cartesian samples (the learned path, not the nominal).
+    let pts: Vec<Vector3<f64>> = samples
+        .iter()
+        .map(|s| Vector3::from(s.position_m))
+        .collect();
+    let n = pts.len();
+    if n < 2 {
+        return Err(ExportError::invalid("path", "needs at least two points"));
+    }
+    let mut arc = vec![0.0; n];
+    for i in 1..n {
+        arc[i] = arc[i - 1] + (pts[i] - pts[i - 1]).norm();
+    }
+    let total = arc[n - 1];
+    if total <= 1e-9 {
+        return Err(ExportError::invalid("path", "has no length"));
+    }
+    // Planned a little inside the limits, so that resampling (a spline, not
+    // the polyline) cannot step past them.
+    let (vmax, amax) = (0.999 * limits.max_velocity_m_s, 0.98 * limits.max_acceleration_m_s2);
+    // Curvature from the turn angle at each sample.
+    let mut cap = vec![vmax; n];
+    for i in 1..n - 1 {
+        let a = pts[i] - pts[i - 1];
+        let b = pts[i + 1] - pts[i];
+        let (la, lb) = (a.norm(), b.norm());
+        if la < 1e-12 || lb < 1e-12 {
+            continue;
+        }
+        let angle = (a.dot(&b) / (la * lb)).clamp(-1.0, 1.0).acos();
+        let kappa = angle / (0.5 * (la + lb));
+        if kappa > 1e-9 {
+            // Half the acceleration budget across, half along.
+            cap[i] = cap[i].min((0.5 * amax / kappa).sqrt());
+        }
+    }
+    let along = 0.5 * amax;
+    let mut v = cap.clone();
+    v[0] = 0.0;
+    v[n - 1] = 0.0;
+    for i in 1..n {
+        let ds = arc[i] - arc[i - 1];
+        v[i] = v[i].min((v[i - 1] * v[i - 1] + 2.0 * along * ds).sqrt());
+    }
+    for i in (0..n - 1).rev() {
+        let ds = arc[i + 1] - arc[i];
+        v[i] = v[i].min((v[i + 1] * v[i + 1] + 2.0 * along * ds).sqrt());
+    }
+    // Time at each geometric sample (constant acceleration between them).
+    let mut t = vec![0.0; n];
+    for i in 1..n {
+        let ds = arc[i] - arc[i - 1];
+        let vm = v[i] + v[i - 1];
+        t[i] = t[i - 1] + if vm > 1e-12 { 2.0 * ds / vm } else { 0.0 };
+    }
+    // Resample every period (and the end exactly).
+    let dt = limits.sample_period_s;
+    let end = t[n - 1];
+    let steps = (end / dt).ceil().max(1.0) as usize;
+    let mut out = Vec::with_capacity(steps + 1);
+    let mut j = 1;
+    for k in 0..=steps {
+        let tk = (k as f64 * dt).min(end);
+        while j < n - 1 && t[j] < tk {
+            j += 1;
+        }
+        let (t0, t1) = (t[j - 1], t[j]);
+        let h = t1 - t0;
+        // Within the segment the speed changes linearly in time.
+        let tau = if h > 0.0 {
+            (tk - t0).clamp(0.0, h)
+        } else {
+            0.0
+        };
+        let acc = if h > 0.0 { (v[j] - v[j - 1]) / h } else { 0.0 };
+        let ds = v[j - 1] * tau + 0.5 * acc * tau * tau;
+        let seg = arc[j] - arc[j - 1];
+        let w = if seg > 0.0 {
+            (ds / seg).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        // Catmull–Rom between the samples: the path's tangent is continuous
+        // at every sample, so fine resampling does not turn a corner of the
+        // polyline into an acceleration spike.
+        let p0 = pts[j.saturating_sub(2)];
+        let p3 = pts[(j + 1).min(n - 1)];
+        let p = catmull_rom(&p0, &pts[j - 1], &pts[j], &p3, w);
+        let s_m = samples[j - 1].s_m + (samples[j].s_m - samples[j - 1].s_m) * w;
+        out.push(PathSample {
+            s_m,
+            position_m: [p.x, p.y, p.z],
+            t_s: Some(tk),
+            speed_m_s: Some(v[j - 1] + acc * tau),
+        });
+        if tk >= end {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+fn catmull_rom(
+    p0: &Vector3<f64>,
+    p1: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    p3: &Vector3<f64>,
+    w: f64,
+) -> Vector3<f64> {
+    let (w2, w3) = (w * w, w * w * w);
+    (p1 * 2.0
+        + (p2 - p0) * w
+        + (p0 * 2.0 - p1 * 5.0 + p2 * 4.0 - p3) * w2
+        + (-p0 + p1 * 3.0 - p2 * 3.0 + p3) * w3)
+        * 0.5
+}
+
+/// Writes the export.
+pub fn write(format: Format, c: &Canonical, blend_radius_m: f64) -> String {
+    match format {
+        Format::Json => serde_json::to_string_pretty(c).unwrap_or_default(),
+        Format::Csv => csv(c),
+        Format::Ros2Path => ros2_path(c),
+        Format::Urscript => urscript(c, blend_radius_m),
+    }
+}
+
+fn csv(c: &Canonical) -> String {
+    let timed = c.samples.first().is_some_and(|s| s.t_s.is_some());
+    let mut out = String::from(if timed {
+        "t_s,s_m,x_m,y_m,z_m,speed_m_s\n"
+    } else {
+        "s_m,x_m,y_m,z_m\n"
+    });
+    for s in &c.samples {
+        let [x, y, z] = s.position_m;
+        if timed {
+            let _ = writeln!(
+                out,
+                "{},{},{x},{y},{z},{}",
+                s.t_s.unwrap_or(0.0),
+                s.s_m,
+                s.speed_m_s.unwrap_or(0.0)
+            );
+        } else {
+            let _ = writeln!(out, "{},{x},{y},{z}", s.s_m);
+        }
+    }
+    out
+}
+
+/// `nav_msgs/msg/Path` as `ros2 topic pub` takes it (YAML); poses with
+/// their times when the path is timed, orientation identity.
+fn ros2_path(c: &Canonical) -> String {
+    let mut out = format!(
+        "# nav_msgs/msg/Path exported by silc (session {} \"{}\", accepted path v{})\nheader:\n  frame_id: base_link\nposes:\n",
+        c.about.session_id, c.about.session_name, c.about.version
+    );
+    for s in &c.samples {
+        let [x, y, z] = s.position_m;
+        let t = s.t_s.unwrap_or(0.0);
+        let sec = t.floor();
+        let nanosec = ((t - sec) * 1e9).round() as u64;
+        let _ = write!(
+            out,
+            "- header:\n    stamp: {{sec: {}, nanosec: {nanosec}}}\n    frame_id: base_link\n  pose:\n    position: {{x: {x}, y: {y}, z: {z}}}\n    orientation: {{x: 0.0, y: 0.0, z: 0.0, w: 1.0}}\n",
+            sec as i64
+        );
+    }
+    out
+}
+
+/// A URScript program: `movel` through the points with a blend radius when
+/// the path is not timed; a `servoj`-rate stream of `movel`-free poses when
+/// it is (one target per sample period).
+fn urscript(c: &Canonical, blend: f64) -> String {
+    let mut out = format!(
+        "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# Positions in metres in the robot's base frame; the tool keeps its start orientation.\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
+        c.about.session_id, c.about.session_name, c.about.version
+    );
+    match (&c.limits, c.samples.first().and_then(|s| s.t_s)) {
+        (Some(l), Some(_)) => {
+            let _ = writeln!(
+                out,
+                "  # {} poses every {} s (servo stream)",
+                c.samples.len(),
+                l.sample_period_s
+            );
+            for s in &c.samples {
+                let [x, y, z] = s.position_m;
+                let _ = writeln!(
+                    out,
+                    "  servoj(get_inverse_kin(p[{x:.6}, {y:.6}, {z:.6}, start[3], start[4], start[5]]), t={}, lookahead_time=0.1, gain=300)",
+                    l.sample_period_s
+                );
+            }
+        }
+        _ => {
+            let step = (c.samples.len() / 200).max(1);
+            let picked: Vec<_> = c
+                .samples
+                .iter()
+                .step_by(step)
+                .chain(c.samples.last())
+                .collect();
+            let _ = writeln!(
+                out,
+                "  # movel through {} points, blend radius {blend} m",
+                picked.len()
+            );
+            for (i, s) in picked.iter().enumerate() {
+                let [x, y, z] = s.position_m;
+                let r = if i + 1 == picked.len() { 0.0 } else { blend };
+                let _ = writeln!(
+                    out,
+                    "  movel(p[{x:.6}, {y:.6}, {z:.6}, start[3], start[4], start[5]], a=0.5, v=0.1, r={r})"
+                );
+            }
+        }
+    }
+    out.push_str("end\nsilc_path()\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use silc_learner::Grid;
+
+    fn bump() -> (PathSpec, Vec<Profile>) {
+        let path = PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]);
+        let grid = Grid::new(0.4, 0.001).unwrap();
+        let profile = Profile::from_fn(grid, |s| {
+            0.08 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
+        });
+        (path, vec![profile])
+    }
+
+    #[test]
+    fn timed_path_keeps_every_limit_at_every_sample() {
+        let (path, offsets) = bump();
+        let samples = sample_path(&path, &offsets).unwrap();
+        for limits in [
+            Limits {
+                max_velocity_m_s: 0.25,
+                max_acceleration_m_s2: 1.0,
+                sample_period_s: 0.008,
+            },
+            Limits {
+                max_velocity_m_s: 1.0,
+                max_acceleration_m_s2: 0.2,
+                sample_period_s: 0.002,
+            },
+        ] {
+            let timed = time_path(&samples, &limits).unwrap();
+            assert_eq!(timed[0].speed_m_s, Some(0.0), "starts at rest");
+            assert!(
+                timed.last().unwrap().speed_m_s.unwrap() < 1e-9,
+                "ends at rest"
+            );
+            let dt = limits.sample_period_s;
+            let pos: Vec<Vector3<f64>> =
+                timed.iter().map(|s| Vector3::from(s.position_m)).collect();
+            for w in pos.windows(2) {
+                let v = (w[1] - w[0]).norm() / dt;
+                assert!(v <= limits.max_velocity_m_s, "v {v}");
+            }
+            // Acceleration by second differences (the last step may be short).
+            for w in pos[..pos.len() - 1].windows(3) {
+                let a = (w[2] - 2.0 * w[1] + w[0]).norm() / (dt * dt);
+                assert!(a <= limits.max_acceleration_m_s2, "a {a}");
+            }
+            // The path is followed: the end is the end.
+            let last = timed.last().unwrap().position_m;
+            assert!((last[0] - 0.9).abs() < 1e-9 && last[1].abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn placement_moves_and_reach_reports_where() {
+        let (path, offsets) = bump();
+        let mut samples = sample_path(&path, &offsets).unwrap();
+        let placement = Placement {
+            translation_m: [0.1, 0.0, 0.3],
+            rotation_rpy_rad: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+        };
+        place(&mut samples, &placement, None).unwrap();
+        // (0.5, 0) turned a quarter about z is (0, 0.5), then moved.
+        assert!((samples[0].position_m[0] - 0.1).abs() < 1e-12);
+        assert!((samples[0].position_m[1] - 0.5).abs() < 1e-12);
+        assert!((samples[0].position_m[2] - 0.3).abs() < 1e-12);
+        let mut again = sample_path(&path, &offsets).unwrap();
+        let reach = Reach {
+            min_m: [0.0, -1.0, -1.0],
+            max_m: [0.7, 1.0, 1.0],
+        };
+        match place(&mut again, &Placement::default(), Some(&reach)) {
+            Err(ExportError::OutOfReach { count, first_s_m }) => {
+                assert!(count > 0);
+                assert!((first_s_m - 0.201).abs() < 1e-9, "{first_s_m}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_limits_and_formats_name_the_problem() {
+        let l = Limits {
+            max_velocity_m_s: -1.0,
+            max_acceleration_m_s2: 1.0,
+            sample_period_s: 0.01,
+        };
+        assert_eq!(l.validate().unwrap_err().field(), Some("max_velocity_m_s"));
+        let l = Limits {
+            max_velocity_m_s: 1.0,
+            max_acceleration_m_s2: f64::NAN,
+            sample_period_s: 0.01,
+        };
+        assert_eq!(
+            l.validate().unwrap_err().field(),
+            Some("max_acceleration_m_s2")
+        );
+        assert!(
+            Format::parse("pdf")
+                .unwrap_err()
+                .to_string()
+                .contains("known: json, csv")
+        );
+    }
+}
