@@ -270,6 +270,71 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     let (_, list) = get(a, &format!("/api/v1/sessions/{id}/accepted-paths"));
     assert_eq!(list.as_array().unwrap().len(), 1);
 
+    // Exports of the accepted path.
+    let pid = accepted["id"].as_i64().unwrap();
+    let (status, json) = get(
+        a,
+        &format!("/api/v1/accepted-paths/{pid}/export?format=json"),
+    );
+    assert_eq!(status, 200, "{json}");
+    assert_eq!(json["format_version"], 1);
+    assert_eq!(
+        json["samples"].as_array().unwrap().len(),
+        401,
+        "one per 1 mm node"
+    );
+    let timed_q = "max_velocity_m_s=0.25&max_acceleration_m_s2=1.0&sample_period_s=0.008";
+    let (status, timed) = get(
+        a,
+        &format!("/api/v1/accepted-paths/{pid}/export?format=json&{timed_q}&z_m=0.3"),
+    );
+    assert_eq!(status, 200, "{timed}");
+    let ts = timed["samples"].as_array().unwrap();
+    assert_eq!(ts[0]["t_s"], 0.0);
+    assert_eq!(ts[0]["position_m"][2], 0.3);
+    for pair in ts.windows(2) {
+        let d: f64 = (0..3)
+            .map(|k| {
+                (pair[1]["position_m"][k].as_f64().unwrap()
+                    - pair[0]["position_m"][k].as_f64().unwrap())
+                .powi(2)
+            })
+            .sum::<f64>()
+            .sqrt();
+        assert!(d / 0.008 <= 0.25, "speed {}", d / 0.008);
+    }
+    for (format, needle) in [
+        ("csv", "t_s,s_m,x_m"),
+        ("ros2-path", "poses:"),
+        ("urscript", "def silc_path():"),
+    ] {
+        let (status, body) = http(
+            a,
+            "GET",
+            &format!("/api/v1/accepted-paths/{pid}/export?format={format}&{timed_q}"),
+            &[],
+            b"",
+        );
+        assert_eq!(status, 200);
+        assert!(String::from_utf8_lossy(&body).contains(needle), "{format}");
+    }
+    for (query, field) in [
+        ("format=pdf", "format"),
+        (
+            "format=json&max_velocity_m_s=-1&max_acceleration_m_s2=1&sample_period_s=0.01",
+            "max_velocity_m_s",
+        ),
+        ("format=json&max_velocity_m_s=1", "max_velocity_m_s"),
+        ("format=json&colour=red", "query"),
+    ] {
+        let (status, e) = get(a, &format!("/api/v1/accepted-paths/{pid}/export?{query}"));
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{query}: {e}"
+        );
+    }
+
     let (started, ended, samples) = watcher.join().unwrap();
     assert_eq!((started, ended), (5, 5));
     // About 3.6 s of trial at 50 Hz each.

@@ -294,7 +294,10 @@ pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSamp
     }
     // Planned a little inside the limits, so that resampling (a spline, not
     // the polyline) cannot step past them.
-    let (vmax, amax) = (0.999 * limits.max_velocity_m_s, 0.98 * limits.max_acceleration_m_s2);
+    let (vmax, amax) = (
+        0.999 * limits.max_velocity_m_s,
+        0.98 * limits.max_acceleration_m_s2,
+    );
     // Curvature from the turn angle at each sample.
     let mut cap = vec![vmax; n];
     for i in 1..n - 1 {

@@ -1128,6 +1128,7 @@ pub async fn get_accepted(
         reset,
         list_accepted,
         get_accepted,
+        export,
         crate::live::live,
     ),
     components(schemas(
@@ -1150,4 +1151,117 @@ pub struct ApiDoc;
 pub async fn openapi() -> impl IntoResponse {
     use utoipa::OpenApi;
     Json(ApiDoc::openapi())
+}
+
+/// Export options (query parameters).
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct ExportQuery {
+    /// `json`, `csv`, `ros2-path` or `urscript`.
+    pub format: String,
+    /// With all three, the path is timed for the target robot.
+    pub max_velocity_m_s: Option<f64>,
+    pub max_acceleration_m_s2: Option<f64>,
+    pub sample_period_s: Option<f64>,
+    /// The target's base frame: translation (m) and roll/pitch/yaw (rad).
+    pub x_m: Option<f64>,
+    pub y_m: Option<f64>,
+    pub z_m: Option<f64>,
+    pub roll_rad: Option<f64>,
+    pub pitch_rad: Option<f64>,
+    pub yaw_rad: Option<f64>,
+    /// URScript's movel blend radius (m), default 0.005.
+    pub blend_radius_m: Option<f64>,
+}
+
+fn export_error(e: silc_export::ExportError) -> ApiError {
+    let field = e.field().unwrap_or("export").to_owned();
+    ApiError::invalid(field, e.to_string())
+}
+
+/// An accepted path for another robot: placed in its base frame, timed for
+/// its limits when given, in one of the export formats.
+#[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path), ExportQuery),
+    responses((status = 200, description = "the export, in the format's media type"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn export(
+    State(state): AppRef,
+    Path(pid): Path<i64>,
+    q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<Response> {
+    let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let format = silc_export::Format::parse(&q.format).map_err(export_error)?;
+    let a = state.storage.accepted_path(pid).await?;
+    let session = state.storage.session(a.session_id).await?;
+    #[derive(Deserialize)]
+    struct Stored {
+        path: silc_learner::PathSpec,
+        profiles: Vec<silc_learner::Profile>,
+    }
+    let stored: Stored = serde_json::from_str(&a.path)
+        .map_err(|e| ApiError::internal(format!("stored path unreadable: {e}")))?;
+    let mut samples =
+        silc_export::sample_path(&stored.path, &stored.profiles).map_err(export_error)?;
+    let placement = silc_export::Placement {
+        translation_m: [
+            q.x_m.unwrap_or(0.0),
+            q.y_m.unwrap_or(0.0),
+            q.z_m.unwrap_or(0.0),
+        ],
+        rotation_rpy_rad: [
+            q.roll_rad.unwrap_or(0.0),
+            q.pitch_rad.unwrap_or(0.0),
+            q.yaw_rad.unwrap_or(0.0),
+        ],
+    };
+    silc_export::place(&mut samples, &placement, None).map_err(export_error)?;
+    let limits = match (
+        q.max_velocity_m_s,
+        q.max_acceleration_m_s2,
+        q.sample_period_s,
+    ) {
+        (None, None, None) => None,
+        (Some(v), Some(a), Some(dt)) => Some(silc_export::Limits {
+            max_velocity_m_s: v,
+            max_acceleration_m_s2: a,
+            sample_period_s: dt,
+        }),
+        _ => {
+            return Err(ApiError::invalid(
+                "max_velocity_m_s",
+                "give max_velocity_m_s, max_acceleration_m_s2 and sample_period_s together",
+            ));
+        }
+    };
+    if let Some(l) = &limits {
+        samples = silc_export::time_path(&samples, l).map_err(export_error)?;
+    }
+    let blend = q.blend_radius_m.unwrap_or(0.005);
+    if !(blend.is_finite() && blend >= 0.0) {
+        return Err(ApiError::invalid(
+            "blend_radius_m",
+            "must be finite and ≥ 0",
+        ));
+    }
+    let canonical = silc_export::Canonical {
+        format: "silc-path".into(),
+        format_version: silc_export::FORMAT_VERSION,
+        units: silc_export::Units {
+            length: "m".into(),
+            time: "s".into(),
+        },
+        frame: placement,
+        about: silc_export::About {
+            session_id: session.id,
+            session_name: session.name.clone(),
+            accepted_path_id: a.id,
+            version: a.version,
+            scenario: serde_json::from_str(&session.config).unwrap_or(Value::Null),
+        },
+        nominal_path: stored.path,
+        offsets: stored.profiles,
+        limits,
+        samples,
+    };
+    let body = silc_export::write(format, &canonical, blend);
+    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
 }
