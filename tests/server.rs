@@ -318,6 +318,26 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         assert_eq!(status, 200);
         assert!(String::from_utf8_lossy(&body).contains(needle), "{format}");
     }
+    // The same from the command line, on the server's database.
+    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args([
+            "export",
+            "--accepted-path",
+            &pid.to_string(),
+            "--format",
+            "json",
+            "--db",
+        ])
+        .arg(dir.0.join("silc.db"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cli: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(cli["samples"], json["samples"]);
     for (query, field) in [
         ("format=pdf", "format"),
         (

@@ -121,6 +121,13 @@ try {
   await page.waitForFunction(() => document.getElementById("status").textContent === "connected", null, { timeout: 20000 });
   await page.locator("#history li.accepted").first().waitFor();
 
+  // Export the accepted path as URScript, timed.
+  const [download] = await Promise.all([
+    page.waitForEvent("download"),
+    page.locator("#export-form").getByLabel("Export format").selectOption("urscript").then(() => page.getByRole("button", { name: "Download" }).click()),
+  ]);
+  assert.match(download.suggestedFilename(), /\.script$/);
+
   // Replay trial 2: its path drawn, its force charted.
   await page.getByRole("button", { name: "replay trial 2" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("replaying trial 2"));

@@ -695,6 +695,30 @@ $("reset").addEventListener("click", async () => {
     showError(e);
   }
 });
+$("export-form").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const s = state.session;
+  if (!s) return;
+  const f = e.target as HTMLFormElement;
+  const v = (n: string) => (f.elements.namedItem(n) as HTMLInputElement).value;
+  const accepted = await api.accepted(s.id);
+  const last = accepted[accepted.length - 1];
+  if (!last) return say("accept a path first: the export takes the latest accepted path", "error");
+  const q = new URLSearchParams({ format: v("format"), max_velocity_m_s: v("v"), max_acceleration_m_s2: v("a"), sample_period_s: v("dt") });
+  const res = await fetch(`/api/v1/accepted-paths/${last.id}/export?${q}`);
+  if (!res.ok) {
+    const { toApiError } = await import("./api");
+    return showError(await toApiError(res));
+  }
+  const ext: Record<string, string> = { json: "json", csv: "csv", "ros2-path": "yaml", urscript: "script" };
+  const blob = await res.blob();
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(blob);
+  link.download = `silc-session${s.id}-v${last.version}.${ext[v("format")]}`;
+  link.click();
+  URL.revokeObjectURL(link.href);
+  say(`exported accepted path v${last.version} as ${v("format")}`);
+});
 $<HTMLSelectElement>("session-select").addEventListener("change", (e) => loadSession(Number((e.target as HTMLSelectElement).value), true));
 
 // --- the new-session form ---

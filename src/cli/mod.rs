@@ -1,5 +1,6 @@
 //! The command line: one subcommand a module.
 
+mod export;
 mod reproduce;
 mod robot_sim;
 mod serve;
@@ -23,6 +24,9 @@ enum Command {
     Serve(serve::Args),
     /// Simulate a scenario trial by trial and print the figures of each trial.
     Simulate(simulate::Args),
+    /// Export an accepted path for another robot (json, csv, ros2-path,
+    /// urscript), placed in its base frame and timed for its limits.
+    Export(export::Args),
     /// Run every paper scenario with every method the paper compares; write
     /// CSV files, plots and a summary beside the paper's figures.
     Reproduce(reproduce::Args),
@@ -48,6 +52,7 @@ pub fn log_level(cli: &Cli) -> Option<&str> {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Serve(args) => serve::run(args),
+        Command::Export(args) => export::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Teach(args) => teach::run(args),

@@ -1154,7 +1154,7 @@ pub async fn openapi() -> impl IntoResponse {
 }
 
 /// Export options (query parameters).
-#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
 pub struct ExportQuery {
     /// `json`, `csv`, `ros2-path` or `urscript`.
@@ -1189,9 +1189,22 @@ pub async fn export(
     q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
     let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let (format, body) = render_export(&state.storage, pid, &q).await?;
+    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
+}
+
+/// An accepted path exported as `q` asks (the API's and `silc export`'s).
+///
+/// # Errors
+/// No such path, bad options (naming the field).
+pub async fn render_export(
+    storage: &silc_storage::Storage,
+    pid: i64,
+    q: &ExportQuery,
+) -> ApiResult<(silc_export::Format, String)> {
     let format = silc_export::Format::parse(&q.format).map_err(export_error)?;
-    let a = state.storage.accepted_path(pid).await?;
-    let session = state.storage.session(a.session_id).await?;
+    let a = storage.accepted_path(pid).await?;
+    let session = storage.session(a.session_id).await?;
     #[derive(Deserialize)]
     struct Stored {
         path: silc_learner::PathSpec,
@@ -1262,6 +1275,5 @@ pub async fn export(
         limits,
         samples,
     };
-    let body = silc_export::write(format, &canonical, blend);
-    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
+    Ok((format, silc_export::write(format, &canonical, blend)))
 }

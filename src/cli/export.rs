@@ -1,0 +1,80 @@
+//! `silc export`: an accepted path for another robot, from the database.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use silc_server::api::{ExportQuery, render_export};
+use silc_storage::Storage;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The SQLite file of `silc serve`.
+    #[arg(long, env = "SILC_DB", default_value = "./silc.db")]
+    db: PathBuf,
+    /// The accepted path's id (`GET /api/v1/sessions/{id}/accepted-paths`).
+    #[arg(long)]
+    accepted_path: i64,
+    /// json, csv, ros2-path or urscript.
+    #[arg(long, default_value = "json")]
+    format: String,
+    /// Time the path for the target: all three together.
+    #[arg(long)]
+    max_velocity_m_s: Option<f64>,
+    #[arg(long)]
+    max_acceleration_m_s2: Option<f64>,
+    #[arg(long)]
+    sample_period_s: Option<f64>,
+    /// The target's base frame: translation (m) and roll, pitch, yaw (rad).
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
+    translation_m: Option<Vec<f64>>,
+    #[arg(long, num_args = 3, value_names = ["ROLL", "PITCH", "YAW"], allow_negative_numbers = true)]
+    rotation_rpy_rad: Option<Vec<f64>>,
+    /// URScript's movel blend radius (m).
+    #[arg(long)]
+    blend_radius_m: Option<f64>,
+    /// Write here instead of stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if !args.db.exists() {
+        anyhow::bail!("--db: {} does not exist", args.db.display());
+    }
+    let t = args.translation_m.unwrap_or_else(|| vec![0.0; 3]);
+    let r = args.rotation_rpy_rad.unwrap_or_else(|| vec![0.0; 3]);
+    let q = ExportQuery {
+        format: args.format,
+        max_velocity_m_s: args.max_velocity_m_s,
+        max_acceleration_m_s2: args.max_acceleration_m_s2,
+        sample_period_s: args.sample_period_s,
+        x_m: Some(t[0]),
+        y_m: Some(t[1]),
+        z_m: Some(t[2]),
+        roll_rad: Some(r[0]),
+        pitch_rad: Some(r[1]),
+        yaw_rad: Some(r[2]),
+        blend_radius_m: args.blend_radius_m,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let text = runtime.block_on(async {
+        let storage = Storage::open(&args.db).await?;
+        render_export(&storage, args.accepted_path, &q)
+            .await
+            .map(|(_, text)| text)
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "{}{}",
+                    e.message,
+                    e.field.map(|f| format!(" ({f})")).unwrap_or_default()
+                )
+            })
+    })?;
+    match &args.out {
+        Some(p) => std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?,
+        None => print!("{text}"),
+    }
+    Ok(())
+}
