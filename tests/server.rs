@@ -318,6 +318,35 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         assert_eq!(status, 200);
         assert!(String::from_utf8_lossy(&body).contains(needle), "{format}");
     }
+    // Import: the export becomes a new session's initial path, exactly.
+    let (status, imported) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "imported", "robot_id": robot, "from_export": json}),
+    );
+    assert_eq!(status, 201, "{imported}");
+    let table = imported["scenario"]["initial_path_m"][0]["points"]
+        .as_array()
+        .unwrap();
+    let values = json["offsets"][0]["values"].as_array().unwrap();
+    assert_eq!(table.len(), values.len());
+    for (p, v) in table.iter().zip(values) {
+        assert_eq!(&p[1], v, "node for node");
+    }
+    assert_eq!(imported["scenario"]["path"], json["nominal_path"]);
+    let (status, e) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "bad", "robot_id": robot, "from_export": {"format": "x"}}),
+    );
+    assert_eq!(status, 422, "{e}");
+    assert!(
+        e["error"]["field"]
+            .as_str()
+            .unwrap()
+            .starts_with("from_export"),
+        "{e}"
+    );
     // The same from the command line, on the server's database.
     let out = Command::new(env!("CARGO_BIN_EXE_silc"))
         .args([

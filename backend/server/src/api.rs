@@ -156,6 +156,10 @@ pub struct SessionIn {
     /// A whole scenario instead of a preset.
     #[schema(value_type = Option<Object>)]
     pub scenario: Option<Value>,
+    /// A canonical JSON export (`GET /accepted-paths/{pid}/export?format=json`):
+    /// its session's scenario, with the exported path as the initial path.
+    #[schema(value_type = Option<Object>)]
+    pub from_export: Option<Value>,
     /// Safety limits (default: for the robot's kind).
     #[schema(value_type = Option<Object>)]
     pub safety: Option<Value>,
@@ -230,6 +234,48 @@ fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<O
         EnvironmentSpec::Surface { .. } => Vec::new(),
     };
     Ok((scenario, obstacles))
+}
+
+/// The scenario of a canonical export with its learned path as the
+/// initial path: the nominal path and one table per axis, node for node.
+fn scenario_from_export(export: Value) -> ApiResult<Value> {
+    let c: silc_export::Canonical =
+        crate::error::parse(export.to_string().as_bytes()).map_err(|mut e| {
+            e.field = Some(
+                e.field
+                    .map_or_else(|| "from_export".into(), |f| format!("from_export.{f}")),
+            );
+            e
+        })?;
+    if c.format != "silc-path" || c.format_version != silc_export::FORMAT_VERSION {
+        return Err(ApiError::invalid(
+            "from_export.format_version",
+            format!(
+                "this server reads silc-path version {}",
+                silc_export::FORMAT_VERSION
+            ),
+        ));
+    }
+    let mut scenario = c.about.scenario;
+    if !scenario.is_object() {
+        return Err(ApiError::invalid(
+            "from_export.about.scenario",
+            "must be a scenario",
+        ));
+    }
+    scenario["path"] =
+        serde_json::to_value(&c.nominal_path).map_err(|e| ApiError::internal(e.to_string()))?;
+    let functions: Vec<silc_learner::SpatialFunction> = c
+        .offsets
+        .iter()
+        .map(silc_learner::Profile::to_function)
+        .collect();
+    scenario["initial_path_m"] =
+        serde_json::to_value(&functions).map_err(|e| ApiError::internal(e.to_string()))?;
+    if let Some(cell) = c.offsets.first().map(|p| p.grid().cell) {
+        scenario["grid_cell_m"] = cell.into();
+    }
+    Ok(scenario)
 }
 
 fn check_safety(value: Option<Value>, kind: &str) -> ApiResult<SafetyConfig> {
@@ -332,7 +378,11 @@ pub async fn create_session(
         e.status = StatusCode::UNPROCESSABLE_ENTITY;
         e
     })?;
-    let mut scenario = match (&input.preset, input.scenario) {
+    let imported = match input.from_export {
+        Some(export) => Some(scenario_from_export(export)?),
+        None => None,
+    };
+    let mut scenario = match (&input.preset, input.scenario.or(imported)) {
         (Some(p), None) => {
             let s =
                 silc_sim::built_in(p).map_err(|e| ApiError::invalid("preset", e.to_string()))?;
