@@ -307,6 +307,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         ("csv", "t_s,s_m,x_m"),
         ("ros2-path", "poses:"),
         ("urscript", "def silc_path():"),
+        ("ros2-joint-trajectory", "joint_names: [joint1, joint2]"),
     ] {
         let (status, body) = http(
             a,
@@ -375,6 +376,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         ),
         ("format=json&max_velocity_m_s=1", "max_velocity_m_s"),
         ("format=json&colour=red", "query"),
+        ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
     ] {
         let (status, e) = get(a, &format!("/api/v1/accepted-paths/{pid}/export?{query}"));
         assert_eq!(

@@ -710,7 +710,7 @@ $("export-form").addEventListener("submit", async (e) => {
     const { toApiError } = await import("./api");
     return showError(await toApiError(res));
   }
-  const ext: Record<string, string> = { json: "json", csv: "csv", "ros2-path": "yaml", urscript: "script" };
+  const ext: Record<string, string> = { json: "json", csv: "csv", "ros2-path": "yaml", urscript: "script", "ros2-joint-trajectory": "yaml" };
   const blob = await res.blob();
   const link = document.createElement("a");
   link.href = URL.createObjectURL(blob);

@@ -44,10 +44,18 @@ pub enum Format {
     Csv,
     Ros2Path,
     Urscript,
+    /// `trajectory_msgs/msg/JointTrajectory` for the built-in two-link arm.
+    Ros2JointTrajectory,
 }
 
 impl Format {
-    pub const NAMES: [&str; 4] = ["json", "csv", "ros2-path", "urscript"];
+    pub const NAMES: [&str; 5] = [
+        "json",
+        "csv",
+        "ros2-path",
+        "urscript",
+        "ros2-joint-trajectory",
+    ];
 
     /// # Errors
     /// An unknown name (the message lists the known ones).
@@ -57,10 +65,7 @@ impl Format {
             "csv" => Ok(Self::Csv),
             "ros2-path" => Ok(Self::Ros2Path),
             "urscript" => Ok(Self::Urscript),
-            "ros2-joint-trajectory" => Err(ExportError::invalid(
-                "format",
-                "ros2-joint-trajectory needs inverse kinematics, which this build does not have yet",
-            )),
+            "ros2-joint-trajectory" => Ok(Self::Ros2JointTrajectory),
             other => Err(ExportError::invalid(
                 "format",
                 format!(
@@ -76,7 +81,7 @@ impl Format {
         match self {
             Self::Json => "application/json",
             Self::Csv => "text/csv; charset=utf-8",
-            Self::Ros2Path => "application/yaml",
+            Self::Ros2Path | Self::Ros2JointTrajectory => "application/yaml",
             Self::Urscript => "text/plain; charset=utf-8",
         }
     }
@@ -395,14 +400,81 @@ fn catmull_rom(
         * 0.5
 }
 
-/// Writes the export.
-pub fn write(format: Format, c: &Canonical, blend_radius_m: f64) -> String {
+/// Joint angles of the built-in two-link arm (`silc teach --robot arm`) for
+/// every sample, elbow up throughout (no branch flips), inside its joint
+/// ranges and singularity margin.
+///
+/// # Errors
+/// Points out of reach or past a joint limit, with how many and the first s;
+/// a path off the arm's plane (z ≠ 0).
+pub fn two_link_joints(
+    samples: &[PathSample],
+    arm: &silc_sim::ArmSpec,
+) -> Result<Vec<[f64; 2]>, ExportError> {
+    let mut out = Vec::with_capacity(samples.len());
+    let mut bad: Vec<(f64, String)> = Vec::new();
+    for s in samples {
+        let [x, y, z] = s.position_m;
+        if z.abs() > 1e-9 {
+            return Err(ExportError::invalid(
+                "frame",
+                "the two-link arm moves in its x-y plane: keep z = 0",
+            ));
+        }
+        match silc_sim::Arm::at(arm.clone(), nalgebra::Vector2::new(x, y)) {
+            Ok(a) => {
+                let q = a.joints().0;
+                out.push([q[0], q[1]]);
+            }
+            Err(fault) => bad.push((s.s_m, fault.to_string())),
+        }
+    }
+    if let Some((first, why)) = bad.first() {
+        return Err(ExportError::Invalid {
+            field: "frame".into(),
+            message: format!(
+                "{} point(s) the arm cannot reach, the first at s = {first:.4} m: {why}",
+                bad.len()
+            ),
+        });
+    }
+    Ok(out)
+}
+
+/// Writes the export. `joints`: the joint angles per sample, for the joint
+/// trajectory.
+pub fn write(
+    format: Format,
+    c: &Canonical,
+    blend_radius_m: f64,
+    joints: Option<&[[f64; 2]]>,
+) -> String {
     match format {
         Format::Json => serde_json::to_string_pretty(c).unwrap_or_default(),
         Format::Csv => csv(c),
         Format::Ros2Path => ros2_path(c),
         Format::Urscript => urscript(c, blend_radius_m),
+        Format::Ros2JointTrajectory => joint_trajectory(c, joints.unwrap_or(&[])),
     }
+}
+
+/// `trajectory_msgs/msg/JointTrajectory` (YAML, as `ros2 topic pub` takes it).
+fn joint_trajectory(c: &Canonical, joints: &[[f64; 2]]) -> String {
+    let mut out = format!(
+        "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{}), two-link arm\njoint_names: [joint1, joint2]\npoints:\n",
+        c.about.session_id, c.about.session_name, c.about.version
+    );
+    for (s, q) in c.samples.iter().zip(joints) {
+        let t = s.t_s.unwrap_or(0.0);
+        let sec = t.floor();
+        let nanosec = ((t - sec) * 1e9).round() as u64;
+        let _ = writeln!(
+            out,
+            "- positions: [{}, {}]\n  time_from_start: {{sec: {}, nanosec: {nanosec}}}",
+            q[0], q[1], sec as i64
+        );
+    }
+    out
 }
 
 fn csv(c: &Canonical) -> String {
@@ -581,6 +653,35 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn two_link_joints_reproduce_the_path_and_report_what_is_out_of_reach() {
+        let (path, offsets) = bump();
+        let samples = sample_path(&path, &offsets).unwrap();
+        let arm = silc_sim::ArmSpec::default();
+        let q = two_link_joints(&samples, &arm).unwrap();
+        for (s, q) in samples.iter().zip(&q) {
+            let p = arm.forward_kinematics(&nalgebra::Vector2::new(q[0], q[1]));
+            assert!((p.x - s.position_m[0]).abs() < 1e-6 && (p.y - s.position_m[1]).abs() < 1e-6);
+        }
+        // Elbow up throughout: no branch flips.
+        assert!(q.iter().all(|q| q[1] < 0.0));
+        for w in q.windows(2) {
+            assert!((w[1][0] - w[0][0]).abs() < 0.05 && (w[1][1] - w[0][1]).abs() < 0.05);
+        }
+        let mut far = samples.clone();
+        place(
+            &mut far,
+            &Placement {
+                translation_m: [0.4, 0.0, 0.0],
+                ..Placement::default()
+            },
+            None,
+        )
+        .unwrap();
+        let e = two_link_joints(&far, &arm).unwrap_err().to_string();
+        assert!(e.contains("cannot reach") && e.contains("s = "), "{e}");
     }
 
     #[test]

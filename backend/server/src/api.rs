@@ -1207,7 +1207,8 @@ pub async fn openapi() -> impl IntoResponse {
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
 pub struct ExportQuery {
-    /// `json`, `csv`, `ros2-path` or `urscript`.
+    /// `json`, `csv`, `ros2-path`, `urscript` or `ros2-joint-trajectory`
+    /// (for the built-in two-link arm, in its plane).
     pub format: String,
     /// With all three, the path is timed for the target robot.
     pub max_velocity_m_s: Option<f64>,
@@ -1325,5 +1326,15 @@ pub async fn render_export(
         limits,
         samples,
     };
-    Ok((format, silc_export::write(format, &canonical, blend)))
+    let joints = match format {
+        silc_export::Format::Ros2JointTrajectory => Some(
+            silc_export::two_link_joints(&canonical.samples, &silc_sim::ArmSpec::default())
+                .map_err(export_error)?,
+        ),
+        _ => None,
+    };
+    Ok((
+        format,
+        silc_export::write(format, &canonical, blend, joints.as_deref()),
+    ))
 }
