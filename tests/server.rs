@@ -377,6 +377,8 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         ("format=json&max_velocity_m_s=1", "max_velocity_m_s"),
         ("format=json&colour=red", "query"),
         ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
+        ("format=json&reach_m=0,-1,-1,0.7,1,1", "frame"),
+        ("format=json&reach_m=1,2", "reach_m"),
     ] {
         let (status, e) = get(a, &format!("/api/v1/accepted-paths/{pid}/export?{query}"));
         assert_eq!(

@@ -32,6 +32,10 @@ pub struct Args {
     /// URScript's movel blend radius (m).
     #[arg(long)]
     blend_radius_m: Option<f64>,
+    /// The target's reach, `xmin,ymin,zmin,xmax,ymax,zmax` (m): points
+    /// outside are reported.
+    #[arg(long, allow_hyphen_values = true)]
+    reach_m: Option<String>,
     /// Write here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -55,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pitch_rad: Some(r[1]),
         yaw_rad: Some(r[2]),
         blend_radius_m: args.blend_radius_m,
+        reach_m: args.reach_m,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()

@@ -1223,6 +1223,9 @@ pub struct ExportQuery {
     pub yaw_rad: Option<f64>,
     /// URScript's movel blend radius (m), default 0.005.
     pub blend_radius_m: Option<f64>,
+    /// The target's reach as a box in its base frame:
+    /// `xmin,ymin,zmin,xmax,ymax,zmax` (m); points outside are reported.
+    pub reach_m: Option<String>,
 }
 
 fn export_error(e: silc_export::ExportError) -> ApiError {
@@ -1277,7 +1280,29 @@ pub async fn render_export(
             q.yaw_rad.unwrap_or(0.0),
         ],
     };
-    silc_export::place(&mut samples, &placement, None).map_err(export_error)?;
+    let reach = match &q.reach_m {
+        None => None,
+        Some(text) => {
+            let v: Vec<f64> = text
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| {
+                    ApiError::invalid("reach_m", "six numbers: xmin,ymin,zmin,xmax,ymax,zmax")
+                })?;
+            if v.len() != 6 || v.iter().any(|x| !x.is_finite()) || (0..3).any(|k| v[k] > v[k + 3]) {
+                return Err(ApiError::invalid(
+                    "reach_m",
+                    "six finite numbers, each minimum at most its maximum",
+                ));
+            }
+            Some(silc_export::Reach {
+                min_m: [v[0], v[1], v[2]],
+                max_m: [v[3], v[4], v[5]],
+            })
+        }
+    };
+    silc_export::place(&mut samples, &placement, reach.as_ref()).map_err(export_error)?;
     let limits = match (
         q.max_velocity_m_s,
         q.max_acceleration_m_s2,

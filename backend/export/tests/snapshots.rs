@@ -1,0 +1,120 @@
+//! Each format for one fixed path, as snapshots (`cargo insta review` to
+//! accept a deliberate change).
+
+use silc_export::{
+    About, Canonical, Format, Limits, Placement, Units, place, sample_path, time_path,
+    two_link_joints, write,
+};
+use silc_learner::{Grid, PathSpec, Profile};
+
+/// A 4 cm bump on a 10 cm path, coarse so the snapshots stay short.
+fn fixture(timed: bool) -> Canonical {
+    let path = PathSpec::line(&[0.6, 0.0], &[0.7, 0.0]);
+    let grid = Grid::new(0.1, 0.02).unwrap();
+    let offsets = vec![Profile::from_fn(grid, |s| {
+        0.04 * (std::f64::consts::PI * s / 0.1).sin().powi(2)
+    })];
+    let mut samples = sample_path(&path, &offsets).unwrap();
+    place(&mut samples, &Placement::default(), None).unwrap();
+    let limits = timed.then_some(Limits {
+        max_velocity_m_s: 0.2,
+        max_acceleration_m_s2: 2.0,
+        sample_period_s: 0.1,
+    });
+    if let Some(l) = &limits {
+        samples = time_path(&samples, l).unwrap();
+    }
+    Canonical {
+        format: "silc-path".into(),
+        format_version: silc_export::FORMAT_VERSION,
+        units: Units {
+            length: "m".into(),
+            time: "s".into(),
+        },
+        frame: Placement::default(),
+        about: About {
+            session_id: 7,
+            session_name: "snapshot".into(),
+            accepted_path_id: 3,
+            version: 2,
+            scenario: serde_json::json!({"name": "teach-one-obstacle"}),
+        },
+        nominal_path: path,
+        offsets,
+        limits,
+        samples,
+    }
+}
+
+/// Numbers rounded to 9 digits, so that the last bits of a platform's
+/// floating point do not change a snapshot.
+fn rounded(text: &str) -> String {
+    let mut out = String::new();
+    let mut num = String::new();
+    let flush = |num: &mut String, out: &mut String| {
+        if !num.is_empty() {
+            match num.parse::<f64>() {
+                Ok(v) if num.contains('.') || num.contains('e') => {
+                    let fixed = format!("{v:.9}");
+                    out.push_str(fixed.trim_end_matches('0').trim_end_matches('.'));
+                }
+                _ => out.push_str(num),
+            }
+            num.clear();
+        }
+    };
+    for c in text.chars() {
+        if c.is_ascii_digit() || c == '.' || ((c == 'e' || c == '-') && !num.is_empty()) {
+            num.push(c);
+        } else {
+            flush(&mut num, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut num, &mut out);
+    out
+}
+
+#[test]
+fn json() {
+    insta::assert_snapshot!(rounded(&write(Format::Json, &fixture(false), 0.005, None)));
+}
+
+#[test]
+fn csv_timed() {
+    insta::assert_snapshot!(rounded(&write(Format::Csv, &fixture(true), 0.005, None)));
+}
+
+#[test]
+fn ros2_path_timed() {
+    insta::assert_snapshot!(rounded(&write(
+        Format::Ros2Path,
+        &fixture(true),
+        0.005,
+        None
+    )));
+}
+
+#[test]
+fn urscript_movel_and_servoj() {
+    insta::assert_snapshot!(
+        "urscript_movel",
+        rounded(&write(Format::Urscript, &fixture(false), 0.005, None))
+    );
+    insta::assert_snapshot!(
+        "urscript_servoj",
+        rounded(&write(Format::Urscript, &fixture(true), 0.005, None))
+    );
+}
+
+#[test]
+fn ros2_joint_trajectory_timed() {
+    let c = fixture(true);
+    let q = two_link_joints(&c.samples, &silc_sim::ArmSpec::default()).unwrap();
+    insta::assert_snapshot!(rounded(&write(
+        Format::Ros2JointTrajectory,
+        &c,
+        0.005,
+        Some(&q)
+    )));
+}
