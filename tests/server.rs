@@ -348,6 +348,34 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
             .starts_with("from_export"),
         "{e}"
     );
+    // A joint trajectory for a six-joint arm from its URDF (POST).
+    let urdf = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/backend/export/tests/data/six_joint.urdf"
+    ))
+    .unwrap();
+    let body = json!({"format": "ros2-joint-trajectory", "urdf": urdf, "end_joint": "j6", "x_m": -0.2, "z_m": 0.3,
+                      "max_velocity_m_s": 0.25, "max_acceleration_m_s2": 1.0, "sample_period_s": 0.05});
+    let (status, yaml) = http(
+        a,
+        "POST",
+        &format!("/api/v1/accepted-paths/{pid}/export"),
+        &[("Content-Type", "application/json")],
+        body.to_string().as_bytes(),
+    );
+    let yaml = String::from_utf8_lossy(&yaml).to_string();
+    assert_eq!(status, 200, "{yaml}");
+    assert!(
+        yaml.contains("joint_names: [j1, j2, j3, j4, j5, j6]"),
+        "{yaml}"
+    );
+    let bad = json!({"format": "ros2-joint-trajectory", "urdf": "<robot", "end_joint": "j6"});
+    let (status, e) = post(a, &format!("/api/v1/accepted-paths/{pid}/export"), &bad);
+    assert_eq!(
+        (status, e["error"]["field"].as_str()),
+        (422, Some("urdf")),
+        "{e}"
+    );
     // The same from the command line, on the server's database.
     let out = Command::new(env!("CARGO_BIN_EXE_silc"))
         .args([

@@ -36,6 +36,12 @@ pub struct Args {
     /// outside are reported.
     #[arg(long, allow_hyphen_values = true)]
     reach_m: Option<String>,
+    /// For ros2-joint-trajectory on another arm: its URDF file and the last
+    /// joint of the chain (default: the built-in two-link arm).
+    #[arg(long, requires = "end_joint")]
+    urdf: Option<PathBuf>,
+    #[arg(long)]
+    end_joint: Option<String>,
     /// Write here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -60,6 +66,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         yaw_rad: Some(r[2]),
         blend_radius_m: args.blend_radius_m,
         reach_m: args.reach_m,
+        urdf: match &args.urdf {
+            Some(p) => Some(
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            ),
+            None => None,
+        },
+        end_joint: args.end_joint,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()

@@ -441,37 +441,133 @@ pub fn two_link_joints(
     Ok(out)
 }
 
-/// Writes the export. `joints`: the joint angles per sample, for the joint
-/// trajectory.
+/// A target arm from a URDF: its joints from the root to `end_joint`.
+pub struct UrdfArm {
+    arm: k::SerialChain<f64>,
+    pub joint_names: Vec<String>,
+}
+
+impl UrdfArm {
+    /// Parses `urdf` and takes the chain ending at `end_joint`.
+    ///
+    /// # Errors
+    /// A malformed URDF, an unknown joint.
+    pub fn new(urdf: &str, end_joint: &str) -> Result<Self, ExportError> {
+        let robot = urdf_rs::read_from_string(urdf)
+            .map_err(|e| ExportError::invalid("urdf", format!("not a valid URDF: {e}")))?;
+        let chain: k::Chain<f64> = (&robot).into();
+        let end = chain.find(end_joint).ok_or_else(|| {
+            ExportError::invalid("end_joint", format!("no joint {end_joint:?} in the URDF"))
+        })?;
+        let arm = k::SerialChain::from_end(end);
+        let joint_names = arm.iter_joints().map(|j| j.name.clone()).collect();
+        Ok(Self { arm, joint_names })
+    }
+
+    /// Where the end of the chain is for joint angles `q` (m).
+    ///
+    /// # Errors
+    /// `q` of the wrong length.
+    pub fn forward(&self, q: &[f64]) -> Result<[f64; 3], ExportError> {
+        self.arm
+            .set_joint_positions(q)
+            .map_err(|e| ExportError::invalid("joints", e.to_string()))?;
+        let t = self.arm.end_transform().translation.vector;
+        Ok([t.x, t.y, t.z])
+    }
+
+    /// Joint angles for every sample (position only: the tool's orientation
+    /// is free), each solved from the previous one so that neighbouring
+    /// samples never jump between branches; within the URDF's joint limits.
+    ///
+    /// # Errors
+    /// Points the arm cannot reach, with how many and the first s.
+    pub fn joints(&self, samples: &[PathSample]) -> Result<Vec<Vec<f64>>, ExportError> {
+        let solver = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 500);
+        let constraints = k::Constraints {
+            rotation_x: false,
+            rotation_y: false,
+            rotation_z: false,
+            ..k::Constraints::default()
+        };
+        let mut out = Vec::with_capacity(samples.len());
+        let mut bad = Vec::new();
+        for s in samples {
+            let [x, y, z] = s.position_m;
+            let target = k::Isometry3::from_parts(
+                k::Translation3::new(x, y, z),
+                k::UnitQuaternion::identity(),
+            );
+            let reached = k::InverseKinematicsSolver::solve_with_constraints(
+                &solver,
+                &self.arm,
+                &target,
+                &constraints,
+            )
+            .is_ok();
+            let q = self.arm.joint_positions();
+            let err = self
+                .forward(&q)
+                .map(|p| ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt())?;
+            if !reached || err > 1e-6 {
+                bad.push(s.s_m);
+            }
+            out.push(q);
+        }
+        if let Some(first) = bad.first() {
+            return Err(ExportError::Invalid {
+                field: "frame".into(),
+                message: format!(
+                    "{} point(s) the URDF arm cannot reach, the first at s = {first:.4} m",
+                    bad.len()
+                ),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Joint names and angles per sample, for the joint trajectory.
+pub struct Joints<'a> {
+    pub names: &'a [String],
+    pub positions: &'a [Vec<f64>],
+}
+
+/// Writes the export. `joints`: for the joint trajectory.
 pub fn write(
     format: Format,
     c: &Canonical,
     blend_radius_m: f64,
-    joints: Option<&[[f64; 2]]>,
+    joints: Option<&Joints<'_>>,
 ) -> String {
     match format {
         Format::Json => serde_json::to_string_pretty(c).unwrap_or_default(),
         Format::Csv => csv(c),
         Format::Ros2Path => ros2_path(c),
         Format::Urscript => urscript(c, blend_radius_m),
-        Format::Ros2JointTrajectory => joint_trajectory(c, joints.unwrap_or(&[])),
+        Format::Ros2JointTrajectory => joints.map(|j| joint_trajectory(c, j)).unwrap_or_default(),
     }
 }
 
 /// `trajectory_msgs/msg/JointTrajectory` (YAML, as `ros2 topic pub` takes it).
-fn joint_trajectory(c: &Canonical, joints: &[[f64; 2]]) -> String {
+fn joint_trajectory(c: &Canonical, joints: &Joints<'_>) -> String {
     let mut out = format!(
-        "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{}), two-link arm\njoint_names: [joint1, joint2]\npoints:\n",
-        c.about.session_id, c.about.session_name, c.about.version
+        "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{})\njoint_names: [{}]\npoints:\n",
+        c.about.session_id,
+        c.about.session_name,
+        c.about.version,
+        joints.names.join(", ")
     );
-    for (s, q) in c.samples.iter().zip(joints) {
+    for (s, q) in c.samples.iter().zip(joints.positions) {
         let t = s.t_s.unwrap_or(0.0);
         let sec = t.floor();
         let nanosec = ((t - sec) * 1e9).round() as u64;
+        let list: Vec<String> = q.iter().map(f64::to_string).collect();
         let _ = writeln!(
             out,
-            "- positions: [{}, {}]\n  time_from_start: {{sec: {}, nanosec: {nanosec}}}",
-            q[0], q[1], sec as i64
+            "- positions: [{}]\n  time_from_start: {{sec: {}, nanosec: {nanosec}}}",
+            list.join(", "),
+            sec as i64
         );
     }
     out

@@ -110,11 +110,20 @@ fn urscript_movel_and_servoj() {
 #[test]
 fn ros2_joint_trajectory_timed() {
     let c = fixture(true);
-    let q = two_link_joints(&c.samples, &silc_sim::ArmSpec::default()).unwrap();
+    let q: Vec<Vec<f64>> = two_link_joints(&c.samples, &silc_sim::ArmSpec::default())
+        .unwrap()
+        .iter()
+        .map(|q| q.to_vec())
+        .collect();
+    let names = ["joint1".to_owned(), "joint2".to_owned()];
+    let joints = silc_export::Joints {
+        names: &names,
+        positions: &q,
+    };
     insta::assert_snapshot!(rounded(&write(
         Format::Ros2JointTrajectory,
         &c,
         0.005,
-        Some(&q)
+        Some(&joints)
     )));
 }

@@ -1179,6 +1179,7 @@ pub async fn get_accepted(
         list_accepted,
         get_accepted,
         export,
+        export_post,
         crate::live::live,
     ),
     components(schemas(
@@ -1226,11 +1227,28 @@ pub struct ExportQuery {
     /// The target's reach as a box in its base frame:
     /// `xmin,ymin,zmin,xmax,ymax,zmax` (m); points outside are reported.
     pub reach_m: Option<String>,
+    /// For `ros2-joint-trajectory` on another arm: its URDF (POST) and the
+    /// last joint of the chain; without, the built-in two-link arm.
+    pub urdf: Option<String>,
+    pub end_joint: Option<String>,
 }
 
 fn export_error(e: silc_export::ExportError) -> ApiError {
     let field = e.field().unwrap_or("export").to_owned();
     ApiError::invalid(field, e.to_string())
+}
+
+/// The same export with the options in a JSON body (which may carry a URDF).
+#[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
+    request_body(content = Object, description = "the query's fields, and `urdf` with `end_joint`"),
+    responses((status = 200, description = "the export"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn export_post(
+    State(state): AppRef,
+    Path(pid): Path<i64>,
+    Body(q): Body<ExportQuery>,
+) -> ApiResult<Response> {
+    let (format, body) = render_export(&state.storage, pid, &q).await?;
+    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
 }
 
 /// An accepted path for another robot: placed in its base frame, timed for
@@ -1351,15 +1369,32 @@ pub async fn render_export(
         limits,
         samples,
     };
-    let joints = match format {
-        silc_export::Format::Ros2JointTrajectory => Some(
-            silc_export::two_link_joints(&canonical.samples, &silc_sim::ArmSpec::default())
-                .map_err(export_error)?,
-        ),
-        _ => None,
+    let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &q.urdf) {
+        (silc_export::Format::Ros2JointTrajectory, Some(urdf)) => {
+            let end = q.end_joint.as_deref().ok_or_else(|| {
+                ApiError::invalid("end_joint", "name the URDF's last joint of the arm")
+            })?;
+            let arm = silc_export::UrdfArm::new(urdf, end).map_err(export_error)?;
+            let positions = arm.joints(&canonical.samples).map_err(export_error)?;
+            (arm.joint_names.clone(), positions)
+        }
+        (silc_export::Format::Ros2JointTrajectory, None) => {
+            let q2 =
+                silc_export::two_link_joints(&canonical.samples, &silc_sim::ArmSpec::default())
+                    .map_err(export_error)?;
+            (
+                vec!["joint1".into(), "joint2".into()],
+                q2.iter().map(|q| q.to_vec()).collect(),
+            )
+        }
+        _ => (Vec::new(), Vec::new()),
+    };
+    let joints = silc_export::Joints {
+        names: &names,
+        positions: &positions,
     };
     Ok((
         format,
-        silc_export::write(format, &canonical, blend, joints.as_deref()),
+        silc_export::write(format, &canonical, blend, Some(&joints)),
     ))
 }

@@ -167,7 +167,10 @@ pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path
         .route("/sessions/{id}/reset", post(reset))
         .route("/sessions/{id}/accepted-paths", get(list_accepted))
         .route("/accepted-paths/{pid}", get(get_accepted))
-        .route("/accepted-paths/{pid}/export", get(export))
+        .route(
+            "/accepted-paths/{pid}/export",
+            get(export).post(export_post),
+        )
         .route("/sessions/{id}/live", get(live::live))
         .route("/openapi.json", get(openapi))
         .fallback(|| async { ApiError::not_found("no such route") });

@@ -1,0 +1,66 @@
+//! Inverse kinematics from a URDF: a six-joint arm written for the tests.
+
+use silc_export::{Placement, UrdfArm, place, sample_path};
+use silc_learner::{Grid, PathSpec, Profile};
+
+const URDF: &str = include_str!("data/six_joint.urdf");
+
+#[test]
+fn joints_reproduce_the_path_without_branch_flips() {
+    let arm = UrdfArm::new(URDF, "j6").unwrap();
+    assert_eq!(arm.joint_names, ["j1", "j2", "j3", "j4", "j5", "j6"]);
+    let path = PathSpec::line(&[0.5, 0.0], &[0.7, 0.0]);
+    let grid = Grid::new(0.2, 0.005).unwrap();
+    let offsets = vec![Profile::from_fn(grid, |s| {
+        0.05 * (std::f64::consts::PI * s / 0.2).sin()
+    })];
+    let mut samples = sample_path(&path, &offsets).unwrap();
+    // In front of the arm at table height.
+    place(
+        &mut samples,
+        &Placement {
+            translation_m: [0.0, 0.0, 0.3],
+            ..Placement::default()
+        },
+        None,
+    )
+    .unwrap();
+    let q = arm.joints(&samples).unwrap();
+    for (s, q) in samples.iter().zip(&q) {
+        let p = arm.forward(q).unwrap();
+        let err = ((p[0] - s.position_m[0]).powi(2)
+            + (p[1] - s.position_m[1]).powi(2)
+            + (p[2] - s.position_m[2]).powi(2))
+        .sqrt();
+        assert!(err < 1e-6, "FK error {err} at s = {}", s.s_m);
+    }
+    for w in q.windows(2) {
+        let jump = w[0]
+            .iter()
+            .zip(&w[1])
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(jump < 0.2, "a branch flip: {jump} rad between neighbours");
+    }
+}
+
+#[test]
+fn out_of_reach_and_malformed_urdf_are_reported() {
+    let arm = UrdfArm::new(URDF, "j6").unwrap();
+    let path = PathSpec::line(&[2.0, 0.0], &[2.2, 0.0]);
+    let grid = Grid::new(0.2, 0.05).unwrap();
+    let samples = sample_path(&path, &[Profile::constant(grid, 0.0)]).unwrap();
+    let e = arm.joints(&samples).unwrap_err().to_string();
+    assert!(
+        e.contains("cannot reach") && e.contains("s = 0.0000"),
+        "{e}"
+    );
+    assert_eq!(
+        UrdfArm::new("<robot", "j6").err().unwrap().field(),
+        Some("urdf")
+    );
+    assert_eq!(
+        UrdfArm::new(URDF, "j9").err().unwrap().field(),
+        Some("end_joint")
+    );
+}
