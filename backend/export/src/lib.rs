@@ -506,10 +506,12 @@ impl UrdfArm {
             )
             .is_ok();
             let q = self.arm.joint_positions();
-            let err = self
-                .forward(&q)
-                .map(|p| ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt())?;
-            if !reached || err > 1e-6 {
+            // Checked again: within every joint's limits (the forward pass
+            // refuses positions outside them) and on the point.
+            let on_point = self.forward(&q).is_ok_and(|p| {
+                ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt() <= 1e-6
+            });
+            if !reached || !on_point {
                 bad.push(s.s_m);
             }
             out.push(q);
@@ -518,7 +520,7 @@ impl UrdfArm {
             return Err(ExportError::Invalid {
                 field: "frame".into(),
                 message: format!(
-                    "{} point(s) the URDF arm cannot reach, the first at s = {first:.4} m",
+                    "{} point(s) the URDF arm cannot reach within its joint limits, the first at s = {first:.4} m",
                     bad.len()
                 ),
             });

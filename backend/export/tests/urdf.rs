@@ -64,3 +64,29 @@ fn out_of_reach_and_malformed_urdf_are_reported() {
         Some("end_joint")
     );
 }
+
+#[test]
+fn joint_limits_are_kept() {
+    // The same arm with its base yaw limited to ±0.1 rad: a path off to the
+    // side needs more, and is reported.
+    let tight = URDF.replacen(
+        r#"lower="-3.1" upper="3.1""#,
+        r#"lower="-0.1" upper="0.1""#,
+        1,
+    );
+    let arm = UrdfArm::new(&tight, "j6").unwrap();
+    let path = PathSpec::line(&[0.3, 0.3], &[0.3, 0.5]);
+    let grid = Grid::new(0.2, 0.05).unwrap();
+    let mut samples = sample_path(&path, &[Profile::constant(grid, 0.0)]).unwrap();
+    place(
+        &mut samples,
+        &Placement {
+            translation_m: [0.0, 0.0, 0.3],
+            ..Placement::default()
+        },
+        None,
+    )
+    .unwrap();
+    let e = arm.joints(&samples).unwrap_err().to_string();
+    assert!(e.contains("within its joint limits"), "{e}");
+}
