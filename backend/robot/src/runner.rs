@@ -28,6 +28,40 @@ pub struct TrialSample {
     pub reference_m: [f64; MAX_AXES],
 }
 
+impl TrialSample {
+    /// The fields in storage order: t, s, speed, position[2], velocity[2],
+    /// force[2], reference[2].
+    pub const FIELDS: usize = 11;
+
+    pub fn to_array(&self) -> [f64; Self::FIELDS] {
+        [
+            self.t_s,
+            self.s_m,
+            self.speed_m_s,
+            self.position_m[0],
+            self.position_m[1],
+            self.velocity_m_s[0],
+            self.velocity_m_s[1],
+            self.force_n[0],
+            self.force_n[1],
+            self.reference_m[0],
+            self.reference_m[1],
+        ]
+    }
+
+    pub fn from_array(v: [f64; Self::FIELDS]) -> Self {
+        Self {
+            t_s: v[0],
+            s_m: v[1],
+            speed_m_s: v[2],
+            position_m: [v[3], v[4]],
+            velocity_m_s: [v[5], v[6]],
+            force_n: [v[7], v[8]],
+            reference_m: [v[9], v[10]],
+        }
+    }
+}
+
 /// Why a trial ended early.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -208,16 +242,21 @@ pub struct Runner<R> {
 
 impl<R: Robot> Runner<R> {
     pub fn new(robot: R, controller: Controller, pace: Pace) -> Self {
+        Self::with_stop(robot, controller, pace, Arc::new(AtomicBool::new(false)))
+    }
+
+    /// A runner stopped by `stop` (set it to stop the running trial).
+    pub fn with_stop(robot: R, controller: Controller, pace: Pace, stop: Arc<AtomicBool>) -> Self {
         Self {
             robot,
             controller,
             pace,
-            stop: Arc::new(AtomicBool::new(false)),
+            stop,
         }
     }
 
     /// Set it to stop the running trial (the robot holds; the trial is
-    /// aborted by the operator). Cleared when a trial starts.
+    /// aborted by the operator). Cleared when a trial ends.
     pub fn stop_flag(&self) -> Arc<AtomicBool> {
         Arc::clone(&self.stop)
     }
@@ -245,7 +284,6 @@ impl<R: Robot> Runner<R> {
 
     /// Plays one trial to its end, sending its samples to `out`.
     pub fn run_trial(&mut self, spec: &TrialSpec, out: &Outputs) -> TrialReport {
-        self.stop.store(false, Ordering::SeqCst);
         let trial = spec.plan.trial;
         let axes = self.robot.info().axes;
         let mut run = TrialRun::new(trial, axes, spec);
@@ -273,6 +311,7 @@ impl<R: Robot> Runner<R> {
         if let Err(e) = self.robot.end_trial(status == TrialStatus::Completed) {
             tracing::warn!("ending the trial on the robot failed: {e}");
         }
+        self.stop.store(false, Ordering::SeqCst);
         let report = run.report(status, &self.controller);
         send_storage(out, Event::Ended(Box::new(report.clone())), &mut 0);
         if let Some(live) = &out.live {

@@ -548,15 +548,9 @@ pub async fn list_obstacles(
     ))
 }
 
-fn check_obstacle(value: Value, state_scenario: &str) -> ApiResult<Obstacle> {
+fn check_obstacle(value: Value) -> ApiResult<Obstacle> {
     let o: Obstacle = crate::error::parse(value.to_string().as_bytes())?;
     o.shape.validate("shape")?;
-    // The teacher must still find a way around everything.
-    let scenario: ScenarioConfig =
-        serde_json::from_str(state_scenario).map_err(|e| ApiError::internal(e.to_string()))?;
-    if !matches!(scenario.environment, EnvironmentSpec::Teacher(_)) {
-        tracing::info!("obstacle on a session without a simulated teacher: kept for the operator");
-    }
     Ok(o)
 }
 
@@ -600,7 +594,7 @@ pub async fn create_obstacle(
             "a trial is running: obstacles change between trials",
         ));
     }
-    let o = check_obstacle(v, &s.config)?;
+    let o = check_obstacle(v)?;
     let mut all = session_obstacles(&state, id, None).await?;
     all.push(o);
     check_all_obstacles(&s, &all)?;
@@ -641,7 +635,7 @@ pub async fn patch_obstacle(
         return Err(ApiError::invalid("obstacle", "must be an object"));
     }
     merge(&mut current, &v);
-    let o = check_obstacle(current, &s.config)?;
+    let o = check_obstacle(current)?;
     let mut all = session_obstacles(&state, id, Some(oid)).await?;
     all.push(o);
     check_all_obstacles(&s, &all)?;
@@ -826,7 +820,7 @@ pub async fn get_trial(
 }
 
 /// The columns of a trial's samples, as named in JSON and CSV.
-const SAMPLE_COLUMNS: [&str; 11] = [
+const SAMPLE_COLUMNS: [&str; silc_robot::TrialSample::FIELDS] = [
     "t_s",
     "s_m",
     "speed_m_s",
@@ -839,22 +833,6 @@ const SAMPLE_COLUMNS: [&str; 11] = [
     "reference_m",
     "reference2_m",
 ];
-
-fn sample_row(s: &silc_robot::TrialSample) -> [f64; 11] {
-    [
-        s.t_s,
-        s.s_m,
-        s.speed_m_s,
-        s.position_m[0],
-        s.position_m[1],
-        s.velocity_m_s[0],
-        s.velocity_m_s[1],
-        s.force_n[0],
-        s.force_n[1],
-        s.reference_m[0],
-        s.reference_m[1],
-    ]
-}
 
 /// Every sample of a trial, by columns: `{"count": n, "t_s": […], "s_m":
 /// […], …}` (JSON, the default), or CSV with a header row (`Accept:
@@ -898,7 +876,7 @@ fn samples_csv(samples: &[silc_robot::TrialSample]) -> Vec<u8> {
     out.push(b'\n');
     let mut buf = ryu::Buffer::new();
     for s in samples {
-        for (k, v) in sample_row(s).iter().enumerate() {
+        for (k, v) in s.to_array().iter().enumerate() {
             if k > 0 {
                 out.push(b',');
             }
@@ -907,18 +885,6 @@ fn samples_csv(samples: &[silc_robot::TrialSample]) -> Vec<u8> {
         out.push(b'\n');
     }
     out
-}
-
-fn sample_column(s: &silc_robot::TrialSample, k: usize) -> f64 {
-    match k {
-        0 => s.t_s,
-        1 => s.s_m,
-        2 => s.speed_m_s,
-        3 | 4 => s.position_m[k - 3],
-        5 | 6 => s.velocity_m_s[k - 5],
-        7 | 8 => s.force_n[k - 7],
-        _ => s.reference_m[k - 9],
-    }
 }
 
 /// One column as `,"name":[…]`.
@@ -931,7 +897,7 @@ fn json_column(samples: &[silc_robot::TrialSample], k: usize) -> Vec<u8> {
             out.push(b',');
         }
         // Stored samples are finite (the runner refuses others).
-        out.extend_from_slice(buf.format(sample_column(s, k)).as_bytes());
+        out.extend_from_slice(buf.format(s.to_array()[k]).as_bytes());
     }
     out.push(b']');
     out

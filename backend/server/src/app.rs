@@ -3,7 +3,7 @@
 //! own; a writer thread per trial stores its samples in batches.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::mpsc::{Receiver, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -363,20 +363,7 @@ pub async fn start_trial(
             if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
                 tracing::debug!("the control thread keeps normal priority: {e}");
             }
-            let mut runner = Runner::new(robot, controller, pace);
-            let flag = runner.stop_flag();
-            // Forward the operator's stop to the runner.
-            let watcher_stop = Arc::clone(&stop);
-            let done = Arc::new(AtomicBool::new(false));
-            let watcher_done = Arc::clone(&done);
-            let watcher = std::thread::spawn(move || {
-                while !watcher_done.load(Ordering::Relaxed) {
-                    if watcher_stop.load(Ordering::Relaxed) {
-                        flag.store(true, Ordering::SeqCst);
-                    }
-                    std::thread::sleep(Duration::from_millis(2));
-                }
-            });
+            let mut runner = Runner::with_stop(robot, controller, pace, stop);
             runner.run_trial(
                 &spec,
                 &Outputs {
@@ -384,8 +371,6 @@ pub async fn start_trial(
                     live: Some(live_tx),
                 },
             );
-            done.store(true, Ordering::Relaxed);
-            let _ = watcher.join();
             // A bridge robot goes back to its slot for the next trial.
             if let (Some(cell), AnyRobot::Bridge(robot)) =
                 (bridge_cell, runner.into_robot().into_inner())

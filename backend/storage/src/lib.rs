@@ -31,7 +31,7 @@ pub enum StorageError {
 pub type Result<T> = std::result::Result<T, StorageError>;
 
 /// The floats per stored sample.
-const SAMPLE_FIELDS: usize = 11;
+const SAMPLE_FIELDS: usize = TrialSample::FIELDS;
 
 #[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
 pub struct Robot {
@@ -524,7 +524,7 @@ impl Storage {
     ) -> Result<()> {
         let mut data = Vec::with_capacity(samples.len() * SAMPLE_FIELDS * 8);
         for s in samples {
-            for v in sample_fields(s) {
+            for v in s.to_array() {
                 data.extend_from_slice(&v.to_le_bytes());
             }
         }
@@ -556,7 +556,7 @@ impl Storage {
         for (k, chunk) in samples.chunks(batch.max(1)).enumerate() {
             data.clear();
             for s in chunk {
-                for v in sample_fields(s) {
+                for v in s.to_array() {
                     data.extend_from_slice(&v.to_le_bytes());
                 }
             }
@@ -656,15 +656,7 @@ impl Storage {
                 for (k, b) in chunk.chunks_exact(8).enumerate() {
                     v[k] = f64::from_le_bytes(b.try_into().expect("8 bytes"));
                 }
-                out.push(TrialSample {
-                    t_s: v[0],
-                    s_m: v[1],
-                    speed_m_s: v[2],
-                    position_m: [v[3], v[4]],
-                    velocity_m_s: [v[5], v[6]],
-                    force_n: [v[7], v[8]],
-                    reference_m: [v[9], v[10]],
-                });
+                out.push(TrialSample::from_array(v));
             }
         }
         Ok(out)
@@ -803,22 +795,6 @@ async fn event(
         .execute(&mut **tx)
         .await?;
     Ok(())
-}
-
-fn sample_fields(s: &TrialSample) -> [f64; SAMPLE_FIELDS] {
-    [
-        s.t_s,
-        s.s_m,
-        s.speed_m_s,
-        s.position_m[0],
-        s.position_m[1],
-        s.velocity_m_s[0],
-        s.velocity_m_s[1],
-        s.force_n[0],
-        s.force_n[1],
-        s.reference_m[0],
-        s.reference_m[1],
-    ]
 }
 
 #[cfg(test)]
