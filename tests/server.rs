@@ -303,6 +303,27 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
             .sqrt();
         assert!(d / 0.008 <= 0.25, "speed {}", d / 0.008);
     }
+    // With a jerk limit: slower, and no third difference past it.
+    let (status, smooth) = get(
+        a,
+        &format!("/api/v1/accepted-paths/{pid}/export?format=json&{timed_q}&max_jerk_m_s3=4"),
+    );
+    assert_eq!(status, 200, "{smooth}");
+    let ss = smooth["samples"].as_array().unwrap();
+    let t_end = |s: &[Value]| s.last().unwrap()["t_s"].as_f64().unwrap();
+    assert!(t_end(ss) > t_end(ts), "the jerk limit costs time");
+    let p: Vec<[f64; 3]> = ss[..ss.len() - 1]
+        .iter()
+        .map(|s| std::array::from_fn(|k| s["position_m"][k].as_f64().unwrap()))
+        .collect();
+    for w in p.windows(4) {
+        let j = (0..3)
+            .map(|k| (w[3][k] - 3.0 * w[2][k] + 3.0 * w[1][k] - w[0][k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            / 0.008f64.powi(3);
+        assert!(j <= 4.0, "jerk {j}");
+    }
     for (format, needle) in [
         ("csv", "t_s,s_m,x_m"),
         ("ros2-path", "poses:"),
@@ -351,7 +372,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     // A joint trajectory for a six-joint arm from its URDF (POST).
     let urdf = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/backend/export/tests/data/six_joint.urdf"
+        "/urdf/six-joint-demo.urdf"
     ))
     .unwrap();
     let body = json!({"format": "ros2-joint-trajectory", "urdf": urdf, "end_joint": "j6", "x_m": -0.2, "z_m": 0.3,
@@ -376,6 +397,38 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         (422, Some("urdf")),
         "{e}"
     );
+    // A URDF the server has, by name (the repository's urdf/ folder).
+    let (status, urdfs) = get(a, "/api/v1/urdfs");
+    assert_eq!(status, 200);
+    assert_eq!(urdfs[0]["name"], "six-joint-demo", "{urdfs}");
+    assert_eq!(urdfs[0]["joints"].as_array().unwrap().len(), 6);
+    let (status, named) = http(
+        a,
+        "GET",
+        &format!(
+            "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=six-joint-demo&x_m=-0.2&z_m=0.3"
+        ),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&named));
+    assert!(String::from_utf8_lossy(&named).contains("joint_names: [j1, j2, j3, j4, j5, j6]"));
+    for (query, field) in [
+        ("urdf_name=../etc/passwd", "urdf_name"),
+        ("urdf_name=ur5e", "urdf_name"),
+        ("end_joint=j6", "end_joint"),
+        ("urdf_name=six-joint-demo&end_joint=j9", "end_joint"),
+    ] {
+        let (status, e) = get(
+            a,
+            &format!("/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&{query}"),
+        );
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{query}: {e}"
+        );
+    }
     // The same from the command line, on the server's database.
     let out = Command::new(env!("CARGO_BIN_EXE_silc"))
         .args([
@@ -403,6 +456,11 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
             "max_velocity_m_s",
         ),
         ("format=json&max_velocity_m_s=1", "max_velocity_m_s"),
+        ("format=json&max_jerk_m_s3=5", "max_jerk_m_s3"),
+        (
+            "format=json&max_velocity_m_s=1&max_acceleration_m_s2=1&sample_period_s=0.01&max_jerk_m_s3=inf",
+            "max_jerk_m_s3",
+        ),
         ("format=json&colour=red", "query"),
         ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
         ("format=json&reach_m=0,-1,-1,0.7,1,1", "frame"),

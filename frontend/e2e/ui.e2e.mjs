@@ -7,6 +7,7 @@
 import { chromium } from "playwright-core";
 import { spawn } from "node:child_process";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { readFile } from "node:fs/promises";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import { createInterface } from "node:readline";
@@ -127,6 +128,23 @@ try {
     page.locator("#export-form").getByLabel("Export format").selectOption("urscript").then(() => page.getByRole("button", { name: "Download" }).click()),
   ]);
   assert.match(download.suggestedFilename(), /\.script$/);
+  // And as joints for the six-joint demo arm, placed in front of it, jerk-limited.
+  const exportForm = page.locator("#export-form");
+  await exportForm.getByLabel("Export format").selectOption("ros2-joint-trajectory");
+  await exportForm.getByLabel("Arm for the joint trajectory").selectOption("six-joint-demo");
+  await exportForm.getByLabel("j max (m/s³)").fill("5");
+  await exportForm.getByText("target frame").click();
+  await exportForm.getByLabel("x (m)").fill("-0.2");
+  await exportForm.getByLabel("z (m)").fill("0.3");
+  const [joints] = await Promise.all([page.waitForEvent("download"), page.getByRole("button", { name: "Download" }).click()]);
+  assert.match(joints.suggestedFilename(), /\.yaml$/);
+  const yaml = await readFile(await joints.path(), "utf8");
+  assert.match(yaml, /joint_names: \[j1, j2, j3, j4, j5, j6\]/);
+  // Out of its reach: the error says so.
+  await exportForm.getByLabel("x (m)").fill("2");
+  await page.getByRole("button", { name: "Download" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.includes("cannot reach"));
+  await exportForm.getByLabel("x (m)").fill("0");
 
   // Replay trial 2: its path drawn, its force charted.
   await page.getByRole("button", { name: "replay trial 2" }).click();

@@ -17,6 +17,7 @@ export interface Trial {
 export interface ProfileData { grid: { length: number; cell: number }; values: number[] }
 export interface Profile { trial: number | null; path: { points: number[][] }; profiles: ProfileData[] }
 export interface Accepted { id: number; version: number; trial_number: number | null; created_at: string; name: string | null; comment: string | null; path: { path: { points: number[][] }; profiles: ProfileData[] } }
+export interface UrdfEntry { name: string; robot: string | null; joints: string[]; error: string | null }
 export interface Samples { count: number; t_s: number[]; s_m: number[]; x_m: number[]; f_n: number[]; reference_m: number[] }
 
 /** An error answered by the server: `{"error": {"code", "message", "field"}}`. */
@@ -67,4 +68,5 @@ export const api = {
   addObstacle: (id: number, o: Omit<Obstacle, "id">) => request<Obstacle>("POST", `/sessions/${id}/obstacles`, o),
   moveObstacle: (id: number, oid: number, shape: Partial<Shape>) => request<Obstacle>("PATCH", `/sessions/${id}/obstacles/${oid}`, { shape }),
   deleteObstacle: (id: number, oid: number) => request<void>("DELETE", `/sessions/${id}/obstacles/${oid}`),
+  urdfs: () => request<UrdfEntry[]>("GET", "/urdfs"),
 };

@@ -705,6 +705,9 @@ $("export-form").addEventListener("submit", async (e) => {
   const last = accepted[accepted.length - 1];
   if (!last) return say("accept a path first: the export takes the latest accepted path", "error");
   const q = new URLSearchParams({ format: v("format"), max_velocity_m_s: v("v"), max_acceleration_m_s2: v("a"), sample_period_s: v("dt") });
+  if (v("j").trim() !== "") q.set("max_jerk_m_s3", v("j"));
+  if (v("format") === "ros2-joint-trajectory" && v("arm") !== "") q.set("urdf_name", v("arm"));
+  for (const k of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]) if (v(k).trim() !== "") q.set(k, v(k));
   const res = await fetch(`/api/v1/accepted-paths/${last.id}/export?${q}`);
   if (!res.ok) {
     const { toApiError } = await import("./api");
@@ -871,4 +874,19 @@ async function frameBench(seconds: number): Promise<{ intervals: number[]; work:
 window.addEventListener("resize", resize);
 resize();
 requestAnimationFrame(frame);
-if (!new URLSearchParams(location.search).has("bench")) loadSessions().catch(showError);
+/** The arms the server has URDFs for, offered for the joint trajectory. */
+async function loadArms(): Promise<void> {
+  const sel = $<HTMLFormElement>("export-form").elements.namedItem("arm") as HTMLSelectElement;
+  for (const u of await api.urdfs()) {
+    if (u.error) continue;
+    const o = document.createElement("option");
+    o.value = u.name;
+    o.textContent = `${u.name} (${u.joints.length} joints)`;
+    sel.append(o);
+  }
+}
+
+if (!new URLSearchParams(location.search).has("bench")) {
+  loadSessions().catch(showError);
+  loadArms().catch(showError);
+}

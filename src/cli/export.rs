@@ -24,6 +24,9 @@ pub struct Args {
     max_acceleration_m_s2: Option<f64>,
     #[arg(long)]
     sample_period_s: Option<f64>,
+    /// With the three above: limit the jerk too.
+    #[arg(long)]
+    max_jerk_m_s3: Option<f64>,
     /// The target's base frame: translation (m) and roll, pitch, yaw (rad).
     #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
     translation_m: Option<Vec<f64>>,
@@ -36,10 +39,16 @@ pub struct Args {
     /// outside are reported.
     #[arg(long, allow_hyphen_values = true)]
     reach_m: Option<String>,
-    /// For ros2-joint-trajectory on another arm: its URDF file and the last
-    /// joint of the chain (default: the built-in two-link arm).
-    #[arg(long, requires = "end_joint")]
+    /// For ros2-joint-trajectory on another arm: its URDF file, or the name
+    /// of one in --urdf-dir (default: the built-in two-link arm).
+    #[arg(long, conflicts_with = "urdf_name")]
     urdf: Option<PathBuf>,
+    #[arg(long)]
+    urdf_name: Option<String>,
+    /// Where --urdf-name looks (NAME.urdf).
+    #[arg(long, default_value = "urdf")]
+    urdf_dir: PathBuf,
+    /// The last joint of the URDF's chain (default: its last movable one).
     #[arg(long)]
     end_joint: Option<String>,
     /// Write here instead of stdout.
@@ -58,6 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_velocity_m_s: args.max_velocity_m_s,
         max_acceleration_m_s2: args.max_acceleration_m_s2,
         sample_period_s: args.sample_period_s,
+        max_jerk_m_s3: args.max_jerk_m_s3,
         x_m: Some(t[0]),
         y_m: Some(t[1]),
         z_m: Some(t[2]),
@@ -72,6 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ),
             None => None,
         },
+        urdf_name: args.urdf_name,
         end_joint: args.end_joint,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -79,7 +90,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .build()?;
     let text = runtime.block_on(async {
         let storage = Storage::open(&args.db).await?;
-        render_export(&storage, args.accepted_path, &q)
+        let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
+        render_export(&storage, &urdfs, args.accepted_path, &q)
             .await
             .map(|(_, text)| text)
             .map_err(|e| {

@@ -38,6 +38,9 @@ pub struct Args {
     /// The built operator UI to serve at `/`.
     #[arg(long, env = "SILC_UI", default_value = "frontend/dist")]
     ui: PathBuf,
+    /// Named URDFs for joint-space exports: every NAME.urdf here.
+    #[arg(long, env = "SILC_URDF_DIR", default_value = "urdf")]
+    urdf_dir: PathBuf,
     /// Log filter: error, warn, info, debug, trace (or a tracing filter).
     /// Also SILC_LOG.
     #[arg(long)]
@@ -73,6 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             token: args.token,
             pace,
             ui: Some(args.ui.clone()),
+            urdf_dir: Some(args.urdf_dir.clone()),
         })
         .await?;
         eprintln!(

@@ -7,6 +7,9 @@ use serde::{Deserialize, Serialize};
 use silc_learner::{NominalPath, PathSpec, Profile};
 use std::fmt::Write as _;
 
+mod timing;
+pub use timing::time_path;
+
 /// The canonical JSON's format version.
 pub const FORMAT_VERSION: u32 = 1;
 
@@ -111,16 +114,21 @@ pub struct Limits {
     pub max_velocity_m_s: f64,
     pub max_acceleration_m_s2: f64,
     pub sample_period_s: f64,
+    /// Jerk limit; without one the acceleration may step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_jerk_m_s3: Option<f64>,
 }
 
 impl Limits {
     /// # Errors
-    /// A limit that is not finite and > 0, a period over a second.
+    /// A limit that is not finite and > 0 (the jerk limit where given), a
+    /// period over a second.
     pub fn validate(&self) -> Result<(), ExportError> {
         for (field, v) in [
             ("max_velocity_m_s", self.max_velocity_m_s),
             ("max_acceleration_m_s2", self.max_acceleration_m_s2),
             ("sample_period_s", self.sample_period_s),
+            ("max_jerk_m_s3", self.max_jerk_m_s3.unwrap_or(1.0)),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ExportError::invalid(
@@ -270,136 +278,6 @@ pub fn place(
     Ok(())
 }
 
-/// Times the path for `limits`: at rest at both ends, the speed along the
-/// path at most `max_velocity`, the acceleration — along the path, and
-/// across it on curves (`v²·κ`) — at most `max_acceleration`; resampled
-/// every `sample_period`. The speed profile is the fastest one under those
-/// limits (forward and backward passes over the geometric samples).
-///
-/// # Errors
-/// Invalid limits, a path of fewer than two distinct points.
-pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSample>, ExportError> {
-    limits.validate()?;
-    // Arc length along the Cartesian samples (the learned path, not the nominal).
-    let pts: Vec<Vector3<f64>> = samples
-        .iter()
-        .map(|s| Vector3::from(s.position_m))
-        .collect();
-    let n = pts.len();
-    if n < 2 {
-        return Err(ExportError::invalid("path", "needs at least two points"));
-    }
-    let mut arc = vec![0.0; n];
-    for i in 1..n {
-        arc[i] = arc[i - 1] + (pts[i] - pts[i - 1]).norm();
-    }
-    let total = arc[n - 1];
-    if total <= 1e-9 {
-        return Err(ExportError::invalid("path", "has no length"));
-    }
-    // Planned a little inside the limits, so that resampling (a spline, not
-    // the polyline) cannot step past them.
-    let (vmax, amax) = (
-        0.999 * limits.max_velocity_m_s,
-        0.98 * limits.max_acceleration_m_s2,
-    );
-    // Curvature from the turn angle at each sample.
-    let mut cap = vec![vmax; n];
-    for i in 1..n - 1 {
-        let a = pts[i] - pts[i - 1];
-        let b = pts[i + 1] - pts[i];
-        let (la, lb) = (a.norm(), b.norm());
-        if la < 1e-12 || lb < 1e-12 {
-            continue;
-        }
-        let angle = (a.dot(&b) / (la * lb)).clamp(-1.0, 1.0).acos();
-        let kappa = angle / (0.5 * (la + lb));
-        if kappa > 1e-9 {
-            // Half the acceleration budget across, half along.
-            cap[i] = cap[i].min((0.5 * amax / kappa).sqrt());
-        }
-    }
-    let along = 0.5 * amax;
-    let mut v = cap.clone();
-    v[0] = 0.0;
-    v[n - 1] = 0.0;
-    for i in 1..n {
-        let ds = arc[i] - arc[i - 1];
-        v[i] = v[i].min((v[i - 1] * v[i - 1] + 2.0 * along * ds).sqrt());
-    }
-    for i in (0..n - 1).rev() {
-        let ds = arc[i + 1] - arc[i];
-        v[i] = v[i].min((v[i + 1] * v[i + 1] + 2.0 * along * ds).sqrt());
-    }
-    // Time at each geometric sample (constant acceleration between them).
-    let mut t = vec![0.0; n];
-    for i in 1..n {
-        let ds = arc[i] - arc[i - 1];
-        let vm = v[i] + v[i - 1];
-        t[i] = t[i - 1] + if vm > 1e-12 { 2.0 * ds / vm } else { 0.0 };
-    }
-    // Resample every period (and the end exactly).
-    let dt = limits.sample_period_s;
-    let end = t[n - 1];
-    let steps = (end / dt).ceil().max(1.0) as usize;
-    let mut out = Vec::with_capacity(steps + 1);
-    let mut j = 1;
-    for k in 0..=steps {
-        let tk = (k as f64 * dt).min(end);
-        while j < n - 1 && t[j] < tk {
-            j += 1;
-        }
-        let (t0, t1) = (t[j - 1], t[j]);
-        let h = t1 - t0;
-        // Within the segment the speed changes linearly in time.
-        let tau = if h > 0.0 {
-            (tk - t0).clamp(0.0, h)
-        } else {
-            0.0
-        };
-        let acc = if h > 0.0 { (v[j] - v[j - 1]) / h } else { 0.0 };
-        let ds = v[j - 1] * tau + 0.5 * acc * tau * tau;
-        let seg = arc[j] - arc[j - 1];
-        let w = if seg > 0.0 {
-            (ds / seg).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        // Catmull–Rom between the samples: the path's tangent is continuous
-        // at every sample, so fine resampling does not turn a corner of the
-        // polyline into an acceleration spike.
-        let p0 = pts[j.saturating_sub(2)];
-        let p3 = pts[(j + 1).min(n - 1)];
-        let p = catmull_rom(&p0, &pts[j - 1], &pts[j], &p3, w);
-        let s_m = samples[j - 1].s_m + (samples[j].s_m - samples[j - 1].s_m) * w;
-        out.push(PathSample {
-            s_m,
-            position_m: [p.x, p.y, p.z],
-            t_s: Some(tk),
-            speed_m_s: Some(v[j - 1] + acc * tau),
-        });
-        if tk >= end {
-            break;
-        }
-    }
-    Ok(out)
-}
-
-fn catmull_rom(
-    p0: &Vector3<f64>,
-    p1: &Vector3<f64>,
-    p2: &Vector3<f64>,
-    p3: &Vector3<f64>,
-    w: f64,
-) -> Vector3<f64> {
-    let (w2, w3) = (w * w, w * w * w);
-    (p1 * 2.0
-        + (p2 - p0) * w
-        + (p0 * 2.0 - p1 * 5.0 + p2 * 4.0 - p3) * w2
-        + (-p0 + p1 * 3.0 - p2 * 3.0 + p3) * w3)
-        * 0.5
-}
-
 /// Joint angles of the built-in two-link arm (`silc teach --robot arm`) for
 /// every sample, elbow up throughout (no branch flips), inside its joint
 /// ranges and singularity margin.
@@ -444,24 +322,53 @@ pub fn two_link_joints(
 /// A target arm from a URDF: its joints from the root to `end_joint`.
 pub struct UrdfArm {
     arm: k::SerialChain<f64>,
+    /// The same chain without joint limits: which limit stops a point.
+    free: k::SerialChain<f64>,
+    /// The URDF's robot name.
+    pub robot_name: String,
     pub joint_names: Vec<String>,
 }
 
 impl UrdfArm {
-    /// Parses `urdf` and takes the chain ending at `end_joint`.
+    /// Parses `urdf` and takes the chain ending at `end_joint`, by default
+    /// at the URDF's last movable joint.
     ///
     /// # Errors
-    /// A malformed URDF, an unknown joint.
-    pub fn new(urdf: &str, end_joint: &str) -> Result<Self, ExportError> {
+    /// A malformed URDF, an unknown joint, a URDF without movable joints.
+    pub fn new(urdf: &str, end_joint: Option<&str>) -> Result<Self, ExportError> {
         let robot = urdf_rs::read_from_string(urdf)
             .map_err(|e| ExportError::invalid("urdf", format!("not a valid URDF: {e}")))?;
         let chain: k::Chain<f64> = (&robot).into();
-        let end = chain.find(end_joint).ok_or_else(|| {
+        let end_joint = match end_joint {
+            Some(name) => name.to_owned(),
+            None => chain
+                .iter_joints()
+                .filter(|j| j.is_movable())
+                .last()
+                .map(|j| j.name.clone())
+                .ok_or_else(|| ExportError::invalid("urdf", "has no movable joint"))?,
+        };
+        let end = chain.find(&end_joint).ok_or_else(|| {
             ExportError::invalid("end_joint", format!("no joint {end_joint:?} in the URDF"))
         })?;
         let arm = k::SerialChain::from_end(end);
         let joint_names = arm.iter_joints().map(|j| j.name.clone()).collect();
-        Ok(Self { arm, joint_names })
+        let mut unlimited = robot.clone();
+        for j in &mut unlimited.joints {
+            (j.limit.lower, j.limit.upper) = (-1e6, 1e6);
+        }
+        let free_chain: k::Chain<f64> = (&unlimited).into();
+        let free = k::SerialChain::from_end(
+            free_chain
+                .find(&end_joint)
+                .ok_or_else(|| ExportError::invalid("end_joint", "lost without limits"))?,
+        );
+        Ok(Self {
+            arm,
+            free,
+            robot_name: robot.name.clone(),
+            joint_names,
+        })
     }
 
     /// Where the end of the chain is for joint angles `q` (m).
@@ -483,28 +390,40 @@ impl UrdfArm {
     /// # Errors
     /// Points the arm cannot reach, with how many and the first s.
     pub fn joints(&self, samples: &[PathSample]) -> Result<Vec<Vec<f64>>, ExportError> {
-        let solver = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 500);
+        // From far away (the first sample, or to be sure of a first miss)
+        // it may take hundreds of steps; from the neighbouring sample's
+        // posture a few.
+        let cold = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 500);
+        let warm = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 60);
         let constraints = k::Constraints {
             rotation_x: false,
             rotation_y: false,
             rotation_z: false,
             ..k::Constraints::default()
         };
-        let mut out = Vec::with_capacity(samples.len());
+        let mut out: Vec<Vec<f64>> = Vec::with_capacity(samples.len());
         let mut bad = Vec::new();
+        let mut why = String::new();
         for s in samples {
             let [x, y, z] = s.position_m;
             let target = k::Isometry3::from_parts(
                 k::Translation3::new(x, y, z),
                 k::UnitQuaternion::identity(),
             );
-            let reached = k::InverseKinematicsSolver::solve_with_constraints(
-                &solver,
-                &self.arm,
-                &target,
-                &constraints,
-            )
-            .is_ok();
+            let solve = |solver: &k::JacobianIkSolver<f64>| {
+                k::InverseKinematicsSolver::solve_with_constraints(
+                    solver,
+                    &self.arm,
+                    &target,
+                    &constraints,
+                )
+                .is_ok()
+            };
+            let reached = if out.is_empty() {
+                solve(&cold)
+            } else {
+                solve(&warm) || (bad.is_empty() && solve(&cold))
+            };
             let q = self.arm.joint_positions();
             // Checked again: within every joint's limits (the forward pass
             // refuses positions outside them) and on the point.
@@ -512,6 +431,9 @@ impl UrdfArm {
                 ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt() <= 1e-6
             });
             if !reached || !on_point {
+                if bad.is_empty() {
+                    why = self.why_unreachable(out.last().unwrap_or(&q), &target, &constraints);
+                }
                 bad.push(s.s_m);
             }
             out.push(q);
@@ -520,12 +442,59 @@ impl UrdfArm {
             return Err(ExportError::Invalid {
                 field: "frame".into(),
                 message: format!(
-                    "{} point(s) the URDF arm cannot reach within its joint limits, the first at s = {first:.4} m",
+                    "{} point(s) the URDF arm cannot reach within its joint limits, the first at s = {first:.4} m ({why})",
                     bad.len()
                 ),
             });
         }
         Ok(out)
+    }
+}
+
+impl UrdfArm {
+    /// Why a point is out of reach: solved again from `start` without the
+    /// joint limits, either the joints that would leave their limits or
+    /// beyond the arm's reach altogether.
+    fn why_unreachable(
+        &self,
+        start: &[f64],
+        target: &k::Isometry3<f64>,
+        constraints: &k::Constraints,
+    ) -> String {
+        // A diagnosis, not a posture: a tenth of a millimetre will do, with
+        // room to converge from far away.
+        let solver = k::JacobianIkSolver::new(1e-4, 1.0, 0.5, 5000);
+        if self.free.set_joint_positions(start).is_err()
+            || k::InverseKinematicsSolver::solve_with_constraints(
+                &solver,
+                &self.free,
+                target,
+                constraints,
+            )
+            .is_err()
+        {
+            return "beyond the arm's reach".into();
+        }
+        let q = self.free.joint_positions();
+        let past: Vec<String> = self
+            .arm
+            .iter_joints()
+            .zip(&q)
+            .filter_map(|(j, v)| {
+                let r = j.limits.as_ref()?;
+                (*v < r.min || *v > r.max).then(|| {
+                    format!(
+                        "{} would need {v:.3}, limits {:.3}…{:.3}",
+                        j.name, r.min, r.max
+                    )
+                })
+            })
+            .collect();
+        if past.is_empty() {
+            "the solver found no posture within the limits".into()
+        } else {
+            past.join("; ")
+        }
     }
 }
 
@@ -690,17 +659,19 @@ mod tests {
     fn timed_path_keeps_every_limit_at_every_sample() {
         let (path, offsets) = bump();
         let samples = sample_path(&path, &offsets).unwrap();
+        let limits = |v, a, dt, j| Limits {
+            max_velocity_m_s: v,
+            max_acceleration_m_s2: a,
+            sample_period_s: dt,
+            max_jerk_m_s3: j,
+        };
         for limits in [
-            Limits {
-                max_velocity_m_s: 0.25,
-                max_acceleration_m_s2: 1.0,
-                sample_period_s: 0.008,
-            },
-            Limits {
-                max_velocity_m_s: 1.0,
-                max_acceleration_m_s2: 0.2,
-                sample_period_s: 0.002,
-            },
+            limits(0.25, 1.0, 0.008, None),
+            limits(1.0, 0.2, 0.002, None),
+            limits(0.25, 1.0, 0.008, Some(5.0)),
+            limits(0.25, 1.0, 0.002, Some(20.0)),
+            limits(1.0, 0.2, 0.004, Some(0.5)),
+            limits(0.5, 3.0, 0.004, Some(100.0)),
         ] {
             let timed = time_path(&samples, &limits).unwrap();
             assert_eq!(timed[0].speed_m_s, Some(0.0), "starts at rest");
@@ -713,17 +684,49 @@ mod tests {
                 timed.iter().map(|s| Vector3::from(s.position_m)).collect();
             for w in pos.windows(2) {
                 let v = (w[1] - w[0]).norm() / dt;
-                assert!(v <= limits.max_velocity_m_s, "v {v}");
+                assert!(v <= limits.max_velocity_m_s, "v {v} for {limits:?}");
             }
-            // Acceleration by second differences (the last step may be short).
-            for w in pos[..pos.len() - 1].windows(3) {
+            // Acceleration and jerk by differences (the last step may be
+            // short); at rest before the start and after the end.
+            let mut padded = vec![pos[0]; 3];
+            padded.extend_from_slice(&pos[..pos.len() - 1]);
+            padded.extend_from_slice(&[pos[pos.len() - 2]; 3]);
+            for w in padded.windows(3) {
                 let a = (w[2] - 2.0 * w[1] + w[0]).norm() / (dt * dt);
-                assert!(a <= limits.max_acceleration_m_s2, "a {a}");
+                assert!(a <= limits.max_acceleration_m_s2, "a {a} for {limits:?}");
+            }
+            if let Some(jmax) = limits.max_jerk_m_s3 {
+                for w in padded.windows(4) {
+                    let j = (w[3] - 3.0 * w[2] + 3.0 * w[1] - w[0]).norm() / dt.powi(3);
+                    assert!(j <= jmax, "j {j} for {limits:?}");
+                }
             }
             // The path is followed: the end is the end.
             let last = timed.last().unwrap().position_m;
             assert!((last[0] - 0.9).abs() < 1e-9 && last[1].abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn a_jerk_limit_smooths_the_start_and_costs_time() {
+        let (path, offsets) = bump();
+        let samples = sample_path(&path, &offsets).unwrap();
+        let mut limits = Limits {
+            max_velocity_m_s: 0.25,
+            max_acceleration_m_s2: 1.0,
+            sample_period_s: 0.002,
+            max_jerk_m_s3: None,
+        };
+        let free = time_path(&samples, &limits).unwrap();
+        limits.max_jerk_m_s3 = Some(5.0);
+        let smooth = time_path(&samples, &limits).unwrap();
+        let (tf, ts) = (
+            free.last().unwrap().t_s.unwrap(),
+            smooth.last().unwrap().t_s.unwrap(),
+        );
+        assert!(ts > tf, "jerk-limited {ts} s, free {tf} s");
+        // Not absurdly slow either: the jerk phases of a 0.4 m move.
+        assert!(ts < 2.0 * tf, "jerk-limited {ts} s, free {tf} s");
     }
 
     #[test]
@@ -788,17 +791,28 @@ mod tests {
             max_velocity_m_s: -1.0,
             max_acceleration_m_s2: 1.0,
             sample_period_s: 0.01,
+            max_jerk_m_s3: None,
         };
         assert_eq!(l.validate().unwrap_err().field(), Some("max_velocity_m_s"));
         let l = Limits {
             max_velocity_m_s: 1.0,
             max_acceleration_m_s2: f64::NAN,
             sample_period_s: 0.01,
+            max_jerk_m_s3: None,
         };
         assert_eq!(
             l.validate().unwrap_err().field(),
             Some("max_acceleration_m_s2")
         );
+        let l = Limits {
+            max_jerk_m_s3: Some(0.0),
+            ..l
+        };
+        let l = Limits {
+            max_acceleration_m_s2: 1.0,
+            ..l
+        };
+        assert_eq!(l.validate().unwrap_err().field(), Some("max_jerk_m_s3"));
         assert!(
             Format::parse("pdf")
                 .unwrap_err()

@@ -9,6 +9,15 @@ use silc_learner::{Grid, PathSpec, Profile};
 
 /// A 4 cm bump on a 10 cm path, coarse so the snapshots stay short.
 fn fixture(timed: bool) -> Canonical {
+    fixture_timed(timed.then_some(Limits {
+        max_velocity_m_s: 0.2,
+        max_acceleration_m_s2: 2.0,
+        sample_period_s: 0.1,
+        max_jerk_m_s3: None,
+    }))
+}
+
+fn fixture_timed(limits: Option<Limits>) -> Canonical {
     let path = PathSpec::line(&[0.6, 0.0], &[0.7, 0.0]);
     let grid = Grid::new(0.1, 0.02).unwrap();
     let offsets = vec![Profile::from_fn(grid, |s| {
@@ -16,11 +25,6 @@ fn fixture(timed: bool) -> Canonical {
     })];
     let mut samples = sample_path(&path, &offsets).unwrap();
     place(&mut samples, &Placement::default(), None).unwrap();
-    let limits = timed.then_some(Limits {
-        max_velocity_m_s: 0.2,
-        max_acceleration_m_s2: 2.0,
-        sample_period_s: 0.1,
-    });
     if let Some(l) = &limits {
         samples = time_path(&samples, l).unwrap();
     }
@@ -83,6 +87,17 @@ fn json() {
 #[test]
 fn csv_timed() {
     insta::assert_snapshot!(rounded(&write(Format::Csv, &fixture(true), 0.005, None)));
+}
+
+#[test]
+fn csv_jerk_limited() {
+    let c = fixture_timed(Some(Limits {
+        max_velocity_m_s: 0.2,
+        max_acceleration_m_s2: 2.0,
+        sample_period_s: 0.1,
+        max_jerk_m_s3: Some(10.0),
+    }));
+    insta::assert_snapshot!(rounded(&write(Format::Csv, &c, 0.005, None)));
 }
 
 #[test]

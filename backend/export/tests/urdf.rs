@@ -3,11 +3,11 @@
 use silc_export::{Placement, UrdfArm, place, sample_path};
 use silc_learner::{Grid, PathSpec, Profile};
 
-const URDF: &str = include_str!("data/six_joint.urdf");
+const URDF: &str = include_str!("../../../urdf/six-joint-demo.urdf");
 
 #[test]
 fn joints_reproduce_the_path_without_branch_flips() {
-    let arm = UrdfArm::new(URDF, "j6").unwrap();
+    let arm = UrdfArm::new(URDF, Some("j6")).unwrap();
     assert_eq!(arm.joint_names, ["j1", "j2", "j3", "j4", "j5", "j6"]);
     let path = PathSpec::line(&[0.5, 0.0], &[0.7, 0.0]);
     let grid = Grid::new(0.2, 0.005).unwrap();
@@ -46,21 +46,23 @@ fn joints_reproduce_the_path_without_branch_flips() {
 
 #[test]
 fn out_of_reach_and_malformed_urdf_are_reported() {
-    let arm = UrdfArm::new(URDF, "j6").unwrap();
+    let arm = UrdfArm::new(URDF, Some("j6")).unwrap();
     let path = PathSpec::line(&[2.0, 0.0], &[2.2, 0.0]);
     let grid = Grid::new(0.2, 0.05).unwrap();
     let samples = sample_path(&path, &[Profile::constant(grid, 0.0)]).unwrap();
     let e = arm.joints(&samples).unwrap_err().to_string();
     assert!(
-        e.contains("cannot reach") && e.contains("s = 0.0000"),
+        e.contains("cannot reach")
+            && e.contains("s = 0.0000")
+            && e.contains("beyond the arm's reach"),
         "{e}"
     );
     assert_eq!(
-        UrdfArm::new("<robot", "j6").err().unwrap().field(),
+        UrdfArm::new("<robot", Some("j6")).err().unwrap().field(),
         Some("urdf")
     );
     assert_eq!(
-        UrdfArm::new(URDF, "j9").err().unwrap().field(),
+        UrdfArm::new(URDF, Some("j9")).err().unwrap().field(),
         Some("end_joint")
     );
 }
@@ -74,7 +76,9 @@ fn joint_limits_are_kept() {
         r#"lower="-0.1" upper="0.1""#,
         1,
     );
-    let arm = UrdfArm::new(&tight, "j6").unwrap();
+    // By default the chain ends at the last movable joint.
+    let arm = UrdfArm::new(&tight, None).unwrap();
+    assert_eq!(arm.joint_names.last().map(String::as_str), Some("j6"));
     let path = PathSpec::line(&[0.3, 0.3], &[0.3, 0.5]);
     let grid = Grid::new(0.2, 0.05).unwrap();
     let mut samples = sample_path(&path, &[Profile::constant(grid, 0.0)]).unwrap();
@@ -89,4 +93,5 @@ fn joint_limits_are_kept() {
     .unwrap();
     let e = arm.joints(&samples).unwrap_err().to_string();
     assert!(e.contains("within its joint limits"), "{e}");
+    assert!(e.contains("j1 would need"), "which joint limits it: {e}");
 }

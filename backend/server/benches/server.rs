@@ -38,6 +38,7 @@ async fn start(
         token: None,
         pace,
         ui: None,
+        urdf_dir: None,
     })
     .await
     .unwrap();

@@ -1146,6 +1146,7 @@ pub async fn get_accepted(
         get_accepted,
         export,
         export_post,
+        list_urdfs,
         crate::live::live,
     ),
     components(schemas(
@@ -1160,7 +1161,8 @@ pub async fn get_accepted(
         TrialIn,
         ProfileOut,
         AcceptedOut,
-        AcceptIn
+        AcceptIn,
+        crate::urdf::UrdfEntry
     ))
 )]
 pub struct ApiDoc;
@@ -1181,6 +1183,8 @@ pub struct ExportQuery {
     pub max_velocity_m_s: Option<f64>,
     pub max_acceleration_m_s2: Option<f64>,
     pub sample_period_s: Option<f64>,
+    /// With the three above: the jerk limit too (Ruckig on the path).
+    pub max_jerk_m_s3: Option<f64>,
     /// The target's base frame: translation (m) and roll/pitch/yaw (rad).
     pub x_m: Option<f64>,
     pub y_m: Option<f64>,
@@ -1193,15 +1197,30 @@ pub struct ExportQuery {
     /// The target's reach as a box in its base frame:
     /// `xmin,ymin,zmin,xmax,ymax,zmax` (m); points outside are reported.
     pub reach_m: Option<String>,
-    /// For `ros2-joint-trajectory` on another arm: its URDF (POST) and the
-    /// last joint of the chain; without, the built-in two-link arm.
+    /// For `ros2-joint-trajectory` on another arm: its URDF (POST), or the
+    /// name of one the server has (`GET /api/v1/urdfs`), and the last joint
+    /// of the chain (default: the last movable one); without either, the
+    /// built-in two-link arm.
     pub urdf: Option<String>,
+    pub urdf_name: Option<String>,
     pub end_joint: Option<String>,
 }
 
 fn export_error(e: silc_export::ExportError) -> ApiError {
     let field = e.field().unwrap_or("export").to_owned();
     ApiError::invalid(field, e.to_string())
+}
+
+/// The arms the server can solve a joint trajectory for by name.
+#[utoipa::path(get, path = "/api/v1/urdfs",
+    responses((status = 200, body = [crate::urdf::UrdfEntry], description = "every NAME.urdf of the server's URDF folder")))]
+pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry>> {
+    let urdfs = state.urdfs.clone();
+    Json(
+        tokio::task::spawn_blocking(move || urdfs.list())
+            .await
+            .unwrap_or_default(),
+    )
 }
 
 /// The same export with the options in a JSON body (which may carry a URDF).
@@ -1213,7 +1232,7 @@ pub async fn export_post(
     Path(pid): Path<i64>,
     Body(q): Body<ExportQuery>,
 ) -> ApiResult<Response> {
-    let (format, body) = render_export(&state.storage, pid, &q).await?;
+    let (format, body) = render_export(&state.storage, &state.urdfs, pid, &q).await?;
     Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
 }
 
@@ -1227,7 +1246,7 @@ pub async fn export(
     q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
     let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
-    let (format, body) = render_export(&state.storage, pid, &q).await?;
+    let (format, body) = render_export(&state.storage, &state.urdfs, pid, &q).await?;
     Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
 }
 
@@ -1237,6 +1256,7 @@ pub async fn export(
 /// No such path, bad options (naming the field).
 pub async fn render_export(
     storage: &silc_storage::Storage,
+    urdfs: &crate::urdf::UrdfLibrary,
     pid: i64,
     q: &ExportQuery,
 ) -> ApiResult<(silc_export::Format, String)> {
@@ -1297,6 +1317,7 @@ pub async fn render_export(
             max_velocity_m_s: v,
             max_acceleration_m_s2: a,
             sample_period_s: dt,
+            max_jerk_m_s3: q.max_jerk_m_s3,
         }),
         _ => {
             return Err(ApiError::invalid(
@@ -1305,6 +1326,12 @@ pub async fn render_export(
             ));
         }
     };
+    if limits.is_none() && q.max_jerk_m_s3.is_some() {
+        return Err(ApiError::invalid(
+            "max_jerk_m_s3",
+            "a jerk limit needs max_velocity_m_s, max_acceleration_m_s2 and sample_period_s",
+        ));
+    }
     if let Some(l) = &limits {
         samples = silc_export::time_path(&samples, l).map_err(export_error)?;
     }
@@ -1335,12 +1362,27 @@ pub async fn render_export(
         limits,
         samples,
     };
-    let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &q.urdf) {
+    let urdf = match (&q.urdf, &q.urdf_name) {
+        (Some(_), Some(_)) => {
+            return Err(ApiError::invalid(
+                "urdf_name",
+                "give a URDF or the name of one, not both",
+            ));
+        }
+        (Some(text), None) => Some(text.clone()),
+        (None, Some(name)) => Some(urdfs.load(name)?),
+        (None, None) => None,
+    };
+    if q.end_joint.is_some() && urdf.is_none() {
+        return Err(ApiError::invalid(
+            "end_joint",
+            "only for an arm from a URDF (urdf or urdf_name)",
+        ));
+    }
+    let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
         (silc_export::Format::Ros2JointTrajectory, Some(urdf)) => {
-            let end = q.end_joint.as_deref().ok_or_else(|| {
-                ApiError::invalid("end_joint", "name the URDF's last joint of the arm")
-            })?;
-            let arm = silc_export::UrdfArm::new(urdf, end).map_err(export_error)?;
+            let arm =
+                silc_export::UrdfArm::new(urdf, q.end_joint.as_deref()).map_err(export_error)?;
             let positions = arm.joints(&canonical.samples).map_err(export_error)?;
             (arm.joint_names.clone(), positions)
         }

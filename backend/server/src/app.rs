@@ -66,6 +66,7 @@ pub struct AppState {
     pub live: Mutex<HashMap<i64, broadcast::Sender<Arc<Live>>>>,
     pub pace: Pace,
     pub runtime: tokio::runtime::Handle,
+    pub urdfs: crate::urdf::UrdfLibrary,
 }
 
 /// Messages kept for a slow live client before it lags.

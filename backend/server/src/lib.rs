@@ -6,6 +6,7 @@ pub mod api;
 pub mod app;
 pub mod error;
 pub mod live;
+pub mod urdf;
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -46,6 +47,8 @@ pub struct ServerConfig {
     pub pace: Pace,
     /// The operator's UI (the built `frontend/dist`), served at `/`.
     pub ui: Option<PathBuf>,
+    /// Named URDFs for joint-space exports (`NAME.urdf` files).
+    pub urdf_dir: Option<PathBuf>,
 }
 
 /// Why the server cannot start.
@@ -89,6 +92,7 @@ impl Server {
             live: Mutex::new(HashMap::new()),
             pace: config.pace,
             runtime: tokio::runtime::Handle::current(),
+            urdfs: urdf::UrdfLibrary::new(config.urdf_dir.clone()),
         });
         let mut bridges = 0;
         for spec in &config.robots {
@@ -172,6 +176,7 @@ pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path
             get(export).post(export_post),
         )
         .route("/sessions/{id}/live", get(live::live))
+        .route("/urdfs", get(list_urdfs))
         .route("/openapi.json", get(openapi))
         .fallback(|| async { ApiError::not_found("no such route") });
     let ui_service = match ui {

@@ -1,6 +1,7 @@
 <?xml version="1.0"?>
-<!-- A six-joint arm for the export tests: shoulder yaw, shoulder pitch,
-     elbow pitch, three wrist joints; about a 0.9 m reach. -->
+<!-- A six-joint demo arm (and the export tests' arm): shoulder yaw,
+     shoulder pitch, elbow pitch, three wrist joints; about a 0.9 m reach.
+     `silc serve` offers every URDF in this folder by its file name. -->
 <robot name="six_joint">
   <link name="base"/>
   <link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/><link name="l5"/><link name="tool"/>

@@ -1,0 +1,123 @@
+//! The arms an export can be solved for by name: every `NAME.urdf` in the
+//! server's URDF folder (`--urdf-dir`, the repository's `urdf/` by default).
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use crate::error::ApiError;
+
+/// The largest URDF read from the folder (bytes), as for an uploaded one.
+const MAX_URDF_BYTES: u64 = crate::BODY_LIMIT as u64;
+
+/// A folder of named URDFs; none when the server has no folder.
+#[derive(Debug, Clone, Default)]
+pub struct UrdfLibrary {
+    dir: Option<PathBuf>,
+}
+
+/// One arm of the library, as `GET /api/v1/urdfs` lists it.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct UrdfEntry {
+    /// The file's name without `.urdf`: what `urdf_name` takes.
+    pub name: String,
+    /// The URDF's own robot name.
+    pub robot: Option<String>,
+    /// The chain to the default end joint (the last movable one).
+    pub joints: Vec<String>,
+    /// Why the file cannot be used, where it cannot.
+    pub error: Option<String>,
+}
+
+impl UrdfLibrary {
+    pub fn new(dir: Option<PathBuf>) -> Self {
+        Self { dir }
+    }
+
+    /// Every `*.urdf` of the folder, by name, each parsed to show its chain.
+    pub fn list(&self) -> Vec<UrdfEntry> {
+        let Some(dir) = &self.dir else {
+            return Vec::new();
+        };
+        let Ok(read) = std::fs::read_dir(dir) else {
+            return Vec::new();
+        };
+        let mut names: Vec<String> = read
+            .filter_map(|e| {
+                let p = e.ok()?.path();
+                (p.extension()? == "urdf").then(|| p.file_stem()?.to_str().map(str::to_owned))?
+            })
+            .filter(|n| valid_name(n))
+            .collect();
+        names.sort();
+        names
+            .into_iter()
+            .map(|name| match self.load(&name) {
+                Ok(text) => match silc_export::UrdfArm::new(&text, None) {
+                    Ok(arm) => UrdfEntry {
+                        name,
+                        robot: Some(arm.robot_name),
+                        joints: arm.joint_names,
+                        error: None,
+                    },
+                    Err(e) => UrdfEntry {
+                        name,
+                        robot: None,
+                        joints: Vec::new(),
+                        error: Some(e.to_string()),
+                    },
+                },
+                Err(e) => UrdfEntry {
+                    name,
+                    robot: None,
+                    joints: Vec::new(),
+                    error: Some(e.message),
+                },
+            })
+            .collect()
+    }
+
+    /// The text of the URDF named `name`.
+    ///
+    /// # Errors
+    /// A name that is not a plain file name (422), no such URDF (422, with
+    /// the names there are), a file that cannot be read.
+    pub fn load(&self, name: &str) -> Result<String, ApiError> {
+        if !valid_name(name) {
+            return Err(ApiError::invalid(
+                "urdf_name",
+                "letters, digits, '-' and '_' only (the file name without .urdf)",
+            ));
+        }
+        let Some(dir) = &self.dir else {
+            return Err(ApiError::invalid(
+                "urdf_name",
+                "this server has no URDF folder (--urdf-dir); send the URDF itself",
+            ));
+        };
+        let path = dir.join(format!("{name}.urdf"));
+        let meta = std::fs::metadata(&path).map_err(|_| {
+            let known: Vec<String> = self.list().into_iter().map(|e| e.name).collect();
+            ApiError::invalid(
+                "urdf_name",
+                format!("no URDF named {name:?}; known: {}", known.join(", ")),
+            )
+        })?;
+        if meta.len() > MAX_URDF_BYTES {
+            return Err(ApiError::invalid(
+                "urdf_name",
+                "the URDF file is over 1 MiB",
+            ));
+        }
+        std::fs::read_to_string(&path)
+            .map_err(|e| ApiError::internal(format!("{}: {e}", path.display())))
+    }
+}
+
+fn valid_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= 64
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
