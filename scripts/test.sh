@@ -2,7 +2,8 @@
 # Runs every test of the project: formatting, lints, and the Rust tests of
 # every crate (unit, property, scenario and bridge tests). Installs what it
 # needs when missing: python3 (the example driver), chromium and the npm
-# packages (the frontend and its browser tests).
+# packages (the frontend and its browser tests), and Mesa's software Vulkan
+# (the tuning lab's GPU tests, where the machine has no GPU).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,16 +12,27 @@ if ! command -v cargo >/dev/null 2>&1; then
   exit 1
 fi
 
+apt_install() {
+  if [ "$(id -u)" -eq 0 ]; then apt-get update -qq && apt-get install -y -qq "$@"; else sudo apt-get update -qq && sudo apt-get install -y -qq "$@"; fi
+}
+
 # The bridge tests run the Python example driver (standard library only).
 if ! command -v python3 >/dev/null 2>&1; then
   echo "installing python3 for the example-driver test" >&2
-  if [ "$(id -u)" -eq 0 ]; then apt-get update -qq && apt-get install -y -qq python3; else sudo apt-get update -qq && sudo apt-get install -y -qq python3; fi
+  apt_install python3
 fi
 
 # The browser tests run Debian's chromium through playwright-core.
 if ! command -v chromium >/dev/null 2>&1; then
   echo "installing chromium for the browser tests" >&2
-  if [ "$(id -u)" -eq 0 ]; then apt-get update -qq && apt-get install -y -qq chromium; else sudo apt-get update -qq && sudo apt-get install -y -qq chromium; fi
+  apt_install chromium
+fi
+
+# The tuning lab's shaders run on a GPU where there is one, else on Mesa's
+# software Vulkan (lavapipe), which the GPU-against-CPU test needs.
+if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1; then
+  echo "installing mesa-vulkan-drivers (lavapipe) for the tuning lab's GPU tests" >&2
+  apt_install mesa-vulkan-drivers
 fi
 if ! command -v npm >/dev/null 2>&1; then
   echo "npm is needed (Node 20) for the frontend" >&2

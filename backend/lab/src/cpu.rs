@@ -1,0 +1,122 @@
+//! The CPU path: every variant on its own core (rayon), in f64, with the
+//! learner's own profile and integrator, so that it is the simulator's
+//! surface experiment tick for tick.
+
+use rayon::prelude::*;
+use silc_learner::{Impedance, Profile, SecondOrder};
+
+use crate::Progress;
+use crate::model::{SessionModel, Variant};
+use crate::outcome::{BLOW_UP_N, Trace};
+use crate::rng;
+
+/// Simulates every variant, counting the ticks done into `progress`.
+pub fn run(model: &SessionModel, variants: &[Variant], progress: &Progress) -> Vec<Trace> {
+    let tables = Tables::new(model);
+    variants
+        .par_iter()
+        .map(|v| {
+            let trace = simulate(model, &tables, v);
+            progress.add(model.ticks(v));
+            trace
+        })
+        .collect()
+}
+
+/// The environment and desired force as profiles, shared by all variants.
+pub(crate) struct Tables {
+    stiffness: Profile,
+    rest: Profile,
+    desired: Profile,
+    initial: Profile,
+}
+
+impl Tables {
+    pub(crate) fn new(model: &SessionModel) -> Self {
+        Self {
+            stiffness: model.profile(&model.stiffness_n_m),
+            rest: model.profile(&model.rest_m),
+            desired: model.profile(&model.desired_n),
+            initial: model.profile(&model.initial_m),
+        }
+    }
+}
+
+/// One variant, all its trials.
+pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
+    let grid = model.grid;
+    let length = grid.length;
+    let dt = 1.0 / model.rate_hz;
+    let follow = dt / (model.reference_time_constant_s + dt);
+    let imp = Impedance {
+        mass_kg: v.mass_kg,
+        damping_n_s_m: v.damping_n_s_m,
+        stiffness_n_m: v.stiffness_n_m,
+    };
+    let lambda = v.learning_rate_m_n;
+    let mut current = t.initial.clone();
+    let mut previous = t.initial.clone();
+    let mut trace = Trace::default();
+    'trials: for j in 1..=model.trials {
+        let speed = v.trial_speed(j);
+        let v_eff = speed.max(model.min_speed_m_s);
+        let limit = 2.0 * length / speed + 10.0;
+        previous.copy_from(&current);
+        let mut filter = SecondOrder::default();
+        let mut error = SecondOrder::default();
+        // At rest on the current profile's start.
+        let mut reference = current.at(0.0);
+        let mut last: Option<(f64, f64)> = None;
+        let mut smoothed: Option<f64> = None;
+        let (mut plan_s, mut time) = (0.0f64, 0.0f64);
+        let (mut sum, mut count, mut peak) = (0.0f64, 0u64, 0.0f64);
+        let mut tick = 0u32;
+        loop {
+            let s = plan_s;
+            // Sense: the surface pushes back.
+            let x = reference + error.y;
+            let ke = t.stiffness.at(s) * v.environment_scale;
+            let mut force = ke * (x - t.rest.at(s) * v.rest_scale);
+            if v.noise_n > 0.0 {
+                force += v.noise_n * rng::gaussian(v.seed, j, tick);
+            }
+            let ef = force - t.desired.at(s);
+            let a = ef.abs();
+            if a.is_nan() || a >= BLOW_UP_N {
+                trace.push_trial(sum, count, a);
+                trace.blew_up_at = Some(j);
+                break 'trials;
+            }
+            sum += a;
+            count += 1;
+            peak = peak.max(a);
+            // Learn: eq. (15), (21), (18), as the learner does.
+            let before = previous.at(s);
+            let ev = -filter.ydot;
+            filter.step(&imp, v_eff, ef, dt);
+            let value = before - lambda * ef + ev / v_eff;
+            match last {
+                Some(from) => current.write_segment(from, (s, value), |_| {}),
+                None => {
+                    current.write_if_node(s, value);
+                }
+            }
+            last = Some((s, value));
+            let sm = smoothed.get_or_insert(before);
+            *sm += follow * (value - *sm);
+            let next_reference = filter.y + *sm;
+            // Act: the closed loop eq. (10) over the period.
+            error.step(&imp, v_eff, -ef, dt);
+            reference = next_reference;
+            let at_end = plan_s >= length;
+            plan_s = (plan_s + speed * dt).min(length);
+            time += dt;
+            tick += 1;
+            if at_end || time >= limit {
+                break;
+            }
+        }
+        trace.push_trial(sum, count, peak);
+    }
+    trace
+}
