@@ -1,10 +1,12 @@
 //! The command line: one subcommand a module.
 
 mod export;
+mod fonts;
 mod reproduce;
 mod robot_sim;
 mod serve;
 mod simulate;
+mod sweep;
 mod teach;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +37,9 @@ enum Command {
     Teach(teach::Args),
     /// The simulated robot or arm as a separate process on the robot bridge.
     RobotSim(robot_sim::Args),
+    /// The tuning lab: thousands of variants of a scenario at once (GPU or
+    /// CPU); sweep.csv, the heat map sweep.png and a recommended λ.
+    Sweep(sweep::Args),
 }
 
 /// Runs the chosen subcommand.
@@ -57,5 +62,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(args) => reproduce::run(args),
         Command::Teach(args) => teach::run(args),
         Command::RobotSim(args) => robot_sim::run(args),
+        Command::Sweep(args) => sweep::run(args),
     }
 }

@@ -202,6 +202,7 @@ fn write_csv(path: &Path, report: &RunReport) -> anyhow::Result<()> {
 /// target (top) and the force of every trial (bottom), trial 1 light to the
 /// last dark.
 fn plot_runs(path: &Path, title: &str, reports: &[RunReport]) -> anyhow::Result<()> {
+    super::fonts::register();
     let width = 560 * reports.len() as u32;
     let root = SVGBackend::new(path, (width, 760)).into_drawing_area();
     root.fill(&WHITE)?;

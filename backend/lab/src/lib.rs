@@ -64,7 +64,8 @@ impl LabError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
-    /// The GPU where an adapter exists, else the CPU.
+    /// A hardware GPU where there is one, else the CPU (on a machine
+    /// without a GPU the CPU path beats a software rasteriser).
     #[default]
     Auto,
     Gpu,
@@ -146,7 +147,7 @@ pub fn simulate(
     let gpu = match backend {
         Backend::Cpu => None,
         Backend::Gpu => Some(gpu::Gpu::new()?),
-        Backend::Auto => gpu::Gpu::new().ok(),
+        Backend::Auto => gpu::Gpu::new().ok().filter(|g| !g.is_software()),
     };
     match gpu {
         Some(g) => {

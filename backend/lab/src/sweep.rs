@@ -25,7 +25,8 @@ pub struct SweepSpec {
     pub variants: usize,
     /// Trials per variant; the session's trial count if absent.
     pub trials: Option<u32>,
-    /// λ from, to (m/N), log-spaced; a tenth to ten times the session's.
+    /// λ from, to (m/N), log-spaced; a tenth to a hundred times the
+    /// session's.
     pub learning_rate_range_m_n: Option<[f64; 2]>,
     /// Speed change per trial from, to (m/s); by default symmetric, wide
     /// enough for the session's own change and for half its speed over the
@@ -117,7 +118,7 @@ impl Sweep {
             Some(r) => r,
             None => [
                 nominal.learning_rate_m_n / 10.0,
-                nominal.learning_rate_m_n * 10.0,
+                nominal.learning_rate_m_n * 100.0,
             ],
         };
         if !(lr[0].is_finite() && lr[1].is_finite() && lr[0] > 0.0 && lr[1] >= lr[0]) {
@@ -398,17 +399,22 @@ pub struct Recommendation {
 }
 
 /// The fastest λ (by the 90th percentile of trials to converge) at which no
-/// variant oscillated or went unstable; the smaller λ on a tie, for margin.
-/// Where every λ had some, the one with the fewest.
+/// variant oscillated or went unstable, and none at the next larger λ
+/// either (a step of margin against a stiffer environment than estimated);
+/// the smaller λ on a tie. Where every λ had some, the one with the fewest.
 fn recommend(columns: &[Column]) -> Option<Recommendation> {
-    let safe: Vec<&Column> = columns
+    let clean = |c: &Column| c.flagged_fraction == 0.0;
+    let largest_safe = columns
         .iter()
-        .filter(|c| c.flagged_fraction == 0.0)
-        .collect();
-    let largest_safe = safe
-        .iter()
+        .filter(|c| clean(c))
         .map(|c| c.learning_rate_m_n)
         .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))));
+    let safe: Vec<&Column> = columns
+        .iter()
+        .enumerate()
+        .filter(|(i, c)| clean(c) && columns.get(i + 1).is_none_or(clean))
+        .map(|(_, c)| c)
+        .collect();
     let (best, reason) = if safe.is_empty() {
         let best = columns.iter().min_by(|a, b| {
             a.flagged_fraction
@@ -431,11 +437,19 @@ fn recommend(columns: &[Column]) -> Option<Recommendation> {
                     .then(a.learning_rate_m_n.total_cmp(&b.learning_rate_m_n))
             })
             .copied()?;
+        let top = columns
+            .last()
+            .is_some_and(|c| c.learning_rate_m_n == best.learning_rate_m_n);
         (
             best,
             format!(
-                "the fastest λ with no variant oscillating or unstable: 90 % converge within {} trial(s)",
-                best.trials_p90
+                "the fastest λ with no variant oscillating or unstable, at it or the next λ up: 90 % converge within {} trial(s){}",
+                best.trials_p90,
+                if top {
+                    " (the top of the range swept: a wider range may allow more)"
+                } else {
+                    ""
+                }
             ),
         )
     };

@@ -1147,6 +1147,9 @@ pub async fn get_accepted(
         export,
         export_post,
         list_urdfs,
+        crate::sweeps::create_sweep,
+        crate::sweeps::list_sweeps,
+        crate::sweeps::get_sweep,
         crate::live::live,
     ),
     components(schemas(
@@ -1162,7 +1165,9 @@ pub async fn get_accepted(
         ProfileOut,
         AcceptedOut,
         AcceptIn,
-        crate::urdf::UrdfEntry
+        crate::urdf::UrdfEntry,
+        crate::sweeps::SweepIn,
+        crate::sweeps::SweepOut
     ))
 )]
 pub struct ApiDoc;

@@ -67,6 +67,8 @@ pub struct AppState {
     pub pace: Pace,
     pub runtime: tokio::runtime::Handle,
     pub urdfs: crate::urdf::UrdfLibrary,
+    /// The tuning-lab sweep running now.
+    pub sweep: crate::sweeps::SweepSlot,
 }
 
 /// Messages kept for a slow live client before it lags.

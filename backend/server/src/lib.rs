@@ -6,6 +6,7 @@ pub mod api;
 pub mod app;
 pub mod error;
 pub mod live;
+pub mod sweeps;
 pub mod urdf;
 
 use std::collections::HashMap;
@@ -93,6 +94,7 @@ impl Server {
             pace: config.pace,
             runtime: tokio::runtime::Handle::current(),
             urdfs: urdf::UrdfLibrary::new(config.urdf_dir.clone()),
+            sweep: sweeps::SweepSlot::default(),
         });
         let mut bridges = 0;
         for spec in &config.robots {
@@ -176,6 +178,11 @@ pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path
             get(export).post(export_post),
         )
         .route("/sessions/{id}/live", get(live::live))
+        .route(
+            "/sessions/{id}/sweeps",
+            get(sweeps::list_sweeps).post(sweeps::create_sweep),
+        )
+        .route("/sessions/{id}/sweeps/{sid}", get(sweeps::get_sweep))
         .route("/urdfs", get(list_urdfs))
         .route("/openapi.json", get(openapi))
         .fallback(|| async { ApiError::not_found("no such route") });

@@ -140,6 +140,42 @@ pub struct Event {
     pub at: String,
 }
 
+/// A tuning-lab sweep (without its per-variant CSV).
+#[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
+pub struct SweepRow {
+    pub id: i64,
+    pub session_id: i64,
+    /// `running`, `completed`, `failed` or `interrupted`.
+    pub status: String,
+    /// What was asked (JSON).
+    pub request: String,
+    pub backend: Option<String>,
+    pub device: Option<String>,
+    pub error: Option<String>,
+    /// The report (JSON), once completed.
+    pub report: Option<String>,
+    pub seconds: Option<f64>,
+    pub created_at: String,
+    pub finished_at: Option<String>,
+}
+
+/// A finished sweep's results.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepDone<'a> {
+    pub backend: &'a str,
+    pub device: &'a str,
+    pub report: &'a str,
+    pub variants_csv: &'a str,
+    pub seconds: f64,
+}
+
+/// A sweep's columns but the CSV, for `concat!` (sqlx takes static SQL).
+macro_rules! sweep_columns {
+    () => {
+        "id, session_id, status, request, backend, device, error, report, seconds, created_at, finished_at"
+    };
+}
+
 /// The database.
 #[derive(Debug, Clone)]
 pub struct Storage {
@@ -179,6 +215,17 @@ impl Storage {
             tracing::warn!(
                 "{interrupted} trial(s) were running when silc stopped: marked interrupted"
             );
+        }
+        let sweeps = sqlx::query(
+            "UPDATE sweeps SET status = 'interrupted', error = 'silc stopped while the sweep ran',
+                 finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE status = 'running'",
+        )
+        .execute(&storage.pool)
+        .await?
+        .rows_affected();
+        if sweeps > 0 {
+            tracing::warn!("{sweeps} sweep(s) were running when silc stopped: marked interrupted");
         }
         Ok(storage)
     }
@@ -759,6 +806,102 @@ impl Storage {
             .ok_or_else(|| not_found("accepted path", id))
     }
 
+    // --- sweeps ---
+
+    /// Records a sweep that starts now.
+    ///
+    /// # Errors
+    /// No such session, a database error.
+    pub async fn insert_sweep(&self, session_id: i64, request: &str) -> Result<SweepRow> {
+        self.session(session_id).await?;
+        Ok(sqlx::query_as(concat!(
+            "INSERT INTO sweeps (session_id, status, request) VALUES (?, 'running', ?) RETURNING ",
+            sweep_columns!(),
+            ""
+        ))
+        .bind(session_id)
+        .bind(request)
+        .fetch_one(&self.pool)
+        .await?)
+    }
+
+    /// Stores a sweep's results (one commit).
+    ///
+    /// # Errors
+    /// No such sweep, a database error.
+    pub async fn finish_sweep(&self, id: i64, done: &SweepDone<'_>) -> Result<SweepRow> {
+        sqlx::query_as(concat!("UPDATE sweeps SET status = 'completed', backend = ?, device = ?, report = ?, variants_csv = ?,
+                 seconds = ?, finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE id = ? RETURNING ", sweep_columns!()))
+        .bind(done.backend)
+        .bind(done.device)
+        .bind(done.report)
+        .bind(done.variants_csv)
+        .bind(done.seconds)
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await?
+        .ok_or_else(|| not_found("sweep", id))
+    }
+
+    /// Marks a sweep failed, with why.
+    ///
+    /// # Errors
+    /// No such sweep, a database error.
+    pub async fn fail_sweep(&self, id: i64, error: &str) -> Result<SweepRow> {
+        sqlx::query_as(concat!("UPDATE sweeps SET status = 'failed', error = ?, finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE id = ? RETURNING ", sweep_columns!()))
+        .bind(error)
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await?
+        .ok_or_else(|| not_found("sweep", id))
+    }
+
+    /// The session's sweeps, newest last.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn sweeps(&self, session_id: i64) -> Result<Vec<SweepRow>> {
+        Ok(sqlx::query_as(concat!(
+            "SELECT ",
+            sweep_columns!(),
+            " FROM sweeps WHERE session_id = ? ORDER BY id"
+        ))
+        .bind(session_id)
+        .fetch_all(&self.pool)
+        .await?)
+    }
+
+    /// # Errors
+    /// No such sweep of the session, a database error.
+    pub async fn sweep(&self, session_id: i64, id: i64) -> Result<SweepRow> {
+        sqlx::query_as(concat!(
+            "SELECT ",
+            sweep_columns!(),
+            " FROM sweeps WHERE session_id = ? AND id = ?"
+        ))
+        .bind(session_id)
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await?
+        .ok_or_else(|| not_found("sweep", id))
+    }
+
+    /// A sweep's row per variant (CSV), once completed.
+    ///
+    /// # Errors
+    /// No such sweep, a database error.
+    pub async fn sweep_csv(&self, session_id: i64, id: i64) -> Result<Option<String>> {
+        let row: Option<(Option<String>,)> =
+            sqlx::query_as("SELECT variants_csv FROM sweeps WHERE session_id = ? AND id = ?")
+                .bind(session_id)
+                .bind(id)
+                .fetch_optional(&self.pool)
+                .await?;
+        row.map(|r| r.0).ok_or_else(|| not_found("sweep", id))
+    }
+
     // --- events ---
 
     /// # Errors
@@ -943,5 +1086,65 @@ mod tests {
         let t = db.trial(1, 1).await.unwrap();
         assert_eq!((t.status.as_str(), t.samples), ("interrupted", 250));
         assert_eq!(db.samples(t.id).await.unwrap().len(), 250);
+    }
+
+    #[tokio::test]
+    async fn sweeps_keep_their_report_and_are_interrupted_on_reopen() {
+        let dir = tempdir::Dir::new();
+        let file = dir.path.join("silc.db");
+        {
+            let db = Storage::open(&file).await.unwrap();
+            let robot = db.insert_robot("sim", "sim", None).await.unwrap();
+            let s = db
+                .insert_session(
+                    &NewSession {
+                        name: "x",
+                        robot_id: robot.id,
+                        config: "{}",
+                        safety: "{}",
+                        accept_threshold_n: 0.1,
+                    },
+                    &[],
+                )
+                .await
+                .unwrap();
+            let a = db.insert_sweep(s.id, r#"{"variants": 10}"#).await.unwrap();
+            assert_eq!(a.status, "running");
+            let done = db
+                .finish_sweep(
+                    a.id,
+                    &SweepDone {
+                        backend: "cpu",
+                        device: "2 threads",
+                        report: "{}",
+                        variants_csv: "variant\n0\n",
+                        seconds: 1.5,
+                    },
+                )
+                .await
+                .unwrap();
+            assert_eq!(
+                (done.status.as_str(), done.seconds),
+                ("completed", Some(1.5))
+            );
+            assert_eq!(
+                db.sweep_csv(s.id, a.id).await.unwrap().as_deref(),
+                Some("variant\n0\n")
+            );
+            let failed = db.insert_sweep(s.id, "{}").await.unwrap();
+            let f = db.fail_sweep(failed.id, "no adapter").await.unwrap();
+            assert_eq!(f.error.as_deref(), Some("no adapter"));
+            db.insert_sweep(s.id, "{}").await.unwrap();
+            assert!(db.insert_sweep(99, "{}").await.is_err(), "no such session");
+            // The process dies with the third running.
+        }
+        let db = Storage::open(&file).await.unwrap();
+        let all = db.sweeps(1).await.unwrap();
+        let statuses: Vec<_> = all.iter().map(|s| s.status.as_str()).collect();
+        assert_eq!(statuses, ["completed", "failed", "interrupted"]);
+        assert!(matches!(
+            db.sweep(1, 42).await,
+            Err(StorageError::NotFound { .. })
+        ));
     }
 }

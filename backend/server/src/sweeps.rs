@@ -1,0 +1,384 @@
+//! The tuning lab over HTTP: a sweep of a session's variants, on the
+//! environment its own trials show, run beside the server (one at a time,
+//! below the real-time threads), kept in the database.
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use silc_lab::estimate::TrialSamples;
+use silc_lab::{Backend, Estimate, LabError, Progress, SessionModel, Sweep, SweepSpec};
+use silc_learner::{Grid, NominalPath};
+use utoipa::ToSchema;
+
+use crate::app::{AppState, scenario_with_obstacles};
+use crate::error::{ApiError, Body, ErrorBody};
+
+type ApiResult<T> = Result<T, ApiError>;
+type AppRef = State<Arc<AppState>>;
+
+/// The trials (the latest) the environment estimate reads.
+const ESTIMATE_TRIALS: usize = 8;
+/// Points of the estimate's curves in the report.
+const ESTIMATE_POINTS: usize = 400;
+
+/// The sweep running now, and how far it is.
+#[derive(Debug, Default)]
+pub struct SweepSlot {
+    running: Mutex<Option<(i64, Arc<Progress>)>>,
+}
+
+impl SweepSlot {
+    fn progress(&self, id: i64) -> Option<f64> {
+        let r = self.running.lock().expect("sweep lock");
+        r.as_ref()
+            .filter(|(sid, _)| *sid == id)
+            .map(|(_, p)| p.fraction())
+    }
+}
+
+/// A sweep to run. Every field may be left out: the session gives it.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SweepIn {
+    /// Variants in all (default 2000), whole replicates of the grid.
+    pub variants: Option<usize>,
+    /// Trials per variant (default: the scenario's, at least 5).
+    pub trials: Option<u32>,
+    /// `[from, to]` (m/N), log-spaced; default a tenth to a hundred times
+    /// the session's λ.
+    pub learning_rate_range_m_n: Option<[f64; 2]>,
+    /// `[from, to]` (m/s) speed change per trial.
+    pub speed_change_range_m_s: Option<[f64; 2]>,
+    /// Grid steps (default 25 and 20).
+    pub learning_rate_steps: Option<usize>,
+    pub speed_change_steps: Option<usize>,
+    /// Replicates jitter m, c, k (default ±10 %), ke and x0 (±20 %), and add
+    /// noise up to this (N, default 0).
+    pub impedance_spread: Option<f64>,
+    pub environment_spread: Option<f64>,
+    pub noise_n: Option<f64>,
+    pub seed: Option<u64>,
+    /// `auto` (a hardware GPU, else the CPU), `gpu` (any adapter, software
+    /// too) or `cpu`.
+    pub backend: Option<String>,
+}
+
+/// A sweep, as the API shows it.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SweepOut {
+    pub id: i64,
+    pub session_id: i64,
+    /// `running`, `completed`, `failed` or `interrupted`.
+    pub status: String,
+    /// 0–1 while running.
+    pub progress: f64,
+    #[schema(value_type = Object)]
+    pub request: Value,
+    /// `gpu` or `cpu`, and the adapter or threads.
+    pub backend: Option<String>,
+    pub device: Option<String>,
+    pub error: Option<String>,
+    pub seconds: Option<f64>,
+    pub created_at: String,
+    pub finished_at: Option<String>,
+    /// Once completed: `{"report": {heat map axes, cells, counts,
+    /// nominal, recommended}, "environment": {the estimate or why none}}`.
+    #[schema(value_type = Option<Object>)]
+    pub result: Option<Value>,
+}
+
+fn sweep_out(state: &AppState, row: silc_storage::SweepRow) -> SweepOut {
+    let progress = match row.status.as_str() {
+        "completed" => 1.0,
+        "running" => state.sweep.progress(row.id).unwrap_or(0.0),
+        _ => 0.0,
+    };
+    SweepOut {
+        id: row.id,
+        session_id: row.session_id,
+        status: row.status,
+        progress,
+        request: serde_json::from_str(&row.request).unwrap_or(Value::Null),
+        backend: row.backend,
+        device: row.device,
+        error: row.error,
+        seconds: row.seconds,
+        created_at: row.created_at,
+        finished_at: row.finished_at,
+        result: row.report.and_then(|r| serde_json::from_str(&r).ok()),
+    }
+}
+
+fn lab_error(e: LabError) -> ApiError {
+    let field = e.field().unwrap_or("sweep").to_owned();
+    ApiError::invalid(field, e.to_string())
+}
+
+/// Starts a sweep of the session's variants: the environment estimated
+/// from its trials (where two differ enough), its parameters at the centre.
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/sweeps", params(("id" = i64, Path)), request_body = SweepIn,
+    responses((status = 202, body = SweepOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn create_sweep(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    Body(input): Body<SweepIn>,
+) -> ApiResult<(StatusCode, Json<SweepOut>)> {
+    let session = state.storage.session(id).await?;
+    let backend = Backend::parse(input.backend.as_deref().unwrap_or("auto")).map_err(lab_error)?;
+    let obstacles: Vec<silc_sim::Obstacle> = state
+        .storage
+        .obstacles(id)
+        .await?
+        .iter()
+        .filter_map(|o| serde_json::from_str(&o.obstacle).ok())
+        .collect();
+    let scenario = scenario_with_obstacles(&session.config, &obstacles)?;
+    let (estimate, environment) = estimate_of(&state, id, &scenario).await?;
+    let d = SweepSpec::default();
+    let spec = SweepSpec {
+        variants: input.variants.unwrap_or(d.variants),
+        trials: Some(
+            input
+                .trials
+                .unwrap_or_else(|| (scenario.iterations as u32).max(5)),
+        ),
+        learning_rate_range_m_n: input.learning_rate_range_m_n,
+        speed_change_range_m_s: input.speed_change_range_m_s,
+        learning_rate_steps: input.learning_rate_steps.unwrap_or(d.learning_rate_steps),
+        speed_change_steps: input.speed_change_steps.unwrap_or(d.speed_change_steps),
+        impedance_spread: input.impedance_spread.unwrap_or(d.impedance_spread),
+        environment_spread: input.environment_spread.unwrap_or(d.environment_spread),
+        noise_n: input.noise_n.unwrap_or(d.noise_n),
+        seed: input.seed.unwrap_or(d.seed),
+    };
+    let model = SessionModel::from_scenario(
+        &scenario,
+        spec.trials.unwrap_or(5),
+        session.accept_threshold_n,
+        estimate.as_ref(),
+    )
+    .map_err(lab_error)?;
+    let sweep = Sweep::new(model, &spec).map_err(lab_error)?;
+    let request = serde_json::json!({ "spec": spec, "backend": backend });
+    // One sweep at a time: the slot is taken before anything is stored.
+    let progress = Arc::new(Progress::default());
+    {
+        let mut slot = state.sweep.running.lock().expect("sweep lock");
+        if let Some((other, _)) = slot.as_ref() {
+            return Err(ApiError::conflict(format!(
+                "sweep {other} is running: one at a time"
+            )));
+        }
+        *slot = Some((0, Arc::clone(&progress)));
+    }
+    let row = match state.storage.insert_sweep(id, &request.to_string()).await {
+        Ok(row) => row,
+        Err(e) => {
+            *state.sweep.running.lock().expect("sweep lock") = None;
+            return Err(e.into());
+        }
+    };
+    *state.sweep.running.lock().expect("sweep lock") = Some((row.id, Arc::clone(&progress)));
+    let worker = Arc::clone(&state);
+    let sweep_id = row.id;
+    std::thread::Builder::new()
+        .name(format!("sweep-{sweep_id}"))
+        .spawn(move || run_sweep(&worker, sweep_id, &sweep, backend, &progress, environment))
+        .map_err(|e| ApiError::internal(format!("cannot start the sweep: {e}")))?;
+    Ok((StatusCode::ACCEPTED, Json(sweep_out(&state, row))))
+}
+
+/// Simulates, reports, stores; frees the slot.
+fn run_sweep(
+    state: &Arc<AppState>,
+    id: i64,
+    sweep: &Sweep,
+    backend: Backend,
+    progress: &Progress,
+    environment: Value,
+) {
+    let started = Instant::now();
+    let result = low_priority_pool().and_then(|pool| {
+        pool.install(|| silc_lab::simulate(&sweep.model, &sweep.variants, backend, progress))
+            .map_err(|e| e.to_string())
+    });
+    let stored = match result {
+        Ok((traces, ran)) => {
+            let report = sweep.report(&traces);
+            let result = serde_json::json!({ "report": report, "environment": environment });
+            let csv = sweep.csv(&traces);
+            state.runtime.block_on(state.storage.finish_sweep(
+                id,
+                &silc_storage::SweepDone {
+                    backend: &ran.backend,
+                    device: &ran.device,
+                    report: &result.to_string(),
+                    variants_csv: &csv,
+                    seconds: started.elapsed().as_secs_f64(),
+                },
+            ))
+        }
+        Err(e) => state.runtime.block_on(state.storage.fail_sweep(id, &e)),
+    };
+    if let Err(e) = stored {
+        tracing::error!("sweep {id}: cannot store the result: {e}");
+    }
+    *state.sweep.running.lock().expect("sweep lock") = None;
+}
+
+/// The CPU path's threads: all cores but one, at the lowest priority, so
+/// that a sweep never takes time from a trial's real-time loop.
+fn low_priority_pool() -> Result<rayon::ThreadPool, String> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(cores.saturating_sub(1).max(1))
+        .thread_name(|i| format!("sweep-cpu-{i}"))
+        .start_handler(|_| {
+            // SAFETY: setpriority on the calling thread (who = 0) only
+            // changes its nice value.
+            unsafe {
+                libc::setpriority(libc::PRIO_PROCESS, 0, 19);
+            }
+        })
+        .build()
+        .map_err(|e| e.to_string())
+}
+
+/// The environment from the session's latest trials, or why the scenario's
+/// own is used.
+async fn estimate_of(
+    state: &AppState,
+    session_id: i64,
+    scenario: &silc_sim::ScenarioConfig,
+) -> ApiResult<(Option<Estimate>, Value)> {
+    let path = NominalPath::new(&scenario.path)
+        .map_err(|e| ApiError::invalid("scenario.path", e.to_string()))?;
+    let grid = Grid::new(path.length(), scenario.grid_cell_m)
+        .map_err(|e| ApiError::invalid("scenario.grid_cell_m", e.to_string()))?;
+    let trials: Vec<_> = state
+        .storage
+        .trials(session_id)
+        .await?
+        .into_iter()
+        .filter(|t| t.samples > 0 && t.status != "running")
+        .rev()
+        .take(ESTIMATE_TRIALS)
+        .collect();
+    let mut columns = Vec::with_capacity(trials.len());
+    for t in &trials {
+        let samples = state.storage.samples(t.id).await?;
+        columns.push((
+            samples.iter().map(|s| s.s_m).collect::<Vec<_>>(),
+            samples.iter().map(|s| s.position_m[0]).collect::<Vec<_>>(),
+            samples.iter().map(|s| s.force_n[0]).collect::<Vec<_>>(),
+        ));
+    }
+    let views: Vec<TrialSamples<'_>> = columns
+        .iter()
+        .map(|(s, x, f)| TrialSamples {
+            s_m: s,
+            x_m: x,
+            f_n: f,
+        })
+        .collect();
+    let numbers: Vec<i64> = trials.iter().map(|t| t.number).collect();
+    if views.len() < 2 {
+        return Ok((
+            None,
+            serde_json::json!({
+                "source": "scenario",
+                "reason": "fewer than two trials: the session's configured environment is used",
+            }),
+        ));
+    }
+    match Estimate::from_trials(grid, &views) {
+        Ok(e) => {
+            let step = (grid.nodes() / ESTIMATE_POINTS).max(1);
+            let pick = |v: &[f64]| v.iter().step_by(step).copied().collect::<Vec<_>>();
+            let s: Vec<f64> = grid.node_positions().step_by(step).collect();
+            let confident: Vec<bool> = e.confident.iter().step_by(step).copied().collect();
+            let value = serde_json::json!({
+                "source": "estimate",
+                "trials": numbers,
+                "summary": e.summary,
+                "s_m": s,
+                "stiffness_n_m": pick(&e.stiffness_n_m),
+                "rest_m": pick(&e.rest_m),
+                "confident": confident,
+            });
+            Ok((Some(e), value))
+        }
+        Err(err) => Ok((
+            None,
+            serde_json::json!({
+                "source": "scenario",
+                "trials": numbers,
+                "reason": format!("{err}; the session's configured environment is used"),
+            }),
+        )),
+    }
+}
+
+/// The session's sweeps.
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/sweeps", params(("id" = i64, Path)),
+    responses((status = 200, body = [SweepOut]), (status = 404, body = ErrorBody)))]
+pub async fn list_sweeps(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Vec<SweepOut>>> {
+    state.storage.session(id).await?;
+    let rows = state.storage.sweeps(id).await?;
+    Ok(Json(
+        rows.into_iter().map(|r| sweep_out(&state, r)).collect(),
+    ))
+}
+
+/// `?format=csv`: a row per variant instead.
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct SweepQuery {
+    /// `json` (default) or `csv`.
+    pub format: Option<String>,
+}
+
+/// A sweep: its progress while running; its heat map, recommendation and
+/// environment once completed; `?format=csv` for a row per variant.
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/sweeps/{sid}", params(("id" = i64, Path), ("sid" = i64, Path), SweepQuery),
+    responses((status = 200, body = SweepOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn get_sweep(
+    State(state): AppRef,
+    Path((id, sid)): Path<(i64, i64)>,
+    q: Result<Query<SweepQuery>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<Response> {
+    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let row = state.storage.sweep(id, sid).await?;
+    match q.format.as_deref() {
+        None | Some("json") => Ok(Json(sweep_out(&state, row)).into_response()),
+        Some("csv") => {
+            let csv = state.storage.sweep_csv(id, sid).await?.ok_or_else(|| {
+                ApiError::conflict(format!("sweep {sid} is {}: no variants yet", row.status))
+            })?;
+            Ok((
+                [
+                    (header::CONTENT_TYPE, "text/csv; charset=utf-8".to_owned()),
+                    (
+                        header::CONTENT_DISPOSITION,
+                        format!("attachment; filename=\"sweep-{sid}.csv\""),
+                    ),
+                ],
+                csv,
+            )
+                .into_response())
+        }
+        Some(other) => Err(ApiError::invalid(
+            "format",
+            format!("unknown format {other:?}; known: json, csv"),
+        )),
+    }
+}
