@@ -157,3 +157,64 @@ fn tempdir() -> std::path::PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+#[test]
+fn sweep_writes_the_csv_the_heat_map_and_a_recommendation() {
+    let out_dir = tempdir().join("sweep");
+    let dir = out_dir.to_str().unwrap();
+    for backend in ["cpu", "gpu"] {
+        let out = silc(&[
+            "sweep",
+            "--scenario",
+            "teach-one-obstacle",
+            "--variants",
+            "500",
+            "--trials",
+            "3",
+            "--estimate",
+            "--backend",
+            backend,
+            "--out",
+            dir,
+        ]);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{backend}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(stdout.contains(&format!("on {backend}")), "{stdout}");
+        assert!(stdout.contains("recommended λ = "), "{stdout}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("environment estimate from 2 trials"),
+            "the estimate is reported"
+        );
+        let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
+        // A row per variant, the scenario's own last.
+        assert_eq!(csv.lines().count(), 502);
+        assert!(
+            csv.lines()
+                .next()
+                .unwrap()
+                .ends_with("mean_force_trial_3_n")
+        );
+        let png = std::fs::read(out_dir.join("sweep.png")).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out_dir.join("sweep.json")).unwrap()).unwrap();
+        assert_eq!(json["backend"], backend);
+        assert_eq!(json["report"]["cells"].as_array().unwrap().len(), 500);
+    }
+    for (args, needle) in [
+        (vec!["--backend", "tpu"], "backend"),
+        (vec!["--variants", "3"], "--variants"),
+        (vec!["--threshold-n", "-1"], "--threshold-n"),
+    ] {
+        let mut all = vec!["sweep", "--scenario", "surface-fd0", "--out", dir];
+        all.extend(args);
+        let out = silc(&all);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+}

@@ -103,6 +103,31 @@ try {
   assert.ok(forces[4] < forces[0] * 0.2, `the bars fall: ${forces}`);
   await page.screenshot({ path: join(shots, "bars-and-force.png") });
 
+  // The tuning lab: a sweep on the environment these trials show, its heat
+  // map, and the recommended λ applied to the session.
+  const sweepForm = page.locator("#sweep-form");
+  await sweepForm.getByLabel("variants").fill("500");
+  await sweepForm.getByLabel("Sweep backend").selectOption("cpu");
+  await sweepForm.getByRole("button", { name: "Run sweep" }).click();
+  await page.waitForFunction(() => document.getElementById("sweep-summary").textContent.includes("Recommended λ"), null, { timeout: 60000 });
+  const summary = await page.locator("#sweep-summary").textContent();
+  assert.match(summary, /environment estimated from trials/);
+  const painted = await page.evaluate(() => {
+    const c = document.getElementById("heatmap");
+    const d = c.getContext("2d").getImageData(c.width / 2, c.height / 2, 1, 1).data;
+    return d[3] > 0;
+  });
+  assert.ok(painted, "the heat map is drawn");
+  await page.locator("#heatmap").scrollIntoViewIfNeeded();
+  await page.locator("#heatmap").hover();
+  assert.match(await page.locator("#heatmap").getAttribute("title"), /λ .* m\/N, speed change/);
+  await page.screenshot({ path: join(shots, "tuning-lab.png"), fullPage: true });
+  const recommended = Number(summary.match(/Recommended λ = ([\d.e+-]+)/)[1]);
+  await page.getByRole("button", { name: /Apply λ/ }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("λ set to"));
+  const patched = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
+  assert.ok(Math.abs(patched.scenario.learning_rate_m_n - recommended) / recommended < 0.01, `λ now ${patched.scenario.learning_rate_m_n}`);
+
   // Accept; after a reload the accepted path is in the history.
   await page.getByRole("button", { name: "Accept path…" }).click();
   await page.locator("#accept-form").getByLabel("Name").fill("around the block");
@@ -112,6 +137,7 @@ try {
   await page.reload();
   await page.locator("#history li.accepted").first().waitFor();
   assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1 “around the block”/);
+  await page.waitForFunction(() => document.getElementById("sweep-summary").textContent.startsWith("Sweep 1:"));
   await page.screenshot({ path: join(shots, "history.png") });
 
   // The server restarts: the page reconnects by itself and shows it all.

@@ -17,6 +17,15 @@ export interface Trial {
 export interface ProfileData { grid: { length: number; cell: number }; values: number[] }
 export interface Profile { trial: number | null; path: { points: number[][] }; profiles: ProfileData[] }
 export interface Accepted { id: number; version: number; trial_number: number | null; created_at: string; name: string | null; comment: string | null; path: { path: { points: number[][] }; profiles: ProfileData[] } }
+export interface SweepOut {
+  id: number; session_id: number; status: string; progress: number;
+  backend: string | null; device: string | null; error: string | null; seconds: number | null;
+  result: { report: import("./heatmap").SweepReport; environment: SweepEnvironment } | null;
+}
+export interface SweepEnvironment {
+  source: "estimate" | "scenario"; reason?: string; trials?: number[];
+  summary?: { confident_fraction: number; stiffness_median_n_m: number; stiffness_min_n_m: number; stiffness_max_n_m: number };
+}
 export interface UrdfEntry { name: string; robot: string | null; joints: string[]; error: string | null }
 export interface Samples { count: number; t_s: number[]; s_m: number[]; x_m: number[]; f_n: number[]; reference_m: number[] }
 
@@ -69,4 +78,8 @@ export const api = {
   moveObstacle: (id: number, oid: number, shape: Partial<Shape>) => request<Obstacle>("PATCH", `/sessions/${id}/obstacles/${oid}`, { shape }),
   deleteObstacle: (id: number, oid: number) => request<void>("DELETE", `/sessions/${id}/obstacles/${oid}`),
   urdfs: () => request<UrdfEntry[]>("GET", "/urdfs"),
+  sweeps: (id: number) => request<SweepOut[]>("GET", `/sessions/${id}/sweeps`),
+  sweep: (id: number, sid: number) => request<SweepOut>("GET", `/sessions/${id}/sweeps/${sid}`),
+  startSweep: (id: number, body: unknown) => request<SweepOut>("POST", `/sessions/${id}/sweeps`, body),
+  patchSession: (id: number, body: unknown) => request<Session>("PATCH", `/sessions/${id}`, body),
 };

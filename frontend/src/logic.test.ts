@@ -4,6 +4,7 @@ import { Series, envelope } from "./buffer";
 import { barHeights } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
+import { cellColour, axisPosition, cellAt, describeCell, layout, type SweepReport } from "./heatmap";
 
 describe("view", () => {
   it("round-trips world and canvas points and fits a box", () => {
@@ -100,5 +101,28 @@ describe("api errors", () => {
     expect(err).toBeInstanceOf(ApiError);
     expect(err.status).toBe(422);
     expect(err.field).toBe("scenario.learning_rate_m_n");
+  });
+});
+
+describe("heat map", () => {
+  const cell = (median: number | null, osc = 0, unst = 0) => ({ median_trials: median, converged_fraction: median ? 1 : 0, oscillating_fraction: osc, unstable_fraction: unst, peak_force_n: 1 });
+  it("colours by trials to converge and flags oscillation and instability", () => {
+    expect(cellColour(cell(1), 10)).toBe("rgb(26,150,65)");
+    expect(cellColour(cell(10), 10)).toBe("rgb(254,224,80)");
+    expect(cellColour(cell(null), 10)).toBe("rgb(170,170,170)");
+    expect(cellColour(cell(2, 0.6), 10)).toBe("rgb(240,140,30)");
+    expect(cellColour(cell(2, 0.6, 0.5), 10)).toBe("rgb(200,40,40)");
+  });
+  it("places values on log and linear axes and finds the cell under the pointer", () => {
+    expect(axisPosition([0.1, 1, 10], 1, true)).toBeCloseTo(1.5);
+    expect(axisPosition([-0.02, 0, 0.02], 0.01, false)).toBeCloseTo(2);
+    const r = { learning_rates_m_n: [0.1, 1, 10], speed_changes_m_s: [-0.01, 0.01], trials: 5, cells: [cell(1), cell(2), cell(null), cell(3), cell(4), cell(5, 0, 1)] } as unknown as SweepReport;
+    const l = layout(400, 200, 1);
+    // Bottom-left is the lowest speed change at the smallest λ.
+    expect(cellAt(r, l, l.left + 1, l.top + l.height - 1)).toEqual({ col: 0, row: 0 });
+    expect(cellAt(r, l, l.left + l.width - 1, l.top + 1)).toEqual({ col: 2, row: 1 });
+    expect(cellAt(r, l, 0, 0)).toBeNull();
+    expect(describeCell(r, 2, 1)).toContain("unstable 100 %");
+    expect(describeCell(r, 0, 0)).toContain("median 1 trial(s)");
   });
 });

@@ -3,10 +3,11 @@
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import "./style.css";
-import { api, ApiError, type Obstacle, type Session, type Trial, type Profile } from "./api";
+import { api, ApiError, type Obstacle, type Session, type Trial, type Profile, type SweepOut } from "./api";
 import { Series, envelope } from "./buffer";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, ramp, evaluate, type Point, type ShapeLike, type SpatialFunction } from "./geometry";
 import { drawBars } from "./bars";
+import { drawHeatmap, cellAt, describeCell, type Layout } from "./heatmap";
 import { LiveClient, type LiveMessage } from "./live";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -122,9 +123,13 @@ function interpolate(xs: number[], ys: number[], x: number): number | null {
 // --- workspace ---
 
 let lastBars: { bars: { label: string; value: number }[]; threshold: number } | null = null;
+// The sweep on the tuning lab's heat map, and where its cells are.
+let sweepShown: SweepOut | null = null;
+let heatLayout: Layout | null = null;
 
 function resize(): void {
   if (lastBars) drawBars($<HTMLCanvasElement>("bars"), lastBars.bars, lastBars.threshold);
+  if (sweepShown?.result) showSweep(sweepShown);
   const r = canvas.getBoundingClientRect();
   canvas.width = Math.max(r.width, 300) * devicePixelRatio;
   canvas.height = Math.max(r.height, 200) * devicePixelRatio;
@@ -475,6 +480,7 @@ async function loadSession(id: number, refit = false): Promise<void> {
   }
   await loadTrials();
   if (refit || changed) fit();
+  if (changed) loadLatestSweep().catch(showError);
   draw();
 }
 
@@ -874,6 +880,111 @@ async function frameBench(seconds: number): Promise<{ intervals: number[]; work:
 window.addEventListener("resize", resize);
 resize();
 requestAnimationFrame(frame);
+// --- the tuning lab ---
+
+const heatmap = $<HTMLCanvasElement>("heatmap");
+
+function showSweep(sw: SweepOut | null): void {
+  sweepShown = sw;
+  const summary = $("sweep-summary");
+  const apply = $<HTMLButtonElement>("apply-lambda");
+  apply.hidden = true;
+  if (!sw || !sw.result) {
+    heatLayout = null;
+    heatmap.getContext("2d")?.clearRect(0, 0, heatmap.width, heatmap.height);
+    summary.textContent = sw?.error ? `sweep ${sw.id} ${sw.status}: ${sw.error}` : "No sweep yet: run one to see where learning converges.";
+    return;
+  }
+  const { report, environment } = sw.result;
+  const lambda = (state.session?.scenario.learning_rate_m_n as number | undefined) ?? null;
+  heatLayout = drawHeatmap(heatmap, report, lambda);
+  const n = report.nominal;
+  const own = n.outcome.trials_to_converge === null ? `${n.outcome.status}, not within ${report.trials} trials` : `converges in ${n.outcome.trials_to_converge} trial(s)`;
+  const env = environment.source === "estimate" && environment.summary
+    ? `environment estimated from trials ${environment.trials?.join(", ")}: ke ≈ ${environment.summary.stiffness_median_n_m.toPrecision(3)} N/m, ${Math.round(100 * environment.summary.confident_fraction)} % of the path confident`
+    : `environment: ${environment.reason ?? "the session's configured one"}`;
+  const c = report.counts;
+  summary.textContent =
+    `Sweep ${sw.id}: ${c.converged + c.slow + c.oscillating + c.unstable} variants × ${report.trials} trials on ${sw.backend} (${sw.device}) in ${sw.seconds?.toFixed(1)} s — ` +
+    `${c.converged} converged, ${c.slow} slow, ${c.oscillating} oscillating, ${c.unstable} unstable. ` +
+    `Session λ = ${n.variant.learning_rate_m_n} m/N: ${own}. ` +
+    (report.recommended ? `Recommended λ = ${report.recommended.learning_rate_m_n.toPrecision(3)} m/N: ${report.recommended.reason}. ` : "No recommendation. ") +
+    env + ".";
+  if (report.recommended && lambda !== report.recommended.learning_rate_m_n) {
+    apply.hidden = false;
+    apply.textContent = `Apply λ = ${report.recommended.learning_rate_m_n.toPrecision(3)} m/N`;
+  }
+}
+
+async function loadLatestSweep(): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  const all = await api.sweeps(s.id);
+  const running = all.find((x) => x.status === "running");
+  if (running) return followSweep(s.id, running.id);
+  const done = [...all].reverse().find((x) => x.status === "completed") ?? null;
+  showSweep(done);
+}
+
+async function followSweep(sessionId: number, id: number): Promise<void> {
+  const bar = $<HTMLProgressElement>("sweep-progress");
+  bar.hidden = false;
+  try {
+    for (;;) {
+      const sw = await api.sweep(sessionId, id);
+      bar.value = sw.progress;
+      if (sw.status !== "running") {
+        if (state.session?.id === sessionId) showSweep(sw);
+        say(sw.status === "completed" ? `sweep ${id} done` : `sweep ${id} ${sw.status}: ${sw.error ?? ""}`, sw.status === "completed" ? "info" : "error");
+        return;
+      }
+      $("sweep-summary").textContent = `Sweep ${id} running: ${Math.round(100 * sw.progress)} %`;
+      await new Promise((r) => setTimeout(r, 400));
+    }
+  } finally {
+    bar.hidden = true;
+  }
+}
+
+$("sweep-form").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const s = state.session;
+  if (!s) return;
+  const f = e.target as HTMLFormElement;
+  const v = (n: string) => (f.elements.namedItem(n) as HTMLInputElement).value.trim();
+  const body: Record<string, unknown> = { variants: Number(v("variants")), backend: v("backend") };
+  if (v("trials") !== "") body.trials = Number(v("trials"));
+  try {
+    const sw = await api.startSweep(s.id, body);
+    say(`sweep ${sw.id} started`);
+    await followSweep(s.id, sw.id);
+  } catch (err) {
+    showError(err);
+  }
+});
+
+$("apply-lambda").addEventListener("click", async () => {
+  const s = state.session;
+  const rec = sweepShown?.result?.report.recommended;
+  if (!s || !rec) return;
+  try {
+    await api.patchSession(s.id, { overrides: { learning_rate_m_n: rec.learning_rate_m_n } });
+    await loadSession(s.id);
+    showSweep(sweepShown);
+    say(`λ set to ${rec.learning_rate_m_n.toPrecision(3)} m/N for the next trials`);
+  } catch (err) {
+    showError(err);
+  }
+});
+
+heatmap.addEventListener("pointermove", (e) => {
+  const r = sweepShown?.result?.report;
+  if (!r || !heatLayout) return;
+  const b = heatmap.getBoundingClientRect();
+  const at = cellAt(r, heatLayout, (e.clientX - b.left) * devicePixelRatio, (e.clientY - b.top) * devicePixelRatio);
+  heatmap.title = at ? describeCell(r, at.col, at.row) : "";
+});
+
 /** The arms the server has URDFs for, offered for the joint trajectory. */
 async function loadArms(): Promise<void> {
   const sel = $<HTMLFormElement>("export-form").elements.namedItem("arm") as HTMLSelectElement;

@@ -31,7 +31,7 @@ pub struct Args {
     #[arg(long)]
     trials: Option<u32>,
     /// Converged: the mean |f − fd| of a trial below this (N).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     threshold_n: f64,
     /// λ from, to (m/N); default a tenth to a hundred times the scenario's.
     #[arg(long, num_args = 2, value_names = ["FROM", "TO"])]

@@ -1,0 +1,155 @@
+// The tuning lab's heat map: λ across (log-spaced columns), the speed
+// change per trial down the rows; each cell coloured by how many trials
+// its variants took to converge, or flagged where they oscillate or go
+// unstable. The recommended λ is framed, the session's own λ marked.
+
+export interface SweepCell {
+  median_trials: number | null;
+  converged_fraction: number;
+  oscillating_fraction: number;
+  unstable_fraction: number;
+  peak_force_n: number;
+}
+
+export interface SweepReport {
+  learning_rates_m_n: number[];
+  speed_changes_m_s: number[];
+  replicates: number;
+  trials: number;
+  threshold_n: number;
+  cells: SweepCell[];
+  nominal: {
+    variant: { learning_rate_m_n: number; speed_change_m_s: number };
+    outcome: { trials_to_converge: number | null; status: string; peak_force_n: number };
+    mean_force_n: number[];
+  };
+  counts: { converged: number; slow: number; oscillating: number; unstable: number };
+  recommended: {
+    learning_rate_m_n: number;
+    trials_p90: number;
+    reason: string;
+    largest_safe_m_n: number | null;
+  } | null;
+}
+
+/** The colour of a cell: green (1 trial) to yellow (all trials), grey when
+ * most did not converge, orange when most oscillate, red when most go
+ * unstable. */
+export function cellColour(c: SweepCell, trials: number): string {
+  if (c.unstable_fraction >= 0.5) return "rgb(200,40,40)";
+  if (c.oscillating_fraction >= 0.5) return "rgb(240,140,30)";
+  if (c.median_trials === null) return "rgb(170,170,170)";
+  const w = trials > 1 ? (c.median_trials - 1) / (trials - 1) : 0;
+  return `rgb(${Math.round(26 + 228 * w)},${Math.round(150 + 74 * w)},${Math.round(65 + 15 * w)})`;
+}
+
+/** Where value `v` falls on log- (λ) or linearly spaced axis `values`, in
+ * cells (0.5 is the first cell's centre). */
+export function axisPosition(values: number[], v: number, log: boolean): number {
+  if (values.length < 2) return 0.5;
+  const f = (x: number) => (log ? Math.log(x) : x);
+  const a = f(values[0]);
+  const b = f(values[values.length - 1]);
+  if (a === b) return 0.5;
+  return ((f(v) - a) / (b - a)) * (values.length - 1) + 0.5;
+}
+
+export interface Layout { left: number; top: number; width: number; height: number }
+
+/** The plot area inside a canvas `w` × `h` (device px), leaving room for
+ * the axis labels. */
+export function layout(w: number, h: number, dpr: number): Layout {
+  const left = 54 * dpr;
+  const bottom = 34 * dpr;
+  const top = 8 * dpr;
+  return { left, top, width: Math.max(w - left - 8 * dpr, 10), height: Math.max(h - top - bottom, 10) };
+}
+
+/** The cell (column, row) under device-pixel point (x, y), or null. */
+export function cellAt(r: SweepReport, l: Layout, x: number, y: number): { col: number; row: number } | null {
+  const nl = r.learning_rates_m_n.length;
+  const nb = r.speed_changes_m_s.length;
+  const col = Math.floor(((x - l.left) / l.width) * nl);
+  // Row 0 (the lowest speed change) at the bottom.
+  const row = Math.floor(((l.top + l.height - y) / l.height) * nb);
+  if (col < 0 || col >= nl || row < 0 || row >= nb) return null;
+  return { col, row };
+}
+
+/** What a cell says, for its tooltip. */
+export function describeCell(r: SweepReport, col: number, row: number): string {
+  const c = r.cells[row * r.learning_rates_m_n.length + col];
+  const lr = r.learning_rates_m_n[col];
+  const dv = r.speed_changes_m_s[row];
+  const pct = (x: number) => `${Math.round(100 * x)} %`;
+  const head = `λ ${lr.toPrecision(3)} m/N, speed change ${dv >= 0 ? "+" : ""}${dv.toFixed(3)} m/s per trial`;
+  const trials = c.median_trials === null ? `not within ${r.trials} trials` : `median ${c.median_trials} trial(s)`;
+  return `${head}: ${trials}; converged ${pct(c.converged_fraction)}, oscillating ${pct(c.oscillating_fraction)}, unstable ${pct(c.unstable_fraction)}; peak ${c.peak_force_n.toPrecision(3)} N`;
+}
+
+export function drawHeatmap(canvas: HTMLCanvasElement, r: SweepReport, current: number | null): Layout {
+  const rect = canvas.getBoundingClientRect();
+  const dpr = devicePixelRatio;
+  canvas.width = Math.max(rect.width, 200) * dpr;
+  canvas.height = Math.max(rect.height, 160) * dpr;
+  const g = canvas.getContext("2d")!;
+  const l = layout(canvas.width, canvas.height, dpr);
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  const nl = r.learning_rates_m_n.length;
+  const nb = r.speed_changes_m_s.length;
+  const cw = l.width / nl;
+  const ch = l.height / nb;
+  r.cells.forEach((c, k) => {
+    const col = k % nl;
+    const row = Math.floor(k / nl);
+    g.fillStyle = cellColour(c, r.trials);
+    g.fillRect(l.left + col * cw, l.top + l.height - (row + 1) * ch, Math.ceil(cw), Math.ceil(ch));
+  });
+  g.strokeStyle = "#333";
+  g.lineWidth = dpr;
+  g.strokeRect(l.left, l.top, l.width, l.height);
+  // Axes: a few λ values, the speed changes at both ends and zero.
+  g.fillStyle = "#333";
+  g.font = `${10 * dpr}px sans-serif`;
+  g.textAlign = "center";
+  const ticks = Math.min(nl, 5);
+  for (let i = 0; i < ticks; i++) {
+    const col = Math.round((i * (nl - 1)) / Math.max(ticks - 1, 1));
+    g.fillText(r.learning_rates_m_n[col].toPrecision(2), l.left + (col + 0.5) * cw, l.top + l.height + 12 * dpr);
+  }
+  g.fillText("λ (m/N)", l.left + l.width / 2, l.top + l.height + 26 * dpr);
+  g.textAlign = "right";
+  for (const row of [0, Math.floor((nb - 1) / 2), nb - 1]) {
+    const dv = r.speed_changes_m_s[row];
+    g.fillText(`${dv >= 0 ? "+" : ""}${dv.toFixed(3)}`, l.left - 4 * dpr, l.top + l.height - (row + 0.5) * ch + 3 * dpr);
+  }
+  g.save();
+  g.translate(10 * dpr, l.top + l.height / 2);
+  g.rotate(-Math.PI / 2);
+  g.textAlign = "center";
+  g.fillText("Δv per trial (m/s)", 0, 0);
+  g.restore();
+  // The recommended λ, framed.
+  if (r.recommended) {
+    const col = r.learning_rates_m_n.indexOf(r.recommended.learning_rate_m_n);
+    if (col >= 0) {
+      g.strokeStyle = "#000";
+      g.lineWidth = 3 * dpr;
+      g.strokeRect(l.left + col * cw, l.top, cw, l.height);
+    }
+  }
+  // The session: its λ (now) and its speed change.
+  const lam = current ?? r.nominal.variant.learning_rate_m_n;
+  const x = l.left + axisPosition(r.learning_rates_m_n, lam, true) * cw;
+  const y = l.top + l.height - axisPosition(r.speed_changes_m_s, r.nominal.variant.speed_change_m_s, false) * ch;
+  if (x >= l.left && x <= l.left + l.width) {
+    g.fillStyle = "#fff";
+    g.strokeStyle = "#000";
+    g.lineWidth = 2 * dpr;
+    g.beginPath();
+    g.arc(x, Math.min(Math.max(y, l.top), l.top + l.height), 6 * dpr, 0, 2 * Math.PI);
+    g.fill();
+    g.stroke();
+  }
+  return l;
+}
