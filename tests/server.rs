@@ -130,16 +130,26 @@ fn post(addr: &str, path: &str, body: &Value) -> (u16, Value) {
     (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
 }
 
-fn wait_trial(addr: &str, session: i64, n: i64) -> Value {
-    let until = Instant::now() + Duration::from_secs(60);
+/// Polls `path` until its `status` is no longer `running`.
+fn wait_done(addr: &str, path: &str, within: Duration) -> Value {
+    let until = Instant::now() + within;
     loop {
-        let (_, t) = get(addr, &format!("/api/v1/sessions/{session}/trials/{n}"));
-        if t["status"] != "running" {
-            return t;
+        let (status, v) = get(addr, path);
+        assert_eq!(status, 200, "{path}: {v}");
+        if v["status"] != "running" {
+            return v;
         }
-        assert!(Instant::now() < until, "trial {n} never ended");
+        assert!(Instant::now() < until, "{path} never ended");
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+fn wait_trial(addr: &str, session: i64, n: i64) -> Value {
+    wait_done(
+        addr,
+        &format!("/api/v1/sessions/{session}/trials/{n}"),
+        Duration::from_secs(60),
+    )
 }
 
 #[test]
@@ -929,16 +939,11 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
 }
 
 fn wait_sweep(addr: &str, session: i64, id: i64) -> Value {
-    let until = Instant::now() + Duration::from_secs(120);
-    loop {
-        let (status, s) = get(addr, &format!("/api/v1/sessions/{session}/sweeps/{id}"));
-        assert_eq!(status, 200, "{s}");
-        if s["status"] != "running" {
-            return s;
-        }
-        assert!(Instant::now() < until, "sweep {id} never ended");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_done(
+        addr,
+        &format!("/api/v1/sessions/{session}/sweeps/{id}"),
+        Duration::from_secs(120),
+    )
 }
 
 #[test]

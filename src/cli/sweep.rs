@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use plotters::prelude::*;
-use silc_lab::estimate::TrialSamples;
+use silc_lab::estimate::TrialColumns;
 use silc_lab::{Backend, Estimate, Progress, SessionModel, Sweep, SweepReport, SweepSpec};
 use silc_sim::{Method, RunOptions};
 
@@ -164,28 +164,14 @@ fn estimate_from_two_trials(config: &silc_sim::ScenarioConfig) -> anyhow::Result
             ..RunOptions::default()
         },
     )?;
-    let cols: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = report
+    let trials: Vec<TrialColumns> = report
         .iterations
         .iter()
-        .map(|it| {
-            (
-                it.samples.iter().map(|r| r.s_m).collect(),
-                it.samples.iter().map(|r| r.x_m[0]).collect(),
-                it.samples.iter().map(|r| r.f_n[0]).collect(),
-            )
-        })
-        .collect();
-    let trials: Vec<TrialSamples<'_>> = cols
-        .iter()
-        .map(|(s, x, f)| TrialSamples {
-            s_m: s,
-            x_m: x,
-            f_n: f,
-        })
+        .map(|it| TrialColumns::of_recorded(&it.samples))
         .collect();
     let path = silc_learner::NominalPath::new(&config.path)?;
     let grid = silc_learner::Grid::new(path.length(), config.grid_cell_m)?;
-    Estimate::from_trials(grid, &trials).map_err(|e| anyhow::anyhow!("--estimate: {e}"))
+    Estimate::from_columns(grid, &trials).map_err(|e| anyhow::anyhow!("--estimate: {e}"))
 }
 
 /// The heat map: λ across, the speed change per trial down; green for few

@@ -21,6 +21,33 @@ pub struct TrialSamples<'a> {
     pub f_n: &'a [f64],
 }
 
+/// One trial's samples as owned columns.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrialColumns {
+    pub s_m: Vec<f64>,
+    pub x_m: Vec<f64>,
+    pub f_n: Vec<f64>,
+}
+
+impl TrialColumns {
+    pub fn view(&self) -> TrialSamples<'_> {
+        TrialSamples {
+            s_m: &self.s_m,
+            x_m: &self.x_m,
+            f_n: &self.f_n,
+        }
+    }
+
+    /// The first normal axis of a simulated trial's recorded samples.
+    pub fn of_recorded(samples: &[silc_sim::Recorded]) -> Self {
+        Self {
+            s_m: samples.iter().map(|r| r.s_m).collect(),
+            x_m: samples.iter().map(|r| r.x_m[0]).collect(),
+            f_n: samples.iter().map(|r| r.f_n[0]).collect(),
+        }
+    }
+}
+
 /// `ke(s)` and `x0(s)` per grid node, with how far each can be trusted.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
@@ -49,6 +76,15 @@ pub struct EstimateSummary {
 }
 
 impl Estimate {
+    /// [`from_trials`](Self::from_trials) on owned columns.
+    ///
+    /// # Errors
+    /// As `from_trials`.
+    pub fn from_columns(grid: Grid, trials: &[TrialColumns]) -> Result<Self, LabError> {
+        let views: Vec<TrialSamples<'_>> = trials.iter().map(TrialColumns::view).collect();
+        Self::from_trials(grid, &views)
+    }
+
     /// Fits the environment on `grid` from `trials`.
     ///
     /// # Errors

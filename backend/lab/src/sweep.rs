@@ -325,14 +325,7 @@ impl Cell {
     fn of(outcomes: &[Outcome], trials: u32) -> Self {
         let n = outcomes.len() as f64;
         let frac = |s: Status| outcomes.iter().filter(|o| o.status == s).count() as f64 / n;
-        let mut t: Vec<u32> = outcomes
-            .iter()
-            .map(|o| match o.status {
-                Status::Converged => o.trials_to_converge.unwrap_or(trials + 1),
-                _ => trials + 1,
-            })
-            .collect();
-        t.sort_unstable();
+        let t = trials_needed(outcomes.iter(), trials);
         let median = t[(t.len() - 1) / 2];
         Self {
             median_trials: (median <= trials).then_some(f64::from(median)),
@@ -342,6 +335,19 @@ impl Cell {
             peak_force_n: outcomes.iter().map(|o| o.peak_force_n).fold(0.0, f64::max),
         }
     }
+}
+
+/// The trials each outcome took to converge, sorted; one more than the
+/// trials for those that did not.
+fn trials_needed<'a>(outcomes: impl Iterator<Item = &'a Outcome>, trials: u32) -> Vec<u32> {
+    let mut t: Vec<u32> = outcomes
+        .map(|o| match o.status {
+            Status::Converged => o.trials_to_converge.unwrap_or(trials + 1),
+            _ => trials + 1,
+        })
+        .collect();
+    t.sort_unstable();
+    t
 }
 
 /// How one λ did over every speed change and replicate.
@@ -363,14 +369,7 @@ impl Column {
             .iter()
             .filter(|o| matches!(o.status, Status::Oscillating | Status::Unstable))
             .count() as f64;
-        let mut t: Vec<u32> = outcomes
-            .iter()
-            .map(|o| match o.status {
-                Status::Converged => o.trials_to_converge.unwrap_or(trials + 1),
-                _ => trials + 1,
-            })
-            .collect();
-        t.sort_unstable();
+        let t = trials_needed(outcomes.iter().copied(), trials);
         let p90 = t[((t.len() as f64 * 0.9).ceil() as usize).clamp(1, t.len()) - 1];
         Self {
             learning_rate_m_n: lr,

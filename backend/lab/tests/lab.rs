@@ -1,7 +1,7 @@
 //! The tuning lab against the simulator, the GPU path against the CPU path,
 //! the environment estimate against the surface it estimates.
 
-use silc_lab::estimate::TrialSamples;
+use silc_lab::estimate::{TrialColumns, TrialSamples};
 use silc_lab::{Backend, Estimate, SessionModel, Sweep, SweepSpec, cpu, gpu};
 use silc_learner::{Grid, SpatialFunction};
 use silc_sim::{EnvironmentSpec, Method, RunOptions, ScenarioConfig};
@@ -151,7 +151,7 @@ fn a_sweep_finds_the_unstable_learning_rates_and_recommends_one_below() {
     assert!(csv.contains(",unstable,") && csv.contains(",converged,"));
 }
 
-fn recorded(config: &ScenarioConfig) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+fn recorded(config: &ScenarioConfig) -> Vec<TrialColumns> {
     let report = silc_sim::run(
         config,
         Method::Silc,
@@ -164,13 +164,7 @@ fn recorded(config: &ScenarioConfig) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     report
         .iterations
         .iter()
-        .map(|it| {
-            (
-                it.samples.iter().map(|r| r.s_m).collect(),
-                it.samples.iter().map(|r| r.x_m[0]).collect(),
-                it.samples.iter().map(|r| r.f_n[0]).collect(),
-            )
-        })
+        .map(|it| TrialColumns::of_recorded(&it.samples))
         .collect()
 }
 
@@ -184,14 +178,7 @@ fn the_estimate_finds_the_surface_from_two_trials() {
     };
     let trials = recorded(&config);
     let grid = Grid::new(std::f64::consts::TAU, 1e-3).unwrap();
-    let samples: Vec<TrialSamples<'_>> = trials
-        .iter()
-        .map(|(s, x, f)| TrialSamples {
-            s_m: s,
-            x_m: x,
-            f_n: f,
-        })
-        .collect();
+    let samples: Vec<TrialSamples<'_>> = trials.iter().map(TrialColumns::view).collect();
     let e = Estimate::from_trials(grid, &samples).unwrap();
     assert_eq!(e.trials, 2);
     assert!(e.summary.confident_fraction > 0.5, "{:?}", e.summary);

@@ -11,7 +11,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use silc_lab::estimate::TrialSamples;
+use silc_lab::estimate::TrialColumns;
 use silc_lab::{Backend, Estimate, LabError, Progress, SessionModel, Sweep, SweepSpec};
 use silc_learner::{Grid, NominalPath};
 use utoipa::ToSchema;
@@ -273,22 +273,14 @@ async fn estimate_of(
     let mut columns = Vec::with_capacity(trials.len());
     for t in &trials {
         let samples = state.storage.samples(t.id).await?;
-        columns.push((
-            samples.iter().map(|s| s.s_m).collect::<Vec<_>>(),
-            samples.iter().map(|s| s.position_m[0]).collect::<Vec<_>>(),
-            samples.iter().map(|s| s.force_n[0]).collect::<Vec<_>>(),
-        ));
+        columns.push(TrialColumns {
+            s_m: samples.iter().map(|s| s.s_m).collect(),
+            x_m: samples.iter().map(|s| s.position_m[0]).collect(),
+            f_n: samples.iter().map(|s| s.force_n[0]).collect(),
+        });
     }
-    let views: Vec<TrialSamples<'_>> = columns
-        .iter()
-        .map(|(s, x, f)| TrialSamples {
-            s_m: s,
-            x_m: x,
-            f_n: f,
-        })
-        .collect();
     let numbers: Vec<i64> = trials.iter().map(|t| t.number).collect();
-    if views.len() < 2 {
+    if columns.len() < 2 {
         return Ok((
             None,
             serde_json::json!({
@@ -297,7 +289,7 @@ async fn estimate_of(
             }),
         ));
     }
-    match Estimate::from_trials(grid, &views) {
+    match Estimate::from_columns(grid, &columns) {
         Ok(e) => {
             let step = (grid.nodes() / ESTIMATE_POINTS).max(1);
             let pick = |v: &[f64]| v.iter().step_by(step).copied().collect::<Vec<_>>();

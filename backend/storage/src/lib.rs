@@ -974,6 +974,23 @@ mod tests {
         }
     }
 
+    /// A robot and a session on it, with no obstacles.
+    async fn one_session(db: &Storage) -> Session {
+        let robot = db.insert_robot("sim", "sim", None).await.unwrap();
+        db.insert_session(
+            &NewSession {
+                name: "x",
+                robot_id: robot.id,
+                config: "{}",
+                safety: "{}",
+                accept_threshold_n: 0.1,
+            },
+            &[],
+        )
+        .await
+        .unwrap()
+    }
+
     fn sample(i: usize) -> TrialSample {
         TrialSample {
             t_s: i as f64 * 1e-3,
@@ -1063,20 +1080,7 @@ mod tests {
         let file = dir.path.join("silc.db");
         {
             let db = Storage::open(&file).await.unwrap();
-            let robot = db.insert_robot("sim", "sim", None).await.unwrap();
-            let s = db
-                .insert_session(
-                    &NewSession {
-                        name: "x",
-                        robot_id: robot.id,
-                        config: "{}",
-                        safety: "{}",
-                        accept_threshold_n: 0.1,
-                    },
-                    &[],
-                )
-                .await
-                .unwrap();
+            let s = one_session(&db).await;
             let t = db.begin_trial(s.id, "learning").await.unwrap();
             let batch: Vec<_> = (0..250).map(sample).collect();
             db.append_samples(t.id, 0, &batch).await.unwrap();
@@ -1094,20 +1098,7 @@ mod tests {
         let file = dir.path.join("silc.db");
         {
             let db = Storage::open(&file).await.unwrap();
-            let robot = db.insert_robot("sim", "sim", None).await.unwrap();
-            let s = db
-                .insert_session(
-                    &NewSession {
-                        name: "x",
-                        robot_id: robot.id,
-                        config: "{}",
-                        safety: "{}",
-                        accept_threshold_n: 0.1,
-                    },
-                    &[],
-                )
-                .await
-                .unwrap();
+            let s = one_session(&db).await;
             let a = db.insert_sweep(s.id, r#"{"variants": 10}"#).await.unwrap();
             assert_eq!(a.status, "running");
             let done = db
