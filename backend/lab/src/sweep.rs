@@ -142,26 +142,8 @@ impl Sweep {
                 "needs from ≤ to, both finite",
             ));
         }
-        let learning_rates: Vec<f64> = (0..nl)
-            .map(|i| {
-                let w = if nl > 1 {
-                    i as f64 / (nl - 1) as f64
-                } else {
-                    0.5
-                };
-                (lr[0].ln() + w * (lr[1].ln() - lr[0].ln())).exp()
-            })
-            .collect();
-        let speed_changes: Vec<f64> = (0..nb)
-            .map(|i| {
-                let w = if nb > 1 {
-                    i as f64 / (nb - 1) as f64
-                } else {
-                    0.5
-                };
-                sc[0] + w * (sc[1] - sc[0])
-            })
-            .collect();
+        let learning_rates: Vec<f64> = spaced(nl, lr[0].ln(), lr[1].ln()).map(f64::exp).collect();
+        let speed_changes: Vec<f64> = spaced(nb, sc[0], sc[1]).collect();
         let replicates = spec.variants / cells;
         let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
         let mut jitter = |spread: f64| {
@@ -335,6 +317,18 @@ impl Cell {
             peak_force_n: outcomes.iter().map(|o| o.peak_force_n).fold(0.0, f64::max),
         }
     }
+}
+
+/// `n` values evenly from `from` to `to` (the middle for one).
+fn spaced(n: usize, from: f64, to: f64) -> impl Iterator<Item = f64> {
+    (0..n).map(move |i| {
+        let w = if n > 1 {
+            i as f64 / (n - 1) as f64
+        } else {
+            0.5
+        };
+        from + w * (to - from)
+    })
 }
 
 /// The trials each outcome took to converge, sorted; one more than the
