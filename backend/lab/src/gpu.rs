@@ -40,9 +40,12 @@ struct State {
     rest: [u32; 19],
 }
 
-/// Loop iterations a dispatch may take per invocation: llvmpipe ends an
-/// invocation after 65 535.
-const LOOP_BUDGET: u32 = 60_000;
+/// Loop iterations a dispatch may take per invocation: Mesa's software
+/// rasterisers end an invocation after 65 535; on a GPU a dispatch may run
+/// a whole sweep of `surface-fd0` (a variant's 10 trials are at most 1.3
+/// million ticks), well under a second there.
+const LOOP_BUDGET_SOFTWARE: u32 = 60_000;
+const LOOP_BUDGET_GPU: u32 = 8_000_000;
 /// Dispatches per submission, between which progress is counted.
 const DISPATCHES_PER_SUBMIT: u32 = 8;
 
@@ -255,7 +258,11 @@ impl Gpu {
             .flat_map(|v| (1..=model.trials).map(|j| v.trial_speed(j)))
             .fold(0.0, f64::max);
         let per_tick = 2 + (fastest * dt / model.grid.cell).ceil() as u32 + 1;
-        let budget = LOOP_BUDGET / per_tick;
+        let budget = if self.is_software() {
+            LOOP_BUDGET_SOFTWARE
+        } else {
+            LOOP_BUDGET_GPU
+        } / per_tick;
         let ticks: Vec<f64> = part.iter().map(|v| model.ticks(v)).collect();
         let longest = ticks.iter().copied().fold(0.0, f64::max) + f64::from(model.trials);
         let dispatches = (longest / f64::from(budget)).ceil() as u32 + 1;
