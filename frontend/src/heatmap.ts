@@ -103,7 +103,12 @@ export function drawHeatmap(canvas: HTMLCanvasElement, r: SweepReport, current: 
     const col = k % nl;
     const row = Math.floor(k / nl);
     g.fillStyle = cellColour(c, r.trials);
-    g.fillRect(l.left + col * cw, l.top + l.height - (row + 1) * ch, Math.ceil(cw), Math.ceil(ch));
+    // Whole pixels, edge to edge: no seams between cells.
+    const x0 = Math.round(l.left + col * cw);
+    const x1 = Math.round(l.left + (col + 1) * cw);
+    const y0 = Math.round(l.top + l.height - (row + 1) * ch);
+    const y1 = Math.round(l.top + l.height - row * ch);
+    g.fillRect(x0, y0, x1 - x0, y1 - y0);
   });
   g.strokeStyle = "#333";
   g.lineWidth = dpr;

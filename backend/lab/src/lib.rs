@@ -164,7 +164,10 @@ pub fn simulate(
             cpu::run(model, variants, progress),
             Ran {
                 backend: "cpu".into(),
-                device: format!("{} threads (rayon)", rayon::current_num_threads()),
+                device: match rayon::current_num_threads() {
+                    1 => "1 thread (rayon)".to_owned(),
+                    n => format!("{n} threads (rayon)"),
+                },
             },
         )),
     }
