@@ -34,13 +34,101 @@ const SEGMENT_CAP_RATIO: f64 = 0.8;
 pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSample>, ExportError> {
     limits.validate()?;
     let geo = Geometry::new(samples)?;
+    let dt = limits.sample_period_s;
     let vmax = MARGIN_V * limits.max_velocity_m_s;
-    let amax = MARGIN_A * limits.max_acceleration_m_s2;
-    let law = match limits.max_jerk_m_s3 {
-        None => SpeedLaw::Accel(AccelLaw::new(&geo, vmax, amax)),
-        Some(j) => SpeedLaw::Jerk(JerkLaw::new(&geo, vmax, amax, MARGIN_J * j)?),
+    let plan = |amax: f64, jmax: Option<f64>| -> Result<SpeedLaw, ExportError> {
+        Ok(match jmax {
+            None => SpeedLaw::Accel(AccelLaw::new(&geo, vmax, amax)),
+            Some(j) => SpeedLaw::Jerk(JerkLaw::new(&geo, vmax, amax, j)?),
+        })
     };
-    Ok(resample(samples, &geo, &law, limits.sample_period_s))
+    // The budgets hold by construction, but for the worst case (full
+    // acceleration along the path where it curves most, …): the motion
+    // usually shows room. Re-plan with the budgets grown by the room it
+    // shows, and keep a plan only where it is faster and every limit holds
+    // at every exported sample and at every 2 ms between (so a coarse
+    // period does not hide what the robot's own interpolation will meet).
+    let fine = dt.min(FINE_PERIOD_S);
+    let measure = |law: &SpeedLaw| {
+        let coarse = Measured::of(&resample(samples, &geo, law, dt), dt);
+        let fine = Measured::of(&resample(samples, &geo, law, fine), fine);
+        Measured {
+            speed: coarse.speed.max(fine.speed),
+            acceleration: coarse.acceleration.max(fine.acceleration),
+            jerk: coarse.jerk.max(fine.jerk),
+        }
+    };
+    let (a_limit, j_limit) = (
+        MARGIN_A * limits.max_acceleration_m_s2,
+        limits.max_jerk_m_s3.map(|j| MARGIN_J * j),
+    );
+    let (mut a_budget, mut j_budget) = (a_limit, j_limit);
+    let mut best = plan(a_budget, j_budget)?;
+    let mut seen = measure(&best);
+    for _ in 0..REFINE_ROUNDS {
+        let grow_a = (a_limit / seen.acceleration).clamp(1.0, 4.0);
+        let grow_j = j_limit.map_or(1.0, |j| (j / seen.jerk).clamp(1.0, 8.0));
+        if grow_a < 1.02 && grow_j < 1.02 {
+            break;
+        }
+        let (a2, j2) = (a_budget * grow_a, j_budget.map(|j| j * grow_j));
+        let Ok(candidate) = plan(a2, j2) else { break };
+        let c = measure(&candidate);
+        let fits =
+            c.speed <= vmax && c.acceleration <= a_limit && j_limit.is_none_or(|j| c.jerk <= j);
+        if !fits || candidate.duration() >= best.duration() {
+            break;
+        }
+        (best, seen) = (candidate, c);
+        (a_budget, j_budget) = (a2, j2);
+    }
+    Ok(resample(samples, &geo, &best, dt))
+}
+
+/// The period the motion is also checked at between exported samples (s).
+const FINE_PERIOD_S: f64 = 0.002;
+/// Re-plans with grown budgets at most this often.
+const REFINE_ROUNDS: usize = 6;
+
+/// The largest speed, acceleration and jerk of timed samples by first,
+/// second and third differences, at rest before the start and after the
+/// end; the last step (shorter, to end exactly) is left out.
+struct Measured {
+    speed: f64,
+    acceleration: f64,
+    jerk: f64,
+}
+
+impl Measured {
+    fn of(timed: &[PathSample], dt: f64) -> Self {
+        let pos: Vec<Vector3<f64>> = timed.iter().map(|s| Vector3::from(s.position_m)).collect();
+        let n = pos.len();
+        let mut m = Self {
+            speed: 0.0,
+            acceleration: 1e-12,
+            jerk: 1e-12,
+        };
+        if n < 3 {
+            return m;
+        }
+        for w in pos.windows(2) {
+            m.speed = m.speed.max((w[1] - w[0]).norm() / dt);
+        }
+        let mut padded = vec![pos[0]; 3];
+        padded.extend_from_slice(&pos[..n - 1]);
+        padded.extend_from_slice(&[pos[n - 2]; 3]);
+        for w in padded.windows(3) {
+            m.acceleration = m
+                .acceleration
+                .max((w[2] - 2.0 * w[1] + w[0]).norm() / (dt * dt));
+        }
+        for w in padded.windows(4) {
+            m.jerk = m
+                .jerk
+                .max((w[3] - 3.0 * w[2] + 3.0 * w[1] - w[0]).norm() / dt.powi(3));
+        }
+        m
+    }
 }
 
 /// The path as the time law sees it: a natural cubic spline through the
