@@ -118,6 +118,9 @@ try {
     return d[3] > 0;
   });
   assert.ok(painted, "the heat map is drawn");
+  assert.ok(await page.locator("#estimate").isVisible(), "the estimated stiffness along the path is shown");
+  await page.locator("#estimate").scrollIntoViewIfNeeded();
+  await page.locator("#estimate").screenshot({ path: join(shots, "estimate.png") });
   await page.locator("#heatmap").scrollIntoViewIfNeeded();
   await page.locator("#heatmap").hover();
   assert.match(await page.locator("#heatmap").getAttribute("title"), /λ .* m\/N, speed change/);

@@ -25,6 +25,7 @@ export interface SweepOut {
 export interface SweepEnvironment {
   source: "estimate" | "scenario"; reason?: string; trials?: number[];
   summary?: { confident_fraction: number; stiffness_median_n_m: number; stiffness_min_n_m: number; stiffness_max_n_m: number };
+  s_m?: number[]; stiffness_n_m?: number[]; confident?: boolean[];
 }
 export interface UrdfEntry { name: string; robot: string | null; joints: string[]; error: string | null }
 export interface Samples { count: number; t_s: number[]; s_m: number[]; x_m: number[]; f_n: number[]; reference_m: number[] }

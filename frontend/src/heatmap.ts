@@ -158,3 +158,64 @@ export function drawHeatmap(canvas: HTMLCanvasElement, r: SweepReport, current: 
   }
   return l;
 }
+
+export interface EstimateCurve {
+  s_m: number[];
+  stiffness_n_m: number[];
+  confident: boolean[];
+}
+
+/** Runs of `confident` as [from, to) index ranges, for marking. */
+export function runs(confident: boolean[], value: boolean): [number, number][] {
+  const out: [number, number][] = [];
+  let start = -1;
+  confident.forEach((c, i) => {
+    if (c === value && start < 0) start = i;
+    if (c !== value && start >= 0) {
+      out.push([start, i]);
+      start = -1;
+    }
+  });
+  if (start >= 0) out.push([start, confident.length]);
+  return out;
+}
+
+/** The estimated stiffness along the path; where the trials ran too close
+ * together to tell (marked cells, carrying the median) the band is hatched
+ * grey. */
+export function drawEstimate(canvas: HTMLCanvasElement, e: EstimateCurve | null): void {
+  const rect = canvas.getBoundingClientRect();
+  const dpr = devicePixelRatio;
+  canvas.width = Math.max(rect.width, 200) * dpr;
+  canvas.height = Math.max(rect.height, 60) * dpr;
+  const g = canvas.getContext("2d")!;
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  if (!e || e.s_m.length < 2) return;
+  const l = layout(canvas.width, canvas.height, dpr);
+  const s0 = e.s_m[0];
+  const s1 = e.s_m[e.s_m.length - 1];
+  const kmax = Math.max(...e.stiffness_n_m, 1e-9) * 1.1;
+  const x = (s: number) => l.left + ((s - s0) / (s1 - s0 || 1)) * l.width;
+  const y = (k: number) => l.top + l.height - (k / kmax) * l.height;
+  g.fillStyle = "rgba(150,150,150,0.35)";
+  for (const [a, b] of runs(e.confident, false)) {
+    const xa = x(e.s_m[a]);
+    const xb = x(e.s_m[Math.min(b, e.s_m.length - 1)]);
+    g.fillRect(xa, l.top, Math.max(xb - xa, dpr), l.height);
+  }
+  g.strokeStyle = "#2980b9";
+  g.lineWidth = 1.5 * dpr;
+  g.beginPath();
+  e.s_m.forEach((s, i) => (i ? g.lineTo(x(s), y(e.stiffness_n_m[i])) : g.moveTo(x(s), y(e.stiffness_n_m[i]))));
+  g.stroke();
+  g.strokeStyle = "#333";
+  g.lineWidth = dpr;
+  g.strokeRect(l.left, l.top, l.width, l.height);
+  g.fillStyle = "#333";
+  g.font = `${10 * dpr}px sans-serif`;
+  g.textAlign = "right";
+  g.fillText(`${kmax.toPrecision(2)} N/m`, l.left - 4 * dpr, l.top + 8 * dpr);
+  g.fillText("0", l.left - 4 * dpr, l.top + l.height);
+  g.textAlign = "center";
+  g.fillText(`s (m), ${s0.toFixed(2)} … ${s1.toFixed(2)}; grey: trials too alike`, l.left + l.width / 2, l.top + l.height + 12 * dpr);
+}

@@ -4,7 +4,7 @@ import { Series, envelope } from "./buffer";
 import { barHeights } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
-import { cellColour, axisPosition, cellAt, describeCell, layout, type SweepReport } from "./heatmap";
+import { cellColour, axisPosition, cellAt, describeCell, layout, runs, type SweepReport } from "./heatmap";
 
 describe("view", () => {
   it("round-trips world and canvas points and fits a box", () => {
@@ -124,5 +124,13 @@ describe("heat map", () => {
     expect(cellAt(r, l, 0, 0)).toBeNull();
     expect(describeCell(r, 2, 1)).toContain("unstable 100 %");
     expect(describeCell(r, 0, 0)).toContain("median 1 trial(s)");
+  });
+});
+
+describe("estimate marks", () => {
+  it("finds the runs of marked cells", () => {
+    expect(runs([true, false, false, true, false], false)).toEqual([[1, 3], [4, 5]]);
+    expect(runs([true, true], false)).toEqual([]);
+    expect(runs([false], false)).toEqual([[0, 1]]);
   });
 });

@@ -7,7 +7,7 @@ import { api, ApiError, type Obstacle, type Session, type Trial, type Profile, t
 import { Series, envelope } from "./buffer";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, ramp, evaluate, type Point, type ShapeLike, type SpatialFunction } from "./geometry";
 import { drawBars } from "./bars";
-import { drawHeatmap, cellAt, describeCell, type Layout } from "./heatmap";
+import { drawHeatmap, drawEstimate, cellAt, describeCell, type Layout } from "./heatmap";
 import { LiveClient, type LiveMessage } from "./live";
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -889,6 +889,10 @@ function showSweep(sw: SweepOut | null): void {
   const summary = $("sweep-summary");
   const apply = $<HTMLButtonElement>("apply-lambda");
   apply.hidden = true;
+  const estimate = $<HTMLCanvasElement>("estimate");
+  const env = sw?.result?.environment;
+  drawEstimate(estimate, env?.s_m && env.stiffness_n_m && env.confident ? { s_m: env.s_m, stiffness_n_m: env.stiffness_n_m, confident: env.confident } : null);
+  estimate.hidden = !env?.s_m;
   if (!sw || !sw.result) {
     heatLayout = null;
     heatmap.getContext("2d")?.clearRect(0, 0, heatmap.width, heatmap.height);
@@ -900,7 +904,7 @@ function showSweep(sw: SweepOut | null): void {
   heatLayout = drawHeatmap(heatmap, report, lambda);
   const n = report.nominal;
   const own = n.outcome.trials_to_converge === null ? `${n.outcome.status}, not within ${report.trials} trials` : `converges in ${n.outcome.trials_to_converge} trial(s)`;
-  const env = environment.source === "estimate" && environment.summary
+  const envText = environment.source === "estimate" && environment.summary
     ? `environment estimated from trials ${environment.trials?.join(", ")}: ke ≈ ${environment.summary.stiffness_median_n_m.toPrecision(3)} N/m, ${Math.round(100 * environment.summary.confident_fraction)} % of the path confident`
     : `environment: ${environment.reason ?? "the session's configured one"}`;
   const c = report.counts;
@@ -909,7 +913,7 @@ function showSweep(sw: SweepOut | null): void {
     `${c.converged} converged, ${c.slow} slow, ${c.oscillating} oscillating, ${c.unstable} unstable. ` +
     `Session λ = ${n.variant.learning_rate_m_n} m/N: ${own}. ` +
     (report.recommended ? `Recommended λ = ${report.recommended.learning_rate_m_n.toPrecision(3)} m/N: ${report.recommended.reason}. ` : "No recommendation. ") +
-    env + ".";
+    envText + ".";
   if (report.recommended && lambda !== report.recommended.learning_rate_m_n) {
     apply.hidden = false;
     apply.textContent = `Apply λ = ${report.recommended.learning_rate_m_n.toPrecision(3)} m/N`;
