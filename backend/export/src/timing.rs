@@ -49,14 +49,19 @@ pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSamp
     // at every exported sample and at every 2 ms between (so a coarse
     // period does not hide what the robot's own interpolation will meet).
     let fine = dt.min(FINE_PERIOD_S);
+    // The exported samples and what they and the fine ones show.
     let measure = |law: &SpeedLaw| {
-        let coarse = Measured::of(&resample(samples, &geo, law, dt), dt);
-        let fine = Measured::of(&resample(samples, &geo, law, fine), fine);
-        Measured {
-            speed: coarse.speed.max(fine.speed),
-            acceleration: coarse.acceleration.max(fine.acceleration),
-            jerk: coarse.jerk.max(fine.jerk),
+        let timed = resample(samples, &geo, law, dt);
+        let mut m = Measured::of(&timed, dt);
+        if fine < dt {
+            let f = Measured::of(&resample(samples, &geo, law, fine), fine);
+            m = Measured {
+                speed: m.speed.max(f.speed),
+                acceleration: m.acceleration.max(f.acceleration),
+                jerk: m.jerk.max(f.jerk),
+            };
         }
+        (timed, m)
     };
     let (a_limit, j_limit) = (
         MARGIN_A * limits.max_acceleration_m_s2,
@@ -64,7 +69,7 @@ pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSamp
     );
     let (mut a_budget, mut j_budget) = (a_limit, j_limit);
     let mut best = plan(a_budget, j_budget)?;
-    let mut seen = measure(&best);
+    let (mut timed, mut seen) = measure(&best);
     for _ in 0..REFINE_ROUNDS {
         let grow_a = (a_limit / seen.acceleration).clamp(1.0, 4.0);
         let grow_j = j_limit.map_or(1.0, |j| (j / seen.jerk).clamp(1.0, 8.0));
@@ -73,16 +78,16 @@ pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSamp
         }
         let (a2, j2) = (a_budget * grow_a, j_budget.map(|j| j * grow_j));
         let Ok(candidate) = plan(a2, j2) else { break };
-        let c = measure(&candidate);
+        let (candidate_timed, c) = measure(&candidate);
         let fits =
             c.speed <= vmax && c.acceleration <= a_limit && j_limit.is_none_or(|j| c.jerk <= j);
         if !fits || candidate.duration() >= best.duration() {
             break;
         }
-        (best, seen) = (candidate, c);
+        (best, timed, seen) = (candidate, candidate_timed, c);
         (a_budget, j_budget) = (a2, j2);
     }
-    Ok(resample(samples, &geo, &best, dt))
+    Ok(timed)
 }
 
 /// The period the motion is also checked at between exported samples (s).

@@ -5,6 +5,19 @@ use silc_learner::{Grid, PathSpec, Profile};
 
 const URDF: &str = include_str!("../../../urdf/six-joint-demo.urdf");
 
+/// In front of the arm at table height (0.3 m up).
+fn at_table_height(samples: &mut [silc_export::PathSample]) {
+    place(
+        samples,
+        &Placement {
+            translation_m: [0.0, 0.0, 0.3],
+            ..Placement::default()
+        },
+        None,
+    )
+    .unwrap();
+}
+
 #[test]
 fn joints_reproduce_the_path_without_branch_flips() {
     let arm = UrdfArm::new(URDF, Some("j6")).unwrap();
@@ -15,16 +28,7 @@ fn joints_reproduce_the_path_without_branch_flips() {
         0.05 * (std::f64::consts::PI * s / 0.2).sin()
     })];
     let mut samples = sample_path(&path, &offsets).unwrap();
-    // In front of the arm at table height.
-    place(
-        &mut samples,
-        &Placement {
-            translation_m: [0.0, 0.0, 0.3],
-            ..Placement::default()
-        },
-        None,
-    )
-    .unwrap();
+    at_table_height(&mut samples);
     let q = arm.joints(&samples).unwrap();
     for (s, q) in samples.iter().zip(&q) {
         let p = arm.forward(q).unwrap();
@@ -82,15 +86,7 @@ fn joint_limits_are_kept() {
     let path = PathSpec::line(&[0.3, 0.3], &[0.3, 0.5]);
     let grid = Grid::new(0.2, 0.05).unwrap();
     let mut samples = sample_path(&path, &[Profile::constant(grid, 0.0)]).unwrap();
-    place(
-        &mut samples,
-        &Placement {
-            translation_m: [0.0, 0.0, 0.3],
-            ..Placement::default()
-        },
-        None,
-    )
-    .unwrap();
+    at_table_height(&mut samples);
     let e = arm.joints(&samples).unwrap_err().to_string();
     assert!(e.contains("within its joint limits"), "{e}");
     assert!(e.contains("j1 would need"), "which joint limits it: {e}");

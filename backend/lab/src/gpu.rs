@@ -99,10 +99,19 @@ impl Gpu {
     /// # Errors
     /// No adapter, or one that cannot create the device.
     pub fn new() -> Result<Self, LabError> {
-        pollster::block_on(Self::open())
+        pollster::block_on(Self::open(true))
     }
 
-    async fn open() -> Result<Self, LabError> {
+    /// A hardware GPU only: none where the best adapter is a software
+    /// rasteriser (checked before any device is made or shader compiled).
+    ///
+    /// # Errors
+    /// As [`new`](Self::new), and a software adapter.
+    pub fn hardware() -> Result<Self, LabError> {
+        pollster::block_on(Self::open(false))
+    }
+
+    async fn open(software: bool) -> Result<Self, LabError> {
         // Vulkan, Metal, DX12 first; GL (llvmpipe) only when none of those.
         let mut adapter = None;
         for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::GL] {
@@ -129,6 +138,12 @@ impl Gpu {
             )
         })?;
         let info = adapter.get_info();
+        if !software && info.device_type == wgpu::DeviceType::Cpu {
+            return Err(LabError::NoAdapter(format!(
+                "{} is a software rasteriser",
+                info.name
+            )));
+        }
         let limits = adapter.limits();
         let max_binding = limits
             .max_storage_buffer_binding_size

@@ -147,7 +147,7 @@ pub fn simulate(
     let gpu = match backend {
         Backend::Cpu => None,
         Backend::Gpu => Some(gpu::Gpu::new()?),
-        Backend::Auto => gpu::Gpu::new().ok().filter(|g| !g.is_software()),
+        Backend::Auto => gpu::Gpu::hardware().ok(),
     };
     match gpu {
         Some(g) => {

@@ -1367,15 +1367,15 @@ pub async fn render_export(
         limits,
         samples,
     };
-    let urdf = match (&q.urdf, &q.urdf_name) {
+    let urdf: Option<std::borrow::Cow<'_, str>> = match (&q.urdf, &q.urdf_name) {
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
                 "urdf_name",
                 "give a URDF or the name of one, not both",
             ));
         }
-        (Some(text), None) => Some(text.clone()),
-        (None, Some(name)) => Some(urdfs.load(name)?),
+        (Some(text), None) => Some(text.as_str().into()),
+        (None, Some(name)) => Some(urdfs.load(name)?.into()),
         (None, None) => None,
     };
     if q.end_joint.is_some() && urdf.is_none() {
