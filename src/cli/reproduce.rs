@@ -165,14 +165,55 @@ fn table_i_section(_out: &Path) -> anyhow::Result<String> {
     Ok(s)
 }
 
+/// One recorded tick with what the figures draw beside it: the target path
+/// and the desired force there.
+struct Row {
+    t_s: f64,
+    s_m: f64,
+    x_m: [f64; 2],
+    xd_m: [f64; 2],
+    f_n: [f64; 2],
+    fd_n: [f64; 2],
+    reference_m: [f64; 2],
+}
+
+/// The rows of each trial of `report`.
+fn rows(report: &RunReport) -> Vec<Vec<Row>> {
+    report
+        .iterations
+        .iter()
+        .map(|it| {
+            it.samples
+                .iter()
+                .zip(&it.targets_m)
+                .map(|(s, xd)| {
+                    let mut fd_n = [0.0; 2];
+                    for (fd, f) in fd_n.iter_mut().zip(&report.desired_force) {
+                        *fd = f.eval(s.s_m);
+                    }
+                    Row {
+                        t_s: s.t_s,
+                        s_m: s.s_m,
+                        x_m: s.position_m,
+                        xd_m: *xd,
+                        f_n: s.force_n,
+                        fd_n,
+                        reference_m: s.reference_m,
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
 fn write_csv(path: &Path, report: &RunReport) -> anyhow::Result<()> {
     let mut out = String::from("iteration,t_s,s_m,x_m,xd_m,f_n,fd_n,reference_m");
     if report.axes > 1 {
         out.push_str(",x2_m,xd2_m,f2_n,fd2_n,reference2_m");
     }
     out.push('\n');
-    for it in &report.iterations {
-        for r in &it.samples {
+    for (it, rows) in report.iterations.iter().zip(rows(report)) {
+        for r in &rows {
             let _ = write!(
                 out,
                 "{},{},{},{},{},{},{},{}",
@@ -210,7 +251,8 @@ fn plot_runs(path: &Path, title: &str, reports: &[RunReport]) -> anyhow::Result<
     let columns = root.split_evenly((1, reports.len()));
     for (area, report) in columns.iter().zip(reports) {
         let rows = area.split_evenly((2, 1));
-        let all = || report.iterations.iter().flat_map(|i| i.samples.iter());
+        let ticks = self::rows(report);
+        let all = || ticks.iter().flatten();
         let (s_min, s_max) = bounds(all().map(|r| r.s_m));
         let (x_min, x_max) = bounds(all().flat_map(|r| [r.x_m[0], r.xd_m[0]]));
         let (f_min, f_max) = bounds(all().flat_map(|r| [r.f_n[0], r.fd_n[0]]));
@@ -242,10 +284,10 @@ fn plot_runs(path: &Path, title: &str, reports: &[RunReport]) -> anyhow::Result<
             .x_desc("s (m)")
             .y_desc("x (m)")
             .draw()?;
-        if let Some(last) = report.iterations.last() {
+        if let Some(last) = ticks.last() {
             chart
                 .draw_series(DashedLineSeries::new(
-                    last.samples.iter().map(|r| (r.s_m, r.xd_m[0])),
+                    last.iter().map(|r| (r.s_m, r.xd_m[0])),
                     6,
                     4,
                     RED.stroke_width(2),
@@ -256,7 +298,7 @@ fn plot_runs(path: &Path, title: &str, reports: &[RunReport]) -> anyhow::Result<
         for (i, it) in report.iterations.iter().enumerate() {
             let style = shade(i).stroke_width(if i + 1 == n { 3 } else { 1 });
             let series = chart.draw_series(LineSeries::new(
-                it.samples.iter().map(|r| (r.s_m, r.x_m[0])),
+                ticks[i].iter().map(|r| (r.s_m, r.x_m[0])),
                 style,
             ))?;
             if i == 0 || i + 1 == n {
@@ -285,18 +327,18 @@ fn plot_runs(path: &Path, title: &str, reports: &[RunReport]) -> anyhow::Result<
             .x_desc("s (m)")
             .y_desc("f (N)")
             .draw()?;
-        if let Some(last) = report.iterations.last() {
+        if let Some(last) = ticks.last() {
             chart.draw_series(DashedLineSeries::new(
-                last.samples.iter().map(|r| (r.s_m, r.fd_n[0])),
+                last.iter().map(|r| (r.s_m, r.fd_n[0])),
                 6,
                 4,
                 RED.stroke_width(2),
             ))?;
         }
-        for (i, it) in report.iterations.iter().enumerate() {
+        for (i, trial) in ticks.iter().enumerate() {
             let style = shade(i).stroke_width(if i + 1 == n { 3 } else { 1 });
             chart.draw_series(LineSeries::new(
-                it.samples.iter().map(|r| (r.s_m, r.f_n[0])),
+                trial.iter().map(|r| (r.s_m, r.f_n[0])),
                 style,
             ))?;
         }

@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
-use silc_robot::{DriverOptions, SimRobot, drive};
-use silc_sim::{ArmSpec, Method, RunOptions};
+use silc_robot::{DriverOptions, drive};
+use silc_sim::{ArmSpec, Method, RunOptions, SimRobot};
 
 use super::simulate::load_scenario;
 

@@ -167,7 +167,7 @@ fn estimate_from_two_trials(config: &silc_sim::ScenarioConfig) -> anyhow::Result
     let trials: Vec<TrialColumns> = report
         .iterations
         .iter()
-        .map(|it| TrialColumns::of_recorded(&it.samples))
+        .map(|it| TrialColumns::from_samples(&it.samples))
         .collect();
     let path = silc_learner::NominalPath::new(&config.path)?;
     let grid = silc_learner::Grid::new(path.length(), config.grid_cell_m)?;

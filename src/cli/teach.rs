@@ -7,12 +7,12 @@ use std::sync::mpsc;
 
 use anyhow::{Context, bail};
 use serde::Serialize;
-use silc_learner::{Profile, SpatialFunction};
+use silc_learner::{Profile, SafetyConfig, SpatialFunction};
 use silc_robot::{
-    BridgeConfig, BridgeListener, Event, Guarded, Outputs, Pace, Robot, Runner, SafetyConfig,
-    SimRobot, TrialReport, TrialSpec, TrialStatus,
+    BridgeConfig, BridgeListener, ChannelSink, Event, Guarded, Pace, Robot, Runner, TrialReport,
+    TrialStatus,
 };
-use silc_sim::{ArmSpec, Method, Prepared, RunOptions};
+use silc_sim::{ArmSpec, Method, Prepared, RunOptions, SimRobot};
 
 use super::simulate::ScenarioArgs;
 
@@ -145,7 +145,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => bail!("--robot: {other:?} is none of sim, arm, bridge:ADDR"),
         },
     };
-    let safety = safety.unwrap_or_else(|| SafetyConfig::for_robot(robot.info()));
+    let safety = safety.unwrap_or_else(|| prepared.safety(&robot.info().kind));
     let robot = Guarded::new(robot, safety)?;
     let reports = play(robot, &prepared, pace)?;
 
@@ -183,13 +183,10 @@ fn play<R: Robot + 'static>(
             if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
                 tracing::debug!("the control thread keeps normal priority: {e}");
             }
-            let out = Outputs {
-                storage: tx,
-                live: None,
-            };
+            let mut out = ChannelSink::new(tx, None);
             for j in 1..=prepared.plans.len() {
                 let start = runner.controller().start_offsets(prepared.axes);
-                let report = runner.run_trial(&TrialSpec::for_scenario(&prepared, j, &start), &out);
+                let report = runner.run_trial(&prepared.trial_spec(j, &start), &mut out);
                 if report.status != TrialStatus::Completed {
                     break;
                 }

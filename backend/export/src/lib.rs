@@ -287,7 +287,7 @@ pub fn place(
 /// a path off the arm's plane (z ≠ 0).
 pub fn two_link_joints(
     samples: &[PathSample],
-    arm: &silc_sim::ArmSpec,
+    arm: &silc_learner::kinematics::ArmSpec,
 ) -> Result<Vec<[f64; 2]>, ExportError> {
     let mut out = Vec::with_capacity(samples.len());
     let mut bad: Vec<(f64, String)> = Vec::new();
@@ -299,11 +299,8 @@ pub fn two_link_joints(
                 "the two-link arm moves in its x-y plane: keep z = 0",
             ));
         }
-        match silc_sim::Arm::at(arm.clone(), nalgebra::Vector2::new(x, y)) {
-            Ok(a) => {
-                let q = a.joints().0;
-                out.push([q[0], q[1]]);
-            }
+        match arm.joints_at(nalgebra::Vector2::new(x, y)) {
+            Ok(q) => out.push([q[0], q[1]]),
             Err(fault) => bad.push((s.s_m, fault.to_string())),
         }
     }
@@ -760,7 +757,7 @@ mod tests {
     fn two_link_joints_reproduce_the_path_and_report_what_is_out_of_reach() {
         let (path, offsets) = bump();
         let samples = sample_path(&path, &offsets).unwrap();
-        let arm = silc_sim::ArmSpec::default();
+        let arm = silc_learner::kinematics::ArmSpec::default();
         let q = two_link_joints(&samples, &arm).unwrap();
         for (s, q) in samples.iter().zip(&q) {
             let p = arm.forward_kinematics(&nalgebra::Vector2::new(q[0], q[1]));

@@ -125,11 +125,12 @@ fn urscript_movel_and_servoj() {
 #[test]
 fn ros2_joint_trajectory_timed() {
     let c = fixture(true);
-    let q: Vec<Vec<f64>> = two_link_joints(&c.samples, &silc_sim::ArmSpec::default())
-        .unwrap()
-        .iter()
-        .map(|q| q.to_vec())
-        .collect();
+    let q: Vec<Vec<f64>> =
+        two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
+            .unwrap()
+            .iter()
+            .map(|q| q.to_vec())
+            .collect();
     let names = ["joint1".to_owned(), "joint2".to_owned()];
     let joints = silc_export::Joints {
         names: &names,

@@ -60,7 +60,7 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
     'trials: for j in 1..=model.trials {
         let speed = v.trial_speed(j);
         let v_eff = speed.max(model.min_speed_m_s);
-        let limit = 2.0 * length / speed + 10.0;
+        let limit = silc_learner::trial_time_limit_s(length / speed);
         previous.copy_from(&current);
         let mut filter = SecondOrder::default();
         let mut error = SecondOrder::default();

@@ -38,12 +38,12 @@ impl TrialColumns {
         }
     }
 
-    /// The first normal axis of a simulated trial's recorded samples.
-    pub fn of_recorded(samples: &[silc_sim::Recorded]) -> Self {
+    /// The first normal axis of a trial's samples (stored or simulated).
+    pub fn from_samples(samples: &[silc_learner::TrialSample]) -> Self {
         Self {
             s_m: samples.iter().map(|r| r.s_m).collect(),
-            x_m: samples.iter().map(|r| r.x_m[0]).collect(),
-            f_n: samples.iter().map(|r| r.f_n[0]).collect(),
+            x_m: samples.iter().map(|r| r.position_m[0]).collect(),
+            f_n: samples.iter().map(|r| r.force_n[0]).collect(),
         }
     }
 }

@@ -11,6 +11,16 @@ use crate::outcome::{BLOW_UP_N, Trace};
 use crate::{LabError, Progress};
 
 const SHADER: &str = include_str!("sweep.wgsl");
+
+/// The shader with the constants it shares with the rest of silc (the trial
+/// time limit) defined in front.
+fn shader_source() -> String {
+    format!(
+        "const TRIAL_TIME_FACTOR: f32 = {:?};\nconst TRIAL_TIME_MARGIN_S: f32 = {:?};\n{SHADER}",
+        silc_learner::TRIAL_TIME_FACTOR as f32,
+        silc_learner::TRIAL_TIME_MARGIN_S as f32,
+    )
+}
 const WORKGROUP: u32 = 64;
 /// Storage buffers the shader binds.
 const STORAGE_BUFFERS: u32 = 5;
@@ -171,7 +181,7 @@ impl Gpu {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("sweep.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+            source: wgpu::ShaderSource::Wgsl(shader_source().into()),
         });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("sweep"),

@@ -158,7 +158,7 @@ fn trial(vr: Variant, j: u32) -> Trial {
     let a = vr.stiffness / vr.mass;
     let b = v_eff * vr.damping / vr.mass;
     let c = Coefficients(a, b, 1.0 / vr.mass, 1.0 / (1.0 + 0.5 * p.dt * b + 0.25 * p.dt * p.dt * a));
-    return Trial(speed, v_eff, 2.0 * p.length / speed + 10.0, c);
+    return Trial(speed, v_eff, TRIAL_TIME_FACTOR * p.length / speed + TRIAL_TIME_MARGIN_S, c);
 }
 
 fn step(state: vec2<f32>, c: Coefficients, u: f32) -> vec2<f32> {

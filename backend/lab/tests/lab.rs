@@ -164,7 +164,7 @@ fn recorded(config: &ScenarioConfig) -> Vec<TrialColumns> {
     report
         .iterations
         .iter()
-        .map(|it| TrialColumns::of_recorded(&it.samples))
+        .map(|it| TrialColumns::from_samples(&it.samples))
         .collect()
 }
 

@@ -23,7 +23,7 @@ pub enum LearnerError {
 }
 
 impl LearnerError {
-    pub(crate) fn out_of_range(field: impl Into<String>, value: f64, expected: &str) -> Self {
+    pub fn out_of_range(field: impl Into<String>, value: f64, expected: &str) -> Self {
         Self::OutOfRange {
             field: field.into(),
             value,
@@ -31,7 +31,7 @@ impl LearnerError {
         }
     }
 
-    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self::Invalid {
             field: field.into(),
             message: message.into(),

@@ -9,21 +9,42 @@
 //!   is learned in 2-D, two in 3-D, each with its own desired force.
 //! - [`SpatialFunction`]: `fd(s)`, `ke(s)`, `x0(s)`: constant, linear, a table
 //!   or a sum of sines.
+//! - The vocabulary every layer shares: [`TrialSample`] (one recorded tick),
+//!   the [`Controller`] trait (sILC, the baselines, [`Demonstration`]), the
+//!   safety [`limits`] as data.
 
 pub mod config;
+pub mod controller;
 pub mod error;
 pub mod filter;
 pub mod function;
 pub mod grid;
+pub mod kinematics;
 pub mod learner;
+pub mod limits;
 pub mod metrics;
 pub mod path;
+pub mod sample;
 
 pub use config::{AxisConfig, Indexing, LearnerConfig};
+pub use controller::{Controller, Demonstration};
 pub use error::LearnerError;
 pub use filter::{Impedance, SecondOrder};
 pub use function::{SineTerm, SpatialFunction};
 pub use grid::{Grid, Profile};
 pub use learner::{Learner, Sample};
+pub use limits::{Action, Limit, LimitKind, RobotLimits, SafetyConfig, Violation, Workspace};
 pub use metrics::{ErrorStats, TrialMetrics};
 pub use path::{Frame, NominalPath, PathSpec};
+pub use sample::TrialSample;
+
+/// How many times its plan a trial may take (see [`trial_time_limit_s`]).
+pub const TRIAL_TIME_FACTOR: f64 = 2.0;
+/// The time a trial may take beyond [`TRIAL_TIME_FACTOR`] times its plan (s).
+pub const TRIAL_TIME_MARGIN_S: f64 = 10.0;
+
+/// The longest a trial may take on the robot's clock (s) when its plan
+/// takes `planned_s`: twice the plan and 10 s more, then it is cut short.
+pub fn trial_time_limit_s(planned_s: f64) -> f64 {
+    TRIAL_TIME_FACTOR * planned_s + TRIAL_TIME_MARGIN_S
+}

@@ -11,10 +11,10 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 
 use silc_robot::{
-    BridgeConfig, BridgeListener, DriverOptions, DriverReport, Guarded, Outputs, Pace, Robot,
-    Runner, SafetyConfig, SimRobot, TrialSpec, drive,
+    BridgeConfig, BridgeListener, ChannelSink, DriverOptions, DriverReport, Guarded, Pace, Robot,
+    Runner, SafetyConfig, drive,
 };
-use silc_sim::{Method, Prepared, RunOptions, SpeedProfile, built_in};
+use silc_sim::{Method, Prepared, RunOptions, SimRobot, SpeedProfile, built_in};
 
 /// `surface-fd0` at one constant speed so that its one trial lasts `seconds`.
 fn scenario(rate_hz: f64, seconds: f64) -> Prepared {
@@ -44,19 +44,13 @@ fn server(seconds: f64) {
     // Storage drains on its own thread, as in the server.
     let storage = std::thread::spawn(move || rx.iter().count());
     let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
-    let mut spec = TrialSpec::for_scenario(&p, 1, &[0.0]);
+    let mut spec = p.trial_spec(1, &[0.0]);
     spec.max_duration_s = seconds * 2.0 + 10.0;
     let worker = std::thread::Builder::new()
         .name("silc-rt".into())
         .spawn(move || {
             rt("server", 0);
-            runner.run_trial(
-                &spec,
-                &Outputs {
-                    storage: tx,
-                    live: None,
-                },
-            )
+            runner.run_trial(&spec, &mut ChannelSink::new(tx, None))
         })
         .unwrap();
     let report = worker.join().unwrap();

@@ -7,7 +7,8 @@ use silc_learner::PathSpec;
 use crate::error::RobotError;
 
 /// The most normal axes (a 3-D path has two).
-pub const MAX_AXES: usize = 2;
+pub use silc_learner::config::MAX_AXES;
+pub use silc_learner::limits::{RobotLimits, Workspace};
 
 /// Who keeps the control clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -17,45 +18,6 @@ pub enum Clock {
     Runner,
     /// The robot does: [`Robot::read_state`] waits for its next state.
     Robot,
-}
-
-/// An axis-aligned box in the robot's base frame (m).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Workspace {
-    pub min_m: [f64; 3],
-    pub max_m: [f64; 3],
-}
-
-impl Workspace {
-    /// Whether `p` (2-D points have z = 0) lies inside.
-    pub fn contains(&self, p: &[f64; 3]) -> bool {
-        (0..3).all(|k| p[k] >= self.min_m[k] && p[k] <= self.max_m[k])
-    }
-
-    /// The box around `points` grown by `margin_m` on every side.
-    pub fn around(points: impl IntoIterator<Item = [f64; 3]>, margin_m: f64) -> Self {
-        let mut min = [f64::INFINITY; 3];
-        let mut max = [f64::NEG_INFINITY; 3];
-        for p in points {
-            for k in 0..3 {
-                min[k] = min[k].min(p[k] - margin_m);
-                max[k] = max[k].max(p[k] + margin_m);
-            }
-        }
-        Self {
-            min_m: min,
-            max_m: max,
-        }
-    }
-}
-
-/// What the robot itself can take (its driver or model says so).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RobotLimits {
-    pub max_force_n: f64,
-    pub max_speed_m_s: f64,
-    pub workspace: Workspace,
 }
 
 /// How a robot describes itself.

@@ -2,7 +2,8 @@
 
 use thiserror::Error;
 
-use crate::safety::Violation;
+use silc_learner::LearnerError;
+use silc_learner::limits::Violation;
 
 /// Why a robot cannot go on with a trial.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -26,7 +27,7 @@ pub enum RobotError {
 }
 
 impl RobotError {
-    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self::Invalid {
             field: field.into(),
             message: message.into(),
@@ -34,12 +35,8 @@ impl RobotError {
     }
 }
 
-impl From<silc_sim::SimError> for RobotError {
-    fn from(e: silc_sim::SimError) -> Self {
-        match e.field() {
-            Some("arm") => Self::Fault(e.to_string()),
-            Some(field) => Self::invalid(field, e.to_string()),
-            None => Self::Fault(e.to_string()),
-        }
+impl From<LearnerError> for RobotError {
+    fn from(e: LearnerError) -> Self {
+        Self::invalid(e.field(), e.to_string())
     }
 }

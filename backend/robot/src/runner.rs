@@ -1,7 +1,8 @@
 //! The trial runner: read the state, let the controller decide, command the
-//! robot, at the control rate, on a thread of its own. Samples leave in
-//! batches through bounded channels: the live view's may drop (counted),
-//! storage's never do (the runner waits, and counts the waits).
+//! robot, at the control rate. Every tick goes to a [`Sink`]: in memory for
+//! a simulation ([`MemorySink`]), or in batches through bounded channels to
+//! storage and the live view ([`ChannelSink`]: the live view's may drop,
+//! counted; storage's never do, the runner waits and counts the waits).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -9,58 +10,13 @@ use std::sync::mpsc::{SyncSender, TrySendError};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use silc_learner::{ErrorStats, Grid, Profile, Sample, SpatialFunction};
-use silc_sim::method::Controller;
+pub use silc_learner::TrialSample;
+use silc_learner::controller::learned_profiles;
+use silc_learner::{Controller, ErrorStats, Grid, Profile, Sample, SpatialFunction};
 
 use crate::adapter::{Clock, MAX_AXES, Robot, State, TrialPlan};
 use crate::error::RobotError;
 use crate::safety::Violation;
-
-/// One tick of a trial as stored and streamed.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct TrialSample {
-    pub t_s: f64,
-    pub s_m: f64,
-    pub speed_m_s: f64,
-    pub position_m: [f64; MAX_AXES],
-    pub velocity_m_s: [f64; MAX_AXES],
-    pub force_n: [f64; MAX_AXES],
-    pub reference_m: [f64; MAX_AXES],
-}
-
-impl TrialSample {
-    /// The fields in storage order: t, s, speed, position[2], velocity[2],
-    /// force[2], reference[2].
-    pub const FIELDS: usize = 11;
-
-    pub fn to_array(&self) -> [f64; Self::FIELDS] {
-        [
-            self.t_s,
-            self.s_m,
-            self.speed_m_s,
-            self.position_m[0],
-            self.position_m[1],
-            self.velocity_m_s[0],
-            self.velocity_m_s[1],
-            self.force_n[0],
-            self.force_n[1],
-            self.reference_m[0],
-            self.reference_m[1],
-        ]
-    }
-
-    pub fn from_array(v: [f64; Self::FIELDS]) -> Self {
-        Self {
-            t_s: v[0],
-            s_m: v[1],
-            speed_m_s: v[2],
-            position_m: [v[3], v[4]],
-            velocity_m_s: [v[5], v[6]],
-            force_n: [v[7], v[8]],
-            reference_m: [v[9], v[10]],
-        }
-    }
-}
 
 /// Why a trial ended early.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -153,6 +109,28 @@ pub struct TrialReport {
     pub traced: Option<Vec<Profile>>,
 }
 
+impl TrialReport {
+    /// The report of a trial that never ran (its loop could not start).
+    pub fn never_ran(trial: u32, reason: AbortReason) -> Self {
+        Self {
+            trial,
+            status: TrialStatus::Aborted { reason },
+            samples: 0,
+            duration_s: 0.0,
+            speed_m_s: 0.0,
+            mean_abs_force_error_n: 0.0,
+            rms_force_error_n: 0.0,
+            max_abs_force_error_n: 0.0,
+            rms_path_error_m: None,
+            deadline_misses: 0,
+            live_dropped: 0,
+            storage_waits: 0,
+            profile: None,
+            traced: None,
+        }
+    }
+}
+
 /// What leaves the runner.
 #[derive(Debug, Clone)]
 pub enum Event {
@@ -175,13 +153,189 @@ pub enum Pace {
     AsFastAsPossible,
 }
 
-/// Where the samples go.
-#[derive(Debug, Clone)]
-pub struct Outputs {
-    /// Storage: never loses a batch (the runner waits if it is full).
-    pub storage: SyncSender<Event>,
-    /// The live view: takes what it can.
-    pub live: Option<SyncSender<Event>>,
+/// What a sink counted over a trial.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SinkCounts {
+    /// Sample batches the live view could not take.
+    pub live_dropped: u64,
+    /// Times the runner had to wait for storage.
+    pub storage_waits: u64,
+}
+
+/// Where a trial's ticks go: memory, storage, the live view.
+///
+/// The runner calls [`started`](Self::started), then
+/// [`record`](Self::record) on every tick, then [`flush`](Self::flush) and
+/// [`ended`](Self::ended). `record` runs inside the control loop: it must
+/// not block for long.
+pub trait Sink {
+    /// Trial `trial` begins.
+    fn started(&mut self, _trial: u32) {}
+
+    /// One tick: the sample as recorded, and the robot's state it came from
+    /// (for what a sample does not hold, such as a simulator's target path).
+    fn record(&mut self, sample: &TrialSample, state: &State);
+
+    /// Sends on whatever is held back; says what was counted in the trial.
+    fn flush(&mut self) -> SinkCounts {
+        SinkCounts::default()
+    }
+
+    /// The trial ended with `report`.
+    fn ended(&mut self, _report: &TrialReport) {}
+}
+
+/// Samples per batch (10 ms at 1 kHz, so that the live view lags little);
+/// a batch also leaves after [`BATCH_MAX_AGE`]. Storage gathers batches
+/// into larger writes.
+const BATCH_SAMPLES: usize = 10;
+const BATCH_MAX_AGE: Duration = Duration::from_millis(10);
+
+/// The sink of a server's trial: batches of samples to storage (never lost:
+/// the runner waits when the channel is full) and to the live view (which
+/// takes what it can).
+#[derive(Debug)]
+pub struct ChannelSink {
+    storage: SyncSender<Event>,
+    live: Option<SyncSender<Event>>,
+    trial: u32,
+    batch: Vec<TrialSample>,
+    batch_started: Instant,
+    counts: SinkCounts,
+}
+
+impl ChannelSink {
+    pub fn new(storage: SyncSender<Event>, live: Option<SyncSender<Event>>) -> Self {
+        Self {
+            storage,
+            live,
+            trial: 0,
+            batch: Vec::with_capacity(BATCH_SAMPLES),
+            batch_started: Instant::now(),
+            counts: SinkCounts::default(),
+        }
+    }
+
+    /// Offers `event` to the live view; false if it could not take it.
+    fn send_live(&mut self, event: Event) -> bool {
+        match &self.live {
+            Some(live) => live.try_send(event).is_ok(),
+            None => true,
+        }
+    }
+
+    /// Sends to storage, waiting if it is full (and counting that).
+    fn send_storage(&mut self, event: Event) {
+        match self.storage.try_send(event) {
+            Ok(()) => {}
+            Err(TrySendError::Full(event)) => {
+                self.counts.storage_waits += 1;
+                if self.storage.send(event).is_err() {
+                    tracing::error!("storage channel closed: samples cannot be kept");
+                }
+            }
+            Err(TrySendError::Disconnected(_)) => {
+                tracing::error!("storage channel closed: samples cannot be kept");
+            }
+        }
+    }
+
+    fn send_batch(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let samples = Arc::new(std::mem::replace(
+            &mut self.batch,
+            Vec::with_capacity(BATCH_SAMPLES),
+        ));
+        self.batch_started = Instant::now();
+        let trial = self.trial;
+        if !self.send_live(Event::Samples {
+            trial,
+            samples: Arc::clone(&samples),
+        }) {
+            self.counts.live_dropped += 1;
+        }
+        self.send_storage(Event::Samples { trial, samples });
+    }
+}
+
+impl Sink for ChannelSink {
+    fn started(&mut self, trial: u32) {
+        self.trial = trial;
+        self.counts = SinkCounts::default();
+        self.batch_started = Instant::now();
+        self.send_storage(Event::Started { trial });
+        self.send_live(Event::Started { trial });
+    }
+
+    fn record(&mut self, sample: &TrialSample, _state: &State) {
+        self.batch.push(*sample);
+        if self.batch.len() >= BATCH_SAMPLES || self.batch_started.elapsed() >= BATCH_MAX_AGE {
+            self.send_batch();
+        }
+    }
+
+    fn flush(&mut self) -> SinkCounts {
+        self.send_batch();
+        self.counts
+    }
+
+    fn ended(&mut self, report: &TrialReport) {
+        let event = Event::Ended(Box::new(report.clone()));
+        self.send_live(event.clone());
+        self.send_storage(event);
+    }
+}
+
+/// A simulation's sink: every `every`-th tick kept in memory, with the
+/// simulator's target path where the robot knows it.
+#[derive(Debug, Clone, Default)]
+pub struct MemorySink {
+    every: Option<usize>,
+    tick: usize,
+    /// The kept samples of the current trial.
+    pub samples: Vec<TrialSample>,
+    /// The target path at each kept sample (zero where unknown).
+    pub targets_m: Vec<[f64; MAX_AXES]>,
+}
+
+impl MemorySink {
+    /// Keeps every `every`-th tick (`None`: nothing, only the figures).
+    pub fn new(every: Option<usize>) -> Self {
+        Self {
+            every,
+            ..Self::default()
+        }
+    }
+
+    /// The samples and targets of the trial just played, leaving the sink
+    /// empty for the next.
+    pub fn take(&mut self) -> (Vec<TrialSample>, Vec<[f64; MAX_AXES]>) {
+        (
+            std::mem::take(&mut self.samples),
+            std::mem::take(&mut self.targets_m),
+        )
+    }
+}
+
+impl Sink for MemorySink {
+    fn started(&mut self, _trial: u32) {
+        self.tick = 0;
+        self.samples.clear();
+        self.targets_m.clear();
+    }
+
+    #[inline]
+    fn record(&mut self, sample: &TrialSample, state: &State) {
+        if let Some(every) = self.every
+            && self.tick.is_multiple_of(every.max(1))
+        {
+            self.samples.push(*sample);
+            self.targets_m.push(state.target_m.unwrap_or_default());
+        }
+        self.tick += 1;
+    }
 }
 
 /// What one trial needs beyond the robot and the controller.
@@ -196,57 +350,26 @@ pub struct TrialSpec {
     pub max_duration_s: f64,
 }
 
-impl TrialSpec {
-    /// Trial `j` (from 1) of a prepared scenario, starting at `start` (the
-    /// offset per axis), at the robot's own pace, with twice the planned
-    /// duration and 10 s to reach the end.
-    pub fn for_scenario(prepared: &silc_sim::Prepared, j: usize, start: &[f64]) -> Self {
-        let config = &prepared.config;
-        let mut start_offsets = [0.0; MAX_AXES];
-        start_offsets[..start.len()].copy_from_slice(start);
-        let length = prepared.path.length();
-        let planned = prepared
-            .plans
-            .get(j.saturating_sub(1))
-            .map_or(0.0, |p| p.duration(length));
-        Self {
-            plan: TrialPlan {
-                trial: j as u32,
-                path: config.path.clone(),
-                start_offsets,
-                speed_m_s: None,
-            },
-            desired_force: config.desired_forces(prepared.axes),
-            grid: Grid {
-                length,
-                cell: config.grid_cell_m,
-            },
-            max_duration_s: 2.0 * planned + 10.0,
-        }
-    }
-}
-
-/// Samples per batch (10 ms at 1 kHz, so that the live view lags little);
-/// a batch also leaves after [`BATCH_MAX_AGE`]. Storage gathers batches
-/// into larger writes.
-const BATCH_SAMPLES: usize = 10;
-const BATCH_MAX_AGE: Duration = Duration::from_millis(10);
-
 /// Runs trials of one robot with one controller.
 pub struct Runner<R> {
     robot: R,
-    controller: Controller,
+    controller: Box<dyn Controller>,
     pace: Pace,
     stop: Arc<AtomicBool>,
 }
 
 impl<R: Robot> Runner<R> {
-    pub fn new(robot: R, controller: Controller, pace: Pace) -> Self {
+    pub fn new(robot: R, controller: Box<dyn Controller>, pace: Pace) -> Self {
         Self::with_stop(robot, controller, pace, Arc::new(AtomicBool::new(false)))
     }
 
     /// A runner stopped by `stop` (set it to stop the running trial).
-    pub fn with_stop(robot: R, controller: Controller, pace: Pace, stop: Arc<AtomicBool>) -> Self {
+    pub fn with_stop(
+        robot: R,
+        controller: Box<dyn Controller>,
+        pace: Pace,
+        stop: Arc<AtomicBool>,
+    ) -> Self {
         Self {
             robot,
             controller,
@@ -274,28 +397,25 @@ impl<R: Robot> Runner<R> {
         self.robot
     }
 
-    pub fn controller(&self) -> &Controller {
-        &self.controller
+    pub fn controller(&self) -> &dyn Controller {
+        self.controller.as_ref()
     }
 
-    pub fn controller_mut(&mut self) -> &mut Controller {
-        &mut self.controller
+    pub fn controller_mut(&mut self) -> &mut dyn Controller {
+        self.controller.as_mut()
     }
 
-    /// Plays one trial to its end, sending its samples to `out`.
-    pub fn run_trial(&mut self, spec: &TrialSpec, out: &Outputs) -> TrialReport {
+    /// Plays one trial to its end, every tick to `sink`.
+    pub fn run_trial(&mut self, spec: &TrialSpec, sink: &mut dyn Sink) -> TrialReport {
         let trial = spec.plan.trial;
         let axes = self.robot.info().axes;
         let mut run = TrialRun::new(trial, axes, spec);
-        send_storage(out, Event::Started { trial }, &mut run.storage_waits);
-        if let Some(live) = &out.live {
-            let _ = live.try_send(Event::Started { trial });
-        }
+        sink.started(trial);
         let status = match self.robot.start_trial(&spec.plan) {
             Err(e) => TrialStatus::Aborted { reason: e.into() },
             Ok(()) => {
                 self.controller.begin_trial(0.0);
-                let status = self.ticks(spec, &mut run, out);
+                let status = self.ticks(spec, &mut run, sink);
                 if status == TrialStatus::Completed {
                     self.controller.end_trial();
                 } else {
@@ -307,20 +427,17 @@ impl<R: Robot> Runner<R> {
                 status
             }
         };
-        run.flush(out);
+        let counts = sink.flush();
         if let Err(e) = self.robot.end_trial(status == TrialStatus::Completed) {
             tracing::warn!("ending the trial on the robot failed: {e}");
         }
         self.stop.store(false, Ordering::SeqCst);
-        let report = run.report(status, &self.controller);
-        send_storage(out, Event::Ended(Box::new(report.clone())), &mut 0);
-        if let Some(live) = &out.live {
-            let _ = live.try_send(Event::Ended(Box::new(report.clone())));
-        }
+        let report = run.report(status, counts, self.controller.as_ref());
+        sink.ended(&report);
         report
     }
 
-    fn ticks(&mut self, spec: &TrialSpec, run: &mut TrialRun, out: &Outputs) -> TrialStatus {
+    fn ticks(&mut self, spec: &TrialSpec, run: &mut TrialRun, sink: &mut dyn Sink) -> TrialStatus {
         let info = self.robot.info();
         let axes = info.axes;
         let dt = 1.0 / info.rate_hz;
@@ -374,11 +491,11 @@ impl<R: Robot> Runner<R> {
             };
             let mut reference = [0.0; MAX_AXES];
             reference[..axes].copy_from_slice(references);
-            if let Err(e) = self.robot.send_reference(&mut reference[..axes]) {
-                run.record(&state, &force_error, reference, out);
+            let sent = self.robot.send_reference(&mut reference[..axes]);
+            run.record(&state, &force_error, reference, sink);
+            if let Err(e) = sent {
                 return TrialStatus::Aborted { reason: e.into() };
             }
-            run.record(&state, &force_error, reference, out);
             if state.at_end {
                 return TrialStatus::Completed;
             }
@@ -387,28 +504,10 @@ impl<R: Robot> Runner<R> {
     }
 }
 
-/// Sends to storage, waiting if it is full (and counting that).
-fn send_storage(out: &Outputs, event: Event, waits: &mut u64) {
-    match out.storage.try_send(event) {
-        Ok(()) => {}
-        Err(TrySendError::Full(event)) => {
-            *waits += 1;
-            if out.storage.send(event).is_err() {
-                tracing::error!("storage channel closed: samples cannot be kept");
-            }
-        }
-        Err(TrySendError::Disconnected(_)) => {
-            tracing::error!("storage channel closed: samples cannot be kept");
-        }
-    }
-}
-
 /// The bookkeeping of one trial.
 struct TrialRun {
     trial: u32,
     axes: usize,
-    batch: Vec<TrialSample>,
-    batch_started: Instant,
     force: ErrorStats,
     path_sq: f64,
     path_known: bool,
@@ -418,8 +517,6 @@ struct TrialRun {
     first_s: f64,
     last_s: f64,
     deadline_misses: u64,
-    live_dropped: u64,
-    storage_waits: u64,
     traced: Vec<Profile>,
     traced_last: Option<(f64, [f64; MAX_AXES])>,
 }
@@ -429,8 +526,6 @@ impl TrialRun {
         Self {
             trial,
             axes,
-            batch: Vec::with_capacity(BATCH_SAMPLES),
-            batch_started: Instant::now(),
             force: ErrorStats::default(),
             path_sq: 0.0,
             path_known: true,
@@ -440,8 +535,6 @@ impl TrialRun {
             first_s: 0.0,
             last_s: 0.0,
             deadline_misses: 0,
-            live_dropped: 0,
-            storage_waits: 0,
             traced: (0..axes)
                 .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
                 .collect(),
@@ -454,7 +547,7 @@ impl TrialRun {
         state: &State,
         force_error: &[f64; MAX_AXES],
         reference: [f64; MAX_AXES],
-        out: &Outputs,
+        sink: &mut dyn Sink,
     ) {
         let n = self.axes;
         self.force
@@ -488,7 +581,7 @@ impl TrialRun {
             }
         }
         self.traced_last = Some((state.s_m, state.position_m));
-        self.batch.push(TrialSample {
+        let sample = TrialSample {
             t_s: state.t_s,
             s_m: state.s_m,
             speed_m_s: state.speed_m_s,
@@ -496,45 +589,17 @@ impl TrialRun {
             velocity_m_s: state.velocity_m_s,
             force_n: state.force_n,
             reference_m: reference,
-        });
-        if self.batch.len() >= BATCH_SAMPLES || self.batch_started.elapsed() >= BATCH_MAX_AGE {
-            self.flush(out);
-        }
+        };
+        sink.record(&sample, state);
     }
 
-    fn flush(&mut self, out: &Outputs) {
-        if self.batch.is_empty() {
-            return;
-        }
-        let samples = Arc::new(std::mem::replace(
-            &mut self.batch,
-            Vec::with_capacity(BATCH_SAMPLES),
-        ));
-        self.batch_started = Instant::now();
-        if let Some(live) = &out.live
-            && live
-                .try_send(Event::Samples {
-                    trial: self.trial,
-                    samples: Arc::clone(&samples),
-                })
-                .is_err()
-        {
-            self.live_dropped += 1;
-        }
-        send_storage(
-            out,
-            Event::Samples {
-                trial: self.trial,
-                samples,
-            },
-            &mut self.storage_waits,
-        );
-    }
-
-    fn report(self, status: TrialStatus, controller: &Controller) -> TrialReport {
+    fn report(
+        self,
+        status: TrialStatus,
+        counts: SinkCounts,
+        controller: &dyn Controller,
+    ) -> TrialReport {
         let duration = self.last_t - self.first_t.unwrap_or(self.last_t);
-        let learning = controller.learner();
-        let passive = matches!(controller, Controller::Passive { .. });
         TrialReport {
             trial: self.trial,
             status,
@@ -551,10 +616,10 @@ impl TrialRun {
             rms_path_error_m: (self.path_known && self.samples > 0)
                 .then(|| (self.path_sq / (self.samples as usize * self.axes) as f64).sqrt()),
             deadline_misses: self.deadline_misses,
-            live_dropped: self.live_dropped,
-            storage_waits: self.storage_waits,
-            profile: learning.map(|l| l.profiles().cloned().collect()),
-            traced: passive.then_some(self.traced),
+            live_dropped: counts.live_dropped,
+            storage_waits: counts.storage_waits,
+            profile: learned_profiles(controller),
+            traced: controller.is_demonstration().then_some(self.traced),
         }
     }
 }

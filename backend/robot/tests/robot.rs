@@ -10,10 +10,10 @@ use silc_robot::protocol::{
     Frame, FrameReader, Hello, ReferenceFrame, StateFrame, error_code, state_flags, write_frame,
 };
 use silc_robot::{
-    AbortReason, BridgeConfig, BridgeListener, DriverOptions, Event, Guarded, LimitKind, Outputs,
-    Pace, Robot, Runner, SafetyConfig, SimRobot, TrialReport, TrialSpec, TrialStatus, drive,
+    AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Event, Guarded,
+    LimitKind, Pace, Robot, Runner, SafetyConfig, TrialReport, TrialSpec, TrialStatus, drive,
 };
-use silc_sim::{Method, Prepared, RunOptions, built_in};
+use silc_sim::{Method, Prepared, RunOptions, SimRobot, built_in};
 
 fn prepare(name: &str, rate_hz: f64, iterations: usize) -> Prepared {
     built_in(name)
@@ -30,22 +30,19 @@ fn prepare(name: &str, rate_hz: f64, iterations: usize) -> Prepared {
 }
 
 fn spec(p: &Prepared, j: usize, start: &[f64]) -> TrialSpec {
-    TrialSpec::for_scenario(p, j, start)
+    p.trial_spec(j, start)
 }
 
 /// Plays every trial of `p` on `robot`; returns the reports and, per trial,
 /// the samples storage received.
 fn play<R: Robot>(robot: R, p: &Prepared) -> (Vec<TrialReport>, Vec<u64>) {
     let (tx, rx) = mpsc::sync_channel(100_000);
-    let out = Outputs {
-        storage: tx,
-        live: None,
-    };
+    let mut out = ChannelSink::new(tx, None);
     let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
     let mut reports = Vec::new();
     for j in 1..=p.plans.len() {
         let start = runner.controller().start_offsets(p.axes);
-        let r = runner.run_trial(&spec(p, j, &start), &out);
+        let r = runner.run_trial(&spec(p, j, &start), &mut out);
         let done = r.status != TrialStatus::Completed;
         reports.push(r);
         if done {
@@ -60,6 +57,52 @@ fn play<R: Robot>(robot: R, p: &Prepared) -> (Vec<TrialReport>, Vec<u64>) {
         }
     }
     (reports, kept)
+}
+
+/// One trial's figures from the reference loop.
+struct Direct {
+    mean_abs_force_error_n: f64,
+    max_abs_force_error_n: f64,
+    rms_path_error_m: f64,
+}
+
+/// The reference: the ideal closed loop eq. (10) stepped directly with the
+/// controller, no adapter, no runner, no limits (the simulator's loop as it
+/// was before it became an adapter).
+fn direct(p: &Prepared) -> Vec<Direct> {
+    let mut world = p.world().unwrap();
+    let mut controller = p.controller.clone();
+    let length = p.path.length();
+    let dt = 1.0 / p.config.rate_hz;
+    let mut out = Vec::new();
+    for plan in &p.plans {
+        let limit = silc_learner::trial_time_limit_s(plan.duration(length));
+        let start = controller.start_offsets(p.axes);
+        world.begin_trial(plan.clone(), &start).unwrap();
+        controller.begin_trial(0.0);
+        let mut stats = silc_learner::ErrorStats::default();
+        let (mut path_sq, mut ticks) = (0.0, 0usize);
+        while !world.finished() && world.time() < limit {
+            world.sense();
+            let refs = controller
+                .tick(&world.sample(), world.force_error(), dt)
+                .unwrap()
+                .to_vec();
+            stats.push(silc_learner::metrics::norm(world.force_error()));
+            for i in 0..p.axes {
+                path_sq += (world.position()[i] - world.target(i)).powi(2);
+            }
+            world.actuate(&refs).unwrap();
+            ticks += 1;
+        }
+        controller.end_trial();
+        out.push(Direct {
+            mean_abs_force_error_n: stats.mean_abs(),
+            max_abs_force_error_n: stats.max_abs(),
+            rms_path_error_m: (path_sq / (ticks.max(1) * p.axes) as f64).sqrt(),
+        });
+    }
+    out
 }
 
 const SILC_SCENARIOS: [&str; 8] = [
@@ -77,7 +120,7 @@ const SILC_SCENARIOS: [&str; 8] = [
 fn adapter_interface_gives_the_simulators_results() {
     for name in SILC_SCENARIOS {
         let p = prepare(name, 200.0, 3);
-        let direct = silc_sim::play(p.clone(), p.world().unwrap(), RunOptions::default()).unwrap();
+        let direct = direct(&p);
         let robot = Guarded::new(
             SimRobot::new(&p, "sim").unwrap(),
             SafetyConfig::simulation(),
@@ -86,11 +129,11 @@ fn adapter_interface_gives_the_simulators_results() {
         let (reports, kept) = play(robot, &p);
         assert_eq!(
             reports.len(),
-            direct.iterations.len(),
+            direct.len(),
             "{name}: {:?}",
             reports.last().map(|r| &r.status)
         );
-        for (r, d) in reports.iter().zip(&direct.iterations) {
+        for (r, d) in reports.iter().zip(&direct) {
             assert_eq!(r.status, TrialStatus::Completed, "{name}");
             // Tolerance: the same arithmetic in the same order, so equal
             // to rounding.
@@ -143,11 +186,11 @@ fn play_over_bridge(p: &Prepared) -> (Vec<TrialReport>, silc_robot::DriverReport
 fn bridge_gives_the_simulators_results() {
     for name in ["surface-fd1", "speed-down", "teach-two-obstacles"] {
         let p = prepare(name, 200.0, 3);
-        let direct = silc_sim::play(p.clone(), p.world().unwrap(), RunOptions::default()).unwrap();
+        let direct = direct(&p);
         let (reports, driver) = play_over_bridge(&p);
         assert_eq!(driver.trials, 3, "{name}");
         assert_eq!(driver.holds, 0, "{name}");
-        for (r, d) in reports.iter().zip(&direct.iterations) {
+        for (r, d) in reports.iter().zip(&direct) {
             assert_eq!(r.status, TrialStatus::Completed, "{name}: {:?}", r.status);
             // Floats cross the wire as their bytes: equal to rounding.
             let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
@@ -571,13 +614,7 @@ fn every_limit_trips_and_is_reported() {
     let robot = Guarded::new(SimRobot::new(&p, "sim").unwrap(), config).unwrap();
     let (tx, rx) = mpsc::sync_channel(100_000);
     let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
-    let report = runner.run_trial(
-        &spec(&p, 1, &[0.0]),
-        &Outputs {
-            storage: tx,
-            live: None,
-        },
-    );
+    let report = runner.run_trial(&spec(&p, 1, &[0.0]), &mut ChannelSink::new(tx, None));
     assert_eq!(report.status, TrialStatus::Completed);
     let clamps = runner.robot().clamps();
     assert!(clamps.deviation > 0, "{clamps:?}");
@@ -646,10 +683,7 @@ fn slow_live_view_drops_and_storage_keeps_everything() {
     let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
     let report = runner.run_trial(
         &spec(&p, 1, &[0.0]),
-        &Outputs {
-            storage,
-            live: Some(live),
-        },
+        &mut ChannelSink::new(storage, Some(live)),
     );
     drop(runner);
     assert_eq!(report.status, TrialStatus::Completed);

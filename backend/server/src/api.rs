@@ -1392,9 +1392,11 @@ pub async fn render_export(
             (arm.joint_names.clone(), positions)
         }
         (silc_export::Format::Ros2JointTrajectory, None) => {
-            let q2 =
-                silc_export::two_link_joints(&canonical.samples, &silc_sim::ArmSpec::default())
-                    .map_err(export_error)?;
+            let q2 = silc_export::two_link_joints(
+                &canonical.samples,
+                &silc_learner::kinematics::ArmSpec::default(),
+            )
+            .map_err(export_error)?;
             (
                 vec!["joint1".into(), "joint2".into()],
                 q2.iter().map(|q| q.to_vec()).collect(),

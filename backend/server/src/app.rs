@@ -8,13 +8,15 @@ use std::sync::mpsc::{Receiver, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use silc_learner::kinematics::ArmSpec;
 use silc_learner::{Profile, SpatialFunction};
 use silc_robot::{
-    BridgeConfig, BridgeListener, BridgeRobot, Event, Guarded, HandInput, Outputs, Pace, Robot,
-    Runner, SafetyConfig, SimRobot, TrialReport, TrialSample, TrialSpec, TrialStatus,
+    BridgeConfig, BridgeListener, BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner,
+    SafetyConfig, TrialReport, TrialSample, TrialSpec, TrialStatus,
 };
-use silc_sim::method::Controller;
-use silc_sim::{ArmSpec, EnvironmentSpec, Method, Obstacle, Prepared, RunOptions, ScenarioConfig};
+use silc_sim::{
+    EnvironmentSpec, HandInput, Method, Obstacle, Prepared, RunOptions, ScenarioConfig, SimRobot,
+};
 use silc_storage::{Storage, TrialEnd};
 use tokio::sync::broadcast;
 
@@ -45,7 +47,7 @@ pub enum Live {
 pub struct RobotSlot {
     pub kind: String,
     /// A bridge robot's driver, while connected and not in a trial.
-    pub bridge: Option<Arc<Mutex<Option<BridgeRobot>>>>,
+    pub bridge: Option<BridgeCell>,
     pub bridge_addr: Option<String>,
 }
 
@@ -210,7 +212,70 @@ pub enum TrialKind {
     },
 }
 
+impl TrialKind {
+    /// The kind as stored.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Learning => "learning",
+            Self::Demonstration { .. } => "demonstration",
+        }
+    }
+}
+
+/// A robot claimed for one trial: while it lives, the robot answers 409 to
+/// any other start. Dropping it releases the robot, whatever way the start
+/// or the trial ends (an error, a failed thread spawn, the writer's end).
+pub struct RobotClaim {
+    state: Arc<AppState>,
+    robot_id: i64,
+}
+
+impl RobotClaim {
+    /// Claims `robot_id` for a trial of `session_id`.
+    ///
+    /// # Errors
+    /// 409 when a trial is already running on the robot.
+    pub fn take(state: &Arc<AppState>, robot_id: i64, running: Running) -> Result<Self, ApiError> {
+        let mut all = state.running.lock().expect("running lock");
+        if all.contains_key(&robot_id) {
+            return Err(ApiError::conflict(
+                "a trial is already running on this robot",
+            ));
+        }
+        all.insert(robot_id, running);
+        Ok(Self {
+            state: Arc::clone(state),
+            robot_id,
+        })
+    }
+
+    /// Records the trial's number once its row exists.
+    fn set_trial(&self, number: i64) {
+        if let Some(r) = self
+            .state
+            .running
+            .lock()
+            .expect("running lock")
+            .get_mut(&self.robot_id)
+        {
+            r.trial = number;
+        }
+    }
+}
+
+impl Drop for RobotClaim {
+    fn drop(&mut self) {
+        if let Ok(mut running) = self.state.running.lock() {
+            running.remove(&self.robot_id);
+        }
+    }
+}
+
 /// Everything checked; the trial row created; the threads started.
+///
+/// # Errors
+/// An archived session, a busy or absent robot, stored data that cannot be
+/// read; the robot is free again after any of them.
 pub async fn start_trial(
     state: &Arc<AppState>,
     session_id: i64,
@@ -228,166 +293,147 @@ pub async fn start_trial(
     let index = trials.iter().filter(|t| t.epoch == session.epoch).count() + 1;
     let current = state.storage.current_profile(session_id).await?;
 
-    // Claim the robot first: one trial per robot.
-    let slot_kind;
-    let bridge_cell;
-    {
-        let robots = state.robots.lock().expect("robots lock");
-        let slot = robots.get(&session.robot_id).ok_or_else(|| {
-            ApiError::conflict("the session's robot is not registered with this server")
-        })?;
-        slot_kind = slot.kind.clone();
-        bridge_cell = slot.bridge.clone();
-    }
+    let (slot_kind, bridge_cell) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
     let hand = (slot_kind != "bridge").then(|| Arc::new(HandInput::default()));
-    {
-        let mut running = state.running.lock().expect("running lock");
-        if running.contains_key(&session.robot_id) {
-            return Err(ApiError::conflict(
-                "a trial is already running on this robot",
-            ));
-        }
-        running.insert(
-            session.robot_id,
-            Running {
-                session_id,
-                trial: 0,
-                stop: Arc::clone(&stop),
-                hand: hand.clone(),
-                force_limit_n: safety.force_n.value,
-            },
-        );
-    }
-    let release = |state: &Arc<AppState>| {
-        state
-            .running
-            .lock()
-            .expect("running lock")
-            .remove(&session.robot_id);
-    };
+    let claim = RobotClaim::take(
+        state,
+        session.robot_id,
+        Running {
+            session_id,
+            trial: 0,
+            stop: Arc::clone(&stop),
+            hand: hand.clone(),
+            force_limit_n: safety.force_n.value,
+        },
+    )?;
 
     let method = match kind {
         TrialKind::Learning => Method::Silc,
         TrialKind::Demonstration { .. } => Method::Passive,
     };
-    let built = build_robot(
+    let (robot, mut prepared) = build_robot(
         &scenario,
         method,
         &slot_kind,
         bridge_cell.as_ref(),
-        hand.clone(),
+        hand,
         safety,
-    );
-    let (robot, mut prepared) = match built {
-        Ok(b) => b,
-        Err(e) => {
-            release(state);
-            return Err(e);
-        }
-    };
+    )?;
     if let (TrialKind::Learning, Some((_, profile))) = (kind, &current)
-        && let Controller::Learning(learner) = &mut prepared.controller
+        && let Some(learner) = prepared.controller.learner_mut()
     {
         let profiles: Vec<Profile> = serde_json::from_str(profile)
             .map_err(|e| ApiError::internal(format!("stored profile unreadable: {e}")))?;
-        if let Err(e) = learner.set_profiles(profiles) {
-            release(state);
-            return Err(ApiError::internal(format!("stored profile refused: {e}")));
-        }
+        learner
+            .set_profiles(profiles)
+            .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
     }
-    let db_kind = match kind {
-        TrialKind::Learning => "learning",
-        TrialKind::Demonstration { .. } => "demonstration",
-    };
-    let trial = match state.storage.begin_trial(session_id, db_kind).await {
-        Ok(t) => t,
-        Err(e) => {
-            release(state);
-            return Err(e.into());
-        }
-    };
-    if let Some(r) = state
-        .running
-        .lock()
-        .expect("running lock")
-        .get_mut(&session.robot_id)
-    {
-        r.trial = trial.number;
-    }
+    let trial = state.storage.begin_trial(session_id, kind.name()).await?;
+    claim.set_trial(trial.number);
 
-    let start = prepared.controller.start_offsets(prepared.axes);
-    let mut spec =
-        TrialSpec::for_scenario(&prepared, index.min(prepared.plans.len().max(1)), &start);
-    spec.plan.trial = index as u32;
-    if index > prepared.plans.len() {
-        // Past the scenario's planned trials: the speed profile goes on.
-        let length = prepared.path.length();
-        spec.max_duration_s =
-            2.0 * prepared.config.speed.plan(index, length).duration(length) + 10.0;
-    }
-    let live = state.live(session_id);
+    let start = prepared.start_offsets();
+    let spec = prepared.trial_spec(index, &start);
+    let job = TrialJob {
+        robot,
+        controller: prepared.controller,
+        spec,
+        stop,
+        bridge_cell,
+    };
+    let writer = Writer {
+        trial: trial.clone(),
+        threshold: session.accept_threshold_n,
+        kind,
+        scenario_json: session.config.clone(),
+    };
+    spawn_trial(state, job, writer, claim)?;
+    Ok(trial)
+}
+
+/// The robot's slot: its kind and, for a bridge robot, its driver's cell.
+fn robot_slot(state: &AppState, robot_id: i64) -> Result<(String, Option<BridgeCell>), ApiError> {
+    let robots = state.robots.lock().expect("robots lock");
+    let slot = robots.get(&robot_id).ok_or_else(|| {
+        ApiError::conflict("the session's robot is not registered with this server")
+    })?;
+    Ok((slot.kind.clone(), slot.bridge.clone()))
+}
+
+/// A bridge robot's driver, while connected and not in a trial.
+pub type BridgeCell = Arc<Mutex<Option<BridgeRobot>>>;
+
+/// What the control thread runs.
+struct TrialJob {
+    robot: BoxedRobot,
+    controller: Box<dyn silc_learner::Controller>,
+    spec: TrialSpec,
+    stop: Arc<AtomicBool>,
+    /// Where a bridge robot goes back to after the trial.
+    bridge_cell: Option<BridgeCell>,
+}
+
+/// What the storage writer needs to know of the trial.
+struct Writer {
+    trial: silc_storage::Trial,
+    threshold: f64,
+    kind: TrialKind,
+    scenario_json: String,
+}
+
+/// Starts the trial's three threads: the writer (which holds the robot's
+/// claim until the trial is stored), the live forwarder, the control loop.
+fn spawn_trial(
+    state: &Arc<AppState>,
+    job: TrialJob,
+    writer: Writer,
+    claim: RobotClaim,
+) -> Result<(), ApiError> {
+    let live = state.live(writer.trial.session_id);
     let (store_tx, store_rx) = sync_channel::<Event>(4096);
     let (live_tx, live_rx) = sync_channel::<Event>(256);
-    let threshold = session.accept_threshold_n;
     let writer_state = Arc::clone(state);
-    let trial_row = trial.clone();
-    let robot_id = session.robot_id;
-    let scenario_json = session.config.clone();
+    let trial_id = writer.trial.id;
+    let number = writer.trial.number;
     std::thread::Builder::new()
-        .name(format!("silc-store-{}", trial.id))
+        .name(format!("silc-store-{trial_id}"))
         .spawn(move || {
-            store_trial(
-                &writer_state,
-                &trial_row,
-                store_rx,
-                threshold,
-                kind,
-                &scenario_json,
-            );
-            writer_state
-                .running
-                .lock()
-                .expect("running lock")
-                .remove(&robot_id);
+            store_trial(&writer_state, &writer, store_rx);
+            drop(claim);
         })
         .map_err(|e| ApiError::internal(e.to_string()))?;
     std::thread::Builder::new()
-        .name(format!("silc-live-{}", trial.id))
-        .spawn(move || forward_live(&live_rx, &live, trial.number))
+        .name(format!("silc-live-{trial_id}"))
+        .spawn(move || forward_live(&live_rx, &live, number))
         .map_err(|e| ApiError::internal(e.to_string()))?;
     let pace = state.pace;
-    let controller = prepared.controller.clone();
     std::thread::Builder::new()
-        .name(format!("silc-rt-{robot_id}"))
-        .spawn(move || {
-            // Real-time priority where the system grants it (root or an
-            // rtprio limit): the loop keeps its period under load.
-            if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
-                tracing::debug!("the control thread keeps normal priority: {e}");
-            }
-            let mut runner = Runner::with_stop(robot, controller, pace, stop);
-            runner.run_trial(
-                &spec,
-                &Outputs {
-                    storage: store_tx,
-                    live: Some(live_tx),
-                },
-            );
-            // A bridge robot goes back to its slot for the next trial.
-            if let (Some(cell), AnyRobot::Bridge(robot)) =
-                (bridge_cell, runner.into_robot().into_inner())
-                && robot.connected()
-            {
-                let mut slot = cell.lock().expect("bridge lock");
-                // A driver that connected meanwhile takes precedence.
-                if slot.is_none() {
-                    *slot = Some(*robot);
-                }
-            }
-        })
+        .name(format!("silc-rt-{trial_id}"))
+        .spawn(move || run_control_loop(job, pace, ChannelSink::new(store_tx, Some(live_tx))))
         .map_err(|e| ApiError::internal(e.to_string()))?;
-    Ok(trial)
+    Ok(())
+}
+
+/// The control thread: one trial through the runner, then a bridge robot
+/// goes back to its slot for the next trial.
+fn run_control_loop(job: TrialJob, pace: Pace, mut sink: ChannelSink) {
+    // Real-time priority where the system grants it (root or an rtprio
+    // limit): the loop keeps its period under load.
+    if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
+        tracing::debug!("the control thread keeps normal priority: {e}");
+    }
+    let mut runner = Runner::with_stop(job.robot, job.controller, pace, job.stop);
+    runner.run_trial(&job.spec, &mut sink);
+    if let (Some(cell), AnyRobot::Bridge(robot)) =
+        (job.bridge_cell, runner.into_robot().into_inner())
+        && robot.connected()
+    {
+        let mut slot = cell.lock().expect("bridge lock");
+        // A driver that connected meanwhile takes precedence.
+        if slot.is_none() {
+            *slot = Some(*robot);
+        }
+    }
 }
 
 /// Any of the server's robots, so a bridge robot can be given back.
@@ -435,7 +481,7 @@ fn build_robot(
     scenario: &ScenarioConfig,
     method: Method,
     kind: &str,
-    bridge: Option<&Arc<Mutex<Option<BridgeRobot>>>>,
+    bridge: Option<&BridgeCell>,
     hand: Option<Arc<HandInput>>,
     safety: SafetyConfig,
 ) -> Result<(BoxedRobot, Prepared), ApiError> {
@@ -516,14 +562,14 @@ pub fn unix_ms() -> f64 {
 }
 
 /// Stores a trial's samples in batches (at least every 250 ms) and its end.
-fn store_trial(
-    state: &Arc<AppState>,
-    trial: &silc_storage::Trial,
-    rx: Receiver<Event>,
-    threshold: f64,
-    kind: TrialKind,
-    scenario_json: &str,
-) {
+fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
+    let Writer {
+        trial,
+        threshold,
+        kind,
+        scenario_json,
+    } = writer;
+    let (threshold, kind) = (*threshold, *kind);
     let rt = state.runtime.clone();
     let mut pending: Vec<TrialSample> = Vec::new();
     let mut seq = 0i64;
@@ -555,10 +601,17 @@ fn store_trial(
         }
     }
     flush(&mut pending, &mut seq);
-    let Some(report) = report else {
+    let report = report.unwrap_or_else(|| {
+        // The control loop never ran (its thread could not start): the
+        // trial is kept, aborted, rather than left running.
         tracing::error!("trial {} ended without a report", trial.id);
-        return;
-    };
+        TrialReport::never_ran(
+            trial.number as u32,
+            silc_robot::AbortReason::Fault {
+                message: "the trial's control loop could not start".into(),
+            },
+        )
+    });
     let (status, reason) = match &report.status {
         TrialStatus::Completed => ("completed", None),
         TrialStatus::Aborted { reason } => ("aborted", Some(reason.to_string())),

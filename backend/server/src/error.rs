@@ -99,6 +99,12 @@ impl From<silc_sim::SimError> for ApiError {
     }
 }
 
+impl From<silc_learner::LearnerError> for ApiError {
+    fn from(e: silc_learner::LearnerError) -> Self {
+        Self::invalid(e.field().to_owned(), e.to_string())
+    }
+}
+
 impl From<silc_robot::RobotError> for ApiError {
     fn from(e: silc_robot::RobotError) -> Self {
         match &e {

@@ -273,11 +273,7 @@ async fn estimate_of(
     let mut columns = Vec::with_capacity(trials.len());
     for t in &trials {
         let samples = state.storage.samples(t.id).await?;
-        columns.push(TrialColumns {
-            s_m: samples.iter().map(|s| s.s_m).collect(),
-            x_m: samples.iter().map(|s| s.position_m[0]).collect(),
-            f_n: samples.iter().map(|s| s.force_n[0]).collect(),
-        });
+        columns.push(TrialColumns::from_samples(&samples));
     }
     let numbers: Vec<i64> = trials.iter().map(|t| t.number).collect();
     if columns.len() < 2 {

@@ -15,127 +15,13 @@
 //! stiff, critically damped tracker of the planned progress.
 
 use nalgebra::{Matrix2, Vector2};
-use serde::{Deserialize, Serialize};
 
 use silc_learner::{Impedance, NominalPath};
 
-use crate::error::{SimError, positive};
+pub use silc_learner::kinematics::{ArmFault, ArmSpec};
+
+use crate::error::SimError;
 use crate::world::{Command, Measured, Plant};
-
-/// The arm's build and the tangent tracker's tuning.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ArmSpec {
-    /// Upper arm and forearm-with-tool lengths (m), like the Sawyer's J1–J3
-    /// and J3–tool segments.
-    pub link_lengths_m: [f64; 2],
-    /// Link masses (kg), centres of mass at mid-link, slender-rod inertia.
-    pub link_masses_kg: [f64; 2],
-    /// Where the shoulder sits in the path's plane (m).
-    pub base_m: [f64; 2],
-    /// Joint ranges (rad): `[[q1_min, q1_max], [q2_min, q2_max]]`.
-    pub joint_limits_rad: [[f64; 2]; 2],
-    /// Gravity along −y (m/s²).
-    pub gravity_m_s2: f64,
-    /// Bandwidth of the tracker along the path (Hz).
-    pub tangent_bandwidth_hz: f64,
-    /// Refuse to drive the arm where `|sin q2|` (how far from stretched or
-    /// folded) is below this.
-    pub singularity_margin: f64,
-}
-
-impl Default for ArmSpec {
-    fn default() -> Self {
-        Self {
-            link_lengths_m: [0.4, 0.5],
-            link_masses_kg: [5.0, 4.0],
-            base_m: [0.2, -0.35],
-            joint_limits_rad: [[-3.05, 3.05], [-2.9, -0.02]],
-            gravity_m_s2: 9.81,
-            tangent_bandwidth_hz: 5.0,
-            singularity_margin: 0.05,
-        }
-    }
-}
-
-impl ArmSpec {
-    /// Checks the numbers.
-    ///
-    /// # Errors
-    /// The first field out of range.
-    pub fn validate(&self, field: &str) -> Result<(), SimError> {
-        for (i, l) in self.link_lengths_m.iter().enumerate() {
-            positive(&format!("{field}.link_lengths_m[{i}]"), *l)?;
-        }
-        for (i, m) in self.link_masses_kg.iter().enumerate() {
-            positive(&format!("{field}.link_masses_kg[{i}]"), *m)?;
-        }
-        for (i, b) in self.base_m.iter().enumerate() {
-            crate::error::finite(&format!("{field}.base_m[{i}]"), *b)?;
-        }
-        for (j, [lo, hi]) in self.joint_limits_rad.iter().enumerate() {
-            let name = format!("{field}.joint_limits_rad[{j}]");
-            crate::error::finite(&name, *lo)?;
-            crate::error::finite(&name, *hi)?;
-            if lo >= hi {
-                return Err(SimError::invalid(
-                    name,
-                    "the minimum must be below the maximum",
-                ));
-            }
-        }
-        crate::error::non_negative(&format!("{field}.gravity_m_s2"), self.gravity_m_s2)?;
-        positive(
-            &format!("{field}.tangent_bandwidth_hz"),
-            self.tangent_bandwidth_hz,
-        )?;
-        positive(
-            &format!("{field}.singularity_margin"),
-            self.singularity_margin,
-        )?;
-        if self.singularity_margin >= 1.0 {
-            return Err(SimError::invalid(
-                format!("{field}.singularity_margin"),
-                "must be below 1",
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// Why the arm cannot go on.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ArmFault {
-    /// The point is out of reach (m from the shoulder).
-    OutOfReach { distance_m: f64 },
-    /// A joint left its range.
-    JointLimit { joint: usize, angle_rad: f64 },
-    /// Too close to a stretched or folded arm, where the Jacobian is singular.
-    Singular { sin_q2: f64 },
-}
-
-impl std::fmt::Display for ArmFault {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::OutOfReach { distance_m } => {
-                write!(
-                    f,
-                    "point out of reach ({distance_m:.3} m from the shoulder)"
-                )
-            }
-            Self::JointLimit { joint, angle_rad } => {
-                write!(
-                    f,
-                    "joint {} at {angle_rad:.3} rad, outside its range",
-                    joint + 1
-                )
-            }
-            Self::Singular { sin_q2 } => {
-                write!(f, "near a singularity (|sin q2| = {:.3})", sin_q2.abs())
-            }
-        }
-    }
-}
 
 /// The operational-space dynamics at one state: `Mx·Ẍ + Cx·Ẋ + Gx = u − F`.
 #[derive(Debug, Clone, Copy)]
@@ -173,14 +59,12 @@ impl Arm {
     /// # Errors
     /// The point cannot be reached with the elbow up inside the joint ranges.
     pub fn at(spec: ArmSpec, tool_m: Vector2<f64>) -> Result<Self, ArmFault> {
-        let q = spec.inverse_kinematics(tool_m)?;
-        let arm = Self {
+        let q = spec.joints_at(tool_m)?;
+        Ok(Self {
             spec,
             q,
             qd: Vector2::zeros(),
-        };
-        arm.check()?;
-        Ok(arm)
+        })
     }
 
     pub fn spec(&self) -> &ArmSpec {
@@ -206,26 +90,13 @@ impl Arm {
     /// # Errors
     /// The first one violated.
     pub fn check(&self) -> Result<(), ArmFault> {
-        for j in 0..2 {
-            let [lo, hi] = self.spec.joint_limits_rad[j];
-            if !(lo..=hi).contains(&self.q[j]) || !self.q[j].is_finite() {
-                return Err(ArmFault::JointLimit {
-                    joint: j,
-                    angle_rad: self.q[j],
-                });
-            }
-        }
-        let sin_q2 = self.q[1].sin();
-        if sin_q2.abs() < self.spec.singularity_margin {
-            return Err(ArmFault::Singular { sin_q2 });
-        }
-        Ok(())
+        self.spec.check_joints(&self.q)
     }
 
     /// The operational-space dynamics at the present state.
     pub fn operational_space(&self) -> OperationalSpace {
         let s = &self.spec;
-        let (m, c, g) = s.joint_dynamics(&self.q, &self.qd);
+        let (m, c, g) = joint_dynamics(s, &self.q, &self.qd);
         let j = s.jacobian(&self.q);
         let j_inv = j.try_inverse().unwrap_or_else(Matrix2::zeros);
         let j_inv_t = j_inv.transpose();
@@ -285,7 +156,7 @@ impl Arm {
         let spec = &self.spec;
         let tau = spec.jacobian(&self.q).transpose() * u;
         let accel = |q: &Vector2<f64>, qd: &Vector2<f64>| -> Vector2<f64> {
-            let (m, c, g) = spec.joint_dynamics(q, qd);
+            let (m, c, g) = joint_dynamics(spec, q, qd);
             let rhs = tau - spec.jacobian(q).transpose() * force - c * qd - g;
             m.try_inverse().map_or_else(Vector2::zeros, |mi| mi * rhs)
         };
@@ -304,85 +175,31 @@ impl Arm {
     }
 }
 
-impl ArmSpec {
-    /// Tool position for joint angles `q`.
-    pub fn forward_kinematics(&self, q: &Vector2<f64>) -> Vector2<f64> {
-        let [l1, l2] = self.link_lengths_m;
-        let (s1, c1) = q[0].sin_cos();
-        let (s12, c12) = (q[0] + q[1]).sin_cos();
-        Vector2::new(
-            self.base_m[0] + l1 * c1 + l2 * c12,
-            self.base_m[1] + l1 * s1 + l2 * s12,
-        )
-    }
-
-    /// `J(q) = ∂X/∂q`.
-    pub fn jacobian(&self, q: &Vector2<f64>) -> Matrix2<f64> {
-        let [l1, l2] = self.link_lengths_m;
-        let (s1, c1) = q[0].sin_cos();
-        let (s12, c12) = (q[0] + q[1]).sin_cos();
-        Matrix2::new(-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
-    }
-
-    /// `J̇(q, q̇)`.
-    pub fn jacobian_rate(&self, q: &Vector2<f64>, qd: &Vector2<f64>) -> Matrix2<f64> {
-        let [l1, l2] = self.link_lengths_m;
-        let (s1, c1) = q[0].sin_cos();
-        let (s12, c12) = (q[0] + q[1]).sin_cos();
-        let w12 = qd[0] + qd[1];
-        Matrix2::new(
-            -l1 * c1 * qd[0] - l2 * c12 * w12,
-            -l2 * c12 * w12,
-            -l1 * s1 * qd[0] - l2 * s12 * w12,
-            -l2 * s12 * w12,
-        )
-    }
-
-    /// `M(q)`, `C(q, q̇)` (with `C·q̇` the Coriolis and centrifugal torques)
-    /// and `G(q)` in joint space.
-    pub fn joint_dynamics(
-        &self,
-        q: &Vector2<f64>,
-        qd: &Vector2<f64>,
-    ) -> (Matrix2<f64>, Matrix2<f64>, Vector2<f64>) {
-        let [l1, l2] = self.link_lengths_m;
-        let [m1, m2] = self.link_masses_kg;
-        let (r1, r2) = (l1 / 2.0, l2 / 2.0);
-        let (i1, i2) = (m1 * l1 * l1 / 12.0, m2 * l2 * l2 / 12.0);
-        let (s2, c2) = q[1].sin_cos();
-        let m11 = m1 * r1 * r1 + i1 + m2 * (l1 * l1 + r2 * r2 + 2.0 * l1 * r2 * c2) + i2;
-        let m12 = m2 * (r2 * r2 + l1 * r2 * c2) + i2;
-        let m22 = m2 * r2 * r2 + i2;
-        let h = m2 * l1 * r2 * s2;
-        let c = Matrix2::new(-h * qd[1], -h * (qd[0] + qd[1]), h * qd[0], 0.0);
-        let g = self.gravity_m_s2;
-        let c1 = q[0].cos();
-        let c12 = (q[0] + q[1]).cos();
-        let gv = Vector2::new(
-            (m1 * r1 + m2 * l1) * g * c1 + m2 * r2 * g * c12,
-            m2 * r2 * g * c12,
-        );
-        (Matrix2::new(m11, m12, m12, m22), c, gv)
-    }
-
-    /// Joint angles (elbow up: `q2 < 0`) that put the tool at `p`.
-    ///
-    /// # Errors
-    /// Out of reach, or outside the joint ranges.
-    pub fn inverse_kinematics(&self, p: Vector2<f64>) -> Result<Vector2<f64>, ArmFault> {
-        let [l1, l2] = self.link_lengths_m;
-        let d = p - Vector2::new(self.base_m[0], self.base_m[1]);
-        let r2 = d.norm_squared();
-        let c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
-        if !(-1.0..=1.0).contains(&c2) || !c2.is_finite() {
-            return Err(ArmFault::OutOfReach {
-                distance_m: r2.sqrt(),
-            });
-        }
-        let q2 = -c2.acos();
-        let q1 = d.y.atan2(d.x) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
-        Ok(Vector2::new(q1, q2))
-    }
+/// `M(q)`, `C(q, q̇)` (with `C·q̇` the Coriolis and centrifugal torques)
+/// and `G(q)` in joint space.
+pub fn joint_dynamics(
+    spec: &ArmSpec,
+    q: &Vector2<f64>,
+    qd: &Vector2<f64>,
+) -> (Matrix2<f64>, Matrix2<f64>, Vector2<f64>) {
+    let [l1, l2] = spec.link_lengths_m;
+    let [m1, m2] = spec.link_masses_kg;
+    let (r1, r2) = (l1 / 2.0, l2 / 2.0);
+    let (i1, i2) = (m1 * l1 * l1 / 12.0, m2 * l2 * l2 / 12.0);
+    let (s2, c2) = q[1].sin_cos();
+    let m11 = m1 * r1 * r1 + i1 + m2 * (l1 * l1 + r2 * r2 + 2.0 * l1 * r2 * c2) + i2;
+    let m12 = m2 * (r2 * r2 + l1 * r2 * c2) + i2;
+    let m22 = m2 * r2 * r2 + i2;
+    let h = m2 * l1 * r2 * s2;
+    let c = Matrix2::new(-h * qd[1], -h * (qd[0] + qd[1]), h * qd[0], 0.0);
+    let g = spec.gravity_m_s2;
+    let c1 = q[0].cos();
+    let c12 = (q[0] + q[1]).cos();
+    let gv = Vector2::new(
+        (m1 * r1 + m2 * l1) * g * c1 + m2 * r2 * g * c12,
+        m2 * r2 * g * c12,
+    );
+    (Matrix2::new(m11, m12, m12, m22), c, gv)
 }
 
 /// The arm as a [`Plant`] of the simulated world, on a 2-D path: the tool
@@ -539,32 +356,6 @@ mod tests {
     }
 
     #[test]
-    fn inverse_kinematics_inverts_forward_kinematics() {
-        let a = arm();
-        assert!((a.tool() - Vector2::new(0.7, 0.0)).norm() < 1e-12);
-        assert!(a.joints().0[1] < 0.0, "elbow up");
-    }
-
-    #[test]
-    fn jacobian_matches_finite_differences() {
-        let spec = ArmSpec::default();
-        let q = Vector2::new(0.3, -1.2);
-        let j = spec.jacobian(&q);
-        let h = 1e-7;
-        for k in 0..2 {
-            let mut dq = Vector2::zeros();
-            dq[k] = h;
-            let col = (spec.forward_kinematics(&(q + dq)) - spec.forward_kinematics(&(q - dq)))
-                / (2.0 * h);
-            assert!((col - j.column(k)).norm() < 1e-6);
-        }
-        let qd = Vector2::new(0.4, -0.7);
-        let jd = spec.jacobian_rate(&q, &qd);
-        let fd = (spec.jacobian(&(q + qd * h)) - spec.jacobian(&(q - qd * h))) / (2.0 * h);
-        assert!((jd - fd).norm() < 1e-6);
-    }
-
-    #[test]
     fn unforced_arm_conserves_energy() {
         // No gravity, no torque: kinetic energy ½·q̇ᵀMq̇ must stay put.
         let spec = ArmSpec {
@@ -574,7 +365,7 @@ mod tests {
         let mut a = Arm::at(spec, Vector2::new(0.7, 0.0)).unwrap();
         a.qd = Vector2::new(0.5, -0.3);
         let energy = |a: &Arm| {
-            let (m, _, _) = a.spec.joint_dynamics(&a.q, &a.qd);
+            let (m, _, _) = joint_dynamics(&a.spec, &a.q, &a.qd);
             0.5 * (a.qd.transpose() * m * a.qd)[0]
         };
         let e0 = energy(&a);
@@ -607,19 +398,6 @@ mod tests {
         let shaped = a.impedance_control(&target, &force);
         let paper = a.paper_eq8(&target, v);
         assert!((shaped - paper).norm() < 1e-9, "{shaped} vs {paper}");
-    }
-
-    #[test]
-    fn limits_and_singularities_are_faults() {
-        let spec = ArmSpec::default();
-        assert!(matches!(
-            Arm::at(spec.clone(), Vector2::new(2.0, 0.0)),
-            Err(ArmFault::OutOfReach { .. })
-        ));
-        // Almost stretched: reachable but singular.
-        let reach = spec.link_lengths_m[0] + spec.link_lengths_m[1] - 1e-4;
-        let p = Vector2::new(spec.base_m[0] + reach, spec.base_m[1]);
-        assert!(matches!(Arm::at(spec, p), Err(ArmFault::Singular { .. })));
     }
 
     /// Drives the arm along a straight path at `speed` with the reference on

@@ -13,6 +13,9 @@ pub enum SimError {
     /// A parameter of the simulated world is invalid.
     #[error("{field}: {message}")]
     Invalid { field: String, message: String },
+    /// The simulated robot or its safety limits refused.
+    #[error(transparent)]
+    Robot(#[from] silc_robot::RobotError),
     /// No built-in scenario has this name.
     #[error("unknown scenario {0:?}; known: {known}", known = crate::scenario::BUILT_IN.join(", "))]
     UnknownScenario(String),
@@ -31,6 +34,8 @@ impl SimError {
         match self {
             Self::Learner(e) => Some(e.field()),
             Self::Invalid { field, .. } => Some(field),
+            Self::Robot(silc_robot::RobotError::Invalid { field, .. }) => Some(field),
+            Self::Robot(_) => None,
             Self::UnknownScenario(_) => Some("scenario"),
         }
     }
@@ -44,9 +49,4 @@ pub(crate) fn positive(field: &str, value: f64) -> Result<f64, SimError> {
 /// Checks a finite, non-negative number.
 pub(crate) fn non_negative(field: &str, value: f64) -> Result<f64, SimError> {
     Ok(silc_learner::error::non_negative(field, value)?)
-}
-
-/// Checks a finite number.
-pub(crate) fn finite(field: &str, value: f64) -> Result<f64, SimError> {
-    Ok(silc_learner::error::finite(field, value)?)
 }

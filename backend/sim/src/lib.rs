@@ -1,7 +1,11 @@
-//! The simulator: the closed loop of an impedance-controlled robot, eq. (10),
-//! against a surface or a simulated human teacher, with the paper's speed
-//! profiles, its baselines (time-based ILC, impedance control, an RBF-network
-//! intention estimator) and its set-ups as built-in scenarios. Pure: no I/O.
+//! The simulator, a robot adapter: the closed loop of an impedance-controlled
+//! robot, eq. (10), or the two-link arm, against a surface or a simulated
+//! human teacher, as a [`Robot`](silc_robot::Robot) ([`SimRobot`]); the
+//! paper's speed profiles, its baselines (time-based ILC, impedance control,
+//! an RBF-network intention estimator, each a
+//! [`Controller`](silc_learner::Controller)) and its set-ups as built-in
+//! scenarios, played through the one trial runner with the safety limits
+//! around the robot. Pure: no I/O.
 
 pub mod arm;
 pub mod environment;
@@ -10,6 +14,7 @@ pub mod method;
 pub mod obstacle;
 pub mod robot;
 pub mod scenario;
+pub mod sim_robot;
 pub mod speed;
 pub mod teacher;
 pub mod world;
@@ -20,9 +25,10 @@ pub use error::SimError;
 pub use method::{Method, RbfnnSpec};
 pub use obstacle::{Obstacle, Pass, Shape};
 pub use scenario::{
-    BUILT_IN, IterationReport, Prepared, Recorded, RunOptions, RunReport, ScenarioConfig, built_in,
-    paper_methods, play, run,
+    BUILT_IN, IterationReport, Prepared, RunOptions, RunReport, ScenarioConfig, built_in,
+    paper_methods, play, run, trial_spec,
 };
+pub use sim_robot::{HandInput, SimRobot};
 pub use speed::{SpeedPlan, SpeedProfile};
 pub use teacher::TeacherSpec;
 pub use world::{Command, Measured, Plant, World, WorldSetup};

@@ -1,8 +1,10 @@
-//! The methods compared: sILC and the paper's three baselines, behind one
-//! trial interface.
+//! The methods compared: sILC and the paper's three baselines, each a
+//! [`Controller`] (the learner itself for sILC and the time-indexed ILC; the
+//! impedance baseline and the RBF network here; the demonstration is the
+//! core's [`Demonstration`](silc_learner::Demonstration)).
 
 use serde::{Deserialize, Serialize};
-use silc_learner::{Impedance, Learner, LearnerError, Sample, SecondOrder};
+use silc_learner::{Controller, LearnerError, Sample};
 
 use crate::error::{SimError, positive};
 
@@ -147,7 +149,7 @@ impl Rbfnn {
         }
     }
 
-    fn tick(&mut self, sample: &Sample<'_>, force_error: &[f64], dt_s: f64) -> &[f64] {
+    fn estimate(&mut self, sample: &Sample<'_>, force_error: &[f64], dt_s: f64) -> &[f64] {
         let spec = &self.spec;
         for (i, w) in self.weights.iter_mut().enumerate() {
             let z = [sample.position_m[i], sample.velocity_m_s[i]];
@@ -166,124 +168,57 @@ impl Rbfnn {
     }
 }
 
-/// One method's state over a run.
-#[derive(Debug, Clone)]
-pub enum Controller {
-    /// sILC or time-based ILC: both are the learner, indexed differently.
-    Learning(Box<Learner>),
-    /// Impedance control: a constant reference (the initial path).
-    Impedance {
-        references: Vec<f64>,
-    },
-    Rbfnn(Rbfnn),
-    /// A demonstration: per axis, the reference's start and its motion
-    /// under `m·ÿ + c·ẏ = −ef`.
-    Passive {
-        model: Impedance,
-        start: Vec<f64>,
-        motion: Vec<SecondOrder>,
-        references: Vec<f64>,
-    },
-}
-
-impl Controller {
-    /// A demonstration controller: the reference moves as a mass `m` with
-    /// damping `c` (not scaled by the speed) under the push, no stiffness.
-    pub fn passive(model: Impedance, axes: usize) -> Self {
-        Self::Passive {
-            model: Impedance {
-                stiffness_n_m: 0.0,
-                ..model
-            },
-            start: vec![0.0; axes],
-            motion: vec![SecondOrder::default(); axes],
-            references: vec![0.0; axes],
-        }
+impl Controller for Rbfnn {
+    fn start_offsets(&self, axes: usize) -> Vec<f64> {
+        vec![0.0; axes]
     }
 
-    /// Where the robot starts the next trial, per axis: the learned
-    /// profile's start, the constant reference, or the nominal path.
-    pub fn start_offsets(&self, axes: usize) -> Vec<f64> {
-        match self {
-            Self::Learning(l) => (0..axes).map(|i| l.start_offset(i, 0.0)).collect(),
-            Self::Impedance { references } => references.clone(),
-            Self::Passive { start, .. } => start.clone(),
-            Self::Rbfnn(_) => vec![0.0; axes],
-        }
-    }
+    fn begin_trial(&mut self, _t0_s: f64) {}
 
-    /// Starts a trial at `t0_s`.
-    pub fn begin_trial(&mut self, t0_s: f64) {
-        match self {
-            Self::Learning(l) => l.begin_trial(t0_s),
-            Self::Passive {
-                start,
-                motion,
-                references,
-                ..
-            } => {
-                references.clone_from(start);
-                motion.fill(SecondOrder::default());
-            }
-            _ => {}
-        }
-    }
-
-    /// The references for this tick.
-    ///
-    /// # Errors
-    /// A sample the learner refuses.
-    #[inline]
-    pub fn tick(
+    fn tick(
         &mut self,
         sample: &Sample<'_>,
         force_error: &[f64],
         dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
-        match self {
-            Self::Learning(l) => l.tick(sample),
-            Self::Impedance { references } => Ok(references),
-            Self::Rbfnn(n) => Ok(n.tick(sample, force_error, dt_s)),
-            Self::Passive {
-                model,
-                start,
-                motion,
-                references,
-            } => {
-                for (i, m) in motion.iter_mut().enumerate() {
-                    if !force_error[i].is_finite() {
-                        return Err(LearnerError::NotFinite {
-                            field: format!("force_n[{i}]"),
-                            value: force_error[i],
-                        });
-                    }
-                    m.step(model, 1.0, -force_error[i], dt_s);
-                    references[i] = start[i] + m.y;
-                }
-                Ok(references)
-            }
+        if let Some(i) = force_error.iter().position(|f| !f.is_finite()) {
+            return Err(LearnerError::NotFinite {
+                field: format!("force_n[{i}]"),
+                value: force_error[i],
+            });
         }
+        Ok(self.estimate(sample, force_error, dt_s))
     }
 
-    /// Ends the trial.
-    pub fn end_trial(&mut self) {
-        if let Self::Learning(l) = self {
-            l.end_trial();
-        }
+    fn end_trial(&mut self) {}
+
+    fn abort_trial(&mut self) {}
+}
+
+/// Impedance control eq. (32): a constant reference (the initial path's
+/// start), no learning.
+#[derive(Debug, Clone)]
+pub struct ConstantReference {
+    pub references: Vec<f64>,
+}
+
+impl Controller for ConstantReference {
+    fn start_offsets(&self, _axes: usize) -> Vec<f64> {
+        self.references.clone()
     }
 
-    /// Ends a trial cut short: a learner forgets what it learned in it.
-    pub fn abort_trial(&mut self) {
-        if let Self::Learning(l) = self {
-            l.discard_trial();
-        }
+    fn begin_trial(&mut self, _t0_s: f64) {}
+
+    fn tick(
+        &mut self,
+        _sample: &Sample<'_>,
+        _force_error: &[f64],
+        _dt_s: f64,
+    ) -> Result<&[f64], LearnerError> {
+        Ok(&self.references)
     }
 
-    /// The learner, for the learning methods.
-    pub fn learner(&self) -> Option<&Learner> {
-        match self {
-            Self::Learning(l) => Some(l),
-            _ => None,
-        }
-    }
+    fn end_trial(&mut self) {}
+
+    fn abort_trial(&mut self) {}
 }

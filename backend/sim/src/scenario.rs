@@ -3,16 +3,21 @@
 
 use serde::{Deserialize, Serialize};
 use silc_learner::{
-    AxisConfig, ErrorStats, Grid, Impedance, Indexing, Learner, LearnerConfig, NominalPath,
-    PathSpec, Profile, SineTerm, SpatialFunction,
+    AxisConfig, Controller, Demonstration, Grid, Impedance, Indexing, Learner, LearnerConfig,
+    NominalPath, PathSpec, Profile, SafetyConfig, SineTerm, SpatialFunction, TrialSample,
+};
+use silc_robot::{
+    AbortReason, Guarded, MAX_AXES, MemorySink, Pace, Robot, Runner, TrialPlan, TrialSpec,
+    TrialStatus,
 };
 
 use crate::arm::{ArmPlant, ArmSpec};
 use crate::environment::{Environment, EnvironmentSpec};
 use crate::error::{SimError, non_negative, positive};
-use crate::method::{Controller, Method, Rbfnn, RbfnnSpec};
+use crate::method::{ConstantReference, Method, Rbfnn, RbfnnSpec};
 use crate::obstacle::{Obstacle, Pass, Shape};
 use crate::robot::ClosedLoopRobot;
+use crate::sim_robot::SimRobot;
 use crate::speed::{SpeedPlan, SpeedProfile};
 use crate::teacher::TeacherSpec;
 use crate::world::{Plant, World, WorldSetup};
@@ -64,6 +69,10 @@ pub struct ScenarioConfig {
     /// Parameters of the RBF-network baseline.
     #[serde(default)]
     pub rbfnn: RbfnnSpec,
+    /// The session's safety limits around the simulated robot; absent: the
+    /// defaults for the robot's kind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safety: Option<SafetyConfig>,
 }
 
 mod defaults {
@@ -153,6 +162,7 @@ fn surface(
         seed: 0,
         robot_impedance: None,
         rbfnn: RbfnnSpec::default(),
+        safety: None,
     }
 }
 
@@ -183,6 +193,7 @@ fn teaching(name: &str, description: &str, obstacles: Vec<Obstacle>) -> Scenario
         seed: 0,
         robot_impedance: None,
         rbfnn: RbfnnSpec::default(),
+        safety: None,
     }
 }
 
@@ -333,6 +344,9 @@ impl ScenarioConfig {
         if let Some(r) = &self.robot_impedance {
             r.validate("robot_impedance")?;
         }
+        if let Some(safety) = &self.safety {
+            safety.validate()?;
+        }
         Ok(())
     }
 
@@ -438,18 +452,6 @@ pub struct RunOptions {
     pub record_every: Option<usize>,
 }
 
-/// One recorded tick (axis 0 and, on 3-D paths, axis 1).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Recorded {
-    pub t_s: f64,
-    pub s_m: f64,
-    pub x_m: [f64; 2],
-    pub xd_m: [f64; 2],
-    pub f_n: [f64; 2],
-    pub fd_n: [f64; 2],
-    pub reference_m: [f64; 2],
-}
-
 /// One trial's figures, as `silc simulate --json` prints them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IterationReport {
@@ -461,10 +463,19 @@ pub struct IterationReport {
     pub max_abs_force_error_n: f64,
     /// RMS of `x − xd` over the trial (m).
     pub rms_path_error_m: f64,
+    /// `completed`, or `aborted` with the reason (a safety limit, the time
+    /// limit).
+    pub status: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub abort_reason: Option<String>,
     #[serde(skip)]
     pub duration_s: f64,
+    /// The recorded ticks ([`RunOptions::record_every`]).
     #[serde(skip)]
-    pub samples: Vec<Recorded>,
+    pub samples: Vec<TrialSample>,
+    /// The target path `xd` at each recorded tick, per axis.
+    #[serde(skip)]
+    pub targets_m: Vec<[f64; MAX_AXES]>,
     /// The learned profile after the trial (learning methods only).
     #[serde(skip)]
     pub profile: Option<Vec<Profile>>,
@@ -479,18 +490,21 @@ pub struct RunReport {
     pub iterations: Vec<IterationReport>,
     #[serde(skip)]
     pub axes: usize,
+    /// `fd(s)` per axis, to evaluate along the recorded samples.
+    #[serde(skip)]
+    pub desired_force: Vec<SpatialFunction>,
 }
 
 /// A scenario ready to play: the options applied and checked, the path
 /// built, a speed plan per trial, the method's controller.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct Prepared {
     pub config: ScenarioConfig,
     pub method: Method,
     pub path: NominalPath,
     pub axes: usize,
     pub plans: Vec<SpeedPlan>,
-    pub controller: Controller,
+    pub controller: Box<dyn Controller>,
 }
 
 impl ScenarioConfig {
@@ -525,10 +539,10 @@ impl ScenarioConfig {
         };
         space_grid.validate("grid_cell_m")?;
         let initial = config.initial_profiles(space_grid, axes)?;
-        let controller = match method {
+        let controller: Box<dyn Controller> = match method {
             Method::Silc => {
                 let cfg = config.learner_config(&path, Indexing::Space, None)?;
-                Controller::Learning(Box::new(Learner::with_initial(cfg, initial.clone())?))
+                Box::new(Learner::with_initial(cfg, initial.clone())?)
             }
             Method::TimeIlc => {
                 let cfg = config.learner_config(&path, Indexing::Time, Some(time_span))?;
@@ -538,21 +552,21 @@ impl ScenarioConfig {
                     .iter()
                     .map(|p| Profile::from_fn(cfg.grid, |t| p.at(t * v0)))
                     .collect();
-                Controller::Learning(Box::new(Learner::with_initial(cfg, profiles)?))
+                Box::new(Learner::with_initial(cfg, profiles)?)
             }
             Method::Impedance => {
                 config.learner_config(&path, Indexing::Space, None)?;
-                Controller::Impedance {
+                Box::new(ConstantReference {
                     references: initial.iter().map(|p| p.at(0.0)).collect(),
-                }
+                })
             }
             Method::Rbfnn => {
                 config.learner_config(&path, Indexing::Space, None)?;
-                Controller::Rbfnn(Rbfnn::new(config.rbfnn, axes))
+                Box::new(Rbfnn::new(config.rbfnn, axes))
             }
             Method::Passive => {
                 config.learner_config(&path, Indexing::Space, None)?;
-                Controller::passive(config.impedance, axes)
+                Box::new(Demonstration::new(config.impedance, axes))
             }
         };
         Ok(Prepared {
@@ -621,98 +635,118 @@ impl Prepared {
 /// How far off the nominal path the arm must be able to reach (m).
 const ARM_REACH_MARGIN_M: f64 = 0.15;
 
-/// Plays `config` with `method`.
+/// Trial `j` (from 1) of a scenario, starting at `start` (the offset per
+/// axis), at the robot's own pace (the scenario's speed profile goes on past
+/// its planned trials), with the time limit of
+/// [`trial_time_limit_s`](silc_learner::trial_time_limit_s).
+pub fn trial_spec(
+    config: &ScenarioConfig,
+    path: &NominalPath,
+    axes: usize,
+    plans: &[SpeedPlan],
+    j: usize,
+    start: &[f64],
+) -> TrialSpec {
+    let mut start_offsets = [0.0; MAX_AXES];
+    start_offsets[..start.len()].copy_from_slice(start);
+    let length = path.length();
+    let planned = match plans.get(j.saturating_sub(1)) {
+        Some(p) => p.duration(length),
+        None => config.speed.plan(j, length).duration(length),
+    };
+    TrialSpec {
+        plan: TrialPlan {
+            trial: j as u32,
+            path: config.path.clone(),
+            start_offsets,
+            speed_m_s: None,
+        },
+        desired_force: config.desired_forces(axes),
+        grid: Grid {
+            length,
+            cell: config.grid_cell_m,
+        },
+        max_duration_s: silc_learner::trial_time_limit_s(planned),
+    }
+}
+
+impl Prepared {
+    /// Trial `j` (from 1), starting at `start`: see [`trial_spec`].
+    pub fn trial_spec(&self, j: usize, start: &[f64]) -> TrialSpec {
+        trial_spec(&self.config, &self.path, self.axes, &self.plans, j, start)
+    }
+
+    /// The scenario's safety limits, or the defaults for `kind` of robot.
+    pub fn safety(&self, kind: &str) -> SafetyConfig {
+        self.config
+            .safety
+            .unwrap_or_else(|| SafetyConfig::for_kind(kind))
+    }
+}
+
+/// Plays `config` with `method` on the ideal simulated robot.
 ///
 /// # Errors
-/// An invalid scenario, or a sample the learner refused (which would be a
-/// bug in the simulator: it only makes finite numbers from valid input).
+/// An invalid scenario or safety limits.
 pub fn run(
     config: &ScenarioConfig,
     method: Method,
     options: RunOptions,
 ) -> Result<RunReport, SimError> {
     let prepared = config.prepare(method, options)?;
-    let world = prepared.world()?;
-    play(prepared, world, options)
+    let robot = SimRobot::new(&prepared, "sim")?;
+    play(prepared, robot, options)
 }
 
-/// Plays a prepared scenario in `world`.
+/// Plays a prepared scenario on a simulated robot: every trial through the
+/// one [`Runner`], with the scenario's safety limits ([`Guarded`]) around
+/// the robot, as fast as it goes. A trial cut short (a limit, the time
+/// limit) is reported `aborted` with its reason, and the next one starts
+/// from the profile of before it.
 ///
 /// # Errors
-/// As [`run`], and a robot fault.
-pub fn play<P: Plant>(
+/// Invalid safety limits.
+pub fn play<P: Plant + Send>(
     prepared: Prepared,
-    mut world: World<P>,
+    robot: SimRobot<P>,
     options: RunOptions,
 ) -> Result<RunReport, SimError> {
+    let safety = prepared.safety(&robot.info().kind);
+    let robot = Guarded::new(robot, safety)?;
     let Prepared {
         config,
         method,
         path,
         axes,
         plans,
-        mut controller,
+        controller,
     } = prepared;
     let length = path.length();
-    let dt = 1.0 / config.rate_hz;
-    let mut iterations = Vec::with_capacity(config.iterations);
-    for (j, plan) in plans.into_iter().enumerate() {
-        let duration_limit = 2.0 * plan.duration(length) + 10.0;
-        let mean_speed = plan.mean_speed(length);
-        let start = controller.start_offsets(axes);
-        world.begin_trial(plan, &start)?;
-        controller.begin_trial(0.0);
-        let mut force_stats = ErrorStats::default();
-        let mut path_sq = 0.0;
-        let mut ticks = 0usize;
-        let mut samples = Vec::new();
-        while !world.finished() && world.time() < duration_limit {
-            world.sense();
-            let references = controller.tick(&world.sample(), world.force_error(), dt)?;
-            let mut reference = [0.0; 2];
-            reference[..axes].copy_from_slice(references);
-            force_stats.push(silc_learner::metrics::norm(world.force_error()));
-            let mut xd = [0.0; 2];
-            for (i, t) in xd.iter_mut().enumerate().take(axes) {
-                *t = world.target(i);
-                path_sq += (world.position()[i] - *t).powi(2);
-            }
-            if let Some(every) = options.record_every
-                && ticks.is_multiple_of(every.max(1))
-            {
-                let (s_m, _) = world.progress();
-                let mut rec = Recorded {
-                    t_s: world.time(),
-                    s_m,
-                    x_m: [0.0; 2],
-                    xd_m: xd,
-                    f_n: [0.0; 2],
-                    fd_n: [0.0; 2],
-                    reference_m: reference,
-                };
-                for i in 0..axes {
-                    rec.x_m[i] = world.position()[i];
-                    rec.f_n[i] = world.force()[i];
-                    rec.fd_n[i] = world.desired_force(i);
-                }
-                samples.push(rec);
-            }
-            world.actuate(&reference[..axes])?;
-            ticks += 1;
-        }
-        controller.end_trial();
+    let mut runner = Runner::new(robot, controller, Pace::AsFastAsPossible);
+    let mut sink = MemorySink::new(options.record_every);
+    let mut iterations = Vec::with_capacity(plans.len());
+    for (j, plan) in plans.iter().enumerate() {
+        let start = runner.controller().start_offsets(axes);
+        let spec = trial_spec(&config, &path, axes, &plans, j + 1, &start);
+        let report = runner.run_trial(&spec, &mut sink);
+        let (samples, targets_m) = sink.take();
+        let (status, abort_reason) = match report.status {
+            TrialStatus::Completed => ("completed", None),
+            TrialStatus::Aborted { reason } => ("aborted", Some(reason)),
+        };
         iterations.push(IterationReport {
             iteration: j + 1,
-            speed_m_s: mean_speed,
-            mean_abs_force_error_n: force_stats.mean_abs(),
-            rms_force_error_n: force_stats.rms(),
-            max_abs_force_error_n: force_stats.max_abs(),
-            rms_path_error_m: (path_sq / (ticks.max(1) * axes) as f64).sqrt(),
-            duration_s: world.time(),
+            speed_m_s: plan.mean_speed(length),
+            mean_abs_force_error_n: report.mean_abs_force_error_n,
+            rms_force_error_n: report.rms_force_error_n,
+            max_abs_force_error_n: report.max_abs_force_error_n,
+            rms_path_error_m: report.rms_path_error_m.unwrap_or(0.0),
+            status,
+            abort_reason: abort_reason.as_ref().map(AbortReason::to_string),
+            duration_s: report.duration_s,
             samples,
-            profile: controller
-                .learner()
-                .map(|l| l.profiles().cloned().collect()),
+            targets_m,
+            profile: report.profile,
         });
     }
     Ok(RunReport {
@@ -721,5 +755,6 @@ pub fn play<P: Plant>(
         rate_hz: config.rate_hz,
         iterations,
         axes,
+        desired_force: config.desired_forces(axes),
     })
 }

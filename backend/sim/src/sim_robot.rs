@@ -2,10 +2,14 @@
 //! two-link arm, each with the scenario's surface or simulated teacher.
 
 use silc_learner::{NominalPath, PathSpec};
-use silc_sim::{ArmPlant, ArmSpec, Plant, Prepared, SpeedPlan, SpeedProfile, World};
+use silc_robot::{
+    Clock, MAX_AXES, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan, Workspace,
+};
 
-use crate::adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
-use crate::error::RobotError;
+use crate::arm::{Arm, ArmPlant, ArmSpec};
+use crate::scenario::Prepared;
+use crate::speed::{SpeedPlan, SpeedProfile};
+use crate::world::{Plant, World};
 
 /// A hand pushing a simulated robot from outside (the operator's browser):
 /// the latest push per axis, which lapses when not renewed.
@@ -46,7 +50,7 @@ impl HandInput {
 
 /// A simulated robot in a simulated world.
 #[derive(Debug)]
-pub struct SimRobot<P = silc_sim::robot::ClosedLoopRobot> {
+pub struct SimRobot<P = crate::robot::ClosedLoopRobot> {
     info: RobotInfo,
     world: World<P>,
     speed: SpeedProfile,
@@ -64,7 +68,7 @@ impl SimRobot {
     /// # Errors
     /// An invalid environment.
     pub fn new(prepared: &Prepared, name: impl Into<String>) -> Result<Self, RobotError> {
-        let world = prepared.world()?;
+        let world = prepared.world().map_err(sim_error)?;
         // The ideal closed loop is not a machine: its limits only catch
         // numbers running away.
         let limits = RobotLimits {
@@ -94,7 +98,7 @@ impl SimRobot<ArmPlant> {
     ) -> Result<Self, RobotError> {
         let reach = spec.link_lengths_m[0] + spec.link_lengths_m[1];
         let base = spec.base_m;
-        let world = prepared.arm_world(spec)?;
+        let world = prepared.arm_world(spec).map_err(sim_error)?;
         let limits = RobotLimits {
             max_force_n: 50.0,
             max_speed_m_s: 1.0,
@@ -114,7 +118,16 @@ impl SimRobot<ArmPlant> {
 
     /// The arm's joint angles and rates.
     pub fn joints(&self) -> Option<(nalgebra::Vector2<f64>, nalgebra::Vector2<f64>)> {
-        self.world.robot().arm().map(silc_sim::Arm::joints)
+        self.world.robot().arm().map(Arm::joints)
+    }
+}
+
+/// A simulator error as the robot's: a fault of the arm, or a bad request.
+fn sim_error(e: crate::SimError) -> RobotError {
+    match e.field() {
+        Some("arm") => RobotError::Fault(e.to_string()),
+        Some(field) => RobotError::invalid(field, e.to_string()),
+        None => RobotError::Fault(e.to_string()),
     }
 }
 
@@ -189,7 +202,8 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
             None => self.speed.plan(plan.trial as usize, self.length_m),
         };
         self.world
-            .begin_trial(speed, &plan.start_offsets[..self.axes])?;
+            .begin_trial(speed, &plan.start_offsets[..self.axes])
+            .map_err(sim_error)?;
         self.reference = plan.start_offsets;
         self.in_trial = true;
         Ok(())
@@ -236,7 +250,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
             ));
         }
         self.reference[..self.axes].copy_from_slice(reference);
-        self.world.actuate(reference)?;
+        self.world.actuate(reference).map_err(sim_error)?;
         Ok(())
     }
 

@@ -1,0 +1,190 @@
+//! What turns a robot's state into references: the [`Controller`] trait,
+//! which the learner (sILC, and the time-indexed baseline) and every other
+//! method implement, and [`Demonstration`], the passive controller with
+//! which a teacher shows a path.
+
+use crate::error::LearnerError;
+use crate::filter::{Impedance, SecondOrder};
+use crate::grid::Profile;
+use crate::learner::{Learner, Sample};
+
+/// A method that turns the robot's state into references, trial by trial.
+///
+/// A trial is [`begin_trial`](Self::begin_trial), [`tick`](Self::tick) at
+/// the control rate, then [`end_trial`](Self::end_trial) when the robot
+/// reached the end or [`abort_trial`](Self::abort_trial) when the trial was
+/// cut short (what it learned in it is forgotten).
+pub trait Controller: Send + CloneController {
+    /// Where the robot starts the next trial: the offset per normal axis
+    /// (`axes` of them).
+    fn start_offsets(&self, axes: usize) -> Vec<f64>;
+
+    /// Starts a trial at `t0_s` on the robot's clock.
+    fn begin_trial(&mut self, t0_s: f64);
+
+    /// The reference offsets for this tick, one per axis. `force_error` is
+    /// `f − fd(s)` per axis.
+    ///
+    /// # Errors
+    /// A sample the controller refuses (non-finite, wrong axes, time running
+    /// backwards); nothing in the controller changes then.
+    fn tick(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: &[f64],
+        dt_s: f64,
+    ) -> Result<&[f64], LearnerError>;
+
+    /// The trial reached the end of the path: keep what it learned.
+    fn end_trial(&mut self);
+
+    /// The trial was cut short: forget what it learned.
+    fn abort_trial(&mut self);
+
+    /// The learner, for the learning methods (the learned profile is theirs).
+    fn learner(&self) -> Option<&Learner> {
+        None
+    }
+
+    /// The learner, to load a stored profile into.
+    fn learner_mut(&mut self) -> Option<&mut Learner> {
+        None
+    }
+
+    /// Whether the trial is a demonstration whose traced path is the result.
+    fn is_demonstration(&self) -> bool {
+        false
+    }
+}
+
+/// Lets a boxed controller be cloned (a session's controller is copied for
+/// each trial's thread).
+pub trait CloneController {
+    fn clone_box(&self) -> Box<dyn Controller>;
+}
+
+impl<T: Controller + Clone + 'static> CloneController for T {
+    fn clone_box(&self) -> Box<dyn Controller> {
+        Box::new(self.clone())
+    }
+}
+
+impl Clone for Box<dyn Controller> {
+    fn clone(&self) -> Self {
+        (**self).clone_box()
+    }
+}
+
+impl Controller for Learner {
+    fn start_offsets(&self, axes: usize) -> Vec<f64> {
+        (0..axes).map(|i| self.start_offset(i, 0.0)).collect()
+    }
+
+    fn begin_trial(&mut self, t0_s: f64) {
+        Learner::begin_trial(self, t0_s);
+    }
+
+    #[inline]
+    fn tick(
+        &mut self,
+        sample: &Sample<'_>,
+        _force_error: &[f64],
+        _dt_s: f64,
+    ) -> Result<&[f64], LearnerError> {
+        Learner::tick(self, sample)
+    }
+
+    fn end_trial(&mut self) {
+        Learner::end_trial(self);
+    }
+
+    fn abort_trial(&mut self) {
+        self.discard_trial();
+    }
+
+    fn learner(&self) -> Option<&Learner> {
+        Some(self)
+    }
+
+    fn learner_mut(&mut self) -> Option<&mut Learner> {
+        Some(self)
+    }
+}
+
+/// A demonstration: the robot follows the push with no learning, its
+/// reference a mass and damper without stiffness (zero-gravity guidance),
+/// `m·ÿ + c·ẏ = −ef` per axis from where the trial starts.
+#[derive(Debug, Clone)]
+pub struct Demonstration {
+    model: Impedance,
+    start: Vec<f64>,
+    motion: Vec<SecondOrder>,
+    references: Vec<f64>,
+}
+
+impl Demonstration {
+    /// The reference moves as a mass `m` with damping `c` (not scaled by
+    /// the speed) under the push; `model`'s stiffness is ignored.
+    pub fn new(model: Impedance, axes: usize) -> Self {
+        Self {
+            model: Impedance {
+                stiffness_n_m: 0.0,
+                ..model
+            },
+            start: vec![0.0; axes],
+            motion: vec![SecondOrder::default(); axes],
+            references: vec![0.0; axes],
+        }
+    }
+
+    /// Starts the next demonstrations from `start` (per axis).
+    pub fn starting_at(mut self, start: Vec<f64>) -> Self {
+        self.start = start;
+        self
+    }
+}
+
+impl Controller for Demonstration {
+    fn start_offsets(&self, _axes: usize) -> Vec<f64> {
+        self.start.clone()
+    }
+
+    fn begin_trial(&mut self, _t0_s: f64) {
+        self.references.clone_from(&self.start);
+        self.motion.fill(SecondOrder::default());
+    }
+
+    fn tick(
+        &mut self,
+        _sample: &Sample<'_>,
+        force_error: &[f64],
+        dt_s: f64,
+    ) -> Result<&[f64], LearnerError> {
+        if let Some(i) = force_error.iter().position(|f| !f.is_finite()) {
+            return Err(LearnerError::NotFinite {
+                field: format!("force_n[{i}]"),
+                value: force_error[i],
+            });
+        }
+        for (i, m) in self.motion.iter_mut().enumerate() {
+            m.step(&self.model, 1.0, -force_error[i], dt_s);
+            self.references[i] = self.start[i] + m.y;
+        }
+        Ok(&self.references)
+    }
+
+    fn end_trial(&mut self) {}
+
+    fn abort_trial(&mut self) {}
+
+    fn is_demonstration(&self) -> bool {
+        true
+    }
+}
+
+/// The profiles a controller learned, if it learns.
+pub fn learned_profiles(controller: &dyn Controller) -> Option<Vec<Profile>> {
+    controller
+        .learner()
+        .map(|l| l.profiles().cloned().collect())
+}

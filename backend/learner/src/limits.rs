@@ -1,0 +1,257 @@
+//! Safety limits as data: what a session allows a robot (force, reference
+//! step, speed, workspace, deviation from the path) and what to do past
+//! each, and what a robot declares it can take. The robot layer's `Guarded`
+//! decorator enforces them on every tick.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::LearnerError;
+
+/// An axis-aligned box in the robot's base frame (m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Workspace {
+    pub min_m: [f64; 3],
+    pub max_m: [f64; 3],
+}
+
+impl Workspace {
+    /// Whether `p` (2-D points have z = 0) lies inside.
+    pub fn contains(&self, p: &[f64; 3]) -> bool {
+        (0..3).all(|k| p[k] >= self.min_m[k] && p[k] <= self.max_m[k])
+    }
+
+    /// The box around `points` grown by `margin_m` on every side.
+    pub fn around(points: impl IntoIterator<Item = [f64; 3]>, margin_m: f64) -> Self {
+        let mut min = [f64::INFINITY; 3];
+        let mut max = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for k in 0..3 {
+                min[k] = min[k].min(p[k] - margin_m);
+                max[k] = max[k].max(p[k] + margin_m);
+            }
+        }
+        Self {
+            min_m: min,
+            max_m: max,
+        }
+    }
+}
+
+/// What the robot itself can take (its driver or model says so).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotLimits {
+    pub max_force_n: f64,
+    pub max_speed_m_s: f64,
+    pub workspace: Workspace,
+}
+
+/// What to do when a limit is exceeded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Action {
+    /// Keep the value within the bound and go on.
+    Clamp,
+    /// Hold the robot and end the trial.
+    Abort,
+}
+
+/// One limit: a bound and what to do past it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limit {
+    pub value: f64,
+    pub action: Action,
+}
+
+impl Limit {
+    pub const fn abort(value: f64) -> Self {
+        Self {
+            value,
+            action: Action::Abort,
+        }
+    }
+    pub const fn clamp(value: f64) -> Self {
+        Self {
+            value,
+            action: Action::Clamp,
+        }
+    }
+}
+
+/// Which limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LimitKind {
+    /// `|f|` over the normal axes (N).
+    Force,
+    /// How far the reference moves in one tick (m).
+    ReferenceStep,
+    /// The tool's speed, along the path and across it (m/s).
+    Speed,
+    /// The reference's or the tool's position against the workspace box:
+    /// the value is the distance outside it (m).
+    Workspace,
+    /// The reference's or the tool's offset from the nominal path (m).
+    Deviation,
+}
+
+impl LimitKind {
+    pub const ALL: [LimitKind; 5] = [
+        Self::Force,
+        Self::ReferenceStep,
+        Self::Speed,
+        Self::Workspace,
+        Self::Deviation,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Force => "force",
+            Self::ReferenceStep => "reference_step",
+            Self::Speed => "speed",
+            Self::Workspace => "workspace",
+            Self::Deviation => "deviation",
+        }
+    }
+
+    fn unit(self) -> &'static str {
+        match self {
+            Self::Force => "N",
+            Self::Speed => "m/s",
+            _ => "m",
+        }
+    }
+}
+
+/// A limit exceeded with the action "abort".
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    pub limit: LimitKind,
+    pub value: f64,
+    pub bound: f64,
+    pub s_m: f64,
+    pub t_s: f64,
+}
+
+impl std::fmt::Display for Violation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let u = self.limit.unit();
+        write!(
+            f,
+            "{} limit exceeded: {:.4} {u} > {:.4} {u} at s = {:.4} m, t = {:.4} s",
+            self.limit.name(),
+            self.value,
+            self.bound,
+            self.s_m,
+            self.t_s
+        )
+    }
+}
+
+/// Every limit. [`SafetyConfig::collaborative`] is safe for a small
+/// collaborative arm; [`SafetyConfig::for_kind`] picks the defaults for a
+/// kind of robot; [`SafetyConfig::within`] keeps within what the robot itself declares.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    pub force_n: Limit,
+    pub reference_step_m: Limit,
+    pub speed_m_s: Limit,
+    /// `None`: the robot's declared workspace.
+    pub workspace: Option<Workspace>,
+    pub workspace_action: Action,
+    pub deviation_m: Limit,
+}
+
+impl SafetyConfig {
+    /// Defaults for a small collaborative arm next to a person: 40 N (below
+    /// the quasi-static contact limits of ISO/TS 15066 for the hand and
+    /// arm), 0.5 m/s, a reference step of at most 0.5 mm per tick, 0.3 m
+    /// off the nominal path; every one aborts. (Clamping the reference
+    /// inside the learning loop slows it down where the learner expects it
+    /// to follow, which can make the loop oscillate: an abort says plainly
+    /// what happened.)
+    pub const fn collaborative() -> Self {
+        Self {
+            force_n: Limit::abort(40.0),
+            reference_step_m: Limit::abort(5e-4),
+            speed_m_s: Limit::abort(0.5),
+            workspace: None,
+            workspace_action: Action::Abort,
+            deviation_m: Limit::abort(0.3),
+        }
+    }
+
+    /// Defaults for the ideal simulated closed loop. It is not a machine:
+    /// the paper's scenarios move it metres off the nominal, and the law
+    /// eq. (21) moves its reference by `λ·ef` at once where a trial starts
+    /// with a force error (tens of m/s at 1 kHz). Only runaway numbers trip.
+    pub const fn simulation() -> Self {
+        Self {
+            force_n: Limit::abort(1e3),
+            reference_step_m: Limit::clamp(1.0),
+            speed_m_s: Limit::abort(1e3),
+            workspace: None,
+            workspace_action: Action::Abort,
+            deviation_m: Limit::abort(10.0),
+        }
+    }
+
+    /// The defaults for a kind of robot: the simulation limits for the
+    /// ideal simulated robot (`sim`), the collaborative ones for any other.
+    pub fn for_kind(kind: &str) -> Self {
+        if kind == "sim" {
+            Self::simulation()
+        } else {
+            Self::collaborative()
+        }
+    }
+
+    /// Checks the numbers.
+    ///
+    /// # Errors
+    /// The first field that is not finite and positive, or a box turned
+    /// inside out.
+    pub fn validate(&self) -> Result<(), LearnerError> {
+        for (field, l) in [
+            ("force_n", self.force_n),
+            ("reference_step_m", self.reference_step_m),
+            ("speed_m_s", self.speed_m_s),
+            ("deviation_m", self.deviation_m),
+        ] {
+            if !(l.value.is_finite() && l.value > 0.0) {
+                return Err(LearnerError::invalid(
+                    format!("safety.{field}.value"),
+                    format!("must be finite and > 0, got {}", l.value),
+                ));
+            }
+        }
+        if let Some(w) = &self.workspace {
+            for k in 0..3 {
+                if !(w.min_m[k].is_finite() && w.max_m[k].is_finite() && w.min_m[k] <= w.max_m[k]) {
+                    return Err(LearnerError::invalid(
+                        format!("safety.workspace.min_m[{k}]"),
+                        "must be finite and not above max_m",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// These limits, tightened to what the robot declares it can take.
+    pub fn within(mut self, limits: &RobotLimits) -> Self {
+        self.force_n.value = self.force_n.value.min(limits.max_force_n);
+        self.speed_m_s.value = self.speed_m_s.value.min(limits.max_speed_m_s);
+        let declared = limits.workspace;
+        let w = self.workspace.unwrap_or(declared);
+        let mut both = w;
+        for k in 0..3 {
+            both.min_m[k] = w.min_m[k].max(declared.min_m[k]);
+            both.max_m[k] = w.max_m[k].min(declared.max_m[k]);
+        }
+        self.workspace = Some(both);
+        self
+    }
+}

@@ -1,0 +1,177 @@
+//! The one vocabulary of a recorded control tick: what the runner records,
+//! storage keeps, the REST API serves (as columns or CSV), the live stream
+//! sends and the browser draws. Field names carry their units; a 3-D path's
+//! second normal axis is the `…2…` column.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::MAX_AXES as AXES;
+
+/// One tick of a trial, as stored and streamed. Serialised with the names of
+/// [`TrialSample::COLUMNS`] (`x_m`, `x2_m`, …), one number each.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(from = "SampleRow", into = "SampleRow")]
+pub struct TrialSample {
+    /// Time since the trial began on the robot's clock (s).
+    pub t_s: f64,
+    /// Progress along the path (m).
+    pub s_m: f64,
+    /// `v = ds/dt` (m/s).
+    pub speed_m_s: f64,
+    /// Offset from the nominal path along each normal (m).
+    pub position_m: [f64; AXES],
+    /// Its rate (m/s).
+    pub velocity_m_s: [f64; AXES],
+    /// Measured force along each normal (N).
+    pub force_n: [f64; AXES],
+    /// Reference offset commanded along each normal (m).
+    pub reference_m: [f64; AXES],
+}
+
+/// [`TrialSample`] as its named columns: the serialised form.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SampleRow {
+    t_s: f64,
+    s_m: f64,
+    speed_m_s: f64,
+    x_m: f64,
+    #[serde(default)]
+    x2_m: f64,
+    v_m_s: f64,
+    #[serde(default)]
+    v2_m_s: f64,
+    f_n: f64,
+    #[serde(default)]
+    f2_n: f64,
+    reference_m: f64,
+    #[serde(default)]
+    reference2_m: f64,
+}
+
+impl From<SampleRow> for TrialSample {
+    fn from(r: SampleRow) -> Self {
+        Self::from_array([
+            r.t_s,
+            r.s_m,
+            r.speed_m_s,
+            r.x_m,
+            r.x2_m,
+            r.v_m_s,
+            r.v2_m_s,
+            r.f_n,
+            r.f2_n,
+            r.reference_m,
+            r.reference2_m,
+        ])
+    }
+}
+
+impl From<TrialSample> for SampleRow {
+    fn from(s: TrialSample) -> Self {
+        let [
+            t_s,
+            s_m,
+            speed_m_s,
+            x_m,
+            x2_m,
+            v_m_s,
+            v2_m_s,
+            f_n,
+            f2_n,
+            reference_m,
+            reference2_m,
+        ] = s.to_array();
+        Self {
+            t_s,
+            s_m,
+            speed_m_s,
+            x_m,
+            x2_m,
+            v_m_s,
+            v2_m_s,
+            f_n,
+            f2_n,
+            reference_m,
+            reference2_m,
+        }
+    }
+}
+
+impl TrialSample {
+    /// The number of fields.
+    pub const FIELDS: usize = 11;
+
+    /// The fields' names in storage order, with their units: the JSON keys
+    /// of a sample, the columns of the samples route and of its CSV.
+    pub const COLUMNS: [&'static str; Self::FIELDS] = [
+        "t_s",
+        "s_m",
+        "speed_m_s",
+        "x_m",
+        "x2_m",
+        "v_m_s",
+        "v2_m_s",
+        "f_n",
+        "f2_n",
+        "reference_m",
+        "reference2_m",
+    ];
+
+    /// The fields in the order of [`COLUMNS`](Self::COLUMNS).
+    pub fn to_array(&self) -> [f64; Self::FIELDS] {
+        [
+            self.t_s,
+            self.s_m,
+            self.speed_m_s,
+            self.position_m[0],
+            self.position_m[1],
+            self.velocity_m_s[0],
+            self.velocity_m_s[1],
+            self.force_n[0],
+            self.force_n[1],
+            self.reference_m[0],
+            self.reference_m[1],
+        ]
+    }
+
+    /// The inverse of [`to_array`](Self::to_array).
+    pub fn from_array(v: [f64; Self::FIELDS]) -> Self {
+        Self {
+            t_s: v[0],
+            s_m: v[1],
+            speed_m_s: v[2],
+            position_m: [v[3], v[4]],
+            velocity_m_s: [v[5], v[6]],
+            force_n: [v[7], v[8]],
+            reference_m: [v[9], v[10]],
+        }
+    }
+
+    /// Whether every field is finite.
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn serialises_with_the_column_names() {
+        let s = TrialSample::from_array(std::array::from_fn(|k| k as f64 + 0.5));
+        let json = serde_json::to_value(s).unwrap();
+        let keys: Vec<_> = json.as_object().unwrap().keys().cloned().collect();
+        let mut expected: Vec<_> = TrialSample::COLUMNS.iter().map(|c| c.to_string()).collect();
+        expected.sort();
+        let mut got = keys.clone();
+        got.sort();
+        assert_eq!(got, expected);
+        for (k, name) in TrialSample::COLUMNS.iter().enumerate() {
+            assert_eq!(json[name], k as f64 + 0.5, "{name}");
+        }
+        let back: TrialSample = serde_json::from_value(json).unwrap();
+        assert_eq!(back, s);
+    }
+}
