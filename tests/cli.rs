@@ -218,3 +218,74 @@ fn sweep_writes_the_csv_the_heat_map_and_a_recommendation() {
         assert!(err.contains(needle), "{needle}: {err}");
     }
 }
+
+#[test]
+fn the_uis_copy_of_the_openapi_document_is_the_servers() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_silc"))
+        .arg("openapi")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let served: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/frontend/openapi.json");
+    let copy: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    assert!(
+        served == copy,
+        "frontend/openapi.json is stale: run `cargo run -- openapi > frontend/openapi.json`"
+    );
+}
+
+#[test]
+fn a_simulation_runs_behind_the_safety_limits_and_says_which_one_tripped() {
+    let dir = tempdir();
+    let out = silc(&["simulate", "--scenario", "surface-fd1", "--print-config"]);
+    let mut config: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The surface pushes back about 1 N: a 0.5 N force limit trips in every
+    // trial, which ends aborted and learns nothing.
+    config["safety"] = serde_json::json!({
+        "force_n": {"value": 0.5, "action": "abort"},
+        "reference_step_m": {"value": 1.0, "action": "clamp"},
+        "speed_m_s": {"value": 1000.0, "action": "abort"},
+        "workspace": null,
+        "workspace_action": "abort",
+        "deviation_m": {"value": 10.0, "action": "abort"}
+    });
+    config["iterations"] = 3.into();
+    let path = dir.join("tight.json");
+    std::fs::write(&path, config.to_string()).unwrap();
+    let out = silc(&["simulate", "--config", path.to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let its = v["iterations"].as_array().unwrap();
+    assert_eq!(its.len(), 3);
+    for it in its {
+        assert_eq!(it["status"], "aborted", "{it}");
+        let reason = it["abort_reason"].as_str().unwrap();
+        assert!(reason.starts_with("force limit exceeded"), "{reason}");
+        assert!(reason.contains("> 0.5000 N"), "{reason}");
+    }
+    // The table says it too.
+    let out = silc(&["simulate", "--config", path.to_str().unwrap()]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("aborted: force limit exceeded"), "{table}");
+    // Without the tight limit the same scenario completes every trial.
+    let out = silc(&[
+        "simulate",
+        "--scenario",
+        "surface-fd1",
+        "--iterations",
+        "3",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for it in v["iterations"].as_array().unwrap() {
+        assert_eq!(it["status"], "completed");
+        assert!(it.get("abort_reason").is_none());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

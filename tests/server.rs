@@ -895,8 +895,8 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
             }
             "samples" => {
                 for s in v["samples"].as_array().unwrap() {
-                    if s["force_n"][0].as_f64().unwrap() > 1.0 {
-                        pushed_force = s["force_n"][0].as_f64();
+                    if s["f_n"].as_f64().unwrap() > 1.0 {
+                        pushed_force = s["f_n"].as_f64();
                     }
                 }
             }
@@ -1060,4 +1060,138 @@ fn a_sweep_of_a_session_estimates_its_environment_and_recommends_a_learning_rate
         (status, e["error"]["field"].as_str()),
         (422, Some("format"))
     );
+}
+
+/// The keys of a JSON object, sorted.
+fn keys(v: &Value) -> Vec<String> {
+    let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+    k.sort();
+    k
+}
+
+#[test]
+fn one_sample_vocabulary_from_the_runner_to_storage_rest_and_the_live_stream() {
+    let dir = Dir::new("vocabulary");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let robot = robots[0]["id"].as_i64().unwrap();
+    let (status, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "words", "robot_id": robot, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    let (mut ws, _) = tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live")).unwrap();
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202);
+    let live = loop {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        if v["type"] == "samples" {
+            break v["samples"][0].clone();
+        }
+    };
+    wait_trial(a, id, 1);
+
+    // Stored and served as columns, as CSV, and streamed live: one set of
+    // names, the one the OpenAPI document gives the Sample schema.
+    let (_, columns) = get(a, &format!("/api/v1/sessions/{id}/trials/1/samples"));
+    let mut rest: Vec<String> = keys(&columns)
+        .into_iter()
+        .filter(|k| k != "count")
+        .collect();
+    rest.sort();
+    let (_, csv) = http(
+        a,
+        "GET",
+        &format!("/api/v1/sessions/{id}/trials/1/samples"),
+        &[("Accept", "text/csv")],
+        b"",
+    );
+    let csv = String::from_utf8(csv).unwrap();
+    let mut header: Vec<String> = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    header.sort();
+    let (_, doc) = get(a, "/api/v1/openapi.json");
+    let documented = keys(&doc["components"]["schemas"]["Sample"]["properties"]);
+    assert_eq!(keys(&live), rest, "live against REST");
+    assert_eq!(header, rest, "CSV against JSON");
+    assert_eq!(documented, rest, "the document against the data");
+    // And the same numbers: the first live sample is the first stored one.
+    for k in &rest {
+        assert_eq!(live[k], columns[k][0], "{k}");
+    }
+}
+
+#[test]
+fn a_failing_trial_start_leaves_the_robot_free() {
+    let dir = Dir::new("claim");
+    let db = dir.0.join("silc.db");
+    let server = serve(&db, &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let robot = robots[0]["id"].as_i64().unwrap();
+    let (_, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "claim", "robot_id": robot, "preset": "surface-fd0"}),
+    );
+    let id = session["id"].as_i64().unwrap();
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202);
+    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    // The learned profile is damaged behind the server's back: the next
+    // start fails after the robot was claimed.
+    let sql = format!(
+        "UPDATE profiles SET profile = 'not a profile' \
+         WHERE trial_id IN (SELECT id FROM trials WHERE session_id = {id})"
+    );
+    assert!(damage(&db, &sql), "could not damage the stored profile");
+    for _ in 0..3 {
+        let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 500, "{v}");
+        let (_, robots) = get(a, "/api/v1/robots");
+        assert_eq!(robots[0]["busy"], false, "the claim leaked: {robots}");
+    }
+    // Another session on the same robot still runs.
+    let (_, other) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "next", "robot_id": robot, "preset": "surface-fd0"}),
+    );
+    let other = other["id"].as_i64().unwrap();
+    let (status, v) = post(a, &format!("/api/v1/sessions/{other}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, other, 1)["status"], "completed");
+}
+
+/// Runs `sql` on the database behind the server's back.
+fn damage(db: &Path, sql: &str) -> bool {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        use sqlx::ConnectOptions;
+        let Ok(mut c) = sqlx::sqlite::SqliteConnectOptions::new()
+            .filename(db)
+            .connect()
+            .await
+        else {
+            return false;
+        };
+        sqlx::raw_sql(sqlx::AssertSqlSafe(sql.to_owned()))
+            .execute(&mut c)
+            .await
+            .is_ok_and(|r| r.rows_affected() > 0)
+    })
 }

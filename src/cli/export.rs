@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use silc_server::api::{ExportQuery, render_export};
+use silc_export::{About, ExportRequest, StoredPath};
 use silc_storage::Storage;
 
 #[derive(Debug, clap::Args)]
@@ -62,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let t = args.translation_m.unwrap_or_else(|| vec![0.0; 3]);
     let r = args.rotation_rpy_rad.unwrap_or_else(|| vec![0.0; 3]);
-    let q = ExportQuery {
+    let q = ExportRequest {
         format: args.format,
         max_velocity_m_s: args.max_velocity_m_s,
         max_acceleration_m_s2: args.max_acceleration_m_s2,
@@ -88,20 +88,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    let text = runtime.block_on(async {
+    let (a, session) = runtime.block_on(async {
         let storage = Storage::open(&args.db).await?;
-        let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
-        render_export(&storage, &urdfs, args.accepted_path, &q)
-            .await
-            .map(|(_, text)| text)
-            .map_err(|e| {
-                anyhow::anyhow!(
-                    "{}{}",
-                    e.message,
-                    e.field.map(|f| format!(" ({f})")).unwrap_or_default()
-                )
-            })
+        let a = storage.accepted_path(args.accepted_path).await?;
+        let session = storage.session(a.session_id).await?;
+        anyhow::Ok((a, session))
     })?;
+    let stored: StoredPath = serde_json::from_str(&a.path)
+        .with_context(|| format!("accepted path {}: stored path unreadable", a.id))?;
+    let about = About {
+        session_id: session.id,
+        session_name: session.name.clone(),
+        accepted_path_id: a.id,
+        version: a.version,
+        scenario: serde_json::from_str(&session.config).unwrap_or_default(),
+    };
+    let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
+    let (_, text) = silc_export::render(&q, stored, about, |name| {
+        urdfs
+            .load(name)
+            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+    })
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
     match &args.out {
         Some(p) => std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?,
         None => print!("{text}"),

@@ -40,6 +40,10 @@ enum Command {
     /// The tuning lab: thousands of variants of a scenario at once (GPU or
     /// CPU); sweep.csv, the heat map sweep.png and a recommended λ.
     Sweep(sweep::Args),
+    /// Print the server's OpenAPI document (what /api/v1/openapi.json
+    /// serves), e.g. to generate a client; the UI's TypeScript types are
+    /// generated from it.
+    Openapi,
 }
 
 /// Runs the chosen subcommand.
@@ -63,5 +67,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Teach(args) => teach::run(args),
         Command::RobotSim(args) => robot_sim::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Openapi => {
+            println!("{}", silc_server::openapi::document_json());
+            Ok(())
+        }
     }
 }

@@ -106,16 +106,21 @@ pub fn table(report: &RunReport) -> String {
         "scenario {}  method {}  rate {} Hz\n",
         report.scenario, report.method, report.rate_hz
     );
-    out.push_str("trial  speed m/s  mean|ef| N  rms ef N  max|ef| N  rms path err m\n");
+    out.push_str("trial  speed m/s  mean|ef| N  rms ef N  max|ef| N  rms path err m  status\n");
     for it in &report.iterations {
         out.push_str(&format!(
-            "{:>5}  {:>9.3}  {:>10.4}  {:>8.4}  {:>9.4}  {:>14.5}\n",
+            "{:>5}  {:>9.3}  {:>10.4}  {:>8.4}  {:>9.4}  {:>14.5}  {}{}\n",
             it.iteration,
             it.speed_m_s,
             it.mean_abs_force_error_n,
             it.rms_force_error_n,
             it.max_abs_force_error_n,
-            it.rms_path_error_m
+            it.rms_path_error_m,
+            it.status,
+            it.abort_reason
+                .as_ref()
+                .map(|a| format!(": {a}"))
+                .unwrap_or_default()
         ));
     }
     out

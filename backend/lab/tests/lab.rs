@@ -174,7 +174,7 @@ fn the_estimate_finds_the_surface_from_two_trials() {
     config.iterations = 2;
     config.environment = EnvironmentSpec::Surface {
         stiffness_n_m: SpatialFunction::constant(2.5),
-        rest_position_m: vec![silc_sim::scenario::paper_surface()],
+        rest_position_m: vec![silc_sim::presets::paper_surface()],
     };
     let trials = recorded(&config);
     let grid = Grid::new(std::f64::consts::TAU, 1e-3).unwrap();

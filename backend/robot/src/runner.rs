@@ -409,7 +409,7 @@ impl<R: Robot> Runner<R> {
     pub fn run_trial(&mut self, spec: &TrialSpec, sink: &mut dyn Sink) -> TrialReport {
         let trial = spec.plan.trial;
         let axes = self.robot.info().axes;
-        let mut run = TrialRun::new(trial, axes, spec);
+        let mut run = TrialRun::new(trial, axes, spec, self.controller.is_demonstration());
         sink.started(trial);
         let status = match self.robot.start_trial(&spec.plan) {
             Err(e) => TrialStatus::Aborted { reason: e.into() },
@@ -517,12 +517,14 @@ struct TrialRun {
     first_s: f64,
     last_s: f64,
     deadline_misses: u64,
+    /// The path the robot traced (demonstrations only).
     traced: Vec<Profile>,
     traced_last: Option<(f64, [f64; MAX_AXES])>,
+    trace: bool,
 }
 
 impl TrialRun {
-    fn new(trial: u32, axes: usize, spec: &TrialSpec) -> Self {
+    fn new(trial: u32, axes: usize, spec: &TrialSpec, trace: bool) -> Self {
         Self {
             trial,
             axes,
@@ -535,10 +537,15 @@ impl TrialRun {
             first_s: 0.0,
             last_s: 0.0,
             deadline_misses: 0,
-            traced: (0..axes)
-                .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
-                .collect(),
+            traced: if trace {
+                (0..axes)
+                    .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
+                    .collect()
+            } else {
+                Vec::new()
+            },
             traced_last: None,
+            trace,
         }
     }
 
@@ -567,20 +574,9 @@ impl TrialRun {
         self.last_t = state.t_s;
         self.last_s = state.s_m;
         self.samples += 1;
-        // The traced path, for a demonstration.
-        match self.traced_last {
-            Some((s0, x0)) => {
-                for (i, traced) in self.traced.iter_mut().enumerate() {
-                    traced.write_segment((s0, x0[i]), (state.s_m, state.position_m[i]), |_| {});
-                }
-            }
-            None => {
-                for i in 0..n {
-                    self.traced[i].write_if_node(state.s_m, state.position_m[i]);
-                }
-            }
+        if self.trace {
+            self.trace_path(state);
         }
-        self.traced_last = Some((state.s_m, state.position_m));
         let sample = TrialSample {
             t_s: state.t_s,
             s_m: state.s_m,
@@ -591,6 +587,23 @@ impl TrialRun {
             reference_m: reference,
         };
         sink.record(&sample, state);
+    }
+
+    /// The traced path of a demonstration: every node the robot crossed.
+    fn trace_path(&mut self, state: &State) {
+        match self.traced_last {
+            Some((s0, x0)) => {
+                for (i, traced) in self.traced.iter_mut().enumerate() {
+                    traced.write_segment((s0, x0[i]), (state.s_m, state.position_m[i]), |_| {});
+                }
+            }
+            None => {
+                for (i, traced) in self.traced.iter_mut().enumerate() {
+                    traced.write_if_node(state.s_m, state.position_m[i]);
+                }
+            }
+        }
+        self.traced_last = Some((state.s_m, state.position_m));
     }
 
     fn report(

@@ -19,6 +19,14 @@ pub struct Clamps {
     pub deviation: u64,
 }
 
+/// The nominal path's point and normals at one `s`.
+#[derive(Debug, Clone, Copy)]
+struct NominalAt {
+    s_m: f64,
+    point: nalgebra::Vector3<f64>,
+    normals: [nalgebra::Vector3<f64>; 2],
+}
+
 /// A robot behind safety limits.
 #[derive(Debug)]
 pub struct Guarded<R> {
@@ -26,6 +34,9 @@ pub struct Guarded<R> {
     config: SafetyConfig,
     workspace: Workspace,
     path: Option<NominalPath>,
+    /// The nominal point and normals at the last state's `s`: both checks
+    /// of a tick (the tool's, the reference's) place offsets there.
+    at: Option<NominalAt>,
     last: State,
     last_reference: [f64; MAX_AXES],
     clamps: Clamps,
@@ -45,6 +56,7 @@ impl<R: Robot> Guarded<R> {
             config,
             workspace,
             path: None,
+            at: None,
             last: State::default(),
             last_reference: [0.0; MAX_AXES],
             clamps: Clamps::default(),
@@ -94,9 +106,26 @@ impl<R: Robot> Guarded<R> {
         RobotError::LimitViolated(v)
     }
 
-    fn point(&self, s: f64, offsets: &[f64]) -> Option<[f64; 3]> {
-        self.path.as_ref().map(|p| {
-            let c = p.to_cartesian(s, offsets);
+    /// Where the path's frame is at `s`, kept for the tick.
+    fn locate(&mut self, s: f64) {
+        if self.at.is_some_and(|a| a.s_m == s) {
+            return;
+        }
+        self.at = self.path.as_ref().map(|p| NominalAt {
+            s_m: s,
+            point: p.point_at(s),
+            normals: p.frame_at(s).normals,
+        });
+    }
+
+    /// The Cartesian point `offsets` off the nominal path at the located `s`
+    /// (as [`NominalPath::to_cartesian`]).
+    fn point(&self, offsets: &[f64]) -> Option<[f64; 3]> {
+        self.at.map(|a| {
+            let c = offsets
+                .iter()
+                .zip(a.normals.iter())
+                .fold(a.point, |p, (o, n)| p + n * *o);
             [c.x, c.y, c.z]
         })
     }
@@ -104,14 +133,27 @@ impl<R: Robot> Guarded<R> {
     /// How far `p` lies outside the workspace box (0 inside).
     fn outside(&self, p: &[f64; 3]) -> f64 {
         let w = &self.workspace;
+        if self.workspace.contains(p) {
+            return 0.0;
+        }
         (0..3)
             .map(|k| (w.min_m[k] - p[k]).max(p[k] - w.max_m[k]).max(0.0))
             .fold(0.0_f64, |a, d| a.hypot(d))
     }
 }
 
+#[inline]
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// The tool's speed: along the path and across it.
+#[inline]
+fn tool_speed(state: &State, axes: usize) -> f64 {
+    state.velocity_m_s[..axes]
+        .iter()
+        .fold(state.speed_m_s * state.speed_m_s, |a, v| a + v * v)
+        .sqrt()
 }
 
 impl<R: Robot> Robot for Guarded<R> {
@@ -146,6 +188,7 @@ impl<R: Robot> Robot for Guarded<R> {
             }
         }
         self.path = Some(path);
+        self.at = None;
         self.last_reference = plan.start_offsets;
         self.inner.start_trial(plan)
     }
@@ -175,15 +218,16 @@ impl<R: Robot> Robot for Guarded<R> {
                 }
             }
         }
-        let speed = state.speed_m_s.hypot(norm(&state.velocity_m_s[..n]));
+        let speed = tool_speed(&state, n);
         if speed > c.speed_m_s.value && c.speed_m_s.action == Action::Abort {
             return Err(self.abort(LimitKind::Speed, speed, c.speed_m_s.value));
         }
         // Where the tool is: with "abort" a position past the limit ends the
         // trial; with "clamp" only the reference is kept within (a person may
         // push a compliant robot past it).
+        self.locate(state.s_m);
         if c.workspace_action == Action::Abort
-            && let Some(p) = self.point(state.s_m, &state.position_m[..n])
+            && let Some(p) = self.point(&state.position_m[..n])
         {
             let out = self.outside(&p);
             if out > 0.0 {
@@ -215,10 +259,7 @@ impl<R: Robot> Robot for Guarded<R> {
         let last = self.last_reference;
 
         // Too fast: clamp means no further commanded motion this tick.
-        let speed = self
-            .last
-            .speed_m_s
-            .hypot(norm(&self.last.velocity_m_s[..n]));
+        let speed = tool_speed(&self.last, n);
         if speed > c.speed_m_s.value {
             r = last;
             self.clamps.speed += 1;
@@ -258,7 +299,8 @@ impl<R: Robot> Robot for Guarded<R> {
             }
         }
 
-        if let Some(p) = self.point(self.last.s_m, &r[..n]) {
+        self.locate(self.last.s_m);
+        if let Some(p) = self.point(&r[..n]) {
             let out = self.outside(&p);
             if out > 0.0 {
                 match c.workspace_action {
@@ -270,9 +312,8 @@ impl<R: Robot> Robot for Guarded<R> {
                         for _ in 0..40 {
                             let mid = 0.5 * (lo + hi);
                             let trial: Vec<f64> = r[..n].iter().map(|x| x * mid).collect();
-                            let inside = self
-                                .point(self.last.s_m, &trial)
-                                .is_some_and(|p| self.outside(&p) == 0.0);
+                            let inside =
+                                self.point(&trial).is_some_and(|p| self.outside(&p) == 0.0);
                             if inside { lo = mid } else { hi = mid }
                         }
                         r.iter_mut().for_each(|x| *x *= lo);

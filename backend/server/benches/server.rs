@@ -171,7 +171,7 @@ async fn live(dir: &std::path::Path, clients: usize) {
                 let tungstenite::Message::Text(t) = msg else {
                     continue;
                 };
-                let received = silc_server::app::unix_ms();
+                let received = silc_server::state::unix_ms();
                 // Cheap on the client: the batch's send time by search.
                 if let Some(at) = t.find("\"sent_unix_ms\":") {
                     let at = at + 15;

@@ -1,12 +1,29 @@
 //! The silc server: teaching sessions on robots, kept in SQLite, behind a
 //! REST API (`/api/v1`, described by `/api/v1/openapi.json`) and a live
 //! WebSocket per session.
+//!
+//! One module per resource, each with its own `router()`, merged here:
+//! [`robots`], [`sessions`], [`obstacles`], [`trials`], [`samples`],
+//! [`accepted`] (profiles and accepted paths), [`export`], [`presets`],
+//! [`live`], [`sweeps`], [`openapi`]. Below them: [`state`] (the shared
+//! state), [`trial_run`] (a trial from its start to its storage), [`json`]
+//! and [`error`] (bodies in, errors out), [`urdf`] (the URDF library).
 
-pub mod api;
-pub mod app;
+pub mod accepted;
 pub mod error;
+pub mod export;
+pub mod json;
 pub mod live;
+pub mod obstacles;
+pub mod openapi;
+pub mod presets;
+pub mod robots;
+pub mod samples;
+pub mod sessions;
+pub mod state;
 pub mod sweeps;
+pub mod trial_run;
+pub mod trials;
 pub mod urdf;
 
 use std::collections::HashMap;
@@ -20,13 +37,13 @@ use axum::extract::{Request, State};
 use axum::http::{Method, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
 use silc_robot::Pace;
 use silc_storage::Storage;
 use tower_http::timeout::TimeoutLayer;
 
-pub use app::{AppState, RobotSpec};
 use error::ApiError;
+pub use robots::RobotSpec;
+pub use state::AppState;
 
 /// The largest request body (bytes).
 pub const BODY_LIMIT: usize = 1 << 20;
@@ -94,7 +111,7 @@ impl Server {
             pace: config.pace,
             runtime: tokio::runtime::Handle::current(),
             urdfs: urdf::UrdfLibrary::new(config.urdf_dir.clone()),
-            sweep: sweeps::SweepSlot::default(),
+            sweep: state::SweepSlot::default(),
         });
         let mut bridges = 0;
         for spec in &config.robots {
@@ -148,43 +165,18 @@ impl Server {
 
 /// The whole HTTP surface: the API under `/api/v1`, the UI at `/`.
 pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path::Path>) -> Router {
-    use api::*;
     let api = Router::new()
-        .route("/robots", get(list_robots).post(create_robot))
-        .route("/sessions", get(list_sessions).post(create_session))
-        .route(
-            "/sessions/{id}",
-            get(get_session).patch(patch_session).delete(delete_session),
-        )
-        .route(
-            "/sessions/{id}/obstacles",
-            get(list_obstacles).post(create_obstacle),
-        )
-        .route(
-            "/sessions/{id}/obstacles/{oid}",
-            axum::routing::patch(patch_obstacle).delete(delete_obstacle),
-        )
-        .route("/sessions/{id}/trials", get(list_trials).post(create_trial))
-        .route("/sessions/{id}/trials/{n}", get(get_trial))
-        .route("/sessions/{id}/trials/{n}/samples", get(trial_samples))
-        .route("/sessions/{id}/trials/{n}/stop", post(stop_trial))
-        .route("/sessions/{id}/profiles/{n}", get(get_profile))
-        .route("/sessions/{id}/accept", post(accept))
-        .route("/sessions/{id}/reset", post(reset))
-        .route("/sessions/{id}/accepted-paths", get(list_accepted))
-        .route("/accepted-paths/{pid}", get(get_accepted))
-        .route(
-            "/accepted-paths/{pid}/export",
-            get(export).post(export_post),
-        )
-        .route("/sessions/{id}/live", get(live::live))
-        .route(
-            "/sessions/{id}/sweeps",
-            get(sweeps::list_sweeps).post(sweeps::create_sweep),
-        )
-        .route("/sessions/{id}/sweeps/{sid}", get(sweeps::get_sweep))
-        .route("/urdfs", get(list_urdfs))
-        .route("/openapi.json", get(openapi))
+        .merge(robots::router())
+        .merge(sessions::router())
+        .merge(obstacles::router())
+        .merge(trials::router())
+        .merge(samples::router())
+        .merge(accepted::router())
+        .merge(export::router())
+        .merge(presets::router())
+        .merge(live::router())
+        .merge(sweeps::router())
+        .merge(openapi::router())
         .fallback(|| async { ApiError::not_found("no such route") });
     let ui_service = match ui {
         Some(dir) if dir.join("index.html").is_file() => {

@@ -12,9 +12,11 @@ use serde::Deserialize;
 use serde_json::json;
 use tokio::sync::broadcast::error::RecvError;
 
-use crate::api::trial_out;
-use crate::app::{AppState, Live};
+use silc_learner::TrialSample;
+
 use crate::error::ApiError;
+use crate::state::{AppState, Live};
+use crate::trials::trial_out;
 
 /// A client message may be at most this long (bytes).
 pub const MAX_MESSAGE: usize = 4096;
@@ -165,19 +167,14 @@ async fn run(
 }
 
 /// A `samples` message.
+/// A `samples` message: each sample with the fields of
+/// [`TrialSample::COLUMNS`], the names the samples route and storage use.
 fn samples_message<'a>(
     trial: i64,
     sent_unix_ms: f64,
-    samples: impl Iterator<Item = &'a silc_robot::TrialSample>,
+    samples: impl Iterator<Item = &'a TrialSample>,
 ) -> String {
-    let list: Vec<_> = samples
-        .map(|s| {
-            json!({
-                "t_s": s.t_s, "s_m": s.s_m, "speed_m_s": s.speed_m_s,
-                "position_m": s.position_m, "force_n": s.force_n, "reference_m": s.reference_m,
-            })
-        })
-        .collect();
+    let list: Vec<TrialSample> = samples.copied().collect();
     json!({"type": "samples", "trial": trial, "sent_unix_ms": sent_unix_ms, "samples": list})
         .to_string()
 }
@@ -243,4 +240,9 @@ fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_jso
     }
     hand.push(f, replace);
     Ok(())
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    axum::Router::new().route("/sessions/{id}/live", axum::routing::get(live))
 }

@@ -2,7 +2,7 @@
 //! environment its own trials show, run beside the server (one at a time,
 //! below the real-time threads), kept in the database.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 use axum::Json;
@@ -16,31 +16,15 @@ use silc_lab::{Backend, Estimate, LabError, Progress, SessionModel, Sweep, Sweep
 use silc_learner::{Grid, NominalPath};
 use utoipa::ToSchema;
 
-use crate::app::{AppState, scenario_with_obstacles};
 use crate::error::{ApiError, Body, ErrorBody};
-
-type ApiResult<T> = Result<T, ApiError>;
-type AppRef = State<Arc<AppState>>;
+use crate::error::{ApiResult, AppRef};
+use crate::obstacles::scenario_with_obstacles;
+use crate::state::AppState;
 
 /// The trials (the latest) the environment estimate reads.
 const ESTIMATE_TRIALS: usize = 8;
 /// Points of the estimate's curves in the report.
 const ESTIMATE_POINTS: usize = 400;
-
-/// The sweep running now, and how far it is.
-#[derive(Debug, Default)]
-pub struct SweepSlot {
-    running: Mutex<Option<(i64, Arc<Progress>)>>,
-}
-
-impl SweepSlot {
-    fn progress(&self, id: i64) -> Option<f64> {
-        let r = self.running.lock().expect("sweep lock");
-        r.as_ref()
-            .filter(|(sid, _)| *sid == id)
-            .map(|(_, p)| p.fraction())
-    }
-}
 
 /// A sweep to run. Every field may be left out: the session gives it.
 #[derive(Debug, Default, Deserialize, ToSchema)]
@@ -369,4 +353,14 @@ pub async fn get_sweep(
             format!("unknown format {other:?}; known: json, csv"),
         )),
     }
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    axum::Router::new()
+        .route(
+            "/sessions/{id}/sweeps",
+            axum::routing::get(list_sweeps).post(create_sweep),
+        )
+        .route("/sessions/{id}/sweeps/{sid}", axum::routing::get(get_sweep))
 }

@@ -17,7 +17,7 @@ pub enum SimError {
     #[error(transparent)]
     Robot(#[from] silc_robot::RobotError),
     /// No built-in scenario has this name.
-    #[error("unknown scenario {0:?}; known: {known}", known = crate::scenario::BUILT_IN.join(", "))]
+    #[error("unknown scenario {0:?}; known: {known}", known = crate::presets::BUILT_IN.join(", "))]
     UnknownScenario(String),
 }
 

@@ -12,6 +12,8 @@ pub mod environment;
 pub mod error;
 pub mod method;
 pub mod obstacle;
+pub mod play;
+pub mod presets;
 pub mod robot;
 pub mod scenario;
 pub mod sim_robot;
@@ -24,10 +26,9 @@ pub use environment::{Environment, EnvironmentSpec};
 pub use error::SimError;
 pub use method::{Method, RbfnnSpec};
 pub use obstacle::{Obstacle, Pass, Shape};
-pub use scenario::{
-    BUILT_IN, IterationReport, Prepared, RunOptions, RunReport, ScenarioConfig, built_in,
-    paper_methods, play, run, trial_spec,
-};
+pub use play::{IterationReport, RunReport, play, run, trial_spec};
+pub use presets::{BUILT_IN, built_in, paper_methods};
+pub use scenario::{Prepared, RunOptions, ScenarioConfig};
 pub use sim_robot::{HandInput, SimRobot};
 pub use speed::{SpeedPlan, SpeedProfile};
 pub use teacher::TeacherSpec;

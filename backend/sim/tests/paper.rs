@@ -39,7 +39,7 @@ fn with_fd_one_the_learned_path_ends_parallel_to_the_surface() {
     )
     .unwrap();
     let profile = &r.iterations.last().unwrap().profile.as_ref().unwrap()[0];
-    let surface = silc_sim::scenario::paper_surface();
+    let surface = silc_sim::presets::paper_surface();
     // The gap to the surface's rest position is fd/ke = 1 m everywhere past
     // the start (where the first trial's jump is smoothed).
     let gaps: Vec<f64> = profile

@@ -1,205 +1,28 @@
-//! The server's state: the database, the robots, the trials running on
-//! them, and the live streams. Trials run on real-time threads of their
-//! own; a writer thread per trial stores its samples in batches.
+//! A trial from start to storage: the checks, the robot's claim, the
+//! control thread (the runner with the safety limits around the robot),
+//! the live forwarder and the storage writer.
 
-use std::collections::HashMap;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::sync::mpsc::{Receiver, sync_channel};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use silc_learner::kinematics::ArmSpec;
-use silc_learner::{Profile, SpatialFunction};
+use silc_learner::{Profile, SpatialFunction, TrialSample};
 use silc_robot::{
-    BridgeConfig, BridgeListener, BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner,
-    SafetyConfig, TrialReport, TrialSample, TrialSpec, TrialStatus,
+    BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner, SafetyConfig, TrialReport,
+    TrialSpec, TrialStatus,
 };
-use silc_sim::{
-    EnvironmentSpec, HandInput, Method, Obstacle, Prepared, RunOptions, ScenarioConfig, SimRobot,
-};
-use silc_storage::{Storage, TrialEnd};
+use silc_sim::{HandInput, Method, Prepared, RunOptions, ScenarioConfig, SimRobot};
+use silc_storage::TrialEnd;
 use tokio::sync::broadcast;
 
 use crate::error::ApiError;
+use crate::obstacles::{load_obstacles, scenario_with_obstacles};
+use crate::state::{AppState, BridgeCell, Live, Running, unix_ms};
 
-/// A message on a session's live stream.
-#[derive(Debug, Clone)]
-pub enum Live {
-    Started {
-        trial: i64,
-    },
-    Samples {
-        trial: i64,
-        samples: Arc<Vec<TrialSample>>,
-        /// The message at full rate, serialised once for every client that
-        /// takes every sample.
-        full_rate: std::sync::OnceLock<Arc<str>>,
-        /// When the batch left the control loop (ms since the Unix epoch).
-        sent_unix_ms: f64,
-    },
-    Ended {
-        trial: Box<silc_storage::Trial>,
-        suggest_accept: bool,
-    },
-}
-
-/// A robot the server knows.
-pub struct RobotSlot {
-    pub kind: String,
-    /// A bridge robot's driver, while connected and not in a trial.
-    pub bridge: Option<BridgeCell>,
-    pub bridge_addr: Option<String>,
-}
-
-/// A trial in progress on a robot.
-pub struct Running {
-    pub session_id: i64,
-    pub trial: i64,
-    pub stop: Arc<AtomicBool>,
-    /// For simulated robots: the browser's hand.
-    pub hand: Option<Arc<HandInput>>,
-    pub force_limit_n: f64,
-}
-
-pub struct AppState {
-    pub storage: Storage,
-    pub robots: Mutex<HashMap<i64, RobotSlot>>,
-    pub running: Mutex<HashMap<i64, Running>>,
-    pub live: Mutex<HashMap<i64, broadcast::Sender<Arc<Live>>>>,
-    pub pace: Pace,
-    pub runtime: tokio::runtime::Handle,
-    pub urdfs: crate::urdf::UrdfLibrary,
-    /// The tuning-lab sweep running now.
-    pub sweep: crate::sweeps::SweepSlot,
-}
-
-/// Messages kept for a slow live client before it lags.
-const LIVE_BUFFER: usize = 1024;
 /// Samples are stored at least this often while a trial runs.
 const STORE_EVERY: Duration = Duration::from_millis(250);
-
-/// What `--robot` and `POST /robots` register.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum RobotSpec {
-    Sim,
-    Arm,
-    Bridge(String),
-}
-
-impl RobotSpec {
-    /// Parses `sim`, `arm` or `bridge:ADDR`.
-    ///
-    /// # Errors
-    /// Anything else.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        match text {
-            "sim" => Ok(Self::Sim),
-            "arm" => Ok(Self::Arm),
-            t => match t.strip_prefix("bridge:") {
-                Some(a) if !a.is_empty() => Ok(Self::Bridge(a.to_owned())),
-                _ => Err(format!("{t:?} is none of sim, arm, bridge:ADDR")),
-            },
-        }
-    }
-
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Sim => "sim",
-            Self::Arm => "arm",
-            Self::Bridge(_) => "bridge",
-        }
-    }
-}
-
-impl AppState {
-    /// The live stream of a session.
-    pub fn live(&self, session_id: i64) -> broadcast::Sender<Arc<Live>> {
-        let mut live = self.live.lock().expect("live lock");
-        live.entry(session_id)
-            .or_insert_with(|| broadcast::channel(LIVE_BUFFER).0)
-            .clone()
-    }
-
-    /// Registers a robot (and for a bridge, starts listening for its
-    /// driver). Returns its row.
-    ///
-    /// # Errors
-    /// A duplicate name, an address that cannot be bound.
-    pub async fn register_robot(
-        self: &Arc<Self>,
-        name: &str,
-        spec: &RobotSpec,
-    ) -> Result<silc_storage::Robot, ApiError> {
-        let address = match spec {
-            RobotSpec::Bridge(a) => Some(a.as_str()),
-            _ => None,
-        };
-        let row = match self.storage.robot_by_name(name).await? {
-            Some(r) if r.kind == spec.kind() && r.address.as_deref() == address => r,
-            Some(_) => return Err(ApiError::conflict(format!("a robot named {name:?} exists"))),
-            None => {
-                self.storage
-                    .insert_robot(name, spec.kind(), address)
-                    .await?
-            }
-        };
-        let mut slot = RobotSlot {
-            kind: spec.kind().into(),
-            bridge: None,
-            bridge_addr: None,
-        };
-        if let RobotSpec::Bridge(addr) = spec {
-            let listener =
-                BridgeListener::bind(addr.as_str(), BridgeConfig::default()).map_err(|e| {
-                    ApiError::invalid("address", format!("cannot listen at {addr}: {e}"))
-                })?;
-            let bound = listener
-                .local_addr()
-                .map_or_else(|_| addr.clone(), |a| a.to_string());
-            tracing::info!(robot = name, "listening for the robot's driver at {bound}");
-            let cell = Arc::new(Mutex::new(None));
-            let held = Arc::clone(&cell);
-            std::thread::Builder::new()
-                .name(format!("silc-bridge-{}", row.id))
-                .spawn(move || {
-                    loop {
-                        match listener.accept() {
-                            Ok(robot) => {
-                                tracing::info!("robot driver {} connected", robot.peer());
-                                *held.lock().expect("bridge lock") = Some(robot);
-                            }
-                            Err(e) => {
-                                tracing::error!("bridge listener failed: {e}");
-                                return;
-                            }
-                        }
-                    }
-                })
-                .map_err(|e| ApiError::internal(e.to_string()))?;
-            slot.bridge = Some(cell);
-            slot.bridge_addr = Some(bound);
-        }
-        self.robots
-            .lock()
-            .expect("robots lock")
-            .insert(row.id, slot);
-        Ok(row)
-    }
-}
-
-/// The scenario of a session with its stored obstacles merged into the
-/// simulated teacher.
-pub fn scenario_with_obstacles(
-    config: &str,
-    obstacles: &[Obstacle],
-) -> Result<ScenarioConfig, ApiError> {
-    let mut scenario: ScenarioConfig = serde_json::from_str(config)
-        .map_err(|e| ApiError::internal(format!("stored scenario unreadable: {e}")))?;
-    if let EnvironmentSpec::Teacher(t) = &mut scenario.environment {
-        t.obstacles = obstacles.to_vec();
-    }
-    Ok(scenario)
-}
 
 /// What a new trial is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -359,9 +182,6 @@ fn robot_slot(state: &AppState, robot_id: i64) -> Result<(String, Option<BridgeC
     })?;
     Ok((slot.kind.clone(), slot.bridge.clone()))
 }
-
-/// A bridge robot's driver, while connected and not in a trial.
-pub type BridgeCell = Arc<Mutex<Option<BridgeRobot>>>;
 
 /// What the control thread runs.
 struct TrialJob {
@@ -523,19 +343,6 @@ fn build_robot(
     Ok((guarded, prepared))
 }
 
-async fn load_obstacles(state: &AppState, session_id: i64) -> Result<Vec<Obstacle>, ApiError> {
-    state
-        .storage
-        .obstacles(session_id)
-        .await?
-        .iter()
-        .map(|o| {
-            serde_json::from_str(&o.obstacle)
-                .map_err(|e| ApiError::internal(format!("stored obstacle unreadable: {e}")))
-        })
-        .collect()
-}
-
 fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial: i64) {
     for e in rx {
         let msg = match e {
@@ -552,13 +359,6 @@ fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial
         // No subscriber is fine; a slow one lags on its own.
         let _ = live.send(Arc::new(msg));
     }
-}
-
-/// Now, in ms since the Unix epoch.
-pub fn unix_ms() -> f64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64() * 1e3)
 }
 
 /// Stores a trial's samples in batches (at least every 250 ms) and its end.

@@ -1,0 +1,229 @@
+//! An export as a client asks for it (the API's query or body, `silc
+//! export`'s flags): the format, the target's frame and reach, the limits
+//! to time the path for, the arm for joint trajectories; checked field by
+//! field, then run through the pipeline (sample → place → time → solve the
+//! joints → write).
+
+use serde::Deserialize;
+use silc_learner::kinematics::ArmSpec;
+use silc_learner::{PathSpec, Profile};
+
+use crate::{
+    About, Canonical, ExportError, FORMAT_VERSION, Format, Joints, Limits, Placement, Reach, Units,
+    UrdfArm, place, sample_path, time_path, two_link_joints, write,
+};
+
+/// The default URScript `movel` blend radius (m).
+pub const DEFAULT_BLEND_RADIUS_M: f64 = 0.005;
+
+/// What to export, as a client says it. Every field but `format` may be
+/// left out.
+#[derive(Debug, Default, Clone, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::IntoParams, utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ExportRequest {
+    /// `json`, `csv`, `ros2-path`, `urscript` or `ros2-joint-trajectory`
+    /// (for the built-in two-link arm, in its plane).
+    pub format: String,
+    /// With all three, the path is timed for the target robot.
+    pub max_velocity_m_s: Option<f64>,
+    pub max_acceleration_m_s2: Option<f64>,
+    pub sample_period_s: Option<f64>,
+    /// With the three above: the jerk limit too (Ruckig on the path).
+    pub max_jerk_m_s3: Option<f64>,
+    /// The target's base frame: translation (m) and roll/pitch/yaw (rad).
+    pub x_m: Option<f64>,
+    pub y_m: Option<f64>,
+    pub z_m: Option<f64>,
+    pub roll_rad: Option<f64>,
+    pub pitch_rad: Option<f64>,
+    pub yaw_rad: Option<f64>,
+    /// URScript's movel blend radius (m), default 0.005.
+    pub blend_radius_m: Option<f64>,
+    /// The target's reach as a box in its base frame:
+    /// `xmin,ymin,zmin,xmax,ymax,zmax` (m); points outside are reported.
+    pub reach_m: Option<String>,
+    /// For `ros2-joint-trajectory` on another arm: its URDF (POST), or the
+    /// name of one the server has (`GET /api/v1/urdfs`), and the last joint
+    /// of the chain (default: the last movable one); without either, the
+    /// built-in two-link arm.
+    pub urdf: Option<String>,
+    pub urdf_name: Option<String>,
+    pub end_joint: Option<String>,
+}
+
+/// An accepted path as stored: the nominal path and the learned offsets
+/// per normal axis.
+#[derive(Debug, Clone, Deserialize)]
+pub struct StoredPath {
+    pub path: PathSpec,
+    pub profiles: Vec<Profile>,
+}
+
+impl ExportRequest {
+    /// The target's base frame.
+    pub fn placement(&self) -> Placement {
+        Placement {
+            translation_m: [
+                self.x_m.unwrap_or(0.0),
+                self.y_m.unwrap_or(0.0),
+                self.z_m.unwrap_or(0.0),
+            ],
+            rotation_rpy_rad: [
+                self.roll_rad.unwrap_or(0.0),
+                self.pitch_rad.unwrap_or(0.0),
+                self.yaw_rad.unwrap_or(0.0),
+            ],
+        }
+    }
+
+    /// The reach box, if given.
+    ///
+    /// # Errors
+    /// Not six finite numbers with each minimum at most its maximum.
+    pub fn reach(&self) -> Result<Option<Reach>, ExportError> {
+        let Some(text) = &self.reach_m else {
+            return Ok(None);
+        };
+        let v: Vec<f64> = text
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| {
+                ExportError::invalid("reach_m", "six numbers: xmin,ymin,zmin,xmax,ymax,zmax")
+            })?;
+        if v.len() != 6 || v.iter().any(|x| !x.is_finite()) || (0..3).any(|k| v[k] > v[k + 3]) {
+            return Err(ExportError::invalid(
+                "reach_m",
+                "six finite numbers, each minimum at most its maximum",
+            ));
+        }
+        Ok(Some(Reach {
+            min_m: [v[0], v[1], v[2]],
+            max_m: [v[3], v[4], v[5]],
+        }))
+    }
+
+    /// The limits to time the path for, if given.
+    ///
+    /// # Errors
+    /// Only some of velocity, acceleration and period; a jerk limit
+    /// without them.
+    pub fn limits(&self) -> Result<Option<Limits>, ExportError> {
+        let limits = match (
+            self.max_velocity_m_s,
+            self.max_acceleration_m_s2,
+            self.sample_period_s,
+        ) {
+            (None, None, None) => None,
+            (Some(v), Some(a), Some(dt)) => Some(Limits {
+                max_velocity_m_s: v,
+                max_acceleration_m_s2: a,
+                sample_period_s: dt,
+                max_jerk_m_s3: self.max_jerk_m_s3,
+            }),
+            _ => {
+                return Err(ExportError::invalid(
+                    "max_velocity_m_s",
+                    "give max_velocity_m_s, max_acceleration_m_s2 and sample_period_s together",
+                ));
+            }
+        };
+        if limits.is_none() && self.max_jerk_m_s3.is_some() {
+            return Err(ExportError::invalid(
+                "max_jerk_m_s3",
+                "a jerk limit needs max_velocity_m_s, max_acceleration_m_s2 and sample_period_s",
+            ));
+        }
+        Ok(limits)
+    }
+
+    /// The URScript blend radius.
+    ///
+    /// # Errors
+    /// Negative or not finite.
+    pub fn blend_radius(&self) -> Result<f64, ExportError> {
+        let blend = self.blend_radius_m.unwrap_or(DEFAULT_BLEND_RADIUS_M);
+        if !(blend.is_finite() && blend >= 0.0) {
+            return Err(ExportError::invalid(
+                "blend_radius_m",
+                "must be finite and ≥ 0",
+            ));
+        }
+        Ok(blend)
+    }
+}
+
+/// Exports `stored` as `request` asks. `named_urdf` finds a URDF by name
+/// (the server's library, `silc export --urdf-dir`).
+///
+/// # Errors
+/// The first option out of range, naming the field; a path the target
+/// cannot reach or follow within its limits.
+pub fn render(
+    request: &ExportRequest,
+    stored: StoredPath,
+    about: About,
+    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+) -> Result<(Format, String), ExportError> {
+    let format = Format::parse(&request.format)?;
+    let mut samples = sample_path(&stored.path, &stored.profiles)?;
+    let placement = request.placement();
+    place(&mut samples, &placement, request.reach()?.as_ref())?;
+    let limits = request.limits()?;
+    if let Some(l) = &limits {
+        samples = time_path(&samples, l)?;
+    }
+    let blend = request.blend_radius()?;
+    let canonical = Canonical {
+        format: "silc-path".into(),
+        format_version: FORMAT_VERSION,
+        units: Units {
+            length: "m".into(),
+            time: "s".into(),
+        },
+        frame: placement,
+        about,
+        nominal_path: stored.path,
+        offsets: stored.profiles,
+        limits,
+        samples,
+    };
+    let urdf: Option<std::borrow::Cow<'_, str>> = match (&request.urdf, &request.urdf_name) {
+        (Some(_), Some(_)) => {
+            return Err(ExportError::invalid(
+                "urdf_name",
+                "give a URDF or the name of one, not both",
+            ));
+        }
+        (Some(text), None) => Some(text.as_str().into()),
+        (None, Some(name)) => Some(named_urdf(name)?.into()),
+        (None, None) => None,
+    };
+    if request.end_joint.is_some() && urdf.is_none() {
+        return Err(ExportError::invalid(
+            "end_joint",
+            "only for an arm from a URDF (urdf or urdf_name)",
+        ));
+    }
+    let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
+        (Format::Ros2JointTrajectory, Some(urdf)) => {
+            let arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
+            let positions = arm.joints(&canonical.samples)?;
+            (arm.joint_names.clone(), positions)
+        }
+        (Format::Ros2JointTrajectory, None) => {
+            let q2 = two_link_joints(&canonical.samples, &ArmSpec::default())?;
+            (
+                vec!["joint1".into(), "joint2".into()],
+                q2.iter().map(|q| q.to_vec()).collect(),
+            )
+        }
+        _ => (Vec::new(), Vec::new()),
+    };
+    let joints = Joints {
+        names: &names,
+        positions: &positions,
+    };
+    Ok((format, write(format, &canonical, blend, Some(&joints))))
+}

@@ -1,0 +1,143 @@
+//! The export formats as text: the canonical JSON, CSV, ROS 2 messages
+//! (`nav_msgs/Path`, `trajectory_msgs/JointTrajectory`) and URScript.
+
+use std::fmt::Write as _;
+
+use crate::{Canonical, Format, Joints};
+
+/// Writes the export. `joints`: for the joint trajectory.
+pub fn write(
+    format: Format,
+    c: &Canonical,
+    blend_radius_m: f64,
+    joints: Option<&Joints<'_>>,
+) -> String {
+    match format {
+        Format::Json => serde_json::to_string_pretty(c).unwrap_or_default(),
+        Format::Csv => csv(c),
+        Format::Ros2Path => ros2_path(c),
+        Format::Urscript => urscript(c, blend_radius_m),
+        Format::Ros2JointTrajectory => joints.map(|j| joint_trajectory(c, j)).unwrap_or_default(),
+    }
+}
+
+/// `trajectory_msgs/msg/JointTrajectory` (YAML, as `ros2 topic pub` takes it).
+fn joint_trajectory(c: &Canonical, joints: &Joints<'_>) -> String {
+    let mut out = format!(
+        "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{})\njoint_names: [{}]\npoints:\n",
+        c.about.session_id,
+        c.about.session_name,
+        c.about.version,
+        joints.names.join(", ")
+    );
+    for (s, q) in c.samples.iter().zip(joints.positions) {
+        let t = s.t_s.unwrap_or(0.0);
+        let sec = t.floor();
+        let nanosec = ((t - sec) * 1e9).round() as u64;
+        let list: Vec<String> = q.iter().map(f64::to_string).collect();
+        let _ = writeln!(
+            out,
+            "- positions: [{}]\n  time_from_start: {{sec: {}, nanosec: {nanosec}}}",
+            list.join(", "),
+            sec as i64
+        );
+    }
+    out
+}
+
+fn csv(c: &Canonical) -> String {
+    let timed = c.samples.first().is_some_and(|s| s.t_s.is_some());
+    let mut out = String::from(if timed {
+        "t_s,s_m,x_m,y_m,z_m,speed_m_s\n"
+    } else {
+        "s_m,x_m,y_m,z_m\n"
+    });
+    for s in &c.samples {
+        let [x, y, z] = s.position_m;
+        if timed {
+            let _ = writeln!(
+                out,
+                "{},{},{x},{y},{z},{}",
+                s.t_s.unwrap_or(0.0),
+                s.s_m,
+                s.speed_m_s.unwrap_or(0.0)
+            );
+        } else {
+            let _ = writeln!(out, "{},{x},{y},{z}", s.s_m);
+        }
+    }
+    out
+}
+
+/// `nav_msgs/msg/Path` as `ros2 topic pub` takes it (YAML); poses with
+/// their times when the path is timed, orientation identity.
+fn ros2_path(c: &Canonical) -> String {
+    let mut out = format!(
+        "# nav_msgs/msg/Path exported by silc (session {} \"{}\", accepted path v{})\nheader:\n  frame_id: base_link\nposes:\n",
+        c.about.session_id, c.about.session_name, c.about.version
+    );
+    for s in &c.samples {
+        let [x, y, z] = s.position_m;
+        let t = s.t_s.unwrap_or(0.0);
+        let sec = t.floor();
+        let nanosec = ((t - sec) * 1e9).round() as u64;
+        let _ = write!(
+            out,
+            "- header:\n    stamp: {{sec: {}, nanosec: {nanosec}}}\n    frame_id: base_link\n  pose:\n    position: {{x: {x}, y: {y}, z: {z}}}\n    orientation: {{x: 0.0, y: 0.0, z: 0.0, w: 1.0}}\n",
+            sec as i64
+        );
+    }
+    out
+}
+
+/// A URScript program: `movel` through the points with a blend radius when
+/// the path is not timed; a `servoj`-rate stream of `movel`-free poses when
+/// it is (one target per sample period).
+fn urscript(c: &Canonical, blend: f64) -> String {
+    let mut out = format!(
+        "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# Positions in metres in the robot's base frame; the tool keeps its start orientation.\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
+        c.about.session_id, c.about.session_name, c.about.version
+    );
+    match (&c.limits, c.samples.first().and_then(|s| s.t_s)) {
+        (Some(l), Some(_)) => {
+            let _ = writeln!(
+                out,
+                "  # {} poses every {} s (servo stream)",
+                c.samples.len(),
+                l.sample_period_s
+            );
+            for s in &c.samples {
+                let [x, y, z] = s.position_m;
+                let _ = writeln!(
+                    out,
+                    "  servoj(get_inverse_kin(p[{x:.6}, {y:.6}, {z:.6}, start[3], start[4], start[5]]), t={}, lookahead_time=0.1, gain=300)",
+                    l.sample_period_s
+                );
+            }
+        }
+        _ => {
+            let step = (c.samples.len() / 200).max(1);
+            let picked: Vec<_> = c
+                .samples
+                .iter()
+                .step_by(step)
+                .chain(c.samples.last())
+                .collect();
+            let _ = writeln!(
+                out,
+                "  # movel through {} points, blend radius {blend} m",
+                picked.len()
+            );
+            for (i, s) in picked.iter().enumerate() {
+                let [x, y, z] = s.position_m;
+                let r = if i + 1 == picked.len() { 0.0 } else { blend };
+                let _ = writeln!(
+                    out,
+                    "  movel(p[{x:.6}, {y:.6}, {z:.6}, start[3], start[4], start[5]], a=0.5, v=0.1, r={r})"
+                );
+            }
+        }
+    }
+    out.push_str("end\nsilc_path()\n");
+    out
+}

@@ -1,0 +1,171 @@
+//! Learned profiles and accepted paths: `/sessions/{id}/profiles/{n}`,
+//! `/sessions/{id}/accept`, `/sessions/{id}/accepted-paths`,
+//! `/accepted-paths/{pid}`.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::Router;
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, StatusCode};
+use axum::routing::{get, post};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use utoipa::ToSchema;
+
+use crate::error::{ApiError, ApiResult, AppRef, ErrorBody};
+use crate::json::optional_body;
+use crate::state::AppState;
+
+/// A learned profile: per normal axis, the offsets on the spatial grid.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ProfileOut {
+    /// The trial it was learned in (`null`: the initial path).
+    pub trial: Option<i64>,
+    #[schema(value_type = Object)]
+    pub path: Value,
+    /// Per axis: `{"grid": {"length", "cell"}, "values": [...]}`.
+    #[schema(value_type = Vec<Object>)]
+    pub profiles: Value,
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/profiles/{n}", params(("id" = i64, Path), ("n" = i64, Path)),
+    responses((status = 200, body = ProfileOut), (status = 404, body = ErrorBody)))]
+pub async fn get_profile(
+    State(state): AppRef,
+    Path((id, n)): Path<(i64, i64)>,
+) -> ApiResult<Json<ProfileOut>> {
+    let s = state.storage.session(id).await?;
+    let p = state.storage.profile(id, n).await?;
+    let scenario: Value = serde_json::from_str(&s.config).unwrap_or(Value::Null);
+    Ok(Json(ProfileOut {
+        trial: Some(n),
+        path: scenario["path"].clone(),
+        profiles: serde_json::from_str(&p).map_err(|e| ApiError::internal(e.to_string()))?,
+    }))
+}
+
+/// An accepted path: frozen, versioned.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AcceptedOut {
+    pub id: i64,
+    pub session_id: i64,
+    pub version: i64,
+    pub trial_number: Option<i64>,
+    /// `{"path": nominal path, "profiles": per-axis offsets}`.
+    #[schema(value_type = Object)]
+    pub path: Value,
+    pub created_at: String,
+    pub name: Option<String>,
+    pub comment: Option<String>,
+}
+
+/// Accepting: an optional name and comment.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AcceptIn {
+    /// At most 200 characters.
+    pub name: Option<String>,
+    /// At most 2000 characters.
+    pub comment: Option<String>,
+}
+
+fn accepted_out(a: silc_storage::AcceptedPath) -> AcceptedOut {
+    AcceptedOut {
+        id: a.id,
+        session_id: a.session_id,
+        version: a.version,
+        trial_number: a.trial_number,
+        path: serde_json::from_str(&a.path).unwrap_or(Value::Null),
+        created_at: a.created_at,
+        name: a.name,
+        comment: a.comment,
+    }
+}
+
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/accept", params(("id" = i64, Path)), request_body(content = Option<AcceptIn>),
+    responses((status = 201, body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn accept(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    headers: HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> ApiResult<(StatusCode, Json<AcceptedOut>)> {
+    let input: AcceptIn = optional_body(&headers, body)?;
+    let name = input
+        .name
+        .as_deref()
+        .map(str::trim)
+        .filter(|n| !n.is_empty());
+    if name.is_some_and(|n| n.chars().count() > 200) {
+        return Err(ApiError::invalid("name", "at most 200 characters"));
+    }
+    if input
+        .comment
+        .as_ref()
+        .is_some_and(|c| c.chars().count() > 2000)
+    {
+        return Err(ApiError::invalid("comment", "at most 2000 characters"));
+    }
+    let s = state.storage.session(id).await?;
+    if state.session_busy(id) {
+        return Err(ApiError::conflict(
+            "a trial is running: accept between trials",
+        ));
+    }
+    let (trial, profiles) = state.storage.current_profile(id).await?.ok_or_else(|| {
+        ApiError::conflict("nothing learned since the last reset: run a trial first")
+    })?;
+    let scenario: Value = serde_json::from_str(&s.config).unwrap_or(Value::Null);
+    let path = serde_json::json!({
+        "path": scenario["path"],
+        "profiles": serde_json::from_str::<Value>(&profiles).unwrap_or(Value::Null),
+    });
+    let a = state
+        .storage
+        .accept(
+            id,
+            Some(trial),
+            &path.to_string(),
+            name,
+            input.comment.as_deref(),
+        )
+        .await?;
+    Ok((StatusCode::CREATED, Json(accepted_out(a))))
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/accepted-paths", params(("id" = i64, Path)),
+    responses((status = 200, body = Vec<AcceptedOut>), (status = 404, body = ErrorBody)))]
+pub async fn list_accepted(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Vec<AcceptedOut>>> {
+    state.storage.session(id).await?;
+    Ok(Json(
+        state
+            .storage
+            .accepted_paths(id)
+            .await?
+            .into_iter()
+            .map(accepted_out)
+            .collect(),
+    ))
+}
+
+#[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}", params(("pid" = i64, Path)),
+    responses((status = 200, body = AcceptedOut), (status = 404, body = ErrorBody)))]
+pub async fn get_accepted(
+    State(state): AppRef,
+    Path(pid): Path<i64>,
+) -> ApiResult<Json<AcceptedOut>> {
+    Ok(Json(accepted_out(state.storage.accepted_path(pid).await?)))
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new()
+        .route("/sessions/{id}/profiles/{n}", get(get_profile))
+        .route("/sessions/{id}/accept", post(accept))
+        .route("/sessions/{id}/accepted-paths", get(list_accepted))
+        .route("/accepted-paths/{pid}", get(get_accepted))
+}

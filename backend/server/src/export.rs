@@ -1,0 +1,103 @@
+//! `/accepted-paths/{pid}/export` and `/urdfs`: an accepted path for
+//! another robot, through the export pipeline of `silc-export`.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::Router;
+use axum::extract::{Path, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use serde_json::Value;
+
+use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
+use crate::state::AppState;
+
+/// Export options (query parameters).
+pub use silc_export::ExportRequest as ExportQuery;
+
+fn export_error(e: silc_export::ExportError) -> ApiError {
+    let field = e.field().unwrap_or("export").to_owned();
+    ApiError::invalid(field, e.to_string())
+}
+
+/// The arms the server can solve a joint trajectory for by name.
+#[utoipa::path(get, path = "/api/v1/urdfs",
+    responses((status = 200, body = [crate::urdf::UrdfEntry], description = "every NAME.urdf of the server's URDF folder")))]
+pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry>> {
+    let urdfs = state.urdfs.clone();
+    Json(
+        tokio::task::spawn_blocking(move || urdfs.list())
+            .await
+            .unwrap_or_default(),
+    )
+}
+
+/// The same export with the options in a JSON body (which may carry a URDF).
+#[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
+    request_body(content = Object, description = "the query's fields, and `urdf` with `end_joint`"),
+    responses((status = 200, description = "the export"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn export_post(
+    State(state): AppRef,
+    Path(pid): Path<i64>,
+    Body(q): Body<ExportQuery>,
+) -> ApiResult<Response> {
+    let (format, body) = render_export(&state.storage, &state.urdfs, pid, &q).await?;
+    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
+}
+
+/// An accepted path for another robot: placed in its base frame, timed for
+/// its limits when given, in one of the export formats.
+#[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path), ExportQuery),
+    responses((status = 200, description = "the export, in the format's media type"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn export(
+    State(state): AppRef,
+    Path(pid): Path<i64>,
+    q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<Response> {
+    let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let (format, body) = render_export(&state.storage, &state.urdfs, pid, &q).await?;
+    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
+}
+
+/// An accepted path exported as `q` asks: the stored path and its
+/// session from the database, a URDF by name from the library, then the
+/// export pipeline of `silc-export`.
+///
+/// # Errors
+/// No such path, bad options (naming the field).
+pub async fn render_export(
+    storage: &silc_storage::Storage,
+    urdfs: &crate::urdf::UrdfLibrary,
+    pid: i64,
+    q: &ExportQuery,
+) -> ApiResult<(silc_export::Format, String)> {
+    let a = storage.accepted_path(pid).await?;
+    let session = storage.session(a.session_id).await?;
+    let stored: silc_export::StoredPath = serde_json::from_str(&a.path)
+        .map_err(|e| ApiError::internal(format!("stored path unreadable: {e}")))?;
+    let about = silc_export::About {
+        session_id: session.id,
+        session_name: session.name.clone(),
+        accepted_path_id: a.id,
+        version: a.version,
+        scenario: serde_json::from_str(&session.config).unwrap_or(Value::Null),
+    };
+    silc_export::render(q, stored, about, |name| {
+        urdfs
+            .load(name)
+            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+    })
+    .map_err(export_error)
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new()
+        .route(
+            "/accepted-paths/{pid}/export",
+            get(export).post(export_post),
+        )
+        .route("/urdfs", get(list_urdfs))
+}

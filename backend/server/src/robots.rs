@@ -1,0 +1,220 @@
+//! `/robots`: the robots a server drives, registered from the command line
+//! or the API; a bridge robot's listener for its driver.
+
+use std::sync::{Arc, Mutex};
+
+use axum::Json;
+use axum::Router;
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::routing::get;
+use serde::{Deserialize, Serialize};
+use silc_robot::{BridgeConfig, BridgeListener};
+use utoipa::ToSchema;
+
+use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
+use crate::state::{AppState, RobotSlot};
+
+/// A robot.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RobotOut {
+    pub id: i64,
+    pub name: String,
+    /// `sim`, `arm` or `bridge`.
+    pub kind: String,
+    /// Where a bridge robot's driver connects.
+    pub address: Option<String>,
+    /// A bridge robot's driver is connected (always true for simulated ones).
+    pub connected: bool,
+    /// A trial runs on it now.
+    pub busy: bool,
+    pub created_at: String,
+}
+
+/// Registers a robot.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RobotIn {
+    pub name: String,
+    /// `sim`, `arm` or `bridge`.
+    pub kind: String,
+    /// For a bridge: the address to listen at for the driver.
+    pub address: Option<String>,
+}
+
+fn robot_out(state: &AppState, r: silc_storage::Robot) -> RobotOut {
+    let robots = state.robots.lock().expect("robots lock");
+    let slot = robots.get(&r.id);
+    let connected = match slot.and_then(|s| s.bridge.as_ref()) {
+        Some(cell) => cell.lock().expect("bridge lock").is_some(),
+        None => slot.is_some(),
+    };
+    let busy = state
+        .running
+        .lock()
+        .expect("running lock")
+        .contains_key(&r.id);
+    RobotOut {
+        id: r.id,
+        name: r.name,
+        kind: r.kind,
+        address: slot.and_then(|s| s.bridge_addr.clone()).or(r.address),
+        connected: connected || busy,
+        busy,
+        created_at: r.created_at,
+    }
+}
+
+#[utoipa::path(get, path = "/api/v1/robots", responses((status = 200, body = Vec<RobotOut>)))]
+pub async fn list_robots(State(state): AppRef) -> ApiResult<Json<Vec<RobotOut>>> {
+    let rows = state.storage.robots().await?;
+    Ok(Json(
+        rows.into_iter().map(|r| robot_out(&state, r)).collect(),
+    ))
+}
+
+#[utoipa::path(post, path = "/api/v1/robots", request_body = RobotIn,
+    responses((status = 201, body = RobotOut), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn create_robot(
+    State(state): AppRef,
+    Body(input): Body<RobotIn>,
+) -> ApiResult<(StatusCode, Json<RobotOut>)> {
+    let name = input.name.trim();
+    if name.is_empty() || name.len() > 64 {
+        return Err(ApiError::invalid("name", "1 to 64 characters"));
+    }
+    let spec = match (input.kind.as_str(), input.address) {
+        ("sim", None) => RobotSpec::Sim,
+        ("arm", None) => RobotSpec::Arm,
+        ("bridge", Some(a)) => RobotSpec::Bridge(a),
+        ("bridge", None) => {
+            return Err(ApiError::invalid(
+                "address",
+                "a bridge robot needs the address to listen at",
+            ));
+        }
+        ("sim" | "arm", Some(_)) => {
+            return Err(ApiError::invalid(
+                "address",
+                "only a bridge robot has an address",
+            ));
+        }
+        (other, _) => {
+            return Err(ApiError::invalid(
+                "kind",
+                format!("{other:?} is none of sim, arm, bridge"),
+            ));
+        }
+    };
+    if state.storage.robot_by_name(name).await?.is_some() {
+        return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
+    }
+    let row = state.register_robot(name, &spec).await?;
+    Ok((StatusCode::CREATED, Json(robot_out(&state, row))))
+}
+
+/// What `--robot` and `POST /robots` register.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RobotSpec {
+    Sim,
+    Arm,
+    Bridge(String),
+}
+
+impl RobotSpec {
+    /// Parses `sim`, `arm` or `bridge:ADDR`.
+    ///
+    /// # Errors
+    /// Anything else.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "sim" => Ok(Self::Sim),
+            "arm" => Ok(Self::Arm),
+            t => match t.strip_prefix("bridge:") {
+                Some(a) if !a.is_empty() => Ok(Self::Bridge(a.to_owned())),
+                _ => Err(format!("{t:?} is none of sim, arm, bridge:ADDR")),
+            },
+        }
+    }
+
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Sim => "sim",
+            Self::Arm => "arm",
+            Self::Bridge(_) => "bridge",
+        }
+    }
+}
+
+impl AppState {
+    /// Registers a robot (and for a bridge, starts listening for its
+    /// driver). Returns its row.
+    ///
+    /// # Errors
+    /// A duplicate name, an address that cannot be bound.
+    pub async fn register_robot(
+        self: &Arc<Self>,
+        name: &str,
+        spec: &RobotSpec,
+    ) -> Result<silc_storage::Robot, ApiError> {
+        let address = match spec {
+            RobotSpec::Bridge(a) => Some(a.as_str()),
+            _ => None,
+        };
+        let row = match self.storage.robot_by_name(name).await? {
+            Some(r) if r.kind == spec.kind() && r.address.as_deref() == address => r,
+            Some(_) => return Err(ApiError::conflict(format!("a robot named {name:?} exists"))),
+            None => {
+                self.storage
+                    .insert_robot(name, spec.kind(), address)
+                    .await?
+            }
+        };
+        let mut slot = RobotSlot {
+            kind: spec.kind().into(),
+            bridge: None,
+            bridge_addr: None,
+        };
+        if let RobotSpec::Bridge(addr) = spec {
+            let listener =
+                BridgeListener::bind(addr.as_str(), BridgeConfig::default()).map_err(|e| {
+                    ApiError::invalid("address", format!("cannot listen at {addr}: {e}"))
+                })?;
+            let bound = listener
+                .local_addr()
+                .map_or_else(|_| addr.clone(), |a| a.to_string());
+            tracing::info!(robot = name, "listening for the robot's driver at {bound}");
+            let cell = Arc::new(Mutex::new(None));
+            let held = Arc::clone(&cell);
+            std::thread::Builder::new()
+                .name(format!("silc-bridge-{}", row.id))
+                .spawn(move || {
+                    loop {
+                        match listener.accept() {
+                            Ok(robot) => {
+                                tracing::info!("robot driver {} connected", robot.peer());
+                                *held.lock().expect("bridge lock") = Some(robot);
+                            }
+                            Err(e) => {
+                                tracing::error!("bridge listener failed: {e}");
+                                return;
+                            }
+                        }
+                    }
+                })
+                .map_err(|e| ApiError::internal(e.to_string()))?;
+            slot.bridge = Some(cell);
+            slot.bridge_addr = Some(bound);
+        }
+        self.robots
+            .lock()
+            .expect("robots lock")
+            .insert(row.id, slot);
+        Ok(row)
+    }
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new().route("/robots", get(list_robots).post(create_robot))
+}

@@ -1,0 +1,403 @@
+//! `/sessions`: teaching sessions, created from a preset with overrides, a
+//! whole scenario or an export; changed, archived, reset, deleted.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::Router;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::routing::{get, post};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use silc_robot::SafetyConfig;
+use silc_sim::{EnvironmentSpec, Method, Obstacle, RunOptions, ScenarioConfig};
+use utoipa::ToSchema;
+
+use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
+use crate::json::merge;
+use crate::obstacles::{ObstacleOut, obstacle_out, scenario_with_obstacles};
+use crate::state::AppState;
+
+/// A teaching session.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SessionOut {
+    pub id: i64,
+    pub name: String,
+    pub robot_id: i64,
+    /// `active` or `archived`.
+    pub status: String,
+    /// The scenario (as `silc simulate --print-config`), obstacles included.
+    #[schema(value_type = Object)]
+    pub scenario: Value,
+    #[schema(value_type = Object)]
+    pub safety: Value,
+    /// Below this mean |force error| (N) a trial suggests accepting.
+    pub accept_threshold_n: f64,
+    /// Resets so far: trials of earlier epochs are history.
+    pub epoch: i64,
+    pub obstacles: Vec<ObstacleOut>,
+    pub trials: usize,
+    pub trial_running: bool,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+/// Creates a session: from a preset (a built-in scenario of `silc
+/// simulate`) with optional overrides, or from a whole scenario.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SessionIn {
+    pub name: String,
+    pub robot_id: i64,
+    /// A built-in scenario: `teach-one-obstacle`, `surface-fd0`, …
+    pub preset: Option<String>,
+    /// Fields of the scenario to change (merged into the preset's).
+    #[schema(value_type = Option<Object>)]
+    pub overrides: Option<Value>,
+    /// A whole scenario instead of a preset.
+    #[schema(value_type = Option<Object>)]
+    pub scenario: Option<Value>,
+    /// A canonical JSON export (`GET /accepted-paths/{pid}/export?format=json`):
+    /// its session's scenario, with the exported path as the initial path.
+    #[schema(value_type = Option<Object>)]
+    pub from_export: Option<Value>,
+    /// Safety limits (default: for the robot's kind).
+    #[schema(value_type = Option<Object>)]
+    pub safety: Option<Value>,
+    /// Default 0.05 N.
+    pub accept_threshold_n: Option<f64>,
+}
+
+/// Changes a session.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SessionPatch {
+    pub name: Option<String>,
+    /// `active` or `archived`.
+    pub status: Option<String>,
+    /// Fields of the scenario to change.
+    #[schema(value_type = Option<Object>)]
+    pub overrides: Option<Value>,
+    #[schema(value_type = Option<Object>)]
+    pub safety: Option<Value>,
+    pub accept_threshold_n: Option<f64>,
+}
+
+/// Reads and checks a scenario; returns it without its obstacles, and the
+/// obstacles.
+fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<Obstacle>)> {
+    let bytes = value.to_string();
+    let mut scenario: ScenarioConfig = crate::error::parse(bytes.as_bytes()).map_err(|mut e| {
+        e.field = Some(match e.field {
+            Some(f) => format!("{field}.{f}"),
+            None => field.to_owned(),
+        });
+        e
+    })?;
+    // Everything the learner and the world would refuse, refused now.
+    scenario
+        .prepare(Method::Silc, RunOptions::default())?
+        .world()?;
+    let obstacles = match &mut scenario.environment {
+        EnvironmentSpec::Teacher(t) => std::mem::take(&mut t.obstacles),
+        EnvironmentSpec::Surface { .. } => Vec::new(),
+    };
+    Ok((scenario, obstacles))
+}
+
+/// The scenario of a canonical export with its learned path as the
+/// initial path: the nominal path and one table per axis, node for node.
+fn scenario_from_export(export: Value) -> ApiResult<Value> {
+    let c: silc_export::Canonical =
+        crate::error::parse(export.to_string().as_bytes()).map_err(|mut e| {
+            e.field = Some(
+                e.field
+                    .map_or_else(|| "from_export".into(), |f| format!("from_export.{f}")),
+            );
+            e
+        })?;
+    if c.format != "silc-path" || c.format_version != silc_export::FORMAT_VERSION {
+        return Err(ApiError::invalid(
+            "from_export.format_version",
+            format!(
+                "this server reads silc-path version {}",
+                silc_export::FORMAT_VERSION
+            ),
+        ));
+    }
+    let mut scenario = c.about.scenario;
+    if !scenario.is_object() {
+        return Err(ApiError::invalid(
+            "from_export.about.scenario",
+            "must be a scenario",
+        ));
+    }
+    scenario["path"] =
+        serde_json::to_value(&c.nominal_path).map_err(|e| ApiError::internal(e.to_string()))?;
+    let functions: Vec<silc_learner::SpatialFunction> = c
+        .offsets
+        .iter()
+        .map(silc_learner::Profile::to_function)
+        .collect();
+    scenario["initial_path_m"] =
+        serde_json::to_value(&functions).map_err(|e| ApiError::internal(e.to_string()))?;
+    if let Some(cell) = c.offsets.first().map(|p| p.grid().cell) {
+        scenario["grid_cell_m"] = cell.into();
+    }
+    Ok(scenario)
+}
+
+fn check_safety(value: Option<Value>, kind: &str) -> ApiResult<SafetyConfig> {
+    let safety = match value {
+        Some(v) => {
+            let s: SafetyConfig =
+                crate::error::parse(v.to_string().as_bytes()).map_err(|mut e| {
+                    e.field = Some(
+                        e.field
+                            .map_or_else(|| "safety".into(), |f| format!("safety.{f}")),
+                    );
+                    e
+                })?;
+            s
+        }
+        None if kind == "sim" => SafetyConfig::simulation(),
+        None => SafetyConfig::collaborative(),
+    };
+    safety.validate()?;
+    Ok(safety)
+}
+
+fn check_threshold(t: Option<f64>) -> ApiResult<f64> {
+    let t = t.unwrap_or(0.05);
+    if !(t.is_finite() && t > 0.0) {
+        return Err(ApiError::invalid(
+            "accept_threshold_n",
+            "must be finite and > 0",
+        ));
+    }
+    Ok(t)
+}
+
+pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResult<SessionOut> {
+    let obstacles = state.storage.obstacles(s.id).await?;
+    let parsed: Vec<Obstacle> = obstacles
+        .iter()
+        .filter_map(|o| serde_json::from_str(&o.obstacle).ok())
+        .collect();
+    let scenario = scenario_with_obstacles(&s.config, &parsed)?;
+    let trials = state.storage.trials(s.id).await?.len();
+    let running = state
+        .running
+        .lock()
+        .expect("running lock")
+        .values()
+        .any(|r| r.session_id == s.id);
+    Ok(SessionOut {
+        id: s.id,
+        name: s.name,
+        robot_id: s.robot_id,
+        status: s.status,
+        scenario: serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?,
+        safety: serde_json::from_str(&s.safety).unwrap_or(Value::Null),
+        accept_threshold_n: s.accept_threshold_n,
+        epoch: s.epoch,
+        obstacles: obstacles
+            .into_iter()
+            .zip(parsed)
+            .map(|(row, o)| obstacle_out(row.id, &o))
+            .collect(),
+        trials,
+        trial_running: running,
+        created_at: s.created_at,
+        updated_at: s.updated_at,
+    })
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions", responses((status = 200, body = Vec<SessionOut>)))]
+pub async fn list_sessions(State(state): AppRef) -> ApiResult<Json<Vec<SessionOut>>> {
+    let mut out = Vec::new();
+    for s in state.storage.sessions().await? {
+        out.push(session_out(&state, s).await?);
+    }
+    Ok(Json(out))
+}
+
+#[utoipa::path(post, path = "/api/v1/sessions", request_body = SessionIn,
+    responses((status = 201, body = SessionOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+              (status = 415, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn create_session(
+    State(state): AppRef,
+    Body(input): Body<SessionIn>,
+) -> ApiResult<(StatusCode, Json<SessionOut>)> {
+    let name = input.name.trim();
+    if name.is_empty() || name.len() > 200 {
+        return Err(ApiError::invalid("name", "1 to 200 characters"));
+    }
+    let robot = state.storage.robot(input.robot_id).await.map_err(|_| {
+        let mut e = ApiError::invalid("robot_id", format!("no robot {}", input.robot_id));
+        e.status = StatusCode::UNPROCESSABLE_ENTITY;
+        e
+    })?;
+    let imported = match input.from_export {
+        Some(export) => Some(scenario_from_export(export)?),
+        None => None,
+    };
+    let mut scenario = match (&input.preset, input.scenario.or(imported)) {
+        (Some(p), None) => {
+            let s =
+                silc_sim::built_in(p).map_err(|e| ApiError::invalid("preset", e.to_string()))?;
+            serde_json::to_value(&s).map_err(|e| ApiError::internal(e.to_string()))?
+        }
+        (None, Some(s)) => s,
+        (Some(_), Some(_)) => {
+            return Err(ApiError::invalid(
+                "scenario",
+                "give a preset or a scenario, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(ApiError::invalid(
+                "preset",
+                "give a preset (a built-in scenario) or a whole scenario",
+            ));
+        }
+    };
+    if let Some(o) = &input.overrides {
+        if !o.is_object() {
+            return Err(ApiError::invalid(
+                "overrides",
+                "must be an object of scenario fields",
+            ));
+        }
+        merge(&mut scenario, o);
+    }
+    let (scenario, obstacles) = check_scenario(scenario, "scenario")?;
+    let safety = check_safety(input.safety, &robot.kind)?;
+    let threshold = check_threshold(input.accept_threshold_n)?;
+    let config = serde_json::to_string(&scenario).map_err(|e| ApiError::internal(e.to_string()))?;
+    let safety = serde_json::to_string(&safety).map_err(|e| ApiError::internal(e.to_string()))?;
+    let obstacles: Vec<String> = obstacles
+        .iter()
+        .map(|o| serde_json::to_string(o).unwrap_or_default())
+        .collect();
+    let s = state
+        .storage
+        .insert_session(
+            &silc_storage::NewSession {
+                name,
+                robot_id: robot.id,
+                config: &config,
+                safety: &safety,
+                accept_threshold_n: threshold,
+            },
+            &obstacles,
+        )
+        .await?;
+    Ok((StatusCode::CREATED, Json(session_out(&state, s).await?)))
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),
+    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody)))]
+pub async fn get_session(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<SessionOut>> {
+    let s = state.storage.session(id).await?;
+    Ok(Json(session_out(&state, s).await?))
+}
+
+#[utoipa::path(patch, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)), request_body = SessionPatch,
+    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn patch_session(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    Body(p): Body<SessionPatch>,
+) -> ApiResult<Json<SessionOut>> {
+    let mut s = state.storage.session(id).await?;
+    if state.session_busy(id) && (p.overrides.is_some() || p.safety.is_some() || p.status.is_some())
+    {
+        return Err(ApiError::conflict("a trial is running: stop it first"));
+    }
+    let mut changed = Vec::new();
+    if let Some(name) = &p.name {
+        let name = name.trim();
+        if name.is_empty() || name.len() > 200 {
+            return Err(ApiError::invalid("name", "1 to 200 characters"));
+        }
+        s.name = name.to_owned();
+        changed.push("name");
+    }
+    if let Some(status) = &p.status {
+        if status != "active" && status != "archived" {
+            return Err(ApiError::invalid("status", "active or archived"));
+        }
+        s.status.clone_from(status);
+        changed.push("status");
+    }
+    if let Some(o) = &p.overrides {
+        if !o.is_object() {
+            return Err(ApiError::invalid(
+                "overrides",
+                "must be an object of scenario fields",
+            ));
+        }
+        let mut scenario: Value =
+            serde_json::from_str(&s.config).map_err(|e| ApiError::internal(e.to_string()))?;
+        merge(&mut scenario, o);
+        let (checked, obstacles) = check_scenario(scenario, "overrides")?;
+        if !obstacles.is_empty() {
+            return Err(ApiError::invalid(
+                "overrides.environment.obstacles",
+                "change obstacles through /obstacles",
+            ));
+        }
+        s.config =
+            serde_json::to_string(&checked).map_err(|e| ApiError::internal(e.to_string()))?;
+        changed.push("scenario");
+    }
+    if p.safety.is_some() {
+        let robot = state.storage.robot(s.robot_id).await?;
+        let safety = check_safety(p.safety, &robot.kind)?;
+        s.safety = serde_json::to_string(&safety).map_err(|e| ApiError::internal(e.to_string()))?;
+        changed.push("safety");
+    }
+    if p.accept_threshold_n.is_some() {
+        s.accept_threshold_n = check_threshold(p.accept_threshold_n)?;
+        changed.push("accept_threshold_n");
+    }
+    let detail = serde_json::json!({ "changed": changed }).to_string();
+    let s = state.storage.update_session(&s, &detail).await?;
+    Ok(Json(session_out(&state, s).await?))
+}
+
+#[utoipa::path(delete, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),
+    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn delete_session(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<StatusCode> {
+    if state.session_busy(id) {
+        return Err(ApiError::conflict("a trial is running: stop it first"));
+    }
+    state.storage.delete_session(id).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/reset", params(("id" = i64, Path)),
+    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn reset(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<SessionOut>> {
+    state.storage.session(id).await?;
+    if state.session_busy(id) {
+        return Err(ApiError::conflict(
+            "a trial is running: reset between trials",
+        ));
+    }
+    let s = state.storage.reset_session(id).await?;
+    Ok(Json(session_out(&state, s).await?))
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new()
+        .route("/sessions", get(list_sessions).post(create_session))
+        .route(
+            "/sessions/{id}",
+            get(get_session).patch(patch_session).delete(delete_session),
+        )
+        .route("/sessions/{id}/reset", post(reset))
+}

@@ -1,0 +1,110 @@
+//! The server's state: the database, the robots it knows, the trials
+//! running on them, the live streams, the URDF library, the lab's sweep.
+
+use std::collections::HashMap;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+
+use silc_learner::TrialSample;
+use silc_robot::{BridgeRobot, Pace};
+use silc_sim::HandInput;
+use silc_storage::Storage;
+use tokio::sync::broadcast;
+
+/// A message on a session's live stream.
+#[derive(Debug, Clone)]
+pub enum Live {
+    Started {
+        trial: i64,
+    },
+    Samples {
+        trial: i64,
+        samples: Arc<Vec<TrialSample>>,
+        /// The message at full rate, serialised once for every client that
+        /// takes every sample.
+        full_rate: std::sync::OnceLock<Arc<str>>,
+        /// When the batch left the control loop (ms since the Unix epoch).
+        sent_unix_ms: f64,
+    },
+    Ended {
+        trial: Box<silc_storage::Trial>,
+        suggest_accept: bool,
+    },
+}
+
+/// A robot the server knows.
+pub struct RobotSlot {
+    pub kind: String,
+    /// A bridge robot's driver, while connected and not in a trial.
+    pub bridge: Option<BridgeCell>,
+    pub bridge_addr: Option<String>,
+}
+
+/// A trial in progress on a robot.
+pub struct Running {
+    pub session_id: i64,
+    pub trial: i64,
+    pub stop: Arc<AtomicBool>,
+    /// For simulated robots: the browser's hand.
+    pub hand: Option<Arc<HandInput>>,
+    pub force_limit_n: f64,
+}
+
+pub struct AppState {
+    pub storage: Storage,
+    pub robots: Mutex<HashMap<i64, RobotSlot>>,
+    pub running: Mutex<HashMap<i64, Running>>,
+    pub live: Mutex<HashMap<i64, broadcast::Sender<Arc<Live>>>>,
+    pub pace: Pace,
+    pub runtime: tokio::runtime::Handle,
+    pub urdfs: crate::urdf::UrdfLibrary,
+    /// The tuning-lab sweep running now.
+    pub sweep: SweepSlot,
+}
+
+/// Messages kept for a slow live client before it lags.
+const LIVE_BUFFER: usize = 1024;
+
+/// A bridge robot's driver, while connected and not in a trial.
+pub type BridgeCell = Arc<Mutex<Option<BridgeRobot>>>;
+
+/// Now, in ms since the Unix epoch.
+pub fn unix_ms() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64() * 1e3)
+}
+
+/// The sweep running now, and how far it is.
+#[derive(Debug, Default)]
+pub struct SweepSlot {
+    pub(crate) running: Mutex<Option<(i64, Arc<silc_lab::Progress>)>>,
+}
+
+impl SweepSlot {
+    pub fn progress(&self, id: i64) -> Option<f64> {
+        let r = self.running.lock().expect("sweep lock");
+        r.as_ref()
+            .filter(|(sid, _)| *sid == id)
+            .map(|(_, p)| p.fraction())
+    }
+}
+
+impl AppState {
+    /// The live stream of a session.
+    pub fn live(&self, session_id: i64) -> broadcast::Sender<Arc<Live>> {
+        let mut live = self.live.lock().expect("live lock");
+        live.entry(session_id)
+            .or_insert_with(|| broadcast::channel(LIVE_BUFFER).0)
+            .clone()
+    }
+
+    /// Whether a trial of session `id` is running.
+    pub fn session_busy(&self, id: i64) -> bool {
+        self.running
+            .lock()
+            .expect("running lock")
+            .values()
+            .any(|r| r.session_id == id)
+    }
+}

@@ -1,0 +1,181 @@
+//! `/sessions/{id}/trials`: start the next trial, list, read, stop.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use axum::Json;
+use axum::Router;
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, StatusCode};
+use axum::routing::{get, post};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::error::{ApiError, ApiResult, AppRef, ErrorBody};
+use crate::json::optional_body;
+use crate::state::AppState;
+use crate::trial_run::{TrialKind, start_trial};
+
+/// A trial, with the figures named as in `silc simulate --json`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TrialOut {
+    pub number: i64,
+    /// `learning` or `demonstration`.
+    pub kind: String,
+    /// `running`, `completed`, `aborted` or `interrupted`.
+    pub status: String,
+    pub abort_reason: Option<String>,
+    /// The reset epoch it belongs to; earlier than the session's: history.
+    pub epoch: i64,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+    pub samples: i64,
+    pub speed_m_s: Option<f64>,
+    pub mean_abs_force_error_n: Option<f64>,
+    pub rms_force_error_n: Option<f64>,
+    pub max_abs_force_error_n: Option<f64>,
+    pub rms_path_error_m: Option<f64>,
+    /// Ticks that missed their deadline (simulated robots, paced by the server).
+    pub deadline_misses: Option<i64>,
+    /// Sample batches the live stream could not take (it never slows the loop).
+    pub live_dropped: Option<i64>,
+    /// The mean |force error| fell below the session's threshold: accepting
+    /// the learned path is suggested.
+    pub suggest_accept: bool,
+}
+
+pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
+    let suggest = t.status == "completed"
+        && t.kind == "learning"
+        && t.mean_abs_force_error_n.is_some_and(|f| f < threshold);
+    TrialOut {
+        number: t.number,
+        kind: t.kind,
+        status: t.status,
+        abort_reason: t.abort_reason,
+        epoch: t.epoch,
+        started_at: t.started_at,
+        ended_at: t.ended_at,
+        samples: t.samples,
+        speed_m_s: t.speed_m_s,
+        mean_abs_force_error_n: t.mean_abs_force_error_n,
+        rms_force_error_n: t.rms_force_error_n,
+        max_abs_force_error_n: t.max_abs_force_error_n,
+        rms_path_error_m: t.rms_path_error_m,
+        deadline_misses: t.deadline_misses,
+        live_dropped: t.live_dropped,
+        suggest_accept: suggest,
+    }
+}
+
+/// Starts a trial; the body is optional.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrialIn {
+    /// `learning` (default) or `demonstration` (the robot follows the
+    /// teacher passively; nothing is learned).
+    pub kind: Option<String>,
+    /// For a demonstration: make the traced path the session's initial path
+    /// (a reset follows). Default false.
+    pub use_as_initial_path: Option<bool>,
+}
+
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials", params(("id" = i64, Path)), request_body(content = Option<TrialIn>),
+    responses((status = 202, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn create_trial(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    headers: HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> ApiResult<(StatusCode, Json<TrialOut>)> {
+    let input: TrialIn = optional_body(&headers, body)?;
+    let kind = match (input.kind.as_deref(), input.use_as_initial_path) {
+        (None | Some("learning"), None | Some(false)) => TrialKind::Learning,
+        (None | Some("learning"), Some(true)) => {
+            return Err(ApiError::invalid(
+                "use_as_initial_path",
+                "only a demonstration traces a path",
+            ));
+        }
+        (Some("demonstration"), keep) => TrialKind::Demonstration {
+            keep: keep.unwrap_or(false),
+        },
+        (Some(other), _) => {
+            return Err(ApiError::invalid(
+                "kind",
+                format!("{other:?} is neither learning nor demonstration"),
+            ));
+        }
+    };
+    let s = state.storage.session(id).await?;
+    let t = start_trial(&state, id, kind).await?;
+    Ok((
+        StatusCode::ACCEPTED,
+        Json(trial_out(t, s.accept_threshold_n)),
+    ))
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/trials", params(("id" = i64, Path)),
+    responses((status = 200, body = Vec<TrialOut>), (status = 404, body = ErrorBody)))]
+pub async fn list_trials(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Vec<TrialOut>>> {
+    let s = state.storage.session(id).await?;
+    let trials = state.storage.trials(id).await?;
+    Ok(Json(
+        trials
+            .into_iter()
+            .map(|t| trial_out(t, s.accept_threshold_n))
+            .collect(),
+    ))
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/trials/{n}", params(("id" = i64, Path), ("n" = i64, Path)),
+    responses((status = 200, body = TrialOut), (status = 404, body = ErrorBody)))]
+pub async fn get_trial(
+    State(state): AppRef,
+    Path((id, n)): Path<(i64, i64)>,
+) -> ApiResult<Json<TrialOut>> {
+    let s = state.storage.session(id).await?;
+    Ok(Json(trial_out(
+        state.storage.trial(id, n).await?,
+        s.accept_threshold_n,
+    )))
+}
+
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials/{n}/stop", params(("id" = i64, Path), ("n" = i64, Path)),
+    responses((status = 202, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn stop_trial(
+    State(state): AppRef,
+    Path((id, n)): Path<(i64, i64)>,
+) -> ApiResult<(StatusCode, Json<TrialOut>)> {
+    let s = state.storage.session(id).await?;
+    let t = state.storage.trial(id, n).await?;
+    let stopped = {
+        let running = state.running.lock().expect("running lock");
+        running
+            .values()
+            .find(|r| r.session_id == id && r.trial == n)
+            .map(|r| r.stop.store(true, Ordering::SeqCst))
+            .is_some()
+    };
+    if !stopped {
+        return Err(ApiError::conflict(format!(
+            "trial {n} is not running (it is {})",
+            t.status
+        )));
+    }
+    Ok((
+        StatusCode::ACCEPTED,
+        Json(trial_out(t, s.accept_threshold_n)),
+    ))
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new()
+        .route("/sessions/{id}/trials", get(list_trials).post(create_trial))
+        .route("/sessions/{id}/trials/{n}", get(get_trial))
+        .route("/sessions/{id}/trials/{n}/stop", post(stop_trial))
+}

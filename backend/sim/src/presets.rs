@@ -1,0 +1,227 @@
+//! The paper's set-ups as built-in scenarios (`silc simulate --scenario`,
+//! the server's presets), and the methods the paper compares on each.
+
+use silc_learner::{Impedance, PathSpec, SineTerm, SpatialFunction};
+
+use crate::environment::EnvironmentSpec;
+use crate::error::SimError;
+use crate::method::{Method, RbfnnSpec};
+use crate::obstacle::{Obstacle, Pass, Shape};
+use crate::scenario::{ScenarioConfig, defaults};
+use crate::speed::SpeedProfile;
+use crate::teacher::TeacherSpec;
+
+/// The names of the built-in scenarios.
+pub const BUILT_IN: [&str; 8] = [
+    "surface-fd0",
+    "surface-fd1",
+    "surface-fd-ramp",
+    "speed-up",
+    "speed-down",
+    "impedance-ke5",
+    "teach-one-obstacle",
+    "teach-two-obstacles",
+];
+
+/// The paper's surface, `x0(s) = sin s + sin(s/2)`.
+pub fn paper_surface() -> SpatialFunction {
+    SpatialFunction::Sines {
+        offset: 0.0,
+        terms: vec![
+            SineTerm {
+                amplitude: 1.0,
+                wavenumber: 1.0,
+                phase: 0.0,
+            },
+            SineTerm {
+                amplitude: 1.0,
+                wavenumber: 0.5,
+                phase: 0.0,
+            },
+        ],
+    }
+}
+
+fn surface(
+    name: &str,
+    description: &str,
+    stiffness: f64,
+    fd: SpatialFunction,
+    speed: SpeedProfile,
+) -> ScenarioConfig {
+    ScenarioConfig {
+        name: name.to_owned(),
+        description: description.to_owned(),
+        path: PathSpec::line(&[0.0, 0.0], &[std::f64::consts::TAU, 0.0]),
+        impedance: Impedance::PAPER_SURFACE,
+        learning_rate_m_n: 0.35,
+        min_speed_m_s: defaults::min_speed(),
+        stop_speed_m_s: defaults::stop_speed(),
+        reference_time_constant_s: defaults::reference_time_constant(),
+        grid_cell_m: 1e-3,
+        desired_force_n: vec![fd],
+        initial_path_m: None,
+        environment: EnvironmentSpec::Surface {
+            stiffness_n_m: SpatialFunction::constant(stiffness),
+            rest_position_m: vec![paper_surface()],
+        },
+        speed,
+        iterations: 10,
+        rate_hz: 1000.0,
+        force_noise_n: 0.0,
+        seed: 0,
+        robot_impedance: None,
+        rbfnn: RbfnnSpec::default(),
+        safety: None,
+    }
+}
+
+fn teaching(name: &str, description: &str, obstacles: Vec<Obstacle>) -> ScenarioConfig {
+    ScenarioConfig {
+        name: name.to_owned(),
+        description: description.to_owned(),
+        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
+        impedance: Impedance::PAPER_TEACHING,
+        learning_rate_m_n: 0.08,
+        min_speed_m_s: defaults::min_speed(),
+        stop_speed_m_s: defaults::stop_speed(),
+        reference_time_constant_s: defaults::reference_time_constant(),
+        grid_cell_m: 1e-3,
+        desired_force_n: vec![SpatialFunction::constant(0.0)],
+        initial_path_m: None,
+        environment: EnvironmentSpec::Teacher(TeacherSpec {
+            obstacles,
+            ..TeacherSpec::default()
+        }),
+        speed: SpeedProfile::Linear {
+            a_m_s: 0.1,
+            b_m_s: 0.01,
+        },
+        iterations: 5,
+        rate_hz: 1000.0,
+        force_noise_n: 0.0,
+        seed: 0,
+        robot_impedance: None,
+        rbfnn: RbfnnSpec::default(),
+        safety: None,
+    }
+}
+
+/// The obstacle of the paper's first teaching experiment: a block in the
+/// middle of the path, to be cleared from above.
+pub fn one_obstacle() -> Vec<Obstacle> {
+    vec![Obstacle {
+        shape: Shape::Rectangle {
+            center_m: [0.7, 0.0],
+            size_m: [0.08, 0.12],
+        },
+        pass: Pass::Above,
+    }]
+}
+
+/// The obstacles of the second experiment: one cleared from above, one from
+/// below.
+pub fn two_obstacles() -> Vec<Obstacle> {
+    vec![
+        Obstacle {
+            shape: Shape::Rectangle {
+                center_m: [0.61, -0.01],
+                size_m: [0.06, 0.1],
+            },
+            pass: Pass::Above,
+        },
+        Obstacle {
+            shape: Shape::Circle {
+                center_m: [0.79, 0.04],
+                radius_m: 0.04,
+            },
+            pass: Pass::Below,
+        },
+    ]
+}
+
+/// A built-in scenario by name (see [`BUILT_IN`]).
+///
+/// # Errors
+/// An unknown name.
+pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
+    let paper_speed = SpeedProfile::Linear {
+        a_m_s: 0.1,
+        b_m_s: 0.01,
+    };
+    let zero = SpatialFunction::constant(0.0);
+    Ok(match name {
+        "surface-fd0" => surface(
+            name,
+            "Surface exploration, fd = 0 (paper Figs. 2-3)",
+            1.0,
+            zero,
+            paper_speed,
+        ),
+        "surface-fd1" => surface(
+            name,
+            "Surface exploration, fd = 1 N: the path ends parallel to the surface (Fig. 4)",
+            1.0,
+            SpatialFunction::constant(1.0),
+            paper_speed,
+        ),
+        "surface-fd-ramp" => surface(
+            name,
+            "Surface exploration, fd = 1 - s/(2 pi) N (Fig. 5)",
+            1.0,
+            SpatialFunction::Linear {
+                intercept: 1.0,
+                slope: -1.0 / std::f64::consts::TAU,
+            },
+            paper_speed,
+        ),
+        "speed-up" => surface(
+            name,
+            "Speed rising from trial to trial, v = 1 + j/50 (Fig. 6)",
+            1.0,
+            zero,
+            SpeedProfile::Linear {
+                a_m_s: 1.0,
+                b_m_s: 0.02,
+            },
+        ),
+        "speed-down" => surface(
+            name,
+            "Speed falling from trial to trial, v = 1 - j/50 (Fig. 7)",
+            1.0,
+            zero,
+            SpeedProfile::Linear {
+                a_m_s: 1.0,
+                b_m_s: -0.02,
+            },
+        ),
+        "impedance-ke5" => surface(
+            name,
+            "A stiffer surface, ke = 5 N/m (Fig. 8)",
+            5.0,
+            zero,
+            paper_speed,
+        ),
+        "teach-one-obstacle" => teaching(
+            name,
+            "Teaching by demonstration around one obstacle (experiment 1, Fig. 11)",
+            one_obstacle(),
+        ),
+        "teach-two-obstacles" => teaching(
+            name,
+            "Teaching by demonstration, one obstacle above and one below (experiment 2, Fig. 12)",
+            two_obstacles(),
+        ),
+        _ => return Err(SimError::UnknownScenario(name.to_owned())),
+    })
+}
+
+/// The methods the paper compares on each built-in scenario (sILC first).
+pub fn paper_methods(name: &str) -> &'static [Method] {
+    match name {
+        "speed-up" | "speed-down" => &[Method::Silc, Method::TimeIlc],
+        "impedance-ke5" => &[Method::Silc, Method::Impedance],
+        "teach-one-obstacle" | "teach-two-obstacles" => &[Method::Silc, Method::Rbfnn],
+        _ => &[Method::Silc],
+    }
+}
