@@ -5,9 +5,11 @@
 # `silc serve` (see `silc serve --help`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if [ ! -f frontend/dist/index.html ] || [ -n "$(find frontend/src frontend/index.html frontend/package.json -newer frontend/dist/index.html -print -quit)" ]; then
+if [ ! -f frontend/dist/index.html ] || [ -n "$(find frontend/src frontend/index.html frontend/package.json frontend/openapi.json -newer frontend/dist/index.html -print -quit)" ]; then
   command -v npm >/dev/null 2>&1 || { echo "npm is needed to build the UI (Node 20)" >&2; exit 1; }
-  [ -d frontend/node_modules ] || npm --prefix frontend ci --no-audit --no-fund
+  if [ ! -d frontend/node_modules ] || [ frontend/package-lock.json -nt frontend/node_modules/.package-lock.json ]; then
+    npm --prefix frontend ci --no-audit --no-fund
+  fi
   npm --prefix frontend run build
 fi
 exec cargo run --release --locked -- serve "$@"

@@ -38,7 +38,10 @@ if ! command -v npm >/dev/null 2>&1; then
   echo "npm is needed (Node 20) for the frontend" >&2
   exit 1
 fi
-[ -d frontend/node_modules ] || npm --prefix frontend ci --no-audit --no-fund
+# (again when the lock file changed since the last install)
+if [ ! -d frontend/node_modules ] || [ frontend/package-lock.json -nt frontend/node_modules/.package-lock.json ]; then
+  npm --prefix frontend ci --no-audit --no-fund
+fi
 
 # The frontend: type check, unit tests, build (the server serves the build).
 npm --prefix frontend test

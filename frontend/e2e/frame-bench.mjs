@@ -1,5 +1,5 @@
 // The UI's frame time in Debian's chromium: 20 trial paths of 5 000 points
-// and a 1 kHz live stream (see `frameBench` in src/main.ts). Prints the
+// and a 1 kHz live stream (see `frameBench` in src/frame.ts). Prints the
 // 95th percentile. Needs a server serving the build:
 //
 //   node frontend/e2e/frame-bench.mjs [http://127.0.0.1:8080]

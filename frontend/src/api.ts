@@ -1,34 +1,71 @@
-// The server's REST API, typed as the UI uses it.
+// The server's REST API, typed from its OpenAPI document: the schemas are
+// generated into api-types.ts (`npm run gen:api`, from openapi.json), and
+// the types here are their aliases. Written by hand only what the document
+// calls a bare JSON object (the scenario, a shape, a profile, a sweep's
+// result): there the document has no schema, so the fields the UI reads are
+// declared here, on top of the generated type.
 
-export interface Robot { id: number; name: string; kind: string; connected: boolean; busy: boolean }
+import type { components } from "./api-types";
+import type { SweepReport } from "./heatmap";
+import type { SpatialFunction } from "./geometry";
+
+type Schemas = components["schemas"];
+/** A generated schema with the fields it leaves as bare objects narrowed. */
+type With<T, K> = Omit<T, keyof K> & K;
+
+// --- by hand: what the document leaves as bare objects ---
+
+/** A nominal path (the document: an object). */
+export interface PathSpec { points: number[][] }
+/**
+ * A scenario (the document: an object, "as `silc simulate --print-config`"):
+ * the fields the UI reads; the rest passes through.
+ */
+export interface Scenario {
+  path: PathSpec;
+  learning_rate_m_n?: number;
+  impedance?: { mass_kg: number; damping_n_s_m: number; stiffness_n_m: number };
+  desired_force_n?: SpatialFunction[];
+  [k: string]: unknown;
+}
+/** A session's safety limits (the document: an object): the one the UI reads. */
+export interface Safety { force_n?: { value: number }; [k: string]: unknown }
+/** An obstacle's shape (the document: an object, described in words). */
 export interface Shape { kind: "rectangle" | "circle"; center_m: [number, number]; size_m?: [number, number]; radius_m?: number }
-export interface Obstacle { id: number; shape: Shape; pass: "above" | "below" }
-export interface Session {
-  id: number; name: string; robot_id: number; status: string; epoch: number;
-  scenario: { path: { points: number[][] }; [k: string]: unknown };
-  safety: { force_n?: { value: number } };
-  accept_threshold_n: number; obstacles: Obstacle[]; trials: number; trial_running: boolean;
-}
-export interface Trial {
-  number: number; kind: string; status: string; abort_reason: string | null; epoch: number;
-  samples: number; speed_m_s: number | null; mean_abs_force_error_n: number | null;
-  rms_force_error_n: number | null; max_abs_force_error_n: number | null; suggest_accept: boolean;
-}
+/** One axis of a learned profile (the document: an object, described in words). */
 export interface ProfileData { grid: { length: number; cell: number }; values: number[] }
-export interface Profile { trial: number | null; path: { points: number[][] }; profiles: ProfileData[] }
-export interface Accepted { id: number; version: number; trial_number: number | null; created_at: string; name: string | null; comment: string | null; path: { path: { points: number[][] }; profiles: ProfileData[] } }
-export interface SweepOut {
-  id: number; session_id: number; status: string; progress: number;
-  backend: string | null; device: string | null; error: string | null; seconds: number | null;
-  result: { report: import("./heatmap").SweepReport; environment: SweepEnvironment } | null;
-}
+/** The stiffness estimated from the trials, or why none (part of a sweep's result, an object). */
 export interface SweepEnvironment {
   source: "estimate" | "scenario"; reason?: string; trials?: number[];
   summary?: { confident_fraction: number; stiffness_median_n_m: number; stiffness_min_n_m: number; stiffness_max_n_m: number };
   s_m?: number[]; stiffness_n_m?: number[]; confident?: boolean[];
 }
-export interface UrdfEntry { name: string; robot: string | null; joints: string[]; error: string | null }
-export interface Samples { count: number; t_s: number[]; s_m: number[]; x_m: number[]; f_n: number[]; reference_m: number[] }
+
+// --- the document's schemas ---
+
+export type Robot = Schemas["RobotOut"];
+/** `pass` is a string in the document, "`above` or `below`". */
+export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above" | "below" }>;
+export type Session = With<Schemas["SessionOut"], { scenario: Scenario; safety: Safety; obstacles: Obstacle[] }>;
+export type Trial = Schemas["TrialOut"];
+export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: ProfileData[] }>;
+export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
+export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
+export type UrdfEntry = Schemas["UrdfEntry"];
+/** Every sample of a trial, by columns. */
+export type Samples = Schemas["SampleColumns"];
+/** One sample, as the live stream sends it. */
+export type Sample = Schemas["Sample"];
+/** A built-in scenario a session can start from. */
+export type Preset = With<Schemas["PresetOut"], { scenario: Scenario }>;
+export type SessionIn = Schemas["SessionIn"];
+export type SessionPatch = Schemas["SessionPatch"];
+export type TrialIn = Schemas["TrialIn"];
+export type AcceptIn = Schemas["AcceptIn"];
+export type SweepIn = Schemas["SweepIn"];
+/** The body of `POST /obstacles` (the document: an object). */
+export type ObstacleIn = Omit<Obstacle, "id">;
+export type ErrorBody = Schemas["ErrorBody"];
 
 /** An error answered by the server: `{"error": {"code", "message", "field"}}`. */
 export class ApiError extends Error {
@@ -40,8 +77,8 @@ export class ApiError extends Error {
 /** Reads an error response into an ApiError (any body, even not JSON). */
 export async function toApiError(res: Response): Promise<ApiError> {
   try {
-    const body = await res.json();
-    const e = body?.error ?? {};
+    const body = (await res.json()) as Partial<ErrorBody> | null;
+    const e: Partial<ErrorBody["error"]> = body?.error ?? {};
     return new ApiError(res.status, e.code ?? "error", e.message ?? res.statusText, e.field ?? null);
   } catch {
     return new ApiError(res.status, "error", res.statusText || `HTTP ${res.status}`, null);
@@ -63,24 +100,25 @@ export async function request<T>(method: string, path: string, body?: unknown, f
 }
 
 export const api = {
+  presets: () => request<Preset[]>("GET", "/presets"),
   robots: () => request<Robot[]>("GET", "/robots"),
   sessions: () => request<Session[]>("GET", "/sessions"),
   session: (id: number) => request<Session>("GET", `/sessions/${id}`),
-  createSession: (body: unknown) => request<Session>("POST", "/sessions", body),
+  createSession: (body: SessionIn) => request<Session>("POST", "/sessions", body),
+  patchSession: (id: number, body: SessionPatch) => request<Session>("PATCH", `/sessions/${id}`, body),
   trials: (id: number) => request<Trial[]>("GET", `/sessions/${id}/trials`),
-  startTrial: (id: number, body: unknown = {}) => request<Trial>("POST", `/sessions/${id}/trials`, body),
+  startTrial: (id: number, body: TrialIn = {}) => request<Trial>("POST", `/sessions/${id}/trials`, body),
   stopTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/stop`, {}),
   profile: (id: number, n: number) => request<Profile>("GET", `/sessions/${id}/profiles/${n}`),
   samples: (id: number, n: number) => request<Samples>("GET", `/sessions/${id}/trials/${n}/samples`),
-  accept: (id: number, body: { name?: string; comment?: string } = {}) => request<Accepted>("POST", `/sessions/${id}/accept`, body),
+  accept: (id: number, body: AcceptIn = {}) => request<Accepted>("POST", `/sessions/${id}/accept`, body),
   reset: (id: number) => request<Session>("POST", `/sessions/${id}/reset`, {}),
   accepted: (id: number) => request<Accepted[]>("GET", `/sessions/${id}/accepted-paths`),
-  addObstacle: (id: number, o: Omit<Obstacle, "id">) => request<Obstacle>("POST", `/sessions/${id}/obstacles`, o),
+  addObstacle: (id: number, o: ObstacleIn) => request<Obstacle>("POST", `/sessions/${id}/obstacles`, o),
   moveObstacle: (id: number, oid: number, shape: Partial<Shape>) => request<Obstacle>("PATCH", `/sessions/${id}/obstacles/${oid}`, { shape }),
   deleteObstacle: (id: number, oid: number) => request<void>("DELETE", `/sessions/${id}/obstacles/${oid}`),
   urdfs: () => request<UrdfEntry[]>("GET", "/urdfs"),
   sweeps: (id: number) => request<SweepOut[]>("GET", `/sessions/${id}/sweeps`),
   sweep: (id: number, sid: number) => request<SweepOut>("GET", `/sessions/${id}/sweeps/${sid}`),
-  startSweep: (id: number, body: unknown) => request<SweepOut>("POST", `/sessions/${id}/sweeps`, body),
-  patchSession: (id: number, body: unknown) => request<Session>("PATCH", `/sessions/${id}`, body),
+  startSweep: (id: number, body: SweepIn) => request<SweepOut>("POST", `/sessions/${id}/sweeps`, body),
 };

@@ -69,3 +69,22 @@ export function envelope(xs: number[], ys: number[][], buckets: number): [number
   }
   return [ox, ...oy];
 }
+
+/**
+ * `ys` over ascending `xs` at `x`, linearly interpolated and held at the
+ * ends; null for an empty series.
+ */
+export function interpolate(xs: number[], ys: number[], x: number): number | null {
+  if (xs.length === 0) return null;
+  let lo = 0;
+  let hi = xs.length - 1;
+  if (x <= xs[0]) return ys[0];
+  if (x >= xs[hi]) return ys[hi];
+  while (hi - lo > 1) {
+    const mid = (lo + hi) >> 1;
+    if (xs[mid] <= x) lo = mid;
+    else hi = mid;
+  }
+  const w = (x - xs[lo]) / (xs[hi] - xs[lo] || 1);
+  return ys[lo] + (ys[hi] - ys[lo]) * w;
+}

@@ -36,6 +36,18 @@ export class View {
   }
 }
 
+/** A grid step of 1, 2 or 5 × 10^k, the smallest not below `raw`. */
+export function niceStep(raw: number): number {
+  const p = 10 ** Math.floor(Math.log10(raw));
+  for (const k of [1, 2, 5, 10]) if (k * p >= raw) return k * p;
+  return 10 * p;
+}
+
+/** The push a drag means: 100 N per metre of drag along the normal, clamped to ± `limit`. */
+export function pushForce(normalOffset: number, limit: number): number {
+  return Math.max(-limit, Math.min(limit, normalOffset * 100));
+}
+
 /** A 2-D polyline parameterised by arc length, with a normal per segment. */
 export class Polyline {
   readonly cumulative: number[] = [0];

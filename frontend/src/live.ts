@@ -1,8 +1,14 @@
 // The session's live stream, reconnecting by itself.
 
-import type { Trial } from "./api";
+import type { Sample, Trial } from "./api";
 
-export interface LiveSample { t_s: number; s_m: number; speed_m_s: number; position_m: number[]; force_n: number[]; reference_m: number[] }
+/** One sample: the document's `Sample` schema. */
+export type LiveSample = Sample;
+/**
+ * A server message. By hand: the document describes the WebSocket's
+ * messages in words only (`GET /sessions/{id}/live`); their parts are its
+ * schemas (`Sample`, `TrialOut`).
+ */
 export type LiveMessage =
   | { type: "trial_started"; trial: number }
   | { type: "samples"; trial: number; sent_unix_ms: number; samples: LiveSample[] }

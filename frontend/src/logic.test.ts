@@ -1,6 +1,7 @@
 import { describe, expect, it } from "vitest";
-import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate } from "./geometry";
-import { Series, envelope } from "./buffer";
+import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce } from "./geometry";
+import { Series, envelope, interpolate } from "./buffer";
+import { inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION } from "./requests";
 import { barHeights } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
@@ -49,6 +50,20 @@ describe("path", () => {
   });
 });
 
+describe("grid and push", () => {
+  it("steps the grid by 1, 2 or 5 × 10^k", () => {
+    expect(niceStep(0.03)).toBeCloseTo(0.05);
+    expect(niceStep(0.11)).toBeCloseTo(0.2);
+    expect(niceStep(1)).toBeCloseTo(1);
+    expect(niceStep(7)).toBeCloseTo(10);
+  });
+  it("pushes 100 N per metre of drag, clamped to the limit", () => {
+    expect(pushForce(0.05, 40)).toBeCloseTo(5);
+    expect(pushForce(-1, 40)).toBe(-40);
+    expect(pushForce(1, 10)).toBe(10);
+  });
+});
+
 describe("desired force", () => {
   it("evaluates every kind the server sends", () => {
     expect(evaluate({ kind: "constant", value: 1 }, 3)).toBe(1);
@@ -65,6 +80,15 @@ describe("series", () => {
     const s = new Series(3);
     for (let i = 0; i < 5; i++) s.push(i, i * 10);
     expect(s.arrays()).toEqual([[2, 3, 4], [20, 30, 40]]);
+  });
+});
+
+describe("interpolate", () => {
+  it("interpolates inside and holds at the ends", () => {
+    expect(interpolate([], [], 1)).toBeNull();
+    expect(interpolate([0, 1, 3], [0, 10, 30], 2)).toBeCloseTo(20);
+    expect(interpolate([0, 1, 3], [0, 10, 30], -1)).toBe(0);
+    expect(interpolate([0, 1, 3], [0, 10, 30], 9)).toBe(30);
   });
 });
 
@@ -132,5 +156,51 @@ describe("estimate marks", () => {
     expect(runs([true, false, false, true, false], false)).toEqual([[1, 3], [4, 5]]);
     expect(runs([true, true], false)).toEqual([]);
     expect(runs([false], false)).toEqual([[0, 1]]);
+  });
+});
+
+describe("forms", () => {
+  const teach = {
+    name: "teach-one-obstacle", description: "around one obstacle",
+    scenario: { path: { points: [[0.5, 0], [0.9, 0]] }, learning_rate_m_n: 0.08, impedance: { mass_kg: 1, damping_n_s_m: 6, stiffness_n_m: 9 }, desired_force_n: [{ kind: "constant", value: 0 }] },
+  };
+  it("map the server's fields onto the form's inputs", () => {
+    expect(inputFor("scenario.learning_rate_m_n")).toBe("learning_rate_m_n");
+    expect(inputFor("scenario.path.points[1]")).toBe("x0");
+    expect(inputFor("scenario.desired_force_n[0].value")).toBe("desired_force_n");
+    expect(inputFor("safety.force_n.value")).toBe("force_limit_n");
+    expect(inputFor("nothing.here")).toBeNull();
+  });
+  it("fill in a preset's scenario", () => {
+    expect(presetInputs(teach as never)).toEqual({
+      x0: "0.5", y0: "0", x1: "0.9", y1: "0", learning_rate_m_n: "0.08", mass_kg: "1", damping_n_s_m: "6", stiffness_n_m: "9", desired_force_n: "0",
+    });
+    const ramp = { ...teach, scenario: { path: { points: [[0, 0], [1, 0], [2, 1]] }, desired_force_n: [{ kind: "linear", intercept: 1, slope: -0.1 }] } };
+    expect(presetInputs(ramp as never)).toEqual({ x0: "", y0: "", x1: "", y1: "", desired_force_n: "" });
+  });
+  it("send the form's values as overrides of the preset", () => {
+    const values: Record<string, string> = {
+      name: "UI teaching", robot_id: "1", preset: "teach-one-obstacle", x0: "0.5", y0: "0", x1: "0.9", y1: "0",
+      learning_rate_m_n: "0.08", mass_kg: "1", damping_n_s_m: "6", stiffness_n_m: "9", desired_force_n: "0", force_limit_n: "40", accept_threshold_n: "0.05",
+    };
+    const body = newSessionBody((n) => values[n] ?? "");
+    expect(body.robot_id).toBe(1);
+    expect(body.preset).toBe("teach-one-obstacle");
+    expect(body.overrides?.path).toEqual({ points: [[0.5, 0], [0.9, 0]] });
+    expect(body.overrides?.desired_force_n).toEqual([{ kind: "constant", value: 0 }]);
+    expect(body.safety?.force_n).toEqual({ value: 40, action: "abort" });
+    const kept = newSessionBody((n) => ({ ...values, x1: "", desired_force_n: "" })[n] ?? "");
+    expect(kept.overrides?.path).toBeUndefined();
+    expect(kept.overrides?.desired_force_n).toBeUndefined();
+  });
+  it("ask for an export with only the limits given", () => {
+    const values: Record<string, string> = { format: "ros2-joint-trajectory", v: "0.25", a: "1", dt: "0.008", j: "", arm: "six-joint-demo", x_m: "-0.2", y_m: "" };
+    const q = exportQuery((n) => values[n] ?? "");
+    expect(q.get("urdf_name")).toBe("six-joint-demo");
+    expect(q.get("x_m")).toBe("-0.2");
+    expect(q.has("max_jerk_m_s3")).toBe(false);
+    expect(q.has("y_m")).toBe(false);
+    expect(EXPORT_EXTENSION[values.format]).toBe("yaml");
+    expect(exportQuery((n) => ({ ...values, format: "csv" })[n] ?? "").has("urdf_name")).toBe(false);
   });
 });

@@ -94,14 +94,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let session = storage.session(a.session_id).await?;
         anyhow::Ok((a, session))
     })?;
-    let stored: StoredPath = serde_json::from_str(&a.path)
+    let stored: StoredPath = serde_json::from_value(a.path)
         .with_context(|| format!("accepted path {}: stored path unreadable", a.id))?;
     let about = About {
         session_id: session.id,
         session_name: session.name.clone(),
         accepted_path_id: a.id,
         version: a.version,
-        scenario: serde_json::from_str(&session.config).unwrap_or_default(),
+        scenario: session.config,
     };
     let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
     let (_, text) = silc_export::render(&q, stored, about, |name| {

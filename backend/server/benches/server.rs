@@ -51,14 +51,14 @@ async fn start(
 async fn storage(dir: &std::path::Path) {
     let (addr, state) = start(dir, Pace::AsFastAsPossible).await;
     let db = &state.storage;
-    let config = serde_json::to_string(&silc_sim::built_in("teach-one-obstacle").unwrap()).unwrap();
+    let config = serde_json::to_value(silc_sim::built_in("teach-one-obstacle").unwrap()).unwrap();
     let s = db
         .insert_session(
             &NewSession {
                 name: "bench",
                 robot_id: 1,
                 config: &config,
-                safety: "{}",
+                safety: &silc_learner::SafetyConfig::simulation(),
                 accept_threshold_n: 0.05,
             },
             &[],
@@ -81,7 +81,10 @@ async fn storage(dir: &std::path::Path) {
         })
         .collect();
     // As the live writer stores it: one commit per 250-sample batch.
-    let live = db.begin_trial(s.id, "learning").await.unwrap();
+    let live = db
+        .begin_trial(s.id, silc_learner::TrialKind::Learning)
+        .await
+        .unwrap();
     let t0 = Instant::now();
     for (k, chunk) in samples[..60_000].chunks(250).enumerate() {
         db.append_samples(live.id, (k * 250) as i64, chunk)
@@ -90,13 +93,16 @@ async fn storage(dir: &std::path::Path) {
     }
     let per_batch = t0.elapsed() / 240;
     // The whole trial in one transaction.
-    let trial = db.begin_trial(s.id, "learning").await.unwrap();
+    let trial = db
+        .begin_trial(s.id, silc_learner::TrialKind::Learning)
+        .await
+        .unwrap();
     let t0 = Instant::now();
     db.append_all_samples(trial.id, &samples, 250)
         .await
         .unwrap();
     let end = TrialEnd {
-        status: "completed",
+        status: silc_learner::TrialState::Completed,
         abort_reason: None,
         speed_m_s: 0.1,
         mean_abs_force_error_n: 0.1,
@@ -194,7 +200,7 @@ async fn live(dir: &std::path::Path, clients: usize) {
     for h in handles {
         ages.extend(h.join().unwrap());
     }
-    while state.storage.trial(id, 1).await.unwrap().status == "running" {
+    while state.storage.trial(id, 1).await.unwrap().status == silc_learner::TrialState::Running {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     if ages.is_empty() {

@@ -13,9 +13,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use crate::error::{ApiError, ApiResult, AppRef, ErrorBody};
+use crate::error::{ApiError, ApiResult, ErrorBody};
 use crate::json::optional_body;
-use crate::state::AppState;
+use crate::state::{AppRef, AppState};
 
 /// A learned profile: per normal axis, the offsets on the spatial grid.
 #[derive(Debug, Serialize, ToSchema)]
@@ -37,11 +37,10 @@ pub async fn get_profile(
 ) -> ApiResult<Json<ProfileOut>> {
     let s = state.storage.session(id).await?;
     let p = state.storage.profile(id, n).await?;
-    let scenario: Value = serde_json::from_str(&s.config).unwrap_or(Value::Null);
     Ok(Json(ProfileOut {
         trial: Some(n),
-        path: scenario["path"].clone(),
-        profiles: serde_json::from_str(&p).map_err(|e| ApiError::internal(e.to_string()))?,
+        path: s.config["path"].clone(),
+        profiles: serde_json::to_value(&p).map_err(|e| ApiError::internal(e.to_string()))?,
     }))
 }
 
@@ -76,7 +75,7 @@ fn accepted_out(a: silc_storage::AcceptedPath) -> AcceptedOut {
         session_id: a.session_id,
         version: a.version,
         trial_number: a.trial_number,
-        path: serde_json::from_str(&a.path).unwrap_or(Value::Null),
+        path: a.path,
         created_at: a.created_at,
         name: a.name,
         comment: a.comment,
@@ -116,20 +115,13 @@ pub async fn accept(
     let (trial, profiles) = state.storage.current_profile(id).await?.ok_or_else(|| {
         ApiError::conflict("nothing learned since the last reset: run a trial first")
     })?;
-    let scenario: Value = serde_json::from_str(&s.config).unwrap_or(Value::Null);
     let path = serde_json::json!({
-        "path": scenario["path"],
-        "profiles": serde_json::from_str::<Value>(&profiles).unwrap_or(Value::Null),
+        "path": s.config["path"],
+        "profiles": profiles,
     });
     let a = state
         .storage
-        .accept(
-            id,
-            Some(trial),
-            &path.to_string(),
-            name,
-            input.comment.as_deref(),
-        )
+        .accept(id, Some(trial), &path, name, input.comment.as_deref())
         .await?;
     Ok((StatusCode::CREATED, Json(accepted_out(a))))
 }

@@ -118,8 +118,6 @@ impl From<silc_robot::RobotError> for ApiError {
 
 /// What a handler answers.
 pub type ApiResult<T> = Result<T, ApiError>;
-/// The server's state, as handlers take it.
-pub type AppRef = axum::extract::State<std::sync::Arc<crate::state::AppState>>;
 
 /// A JSON body, read strictly: `Content-Type: application/json` (else 415),
 /// well-formed (else 400), of the right shape (else 422, naming the field).

@@ -9,10 +9,9 @@ use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use serde_json::Value;
 
-use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
-use crate::state::AppState;
+use crate::error::{ApiError, ApiResult, Body, ErrorBody};
+use crate::state::{AppRef, AppState};
 
 /// Export options (query parameters).
 pub use silc_export::ExportRequest as ExportQuery;
@@ -75,14 +74,14 @@ pub async fn render_export(
 ) -> ApiResult<(silc_export::Format, String)> {
     let a = storage.accepted_path(pid).await?;
     let session = storage.session(a.session_id).await?;
-    let stored: silc_export::StoredPath = serde_json::from_str(&a.path)
+    let stored: silc_export::StoredPath = serde_json::from_value(a.path)
         .map_err(|e| ApiError::internal(format!("stored path unreadable: {e}")))?;
     let about = silc_export::About {
         session_id: session.id,
         session_name: session.name.clone(),
         accepted_path_id: a.id,
         version: a.version,
-        scenario: serde_json::from_str(&session.config).unwrap_or(Value::Null),
+        scenario: session.config,
     };
     silc_export::render(q, stored, about, |name| {
         urdfs

@@ -46,8 +46,9 @@ enum ClientMessage {
 ///
 /// Server messages (JSON text): `{"type": "trial_started", "trial": n}`,
 /// `{"type": "samples", "trial": n, "sent_unix_ms": when the batch left the
-/// control loop, "samples": [{"t_s", "s_m", "speed_m_s", "position_m",
-/// "force_n", "reference_m"}, …]}`,
+/// control loop, "samples": [Sample, …]}` (the `Sample` schema: `t_s`,
+/// `s_m`, `speed_m_s`, `x_m`, `x2_m`, `v_m_s`, `v2_m_s`, `f_n`, `f2_n`,
+/// `reference_m`, `reference2_m`, the names of the samples route),
 /// `{"type": "trial_ended", "trial": {…as GET trials/{n}…}}`, `{"type":
 /// "lagged", "dropped": k}` when the client fell behind, `{"type": "error",
 /// …}` for a refused client message. Client messages: `{"type": "push",

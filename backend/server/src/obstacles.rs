@@ -8,14 +8,14 @@ use axum::Router;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::routing::get;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use silc_sim::{EnvironmentSpec, Method, Obstacle, RunOptions, ScenarioConfig};
 use utoipa::ToSchema;
 
-use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
+use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::json::merge;
-use crate::state::AppState;
+use crate::state::{AppRef, AppState};
 
 /// An obstacle in the path's plane.
 #[derive(Debug, Serialize, ToSchema)]
@@ -48,7 +48,7 @@ pub async fn list_obstacles(
     Ok(Json(
         rows.iter()
             .filter_map(|r| {
-                serde_json::from_str::<Obstacle>(&r.obstacle)
+                serde_json::from_value::<Obstacle>(r.obstacle.clone())
                     .ok()
                     .map(|o| obstacle_out(r.id, &o))
             })
@@ -84,7 +84,7 @@ async fn session_obstacles(
         .await?
         .iter()
         .filter(|r| Some(r.id) != except)
-        .filter_map(|r| serde_json::from_str(&r.obstacle).ok())
+        .filter_map(|r| serde_json::from_value(r.obstacle.clone()).ok())
         .collect())
 }
 
@@ -110,7 +110,7 @@ pub async fn create_obstacle(
         .storage
         .insert_obstacle(
             id,
-            &serde_json::to_string(&o).map_err(|e| ApiError::internal(e.to_string()))?,
+            &serde_json::to_value(o).map_err(|e| ApiError::internal(e.to_string()))?,
         )
         .await?;
     Ok((StatusCode::CREATED, Json(obstacle_out(row.id, &o))))
@@ -137,8 +137,8 @@ pub async fn patch_obstacle(
         .into_iter()
         .find(|r| r.id == oid)
         .ok_or_else(|| ApiError::not_found(format!("obstacle {oid} not found")))?;
-    let mut current: Value =
-        serde_json::from_str(&row.obstacle).map_err(|e| ApiError::internal(e.to_string()))?;
+    let mut current: Value = serde_json::from_value(row.obstacle.clone())
+        .map_err(|e| ApiError::internal(e.to_string()))?;
     if !v.is_object() {
         return Err(ApiError::invalid("obstacle", "must be an object"));
     }
@@ -152,7 +152,7 @@ pub async fn patch_obstacle(
         .update_obstacle(
             id,
             oid,
-            &serde_json::to_string(&o).map_err(|e| ApiError::internal(e.to_string()))?,
+            &serde_json::to_value(o).map_err(|e| ApiError::internal(e.to_string()))?,
         )
         .await?;
     Ok(Json(obstacle_out(oid, &o)))
@@ -177,10 +177,10 @@ pub async fn delete_obstacle(
 /// The scenario of a session with its stored obstacles merged into the
 /// simulated teacher.
 pub fn scenario_with_obstacles(
-    config: &str,
+    config: &Value,
     obstacles: &[Obstacle],
 ) -> Result<ScenarioConfig, ApiError> {
-    let mut scenario: ScenarioConfig = serde_json::from_str(config)
+    let mut scenario = ScenarioConfig::deserialize(config)
         .map_err(|e| ApiError::internal(format!("stored scenario unreadable: {e}")))?;
     if let EnvironmentSpec::Teacher(t) = &mut scenario.environment {
         t.obstacles = obstacles.to_vec();
@@ -195,7 +195,7 @@ pub async fn load_obstacles(state: &AppState, session_id: i64) -> Result<Vec<Obs
         .await?
         .iter()
         .map(|o| {
-            serde_json::from_str(&o.obstacle)
+            serde_json::from_value(o.obstacle.clone())
                 .map_err(|e| ApiError::internal(format!("stored obstacle unreadable: {e}")))
         })
         .collect()

@@ -12,8 +12,8 @@ use serde::{Deserialize, Serialize};
 use silc_robot::{BridgeConfig, BridgeListener};
 use utoipa::ToSchema;
 
-use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
-use crate::state::{AppState, RobotSlot};
+use crate::error::{ApiError, ApiResult, Body, ErrorBody};
+use crate::state::{AppRef, AppState, RobotSlot};
 
 /// A robot.
 #[derive(Debug, Serialize, ToSchema)]

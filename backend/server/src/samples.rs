@@ -10,8 +10,8 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use silc_learner::TrialSample;
 
-use crate::error::{ApiError, ApiResult, AppRef, ErrorBody};
-use crate::state::AppState;
+use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::state::{AppRef, AppState};
 
 /// One control tick of a trial, as the live stream sends it: the fields of
 /// the one sample vocabulary ([`TrialSample::COLUMNS`]), units in the names.

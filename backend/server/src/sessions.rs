@@ -10,14 +10,15 @@ use axum::http::StatusCode;
 use axum::routing::{get, post};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use silc_learner::SessionStatus;
 use silc_robot::SafetyConfig;
 use silc_sim::{EnvironmentSpec, Method, Obstacle, RunOptions, ScenarioConfig};
 use utoipa::ToSchema;
 
-use crate::error::{ApiError, ApiResult, AppRef, Body, ErrorBody};
+use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::json::merge;
 use crate::obstacles::{ObstacleOut, obstacle_out, scenario_with_obstacles};
-use crate::state::AppState;
+use crate::state::{AppRef, AppState};
 
 /// A teaching session.
 #[derive(Debug, Serialize, ToSchema)]
@@ -161,8 +162,7 @@ fn check_safety(value: Option<Value>, kind: &str) -> ApiResult<SafetyConfig> {
                 })?;
             s
         }
-        None if kind == "sim" => SafetyConfig::simulation(),
-        None => SafetyConfig::collaborative(),
+        None => SafetyConfig::for_kind(kind),
     };
     safety.validate()?;
     Ok(safety)
@@ -183,7 +183,7 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
     let obstacles = state.storage.obstacles(s.id).await?;
     let parsed: Vec<Obstacle> = obstacles
         .iter()
-        .filter_map(|o| serde_json::from_str(&o.obstacle).ok())
+        .filter_map(|o| serde_json::from_value(o.obstacle.clone()).ok())
         .collect();
     let scenario = scenario_with_obstacles(&s.config, &parsed)?;
     let trials = state.storage.trials(s.id).await?.len();
@@ -197,9 +197,9 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         id: s.id,
         name: s.name,
         robot_id: s.robot_id,
-        status: s.status,
+        status: s.status.as_str().to_owned(),
         scenario: serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?,
-        safety: serde_json::from_str(&s.safety).unwrap_or(Value::Null),
+        safety: serde_json::to_value(s.safety).map_err(|e| ApiError::internal(e.to_string()))?,
         accept_threshold_n: s.accept_threshold_n,
         epoch: s.epoch,
         obstacles: obstacles
@@ -275,12 +275,12 @@ pub async fn create_session(
     let (scenario, obstacles) = check_scenario(scenario, "scenario")?;
     let safety = check_safety(input.safety, &robot.kind)?;
     let threshold = check_threshold(input.accept_threshold_n)?;
-    let config = serde_json::to_string(&scenario).map_err(|e| ApiError::internal(e.to_string()))?;
-    let safety = serde_json::to_string(&safety).map_err(|e| ApiError::internal(e.to_string()))?;
-    let obstacles: Vec<String> = obstacles
+    let config = serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?;
+    let obstacles = obstacles
         .iter()
-        .map(|o| serde_json::to_string(o).unwrap_or_default())
-        .collect();
+        .map(serde_json::to_value)
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| ApiError::internal(e.to_string()))?;
     let s = state
         .storage
         .insert_session(
@@ -326,10 +326,9 @@ pub async fn patch_session(
         changed.push("name");
     }
     if let Some(status) = &p.status {
-        if status != "active" && status != "archived" {
-            return Err(ApiError::invalid("status", "active or archived"));
-        }
-        s.status.clone_from(status);
+        s.status = status
+            .parse::<SessionStatus>()
+            .map_err(|_| ApiError::invalid("status", "active or archived"))?;
         changed.push("status");
     }
     if let Some(o) = &p.overrides {
@@ -339,8 +338,7 @@ pub async fn patch_session(
                 "must be an object of scenario fields",
             ));
         }
-        let mut scenario: Value =
-            serde_json::from_str(&s.config).map_err(|e| ApiError::internal(e.to_string()))?;
+        let mut scenario = s.config.clone();
         merge(&mut scenario, o);
         let (checked, obstacles) = check_scenario(scenario, "overrides")?;
         if !obstacles.is_empty() {
@@ -349,14 +347,12 @@ pub async fn patch_session(
                 "change obstacles through /obstacles",
             ));
         }
-        s.config =
-            serde_json::to_string(&checked).map_err(|e| ApiError::internal(e.to_string()))?;
+        s.config = serde_json::to_value(&checked).map_err(|e| ApiError::internal(e.to_string()))?;
         changed.push("scenario");
     }
     if p.safety.is_some() {
         let robot = state.storage.robot(s.robot_id).await?;
-        let safety = check_safety(p.safety, &robot.kind)?;
-        s.safety = serde_json::to_string(&safety).map_err(|e| ApiError::internal(e.to_string()))?;
+        s.safety = check_safety(p.safety, &robot.kind)?;
         changed.push("safety");
     }
     if p.accept_threshold_n.is_some() {

@@ -11,6 +11,9 @@ use silc_sim::HandInput;
 use silc_storage::Storage;
 use tokio::sync::broadcast;
 
+/// The server's state, as handlers take it.
+pub type AppRef = axum::extract::State<Arc<AppState>>;
+
 /// A message on a session's live stream.
 #[derive(Debug, Clone)]
 pub enum Live {

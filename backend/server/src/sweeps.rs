@@ -16,10 +16,10 @@ use silc_lab::{Backend, Estimate, LabError, Progress, SessionModel, Sweep, Sweep
 use silc_learner::{Grid, NominalPath};
 use utoipa::ToSchema;
 
+use crate::error::ApiResult;
 use crate::error::{ApiError, Body, ErrorBody};
-use crate::error::{ApiResult, AppRef};
 use crate::obstacles::scenario_with_obstacles;
-use crate::state::AppState;
+use crate::state::{AppRef, AppState};
 
 /// The trials (the latest) the environment estimate reads.
 const ESTIMATE_TRIALS: usize = 8;
@@ -120,7 +120,7 @@ pub async fn create_sweep(
         .obstacles(id)
         .await?
         .iter()
-        .filter_map(|o| serde_json::from_str(&o.obstacle).ok())
+        .filter_map(|o| serde_json::from_value(o.obstacle.clone()).ok())
         .collect();
     let scenario = scenario_with_obstacles(&session.config, &obstacles)?;
     let (estimate, environment) = estimate_of(&state, id, &scenario).await?;
@@ -250,7 +250,7 @@ async fn estimate_of(
         .trials(session_id)
         .await?
         .into_iter()
-        .filter(|t| t.samples > 0 && t.status != "running")
+        .filter(|t| t.samples > 0 && t.status != silc_learner::TrialState::Running)
         .rev()
         .take(ESTIMATE_TRIALS)
         .collect();

@@ -8,7 +8,9 @@ use std::sync::mpsc::{Receiver, sync_channel};
 use std::time::{Duration, Instant};
 
 use silc_learner::kinematics::ArmSpec;
-use silc_learner::{Profile, SpatialFunction, TrialSample};
+use silc_learner::{
+    Profile, SessionStatus, SpatialFunction, TrialKind, TrialSample, TrialState, suggest_accept,
+};
 use silc_robot::{
     BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner, SafetyConfig, TrialReport,
     TrialSpec, TrialStatus,
@@ -16,6 +18,8 @@ use silc_robot::{
 use silc_sim::{HandInput, Method, Prepared, RunOptions, ScenarioConfig, SimRobot};
 use silc_storage::TrialEnd;
 use tokio::sync::broadcast;
+
+use serde_json::Value;
 
 use crate::error::ApiError;
 use crate::obstacles::{load_obstacles, scenario_with_obstacles};
@@ -26,7 +30,7 @@ const STORE_EVERY: Duration = Duration::from_millis(250);
 
 /// What a new trial is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TrialKind {
+pub enum NewTrial {
     Learning,
     /// The robot follows the teacher; with `keep`, the traced path becomes
     /// the session's initial path.
@@ -35,12 +39,12 @@ pub enum TrialKind {
     },
 }
 
-impl TrialKind {
-    /// The kind as stored.
-    pub fn name(self) -> &'static str {
+impl NewTrial {
+    /// The kind of trial it is.
+    pub fn kind(self) -> TrialKind {
         match self {
-            Self::Learning => "learning",
-            Self::Demonstration { .. } => "demonstration",
+            Self::Learning => TrialKind::Learning,
+            Self::Demonstration { .. } => TrialKind::Demonstration,
         }
     }
 }
@@ -102,19 +106,17 @@ impl Drop for RobotClaim {
 pub async fn start_trial(
     state: &Arc<AppState>,
     session_id: i64,
-    kind: TrialKind,
+    kind: NewTrial,
 ) -> Result<silc_storage::Trial, ApiError> {
     let session = state.storage.session(session_id).await?;
-    if session.status != "active" {
+    if session.status != SessionStatus::Active {
         return Err(ApiError::conflict("the session is archived"));
     }
     let obstacles = load_obstacles(state, session_id).await?;
     let scenario = scenario_with_obstacles(&session.config, &obstacles)?;
-    let safety: SafetyConfig = serde_json::from_str(&session.safety)
-        .map_err(|e| ApiError::internal(format!("stored safety limits unreadable: {e}")))?;
+    let safety = session.safety;
     let trials = state.storage.trials(session_id).await?;
     let index = trials.iter().filter(|t| t.epoch == session.epoch).count() + 1;
-    let current = state.storage.current_profile(session_id).await?;
 
     let (slot_kind, bridge_cell) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -131,9 +133,11 @@ pub async fn start_trial(
         },
     )?;
 
+    // From here on an error drops the claim, which frees the robot.
+    let current = state.storage.current_profile(session_id).await?;
     let method = match kind {
-        TrialKind::Learning => Method::Silc,
-        TrialKind::Demonstration { .. } => Method::Passive,
+        NewTrial::Learning => Method::Silc,
+        NewTrial::Demonstration { .. } => Method::Passive,
     };
     let (robot, mut prepared) = build_robot(
         &scenario,
@@ -143,16 +147,14 @@ pub async fn start_trial(
         hand,
         safety,
     )?;
-    if let (TrialKind::Learning, Some((_, profile))) = (kind, &current)
+    if let (NewTrial::Learning, Some((_, profiles))) = (kind, current)
         && let Some(learner) = prepared.controller.learner_mut()
     {
-        let profiles: Vec<Profile> = serde_json::from_str(profile)
-            .map_err(|e| ApiError::internal(format!("stored profile unreadable: {e}")))?;
         learner
             .set_profiles(profiles)
             .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
     }
-    let trial = state.storage.begin_trial(session_id, kind.name()).await?;
+    let trial = state.storage.begin_trial(session_id, kind.kind()).await?;
     claim.set_trial(trial.number);
 
     let start = prepared.start_offsets();
@@ -168,7 +170,7 @@ pub async fn start_trial(
         trial: trial.clone(),
         threshold: session.accept_threshold_n,
         kind,
-        scenario_json: session.config.clone(),
+        scenario: session.config.clone(),
     };
     spawn_trial(state, job, writer, claim)?;
     Ok(trial)
@@ -197,8 +199,8 @@ struct TrialJob {
 struct Writer {
     trial: silc_storage::Trial,
     threshold: f64,
-    kind: TrialKind,
-    scenario_json: String,
+    kind: NewTrial,
+    scenario: Value,
 }
 
 /// Starts the trial's three threads: the writer (which holds the robot's
@@ -367,7 +369,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         trial,
         threshold,
         kind,
-        scenario_json,
+        scenario,
     } = writer;
     let (threshold, kind) = (*threshold, *kind);
     let rt = state.runtime.clone();
@@ -413,14 +415,13 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         )
     });
     let (status, reason) = match &report.status {
-        TrialStatus::Completed => ("completed", None),
-        TrialStatus::Aborted { reason } => ("aborted", Some(reason.to_string())),
+        TrialStatus::Completed => (TrialState::Completed, None),
+        TrialStatus::Aborted { reason } => (TrialState::Aborted, Some(reason.to_string())),
     };
     let profile = report
         .profile
-        .as_ref()
-        .filter(|_| status == "completed")
-        .and_then(|p| serde_json::to_string(p).ok());
+        .as_deref()
+        .filter(|_| status == TrialState::Completed);
     let end = TrialEnd {
         status,
         abort_reason: reason.as_deref(),
@@ -431,7 +432,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         rms_path_error_m: report.rms_path_error_m,
         deadline_misses: report.deadline_misses,
         live_dropped: report.live_dropped,
-        profile: profile.as_deref(),
+        profile,
     };
     let stored = match rt.block_on(state.storage.finish_trial(trial.id, &end)) {
         Ok(t) => t,
@@ -440,14 +441,17 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
             return;
         }
     };
-    if let (TrialKind::Demonstration { keep: true }, TrialStatus::Completed, Some(traced)) =
+    if let (NewTrial::Demonstration { keep: true }, TrialStatus::Completed, Some(traced)) =
         (kind, &report.status, &report.traced)
     {
-        keep_demonstration(state, trial.session_id, trial.number, scenario_json, traced);
+        keep_demonstration(state, trial.session_id, trial.number, scenario, traced);
     }
-    let suggest = stored.status == "completed"
-        && stored.mean_abs_force_error_n.is_some_and(|f| f < threshold)
-        && stored.kind == "learning";
+    let suggest = suggest_accept(
+        stored.kind,
+        stored.status,
+        stored.mean_abs_force_error_n,
+        threshold,
+    );
     let _ = state.live(trial.session_id).send(Arc::new(Live::Ended {
         trial: Box::new(stored),
         suggest_accept: suggest,
@@ -459,18 +463,16 @@ fn keep_demonstration(
     state: &Arc<AppState>,
     session_id: i64,
     number: i64,
-    scenario_json: &str,
+    scenario: &Value,
     traced: &[Profile],
 ) {
-    let Ok(mut scenario) = serde_json::from_str::<serde_json::Value>(scenario_json) else {
-        return;
-    };
+    let mut scenario = scenario.clone();
     let functions: Vec<SpatialFunction> = traced.iter().map(Profile::to_function).collect();
     scenario["initial_path_m"] = serde_json::to_value(&functions).unwrap_or_default();
     let rt = state.runtime.clone();
     let result = rt.block_on(state.storage.replace_initial_path(
         session_id,
-        &scenario.to_string(),
+        &scenario,
         &format!("{{\"initial_path_from_trial\": {number}}}"),
     ));
     if let Err(e) = result {

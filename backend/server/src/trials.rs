@@ -11,10 +11,10 @@ use axum::routing::{get, post};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use crate::error::{ApiError, ApiResult, AppRef, ErrorBody};
+use crate::error::{ApiError, ApiResult, ErrorBody};
 use crate::json::optional_body;
-use crate::state::AppState;
-use crate::trial_run::{TrialKind, start_trial};
+use crate::state::{AppRef, AppState};
+use crate::trial_run::{NewTrial, start_trial};
 
 /// A trial, with the figures named as in `silc simulate --json`.
 #[derive(Debug, Serialize, ToSchema)]
@@ -45,13 +45,12 @@ pub struct TrialOut {
 }
 
 pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
-    let suggest = t.status == "completed"
-        && t.kind == "learning"
-        && t.mean_abs_force_error_n.is_some_and(|f| f < threshold);
+    let suggest =
+        silc_learner::suggest_accept(t.kind, t.status, t.mean_abs_force_error_n, threshold);
     TrialOut {
         number: t.number,
-        kind: t.kind,
-        status: t.status,
+        kind: t.kind.as_str().to_owned(),
+        status: t.status.as_str().to_owned(),
         abort_reason: t.abort_reason,
         epoch: t.epoch,
         started_at: t.started_at,
@@ -90,14 +89,14 @@ pub async fn create_trial(
 ) -> ApiResult<(StatusCode, Json<TrialOut>)> {
     let input: TrialIn = optional_body(&headers, body)?;
     let kind = match (input.kind.as_deref(), input.use_as_initial_path) {
-        (None | Some("learning"), None | Some(false)) => TrialKind::Learning,
+        (None | Some("learning"), None | Some(false)) => NewTrial::Learning,
         (None | Some("learning"), Some(true)) => {
             return Err(ApiError::invalid(
                 "use_as_initial_path",
                 "only a demonstration traces a path",
             ));
         }
-        (Some("demonstration"), keep) => TrialKind::Demonstration {
+        (Some("demonstration"), keep) => NewTrial::Demonstration {
             keep: keep.unwrap_or(false),
         },
         (Some(other), _) => {

@@ -17,8 +17,8 @@ pub enum SimError {
     #[error(transparent)]
     Robot(#[from] silc_robot::RobotError),
     /// No built-in scenario has this name.
-    #[error("unknown scenario {0:?}; known: {known}", known = crate::presets::BUILT_IN.join(", "))]
-    UnknownScenario(String),
+    #[error("unknown scenario {name:?}; known: {known}")]
+    UnknownScenario { name: String, known: String },
 }
 
 impl SimError {
@@ -36,7 +36,7 @@ impl SimError {
             Self::Invalid { field, .. } => Some(field),
             Self::Robot(silc_robot::RobotError::Invalid { field, .. }) => Some(field),
             Self::Robot(_) => None,
-            Self::UnknownScenario(_) => Some("scenario"),
+            Self::UnknownScenario { .. } => Some("scenario"),
         }
     }
 }

@@ -212,7 +212,12 @@ pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
             "Teaching by demonstration, one obstacle above and one below (experiment 2, Fig. 12)",
             two_obstacles(),
         ),
-        _ => return Err(SimError::UnknownScenario(name.to_owned())),
+        _ => {
+            return Err(SimError::UnknownScenario {
+                name: name.to_owned(),
+                known: BUILT_IN.join(", "),
+            });
+        }
     })
 }
 

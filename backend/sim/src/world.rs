@@ -39,7 +39,7 @@ pub struct Measured {
 
 /// A robot the world can move: the ideal closed loop eq. (10)
 /// ([`ClosedLoopRobot`]) or the arm with full dynamics
-/// ([`ArmPlant`](crate::arm::ArmPlant)).
+/// (`ArmPlant`, in `arm`).
 pub trait Plant {
     /// Puts the robot at rest at `s = 0` with the reference on `offsets`.
     ///

@@ -1,0 +1,140 @@
+//! Samples as stored: batches of packed little-endian `f64`s, the fields of
+//! each sample in the order of [`TrialSample::COLUMNS`]. The one place that
+//! packs and unpacks them.
+
+use silc_learner::TrialSample;
+
+use crate::{Result, Storage, StorageError};
+
+/// The bytes of one stored sample.
+pub const SAMPLE_BYTES: usize = TrialSample::FIELDS * 8;
+
+/// Appends `samples`, packed, to `out`.
+pub fn pack(samples: &[TrialSample], out: &mut Vec<u8>) {
+    out.reserve(samples.len() * SAMPLE_BYTES);
+    for s in samples {
+        for v in s.to_array() {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+}
+
+/// Unpacks a batch of `count` samples, appending them to `out`.
+///
+/// # Errors
+/// `data` is not `count` samples long.
+pub fn unpack(trial_id: i64, count: i64, data: &[u8], out: &mut Vec<TrialSample>) -> Result<()> {
+    if data.len()
+        != usize::try_from(count)
+            .unwrap_or(usize::MAX)
+            .saturating_mul(SAMPLE_BYTES)
+    {
+        return Err(StorageError::Corrupt { trial_id });
+    }
+    for chunk in data.chunks_exact(SAMPLE_BYTES) {
+        let mut v = [0.0; TrialSample::FIELDS];
+        for (k, b) in chunk.chunks_exact(8).enumerate() {
+            v[k] = f64::from_le_bytes(b.try_into().expect("8 bytes"));
+        }
+        out.push(TrialSample::from_array(v));
+    }
+    Ok(())
+}
+
+impl Storage {
+    /// Appends a batch of samples (`first_seq` is the index of its first
+    /// sample in the trial), committed before it returns.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn append_samples(
+        &self,
+        trial_id: i64,
+        first_seq: i64,
+        samples: &[TrialSample],
+    ) -> Result<()> {
+        let mut data = Vec::new();
+        pack(samples, &mut data);
+        sqlx::query(
+            "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES (?, ?, ?, ?)",
+        )
+        .bind(trial_id)
+        .bind(first_seq)
+        .bind(samples.len() as i64)
+        .bind(data)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    /// Appends many samples in batches of `batch` in one transaction (an
+    /// import, or a benchmark of the store).
+    ///
+    /// # Errors
+    /// A database error (nothing is stored).
+    pub async fn append_all_samples(
+        &self,
+        trial_id: i64,
+        samples: &[TrialSample],
+        batch: usize,
+    ) -> Result<()> {
+        let mut tx = self.pool.begin().await?;
+        let mut data = Vec::new();
+        for (k, chunk) in samples.chunks(batch.max(1)).enumerate() {
+            data.clear();
+            pack(chunk, &mut data);
+            sqlx::query(
+                "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES (?, ?, ?, ?)",
+            )
+            .bind(trial_id)
+            .bind((k * batch.max(1)) as i64)
+            .bind(chunk.len() as i64)
+            .bind(&data[..])
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Every sample of a trial, in order.
+    ///
+    /// # Errors
+    /// A database error, a corrupt batch.
+    pub async fn samples(&self, trial_id: i64) -> Result<Vec<TrialSample>> {
+        let rows: Vec<(i64, Vec<u8>)> = sqlx::query_as(
+            "SELECT count, data FROM sample_batches WHERE trial_id = ? ORDER BY first_seq",
+        )
+        .bind(trial_id)
+        .fetch_all(&self.pool)
+        .await?;
+        let total: i64 = rows.iter().map(|r| r.0).sum();
+        let mut out = Vec::with_capacity(usize::try_from(total).unwrap_or(0));
+        for (count, data) in rows {
+            unpack(trial_id, count, &data, &mut out)?;
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packing_round_trips_bit_for_bit() {
+        let samples: Vec<TrialSample> = (0..5)
+            .map(|k| TrialSample::from_array(std::array::from_fn(|i| (k * 11 + i) as f64 * 0.1)))
+            .collect();
+        let mut data = Vec::new();
+        pack(&samples, &mut data);
+        assert_eq!(data.len(), 5 * SAMPLE_BYTES);
+        let mut back = Vec::new();
+        unpack(1, 5, &data, &mut back).unwrap();
+        assert_eq!(back, samples);
+        assert!(matches!(
+            unpack(1, 6, &data, &mut back),
+            Err(StorageError::Corrupt { trial_id: 1 })
+        ));
+    }
+}

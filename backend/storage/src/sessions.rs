@@ -1,0 +1,275 @@
+//! Sessions, their obstacles and their events.
+
+use sqlx::types::Json;
+
+use crate::rows::{Event, NewSession, Obstacle, Session};
+use crate::{Result, Storage, event, not_found};
+
+impl Storage {
+    /// Creates a session with its obstacles and a `created` event, all or
+    /// nothing.
+    ///
+    /// # Errors
+    /// A database error (nothing is stored).
+    pub async fn insert_session(
+        &self,
+        s: &NewSession<'_>,
+        obstacles: &[serde_json::Value],
+    ) -> Result<Session> {
+        let mut tx = self.pool.begin().await?;
+        let session: Session = sqlx::query_as(
+            "INSERT INTO sessions (name, robot_id, config, safety, accept_threshold_n)
+             VALUES (?, ?, ?, ?, ?) RETURNING *",
+        )
+        .bind(s.name)
+        .bind(s.robot_id)
+        .bind(Json(s.config))
+        .bind(Json(s.safety))
+        .bind(s.accept_threshold_n)
+        .fetch_one(&mut *tx)
+        .await?;
+        for o in obstacles {
+            sqlx::query("INSERT INTO obstacles (session_id, obstacle) VALUES (?, ?)")
+                .bind(session.id)
+                .bind(Json(o))
+                .execute(&mut *tx)
+                .await?;
+        }
+        sqlx::query(
+            "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'created', '{}')",
+        )
+        .bind(session.id)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(session)
+    }
+
+    /// # Errors
+    /// A database error.
+    pub async fn sessions(&self) -> Result<Vec<Session>> {
+        Ok(sqlx::query_as("SELECT * FROM sessions ORDER BY id")
+            .fetch_all(&self.pool)
+            .await?)
+    }
+
+    /// # Errors
+    /// No such session, a database error.
+    pub async fn session(&self, id: i64) -> Result<Session> {
+        sqlx::query_as("SELECT * FROM sessions WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| not_found("session", id))
+    }
+
+    /// Changes a session's name, status, scenario, limits or threshold, and
+    /// records an event saying what changed.
+    ///
+    /// # Errors
+    /// No such session, a database error (nothing changes).
+    pub async fn update_session(&self, s: &Session, event_detail: &str) -> Result<Session> {
+        let mut tx = self.pool.begin().await?;
+        let updated: Session = sqlx::query_as(
+            "UPDATE sessions SET name = ?, status = ?, config = ?, safety = ?, accept_threshold_n = ?,
+                 updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE id = ? RETURNING *",
+        )
+        .bind(&s.name)
+        .bind(s.status.as_str())
+        .bind(Json(&s.config))
+        .bind(Json(&s.safety))
+        .bind(s.accept_threshold_n)
+        .bind(s.id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| not_found("session", s.id))?;
+        sqlx::query(
+            "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'parameters', ?)",
+        )
+        .bind(s.id)
+        .bind(event_detail)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(updated)
+    }
+
+    /// Gives a session a new scenario (with a new initial path) and starts a
+    /// new epoch from it, in one transaction.
+    ///
+    /// # Errors
+    /// No such session, a database error (nothing changes).
+    pub async fn replace_initial_path(
+        &self,
+        id: i64,
+        config: &serde_json::Value,
+        detail: &str,
+    ) -> Result<Session> {
+        let mut tx = self.pool.begin().await?;
+        let s: Session = sqlx::query_as(
+            "UPDATE sessions SET config = ?, epoch = epoch + 1,
+                 updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE id = ? RETURNING *",
+        )
+        .bind(Json(config))
+        .bind(id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| not_found("session", id))?;
+        event(&mut tx, id, "demonstration", detail).await?;
+        tx.commit().await?;
+        Ok(s)
+    }
+
+    /// Deletes a session and everything it holds.
+    ///
+    /// # Errors
+    /// No such session, a database error.
+    pub async fn delete_session(&self, id: i64) -> Result<()> {
+        let r = sqlx::query("DELETE FROM sessions WHERE id = ?")
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+        if r.rows_affected() == 0 {
+            return Err(not_found("session", id));
+        }
+        Ok(())
+    }
+
+    /// Starts a new epoch: later trials learn from the initial path again.
+    ///
+    /// # Errors
+    /// No such session, a database error.
+    pub async fn reset_session(&self, id: i64) -> Result<Session> {
+        let mut tx = self.pool.begin().await?;
+        let s: Session = sqlx::query_as(
+            "UPDATE sessions SET epoch = epoch + 1, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+             WHERE id = ? RETURNING *",
+        )
+        .bind(id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| not_found("session", id))?;
+        sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'reset', ?)")
+            .bind(id)
+            .bind(format!("{{\"epoch\": {}}}", s.epoch))
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(s)
+    }
+
+    // --- obstacles ---
+
+    /// # Errors
+    /// A database error.
+    pub async fn obstacles(&self, session_id: i64) -> Result<Vec<Obstacle>> {
+        Ok(
+            sqlx::query_as("SELECT * FROM obstacles WHERE session_id = ? ORDER BY id")
+                .bind(session_id)
+                .fetch_all(&self.pool)
+                .await?,
+        )
+    }
+
+    /// # Errors
+    /// A database error.
+    pub async fn insert_obstacle(
+        &self,
+        session_id: i64,
+        obstacle: &serde_json::Value,
+    ) -> Result<Obstacle> {
+        let mut tx = self.pool.begin().await?;
+        let o: Obstacle = sqlx::query_as(
+            "INSERT INTO obstacles (session_id, obstacle) VALUES (?, ?) RETURNING *",
+        )
+        .bind(session_id)
+        .bind(Json(obstacle))
+        .fetch_one(&mut *tx)
+        .await?;
+        event(
+            &mut tx,
+            session_id,
+            "obstacle",
+            &format!("{{\"added\": {}}}", o.id),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(o)
+    }
+
+    /// # Errors
+    /// No such obstacle in the session, a database error.
+    pub async fn update_obstacle(
+        &self,
+        session_id: i64,
+        id: i64,
+        obstacle: &serde_json::Value,
+    ) -> Result<Obstacle> {
+        let mut tx = self.pool.begin().await?;
+        let o: Obstacle = sqlx::query_as(
+            "UPDATE obstacles SET obstacle = ? WHERE id = ? AND session_id = ? RETURNING *",
+        )
+        .bind(Json(obstacle))
+        .bind(id)
+        .bind(session_id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| not_found("obstacle", id))?;
+        event(
+            &mut tx,
+            session_id,
+            "obstacle",
+            &format!("{{\"moved\": {id}}}"),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(o)
+    }
+
+    /// # Errors
+    /// No such obstacle in the session, a database error.
+    pub async fn delete_obstacle(&self, session_id: i64, id: i64) -> Result<()> {
+        let mut tx = self.pool.begin().await?;
+        let r = sqlx::query("DELETE FROM obstacles WHERE id = ? AND session_id = ?")
+            .bind(id)
+            .bind(session_id)
+            .execute(&mut *tx)
+            .await?;
+        if r.rows_affected() == 0 {
+            return Err(not_found("obstacle", id));
+        }
+        event(
+            &mut tx,
+            session_id,
+            "obstacle",
+            &format!("{{\"removed\": {id}}}"),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    // --- events ---
+
+    /// # Errors
+    /// A database error.
+    pub async fn add_event(&self, session_id: i64, kind: &str, detail: &str) -> Result<()> {
+        let mut tx = self.pool.begin().await?;
+        event(&mut tx, session_id, kind, detail).await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// # Errors
+    /// A database error.
+    pub async fn events(&self, session_id: i64) -> Result<Vec<Event>> {
+        Ok(
+            sqlx::query_as("SELECT * FROM session_events WHERE session_id = ? ORDER BY id")
+                .bind(session_id)
+                .fetch_all(&self.pool)
+                .await?,
+        )
+    }
+}

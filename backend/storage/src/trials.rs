@@ -1,0 +1,123 @@
+//! Trials and the learned profile after each.
+
+use silc_learner::{Profile, TrialKind};
+use sqlx::types::Json;
+
+use crate::rows::{Trial, TrialEnd};
+use crate::{Result, Storage, not_found};
+
+impl Storage {
+    /// Creates the session's next trial, running.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn begin_trial(&self, session_id: i64, kind: TrialKind) -> Result<Trial> {
+        Ok(sqlx::query_as(
+            "INSERT INTO trials (session_id, number, kind, epoch, status)
+             SELECT ?, COALESCE((SELECT MAX(number) FROM trials WHERE session_id = ?), 0) + 1, ?,
+                    (SELECT epoch FROM sessions WHERE id = ?), 'running'
+             RETURNING *",
+        )
+        .bind(session_id)
+        .bind(session_id)
+        .bind(kind.as_str())
+        .bind(session_id)
+        .fetch_one(&self.pool)
+        .await?)
+    }
+
+    /// Ends a trial with its figures and profile, in one transaction.
+    ///
+    /// # Errors
+    /// A database error (nothing changes).
+    pub async fn finish_trial(&self, trial_id: i64, end: &TrialEnd<'_>) -> Result<Trial> {
+        let mut tx = self.pool.begin().await?;
+        let t: Trial = sqlx::query_as(
+            "UPDATE trials SET status = ?, abort_reason = ?, ended_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now'),
+                 samples = (SELECT COALESCE(SUM(count), 0) FROM sample_batches WHERE trial_id = ?),
+                 speed_m_s = ?, mean_abs_force_error_n = ?, rms_force_error_n = ?,
+                 max_abs_force_error_n = ?, rms_path_error_m = ?, deadline_misses = ?, live_dropped = ?
+             WHERE id = ? RETURNING *",
+        )
+        .bind(end.status.as_str())
+        .bind(end.abort_reason)
+        .bind(trial_id)
+        .bind(end.speed_m_s)
+        .bind(end.mean_abs_force_error_n)
+        .bind(end.rms_force_error_n)
+        .bind(end.max_abs_force_error_n)
+        .bind(end.rms_path_error_m)
+        .bind(end.deadline_misses as i64)
+        .bind(end.live_dropped as i64)
+        .bind(trial_id)
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| not_found("trial", trial_id))?;
+        if let Some(p) = end.profile {
+            sqlx::query("INSERT INTO profiles (trial_id, profile) VALUES (?, ?)")
+                .bind(trial_id)
+                .bind(Json(p))
+                .execute(&mut *tx)
+                .await?;
+        }
+        tx.commit().await?;
+        Ok(t)
+    }
+
+    /// # Errors
+    /// A database error.
+    pub async fn trials(&self, session_id: i64) -> Result<Vec<Trial>> {
+        Ok(
+            sqlx::query_as("SELECT * FROM trials WHERE session_id = ? ORDER BY number")
+                .bind(session_id)
+                .fetch_all(&self.pool)
+                .await?,
+        )
+    }
+
+    /// # Errors
+    /// No such trial, a database error.
+    pub async fn trial(&self, session_id: i64, number: i64) -> Result<Trial> {
+        sqlx::query_as("SELECT * FROM trials WHERE session_id = ? AND number = ?")
+            .bind(session_id)
+            .bind(number)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| not_found("trial", number))
+    }
+
+    /// The learned profile after trial `number`, one per normal axis.
+    ///
+    /// # Errors
+    /// No such trial or no profile, a database error.
+    pub async fn profile(&self, session_id: i64, number: i64) -> Result<Vec<Profile>> {
+        let row: Option<(Json<Vec<Profile>>,)> = sqlx::query_as(
+            "SELECT p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
+             WHERE t.session_id = ? AND t.number = ?",
+        )
+        .bind(session_id)
+        .bind(number)
+        .fetch_optional(&self.pool)
+        .await?;
+        row.map(|r| r.0.0)
+            .ok_or_else(|| not_found("profile", number))
+    }
+
+    /// The latest learned profile of the session's current epoch, with the
+    /// trial it came from (`None`: no trial learned since the last reset).
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn current_profile(&self, session_id: i64) -> Result<Option<(i64, Vec<Profile>)>> {
+        let row: Option<(i64, Json<Vec<Profile>>)> = sqlx::query_as(
+            "SELECT t.number, p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
+             JOIN sessions s ON s.id = t.session_id
+             WHERE t.session_id = ? AND t.epoch = s.epoch AND t.status = 'completed'
+             ORDER BY t.number DESC LIMIT 1",
+        )
+        .bind(session_id)
+        .fetch_optional(&self.pool)
+        .await?;
+        Ok(row.map(|(n, p)| (n, p.0)))
+    }
+}

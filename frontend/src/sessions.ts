@@ -1,0 +1,275 @@
+// The session shown: the session list, its trials (start, stop, the live
+// stream), the history with replay, accept and reset, the export form.
+
+import { api, ApiError, toApiError, type Accepted, type Session } from "./api";
+import { chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
+import { loadLatestSweep } from "./lab";
+import { LiveClient, type LiveMessage } from "./live";
+import { EXPORT_EXTENSION, exportQuery } from "./requests";
+import { $, alarm, desired, path, say, showError, state } from "./state";
+import { renderObstacleList } from "./obstacles";
+import { draw, fit, renderTrialToggles } from "./workspace";
+
+/** Fills the session list and shows `select`, the one shown, or the latest. */
+export async function loadSessions(select?: number): Promise<void> {
+  const sessions = await api.sessions();
+  const sel = $<HTMLSelectElement>("session-select");
+  sel.innerHTML = "";
+  for (const s of sessions) {
+    const o = document.createElement("option");
+    o.value = String(s.id);
+    o.textContent = `${s.name}${s.status === "archived" ? " (archived)" : ""}`;
+    sel.append(o);
+  }
+  const id = select ?? state.session?.id ?? sessions[sessions.length - 1]?.id;
+  if (id !== undefined) {
+    sel.value = String(id);
+    await loadSession(id, true);
+  }
+}
+
+/** Loads a session, its trials and profiles; another one gets a new live socket. */
+export async function loadSession(id: number, refit = false): Promise<void> {
+  const changed = state.session?.id !== id;
+  state.session = await api.session(id);
+  const robots = await api.robots();
+  state.robotKind = robots.find((r) => r.id === state.session!.robot_id)?.kind ?? "sim";
+  if (changed) {
+    state.profiles.clear();
+    state.hidden.clear();
+    state.link?.close();
+    let wasDown = false;
+    state.link = new LiveClient(`/api/v1/sessions/${id}/live?rate_hz=1000`, onLive, (up) => {
+      say(up ? "connected" : "the server is not answering: reconnecting…", up ? "info" : "error");
+      // Back after a restart: what happened meanwhile is in the database.
+      if (up && wasDown && state.session) loadSession(state.session.id).catch(showError);
+      wasDown = !up;
+    });
+  }
+  await loadTrials();
+  if (refit || changed) fit();
+  if (changed) loadLatestSweep().catch(showError);
+  draw();
+}
+
+async function loadTrials(): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  state.trials = await api.trials(s.id);
+  for (const t of state.trials) {
+    if (t.status === "completed" && t.kind === "learning" && t.epoch === s.epoch && !state.profiles.has(t.number)) {
+      try {
+        state.profiles.set(t.number, await api.profile(s.id, t.number));
+      } catch {
+        /* a trial without a profile */
+      }
+    }
+  }
+  const accepted = await api.accepted(s.id);
+  state.accepted = accepted.length ? accepted[accepted.length - 1].path.profiles : null;
+  state.running = state.trials.find((t) => t.status === "running")?.number ?? null;
+  renderTrials(accepted);
+}
+
+function renderTrials(accepted: Accepted[]): void {
+  const s = state.session!;
+  const current = state.trials.filter((t) => t.epoch === s.epoch && t.kind === "learning" && t.mean_abs_force_error_n != null);
+  showBars(current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n! })), s.accept_threshold_n);
+  const last = state.trials[state.trials.length - 1];
+  $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch);
+  renderTrialToggles();
+  renderObstacleList(s.obstacles);
+  renderHistory(s, accepted);
+  $<HTMLButtonElement>("start").disabled = state.running !== null || s.status !== "active";
+  $<HTMLButtonElement>("demo").disabled = state.running !== null || s.status !== "active";
+}
+
+/** Every trial with a replay button, then the accepted paths. */
+function renderHistory(s: Session, accepted: Accepted[]): void {
+  const hist = $("history");
+  hist.innerHTML = "";
+  for (const t of state.trials) {
+    const li = document.createElement("li");
+    const f = t.mean_abs_force_error_n;
+    li.textContent = `#${t.number} ${t.kind} — ${t.status}${t.abort_reason ? `: ${t.abort_reason}` : ""}${f != null ? ` — mean |ef| ${f.toPrecision(3)} N` : ""}${t.epoch < s.epoch ? " (before a reset)" : ""}`;
+    const replay = document.createElement("button");
+    replay.type = "button";
+    replay.textContent = "replay";
+    replay.setAttribute("aria-label", `replay trial ${t.number}`);
+    replay.addEventListener("click", () => replayTrial(t.number));
+    li.append(" ", replay);
+    hist.append(li);
+  }
+  for (const a of accepted) {
+    const li = document.createElement("li");
+    li.textContent = `accepted path v${a.version}${a.name ? ` “${a.name}”` : ""} (trial ${a.trial_number ?? "–"}), ${a.created_at}${a.comment ? ` — ${a.comment}` : ""}`;
+    li.className = "accepted";
+    hist.append(li);
+  }
+}
+
+async function replayTrial(n: number): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  const d = await api.samples(s.id, n);
+  chartReplay(d);
+  const p = path();
+  if (p) {
+    const step = Math.max(1, Math.floor(d.count / 4000));
+    state.replay = [];
+    for (let i = 0; i < d.count; i += step) state.replay.push(p.at(d.s_m[i], d.x_m[i]));
+  }
+  draw();
+  say(`replaying trial ${n}: its force on the charts, its path in black on the workspace`);
+}
+
+/** A message of the session's live stream. */
+export function onLive(m: LiveMessage): void {
+  switch (m.type) {
+    case "trial_started":
+      state.running = m.trial;
+      state.trip = null;
+      state.replay = null;
+      $("alert").hidden = true;
+      chartTrialStarted();
+      say(`trial ${m.trial} running`);
+      break;
+    case "samples":
+      for (const smp of m.samples) {
+        chartSample(smp.t_s, smp.s_m, smp.f_n, desired(smp.s_m));
+        state.live = { s: smp.s_m, x: smp.x_m, f: smp.f_n };
+      }
+      // For the browser tests: how much the live view has received.
+      document.body.dataset.liveSamples = String(Number(document.body.dataset.liveSamples ?? 0) + m.samples.length);
+      break;
+    case "trial_ended": {
+      state.running = null;
+      const t = m.trial;
+      if (t.status !== "completed") {
+        say(`trial ${t.number} ${t.status}: ${t.abort_reason ?? ""}`, "error");
+        const lost = t.abort_reason?.startsWith("link lost") ? "The robot link was lost. " : "";
+        alarm(`${lost}Trial ${t.number} was ${t.status}: ${t.abort_reason ?? "no reason given"}. The robot holds.`);
+        const p = path();
+        if (p && state.live && t.abort_reason?.includes("limit")) state.trip = p.at(state.live.s, state.live.x);
+      } else {
+        say(`trial ${t.number} done: mean |ef| ${t.mean_abs_force_error_n?.toPrecision(3)} N`);
+      }
+      state.live = null;
+      if (state.session) loadSession(state.session.id);
+      break;
+    }
+    case "lagged":
+      break;
+    case "error":
+      say(m.message, "error");
+      break;
+  }
+}
+
+async function start(kind: "learning" | "demonstration"): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  try {
+    const body = kind === "demonstration" ? { kind, use_as_initial_path: confirm("Use the demonstrated path as the initial path?") } : {};
+    const t = await api.startTrial(s.id, body);
+    state.running = t.number;
+    renderTrials(await api.accepted(s.id));
+  } catch (e) {
+    showError(e);
+  }
+}
+
+async function stop(): Promise<void> {
+  const s = state.session;
+  if (!s || state.running === null) return;
+  try {
+    await api.stopTrial(s.id, state.running);
+    say("stopping: the robot holds");
+  } catch (e) {
+    showError(e);
+  }
+}
+
+/** Downloads the latest accepted path in the export form's format. */
+async function exportAccepted(f: HTMLFormElement): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  const v = (n: string) => (f.elements.namedItem(n) as HTMLInputElement).value;
+  const accepted = await api.accepted(s.id);
+  const last = accepted[accepted.length - 1];
+  if (!last) return say("accept a path first: the export takes the latest accepted path", "error");
+  const res = await fetch(`/api/v1/accepted-paths/${last.id}/export?${exportQuery(v)}`);
+  if (!res.ok) return showError(await toApiError(res));
+  const blob = await res.blob();
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(blob);
+  link.download = `silc-session${s.id}-v${last.version}.${EXPORT_EXTENSION[v("format")]}`;
+  link.click();
+  URL.revokeObjectURL(link.href);
+  say(`exported accepted path v${last.version} as ${v("format")}`);
+}
+
+/** The arms the server has URDFs for, offered for the joint trajectory. */
+export async function loadArms(): Promise<void> {
+  const sel = $<HTMLFormElement>("export-form").elements.namedItem("arm") as HTMLSelectElement;
+  for (const u of await api.urdfs()) {
+    if (u.error) continue;
+    const o = document.createElement("option");
+    o.value = u.name;
+    o.textContent = `${u.name} (${u.joints.length} joints)`;
+    sel.append(o);
+  }
+}
+
+/** Wires the trial controls, accept, reset, export and the session list. */
+export function initSessions(): void {
+  $("start").addEventListener("click", () => start("learning"));
+  $("demo").addEventListener("click", () => start("demonstration"));
+  $("stop").addEventListener("click", stop);
+  document.addEventListener("keydown", (e) => {
+    if (e.key === "Escape") stop();
+  });
+  $("alert-close").addEventListener("click", () => ($("alert").hidden = true));
+
+  const acceptDialog = $<HTMLDialogElement>("accept-dialog");
+  const acceptForm = $<HTMLFormElement>("accept-form");
+  $("accept").addEventListener("click", () => {
+    if (!state.session) return;
+    (acceptForm.querySelector(".error") as HTMLElement).textContent = "";
+    acceptDialog.showModal();
+  });
+  $("accept-cancel").addEventListener("click", () => acceptDialog.close());
+  acceptForm.addEventListener("submit", async (e) => {
+    e.preventDefault();
+    const s = state.session;
+    if (!s) return;
+    const field = (n: string) => (acceptForm.elements.namedItem(n) as HTMLInputElement).value.trim();
+    try {
+      const a = await api.accept(s.id, { name: field("name") || undefined, comment: field("comment") || undefined });
+      acceptDialog.close();
+      say(`accepted as version ${a.version}${a.name ? ` (${a.name})` : ""}`);
+      await loadSession(s.id);
+    } catch (err) {
+      (acceptForm.querySelector(".error") as HTMLElement).textContent = err instanceof ApiError ? err.message : String(err);
+    }
+  });
+
+  $("reset").addEventListener("click", async () => {
+    const s = state.session;
+    if (!s || !confirm("Reset to the initial path? Earlier trials stay as history.")) return;
+    try {
+      await api.reset(s.id);
+      state.profiles.clear();
+      await loadSession(s.id);
+      say("reset: learning starts again from the initial path");
+    } catch (e) {
+      showError(e);
+    }
+  });
+
+  $("export-form").addEventListener("submit", (e) => {
+    e.preventDefault();
+    exportAccepted(e.target as HTMLFormElement).catch(showError);
+  });
+  $<HTMLSelectElement>("session-select").addEventListener("change", (e) => loadSession(Number((e.target as HTMLSelectElement).value), true));
+}

@@ -1,0 +1,74 @@
+// The page's state, shared by the panels, and the small helpers they all
+// use: the element lookup, the status line, the alert, the session's path.
+// The bottom of the UI's modules: it imports only types and pure logic.
+
+import { ApiError, type Profile, type Session, type Trial } from "./api";
+import { Polyline, evaluate, type Point } from "./geometry";
+import type { LiveClient } from "./live";
+
+export interface State {
+  /** The session shown, as the server last answered it. */
+  session: Session | null;
+  /** Its trials, every epoch. */
+  trials: Trial[];
+  /** The learned profile of each completed learning trial of this epoch. */
+  profiles: Map<number, Profile>;
+  /** The trials whose paths the operator hid. */
+  hidden: Set<number>;
+  /** The latest accepted path's profiles. */
+  accepted: Profile["profiles"] | null;
+  /** The number of the running trial. */
+  running: number | null;
+  /** The session's robot kind: `sim` can be pushed, `bridge` not. */
+  robotKind: string;
+  /** The robot now: where along the path, off it, the force. */
+  live: { s: number; x: number; f: number } | null;
+  /** Where a limit tripped. */
+  trip: Point | null;
+  /** The path of the trial being replayed. */
+  replay: Point[] | null;
+  /** The session's live socket. */
+  link: LiveClient | null;
+}
+
+export const state: State = {
+  session: null, trials: [], profiles: new Map(), hidden: new Set(), accepted: null,
+  running: null, robotKind: "sim", live: null, trip: null, replay: null, link: null,
+};
+
+export const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
+
+/** The status line. */
+export function say(text: string, kind: "info" | "error" = "info"): void {
+  const el = $("status");
+  el.textContent = text;
+  el.className = kind;
+}
+
+/** An error on the status line, with the field the server blamed. */
+export function showError(e: unknown): void {
+  say(errorText(e), "error");
+}
+
+/** An error as the operator reads it. */
+export function errorText(e: unknown): string {
+  return e instanceof ApiError ? `${e.message}${e.field ? ` (${e.field})` : ""}` : String(e);
+}
+
+/** A message that stays until dismissed: an aborted trial, a lost link. */
+export function alarm(text: string): void {
+  const a = $("alert");
+  a.querySelector("span")!.textContent = text;
+  a.hidden = false;
+}
+
+/** The session's nominal path. */
+export function path(): Polyline | null {
+  const pts = state.session?.scenario.path.points;
+  return pts ? new Polyline(pts.map((p) => [p[0], p[1]] as Point)) : null;
+}
+
+/** `fd(s)` of the session's first normal axis. */
+export function desired(s: number): number {
+  return evaluate(state.session?.scenario.desired_force_n?.[0], s);
+}

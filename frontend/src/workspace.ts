@@ -1,0 +1,329 @@
+// The workspace: the path's plane on a canvas — the nominal path, the
+// obstacles, every trial's path from first to latest, the accepted path, the
+// robot live, where a limit tripped — with wheel zoom, drag to pan, arrow keys
+// and +/−; obstacles drawn, selected, dragged and deleted with the mouse (by
+// numbers and from a list: obstacles.ts); the simulated robot pushed by
+// dragging during a trial.
+
+import { api, type Obstacle } from "./api";
+import { View, hit, niceStep, profilePoints, pushForce, ramp, shapeFromDrag, type Point, type ShapeLike } from "./geometry";
+import { $, path, showError, state } from "./state";
+
+/** Reloads a session from the server (sessions.ts's, handed in by main). */
+export type Reload = (id: number) => Promise<void>;
+
+const view = new View();
+let canvas: HTMLCanvasElement;
+let reload: Reload = async () => {};
+let tool: "select" | "rectangle" | "circle" = "select";
+/** The obstacle selected (id). */
+let selected: number | null = null;
+let drag: { kind: "draw" | "move" | "push" | "pan"; from: Point; at: Point; start?: Point } | null = null;
+
+/** The parts that change only with the session or the view, drawn once. */
+const layer = document.createElement("canvas");
+let layerKey = "";
+
+// --- drawing ---
+
+/** The canvas at its new size, redrawn. */
+export function resizeWorkspace(): void {
+  const r = canvas.getBoundingClientRect();
+  canvas.width = Math.max(r.width, 300) * devicePixelRatio;
+  canvas.height = Math.max(r.height, 200) * devicePixelRatio;
+  draw();
+}
+
+/** Shows the whole path and its obstacles. */
+export function fit(): void {
+  const p = path();
+  if (!p) return;
+  const xs = p.points.map((q) => q[0]);
+  const ys = p.points.map((q) => q[1]);
+  for (const o of state.session?.obstacles ?? []) {
+    const r = o.shape.radius_m ?? Math.max(...(o.shape.size_m ?? [0, 0])) / 2;
+    xs.push(o.shape.center_m[0] - r, o.shape.center_m[0] + r);
+    ys.push(o.shape.center_m[1] - r, o.shape.center_m[1] + r);
+  }
+  ys.push(-0.1, 0.1);
+  view.fit([Math.min(...xs), Math.min(...ys)], [Math.max(...xs), Math.max(...ys)], canvas.width, canvas.height);
+  draw();
+}
+
+function staticKey(): string {
+  return [view.scale, view.ox, view.oy, canvas.width, canvas.height, state.profiles.size, [...state.hidden].join(","),
+    JSON.stringify(state.session?.obstacles ?? []), selected, state.accepted ? 1 : 0, state.session?.id, state.trials.length].join("|");
+}
+
+function drawStatic(): void {
+  layer.width = canvas.width;
+  layer.height = canvas.height;
+  const g = layer.getContext("2d");
+  if (!g) return;
+  g.clearRect(0, 0, layer.width, layer.height);
+  drawGrid(g);
+  const p = path();
+  if (!p) return;
+  for (const o of state.session?.obstacles ?? []) drawShape(g, o.shape, o.pass === "above" ? "rgba(41,128,185,0.25)" : "rgba(142,68,173,0.25)", o.id === selected);
+  line(g, p.points, "#555", 1.5, [6, 4]);
+  // Every trial's path, pale to strong, the latest bold.
+  const shown = state.trials.filter((t) => state.profiles.has(t.number));
+  shown.forEach((t, i) => {
+    if (state.hidden.has(t.number)) return;
+    const pr = state.profiles.get(t.number)!.profiles[0];
+    const last = i === shown.length - 1;
+    line(g, profilePoints(p, pr.grid.cell, pr.values), ramp(i, shown.length), last ? 3 : 1.2);
+  });
+  if (state.accepted) {
+    const pr = state.accepted[0];
+    line(g, profilePoints(p, pr.grid.cell, pr.values), "#27ae60", 2.5, [2, 3]);
+  }
+}
+
+/** Draws the workspace: the static layer when it changed, then what moves. */
+export function draw(): void {
+  const g = canvas.getContext("2d");
+  if (!g) return;
+  const key = staticKey();
+  if (key !== layerKey) {
+    drawStatic();
+    layerKey = key;
+  }
+  g.setTransform(1, 0, 0, 1, 0, 0);
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  g.drawImage(layer, 0, 0);
+  const p = path();
+  if (!p) return;
+  if (state.replay) line(g, state.replay, "#000", 2);
+  // The robot, live.
+  if (state.live) {
+    const [px, py] = view.toPx(p.at(state.live.s, state.live.x));
+    g.fillStyle = "#e67e22";
+    g.beginPath();
+    g.arc(px, py, 7 * devicePixelRatio, 0, Math.PI * 2);
+    g.fill();
+  }
+  if (state.trip) {
+    const [px, py] = view.toPx(state.trip);
+    g.strokeStyle = "#c0392b";
+    g.lineWidth = 3;
+    g.beginPath();
+    g.moveTo(px - 8, py - 8); g.lineTo(px + 8, py + 8);
+    g.moveTo(px + 8, py - 8); g.lineTo(px - 8, py + 8);
+    g.stroke();
+  }
+  // What the mouse is doing.
+  if (drag?.kind === "draw" && tool !== "select") drawShape(g, shapeFromDrag(tool, drag.from, drag.at), "rgba(0,0,0,0.1)", true);
+  if (drag?.kind === "push" && state.live) {
+    const robot = view.toPx(p.at(state.live.s, state.live.x));
+    const to = view.toPx(drag.at);
+    g.strokeStyle = "#d35400";
+    g.lineWidth = 3;
+    g.beginPath();
+    g.moveTo(robot[0], robot[1]);
+    g.lineTo(to[0], to[1]);
+    g.stroke();
+    g.fillStyle = "#d35400";
+    g.font = `${14 * devicePixelRatio}px sans-serif`;
+    g.fillText(`${push(drag.at).toFixed(1)} N`, to[0] + 8, to[1] - 8);
+  }
+}
+
+function drawGrid(g: CanvasRenderingContext2D): void {
+  const step = niceStep(80 / view.scale * devicePixelRatio);
+  const [x0, y1] = view.toWorld([0, 0]);
+  const [x1, y0] = view.toWorld([canvas.width, canvas.height]);
+  g.strokeStyle = "#eee";
+  g.fillStyle = "#888";
+  g.lineWidth = 1;
+  g.font = `${11 * devicePixelRatio}px sans-serif`;
+  for (let x = Math.ceil(x0 / step) * step; x <= x1; x += step) {
+    const [px] = view.toPx([x, 0]);
+    g.beginPath(); g.moveTo(px, 0); g.lineTo(px, canvas.height); g.stroke();
+    g.fillText(`${x.toFixed(2)} m`, px + 2, canvas.height - 4);
+  }
+  for (let y = Math.ceil(y0 / step) * step; y <= y1; y += step) {
+    const [, py] = view.toPx([0, y]);
+    g.beginPath(); g.moveTo(0, py); g.lineTo(canvas.width, py); g.stroke();
+    g.fillText(`${y.toFixed(2)} m`, 2, py - 2);
+  }
+}
+
+function line(g: CanvasRenderingContext2D, pts: Point[], color: string, width: number, dash: number[] = []): void {
+  g.strokeStyle = color;
+  g.lineWidth = width * devicePixelRatio;
+  g.setLineDash(dash);
+  g.beginPath();
+  pts.forEach((q, i) => {
+    const [px, py] = view.toPx(q);
+    if (i === 0) g.moveTo(px, py);
+    else g.lineTo(px, py);
+  });
+  g.stroke();
+  g.setLineDash([]);
+}
+
+function drawShape(g: CanvasRenderingContext2D, s: ShapeLike, fill: string, outline: boolean): void {
+  g.fillStyle = fill;
+  g.strokeStyle = outline ? "#2c3e50" : "rgba(0,0,0,0.3)";
+  g.lineWidth = outline ? 2 : 1;
+  g.beginPath();
+  if (s.kind === "circle") {
+    const [px, py] = view.toPx(s.center_m);
+    g.arc(px, py, (s.radius_m ?? 0) * view.scale, 0, Math.PI * 2);
+  } else {
+    const [w, h] = s.size_m ?? [0, 0];
+    const [px, py] = view.toPx([s.center_m[0] - w / 2, s.center_m[1] + h / 2]);
+    g.rect(px, py, w * view.scale, h * view.scale);
+  }
+  g.fill();
+  g.stroke();
+}
+
+// --- the lists under the canvas ---
+
+/** The checkboxes that show or hide each trial's path. */
+export function renderTrialToggles(): void {
+  const toggles = $("trial-toggles");
+  toggles.innerHTML = "";
+  for (const t of state.trials.filter((x) => state.profiles.has(x.number))) {
+    const li = document.createElement("li");
+    const id = `show-${t.number}`;
+    li.innerHTML = `<input type="checkbox" id="${id}" ${state.hidden.has(t.number) ? "" : "checked"}><label for="${id}">trial ${t.number}</label>`;
+    li.querySelector("input")!.addEventListener("change", (e) => {
+      if ((e.target as HTMLInputElement).checked) state.hidden.delete(t.number);
+      else state.hidden.add(t.number);
+      draw();
+    });
+    toggles.append(li);
+  }
+}
+
+// --- the mouse and the keyboard ---
+
+/** The push a drag to `at` means, from the robot's place now. */
+function push(at: Point): number {
+  const p = path();
+  if (!p || !state.live) return 0;
+  const robot = p.at(state.live.s, state.live.x);
+  return pushForce(at[1] - robot[1], state.session?.safety.force_n?.value ?? 40);
+}
+
+function eventPoint(e: PointerEvent): Point {
+  const r = canvas.getBoundingClientRect();
+  return view.toWorld([(e.clientX - r.left) * devicePixelRatio, (e.clientY - r.top) * devicePixelRatio]);
+}
+
+/** Deletes obstacle `id` (the list's delete buttons). */
+export async function deleteObstacle(id: number): Promise<void> {
+  selected = id;
+  await deleteSelected();
+}
+
+async function deleteSelected(): Promise<void> {
+  const s = state.session;
+  if (!s || selected === null) return;
+  try {
+    await api.deleteObstacle(s.id, selected);
+    selected = null;
+    $<HTMLButtonElement>("delete-obstacle").disabled = true;
+    await reload(s.id);
+  } catch (e) {
+    showError(e);
+  }
+}
+
+/** Wires the canvas and the toolbar. */
+export function initWorkspace(reloadSession: Reload): void {
+  reload = reloadSession;
+  canvas = $<HTMLCanvasElement>("workspace");
+
+  canvas.addEventListener("pointerdown", (e) => {
+    canvas.setPointerCapture(e.pointerId);
+    const p = eventPoint(e);
+    if (state.running !== null && state.robotKind !== "bridge" && tool === "select") {
+      drag = { kind: "push", from: p, at: p };
+      return;
+    }
+    if (tool !== "select") {
+      drag = { kind: "draw", from: p, at: p };
+      return;
+    }
+    const o = (state.session?.obstacles ?? []).find((q) => hit(q.shape, p, 0.005));
+    selected = o?.id ?? null;
+    $<HTMLButtonElement>("delete-obstacle").disabled = selected === null;
+    drag = o ? { kind: "move", from: p, at: p, start: [...o.shape.center_m] as Point } : { kind: "pan", from: p, at: p };
+    draw();
+  });
+
+  canvas.addEventListener("pointermove", (e) => {
+    if (!drag) return;
+    const p = eventPoint(e);
+    if (drag.kind === "pan") {
+      view.ox += (p[0] - drag.from[0]) * view.scale;
+      view.oy -= (p[1] - drag.from[1]) * view.scale;
+    } else if (drag.kind === "move" && selected !== null && drag.start) {
+      const o = state.session?.obstacles.find((q) => q.id === selected);
+      if (o) o.shape.center_m = [drag.start[0] + p[0] - drag.from[0], drag.start[1] + p[1] - drag.from[1]];
+      drag.at = p;
+    } else {
+      drag.at = p;
+      if (drag.kind === "push") state.link?.push([push(p)]);
+    }
+    draw();
+  });
+
+  canvas.addEventListener("pointerup", async () => {
+    const d = drag;
+    drag = null;
+    const s = state.session;
+    if (!d || !s) return draw();
+    try {
+      if (d.kind === "draw" && tool !== "select") {
+        const shape = shapeFromDrag(tool, d.from, d.at);
+        const pass = $<HTMLSelectElement>("pass").value as Obstacle["pass"];
+        await api.addObstacle(s.id, { shape, pass });
+        await reload(s.id);
+      } else if (d.kind === "move" && selected !== null) {
+        const o = s.obstacles.find((q) => q.id === selected);
+        if (o) await api.moveObstacle(s.id, o.id, { center_m: o.shape.center_m });
+        await reload(s.id);
+      }
+    } catch (e) {
+      showError(e);
+      await reload(s.id);
+    }
+    draw();
+  });
+
+  canvas.addEventListener("wheel", (e) => {
+    e.preventDefault();
+    const r = canvas.getBoundingClientRect();
+    view.zoomAt([(e.clientX - r.left) * devicePixelRatio, (e.clientY - r.top) * devicePixelRatio], e.deltaY < 0 ? 1.15 : 1 / 1.15);
+    draw();
+  }, { passive: false });
+
+  canvas.addEventListener("keydown", async (e) => {
+    if ((e.key === "Delete" || e.key === "Backspace") && selected !== null) await deleteSelected();
+    const pan = 20 / view.scale;
+    const moves: Record<string, Point> = { ArrowLeft: [pan, 0], ArrowRight: [-pan, 0], ArrowUp: [0, -pan], ArrowDown: [0, pan] };
+    if (moves[e.key]) {
+      view.ox += moves[e.key][0] * view.scale;
+      view.oy -= moves[e.key][1] * view.scale;
+      draw();
+    }
+    if (e.key === "+" || e.key === "-") {
+      view.zoomAt([canvas.width / 2, canvas.height / 2], e.key === "+" ? 1.2 : 1 / 1.2);
+      draw();
+    }
+  });
+
+  document.querySelectorAll<HTMLButtonElement>("[data-tool]").forEach((b) =>
+    b.addEventListener("click", () => {
+      tool = b.dataset.tool as typeof tool;
+      document.querySelectorAll<HTMLButtonElement>("[data-tool]").forEach((x) => x.setAttribute("aria-pressed", String(x === b)));
+    }),
+  );
+  $("delete-obstacle").addEventListener("click", deleteSelected);
+  $("fit").addEventListener("click", fit);
+}
