@@ -159,7 +159,7 @@ impl SessionModel {
             }
         };
         let fd = config.desired_forces(1).remove(0);
-        let initial = config.initial_profiles(grid, 1)?.remove(0);
+        let initial = config.session().initial_profiles(grid, 1)?.remove(0);
         let (speed_m_s, speed_change_m_s) = linear_speed(&config.speed, path.length());
         Ok(Self {
             grid,

@@ -25,6 +25,7 @@ pub mod limits;
 pub mod metrics;
 pub mod path;
 pub mod sample;
+pub mod session;
 pub mod trial;
 
 pub use config::{AxisConfig, Indexing, LearnerConfig};
@@ -38,6 +39,7 @@ pub use limits::{Action, Limit, LimitKind, RobotLimits, SafetyConfig, Violation,
 pub use metrics::{ErrorStats, TrialMetrics};
 pub use path::{Frame, NominalPath, PathSpec};
 pub use sample::TrialSample;
+pub use session::TeachingSession;
 pub use trial::{SessionStatus, TrialKind, TrialState, suggest_accept};
 
 /// How many times its plan a trial may take (see [`trial_time_limit_s`]).

@@ -1,15 +1,17 @@
-//! Scenarios: a path, a learner, a world and a speed profile; the paper's
-//! set-ups built in; and the runner that plays one with a chosen method.
+//! Scenarios: a teaching session ([`TeachingSession`], the core's) and a
+//! simulated world — what pushes on the robot, the speed profile, noise,
+//! the robot's own model — as one flat JSON or TOML document; prepared for
+//! a method.
 
 use serde::{Deserialize, Serialize};
 use silc_learner::{
-    AxisConfig, Controller, Demonstration, Grid, Impedance, Indexing, Learner, LearnerConfig,
-    NominalPath, PathSpec, Profile, SafetyConfig, SpatialFunction,
+    Controller, Demonstration, Impedance, Indexing, Learner, NominalPath, PathSpec, Profile,
+    SafetyConfig, SpatialFunction, TeachingSession,
 };
 
 use crate::arm::{ArmPlant, ArmSpec};
 use crate::environment::{Environment, EnvironmentSpec};
-use crate::error::{SimError, non_negative, positive};
+use crate::error::{SimError, non_negative};
 use crate::method::{ConstantReference, Method, Rbfnn, RbfnnSpec};
 use crate::robot::ClosedLoopRobot;
 use crate::speed::{SpeedPlan, SpeedProfile};
@@ -79,20 +81,18 @@ pub(crate) mod defaults {
         silc_learner::config::DEFAULT_REFERENCE_TIME_CONSTANT_S
     }
     pub fn grid_cell() -> f64 {
-        1e-3
+        silc_learner::session::DEFAULT_GRID_CELL_M
     }
     pub fn iterations() -> usize {
         10
     }
     pub fn rate() -> f64 {
-        1000.0
+        silc_learner::session::DEFAULT_RATE_HZ
     }
 }
 
 /// The most iterations one run may have.
 pub const MAX_ITERATIONS: usize = 1000;
-/// The control rates a simulation accepts (Hz).
-pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 100_000.0);
 
 impl ScenarioConfig {
     /// Checks everything that does not need the path built.
@@ -106,16 +106,7 @@ impl ScenarioConfig {
                 format!("must be between 1 and {MAX_ITERATIONS}"),
             ));
         }
-        positive("rate_hz", self.rate_hz)?;
-        if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&self.rate_hz) {
-            return Err(SimError::invalid(
-                "rate_hz",
-                format!(
-                    "must be between {} and {} Hz",
-                    RATE_RANGE_HZ.0, RATE_RANGE_HZ.1
-                ),
-            ));
-        }
+        self.session().check_rate()?;
         non_negative("force_noise_n", self.force_noise_n)?;
         self.speed.validate("speed")?;
         self.rbfnn.validate("rbfnn")?;
@@ -128,95 +119,26 @@ impl ScenarioConfig {
         Ok(())
     }
 
-    fn axes(&self, path: &NominalPath) -> Result<usize, SimError> {
-        let axes = path.normal_axes();
-        if self.desired_force_n.len() > axes {
-            return Err(SimError::invalid(
-                "desired_force_n",
-                format!(
-                    "has {} entries, the path has {axes} normal axes",
-                    self.desired_force_n.len()
-                ),
-            ));
-        }
-        Ok(axes)
-    }
-
-    /// `fd(s)` per axis (the missing ones zero).
-    pub fn desired_forces(&self, axes: usize) -> Vec<SpatialFunction> {
-        (0..axes)
-            .map(|i| self.desired_force_n.get(i).cloned().unwrap_or_default())
-            .collect()
-    }
-
-    /// The learner configuration for `method` (sILC or time-based ILC).
-    /// `time_span_s` is the longest trial, for the time-indexed grid.
-    ///
-    /// # Errors
-    /// Invalid learner parameters.
-    pub fn learner_config(
-        &self,
-        path: &NominalPath,
-        indexing: Indexing,
-        time_span: Option<(f64, f64)>,
-    ) -> Result<LearnerConfig, SimError> {
-        let axes = self.axes(path)?;
-        let grid = match (indexing, time_span) {
-            (Indexing::Time, Some((span_s, mean_speed))) => {
-                let cell = (self.grid_cell_m / mean_speed).max(1.0 / self.rate_hz);
-                Grid::new(span_s, cell.min(span_s))?
-            }
-            _ => Grid {
-                length: path.length(),
-                cell: self.grid_cell_m,
-            },
-        };
-        let config = LearnerConfig {
+    /// The teaching session in this scenario: everything but the world.
+    pub fn session(&self) -> TeachingSession {
+        TeachingSession {
+            path: self.path.clone(),
             impedance: self.impedance,
             learning_rate_m_n: self.learning_rate_m_n,
             min_speed_m_s: self.min_speed_m_s,
             stop_speed_m_s: self.stop_speed_m_s,
             reference_time_constant_s: self.reference_time_constant_s,
-            control_period_s: 1.0 / self.rate_hz,
-            grid,
-            indexing,
-            axes: self
-                .desired_forces(axes)
-                .into_iter()
-                .map(|desired_force_n| AxisConfig { desired_force_n })
-                .collect(),
-        };
-        config.validate()?;
-        Ok(config)
+            grid_cell_m: self.grid_cell_m,
+            desired_force_n: self.desired_force_n.clone(),
+            initial_path_m: self.initial_path_m.clone(),
+            rate_hz: self.rate_hz,
+            safety: self.safety,
+        }
     }
 
-    /// The initial profiles on `grid`.
-    ///
-    /// # Errors
-    /// An initial path with the wrong number of axes or bad numbers.
-    pub fn initial_profiles(&self, grid: Grid, axes: usize) -> Result<Vec<Profile>, SimError> {
-        match &self.initial_path_m {
-            None => Ok(vec![Profile::constant(grid, 0.0); axes]),
-            Some(functions) => {
-                if functions.len() != axes {
-                    return Err(SimError::invalid(
-                        "initial_path_m",
-                        format!(
-                            "needs one function per normal axis ({axes}), got {}",
-                            functions.len()
-                        ),
-                    ));
-                }
-                functions
-                    .iter()
-                    .enumerate()
-                    .map(|(i, f)| {
-                        f.validate(&format!("initial_path_m[{i}]"))?;
-                        Ok(Profile::from_fn(grid, |s| f.eval(s)))
-                    })
-                    .collect()
-            }
-        }
+    /// `fd(s)` per axis (the missing ones zero).
+    pub fn desired_forces(&self, axes: usize) -> Vec<SpatialFunction> {
+        self.session().desired_forces(axes)
     }
 }
 
@@ -259,8 +181,9 @@ impl ScenarioConfig {
             config.seed = s;
         }
         config.validate()?;
+        let session = config.session();
         let path = NominalPath::new(&config.path)?;
-        let axes = config.axes(&path)?;
+        let axes = session.axes(&path)?;
         let length = path.length();
         let plans: Vec<_> = (1..=config.iterations)
             .map(|j| config.speed.plan(j, length))
@@ -268,19 +191,14 @@ impl ScenarioConfig {
         let longest = plans.iter().map(|p| p.duration(length)).fold(0.0, f64::max);
         let time_span = (1.1 * longest + 1.0, plans[0].mean_speed(length));
 
-        let space_grid = Grid {
-            length,
-            cell: config.grid_cell_m,
-        };
-        space_grid.validate("grid_cell_m")?;
-        let initial = config.initial_profiles(space_grid, axes)?;
+        let initial = session.initial_profiles(session.space_grid(&path)?, axes)?;
         let controller: Box<dyn Controller> = match method {
             Method::Silc => {
-                let cfg = config.learner_config(&path, Indexing::Space, None)?;
+                let cfg = session.learner_config(&path, Indexing::Space, None)?;
                 Box::new(Learner::with_initial(cfg, initial.clone())?)
             }
             Method::TimeIlc => {
-                let cfg = config.learner_config(&path, Indexing::Time, Some(time_span))?;
+                let cfg = session.learner_config(&path, Indexing::Time, Some(time_span))?;
                 // In time, the initial path is the spatial one at the first trial's pace.
                 let v0 = time_span.1;
                 let profiles = initial
@@ -290,17 +208,17 @@ impl ScenarioConfig {
                 Box::new(Learner::with_initial(cfg, profiles)?)
             }
             Method::Impedance => {
-                config.learner_config(&path, Indexing::Space, None)?;
+                session.learner_config(&path, Indexing::Space, None)?;
                 Box::new(ConstantReference {
                     references: initial.iter().map(|p| p.at(0.0)).collect(),
                 })
             }
             Method::Rbfnn => {
-                config.learner_config(&path, Indexing::Space, None)?;
+                session.learner_config(&path, Indexing::Space, None)?;
                 Box::new(Rbfnn::new(config.rbfnn, axes))
             }
             Method::Passive => {
-                config.learner_config(&path, Indexing::Space, None)?;
+                session.learner_config(&path, Indexing::Space, None)?;
                 Box::new(Demonstration::new(config.impedance, axes))
             }
         };

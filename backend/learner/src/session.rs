@@ -1,0 +1,219 @@
+//! The teaching session model: what a session asks of the learner and the
+//! robot — the nominal path, the target impedance, `λ`, the speed handling,
+//! the grid, `fd(s)`, the initial path, the control rate and the safety
+//! limits — and nothing of a simulated world. A scenario of the simulator is
+//! a session plus a world; a session on a real robot is this alone.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{
+    AxisConfig, DEFAULT_MIN_SPEED_M_S, DEFAULT_REFERENCE_TIME_CONSTANT_S, DEFAULT_STOP_SPEED_M_S,
+    Indexing, LearnerConfig,
+};
+use crate::controller::{Controller, Demonstration};
+use crate::error::{LearnerError, positive};
+use crate::filter::Impedance;
+use crate::function::SpatialFunction;
+use crate::grid::{Grid, Profile};
+use crate::learner::Learner;
+use crate::limits::SafetyConfig;
+use crate::path::{NominalPath, PathSpec};
+
+/// The default `Δs` of the learned profile (m).
+pub const DEFAULT_GRID_CELL_M: f64 = 1e-3;
+/// The default control rate (Hz).
+pub const DEFAULT_RATE_HZ: f64 = 1000.0;
+/// The control rates a session accepts (Hz).
+pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 100_000.0);
+
+/// A teaching session's model, in SI units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeachingSession {
+    /// The nominal path (2-D: one normal axis; 3-D: two).
+    pub path: PathSpec,
+    /// The target impedance and force filter `m, c, k`.
+    pub impedance: Impedance,
+    /// `λ` (m/N).
+    pub learning_rate_m_n: f64,
+    pub min_speed_m_s: f64,
+    pub stop_speed_m_s: f64,
+    /// How quickly the reference follows the learned profile (s).
+    pub reference_time_constant_s: f64,
+    /// `Δs` of the learned profile (m).
+    pub grid_cell_m: f64,
+    /// `fd(s)` per normal axis (N); missing axes get 0.
+    pub desired_force_n: Vec<SpatialFunction>,
+    /// The initial path as an offset from the nominal per axis (m); a
+    /// straight line (zero) when absent.
+    pub initial_path_m: Option<Vec<SpatialFunction>>,
+    /// The control rate (Hz); a real robot's own rate replaces it.
+    pub rate_hz: f64,
+    /// The limits around the robot; absent: the defaults for its kind.
+    pub safety: Option<SafetyConfig>,
+}
+
+impl TeachingSession {
+    /// A session along `path` with the paper's speed handling, a 1 mm grid
+    /// at 1 kHz, no desired force, a straight initial path.
+    pub fn new(path: PathSpec, impedance: Impedance, learning_rate_m_n: f64) -> Self {
+        Self {
+            path,
+            impedance,
+            learning_rate_m_n,
+            min_speed_m_s: DEFAULT_MIN_SPEED_M_S,
+            stop_speed_m_s: DEFAULT_STOP_SPEED_M_S,
+            reference_time_constant_s: DEFAULT_REFERENCE_TIME_CONSTANT_S,
+            grid_cell_m: DEFAULT_GRID_CELL_M,
+            desired_force_n: Vec::new(),
+            initial_path_m: None,
+            rate_hz: DEFAULT_RATE_HZ,
+            safety: None,
+        }
+    }
+
+    /// The control rate, checked.
+    ///
+    /// # Errors
+    /// Not within [`RATE_RANGE_HZ`].
+    pub fn check_rate(&self) -> Result<(), LearnerError> {
+        positive("rate_hz", self.rate_hz)?;
+        if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&self.rate_hz) {
+            return Err(LearnerError::out_of_range(
+                "rate_hz",
+                self.rate_hz,
+                &format!(
+                    "must be between {} and {} Hz",
+                    RATE_RANGE_HZ.0, RATE_RANGE_HZ.1
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The number of normal axes along `path`.
+    ///
+    /// # Errors
+    /// More desired forces than the path has normal axes.
+    pub fn axes(&self, path: &NominalPath) -> Result<usize, LearnerError> {
+        let axes = path.normal_axes();
+        if self.desired_force_n.len() > axes {
+            return Err(LearnerError::invalid(
+                "desired_force_n",
+                format!(
+                    "has {} entries, the path has {axes} normal axes",
+                    self.desired_force_n.len()
+                ),
+            ));
+        }
+        Ok(axes)
+    }
+
+    /// `fd(s)` per axis (the missing ones zero).
+    pub fn desired_forces(&self, axes: usize) -> Vec<SpatialFunction> {
+        (0..axes)
+            .map(|i| self.desired_force_n.get(i).cloned().unwrap_or_default())
+            .collect()
+    }
+
+    /// The learner configuration, indexed by space (sILC) or by time (the
+    /// baseline; `time_span` is then the longest trial (s) and the first
+    /// trial's mean speed, for the time grid).
+    ///
+    /// # Errors
+    /// Invalid learner parameters.
+    pub fn learner_config(
+        &self,
+        path: &NominalPath,
+        indexing: Indexing,
+        time_span: Option<(f64, f64)>,
+    ) -> Result<LearnerConfig, LearnerError> {
+        let axes = self.axes(path)?;
+        let grid = match (indexing, time_span) {
+            (Indexing::Time, Some((span_s, mean_speed))) => {
+                let cell = (self.grid_cell_m / mean_speed).max(1.0 / self.rate_hz);
+                Grid::new(span_s, cell.min(span_s))?
+            }
+            _ => Grid {
+                length: path.length(),
+                cell: self.grid_cell_m,
+            },
+        };
+        let config = LearnerConfig {
+            impedance: self.impedance,
+            learning_rate_m_n: self.learning_rate_m_n,
+            min_speed_m_s: self.min_speed_m_s,
+            stop_speed_m_s: self.stop_speed_m_s,
+            reference_time_constant_s: self.reference_time_constant_s,
+            control_period_s: 1.0 / self.rate_hz,
+            grid,
+            indexing,
+            axes: self
+                .desired_forces(axes)
+                .into_iter()
+                .map(|desired_force_n| AxisConfig { desired_force_n })
+                .collect(),
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The grid of the learned profile along `path`.
+    ///
+    /// # Errors
+    /// A cell that is not positive or longer than the path.
+    pub fn space_grid(&self, path: &NominalPath) -> Result<Grid, LearnerError> {
+        let grid = Grid {
+            length: path.length(),
+            cell: self.grid_cell_m,
+        };
+        grid.validate("grid_cell_m")?;
+        Ok(grid)
+    }
+
+    /// The initial profiles on `grid`.
+    ///
+    /// # Errors
+    /// An initial path with the wrong number of axes or bad numbers.
+    pub fn initial_profiles(&self, grid: Grid, axes: usize) -> Result<Vec<Profile>, LearnerError> {
+        match &self.initial_path_m {
+            None => Ok(vec![Profile::constant(grid, 0.0); axes]),
+            Some(functions) => {
+                if functions.len() != axes {
+                    return Err(LearnerError::invalid(
+                        "initial_path_m",
+                        format!(
+                            "needs one function per normal axis ({axes}), got {}",
+                            functions.len()
+                        ),
+                    ));
+                }
+                functions
+                    .iter()
+                    .enumerate()
+                    .map(|(i, f)| {
+                        f.validate(&format!("initial_path_m[{i}]"))?;
+                        Ok(Profile::from_fn(grid, |s| f.eval(s)))
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// The controller of a learning trial (sILC from the initial path) or
+    /// of a demonstration, for a robot with no simulated world behind it.
+    ///
+    /// # Errors
+    /// An invalid session.
+    pub fn controller(&self, demonstration: bool) -> Result<Box<dyn Controller>, LearnerError> {
+        self.check_rate()?;
+        let path = NominalPath::new(&self.path)?;
+        let axes = self.axes(&path)?;
+        let config = self.learner_config(&path, Indexing::Space, None)?;
+        if demonstration {
+            return Ok(Box::new(Demonstration::new(self.impedance, axes)));
+        }
+        let initial = self.initial_profiles(self.space_grid(&path)?, axes)?;
+        Ok(Box::new(Learner::with_initial(config, initial)?))
+    }
+}
