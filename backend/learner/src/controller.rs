@@ -160,12 +160,7 @@ impl Controller for Demonstration {
         force_error: &[f64],
         dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
-        if let Some(i) = force_error.iter().position(|f| !f.is_finite()) {
-            return Err(LearnerError::NotFinite {
-                field: format!("force_n[{i}]"),
-                value: force_error[i],
-            });
-        }
+        finite_forces(force_error)?;
         for (i, m) in self.motion.iter_mut().enumerate() {
             m.step(&self.model, 1.0, -force_error[i], dt_s);
             self.references[i] = self.start[i] + m.y;
@@ -179,6 +174,20 @@ impl Controller for Demonstration {
 
     fn is_demonstration(&self) -> bool {
         true
+    }
+}
+
+/// Refuses a force error with a NaN or an infinity, naming the axis.
+///
+/// # Errors
+/// The first axis whose value is not finite.
+pub fn finite_forces(force_error: &[f64]) -> Result<(), LearnerError> {
+    match force_error.iter().position(|f| !f.is_finite()) {
+        Some(i) => Err(LearnerError::NotFinite {
+            field: format!("force_n[{i}]"),
+            value: force_error[i],
+        }),
+        None => Ok(()),
     }
 }
 

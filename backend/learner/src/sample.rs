@@ -9,8 +9,8 @@ use crate::config::MAX_AXES as AXES;
 
 /// One tick of a trial, as stored and streamed. Serialised with the names of
 /// [`TrialSample::COLUMNS`] (`x_m`, `x2_m`, …), one number each.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(from = "SampleRow", into = "SampleRow")]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(from = "SampleRow")]
 pub struct TrialSample {
     /// Time since the trial began on the robot's clock (s).
     pub t_s: f64,
@@ -28,8 +28,8 @@ pub struct TrialSample {
     pub reference_m: [f64; AXES],
 }
 
-/// [`TrialSample`] as its named columns: the serialised form.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// [`TrialSample`] as its named columns, to read the serialised form.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SampleRow {
     t_s: f64,
@@ -67,34 +67,15 @@ impl From<SampleRow> for TrialSample {
     }
 }
 
-impl From<TrialSample> for SampleRow {
-    fn from(s: TrialSample) -> Self {
-        let [
-            t_s,
-            s_m,
-            speed_m_s,
-            x_m,
-            x2_m,
-            v_m_s,
-            v2_m_s,
-            f_n,
-            f2_n,
-            reference_m,
-            reference2_m,
-        ] = s.to_array();
-        Self {
-            t_s,
-            s_m,
-            speed_m_s,
-            x_m,
-            x2_m,
-            v_m_s,
-            v2_m_s,
-            f_n,
-            f2_n,
-            reference_m,
-            reference2_m,
+impl Serialize for TrialSample {
+    /// One field per name of [`TrialSample::COLUMNS`].
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut row = serializer.serialize_struct("TrialSample", Self::FIELDS)?;
+        for (name, value) in Self::COLUMNS.iter().zip(self.to_array()) {
+            row.serialize_field(name, &value)?;
         }
+        row.end()
     }
 }
 

@@ -181,12 +181,7 @@ impl Controller for Rbfnn {
         force_error: &[f64],
         dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
-        if let Some(i) = force_error.iter().position(|f| !f.is_finite()) {
-            return Err(LearnerError::NotFinite {
-                field: format!("force_n[{i}]"),
-                value: force_error[i],
-            });
-        }
+        silc_learner::controller::finite_forces(force_error)?;
         Ok(self.estimate(sample, force_error, dt_s))
     }
 
