@@ -9,8 +9,8 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 use silc_learner::{Profile, SafetyConfig, SpatialFunction};
 use silc_robot::{
-    BridgeConfig, BridgeListener, ChannelSink, Event, Guarded, Pace, Robot, Runner, TrialReport,
-    TrialStatus,
+    BridgeConfig, BridgeListener, ChannelSink, Event, Guarded, Pace, Robot, RobotSpec, Runner,
+    TrialReport, TrialStatus,
 };
 use silc_sim::{ArmSpec, Method, Prepared, RunOptions, SimRobot};
 
@@ -113,37 +113,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         ..RunOptions::default()
     };
-    let (robot, prepared): (Box<dyn Robot>, Prepared) = match args.robot.as_str() {
-        "sim" => {
+    let spec = RobotSpec::parse(&args.robot).map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    let (robot, prepared): (Box<dyn Robot>, Prepared) = match &spec {
+        RobotSpec::Sim => {
             let prepared = scenario.prepare(method, options)?;
             (Box::new(SimRobot::new(&prepared, "sim")?), prepared)
         }
-        "arm" => {
+        RobotSpec::Arm => {
             let prepared = scenario.prepare(method, options)?;
             let arm = SimRobot::arm(&prepared, ArmSpec::default(), "arm")?;
             (Box::new(arm), prepared)
         }
-        other => match other.strip_prefix("bridge:") {
-            Some(addr) => {
-                if args.rate_hz.is_some() {
-                    bail!("--rate-hz: a bridge robot declares its own rate");
-                }
-                let listener = BridgeListener::bind(addr, BridgeConfig::default())
-                    .with_context(|| format!("--robot: cannot listen at {addr}"))?;
-                eprintln!("listening for a robot driver at {}", listener.local_addr()?);
-                let robot = listener.accept()?;
-                // The learner runs at the robot's rate.
-                let prepared = scenario.prepare(
-                    method,
-                    RunOptions {
-                        rate_hz: Some(robot.info().rate_hz),
-                        ..options
-                    },
-                )?;
-                (Box::new(robot), prepared)
+        RobotSpec::Bridge(addr) => {
+            if args.rate_hz.is_some() {
+                bail!("--rate-hz: a bridge robot declares its own rate");
             }
-            None => bail!("--robot: {other:?} is none of sim, arm, bridge:ADDR"),
-        },
+            let listener = BridgeListener::bind(addr, BridgeConfig::default())
+                .with_context(|| format!("--robot: cannot listen at {addr}"))?;
+            eprintln!("listening for a robot driver at {}", listener.local_addr()?);
+            let robot = listener.accept()?;
+            // The learner runs at the robot's rate.
+            let prepared = scenario.prepare(
+                method,
+                RunOptions {
+                    rate_hz: Some(robot.info().rate_hz),
+                    ..options
+                },
+            )?;
+            (Box::new(robot), prepared)
+        }
     };
     let safety = safety.unwrap_or_else(|| prepared.safety(&robot.info().kind));
     let robot = Guarded::new(robot, safety)?;

@@ -88,10 +88,10 @@ impl Controller for Learner {
     fn tick(
         &mut self,
         sample: &Sample<'_>,
-        _force_error: &[f64],
+        force_error: &[f64],
         _dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
-        Learner::tick(self, sample)
+        self.tick_with_force_error(sample, force_error)
     }
 
     fn end_trial(&mut self) {

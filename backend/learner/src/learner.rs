@@ -191,6 +191,40 @@ impl Learner {
     /// running backwards is refused, and nothing in the learner changes.
     /// Calling it outside a trial is refused too.
     pub fn tick(&mut self, sample: &Sample<'_>) -> Result<&[f64], LearnerError> {
+        self.tick_inner(sample, None)
+    }
+
+    /// [`tick`](Self::tick) with the force error `f − fd(s)` per axis
+    /// already known (the trial runner computes it once for every
+    /// controller): `fd` is not evaluated again.
+    ///
+    /// # Errors
+    /// As [`tick`](Self::tick), and a force error of the wrong length or
+    /// not finite.
+    pub fn tick_with_force_error(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: &[f64],
+    ) -> Result<&[f64], LearnerError> {
+        if force_error.len() != self.axes.len() {
+            return Err(LearnerError::invalid(
+                "force_error",
+                format!(
+                    "expected {} axes, got {}",
+                    self.axes.len(),
+                    force_error.len()
+                ),
+            ));
+        }
+        crate::controller::finite_forces(force_error)?;
+        self.tick_inner(sample, Some(force_error))
+    }
+
+    fn tick_inner(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: Option<&[f64]>,
+    ) -> Result<&[f64], LearnerError> {
         self.check(sample)?;
         let cfg = &self.config;
         let dt = cfg.control_period_s;
@@ -219,7 +253,10 @@ impl Learner {
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
         for (i, axis) in self.axes.iter_mut().enumerate() {
-            let ef = sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m);
+            let ef = match force_error {
+                Some(e) => e[i],
+                None => sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m),
+            };
             self.force_errors[i] = ef;
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr

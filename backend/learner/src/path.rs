@@ -146,6 +146,11 @@ impl NominalPath {
     /// through corners.
     pub fn frame_at(&self, s: f64) -> Frame {
         let (i, w) = self.locate(s);
+        self.frame_on(i, w)
+    }
+
+    /// The frame at fraction `w` of segment `i`.
+    fn frame_on(&self, i: usize, w: f64) -> Frame {
         let segment = &self.segment_frames[i];
         let (vertex, weight) = if w < BLEND {
             (&self.frames[i], 1.0 - w / BLEND)
@@ -166,13 +171,22 @@ impl NominalPath {
         }
     }
 
+    /// The nominal point and the normals at `s`, found once.
+    pub fn point_and_normals(&self, s: f64) -> (Vector3<f64>, [Vector3<f64>; 2]) {
+        let (i, w) = self.locate(s);
+        (
+            self.points[i].lerp(&self.points[i + 1], w),
+            self.frame_on(i, w).normals,
+        )
+    }
+
     /// The Cartesian point at `s` displaced by `offsets` along the normals.
     pub fn to_cartesian(&self, s: f64, offsets: &[f64]) -> Vector3<f64> {
-        let frame = self.frame_at(s);
+        let (point, normals) = self.point_and_normals(s);
         offsets
             .iter()
-            .zip(frame.normals.iter())
-            .fold(self.point_at(s), |p, (o, n)| p + n * *o)
+            .zip(normals.iter())
+            .fold(point, |p, (o, n)| p + n * *o)
     }
 
     /// Path coordinates of a Cartesian point: `s` of the nearest point of the

@@ -71,13 +71,25 @@ pub struct State {
 impl State {
     /// Whether every number is finite.
     pub fn is_finite(&self) -> bool {
-        [self.t_s, self.s_m, self.speed_m_s]
-            .iter()
-            .chain(&self.position_m)
-            .chain(&self.velocity_m_s)
-            .chain(&self.force_n)
-            .chain(self.target_m.iter().flatten())
-            .all(|v| v.is_finite())
+        let target = self.target_m.unwrap_or_default();
+        // A sum of the values is finite exactly when each is (a NaN or an
+        // infinity survives any sum; finite values can only overflow it, so
+        // that case looks again, value by value).
+        let sum = self.t_s
+            + self.s_m
+            + self.speed_m_s
+            + self.position_m.iter().sum::<f64>()
+            + self.velocity_m_s.iter().sum::<f64>()
+            + self.force_n.iter().sum::<f64>()
+            + target.iter().sum::<f64>();
+        sum.is_finite()
+            || [self.t_s, self.s_m, self.speed_m_s]
+                .iter()
+                .chain(&self.position_m)
+                .chain(&self.velocity_m_s)
+                .chain(&self.force_n)
+                .chain(&target)
+                .all(|v| v.is_finite())
     }
 }
 
@@ -139,5 +151,60 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         (**self).end_trial(completed)
+    }
+}
+
+/// What `--robot` and `POST /robots` register.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RobotSpec {
+    Sim,
+    Arm,
+    Bridge(String),
+}
+
+impl RobotSpec {
+    /// Parses `sim`, `arm` or `bridge:ADDR`.
+    ///
+    /// # Errors
+    /// Anything else.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "sim" => Ok(Self::Sim),
+            "arm" => Ok(Self::Arm),
+            t => match t.strip_prefix("bridge:") {
+                Some(a) if !a.is_empty() => Ok(Self::Bridge(a.to_owned())),
+                _ => Err(format!("{t:?} is none of sim, arm, bridge:ADDR")),
+            },
+        }
+    }
+
+    /// From a kind and an address (`POST /robots`): only a bridge robot has
+    /// one, and needs it.
+    ///
+    /// # Errors
+    /// The field at fault and why.
+    pub fn from_parts(kind: &str, address: Option<String>) -> Result<Self, (&'static str, String)> {
+        match (kind, address) {
+            ("sim", None) => Ok(Self::Sim),
+            ("arm", None) => Ok(Self::Arm),
+            ("bridge", Some(a)) => Ok(Self::Bridge(a)),
+            ("bridge", None) => Err((
+                "address",
+                "a bridge robot needs the address to listen at".into(),
+            )),
+            ("sim" | "arm", Some(_)) => {
+                Err(("address", "only a bridge robot has an address".into()))
+            }
+            (other, _) => Err(("kind", format!("{other:?} is none of sim, arm, bridge"))),
+        }
+    }
+
+    /// The kind's name: `sim`, `arm` or `bridge`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Sim => "sim",
+            Self::Arm => "arm",
+            Self::Bridge(_) => "bridge",
+        }
     }
 }

@@ -13,7 +13,9 @@ pub mod realtime;
 pub mod runner;
 pub mod safety;
 
-pub use adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
+pub use adapter::{
+    Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, RobotSpec, State, TrialPlan, Workspace,
+};
 pub use bridge::{BridgeConfig, BridgeListener, BridgeRobot};
 pub use driver::{DriverOptions, DriverReport, drive};
 pub use error::RobotError;

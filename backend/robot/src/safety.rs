@@ -111,10 +111,13 @@ impl<R: Robot> Guarded<R> {
         if self.at.is_some_and(|a| a.s_m == s) {
             return;
         }
-        self.at = self.path.as_ref().map(|p| NominalAt {
-            s_m: s,
-            point: p.point_at(s),
-            normals: p.frame_at(s).normals,
+        self.at = self.path.as_ref().map(|p| {
+            let (point, normals) = p.point_and_normals(s);
+            NominalAt {
+                s_m: s,
+                point,
+                normals,
+            }
         });
     }
 

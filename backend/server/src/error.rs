@@ -195,6 +195,21 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     })
 }
 
+/// A JSON value already parsed, as `T`: a wrong shape answers 422 naming the
+/// field (as [`parse`] does for bytes).
+pub fn parse_value<T: DeserializeOwned>(value: serde_json::Value) -> Result<T, ApiError> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let mut err = ApiError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "invalid",
+            e.inner().to_string(),
+        );
+        err.field = (path != ".").then_some(path);
+        err
+    })
+}
+
 /// Axum's own JSON rejections in the same shape (for extractors not ours).
 impl From<JsonRejection> for ApiError {
     fn from(e: JsonRejection) -> Self {

@@ -57,7 +57,7 @@ pub async fn list_obstacles(
 }
 
 fn check_obstacle(value: Value) -> ApiResult<Obstacle> {
-    let o: Obstacle = crate::error::parse(value.to_string().as_bytes())?;
+    let o: Obstacle = crate::error::parse_value(value)?;
     o.shape.validate("shape")?;
     Ok(o)
 }

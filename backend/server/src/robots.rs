@@ -12,6 +12,8 @@ use serde::{Deserialize, Serialize};
 use silc_robot::{BridgeConfig, BridgeListener};
 use utoipa::ToSchema;
 
+pub use silc_robot::RobotSpec;
+
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::state::{AppRef, AppState, RobotSlot};
 
@@ -83,67 +85,13 @@ pub async fn create_robot(
     if name.is_empty() || name.len() > 64 {
         return Err(ApiError::invalid("name", "1 to 64 characters"));
     }
-    let spec = match (input.kind.as_str(), input.address) {
-        ("sim", None) => RobotSpec::Sim,
-        ("arm", None) => RobotSpec::Arm,
-        ("bridge", Some(a)) => RobotSpec::Bridge(a),
-        ("bridge", None) => {
-            return Err(ApiError::invalid(
-                "address",
-                "a bridge robot needs the address to listen at",
-            ));
-        }
-        ("sim" | "arm", Some(_)) => {
-            return Err(ApiError::invalid(
-                "address",
-                "only a bridge robot has an address",
-            ));
-        }
-        (other, _) => {
-            return Err(ApiError::invalid(
-                "kind",
-                format!("{other:?} is none of sim, arm, bridge"),
-            ));
-        }
-    };
+    let spec = RobotSpec::from_parts(&input.kind, input.address)
+        .map_err(|(field, message)| ApiError::invalid(field, message))?;
     if state.storage.robot_by_name(name).await?.is_some() {
         return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
     }
     let row = state.register_robot(name, &spec).await?;
     Ok((StatusCode::CREATED, Json(robot_out(&state, row))))
-}
-
-/// What `--robot` and `POST /robots` register.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum RobotSpec {
-    Sim,
-    Arm,
-    Bridge(String),
-}
-
-impl RobotSpec {
-    /// Parses `sim`, `arm` or `bridge:ADDR`.
-    ///
-    /// # Errors
-    /// Anything else.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        match text {
-            "sim" => Ok(Self::Sim),
-            "arm" => Ok(Self::Arm),
-            t => match t.strip_prefix("bridge:") {
-                Some(a) if !a.is_empty() => Ok(Self::Bridge(a.to_owned())),
-                _ => Err(format!("{t:?} is none of sim, arm, bridge:ADDR")),
-            },
-        }
-    }
-
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Sim => "sim",
-            Self::Arm => "arm",
-            Self::Bridge(_) => "bridge",
-        }
-    }
 }
 
 impl AppState {

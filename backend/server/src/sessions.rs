@@ -88,8 +88,7 @@ pub struct SessionPatch {
 /// Reads and checks a scenario; returns it without its obstacles, and the
 /// obstacles.
 fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<Obstacle>)> {
-    let bytes = value.to_string();
-    let mut scenario: ScenarioConfig = crate::error::parse(bytes.as_bytes()).map_err(|mut e| {
+    let mut scenario: ScenarioConfig = crate::error::parse_value(value).map_err(|mut e| {
         e.field = Some(match e.field {
             Some(f) => format!("{field}.{f}"),
             None => field.to_owned(),
@@ -110,14 +109,13 @@ fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<O
 /// The scenario of a canonical export with its learned path as the
 /// initial path: the nominal path and one table per axis, node for node.
 fn scenario_from_export(export: Value) -> ApiResult<Value> {
-    let c: silc_export::Canonical =
-        crate::error::parse(export.to_string().as_bytes()).map_err(|mut e| {
-            e.field = Some(
-                e.field
-                    .map_or_else(|| "from_export".into(), |f| format!("from_export.{f}")),
-            );
-            e
-        })?;
+    let c: silc_export::Canonical = crate::error::parse_value(export).map_err(|mut e| {
+        e.field = Some(
+            e.field
+                .map_or_else(|| "from_export".into(), |f| format!("from_export.{f}")),
+        );
+        e
+    })?;
     if c.format != "silc-path" || c.format_version != silc_export::FORMAT_VERSION {
         return Err(ApiError::invalid(
             "from_export.format_version",
@@ -152,14 +150,13 @@ fn scenario_from_export(export: Value) -> ApiResult<Value> {
 fn check_safety(value: Option<Value>, kind: &str) -> ApiResult<SafetyConfig> {
     let safety = match value {
         Some(v) => {
-            let s: SafetyConfig =
-                crate::error::parse(v.to_string().as_bytes()).map_err(|mut e| {
-                    e.field = Some(
-                        e.field
-                            .map_or_else(|| "safety".into(), |f| format!("safety.{f}")),
-                    );
-                    e
-                })?;
+            let s: SafetyConfig = crate::error::parse_value(v).map_err(|mut e| {
+                e.field = Some(
+                    e.field
+                        .map_or_else(|| "safety".into(), |f| format!("safety.{f}")),
+                );
+                e
+            })?;
             s
         }
         None => SafetyConfig::for_kind(kind),

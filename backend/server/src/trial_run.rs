@@ -40,6 +40,14 @@ pub enum NewTrial {
 }
 
 impl NewTrial {
+    /// The method its controller runs: sILC, or following the push.
+    fn method(self) -> Method {
+        match self {
+            Self::Learning => Method::Silc,
+            Self::Demonstration { .. } => Method::Passive,
+        }
+    }
+
     /// The kind of trial it is.
     pub fn kind(self) -> TrialKind {
         match self {
@@ -135,13 +143,9 @@ pub async fn start_trial(
 
     // From here on an error drops the claim, which frees the robot.
     let current = state.storage.current_profile(session_id).await?;
-    let method = match kind {
-        NewTrial::Learning => Method::Silc,
-        NewTrial::Demonstration { .. } => Method::Passive,
-    };
     let (robot, mut prepared) = build_robot(
         &scenario,
-        method,
+        kind.method(),
         &slot_kind,
         bridge_cell.as_ref(),
         hand,
