@@ -1195,3 +1195,108 @@ fn damage(db: &Path, sql: &str) -> bool {
             .is_ok_and(|r| r.rows_affected() > 0)
     })
 }
+
+/// A session with one trial run and its path accepted; returns the accepted
+/// path's id.
+fn accepted_path(a: &str) -> i64 {
+    let (_, robots) = get(a, "/api/v1/robots");
+    let robot = robots[0]["id"].as_i64().unwrap();
+    let (_, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "to export", "robot_id": robot, "preset": "teach-one-obstacle"}),
+    );
+    let id = session["id"].as_i64().unwrap();
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202);
+    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    let (status, accepted) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
+    assert_eq!(status, 201, "{accepted}");
+    accepted["id"].as_i64().unwrap()
+}
+
+#[test]
+fn an_export_that_would_be_unbounded_is_refused_naming_the_field() {
+    let dir = Dir::new("bounds");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let pid = accepted_path(a);
+    for (query, field) in [
+        // 31 PB of samples, as a fuzzer found: 0.4 m at 1 nm/s every µs.
+        (
+            "format=csv&max_velocity_m_s=1e-9&max_acceleration_m_s2=1&sample_period_s=1e-6",
+            "max_velocity_m_s",
+        ),
+        // A plausible duration, far too many samples.
+        (
+            "format=csv&max_velocity_m_s=0.001&max_acceleration_m_s2=1&sample_period_s=1e-6",
+            "sample_period_s",
+        ),
+        (
+            "format=ros2-joint-trajectory&max_velocity_m_s=0.01&max_acceleration_m_s2=1&sample_period_s=0.0002",
+            "sample_period_s",
+        ),
+    ] {
+        let (status, body) = get(a, &format!("/api/v1/accepted-paths/{pid}/export?{query}"));
+        assert_eq!(status, 422, "{query}: {body}");
+        assert_eq!(body["error"]["field"], field, "{query}: {body}");
+    }
+    // The server is still there, and a sensible export still works.
+    let (status, _) = http(
+        a,
+        "GET",
+        &format!(
+            "/api/v1/accepted-paths/{pid}/export?format=csv&max_velocity_m_s=0.25&max_acceleration_m_s2=1&sample_period_s=0.008"
+        ),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200);
+}
+
+#[test]
+fn a_robot_whose_address_cannot_be_bound_is_not_stored() {
+    let dir = Dir::new("half");
+    let db = dir.0.join("silc.db");
+    {
+        let server = serve(&db, &["--robot", "bridge:127.0.0.1:0"]);
+        let a = server.addr.as_str();
+        for address in ["not an address", "203.0.113.1:1", "127.0.0.1:99999"] {
+            let (status, body) = post(
+                a,
+                "/api/v1/robots",
+                &json!({"name": "cell-2", "kind": "bridge", "address": address}),
+            );
+            assert_eq!(status, 422, "{address}: {body}");
+            assert_eq!(body["error"]["field"], "address");
+            let (_, robots) = get(a, "/api/v1/robots");
+            assert!(
+                robots
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .all(|r| r["name"] != "cell-2"),
+                "{address} left a robot row: {robots}"
+            );
+        }
+        // The same name with a good address works.
+        let (status, body) = post(
+            a,
+            "/api/v1/robots",
+            &json!({"name": "cell-2", "kind": "bridge", "address": "127.0.0.1:0"}),
+        );
+        assert_eq!(status, 201, "{body}");
+    }
+    // The same database, the bridge listening elsewhere: the server starts,
+    // and the robot keeps its id with the new address.
+    let server = serve(&db, &["--robot", "bridge:localhost:0"]);
+    let (_, robots) = get(&server.addr, "/api/v1/robots");
+    let bridge = robots
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "bridge-1")
+        .cloned()
+        .unwrap();
+    assert_eq!(bridge["id"], 1, "{robots}");
+}

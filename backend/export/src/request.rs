@@ -15,6 +15,11 @@ use crate::{
 
 /// The default URScript `movel` blend radius (m).
 pub const DEFAULT_BLEND_RADIUS_M: f64 = 0.005;
+/// The largest URDF an export takes (bytes).
+pub const MAX_URDF_BYTES: usize = 512 * 1024;
+/// The most samples a joint trajectory is solved for (inverse kinematics
+/// sample by sample).
+pub const MAX_JOINT_SAMPLES: usize = 100_000;
 
 /// What to export, as a client says it. Every field but `format` may be
 /// left out.
@@ -200,6 +205,26 @@ pub fn render(
         (None, Some(name)) => Some(named_urdf(name)?.into()),
         (None, None) => None,
     };
+    if urdf.as_ref().is_some_and(|u| u.len() > MAX_URDF_BYTES) {
+        let field = if request.urdf.is_some() {
+            "urdf"
+        } else {
+            "urdf_name"
+        };
+        return Err(ExportError::invalid(
+            field,
+            format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
+        ));
+    }
+    if format == Format::Ros2JointTrajectory && canonical.samples.len() > MAX_JOINT_SAMPLES {
+        return Err(ExportError::invalid(
+            "sample_period_s",
+            format!(
+                "a joint trajectory of {} samples; at most {MAX_JOINT_SAMPLES}: raise sample_period_s",
+                canonical.samples.len()
+            ),
+        ));
+    }
     if request.end_joint.is_some() && urdf.is_none() {
         return Err(ExportError::invalid(
             "end_joint",

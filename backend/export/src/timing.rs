@@ -24,6 +24,35 @@ const MARGIN_J: f64 = 0.95;
 /// Samples whose speed caps lie within this ratio share one Ruckig segment.
 const SEGMENT_CAP_RATIO: f64 = 0.8;
 
+/// The longest a timed path may take (s): what a request may make the
+/// export compute is bounded.
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// The most samples a timed path may have.
+pub const MAX_TIMED_SAMPLES: usize = 1_000_000;
+
+/// Refuses a plan whose duration or sample count is past the bounds, naming
+/// the limit that makes it so.
+fn check_size(duration_s: f64, dt: f64) -> Result<(), ExportError> {
+    if duration_s.is_nan() || duration_s > MAX_DURATION_S {
+        return Err(ExportError::invalid(
+            "max_velocity_m_s",
+            format!(
+                "the path would take {duration_s:.3e} s at these limits; at most {MAX_DURATION_S} s: raise max_velocity_m_s or max_acceleration_m_s2"
+            ),
+        ));
+    }
+    let samples = duration_s / dt;
+    if samples > MAX_TIMED_SAMPLES as f64 {
+        return Err(ExportError::invalid(
+            "sample_period_s",
+            format!(
+                "{samples:.3e} samples of {dt} s over {duration_s:.1} s; at most {MAX_TIMED_SAMPLES}: raise sample_period_s"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Times the path for `limits`: at rest at both ends, the speed along the
 /// path at most `max_velocity`, the acceleration (along the path, and across
 /// it on curves) at most `max_acceleration`, the jerk at most `max_jerk`
@@ -69,6 +98,7 @@ pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSamp
     );
     let (mut a_budget, mut j_budget) = (a_limit, j_limit);
     let mut best = plan(a_budget, j_budget)?;
+    check_size(best.duration(), dt)?;
     let (mut timed, mut seen) = measure(&best);
     for _ in 0..REFINE_ROUNDS {
         let grow_a = (a_limit / seen.acceleration).clamp(1.0, 4.0);

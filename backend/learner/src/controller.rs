@@ -3,7 +3,7 @@
 //! method implement, and [`Demonstration`], the passive controller with
 //! which a teacher shows a path.
 
-use crate::error::LearnerError;
+use crate::error::{LearnerError, finite_forces};
 use crate::filter::{Impedance, SecondOrder};
 use crate::grid::Profile;
 use crate::learner::{Learner, Sample};
@@ -174,20 +174,6 @@ impl Controller for Demonstration {
 
     fn is_demonstration(&self) -> bool {
         true
-    }
-}
-
-/// Refuses a force error with a NaN or an infinity, naming the axis.
-///
-/// # Errors
-/// The first axis whose value is not finite.
-pub fn finite_forces(force_error: &[f64]) -> Result<(), LearnerError> {
-    match force_error.iter().position(|f| !f.is_finite()) {
-        Some(i) => Err(LearnerError::NotFinite {
-            field: format!("force_n[{i}]"),
-            value: force_error[i],
-        }),
-        None => Ok(()),
     }
 }
 

@@ -79,3 +79,17 @@ pub fn non_negative(field: &str, value: f64) -> Result<f64, LearnerError> {
         Err(LearnerError::out_of_range(field, value, "must be >= 0"))
     }
 }
+
+/// Refuses a force error with a NaN or an infinity, naming the axis.
+///
+/// # Errors
+/// The first axis whose value is not finite.
+pub fn finite_forces(force_error: &[f64]) -> Result<(), LearnerError> {
+    match force_error.iter().position(|f| !f.is_finite()) {
+        Some(i) => Err(LearnerError::NotFinite {
+            field: format!("force_n[{i}]"),
+            value: force_error[i],
+        }),
+        None => Ok(()),
+    }
+}

@@ -216,7 +216,7 @@ impl Learner {
                 ),
             ));
         }
-        crate::controller::finite_forces(force_error)?;
+        crate::error::finite_forces(force_error)?;
         self.tick_inner(sample, Some(force_error))
     }
 

@@ -2,11 +2,12 @@
 //! another robot, through the export pipeline of `silc-export`.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::Json;
 use axum::Router;
 use axum::extract::{Path, State};
-use axum::http::header;
+use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 
@@ -36,44 +37,50 @@ pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry
 /// The same export with the options in a JSON body (which may carry a URDF).
 #[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
     request_body(content = Object, description = "the query's fields, and `urdf` with `end_joint`"),
-    responses((status = 200, description = "the export"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, description = "the export"), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export_post(
     State(state): AppRef,
     Path(pid): Path<i64>,
     Body(q): Body<ExportQuery>,
 ) -> ApiResult<Response> {
-    let (format, body) = render_export(&state.storage, &state.urdfs, pid, &q).await?;
+    let (format, body) = render_export(&state, pid, q).await?;
     Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
 }
 
 /// An accepted path for another robot: placed in its base frame, timed for
 /// its limits when given, in one of the export formats.
 #[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path), ExportQuery),
-    responses((status = 200, description = "the export, in the format's media type"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, description = "the export, in the format's media type"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export(
     State(state): AppRef,
     Path(pid): Path<i64>,
     q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
     let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
-    let (format, body) = render_export(&state.storage, &state.urdfs, pid, &q).await?;
+    let (format, body) = render_export(&state, pid, q).await?;
     Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
 }
 
-/// An accepted path exported as `q` asks: the stored path and its
-/// session from the database, a URDF by name from the library, then the
-/// export pipeline of `silc-export`.
+/// The longest an export may compute before it is answered 503.
+pub const EXPORT_TIMEOUT: Duration = Duration::from_secs(20);
+/// Exports computed at once; more are answered 503 (each may take a core).
+pub const EXPORTS_AT_ONCE: usize = 2;
+
+/// An accepted path exported as `q` asks: the stored path and its session
+/// from the database, then the export pipeline of `silc-export` (a URDF by
+/// name from the library) on the blocking pool, at most
+/// [`EXPORTS_AT_ONCE`] at a time and for at most [`EXPORT_TIMEOUT`], so
+/// the API keeps answering meanwhile.
 ///
 /// # Errors
-/// No such path, bad options (naming the field).
+/// No such path, bad options (naming the field), too busy or too long (503).
 pub async fn render_export(
-    storage: &silc_storage::Storage,
-    urdfs: &crate::urdf::UrdfLibrary,
+    state: &AppState,
     pid: i64,
-    q: &ExportQuery,
+    q: ExportQuery,
 ) -> ApiResult<(silc_export::Format, String)> {
-    let a = storage.accepted_path(pid).await?;
-    let session = storage.session(a.session_id).await?;
+    let a = state.storage.accepted_path(pid).await?;
+    let session = state.storage.session(a.session_id).await?;
     let stored: silc_export::StoredPath = serde_json::from_value(a.path)
         .map_err(|e| ApiError::internal(format!("stored path unreadable: {e}")))?;
     let about = silc_export::About {
@@ -83,12 +90,37 @@ pub async fn render_export(
         version: a.version,
         scenario: session.config,
     };
-    silc_export::render(q, stored, about, |name| {
-        urdfs
-            .load(name)
-            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-    })
-    .map_err(export_error)
+    let busy = || {
+        ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "busy",
+            format!("{EXPORTS_AT_ONCE} exports are being computed: try again shortly"),
+        )
+    };
+    let permit = Arc::clone(&state.exports)
+        .try_acquire_owned()
+        .map_err(|_| busy())?;
+    let urdfs = state.urdfs.clone();
+    let job = tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        silc_export::render(&q, stored, about, |name| {
+            urdfs
+                .load(name)
+                .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+        })
+    });
+    match tokio::time::timeout(EXPORT_TIMEOUT, job).await {
+        Ok(Ok(rendered)) => rendered.map_err(export_error),
+        Ok(Err(e)) => Err(ApiError::internal(format!("export failed: {e}"))),
+        Err(_) => Err(ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "timeout",
+            format!(
+                "the export took longer than {} s: ask for fewer samples (a longer sample_period_s) or a simpler arm",
+                EXPORT_TIMEOUT.as_secs()
+            ),
+        )),
+    }
 }
 
 /// The routes of this resource, under `/api/v1`.

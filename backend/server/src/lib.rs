@@ -112,6 +112,7 @@ impl Server {
             runtime: tokio::runtime::Handle::current(),
             urdfs: urdf::UrdfLibrary::new(config.urdf_dir.clone()),
             sweep: state::SweepSlot::default(),
+            exports: Arc::new(tokio::sync::Semaphore::new(export::EXPORTS_AT_ONCE)),
         });
         let mut bridges = 0;
         for spec in &config.robots {

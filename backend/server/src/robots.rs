@@ -15,7 +15,7 @@ use utoipa::ToSchema;
 pub use silc_robot::RobotSpec;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
-use crate::state::{AppRef, AppState, RobotSlot};
+use crate::state::{AppRef, AppState, BridgeCell, RobotSlot};
 
 /// A robot.
 #[derive(Debug, Serialize, ToSchema)]
@@ -109,57 +109,75 @@ impl AppState {
             RobotSpec::Bridge(a) => Some(a.as_str()),
             _ => None,
         };
+        // Listen first: an address that cannot be bound stores nothing.
+        let bridge = match spec {
+            RobotSpec::Bridge(addr) => Some(listen_for_driver(name, addr)?),
+            _ => None,
+        };
         let row = match self.storage.robot_by_name(name).await? {
             Some(r) if r.kind == spec.kind() && r.address.as_deref() == address => r,
-            Some(_) => return Err(ApiError::conflict(format!("a robot named {name:?} exists"))),
+            // The same robot, its bridge listening elsewhere now.
+            Some(r) if r.kind == spec.kind() => {
+                self.storage.set_robot_address(r.id, address).await?
+            }
+            Some(r) => {
+                return Err(ApiError::conflict(format!(
+                    "a robot named {name:?} exists, of kind {}",
+                    r.kind
+                )));
+            }
             None => {
                 self.storage
                     .insert_robot(name, spec.kind(), address)
                     .await?
             }
         };
-        let mut slot = RobotSlot {
+        let (bridge, bridge_addr) = bridge.unzip();
+        let slot = RobotSlot {
             kind: spec.kind().into(),
-            bridge: None,
-            bridge_addr: None,
+            bridge,
+            bridge_addr,
         };
-        if let RobotSpec::Bridge(addr) = spec {
-            let listener =
-                BridgeListener::bind(addr.as_str(), BridgeConfig::default()).map_err(|e| {
-                    ApiError::invalid("address", format!("cannot listen at {addr}: {e}"))
-                })?;
-            let bound = listener
-                .local_addr()
-                .map_or_else(|_| addr.clone(), |a| a.to_string());
-            tracing::info!(robot = name, "listening for the robot's driver at {bound}");
-            let cell = Arc::new(Mutex::new(None));
-            let held = Arc::clone(&cell);
-            std::thread::Builder::new()
-                .name(format!("silc-bridge-{}", row.id))
-                .spawn(move || {
-                    loop {
-                        match listener.accept() {
-                            Ok(robot) => {
-                                tracing::info!("robot driver {} connected", robot.peer());
-                                *held.lock().expect("bridge lock") = Some(robot);
-                            }
-                            Err(e) => {
-                                tracing::error!("bridge listener failed: {e}");
-                                return;
-                            }
-                        }
-                    }
-                })
-                .map_err(|e| ApiError::internal(e.to_string()))?;
-            slot.bridge = Some(cell);
-            slot.bridge_addr = Some(bound);
-        }
         self.robots
             .lock()
             .expect("robots lock")
             .insert(row.id, slot);
         Ok(row)
     }
+}
+
+/// Listens at `addr` for a bridge robot's driver, on a thread of its own;
+/// returns the cell the connected driver waits in and the bound address.
+///
+/// # Errors
+/// The address cannot be bound (422, naming `address`), no thread.
+fn listen_for_driver(name: &str, addr: &str) -> Result<(BridgeCell, String), ApiError> {
+    let listener = BridgeListener::bind(addr, BridgeConfig::default())
+        .map_err(|e| ApiError::invalid("address", format!("cannot listen at {addr}: {e}")))?;
+    let bound = listener
+        .local_addr()
+        .map_or_else(|_| addr.to_owned(), |a| a.to_string());
+    tracing::info!(robot = name, "listening for the robot's driver at {bound}");
+    let cell: BridgeCell = Arc::new(Mutex::new(None));
+    let held = Arc::clone(&cell);
+    std::thread::Builder::new()
+        .name(format!("silc-bridge-{name}"))
+        .spawn(move || {
+            loop {
+                match listener.accept() {
+                    Ok(robot) => {
+                        tracing::info!("robot driver {} connected", robot.peer());
+                        *held.lock().expect("bridge lock") = Some(robot);
+                    }
+                    Err(e) => {
+                        tracing::error!("bridge listener failed: {e}");
+                        return;
+                    }
+                }
+            }
+        })
+        .map_err(|e| ApiError::internal(e.to_string()))?;
+    Ok((cell, bound))
 }
 
 /// The routes of this resource, under `/api/v1`.

@@ -63,6 +63,8 @@ pub struct AppState {
     pub urdfs: crate::urdf::UrdfLibrary,
     /// The tuning-lab sweep running now.
     pub sweep: SweepSlot,
+    /// Exports computed now (CPU-heavy work, off the async workers).
+    pub exports: Arc<tokio::sync::Semaphore>,
 }
 
 /// Messages kept for a slow live client before it lags.

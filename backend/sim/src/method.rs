@@ -181,7 +181,7 @@ impl Controller for Rbfnn {
         force_error: &[f64],
         dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
-        silc_learner::controller::finite_forces(force_error)?;
+        silc_learner::error::finite_forces(force_error)?;
         Ok(self.estimate(sample, force_error, dt_s))
     }
 

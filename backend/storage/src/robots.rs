@@ -48,4 +48,17 @@ impl Storage {
             .fetch_optional(&self.pool)
             .await?)
     }
+
+    /// Moves a robot to another address (a bridge that listens elsewhere now).
+    ///
+    /// # Errors
+    /// No such robot, a database error.
+    pub async fn set_robot_address(&self, id: i64, address: Option<&str>) -> Result<Robot> {
+        sqlx::query_as("UPDATE robots SET address = ? WHERE id = ? RETURNING *")
+            .bind(address)
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or_else(|| not_found("robot", id))
+    }
 }
