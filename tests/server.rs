@@ -1300,3 +1300,43 @@ fn a_robot_whose_address_cannot_be_bound_is_not_stored() {
         .unwrap();
     assert_eq!(bridge["id"], 1, "{robots}");
 }
+
+#[test]
+fn every_error_of_the_api_has_the_json_shape() {
+    let dir = Dir::new("shape");
+    let server = serve(&dir.0.join("silc.db"), &[]);
+    let a = server.addr.as_str();
+    for (method, path, headers, body, status) in [
+        // A path segment that does not parse.
+        ("GET", "/api/v1/sessions/abc", vec![], &b""[..], 400),
+        ("GET", "/api/v1/sessions/1/trials/-x", vec![], &b""[..], 400),
+        // A method the route does not take.
+        ("DELETE", "/api/v1/robots", vec![], &b""[..], 405),
+        ("PUT", "/api/v1/sessions", vec![], &b"{}"[..], 405),
+        // Not JSON where JSON is read.
+        (
+            "POST",
+            "/api/v1/sessions",
+            vec![("Content-Type", "text/plain")],
+            &b"{}"[..],
+            415,
+        ),
+        // The live route without the WebSocket upgrade.
+        ("GET", "/api/v1/sessions/1/live", vec![], &b""[..], 400),
+        ("GET", "/api/v1/no/such/route", vec![], &b""[..], 404),
+    ] {
+        let (got, raw) = http(a, method, path, &headers, body);
+        let v: Value = serde_json::from_slice(&raw).unwrap_or_else(|_| {
+            panic!(
+                "{method} {path}: not JSON: {}",
+                String::from_utf8_lossy(&raw)
+            )
+        });
+        assert_eq!(got, status, "{method} {path}: {v}");
+        assert!(v["error"]["code"].is_string(), "{method} {path}: {v}");
+        assert!(
+            !v["error"]["message"].as_str().unwrap().is_empty(),
+            "{method} {path}: {v}"
+        );
+    }
+}

@@ -70,10 +70,17 @@ impl IntoResponse for ApiError {
         if self.status.is_server_error() {
             tracing::error!("{}: {}", self.code, self.message);
         }
+        // An internal error's details (a query, a path on the server) stay
+        // in the log; the client is told only that it happened.
+        let message = if self.status == StatusCode::INTERNAL_SERVER_ERROR {
+            "internal error: the server's log has the details".to_owned()
+        } else {
+            self.message
+        };
         let body = ErrorBody {
             error: ErrorDetail {
                 code: self.code.into(),
-                message: self.message,
+                message,
                 field: self.field,
             },
         };

@@ -236,20 +236,63 @@ async fn auth(State(token): State<Arc<Option<String>>>, req: Request, next: Next
             .into_response();
         }
     }
+    let api = req.uri().path().starts_with("/api/");
     let response = next.run(req).await;
-    // The body limit answers 413 with a plain body: give it our shape.
-    if response.status() == StatusCode::PAYLOAD_TOO_LARGE
-        && response
-            .headers()
-            .get(header::CONTENT_TYPE)
-            .is_none_or(|c| c != "application/json")
-    {
-        return ApiError::new(
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "too_large",
-            format!("the body is over {BODY_LIMIT} bytes"),
-        )
-        .into_response();
+    if api {
+        json_error(response).await
+    } else {
+        response
     }
-    response
+}
+
+/// Every error the API answers is in the one JSON shape, also those that
+/// axum or tower answer before a handler runs (a path segment that does not
+/// parse, 405, a WebSocket route asked without the upgrade, the body
+/// limit's 413): their plain text becomes the message; the other headers
+/// (`Allow`) stay.
+async fn json_error(response: Response) -> Response {
+    let status = response.status();
+    let json = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|c| c.to_str().ok())
+        .is_some_and(|c| c.starts_with("application/json"));
+    if json || !(status.is_client_error() || status.is_server_error()) {
+        return response;
+    }
+    let (mut parts, body) = response.into_parts();
+    let text = axum::body::to_bytes(body, 2048).await.unwrap_or_default();
+    let text = String::from_utf8_lossy(&text).trim().to_owned();
+    let (code, message) = match status {
+        StatusCode::PAYLOAD_TOO_LARGE => {
+            ("too_large", format!("the body is over {BODY_LIMIT} bytes"))
+        }
+        StatusCode::METHOD_NOT_ALLOWED => (
+            "method_not_allowed",
+            "this route does not take that method (see the Allow header)".to_owned(),
+        ),
+        s if s.is_server_error() => ("internal", "internal error".to_owned()),
+        s => (
+            match s {
+                StatusCode::BAD_REQUEST => "bad_request",
+                StatusCode::NOT_FOUND => "not_found",
+                StatusCode::REQUEST_TIMEOUT => "timeout",
+                StatusCode::UNSUPPORTED_MEDIA_TYPE => "unsupported_media_type",
+                StatusCode::UPGRADE_REQUIRED => "upgrade_required",
+                _ => "error",
+            },
+            if text.is_empty() {
+                s.canonical_reason().unwrap_or("error").to_owned()
+            } else {
+                text
+            },
+        ),
+    };
+    parts.headers.remove(header::CONTENT_TYPE);
+    parts.headers.remove(header::CONTENT_LENGTH);
+    let mut answer = ApiError::new(status, code, message).into_response();
+    for (name, value) in &parts.headers {
+        answer.headers_mut().insert(name.clone(), value.clone());
+    }
+    answer
 }
