@@ -1340,3 +1340,77 @@ fn every_error_of_the_api_has_the_json_shape() {
         );
     }
 }
+
+#[test]
+fn a_page_of_another_origin_cannot_change_anything_or_listen() {
+    let dir = Dir::new("origin");
+    let server = serve(&dir.0.join("silc.db"), &[]);
+    let a = server.addr.as_str();
+    let body = json!({"name": "x", "robot_id": 1, "preset": "surface-fd0"}).to_string();
+    let own = format!("http://{a}");
+    for origin in [
+        "http://evil.example",
+        "null",
+        "http://127.0.0.1:1",
+        "file://",
+    ] {
+        let (status, raw) = http(
+            a,
+            "POST",
+            "/api/v1/sessions",
+            &[("Content-Type", "application/json"), ("Origin", origin)],
+            body.as_bytes(),
+        );
+        assert_eq!(status, 403, "{origin}: {}", String::from_utf8_lossy(&raw));
+        let (status, _) = http(
+            a,
+            "POST",
+            "/api/v1/sessions/1/trials",
+            &[("Origin", origin)],
+            b"",
+        );
+        assert_eq!(status, 403, "{origin}");
+        let (status, _) = http(
+            a,
+            "GET",
+            "/api/v1/sessions/1/live",
+            &[
+                ("Origin", origin),
+                ("Upgrade", "websocket"),
+                ("Connection", "Upgrade"),
+            ],
+            b"",
+        );
+        assert_eq!(status, 403, "{origin}: the live stream");
+    }
+    // Nothing was stored.
+    let (_, sessions) = get(a, "/api/v1/sessions");
+    assert_eq!(sessions.as_array().unwrap().len(), 0);
+    // The server's own page, and a script with no Origin, may.
+    let (status, _) = http(
+        a,
+        "POST",
+        "/api/v1/sessions",
+        &[
+            ("Content-Type", "application/json"),
+            ("Origin", own.as_str()),
+        ],
+        body.as_bytes(),
+    );
+    assert_eq!(status, 201);
+    let (status, _) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "y", "robot_id": 1, "preset": "surface-fd0"}),
+    );
+    assert_eq!(status, 201);
+    // Reads stay open to any page without a token (the README's threat model).
+    let (status, _) = http(
+        a,
+        "GET",
+        "/api/v1/sessions",
+        &[("Origin", "http://evil.example")],
+        b"",
+    );
+    assert_eq!(status, 200);
+}

@@ -221,6 +221,15 @@ pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path
 /// `Authorization: Bearer TOKEN`.
 async fn auth(State(token): State<Arc<Option<String>>>, req: Request, next: Next) -> Response {
     let changes = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
+    let upgrade = req.headers().contains_key(header::UPGRADE);
+    if (changes || upgrade) && !same_origin(req.headers()) {
+        return ApiError::new(
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+            "a page of another origin may not change anything here or open the live stream",
+        )
+        .into_response();
+    }
     if let (true, Some(token)) = (changes, token.as_ref()) {
         let given = req
             .headers()
@@ -243,6 +252,27 @@ async fn auth(State(token): State<Arc<Option<String>>>, req: Request, next: Next
     } else {
         response
     }
+}
+
+/// Whether a request comes from a page of this server's own origin, or not
+/// from a page at all (no `Origin`: a script, curl). Browsers send `Origin`
+/// with every cross-origin request that changes state and with every
+/// WebSocket handshake, so a page elsewhere cannot drive the robot through
+/// the operator's browser.
+fn same_origin(headers: &axum::http::HeaderMap) -> bool {
+    let Some(origin) = headers.get(header::ORIGIN) else {
+        return true;
+    };
+    let (Ok(origin), Some(host)) = (
+        origin.to_str(),
+        headers.get(header::HOST).and_then(|h| h.to_str().ok()),
+    ) else {
+        return false;
+    };
+    let authority = origin
+        .strip_prefix("http://")
+        .or_else(|| origin.strip_prefix("https://"));
+    authority.is_some_and(|a| a.eq_ignore_ascii_case(host))
 }
 
 /// Every error the API answers is in the one JSON shape, also those that
