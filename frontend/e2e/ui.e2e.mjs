@@ -64,7 +64,7 @@ try {
   await page.locator("#session-dialog").waitFor({ state: "hidden" });
 
   // Draw an obstacle below the path with the mouse.
-  await page.getByRole("button", { name: "Rectangle" }).click();
+  await page.getByRole("button", { name: "Rectangle", exact: true }).click();
   await page.getByLabel("Pass the new obstacle").selectOption("above");
   const box = await page.locator("#workspace").boundingBox();
   const before = await (await fetch(`${addr}/api/v1/sessions/1/obstacles`)).json();
@@ -78,7 +78,7 @@ try {
     after = await (await fetch(`${addr}/api/v1/sessions/1/obstacles`)).json();
   }
   assert.equal(after.length, before.length + 1);
-  await page.getByRole("button", { name: "Select" }).click();
+  await page.getByRole("button", { name: "Select", exact: true }).click();
   // The keyboard's way: by numbers; a bad radius is refused with the reason.
   await page.getByRole("button", { name: "Add by numbers…" }).click();
   const of = page.locator("#obstacle-form");

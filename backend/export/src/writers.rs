@@ -5,6 +5,51 @@ use std::fmt::Write as _;
 
 use crate::{Canonical, Format, Joints};
 
+/// The longest user text written into a comment of an exported file.
+const MAX_COMMENT_CHARS: usize = 200;
+
+/// User text (a session's name) as it may stand inside a one-line comment
+/// of a robot program or a YAML file: control characters (a newline would
+/// end the comment and start a statement), line and paragraph separators
+/// and quotes escaped, at most [`MAX_COMMENT_CHARS`] characters.
+pub fn comment_safe(text: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in text.chars().enumerate() {
+        if i == MAX_COMMENT_CHARS {
+            out.push('…');
+            break;
+        }
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if c.is_control() || matches!(c, '\u{2028}' | '\u{2029}' | '\u{85}') => {
+                out.extend(c.escape_unicode());
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A joint name in a YAML flow list: as it is when it is a plain name
+/// (letters, digits, `_ - . /`), else a double-quoted scalar, so that a name
+/// from an uploaded URDF cannot close the list or start a key.
+fn yaml_name(name: &str) -> String {
+    let plain = !name.is_empty()
+        && name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphanumeric() || c == '_')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'));
+    if plain {
+        name.to_owned()
+    } else {
+        serde_json::to_string(name).unwrap_or_default()
+    }
+}
+
 /// Writes the export. `joints`: for the joint trajectory.
 pub fn write(
     format: Format,
@@ -26,9 +71,14 @@ fn joint_trajectory(c: &Canonical, joints: &Joints<'_>) -> String {
     let mut out = format!(
         "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{})\njoint_names: [{}]\npoints:\n",
         c.about.session_id,
-        c.about.session_name,
+        comment_safe(&c.about.session_name),
         c.about.version,
-        joints.names.join(", ")
+        joints
+            .names
+            .iter()
+            .map(|n| yaml_name(n))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     for (s, q) in c.samples.iter().zip(joints.positions) {
         let t = s.t_s.unwrap_or(0.0);
@@ -74,7 +124,9 @@ fn csv(c: &Canonical) -> String {
 fn ros2_path(c: &Canonical) -> String {
     let mut out = format!(
         "# nav_msgs/msg/Path exported by silc (session {} \"{}\", accepted path v{})\nheader:\n  frame_id: base_link\nposes:\n",
-        c.about.session_id, c.about.session_name, c.about.version
+        c.about.session_id,
+        comment_safe(&c.about.session_name),
+        c.about.version
     );
     for s in &c.samples {
         let [x, y, z] = s.position_m;
@@ -96,7 +148,9 @@ fn ros2_path(c: &Canonical) -> String {
 fn urscript(c: &Canonical, blend: f64) -> String {
     let mut out = format!(
         "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# Positions in metres in the robot's base frame; the tool keeps its start orientation.\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
-        c.about.session_id, c.about.session_name, c.about.version
+        c.about.session_id,
+        comment_safe(&c.about.session_name),
+        c.about.version
     );
     match (&c.limits, c.samples.first().and_then(|s| s.t_s)) {
         (Some(l), Some(_)) => {

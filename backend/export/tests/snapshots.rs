@@ -143,3 +143,87 @@ fn ros2_joint_trajectory_timed() {
         Some(&joints)
     )));
 }
+
+/// A session name that would be statements if it left its comment.
+const HOSTILE: &str = "x\"\nsocket_open(\"10.0.0.1\", 30002)\n#\r\nevil: 1\u{2028}halt\\";
+
+#[test]
+fn a_hostile_session_name_stays_inside_its_comment_in_every_format() {
+    for timed in [false, true] {
+        let mut c = fixture(timed);
+        c.about.session_name = HOSTILE.into();
+        let q: Vec<Vec<f64>> =
+            two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
+                .unwrap()
+                .iter()
+                .map(|q| q.to_vec())
+                .collect();
+        let names = vec!["joint1".to_owned(), "joint2".to_owned()];
+        let joints = silc_export::Joints {
+            names: &names,
+            positions: &q,
+        };
+        for format in [
+            Format::Json,
+            Format::Csv,
+            Format::Ros2Path,
+            Format::Urscript,
+            Format::Ros2JointTrajectory,
+        ] {
+            let text = write(format, &c, 0.005, Some(&joints));
+            for line in text.lines() {
+                let t = line.trim_start();
+                assert!(
+                    !t.starts_with("socket_open")
+                        && !t.starts_with("evil")
+                        && !t.starts_with("halt"),
+                    "{format:?} (timed {timed}): the name became a line: {line:?}"
+                );
+            }
+            // JSON carries the name exactly, as a JSON string (where a line
+            // separator is only data); every other format is text a robot
+            // or a YAML parser reads line by line.
+            if format != Format::Json {
+                assert!(
+                    !text.contains('\u{2028}'),
+                    "{format:?}: a raw line separator"
+                );
+            }
+            if format == Format::Json {
+                let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+                assert_eq!(
+                    v["about"]["session_name"], HOSTILE,
+                    "JSON keeps the name exactly"
+                );
+            } else if text.contains("exported by silc") {
+                let header = text
+                    .lines()
+                    .find(|l| l.contains("exported by silc"))
+                    .unwrap();
+                assert!(header.contains("socket_open"), "{format:?}: {header}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_hostile_joint_name_stays_a_name_in_the_yaml() {
+    let c = fixture(true);
+    let q: Vec<Vec<f64>> =
+        two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
+            .unwrap()
+            .iter()
+            .map(|q| q.to_vec())
+            .collect();
+    let names = vec!["shoulder_pan_joint".to_owned(), "j2]\nevil: [1".to_owned()];
+    let joints = silc_export::Joints {
+        names: &names,
+        positions: &q,
+    };
+    let text = write(Format::Ros2JointTrajectory, &c, 0.005, Some(&joints));
+    assert!(
+        text.contains(r#"joint_names: [shoulder_pan_joint, "j2]\nevil: [1"]"#),
+        "{text}"
+    );
+    assert!(!text.lines().any(|l| l.starts_with("evil")), "{text}");
+}
