@@ -72,9 +72,12 @@ fn http(
 ) -> (u16, Vec<u8>) {
     let mut s = TcpStream::connect(addr).unwrap();
     let mut req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        "{method} {path} HTTP/1.1\r\nConnection: close\r\nContent-Length: {}\r\n",
         body.len()
     );
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        req.push_str(&format!("Host: {addr}\r\n"));
+    }
     for (k, v) in headers {
         req.push_str(&format!("{k}: {v}\r\n"));
     }
@@ -1413,4 +1416,40 @@ fn a_page_of_another_origin_cannot_change_anything_or_listen() {
         b"",
     );
     assert_eq!(status, 200);
+}
+
+#[test]
+fn a_loopback_server_answers_only_requests_that_name_a_loopback_host() {
+    let dir = Dir::new("host");
+    let server = serve(&dir.0.join("silc.db"), &[]);
+    let a = server.addr.as_str();
+    let port = a.rsplit(':').next().unwrap();
+    // A name that resolves to 127.0.0.1 by DNS rebinding is refused.
+    for host in [
+        "evil.example",
+        "evil.example:80",
+        "10.0.0.1",
+        "127.0.0.1.nip.example",
+    ] {
+        let (status, raw) = http(a, "GET", "/api/v1/sessions", &[("Host", host)], b"");
+        assert_eq!(status, 421, "{host}: {}", String::from_utf8_lossy(&raw));
+        let v: Value = serde_json::from_slice(&raw).unwrap();
+        assert_eq!(v["error"]["code"], "host");
+    }
+    for host in [
+        format!("127.0.0.1:{port}"),
+        format!("localhost:{port}"),
+        format!("LOCALHOST:{port}"),
+        "[::1]".to_owned(),
+        "127.0.0.1".to_owned(),
+    ] {
+        let (status, _) = http(
+            a,
+            "GET",
+            "/api/v1/sessions",
+            &[("Host", host.as_str())],
+            b"",
+        );
+        assert_eq!(status, 200, "{host}");
+    }
 }

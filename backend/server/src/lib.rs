@@ -141,7 +141,11 @@ impl Server {
             addr: config.addr,
             source,
         })?;
-        let router = router(Arc::clone(&state), config.token, config.ui.as_deref());
+        let access = Access {
+            token: config.token,
+            loopback_only: config.addr.ip().is_loopback(),
+        };
+        let router = router(Arc::clone(&state), access, config.ui.as_deref());
         Ok(Self {
             addr,
             state,
@@ -165,7 +169,15 @@ impl Server {
 }
 
 /// The whole HTTP surface: the API under `/api/v1`, the UI at `/`.
-pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path::Path>) -> Router {
+/// Who may use the server: the token, and whether it listens on loopback
+/// only (then a request must name a loopback host).
+#[derive(Debug, Clone, Default)]
+pub struct Access {
+    pub token: Option<String>,
+    pub loopback_only: bool,
+}
+
+pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>) -> Router {
     let api = Router::new()
         .merge(robots::router())
         .merge(sessions::router())
@@ -208,7 +220,7 @@ pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path
     Router::new()
         .nest("/api/v1", api)
         .merge(ui_service)
-        .layer(middleware::from_fn_with_state(Arc::new(token), auth))
+        .layer(middleware::from_fn_with_state(Arc::new(access), auth))
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
@@ -219,7 +231,17 @@ pub fn router(state: Arc<AppState>, token: Option<String>, ui: Option<&std::path
 
 /// With a token set, every state-changing request must carry it, as
 /// `Authorization: Bearer TOKEN`.
-async fn auth(State(token): State<Arc<Option<String>>>, req: Request, next: Next) -> Response {
+async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Response {
+    if access.loopback_only && !loopback_host(req.headers()) {
+        // A name that resolves here by DNS rebinding is not this server's.
+        return ApiError::new(
+            StatusCode::MISDIRECTED_REQUEST,
+            "host",
+            "this server listens on loopback: address it as localhost, 127.0.0.1 or [::1]",
+        )
+        .into_response();
+    }
+    let token = &access.token;
     let changes = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     let upgrade = req.headers().contains_key(header::UPGRADE);
     if (changes || upgrade) && !same_origin(req.headers()) {
@@ -252,6 +274,25 @@ async fn auth(State(token): State<Arc<Option<String>>>, req: Request, next: Next
     } else {
         response
     }
+}
+
+/// Whether the request's `Host` names this machine's loopback (or is
+/// absent: HTTP/1.0 clients).
+fn loopback_host(headers: &axum::http::HeaderMap) -> bool {
+    let Some(host) = headers.get(header::HOST) else {
+        return true;
+    };
+    let Ok(host) = host.to_str() else {
+        return false;
+    };
+    let name = match host.strip_prefix('[') {
+        Some(v6) => v6.split(']').next().unwrap_or(""),
+        None => host.rsplit_once(':').map_or(host, |(n, _)| n),
+    };
+    name.eq_ignore_ascii_case("localhost")
+        || name
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
 }
 
 /// Whether a request comes from a page of this server's own origin, or not
