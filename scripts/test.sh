@@ -53,3 +53,4 @@ cargo test --workspace --locked
 
 # The operator's UI in a browser, against the server the tests just built.
 node frontend/e2e/ui.e2e.mjs
+node frontend/e2e/login.e2e.mjs

@@ -87,19 +87,33 @@ export async function toApiError(res: Response): Promise<ApiError> {
 
 export const base = "/api/v1";
 
+/** What to do when the server asks for its token (the login dialog). */
+let unauthorized: (() => Promise<void>) | null = null;
+
+/** Sets what to do when a request is answered 401: log in, then it is asked again. */
+export function whenUnauthorized(f: () => Promise<void>): void {
+  unauthorized = f;
+}
+
 export async function request<T>(method: string, path: string, body?: unknown, fetcher: typeof fetch = fetch): Promise<T> {
   const init: RequestInit = { method, headers: {} };
   if (body !== undefined) {
     init.body = JSON.stringify(body);
     (init.headers as Record<string, string>)["Content-Type"] = "application/json";
   }
-  const res = await fetcher(base + path, init);
+  let res = await fetcher(base + path, init);
+  if (res.status === 401 && unauthorized && path !== "/login") {
+    // The server has a token: log in once, then ask again.
+    await unauthorized();
+    res = await fetcher(base + path, init);
+  }
   if (!res.ok) throw await toApiError(res);
   if (res.status === 204) return undefined as T;
   return (await res.json()) as T;
 }
 
 export const api = {
+  login: (token: string) => request<void>("POST", "/login", { token }),
   presets: () => request<Preset[]>("GET", "/presets"),
   robots: () => request<Robot[]>("GET", "/robots"),
   sessions: () => request<Session[]>("GET", "/sessions"),

@@ -8,6 +8,7 @@
 //   sessions.ts     sessions, trials live, history/replay, accept/reset/export
 //   form.ts         the new-session form
 //   frame.ts        the frame loop and its benchmark (`?bench`)
+//   login.ts        the token dialog, when the server has a token
 //
 // Each imports only the ones above it in this list (and the pure logic:
 // api, geometry, buffer, bars, heatmap, live, requests); the panels above
@@ -17,12 +18,15 @@ import "./style.css";
 import { initCharts, resizeBars } from "./charts";
 import { initForm } from "./form";
 import { frameBench, startFrames } from "./frame";
+import { whenUnauthorized } from "./api";
 import { initLab, resizeLab } from "./lab";
+import { askToken } from "./login";
 import { initObstacleDialog } from "./obstacles";
 import { initSessions, loadArms, loadSession, loadSessions } from "./sessions";
 import { showError } from "./state";
 import { initWorkspace, resizeWorkspace } from "./workspace";
 
+whenUnauthorized(askToken);
 initCharts();
 initWorkspace(loadSession);
 initObstacleDialog(loadSession);

@@ -14,6 +14,7 @@ pub mod error;
 pub mod export;
 pub mod json;
 pub mod live;
+pub mod login;
 pub mod obstacles;
 pub mod openapi;
 pub mod presets;
@@ -113,6 +114,7 @@ impl Server {
             urdfs: urdf::UrdfLibrary::new(config.urdf_dir.clone()),
             sweep: state::SweepSlot::default(),
             exports: Arc::new(tokio::sync::Semaphore::new(export::EXPORTS_AT_ONCE)),
+            token: config.token.clone(),
         });
         let mut bridges = 0;
         for spec in &config.robots {
@@ -190,6 +192,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(live::router())
         .merge(sweeps::router())
         .merge(openapi::router())
+        .merge(login::router())
         .fallback(|| async { ApiError::not_found("no such route") });
     let ui_service = match ui {
         Some(dir) if dir.join("index.html").is_file() => {
@@ -252,22 +255,22 @@ async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Re
         )
         .into_response();
     }
-    if let (true, Some(token)) = (changes, token.as_ref()) {
-        let given = req
-            .headers()
-            .get(header::AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "));
-        if given != Some(token.as_str()) {
-            return ApiError::new(
-                StatusCode::UNAUTHORIZED,
-                "unauthorized",
-                "this request needs the server's token (Authorization: Bearer …)",
-            )
-            .into_response();
-        }
-    }
     let api = req.uri().path().starts_with("/api/");
+    // With a token, every request of the API needs it (reads and the live
+    // stream too), as `Authorization: Bearer` or the cookie that
+    // `POST /api/v1/login` sets; only the login itself and the UI's files
+    // (which show the login) go without.
+    let open = req.uri().path() == login::LOGIN_PATH;
+    if let (true, false, Some(token)) = (api, open, token.as_ref())
+        && !login::carries_token(req.headers(), token)
+    {
+        return ApiError::new(
+            StatusCode::UNAUTHORIZED,
+            "unauthorized",
+            "this request needs the server's token (Authorization: Bearer …, or log in at POST /api/v1/login)",
+        )
+        .into_response();
+    }
     let response = next.run(req).await;
     if api {
         json_error(response).await

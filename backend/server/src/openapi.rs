@@ -24,6 +24,8 @@ use crate::trials::*;
     ),
     paths(
         crate::presets::list_presets,
+        crate::login::login,
+        crate::login::logout,
         list_robots,
         create_robot,
         list_sessions,
@@ -56,6 +58,7 @@ use crate::trials::*;
     components(schemas(
         ErrorBody,
         crate::presets::PresetOut,
+        crate::login::LoginIn,
         crate::samples::Sample,
         crate::samples::SampleColumns,
         RobotOut,

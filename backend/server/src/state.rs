@@ -65,6 +65,8 @@ pub struct AppState {
     pub sweep: SweepSlot,
     /// Exports computed now (CPU-heavy work, off the async workers).
     pub exports: Arc<tokio::sync::Semaphore>,
+    /// The server's token, when it has one (`POST /login` checks it).
+    pub token: Option<String>,
 }
 
 /// Messages kept for a slow live client before it lags.
