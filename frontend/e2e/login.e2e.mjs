@@ -4,28 +4,18 @@
 //
 //   node frontend/e2e/login.e2e.mjs            (from the repository root)
 
-import { chromium } from "playwright-core";
-import { spawn } from "node:child_process";
+import { launchBrowser, startServer } from "./harness.mjs";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { createInterface } from "node:readline";
 import assert from "node:assert/strict";
 
-const bin = process.env.SILC_BIN ?? "target/debug/silc";
 const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
 mkdirSync(shots, { recursive: true });
 const dir = mkdtempSync(join(tmpdir(), "silc-login-"));
-const child = spawn(bin, ["serve", "--addr", "127.0.0.1:0", "--db", join(dir, "silc.db"), "--token", "s3cret", "--sim-time-scale", "max", "--ui", "frontend/dist"], {
-  stdio: ["ignore", "ignore", "pipe"],
-});
-const addr = await new Promise((resolve, reject) => {
-  createInterface({ input: child.stderr }).on("line", (l) => {
-    const m = l.match(/silc listening on (http:\/\/\S+)/);
-    if (m) resolve(m[1]);
-  });
-  child.on("exit", (c) => reject(new Error(`server exited ${c}`)));
-});
+const server = startServer("127.0.0.1:0", ["--db", join(dir, "silc.db"), "--token", "s3cret", "--sim-time-scale", "max", "--ui", "frontend/dist"]);
+const child = server.child;
+const addr = await server.ready;
 // A session to see once logged in.
 const created = await fetch(`${addr}/api/v1/sessions`, {
   method: "POST",
@@ -34,11 +24,7 @@ const created = await fetch(`${addr}/api/v1/sessions`, {
 });
 assert.equal(created.status, 201);
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-  headless: true,
-  args: ["--no-sandbox", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"],
-});
+const browser = await launchBrowser();
 let failed = false;
 try {
   const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });

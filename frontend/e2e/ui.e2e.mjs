@@ -4,42 +4,23 @@
 //
 //   node frontend/e2e/ui.e2e.mjs            (from the repository root)
 
-import { chromium } from "playwright-core";
-import { spawn } from "node:child_process";
+import { launchBrowser, startServer as startWith } from "./harness.mjs";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { readFile } from "node:fs/promises";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { createInterface } from "node:readline";
 import assert from "node:assert/strict";
 
-const bin = process.env.SILC_BIN ?? "target/debug/silc";
 const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
 mkdirSync(shots, { recursive: true });
 const dir = mkdtempSync(join(tmpdir(), "silc-ui-"));
 
-function startServer(listen) {
-  const child = spawn(bin, ["serve", "--addr", listen, "--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"], {
-    stdio: ["ignore", "ignore", "pipe"],
-  });
-  const ready = new Promise((resolve, reject) => {
-    const lines = createInterface({ input: child.stderr });
-    lines.on("line", (l) => {
-      const m = l.match(/silc listening on (http:\/\/\S+)/);
-      if (m) resolve(m[1]);
-    });
-    child.on("exit", (c) => reject(new Error(`server exited ${c}`)));
-  });
-  return { child, ready };
-}
+const serverArgs = ["--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"];
+const startServer = (listen) => startWith(listen, serverArgs);
 let server = startServer("127.0.0.1:0");
 const addr = await server.ready;
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-  headless: true,
-  args: ["--no-sandbox", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"],
-});
+const browser = await launchBrowser();
 let failed = false;
 try {
   const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });

@@ -122,15 +122,19 @@ fn urscript_movel_and_servoj() {
     );
 }
 
+/// The built-in two-link arm's joint angles for every sample of `c`.
+fn two_link_positions(c: &Canonical) -> Vec<Vec<f64>> {
+    two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
+        .unwrap()
+        .iter()
+        .map(|q| q.to_vec())
+        .collect()
+}
+
 #[test]
 fn ros2_joint_trajectory_timed() {
     let c = fixture(true);
-    let q: Vec<Vec<f64>> =
-        two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
-            .unwrap()
-            .iter()
-            .map(|q| q.to_vec())
-            .collect();
+    let q = two_link_positions(&c);
     let names = ["joint1".to_owned(), "joint2".to_owned()];
     let joints = silc_export::Joints {
         names: &names,
@@ -152,12 +156,7 @@ fn a_hostile_session_name_stays_inside_its_comment_in_every_format() {
     for timed in [false, true] {
         let mut c = fixture(timed);
         c.about.session_name = HOSTILE.into();
-        let q: Vec<Vec<f64>> =
-            two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
-                .unwrap()
-                .iter()
-                .map(|q| q.to_vec())
-                .collect();
+        let q = two_link_positions(&c);
         let names = vec!["joint1".to_owned(), "joint2".to_owned()];
         let joints = silc_export::Joints {
             names: &names,
@@ -209,12 +208,7 @@ fn a_hostile_session_name_stays_inside_its_comment_in_every_format() {
 #[test]
 fn a_hostile_joint_name_stays_a_name_in_the_yaml() {
     let c = fixture(true);
-    let q: Vec<Vec<f64>> =
-        two_link_joints(&c.samples, &silc_learner::kinematics::ArmSpec::default())
-            .unwrap()
-            .iter()
-            .map(|q| q.to_vec())
-            .collect();
+    let q = two_link_positions(&c);
     let names = vec!["shoulder_pan_joint".to_owned(), "j2]\nevil: [1".to_owned()];
     let joints = silc_export::Joints {
         names: &names,
