@@ -105,20 +105,9 @@ fn direct(p: &Prepared) -> Vec<Direct> {
     out
 }
 
-const SILC_SCENARIOS: [&str; 8] = [
-    "surface-fd0",
-    "surface-fd1",
-    "surface-fd-ramp",
-    "speed-up",
-    "speed-down",
-    "impedance-ke5",
-    "teach-one-obstacle",
-    "teach-two-obstacles",
-];
-
 #[test]
 fn adapter_interface_gives_the_simulators_results() {
-    for name in SILC_SCENARIOS {
+    for name in silc_sim::BUILT_IN {
         let p = prepare(name, 200.0, 3);
         let direct = direct(&p);
         let robot = Guarded::new(
