@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use silc_learner::Robustness;
 use silc_sim::{Method, RunOptions, RunReport, ScenarioConfig};
 
 /// Which scenario, and how much of it: shared by `simulate` and `teach`.
@@ -23,6 +24,36 @@ pub struct ScenarioArgs {
     /// Number of trials (default: the scenario's; 10, or 5 for teaching).
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// The learner's robustness tools as a whole: `plain` (the paper's law,
+    /// every tool off) or `recommended`; the flags below change one tool.
+    #[arg(long, value_parser = ["plain", "recommended"])]
+    pub robustness: Option<String>,
+    /// The Q-filter's cut-off wavelength (m), or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub q_filter_m: Option<Off>,
+    /// The most a trial may change the learned path (m), or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub max_change_m: Option<Off>,
+    /// The force deadband (N), or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub deadband_n: Option<Off>,
+    /// The soft start's length (m), or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub soft_start_m: Option<Off>,
+}
+
+/// A positive number, or `off` (`None`).
+#[derive(Debug, Clone, Copy)]
+pub struct Off(pub Option<f64>);
+
+fn length_or_off(text: &str) -> Result<Off, String> {
+    if text == "off" {
+        return Ok(Off(None));
+    }
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(Off(Some(v))),
+        _ => Err(format!("a number > 0 or `off`, got {text:?}")),
+    }
 }
 
 impl ScenarioArgs {
@@ -31,10 +62,26 @@ impl ScenarioArgs {
     /// # Errors
     /// An unknown scenario or method, an unreadable file, zero trials.
     pub fn load(&self) -> anyhow::Result<(ScenarioConfig, Method)> {
-        let scenario = load_scenario(self.scenario.as_deref(), self.config.as_deref())?;
+        let mut scenario = load_scenario(self.scenario.as_deref(), self.config.as_deref())?;
         let method = Method::parse(&self.method)?;
         if let Some(0) = self.iterations {
             bail!("--iterations must be at least 1");
+        }
+        let r = &mut scenario.robustness;
+        match self.robustness.as_deref() {
+            Some("plain") => *r = Robustness::PLAIN,
+            Some(_) => *r = Robustness::RECOMMENDED,
+            None => {}
+        }
+        for (flag, field) in [
+            (self.q_filter_m, &mut r.q_filter_m),
+            (self.max_change_m, &mut r.max_change_per_trial_m),
+            (self.deadband_n, &mut r.force_deadband_n),
+            (self.soft_start_m, &mut r.soft_start_m),
+        ] {
+            if let Some(Off(v)) = flag {
+                *field = v;
+            }
         }
         Ok((scenario, method))
     }
@@ -106,10 +153,23 @@ pub fn table(report: &RunReport) -> String {
         "scenario {}  method {}  rate {} Hz\n",
         report.scenario, report.method, report.rate_hz
     );
-    out.push_str("trial  speed m/s  mean|ef| N  rms ef N  max|ef| N  rms path err m  status\n");
+    // Where the sensor lies (noise, bias, lag), the true error beside it.
+    let sensed = report
+        .iterations
+        .iter()
+        .any(|it| (it.true_mean_abs_force_error_n - it.mean_abs_force_error_n).abs() > 1e-12);
+    out.push_str(&format!(
+        "trial  speed m/s  mean|ef| N{}  rms ef N  max|ef| N  rms path err m  status\n",
+        if sensed { "  true mean|ef| N" } else { "" }
+    ));
     for it in &report.iterations {
+        let true_error = if sensed {
+            format!("  {:>15.4}", it.true_mean_abs_force_error_n)
+        } else {
+            String::new()
+        };
         out.push_str(&format!(
-            "{:>5}  {:>9.3}  {:>10.4}  {:>8.4}  {:>9.4}  {:>14.5}  {}{}\n",
+            "{:>5}  {:>9.3}  {:>10.4}{true_error}  {:>8.4}  {:>9.4}  {:>14.5}  {}{}\n",
             it.iteration,
             it.speed_m_s,
             it.mean_abs_force_error_n,
@@ -121,6 +181,15 @@ pub fn table(report: &RunReport) -> String {
                 .as_ref()
                 .map(|a| format!(": {a}"))
                 .unwrap_or_default()
+        ));
+    }
+    if let Some(it) = report.iterations.last()
+        && let Some(tick) = it.diverged_at_tick
+    {
+        out.push_str(&format!(
+            "verdict: diverged in trial {} at tick {tick} ({}); the run stops there\n",
+            it.iteration,
+            it.abort_reason.as_deref().unwrap_or("the state stopped being finite"),
         ));
     }
     out

@@ -143,6 +143,7 @@ impl SessionModel {
                 EnvironmentSpec::Surface {
                     stiffness_n_m,
                     rest_position_m,
+                    ..
                 },
             ) => (
                 nodes.iter().map(|&s| stiffness_n_m.eval(s)).collect(),

@@ -20,6 +20,7 @@ fn short_surface(length: f64) -> ScenarioConfig {
                 .map(|s| (s, s.sin() + (s / 2.0).sin() + 0.2))
                 .collect(),
         }],
+        damping_n_s_m: 0.0,
     };
     c.iterations = 4;
     c
@@ -175,6 +176,7 @@ fn the_estimate_finds_the_surface_from_two_trials() {
     config.environment = EnvironmentSpec::Surface {
         stiffness_n_m: SpatialFunction::constant(2.5),
         rest_position_m: vec![silc_sim::presets::paper_surface()],
+        damping_n_s_m: 0.0,
     };
     let trials = recorded(&config);
     let grid = Grid::new(std::f64::consts::TAU, 1e-3).unwrap();
@@ -271,6 +273,7 @@ fn bad_sweeps_name_the_field() {
     three_d.environment = EnvironmentSpec::Surface {
         stiffness_n_m: SpatialFunction::constant(1.0),
         rest_position_m: vec![SpatialFunction::constant(0.0); 2],
+        damping_n_s_m: 0.0,
     };
     let e = refused(
         SessionModel::from_scenario(&three_d, 6, 0.05, None),

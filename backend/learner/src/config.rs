@@ -6,6 +6,7 @@ use crate::error::{LearnerError, non_negative, positive};
 use crate::filter::Impedance;
 use crate::function::SpatialFunction;
 use crate::grid::Grid;
+use crate::robust::{RateLimit, Robustness};
 
 /// What the learned profile is indexed by.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,6 +58,18 @@ pub struct LearnerConfig {
     pub indexing: Indexing,
     /// One entry per normal axis: one in 2-D, two in 3-D.
     pub axes: Vec<AxisConfig>,
+    /// The robustness tools (Q-filter, per-trial bound, deadband, soft
+    /// start); all off by default here: the paper's law.
+    #[serde(default = "plain")]
+    pub robustness: Robustness,
+    /// The limit on the commanded reference's rate (from the robot's safety
+    /// limits); none by default.
+    #[serde(default)]
+    pub reference_rate: Option<RateLimit>,
+}
+
+fn plain() -> Robustness {
+    Robustness::PLAIN
 }
 
 /// The default `v_min`, 0.05 m/s as in the paper.
@@ -100,6 +113,8 @@ impl LearnerConfig {
             grid,
             indexing: Indexing::Space,
             axes: vec![AxisConfig { desired_force_n }],
+            robustness: Robustness::PLAIN,
+            reference_rate: None,
         }
     }
 
@@ -136,6 +151,10 @@ impl LearnerConfig {
             ));
         }
         self.grid.validate("grid")?;
+        self.robustness.validate("robustness")?;
+        if let Some(r) = &self.reference_rate {
+            r.validate("reference_rate")?;
+        }
         if self.axes.is_empty() || self.axes.len() > MAX_AXES {
             return Err(LearnerError::invalid(
                 "axes",

@@ -7,6 +7,7 @@ use crate::error::{LearnerError, finite_forces};
 use crate::filter::{Impedance, SecondOrder};
 use crate::grid::Profile;
 use crate::learner::{Learner, Sample};
+use crate::robust::RateLimit;
 
 /// A method that turns the robot's state into references, trial by trial.
 ///
@@ -55,6 +56,10 @@ pub trait Controller: Send + CloneController {
     fn is_demonstration(&self) -> bool {
         false
     }
+
+    /// Keeps the commanded reference within `limit` from the next trial on
+    /// (the robot's limits in force); a controller that cannot does nothing.
+    fn limit_reference_rate(&mut self, _limit: Option<RateLimit>) {}
 }
 
 /// Lets a boxed controller be cloned (a session's controller is copied for
@@ -108,6 +113,10 @@ impl Controller for Learner {
 
     fn learner_mut(&mut self) -> Option<&mut Learner> {
         Some(self)
+    }
+
+    fn limit_reference_rate(&mut self, limit: Option<RateLimit>) {
+        self.set_reference_rate(limit);
     }
 }
 

@@ -5,6 +5,7 @@ use crate::error::LearnerError;
 use crate::filter::SecondOrder;
 use crate::grid::Profile;
 use crate::metrics::{ErrorStats, TrialMetrics, norm};
+use crate::robust::RateLimiter;
 
 /// One measurement of the robot, in path coordinates. The slices hold one
 /// value per normal axis.
@@ -40,6 +41,8 @@ struct AxisState {
     last_point: Option<(f64, f64)>,
     /// The learned value as the reference follows it (first-order smoothed).
     smoothed: Option<f64>,
+    /// The rate limit of the commanded reference.
+    limiter: RateLimiter,
 }
 
 /// The sILC learner for one session: owns the learned profile of every axis.
@@ -60,6 +63,15 @@ pub struct Learner {
     visited: Vec<bool>,
     visited_count: usize,
     stats: ErrorStats,
+    /// Path travelled in this trial (m), for the soft start.
+    travelled_m: f64,
+    last_s: Option<f64>,
+    /// Reused by the Q-filter.
+    scratch: Vec<f64>,
+    /// The force tare: the sum and count of the force errors seen within
+    /// the tare window, per axis, and the bias once it is over.
+    tare: Vec<(f64, u32)>,
+    bias: Option<Vec<f64>>,
 }
 
 impl Learner {
@@ -105,6 +117,7 @@ impl Learner {
                 held: None,
                 last_point: None,
                 smoothed: None,
+                limiter: RateLimiter::default(),
             })
             .collect::<Vec<_>>();
         let n_axes = axes.len();
@@ -120,6 +133,11 @@ impl Learner {
             direction: 0,
             visited_count: 0,
             stats: ErrorStats::default(),
+            travelled_m: 0.0,
+            last_s: None,
+            scratch: Vec::new(),
+            tare: vec![(0.0, 0); n_axes],
+            bias: None,
         })
     }
 
@@ -157,6 +175,7 @@ impl Learner {
             axis.held = None;
             axis.last_point = None;
             axis.smoothed = None;
+            axis.limiter.reset();
             axis.previous.copy_from(&axis.current);
             axis.at_trial_start.copy_from(&axis.current);
         }
@@ -164,6 +183,10 @@ impl Learner {
         self.visited_count = 0;
         self.stats = ErrorStats::default();
         self.direction = 0;
+        self.travelled_m = 0.0;
+        self.last_s = None;
+        self.tare.fill((0.0, 0));
+        self.bias = None;
         self.trial_t0 = t0_s;
         self.last_t = f64::NEG_INFINITY;
         self.in_trial = true;
@@ -248,16 +271,49 @@ impl Learner {
             self.direction = direction;
         }
 
+        if let Some(last) = self.last_s {
+            self.travelled_m += (sample.s_m - last).abs();
+        }
+        self.last_s = Some(sample.s_m);
+        let robust = cfg.robustness;
+        let taring = robust
+            .force_tare_s
+            .is_some_and(|w| sample.t_s - self.trial_t0 < w);
+        if !taring && robust.force_tare_s.is_some() && self.bias.is_none() {
+            self.bias = Some(
+                self.tare
+                    .iter()
+                    .map(|&(sum, n)| if n > 0 { sum / f64::from(n) } else { 0.0 })
+                    .collect(),
+            );
+        }
+        let weight = if taring {
+            0.0
+        } else {
+            robust.start_weight(self.travelled_m)
+        };
         let lambda = cfg.learning_rate_m_n;
         let follow = dt / (cfg.reference_time_constant_s + dt);
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
         for (i, axis) in self.axes.iter_mut().enumerate() {
-            let ef = match force_error {
+            let measured = match force_error {
                 Some(e) => e[i],
                 None => sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m),
             };
-            self.force_errors[i] = ef;
+            self.force_errors[i] = measured;
+            if taring {
+                let t = &mut self.tare[i];
+                t.0 += measured;
+                t.1 += 1;
+            }
+            let bias = match (&self.bias, taring) {
+                (Some(b), _) => b[i],
+                // While taring, the running mean: the filter sees no step.
+                (None, true) => self.tare[i].0 / f64::from(self.tare[i].1),
+                (None, false) => 0.0,
+            };
+            let ef = robust.deadband(measured - bias);
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
             // instead would differentiate the reference and feed it back at
@@ -266,26 +322,16 @@ impl Learner {
             let ev = -axis.filter.ydot;
             // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
             axis.filter.step(&cfg.impedance, v_eff, ef, dt);
-            let xd_hat = if moving {
-                // eq. (21): x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v
-                let value = axis.previous.at(index) - lambda * ef + ev / v_eff;
-                let mut mark = |node: usize| {
-                    if i == 0 && !visited[node] {
-                        visited[node] = true;
-                        *visited_count += 1;
-                    }
-                };
-                match axis.last_point {
-                    Some(from) => axis.current.write_segment(from, (index, value), &mut mark),
-                    None => {
-                        if let Some(node) = axis.current.write_if_node(index, value) {
-                            mark(node);
-                        }
-                    }
-                }
-                axis.last_point = Some((index, value));
-                axis.held = Some(value);
-                value
+            let start = if robust.max_change_per_trial_m.is_some() {
+                axis.at_trial_start.at(index)
+            } else {
+                0.0
+            };
+            let mut xd_hat = if moving {
+                // eq. (21): x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v,
+                // eased in at the start, within the per-trial bound.
+                let update = -lambda * ef + ev / v_eff;
+                robust.bound(start, axis.previous.at(index) + weight * update)
             } else {
                 // Stopped: no update; keep the value of the previous moment.
                 *axis.held.get_or_insert_with(|| axis.previous.at(index))
@@ -297,7 +343,39 @@ impl Learner {
             let smoothed = axis.smoothed.get_or_insert(axis.previous.at(index));
             *smoothed += follow * (xd_hat - *smoothed);
             // eq. (18): xr = e0f + x̂d_j(s)
-            self.references[i] = axis.filter.y + *smoothed;
+            let mut reference = axis.filter.y + *smoothed;
+            if let Some(limit) = &cfg.reference_rate {
+                let (commanded, held_back) = axis.limiter.step(limit, reference, dt);
+                if held_back {
+                    // Anti-windup: learn the learned part actually commanded,
+                    // and follow on from it.
+                    let learned = commanded - axis.filter.y;
+                    *smoothed = learned;
+                    if moving {
+                        xd_hat = robust.bound(start, learned);
+                    }
+                }
+                reference = commanded;
+            }
+            if moving {
+                let mut mark = |node: usize| {
+                    if i == 0 && !visited[node] {
+                        visited[node] = true;
+                        *visited_count += 1;
+                    }
+                };
+                match axis.last_point {
+                    Some(from) => axis.current.write_segment(from, (index, xd_hat), &mut mark),
+                    None => {
+                        if let Some(node) = axis.current.write_if_node(index, xd_hat) {
+                            mark(node);
+                        }
+                    }
+                }
+                axis.last_point = Some((index, xd_hat));
+                axis.held = Some(xd_hat);
+            }
+            self.references[i] = reference;
         }
         self.stats.push(norm(&self.force_errors));
         self.last_t = sample.t_s;
@@ -360,8 +438,13 @@ impl Learner {
         Ok(())
     }
 
-    /// Ends the trial and keeps what it learned.
+    /// Ends the trial and keeps what it learned (through the Q-filter,
+    /// where the session has one).
     pub fn end_trial(&mut self) -> TrialMetrics {
+        let robust = self.config.robustness;
+        for axis in &mut self.axes {
+            robust.filter_update(&axis.at_trial_start, &mut axis.current, &mut self.scratch);
+        }
         let metrics = self.metrics();
         for axis in &mut self.axes {
             axis.previous.copy_from(&axis.current);
@@ -398,6 +481,15 @@ impl Learner {
             max_abs_force_error_n: self.stats.max_abs(),
             profile_change_rms_m: change_sq.sqrt(),
             coverage: self.visited_count as f64 / self.visited.len() as f64,
+        }
+    }
+
+    /// Keeps the commanded reference within `limit` (the robot's rate
+    /// limit) from the next tick on; `None` lifts it. A limit that is not
+    /// finite and positive is ignored (the robot layer checked it).
+    pub fn set_reference_rate(&mut self, limit: Option<crate::RateLimit>) {
+        if limit.is_none_or(|l| l.validate("reference_rate").is_ok()) {
+            self.config.reference_rate = limit;
         }
     }
 

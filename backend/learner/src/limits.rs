@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::LearnerError;
+use crate::robust::RateLimit;
 
 /// An axis-aligned box in the robot's base frame (m).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -162,13 +163,27 @@ pub struct SafetyConfig {
     pub workspace: Option<Workspace>,
     pub workspace_action: Action,
     pub deviation_m: Limit,
+    /// How fast the commanded reference may move along each normal: the
+    /// learner keeps to it (with anti-windup), so it never trips the
+    /// reference step limit. `None`: no limit.
+    #[serde(default)]
+    pub reference_rate: Option<RateLimit>,
+}
+
+/// A limit of a session that a robot kind does not allow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Loosened {
+    /// The field, as `safety.speed_m_s.value`.
+    pub field: String,
+    pub message: String,
 }
 
 impl SafetyConfig {
     /// Defaults for a small collaborative arm next to a person: 40 N (below
     /// the quasi-static contact limits of ISO/TS 15066 for the hand and
     /// arm), 0.5 m/s, a reference step of at most 0.5 mm per tick, 0.3 m
-    /// off the nominal path; every one aborts. (Clamping the reference
+    /// off the nominal path; every one aborts. The commanded reference
+    /// moves at most 0.25 m/s and 2.5 m/s² across the path. (Clamping the reference
     /// inside the learning loop slows it down where the learner expects it
     /// to follow, which can make the loop oscillate: an abort says plainly
     /// what happened.)
@@ -180,6 +195,10 @@ impl SafetyConfig {
             workspace: None,
             workspace_action: Action::Abort,
             deviation_m: Limit::abort(0.3),
+            reference_rate: Some(RateLimit {
+                speed_m_s: 0.25,
+                accel_m_s2: 2.5,
+            }),
         }
     }
 
@@ -195,6 +214,7 @@ impl SafetyConfig {
             workspace: None,
             workspace_action: Action::Abort,
             deviation_m: Limit::abort(10.0),
+            reference_rate: None,
         }
     }
 
@@ -208,12 +228,75 @@ impl SafetyConfig {
         }
     }
 
+    /// The most a session on a robot of `kind` may allow: its defaults. A
+    /// session may tighten them, never loosen them.
+    pub fn ceiling_for_kind(kind: &str) -> Self {
+        Self::for_kind(kind)
+    }
+
+    /// The first limit of `self` looser than `ceiling`: a higher bound, a
+    /// clamp where the ceiling aborts, no reference rate limit where the
+    /// ceiling has one, a workspace reaching outside the ceiling's.
+    pub fn loosens(&self, ceiling: &Self) -> Option<Loosened> {
+        let looser = |field: &str, mine: Limit, max: Limit| -> Option<Loosened> {
+            if mine.value > max.value {
+                return Some(Loosened {
+                    field: format!("safety.{field}.value"),
+                    message: format!("{} is above the robot kind's ceiling {}", mine.value, max.value),
+                });
+            }
+            (max.action == Action::Abort && mine.action == Action::Clamp).then(|| Loosened {
+                field: format!("safety.{field}.action"),
+                message: "this robot kind aborts past this limit; a session may not clamp instead"
+                    .into(),
+            })
+        };
+        looser("force_n", self.force_n, ceiling.force_n)
+            .or_else(|| looser("reference_step_m", self.reference_step_m, ceiling.reference_step_m))
+            .or_else(|| looser("speed_m_s", self.speed_m_s, ceiling.speed_m_s))
+            .or_else(|| looser("deviation_m", self.deviation_m, ceiling.deviation_m))
+            .or_else(|| {
+                (ceiling.workspace_action == Action::Abort && self.workspace_action == Action::Clamp)
+                    .then(|| Loosened {
+                        field: "safety.workspace_action".into(),
+                        message: "this robot kind aborts outside the workspace; a session may not clamp instead".into(),
+                    })
+            })
+            .or_else(|| match (self.reference_rate, ceiling.reference_rate) {
+                (None, Some(_)) => Some(Loosened {
+                    field: "safety.reference_rate".into(),
+                    message: "this robot kind limits the reference's rate; a session may tighten it, not remove it".into(),
+                }),
+                (Some(mine), Some(max)) if mine.speed_m_s > max.speed_m_s => Some(Loosened {
+                    field: "safety.reference_rate.speed_m_s".into(),
+                    message: format!("{} is above the robot kind's ceiling {}", mine.speed_m_s, max.speed_m_s),
+                }),
+                (Some(mine), Some(max)) if mine.accel_m_s2 > max.accel_m_s2 => Some(Loosened {
+                    field: "safety.reference_rate.accel_m_s2".into(),
+                    message: format!("{} is above the robot kind's ceiling {}", mine.accel_m_s2, max.accel_m_s2),
+                }),
+                _ => None,
+            })
+    }
+
+    /// The rate limit the learner keeps to at `rate_hz`: the configured one,
+    /// no faster than 90 % of the reference step limit per tick.
+    pub fn reference_rate_at(&self, rate_hz: f64) -> Option<RateLimit> {
+        self.reference_rate.map(|r| RateLimit {
+            speed_m_s: r.speed_m_s.min(0.9 * self.reference_step_m.value * rate_hz),
+            ..r
+        })
+    }
+
     /// Checks the numbers.
     ///
     /// # Errors
     /// The first field that is not finite and positive, or a box turned
     /// inside out.
     pub fn validate(&self) -> Result<(), LearnerError> {
+        if let Some(r) = &self.reference_rate {
+            r.validate("safety.reference_rate")?;
+        }
         for (field, l) in [
             ("force_n", self.force_n),
             ("reference_step_m", self.reference_step_m),

@@ -18,6 +18,7 @@ use crate::grid::{Grid, Profile};
 use crate::learner::Learner;
 use crate::limits::SafetyConfig;
 use crate::path::{NominalPath, PathSpec};
+use crate::robust::Robustness;
 
 /// The default `Δs` of the learned profile (m).
 pub const DEFAULT_GRID_CELL_M: f64 = 1e-3;
@@ -51,6 +52,10 @@ pub struct TeachingSession {
     pub rate_hz: f64,
     /// The limits around the robot; absent: the defaults for its kind.
     pub safety: Option<SafetyConfig>,
+    /// The robustness tools of the learner (Q-filter, per-trial bound,
+    /// deadband, soft start); [`Robustness::PLAIN`] is the paper's law.
+    #[serde(default)]
+    pub robustness: Robustness,
 }
 
 impl TeachingSession {
@@ -69,6 +74,7 @@ impl TeachingSession {
             initial_path_m: None,
             rate_hz: DEFAULT_RATE_HZ,
             safety: None,
+            robustness: Robustness::RECOMMENDED,
         }
     }
 
@@ -153,6 +159,13 @@ impl TeachingSession {
                 .into_iter()
                 .map(|desired_force_n| AxisConfig { desired_force_n })
                 .collect(),
+            // The lengths of the tools are along the path: the time-indexed
+            // baseline runs the plain law.
+            robustness: match indexing {
+                Indexing::Space => self.robustness,
+                Indexing::Time => Robustness::PLAIN,
+            },
+            reference_rate: None,
         };
         config.validate()?;
         Ok(config)

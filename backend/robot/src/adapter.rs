@@ -64,6 +64,10 @@ pub struct State {
     /// The path that would give the desired force, where the robot knows it
     /// (simulators only; never shown to the learner).
     pub target_m: Option<[f64; MAX_AXES]>,
+    /// The force on the robot as it is, before its sensor's noise, bias and
+    /// lag, where the robot knows it (simulators only; never shown to the
+    /// learner).
+    pub true_force_n: Option<[f64; MAX_AXES]>,
     /// The robot has reached the end of the path: this is the last tick.
     pub at_end: bool,
 }
@@ -72,6 +76,7 @@ impl State {
     /// Whether every number is finite.
     pub fn is_finite(&self) -> bool {
         let target = self.target_m.unwrap_or_default();
+        let true_force = self.true_force_n.unwrap_or_default();
         // A sum of the values is finite exactly when each is (a NaN or an
         // infinity survives any sum; finite values can only overflow it, so
         // that case looks again, value by value).
@@ -81,7 +86,8 @@ impl State {
             + self.position_m.iter().sum::<f64>()
             + self.velocity_m_s.iter().sum::<f64>()
             + self.force_n.iter().sum::<f64>()
-            + target.iter().sum::<f64>();
+            + target.iter().sum::<f64>()
+            + true_force.iter().sum::<f64>();
         sum.is_finite()
             || [self.t_s, self.s_m, self.speed_m_s]
                 .iter()
@@ -89,6 +95,7 @@ impl State {
                 .chain(&self.velocity_m_s)
                 .chain(&self.force_n)
                 .chain(&target)
+                .chain(&true_force)
                 .all(|v| v.is_finite())
     }
 }
@@ -131,6 +138,13 @@ pub trait Robot: Send {
     /// # Errors
     /// A lost link.
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError>;
+
+    /// How fast the commanded reference may move (the safety decorator
+    /// says; a bare robot sets no limit). The runner hands it to the
+    /// controller, which keeps to it.
+    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
+        None
+    }
 }
 
 impl<R: Robot + ?Sized> Robot for Box<R> {
@@ -151,6 +165,9 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         (**self).end_trial(completed)
+    }
+    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
+        (**self).reference_rate()
     }
 }
 

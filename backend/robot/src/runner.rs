@@ -97,6 +97,9 @@ pub struct TrialReport {
     pub max_abs_force_error_n: f64,
     /// RMS of `x − xd` where the robot knows `xd` (simulators).
     pub rms_path_error_m: Option<f64>,
+    /// Mean |f − fd| of the force as it is, before the sensor, where the
+    /// robot knows it (simulators with sensor noise, bias or lag).
+    pub true_mean_abs_force_error_n: Option<f64>,
     /// Ticks whose work ended after the next tick was due (runner-paced).
     pub deadline_misses: u64,
     /// Sample batches the live view could not take.
@@ -122,6 +125,7 @@ impl TrialReport {
             rms_force_error_n: 0.0,
             max_abs_force_error_n: 0.0,
             rms_path_error_m: None,
+            true_mean_abs_force_error_n: None,
             deadline_misses: 0,
             live_dropped: 0,
             storage_waits: 0,
@@ -414,6 +418,8 @@ impl<R: Robot> Runner<R> {
         let status = match self.robot.start_trial(&spec.plan) {
             Err(e) => TrialStatus::Aborted { reason: e.into() },
             Ok(()) => {
+                self.controller
+                    .limit_reference_rate(self.robot.reference_rate());
                 self.controller.begin_trial(0.0);
                 let status = self.ticks(spec, &mut run, sink);
                 if status == TrialStatus::Completed {
@@ -493,6 +499,15 @@ impl<R: Robot> Runner<R> {
             reference[..axes].copy_from_slice(references);
             let sent = self.robot.send_reference(&mut reference[..axes]);
             run.record(&state, &force_error, reference, sink);
+            if let (Some(stats), Some(f)) = (&mut run.true_force, state.true_force_n) {
+                let mut e = [0.0; MAX_AXES];
+                for i in 0..axes {
+                    e[i] = f[i] - (state.force_n[i] - force_error[i]);
+                }
+                stats.push(silc_learner::metrics::norm(&e[..axes]));
+            } else {
+                run.true_force = None;
+            }
             if let Err(e) = sent {
                 return TrialStatus::Aborted { reason: e.into() };
             }
@@ -509,6 +524,8 @@ struct TrialRun {
     trial: u32,
     axes: usize,
     force: ErrorStats,
+    /// Of the force before the sensor, while every state has it.
+    true_force: Option<ErrorStats>,
     path_sq: f64,
     path_known: bool,
     samples: u64,
@@ -529,6 +546,7 @@ impl TrialRun {
             trial,
             axes,
             force: ErrorStats::default(),
+            true_force: Some(ErrorStats::default()),
             path_sq: 0.0,
             path_known: true,
             samples: 0,
@@ -628,6 +646,10 @@ impl TrialRun {
             max_abs_force_error_n: self.force.max_abs(),
             rms_path_error_m: (self.path_known && self.samples > 0)
                 .then(|| (self.path_sq / (self.samples as usize * self.axes) as f64).sqrt()),
+            true_mean_abs_force_error_n: self
+                .true_force
+                .filter(|s| s.count() > 0)
+                .map(|s| s.mean_abs()),
             deadline_misses: self.deadline_misses,
             live_dropped: counts.live_dropped,
             storage_waits: counts.storage_waits,

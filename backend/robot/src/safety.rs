@@ -337,4 +337,12 @@ impl<R: Robot> Robot for Guarded<R> {
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         self.inner.end_trial(completed)
     }
+
+    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
+        let own = self.config.reference_rate_at(self.inner.info().rate_hz);
+        match (own, self.inner.reference_rate()) {
+            (Some(a), Some(b)) => Some(a.tighter(b)),
+            (a, b) => a.or(b),
+        }
+    }
 }

@@ -75,10 +75,11 @@ fn direct(p: &Prepared) -> Vec<Direct> {
     let length = p.path.length();
     let dt = 1.0 / p.config.rate_hz;
     let mut out = Vec::new();
-    for plan in &p.plans {
+    for (j, plan) in p.plans.iter().enumerate() {
+        let j = j + 1;
         let limit = silc_learner::trial_time_limit_s(plan.duration(length));
         let start = controller.start_offsets(p.axes);
-        world.begin_trial(plan.clone(), &start).unwrap();
+        world.begin_trial(j, plan.clone(), &start).unwrap();
         controller.begin_trial(0.0);
         let mut stats = silc_learner::ErrorStats::default();
         let (mut path_sq, mut ticks) = (0.0, 0usize);
@@ -547,8 +548,11 @@ fn every_limit_trips_and_is_reported() {
         ),
         (
             LimitKind::ReferenceStep,
+            // (Without a rate limit: the learner keeps to the one it has,
+            // within the step limit.)
             SafetyConfig {
                 reference_step_m: Limit::abort(1e-5),
+                reference_rate: None,
                 ..base
             },
         ),

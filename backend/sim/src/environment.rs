@@ -16,9 +16,17 @@ pub enum EnvironmentSpec {
         stiffness_n_m: SpatialFunction,
         /// `x0(s)` (m) per normal axis: the surface's rest position.
         rest_position_m: Vec<SpatialFunction>,
+        /// The contact's damping `c` (N·s/m): `f` gains `c·(ẋ − ẋ0)`, as
+        /// a physics engine's soft contact has. 0: a pure spring.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        damping_n_s_m: f64,
     },
     /// A simulated human teacher.
     Teacher(TeacherSpec),
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// The environment during a run.
@@ -27,6 +35,7 @@ pub enum Environment {
     Surface {
         stiffness: SpatialFunction,
         rest: Vec<SpatialFunction>,
+        damping: f64,
     },
     Teacher(Teacher),
 }
@@ -42,7 +51,9 @@ impl Environment {
             EnvironmentSpec::Surface {
                 stiffness_n_m,
                 rest_position_m,
+                damping_n_s_m,
             } => {
+                crate::error::non_negative("environment.damping_n_s_m", *damping_n_s_m)?;
                 stiffness_n_m.validate("environment.stiffness_n_m")?;
                 let min = stiffness_n_m.min_over(path.length(), 1001);
                 if min.is_nan() || min <= 0.0 {
@@ -66,6 +77,7 @@ impl Environment {
                 Ok(Self::Surface {
                     stiffness: stiffness_n_m.clone(),
                     rest: rest_position_m.clone(),
+                    damping: *damping_n_s_m,
                 })
             }
             EnvironmentSpec::Teacher(spec) => {
@@ -98,11 +110,20 @@ impl Environment {
         target: &mut [f64],
     ) {
         match self {
-            Self::Surface { stiffness, rest } => {
+            Self::Surface {
+                stiffness,
+                rest,
+                damping,
+            } => {
                 let ke = stiffness.eval(s);
                 for i in 0..force.len() {
                     let x0 = rest[i].eval(s);
                     force[i] = ke * (position[i] - x0);
+                    if *damping > 0.0 {
+                        let h = 1e-4;
+                        let slope = (rest[i].eval(s + h) - rest[i].eval(s - h)) / (2.0 * h);
+                        force[i] += *damping * (velocity[i] - slope * speed);
+                    }
                     target[i] = x0 + desired_force[i] / ke;
                 }
             }

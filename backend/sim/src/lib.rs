@@ -32,4 +32,4 @@ pub use scenario::{Prepared, RunOptions, ScenarioConfig};
 pub use sim_robot::{HandInput, SimRobot};
 pub use speed::{SpeedPlan, SpeedProfile};
 pub use teacher::TeacherSpec;
-pub use world::{Command, Measured, Plant, World, WorldSetup};
+pub use world::{Command, Measured, Plant, Realism, ScriptedPush, World, WorldSetup};

@@ -28,11 +28,19 @@ pub struct IterationReport {
     pub max_abs_force_error_n: f64,
     /// RMS of `x − xd` over the trial (m).
     pub rms_path_error_m: f64,
-    /// `completed`, or `aborted` with the reason (a safety limit, the time
-    /// limit).
+    /// Mean |f − fd| of the force as it is, before the sensor's noise, bias
+    /// and lag (N): what the measured figure estimates.
+    pub true_mean_abs_force_error_n: f64,
+    /// `completed`; `aborted` with the reason (a safety limit, the time
+    /// limit); or `diverged`: the ideal loop ran away (a runaway limit of
+    /// the simulation tripped, or a number stopped being finite) at
+    /// `diverged_at_tick`, and the run ends there.
     pub status: &'static str,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub abort_reason: Option<String>,
+    /// The tick of the trial (from 0) at which it diverged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diverged_at_tick: Option<u64>,
     #[serde(skip)]
     pub duration_s: f64,
     /// The recorded ticks ([`RunOptions::record_every`]).
@@ -109,6 +117,20 @@ impl Prepared {
     }
 }
 
+/// Whether a trial that ended for `reason` on a robot of `kind` diverged:
+/// the ideal loop's default limits only catch numbers running away, so any
+/// of them tripping (or a state no longer finite) is a verdict on the
+/// method, not a stop of the robot. A limit the scenario set itself
+/// (`own_limits`) is an abort like any other.
+fn diverged(kind: &str, own_limits: bool, reason: &AbortReason) -> bool {
+    kind == "sim"
+        && match reason {
+            AbortReason::Limit(_) => !own_limits,
+            AbortReason::Fault { message } => message.starts_with("non-finite"),
+            _ => false,
+        }
+}
+
 /// Plays `config` with `method` on the ideal simulated robot.
 ///
 /// # Errors
@@ -136,7 +158,9 @@ pub fn play<P: Plant + Send>(
     robot: SimRobot<P>,
     options: RunOptions,
 ) -> Result<RunReport, SimError> {
-    let safety = prepared.safety(&robot.info().kind);
+    let kind = robot.info().kind.clone();
+    let own_limits = prepared.config.safety.is_some();
+    let safety = prepared.safety(&kind);
     let robot = Guarded::new(robot, safety)?;
     let Prepared {
         config,
@@ -157,8 +181,12 @@ pub fn play<P: Plant + Send>(
         let (samples, targets_m) = sink.take();
         let (status, abort_reason) = match report.status {
             TrialStatus::Completed => ("completed", None),
+            TrialStatus::Aborted { reason } if diverged(&kind, own_limits, &reason) => {
+                ("diverged", Some(reason))
+            }
             TrialStatus::Aborted { reason } => ("aborted", Some(reason)),
         };
+        let diverged_at_tick = (status == "diverged").then_some(report.samples);
         iterations.push(IterationReport {
             iteration: j + 1,
             speed_m_s: plan.mean_speed(length),
@@ -166,13 +194,20 @@ pub fn play<P: Plant + Send>(
             rms_force_error_n: report.rms_force_error_n,
             max_abs_force_error_n: report.max_abs_force_error_n,
             rms_path_error_m: report.rms_path_error_m.unwrap_or(0.0),
+            true_mean_abs_force_error_n: report
+                .true_mean_abs_force_error_n
+                .unwrap_or(report.mean_abs_force_error_n),
             status,
             abort_reason: abort_reason.as_ref().map(AbortReason::to_string),
+            diverged_at_tick,
             duration_s: report.duration_s,
             samples,
             targets_m,
             profile: report.profile,
         });
+        if diverged_at_tick.is_some() {
+            break;
+        }
     }
     Ok(RunReport {
         scenario: config.name.clone(),

@@ -1,7 +1,7 @@
 //! The paper's set-ups as built-in scenarios (`silc simulate --scenario`,
 //! the server's presets), and the methods the paper compares on each.
 
-use silc_learner::{Impedance, PathSpec, SineTerm, SpatialFunction};
+use silc_learner::{Impedance, PathSpec, Robustness, SineTerm, SpatialFunction};
 
 use crate::environment::EnvironmentSpec;
 use crate::error::SimError;
@@ -10,9 +10,10 @@ use crate::obstacle::{Obstacle, Pass, Shape};
 use crate::scenario::{ScenarioConfig, defaults};
 use crate::speed::SpeedProfile;
 use crate::teacher::TeacherSpec;
+use crate::world::Realism;
 
 /// The names of the built-in scenarios.
-pub const BUILT_IN: [&str; 8] = [
+pub const BUILT_IN: [&str; 10] = [
     "surface-fd0",
     "surface-fd1",
     "surface-fd-ramp",
@@ -21,6 +22,8 @@ pub const BUILT_IN: [&str; 8] = [
     "impedance-ke5",
     "teach-one-obstacle",
     "teach-two-obstacles",
+    "teach-realistic",
+    "surface-realistic",
 ];
 
 /// The paper's surface, `x0(s) = sin s + sin(s/2)`.
@@ -64,6 +67,7 @@ fn surface(
         environment: EnvironmentSpec::Surface {
             stiffness_n_m: SpatialFunction::constant(stiffness),
             rest_position_m: vec![paper_surface()],
+            damping_n_s_m: 0.0,
         },
         speed,
         iterations: 10,
@@ -73,6 +77,10 @@ fn surface(
         robot_impedance: None,
         rbfnn: RbfnnSpec::default(),
         safety: None,
+        // The paper's figures: its law as it stands.
+        robustness: Robustness::PLAIN,
+        realism: Realism::default(),
+        pushes: Vec::new(),
     }
 }
 
@@ -104,11 +112,97 @@ fn teaching(name: &str, description: &str, obstacles: Vec<Obstacle>) -> Scenario
         robot_impedance: None,
         rbfnn: RbfnnSpec::default(),
         safety: None,
+        robustness: Robustness::RECOMMENDED,
+        realism: Realism::default(),
+        pushes: Vec::new(),
     }
 }
 
 /// The obstacle of the paper's first teaching experiment: a block in the
 /// middle of the path, to be cleared from above.
+/// What a real cell adds to the ideal loop: 20 ms from the controller to
+/// the robot, a position controller of 8 Hz, a force sensor with 0.3 N of
+/// noise through a 30 Hz low-pass.
+fn real_cell(bias_n: f64) -> Realism {
+    Realism {
+        latency_s: 0.02,
+        controller_bandwidth_hz: Some(8.0),
+        force_bias_n: bias_n,
+        force_lowpass_hz: Some(30.0),
+    }
+}
+
+/// Teaching around one obstacle on a real cell: latency, a slow position
+/// controller, a noisy and biased force sensor (0.3 N, 0.5 N). The
+/// session tares the sensor at each trial's start (nobody touches the
+/// robot there) and ignores what is left within 0.3 N.
+fn teach_realistic() -> ScenarioConfig {
+    let mut c = teaching(
+        "teach-realistic",
+        "Teaching around one obstacle on a real cell: 20 ms latency, 8 Hz controller, 0.3 N noise, 0.5 N bias",
+        one_obstacle(),
+    );
+    c.realism = real_cell(0.5);
+    c.force_noise_n = 0.3;
+    c.iterations = 20;
+    c.speed = SpeedProfile::Constant { speed_m_s: 0.1 };
+    c.robustness = Robustness {
+        force_deadband_n: Some(0.3),
+        force_tare_s: Some(0.05),
+        ..Robustness::RECOMMENDED
+    };
+    c
+}
+
+/// A stiff, damped surface under a 40 cm path, pressed with 5 N on a real
+/// cell (latency, 8 Hz controller, 0.3 N of sensor noise): a physics
+/// engine's soft contact rather than the paper's 1 N/m spring.
+fn surface_realistic() -> ScenarioConfig {
+    ScenarioConfig {
+        name: "surface-realistic".into(),
+        description: "Pressing 5 N on a stiff damped surface (2 kN/m, 30 N·s/m) on a real cell".into(),
+        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
+        impedance: Impedance {
+            mass_kg: 1.5,
+            damping_n_s_m: 300.0,
+            stiffness_n_m: 300.0,
+        },
+        learning_rate_m_n: 2e-4,
+        min_speed_m_s: defaults::min_speed(),
+        stop_speed_m_s: defaults::stop_speed(),
+        reference_time_constant_s: 0.02,
+        grid_cell_m: 1e-3,
+        desired_force_n: vec![SpatialFunction::constant(5.0)],
+        initial_path_m: None,
+        environment: EnvironmentSpec::Surface {
+            stiffness_n_m: SpatialFunction::constant(2000.0),
+            rest_position_m: vec![SpatialFunction::Sines {
+                offset: -0.002,
+                terms: vec![SineTerm {
+                    amplitude: 0.004,
+                    wavenumber: std::f64::consts::TAU / 0.4,
+                    phase: 0.0,
+                }],
+            }],
+            damping_n_s_m: 30.0,
+        },
+        speed: SpeedProfile::Constant { speed_m_s: 0.1 },
+        iterations: 20,
+        rate_hz: 1000.0,
+        force_noise_n: 0.3,
+        seed: 0,
+        robot_impedance: None,
+        rbfnn: RbfnnSpec::default(),
+        safety: None,
+        robustness: Robustness {
+            force_deadband_n: Some(0.1),
+            ..Robustness::RECOMMENDED
+        },
+        realism: real_cell(0.0),
+        pushes: Vec::new(),
+    }
+}
+
 pub fn one_obstacle() -> Vec<Obstacle> {
     vec![Obstacle {
         shape: Shape::Rectangle {
@@ -212,6 +306,8 @@ pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
             "Teaching by demonstration, one obstacle above and one below (experiment 2, Fig. 12)",
             two_obstacles(),
         ),
+        "teach-realistic" => teach_realistic(),
+        "surface-realistic" => surface_realistic(),
         _ => {
             return Err(SimError::UnknownScenario {
                 name: name.to_owned(),

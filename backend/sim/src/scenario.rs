@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 use silc_learner::{
     Controller, Demonstration, Impedance, Indexing, Learner, NominalPath, PathSpec, Profile,
-    SafetyConfig, SpatialFunction, TeachingSession,
+    Robustness, SafetyConfig, SpatialFunction, TeachingSession,
 };
 
 use crate::arm::{ArmPlant, ArmSpec};
@@ -15,7 +15,7 @@ use crate::error::{SimError, non_negative};
 use crate::method::{ConstantReference, Method, Rbfnn, RbfnnSpec};
 use crate::robot::ClosedLoopRobot;
 use crate::speed::{SpeedPlan, SpeedProfile};
-use crate::world::{World, WorldSetup};
+use crate::world::{Realism, ScriptedPush, World, WorldSetup, validate_pushes};
 
 /// A whole simulated experiment, as a JSON or TOML file describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,6 +68,18 @@ pub struct ScenarioConfig {
     /// defaults for the robot's kind.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub safety: Option<SafetyConfig>,
+    /// The learner's robustness tools; left out: the recommended ones
+    /// (the paper's presets set them off: the plain law).
+    #[serde(default)]
+    pub robustness: Robustness,
+    /// How real the simulated robot is: loop latency, the position
+    /// controller's bandwidth, the force sensor's bias and low-pass.
+    #[serde(default, skip_serializing_if = "Realism::is_ideal")]
+    pub realism: Realism,
+    /// Pushes a person gives during the trials (a tap, a long drag, a push
+    /// the wrong way, a teacher who lets go).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pushes: Vec<ScriptedPush>,
 }
 
 pub(crate) mod defaults {
@@ -116,6 +128,9 @@ impl ScenarioConfig {
         if let Some(safety) = &self.safety {
             safety.validate()?;
         }
+        self.robustness.validate("robustness")?;
+        self.realism.validate("realism")?;
+        validate_pushes(&self.pushes, "pushes")?;
         Ok(())
     }
 
@@ -133,6 +148,7 @@ impl ScenarioConfig {
             initial_path_m: self.initial_path_m.clone(),
             rate_hz: self.rate_hz,
             safety: self.safety,
+            robustness: self.robustness,
         }
     }
 
@@ -244,6 +260,8 @@ impl Prepared {
             min_speed_m_s: self.config.min_speed_m_s,
             noise_n: self.config.force_noise_n,
             seed: self.config.seed,
+            realism: self.config.realism,
+            pushes: self.config.pushes.clone(),
         })
     }
 

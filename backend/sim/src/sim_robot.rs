@@ -202,7 +202,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
             None => self.speed.plan(plan.trial as usize, self.length_m),
         };
         self.world
-            .begin_trial(speed, &plan.start_offsets[..self.axes])
+            .begin_trial(plan.trial as usize, speed, &plan.start_offsets[..self.axes])
             .map_err(sim_error)?;
         self.reference = plan.start_offsets;
         self.in_trial = true;
@@ -239,6 +239,9 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
             *t = self.world.target(i);
         }
         state.target_m = Some(target);
+        let mut true_force = [0.0; MAX_AXES];
+        true_force[..n].copy_from_slice(self.world.true_force());
+        state.true_force_n = Some(true_force);
         Ok(state)
     }
 

@@ -1,12 +1,15 @@
 //! The simulated world of one trial: the robot's closed loop, what it
 //! touches, its progress along the path and a noisy force sensor.
 
+use std::collections::VecDeque;
+
 use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
 use rand_chacha::ChaCha8Rng;
 use silc_learner::{NominalPath, Sample, SpatialFunction};
 
 use crate::environment::Environment;
-use crate::error::SimError;
+use crate::error::{SimError, non_negative, positive};
 use crate::robot::ClosedLoopRobot;
 use crate::speed::SpeedPlan;
 
@@ -94,6 +97,241 @@ impl Plant for ClosedLoopRobot {
     }
 }
 
+/// How far the simulated robot is from the ideal closed loop: what a real
+/// cell adds between the controller and the contact. All zero or absent:
+/// the ideal loop of the paper.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Realism {
+    /// Loop latency (s, 0 to 0.05): a reference reaches the robot this
+    /// long after it was computed.
+    pub latency_s: f64,
+    /// The position controller's bandwidth (Hz): the robot follows its
+    /// reference through a critically damped second-order lag. Absent: at
+    /// once.
+    pub controller_bandwidth_hz: Option<f64>,
+    /// A constant bias of the force sensor (N).
+    pub force_bias_n: f64,
+    /// The force sensor's low-pass (Hz, first order). Absent: none.
+    pub force_lowpass_hz: Option<f64>,
+}
+
+/// A scripted push on the robot, as a person's hand gives it: from the
+/// moment trial `trial` reaches `at_s_m`, for `duration_s`, `force_n` along
+/// the first normal on top of what the environment does — or, with
+/// `replace`, instead of it (a teacher who lets go). Positive `force_n`
+/// pushes the robot towards positive offsets (the sensor reads `−force_n`,
+/// as it reads a surface below the robot).
+///
+/// The ones a person gives: [`tap`](Self::tap), [`drag`](Self::drag),
+/// [`wrong_way`](Self::wrong_way), [`stops_early`](Self::stops_early).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptedPush {
+    /// The trial (from 1).
+    pub trial: usize,
+    /// Where along the path it begins (m).
+    pub at_s_m: f64,
+    pub duration_s: f64,
+    pub force_n: f64,
+    #[serde(default)]
+    pub replace: bool,
+}
+
+impl ScriptedPush {
+    /// A 60 ms tap of `force_n`.
+    pub fn tap(trial: usize, at_s_m: f64, force_n: f64) -> Self {
+        Self {
+            trial,
+            at_s_m,
+            duration_s: 0.06,
+            force_n,
+            replace: false,
+        }
+    }
+
+    /// A long drag: `force_n` for `duration_s`.
+    pub fn drag(trial: usize, at_s_m: f64, duration_s: f64, force_n: f64) -> Self {
+        Self {
+            trial,
+            at_s_m,
+            duration_s,
+            force_n,
+            replace: false,
+        }
+    }
+
+    /// A push the wrong way: the teacher's own push, turned round, for
+    /// `duration_s` (replacing it).
+    pub fn wrong_way(trial: usize, at_s_m: f64, duration_s: f64, force_n: f64) -> Self {
+        Self {
+            trial,
+            at_s_m,
+            duration_s,
+            force_n,
+            replace: true,
+        }
+    }
+
+    /// A teacher who stops pushing at `at_s_m` for the rest of the trial.
+    pub fn stops_early(trial: usize, at_s_m: f64) -> Self {
+        Self {
+            trial,
+            at_s_m,
+            duration_s: f64::MAX,
+            force_n: 0.0,
+            replace: true,
+        }
+    }
+
+    fn validate(&self, field: &str) -> Result<(), SimError> {
+        if self.trial == 0 {
+            return Err(SimError::invalid(
+                format!("{field}.trial"),
+                "trials are numbered from 1",
+            ));
+        }
+        non_negative(&format!("{field}.at_s_m"), self.at_s_m)?;
+        positive(&format!("{field}.duration_s"), self.duration_s)?;
+        if !self.force_n.is_finite() || self.force_n.abs() > 1e4 {
+            return Err(SimError::invalid(
+                format!("{field}.force_n"),
+                "must be finite and within ±10 kN",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The most scripted pushes a scenario may have.
+pub const MAX_PUSHES: usize = 1000;
+
+/// Checks a script of pushes.
+///
+/// # Errors
+/// Too many, or the first push out of range.
+pub fn validate_pushes(pushes: &[ScriptedPush], field: &str) -> Result<(), SimError> {
+    if pushes.len() > MAX_PUSHES {
+        return Err(SimError::invalid(
+            field,
+            format!("at most {MAX_PUSHES} pushes"),
+        ));
+    }
+    for (i, p) in pushes.iter().enumerate() {
+        p.validate(&format!("{field}[{i}]"))?;
+    }
+    Ok(())
+}
+
+/// The longest loop latency a scenario may have (s).
+pub const MAX_LATENCY_S: f64 = 0.05;
+
+impl Realism {
+    /// Whether it is the ideal loop.
+    pub fn is_ideal(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Checks the numbers.
+    ///
+    /// # Errors
+    /// The first field out of range.
+    pub fn validate(&self, field: &str) -> Result<(), SimError> {
+        non_negative(&format!("{field}.latency_s"), self.latency_s)?;
+        if self.latency_s > MAX_LATENCY_S {
+            return Err(SimError::invalid(
+                format!("{field}.latency_s"),
+                format!("must be at most {MAX_LATENCY_S} s, got {}", self.latency_s),
+            ));
+        }
+        if !self.force_bias_n.is_finite() || self.force_bias_n.abs() > 100.0 {
+            return Err(SimError::invalid(
+                format!("{field}.force_bias_n"),
+                "must be finite and within ±100 N",
+            ));
+        }
+        for (name, v) in [
+            ("controller_bandwidth_hz", self.controller_bandwidth_hz),
+            ("force_lowpass_hz", self.force_lowpass_hz),
+        ] {
+            if let Some(v) = v {
+                positive(&format!("{field}.{name}"), v)?;
+                if v > 10_000.0 {
+                    return Err(SimError::invalid(
+                        format!("{field}.{name}"),
+                        "must be at most 10 kHz",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The robot's side of the loop: the commands in flight (latency) and the
+/// position controller's lag, per axis.
+#[derive(Debug, Clone, Default)]
+struct Actuation {
+    in_flight: VecDeque<[f64; AXES]>,
+    delay_ticks: usize,
+    /// `ω` of the controller (rad/s) and its state (position, rate).
+    omega: Option<f64>,
+    lagged: [(f64, f64); AXES],
+}
+
+impl Actuation {
+    fn new(realism: &Realism, dt_s: f64) -> Self {
+        Self {
+            in_flight: VecDeque::new(),
+            delay_ticks: (realism.latency_s / dt_s).round() as usize,
+            omega: realism
+                .controller_bandwidth_hz
+                .map(|f| std::f64::consts::TAU * f),
+            lagged: [(0.0, 0.0); AXES],
+        }
+    }
+
+    fn reset(&mut self, start: &[f64]) {
+        let mut at = [0.0; AXES];
+        at[..start.len()].copy_from_slice(start);
+        self.in_flight.clear();
+        self.in_flight.extend(std::iter::repeat_n(at, self.delay_ticks));
+        for (l, x) in self.lagged.iter_mut().zip(at) {
+            *l = (x, 0.0);
+        }
+    }
+
+    /// What reaches the robot's impedance loop this tick for `commanded`.
+    fn apply(&mut self, commanded: &[f64], dt_s: f64, out: &mut [f64]) {
+        let mut now = [0.0; AXES];
+        now[..commanded.len()].copy_from_slice(commanded);
+        self.in_flight.push_back(now);
+        let arrived = if self.in_flight.len() > self.delay_ticks {
+            self.in_flight.pop_front().unwrap_or(now)
+        } else {
+            now
+        };
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = match self.omega {
+                None => arrived[i],
+                Some(w) => {
+                    // ẍ = ω²·(u − x) − 2ω·ẋ, in sub-steps short enough to be
+                    // accurate (ω·h ≤ 0.1), semi-implicit.
+                    let steps = ((w * dt_s) / 0.1).ceil().max(1.0);
+                    let h = dt_s / steps;
+                    let (mut x, mut v) = self.lagged[i];
+                    for _ in 0..steps as usize {
+                        v += h * (w * w * (arrived[i] - x) - 2.0 * w * v);
+                        x += h * v;
+                    }
+                    self.lagged[i] = (x, v);
+                    x
+                }
+            };
+        }
+    }
+}
+
 /// The robot, the environment and the clock, stepped at the control rate:
 /// [`sense`](Self::sense), let a controller decide, [`actuate`](Self::actuate).
 #[derive(Debug, Clone)]
@@ -131,6 +369,18 @@ pub struct World<P = ClosedLoopRobot> {
     /// whether it replaces the environment's.
     external: [f64; AXES],
     external_replaces: bool,
+    realism: Realism,
+    actuation: Actuation,
+    /// The force on the robot as it is, before the sensor (N), and the
+    /// sensor's low-pass state.
+    true_force: [f64; AXES],
+    sensed: [f64; AXES],
+    sensed_valid: bool,
+    applied: [f64; AXES],
+    pushes: Vec<ScriptedPush>,
+    /// The trial running (from 1) and when each of its pushes began.
+    trial: usize,
+    push_began: Vec<Option<f64>>,
 }
 
 /// What [`World::new`] needs.
@@ -145,6 +395,10 @@ pub struct WorldSetup<P = ClosedLoopRobot> {
     /// Standard deviation of the force sensor's white noise (N).
     pub noise_n: f64,
     pub seed: u64,
+    /// What a real cell adds to the ideal loop.
+    pub realism: Realism,
+    /// Pushes a person gives, trial by trial.
+    pub pushes: Vec<ScriptedPush>,
 }
 
 /// How close to the path's end (m) a lagging robot must come to finish.
@@ -179,6 +433,15 @@ impl<P: Plant> World<P> {
             target: [0.0; AXES],
             external: [0.0; AXES],
             external_replaces: false,
+            actuation: Actuation::new(&setup.realism, setup.dt_s),
+            realism: setup.realism,
+            true_force: [0.0; AXES],
+            sensed: [0.0; AXES],
+            sensed_valid: false,
+            applied: [0.0; AXES],
+            push_began: vec![None; setup.pushes.len()],
+            pushes: setup.pushes,
+            trial: 0,
         }
     }
 
@@ -208,11 +471,19 @@ impl<P: Plant> World<P> {
         &self.robot
     }
 
-    /// Starts a trial at `s = 0`, the robot at rest at `start_offsets`.
+    /// Starts trial `trial` (from 1) at `s = 0`, the robot at rest at
+    /// `start_offsets`.
     ///
     /// # Errors
     /// The robot cannot reach the start.
-    pub fn begin_trial(&mut self, plan: SpeedPlan, start_offsets: &[f64]) -> Result<(), SimError> {
+    pub fn begin_trial(
+        &mut self,
+        trial: usize,
+        plan: SpeedPlan,
+        start_offsets: &[f64],
+    ) -> Result<(), SimError> {
+        self.trial = trial;
+        self.push_began.fill(None);
         self.plan_end_s = plan.duration(self.path.length());
         self.plan = plan;
         self.t_s = 0.0;
@@ -222,6 +493,8 @@ impl<P: Plant> World<P> {
         self.s_m = 0.0;
         self.speed_m_s = self.plan_speed_m_s;
         self.environment.reset();
+        self.actuation.reset(start_offsets);
+        self.sensed_valid = false;
         self.robot.reset(&self.path, start_offsets)
     }
 
@@ -278,17 +551,68 @@ impl<P: Plant> World<P> {
             &mut self.force[..n],
             &mut self.target[..n],
         );
+        let lowpass = self.realism.force_lowpass_hz.map(|f| {
+            let tau = 1.0 / (std::f64::consts::TAU * f);
+            self.dt_s / (tau + self.dt_s)
+        });
+        let (scripted, scripted_replaces) = self.scripted_push();
         for i in 0..n {
             if self.external_replaces {
                 self.force[i] = self.external[i];
             } else {
                 self.force[i] += self.external[i];
             }
-            if self.noise_n > 0.0 {
-                self.force[i] += self.noise_n * gaussian(&mut self.rng);
+            if i == 0
+                && let Some(push) = scripted
+            {
+                // The sensor reads a push towards +normal as negative.
+                if scripted_replaces {
+                    self.force[0] = -push;
+                } else {
+                    self.force[0] -= push;
+                }
             }
+            self.true_force[i] = self.force[i];
+            let mut reading = self.force[i] + self.realism.force_bias_n;
+            if self.noise_n > 0.0 {
+                reading += self.noise_n * gaussian(&mut self.rng);
+            }
+            self.force[i] = match lowpass {
+                Some(a) if self.sensed_valid => self.sensed[i] + a * (reading - self.sensed[i]),
+                _ => reading,
+            };
+            self.sensed[i] = self.force[i];
             self.force_error[i] = self.force[i] - self.desired[i];
         }
+        self.sensed_valid = true;
+    }
+
+    /// The scripted push in force now along the first normal, and whether
+    /// it replaces the environment's force.
+    fn scripted_push(&mut self) -> (Option<f64>, bool) {
+        let (mut sum, mut replaces, mut any) = (0.0, false, false);
+        for (p, began) in self.pushes.iter().zip(self.push_began.iter_mut()) {
+            if p.trial != self.trial {
+                continue;
+            }
+            if began.is_none() && self.s_m >= p.at_s_m {
+                *began = Some(self.t_s);
+            }
+            if let Some(t0) = *began
+                && self.t_s - t0 < p.duration_s
+            {
+                sum += p.force_n;
+                replaces |= p.replace;
+                any = true;
+            }
+        }
+        (any.then_some(sum), replaces)
+    }
+
+    /// The force on the robot as it is, per axis, before the sensor's
+    /// noise, bias and lag (N), at the last [`sense`](Self::sense).
+    pub fn true_force(&self) -> &[f64] {
+        &self.true_force[..self.axes]
     }
 
     /// The state measured by the last [`sense`](Self::sense).
@@ -343,6 +667,13 @@ impl<P: Plant> World<P> {
     #[inline]
     pub fn actuate(&mut self, references: &[f64]) -> Result<(), SimError> {
         let n = self.axes;
+        let references = if self.realism.is_ideal() {
+            references
+        } else {
+            self.actuation
+                .apply(references, self.dt_s, &mut self.applied[..n]);
+            &self.applied[..n]
+        };
         self.robot.step(
             &self.path,
             &Command {
