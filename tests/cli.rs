@@ -124,7 +124,7 @@ fn reproduce_writes_csv_plots_and_the_summary() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for name in silc_sim::BUILT_IN {
+    for name in silc_sim::PAPER {
         assert!(dir.join(format!("{name}.svg")).is_file(), "{name}.svg");
         assert!(
             dir.join(format!("{name}-silc.csv")).is_file(),

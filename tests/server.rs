@@ -581,16 +581,18 @@ fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
     let (status, session) = post(
         a,
         "/api/v1/sessions",
-        &json!({"name": "b", "robot_id": bridge["id"], "preset": "teach-one-obstacle",
-            // Wide limits: under load late references make the simulated
-            // robot jump, which the collaborative limits would stop.
-            "safety": {"force_n": {"value": 1000.0, "action": "abort"},
-                       "reference_step_m": {"value": 1.0, "action": "clamp"},
-                       "speed_m_s": {"value": 1000.0, "action": "abort"},
-                       "deviation_m": {"value": 10.0, "action": "abort"},
-                       "workspace_action": "abort"}}),
+        &json!({"name": "b", "robot_id": bridge["id"], "preset": "teach-one-obstacle"}),
     );
     assert_eq!(status, 201, "{session}");
+    // A bridge robot runs under the collaborative limits, rate limit and all.
+    assert_eq!(
+        session["limits_in_force"]["force_n"]["value"], 40.0,
+        "{session}"
+    );
+    assert_eq!(
+        session["limits_in_force"]["reference_rate"]["speed_m_s"], 0.25,
+        "{session}"
+    );
     let id = session["id"].as_i64().unwrap();
     let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
     assert_eq!(status, 202, "{t}");
@@ -1550,4 +1552,159 @@ fn a_loopback_server_answers_only_requests_that_name_a_loopback_host() {
         );
         assert_eq!(status, 200, "{host}");
     }
+}
+
+#[test]
+fn limits_belong_to_the_robot_and_the_latest_trial_can_be_discarded() {
+    let dir = Dir::new("discard");
+    let server = serve(
+        &dir.0.join("silc.db"),
+        &["--robot", "sim,arm", "--sim-time-scale", "max"],
+    );
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let id_of = |kind: &str| {
+        robots
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["kind"] == kind)
+            .unwrap()["id"]
+            .as_i64()
+            .unwrap()
+    };
+    let (sim, arm) = (id_of("sim"), id_of("arm"));
+
+    // No limits sent: the kind's. The arm is collaborative, its reference
+    // rate limited; the ideal simulated robot has only runaway limits.
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "arm", "robot_id": arm, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    assert_eq!(s["safety"]["force_n"]["value"], 40.0);
+    assert_eq!(s["safety"]["reference_rate"]["speed_m_s"], 0.25);
+    assert_eq!(s["safety_ceiling"], s["safety"]);
+    let arm_session = s["id"].as_i64().unwrap();
+    // A session may tighten one limit and keeps the rest...
+    let (status, s) = patch(
+        a,
+        &format!("/api/v1/sessions/{arm_session}"),
+        &json!({"safety": {"speed_m_s": {"value": 0.3}}}),
+    );
+    assert_eq!(status, 200, "{s}");
+    assert_eq!(s["safety"]["speed_m_s"]["value"], 0.3);
+    assert_eq!(s["safety"]["force_n"]["value"], 40.0);
+    assert_eq!(s["limits_in_force"]["speed_m_s"]["value"], 0.3);
+    // ...never loosen one: refused, naming it, nothing changed.
+    for (body, field) in [
+        (
+            json!({"speed_m_s": {"value": 1000.0}}),
+            "safety.speed_m_s.value",
+        ),
+        (
+            json!({"force_n": {"action": "clamp"}}),
+            "safety.force_n.action",
+        ),
+        (json!({"reference_rate": null}), "safety.reference_rate"),
+        (
+            json!({"reference_rate": {"accel_m_s2": 50.0}}),
+            "safety.reference_rate.accel_m_s2",
+        ),
+    ] {
+        let (status, e) = patch(
+            a,
+            &format!("/api/v1/sessions/{arm_session}"),
+            &json!({ "safety": body }),
+        );
+        assert_eq!(status, 422, "{e}");
+        assert_eq!(e["error"]["field"], field, "{e}");
+    }
+    let (_, s) = get(a, &format!("/api/v1/sessions/{arm_session}"));
+    assert_eq!(s["safety"]["speed_m_s"]["value"], 0.3);
+    let (status, e) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "loose", "robot_id": arm, "preset": "teach-one-obstacle",
+                "safety": {"deviation_m": {"value": 10.0, "action": "abort"}}}),
+    );
+    assert_eq!(status, 422, "{e}");
+    assert_eq!(e["error"]["field"], "safety.deviation_m.value");
+
+    // The robustness options are session parameters like any other.
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "sim", "robot_id": sim, "preset": "teach-one-obstacle",
+                "overrides": {"robustness": {"q_filter_m": 0.25}}}),
+    );
+    assert_eq!(status, 201, "{s}");
+    assert_eq!(s["scenario"]["robustness"]["q_filter_m"], 0.25);
+    assert_eq!(s["scenario"]["robustness"]["max_change_per_trial_m"], 0.04);
+    let id = s["id"].as_i64().unwrap();
+    let (status, e) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"overrides": {"robustness": {"force_deadband_n": -1.0}}}),
+    );
+    assert_eq!(status, 422, "{e}");
+    assert_eq!(
+        e["error"]["field"], "overrides.robustness.force_deadband_n",
+        "{e}"
+    );
+
+    // Two trials; discard the second: it stays, marked, and the session's
+    // profile is the first trial's again.
+    for n in 1..=2 {
+        let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202, "{t}");
+        assert_eq!(wait_trial(a, id, n)["status"], "completed");
+    }
+    let (status, e) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/trials/1/discard"),
+        &json!({}),
+    );
+    assert_eq!(status, 409, "only the latest: {e}");
+    let (status, t) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/trials/2/discard"),
+        &json!({}),
+    );
+    assert_eq!(status, 200, "{t}");
+    assert!(t["discarded_at"].is_string(), "{t}");
+    assert_eq!(t["suggest_accept"], false);
+    let (status, e) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/trials/2/discard"),
+        &json!({}),
+    );
+    assert_eq!(status, 409, "{e}");
+    let (_, trials) = get(a, &format!("/api/v1/sessions/{id}/trials"));
+    assert_eq!(trials.as_array().unwrap().len(), 2);
+    // Accepting now takes the first trial's profile, node for node.
+    let (status, accepted) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/accept"),
+        &json!({"name": "after discard"}),
+    );
+    assert_eq!(status, 201, "{accepted}");
+    assert_eq!(accepted["trial_number"], 1, "{accepted}");
+    let (_, first) = get(a, &format!("/api/v1/sessions/{id}/profiles/1"));
+    assert_eq!(accepted["path"]["profiles"], first["profiles"]);
+    let (_, second) = get(a, &format!("/api/v1/sessions/{id}/profiles/2"));
+    assert_ne!(second["profiles"], first["profiles"]);
+    // The next trial learns on from there and is trial 3.
+    let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    assert_eq!(t["number"], 3);
+    wait_trial(a, id, 3);
+    // Discarding the first now is refused: trial 3 counts.
+    let (status, _) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/trials/1/discard"),
+        &json!({}),
+    );
+    assert_eq!(status, 409);
 }

@@ -145,6 +145,9 @@ fn bridge_with_robot_sim_gives_the_simulators_results() {
             "3",
             "--safety",
             "simulation",
+            // The wire's fidelity, not the robustness tools, is tested here.
+            "--robustness",
+            "plain",
         ]);
         let sim = silc()
             .args([
@@ -168,7 +171,7 @@ fn bridge_with_robot_sim_gives_the_simulators_results() {
         let direct = json(
             &silc()
                 .args(["teach", "--robot", robot, "--scenario", scenario])
-                .args(["--iterations", "3", "--json"])
+                .args(["--iterations", "3", "--json", "--robustness", "plain"])
                 .args(["--time-scale", "max"])
                 .output()
                 .unwrap(),
@@ -180,7 +183,7 @@ fn bridge_with_robot_sim_gives_the_simulators_results() {
             let s = json(
                 &silc()
                     .args(["simulate", "--scenario", scenario, "--iterations", "3"])
-                    .args(["--rate-hz", "250", "--json"])
+                    .args(["--rate-hz", "250", "--json", "--robustness", "plain"])
                     .output()
                     .unwrap(),
             );
@@ -263,8 +266,10 @@ fn python_example_driver_runs_trials_over_the_bridge() {
         its.iter().all(|it| it["rms_path_error_m"].is_null()),
         "a real robot knows no xd"
     );
+    // Below the session's accept threshold, and still falling (the
+    // deadband of the robust defaults keeps it from reaching zero).
     let f = forces(&v);
-    assert!(f[2] < 0.1 * f[0], "{f:?}");
+    assert!(f[2] < 0.5 * f[0] && f[2] < 0.05, "{f:?}");
 }
 
 #[test]

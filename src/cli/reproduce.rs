@@ -67,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
          the paper compares on it. Plots are the SVG files beside this page; per-sample data the CSV files.\n\n",
     );
     for (name, figure) in FIGURES {
-        let scenario = silc_sim::built_in(name)?;
+        let scenario = silc_sim::paper(name)?;
         let every = ((scenario.rate_hz / args.csv_rate_hz).round() as usize).max(1);
         let mut reports = Vec::new();
         for &method in silc_sim::paper_methods(name) {
@@ -135,7 +135,7 @@ fn table_i_section(_out: &Path) -> anyhow::Result<String> {
     let mut sims = Vec::new();
     for (name, _) in TABLE_I {
         sims.push(silc_sim::run(
-            &silc_sim::built_in(name)?,
+            &silc_sim::paper(name)?,
             Method::Silc,
             RunOptions::default(),
         )?);

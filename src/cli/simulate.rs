@@ -11,7 +11,8 @@ use silc_sim::{Method, RunOptions, RunReport, ScenarioConfig};
 pub struct ScenarioArgs {
     /// A built-in scenario: surface-fd0, surface-fd1, surface-fd-ramp,
     /// speed-up, speed-down, impedance-ke5, teach-one-obstacle,
-    /// teach-two-obstacles.
+    /// teach-two-obstacles (the paper's), teach-realistic, surface-realistic
+    /// (a real cell: latency, a slow controller, a noisy sensor).
     #[arg(long, required_unless_present = "config", conflicts_with = "config")]
     pub scenario: Option<String>,
     /// A scenario file in JSON (.json) or TOML (.toml); see the README.
@@ -189,7 +190,9 @@ pub fn table(report: &RunReport) -> String {
         out.push_str(&format!(
             "verdict: diverged in trial {} at tick {tick} ({}); the run stops there\n",
             it.iteration,
-            it.abort_reason.as_deref().unwrap_or("the state stopped being finite"),
+            it.abort_reason
+                .as_deref()
+                .unwrap_or("the state stopped being finite"),
         ));
     }
     out

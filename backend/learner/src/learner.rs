@@ -287,11 +287,7 @@ impl Learner {
                     .collect(),
             );
         }
-        let weight = if taring {
-            0.0
-        } else {
-            robust.start_weight(self.travelled_m)
-        };
+        let weight = robust.start_weight(self.travelled_m);
         let lambda = cfg.learning_rate_m_n;
         let follow = dt / (cfg.reference_time_constant_s + dt);
         let visited = &mut self.visited;
@@ -313,7 +309,12 @@ impl Learner {
                 (None, true) => self.tare[i].0 / f64::from(self.tare[i].1),
                 (None, false) => 0.0,
             };
-            let ef = robust.deadband(measured - bias);
+            // While taring nothing is learned.
+            let ef = if taring {
+                0.0
+            } else {
+                robust.deadband(measured - bias)
+            };
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
             // instead would differentiate the reference and feed it back at
@@ -328,10 +329,11 @@ impl Learner {
                 0.0
             };
             let mut xd_hat = if moving {
-                // eq. (21): x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v,
-                // eased in at the start, within the per-trial bound.
-                let update = -lambda * ef + ev / v_eff;
-                robust.bound(start, axis.previous.at(index) + weight * update)
+                // eq. (21): x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v, the
+                // ev/v term (the kick from rest) eased in at the start, the
+                // whole within the per-trial bound.
+                let update = -lambda * ef + weight * ev / v_eff;
+                robust.bound(start, axis.previous.at(index) + update)
             } else {
                 // Stopped: no update; keep the value of the previous moment.
                 *axis.held.get_or_insert_with(|| axis.previous.at(index))
@@ -340,15 +342,20 @@ impl Learner {
             // on ef, which depends on where the robot is, which is x̂d. In
             // continuous time the robot's dynamics resolve that loop; at a
             // tick rate it needs λ·ke < 2τ/dt + 1 to stay stable.
-            let smoothed = axis.smoothed.get_or_insert(axis.previous.at(index));
+            let smoothed = axis.smoothed.get_or_insert_with(|| {
+                // The first tick: the reference starts where the robot is.
+                let at = axis.previous.at(index);
+                axis.limiter.start_at(at + axis.filter.y);
+                at
+            });
             *smoothed += follow * (xd_hat - *smoothed);
             // eq. (18): xr = e0f + x̂d_j(s)
             let mut reference = axis.filter.y + *smoothed;
             if let Some(limit) = &cfg.reference_rate {
                 let (commanded, held_back) = axis.limiter.step(limit, reference, dt);
                 if held_back {
-                    // Anti-windup: learn the learned part actually commanded,
-                    // and follow on from it.
+                    // Anti-windup: learn the learned part actually
+                    // commanded, and follow on from it.
                     let learned = commanded - axis.filter.y;
                     *smoothed = learned;
                     if moving {
@@ -357,6 +364,7 @@ impl Learner {
                 }
                 reference = commanded;
             }
+            self.references[i] = reference;
             if moving {
                 let mut mark = |node: usize| {
                     if i == 0 && !visited[node] {
@@ -375,7 +383,6 @@ impl Learner {
                 axis.last_point = Some((index, xd_hat));
                 axis.held = Some(xd_hat);
             }
-            self.references[i] = reference;
         }
         self.stats.push(norm(&self.force_errors));
         self.last_t = sample.t_s;

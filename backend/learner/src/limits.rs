@@ -183,7 +183,9 @@ impl SafetyConfig {
     /// the quasi-static contact limits of ISO/TS 15066 for the hand and
     /// arm), 0.5 m/s, a reference step of at most 0.5 mm per tick, 0.3 m
     /// off the nominal path; every one aborts. The commanded reference
-    /// moves at most 0.25 m/s and 2.5 m/s² across the path. (Clamping the reference
+    /// moves at most 0.25 m/s and 25 m/s² across the path (slower
+    /// accelerations hold back a person's in-trial correction so much that
+    /// learning oscillates). (Clamping the reference
     /// inside the learning loop slows it down where the learner expects it
     /// to follow, which can make the loop oscillate: an abort says plainly
     /// what happened.)
@@ -197,7 +199,7 @@ impl SafetyConfig {
             deviation_m: Limit::abort(0.3),
             reference_rate: Some(RateLimit {
                 speed_m_s: 0.25,
-                accel_m_s2: 2.5,
+                accel_m_s2: 25.0,
             }),
         }
     }
@@ -242,7 +244,10 @@ impl SafetyConfig {
             if mine.value > max.value {
                 return Some(Loosened {
                     field: format!("safety.{field}.value"),
-                    message: format!("{} is above the robot kind's ceiling {}", mine.value, max.value),
+                    message: format!(
+                        "{} is above the robot kind's ceiling {}",
+                        mine.value, max.value
+                    ),
                 });
             }
             (max.action == Action::Abort && mine.action == Action::Clamp).then(|| Loosened {

@@ -10,8 +10,10 @@ pub mod driver;
 pub mod error;
 pub mod protocol;
 pub mod realtime;
+pub mod report;
 pub mod runner;
 pub mod safety;
+pub mod sink;
 
 pub use adapter::{
     Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, RobotSpec, State, TrialPlan, Workspace,

@@ -92,6 +92,7 @@ impl From<silc_storage::StorageError> for ApiError {
     fn from(e: silc_storage::StorageError) -> Self {
         match e {
             silc_storage::StorageError::NotFound { .. } => Self::not_found(e.to_string()),
+            silc_storage::StorageError::Conflict(m) => Self::conflict(m),
             e => Self::internal(e.to_string()),
         }
     }

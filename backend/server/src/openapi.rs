@@ -42,6 +42,7 @@ use crate::trials::*;
         get_trial,
         trial_samples,
         stop_trial,
+        discard_trial,
         get_profile,
         accept,
         reset,

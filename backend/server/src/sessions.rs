@@ -31,8 +31,17 @@ pub struct SessionOut {
     /// The scenario (as `silc simulate --print-config`), obstacles included.
     #[schema(value_type = Object)]
     pub scenario: Value,
+    /// The session's limits (the robot kind's defaults, tightened where
+    /// the session asked).
     #[schema(value_type = Object)]
     pub safety: Value,
+    /// The limits a trial runs under now: the session's, within what the
+    /// robot declares, with which the reference's rate is limited.
+    #[schema(value_type = Object)]
+    pub limits_in_force: Value,
+    /// The most the robot's kind allows; a session may only tighten it.
+    #[schema(value_type = Object)]
+    pub safety_ceiling: Value,
     /// Below this mean |force error| (N) a trial suggests accepting.
     pub accept_threshold_n: f64,
     /// Resets so far: trials of earlier epochs are history.
@@ -63,7 +72,8 @@ pub struct SessionIn {
     /// its session's scenario, with the exported path as the initial path.
     #[schema(value_type = Option<Object>)]
     pub from_export: Option<Value>,
-    /// Safety limits (default: for the robot's kind).
+    /// Limits to tighten, any of them (the rest are the robot kind's
+    /// defaults); a limit looser than the kind allows is refused.
     #[schema(value_type = Option<Object>)]
     pub safety: Option<Value>,
     /// Default 0.05 N.
@@ -95,10 +105,21 @@ fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<O
         });
         e
     })?;
-    // Everything the learner and the world would refuse, refused now.
+    // Everything the learner and the world would refuse, refused now,
+    // named as the client sent it (`overrides.…` for a change).
+    let named = |e: silc_sim::SimError| {
+        let mut e = ApiError::from(e);
+        if let Some(f) = &e.field
+            && let Some(rest) = f.strip_prefix("scenario")
+        {
+            e.field = Some(format!("{field}{rest}"));
+        }
+        e
+    };
     scenario
-        .prepare(Method::Silc, RunOptions::default())?
-        .world()?;
+        .prepare(Method::Silc, RunOptions::default())
+        .and_then(|p| p.world())
+        .map_err(named)?;
     let obstacles = match &mut scenario.environment {
         EnvironmentSpec::Teacher(t) => std::mem::take(&mut t.obstacles),
         EnvironmentSpec::Surface { .. } => Vec::new(),
@@ -147,22 +168,57 @@ fn scenario_from_export(export: Value) -> ApiResult<Value> {
     Ok(scenario)
 }
 
-fn check_safety(value: Option<Value>, kind: &str) -> ApiResult<SafetyConfig> {
-    let safety = match value {
-        Some(v) => {
-            let s: SafetyConfig = crate::error::parse_value(v).map_err(|mut e| {
-                e.field = Some(
-                    e.field
-                        .map_or_else(|| "safety".into(), |f| format!("safety.{f}")),
-                );
-                e
-            })?;
-            s
-        }
-        None => SafetyConfig::for_kind(kind),
+/// A session's limits: `value` (any subset of the fields) over `base` (the
+/// robot kind's defaults for a new session, the session's own for a
+/// change). A session may tighten a limit of its robot's kind, never loosen
+/// it: a looser value is refused, naming the field.
+fn check_safety(value: Option<Value>, base: &SafetyConfig, kind: &str) -> ApiResult<SafetyConfig> {
+    let Some(value) = value else {
+        return Ok(*base);
     };
+    if !value.is_object() {
+        return Err(ApiError::invalid(
+            "safety",
+            "must be an object of limits (any of them; the rest stay as they are)",
+        ));
+    }
+    let mut merged = serde_json::to_value(base).map_err(|e| ApiError::internal(e.to_string()))?;
+    merge(&mut merged, &value);
+    let safety: SafetyConfig = crate::error::parse_value(merged).map_err(|mut e| {
+        e.field = Some(
+            e.field
+                .map_or_else(|| "safety".into(), |f| format!("safety.{f}")),
+        );
+        e
+    })?;
     safety.validate()?;
+    if let Some(l) = safety.loosens(&SafetyConfig::ceiling_for_kind(kind)) {
+        return Err(ApiError::invalid(
+            l.field,
+            format!("{} (a {kind} robot)", l.message),
+        ));
+    }
     Ok(safety)
+}
+
+/// The limits in force for a session: its own, within what its robot
+/// declares (a connected bridge robot's driver says; a simulated robot's
+/// own limits are wider than any session's).
+fn limits_in_force(state: &AppState, robot_id: i64, safety: SafetyConfig) -> SafetyConfig {
+    let robots = state.robots.lock().expect("robots lock");
+    let declared = robots
+        .get(&robot_id)
+        .and_then(|slot| slot.bridge.as_ref())
+        .and_then(|cell| {
+            cell.lock()
+                .expect("bridge lock")
+                .as_ref()
+                .map(|r| silc_robot::Robot::info(r).limits)
+        });
+    match declared {
+        Some(limits) => safety.within(&limits),
+        None => safety,
+    }
 }
 
 fn check_threshold(t: Option<f64>) -> ApiResult<f64> {
@@ -184,6 +240,7 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         .collect();
     let scenario = scenario_with_obstacles(&s.config, &parsed)?;
     let trials = state.storage.trials(s.id).await?.len();
+    let kind = state.storage.robot(s.robot_id).await?.kind;
     let running = state
         .running
         .lock()
@@ -197,6 +254,10 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         status: s.status.as_str().to_owned(),
         scenario: serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?,
         safety: serde_json::to_value(s.safety).map_err(|e| ApiError::internal(e.to_string()))?,
+        limits_in_force: serde_json::to_value(limits_in_force(state, s.robot_id, s.safety))
+            .map_err(|e| ApiError::internal(e.to_string()))?,
+        safety_ceiling: serde_json::to_value(SafetyConfig::ceiling_for_kind(&kind))
+            .map_err(|e| ApiError::internal(e.to_string()))?,
         accept_threshold_n: s.accept_threshold_n,
         epoch: s.epoch,
         obstacles: obstacles
@@ -270,7 +331,11 @@ pub async fn create_session(
         merge(&mut scenario, o);
     }
     let (scenario, obstacles) = check_scenario(scenario, "scenario")?;
-    let safety = check_safety(input.safety, &robot.kind)?;
+    let safety = check_safety(
+        input.safety,
+        &SafetyConfig::for_kind(&robot.kind),
+        &robot.kind,
+    )?;
     let threshold = check_threshold(input.accept_threshold_n)?;
     let config = serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?;
     let obstacles = obstacles
@@ -349,7 +414,7 @@ pub async fn patch_session(
     }
     if p.safety.is_some() {
         let robot = state.storage.robot(s.robot_id).await?;
-        s.safety = check_safety(p.safety, &robot.kind)?;
+        s.safety = check_safety(p.safety, &s.safety, &robot.kind)?;
         changed.push("safety");
     }
     if p.accept_threshold_n.is_some() {

@@ -42,11 +42,14 @@ pub struct TrialOut {
     /// The mean |force error| fell below the session's threshold: accepting
     /// the learned path is suggested.
     pub suggest_accept: bool,
+    /// When the operator discarded it: it stays in the history, and what it
+    /// learned no longer counts.
+    pub discarded_at: Option<String>,
 }
 
 pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
-    let suggest =
-        silc_learner::suggest_accept(t.kind, t.status, t.mean_abs_force_error_n, threshold);
+    let suggest = t.discarded_at.is_none()
+        && silc_learner::suggest_accept(t.kind, t.status, t.mean_abs_force_error_n, threshold);
     TrialOut {
         number: t.number,
         kind: t.kind.as_str().to_owned(),
@@ -64,6 +67,7 @@ pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
         deadline_misses: t.deadline_misses,
         live_dropped: t.live_dropped,
         suggest_accept: suggest,
+        discarded_at: t.discarded_at,
     }
 }
 
@@ -171,10 +175,31 @@ pub async fn stop_trial(
     ))
 }
 
+/// Discards the latest trial: it stays in the history, marked discarded,
+/// and the next trial learns on from the profile of before it (a trial a
+/// person pushed wrongly, a sensor glitch). Refused while any trial of the
+/// session runs, and for any trial but the latest one that counts.
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials/{n}/discard", params(("id" = i64, Path), ("n" = i64, Path)),
+    responses((status = 200, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn discard_trial(
+    State(state): AppRef,
+    Path((id, n)): Path<(i64, i64)>,
+) -> ApiResult<Json<TrialOut>> {
+    let s = state.storage.session(id).await?;
+    if state.session_busy(id) {
+        return Err(ApiError::conflict(
+            "a trial is running: discard between trials",
+        ));
+    }
+    let t = state.storage.discard_trial(id, n).await?;
+    Ok(Json(trial_out(t, s.accept_threshold_n)))
+}
+
 /// The routes of this resource, under `/api/v1`.
 pub fn router() -> axum::Router<Arc<AppState>> {
     Router::new()
         .route("/sessions/{id}/trials", get(list_trials).post(create_trial))
         .route("/sessions/{id}/trials/{n}", get(get_trial))
         .route("/sessions/{id}/trials/{n}/stop", post(stop_trial))
+        .route("/sessions/{id}/trials/{n}/discard", post(discard_trial))
 }

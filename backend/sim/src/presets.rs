@@ -7,10 +7,10 @@ use crate::environment::EnvironmentSpec;
 use crate::error::SimError;
 use crate::method::{Method, RbfnnSpec};
 use crate::obstacle::{Obstacle, Pass, Shape};
+use crate::realism::Realism;
 use crate::scenario::{ScenarioConfig, defaults};
 use crate::speed::SpeedProfile;
 use crate::teacher::TeacherSpec;
-use crate::world::Realism;
 
 /// The names of the built-in scenarios.
 pub const BUILT_IN: [&str; 10] = [
@@ -160,7 +160,8 @@ fn teach_realistic() -> ScenarioConfig {
 fn surface_realistic() -> ScenarioConfig {
     ScenarioConfig {
         name: "surface-realistic".into(),
-        description: "Pressing 5 N on a stiff damped surface (2 kN/m, 30 N·s/m) on a real cell".into(),
+        description: "Pressing 5 N on a stiff damped surface (2 kN/m, 30 N·s/m) on a real cell"
+            .into(),
         path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
         impedance: Impedance {
             mass_kg: 1.5,
@@ -315,6 +316,35 @@ pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
             });
         }
     })
+}
+
+/// The scenarios of the paper's figures (the first of [`BUILT_IN`]).
+pub const PAPER: [&str; 8] = [
+    "surface-fd0",
+    "surface-fd1",
+    "surface-fd-ramp",
+    "speed-up",
+    "speed-down",
+    "impedance-ke5",
+    "teach-one-obstacle",
+    "teach-two-obstacles",
+];
+
+/// A scenario of the paper as the paper ran it: the plain law, every
+/// robustness tool off (the teaching presets have them on).
+///
+/// # Errors
+/// Not one of [`PAPER`].
+pub fn paper(name: &str) -> Result<ScenarioConfig, SimError> {
+    if !PAPER.contains(&name) {
+        return Err(SimError::UnknownScenario {
+            name: name.to_owned(),
+            known: PAPER.join(", "),
+        });
+    }
+    let mut c = built_in(name)?;
+    c.robustness = Robustness::PLAIN;
+    Ok(c)
 }
 
 /// The methods the paper compares on each built-in scenario (sILC first).

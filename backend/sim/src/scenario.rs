@@ -13,9 +13,10 @@ use crate::arm::{ArmPlant, ArmSpec};
 use crate::environment::{Environment, EnvironmentSpec};
 use crate::error::{SimError, non_negative};
 use crate::method::{ConstantReference, Method, Rbfnn, RbfnnSpec};
+use crate::realism::{Realism, ScriptedPush, validate_pushes};
 use crate::robot::ClosedLoopRobot;
 use crate::speed::{SpeedPlan, SpeedProfile};
-use crate::world::{Realism, ScriptedPush, World, WorldSetup, validate_pushes};
+use crate::world::{World, WorldSetup};
 
 /// A whole simulated experiment, as a JSON or TOML file describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

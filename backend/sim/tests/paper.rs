@@ -1,9 +1,9 @@
 //! The paper's claims, checked on the built-in scenarios.
 
-use silc_sim::{Method, RunOptions, RunReport, built_in, run};
+use silc_sim::{Method, RunOptions, RunReport, built_in, paper, run};
 
 fn play(name: &str, method: Method) -> RunReport {
-    run(&built_in(name).unwrap(), method, RunOptions::default()).unwrap()
+    run(&paper(name).unwrap(), method, RunOptions::default()).unwrap()
 }
 
 fn mean_force(r: &RunReport) -> Vec<f64> {
@@ -28,7 +28,7 @@ fn silc_converges_on_the_surface_by_about_one_over_one_plus_lambda_ke() {
 
 #[test]
 fn with_fd_one_the_learned_path_ends_parallel_to_the_surface() {
-    let scenario = built_in("surface-fd1").unwrap();
+    let scenario = paper("surface-fd1").unwrap();
     let r = run(
         &scenario,
         Method::Silc,

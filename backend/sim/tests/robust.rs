@@ -4,8 +4,8 @@
 
 use silc_learner::{Profile, Robustness};
 use silc_sim::{
-    ArmSpec, Method, RunOptions, RunReport, ScenarioConfig, ScriptedPush, SimRobot, built_in,
-    play, run,
+    ArmSpec, Method, RunOptions, RunReport, ScenarioConfig, ScriptedPush, SimRobot, built_in, play,
+    run,
 };
 
 /// The default accept threshold of a session (N).
@@ -46,6 +46,11 @@ fn change_slope(r: &RunReport, trial: usize) -> (f64, f64) {
         .windows(2)
         .map(|w| ((w[1] - w[0]) / cell).abs())
         .fold(0.0, f64::max);
+    if std::env::var("SHOW").is_ok() {
+        for (i, c) in change.iter().enumerate().step_by(10) {
+            println!("{:.3} {c:.4}", i as f64 * cell);
+        }
+    }
     let largest = change.iter().fold(0.0_f64, |m, c| m.max(c.abs()));
     (slope, largest)
 }
@@ -59,10 +64,19 @@ fn mean_errors(r: &RunReport) -> Vec<f64> {
 
 fn pushes() -> [(&'static str, ScriptedPush); 4] {
     [
-        ("40 N drag for 1.5 s", ScriptedPush::drag(PUSHED, 0.1, 1.5, 40.0)),
-        ("the same drag the other way", ScriptedPush::drag(PUSHED, 0.1, 1.5, -40.0)),
+        (
+            "40 N drag for 1.5 s",
+            ScriptedPush::drag(PUSHED, 0.1, 1.5, 40.0),
+        ),
+        (
+            "the same drag the other way",
+            ScriptedPush::drag(PUSHED, 0.1, 1.5, -40.0),
+        ),
         ("1 N tap for 60 ms", ScriptedPush::tap(PUSHED, 0.1, 1.0)),
-        ("a push the wrong way for 1 s", ScriptedPush::wrong_way(PUSHED, 0.12, 1.0, -3.0)),
+        (
+            "a push the wrong way for 1 s",
+            ScriptedPush::wrong_way(PUSHED, 0.12, 1.0, -3.0),
+        ),
     ]
 }
 
@@ -75,7 +89,11 @@ fn with_the_robust_defaults_a_push_leaves_no_spike_and_teaching_recovers() {
         assert!(
             report.iterations.iter().all(|i| i.status == "completed"),
             "{name}: {:?}",
-            report.iterations.iter().map(|i| &i.abort_reason).collect::<Vec<_>>()
+            report
+                .iterations
+                .iter()
+                .map(|i| &i.abort_reason)
+                .collect::<Vec<_>>()
         );
         let (slope, largest) = change_slope(&report, PUSHED);
         assert!(slope <= 1.0, "{name}: the push left a slope of {slope}");
@@ -119,7 +137,12 @@ fn discarding_the_pushed_trial_gives_the_run_that_was_never_pushed() {
         c.speed = silc_sim::SpeedProfile::Constant { speed_m_s: 0.1 };
         c
     };
-    let pushed_run = run(&at_one_pace(pushed(pushes()[0].1, r)), Method::Silc, options()).unwrap();
+    let pushed_run = run(
+        &at_one_pace(pushed(pushes()[0].1, r)),
+        Method::Silc,
+        options(),
+    )
+    .unwrap();
     let mut never = at_one_pace(built_in("teach-one-obstacle").unwrap());
     never.iterations = PUSHED + 1;
     never.robustness = r;

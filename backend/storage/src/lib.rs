@@ -42,6 +42,10 @@ pub enum StorageError {
     NotFound { what: &'static str, id: String },
     #[error("corrupt sample batch of trial {trial_id}")]
     Corrupt { trial_id: i64 },
+    /// The request does not fit the stored state (a trial that is not the
+    /// latest, one already discarded).
+    #[error("{0}")]
+    Conflict(String),
 }
 
 pub type Result<T> = std::result::Result<T, StorageError>;

@@ -74,6 +74,8 @@ pub struct Trial {
     pub rms_path_error_m: Option<f64>,
     pub deadline_misses: Option<i64>,
     pub live_dropped: Option<i64>,
+    /// When the operator discarded it (its learning no longer counts).
+    pub discarded_at: Option<String>,
 }
 
 /// How a trial ended, with its figures.

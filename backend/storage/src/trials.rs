@@ -1,10 +1,10 @@
 //! Trials and the learned profile after each.
 
-use silc_learner::{Profile, TrialKind};
+use silc_learner::{Profile, TrialKind, TrialState};
 use sqlx::types::Json;
 
 use crate::rows::{Trial, TrialEnd};
-use crate::{Result, Storage, not_found};
+use crate::{Result, Storage, StorageError, not_found};
 
 impl Storage {
     /// Creates the session's next trial, running.
@@ -113,11 +113,77 @@ impl Storage {
             "SELECT t.number, p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
              JOIN sessions s ON s.id = t.session_id
              WHERE t.session_id = ? AND t.epoch = s.epoch AND t.status = 'completed'
+               AND t.discarded_at IS NULL
              ORDER BY t.number DESC LIMIT 1",
         )
         .bind(session_id)
         .fetch_optional(&self.pool)
         .await?;
         Ok(row.map(|(n, p)| (n, p.0)))
+    }
+
+    /// Discards trial `number`: it stays in the history, marked discarded,
+    /// and the session learns on from the profile of before it. Only the
+    /// latest trial of the current epoch not yet discarded, once it ended.
+    ///
+    /// # Errors
+    /// No such trial; a trial still running, of an earlier epoch, already
+    /// discarded or followed by a trial that counts ([`StorageError::Conflict`]);
+    /// a database error.
+    pub async fn discard_trial(&self, session_id: i64, number: i64) -> Result<Trial> {
+        let mut tx = self.pool.begin().await?;
+        let t: Trial = sqlx::query_as("SELECT * FROM trials WHERE session_id = ? AND number = ?")
+            .bind(session_id)
+            .bind(number)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| not_found("trial", number))?;
+        let (epoch,): (i64,) = sqlx::query_as("SELECT epoch FROM sessions WHERE id = ?")
+            .bind(session_id)
+            .fetch_one(&mut *tx)
+            .await?;
+        let conflict = |m: String| Err(StorageError::Conflict(m));
+        if t.discarded_at.is_some() {
+            return conflict(format!("trial {number} is discarded already"));
+        }
+        if t.status == TrialState::Running {
+            return conflict(format!("trial {number} is running: stop it first"));
+        }
+        if t.epoch != epoch {
+            return conflict(format!(
+                "trial {number} belongs to an earlier epoch (before a reset)"
+            ));
+        }
+        let (later,): (i64,) = sqlx::query_as(
+            "SELECT COUNT(*) FROM trials WHERE session_id = ? AND number > ? AND discarded_at IS NULL",
+        )
+        .bind(session_id)
+        .bind(number)
+        .fetch_one(&mut *tx)
+        .await?;
+        if later > 0 {
+            return conflict(
+                "only the latest trial can be discarded; discard the later ones first".into(),
+            );
+        }
+        sqlx::query(
+            "UPDATE trials SET discarded_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?",
+        )
+        .bind(t.id)
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query(
+            "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'trial_discarded', ?)",
+        )
+        .bind(session_id)
+        .bind(serde_json::json!({ "trial": number }).to_string())
+        .execute(&mut *tx)
+        .await?;
+        let t = sqlx::query_as("SELECT * FROM trials WHERE id = ?")
+            .bind(t.id)
+            .fetch_one(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(t)
     }
 }
