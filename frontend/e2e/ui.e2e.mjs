@@ -165,11 +165,40 @@ try {
   await page.screenshot({ path: join(shots, "tablet.png"), fullPage: true });
   await page.setViewportSize({ width: 1280, height: 800 });
 
+  // Discard the last trial: it stays in the history, marked, and the
+  // session's profile is the one before it.
+  await page.getByRole("button", { name: "discard trial 5" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("trial 5 discarded"));
+  const t5 = await (await fetch(`${addr}/api/v1/sessions/1/trials/5`)).json();
+  assert.ok(t5.discarded_at, `trial 5 discarded: ${JSON.stringify(t5)}`);
+  await page.locator("#history li.discarded").first().waitFor();
+  assert.ok(await page.getByRole("button", { name: "discard trial 4" }).isVisible(), "now trial 4 is the latest that counts");
+
   // Reset (confirmed): learning starts again.
   await page.getByRole("button", { name: "Reset…" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("reset"));
   const session = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
   assert.equal(session.epoch, 1);
+
+  // A session on a bridge robot from an untouched form: the preset's
+  // experiment as it is, and the robot kind's collaborative limits.
+  const cell = await (await fetch(`${addr}/api/v1/robots`, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ name: "cell", kind: "bridge", address: "127.0.0.1:0" }) })).json();
+  assert.ok(cell.id, `bridge robot registered: ${JSON.stringify(cell)}`);
+  await page.getByRole("button", { name: "New session…" }).click();
+  await form.getByLabel("Name").fill("on the cell");
+  await form.getByLabel("Robot").selectOption({ label: "cell (bridge)" });
+  await form.getByLabel("Preset").selectOption("surface-fd1");
+  await form.getByRole("button", { name: "Create" }).click();
+  await page.locator("#session-dialog").waitFor({ state: "hidden" });
+  const onCell = (await (await fetch(`${addr}/api/v1/sessions`)).json()).find((x) => x.name === "on the cell");
+  assert.equal(onCell.safety.force_n.value, 40, JSON.stringify(onCell.safety));
+  assert.equal(onCell.safety.speed_m_s.value, 0.5);
+  assert.equal(onCell.safety.reference_step_m.value, 0.0005);
+  assert.equal(onCell.safety.reference_rate.speed_m_s, 0.25);
+  assert.equal(onCell.scenario.learning_rate_m_n, 0.35, "the preset's λ, not the form's defaults");
+  assert.equal(onCell.scenario.desired_force_n[0].value, 1, "the preset's fd");
+  await page.waitForFunction(() => document.getElementById("session-params").textContent.includes("reference rate 0.25 m/s"));
+  await page.locator("#session-params").screenshot({ path: join(shots, "session-params.png") });
   console.log(`ui e2e: ok (${received} live samples, forces ${forces.map((f) => f.toFixed(4)).join(" ")})`);
 } catch (e) {
   console.error(e);

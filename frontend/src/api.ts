@@ -26,10 +26,20 @@ export interface Scenario {
   learning_rate_m_n?: number;
   impedance?: { mass_kg: number; damping_n_s_m: number; stiffness_n_m: number };
   desired_force_n?: SpatialFunction[];
+  robustness?: Robustness;
   [k: string]: unknown;
 }
+/** The learner's robustness tools (`null`: off). */
+export interface Robustness {
+  q_filter_m?: number | null; max_change_per_trial_m?: number | null;
+  force_deadband_n?: number | null; soft_start_m?: number | null; force_tare_s?: number | null;
+}
 /** A session's safety limits (the document: an object): the one the UI reads. */
-export interface Safety { force_n?: { value: number }; [k: string]: unknown }
+export interface Safety {
+  force_n?: { value: number; action?: string }; speed_m_s?: { value: number; action?: string };
+  reference_step_m?: { value: number; action?: string }; deviation_m?: { value: number; action?: string };
+  reference_rate?: { speed_m_s: number; accel_m_s2: number } | null; [k: string]: unknown;
+}
 /** An obstacle's shape (the document: an object, described in words). */
 export interface Shape { kind: "rectangle" | "circle"; center_m: [number, number]; size_m?: [number, number]; radius_m?: number }
 /** One axis of a learned profile (the document: an object, described in words). */
@@ -46,7 +56,7 @@ export interface SweepEnvironment {
 export type Robot = Schemas["RobotOut"];
 /** `pass` is a string in the document, "`above` or `below`". */
 export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above" | "below" }>;
-export type Session = With<Schemas["SessionOut"], { scenario: Scenario; safety: Safety; obstacles: Obstacle[] }>;
+export type Session = With<Schemas["SessionOut"], { scenario: Scenario; safety: Safety; limits_in_force: Safety; safety_ceiling: Safety; obstacles: Obstacle[] }>;
 export type Trial = Schemas["TrialOut"];
 export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: ProfileData[] }>;
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
@@ -123,6 +133,7 @@ export const api = {
   trials: (id: number) => request<Trial[]>("GET", `/sessions/${id}/trials`),
   startTrial: (id: number, body: TrialIn = {}) => request<Trial>("POST", `/sessions/${id}/trials`, body),
   stopTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/stop`, {}),
+  discardTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/discard`, {}),
   profile: (id: number, n: number) => request<Profile>("GET", `/sessions/${id}/profiles/${n}`),
   samples: (id: number, n: number) => request<Samples>("GET", `/sessions/${id}/trials/${n}/samples`),
   accept: (id: number, body: AcceptIn = {}) => request<Accepted>("POST", `/sessions/${id}/accept`, body),

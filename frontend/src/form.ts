@@ -8,6 +8,8 @@ import { $ } from "./state";
 import { loadSessions } from "./sessions";
 
 let presets: Preset[] = [];
+/** What the picked preset filled in: the form sends only what differs. */
+let filled: Record<string, string> = {};
 
 function clearFieldErrors(form: HTMLFormElement): void {
   form.querySelectorAll(".field-error").forEach((e) => e.remove());
@@ -44,7 +46,8 @@ function applyPreset(form: HTMLFormElement): void {
   const name = (form.elements.namedItem("preset") as HTMLSelectElement).value;
   const p = presets.find((q) => q.name === name);
   if (!p) return;
-  for (const [field, value] of Object.entries(presetInputs(p))) {
+  filled = presetInputs(p);
+  for (const [field, value] of Object.entries(filled)) {
     const input = form.elements.namedItem(field) as HTMLInputElement | null;
     if (!input) continue;
     input.value = value;
@@ -100,7 +103,7 @@ export function initForm(): void {
     clearFieldErrors(form);
     const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement).value;
     try {
-      const s = await api.createSession(newSessionBody(v));
+      const s = await api.createSession(newSessionBody(v, filled));
       dialog.close();
       await loadSessions(s.id);
     } catch (err) {

@@ -178,20 +178,27 @@ describe("forms", () => {
     const ramp = { ...teach, scenario: { path: { points: [[0, 0], [1, 0], [2, 1]] }, desired_force_n: [{ kind: "linear", intercept: 1, slope: -0.1 }] } };
     expect(presetInputs(ramp as never)).toEqual({ x0: "", y0: "", x1: "", y1: "", desired_force_n: "" });
   });
-  it("send the form's values as overrides of the preset", () => {
-    const values: Record<string, string> = {
-      name: "UI teaching", robot_id: "1", preset: "teach-one-obstacle", x0: "0.5", y0: "0", x1: "0.9", y1: "0",
-      learning_rate_m_n: "0.08", mass_kg: "1", damping_n_s_m: "6", stiffness_n_m: "9", desired_force_n: "0", force_limit_n: "40", accept_threshold_n: "0.05",
+  it("send only what the operator changed, and no limits unless typed", () => {
+    const filled: Record<string, string> = {
+      x0: "0.5", y0: "0", x1: "0.9", y1: "0", learning_rate_m_n: "0.35", mass_kg: "10", damping_n_s_m: "16", stiffness_n_m: "19",
+      desired_force_n: "1", q_filter_m: "off", max_change_m: "off", deadband_n: "off", soft_start_m: "off",
     };
-    const body = newSessionBody((n) => values[n] ?? "");
+    const values: Record<string, string> = { ...filled, name: "UI teaching", robot_id: "1", preset: "surface-fd1", force_limit_n: "", accept_threshold_n: "0.05" };
+    // Untouched: the preset's experiment, the robot's limits.
+    const body = newSessionBody((n) => values[n] ?? "", filled);
     expect(body.robot_id).toBe(1);
-    expect(body.preset).toBe("teach-one-obstacle");
-    expect(body.overrides?.path).toEqual({ points: [[0.5, 0], [0.9, 0]] });
-    expect(body.overrides?.desired_force_n).toEqual([{ kind: "constant", value: 0 }]);
-    expect(body.safety?.force_n).toEqual({ value: 40, action: "abort" });
-    const kept = newSessionBody((n) => ({ ...values, x1: "", desired_force_n: "" })[n] ?? "");
-    expect(kept.overrides?.path).toBeUndefined();
-    expect(kept.overrides?.desired_force_n).toBeUndefined();
+    expect(body.preset).toBe("surface-fd1");
+    expect(body.overrides).toBeUndefined();
+    expect(body.safety).toBeUndefined();
+    // Changed: only those fields; a typed force limit alone.
+    const edited = newSessionBody((n) => ({ ...values, learning_rate_m_n: "0.2", x1: "1.0", q_filter_m: "0.2", deadband_n: "off", force_limit_n: "30" })[n] ?? "", filled);
+    expect(edited.overrides).toEqual({ learning_rate_m_n: 0.2, path: { points: [[0.5, 0], [1.0, 0]] }, robustness: { q_filter_m: 0.2 } });
+    expect(edited.safety).toEqual({ force_n: { value: 30 } });
+    const on = newSessionBody((n) => ({ ...values, soft_start_m: "0.02", max_change_m: "0.04" })[n] ?? "", { ...filled });
+    expect(on.overrides?.robustness).toEqual({ max_change_per_trial_m: 0.04, soft_start_m: 0.02 });
+  });
+  it("map a refused robustness field to its input", () => {
+    expect(inputFor("scenario.robustness.force_deadband_n")).toBe("deadband_n");
   });
   it("ask for an export with only the limits given", () => {
     const values: Record<string, string> = { format: "ros2-joint-trajectory", v: "0.25", a: "1", dt: "0.008", j: "", arm: "six-joint-demo", x_m: "-0.2", y_m: "" };

@@ -14,11 +14,18 @@ export function inputFor(field: string): string | null {
     "scenario.impedance.damping_n_s_m": "damping_n_s_m", "scenario.impedance.stiffness_n_m": "stiffness_n_m",
     "safety.force_n.value": "force_limit_n", accept_threshold_n: "accept_threshold_n",
   };
+  for (const [input, key] of ROBUSTNESS) map[`scenario.robustness.${key}`] = input;
   if (map[field]) return map[field];
   if (field.startsWith("scenario.path")) return "x0";
   if (field.startsWith("scenario.desired_force_n")) return "desired_force_n";
   return null;
 }
+
+/** The form's robustness inputs and the scenario fields they set. */
+export const ROBUSTNESS: [string, keyof import("./api").Robustness][] = [
+  ["q_filter_m", "q_filter_m"], ["max_change_m", "max_change_per_trial_m"],
+  ["deadband_n", "force_deadband_n"], ["soft_start_m", "soft_start_m"],
+];
 
 /**
  * The new-session form's inputs from a preset's scenario: its path's ends,
@@ -44,36 +51,42 @@ export function presetInputs(p: Preset): Record<string, string> {
     const fd = sc.desired_force_n;
     out.desired_force_n = fd.length === 1 && fd[0].kind === "constant" ? String(fd[0].value) : "";
   }
+  const r = sc.robustness;
+  if (r) for (const [input, key] of ROBUSTNESS) out[input] = r[key] == null ? "off" : String(r[key]);
   return out;
 }
 
 /**
- * The body of `POST /sessions` from the new-session form: the preset, the
- * form's values as overrides of its scenario, the safety limits. The path is
- * sent where the form has one whole (its preset has a two-point line); the
- * desired force where the field is not empty.
+ * The body of `POST /sessions` from the new-session form: the preset, and
+ * as overrides of its scenario only the fields the operator changed from
+ * what the preset filled in (`filled`, from `presetInputs`): an untouched
+ * form creates the preset's experiment. No safety limits unless the
+ * operator typed a force limit: the robot's kind sets them, a session may
+ * only tighten them.
  */
-export function newSessionBody(v: Read): SessionIn {
+export function newSessionBody(v: Read, filled: Record<string, string> = {}): SessionIn {
   const num = (n: string) => (v(n) === "" ? NaN : Number(v(n)));
-  const overrides: Record<string, unknown> = {
-    learning_rate_m_n: num("learning_rate_m_n"),
-    impedance: { mass_kg: num("mass_kg"), damping_n_s_m: num("damping_n_s_m"), stiffness_n_m: num("stiffness_n_m") },
-  };
-  if (v("desired_force_n").trim() !== "") overrides.desired_force_n = [{ kind: "constant", value: num("desired_force_n") }];
-  if (["x0", "y0", "x1", "y1"].every((n) => v(n).trim() !== "")) {
+  const changed = (n: string) => v(n).trim() !== "" && v(n).trim() !== (filled[n] ?? "").trim();
+  const overrides: Record<string, unknown> = {};
+  if (changed("learning_rate_m_n")) overrides.learning_rate_m_n = num("learning_rate_m_n");
+  if (["mass_kg", "damping_n_s_m", "stiffness_n_m"].some(changed)) {
+    overrides.impedance = { mass_kg: num("mass_kg"), damping_n_s_m: num("damping_n_s_m"), stiffness_n_m: num("stiffness_n_m") };
+  }
+  if (changed("desired_force_n")) overrides.desired_force_n = [{ kind: "constant", value: num("desired_force_n") }];
+  const ends = ["x0", "y0", "x1", "y1"];
+  if (ends.every((n) => v(n).trim() !== "") && ends.some(changed)) {
     overrides.path = { points: [[num("x0"), num("y0")], [num("x1"), num("y1")]] };
   }
-  return {
-    name: v("name"), robot_id: Number(v("robot_id")), preset: v("preset"), overrides,
-    accept_threshold_n: num("accept_threshold_n"),
-    safety: {
-      force_n: { value: num("force_limit_n"), action: "abort" },
-      reference_step_m: { value: 1.0, action: "clamp" },
-      speed_m_s: { value: 1000, action: "abort" },
-      deviation_m: { value: 10, action: "abort" },
-      workspace_action: "abort",
-    },
-  };
+  const robustness: Record<string, number | null> = {};
+  for (const [input, key] of ROBUSTNESS) {
+    if (changed(input)) robustness[key] = v(input).trim() === "off" ? null : num(input);
+  }
+  if (Object.keys(robustness).length > 0) overrides.robustness = robustness;
+  const body: SessionIn = { name: v("name"), robot_id: Number(v("robot_id")), preset: v("preset") };
+  if (Object.keys(overrides).length > 0) body.overrides = overrides;
+  if (v("accept_threshold_n").trim() !== "") body.accept_threshold_n = num("accept_threshold_n");
+  if (v("force_limit_n").trim() !== "") body.safety = { force_n: { value: num("force_limit_n") } };
+  return body;
 }
 
 /** The query of `GET /accepted-paths/{id}/export` from the export form. */

@@ -57,7 +57,8 @@ async function loadTrials(): Promise<void> {
   if (!s) return;
   state.trials = await api.trials(s.id);
   for (const t of state.trials) {
-    if (t.status === "completed" && t.kind === "learning" && t.epoch === s.epoch && !state.profiles.has(t.number)) {
+    if (t.discarded_at) state.profiles.delete(t.number);
+    else if (t.status === "completed" && t.kind === "learning" && t.epoch === s.epoch && !state.profiles.has(t.number)) {
       try {
         state.profiles.set(t.number, await api.profile(s.id, t.number));
       } catch {
@@ -73,31 +74,83 @@ async function loadTrials(): Promise<void> {
 
 function renderTrials(accepted: Accepted[]): void {
   const s = state.session!;
-  const current = state.trials.filter((t) => t.epoch === s.epoch && t.kind === "learning" && t.mean_abs_force_error_n != null);
+  const current = state.trials.filter((t) => t.epoch === s.epoch && t.kind === "learning" && !t.discarded_at && t.mean_abs_force_error_n != null);
   showBars(current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n! })), s.accept_threshold_n);
   const last = state.trials[state.trials.length - 1];
   $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch);
   renderTrialToggles();
   renderObstacleList(s.obstacles);
   renderHistory(s, accepted);
+  renderParams(s);
   $<HTMLButtonElement>("start").disabled = state.running !== null || s.status !== "active";
   $<HTMLButtonElement>("demo").disabled = state.running !== null || s.status !== "active";
 }
 
-/** Every trial with a replay button, then the accepted paths. */
+/** The session's learner and robustness parameters and the limits in force. */
+function renderParams(s: Session): void {
+  const sc = s.scenario;
+  const r = sc.robustness ?? {};
+  const l = s.limits_in_force;
+  const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
+  const rate = l.reference_rate ? `${l.reference_rate.speed_m_s} m/s, ${l.reference_rate.accel_m_s2} m/s²` : "none";
+  const rows: [string, string][] = [
+    ["robot", state.robotKind],
+    ["λ", `${sc.learning_rate_m_n} m/N`],
+    ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
+    ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}`],
+    ["limits in force", `force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m, reference rate ${rate}`],
+    ["accept below", `${s.accept_threshold_n} N`],
+  ];
+  const dl = $("session-params");
+  dl.innerHTML = "";
+  for (const [k, v] of rows) {
+    const dt = document.createElement("dt");
+    dt.textContent = k;
+    const dd = document.createElement("dd");
+    dd.textContent = v;
+    dl.append(dt, dd);
+  }
+}
+
+/** Discards trial `n`, the latest that counts: the next trial learns on from the path before it. */
+async function discardTrial(n: number): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  try {
+    await api.discardTrial(s.id, n);
+    say(`trial ${n} discarded: it stays in the history, and the next trial learns on from the path before it`);
+    await loadSession(s.id);
+  } catch (err) {
+    showError(err);
+  }
+}
+
+/** Every trial with a replay button (the latest that counts: discard too), then the accepted paths. */
 function renderHistory(s: Session, accepted: Accepted[]): void {
   const hist = $("history");
   hist.innerHTML = "";
+  const counting = state.trials.filter((t) => t.epoch === s.epoch && !t.discarded_at && t.status !== "running");
+  const latest = counting.length > 0 && state.running === null ? counting[counting.length - 1].number : null;
   for (const t of state.trials) {
     const li = document.createElement("li");
     const f = t.mean_abs_force_error_n;
-    li.textContent = `#${t.number} ${t.kind} — ${t.status}${t.abort_reason ? `: ${t.abort_reason}` : ""}${f != null ? ` — mean |ef| ${f.toPrecision(3)} N` : ""}${t.epoch < s.epoch ? " (before a reset)" : ""}`;
+    li.textContent = `#${t.number} ${t.kind} — ${t.status}${t.abort_reason ? `: ${t.abort_reason}` : ""}${f != null ? ` — mean |ef| ${f.toPrecision(3)} N` : ""}${t.epoch < s.epoch ? " (before a reset)" : ""}${t.discarded_at ? " (discarded)" : ""}`;
+    if (t.discarded_at) li.className = "discarded";
     const replay = document.createElement("button");
     replay.type = "button";
     replay.textContent = "replay";
     replay.setAttribute("aria-label", `replay trial ${t.number}`);
     replay.addEventListener("click", () => replayTrial(t.number));
     li.append(" ", replay);
+    if (t.number === latest) {
+      const discard = document.createElement("button");
+      discard.type = "button";
+      discard.textContent = "discard";
+      discard.title = "Forget what this trial learned (it stays in the history)";
+      discard.setAttribute("aria-label", `discard trial ${t.number}`);
+      discard.addEventListener("click", () => discardTrial(t.number));
+      li.append(" ", discard);
+    }
     hist.append(li);
   }
   for (const a of accepted) {
