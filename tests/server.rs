@@ -1708,3 +1708,48 @@ fn limits_belong_to_the_robot_and_the_latest_trial_can_be_discarded() {
     );
     assert_eq!(status, 409);
 }
+
+#[test]
+fn one_driver_per_bridge_robot_and_an_idle_driver_that_dies_is_noticed() {
+    let dir = Dir::new("drivers");
+    let server = serve(&dir.0.join("silc.db"), &["--robot", "bridge:127.0.0.1:0"]);
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let listen = robots[0]["address"].as_str().unwrap().to_owned();
+    let connected = || get(a, "/api/v1/robots").1[0]["connected"] == true;
+    let robot_sim = || {
+        Command::new(env!("CARGO_BIN_EXE_silc"))
+            .args([
+                "robot-sim",
+                "--connect",
+                &listen,
+                "--scenario",
+                "teach-one-obstacle",
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let mut first = robot_sim();
+    let until = Instant::now() + Duration::from_secs(10);
+    while !connected() {
+        assert!(Instant::now() < until, "the driver never connected");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // A second driver for the same robot is turned away; the first stays.
+    let second = robot_sim().wait_with_output().unwrap();
+    assert!(!second.status.success(), "the second driver was taken");
+    assert!(connected());
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "the first driver is still up"
+    );
+    // The first dies while idle: the robot says so within a second.
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let died = Instant::now();
+    while connected() {
+        assert!(died.elapsed() < Duration::from_secs(1), "still connected");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -234,12 +234,14 @@ def run_trial(robot, link, hold_ticks, lockstep):
                     link.error(NON_FINITE, "non-finite reference")
                     robot.hold()
                     sys.exit("non-finite reference")
-                if r_seq == seq:
+                if r_flags & HOLD:
+                    # HOLD is honoured whatever its seq: stop where it is.
+                    holding = True
+                    robot.hold()
+                    answered = answered or r_seq == seq
+                elif r_seq == seq:
                     answered = True
-                    if r_flags & HOLD:
-                        holding = True
-                        robot.hold()
-                    else:
+                    if not holding:
                         reference = off0
             elif kind == TRIAL_END:
                 robot.hold()

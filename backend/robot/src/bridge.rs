@@ -104,6 +104,8 @@ pub struct BridgeRobot {
     trial: u32,
     last_seq: Option<u32>,
     last_state: State,
+    /// When the driver was last heard from (any frame).
+    last_heard: Instant,
 }
 
 impl BridgeRobot {
@@ -172,7 +174,51 @@ impl BridgeRobot {
             trial: 0,
             last_seq: None,
             last_state: State::default(),
+            last_heard: Instant::now(),
         })
+    }
+
+    /// Between trials: reads what the driver sent (heartbeats; the states
+    /// a holding robot goes on sending after a trial ended early) and
+    /// closes the link when the driver has been silent for the link
+    /// timeout, or broke the protocol. Call it often while idle.
+    ///
+    /// # Errors
+    /// The link is down: the driver died, went silent or misbehaved.
+    pub fn check_idle(&mut self) -> Result<(), RobotError> {
+        loop {
+            match self.receive(Instant::now())? {
+                Some(Frame::Heartbeat { .. } | Frame::State(_)) => {}
+                Some(Frame::Error { message, .. }) => {
+                    let reason =
+                        self.close(error_code::FAULT, format!("the robot reports: {message}"));
+                    return Err(RobotError::Fault(reason));
+                }
+                Some(other) => {
+                    return Err(self.protocol_error(
+                        error_code::OUT_OF_ORDER,
+                        format!("unexpected frame kind {} between trials", other.kind()),
+                    ));
+                }
+                None => break,
+            }
+        }
+        let silent = self.last_heard.elapsed();
+        // Heartbeats come every `heartbeat`; allow the link timeout past one.
+        if silent > self.config.heartbeat + self.config.link_timeout {
+            let reason = self.close(
+                error_code::WATCHDOG,
+                format!("no heartbeat for {} ms", silent.as_millis()),
+            );
+            return Err(RobotError::LinkLost(reason));
+        }
+        Ok(())
+    }
+
+    /// Turns this driver away (another one drives the robot): it is told
+    /// why, and the link closes.
+    pub fn refuse(mut self, message: &str) {
+        self.close(error_code::REFUSED, message.to_owned());
     }
 
     /// The driver's address.
@@ -231,7 +277,12 @@ impl BridgeRobot {
         let result = reader.read(self.stream()?, deadline);
         self.reader = reader;
         match result {
-            Ok(frame) => Ok(frame),
+            Ok(frame) => {
+                if frame.is_some() {
+                    self.last_heard = Instant::now();
+                }
+                Ok(frame)
+            }
             Err(ReadError::Protocol(e)) => {
                 let reason = self.close(e.code(), e.to_string());
                 Err(RobotError::Protocol(reason))
@@ -310,7 +361,10 @@ impl Robot for BridgeRobot {
         loop {
             match self.receive(deadline)? {
                 Some(Frame::Ready { trial }) if trial == plan.trial => return Ok(()),
-                Some(Frame::Heartbeat { .. }) => {}
+                // What a robot sent before it read TRIAL_START: heartbeats,
+                // and the states a holding robot goes on sending after the
+                // trial before ended early. Stale: skipped.
+                Some(Frame::Heartbeat { .. } | Frame::State(_)) => {}
                 Some(Frame::Error { code, message }) => {
                     return Err(if code == error_code::REFUSED {
                         RobotError::invalid(
@@ -447,11 +501,21 @@ impl Robot for BridgeRobot {
             // Nothing to tell: the driver holds by its own watchdog.
             return Ok(());
         }
+        // HOLD is honoured whatever its seq (docs/bridge.md): the robot
+        // stops where it is. The offsets and point are where the server
+        // last saw it, for a driver that must command a pose.
+        let n = self.info.axes;
+        let offsets = [self.last_state.position_m[0], self.last_state.position_m[1]];
+        let point = self
+            .path
+            .as_ref()
+            .map(|p| p.to_cartesian(self.last_state.s_m, &offsets[..n]))
+            .map_or([0.0; 3], |c| [c.x, c.y, c.z]);
         let frame = Frame::Reference(ReferenceFrame {
             seq: self.last_seq.unwrap_or(0),
             flags: reference_flags::HOLD,
-            offsets_m: [self.last_state.position_m[0], self.last_state.position_m[1]],
-            point_m: [0.0; 3],
+            offsets_m: offsets,
+            point_m: point,
         });
         self.send(&frame)
     }

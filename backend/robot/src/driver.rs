@@ -305,6 +305,12 @@ fn run_trial<R: Robot>(
         let mut answered = false;
         while !answered {
             match link.receive(deadline)? {
+                // HOLD is honoured whatever its seq: stop where it is.
+                Some(Frame::Reference(r)) if r.flags & reference_flags::HOLD != 0 => {
+                    holding = true;
+                    robot.hold().map_err(fault)?;
+                    answered = r.seq == seq;
+                }
                 Some(Frame::Reference(r)) if r.seq == seq => {
                     report
                         .round_trip_us

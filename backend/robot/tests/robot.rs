@@ -2,18 +2,20 @@
 //! process over loopback), the watchdogs and the safety limits.
 
 use std::io::Write;
-use std::net::TcpStream;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use silc_robot::protocol::{
-    Frame, FrameReader, Hello, ReferenceFrame, StateFrame, error_code, state_flags, write_frame,
+    Frame, FrameReader, ReferenceFrame, StateFrame, error_code, state_flags, write_frame,
 };
 use silc_robot::{
     AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Event, Guarded,
     LimitKind, Pace, Robot, Runner, SafetyConfig, TrialReport, TrialSpec, TrialStatus, drive,
 };
 use silc_sim::{Method, Prepared, RunOptions, SimRobot, built_in};
+
+mod common;
+use common::FakeDriver;
 
 fn prepare(name: &str, rate_hz: f64, iterations: usize) -> Prepared {
     built_in(name)
@@ -196,68 +198,6 @@ fn bridge_gives_the_simulators_results() {
                 "{name}"
             );
         }
-    }
-}
-
-/// A fake driver: handshake, then the test scripts the frames.
-struct FakeDriver {
-    stream: TcpStream,
-    reader: FrameReader,
-    scratch: Vec<u8>,
-}
-
-impl FakeDriver {
-    fn connect(addr: std::net::SocketAddr) -> Self {
-        let stream = TcpStream::connect(addr).unwrap();
-        stream.set_nodelay(true).unwrap();
-        let mut d = Self {
-            stream,
-            reader: FrameReader::default(),
-            scratch: Vec::new(),
-        };
-        d.send(&Frame::Hello(Hello {
-            axes: 1,
-            dims: 2,
-            rate_hz: 1000.0,
-            max_force_n: 40.0,
-            max_speed_m_s: 0.5,
-            workspace_min_m: [-2.0, -2.0, 0.0],
-            workspace_max_m: [2.0, 2.0, 0.0],
-            name: "fake".into(),
-        }));
-        assert!(matches!(d.recv(), Some(Frame::Welcome(_))));
-        d
-    }
-
-    fn send(&mut self, f: &Frame) {
-        write_frame(&mut self.stream, f, &mut self.scratch).unwrap();
-    }
-
-    fn recv(&mut self) -> Option<Frame> {
-        self.reader
-            .read(&mut self.stream, Instant::now() + Duration::from_secs(5))
-            .ok()
-            .flatten()
-    }
-
-    /// Answers the trial start with ready.
-    fn accept_trial(&mut self) {
-        match self.recv() {
-            Some(Frame::TrialStart(t)) => self.send(&Frame::Ready { trial: t.trial }),
-            other => panic!("expected a trial start, got {other:?}"),
-        }
-    }
-
-    fn state(&mut self, seq: u32, force: f64) {
-        self.send(&Frame::State(StateFrame {
-            seq,
-            flags: 0,
-            t_s: f64::from(seq) * 1e-3,
-            s_m: f64::from(seq) * 1e-4,
-            speed_m_s: 0.1,
-            force_n: [force, 0.0],
-            ..StateFrame::default()
-        }));
     }
 }
 

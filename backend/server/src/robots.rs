@@ -166,8 +166,22 @@ fn listen_for_driver(name: &str, addr: &str) -> Result<(BridgeCell, String), Api
             loop {
                 match listener.accept() {
                     Ok(robot) => {
+                        let mut slot = held.lock().expect("bridge lock");
+                        // One driver per robot: a second is refused while
+                        // the first lives.
+                        if let Some(first) = slot.as_mut()
+                            && first.check_idle().is_ok()
+                        {
+                            tracing::warn!(
+                                "robot driver {} refused: {} drives this robot",
+                                robot.peer(),
+                                first.peer()
+                            );
+                            robot.refuse("another driver is connected for this robot");
+                            continue;
+                        }
                         tracing::info!("robot driver {} connected", robot.peer());
-                        *held.lock().expect("bridge lock") = Some(robot);
+                        *slot = Some(robot);
                     }
                     Err(e) => {
                         tracing::error!("bridge listener failed: {e}");
@@ -177,7 +191,36 @@ fn listen_for_driver(name: &str, addr: &str) -> Result<(BridgeCell, String), Api
             }
         })
         .map_err(|e| ApiError::internal(e.to_string()))?;
+    watch_idle_driver(name, Arc::clone(&cell))?;
     Ok((cell, bound))
+}
+
+/// How often an idle driver's link is looked at.
+const IDLE_CHECK: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// Reads an idle driver's heartbeats on a thread of its own: a driver that
+/// died or went silent between trials is marked disconnected within the
+/// link timeout (past one heartbeat), not found out by the next trial.
+fn watch_idle_driver(name: &str, cell: BridgeCell) -> Result<(), ApiError> {
+    std::thread::Builder::new()
+        .name(format!("silc-bridge-watch-{name}"))
+        .spawn(move || {
+            // The server keeps the cell as long as the robot is registered.
+            while Arc::strong_count(&cell) > 1 {
+                {
+                    let mut slot = cell.lock().expect("bridge lock");
+                    if let Some(robot) = slot.as_mut()
+                        && let Err(e) = robot.check_idle()
+                    {
+                        tracing::warn!("robot driver {} lost while idle: {e}", robot.peer());
+                        *slot = None;
+                    }
+                }
+                std::thread::sleep(IDLE_CHECK);
+            }
+        })
+        .map_err(|e| ApiError::internal(e.to_string()))?;
+    Ok(())
 }
 
 /// The routes of this resource, under `/api/v1`.

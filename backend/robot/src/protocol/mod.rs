@@ -622,6 +622,24 @@ mod tests {
         fn set_timeout(&mut self, _: Option<std::time::Duration>) -> io::Result<()> {
             Ok(())
         }
+        fn read_arrived(&mut self, b: &mut [u8]) -> io::Result<usize> {
+            self.read(b)
+        }
+    }
+
+    #[test]
+    fn a_reader_past_its_deadline_still_reads_what_arrived() {
+        // A reader that was itself late (its thread stalled) must not call
+        // frames that sit in the socket silence.
+        let mut buf = Vec::new();
+        Frame::Heartbeat { seq: 7 }.encode(&mut buf);
+        let mut src = Bytes(std::io::Cursor::new(buf));
+        let mut r = FrameReader::default();
+        let past = Instant::now() - std::time::Duration::from_millis(150);
+        assert_eq!(
+            r.read(&mut src, past).unwrap(),
+            Some(Frame::Heartbeat { seq: 7 })
+        );
     }
 
     #[test]

@@ -30,11 +30,25 @@ pub trait Source: Read {
     /// # Errors
     /// As the socket's.
     fn set_timeout(&mut self, timeout: Option<std::time::Duration>) -> io::Result<()>;
+
+    /// Reads what has already arrived, without waiting (`WouldBlock` when
+    /// nothing has).
+    ///
+    /// # Errors
+    /// As the socket's.
+    fn read_arrived(&mut self, buf: &mut [u8]) -> io::Result<usize>;
 }
 
 impl Source for std::net::TcpStream {
     fn set_timeout(&mut self, timeout: Option<std::time::Duration>) -> io::Result<()> {
         self.set_read_timeout(timeout)
+    }
+
+    fn read_arrived(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        self.set_nonblocking(true)?;
+        let read = self.read(buf);
+        self.set_nonblocking(false)?;
+        read
     }
 }
 
@@ -54,7 +68,28 @@ impl FrameReader {
             }
             let now = Instant::now();
             if now >= deadline {
-                return Ok(None);
+                // Past the deadline, what has already arrived still counts:
+                // a reader that was itself late (a stalled thread) must not
+                // report silence while frames sit in the socket.
+                let mut chunk = [0u8; 4096];
+                match stream.read_arrived(&mut chunk) {
+                    Ok(0) => return Err(ReadError::Closed),
+                    Ok(n) => {
+                        self.buf.extend_from_slice(&chunk[..n]);
+                        continue;
+                    }
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            io::ErrorKind::WouldBlock
+                                | io::ErrorKind::TimedOut
+                                | io::ErrorKind::Interrupted
+                        ) =>
+                    {
+                        return Ok(None);
+                    }
+                    Err(e) => return Err(e.into()),
+                }
             }
             stream.set_timeout(Some(
                 (deadline - now).max(std::time::Duration::from_micros(50)),

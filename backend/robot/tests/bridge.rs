@@ -1,0 +1,301 @@
+//! The bridge against a driver that behaves as docs/bridge.md says a robot
+//! does: states go on after a trial ended early, heartbeats between trials,
+//! a HOLD that arrives after newer states.
+
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use silc_robot::protocol::{
+    Frame, FrameReader, ReferenceFrame, StateFrame, reference_flags, state_flags, write_frame,
+};
+use silc_robot::{
+    AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Guarded, LimitKind,
+    Pace, Robot, Runner, SafetyConfig, TrialStatus, drive,
+};
+use silc_sim::{Method, RunOptions, SimRobot, built_in};
+
+mod common;
+use common::FakeDriver;
+
+fn teach(iterations: usize) -> silc_sim::Prepared {
+    built_in("teach-one-obstacle")
+        .unwrap()
+        .prepare(
+            Method::Silc,
+            RunOptions {
+                iterations: Some(iterations),
+                rate_hz: Some(1000.0),
+                ..RunOptions::default()
+            },
+        )
+        .unwrap()
+}
+
+/// Answers states until the server's reference, skipping heartbeats.
+fn reference(d: &mut FakeDriver) -> Option<ReferenceFrame> {
+    loop {
+        match d.recv() {
+            Some(Frame::Reference(r)) => return Some(r),
+            Some(Frame::Heartbeat { .. }) => {}
+            _ => return None,
+        }
+    }
+}
+
+#[test]
+fn states_left_in_the_socket_after_an_abort_do_not_break_the_next_trial() {
+    let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let fake = std::thread::spawn(move || {
+        let mut d = FakeDriver::connect(addr);
+        // Trial 1: a push over the force limit at state 20 ends it.
+        d.accept_trial();
+        for seq in 1..=20 {
+            d.state(seq, if seq < 20 { 0.0 } else { 55.0 });
+            if seq < 20 {
+                reference(&mut d).unwrap();
+            }
+        }
+        // As the doc says, a robot goes on: 30 states flagged HOLDING, sent
+        // before it reads the server's HOLD and TRIAL_END.
+        for seq in 21..=50 {
+            d.send(&Frame::State(StateFrame {
+                seq,
+                flags: state_flags::HOLDING,
+                t_s: f64::from(seq) * 1e-3,
+                s_m: 20.0 * 1e-4,
+                ..StateFrame::default()
+            }));
+        }
+        // Trial 2: start, then states to the end of the path.
+        loop {
+            match d.recv() {
+                Some(Frame::TrialStart(t)) => {
+                    assert_eq!(t.trial, 2);
+                    d.send(&Frame::Ready { trial: 2 });
+                    break;
+                }
+                Some(_) => {}
+                None => panic!("no second trial start"),
+            }
+        }
+        for seq in 1..=40u32 {
+            d.send(&Frame::State(StateFrame {
+                seq,
+                flags: if seq == 40 { state_flags::END } else { 0 },
+                t_s: f64::from(seq) * 1e-3,
+                s_m: f64::from(seq) * 1e-2,
+                speed_m_s: 0.1,
+                ..StateFrame::default()
+            }));
+            reference(&mut d).unwrap();
+        }
+        assert!(matches!(
+            d.recv(),
+            Some(Frame::TrialEnd {
+                trial: 2,
+                completed: true
+            })
+        ));
+    });
+    let robot = listener.accept().unwrap();
+    let p = teach(2);
+    let guarded = Guarded::new(robot, SafetyConfig::collaborative()).unwrap();
+    let (tx, _rx) = mpsc::sync_channel(100_000);
+    let mut sink = ChannelSink::new(tx, None);
+    let mut runner = Runner::new(guarded, p.controller.clone(), Pace::AsFastAsPossible);
+    let start = runner.controller().start_offsets(p.axes);
+    let first = runner.run_trial(&p.trial_spec(1, &start), &mut sink);
+    assert!(
+        matches!(&first.status, TrialStatus::Aborted { reason: AbortReason::Limit(v) } if v.limit == LimitKind::Force),
+        "{:?}",
+        first.status
+    );
+    let start = runner.controller().start_offsets(p.axes);
+    let second = runner.run_trial(&p.trial_spec(2, &start), &mut sink);
+    assert_eq!(second.status, TrialStatus::Completed, "{:?}", second.status);
+    assert_eq!(second.samples, 40);
+    fake.join().unwrap();
+}
+
+#[test]
+fn an_idle_driver_that_goes_silent_or_dies_is_found_out_within_the_link_timeout() {
+    let config = BridgeConfig::default();
+    let listener = BridgeListener::bind("127.0.0.1:0", config).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let (go_silent, silent) = mpsc::channel::<()>();
+    let fake = std::thread::spawn(move || {
+        let mut d = FakeDriver::connect(addr);
+        // Heartbeats every 20 ms for a while, then silence (a hung driver).
+        let mut seq = 0;
+        while silent.try_recv().is_err() {
+            seq += 1;
+            d.send(&Frame::Heartbeat { seq });
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Keeps the socket open, says nothing: the server must notice.
+        std::thread::sleep(Duration::from_millis(600));
+    });
+    let mut robot = listener.accept().unwrap();
+    let alive_until = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < alive_until {
+        robot.check_idle().expect("heartbeats keep the link up");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    go_silent.send(()).unwrap();
+    let silent_from = Instant::now();
+    let lost = loop {
+        if let Err(e) = robot.check_idle() {
+            break e;
+        }
+        assert!(
+            silent_from.elapsed() < Duration::from_secs(1),
+            "never noticed"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let took = silent_from.elapsed();
+    assert!(
+        took <= config.heartbeat + config.link_timeout + Duration::from_millis(60),
+        "noticed after {took:?}"
+    );
+    assert!(lost.to_string().contains("no heartbeat"), "{lost}");
+    assert!(!robot.connected());
+    fake.join().unwrap();
+
+    // A driver that dies: noticed at once.
+    let fake = std::thread::spawn(move || drop(FakeDriver::connect(addr)));
+    let mut robot = listener.accept().unwrap();
+    fake.join().unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    assert!(robot.check_idle().is_err());
+}
+
+#[test]
+fn a_hold_behind_newer_states_is_honoured_by_the_driver() {
+    // The server's HOLD answers the state it last read; the robot has sent
+    // newer ones since. The driver of this crate (and the doc) honours HOLD
+    // whatever its seq: every state after it is flagged HOLDING, and the
+    // robot no longer moves along the path.
+    let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = tcp.local_addr().unwrap();
+    let p = teach(1);
+    let p2 = p.clone();
+    let driver = std::thread::spawn(move || {
+        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
+        drive(
+            &mut robot,
+            addr,
+            DriverOptions {
+                max_trials: Some(1),
+                ..DriverOptions::default()
+            },
+        )
+    });
+    let (mut stream, _) = tcp.accept().unwrap();
+    stream.set_nodelay(true).unwrap();
+    let mut reader = FrameReader::default();
+    let mut scratch = Vec::new();
+    let far = || Instant::now() + Duration::from_secs(5);
+    assert!(matches!(
+        reader.read(&mut stream, far()).unwrap(),
+        Some(Frame::Hello(_))
+    ));
+    let welcome = silc_robot::protocol::Welcome {
+        hold_after_us: 20_000,
+        link_timeout_us: 100_000,
+        heartbeat_us: 50_000,
+    };
+    write_frame(&mut stream, &Frame::Welcome(welcome), &mut scratch).unwrap();
+    let start = silc_robot::protocol::TrialStart {
+        trial: 1,
+        axes: 1,
+        dims: 2,
+        speed_m_s: 0.0,
+        start_offsets_m: [0.0; 2],
+        points: p
+            .config
+            .path
+            .points
+            .iter()
+            .map(|q| [q[0], q[1], 0.0])
+            .collect(),
+    };
+    write_frame(&mut stream, &Frame::TrialStart(start), &mut scratch).unwrap();
+    let mut after_hold = Vec::new();
+    let mut held = false;
+    while let Ok(Some(frame)) = reader.read(&mut stream, far()) {
+        let Frame::State(s) = frame else { continue };
+        if held {
+            after_hold.push(s);
+            if after_hold.len() >= 30 {
+                break;
+            }
+            continue;
+        }
+        let answer = ReferenceFrame {
+            seq: s.seq,
+            ..ReferenceFrame::default()
+        };
+        if s.seq == 100 {
+            // A HOLD for state 90: ten states old.
+            let hold = ReferenceFrame {
+                seq: 90,
+                flags: reference_flags::HOLD,
+                ..ReferenceFrame::default()
+            };
+            write_frame(&mut stream, &Frame::Reference(hold), &mut scratch).unwrap();
+            held = true;
+        }
+        write_frame(&mut stream, &Frame::Reference(answer), &mut scratch).unwrap();
+    }
+    write_frame(
+        &mut stream,
+        &Frame::TrialEnd {
+            trial: 1,
+            completed: false,
+        },
+        &mut scratch,
+    )
+    .unwrap();
+    drop(stream);
+    let _ = driver.join();
+    // The state the HOLD met may still be the one in flight; every later
+    // one holds.
+    let later = &after_hold[1..];
+    assert!(
+        later.iter().all(|s| s.flags & state_flags::HOLDING != 0),
+        "{later:?}"
+    );
+    assert!(
+        later.iter().skip(2).all(|s| s.speed_m_s.abs() < 1e-9),
+        "still moving"
+    );
+}
+
+#[test]
+fn a_driver_that_sends_states_instead_of_ready_is_refused_at_the_ready_timeout() {
+    // Skipping stale states has its bound: a robot that never answers
+    // READY but only sends states is refused at the ready timeout, never
+    // taken into a trial.
+    let config = BridgeConfig {
+        ready_timeout: Duration::from_millis(300),
+        ..BridgeConfig::default()
+    };
+    let listener = BridgeListener::bind("127.0.0.1:0", config).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let fake = std::thread::spawn(move || {
+        let mut d = FakeDriver::connect(addr);
+        assert!(matches!(d.recv(), Some(Frame::TrialStart(_))));
+        for seq in 1..=100 {
+            d.state(seq, 0.0);
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    });
+    let mut robot = listener.accept().unwrap();
+    let p = teach(1);
+    let spec = p.trial_spec(1, &[0.0]);
+    let err = robot.start_trial(&spec.plan).unwrap_err();
+    assert!(err.to_string().contains("did not reach the start"), "{err}");
+    fake.join().unwrap();
+}
