@@ -1753,3 +1753,85 @@ fn one_driver_per_bridge_robot_and_an_idle_driver_that_dies_is_noticed() {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+fn delete(addr: &str, path: &str) -> u16 {
+    let (status, _) = http(addr, "DELETE", path, &[], b"");
+    status
+}
+
+#[test]
+fn every_parameter_and_obstacle_change_can_be_undone_in_turn() {
+    let dir = Dir::new("undo");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "undo", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    let original = s.clone();
+    let (status, e) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
+    assert_eq!(status, 409, "nothing to undo yet: {e}");
+
+    // λ, then an obstacle added, the preset's moved, the new one removed.
+    let (status, _) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"overrides": {"learning_rate_m_n": 0.05}}),
+    );
+    assert_eq!(status, 200);
+    let (status, added) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/obstacles"),
+        &json!({"shape": {"kind": "circle", "center_m": [0.55, 0.0], "radius_m": 0.01}, "pass": "above"}),
+    );
+    assert_eq!(status, 201, "{added}");
+    let first = original["obstacles"][0]["id"].as_i64().unwrap();
+    let (status, _) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}/obstacles/{first}"),
+        &json!({"shape": {"center_m": [0.75, 0.0]}}),
+    );
+    assert_eq!(status, 200);
+    let added_id = added["id"].as_i64().unwrap();
+    assert_eq!(
+        delete(a, &format!("/api/v1/sessions/{id}/obstacles/{added_id}")),
+        204
+    );
+    let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
+    assert_eq!(changes.as_array().unwrap().len(), 4, "{changes}");
+
+    // Undo, step by step, back to the session as created.
+    let undo = || {
+        let (status, u) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
+        assert_eq!(status, 200, "{u}");
+        u
+    };
+    let u = undo();
+    assert!(u["undone"]["what"]["removed"].is_i64(), "{u}");
+    assert_eq!(u["session"]["obstacles"].as_array().unwrap().len(), 2);
+    let u = undo();
+    assert!(u["undone"]["what"]["moved"].is_i64(), "{u}");
+    assert_eq!(
+        u["session"]["obstacles"][0]["shape"],
+        original["obstacles"][0]["shape"]
+    );
+    let u = undo();
+    assert!(u["undone"]["what"]["added"].is_i64(), "{u}");
+    assert_eq!(u["session"]["obstacles"].as_array().unwrap().len(), 1);
+    let u = undo();
+    assert_eq!(u["undone"]["kind"], "parameters");
+    assert_eq!(u["session"]["scenario"], original["scenario"]);
+    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
+    assert_eq!(status, 409);
+    let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
+    assert!(
+        changes
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c["undone"] == true),
+        "{changes}"
+    );
+}

@@ -165,6 +165,12 @@ try {
   await page.screenshot({ path: join(shots, "tablet.png"), fullPage: true });
   await page.setViewportSize({ width: 1280, height: 800 });
 
+  // Undo the last change: the λ the lab applied goes back.
+  await page.getByRole("button", { name: "↶ Undo change" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone: changed scenario"));
+  const undone = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
+  assert.equal(undone.scenario.learning_rate_m_n, 0.08, "λ back to the preset's");
+
   // Discard the last trial: it stays in the history, marked, and the
   // session's profile is the one before it.
   await page.getByRole("button", { name: "discard trial 5" }).click();

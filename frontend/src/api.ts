@@ -58,6 +58,8 @@ export type Robot = Schemas["RobotOut"];
 export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above" | "below" }>;
 export type Session = With<Schemas["SessionOut"], { scenario: Scenario; safety: Safety; limits_in_force: Safety; safety_ceiling: Safety; obstacles: Obstacle[] }>;
 export type Trial = Schemas["TrialOut"];
+/** A parameter or obstacle change (`what` is an object in the document). */
+export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; added?: number; moved?: number; removed?: number } }>;
 export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: ProfileData[] }>;
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
 export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
@@ -133,6 +135,8 @@ export const api = {
   trials: (id: number) => request<Trial[]>("GET", `/sessions/${id}/trials`),
   startTrial: (id: number, body: TrialIn = {}) => request<Trial>("POST", `/sessions/${id}/trials`, body),
   stopTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/stop`, {}),
+  undo: (id: number) => request<{ undone: Change; session: Session }>("POST", `/sessions/${id}/undo`, {}),
+  changes: (id: number) => request<Change[]>("GET", `/sessions/${id}/changes`),
   discardTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/discard`, {}),
   profile: (id: number, n: number) => request<Profile>("GET", `/sessions/${id}/profiles/${n}`),
   samples: (id: number, n: number) => request<Samples>("GET", `/sessions/${id}/trials/${n}/samples`),

@@ -1,7 +1,7 @@
 // The session shown: the session list, its trials (start, stop, the live
 // stream), the history with replay, accept and reset, the export form.
 
-import { api, ApiError, toApiError, type Accepted, type Session } from "./api";
+import { api, ApiError, toApiError, type Accepted, type Change, type Session } from "./api";
 import { chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
@@ -82,6 +82,7 @@ function renderTrials(accepted: Accepted[]): void {
   renderObstacleList(s.obstacles);
   renderHistory(s, accepted);
   renderParams(s);
+  renderLastChange(s).catch(showError);
   $<HTMLButtonElement>("start").disabled = state.running !== null || s.status !== "active";
   $<HTMLButtonElement>("demo").disabled = state.running !== null || s.status !== "active";
 }
@@ -109,6 +110,37 @@ function renderParams(s: Session): void {
     const dd = document.createElement("dd");
     dd.textContent = v;
     dl.append(dt, dd);
+  }
+}
+
+/** A change in words. */
+export function describeChange(c: Change): string {
+  const w = c.what;
+  if (w.changed) return `changed ${w.changed.join(", ")}`;
+  if (w.added !== undefined) return `added obstacle ${w.added}`;
+  if (w.moved !== undefined) return `moved obstacle ${w.moved}`;
+  if (w.removed !== undefined) return `removed obstacle ${w.removed}`;
+  return c.kind;
+}
+
+/** The latest change that can still be undone, next to the Undo button. */
+async function renderLastChange(s: Session): Promise<void> {
+  const open = (await api.changes(s.id)).filter((c) => !c.undone);
+  const last = open[open.length - 1];
+  $("last-change").textContent = last ? `last: ${describeChange(last)} (${open.length} to undo)` : "nothing to undo";
+  $<HTMLButtonElement>("undo").disabled = !last || state.running !== null;
+}
+
+/** Undoes the latest parameter or obstacle change. */
+async function undoChange(): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  try {
+    const u = await api.undo(s.id);
+    say(`undone: ${describeChange(u.undone)}`);
+    await loadSession(s.id);
+  } catch (err) {
+    showError(err);
   }
 }
 
@@ -279,6 +311,7 @@ export function initSessions(): void {
   $("start").addEventListener("click", () => start("learning"));
   $("demo").addEventListener("click", () => start("demonstration"));
   $("stop").addEventListener("click", stop);
+  $("undo").addEventListener("click", undoChange);
   document.addEventListener("keydown", (e) => {
     if (e.key === "Escape") stop();
   });

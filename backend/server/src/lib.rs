@@ -10,6 +10,7 @@
 //! and [`error`] (bodies in, errors out), [`urdf`] (the URDF library).
 
 pub mod accepted;
+pub mod changes;
 pub mod error;
 pub mod export;
 pub mod json;
@@ -183,6 +184,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
     let api = Router::new()
         .merge(robots::router())
         .merge(sessions::router())
+        .merge(changes::router())
         .merge(obstacles::router())
         .merge(trials::router())
         .merge(samples::router())

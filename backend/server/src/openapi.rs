@@ -7,6 +7,7 @@ use axum::response::IntoResponse;
 use axum::routing::get;
 
 use crate::accepted::*;
+use crate::changes::*;
 use crate::error::ErrorBody;
 use crate::export::*;
 use crate::obstacles::*;
@@ -43,6 +44,8 @@ use crate::trials::*;
         trial_samples,
         stop_trial,
         discard_trial,
+        list_changes,
+        undo,
         get_profile,
         accept,
         reset,

@@ -17,6 +17,7 @@ pub mod samples;
 mod sessions;
 mod sweeps;
 mod trials;
+mod undo;
 
 #[cfg(test)]
 mod tests;

@@ -70,6 +70,27 @@ impl Storage {
     /// No such session, a database error (nothing changes).
     pub async fn update_session(&self, s: &Session, event_detail: &str) -> Result<Session> {
         let mut tx = self.pool.begin().await?;
+        let before: Session = sqlx::query_as("SELECT * FROM sessions WHERE id = ?")
+            .bind(s.id)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| not_found("session", s.id))?;
+        // What it was, so that the change can be undone.
+        let mut detail: serde_json::Value =
+            serde_json::from_str(event_detail).unwrap_or_else(|_| serde_json::json!({}));
+        if let Some(d) = detail.as_object_mut() {
+            d.insert(
+                "before".into(),
+                serde_json::json!({
+                    "name": before.name,
+                    "status": before.status.as_str(),
+                    "config": before.config,
+                    "safety": before.safety,
+                    "accept_threshold_n": before.accept_threshold_n,
+                }),
+            );
+        }
+        let event_detail = detail.to_string();
         let updated: Session = sqlx::query_as(
             "UPDATE sessions SET name = ?, status = ?, config = ?, safety = ?, accept_threshold_n = ?,
                  updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
@@ -88,7 +109,7 @@ impl Storage {
             "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'parameters', ?)",
         )
         .bind(s.id)
-        .bind(event_detail)
+        .bind(&event_detail)
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;
@@ -208,6 +229,7 @@ impl Storage {
         obstacle: &serde_json::Value,
     ) -> Result<Obstacle> {
         let mut tx = self.pool.begin().await?;
+        let before = obstacle_in(&mut tx, session_id, id).await?;
         let o: Obstacle = sqlx::query_as(
             "UPDATE obstacles SET obstacle = ? WHERE id = ? AND session_id = ? RETURNING *",
         )
@@ -221,7 +243,7 @@ impl Storage {
             &mut tx,
             session_id,
             "obstacle",
-            &format!("{{\"moved\": {id}}}"),
+            &serde_json::json!({ "moved": id, "before": before.obstacle }).to_string(),
         )
         .await?;
         tx.commit().await?;
@@ -232,6 +254,7 @@ impl Storage {
     /// No such obstacle in the session, a database error.
     pub async fn delete_obstacle(&self, session_id: i64, id: i64) -> Result<()> {
         let mut tx = self.pool.begin().await?;
+        let before = obstacle_in(&mut tx, session_id, id).await?;
         let r = sqlx::query("DELETE FROM obstacles WHERE id = ? AND session_id = ?")
             .bind(id)
             .bind(session_id)
@@ -244,7 +267,7 @@ impl Storage {
             &mut tx,
             session_id,
             "obstacle",
-            &format!("{{\"removed\": {id}}}"),
+            &serde_json::json!({ "removed": id, "before": before.obstacle }).to_string(),
         )
         .await?;
         tx.commit().await?;
@@ -272,4 +295,18 @@ impl Storage {
                 .await?,
         )
     }
+}
+
+/// Obstacle `id` of the session, within a transaction.
+async fn obstacle_in(
+    tx: &mut sqlx::Transaction<'static, sqlx::Sqlite>,
+    session_id: i64,
+    id: i64,
+) -> Result<Obstacle> {
+    sqlx::query_as("SELECT * FROM obstacles WHERE id = ? AND session_id = ?")
+        .bind(id)
+        .bind(session_id)
+        .fetch_optional(&mut **tx)
+        .await?
+        .ok_or_else(|| not_found("obstacle", id))
 }

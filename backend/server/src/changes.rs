@@ -1,0 +1,97 @@
+//! `/sessions/{id}/changes` and `/sessions/{id}/undo`: the history of a
+//! session's parameter and obstacle changes, and undoing the latest one.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::Router;
+use axum::extract::{Path, State};
+use axum::routing::{get, post};
+use serde::Serialize;
+use serde_json::Value;
+use utoipa::ToSchema;
+
+use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::sessions::{SessionOut, session_out};
+use crate::state::{AppRef, AppState};
+
+/// A change of a session's parameters or obstacles.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ChangeOut {
+    pub id: i64,
+    /// `parameters` or `obstacle`.
+    pub kind: String,
+    /// What changed: `{"changed": ["scenario", "safety", …]}` for
+    /// parameters, `{"added" | "moved" | "removed": obstacle id}` for an
+    /// obstacle.
+    #[schema(value_type = Object)]
+    pub what: Value,
+    pub at: String,
+    /// It has been undone.
+    pub undone: bool,
+}
+
+fn change_out(e: silc_storage::Event, undone: bool) -> ChangeOut {
+    let mut what: Value = serde_json::from_str(&e.detail).unwrap_or_default();
+    if let Some(o) = what.as_object_mut() {
+        o.remove("before");
+    }
+    ChangeOut {
+        id: e.id,
+        kind: e.kind,
+        what,
+        at: e.at,
+        undone,
+    }
+}
+
+/// What an undo did.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct UndoOut {
+    /// The change undone.
+    pub undone: ChangeOut,
+    /// The session as it is now.
+    pub session: SessionOut,
+}
+
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/changes", params(("id" = i64, Path)),
+    responses((status = 200, body = Vec<ChangeOut>), (status = 404, body = ErrorBody)))]
+pub async fn list_changes(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Vec<ChangeOut>>> {
+    state.storage.session(id).await?;
+    let changes = state.storage.changes(id).await?;
+    Ok(Json(
+        changes
+            .into_iter()
+            .map(|(e, undone)| change_out(e, undone))
+            .collect(),
+    ))
+}
+
+/// Undoes the latest parameter or obstacle change not undone yet (again:
+/// the one before). Refused while a trial runs.
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/undo", params(("id" = i64, Path)),
+    responses((status = 200, body = UndoOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn undo(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<UndoOut>> {
+    state.storage.session(id).await?;
+    if state.session_busy(id) {
+        return Err(ApiError::conflict(
+            "a trial is running: undo between trials",
+        ));
+    }
+    let event = state.storage.undo_last_change(id).await?;
+    let s = state.storage.session(id).await?;
+    Ok(Json(UndoOut {
+        undone: change_out(event, true),
+        session: session_out(&state, s).await?,
+    }))
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new()
+        .route("/sessions/{id}/changes", get(list_changes))
+        .route("/sessions/{id}/undo", post(undo))
+}
