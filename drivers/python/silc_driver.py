@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""An example silc robot-bridge driver (protocol version 1), standard library only.
+"""An example silc robot-bridge driver (protocol version 2), standard library only.
 
 It connects to `silc teach --robot bridge:ADDR` (or `silc serve --robot
 bridge:ADDR`), introduces a robot, and for every trial streams the robot's
@@ -18,13 +18,14 @@ path to its height at the path's middle and falls back at its end.
 
 import argparse
 import math
+import os
 import socket
 import struct
 import sys
 import time
 
 MAGIC = b"SB"
-VERSION = 1
+VERSION = 2
 HELLO, WELCOME, TRIAL_START, READY, STATE, REFERENCE, TRIAL_END, HEARTBEAT, ERROR = range(1, 10)
 # State flags.
 END, HOLDING, FAULT, TARGET = 1, 2, 4, 8
@@ -100,10 +101,11 @@ class Robot:
         self.bump = bump_height_m
         self.ke = bump_stiffness_n_m
         self.default_speed = speed_m_s
-        self.m, self.c, self.k = 1.0, 6.0, 9.0  # the target impedance
+        self.m, self.c, self.k = 1.0, 6.0, 9.0  # the target impedance, until a trial says
 
-    def start(self, points, speed_m_s, start_offset_m):
-        """Move to the start pose: offset `start_offset_m` at the path's first point."""
+    def start(self, points, speed_m_s, start_offset_m, impedance):
+        """Move to the start pose: offset `start_offset_m` at the path's first point; realise `impedance` (m, c, k)."""
+        self.m, self.c, self.k = impedance
         self.length = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
         self.speed = speed_m_s if speed_m_s > 0 else self.default_speed
         self.t, self.s = 0.0, 0.0
@@ -168,15 +170,21 @@ def run(args):
     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     link = Link(sock)
     name = robot.name.encode()
+    key = (args.key or "").encode()
     link.send(
         HELLO,
         struct.pack("<BBH", robot.axes, robot.axes + 1, len(name))
         + struct.pack("<3d", robot.rate_hz, robot.max_force_n, robot.max_speed_m_s)
         + struct.pack("<3d", *robot.workspace_min_m)
         + struct.pack("<3d", *robot.workspace_max_m)
-        + name,
+        + name
+        + struct.pack("<H", len(key))
+        + key,
     )
     frame = link.recv(5)
+    if frame is not None and frame[0] == ERROR:
+        code, length = struct.unpack_from("<HH", frame[1])
+        sys.exit("refused by the server (%d): %s" % (code, frame[1][4 : 4 + length].decode(errors="replace")))
     if frame is None or frame[0] != WELCOME:
         sys.exit("no welcome from the server")
     hold_after_us, _link_timeout_us, heartbeat_us = struct.unpack("<III", frame[1])
@@ -195,9 +203,10 @@ def run(args):
         if kind == TRIAL_START:
             trial, axes, dims, n = struct.unpack_from("<IBBH", payload)
             speed, start0, _start1 = struct.unpack_from("<3d", payload, 8)
-            flat = struct.unpack_from("<%dd" % (n * dims), payload, 32)
+            impedance = struct.unpack_from("<3d", payload, 32)
+            flat = struct.unpack_from("<%dd" % (n * dims), payload, 56)
             points = [flat[i * dims : i * dims + 2] for i in range(n)]
-            robot.start(points, speed, start0)
+            robot.start(points, speed, start0, impedance)
             link.send(READY, struct.pack("<I", trial))
             run_trial(robot, link, hold_ticks, args.lockstep)
             trials += 1
@@ -270,6 +279,7 @@ def main():
     p.add_argument("--connect", required=True, help="the server's bridge address, HOST:PORT")
     p.add_argument("--trials", type=int, help="exit after this many trials")
     p.add_argument("--lockstep", action="store_true", help="tick as soon as each reference arrives (simulation)")
+    p.add_argument("--key", default=os.environ.get("SILC_TOKEN"), help="the server's token, when it has one (default: $SILC_TOKEN)")
     p.add_argument("--speed", type=float, default=0.2, help="speed along the path when the server leaves it to the robot (m/s)")
     p.add_argument("--bump-height", type=float, default=0.03, help="the simulated bump's height off the nominal path (m)")
     p.add_argument("--bump-stiffness", type=float, default=20.0, help="the simulated bump's stiffness (N/m)")

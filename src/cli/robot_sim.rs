@@ -38,6 +38,10 @@ pub struct Args {
     /// Print round-trip figures when done.
     #[arg(long)]
     stats: bool,
+    /// The key to authenticate with: the server's token (also from
+    /// `SILC_TOKEN`).
+    #[arg(long, env = "SILC_TOKEN", hide_env_values = true)]
+    key: Option<String>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -53,6 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let driver = DriverOptions {
         real_time: !args.lockstep,
         max_trials: args.trials,
+        key: args.key.unwrap_or_default(),
         ..DriverOptions::default()
     };
     let report = match args.robot.as_str() {

@@ -43,6 +43,10 @@ pub struct Args {
     /// `initial_path_m` (JSON) — with --method passive, a demonstration.
     #[arg(long)]
     save_path: Option<PathBuf>,
+    /// With bridge:ADDR, the key a driver must give (also `SILC_TOKEN`);
+    /// needed for an address off loopback.
+    #[arg(long, env = "SILC_TOKEN", hide_env_values = true)]
+    key: Option<String>,
     /// Print one JSON object on stdout instead of a table.
     #[arg(long)]
     json: bool,
@@ -128,7 +132,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if args.rate_hz.is_some() {
                 bail!("--rate-hz: a bridge robot declares its own rate");
             }
-            let listener = BridgeListener::bind(addr, BridgeConfig::default())
+            let config = BridgeConfig {
+                key: args.key.clone(),
+                ..BridgeConfig::default()
+            };
+            let listener = BridgeListener::bind(addr, config)
                 .with_context(|| format!("--robot: cannot listen at {addr}"))?;
             eprintln!("listening for a robot driver at {}", listener.local_addr()?);
             let robot = listener.accept()?;

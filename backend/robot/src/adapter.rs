@@ -47,6 +47,9 @@ pub struct TrialPlan {
     /// The speed along the path (m/s); `None`: the robot's own pace (a
     /// simulated teacher's speed profile, a person moving it).
     pub speed_m_s: Option<f64>,
+    /// The target impedance the robot is to realise along each normal (the
+    /// session's: the learner's filter assumes it).
+    pub impedance: Option<silc_learner::Impedance>,
 }
 
 /// The robot's state at one tick, in path coordinates.

@@ -18,7 +18,7 @@ use crate::protocol::{
 };
 
 /// The bridge's timing.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct BridgeConfig {
     /// The robot holds when no reference came for this long.
     pub hold_after: Duration,
@@ -30,6 +30,9 @@ pub struct BridgeConfig {
     pub handshake_timeout: Duration,
     /// How long the robot may take to reach the start pose.
     pub ready_timeout: Duration,
+    /// The key a driver must give in HELLO (the server's token); `None`:
+    /// any driver (a listener on loopback only).
+    pub key: Option<String>,
 }
 
 impl Default for BridgeConfig {
@@ -40,6 +43,7 @@ impl Default for BridgeConfig {
             heartbeat: Duration::from_millis(50),
             handshake_timeout: Duration::from_secs(5),
             ready_timeout: Duration::from_secs(30),
+            key: None,
         }
     }
 }
@@ -56,9 +60,22 @@ impl BridgeListener {
     ///
     /// # Errors
     /// The address cannot be bound.
+    /// Off loopback, anyone on the network could drive the robot: such a
+    /// listener needs a key (the server's token), which every driver must
+    /// give in its HELLO.
+    ///
+    /// # Errors
+    /// The address cannot be bound, or is not loopback and no key is set.
     pub fn bind(addr: impl ToSocketAddrs, config: BridgeConfig) -> std::io::Result<Self> {
+        let addrs: Vec<SocketAddr> = addr.to_socket_addrs()?.collect();
+        if config.key.is_none() && !addrs.iter().all(|a| a.ip().is_loopback()) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::PermissionDenied,
+                "not a loopback address: a bridge reachable from the network needs a key (the server's --token, which drivers give in HELLO)",
+            ));
+        }
         Ok(Self {
-            listener: TcpListener::bind(addr)?,
+            listener: TcpListener::bind(&addrs[..])?,
             config,
         })
     }
@@ -82,7 +99,7 @@ impl BridgeListener {
                 .listener
                 .accept()
                 .map_err(|e| RobotError::LinkLost(format!("accept failed: {e}")))?;
-            match BridgeRobot::handshake(stream, peer, self.config) {
+            match BridgeRobot::handshake(stream, peer, self.config.clone()) {
                 Ok(robot) => return Ok(robot),
                 Err(e) => tracing::warn!(%peer, "robot driver refused: {e}"),
             }
@@ -139,6 +156,15 @@ impl BridgeRobot {
             }
             Err(e) => return Err(RobotError::LinkLost(e.to_string())),
         };
+        if let Some(key) = &config.key
+            && !same_key(key.as_bytes(), hello.key.as_bytes())
+        {
+            return Err(refuse(
+                &mut stream,
+                error_code::REFUSED,
+                "wrong or missing key: give the server's token in HELLO".into(),
+            ));
+        }
         let welcome = Frame::Welcome(Welcome {
             hold_after_us: micros(config.hold_after),
             link_timeout_us: micros(config.link_timeout),
@@ -299,6 +325,15 @@ impl BridgeRobot {
     }
 }
 
+/// Compares two keys in time independent of where they differ.
+fn same_key(a: &[u8], b: &[u8]) -> bool {
+    let mut diff = u8::from(a.len() != b.len());
+    for i in 0..a.len().max(b.len()) {
+        diff |= a.get(i).copied().unwrap_or(0) ^ b.get(i).copied().unwrap_or(0);
+    }
+    diff == 0
+}
+
 fn micros(d: Duration) -> u32 {
     u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
 }
@@ -344,12 +379,23 @@ impl Robot for BridgeRobot {
                 ),
             ));
         }
+        let Some(impedance) = plan.impedance else {
+            return Err(RobotError::invalid(
+                "impedance",
+                "a bridge robot is told the target impedance to realise",
+            ));
+        };
         let frame = Frame::TrialStart(TrialStart {
             trial: plan.trial,
             axes: self.info.axes as u8,
             dims: path.dims() as u8,
             speed_m_s: plan.speed_m_s.unwrap_or(0.0),
             start_offsets_m: plan.start_offsets,
+            impedance: [
+                impedance.mass_kg,
+                impedance.damping_n_s_m,
+                impedance.stiffness_n_m,
+            ],
             points: path.points().iter().map(|p| [p.x, p.y, p.z]).collect(),
         });
         self.path = Some(path);

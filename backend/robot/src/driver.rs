@@ -19,7 +19,7 @@ use crate::protocol::{
 const LOCKSTEP_WAIT: Duration = Duration::from_secs(1);
 
 /// How the driver runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DriverOptions {
     /// Tick at the robot's rate in real time (`true`), or as soon as each
     /// reference arrives (lockstep, for tests of simulated robots).
@@ -28,6 +28,8 @@ pub struct DriverOptions {
     pub max_trials: Option<u32>,
     /// Keep trying to connect for this long.
     pub connect_timeout: Duration,
+    /// The key to authenticate with (the server's token), if it has one.
+    pub key: String,
 }
 
 impl Default for DriverOptions {
@@ -36,6 +38,7 @@ impl Default for DriverOptions {
             real_time: true,
             max_trials: None,
             connect_timeout: Duration::from_secs(10),
+            key: String::new(),
         }
     }
 }
@@ -165,6 +168,7 @@ fn serve<R: Robot>(
         workspace_min_m: w.min_m,
         workspace_max_m: w.max_m,
         name: info.name.clone(),
+        key: options.key.clone(),
     }))?;
     let welcome = match link.receive(Instant::now() + Duration::from_secs(5))? {
         Some(Frame::Welcome(w)) => w,
@@ -195,7 +199,7 @@ fn serve<R: Robot>(
                     continue;
                 }
                 link.send(&Frame::Ready { trial: start.trial })?;
-                run_trial(robot, &mut link, &welcome, options, report)?;
+                run_trial(robot, &mut link, &welcome, &options, report)?;
                 report.trials += 1;
             }
             Ok(Some(Frame::Heartbeat { .. } | Frame::TrialEnd { .. })) => {}
@@ -224,6 +228,11 @@ fn plan_of(start: &TrialStart) -> TrialPlan {
         },
         start_offsets: start.start_offsets_m,
         speed_m_s: (start.speed_m_s > 0.0).then_some(start.speed_m_s),
+        impedance: Some(silc_learner::Impedance {
+            mass_kg: start.impedance[0],
+            damping_n_s_m: start.impedance[1],
+            stiffness_n_m: start.impedance[2],
+        }),
     }
 }
 
@@ -255,7 +264,7 @@ fn run_trial<R: Robot>(
     robot: &mut R,
     link: &mut Link,
     welcome: &Welcome,
-    options: DriverOptions,
+    options: &DriverOptions,
     report: &mut DriverReport,
 ) -> Result<(), DriverError> {
     let axes = robot.info().axes;

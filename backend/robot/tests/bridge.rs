@@ -121,7 +121,7 @@ fn states_left_in_the_socket_after_an_abort_do_not_break_the_next_trial() {
 #[test]
 fn an_idle_driver_that_goes_silent_or_dies_is_found_out_within_the_link_timeout() {
     let config = BridgeConfig::default();
-    let listener = BridgeListener::bind("127.0.0.1:0", config).unwrap();
+    let listener = BridgeListener::bind("127.0.0.1:0", config.clone()).unwrap();
     let addr = listener.local_addr().unwrap();
     let (go_silent, silent) = mpsc::channel::<()>();
     let fake = std::thread::spawn(move || {
@@ -213,6 +213,7 @@ fn a_hold_behind_newer_states_is_honoured_by_the_driver() {
         dims: 2,
         speed_m_s: 0.0,
         start_offsets_m: [0.0; 2],
+        impedance: [1.0, 6.0, 9.0],
         points: p
             .config
             .path
@@ -298,4 +299,102 @@ fn a_driver_that_sends_states_instead_of_ready_is_refused_at_the_ready_timeout()
     let err = robot.start_trial(&spec.plan).unwrap_err();
     assert!(err.to_string().contains("did not reach the start"), "{err}");
     fake.join().unwrap();
+}
+
+/// A HELLO with `key`, raw: a driver of this test's own.
+fn hello_with(addr: std::net::SocketAddr, key: &str, version: u8) -> Option<Frame> {
+    let mut stream = std::net::TcpStream::connect(addr).unwrap();
+    let mut buf = Vec::new();
+    Frame::Hello(silc_robot::protocol::Hello {
+        axes: 1,
+        dims: 2,
+        rate_hz: 1000.0,
+        max_force_n: 40.0,
+        max_speed_m_s: 0.5,
+        workspace_min_m: [-2.0, -2.0, 0.0],
+        workspace_max_m: [2.0, 2.0, 0.0],
+        name: "keyed".into(),
+        key: key.into(),
+    })
+    .encode(&mut buf);
+    buf[2] = version;
+    use std::io::Write;
+    stream.write_all(&buf).unwrap();
+    let mut reader = FrameReader::default();
+    reader
+        .read(&mut stream, Instant::now() + Duration::from_secs(5))
+        .ok()
+        .flatten()
+}
+
+#[test]
+fn a_driver_authenticates_with_the_key_and_an_old_protocol_is_refused_clearly() {
+    use silc_robot::protocol::error_code;
+    let config = BridgeConfig {
+        key: Some("s3cret".into()),
+        ..BridgeConfig::default()
+    };
+    let listener = BridgeListener::bind("127.0.0.1:0", config).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let accepted = std::thread::spawn(move || listener.accept().unwrap().info().name.clone());
+    for (key, version, want) in [
+        ("", 2, Some(error_code::REFUSED)),
+        ("s3creT", 2, Some(error_code::REFUSED)),
+        ("s3cret-and-more", 2, Some(error_code::REFUSED)),
+        ("s3cret", 1, Some(error_code::VERSION)),
+        ("s3cret", 2, None),
+    ] {
+        match (hello_with(addr, key, version), want) {
+            (Some(Frame::Error { code, message }), Some(w)) => {
+                assert_eq!(code, w, "{key:?} v{version}: {message}");
+                if w == error_code::VERSION {
+                    assert!(message.contains("version 1"), "{message}");
+                }
+            }
+            (Some(Frame::Welcome(_)), None) => {}
+            (other, _) => panic!("{key:?} v{version}: {other:?}"),
+        }
+    }
+    assert_eq!(accepted.join().unwrap(), "keyed");
+}
+
+#[test]
+fn a_listener_off_loopback_needs_a_key() {
+    let err = BridgeListener::bind("0.0.0.0:0", BridgeConfig::default()).unwrap_err();
+    assert!(err.to_string().contains("needs a key"), "{err}");
+    let keyed = BridgeConfig {
+        key: Some("k".into()),
+        ..BridgeConfig::default()
+    };
+    assert!(BridgeListener::bind("0.0.0.0:0", keyed).is_ok());
+}
+
+#[test]
+fn the_trial_start_tells_the_robot_its_impedance_and_pace() {
+    let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let fake = std::thread::spawn(move || {
+        let mut d = FakeDriver::connect(addr);
+        match d.recv() {
+            Some(Frame::TrialStart(t)) => t,
+            other => panic!("{other:?}"),
+        }
+    });
+    let mut robot = listener.accept().unwrap();
+    let p = teach(1);
+    let spec = p.trial_spec(1, &[0.0]);
+    // Nobody answers READY: the start times out, the frame is what counts.
+    let _ = std::thread::spawn(move || robot.start_trial(&spec.plan));
+    let start = fake.join().unwrap();
+    let m = p.config.impedance;
+    assert_eq!(
+        start.impedance,
+        [m.mass_kg, m.damping_n_s_m, m.stiffness_n_m]
+    );
+    // teach-one-obstacle's trial 1 runs at 0.1 + 0.01·1 m/s.
+    assert!(
+        (start.speed_m_s - 0.11).abs() < 1e-12,
+        "{}",
+        start.speed_m_s
+    );
 }

@@ -306,7 +306,7 @@ fn bad_frames_close_the_link_and_reach_nothing() {
         }),
         ("out of order", |d| d.state(5, 0.0)),
         ("oversized", |d| {
-            let mut h = b"SB\x01\x05".to_vec();
+            let mut h = vec![b'S', b'B', silc_robot::protocol::VERSION, 5];
             h.extend_from_slice(&(1u32 << 30).to_le_bytes());
             d.stream.write_all(&h).unwrap();
         }),
@@ -421,6 +421,7 @@ fn robot_holds_when_references_stop() {
         dims: 2,
         speed_m_s: 0.0,
         start_offsets_m: [0.0; 2],
+        impedance: [1.0, 6.0, 9.0],
         points: p
             .config
             .path

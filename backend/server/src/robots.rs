@@ -111,7 +111,7 @@ impl AppState {
         };
         // Listen first: an address that cannot be bound stores nothing.
         let bridge = match spec {
-            RobotSpec::Bridge(addr) => Some(listen_for_driver(name, addr)?),
+            RobotSpec::Bridge(addr) => Some(listen_for_driver(name, addr, self.token.clone())?),
             _ => None,
         };
         let row = match self.storage.robot_by_name(name).await? {
@@ -151,8 +151,16 @@ impl AppState {
 ///
 /// # Errors
 /// The address cannot be bound (422, naming `address`), no thread.
-fn listen_for_driver(name: &str, addr: &str) -> Result<(BridgeCell, String), ApiError> {
-    let listener = BridgeListener::bind(addr, BridgeConfig::default())
+fn listen_for_driver(
+    name: &str,
+    addr: &str,
+    key: Option<String>,
+) -> Result<(BridgeCell, String), ApiError> {
+    let config = BridgeConfig {
+        key,
+        ..BridgeConfig::default()
+    };
+    let listener = BridgeListener::bind(addr, config)
         .map_err(|e| ApiError::invalid("address", format!("cannot listen at {addr}: {e}")))?;
     let bound = listener
         .local_addr()

@@ -69,8 +69,9 @@ pub struct RunReport {
 }
 
 /// Trial `j` (from 1) of a scenario, starting at `start` (the offset per
-/// axis), at the robot's own pace (the scenario's speed profile goes on past
-/// its planned trials), with the time limit of
+/// axis), at the scenario's pace for it (told to the robot where it is
+/// constant; the profile goes on past its planned trials), with the time
+/// limit of
 /// [`trial_time_limit_s`](silc_learner::trial_time_limit_s).
 pub fn trial_spec(
     config: &ScenarioConfig,
@@ -83,16 +84,23 @@ pub fn trial_spec(
     let mut start_offsets = [0.0; MAX_AXES];
     start_offsets[..start.len()].copy_from_slice(start);
     let length = path.length();
-    let planned = match plans.get(j.saturating_sub(1)) {
-        Some(p) => p.duration(length),
-        None => config.speed.plan(j, length).duration(length),
+    let plan = match plans.get(j.saturating_sub(1)) {
+        Some(p) => p.clone(),
+        None => config.speed.plan(j, length),
     };
+    let planned = plan.duration(length);
     TrialSpec {
         plan: TrialPlan {
             trial: j as u32,
             path: config.path.clone(),
             start_offsets,
-            speed_m_s: None,
+            // A constant pace is told (a bridge robot moves at it); a
+            // person's pace varying within the trial is the robot's own.
+            speed_m_s: match plan {
+                SpeedPlan::Constant(v) => Some(v),
+                SpeedPlan::Table(_) => None,
+            },
+            impedance: Some(config.impedance),
         },
         desired_force: config.desired_forces(axes),
         grid: Grid {

@@ -13,12 +13,14 @@ pub use reader::{FrameReader, ReadError, Source, write_frame};
 /// The two magic bytes that open every frame.
 pub const MAGIC: [u8; 2] = *b"SB";
 /// The protocol version this build speaks.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 pub const HEADER_LEN: usize = 8;
 /// The largest payload accepted (a trial start with about 2700 3-D points).
 pub const MAX_PAYLOAD: usize = 65_536;
 /// Robot names are at most this many bytes of UTF-8.
 pub const MAX_NAME: usize = 64;
+/// The longest driver key (bytes).
+pub const MAX_KEY: usize = 256;
 /// A trial's nominal path has at most this many points.
 pub const MAX_POINTS: usize = 2000;
 
@@ -77,6 +79,9 @@ pub struct Hello {
     pub workspace_min_m: [f64; 3],
     pub workspace_max_m: [f64; 3],
     pub name: String,
+    /// The key the driver authenticates with (the server's token; empty
+    /// when the server has none).
+    pub key: String,
 }
 
 /// The server's answer to [`Hello`]: the watchdog times it will apply.
@@ -99,6 +104,10 @@ pub struct TrialStart {
     /// Speed along the path (m/s); 0: the robot's own pace.
     pub speed_m_s: f64,
     pub start_offsets_m: [f64; 2],
+    /// The target impedance the robot is to realise along each normal:
+    /// mass (kg), damping (N·s/m, scaled by the speed as eq. 10 has it),
+    /// stiffness (N/m).
+    pub impedance: [f64; 3],
     /// The nominal path's vertices (z = 0 for 2-D paths).
     pub points: Vec<[f64; 3]>,
 }
@@ -226,6 +235,9 @@ impl Frame {
                     w(out, *v);
                 }
                 out.extend_from_slice(name.as_bytes());
+                let key = truncate(&h.key, MAX_KEY);
+                out.extend_from_slice(&(key.len() as u16).to_le_bytes());
+                out.extend_from_slice(key.as_bytes());
             }
             Self::Welcome(x) => {
                 for v in [x.hold_after_us, x.link_timeout_us, x.heartbeat_us] {
@@ -240,6 +252,9 @@ impl Frame {
                 w(out, t.speed_m_s);
                 w(out, t.start_offsets_m[0]);
                 w(out, t.start_offsets_m[1]);
+                for v in t.impedance {
+                    w(out, v);
+                }
                 for p in &t.points {
                     for v in &p[..t.dims as usize] {
                         w(out, *v);
@@ -321,6 +336,13 @@ impl Frame {
                 let name = std::str::from_utf8(c.take(name_len)?)
                     .map_err(|_| c.malformed("name is not UTF-8"))?
                     .to_owned();
+                let key_len = c.u16()? as usize;
+                if key_len > MAX_KEY {
+                    return Err(c.malformed(format!("key of {key_len} bytes, at most {MAX_KEY}")));
+                }
+                let key = std::str::from_utf8(c.take(key_len)?)
+                    .map_err(|_| c.malformed("key is not UTF-8"))?
+                    .to_owned();
                 if !(1..=2).contains(&axes)
                     || !(2..=3).contains(&dims)
                     || usize::from(axes) > usize::from(dims) - 1
@@ -347,6 +369,7 @@ impl Frame {
                     workspace_min_m,
                     workspace_max_m,
                     name,
+                    key,
                 })
             }
             kind::WELCOME => Self::Welcome(Welcome {
@@ -361,6 +384,14 @@ impl Frame {
                 let n = c.u16()? as usize;
                 let speed_m_s = c.f64("speed_m_s")?;
                 let start_offsets_m = [c.f64("start_offsets_m")?, c.f64("start_offsets_m")?];
+                let impedance = [
+                    c.f64("impedance")?,
+                    c.f64("impedance")?,
+                    c.f64("impedance")?,
+                ];
+                if impedance.iter().any(|v| *v <= 0.0) {
+                    return Err(c.malformed("impedance: mass, damping and stiffness must be > 0"));
+                }
                 if !(2..=3).contains(&dims) || !(1..=2).contains(&axes) {
                     return Err(c.malformed(format!("{axes} axes in {dims}-D")));
                 }
@@ -384,6 +415,7 @@ impl Frame {
                     dims,
                     speed_m_s,
                     start_offsets_m,
+                    impedance,
                     points,
                 })
             }
@@ -519,158 +551,4 @@ impl<'a> Cursor<'a> {
 }
 
 #[cfg(test)]
-mod tests {
-    use std::io::{self, Read};
-    use std::time::Instant;
-
-    use super::reader::Source;
-    use super::*;
-
-    fn roundtrip(f: Frame) {
-        let mut buf = Vec::new();
-        f.encode(&mut buf);
-        assert_eq!(&buf[..2], b"SB");
-        let len = u32::from_le_bytes(buf[4..8].try_into().unwrap()) as usize;
-        assert_eq!(len, buf.len() - HEADER_LEN);
-        assert_eq!(Frame::decode(buf[3], &buf[HEADER_LEN..]).unwrap(), f);
-    }
-
-    #[test]
-    fn every_frame_round_trips() {
-        roundtrip(Frame::Hello(Hello {
-            axes: 1,
-            dims: 2,
-            rate_hz: 1000.0,
-            max_force_n: 40.0,
-            max_speed_m_s: 0.5,
-            workspace_min_m: [-1.0, -1.0, 0.0],
-            workspace_max_m: [1.0, 1.0, 0.0],
-            name: "sawyer".into(),
-        }));
-        roundtrip(Frame::Welcome(Welcome {
-            hold_after_us: 20_000,
-            link_timeout_us: 100_000,
-            heartbeat_us: 50_000,
-        }));
-        roundtrip(Frame::TrialStart(TrialStart {
-            trial: 3,
-            axes: 1,
-            dims: 2,
-            speed_m_s: 0.0,
-            start_offsets_m: [0.01, 0.0],
-            points: vec![[0.5, 0.0, 0.0], [0.9, 0.0, 0.0]],
-        }));
-        roundtrip(Frame::Ready { trial: 3 });
-        roundtrip(Frame::State(StateFrame {
-            seq: 7,
-            flags: state_flags::TARGET,
-            t_s: 0.007,
-            s_m: 0.01,
-            speed_m_s: 0.1,
-            position_m: [0.001, 0.0],
-            velocity_m_s: [0.01, 0.0],
-            force_n: [-1.0, 0.0],
-            target_m: [0.002, 0.0],
-        }));
-        roundtrip(Frame::Reference(ReferenceFrame {
-            seq: 7,
-            flags: 0,
-            offsets_m: [0.003, 0.0],
-            point_m: [0.51, 0.003, 0.0],
-        }));
-        roundtrip(Frame::TrialEnd {
-            trial: 3,
-            completed: true,
-        });
-        roundtrip(Frame::Heartbeat { seq: 9 });
-        roundtrip(Frame::Error {
-            code: error_code::WATCHDOG,
-            message: "no reference".into(),
-        });
-    }
-
-    #[test]
-    fn bad_frames_are_refused() {
-        let mut buf = Vec::new();
-        Frame::State(StateFrame::default()).encode(&mut buf);
-        // Non-finite force.
-        let mut nan = buf.clone();
-        let at = HEADER_LEN + 8 + 8 * 7;
-        nan[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
-        assert_eq!(
-            Frame::decode(kind::STATE, &nan[HEADER_LEN..]),
-            Err(ProtocolError::NonFinite("force_n"))
-        );
-        // Short state.
-        assert!(matches!(
-            Frame::decode(kind::STATE, &buf[HEADER_LEN..buf.len() - 8]),
-            Err(ProtocolError::Malformed { .. })
-        ));
-        // Unknown kind.
-        assert_eq!(Frame::decode(42, &[]), Err(ProtocolError::UnknownKind(42)));
-    }
-
-    struct Bytes(std::io::Cursor<Vec<u8>>);
-    impl Read for Bytes {
-        fn read(&mut self, b: &mut [u8]) -> io::Result<usize> {
-            // One byte at a time: the reader must reassemble.
-            let n = 1.min(b.len());
-            self.0.read(&mut b[..n])
-        }
-    }
-    impl Source for Bytes {
-        fn set_timeout(&mut self, _: Option<std::time::Duration>) -> io::Result<()> {
-            Ok(())
-        }
-        fn read_arrived(&mut self, b: &mut [u8]) -> io::Result<usize> {
-            self.read(b)
-        }
-    }
-
-    #[test]
-    fn a_reader_past_its_deadline_still_reads_what_arrived() {
-        // A reader that was itself late (its thread stalled) must not call
-        // frames that sit in the socket silence.
-        let mut buf = Vec::new();
-        Frame::Heartbeat { seq: 7 }.encode(&mut buf);
-        let mut src = Bytes(std::io::Cursor::new(buf));
-        let mut r = FrameReader::default();
-        let past = Instant::now() - std::time::Duration::from_millis(150);
-        assert_eq!(
-            r.read(&mut src, past).unwrap(),
-            Some(Frame::Heartbeat { seq: 7 })
-        );
-    }
-
-    #[test]
-    fn reader_reassembles_and_refuses_oversized_or_garbage() {
-        let mut buf = Vec::new();
-        Frame::Heartbeat { seq: 1 }.encode(&mut buf);
-        Frame::Ready { trial: 2 }.encode(&mut buf);
-        let mut src = Bytes(std::io::Cursor::new(buf));
-        let mut r = FrameReader::default();
-        let far = Instant::now() + std::time::Duration::from_secs(1);
-        assert_eq!(
-            r.read(&mut src, far).unwrap(),
-            Some(Frame::Heartbeat { seq: 1 })
-        );
-        assert_eq!(
-            r.read(&mut src, far).unwrap(),
-            Some(Frame::Ready { trial: 2 })
-        );
-        assert!(matches!(r.read(&mut src, far), Err(ReadError::Closed)));
-
-        let mut big = b"SB\x01\x05".to_vec();
-        big.extend_from_slice(&(10_000_000u32).to_le_bytes());
-        let mut src = Bytes(std::io::Cursor::new(big));
-        assert!(matches!(
-            FrameReader::default().read(&mut src, far),
-            Err(ReadError::Protocol(ProtocolError::Oversized(10_000_000)))
-        ));
-        let mut src = Bytes(std::io::Cursor::new(b"GET / HTTP/1.1\r\n".to_vec()));
-        assert!(matches!(
-            FrameReader::default().read(&mut src, far),
-            Err(ReadError::Protocol(ProtocolError::Magic(_)))
-        ));
-    }
-}
+mod tests;

@@ -31,6 +31,7 @@ impl FakeDriver {
             workspace_min_m: [-2.0, -2.0, 0.0],
             workspace_max_m: [2.0, 2.0, 0.0],
             name: "fake".into(),
+            key: String::new(),
         }));
         assert!(matches!(d.recv(), Some(Frame::Welcome(_))));
         d
