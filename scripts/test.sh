@@ -2,8 +2,9 @@
 # Runs every test of the project: formatting, lints, and the Rust tests of
 # every crate (unit, property, scenario and bridge tests). Installs what it
 # needs when missing: python3 (the example driver), chromium and the npm
-# packages (the frontend and its browser tests), and Mesa's software Vulkan
-# (the tuning lab's GPU tests, where the machine has no GPU).
+# packages (the frontend and its browser tests), Mesa's software Vulkan
+# (the tuning lab's GPU tests, where the machine has no GPU), and
+# Schemathesis in a venv (the API fuzzer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,6 +21,16 @@ apt_install() {
 if ! command -v python3 >/dev/null 2>&1; then
   echo "installing python3 for the example-driver test" >&2
   apt_install python3
+fi
+
+# The API fuzzer runs Schemathesis in a venv (Debian ships venv apart) and
+# seeds its server with curl.
+if ! python3 -c 'import ensurepip' >/dev/null 2>&1; then
+  echo "installing python3-venv for the API fuzzer" >&2
+  apt_install python3-venv
+fi
+if ! command -v curl >/dev/null 2>&1; then
+  apt_install curl
 fi
 
 # The browser tests run Debian's chromium through playwright-core.
@@ -54,3 +65,7 @@ cargo test --workspace --locked
 # The operator's UI in a browser, against the server the tests just built.
 node frontend/e2e/ui.e2e.mjs
 node frontend/e2e/login.e2e.mjs
+
+# The HTTP API against its own OpenAPI document: a property-based fuzzer
+# (Schemathesis, in a venv under target/), about two minutes.
+bash scripts/fuzz-api.sh

@@ -1365,7 +1365,12 @@ fn a_robot_whose_address_cannot_be_bound_is_not_stored() {
         let server = serve(&db, &["--robot", "bridge:127.0.0.1:0"]);
         let a = server.addr.as_str();
         // 0.0.0.0: off loopback, refused without a token.
-        for address in ["not an address", "203.0.113.1:1", "127.0.0.1:99999", "0.0.0.0:0"] {
+        for address in [
+            "not an address",
+            "203.0.113.1:1",
+            "127.0.0.1:99999",
+            "0.0.0.0:0",
+        ] {
             let (status, body) = post(
                 a,
                 "/api/v1/robots",

@@ -79,9 +79,86 @@ use crate::trials::*;
         crate::urdf::UrdfEntry,
         crate::sweeps::SweepIn,
         crate::sweeps::SweepOut
-    ))
+    )),
+    modifiers(&CommonResponses)
 )]
 pub struct ApiDoc;
+
+/// The statuses every operation may answer beyond its own, documented on
+/// each: what the middleware and the extractors return before a handler
+/// runs (a malformed path or query, the token, the origin, the host, a body
+/// too large or not JSON, the request timeout) and an internal error. All
+/// in the JSON error shape.
+struct CommonResponses;
+
+impl utoipa::Modify for CommonResponses {
+    fn modify(&self, doc: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::{ContentBuilder, Ref, RefOr, ResponseBuilder};
+        let error = |description: &str| {
+            RefOr::T(
+                ResponseBuilder::new()
+                    .description(description)
+                    .content(
+                        "application/json",
+                        ContentBuilder::new()
+                            .schema(Some(Ref::from_schema_name("ErrorBody")))
+                            .build(),
+                    )
+                    .build(),
+            )
+        };
+        for (path, item) in &mut doc.paths.paths {
+            let has_params = path.contains('{');
+            for (method, op) in [
+                ("get", item.get.as_mut()),
+                ("post", item.post.as_mut()),
+                ("patch", item.patch.as_mut()),
+                ("delete", item.delete.as_mut()),
+                ("put", item.put.as_mut()),
+            ] {
+                let Some(op) = op else { continue };
+                let mut add = |code: &str, description: &str| {
+                    op.responses
+                        .responses
+                        .entry(code.to_owned())
+                        .or_insert_with(|| error(description));
+                };
+                add(
+                    "400",
+                    "malformed: a path parameter, a query or a body that cannot be read",
+                );
+                add(
+                    "401",
+                    "the server has a token and the request does not carry it",
+                );
+                add(
+                    "403",
+                    "a state change or a live stream from a page of another origin",
+                );
+                add("408", "the request took longer than 30 s");
+                add(
+                    "421",
+                    "a loopback server asked for another host (DNS rebinding)",
+                );
+                add("500", "an internal error (details in the server's log)");
+                if has_params {
+                    add("404", "no such resource");
+                }
+                if method != "get" && method != "delete" {
+                    add("413", "a body over 1 MiB");
+                    add("415", "a body that is not application/json");
+                    add(
+                        "422",
+                        "a value out of range, of the wrong type or unknown, named by `field`",
+                    );
+                }
+                if method == "get" && !op.parameters.as_ref().is_none_or(Vec::is_empty) {
+                    add("422", "a query value out of range, named by `field`");
+                }
+            }
+        }
+    }
+}
 
 /// The document as pretty JSON (`silc openapi`; the UI's types are
 /// generated from it).

@@ -16,7 +16,7 @@ impl Storage {
         name: Option<&str>,
         comment: Option<&str>,
     ) -> Result<AcceptedPath> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let a: AcceptedPath = sqlx::query_as(
             "INSERT INTO accepted_paths (session_id, version, trial_number, path, name, comment)
              SELECT ?, COALESCE((SELECT MAX(version) FROM accepted_paths WHERE session_id = ?), 0) + 1, ?, ?, ?, ?

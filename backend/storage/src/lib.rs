@@ -65,6 +65,14 @@ fn not_found(what: &'static str, id: impl ToString) -> StorageError {
 }
 
 impl Storage {
+    /// A transaction that writes: `BEGIN IMMEDIATE`, so that it takes the
+    /// write lock at its start (waiting up to the busy timeout for another
+    /// writer) instead of reading first and failing at once with "database
+    /// is locked" when it then writes after another connection did.
+    async fn write(&self) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
+        Ok(self.pool.begin_with("BEGIN IMMEDIATE").await?)
+    }
+
     /// Opens (creating it if missing) the database file at `path`, applies
     /// the migrations, and marks trials left running by a crash as
     /// interrupted.

@@ -78,7 +78,7 @@ impl Storage {
         samples: &[TrialSample],
         batch: usize,
     ) -> Result<()> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let mut data = Vec::new();
         for (k, chunk) in samples.chunks(batch.max(1)).enumerate() {
             data.clear();

@@ -16,7 +16,7 @@ impl Storage {
         s: &NewSession<'_>,
         obstacles: &[serde_json::Value],
     ) -> Result<Session> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let session: Session = sqlx::query_as(
             "INSERT INTO sessions (name, robot_id, config, safety, accept_threshold_n)
              VALUES (?, ?, ?, ?, ?) RETURNING *",
@@ -69,7 +69,7 @@ impl Storage {
     /// # Errors
     /// No such session, a database error (nothing changes).
     pub async fn update_session(&self, s: &Session, event_detail: &str) -> Result<Session> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let before: Session = sqlx::query_as("SELECT * FROM sessions WHERE id = ?")
             .bind(s.id)
             .fetch_optional(&mut *tx)
@@ -127,7 +127,7 @@ impl Storage {
         config: &serde_json::Value,
         detail: &str,
     ) -> Result<Session> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let s: Session = sqlx::query_as(
             "UPDATE sessions SET config = ?, epoch = epoch + 1,
                  updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
@@ -163,7 +163,7 @@ impl Storage {
     /// # Errors
     /// No such session, a database error.
     pub async fn reset_session(&self, id: i64) -> Result<Session> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let s: Session = sqlx::query_as(
             "UPDATE sessions SET epoch = epoch + 1, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
              WHERE id = ? RETURNING *",
@@ -201,7 +201,7 @@ impl Storage {
         session_id: i64,
         obstacle: &serde_json::Value,
     ) -> Result<Obstacle> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let o: Obstacle = sqlx::query_as(
             "INSERT INTO obstacles (session_id, obstacle) VALUES (?, ?) RETURNING *",
         )
@@ -228,7 +228,7 @@ impl Storage {
         id: i64,
         obstacle: &serde_json::Value,
     ) -> Result<Obstacle> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let before = obstacle_in(&mut tx, session_id, id).await?;
         let o: Obstacle = sqlx::query_as(
             "UPDATE obstacles SET obstacle = ? WHERE id = ? AND session_id = ? RETURNING *",
@@ -253,7 +253,7 @@ impl Storage {
     /// # Errors
     /// No such obstacle in the session, a database error.
     pub async fn delete_obstacle(&self, session_id: i64, id: i64) -> Result<()> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let before = obstacle_in(&mut tx, session_id, id).await?;
         let r = sqlx::query("DELETE FROM obstacles WHERE id = ? AND session_id = ?")
             .bind(id)
@@ -279,7 +279,7 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn add_event(&self, session_id: i64, kind: &str, detail: &str) -> Result<()> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         event(&mut tx, session_id, kind, detail).await?;
         tx.commit().await?;
         Ok(())

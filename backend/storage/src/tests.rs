@@ -211,3 +211,45 @@ async fn sweeps_keep_their_report_and_are_interrupted_on_reopen() {
         Err(StorageError::NotFound { .. })
     ));
 }
+
+#[tokio::test]
+async fn concurrent_writers_wait_for_each_other_instead_of_failing() {
+    // A transaction that reads before it writes (a change recording what it
+    // replaced, an obstacle moved, a trial discarded) beside samples being
+    // stored: each waits for the write lock, none answers "database is
+    // locked".
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let o = db
+        .insert_obstacle(s.id, &serde_json::json!({"pass": "above"}))
+        .await
+        .unwrap();
+    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    let mut tasks = Vec::new();
+    for k in 0..40 {
+        let (db, mut s) = (db.clone(), s.clone());
+        tasks.push(tokio::spawn(async move {
+            match k % 3 {
+                0 => {
+                    s.accept_threshold_n = 0.01 + f64::from(k) * 1e-3;
+                    db.update_session(&s, r#"{"changed": ["accept_threshold_n"]}"#)
+                        .await
+                        .map(|_| ())
+                }
+                1 => db
+                    .update_obstacle(s.id, o.id, &serde_json::json!({"pass": "below", "k": k}))
+                    .await
+                    .map(|_| ()),
+                _ => {
+                    let batch: Vec<TrialSample> = (0..200).map(sample).collect();
+                    db.append_samples(t.id, i64::from(k) * 1000, &batch).await
+                }
+            }
+        }));
+    }
+    for task in tasks {
+        task.await
+            .unwrap()
+            .expect("a writer failed instead of waiting");
+    }
+}

@@ -31,7 +31,7 @@ impl Storage {
     /// # Errors
     /// A database error (nothing changes).
     pub async fn finish_trial(&self, trial_id: i64, end: &TrialEnd<'_>) -> Result<Trial> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let t: Trial = sqlx::query_as(
             "UPDATE trials SET status = ?, abort_reason = ?, ended_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now'),
                  samples = (SELECT COALESCE(SUM(count), 0) FROM sample_batches WHERE trial_id = ?),
@@ -131,7 +131,7 @@ impl Storage {
     /// discarded or followed by a trial that counts ([`StorageError::Conflict`]);
     /// a database error.
     pub async fn discard_trial(&self, session_id: i64, number: i64) -> Result<Trial> {
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let t: Trial = sqlx::query_as("SELECT * FROM trials WHERE session_id = ? AND number = ?")
             .bind(session_id)
             .bind(number)

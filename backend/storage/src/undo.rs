@@ -54,7 +54,7 @@ impl Storage {
     /// (before undo existed) ([`StorageError::Conflict`]); a database error.
     pub async fn undo_last_change(&self, session_id: i64) -> Result<Event> {
         let undone = self.undone(session_id).await?;
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.write().await?;
         let changes: Vec<Event> = sqlx::query_as(
             "SELECT * FROM session_events WHERE session_id = ? AND kind IN ('parameters', 'obstacle')
              ORDER BY id DESC",
