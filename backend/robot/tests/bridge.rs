@@ -6,7 +6,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use silc_robot::protocol::{
-    Frame, FrameReader, ReferenceFrame, StateFrame, reference_flags, state_flags, write_frame,
+    Frame, FrameReader, ReferenceFrame, StateFrame, reference_flags, state_flags,
 };
 use silc_robot::{
     AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Guarded, LimitKind,
@@ -192,40 +192,10 @@ fn a_hold_behind_newer_states_is_honoured_by_the_driver() {
             },
         )
     });
-    let (mut stream, _) = tcp.accept().unwrap();
-    stream.set_nodelay(true).unwrap();
-    let mut reader = FrameReader::default();
-    let mut scratch = Vec::new();
-    let far = || Instant::now() + Duration::from_secs(5);
-    assert!(matches!(
-        reader.read(&mut stream, far()).unwrap(),
-        Some(Frame::Hello(_))
-    ));
-    let welcome = silc_robot::protocol::Welcome {
-        hold_after_us: 20_000,
-        link_timeout_us: 100_000,
-        heartbeat_us: 50_000,
-    };
-    write_frame(&mut stream, &Frame::Welcome(welcome), &mut scratch).unwrap();
-    let start = silc_robot::protocol::TrialStart {
-        trial: 1,
-        axes: 1,
-        dims: 2,
-        speed_m_s: 0.0,
-        start_offsets_m: [0.0; 2],
-        impedance: [1.0, 6.0, 9.0],
-        points: p
-            .config
-            .path
-            .points
-            .iter()
-            .map(|q| [q[0], q[1], 0.0])
-            .collect(),
-    };
-    write_frame(&mut stream, &Frame::TrialStart(start), &mut scratch).unwrap();
+    let mut server = common::FakeServer::start_trial(&tcp, &p.config.path.points);
     let mut after_hold = Vec::new();
     let mut held = false;
-    while let Ok(Some(frame)) = reader.read(&mut stream, far()) {
+    while let Some(frame) = server.recv() {
         let Frame::State(s) = frame else { continue };
         if held {
             after_hold.push(s);
@@ -245,21 +215,16 @@ fn a_hold_behind_newer_states_is_honoured_by_the_driver() {
                 flags: reference_flags::HOLD,
                 ..ReferenceFrame::default()
             };
-            write_frame(&mut stream, &Frame::Reference(hold), &mut scratch).unwrap();
+            server.send(&Frame::Reference(hold));
             held = true;
         }
-        write_frame(&mut stream, &Frame::Reference(answer), &mut scratch).unwrap();
+        server.send(&Frame::Reference(answer));
     }
-    write_frame(
-        &mut stream,
-        &Frame::TrialEnd {
-            trial: 1,
-            completed: false,
-        },
-        &mut scratch,
-    )
-    .unwrap();
-    drop(stream);
+    server.send(&Frame::TrialEnd {
+        trial: 1,
+        completed: false,
+    });
+    drop(server);
     let _ = driver.join();
     // The state the HOLD met may still be the one in flight; every later
     // one holds.
@@ -305,18 +270,7 @@ fn a_driver_that_sends_states_instead_of_ready_is_refused_at_the_ready_timeout()
 fn hello_with(addr: std::net::SocketAddr, key: &str, version: u8) -> Option<Frame> {
     let mut stream = std::net::TcpStream::connect(addr).unwrap();
     let mut buf = Vec::new();
-    Frame::Hello(silc_robot::protocol::Hello {
-        axes: 1,
-        dims: 2,
-        rate_hz: 1000.0,
-        max_force_n: 40.0,
-        max_speed_m_s: 0.5,
-        workspace_min_m: [-2.0, -2.0, 0.0],
-        workspace_max_m: [2.0, 2.0, 0.0],
-        name: "keyed".into(),
-        key: key.into(),
-    })
-    .encode(&mut buf);
+    Frame::Hello(common::hello("keyed", key)).encode(&mut buf);
     buf[2] = version;
     use std::io::Write;
     stream.write_all(&buf).unwrap();

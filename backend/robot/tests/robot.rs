@@ -5,9 +5,7 @@ use std::io::Write;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use silc_robot::protocol::{
-    Frame, FrameReader, ReferenceFrame, StateFrame, error_code, state_flags, write_frame,
-};
+use silc_robot::protocol::{Frame, ReferenceFrame, StateFrame, error_code, state_flags};
 use silc_robot::{
     AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Event, Guarded,
     LimitKind, Pace, Robot, Runner, SafetyConfig, TrialReport, TrialSpec, TrialStatus, drive,
@@ -400,42 +398,12 @@ fn robot_holds_when_references_stop() {
         let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
         drive(&mut robot, addr, DriverOptions::default())
     });
-    let (mut stream, _) = listener.accept().unwrap();
-    stream.set_nodelay(true).unwrap();
-    let mut reader = FrameReader::default();
-    let mut scratch = Vec::new();
-    let far = || Instant::now() + Duration::from_secs(5);
-    assert!(matches!(
-        reader.read(&mut stream, far()).unwrap(),
-        Some(Frame::Hello(_))
-    ));
-    let welcome = silc_robot::protocol::Welcome {
-        hold_after_us: 20_000,
-        link_timeout_us: 100_000,
-        heartbeat_us: 50_000,
-    };
-    write_frame(&mut stream, &Frame::Welcome(welcome), &mut scratch).unwrap();
-    let start = silc_robot::protocol::TrialStart {
-        trial: 1,
-        axes: 1,
-        dims: 2,
-        speed_m_s: 0.0,
-        start_offsets_m: [0.0; 2],
-        impedance: [1.0, 6.0, 9.0],
-        points: p
-            .config
-            .path
-            .points
-            .iter()
-            .map(|q| [q[0], q[1], 0.0])
-            .collect(),
-    };
-    write_frame(&mut stream, &Frame::TrialStart(start), &mut scratch).unwrap();
+    let mut server = common::FakeServer::start_trial(&listener, &p.config.path.points);
     let mut last_answered_t = None;
     let mut held_at = None;
     let mut held_s = None;
     let mut speed_after_hold = Vec::new();
-    while let Ok(Some(frame)) = reader.read(&mut stream, far()) {
+    while let Some(frame) = server.recv() {
         let Frame::State(s) = frame else { continue };
         if s.flags & state_flags::HOLDING != 0 {
             if held_at.is_none() {
@@ -453,11 +421,11 @@ fn robot_holds_when_references_stop() {
                 seq: s.seq,
                 ..ReferenceFrame::default()
             };
-            write_frame(&mut stream, &Frame::Reference(r), &mut scratch).unwrap();
+            server.send(&Frame::Reference(r));
             last_answered_t = Some(s.t_s);
         }
     }
-    drop(stream);
+    drop(server);
     let gap = held_at.expect("the robot never held") - last_answered_t.unwrap();
     assert!(gap <= 0.021 + 1e-9, "held {gap} s after the last reference");
     // Holding: the robot no longer moves along the path.

@@ -13,18 +13,17 @@ use crate::speed::SpeedProfile;
 use crate::teacher::TeacherSpec;
 
 /// The names of the built-in scenarios.
-pub const BUILT_IN: [&str; 10] = [
-    "surface-fd0",
-    "surface-fd1",
-    "surface-fd-ramp",
-    "speed-up",
-    "speed-down",
-    "impedance-ke5",
-    "teach-one-obstacle",
-    "teach-two-obstacles",
-    "teach-realistic",
-    "surface-realistic",
-];
+pub const BUILT_IN: [&str; 10] = {
+    let mut all = [""; 10];
+    let mut i = 0;
+    while i < PAPER.len() {
+        all[i] = PAPER[i];
+        i += 1;
+    }
+    all[8] = "teach-realistic";
+    all[9] = "surface-realistic";
+    all
+};
 
 /// The paper's surface, `x0(s) = sin s + sin(s/2)`.
 pub fn paper_surface() -> SpatialFunction {

@@ -78,16 +78,7 @@ impl FrameReader {
                         self.buf.extend_from_slice(&chunk[..n]);
                         continue;
                     }
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            io::ErrorKind::WouldBlock
-                                | io::ErrorKind::TimedOut
-                                | io::ErrorKind::Interrupted
-                        ) =>
-                    {
-                        return Ok(None);
-                    }
+                    Err(e) if nothing_yet(&e) => return Ok(None),
                     Err(e) => return Err(e.into()),
                 }
             }
@@ -98,13 +89,7 @@ impl FrameReader {
             match stream.read(&mut chunk) {
                 Ok(0) => return Err(ReadError::Closed),
                 Ok(n) => self.buf.extend_from_slice(&chunk[..n]),
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock
-                            | io::ErrorKind::TimedOut
-                            | io::ErrorKind::Interrupted
-                    ) => {}
+                Err(e) if nothing_yet(&e) => {}
                 Err(e) => return Err(e.into()),
             }
         }
@@ -138,6 +123,14 @@ impl FrameReader {
         self.buf.drain(..HEADER_LEN + len);
         frame.map(Some)
     }
+}
+
+/// Whether a read error only means that nothing has arrived yet.
+fn nothing_yet(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+    )
 }
 
 /// Writes one frame, reusing `scratch`.

@@ -4,7 +4,9 @@
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use silc_robot::protocol::{Frame, FrameReader, Hello, StateFrame, write_frame};
+use silc_robot::protocol::{
+    Frame, FrameReader, Hello, StateFrame, TrialStart, Welcome, write_frame,
+};
 
 /// A fake driver: handshake, then the test scripts the frames.
 pub struct FakeDriver {
@@ -22,17 +24,7 @@ impl FakeDriver {
             reader: FrameReader::default(),
             scratch: Vec::new(),
         };
-        d.send(&Frame::Hello(Hello {
-            axes: 1,
-            dims: 2,
-            rate_hz: 1000.0,
-            max_force_n: 40.0,
-            max_speed_m_s: 0.5,
-            workspace_min_m: [-2.0, -2.0, 0.0],
-            workspace_max_m: [2.0, 2.0, 0.0],
-            name: "fake".into(),
-            key: String::new(),
-        }));
+        d.send(&Frame::Hello(hello("fake", "")));
         assert!(matches!(d.recv(), Some(Frame::Welcome(_))));
         d
     }
@@ -66,5 +58,68 @@ impl FakeDriver {
             force_n: [force, 0.0],
             ..StateFrame::default()
         }));
+    }
+}
+
+/// The HELLO of a one-axis robot in the plane.
+pub fn hello(name: &str, key: &str) -> Hello {
+    Hello {
+        axes: 1,
+        dims: 2,
+        rate_hz: 1000.0,
+        max_force_n: 40.0,
+        max_speed_m_s: 0.5,
+        workspace_min_m: [-2.0, -2.0, 0.0],
+        workspace_max_m: [2.0, 2.0, 0.0],
+        name: name.into(),
+        key: key.into(),
+    }
+}
+
+/// A fake server for a driver under test: takes its HELLO, welcomes it
+/// with the default watchdogs, starts trial 1 along `points`.
+pub struct FakeServer {
+    pub stream: TcpStream,
+    pub reader: FrameReader,
+    pub scratch: Vec<u8>,
+}
+
+impl FakeServer {
+    pub fn start_trial(listener: &std::net::TcpListener, points: &[Vec<f64>]) -> Self {
+        let (stream, _) = listener.accept().unwrap();
+        stream.set_nodelay(true).unwrap();
+        let mut s = Self {
+            stream,
+            reader: FrameReader::default(),
+            scratch: Vec::new(),
+        };
+        assert!(matches!(s.recv(), Some(Frame::Hello(_))));
+        s.send(&Frame::Welcome(Welcome {
+            hold_after_us: 20_000,
+            link_timeout_us: 100_000,
+            heartbeat_us: 50_000,
+        }));
+        s.send(&Frame::TrialStart(TrialStart {
+            trial: 1,
+            axes: 1,
+            dims: 2,
+            speed_m_s: 0.0,
+            start_offsets_m: [0.0; 2],
+            impedance: [1.0, 6.0, 9.0],
+            points: points.iter().map(|q| [q[0], q[1], 0.0]).collect(),
+        }));
+        s
+    }
+
+    pub fn send(&mut self, f: &Frame) {
+        write_frame(&mut self.stream, f, &mut self.scratch).unwrap();
+    }
+
+    /// The next frame within 5 s.
+    pub fn recv(&mut self) -> Option<Frame> {
+        self.reader
+            .read(&mut self.stream, Instant::now() + Duration::from_secs(5))
+            .ok()
+            .flatten()
     }
 }
