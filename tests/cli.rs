@@ -174,6 +174,9 @@ fn sweep_writes_the_csv_the_heat_map_and_a_recommendation() {
             "--estimate",
             "--backend",
             backend,
+            // The shader runs the plain law (the tools sweep on the CPU).
+            "--robustness",
+            "plain",
             "--out",
             dir,
         ]);

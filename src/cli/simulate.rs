@@ -25,8 +25,16 @@ pub struct ScenarioArgs {
     /// Number of trials (default: the scenario's; 10, or 5 for teaching).
     #[arg(long)]
     pub iterations: Option<usize>,
-    /// The learner's robustness tools as a whole: `plain` (the paper's law,
-    /// every tool off) or `recommended`; the flags below change one tool.
+    #[command(flatten)]
+    pub robustness: RobustnessArgs,
+}
+
+/// The learner's robustness tools from the command line (`simulate`,
+/// `teach`, `sweep`).
+#[derive(Debug, clap::Args)]
+pub struct RobustnessArgs {
+    /// The tools as a whole: `plain` (the paper's law, every tool off) or
+    /// `recommended`; the flags below change one tool.
     #[arg(long, value_parser = ["plain", "recommended"])]
     pub robustness: Option<String>,
     /// The Q-filter's cut-off wavelength (m), or `off`.
@@ -41,6 +49,27 @@ pub struct ScenarioArgs {
     /// The soft start's length (m), or `off`.
     #[arg(long, value_parser = length_or_off)]
     pub soft_start_m: Option<Off>,
+}
+
+impl RobustnessArgs {
+    /// The flags given, applied to `r`.
+    pub fn apply(&self, r: &mut Robustness) {
+        match self.robustness.as_deref() {
+            Some("plain") => *r = Robustness::PLAIN,
+            Some(_) => *r = Robustness::RECOMMENDED,
+            None => {}
+        }
+        for (flag, field) in [
+            (self.q_filter_m, &mut r.q_filter_m),
+            (self.max_change_m, &mut r.max_change_per_trial_m),
+            (self.deadband_n, &mut r.force_deadband_n),
+            (self.soft_start_m, &mut r.soft_start_m),
+        ] {
+            if let Some(Off(v)) = flag {
+                *field = v;
+            }
+        }
+    }
 }
 
 /// A positive number, or `off` (`None`).
@@ -68,22 +97,7 @@ impl ScenarioArgs {
         if let Some(0) = self.iterations {
             bail!("--iterations must be at least 1");
         }
-        let r = &mut scenario.robustness;
-        match self.robustness.as_deref() {
-            Some("plain") => *r = Robustness::PLAIN,
-            Some(_) => *r = Robustness::RECOMMENDED,
-            None => {}
-        }
-        for (flag, field) in [
-            (self.q_filter_m, &mut r.q_filter_m),
-            (self.max_change_m, &mut r.max_change_per_trial_m),
-            (self.deadband_n, &mut r.force_deadband_n),
-            (self.soft_start_m, &mut r.soft_start_m),
-        ] {
-            if let Some(Off(v)) = flag {
-                *field = v;
-            }
-        }
+        self.robustness.apply(&mut scenario.robustness);
         Ok((scenario, method))
     }
 }

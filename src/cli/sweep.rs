@@ -48,10 +48,13 @@ pub struct Args {
     /// Folder for sweep.csv, sweep.png and sweep.json (created if missing).
     #[arg(long)]
     out: PathBuf,
+    #[command(flatten)]
+    robustness: super::simulate::RobustnessArgs,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let config = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    let mut config = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    args.robustness.apply(&mut config.robustness);
     let backend = Backend::parse(&args.backend).map_err(|e| anyhow::anyhow!("--{e}"))?;
     if !(args.threshold_n.is_finite() && args.threshold_n > 0.0) {
         anyhow::bail!("--threshold-n must be a positive number");

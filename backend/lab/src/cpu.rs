@@ -1,9 +1,13 @@
-//! The CPU path: every variant on its own core (rayon), in f64, with the
-//! learner's own profile and integrator, so that it is the simulator's
-//! surface experiment tick for tick.
+//! The CPU path: every variant on its own core (rayon), in f64, the
+//! learner itself (with the session's robustness tools) against the closed
+//! loop eq. (10) and the tabulated surface: the simulator's surface
+//! experiment tick for tick.
 
 use rayon::prelude::*;
-use silc_learner::{Impedance, Profile, SecondOrder};
+use silc_learner::{
+    AxisConfig, Impedance, Indexing, Learner, LearnerConfig, Profile, Sample, SecondOrder,
+    SpatialFunction,
+};
 
 use crate::Progress;
 use crate::model::{SessionModel, Variant};
@@ -47,27 +51,43 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
     let grid = model.grid;
     let length = grid.length;
     let dt = 1.0 / model.rate_hz;
-    let follow = dt / (model.reference_time_constant_s + dt);
     let imp = Impedance {
         mass_kg: v.mass_kg,
         damping_n_s_m: v.damping_n_s_m,
         stiffness_n_m: v.stiffness_n_m,
     };
-    let lambda = v.learning_rate_m_n;
-    let mut current = t.initial.clone();
-    let mut previous = t.initial.clone();
+    let config = LearnerConfig {
+        impedance: imp,
+        learning_rate_m_n: v.learning_rate_m_n,
+        min_speed_m_s: model.min_speed_m_s,
+        stop_speed_m_s: model
+            .min_speed_m_s
+            .min(silc_learner::config::DEFAULT_STOP_SPEED_M_S),
+        reference_time_constant_s: model.reference_time_constant_s,
+        control_period_s: dt,
+        grid,
+        indexing: Indexing::Space,
+        // The force error is handed in: fd is not read from here.
+        axes: vec![AxisConfig {
+            desired_force_n: SpatialFunction::constant(0.0),
+        }],
+        robustness: model.robustness,
+        reference_rate: None,
+    };
     let mut trace = Trace::default();
+    let Ok(mut learner) = Learner::with_initial(config, vec![t.initial.clone()]) else {
+        // Parameters the learner refuses: nothing to learn with.
+        trace.blew_up_at = Some(1);
+        return trace;
+    };
     'trials: for j in 1..=model.trials {
         let speed = v.trial_speed(j);
         let v_eff = speed.max(model.min_speed_m_s);
         let limit = silc_learner::trial_time_limit_s(length / speed);
-        previous.copy_from(&current);
-        let mut filter = SecondOrder::default();
+        learner.begin_trial(0.0);
         let mut error = SecondOrder::default();
         // At rest on the current profile's start.
-        let mut reference = current.at(0.0);
-        let mut last: Option<(f64, f64)> = None;
-        let mut smoothed: Option<f64> = None;
+        let mut reference = learner.start_offset(0, 0.0);
         let (mut plan_s, mut time) = (0.0f64, 0.0f64);
         let (mut sum, mut count, mut peak) = (0.0f64, 0u64, 0.0f64);
         let mut tick = 0u32;
@@ -90,21 +110,23 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
             sum += a;
             count += 1;
             peak = peak.max(a);
-            // Learn: eq. (15), (21), (18), as the learner does.
-            let before = previous.at(s);
-            let ev = -filter.ydot;
-            filter.step(&imp, v_eff, ef, dt);
-            let value = before - lambda * ef + ev / v_eff;
-            match last {
-                Some(from) => current.write_segment(from, (s, value), |_| {}),
-                None => {
-                    current.write_if_node(s, value);
+            // Learn: the learner's tick, eq. (15), (21), (18).
+            let sample = Sample {
+                t_s: time,
+                s_m: s,
+                speed_m_s: speed,
+                position_m: &[x],
+                velocity_m_s: &[0.0],
+                force_n: &[force],
+            };
+            let next_reference = match learner.tick_with_force_error(&sample, &[ef]) {
+                Ok(r) => r[0],
+                Err(_) => {
+                    trace.push_trial(sum, count, a);
+                    trace.blew_up_at = Some(j);
+                    break 'trials;
                 }
-            }
-            last = Some((s, value));
-            let sm = smoothed.get_or_insert(before);
-            *sm += follow * (value - *sm);
-            let next_reference = filter.y + *sm;
+            };
             // Act: the closed loop eq. (10) over the period.
             error.step(&imp, v_eff, -ef, dt);
             reference = next_reference;
@@ -116,6 +138,7 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
                 break;
             }
         }
+        learner.end_trial();
         trace.push_trial(sum, count, peak);
     }
     trace

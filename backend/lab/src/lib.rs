@@ -144,9 +144,19 @@ pub fn simulate(
         v.validate(&format!("variants[{i}]"))?;
     }
     progress.start(variants.iter().map(|v| model.ticks(v)).sum());
+    // The shader runs the plain law; the robustness tools run on the CPU
+    // path, which is the learner itself.
+    let plain = model.robustness.is_plain();
     let gpu = match backend {
         Backend::Cpu => None,
+        Backend::Gpu if !plain => {
+            return Err(LabError::invalid(
+                "backend",
+                "the GPU path runs the plain law: a session with robustness tools sweeps on the CPU (backend auto or cpu)",
+            ));
+        }
         Backend::Gpu => Some(gpu::Gpu::new()?),
+        Backend::Auto if !plain => None,
         Backend::Auto => gpu::Gpu::hardware().ok(),
     };
     match gpu {

@@ -9,7 +9,7 @@
 //! one constant speed per trial.
 
 use serde::{Deserialize, Serialize};
-use silc_learner::{Grid, NominalPath, Profile};
+use silc_learner::{Grid, NominalPath, Profile, Robustness};
 use silc_sim::{EnvironmentSpec, ScenarioConfig, SpeedProfile};
 
 use crate::LabError;
@@ -38,6 +38,14 @@ pub struct SessionModel {
     pub initial_m: Vec<f64>,
     /// The session's own parameters, the centre of a sweep.
     pub nominal: Variant,
+    /// The learner's robustness tools, as the session has them (swept on
+    /// the CPU path, which runs the learner itself).
+    #[serde(default = "plain")]
+    pub robustness: Robustness,
+}
+
+fn plain() -> Robustness {
+    Robustness::PLAIN
 }
 
 /// One variant of the session: the learner's parameters, the environment's
@@ -185,6 +193,7 @@ impl SessionModel {
                 noise_n: config.force_noise_n,
                 seed: 0,
             },
+            robustness: config.robustness,
         })
     }
 
@@ -236,6 +245,7 @@ impl SessionModel {
                 ));
             }
         }
+        self.robustness.validate("robustness")?;
         self.nominal.validate("nominal")
     }
 

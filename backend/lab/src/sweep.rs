@@ -6,6 +6,7 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use silc_learner::Robustness;
 
 use crate::LabError;
 use crate::model::{MAX_TRIALS, SessionModel, Variant};
@@ -41,6 +42,9 @@ pub struct SweepSpec {
     pub environment_spread: f64,
     pub noise_n: f64,
     pub seed: u64,
+    /// The learner's robustness tools for every variant; `None`: the
+    /// session's. (Variants with tools run on the CPU path.)
+    pub robustness: Option<Robustness>,
 }
 
 impl Default for SweepSpec {
@@ -56,6 +60,7 @@ impl Default for SweepSpec {
             environment_spread: 0.2,
             noise_n: 0.0,
             seed: 1,
+            robustness: None,
         }
     }
 }
@@ -86,6 +91,9 @@ impl Sweep {
                 ));
             }
             model.trials = t;
+        }
+        if let Some(r) = spec.robustness {
+            model.robustness = r;
         }
         model.validate()?;
         let nominal = model.nominal;
@@ -241,6 +249,7 @@ impl Sweep {
             },
             counts,
             recommended,
+            robustness: self.model.robustness,
         }
     }
 
@@ -498,4 +507,6 @@ pub struct SweepReport {
     pub nominal: NominalResult,
     pub counts: Counts,
     pub recommended: Option<Recommendation>,
+    /// The robustness tools every variant learned with.
+    pub robustness: Robustness,
 }

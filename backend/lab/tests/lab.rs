@@ -281,3 +281,63 @@ fn bad_sweeps_name_the_field() {
     );
     assert_eq!(e.field(), Some("scenario.path"), "{e}");
 }
+
+#[test]
+fn the_robustness_tools_are_swept_on_the_cpu_path_as_the_simulator_runs_them() {
+    // The CPU path is the learner itself: with the tools on it is still the
+    // simulator tick for tick, and differs from the plain law.
+    let mut config = short_surface(1.0);
+    config.robustness = silc_learner::Robustness::RECOMMENDED;
+    let report = silc_sim::run(&config, Method::Silc, RunOptions::default()).unwrap();
+    let model = SessionModel::from_scenario(&config, 4, 0.05, None).unwrap();
+    assert_eq!(model.robustness, silc_learner::Robustness::RECOMMENDED);
+    let robust = cpu::run(&model, &[model.nominal], &silc_lab::Progress::default());
+    for (it, lab) in report.iterations.iter().zip(&robust[0].mean_force_n) {
+        let sim = it.mean_abs_force_error_n;
+        assert!(
+            (sim - lab).abs() <= 1e-9 * sim.abs().max(1e-3),
+            "{sim} vs {lab}"
+        );
+    }
+    let plain_model = SessionModel {
+        robustness: silc_learner::Robustness::PLAIN,
+        ..model.clone()
+    };
+    let plain = cpu::run(
+        &plain_model,
+        &[plain_model.nominal],
+        &silc_lab::Progress::default(),
+    );
+    assert_ne!(plain[0].mean_force_n, robust[0].mean_force_n);
+
+    // A sweep may set them for every variant; its report says which; the
+    // GPU path (the plain law) is refused for it, naming the backend.
+    let spec = SweepSpec {
+        variants: 8,
+        learning_rate_steps: 4,
+        speed_change_steps: 2,
+        robustness: Some(silc_learner::Robustness {
+            q_filter_m: None,
+            ..silc_learner::Robustness::RECOMMENDED
+        }),
+        ..SweepSpec::default()
+    };
+    let sweep = Sweep::new(plain_model, &spec).unwrap();
+    let (traces, ran) = silc_lab::simulate(
+        &sweep.model,
+        &sweep.variants,
+        silc_lab::Backend::Auto,
+        &silc_lab::Progress::default(),
+    )
+    .unwrap();
+    assert_eq!(ran.backend, "cpu");
+    assert_eq!(sweep.report(&traces).robustness.q_filter_m, None);
+    let err = silc_lab::simulate(
+        &sweep.model,
+        &sweep.variants,
+        silc_lab::Backend::Gpu,
+        &silc_lab::Progress::default(),
+    )
+    .unwrap_err();
+    assert_eq!(err.field(), Some("backend"));
+}

@@ -49,8 +49,13 @@ pub struct SweepIn {
     pub noise_n: Option<f64>,
     pub seed: Option<u64>,
     /// `auto` (a hardware GPU, else the CPU), `gpu` (any adapter, software
-    /// too) or `cpu`.
+    /// too; the plain law only) or `cpu`.
     pub backend: Option<String>,
+    /// The learner's robustness tools for every variant (as a session's
+    /// `robustness`; a field left out: recommended, `null`: off); absent:
+    /// the session's own. With any tool on, the sweep runs on the CPU.
+    #[schema(value_type = Option<Object>)]
+    pub robustness: Option<silc_learner::Robustness>,
 }
 
 /// A sweep, as the API shows it.
@@ -140,6 +145,7 @@ pub async fn create_sweep(
         environment_spread: input.environment_spread.unwrap_or(d.environment_spread),
         noise_n: input.noise_n.unwrap_or(d.noise_n),
         seed: input.seed.unwrap_or(d.seed),
+        robustness: input.robustness,
     };
     let model = SessionModel::from_scenario(
         &scenario,
