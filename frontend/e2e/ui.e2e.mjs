@@ -181,7 +181,15 @@ try {
   assert.ok(await page.getByRole("button", { name: "discard trial 4" }).isVisible(), "now trial 4 is the latest that counts");
 
   // Reset (confirmed): learning starts again.
+  // Cancel cancels: a demonstration asked about and cancelled starts nothing.
+  const trialsBefore = (await (await fetch(`${addr}/api/v1/sessions/1/trials`)).json()).length;
+  await page.getByRole("button", { name: "Demonstrate (follow me)" }).click();
+  await page.locator("dialog.ask").getByRole("button", { name: "Cancel" }).click();
+  await page.locator("dialog.ask").waitFor({ state: "detached" });
+  await new Promise((r) => setTimeout(r, 500));
+  assert.equal((await (await fetch(`${addr}/api/v1/sessions/1/trials`)).json()).length, trialsBefore, "cancel started a trial");
   await page.getByRole("button", { name: "Reset…" }).click();
+  await page.locator("dialog.ask").getByRole("button", { name: "Reset", exact: true }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("reset"));
   const session = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
   assert.equal(session.epoch, 1);
@@ -205,6 +213,12 @@ try {
   assert.equal(onCell.scenario.desired_force_n[0].value, 1, "the preset's fd");
   await page.waitForFunction(() => document.getElementById("session-params").textContent.includes("reference rate 0.25 m/s"));
   await page.locator("#session-params").screenshot({ path: join(shots, "session-params.png") });
+  // The URL names the session shown: back on the first one, a reload opens
+  // it again (not the newest).
+  await page.locator("#session-select").selectOption("1");
+  await page.waitForFunction(() => new URL(location.href).searchParams.get("session") === "1");
+  await page.reload();
+  await page.waitForFunction(() => document.getElementById("session-select").value === "1");
   console.log(`ui e2e: ok (${received} live samples, forces ${forces.map((f) => f.toFixed(4)).join(" ")})`);
 } catch (e) {
   console.error(e);

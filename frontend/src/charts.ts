@@ -59,6 +59,14 @@ export function redrawCharts(now: number): void {
 }
 
 /** A trial starts: the last one becomes the faint one. */
+/** Empties every chart (another session is shown). */
+export function chartClear(): void {
+  forceS = { s: [], f: [], fd: [], prevS: [], prevF: [] };
+  forceNow.clear();
+  desiredNow.clear();
+  dirty = true;
+}
+
 export function chartTrialStarted(): void {
   forceS = { s: [], f: [], fd: [], prevS: forceS.s, prevF: forceS.f };
   forceNow.clear();

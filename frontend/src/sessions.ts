@@ -2,7 +2,8 @@
 // stream), the history with replay, accept and reset, the export form.
 
 import { api, ApiError, toApiError, type Accepted, type Change, type Session } from "./api";
-import { chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
+import { ask } from "./ask";
+import { chartClear, chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
 import { EXPORT_EXTENSION, exportQuery } from "./requests";
@@ -21,7 +22,11 @@ export async function loadSessions(select?: number): Promise<void> {
     o.textContent = `${s.name}${s.status === "archived" ? " (archived)" : ""}`;
     sel.append(o);
   }
-  const id = select ?? state.session?.id ?? sessions[sessions.length - 1]?.id;
+  // The session asked for, the one shown, the one in the URL (a reload),
+  // else the newest.
+  const fromUrl = Number(new URLSearchParams(location.search).get("session"));
+  const inUrl = sessions.some((s) => s.id === fromUrl) ? fromUrl : undefined;
+  const id = select ?? state.session?.id ?? inUrl ?? sessions[sessions.length - 1]?.id;
   if (id !== undefined) {
     sel.value = String(id);
     await loadSession(id, true);
@@ -37,6 +42,13 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   if (changed) {
     state.profiles.clear();
     state.hidden.clear();
+    state.replay = null;
+    state.live = null;
+    chartClear();
+    // The session in the URL: a reload or a shared link opens it again.
+    const url = new URL(location.href);
+    url.searchParams.set("session", String(id));
+    history.replaceState(null, "", url);
     state.link?.close();
     let wasDown = false;
     state.link = new LiveClient(`/api/v1/sessions/${id}/live?rate_hz=1000`, onLive, (up) => {
@@ -47,6 +59,11 @@ export async function loadSession(id: number, refit = false): Promise<void> {
     });
   }
   await loadTrials();
+  if (changed) {
+    // The last trial's force on the charts, as it was when it ended.
+    const last = [...state.trials].reverse().find((t) => t.status !== "running" && t.samples > 0);
+    if (last && state.running === null) await replayTrial(last.number, true).catch(showError);
+  }
   if (refit || changed) fit();
   if (changed) loadLatestSweep().catch(showError);
   draw();
@@ -193,7 +210,7 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
   }
 }
 
-async function replayTrial(n: number): Promise<void> {
+async function replayTrial(n: number, quiet = false): Promise<void> {
   const s = state.session;
   if (!s) return;
   const d = await api.samples(s.id, n);
@@ -205,7 +222,7 @@ async function replayTrial(n: number): Promise<void> {
     for (let i = 0; i < d.count; i += step) state.replay.push(p.at(d.s_m[i], d.x_m[i]));
   }
   draw();
-  say(`replaying trial ${n}: its force on the charts, its path in black on the workspace`);
+  if (!quiet) say(`replaying trial ${n}: its force on the charts, its path in black on the workspace`);
 }
 
 /** A message of the session's live stream. */
@@ -255,7 +272,15 @@ async function start(kind: "learning" | "demonstration"): Promise<void> {
   const s = state.session;
   if (!s) return;
   try {
-    const body = kind === "demonstration" ? { kind, use_as_initial_path: confirm("Use the demonstrated path as the initial path?") } : {};
+    let body = {};
+    if (kind === "demonstration") {
+      const keep = await ask("Demonstrate", "Guide the robot along the path by hand. Use the demonstrated path as the session's initial path afterwards?", [
+        { label: "Demonstrate only", value: false },
+        { label: "Demonstrate and use it", value: true, primary: true },
+      ]);
+      if (keep === null) return; // cancelled: nothing starts
+      body = { kind, use_as_initial_path: keep };
+    }
     const t = await api.startTrial(s.id, body);
     state.running = t.number;
     renderTrials(await api.accepted(s.id));
@@ -342,7 +367,11 @@ export function initSessions(): void {
 
   $("reset").addEventListener("click", async () => {
     const s = state.session;
-    if (!s || !confirm("Reset to the initial path? Earlier trials stay as history.")) return;
+    if (!s) return;
+    const sure = await ask("Reset", "Start learning again from the initial path? The trials so far stay in the history.", [
+      { label: "Reset", value: true, primary: true },
+    ]);
+    if (!sure) return;
     try {
       await api.reset(s.id);
       state.profiles.clear();

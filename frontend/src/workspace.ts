@@ -26,12 +26,26 @@ let layerKey = "";
 
 // --- drawing ---
 
-/** The canvas at its new size, redrawn. */
+/**
+ * The canvas's backing store at the size it is shown, redrawn: one canvas
+ * pixel per device pixel, so that the picture keeps its aspect ratio and a
+ * pointer lands where it is drawn. Called on every change of the canvas's
+ * box (a resize observer: rows added beside it change its height too).
+ */
 export function resizeWorkspace(): void {
   const r = canvas.getBoundingClientRect();
-  canvas.width = Math.max(r.width, 300) * devicePixelRatio;
-  canvas.height = Math.max(r.height, 200) * devicePixelRatio;
+  const w = Math.max(1, Math.round(r.width * devicePixelRatio));
+  const h = Math.max(1, Math.round(r.height * devicePixelRatio));
+  if (w === canvas.width && h === canvas.height) return;
+  canvas.width = w;
+  canvas.height = h;
   draw();
+}
+
+/** A pointer's place on the canvas, in its pixels, through the size the element is shown at. */
+export function canvasPoint(clientX: number, clientY: number): Point {
+  const r = canvas.getBoundingClientRect();
+  return [((clientX - r.left) * canvas.width) / Math.max(r.width, 1), ((clientY - r.top) * canvas.height) / Math.max(r.height, 1)];
 }
 
 /** Shows the whole path and its obstacles. */
@@ -206,12 +220,11 @@ function push(at: Point): number {
   const p = path();
   if (!p || !state.live) return 0;
   const robot = p.at(state.live.s, state.live.x);
-  return pushForce(at[1] - robot[1], state.session?.safety.force_n?.value ?? 40);
+  return pushForce(at[1] - robot[1], state.session?.limits_in_force.force_n?.value ?? 40);
 }
 
 function eventPoint(e: PointerEvent): Point {
-  const r = canvas.getBoundingClientRect();
-  return view.toWorld([(e.clientX - r.left) * devicePixelRatio, (e.clientY - r.top) * devicePixelRatio]);
+  return view.toWorld(canvasPoint(e.clientX, e.clientY));
 }
 
 /** Deletes obstacle `id` (the list's delete buttons). */
@@ -237,6 +250,7 @@ async function deleteSelected(): Promise<void> {
 export function initWorkspace(reloadSession: Reload): void {
   reload = reloadSession;
   canvas = $<HTMLCanvasElement>("workspace");
+  new ResizeObserver(() => resizeWorkspace()).observe(canvas);
 
   canvas.addEventListener("pointerdown", (e) => {
     canvas.setPointerCapture(e.pointerId);
@@ -298,8 +312,7 @@ export function initWorkspace(reloadSession: Reload): void {
 
   canvas.addEventListener("wheel", (e) => {
     e.preventDefault();
-    const r = canvas.getBoundingClientRect();
-    view.zoomAt([(e.clientX - r.left) * devicePixelRatio, (e.clientY - r.top) * devicePixelRatio], e.deltaY < 0 ? 1.15 : 1 / 1.15);
+    view.zoomAt(canvasPoint(e.clientX, e.clientY), e.deltaY < 0 ? 1.15 : 1 / 1.15);
     draw();
   }, { passive: false });
 
