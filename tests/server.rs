@@ -1421,7 +1421,13 @@ fn every_error_of_the_api_has_the_json_shape() {
         ("GET", "/api/v1/sessions/1/trials/-x", vec![], &b""[..], 400),
         // A method the route does not take.
         ("DELETE", "/api/v1/robots", vec![], &b""[..], 405),
-        ("PUT", "/api/v1/sessions", vec![], &b"{}"[..], 405),
+        (
+            "PUT",
+            "/api/v1/sessions",
+            vec![("Content-Type", "application/json")],
+            &b"{}"[..],
+            405,
+        ),
         // Not JSON where JSON is read.
         (
             "POST",
@@ -1840,4 +1846,50 @@ fn every_parameter_and_obstacle_change_can_be_undone_in_turn() {
             .all(|c| c["undone"] == true),
         "{changes}"
     );
+}
+
+#[test]
+fn a_body_the_api_gets_is_json_on_every_route() {
+    // A page of any origin may send text/plain or a form without asking
+    // first: no route takes one, also those that read no body.
+    let dir = Dir::new("plain");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    for path in [
+        format!("/api/v1/sessions/{id}/reset"),
+        format!("/api/v1/sessions/{id}/trials"),
+        format!("/api/v1/sessions/{id}/undo"),
+        "/api/v1/logout".to_owned(),
+    ] {
+        for ct in [
+            "text/plain",
+            "application/x-www-form-urlencoded",
+            "multipart/form-data; boundary=x",
+        ] {
+            let (status, raw) = http(
+                a,
+                "POST",
+                &path,
+                &[("Content-Type", ct)],
+                b"{\"kind\": \"learning\"}",
+            );
+            assert_eq!(
+                status,
+                415,
+                "{path} {ct}: {}",
+                String::from_utf8_lossy(&raw)
+            );
+        }
+    }
+    // Nothing started; without a body the same routes answer as they do.
+    let (_, trials) = get(a, &format!("/api/v1/sessions/{id}/trials"));
+    assert_eq!(trials.as_array().unwrap().len(), 0);
+    let (status, _) = http(a, "POST", &format!("/api/v1/sessions/{id}/reset"), &[], b"");
+    assert_eq!(status, 200);
 }

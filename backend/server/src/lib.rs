@@ -258,6 +258,17 @@ async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Re
         .into_response();
     }
     let api = req.uri().path().starts_with("/api/");
+    // A body the API gets is JSON, on every route (those that take none
+    // too): the bodies a page of any origin may send without asking first
+    // (text/plain, forms) are refused before any route sees them.
+    if api && changes && has_body(req.headers()) && !json_content(req.headers()) {
+        return ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported_media_type",
+            "send the body as Content-Type: application/json",
+        )
+        .into_response();
+    }
     // With a token, every request of the API needs it (reads and the live
     // stream too), as `Authorization: Bearer` or the cookie that
     // `POST /api/v1/login` sets; only the login itself and the UI's files
@@ -279,6 +290,25 @@ async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Re
     } else {
         response
     }
+}
+
+/// Whether a request carries a body (a length above zero, or chunked).
+fn has_body(headers: &axum::http::HeaderMap) -> bool {
+    headers.contains_key(header::TRANSFER_ENCODING)
+        || headers
+            .get(header::CONTENT_LENGTH)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.trim().parse::<u64>().ok())
+            .is_some_and(|n| n > 0)
+}
+
+/// Whether the body is declared `application/json` (parameters allowed).
+fn json_content(headers: &axum::http::HeaderMap) -> bool {
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"))
 }
 
 /// Whether the request's `Host` names this machine's loopback (or is

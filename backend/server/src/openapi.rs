@@ -144,9 +144,12 @@ impl utoipa::Modify for CommonResponses {
                 if has_params {
                     add("404", "no such resource");
                 }
+                if method != "get" {
+                    // A body on any route that changes something is JSON.
+                    add("415", "a body that is not application/json");
+                }
                 if method != "get" && method != "delete" {
                     add("413", "a body over 1 MiB");
-                    add("415", "a body that is not application/json");
                     add(
                         "422",
                         "a value out of range, of the wrong type or unknown, named by `field`",
