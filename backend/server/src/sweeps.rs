@@ -216,8 +216,13 @@ fn run_sweep(
         }
         Err(e) => state.runtime.block_on(state.storage.fail_sweep(id, &e)),
     };
-    if let Err(e) = stored {
-        tracing::error!("sweep {id}: cannot store the result: {e}");
+    match stored {
+        Ok(_) => {}
+        // Its session was deleted while it ran (the sweep with it).
+        Err(silc_storage::StorageError::NotFound { .. }) => {
+            tracing::info!("sweep {id}: its session was deleted meanwhile; the result is dropped");
+        }
+        Err(e) => tracing::error!("sweep {id}: cannot store the result: {e}"),
     }
     *state.sweep.running.lock().expect("sweep lock") = None;
 }
