@@ -134,7 +134,7 @@ fn real_cell(bias_n: f64) -> Realism {
 /// Teaching around one obstacle on a real cell: latency, a slow position
 /// controller, a noisy and biased force sensor (0.3 N, 0.5 N). The
 /// session tares the sensor at each trial's start (nobody touches the
-/// robot there) and ignores what is left within 0.3 N.
+/// robot there) and ignores what is left within 0.2 N.
 fn teach_realistic() -> ScenarioConfig {
     let mut c = teaching(
         "teach-realistic",
@@ -146,7 +146,7 @@ fn teach_realistic() -> ScenarioConfig {
     c.iterations = 20;
     c.speed = SpeedProfile::Constant { speed_m_s: 0.1 };
     c.robustness = Robustness {
-        force_deadband_n: Some(0.3),
+        force_deadband_n: Some(0.2),
         force_tare_s: Some(0.05),
         ..Robustness::RECOMMENDED
     };
