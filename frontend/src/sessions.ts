@@ -292,9 +292,12 @@ async function start(kind: "learning" | "demonstration"): Promise<void> {
 async function stop(): Promise<void> {
   const s = state.session;
   if (!s || state.running === null) return;
+  const n = state.running;
   try {
-    await api.stopTrial(s.id, state.running);
-    say("stopping: the robot holds");
+    await api.stopTrial(s.id, n);
+    // The trial's end may have arrived on the live stream meanwhile: its
+    // message stays.
+    if (state.running === n) say("stopping: the robot holds");
   } catch (e) {
     showError(e);
   }
