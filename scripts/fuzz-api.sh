@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 bin=${SILC_BIN:-target/debug/silc}
-venv=target/fuzz-venv
+venv="$PWD/target/fuzz-venv"
 if [ ! -x "$venv/bin/schemathesis" ]; then
   echo "installing schemathesis into $venv" >&2
   python3 -m venv "$venv"
@@ -47,10 +47,11 @@ TOML
 run() {
   local seconds=$1
   shift
-  "$venv/bin/schemathesis" --config-file "$dir/schemathesis.toml" run "$api/openapi.json" \
+  # From the temporary folder: Schemathesis keeps its cache where it runs.
+  (cd "$dir" && "$venv/bin/schemathesis" --config-file "$dir/schemathesis.toml" run "$api/openapi.json" \
     --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
     --max-examples "${SILC_FUZZ_EXAMPLES:-25}" --max-time "$seconds" \
-    --exclude-path-regex '.*/live$' --seed 1 --no-color "$@"
+    --exclude-path-regex '.*/live$' --seed 1 --no-color "$@")
 }
 # Everything but deletions first (a deleted session would leave the rest 404),
 # then the deletions.
