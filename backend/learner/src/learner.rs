@@ -303,16 +303,11 @@ impl Learner {
                 t.0 += measured;
                 t.1 += 1;
             }
-            let bias = match (&self.bias, taring) {
-                (Some(b), _) => b[i],
-                // While taring, the running mean: the filter sees no step.
-                (None, true) => self.tare[i].0 / f64::from(self.tare[i].1),
-                (None, false) => 0.0,
-            };
-            // While taring nothing is learned.
+            // While taring nothing is learned; afterwards the bias is taken off.
             let ef = if taring {
                 0.0
             } else {
+                let bias = self.bias.as_ref().map_or(0.0, |b| b[i]);
                 robust.deadband(measured - bias)
             };
             // ev = ė, estimated by the filter: when the robot matches the
