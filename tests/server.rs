@@ -1893,3 +1893,121 @@ fn a_body_the_api_gets_is_json_on_every_route() {
     let (status, _) = http(a, "POST", &format!("/api/v1/sessions/{id}/reset"), &[], b"");
     assert_eq!(status, 200);
 }
+
+#[test]
+fn a_session_on_a_real_robot_has_no_simulated_world() {
+    let dir = Dir::new("model");
+    let server = serve(
+        &dir.0.join("silc.db"),
+        &["--robot", "sim,bridge:127.0.0.1:0"],
+    );
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let id_of = |kind: &str| {
+        robots
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["kind"] == kind)
+            .unwrap()["id"]
+            .clone()
+    };
+    let world_fields = [
+        "environment",
+        "seed",
+        "rbfnn",
+        "force_noise_n",
+        "iterations",
+        "robot_impedance",
+        "realism",
+        "pushes",
+    ];
+    for preset in ["teach-one-obstacle", "surface-fd1", "teach-realistic"] {
+        let (status, b) = post(
+            a,
+            "/api/v1/sessions",
+            &json!({"name": "b", "robot_id": id_of("bridge"), "preset": preset}),
+        );
+        assert_eq!(status, 201, "{b}");
+        assert!(b["world"].is_null(), "{b}");
+        for doc in [&b["scenario"], &b["session"]] {
+            for f in world_fields {
+                assert!(doc.get(f).is_none(), "{preset}: {f} in {doc}");
+            }
+            assert!(doc["path"]["points"].is_array(), "{doc}");
+            assert!(doc["learning_rate_m_n"].is_f64(), "{doc}");
+        }
+        // The preset's planned pace is the session's; it is what a driver is told.
+        assert!(b["session"]["speed"]["kind"].is_string(), "{b}");
+        let (status, s) = post(
+            a,
+            "/api/v1/sessions",
+            &json!({"name": "s", "robot_id": id_of("sim"), "preset": preset}),
+        );
+        assert_eq!(status, 201, "{s}");
+        assert!(s["world"]["environment"].is_object(), "{s}");
+        assert!(s["scenario"]["environment"].is_object(), "{s}");
+        assert!(s["session"].get("environment").is_none(), "{s}");
+        // The model is the same whichever robot it runs on.
+        assert_eq!(s["session"], b["session"], "{preset}");
+    }
+    let (_, b) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "b", "robot_id": id_of("bridge"), "preset": "surface-fd1"}),
+    );
+    let bid = b["id"].as_i64().unwrap();
+    let at = format!("/api/v1/sessions/{bid}");
+    // A world's field, on creation or as a change, names itself.
+    for (field, value) in [
+        ("seed", json!(3)),
+        ("environment", json!({"kind": "surface"})),
+        ("force_noise_n", json!(0.1)),
+        (
+            "speed",
+            json!({"kind": "human_like", "nominal_m_s": 0.1, "seed": 1}),
+        ),
+    ] {
+        let (status, e) = patch(a, &at, &json!({"overrides": {field: value}}));
+        assert_eq!(status, 422, "{e}");
+        assert_eq!(e["error"]["field"], format!("overrides.{field}"), "{e}");
+        let (status, e) = post(
+            a,
+            "/api/v1/sessions",
+            &json!({"name": "x", "robot_id": id_of("bridge"), "preset": "surface-fd1",
+                    "overrides": {field: value}}),
+        );
+        assert_eq!(status, 422, "{e}");
+        assert_eq!(e["error"]["field"], format!("overrides.{field}"), "{e}");
+    }
+    // The model's own fields change as on any robot, checked as the learner would.
+    let (status, s) = patch(
+        a,
+        &at,
+        &json!({"overrides": {"learning_rate_m_n": 0.2, "speed": {"kind": "constant", "speed_m_s": 0.08}}}),
+    );
+    assert_eq!(status, 200, "{s}");
+    assert_eq!(s["session"]["learning_rate_m_n"], 0.2);
+    assert_eq!(s["session"]["speed"]["speed_m_s"], 0.08);
+    assert!(s["world"].is_null(), "{s}");
+    let (status, e) = patch(a, &at, &json!({"overrides": {"learning_rate_m_n": -1}}));
+    assert_eq!(status, 422, "{e}");
+    assert_eq!(e["error"]["field"], "overrides.learning_rate_m_n", "{e}");
+    let (status, e) = patch(a, &at, &json!({"overrides": {"grid_cell_m": 0}}));
+    assert_eq!(status, 422, "{e}");
+    assert_eq!(e["error"]["field"], "overrides.grid_cell_m", "{e}");
+    // The change is undone like any other.
+    let (status, u) = post(a, &format!("{at}/undo"), &json!({}));
+    assert_eq!(status, 200, "{u}");
+    assert_eq!(u["session"]["session"], b["session"], "{u}");
+    // With no world and no trials, the lab has nothing to model it on.
+    let (status, e) = post(a, &format!("{at}/sweeps"), &json!({}));
+    assert_eq!(status, 409, "{e}");
+    assert!(
+        e["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("real robot"),
+        "{e}"
+    );
+}

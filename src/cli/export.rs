@@ -92,8 +92,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let storage = Storage::open(&args.db).await?;
         let a = storage.accepted_path(args.accepted_path).await?;
         let session = storage.session(a.session_id).await?;
-        anyhow::Ok((a, session))
+        let scenario = silc_server::model::stored_document(&storage, &session)
+            .await
+            .map_err(|e| anyhow::anyhow!("session {}: {}", session.id, e.message))?;
+        anyhow::Ok((a, (session, scenario)))
     })?;
+    let (session, scenario) = session;
     let stored: StoredPath = serde_json::from_value(a.path)
         .with_context(|| format!("accepted path {}: stored path unreadable", a.id))?;
     let about = About {
@@ -101,7 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         session_name: session.name.clone(),
         accepted_path_id: a.id,
         version: a.version,
-        scenario: session.config,
+        scenario,
     };
     let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
     let (_, text) = silc_export::render(&q, stored, about, |name| {

@@ -9,7 +9,7 @@
 //! one constant speed per trial.
 
 use serde::{Deserialize, Serialize};
-use silc_learner::{Grid, NominalPath, Profile, Robustness};
+use silc_learner::{Grid, NominalPath, Profile, Robustness, TeachingSession};
 use silc_sim::{EnvironmentSpec, ScenarioConfig, SpeedProfile};
 
 use crate::LabError;
@@ -127,24 +127,12 @@ impl SessionModel {
         estimate: Option<&Estimate>,
     ) -> Result<Self, LabError> {
         config.validate()?;
-        let path = NominalPath::new(&config.path)?;
-        if path.normal_axes() != 1 {
-            return Err(LabError::invalid(
-                "scenario.path",
-                "the tuning lab models 2-D paths (one normal axis)",
-            ));
-        }
-        let grid = Grid::new(path.length(), config.grid_cell_m)?;
+        let (path, grid) = one_axis_grid(&config.session())?;
         let nodes: Vec<f64> = grid.node_positions().collect();
         let (stiffness_n_m, rest_m) = match (estimate, &config.environment) {
             (Some(e), _) => {
-                if e.grid != grid {
-                    return Err(LabError::invalid(
-                        "estimate",
-                        "lies on a different grid than the session's",
-                    ));
-                }
-                (e.stiffness_n_m.clone(), e.rest_m.clone())
+                let t = estimated(e, grid)?;
+                (t.stiffness_n_m, t.rest_m)
             }
             (
                 None,
@@ -167,33 +155,84 @@ impl SessionModel {
                 )
             }
         };
-        let fd = config.desired_forces(1).remove(0);
-        let initial = config.session().initial_profiles(grid, 1)?.remove(0);
-        let (speed_m_s, speed_change_m_s) = linear_speed(&config.speed, path.length());
-        Ok(Self {
-            grid,
-            rate_hz: config.rate_hz,
-            min_speed_m_s: config.min_speed_m_s,
-            reference_time_constant_s: config.reference_time_constant_s,
-            trials,
-            threshold_n,
+        let environment = Tables {
             stiffness_n_m,
             rest_m,
+        };
+        let pace = linear_speed(&config.speed, path.length());
+        Self::on_grid(
+            &config.session(),
+            grid,
+            pace,
+            config.force_noise_n,
+            (trials, threshold_n),
+            environment,
+        )
+    }
+
+    /// The model of a session on a robot with no simulated world: its
+    /// environment as estimated from its trials, at `speed_m_s` (its
+    /// planned pace's `a + b·j`, or the pace its trials went at).
+    ///
+    /// # Errors
+    /// A 3-D path, an invalid session, an estimate on another grid.
+    pub fn from_estimate(
+        session: &TeachingSession,
+        speed_m_s: (f64, f64),
+        trials: u32,
+        threshold_n: f64,
+        estimate: &Estimate,
+    ) -> Result<Self, LabError> {
+        session.validate()?;
+        let (_, grid) = one_axis_grid(session)?;
+        let environment = estimated(estimate, grid)?;
+        Self::on_grid(
+            session,
+            grid,
+            speed_m_s,
+            0.0,
+            (trials, threshold_n),
+            environment,
+        )
+    }
+
+    /// The model of `session` on `grid` against `environment`, at the pace
+    /// `a + b·j`, with sensor noise; `(trials, threshold)` per variant.
+    fn on_grid(
+        session: &TeachingSession,
+        grid: Grid,
+        (speed_m_s, speed_change_m_s): (f64, f64),
+        noise_n: f64,
+        (trials, threshold_n): (u32, f64),
+        environment: Tables,
+    ) -> Result<Self, LabError> {
+        let nodes: Vec<f64> = grid.node_positions().collect();
+        let fd = session.desired_forces(1).remove(0);
+        let initial = session.initial_profiles(grid, 1)?.remove(0);
+        Ok(Self {
+            grid,
+            rate_hz: session.rate_hz,
+            min_speed_m_s: session.min_speed_m_s,
+            reference_time_constant_s: session.reference_time_constant_s,
+            trials,
+            threshold_n,
+            stiffness_n_m: environment.stiffness_n_m,
+            rest_m: environment.rest_m,
             desired_n: nodes.iter().map(|&s| fd.eval(s)).collect(),
             initial_m: initial.values().to_vec(),
             nominal: Variant {
-                learning_rate_m_n: config.learning_rate_m_n,
-                mass_kg: config.impedance.mass_kg,
-                damping_n_s_m: config.impedance.damping_n_s_m,
-                stiffness_n_m: config.impedance.stiffness_n_m,
+                learning_rate_m_n: session.learning_rate_m_n,
+                mass_kg: session.impedance.mass_kg,
+                damping_n_s_m: session.impedance.damping_n_s_m,
+                stiffness_n_m: session.impedance.stiffness_n_m,
                 environment_scale: 1.0,
                 rest_scale: 1.0,
                 speed_m_s,
                 speed_change_m_s,
-                noise_n: config.force_noise_n,
+                noise_n,
                 seed: 0,
             },
-            robustness: config.robustness,
+            robustness: session.robustness,
         })
     }
 
@@ -264,6 +303,39 @@ impl SessionModel {
 
 /// The most trials per variant.
 pub const MAX_TRIALS: u32 = 50;
+
+/// A session's path and grid, where the lab can model it (one normal axis).
+fn one_axis_grid(session: &TeachingSession) -> Result<(NominalPath, Grid), LabError> {
+    let path = NominalPath::new(&session.path)?;
+    if path.normal_axes() != 1 {
+        return Err(LabError::invalid(
+            "scenario.path",
+            "the tuning lab models 2-D paths (one normal axis)",
+        ));
+    }
+    let grid = Grid::new(path.length(), session.grid_cell_m)?;
+    Ok((path, grid))
+}
+
+/// An estimate's tables, where it lies on `grid`.
+fn estimated(estimate: &Estimate, grid: Grid) -> Result<Tables, LabError> {
+    if estimate.grid != grid {
+        return Err(LabError::invalid(
+            "estimate",
+            "lies on a different grid than the session's",
+        ));
+    }
+    Ok(Tables {
+        stiffness_n_m: estimate.stiffness_n_m.clone(),
+        rest_m: estimate.rest_m.clone(),
+    })
+}
+
+/// The environment on the grid: `ke(s)` and `x0(s)` at each node.
+struct Tables {
+    stiffness_n_m: Vec<f64>,
+    rest_m: Vec<f64>,
+}
 
 /// The session's speed profile as `a + b·j`: exact for the paper's linear
 /// profiles, the mean speed (and no change) otherwise.

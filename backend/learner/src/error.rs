@@ -38,6 +38,17 @@ impl LearnerError {
         }
     }
 
+    /// The same error about `field` (a caller's name for what was checked).
+    #[must_use]
+    pub fn with_field(mut self, name: impl Into<String>) -> Self {
+        match &mut self {
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::Invalid { field, .. } => *field = name.into(),
+        }
+        self
+    }
+
     /// The name of the field this error is about (`"learning_rate"`, `"axes[1].force_n"`).
     pub fn field(&self) -> &str {
         match self {

@@ -17,6 +17,7 @@ use crate::function::SpatialFunction;
 use crate::grid::{Grid, Profile};
 use crate::learner::Learner;
 use crate::limits::SafetyConfig;
+use crate::pace::PlannedSpeed;
 use crate::path::{NominalPath, PathSpec};
 use crate::robust::Robustness;
 
@@ -27,7 +28,27 @@ pub const DEFAULT_RATE_HZ: f64 = 1000.0;
 /// The control rates a session accepts (Hz).
 pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 100_000.0);
 
-/// A teaching session's model, in SI units.
+/// The defaults of a session's fields left out of its JSON.
+pub mod defaults {
+    pub fn min_speed() -> f64 {
+        super::DEFAULT_MIN_SPEED_M_S
+    }
+    pub fn stop_speed() -> f64 {
+        super::DEFAULT_STOP_SPEED_M_S
+    }
+    pub fn reference_time_constant() -> f64 {
+        super::DEFAULT_REFERENCE_TIME_CONSTANT_S
+    }
+    pub fn grid_cell() -> f64 {
+        super::DEFAULT_GRID_CELL_M
+    }
+    pub fn rate() -> f64 {
+        super::DEFAULT_RATE_HZ
+    }
+}
+
+/// A teaching session's model, in SI units; a field left out of its JSON
+/// takes the default a scenario would.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TeachingSession {
@@ -37,25 +58,37 @@ pub struct TeachingSession {
     pub impedance: Impedance,
     /// `λ` (m/N).
     pub learning_rate_m_n: f64,
+    #[serde(default = "defaults::min_speed")]
     pub min_speed_m_s: f64,
+    #[serde(default = "defaults::stop_speed")]
     pub stop_speed_m_s: f64,
     /// How quickly the reference follows the learned profile (s).
+    #[serde(default = "defaults::reference_time_constant")]
     pub reference_time_constant_s: f64,
     /// `Δs` of the learned profile (m).
+    #[serde(default = "defaults::grid_cell")]
     pub grid_cell_m: f64,
     /// `fd(s)` per normal axis (N); missing axes get 0.
+    #[serde(default)]
     pub desired_force_n: Vec<SpatialFunction>,
     /// The initial path as an offset from the nominal per axis (m); a
     /// straight line (zero) when absent.
+    #[serde(default)]
     pub initial_path_m: Option<Vec<SpatialFunction>>,
     /// The control rate (Hz); a real robot's own rate replaces it.
+    #[serde(default = "defaults::rate")]
     pub rate_hz: f64,
     /// The limits around the robot; absent: the defaults for its kind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub safety: Option<SafetyConfig>,
     /// The robustness tools of the learner (Q-filter, per-trial bound,
     /// deadband, soft start); [`Robustness::PLAIN`] is the paper's law.
     #[serde(default)]
     pub robustness: Robustness,
+    /// The pace planned for each trial, told to a robot that moves along
+    /// the path by itself; absent: the robot's (or the person's) own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<PlannedSpeed>,
 }
 
 impl TeachingSession {
@@ -75,7 +108,25 @@ impl TeachingSession {
             rate_hz: DEFAULT_RATE_HZ,
             safety: None,
             robustness: Robustness::RECOMMENDED,
+            speed: None,
         }
+    }
+
+    /// Checks everything a trial would refuse: the rate, the path, the
+    /// learner's parameters, the initial path, the limits, the pace.
+    ///
+    /// # Errors
+    /// The first field at fault.
+    pub fn validate(&self) -> Result<(), LearnerError> {
+        self.controller(false)?;
+        if let Some(safety) = &self.safety {
+            safety.validate()?;
+        }
+        self.robustness.validate("robustness")?;
+        if let Some(speed) = &self.speed {
+            speed.validate("speed")?;
+        }
+        Ok(())
     }
 
     /// The control rate, checked.
@@ -140,10 +191,7 @@ impl TeachingSession {
                 let cell = (self.grid_cell_m / mean_speed).max(1.0 / self.rate_hz);
                 Grid::new(span_s, cell.min(span_s))?
             }
-            _ => Grid {
-                length: path.length(),
-                cell: self.grid_cell_m,
-            },
+            _ => self.space_grid(path)?,
         };
         let config = LearnerConfig {
             impedance: self.impedance,
@@ -180,7 +228,9 @@ impl TeachingSession {
             length: path.length(),
             cell: self.grid_cell_m,
         };
-        grid.validate("grid_cell_m")?;
+        // The path's length is checked with the path: what is left is the cell.
+        grid.validate("grid")
+            .map_err(|e| e.with_field("grid_cell_m"))?;
         Ok(grid)
     }
 

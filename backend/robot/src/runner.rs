@@ -7,7 +7,9 @@ use std::time::{Duration, Instant};
 
 pub use silc_learner::TrialSample;
 use silc_learner::controller::learned_profiles;
-use silc_learner::{Controller, ErrorStats, Grid, Profile, Sample, SpatialFunction};
+use silc_learner::{
+    Controller, ErrorStats, Grid, NominalPath, Profile, Sample, SpatialFunction, TeachingSession,
+};
 
 use crate::adapter::{Clock, MAX_AXES, Robot, State, TrialPlan};
 pub use crate::report::{AbortReason, Event, TrialReport, TrialStatus};
@@ -32,6 +34,64 @@ pub struct TrialSpec {
     pub grid: Grid,
     /// Give up if the end is not reached within this time on the robot's clock.
     pub max_duration_s: f64,
+}
+
+impl TrialSpec {
+    /// Trial `trial` (from 1) of `session` along its built `path` with
+    /// `axes` normals, starting at `start`; `speed_m_s` told to the robot
+    /// (a constant pace; `None`: the robot's own), `planned_s` the time the
+    /// trial is planned to take, from which its time limit follows.
+    pub fn new(
+        session: &TeachingSession,
+        path: &NominalPath,
+        axes: usize,
+        trial: u32,
+        start: &[f64],
+        speed_m_s: Option<f64>,
+        planned_s: f64,
+    ) -> Self {
+        let mut start_offsets = [0.0; MAX_AXES];
+        let n = start.len().min(MAX_AXES);
+        start_offsets[..n].copy_from_slice(&start[..n]);
+        Self {
+            plan: TrialPlan {
+                trial,
+                path: session.path.clone(),
+                start_offsets,
+                speed_m_s,
+                impedance: Some(session.impedance),
+            },
+            desired_force: session.desired_forces(axes),
+            grid: Grid {
+                length: path.length(),
+                cell: session.grid_cell_m,
+            },
+            max_duration_s: silc_learner::trial_time_limit_s(planned_s),
+        }
+    }
+
+    /// Trial `trial` of a session on a robot with no simulated world: the
+    /// session's planned pace told where it has one; planned at that pace,
+    /// or at the slowest a trial is learned at.
+    pub fn planned(
+        session: &TeachingSession,
+        path: &NominalPath,
+        axes: usize,
+        trial: u32,
+        start: &[f64],
+    ) -> Self {
+        let speed = session.speed.as_ref().map(|p| p.speed(trial as usize));
+        let pace = speed.unwrap_or(session.min_speed_m_s);
+        Self::new(
+            session,
+            path,
+            axes,
+            trial,
+            start,
+            speed,
+            path.length() / pace,
+        )
+    }
 }
 
 /// Runs trials of one robot with one controller.

@@ -51,13 +51,18 @@ async fn start(
 async fn storage(dir: &std::path::Path) {
     let (addr, state) = start(dir, Pace::AsFastAsPossible).await;
     let db = &state.storage;
-    let config = serde_json::to_value(silc_sim::built_in("teach-one-obstacle").unwrap()).unwrap();
+    let scenario = silc_sim::built_in("teach-one-obstacle").unwrap();
+    let (config, world) = (
+        scenario.session(),
+        serde_json::to_value(scenario.world_spec()).unwrap(),
+    );
     let s = db
         .insert_session(
             &NewSession {
                 name: "bench",
                 robot_id: 1,
                 config: &config,
+                world: Some(&world),
                 safety: &silc_learner::SafetyConfig::simulation(),
                 accept_threshold_n: 0.05,
             },

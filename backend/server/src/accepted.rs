@@ -39,7 +39,8 @@ pub async fn get_profile(
     let p = state.storage.profile(id, n).await?;
     Ok(Json(ProfileOut {
         trial: Some(n),
-        path: s.config["path"].clone(),
+        path: serde_json::to_value(&s.config.path)
+            .map_err(|e| ApiError::internal(e.to_string()))?,
         profiles: serde_json::to_value(&p).map_err(|e| ApiError::internal(e.to_string()))?,
     }))
 }
@@ -116,7 +117,7 @@ pub async fn accept(
         ApiError::conflict("nothing learned since the last reset: run a trial first")
     })?;
     let path = serde_json::json!({
-        "path": s.config["path"],
+        "path": s.config.path,
         "profiles": profiles,
     });
     let a = state

@@ -83,12 +83,13 @@ pub async fn render_export(
     let session = state.storage.session(a.session_id).await?;
     let stored: silc_export::StoredPath = serde_json::from_value(a.path)
         .map_err(|e| ApiError::internal(format!("stored path unreadable: {e}")))?;
+    let scenario = crate::model::stored_document(&state.storage, &session).await?;
     let about = silc_export::About {
         session_id: session.id,
         session_name: session.name.clone(),
         accepted_path_id: a.id,
         version: a.version,
-        scenario: session.config,
+        scenario,
     };
     let busy = || {
         ApiError::new(

@@ -16,6 +16,7 @@ pub mod export;
 pub mod json;
 pub mod live;
 pub mod login;
+pub mod model;
 pub mod obstacles;
 pub mod openapi;
 pub mod presets;

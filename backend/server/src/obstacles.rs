@@ -8,13 +8,14 @@ use axum::Router;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::routing::get;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use serde_json::Value;
-use silc_sim::{EnvironmentSpec, Method, Obstacle, RunOptions, ScenarioConfig};
+use silc_sim::{Method, Obstacle, RunOptions};
 use utoipa::ToSchema;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::json::merge;
+use crate::model::scenario_of;
 use crate::state::{AppRef, AppState};
 
 /// An obstacle in the path's plane.
@@ -62,9 +63,12 @@ fn check_obstacle(value: Value) -> ApiResult<Obstacle> {
     Ok(o)
 }
 
-/// Whether the simulated teacher still finds a way with `obstacles`.
+/// Whether the simulated teacher still finds a way with `obstacles` (a
+/// session on a real robot has no simulated teacher to ask).
 fn check_all_obstacles(session: &silc_storage::Session, obstacles: &[Obstacle]) -> ApiResult<()> {
-    let scenario = scenario_with_obstacles(&session.config, obstacles)?;
+    let Some(scenario) = scenario_of(session, obstacles)? else {
+        return Ok(());
+    };
     // Building the world plans the teacher's way around them.
     scenario
         .prepare(Method::Silc, RunOptions::default())
@@ -172,20 +176,6 @@ pub async fn delete_obstacle(
     }
     state.storage.delete_obstacle(id, oid).await?;
     Ok(StatusCode::NO_CONTENT)
-}
-
-/// The scenario of a session with its stored obstacles merged into the
-/// simulated teacher.
-pub fn scenario_with_obstacles(
-    config: &Value,
-    obstacles: &[Obstacle],
-) -> Result<ScenarioConfig, ApiError> {
-    let mut scenario = ScenarioConfig::deserialize(config)
-        .map_err(|e| ApiError::internal(format!("stored scenario unreadable: {e}")))?;
-    if let EnvironmentSpec::Teacher(t) = &mut scenario.environment {
-        t.obstacles = obstacles.to_vec();
-    }
-    Ok(scenario)
 }
 
 pub async fn load_obstacles(state: &AppState, session_id: i64) -> Result<Vec<Obstacle>, ApiError> {

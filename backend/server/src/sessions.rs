@@ -12,12 +12,13 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use silc_learner::SessionStatus;
 use silc_robot::SafetyConfig;
-use silc_sim::{EnvironmentSpec, Method, Obstacle, RunOptions, ScenarioConfig};
+use silc_sim::Obstacle;
 use utoipa::ToSchema;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::json::merge;
-use crate::obstacles::{ObstacleOut, obstacle_out, scenario_with_obstacles};
+use crate::model::{check_document, check_overrides, document, simulated};
+use crate::obstacles::{ObstacleOut, obstacle_out};
 use crate::state::{AppRef, AppState};
 
 /// A teaching session.
@@ -28,9 +29,20 @@ pub struct SessionOut {
     pub robot_id: i64,
     /// `active` or `archived`.
     pub status: String,
-    /// The scenario (as `silc simulate --print-config`), obstacles included.
+    /// The session's parameters as one flat document (the scenario's field
+    /// names, as `silc simulate --print-config`): the model and, on a
+    /// simulated robot, its world with the obstacles in its teacher. What
+    /// `overrides` change.
     #[schema(value_type = Object)]
     pub scenario: Value,
+    /// The teaching model alone: path, impedance, λ, fd(s), grid, initial
+    /// path, rate, robustness, the planned pace.
+    #[schema(value_type = Object)]
+    pub session: Value,
+    /// The simulated world a simulated robot adds (environment, a person's
+    /// pace, noise, the simulated robot's model); `null` on a real robot.
+    #[schema(value_type = Option<Object>)]
+    pub world: Option<Value>,
     /// The session's limits (the robot kind's defaults, tightened where
     /// the session asked).
     #[schema(value_type = Object)]
@@ -62,10 +74,13 @@ pub struct SessionIn {
     pub robot_id: i64,
     /// A built-in scenario: `teach-one-obstacle`, `surface-fd0`, …
     pub preset: Option<String>,
-    /// Fields of the scenario to change (merged into the preset's).
+    /// Fields of the scenario to change (merged into the preset's). On a
+    /// robot with no simulated world (a bridge robot) the world's fields
+    /// are refused; the preset's world is dropped.
     #[schema(value_type = Option<Object>)]
     pub overrides: Option<Value>,
-    /// A whole scenario instead of a preset.
+    /// A whole scenario instead of a preset (its world dropped on a robot
+    /// with no simulated world).
     #[schema(value_type = Option<Object>)]
     pub scenario: Option<Value>,
     /// A canonical JSON export (`GET /accepted-paths/{pid}/export?format=json`):
@@ -93,38 +108,6 @@ pub struct SessionPatch {
     #[schema(value_type = Option<Object>)]
     pub safety: Option<Value>,
     pub accept_threshold_n: Option<f64>,
-}
-
-/// Reads and checks a scenario; returns it without its obstacles, and the
-/// obstacles.
-fn check_scenario(value: Value, field: &str) -> ApiResult<(ScenarioConfig, Vec<Obstacle>)> {
-    let mut scenario: ScenarioConfig = crate::error::parse_value(value).map_err(|mut e| {
-        e.field = Some(match e.field {
-            Some(f) => format!("{field}.{f}"),
-            None => field.to_owned(),
-        });
-        e
-    })?;
-    // Everything the learner and the world would refuse, refused now,
-    // named as the client sent it (`overrides.…` for a change).
-    let named = |e: silc_sim::SimError| {
-        let mut e = ApiError::from(e);
-        if let Some(f) = &e.field
-            && let Some(rest) = f.strip_prefix("scenario")
-        {
-            e.field = Some(format!("{field}{rest}"));
-        }
-        e
-    };
-    scenario
-        .prepare(Method::Silc, RunOptions::default())
-        .and_then(|p| p.world())
-        .map_err(named)?;
-    let obstacles = match &mut scenario.environment {
-        EnvironmentSpec::Teacher(t) => std::mem::take(&mut t.obstacles),
-        EnvironmentSpec::Surface { .. } => Vec::new(),
-    };
-    Ok((scenario, obstacles))
 }
 
 /// The scenario of a canonical export with its learned path as the
@@ -238,7 +221,7 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         .iter()
         .filter_map(|o| serde_json::from_value(o.obstacle.clone()).ok())
         .collect();
-    let scenario = scenario_with_obstacles(&s.config, &parsed)?;
+    let scenario = document(&s, &parsed)?;
     let trials = state.storage.trials(s.id).await?.len();
     let kind = state.storage.robot(s.robot_id).await?.kind;
     let running = state
@@ -252,7 +235,9 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         name: s.name,
         robot_id: s.robot_id,
         status: s.status.as_str().to_owned(),
-        scenario: serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?,
+        scenario,
+        session: serde_json::to_value(&s.config).map_err(|e| ApiError::internal(e.to_string()))?,
+        world: s.world,
         safety: serde_json::to_value(s.safety).map_err(|e| ApiError::internal(e.to_string()))?,
         limits_in_force: serde_json::to_value(limits_in_force(state, s.robot_id, s.safety))
             .map_err(|e| ApiError::internal(e.to_string()))?,
@@ -322,23 +307,19 @@ pub async fn create_session(
         }
     };
     if let Some(o) = &input.overrides {
-        if !o.is_object() {
-            return Err(ApiError::invalid(
-                "overrides",
-                "must be an object of scenario fields",
-            ));
-        }
+        check_overrides(o, &robot.kind)?;
         merge(&mut scenario, o);
     }
-    let (scenario, obstacles) = check_scenario(scenario, "scenario")?;
+    let checked = check_document(scenario, simulated(&robot.kind), "scenario")?;
     let safety = check_safety(
         input.safety,
         &SafetyConfig::for_kind(&robot.kind),
         &robot.kind,
     )?;
     let threshold = check_threshold(input.accept_threshold_n)?;
-    let config = serde_json::to_value(&scenario).map_err(|e| ApiError::internal(e.to_string()))?;
-    let obstacles = obstacles
+    let world = checked.world_value()?;
+    let obstacles = checked
+        .obstacles
         .iter()
         .map(serde_json::to_value)
         .collect::<Result<Vec<_>, _>>()
@@ -349,7 +330,8 @@ pub async fn create_session(
             &silc_storage::NewSession {
                 name,
                 robot_id: robot.id,
-                config: &config,
+                config: &checked.session,
+                world: world.as_ref(),
                 safety: &safety,
                 accept_threshold_n: threshold,
             },
@@ -394,22 +376,19 @@ pub async fn patch_session(
         changed.push("status");
     }
     if let Some(o) = &p.overrides {
-        if !o.is_object() {
-            return Err(ApiError::invalid(
-                "overrides",
-                "must be an object of scenario fields",
-            ));
-        }
-        let mut scenario = s.config.clone();
+        let kind = state.storage.robot(s.robot_id).await?.kind;
+        check_overrides(o, &kind)?;
+        let mut scenario = document(&s, &[])?;
         merge(&mut scenario, o);
-        let (checked, obstacles) = check_scenario(scenario, "overrides")?;
-        if !obstacles.is_empty() {
+        let checked = check_document(scenario, s.world.is_some(), "overrides")?;
+        if !checked.obstacles.is_empty() {
             return Err(ApiError::invalid(
                 "overrides.environment.obstacles",
                 "change obstacles through /obstacles",
             ));
         }
-        s.config = serde_json::to_value(&checked).map_err(|e| ApiError::internal(e.to_string()))?;
+        s.world = checked.world_value()?;
+        s.config = checked.session;
         changed.push("scenario");
     }
     if p.safety.is_some() {

@@ -12,13 +12,14 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use silc_lab::estimate::TrialColumns;
+use silc_lab::model::MIN_TRIAL_SPEED_M_S;
 use silc_lab::{Backend, Estimate, LabError, Progress, SessionModel, Sweep, SweepSpec};
-use silc_learner::{Grid, NominalPath};
+use silc_learner::{Grid, NominalPath, PlannedSpeed, TeachingSession};
 use utoipa::ToSchema;
 
 use crate::error::ApiResult;
 use crate::error::{ApiError, Body, ErrorBody};
-use crate::obstacles::scenario_with_obstacles;
+use crate::model::scenario_of;
 use crate::state::{AppRef, AppState};
 
 /// The trials (the latest) the environment estimate reads.
@@ -127,16 +128,16 @@ pub async fn create_sweep(
         .iter()
         .filter_map(|o| serde_json::from_value(o.obstacle.clone()).ok())
         .collect();
-    let scenario = scenario_with_obstacles(&session.config, &obstacles)?;
-    let (estimate, environment) = estimate_of(&state, id, &scenario).await?;
+    let scenario = scenario_of(&session, &obstacles)?;
+    let (estimate, environment) = estimate_of(&state, id, &session.config).await?;
     let d = SweepSpec::default();
     let spec = SweepSpec {
         variants: input.variants.unwrap_or(d.variants),
-        trials: Some(
-            input
-                .trials
-                .unwrap_or_else(|| (scenario.iterations as u32).max(5)),
-        ),
+        trials: Some(input.trials.unwrap_or_else(|| {
+            scenario.as_ref().map_or(DEFAULT_TRIALS, |s| {
+                (s.iterations as u32).max(DEFAULT_TRIALS)
+            })
+        })),
         learning_rate_range_m_n: input.learning_rate_range_m_n,
         speed_change_range_m_s: input.speed_change_range_m_s,
         learning_rate_steps: input.learning_rate_steps.unwrap_or(d.learning_rate_steps),
@@ -147,12 +148,29 @@ pub async fn create_sweep(
         seed: input.seed.unwrap_or(d.seed),
         robustness: input.robustness,
     };
-    let model = SessionModel::from_scenario(
-        &scenario,
-        spec.trials.unwrap_or(5),
-        session.accept_threshold_n,
-        estimate.as_ref(),
-    )
+    let trials = spec.trials.unwrap_or(DEFAULT_TRIALS);
+    let model = match (&scenario, &estimate) {
+        (Some(scenario), _) => SessionModel::from_scenario(
+            scenario,
+            trials,
+            session.accept_threshold_n,
+            estimate.as_ref(),
+        ),
+        (None, Some(estimate)) => SessionModel::from_estimate(
+            &session.config,
+            pace_of(&state, &session).await?,
+            trials,
+            session.accept_threshold_n,
+            estimate,
+        ),
+        (None, None) => {
+            return Err(ApiError::conflict(format!(
+                "session {id} is on a real robot: the lab models its environment from its trials, \
+                 and needs at least two finished trials with samples that differ enough ({})",
+                environment["reason"].as_str().unwrap_or("none yet")
+            )));
+        }
+    }
     .map_err(lab_error)?;
     let sweep = Sweep::new(model, &spec).map_err(lab_error)?;
     let request = serde_json::json!({ "spec": spec, "backend": backend });
@@ -247,10 +265,34 @@ fn low_priority_pool() -> Result<rayon::ThreadPool, String> {
 
 /// The environment from the session's latest trials, or why the scenario's
 /// own is used.
+/// Trials per variant when neither the request nor the world says.
+const DEFAULT_TRIALS: u32 = 5;
+
+/// The pace of a session with no simulated world as `a + b·j`: its
+/// planned pace where it has one, else the mean speed its trials went at.
+async fn pace_of(state: &AppState, session: &silc_storage::Session) -> ApiResult<(f64, f64)> {
+    Ok(match &session.config.speed {
+        Some(PlannedSpeed::Linear { a_m_s, b_m_s }) => (*a_m_s, *b_m_s),
+        Some(p @ (PlannedSpeed::Constant { .. } | PlannedSpeed::Table { .. })) => (p.speed(1), 0.0),
+        None => {
+            let speeds: Vec<f64> = state
+                .storage
+                .trials(session.id)
+                .await?
+                .iter()
+                .filter_map(|t| t.speed_m_s)
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .collect();
+            let mean = speeds.iter().sum::<f64>() / speeds.len().max(1) as f64;
+            (mean.max(MIN_TRIAL_SPEED_M_S), 0.0)
+        }
+    })
+}
+
 async fn estimate_of(
     state: &AppState,
     session_id: i64,
-    scenario: &silc_sim::ScenarioConfig,
+    scenario: &TeachingSession,
 ) -> ApiResult<(Option<Estimate>, Value)> {
     let path = NominalPath::new(&scenario.path)
         .map_err(|e| ApiError::invalid("scenario.path", e.to_string()))?;

@@ -9,7 +9,8 @@ use std::time::{Duration, Instant};
 
 use silc_learner::kinematics::ArmSpec;
 use silc_learner::{
-    Profile, SessionStatus, SpatialFunction, TrialKind, TrialSample, TrialState, suggest_accept,
+    Controller, NominalPath, Profile, SessionStatus, TeachingSession, TrialKind, TrialSample,
+    TrialState, suggest_accept,
 };
 use silc_robot::{
     BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner, SafetyConfig, TrialReport,
@@ -19,10 +20,9 @@ use silc_sim::{HandInput, Method, Prepared, RunOptions, ScenarioConfig, SimRobot
 use silc_storage::TrialEnd;
 use tokio::sync::broadcast;
 
-use serde_json::Value;
-
 use crate::error::ApiError;
-use crate::obstacles::{load_obstacles, scenario_with_obstacles};
+use crate::model::{scenario_of, simulated};
+use crate::obstacles::load_obstacles;
 use crate::state::{AppState, BridgeCell, Live, Running, unix_ms};
 
 /// Samples are stored at least this often while a trial runs.
@@ -121,7 +121,7 @@ pub async fn start_trial(
         return Err(ApiError::conflict("the session is archived"));
     }
     let obstacles = load_obstacles(state, session_id).await?;
-    let scenario = scenario_with_obstacles(&session.config, &obstacles)?;
+    let scenario = scenario_of(&session, &obstacles)?;
     let safety = session.safety;
     let trials = state.storage.trials(session_id).await?;
     let index = trials.iter().filter(|t| t.epoch == session.epoch).count() + 1;
@@ -142,30 +142,29 @@ pub async fn start_trial(
     )?;
 
     // From here on an error drops the claim, which frees the robot.
-    let current = state.storage.current_profile(session_id).await?;
-    let (robot, mut prepared) = build_robot(
-        &scenario,
-        kind.method(),
-        &slot_kind,
-        bridge_cell.as_ref(),
+    let learned = match kind {
+        NewTrial::Learning => state.storage.current_profile(session_id).await?,
+        NewTrial::Demonstration { .. } => None,
+    };
+    let place = Placement {
+        kind: &slot_kind,
+        bridge: bridge_cell.as_ref(),
         hand,
         safety,
+    };
+    let (robot, controller, spec) = build_trial(
+        &session.config,
+        scenario.as_ref(),
+        kind,
+        place,
+        index,
+        learned.map(|(_, p)| p),
     )?;
-    if let (NewTrial::Learning, Some((_, profiles))) = (kind, current)
-        && let Some(learner) = prepared.controller.learner_mut()
-    {
-        learner
-            .set_profiles(profiles)
-            .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
-    }
     let trial = state.storage.begin_trial(session_id, kind.kind()).await?;
     claim.set_trial(trial.number);
-
-    let start = prepared.start_offsets();
-    let spec = prepared.trial_spec(index, &start);
     let job = TrialJob {
         robot,
-        controller: prepared.controller,
+        controller,
         spec,
         stop,
         bridge_cell,
@@ -174,7 +173,7 @@ pub async fn start_trial(
         trial: trial.clone(),
         threshold: session.accept_threshold_n,
         kind,
-        scenario: session.config.clone(),
+        model: session.config.clone(),
     };
     spawn_trial(state, job, writer, claim)?;
     Ok(trial)
@@ -192,7 +191,7 @@ fn robot_slot(state: &AppState, robot_id: i64) -> Result<(String, Option<BridgeC
 /// What the control thread runs.
 struct TrialJob {
     robot: BoxedRobot,
-    controller: Box<dyn silc_learner::Controller>,
+    controller: Box<dyn Controller>,
     spec: TrialSpec,
     stop: Arc<AtomicBool>,
     /// Where a bridge robot goes back to after the trial.
@@ -204,7 +203,7 @@ struct Writer {
     trial: silc_storage::Trial,
     threshold: f64,
     kind: NewTrial,
-    scenario: Value,
+    model: TeachingSession,
 }
 
 /// Starts the trial's three threads: the writer (which holds the robot's
@@ -303,51 +302,90 @@ impl Robot for AnyRobot {
 /// A robot behind its safety limits.
 type BoxedRobot = Guarded<AnyRobot>;
 
-fn build_robot(
-    scenario: &ScenarioConfig,
-    method: Method,
-    kind: &str,
-    bridge: Option<&BridgeCell>,
+/// Where a trial runs: the robot's kind, a bridge robot's slot, the hand
+/// input of a simulated one, the limits around it.
+struct Placement<'a> {
+    kind: &'a str,
+    bridge: Option<&'a BridgeCell>,
     hand: Option<Arc<HandInput>>,
     safety: SafetyConfig,
-) -> Result<(BoxedRobot, Prepared), ApiError> {
-    let (robot, prepared): (AnyRobot, Prepared) = match kind {
-        "sim" | "arm" => {
-            let prepared = scenario.prepare(method, RunOptions::default())?;
-            let robot = if kind == "sim" {
+}
+
+/// The robot (behind its limits), the controller (from the learned
+/// profiles, if any) and trial `index`'s spec: a simulated robot's from
+/// the session's scenario, a bridge robot's from the model alone at the
+/// driver's rate.
+fn build_trial(
+    model: &TeachingSession,
+    scenario: Option<&ScenarioConfig>,
+    kind: NewTrial,
+    place: Placement<'_>,
+    index: usize,
+    learned: Option<Vec<Profile>>,
+) -> Result<(BoxedRobot, Box<dyn Controller>, TrialSpec), ApiError> {
+    let (robot, mut controller, axes, spec_of): (AnyRobot, Box<dyn Controller>, usize, SpecOf) =
+        if simulated(place.kind) {
+            let scenario = scenario.ok_or_else(|| {
+                ApiError::internal("a session on a simulated robot has no stored world")
+            })?;
+            let prepared = scenario.prepare(kind.method(), RunOptions::default())?;
+            let robot = if place.kind == "sim" {
                 let mut r = SimRobot::new(&prepared, "sim")?;
-                if let Some(h) = hand {
+                if let Some(h) = place.hand {
                     r = r.with_hand(h);
                 }
                 AnyRobot::Sim(Box::new(r))
             } else {
                 let mut r = SimRobot::arm(&prepared, ArmSpec::default(), "arm")?;
-                if let Some(h) = hand {
+                if let Some(h) = place.hand {
                     r = r.with_hand(h);
                 }
                 AnyRobot::Arm(Box::new(r))
             };
-            (robot, prepared)
-        }
-        _ => {
-            let robot = bridge
+            let Prepared {
+                config,
+                path,
+                axes,
+                plans,
+                controller,
+                ..
+            } = prepared;
+            let spec_of: SpecOf = Box::new(move |start: &[f64]| {
+                silc_sim::trial_spec(&config, &path, axes, &plans, index, start)
+            });
+            (robot, controller, axes, spec_of)
+        } else {
+            let robot = place
+                .bridge
                 .and_then(|c| c.lock().expect("bridge lock").take())
                 .ok_or_else(|| {
                     ApiError::conflict("no robot driver is connected to this robot's bridge")
                 })?;
-            let prepared = scenario.prepare(
-                method,
-                RunOptions {
-                    rate_hz: Some(robot.info().rate_hz),
-                    ..RunOptions::default()
-                },
-            )?;
-            (AnyRobot::Bridge(Box::new(robot)), prepared)
-        }
-    };
-    let guarded = Guarded::new(robot, safety)?;
-    Ok((guarded, prepared))
+            let mut model = model.clone();
+            model.rate_hz = robot.info().rate_hz;
+            let demonstration = matches!(kind, NewTrial::Demonstration { .. });
+            let controller = model.controller(demonstration)?;
+            let path = NominalPath::new(&model.path)?;
+            let axes = model.axes(&path)?;
+            let spec_of: SpecOf = Box::new(move |start: &[f64]| {
+                TrialSpec::planned(&model, &path, axes, index as u32, start)
+            });
+            (AnyRobot::Bridge(Box::new(robot)), controller, axes, spec_of)
+        };
+    if let Some(profiles) = learned
+        && let Some(learner) = controller.learner_mut()
+    {
+        learner
+            .set_profiles(profiles)
+            .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
+    }
+    let spec = spec_of(&controller.start_offsets(axes));
+    let guarded = Guarded::new(robot, place.safety)?;
+    Ok((guarded, controller, spec))
 }
+
+/// How a trial's spec follows from where the robot starts.
+type SpecOf = Box<dyn FnOnce(&[f64]) -> TrialSpec>;
 
 fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial: i64) {
     for e in rx {
@@ -373,7 +411,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         trial,
         threshold,
         kind,
-        scenario,
+        model,
     } = writer;
     let (threshold, kind) = (*threshold, *kind);
     let rt = state.runtime.clone();
@@ -448,7 +486,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
     if let (NewTrial::Demonstration { keep: true }, TrialStatus::Completed, Some(traced)) =
         (kind, &report.status, &report.traced)
     {
-        keep_demonstration(state, trial.session_id, trial.number, scenario, traced);
+        keep_demonstration(state, trial.session_id, trial.number, model, traced);
     }
     let suggest = suggest_accept(
         stored.kind,
@@ -467,16 +505,15 @@ fn keep_demonstration(
     state: &Arc<AppState>,
     session_id: i64,
     number: i64,
-    scenario: &Value,
+    model: &TeachingSession,
     traced: &[Profile],
 ) {
-    let mut scenario = scenario.clone();
-    let functions: Vec<SpatialFunction> = traced.iter().map(Profile::to_function).collect();
-    scenario["initial_path_m"] = serde_json::to_value(&functions).unwrap_or_default();
+    let mut model = model.clone();
+    model.initial_path_m = Some(traced.iter().map(Profile::to_function).collect());
     let rt = state.runtime.clone();
     let result = rt.block_on(state.storage.replace_initial_path(
         session_id,
-        &scenario,
+        &model,
         &format!("{{\"initial_path_from_trial\": {number}}}"),
     ));
     if let Err(e) = result {

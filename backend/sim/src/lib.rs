@@ -30,7 +30,7 @@ pub use obstacle::{Obstacle, Pass, Shape};
 pub use play::{IterationReport, RunReport, play, run, trial_spec};
 pub use presets::{BUILT_IN, PAPER, built_in, paper, paper_methods};
 pub use realism::{Realism, ScriptedPush};
-pub use scenario::{Prepared, RunOptions, ScenarioConfig};
+pub use scenario::{Prepared, RunOptions, ScenarioConfig, WORLD_FIELDS, WorldSpec};
 pub use sim_robot::{HandInput, SimRobot};
 pub use speed::{SpeedPlan, SpeedProfile};
 pub use teacher::TeacherSpec;

@@ -4,10 +4,9 @@
 
 use serde::Serialize;
 use silc_learner::Profile;
-use silc_learner::{Grid, NominalPath, SafetyConfig, SpatialFunction, TrialSample};
+use silc_learner::{NominalPath, SafetyConfig, SpatialFunction, TrialSample};
 use silc_robot::{
-    AbortReason, Guarded, MAX_AXES, MemorySink, Pace, Robot, Runner, TrialPlan, TrialSpec,
-    TrialStatus,
+    AbortReason, Guarded, MAX_AXES, MemorySink, Pace, Robot, Runner, TrialSpec, TrialStatus,
 };
 
 use crate::error::SimError;
@@ -81,34 +80,26 @@ pub fn trial_spec(
     j: usize,
     start: &[f64],
 ) -> TrialSpec {
-    let mut start_offsets = [0.0; MAX_AXES];
-    start_offsets[..start.len()].copy_from_slice(start);
     let length = path.length();
     let plan = match plans.get(j.saturating_sub(1)) {
         Some(p) => p.clone(),
         None => config.speed.plan(j, length),
     };
-    let planned = plan.duration(length);
-    TrialSpec {
-        plan: TrialPlan {
-            trial: j as u32,
-            path: config.path.clone(),
-            start_offsets,
-            // A constant pace is told (a bridge robot moves at it); a
-            // person's pace varying within the trial is the robot's own.
-            speed_m_s: match plan {
-                SpeedPlan::Constant(v) => Some(v),
-                SpeedPlan::Table(_) => None,
-            },
-            impedance: Some(config.impedance),
-        },
-        desired_force: config.desired_forces(axes),
-        grid: Grid {
-            length,
-            cell: config.grid_cell_m,
-        },
-        max_duration_s: silc_learner::trial_time_limit_s(planned),
-    }
+    // A constant pace is told (a bridge robot moves at it); a person's
+    // pace varying within the trial is the robot's own.
+    let told = match plan {
+        SpeedPlan::Constant(v) => Some(v),
+        SpeedPlan::Table(_) => None,
+    };
+    TrialSpec::new(
+        &config.session(),
+        path,
+        axes,
+        j as u32,
+        start,
+        told,
+        plan.duration(length),
+    )
 }
 
 impl Prepared {

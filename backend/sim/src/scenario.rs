@@ -83,24 +83,58 @@ pub struct ScenarioConfig {
     pub pushes: Vec<ScriptedPush>,
 }
 
+/// A simulated world that a scenario adds to a teaching session: what
+/// pushes on the robot, a person's pace, the sensor's noise, the simulated
+/// robot's own model, the baselines' parameters. The fields of a scenario
+/// that are not the session's, under the same names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    /// The scenario the world comes from.
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub environment: EnvironmentSpec,
+    /// A person's pace, where the world has one; absent: the session's plan.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<SpeedProfile>,
+    #[serde(default = "defaults::iterations")]
+    pub iterations: usize,
+    #[serde(default)]
+    pub force_noise_n: f64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub robot_impedance: Option<Impedance>,
+    #[serde(default)]
+    pub rbfnn: RbfnnSpec,
+    #[serde(default, skip_serializing_if = "Realism::is_ideal")]
+    pub realism: Realism,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pushes: Vec<ScriptedPush>,
+}
+
+/// The fields of a scenario that belong to its world alone (`speed` is
+/// the session's where it is a plan, the world's where it is a person's).
+pub const WORLD_FIELDS: [&str; 10] = [
+    "name",
+    "description",
+    "environment",
+    "iterations",
+    "force_noise_n",
+    "seed",
+    "robot_impedance",
+    "rbfnn",
+    "realism",
+    "pushes",
+];
+
 pub(crate) mod defaults {
-    pub fn min_speed() -> f64 {
-        silc_learner::config::DEFAULT_MIN_SPEED_M_S
-    }
-    pub fn stop_speed() -> f64 {
-        silc_learner::config::DEFAULT_STOP_SPEED_M_S
-    }
-    pub fn reference_time_constant() -> f64 {
-        silc_learner::config::DEFAULT_REFERENCE_TIME_CONSTANT_S
-    }
-    pub fn grid_cell() -> f64 {
-        silc_learner::session::DEFAULT_GRID_CELL_M
-    }
+    pub use silc_learner::session::defaults::*;
+
     pub fn iterations() -> usize {
         10
-    }
-    pub fn rate() -> f64 {
-        silc_learner::session::DEFAULT_RATE_HZ
     }
 }
 
@@ -150,7 +184,68 @@ impl ScenarioConfig {
             rate_hz: self.rate_hz,
             safety: self.safety,
             robustness: self.robustness,
+            speed: self.speed.planned(),
         }
+    }
+
+    /// The simulated world in this scenario: everything but the session.
+    /// Its pace is the world's only where it is not a plan (a person's).
+    pub fn world_spec(&self) -> WorldSpec {
+        WorldSpec {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            environment: self.environment.clone(),
+            speed: self.speed.planned().is_none().then(|| self.speed.clone()),
+            iterations: self.iterations,
+            force_noise_n: self.force_noise_n,
+            seed: self.seed,
+            robot_impedance: self.robot_impedance,
+            rbfnn: self.rbfnn,
+            realism: self.realism,
+            pushes: self.pushes.clone(),
+        }
+    }
+
+    /// A session in a simulated world, as one scenario.
+    ///
+    /// # Errors
+    /// Neither the session nor the world has a pace.
+    pub fn from_parts(session: TeachingSession, world: WorldSpec) -> Result<Self, SimError> {
+        let speed = match (world.speed, session.speed) {
+            (Some(s), _) => s,
+            (None, Some(p)) => p.into(),
+            (None, None) => {
+                return Err(SimError::invalid(
+                    "speed",
+                    "a simulated world needs a pace: the session's plan or a person's",
+                ));
+            }
+        };
+        Ok(Self {
+            name: world.name,
+            description: world.description,
+            path: session.path,
+            impedance: session.impedance,
+            learning_rate_m_n: session.learning_rate_m_n,
+            min_speed_m_s: session.min_speed_m_s,
+            stop_speed_m_s: session.stop_speed_m_s,
+            reference_time_constant_s: session.reference_time_constant_s,
+            grid_cell_m: session.grid_cell_m,
+            desired_force_n: session.desired_force_n,
+            initial_path_m: session.initial_path_m,
+            environment: world.environment,
+            speed,
+            iterations: world.iterations,
+            rate_hz: session.rate_hz,
+            force_noise_n: world.force_noise_n,
+            seed: world.seed,
+            robot_impedance: world.robot_impedance,
+            rbfnn: world.rbfnn,
+            safety: session.safety,
+            robustness: session.robustness,
+            realism: world.realism,
+            pushes: world.pushes,
+        })
     }
 
     /// `fd(s)` per axis (the missing ones zero).

@@ -6,8 +6,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, non_negative, positive};
 
-/// The paper clamps its speed profiles at 0.05 m/s from below.
-pub const PAPER_MIN_SPEED_M_S: f64 = 0.05;
+use silc_learner::PlannedSpeed;
+pub use silc_learner::pace::PAPER_MIN_SPEED_M_S;
 
 /// The speed along the path, trial by trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -51,22 +51,9 @@ impl SpeedProfile {
     /// Speeds that are not finite and positive, fractions out of range.
     pub fn validate(&self, field: &str) -> Result<(), SimError> {
         match self {
-            Self::Linear { a_m_s, b_m_s } => {
-                silc_learner::error::finite(&format!("{field}.a_m_s"), *a_m_s)?;
-                silc_learner::error::finite(&format!("{field}.b_m_s"), *b_m_s)?;
-            }
-            Self::Constant { speed_m_s } => {
-                positive(&format!("{field}.speed_m_s"), *speed_m_s)?;
-            }
-            Self::Table { speeds_m_s } => {
-                if speeds_m_s.is_empty() {
-                    return Err(SimError::invalid(
-                        format!("{field}.speeds_m_s"),
-                        "needs at least one speed",
-                    ));
-                }
-                for (i, v) in speeds_m_s.iter().enumerate() {
-                    positive(&format!("{field}.speeds_m_s[{i}]"), *v)?;
+            Self::Linear { .. } | Self::Constant { .. } | Self::Table { .. } => {
+                if let Some(planned) = self.planned() {
+                    planned.validate(field)?;
                 }
             }
             Self::HumanLike {
@@ -95,15 +82,28 @@ impl SpeedProfile {
         Ok(())
     }
 
+    /// The pace as a plan, where it is one (all but a person's).
+    pub fn planned(&self) -> Option<PlannedSpeed> {
+        match self {
+            Self::Linear { a_m_s, b_m_s } => Some(PlannedSpeed::Linear {
+                a_m_s: *a_m_s,
+                b_m_s: *b_m_s,
+            }),
+            Self::Constant { speed_m_s } => Some(PlannedSpeed::Constant {
+                speed_m_s: *speed_m_s,
+            }),
+            Self::Table { speeds_m_s } => Some(PlannedSpeed::Table {
+                speeds_m_s: speeds_m_s.clone(),
+            }),
+            Self::HumanLike { .. } => None,
+        }
+    }
+
     /// The plan for trial `j` (1-based) over a path of `length_m`.
     pub fn plan(&self, j: usize, length_m: f64) -> SpeedPlan {
         match self {
-            Self::Linear { a_m_s, b_m_s } => {
-                SpeedPlan::Constant((a_m_s + b_m_s * j as f64).max(PAPER_MIN_SPEED_M_S))
-            }
-            Self::Constant { speed_m_s } => SpeedPlan::Constant(*speed_m_s),
-            Self::Table { speeds_m_s } => {
-                SpeedPlan::Constant(speeds_m_s[(j.max(1) - 1).min(speeds_m_s.len() - 1)])
+            Self::Linear { .. } | Self::Constant { .. } | Self::Table { .. } => {
+                SpeedPlan::Constant(self.planned().map_or(PAPER_MIN_SPEED_M_S, |p| p.speed(j)))
             }
             Self::HumanLike {
                 nominal_m_s,
@@ -118,6 +118,16 @@ impl SpeedProfile {
                 j,
                 length_m,
             ),
+        }
+    }
+}
+
+impl From<PlannedSpeed> for SpeedProfile {
+    fn from(p: PlannedSpeed) -> Self {
+        match p {
+            PlannedSpeed::Linear { a_m_s, b_m_s } => Self::Linear { a_m_s, b_m_s },
+            PlannedSpeed::Constant { speed_m_s } => Self::Constant { speed_m_s },
+            PlannedSpeed::Table { speeds_m_s } => Self::Table { speeds_m_s },
         }
     }
 }

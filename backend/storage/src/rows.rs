@@ -1,7 +1,7 @@
 //! The rows storage answers, as types.
 
 use serde::Serialize;
-use silc_learner::{Profile, SafetyConfig, SessionStatus, TrialKind, TrialState};
+use silc_learner::{Profile, SafetyConfig, SessionStatus, TeachingSession, TrialKind, TrialState};
 use sqlx::FromRow;
 
 #[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
@@ -20,10 +20,13 @@ pub struct Session {
     pub robot_id: i64,
     #[sqlx(try_from = "String")]
     pub status: SessionStatus,
-    /// The scenario: the session model and, for a simulated robot, its
-    /// world (a JSON document the simulator reads).
+    /// The teaching session's model.
     #[sqlx(json)]
-    pub config: serde_json::Value,
+    pub config: TeachingSession,
+    /// A simulated robot's world (the simulator's document); none for a
+    /// real robot.
+    #[sqlx(json(nullable))]
+    pub world: Option<serde_json::Value>,
     /// The safety limits.
     #[sqlx(json)]
     pub safety: SafetyConfig,
@@ -38,7 +41,8 @@ pub struct Session {
 pub struct NewSession<'a> {
     pub name: &'a str,
     pub robot_id: i64,
-    pub config: &'a serde_json::Value,
+    pub config: &'a TeachingSession,
+    pub world: Option<&'a serde_json::Value>,
     pub safety: &'a SafetyConfig,
     pub accept_threshold_n: f64,
 }

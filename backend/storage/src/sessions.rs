@@ -1,5 +1,6 @@
 //! Sessions, their obstacles and their events.
 
+use silc_learner::TeachingSession;
 use sqlx::types::Json;
 
 use crate::rows::{Event, NewSession, Obstacle, Session};
@@ -18,12 +19,13 @@ impl Storage {
     ) -> Result<Session> {
         let mut tx = self.write().await?;
         let session: Session = sqlx::query_as(
-            "INSERT INTO sessions (name, robot_id, config, safety, accept_threshold_n)
-             VALUES (?, ?, ?, ?, ?) RETURNING *",
+            "INSERT INTO sessions (name, robot_id, config, world, safety, accept_threshold_n)
+             VALUES (?, ?, ?, ?, ?, ?) RETURNING *",
         )
         .bind(s.name)
         .bind(s.robot_id)
         .bind(Json(s.config))
+        .bind(s.world.map(Json))
         .bind(Json(s.safety))
         .bind(s.accept_threshold_n)
         .fetch_one(&mut *tx)
@@ -63,7 +65,7 @@ impl Storage {
             .ok_or_else(|| not_found("session", id))
     }
 
-    /// Changes a session's name, status, scenario, limits or threshold, and
+    /// Changes a session's name, status, model, world, limits or threshold, and
     /// records an event saying what changed.
     ///
     /// # Errors
@@ -85,6 +87,7 @@ impl Storage {
                     "name": before.name,
                     "status": before.status.as_str(),
                     "config": before.config,
+                    "world": before.world,
                     "safety": before.safety,
                     "accept_threshold_n": before.accept_threshold_n,
                 }),
@@ -92,13 +95,14 @@ impl Storage {
         }
         let event_detail = detail.to_string();
         let updated: Session = sqlx::query_as(
-            "UPDATE sessions SET name = ?, status = ?, config = ?, safety = ?, accept_threshold_n = ?,
-                 updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+            "UPDATE sessions SET name = ?, status = ?, config = ?, world = ?, safety = ?,
+                 accept_threshold_n = ?, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
              WHERE id = ? RETURNING *",
         )
         .bind(&s.name)
         .bind(s.status.as_str())
         .bind(Json(&s.config))
+        .bind(s.world.as_ref().map(Json))
         .bind(Json(&s.safety))
         .bind(s.accept_threshold_n)
         .bind(s.id)
@@ -116,7 +120,7 @@ impl Storage {
         Ok(updated)
     }
 
-    /// Gives a session a new scenario (with a new initial path) and starts a
+    /// Gives a session a new model (with a new initial path) and starts a
     /// new epoch from it, in one transaction.
     ///
     /// # Errors
@@ -124,7 +128,7 @@ impl Storage {
     pub async fn replace_initial_path(
         &self,
         id: i64,
-        config: &serde_json::Value,
+        config: &TeachingSession,
         detail: &str,
     ) -> Result<Session> {
         let mut tx = self.write().await?;

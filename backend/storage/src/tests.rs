@@ -1,6 +1,9 @@
 //! Storage's tests: a fresh database file per test.
 
-use silc_learner::{Grid, Profile, SafetyConfig, TrialKind, TrialSample, TrialState};
+use silc_learner::{
+    Grid, Impedance, PathSpec, Profile, SafetyConfig, TeachingSession, TrialKind, TrialSample,
+    TrialState,
+};
 
 use crate::{NewSession, Session, Storage, StorageError, SweepDone, TrialEnd};
 
@@ -34,6 +37,19 @@ mod tempdir {
     }
 }
 
+/// A teaching session's model along a straight line.
+fn model() -> TeachingSession {
+    TeachingSession::new(
+        PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
+        Impedance {
+            mass_kg: 1.0,
+            damping_n_s_m: 6.0,
+            stiffness_n_m: 9.0,
+        },
+        0.08,
+    )
+}
+
 /// A robot and a session on it, with no obstacles.
 async fn one_session(db: &Storage) -> Session {
     let robot = db.insert_robot("sim", "sim", None).await.unwrap();
@@ -41,7 +57,8 @@ async fn one_session(db: &Storage) -> Session {
         &NewSession {
             name: "x",
             robot_id: robot.id,
-            config: &serde_json::json!({}),
+            config: &model(),
+            world: None,
             safety: &SafetyConfig::simulation(),
             accept_threshold_n: 0.1,
         },
@@ -69,7 +86,8 @@ async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
             &NewSession {
                 name: "demo",
                 robot_id: robot.id,
-                config: &serde_json::json!({}),
+                config: &model(),
+                world: None,
                 safety: &SafetyConfig::simulation(),
                 accept_threshold_n: 0.1,
             },
@@ -252,4 +270,107 @@ async fn concurrent_writers_wait_for_each_other_instead_of_failing() {
             .unwrap()
             .expect("a writer failed instead of waiting");
     }
+}
+
+#[tokio::test]
+async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
+    use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
+    let dir = tempdir::Dir::new();
+    let path = dir.path.join("silc.db");
+    // The database as the version before the split left it.
+    let all = sqlx::migrate!("../../migrations");
+    let before: Vec<_> = all
+        .migrations
+        .iter()
+        .filter(|m| m.version < 20_261_218_000_001)
+        .cloned()
+        .collect();
+    let old = sqlx::migrate::Migrator {
+        migrations: std::borrow::Cow::Owned(before),
+        ..sqlx::migrate::Migrator::DEFAULT
+    };
+    let pool = SqlitePoolOptions::new()
+        .connect_with(
+            SqliteConnectOptions::new()
+                .filename(&path)
+                .create_if_missing(true),
+        )
+        .await
+        .unwrap();
+    old.run(&pool).await.unwrap();
+    let scenario = |speed: serde_json::Value| {
+        serde_json::json!({
+            "name": "surface-fd1", "description": "a surface",
+            "path": {"points": [[0.0, 0.0], [0.4, 0.0]]},
+            "impedance": {"mass_kg": 10.0, "damping_n_s_m": 16.0, "stiffness_n_m": 19.0},
+            "learning_rate_m_n": 0.35, "min_speed_m_s": 0.05, "stop_speed_m_s": 0.0,
+            "reference_time_constant_s": 0.01, "grid_cell_m": 0.001,
+            "desired_force_n": [{"kind": "constant", "value": 1.0}], "initial_path_m": null,
+            "environment": {"kind": "surface", "stiffness_n_m": {"kind": "constant", "value": 2.5}},
+            "speed": speed, "iterations": 10, "rate_hz": 1000.0, "force_noise_n": 0.01,
+            "seed": 7, "robot_impedance": null, "rbfnn": {"alpha": 1.0},
+            "robustness": {"q_filter_m": null}
+        })
+    };
+    let planned = serde_json::json!({"kind": "linear", "a_m_s": 0.1, "b_m_s": 0.01});
+    let persons = serde_json::json!({"kind": "human_like", "nominal_m_s": 0.1});
+    for (kind, speed) in [("sim", &planned), ("bridge", &planned), ("arm", &persons)] {
+        sqlx::query("INSERT INTO robots (name, kind) VALUES (?, ?)")
+            .bind(kind)
+            .bind(kind)
+            .execute(&pool)
+            .await
+            .unwrap();
+        sqlx::query(
+            "INSERT INTO sessions (name, robot_id, config, safety, accept_threshold_n)
+             VALUES (?, (SELECT id FROM robots WHERE name = ?), ?, ?, 0.05)",
+        )
+        .bind(kind)
+        .bind(kind)
+        .bind(scenario(speed.clone()).to_string())
+        .bind(serde_json::to_string(&SafetyConfig::simulation()).unwrap())
+        .execute(&pool)
+        .await
+        .unwrap();
+    }
+    pool.close().await;
+
+    let db = Storage::open(&path).await.unwrap();
+    let sessions = db.sessions().await.unwrap();
+    let [sim, bridge, arm] = &sessions[..] else {
+        panic!("{sessions:?}")
+    };
+    for s in &sessions {
+        assert_eq!(s.config.learning_rate_m_n, 0.35);
+        assert_eq!(s.config.impedance.mass_kg, 10.0);
+        assert_eq!(s.config.desired_force_n.len(), 1);
+    }
+    assert_eq!(
+        sim.config.speed,
+        Some(silc_learner::PlannedSpeed::Linear {
+            a_m_s: 0.1,
+            b_m_s: 0.01
+        })
+    );
+    let world = sim.world.as_ref().unwrap();
+    assert_eq!(world["environment"]["kind"], "surface");
+    assert_eq!(
+        (world["seed"].as_i64(), world["name"].as_str()),
+        (Some(7), Some("surface-fd1"))
+    );
+    for f in [
+        "path",
+        "impedance",
+        "learning_rate_m_n",
+        "speed",
+        "robustness",
+    ] {
+        assert!(world.get(f).is_none(), "{f} in {world}");
+    }
+    // A real robot's session keeps its model and its planned pace, no world.
+    assert!(bridge.world.is_none());
+    assert_eq!(bridge.config.speed, sim.config.speed);
+    // A person's pace is the world's.
+    assert_eq!(arm.config.speed, None);
+    assert_eq!(arm.world.as_ref().unwrap()["speed"]["kind"], "human_like");
 }

@@ -2,7 +2,7 @@
 //! every change is an event carrying what it replaced; undo reverses the
 //! latest one not undone yet (again and again, back to the first).
 
-use silc_learner::{SafetyConfig, SessionStatus};
+use silc_learner::{SafetyConfig, SessionStatus, TeachingSession};
 use sqlx::types::Json;
 
 use crate::rows::Event;
@@ -83,14 +83,20 @@ impl Storage {
                     .ok_or_else(old)?;
                 let safety: SafetyConfig =
                     serde_json::from_value(before["safety"].clone()).map_err(|_| old())?;
+                // A change recorded before sessions and worlds were split
+                // holds a whole scenario: it cannot be put back as a model.
+                let config: TeachingSession =
+                    serde_json::from_value(before["config"].clone()).map_err(|_| old())?;
+                let world = before.get("world").ok_or_else(old)?;
                 sqlx::query(
-                    "UPDATE sessions SET name = ?, status = ?, config = ?, safety = ?, accept_threshold_n = ?,
-                         updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+                    "UPDATE sessions SET name = ?, status = ?, config = ?, world = ?, safety = ?,
+                         accept_threshold_n = ?, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
                      WHERE id = ?",
                 )
                 .bind(before["name"].as_str().ok_or_else(old)?)
                 .bind(status.as_str())
-                .bind(Json(&before["config"]))
+                .bind(Json(&config))
+                .bind((!world.is_null()).then_some(Json(world)))
                 .bind(Json(&safety))
                 .bind(before["accept_threshold_n"].as_f64().ok_or_else(old)?)
                 .bind(session_id)

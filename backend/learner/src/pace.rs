@@ -1,0 +1,94 @@
+//! The pace a session plans for each trial: how fast along the path trial
+//! `j` is meant to go. A robot that moves along the path by itself (a
+//! bridge driver's) is told it; a simulated teacher walks it; a person's
+//! own pace is not a plan (the simulator models it as a world's).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{LearnerError, finite, positive};
+
+/// The paper clamps its speed profiles at 0.05 m/s from below.
+pub const PAPER_MIN_SPEED_M_S: f64 = 0.05;
+
+/// The planned speed along the path, trial by trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PlannedSpeed {
+    /// The paper's `v_j = a + b·j` for trial `j = 1, 2, …`, clamped at
+    /// 0.05 m/s from below.
+    Linear { a_m_s: f64, b_m_s: f64 },
+    /// The same speed in every trial.
+    Constant { speed_m_s: f64 },
+    /// One speed per trial; the last one repeats.
+    Table { speeds_m_s: Vec<f64> },
+}
+
+/// The most speeds a table may list.
+pub const MAX_PLANNED_SPEEDS: usize = 10_000;
+
+impl PlannedSpeed {
+    /// Checks the numbers.
+    ///
+    /// # Errors
+    /// Speeds that are not finite and positive, an empty or huge table.
+    pub fn validate(&self, field: &str) -> Result<(), LearnerError> {
+        match self {
+            Self::Linear { a_m_s, b_m_s } => {
+                finite(&format!("{field}.a_m_s"), *a_m_s)?;
+                finite(&format!("{field}.b_m_s"), *b_m_s)?;
+            }
+            Self::Constant { speed_m_s } => {
+                positive(&format!("{field}.speed_m_s"), *speed_m_s)?;
+            }
+            Self::Table { speeds_m_s } => {
+                if speeds_m_s.is_empty() || speeds_m_s.len() > MAX_PLANNED_SPEEDS {
+                    return Err(LearnerError::invalid(
+                        format!("{field}.speeds_m_s"),
+                        format!("needs between 1 and {MAX_PLANNED_SPEEDS} speeds"),
+                    ));
+                }
+                for (i, v) in speeds_m_s.iter().enumerate() {
+                    positive(&format!("{field}.speeds_m_s[{i}]"), *v)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The speed of trial `j` (from 1) (m/s).
+    pub fn speed(&self, j: usize) -> f64 {
+        match self {
+            Self::Linear { a_m_s, b_m_s } => (a_m_s + b_m_s * j as f64).max(PAPER_MIN_SPEED_M_S),
+            Self::Constant { speed_m_s } => *speed_m_s,
+            Self::Table { speeds_m_s } => speeds_m_s[(j.max(1) - 1).min(speeds_m_s.len() - 1)],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_profile_is_clamped_and_a_table_repeats_its_last_speed() {
+        let p = PlannedSpeed::Linear {
+            a_m_s: 1.0,
+            b_m_s: -0.02,
+        };
+        assert!((p.speed(10) - 0.8).abs() < 1e-12);
+        assert_eq!(p.speed(60), PAPER_MIN_SPEED_M_S);
+        let t = PlannedSpeed::Table {
+            speeds_m_s: vec![0.1, 0.2],
+        };
+        assert_eq!((t.speed(1), t.speed(2), t.speed(9)), (0.1, 0.2, 0.2));
+        assert!(
+            PlannedSpeed::Table { speeds_m_s: vec![] }
+                .validate("speed")
+                .is_err()
+        );
+        let e = PlannedSpeed::Constant { speed_m_s: -1.0 }
+            .validate("speed")
+            .unwrap_err();
+        assert_eq!(e.field(), "speed.speed_m_s");
+    }
+}
