@@ -2,7 +2,8 @@
 # Fuzzes the HTTP API against its own OpenAPI document with Schemathesis
 # (property-based, from the served /api/v1/openapi.json): fails on any 5xx,
 # any status or content type the document does not list, any response that
-# does not match its schema. Bounded: SILC_FUZZ_EXAMPLES cases per operation
+# does not match its schema, any request the document allows that is refused
+# (but where only the data can tell: see the configuration below). Bounded: SILC_FUZZ_EXAMPLES cases per operation
 # (default 25), and SILC_FUZZ_SECONDS per pass (default 90).
 #
 #   scripts/fuzz-api.sh            (after a debug build: target/debug/silc)
@@ -42,6 +43,37 @@ cat >"$dir/schemathesis.toml" <<TOML
 "path.pid" = 1
 "path.oid" = 1
 "path.sid" = 1
+
+# What is checked (the rest of what Schemathesis can check is off).
+[checks]
+not_a_server_error.enabled = true
+status_code_conformance.enabled = true
+content_type_conformance.enabled = true
+response_schema_conformance.enabled = true
+positive_data_acceptance.enabled = true
+negative_data_rejection.enabled = false
+missing_required_header.enabled = false
+unsupported_method.enabled = false
+use_after_free.enabled = false
+ensure_resource_availability.enabled = false
+ignored_auth.enabled = false
+response_headers_conformance.enabled = false
+
+# A request the document allows is taken (positive data acceptance) on every
+# operation but these, whose bodies are checked against what only the data
+# can tell: a scenario or a change of one (a path that folds back, a grid
+# finer than the path allows, a teacher that cannot pass an obstacle, limits
+# looser than the robot's kind), an export (a point out of the arm's reach,
+# a URDF that does not parse, a plan too long), a bridge address that cannot
+# be bound, a sweep of more ticks than the lab runs.
+[[operations]]
+include-path-regex = '^/api/v1/sessions(/\\{id\\})?$'
+include-method = ["POST", "PATCH"]
+checks.positive_data_acceptance.enabled = false
+
+[[operations]]
+include-path-regex = '/obstacles|/export$|^/api/v1/robots$|/sweeps$'
+checks.positive_data_acceptance.enabled = false
 TOML
 
 run() {
@@ -49,7 +81,6 @@ run() {
   shift
   # From the temporary folder: Schemathesis keeps its cache where it runs.
   (cd "$dir" && "$venv/bin/schemathesis" --config-file "$dir/schemathesis.toml" run "$api/openapi.json" \
-    --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
     --max-examples "${SILC_FUZZ_EXAMPLES:-25}" --max-time "$seconds" \
     --exclude-path-regex '.*/live$' --seed 1 --no-color "$@")
 }

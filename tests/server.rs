@@ -2011,3 +2011,74 @@ fn a_session_on_a_real_robot_has_no_simulated_world() {
         "{e}"
     );
 }
+
+#[test]
+fn robots_are_registered_with_their_kinds_own_fields_and_within_a_bound() {
+    let dir = Dir::new("robots");
+    let server = serve(&dir.0.join("silc.db"), &["--robot", "sim"]);
+    let a = server.addr.as_str();
+    // A bridge robot without an address listens on loopback, a free port.
+    let (status, r) = post(
+        a,
+        "/api/v1/robots",
+        &json!({"name": "cell", "kind": "bridge"}),
+    );
+    assert_eq!(status, 201, "{r}");
+    let address = r["address"].as_str().unwrap();
+    assert!(
+        address.starts_with("127.0.0.1:") && !address.ends_with(":0"),
+        "{r}"
+    );
+    // Only a bridge robot has an address; an unknown kind is named.
+    let (status, e) = post(
+        a,
+        "/api/v1/robots",
+        &json!({"name": "x", "kind": "sim", "address": "127.0.0.1:0"}),
+    );
+    assert_eq!(status, 422, "{e}");
+    assert!(
+        e["error"]["message"].as_str().unwrap().contains("address"),
+        "{e}"
+    );
+    let (status, e) = post(a, "/api/v1/robots", &json!({"name": "x", "kind": "ur5"}));
+    assert_eq!(status, 422, "{e}");
+    // Names are text a person reads: no control characters (a NUL in a
+    // bridge robot's name once took down the thread that listens for it).
+    for name in ["a\u{0}b", "tab\there", "   "] {
+        let (status, e) = post(
+            a,
+            "/api/v1/robots",
+            &json!({"name": name, "kind": "bridge"}),
+        );
+        assert_eq!(status, 422, "{name:?}: {e}");
+        assert_eq!(e["error"]["field"], "name", "{e}");
+        let (status, e) = post(
+            a,
+            "/api/v1/sessions",
+            &json!({"name": name, "robot_id": 1, "preset": "surface-fd0"}),
+        );
+        assert_eq!(status, 422, "{name:?}: {e}");
+        assert_eq!(e["error"]["field"], "name", "{e}");
+    }
+    // A server holds every robot it registers for as long as it runs: there
+    // is a bound, answered as a conflict with what it holds.
+    let mut n = 2;
+    loop {
+        let (status, r) = post(
+            a,
+            "/api/v1/robots",
+            &json!({"name": format!("sim-{n}"), "kind": "sim"}),
+        );
+        if status == 409 {
+            assert!(
+                r["error"]["message"].as_str().unwrap().contains("at most"),
+                "{r}"
+            );
+            break;
+        }
+        assert_eq!(status, 201, "{r}");
+        n += 1;
+        assert!(n <= 1000, "no bound on robots");
+    }
+    assert_eq!(get(a, "/api/v1/robots").1.as_array().unwrap().len(), 64);
+}

@@ -25,16 +25,39 @@ pub const MAX_JOINT_SAMPLES: usize = 100_000;
 /// left out.
 #[derive(Debug, Default, Clone, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::IntoParams, utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", into_params(parameter_in = Query))]
 #[serde(deny_unknown_fields)]
 pub struct ExportRequest {
     /// `json`, `csv`, `ros2-path`, `urscript` or `ros2-joint-trajectory`
-    /// (for the built-in two-link arm, in its plane).
+    /// (joint angles: the built-in two-link arm's in its plane, or an
+    /// arm's from its URDF).
+    #[cfg_attr(feature = "openapi", param(value_type = crate::Format), schema(value_type = crate::Format))]
     pub format: String,
     /// With all three, the path is timed for the target robot.
+    #[cfg_attr(
+        feature = "openapi",
+        param(exclusive_minimum = 0),
+        schema(exclusive_minimum = 0)
+    )]
     pub max_velocity_m_s: Option<f64>,
+    #[cfg_attr(
+        feature = "openapi",
+        param(exclusive_minimum = 0),
+        schema(exclusive_minimum = 0)
+    )]
     pub max_acceleration_m_s2: Option<f64>,
+    #[cfg_attr(
+        feature = "openapi",
+        param(exclusive_minimum = 0),
+        schema(exclusive_minimum = 0)
+    )]
     pub sample_period_s: Option<f64>,
     /// With the three above: the jerk limit too (Ruckig on the path).
+    #[cfg_attr(
+        feature = "openapi",
+        param(exclusive_minimum = 0),
+        schema(exclusive_minimum = 0)
+    )]
     pub max_jerk_m_s3: Option<f64>,
     /// The target's base frame: translation (m) and roll/pitch/yaw (rad).
     pub x_m: Option<f64>,

@@ -122,8 +122,10 @@ impl Sweep {
                 return Err(LabError::invalid(field, format!("must be 0 to {max}")));
             }
         }
+        // A range is the same range whichever end comes first.
+        let ordered = |[a, b]: [f64; 2]| if b < a { [b, a] } else { [a, b] };
         let lr = match spec.learning_rate_range_m_n {
-            Some(r) => r,
+            Some(r) => ordered(r),
             None => [
                 nominal.learning_rate_m_n / 10.0,
                 nominal.learning_rate_m_n * 100.0,
@@ -132,12 +134,12 @@ impl Sweep {
         if !(lr[0].is_finite() && lr[1].is_finite() && lr[0] > 0.0 && lr[1] >= lr[0]) {
             return Err(LabError::invalid(
                 "learning_rate_range_m_n",
-                "needs 0 < from ≤ to, both finite",
+                "needs two finite numbers > 0",
             ));
         }
         let trials = f64::from(model.trials);
         let sc = match spec.speed_change_range_m_s {
-            Some(r) => r,
+            Some(r) => ordered(r),
             None => {
                 let w =
                     (2.0 * nominal.speed_change_m_s.abs()).max(0.5 * nominal.speed_m_s / trials);
@@ -147,7 +149,7 @@ impl Sweep {
         if !(sc[0].is_finite() && sc[1].is_finite() && sc[1] >= sc[0]) {
             return Err(LabError::invalid(
                 "speed_change_range_m_s",
-                "needs from ≤ to, both finite",
+                "needs two finite numbers",
             ));
         }
         let learning_rates: Vec<f64> = spaced(nl, lr[0].ln(), lr[1].ln()).map(f64::exp).collect();

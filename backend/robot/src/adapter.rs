@@ -198,27 +198,6 @@ impl RobotSpec {
         }
     }
 
-    /// From a kind and an address (`POST /robots`): only a bridge robot has
-    /// one, and needs it.
-    ///
-    /// # Errors
-    /// The field at fault and why.
-    pub fn from_parts(kind: &str, address: Option<String>) -> Result<Self, (&'static str, String)> {
-        match (kind, address) {
-            ("sim", None) => Ok(Self::Sim),
-            ("arm", None) => Ok(Self::Arm),
-            ("bridge", Some(a)) => Ok(Self::Bridge(a)),
-            ("bridge", None) => Err((
-                "address",
-                "a bridge robot needs the address to listen at".into(),
-            )),
-            ("sim" | "arm", Some(_)) => {
-                Err(("address", "only a bridge robot has an address".into()))
-            }
-            (other, _) => Err(("kind", format!("{other:?} is none of sim, arm, bridge"))),
-        }
-    }
-
     /// The kind's name: `sim`, `arm` or `bridge`.
     pub fn kind(&self) -> &'static str {
         match self {

@@ -65,8 +65,10 @@ pub struct AcceptedOut {
 #[serde(deny_unknown_fields)]
 pub struct AcceptIn {
     /// At most 200 characters.
+    #[schema(max_length = 200)]
     pub name: Option<String>,
     /// At most 2000 characters.
+    #[schema(max_length = 2000)]
     pub comment: Option<String>,
 }
 

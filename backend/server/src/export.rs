@@ -36,7 +36,7 @@ pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry
 
 /// The same export with the options in a JSON body (which may carry a URDF).
 #[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
-    request_body(content = Object, description = "the query's fields, and `urdf` with `end_joint`"),
+    request_body(content = ExportQuery, description = "the query's fields, and `urdf` with `end_joint`"),
     responses((status = 200, description = "the export"), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export_post(
     State(state): AppRef,

@@ -27,7 +27,7 @@ pub fn merge(base: &mut Value, over: &Value) {
     }
 }
 
-/// A body that may be empty (the defaults) or JSON, read strictly.
+/// A body that may be empty or `null` (the defaults) or JSON, read strictly.
 pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
     headers: &HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
@@ -47,5 +47,30 @@ pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
             "send the body as Content-Type: application/json",
         ));
     }
-    crate::error::parse(&body)
+    // `null` is what the document allows for "no body" (the defaults).
+    let value: Option<serde_json::Value> = crate::error::parse(&body)?;
+    match value {
+        None => Ok(T::default()),
+        Some(v) => crate::error::parse_value(v),
+    }
+}
+
+/// A name a person gives (a robot's, a session's): trimmed, 1 to `max`
+/// characters, no control characters (they would reach logs, thread names
+/// and exported files' comments).
+///
+/// # Errors
+/// 422 naming `name`.
+pub fn check_name(raw: &str, max: usize) -> ApiResult<&str> {
+    let name = raw.trim();
+    if name.is_empty() || name.chars().count() > max {
+        return Err(ApiError::invalid(
+            "name",
+            format!("1 to {max} characters, not only spaces"),
+        ));
+    }
+    if name.chars().any(char::is_control) {
+        return Err(ApiError::invalid("name", "no control characters"));
+    }
+    Ok(name)
 }

@@ -78,7 +78,11 @@ use crate::trials::*;
         AcceptIn,
         crate::urdf::UrdfEntry,
         crate::sweeps::SweepIn,
-        crate::sweeps::SweepOut
+        crate::sweeps::SweepOut,
+        crate::export::ExportQuery,
+        silc_export::Format,
+        silc_learner::TrialKind,
+        silc_learner::SessionStatus
     )),
     modifiers(&CommonResponses)
 )]
@@ -166,15 +170,33 @@ impl utoipa::Modify for CommonResponses {
 /// The document as pretty JSON (`silc openapi`; the UI's types are
 /// generated from it).
 pub fn document_json() -> String {
+    serde_json::to_string_pretty(&document()).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+/// The document, with what the derives cannot say put in: the body is as
+/// exact as a JSON schema can make it, so that a request it allows is one
+/// the server takes apart from what only the data can tell (a path that
+/// folds back, an obstacle the teacher cannot pass, an id not there).
+pub fn document() -> serde_json::Value {
     use utoipa::OpenApi;
-    ApiDoc::openapi()
-        .to_pretty_json()
-        .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap_or_default();
+    let schemas = &mut doc["components"]["schemas"];
+    // Tagged enums of ours refuse unknown fields in every variant.
+    if let Some(variants) = schemas["RobotIn"]["oneOf"].as_array_mut() {
+        for v in variants {
+            v["additionalProperties"] = false.into();
+        }
+    }
+    // λ is positive at both ends of the range a sweep spans.
+    let lr = &mut schemas["SweepIn"]["properties"]["learning_rate_range_m_n"];
+    if lr.is_object() {
+        lr["items"]["exclusiveMinimum"] = 0.into();
+    }
+    doc
 }
 
 pub async fn openapi() -> impl IntoResponse {
-    use utoipa::OpenApi;
-    Json(ApiDoc::openapi())
+    Json(document())
 }
 
 /// The routes of this resource, under `/api/v1`.

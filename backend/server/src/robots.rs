@@ -33,15 +33,67 @@ pub struct RobotOut {
     pub created_at: String,
 }
 
-/// Registers a robot.
+/// Registers a robot: a simulated one, or a real one whose driver
+/// connects to its bridge.
 #[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RobotIn {
-    pub name: String,
-    /// `sim`, `arm` or `bridge`.
-    pub kind: String,
-    /// For a bridge: the address to listen at for the driver.
-    pub address: Option<String>,
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RobotIn {
+    /// The ideal simulated robot.
+    Sim {
+        /// 1 to 64 characters, not only spaces, no control characters.
+        #[schema(
+            min_length = 1,
+            max_length = 64,
+            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
+        )]
+        name: String,
+    },
+    /// The simulated two-link arm.
+    Arm {
+        /// 1 to 64 characters, not only spaces, no control characters.
+        #[schema(
+            min_length = 1,
+            max_length = 64,
+            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
+        )]
+        name: String,
+    },
+    /// A real robot over the bridge.
+    Bridge {
+        /// 1 to 64 characters, not only spaces, no control characters.
+        #[schema(
+            min_length = 1,
+            max_length = 64,
+            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
+        )]
+        name: String,
+        /// `HOST:PORT` to listen at for the driver; default `127.0.0.1:0`
+        /// (loopback, a free port: the answer says which). Off loopback
+        /// only with a token.
+        #[schema(pattern = r"^\S+:[0-9]{1,5}$")]
+        address: Option<String>,
+    },
+}
+
+/// The most robots one server registers (one server per cell; a fleet
+/// shares a database, not a server).
+pub const MAX_ROBOTS: usize = 64;
+
+/// Where a bridge robot listens when the client does not say.
+pub const DEFAULT_BRIDGE_ADDRESS: &str = "127.0.0.1:0";
+
+impl RobotIn {
+    /// Its name and what it is.
+    fn into_parts(self) -> (String, RobotSpec) {
+        match self {
+            Self::Sim { name } => (name, RobotSpec::Sim),
+            Self::Arm { name } => (name, RobotSpec::Arm),
+            Self::Bridge { name, address } => (
+                name,
+                RobotSpec::Bridge(address.unwrap_or_else(|| DEFAULT_BRIDGE_ADDRESS.to_owned())),
+            ),
+        }
+    }
 }
 
 fn robot_out(state: &AppState, r: silc_storage::Robot) -> RobotOut {
@@ -81,14 +133,17 @@ pub async fn create_robot(
     State(state): AppRef,
     Body(input): Body<RobotIn>,
 ) -> ApiResult<(StatusCode, Json<RobotOut>)> {
-    let name = input.name.trim();
-    if name.is_empty() || name.len() > 64 {
-        return Err(ApiError::invalid("name", "1 to 64 characters"));
-    }
-    let spec = RobotSpec::from_parts(&input.kind, input.address)
-        .map_err(|(field, message)| ApiError::invalid(field, message))?;
+    let (name, spec) = input.into_parts();
+    let name = crate::json::check_name(&name, 64)?;
     if state.storage.robot_by_name(name).await?.is_some() {
         return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
+    }
+    // Each robot holds its slot (a bridge robot two threads and a socket)
+    // for as long as the server runs.
+    if state.robots.lock().expect("robots lock").len() >= MAX_ROBOTS {
+        return Err(ApiError::conflict(format!(
+            "this server drives at most {MAX_ROBOTS} robots, and has as many"
+        )));
     }
     let row = state.register_robot(name, &spec).await?;
     Ok((StatusCode::CREATED, Json(robot_out(&state, row))))
@@ -169,7 +224,7 @@ fn listen_for_driver(
     let cell: BridgeCell = Arc::new(Mutex::new(None));
     let held = Arc::clone(&cell);
     std::thread::Builder::new()
-        .name(format!("silc-bridge-{name}"))
+        .name("silc-bridge".into())
         .spawn(move || {
             loop {
                 match listener.accept() {
@@ -199,7 +254,7 @@ fn listen_for_driver(
             }
         })
         .map_err(|e| ApiError::internal(e.to_string()))?;
-    watch_idle_driver(name, Arc::clone(&cell))?;
+    watch_idle_driver(Arc::clone(&cell))?;
     Ok((cell, bound))
 }
 
@@ -209,9 +264,9 @@ const IDLE_CHECK: std::time::Duration = std::time::Duration::from_millis(20);
 /// Reads an idle driver's heartbeats on a thread of its own: a driver that
 /// died or went silent between trials is marked disconnected within the
 /// link timeout (past one heartbeat), not found out by the next trial.
-fn watch_idle_driver(name: &str, cell: BridgeCell) -> Result<(), ApiError> {
+fn watch_idle_driver(cell: BridgeCell) -> Result<(), ApiError> {
     std::thread::Builder::new()
-        .name(format!("silc-bridge-watch-{name}"))
+        .name("silc-bridge-watch".into())
         .spawn(move || {
             // The server keeps the cell as long as the robot is registered.
             while Arc::strong_count(&cell) > 1 {

@@ -138,11 +138,23 @@ fn samples_json(samples: &[TrialSample]) -> Vec<u8> {
     std::thread::scope(|scope| {
         let chunk = TrialSample::COLUMNS.len().div_ceil(threads);
         for (t, slots) in columns.chunks_mut(chunk).enumerate() {
-            scope.spawn(move || {
+            let fill = move |slots: &mut [Vec<u8>]| {
                 for (j, slot) in slots.iter_mut().enumerate() {
                     *slot = json_column(samples, t * chunk + j);
                 }
+            };
+            // No thread to be had: this one formats them.
+            let (tx, rx) = std::sync::mpsc::channel();
+            let spawned = std::thread::Builder::new().spawn_scoped(scope, move || {
+                let slots = rx.recv().unwrap_or_default();
+                fill(slots);
             });
+            match spawned {
+                Ok(_) => {
+                    let _ = tx.send(slots);
+                }
+                Err(_) => fill(slots),
+            }
         }
     });
     let total: usize = columns.iter().map(Vec::len).sum();

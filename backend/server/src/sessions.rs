@@ -70,6 +70,12 @@ pub struct SessionOut {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SessionIn {
+    /// 1 to 200 characters, not only spaces, no control characters.
+    #[schema(
+        min_length = 1,
+        max_length = 200,
+        pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
+    )]
     pub name: String,
     pub robot_id: i64,
     /// A built-in scenario: `teach-one-obstacle`, `surface-fd0`, …
@@ -92,6 +98,7 @@ pub struct SessionIn {
     #[schema(value_type = Option<Object>)]
     pub safety: Option<Value>,
     /// Default 0.05 N.
+    #[schema(exclusive_minimum = 0)]
     pub accept_threshold_n: Option<f64>,
 }
 
@@ -99,14 +106,22 @@ pub struct SessionIn {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SessionPatch {
+    /// 1 to 200 characters, not only spaces, no control characters.
+    #[schema(
+        min_length = 1,
+        max_length = 200,
+        pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
+    )]
     pub name: Option<String>,
     /// `active` or `archived`.
+    #[schema(value_type = Option<SessionStatus>)]
     pub status: Option<String>,
     /// Fields of the scenario to change.
     #[schema(value_type = Option<Object>)]
     pub overrides: Option<Value>,
     #[schema(value_type = Option<Object>)]
     pub safety: Option<Value>,
+    #[schema(exclusive_minimum = 0)]
     pub accept_threshold_n: Option<f64>,
 }
 
@@ -273,10 +288,7 @@ pub async fn create_session(
     State(state): AppRef,
     Body(input): Body<SessionIn>,
 ) -> ApiResult<(StatusCode, Json<SessionOut>)> {
-    let name = input.name.trim();
-    if name.is_empty() || name.len() > 200 {
-        return Err(ApiError::invalid("name", "1 to 200 characters"));
-    }
+    let name = crate::json::check_name(&input.name, 200)?;
     let robot = state.storage.robot(input.robot_id).await.map_err(|_| {
         let mut e = ApiError::invalid("robot_id", format!("no robot {}", input.robot_id));
         e.status = StatusCode::UNPROCESSABLE_ENTITY;
@@ -362,10 +374,7 @@ pub async fn patch_session(
     }
     let mut changed = Vec::new();
     if let Some(name) = &p.name {
-        let name = name.trim();
-        if name.is_empty() || name.len() > 200 {
-            return Err(ApiError::invalid("name", "1 to 200 characters"));
-        }
+        let name = crate::json::check_name(name, 200)?;
         s.name = name.to_owned();
         changed.push("name");
     }

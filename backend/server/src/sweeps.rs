@@ -31,26 +31,37 @@ const ESTIMATE_POINTS: usize = 400;
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SweepIn {
-    /// Variants in all (default 2000), whole replicates of the grid.
+    /// Variants in all (default 2000), whole replicates of the grid: at
+    /// least `learning_rate_steps × speed_change_steps`.
+    #[schema(minimum = 1, maximum = 100_000)]
     pub variants: Option<usize>,
     /// Trials per variant (default: the scenario's, at least 5).
+    #[schema(minimum = 1, maximum = 50)]
     pub trials: Option<u32>,
-    /// `[from, to]` (m/N), log-spaced; default a tenth to a hundred times
-    /// the session's λ.
+    /// `[from, to]` (m/N, both > 0), log-spaced; default a tenth to a
+    /// hundred times the session's λ.
+    #[schema(min_items = 2, max_items = 2)]
     pub learning_rate_range_m_n: Option<[f64; 2]>,
     /// `[from, to]` (m/s) speed change per trial.
+    #[schema(min_items = 2, max_items = 2)]
     pub speed_change_range_m_s: Option<[f64; 2]>,
     /// Grid steps (default 25 and 20).
+    #[schema(minimum = 1, maximum = 200)]
     pub learning_rate_steps: Option<usize>,
+    #[schema(minimum = 1, maximum = 200)]
     pub speed_change_steps: Option<usize>,
     /// Replicates jitter m, c, k (default ±10 %), ke and x0 (±20 %), and add
     /// noise up to this (N, default 0).
+    #[schema(minimum = 0, maximum = 0.9)]
     pub impedance_spread: Option<f64>,
+    #[schema(minimum = 0, maximum = 0.9)]
     pub environment_spread: Option<f64>,
+    #[schema(minimum = 0, maximum = 1000)]
     pub noise_n: Option<f64>,
     pub seed: Option<u64>,
     /// `auto` (a hardware GPU, else the CPU), `gpu` (any adapter, software
     /// too; the plain law only) or `cpu`.
+    #[schema(pattern = "^(auto|gpu|cpu)$")]
     pub backend: Option<String>,
     /// The learner's robustness tools for every variant (as a session's
     /// `robustness`; a field left out: recommended, `null`: off); absent:

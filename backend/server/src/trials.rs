@@ -77,9 +77,11 @@ pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
 pub struct TrialIn {
     /// `learning` (default) or `demonstration` (the robot follows the
     /// teacher passively; nothing is learned).
+    #[schema(value_type = Option<silc_learner::TrialKind>)]
     pub kind: Option<String>,
     /// For a demonstration: make the traced path the session's initial path
-    /// (a reset follows). Default false.
+    /// (a reset follows). Default false; `true` without a `kind` is a
+    /// demonstration, with `kind: learning` it is refused.
     pub use_as_initial_path: Option<bool>,
 }
 
@@ -94,7 +96,9 @@ pub async fn create_trial(
     let input: TrialIn = optional_body(&headers, body)?;
     let kind = match (input.kind.as_deref(), input.use_as_initial_path) {
         (None | Some("learning"), None | Some(false)) => NewTrial::Learning,
-        (None | Some("learning"), Some(true)) => {
+        // Only a demonstration traces a path: asking for it says which.
+        (None, Some(true)) => NewTrial::Demonstration { keep: true },
+        (Some("learning"), Some(true)) => {
             return Err(ApiError::invalid(
                 "use_as_initial_path",
                 "only a demonstration traces a path",
