@@ -1736,7 +1736,7 @@ fn one_driver_per_bridge_robot_and_an_idle_driver_that_dies_is_noticed() {
                 "--connect",
                 &listen,
                 "--scenario",
-                "teach-one-obstacle",
+                "surface-fd0",
             ])
             .stderr(Stdio::null())
             .spawn()
@@ -1756,6 +1756,49 @@ fn one_driver_per_bridge_robot_and_an_idle_driver_that_dies_is_noticed() {
         first.try_wait().unwrap().is_none(),
         "the first driver is still up"
     );
+    // Nor while a trial has the first: the trial ends as it would, and
+    // the first driver is still the robot's.
+    let (status, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "d", "robot_id": robots[0]["id"], "preset": "surface-fd0"}),
+    );
+    assert_eq!(status, 201, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    assert!(connected(), "a driver in a trial is connected");
+    let mut intruder = robot_sim();
+    let until = Instant::now() + Duration::from_secs(5);
+    let refused = loop {
+        if let Some(status) = intruder.try_wait().unwrap() {
+            break !status.success();
+        }
+        if Instant::now() > until {
+            intruder.kill().unwrap();
+            break false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(refused, "a driver took over during a trial");
+    // (The paper's surface lies further off the path than a collaborative
+    // robot may go: the trial ends at that limit, the driver holding.)
+    let t = wait_trial(a, id, 1);
+    assert!(t["samples"].as_i64().unwrap() > 1000, "{t}");
+    assert!(
+        !t["abort_reason"].as_str().unwrap_or("").contains("link"),
+        "the first driver's link went with the intruder: {t}"
+    );
+    let until = Instant::now() + Duration::from_secs(5);
+    while get(a, "/api/v1/robots").1[0]["busy"] == true {
+        assert!(Instant::now() < until, "the robot stays busy");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(connected());
+    let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "the first driver runs the next trial: {t}");
+    let t = wait_trial(a, id, 2);
+    assert!(t["samples"].as_i64().unwrap() > 1000, "{t}");
     // The first dies while idle: the robot says so within a second.
     first.kill().unwrap();
     first.wait().unwrap();

@@ -15,7 +15,7 @@ use utoipa::ToSchema;
 pub use silc_robot::RobotSpec;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
-use crate::state::{AppRef, AppState, BridgeCell, RobotSlot};
+use crate::state::{AppRef, AppState, BridgeCell, BridgeSlot, RobotSlot};
 
 /// A robot.
 #[derive(Debug, Serialize, ToSchema)]
@@ -100,7 +100,7 @@ fn robot_out(state: &AppState, r: silc_storage::Robot) -> RobotOut {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&r.id);
     let connected = match slot.and_then(|s| s.bridge.as_ref()) {
-        Some(cell) => cell.lock().expect("bridge lock").is_some(),
+        Some(cell) => cell.lock().expect("bridge lock").connected(),
         None => slot.is_some(),
     };
     let busy = state
@@ -221,7 +221,7 @@ fn listen_for_driver(
         .local_addr()
         .map_or_else(|_| addr.to_owned(), |a| a.to_string());
     tracing::info!(robot = name, "listening for the robot's driver at {bound}");
-    let cell: BridgeCell = Arc::new(Mutex::new(None));
+    let cell: BridgeCell = Arc::new(Mutex::new(BridgeSlot::default()));
     let held = Arc::clone(&cell);
     std::thread::Builder::new()
         .name("silc-bridge".into())
@@ -231,8 +231,16 @@ fn listen_for_driver(
                     Ok(robot) => {
                         let mut slot = held.lock().expect("bridge lock");
                         // One driver per robot: a second is refused while
-                        // the first lives.
-                        if let Some(first) = slot.as_mut()
+                        // the first lives, in a trial or waiting.
+                        if slot.in_trial {
+                            tracing::warn!(
+                                "robot driver {} refused: a trial runs on this robot",
+                                robot.peer()
+                            );
+                            robot.refuse("another driver is in a trial on this robot");
+                            continue;
+                        }
+                        if let Some(first) = slot.idle.as_mut()
                             && first.check_idle().is_ok()
                         {
                             tracing::warn!(
@@ -244,7 +252,7 @@ fn listen_for_driver(
                             continue;
                         }
                         tracing::info!("robot driver {} connected", robot.peer());
-                        *slot = Some(robot);
+                        slot.idle = Some(robot);
                     }
                     Err(e) => {
                         tracing::error!("bridge listener failed: {e}");
@@ -272,11 +280,11 @@ fn watch_idle_driver(cell: BridgeCell) -> Result<(), ApiError> {
             while Arc::strong_count(&cell) > 1 {
                 {
                     let mut slot = cell.lock().expect("bridge lock");
-                    if let Some(robot) = slot.as_mut()
+                    if let Some(robot) = slot.idle.as_mut()
                         && let Err(e) = robot.check_idle()
                     {
                         tracing::warn!("robot driver {} lost while idle: {e}", robot.peer());
-                        *slot = None;
+                        slot.idle = None;
                     }
                 }
                 std::thread::sleep(IDLE_CHECK);

@@ -210,6 +210,7 @@ fn limits_in_force(state: &AppState, robot_id: i64, safety: SafetyConfig) -> Saf
         .and_then(|cell| {
             cell.lock()
                 .expect("bridge lock")
+                .idle
                 .as_ref()
                 .map(|r| silc_robot::Robot::info(r).limits)
         });

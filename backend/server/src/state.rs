@@ -72,8 +72,40 @@ pub struct AppState {
 /// Messages kept for a slow live client before it lags.
 const LIVE_BUFFER: usize = 1024;
 
-/// A bridge robot's driver, while connected and not in a trial.
-pub type BridgeCell = Arc<Mutex<Option<BridgeRobot>>>;
+/// A bridge robot's driver: waiting between trials, or lent to one.
+#[derive(Default)]
+pub struct BridgeSlot {
+    /// The connected driver while no trial has it.
+    pub idle: Option<BridgeRobot>,
+    /// A trial has the driver: another driver is refused meanwhile, and
+    /// the driver comes back here when the trial ends.
+    pub in_trial: bool,
+}
+
+impl BridgeSlot {
+    /// A driver is connected (waiting, or in a trial).
+    pub fn connected(&self) -> bool {
+        self.in_trial || self.idle.is_some()
+    }
+
+    /// The waiting driver, lent to a trial.
+    pub fn lend(&mut self) -> Option<BridgeRobot> {
+        let robot = self.idle.take()?;
+        self.in_trial = true;
+        Some(robot)
+    }
+
+    /// The trial's end: its driver back, if its link still lives.
+    pub fn give_back(&mut self, robot: Option<BridgeRobot>) {
+        self.in_trial = false;
+        if self.idle.is_none() {
+            self.idle = robot.filter(BridgeRobot::connected);
+        }
+    }
+}
+
+/// A bridge robot's slot, shared by its listener, its watcher and trials.
+pub type BridgeCell = Arc<Mutex<BridgeSlot>>;
 
 /// Now, in ms since the Unix epoch.
 pub fn unix_ms() -> f64 {

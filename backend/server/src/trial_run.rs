@@ -100,6 +100,14 @@ impl RobotClaim {
 
 impl Drop for RobotClaim {
     fn drop(&mut self) {
+        // A bridge robot's driver lent to a trial that never ran (or whose
+        // control loop could not give it back) is not in a trial any more.
+        if let Ok(robots) = self.state.robots.lock()
+            && let Some(cell) = robots.get(&self.robot_id).and_then(|s| s.bridge.as_ref())
+            && let Ok(mut slot) = cell.lock()
+        {
+            slot.in_trial = false;
+        }
         if let Ok(mut running) = self.state.running.lock() {
             running.remove(&self.robot_id);
         }
@@ -249,15 +257,12 @@ fn run_control_loop(job: TrialJob, pace: Pace, mut sink: ChannelSink) {
     }
     let mut runner = Runner::with_stop(job.robot, job.controller, pace, job.stop);
     runner.run_trial(&job.spec, &mut sink);
-    if let (Some(cell), AnyRobot::Bridge(robot)) =
-        (job.bridge_cell, runner.into_robot().into_inner())
-        && robot.connected()
-    {
-        let mut slot = cell.lock().expect("bridge lock");
-        // A driver that connected meanwhile takes precedence.
-        if slot.is_none() {
-            *slot = Some(*robot);
-        }
+    if let Some(cell) = job.bridge_cell {
+        let robot = match runner.into_robot().into_inner() {
+            AnyRobot::Bridge(robot) => Some(*robot),
+            _ => None,
+        };
+        cell.lock().expect("bridge lock").give_back(robot);
     }
 }
 
@@ -355,14 +360,18 @@ fn build_trial(
             });
             (robot, controller, axes, spec_of)
         } else {
-            let robot = place
-                .bridge
-                .and_then(|c| c.lock().expect("bridge lock").take())
-                .ok_or_else(|| {
-                    ApiError::conflict("no robot driver is connected to this robot's bridge")
-                })?;
+            let no_driver =
+                || ApiError::conflict("no robot driver is connected to this robot's bridge");
+            let cell = place.bridge.ok_or_else(no_driver)?;
+            // Everything that can refuse the trial first: the driver is
+            // lent to it only when it will run.
+            let rate_hz = {
+                let slot = cell.lock().expect("bridge lock");
+                slot.idle.as_ref().ok_or_else(no_driver)?.info().rate_hz
+            };
+            place.safety.validate()?;
             let mut model = model.clone();
-            model.rate_hz = robot.info().rate_hz;
+            model.rate_hz = rate_hz;
             let demonstration = matches!(kind, NewTrial::Demonstration { .. });
             let controller = model.controller(demonstration)?;
             let path = NominalPath::new(&model.path)?;
@@ -370,6 +379,11 @@ fn build_trial(
             let spec_of: SpecOf = Box::new(move |start: &[f64]| {
                 TrialSpec::planned(&model, &path, axes, index as u32, start)
             });
+            let robot = cell
+                .lock()
+                .expect("bridge lock")
+                .lend()
+                .ok_or_else(no_driver)?;
             (AnyRobot::Bridge(Box::new(robot)), controller, axes, spec_of)
         };
     if let Some(profiles) = learned
