@@ -292,3 +292,55 @@ fn a_simulation_runs_behind_the_safety_limits_and_says_which_one_tripped() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_sweep_draws_its_progress_on_a_terminal_and_none_on_a_pipe() {
+    let dir = tempdir();
+    let bin = env!("CARGO_BIN_EXE_silc");
+    let sweep = |out: &str| {
+        vec![
+            "sweep".to_owned(),
+            "--scenario".into(),
+            "surface-fd0".into(),
+            "--variants".into(),
+            "500".into(),
+            "--trials".into(),
+            "3".into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--out".into(),
+            dir.join(out).display().to_string(),
+        ]
+    };
+    // On a pipe: the results on stdout, nothing drawn on stderr.
+    let piped = Command::new(bin).args(sweep("piped")).output().unwrap();
+    assert!(
+        piped.status.success(),
+        "{}",
+        String::from_utf8_lossy(&piped.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&piped.stderr);
+    assert!(!stderr.contains('%') && !stderr.contains('\r'), "{stderr}");
+    assert!(String::from_utf8_lossy(&piped.stdout).contains("variants"));
+    // On a pseudo-terminal (`script` gives the command one): a bar.
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("SKIP: no `script` (util-linux) to give the sweep a terminal");
+        return;
+    }
+    let command = std::iter::once(bin.to_owned())
+        .chain(sweep("tty"))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let tty = Command::new("script")
+        .args(["-qfec", &command, "/dev/null"])
+        .output()
+        .unwrap();
+    assert!(
+        tty.status.success(),
+        "{}",
+        String::from_utf8_lossy(&tty.stdout)
+    );
+    let shown = String::from_utf8_lossy(&tty.stdout);
+    assert!(shown.contains("sweep [") && shown.contains('%'), "{shown}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1063,11 +1063,33 @@ fn a_sweep_of_a_session_estimates_its_environment_and_recommends_a_learning_rate
     // Before any trial: the scenario's own environment.
     let small = json!({"variants": 40, "learning_rate_steps": 5, "speed_change_steps": 4,
                        "trials": 4, "backend": "cpu"});
+    let (mut ws, _) = tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live")).unwrap();
     let (status, first) = post(a, &format!("/api/v1/sessions/{id}/sweeps"), &small);
     assert_eq!(status, 202, "{first}");
     assert_eq!(first["status"], "running");
     let done = wait_sweep(a, id, first["id"].as_i64().unwrap());
     assert_eq!(done["status"], "completed", "{done}");
+    // The live clients heard how far it was, and its end.
+    let mut last = 0.0;
+    loop {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        if v["type"] != "sweep" {
+            continue;
+        }
+        assert_eq!(v["sweep"], first["id"], "{v}");
+        let p = v["progress"].as_f64().unwrap();
+        assert!((last..=1.0).contains(&p), "{v} after {last}");
+        last = p;
+        if v["status"] == "completed" {
+            assert_eq!(p, 1.0);
+            break;
+        }
+        assert_eq!(v["status"], "running", "{v}");
+    }
+    drop(ws);
     assert_eq!(done["result"]["environment"]["source"], "scenario");
 
     // Two trials along different paths: the estimate of this teacher.

@@ -2,6 +2,7 @@
 
 mod export;
 mod fonts;
+mod progress;
 mod reproduce;
 mod robot_sim;
 mod serve;

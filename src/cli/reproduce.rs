@@ -66,7 +66,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "Mean |f - fd| per trial (N) from `silc simulate`, for every built-in scenario and every method \
          the paper compares on it. Plots are the SVG files beside this page; per-sample data the CSV files.\n\n",
     );
+    let runs: usize = FIGURES
+        .iter()
+        .map(|(name, _)| silc_sim::paper_methods(name).len())
+        .sum();
+    let bar = super::progress::Bar::new(runs as u64, "reproduce");
     for (name, figure) in FIGURES {
+        bar.say(name);
         let scenario = silc_sim::paper(name)?;
         let every = ((scenario.rate_hz / args.csv_rate_hz).round() as usize).max(1);
         let mut reports = Vec::new();
@@ -81,6 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             )?;
             write_csv(&args.out.join(format!("{name}-{method}.csv")), &report)?;
             reports.push(report);
+            bar.inc(1);
         }
         let plot = args.out.join(format!("{name}.svg"));
         plot_runs(&plot, figure, &reports)
@@ -91,8 +98,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             scenario.description
         );
         summary.push_str(&force_table(&reports));
-        eprintln!("{name}: done");
+        bar.println(&format!("{name}: done"));
     }
+    bar.finish();
     summary.push_str(&table_i_section(&args.out)?);
     fs::write(args.out.join("summary.md"), summary)?;
     println!("wrote {}", args.out.display());

@@ -95,8 +95,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let started = Instant::now();
     let progress = Progress::default();
-    let (traces, ran) = silc_lab::simulate(&sweep.model, &sweep.variants, backend, &progress)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (traces, ran) = super::progress::follow(
+        "sweep",
+        || progress.fraction(),
+        || silc_lab::simulate(&sweep.model, &sweep.variants, backend, &progress),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
     let seconds = started.elapsed().as_secs_f64();
     let report = sweep.report(&traces);
     std::fs::write(args.out.join("sweep.csv"), sweep.csv(&traces))?;

@@ -50,6 +50,8 @@ enum ClientMessage {
 /// `s_m`, `speed_m_s`, `x_m`, `x2_m`, `v_m_s`, `v2_m_s`, `f_n`, `f2_n`,
 /// `reference_m`, `reference2_m`, the names of the samples route),
 /// `{"type": "trial_ended", "trial": {…as GET trials/{n}…}}`, `{"type":
+/// "sweep", "sweep": id, "status": "running"|"completed"|"failed",
+/// "progress": 0–1}` while a sweep of the session runs, `{"type":
 /// "lagged", "dropped": k}` when the client fell behind, `{"type": "error",
 /// …}` for a refused client message. Client messages: `{"type": "push",
 /// "force_n": [f], "mode": "add"|"replace"}` (simulated robots only).
@@ -127,6 +129,9 @@ async fn run(
                         }
                         Live::Ended { trial, .. } => {
                             json!({"type": "trial_ended", "trial": trial_out((**trial).clone(), threshold)}).to_string()
+                        }
+                        Live::Sweep { sweep, status, progress } => {
+                            json!({"type": "sweep", "sweep": sweep, "status": status, "progress": progress}).to_string()
                         }
                     },
                     Err(RecvError::Lagged(n)) => json!({"type": "lagged", "dropped": n}).to_string(),

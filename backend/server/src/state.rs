@@ -33,6 +33,13 @@ pub enum Live {
         trial: Box<silc_storage::Trial>,
         suggest_accept: bool,
     },
+    /// A sweep of the session's: how far it is (0–1), at least every
+    /// 250 ms while it runs, and how it ended.
+    Sweep {
+        sweep: i64,
+        status: &'static str,
+        progress: f64,
+    },
 }
 
 /// A robot the server knows.

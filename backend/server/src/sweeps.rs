@@ -20,7 +20,7 @@ use utoipa::ToSchema;
 use crate::error::ApiResult;
 use crate::error::{ApiError, Body, ErrorBody};
 use crate::model::scenario_of;
-use crate::state::{AppRef, AppState};
+use crate::state::{AppRef, AppState, Live};
 
 /// The trials (the latest) the environment estimate reads.
 const ESTIMATE_TRIALS: usize = 8;
@@ -208,7 +208,16 @@ pub async fn create_sweep(
     let sweep_id = row.id;
     std::thread::Builder::new()
         .name(format!("sweep-{sweep_id}"))
-        .spawn(move || run_sweep(&worker, sweep_id, &sweep, backend, &progress, environment))
+        .spawn(move || {
+            run_sweep(
+                &worker,
+                (id, sweep_id),
+                &sweep,
+                backend,
+                &progress,
+                environment,
+            )
+        })
         .map_err(|e| ApiError::internal(format!("cannot start the sweep: {e}")))?;
     Ok((StatusCode::ACCEPTED, Json(sweep_out(&state, row))))
 }
@@ -216,17 +225,39 @@ pub async fn create_sweep(
 /// Simulates, reports, stores; frees the slot.
 fn run_sweep(
     state: &Arc<AppState>,
-    id: i64,
+    (session_id, id): (i64, i64),
     sweep: &Sweep,
     backend: Backend,
     progress: &Progress,
     environment: Value,
 ) {
     let started = Instant::now();
-    let result = low_priority_pool().and_then(|pool| {
-        pool.install(|| silc_lab::simulate(&sweep.model, &sweep.variants, backend, progress))
-            .map_err(|e| e.to_string())
+    let live = state.live(session_id);
+    let tell = |status: &'static str, fraction: f64| {
+        // No one listening is fine.
+        let _ = live.send(Arc::new(Live::Sweep {
+            sweep: id,
+            status,
+            progress: fraction,
+        }));
+    };
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let result = std::thread::scope(|scope| {
+        // How far it is, to the session's live clients, while it runs.
+        let _ = std::thread::Builder::new().spawn_scoped(scope, || {
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                tell("running", progress.fraction());
+                std::thread::sleep(SWEEP_PROGRESS_EVERY);
+            }
+        });
+        let result = low_priority_pool().and_then(|pool| {
+            pool.install(|| silc_lab::simulate(&sweep.model, &sweep.variants, backend, progress))
+                .map_err(|e| e.to_string())
+        });
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        result
     });
+    let ok = result.is_ok();
     let stored = match result {
         Ok((traces, ran)) => {
             let report = sweep.report(&traces);
@@ -254,6 +285,12 @@ fn run_sweep(
         Err(e) => tracing::error!("sweep {id}: cannot store the result: {e}"),
     }
     *state.sweep.running.lock().expect("sweep lock") = None;
+    // Stored first: a client told the end finds the result.
+    if ok {
+        tell("completed", 1.0);
+    } else {
+        tell("failed", progress.fraction());
+    }
 }
 
 /// The CPU path's threads: all cores but one, at the lowest priority, so
@@ -276,6 +313,9 @@ fn low_priority_pool() -> Result<rayon::ThreadPool, String> {
 
 /// The environment from the session's latest trials, or why the scenario's
 /// own is used.
+/// How often a running sweep tells the live clients how far it is.
+const SWEEP_PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_millis(250);
+
 /// Trials per variant when neither the request nor the world says.
 const DEFAULT_TRIALS: u32 = 5;
 
