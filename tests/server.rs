@@ -462,6 +462,80 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     );
     let cli: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(cli["samples"], json["samples"]);
+    // Its errors name its flags; `--urdf` takes a file or a name in
+    // --urdf-dir; an empty folder says so.
+    let export = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_silc"))
+            .args(["export", "--accepted-path", &pid.to_string(), "--db"])
+            .arg(dir.0.join("silc.db"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let empty = dir.0.join("no-urdfs");
+    std::fs::create_dir_all(&empty).unwrap();
+    for (extra, says) in [
+        (vec!["--max-velocity-m-s", "1"], "--max-velocity-m-s"),
+        (
+            vec![
+                "--format",
+                "ros2-joint-trajectory",
+                "--urdf",
+                "ur5",
+                "--urdf-dir",
+                empty.to_str().unwrap(),
+            ],
+            "--urdf: no URDF named \"ur5\"; ",
+        ),
+        (
+            vec![
+                "--format",
+                "ros2-joint-trajectory",
+                "--urdf-name",
+                "ur5",
+                "--urdf-dir",
+                empty.to_str().unwrap(),
+            ],
+            "holds no .urdf file",
+        ),
+        (
+            vec![
+                "--format",
+                "ros2-joint-trajectory",
+                "--translation-m",
+                "0.5",
+                "0",
+                "0",
+            ],
+            "--translation-m",
+        ),
+    ] {
+        let out = export(&extra);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && stderr.contains(says),
+            "{extra:?}: {stderr}"
+        );
+        assert!(
+            !stderr.contains("_m_s") && !stderr.contains("urdf_name"),
+            "{stderr}"
+        );
+    }
+    let out = export(&[
+        "--format",
+        "ros2-joint-trajectory",
+        "--urdf",
+        "six-joint-demo",
+        "--translation-m",
+        "-0.2",
+        "0",
+        "0.3",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     for (query, field) in [
         ("format=pdf", "format"),
         (

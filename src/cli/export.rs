@@ -14,7 +14,8 @@ pub struct Args {
     /// The accepted path's id (`GET /api/v1/sessions/{id}/accepted-paths`).
     #[arg(long)]
     accepted_path: i64,
-    /// json, csv, ros2-path or urscript.
+    /// json, csv, ros2-path, urscript or ros2-joint-trajectory (joint
+    /// angles: the built-in two-link arm's, or an arm's from --urdf).
     #[arg(long, default_value = "json")]
     format: String,
     /// Time the path for the target: all three together.
@@ -43,6 +44,7 @@ pub struct Args {
     /// of one in --urdf-dir (default: the built-in two-link arm).
     #[arg(long, conflicts_with = "urdf_name")]
     urdf: Option<PathBuf>,
+    /// The name of a URDF in --urdf-dir (NAME.urdf).
     #[arg(long)]
     urdf_name: Option<String>,
     /// Where --urdf-name looks (NAME.urdf).
@@ -76,13 +78,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         yaw_rad: Some(r[2]),
         blend_radius_m: args.blend_radius_m,
         reach_m: args.reach_m,
+        // `--urdf` is a file, or the name of one in --urdf-dir.
         urdf: match &args.urdf {
-            Some(p) => Some(
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            Some(p) if p.is_file() || p.components().count() > 1 => Some(
+                std::fs::read_to_string(p)
+                    .with_context(|| format!("--urdf: reading {}", p.display()))?,
             ),
-            None => None,
+            _ => None,
         },
-        urdf_name: args.urdf_name,
+        urdf_name: args.urdf_name.or_else(|| {
+            args.urdf
+                .as_ref()
+                .filter(|p| !p.is_file() && p.components().count() == 1)
+                .map(|p| p.display().to_string())
+        }),
         end_joint: args.end_joint,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -113,10 +122,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .load(name)
             .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
     })
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    .map_err(|e| match &e {
+        silc_export::ExportError::Invalid { field, message } => {
+            anyhow::anyhow!("{}: {}", flag(field), in_flags(message))
+        }
+        silc_export::ExportError::OutOfReach { .. } => {
+            anyhow::anyhow!("--translation-m/--rotation-rpy-rad: {e}")
+        }
+    })?;
     match &args.out {
         Some(p) => std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?,
         None => print!("{text}"),
     }
     Ok(())
+}
+
+/// The flag of `silc export` that sets an export field (the API's name).
+fn flag(field: &str) -> String {
+    let base = field.split(['.', '[']).next().unwrap_or(field);
+    match base {
+        "x_m" | "y_m" | "z_m" => "--translation-m".into(),
+        "roll_rad" | "pitch_rad" | "yaw_rad" => "--rotation-rpy-rad".into(),
+        "frame" => "--translation-m/--rotation-rpy-rad".into(),
+        "urdf_name" => "--urdf".into(),
+        other => format!("--{}", other.replace('_', "-")),
+    }
+}
+
+/// `text` with the API's field names said as this command's flags.
+fn in_flags(text: &str) -> String {
+    const FIELDS: [&str; 10] = [
+        "max_velocity_m_s",
+        "max_acceleration_m_s2",
+        "sample_period_s",
+        "max_jerk_m_s3",
+        "blend_radius_m",
+        "urdf_name",
+        "end_joint",
+        "reach_m",
+        "x_m",
+        "roll_rad",
+    ];
+    FIELDS
+        .iter()
+        .fold(text.to_owned(), |t, f| t.replace(f, &flag(f)))
 }

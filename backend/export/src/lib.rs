@@ -53,7 +53,8 @@ pub enum Format {
     Csv,
     Ros2Path,
     Urscript,
-    /// `trajectory_msgs/msg/JointTrajectory` for the built-in two-link arm.
+    /// `trajectory_msgs/msg/JointTrajectory`: the built-in two-link arm's
+    /// joint angles, or an arm's from its URDF.
     Ros2JointTrajectory,
 }
 
@@ -329,11 +330,21 @@ mod tests {
                 let v = (w[1] - w[0]).norm() / dt;
                 assert!(v <= limits.max_velocity_m_s, "v {v} for {limits:?}");
             }
-            // Acceleration and jerk by differences (the last step may be
-            // short); at rest before the start and after the end.
+            // Every step is one period, the last too (it ends at the end
+            // point, at rest).
+            let times: Vec<f64> = timed.iter().map(|s| s.t_s.unwrap()).collect();
+            for w in times.windows(2) {
+                assert!(
+                    (w[1] - w[0] - dt).abs() < 1e-9,
+                    "a step of {} s",
+                    w[1] - w[0]
+                );
+            }
+            // Acceleration and jerk by differences, at rest before the
+            // start and after the end.
             let mut padded = vec![pos[0]; 3];
-            padded.extend_from_slice(&pos[..pos.len() - 1]);
-            padded.extend_from_slice(&[pos[pos.len() - 2]; 3]);
+            padded.extend_from_slice(&pos);
+            padded.extend_from_slice(&[pos[pos.len() - 1]; 3]);
             for w in padded.windows(3) {
                 let a = (w[2] - 2.0 * w[1] + w[0]).norm() / (dt * dt);
                 assert!(a <= limits.max_acceleration_m_s2, "a {a} for {limits:?}");

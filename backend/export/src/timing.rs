@@ -127,7 +127,7 @@ const REFINE_ROUNDS: usize = 6;
 
 /// The largest speed, acceleration and jerk of timed samples by first,
 /// second and third differences, at rest before the start and after the
-/// end; the last step (shorter, to end exactly) is left out.
+/// end.
 struct Measured {
     speed: f64,
     acceleration: f64,
@@ -150,8 +150,8 @@ impl Measured {
             m.speed = m.speed.max((w[1] - w[0]).norm() / dt);
         }
         let mut padded = vec![pos[0]; 3];
-        padded.extend_from_slice(&pos[..n - 1]);
-        padded.extend_from_slice(&[pos[n - 2]; 3]);
+        padded.extend_from_slice(&pos);
+        padded.extend_from_slice(&[pos[n - 1]; 3]);
         for w in padded.windows(3) {
             m.acceleration = m
                 .acceleration
@@ -583,14 +583,15 @@ fn reachable(v0: f64, d: f64, a: f64, j: f64) -> f64 {
     v0 + 0.995 * (lo - v0)
 }
 
-/// The samples every `dt`, the end exactly.
+/// The samples every `dt`; the first at or after the motion's end is the
+/// end point at rest, so every step is one period.
 fn resample(samples: &[PathSample], geo: &Geometry, law: &SpeedLaw, dt: f64) -> Vec<PathSample> {
     let end = law.duration();
     let steps = (end / dt).ceil().max(1.0) as usize;
     let mut out = Vec::with_capacity(steps + 1);
     let mut j = 1;
     for k in 0..=steps {
-        let tk = (k as f64 * dt).min(end);
+        let tk = k as f64 * dt;
         let (l, speed) = if tk >= end {
             (geo.len(), 0.0)
         } else {

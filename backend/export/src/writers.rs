@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use crate::{Canonical, Format, Joints};
+use crate::{Canonical, Format, Joints, PathSample};
 
 /// The longest user text written into a comment of an exported file.
 const MAX_COMMENT_CHARS: usize = 200;
@@ -142,9 +142,22 @@ fn ros2_path(c: &Canonical) -> String {
     out
 }
 
-/// A URScript program: `movel` through the points with a blend radius when
-/// the path is not timed; a `servoj`-rate stream of `movel`-free poses when
-/// it is (one target per sample period).
+/// The joint speed and acceleration of the move to the first pose
+/// (rad/s, rad/s²): slow enough for a person beside the arm.
+const APPROACH_JOINT_SPEED: f64 = 0.25;
+const APPROACH_JOINT_ACCELERATION: f64 = 0.5;
+/// `movel`'s tool speed and acceleration when the export is not timed.
+const MOVEL_SPEED_M_S: f64 = 0.1;
+const MOVEL_ACCELERATION_M_S2: f64 = 0.5;
+/// The most waypoints of an untimed `movel` program.
+const MOVEL_WAYPOINTS: usize = 200;
+
+/// A URScript program. It first moves the arm to the path's first pose
+/// with a slow `movej`, then: a `servoj`-rate stream of poses when the path
+/// is timed (one target per sample period, positions at full precision so
+/// that their differences keep the limits), else `movel` through at most
+/// 200 waypoints with blends that fit between them (each at most 0.4 of
+/// the shorter neighbouring segment, none at the last).
 fn urscript(c: &Canonical, blend: f64) -> String {
     let mut out = format!(
         "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# Positions in metres in the robot's base frame; the tool keeps its start orientation.\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
@@ -152,6 +165,17 @@ fn urscript(c: &Canonical, blend: f64) -> String {
         comment_safe(&c.about.session_name),
         c.about.version
     );
+    let pose = |p: &PathSample| {
+        let [x, y, z] = p.position_m;
+        format!("p[{x}, {y}, {z}, start[3], start[4], start[5]]")
+    };
+    if let Some(first) = c.samples.first() {
+        let _ = writeln!(
+            out,
+            "  # to the first pose, slowly\n  movej(get_inverse_kin({}), a={APPROACH_JOINT_ACCELERATION}, v={APPROACH_JOINT_SPEED})",
+            pose(first)
+        );
+    }
     match (&c.limits, c.samples.first().and_then(|s| s.t_s)) {
         (Some(l), Some(_)) => {
             let _ = writeln!(
@@ -161,33 +185,42 @@ fn urscript(c: &Canonical, blend: f64) -> String {
                 l.sample_period_s
             );
             for s in &c.samples {
-                let [x, y, z] = s.position_m;
                 let _ = writeln!(
                     out,
-                    "  servoj(get_inverse_kin(p[{x:.6}, {y:.6}, {z:.6}, start[3], start[4], start[5]]), t={}, lookahead_time=0.1, gain=300)",
+                    "  servoj(get_inverse_kin({}), t={}, lookahead_time=0.1, gain=300)",
+                    pose(s),
                     l.sample_period_s
                 );
             }
         }
         _ => {
-            let step = (c.samples.len() / 200).max(1);
-            let picked: Vec<_> = c
-                .samples
-                .iter()
-                .step_by(step)
-                .chain(c.samples.last())
-                .collect();
+            let n = c.samples.len();
+            let step = n.div_ceil(MOVEL_WAYPOINTS).max(1);
+            let mut idx: Vec<usize> = (0..n).step_by(step).collect();
+            if idx.last() != Some(&(n - 1)) {
+                idx.push(n - 1);
+            }
+            let picked: Vec<&PathSample> = idx.iter().map(|&i| &c.samples[i]).collect();
+            let gap = |i: usize, j: usize| {
+                let (a, b) = (picked[i].position_m, picked[j].position_m);
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            };
             let _ = writeln!(
                 out,
-                "  # movel through {} points, blend radius {blend} m",
+                "  # movel through {} points, blend radius up to {blend} m",
                 picked.len()
             );
             for (i, s) in picked.iter().enumerate() {
-                let [x, y, z] = s.position_m;
-                let r = if i + 1 == picked.len() { 0.0 } else { blend };
+                // A blend may not reach past half of either segment it joins.
+                let r = if i == 0 || i + 1 == picked.len() {
+                    0.0
+                } else {
+                    blend.min(0.4 * gap(i - 1, i).min(gap(i, i + 1)))
+                };
                 let _ = writeln!(
                     out,
-                    "  movel(p[{x:.6}, {y:.6}, {z:.6}, start[3], start[4], start[5]], a=0.5, v=0.1, r={r})"
+                    "  movel({}, a={MOVEL_ACCELERATION_M_S2}, v={MOVEL_SPEED_M_S}, r={r})",
+                    pose(s)
                 );
             }
         }

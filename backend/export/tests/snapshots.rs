@@ -221,3 +221,79 @@ fn a_hostile_joint_name_stays_a_name_in_the_yaml() {
     );
     assert!(!text.lines().any(|l| l.starts_with("evil")), "{text}");
 }
+
+/// The positions of a URScript program's `movej`/`servoj`/`movel` lines.
+fn poses(program: &str, command: &str) -> Vec<[f64; 3]> {
+    program
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix(command))
+        .map(|rest| {
+            let inside = &rest[rest.find("p[").expect("a pose") + 2..];
+            let v: Vec<f64> = inside
+                .split(',')
+                .take(3)
+                .map(|x| x.trim().parse().expect("a number"))
+                .collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect()
+}
+
+#[test]
+fn a_urscript_program_goes_to_the_first_pose_and_streams_within_the_limits() {
+    let limits = Limits {
+        max_velocity_m_s: 0.25,
+        max_acceleration_m_s2: 1.0,
+        sample_period_s: 0.008,
+        max_jerk_m_s3: Some(20.0),
+    };
+    let c = fixture_timed(Some(limits));
+    let program = write(Format::Urscript, &c, 0.005, None);
+    // A slow joint move to where the stream begins, before the stream.
+    let first_servo = program.find("servoj(").unwrap();
+    let approach = program.find("movej(").unwrap();
+    assert!(approach < first_servo, "{program}");
+    assert_eq!(
+        poses(&program, "movej(get_inverse_kin("),
+        vec![c.samples[0].position_m]
+    );
+    // The streamed positions are the samples to the bit, and keep v, a and
+    // j by differences at the sample period, at rest before and after.
+    let streamed = poses(&program, "servoj(get_inverse_kin(");
+    let exact: Vec<[f64; 3]> = c.samples.iter().map(|s| s.position_m).collect();
+    assert_eq!(streamed, exact);
+    let dt = limits.sample_period_s;
+    let mut p = vec![streamed[0]; 3];
+    p.extend_from_slice(&streamed);
+    p.extend_from_slice(&[*streamed.last().unwrap(); 3]);
+    let d = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    for w in p.windows(4) {
+        let v = norm(d(w[1], w[0])) / dt;
+        let a1 = d(d(w[2], w[1]), d(w[1], w[0]));
+        let j = d(d(d(w[3], w[2]), d(w[2], w[1])), a1);
+        assert!(v <= limits.max_velocity_m_s, "v {v}");
+        assert!(norm(a1) / dt.powi(2) <= limits.max_acceleration_m_s2, "a");
+        assert!(norm(j) / dt.powi(3) <= 20.0, "j {}", norm(j) / dt.powi(3));
+    }
+    // Untimed: movel with blends that fit between the waypoints, no point twice.
+    let program = write(Format::Urscript, &fixture(false), 0.05, None);
+    let waypoints = poses(&program, "movel(");
+    for w in waypoints.windows(2) {
+        assert_ne!(w[0], w[1], "a repeated waypoint");
+    }
+    for (line, i) in program.lines().filter(|l| l.contains("movel(")).zip(0..) {
+        let r: f64 = line
+            .rsplit("r=")
+            .next()
+            .unwrap()
+            .trim_end_matches(')')
+            .parse()
+            .unwrap();
+        if i > 0 && i + 1 < waypoints.len() {
+            let gap = |a: [f64; 3], b: [f64; 3]| norm(d(a, b));
+            let room = gap(waypoints[i - 1], waypoints[i]).min(gap(waypoints[i], waypoints[i + 1]));
+            assert!(r <= 0.5 * room, "blend {r} over a {room} m segment");
+        }
+    }
+}

@@ -98,10 +98,12 @@ impl UrdfLibrary {
         let path = dir.join(format!("{name}.urdf"));
         let meta = std::fs::metadata(&path).map_err(|_| {
             let known: Vec<String> = self.list().into_iter().map(|e| e.name).collect();
-            ApiError::invalid(
-                "urdf_name",
-                format!("no URDF named {name:?}; known: {}", known.join(", ")),
-            )
+            let known = if known.is_empty() {
+                format!("{} holds no .urdf file", dir.display())
+            } else {
+                format!("known: {}", known.join(", "))
+            };
+            ApiError::invalid("urdf_name", format!("no URDF named {name:?}; {known}"))
         })?;
         if meta.len() > MAX_URDF_BYTES {
             return Err(ApiError::invalid(
