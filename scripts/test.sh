@@ -4,7 +4,8 @@
 # needs when missing: python3 (the example driver), chromium and the npm
 # packages (the frontend and its browser tests), Mesa's software Vulkan
 # (the tuning lab's GPU tests, where the machine has no GPU), and
-# Schemathesis in a venv (the API fuzzer).
+# Schemathesis and the MCAP reader in venvs (the API fuzzer, the recordings'
+# read-back).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -65,6 +66,15 @@ cargo test --workspace --locked
 # The operator's UI in a browser, against the server the tests just built.
 node frontend/e2e/ui.e2e.mjs
 node frontend/e2e/login.e2e.mjs
+
+# The MCAP recordings read by another implementation: PyPI's `mcap` reader
+# and its Protobuf decoder, in a venv under target/.
+mcap_venv=target/mcap-venv
+if [ ! -x "$mcap_venv/bin/python" ] || ! "$mcap_venv/bin/python" -c 'import mcap_protobuf' 2>/dev/null; then
+  python3 -m venv "$mcap_venv"
+  "$mcap_venv/bin/pip" install -q "mcap==1.6.0" "mcap-protobuf-support==0.6.0"
+fi
+"$mcap_venv/bin/python" scripts/check-mcap.py target/debug/silc
 
 # The HTTP API against its own OpenAPI document: a property-based fuzzer
 # (Schemathesis, in a venv under target/), about two minutes.

@@ -2221,3 +2221,91 @@ fn robots_are_registered_with_their_kinds_own_fields_and_within_a_bound() {
     }
     assert_eq!(get(a, "/api/v1/robots").1.as_array().unwrap().len(), 64);
 }
+
+#[test]
+fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
+    let dir = Dir::new("mcap");
+    let db = dir.0.join("silc.db");
+    let server = serve(&db, &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "rec", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    for n in 1..=2 {
+        let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202);
+        wait_trial(a, id, n);
+    }
+    let (status, trial) = http(
+        a,
+        "GET",
+        &format!("/api/v1/sessions/{id}/trials/1/export?format=mcap"),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200);
+    assert!(trial.starts_with(b"\x89MCAP0\r\n"), "not an MCAP file");
+    let (status, whole) = http(
+        a,
+        "GET",
+        &format!("/api/v1/sessions/{id}/export?format=mcap"),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200);
+    assert!(
+        whole.len() > trial.len() * 3 / 2,
+        "{} vs {}",
+        whole.len(),
+        trial.len()
+    );
+    for (path, field) in [
+        (format!("/api/v1/sessions/{id}/export?format=csv"), "format"),
+        (
+            format!("/api/v1/sessions/{id}/trials/9/export?format=mcap"),
+            "",
+        ),
+        (format!("/api/v1/sessions/{id}/export"), "query"),
+    ] {
+        let (status, e) = get(a, &path);
+        if field.is_empty() {
+            assert_eq!(status, 404, "{e}");
+        } else {
+            assert_eq!(
+                (status, e["error"]["field"].as_str()),
+                (422, Some(field)),
+                "{e}"
+            );
+        }
+    }
+    // The same file from the command line, on the server's database.
+    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args([
+            "export",
+            "--format",
+            "mcap",
+            "--session",
+            &id.to_string(),
+            "--trial",
+            "1",
+            "--db",
+        ])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(out.stdout.len(), trial.len());
+    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["export", "--format", "mcap", "--accepted-path", "1", "--db"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--session"));
+}

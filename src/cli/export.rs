@@ -12,10 +12,18 @@ pub struct Args {
     #[arg(long, env = "SILC_DB", default_value = "./silc.db")]
     db: PathBuf,
     /// The accepted path's id (`GET /api/v1/sessions/{id}/accepted-paths`).
+    #[arg(long, required_unless_present = "session", conflicts_with = "session")]
+    accepted_path: Option<i64>,
+    /// With --format mcap: the session whose trials to record (all of them,
+    /// or --trial's).
     #[arg(long)]
-    accepted_path: i64,
+    session: Option<i64>,
+    /// With --session: only this trial.
+    #[arg(long, requires = "session")]
+    trial: Option<i64>,
     /// json, csv, ros2-path, urscript or ros2-joint-trajectory (joint
-    /// angles: the built-in two-link arm's, or an arm's from --urdf).
+    /// angles: the built-in two-link arm's, or an arm's from --urdf) for an
+    /// accepted path; mcap for a session's trials (Foxglove, rerun).
     #[arg(long, default_value = "json")]
     format: String,
     /// Time the path for the target: all three together.
@@ -62,6 +70,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.db.exists() {
         anyhow::bail!("--db: {} does not exist", args.db.display());
     }
+    let accepted_path = match (args.accepted_path, args.session, args.format.as_str()) {
+        (None, Some(session), "mcap") => return record(&args, session),
+        (_, Some(_), other) => {
+            anyhow::bail!("--format: {other:?}; a session's trials are written as mcap")
+        }
+        (Some(_), None, "mcap") => {
+            anyhow::bail!("--format mcap records a session's trials: give --session")
+        }
+        (Some(id), None, _) => id,
+        (None, None, _) => anyhow::bail!("give --accepted-path (or --session with --format mcap)"),
+    };
     let t = args.translation_m.unwrap_or_else(|| vec![0.0; 3]);
     let r = args.rotation_rpy_rad.unwrap_or_else(|| vec![0.0; 3]);
     let q = ExportRequest {
@@ -99,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .build()?;
     let (a, session) = runtime.block_on(async {
         let storage = Storage::open(&args.db).await?;
-        let a = storage.accepted_path(args.accepted_path).await?;
+        let a = storage.accepted_path(accepted_path).await?;
         let session = storage.session(a.session_id).await?;
         let scenario = silc_server::model::stored_document(&storage, &session)
             .await
@@ -166,4 +185,28 @@ fn in_flags(text: &str) -> String {
     FIELDS
         .iter()
         .fold(text.to_owned(), |t, f| t.replace(f, &flag(f)))
+}
+
+/// `--format mcap`: session `id`'s trials (or `--trial`'s) as a recording.
+fn record(args: &Args, id: i64) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let bytes = runtime.block_on(async {
+        let storage = Storage::open(&args.db).await?;
+        let collected = silc_server::recordings::recording(&storage, id, args.trial)
+            .await
+            .map_err(|e| anyhow::anyhow!("{}", in_flags(&e.message)))?;
+        collected
+            .encode()
+            .map_err(|e| anyhow::anyhow!("{}", e.message))
+    })?;
+    match &args.out {
+        Some(p) => std::fs::write(p, bytes).with_context(|| format!("writing {}", p.display()))?,
+        None => {
+            use std::io::Write as _;
+            std::io::stdout().write_all(&bytes)?;
+        }
+    }
+    Ok(())
 }

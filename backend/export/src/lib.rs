@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use silc_learner::{NominalPath, PathSpec, Profile};
 
 mod joints;
+pub mod mcap;
 mod request;
 mod timing;
 mod writers;

@@ -20,6 +20,7 @@ pub mod model;
 pub mod obstacles;
 pub mod openapi;
 pub mod presets;
+pub mod recordings;
 pub mod robots;
 pub mod samples;
 pub mod sessions;
@@ -194,6 +195,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(presets::router())
         .merge(live::router())
         .merge(sweeps::router())
+        .merge(recordings::router())
         .merge(openapi::router())
         .merge(login::router())
         .fallback(|| async { ApiError::not_found("no such route") });

@@ -58,6 +58,8 @@ use crate::trials::*;
         crate::sweeps::list_sweeps,
         crate::sweeps::get_sweep,
         crate::live::live,
+        crate::recordings::trial_recording,
+        crate::recordings::session_recording,
     ),
     components(schemas(
         ErrorBody,
