@@ -3,8 +3,14 @@
 // playwright-core. Saves a screenshot of each main view.
 //
 //   node frontend/e2e/ui.e2e.mjs            (from the repository root)
+//
+// Then it runs operator.e2e.mjs (the page at the robot's side: robot state,
+// parameters edited between trials, trail, layout at 1024×768 and 1440×900,
+// field errors, the export's unreachable points, shortcuts) as a child.
 
 import { launchBrowser, startServer as startWith } from "./harness.mjs";
+import { spawnSync } from "node:child_process";
+import { fileURLToPath } from "node:url";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { readFile } from "node:fs/promises";
 import { tmpdir } from "node:os";
@@ -38,7 +44,7 @@ try {
   await form.getByLabel("λ (m/N)").fill("-1");
   await form.getByRole("button", { name: "Create" }).click();
   await page.locator(".field-error").first().waitFor();
-  assert.match(await page.locator(".field-error").first().textContent(), /learning_rate_m_n|> 0|positive/);
+  assert.match(await page.locator(".field-error").first().textContent(), /λ \(m\/N\) must be greater than 0/);
   await page.screenshot({ path: join(shots, "new-session.png") });
   await form.getByLabel("λ (m/N)").fill("0.08");
   await form.getByRole("button", { name: "Create" }).click();
@@ -66,7 +72,7 @@ try {
   await of.getByLabel("Shape").selectOption("circle");
   await of.getByLabel("radius (m)").fill("-1");
   await of.getByRole("button", { name: "Add" }).click();
-  await of.locator(".error").filter({ hasText: "radius_m" }).waitFor();
+  await of.locator(".error").filter({ hasText: "radius" }).waitFor();
   await of.getByRole("button", { name: "Cancel" }).click();
 
   // Five trials with the simulated teacher; the live view receives data.
@@ -153,7 +159,7 @@ try {
   // Out of its reach: the error says so.
   await exportForm.getByLabel("x (m)").fill("2");
   await page.getByRole("button", { name: "Download" }).click();
-  await page.waitForFunction(() => document.getElementById("status").textContent.includes("cannot reach"));
+  await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
   await exportForm.getByLabel("x (m)").fill("0");
 
   // Replay trial 2: its path drawn, its force charted.
@@ -231,5 +237,9 @@ try {
   await browser.close();
   server.child.kill();
   rmSync(dir, { recursive: true, force: true });
+}
+if (!failed) {
+  const op = spawnSync(process.execPath, [fileURLToPath(new URL("./operator.e2e.mjs", import.meta.url))], { stdio: "inherit" });
+  failed = op.status !== 0;
 }
 process.exit(failed ? 1 : 0);

@@ -1,42 +1,95 @@
-// Mean |force error| per trial as bars, with the convergence threshold.
+// Mean |force error| per trial as bars, with the convergence threshold: on
+// a log scale when the bars span more than a decade, each bar's value
+// written with enough digits that 0.0002 and 0.003 read apart.
 
 export interface Bar { label: string; value: number }
 
-/** Bar heights (px) for `bars` in a plot `height` px tall. */
-export function barHeights(bars: Bar[], threshold: number, height: number): { top: number; heights: number[] } {
+/** A force (N) with 2 significant digits, never rounded to zero: 0.00021, 0.003, 0.87, 12. */
+export function formatForce(x: number): string {
+  if (!Number.isFinite(x)) return String(x);
+  if (x === 0) return "0";
+  const a = Math.abs(x);
+  if (a < 1e-4 || a >= 1e5) return x.toExponential(1);
+  return String(Number(x.toPrecision(2)));
+}
+
+/** Whether the bars need a log scale: they span more than a decade. */
+export function useLog(bars: Bar[], threshold: number): boolean {
+  const vs = bars.map((b) => b.value).filter((v) => v > 0);
+  if (vs.length < 2) return false;
+  return Math.max(...vs, threshold) / Math.min(...vs, threshold) > 10;
+}
+
+/** Bar heights (px) for `bars` in a plot `height` px tall; on a log scale from a decade below the smallest. */
+export function barHeights(bars: Bar[], threshold: number, height: number, log = false): { top: number; bottom: number; heights: number[]; y: (v: number) => number } {
   const top = Math.max(threshold * 1.2, ...bars.map((b) => b.value), 1e-9);
-  return { top, heights: bars.map((b) => (b.value / top) * height) };
+  if (!log) {
+    const y = (v: number) => (Math.max(v, 0) / top) * height;
+    return { top, bottom: 0, heights: bars.map((b) => y(b.value)), y };
+  }
+  const positive = bars.map((b) => b.value).filter((v) => v > 0);
+  const lo = 10 ** Math.floor(Math.log10(Math.min(...positive, threshold)) - 0.3);
+  const hi = top * 1.3;
+  const y = (v: number) => (Math.log10(Math.max(v, lo) / lo) / Math.log10(hi / lo)) * height;
+  return { top: hi, bottom: lo, heights: bars.map((b) => y(b.value)), y };
 }
 
 export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: number): void {
   const r = canvas.getBoundingClientRect();
-  canvas.width = Math.max(r.width, 200) * devicePixelRatio;
-  canvas.height = Math.max(r.height, 120) * devicePixelRatio;
+  const dpr = devicePixelRatio;
+  canvas.width = Math.max(r.width, 200) * dpr;
+  canvas.height = Math.max(r.height, 120) * dpr;
   const g = canvas.getContext("2d");
   if (!g) return;
-  const pad = 24 * devicePixelRatio;
-  const h = canvas.height - 2 * pad;
-  const w = canvas.width - 2 * pad;
+  const left = 44 * dpr;
+  const pad = 16 * dpr;
+  const h = canvas.height - 2 * pad - 4 * dpr;
+  const w = canvas.width - left - pad;
   g.clearRect(0, 0, canvas.width, canvas.height);
-  g.font = `${11 * devicePixelRatio}px sans-serif`;
-  const { top, heights } = barHeights(bars, threshold, h);
-  const bw = bars.length ? Math.min(w / bars.length, 60 * devicePixelRatio) : 0;
+  g.font = `${11 * dpr}px sans-serif`;
+  if (bars.length === 0) {
+    g.fillStyle = "#777";
+    g.fillText("No trial yet: each trial's mean |force error| appears here.", left, canvas.height / 2);
+    canvas.dataset.values = "";
+    return;
+  }
+  const log = useLog(bars, threshold);
+  const { bottom, top, heights, y } = barHeights(bars, threshold, h, log);
+  // The axis: N, with decades on a log scale.
+  g.fillStyle = "#555";
+  g.strokeStyle = "#eee";
+  g.lineWidth = 1;
+  const ticks = log
+    ? Array.from({ length: Math.round(Math.log10(top / bottom)) + 1 }, (_, k) => bottom * 10 ** k).filter((t) => t <= top)
+    : [0, top / 2, top];
+  for (const t of ticks) {
+    const ty = pad + h - y(t);
+    if (ty < pad + 6 * dpr) continue;
+    g.beginPath(); g.moveTo(left, ty); g.lineTo(left + w, ty); g.stroke();
+    g.fillText(formatForce(t), 2 * dpr, ty + 4 * dpr);
+  }
+  g.fillText(log ? "N (log)" : "N", 2 * dpr, pad - 4 * dpr);
+  const bw = bars.length ? Math.min(w / bars.length, 60 * dpr) : 0;
   heights.forEach((bh, i) => {
-    const x = pad + i * bw;
+    const x = left + i * bw;
     g.fillStyle = bars[i].value < threshold ? "#27ae60" : "#2980b9";
     g.fillRect(x + 2, pad + h - bh, bw - 4, bh);
     g.fillStyle = "#333";
-    g.fillText(bars[i].label, x + bw / 2 - 4, canvas.height - 6);
-    g.fillText(bars[i].value.toFixed(3), x + 2, pad + h - bh - 3);
+    g.fillText(bars[i].label, x + bw / 2 - 4, canvas.height - 4 * dpr);
+    g.fillText(formatForce(bars[i].value), x + 2, Math.max(pad + h - bh - 3, 11 * dpr));
   });
-  const ty = pad + h - (threshold / top) * h;
+  const ty = pad + h - y(threshold);
   g.strokeStyle = "#c0392b";
   g.setLineDash([5, 4]);
   g.beginPath();
-  g.moveTo(pad, ty);
-  g.lineTo(pad + w, ty);
+  g.moveTo(left, ty);
+  g.lineTo(left + w, ty);
   g.stroke();
   g.setLineDash([]);
   g.fillStyle = "#c0392b";
-  g.fillText(`accept below ${threshold} N`, pad + 4, ty - 4);
+  const label = `accept below ${threshold} N`;
+  g.fillText(label, left + w - g.measureText(label).width - 2, ty - 4);
+  canvas.dataset.scale = log ? "log" : "linear";
+  canvas.dataset.values = bars.map((b) => formatForce(b.value)).join(" ");
+  canvas.dataset.labels = bars.map((b) => b.label).join(" ");
 }

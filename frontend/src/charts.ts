@@ -1,98 +1,179 @@
 // The force charts (uPlot): the live force against time and against s, the
-// previous trial faint behind; and mean |force error| per trial as bars.
+// previous trial faint behind, each as wide as its column; units on the axes
+// and in the hover values; the cursor's s marked on the workspace; a
+// replayed trial scrubbed. And mean |force error| per trial as bars.
 
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import type { Samples } from "./api";
 import { drawBars, type Bar } from "./bars";
 import { Series, envelope, interpolate } from "./buffer";
-import { $, desired } from "./state";
+import { $, desired, state } from "./state";
 
 let timeChart: uPlot | null = null;
 let sChart: uPlot | null = null;
-const forceNow = new Series(20_000);
-const desiredNow = new Series(20_000);
+/** Every sample of the trial shown (a trial at 1 kHz for two minutes: none dropped). */
+const CAPACITY = 120_000;
+const forceNow = new Series(CAPACITY);
+const desiredNow = new Series(CAPACITY);
+const sNow = new Series(CAPACITY);
+const xNow = new Series(CAPACITY);
 /** This trial's force against s, and the previous trial's. */
 let forceS: { s: number[]; f: number[]; fd: number[]; prevS: number[]; prevF: number[] } = { s: [], f: [], fd: [], prevS: [], prevF: [] };
 let dirty = false;
 let drawnAt = 0;
 let lastBars: { bars: Bar[]; threshold: number } | null = null;
+/** The replayed trial's samples, for the scrubber. */
+let replayed: Samples | null = null;
+
+/** The charts' height (px): two of them and the workspace fit a 768 px screen. */
+const HEIGHT = 150;
+const unit = (u: string, digits = 3) => (_: uPlot, v: number | null) => (v == null ? "–" : `${v.toFixed(digits)} ${u}`);
+
+/** Marks the workspace where the chart's cursor is: `s` and the offset there. */
+function markFromCursor(u: uPlot, bySTime: "t" | "s"): void {
+  const idx = u.cursor.idx;
+  if (idx == null) {
+    if (state.mark) { state.mark = null; state.redraw = true; }
+    return;
+  }
+  const at = u.data[0][idx];
+  const [ts, ss] = sNow.arrays();
+  const [, xs] = xNow.arrays();
+  let s = at;
+  if (bySTime === "t") s = interpolate(ts, ss, at) ?? at;
+  // The offset at s: the trial's own, where it passed s first.
+  let x = 0;
+  for (let i = 0; i < ss.length; i++) if (ss[i] >= s) { x = xs[i]; break; }
+  state.mark = { s, x };
+  state.redraw = true;
+}
+
+function chartWidth(el: HTMLElement): number {
+  return Math.max(200, Math.floor(el.getBoundingClientRect().width));
+}
 
 export function initCharts(): void {
+  const te = $("force-time");
+  const se = $("force-s");
   timeChart = new uPlot(
     {
-      width: 420, height: 170, title: "force (N) against time (s)",
+      width: chartWidth(te), height: HEIGHT,
       scales: { x: { time: false } },
-      series: [{}, { label: "force f", stroke: "#c0392b", width: 1.5 }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4] }],
-      axes: [{}, { size: 64 }],
+      series: [{ label: "t", value: unit("s", 2) }, { label: "force f against t", stroke: "#c0392b", width: 1.5, value: unit("N") }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4], value: unit("N") }],
+      axes: [{ label: "t (s)", size: 34, labelSize: 16 }, { label: "force (N)", size: 54, labelSize: 16 }],
+      hooks: { setCursor: [(u) => markFromCursor(u, "t")] },
     },
     [[], [], []],
-    $("force-time"),
+    te,
   );
   sChart = new uPlot(
     {
-      width: 420, height: 170, title: "force (N) against s (m)",
+      width: chartWidth(se), height: HEIGHT,
       scales: { x: { time: false } },
-      series: [{}, { label: "this trial", stroke: "#c0392b", width: 1.5 }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4] }, { label: "previous trial", stroke: "rgba(0,0,0,0.25)", width: 1 }],
-      axes: [{}, { size: 64 }],
+      series: [{ label: "s", value: unit("m") }, { label: "this trial", stroke: "#c0392b", width: 1.5, value: unit("N") }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4], value: unit("N") }, { label: "previous trial", stroke: "rgba(0,0,0,0.25)", width: 1, value: unit("N") }],
+      axes: [{ label: "s along the path (m)", size: 34, labelSize: 16 }, { label: "force (N)", size: 54, labelSize: 16 }],
+      hooks: { setCursor: [(u) => markFromCursor(u, "s")] },
     },
     [[], [], [], []],
-    $("force-s"),
+    se,
   );
+  const fit = () => {
+    timeChart?.setSize({ width: chartWidth(te), height: HEIGHT });
+    sChart?.setSize({ width: chartWidth(se), height: HEIGHT });
+  };
+  new ResizeObserver(fit).observe(te.parentElement!);
+
+  const scrub = $<HTMLInputElement>("scrub");
+  scrub.addEventListener("input", () => scrubTo(Number(scrub.value)));
 }
 
 /** Redraws the charts if samples came: at most 30 times a second. */
 export function redrawCharts(now: number): void {
-  // Every sample reaches the charts, which redraw from a min/max envelope of
-  // about two points per pixel.
+  // Every sample reaches the charts' data, which redraw from a min/max
+  // envelope of about two points per pixel.
   if (!dirty || now - drawnAt < 33 || !timeChart || !sChart) return;
   dirty = false;
   drawnAt = now;
   const [t, f] = forceNow.arrays();
   const [, fdt] = desiredNow.arrays();
-  timeChart.setData(envelope(t, [f, fdt], 840) as uPlot.AlignedData);
+  timeChart.setData(envelope(t, [f, fdt], timeChart.width) as uPlot.AlignedData);
   // uPlot needs one x for all series: the previous trial on this trial's s.
   const { s, f: fs, fd, prevS, prevF } = forceS;
-  const [xs, ys, yd] = envelope(s, [fs, fd], 840);
+  const [xs, ys, yd] = envelope(s, [fs, fd], sChart.width);
   const prev = xs.map((x) => interpolate(prevS, prevF, x));
   sChart.setData([xs, ys, yd, prev] as uPlot.AlignedData);
 }
 
-/** A trial starts: the last one becomes the faint one. */
+/** How many samples the charts hold for the trial shown (every one received). */
+export function chartSampleCount(): number {
+  return forceNow.length;
+}
+
 /** Empties every chart (another session is shown). */
 export function chartClear(): void {
   forceS = { s: [], f: [], fd: [], prevS: [], prevF: [] };
-  forceNow.clear();
-  desiredNow.clear();
+  for (const b of [forceNow, desiredNow, sNow, xNow]) b.clear();
+  showScrub(null);
   dirty = true;
 }
 
+/** A trial starts: the last one becomes the faint one. */
 export function chartTrialStarted(): void {
   forceS = { s: [], f: [], fd: [], prevS: forceS.s, prevF: forceS.f };
-  forceNow.clear();
-  desiredNow.clear();
+  for (const b of [forceNow, desiredNow, sNow, xNow]) b.clear();
+  showScrub(null);
+  dirty = true;
 }
 
-/** One live sample: time, s, the force and the desired force. */
-export function chartSample(t: number, s: number, f: number, fd: number): void {
+/** One live sample: time, s, the offset, the force and the desired force. */
+export function chartSample(t: number, s: number, x: number, f: number, fd: number): void {
   forceNow.push(t, f);
   desiredNow.push(t, fd);
+  sNow.push(t, s);
+  xNow.push(t, x);
   forceS.s.push(s);
   forceS.f.push(f);
   forceS.fd.push(fd);
   dirty = true;
 }
 
-/** A recorded trial's force, in place of the live one. */
+/** A recorded trial's force, in place of the live one; the scrubber set on it. */
 export function chartReplay(d: Samples): void {
-  forceNow.clear();
-  desiredNow.clear();
+  for (const b of [forceNow, desiredNow, sNow, xNow]) b.clear();
   for (let i = 0; i < d.count; i++) {
     forceNow.push(d.t_s[i], d.f_n[i]);
     desiredNow.push(d.t_s[i], desired(d.s_m[i]));
+    sNow.push(d.t_s[i], d.s_m[i]);
+    xNow.push(d.t_s[i], d.x_m[i]);
   }
   forceS = { s: d.s_m, f: d.f_n, fd: d.s_m.map(desired), prevS: forceS.prevS, prevF: forceS.prevF };
+  showScrub(d);
   dirty = true;
+}
+
+function showScrub(d: Samples | null): void {
+  replayed = d && d.count > 0 ? d : null;
+  const row = $("scrub-row");
+  row.hidden = replayed === null;
+  if (replayed) {
+    const scrub = $<HTMLInputElement>("scrub");
+    scrub.max = String(replayed.count - 1);
+    scrub.value = "0";
+    $("scrub-at").textContent = "";
+  }
+}
+
+/** The replay at sample `i`: the robot's place marked on the workspace, the time chart's cursor on it. */
+function scrubTo(i: number): void {
+  const d = replayed;
+  if (!d || !timeChart) return;
+  const k = Math.max(0, Math.min(d.count - 1, i));
+  $("scrub-at").textContent = `t ${d.t_s[k].toFixed(2)} s, s ${d.s_m[k].toFixed(3)} m, f ${d.f_n[k].toFixed(3)} N`;
+  timeChart.setCursor({ left: timeChart.valToPos(d.t_s[k], "x"), top: timeChart.valToPos(d.f_n[k], "y") }, false);
+  // After the cursor: its hook would mark the chart's nearest point instead.
+  state.mark = { s: d.s_m[k], x: d.x_m[k] };
+  state.redraw = true;
 }
 
 /** Mean |force error| per trial, with the accept threshold. */

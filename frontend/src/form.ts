@@ -1,21 +1,17 @@
 // The new-session form: the robots and the presets the server offers, a
-// preset's values filled in when it is picked, a refused value shown at its
+// preset's values filled in when it is picked; checked in the page first
+// (every wrong field at once, in plain words), a refused value shown at its
 // field.
 
 import { api, ApiError, type Preset } from "./api";
-import { inputFor, newSessionBody, presetInputs } from "./requests";
+import { NEW_SESSION_RULES, checkInputs, inputFor, newSessionBody, plainMessage, presetInputs, type Rule } from "./requests";
+import { clearFieldErrors, fieldError } from "./params";
 import { $ } from "./state";
 import { loadSessions } from "./sessions";
 
 let presets: Preset[] = [];
 /** What the picked preset filled in: the form sends only what differs. */
 let filled: Record<string, string> = {};
-
-function clearFieldErrors(form: HTMLFormElement): void {
-  form.querySelectorAll(".field-error").forEach((e) => e.remove());
-  form.querySelectorAll("[aria-invalid]").forEach((e) => e.removeAttribute("aria-invalid"));
-  (form.querySelector(".error") as HTMLElement).textContent = "";
-}
 
 /** The presets from the server into the select; the one picked kept. */
 async function fillPresets(form: HTMLFormElement): Promise<void> {
@@ -55,24 +51,31 @@ function applyPreset(form: HTMLFormElement): void {
   }
 }
 
-/** A refusal at the field it names, or under the form. */
+/** A refusal at the field it names, in plain words, or under the form. */
 function showRefusal(form: HTMLFormElement, err: unknown): void {
   if (!(err instanceof ApiError)) {
     (form.querySelector(".error") as HTMLElement).textContent = String(err);
     return;
   }
   const name = err.field ? inputFor(err.field) : null;
-  const input = name ? (form.elements.namedItem(name) as HTMLElement | null) : null;
-  if (input) {
-    input.setAttribute("aria-invalid", "true");
-    const msg = document.createElement("span");
-    msg.className = "field-error";
-    msg.textContent = err.message;
-    input.after(msg);
-    input.focus();
+  const text = plainMessage(err.message, err.field);
+  if (name && form.elements.namedItem(name)) {
+    fieldError(form, name, text);
+    (form.elements.namedItem(name) as HTMLElement).focus();
   } else {
-    (form.querySelector(".error") as HTMLElement).textContent = `${err.message}${err.field ? ` (${err.field})` : ""}`;
+    (form.querySelector(".error") as HTMLElement).textContent = text;
   }
+}
+
+/** The form's checks: the learner's numbers where the preset gave them (an empty one is the preset's own). */
+function rulesFor(v: (n: string) => string): Record<string, Rule> {
+  const rules: Record<string, Rule> = {};
+  for (const [name, rule] of Object.entries(NEW_SESSION_RULES)) {
+    if (v(name).trim() === "" && (filled[name] ?? "") === "" && rule !== "positive-or-off") continue;
+    rules[name] = rule;
+  }
+  if (v("force_limit_n").trim() !== "") rules.force_limit_n = "positive";
+  return rules;
 }
 
 /** Wires the "New session…" button and the form. */
@@ -102,6 +105,13 @@ export function initForm(): void {
     e.preventDefault();
     clearFieldErrors(form);
     const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement).value;
+    const errors = checkInputs(v, rulesFor(v));
+    if (Object.keys(errors).length > 0) {
+      for (const [name, message] of Object.entries(errors)) fieldError(form, name, message);
+      (form.querySelector(".error") as HTMLElement).textContent = `${Object.keys(errors).length} field(s) to correct: nothing was sent.`;
+      (form.querySelector("[aria-invalid]") as HTMLElement | null)?.focus();
+      return;
+    }
     try {
       const s = await api.createSession(newSessionBody(v, filled));
       dialog.close();

@@ -1,7 +1,7 @@
 // The frame loop, and the frame-time benchmark that measures it.
 
 import type { Session } from "./api";
-import { redrawCharts } from "./charts";
+import { chartSampleCount, redrawCharts } from "./charts";
 import type { LiveSample } from "./live";
 import { onLive } from "./sessions";
 import { state } from "./state";
@@ -13,7 +13,10 @@ const frameWork: number[] = [];
 function frame(now: number): void {
   const t0 = performance.now();
   redrawCharts(now);
-  if (state.live) draw();
+  if (state.live || state.redraw) {
+    state.redraw = false;
+    draw();
+  }
   frameWork.push(performance.now() - t0);
   if (frameWork.length > 10_000) frameWork.splice(0, 5_000);
   requestAnimationFrame(frame);
@@ -31,7 +34,7 @@ export function startFrames(): void {
  * `seconds`; resolves to the frame times (ms). Used by `e2e/frame-bench.mjs`
  * as `window.silcFrameBench`.
  */
-export async function frameBench(seconds: number): Promise<{ intervals: number[]; work: number[] }> {
+export async function frameBench(seconds: number): Promise<{ intervals: number[]; work: number[]; sent: number; charted: number }> {
   const points = 5000;
   const length = 0.4;
   const session: Session = {
@@ -51,6 +54,7 @@ export async function frameBench(seconds: number): Promise<{ intervals: number[]
   fit();
   onLive({ type: "trial_started", trial: 21 });
   let t = 0;
+  let sent = 0;
   const feed = setInterval(() => {
     const samples: LiveSample[] = [];
     for (let k = 0; k < 10; k++, t += 0.001) {
@@ -58,6 +62,7 @@ export async function frameBench(seconds: number): Promise<{ intervals: number[]
         f_n: Math.sin(7 * t), f2_n: 0, reference_m: 0, reference2_m: 0 });
     }
     onLive({ type: "samples", trial: 21, sent_unix_ms: Date.now(), samples });
+    sent += samples.length;
   }, 10);
   const frames: number[] = [];
   frameWork.length = 0;
@@ -73,5 +78,5 @@ export async function frameBench(seconds: number): Promise<{ intervals: number[]
     requestAnimationFrame(tick);
   });
   clearInterval(feed);
-  return { intervals: frames.slice(5), work: frameWork.slice(5) };
+  return { intervals: frames.slice(5), work: frameWork.slice(5), sent, charted: chartSampleCount() };
 }

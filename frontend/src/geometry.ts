@@ -140,3 +140,13 @@ export function evaluate(f: SpatialFunction | undefined, s: number): number {
     }
   }
 }
+
+/**
+ * A canvas point kept within four canvas sizes of it (`w` × `h` px): a 3 m
+ * spike in a learned path draws as a line off the canvas's edge, in its
+ * direction, not through a coordinate the canvas cannot stroke.
+ */
+export function clampPx([x, y]: Point, w: number, h: number): Point {
+  const m = 4 * Math.max(w, h);
+  return [Math.max(-m, Math.min(m, x)), Math.max(-m, Math.min(m, y))];
+}

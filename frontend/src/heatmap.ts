@@ -219,3 +219,18 @@ export function drawEstimate(canvas: HTMLCanvasElement, e: EstimateCurve | null)
   g.textAlign = "center";
   g.fillText(`s (m), ${s0.toFixed(2)} … ${s1.toFixed(2)}; grey: trials too alike`, l.left + l.width / 2, l.top + l.height + 12 * dpr);
 }
+
+/**
+ * Whether λ lies at the edge of the swept grid, in words: there the best λ
+ * may lie beyond what was tried.
+ */
+export function edgeNote(grid: number[], lambda: number): string {
+  if (grid.length < 2) return "";
+  const lo = Math.min(...grid);
+  const hi = Math.max(...grid);
+  const near = (a: number, b: number) => Math.abs(a - b) <= 1e-9 * Math.max(Math.abs(a), Math.abs(b));
+  const range = `${lo.toPrecision(2)}–${hi.toPrecision(2)} m/N`;
+  if (near(lambda, lo)) return `It is at the lower edge of the swept grid (${range}): a smaller λ may be better; sweep lower to be sure. `;
+  if (near(lambda, hi)) return `It is at the upper edge of the swept grid (${range}): a larger λ may be better; sweep higher to be sure. `;
+  return "";
+}

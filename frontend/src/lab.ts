@@ -3,7 +3,7 @@
 // stiffness estimated along the path, and the recommended λ applied.
 
 import { api, type SweepIn, type SweepOut } from "./api";
-import { cellAt, describeCell, drawEstimate, drawHeatmap, type Layout } from "./heatmap";
+import { cellAt, describeCell, drawEstimate, drawHeatmap, edgeNote, type Layout } from "./heatmap";
 import { $, say, showError, state } from "./state";
 
 /** The sweep on the heat map, and where its cells are. */
@@ -39,7 +39,7 @@ function showSweep(sw: SweepOut | null): void {
     `Sweep ${sw.id}: ${c.converged + c.slow + c.oscillating + c.unstable} variants × ${report.trials} trials on ${sw.backend} (${sw.device}) in ${sw.seconds?.toFixed(1)} s — ` +
     `${c.converged} converged, ${c.slow} slow, ${c.oscillating} oscillating, ${c.unstable} unstable. ` +
     `Session λ = ${n.variant.learning_rate_m_n} m/N: ${own}. ` +
-    (report.recommended ? `Recommended λ = ${report.recommended.learning_rate_m_n.toPrecision(3)} m/N: ${report.recommended.reason}. ` : "No recommendation. ") +
+    (report.recommended ? `Recommended λ = ${report.recommended.learning_rate_m_n.toPrecision(3)} m/N: ${report.recommended.reason}. ${edgeNote(report.learning_rates_m_n, report.recommended.learning_rate_m_n)}` : "No recommendation. ") +
     envText + ".";
   if (report.recommended && lambda !== report.recommended.learning_rate_m_n) {
     apply.hidden = false;

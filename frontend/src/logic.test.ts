@@ -1,11 +1,11 @@
 import { describe, expect, it } from "vitest";
-import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce } from "./geometry";
+import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce, clampPx } from "./geometry";
 import { Series, envelope, interpolate } from "./buffer";
-import { inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION } from "./requests";
-import { barHeights } from "./bars";
+import { inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
+import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
-import { cellColour, axisPosition, cellAt, describeCell, layout, runs, type SweepReport } from "./heatmap";
+import { cellColour, axisPosition, cellAt, describeCell, edgeNote, layout, runs, type SweepReport } from "./heatmap";
 
 describe("view", () => {
   it("round-trips world and canvas points and fits a box", () => {
@@ -209,5 +209,70 @@ describe("forms", () => {
     expect(q.has("y_m")).toBe(false);
     expect(EXPORT_EXTENSION[values.format]).toBe("yaml");
     expect(exportQuery((n) => ({ ...values, format: "csv" })[n] ?? "").has("urdf_name")).toBe(false);
+  });
+});
+
+describe("plain errors and checks", () => {
+  it("say a server's refusal in the operator's words", () => {
+    expect(plainMessage("learning_rate_m_n = -1 is out of range: must be > 0", "overrides.learning_rate_m_n")).toBe("λ (m/N) must be greater than 0 (it was -1)");
+    expect(plainMessage("invalid type: null, expected f64 at line 1 column 85", "scenario.impedance.mass_kg")).toBe("m (kg) needs a number");
+    expect(plainMessage("something else at line 1 column 3", null)).toBe("something else");
+  });
+  it("find every wrong field at once", () => {
+    const v = (n: string) => ({ learning_rate_m_n: "", mass_kg: "-1", damping_n_s_m: "0", q_filter_m: "abc", deadband_n: "off" } as Record<string, string>)[n] ?? "1";
+    const e = checkInputs(v, { learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", q_filter_m: "positive-or-off", deadband_n: "positive-or-off" });
+    expect(e).toEqual({ learning_rate_m_n: "λ (m/N) needs a number", mass_kg: "m (kg) must be greater than 0", q_filter_m: "Q-filter (m) needs a number, or off" });
+  });
+  it("send only the parameters changed, the robustness whole", () => {
+    const session = { scenario: { path: { points: [] }, learning_rate_m_n: 0.08, impedance: { mass_kg: 1, damping_n_s_m: 6, stiffness_n_m: 9 },
+      desired_force_n: [{ kind: "constant" as const, value: 0 }], robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: 0.02, soft_start_m: 0.02, force_tare_s: null } }, accept_threshold_n: 0.05 };
+    const was = paramInputs(session);
+    expect(was.tare_s).toBe("off");
+    expect(paramsPatch((n) => was[n], was)).toBeNull();
+    const now: Record<string, string> = { ...was, learning_rate_m_n: "0.1", deadband_n: "off" };
+    expect(paramsPatch((n) => now[n], was, session.scenario.robustness)).toEqual({ overrides: {
+      learning_rate_m_n: 0.1, robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: null, soft_start_m: 0.02, force_tare_s: null } } });
+    const threshold: Record<string, string> = { ...was, accept_threshold_n: "0.1" };
+    expect(paramsPatch((n) => threshold[n], was)).toEqual({ accept_threshold_n: 0.1 });
+    expect(paramInputFor("overrides.impedance.mass_kg")).toBe("mass_kg");
+    expect(paramInputFor("overrides.robustness.force_tare_s")).toBe("tare_s");
+  });
+});
+
+describe("export names and refusals", () => {
+  it("name the two ROS 2 files apart", () => {
+    expect(exportFileName(1, 1, "ros2-path")).toBe("silc-session1-v1-path.yaml");
+    expect(exportFileName(1, 1, "ros2-joint-trajectory")).toBe("silc-session1-v1-joints.yaml");
+    expect(exportFileName(2, 3, "json")).toBe("silc-session2-v3.json");
+  });
+  it("read the unreachable points from the message", () => {
+    expect(unreachable("frame: 252 point(s) the URDF arm cannot reach within its joint limits, the first at s = 0.0100 m (beyond the arm's reach)")).toEqual({ count: 252, firstS: 0.01 });
+    expect(unreachable("200 point(s) outside the target's workspace, the first at s = 0.2010 m")).toEqual({ count: 200, firstS: 0.201 });
+    expect(unreachable("max_velocity_m_s must be > 0")).toBeNull();
+  });
+});
+
+describe("bar values and the lab's grid", () => {
+  it("write small forces apart and pick a log scale across decades", () => {
+    expect(formatForce(0.0002)).toBe("0.0002");
+    expect(formatForce(0.003)).toBe("0.003");
+    expect(formatForce(0.8675)).toBe("0.87");
+    expect(useLog([{ label: "1", value: 0.9 }, { label: "2", value: 0.003 }], 0.05)).toBe(true);
+    expect(useLog([{ label: "1", value: 0.09 }, { label: "2", value: 0.03 }], 0.05)).toBe(false);
+    const { heights } = barHeights([{ label: "1", value: 0.9 }, { label: "2", value: 0.003 }], 0.05, 100, true);
+    expect(heights[1]).toBeGreaterThan(5);
+  });
+  it("say when the recommended λ is at the grid's edge", () => {
+    expect(edgeNote([0.008, 0.08, 8], 8)).toMatch(/upper edge/);
+    expect(edgeNote([0.008, 0.08, 8], 0.008)).toMatch(/lower edge/);
+    expect(edgeNote([0.008, 0.08, 8], 0.08)).toBe("");
+  });
+});
+
+describe("spikes", () => {
+  it("are clipped near the canvas, keeping their direction", () => {
+    expect(clampPx([100, 50], 800, 400)).toEqual([100, 50]);
+    expect(clampPx([100, -1e9], 800, 400)).toEqual([100, -3200]);
+    expect(clampPx([1e12, 1e12], 800, 400)).toEqual([3200, 3200]);
   });
 });

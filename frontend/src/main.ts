@@ -5,10 +5,12 @@
 //   workspace.ts    the canvas: drawing, obstacles by mouse, pan/zoom, the hand push
 //   obstacles.ts    obstacles by numbers, the obstacle list
 //   lab.ts          the tuning lab: sweeps, the heat map, λ applied
+//   params.ts       the session's parameters, edited between trials
 //   sessions.ts     sessions, trials live, history/replay, accept/reset/export
 //   form.ts         the new-session form
 //   frame.ts        the frame loop and its benchmark (`?bench`)
 //   login.ts        the token dialog, when the server has a token
+//   keys.ts         the keyboard shortcuts and their help overlay
 //
 // Each imports only the ones above it in this list (and the pure logic:
 // api, geometry, buffer, bars, heatmap, live, requests); the panels above
@@ -19,9 +21,11 @@ import { initCharts, resizeBars } from "./charts";
 import { initForm } from "./form";
 import { frameBench, startFrames } from "./frame";
 import { whenUnauthorized } from "./api";
+import { initKeys } from "./keys";
 import { initLab, resizeLab } from "./lab";
 import { askToken } from "./login";
 import { initObstacleDialog } from "./obstacles";
+import { initParams } from "./params";
 import { initSessions, loadArms, loadSession, loadSessions } from "./sessions";
 import { showError } from "./state";
 import { initWorkspace, resizeWorkspace } from "./workspace";
@@ -31,8 +35,10 @@ initCharts();
 initWorkspace(loadSession);
 initObstacleDialog(loadSession);
 initLab(loadSession);
+initParams(loadSession);
 initSessions();
 initForm();
+initKeys();
 
 function resize(): void {
   resizeBars();

@@ -1,7 +1,7 @@
 // What the forms send and how the server's answers map back onto them: pure
 // logic, unit-tested in logic.test.ts.
 
-import type { Preset, SessionIn } from "./api";
+import type { Preset, Robustness, Scenario, SessionIn, SessionPatch } from "./api";
 
 /** A form's value by input name. */
 export type Read = (name: string) => string;
@@ -22,7 +22,7 @@ export function inputFor(field: string): string | null {
 }
 
 /** The form's robustness inputs and the scenario fields they set. */
-export const ROBUSTNESS: [string, keyof import("./api").Robustness][] = [
+export const ROBUSTNESS: [string, keyof Robustness][] = [
   ["q_filter_m", "q_filter_m"], ["max_change_m", "max_change_per_trial_m"],
   ["deadband_n", "force_deadband_n"], ["soft_start_m", "soft_start_m"],
 ];
@@ -100,3 +100,154 @@ export function exportQuery(v: Read): URLSearchParams {
 
 /** The file extension of each export format. */
 export const EXPORT_EXTENSION: Record<string, string> = { json: "json", csv: "csv", "ros2-path": "yaml", urscript: "script", "ros2-joint-trajectory": "yaml" };
+
+// --- plain-language errors and checks before sending ---
+
+/** The label an operator reads for a field a server or a check names. */
+const FIELD_LABELS: Record<string, string> = {
+  learning_rate_m_n: "λ (m/N)", mass_kg: "m (kg)", damping_n_s_m: "c (N·s/m)", stiffness_n_m: "k (N/m)",
+  desired_force_n: "desired force (N)", accept_threshold_n: "accept below (N)", force_limit_n: "force limit (N)",
+  q_filter_m: "Q-filter (m)", max_change_m: "change per trial (m)", max_change_per_trial_m: "change per trial (m)",
+  deadband_n: "deadband (N)", force_deadband_n: "deadband (N)", soft_start_m: "soft start (m)", force_tare_s: "tare (s)",
+  tare_s: "tare (s)", x0: "start x", y0: "start y", x1: "end x", y1: "end y", name: "Name",
+  frame: "target frame", radius_m: "radius (m)", size_m: "size (m)", center_m: "centre (m)", v: "v max", a: "a max", dt: "period", j: "j max",
+};
+
+/** The label of a field path (`overrides.impedance.mass_kg` → `m (kg)`). */
+export function fieldLabel(field: string): string {
+  const last = field.split(".").pop() ?? field;
+  return FIELD_LABELS[last] ?? last.replace(/_/g, " ");
+}
+
+/**
+ * A server's message in plain words: `learning_rate_m_n = -1 is out of
+ * range: must be > 0` → `λ (m/N) must be greater than 0 (it was -1)`; a
+ * serde message (`invalid type: null, expected f64 at line 1 column 85`) →
+ * `λ (m/N) needs a number`. Unknown messages pass through, without the
+ * parser's line and column.
+ */
+export function plainMessage(message: string, field: string | null): string {
+  const label = field ? fieldLabel(field) : null;
+  const range = message.match(/^(?:[\w.]+ = )?(\S+) is out of range: must be (.+)$/);
+  if (range) {
+    const bound = range[2].replace(/^> /, "greater than ").replace(/^>= /, "at least ").replace(/^< /, "less than ").replace(/^<= /, "at most ");
+    return `${label ?? "the value"} must be ${bound} (it was ${range[1]})`;
+  }
+  if (/^invalid type: (null|string|.*), expected (f64|f32|a number|i64|u64|u32|usize)/.test(message)) return `${label ?? "a field"} needs a number`;
+  const clean = message.replace(/ at line \d+ column \d+$/, "");
+  return label && !clean.toLowerCase().includes(label.toLowerCase()) ? `${label}: ${clean}` : clean;
+}
+
+/** What a number field must be: given, positive, or at least 0. */
+export type Rule = "number" | "positive" | "non-negative" | "positive-or-off";
+
+/**
+ * The errors of a form before it is sent, every one at once: input name →
+ * plain message. Empty: nothing wrong.
+ */
+export function checkInputs(v: Read, rules: Record<string, Rule>): Record<string, string> {
+  const errors: Record<string, string> = {};
+  for (const [name, rule] of Object.entries(rules)) {
+    const raw = v(name).trim();
+    const label = fieldLabel(name);
+    if (rule === "positive-or-off") {
+      if (raw === "" || raw === "off") continue;
+      const x = Number(raw);
+      if (!Number.isFinite(x)) errors[name] = `${label} needs a number, or off`;
+      else if (x <= 0) errors[name] = `${label} must be greater than 0, or off`;
+      continue;
+    }
+    if (raw === "") { errors[name] = `${label} needs a number`; continue; }
+    const x = Number(raw);
+    if (!Number.isFinite(x)) errors[name] = `${label} needs a number`;
+    else if (rule === "positive" && x <= 0) errors[name] = `${label} must be greater than 0`;
+    else if (rule === "non-negative" && x < 0) errors[name] = `${label} must be 0 or more`;
+  }
+  return errors;
+}
+
+/** The new-session form's rules (the robustness fields a number or `off`; an empty force limit is the robot's). */
+export const NEW_SESSION_RULES: Record<string, Rule> = {
+  learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", stiffness_n_m: "non-negative",
+  accept_threshold_n: "positive", q_filter_m: "positive-or-off", max_change_m: "positive-or-off", deadband_n: "positive-or-off",
+  soft_start_m: "positive-or-off",
+};
+
+/** The session-parameters form: the inputs, their rules and where they go. */
+export const PARAM_RULES: Record<string, Rule> = {
+  learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", stiffness_n_m: "non-negative",
+  desired_force_n: "number", accept_threshold_n: "positive",
+  q_filter_m: "positive-or-off", max_change_m: "positive-or-off", deadband_n: "positive-or-off", soft_start_m: "positive-or-off", tare_s: "positive-or-off",
+};
+
+/** The parameters form's robustness inputs and the scenario fields they set. */
+export const PARAM_ROBUSTNESS: [string, keyof Robustness][] = [...ROBUSTNESS, ["tare_s", "force_tare_s"]];
+
+/** The parameters form's inputs from a session (desired force empty when it is not one constant). */
+export function paramInputs(s: { scenario: Scenario; accept_threshold_n: number }): Record<string, string> {
+  const sc = s.scenario;
+  const out: Record<string, string> = {
+    learning_rate_m_n: String(sc.learning_rate_m_n ?? ""), accept_threshold_n: String(s.accept_threshold_n),
+    mass_kg: String(sc.impedance?.mass_kg ?? ""), damping_n_s_m: String(sc.impedance?.damping_n_s_m ?? ""), stiffness_n_m: String(sc.impedance?.stiffness_n_m ?? ""),
+  };
+  const fd = sc.desired_force_n;
+  out.desired_force_n = fd && fd.length === 1 && fd[0].kind === "constant" ? String(fd[0].value) : "";
+  const r = sc.robustness ?? {};
+  for (const [input, key] of PARAM_ROBUSTNESS) out[input] = r[key] == null ? "off" : String(r[key]);
+  return out;
+}
+
+/**
+ * The body of `PATCH /sessions/{id}` from the parameters form: only what
+ * differs from `was` (`paramInputs` of the session shown); the impedance and
+ * the robustness options as a whole when any of them changed (a robustness
+ * field left out would take its recommended value). Null: nothing changed.
+ */
+export function paramsPatch(v: Read, was: Record<string, string>, robustness: Robustness = {}): SessionPatch | null {
+  const changed = (n: string) => v(n).trim() !== (was[n] ?? "").trim();
+  const num = (n: string) => Number(v(n));
+  const overrides: Record<string, unknown> = {};
+  if (changed("learning_rate_m_n")) overrides.learning_rate_m_n = num("learning_rate_m_n");
+  if (["mass_kg", "damping_n_s_m", "stiffness_n_m"].some(changed)) {
+    overrides.impedance = { mass_kg: num("mass_kg"), damping_n_s_m: num("damping_n_s_m"), stiffness_n_m: num("stiffness_n_m") };
+  }
+  if (changed("desired_force_n") && v("desired_force_n").trim() !== "") overrides.desired_force_n = [{ kind: "constant", value: num("desired_force_n") }];
+  if (PARAM_ROBUSTNESS.some(([input]) => changed(input))) {
+    const r: Record<string, number | null> = { ...robustness } as Record<string, number | null>;
+    for (const [input, key] of PARAM_ROBUSTNESS) {
+      const raw = v(input).trim();
+      r[key] = raw === "off" || raw === "" ? null : Number(raw);
+    }
+    overrides.robustness = r;
+  }
+  const body: SessionPatch = {};
+  if (Object.keys(overrides).length > 0) body.overrides = overrides;
+  if (changed("accept_threshold_n")) body.accept_threshold_n = num("accept_threshold_n");
+  return Object.keys(body).length > 0 ? body : null;
+}
+
+/** The parameters form's input a server field names (`overrides.impedance.mass_kg` → `mass_kg`). */
+export function paramInputFor(field: string): string | null {
+  const f = field.replace(/^overrides\./, "scenario.");
+  if (f === "scenario.robustness.force_tare_s") return "tare_s";
+  const name = inputFor(f);
+  return name && name in PARAM_RULES ? name : null;
+}
+
+// --- the export ---
+
+/**
+ * The file name of an export: the session, the version and what it holds,
+ * so that the two ROS 2 files differ (`silc-session1-v1-path.yaml`,
+ * `silc-session1-v1-joints.yaml`).
+ */
+export function exportFileName(session: number, version: number, format: string): string {
+  const what: Record<string, string> = { "ros2-path": "-path", "ros2-joint-trajectory": "-joints", urscript: "-urscript" };
+  return `silc-session${session}-v${version}${what[format] ?? ""}.${EXPORT_EXTENSION[format] ?? "txt"}`;
+}
+
+/** What an export's refusal says of unreachable points: how many, and the first `s` (m). */
+export function unreachable(message: string): { count: number; firstS: number } | null {
+  const m = message.match(/(\d+) point\(s\)[^]*?the first at s = ([\d.eE+-]+) m/);
+  return m ? { count: Number(m[1]), firstS: Number(m[2]) } : null;
+}

@@ -1,13 +1,16 @@
 // The session shown: the session list, its trials (start, stop, the live
-// stream), the history with replay, accept and reset, the export form.
+// stream), the robot's state, the trials with their figures and replay,
+// accept and reset, the export form; the empty state without a session.
 
-import { api, ApiError, toApiError, type Accepted, type Change, type Session } from "./api";
+import { api, ApiError, toApiError, type Accepted, type Change, type Session, type Trial } from "./api";
 import { ask } from "./ask";
 import { chartClear, chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
-import { EXPORT_EXTENSION, exportQuery } from "./requests";
-import { $, alarm, desired, path, say, showError, state } from "./state";
+import { formatForce } from "./bars";
+import { renderParamsForm } from "./params";
+import { exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
+import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
 import { draw, fit, renderTrialToggles } from "./workspace";
 
@@ -30,7 +33,66 @@ export async function loadSessions(select?: number): Promise<void> {
   if (id !== undefined) {
     sel.value = String(id);
     await loadSession(id, true);
+  } else {
+    renderEmpty();
   }
+}
+
+/** No session yet: nothing to start, and the page says how to begin. */
+function renderEmpty(): void {
+  $("empty").hidden = false;
+  document.body.classList.add("no-session");
+  for (const b of ["start", "demo", "accept", "reset", "undo", "params-apply"]) $<HTMLButtonElement>(b).disabled = true;
+  $("session-select").parentElement!.hidden = true;
+  $("start-hint").textContent = "No session yet: create one with New session… (N) to start a trial.";
+  $("start").title = "Create a session first (New session…)";
+  renderRobot();
+}
+
+/** The robot's state as the operator reads it: idle, running, holding (stopped) or fault (aborted). */
+export function robotState(running: boolean, last: Trial | undefined): { state: "idle" | "running" | "holding" | "fault"; why: string } {
+  if (running) return { state: "running", why: "a trial runs" };
+  if (last && last.status === "aborted" && /stop/i.test(last.abort_reason ?? "")) return { state: "holding", why: `trial ${last.number} stopped: the robot holds` };
+  if (last && (last.status === "aborted" || last.status === "interrupted")) return { state: "fault", why: `trial ${last.number} ${last.status}: ${last.abort_reason ?? "no reason given"}` };
+  return { state: "idle", why: "ready for a trial" };
+}
+
+/** The robot's chips in the header: its name and kind, its driver, its state. */
+export function renderRobot(): void {
+  const r = state.robot;
+  const name = $("robot-name");
+  const link = $("robot-link");
+  const st = $("robot-state");
+  if (!r || !state.session) {
+    name.textContent = "no robot";
+    link.textContent = "–";
+    link.dataset.state = "none";
+    st.textContent = "–";
+    st.dataset.state = "none";
+    return;
+  }
+  name.textContent = `${r.name} (${r.kind})`;
+  const l = state.session.limits_in_force;
+  name.title = `limits in force: force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m`;
+  const simulated = r.kind !== "bridge";
+  link.textContent = simulated ? "simulated" : r.connected ? "driver connected" : "driver not connected";
+  link.dataset.state = simulated || r.connected ? "connected" : "disconnected";
+  link.title = simulated ? "A simulated robot: always there" : `The robot's driver ${r.connected ? "is connected to" : "has not connected to"} ${r.address ?? "its bridge"}`;
+  const counting = state.trials.filter((t) => t.epoch === state.session!.epoch && t.status !== "running");
+  const rs = robotState(state.running !== null, counting[counting.length - 1]);
+  st.textContent = rs.state;
+  st.dataset.state = rs.state;
+  st.title = rs.why;
+}
+
+/** The robot's driver may connect or drop at any time: asked every 2 s. */
+async function pollRobot(): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  const r = (await api.robots()).find((x) => x.id === s.robot_id) ?? null;
+  if (state.session?.id !== s.id) return;
+  state.robot = r;
+  renderRobot();
 }
 
 /** Loads a session, its trials and profiles; another one gets a new live socket. */
@@ -38,12 +100,20 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   const changed = state.session?.id !== id;
   state.session = await api.session(id);
   const robots = await api.robots();
-  state.robotKind = robots.find((r) => r.id === state.session!.robot_id)?.kind ?? "sim";
+  state.robot = robots.find((r) => r.id === state.session!.robot_id) ?? null;
+  state.robotKind = state.robot?.kind ?? "sim";
+  $("empty").hidden = true;
+  document.body.classList.remove("no-session");
+  $("session-select").parentElement!.hidden = false;
   if (changed) {
     state.profiles.clear();
     state.hidden.clear();
     state.replay = null;
     state.live = null;
+    state.trail = [];
+    state.mark = null;
+    state.unreachable = null;
+    $("export-error").textContent = "";
     chartClear();
     // The session in the URL: a reload or a shared link opens it again.
     const url = new URL(location.href);
@@ -94,17 +164,24 @@ function renderTrials(accepted: Accepted[]): void {
   const current = state.trials.filter((t) => t.epoch === s.epoch && t.kind === "learning" && !t.discarded_at && t.mean_abs_force_error_n != null);
   showBars(current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n! })), s.accept_threshold_n);
   const last = state.trials[state.trials.length - 1];
-  $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch);
+  // Suggested until the path it suggests is accepted.
+  const acceptedLast = accepted[accepted.length - 1]?.trial_number ?? -1;
+  $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch && acceptedLast < last.number);
   renderTrialToggles();
   renderObstacleList(s.obstacles);
   renderHistory(s, accepted);
   renderParams(s);
+  renderParamsForm(s);
   renderLastChange(s).catch(showError);
-  $<HTMLButtonElement>("start").disabled = state.running !== null || s.status !== "active";
-  $<HTMLButtonElement>("demo").disabled = state.running !== null || s.status !== "active";
+  renderRobot();
+  const blocked = state.running !== null ? "a trial is running: stop it first (Escape)" : s.status !== "active" ? "the session is archived" : "";
+  for (const b of ["start", "demo", "reset"]) $<HTMLButtonElement>(b).disabled = blocked !== "";
+  $<HTMLButtonElement>("accept").disabled = state.running !== null;
+  $("start").title = blocked || "Start a learning trial (S)";
+  $("start-hint").textContent = blocked;
 }
 
-/** The session's learner and robustness parameters and the limits in force. */
+/** The robot, the session's learner and robustness parameters and the limits in force. */
 function renderParams(s: Session): void {
   const sc = s.scenario;
   const r = sc.robustness ?? {};
@@ -112,7 +189,7 @@ function renderParams(s: Session): void {
   const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
   const rate = l.reference_rate ? `${l.reference_rate.speed_m_s} m/s, ${l.reference_rate.accel_m_s2} m/s²` : "none";
   const rows: [string, string][] = [
-    ["robot", state.robotKind],
+    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${state.robot.kind === "bridge" ? (state.robot.connected ? "driver connected" : "driver not connected") : "simulated"}` : state.robotKind],
     ["λ", `${sc.learning_rate_m_n} m/N`],
     ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
     ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}`],
@@ -140,12 +217,22 @@ export function describeChange(c: Change): string {
   return c.kind;
 }
 
-/** The latest change that can still be undone, next to the Undo button. */
+/** The latest change that can still be undone, next to the Undo button; the change history under it. */
 async function renderLastChange(s: Session): Promise<void> {
-  const open = (await api.changes(s.id)).filter((c) => !c.undone);
+  const all = await api.changes(s.id);
+  const open = all.filter((c) => !c.undone);
   const last = open[open.length - 1];
   $("last-change").textContent = last ? `last: ${describeChange(last)} (${open.length} to undo)` : "nothing to undo";
   $<HTMLButtonElement>("undo").disabled = !last || state.running !== null;
+  const list = $("changes");
+  list.innerHTML = "";
+  for (const c of [...all].reverse().slice(0, 20)) {
+    const li = document.createElement("li");
+    li.textContent = `${new Date(c.at).toLocaleTimeString()} — ${describeChange(c)}${c.undone ? " (undone)" : ""}`;
+    if (c.undone) li.className = "discarded";
+    list.append(li);
+  }
+  if (all.length === 0) list.innerHTML = "<li>no change yet</li>";
 }
 
 /** Undoes the latest parameter or obstacle change. */
@@ -185,6 +272,20 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
     const f = t.mean_abs_force_error_n;
     li.textContent = `#${t.number} ${t.kind} — ${t.status}${t.abort_reason ? `: ${t.abort_reason}` : ""}${f != null ? ` — mean |ef| ${f.toPrecision(3)} N` : ""}${t.epoch < s.epoch ? " (before a reset)" : ""}${t.discarded_at ? " (discarded)" : ""}`;
     if (t.discarded_at) li.className = "discarded";
+    const profile = state.profiles.get(t.number);
+    if (profile) li.append(sparkline(profile.profiles[0].values));
+    const figs = document.createElement("span");
+    figs.className = "figs";
+    const parts = [
+      t.rms_force_error_n != null ? `rms ${formatForce(t.rms_force_error_n)} N` : "",
+      t.max_abs_force_error_n != null ? `max ${formatForce(t.max_abs_force_error_n)} N` : "",
+      t.rms_path_error_m != null ? `path rms ${(t.rms_path_error_m * 1000).toFixed(1)} mm` : "",
+      t.speed_m_s != null ? `${t.speed_m_s.toFixed(3)} m/s` : "",
+      `${t.samples} samples`,
+      t.deadline_misses ? `${t.deadline_misses} late ticks` : "",
+    ].filter(Boolean);
+    figs.textContent = parts.join(" · ");
+    li.append(figs);
     const replay = document.createElement("button");
     replay.type = "button";
     replay.textContent = "replay";
@@ -210,6 +311,32 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
   }
 }
 
+/** A learned path's offset along s, as a small line (the trial's shape at a glance). */
+function sparkline(values: number[]): HTMLCanvasElement {
+  const c = document.createElement("canvas");
+  c.className = "spark";
+  c.width = 90 * devicePixelRatio;
+  c.height = 18 * devicePixelRatio;
+  c.title = "The learned path's offset from the nominal along s";
+  const g = c.getContext("2d");
+  if (!g || values.length < 2) return c;
+  let lo = Math.min(0, ...values);
+  let hi = Math.max(0, ...values);
+  if (hi - lo < 1e-9) { lo -= 1; hi += 1; }
+  const step = Math.max(1, Math.floor(values.length / 90));
+  g.strokeStyle = "#2980b9";
+  g.lineWidth = devicePixelRatio;
+  g.beginPath();
+  for (let i = 0; i < values.length; i += step) {
+    const x = (i / (values.length - 1)) * c.width;
+    const y = c.height - 1 - ((values[i] - lo) / (hi - lo)) * (c.height - 2);
+    if (i === 0) g.moveTo(x, y);
+    else g.lineTo(x, y);
+  }
+  g.stroke();
+  return c;
+}
+
 async function replayTrial(n: number, quiet = false): Promise<void> {
   const s = state.session;
   if (!s) return;
@@ -222,7 +349,7 @@ async function replayTrial(n: number, quiet = false): Promise<void> {
     for (let i = 0; i < d.count; i += step) state.replay.push(p.at(d.s_m[i], d.x_m[i]));
   }
   draw();
-  if (!quiet) say(`replaying trial ${n}: its force on the charts, its path in black on the workspace`);
+  if (!quiet) say(`replaying trial ${n}: its force on the charts, its path in black on the workspace; scrub it under the charts`);
 }
 
 /** A message of the session's live stream. */
@@ -232,14 +359,31 @@ export function onLive(m: LiveMessage): void {
       state.running = m.trial;
       state.trip = null;
       state.replay = null;
+      state.trail = [];
+      state.mark = null;
       $("alert").hidden = true;
+      $("suggest").hidden = true;
       chartTrialStarted();
+      renderRobot();
       say(`trial ${m.trial} running`);
       break;
     case "samples":
-      for (const smp of m.samples) {
-        chartSample(smp.t_s, smp.s_m, smp.f_n, desired(smp.s_m));
-        state.live = { s: smp.s_m, x: smp.x_m, f: smp.f_n };
+      {
+        const p = path();
+        // The trail keeps a point every 0.3 mm: its line stays short at 1 kHz.
+        let last = state.trail[state.trail.length - 1];
+        for (const smp of m.samples) {
+          chartSample(smp.t_s, smp.s_m, smp.x_m, smp.f_n, desired(smp.s_m));
+          state.live = { s: smp.s_m, x: smp.x_m, f: smp.f_n };
+          if (p) {
+            const q = p.at(smp.s_m, smp.x_m);
+            if (!last || Math.abs(q[0] - last[0]) + Math.abs(q[1] - last[1]) > 3e-4) {
+              state.trail.push(q);
+              last = q;
+            }
+          }
+        }
+        document.body.dataset.trailPoints = String(state.trail.length);
       }
       // For the browser tests: how much the live view has received.
       document.body.dataset.liveSamples = String(Number(document.body.dataset.liveSamples ?? 0) + m.samples.length);
@@ -257,7 +401,10 @@ export function onLive(m: LiveMessage): void {
         say(`trial ${t.number} done: mean |ef| ${t.mean_abs_force_error_n?.toPrecision(3)} N`);
       }
       state.live = null;
-      if (state.session) loadSession(state.session.id);
+      // Its path is the latest trial's now, drawn bold.
+      state.trail = [];
+      state.redraw = true;
+      if (state.session) loadSession(state.session.id).catch(showError);
       break;
     }
     case "lagged":
@@ -303,23 +450,42 @@ async function stop(): Promise<void> {
   }
 }
 
-/** Downloads the latest accepted path in the export form's format. */
+/** Downloads the latest accepted path in the export form's format; a refusal shown beside the form, unreachable points on the workspace. */
 async function exportAccepted(f: HTMLFormElement): Promise<void> {
   const s = state.session;
   if (!s) return;
   const v = (n: string) => (f.elements.namedItem(n) as HTMLInputElement).value;
+  const out = $("export-error");
+  out.textContent = "";
+  state.unreachable = null;
+  state.redraw = true;
   const accepted = await api.accepted(s.id);
   const last = accepted[accepted.length - 1];
-  if (!last) return say("accept a path first: the export takes the latest accepted path", "error");
+  if (!last) {
+    out.textContent = "Accept a path first: the export takes the latest accepted path.";
+    return;
+  }
   const res = await fetch(`/api/v1/accepted-paths/${last.id}/export?${exportQuery(v)}`);
-  if (!res.ok) return showError(await toApiError(res));
+  if (!res.ok) {
+    const err = await toApiError(res);
+    const far = unreachable(err.message);
+    state.unreachable = far;
+    state.redraw = true;
+    const why = err.message.match(/\(([^()]*)\)\s*$/)?.[1] ?? err.message.split(": ").pop();
+    out.textContent = far
+      ? `The target cannot reach ${far.count} point(s) of the path, the first at s = ${far.firstS.toFixed(3)} m (${why}; ringed on the workspace): move the target frame closer or pick another arm.`
+      : plainMessage(err.message, err.field);
+    out.title = err.message;
+    say("export refused: the reason is beside the export form", "error");
+    return;
+  }
   const blob = await res.blob();
   const link = document.createElement("a");
   link.href = URL.createObjectURL(blob);
-  link.download = `silc-session${s.id}-v${last.version}.${EXPORT_EXTENSION[v("format")]}`;
+  link.download = exportFileName(s.id, last.version, v("format"));
   link.click();
   URL.revokeObjectURL(link.href);
-  say(`exported accepted path v${last.version} as ${v("format")}`);
+  say(`exported accepted path v${last.version} as ${v("format")} (${link.download})`);
 }
 
 /** The arms the server has URDFs for, offered for the joint trajectory. */
@@ -344,6 +510,9 @@ export function initSessions(): void {
     if (e.key === "Escape") stop();
   });
   $("alert-close").addEventListener("click", () => ($("alert").hidden = true));
+  $("suggest-close").addEventListener("click", () => ($("suggest").hidden = true));
+  $("suggest-accept").addEventListener("click", () => $("accept").click());
+  setInterval(() => pollRobot().catch(() => {}), 2000);
 
   const acceptDialog = $<HTMLDialogElement>("accept-dialog");
   const acceptForm = $<HTMLFormElement>("accept-form");
@@ -387,7 +556,7 @@ export function initSessions(): void {
 
   $("export-form").addEventListener("submit", (e) => {
     e.preventDefault();
-    exportAccepted(e.target as HTMLFormElement).catch(showError);
+    exportAccepted(e.target as HTMLFormElement).catch((err) => ($("export-error").textContent = errorText(err)));
   });
   $<HTMLSelectElement>("session-select").addEventListener("change", (e) => loadSession(Number((e.target as HTMLSelectElement).value), true));
 }

@@ -2,7 +2,8 @@
 // use: the element lookup, the status line, the alert, the session's path.
 // The bottom of the UI's modules: it imports only types and pure logic.
 
-import { ApiError, type Profile, type Session, type Trial } from "./api";
+import { ApiError, type Profile, type Robot, type Session, type Trial } from "./api";
+import { plainMessage } from "./requests";
 import { Polyline, evaluate, type Point } from "./geometry";
 import type { LiveClient } from "./live";
 
@@ -29,11 +30,22 @@ export interface State {
   replay: Point[] | null;
   /** The session's live socket. */
   link: LiveClient | null;
+  /** The session's robot, as the server last answered. */
+  robot: Robot | null;
+  /** The live trial's trail: where the robot has been, in the path's plane. */
+  trail: Point[];
+  /** The point a chart's cursor or the replay's scrubber is on: `s` and the offset (m). */
+  mark: { s: number; x: number } | null;
+  /** Where the latest export found points the target cannot reach: the first `s` and how many. */
+  unreachable: { firstS: number; count: number } | null;
+  /** The workspace must be redrawn at the next frame. */
+  redraw: boolean;
 }
 
 export const state: State = {
   session: null, trials: [], profiles: new Map(), hidden: new Set(), accepted: null,
   running: null, robotKind: "sim", live: null, trip: null, replay: null, link: null,
+  robot: null, trail: [], mark: null, unreachable: null, redraw: false,
 };
 
 export const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -42,6 +54,7 @@ export const $ = <T extends HTMLElement>(id: string) => document.getElementById(
 export function say(text: string, kind: "info" | "error" = "info"): void {
   const el = $("status");
   el.textContent = text;
+  el.title = text;
   el.className = kind;
 }
 
@@ -52,7 +65,7 @@ export function showError(e: unknown): void {
 
 /** An error as the operator reads it. */
 export function errorText(e: unknown): string {
-  return e instanceof ApiError ? `${e.message}${e.field ? ` (${e.field})` : ""}` : String(e);
+  return e instanceof ApiError ? plainMessage(e.message, e.field) : String(e);
 }
 
 /** A message that stays until dismissed: an aborted trial, a lost link. */

@@ -1,12 +1,14 @@
 // The workspace: the path's plane on a canvas — the nominal path, the
-// obstacles, every trial's path from first to latest, the accepted path, the
-// robot live, where a limit tripped — with wheel zoom, drag to pan, arrow keys
+// obstacles, a surface preset's surface, every trial's path from first to
+// latest with a legend, the accepted path above them, the robot live with
+// its trail, where a limit tripped, the point a chart's cursor is on, the
+// points an export could not reach — with wheel zoom, drag to pan, arrow keys
 // and +/−; obstacles drawn, selected, dragged and deleted with the mouse (by
 // numbers and from a list: obstacles.ts); the simulated robot pushed by
 // dragging during a trial.
 
 import { api, type Obstacle } from "./api";
-import { View, hit, niceStep, profilePoints, pushForce, ramp, shapeFromDrag, type Point, type ShapeLike } from "./geometry";
+import { View, clampPx, evaluate, hit, niceStep, profilePoints, pushForce, ramp, shapeFromDrag, type Point, type ShapeLike, type SpatialFunction } from "./geometry";
 import { $, path, showError, state } from "./state";
 
 /** Reloads a session from the server (sessions.ts's, handed in by main). */
@@ -39,7 +41,9 @@ export function resizeWorkspace(): void {
   if (w === canvas.width && h === canvas.height) return;
   canvas.width = w;
   canvas.height = h;
-  draw();
+  // A new size shows the whole path again (a tablet turned, a window resized).
+  if (path()) fit();
+  else draw();
 }
 
 /** A pointer's place on the canvas, in its pixels, through the size the element is shown at. */
@@ -66,18 +70,20 @@ export function fit(): void {
 
 function staticKey(): string {
   return [view.scale, view.ox, view.oy, canvas.width, canvas.height, state.profiles.size, [...state.hidden].join(","),
-    JSON.stringify(state.session?.obstacles ?? []), selected, state.accepted ? 1 : 0, state.session?.id, state.trials.length].join("|");
+    JSON.stringify(state.session?.obstacles ?? []), selected, state.accepted ? 1 : 0, state.session?.id, state.session?.updated_at, state.trials.length].join("|");
 }
 
 function drawStatic(): void {
+  canvas.dataset.surface = "";
   layer.width = canvas.width;
   layer.height = canvas.height;
   const g = layer.getContext("2d");
   if (!g) return;
   g.clearRect(0, 0, layer.width, layer.height);
-  drawGrid(g);
   const p = path();
   if (!p) return;
+  drawGrid(g);
+  drawSurface(g);
   for (const o of state.session?.obstacles ?? []) drawShape(g, o.shape, o.pass === "above" ? "rgba(41,128,185,0.25)" : "rgba(142,68,173,0.25)", o.id === selected);
   line(g, p.points, "#555", 1.5, [6, 4]);
   // Every trial's path, pale to strong, the latest bold.
@@ -88,10 +94,79 @@ function drawStatic(): void {
     const last = i === shown.length - 1;
     line(g, profilePoints(p, pr.grid.cell, pr.values), ramp(i, shown.length), last ? 3 : 1.2);
   });
+  // The accepted path above them all: a white casing, then green.
   if (state.accepted) {
     const pr = state.accepted[0];
-    line(g, profilePoints(p, pr.grid.cell, pr.values), "#27ae60", 2.5, [2, 3]);
+    const pts = profilePoints(p, pr.grid.cell, pr.values);
+    line(g, pts, "rgba(255,255,255,0.9)", 5);
+    line(g, pts, "#1e8449", 2.5, [8, 4]);
   }
+  renderLegend(shown.length);
+}
+
+/**
+ * A surface preset's surface: `f = ke(s)·(x − x0(s))`, so the material lies
+ * beyond its rest position x0(s) along the normal; shaded there, with its
+ * stiffness. Nothing for a session without a simulated world (a bridge
+ * robot's: the real surface is where it is).
+ */
+function drawSurface(g: CanvasRenderingContext2D): void {
+  const s = state.session;
+  const env = s?.world ? (s.scenario.environment as { kind?: string; rest_position_m?: SpatialFunction[]; stiffness_n_m?: SpatialFunction } | undefined) : undefined;
+  const p = path();
+  if (!p || env?.kind !== "surface" || !env.rest_position_m?.[0]) return;
+  const rest = env.rest_position_m[0];
+  const n = 240;
+  const edge: Point[] = [];
+  for (let i = 0; i <= n; i++) {
+    const at = (p.length * i) / n;
+    edge.push(p.at(at, evaluate(rest, at)));
+  }
+  // The material: from the rest line a band of 40 px beyond it.
+  const depth = 40 * devicePixelRatio / view.scale;
+  const far: Point[] = [];
+  for (let i = n; i >= 0; i--) {
+    const at = (p.length * i) / n;
+    far.push(p.at(at, evaluate(rest, at) + depth));
+  }
+  g.fillStyle = "rgba(120,100,80,0.18)";
+  g.beginPath();
+  [...edge, ...far].forEach((q, i) => {
+    const [px, py] = clip(view.toPx(q));
+    if (i === 0) g.moveTo(px, py);
+    else g.lineTo(px, py);
+  });
+  g.closePath();
+  g.fill();
+  line(g, edge, "#8d6e63", 2);
+  canvas.dataset.surface = "drawn";
+  const ke = env.stiffness_n_m ? evaluate(env.stiffness_n_m, 0) : null;
+  const [lx, ly] = clip(view.toPx(edge[Math.floor(n / 2)]));
+  g.fillStyle = "#6d4c41";
+  g.font = `${12 * devicePixelRatio}px sans-serif`;
+  g.fillText(`surface${ke !== null ? `, ke ${ke} N/m` : ""}`, lx + 6, ly - 6);
+}
+
+/** The legend under the canvas: what each colour and line means. */
+function renderLegend(trials: number): void {
+  const el = document.getElementById("ws-legend");
+  if (!el) return;
+  const sw = (css: string, text: string) => `<span class="lg"><span class="lgs" style="${css}"></span>${text}</span>`;
+  const parts = [sw("border-top:2px dashed #555", "nominal path")];
+  if (trials > 0) {
+    const stops = Array.from({ length: Math.min(trials, 6) }, (_, i) => ramp(i, Math.min(trials, 6))).join(",");
+    const nums = state.trials.filter((t) => state.profiles.has(t.number)).map((t) => t.number);
+    parts.push(sw(`height:6px;background:linear-gradient(90deg,${stops})`, nums.length > 1 ? `trials ${nums[0]} → ${nums[nums.length - 1]}, first pale, latest bold` : `trial ${nums[0]}`));
+  }
+  if (state.accepted) parts.push(sw("border-top:3px dashed #1e8449", "accepted path"));
+  parts.push(sw("border-top:2px solid #000", "replayed trial"), sw("border-top:3px solid #e67e22", "robot and its trail"));
+  if (state.session?.world && (state.session.scenario.environment as { kind?: string } | undefined)?.kind === "surface") parts.push(sw("height:8px;background:rgba(120,100,80,0.35)", "surface"));
+  el.innerHTML = parts.join(" ");
+}
+
+/** A canvas point kept near the canvas (spikes drawn off its edge). */
+function clip(p: Point): Point {
+  return clampPx(p, canvas.width, canvas.height);
 }
 
 /** Draws the workspace: the static layer when it changed, then what moves. */
@@ -109,7 +184,8 @@ export function draw(): void {
   const p = path();
   if (!p) return;
   if (state.replay) line(g, state.replay, "#000", 2);
-  // The robot, live.
+  // The live trial's trail, then the robot.
+  if (state.trail.length > 1) line(g, state.trail, "#e67e22", 2.5);
   if (state.live) {
     const [px, py] = view.toPx(p.at(state.live.s, state.live.x));
     g.fillStyle = "#e67e22";
@@ -126,6 +202,24 @@ export function draw(): void {
     g.moveTo(px + 8, py - 8); g.lineTo(px - 8, py + 8);
     g.stroke();
   }
+  if (state.mark) {
+    const [px, py] = view.toPx(p.at(state.mark.s, state.mark.x));
+    const [bx, by] = view.toPx(p.at(state.mark.s, 0));
+    g.strokeStyle = "#8e44ad";
+    g.lineWidth = 1.5 * devicePixelRatio;
+    g.setLineDash([3, 3]);
+    g.beginPath(); g.moveTo(bx, by); g.lineTo(px, py); g.stroke();
+    g.setLineDash([]);
+    g.beginPath();
+    g.arc(px, py, 6 * devicePixelRatio, 0, Math.PI * 2);
+    g.stroke();
+    g.fillStyle = "#8e44ad";
+    g.font = `${12 * devicePixelRatio}px sans-serif`;
+    g.fillText(`s ${state.mark.s.toFixed(3)} m`, px + 8 * devicePixelRatio, py - 8 * devicePixelRatio);
+  }
+  canvas.dataset.mark = state.mark ? state.mark.s.toFixed(4) : "";
+  canvas.dataset.unreachable = state.unreachable ? String(state.unreachable.firstS) : "";
+  if (state.unreachable) drawUnreachable(g);
   // What the mouse is doing.
   if (drag?.kind === "draw" && tool !== "select") drawShape(g, shapeFromDrag(tool, drag.from, drag.at), "rgba(0,0,0,0.1)", true);
   if (drag?.kind === "push" && state.live) {
@@ -141,6 +235,26 @@ export function draw(): void {
     g.font = `${14 * devicePixelRatio}px sans-serif`;
     g.fillText(`${push(drag.at).toFixed(1)} N`, to[0] + 8, to[1] - 8);
   }
+}
+
+/** The first point an export could not reach, ringed on the accepted path, with how many there are. */
+function drawUnreachable(g: CanvasRenderingContext2D): void {
+  const p = path();
+  const u = state.unreachable;
+  if (!p || !u) return;
+  const pr = state.accepted?.[0];
+  const offset = (s: number) => (pr ? pr.values[Math.min(pr.values.length - 1, Math.max(0, Math.round(s / pr.grid.cell)))] : 0);
+  const [px, py] = view.toPx(p.at(u.firstS, offset(u.firstS)));
+  const r = 10 * devicePixelRatio;
+  g.strokeStyle = "#c0392b";
+  g.lineWidth = 3 * devicePixelRatio;
+  g.beginPath();
+  g.arc(px, py, r, 0, Math.PI * 2);
+  g.moveTo(px - r, py - r); g.lineTo(px + r, py + r);
+  g.stroke();
+  g.fillStyle = "#c0392b";
+  g.font = `bold ${12 * devicePixelRatio}px sans-serif`;
+  g.fillText(`unreachable: ${u.count} point(s), the first at s = ${u.firstS.toFixed(3)} m`, px + r + 4, py + r + 14 * devicePixelRatio);
 }
 
 function drawGrid(g: CanvasRenderingContext2D): void {
@@ -169,7 +283,7 @@ function line(g: CanvasRenderingContext2D, pts: Point[], color: string, width: n
   g.setLineDash(dash);
   g.beginPath();
   pts.forEach((q, i) => {
-    const [px, py] = view.toPx(q);
+    const [px, py] = clip(view.toPx(q));
     if (i === 0) g.moveTo(px, py);
     else g.lineTo(px, py);
   });

@@ -1,0 +1,253 @@
+// Browser test of the operator's page at the robot's side: the empty state,
+// plain field errors (several at once, nothing sent), the robot's state, a
+// trial's trail, Stop visible at 1024×768 after scrolling and on Escape, a
+// parameter edit between trials stored and undone, charts linked to the
+// workspace, a replay scrubbed, an export refused with its unreachable
+// point marked, distinct ROS 2 file names, the shortcuts' help, a surface
+// drawn (and none on a bridge robot). Screenshots at 1440×900 and 1024×768
+// of the empty state, a running trial, five trials, the export error and
+// the lab go to target/ui-screenshots/ (see frontend/README.md).
+//
+//   node frontend/e2e/operator.e2e.mjs      (from the repository root; ui.e2e.mjs runs it too)
+
+import { launchBrowser, startServer, bin } from "./harness.mjs";
+import { spawn } from "node:child_process";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join } from "node:path";
+import assert from "node:assert/strict";
+
+const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
+mkdirSync(shots, { recursive: true });
+const dir = mkdtempSync(join(tmpdir(), "silc-op-"));
+const server = startServer("127.0.0.1:0", ["--db", join(dir, "silc.db"), "--sim-time-scale", "2", "--robot", "sim,bridge:127.0.0.1:0", "--ui", "frontend/dist"]);
+const addr = await server.ready;
+const get = async (p) => (await fetch(`${addr}/api/v1${p}`)).json();
+const sizes = { wide: { width: 1440, height: 900 }, tablet: { width: 1024, height: 768 } };
+
+const browser = await launchBrowser();
+let failed = false;
+let driver = null;
+try {
+  const page = await browser.newPage({ viewport: sizes.wide, acceptDownloads: true });
+  page.on("pageerror", (e) => { console.error("page error:", e); failed = true; });
+  globalThis.page = page;
+  /** Both sizes' screenshots of what is shown now; `scroll` puts an element in view first. */
+  const both = async (name, scroll) => {
+    for (const [size, vp] of Object.entries(sizes)) {
+      await page.setViewportSize(vp);
+      if (scroll) await page.locator(scroll).scrollIntoViewIfNeeded();
+      await page.waitForTimeout(150);
+      await page.screenshot({ path: join(shots, `${name}-${vp.width}x${vp.height}.png`) });
+      void size;
+    }
+    await page.setViewportSize(sizes.wide);
+  };
+  const status = () => page.locator("#status").textContent();
+  await page.goto(addr);
+
+  // 9. The empty state: nothing to start, and the page says how to begin.
+  await page.locator("#empty").waitFor();
+  assert.ok(await page.locator("#start").isDisabled(), "Start is disabled without a session");
+  assert.match(await page.locator("#start-hint").textContent(), /No session yet/);
+  await both("empty");
+
+  // 9. Several plain field errors at once; nothing is sent.
+  await page.keyboard.press("n");
+  const form = page.locator("#session-form");
+  await form.waitFor();
+  await form.getByLabel("Preset").selectOption("teach-one-obstacle");
+  await form.getByLabel("λ (m/N)").fill("");
+  await form.getByLabel("m (kg)").fill("-1");
+  await form.getByLabel("Q-filter (m)").fill("abc");
+  await form.getByRole("button", { name: "Create" }).click();
+  await form.locator(".field-error").nth(2).waitFor();
+  const errors = await form.locator(".field-error").allTextContents();
+  assert.ok(errors.length >= 3, `several errors at once: ${errors}`);
+  assert.ok(errors.includes("λ (m/N) needs a number"), errors.join(" | "));
+  assert.ok(errors.includes("m (kg) must be greater than 0"), errors.join(" | "));
+  assert.ok(errors.every((e) => !/invalid type|line \d+ column/.test(e)), errors.join(" | "));
+  assert.equal((await get("/sessions")).length, 0, "nothing was sent");
+  await page.screenshot({ path: join(shots, "field-errors.png") });
+  await form.getByLabel("Preset").selectOption("surface-fd1");
+  await form.getByLabel("Preset").selectOption("teach-one-obstacle");
+  await form.getByLabel("Q-filter (m)").fill("0.3");
+  await form.getByLabel("Name").fill("at the robot");
+  await form.getByRole("button", { name: "Create" }).click();
+  await page.locator("#session-dialog").waitFor({ state: "hidden" });
+  await page.waitForFunction(() => !document.getElementById("start").disabled);
+  assert.equal(await page.locator("#robot-link").textContent(), "simulated");
+  assert.equal(await page.locator("#robot-state").textContent(), "idle");
+
+  // 4 and 7. A trial started with its shortcut: the robot is running, its trail is drawn.
+  await page.locator("body").press("s");
+  await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running");
+  await page.waitForFunction(() => Number(document.body.dataset.trailPoints ?? 0) > 150, null, { timeout: 20000 });
+  const orange = await page.evaluate(() => {
+    const c = document.getElementById("workspace");
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] > 200 && d[i + 1] > 100 && d[i + 1] < 150 && d[i + 2] < 60) n++;
+    return n;
+  });
+  assert.ok(orange > 200, `the trail is drawn (${orange} orange pixels)`);
+  await both("running");
+  // 6. At 1024×768, after scrolling the page and the side panel, Stop is on screen and on top; the force chart is beside the workspace.
+  await page.setViewportSize(sizes.tablet);
+  await page.mouse.wheel(0, 2000);
+  await page.locator(".side").evaluate((e) => e.scrollTo(0, e.scrollHeight));
+  await page.evaluate(() => window.scrollTo(0, document.body.scrollHeight));
+  const onTop = await page.evaluate(() => {
+    const b = document.getElementById("stop").getBoundingClientRect();
+    const el = document.elementFromPoint(b.left + b.width / 2, b.top + b.height / 2);
+    return b.top >= 0 && b.bottom <= innerHeight && !!el?.closest("#stop");
+  });
+  assert.ok(onTop, "Stop is visible and on top after scrolling at 1024×768");
+  const chart = await page.locator("#force-time").boundingBox();
+  const ws = await page.locator("#workspace").boundingBox();
+  assert.ok(chart.y + chart.height <= 768 && ws.y >= 0, `the force chart is on screen with the workspace: ${JSON.stringify({ chart, ws })}`);
+  // Escape stops.
+  await page.keyboard.press("Escape");
+  await page.waitForFunction(() => ["holding", "fault", "idle"].includes(document.getElementById("robot-state").textContent), null, { timeout: 20000 });
+  const t1 = await get("/sessions/1/trials/1");
+  assert.notEqual(t1.status, "running");
+  // A banner does not push the layout.
+  await page.waitForTimeout(500);
+  const wsBefore = await page.locator("#workspace").boundingBox();
+  await page.evaluate(() => { document.getElementById("alert").hidden = false; document.getElementById("suggest").hidden = false; });
+  assert.deepEqual(await page.locator("#workspace").boundingBox(), wsBefore, "banners overlay, the layout stays");
+  await page.evaluate(() => { document.getElementById("alert").hidden = true; document.getElementById("suggest").hidden = true; });
+  await page.setViewportSize(sizes.wide);
+
+  // 4. A parameter edit between trials: checked in the page (two errors at
+  // once), then stored, in the change history, and undone.
+  const pf = page.locator("#params-form");
+  await pf.getByLabel("λ (m/N)").fill("0.1");
+  await pf.getByLabel("m (kg)").fill("");
+  await pf.getByLabel("c (N·s/m)").fill("-2");
+  await pf.getByRole("button", { name: "Apply changes" }).click();
+  await pf.locator(".field-error").nth(1).waitFor();
+  assert.deepEqual(await pf.locator(".field-error").allTextContents(), ["m (kg) needs a number", "c (N·s/m) must be 0 or more"]);
+  assert.equal((await get("/sessions/1")).scenario.learning_rate_m_n, 0.08, "nothing sent");
+  await pf.getByLabel("m (kg)").fill("1");
+  await pf.getByLabel("c (N·s/m)").fill("6");
+  await pf.getByLabel("deadband (N)").fill("off");
+  await pf.getByRole("button", { name: "Apply changes" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("parameters changed"));
+  const edited = await get("/sessions/1");
+  assert.equal(edited.scenario.learning_rate_m_n, 0.1);
+  assert.equal(edited.scenario.robustness.force_deadband_n, null);
+  assert.equal(edited.scenario.robustness.q_filter_m, 0.3, "the other robustness options kept");
+  await page.locator("#changes li").filter({ hasText: "changed scenario" }).first().waitFor({ state: "attached" });
+  await page.getByRole("button", { name: /Undo change/ }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone"));
+  assert.equal((await get("/sessions/1")).scenario.learning_rate_m_n, 0.08, "undone");
+  await page.waitForFunction(() => document.querySelector("#params-form [name=learning_rate_m_n]").value === "0.08");
+
+  // Five trials.
+  for (let n = 2; n <= 6; n++) {
+    await page.getByRole("button", { name: "▶ Start trial" }).click();
+    await page.waitForFunction((k) => document.getElementById("status").textContent.startsWith(`trial ${k} done`), n, { timeout: 40000 });
+  }
+  // 8. The bars' values read apart; the charts' data has every sample received.
+  const values = (await page.locator("#bars").getAttribute("data-values")).split(" ").map(Number);
+  const labels = (await page.locator("#bars").getAttribute("data-labels")).split(" ").map(Number);
+  const trials = await get("/sessions/1/trials");
+  assert.ok(values.length >= 5, `bars: ${values}`);
+  values.forEach((v, i) => {
+    const mean = trials.find((t) => t.number === labels[i]).mean_abs_force_error_n;
+    assert.ok(Math.abs(v - mean) <= 0.05 * mean, `bar ${labels[i]} reads ${v} for ${mean} N`);
+  });
+  assert.equal(await page.locator("#bars").getAttribute("data-scale"), "log", "bars across decades on a log scale");
+  await page.locator("#suggest").waitFor();
+  await both("five-trials");
+
+  // 8. Hovering s on the chart marks that point on the workspace.
+  const over = await page.locator("#force-s .u-over").boundingBox();
+  await page.mouse.move(over.x + over.width * 0.5, over.y + over.height * 0.5);
+  await page.waitForFunction(() => document.getElementById("workspace").dataset.mark !== "");
+  const marked = Number(await page.locator("#workspace").getAttribute("data-mark"));
+  assert.ok(marked > 0.1 && marked < 0.3, `the chart's s marked on the workspace: ${marked}`);
+  await page.screenshot({ path: join(shots, "chart-hover-marks-workspace.png") });
+  // A replayed trial scrubbed.
+  await page.getByRole("button", { name: "replay trial 3" }).click();
+  await page.locator("#scrub").waitFor();
+  await page.locator("#scrub").fill("1500");
+  await page.waitForFunction(() => document.getElementById("scrub-at").textContent.startsWith("t "));
+  await page.waitForFunction(() => Number(document.getElementById("workspace").dataset.mark) > 0);
+
+  // 10. Accept (its shortcut), then the ROS 2 files get distinct names.
+  await page.evaluate(() => document.activeElement?.blur());
+  await page.keyboard.press("a");
+  await page.locator("#accept-form").getByRole("button", { name: "Accept" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("accepted as version 1"));
+  const ex = page.locator("#export-form");
+  const names = [];
+  for (const format of ["ros2-path", "ros2-joint-trajectory"]) {
+    await ex.getByLabel("Export format").selectOption(format);
+    const [d] = await Promise.all([page.waitForEvent("download"), ex.getByRole("button", { name: "Download" }).click()]);
+    names.push(d.suggestedFilename());
+  }
+  assert.deepEqual(names, ["silc-session1-v1-path.yaml", "silc-session1-v1-joints.yaml"]);
+  // 9. An export out of the arm's reach: the error beside the form, the point marked on the workspace.
+  await ex.getByLabel("Arm for the joint trajectory").selectOption("six-joint-demo");
+  await ex.getByText("target frame").click();
+  await ex.getByLabel("x (m)").fill("2");
+  await ex.getByRole("button", { name: "Download" }).click();
+  await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
+  assert.doesNotMatch(await status(), /cannot reach/, "the header is not where the export's error goes");
+  await page.waitForFunction(() => document.getElementById("workspace").dataset.unreachable !== "");
+  await both("export-error", "#export-error");
+
+  // 10. The shortcuts' help.
+  await page.evaluate(() => document.activeElement?.blur());
+  await page.keyboard.press("?");
+  await page.locator("#help-dialog").waitFor();
+  assert.match(await page.locator("#help-dialog").textContent(), /Start a trial/);
+  await page.keyboard.press("Escape");
+  await page.locator("#help-dialog").waitFor({ state: "hidden" });
+
+  // The lab: a sweep, its heat map and summary.
+  const sf = page.locator("#sweep-form");
+  await sf.getByLabel("variants").fill("500");
+  await sf.getByLabel("Sweep backend").selectOption("cpu");
+  await sf.getByRole("button", { name: "Run sweep" }).click();
+  await page.waitForFunction(() => document.getElementById("sweep-summary").textContent.includes("Recommended λ"), null, { timeout: 90000 });
+  await both("lab", "#heatmap");
+
+  // 7. A surface preset on the simulated robot: the surface is drawn; on a bridge robot (no world) nothing.
+  const create = async (name, robot, preset) => {
+    await page.getByRole("button", { name: /New session/ }).click();
+    await form.getByLabel("Name").fill(name);
+    await form.getByLabel("Robot").selectOption({ label: robot });
+    await form.getByLabel("Preset").selectOption(preset);
+    await form.getByRole("button", { name: "Create" }).click();
+    await page.locator("#session-dialog").waitFor({ state: "hidden" });
+    await page.waitForFunction((n) => document.getElementById("session-select").selectedOptions[0]?.textContent === n, name);
+  };
+  await create("pressing", "sim (sim)", "surface-fd1");
+  await page.waitForFunction(() => document.getElementById("workspace").dataset.surface === "drawn");
+  assert.match(await page.locator("#ws-legend").textContent(), /surface/);
+  await page.screenshot({ path: join(shots, "surface.png") });
+  await create("on the cell", "bridge-1 (bridge)", "surface-fd1");
+  await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver not connected");
+  assert.equal(await page.locator("#workspace").getAttribute("data-surface"), "", "no surface without a world");
+  // 4. A driver connects: the robot's panel says so.
+  const robots = await get("/robots");
+  const bridge = robots.find((r) => r.kind === "bridge");
+  driver = spawn(bin, ["robot-sim", "--connect", bridge.address, "--scenario", "surface-fd1"], { stdio: "ignore" });
+  await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver connected", null, { timeout: 15000 });
+  assert.equal(await page.locator("#robot-link").getAttribute("data-state"), "connected");
+  console.log("operator e2e: ok");
+} catch (e) {
+  console.error(e);
+  console.error("status:", await globalThis.page?.locator("#status").textContent().catch(() => ""));
+  await globalThis.page?.screenshot({ path: join(shots, "operator-failure.png") }).catch(() => {});
+  failed = true;
+} finally {
+  driver?.kill();
+  await browser.close();
+  server.child.kill();
+  rmSync(dir, { recursive: true, force: true });
+}
+process.exit(failed ? 1 : 0);

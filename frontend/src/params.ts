@@ -1,0 +1,91 @@
+// The session's parameters, editable between trials: λ, the impedance, a
+// constant fd, the accept threshold and the robustness options. Checked in
+// the page first (every wrong field at once, in plain words), then sent as
+// only what changed (`PATCH /sessions/{id}`); a refusal shown at the field
+// the server names. Undo and the change history are beside it (sessions.ts).
+
+import { api, ApiError, type Session } from "./api";
+import { PARAM_RULES, checkInputs, paramInputFor, paramInputs, paramsPatch, plainMessage } from "./requests";
+import { $, say, state } from "./state";
+
+/** What the form was filled with, and for which version of the session. */
+let filled: Record<string, string> = {};
+let filledFor = "";
+
+/** Marks `input` wrong with `message` under it. */
+export function fieldError(form: HTMLFormElement, name: string, message: string): void {
+  const input = form.elements.namedItem(name) as HTMLElement | null;
+  if (!input) {
+    (form.querySelector(".error") as HTMLElement).textContent = message;
+    return;
+  }
+  input.setAttribute("aria-invalid", "true");
+  const msg = document.createElement("span");
+  msg.className = "field-error";
+  msg.textContent = message;
+  input.after(msg);
+}
+
+/** Clears every field error of `form`. */
+export function clearFieldErrors(form: HTMLFormElement): void {
+  form.querySelectorAll(".field-error").forEach((e) => e.remove());
+  form.querySelectorAll("[aria-invalid]").forEach((e) => e.removeAttribute("aria-invalid"));
+  (form.querySelector(".error") as HTMLElement).textContent = "";
+}
+
+/** Fills the form from the session, unless it shows this version already (edits in progress stay). */
+export function renderParamsForm(s: Session): void {
+  const form = $<HTMLFormElement>("params-form");
+  const key = `${s.id}|${s.updated_at}`;
+  $<HTMLButtonElement>("params-apply").disabled = state.running !== null || s.status !== "active";
+  $("params-apply").title = state.running !== null ? "Between trials only: the running trial keeps its parameters" : "Send the changed parameters (the next trial uses them)";
+  if (key === filledFor) return;
+  filledFor = key;
+  filled = paramInputs(s);
+  clearFieldErrors(form);
+  for (const [name, value] of Object.entries(filled)) {
+    const input = form.elements.namedItem(name) as HTMLInputElement | null;
+    if (input) input.value = value;
+  }
+  const fd = form.elements.namedItem("desired_force_n") as HTMLInputElement;
+  fd.placeholder = filled.desired_force_n === "" ? "varies" : "";
+}
+
+/** Wires the form: check, send, show what the server refused. */
+export function initParams(reload: (id: number) => Promise<void>): void {
+  const form = $<HTMLFormElement>("params-form");
+  form.addEventListener("submit", async (e) => {
+    e.preventDefault();
+    const s = state.session;
+    if (!s) return;
+    clearFieldErrors(form);
+    const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement).value;
+    const rules = { ...PARAM_RULES };
+    if (filled.desired_force_n === "" && v("desired_force_n").trim() === "") delete rules.desired_force_n;
+    const errors = checkInputs(v, rules);
+    if (Object.keys(errors).length > 0) {
+      for (const [name, message] of Object.entries(errors)) fieldError(form, name, message);
+      (form.querySelector(".error") as HTMLElement).textContent = `${Object.keys(errors).length} field(s) to correct: nothing was sent.`;
+      return;
+    }
+    const body = paramsPatch(v, filled, s.scenario.robustness ?? {});
+    if (!body) {
+      say("nothing changed in the parameters");
+      return;
+    }
+    try {
+      await api.patchSession(s.id, body);
+      filledFor = "";
+      await reload(s.id);
+      say("parameters changed: the next trial uses them (↶ Undo change takes them back)");
+    } catch (err) {
+      if (err instanceof ApiError) {
+        const name = err.field ? paramInputFor(err.field) : null;
+        if (name) fieldError(form, name, plainMessage(err.message, err.field));
+        else (form.querySelector(".error") as HTMLElement).textContent = plainMessage(err.message, err.field);
+      } else {
+        (form.querySelector(".error") as HTMLElement).textContent = String(err);
+      }
+    }
+  });
+}
