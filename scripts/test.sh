@@ -76,6 +76,11 @@ if [ ! -x "$mcap_venv/bin/python" ] || ! "$mcap_venv/bin/python" -c 'import mcap
 fi
 "$mcap_venv/bin/python" scripts/check-mcap.py target/debug/silc
 
+# The MuJoCo twin over the bridge (drivers/python/mujoco_driver.py, the
+# Panda learning a contact force; the fault cases): venv under target/,
+# SKIP where mujoco cannot be installed.
+bash scripts/test-mujoco.sh
+
 # The HTTP API against its own OpenAPI document: a property-based fuzzer
 # (Schemathesis, in a venv under target/), about two minutes.
 bash scripts/fuzz-api.sh
