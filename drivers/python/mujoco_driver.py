@@ -60,7 +60,6 @@ Needs `mujoco` and `numpy` (scripts/test-mujoco.sh makes a venv with them).
 import argparse
 import math
 import os
-import socket
 import struct
 import sys
 import time
@@ -71,6 +70,7 @@ import numpy as np
 
 sys.dont_write_bytecode = True  # no __pycache__ beside the example driver in the checkout
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import silc_driver  # noqa: E402  the example driver: its framing and its link
 from silc_driver import (  # noqa: E402  the framing helpers of the example driver
     END,
     ERROR,
@@ -90,7 +90,6 @@ from silc_driver import (  # noqa: E402  the framing helpers of the example driv
     TRIAL_END,
     TRIAL_START,
     WELCOME,
-    Link,
     ProtocolError,
 )
 
@@ -680,21 +679,6 @@ def orientation_error(R, R_des):
 # --- the bridge ------------------------------------------------------------------------------------
 
 
-def connect(args):
-    host, port = args.connect.rsplit(":", 1)
-    deadline = time.monotonic() + 10
-    while True:
-        try:
-            sock = socket.create_connection((host, int(port)))
-            break
-        except OSError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.05)
-    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    return Link(sock)
-
-
 def error_text(payload):
     code, length = struct.unpack_from("<HH", payload)
     return code, payload[4 : 4 + length].decode(errors="replace")
@@ -925,7 +909,7 @@ def run(args):
     counters = {"trials": 0}
     while True:
         try:
-            link = connect(args)
+            link = silc_driver.connect(args.connect)
             session(robot, link, args, counters)
             return 0
         except Refused as e:

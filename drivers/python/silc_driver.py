@@ -155,10 +155,10 @@ class Robot:
         self.held = True
 
 
-def run(args):
-    robot = Robot(args.bump_height, args.bump_stiffness, args.speed)
-    host, port = args.connect.rsplit(":", 1)
-    deadline = time.monotonic() + 10
+def connect(address, within_s=10.0):
+    """A link to the server at HOST:PORT, retried while it starts."""
+    host, port = address.rsplit(":", 1)
+    deadline = time.monotonic() + within_s
     while True:
         try:
             sock = socket.create_connection((host, int(port)))
@@ -168,7 +168,12 @@ def run(args):
                 raise
             time.sleep(0.05)
     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    link = Link(sock)
+    return Link(sock)
+
+
+def run(args):
+    robot = Robot(args.bump_height, args.bump_stiffness, args.speed)
+    link = connect(args.connect)
     name = robot.name.encode()
     key = (args.key or "").encode()
     link.send(
