@@ -2309,3 +2309,51 @@ fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("--session"));
 }
+
+#[test]
+fn an_export_tells_the_live_clients_how_far_it_is() {
+    let dir = Dir::new("export-progress");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    wait_trial(a, id, 1);
+    let (status, accepted) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
+    assert_eq!(status, 201, "{accepted}");
+    let pid = accepted["id"].as_i64().unwrap();
+    let (mut ws, _) = tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live")).unwrap();
+    let (status, _) = http(
+        a,
+        "GET",
+        &format!(
+            "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=six-joint-demo&x_m=-0.2&z_m=0.3&max_velocity_m_s=0.2&max_acceleration_m_s2=1&sample_period_s=0.002"
+        ),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200);
+    let mut last = 0.0;
+    loop {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        if v["type"] != "export" {
+            continue;
+        }
+        assert_eq!(v["accepted_path"], pid, "{v}");
+        let p = v["progress"].as_f64().unwrap();
+        assert!((last..=1.0).contains(&p), "{v} after {last}");
+        last = p;
+        if v["status"] == "done" {
+            assert_eq!(p, 1.0);
+            break;
+        }
+        assert_eq!(v["status"], "running", "{v}");
+    }
+}

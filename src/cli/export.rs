@@ -136,11 +136,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scenario,
     };
     let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
-    let (_, text) = silc_export::render(&q, stored, about, |name| {
-        urdfs
-            .load(name)
-            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-    })
+    let progress = silc_export::Progress::default();
+    let (_, text) = super::progress::follow(
+        "export",
+        || progress.fraction(),
+        || {
+            silc_export::render_with_progress(
+                &q,
+                stored,
+                about,
+                |name| {
+                    urdfs
+                        .load(name)
+                        .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+                },
+                &progress,
+            )
+        },
+    )
     .map_err(|e| match &e {
         silc_export::ExportError::Invalid { field, message } => {
             anyhow::anyhow!("{}: {}", flag(field), in_flags(message))

@@ -113,6 +113,18 @@ impl UrdfArm {
     /// # Errors
     /// Points the arm cannot reach, with how many and the first s.
     pub fn joints(&self, samples: &[PathSample]) -> Result<Vec<Vec<f64>>, ExportError> {
+        self.joints_with_progress(samples, |_| {})
+    }
+
+    /// [`Self::joints`], telling `done` the share of samples solved.
+    ///
+    /// # Errors
+    /// As [`Self::joints`].
+    pub fn joints_with_progress(
+        &self,
+        samples: &[PathSample],
+        done: impl Fn(f64),
+    ) -> Result<Vec<Vec<f64>>, ExportError> {
         // From far away (the first sample, or to be sure of a first miss)
         // it may take hundreds of steps; from the neighbouring sample's
         // posture a few.
@@ -127,7 +139,10 @@ impl UrdfArm {
         let mut out: Vec<Vec<f64>> = Vec::with_capacity(samples.len());
         let mut bad = Vec::new();
         let mut why = String::new();
-        for s in samples {
+        for (i, s) in samples.iter().enumerate() {
+            if i % 64 == 0 {
+                done(i as f64 / samples.len() as f64);
+            }
             let [x, y, z] = s.position_m;
             let target = k::Isometry3::from_parts(
                 k::Translation3::new(x, y, z),

@@ -12,7 +12,26 @@ mod request;
 mod timing;
 mod writers;
 pub use joints::{Joints, UrdfArm, two_link_joints};
-pub use request::{ExportRequest, StoredPath, render};
+pub use request::{ExportRequest, StoredPath, render, render_with_progress};
+
+/// How far an export is (0–1), for whoever shows it: set by the pipeline
+/// as it goes (sampling, timing, solving the joints sample by sample).
+#[derive(Debug, Default)]
+pub struct Progress(std::sync::atomic::AtomicU32);
+
+impl Progress {
+    const STEPS: f64 = 1e6;
+
+    /// The share done.
+    pub fn fraction(&self) -> f64 {
+        f64::from(self.0.load(std::sync::atomic::Ordering::Relaxed)) / Self::STEPS
+    }
+
+    pub(crate) fn set(&self, fraction: f64) {
+        let v = (fraction.clamp(0.0, 1.0) * Self::STEPS) as u32;
+        self.0.fetch_max(v, std::sync::atomic::Ordering::Relaxed);
+    }
+}
 pub use timing::time_path;
 pub use writers::write;
 

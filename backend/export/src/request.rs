@@ -194,14 +194,36 @@ pub fn render(
     about: About,
     named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
 ) -> Result<(Format, String), ExportError> {
+    render_with_progress(
+        request,
+        stored,
+        about,
+        named_urdf,
+        &crate::Progress::default(),
+    )
+}
+
+/// [`render`], saying how far it is in `progress`.
+///
+/// # Errors
+/// As [`render`].
+pub fn render_with_progress(
+    request: &ExportRequest,
+    stored: StoredPath,
+    about: About,
+    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+    progress: &crate::Progress,
+) -> Result<(Format, String), ExportError> {
     let format = Format::parse(&request.format)?;
     let mut samples = sample_path(&stored.path, &stored.profiles)?;
     let placement = request.placement();
     place(&mut samples, &placement, request.reach()?.as_ref())?;
     let limits = request.limits()?;
+    progress.set(0.05);
     if let Some(l) = &limits {
         samples = time_path(&samples, l)?;
     }
+    progress.set(0.2);
     let blend = request.blend_radius()?;
     let canonical = Canonical {
         format: "silc-path".into(),
@@ -257,7 +279,9 @@ pub fn render(
     let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
         (Format::Ros2JointTrajectory, Some(urdf)) => {
             let arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
-            let positions = arm.joints(&canonical.samples)?;
+            let positions = arm.joints_with_progress(&canonical.samples, |f| {
+                progress.set(0.2 + 0.75 * f);
+            })?;
             (arm.joint_names.clone(), positions)
         }
         (Format::Ros2JointTrajectory, None) => {
@@ -273,5 +297,7 @@ pub fn render(
         names: &names,
         positions: &positions,
     };
-    Ok((format, write(format, &canonical, blend, Some(&joints))))
+    let text = write(format, &canonical, blend, Some(&joints));
+    progress.set(1.0);
+    Ok((format, text))
 }

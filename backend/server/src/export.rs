@@ -66,6 +66,9 @@ pub const EXPORT_TIMEOUT: Duration = Duration::from_secs(20);
 /// Exports computed at once; more are answered 503 (each may take a core).
 pub const EXPORTS_AT_ONCE: usize = 2;
 
+/// How often a running export tells the live clients how far it is.
+const EXPORT_PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_millis(250);
+
 /// An accepted path exported as `q` asks: the stored path and its session
 /// from the database, then the export pipeline of `silc-export` (a URDF by
 /// name from the library) on the blocking pool, at most
@@ -102,15 +105,47 @@ pub async fn render_export(
         .try_acquire_owned()
         .map_err(|_| busy())?;
     let urdfs = state.urdfs.clone();
+    let progress = Arc::new(silc_export::Progress::default());
+    let working = Arc::clone(&progress);
     let job = tokio::task::spawn_blocking(move || {
         let _permit = permit;
-        silc_export::render(&q, stored, about, |name| {
-            urdfs
-                .load(name)
-                .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-        })
+        silc_export::render_with_progress(
+            &q,
+            stored,
+            about,
+            |name| {
+                urdfs
+                    .load(name)
+                    .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+            },
+            &working,
+        )
     });
-    match tokio::time::timeout(EXPORT_TIMEOUT, job).await {
+    // How far it is, to the session's live clients, while it runs.
+    let live = state.live(session.id);
+    let tell = move |status: &'static str, progress: f64| {
+        let _ = live.send(Arc::new(crate::state::Live::Export {
+            accepted_path: pid,
+            status,
+            progress,
+        }));
+    };
+    let ticker = {
+        let (tell, progress) = (tell.clone(), Arc::clone(&progress));
+        tokio::spawn(async move {
+            loop {
+                tell("running", progress.fraction());
+                tokio::time::sleep(EXPORT_PROGRESS_EVERY).await;
+            }
+        })
+    };
+    let outcome = tokio::time::timeout(EXPORT_TIMEOUT, job).await;
+    ticker.abort();
+    match &outcome {
+        Ok(Ok(Ok(_))) => tell("done", 1.0),
+        _ => tell("failed", progress.fraction()),
+    }
+    match outcome {
         Ok(Ok(rendered)) => rendered.map_err(export_error),
         Ok(Err(e)) => Err(ApiError::internal(format!("export failed: {e}"))),
         Err(_) => Err(ApiError::new(

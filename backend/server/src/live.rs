@@ -51,7 +51,9 @@ enum ClientMessage {
 /// `reference_m`, `reference2_m`, the names of the samples route),
 /// `{"type": "trial_ended", "trial": {…as GET trials/{n}…}}`, `{"type":
 /// "sweep", "sweep": id, "status": "running"|"completed"|"failed",
-/// "progress": 0–1}` while a sweep of the session runs, `{"type":
+/// "progress": 0–1}` while a sweep of the session runs, the same with
+/// `"type": "export", "accepted_path": id` (`running`, `done`, `failed`)
+/// while an export of its accepted paths is computed, `{"type":
 /// "lagged", "dropped": k}` when the client fell behind, `{"type": "error",
 /// …}` for a refused client message. Client messages: `{"type": "push",
 /// "force_n": [f], "mode": "add"|"replace"}` (simulated robots only).
@@ -132,6 +134,9 @@ async fn run(
                         }
                         Live::Sweep { sweep, status, progress } => {
                             json!({"type": "sweep", "sweep": sweep, "status": status, "progress": progress}).to_string()
+                        }
+                        Live::Export { accepted_path, status, progress } => {
+                            json!({"type": "export", "accepted_path": accepted_path, "status": status, "progress": progress}).to_string()
                         }
                     },
                     Err(RecvError::Lagged(n)) => json!({"type": "lagged", "dropped": n}).to_string(),

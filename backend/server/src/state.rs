@@ -40,6 +40,12 @@ pub enum Live {
         status: &'static str,
         progress: f64,
     },
+    /// An export of one of the session's accepted paths, likewise.
+    Export {
+        accepted_path: i64,
+        status: &'static str,
+        progress: f64,
+    },
 }
 
 /// A robot the server knows.
