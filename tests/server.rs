@@ -413,8 +413,21 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     // A URDF the server has, by name (the repository's urdf/ folder).
     let (status, urdfs) = get(a, "/api/v1/urdfs");
     assert_eq!(status, 200);
-    assert_eq!(urdfs[0]["name"], "six-joint-demo", "{urdfs}");
-    assert_eq!(urdfs[0]["joints"].as_array().unwrap().len(), 6);
+    let arm = |name: &str| {
+        urdfs
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|u| u["name"] == name)
+            .unwrap_or_else(|| panic!("no {name} in {urdfs}"))
+            .clone()
+    };
+    assert_eq!(arm("six-joint-demo")["joints"].as_array().unwrap().len(), 6);
+    // The real arms ship with it; their default end is the tool, never a finger.
+    assert_eq!(arm("panda")["joints"].as_array().unwrap().len(), 7);
+    assert_eq!(arm("panda")["end_joint"], "panda_hand_tcp_joint");
+    assert_eq!(arm("ur5")["end_joint"], "wrist_3_link-tool0_fixed_joint");
+    assert!(arm("ur10")["links"].as_array().unwrap().contains(&json!("tool0")));
     let (status, named) = http(
         a,
         "GET",
@@ -426,6 +439,23 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     );
     assert_eq!(status, 200, "{}", String::from_utf8_lossy(&named));
     assert!(String::from_utf8_lossy(&named).contains("joint_names: [j1, j2, j3, j4, j5, j6]"));
+    // The Panda from its ready posture (not the stretched zero, outside its
+    // fourth joint's range), the path on a table in front of it; an end
+    // link by its name.
+    for end in ["", "&end_joint=panda_hand_tcp", "&end_joint=panda_link8"] {
+        let (status, panda) = http(
+            a,
+            "GET",
+            &format!(
+                "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=panda&x_m=-0.2&z_m=0.3{end}"
+            ),
+            &[],
+            b"",
+        );
+        let text = String::from_utf8_lossy(&panda);
+        assert_eq!(status, 200, "{end}: {text}");
+        assert!(text.contains("panda_joint7") && !text.contains("finger"), "{text}");
+    }
     for (query, field) in [
         ("urdf_name=../etc/passwd", "urdf_name"),
         ("urdf_name=ur5e", "urdf_name"),

@@ -50,6 +50,10 @@ pub struct UrdfArm {
     /// The URDF's robot name.
     pub robot_name: String,
     pub joint_names: Vec<String>,
+    /// The joint the chain ends at (a fixed one where the tool frame is).
+    pub end_joint: String,
+    /// Every link of the URDF: each may end the chain (`end_joint`).
+    pub links: Vec<String>,
 }
 
 impl UrdfArm {
@@ -62,15 +66,7 @@ impl UrdfArm {
         let robot = urdf_rs::read_from_string(urdf)
             .map_err(|e| ExportError::invalid("urdf", format!("not a valid URDF: {e}")))?;
         let chain: k::Chain<f64> = (&robot).into();
-        let end_joint = match end_joint {
-            Some(name) => name.to_owned(),
-            None => chain
-                .iter_joints()
-                .filter(|j| j.is_movable())
-                .last()
-                .map(|j| j.name.clone())
-                .ok_or_else(|| ExportError::invalid("urdf", "has no movable joint"))?,
-        };
+        let end_joint = end_of_chain(&robot, end_joint)?;
         let end = chain.find(&end_joint).ok_or_else(|| {
             ExportError::invalid("end_joint", format!("no joint {end_joint:?} in the URDF"))
         })?;
@@ -91,6 +87,8 @@ impl UrdfArm {
             free,
             robot_name: robot.name.clone(),
             joint_names,
+            end_joint,
+            links: robot.links.iter().map(|l| l.name.clone()).collect(),
         })
     }
 
@@ -125,6 +123,71 @@ impl UrdfArm {
         samples: &[PathSample],
         done: impl Fn(f64),
     ) -> Result<Vec<Vec<f64>>, ExportError> {
+        // Several starts (the arm's posture branches: elbow up or down, the
+        // shoulder turned either way); a path is refused only when it fails
+        // from every one, with the last start's full count and reason.
+        let seeds = self.seeds();
+        let last = seeds.len() - 1;
+        let mut refused = ExportError::invalid("frame", "no posture found");
+        for (k, seed) in seeds.iter().enumerate() {
+            let share = |f: f64| done((k as f64 + f) / seeds.len() as f64);
+            match self.track(samples, seed, k < last, &share) {
+                Ok(q) => return Ok(q),
+                // The last start's answer counts every point and says why.
+                Err(e) if k == last => refused = e,
+                Err(_) => {}
+            }
+        }
+        Err(refused)
+    }
+
+    /// Where the first sample's solve may start: the middle of every
+    /// joint's range (a bent, ready posture, not the stretched zero of
+    /// many arms), zero where it is within the limits, and the middle with
+    /// the joints turned a quarter of their range each way, alternately.
+    fn seeds(&self) -> Vec<Vec<f64>> {
+        let ranges: Vec<(f64, f64)> = self
+            .arm
+            .iter_joints()
+            .map(|j| match &j.limits {
+                Some(r) => (r.min, r.max),
+                None => (-std::f64::consts::PI, std::f64::consts::PI),
+            })
+            .collect();
+        let mid: Vec<f64> = ranges.iter().map(|(a, b)| 0.5 * (a + b)).collect();
+        let mut seeds = vec![mid.clone()];
+        let zero: Vec<f64> = ranges.iter().map(|(a, b)| 0.0_f64.clamp(*a, *b)).collect();
+        if zero != mid {
+            seeds.push(zero);
+        }
+        for sign in [1.0, -1.0] {
+            for phase in 0..2 {
+                seeds.push(
+                    ranges
+                        .iter()
+                        .zip(&mid)
+                        .enumerate()
+                        .map(|(i, ((a, b), m))| {
+                            let turn = if (i + phase) % 2 == 0 { sign } else { -sign };
+                            m + turn * 0.25 * (b - a).min(2.0 * std::f64::consts::PI)
+                        })
+                        .collect(),
+                );
+            }
+        }
+        seeds
+    }
+
+    /// Tracks the samples from `seed`, each solved from the previous one;
+    /// `quick`: give up at the first point it misses.
+    fn track(
+        &self,
+        samples: &[PathSample],
+        seed: &[f64],
+        quick: bool,
+        done: &dyn Fn(f64),
+    ) -> Result<Vec<Vec<f64>>, ExportError> {
+        self.arm.set_joint_positions_clamped(seed);
         // From far away (the first sample, or to be sure of a first miss)
         // it may take hundreds of steps; from the neighbouring sample's
         // posture a few.
@@ -169,6 +232,12 @@ impl UrdfArm {
                 ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt() <= 1e-6
             });
             if !reached || !on_point {
+                if quick {
+                    return Err(ExportError::invalid(
+                        "frame",
+                        format!("missed at s = {:.4} m", s.s_m),
+                    ));
+                }
                 if bad.is_empty() {
                     why = self.why_unreachable(out.last().unwrap_or(&q), &target, &constraints);
                 }
@@ -187,6 +256,60 @@ impl UrdfArm {
         }
         Ok(out)
     }
+}
+
+/// The joint the chain ends at: `asked` names a joint or a link (the end
+/// is the joint whose child it is, fixed joints too); by default the tool
+/// frame a user would pick — `tool0`, a TCP, a flange — where the URDF has
+/// one, else its last movable joint that is not a gripper's finger.
+///
+/// # Errors
+/// A name that is neither a joint nor a link of the URDF (the links are
+/// listed); a URDF without a movable joint.
+fn end_of_chain(robot: &urdf_rs::Robot, asked: Option<&str>) -> Result<String, ExportError> {
+    let joint_to = |link: &str| {
+        robot
+            .joints
+            .iter()
+            .find(|j| j.child.link == link)
+            .map(|j| j.name.clone())
+    };
+    if let Some(name) = asked {
+        if robot.joints.iter().any(|j| j.name == name) {
+            return Ok(name.to_owned());
+        }
+        return joint_to(name).ok_or_else(|| {
+            let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+            ExportError::invalid(
+                "end_joint",
+                format!(
+                    "no joint or link {name:?} in the URDF; its links: {}",
+                    links.join(", ")
+                ),
+            )
+        });
+    }
+    const TOOL_LINKS: [&str; 5] = ["tool0", "tcp", "flange", "ee_link", "tool"];
+    for wanted in TOOL_LINKS {
+        if let Some(j) = robot
+            .links
+            .iter()
+            .find(|l| l.name == wanted || l.name.ends_with(&format!("_{wanted}")))
+            .and_then(|l| joint_to(&l.name))
+        {
+            return Ok(j);
+        }
+    }
+    let gripper = |name: &str| {
+        let n = name.to_ascii_lowercase();
+        n.contains("finger") || n.contains("gripper")
+    };
+    robot
+        .joints
+        .iter()
+        .rfind(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed) && !gripper(&j.name))
+        .map(|j| j.name.clone())
+        .ok_or_else(|| ExportError::invalid("urdf", "has no movable joint"))
 }
 
 impl UrdfArm {
@@ -221,8 +344,9 @@ impl UrdfArm {
             .filter_map(|(j, v)| {
                 let r = j.limits.as_ref()?;
                 (*v < r.min || *v > r.max).then(|| {
+                    let over = if *v > r.max { v - r.max } else { r.min - v };
                     format!(
-                        "{} would need {v:.3}, limits {:.3}…{:.3}",
+                        "{} would need {v:.4} rad, {over:.2e} rad past its limits {:.4}…{:.4}",
                         j.name, r.min, r.max
                     )
                 })

@@ -91,3 +91,97 @@ fn joint_limits_are_kept() {
     assert!(e.contains("within its joint limits"), "{e}");
     assert!(e.contains("j1 would need"), "which joint limits it: {e}");
 }
+
+/// A 5 cm bump on a 30 cm path, placed at `translation` (m) in front of an
+/// arm, and the joint angles of every 2 mm.
+fn shipped(
+    urdf: &str,
+    translation_m: [f64; 3],
+    roll_rad: f64,
+) -> (UrdfArm, Vec<silc_export::PathSample>) {
+    let arm = UrdfArm::new(urdf, None).unwrap();
+    let path = PathSpec::line(&[0.0, 0.0], &[0.3, 0.0]);
+    let grid = Grid::new(0.3, 0.002).unwrap();
+    let offsets = vec![Profile::from_fn(grid, |s| {
+        0.05 * (std::f64::consts::PI * s / 0.3).sin().powi(2)
+    })];
+    let mut samples = sample_path(&path, &offsets).unwrap();
+    place(
+        &mut samples,
+        &Placement {
+            translation_m,
+            rotation_rpy_rad: [roll_rad, 0.0, 0.0],
+        },
+        None,
+    )
+    .unwrap();
+    (arm, samples)
+}
+
+#[test]
+fn the_shipped_arms_follow_paths_in_front_of_them() {
+    let panda = include_str!("../../../urdf/panda.urdf");
+    let ur5 = include_str!("../../../urdf/ur5.urdf");
+    let ur10 = include_str!("../../../urdf/ur10.urdf");
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    for (name, urdf, end, at, roll) in [
+        // Horizontal, on a table in front; vertical, the bump up.
+        (
+            "panda",
+            panda,
+            "panda_hand_tcp_joint",
+            [0.35, -0.15, 0.3],
+            0.0,
+        ),
+        (
+            "panda",
+            panda,
+            "panda_hand_tcp_joint",
+            [0.45, -0.15, 0.3],
+            half_pi,
+        ),
+        (
+            "ur5",
+            ur5,
+            "wrist_3_link-tool0_fixed_joint",
+            [0.3, 0.2, 0.2],
+            0.0,
+        ),
+        (
+            "ur5",
+            ur5,
+            "wrist_3_link-tool0_fixed_joint",
+            [0.4, 0.2, 0.3],
+            half_pi,
+        ),
+        (
+            "ur10",
+            ur10,
+            "wrist_3_link-tool0_fixed_joint",
+            [0.5, 0.3, 0.2],
+            0.0,
+        ),
+    ] {
+        let (arm, samples) = shipped(urdf, at, roll);
+        assert_eq!(arm.end_joint, end, "{name}: the tool frame by default");
+        let q = arm
+            .joints(&samples)
+            .unwrap_or_else(|e| panic!("{name} at {at:?}: {e}"));
+        for (s, q) in samples.iter().zip(&q) {
+            let p = arm.forward(q).unwrap();
+            let err = ((p[0] - s.position_m[0]).powi(2)
+                + (p[1] - s.position_m[1]).powi(2)
+                + (p[2] - s.position_m[2]).powi(2))
+            .sqrt();
+            assert!(err < 1e-6, "{name}: FK error {err} at s = {}", s.s_m);
+        }
+        for w in q.windows(2) {
+            let step = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(step <= 0.05, "{name}: a joint step of {step} rad");
+        }
+    }
+}

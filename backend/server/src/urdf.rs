@@ -23,8 +23,13 @@ pub struct UrdfEntry {
     pub name: String,
     /// The URDF's own robot name.
     pub robot: Option<String>,
-    /// The chain to the default end joint (the last movable one).
+    /// The movable joints of the chain to the default end.
     pub joints: Vec<String>,
+    /// The joint the chain ends at by default: the tool frame (`tool0`, a
+    /// TCP, a flange) where the URDF has one, never a gripper's finger.
+    pub end_joint: Option<String>,
+    /// Every link: `end_joint` takes any of them (or any joint's name).
+    pub links: Vec<String>,
     /// Why the file cannot be used, where it cannot.
     pub error: Option<String>,
 }
@@ -58,12 +63,16 @@ impl UrdfLibrary {
                         name,
                         robot: Some(arm.robot_name),
                         joints: arm.joint_names,
+                        end_joint: Some(arm.end_joint),
+                        links: arm.links,
                         error: None,
                     },
                     Err(e) => UrdfEntry {
                         name,
                         robot: None,
                         joints: Vec::new(),
+                        end_joint: None,
+                        links: Vec::new(),
                         error: Some(e.to_string()),
                     },
                 },
@@ -71,6 +80,8 @@ impl UrdfLibrary {
                     name,
                     robot: None,
                     joints: Vec::new(),
+                    end_joint: None,
+                    links: Vec::new(),
                     error: Some(e.message),
                 },
             })
