@@ -197,6 +197,10 @@ try {
   await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
   assert.doesNotMatch(await status(), /cannot reach/, "the header is not where the export's error goes");
   await page.waitForFunction(() => document.getElementById("workspace").dataset.unreachable !== "");
+  // Every point the arm cannot reach is marked, as many as the message says.
+  const ringed = Number(await page.locator("#workspace").getAttribute("data-unreachable-count"));
+  const said = Number((await page.locator("#export-error").textContent()).match(/cannot reach (\d+) point/)[1]);
+  assert.ok(ringed > 1 && ringed === said, `${ringed} marked, ${said} said`);
   await both("export-error", "#export-error");
 
   // 10. The shortcuts' help.

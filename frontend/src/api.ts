@@ -81,7 +81,7 @@ export type ErrorBody = Schemas["ErrorBody"];
 
 /** An error answered by the server: `{"error": {"code", "message", "field"}}`. */
 export class ApiError extends Error {
-  constructor(public status: number, public code: string, message: string, public field: string | null) {
+  constructor(public status: number, public code: string, message: string, public field: string | null, public pointsS: number[] | null = null) {
     super(message);
   }
 }
@@ -91,7 +91,7 @@ export async function toApiError(res: Response): Promise<ApiError> {
   try {
     const body = (await res.json()) as Partial<ErrorBody> | null;
     const e: Partial<ErrorBody["error"]> = body?.error ?? {};
-    return new ApiError(res.status, e.code ?? "error", e.message ?? res.statusText, e.field ?? null);
+    return new ApiError(res.status, e.code ?? "error", e.message ?? res.statusText, e.field ?? null, e.points_s_m ?? null);
   } catch {
     return new ApiError(res.status, "error", res.statusText || `HTTP ${res.status}`, null);
   }

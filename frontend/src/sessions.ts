@@ -468,7 +468,8 @@ async function exportAccepted(f: HTMLFormElement): Promise<void> {
   const res = await fetch(`/api/v1/accepted-paths/${last.id}/export?${exportQuery(v)}`);
   if (!res.ok) {
     const err = await toApiError(res);
-    const far = unreachable(err.message);
+    const read = unreachable(err.message);
+    const far = read && { ...read, points: err.pointsS ?? undefined };
     state.unreachable = far;
     state.redraw = true;
     const why = err.message.match(/\(([^()]*)\)\s*$/)?.[1] ?? err.message.split(": ").pop();

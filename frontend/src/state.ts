@@ -37,7 +37,8 @@ export interface State {
   /** The point a chart's cursor or the replay's scrubber is on: `s` and the offset (m). */
   mark: { s: number; x: number } | null;
   /** Where the latest export found points the target cannot reach: the first `s` and how many. */
-  unreachable: { firstS: number; count: number } | null;
+  /** An export's points the target cannot reach: how many, the first, and every one by s (m) where the server lists them. */
+  unreachable: { firstS: number; count: number; points?: number[] } | null;
   /** The workspace must be redrawn at the next frame. */
   redraw: boolean;
 }

@@ -219,6 +219,7 @@ export function draw(): void {
   }
   canvas.dataset.mark = state.mark ? state.mark.s.toFixed(4) : "";
   canvas.dataset.unreachable = state.unreachable ? String(state.unreachable.firstS) : "";
+  canvas.dataset.unreachableCount = state.unreachable?.points ? String(state.unreachable.points.length) : "";
   if (state.unreachable) drawUnreachable(g);
   // What the mouse is doing.
   if (drag?.kind === "draw" && tool !== "select") drawShape(g, shapeFromDrag(tool, drag.from, drag.at), "rgba(0,0,0,0.1)", true);
@@ -237,13 +238,19 @@ export function draw(): void {
   }
 }
 
-/** The first point an export could not reach, ringed on the accepted path, with how many there are. */
+/** The points an export could not reach: every one dotted on the accepted path, the first ringed, with how many there are. */
 function drawUnreachable(g: CanvasRenderingContext2D): void {
   const p = path();
   const u = state.unreachable;
   if (!p || !u) return;
   const pr = state.accepted?.[0];
   const offset = (s: number) => (pr ? pr.values[Math.min(pr.values.length - 1, Math.max(0, Math.round(s / pr.grid.cell)))] : 0);
+  g.fillStyle = "rgba(192, 57, 43, 0.55)";
+  const dot = 2.5 * devicePixelRatio;
+  for (const s of u.points ?? []) {
+    const [x, y] = view.toPx(p.at(s, offset(s)));
+    g.fillRect(x - dot, y - dot, 2 * dot, 2 * dot);
+  }
   const [px, py] = view.toPx(p.at(u.firstS, offset(u.firstS)));
   const r = 10 * devicePixelRatio;
   g.strokeStyle = "#c0392b";

@@ -158,8 +158,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         silc_export::ExportError::Invalid { field, message } => {
             anyhow::anyhow!("{}: {}", flag(field), in_flags(message))
         }
-        silc_export::ExportError::OutOfReach { .. } => {
-            anyhow::anyhow!("--translation-m/--rotation-rpy-rad: {e}")
+        silc_export::ExportError::OutOfReach { .. }
+        | silc_export::ExportError::Unreachable { .. } => {
+            let text = e.to_string();
+            anyhow::anyhow!(
+                "--translation-m/--rotation-rpy-rad: {}",
+                text.trim_start_matches("frame: ")
+            )
         }
     })?;
     match &args.out {

@@ -246,12 +246,12 @@ impl UrdfArm {
             out.push(q);
         }
         if let Some(first) = bad.first() {
-            return Err(ExportError::Invalid {
-                field: "frame".into(),
+            return Err(ExportError::Unreachable {
                 message: format!(
-                    "{} point(s) the URDF arm cannot reach within its joint limits, the first at s = {first:.4} m ({why})",
+                    "frame: {} point(s) the URDF arm cannot reach within its joint limits, the first at s = {first:.4} m ({why})",
                     bad.len()
                 ),
+                points_s_m: bad,
             });
         }
         Ok(out)

@@ -44,7 +44,19 @@ pub enum ExportError {
     #[error("{field}: {message}")]
     Invalid { field: String, message: String },
     #[error("{count} point(s) outside the target's workspace, the first at s = {first_s_m:.4} m")]
-    OutOfReach { count: usize, first_s_m: f64 },
+    OutOfReach {
+        count: usize,
+        first_s_m: f64,
+        /// Every sample outside, by `s` (m).
+        points_s_m: Vec<f64>,
+    },
+    /// Points the arm cannot reach within its joint limits, every one by
+    /// `s` (m); `message` says how many, the first and why.
+    #[error("{message}")]
+    Unreachable {
+        message: String,
+        points_s_m: Vec<f64>,
+    },
 }
 
 impl ExportError {
@@ -56,10 +68,20 @@ impl ExportError {
     }
 
     /// The field at fault, if any.
+    /// Every point at fault by `s` (m), where the error is about points.
+    pub fn points_s_m(&self) -> Option<&[f64]> {
+        match self {
+            Self::OutOfReach { points_s_m, .. } | Self::Unreachable { points_s_m, .. } => {
+                Some(points_s_m)
+            }
+            Self::Invalid { .. } => None,
+        }
+    }
+
     pub fn field(&self) -> Option<&str> {
         match self {
             Self::Invalid { field, .. } => Some(field),
-            Self::OutOfReach { .. } => Some("frame"),
+            Self::OutOfReach { .. } | Self::Unreachable { .. } => Some("frame"),
         }
     }
 }
@@ -300,6 +322,7 @@ pub fn place(
         return Err(ExportError::OutOfReach {
             count: outside.len(),
             first_s_m: first,
+            points_s_m: outside,
         });
     }
     Ok(())
@@ -422,7 +445,9 @@ mod tests {
             max_m: [0.7, 1.0, 1.0],
         };
         match place(&mut again, &Placement::default(), Some(&reach)) {
-            Err(ExportError::OutOfReach { count, first_s_m }) => {
+            Err(ExportError::OutOfReach {
+                count, first_s_m, ..
+            }) => {
                 assert!(count > 0);
                 assert!((first_s_m - 0.201).abs() < 1e-9, "{first_s_m}");
             }

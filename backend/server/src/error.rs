@@ -16,6 +16,8 @@ pub struct ApiError {
     pub code: &'static str,
     pub message: String,
     pub field: Option<String>,
+    /// Every point at fault by `s` (m), where the error is about points.
+    pub points_s_m: Option<Vec<f64>>,
 }
 
 /// The body of every error response.
@@ -33,6 +35,10 @@ pub struct ErrorDetail {
     pub message: String,
     /// The field at fault, where there is one (`scenario.learning_rate_m_n`).
     pub field: Option<String>,
+    /// An export's points at fault (out of the target's reach, or of its
+    /// arm's), every one by `s` (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub points_s_m: Option<Vec<f64>>,
 }
 
 impl ApiError {
@@ -42,6 +48,7 @@ impl ApiError {
             code,
             message: message.into(),
             field: None,
+            points_s_m: None,
         }
     }
 
@@ -82,6 +89,7 @@ impl IntoResponse for ApiError {
                 code: self.code.into(),
                 message,
                 field: self.field,
+                points_s_m: self.points_s_m,
             },
         };
         (self.status, axum::Json(body)).into_response()

@@ -19,7 +19,11 @@ pub use silc_export::ExportRequest as ExportQuery;
 
 fn export_error(e: silc_export::ExportError) -> ApiError {
     let field = e.field().unwrap_or("export").to_owned();
-    ApiError::invalid(field, e.to_string())
+    let points = e.points_s_m().map(<[f64]>::to_vec);
+    ApiError {
+        points_s_m: points,
+        ..ApiError::invalid(field, e.to_string())
+    }
 }
 
 /// The arms the server can solve a joint trajectory for by name.
