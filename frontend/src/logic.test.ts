@@ -209,6 +209,10 @@ describe("forms", () => {
     expect(q.has("y_m")).toBe(false);
     expect(EXPORT_EXTENSION[values.format]).toBe("yaml");
     expect(exportQuery((n) => ({ ...values, format: "csv" })[n] ?? "").has("urdf_name")).toBe(false);
+    // The end link and the tool's orientation go with an arm from a URDF.
+    const arm = exportQuery((n) => ({ ...values, end: " tool0 ", orientation: "normal" })[n] ?? "");
+    expect([arm.get("end_joint"), arm.get("orientation")]).toEqual(["tool0", "normal"]);
+    expect(exportQuery((n) => ({ ...values, arm: "", end: "tool0", orientation: "normal" })[n] ?? "").has("orientation")).toBe(false);
   });
 });
 

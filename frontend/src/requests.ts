@@ -93,7 +93,11 @@ export function newSessionBody(v: Read, filled: Record<string, string> = {}): Se
 export function exportQuery(v: Read): URLSearchParams {
   const q = new URLSearchParams({ format: v("format"), max_velocity_m_s: v("v"), max_acceleration_m_s2: v("a"), sample_period_s: v("dt") });
   if (v("j").trim() !== "") q.set("max_jerk_m_s3", v("j"));
-  if (v("format") === "ros2-joint-trajectory" && v("arm") !== "") q.set("urdf_name", v("arm"));
+  if (v("format") === "ros2-joint-trajectory" && v("arm") !== "") {
+    q.set("urdf_name", v("arm"));
+    if (v("end").trim() !== "") q.set("end_joint", v("end").trim());
+    if (v("orientation") !== "") q.set("orientation", v("orientation"));
+  }
   for (const k of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]) if (v(k).trim() !== "") q.set(k, v(k));
   return q;
 }

@@ -491,14 +491,25 @@ async function exportAccepted(f: HTMLFormElement): Promise<void> {
 
 /** The arms the server has URDFs for, offered for the joint trajectory. */
 export async function loadArms(): Promise<void> {
-  const sel = $<HTMLFormElement>("export-form").elements.namedItem("arm") as HTMLSelectElement;
-  for (const u of await api.urdfs()) {
-    if (u.error) continue;
+  const form = $<HTMLFormElement>("export-form");
+  const sel = form.elements.namedItem("arm") as HTMLSelectElement;
+  const end = form.elements.namedItem("end") as HTMLInputElement;
+  const arms = (await api.urdfs()).filter((u) => !u.error);
+  for (const u of arms) {
     const o = document.createElement("option");
     o.value = u.name;
     o.textContent = `${u.name} (${u.joints.length} joints)`;
     sel.append(o);
   }
+  // The chosen arm's links to end at, its tool frame by default.
+  const offer = () => {
+    const u = arms.find((a) => a.name === sel.value);
+    $("arm-links").replaceChildren(...(u?.links ?? []).map((l) => Object.assign(document.createElement("option"), { value: l })));
+    end.placeholder = u?.end_joint ? `tool frame (${u.end_joint})` : "the tool frame";
+    end.disabled = !u;
+  };
+  sel.addEventListener("change", offer);
+  offer();
 }
 
 /** Wires the trial controls, accept, reset, export and the session list. */

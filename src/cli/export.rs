@@ -58,9 +58,15 @@ pub struct Args {
     /// Where --urdf-name looks (NAME.urdf).
     #[arg(long, default_value = "urdf")]
     urdf_dir: PathBuf,
-    /// The last joint of the URDF's chain (default: its last movable one).
+    /// Where the URDF's chain ends: any joint or link (default: the tool
+    /// frame — tool0, a TCP, a flange — else the last movable joint).
     #[arg(long)]
     end_joint: Option<String>,
+    /// How the tool is turned along the path: fixed (default: as at the
+    /// first point), normal (into the path's normal: surface work) or free
+    /// (position only).
+    #[arg(long, value_parser = ["fixed", "normal", "free"])]
+    orientation: Option<String>,
     /// Write here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -111,7 +117,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .filter(|p| !p.is_file() && p.components().count() == 1)
                 .map(|p| p.display().to_string())
         }),
-        end_joint: args.end_joint,
+        end_joint: args.end_joint.clone(),
+        orientation: args.orientation.clone(),
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()

@@ -42,6 +42,20 @@ pub fn two_link_joints(
     Ok(out)
 }
 
+/// How the tool is turned along the path.
+#[derive(Debug, Clone, Copy)]
+pub enum Aim<'a> {
+    /// Any way: position only.
+    Free,
+    /// As it is at the first point, all along.
+    AsAtFirst,
+    /// Sample by sample, as quaternions `[w, x, y, z]` in the target frame.
+    Given(&'a [[f64; 4]]),
+}
+
+/// How far off its orientation an aimed pose may be (rad).
+pub const ORIENTATION_TOLERANCE_RAD: f64 = 1e-6;
+
 /// A target arm from a URDF: its joints from the root to `end_joint`.
 pub struct UrdfArm {
     arm: k::SerialChain<f64>,
@@ -104,6 +118,17 @@ impl UrdfArm {
         Ok([t.x, t.y, t.z])
     }
 
+    /// Where the end of the chain is and how it is turned (a quaternion
+    /// `[w, x, y, z]`) for joint angles `q`.
+    ///
+    /// # Errors
+    /// `q` of the wrong length or outside the joints' limits.
+    pub fn forward_pose(&self, q: &[f64]) -> Result<([f64; 3], [f64; 4]), ExportError> {
+        let p = self.forward(q)?;
+        let r = self.arm.end_transform().rotation;
+        Ok((p, [r.w, r.i, r.j, r.k]))
+    }
+
     /// Joint angles for every sample (position only: the tool's orientation
     /// is free), each solved from the previous one so that neighbouring
     /// samples never jump between branches; within the URDF's joint limits.
@@ -114,13 +139,27 @@ impl UrdfArm {
         self.joints_with_progress(samples, |_| {})
     }
 
-    /// [`Self::joints`], telling `done` the share of samples solved.
+    /// [`Self::joints_with_progress`] position only.
     ///
     /// # Errors
     /// As [`Self::joints`].
     pub fn joints_with_progress(
         &self,
         samples: &[PathSample],
+        done: impl Fn(f64),
+    ) -> Result<Vec<Vec<f64>>, ExportError> {
+        self.joints_aimed(samples, Aim::Free, done)
+    }
+
+    /// Joint angles for every sample with the tool turned as `aim` says,
+    /// telling `done` the share of samples solved.
+    ///
+    /// # Errors
+    /// As [`Self::joints`]: a point counts as reached only in its pose.
+    pub fn joints_aimed(
+        &self,
+        samples: &[PathSample],
+        aim: Aim<'_>,
         done: impl Fn(f64),
     ) -> Result<Vec<Vec<f64>>, ExportError> {
         // Several starts (the arm's posture branches: elbow up or down, the
@@ -131,7 +170,7 @@ impl UrdfArm {
         let mut refused = ExportError::invalid("frame", "no posture found");
         for (k, seed) in seeds.iter().enumerate() {
             let share = |f: f64| done((k as f64 + f) / seeds.len() as f64);
-            match self.track(samples, seed, k < last, &share) {
+            match self.track(samples, seed, aim, k < last, &share) {
                 Ok(q) => return Ok(q),
                 // The last start's answer counts every point and says why.
                 Err(e) if k == last => refused = e,
@@ -184,6 +223,7 @@ impl UrdfArm {
         &self,
         samples: &[PathSample],
         seed: &[f64],
+        aim: Aim<'_>,
         quick: bool,
         done: &dyn Fn(f64),
     ) -> Result<Vec<Vec<f64>>, ExportError> {
@@ -193,12 +233,15 @@ impl UrdfArm {
         // posture a few.
         let cold = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 500);
         let warm = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 60);
-        let constraints = k::Constraints {
+        let position_only = k::Constraints {
             rotation_x: false,
             rotation_y: false,
             rotation_z: false,
             ..k::Constraints::default()
         };
+        let full = k::Constraints::default();
+        // `fixed`: the orientation the tool has at the first point.
+        let mut held: Option<k::UnitQuaternion<f64>> = None;
         let mut out: Vec<Vec<f64>> = Vec::with_capacity(samples.len());
         let mut bad = Vec::new();
         let mut why = String::new();
@@ -207,16 +250,30 @@ impl UrdfArm {
                 done(i as f64 / samples.len() as f64);
             }
             let [x, y, z] = s.position_m;
+            let wanted = match aim {
+                Aim::Free => None,
+                Aim::AsAtFirst => held,
+                Aim::Given(q) => q.get(i).map(|q| {
+                    k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
+                        q[0], q[1], q[2], q[3],
+                    ))
+                }),
+            };
+            let constraints = if wanted.is_some() {
+                &full
+            } else {
+                &position_only
+            };
             let target = k::Isometry3::from_parts(
                 k::Translation3::new(x, y, z),
-                k::UnitQuaternion::identity(),
+                wanted.unwrap_or_else(k::UnitQuaternion::identity),
             );
             let solve = |solver: &k::JacobianIkSolver<f64>| {
                 k::InverseKinematicsSolver::solve_with_constraints(
                     solver,
                     &self.arm,
                     &target,
-                    &constraints,
+                    constraints,
                 )
                 .is_ok()
             };
@@ -227,10 +284,16 @@ impl UrdfArm {
             };
             let q = self.arm.joint_positions();
             // Checked again: within every joint's limits (the forward pass
-            // refuses positions outside them) and on the point.
+            // refuses positions outside them), on the point and, aimed, in
+            // the pose.
             let on_point = self.forward(&q).is_ok_and(|p| {
                 ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt() <= 1e-6
+            }) && wanted.is_none_or(|w| {
+                self.arm.end_transform().rotation.angle_to(&w) <= ORIENTATION_TOLERANCE_RAD
             });
+            if matches!(aim, Aim::AsAtFirst) && held.is_none() && reached && on_point {
+                held = Some(self.arm.end_transform().rotation);
+            }
             if !reached || !on_point {
                 if quick {
                     return Err(ExportError::invalid(
@@ -239,7 +302,7 @@ impl UrdfArm {
                     ));
                 }
                 if bad.is_empty() {
-                    why = self.why_unreachable(out.last().unwrap_or(&q), &target, &constraints);
+                    why = self.why_unreachable(out.last().unwrap_or(&q), &target, constraints);
                 }
                 bad.push(s.s_m);
             }

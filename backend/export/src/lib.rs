@@ -11,8 +11,8 @@ pub mod mcap;
 mod request;
 mod timing;
 mod writers;
-pub use joints::{Joints, UrdfArm, two_link_joints};
-pub use request::{ExportRequest, StoredPath, render, render_with_progress};
+pub use joints::{Aim, Joints, ORIENTATION_TOLERANCE_RAD, UrdfArm, two_link_joints};
+pub use request::{ExportRequest, StoredPath, render, render_with_progress, tool_along_normals};
 
 /// How far an export is (0–1), for whoever shows it: set by the pipeline
 /// as it goes (sampling, timing, solving the joints sample by sample).

@@ -10,7 +10,7 @@ use silc_learner::{PathSpec, Profile};
 
 use crate::{
     About, Canonical, ExportError, FORMAT_VERSION, Format, Joints, Limits, Placement, Reach, Units,
-    UrdfArm, place, sample_path, time_path, two_link_joints, write,
+    UrdfArm, joints::Aim, place, sample_path, time_path, two_link_joints, write,
 };
 
 /// The default URScript `movel` blend radius (m).
@@ -78,6 +78,17 @@ pub struct ExportRequest {
     pub urdf: Option<String>,
     pub urdf_name: Option<String>,
     pub end_joint: Option<String>,
+    /// How the tool is turned along the path, for an arm from a URDF:
+    /// `fixed` (default: the orientation it has at the first point, all
+    /// along), `normal` (its z axis into the path's normal, its x axis
+    /// along the path: surface work) or `free` (position only: the tool
+    /// turns as the solver likes).
+    #[cfg_attr(
+        feature = "openapi",
+        param(pattern = "^(free|fixed|normal)$"),
+        schema(pattern = "^(free|fixed|normal)$")
+    )]
+    pub orientation: Option<String>,
 }
 
 /// An accepted path as stored: the nominal path and the learned offsets
@@ -270,6 +281,12 @@ pub fn render_with_progress(
             ),
         ));
     }
+    if request.orientation.is_some() && urdf.is_none() {
+        return Err(ExportError::invalid(
+            "orientation",
+            "only for an arm from a URDF (urdf or urdf_name): the built-in arm has two joints",
+        ));
+    }
     if request.end_joint.is_some() && urdf.is_none() {
         return Err(ExportError::invalid(
             "end_joint",
@@ -279,7 +296,22 @@ pub fn render_with_progress(
     let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
         (Format::Ros2JointTrajectory, Some(urdf)) => {
             let arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
-            let positions = arm.joints_with_progress(&canonical.samples, |f| {
+            let normals;
+            let aim = match request.orientation.as_deref().unwrap_or("fixed") {
+                "free" => Aim::Free,
+                "fixed" => Aim::AsAtFirst,
+                "normal" => {
+                    normals = tool_along_normals(&canonical)?;
+                    Aim::Given(&normals)
+                }
+                other => {
+                    return Err(ExportError::invalid(
+                        "orientation",
+                        format!("{other:?} is none of free, fixed, normal"),
+                    ));
+                }
+            };
+            let positions = arm.joints_aimed(&canonical.samples, aim, |f| {
                 progress.set(0.2 + 0.75 * f);
             })?;
             (arm.joint_names.clone(), positions)
@@ -300,4 +332,27 @@ pub fn render_with_progress(
     let text = write(format, &canonical, blend, Some(&joints));
     progress.set(1.0);
     Ok((format, text))
+}
+
+/// The tool's orientation at every sample with its z axis into the path's
+/// normal (against the first normal: pressing on the surface) and its x
+/// axis along the nominal path, in the target's frame.
+pub fn tool_along_normals(c: &Canonical) -> Result<Vec<[f64; 4]>, ExportError> {
+    let path = silc_learner::NominalPath::new(&c.nominal_path)
+        .map_err(|e| ExportError::invalid(e.field().to_owned(), e.to_string()))?;
+    let [r, p, y] = c.frame.rotation_rpy_rad;
+    let rot = nalgebra::Rotation3::from_euler_angles(r, p, y);
+    Ok(c.samples
+        .iter()
+        .map(|s| {
+            let f = path.frame_at(s.s_m);
+            let x = rot * f.tangent;
+            let z = -(rot * f.normals[0]);
+            let y = z.cross(&x);
+            let q = nalgebra::UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]),
+            );
+            [q.w, q.i, q.j, q.k]
+        })
+        .collect())
 }

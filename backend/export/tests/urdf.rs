@@ -185,3 +185,85 @@ fn the_shipped_arms_follow_paths_in_front_of_them() {
         }
     }
 }
+
+/// The angle between two quaternions `[w, x, y, z]` (rad).
+fn angle(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let dot = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])
+        .abs()
+        .min(1.0);
+    2.0 * dot.acos()
+}
+
+#[test]
+fn the_tool_keeps_its_orientation_or_follows_the_normal() {
+    use silc_export::{Aim, Canonical, ORIENTATION_TOLERANCE_RAD, tool_along_normals};
+    let panda = include_str!("../../../urdf/panda.urdf");
+    let ur5 = include_str!("../../../urdf/ur5.urdf");
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    for (name, urdf, at) in [
+        ("panda", panda, [0.45, -0.15, 0.3]),
+        ("ur5", ur5, [0.4, 0.2, 0.3]),
+    ] {
+        // A vertical path, its normal up: `normal` turns the tool down onto it.
+        let (arm, samples) = shipped(urdf, at, half_pi);
+        let canonical = Canonical {
+            format: "silc-path".into(),
+            format_version: silc_export::FORMAT_VERSION,
+            units: silc_export::Units {
+                length: "m".into(),
+                time: "s".into(),
+            },
+            frame: Placement {
+                translation_m: at,
+                rotation_rpy_rad: [half_pi, 0.0, 0.0],
+            },
+            about: silc_export::About {
+                session_id: 1,
+                session_name: "t".into(),
+                accepted_path_id: 1,
+                version: 1,
+                scenario: serde_json::json!({}),
+            },
+            nominal_path: PathSpec::line(&[0.0, 0.0], &[0.3, 0.0]),
+            offsets: Vec::new(),
+            limits: None,
+            samples: samples.clone(),
+        };
+        let normals = tool_along_normals(&canonical).unwrap();
+        // The tool's z axis points down: the normal (+y of the path) is up.
+        let down = normals[0];
+        let z_axis_z = 1.0 - 2.0 * (down[1] * down[1] + down[2] * down[2]);
+        assert!((z_axis_z + 1.0).abs() < 1e-9, "{name}: tool z {z_axis_z}");
+        for (aim, what) in [(Aim::AsAtFirst, "fixed"), (Aim::Given(&normals), "normal")] {
+            let q = arm
+                .joints_aimed(&samples, aim, |_| {})
+                .unwrap_or_else(|e| panic!("{name} {what}: {e}"));
+            let (_, first) = arm.forward_pose(&q[0]).unwrap();
+            for (i, (s, q)) in samples.iter().zip(&q).enumerate() {
+                let (p, r) = arm.forward_pose(q).unwrap();
+                let err = ((p[0] - s.position_m[0]).powi(2)
+                    + (p[1] - s.position_m[1]).powi(2)
+                    + (p[2] - s.position_m[2]).powi(2))
+                .sqrt();
+                assert!(err < 1e-6, "{name} {what}: FK error {err}");
+                let want = match aim {
+                    Aim::Given(n) => n[i],
+                    _ => first,
+                };
+                let off = angle(r, want);
+                assert!(
+                    off <= 2.0 * ORIENTATION_TOLERANCE_RAD,
+                    "{name} {what}: {off} rad off"
+                );
+            }
+            for w in q.windows(2) {
+                let step = w[0]
+                    .iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(step <= 0.05, "{name} {what}: a joint step of {step} rad");
+            }
+        }
+    }
+}
