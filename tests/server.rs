@@ -427,7 +427,12 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     assert_eq!(arm("panda")["joints"].as_array().unwrap().len(), 7);
     assert_eq!(arm("panda")["end_joint"], "panda_hand_tcp_joint");
     assert_eq!(arm("ur5")["end_joint"], "wrist_3_link-tool0_fixed_joint");
-    assert!(arm("ur10")["links"].as_array().unwrap().contains(&json!("tool0")));
+    assert!(
+        arm("ur10")["links"]
+            .as_array()
+            .unwrap()
+            .contains(&json!("tool0"))
+    );
     let (status, named) = http(
         a,
         "GET",
@@ -454,7 +459,10 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         );
         let text = String::from_utf8_lossy(&panda);
         assert_eq!(status, 200, "{end}: {text}");
-        assert!(text.contains("panda_joint7") && !text.contains("finger"), "{text}");
+        assert!(
+            text.contains("panda_joint7") && !text.contains("finger"),
+            "{text}"
+        );
     }
     for (query, field) in [
         ("urdf_name=../etc/passwd", "urdf_name"),
