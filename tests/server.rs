@@ -574,6 +574,12 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // Where the placement put the path, to check it is where one meant.
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("x 0.300…0.700") && said.contains("z 0.300…0.300"),
+        "{said}"
+    );
     for (query, field) in [
         ("format=pdf", "format"),
         (

@@ -144,7 +144,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let urdfs = silc_server::urdf::UrdfLibrary::new(Some(args.urdf_dir.clone()));
     let progress = silc_export::Progress::default();
-    let (_, text) = super::progress::follow(
+    let rendered = super::progress::follow(
         "export",
         || progress.fraction(),
         || {
@@ -174,6 +174,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             )
         }
     })?;
+    let [x0, y0, z0, x1, y1, z1] = rendered.bounds_m;
+    eprintln!(
+        "the path lies in x {x0:.3}…{x1:.3}, y {y0:.3}…{y1:.3}, z {z0:.3}…{z1:.3} m of the target frame"
+    );
+    let text = rendered.text;
     match &args.out {
         Some(p) => std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?,
         None => print!("{text}"),

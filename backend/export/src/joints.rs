@@ -68,6 +68,14 @@ pub struct UrdfArm {
     pub end_joint: String,
     /// Every link of the URDF: each may end the chain (`end_joint`).
     pub links: Vec<String>,
+    /// The frame targets are given in, relative to the chain's root: a
+    /// Universal Robots URDF's `base` link (the controller's base frame,
+    /// turned 180° about z from ROS's `base_link`), so that one placement
+    /// puts a URDF joint trajectory and a URScript program in the same
+    /// place; the root itself otherwise.
+    base: k::Isometry3<f64>,
+    /// The name of that frame.
+    pub base_frame: String,
 }
 
 impl UrdfArm {
@@ -85,6 +93,7 @@ impl UrdfArm {
             ExportError::invalid("end_joint", format!("no joint {end_joint:?} in the URDF"))
         })?;
         let arm = k::SerialChain::from_end(end);
+        let (base, base_frame) = controller_base(&robot);
         let joint_names = arm.iter_joints().map(|j| j.name.clone()).collect();
         let mut unlimited = robot.clone();
         for j in &mut unlimited.joints {
@@ -103,6 +112,8 @@ impl UrdfArm {
             joint_names,
             end_joint,
             links: robot.links.iter().map(|l| l.name.clone()).collect(),
+            base,
+            base_frame,
         })
     }
 
@@ -114,7 +125,9 @@ impl UrdfArm {
         self.arm
             .set_joint_positions(q)
             .map_err(|e| ExportError::invalid("joints", e.to_string()))?;
-        let t = self.arm.end_transform().translation.vector;
+        let t = (self.base.inverse() * self.arm.end_transform())
+            .translation
+            .vector;
         Ok([t.x, t.y, t.z])
     }
 
@@ -125,7 +138,7 @@ impl UrdfArm {
     /// `q` of the wrong length or outside the joints' limits.
     pub fn forward_pose(&self, q: &[f64]) -> Result<([f64; 3], [f64; 4]), ExportError> {
         let p = self.forward(q)?;
-        let r = self.arm.end_transform().rotation;
+        let r = (self.base.inverse() * self.arm.end_transform()).rotation;
         Ok((p, [r.w, r.i, r.j, r.k]))
     }
 
@@ -264,10 +277,11 @@ impl UrdfArm {
             } else {
                 &position_only
             };
-            let target = k::Isometry3::from_parts(
-                k::Translation3::new(x, y, z),
-                wanted.unwrap_or_else(k::UnitQuaternion::identity),
-            );
+            let target = self.base
+                * k::Isometry3::from_parts(
+                    k::Translation3::new(x, y, z),
+                    wanted.unwrap_or_else(k::UnitQuaternion::identity),
+                );
             let solve = |solver: &k::JacobianIkSolver<f64>| {
                 k::InverseKinematicsSolver::solve_with_constraints(
                     solver,
@@ -289,10 +303,13 @@ impl UrdfArm {
             let on_point = self.forward(&q).is_ok_and(|p| {
                 ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt() <= 1e-6
             }) && wanted.is_none_or(|w| {
-                self.arm.end_transform().rotation.angle_to(&w) <= ORIENTATION_TOLERANCE_RAD
+                (self.base.inverse() * self.arm.end_transform())
+                    .rotation
+                    .angle_to(&w)
+                    <= ORIENTATION_TOLERANCE_RAD
             });
             if matches!(aim, Aim::AsAtFirst) && held.is_none() && reached && on_point {
-                held = Some(self.arm.end_transform().rotation);
+                held = Some((self.base.inverse() * self.arm.end_transform()).rotation);
             }
             if !reached || !on_point {
                 if quick {
@@ -319,6 +336,45 @@ impl UrdfArm {
         }
         Ok(out)
     }
+}
+
+/// The frame an export's targets are in: a link named `base` fixed to the
+/// URDF's root (the Universal Robots convention: the controller's base
+/// frame, where URScript poses are), else the root.
+fn controller_base(robot: &urdf_rs::Robot) -> (k::Isometry3<f64>, String) {
+    let parent_joint = |link: &str| robot.joints.iter().find(|j| j.child.link == link);
+    let origin = |j: &urdf_rs::Joint| {
+        let [x, y, z] = *j.origin.xyz;
+        let [r, p, yaw] = *j.origin.rpy;
+        k::Isometry3::from_parts(
+            k::Translation3::new(x, y, z),
+            k::UnitQuaternion::from_euler_angles(r, p, yaw),
+        )
+    };
+    // From `base` up to the root, through fixed joints only.
+    if robot.links.iter().any(|l| l.name == "base") {
+        let mut pose = k::Isometry3::identity();
+        let mut link = "base".to_owned();
+        loop {
+            let Some(j) = parent_joint(&link) else {
+                return (pose, "base".into());
+            };
+            if !matches!(j.joint_type, urdf_rs::JointType::Fixed) {
+                break;
+            }
+            pose = origin(j) * pose;
+            link.clone_from(&j.parent.link);
+        }
+    }
+    let mut root = robot
+        .links
+        .first()
+        .map(|l| l.name.clone())
+        .unwrap_or_default();
+    while let Some(j) = parent_joint(&root) {
+        root.clone_from(&j.parent.link);
+    }
+    (k::Isometry3::identity(), root)
 }
 
 /// The joint the chain ends at: `asked` names a joint or a link (the end

@@ -212,6 +212,17 @@ pub fn render(
         named_urdf,
         &crate::Progress::default(),
     )
+    .map(|r| (r.format, r.text))
+}
+
+/// An export, and where its path lies.
+#[derive(Debug, Clone)]
+pub struct Rendered {
+    pub format: Format,
+    pub text: String,
+    /// The path's bounding box in the target's frame, `[xmin, ymin, zmin,
+    /// xmax, ymax, zmax]` (m): a placement can be checked against it.
+    pub bounds_m: [f64; 6],
 }
 
 /// [`render`], saying how far it is in `progress`.
@@ -224,7 +235,7 @@ pub fn render_with_progress(
     about: About,
     named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
     progress: &crate::Progress,
-) -> Result<(Format, String), ExportError> {
+) -> Result<Rendered, ExportError> {
     let format = Format::parse(&request.format)?;
     let mut samples = sample_path(&stored.path, &stored.profiles)?;
     let placement = request.placement();
@@ -331,7 +342,19 @@ pub fn render_with_progress(
     };
     let text = write(format, &canonical, blend, Some(&joints));
     progress.set(1.0);
-    Ok((format, text))
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for s in &canonical.samples {
+        for k in 0..3 {
+            lo[k] = lo[k].min(s.position_m[k]);
+            hi[k] = hi[k].max(s.position_m[k]);
+        }
+    }
+    let bounds_m = [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]];
+    Ok(Rendered {
+        format,
+        text,
+        bounds_m,
+    })
 }
 
 /// The tool's orientation at every sample with its z axis into the path's

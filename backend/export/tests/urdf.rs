@@ -123,8 +123,16 @@ fn the_shipped_arms_follow_paths_in_front_of_them() {
     let panda = include_str!("../../../urdf/panda.urdf");
     let ur5 = include_str!("../../../urdf/ur5.urdf");
     let ur10 = include_str!("../../../urdf/ur10.urdf");
+    let limited = include_str!("../../../urdf/ur5-joint-limited.urdf");
     let half_pi = std::f64::consts::FRAC_PI_2;
     for (name, urdf, end, at, roll) in [
+        (
+            "ur5-joint-limited",
+            limited,
+            "wrist_3_link-tool0_fixed_joint",
+            [0.3, 0.2, 0.2],
+            0.0,
+        ),
         // Horizontal, on a table in front; vertical, the bump up.
         (
             "panda",
@@ -164,6 +172,14 @@ fn the_shipped_arms_follow_paths_in_front_of_them() {
     ] {
         let (arm, samples) = shipped(urdf, at, roll);
         assert_eq!(arm.end_joint, end, "{name}: the tool frame by default");
+        // A UR's targets are in the controller's `base` frame (URScript's),
+        // not ROS's `base_link`, turned 180° from it.
+        let frame = if name == "panda" {
+            "panda_link0"
+        } else {
+            "base"
+        };
+        assert_eq!(arm.base_frame, frame, "{name}");
         let q = arm
             .joints(&samples)
             .unwrap_or_else(|e| panic!("{name} at {at:?}: {e}"));

@@ -41,28 +41,48 @@ pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry
 /// The same export with the options in a JSON body (which may carry a URDF).
 #[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
     request_body(content = ExportQuery, description = "the query's fields, and `urdf` with `end_joint`"),
-    responses((status = 200, description = "the export"), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+    responses((status = 200, description = "the export", headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export_post(
     State(state): AppRef,
     Path(pid): Path<i64>,
     Body(q): Body<ExportQuery>,
 ) -> ApiResult<Response> {
-    let (format, body) = render_export(&state, pid, q).await?;
-    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
+    Ok(rendered_response(render_export(&state, pid, q).await?))
+}
+
+/// The header that says where an export's path lies in the target frame.
+pub const BOUNDS_HEADER: &str = "x-silc-bounds-m";
+
+/// An export as a response: its media type, and its path's bounding box in
+/// the target frame in [`BOUNDS_HEADER`] (`xmin,ymin,zmin,xmax,ymax,zmax`).
+fn rendered_response(r: silc_export::Rendered) -> Response {
+    let bounds = r
+        .bounds_m
+        .iter()
+        .map(|v| format!("{v:.6}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    (
+        [
+            (header::CONTENT_TYPE, r.format.media_type().to_owned()),
+            (header::HeaderName::from_static(BOUNDS_HEADER), bounds),
+        ],
+        r.text,
+    )
+        .into_response()
 }
 
 /// An accepted path for another robot: placed in its base frame, timed for
 /// its limits when given, in one of the export formats.
 #[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path), ExportQuery),
-    responses((status = 200, description = "the export, in the format's media type"), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+    responses((status = 200, description = "the export, in the format's media type", headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export(
     State(state): AppRef,
     Path(pid): Path<i64>,
     q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
     let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
-    let (format, body) = render_export(&state, pid, q).await?;
-    Ok(([(header::CONTENT_TYPE, format.media_type())], body).into_response())
+    Ok(rendered_response(render_export(&state, pid, q).await?))
 }
 
 /// The longest an export may compute before it is answered 503.
@@ -85,7 +105,7 @@ pub async fn render_export(
     state: &AppState,
     pid: i64,
     q: ExportQuery,
-) -> ApiResult<(silc_export::Format, String)> {
+) -> ApiResult<silc_export::Rendered> {
     let a = state.storage.accepted_path(pid).await?;
     let session = state.storage.session(a.session_id).await?;
     let stored: silc_export::StoredPath = serde_json::from_value(a.path)
