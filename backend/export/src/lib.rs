@@ -310,16 +310,26 @@ pub fn place(
     let [r, p, y] = placement.rotation_rpy_rad;
     let rot = Rotation3::from_euler_angles(r, p, y);
     let t = Vector3::from(placement.translation_m);
-    let mut outside = Vec::new();
     for smp in samples.iter_mut() {
         let q = rot * Vector3::from(smp.position_m) + t;
         smp.position_m = [q.x, q.y, q.z];
-        if let Some(b) = reach
-            && (0..3).any(|k| q[k] < b.min_m[k] || q[k] > b.max_m[k])
-        {
-            outside.push(smp.s_m);
-        }
     }
+    match reach {
+        Some(b) => within_reach(samples, b),
+        None => Ok(()),
+    }
+}
+
+/// Whether every sample lies in the target's reach box.
+///
+/// # Errors
+/// The samples outside: how many, the first and every one by `s`.
+pub fn within_reach(samples: &[PathSample], b: &Reach) -> Result<(), ExportError> {
+    let outside: Vec<f64> = samples
+        .iter()
+        .filter(|s| (0..3).any(|k| s.position_m[k] < b.min_m[k] || s.position_m[k] > b.max_m[k]))
+        .map(|s| s.s_m)
+        .collect();
     if let Some(&first) = outside.first() {
         return Err(ExportError::OutOfReach {
             count: outside.len(),
@@ -342,6 +352,43 @@ mod tests {
             0.08 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
         });
         (path, vec![profile])
+    }
+
+    #[test]
+    fn the_reach_is_counted_on_the_samples_exported() {
+        let (path, offsets) = bump();
+        let request = ExportRequest {
+            format: "csv".into(),
+            max_velocity_m_s: Some(0.2),
+            max_acceleration_m_s2: Some(1.0),
+            sample_period_s: Some(0.004),
+            reach_m: Some("0,-1,-1,0.7,1,1".into()),
+            ..ExportRequest::default()
+        };
+        let about = About {
+            session_id: 1,
+            session_name: "r".into(),
+            accepted_path_id: 1,
+            version: 1,
+            scenario: serde_json::json!({}),
+        };
+        let stored = StoredPath {
+            path: path.clone(),
+            profiles: offsets.clone(),
+        };
+        let Err(ExportError::OutOfReach { count, .. }) =
+            render(&request, stored, about, |_| unreachable!("no URDF"))
+        else {
+            panic!("not refused")
+        };
+        let mut timed = sample_path(&path, &offsets).unwrap();
+        place(&mut timed, &Placement::default(), None).unwrap();
+        let timed = time_path(&timed, &request.limits().unwrap().unwrap()).unwrap();
+        let outside = timed.iter().filter(|s| s.position_m[0] > 0.7).count();
+        assert_eq!(
+            count, outside,
+            "counted on the timed samples, not the grid's"
+        );
     }
 
     #[test]

@@ -10,7 +10,7 @@ use silc_learner::{PathSpec, Profile};
 
 use crate::{
     About, Canonical, ExportError, FORMAT_VERSION, Format, Joints, Limits, Placement, Reach, Units,
-    UrdfArm, joints::Aim, place, sample_path, time_path, two_link_joints, write,
+    UrdfArm, joints::Aim, place, sample_path, time_path, two_link_joints, within_reach, write,
 };
 
 /// The default URScript `movel` blend radius (m).
@@ -239,13 +239,19 @@ pub fn render_with_progress(
     let format = Format::parse(&request.format)?;
     let mut samples = sample_path(&stored.path, &stored.profiles)?;
     let placement = request.placement();
-    place(&mut samples, &placement, request.reach()?.as_ref())?;
+    let reach = request.reach()?;
+    place(&mut samples, &placement, None)?;
     let limits = request.limits()?;
     progress.set(0.05);
     if let Some(l) = &limits {
         samples = time_path(&samples, l)?;
     }
     progress.set(0.2);
+    // The reach is checked on the samples exported (timed, when timed), as
+    // the joints are solved: the counts agree.
+    if let Some(reach) = &reach {
+        within_reach(&samples, reach)?;
+    }
     let blend = request.blend_radius()?;
     let canonical = Canonical {
         format: "silc-path".into(),

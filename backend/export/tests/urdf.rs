@@ -126,6 +126,22 @@ fn the_shipped_arms_follow_paths_in_front_of_them() {
     let limited = include_str!("../../../urdf/ur5-joint-limited.urdf");
     let half_pi = std::f64::consts::FRAC_PI_2;
     for (name, urdf, end, at, roll) in [
+        // Behind its base, where the limited shoulder (±π) is at the end of
+        // its range on one branch: the other branch follows the path.
+        (
+            "ur5-joint-limited",
+            limited,
+            "wrist_3_link-tool0_fixed_joint",
+            [-0.55, -0.1, 0.2],
+            0.0,
+        ),
+        (
+            "ur5-joint-limited",
+            limited,
+            "wrist_3_link-tool0_fixed_joint",
+            [-0.55, 0.1, 0.2],
+            0.0,
+        ),
         (
             "ur5-joint-limited",
             limited,
