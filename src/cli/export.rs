@@ -67,6 +67,10 @@ pub struct Args {
     /// (position only).
     #[arg(long, value_parser = ["fixed", "normal", "free"])]
     orientation: Option<String>,
+    /// Where the arm is now: one angle per movable joint of the chain
+    /// (rad, comma-separated); the solve starts there first.
+    #[arg(long, allow_hyphen_values = true)]
+    start_rad: Option<String>,
     /// Write here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -119,6 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }),
         end_joint: args.end_joint.clone(),
         orientation: args.orientation.clone(),
+        start_rad: args.start_rad.clone(),
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -200,7 +205,8 @@ fn flag(field: &str) -> String {
 
 /// `text` with the API's field names said as this command's flags.
 fn in_flags(text: &str) -> String {
-    const FIELDS: [&str; 10] = [
+    const FIELDS: [&str; 11] = [
+        "start_rad",
         "max_velocity_m_s",
         "max_acceleration_m_s2",
         "sample_period_s",

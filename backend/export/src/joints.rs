@@ -76,6 +76,8 @@ pub struct UrdfArm {
     base: k::Isometry3<f64>,
     /// The name of that frame.
     pub base_frame: String,
+    /// Where the arm is now, if the request says: the first start.
+    start: Option<Vec<f64>>,
 }
 
 impl UrdfArm {
@@ -114,7 +116,47 @@ impl UrdfArm {
             links: robot.links.iter().map(|l| l.name.clone()).collect(),
             base,
             base_frame,
+            start: None,
         })
+    }
+
+    /// The same arm, its solve starting from `q` (where the arm is now: one
+    /// angle per movable joint of the chain, within its limits) before the
+    /// other starts.
+    ///
+    /// # Errors
+    /// The wrong number of angles, or one outside its joint's limits.
+    pub fn starting_at(mut self, q: Vec<f64>) -> Result<Self, ExportError> {
+        let joints: Vec<_> = self
+            .arm
+            .iter_joints()
+            .map(|j| (j.name.clone(), j.limits))
+            .collect();
+        if q.len() != joints.len() {
+            return Err(ExportError::invalid(
+                "start_rad",
+                format!(
+                    "{} angles for the {} joints of the chain",
+                    q.len(),
+                    joints.len()
+                ),
+            ));
+        }
+        for ((name, limits), v) in joints.iter().zip(&q) {
+            if let Some(r) = limits
+                && !(r.min..=r.max).contains(v)
+            {
+                return Err(ExportError::invalid(
+                    "start_rad",
+                    format!(
+                        "{name} at {v:.4} rad is outside its limits {:.4}…{:.4}",
+                        r.min, r.max
+                    ),
+                ));
+            }
+        }
+        self.start = Some(q);
+        Ok(self)
     }
 
     /// Where the end of the chain is for joint angles `q` (m).
@@ -207,7 +249,8 @@ impl UrdfArm {
             })
             .collect();
         let mid: Vec<f64> = ranges.iter().map(|(a, b)| 0.5 * (a + b)).collect();
-        let mut seeds = vec![mid.clone()];
+        let mut seeds: Vec<Vec<f64>> = self.start.iter().cloned().collect();
+        seeds.push(mid.clone());
         let zero: Vec<f64> = ranges.iter().map(|(a, b)| 0.0_f64.clamp(*a, *b)).collect();
         if zero != mid {
             seeds.push(zero);

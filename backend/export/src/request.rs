@@ -89,6 +89,10 @@ pub struct ExportRequest {
         schema(pattern = "^(free|fixed|normal)$")
     )]
     pub orientation: Option<String>,
+    /// Where the arm is now, for an arm from a URDF: one angle per movable
+    /// joint of the chain (rad, comma-separated); the solve starts there
+    /// first, then from the arm's ready posture and its other branches.
+    pub start_rad: Option<String>,
 }
 
 /// An accepted path as stored: the nominal path and the learned offsets
@@ -298,7 +302,7 @@ pub fn render_with_progress(
             ),
         ));
     }
-    if request.orientation.is_some() && urdf.is_none() {
+    if (request.orientation.is_some() || request.start_rad.is_some()) && urdf.is_none() {
         return Err(ExportError::invalid(
             "orientation",
             "only for an arm from a URDF (urdf or urdf_name): the built-in arm has two joints",
@@ -312,7 +316,19 @@ pub fn render_with_progress(
     }
     let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
         (Format::Ros2JointTrajectory, Some(urdf)) => {
-            let arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
+            let mut arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
+            if let Some(text) = &request.start_rad {
+                let q = text
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<Vec<_>, _>>()
+                    .ok()
+                    .filter(|q| q.iter().all(|v| v.is_finite()))
+                    .ok_or_else(|| {
+                        ExportError::invalid("start_rad", "comma-separated finite angles (rad)")
+                    })?;
+                arm = arm.starting_at(q)?;
+            }
             let normals;
             let aim = match request.orientation.as_deref().unwrap_or("fixed") {
                 "free" => Aim::Free,

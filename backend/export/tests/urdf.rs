@@ -185,8 +185,43 @@ fn the_shipped_arms_follow_paths_in_front_of_them() {
             [0.5, 0.3, 0.2],
             0.0,
         ),
+        (
+            "ur10",
+            ur10,
+            "wrist_3_link-tool0_fixed_joint",
+            [0.6, 0.3, 0.3],
+            half_pi,
+        ),
     ] {
         let (arm, samples) = shipped(urdf, at, roll);
+        // Timed for the target as an export times it: every step within v
+        // and a by differences, and the joints solved for those samples.
+        let limits = silc_export::Limits {
+            max_velocity_m_s: 0.25,
+            max_acceleration_m_s2: 1.0,
+            sample_period_s: 0.008,
+            max_jerk_m_s3: Some(20.0),
+        };
+        let samples = silc_export::time_path(&samples, &limits).unwrap();
+        let dt = limits.sample_period_s;
+        let mut padded = vec![samples[0].position_m; 3];
+        padded.extend(samples.iter().map(|s| s.position_m));
+        padded.extend([samples[samples.len() - 1].position_m; 3]);
+        let d = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let n = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        for w in padded.windows(4) {
+            let a = d(d(w[2], w[1]), d(w[1], w[0]));
+            let j = d(d(d(w[3], w[2]), d(w[2], w[1])), a);
+            assert!(
+                n(d(w[1], w[0])) / dt <= limits.max_velocity_m_s,
+                "{name}: v"
+            );
+            assert!(
+                n(a) / dt.powi(2) <= limits.max_acceleration_m_s2,
+                "{name}: a"
+            );
+            assert!(n(j) / dt.powi(3) <= 20.0, "{name}: j");
+        }
         assert_eq!(arm.end_joint, end, "{name}: the tool frame by default");
         // A UR's targets are in the controller's `base` frame (URScript's),
         // not ROS's `base_link`, turned 180° from it.
@@ -298,4 +333,31 @@ fn the_tool_keeps_its_orientation_or_follows_the_normal() {
             }
         }
     }
+}
+
+#[test]
+fn the_solve_starts_where_the_arm_is_when_told() {
+    let ur5 = include_str!("../../../urdf/ur5.urdf");
+    let (arm, samples) = shipped(ur5, [0.3, 0.2, 0.2], 0.0);
+    let free = arm.joints(&samples).unwrap();
+    let e = UrdfArm::new(ur5, None)
+        .unwrap()
+        .starting_at(vec![0.0; 3])
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("3 angles for the 6 joints"), "{e}");
+    let started = UrdfArm::new(ur5, None)
+        .unwrap()
+        .starting_at(free[0].clone())
+        .unwrap();
+    let q = started.joints(&samples).unwrap();
+    for (a, b) in q[0].iter().zip(&free[0]) {
+        assert!((a - b).abs() < 1e-6, "from where it was told: {a} vs {b}");
+    }
+    let e = UrdfArm::new(ur5, None)
+        .unwrap()
+        .starting_at(vec![9.0; 6])
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("outside its limits"), "{e}");
 }
