@@ -152,19 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rendered = super::progress::follow(
         "export",
         || progress.fraction(),
-        || {
-            silc_export::render_with_progress(
-                &q,
-                stored,
-                about,
-                |name| {
-                    urdfs
-                        .load(name)
-                        .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-                },
-                &progress,
-            )
-        },
+        || urdfs.render(&q, stored, about, &progress),
     )
     .map_err(|e| match &e {
         silc_export::ExportError::Invalid { field, message } => {

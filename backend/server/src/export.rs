@@ -133,17 +133,7 @@ pub async fn render_export(
     let working = Arc::clone(&progress);
     let job = tokio::task::spawn_blocking(move || {
         let _permit = permit;
-        silc_export::render_with_progress(
-            &q,
-            stored,
-            about,
-            |name| {
-                urdfs
-                    .load(name)
-                    .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-            },
-            &working,
-        )
+        urdfs.render(&q, stored, about, &working)
     });
     // How far it is, to the session's live clients, while it runs.
     let live = state.live(session.id);

@@ -88,6 +88,29 @@ impl UrdfLibrary {
             .collect()
     }
 
+    /// An export, a URDF named in it read from this library.
+    ///
+    /// # Errors
+    /// As [`silc_export::render`]; an unknown URDF name (`urdf_name`).
+    pub fn render(
+        &self,
+        request: &silc_export::ExportRequest,
+        stored: silc_export::StoredPath,
+        about: silc_export::About,
+        progress: &silc_export::Progress,
+    ) -> Result<silc_export::Rendered, silc_export::ExportError> {
+        silc_export::render_with_progress(
+            request,
+            stored,
+            about,
+            |name| {
+                self.load(name)
+                    .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+            },
+            progress,
+        )
+    }
+
     /// The text of the URDF named `name`.
     ///
     /// # Errors
