@@ -1188,25 +1188,7 @@ fn a_sweep_of_a_session_estimates_its_environment_and_recommends_a_learning_rate
     let done = wait_sweep(a, id, first["id"].as_i64().unwrap());
     assert_eq!(done["status"], "completed", "{done}");
     // The live clients heard how far it was, and its end.
-    let mut last = 0.0;
-    loop {
-        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
-            continue;
-        };
-        let v: Value = serde_json::from_str(&t).unwrap();
-        if v["type"] != "sweep" {
-            continue;
-        }
-        assert_eq!(v["sweep"], first["id"], "{v}");
-        let p = v["progress"].as_f64().unwrap();
-        assert!((last..=1.0).contains(&p), "{v} after {last}");
-        last = p;
-        if v["status"] == "completed" {
-            assert_eq!(p, 1.0);
-            break;
-        }
-        assert_eq!(v["status"], "running", "{v}");
-    }
+    heard_progress(&mut ws, ("sweep", "sweep", &first["id"]), "completed");
     drop(ws);
     assert_eq!(done["result"]["environment"]["source"], "scenario");
 
@@ -2381,20 +2363,31 @@ fn an_export_tells_the_live_clients_how_far_it_is() {
         b"",
     );
     assert_eq!(status, 200);
+    heard_progress(&mut ws, ("export", "accepted_path", &json!(pid)), "done");
+}
+
+/// Reads the live stream until the job (`kind`, whose `field` is `id`)
+/// ends with `end`: its progress never falls, ends at 1, and it says
+/// `running` until then.
+fn heard_progress<S: std::io::Read + std::io::Write>(
+    ws: &mut tungstenite::WebSocket<S>,
+    (kind, field, id): (&str, &str, &Value),
+    end: &str,
+) {
     let mut last = 0.0;
     loop {
         let tungstenite::Message::Text(t) = ws.read().unwrap() else {
             continue;
         };
         let v: Value = serde_json::from_str(&t).unwrap();
-        if v["type"] != "export" {
+        if v["type"] != kind {
             continue;
         }
-        assert_eq!(v["accepted_path"], pid, "{v}");
+        assert_eq!(&v[field], id, "{v}");
         let p = v["progress"].as_f64().unwrap();
         assert!((last..=1.0).contains(&p), "{v} after {last}");
         last = p;
-        if v["status"] == "done" {
+        if v["status"] == end {
             assert_eq!(p, 1.0);
             break;
         }

@@ -159,17 +159,20 @@ impl UrdfArm {
         Ok(self)
     }
 
+    /// The end of the chain in the targets' frame for joint angles `q`.
+    fn pose_at(&self, q: &[f64]) -> Result<k::Isometry3<f64>, ExportError> {
+        self.arm
+            .set_joint_positions(q)
+            .map_err(|e| ExportError::invalid("joints", e.to_string()))?;
+        Ok(self.base.inverse() * self.arm.end_transform())
+    }
+
     /// Where the end of the chain is for joint angles `q` (m).
     ///
     /// # Errors
     /// `q` of the wrong length.
     pub fn forward(&self, q: &[f64]) -> Result<[f64; 3], ExportError> {
-        self.arm
-            .set_joint_positions(q)
-            .map_err(|e| ExportError::invalid("joints", e.to_string()))?;
-        let t = (self.base.inverse() * self.arm.end_transform())
-            .translation
-            .vector;
+        let t = self.pose_at(q)?.translation.vector;
         Ok([t.x, t.y, t.z])
     }
 
@@ -179,9 +182,9 @@ impl UrdfArm {
     /// # Errors
     /// `q` of the wrong length or outside the joints' limits.
     pub fn forward_pose(&self, q: &[f64]) -> Result<([f64; 3], [f64; 4]), ExportError> {
-        let p = self.forward(q)?;
-        let r = (self.base.inverse() * self.arm.end_transform()).rotation;
-        Ok((p, [r.w, r.i, r.j, r.k]))
+        let pose = self.pose_at(q)?;
+        let (t, r) = (pose.translation.vector, pose.rotation);
+        Ok(([t.x, t.y, t.z], [r.w, r.i, r.j, r.k]))
     }
 
     /// Joint angles for every sample (position only: the tool's orientation
@@ -343,16 +346,15 @@ impl UrdfArm {
             // Checked again: within every joint's limits (the forward pass
             // refuses positions outside them), on the point and, aimed, in
             // the pose.
-            let on_point = self.forward(&q).is_ok_and(|p| {
-                ((p[0] - x).powi(2) + (p[1] - y).powi(2) + (p[2] - z).powi(2)).sqrt() <= 1e-6
-            }) && wanted.is_none_or(|w| {
-                (self.base.inverse() * self.arm.end_transform())
-                    .rotation
-                    .angle_to(&w)
-                    <= ORIENTATION_TOLERANCE_RAD
+            let pose = self.pose_at(&q).ok();
+            let on_point = pose.is_some_and(|pose| {
+                let p = pose.translation.vector;
+                ((p.x - x).powi(2) + (p.y - y).powi(2) + (p.z - z).powi(2)).sqrt() <= 1e-6
+                    && wanted
+                        .is_none_or(|w| pose.rotation.angle_to(&w) <= ORIENTATION_TOLERANCE_RAD)
             });
             if matches!(aim, Aim::AsAtFirst) && held.is_none() && reached && on_point {
-                held = Some((self.base.inverse() * self.arm.end_transform()).rotation);
+                held = pose.map(|pose| pose.rotation);
             }
             if !reached || !on_point {
                 if quick {

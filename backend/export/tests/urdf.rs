@@ -18,6 +18,18 @@ fn at_table_height(samples: &mut [silc_export::PathSample]) {
     .unwrap();
 }
 
+/// The distance between two points (m).
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The largest change of any joint between neighbouring samples (rad).
+fn largest_step(q: &[Vec<f64>]) -> f64 {
+    q.windows(2)
+        .flat_map(|w| w[0].iter().zip(&w[1]).map(|(a, b)| (a - b).abs()))
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn joints_reproduce_the_path_without_branch_flips() {
     let arm = UrdfArm::new(URDF, Some("j6")).unwrap();
@@ -31,21 +43,11 @@ fn joints_reproduce_the_path_without_branch_flips() {
     at_table_height(&mut samples);
     let q = arm.joints(&samples).unwrap();
     for (s, q) in samples.iter().zip(&q) {
-        let p = arm.forward(q).unwrap();
-        let err = ((p[0] - s.position_m[0]).powi(2)
-            + (p[1] - s.position_m[1]).powi(2)
-            + (p[2] - s.position_m[2]).powi(2))
-        .sqrt();
+        let err = distance(arm.forward(q).unwrap(), s.position_m);
         assert!(err < 1e-6, "FK error {err} at s = {}", s.s_m);
     }
-    for w in q.windows(2) {
-        let jump = w[0]
-            .iter()
-            .zip(&w[1])
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        assert!(jump < 0.2, "a branch flip: {jump} rad between neighbours");
-    }
+    let jump = largest_step(&q);
+    assert!(jump < 0.2, "a branch flip: {jump} rad between neighbours");
 }
 
 #[test]
@@ -235,21 +237,11 @@ fn the_shipped_arms_follow_paths_in_front_of_them() {
             .joints(&samples)
             .unwrap_or_else(|e| panic!("{name} at {at:?}: {e}"));
         for (s, q) in samples.iter().zip(&q) {
-            let p = arm.forward(q).unwrap();
-            let err = ((p[0] - s.position_m[0]).powi(2)
-                + (p[1] - s.position_m[1]).powi(2)
-                + (p[2] - s.position_m[2]).powi(2))
-            .sqrt();
+            let err = distance(arm.forward(q).unwrap(), s.position_m);
             assert!(err < 1e-6, "{name}: FK error {err} at s = {}", s.s_m);
         }
-        for w in q.windows(2) {
-            let step = w[0]
-                .iter()
-                .zip(&w[1])
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            assert!(step <= 0.05, "{name}: a joint step of {step} rad");
-        }
+        let step = largest_step(&q);
+        assert!(step <= 0.05, "{name}: a joint step of {step} rad");
     }
 }
 
@@ -308,10 +300,7 @@ fn the_tool_keeps_its_orientation_or_follows_the_normal() {
             let (_, first) = arm.forward_pose(&q[0]).unwrap();
             for (i, (s, q)) in samples.iter().zip(&q).enumerate() {
                 let (p, r) = arm.forward_pose(q).unwrap();
-                let err = ((p[0] - s.position_m[0]).powi(2)
-                    + (p[1] - s.position_m[1]).powi(2)
-                    + (p[2] - s.position_m[2]).powi(2))
-                .sqrt();
+                let err = distance(p, s.position_m);
                 assert!(err < 1e-6, "{name} {what}: FK error {err}");
                 let want = match aim {
                     Aim::Given(n) => n[i],
@@ -323,14 +312,8 @@ fn the_tool_keeps_its_orientation_or_follows_the_normal() {
                     "{name} {what}: {off} rad off"
                 );
             }
-            for w in q.windows(2) {
-                let step = w[0]
-                    .iter()
-                    .zip(&w[1])
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                assert!(step <= 0.05, "{name} {what}: a joint step of {step} rad");
-            }
+            let step = largest_step(&q);
+            assert!(step <= 0.05, "{name} {what}: a joint step of {step} rad");
         }
     }
 }

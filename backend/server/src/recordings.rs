@@ -209,11 +209,20 @@ impl Collected {
     /// # Errors
     /// A stored path that cannot be built, the writer failing.
     pub fn encode(self) -> ApiResult<Vec<u8>> {
-        let records = self
-            .trials
+        let Self {
+            session,
+            trials,
+            samples,
+            profiles,
+            accepted,
+            events,
+            obstacles,
+            initial,
+        } = self;
+        let records = trials
             .iter()
-            .zip(&self.samples)
-            .zip(&self.profiles)
+            .zip(&samples)
+            .zip(&profiles)
             .map(|((t, s), p)| TrialRecord {
                 number: u32::try_from(t.number).unwrap_or(u32::MAX),
                 started_unix_ns: unix_ns(&t.started_at),
@@ -226,14 +235,14 @@ impl Collected {
             })
             .collect();
         let r = Recording {
-            session_id: self.session.id,
-            session_name: &self.session.name,
-            path: &self.session.config.path,
-            initial: self.initial.clone(),
-            accepted: self.accepted.clone(),
-            obstacles: self.obstacles.clone(),
+            session_id: session.id,
+            session_name: &session.name,
+            path: &session.config.path,
+            initial,
+            accepted,
+            obstacles,
             trials: records,
-            events: self.events.clone(),
+            events,
         };
         write_mcap(&r).map_err(|e| ApiError::internal(e.to_string()))
     }
