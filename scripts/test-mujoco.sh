@@ -124,15 +124,12 @@ wait(connected, 30, "the driver to connect")
 
 # A session from the surface preset. On a bridge robot its world (the simulated surface) is dropped: the
 # surface is the twin's (a plate on a 100 N/m spring mount, tilted so that its rest offset rises 4 mm over
-# the path). Overridden learner fields, for this contact: the preset's target impedance (1.5 kg, 300 N·s/m,
-# 300 N/m) is softer than its 2 kN/m surface, where the learner does not converge even on the ideal robot
-# (README); a stiffer, heavier target impedance (10 kg, 160 N·s/m, 1000 N/m: stiffer than the 100 N/m
-# contact) and λ = 0.005 m/N (λ·ke = 0.5: half the error per trial) make it converge. The preset's
-# robustness tools (Q-filter, 4 cm bound, 0.1 N deadband, soft start) and its 5 N, 0.1 m/s stay.
-overrides = {
-    "impedance": {"mass_kg": 10.0, "damping_n_s_m": 1400.0, "stiffness_n_m": 1000.0},
-    "learning_rate_m_n": 0.005,
-}
+# the path). The preset learns between trials (the robot's own impedance takes the contact), so its λ is
+# about 1/(series stiffness of the impedance and the contact): the preset's 4 mm/N suits its 2 kN/m
+# surface (about 260 N/m in series with the 300 N/m impedance); against this twin's 100 N/m mount the
+# series stiffness is 75 N/m, and the one override is λ = 0.012 m/N (0.9 of the error per trial). Unmodified,
+# the preset learns here too, steadily but at 0.3 of the error per trial (72 % by trial 5).
+overrides = {"learning_rate_m_n": 0.012}
 status, sess = http("POST", API + "/sessions",
                     {"name": "mujoco panda", "robot_id": bridge["id"], "preset": "surface-realistic", "overrides": overrides})
 if status not in (200, 201):

@@ -1844,6 +1844,57 @@ fn limits_belong_to_the_robot_and_the_latest_trial_can_be_discarded() {
 }
 
 #[test]
+fn a_session_learns_with_the_gain_decay_counted_across_trials_as_simulate_does() {
+    // The server builds a learner per trial; the trials kept since the
+    // learning began (its decay counts them) come from storage. Through
+    // the decay's start the server's trials equal `silc simulate`'s (the
+    // sensor noise off: the server's world draws it afresh each trial).
+    let dir = Dir::new("decay");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, robots) = get(a, "/api/v1/robots");
+    let robot = robots[0]["id"].as_i64().unwrap();
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "surface", "robot_id": robot, "preset": "surface-realistic",
+                "overrides": {"force_noise_n": 0.0}}),
+    );
+    assert_eq!(status, 201, "{s}");
+    assert_eq!(s["session"]["robustness"]["gain_decay_after_trials"], 5.0);
+    let id = s["id"].as_i64().unwrap();
+    let mut served = Vec::new();
+    for n in 1..=7 {
+        let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202, "{t}");
+        let t = wait_trial(a, id, n);
+        assert_eq!(t["status"], "completed", "{t}");
+        served.push(t["mean_abs_force_error_n"].as_f64().unwrap());
+    }
+    let config = dir.0.join("scenario.json");
+    std::fs::write(&config, s["scenario"].to_string()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["simulate", "--iterations", "7", "--json", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let direct: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&out.stderr)));
+    let direct: Vec<f64> = direct["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["mean_abs_force_error_n"].as_f64().unwrap())
+        .collect();
+    for (x, y) in served.iter().zip(&direct) {
+        assert!(
+            (x - y).abs() <= 1e-9 * (1.0 + y),
+            "{served:?} vs {direct:?}"
+        );
+    }
+}
+
+#[test]
 fn one_driver_per_bridge_robot_and_an_idle_driver_that_dies_is_noticed() {
     let dir = Dir::new("drivers");
     let server = serve(&dir.0.join("silc.db"), &["--robot", "bridge:127.0.0.1:0"]);

@@ -199,6 +199,48 @@ fn bridge_with_robot_sim_gives_the_simulators_results() {
 }
 
 #[test]
+fn surface_realistic_over_the_bridge_is_the_simulators_run() {
+    // The realistic cell (latency, an 8 Hz controller, a noisy sensor) as
+    // a separate driver process, under a bridge robot's collaborative
+    // limits, with the preset's tools unmodified: it starts without a
+    // limit trip and learns trial for trial as `silc simulate` does (whose
+    // true force error, which the bridge does not carry, is tested in
+    // backend/sim/tests/realistic.rs).
+    let scenario = "surface-realistic";
+    let (server, addr) = bridge_server(&["--scenario", scenario, "--iterations", "20"]);
+    let sim = silc()
+        .args(["robot-sim", "--connect", &addr, "--scenario", scenario])
+        .arg("--lockstep")
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let over_bridge = finish(server);
+    let statuses: Vec<_> = over_bridge["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["status"].as_str().unwrap().to_owned())
+        .collect();
+    assert!(statuses.iter().all(|s| s == "completed"), "{statuses:?}");
+    let direct = json(
+        &silc()
+            .args(["simulate", "--scenario", scenario, "--json"])
+            .output()
+            .unwrap(),
+    );
+    let (a, d) = (forces(&over_bridge), forces(&direct));
+    assert_eq!(a.len(), 20);
+    for (x, y) in a.iter().zip(&d) {
+        assert!((x - y).abs() <= 1e-9 * (1.0 + y), "{a:?} vs {d:?}");
+    }
+    assert!(a[4] <= 0.2 * a[0], "measured: {a:?}");
+}
+
+#[test]
 fn killed_robot_sim_ends_the_trial_as_link_lost_with_its_samples() {
     // Simulation limits: under load a burst of late references makes the
     // simulated robot jump, which the collaborative speed limit would stop.

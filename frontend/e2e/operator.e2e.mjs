@@ -4,7 +4,9 @@
 // parameter edit between trials stored and undone, charts linked to the
 // workspace, a replay scrubbed, an export refused with its unreachable
 // point marked, distinct ROS 2 file names, the shortcuts' help, a surface
-// drawn (and none on a bridge robot). Screenshots at 1440×900 and 1024×768
+// drawn (and none on a bridge robot), the realistic surface preset's
+// in-trial feedback and lead kept from an untouched form and a share out of
+// 0–1 refused beside its field. Screenshots at 1440×900 and 1024×768
 // of the empty state, a running trial, five trials, the export error and
 // the lab go to target/ui-screenshots/ (see frontend/README.md).
 //
@@ -233,6 +235,46 @@ try {
   await page.waitForFunction(() => document.getElementById("workspace").dataset.surface === "drawn");
   assert.match(await page.locator("#ws-legend").textContent(), /surface/);
   await page.screenshot({ path: join(shots, "surface.png") });
+  // 9. The realistic surface preset from an untouched form: its learning
+  // between trials (share 0) and its phase lead kept, shown in the summary.
+  await create("realistic cell", "sim (sim)", "surface-realistic");
+  const realistic = (await get("/sessions")).find((x) => x.name === "realistic cell");
+  assert.equal(realistic.scenario.robustness.in_trial_feedback, 0, JSON.stringify(realistic.scenario.robustness));
+  assert.equal(realistic.scenario.robustness.learning_lead_s, 0.02, JSON.stringify(realistic.scenario.robustness));
+  await page.waitForFunction(() => document.getElementById("session-params").textContent.includes("in-trial feedback 0, lead 0.02 s"));
+  await page.waitForFunction(() => document.querySelector("#params-form [name=in_trial_feedback]").value === "0");
+  assert.equal(await pf.getByLabel("lead (s)").inputValue(), "0.02");
+  // A share above 1: the error beside the field, nothing sent (in both forms).
+  const sessionsBefore = (await get("/sessions")).length;
+  await page.getByRole("button", { name: /New session/ }).click();
+  await form.getByLabel("Name").fill("too much feedback");
+  await form.getByLabel("Preset").selectOption("surface-realistic");
+  assert.equal(await form.getByLabel("in-trial feedback (0–1)").inputValue(), "0", "the preset's share filled in");
+  assert.equal(await form.getByLabel("lead (s)").inputValue(), "0.02", "the preset's lead filled in");
+  await form.getByLabel("in-trial feedback (0–1)").fill("1.5");
+  await form.getByRole("button", { name: "Create" }).click();
+  const beside = form.locator("[name=in_trial_feedback] + .field-error");
+  await beside.waitFor();
+  assert.equal(await beside.textContent(), "in-trial feedback (0–1) must be a number from 0 to 1, or off");
+  assert.equal(await form.locator(".field-error").count(), 1, (await form.locator(".field-error").allTextContents()).join(" | "));
+  assert.equal((await get("/sessions")).length, sessionsBefore, "nothing was sent");
+  // The form, its robustness fields and Create fit at 1024×768.
+  await page.setViewportSize(sizes.tablet);
+  await page.waitForTimeout(150);
+  await page.screenshot({ path: join(shots, "new-session-1024x768.png") });
+  const create1024 = await form.getByRole("button", { name: "Create" }).boundingBox();
+  const share1024 = await form.getByLabel("in-trial feedback (0–1)").boundingBox();
+  assert.ok(share1024.x + share1024.width <= 1024 && create1024.y + create1024.height <= 768, `the form fits at 1024×768: ${JSON.stringify({ share1024, create1024 })}`);
+  await page.setViewportSize(sizes.wide);
+  await page.locator("#session-cancel").click();
+  await page.locator("#session-dialog").waitFor({ state: "hidden" });
+  await pf.getByLabel("in-trial feedback (0–1)").fill("1.5");
+  await pf.getByRole("button", { name: "Apply changes" }).click();
+  await pf.locator("[name=in_trial_feedback] + .field-error").waitFor();
+  assert.equal(await pf.locator("[name=in_trial_feedback] + .field-error").textContent(), "in-trial feedback (0–1) must be a number from 0 to 1, or off");
+  await both("params-form", "#params-form");
+  assert.equal((await get(`/sessions/${realistic.id}`)).updated_at, realistic.updated_at, "nothing was sent");
+  await pf.getByLabel("in-trial feedback (0–1)").fill("0");
   await create("on the cell", "bridge-1 (bridge)", "surface-fd1");
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver not connected");
   assert.equal(await page.locator("#workspace").getAttribute("data-surface"), "", "no surface without a world");

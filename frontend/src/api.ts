@@ -33,6 +33,12 @@ export interface Scenario {
 export interface Robustness {
   q_filter_m?: number | null; max_change_per_trial_m?: number | null;
   force_deadband_n?: number | null; soft_start_m?: number | null; force_tare_s?: number | null;
+  /** The share (0 to 1) of eq. (18)'s force filter the reference takes within a trial (`null`: 1, the paper's law; 0: between trials only). */
+  in_trial_feedback?: number | null;
+  /** The learning's phase lead (s): the update at s from the force error measured this long after s. */
+  learning_lead_s?: number | null;
+  /** After this many trials the learning rate decays as n/j (`null`: never). */
+  gain_decay_after_trials?: number | null;
 }
 /** A session's safety limits (the document: an object): the one the UI reads. */
 export interface Safety {

@@ -71,7 +71,7 @@ function showRefusal(form: HTMLFormElement, err: unknown): void {
 function rulesFor(v: (n: string) => string): Record<string, Rule> {
   const rules: Record<string, Rule> = {};
   for (const [name, rule] of Object.entries(NEW_SESSION_RULES)) {
-    if (v(name).trim() === "" && (filled[name] ?? "") === "" && rule !== "positive-or-off") continue;
+    if (v(name).trim() === "" && (filled[name] ?? "") === "" && !rule.endsWith("-or-off")) continue;
     rules[name] = rule;
   }
   if (v("force_limit_n").trim() !== "") rules.force_limit_n = "positive";

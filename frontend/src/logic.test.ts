@@ -235,7 +235,7 @@ describe("plain errors and checks", () => {
     expect(paramsPatch((n) => was[n], was)).toBeNull();
     const now: Record<string, string> = { ...was, learning_rate_m_n: "0.1", deadband_n: "off" };
     expect(paramsPatch((n) => now[n], was, session.scenario.robustness)).toEqual({ overrides: {
-      learning_rate_m_n: 0.1, robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: null, soft_start_m: 0.02, force_tare_s: null } } });
+      learning_rate_m_n: 0.1, robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: null, soft_start_m: 0.02, force_tare_s: null, in_trial_feedback: null, learning_lead_s: null, gain_decay_after_trials: null } } });
     const threshold: Record<string, string> = { ...was, accept_threshold_n: "0.1" };
     expect(paramsPatch((n) => threshold[n], was)).toEqual({ accept_threshold_n: 0.1 });
     expect(paramInputFor("overrides.impedance.mass_kg")).toBe("mass_kg");

@@ -25,6 +25,8 @@ export function inputFor(field: string): string | null {
 export const ROBUSTNESS: [string, keyof Robustness][] = [
   ["q_filter_m", "q_filter_m"], ["max_change_m", "max_change_per_trial_m"],
   ["deadband_n", "force_deadband_n"], ["soft_start_m", "soft_start_m"],
+  ["in_trial_feedback", "in_trial_feedback"], ["lead_s", "learning_lead_s"],
+  ["decay_after", "gain_decay_after_trials"],
 ];
 
 /**
@@ -113,7 +115,7 @@ const FIELD_LABELS: Record<string, string> = {
   desired_force_n: "desired force (N)", accept_threshold_n: "accept below (N)", force_limit_n: "force limit (N)",
   q_filter_m: "Q-filter (m)", max_change_m: "change per trial (m)", max_change_per_trial_m: "change per trial (m)",
   deadband_n: "deadband (N)", force_deadband_n: "deadband (N)", soft_start_m: "soft start (m)", force_tare_s: "tare (s)",
-  tare_s: "tare (s)", x0: "start x", y0: "start y", x1: "end x", y1: "end y", name: "Name",
+  tare_s: "tare (s)", in_trial_feedback: "in-trial feedback (0–1)", lead_s: "lead (s)", learning_lead_s: "lead (s)", decay_after: "gain decay after (trials)", gain_decay_after_trials: "gain decay after (trials)", x0: "start x", y0: "start y", x1: "end x", y1: "end y", name: "Name",
   frame: "target frame", radius_m: "radius (m)", size_m: "size (m)", center_m: "centre (m)", v: "v max", a: "a max", dt: "period", j: "j max",
 };
 
@@ -142,8 +144,14 @@ export function plainMessage(message: string, field: string | null): string {
   return label && !clean.toLowerCase().includes(label.toLowerCase()) ? `${label}: ${clean}` : clean;
 }
 
-/** What a number field must be: given, positive, or at least 0. */
-export type Rule = "number" | "positive" | "non-negative" | "positive-or-off";
+/**
+ * What a number field must be: given, positive, or at least 0; or, with
+ * `off` (or empty) allowed, positive or a share from 0 to 1 (0 included).
+ */
+export type Rule = "number" | "positive" | "non-negative" | "positive-or-off" | "share-or-off";
+
+/** The largest value an input takes (as the server checks it), by input name. */
+export const AT_MOST: Record<string, number> = { lead_s: 1 };
 
 /**
  * The errors of a form before it is sent, every one at once: input name →
@@ -159,6 +167,13 @@ export function checkInputs(v: Read, rules: Record<string, Rule>): Record<string
       const x = Number(raw);
       if (!Number.isFinite(x)) errors[name] = `${label} needs a number, or off`;
       else if (x <= 0) errors[name] = `${label} must be greater than 0, or off`;
+      else if (AT_MOST[name] !== undefined && x > AT_MOST[name]) errors[name] = `${label} must be at most ${AT_MOST[name]}, or off`;
+      continue;
+    }
+    if (rule === "share-or-off") {
+      if (raw === "" || raw === "off") continue;
+      const x = Number(raw);
+      if (!Number.isFinite(x) || x < 0 || x > 1) errors[name] = `${label} must be a number from 0 to 1, or off`;
       continue;
     }
     if (raw === "") { errors[name] = `${label} needs a number`; continue; }
@@ -170,11 +185,14 @@ export function checkInputs(v: Read, rules: Record<string, Rule>): Record<string
   return errors;
 }
 
-/** The new-session form's rules (the robustness fields a number or `off`; an empty force limit is the robot's). */
+/**
+ * The new-session form's rules (the robustness fields a number or `off`, the
+ * in-trial feedback a share from 0 to 1; an empty force limit is the robot's).
+ */
 export const NEW_SESSION_RULES: Record<string, Rule> = {
   learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", stiffness_n_m: "non-negative",
   accept_threshold_n: "positive", q_filter_m: "positive-or-off", max_change_m: "positive-or-off", deadband_n: "positive-or-off",
-  soft_start_m: "positive-or-off",
+  soft_start_m: "positive-or-off", in_trial_feedback: "share-or-off", lead_s: "positive-or-off", decay_after: "positive-or-off",
 };
 
 /** The session-parameters form: the inputs, their rules and where they go. */
@@ -182,6 +200,7 @@ export const PARAM_RULES: Record<string, Rule> = {
   learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", stiffness_n_m: "non-negative",
   desired_force_n: "number", accept_threshold_n: "positive",
   q_filter_m: "positive-or-off", max_change_m: "positive-or-off", deadband_n: "positive-or-off", soft_start_m: "positive-or-off", tare_s: "positive-or-off",
+  in_trial_feedback: "share-or-off", lead_s: "positive-or-off", decay_after: "positive-or-off",
 };
 
 /** The parameters form's robustness inputs and the scenario fields they set. */

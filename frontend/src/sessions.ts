@@ -192,7 +192,7 @@ function renderParams(s: Session): void {
     ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${state.robot.kind === "bridge" ? (state.robot.connected ? "driver connected" : "driver not connected") : "simulated"}` : state.robotKind],
     ["λ", `${sc.learning_rate_m_n} m/N`],
     ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
-    ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}`],
+    ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}, in-trial feedback ${r.in_trial_feedback == null ? "off (1, the paper's)" : r.in_trial_feedback}, lead ${off(r.learning_lead_s, "s")}, tare ${off(r.force_tare_s, "s")}, gain decay after ${r.gain_decay_after_trials == null ? "off" : `${r.gain_decay_after_trials} trials`}`],
     ["limits in force", `force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m, reference rate ${rate}`],
     ["accept below", `${s.accept_threshold_n} N`],
   ];

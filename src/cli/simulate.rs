@@ -49,6 +49,20 @@ pub struct RobustnessArgs {
     /// The soft start's length (m), or `off`.
     #[arg(long, value_parser = length_or_off)]
     pub soft_start_m: Option<Off>,
+    /// The force sensor's tare at the start of each trial (s), or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub tare_s: Option<Off>,
+    /// The share (0 to 1) of eq. (18)'s force filter in the reference
+    /// within a trial (0: learn between trials only), or `off` (1, the
+    /// paper's law).
+    #[arg(long, value_parser = share_or_off)]
+    pub in_trial_feedback: Option<Off>,
+    /// The learning's phase lead (s), or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub lead_s: Option<Off>,
+    /// After this many trials the learning rate decays as n/j, or `off`.
+    #[arg(long, value_parser = length_or_off)]
+    pub gain_decay_after: Option<Off>,
 }
 
 impl RobustnessArgs {
@@ -64,6 +78,10 @@ impl RobustnessArgs {
             (self.max_change_m, &mut r.max_change_per_trial_m),
             (self.deadband_n, &mut r.force_deadband_n),
             (self.soft_start_m, &mut r.soft_start_m),
+            (self.tare_s, &mut r.force_tare_s),
+            (self.in_trial_feedback, &mut r.in_trial_feedback),
+            (self.lead_s, &mut r.learning_lead_s),
+            (self.gain_decay_after, &mut r.gain_decay_after_trials),
         ] {
             if let Some(Off(v)) = flag {
                 *field = v;
@@ -83,6 +101,16 @@ fn length_or_off(text: &str) -> Result<Off, String> {
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(Off(Some(v))),
         _ => Err(format!("a number > 0 or `off`, got {text:?}")),
+    }
+}
+
+fn share_or_off(text: &str) -> Result<Off, String> {
+    if text == "off" {
+        return Ok(Off(None));
+    }
+    match text.parse::<f64>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(Off(Some(v))),
+        _ => Err(format!("a number from 0 to 1 or `off`, got {text:?}")),
     }
 }
 

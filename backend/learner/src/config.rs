@@ -95,6 +95,13 @@ fn default_stop_speed() -> f64 {
 }
 
 impl LearnerConfig {
+    /// The phase lead in control ticks (0 without one), at most 10⁵.
+    pub fn lead_ticks(&self) -> usize {
+        self.robustness.learning_lead_s.map_or(0, |l| {
+            (l / self.control_period_s).round().clamp(0.0, 1e5) as usize
+        })
+    }
+
     /// A one-axis configuration with the paper's defaults for speed handling.
     pub fn single_axis(
         impedance: Impedance,

@@ -6,6 +6,7 @@ use crate::filter::SecondOrder;
 use crate::grid::Profile;
 use crate::metrics::{ErrorStats, TrialMetrics, norm};
 use crate::robust::RateLimiter;
+use std::collections::VecDeque;
 
 /// One measurement of the robot, in path coordinates. The slices hold one
 /// value per normal axis.
@@ -43,6 +44,13 @@ struct AxisState {
     smoothed: Option<f64>,
     /// The rate limit of the commanded reference.
     limiter: RateLimiter,
+    /// With a phase lead: the points the robot passed within the lead,
+    /// `(index, value written)`, oldest first; the last point the update
+    /// wrote behind the robot; and the last update, for the points left
+    /// at the pass's end.
+    behind: VecDeque<(f64, f64)>,
+    lead_point: Option<(f64, f64)>,
+    last_learn: f64,
 }
 
 /// The sILC learner for one session: owns the learned profile of every axis.
@@ -72,6 +80,35 @@ pub struct Learner {
     /// the tare window, per axis, and the bias once it is over.
     tare: Vec<(f64, u32)>,
     bias: Option<Vec<f64>>,
+    /// Trials kept since the learning began (for the gain's decay).
+    trials_learned: u32,
+    /// The learning rate of this trial.
+    gain: f64,
+}
+
+impl AxisState {
+    /// With a phase lead, the stretch between the last point written behind
+    /// the robot and where the pass ended takes the last update (no error
+    /// was measured a lead after it).
+    fn finish_lead(&mut self, robust: &crate::Robustness) {
+        while let Some(point) = self.behind.pop_front() {
+            self.learn_behind(robust, point, self.last_learn);
+        }
+        self.lead_point = None;
+    }
+
+    /// Writes `learn` onto the point `(index, value)` the robot passed a
+    /// lead ago (the value written there then), within the per-trial bound.
+    fn learn_behind(&mut self, robust: &crate::Robustness, (index, value): (f64, f64), learn: f64) {
+        let at = robust.bound(self.at_trial_start.at(index), value + learn);
+        match self.lead_point {
+            Some(from) => self.current.write_segment(from, (index, at), |_| {}),
+            None => {
+                self.current.write_if_node(index, at);
+            }
+        }
+        self.lead_point = Some((index, at));
+    }
 }
 
 impl Learner {
@@ -107,6 +144,7 @@ impl Learner {
                 "lies on a different grid than the learner's",
             ));
         }
+        let lead_ticks = config.lead_ticks();
         let axes = initial
             .into_iter()
             .map(|p| AxisState {
@@ -118,6 +156,9 @@ impl Learner {
                 last_point: None,
                 smoothed: None,
                 limiter: RateLimiter::default(),
+                behind: VecDeque::with_capacity(lead_ticks + 1),
+                lead_point: None,
+                last_learn: 0.0,
             })
             .collect::<Vec<_>>();
         let n_axes = axes.len();
@@ -138,6 +179,8 @@ impl Learner {
             scratch: Vec::new(),
             tare: vec![(0.0, 0); n_axes],
             bias: None,
+            trials_learned: 0,
+            gain: 1.0,
         })
     }
 
@@ -176,6 +219,9 @@ impl Learner {
             axis.last_point = None;
             axis.smoothed = None;
             axis.limiter.reset();
+            axis.behind.clear();
+            axis.lead_point = None;
+            axis.last_learn = 0.0;
             axis.previous.copy_from(&axis.current);
             axis.at_trial_start.copy_from(&axis.current);
         }
@@ -189,6 +235,10 @@ impl Learner {
         self.bias = None;
         self.trial_t0 = t0_s;
         self.last_t = f64::NEG_INFINITY;
+        self.gain = self
+            .config
+            .robustness
+            .gain_factor(self.trials_learned.saturating_add(1));
         self.in_trial = true;
     }
 
@@ -263,7 +313,9 @@ impl Learner {
             let direction = if speed > 0.0 { 1 } else { -1 };
             if self.direction != 0 && direction != self.direction {
                 // A reversal starts a new pass, which learns from the last one.
+                let robust = self.config.robustness;
                 for axis in &mut self.axes {
+                    axis.finish_lead(&robust);
                     axis.previous.copy_from(&axis.current);
                     axis.last_point = None;
                 }
@@ -288,7 +340,12 @@ impl Learner {
             );
         }
         let weight = robust.start_weight(self.travelled_m);
-        let lambda = cfg.learning_rate_m_n;
+        let share = robust.feedback_share();
+        // With a phase lead the update goes to where the robot was this many
+        // moving ticks ago, from the error measured now.
+        let lead = robust.learning_lead_s.map(|_| cfg.lead_ticks());
+        let lambda = cfg.learning_rate_m_n * self.gain;
+        let gain = self.gain;
         let follow = dt / (cfg.reference_time_constant_s + dt);
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
@@ -330,12 +387,20 @@ impl Learner {
                 // Within the deadband nothing is learned, the ev/v term
                 // neither: it carries the noise the deadband holds back
                 // (its derivative, times 1/v).
-                let update = if ef == 0.0 && robust.force_deadband_n.is_some() {
-                    0.0
+                let quiet = ef == 0.0 && robust.force_deadband_n.is_some();
+                let (learn, kick) = if quiet {
+                    (0.0, 0.0)
                 } else {
-                    -lambda * ef + weight * ev / v_eff
+                    (-lambda * ef, gain * share * weight * ev / v_eff)
                 };
-                robust.bound(start, axis.previous.at(index) + update)
+                if lead.is_some() {
+                    // The learning term goes behind the robot (below, once
+                    // this tick's point is written).
+                    axis.last_learn = learn;
+                    robust.bound(start, axis.previous.at(index) + kick)
+                } else {
+                    robust.bound(start, axis.previous.at(index) + learn + kick)
+                }
             } else {
                 // Stopped: no update; keep the value of the previous moment.
                 *axis.held.get_or_insert_with(|| axis.previous.at(index))
@@ -347,18 +412,18 @@ impl Learner {
             let smoothed = axis.smoothed.get_or_insert_with(|| {
                 // The first tick: the reference starts where the robot is.
                 let at = axis.previous.at(index);
-                axis.limiter.start_at(at + axis.filter.y);
+                axis.limiter.start_at(at + share * axis.filter.y);
                 at
             });
             *smoothed += follow * (xd_hat - *smoothed);
             // eq. (18): xr = e0f + x̂d_j(s)
-            let mut reference = axis.filter.y + *smoothed;
+            let mut reference = share * axis.filter.y + *smoothed;
             if let Some(limit) = &cfg.reference_rate {
                 let (commanded, held_back) = axis.limiter.step(limit, reference, dt);
                 if held_back {
                     // Anti-windup: learn the learned part actually
                     // commanded, and follow on from it.
-                    let learned = commanded - axis.filter.y;
+                    let learned = commanded - share * axis.filter.y;
                     *smoothed = learned;
                     if moving {
                         xd_hat = robust.bound(start, learned);
@@ -384,6 +449,14 @@ impl Learner {
                 }
                 axis.last_point = Some((index, xd_hat));
                 axis.held = Some(xd_hat);
+                if let Some(lead) = lead {
+                    axis.behind.push_back((index, xd_hat));
+                    if axis.behind.len() > lead
+                        && let Some(point) = axis.behind.pop_front()
+                    {
+                        axis.learn_behind(&robust, point, axis.last_learn);
+                    }
+                }
             }
         }
         self.stats.push(norm(&self.force_errors));
@@ -452,6 +525,7 @@ impl Learner {
     pub fn end_trial(&mut self) -> TrialMetrics {
         let robust = self.config.robustness;
         for axis in &mut self.axes {
+            axis.finish_lead(&robust);
             robust.filter_update(&axis.at_trial_start, &mut axis.current, &mut self.scratch);
         }
         let metrics = self.metrics();
@@ -460,6 +534,7 @@ impl Learner {
             axis.at_trial_start.copy_from(&axis.current);
         }
         self.in_trial = false;
+        self.trials_learned = self.trials_learned.saturating_add(1);
         metrics
     }
 
@@ -500,6 +575,19 @@ impl Learner {
         if limit.is_none_or(|l| l.validate("reference_rate").is_ok()) {
             self.config.reference_rate = limit;
         }
+    }
+
+    /// How many trials have been kept since the learning began (the
+    /// session's start, its last reset or change of parameters or
+    /// obstacles): the gain's decay counts from it. A learner built for one
+    /// trial is told it; one kept across trials counts itself.
+    pub fn set_trials_learned(&mut self, trials: u32) {
+        self.trials_learned = trials;
+    }
+
+    /// The trials kept since the learning began.
+    pub fn trials_learned(&self) -> u32 {
+        self.trials_learned
     }
 
     /// Replaces the learned profiles (a reset to the initial path, or an

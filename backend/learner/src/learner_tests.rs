@@ -174,3 +174,104 @@ fn config_refuses_a_negative_learning_rate() {
     );
     assert_eq!(Learner::new(cfg).unwrap_err().field(), "learning_rate_m_n");
 }
+
+/// One trial along the unit path at 0.1 m/s with the force `f(s)`; returns
+/// the references commanded.
+fn run_trial(l: &mut Learner, f: impl Fn(f64) -> f64) -> Vec<f64> {
+    l.begin_trial(0.0);
+    let mut refs = Vec::new();
+    for n in 0..=10_000 {
+        let s = (n as f64 * 1e-4).min(1.0);
+        let x = refs.last().copied().unwrap_or(0.0);
+        refs.push(
+            l.tick(&sample(n as f64 * 1e-3, s, 0.1, &[x], &[f(s)]))
+                .unwrap()[0],
+        );
+    }
+    l.end_trial();
+    refs
+}
+
+fn with_robustness(r: crate::Robustness) -> Learner {
+    let mut l = learner();
+    l.config.robustness = r;
+    Learner::new(l.config).unwrap()
+}
+
+#[test]
+fn a_full_in_trial_feedback_share_is_the_papers_law_to_the_bit() {
+    let force = |s: f64| 0.3 * (7.0 * s).sin() + 0.1;
+    let mut plain = with_robustness(crate::Robustness::PLAIN);
+    let mut full = with_robustness(crate::Robustness {
+        in_trial_feedback: Some(1.0),
+        ..crate::Robustness::PLAIN
+    });
+    for _ in 0..3 {
+        assert_eq!(run_trial(&mut plain, force), run_trial(&mut full, force));
+        assert_eq!(plain.profile(0), full.profile(0));
+    }
+}
+
+#[test]
+fn without_in_trial_feedback_the_reference_is_the_learned_path() {
+    // Share 0: no e0f in the reference, no ev/v in the update: the first
+    // trial commands the initial path (zero), and learns −λ·ef.
+    let mut l = with_robustness(crate::Robustness {
+        in_trial_feedback: Some(0.0),
+        learning_lead_s: Some(0.05),
+        ..crate::Robustness::PLAIN
+    });
+    let refs = run_trial(&mut l, |_| 1.0);
+    assert!(refs.iter().all(|r| *r == 0.0), "{:?}", &refs[..5]);
+    for v in l.profile(0).values() {
+        assert!((v + 0.35).abs() < 1e-12, "{v}");
+    }
+    // The next trial commands what was learned (smoothed from the start).
+    let refs = run_trial(&mut l, |_| 0.0);
+    assert!((refs[5000] + 0.35).abs() < 1e-9, "{}", refs[5000]);
+    let bad = crate::Robustness {
+        in_trial_feedback: Some(1.5),
+        ..crate::Robustness::PLAIN
+    };
+    assert_eq!(
+        bad.validate("robustness").unwrap_err().field(),
+        "robustness.in_trial_feedback"
+    );
+}
+
+#[test]
+fn the_phase_lead_writes_each_error_where_the_robot_was_a_lead_before() {
+    // A force error that starts at s = 0.5 (at 0.1 m/s): with a 0.1 s lead
+    // the update starts 1 cm earlier, at s = 0.49, and the path's end takes
+    // the last error.
+    let step = |s: f64| if s >= 0.5 { 1.0 } else { 0.0 };
+    let lead = |l: Option<f64>| {
+        let mut learner = with_robustness(crate::Robustness {
+            in_trial_feedback: Some(0.0),
+            learning_lead_s: l,
+            ..crate::Robustness::PLAIN
+        });
+        run_trial(&mut learner, step);
+        learner.profile(0).clone()
+    };
+    let (none, led) = (lead(None), lead(Some(0.1)));
+    let first_change = |p: &Profile| {
+        p.grid()
+            .node_positions()
+            .zip(p.values())
+            .find(|(_, v)| **v != 0.0)
+            .map(|(s, _)| s)
+            .unwrap()
+    };
+    assert!(
+        (first_change(&none) - 0.5).abs() < 0.011,
+        "{}",
+        first_change(&none)
+    );
+    assert!(
+        (first_change(&led) - 0.49).abs() < 0.011,
+        "{}",
+        first_change(&led)
+    );
+    assert!((led.at(1.0) + 0.35).abs() < 1e-12 && (led.at(0.7) + 0.35).abs() < 1e-12);
+}

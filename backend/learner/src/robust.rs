@@ -21,6 +21,27 @@
 //!   force error does not kick the reference (`ev/v` with `v` floored at
 //!   `v_min` is at its largest there).
 //!
+//! - **learning between trials** (`in_trial_feedback`): eq. (18) adds the
+//!   force filter `e0f` to the reference *within* the trial, and eq. (21)
+//!   its rate `ev/v` to the update, on the assumption that the robot
+//!   realises the target impedance at once, so that its own deflection
+//!   cancels `e0f` and the robot ends on `x̂d`. That cancellation is a
+//!   feedback loop of gain `ke/k` (contact over target stiffness) through
+//!   the robot's latency and its controller's lag: on a real cell, or on a
+//!   contact stiffer than the impedance, it rings or diverges. A share
+//!   below 1 scales both terms (0: the reference is the learned path, the
+//!   robot's own impedance takes the contact, and the session learns from
+//!   one trial to the next only — the "previous-cycle" learning of ILC);
+//! - a **phase lead** (`learning_lead_s`): with latency, what the reference
+//!   did at `s` shows in the force a while later. The update of `s` is
+//!   taken from the force error measured `lead` later (written behind the
+//!   robot as it goes, so it serves the next trial), the non-causal lead of
+//!   ILC practice (Wang and Longman, "Use of non-causal digital signal
+//!   processing in learning and repetitive control", Adv. Astronautical
+//!   Sciences 90, 1996; Longman 2000, §"phase cancellation"). With the
+//!   Q-filter it keeps the learning monotonic where the lag would turn it
+//!   round.
+//!
 //! And the **rate limit of the commanded reference** (speed and
 //! acceleration, from the robot's safety limits), with anti-windup: where
 //! the limit holds the reference back, the learner learns the reference it
@@ -58,6 +79,26 @@ pub struct Robustness {
     /// (teaching with `fd = 0`); off by default.
     #[serde(default)]
     pub force_tare_s: Option<f64>,
+    /// The share (0 to 1) of the current trial's force filter `e0f` the
+    /// reference takes, and of its rate `ev/v` the update: 1 or absent is
+    /// eq. (18)/(21) as they stand; 0 learns between trials only (for
+    /// robots that do not realise the impedance at once: latency, a slow
+    /// controller, a contact stiffer than the impedance). Off by default.
+    #[serde(default)]
+    pub in_trial_feedback: Option<f64>,
+    /// The phase lead of the update (s): the learned path at `s` is
+    /// corrected by the force error measured this long after the robot
+    /// passed `s` (its latency, its controller's lag, the contact's
+    /// response). Off by default (the update at `s` from the error at `s`).
+    #[serde(default)]
+    pub learning_lead_s: Option<f64>,
+    /// After this many trials at the full learning rate, trial `j` learns
+    /// with `λ·n/j`: what a noisy sensor adds to each trial averages out
+    /// instead of being learned again and again (the decreasing gain of
+    /// stochastic ILC). Counted from the session's start, its last reset
+    /// and its last change of parameters or obstacles. Off by default.
+    #[serde(default)]
+    pub gain_decay_after_trials: Option<f64>,
 }
 
 mod recommended {
@@ -89,6 +130,9 @@ impl Robustness {
         force_deadband_n: None,
         soft_start_m: None,
         force_tare_s: None,
+        in_trial_feedback: None,
+        learning_lead_s: None,
+        gain_decay_after_trials: None,
     };
 
     /// The defaults of a teaching session (see the README's table for the
@@ -102,6 +146,9 @@ impl Robustness {
         force_deadband_n: Some(0.02),
         soft_start_m: Some(0.02),
         force_tare_s: None,
+        in_trial_feedback: None,
+        learning_lead_s: None,
+        gain_decay_after_trials: None,
     };
 
     /// Whether every tool is off.
@@ -121,6 +168,8 @@ impl Robustness {
             ("soft_start_m", self.soft_start_m, 100.0),
             ("force_deadband_n", self.force_deadband_n, 1e4),
             ("force_tare_s", self.force_tare_s, 10.0),
+            ("learning_lead_s", self.learning_lead_s, 1.0),
+            ("gain_decay_after_trials", self.gain_decay_after_trials, 1e6),
         ] {
             if let Some(v) = value {
                 let field = format!("{field}.{name}");
@@ -134,7 +183,32 @@ impl Robustness {
                 }
             }
         }
+        if let Some(share) = self.in_trial_feedback
+            && !(0.0..=1.0).contains(&share)
+        {
+            return Err(LearnerError::out_of_range(
+                format!("{field}.in_trial_feedback"),
+                share,
+                "must be between 0 and 1",
+            ));
+        }
         Ok(())
+    }
+
+    /// The learning rate's factor in the `trial`-th trial (from 1) since the
+    /// learning began: 1, or `n/trial` past the decay's start `n`.
+    #[inline]
+    pub fn gain_factor(&self, trial: u32) -> f64 {
+        match self.gain_decay_after_trials {
+            Some(n) if f64::from(trial) > n => n / f64::from(trial),
+            _ => 1.0,
+        }
+    }
+
+    /// The share of the in-trial feedback terms (1: the paper's).
+    #[inline]
+    pub fn feedback_share(&self) -> f64 {
+        self.in_trial_feedback.unwrap_or(1.0)
     }
 
     /// `ef` through the deadband: zero within it, shifted towards zero by

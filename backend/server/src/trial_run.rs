@@ -151,7 +151,10 @@ pub async fn start_trial(
 
     // From here on an error drops the claim, which frees the robot.
     let learned = match kind {
-        NewTrial::Learning => state.storage.current_profile(session_id).await?,
+        NewTrial::Learning => match state.storage.current_profile(session_id).await? {
+            Some((_, p)) => Some((p, state.storage.trials_learned(session_id).await?)),
+            None => None,
+        },
         NewTrial::Demonstration { .. } => None,
     };
     let place = Placement {
@@ -166,7 +169,7 @@ pub async fn start_trial(
         kind,
         place,
         index,
-        learned.map(|(_, p)| p),
+        learned,
     )?;
     let trial = state.storage.begin_trial(session_id, kind.kind()).await?;
     claim.set_trial(trial.number);
@@ -317,7 +320,7 @@ struct Placement<'a> {
 }
 
 /// The robot (behind its limits), the controller (from the learned
-/// profiles, if any) and trial `index`'s spec: a simulated robot's from
+/// profiles, if any, and the trials kept since the learning began) and trial `index`'s spec: a simulated robot's from
 /// the session's scenario, a bridge robot's from the model alone at the
 /// driver's rate.
 fn build_trial(
@@ -326,7 +329,7 @@ fn build_trial(
     kind: NewTrial,
     place: Placement<'_>,
     index: usize,
-    learned: Option<Vec<Profile>>,
+    learned: Option<(Vec<Profile>, u32)>,
 ) -> Result<(BoxedRobot, Box<dyn Controller>, TrialSpec), ApiError> {
     let (robot, mut controller, axes, spec_of): (AnyRobot, Box<dyn Controller>, usize, SpecOf) =
         if simulated(place.kind) {
@@ -386,12 +389,13 @@ fn build_trial(
                 .ok_or_else(no_driver)?;
             (AnyRobot::Bridge(Box::new(robot)), controller, axes, spec_of)
         };
-    if let Some(profiles) = learned
+    if let Some((profiles, trials)) = learned
         && let Some(learner) = controller.learner_mut()
     {
         learner
             .set_profiles(profiles)
             .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
+        learner.set_trials_learned(trials);
     }
     let spec = spec_of(&controller.start_offsets(axes));
     let guarded = Guarded::new(robot, place.safety)?;

@@ -145,9 +145,16 @@ fn teach_realistic() -> ScenarioConfig {
     c.force_noise_n = 0.3;
     c.iterations = 20;
     c.speed = SpeedProfile::Constant { speed_m_s: 0.1 };
+    // A real cell's hand guiding is damped: the paper's 6 N·s/m (times v)
+    // leaves the 1 Hz mode of the soft impedance ringing through the
+    // latency; 300 (30 N·s/m at 0.1 m/s, 3 N to guide the tool at that
+    // speed) settles it (see the README's table).
+    c.impedance.damping_n_s_m = 300.0;
     c.robustness = Robustness {
         force_deadband_n: Some(0.2),
-        force_tare_s: Some(0.05),
+        force_tare_s: Some(0.2),
+        learning_lead_s: Some(0.05),
+        gain_decay_after_trials: Some(5.0),
         ..Robustness::RECOMMENDED
     };
     c
@@ -167,7 +174,11 @@ fn surface_realistic() -> ScenarioConfig {
             damping_n_s_m: 300.0,
             stiffness_n_m: 300.0,
         },
-        learning_rate_m_n: 2e-4,
+        // With the robot's own impedance taking the contact (no in-trial
+        // feedback), the force per metre of reference is the series
+        // stiffness of the impedance and the surface, about 260 N/m:
+        // λ = 4 mm/N learns about 0.9 of the error per trial.
+        learning_rate_m_n: 4e-3,
         min_speed_m_s: defaults::min_speed(),
         stop_speed_m_s: defaults::stop_speed(),
         reference_time_constant_s: 0.02,
@@ -195,7 +206,10 @@ fn surface_realistic() -> ScenarioConfig {
         rbfnn: RbfnnSpec::default(),
         safety: None,
         robustness: Robustness {
-            force_deadband_n: Some(0.1),
+            force_deadband_n: Some(0.15),
+            in_trial_feedback: Some(0.0),
+            learning_lead_s: Some(0.02),
+            gain_decay_after_trials: Some(5.0),
             ..Robustness::RECOMMENDED
         },
         realism: real_cell(0.0),

@@ -374,3 +374,50 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
     assert_eq!(arm.config.speed, None);
     assert_eq!(arm.world.as_ref().unwrap()["speed"]["kind"], "human_like");
 }
+
+#[tokio::test]
+async fn the_trials_learned_count_from_the_last_change() {
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let profile = vec![Profile::constant(Grid::new(0.4, 0.1).unwrap(), 0.02)];
+    let end = |status| TrialEnd {
+        status,
+        abort_reason: None,
+        speed_m_s: 0.1,
+        mean_abs_force_error_n: 0.5,
+        rms_force_error_n: 0.6,
+        max_abs_force_error_n: 1.0,
+        rms_path_error_m: None,
+        deadline_misses: 0,
+        live_dropped: 0,
+        profile: Some(&profile),
+    };
+    let trial = |status| {
+        let db = &db;
+        let end = end(status);
+        async move {
+            let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+            // Timestamps are to the millisecond.
+            tokio::time::sleep(std::time::Duration::from_millis(3)).await;
+            db.finish_trial(t.id, &end).await.unwrap()
+        }
+    };
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 0);
+    trial(TrialState::Completed).await;
+    trial(TrialState::Aborted).await;
+    let last = trial(TrialState::Completed).await;
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 2);
+    db.discard_trial(s.id, last.number).await.unwrap();
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 1);
+    // A change of parameters starts the count again.
+    tokio::time::sleep(std::time::Duration::from_millis(3)).await;
+    db.update_session(&s, r#"{"changed": ["learning_rate_m_n"]}"#)
+        .await
+        .unwrap();
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 0);
+    tokio::time::sleep(std::time::Duration::from_millis(3)).await;
+    trial(TrialState::Completed).await;
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 1);
+    db.reset_session(s.id).await.unwrap();
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 0);
+}

@@ -122,6 +122,29 @@ impl Storage {
         Ok(row.map(|(n, p)| (n, p.0)))
     }
 
+    /// How many learning trials the session has kept since its learning
+    /// began: in the current epoch (since the last reset), completed, not
+    /// discarded, started after its last change of parameters or obstacles
+    /// (or undo of one, or a demonstration). The learner's gain decay counts
+    /// from it.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn trials_learned(&self, session_id: i64) -> Result<u32> {
+        let (n,): (i64,) = sqlx::query_as(
+            "SELECT COUNT(*) FROM trials t JOIN sessions s ON s.id = t.session_id
+             WHERE t.session_id = ? AND t.epoch = s.epoch AND t.status = 'completed'
+               AND t.discarded_at IS NULL AND t.kind = 'learning'
+               AND t.started_at > COALESCE((SELECT MAX(e.at) FROM session_events e
+                   WHERE e.session_id = ? AND e.kind IN ('parameters', 'obstacle', 'undo', 'demonstration')), '')",
+        )
+        .bind(session_id)
+        .bind(session_id)
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(u32::try_from(n).unwrap_or(u32::MAX))
+    }
+
     /// Discards trial `number`: it stays in the history, marked discarded,
     /// and the session learns on from the profile of before it. Only the
     /// latest trial of the current epoch not yet discarded, once it ended.
