@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the project: formatting, lints, and the Rust tests of
-# every crate (unit, property, scenario and bridge tests). Installs what it
+# every crate (unit, property, scenario and bridge tests), the storage and
+# server tests again on a throwaway PostgreSQL with the fleet test. Installs what it
 # needs when missing: python3 (the example driver), chromium and the npm
 # packages (the frontend and its browser tests), Mesa's software Vulkan
 # (the tuning lab's GPU tests, where the machine has no GPU), and
@@ -46,6 +47,12 @@ if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1; then
   echo "installing mesa-vulkan-drivers (lavapipe) for the tuning lab's GPU tests" >&2
   apt_install mesa-vulkan-drivers
 fi
+# The storage and server tests run again against PostgreSQL: a throwaway
+# server of Debian's binaries (scripts/pg.sh), no system service.
+if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then
+  echo "installing postgresql (its binaries) for the storage and fleet tests" >&2
+  apt_install postgresql
+fi
 if ! command -v npm >/dev/null 2>&1; then
   echo "npm is needed (Node 20) for the frontend" >&2
   exit 1
@@ -62,6 +69,17 @@ npm --prefix frontend run build
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
+
+# Every storage and server test again on PostgreSQL, and the fleet test
+# (three servers on one database, one of them killed, the database stopped
+# for 3 s): the same binaries, a throwaway server.
+# shellcheck source=scripts/pg.sh
+source scripts/pg.sh
+pg_start
+trap pg_stop EXIT
+SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test server --test fleet
+pg_stop
+trap - EXIT
 
 # The operator's UI in a browser, against the server the tests just built.
 node frontend/e2e/ui.e2e.mjs

@@ -1,159 +1,16 @@
 //! `silc serve` end to end: a real server on port 0 with a real SQLite file,
 //! spoken to over HTTP and the live WebSocket.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 
-/// A temporary directory, removed when dropped.
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(tag: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("silc-server-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-struct Server {
-    child: Child,
-    addr: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn serve(db: &Path, extra: &[&str]) -> Server {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_silc"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
-        .arg(db)
-        .args(extra)
-        .env_remove("SILC_TOKEN")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    let addr = loop {
-        let line = lines
-            .next()
-            .expect("the server says where it listens")
-            .unwrap();
-        if let Some(rest) = line.strip_prefix("silc listening on http://") {
-            break rest.split_whitespace().next().unwrap().to_owned();
-        }
-    };
-    std::thread::spawn(move || for _ in lines {});
-    Server { child, addr }
-}
-
-/// One HTTP/1.1 request; returns the status and the body.
-fn http(
-    addr: &str,
-    method: &str,
-    path: &str,
-    headers: &[(&str, &str)],
-    body: &[u8],
-) -> (u16, Vec<u8>) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    let mut req = format!(
-        "{method} {path} HTTP/1.1\r\nConnection: close\r\nContent-Length: {}\r\n",
-        body.len()
-    );
-    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
-        req.push_str(&format!("Host: {addr}\r\n"));
-    }
-    for (k, v) in headers {
-        req.push_str(&format!("{k}: {v}\r\n"));
-    }
-    req.push_str("\r\n");
-    s.write_all(req.as_bytes()).unwrap();
-    // A server may answer (413) and close before taking the whole body.
-    let _ = s.write_all(body);
-    let mut raw = Vec::new();
-    let _ = s.read_to_end(&mut raw);
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a response");
-    let head = String::from_utf8_lossy(&raw[..split]).to_string();
-    let status: u16 = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-    let mut body = raw[split + 4..].to_vec();
-    if head
-        .to_ascii_lowercase()
-        .contains("transfer-encoding: chunked")
-    {
-        body = dechunk(&body);
-    }
-    (status, body)
-}
-
-fn dechunk(mut b: &[u8]) -> Vec<u8> {
-    let mut out = Vec::new();
-    loop {
-        let line_end = b.windows(2).position(|w| w == b"\r\n").unwrap();
-        let n =
-            usize::from_str_radix(std::str::from_utf8(&b[..line_end]).unwrap().trim(), 16).unwrap();
-        if n == 0 {
-            return out;
-        }
-        out.extend_from_slice(&b[line_end + 2..line_end + 2 + n]);
-        b = &b[line_end + 4 + n..];
-    }
-}
-
-fn get(addr: &str, path: &str) -> (u16, Value) {
-    let (status, body) = http(addr, "GET", path, &[], b"");
-    (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
-}
-
-fn post(addr: &str, path: &str, body: &Value) -> (u16, Value) {
-    let (status, body) = http(
-        addr,
-        "POST",
-        path,
-        &[("Content-Type", "application/json")],
-        body.to_string().as_bytes(),
-    );
-    (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
-}
-
-/// Polls `path` until its `status` is no longer `running`.
-fn wait_done(addr: &str, path: &str, within: Duration) -> Value {
-    let until = Instant::now() + within;
-    loop {
-        let (status, v) = get(addr, path);
-        assert_eq!(status, 200, "{path}: {v}");
-        if v["status"] != "running" {
-            return v;
-        }
-        assert!(Instant::now() < until, "{path} never ended");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn wait_trial(addr: &str, session: i64, n: i64) -> Value {
-    wait_done(
-        addr,
-        &format!("/api/v1/sessions/{session}/trials/{n}"),
-        Duration::from_secs(60),
-    )
-}
+mod support;
+use support::*;
 
 #[test]
 fn a_scripted_session_learns_accepts_and_is_watched_live() {
@@ -490,7 +347,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
             "json",
             "--db",
         ])
-        .arg(dir.0.join("silc.db"))
+        .arg(database(&dir.0.join("silc.db")))
         .output()
         .unwrap();
     assert!(
@@ -505,7 +362,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     let export = |extra: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_silc"))
             .args(["export", "--accepted-path", &pid.to_string(), "--db"])
-            .arg(dir.0.join("silc.db"))
+            .arg(database(&dir.0.join("silc.db")))
             .args(extra)
             .output()
             .unwrap()
@@ -641,7 +498,13 @@ fn kill_9_during_a_trial_leaves_it_interrupted_with_its_samples() {
     server.child.kill().unwrap(); // SIGKILL
     server.child.wait().unwrap();
     let server = serve(&db, &[]);
-    let (_, t) = get(&server.addr, &format!("/api/v1/sessions/{id}/trials/1"));
+    // On a station's file at once; on a fleet's database once the killed
+    // server's lease of the robot has expired (5 s) and this one takes it.
+    let t = wait_done(
+        &server.addr,
+        &format!("/api/v1/sessions/{id}/trials/1"),
+        Duration::from_secs(20),
+    );
     assert_eq!(t["status"], "interrupted", "{t}");
     let kept = t["samples"].as_i64().unwrap();
     // Batches are written at least every 250 ms.
@@ -1377,7 +1240,7 @@ fn a_failing_trial_start_leaves_the_robot_free() {
     // The learned profile is damaged behind the server's back: the next
     // start fails after the robot was claimed.
     let sql = format!(
-        "UPDATE profiles SET profile = 'not a profile' \
+        "UPDATE profiles SET profile = '\"not a profile\"' \
          WHERE trial_id IN (SELECT id FROM trials WHERE session_id = {id})"
     );
     assert!(damage(&db, &sql), "could not damage the stored profile");
@@ -1405,8 +1268,22 @@ fn damage(db: &Path, sql: &str) -> bool {
         .enable_all()
         .build()
         .unwrap();
+    let address = database(db);
     runtime.block_on(async {
         use sqlx::ConnectOptions;
+        let sql = sqlx::AssertSqlSafe(sql.to_owned());
+        if address.starts_with("postgres") {
+            let Ok(options) = address.parse::<sqlx::postgres::PgConnectOptions>() else {
+                return false;
+            };
+            let Ok(mut c) = options.connect().await else {
+                return false;
+            };
+            return sqlx::raw_sql(sql)
+                .execute(&mut c)
+                .await
+                .is_ok_and(|r| r.rows_affected() > 0);
+        }
         let Ok(mut c) = sqlx::sqlite::SqliteConnectOptions::new()
             .filename(db)
             .connect()
@@ -1414,7 +1291,7 @@ fn damage(db: &Path, sql: &str) -> bool {
         else {
             return false;
         };
-        sqlx::raw_sql(sqlx::AssertSqlSafe(sql.to_owned()))
+        sqlx::raw_sql(sql)
             .execute(&mut c)
             .await
             .is_ok_and(|r| r.rows_affected() > 0)
@@ -2370,7 +2247,7 @@ fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
             "1",
             "--db",
         ])
-        .arg(&db)
+        .arg(database(&db))
         .output()
         .unwrap();
     assert!(
@@ -2381,7 +2258,7 @@ fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
     assert_eq!(out.stdout.len(), trial.len());
     let out = Command::new(env!("CARGO_BIN_EXE_silc"))
         .args(["export", "--format", "mcap", "--accepted-path", "1", "--db"])
-        .arg(&db)
+        .arg(database(&db))
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("--session"));

@@ -13,6 +13,7 @@ export type LiveMessage =
   | { type: "trial_started"; trial: number }
   | { type: "samples"; trial: number; sent_unix_ms: number; samples: LiveSample[] }
   | { type: "trial_ended"; trial: Trial }
+  | { type: "accepted"; version: number }
   | { type: "lagged"; dropped: number }
   | { type: "error"; code: string; message: string; field?: string };
 

@@ -407,6 +407,11 @@ export function onLive(m: LiveMessage): void {
       if (state.session) loadSession(state.session.id).catch(showError);
       break;
     }
+    case "accepted":
+      // Any server of the fleet accepted a path of this session.
+      say(`path version ${m.version} accepted`);
+      if (state.session) loadSession(state.session.id).catch(showError);
+      break;
     case "lagged":
       break;
     case "error":

@@ -8,9 +8,10 @@ use silc_storage::Storage;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The SQLite file of `silc serve`.
+    /// The database of `silc serve`: its SQLite file, or the fleet's
+    /// postgres://… URL.
     #[arg(long, env = "SILC_DB", default_value = "./silc.db")]
-    db: PathBuf,
+    db: String,
     /// The accepted path's id (`GET /api/v1/sessions/{id}/accepted-paths`).
     #[arg(long, required_unless_present = "session", conflicts_with = "session")]
     accepted_path: Option<i64>,
@@ -77,8 +78,11 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if !args.db.exists() {
-        anyhow::bail!("--db: {} does not exist", args.db.display());
+    let db = silc_storage::Address::parse(&args.db).map_err(|e| anyhow::anyhow!("--db: {e}"))?;
+    if let silc_storage::Address::Sqlite(path) = &db
+        && !path.exists()
+    {
+        anyhow::bail!("--db: {} does not exist", path.display());
     }
     let accepted_path = match (args.accepted_path, args.session, args.format.as_str()) {
         (None, Some(session), "mcap") => return record(&args, session),
@@ -129,7 +133,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     let (a, session) = runtime.block_on(async {
-        let storage = Storage::open(&args.db).await?;
+        let storage = Storage::connect(&database(&args.db)?).await?;
         let a = storage.accepted_path(accepted_path).await?;
         let session = storage.session(a.session_id).await?;
         let scenario = silc_server::model::stored_document(&storage, &session)
@@ -217,7 +221,7 @@ fn record(args: &Args, id: i64) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     let bytes = runtime.block_on(async {
-        let storage = Storage::open(&args.db).await?;
+        let storage = Storage::connect(&database(&args.db)?).await?;
         let collected = silc_server::recordings::recording(&storage, id, args.trial)
             .await
             .map_err(|e| anyhow::anyhow!("{}", in_flags(&e.message)))?;
@@ -233,4 +237,9 @@ fn record(args: &Args, id: i64) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `--db` as an address (checked once in `run`).
+fn database(text: &str) -> anyhow::Result<silc_storage::Address> {
+    silc_storage::Address::parse(text).map_err(|e| anyhow::anyhow!("--db: {e}"))
 }

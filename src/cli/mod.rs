@@ -1,5 +1,6 @@
 //! The command line: one subcommand a module.
 
+mod db;
 mod export;
 mod fonts;
 mod progress;
@@ -22,8 +23,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// The app: teaching sessions on robots, kept in SQLite, behind a REST
-    /// API and a live WebSocket.
+    /// The app: teaching sessions on robots, kept in SQLite (or a fleet's
+    /// PostgreSQL), behind a REST API and a live WebSocket.
     Serve(serve::Args),
     /// Simulate a scenario trial by trial and print the figures of each trial.
     Simulate(simulate::Args),
@@ -41,6 +42,8 @@ enum Command {
     /// The tuning lab: thousands of variants of a scenario at once (GPU or
     /// CPU); sweep.csv, the heat map sweep.png and a recommended λ.
     Sweep(sweep::Args),
+    /// The database: copy a station's history into the fleet's.
+    Db(db::Args),
     /// Print the server's OpenAPI document (what /api/v1/openapi.json
     /// serves), e.g. to generate a client; the UI's TypeScript types are
     /// generated from it.
@@ -68,6 +71,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Teach(args) => teach::run(args),
         Command::RobotSim(args) => robot_sim::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Db(args) => db::run(args),
         Command::Openapi => {
             println!("{}", silc_server::openapi::document_json());
             Ok(())

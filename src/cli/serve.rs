@@ -14,9 +14,15 @@ pub struct Args {
     /// Where to listen. Anything but loopback needs --token.
     #[arg(long, env = "SILC_ADDR", default_value = "127.0.0.1:8080")]
     addr: SocketAddr,
-    /// The SQLite file (created and migrated at start).
+    /// The database: a SQLite file (a path or sqlite:PATH; created and
+    /// migrated at start) or a fleet's PostgreSQL (postgres://USER@HOST/DB;
+    /// the database is created when missing).
     #[arg(long, env = "SILC_DB", default_value = "./silc.db")]
-    db: PathBuf,
+    db: String,
+    /// This station's teaching cell, in a fleet (one database, one server
+    /// per cell): its robots are named CELL/sim, CELL/bridge-1, …
+    #[arg(long, env = "SILC_CELL")]
+    cell: Option<String>,
     /// Robots to register: sim (a simulated robot with the simulated
     /// teacher or surface of each session), arm (the two-link arm), or
     /// bridge:LISTEN_ADDR (a real robot's driver connects there). Repeat,
@@ -61,6 +67,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|r| RobotSpec::parse(r).map_err(|e| anyhow::anyhow!("--robot: {e}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let pace = parse_pace(&args.sim_time_scale).context("--sim-time-scale")?;
+    let db = silc_storage::Address::parse(&args.db).map_err(|e| anyhow::anyhow!("--db: {e}"))?;
+    if let Some(cell) = &args.cell
+        && (cell.is_empty()
+            || cell.len() > 64
+            || !cell
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)))
+    {
+        anyhow::bail!("--cell: 1 to 64 letters, digits, '-', '_' or '.', got {cell:?}");
+    }
     if args.token.as_deref().is_some_and(str::is_empty) {
         anyhow::bail!("--token: must not be empty");
     }
@@ -71,7 +87,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     runtime.block_on(async {
         let server = Server::start(ServerConfig {
             addr: args.addr,
-            db: args.db.clone(),
+            db: db.clone(),
+            cell: args.cell.clone(),
             robots,
             token: args.token,
             pace,
@@ -82,7 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!(
             "silc listening on http://{} (database {})",
             server.addr,
-            args.db.display()
+            db.redacted()
         );
         server
             .run(async {

@@ -33,7 +33,8 @@ async fn start(
     std::fs::create_dir_all(dir).unwrap();
     let server = Server::start(ServerConfig {
         addr: "127.0.0.1:0".parse().unwrap(),
-        db: dir.join("bench.db"),
+        db: silc_storage::Address::Sqlite(dir.join("bench.db")),
+        cell: None,
         robots: vec![RobotSpec::Sim],
         token: None,
         pace,

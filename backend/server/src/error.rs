@@ -67,6 +67,12 @@ impl ApiError {
         Self::new(StatusCode::CONFLICT, "conflict", message)
     }
 
+    /// 503: a resource the request needs (the database) does not answer
+    /// now; the same request may succeed later.
+    pub fn unavailable(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::SERVICE_UNAVAILABLE, "unavailable", message)
+    }
+
     pub fn internal(message: impl Into<String>) -> Self {
         Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)
     }
@@ -101,6 +107,7 @@ impl From<silc_storage::StorageError> for ApiError {
         match e {
             silc_storage::StorageError::NotFound { .. } => Self::not_found(e.to_string()),
             silc_storage::StorageError::Conflict(m) => Self::conflict(m),
+            e if e.is_unavailable() => Self::unavailable(format!("storage unavailable: {e}")),
             e => Self::internal(e.to_string()),
         }
     }

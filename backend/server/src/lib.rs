@@ -13,6 +13,7 @@ pub mod accepted;
 pub mod changes;
 pub mod error;
 pub mod export;
+pub mod fleet;
 pub mod json;
 pub mod live;
 pub mod login;
@@ -42,7 +43,7 @@ use axum::http::{Method, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use silc_robot::Pace;
-use silc_storage::Storage;
+use silc_storage::{Address, Storage};
 use tower_http::timeout::TimeoutLayer;
 
 use error::ApiError;
@@ -58,7 +59,12 @@ pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
 #[derive(Debug, Clone)]
 pub struct ServerConfig {
     pub addr: SocketAddr,
-    pub db: PathBuf,
+    /// The database: a SQLite file, or a fleet's PostgreSQL.
+    pub db: Address,
+    /// The teaching cell this server is (`--cell`): its robots are named
+    /// `CELL/sim`, `CELL/bridge-1`, …, so that a fleet's servers do not
+    /// share them. None: `sim`, `bridge-1`, … (one station).
+    pub cell: Option<String>,
     /// Robots to register at start (`--robot`), named `sim`, `arm`,
     /// `bridge-1`, …
     pub robots: Vec<RobotSpec>,
@@ -106,7 +112,13 @@ impl Server {
         if !config.addr.ip().is_loopback() && config.token.is_none() {
             return Err(StartError::NoToken(config.addr));
         }
-        let storage = Storage::open(&config.db).await?;
+        let storage = Storage::connect(&config.db).await?;
+        let holder = format!(
+            "{} (host {}, pid {})",
+            config.cell.as_deref().unwrap_or("silc"),
+            hostname(),
+            std::process::id()
+        );
         let state = Arc::new(AppState {
             storage,
             robots: Mutex::new(HashMap::new()),
@@ -118,6 +130,8 @@ impl Server {
             sweep: state::SweepSlot::default(),
             exports: Arc::new(tokio::sync::Semaphore::new(export::EXPORTS_AT_ONCE)),
             token: config.token.clone(),
+            holder,
+            database_reachable: std::sync::atomic::AtomicBool::new(true),
         });
         let mut bridges = 0;
         for spec in &config.robots {
@@ -127,6 +141,10 @@ impl Server {
                     format!("bridge-{bridges}")
                 }
                 other => other.kind().to_owned(),
+            };
+            let name = match &config.cell {
+                Some(cell) => format!("{cell}/{name}"),
+                None => name,
             };
             state
                 .register_robot(&name, spec)
@@ -150,6 +168,8 @@ impl Server {
             token: config.token,
             loopback_only: config.addr.ip().is_loopback(),
         };
+        fleet::spawn_lease_keeper(&state);
+        fleet::spawn_event_relay(&state);
         let router = router(Arc::clone(&state), access, config.ui.as_deref());
         Ok(Self {
             addr,
@@ -167,9 +187,11 @@ impl Server {
         self,
         shutdown: impl std::future::Future<Output = ()> + Send + 'static,
     ) -> std::io::Result<()> {
-        axum::serve(self.listener, self.router)
+        let served = axum::serve(self.listener, self.router)
             .with_graceful_shutdown(shutdown)
-            .await
+            .await;
+        self.state.release_leases().await;
+        served
     }
 }
 
@@ -404,4 +426,14 @@ async fn json_error(response: Response) -> Response {
         answer.headers_mut().insert(name.clone(), value.clone());
     }
     answer
+}
+
+/// This machine's name, for the leases (who drives a robot).
+fn hostname() -> String {
+    std::fs::read_to_string("/etc/hostname")
+        .ok()
+        .map(|h| h.trim().to_owned())
+        .filter(|h| !h.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "localhost".into())
 }

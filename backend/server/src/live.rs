@@ -135,6 +135,9 @@ async fn run(
                         Live::Sweep { sweep, status, progress } => {
                             json!({"type": "sweep", "sweep": sweep, "status": status, "progress": progress}).to_string()
                         }
+                        Live::Accepted { version } => {
+                            json!({"type": "accepted", "version": version}).to_string()
+                        }
                         Live::Export { accepted_path, status, progress } => {
                             json!({"type": "export", "accepted_path": accepted_path, "status": status, "progress": progress}).to_string()
                         }

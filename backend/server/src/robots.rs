@@ -192,11 +192,15 @@ impl AppState {
             kind: spec.kind().into(),
             bridge,
             bridge_addr,
+            held: false,
         };
         self.robots
             .lock()
             .expect("robots lock")
             .insert(row.id, slot);
+        // Driven from here once its lease is this server's (at once, unless
+        // another server of the fleet drives it: then when that one stops).
+        self.renew_lease(row.id).await?;
         Ok(row)
     }
 }

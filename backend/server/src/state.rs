@@ -40,6 +40,10 @@ pub enum Live {
         status: &'static str,
         progress: f64,
     },
+    /// A path of the session's was accepted (by any server of the fleet).
+    Accepted {
+        version: i64,
+    },
     /// An export of one of the session's accepted paths, likewise.
     Export {
         accepted_path: i64,
@@ -54,6 +58,8 @@ pub struct RobotSlot {
     /// A bridge robot's driver, while connected and not in a trial.
     pub bridge: Option<BridgeCell>,
     pub bridge_addr: Option<String>,
+    /// This server holds the robot's lease: it may drive it.
+    pub held: bool,
 }
 
 /// A trial in progress on a robot.
@@ -80,6 +86,11 @@ pub struct AppState {
     pub exports: Arc<tokio::sync::Semaphore>,
     /// The server's token, when it has one (`POST /login` checks it).
     pub token: Option<String>,
+    /// Who this server is, as its leases name it: its cell, host and
+    /// process.
+    pub holder: String,
+    /// The database answered the last lease renewal.
+    pub database_reachable: AtomicBool,
 }
 
 /// Messages kept for a slow live client before it lags.
@@ -149,6 +160,45 @@ impl AppState {
         live.entry(session_id)
             .or_insert_with(|| broadcast::channel(LIVE_BUFFER).0)
             .clone()
+    }
+
+    /// Whether the database answered the last lease renewal.
+    pub fn database_reachable(&self) -> bool {
+        self.database_reachable
+            .load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    pub(crate) fn set_database_reachable(&self, up: bool) {
+        let was = self
+            .database_reachable
+            .swap(up, std::sync::atomic::Ordering::Relaxed);
+        if was != up {
+            if up {
+                tracing::info!("the database answers again");
+            } else {
+                tracing::warn!(
+                    "the database does not answer: new trials are refused until it does"
+                );
+            }
+        }
+    }
+
+    /// Whether this server drives robot `id` (holds its lease).
+    pub fn drives(&self, id: i64) -> bool {
+        self.robots
+            .lock()
+            .expect("robots lock")
+            .get(&id)
+            .is_some_and(|s| s.held)
+    }
+
+    /// Whether session `id` has a live client here.
+    pub fn has_live_clients(&self, id: i64) -> bool {
+        self.live
+            .lock()
+            .expect("live lock")
+            .get(&id)
+            .is_some_and(|tx| tx.receiver_count() > 0)
     }
 
     /// Whether a trial of session `id` is running.

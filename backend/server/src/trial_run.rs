@@ -3,7 +3,7 @@
 //! the live forwarder and the storage writer.
 
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, sync_channel};
 use std::time::{Duration, Instant};
 
@@ -134,6 +134,14 @@ pub async fn start_trial(
     let trials = state.storage.trials(session_id).await?;
     let index = trials.iter().filter(|t| t.epoch == session.epoch).count() + 1;
 
+    if let Some(refusal) = state.refuse_undriven(session.robot_id).await {
+        return Err(refusal);
+    }
+    if !state.database_reachable() {
+        return Err(ApiError::unavailable(
+            "the database does not answer: a trial would have nowhere to keep its samples",
+        ));
+    }
     let (slot_kind, bridge_cell) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
     let hand = (slot_kind != "bridge").then(|| Arc::new(HandInput::default()));
@@ -185,6 +193,7 @@ pub async fn start_trial(
         threshold: session.accept_threshold_n,
         kind,
         model: session.config.clone(),
+        stop: Arc::clone(&job.stop),
     };
     spawn_trial(state, job, writer, claim)?;
     Ok(trial)
@@ -215,7 +224,14 @@ struct Writer {
     threshold: f64,
     kind: NewTrial,
     model: TeachingSession,
+    /// Stops the trial when its samples have had nowhere to go for too long.
+    stop: Arc<AtomicBool>,
 }
+
+/// How long a trial runs on while the database does not answer: its
+/// samples wait in memory (30 s at 1 kHz: about 6 MB) and are written when
+/// it answers again; past this the trial is stopped, `storage unavailable`.
+pub const STORAGE_OUTAGE_BOUND: Duration = Duration::from_secs(30);
 
 /// Starts the trial's three threads: the writer (which holds the robot's
 /// claim until the trial is stored), the live forwarder, the control loop.
@@ -430,22 +446,44 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         threshold,
         kind,
         model,
+        stop,
     } = writer;
     let (threshold, kind) = (*threshold, *kind);
     let rt = state.runtime.clone();
     let mut pending: Vec<TrialSample> = Vec::new();
     let mut seq = 0i64;
     let mut last_flush = Instant::now();
-    let flush = |pending: &mut Vec<TrialSample>, seq: &mut i64| {
+    // Since when the database has refused the samples, and whether the
+    // trial was stopped for it.
+    let mut down_since: Option<Instant> = None;
+    let mut gave_up = false;
+    let flush = |pending: &mut Vec<TrialSample>, seq: &mut i64, down: &mut Option<Instant>| {
         if pending.is_empty() {
             return;
         }
         match rt.block_on(state.storage.append_samples(trial.id, *seq, pending)) {
             Ok(()) => {
+                if let Some(t) = down.take() {
+                    tracing::info!(
+                        "trial {}: the database answers again; {} samples kept in memory for {:.1} s written",
+                        trial.id,
+                        pending.len(),
+                        t.elapsed().as_secs_f64()
+                    );
+                }
                 *seq += pending.len() as i64;
                 pending.clear();
             }
-            Err(e) => tracing::error!("storing samples of trial {} failed: {e}", trial.id),
+            Err(e) => {
+                if down.is_none() {
+                    tracing::warn!(
+                        "storing samples of trial {} failed ({e}): keeping them in memory for up to {} s",
+                        trial.id,
+                        STORAGE_OUTAGE_BOUND.as_secs()
+                    );
+                    *down = Some(Instant::now());
+                }
+            }
         }
     };
     let mut report: Option<TrialReport> = None;
@@ -458,11 +496,34 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
         if last_flush.elapsed() >= STORE_EVERY || pending.len() >= 2000 {
-            flush(&mut pending, &mut seq);
+            flush(&mut pending, &mut seq, &mut down_since);
             last_flush = Instant::now();
         }
+        if !gave_up && down_since.is_some_and(|t| t.elapsed() > STORAGE_OUTAGE_BOUND) {
+            tracing::error!(
+                "trial {}: the database has not answered for {} s: stopping the trial",
+                trial.id,
+                STORAGE_OUTAGE_BOUND.as_secs()
+            );
+            stop.store(true, Ordering::Relaxed);
+            gave_up = true;
+        }
     }
-    flush(&mut pending, &mut seq);
+    // The end: what is left, retried while the bound allows.
+    loop {
+        flush(&mut pending, &mut seq, &mut down_since);
+        if pending.is_empty() || down_since.is_none_or(|t| t.elapsed() > STORAGE_OUTAGE_BOUND) {
+            break;
+        }
+        std::thread::sleep(STORE_EVERY);
+    }
+    if !pending.is_empty() {
+        tracing::error!(
+            "trial {}: {} samples could not be stored (the database did not answer)",
+            trial.id,
+            pending.len()
+        );
+    }
     let report = report.unwrap_or_else(|| {
         // The control loop never ran (its thread could not start): the
         // trial is kept, aborted, rather than left running.
@@ -475,6 +536,13 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         )
     });
     let (status, reason) = match &report.status {
+        _ if gave_up => (
+            TrialState::Aborted,
+            Some(format!(
+                "storage unavailable: the database did not answer for {} s; the samples before that are kept",
+                STORAGE_OUTAGE_BOUND.as_secs()
+            )),
+        ),
         TrialStatus::Completed => (TrialState::Completed, None),
         TrialStatus::Aborted { reason } => (TrialState::Aborted, Some(reason.to_string())),
     };
@@ -494,11 +562,17 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         live_dropped: report.live_dropped,
         profile,
     };
-    let stored = match rt.block_on(state.storage.finish_trial(trial.id, &end)) {
-        Ok(t) => t,
-        Err(e) => {
-            tracing::error!("storing the end of trial {} failed: {e}", trial.id);
-            return;
+    let ending = Instant::now();
+    let stored = loop {
+        match rt.block_on(state.storage.finish_trial(trial.id, &end)) {
+            Ok(t) => break t,
+            Err(e) if e.is_unavailable() && ending.elapsed() < STORAGE_OUTAGE_BOUND => {
+                std::thread::sleep(STORE_EVERY);
+            }
+            Err(e) => {
+                tracing::error!("storing the end of trial {} failed: {e}", trial.id);
+                return;
+            }
         }
     };
     if let (NewTrial::Demonstration { keep: true }, TrialStatus::Completed, Some(traced)) =

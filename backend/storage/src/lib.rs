@@ -10,7 +10,36 @@
 //! runs; [`Storage::open`] marks trials that were running when the process
 //! died as interrupted, keeping every sample written.
 
+/// Runs `$body` with `$pool` bound to the engine's own pool: the one query
+/// text (placeholders `$1…`, valid in both dialects) checked and run
+/// against either engine's types.
+macro_rules! on {
+    ($storage:expr, $pool:ident => $body:expr) => {
+        match &$storage.pool {
+            $crate::Pool::Sqlite($pool) => $body,
+            $crate::Pool::Postgres($pool) => $body,
+        }
+    };
+}
+pub(crate) use on;
+
+/// Records a session event inside the transaction `$tx`.
+macro_rules! event {
+    ($tx:expr, $session_id:expr, $kind:expr, $detail:expr $(,)?) => {
+        sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES ($1, $2, $3)")
+            .bind($session_id)
+            .bind($kind)
+            .bind($detail)
+            .execute(&mut *$tx)
+            .await
+            .map(|_| ())
+    };
+}
+pub(crate) use event;
+
 mod accepted;
+mod copy;
+mod leases;
 mod robots;
 mod rows;
 pub mod samples;
@@ -25,9 +54,12 @@ mod tests;
 use std::path::Path;
 use std::time::Duration;
 
-use sqlx::SqlitePool;
+use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{ConnectOptions, SqlitePool};
 
+pub use copy::CopyReport;
+pub use leases::Lease;
 pub use rows::{
     AcceptedPath, Event, NewSession, Obstacle, Robot, Session, SweepDone, SweepRow, Trial, TrialEnd,
 };
@@ -47,14 +79,144 @@ pub enum StorageError {
     /// latest, one already discarded).
     #[error("{0}")]
     Conflict(String),
+    /// A database address that names no engine silc speaks.
+    #[error("{0}")]
+    Address(String),
 }
 
 pub type Result<T> = std::result::Result<T, StorageError>;
 
+impl StorageError {
+    /// The database could not be reached (down, restarting, the network):
+    /// the same call may succeed later.
+    pub fn is_unavailable(&self) -> bool {
+        matches!(
+            self,
+            Self::Database(
+                sqlx::Error::Io(_)
+                    | sqlx::Error::PoolTimedOut
+                    | sqlx::Error::PoolClosed
+                    | sqlx::Error::Tls(_)
+            )
+        ) || matches!(self, Self::Database(sqlx::Error::Database(e)) if e.code().is_some_and(|c| c.starts_with("57P") || c.starts_with("08")))
+    }
+}
+
+/// Which database engine holds the data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// One station's file.
+    Sqlite,
+    /// A fleet's server.
+    Postgres,
+}
+
+impl Engine {
+    /// The engine's name, as in an address (`sqlite`, `postgres`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Sqlite => "sqlite",
+            Self::Postgres => "postgres",
+        }
+    }
+}
+
+/// Where the data lives: a SQLite file (a path, or `sqlite:PATH`) or a
+/// PostgreSQL server (`postgres://…` or `postgresql://…`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Address {
+    Sqlite(std::path::PathBuf),
+    Postgres(String),
+}
+
+impl Address {
+    /// Reads an address as `--db` and `SILC_DB` take it.
+    ///
+    /// # Errors
+    /// An empty address, or a URL of another engine.
+    pub fn parse(text: &str) -> Result<Self> {
+        let text = text.trim();
+        if text.is_empty() {
+            return Err(StorageError::Address(
+                "the database address is empty".into(),
+            ));
+        }
+        if text.starts_with("postgres://") || text.starts_with("postgresql://") {
+            return Ok(Self::Postgres(text.to_owned()));
+        }
+        if let Some(path) = text
+            .strip_prefix("sqlite://")
+            .or_else(|| text.strip_prefix("sqlite:"))
+        {
+            return Ok(Self::Sqlite(path.into()));
+        }
+        if let Some((scheme, _)) = text.split_once("://") {
+            return Err(StorageError::Address(format!(
+                "`{scheme}://` is no database silc speaks: a SQLite file (a path or sqlite:PATH) or postgres://…"
+            )));
+        }
+        Ok(Self::Sqlite(text.into()))
+    }
+
+    /// The engine it names.
+    pub fn engine(&self) -> Engine {
+        match self {
+            Self::Sqlite(_) => Engine::Sqlite,
+            Self::Postgres(_) => Engine::Postgres,
+        }
+    }
+
+    /// The address as shown to people: a PostgreSQL URL without its password.
+    pub fn redacted(&self) -> String {
+        match self {
+            Self::Sqlite(p) => p.display().to_string(),
+            Self::Postgres(url) => match url.split_once("://").and_then(|(s, rest)| {
+                let (auth, host) = rest.split_once('@')?;
+                let user = auth.split(':').next().unwrap_or("");
+                Some(format!("{s}://{user}@{host}"))
+            }) {
+                Some(r) => r,
+                None => url.clone(),
+            },
+        }
+    }
+}
+
+/// The connection pool of one engine or the other.
+#[derive(Debug, Clone)]
+enum Pool {
+    Sqlite(SqlitePool),
+    Postgres(PgPool),
+}
+
+/// A transaction that writes. SQLite: `BEGIN IMMEDIATE`, so that it takes
+/// the write lock at its start (waiting up to the busy timeout for another
+/// writer) instead of reading first and failing at once with "database is
+/// locked" when it then writes after another connection did. PostgreSQL:
+/// a plain transaction (rows lock as they are written).
+trait Begin {
+    type Db: sqlx::Database;
+    async fn write(&self) -> Result<sqlx::Transaction<'static, Self::Db>>;
+}
+
+impl Begin for SqlitePool {
+    type Db = sqlx::Sqlite;
+    async fn write(&self) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
+        Ok(self.begin_with("BEGIN IMMEDIATE").await?)
+    }
+}
+
+impl Begin for PgPool {
+    type Db = sqlx::Postgres;
+    async fn write(&self) -> Result<sqlx::Transaction<'static, sqlx::Postgres>> {
+        Ok(self.begin().await?)
+    }
+}
+
 /// The database.
 #[derive(Debug, Clone)]
 pub struct Storage {
-    pool: SqlitePool,
+    pool: Pool,
 }
 
 fn not_found(what: &'static str, id: impl ToString) -> StorageError {
@@ -64,53 +226,145 @@ fn not_found(what: &'static str, id: impl ToString) -> StorageError {
     }
 }
 
-impl Storage {
-    /// A transaction that writes: `BEGIN IMMEDIATE`, so that it takes the
-    /// write lock at its start (waiting up to the busy timeout for another
-    /// writer) instead of reading first and failing at once with "database
-    /// is locked" when it then writes after another connection did.
-    async fn write(&self) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
-        Ok(self.pool.begin_with("BEGIN IMMEDIATE").await?)
-    }
+/// Now, in UTC, as every timestamp is stored (`YYYY-MM-DDTHH:MM:SS.mmmZ`).
+pub(crate) fn now() -> String {
+    let ms = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    timestamp(i64::try_from(ms).unwrap_or(i64::MAX))
+}
 
-    /// Opens (creating it if missing) the database file at `path`, applies
-    /// the migrations, and marks trials left running by a crash as
-    /// interrupted.
+/// `after` from now, as a stored timestamp.
+pub(crate) fn timestamp_after(after: Duration) -> String {
+    let ms = std::time::SystemTime::now()
+        .checked_add(after)
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_millis());
+    timestamp(i64::try_from(ms).unwrap_or(i64::MAX))
+}
+
+/// Milliseconds since 1970 as a stored timestamp (the civil calendar from
+/// the day count: Howard Hinnant's `civil_from_days`).
+fn timestamp(unix_ms: i64) -> String {
+    let (days, ms) = (
+        unix_ms.div_euclid(86_400_000),
+        unix_ms.rem_euclid(86_400_000),
+    );
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
+        ms / 3_600_000,
+        ms / 60_000 % 60,
+        ms / 1000 % 60,
+        ms % 1000
+    )
+}
+
+impl Storage {
+    /// Opens (creating it if missing) the SQLite file at `path`: see
+    /// [`connect`](Self::connect).
     ///
     /// # Errors
     /// The file cannot be opened or migrated.
     pub async fn open(path: &Path) -> Result<Self> {
-        let options = SqliteConnectOptions::new()
-            .filename(path)
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Full)
-            .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(5));
-        let pool = SqlitePoolOptions::new()
-            .max_connections(4)
-            .connect_with(options)
-            .await?;
-        sqlx::migrate!("../../migrations").run(&pool).await?;
+        Self::connect(&Address::Sqlite(path.to_owned())).await
+    }
+
+    /// Opens the database at `address` (creating a SQLite file, or a
+    /// PostgreSQL database on its server, when missing), applies the
+    /// engine's migrations, and marks trials left running by a crash as
+    /// interrupted.
+    ///
+    /// # Errors
+    /// The database cannot be reached, created or migrated.
+    pub async fn connect(address: &Address) -> Result<Self> {
+        let pool = match address {
+            Address::Sqlite(path) => {
+                let options = SqliteConnectOptions::new()
+                    .filename(path)
+                    .create_if_missing(true)
+                    .journal_mode(SqliteJournalMode::Wal)
+                    .synchronous(SqliteSynchronous::Full)
+                    .foreign_keys(true)
+                    .busy_timeout(Duration::from_secs(5));
+                let pool = SqlitePoolOptions::new()
+                    .max_connections(4)
+                    .connect_with(options)
+                    .await?;
+                sqlx::migrate!("../../migrations/sqlite").run(&pool).await?;
+                Pool::Sqlite(pool)
+            }
+            Address::Postgres(url) => {
+                use sqlx::migrate::MigrateDatabase;
+                if !sqlx::Postgres::database_exists(url).await? {
+                    // Another server of the fleet may create it meanwhile.
+                    if let Err(e) = sqlx::Postgres::create_database(url).await
+                        && !sqlx::Postgres::database_exists(url).await?
+                    {
+                        return Err(e.into());
+                    }
+                }
+                let options: PgConnectOptions = url.parse()?;
+                let options = options.log_statements(tracing::log::LevelFilter::Trace);
+                let pool = PgPoolOptions::new()
+                    .max_connections(8)
+                    .acquire_timeout(Duration::from_secs(1))
+                    .connect_with(options)
+                    .await?;
+                sqlx::migrate!("../../migrations/postgres")
+                    .run(&pool)
+                    .await?;
+                Pool::Postgres(pool)
+            }
+        };
         let storage = Self { pool };
-        let interrupted = storage.mark_interrupted().await?;
-        if interrupted > 0 {
-            tracing::warn!(
-                "{interrupted} trial(s) were running when silc stopped: marked interrupted"
-            );
-        }
-        let sweeps = sqlx::query(
-            "UPDATE sweeps SET status = 'interrupted', error = 'silc stopped while the sweep ran',
-                 finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-             WHERE status = 'running'",
-        )
-        .execute(&storage.pool)
-        .await?
-        .rows_affected();
-        if sweeps > 0 {
-            tracing::warn!("{sweeps} sweep(s) were running when silc stopped: marked interrupted");
+        // One station, one file: whatever was running when it stopped was
+        // its own. A fleet's database is shared: trials are interrupted
+        // robot by robot as servers take their leases over (`take_lease`).
+        if storage.engine() == Engine::Sqlite {
+            let interrupted = storage.mark_interrupted().await?;
+            if interrupted > 0 {
+                tracing::warn!(
+                    "{interrupted} trial(s) were running when silc stopped: marked interrupted"
+                );
+            }
+            let sweeps = on!(storage, pool => sqlx::query(
+                "UPDATE sweeps SET status = 'interrupted', error = 'silc stopped while the sweep ran',
+                     finished_at = $1
+                 WHERE status = 'running'",
+            )
+            .bind(now())
+            .execute(pool)
+            .await?
+            .rows_affected());
+            if sweeps > 0 {
+                tracing::warn!(
+                    "{sweeps} sweep(s) were running when silc stopped: marked interrupted"
+                );
+            }
         }
         Ok(storage)
+    }
+
+    /// The engine behind it.
+    pub fn engine(&self) -> Engine {
+        match self.pool {
+            Pool::Sqlite(_) => Engine::Sqlite,
+            Pool::Postgres(_) => Engine::Postgres,
+        }
+    }
+
+    /// Closes every connection (waits for those in use).
+    pub async fn close(&self) {
+        on!(self, pool => pool.close().await);
     }
 
     /// Marks running trials as interrupted (after a crash); returns how many.
@@ -118,31 +372,34 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn mark_interrupted(&self) -> Result<u64> {
-        let r = sqlx::query(
+        let r = on!(self, pool => sqlx::query(
             "UPDATE trials SET status = 'interrupted',
                  abort_reason = 'silc stopped while the trial ran',
-                 ended_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now'),
-                 samples = (SELECT COALESCE(SUM(count), 0) FROM sample_batches b WHERE b.trial_id = trials.id)
+                 ended_at = $1,
+                 samples = (SELECT CAST(COALESCE(SUM(count), 0) AS BIGINT) FROM sample_batches b WHERE b.trial_id = trials.id)
              WHERE status = 'running'",
         )
-        .execute(&self.pool)
-        .await?;
-        Ok(r.rows_affected())
+        .bind(now())
+        .execute(pool)
+        .await?
+        .rows_affected());
+        Ok(r)
     }
 }
 
-/// Records a session event inside `tx`.
-async fn event(
-    tx: &mut sqlx::Transaction<'static, sqlx::Sqlite>,
-    session_id: i64,
-    kind: &str,
-    detail: &str,
-) -> Result<()> {
-    sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES (?, ?, ?)")
-        .bind(session_id)
-        .bind(kind)
-        .bind(detail)
-        .execute(&mut **tx)
-        .await?;
-    Ok(())
+#[cfg(test)]
+mod time_tests {
+    #[test]
+    fn timestamps_are_civil_utc_to_the_millisecond() {
+        assert_eq!(super::timestamp(0), "1970-01-01T00:00:00.000Z");
+        assert_eq!(
+            super::timestamp(951_782_400_000),
+            "2000-02-29T00:00:00.000Z"
+        );
+        assert_eq!(
+            super::timestamp(1_797_552_000_123),
+            "2026-12-18T00:00:00.123Z"
+        );
+        assert_eq!(super::timestamp(-1), "1969-12-31T23:59:59.999Z");
+    }
 }

@@ -53,18 +53,20 @@ impl Storage {
         first_seq: i64,
         samples: &[TrialSample],
     ) -> Result<()> {
-        let mut data = Vec::new();
-        pack(samples, &mut data);
-        sqlx::query(
-            "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES (?, ?, ?, ?)",
-        )
-        .bind(trial_id)
-        .bind(first_seq)
-        .bind(samples.len() as i64)
-        .bind(data)
-        .execute(&self.pool)
-        .await?;
-        Ok(())
+        crate::on!(self, pool => {
+            let mut data = Vec::new();
+            pack(samples, &mut data);
+            sqlx::query(
+                "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES ($1, $2, $3, $4)",
+            )
+            .bind(trial_id)
+            .bind(first_seq)
+            .bind(samples.len() as i64)
+            .bind(data)
+            .execute(pool)
+            .await?;
+            Ok(())
+        })
     }
 
     /// Appends many samples in batches of `batch` in one transaction (an
@@ -78,23 +80,25 @@ impl Storage {
         samples: &[TrialSample],
         batch: usize,
     ) -> Result<()> {
-        let mut tx = self.write().await?;
-        let mut data = Vec::new();
-        for (k, chunk) in samples.chunks(batch.max(1)).enumerate() {
-            data.clear();
-            pack(chunk, &mut data);
-            sqlx::query(
-                "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES (?, ?, ?, ?)",
-            )
-            .bind(trial_id)
-            .bind((k * batch.max(1)) as i64)
-            .bind(chunk.len() as i64)
-            .bind(&data[..])
-            .execute(&mut *tx)
-            .await?;
-        }
-        tx.commit().await?;
-        Ok(())
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let mut data = Vec::new();
+            for (k, chunk) in samples.chunks(batch.max(1)).enumerate() {
+                data.clear();
+                pack(chunk, &mut data);
+                sqlx::query(
+                    "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES ($1, $2, $3, $4)",
+                )
+                .bind(trial_id)
+                .bind((k * batch.max(1)) as i64)
+                .bind(chunk.len() as i64)
+                .bind(&data[..])
+                .execute(&mut *tx)
+                .await?;
+            }
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     /// Every sample of a trial, in order.
@@ -102,18 +106,20 @@ impl Storage {
     /// # Errors
     /// A database error, a corrupt batch.
     pub async fn samples(&self, trial_id: i64) -> Result<Vec<TrialSample>> {
-        let rows: Vec<(i64, Vec<u8>)> = sqlx::query_as(
-            "SELECT count, data FROM sample_batches WHERE trial_id = ? ORDER BY first_seq",
-        )
-        .bind(trial_id)
-        .fetch_all(&self.pool)
-        .await?;
-        let total: i64 = rows.iter().map(|r| r.0).sum();
-        let mut out = Vec::with_capacity(usize::try_from(total).unwrap_or(0));
-        for (count, data) in rows {
-            unpack(trial_id, count, &data, &mut out)?;
-        }
-        Ok(out)
+        crate::on!(self, pool => {
+            let rows: Vec<(i64, Vec<u8>)> = sqlx::query_as(
+                "SELECT count, data FROM sample_batches WHERE trial_id = $1 ORDER BY first_seq",
+            )
+            .bind(trial_id)
+            .fetch_all(pool)
+            .await?;
+            let total: i64 = rows.iter().map(|r| r.0).sum();
+            let mut out = Vec::with_capacity(usize::try_from(total).unwrap_or(0));
+            for (count, data) in rows {
+                unpack(trial_id, count, &data, &mut out)?;
+            }
+            Ok(out)
+        })
     }
 }
 

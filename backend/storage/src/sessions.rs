@@ -4,7 +4,19 @@ use silc_learner::TeachingSession;
 use sqlx::types::Json;
 
 use crate::rows::{Event, NewSession, Obstacle, Session};
-use crate::{Result, Storage, event, not_found};
+use crate::{Result, Storage, not_found};
+
+/// The obstacle `$id` of session `$session_id`, read inside `$tx`.
+macro_rules! obstacle_in {
+    ($tx:expr, $session_id:expr, $id:expr) => {
+        sqlx::query_as::<_, Obstacle>("SELECT * FROM obstacles WHERE id = $1 AND session_id = $2")
+            .bind($id)
+            .bind($session_id)
+            .fetch_optional(&mut *$tx)
+            .await?
+            .ok_or_else(|| not_found("obstacle", $id))
+    };
+}
 
 impl Storage {
     /// Creates a session with its obstacles and a `created` event, all or
@@ -17,52 +29,58 @@ impl Storage {
         s: &NewSession<'_>,
         obstacles: &[serde_json::Value],
     ) -> Result<Session> {
-        let mut tx = self.write().await?;
-        let session: Session = sqlx::query_as(
-            "INSERT INTO sessions (name, robot_id, config, world, safety, accept_threshold_n)
-             VALUES (?, ?, ?, ?, ?, ?) RETURNING *",
-        )
-        .bind(s.name)
-        .bind(s.robot_id)
-        .bind(Json(s.config))
-        .bind(s.world.map(Json))
-        .bind(Json(s.safety))
-        .bind(s.accept_threshold_n)
-        .fetch_one(&mut *tx)
-        .await?;
-        for o in obstacles {
-            sqlx::query("INSERT INTO obstacles (session_id, obstacle) VALUES (?, ?)")
-                .bind(session.id)
-                .bind(Json(o))
-                .execute(&mut *tx)
-                .await?;
-        }
-        sqlx::query(
-            "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'created', '{}')",
-        )
-        .bind(session.id)
-        .execute(&mut *tx)
-        .await?;
-        tx.commit().await?;
-        Ok(session)
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let session: Session = sqlx::query_as(
+                "INSERT INTO sessions (name, robot_id, config, world, safety, accept_threshold_n)
+                 VALUES ($1, $2, $3, $4, $5, $6) RETURNING *",
+            )
+            .bind(s.name)
+            .bind(s.robot_id)
+            .bind(Json(s.config))
+            .bind(s.world.map(Json))
+            .bind(Json(s.safety))
+            .bind(s.accept_threshold_n)
+            .fetch_one(&mut *tx)
+            .await?;
+            for o in obstacles {
+                sqlx::query("INSERT INTO obstacles (session_id, obstacle) VALUES ($1, $2)")
+                    .bind(session.id)
+                    .bind(Json(o))
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            sqlx::query(
+                "INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'created', '{}')",
+            )
+            .bind(session.id)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            Ok(session)
+        })
     }
 
     /// # Errors
     /// A database error.
     pub async fn sessions(&self) -> Result<Vec<Session>> {
-        Ok(sqlx::query_as("SELECT * FROM sessions ORDER BY id")
-            .fetch_all(&self.pool)
-            .await?)
+        crate::on!(self, pool => {
+            Ok(sqlx::query_as("SELECT * FROM sessions ORDER BY id")
+                .fetch_all(pool)
+                .await?)
+        })
     }
 
     /// # Errors
     /// No such session, a database error.
     pub async fn session(&self, id: i64) -> Result<Session> {
-        sqlx::query_as("SELECT * FROM sessions WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await?
-            .ok_or_else(|| not_found("session", id))
+        crate::on!(self, pool => {
+            sqlx::query_as("SELECT * FROM sessions WHERE id = $1")
+                .bind(id)
+                .fetch_optional(pool)
+                .await?
+                .ok_or_else(|| not_found("session", id))
+        })
     }
 
     /// Changes a session's name, status, model, world, limits or threshold, and
@@ -71,53 +89,56 @@ impl Storage {
     /// # Errors
     /// No such session, a database error (nothing changes).
     pub async fn update_session(&self, s: &Session, event_detail: &str) -> Result<Session> {
-        let mut tx = self.write().await?;
-        let before: Session = sqlx::query_as("SELECT * FROM sessions WHERE id = ?")
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let before: Session = sqlx::query_as("SELECT * FROM sessions WHERE id = $1")
+                .bind(s.id)
+                .fetch_optional(&mut *tx)
+                .await?
+                .ok_or_else(|| not_found("session", s.id))?;
+            // What it was, so that the change can be undone.
+            let mut detail: serde_json::Value =
+                serde_json::from_str(event_detail).unwrap_or_else(|_| serde_json::json!({}));
+            if let Some(d) = detail.as_object_mut() {
+                d.insert(
+                    "before".into(),
+                    serde_json::json!({
+                        "name": before.name,
+                        "status": before.status.as_str(),
+                        "config": before.config,
+                        "world": before.world,
+                        "safety": before.safety,
+                        "accept_threshold_n": before.accept_threshold_n,
+                    }),
+                );
+            }
+            let event_detail = detail.to_string();
+            let updated: Session = sqlx::query_as(
+                "UPDATE sessions SET name = $1, status = $2, config = $3, world = $4, safety = $5,
+                 accept_threshold_n = $6, updated_at = $8
+             WHERE id = $7 RETURNING *",
+            )
+            .bind(&s.name)
+            .bind(s.status.as_str())
+            .bind(Json(&s.config))
+            .bind(s.world.as_ref().map(Json))
+            .bind(Json(&s.safety))
+            .bind(s.accept_threshold_n)
             .bind(s.id)
+            .bind(crate::now())
             .fetch_optional(&mut *tx)
             .await?
             .ok_or_else(|| not_found("session", s.id))?;
-        // What it was, so that the change can be undone.
-        let mut detail: serde_json::Value =
-            serde_json::from_str(event_detail).unwrap_or_else(|_| serde_json::json!({}));
-        if let Some(d) = detail.as_object_mut() {
-            d.insert(
-                "before".into(),
-                serde_json::json!({
-                    "name": before.name,
-                    "status": before.status.as_str(),
-                    "config": before.config,
-                    "world": before.world,
-                    "safety": before.safety,
-                    "accept_threshold_n": before.accept_threshold_n,
-                }),
-            );
-        }
-        let event_detail = detail.to_string();
-        let updated: Session = sqlx::query_as(
-            "UPDATE sessions SET name = ?, status = ?, config = ?, world = ?, safety = ?,
-                 accept_threshold_n = ?, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-             WHERE id = ? RETURNING *",
-        )
-        .bind(&s.name)
-        .bind(s.status.as_str())
-        .bind(Json(&s.config))
-        .bind(s.world.as_ref().map(Json))
-        .bind(Json(&s.safety))
-        .bind(s.accept_threshold_n)
-        .bind(s.id)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| not_found("session", s.id))?;
-        sqlx::query(
-            "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'parameters', ?)",
-        )
-        .bind(s.id)
-        .bind(&event_detail)
-        .execute(&mut *tx)
-        .await?;
-        tx.commit().await?;
-        Ok(updated)
+            sqlx::query(
+                "INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'parameters', $2)",
+            )
+            .bind(s.id)
+            .bind(&event_detail)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            Ok(updated)
+        })
     }
 
     /// Gives a session a new model (with a new initial path) and starts a
@@ -131,20 +152,23 @@ impl Storage {
         config: &TeachingSession,
         detail: &str,
     ) -> Result<Session> {
-        let mut tx = self.write().await?;
-        let s: Session = sqlx::query_as(
-            "UPDATE sessions SET config = ?, epoch = epoch + 1,
-                 updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-             WHERE id = ? RETURNING *",
-        )
-        .bind(Json(config))
-        .bind(id)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| not_found("session", id))?;
-        event(&mut tx, id, "demonstration", detail).await?;
-        tx.commit().await?;
-        Ok(s)
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let s: Session = sqlx::query_as(
+                "UPDATE sessions SET config = $1, epoch = epoch + 1,
+                 updated_at = $3
+             WHERE id = $2 RETURNING *",
+            )
+            .bind(Json(config))
+            .bind(id)
+            .bind(crate::now())
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| not_found("session", id))?;
+            crate::event!(tx, id, "demonstration", detail)?;
+            tx.commit().await?;
+            Ok(s)
+        })
     }
 
     /// Deletes a session and everything it holds.
@@ -152,14 +176,16 @@ impl Storage {
     /// # Errors
     /// No such session, a database error.
     pub async fn delete_session(&self, id: i64) -> Result<()> {
-        let r = sqlx::query("DELETE FROM sessions WHERE id = ?")
-            .bind(id)
-            .execute(&self.pool)
-            .await?;
-        if r.rows_affected() == 0 {
-            return Err(not_found("session", id));
-        }
-        Ok(())
+        crate::on!(self, pool => {
+            let r = sqlx::query("DELETE FROM sessions WHERE id = $1")
+                .bind(id)
+                .execute(pool)
+                .await?;
+            if r.rows_affected() == 0 {
+                return Err(not_found("session", id));
+            }
+            Ok(())
+        })
     }
 
     /// Starts a new epoch: later trials learn from the initial path again.
@@ -167,22 +193,25 @@ impl Storage {
     /// # Errors
     /// No such session, a database error.
     pub async fn reset_session(&self, id: i64) -> Result<Session> {
-        let mut tx = self.write().await?;
-        let s: Session = sqlx::query_as(
-            "UPDATE sessions SET epoch = epoch + 1, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-             WHERE id = ? RETURNING *",
-        )
-        .bind(id)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| not_found("session", id))?;
-        sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'reset', ?)")
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let s: Session = sqlx::query_as(
+                "UPDATE sessions SET epoch = epoch + 1, updated_at = $2
+                 WHERE id = $1 RETURNING *",
+            )
             .bind(id)
-            .bind(format!("{{\"epoch\": {}}}", s.epoch))
-            .execute(&mut *tx)
-            .await?;
-        tx.commit().await?;
-        Ok(s)
+            .bind(crate::now())
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| not_found("session", id))?;
+            sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'reset', $2)")
+                .bind(id)
+                .bind(format!("{{\"epoch\": {}}}", s.epoch))
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(s)
+        })
     }
 
     // --- obstacles ---
@@ -190,12 +219,14 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn obstacles(&self, session_id: i64) -> Result<Vec<Obstacle>> {
-        Ok(
-            sqlx::query_as("SELECT * FROM obstacles WHERE session_id = ? ORDER BY id")
-                .bind(session_id)
-                .fetch_all(&self.pool)
-                .await?,
-        )
+        crate::on!(self, pool => {
+            Ok(
+                sqlx::query_as("SELECT * FROM obstacles WHERE session_id = $1 ORDER BY id")
+                    .bind(session_id)
+                    .fetch_all(pool)
+                    .await?,
+            )
+        })
     }
 
     /// # Errors
@@ -205,23 +236,22 @@ impl Storage {
         session_id: i64,
         obstacle: &serde_json::Value,
     ) -> Result<Obstacle> {
-        let mut tx = self.write().await?;
-        let o: Obstacle = sqlx::query_as(
-            "INSERT INTO obstacles (session_id, obstacle) VALUES (?, ?) RETURNING *",
-        )
-        .bind(session_id)
-        .bind(Json(obstacle))
-        .fetch_one(&mut *tx)
-        .await?;
-        event(
-            &mut tx,
-            session_id,
-            "obstacle",
-            &format!("{{\"added\": {}}}", o.id),
-        )
-        .await?;
-        tx.commit().await?;
-        Ok(o)
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let o: Obstacle = sqlx::query_as(
+                "INSERT INTO obstacles (session_id, obstacle) VALUES ($1, $2) RETURNING *",
+            )
+            .bind(session_id)
+            .bind(Json(obstacle))
+            .fetch_one(&mut *tx)
+            .await?;
+            crate::event!(tx, session_id,
+                "obstacle",
+                &format!("{{\"added\": {}}}", o.id),
+            )?;
+            tx.commit().await?;
+            Ok(o)
+        })
     }
 
     /// # Errors
@@ -232,50 +262,48 @@ impl Storage {
         id: i64,
         obstacle: &serde_json::Value,
     ) -> Result<Obstacle> {
-        let mut tx = self.write().await?;
-        let before = obstacle_in(&mut tx, session_id, id).await?;
-        let o: Obstacle = sqlx::query_as(
-            "UPDATE obstacles SET obstacle = ? WHERE id = ? AND session_id = ? RETURNING *",
-        )
-        .bind(Json(obstacle))
-        .bind(id)
-        .bind(session_id)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| not_found("obstacle", id))?;
-        event(
-            &mut tx,
-            session_id,
-            "obstacle",
-            &serde_json::json!({ "moved": id, "before": before.obstacle }).to_string(),
-        )
-        .await?;
-        tx.commit().await?;
-        Ok(o)
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let before = obstacle_in!(tx, session_id, id)?;
+            let o: Obstacle = sqlx::query_as(
+                "UPDATE obstacles SET obstacle = $1 WHERE id = $2 AND session_id = $3 RETURNING *",
+            )
+            .bind(Json(obstacle))
+            .bind(id)
+            .bind(session_id)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| not_found("obstacle", id))?;
+            crate::event!(tx, session_id,
+                "obstacle",
+                &serde_json::json!({ "moved": id, "before": before.obstacle }).to_string(),
+            )?;
+            tx.commit().await?;
+            Ok(o)
+        })
     }
 
     /// # Errors
     /// No such obstacle in the session, a database error.
     pub async fn delete_obstacle(&self, session_id: i64, id: i64) -> Result<()> {
-        let mut tx = self.write().await?;
-        let before = obstacle_in(&mut tx, session_id, id).await?;
-        let r = sqlx::query("DELETE FROM obstacles WHERE id = ? AND session_id = ?")
-            .bind(id)
-            .bind(session_id)
-            .execute(&mut *tx)
-            .await?;
-        if r.rows_affected() == 0 {
-            return Err(not_found("obstacle", id));
-        }
-        event(
-            &mut tx,
-            session_id,
-            "obstacle",
-            &serde_json::json!({ "removed": id, "before": before.obstacle }).to_string(),
-        )
-        .await?;
-        tx.commit().await?;
-        Ok(())
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let before = obstacle_in!(tx, session_id, id)?;
+            let r = sqlx::query("DELETE FROM obstacles WHERE id = $1 AND session_id = $2")
+                .bind(id)
+                .bind(session_id)
+                .execute(&mut *tx)
+                .await?;
+            if r.rows_affected() == 0 {
+                return Err(not_found("obstacle", id));
+            }
+            crate::event!(tx, session_id,
+                "obstacle",
+                &serde_json::json!({ "removed": id, "before": before.obstacle }).to_string(),
+            )?;
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     // --- events ---
@@ -283,34 +311,47 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn add_event(&self, session_id: i64, kind: &str, detail: &str) -> Result<()> {
-        let mut tx = self.write().await?;
-        event(&mut tx, session_id, kind, detail).await?;
-        tx.commit().await?;
-        Ok(())
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            crate::event!(tx, session_id, kind, detail)?;
+            tx.commit().await?;
+            Ok(())
+        })
     }
 
     /// # Errors
     /// A database error.
-    pub async fn events(&self, session_id: i64) -> Result<Vec<Event>> {
-        Ok(
-            sqlx::query_as("SELECT * FROM session_events WHERE session_id = ? ORDER BY id")
-                .bind(session_id)
-                .fetch_all(&self.pool)
-                .await?,
-        )
+    pub async fn events_after(&self, after_id: i64, limit: i64) -> Result<Vec<Event>> {
+        crate::on!(self, pool => Ok(sqlx::query_as("SELECT * FROM session_events WHERE id > $1 ORDER BY id LIMIT $2")
+            .bind(after_id)
+            .bind(limit)
+            .fetch_all(pool)
+            .await?))
     }
-}
 
-/// Obstacle `id` of the session, within a transaction.
-async fn obstacle_in(
-    tx: &mut sqlx::Transaction<'static, sqlx::Sqlite>,
-    session_id: i64,
-    id: i64,
-) -> Result<Obstacle> {
-    sqlx::query_as("SELECT * FROM obstacles WHERE id = ? AND session_id = ?")
-        .bind(id)
-        .bind(session_id)
-        .fetch_optional(&mut **tx)
-        .await?
-        .ok_or_else(|| not_found("obstacle", id))
+    /// The latest event's id (0 when there is none).
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn last_event_id(&self) -> Result<i64> {
+        let (id,): (i64,) = crate::on!(self, pool => sqlx::query_as("SELECT CAST(COALESCE(MAX(id), 0) AS BIGINT) FROM session_events")
+            .fetch_one(pool)
+            .await?);
+        Ok(id)
+    }
+
+    /// The session's events, oldest first.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn events(&self, session_id: i64) -> Result<Vec<Event>> {
+        crate::on!(self, pool => {
+            Ok(
+                sqlx::query_as("SELECT * FROM session_events WHERE session_id = $1 ORDER BY id")
+                    .bind(session_id)
+                    .fetch_all(pool)
+                    .await?,
+            )
+        })
+    }
 }

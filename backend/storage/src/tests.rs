@@ -5,11 +5,226 @@ use silc_learner::{
     TrialState,
 };
 
-use crate::{NewSession, Session, Storage, StorageError, SweepDone, TrialEnd};
+use crate::{Address, Engine, NewSession, Session, Storage, StorageError, SweepDone, TrialEnd};
 
 async fn fresh() -> (Storage, tempdir::Dir) {
     let dir = tempdir::Dir::new();
-    (Storage::open(&dir.path.join("silc.db")).await.unwrap(), dir)
+    (Storage::connect(&address(&dir)).await.unwrap(), dir)
+}
+
+/// The test's database: a file in `dir`, or, with `SILC_TEST_POSTGRES`
+/// naming a server (the test command starts a throwaway one), a database of
+/// its own there, named after `dir`.
+fn address(dir: &tempdir::Dir) -> Address {
+    match std::env::var("SILC_TEST_POSTGRES") {
+        Ok(server) if !server.is_empty() => Address::Postgres(format!(
+            "{}/{}",
+            server.trim_end_matches('/'),
+            dir.path
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .replace('-', "_")
+        )),
+        _ => Address::Sqlite(dir.path.join("silc.db")),
+    }
+}
+
+/// The database opened again after its server died: a station's file marks
+/// what ran as interrupted at once; on a fleet's database the next server
+/// to take the robot's lease does (its last holder's has expired).
+async fn reopened(address: &Address) -> Storage {
+    let db = Storage::connect(address).await.unwrap();
+    if db.engine() == Engine::Postgres {
+        let lease = db
+            .take_lease(
+                1,
+                "the next server",
+                std::time::Duration::from_secs(5),
+                false,
+            )
+            .await
+            .unwrap();
+        assert!(
+            matches!(
+                lease,
+                crate::Lease::Held {
+                    taken_over: Some(_)
+                }
+            ),
+            "{lease:?}"
+        );
+    }
+    db
+}
+
+#[tokio::test]
+async fn a_lease_is_one_holders_until_it_expires() {
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let ttl = std::time::Duration::from_millis(300);
+    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    assert_eq!(
+        db.take_lease(s.robot_id, "a", ttl, false).await.unwrap(),
+        crate::Lease::Held {
+            taken_over: Some(1)
+        },
+        "taken from nobody: the trial left running is interrupted"
+    );
+    assert_eq!(
+        db.trial(s.id, t.number).await.unwrap().status,
+        TrialState::Interrupted
+    );
+    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    match db.take_lease(s.robot_id, "b", ttl, false).await.unwrap() {
+        crate::Lease::Elsewhere { holder, .. } => assert_eq!(holder, "a"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(db.lease_holder(s.robot_id).await.unwrap().unwrap().0, "a");
+    // Renewed by its holder, late or not, nothing is interrupted.
+    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    assert_eq!(
+        db.take_lease(s.robot_id, "a", ttl, false).await.unwrap(),
+        crate::Lease::Held { taken_over: None }
+    );
+    assert_eq!(
+        db.trial(s.id, t.number).await.unwrap().status,
+        TrialState::Running
+    );
+    // Expired: another takes it over, and the trial is interrupted.
+    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    assert!(db.lease_holder(s.robot_id).await.unwrap().is_none());
+    assert_eq!(
+        db.take_lease(s.robot_id, "b", ttl, false).await.unwrap(),
+        crate::Lease::Held {
+            taken_over: Some(1)
+        }
+    );
+    assert_eq!(
+        db.trial(s.id, t.number).await.unwrap().status,
+        TrialState::Interrupted
+    );
+    db.release_lease(s.robot_id, "b").await.unwrap();
+    assert!(db.lease_holder(s.robot_id).await.unwrap().is_none());
+}
+
+#[tokio::test]
+async fn a_copy_takes_every_session_once() {
+    let (src, _a) = fresh().await;
+    let (dst, _b) = fresh().await;
+    let s = one_session(&src).await;
+    src.insert_obstacle(s.id, &serde_json::json!({"o": 1}))
+        .await
+        .unwrap();
+    let t = src.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    let all: Vec<_> = (0..700).map(sample).collect();
+    src.append_samples(t.id, 0, &all[..500]).await.unwrap();
+    src.append_samples(t.id, 500, &all[500..]).await.unwrap();
+    let profile = vec![Profile::constant(Grid::new(0.4, 0.1).unwrap(), 0.02)];
+    src.finish_trial(
+        t.id,
+        &TrialEnd {
+            status: TrialState::Completed,
+            abort_reason: None,
+            speed_m_s: 0.1,
+            mean_abs_force_error_n: 0.5,
+            rms_force_error_n: 0.6,
+            max_abs_force_error_n: 1.0,
+            rms_path_error_m: None,
+            deadline_misses: 0,
+            live_dropped: 0,
+            profile: Some(&profile),
+        },
+    )
+    .await
+    .unwrap();
+    src.accept(
+        s.id,
+        Some(1),
+        &serde_json::json!({"p": 1}),
+        Some("first"),
+        None,
+    )
+    .await
+    .unwrap();
+    let report = src.copy_into(&dst, |_, _| {}).await.unwrap();
+    assert_eq!(
+        (
+            report.sessions,
+            report.skipped,
+            report.trials,
+            report.samples,
+            report.robots_created
+        ),
+        (1, 0, 1, 700, 1)
+    );
+    // Again: nothing new.
+    let again = src.copy_into(&dst, |_, _| {}).await.unwrap();
+    assert_eq!((again.sessions, again.skipped), (0, 1));
+    let copied = dst.sessions().await.unwrap();
+    assert_eq!(copied.len(), 1);
+    let c = &copied[0];
+    assert_eq!((c.name.as_str(), c.config.learning_rate_m_n), ("x", 0.08));
+    assert_eq!(dst.obstacles(c.id).await.unwrap().len(), 1);
+    let ct = dst.trial(c.id, 1).await.unwrap();
+    assert_eq!((ct.samples, ct.status), (700, TrialState::Completed));
+    assert_eq!(dst.samples(ct.id).await.unwrap(), all);
+    assert_eq!(dst.profile(c.id, 1).await.unwrap(), profile);
+    let paths = dst.accepted_paths(c.id).await.unwrap();
+    assert_eq!(paths[0].name.as_deref(), Some("first"));
+    assert_eq!(
+        dst.events(c.id).await.unwrap().len(),
+        src.events(s.id).await.unwrap().len()
+    );
+    // A session added at the station later is copied on the next run.
+    let robot = src.robots().await.unwrap()[0].id;
+    src.insert_session(
+        &NewSession {
+            name: "y",
+            robot_id: robot,
+            config: &model(),
+            world: None,
+            safety: &SafetyConfig::simulation(),
+            accept_threshold_n: 0.1,
+        },
+        &[],
+    )
+    .await
+    .unwrap();
+    let third = src.copy_into(&dst, |_, _| {}).await.unwrap();
+    assert_eq!(
+        (third.sessions, third.skipped, third.robots_created),
+        (1, 1, 0)
+    );
+    assert_eq!(dst.sessions().await.unwrap().len(), 2);
+}
+
+#[tokio::test]
+async fn the_engine_is_the_one_the_address_names() {
+    let (db, _dir) = fresh().await;
+    let want = if std::env::var("SILC_TEST_POSTGRES").is_ok_and(|s| !s.is_empty()) {
+        Engine::Postgres
+    } else {
+        Engine::Sqlite
+    };
+    assert_eq!(db.engine(), want);
+    for (text, engine) in [
+        ("silc.db", Engine::Sqlite),
+        ("sqlite:/tmp/x.db", Engine::Sqlite),
+        ("postgres://u:secret@db:5432/silc", Engine::Postgres),
+        ("postgresql://db/silc", Engine::Postgres),
+    ] {
+        assert_eq!(Address::parse(text).unwrap().engine(), engine, "{text}");
+    }
+    assert_eq!(
+        Address::parse("postgres://u:secret@db:5432/silc")
+            .unwrap()
+            .redacted(),
+        "postgres://u@db:5432/silc"
+    );
+    for bad in ["", "mysql://db/silc"] {
+        assert!(Address::parse(bad).is_err(), "{bad}");
+    }
 }
 
 /// A temporary directory removed when dropped.
@@ -146,11 +361,11 @@ async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
     assert_eq!((a1.version, a2.version), (1, 2));
     // Immutable.
     assert!(
-        sqlx::query("UPDATE accepted_paths SET path = 'x' WHERE id = ?")
+        crate::on!(db, pool => sqlx::query("UPDATE accepted_paths SET name = 'x' WHERE id = $1")
             .bind(a1.id)
-            .execute(&db.pool)
+            .execute(pool)
             .await
-            .is_err()
+            .is_err())
     );
     // A reset starts a new epoch: the old profile is history.
     db.reset_session(s.id).await.unwrap();
@@ -162,22 +377,32 @@ async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
         .into_iter()
         .map(|e| e.kind)
         .collect();
-    assert_eq!(kinds, ["created", "accept", "accept", "reset"]);
+    assert_eq!(
+        kinds,
+        [
+            "created",
+            "trial_started",
+            "trial_ended",
+            "accept",
+            "accept",
+            "reset"
+        ]
+    );
 }
 
 #[tokio::test]
 async fn running_trials_are_interrupted_on_reopen_with_their_samples() {
     let dir = tempdir::Dir::new();
-    let file = dir.path.join("silc.db");
+    let file = address(&dir);
     {
-        let db = Storage::open(&file).await.unwrap();
+        let db = Storage::connect(&file).await.unwrap();
         let s = one_session(&db).await;
         let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
         let batch: Vec<_> = (0..250).map(sample).collect();
         db.append_samples(t.id, 0, &batch).await.unwrap();
         // The process dies here: no finish_trial.
     }
-    let db = Storage::open(&file).await.unwrap();
+    let db = reopened(&file).await;
     let t = db.trial(1, 1).await.unwrap();
     assert_eq!((t.status.as_str(), t.samples), ("interrupted", 250));
     assert_eq!(db.samples(t.id).await.unwrap().len(), 250);
@@ -186,9 +411,9 @@ async fn running_trials_are_interrupted_on_reopen_with_their_samples() {
 #[tokio::test]
 async fn sweeps_keep_their_report_and_are_interrupted_on_reopen() {
     let dir = tempdir::Dir::new();
-    let file = dir.path.join("silc.db");
+    let file = address(&dir);
     {
-        let db = Storage::open(&file).await.unwrap();
+        let db = Storage::connect(&file).await.unwrap();
         let s = one_session(&db).await;
         let a = db.insert_sweep(s.id, r#"{"variants": 10}"#).await.unwrap();
         assert_eq!(a.status, "running");
@@ -220,7 +445,7 @@ async fn sweeps_keep_their_report_and_are_interrupted_on_reopen() {
         assert!(db.insert_sweep(99, "{}").await.is_err(), "no such session");
         // The process dies with the third running.
     }
-    let db = Storage::open(&file).await.unwrap();
+    let db = reopened(&file).await;
     let all = db.sweeps(1).await.unwrap();
     let statuses: Vec<_> = all.iter().map(|s| s.status.as_str()).collect();
     assert_eq!(statuses, ["completed", "failed", "interrupted"]);
@@ -274,11 +499,12 @@ async fn concurrent_writers_wait_for_each_other_instead_of_failing() {
 
 #[tokio::test]
 async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
+    // SQLite's history: PostgreSQL's migrations start from the split.
     use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
     let dir = tempdir::Dir::new();
     let path = dir.path.join("silc.db");
     // The database as the version before the split left it.
-    let all = sqlx::migrate!("../../migrations");
+    let all = sqlx::migrate!("../../migrations/sqlite");
     let before: Vec<_> = all
         .migrations
         .iter()
@@ -315,7 +541,7 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
     let planned = serde_json::json!({"kind": "linear", "a_m_s": 0.1, "b_m_s": 0.01});
     let persons = serde_json::json!({"kind": "human_like", "nominal_m_s": 0.1});
     for (kind, speed) in [("sim", &planned), ("bridge", &planned), ("arm", &persons)] {
-        sqlx::query("INSERT INTO robots (name, kind) VALUES (?, ?)")
+        sqlx::query("INSERT INTO robots (name, kind) VALUES ($1, $2)")
             .bind(kind)
             .bind(kind)
             .execute(&pool)
@@ -323,7 +549,7 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
             .unwrap();
         sqlx::query(
             "INSERT INTO sessions (name, robot_id, config, safety, accept_threshold_n)
-             VALUES (?, (SELECT id FROM robots WHERE name = ?), ?, ?, 0.05)",
+             VALUES ($1, (SELECT id FROM robots WHERE name = $2), $3, $4, 0.05)",
         )
         .bind(kind)
         .bind(kind)

@@ -12,78 +12,98 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn begin_trial(&self, session_id: i64, kind: TrialKind) -> Result<Trial> {
-        Ok(sqlx::query_as(
-            "INSERT INTO trials (session_id, number, kind, epoch, status)
-             SELECT ?, COALESCE((SELECT MAX(number) FROM trials WHERE session_id = ?), 0) + 1, ?,
-                    (SELECT epoch FROM sessions WHERE id = ?), 'running'
-             RETURNING *",
-        )
-        .bind(session_id)
-        .bind(session_id)
-        .bind(kind.as_str())
-        .bind(session_id)
-        .fetch_one(&self.pool)
-        .await?)
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let t: Trial = sqlx::query_as(
+                "INSERT INTO trials (session_id, number, kind, epoch, status)
+                 SELECT $1, COALESCE((SELECT MAX(number) FROM trials WHERE session_id = $2), 0) + 1, $3,
+                        (SELECT epoch FROM sessions WHERE id = $4), 'running'
+                 RETURNING *",
+            )
+            .bind(session_id)
+            .bind(session_id)
+            .bind(kind.as_str())
+            .bind(session_id)
+            .fetch_one(&mut *tx)
+            .await?;
+            crate::event!(tx, session_id, "trial_started", format!("{{\"trial\": {}}}", t.number))?;
+            tx.commit().await?;
+            Ok(t)
+        })
     }
 
-    /// Ends a trial with its figures and profile, in one transaction.
+    /// Ends trial `trial_id` with its figures (and its learned profile),
+    /// in one transaction.
     ///
     /// # Errors
-    /// A database error (nothing changes).
+    /// No such trial, a database error.
     pub async fn finish_trial(&self, trial_id: i64, end: &TrialEnd<'_>) -> Result<Trial> {
-        let mut tx = self.write().await?;
-        let t: Trial = sqlx::query_as(
-            "UPDATE trials SET status = ?, abort_reason = ?, ended_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now'),
-                 samples = (SELECT COALESCE(SUM(count), 0) FROM sample_batches WHERE trial_id = ?),
-                 speed_m_s = ?, mean_abs_force_error_n = ?, rms_force_error_n = ?,
-                 max_abs_force_error_n = ?, rms_path_error_m = ?, deadline_misses = ?, live_dropped = ?
-             WHERE id = ? RETURNING *",
-        )
-        .bind(end.status.as_str())
-        .bind(end.abort_reason)
-        .bind(trial_id)
-        .bind(end.speed_m_s)
-        .bind(end.mean_abs_force_error_n)
-        .bind(end.rms_force_error_n)
-        .bind(end.max_abs_force_error_n)
-        .bind(end.rms_path_error_m)
-        .bind(end.deadline_misses as i64)
-        .bind(end.live_dropped as i64)
-        .bind(trial_id)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| not_found("trial", trial_id))?;
-        if let Some(p) = end.profile {
-            sqlx::query("INSERT INTO profiles (trial_id, profile) VALUES (?, ?)")
-                .bind(trial_id)
-                .bind(Json(p))
-                .execute(&mut *tx)
-                .await?;
-        }
-        tx.commit().await?;
-        Ok(t)
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let t: Trial = sqlx::query_as(
+                "UPDATE trials SET status = $1, abort_reason = $2, ended_at = $12,
+                 samples = (SELECT CAST(COALESCE(SUM(count), 0) AS BIGINT) FROM sample_batches WHERE trial_id = $3),
+                 speed_m_s = $4, mean_abs_force_error_n = $5, rms_force_error_n = $6,
+                 max_abs_force_error_n = $7, rms_path_error_m = $8, deadline_misses = $9, live_dropped = $10
+             WHERE id = $11 RETURNING *",
+            )
+            .bind(end.status.as_str())
+            .bind(end.abort_reason)
+            .bind(trial_id)
+            .bind(end.speed_m_s)
+            .bind(end.mean_abs_force_error_n)
+            .bind(end.rms_force_error_n)
+            .bind(end.max_abs_force_error_n)
+            .bind(end.rms_path_error_m)
+            .bind(end.deadline_misses as i64)
+            .bind(end.live_dropped as i64)
+            .bind(trial_id)
+            .bind(crate::now())
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or_else(|| not_found("trial", trial_id))?;
+            if let Some(p) = end.profile {
+                sqlx::query("INSERT INTO profiles (trial_id, profile) VALUES ($1, $2)")
+                    .bind(trial_id)
+                    .bind(Json(p))
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            crate::event!(
+                tx,
+                t.session_id,
+                "trial_ended",
+                serde_json::json!({"trial": t.number, "status": t.status.as_str()}).to_string()
+            )?;
+            tx.commit().await?;
+            Ok(t)
+        })
     }
 
     /// # Errors
     /// A database error.
     pub async fn trials(&self, session_id: i64) -> Result<Vec<Trial>> {
-        Ok(
-            sqlx::query_as("SELECT * FROM trials WHERE session_id = ? ORDER BY number")
-                .bind(session_id)
-                .fetch_all(&self.pool)
-                .await?,
-        )
+        crate::on!(self, pool => {
+            Ok(
+                sqlx::query_as("SELECT * FROM trials WHERE session_id = $1 ORDER BY number")
+                    .bind(session_id)
+                    .fetch_all(pool)
+                    .await?,
+            )
+        })
     }
 
     /// # Errors
     /// No such trial, a database error.
     pub async fn trial(&self, session_id: i64, number: i64) -> Result<Trial> {
-        sqlx::query_as("SELECT * FROM trials WHERE session_id = ? AND number = ?")
-            .bind(session_id)
-            .bind(number)
-            .fetch_optional(&self.pool)
-            .await?
-            .ok_or_else(|| not_found("trial", number))
+        crate::on!(self, pool => {
+            sqlx::query_as("SELECT * FROM trials WHERE session_id = $1 AND number = $2")
+                .bind(session_id)
+                .bind(number)
+                .fetch_optional(pool)
+                .await?
+                .ok_or_else(|| not_found("trial", number))
+        })
     }
 
     /// The learned profile after trial `number`, one per normal axis.
@@ -91,16 +111,18 @@ impl Storage {
     /// # Errors
     /// No such trial or no profile, a database error.
     pub async fn profile(&self, session_id: i64, number: i64) -> Result<Vec<Profile>> {
-        let row: Option<(Json<Vec<Profile>>,)> = sqlx::query_as(
-            "SELECT p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
-             WHERE t.session_id = ? AND t.number = ?",
-        )
-        .bind(session_id)
-        .bind(number)
-        .fetch_optional(&self.pool)
-        .await?;
-        row.map(|r| r.0.0)
-            .ok_or_else(|| not_found("profile", number))
+        crate::on!(self, pool => {
+            let row: Option<(Json<Vec<Profile>>,)> = sqlx::query_as(
+                "SELECT p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
+                 WHERE t.session_id = $1 AND t.number = $2",
+            )
+            .bind(session_id)
+            .bind(number)
+            .fetch_optional(pool)
+            .await?;
+            row.map(|r| r.0.0)
+                .ok_or_else(|| not_found("profile", number))
+        })
     }
 
     /// The latest learned profile of the session's current epoch, with the
@@ -109,17 +131,19 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn current_profile(&self, session_id: i64) -> Result<Option<(i64, Vec<Profile>)>> {
-        let row: Option<(i64, Json<Vec<Profile>>)> = sqlx::query_as(
-            "SELECT t.number, p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
+        crate::on!(self, pool => {
+            let row: Option<(i64, Json<Vec<Profile>>)> = sqlx::query_as(
+                "SELECT t.number, p.profile FROM profiles p JOIN trials t ON t.id = p.trial_id
              JOIN sessions s ON s.id = t.session_id
-             WHERE t.session_id = ? AND t.epoch = s.epoch AND t.status = 'completed'
+             WHERE t.session_id = $1 AND t.epoch = s.epoch AND t.status = 'completed'
                AND t.discarded_at IS NULL
              ORDER BY t.number DESC LIMIT 1",
-        )
-        .bind(session_id)
-        .fetch_optional(&self.pool)
-        .await?;
-        Ok(row.map(|(n, p)| (n, p.0)))
+            )
+            .bind(session_id)
+            .fetch_optional(pool)
+            .await?;
+            Ok(row.map(|(n, p)| (n, p.0)))
+        })
     }
 
     /// How many learning trials the session has kept since its learning
@@ -131,18 +155,20 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn trials_learned(&self, session_id: i64) -> Result<u32> {
-        let (n,): (i64,) = sqlx::query_as(
-            "SELECT COUNT(*) FROM trials t JOIN sessions s ON s.id = t.session_id
-             WHERE t.session_id = ? AND t.epoch = s.epoch AND t.status = 'completed'
+        crate::on!(self, pool => {
+            let (n,): (i64,) = sqlx::query_as(
+                "SELECT COUNT(*) FROM trials t JOIN sessions s ON s.id = t.session_id
+             WHERE t.session_id = $1 AND t.epoch = s.epoch AND t.status = 'completed'
                AND t.discarded_at IS NULL AND t.kind = 'learning'
                AND t.started_at > COALESCE((SELECT MAX(e.at) FROM session_events e
-                   WHERE e.session_id = ? AND e.kind IN ('parameters', 'obstacle', 'undo', 'demonstration')), '')",
-        )
-        .bind(session_id)
-        .bind(session_id)
-        .fetch_one(&self.pool)
-        .await?;
-        Ok(u32::try_from(n).unwrap_or(u32::MAX))
+                   WHERE e.session_id = $2 AND e.kind IN ('parameters', 'obstacle', 'undo', 'demonstration')), '')",
+            )
+            .bind(session_id)
+            .bind(session_id)
+            .fetch_one(pool)
+            .await?;
+            Ok(u32::try_from(n).unwrap_or(u32::MAX))
+        })
     }
 
     /// Discards trial `number`: it stays in the history, marked discarded,
@@ -154,59 +180,62 @@ impl Storage {
     /// discarded or followed by a trial that counts ([`StorageError::Conflict`]);
     /// a database error.
     pub async fn discard_trial(&self, session_id: i64, number: i64) -> Result<Trial> {
-        let mut tx = self.write().await?;
-        let t: Trial = sqlx::query_as("SELECT * FROM trials WHERE session_id = ? AND number = ?")
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            let t: Trial = sqlx::query_as("SELECT * FROM trials WHERE session_id = $1 AND number = $2")
+                .bind(session_id)
+                .bind(number)
+                .fetch_optional(&mut *tx)
+                .await?
+                .ok_or_else(|| not_found("trial", number))?;
+            let (epoch,): (i64,) = sqlx::query_as("SELECT epoch FROM sessions WHERE id = $1")
+                .bind(session_id)
+                .fetch_one(&mut *tx)
+                .await?;
+            let conflict = |m: String| Err(StorageError::Conflict(m));
+            if t.discarded_at.is_some() {
+                return conflict(format!("trial {number} is discarded already"));
+            }
+            if t.status == TrialState::Running {
+                return conflict(format!("trial {number} is running: stop it first"));
+            }
+            if t.epoch != epoch {
+                return conflict(format!(
+                    "trial {number} belongs to an earlier epoch (before a reset)"
+                ));
+            }
+            let (later,): (i64,) = sqlx::query_as(
+                "SELECT COUNT(*) FROM trials WHERE session_id = $1 AND number > $2 AND discarded_at IS NULL",
+            )
             .bind(session_id)
             .bind(number)
-            .fetch_optional(&mut *tx)
-            .await?
-            .ok_or_else(|| not_found("trial", number))?;
-        let (epoch,): (i64,) = sqlx::query_as("SELECT epoch FROM sessions WHERE id = ?")
-            .bind(session_id)
             .fetch_one(&mut *tx)
             .await?;
-        let conflict = |m: String| Err(StorageError::Conflict(m));
-        if t.discarded_at.is_some() {
-            return conflict(format!("trial {number} is discarded already"));
-        }
-        if t.status == TrialState::Running {
-            return conflict(format!("trial {number} is running: stop it first"));
-        }
-        if t.epoch != epoch {
-            return conflict(format!(
-                "trial {number} belongs to an earlier epoch (before a reset)"
-            ));
-        }
-        let (later,): (i64,) = sqlx::query_as(
-            "SELECT COUNT(*) FROM trials WHERE session_id = ? AND number > ? AND discarded_at IS NULL",
-        )
-        .bind(session_id)
-        .bind(number)
-        .fetch_one(&mut *tx)
-        .await?;
-        if later > 0 {
-            return conflict(
-                "only the latest trial can be discarded; discard the later ones first".into(),
-            );
-        }
-        sqlx::query(
-            "UPDATE trials SET discarded_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?",
-        )
-        .bind(t.id)
-        .execute(&mut *tx)
-        .await?;
-        sqlx::query(
-            "INSERT INTO session_events (session_id, kind, detail) VALUES (?, 'trial_discarded', ?)",
-        )
-        .bind(session_id)
-        .bind(serde_json::json!({ "trial": number }).to_string())
-        .execute(&mut *tx)
-        .await?;
-        let t = sqlx::query_as("SELECT * FROM trials WHERE id = ?")
+            if later > 0 {
+                return conflict(
+                    "only the latest trial can be discarded; discard the later ones first".into(),
+                );
+            }
+            sqlx::query(
+                "UPDATE trials SET discarded_at = $2 WHERE id = $1",
+            )
             .bind(t.id)
-            .fetch_one(&mut *tx)
+            .bind(crate::now())
+            .execute(&mut *tx)
             .await?;
-        tx.commit().await?;
-        Ok(t)
+            sqlx::query(
+                "INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'trial_discarded', $2)",
+            )
+            .bind(session_id)
+            .bind(serde_json::json!({ "trial": number }).to_string())
+            .execute(&mut *tx)
+            .await?;
+            let t = sqlx::query_as("SELECT * FROM trials WHERE id = $1")
+                .bind(t.id)
+                .fetch_one(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(t)
+        })
     }
 }

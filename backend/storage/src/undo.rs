@@ -6,7 +6,7 @@ use silc_learner::{SafetyConfig, SessionStatus, TeachingSession};
 use sqlx::types::Json;
 
 use crate::rows::Event;
-use crate::{Result, Storage, StorageError, event};
+use crate::{Result, Storage, StorageError};
 
 impl Storage {
     /// The session's parameter and obstacle changes, oldest first, each
@@ -15,35 +15,39 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn changes(&self, session_id: i64) -> Result<Vec<(Event, bool)>> {
-        let rows: Vec<Event> = sqlx::query_as(
-            "SELECT * FROM session_events WHERE session_id = ? AND kind IN ('parameters', 'obstacle')
-             ORDER BY id",
-        )
-        .bind(session_id)
-        .fetch_all(&self.pool)
-        .await?;
-        let undone = self.undone(session_id).await?;
-        Ok(rows
-            .into_iter()
-            .map(|e| {
-                let u = undone.contains(&e.id);
-                (e, u)
-            })
-            .collect())
+        crate::on!(self, pool => {
+            let rows: Vec<Event> = sqlx::query_as(
+                "SELECT * FROM session_events WHERE session_id = $1 AND kind IN ('parameters', 'obstacle')
+                 ORDER BY id",
+            )
+            .bind(session_id)
+            .fetch_all(pool)
+            .await?;
+            let undone = self.undone(session_id).await?;
+            Ok(rows
+                .into_iter()
+                .map(|e| {
+                    let u = undone.contains(&e.id);
+                    (e, u)
+                })
+                .collect())
+        })
     }
 
     async fn undone(&self, session_id: i64) -> Result<Vec<i64>> {
-        let rows: Vec<(String,)> = sqlx::query_as(
-            "SELECT detail FROM session_events WHERE session_id = ? AND kind = 'undo'",
-        )
-        .bind(session_id)
-        .fetch_all(&self.pool)
-        .await?;
-        Ok(rows
-            .iter()
-            .filter_map(|(d,)| serde_json::from_str::<serde_json::Value>(d).ok())
-            .filter_map(|d| d["event"].as_i64())
-            .collect())
+        crate::on!(self, pool => {
+            let rows: Vec<(String,)> = sqlx::query_as(
+                "SELECT detail FROM session_events WHERE session_id = $1 AND kind = 'undo'",
+            )
+            .bind(session_id)
+            .fetch_all(pool)
+            .await?;
+            Ok(rows
+                .iter()
+                .filter_map(|(d,)| serde_json::from_str::<serde_json::Value>(d).ok())
+                .filter_map(|d| d["event"].as_i64())
+                .collect())
+        })
     }
 
     /// Reverses the latest parameter or obstacle change not undone yet, in
@@ -53,100 +57,100 @@ impl Storage {
     /// Nothing left to undo, or a change recorded without what it replaced
     /// (before undo existed) ([`StorageError::Conflict`]); a database error.
     pub async fn undo_last_change(&self, session_id: i64) -> Result<Event> {
-        let undone = self.undone(session_id).await?;
-        let mut tx = self.write().await?;
-        let changes: Vec<Event> = sqlx::query_as(
-            "SELECT * FROM session_events WHERE session_id = ? AND kind IN ('parameters', 'obstacle')
-             ORDER BY id DESC",
-        )
-        .bind(session_id)
-        .fetch_all(&mut *tx)
-        .await?;
-        let Some(last) = changes.into_iter().find(|e| !undone.contains(&e.id)) else {
-            return Err(StorageError::Conflict(
-                "nothing to undo: no parameter or obstacle change left".into(),
-            ));
-        };
-        let detail: serde_json::Value = serde_json::from_str(&last.detail).unwrap_or_default();
-        let old = || {
-            StorageError::Conflict(format!(
-                "change {} was recorded before undo existed: it cannot be undone",
-                last.id
-            ))
-        };
-        let before = &detail["before"];
-        match last.kind.as_str() {
-            "parameters" => {
-                let status: SessionStatus = before["status"]
-                    .as_str()
-                    .and_then(|s| s.parse().ok())
-                    .ok_or_else(old)?;
-                let safety: SafetyConfig =
-                    serde_json::from_value(before["safety"].clone()).map_err(|_| old())?;
-                // A change recorded before sessions and worlds were split
-                // holds a whole scenario: it cannot be put back as a model.
-                let config: TeachingSession =
-                    serde_json::from_value(before["config"].clone()).map_err(|_| old())?;
-                let world = before.get("world").ok_or_else(old)?;
-                sqlx::query(
-                    "UPDATE sessions SET name = ?, status = ?, config = ?, world = ?, safety = ?,
-                         accept_threshold_n = ?, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-                     WHERE id = ?",
-                )
-                .bind(before["name"].as_str().ok_or_else(old)?)
-                .bind(status.as_str())
-                .bind(Json(&config))
-                .bind((!world.is_null()).then_some(Json(world)))
-                .bind(Json(&safety))
-                .bind(before["accept_threshold_n"].as_f64().ok_or_else(old)?)
-                .bind(session_id)
-                .execute(&mut *tx)
-                .await?;
-            }
-            _ => {
-                if let Some(id) = detail["added"].as_i64() {
-                    sqlx::query("DELETE FROM obstacles WHERE id = ? AND session_id = ?")
+        crate::on!(self, pool => {
+            let undone = self.undone(session_id).await?;
+            let mut tx = crate::Begin::write(pool).await?;
+            let changes: Vec<Event> = sqlx::query_as(
+                "SELECT * FROM session_events WHERE session_id = $1 AND kind IN ('parameters', 'obstacle')
+                 ORDER BY id DESC",
+            )
+            .bind(session_id)
+            .fetch_all(&mut *tx)
+            .await?;
+            let Some(last) = changes.into_iter().find(|e| !undone.contains(&e.id)) else {
+                return Err(StorageError::Conflict(
+                    "nothing to undo: no parameter or obstacle change left".into(),
+                ));
+            };
+            let detail: serde_json::Value = serde_json::from_str(&last.detail).unwrap_or_default();
+            let old = || {
+                StorageError::Conflict(format!(
+                    "change {} was recorded before undo existed: it cannot be undone",
+                    last.id
+                ))
+            };
+            let before = &detail["before"];
+            match last.kind.as_str() {
+                "parameters" => {
+                    let status: SessionStatus = before["status"]
+                        .as_str()
+                        .and_then(|s| s.parse().ok())
+                        .ok_or_else(old)?;
+                    let safety: SafetyConfig =
+                        serde_json::from_value(before["safety"].clone()).map_err(|_| old())?;
+                    // A change recorded before sessions and worlds were split
+                    // holds a whole scenario: it cannot be put back as a model.
+                    let config: TeachingSession =
+                        serde_json::from_value(before["config"].clone()).map_err(|_| old())?;
+                    let world = before.get("world").ok_or_else(old)?;
+                    sqlx::query(
+                        "UPDATE sessions SET name = $1, status = $2, config = $3, world = $4, safety = $5,
+                         accept_threshold_n = $6, updated_at = $8
+                     WHERE id = $7",
+                    )
+                    .bind(before["name"].as_str().ok_or_else(old)?)
+                    .bind(status.as_str())
+                    .bind(Json(&config))
+                    .bind((!world.is_null()).then_some(Json(world)))
+                    .bind(Json(&safety))
+                    .bind(before["accept_threshold_n"].as_f64().ok_or_else(old)?)
+                    .bind(session_id)
+                    .bind(crate::now())
+                    .execute(&mut *tx)
+                    .await?;
+                }
+                _ => {
+                    if let Some(id) = detail["added"].as_i64() {
+                        sqlx::query("DELETE FROM obstacles WHERE id = $1 AND session_id = $2")
+                            .bind(id)
+                            .bind(session_id)
+                            .execute(&mut *tx)
+                            .await?;
+                    } else if let Some(id) = detail["moved"].as_i64() {
+                        if before.is_null() {
+                            return Err(old());
+                        }
+                        sqlx::query(
+                            "UPDATE obstacles SET obstacle = $1 WHERE id = $2 AND session_id = $3",
+                        )
+                        .bind(Json(before))
                         .bind(id)
                         .bind(session_id)
                         .execute(&mut *tx)
                         .await?;
-                } else if let Some(id) = detail["moved"].as_i64() {
-                    if before.is_null() {
+                    } else if let Some(id) = detail["removed"].as_i64() {
+                        if before.is_null() {
+                            return Err(old());
+                        }
+                        sqlx::query(
+                            "INSERT INTO obstacles (id, session_id, obstacle) VALUES ($1, $2, $3)",
+                        )
+                        .bind(id)
+                        .bind(session_id)
+                        .bind(Json(before))
+                        .execute(&mut *tx)
+                        .await?;
+                    } else {
                         return Err(old());
                     }
-                    sqlx::query(
-                        "UPDATE obstacles SET obstacle = ? WHERE id = ? AND session_id = ?",
-                    )
-                    .bind(Json(before))
-                    .bind(id)
-                    .bind(session_id)
-                    .execute(&mut *tx)
-                    .await?;
-                } else if let Some(id) = detail["removed"].as_i64() {
-                    if before.is_null() {
-                        return Err(old());
-                    }
-                    sqlx::query(
-                        "INSERT INTO obstacles (id, session_id, obstacle) VALUES (?, ?, ?)",
-                    )
-                    .bind(id)
-                    .bind(session_id)
-                    .bind(Json(before))
-                    .execute(&mut *tx)
-                    .await?;
-                } else {
-                    return Err(old());
                 }
             }
-        }
-        event(
-            &mut tx,
-            session_id,
-            "undo",
-            &serde_json::json!({ "event": last.id, "kind": last.kind }).to_string(),
-        )
-        .await?;
-        tx.commit().await?;
-        Ok(last)
+            crate::event!(tx, session_id,
+                "undo",
+                &serde_json::json!({ "event": last.id, "kind": last.kind }).to_string(),
+            )?;
+            tx.commit().await?;
+            Ok(last)
+        })
     }
 }

@@ -1,0 +1,273 @@
+//! A fleet: three `silc serve` processes (one per teaching cell) on one
+//! PostgreSQL. Runs where the test command started a throwaway PostgreSQL
+//! (`SILC_TEST_POSTGRES`, and `scripts/pg.sh` to stop and restart it);
+//! elsewhere it says so and passes.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+mod support;
+use support::*;
+
+fn fleet_database() -> Option<String> {
+    let server = std::env::var("SILC_TEST_POSTGRES")
+        .ok()
+        .filter(|s| !s.is_empty())?;
+    Some(format!(
+        "{}/silc_fleet_{}",
+        server.trim_end_matches('/'),
+        std::process::id()
+    ))
+}
+
+fn cell(db: &str, name: &str) -> Server {
+    serve_at(db, &["--cell", name, "--robot", "sim"])
+}
+
+fn robot_id(a: &str, name: &str) -> i64 {
+    let (_, robots) = get(a, "/api/v1/robots");
+    robots
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == name)
+        .unwrap_or_else(|| panic!("no robot {name} in {robots}"))["id"]
+        .as_i64()
+        .unwrap()
+}
+
+fn session_on(a: &str, robot: i64) -> i64 {
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "fleet", "robot_id": robot, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    s["id"].as_i64().unwrap()
+}
+
+fn start(a: &str, session: i64) -> Value {
+    let (status, t) = post(a, &format!("/api/v1/sessions/{session}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    t
+}
+
+/// The trial's samples are there from its start, one control period
+/// apart, none missing.
+fn assert_continuous(a: &str, session: i64, n: i64) -> usize {
+    let (status, s) = get(a, &format!("/api/v1/sessions/{session}/trials/{n}/samples"));
+    assert_eq!(status, 200, "{s}");
+    let t: Vec<f64> = s["t_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        !t.is_empty(),
+        "trial {n} of session {session} kept no sample"
+    );
+    assert!(t[0] < 2e-3, "the first sample at {} s", t[0]);
+    for w in t.windows(2) {
+        let dt = w[1] - w[0];
+        assert!((dt - 1e-3).abs() < 1e-6, "a gap of {dt} s at {} s", w[0]);
+    }
+    t.len()
+}
+
+fn pg(cmd: &str) {
+    let ok = Command::new("bash")
+        .args(["scripts/pg.sh", cmd])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "scripts/pg.sh {cmd}");
+}
+
+#[test]
+fn three_cells_on_one_database() {
+    let Some(db) = fleet_database() else {
+        eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
+        return;
+    };
+    let servers: Vec<Server> = ["cell-a", "cell-b", "cell-c"]
+        .iter()
+        .map(|c| cell(&db, c))
+        .collect();
+    let addr: Vec<String> = servers.iter().map(|s| s.addr.clone()).collect();
+    let robots: Vec<i64> = ["cell-a/sim", "cell-b/sim", "cell-c/sim"]
+        .iter()
+        .zip(&addr)
+        .map(|(name, a)| robot_id(a, name))
+        .collect();
+    let sessions: Vec<i64> = addr
+        .iter()
+        .zip(&robots)
+        .map(|(a, r)| session_on(a, *r))
+        .collect();
+
+    // Every session from every server.
+    for a in &addr {
+        let (_, all) = get(a, "/api/v1/sessions");
+        let ids: Vec<i64> = all
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["id"].as_i64().unwrap())
+            .collect();
+        for s in &sessions {
+            assert!(ids.contains(s), "{a}: {ids:?}");
+        }
+    }
+    // A robot is driven by the server holding its lease.
+    let (status, e) = post(
+        &addr[0],
+        &format!("/api/v1/sessions/{}/trials", sessions[1]),
+        &json!({}),
+    );
+    assert_eq!(status, 409, "{e}");
+    let message = e["error"]["message"].as_str().unwrap();
+    assert!(message.contains("cell-b"), "{message}");
+
+    // Another server's trial reaches this server's live clients within a
+    // second.
+    let (mut ws, _) = tungstenite::connect(format!(
+        "ws://{}/api/v1/sessions/{}/live?rate_hz=1",
+        addr[0], sessions[1]
+    ))
+    .unwrap();
+    let asked = Instant::now();
+    start(&addr[1], sessions[1]);
+    loop {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let m: Value = serde_json::from_str(&t).unwrap();
+        if m["type"] == "trial_started" {
+            assert_eq!(m["trial"], 1);
+            break;
+        }
+    }
+    let heard = asked.elapsed();
+    assert!(heard < Duration::from_secs(1), "heard after {heard:?}");
+    for (a, s) in addr.iter().zip(&sessions).skip(2) {
+        start(a, *s);
+    }
+    start(&addr[0], sessions[0]);
+    for (a, s) in addr.iter().zip(&sessions) {
+        assert_eq!(wait_trial(a, *s, 1)["status"], "completed");
+        assert_continuous(a, *s, 1);
+    }
+
+    // The database stops for 3 s while all three run a trial: the samples
+    // wait in memory and every one is stored when it is back.
+    for (a, s) in addr.iter().zip(&sessions) {
+        start(a, *s);
+    }
+    std::thread::sleep(Duration::from_millis(800));
+    pg("--stop-server");
+    let down = Instant::now();
+    // Meanwhile: 503, and a new trial is refused.
+    let (status, e) = get(&addr[0], "/api/v1/sessions");
+    assert_eq!(status, 503, "{e}");
+    let (status, e) = post(
+        &addr[0],
+        &format!("/api/v1/sessions/{}/trials", sessions[0]),
+        &json!({}),
+    );
+    assert_eq!(status, 503, "{e}");
+    assert!(
+        down.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        down.elapsed()
+    );
+    std::thread::sleep(Duration::from_secs(3).saturating_sub(down.elapsed()));
+    pg("--start-server");
+    for (a, s) in addr.iter().zip(&sessions) {
+        let t = wait_trial(a, *s, 2);
+        assert_eq!(t["status"], "completed", "{t}");
+        let n = assert_continuous(a, *s, 2);
+        assert_eq!(t["samples"].as_i64().unwrap() as usize, n);
+    }
+
+    // kill -9 one cell's server mid-trial, and start it again: its trial is
+    // interrupted, its samples up to the last batch kept.
+    let mut servers = servers;
+    start(&addr[2], sessions[2]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut c = servers.pop().unwrap();
+    c.child.kill().unwrap();
+    c.child.wait().unwrap();
+    let c = cell(&db, "cell-c");
+    let t = wait_done(
+        &c.addr,
+        &format!("/api/v1/sessions/{}/trials/3", sessions[2]),
+        Duration::from_secs(20),
+    );
+    assert_eq!(t["status"], "interrupted", "{t}");
+    let kept = assert_continuous(&c.addr, sessions[2], 3);
+    assert!(kept >= 1000, "{kept}");
+    assert_eq!(t["samples"].as_i64().unwrap() as usize, kept);
+    // Seen from another cell too, and the restarted server drives again.
+    let (_, seen) = get(
+        &addr[0],
+        &format!("/api/v1/sessions/{}/trials/3", sessions[2]),
+    );
+    assert_eq!(seen["status"], "interrupted");
+    start(&c.addr, sessions[2]);
+    assert_eq!(wait_trial(&c.addr, sessions[2], 4)["status"], "completed");
+}
+
+#[test]
+fn a_stations_history_moves_into_the_fleet_database_once() {
+    let Some(db) = fleet_database().map(|u| format!("{u}_copy")) else {
+        eprintln!("SKIP db copy test: no SILC_TEST_POSTGRES (the test command starts one)");
+        return;
+    };
+    let dir = Dir::new("station");
+    let file = dir.0.join("station.db");
+    let station = serve_at(
+        file.to_str().unwrap(),
+        &["--sim-time-scale", "max", "--cell", "station"],
+    );
+    let robot = robot_id(&station.addr, "station/sim");
+    let session = session_on(&station.addr, robot);
+    start(&station.addr, session);
+    assert_eq!(wait_trial(&station.addr, session, 1)["status"], "completed");
+    let samples = assert_continuous(&station.addr, session, 1);
+    drop(station);
+    let copy = || {
+        let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+            .args([
+                "db",
+                "copy",
+                "--from",
+                &format!("sqlite:{}", file.display()),
+                "--to",
+                &db,
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{stderr}");
+        stderr
+    };
+    let first = copy();
+    assert!(first.contains("copied 1 session(s) (1 trial(s)"), "{first}");
+    let again = copy();
+    assert!(
+        again.contains("copied 0 session(s)") && again.contains("1 copied before"),
+        "{again}"
+    );
+    // The fleet sees it, samples and all.
+    let fleet = cell(&db, "cell-a");
+    let (_, all) = get(&fleet.addr, "/api/v1/sessions");
+    let copied = all.as_array().unwrap();
+    assert_eq!(copied.len(), 1, "{all}");
+    let id = copied[0]["id"].as_i64().unwrap();
+    let (_, t) = get(&fleet.addr, &format!("/api/v1/sessions/{id}/trials/1"));
+    assert_eq!(t["status"], "completed");
+    assert_eq!(assert_continuous(&fleet.addr, id, 1), samples);
+}
