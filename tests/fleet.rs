@@ -192,6 +192,54 @@ fn three_cells_on_one_database() {
         assert_eq!(t["samples"].as_i64().unwrap() as usize, n);
     }
 
+    // A path accepted through one server is in every server's library, its
+    // audit says which server accepted it, and the live clients hear it.
+    let (status, a) = post(
+        &addr[0],
+        &format!("/api/v1/sessions/{}/accept", sessions[1]),
+        &json!({"name": "glue bead"}),
+    );
+    assert_eq!(status, 201, "{a}");
+    let heard = Instant::now();
+    loop {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let m: Value = serde_json::from_str(&t).unwrap();
+        if m["type"] == "accepted" {
+            assert_eq!(m["version"], 1);
+            break;
+        }
+    }
+    assert!(
+        heard.elapsed() < Duration::from_secs(1),
+        "{:?}",
+        heard.elapsed()
+    );
+    let (_, found) = get(&addr[2], "/api/v1/accepted-paths?q=GLUE&cell=cell-b");
+    let found = found.as_array().unwrap();
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert_eq!(found[0]["robot_name"], "cell-b/sim");
+    let (status, _) = get(
+        &addr[2],
+        &format!(
+            "/api/v1/accepted-paths/{}/export?format=csv",
+            found[0]["id"]
+        ),
+    );
+    assert_eq!(status, 200);
+    let (_, events) = get(&addr[1], "/api/v1/events?cell=cell-b&kind=accept");
+    let by = events[0]["by"].as_str().unwrap();
+    assert!(by.starts_with("cell-a "), "{events}");
+    let (_, fleet) = get(&addr[1], "/api/v1/events?kind=trial_ended&limit=1000");
+    assert_eq!(
+        fleet.as_array().unwrap().len(),
+        6,
+        "two trials on each of three cells"
+    );
+    let (status, e) = get(&addr[1], "/api/v1/events?since=yesterday");
+    assert_eq!((status, e["error"]["field"].as_str()), (422, Some("since")));
+
     // kill -9 one cell's server mid-trial, and start it again: its trial is
     // interrupted, its samples up to the last batch kept.
     let mut servers = servers;

@@ -15,6 +15,7 @@ pub mod error;
 pub mod export;
 pub mod fleet;
 pub mod json;
+pub mod library;
 pub mod live;
 pub mod login;
 pub mod model;
@@ -112,13 +113,15 @@ impl Server {
         if !config.addr.ip().is_loopback() && config.token.is_none() {
             return Err(StartError::NoToken(config.addr));
         }
-        let storage = Storage::connect(&config.db).await?;
         let holder = format!(
             "{} (host {}, pid {})",
             config.cell.as_deref().unwrap_or("silc"),
             hostname(),
             std::process::id()
         );
+        let storage = Storage::connect(&config.db)
+            .await?
+            .with_actor(holder.clone());
         let state = Arc::new(AppState {
             storage,
             robots: Mutex::new(HashMap::new()),
@@ -213,6 +216,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(trials::router())
         .merge(samples::router())
         .merge(accepted::router())
+        .merge(library::router())
         .merge(export::router())
         .merge(presets::router())
         .merge(live::router())

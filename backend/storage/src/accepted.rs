@@ -31,7 +31,7 @@ impl Storage {
             .bind(comment)
             .fetch_one(&mut *tx)
             .await?;
-            crate::event!(tx, session_id,
+            crate::event!(self.actor.as_deref(), tx, session_id,
                 "accept",
                 &format!(
                     "{{\"version\": {}, \"trial\": {}}}",

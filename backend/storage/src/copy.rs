@@ -258,11 +258,14 @@ impl Storage {
                 .await?;
             }
             for e in &d.events {
-                sqlx::query("INSERT INTO session_events (session_id, kind, detail, at) VALUES ($1, $2, $3, $4)")
+                sqlx::query(
+                    "INSERT INTO session_events (session_id, kind, detail, at, by_whom) VALUES ($1, $2, $3, $4, $5)",
+                )
                     .bind(sid)
                     .bind(&e.kind)
                     .bind(&e.detail)
                     .bind(&e.at)
+                    .bind(&e.by_whom)
                     .execute(&mut *tx)
                     .await?;
             }

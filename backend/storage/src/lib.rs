@@ -23,13 +23,15 @@ macro_rules! on {
 }
 pub(crate) use on;
 
-/// Records a session event inside the transaction `$tx`.
+/// Records a session event inside the transaction `$tx`, by `$by` (the
+/// storage's actor).
 macro_rules! event {
-    ($tx:expr, $session_id:expr, $kind:expr, $detail:expr $(,)?) => {
-        sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES ($1, $2, $3)")
+    ($by:expr, $tx:expr, $session_id:expr, $kind:expr, $detail:expr $(,)?) => {
+        sqlx::query("INSERT INTO session_events (session_id, kind, detail, by_whom) VALUES ($1, $2, $3, $4)")
             .bind($session_id)
             .bind($kind)
             .bind($detail)
+            .bind($by)
             .execute(&mut *$tx)
             .await
             .map(|_| ())
@@ -40,6 +42,7 @@ pub(crate) use event;
 mod accepted;
 mod copy;
 mod leases;
+mod library;
 mod robots;
 mod rows;
 pub mod samples;
@@ -60,6 +63,7 @@ use sqlx::{ConnectOptions, SqlitePool};
 
 pub use copy::CopyReport;
 pub use leases::Lease;
+pub use library::{AuditEntry, LibraryEntry, Search};
 pub use rows::{
     AcceptedPath, Event, NewSession, Obstacle, Robot, Session, SweepDone, SweepRow, Trial, TrialEnd,
 };
@@ -217,6 +221,8 @@ impl Begin for PgPool {
 #[derive(Debug, Clone)]
 pub struct Storage {
     pool: Pool,
+    /// Who records the events (the server: its cell, host and process).
+    actor: Option<String>,
 }
 
 fn not_found(what: &'static str, id: impl ToString) -> StorageError {
@@ -325,7 +331,7 @@ impl Storage {
                 Pool::Postgres(pool)
             }
         };
-        let storage = Self { pool };
+        let storage = Self { pool, actor: None };
         // One station, one file: whatever was running when it stopped was
         // its own. A fleet's database is shared: trials are interrupted
         // robot by robot as servers take their leases over (`take_lease`).
@@ -352,6 +358,12 @@ impl Storage {
             }
         }
         Ok(storage)
+    }
+
+    /// The same database, its events recorded as `actor`'s.
+    pub fn with_actor(mut self, actor: impl Into<String>) -> Self {
+        self.actor = Some(actor.into());
+        self
     }
 
     /// The engine behind it.

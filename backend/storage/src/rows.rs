@@ -123,6 +123,9 @@ pub struct Event {
     /// JSON.
     pub detail: String,
     pub at: String,
+    /// The server that recorded it (its cell, host and process); none
+    /// before the fleet existed.
+    pub by_whom: Option<String>,
 }
 
 /// A tuning-lab sweep (without its per-variant CSV).

@@ -50,12 +50,7 @@ impl Storage {
                     .execute(&mut *tx)
                     .await?;
             }
-            sqlx::query(
-                "INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'created', '{}')",
-            )
-            .bind(session.id)
-            .execute(&mut *tx)
-            .await?;
+            crate::event!(self.actor.as_deref(), tx, session.id, "created", "{}")?;
             tx.commit().await?;
             Ok(session)
         })
@@ -129,13 +124,7 @@ impl Storage {
             .fetch_optional(&mut *tx)
             .await?
             .ok_or_else(|| not_found("session", s.id))?;
-            sqlx::query(
-                "INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'parameters', $2)",
-            )
-            .bind(s.id)
-            .bind(&event_detail)
-            .execute(&mut *tx)
-            .await?;
+            crate::event!(self.actor.as_deref(), tx, s.id, "parameters", &event_detail)?;
             tx.commit().await?;
             Ok(updated)
         })
@@ -165,7 +154,7 @@ impl Storage {
             .fetch_optional(&mut *tx)
             .await?
             .ok_or_else(|| not_found("session", id))?;
-            crate::event!(tx, id, "demonstration", detail)?;
+            crate::event!(self.actor.as_deref(), tx, id, "demonstration", detail)?;
             tx.commit().await?;
             Ok(s)
         })
@@ -204,11 +193,13 @@ impl Storage {
             .fetch_optional(&mut *tx)
             .await?
             .ok_or_else(|| not_found("session", id))?;
-            sqlx::query("INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'reset', $2)")
-                .bind(id)
-                .bind(format!("{{\"epoch\": {}}}", s.epoch))
-                .execute(&mut *tx)
-                .await?;
+            crate::event!(
+                self.actor.as_deref(),
+                tx,
+                id,
+                "reset",
+                format!("{{\"epoch\": {}}}", s.epoch)
+            )?;
             tx.commit().await?;
             Ok(s)
         })
@@ -245,7 +236,7 @@ impl Storage {
             .bind(Json(obstacle))
             .fetch_one(&mut *tx)
             .await?;
-            crate::event!(tx, session_id,
+            crate::event!(self.actor.as_deref(), tx, session_id,
                 "obstacle",
                 &format!("{{\"added\": {}}}", o.id),
             )?;
@@ -274,7 +265,7 @@ impl Storage {
             .fetch_optional(&mut *tx)
             .await?
             .ok_or_else(|| not_found("obstacle", id))?;
-            crate::event!(tx, session_id,
+            crate::event!(self.actor.as_deref(), tx, session_id,
                 "obstacle",
                 &serde_json::json!({ "moved": id, "before": before.obstacle }).to_string(),
             )?;
@@ -297,7 +288,7 @@ impl Storage {
             if r.rows_affected() == 0 {
                 return Err(not_found("obstacle", id));
             }
-            crate::event!(tx, session_id,
+            crate::event!(self.actor.as_deref(), tx, session_id,
                 "obstacle",
                 &serde_json::json!({ "removed": id, "before": before.obstacle }).to_string(),
             )?;
@@ -313,7 +304,7 @@ impl Storage {
     pub async fn add_event(&self, session_id: i64, kind: &str, detail: &str) -> Result<()> {
         crate::on!(self, pool => {
             let mut tx = crate::Begin::write(pool).await?;
-            crate::event!(tx, session_id, kind, detail)?;
+            crate::event!(self.actor.as_deref(), tx, session_id, kind, detail)?;
             tx.commit().await?;
             Ok(())
         })

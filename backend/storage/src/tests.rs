@@ -5,7 +5,9 @@ use silc_learner::{
     TrialState,
 };
 
-use crate::{Address, Engine, NewSession, Session, Storage, StorageError, SweepDone, TrialEnd};
+use crate::{
+    Address, Engine, NewSession, Search, Session, Storage, StorageError, SweepDone, TrialEnd,
+};
 
 async fn fresh() -> (Storage, tempdir::Dir) {
     let dir = tempdir::Dir::new();
@@ -646,4 +648,165 @@ async fn the_trials_learned_count_from_the_last_change() {
     assert_eq!(db.trials_learned(s.id).await.unwrap(), 1);
     db.reset_session(s.id).await.unwrap();
     assert_eq!(db.trials_learned(s.id).await.unwrap(), 0);
+}
+
+#[tokio::test]
+async fn the_library_and_the_audit_search_across_sessions_robots_and_cells() {
+    let (db, _dir) = fresh().await;
+    let db = db.with_actor("cell-a (host h, pid 1)");
+    let a = db.insert_robot("cell-a/sim", "sim", None).await.unwrap();
+    let b = db.insert_robot("cell-b/sim", "sim", None).await.unwrap();
+    let mut ids = Vec::new();
+    for (robot, name) in [
+        (a.id, "weld seam"),
+        (b.id, "Glue bead 50%"),
+        (b.id, "polish"),
+    ] {
+        let s = db
+            .insert_session(
+                &NewSession {
+                    name,
+                    robot_id: robot,
+                    config: &model(),
+                    world: None,
+                    safety: &SafetyConfig::simulation(),
+                    accept_threshold_n: 0.1,
+                },
+                &[],
+            )
+            .await
+            .unwrap();
+        db.accept(
+            s.id,
+            None,
+            &serde_json::json!({"p": 1}),
+            Some(&format!("{name} v1")),
+            None,
+        )
+        .await
+        .unwrap();
+        ids.push(s.id);
+    }
+    let all = |q: Search<'static>| {
+        let db = db.clone();
+        let limit = if q.limit == 0 { 100 } else { q.limit };
+        async move { db.library(&Search { limit, ..q }).await.unwrap() }
+    };
+    let names =
+        |v: Vec<crate::LibraryEntry>| v.into_iter().map(|e| e.session_name).collect::<Vec<_>>();
+    assert_eq!(
+        names(all(Search::default()).await),
+        ["polish", "Glue bead 50%", "weld seam"]
+    );
+    assert_eq!(
+        names(
+            all(Search {
+                text: Some("GLUE"),
+                ..Search::default()
+            })
+            .await
+        ),
+        ["Glue bead 50%"]
+    );
+    // `%` is a character, not a wildcard.
+    assert_eq!(
+        names(
+            all(Search {
+                text: Some("50%"),
+                ..Search::default()
+            })
+            .await
+        ),
+        ["Glue bead 50%"]
+    );
+    assert!(
+        all(Search {
+            text: Some("5_%"),
+            ..Search::default()
+        })
+        .await
+        .is_empty()
+    );
+    assert_eq!(
+        names(
+            all(Search {
+                cell: Some("cell-b"),
+                ..Search::default()
+            })
+            .await
+        ),
+        ["polish", "Glue bead 50%"]
+    );
+    assert_eq!(
+        names(
+            all(Search {
+                robot: Some("cell-a/sim"),
+                ..Search::default()
+            })
+            .await
+        ),
+        ["weld seam"]
+    );
+    assert_eq!(
+        names(
+            all(Search {
+                session_id: Some(ids[2]),
+                ..Search::default()
+            })
+            .await
+        ),
+        ["polish"]
+    );
+    assert!(
+        all(Search {
+            since: Some("2999-01-01"),
+            ..Search::default()
+        })
+        .await
+        .is_empty()
+    );
+    assert_eq!(
+        all(Search {
+            until: Some("2999-01-01"),
+            ..Search::default()
+        })
+        .await
+        .len(),
+        3
+    );
+    assert_eq!(
+        all(Search {
+            limit: 1,
+            ..Search::default()
+        })
+        .await
+        .len(),
+        1
+    );
+    // The audit: who accepted what, when, for a cell or all of them.
+    db.reset_session(ids[0]).await.unwrap();
+    let audit = db
+        .audit(&Search {
+            cell: Some("cell-a"),
+            limit: 100,
+            ..Search::default()
+        })
+        .await
+        .unwrap();
+    let kinds: Vec<_> = audit.iter().map(|e| e.kind.as_str()).collect();
+    assert_eq!(kinds, ["reset", "accept", "created"]);
+    assert!(
+        audit
+            .iter()
+            .all(|e| e.by_whom.as_deref() == Some("cell-a (host h, pid 1)"))
+    );
+    let accepts = db
+        .audit(&Search {
+            kind: Some("accept"),
+            limit: 100,
+            ..Search::default()
+        })
+        .await
+        .unwrap();
+    assert_eq!(accepts.len(), 3);
 }

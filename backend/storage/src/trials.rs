@@ -26,7 +26,7 @@ impl Storage {
             .bind(session_id)
             .fetch_one(&mut *tx)
             .await?;
-            crate::event!(tx, session_id, "trial_started", format!("{{\"trial\": {}}}", t.number))?;
+            crate::event!(self.actor.as_deref(), tx, session_id, "trial_started", format!("{{\"trial\": {}}}", t.number))?;
             tx.commit().await?;
             Ok(t)
         })
@@ -70,6 +70,7 @@ impl Storage {
                     .await?;
             }
             crate::event!(
+                self.actor.as_deref(),
                 tx,
                 t.session_id,
                 "trial_ended",
@@ -223,13 +224,13 @@ impl Storage {
             .bind(crate::now())
             .execute(&mut *tx)
             .await?;
-            sqlx::query(
-                "INSERT INTO session_events (session_id, kind, detail) VALUES ($1, 'trial_discarded', $2)",
-            )
-            .bind(session_id)
-            .bind(serde_json::json!({ "trial": number }).to_string())
-            .execute(&mut *tx)
-            .await?;
+            crate::event!(
+                self.actor.as_deref(),
+                tx,
+                session_id,
+                "trial_discarded",
+                serde_json::json!({ "trial": number }).to_string()
+            )?;
             let t = sqlx::query_as("SELECT * FROM trials WHERE id = $1")
                 .bind(t.id)
                 .fetch_one(&mut *tx)

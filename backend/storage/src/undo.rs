@@ -145,7 +145,7 @@ impl Storage {
                     }
                 }
             }
-            crate::event!(tx, session_id,
+            crate::event!(self.actor.as_deref(), tx, session_id,
                 "undo",
                 &serde_json::json!({ "event": last.id, "kind": last.kind }).to_string(),
             )?;

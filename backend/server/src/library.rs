@@ -1,0 +1,328 @@
+//! The fleet's library of accepted paths (`GET /accepted-paths`) and its
+//! audit (`GET /events`): across sessions, robots and cells, from any
+//! server of the fleet.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::Router;
+use axum::extract::rejection::QueryRejection;
+use axum::extract::{Query, State};
+use axum::routing::get;
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::state::{AppRef, AppState};
+
+/// The most entries one answer holds.
+pub const MAX_LIMIT: i64 = 1000;
+
+/// A search of the library: every field optional, all given ones must
+/// hold; newest first.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub struct LibraryQuery {
+    /// Part of the accepted path's or its session's name, any case.
+    #[param(max_length = 200)]
+    pub q: Option<String>,
+    pub session_id: Option<i64>,
+    /// The robot's name (`cell-a/sim`).
+    #[param(max_length = 200)]
+    pub robot: Option<String>,
+    /// The cell: robots named `CELL/…` (`silc serve --cell`).
+    #[param(min_length = 1, max_length = 64, pattern = "^[A-Za-z0-9._-]+$")]
+    pub cell: Option<String>,
+    /// From this time on (UTC): `2026-12-18` or `2026-12-18T09:30:00Z`.
+    #[param(
+        pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}(T[0-9]{2}:[0-9]{2}(:[0-9]{2}(\\.[0-9]{1,3})?)?Z?)?$"
+    )]
+    pub since: Option<String>,
+    /// Before this time (UTC), as `since`.
+    #[param(
+        pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}(T[0-9]{2}:[0-9]{2}(:[0-9]{2}(\\.[0-9]{1,3})?)?Z?)?$"
+    )]
+    pub until: Option<String>,
+    /// At most this many (1–1000, default 100).
+    #[param(minimum = 1, maximum = 1000)]
+    pub limit: Option<i64>,
+}
+
+/// A search of the audit: every field optional, all given ones must hold;
+/// newest first.
+#[derive(Debug, Default, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub struct AuditQuery {
+    pub session_id: Option<i64>,
+    /// The robot's name (`cell-a/sim`).
+    #[param(max_length = 200)]
+    pub robot: Option<String>,
+    /// The cell: robots named `CELL/…` (`silc serve --cell`).
+    #[param(min_length = 1, max_length = 64, pattern = "^[A-Za-z0-9._-]+$")]
+    pub cell: Option<String>,
+    /// The event's kind: `accept`, `reset`, `trial_discarded`,
+    /// `parameters`, `obstacle`, `undo`, `created`, `demonstration`,
+    /// `trial_started`, `trial_ended`.
+    #[param(max_length = 64)]
+    pub kind: Option<String>,
+    /// From this time on (UTC): `2026-12-18` or `2026-12-18T09:30:00Z`.
+    #[param(
+        pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}(T[0-9]{2}:[0-9]{2}(:[0-9]{2}(\\.[0-9]{1,3})?)?Z?)?$"
+    )]
+    pub since: Option<String>,
+    /// Before this time (UTC), as `since`.
+    #[param(
+        pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}(T[0-9]{2}:[0-9]{2}(:[0-9]{2}(\\.[0-9]{1,3})?)?Z?)?$"
+    )]
+    pub until: Option<String>,
+    /// At most this many (1–1000, default 100).
+    #[param(minimum = 1, maximum = 1000)]
+    pub limit: Option<i64>,
+}
+
+/// An accepted path of the library (its path: `GET /accepted-paths/{pid}`,
+/// its exports: `GET /accepted-paths/{pid}/export`).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct LibraryOut {
+    pub id: i64,
+    pub session_id: i64,
+    pub version: i64,
+    pub trial_number: Option<i64>,
+    pub name: Option<String>,
+    pub comment: Option<String>,
+    pub created_at: String,
+    pub session_name: String,
+    pub robot_id: i64,
+    pub robot_name: String,
+}
+
+/// What was done: a session event, by the server that recorded it.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AuditOut {
+    pub id: i64,
+    pub session_id: i64,
+    pub kind: String,
+    /// What changed (a JSON object).
+    #[schema(value_type = Object)]
+    pub detail: serde_json::Value,
+    pub at: String,
+    /// The server that did it: its cell, host and process.
+    pub by: Option<String>,
+    pub session_name: String,
+    pub robot_name: String,
+}
+
+/// The checks both searches share: lengths (as documented), the cell's
+/// characters, the times, the limit. Search text is only ever a bound
+/// parameter: any character is fine.
+fn check(
+    texts: &[(&str, &Option<String>, usize)],
+    cell: Option<&str>,
+    times: [(&str, &Option<String>); 2],
+    limit: Option<i64>,
+) -> ApiResult<()> {
+    for (field, value, max) in texts {
+        if let Some(v) = value
+            && v.chars().count() > *max
+        {
+            return Err(ApiError::invalid(
+                *field,
+                format!("at most {max} characters"),
+            ));
+        }
+    }
+    if let Some(c) = cell
+        && (c.is_empty()
+            || c.len() > 64
+            || !c
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c)))
+    {
+        return Err(ApiError::invalid(
+            "cell",
+            "1 to 64 letters, digits, '.', '_' or '-'",
+        ));
+    }
+    for (field, value) in times {
+        if let Some(v) = value
+            && !is_time(v)
+        {
+            return Err(ApiError::invalid(
+                field,
+                format!("{v:?}: a UTC date or time, 2026-12-18 or 2026-12-18T09:30:00Z"),
+            ));
+        }
+    }
+    if let Some(l) = limit
+        && !(1..=MAX_LIMIT).contains(&l)
+    {
+        return Err(ApiError::invalid(
+            "limit",
+            format!("from 1 to {MAX_LIMIT}, got {l}"),
+        ));
+    }
+    Ok(())
+}
+
+/// `YYYY-MM-DD`, optionally `THH:MM`, `:SS`, `.mmm`, `Z`: a prefix of a
+/// stored timestamp, which sorts as text.
+fn is_time(v: &str) -> bool {
+    let b = v.as_bytes();
+    let digits =
+        |r: std::ops::Range<usize>| r.clone().all(|i| b.get(i).is_some_and(u8::is_ascii_digit));
+    if b.len() < 10
+        || !digits(0..4)
+        || b[4] != b'-'
+        || !digits(5..7)
+        || b[7] != b'-'
+        || !digits(8..10)
+    {
+        return false;
+    }
+    let rest = v[10..].strip_suffix('Z').unwrap_or(&v[10..]);
+    match rest.len() {
+        0 => v.len() == 10,
+        6 | 9 | 11..=13 => {
+            let r = rest.as_bytes();
+            let d = |i: usize| r.get(i).is_some_and(u8::is_ascii_digit);
+            r[0] == b'T'
+                && d(1)
+                && d(2)
+                && r[3] == b':'
+                && d(4)
+                && d(5)
+                && (r.len() == 6
+                    || (r[6] == b':'
+                        && d(7)
+                        && d(8)
+                        && (r.len() == 9 || (r[9] == b'.' && (10..r.len()).all(d)))))
+        }
+        _ => false,
+    }
+}
+
+/// The library: accepted paths of every session, robot and cell.
+#[utoipa::path(get, path = "/api/v1/accepted-paths", params(LibraryQuery),
+    responses((status = 200, body = Vec<LibraryOut>), (status = 422, body = ErrorBody)))]
+pub async fn library(
+    State(state): AppRef,
+    q: Result<Query<LibraryQuery>, QueryRejection>,
+) -> ApiResult<Json<Vec<LibraryOut>>> {
+    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    check(
+        &[("q", &q.q, 200), ("robot", &q.robot, 200)],
+        q.cell.as_deref(),
+        [("since", &q.since), ("until", &q.until)],
+        q.limit,
+    )?;
+    let found = state
+        .storage
+        .library(&silc_storage::Search {
+            text: q.q.as_deref(),
+            session_id: q.session_id,
+            robot: q.robot.as_deref(),
+            cell: q.cell.as_deref(),
+            kind: None,
+            since: q.since.as_deref(),
+            until: q.until.as_deref(),
+            limit: q.limit.unwrap_or(100),
+        })
+        .await?;
+    Ok(Json(
+        found
+            .into_iter()
+            .map(|e| LibraryOut {
+                id: e.id,
+                session_id: e.session_id,
+                version: e.version,
+                trial_number: e.trial_number,
+                name: e.name,
+                comment: e.comment,
+                created_at: e.created_at,
+                session_name: e.session_name,
+                robot_id: e.robot_id,
+                robot_name: e.robot_name,
+            })
+            .collect(),
+    ))
+}
+
+/// The audit: who accepted, reset, discarded, changed what, and when — for
+/// a session, a robot, a cell or the whole fleet.
+#[utoipa::path(get, path = "/api/v1/events", params(AuditQuery),
+    responses((status = 200, body = Vec<AuditOut>), (status = 422, body = ErrorBody)))]
+pub async fn audit(
+    State(state): AppRef,
+    q: Result<Query<AuditQuery>, QueryRejection>,
+) -> ApiResult<Json<Vec<AuditOut>>> {
+    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    check(
+        &[("robot", &q.robot, 200), ("kind", &q.kind, 64)],
+        q.cell.as_deref(),
+        [("since", &q.since), ("until", &q.until)],
+        q.limit,
+    )?;
+    let found = state
+        .storage
+        .audit(&silc_storage::Search {
+            text: None,
+            session_id: q.session_id,
+            robot: q.robot.as_deref(),
+            cell: q.cell.as_deref(),
+            kind: q.kind.as_deref(),
+            since: q.since.as_deref(),
+            until: q.until.as_deref(),
+            limit: q.limit.unwrap_or(100),
+        })
+        .await?;
+    Ok(Json(
+        found
+            .into_iter()
+            .map(|e| AuditOut {
+                id: e.id,
+                session_id: e.session_id,
+                detail: serde_json::from_str(&e.detail).unwrap_or(serde_json::Value::Null),
+                kind: e.kind,
+                at: e.at,
+                by: e.by_whom,
+                session_name: e.session_name,
+                robot_name: e.robot_name,
+            })
+            .collect(),
+    ))
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    Router::new()
+        .route("/accepted-paths", get(library))
+        .route("/events", get(audit))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn times_are_utc_dates_or_their_stored_prefixes() {
+        for ok in [
+            "2026-12-18",
+            "2026-12-18T09:30",
+            "2026-12-18T09:30Z",
+            "2026-12-18T09:30:00Z",
+            "2026-12-18T09:30:00.123Z",
+        ] {
+            assert!(super::is_time(ok), "{ok}");
+        }
+        for bad in [
+            "",
+            "2026-1-18",
+            "2026-12-18 09:30",
+            "2026-12-18T9:30",
+            "yesterday",
+            "2026-12-18T09:30:00.Z",
+        ] {
+            assert!(!super::is_time(bad), "{bad}");
+        }
+    }
+}
