@@ -694,95 +694,72 @@ async fn the_library_and_the_audit_search_across_sessions_robots_and_cells() {
     };
     let names =
         |v: Vec<crate::LibraryEntry>| v.into_iter().map(|e| e.session_name).collect::<Vec<_>>();
-    assert_eq!(
-        names(all(Search::default()).await),
-        ["polish", "Glue bead 50%", "weld seam"]
-    );
-    assert_eq!(
-        names(
-            all(Search {
+    let any = Search::default;
+    let cases: [(Search<'static>, &[&str]); 10] = [
+        (any(), &["polish", "Glue bead 50%", "weld seam"]),
+        (
+            Search {
                 text: Some("GLUE"),
-                ..Search::default()
-            })
-            .await
+                ..any()
+            },
+            &["Glue bead 50%"],
         ),
-        ["Glue bead 50%"]
-    );
-    // `%` is a character, not a wildcard.
-    assert_eq!(
-        names(
-            all(Search {
+        // `%` and `_` are characters, not wildcards.
+        (
+            Search {
                 text: Some("50%"),
-                ..Search::default()
-            })
-            .await
+                ..any()
+            },
+            &["Glue bead 50%"],
         ),
-        ["Glue bead 50%"]
-    );
-    assert!(
-        all(Search {
-            text: Some("5_%"),
-            ..Search::default()
-        })
-        .await
-        .is_empty()
-    );
-    assert_eq!(
-        names(
-            all(Search {
+        (
+            Search {
+                text: Some("5_%"),
+                ..any()
+            },
+            &[],
+        ),
+        (
+            Search {
                 cell: Some("cell-b"),
-                ..Search::default()
-            })
-            .await
+                ..any()
+            },
+            &["polish", "Glue bead 50%"],
         ),
-        ["polish", "Glue bead 50%"]
-    );
-    assert_eq!(
-        names(
-            all(Search {
+        (
+            Search {
                 robot: Some("cell-a/sim"),
-                ..Search::default()
-            })
-            .await
+                ..any()
+            },
+            &["weld seam"],
         ),
-        ["weld seam"]
-    );
-    assert_eq!(
-        names(
-            all(Search {
+        (
+            Search {
                 session_id: Some(ids[2]),
-                ..Search::default()
-            })
-            .await
+                ..any()
+            },
+            &["polish"],
         ),
-        ["polish"]
-    );
-    assert!(
-        all(Search {
-            since: Some("2999-01-01"),
-            ..Search::default()
-        })
-        .await
-        .is_empty()
-    );
-    assert_eq!(
-        all(Search {
-            until: Some("2999-01-01"),
-            ..Search::default()
-        })
-        .await
-        .len(),
-        3
-    );
-    assert_eq!(
-        all(Search {
-            limit: 1,
-            ..Search::default()
-        })
-        .await
-        .len(),
-        1
-    );
+        (
+            Search {
+                since: Some("2999-01-01"),
+                ..any()
+            },
+            &[],
+        ),
+        (
+            Search {
+                until: Some("2999-01-01"),
+                ..any()
+            },
+            &["polish", "Glue bead 50%", "weld seam"],
+        ),
+        (Search { limit: 1, ..any() }, &["polish"]),
+    ];
+    for (q, want) in cases {
+        let shown = format!("{q:?}");
+        assert_eq!(names(all(q).await), want, "{shown}");
+    }
     // The audit: who accepted what, when, for a cell or all of them.
     db.reset_session(ids[0]).await.unwrap();
     let audit = db
