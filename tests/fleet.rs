@@ -22,8 +22,10 @@ fn fleet_database() -> Option<String> {
     ))
 }
 
-fn cell(db: &str, name: &str) -> Server {
-    serve_at(db, &["--cell", name, "--robot", "sim"])
+fn cell(db: &str, name: &str, extra: &[&str]) -> Server {
+    let mut args = vec!["--cell", name, "--robot", "sim"];
+    args.extend_from_slice(extra);
+    serve_at(db, &args)
 }
 
 fn robot_id(a: &str, name: &str) -> i64 {
@@ -92,10 +94,15 @@ fn three_cells_on_one_database() {
         eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
         return;
     };
-    let servers: Vec<Server> = ["cell-a", "cell-b", "cell-c"]
-        .iter()
-        .map(|c| cell(&db, c))
-        .collect();
+    // Cell C waits for the database 1 s at most (the default: 30 s).
+    let servers: Vec<Server> = [
+        ("cell-a", &[][..]),
+        ("cell-b", &[][..]),
+        ("cell-c", &["--storage-outage-s", "1"][..]),
+    ]
+    .iter()
+    .map(|(c, extra)| cell(&db, c, extra))
+    .collect();
     let addr: Vec<String> = servers.iter().map(|s| s.addr.clone()).collect();
     let robots: Vec<i64> = ["cell-a/sim", "cell-b/sim", "cell-c/sim"]
         .iter()
@@ -156,13 +163,16 @@ fn three_cells_on_one_database() {
         start(a, *s);
     }
     start(&addr[0], sessions[0]);
+    let mut whole = 0;
     for (a, s) in addr.iter().zip(&sessions) {
         assert_eq!(wait_trial(a, *s, 1)["status"], "completed");
-        assert_continuous(a, *s, 1);
+        whole = assert_continuous(a, *s, 1);
     }
 
     // The database stops for 3 s while all three run a trial: the samples
-    // wait in memory and every one is stored when it is back.
+    // wait in memory and every one is stored when it is back; cell C, whose
+    // bound is 1 s, stops its trial (`storage unavailable`) and keeps what
+    // it had.
     for (a, s) in addr.iter().zip(&sessions) {
         start(a, *s);
     }
@@ -185,11 +195,18 @@ fn three_cells_on_one_database() {
     );
     std::thread::sleep(Duration::from_secs(3).saturating_sub(down.elapsed()));
     pg("--start-server");
-    for (a, s) in addr.iter().zip(&sessions) {
+    for (k, (a, s)) in addr.iter().zip(&sessions).enumerate() {
         let t = wait_trial(a, *s, 2);
-        assert_eq!(t["status"], "completed", "{t}");
         let n = assert_continuous(a, *s, 2);
         assert_eq!(t["samples"].as_i64().unwrap() as usize, n);
+        if k < 2 {
+            assert_eq!(t["status"], "completed", "{t}");
+        } else {
+            assert_eq!(t["status"], "aborted", "{t}");
+            let reason = t["abort_reason"].as_str().unwrap();
+            assert!(reason.starts_with("storage unavailable"), "{reason}");
+            assert!(n > 1000 && n < whole, "{n} of {whole}");
+        }
     }
 
     // A path accepted through one server is in every server's library, its
@@ -248,7 +265,7 @@ fn three_cells_on_one_database() {
     let mut c = servers.pop().unwrap();
     c.child.kill().unwrap();
     c.child.wait().unwrap();
-    let c = cell(&db, "cell-c");
+    let c = cell(&db, "cell-c", &[]);
     let t = wait_done(
         &c.addr,
         &format!("/api/v1/sessions/{}/trials/3", sessions[2]),
@@ -310,7 +327,7 @@ fn a_stations_history_moves_into_the_fleet_database_once() {
         "{again}"
     );
     // The fleet sees it, samples and all.
-    let fleet = cell(&db, "cell-a");
+    let fleet = cell(&db, "cell-a", &[]);
     let (_, all) = get(&fleet.addr, "/api/v1/sessions");
     let copied = all.as_array().unwrap();
     assert_eq!(copied.len(), 1, "{all}");

@@ -19,6 +19,11 @@ pub struct Args {
     /// the database is created when missing).
     #[arg(long, env = "SILC_DB", default_value = "./silc.db")]
     db: String,
+    /// How long a running trial waits for a database that does not answer
+    /// (its samples kept in memory) before it is stopped, `storage
+    /// unavailable` (s, 1 to 600).
+    #[arg(long, env = "SILC_STORAGE_OUTAGE_S", default_value = "30")]
+    storage_outage_s: f64,
     /// This station's teaching cell, in a fleet (one database, one server
     /// per cell): its robots are named CELL/sim, CELL/bridge-1, …
     #[arg(long, env = "SILC_CELL")]
@@ -68,6 +73,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let pace = parse_pace(&args.sim_time_scale).context("--sim-time-scale")?;
     let db = silc_storage::Address::parse(&args.db).map_err(|e| anyhow::anyhow!("--db: {e}"))?;
+    if !(1.0..=600.0).contains(&args.storage_outage_s) {
+        anyhow::bail!(
+            "--storage-outage-s: from 1 to 600 s, got {}",
+            args.storage_outage_s
+        );
+    }
     if let Some(cell) = &args.cell
         && (cell.is_empty()
             || cell.len() > 64
@@ -89,6 +100,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             addr: args.addr,
             db: db.clone(),
             cell: args.cell.clone(),
+            storage_outage_bound: std::time::Duration::from_secs_f64(args.storage_outage_s),
             robots,
             token: args.token,
             pace,

@@ -35,6 +35,7 @@ async fn start(
         addr: "127.0.0.1:0".parse().unwrap(),
         db: silc_storage::Address::Sqlite(dir.join("bench.db")),
         cell: None,
+        storage_outage_bound: silc_server::trial_run::STORAGE_OUTAGE_BOUND,
         robots: vec![RobotSpec::Sim],
         token: None,
         pace,

@@ -74,6 +74,9 @@ pub struct ServerConfig {
     pub token: Option<String>,
     /// How fast simulated robots run.
     pub pace: Pace,
+    /// How long a trial runs on while the database does not answer
+    /// ([`trial_run::STORAGE_OUTAGE_BOUND`] by default).
+    pub storage_outage_bound: Duration,
     /// The operator's UI (the built `frontend/dist`), served at `/`.
     pub ui: Option<PathBuf>,
     /// Named URDFs for joint-space exports (`NAME.urdf` files).
@@ -135,6 +138,7 @@ impl Server {
             token: config.token.clone(),
             holder,
             database_reachable: std::sync::atomic::AtomicBool::new(true),
+            storage_outage_bound: config.storage_outage_bound,
         });
         let mut bridges = 0;
         for spec in &config.robots {

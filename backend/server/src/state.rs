@@ -91,6 +91,8 @@ pub struct AppState {
     pub holder: String,
     /// The database answered the last lease renewal.
     pub database_reachable: AtomicBool,
+    /// How long a trial runs on while the database does not answer.
+    pub storage_outage_bound: std::time::Duration,
 }
 
 /// Messages kept for a slow live client before it lags.

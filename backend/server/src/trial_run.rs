@@ -228,9 +228,11 @@ struct Writer {
     stop: Arc<AtomicBool>,
 }
 
-/// How long a trial runs on while the database does not answer: its
-/// samples wait in memory (30 s at 1 kHz: about 6 MB) and are written when
-/// it answers again; past this the trial is stopped, `storage unavailable`.
+/// How long a trial runs on while the database does not answer, unless
+/// the server is told otherwise (`--storage-outage-s`): its samples wait
+/// in memory (30 s at 1 kHz: about 6 MB) and are written when it answers
+/// again; past this the trial is stopped, `storage unavailable`, and what
+/// it has is written when the database is back.
 pub const STORAGE_OUTAGE_BOUND: Duration = Duration::from_secs(30);
 
 /// Starts the trial's three threads: the writer (which holds the robot's
@@ -450,6 +452,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
     } = writer;
     let (threshold, kind) = (*threshold, *kind);
     let rt = state.runtime.clone();
+    let bound = state.storage_outage_bound;
     let mut pending: Vec<TrialSample> = Vec::new();
     let mut seq = 0i64;
     let mut last_flush = Instant::now();
@@ -479,7 +482,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
                     tracing::warn!(
                         "storing samples of trial {} failed ({e}): keeping them in memory for up to {} s",
                         trial.id,
-                        STORAGE_OUTAGE_BOUND.as_secs()
+                        bound.as_secs_f64()
                     );
                     *down = Some(Instant::now());
                 }
@@ -499,30 +502,24 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
             flush(&mut pending, &mut seq, &mut down_since);
             last_flush = Instant::now();
         }
-        if !gave_up && down_since.is_some_and(|t| t.elapsed() > STORAGE_OUTAGE_BOUND) {
+        if !gave_up && down_since.is_some_and(|t| t.elapsed() > bound) {
             tracing::error!(
                 "trial {}: the database has not answered for {} s: stopping the trial",
                 trial.id,
-                STORAGE_OUTAGE_BOUND.as_secs()
+                bound.as_secs_f64()
             );
             stop.store(true, Ordering::Relaxed);
             gave_up = true;
         }
     }
-    // The end: what is left, retried while the bound allows.
-    loop {
+    // The end: what is left, written once the database answers (the trial
+    // is over, the robot holds; this thread keeps the robot's claim until
+    // then, and the database being down refuses new trials anyway).
+    while !pending.is_empty() {
         flush(&mut pending, &mut seq, &mut down_since);
-        if pending.is_empty() || down_since.is_none_or(|t| t.elapsed() > STORAGE_OUTAGE_BOUND) {
-            break;
+        if !pending.is_empty() {
+            std::thread::sleep(STORE_EVERY);
         }
-        std::thread::sleep(STORE_EVERY);
-    }
-    if !pending.is_empty() {
-        tracing::error!(
-            "trial {}: {} samples could not be stored (the database did not answer)",
-            trial.id,
-            pending.len()
-        );
     }
     let report = report.unwrap_or_else(|| {
         // The control loop never ran (its thread could not start): the
@@ -539,8 +536,8 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         _ if gave_up => (
             TrialState::Aborted,
             Some(format!(
-                "storage unavailable: the database did not answer for {} s; the samples before that are kept",
-                STORAGE_OUTAGE_BOUND.as_secs()
+                "storage unavailable: the database did not answer for {} s; the trial was stopped, its samples kept",
+                bound.as_secs_f64()
             )),
         ),
         TrialStatus::Completed => (TrialState::Completed, None),
@@ -562,13 +559,10 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         live_dropped: report.live_dropped,
         profile,
     };
-    let ending = Instant::now();
     let stored = loop {
         match rt.block_on(state.storage.finish_trial(trial.id, &end)) {
             Ok(t) => break t,
-            Err(e) if e.is_unavailable() && ending.elapsed() < STORAGE_OUTAGE_BOUND => {
-                std::thread::sleep(STORE_EVERY);
-            }
+            Err(e) if e.is_unavailable() => std::thread::sleep(STORE_EVERY),
             Err(e) => {
                 tracing::error!("storing the end of trial {} failed: {e}", trial.id);
                 return;

@@ -52,6 +52,8 @@ mod trials;
 mod undo;
 
 #[cfg(test)]
+mod fleet_tests;
+#[cfg(test)]
 mod tests;
 
 use std::path::Path;

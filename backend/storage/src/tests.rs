@@ -5,11 +5,9 @@ use silc_learner::{
     TrialState,
 };
 
-use crate::{
-    Address, Engine, NewSession, Search, Session, Storage, StorageError, SweepDone, TrialEnd,
-};
+use crate::{Address, Engine, NewSession, Session, Storage, StorageError, SweepDone, TrialEnd};
 
-async fn fresh() -> (Storage, tempdir::Dir) {
+pub(crate) async fn fresh() -> (Storage, tempdir::Dir) {
     let dir = tempdir::Dir::new();
     (Storage::connect(&address(&dir)).await.unwrap(), dir)
 }
@@ -17,7 +15,7 @@ async fn fresh() -> (Storage, tempdir::Dir) {
 /// The test's database: a file in `dir`, or, with `SILC_TEST_POSTGRES`
 /// naming a server (the test command starts a throwaway one), a database of
 /// its own there, named after `dir`.
-fn address(dir: &tempdir::Dir) -> Address {
+pub(crate) fn address(dir: &tempdir::Dir) -> Address {
     match std::env::var("SILC_TEST_POSTGRES") {
         Ok(server) if !server.is_empty() => Address::Postgres(format!(
             "{}/{}",
@@ -35,7 +33,7 @@ fn address(dir: &tempdir::Dir) -> Address {
 /// The database opened again after its server died: a station's file marks
 /// what ran as interrupted at once; on a fleet's database the next server
 /// to take the robot's lease does (its last holder's has expired).
-async fn reopened(address: &Address) -> Storage {
+pub(crate) async fn reopened(address: &Address) -> Storage {
     let db = Storage::connect(address).await.unwrap();
     if db.engine() == Engine::Postgres {
         let lease = db
@@ -58,147 +56,6 @@ async fn reopened(address: &Address) -> Storage {
         );
     }
     db
-}
-
-#[tokio::test]
-async fn a_lease_is_one_holders_until_it_expires() {
-    let (db, _dir) = fresh().await;
-    let s = one_session(&db).await;
-    let ttl = std::time::Duration::from_millis(300);
-    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
-    assert_eq!(
-        db.take_lease(s.robot_id, "a", ttl, false).await.unwrap(),
-        crate::Lease::Held {
-            taken_over: Some(1)
-        },
-        "taken from nobody: the trial left running is interrupted"
-    );
-    assert_eq!(
-        db.trial(s.id, t.number).await.unwrap().status,
-        TrialState::Interrupted
-    );
-    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
-    match db.take_lease(s.robot_id, "b", ttl, false).await.unwrap() {
-        crate::Lease::Elsewhere { holder, .. } => assert_eq!(holder, "a"),
-        other => panic!("{other:?}"),
-    }
-    assert_eq!(db.lease_holder(s.robot_id).await.unwrap().unwrap().0, "a");
-    // Renewed by its holder, late or not, nothing is interrupted.
-    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
-    assert_eq!(
-        db.take_lease(s.robot_id, "a", ttl, false).await.unwrap(),
-        crate::Lease::Held { taken_over: None }
-    );
-    assert_eq!(
-        db.trial(s.id, t.number).await.unwrap().status,
-        TrialState::Running
-    );
-    // Expired: another takes it over, and the trial is interrupted.
-    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
-    assert!(db.lease_holder(s.robot_id).await.unwrap().is_none());
-    assert_eq!(
-        db.take_lease(s.robot_id, "b", ttl, false).await.unwrap(),
-        crate::Lease::Held {
-            taken_over: Some(1)
-        }
-    );
-    assert_eq!(
-        db.trial(s.id, t.number).await.unwrap().status,
-        TrialState::Interrupted
-    );
-    db.release_lease(s.robot_id, "b").await.unwrap();
-    assert!(db.lease_holder(s.robot_id).await.unwrap().is_none());
-}
-
-#[tokio::test]
-async fn a_copy_takes_every_session_once() {
-    let (src, _a) = fresh().await;
-    let (dst, _b) = fresh().await;
-    let s = one_session(&src).await;
-    src.insert_obstacle(s.id, &serde_json::json!({"o": 1}))
-        .await
-        .unwrap();
-    let t = src.begin_trial(s.id, TrialKind::Learning).await.unwrap();
-    let all: Vec<_> = (0..700).map(sample).collect();
-    src.append_samples(t.id, 0, &all[..500]).await.unwrap();
-    src.append_samples(t.id, 500, &all[500..]).await.unwrap();
-    let profile = vec![Profile::constant(Grid::new(0.4, 0.1).unwrap(), 0.02)];
-    src.finish_trial(
-        t.id,
-        &TrialEnd {
-            status: TrialState::Completed,
-            abort_reason: None,
-            speed_m_s: 0.1,
-            mean_abs_force_error_n: 0.5,
-            rms_force_error_n: 0.6,
-            max_abs_force_error_n: 1.0,
-            rms_path_error_m: None,
-            deadline_misses: 0,
-            live_dropped: 0,
-            profile: Some(&profile),
-        },
-    )
-    .await
-    .unwrap();
-    src.accept(
-        s.id,
-        Some(1),
-        &serde_json::json!({"p": 1}),
-        Some("first"),
-        None,
-    )
-    .await
-    .unwrap();
-    let report = src.copy_into(&dst, |_, _| {}).await.unwrap();
-    assert_eq!(
-        (
-            report.sessions,
-            report.skipped,
-            report.trials,
-            report.samples,
-            report.robots_created
-        ),
-        (1, 0, 1, 700, 1)
-    );
-    // Again: nothing new.
-    let again = src.copy_into(&dst, |_, _| {}).await.unwrap();
-    assert_eq!((again.sessions, again.skipped), (0, 1));
-    let copied = dst.sessions().await.unwrap();
-    assert_eq!(copied.len(), 1);
-    let c = &copied[0];
-    assert_eq!((c.name.as_str(), c.config.learning_rate_m_n), ("x", 0.08));
-    assert_eq!(dst.obstacles(c.id).await.unwrap().len(), 1);
-    let ct = dst.trial(c.id, 1).await.unwrap();
-    assert_eq!((ct.samples, ct.status), (700, TrialState::Completed));
-    assert_eq!(dst.samples(ct.id).await.unwrap(), all);
-    assert_eq!(dst.profile(c.id, 1).await.unwrap(), profile);
-    let paths = dst.accepted_paths(c.id).await.unwrap();
-    assert_eq!(paths[0].name.as_deref(), Some("first"));
-    assert_eq!(
-        dst.events(c.id).await.unwrap().len(),
-        src.events(s.id).await.unwrap().len()
-    );
-    // A session added at the station later is copied on the next run.
-    let robot = src.robots().await.unwrap()[0].id;
-    src.insert_session(
-        &NewSession {
-            name: "y",
-            robot_id: robot,
-            config: &model(),
-            world: None,
-            safety: &SafetyConfig::simulation(),
-            accept_threshold_n: 0.1,
-        },
-        &[],
-    )
-    .await
-    .unwrap();
-    let third = src.copy_into(&dst, |_, _| {}).await.unwrap();
-    assert_eq!(
-        (third.sessions, third.skipped, third.robots_created),
-        (1, 1, 0)
-    );
-    assert_eq!(dst.sessions().await.unwrap().len(), 2);
 }
 
 #[tokio::test]
@@ -230,7 +87,7 @@ async fn the_engine_is_the_one_the_address_names() {
 }
 
 /// A temporary directory removed when dropped.
-mod tempdir {
+pub(crate) mod tempdir {
     pub struct Dir {
         pub path: std::path::PathBuf,
     }
@@ -255,7 +112,7 @@ mod tempdir {
 }
 
 /// A teaching session's model along a straight line.
-fn model() -> TeachingSession {
+pub(crate) fn model() -> TeachingSession {
     TeachingSession::new(
         PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
         Impedance {
@@ -268,7 +125,7 @@ fn model() -> TeachingSession {
 }
 
 /// A robot and a session on it, with no obstacles.
-async fn one_session(db: &Storage) -> Session {
+pub(crate) async fn one_session(db: &Storage) -> Session {
     let robot = db.insert_robot("sim", "sim", None).await.unwrap();
     db.insert_session(
         &NewSession {
@@ -285,7 +142,7 @@ async fn one_session(db: &Storage) -> Session {
     .unwrap()
 }
 
-fn sample(i: usize) -> TrialSample {
+pub(crate) fn sample(i: usize) -> TrialSample {
     TrialSample {
         t_s: i as f64 * 1e-3,
         s_m: i as f64 * 1e-4,
@@ -648,142 +505,4 @@ async fn the_trials_learned_count_from_the_last_change() {
     assert_eq!(db.trials_learned(s.id).await.unwrap(), 1);
     db.reset_session(s.id).await.unwrap();
     assert_eq!(db.trials_learned(s.id).await.unwrap(), 0);
-}
-
-#[tokio::test]
-async fn the_library_and_the_audit_search_across_sessions_robots_and_cells() {
-    let (db, _dir) = fresh().await;
-    let db = db.with_actor("cell-a (host h, pid 1)");
-    let a = db.insert_robot("cell-a/sim", "sim", None).await.unwrap();
-    let b = db.insert_robot("cell-b/sim", "sim", None).await.unwrap();
-    let mut ids = Vec::new();
-    for (robot, name) in [
-        (a.id, "weld seam"),
-        (b.id, "Glue bead 50%"),
-        (b.id, "polish"),
-    ] {
-        let s = db
-            .insert_session(
-                &NewSession {
-                    name,
-                    robot_id: robot,
-                    config: &model(),
-                    world: None,
-                    safety: &SafetyConfig::simulation(),
-                    accept_threshold_n: 0.1,
-                },
-                &[],
-            )
-            .await
-            .unwrap();
-        db.accept(
-            s.id,
-            None,
-            &serde_json::json!({"p": 1}),
-            Some(&format!("{name} v1")),
-            None,
-        )
-        .await
-        .unwrap();
-        ids.push(s.id);
-    }
-    let all = |q: Search<'static>| {
-        let db = db.clone();
-        let limit = if q.limit == 0 { 100 } else { q.limit };
-        async move { db.library(&Search { limit, ..q }).await.unwrap() }
-    };
-    let names =
-        |v: Vec<crate::LibraryEntry>| v.into_iter().map(|e| e.session_name).collect::<Vec<_>>();
-    let any = Search::default;
-    let cases: [(Search<'static>, &[&str]); 10] = [
-        (any(), &["polish", "Glue bead 50%", "weld seam"]),
-        (
-            Search {
-                text: Some("GLUE"),
-                ..any()
-            },
-            &["Glue bead 50%"],
-        ),
-        // `%` and `_` are characters, not wildcards.
-        (
-            Search {
-                text: Some("50%"),
-                ..any()
-            },
-            &["Glue bead 50%"],
-        ),
-        (
-            Search {
-                text: Some("5_%"),
-                ..any()
-            },
-            &[],
-        ),
-        (
-            Search {
-                cell: Some("cell-b"),
-                ..any()
-            },
-            &["polish", "Glue bead 50%"],
-        ),
-        (
-            Search {
-                robot: Some("cell-a/sim"),
-                ..any()
-            },
-            &["weld seam"],
-        ),
-        (
-            Search {
-                session_id: Some(ids[2]),
-                ..any()
-            },
-            &["polish"],
-        ),
-        (
-            Search {
-                since: Some("2999-01-01"),
-                ..any()
-            },
-            &[],
-        ),
-        (
-            Search {
-                until: Some("2999-01-01"),
-                ..any()
-            },
-            &["polish", "Glue bead 50%", "weld seam"],
-        ),
-        (Search { limit: 1, ..any() }, &["polish"]),
-    ];
-    for (q, want) in cases {
-        let shown = format!("{q:?}");
-        assert_eq!(names(all(q).await), want, "{shown}");
-    }
-    // The audit: who accepted what, when, for a cell or all of them.
-    db.reset_session(ids[0]).await.unwrap();
-    let audit = db
-        .audit(&Search {
-            cell: Some("cell-a"),
-            limit: 100,
-            ..Search::default()
-        })
-        .await
-        .unwrap();
-    let kinds: Vec<_> = audit.iter().map(|e| e.kind.as_str()).collect();
-    assert_eq!(kinds, ["reset", "accept", "created"]);
-    assert!(
-        audit
-            .iter()
-            .all(|e| e.by_whom.as_deref() == Some("cell-a (host h, pid 1)"))
-    );
-    let accepts = db
-        .audit(&Search {
-            kind: Some("accept"),
-            limit: 100,
-            ..Search::default()
-        })
-        .await
-        .unwrap();
-    assert_eq!(accepts.len(), 3);
 }
