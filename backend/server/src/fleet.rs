@@ -99,9 +99,14 @@ impl AppState {
 }
 
 /// Renews this server's leases every [`LEASE_RENEW`], for as long as the
-/// state lives; a database that does not answer is noted (new trials are
-/// refused meanwhile) and tried again.
+/// state lives (on PostgreSQL); a database that does not answer is noted
+/// (new trials are refused meanwhile) and tried again.
 pub fn spawn_lease_keeper(state: &Arc<AppState>) {
+    // One station's file has one server: its leases were taken at
+    // registration, and nobody else asks (no write a second for nothing).
+    if state.storage.engine() == Engine::Sqlite {
+        return;
+    }
     let weak = Arc::downgrade(state);
     tokio::spawn(async move {
         let mut tick = tokio::time::interval(LEASE_RENEW);

@@ -311,22 +311,31 @@ impl Storage {
                 Pool::Sqlite(pool)
             }
             Address::Postgres(url) => {
-                use sqlx::migrate::MigrateDatabase;
-                if !sqlx::Postgres::database_exists(url).await? {
-                    // Another server of the fleet may create it meanwhile.
-                    if let Err(e) = sqlx::Postgres::create_database(url).await
-                        && !sqlx::Postgres::database_exists(url).await?
-                    {
-                        return Err(e.into());
-                    }
-                }
                 let options: PgConnectOptions = url.parse()?;
                 let options = options.log_statements(tracing::log::LevelFilter::Trace);
-                let pool = PgPoolOptions::new()
-                    .max_connections(8)
-                    .acquire_timeout(Duration::from_secs(1))
-                    .connect_with(options)
-                    .await?;
+                let connect = || {
+                    PgPoolOptions::new()
+                        .max_connections(8)
+                        .acquire_timeout(Duration::from_secs(1))
+                        .connect_with(options.clone())
+                };
+                let pool = match connect().await {
+                    Ok(pool) => pool,
+                    // No such database (3D000): created, through the
+                    // server's maintenance database (another server of
+                    // the fleet may create it meanwhile: 42P04).
+                    Err(sqlx::Error::Database(e)) if e.code().as_deref() == Some("3D000") => {
+                        use sqlx::migrate::MigrateDatabase;
+                        match sqlx::Postgres::create_database(url).await {
+                            Ok(()) => {}
+                            Err(sqlx::Error::Database(e))
+                                if e.code().as_deref() == Some("42P04") => {}
+                            Err(e) => return Err(e.into()),
+                        }
+                        connect().await?
+                    }
+                    Err(e) => return Err(e.into()),
+                };
                 sqlx::migrate!("../../migrations/postgres")
                     .run(&pool)
                     .await?;
