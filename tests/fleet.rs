@@ -137,6 +137,17 @@ fn three_cells_on_one_database() {
     assert_eq!(status, 409, "{e}");
     let message = e["error"]["message"].as_str().unwrap();
     assert!(message.contains("cell-b"), "{message}");
+    // And the robots say so, for the UI.
+    let (_, seen) = get(&addr[0], "/api/v1/robots");
+    for r in seen.as_array().unwrap() {
+        let own = r["name"] == "cell-a/sim";
+        assert_eq!(r["driven_here"], own, "{r}");
+        let by = r["driven_by"].as_str();
+        assert!(
+            own == by.is_none() && by.is_none_or(|b| b.starts_with("cell-")),
+            "{r}"
+        );
+    }
 
     // Another server's trial reaches this server's live clients within a
     // second.

@@ -75,9 +75,18 @@ export function renderRobot(): void {
   const l = state.session.limits_in_force;
   name.title = `limits in force: force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m`;
   const simulated = r.kind !== "bridge";
-  link.textContent = simulated ? "simulated" : r.connected ? "driver connected" : "driver not connected";
-  link.dataset.state = simulated || r.connected ? "connected" : "disconnected";
-  link.title = simulated ? "A simulated robot: always there" : `The robot's driver ${r.connected ? "is connected to" : "has not connected to"} ${r.address ?? "its bridge"}`;
+  if (!r.driven_here) {
+    // In a fleet: another cell's server drives it.
+    link.textContent = r.driven_by ? `driven by ${r.driven_by.split(" (")[0]}` : "not on this server";
+    link.dataset.state = "elsewhere";
+    link.title = r.driven_by
+      ? `Another server of the fleet drives this robot: ${r.driven_by}. Its trials start there; here they are watched.`
+      : "No server drives this robot now (its cell's server is not running).";
+  } else {
+    link.textContent = simulated ? "simulated" : r.connected ? "driver connected" : "driver not connected";
+    link.dataset.state = simulated || r.connected ? "connected" : "disconnected";
+    link.title = simulated ? "A simulated robot: always there" : `The robot's driver ${r.connected ? "is connected to" : "has not connected to"} ${r.address ?? "its bridge"}`;
+  }
   const counting = state.trials.filter((t) => t.epoch === state.session!.epoch && t.status !== "running");
   const rs = robotState(state.running !== null, counting[counting.length - 1]);
   st.textContent = rs.state;
@@ -93,6 +102,7 @@ async function pollRobot(): Promise<void> {
   if (state.session?.id !== s.id) return;
   state.robot = r;
   renderRobot();
+  renderControls();
 }
 
 /** Loads a session, its trials and profiles; another one gets a new live socket. */
@@ -174,7 +184,20 @@ function renderTrials(accepted: Accepted[]): void {
   renderParamsForm(s);
   renderLastChange(s).catch(showError);
   renderRobot();
-  const blocked = state.running !== null ? "a trial is running: stop it first (Escape)" : s.status !== "active" ? "the session is archived" : "";
+  renderControls();
+}
+
+/** The trial buttons: what may be started now, and why not. */
+function renderControls(): void {
+  const s = state.session;
+  if (!s) return;
+  const r = state.robot;
+  const elsewhere = r && !r.driven_here ? (r.driven_by ? r.driven_by.split(" (")[0] : "") : null;
+  const blocked = elsewhere !== null
+    ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start and stop there; here they are watched` : "no server drives this robot now")
+    : state.running !== null ? "a trial is running: stop it first (Escape)"
+    : s.status !== "active" ? "the session is archived"
+    : "";
   for (const b of ["start", "demo", "reset"]) $<HTMLButtonElement>(b).disabled = blocked !== "";
   $<HTMLButtonElement>("accept").disabled = state.running !== null;
   $("start").title = blocked || "Start a learning trial (S)";

@@ -28,8 +28,14 @@ pub struct RobotOut {
     pub address: Option<String>,
     /// A bridge robot's driver is connected (always true for simulated ones).
     pub connected: bool,
-    /// A trial runs on it now.
+    /// A trial runs on it now (on this server).
     pub busy: bool,
+    /// This server drives it (it is registered here and holds its lease):
+    /// its sessions' trials start here.
+    pub driven_here: bool,
+    /// In a fleet, the server that drives it when it is not this one (its
+    /// cell, host and process); null when this server does, or nobody.
+    pub driven_by: Option<String>,
     pub created_at: String,
 }
 
@@ -96,7 +102,7 @@ impl RobotIn {
     }
 }
 
-fn robot_out(state: &AppState, r: silc_storage::Robot) -> RobotOut {
+fn robot_out(state: &AppState, r: silc_storage::Robot, driven_by: Option<String>) -> RobotOut {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&r.id);
     let connected = match slot.and_then(|s| s.bridge.as_ref()) {
@@ -115,6 +121,8 @@ fn robot_out(state: &AppState, r: silc_storage::Robot) -> RobotOut {
         address: slot.and_then(|s| s.bridge_addr.clone()).or(r.address),
         connected: connected || busy,
         busy,
+        driven_here: slot.is_some_and(|s| s.held),
+        driven_by,
         created_at: r.created_at,
     }
 }
@@ -122,9 +130,20 @@ fn robot_out(state: &AppState, r: silc_storage::Robot) -> RobotOut {
 #[utoipa::path(get, path = "/api/v1/robots", responses((status = 200, body = Vec<RobotOut>)))]
 pub async fn list_robots(State(state): AppRef) -> ApiResult<Json<Vec<RobotOut>>> {
     let rows = state.storage.robots().await?;
-    Ok(Json(
-        rows.into_iter().map(|r| robot_out(&state, r)).collect(),
-    ))
+    let mut out = Vec::with_capacity(rows.len());
+    for r in rows {
+        let elsewhere = if state.drives(r.id) {
+            None
+        } else {
+            state
+                .storage
+                .lease_holder(r.id)
+                .await?
+                .map(|(holder, _)| holder)
+        };
+        out.push(robot_out(&state, r, elsewhere));
+    }
+    Ok(Json(out))
 }
 
 #[utoipa::path(post, path = "/api/v1/robots", request_body = RobotIn,
@@ -146,7 +165,7 @@ pub async fn create_robot(
         )));
     }
     let row = state.register_robot(name, &spec).await?;
-    Ok((StatusCode::CREATED, Json(robot_out(&state, row))))
+    Ok((StatusCode::CREATED, Json(robot_out(&state, row, None))))
 }
 
 impl AppState {
