@@ -3,8 +3,8 @@
 
 use silc_learner::{Grid, Profile, SafetyConfig, TrialKind, TrialState};
 
-use crate::tests::{fresh, model, one_session, sample};
-use crate::{NewSession, Search, TrialEnd};
+use crate::tests::{ended, fresh, model, one_session, sample};
+use crate::{NewSession, Search};
 
 #[tokio::test]
 async fn a_lease_is_one_holders_until_it_expires() {
@@ -69,23 +69,9 @@ async fn a_copy_takes_every_session_once() {
     src.append_samples(t.id, 0, &all[..500]).await.unwrap();
     src.append_samples(t.id, 500, &all[500..]).await.unwrap();
     let profile = vec![Profile::constant(Grid::new(0.4, 0.1).unwrap(), 0.02)];
-    src.finish_trial(
-        t.id,
-        &TrialEnd {
-            status: TrialState::Completed,
-            abort_reason: None,
-            speed_m_s: 0.1,
-            mean_abs_force_error_n: 0.5,
-            rms_force_error_n: 0.6,
-            max_abs_force_error_n: 1.0,
-            rms_path_error_m: None,
-            deadline_misses: 0,
-            live_dropped: 0,
-            profile: Some(&profile),
-        },
-    )
-    .await
-    .unwrap();
+    src.finish_trial(t.id, &ended(TrialState::Completed, &profile))
+        .await
+        .unwrap();
     src.accept(
         s.id,
         Some(1),

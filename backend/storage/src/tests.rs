@@ -142,6 +142,22 @@ pub(crate) async fn one_session(db: &Storage) -> Session {
     .unwrap()
 }
 
+/// A trial's end with its figures (0.5 N mean) and `profile`.
+pub(crate) fn ended(status: TrialState, profile: &[Profile]) -> TrialEnd<'_> {
+    TrialEnd {
+        status,
+        abort_reason: None,
+        speed_m_s: 0.1,
+        mean_abs_force_error_n: 0.5,
+        rms_force_error_n: 0.6,
+        max_abs_force_error_n: 1.0,
+        rms_path_error_m: None,
+        deadline_misses: 0,
+        live_dropped: 0,
+        profile: Some(profile),
+    }
+}
+
 pub(crate) fn sample(i: usize) -> TrialSample {
     TrialSample {
         t_s: i as f64 * 1e-3,
@@ -176,18 +192,7 @@ async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
     let all: Vec<_> = (0..1000).map(sample).collect();
     db.append_samples(t.id, 0, &all[..600]).await.unwrap();
     db.append_samples(t.id, 600, &all[600..]).await.unwrap();
-    let end = TrialEnd {
-        status: TrialState::Completed,
-        abort_reason: None,
-        speed_m_s: 0.1,
-        mean_abs_force_error_n: 0.5,
-        rms_force_error_n: 0.6,
-        max_abs_force_error_n: 1.0,
-        rms_path_error_m: None,
-        deadline_misses: 0,
-        live_dropped: 0,
-        profile: Some(&profile),
-    };
+    let end = ended(TrialState::Completed, &profile);
     let t = db.finish_trial(t.id, &end).await.unwrap();
     assert_eq!((t.status.as_str(), t.samples), ("completed", 1000));
     assert_eq!(db.samples(t.id).await.unwrap(), all);
@@ -465,18 +470,7 @@ async fn the_trials_learned_count_from_the_last_change() {
     let (db, _dir) = fresh().await;
     let s = one_session(&db).await;
     let profile = vec![Profile::constant(Grid::new(0.4, 0.1).unwrap(), 0.02)];
-    let end = |status| TrialEnd {
-        status,
-        abort_reason: None,
-        speed_m_s: 0.1,
-        mean_abs_force_error_n: 0.5,
-        rms_force_error_n: 0.6,
-        max_abs_force_error_n: 1.0,
-        rms_path_error_m: None,
-        deadline_misses: 0,
-        live_dropped: 0,
-        profile: Some(&profile),
-    };
+    let end = |status| ended(status, &profile);
     let trial = |status| {
         let db = &db;
         let end = end(status);
