@@ -24,15 +24,11 @@ impl AppState {
     /// holds it. On one station's SQLite file the lease is always this
     /// server's (one server per file).
     pub async fn renew_lease(&self, robot_id: i64) -> Result<Lease, silc_storage::StorageError> {
-        let lease = if self.storage.engine() == Engine::Sqlite {
-            self.storage
-                .take_lease(robot_id, &self.holder, LEASE_TTL, true)
-                .await?
-        } else {
-            self.storage
-                .take_lease(robot_id, &self.holder, LEASE_TTL, false)
-                .await?
-        };
+        let one_station = self.storage.engine() == Engine::Sqlite;
+        let lease = self
+            .storage
+            .take_lease(robot_id, &self.holder, LEASE_TTL, one_station)
+            .await?;
         let held = matches!(lease, Lease::Held { .. });
         if let Some(slot) = self.robots.lock().expect("robots lock").get_mut(&robot_id) {
             if slot.held != held {

@@ -236,10 +236,7 @@ fn not_found(what: &'static str, id: impl ToString) -> StorageError {
 
 /// Now, in UTC, as every timestamp is stored (`YYYY-MM-DDTHH:MM:SS.mmmZ`).
 pub(crate) fn now() -> String {
-    let ms = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis());
-    timestamp(i64::try_from(ms).unwrap_or(i64::MAX))
+    timestamp_after(Duration::ZERO)
 }
 
 /// `after` from now, as a stored timestamp.

@@ -56,27 +56,28 @@ pub struct AuditEntry {
     pub robot_name: String,
 }
 
-/// `text` as a `LIKE` pattern matching it anywhere, its own `%`, `_` and
-/// `\` taken literally.
-fn contains(text: &str) -> String {
-    let mut p = String::from("%");
-    for c in text.to_lowercase().chars() {
+/// `text` for a `LIKE` pattern (`ESCAPE '\\'`): its own `%`, `_` and `\\`
+/// taken literally.
+fn literal(text: &str) -> String {
+    let mut p = String::with_capacity(text.len() + 2);
+    for c in text.chars() {
         if matches!(c, '%' | '_' | '\\') {
             p.push('\\');
         }
         p.push(c);
     }
-    p.push('%');
     p
 }
 
-/// The robots of `cell` as a `LIKE` pattern.
+/// Matches `text` anywhere, in any case (compared with `LOWER(…)`).
+fn contains(text: &str) -> String {
+    format!("%{}%", literal(&text.to_lowercase()))
+}
+
+/// The robots of `cell` (names `CELL/…`, case as given: `LIKE` is
+/// case-sensitive on PostgreSQL).
 fn in_cell(cell: &str) -> String {
-    let mut p = contains(cell);
-    p.remove(0);
-    p.pop();
-    p.push_str("/%");
-    p
+    format!("{}/%", literal(cell))
 }
 
 impl Storage {
