@@ -15,7 +15,8 @@
 #   scripts/franka-sim.sh python [ARGS...]      the venv's python
 #   scripts/franka-sim.sh selftest              push_server on a free port: check, a scripted
 #                                               push read back as O_F_ext_hat_K, a reflex and
-#                                               its recovery; prints PASS/FAIL (about 10 s)
+#                                               its recovery; a malformed teacher refused, a
+#                                               teacher's pull; prints PASS/FAIL (about 6 s)
 #
 # Setup is idempotent: it makes the venv target/franka-venv (franka-sim==1.1.7, which pins
 # numpy 1.26.4 and mujoco <3.3) when it is missing and the model target/franka-model/
@@ -33,7 +34,7 @@ PY=$VENV/bin/python
 FRANKA_SIM_VERSION=1.1.7
 
 usage() {
-  sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//' >&2
+  sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//' >&2
   exit 2
 }
 
@@ -127,11 +128,28 @@ case "$cmd" in
 [{"t_s": 0.3, "duration_s": 0.3, "force_n": [0, 20, 0], "motions": [1]},
  {"t_s": 0.2, "duration_s": 0.4, "force_n": [0, 0, -25], "motions": [2], "reflex": "cartesian_reflex"}]
 JSON
-    port=$("$PY" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+    # The teacher server's script: a teacher that must load (it never acts: motion 9), and a
+    # malformed one (one point) that must be refused at load, naming the field.
+    cat > "$tmp/teacher.json" <<'JSON'
+[{"teacher": {"path_m": [[0.4, 0, 0.6], [0.7, 0, 0.6]], "stiffness_n_m": 30.0, "motions": [9]}}]
+JSON
+    cat > "$tmp/bad-teacher.json" <<'JSON'
+[{"t_s": 0.3, "duration_s": 0.3, "force_n": [0, 20, 0]}, {"teacher": {"path_m": [[0.4, 0, 0.6]]}}]
+JSON
+    read -r port port2 control2 < <("$PY" -c 'import socket
+ss = [socket.socket() for _ in range(3)]
+for s in ss: s.bind(("127.0.0.1", 0))
+print(*[s.getsockname()[1] for s in ss])')
     t0=$SECONDS
+    server='' server2=''
+    stop_servers() {
+      local pid
+      for pid in $server $server2; do kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null; done
+      server='' server2=''
+    }
+    trap 'stop_servers; rm -rf "$tmp"' EXIT
     "$PY" drivers/franka/push_server.py --port "$port" --push-script "$tmp/pushes.json" --quiet > "$tmp/server.log" 2>&1 &
     server=$!
-    trap 'kill "$server" 2>/dev/null; wait "$server" 2>/dev/null; rm -rf "$tmp"' EXIT
     result=FAIL
     if "$VENV/bin/franka-sim-check" --host 127.0.0.1 --port "$port" --timeout 30 \
        && timeout 60 "$PY" drivers/franka/fci_probe.py --port "$port" --torque 1.0 --motions 2 --every 0 \
@@ -140,7 +158,32 @@ JSON
     else
       echo "--- server log (tail)"; tail -20 "$tmp/server.log"
     fi
-    echo "$result franka-sim selftest ($((SECONDS - t0)) s, port $port)"
+    stop_servers
+    # The teacher: a malformed script is refused (exit 2, the field named); then, on a fresh
+    # server (the arm at its start pose), a teacher posted on the control port 5 cm beside
+    # the flange pulls the floating arm toward its path (fci_probe.py --teacher-beside-m).
+    if [ "$result" = PASS ]; then
+      result=FAIL
+      bad_rc=0
+      "$PY" drivers/franka/push_server.py --port "$port2" --push-script "$tmp/bad-teacher.json" > "$tmp/bad.log" 2>&1 || bad_rc=$?
+      if [ "$bad_rc" = 2 ] && grep -q 'entry 2: teacher.path_m' "$tmp/bad.log"; then
+        echo "ok: a malformed teacher is refused at load: $(cat "$tmp/bad.log")"
+        "$PY" drivers/franka/push_server.py --port "$port2" --control-port "$control2" \
+          --push-script "$tmp/teacher.json" --quiet > "$tmp/server2.log" 2>&1 &
+        server2=$!
+        if "$VENV/bin/franka-sim-check" --host 127.0.0.1 --port "$port2" --timeout 30 \
+           && timeout 60 "$PY" drivers/franka/fci_probe.py --port "$port2" --control-port "$control2" \
+                --teacher-beside-m 0.05 --torque 0.8 --every 0; then
+          result=PASS
+        else
+          echo "--- teacher server log (tail)"; tail -20 "$tmp/server2.log"
+        fi
+      else
+        echo "FAIL: the malformed teacher script: exit $bad_rc, not 2 naming entry 2's teacher.path_m:"
+        cat "$tmp/bad.log"
+      fi
+    fi
+    echo "$result franka-sim selftest ($((SECONDS - t0)) s, port $port, teacher port $port2)"
     [ "$result" = PASS ]
     ;;
   -h|--help|help)

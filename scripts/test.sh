@@ -5,8 +5,8 @@
 # needs when missing: python3 (the example driver), chromium and the npm
 # packages (the frontend and its browser tests), Mesa's software Vulkan
 # (the tuning lab's GPU tests, where the machine has no GPU), and
-# Schemathesis and the MCAP reader in venvs (the API fuzzer, the recordings'
-# read-back).
+# Schemathesis, the MCAP reader and franka-sim in venvs (the API fuzzer, the
+# recordings' read-back, the simulated Franka arm).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -68,6 +68,11 @@ npm --prefix frontend run build
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
+# The Franka adapter's tests (backend/franka/tests, tests/franka.rs) run
+# against franka-sim, a MuJoCo FR3 serving FCI v10, in a venv under target/
+# (about 25 s to install the first time); where it cannot be installed the
+# setup says SKIP (status 77) and so do those tests.
+bash scripts/franka-sim.sh setup || [ $? -eq 77 ]
 cargo test --workspace --locked
 
 # Every storage and server test again on PostgreSQL, and the fleet test

@@ -57,7 +57,13 @@ fn closure(g: &BTreeMap<String, BTreeSet<String>>, from: &str) -> BTreeSet<Strin
 #[test]
 fn nothing_below_the_server_depends_on_the_simulator() {
     let g = workspace_graph();
-    for krate in ["silc-robot", "silc-storage", "silc-export", "silc-learner"] {
+    for krate in [
+        "silc-robot",
+        "silc-storage",
+        "silc-export",
+        "silc-learner",
+        "silc-franka",
+    ] {
         let deps = closure(&g, krate);
         assert!(
             !deps.contains("silc-sim"),
@@ -72,6 +78,13 @@ fn nothing_below_the_server_depends_on_the_simulator() {
         BTreeSet::from(["silc-learner".to_owned()])
     );
     assert!(g["silc-sim"].contains("silc-robot"));
+    // A vendor's adapter is an adapter like the simulator: above the robots,
+    // below the server, beside everything else.
+    assert_eq!(
+        closure(&g, "silc-franka"),
+        BTreeSet::from(["silc-learner".to_owned(), "silc-robot".to_owned()])
+    );
+    assert!(g["silc-server"].contains("silc-franka"));
 }
 
 #[test]

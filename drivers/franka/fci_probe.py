@@ -12,9 +12,19 @@ Exit status 0 when everything the options asked for happened; ``--expect-reflex 
 makes it a failure when no motion was aborted by that reflex (any other abort always is), and
 ``--expect-push-n F`` one whose largest |force| in O_F_ext_hat_K stayed below F N.
 
+``--teacher-beside-m D`` (needs push_server's ``--control-port``): checks that POST /push
+refuses a malformed teacher with 400 naming the field, then adds a teacher (defaults: 30 N/m,
+1 N*s/m, 0.1 s lag, motion clock from t_s = 0) whose wanted path is a line along base x,
+D m beside the flange in +y, and checks in the first motion that O_F_ext_hat_K points away
+from the path (-y: the robot's reaction to a pull toward +y) in the first 0.3 s, that GET
+/status lists the teacher active, and that the floating flange moved toward the path (its
+closest approach under half the start distance, reached by moving +y at least D / 2; the
+zero-torque arm is underdamped on the teacher's spring and overshoots the path).
+
 Usage: fci_probe.py [--host 127.0.0.1] [--port 1337] [--torque 1.0] [--motions 1] [--every 100]
                     [--collision-behavior F_UPPER] [--expect-reflex cartesian_reflex]
                     [--expect-push-n 10] [--recover]
+                    [--control-port N --teacher-beside-m 0.05]
 """
 
 import argparse
@@ -25,6 +35,8 @@ import socket
 import struct
 import sys
 import time
+import urllib.error
+import urllib.request
 
 HEADER = struct.Struct("<III")  # command, command_id, size
 K_CONNECT, K_MOVE, K_STOP_MOVE, K_SET_COLLISION, K_RECOVERY = 0, 1, 2, 3, 10
@@ -164,6 +176,67 @@ def summary_line(state):
             "tau_ext_hat_filtered": [round(v, 3) for v in state["tau_ext_hat_filtered"]]}
 
 
+def control(port, method, path, body=None):
+    """(HTTP status, JSON reply) from push_server's control port."""
+    data = json.dumps(body).encode() if body is not None else None
+    req = urllib.request.Request("http://127.0.0.1:%d%s" % (port, path), data=data, method=method,
+                                 headers={"content-type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=5) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as e:
+        return e.code, json.loads(e.read() or b"{}")
+
+
+def add_teacher(args, state):
+    """POST a malformed teacher (expect 400) and the real one; returns (ok, info)."""
+    x, y, z = state["O_T_EE"][12:15]
+    line_y = y + args.teacher_beside_m
+    bad_code, bad = control(args.control_port, "POST", "/push", {"teacher": {"path_m": [[x, line_y, z]]}})
+    bad_ok = bad_code == 400 and "path_m" in bad.get("error", "")
+    print(json.dumps({"malformed_teacher": bad_code, "error": bad.get("error")}))
+    teacher = {"path_m": [[x - 0.3, line_y, z], [x + 0.3, line_y, z]], "clock": "motion", "t_s": 0.0}
+    code, reply = control(args.control_port, "POST", "/push", {"teacher": teacher})
+    print(json.dumps({"teacher_added": code, "id": reply.get("id")}))
+    return bad_ok and code == 200, {"id": reply.get("id"), "line_y": line_y, "line_z": z}
+
+
+def check_teacher(teacher, seen, listed, args):
+    """The teacher's pull as the client reads it: O_F_ext_hat_K away from the path, the flange
+    toward it."""
+    def distance(flange):
+        return math.hypot(flange[1] - teacher["line_y"], flange[2] - teacher["line_z"])
+
+    def at(t):
+        return min(seen, key=lambda s: abs(s[0] - t))
+
+    d0, d1 = distance(seen[0][2]), distance(seen[-1][2])
+    # The floating arm on a 30 N/m, 1 N*s/m spring is underdamped: it overshoots the path
+    # (about 4 cm after 1 s from 5 cm off), so the test is its closest approach.
+    closest = min(seen, key=lambda s: distance(s[2]))
+    d_min = distance(closest[2])
+    early = [s for s in seen if s[0] <= 0.3]
+    # Early on (before the floating arm can reach the path) the pull is +y, so the robot's
+    # reaction O_F_ext_hat_K[1] is negative, and the off-axis components are small.
+    fy_min = min(s[1][1] for s in early)
+    wrong_way = sum(1 for s in early if s[1][1] > 1e-6)
+    off_axis = max(max(abs(s[1][0]), abs(s[1][2])) for s in early)
+    active = bool(listed) and teacher["id"] in (listed.get("active_pushes") or [])
+    status = next((t for t in (listed or {}).get("teachers", []) if t.get("id") == teacher["id"]), None)
+    dy = closest[2][1] - seen[0][2][1]
+    info = {"teacher": teacher["id"], "distance_m": {"start": round(d0, 4), "closest": round(d_min, 4),
+                                                      "closest_at_s": round(closest[0], 3), "end": round(d1, 4)},
+            "flange_dy_to_closest_m": round(dy, 4),
+            "O_F_ext_hat_K_y": {("%.2f s" % t): round(at(t)[1][1], 3) for t in (0.0, 0.05, 0.1, 0.2, 0.3)},
+            "min_O_F_ext_hat_K_y": round(fy_min, 3), "wrong_way_states": wrong_way,
+            "max_off_axis_n": round(off_axis, 3), "status_active": active, "status": status}
+    good = (fy_min < -0.5 and wrong_way == 0 and active and d_min < 0.5 * d0
+            and dy > args.teacher_beside_m / 2)
+    info["ok"] = good
+    print(json.dumps(info))
+    return good
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--host", default="127.0.0.1")
@@ -176,7 +249,12 @@ def main():
     ap.add_argument("--expect-reflex", default=None)
     ap.add_argument("--expect-push-n", type=float, default=None)
     ap.add_argument("--recover", action="store_true")
+    ap.add_argument("--control-port", type=int, default=None, help="push_server's --control-port")
+    ap.add_argument("--teacher-beside-m", type=float, default=None, metavar="D",
+                    help="add a teacher D m beside the flange (+y) and check its pull (motion 1)")
     args = ap.parse_args()
+    if args.teacher_beside_m is not None and (args.control_port is None or args.torque <= 0):
+        ap.error("--teacher-beside-m needs --control-port and --torque")
 
     probe = Probe(args.host, args.port)
     first = probe.state()
@@ -188,6 +266,10 @@ def main():
         payload = struct.pack("<28d24d", *([3 * f] * 28), *([f] * 24))
         status = probe.command(K_SET_COLLISION, payload)[0]
         print(json.dumps({"set_collision_behavior": status}))
+    teacher = None
+    if args.teacher_beside_m is not None:
+        added, teacher = add_teacher(args, first)
+        ok &= added
     for motion in range(args.motions if args.torque > 0 else 0):
         if motion:
             time.sleep(0.05)
@@ -203,6 +285,8 @@ def main():
         n = 0
         last = None
         t_end = None
+        seen = []  # teacher check: (motion time, O_F_ext_hat_K, flange) per state
+        listed = None
         state = probe.latest_state()
         deadline = time.monotonic() + 2.0
         while state["robot_mode"] != 2 and time.monotonic() < deadline:
@@ -213,6 +297,11 @@ def main():
                 start = state
                 t_end = state["message_id"] / 1000.0 + args.torque
             peak = max(peak, math.sqrt(sum(v * v for v in state["O_F_ext_hat_K"][:3])))
+            if teacher and motion == 0:
+                t_m = state["message_id"] / 1000.0 - (t_end - args.torque)
+                seen.append((t_m, state["O_F_ext_hat_K"][:3], state["O_T_EE"][12:15]))
+                if listed is None and t_m >= min(0.3, args.torque / 2):
+                    listed = control(args.control_port, "GET", "/status")[1]
             n += 1
             if args.every and n % args.every == 0:
                 print(json.dumps(summary_line(state)))
@@ -242,6 +331,8 @@ def main():
                   "peak_force_n": round(peak, 3), "robot_mode": ROBOT_MODES[last["robot_mode"]],
                   "errors": error_names(last["errors"]), "reflex_reason": error_names(last["reflex_reason"])}
         print(json.dumps(result))
+        if teacher and motion == 0:
+            ok &= check_teacher(teacher, seen, listed, args)
         if terminal == "kReflexAborted":
             ok &= bool(args.expect_reflex) and args.expect_reflex in result["reflex_reason"]
             reflexed = True

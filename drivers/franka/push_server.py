@@ -49,9 +49,46 @@ Robot time is counted in published states (1 ms each), like the robot's own ``ti
 physics step is paced to the wall clock separately, so on a slow host a push lands within a
 few ms of its robot time, not exactly on it.
 
+A script entry (or a ``POST /push`` body) may instead be a simulated human teacher's hand,
+a spring-damper that pulls the arm toward a wanted path (``Teacher``; in 3-D what
+``backend/sim/src/teacher.rs`` ``Teacher::step`` does along one normal)::
+
+    {"teacher": {
+       "path_m": [[x, y, z], ...],  # >= 2 points, base frame: the path the person wants
+       "stiffness_n_m": 30.0,       # spring toward the nearest point of the polyline (> 0)
+       "damping_n_s_m": 1.0,        # against the velocity across the polyline there (>= 0)
+       "dead_band_m": 0.002,        # closer than this to the polyline: no push (>= 0)
+       "reaction_lag_s": 0.1,       # first-order lag of the push behind the intention (>= 0)
+       "max_force_n": 30.0,         # |intention| is clamped to this (> 0)
+       "clock": "motion",           # as for a push; "connection" by default on POST /push
+       "t_s": 0.0,                  # default 0 in a script, now on POST /push
+       "duration_s": 1e9,           # default: for good
+       "motions": [1, 3],           # optional, motion clock only, as for a push
+       "active_after_m": null,      # optional: act only while the arc length of the nearest
+       "active_until_m": null}}     #   point along the polyline is within [after, until]
+
+All fields but ``path_m`` are optional with the defaults shown; anything else, a
+non-finite or out-of-range number, or fewer than 2 points is refused naming the field
+(exit 2 for a script, HTTP 400 on the control port). Once per physics step (dt = 1 ms): p,
+v = position and linear velocity (J_p qvel; base frame) of the K origin, which is the
+flange (link7's body frame) with the default ``F_T_EE``/``EE_T_K``; c, t, s = the nearest
+point of the polyline, the unit tangent of its segment, its arc length; d = c - p;
+beyond = max(|d| - dead_band_m, 0); intention = stiffness_n_m * beyond * d/|d| -
+damping_n_s_m * (v - (v.t) t) when beyond > 0, else 0, clamped to max_force_n; push +=
+(intention - push) * dt / (reaction_lag_s + dt). The push is a force ON the robot (toward
+the path), applied, summed with the other pushes and published exactly as a push's
+``force_n`` (so ``O_F_ext_hat_K`` reads -push, pointing away from the path), and it counts
+for ``--reflex-force-n``/``--collision-behavior``. The lag restarts from zero in each motion
+(motion clock) or connection (connection clock), and whenever the teacher is off: outside
+its time window, or outside ``active_after_m``/``active_until_m``, where the push is zero
+at once (the person lets go).
+
 Control port (``--control-port N``, 0 = any free port; 127.0.0.1 only), JSON over HTTP:
-``GET /status``; ``POST /push`` (a push as above; ``t_s`` left out = now; ``clock`` defaults
-to "connection" there); ``POST /clear``; ``POST /reflex`` ``{"error": "cartesian_reflex"}``
+``GET /status`` (``active_pushes``: the ids acting now, teachers included; ``teachers``: each
+teacher's push now and what it saw last: arc length, distance, nearest point); ``POST /push``
+(a push or ``{"teacher": {...}}`` as above; ``t_s`` left out = now; ``clock`` defaults to
+"connection" there; 400 naming the bad field, 409 when "now" has no running clock);
+``POST /clear`` (pushes and teachers); ``POST /reflex`` ``{"error": "cartesian_reflex"}``
 (aborts the running motion now; 409 when none runs).
 
 Threshold reflexes: ``--reflex-force-n F`` aborts a running motion with ``cartesian_reflex``
@@ -203,13 +240,236 @@ class Push:
                 "ramp_s": self.ramp_s, "reflex": self.reflex}
 
 
-def load_script(path: str) -> List[Push]:
+def _number(obj, key, default, what, minimum=None, strict=False, allow_none=False):
+    """obj[key] (or default) as a finite float, checked against minimum; ValueError names the field."""
+    value = obj.get(key, default)
+    field = "%s.%s" % (what, key)
+    if value is None:
+        if allow_none:
+            return None
+        raise ValueError("%s is required" % field)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError("%s must be a number, got %s" % (field, json.dumps(value)))
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError("%s must be finite, got %r" % (field, value))
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        raise ValueError("%s must be %s %g, got %g" % (field, ">" if strict else ">=", minimum, value))
+    return value
+
+
+class Teacher:
+    """A simulated person's hand on the flange: a spring-damper toward a wanted 3-D polyline.
+
+    Mirrors ``backend/sim/src/teacher.rs`` ``Teacher::step``, in 3-D: d = the nearest point of
+    the polyline minus the K origin; beyond = d shortened by the dead band (zero inside it);
+    intention = stiffness * beyond - damping * v_perp (v_perp: the K origin's velocity less its
+    component along the polyline's tangent there), zero inside the dead band, its magnitude
+    clamped to max_force_n; the push follows the intention with a first-order lag. The force
+    acts ON the robot (toward the path), like a push's ``force_n``. See the module docstring.
+    """
+
+    FIELDS = ("path_m", "stiffness_n_m", "damping_n_s_m", "dead_band_m", "reaction_lag_s",
+              "max_force_n", "clock", "t_s", "duration_s", "motions", "active_after_m",
+              "active_until_m")
+
+    def __init__(self, path, stiffness, damping, dead_band, lag, max_force, t_s, duration_s,
+                 clock, motions, active_after, active_until, ident):
+        self.path = path
+        self.stiffness, self.damping, self.dead_band = stiffness, damping, dead_band
+        self.lag, self.max_force = lag, max_force
+        self.t_s, self.duration_s, self.clock, self.motions = t_s, duration_s, clock, motions
+        self.active_after, self.active_until = active_after, active_until
+        self.id = ident
+        seg = path[1:] - path[:-1]
+        length = np.linalg.norm(seg, axis=1)
+        keep = length > 0.0  # repeated points: no segment (no tangent)
+        self._a = path[:-1][keep]
+        self._seg = seg[keep]
+        self._len = length[keep]
+        self._len2 = self._len ** 2
+        self._tangent = self._seg / self._len[:, None]
+        self._s0 = np.concatenate([[0.0], np.cumsum(self._len)[:-1]])  # arc length at each start
+        self.length_m = float(np.sum(self._len))
+        # Plain floats for the per-step search on short polylines (numpy's per-call overhead
+        # is larger than the arithmetic there): (ax, ay, az, sx, sy, sz, len^2, s0, len).
+        self._segments = [tuple(float(v) for v in (*a, *g, l2, s0, l)) for a, g, l2, s0, l
+                          in zip(self._a, self._seg, self._len2, self._s0, self._len)]
+        # Physics thread state (read, never written, by the control port).
+        self._push = np.zeros(3)
+        self._key = None
+        self.reading = None  # what the last active step saw, for GET /status
+
+    @classmethod
+    def from_json(cls, obj, ident: int, default_clock: str = "motion", now=None) -> "Teacher":
+        what = "teacher"
+        if not isinstance(obj, dict):
+            raise ValueError("teacher must be a JSON object")
+        unknown = set(obj) - set(cls.FIELDS)
+        if unknown:
+            raise ValueError("unknown teacher field(s): %s (known: %s)" % (
+                ", ".join(sorted(unknown)), ", ".join(cls.FIELDS)))
+        raw = obj.get("path_m")
+        if not isinstance(raw, list) or len(raw) < 2:
+            raise ValueError("teacher.path_m must be a list of at least 2 points [x, y, z] (m, base frame)")
+        points = []
+        for i, p in enumerate(raw):
+            if (not isinstance(p, list) or len(p) != 3
+                    or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                           for v in p)):
+                raise ValueError("teacher.path_m[%d] must be 3 finite numbers [x, y, z], got %s"
+                                 % (i, json.dumps(p)))
+            points.append([float(v) for v in p])
+        path = np.array(points)
+        if not np.any(np.linalg.norm(path[1:] - path[:-1], axis=1) > 0.0):
+            raise ValueError("teacher.path_m has zero length (all its points are the same)")
+        stiffness = _number(obj, "stiffness_n_m", 30.0, what, 0.0, strict=True)
+        damping = _number(obj, "damping_n_s_m", 1.0, what, 0.0)
+        dead_band = _number(obj, "dead_band_m", 0.002, what, 0.0)
+        lag = _number(obj, "reaction_lag_s", 0.1, what, 0.0)
+        max_force = _number(obj, "max_force_n", 30.0, what, 0.0, strict=True)
+        clock = obj.get("clock", default_clock)
+        if clock not in ("motion", "connection"):
+            raise ValueError('teacher.clock must be "motion" or "connection", got %s' % json.dumps(clock))
+        duration = _number(obj, "duration_s", 1e9, what, 0.0, strict=True)
+        motions = obj.get("motions")
+        if motions is not None:
+            if clock != "motion":
+                raise ValueError('teacher.motions needs "clock": "motion"')
+            if (not isinstance(motions, list) or not motions
+                    or any(isinstance(m, bool) or not isinstance(m, int) or m < 1 for m in motions)):
+                raise ValueError("teacher.motions must be a non-empty list of motion numbers >= 1, got %s"
+                                 % json.dumps(motions))
+            motions = tuple(motions)
+        after = _number(obj, "active_after_m", None, what, allow_none=True)
+        until = _number(obj, "active_until_m", None, what, allow_none=True)
+        if after is not None and until is not None and until < after:
+            raise ValueError("teacher.active_until_m (%g) must be >= teacher.active_after_m (%g)"
+                             % (until, after))
+        if obj.get("t_s") is None and now is not None:
+            t_s = now(clock)
+            if t_s is None:
+                raise ValueError("no %s is running to start the teacher at 'now'" % clock)
+        else:
+            t_s = _number(obj, "t_s", 0.0, what)
+        return cls(path, stiffness, damping, dead_band, lag, max_force, float(t_s), duration, clock,
+                   motions, after, until, ident)
+
+    def on(self, t: float) -> bool:
+        u = t - self.t_s
+        return 0.0 <= u < self.duration_s
+
+    def nearest(self, p):
+        """(nearest point, unit tangent there, arc length of it along the path), as float tuples."""
+        px, py, pz = float(p[0]), float(p[1]), float(p[2])
+        if len(self._segments) <= 32:
+            best = None
+            for i, (ax, ay, az, sx, sy, sz, l2, s0, length) in enumerate(self._segments):
+                u = ((px - ax) * sx + (py - ay) * sy + (pz - az) * sz) / l2
+                u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+                cx, cy, cz = ax + u * sx, ay + u * sy, az + u * sz
+                dd = (cx - px) ** 2 + (cy - py) ** 2 + (cz - pz) ** 2
+                if best is None or dd < best[0]:
+                    best = (dd, (cx, cy, cz), (sx / length, sy / length, sz / length), s0 + u * length)
+            return best[1], best[2], best[3]
+        p = np.array([px, py, pz])
+        rel = p - self._a
+        u = np.clip(np.einsum("ij,ij->i", rel, self._seg) / self._len2, 0.0, 1.0)
+        points = self._a + u[:, None] * self._seg
+        i = int(np.argmin(np.einsum("ij,ij->i", points - p, points - p)))
+        return (tuple(float(v) for v in points[i]), tuple(float(v) for v in self._tangent[i]),
+                float(self._s0[i] + u[i] * self._len[i]))
+
+    def reset(self) -> None:
+        """The person lets go: no push, and the lag starts from zero next time."""
+        if self._key is not None or self._push.any():
+            self._push = np.zeros(3)
+            self._key = None
+            self.reading = None
+
+    def step(self, position: np.ndarray, velocity: np.ndarray, dt: float, key) -> Optional[np.ndarray]:
+        """The force on the robot after one physics step of ``dt``, or None outside
+        active_after_m/active_until_m. ``key`` changes per motion (motion clock) or per
+        connection: a new key restarts the lag from zero."""
+        if key != self._key:
+            self._push = np.zeros(3)
+            self._key = key
+        target, (tx, ty, tz), arc = self.nearest(position)
+        if ((self.active_after is not None and arc < self.active_after)
+                or (self.active_until is not None and arc > self.active_until)):
+            self._push = np.zeros(3)
+            self.reading = (arc, None, None)
+            return None
+        dx, dy, dz = target[0] - float(position[0]), target[1] - float(position[1]), target[2] - float(position[2])
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        beyond = max(dist - self.dead_band, 0.0)
+        if beyond > 0.0:
+            vx, vy, vz = float(velocity[0]), float(velocity[1]), float(velocity[2])
+            along = vx * tx + vy * ty + vz * tz
+            k = self.stiffness * beyond / dist
+            c = self.damping
+            ix = k * dx - c * (vx - along * tx)
+            iy = k * dy - c * (vy - along * ty)
+            iz = k * dz - c * (vz - along * tz)
+            size = math.sqrt(ix * ix + iy * iy + iz * iz)
+            if size > self.max_force:
+                shrink = self.max_force / size
+                ix, iy, iz = ix * shrink, iy * shrink, iz * shrink
+        else:
+            ix = iy = iz = 0.0
+        if self.lag > 0.0:
+            a = dt / (self.lag + dt)
+            px, py, pz = self._push
+            self._push = np.array([px + (ix - px) * a, py + (iy - py) * a, pz + (iz - pz) * a])
+        else:
+            self._push = np.array([ix, iy, iz])
+        self.reading = (arc, dist, target)
+        return self._push
+
+    def status(self) -> dict:
+        out = {"id": self.id, "force_n": [round(float(v), 4) for v in self._push]}
+        reading = self.reading
+        if reading is not None:
+            arc, dist, target = reading
+            out.update({"arc_m": round(arc, 5), "in_range": dist is not None})
+            if dist is not None:
+                out.update({"distance_m": round(dist, 6), "nearest_m": [round(v, 5) for v in target]})
+        return out
+
+    def to_json(self) -> dict:
+        return {"id": self.id, "kind": "teacher", "teacher": {
+            "path_m": self.path.tolist(), "stiffness_n_m": self.stiffness,
+            "damping_n_s_m": self.damping, "dead_band_m": self.dead_band,
+            "reaction_lag_s": self.lag, "max_force_n": self.max_force, "clock": self.clock,
+            "t_s": self.t_s, "duration_s": self.duration_s,
+            "motions": list(self.motions) if self.motions else None,
+            "active_after_m": self.active_after, "active_until_m": self.active_until},
+            "length_m": self.length_m}
+
+
+def parse_entry(obj, ident: int, default_clock: str = "motion", now=None):
+    """One push-script entry: a push, or ``{"teacher": {...}}``."""
+    if isinstance(obj, dict) and "teacher" in obj:
+        if set(obj) != {"teacher"}:
+            raise ValueError("a teacher entry is {\"teacher\": {...}} alone; also got: %s"
+                             % ", ".join(sorted(set(obj) - {"teacher"})))
+        return Teacher.from_json(obj["teacher"], ident, default_clock, now)
+    return Push.from_json(obj, ident, default_clock, now)
+
+
+def load_script(path: str) -> list:
     with open(path, encoding="utf-8") as f:
         doc = json.load(f)
     items = doc.get("pushes", []) if isinstance(doc, dict) else doc
     if not isinstance(items, list):
         raise ValueError("%s: expected a list of pushes or {\"pushes\": [...]}" % path)
-    return [Push.from_json(item, i + 1) for i, item in enumerate(items)]
+    entries = []
+    for i, item in enumerate(items):
+        try:
+            entries.append(parse_entry(item, i + 1))
+        except (ValueError, TypeError) as e:
+            raise ValueError("%s: entry %d: %s" % (path, i + 1, e)) from None
+    return entries
 
 
 class Clock:
@@ -239,12 +499,13 @@ class PushSim(MujocoFrankaSim):
     def __init__(self, clock: Clock, pushes: List[Push], model_path=None):
         super().__init__(enable_vis=False, model_path=model_path, enable_hand=False)
         self.clock = clock
-        #: Rebound whole by other threads (HTTP), read here: no lock needed.
-        self.pushes: Tuple[Push, ...] = tuple(pushes)
+        #: Pushes and teachers; rebound whole by other threads (HTTP), read here: no lock needed.
+        self.pushes: tuple = tuple(pushes)
         self._wrench = np.zeros(6)  # force, torque (base frame) acting on the robot now
         self._point = np.zeros(3)   # where the force acts (K origin)
         self._fired = set()         # (push id, motion generation) whose reflex was raised
         self._jk = None
+        self.readout = {"O_F_ext_hat_K": None, "active_pushes": []}
 
     def _k_frame(self):
         """K frame pose (rotation, origin) from the sim's EE pose and the state's EE_T_K."""
@@ -259,23 +520,43 @@ class PushSim(MujocoFrankaSim):
             o_t_k = o_t_ee
         return o_t_k[:3, :3], o_t_k[:3, 3]
 
-    def _current_push(self):
-        """The wrench the script asks for now, and a reflex to raise (or None)."""
+    def _current_push(self, origin_k, velocity_k):
+        """The wrench the script asks for now, and a reflex to raise (or None).
+
+        ``origin_k``/``velocity_k``: the K origin's position and linear velocity (base frame),
+        where the teachers hold the arm."""
         force = np.zeros(3)
         torque = np.zeros(3)
         reflex = None
         active = []
         now = self.clock.read()
         if now is None:
+            for push in self.pushes:
+                if isinstance(push, Teacher):
+                    push.reset()
             return force, torque, reflex, active
         conn_t, motion_t, motion_no = now
+        server = self.clock.server
         for push in self.pushes:
             if push.clock == "connection":
                 t = conn_t
             else:
                 if motion_t is None or (push.motions and motion_no not in push.motions):
+                    if isinstance(push, Teacher):
+                        push.reset()
                     continue
                 t = motion_t
+            if isinstance(push, Teacher):
+                if not push.on(t):
+                    push.reset()
+                    continue
+                key = (server._motion_generation if push.clock == "motion"
+                       else ("connection", server.push_connection))
+                pull = push.step(origin_k, velocity_k, self.dt, key)
+                if pull is not None:
+                    force = force + pull
+                    active.append(push.id)
+                continue
             k = push.scale(t)
             if k <= 0.0:
                 continue
@@ -295,17 +576,21 @@ class PushSim(MujocoFrankaSim):
         super()._read_and_publish_state()
         if self.model is None:
             return
-        force, torque, reflex, active = self._current_push()
         rot_k, origin_k = self._k_frame()
+        if self._jk is None:
+            self._jk = np.zeros((6, self.model.nv))
+        jacp, jacr = self._jk[:3], self._jk[3:]
+        mujoco.mj_jac(self.model, self.data, jacp, jacr, origin_k, self.ee_body_id)
+        # The K origin's linear velocity, base axes: J_p(K) qvel. (Not mj_objectVelocity with
+        # mjOBJ_BODY: that is the velocity at link7's centre of mass, ~0.12 m off the flange;
+        # mjOBJ_XBODY gives the flange's, equal to this with the default F_T_EE/EE_T_K.)
+        velocity_k = jacp @ self.data.qvel
+        force, torque, reflex, active = self._current_push(origin_k, velocity_k)
         self._wrench = np.concatenate([force, torque])
         self._point = origin_k
         # The estimate, libfranka's sign: what the robot applies to the environment.
         o_f = -self._wrench
         k_f = np.concatenate([rot_k.T @ o_f[:3], rot_k.T @ o_f[3:]])
-        if self._jk is None:
-            self._jk = np.zeros((6, self.model.nv))
-        jacp, jacr = self._jk[:3], self._jk[3:]
-        mujoco.mj_jac(self.model, self.data, jacp, jacr, origin_k, self.ee_body_id)
         tau_ext = self._jk[:, self.arm_dofs_idx].T @ o_f
         snapshot = dict(self._state_snapshot)
         snapshot["O_F_ext_hat_K"] = [float(v) for v in o_f]
@@ -313,6 +598,9 @@ class PushSim(MujocoFrankaSim):
         snapshot["tau_ext_hat_filtered"] = [float(v) for v in tau_ext]
         snapshot["push_active"] = active
         self._state_snapshot = snapshot
+        # For GET /status, one reference: the base class publishes its own snapshot (without
+        # these) just before this one replaces it, so reading the snapshot can miss them.
+        self.readout = {"O_F_ext_hat_K": snapshot["O_F_ext_hat_K"], "active_pushes": active}
 
     def _apply_control(self) -> None:
         super()._apply_control()
@@ -344,11 +632,13 @@ class PushServer(FrankaSimServer):
         #: push schedule (physics thread) or the control port; deque: thread-safe.
         self.reflex_queue = collections.deque()
         self.reflexes = []                # what this hook raised, newest last
+        self.push_connection = 0          # bumped per connection: a connection-clock teacher's lag restarts
         clock.server = self
 
     def reset_state(self):
         super().reset_state()
         self.push_generation_base = self._motion_generation
+        self.push_connection = getattr(self, "push_connection", 0) + 1
         self.collision_thresholds = None
 
     def handle_set_collision_behavior_command(self, client_socket, header, payload):
@@ -451,7 +741,7 @@ def control_handler(server: PushServer, sim: PushSim):
             if self.path != "/status":
                 return self.reply(404, {"error": "GET /status only"})
             t = server.push_clock.read()
-            snap = sim.get_robot_state()
+            readout = sim.readout
             self.reply(200, {
                 "connected": bool(server.transmitting_state),
                 "time_s": t[0] if t else None,
@@ -459,9 +749,10 @@ def control_handler(server: PushServer, sim: PushSim):
                 "motion": t[2] if t else None,
                 "robot_mode": int(server.robot_state.state["robot_mode"]),
                 "applied_wrench": sim.applied_wrench(),
-                "O_F_ext_hat_K": snap.get("O_F_ext_hat_K"),
-                "active_pushes": snap.get("push_active"),
+                "O_F_ext_hat_K": readout["O_F_ext_hat_K"],
+                "active_pushes": readout["active_pushes"],
                 "pushes": [p.to_json() for p in sim.pushes],
+                "teachers": [p.status() for p in sim.pushes if isinstance(p, Teacher)],
                 "collision_thresholds": server.collision_thresholds,
                 "reflexes": list(server.reflexes),
             })
@@ -476,7 +767,7 @@ def control_handler(server: PushServer, sim: PushSim):
                     next_id[0] += 1
                     ident = next_id[0]
                 try:
-                    push = Push.from_json(body, ident, default_clock="connection", now=now)
+                    push = parse_entry(body, ident, default_clock="connection", now=now)
                 except (ValueError, TypeError) as e:
                     return self.reply(409 if "running" in str(e) else 400, {"error": str(e)})
                 sim.pushes = sim.pushes + (push,)

@@ -280,3 +280,20 @@ describe("spikes", () => {
     expect(clampPx([1e12, 1e12], 800, 400)).toEqual([3200, 3200]);
   });
 });
+
+describe("robot link", () => {
+  it("says what each kind of robot's link is", async () => {
+    const { isSimulated, linkView } = await import("./robot");
+    expect(isSimulated("sim") && isSimulated("arm")).toBe(true);
+    expect(isSimulated("bridge") || isSimulated("franka")).toBe(false);
+    expect(linkView({ kind: "sim", connected: true, address: null, status: null }).text).toBe("simulated");
+    expect(linkView({ kind: "bridge", connected: false, address: "127.0.0.1:9000", status: null })).toMatchObject({ text: "driver not connected", state: "disconnected" });
+    const idle = linkView({ kind: "franka", connected: true, address: "172.16.0.2:1337", status: "Idle" });
+    expect(idle).toMatchObject({ text: "arm connected", state: "connected" });
+    expect(idle.title).toContain("172.16.0.2:1337");
+    expect(linkView({ kind: "franka", connected: true, address: "a:1", status: "Reflex" }).text).toBe("arm in a reflex");
+    const lost = linkView({ kind: "franka", connected: false, address: "a:1", status: "the arm at a:1: UDP receive: Timeout" });
+    expect(lost).toMatchObject({ text: "arm not answering", state: "disconnected" });
+    expect(lost.title).toContain("UDP receive");
+  });
+});

@@ -12,6 +12,7 @@ import { renderParamsForm } from "./params";
 import { exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
+import { linkView } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 
 /** Fills the session list and shows `select`, the one shown, or the latest. */
@@ -74,7 +75,6 @@ export function renderRobot(): void {
   name.textContent = `${r.name} (${r.kind})`;
   const l = state.session.limits_in_force;
   name.title = `limits in force: force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m`;
-  const simulated = r.kind !== "bridge";
   if (!r.driven_here) {
     // In a fleet: another cell's server drives it.
     link.textContent = r.driven_by ? `driven by ${r.driven_by.split(" (")[0]}` : "not on this server";
@@ -83,9 +83,10 @@ export function renderRobot(): void {
       ? `Another server of the fleet drives this robot: ${r.driven_by}. Its trials start there; here they are watched.`
       : "No server drives this robot now (its cell's server is not running).";
   } else {
-    link.textContent = simulated ? "simulated" : r.connected ? "driver connected" : "driver not connected";
-    link.dataset.state = simulated || r.connected ? "connected" : "disconnected";
-    link.title = simulated ? "A simulated robot: always there" : `The robot's driver ${r.connected ? "is connected to" : "has not connected to"} ${r.address ?? "its bridge"}`;
+    const view = linkView(r);
+    link.textContent = view.text;
+    link.dataset.state = view.state;
+    link.title = view.title;
   }
   const counting = state.trials.filter((t) => t.epoch === state.session!.epoch && t.status !== "running");
   const rs = robotState(state.running !== null, counting[counting.length - 1]);
@@ -212,7 +213,7 @@ function renderParams(s: Session): void {
   const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
   const rate = l.reference_rate ? `${l.reference_rate.speed_m_s} m/s, ${l.reference_rate.accel_m_s2} m/s²` : "none";
   const rows: [string, string][] = [
-    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${state.robot.kind === "bridge" ? (state.robot.connected ? "driver connected" : "driver not connected") : "simulated"}` : state.robotKind],
+    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${linkView(state.robot).text}` : state.robotKind],
     ["λ", `${sc.learning_rate_m_n} m/N`],
     ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
     ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}, in-trial feedback ${r.in_trial_feedback == null ? "off (1, the paper's)" : r.in_trial_feedback}, lead ${off(r.learning_lead_s, "s")}, tare ${off(r.force_tare_s, "s")}, gain decay after ${r.gain_decay_after_trials == null ? "off" : `${r.gain_decay_after_trials} trials`}`],

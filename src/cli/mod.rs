@@ -3,6 +3,7 @@
 mod db;
 mod export;
 mod fonts;
+mod franka;
 mod progress;
 mod reproduce;
 mod robot_sim;

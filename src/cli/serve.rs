@@ -29,9 +29,10 @@ pub struct Args {
     #[arg(long, env = "SILC_CELL")]
     cell: Option<String>,
     /// Robots to register: sim (a simulated robot with the simulated
-    /// teacher or surface of each session), arm (the two-link arm), or
-    /// bridge:LISTEN_ADDR (a real robot's driver connects there). Repeat,
-    /// or separate with commas.
+    /// teacher or surface of each session), arm (the two-link arm),
+    /// bridge:LISTEN_ADDR (a real robot's driver connects there), or
+    /// franka:HOST[:PORT] (a Franka arm's FCI, port 1337 by default).
+    /// Repeat, or separate with commas.
     #[arg(
         long,
         env = "SILC_ROBOTS",
@@ -56,6 +57,8 @@ pub struct Args {
     /// Also SILC_LOG.
     #[arg(long)]
     log_level: Option<String>,
+    #[command(flatten)]
+    franka: super::franka::FrankaArgs,
 }
 
 impl Args {
@@ -72,6 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|r| RobotSpec::parse(r).map_err(|e| anyhow::anyhow!("--robot: {e}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let pace = parse_pace(&args.sim_time_scale).context("--sim-time-scale")?;
+    let franka = args.franka.options()?;
     let db = silc_storage::Address::parse(&args.db).map_err(|e| anyhow::anyhow!("--db: {e}"))?;
     if !(1.0..=600.0).contains(&args.storage_outage_s) {
         anyhow::bail!(
@@ -106,6 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             pace,
             ui: Some(args.ui.clone()),
             urdf_dir: Some(args.urdf_dir.clone()),
+            franka,
         })
         .await?;
         eprintln!(

@@ -19,7 +19,8 @@ use super::simulate::ScenarioArgs;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// sim (the ideal closed loop), arm (the two-link arm with full
-    /// dynamics) or bridge:ADDR (listen at ADDR for a robot's driver).
+    /// dynamics), bridge:ADDR (listen at ADDR for a robot's driver) or
+    /// franka:HOST[:PORT] (a Franka arm's FCI).
     #[arg(long, default_value = "sim")]
     robot: String,
     #[command(flatten)]
@@ -50,6 +51,8 @@ pub struct Args {
     /// Print one JSON object on stdout instead of a table.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    franka: super::franka::FrankaArgs,
 }
 
 /// One trial as `--json` prints it: `silc simulate`'s fields, and how the
@@ -148,6 +151,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     ..options
                 },
             )?;
+            (Box::new(robot), prepared)
+        }
+        RobotSpec::Franka(addr) => {
+            if args.rate_hz.is_some() {
+                bail!("--rate-hz: a Franka arm runs at 1 kHz");
+            }
+            let arm = silc_franka::FrankaArm::open(addr, args.franka.options()?)
+                .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+            eprintln!("connecting to the arm at {}", arm.address());
+            arm.wait_connected(std::time::Duration::from_secs(30))?;
+            let prepared = scenario.prepare(
+                method,
+                RunOptions {
+                    rate_hz: Some(1000.0),
+                    ..options
+                },
+            )?;
+            let robot = arm.robot(&format!("franka at {}", arm.address()), prepared.axes)?;
             (Box::new(robot), prepared)
         }
     };

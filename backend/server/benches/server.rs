@@ -41,6 +41,7 @@ async fn start(
         pace,
         ui: None,
         urdf_dir: None,
+        franka: silc_franka::FrankaOptions::default(),
     })
     .await
     .unwrap();

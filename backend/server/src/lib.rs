@@ -81,6 +81,9 @@ pub struct ServerConfig {
     pub ui: Option<PathBuf>,
     /// Named URDFs for joint-space exports (`NAME.urdf` files).
     pub urdf_dir: Option<PathBuf>,
+    /// How the Franka arms of `robots` are driven (placement, force dead
+    /// band, real-time check).
+    pub franka: silc_franka::FrankaOptions,
 }
 
 /// Why the server cannot start.
@@ -136,16 +139,21 @@ impl Server {
             sweep: state::SweepSlot::default(),
             exports: Arc::new(tokio::sync::Semaphore::new(export::EXPORTS_AT_ONCE)),
             token: config.token.clone(),
+            franka: config.franka.clone(),
             holder,
             database_reachable: std::sync::atomic::AtomicBool::new(true),
             storage_outage_bound: config.storage_outage_bound,
         });
-        let mut bridges = 0;
+        let (mut bridges, mut frankas) = (0, 0);
         for spec in &config.robots {
             let name = match spec {
                 RobotSpec::Bridge(_) => {
                     bridges += 1;
                     format!("bridge-{bridges}")
+                }
+                RobotSpec::Franka(_) => {
+                    frankas += 1;
+                    format!("franka-{frankas}")
                 }
                 other => other.kind().to_owned(),
             };
@@ -154,7 +162,7 @@ impl Server {
                 None => name,
             };
             state
-                .register_robot(&name, spec)
+                .register_robot(&name, spec, &config.franka)
                 .await
                 .map_err(|e| StartError::Robot {
                     name: name.clone(),

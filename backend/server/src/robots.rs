@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use silc_robot::{BridgeConfig, BridgeListener};
 use utoipa::ToSchema;
 
+use silc_franka::FrankaOptions;
 pub use silc_robot::RobotSpec;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
@@ -22,12 +23,16 @@ use crate::state::{AppRef, AppState, BridgeCell, BridgeSlot, RobotSlot};
 pub struct RobotOut {
     pub id: i64,
     pub name: String,
-    /// `sim`, `arm` or `bridge`.
+    /// `sim`, `arm`, `bridge` or `franka`.
     pub kind: String,
-    /// Where a bridge robot's driver connects.
+    /// Where a bridge robot's driver connects; a Franka arm's FCI address.
     pub address: Option<String>,
-    /// A bridge robot's driver is connected (always true for simulated ones).
+    /// A bridge robot's driver is connected, a Franka arm answers (always
+    /// true for simulated ones).
     pub connected: bool,
+    /// What a real robot says of itself: a Franka arm's mode (`Idle`,
+    /// `Move`, `Reflex`, …), or why it does not answer.
+    pub status: Option<String>,
     /// A trial runs on it now (on this server).
     pub busy: bool,
     /// This server drives it (it is registered here and holds its lease):
@@ -79,6 +84,49 @@ pub enum RobotIn {
         #[schema(pattern = r"^\S+:[0-9]{1,5}$")]
         address: Option<String>,
     },
+    /// A Franka arm (FR3, FER) over its own protocol, FCI: the server
+    /// connects to it (and again whenever the connection is lost).
+    Franka {
+        /// 1 to 64 characters, not only spaces, no control characters.
+        #[schema(
+            min_length = 1,
+            max_length = 64,
+            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
+        )]
+        name: String,
+        /// The arm's FCI address, `HOST` or `HOST:PORT` (port 1337 when
+        /// none is given).
+        #[schema(min_length = 1, max_length = 255, pattern = r"^[^\s/]+$")]
+        address: String,
+        /// Where session paths lie in the arm's base frame; default: each
+        /// path centred in front of the arm, its normal up.
+        placement: Option<PlacementIn>,
+        /// Forces within this of zero count as none (N, 0 to 20; default
+        /// 0.3): the arm's estimate is noisy.
+        #[schema(minimum = 0, maximum = 20)]
+        force_deadband_n: Option<f64>,
+    },
+}
+
+/// A path frame in a robot's base frame: the path's point `p` goes to
+/// `R·p + translation`, `R` from roll, pitch, yaw about x, y, z (the
+/// export's frame parameters).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlacementIn {
+    /// Metres, each within 10 m of the base.
+    pub translation_m: [f64; 3],
+    /// Radians.
+    pub rotation_rpy_rad: [f64; 3],
+}
+
+impl From<PlacementIn> for silc_franka::Placement {
+    fn from(p: PlacementIn) -> Self {
+        Self {
+            translation_m: p.translation_m,
+            rotation_rpy_rad: p.rotation_rpy_rad,
+        }
+    }
 }
 
 /// The most robots one server registers (one server per cell; a fleet
@@ -89,14 +137,30 @@ pub const MAX_ROBOTS: usize = 64;
 pub const DEFAULT_BRIDGE_ADDRESS: &str = "127.0.0.1:0";
 
 impl RobotIn {
-    /// Its name and what it is.
-    fn into_parts(self) -> (String, RobotSpec) {
+    /// Its name, what it is, and how a Franka arm is driven (`defaults`
+    /// with what the request set).
+    fn into_parts(self, defaults: &FrankaOptions) -> (String, RobotSpec, FrankaOptions) {
         match self {
-            Self::Sim { name } => (name, RobotSpec::Sim),
-            Self::Arm { name } => (name, RobotSpec::Arm),
+            Self::Sim { name } => (name, RobotSpec::Sim, defaults.clone()),
+            Self::Arm { name } => (name, RobotSpec::Arm, defaults.clone()),
             Self::Bridge { name, address } => (
                 name,
                 RobotSpec::Bridge(address.unwrap_or_else(|| DEFAULT_BRIDGE_ADDRESS.to_owned())),
+                defaults.clone(),
+            ),
+            Self::Franka {
+                name,
+                address,
+                placement,
+                force_deadband_n,
+            } => (
+                name,
+                RobotSpec::Franka(address),
+                FrankaOptions {
+                    placement: placement.map(Into::into).or(defaults.placement),
+                    force_deadband_n: force_deadband_n.unwrap_or(defaults.force_deadband_n),
+                    ..defaults.clone()
+                },
             ),
         }
     }
@@ -105,10 +169,19 @@ impl RobotIn {
 fn robot_out(state: &AppState, r: silc_storage::Robot, driven_by: Option<String>) -> RobotOut {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&r.id);
-    let connected = match slot.and_then(|s| s.bridge.as_ref()) {
-        Some(cell) => cell.lock().expect("bridge lock").connected(),
-        None => slot.is_some(),
+    let franka = slot.and_then(|s| s.franka.as_ref());
+    let connected = match (slot.and_then(|s| s.bridge.as_ref()), franka) {
+        (Some(cell), _) => cell.lock().expect("bridge lock").connected(),
+        (None, Some(arm)) => arm.connected(),
+        (None, None) => slot.is_some(),
     };
+    let status = franka.and_then(|arm| {
+        if arm.connected() {
+            arm.mode()
+        } else {
+            arm.last_error()
+        }
+    });
     let busy = state
         .running
         .lock()
@@ -120,6 +193,7 @@ fn robot_out(state: &AppState, r: silc_storage::Robot, driven_by: Option<String>
         kind: r.kind,
         address: slot.and_then(|s| s.bridge_addr.clone()).or(r.address),
         connected: connected || busy,
+        status,
         busy,
         driven_here: slot.is_some_and(|s| s.held),
         driven_by,
@@ -152,7 +226,7 @@ pub async fn create_robot(
     State(state): AppRef,
     Body(input): Body<RobotIn>,
 ) -> ApiResult<(StatusCode, Json<RobotOut>)> {
-    let (name, spec) = input.into_parts();
+    let (name, spec, franka) = input.into_parts(&state.franka);
     let name = crate::json::check_name(&name, 64)?;
     if state.storage.robot_by_name(name).await?.is_some() {
         return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
@@ -164,7 +238,7 @@ pub async fn create_robot(
             "this server drives at most {MAX_ROBOTS} robots, and has as many"
         )));
     }
-    let row = state.register_robot(name, &spec).await?;
+    let row = state.register_robot(name, &spec, &franka).await?;
     Ok((StatusCode::CREATED, Json(robot_out(&state, row, None))))
 }
 
@@ -178,16 +252,23 @@ impl AppState {
         self: &Arc<Self>,
         name: &str,
         spec: &RobotSpec,
+        franka: &FrankaOptions,
     ) -> Result<silc_storage::Robot, ApiError> {
-        let address = match spec {
-            RobotSpec::Bridge(a) => Some(a.as_str()),
-            _ => None,
-        };
         // Listen first: an address that cannot be bound stores nothing.
         let bridge = match spec {
             RobotSpec::Bridge(addr) => Some(listen_for_driver(name, addr, self.token.clone())?),
             _ => None,
         };
+        // An arm's address and options checked before anything is stored;
+        // it is connected to from now on, whether it answers yet or not.
+        let arm = match spec {
+            RobotSpec::Franka(addr) => Some(
+                silc_franka::FrankaArm::open(addr, franka.clone())
+                    .map_err(|e| robot_refused(&e))?,
+            ),
+            _ => None,
+        };
+        let address = arm.as_ref().map(|a| a.address()).or(spec.address());
         let row = match self.storage.robot_by_name(name).await? {
             Some(r) if r.kind == spec.kind() && r.address.as_deref() == address => r,
             // The same robot, its bridge listening elsewhere now.
@@ -211,6 +292,7 @@ impl AppState {
             kind: spec.kind().into(),
             bridge,
             bridge_addr,
+            franka: arm,
             held: false,
         };
         self.robots
@@ -221,6 +303,14 @@ impl AppState {
         // another server of the fleet drives it: then when that one stops).
         self.renew_lease(row.id).await?;
         Ok(row)
+    }
+}
+
+/// A robot's refusal as the API answers it: 422 naming the field.
+fn robot_refused(e: &silc_robot::RobotError) -> ApiError {
+    match e {
+        silc_robot::RobotError::Invalid { field, message } => ApiError::invalid(field, message),
+        other => ApiError::internal(other.to_string()),
     }
 }
 

@@ -58,6 +58,8 @@ pub struct RobotSlot {
     /// A bridge robot's driver, while connected and not in a trial.
     pub bridge: Option<BridgeCell>,
     pub bridge_addr: Option<String>,
+    /// A Franka arm: its connection, kept by a thread of its own.
+    pub franka: Option<silc_franka::FrankaArm>,
     /// This server holds the robot's lease: it may drive it.
     pub held: bool,
 }
@@ -86,6 +88,8 @@ pub struct AppState {
     pub exports: Arc<tokio::sync::Semaphore>,
     /// The server's token, when it has one (`POST /login` checks it).
     pub token: Option<String>,
+    /// How Franka arms registered without options of their own are driven.
+    pub franka: silc_franka::FrankaOptions,
     /// Who this server is, as its leases name it: its cell, host and
     /// process.
     pub holder: String,

@@ -142,9 +142,9 @@ pub async fn start_trial(
             "the database does not answer: a trial would have nowhere to keep its samples",
         ));
     }
-    let (slot_kind, bridge_cell) = robot_slot(state, session.robot_id)?;
+    let (slot_kind, bridge_cell, franka) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
-    let hand = (slot_kind != "bridge").then(|| Arc::new(HandInput::default()));
+    let hand = simulated(&slot_kind).then(|| Arc::new(HandInput::default()));
     let claim = RobotClaim::take(
         state,
         session.robot_id,
@@ -168,6 +168,7 @@ pub async fn start_trial(
     let place = Placement {
         kind: &slot_kind,
         bridge: bridge_cell.as_ref(),
+        franka: franka.as_ref(),
         hand,
         safety,
     };
@@ -199,13 +200,16 @@ pub async fn start_trial(
     Ok(trial)
 }
 
-/// The robot's slot: its kind and, for a bridge robot, its driver's cell.
-fn robot_slot(state: &AppState, robot_id: i64) -> Result<(String, Option<BridgeCell>), ApiError> {
+/// The robot's slot: its kind and, for a bridge robot, its driver's
+/// cell, for a Franka arm, the arm.
+type SlotParts = (String, Option<BridgeCell>, Option<silc_franka::FrankaArm>);
+
+fn robot_slot(state: &AppState, robot_id: i64) -> Result<SlotParts, ApiError> {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&robot_id).ok_or_else(|| {
         ApiError::conflict("the session's robot is not registered with this server")
     })?;
-    Ok((slot.kind.clone(), slot.bridge.clone()))
+    Ok((slot.kind.clone(), slot.bridge.clone(), slot.franka.clone()))
 }
 
 /// What the control thread runs.
@@ -292,6 +296,7 @@ enum AnyRobot {
     Sim(Box<SimRobot>),
     Arm(Box<SimRobot<silc_sim::ArmPlant>>),
     Bridge(Box<BridgeRobot>),
+    Franka(Box<silc_franka::FrankaRobot>),
 }
 
 macro_rules! each {
@@ -300,6 +305,7 @@ macro_rules! each {
             AnyRobot::Sim($r) => $e,
             AnyRobot::Arm($r) => $e,
             AnyRobot::Bridge($r) => $e,
+            AnyRobot::Franka($r) => $e,
         }
     };
 }
@@ -333,6 +339,7 @@ type BoxedRobot = Guarded<AnyRobot>;
 struct Placement<'a> {
     kind: &'a str,
     bridge: Option<&'a BridgeCell>,
+    franka: Option<&'a silc_franka::FrankaArm>,
     hand: Option<Arc<HandInput>>,
     safety: SafetyConfig,
 }
@@ -381,18 +388,11 @@ fn build_trial(
             });
             (robot, controller, axes, spec_of)
         } else {
-            let no_driver =
-                || ApiError::conflict("no robot driver is connected to this robot's bridge");
-            let cell = place.bridge.ok_or_else(no_driver)?;
-            // Everything that can refuse the trial first: the driver is
-            // lent to it only when it will run.
-            let rate_hz = {
-                let slot = cell.lock().expect("bridge lock");
-                slot.idle.as_ref().ok_or_else(no_driver)?.info().rate_hz
-            };
+            // A real robot: the session's model alone, at the robot's rate.
+            let real = RealRobot::of(&place)?;
             place.safety.validate()?;
             let mut model = model.clone();
-            model.rate_hz = rate_hz;
+            model.rate_hz = real.rate_hz();
             let demonstration = matches!(kind, NewTrial::Demonstration { .. });
             let controller = model.controller(demonstration)?;
             let path = NominalPath::new(&model.path)?;
@@ -400,12 +400,7 @@ fn build_trial(
             let spec_of: SpecOf = Box::new(move |start: &[f64]| {
                 TrialSpec::planned(&model, &path, axes, index as u32, start)
             });
-            let robot = cell
-                .lock()
-                .expect("bridge lock")
-                .lend()
-                .ok_or_else(no_driver)?;
-            (AnyRobot::Bridge(Box::new(robot)), controller, axes, spec_of)
+            (real.lend(axes)?, controller, axes, spec_of)
         };
     if let Some((profiles, trials)) = learned
         && let Some(learner) = controller.learner_mut()
@@ -418,6 +413,68 @@ fn build_trial(
     let spec = spec_of(&controller.start_offsets(axes));
     let guarded = Guarded::new(robot, place.safety)?;
     Ok((guarded, controller, spec))
+}
+
+/// A real robot about to be lent to a trial: a bridge robot's connected
+/// driver, or a Franka arm that answers.
+enum RealRobot<'a> {
+    Bridge { cell: &'a BridgeCell, rate_hz: f64 },
+    Franka(&'a silc_franka::FrankaArm),
+}
+
+impl<'a> RealRobot<'a> {
+    /// Everything that can refuse the trial first: the robot is lent to
+    /// it only when it will run.
+    fn of(place: &Placement<'a>) -> Result<Self, ApiError> {
+        if let Some(arm) = place.franka {
+            if !arm.connected() {
+                return Err(ApiError::conflict(format!(
+                    "the arm at {} does not answer: {}",
+                    arm.address(),
+                    arm.last_error()
+                        .unwrap_or_else(|| "not connected yet".into())
+                )));
+            }
+            return Ok(Self::Franka(arm));
+        }
+        let cell = place.bridge.ok_or_else(no_driver)?;
+        let rate_hz = {
+            let slot = cell.lock().expect("bridge lock");
+            slot.idle.as_ref().ok_or_else(no_driver)?.info().rate_hz
+        };
+        Ok(Self::Bridge { cell, rate_hz })
+    }
+
+    /// The control rate the learner runs at.
+    fn rate_hz(&self) -> f64 {
+        match self {
+            Self::Bridge { rate_hz, .. } => *rate_hz,
+            Self::Franka(_) => 1000.0,
+        }
+    }
+
+    fn lend(self, axes: usize) -> Result<AnyRobot, ApiError> {
+        match self {
+            Self::Bridge { cell, .. } => {
+                let robot = cell
+                    .lock()
+                    .expect("bridge lock")
+                    .lend()
+                    .ok_or_else(no_driver)?;
+                Ok(AnyRobot::Bridge(Box::new(robot)))
+            }
+            Self::Franka(arm) => {
+                let robot = arm
+                    .robot(&format!("franka at {}", arm.address()), axes)
+                    .map_err(|e| ApiError::conflict(e.to_string()))?;
+                Ok(AnyRobot::Franka(Box::new(robot)))
+            }
+        }
+    }
+}
+
+fn no_driver() -> ApiError {
+    ApiError::conflict("no robot driver is connected to this robot's bridge")
 }
 
 /// How a trial's spec follows from where the robot starts.

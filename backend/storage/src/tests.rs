@@ -463,6 +463,29 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
     // A person's pace is the world's.
     assert_eq!(arm.config.speed, None);
     assert_eq!(arm.world.as_ref().unwrap()["speed"]["kind"], "human_like");
+    // The robots table made again for Franka arms kept every robot under
+    // its id, and the sessions' references to them hold.
+    let robots = db.robots().await.unwrap();
+    assert_eq!(robots.len(), 3);
+    for s in &sessions {
+        assert!(
+            robots
+                .iter()
+                .any(|r| r.id == s.robot_id && r.name == s.name)
+        );
+    }
+    db.insert_robot("fr3", "franka", Some("172.16.0.2:1337"))
+        .await
+        .unwrap();
+    let pool = SqlitePoolOptions::new()
+        .connect_with(SqliteConnectOptions::new().filename(&path))
+        .await
+        .unwrap();
+    let broken: Vec<(String,)> = sqlx::query_as("SELECT \"table\" FROM pragma_foreign_key_check")
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    assert!(broken.is_empty(), "{broken:?}");
 }
 
 #[tokio::test]

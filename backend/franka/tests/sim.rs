@@ -1,0 +1,250 @@
+//! The adapter against a simulated FR3: franka-sim (PyPI, MuJoCo) serving
+//! the FCI v10 on loopback, run in-process by drivers/franka/push_server.py,
+//! which publishes its scripted pushes — here a simulated person's hand —
+//! as the arm's external wrench estimate `O_F_ext_hat_K` (franka-sim has
+//! none of its own). `scripts/franka-sim.sh setup` installs it in a venv;
+//! where it cannot be installed these tests say so and pass without
+//! running.
+//!
+//! The arm's time runs 1 ms per cycle, slower than the wall clock on a busy
+//! machine: everything here is judged in the arm's time.
+
+mod common;
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use common::{SIM, Sim, post, sim_available, teacher_push, wanted_path};
+use silc_franka::{FrankaArm, FrankaOptions};
+use silc_robot::{
+    AbortReason, Guarded, MemorySink, Pace, Robot, Runner, Sink, SinkCounts, State, TrialReport,
+    TrialSample, TrialStatus,
+};
+use silc_sim::{Method, RunOptions, ScenarioConfig};
+
+/// A sink that counts the samples, keeps where the arm went (`s`, offset)
+/// when asked to, and does something once, at a sample.
+struct Trigger<F: FnMut()> {
+    inner: MemorySink,
+    at: usize,
+    seen: usize,
+    action: Option<F>,
+    traced: Option<Arc<Mutex<Vec<[f64; 2]>>>>,
+}
+
+impl<F: FnMut()> Trigger<F> {
+    fn new(at: usize, action: Option<F>) -> Self {
+        Self {
+            inner: MemorySink::new(None),
+            at,
+            seen: 0,
+            action,
+            traced: None,
+        }
+    }
+}
+
+impl<F: FnMut()> Sink for Trigger<F> {
+    fn record(&mut self, sample: &TrialSample, state: &State) {
+        self.inner.record(sample, state);
+        self.seen += 1;
+        if let Some(t) = &self.traced {
+            t.lock().unwrap().push([state.s_m, state.position_m[0]]);
+        }
+        // SILC_FRANKA_DEBUG=1: every 50th state on stderr, to see a trial.
+        if std::env::var_os("SILC_FRANKA_DEBUG").is_some() && self.seen.is_multiple_of(50) {
+            eprintln!(
+                "t {:.3} s {:.4} v {:.3} x {:.4} xd {:.3} f {:.3} ref {:?}",
+                state.t_s,
+                state.s_m,
+                state.speed_m_s,
+                state.position_m[0],
+                state.velocity_m_s[0],
+                state.force_n[0],
+                sample.reference_m
+            );
+        }
+        if self.seen == self.at
+            && let Some(mut f) = self.action.take()
+        {
+            f();
+        }
+    }
+    fn flush(&mut self) -> SinkCounts {
+        self.inner.flush()
+    }
+}
+
+fn teaching() -> ScenarioConfig {
+    silc_sim::presets::built_in("teach-one-obstacle").unwrap()
+}
+
+/// Plays trials of `config` on the arm at `address` through the runner
+/// with the collaborative limits, each to `sink_for(j)`.
+fn play(
+    address: &str,
+    config: &ScenarioConfig,
+    trials: usize,
+    mut sink_for: impl FnMut(usize) -> Box<dyn Sink>,
+) -> Vec<TrialReport> {
+    let prepared = config.prepare(Method::Silc, RunOptions::default()).unwrap();
+    let arm = FrankaArm::open(address, FrankaOptions::default()).unwrap();
+    arm.wait_connected(Duration::from_secs(20)).unwrap();
+    let robot = arm.robot("franka", prepared.axes).unwrap();
+    let safety = prepared.safety(&robot.info().kind);
+    let robot = Guarded::new(robot, safety).unwrap();
+    let mut runner = Runner::new(robot, prepared.controller.clone(), Pace::AsFastAsPossible);
+    let mut reports = Vec::new();
+    for j in 1..=trials {
+        let start = runner.controller().start_offsets(prepared.axes);
+        let spec = prepared.trial_spec(j, &start);
+        let mut sink = sink_for(j);
+        let report = runner.run_trial(&spec, sink.as_mut());
+        eprintln!(
+            "trial {j}: {:?}, {} samples, {:.2} s, mean |ef| {:.3} N",
+            report.status, report.samples, report.duration_s, report.mean_abs_force_error_n
+        );
+        reports.push(report);
+    }
+    reports
+}
+
+#[test]
+fn connects_and_reads_the_arms_state() {
+    let _one = SIM
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if !sim_available() {
+        return;
+    }
+    let sim = Sim::start("connect", &serde_json::json!([]));
+    let arm = FrankaArm::open(&sim.address(), FrankaOptions::default()).unwrap();
+    arm.wait_connected(Duration::from_secs(20)).unwrap();
+    let q = arm.joints().expect("the joints are read");
+    assert!(q.iter().all(|v| v.is_finite()));
+    assert_eq!(arm.mode().as_deref(), Some("Idle"));
+}
+
+#[test]
+fn a_teaching_preset_learns_the_persons_path_over_five_trials() {
+    let _one = SIM
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if !sim_available() {
+        return;
+    }
+    let config = teaching();
+    let sim = Sim::start("teach", &teacher_push(&config));
+    let traces: Vec<Arc<Mutex<Vec<[f64; 2]>>>> = (0..5).map(|_| Arc::default()).collect();
+    let reports = play(&sim.address(), &config, 5, |j| {
+        let mut sink = Trigger::new(0, None::<fn()>);
+        sink.traced = Some(Arc::clone(&traces[j - 1]));
+        Box::new(sink)
+    });
+    for r in &reports {
+        assert_eq!(r.status, TrialStatus::Completed, "trial {}", r.trial);
+        // A sample every millisecond of the arm's time over the path.
+        assert!(r.samples as f64 > 0.9 * r.duration_s * 1000.0, "{r:?}");
+    }
+    let first = reports[0].mean_abs_force_error_n;
+    let last = reports[4].mean_abs_force_error_n;
+    assert!(
+        first > 0.3,
+        "the person pushes in the first trial: {first} N"
+    );
+    assert!(
+        last <= 0.2 * first,
+        "mean |force error| {first:.3} N -> {last:.3} N: less than 80 % learned"
+    );
+    // And the arm goes where the person wants it: the rms distance of its
+    // path from theirs (the force estimate's dead band hides nothing here).
+    let wanted = wanted_path(&config);
+    let off = |t: &Arc<Mutex<Vec<[f64; 2]>>>| {
+        let t = t.lock().unwrap();
+        (t.iter()
+            .map(|[s, x]| (x - wanted.at(*s)).powi(2))
+            .sum::<f64>()
+            / t.len() as f64)
+            .sqrt()
+    };
+    let (before, after) = (off(&traces[0]), off(&traces[4]));
+    eprintln!("rms distance from the wanted path: {before:.4} m -> {after:.4} m");
+    assert!(before > 0.01, "{before}");
+    assert!(
+        after <= 0.5 * before,
+        "the arm's path {before:.4} m -> {after:.4} m from the person's"
+    );
+}
+
+#[test]
+fn a_reflex_ends_the_trial_with_the_arms_reason_and_the_next_trial_runs() {
+    let _one = SIM
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if !sim_available() {
+        return;
+    }
+    let config = teaching();
+    let sim = Sim::start("reflex", &serde_json::json!([]));
+    let control = sim.control;
+    let reports = play(&sim.address(), &config, 2, |j| {
+        let action = move || {
+            if j == 1 {
+                // 70 N along the path (which silc's limit along the normal
+                // does not see), above the 50 N reflex the adapter sets.
+                let status = post(
+                    control,
+                    "/push",
+                    &serde_json::json!({"force_n": [0.0, 70.0, 0.0], "duration_s": 0.3}),
+                );
+                assert_eq!(status, 200);
+            }
+        };
+        Box::new(Trigger::new(500, Some(action)))
+    });
+    match &reports[0].status {
+        TrialStatus::Aborted {
+            reason: AbortReason::Fault { message },
+        } => assert!(message.contains("cartesian_reflex"), "{message}"),
+        other => panic!("the reflex ended trial 1 as {other:?}"),
+    }
+    assert!(reports[0].samples >= 500);
+    // The arm recovers at the next trial's start and runs it.
+    assert_eq!(
+        reports[1].status,
+        TrialStatus::Completed,
+        "{:?}",
+        reports[1]
+    );
+}
+
+#[test]
+fn a_simulator_killed_mid_trial_is_a_lost_link_with_the_samples_kept() {
+    let _one = SIM
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if !sim_available() {
+        return;
+    }
+    let config = teaching();
+    let sim = Arc::new(Mutex::new(Sim::start("kill", &serde_json::json!([]))));
+    let address = sim.lock().unwrap().address();
+    let killer = Arc::clone(&sim);
+    let started = Instant::now();
+    let reports = play(&address, &config, 1, |_| {
+        let killer = Arc::clone(&killer);
+        Box::new(Trigger::new(
+            800,
+            Some(move || killer.lock().unwrap().kill()),
+        ))
+    });
+    let report = &reports[0];
+    match &report.status {
+        TrialStatus::Aborted {
+            reason: AbortReason::LinkLost { message },
+        } => assert!(message.contains("no state from the arm"), "{message}"),
+        other => panic!("killing the simulator ended the trial as {other:?}"),
+    }
+    assert!(report.samples >= 800, "{} samples kept", report.samples);
+    assert!(started.elapsed() < Duration::from_secs(120));
+}
