@@ -13,7 +13,7 @@ mod support;
 
 use std::time::{Duration, Instant};
 
-use franka_sim::{SIM, Sim, sim_available, teacher_push};
+use franka_sim::{Sim, sim_lock, teacher_push};
 use serde_json::json;
 use support::{Dir, get, http, post, serve, wait_trial};
 
@@ -30,14 +30,11 @@ fn robot(addr: &str) -> serde_json::Value {
 
 #[test]
 fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
-    let _one = SIM
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if !sim_available() {
+    let Some(_sim) = sim_lock() else {
         return;
-    }
+    };
     let config = silc_sim::presets::built_in("teach-one-obstacle").unwrap();
-    let mut sim = Sim::start("server", &teacher_push(&config));
+    let mut sim = Sim::start(&[teacher_push(&config)]);
     let dir = Dir::new("franka");
     let arm = format!("franka:{}", sim.address());
     let server = serve(&dir.0.join("silc.db"), &["--robot", &arm]);

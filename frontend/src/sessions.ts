@@ -12,7 +12,7 @@ import { renderParamsForm } from "./params";
 import { exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
-import { linkView } from "./robot";
+import { isSimulated, linkView } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 
 /** Fills the session list and shows `select`, the one shown, or the latest. */
@@ -73,6 +73,8 @@ export function renderRobot(): void {
     return;
   }
   name.textContent = `${r.name} (${r.kind})`;
+  // Only a simulated robot can be pushed from the browser.
+  document.getElementById("push-hint")?.toggleAttribute("hidden", !isSimulated(r.kind));
   const l = state.session.limits_in_force;
   name.title = `limits in force: force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m`;
   if (!r.driven_here) {

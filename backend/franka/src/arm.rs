@@ -297,10 +297,14 @@ fn serve(
                 }
                 let mut callback =
                     Motion::new(*setup, kinematics.clone(), Arc::clone(shared), out.clone());
+                // franka-rs's limiter and low-pass both difference against
+                // the tau_J_d the arm reports (franka-sim reports zero: they
+                // would clip every command to 1 N·m); the callback limits
+                // the rate itself, against what it sent.
                 let result = robot.control_torques(
                     |state, period| callback.step(state, period.as_secs_f64()),
-                    true,
-                    franka::DEFAULT_CUTOFF_FREQUENCY,
+                    false,
+                    franka::MAX_CUTOFF_FREQUENCY,
                 );
                 drop(callback);
                 let lost = match result {

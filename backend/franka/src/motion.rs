@@ -47,6 +47,10 @@ pub const REST_JOINT_RAD: f64 = 0.01;
 pub const REST_SPEED_RAD_S: f64 = 0.02;
 pub const SETTLE_LIMIT_S: f64 = 5.0;
 
+/// How fast the commanded torques may change (N·m/s): the arm's
+/// 1000 N·m/s less a margin.
+pub const MAX_TORQUE_RATE_NM_S: f64 = 900.0;
+
 /// The longest step the laws integrate over (s).
 pub const MAX_STEP_S: f64 = 0.005;
 
@@ -173,6 +177,8 @@ pub struct Motion {
     cycles_without_reference: u32,
     ended_sent: bool,
     approach_paused_s: f64,
+    /// The torques sent last (N·m): a motion starts from none.
+    last_torques: Joints,
 }
 
 impl Motion {
@@ -202,6 +208,7 @@ impl Motion {
             cycles_without_reference: 0,
             ended_sent: false,
             approach_paused_s: 0.0,
+            last_torques: [0.0; 7],
         }
     }
 
@@ -227,8 +234,22 @@ impl Motion {
         self.phase_s = 0.0;
     }
 
-    /// One cycle: the torques for this state.
+    /// One cycle: the torques for this state, their rate within the arm's
+    /// (1000 N·m/s, a margin kept) against the last ones sent. (Limited
+    /// here, not by franka-rs's limiter: that one differences against the
+    /// `tau_J_d` the arm reports, which a simulator may leave at zero.)
     pub fn step(&mut self, state: &RobotState, period_s: f64) -> Torques {
+        let mut out = self.torques(state, period_s);
+        let step = MAX_TORQUE_RATE_NM_S * period_s.clamp(1e-3, MAX_STEP_S);
+        for j in 0..7 {
+            let last = self.last_torques[j];
+            out.tau_J[j] = out.tau_J[j].clamp(last - step, last + step);
+        }
+        self.last_torques = out.tau_J;
+        out
+    }
+
+    fn torques(&mut self, state: &RobotState, period_s: f64) -> Torques {
         let model = Arc::clone(self.kinematics.model());
         // One cycle is 1 ms of the arm's time; a longer step (packets the
         // loop missed) is integrated as at most MAX_STEP_S, so that no

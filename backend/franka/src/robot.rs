@@ -7,7 +7,6 @@ use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use nalgebra::Matrix3;
-use silc_learner::NominalPath;
 use silc_robot::{Robot, RobotError, RobotInfo, State, TrialPlan};
 
 use crate::kinematics::{Kinematics, READY};
@@ -86,25 +85,7 @@ impl Robot for FrankaRobot {
     }
 
     fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
-        let path = NominalPath::new(&plan.path)
-            .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
-        if path.normal_axes() != self.info.axes {
-            return Err(RobotError::invalid(
-                "path",
-                format!(
-                    "the trial has {} normal axes, the path {}",
-                    self.info.axes,
-                    path.normal_axes()
-                ),
-            ));
-        }
-        let Some(impedance) = plan.impedance else {
-            return Err(RobotError::invalid(
-                "impedance",
-                "the arm is told the target impedance to realise",
-            ));
-        };
-        impedance.validate("impedance")?;
+        let (path, impedance) = plan.path_and_impedance(self.info.axes)?;
         if let Some(v) = plan.speed_m_s
             && !(v.is_finite() && v > 0.0 && v <= self.info.limits.max_speed_m_s)
         {

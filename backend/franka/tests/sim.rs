@@ -14,7 +14,7 @@ mod common;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::{SIM, Sim, post, sim_available, teacher_push, wanted_path};
+use common::{Sim, post, sim_lock, teacher_push, wanted_path};
 use silc_franka::{FrankaArm, FrankaOptions};
 use silc_robot::{
     AbortReason, Guarded, MemorySink, Pace, Robot, Runner, Sink, SinkCounts, State, TrialReport,
@@ -111,13 +111,10 @@ fn play(
 
 #[test]
 fn connects_and_reads_the_arms_state() {
-    let _one = SIM
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if !sim_available() {
+    let Some(_sim) = sim_lock() else {
         return;
-    }
-    let sim = Sim::start("connect", &serde_json::json!([]));
+    };
+    let sim = Sim::start(&[]);
     let arm = FrankaArm::open(&sim.address(), FrankaOptions::default()).unwrap();
     arm.wait_connected(Duration::from_secs(20)).unwrap();
     let q = arm.joints().expect("the joints are read");
@@ -127,14 +124,11 @@ fn connects_and_reads_the_arms_state() {
 
 #[test]
 fn a_teaching_preset_learns_the_persons_path_over_five_trials() {
-    let _one = SIM
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if !sim_available() {
+    let Some(_sim) = sim_lock() else {
         return;
-    }
+    };
     let config = teaching();
-    let sim = Sim::start("teach", &teacher_push(&config));
+    let sim = Sim::start(&[teacher_push(&config)]);
     let traces: Vec<Arc<Mutex<Vec<[f64; 2]>>>> = (0..5).map(|_| Arc::default()).collect();
     let reports = play(&sim.address(), &config, 5, |j| {
         let mut sink = Trigger::new(0, None::<fn()>);
@@ -178,14 +172,11 @@ fn a_teaching_preset_learns_the_persons_path_over_five_trials() {
 
 #[test]
 fn a_reflex_ends_the_trial_with_the_arms_reason_and_the_next_trial_runs() {
-    let _one = SIM
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if !sim_available() {
+    let Some(_sim) = sim_lock() else {
         return;
-    }
+    };
     let config = teaching();
-    let sim = Sim::start("reflex", &serde_json::json!([]));
+    let sim = Sim::start(&[]);
     let control = sim.control;
     let reports = play(&sim.address(), &config, 2, |j| {
         let action = move || {
@@ -220,14 +211,11 @@ fn a_reflex_ends_the_trial_with_the_arms_reason_and_the_next_trial_runs() {
 
 #[test]
 fn a_simulator_killed_mid_trial_is_a_lost_link_with_the_samples_kept() {
-    let _one = SIM
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if !sim_available() {
+    let Some(_sim) = sim_lock() else {
         return;
-    }
+    };
     let config = teaching();
-    let sim = Arc::new(Mutex::new(Sim::start("kill", &serde_json::json!([]))));
+    let sim = Arc::new(Mutex::new(Sim::start(&[])));
     let address = sim.lock().unwrap().address();
     let killer = Arc::clone(&sim);
     let started = Instant::now();

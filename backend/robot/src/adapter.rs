@@ -2,7 +2,7 @@
 //! report its state each tick, take a reference, hold, end the trial.
 
 use serde::{Deserialize, Serialize};
-use silc_learner::PathSpec;
+use silc_learner::{NominalPath, PathSpec};
 
 use crate::error::RobotError;
 
@@ -50,6 +50,39 @@ pub struct TrialPlan {
     /// The target impedance the robot is to realise along each normal (the
     /// session's: the learner's filter assumes it).
     pub impedance: Option<silc_learner::Impedance>,
+}
+
+impl TrialPlan {
+    /// The plan's path for a robot with `axes` normal axes, and the target
+    /// impedance it is to realise: what every real robot needs of a plan.
+    ///
+    /// # Errors
+    /// A path that does not build, or has another number of normal axes;
+    /// no impedance, or one that is not positive and finite.
+    pub fn path_and_impedance(
+        &self,
+        axes: usize,
+    ) -> Result<(NominalPath, silc_learner::Impedance), RobotError> {
+        let path = NominalPath::new(&self.path)
+            .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
+        if path.normal_axes() != axes {
+            return Err(RobotError::invalid(
+                "path",
+                format!(
+                    "the robot has {axes} normal axes, the path {}",
+                    path.normal_axes()
+                ),
+            ));
+        }
+        let Some(impedance) = self.impedance else {
+            return Err(RobotError::invalid(
+                "impedance",
+                "a real robot is told the target impedance to realise",
+            ));
+        };
+        impedance.validate("impedance")?;
+        Ok((path, impedance))
+    }
 }
 
 /// The robot's state at one tick, in path coordinates.
@@ -219,5 +252,40 @@ impl RobotSpec {
             Self::Bridge(a) | Self::Franka(a) => Some(a),
             Self::Sim | Self::Arm => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan() -> TrialPlan {
+        TrialPlan {
+            trial: 1,
+            path: PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
+            start_offsets: [0.0; MAX_AXES],
+            speed_m_s: Some(0.1),
+            impedance: Some(silc_learner::Impedance::PAPER_TEACHING),
+        }
+    }
+
+    #[test]
+    fn a_real_robot_takes_a_plan_with_its_axes_and_an_impedance() {
+        let (path, impedance) = plan().path_and_impedance(1).unwrap();
+        assert_eq!(path.normal_axes(), 1);
+        assert_eq!(impedance, silc_learner::Impedance::PAPER_TEACHING);
+        let field = |p: &TrialPlan, axes| match p.path_and_impedance(axes) {
+            Err(RobotError::Invalid { field, .. }) => field,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(field(&plan(), 2), "path");
+        let none = TrialPlan {
+            impedance: None,
+            ..plan()
+        };
+        assert_eq!(field(&none, 1), "impedance");
+        let mut soft = plan();
+        soft.impedance.as_mut().unwrap().mass_kg = 0.0;
+        assert_eq!(field(&soft, 1), "impedance.mass_kg");
     }
 }

@@ -358,18 +358,7 @@ impl Robot for BridgeRobot {
     }
 
     fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
-        let path = NominalPath::new(&plan.path)
-            .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
-        if path.normal_axes() != self.info.axes {
-            return Err(RobotError::invalid(
-                "path",
-                format!(
-                    "the robot has {} normal axes, the path {}",
-                    self.info.axes,
-                    path.normal_axes()
-                ),
-            ));
-        }
+        let (path, impedance) = plan.path_and_impedance(self.info.axes)?;
         if path.points().len() > crate::protocol::MAX_POINTS {
             return Err(RobotError::invalid(
                 "path.points",
@@ -379,12 +368,6 @@ impl Robot for BridgeRobot {
                 ),
             ));
         }
-        let Some(impedance) = plan.impedance else {
-            return Err(RobotError::invalid(
-                "impedance",
-                "a bridge robot is told the target impedance to realise",
-            ));
-        };
         let frame = Frame::TrialStart(TrialStart {
             trial: plan.trial,
             axes: self.info.axes as u8,

@@ -11,7 +11,7 @@ use silc_franka::{PlacedPath, Placement};
 use silc_sim::{EnvironmentSpec, ScenarioConfig};
 
 /// One simulator at a time: each takes a core.
-pub static SIM: Mutex<()> = Mutex::new(());
+static SIM: Mutex<()> = Mutex::new(());
 
 fn root() -> PathBuf {
     // The adapter's tests run in backend/franka, the server's at the top.
@@ -23,8 +23,17 @@ fn root() -> PathBuf {
     }
 }
 
+/// The simulator to oneself (one at a time: each takes a core), or `None`
+/// (and why, on stderr) where franka-sim cannot be set up.
+pub fn sim_lock() -> Option<std::sync::MutexGuard<'static, ()>> {
+    let one = SIM
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    sim_available().then_some(one)
+}
+
 /// Sets franka-sim up; `false` (and why, on stderr) where it cannot be.
-pub fn sim_available() -> bool {
+fn sim_available() -> bool {
     let out = Command::new("bash")
         .arg("scripts/franka-sim.sh")
         .arg("setup")
@@ -58,35 +67,12 @@ pub struct Sim {
     child: Child,
     port: u16,
     pub control: u16,
-    _dir: tempdir::Dir,
-}
-
-mod tempdir {
-    use std::path::PathBuf;
-
-    pub struct Dir(pub PathBuf);
-
-    impl Dir {
-        pub fn new(name: &str) -> Self {
-            let p = std::env::temp_dir().join(format!("silc-franka-{name}-{}", std::process::id()));
-            let _ = std::fs::remove_dir_all(&p);
-            std::fs::create_dir_all(&p).unwrap();
-            Self(p)
-        }
-    }
-
-    impl Drop for Dir {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
 }
 
 impl Sim {
-    pub fn start(name: &str, pushes: &serde_json::Value) -> Self {
-        let dir = tempdir::Dir::new(name);
-        let script = dir.0.join("pushes.json");
-        std::fs::write(&script, pushes.to_string()).unwrap();
+    /// Starts one on free ports with `pushes` (push_server's pushes, given
+    /// through its control port).
+    pub fn start(pushes: &[serde_json::Value]) -> Self {
         let (port, control) = (free_port(), free_port());
         let child = Command::new("bash")
             .arg("scripts/franka-sim.sh")
@@ -96,8 +82,6 @@ impl Sim {
                 "--control-port",
                 &control.to_string(),
             ])
-            .arg("--push-script")
-            .arg(&script)
             .arg("--collision-behavior")
             .arg("--quiet")
             .current_dir(root())
@@ -113,11 +97,13 @@ impl Sim {
             .status()
             .unwrap();
         assert!(check.success(), "the simulator did not come up on {port}");
+        for push in pushes {
+            assert_eq!(post(control, "/push", push), 200, "{push}");
+        }
         Self {
             child,
             port,
             control,
-            _dir: dir,
         }
     }
 
@@ -172,7 +158,7 @@ pub fn teacher_push(config: &ScenarioConfig) -> serde_json::Value {
             placed.to_base(s, &[wanted.at(s)]).into()
         })
         .collect();
-    serde_json::json!([{"teacher": {
+    serde_json::json!({"teacher": {
         "path_m": points,
         "stiffness_n_m": spec.stiffness_n_m,
         "damping_n_s_m": spec.damping_n_s_m,
@@ -182,7 +168,7 @@ pub fn teacher_push(config: &ScenarioConfig) -> serde_json::Value {
         "clock": "motion",
         "t_s": 0.0,
         "duration_s": 1e9
-    }}])
+    }})
 }
 
 fn teacher(config: &ScenarioConfig) -> &silc_sim::TeacherSpec {
