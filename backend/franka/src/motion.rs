@@ -5,8 +5,9 @@
 //! (`m·ë + v·c·ė + k·e = −f`, `e = x − x_ref`, the bridge's law) whose
 //! output a stiff Cartesian impedance follows, and `s` tracked along the
 //! path. The learner's reference arrives through atomics; the states leave
-//! through a bounded channel (`try_send`): nothing here allocates, locks
-//! or waits.
+//! through a bounded channel (`try_send`): nothing in a cycle allocates,
+//! locks or waits (only the cycle that ends a trial for a reason formats
+//! that reason, once).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -561,4 +562,43 @@ pub fn force_of(state: &RobotState) -> Vector3<f64> {
         state.O_F_ext_hat_K[1],
         state.O_F_ext_hat_K[2],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::placement::Placement;
+    use silc_learner::{NominalPath, PathSpec};
+
+    #[test]
+    fn the_force_along_a_normal_has_silcs_sign() {
+        // A hand pressing the flange down: the environment pushes the
+        // robot along -z, which libfranka publishes as the robot's push on
+        // the environment, +z.
+        let state = RobotState {
+            O_F_ext_hat_K: [0.0, 0.0, 5.0, 0.0, 0.0, 0.0],
+            ..RobotState::default()
+        };
+        let path = NominalPath::new(&PathSpec::line(&[0.5, 0.0], &[0.9, 0.0])).unwrap();
+        let placed = PlacedPath::new(path.clone(), &Placement::centred(&path));
+        // The planar path's normal points up there.
+        let normal = placed.at(0.2).normals[0];
+        assert!((normal - Vector3::z()).norm() < 1e-12);
+        // Positive: the robot is above where the hand wants it, as on a
+        // surface (f = k·(x − x0)); the admittance yields downwards.
+        let f = force_of(&state).dot(&normal);
+        assert_eq!(f, 5.0);
+        let mut e = SecondOrder::default();
+        e.step(&silc_learner::Impedance::PAPER_TEACHING, 1.0, -f, 1e-3);
+        assert!(e.ydot < 0.0);
+    }
+
+    #[test]
+    fn the_deadband_takes_its_width_off_and_keeps_the_sign() {
+        assert_eq!(deadband(0.2, 0.3), 0.0);
+        assert_eq!(deadband(-0.3, 0.3), 0.0);
+        assert!((deadband(1.0, 0.3) - 0.7).abs() < 1e-15);
+        assert!((deadband(-1.0, 0.3) + 0.7).abs() < 1e-15);
+        assert_eq!(deadband(-1.0, 0.0), -1.0);
+    }
 }

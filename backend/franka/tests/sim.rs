@@ -15,10 +15,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use common::{Sim, post, sim_lock, teacher_push, wanted_path};
-use silc_franka::{FrankaArm, FrankaOptions};
+use silc_franka::{FrankaArm, FrankaOptions, Placement};
 use silc_robot::{
-    AbortReason, Guarded, MemorySink, Pace, Robot, Runner, Sink, SinkCounts, State, TrialReport,
-    TrialSample, TrialStatus,
+    AbortReason, Guarded, MemorySink, Pace, Robot, RobotError, Runner, Sink, SinkCounts, State,
+    TrialPlan, TrialReport, TrialSample, TrialStatus,
 };
 use silc_sim::{Method, RunOptions, ScenarioConfig};
 
@@ -110,7 +110,7 @@ fn play(
 }
 
 #[test]
-fn connects_and_reads_the_arms_state() {
+fn connects_reads_the_state_and_refuses_a_path_out_of_reach() {
     let Some(_sim) = sim_lock() else {
         return;
     };
@@ -120,6 +120,40 @@ fn connects_and_reads_the_arms_state() {
     let q = arm.joints().expect("the joints are read");
     assert!(q.iter().all(|v| v.is_finite()));
     assert_eq!(arm.mode().as_deref(), Some("Idle"));
+    drop(arm);
+
+    // A path placed out of the arm's reach is refused before anything moves.
+    let far = FrankaArm::open(
+        &sim.address(),
+        FrankaOptions {
+            placement: Some(Placement {
+                translation_m: [1.2, 0.0, 0.3],
+                rotation_rpy_rad: [0.0; 3],
+            }),
+            ..FrankaOptions::default()
+        },
+    )
+    .unwrap();
+    far.wait_connected(Duration::from_secs(20)).unwrap();
+    let mut robot = far.robot("franka", 1).unwrap();
+    let plan = TrialPlan {
+        trial: 1,
+        path: silc_learner::PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
+        start_offsets: [0.0; 2],
+        speed_m_s: Some(0.1),
+        impedance: Some(silc_learner::Impedance::PAPER_TEACHING),
+    };
+    match robot.start_trial(&plan) {
+        Err(RobotError::Invalid { field, message }) => {
+            assert_eq!(field, "path");
+            assert!(
+                message.contains("cannot reach the path at s = 0.000 m"),
+                "{message}"
+            );
+        }
+        other => panic!("a path out of reach: {other:?}"),
+    }
+    assert_eq!(far.mode().as_deref(), Some("Idle"), "nothing moved");
 }
 
 #[test]
