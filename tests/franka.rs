@@ -74,6 +74,13 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
         (422, Some("force_deadband_n")),
         "{e}"
     );
+    // One robot per arm: the same arm again is refused.
+    let (status, e) = post(
+        a,
+        "/api/v1/robots",
+        &json!({"kind": "franka", "name": "fr3", "address": sim.address()}),
+    );
+    assert_eq!(status, 409, "{e}");
     let (_, robots) = get(a, "/api/v1/robots");
     assert!(!robots.to_string().contains("fr3"), "{robots}");
 

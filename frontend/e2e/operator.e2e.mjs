@@ -278,12 +278,16 @@ try {
   await create("on the cell", "bridge-1 (bridge)", "surface-fd1");
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver not connected");
   assert.equal(await page.locator("#workspace").getAttribute("data-surface"), "", "no surface without a world");
-  // 4. A driver connects: the robot's panel says so.
+  // No trial starts on a real robot that does not answer; the hint says why.
+  assert.equal(await page.locator("#start").isDisabled(), true, "start on a robot that does not answer");
+  assert.match(await page.locator("#start-hint").textContent(), /driver not connected: a trial starts once it answers/);
+  // 4. A driver connects: the robot's panel says so, and a trial may start.
   const robots = await get("/robots");
   const bridge = robots.find((r) => r.kind === "bridge");
   driver = spawn(bin, ["robot-sim", "--connect", bridge.address, "--scenario", "surface-fd1"], { stdio: "ignore" });
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver connected", null, { timeout: 15000 });
   assert.equal(await page.locator("#robot-link").getAttribute("data-state"), "connected");
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
   console.log("operator e2e: ok");
 } catch (e) {
   console.error(e);

@@ -20,7 +20,7 @@ export function linkView(r: Pick<Robot, "kind" | "connected" | "address" | "stat
     const at = r.address ?? "its FCI address";
     return r.connected
       ? { text: r.status === "Reflex" ? "arm in a reflex" : "arm connected", state: "connected", title: `The Franka arm at ${at} answers${r.status ? ` (mode ${r.status})` : ""}${r.status === "Reflex" ? "; the next trial recovers it first" : ""}` }
-      : { text: "arm not answering", state: "disconnected", title: `The Franka arm at ${at} does not answer${r.status ? `: ${r.status}` : ""}. silc tries again every second.` };
+      : { text: "arm not answering", state: "disconnected", title: `The Franka arm at ${at} does not answer${r.status ? `: ${r.status.replace(/\.+$/, "")}` : ""}. silc tries again every second.` };
   }
   return r.connected
     ? { text: "driver connected", state: "connected", title: `The robot's driver is connected to ${r.address ?? "its bridge"}` }

@@ -201,10 +201,14 @@ function renderControls(): void {
     : state.running !== null ? "a trial is running: stop it first (Escape)"
     : s.status !== "active" ? "the session is archived"
     : "";
-  for (const b of ["start", "demo", "reset"]) $<HTMLButtonElement>(b).disabled = blocked !== "";
+  // A real robot that does not answer takes no trial; its session may
+  // still be reset (that touches only the learned path).
+  const silent = r && !isSimulated(r.kind) && !r.connected ? `${linkView(r).text}: a trial starts once it answers` : "";
+  for (const b of ["start", "demo"]) $<HTMLButtonElement>(b).disabled = (blocked || silent) !== "";
+  $<HTMLButtonElement>("reset").disabled = blocked !== "";
   $<HTMLButtonElement>("accept").disabled = state.running !== null;
-  $("start").title = blocked || "Start a learning trial (S)";
-  $("start-hint").textContent = blocked;
+  $("start").title = blocked || silent || "Start a learning trial (S)";
+  $("start-hint").textContent = blocked || silent;
 }
 
 /** The robot, the session's learner and robustness parameters and the limits in force. */

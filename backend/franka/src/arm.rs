@@ -295,6 +295,7 @@ fn serve(
                         continue;
                     }
                 }
+                set_status(weak, |s| s.mode = Some("Move".into()));
                 let mut callback =
                     Motion::new(*setup, kinematics.clone(), Arc::clone(shared), out.clone());
                 // franka-rs's limiter and low-pass both difference against

@@ -52,6 +52,13 @@ pub const SETTLE_LIMIT_S: f64 = 5.0;
 /// 1000 N·m/s less a margin.
 pub const MAX_TORQUE_RATE_NM_S: f64 = 900.0;
 
+/// The most the force estimate may read at rest to be taken as its bias
+/// (N), and the most it may wander meanwhile (N): beyond, someone is
+/// touching the arm (or its load is set wrong), and the trial does not
+/// start.
+pub const MAX_REST_FORCE_N: f64 = 3.0;
+pub const MAX_REST_SPREAD_N: f64 = 0.5;
+
 /// The longest step the laws integrate over (s).
 pub const MAX_STEP_S: f64 = 0.005;
 
@@ -152,6 +159,8 @@ enum Phase {
     },
     Rest {
         bias_sum: Vector3<f64>,
+        /// The sum of |f|² over the same cycles (for the spread).
+        square_sum: f64,
         samples: u32,
     },
     Run,
@@ -315,6 +324,7 @@ impl Motion {
                 if self.phase_s >= duration_s && matches!(self.phase, Phase::Approach { .. }) {
                     self.enter(Phase::Rest {
                         bias_sum: Vector3::zeros(),
+                        square_sum: 0.0,
                         samples: 0,
                     });
                 }
@@ -322,6 +332,7 @@ impl Motion {
             }
             Phase::Rest {
                 ref mut bias_sum,
+                ref mut square_sum,
                 ref mut samples,
             } => {
                 // At rest means at the start pose and still; the bias is
@@ -332,15 +343,36 @@ impl Motion {
                 let moving = state.dq.iter().map(|v| v.abs()).fold(0.0, f64::max);
                 if off > REST_JOINT_RAD || moving > REST_SPEED_RAD_S {
                     *bias_sum = Vector3::zeros();
+                    *square_sum = 0.0;
                     *samples = 0;
                 } else {
-                    *bias_sum += force_of(state);
+                    let f = force_of(state);
+                    *bias_sum += f;
+                    *square_sum += f.norm_squared();
                     *samples += 1;
                 }
-                let (sum, n) = (*bias_sum, *samples);
+                let (sum, squares, n) = (*bias_sum, *square_sum, *samples);
                 let tau = law::joint_torques(&model, state, &self.setup.q_start, &[0.0; 7]);
                 if self.phase_s >= REST_S && f64::from(n) * 1e-3 >= TARE_S {
-                    self.bias = sum / f64::from(n);
+                    let mean = sum / f64::from(n);
+                    let spread = (squares / f64::from(n) - mean.norm_squared())
+                        .max(0.0)
+                        .sqrt();
+                    if mean.norm() > MAX_REST_FORCE_N || spread > MAX_REST_SPREAD_N {
+                        // Taken as the bias, a hand on the arm now would
+                        // read as a force the other way once it lets go.
+                        self.fail(
+                            RobotError::Fault(format!(
+                                "the arm's force estimate reads {:.1} N (±{spread:.1} N) at rest at the start pose, \
+                                 more than the {MAX_REST_FORCE_N} N (±{MAX_REST_SPREAD_N} N) a bias may be: \
+                                 is someone touching the arm, or is the tool's load in Desk wrong? The trial does not start",
+                                mean.norm()
+                            )),
+                            measured.pose.position,
+                        );
+                        return franka::Torques::new(tau.unwrap_or([0.0; 7]));
+                    }
+                    self.bias = mean;
                     self.send(Msg::Reached {
                         motion: self.setup.motion,
                         bias_n: self.bias.into(),

@@ -208,6 +208,12 @@ impl Robot for FrankaRobot {
 
     fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
         self.arm.shared.request_end();
+        let dropped = self.arm.shared.dropped.load(Ordering::Relaxed);
+        if dropped > 0 {
+            tracing::warn!(
+                "{dropped} of the arm's states found the queue to the learner full and were dropped"
+            );
+        }
         // The motion ends at the arm's next cycle; wait for it so that the
         // next trial finds the arm free.
         let until = Instant::now() + Duration::from_secs(3);

@@ -270,3 +270,24 @@ fn a_simulator_killed_mid_trial_is_a_lost_link_with_the_samples_kept() {
     assert!(report.samples >= 800, "{} samples kept", report.samples);
     assert!(started.elapsed() < Duration::from_secs(120));
 }
+
+#[test]
+fn a_hand_on_the_arm_at_the_start_keeps_the_trial_from_starting() {
+    let Some(_sim) = sim_lock() else {
+        return;
+    };
+    // 5 N down on the flange all along: read as the force estimate's bias,
+    // it would become a phantom 5 N the other way when the hand lets go.
+    let hand = serde_json::json!({"force_n": [0.0, 0.0, -5.0], "duration_s": 1e6, "clock": "connection", "t_s": 0.0});
+    let sim = Sim::start(&[hand]);
+    let reports = play(&sim.address(), &teaching(), 1, |_| {
+        Box::new(MemorySink::new(None))
+    });
+    match &reports[0].status {
+        TrialStatus::Aborted {
+            reason: AbortReason::Fault { message },
+        } => assert!(message.contains("is someone touching the arm"), "{message}"),
+        other => panic!("a hand on the arm at the start: {other:?}"),
+    }
+    assert_eq!(reports[0].samples, 0);
+}

@@ -262,10 +262,27 @@ impl AppState {
         // An arm's address and options checked before anything is stored;
         // it is connected to from now on, whether it answers yet or not.
         let arm = match spec {
-            RobotSpec::Franka(addr) => Some(
-                silc_franka::FrankaArm::open(addr, franka.clone())
-                    .map_err(|e| robot_refused(&e))?,
-            ),
+            RobotSpec::Franka(addr) => {
+                // One robot per arm: a second connection to it would wait
+                // in the arm's queue, and take it over from the first.
+                let address = silc_franka::parse_address(addr)
+                    .map_err(|m| ApiError::invalid("address", m))?;
+                let robots = self.robots.lock().expect("robots lock");
+                if robots
+                    .values()
+                    .filter_map(|s| s.franka.as_ref())
+                    .any(|a| a.address() == address)
+                {
+                    return Err(ApiError::conflict(format!(
+                        "a robot of this server is the arm at {address} already"
+                    )));
+                }
+                drop(robots);
+                Some(
+                    silc_franka::FrankaArm::open(addr, franka.clone())
+                        .map_err(|e| robot_refused(&e))?,
+                )
+            }
             _ => None,
         };
         let address = arm.as_ref().map(|a| a.address()).or(spec.address());
