@@ -433,25 +433,21 @@ impl Motion {
             return self.hold_torques(model, state, measured, here);
         }
         let axes = self.setup.axes;
-        let seq = {
-            let mut r = [0.0; MAX_AXES];
-            let seq = self.shared.reference(&mut r);
-            if seq != self.last_seq {
-                self.cycles_without_reference = 0;
-            } else {
-                self.cycles_without_reference += 1;
-            }
-            let mut rate = [0.0; MAX_AXES];
-            if dt > 0.0 {
-                for i in 0..axes {
-                    rate[i] = (r[i] - self.reference[i]) / dt;
-                }
-            }
-            self.reference = r;
-            (seq, rate)
-        };
-        let (seq, reference_rate) = seq;
+        let mut r = [0.0; MAX_AXES];
+        let seq = self.shared.reference(&mut r);
+        if seq == self.last_seq {
+            self.cycles_without_reference += 1;
+        } else {
+            self.cycles_without_reference = 0;
+        }
         self.last_seq = seq;
+        let mut reference_rate = [0.0; MAX_AXES];
+        if dt > 0.0 {
+            for i in 0..axes {
+                reference_rate[i] = (r[i] - self.reference[i]) / dt;
+            }
+        }
+        self.reference = r;
         if self.cycles_without_reference > HOLD_AFTER_CYCLES {
             self.fail(
                 RobotError::LinkLost(format!(
@@ -492,11 +488,14 @@ impl Motion {
             x[i] = self.reference[i] + self.errors[i].y;
             x_rate[i] = reference_rate[i] + self.errors[i].ydot;
         }
-        let target_frame = self.setup.path.at(self.s_ref);
-        let target = self.setup.path.to_base(self.s_ref, &x[..axes]);
-        let mut target_velocity = target_frame.tangent * speed;
+        // The target: the admittance's offsets at the reference's s (its
+        // frame found once for the point and the velocity).
+        let at = self.setup.path.at(self.s_ref);
+        let mut target = at.point;
+        let mut target_velocity = at.tangent * speed;
         for i in 0..axes {
-            target_velocity += target_frame.normals[i] * x_rate[i];
+            target += at.normals[i] * x[i];
+            target_velocity += at.normals[i] * x_rate[i];
         }
         self.trial_s += dt;
         // The trial is over where its reference reaches the path's end (as

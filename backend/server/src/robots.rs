@@ -278,10 +278,7 @@ impl AppState {
                     )));
                 }
                 drop(robots);
-                Some(
-                    silc_franka::FrankaArm::open(addr, franka.clone())
-                        .map_err(|e| robot_refused(&e))?,
-                )
+                Some(silc_franka::FrankaArm::open(addr, franka.clone())?)
             }
             _ => None,
         };
@@ -320,14 +317,6 @@ impl AppState {
         // another server of the fleet drives it: then when that one stops).
         self.renew_lease(row.id).await?;
         Ok(row)
-    }
-}
-
-/// A robot's refusal as the API answers it: 422 naming the field.
-fn robot_refused(e: &silc_robot::RobotError) -> ApiError {
-    match e {
-        silc_robot::RobotError::Invalid { field, message } => ApiError::invalid(field, message),
-        other => ApiError::internal(other.to_string()),
     }
 }
 
