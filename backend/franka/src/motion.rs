@@ -300,7 +300,8 @@ impl Motion {
                 let behind = (0..7)
                     .map(|j| (from[j] + (self.setup.q_start[j] - from[j]) * x - state.q[j]).abs())
                     .fold(0.0, f64::max);
-                if behind > APPROACH_LAG_RAD {
+                let paused = behind > APPROACH_LAG_RAD;
+                if paused {
                     self.phase_s -= dt;
                     self.approach_paused_s += dt;
                     if self.approach_paused_s > APPROACH_PAUSE_LIMIT_S {
@@ -313,7 +314,9 @@ impl Motion {
                         );
                     }
                 }
+                // Paused, the profile stands still: its rate too.
                 let (x, rate) = law::min_jerk(self.phase_s, duration_s);
+                let rate = if paused { 0.0 } else { rate };
                 let mut q_d = [0.0; 7];
                 let mut dq_d = [0.0; 7];
                 for j in 0..7 {
