@@ -609,6 +609,76 @@ fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
 }
 
 #[test]
+fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
+    // Inside a tagged object (a robot's kind, a speed profile, an
+    // environment, a function) and where a field is missing, too.
+    let dir = Dir::new("shape");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "1"]);
+    let a = server.addr.as_str();
+    let (_, robots_before) = get(a, "/api/v1/robots");
+    for (body, field) in [
+        (json!({"name": "x"}), "kind"),
+        (json!({"kind": "sim", "name": 7}), "name"),
+        (
+            json!({"kind": "franka", "name": "f", "address": 5}),
+            "address",
+        ),
+        (
+            json!({"kind": "bridge", "name": "b", "adress": "127.0.0.1:0"}),
+            "adress",
+        ),
+        (
+            json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
+                   "placement": {"translation_m": "here"}}),
+            "placement.translation_m",
+        ),
+    ] {
+        let (status, e) = post(a, "/api/v1/robots", &body);
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{body}: {e}"
+        );
+    }
+    let (_, robots) = get(a, "/api/v1/robots");
+    assert_eq!(robots, robots_before, "nothing stored");
+    let session = |overrides: Value| json!({"name": "x", "robot_id": 1, "preset": "surface-fd0", "overrides": overrides});
+    for (body, field) in [
+        (json!({"name": "x", "preset": "surface-fd0"}), "robot_id"),
+        (
+            json!({"name": "x", "robot_id": 1, "preset": "surface-fd0", "colour": "red"}),
+            "colour",
+        ),
+        (session(json!({"lambda": 1})), "scenario.lambda"),
+        (
+            session(json!({"speed": {"kind": "linear", "a_m_s": "fast"}})),
+            "scenario.speed.a_m_s",
+        ),
+        (
+            session(json!({"speed": {"kind": "linear", "a_m_s": 0.1, "b": 1}})),
+            "scenario.speed.b",
+        ),
+        (
+            session(json!({"environment": {"stiffness_n_m": {"kind": "constant", "value": "q"}}})),
+            "scenario.environment.stiffness_n_m.value",
+        ),
+        (
+            session(json!({"desired_force_n": [{"kind": "constant", "value": [1]}]})),
+            "scenario.desired_force_n[0].value",
+        ),
+    ] {
+        let (status, e) = post(a, "/api/v1/sessions", &body);
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{body}: {e}"
+        );
+    }
+    let (_, sessions) = get(a, "/api/v1/sessions");
+    assert_eq!(sessions.as_array().unwrap().len(), 0, "nothing stored");
+}
+
+#[test]
 fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
     let dir = Dir::new("bad");
     let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "1"]);

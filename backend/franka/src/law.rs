@@ -282,31 +282,25 @@ mod tests {
                 let left = settles_with_delay(&(ready * truth), delay_s, servo(model));
                 assert!(left < 1e-4, "joints ×{truth} at {delay_s} s: {left}");
             }
+            // The Cartesian loop on the flange's lightest and heavier
+            // directions, one axis at a time.
             let g = Gains::default();
-            let spring =
-                |k: f64, d: f64| move |x: &SVector<f64, 1>, v: &SVector<f64, 1>| -x * k - v * d;
-            for mass in [3.0, 6.0, 15.0] {
-                let axis = SMatrix::<f64, 1, 1>::new(mass);
-                let left = settles_with_delay(
-                    &axis,
-                    delay_s,
-                    spring(g.translation_n_m, g.translation_n_s_m),
-                );
-                assert!(
-                    left < 1e-4,
-                    "translation on {mass} kg at {delay_s} s: {left}"
-                );
-            }
-            for inertia in [0.07, 0.13, 0.22] {
+            let translation = (g.translation_n_m, g.translation_n_s_m);
+            let rotation = (g.rotation_nm_rad, g.rotation_nm_s_rad);
+            for (inertia, (k, d)) in [
+                (3.0, translation),
+                (6.0, translation),
+                (15.0, translation),
+                (0.07, rotation),
+                (0.13, rotation),
+                (0.22, rotation),
+            ] {
                 let axis = SMatrix::<f64, 1, 1>::new(inertia);
-                let left = settles_with_delay(
-                    &axis,
-                    delay_s,
-                    spring(g.rotation_nm_rad, g.rotation_nm_s_rad),
-                );
+                let spring = |x: &SVector<f64, 1>, v: &SVector<f64, 1>| -x * k - v * d;
+                let left = settles_with_delay(&axis, delay_s, spring);
                 assert!(
                     left < 1e-4,
-                    "rotation on {inertia} kg·m² at {delay_s} s: {left}"
+                    "{k} and {d} on {inertia} at {delay_s} s: {left}"
                 );
             }
         }

@@ -206,31 +206,29 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     }
     let de = &mut serde_json::Deserializer::from_slice(bytes);
     serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let field = if path == "." { None } else { Some(path) };
-        let mut err = ApiError::new(
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid",
-            e.inner().to_string(),
-        );
-        err.field = field;
-        err
+        // Only on the way out: the body again, as a value, to name the
+        // field from (it is well-formed: checked above).
+        let body = serde_json::from_slice(bytes).unwrap_or(serde_json::Value::Null);
+        shape_error(&body, &e)
     })
 }
 
 /// A JSON value already parsed, as `T`: a wrong shape answers 422 naming the
 /// field (as [`parse`] does for bytes).
 pub fn parse_value<T: DeserializeOwned>(value: serde_json::Value) -> Result<T, ApiError> {
-    serde_path_to_error::deserialize(value).map_err(|e| {
-        let path = e.path().to_string();
-        let mut err = ApiError::new(
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid",
-            e.inner().to_string(),
-        );
-        err.field = (path != ".").then_some(path);
-        err
-    })
+    serde_path_to_error::deserialize(&value).map_err(|e| shape_error(&value, &e))
+}
+
+/// 422 for a body of the wrong shape, naming the field down to the leaf
+/// (see [`crate::field`]).
+fn shape_error(
+    body: &serde_json::Value,
+    e: &serde_path_to_error::Error<serde_json::Error>,
+) -> ApiError {
+    let message = e.inner().to_string();
+    let mut err = ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid", &message);
+    err.field = crate::field::at_fault(body, e.path(), &message);
+    err
 }
 
 /// Axum's own JSON rejections in the same shape (for extractors not ours).

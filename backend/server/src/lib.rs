@@ -13,6 +13,7 @@ pub mod accepted;
 pub mod changes;
 pub mod error;
 pub mod export;
+mod field;
 pub mod fleet;
 pub mod json;
 pub mod library;

@@ -1,0 +1,272 @@
+//! The field a JSON body's shape error is about, down to the leaf.
+//!
+//! `serde_path_to_error` follows a body into structs, lists and maps, but
+//! not into an internally tagged enum (`{"kind": "surface", …}`: a robot,
+//! a speed profile, an environment, a function): serde buffers the enum's
+//! object before it knows the variant, and what fails inside is reported
+//! at the enum's path, without the field (an upstream limitation,
+//! dtolnay/path-to-error#1). A missing field is reported at the object
+//! that lacks it, without its name. This module finishes the path from the
+//! body itself: serde's message quotes what it found (`invalid type:
+//! string "q", expected f64`, `unknown field `adress``, `invalid length
+//! 2`), and the one place under the reported path that holds it is the
+//! field at fault. Where no place or more than one matches, the reported
+//! path stands.
+
+use serde::de::Unexpected;
+use serde_json::Value;
+use serde_path_to_error::{Path, Segment};
+
+/// The path of the field at fault: `path` (where serde stopped) finished
+/// from `body` and serde's `message`, or `None` for the body itself.
+pub fn at_fault(body: &Value, path: &Path, message: &str) -> Option<String> {
+    let mut here = path_string(path);
+    let value = follow(body, path);
+    let rest = value.and_then(|v| locate(v, message));
+    if let Some(rest) = rest {
+        here = join(&here, &rest);
+    }
+    (!here.is_empty()).then_some(here)
+}
+
+/// `path` as `a.b[2].c` (empty at the top), as `serde_path_to_error`
+/// writes it.
+fn path_string(path: &Path) -> String {
+    let mut out = String::new();
+    for segment in path.iter() {
+        match segment {
+            Segment::Seq { index } => out.push_str(&format!("[{index}]")),
+            Segment::Map { key } | Segment::Enum { variant: key } => {
+                out = join(&out, key);
+            }
+            Segment::Unknown => out = join(&out, "?"),
+        }
+    }
+    out
+}
+
+fn join(base: &str, rest: &str) -> String {
+    if base.is_empty() || rest.is_empty() || rest.starts_with('[') {
+        format!("{base}{rest}")
+    } else {
+        format!("{base}.{rest}")
+    }
+}
+
+/// The value at `path` in `body`, where the path is one through it.
+fn follow<'a>(body: &'a Value, path: &Path) -> Option<&'a Value> {
+    let mut here = body;
+    for segment in path.iter() {
+        here = match (segment, here) {
+            (Segment::Seq { index }, Value::Array(items)) => items.get(*index)?,
+            (Segment::Map { key }, Value::Object(fields)) => fields.get(key)?,
+            // A tagged or untagged enum's variant is not a level of the
+            // JSON; anything else is not followed.
+            (Segment::Enum { .. }, v) => v,
+            _ => return None,
+        };
+    }
+    Some(here)
+}
+
+/// Where under `value` serde's `message` points, relative to it.
+fn locate(value: &Value, message: &str) -> Option<String> {
+    if let Some(name) = quoted_after(message, "missing field ") {
+        // The object serde was reading lacks it: the one at the path when
+        // it does (an enum's own field: a nested object that lacks it too
+        // is not told apart), else the only object under it that does.
+        let lacking = places(value, &|v| {
+            v.as_object().is_some_and(|o| !o.contains_key(name))
+        });
+        let at = if value.as_object().is_some_and(|o| !o.contains_key(name)) {
+            String::new()
+        } else {
+            only(lacking)?
+        };
+        return Some(join(&at, name));
+    }
+    if let Some(name) = quoted_after(message, "unknown field ") {
+        let having = places(value, &|v| {
+            v.as_object().is_some_and(|o| o.contains_key(name))
+        });
+        return Some(join(&only(having)?, name));
+    }
+    if let Some(found) = message
+        .strip_prefix("invalid type: ")
+        .or_else(|| message.strip_prefix("invalid value: "))
+    {
+        // "string \"q\", expected f64": what was found, before ", expected".
+        let found = found.split(", expected").next()?;
+        return inside_or_here(value, &|v| unexpected(v) == found);
+    }
+    if let Some(rest) = message.strip_prefix("invalid length ") {
+        let length: usize = rest
+            .split(|c: char| !c.is_ascii_digit())
+            .next()?
+            .parse()
+            .ok()?;
+        return inside_or_here(value, &|v| {
+            v.as_array().is_some_and(|a| a.len() == length)
+                || v.as_object().is_some_and(|o| o.len() == length)
+        });
+    }
+    None
+}
+
+/// The one place strictly inside `value` where `is` holds; `value` itself
+/// (`""`) when none does and it does; `None` when it is not one place.
+fn inside_or_here(value: &Value, is: &dyn Fn(&Value) -> bool) -> Option<String> {
+    let inside: Vec<String> = places(value, &|v| !std::ptr::eq(v, value) && is(v));
+    match inside.len() {
+        0 => is(value).then(String::new),
+        _ => only(inside),
+    }
+}
+
+/// The name in backquotes right after `prefix` (serde writes fields as
+/// `` `name` ``).
+fn quoted_after<'a>(message: &'a str, prefix: &str) -> Option<&'a str> {
+    let rest = message.strip_prefix(prefix)?.strip_prefix('`')?;
+    rest.split('`').next()
+}
+
+/// How serde describes `v` in an "invalid type" message.
+fn unexpected(v: &Value) -> String {
+    match v {
+        // serde_json's word for it (serde's own is "unit value").
+        Value::Null => "null".to_owned(),
+        Value::Bool(b) => Unexpected::Bool(*b).to_string(),
+        Value::Number(n) => match (n.as_u64(), n.as_i64(), n.as_f64()) {
+            (Some(u), _, _) => Unexpected::Unsigned(u).to_string(),
+            (None, Some(i), _) => Unexpected::Signed(i).to_string(),
+            (_, _, Some(f)) => Unexpected::Float(f).to_string(),
+            _ => String::new(),
+        },
+        Value::String(s) => Unexpected::Str(s).to_string(),
+        Value::Array(_) => Unexpected::Seq.to_string(),
+        Value::Object(_) => Unexpected::Map.to_string(),
+    }
+}
+
+/// Every place under `value` (itself included, as "") where `is` holds,
+/// as paths relative to it; at most a few, enough to tell one from many.
+fn places(value: &Value, is: &dyn Fn(&Value) -> bool) -> Vec<String> {
+    let mut found = Vec::new();
+    walk(value, String::new(), is, &mut found);
+    found
+}
+
+fn walk(value: &Value, here: String, is: &dyn Fn(&Value) -> bool, found: &mut Vec<String>) {
+    if found.len() > 1 {
+        return;
+    }
+    if is(value) {
+        found.push(here.clone());
+    }
+    match value {
+        Value::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                walk(item, format!("{here}[{i}]"), is, found);
+            }
+        }
+        Value::Object(fields) => {
+            for (key, item) in fields {
+                walk(item, join(&here, key), is, found);
+            }
+        }
+        _ => {}
+    }
+}
+
+fn only(mut places: Vec<String>) -> Option<String> {
+    (places.len() == 1).then(|| places.remove(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+    use serde_json::json;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+    #[allow(dead_code)]
+    enum Shape {
+        Circle { radius_m: f64, centre_m: [f64; 2] },
+        Ring { inner: Inner, label: String },
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Inner {
+        radius_m: f64,
+        label: String,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Body {
+        name: String,
+        shapes: Vec<Shape>,
+        shape: Option<Shape>,
+    }
+
+    /// The field the error names for `body` read as `T`.
+    fn field<T: serde::de::DeserializeOwned + std::fmt::Debug>(body: Value) -> Option<String> {
+        let e = serde_path_to_error::deserialize::<_, T>(&body).unwrap_err();
+        at_fault(&body, e.path(), &e.inner().to_string())
+    }
+
+    #[test]
+    fn a_wrong_value_inside_a_tagged_enum_is_named_to_the_leaf() {
+        let body = json!({"name": "a", "shapes": [
+            {"kind": "circle", "radius_m": 1.0, "centre_m": [0, 0]},
+            {"kind": "circle", "radius_m": "q", "centre_m": [0, 0]}]});
+        assert_eq!(field::<Body>(body).as_deref(), Some("shapes[1].radius_m"));
+        let body = json!({"name": "a", "shapes": [],
+            "shape": {"kind": "ring", "label": "r", "inner": {"radius_m": 2, "label": 7}}});
+        assert_eq!(field::<Body>(body).as_deref(), Some("shape.inner.label"));
+        // At the top, too (a robot's registration is one).
+        let body = json!({"kind": "circle", "radius_m": true, "centre_m": [0, 0]});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("radius_m"));
+        let body = json!({"kind": "circle", "radius_m": 1, "centre_m": [0, 0, 1]});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("centre_m"));
+        let body = json!({"kind": "circle", "radius_m": 1, "centre_m": null});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("centre_m"));
+    }
+
+    #[test]
+    fn missing_and_unknown_fields_are_named() {
+        let body = json!({"shapes": []});
+        assert_eq!(field::<Body>(body).as_deref(), Some("name"));
+        let body = json!({"kind": "circle", "centre_m": [0, 0]});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("radius_m"));
+        let body = json!({"name": "a", "shapes": [
+            {"kind": "ring", "label": "r", "inner": {"radius_m": 2}}]});
+        assert_eq!(
+            field::<Body>(body).as_deref(),
+            Some("shapes[0].inner.label")
+        );
+        let body = json!({"name": "a", "shapes": [{"kind": "ring"}]});
+        assert_eq!(field::<Body>(body).as_deref(), Some("shapes[0].inner"));
+        let body = json!({"kind": "circle", "radius_m": 1, "centre_m": [0, 0], "radus": 1});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("radus"));
+        let body = json!({"name": "a", "shapes": [], "nme": 1});
+        assert_eq!(field::<Body>(body).as_deref(), Some("nme"));
+        let body = json!({"name": "a", "shapes": [{"kind": "square"}]});
+        assert_eq!(field::<Body>(body).as_deref(), Some("shapes[0].kind"));
+    }
+
+    #[test]
+    fn an_ambiguous_fault_keeps_the_path_serde_gave() {
+        // Two "q"s inside the enum: which one serde read first is not
+        // known from the body, so the enum's path stands.
+        let body = json!({"name": "a", "shapes": [
+            {"kind": "ring", "label": "r", "inner": {"radius_m": "q", "label": "q"}}]});
+        assert_eq!(field::<Body>(body).as_deref(), Some("shapes[0]"));
+        // A wrong body at the top is the body's own fault.
+        assert_eq!(field::<Body>(json!(5)), None);
+    }
+}
