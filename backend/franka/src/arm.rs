@@ -171,6 +171,24 @@ fn map_error(address: &str, e: FrankaError) -> RobotError {
     }
 }
 
+/// Why the arm at `address` cannot be reached, in an operator's words
+/// first: a refused connection is as likely a wrong address or an arm
+/// that is off (or a simulator not started) as FCI not active, which is
+/// all libfranka's text says.
+fn connect_error(address: &str, e: &FrankaError) -> String {
+    match e {
+        FrankaError::Network(m) if m.contains("refused") => format!(
+            "nothing accepts a connection at {address}: is the arm on, is this its control \
+             unit's address, is FCI active in Desk? ({m})"
+        ),
+        FrankaError::Network(m) if m.contains("timeout") => format!(
+            "no answer from {address} within 1 s: is the workstation on the arm's network \
+             (a cable to the control unit, an address on its subnet)? ({m})"
+        ),
+        other => other.to_string(),
+    }
+}
+
 fn is_network(e: &FrankaError) -> bool {
     matches!(e, FrankaError::Network(_))
 }
@@ -203,7 +221,7 @@ fn arm_thread(weak: &Weak<Inner>, commands: &Receiver<Command>, out: &SyncSender
         let robot = match connect(&address, &options) {
             Ok(r) => r,
             Err(e) => {
-                let reason = e.to_string();
+                let reason = connect_error(&address, &e);
                 if !set_status(weak, |s| {
                     s.connected = false;
                     s.last_error = Some(reason.clone());
@@ -362,6 +380,13 @@ mod tests {
         let e = arm.wait_connected(Duration::from_millis(1500)).unwrap_err();
         assert!(matches!(e, RobotError::LinkLost(_)), "{e}");
         assert!(!arm.connected());
+        // In an operator's words first, libfranka's after.
+        let why = arm.last_error().unwrap();
+        assert!(
+            why.starts_with("nothing accepts a connection at 127.0.0.1:1: is the arm on")
+                && why.contains("libfranka: Connection to FCI refused"),
+            "{why}"
+        );
         let mut robot = arm.robot("franka", 1).unwrap();
         // One trial at a time.
         assert!(arm.robot("franka", 1).is_err());
