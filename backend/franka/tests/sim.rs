@@ -244,6 +244,47 @@ fn a_reflex_ends_the_trial_with_the_arms_reason_and_the_next_trial_runs() {
 }
 
 #[test]
+fn a_hard_push_is_stopped_by_silcs_own_limits_before_the_arms_reflex() {
+    let Some(_sim) = sim_lock() else {
+        return;
+    };
+    let config = teaching();
+    let sim = Sim::start(&[]);
+    let control = sim.control;
+    let reports = play(&sim.address(), &config, 2, |j| {
+        let action = move || {
+            if j == 1 {
+                // A person pressing the tool down, harder and harder to 45 N
+                // over 0.25 s, then letting go: the paper's soft teaching
+                // impedance yields, and silc's limits (0.5 m/s, 40 N along
+                // the normal) stop the trial before the arm's 50 N reflex.
+                let status = post(
+                    control,
+                    "/push",
+                    &serde_json::json!({"force_n": [0.0, 0.0, -45.0], "duration_s": 0.5, "ramp_s": 0.25}),
+                );
+                assert_eq!(status, 200);
+            }
+        };
+        Box::new(Trigger::new(500, Some(action)))
+    });
+    match &reports[0].status {
+        TrialStatus::Aborted {
+            reason: AbortReason::Limit(v),
+        } => eprintln!("silc stopped trial 1: {v}"),
+        other => panic!("the push ended trial 1 as {other:?}"),
+    }
+    assert!(reports[0].samples >= 500);
+    // The arm held, and the next trial runs once the hand is gone.
+    assert_eq!(
+        reports[1].status,
+        TrialStatus::Completed,
+        "{:?}",
+        reports[1]
+    );
+}
+
+#[test]
 fn a_simulator_killed_mid_trial_is_a_lost_link_with_the_samples_kept() {
     let Some(_sim) = sim_lock() else {
         return;
