@@ -97,7 +97,7 @@ fn locate(value: &Value, message: &str) -> Option<String> {
     {
         // "string \"q\", expected f64": what was found, before ", expected".
         let found = found.split(", expected").next()?;
-        return inside_or_here(value, &|v| unexpected(v) == found);
+        return inside_or_here(value, &|v| unexpected(v).iter().any(|u| u == found));
     }
     if let Some(rest) = message.strip_prefix("invalid length ") {
         let length: usize = rest
@@ -130,21 +130,25 @@ fn quoted_after<'a>(message: &'a str, prefix: &str) -> Option<&'a str> {
     rest.split('`').next()
 }
 
-/// How serde describes `v` in an "invalid type" message.
-fn unexpected(v: &Value) -> String {
+/// How serde describes `v` in an "invalid type" message: serde_json's
+/// words (it writes the errors of every deserializer here, `null` and
+/// floats its own way), and serde's own.
+fn unexpected(v: &Value) -> Vec<String> {
     match v {
-        // serde_json's word for it (serde's own is "unit value").
-        Value::Null => "null".to_owned(),
-        Value::Bool(b) => Unexpected::Bool(*b).to_string(),
+        Value::Null => vec!["null".to_owned(), Unexpected::Unit.to_string()],
+        Value::Bool(b) => vec![Unexpected::Bool(*b).to_string()],
         Value::Number(n) => match (n.as_u64(), n.as_i64(), n.as_f64()) {
-            (Some(u), _, _) => Unexpected::Unsigned(u).to_string(),
-            (None, Some(i), _) => Unexpected::Signed(i).to_string(),
-            (_, _, Some(f)) => Unexpected::Float(f).to_string(),
-            _ => String::new(),
+            (Some(u), _, _) => vec![Unexpected::Unsigned(u).to_string()],
+            (None, Some(i), _) => vec![Unexpected::Signed(i).to_string()],
+            (_, _, Some(f)) => vec![
+                format!("floating point `{n}`"),
+                Unexpected::Float(f).to_string(),
+            ],
+            _ => Vec::new(),
         },
-        Value::String(s) => Unexpected::Str(s).to_string(),
-        Value::Array(_) => Unexpected::Seq.to_string(),
-        Value::Object(_) => Unexpected::Map.to_string(),
+        Value::String(s) => vec![Unexpected::Str(s).to_string()],
+        Value::Array(_) => vec![Unexpected::Seq.to_string()],
+        Value::Object(_) => vec![Unexpected::Map.to_string()],
     }
 }
 
@@ -235,6 +239,10 @@ mod tests {
         assert_eq!(field::<Shape>(body).as_deref(), Some("centre_m"));
         let body = json!({"kind": "circle", "radius_m": 1, "centre_m": null});
         assert_eq!(field::<Shape>(body).as_deref(), Some("centre_m"));
+        let body = json!({"kind": "ring", "label": 2.5e20, "inner": {"radius_m": 1, "label": "i"}});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("label"));
+        let body = json!({"kind": "ring", "label": "r", "inner": {"radius_m": 1, "label": -3}});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("inner.label"));
     }
 
     #[test]
