@@ -60,9 +60,13 @@ fn follow<'a>(body: &'a Value, path: &Path) -> Option<&'a Value> {
         here = match (segment, here) {
             (Segment::Seq { index }, Value::Array(items)) => items.get(*index)?,
             (Segment::Map { key }, Value::Object(fields)) => fields.get(key)?,
-            // A tagged or untagged enum's variant is not a level of the
-            // JSON; anything else is not followed.
+            // An externally tagged enum's variant is a level of the JSON
+            // (`{"variant": {…}}`); a tagged or untagged one's is not.
+            (Segment::Enum { variant }, Value::Object(fields)) if fields.len() == 1 => {
+                fields.get(variant).unwrap_or(here)
+            }
             (Segment::Enum { .. }, v) => v,
+            // Anything else is not followed.
             _ => return None,
         };
     }
@@ -265,6 +269,23 @@ mod tests {
         assert_eq!(field::<Body>(body).as_deref(), Some("nme"));
         let body = json!({"name": "a", "shapes": [{"kind": "square"}]});
         assert_eq!(field::<Body>(body).as_deref(), Some("shapes[0].kind"));
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    enum External {
+        Point { x_m: f64, shape: Shape },
+    }
+
+    #[test]
+    fn an_externally_tagged_enum_is_followed_through_its_variant() {
+        let body = json!({"Point": {"x_m": "q", "shape": {"kind": "circle", "radius_m": 1, "centre_m": [0, 0]}}});
+        assert_eq!(field::<External>(body).as_deref(), Some("Point.x_m"));
+        let body = json!({"Point": {"x_m": 1, "shape": {"kind": "circle", "radius_m": "q", "centre_m": [0, 0]}}});
+        assert_eq!(
+            field::<External>(body).as_deref(),
+            Some("Point.shape.radius_m")
+        );
     }
 
     #[test]
