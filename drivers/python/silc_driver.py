@@ -34,6 +34,7 @@ HOLD = 1
 # Error codes.
 MALFORMED, OUT_OF_ORDER, OVERSIZED, NON_FINITE, BAD_VERSION, WATCHDOG, ROBOT_FAULT, REFUSED = range(1, 9)
 MAX_PAYLOAD = 65536
+EXTRAPOLATE_TICKS = 5  # periods a missed reference is carried on at its rate
 
 STATE_FORMAT = "<II" + "d" * 11  # seq, flags, t, s, speed, position[2], velocity[2], force[2], target[2]
 REFERENCE_FORMAT = "<II" + "d" * 5  # seq, flags, offsets[2], point[3]
@@ -229,6 +230,10 @@ def run(args):
 def run_trial(robot, link, hold_ticks, lockstep):
     period = 1.0 / robot.rate_hz
     seq, unanswered, holding, reference = 0, 0, False, robot.reference
+    # The last reference received and its change per period: a missed one
+    # is carried on at that rate for a few periods (as FCI does), so the
+    # robot neither stops dead nor jumps when the next one comes.
+    received, step = reference, 0.0
     next_tick = time.monotonic()
     while True:
         t, s, speed, x, v, f, at_end = robot.state()
@@ -256,11 +261,14 @@ def run_trial(robot, link, hold_ticks, lockstep):
                 elif r_seq == seq:
                     answered = True
                     if not holding:
-                        reference = off0
+                        step = (off0 - received) / (unanswered + 1)
+                        received = reference = off0
             elif kind == TRIAL_END:
                 robot.hold()
                 return
         unanswered = 0 if answered else unanswered + 1
+        if unanswered and not holding and unanswered <= EXTRAPOLATE_TICKS:
+            reference += step
         if unanswered >= hold_ticks and not holding:
             holding = True  # the watchdog: no reference for `hold_after`
             robot.hold()

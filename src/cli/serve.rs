@@ -40,8 +40,9 @@ pub struct Args {
         default_value = "sim"
     )]
     robot: Vec<String>,
-    /// Token required on every state-changing request (Authorization:
-    /// Bearer TOKEN).
+    /// Token required on every request of the API, reads and the live
+    /// stream too (Authorization: Bearer TOKEN, or the UI's login), and as
+    /// every bridge driver's HELLO key.
     #[arg(long, env = "SILC_TOKEN", hide_env_values = true)]
     token: Option<String>,
     /// How fast simulated robots run: 1 is real time, a factor, or max.

@@ -13,8 +13,8 @@ use silc_learner::NominalPath;
 use crate::adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
 use crate::error::RobotError;
 use crate::protocol::{
-    Frame, FrameReader, ReadError, ReferenceFrame, TrialStart, Welcome, error_code,
-    reference_flags, state_flags, write_frame,
+    Frame, FrameReader, ProtocolError, ReadError, ReferenceFrame, TrialStart, VERSION, Welcome,
+    error_code, reference_flags, state_flags, write_frame,
 };
 
 /// The bridge's timing.
@@ -147,9 +147,21 @@ impl BridgeRobot {
                 ));
             }
             Ok(None) => {
-                return Err(RobotError::LinkLost(
-                    "no hello within the handshake time".into(),
+                // Said to the driver too: it may be waiting for something.
+                return Err(refuse(
+                    &mut stream,
+                    error_code::WATCHDOG,
+                    format!(
+                        "no hello within {} s of connecting",
+                        config.handshake_timeout.as_secs_f64()
+                    ),
                 ));
+            }
+            Err(ReadError::Protocol(e @ ProtocolError::Version(v)))
+                if (1..VERSION).contains(&v) =>
+            {
+                // In the driver's own version, which it reads.
+                return Err(refuse_as(&mut stream, v, e.code(), e.to_string()));
             }
             Err(ReadError::Protocol(e)) => {
                 return Err(refuse(&mut stream, e.code(), e.to_string()));
@@ -172,7 +184,7 @@ impl BridgeRobot {
         });
         write_frame(&mut stream, &welcome, &mut scratch)
             .map_err(|e| RobotError::LinkLost(e.to_string()))?;
-        tracing::info!(%peer, name = %hello.name, axes = hello.axes, rate_hz = hello.rate_hz, "robot driver connected");
+        tracing::info!(%peer, name = %hello.name, axes = hello.axes, rate_hz = hello.rate_hz, "robot driver said hello");
         Ok(Self {
             stream: Some(stream),
             closed_because: String::new(),
@@ -339,15 +351,18 @@ fn micros(d: Duration) -> u32 {
 }
 
 fn refuse(stream: &mut TcpStream, code: u16, message: String) -> RobotError {
-    let mut scratch = Vec::new();
-    let _ = write_frame(
-        stream,
-        &Frame::Error {
-            code,
-            message: message.clone(),
-        },
-        &mut scratch,
-    );
+    refuse_as(stream, VERSION, code, message)
+}
+
+/// Sends ERROR framed as protocol `version` (best effort) and closes.
+fn refuse_as(stream: &mut TcpStream, version: u8, code: u16, message: String) -> RobotError {
+    let mut frame = Vec::new();
+    Frame::Error {
+        code,
+        message: message.clone(),
+    }
+    .encode_as(version, &mut frame);
+    let _ = stream.write_all(&frame);
     let _ = stream.shutdown(Shutdown::Both);
     RobotError::Protocol(message)
 }

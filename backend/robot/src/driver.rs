@@ -199,7 +199,14 @@ fn serve<R: Robot>(
                     continue;
                 }
                 link.send(&Frame::Ready { trial: start.trial })?;
-                run_trial(robot, &mut link, &welcome, &options, report)?;
+                run_trial(
+                    robot,
+                    &mut link,
+                    &welcome,
+                    &options,
+                    start.start_offsets_m,
+                    report,
+                )?;
                 report.trials += 1;
             }
             Ok(Some(Frame::Heartbeat { .. } | Frame::TrialEnd { .. })) => {}
@@ -260,11 +267,15 @@ fn state_frame(seq: u32, s: &State, holding: bool) -> StateFrame {
     }
 }
 
+/// Periods a missed reference is extrapolated for (then it stands still).
+const EXTRAPOLATE_TICKS: u32 = 5;
+
 fn run_trial<R: Robot>(
     robot: &mut R,
     link: &mut Link,
     welcome: &Welcome,
     options: &DriverOptions,
+    start_offsets: [f64; MAX_AXES],
     report: &mut DriverReport,
 ) -> Result<(), DriverError> {
     let axes = robot.info().axes;
@@ -277,7 +288,11 @@ fn run_trial<R: Robot>(
         .max(1.0) as u32;
     let mut unanswered = 0u32;
     let mut next_tick = Instant::now();
-    let mut reference = [0.0; MAX_AXES];
+    // The reference until the first one comes: the start (a robot at rest
+    // there), and its rate per tick, for the ticks a reference misses.
+    let mut reference = start_offsets;
+    let mut received = start_offsets;
+    let mut step = [0.0; MAX_AXES];
     let mut holding = false;
     let mut seq = 0u32;
     let mut ended = false;
@@ -329,7 +344,13 @@ fn run_trial<R: Robot>(
                         holding = true;
                         robot.hold().map_err(fault)?;
                     } else if !holding {
-                        reference[..axes].copy_from_slice(&r.offsets_m[..axes]);
+                        // Its rate over the ticks since the last one came.
+                        let ticks = f64::from(unanswered + 1);
+                        for i in 0..axes {
+                            step[i] = (r.offsets_m[i] - received[i]) / ticks;
+                            received[i] = r.offsets_m[i];
+                            reference[i] = r.offsets_m[i];
+                        }
                     }
                 }
                 Some(Frame::Reference(r)) if r.seq < seq => {} // late: superseded
@@ -363,6 +384,14 @@ fn run_trial<R: Robot>(
         } else {
             report.missed += 1;
             unanswered += 1;
+            // A missed reference is extrapolated at its rate for a few
+            // ticks (as FCI does a motion generator's), so that the robot
+            // neither stops dead nor jumps when the next one comes.
+            if !holding && unanswered <= EXTRAPOLATE_TICKS {
+                for i in 0..axes {
+                    reference[i] += step[i];
+                }
+            }
         }
         if !holding && unanswered >= hold_ticks {
             holding = true;

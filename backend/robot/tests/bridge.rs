@@ -291,18 +291,39 @@ fn a_driver_authenticates_with_the_key_and_an_old_protocol_is_refused_clearly() 
     let listener = BridgeListener::bind("127.0.0.1:0", config).unwrap();
     let addr = listener.local_addr().unwrap();
     let accepted = std::thread::spawn(move || listener.accept().unwrap().info().name.clone());
+    // A version-1 driver reads the refusal: it comes framed as version 1.
+    {
+        let mut stream = std::net::TcpStream::connect(addr).unwrap();
+        let mut buf = Vec::new();
+        Frame::Hello(common::hello("old", "s3cret")).encode(&mut buf);
+        buf[2] = 1;
+        use std::io::{Read, Write};
+        stream.write_all(&buf).unwrap();
+        let mut reply = Vec::new();
+        stream.read_to_end(&mut reply).unwrap();
+        assert_eq!(&reply[..4], &[b'S', b'B', 1, 9], "{reply:?}");
+        assert_eq!(
+            u16::from_le_bytes([reply[8], reply[9]]),
+            error_code::VERSION
+        );
+        let text = String::from_utf8_lossy(&reply[12..]);
+        assert!(
+            text.contains("protocol version 1, this server speaks 2"),
+            "{text}"
+        );
+    }
     for (key, version, want) in [
         ("", 2, Some(error_code::REFUSED)),
         ("s3creT", 2, Some(error_code::REFUSED)),
         ("s3cret-and-more", 2, Some(error_code::REFUSED)),
-        ("s3cret", 1, Some(error_code::VERSION)),
+        ("s3cret", 3, Some(error_code::VERSION)),
         ("s3cret", 2, None),
     ] {
         match (hello_with(addr, key, version), want) {
             (Some(Frame::Error { code, message }), Some(w)) => {
                 assert_eq!(code, w, "{key:?} v{version}: {message}");
                 if w == error_code::VERSION {
-                    assert!(message.contains("version 1"), "{message}");
+                    assert!(message.contains("version 3"), "{message}");
                 }
             }
             (Some(Frame::Welcome(_)), None) => {}
@@ -310,6 +331,30 @@ fn a_driver_authenticates_with_the_key_and_an_old_protocol_is_refused_clearly() 
         }
     }
     assert_eq!(accepted.join().unwrap(), "keyed");
+}
+
+#[test]
+fn a_driver_that_sends_no_hello_is_told_before_it_is_closed() {
+    let config = BridgeConfig {
+        handshake_timeout: Duration::from_millis(200),
+        ..BridgeConfig::default()
+    };
+    let listener = BridgeListener::bind("127.0.0.1:0", config).unwrap();
+    let addr = listener.local_addr().unwrap();
+    std::thread::spawn(move || listener.accept());
+    let mut stream = std::net::TcpStream::connect(addr).unwrap();
+    let mut reader = FrameReader::default();
+    match reader.read(&mut stream, Instant::now() + Duration::from_secs(5)) {
+        Ok(Some(Frame::Error { code, message })) => {
+            assert_eq!(
+                code,
+                silc_robot::protocol::error_code::WATCHDOG,
+                "{message}"
+            );
+            assert!(message.contains("no hello within 0.2 s"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
 }
 
 #[test]

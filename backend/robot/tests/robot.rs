@@ -596,3 +596,60 @@ fn slow_live_view_drops_and_storage_keeps_everything() {
     );
     assert_eq!(keeper.join().unwrap(), report.samples);
 }
+
+#[test]
+fn robot_sim_carries_a_missed_reference_on_at_its_rate_instead_of_jumping() {
+    // The server answers nine states in ten, the reference moving along the
+    // normal at 0.1 m/s; the simulated robot (which follows its reference
+    // exactly) must neither stop at a missed one nor jump two ticks' worth
+    // at the next: its velocity stays smooth.
+    let p = prepare("teach-one-obstacle", 1000.0, 1);
+    let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
+    let addr = listener.local_addr().unwrap();
+    let p2 = p.clone();
+    let driver = std::thread::spawn(move || {
+        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
+        drive(
+            &mut robot,
+            addr,
+            DriverOptions {
+                max_trials: Some(1),
+                ..DriverOptions::default()
+            },
+        )
+        .unwrap()
+    });
+    let mut robot = listener.accept().unwrap();
+    let start = p.controller.start_offsets(p.axes);
+    robot.start_trial(&spec(&p, 1, &start).plan).unwrap();
+    let mut velocities = Vec::new();
+    let mut reference = start[0];
+    for k in 1..=600 {
+        // (A machine so busy that the robot's own watchdog trips ends it
+        // early: what came is judged.)
+        let Ok(state) = robot.read_state() else {
+            break;
+        };
+        velocities.push(state.velocity_m_s[0]);
+        reference += 1e-4;
+        if k % 10 != 5 {
+            robot.send_reference(&mut [reference]).unwrap();
+        }
+    }
+    robot.hold().unwrap();
+    robot.end_trial(false).unwrap();
+    let report = driver.join().unwrap();
+    assert!(velocities.len() >= 100, "{} states", velocities.len());
+    assert!(
+        report.missed >= velocities.len() as u64 / 10 - 1,
+        "{report:?}"
+    );
+    // A jump: the velocity changing by more than half the reference's rate
+    // in one tick (holding the last reference makes two at every miss).
+    let jumps = velocities
+        .windows(2)
+        .skip(10)
+        .filter(|w| (w[1] - w[0]).abs() > 0.05)
+        .count();
+    assert!(jumps <= 10, "{jumps} jumps in {} states", velocities.len());
+}

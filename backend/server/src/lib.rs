@@ -276,8 +276,10 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .with_state(state)
 }
 
-/// With a token set, every state-changing request must carry it, as
-/// `Authorization: Bearer TOKEN`.
+/// The API's gate: loopback hosts only where the server listens there, no
+/// change from a page of another origin, JSON bodies only, and with a
+/// token set every request of the API carries it (`Authorization: Bearer
+/// TOKEN` or the login's cookie).
 async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Response {
     if access.loopback_only && !loopback_host(req.headers()) {
         // A name that resolves here by DNS rebinding is not this server's.

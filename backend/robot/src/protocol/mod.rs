@@ -216,9 +216,16 @@ impl Frame {
 
     /// Appends the frame, header and payload, to `out`.
     pub fn encode(&self, out: &mut Vec<u8>) {
+        self.encode_as(VERSION, out);
+    }
+
+    /// [`Frame::encode`] with another version in the header: an ERROR to
+    /// a driver of an older version, framed so that it reads it (ERROR's
+    /// layout is the same in every version).
+    pub fn encode_as(&self, version: u8, out: &mut Vec<u8>) {
         let start = out.len();
         out.extend_from_slice(&MAGIC);
-        out.push(VERSION);
+        out.push(version);
         out.push(self.kind());
         out.extend_from_slice(&[0; 4]);
         let w = |out: &mut Vec<u8>, v: f64| out.extend_from_slice(&v.to_le_bytes());
