@@ -204,29 +204,33 @@ fn a_teaching_preset_learns_the_persons_path_over_five_trials() {
     );
 }
 
+/// Plays two trials of the teaching preset, `push` (a `/push` body of the
+/// sim's control port) applied 0.5 s into the first.
+fn two_trials_pushed_in_the_first(push: serde_json::Value) -> Vec<TrialReport> {
+    let config = teaching();
+    let sim = Sim::start(&[]);
+    let control = sim.control;
+    play(&sim.address(), &config, 2, |j| {
+        let push = push.clone();
+        let action = move || {
+            if j == 1 {
+                assert_eq!(post(control, "/push", &push), 200);
+            }
+        };
+        Box::new(Trigger::new(500, Some(action)))
+    })
+}
+
 #[test]
 fn a_reflex_ends_the_trial_with_the_arms_reason_and_the_next_trial_runs() {
     let Some(_sim) = sim_lock() else {
         return;
     };
-    let config = teaching();
-    let sim = Sim::start(&[]);
-    let control = sim.control;
-    let reports = play(&sim.address(), &config, 2, |j| {
-        let action = move || {
-            if j == 1 {
-                // 70 N along the path (which silc's limit along the normal
-                // does not see), above the 50 N reflex the adapter sets.
-                let status = post(
-                    control,
-                    "/push",
-                    &serde_json::json!({"force_n": [0.0, 70.0, 0.0], "duration_s": 0.3}),
-                );
-                assert_eq!(status, 200);
-            }
-        };
-        Box::new(Trigger::new(500, Some(action)))
-    });
+    // 70 N along the path (which silc's limit along the normal does not
+    // see), above the 50 N reflex the adapter sets.
+    let reports = two_trials_pushed_in_the_first(
+        serde_json::json!({"force_n": [0.0, 70.0, 0.0], "duration_s": 0.3}),
+    );
     match &reports[0].status {
         TrialStatus::Aborted {
             reason: AbortReason::Fault { message },
@@ -248,26 +252,13 @@ fn a_hard_push_is_stopped_by_silcs_own_limits_before_the_arms_reflex() {
     let Some(_sim) = sim_lock() else {
         return;
     };
-    let config = teaching();
-    let sim = Sim::start(&[]);
-    let control = sim.control;
-    let reports = play(&sim.address(), &config, 2, |j| {
-        let action = move || {
-            if j == 1 {
-                // A person pressing the tool down, harder and harder to 45 N
-                // over 0.25 s, then letting go: the paper's soft teaching
-                // impedance yields, and silc's limits (0.5 m/s, 40 N along
-                // the normal) stop the trial before the arm's 50 N reflex.
-                let status = post(
-                    control,
-                    "/push",
-                    &serde_json::json!({"force_n": [0.0, 0.0, -45.0], "duration_s": 0.5, "ramp_s": 0.25}),
-                );
-                assert_eq!(status, 200);
-            }
-        };
-        Box::new(Trigger::new(500, Some(action)))
-    });
+    // A person pressing the tool down, harder and harder to 45 N over
+    // 0.25 s, then letting go: the paper's soft teaching impedance yields,
+    // and silc's limits (0.5 m/s, 40 N along the normal) stop the trial
+    // before the arm's 50 N reflex.
+    let reports = two_trials_pushed_in_the_first(
+        serde_json::json!({"force_n": [0.0, 0.0, -45.0], "duration_s": 0.5, "ramp_s": 0.25}),
+    );
     match &reports[0].status {
         TrialStatus::Aborted {
             reason: AbortReason::Limit(v),

@@ -19,7 +19,7 @@ pub use adapter::{
     Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, RobotSpec, State, TrialPlan, Workspace,
 };
 pub use bridge::{BridgeConfig, BridgeListener, BridgeRobot};
-pub use driver::{DriverOptions, DriverReport, drive};
+pub use driver::{DriverError, DriverOptions, DriverReport, drive};
 pub use error::RobotError;
 pub use runner::{
     AbortReason, ChannelSink, Event, MemorySink, Pace, Runner, Sink, SinkCounts, TrialReport,

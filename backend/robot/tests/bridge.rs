@@ -10,9 +10,9 @@ use silc_robot::protocol::{
 };
 use silc_robot::{
     AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Guarded, LimitKind,
-    Pace, Robot, Runner, SafetyConfig, TrialStatus, drive,
+    Pace, Robot, Runner, SafetyConfig, TrialStatus,
 };
-use silc_sim::{Method, RunOptions, SimRobot, built_in};
+use silc_sim::{Method, RunOptions, built_in};
 
 mod common;
 use common::FakeDriver;
@@ -180,18 +180,14 @@ fn a_hold_behind_newer_states_is_honoured_by_the_driver() {
     let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = tcp.local_addr().unwrap();
     let p = teach(1);
-    let p2 = p.clone();
-    let driver = std::thread::spawn(move || {
-        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
-        drive(
-            &mut robot,
-            addr,
-            DriverOptions {
-                max_trials: Some(1),
-                ..DriverOptions::default()
-            },
-        )
-    });
+    let driver = common::serve_sim_robot(
+        &p,
+        addr,
+        DriverOptions {
+            max_trials: Some(1),
+            ..DriverOptions::default()
+        },
+    );
     let mut server = common::FakeServer::start_trial(&tcp, &p.config.path.points);
     let mut after_hold = Vec::new();
     let mut held = false;

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use silc_robot::protocol::{Frame, ReferenceFrame, StateFrame, error_code, state_flags};
 use silc_robot::{
     AbortReason, BridgeConfig, BridgeListener, ChannelSink, DriverOptions, Event, Guarded,
-    LimitKind, Pace, Robot, Runner, SafetyConfig, TrialReport, TrialSpec, TrialStatus, drive,
+    LimitKind, Pace, Robot, Runner, SafetyConfig, TrialReport, TrialSpec, TrialStatus,
 };
 use silc_sim::{Method, Prepared, RunOptions, SimRobot, built_in};
 
@@ -149,26 +149,21 @@ fn adapter_interface_gives_the_simulators_results() {
 fn play_over_bridge(p: &Prepared) -> (Vec<TrialReport>, silc_robot::DriverReport) {
     let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
     let addr = listener.local_addr().unwrap();
-    let p2 = p.clone();
     let trials = p.plans.len() as u32;
-    let driver = std::thread::spawn(move || {
-        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
-        drive(
-            &mut robot,
-            addr,
-            DriverOptions {
-                real_time: false,
-                max_trials: Some(trials),
-                ..DriverOptions::default()
-            },
-        )
-        .unwrap()
-    });
+    let driver = common::serve_sim_robot(
+        p,
+        addr,
+        DriverOptions {
+            real_time: false,
+            max_trials: Some(trials),
+            ..DriverOptions::default()
+        },
+    );
     let robot = listener.accept().unwrap();
     assert_eq!(robot.info().name, "robot-sim");
     let guarded = Guarded::new(robot, SafetyConfig::simulation()).unwrap();
     let (reports, _) = play(guarded, p);
-    let report = driver.join().unwrap();
+    let report = driver.join().unwrap().unwrap();
     (reports, report)
 }
 
@@ -393,11 +388,7 @@ fn robot_holds_when_references_stop() {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = listener.local_addr().unwrap();
     let p = prepare("teach-one-obstacle", 1000.0, 1);
-    let p2 = p.clone();
-    let driver = std::thread::spawn(move || {
-        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
-        drive(&mut robot, addr, DriverOptions::default())
-    });
+    let driver = common::serve_sim_robot(&p, addr, DriverOptions::default());
     let mut server = common::FakeServer::start_trial(&listener, &p.config.path.points);
     let mut last_answered_t = None;
     let mut held_at = None;
@@ -606,19 +597,14 @@ fn robot_sim_carries_a_missed_reference_on_at_its_rate_instead_of_jumping() {
     let p = prepare("teach-one-obstacle", 1000.0, 1);
     let listener = BridgeListener::bind("127.0.0.1:0", BridgeConfig::default()).unwrap();
     let addr = listener.local_addr().unwrap();
-    let p2 = p.clone();
-    let driver = std::thread::spawn(move || {
-        let mut robot = SimRobot::new(&p2, "robot-sim").unwrap();
-        drive(
-            &mut robot,
-            addr,
-            DriverOptions {
-                max_trials: Some(1),
-                ..DriverOptions::default()
-            },
-        )
-        .unwrap()
-    });
+    let driver = common::serve_sim_robot(
+        &p,
+        addr,
+        DriverOptions {
+            max_trials: Some(1),
+            ..DriverOptions::default()
+        },
+    );
     let mut robot = listener.accept().unwrap();
     let start = p.controller.start_offsets(p.axes);
     robot.start_trial(&spec(&p, 1, &start).plan).unwrap();
@@ -638,7 +624,7 @@ fn robot_sim_carries_a_missed_reference_on_at_its_rate_instead_of_jumping() {
     }
     robot.hold().unwrap();
     robot.end_trial(false).unwrap();
-    let report = driver.join().unwrap();
+    let report = driver.join().unwrap().unwrap();
     assert!(velocities.len() >= 100, "{} states", velocities.len());
     assert!(
         report.missed >= velocities.len() as u64 / 10 - 1,

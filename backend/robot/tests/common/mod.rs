@@ -1,5 +1,5 @@
 //! What the bridge tests share: a fake robot driver whose frames a test
-//! scripts.
+//! scripts, a fake server, and the simulated robot served over the bridge.
 
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
@@ -7,6 +7,8 @@ use std::time::{Duration, Instant};
 use silc_robot::protocol::{
     Frame, FrameReader, Hello, StateFrame, TrialStart, Welcome, write_frame,
 };
+use silc_robot::{DriverOptions, DriverReport, drive};
+use silc_sim::{Prepared, SimRobot};
 
 /// A fake driver: handshake, then the test scripts the frames.
 pub struct FakeDriver {
@@ -122,4 +124,18 @@ impl FakeServer {
             .ok()
             .flatten()
     }
+}
+
+/// Drives `p`'s simulated robot (named `robot-sim`) against the server at
+/// `addr` in a thread, as the bridge's `robot-sim` command does.
+pub fn serve_sim_robot(
+    p: &Prepared,
+    addr: std::net::SocketAddr,
+    options: DriverOptions,
+) -> std::thread::JoinHandle<Result<DriverReport, silc_robot::DriverError>> {
+    let p = p.clone();
+    std::thread::spawn(move || {
+        let mut robot = SimRobot::new(&p, "robot-sim").unwrap();
+        drive(&mut robot, addr, options)
+    })
 }
