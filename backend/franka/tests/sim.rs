@@ -205,12 +205,14 @@ fn a_teaching_preset_learns_the_persons_path_over_five_trials() {
 }
 
 /// Plays two trials of the teaching preset, `push` (a `/push` body of the
-/// sim's control port) applied 0.5 s into the first.
-fn two_trials_pushed_in_the_first(push: serde_json::Value) -> Vec<TrialReport> {
+/// sim's control port) applied 0.5 s into the first: how the first ended,
+/// once the second has run to its end (the arm held, and recovers at the
+/// next trial's start) and the first kept its samples.
+fn two_trials_pushed_in_the_first(push: serde_json::Value) -> TrialStatus {
     let config = teaching();
     let sim = Sim::start(&[]);
     let control = sim.control;
-    play(&sim.address(), &config, 2, |j| {
+    let mut reports = play(&sim.address(), &config, 2, |j| {
         let push = push.clone();
         let action = move || {
             if j == 1 {
@@ -218,7 +220,10 @@ fn two_trials_pushed_in_the_first(push: serde_json::Value) -> Vec<TrialReport> {
             }
         };
         Box::new(Trigger::new(500, Some(action)))
-    })
+    });
+    assert!(reports[0].samples >= 500, "{reports:?}");
+    assert_eq!(reports[1].status, TrialStatus::Completed, "{reports:?}");
+    reports.swap_remove(0).status
 }
 
 #[test]
@@ -228,23 +233,15 @@ fn a_reflex_ends_the_trial_with_the_arms_reason_and_the_next_trial_runs() {
     };
     // 70 N along the path (which silc's limit along the normal does not
     // see), above the 50 N reflex the adapter sets.
-    let reports = two_trials_pushed_in_the_first(
+    let first = two_trials_pushed_in_the_first(
         serde_json::json!({"force_n": [0.0, 70.0, 0.0], "duration_s": 0.3}),
     );
-    match &reports[0].status {
+    match first {
         TrialStatus::Aborted {
             reason: AbortReason::Fault { message },
         } => assert!(message.contains("cartesian_reflex"), "{message}"),
         other => panic!("the reflex ended trial 1 as {other:?}"),
     }
-    assert!(reports[0].samples >= 500);
-    // The arm recovers at the next trial's start and runs it.
-    assert_eq!(
-        reports[1].status,
-        TrialStatus::Completed,
-        "{:?}",
-        reports[1]
-    );
 }
 
 #[test]
@@ -256,23 +253,15 @@ fn a_hard_push_is_stopped_by_silcs_own_limits_before_the_arms_reflex() {
     // 0.25 s, then letting go: the paper's soft teaching impedance yields,
     // and silc's limits (0.5 m/s, 40 N along the normal) stop the trial
     // before the arm's 50 N reflex.
-    let reports = two_trials_pushed_in_the_first(
+    let first = two_trials_pushed_in_the_first(
         serde_json::json!({"force_n": [0.0, 0.0, -45.0], "duration_s": 0.5, "ramp_s": 0.25}),
     );
-    match &reports[0].status {
+    match first {
         TrialStatus::Aborted {
             reason: AbortReason::Limit(v),
         } => eprintln!("silc stopped trial 1: {v}"),
         other => panic!("the push ended trial 1 as {other:?}"),
     }
-    assert!(reports[0].samples >= 500);
-    // The arm held, and the next trial runs once the hand is gone.
-    assert_eq!(
-        reports[1].status,
-        TrialStatus::Completed,
-        "{:?}",
-        reports[1]
-    );
 }
 
 #[test]
