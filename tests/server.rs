@@ -609,6 +609,107 @@ fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
 }
 
 #[test]
+fn robots_registered_through_the_api_are_opened_again_after_a_restart() {
+    let dir = Dir::new("reopen");
+    let db = dir.0.join("silc.db");
+    let server = serve(&db, &["--robot", "sim"]);
+    let a = server.addr.as_str();
+    // An arm nobody answers for (it is registered all the same), placed;
+    // a bridge robot on a free port; a second simulated robot.
+    let placement = json!({"translation_m": [0.5, 0.1, 0.3], "rotation_rpy_rad": [0.0, 0.0, 0.2]});
+    let (status, arm) = post(
+        a,
+        "/api/v1/robots",
+        &json!({"kind": "franka", "name": "fr3", "address": "127.0.0.1:1",
+                "placement": placement, "force_deadband_n": 0.5}),
+    );
+    assert_eq!(status, 201, "{arm}");
+    assert_eq!(
+        (&arm["placement"], &arm["force_deadband_n"]),
+        (&placement, &json!(0.5))
+    );
+    // The same arm by another name is the same arm.
+    let (status, e) = post(
+        a,
+        "/api/v1/robots",
+        &json!({"kind": "franka", "name": "fr3-again", "address": "localhost:1"}),
+    );
+    assert_eq!(status, 409, "{e}");
+    assert!(
+        e["error"]["message"].as_str().unwrap().contains("\"fr3\""),
+        "{e}"
+    );
+    let (status, bridge) = post(a, "/api/v1/robots", &json!({"kind": "bridge", "name": "b"}));
+    assert_eq!(status, 201, "{bridge}");
+    let listen = bridge["address"].as_str().unwrap().to_owned();
+    let (status, sim) = post(a, "/api/v1/robots", &json!({"kind": "sim", "name": "s2"}));
+    assert_eq!(status, 201, "{sim}");
+    let (_, before) = get(a, "/api/v1/robots");
+    drop(server);
+
+    let server = serve(&db, &["--robot", "sim"]);
+    let a = server.addr.as_str();
+    let named = |name: &str| {
+        let (_, robots) = get(a, "/api/v1/robots");
+        robots
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == name)
+            .unwrap_or_else(|| panic!("no robot {name} in {robots}"))
+            .clone()
+    };
+    // Each is this server's again (once the killed server's leases have
+    // expired, in a fleet's database), as it was registered.
+    let until = Instant::now() + Duration::from_secs(20);
+    while ["fr3", "b", "s2"]
+        .iter()
+        .any(|n| named(n)["driven_here"] != true)
+    {
+        assert!(Instant::now() < until, "{}", get(a, "/api/v1/robots").1);
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let arm = named("fr3");
+    assert_eq!(
+        (&arm["placement"], &arm["force_deadband_n"], &arm["address"]),
+        (&placement, &json!(0.5), &json!("127.0.0.1:1"))
+    );
+    let until = Instant::now() + Duration::from_secs(10);
+    while named("fr3")["status"].is_null() {
+        assert!(
+            Instant::now() < until,
+            "the arm never says why it does not answer"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(
+        named("fr3")["status"]
+            .as_str()
+            .unwrap()
+            .contains("127.0.0.1:1"),
+        "{}",
+        named("fr3")
+    );
+    assert_eq!(named("b")["address"], json!(listen));
+    TcpStream::connect(&listen).expect("the bridge robot listens where it did");
+    let (_, after) = get(a, "/api/v1/robots");
+    assert_eq!(
+        after.as_array().unwrap().len(),
+        before.as_array().unwrap().len()
+    );
+    // A trial on the second simulated robot starts.
+    let (status, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "after", "robot_id": named("s2")["id"], "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+}
+
+#[test]
 fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
     // Inside a tagged object (a robot's kind, a speed profile, an
     // environment, a function) and where a field is missing, too.
@@ -631,6 +732,28 @@ fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
             json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
                    "placement": {"translation_m": "here"}}),
             "placement.translation_m",
+        ),
+        (
+            json!({"kind": "franka", "name": "f", "address": "10.0.0.2", "placement": {}}),
+            "placement.translation_m",
+        ),
+        (
+            json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
+                   "placement": {"translation_m": [0.5, 0.0], "rotation_rpy_rad": [0.0, 0.0, 0.0]}}),
+            "placement.translation_m",
+        ),
+        (
+            json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
+                   "placement": {"translation_m": [0.5, 0.0, 0.1]}}),
+            "placement.rotation_rpy_rad",
+        ),
+        (
+            json!({"kind": "franka", "name": "f", "address": "http://10.0.0.2"}),
+            "address",
+        ),
+        (
+            json!({"kind": "franka", "name": "f", "address": "256.1.1.1"}),
+            "address",
         ),
     ] {
         let (status, e) = post(a, "/api/v1/robots", &body);

@@ -81,11 +81,17 @@ impl FrankaOptions {
     }
 }
 
-/// Parses `HOST[:PORT]` into the address franka-rs connects to.
+/// Parses `HOST[:PORT]` into the address franka-rs connects to: HOST an
+/// IPv4 address, a bracketed IPv6 address or a host name (RFC 1123 labels).
 ///
 /// # Errors
-/// An empty host or a port that is not 1–65535.
+/// A scheme or path, a host that is neither, a port that is not 1–65535.
 pub fn parse_address(text: &str) -> Result<String, String> {
+    if let Some((scheme, _)) = text.split_once("://") {
+        return Err(format!(
+            "{text:?} is a URL: give the arm's HOST[:PORT] alone, without {scheme}://"
+        ));
+    }
     // A bare IPv6 address (more than one colon, no brackets) has no port.
     if text.matches(':').count() > 1 && !text.starts_with('[') {
         return text
@@ -104,14 +110,55 @@ pub fn parse_address(text: &str) -> Result<String, String> {
         }
         _ => (text, DEFAULT_PORT),
     };
-    if host.is_empty()
-        || host
-            .chars()
-            .any(|c| c.is_whitespace() || c.is_control() || c == '/')
-    {
-        return Err(format!("{text:?} is not HOST[:PORT]"));
+    if let Some(inner) = host.strip_prefix('[') {
+        let ip = inner
+            .strip_suffix(']')
+            .and_then(|ip| ip.parse::<std::net::Ipv6Addr>().ok())
+            .ok_or_else(|| format!("{host:?} is not an IPv6 address in brackets"))?;
+        return Ok(format!("[{ip}]:{port}"));
     }
+    check_host(host).map_err(|why| format!("{text:?} is not HOST[:PORT]: {why}"))?;
     Ok(format!("{host}:{port}"))
+}
+
+/// An IPv4 address or a host name: dot-separated labels of 1–63 letters,
+/// digits and hyphens, no hyphen at either end, 253 characters at most,
+/// the last label not all digits (that is a malformed IPv4 address).
+fn check_host(host: &str) -> Result<(), String> {
+    if host.parse::<std::net::Ipv4Addr>().is_ok() {
+        return Ok(());
+    }
+    if host.is_empty() {
+        return Err("the host is empty".into());
+    }
+    if host.len() > 253 {
+        return Err(format!(
+            "the host has {} characters, at most 253",
+            host.len()
+        ));
+    }
+    let host = host.strip_suffix('.').unwrap_or(host);
+    for label in host.split('.') {
+        let plain = label.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
+        if label.is_empty() || label.len() > 63 || !plain {
+            return Err(format!(
+                "{label:?} is not a host name's label (1-63 letters, digits or '-')"
+            ));
+        }
+        if label.starts_with('-') || label.ends_with('-') {
+            return Err(format!("the label {label:?} begins or ends with '-'"));
+        }
+    }
+    if host
+        .rsplit('.')
+        .next()
+        .is_some_and(|last| last.chars().all(|c| c.is_ascii_digit()))
+    {
+        return Err(format!(
+            "{host:?} is not an IPv4 address (four numbers 0-255)"
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -129,6 +176,32 @@ mod tests {
         assert_eq!(parse_address("::1").unwrap(), "[::1]:1337");
         assert_eq!(parse_address("[::1]:7").unwrap(), "[::1]:7");
         assert!(parse_address("::zz").is_err());
+    }
+
+    #[test]
+    fn a_host_is_an_ip_address_or_a_host_name() {
+        assert_eq!(
+            parse_address("fr3.lab.local").unwrap(),
+            "fr3.lab.local:1337"
+        );
+        assert_eq!(parse_address("fr3-arm:1338").unwrap(), "fr3-arm:1338");
+        for (bad, why) in [
+            ("http://172.16.0.2", "without http://"),
+            ("256.1.1.1", "not an IPv4 address"),
+            ("172.16.0", "not an IPv4 address"),
+            ("-host", "begins or ends with '-'"),
+            ("a..b", "label"),
+            ("h_st", "label"),
+            ("[fe80::1", "IPv6"),
+            ("[::1]x:5", "IPv6"),
+        ] {
+            let e = parse_address(bad).unwrap_err();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+        let long = format!("{}.com", "a".repeat(64));
+        assert!(parse_address(&long).unwrap_err().contains("label"));
+        let longer = ["a"; 130].join(".");
+        assert!(parse_address(&longer).unwrap_err().contains("at most 253"));
     }
 
     #[test]

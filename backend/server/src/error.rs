@@ -209,25 +209,30 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
         // Only on the way out: the body again, as a value, to name the
         // field from (it is well-formed: checked above).
         let body = serde_json::from_slice(bytes).unwrap_or(serde_json::Value::Null);
-        shape_error(&body, &e)
+        shape_error::<T>(&body, &e)
     })
 }
 
 /// A JSON value already parsed, as `T`: a wrong shape answers 422 naming the
 /// field (as [`parse`] does for bytes).
 pub fn parse_value<T: DeserializeOwned>(value: serde_json::Value) -> Result<T, ApiError> {
-    serde_path_to_error::deserialize(&value).map_err(|e| shape_error(&value, &e))
+    serde_path_to_error::deserialize(&value).map_err(|e| shape_error::<T>(&value, &e))
 }
 
 /// 422 for a body of the wrong shape, naming the field down to the leaf
 /// (see [`crate::field`]).
-fn shape_error(
+fn shape_error<T: DeserializeOwned>(
     body: &serde_json::Value,
     e: &serde_path_to_error::Error<serde_json::Error>,
 ) -> ApiError {
     let message = e.inner().to_string();
     let mut err = ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid", &message);
-    err.field = crate::field::at_fault(body, e.path(), &message);
+    let probe = |v: &serde_json::Value| {
+        serde_json::from_value::<T>(v.clone())
+            .err()
+            .map(|e| e.to_string())
+    };
+    err.field = crate::field::at_fault(body, e.path(), &message, &probe);
     err
 }
 

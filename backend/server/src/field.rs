@@ -17,17 +17,27 @@ use serde::de::Unexpected;
 use serde_json::Value;
 use serde_path_to_error::{Path, Segment};
 
+/// What reads a body again: serde's message for it, or `None` when it
+/// reads. It tells which of several objects that lack a missing field is
+/// the one meant to have it.
+pub type Probe<'a> = &'a dyn Fn(&Value) -> Option<String>;
+
 /// The path of the field at fault: `path` (where serde stopped) finished
 /// from `body` and serde's `message`, or `None` for the body itself.
-pub fn at_fault(body: &Value, path: &Path, message: &str) -> Option<String> {
+pub fn at_fault(body: &Value, path: &Path, message: &str, probe: Probe<'_>) -> Option<String> {
     let mut here = path_string(path);
-    let value = follow(body, path);
-    let rest = value.and_then(|v| locate(v, message));
+    let rest = steps_to(body, path).and_then(|to| locate(body, &to, message, probe));
     if let Some(rest) = rest {
         here = join(&here, &rest);
     }
     (!here.is_empty()).then_some(here)
 }
+
+/// The bodies probed for one missing field at most (each read once more).
+const MAX_PROBES: usize = 16;
+
+/// The bodies probed are at most this long (bytes, as JSON).
+const MAX_PROBED_BODY: usize = 64 * 1024;
 
 /// `path` as `a.b[2].c` (empty at the top), as `serde_path_to_error`
 /// writes it.
@@ -53,41 +63,159 @@ fn join(base: &str, rest: &str) -> String {
     }
 }
 
-/// The value at `path` in `body`, where the path is one through it.
-fn follow<'a>(body: &'a Value, path: &Path) -> Option<&'a Value> {
+/// One step into a JSON value.
+#[derive(Debug, Clone)]
+enum Step {
+    Key(String),
+    Index(usize),
+}
+
+/// The steps from `body` to the value at `path`, where the path is one
+/// through it.
+fn steps_to(body: &Value, path: &Path) -> Option<Vec<Step>> {
     let mut here = body;
+    let mut steps = Vec::new();
     for segment in path.iter() {
         here = match (segment, here) {
-            (Segment::Seq { index }, Value::Array(items)) => items.get(*index)?,
-            (Segment::Map { key }, Value::Object(fields)) => fields.get(key)?,
+            (Segment::Seq { index }, Value::Array(items)) => {
+                steps.push(Step::Index(*index));
+                items.get(*index)?
+            }
+            (Segment::Map { key }, Value::Object(fields)) => {
+                steps.push(Step::Key(key.clone()));
+                fields.get(key)?
+            }
             // An externally tagged enum's variant is a level of the JSON
             // (`{"variant": {…}}`); a tagged or untagged one's is not.
             (Segment::Enum { variant }, Value::Object(fields)) if fields.len() == 1 => {
-                fields.get(variant).unwrap_or(here)
+                match fields.get(variant) {
+                    Some(inner) => {
+                        steps.push(Step::Key(variant.clone()));
+                        inner
+                    }
+                    None => here,
+                }
             }
             (Segment::Enum { .. }, v) => v,
             // Anything else is not followed.
             _ => return None,
         };
     }
-    Some(here)
+    Some(steps)
 }
 
-/// Where under `value` serde's `message` points, relative to it.
-fn locate(value: &Value, message: &str) -> Option<String> {
-    if let Some(name) = quoted_after(message, "missing field ") {
-        // The object serde was reading lacks it: the one at the path when
-        // it does (an enum's own field: a nested object that lacks it too
-        // is not told apart), else the only object under it that does.
-        let lacking = places(value, &|v| {
-            v.as_object().is_some_and(|o| !o.contains_key(name))
-        });
-        let at = if value.as_object().is_some_and(|o| !o.contains_key(name)) {
-            String::new()
-        } else {
-            only(lacking)?
+fn at<'a>(mut value: &'a Value, steps: &[Step]) -> Option<&'a Value> {
+    for step in steps {
+        value = match step {
+            Step::Key(k) => value.get(k)?,
+            Step::Index(i) => value.get(i)?,
         };
-        return Some(join(&at, name));
+    }
+    Some(value)
+}
+
+fn at_mut<'a>(mut value: &'a mut Value, steps: &[Step]) -> Option<&'a mut Value> {
+    for step in steps {
+        value = match step {
+            Step::Key(k) => value.get_mut(k)?,
+            Step::Index(i) => value.get_mut(i)?,
+        };
+    }
+    Some(value)
+}
+
+/// `steps` as `a.b[2]`, relative to where they start.
+fn steps_string(steps: &[Step]) -> String {
+    steps.iter().fold(String::new(), |out, step| match step {
+        Step::Key(k) => join(&out, k),
+        Step::Index(i) => format!("{out}[{i}]"),
+    })
+}
+
+/// Of the objects under `body` at `to` that lack `name`, the one it is
+/// missing from: the one object there is, or the one that, given the field
+/// (as `null`), no longer makes `probe` say that it is missing or unknown.
+fn lacking(body: &Value, to: &[Step], name: &str, probe: Probe<'_>) -> Option<String> {
+    let value = at(body, to)?;
+    let mut candidates = Vec::new();
+    collect(
+        value,
+        &mut Vec::new(),
+        &|v| v.as_object().is_some_and(|o| !o.contains_key(name)),
+        &mut candidates,
+    );
+    if candidates.len() <= 1 {
+        return candidates.first().map(|c| steps_string(c));
+    }
+    let probed = serde_json::to_string(body).map_or(usize::MAX, |b| b.len());
+    let quoted = format!("`{name}`");
+    let fits: Vec<&Vec<Step>> = if probed <= MAX_PROBED_BODY && candidates.len() <= MAX_PROBES {
+        candidates
+            .iter()
+            .filter(|c| {
+                let mut given = body.clone();
+                let steps: Vec<Step> = to.iter().chain(c.iter()).cloned().collect();
+                if let Some(Value::Object(o)) = at_mut(&mut given, &steps) {
+                    o.insert(name.to_owned(), Value::Null);
+                }
+                probe(&given).is_none_or(|m| !m.contains(&quoted))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    match fits.as_slice() {
+        [one] => Some(steps_string(one)),
+        // Not told apart: the object at the path when it lacks it (an
+        // enum's own field), as serde reports a struct's.
+        _ => candidates
+            .iter()
+            .find(|c| c.is_empty())
+            .map(|_| String::new()),
+    }
+}
+
+/// Every place under `value` (itself included) where `is` holds, as steps
+/// from it; at most [`MAX_PROBES`] + 1 of them.
+fn collect(
+    value: &Value,
+    here: &mut Vec<Step>,
+    is: &dyn Fn(&Value) -> bool,
+    found: &mut Vec<Vec<Step>>,
+) {
+    if found.len() > MAX_PROBES {
+        return;
+    }
+    if is(value) {
+        found.push(here.clone());
+    }
+    match value {
+        Value::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                here.push(Step::Index(i));
+                collect(item, here, is, found);
+                here.pop();
+            }
+        }
+        Value::Object(fields) => {
+            for (key, item) in fields {
+                here.push(Step::Key(key.clone()));
+                collect(item, here, is, found);
+                here.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+/// Where under the value at `to` in `body` serde's `message` points,
+/// relative to it.
+fn locate(body: &Value, to: &[Step], message: &str, probe: Probe<'_>) -> Option<String> {
+    let value = at(body, to)?;
+    if let Some(name) = quoted_after(message, "missing field ") {
+        // The object serde was reading lacks it: the one under the path
+        // that does, or of several the one meant to have it.
+        return Some(join(&lacking(body, to, name, probe)?, name));
     }
     if let Some(name) = quoted_after(message, "unknown field ") {
         let having = places(value, &|v| {
@@ -109,9 +237,14 @@ fn locate(value: &Value, message: &str) -> Option<String> {
             .next()?
             .parse()
             .ok()?;
+        // An array's (serde expects "an array of length 3", "a tuple of
+        // size 2", "a sequence"), else an object's.
+        let of_a_list = ["array", "tuple", "sequence"].iter().any(|w| {
+            rest.contains(&format!("expected a {w}")) || rest.contains(&format!("expected an {w}"))
+        });
         return inside_or_here(value, &|v| {
             v.as_array().is_some_and(|a| a.len() == length)
-                || v.as_object().is_some_and(|o| o.len() == length)
+                || (!of_a_list && v.as_object().is_some_and(|o| o.len() == length))
         });
     }
     None
@@ -221,10 +354,30 @@ mod tests {
         shape: Option<Shape>,
     }
 
+    #[derive(Debug, Deserialize)]
+    #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+    #[allow(dead_code)]
+    enum Placed {
+        Here { name: String, at: At },
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct At {
+        xyz: [f64; 3],
+        rpy: [f64; 3],
+    }
+
     /// The field the error names for `body` read as `T`.
     fn field<T: serde::de::DeserializeOwned + std::fmt::Debug>(body: Value) -> Option<String> {
         let e = serde_path_to_error::deserialize::<_, T>(&body).unwrap_err();
-        at_fault(&body, e.path(), &e.inner().to_string())
+        let probe = |v: &Value| {
+            serde_json::from_value::<T>(v.clone())
+                .err()
+                .map(|e| e.to_string())
+        };
+        at_fault(&body, e.path(), &e.inner().to_string(), &probe)
     }
 
     #[test]
@@ -241,6 +394,14 @@ mod tests {
         assert_eq!(field::<Shape>(body).as_deref(), Some("radius_m"));
         let body = json!({"kind": "circle", "radius_m": 1, "centre_m": [0, 0, 1]});
         assert_eq!(field::<Shape>(body).as_deref(), Some("centre_m"));
+        // Two long, an array and the object of two fields around it: the
+        // array (a Franka arm's placement).
+        let body = json!({"kind": "here", "name": "n", "at": {"xyz": [0, 0], "rpy": [0, 0, 0]}});
+        assert_eq!(field::<Placed>(body).as_deref(), Some("at.xyz"));
+        let body = json!({"kind": "here", "name": "n", "at": {}});
+        assert_eq!(field::<Placed>(body).as_deref(), Some("at.xyz"));
+        let body = json!({"kind": "here", "at": {"xyz": [0, 0, 0], "rpy": [0, 0, 0]}});
+        assert_eq!(field::<Placed>(body).as_deref(), Some("name"));
         let body = json!({"kind": "circle", "radius_m": 1, "centre_m": null});
         assert_eq!(field::<Shape>(body).as_deref(), Some("centre_m"));
         let body = json!({"kind": "ring", "label": 2.5e20, "inner": {"radius_m": 1, "label": "i"}});
@@ -263,6 +424,21 @@ mod tests {
         );
         let body = json!({"name": "a", "shapes": [{"kind": "ring"}]});
         assert_eq!(field::<Body>(body).as_deref(), Some("shapes[0].inner"));
+        // Missing from a nested object inside the enum, which lacks it too:
+        // the one that, given it, reads on.
+        let body = json!({"kind": "ring", "label": "r", "inner": {}});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("inner.radius_m"));
+        let body = json!({"kind": "ring", "label": "r", "inner": {"radius_m": 1}});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("inner.label"));
+        // The enum's own, with a complete nested object that lacks it too.
+        let body = json!({"kind": "ring", "inner": {"radius_m": 1, "label": "i"}});
+        assert_eq!(field::<Shape>(body).as_deref(), Some("label"));
+        let body = json!({"name": "a", "shapes": [{"kind": "ring", "label": "r", "inner": {}},
+            {"kind": "ring", "label": "s", "inner": {"radius_m": 1, "label": "i"}}]});
+        assert_eq!(
+            field::<Body>(body).as_deref(),
+            Some("shapes[0].inner.radius_m")
+        );
         let body = json!({"kind": "circle", "radius_m": 1, "centre_m": [0, 0], "radus": 1});
         assert_eq!(field::<Shape>(body).as_deref(), Some("radus"));
         let body = json!({"name": "a", "shapes": [], "nme": 1});

@@ -142,6 +142,7 @@ impl Server {
             token: config.token.clone(),
             franka: config.franka.clone(),
             holder,
+            cell: config.cell.clone(),
             database_reachable: std::sync::atomic::AtomicBool::new(true),
             storage_outage_bound: config.storage_outage_bound,
         });
@@ -163,13 +164,14 @@ impl Server {
                 None => name,
             };
             state
-                .register_robot(&name, spec, &config.franka)
+                .register_robot(&name, spec, &config.franka, false)
                 .await
                 .map_err(|e| StartError::Robot {
                     name: name.clone(),
                     message: e.message,
                 })?;
         }
+        state.restore_robots().await;
         let listener = tokio::net::TcpListener::bind(config.addr)
             .await
             .map_err(|source| StartError::Bind {

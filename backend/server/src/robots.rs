@@ -41,7 +41,41 @@ pub struct RobotOut {
     /// In a fleet, the server that drives it when it is not this one (its
     /// cell, host and process); null when this server does, or nobody.
     pub driven_by: Option<String>,
+    /// A Franka arm's path frame in its base frame; null: each path
+    /// centred in front of the arm, its normal up (and for other kinds).
+    pub placement: Option<PlacementIn>,
+    /// A Franka arm's force dead band (N); null for other kinds.
+    pub force_deadband_n: Option<f64>,
     pub created_at: String,
+}
+
+/// How a robot was registered, stored with it (`robots.options`) so that
+/// the server that registered it through the API opens it again, the same
+/// way, when it starts next; the command line's robots are the command
+/// line's.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Registration {
+    /// Through `POST /robots` (else `--robot`).
+    #[serde(default)]
+    pub api: bool,
+    /// The cell of the server that registered it.
+    #[serde(default)]
+    pub cell: Option<String>,
+    /// A Franka arm's placement (none: centred).
+    #[serde(default)]
+    pub placement: Option<silc_franka::Placement>,
+    /// A Franka arm's force dead band (N).
+    #[serde(default)]
+    pub force_deadband_n: Option<f64>,
+}
+
+impl Registration {
+    fn of(row: &silc_storage::Robot) -> Self {
+        row.options
+            .clone()
+            .and_then(|v| serde_json::from_value(v).ok())
+            .unwrap_or_default()
+    }
 }
 
 /// Registers a robot: a simulated one, or a real one whose driver
@@ -120,6 +154,15 @@ pub struct PlacementIn {
     pub rotation_rpy_rad: [f64; 3],
 }
 
+impl From<silc_franka::Placement> for PlacementIn {
+    fn from(p: silc_franka::Placement) -> Self {
+        Self {
+            translation_m: p.translation_m,
+            rotation_rpy_rad: p.rotation_rpy_rad,
+        }
+    }
+}
+
 impl From<PlacementIn> for silc_franka::Placement {
     fn from(p: PlacementIn) -> Self {
         Self {
@@ -187,6 +230,7 @@ fn robot_out(state: &AppState, r: silc_storage::Robot, driven_by: Option<String>
         .lock()
         .expect("running lock")
         .contains_key(&r.id);
+    let registration = Registration::of(&r);
     RobotOut {
         id: r.id,
         name: r.name,
@@ -197,6 +241,8 @@ fn robot_out(state: &AppState, r: silc_storage::Robot, driven_by: Option<String>
         busy,
         driven_here: slot.is_some_and(|s| s.held),
         driven_by,
+        placement: registration.placement.map(Into::into),
+        force_deadband_n: registration.force_deadband_n,
         created_at: r.created_at,
     }
 }
@@ -228,8 +274,19 @@ pub async fn create_robot(
 ) -> ApiResult<(StatusCode, Json<RobotOut>)> {
     let (name, spec, franka) = input.into_parts(&state.franka);
     let name = crate::json::check_name(&name, 64)?;
-    if state.storage.robot_by_name(name).await?.is_some() {
-        return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
+    // A name that is a robot here, or another server's, is taken; one
+    // that no server opens any more (a restart could not open it again)
+    // is registered anew, of the same kind, where the request says.
+    if let Some(r) = state.storage.robot_by_name(name).await? {
+        let here = state
+            .robots
+            .lock()
+            .expect("robots lock")
+            .contains_key(&r.id);
+        let elsewhere = state.storage.lease_holder(r.id).await?;
+        if here || elsewhere.is_some() || r.kind != spec.kind() {
+            return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
+        }
     }
     // Each robot holds its slot (a bridge robot two threads and a socket)
     // for as long as the server runs.
@@ -238,21 +295,24 @@ pub async fn create_robot(
             "this server drives at most {MAX_ROBOTS} robots, and has as many"
         )));
     }
-    let row = state.register_robot(name, &spec, &franka).await?;
+    let row = state.register_robot(name, &spec, &franka, true).await?;
     Ok((StatusCode::CREATED, Json(robot_out(&state, row, None))))
 }
 
 impl AppState {
     /// Registers a robot (and for a bridge, starts listening for its
-    /// driver). Returns its row.
+    /// driver), through the API (`api`) or from the command line. Returns
+    /// its row.
     ///
     /// # Errors
-    /// A duplicate name, an address that cannot be bound.
+    /// A duplicate name, an address that cannot be bound, an arm that is
+    /// this server's already or whose host does not resolve.
     pub async fn register_robot(
         self: &Arc<Self>,
         name: &str,
         spec: &RobotSpec,
         franka: &FrankaOptions,
+        api: bool,
     ) -> Result<silc_storage::Robot, ApiError> {
         // Listen first: an address that cannot be bound stores nothing.
         let bridge = match spec {
@@ -267,27 +327,60 @@ impl AppState {
                 // in the arm's queue, and take it over from the first.
                 let address = silc_franka::parse_address(addr)
                     .map_err(|m| ApiError::invalid("address", m))?;
-                let robots = self.robots.lock().expect("robots lock");
-                if robots
-                    .values()
-                    .filter_map(|s| s.franka.as_ref())
-                    .any(|a| a.address() == address)
-                {
-                    return Err(ApiError::conflict(format!(
-                        "a robot of this server is the arm at {address} already"
-                    )));
+                let ours = resolve(&address).await?;
+                let others: Vec<(i64, String)> = self
+                    .robots
+                    .lock()
+                    .expect("robots lock")
+                    .iter()
+                    .filter_map(|(id, s)| Some((*id, s.franka.as_ref()?.address().to_owned())))
+                    .collect();
+                for (other, at) in others {
+                    // The same arm by another name (`localhost` and
+                    // `127.0.0.1`): compared where they lead.
+                    let same = at == address
+                        || resolve(&at)
+                            .await
+                            .is_ok_and(|theirs| theirs.iter().any(|a| ours.contains(a)));
+                    if same {
+                        let other = self.storage.robot(other).await?.name;
+                        return Err(ApiError::conflict(format!(
+                            "the robot {other:?} of this server is the arm at {address} already (as {at})"
+                        )));
+                    }
                 }
-                drop(robots);
                 Some(silc_franka::FrankaArm::open(addr, franka.clone())?)
             }
             _ => None,
         };
-        let address = arm.as_ref().map(|a| a.address()).or(spec.address());
+        // A bridge's address is where it listens (the port bound for `:0`):
+        // where its driver connects, again after a restart.
+        let address = arm
+            .as_ref()
+            .map(|a| a.address())
+            .or(bridge.as_ref().map(|(_, bound)| bound.as_str()))
+            .or(spec.address());
+        let registration = Registration {
+            api,
+            cell: self.cell.clone(),
+            placement: arm.as_ref().and(franka.placement),
+            force_deadband_n: arm.as_ref().map(|_| franka.force_deadband_n),
+        };
+        let options = serde_json::to_value(&registration).expect("a registration serialises");
         let row = match self.storage.robot_by_name(name).await? {
-            Some(r) if r.kind == spec.kind() && r.address.as_deref() == address => r,
-            // The same robot, its bridge listening elsewhere now.
+            Some(r)
+                if r.kind == spec.kind()
+                    && r.address.as_deref() == address
+                    && Registration::of(&r) == registration =>
+            {
+                r
+            }
+            // The same robot, its bridge listening elsewhere now, or the
+            // arm placed otherwise.
             Some(r) if r.kind == spec.kind() => {
-                self.storage.set_robot_address(r.id, address).await?
+                self.storage
+                    .update_robot(r.id, address, Some(&options))
+                    .await?
             }
             Some(r) => {
                 return Err(ApiError::conflict(format!(
@@ -297,7 +390,7 @@ impl AppState {
             }
             None => {
                 self.storage
-                    .insert_robot(name, spec.kind(), address)
+                    .insert_robot(name, spec.kind(), address, Some(&options))
                     .await?
             }
         };
@@ -318,6 +411,81 @@ impl AppState {
         self.renew_lease(row.id).await?;
         Ok(row)
     }
+}
+
+impl AppState {
+    /// Opens again the robots this server's cell registered through the
+    /// API before it last stopped (a bridge listening where it listened, an
+    /// arm placed as it was); one that cannot be opened now (its port
+    /// taken, its host gone) is said in the log and left as it is.
+    pub async fn restore_robots(self: &Arc<Self>) {
+        let rows = match self.storage.robots().await {
+            Ok(rows) => rows,
+            Err(e) => {
+                tracing::error!("the registered robots cannot be read: {e}");
+                return;
+            }
+        };
+        for r in rows {
+            let registration = Registration::of(&r);
+            let here = self.robots.lock().expect("robots lock").contains_key(&r.id);
+            if here || !registration.api || registration.cell != self.cell {
+                continue;
+            }
+            let address = r.address.clone().unwrap_or_default();
+            let spec = match r.kind.as_str() {
+                "sim" => RobotSpec::Sim,
+                "arm" => RobotSpec::Arm,
+                "bridge" => RobotSpec::Bridge(address),
+                "franka" => RobotSpec::Franka(address),
+                other => {
+                    tracing::warn!(
+                        robot = r.name,
+                        "a robot of kind {other} is not opened again"
+                    );
+                    continue;
+                }
+            };
+            let franka = FrankaOptions {
+                placement: registration.placement,
+                force_deadband_n: registration
+                    .force_deadband_n
+                    .unwrap_or(self.franka.force_deadband_n),
+                ..self.franka.clone()
+            };
+            match self.register_robot(&r.name, &spec, &franka, true).await {
+                Ok(_) => tracing::info!(robot = r.name, "registered again, as it was"),
+                Err(e) => tracing::warn!(
+                    robot = r.name,
+                    "not opened again: {} (register it anew under another name, or free what it needs)",
+                    e.message
+                ),
+            }
+        }
+    }
+}
+
+/// How long a Franka arm's host name may take to resolve.
+const RESOLVE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Where an arm's `HOST:PORT` leads (the host name looked up).
+///
+/// # Errors
+/// It does not resolve, or not in time (422, naming `address`).
+async fn resolve(address: &str) -> Result<Vec<std::net::SocketAddr>, ApiError> {
+    let found = tokio::time::timeout(RESOLVE_TIMEOUT, tokio::net::lookup_host(address))
+        .await
+        .map_err(|_| {
+            ApiError::invalid(
+                "address",
+                format!(
+                    "{address} did not resolve within {} s",
+                    RESOLVE_TIMEOUT.as_secs()
+                ),
+            )
+        })?
+        .map_err(|e| ApiError::invalid("address", format!("{address} does not resolve: {e}")))?;
+    Ok(found.collect())
 }
 
 /// Listens at `addr` for a bridge robot's driver, on a thread of its own;

@@ -93,6 +93,8 @@ pub struct AppState {
     /// Who this server is, as its leases name it: its cell, host and
     /// process.
     pub holder: String,
+    /// This server's teaching cell (`--cell`), if it has one.
+    pub cell: Option<String>,
     /// The database answered the last lease renewal.
     pub database_reachable: AtomicBool,
     /// How long a trial runs on while the database does not answer.

@@ -22,7 +22,7 @@ struct Figures {
 
 async fn writer(db: Storage, robot: usize, seconds: f64, t0: Instant) -> Figures {
     let r = db
-        .insert_robot(&format!("bench-{robot}/sim"), "sim", None)
+        .insert_robot(&format!("bench-{robot}/sim"), "sim", None, None)
         .await
         .unwrap();
     let model = TeachingSession::new(

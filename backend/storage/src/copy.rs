@@ -111,11 +111,12 @@ impl Storage {
 
     async fn copy_robot(&self, r: &Robot) -> Result<i64> {
         let (id,): (i64,) = crate::on!(self, pool => sqlx::query_as(
-            "INSERT INTO robots (name, kind, address, created_at) VALUES ($1, $2, $3, $4) RETURNING id",
+            "INSERT INTO robots (name, kind, address, options, created_at) VALUES ($1, $2, $3, $4, $5) RETURNING id",
         )
         .bind(&r.name)
         .bind(&r.kind)
         .bind(&r.address)
+        .bind(r.options.as_ref().map(Json))
         .bind(&r.created_at)
         .fetch_one(pool)
         .await?);

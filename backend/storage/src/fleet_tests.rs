@@ -137,8 +137,14 @@ async fn a_copy_takes_every_session_once() {
 async fn the_library_and_the_audit_search_across_sessions_robots_and_cells() {
     let (db, _dir) = fresh().await;
     let db = db.with_actor("cell-a (host h, pid 1)");
-    let a = db.insert_robot("cell-a/sim", "sim", None).await.unwrap();
-    let b = db.insert_robot("cell-b/sim", "sim", None).await.unwrap();
+    let a = db
+        .insert_robot("cell-a/sim", "sim", None, None)
+        .await
+        .unwrap();
+    let b = db
+        .insert_robot("cell-b/sim", "sim", None, None)
+        .await
+        .unwrap();
     let mut ids = Vec::new();
     for (robot, name) in [
         (a.id, "weld seam"),

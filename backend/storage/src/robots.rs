@@ -1,5 +1,7 @@
 //! Robots.
 
+use sqlx::types::Json;
+
 use crate::rows::Robot;
 use crate::{Result, Storage, not_found};
 
@@ -11,13 +13,15 @@ impl Storage {
         name: &str,
         kind: &str,
         address: Option<&str>,
+        options: Option<&serde_json::Value>,
     ) -> Result<Robot> {
         crate::on!(self, pool => {
             Ok(
-                sqlx::query_as("INSERT INTO robots (name, kind, address) VALUES ($1, $2, $3) RETURNING *")
+                sqlx::query_as("INSERT INTO robots (name, kind, address, options) VALUES ($1, $2, $3, $4) RETURNING *")
                     .bind(name)
                     .bind(kind)
                     .bind(address)
+                    .bind(options.map(Json))
                     .fetch_one(pool)
                     .await?,
             )
@@ -57,14 +61,21 @@ impl Storage {
         })
     }
 
-    /// Moves a robot to another address (a bridge that listens elsewhere now).
+    /// Moves a robot to another address (a bridge that listens elsewhere
+    /// now) or drives it otherwise (an arm placed elsewhere).
     ///
     /// # Errors
     /// No such robot, a database error.
-    pub async fn set_robot_address(&self, id: i64, address: Option<&str>) -> Result<Robot> {
+    pub async fn update_robot(
+        &self,
+        id: i64,
+        address: Option<&str>,
+        options: Option<&serde_json::Value>,
+    ) -> Result<Robot> {
         crate::on!(self, pool => {
-            sqlx::query_as("UPDATE robots SET address = $1 WHERE id = $2 RETURNING *")
+            sqlx::query_as("UPDATE robots SET address = $1, options = $2 WHERE id = $3 RETURNING *")
                 .bind(address)
+                .bind(options.map(Json))
                 .bind(id)
                 .fetch_optional(pool)
                 .await?

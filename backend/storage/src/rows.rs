@@ -10,6 +10,10 @@ pub struct Robot {
     pub name: String,
     pub kind: String,
     pub address: Option<String>,
+    /// How it is driven (a Franka arm's placement and force dead band), as
+    /// it was registered.
+    #[sqlx(json(nullable))]
+    pub options: Option<serde_json::Value>,
     pub created_at: String,
 }
 

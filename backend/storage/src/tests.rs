@@ -126,7 +126,7 @@ pub(crate) fn model() -> TeachingSession {
 
 /// A robot and a session on it, with no obstacles.
 pub(crate) async fn one_session(db: &Storage) -> Session {
-    let robot = db.insert_robot("sim", "sim", None).await.unwrap();
+    let robot = db.insert_robot("sim", "sim", None, None).await.unwrap();
     db.insert_session(
         &NewSession {
             name: "x",
@@ -170,7 +170,7 @@ pub(crate) fn sample(i: usize) -> TrialSample {
 #[tokio::test]
 async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
     let (db, _dir) = fresh().await;
-    let robot = db.insert_robot("sim", "sim", None).await.unwrap();
+    let robot = db.insert_robot("sim", "sim", None, None).await.unwrap();
     let s = db
         .insert_session(
             &NewSession {
@@ -474,9 +474,20 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
                 .any(|r| r.id == s.robot_id && r.name == s.name)
         );
     }
-    db.insert_robot("fr3", "franka", Some("172.16.0.2:1337"))
+    let options = serde_json::json!({"force_deadband_n": 0.5});
+    let fr3 = db
+        .insert_robot("fr3", "franka", Some("172.16.0.2:1337"), Some(&options))
         .await
         .unwrap();
+    assert_eq!(db.robot(fr3.id).await.unwrap().options, Some(options));
+    let moved = db
+        .update_robot(fr3.id, Some("172.16.0.3:1337"), None)
+        .await
+        .unwrap();
+    assert_eq!(
+        (moved.address.as_deref(), moved.options),
+        (Some("172.16.0.3:1337"), None)
+    );
     let pool = SqlitePoolOptions::new()
         .connect_with(SqliteConnectOptions::new().filename(&path))
         .await
