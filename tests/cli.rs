@@ -107,6 +107,38 @@ fn bad_input_is_refused_naming_the_field() {
     std::fs::write(&file, cfg.to_string()).unwrap();
     let out = silc(&["simulate", "--config", file.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("surprise"));
+
+    // A Franka arm's flags, a negative number among them, name themselves.
+    for (flags, named) in [
+        (["--franka-deadband-n", "-1"], "--franka-deadband-n"),
+        (["--franka-placement", "1,2,3"], "--franka-placement"),
+    ] {
+        let db = dir.join("never.db");
+        let mut args = vec![
+            "serve",
+            "--robot",
+            "franka:127.0.0.1:1",
+            "--db",
+            db.to_str().unwrap(),
+        ];
+        args.extend(flags);
+        let out = silc(&args);
+        assert!(!out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains(named) && !stderr.contains("unexpected argument"),
+            "{stderr}"
+        );
+    }
+    let db = dir.join("url.db");
+    let out = silc(&[
+        "serve",
+        "--robot",
+        "franka:http://10.0.0.2",
+        "--db",
+        db.to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("without http://"));
 }
 
 #[test]

@@ -18,9 +18,15 @@ pub struct FrankaArgs {
     )]
     franka_placement: Option<String>,
     /// Forces from a Franka arm's estimate within this of zero count as
-    /// none (N, 0 to 20): its estimate is noisy. 0 for a simulator, whose
-    /// estimate is exact.
-    #[arg(long, env = "SILC_FRANKA_DEADBAND_N", default_value = "0.3")]
+    /// none (N, 0 to 20): its estimate is noisy, and the arm sways under a
+    /// soft teaching impedance. Keep it for a simulator too (see the
+    /// README).
+    #[arg(
+        long,
+        env = "SILC_FRANKA_DEADBAND_N",
+        default_value = "0.3",
+        allow_hyphen_values = true
+    )]
     franka_deadband_n: f64,
     /// Require a real-time kernel for a Franka arm's control loop, as
     /// libfranka does (SCHED_FIFO; see the README). Without it the loop
