@@ -197,6 +197,8 @@ impl<R: Robot> Runner<R> {
             },
         );
         let mut force_error = [0.0; MAX_AXES];
+        // What the robot was last sent: a refused state is kept with it.
+        let mut sent_reference = spec.plan.start_offsets;
         loop {
             if self.stop.load(Ordering::Relaxed) {
                 return TrialStatus::Aborted {
@@ -205,7 +207,15 @@ impl<R: Robot> Runner<R> {
             }
             let state = match self.robot.read_state() {
                 Ok(s) => s,
-                Err(e) => return TrialStatus::Aborted { reason: e.into() },
+                Err(e) => {
+                    // The state that crossed a limit is the trial's last
+                    // sample: what ended it is in the data.
+                    if let Some(refused) = self.robot.refused_state() {
+                        force_errors(&refused, spec, axes, &mut force_error);
+                        run.record(&refused, &force_error, sent_reference, sink);
+                    }
+                    return TrialStatus::Aborted { reason: e.into() };
+                }
             };
             if state.t_s > spec.max_duration_s {
                 return TrialStatus::Aborted {
@@ -214,9 +224,7 @@ impl<R: Robot> Runner<R> {
                     },
                 };
             }
-            for (i, e) in force_error.iter_mut().enumerate().take(axes) {
-                *e = state.force_n[i] - spec.desired_force[i].eval(state.s_m);
-            }
+            force_errors(&state, spec, axes, &mut force_error);
             let sample = Sample {
                 t_s: state.t_s,
                 s_m: state.s_m,
@@ -239,6 +247,7 @@ impl<R: Robot> Runner<R> {
             reference[..axes].copy_from_slice(references);
             let sent = self.robot.send_reference(&mut reference[..axes]);
             run.record(&state, &force_error, reference, sink);
+            sent_reference = reference;
             if let (Some(stats), Some(f)) = (&mut run.true_force, state.true_force_n) {
                 let mut e = [0.0; MAX_AXES];
                 for i in 0..axes {
@@ -256,6 +265,13 @@ impl<R: Robot> Runner<R> {
             }
             run.deadline_misses += pacer.wait();
         }
+    }
+}
+
+/// The force error along each of `axes` normals at `state`.
+fn force_errors(state: &State, spec: &TrialSpec, axes: usize, out: &mut [f64; MAX_AXES]) {
+    for (i, e) in out.iter_mut().enumerate().take(axes) {
+        *e = state.force_n[i] - spec.desired_force[i].eval(state.s_m);
     }
 }
 

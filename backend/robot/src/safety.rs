@@ -38,6 +38,8 @@ pub struct Guarded<R> {
     /// of a tick (the tool's, the reference's) place offsets there.
     at: Option<NominalAt>,
     last: State,
+    /// The state the last read refused (a limit it crossed).
+    refused: Option<State>,
     last_reference: [f64; MAX_AXES],
     clamps: Clamps,
 }
@@ -58,6 +60,7 @@ impl<R: Robot> Guarded<R> {
             path: None,
             at: None,
             last: State::default(),
+            refused: None,
             last_reference: [0.0; MAX_AXES],
             clamps: Clamps::default(),
         })
@@ -159,45 +162,10 @@ fn tool_speed(state: &State, axes: usize) -> f64 {
         .sqrt()
 }
 
-impl<R: Robot> Robot for Guarded<R> {
-    fn info(&self) -> &RobotInfo {
-        self.inner.info()
-    }
-
-    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
-        let path = NominalPath::new(&plan.path)
-            .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
-        let n = self.axes();
-        let start = &plan.start_offsets[..n];
-        self.last = State::default();
-        self.clamps = Clamps::default();
-        let deviation = norm(start);
-        if deviation > self.config.deviation_m.value {
-            return Err(RobotError::invalid(
-                "start_offsets",
-                format!(
-                    "{deviation:.4} m off the nominal path, beyond the deviation limit {:.4} m",
-                    self.config.deviation_m.value
-                ),
-            ));
-        }
-        for (k, p) in path.points().iter().enumerate() {
-            let c = [p.x, p.y, p.z];
-            if self.outside(&c) > 0.0 {
-                return Err(RobotError::invalid(
-                    format!("path.points[{k}]"),
-                    "outside the workspace box",
-                ));
-            }
-        }
-        self.path = Some(path);
-        self.at = None;
-        self.last_reference = plan.start_offsets;
-        self.inner.start_trial(plan)
-    }
-
-    fn read_state(&mut self) -> Result<State, RobotError> {
-        let mut state = self.inner.read_state()?;
+impl<R: Robot> Guarded<R> {
+    /// `state` within every limit (a force clamped where that is the
+    /// action), or the limit it crosses (the robot then holds).
+    fn check_state(&mut self, mut state: State) -> Result<State, RobotError> {
         if !state.is_finite() {
             if let Err(e) = self.inner.hold() {
                 tracing::warn!("hold after a non-finite state failed: {e}");
@@ -243,6 +211,59 @@ impl<R: Robot> Robot for Guarded<R> {
         }
         self.last = state;
         Ok(state)
+    }
+}
+
+impl<R: Robot> Robot for Guarded<R> {
+    fn info(&self) -> &RobotInfo {
+        self.inner.info()
+    }
+
+    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
+        let path = NominalPath::new(&plan.path)
+            .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
+        let n = self.axes();
+        let start = &plan.start_offsets[..n];
+        self.last = State::default();
+        self.clamps = Clamps::default();
+        let deviation = norm(start);
+        if deviation > self.config.deviation_m.value {
+            return Err(RobotError::invalid(
+                "start_offsets",
+                format!(
+                    "{deviation:.4} m off the nominal path, beyond the deviation limit {:.4} m",
+                    self.config.deviation_m.value
+                ),
+            ));
+        }
+        for (k, p) in path.points().iter().enumerate() {
+            let c = [p.x, p.y, p.z];
+            if self.outside(&c) > 0.0 {
+                return Err(RobotError::invalid(
+                    format!("path.points[{k}]"),
+                    "outside the workspace box",
+                ));
+            }
+        }
+        self.path = Some(path);
+        self.at = None;
+        self.refused = None;
+        self.last_reference = plan.start_offsets;
+        self.inner.start_trial(plan)
+    }
+
+    fn read_state(&mut self) -> Result<State, RobotError> {
+        self.refused = None;
+        let state = self.inner.read_state()?;
+        let checked = self.check_state(state);
+        if matches!(checked, Err(RobotError::LimitViolated(_))) {
+            self.refused = Some(state);
+        }
+        checked
+    }
+
+    fn refused_state(&self) -> Option<State> {
+        self.refused
     }
 
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {

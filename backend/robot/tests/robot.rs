@@ -346,7 +346,7 @@ fn bad_frames_close_the_link_and_reach_nothing() {
 
 #[test]
 fn force_limit_aborts_holds_and_says_where() {
-    let (report, _, _) = server_trial(
+    let (report, kept, _) = server_trial(
         |mut d| {
             d.accept_trial();
             for seq in 1..=20 {
@@ -379,6 +379,10 @@ fn force_limit_aborts_holds_and_says_where() {
         }
         other => panic!("{other:?}"),
     }
+    // The state that crossed it is the trial's last sample: what ended the
+    // trial is in its data and its figures.
+    assert_eq!((report.samples, kept), (20, 20));
+    assert_eq!(report.max_abs_force_error_n, 55.0);
 }
 
 /// The robot side: when the server stops answering, the robot holds after
