@@ -84,6 +84,37 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
     let (_, robots) = get(a, "/api/v1/robots");
     assert!(!robots.to_string().contains("fr3"), "{robots}");
 
+    // A path the arm cannot reach (surface-fd0's 6.28 m) is refused before
+    // anything moves: the trial ends with no samples, and no figures (none
+    // reads as a perfect trial).
+    let (status, far) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "too long", "robot_id": robot_id, "preset": "surface-fd0"}),
+    );
+    assert_eq!(status, 201, "{far}");
+    let far = far["id"].as_i64().unwrap();
+    let (status, t) = post(a, &format!("/api/v1/sessions/{far}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    let refused = wait_trial(a, far, 1);
+    assert_eq!(refused["status"], "aborted", "{refused}");
+    assert!(
+        refused["abort_reason"]
+            .as_str()
+            .unwrap()
+            .contains("cannot reach"),
+        "{refused}"
+    );
+    assert_eq!(refused["samples"], 0, "{refused}");
+    for figure in [
+        "speed_m_s",
+        "mean_abs_force_error_n",
+        "rms_force_error_n",
+        "max_abs_force_error_n",
+    ] {
+        assert!(refused[figure].is_null(), "{figure}: {refused}");
+    }
+
     // A teaching preset, started without touching anything.
     let (status, session) = post(
         a,

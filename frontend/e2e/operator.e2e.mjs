@@ -288,6 +288,22 @@ try {
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver connected", null, { timeout: 15000 });
   assert.equal(await page.locator("#robot-link").getAttribute("data-state"), "connected");
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  // 5. A robot's name is text, never markup; a Franka arm is offered a
+  // teaching preset (a surface task is not for it yet).
+  const post = (body) => fetch(`${addr}/api/v1/robots`, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
+  const hostile = `<img src=x onerror="window.__xss=1">`;
+  assert.equal((await post({ kind: "sim", name: hostile })).status, 201);
+  assert.equal((await post({ kind: "franka", name: "fr3", address: "127.0.0.1:1" })).status, 201);
+  await page.getByRole("button", { name: /New session/ }).click();
+  const offered = await form.getByLabel("Robot").locator("option").allTextContents();
+  assert.ok(offered.includes(`${hostile} (sim)`), offered.join(" | "));
+  assert.equal(await page.evaluate(() => window.__xss), undefined, "a robot's name ran as markup");
+  await form.getByLabel("Preset").selectOption("surface-fd0");
+  await form.getByLabel("Robot").selectOption({ label: "fr3 (franka)" });
+  const picked = await form.getByLabel("Preset").inputValue();
+  assert.ok(!picked.startsWith("surface"), `a Franka arm got ${picked}`);
+  assert.match(await page.locator("#preset-description").textContent(), /Picked for the Franka arm/);
+  await page.locator("#session-cancel").click();
   console.log("operator e2e: ok");
 } catch (e) {
   console.error(e);

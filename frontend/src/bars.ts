@@ -2,7 +2,8 @@
 // a log scale when the bars span more than a decade, each bar's value
 // written with enough digits that 0.0002 and 0.003 read apart.
 
-export interface Bar { label: string; value: number }
+/** One trial's bar; `aborted`: the trial did not run to its end (drawn grey, marked ✕: it learned nothing). */
+export interface Bar { label: string; value: number; aborted?: boolean }
 
 /** A force (N) with 2 significant digits, never rounded to zero: 0.00021, 0.003, 0.87, 12. */
 export function formatForce(x: number): string {
@@ -72,10 +73,13 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
   const bw = bars.length ? Math.min(w / bars.length, 60 * dpr) : 0;
   heights.forEach((bh, i) => {
     const x = left + i * bw;
-    g.fillStyle = bars[i].value < threshold ? "#27ae60" : "#2980b9";
+    const aborted = bars[i].aborted === true;
+    g.fillStyle = aborted ? "#bbb" : bars[i].value < threshold ? "#27ae60" : "#2980b9";
     g.fillRect(x + 2, pad + h - bh, bw - 4, bh);
+    g.fillStyle = aborted ? "#c0392b" : "#333";
+    const label = aborted ? `${bars[i].label}✕` : bars[i].label;
+    g.fillText(label, x + bw / 2 - g.measureText(label).width / 2, canvas.height - 4 * dpr);
     g.fillStyle = "#333";
-    g.fillText(bars[i].label, x + bw / 2 - 4, canvas.height - 4 * dpr);
     g.fillText(formatForce(bars[i].value), x + 2, Math.max(pad + h - bh - 3, 11 * dpr));
   });
   const ty = pad + h - y(threshold);
@@ -92,4 +96,5 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
   canvas.dataset.scale = log ? "log" : "linear";
   canvas.dataset.values = bars.map((b) => formatForce(b.value)).join(" ");
   canvas.dataset.labels = bars.map((b) => b.label).join(" ");
+  canvas.dataset.aborted = bars.filter((b) => b.aborted).map((b) => b.label).join(" ");
 }

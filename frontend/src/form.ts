@@ -31,6 +31,34 @@ async function fillPresets(form: HTMLFormElement): Promise<void> {
   describePreset(form);
 }
 
+/** The robots offered in the form. */
+let robots: { id: number; name: string; kind: string }[] = [];
+
+/** A surface task (the preset presses on a surface). */
+function onSurface(p: Preset): boolean {
+  const env = p.scenario.environment as { kind?: string } | undefined;
+  return env?.kind === "surface";
+}
+
+/**
+ * For a Franka arm, a teaching preset: a surface task's start is reached
+ * stiffly, inside the surface (the README: not for the arm yet). The
+ * operator may still pick one; the description says why it was changed.
+ */
+function suitPreset(form: HTMLFormElement): void {
+  const rsel = form.elements.namedItem("robot_id") as HTMLSelectElement;
+  const psel = form.elements.namedItem("preset") as HTMLSelectElement;
+  const robot = robots.find((r) => String(r.id) === rsel.value);
+  const picked = presets.find((p) => p.name === psel.value);
+  if (robot?.kind !== "franka" || !picked || !onSurface(picked)) return;
+  const teaching = presets.find((p) => !onSurface(p));
+  if (!teaching) return;
+  psel.value = teaching.name;
+  applyPreset(form);
+  describePreset(form);
+  $("preset-description").textContent += ` (Picked for the Franka arm: surface presets are not for it yet, see the README.)`;
+}
+
 /** The picked preset's description next to the select. */
 function describePreset(form: HTMLFormElement): void {
   const name = (form.elements.namedItem("preset") as HTMLSelectElement).value;
@@ -85,11 +113,18 @@ export function initForm(): void {
 
   $("new-session").addEventListener("click", async () => {
     clearFieldErrors(form);
-    const robots = await api.robots();
+    robots = await api.robots();
     const rsel = form.elements.namedItem("robot_id") as HTMLSelectElement;
-    rsel.innerHTML = robots.map((r) => `<option value="${r.id}">${r.name} (${r.kind})</option>`).join("");
+    // A robot's name is anyone's text: set as text, never as markup.
+    rsel.replaceChildren(...robots.map((r) => {
+      const o = document.createElement("option");
+      o.value = String(r.id);
+      o.textContent = `${r.name} (${r.kind})`;
+      return o;
+    }));
     try {
       await fillPresets(form);
+      suitPreset(form);
     } catch (err) {
       (form.querySelector(".error") as HTMLElement).textContent = `the server offers no presets: ${err instanceof Error ? err.message : String(err)}`;
     }
@@ -100,6 +135,7 @@ export function initForm(): void {
     applyPreset(form);
     describePreset(form);
   });
+  (form.elements.namedItem("robot_id") as HTMLSelectElement).addEventListener("change", () => suitPreset(form));
 
   form.addEventListener("submit", async (e) => {
     e.preventDefault();

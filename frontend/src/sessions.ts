@@ -175,7 +175,7 @@ async function loadTrials(): Promise<void> {
 function renderTrials(accepted: Accepted[]): void {
   const s = state.session!;
   const current = state.trials.filter((t) => t.epoch === s.epoch && t.kind === "learning" && !t.discarded_at && t.mean_abs_force_error_n != null);
-  showBars(current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n! })), s.accept_threshold_n);
+  showBars(current.map((t) => ({ label: String(t.number), value: t.mean_abs_force_error_n!, aborted: t.status !== "completed" && t.status !== "running" })), s.accept_threshold_n);
   const last = state.trials[state.trials.length - 1];
   // Suggested until the path it suggests is accepted.
   const acceptedLast = accepted[accepted.length - 1]?.trial_number ?? -1;

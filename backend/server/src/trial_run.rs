@@ -604,13 +604,15 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         .profile
         .as_deref()
         .filter(|_| status == TrialState::Completed);
+    // A trial that ended before its first sample has no figures.
+    let figure = |x: f64| (report.samples > 0).then_some(x);
     let end = TrialEnd {
         status,
         abort_reason: reason.as_deref(),
-        speed_m_s: report.speed_m_s,
-        mean_abs_force_error_n: report.mean_abs_force_error_n,
-        rms_force_error_n: report.rms_force_error_n,
-        max_abs_force_error_n: report.max_abs_force_error_n,
+        speed_m_s: figure(report.speed_m_s),
+        mean_abs_force_error_n: figure(report.mean_abs_force_error_n),
+        rms_force_error_n: figure(report.rms_force_error_n),
+        max_abs_force_error_n: figure(report.max_abs_force_error_n),
         rms_path_error_m: report.rms_path_error_m,
         deadline_misses: report.deadline_misses,
         live_dropped: report.live_dropped,

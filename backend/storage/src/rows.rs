@@ -92,10 +92,12 @@ pub struct TrialEnd<'a> {
     /// `completed` or `aborted`.
     pub status: TrialState,
     pub abort_reason: Option<&'a str>,
-    pub speed_m_s: f64,
-    pub mean_abs_force_error_n: f64,
-    pub rms_force_error_n: f64,
-    pub max_abs_force_error_n: f64,
+    /// The figures of its samples; none for a trial that ended before its
+    /// first (a refused start: no figure reads as a perfect trial).
+    pub speed_m_s: Option<f64>,
+    pub mean_abs_force_error_n: Option<f64>,
+    pub rms_force_error_n: Option<f64>,
+    pub max_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
     /// Ticks that missed their deadline (runner-paced robots).
     pub deadline_misses: u64,
