@@ -134,6 +134,7 @@ impl FrankaArm {
             arm: Arc::clone(&self.inner),
             rx: Some(rx),
             motion: 0,
+            silent: false,
             info: RobotInfo {
                 name: name.to_owned(),
                 kind: "franka".into(),

@@ -385,10 +385,22 @@ impl Motion {
                     self.last_seq = self.shared.reference(&mut self.reference);
                     self.enter(Phase::Run);
                 } else if self.phase_s > SETTLE_LIMIT_S {
+                    // Still but off the pose: held there (a hand, a cable,
+                    // an obstacle); else still moving.
+                    let why = if moving <= REST_SPEED_RAD_S {
+                        format!(
+                            "held {off:.3} rad off it, still, with {:.1} N on the arm: is something or someone holding it?",
+                            force_of(state).norm()
+                        )
+                    } else {
+                        format!(
+                            "{off:.3} rad off it, moving at {moving:.2} rad/s: is something pushing it?"
+                        )
+                    };
                     self.fail(
                         RobotError::Fault(format!(
-                            "the arm did not come to rest at the start pose within {SETTLE_LIMIT_S} s \
-                             ({off:.3} rad off, moving at {moving:.2} rad/s)"
+                            "the arm did not come to rest at the start pose within {SETTLE_LIMIT_S} s ({why}). \
+                             The trial does not start"
                         )),
                         measured.pose.position,
                     );

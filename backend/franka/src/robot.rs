@@ -27,6 +27,9 @@ pub struct FrankaRobot {
     pub(crate) rx: Option<Receiver<Msg>>,
     pub(crate) motion: u32,
     pub(crate) info: RobotInfo,
+    /// This trial's states stopped coming: its end does not wait for the
+    /// arm's (franka-rs finds the link dead only after its own 1 s).
+    pub(crate) silent: bool,
 }
 
 impl Drop for FrankaRobot {
@@ -150,6 +153,7 @@ impl Robot for FrankaRobot {
             approach_rad_s: options.approach_rad_s,
         };
         self.arm.shared.reset(&plan.start_offsets);
+        self.silent = false;
         // What an earlier trial left behind is not this one's.
         while self.rx().try_recv().is_ok() {}
         self.arm
@@ -183,10 +187,13 @@ impl Robot for FrankaRobot {
             Some(Msg::Failed { error, .. }) => Err(error),
             Some(Msg::Finished { .. }) => Err(RobotError::Fault("the arm's motion ended".into())),
             Some(Msg::Reached { .. }) => Err(RobotError::Protocol("the arm started twice".into())),
-            None => Err(RobotError::LinkLost(format!(
-                "no state from the arm for {} ms",
-                LINK_TIMEOUT.as_millis()
-            ))),
+            None => {
+                self.silent = true;
+                Err(RobotError::LinkLost(format!(
+                    "no state from the arm for {} ms",
+                    LINK_TIMEOUT.as_millis()
+                )))
+            }
         }
     }
 
@@ -215,7 +222,11 @@ impl Robot for FrankaRobot {
             );
         }
         // The motion ends at the arm's next cycle; wait for it so that the
-        // next trial finds the arm free.
+        // next trial finds the arm free (a silent arm's ends when franka-rs
+        // gives the link up; the next start waits for its reconnection).
+        if self.silent {
+            return Ok(());
+        }
         let until = Instant::now() + Duration::from_secs(3);
         loop {
             match self.next(until) {

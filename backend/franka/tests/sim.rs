@@ -299,16 +299,22 @@ fn a_hand_on_the_arm_at_the_start_keeps_the_trial_from_starting() {
     };
     // 5 N down on the flange all along: read as the force estimate's bias,
     // it would become a phantom 5 N the other way when the hand lets go.
-    let hand = serde_json::json!({"force_n": [0.0, 0.0, -5.0], "duration_s": 1e6, "clock": "connection", "t_s": 0.0});
-    let sim = Sim::start(&[hand]);
-    let reports = play(&sim.address(), &teaching(), 1, |_| {
-        Box::new(MemorySink::new(None))
-    });
-    match &reports[0].status {
-        TrialStatus::Aborted {
-            reason: AbortReason::Fault { message },
-        } => assert!(message.contains("is someone touching the arm"), "{message}"),
-        other => panic!("a hand on the arm at the start: {other:?}"),
+    // 20 N holds the arm off its start pose, still: said as such.
+    for (force_n, said) in [
+        (5.0, "is someone touching the arm"),
+        (20.0, "is something or someone holding it?"),
+    ] {
+        let hand = serde_json::json!({"force_n": [0.0, 0.0, -force_n], "duration_s": 1e6, "clock": "connection", "t_s": 0.0});
+        let sim = Sim::start(&[hand]);
+        let reports = play(&sim.address(), &teaching(), 1, |_| {
+            Box::new(MemorySink::new(None))
+        });
+        match &reports[0].status {
+            TrialStatus::Aborted {
+                reason: AbortReason::Fault { message },
+            } => assert!(message.contains(said), "{force_n} N: {message}"),
+            other => panic!("a hand on the arm at the start: {other:?}"),
+        }
+        assert_eq!(reports[0].samples, 0);
     }
-    assert_eq!(reports[0].samples, 0);
 }
