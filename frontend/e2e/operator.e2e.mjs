@@ -110,7 +110,7 @@ try {
   assert.ok(chart.y + chart.height <= 768 && ws.y >= 0, `the force chart is on screen with the workspace: ${JSON.stringify({ chart, ws })}`);
   // Escape stops.
   await page.keyboard.press("Escape");
-  await page.waitForFunction(() => ["holding", "fault", "idle"].includes(document.getElementById("robot-state").textContent), null, { timeout: 20000 });
+  await page.waitForFunction(() => ["holding", "held at a limit", "fault", "idle"].includes(document.getElementById("robot-state").textContent), null, { timeout: 20000 });
   const t1 = await get("/sessions/1/trials/1");
   assert.notEqual(t1.status, "running");
   // A banner does not push the layout.

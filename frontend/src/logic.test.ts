@@ -291,9 +291,26 @@ describe("robot link", () => {
     const idle = linkView({ kind: "franka", connected: true, address: "172.16.0.2:1337", status: "Idle" });
     expect(idle).toMatchObject({ text: "arm connected", state: "connected" });
     expect(idle.title).toContain("172.16.0.2:1337");
-    expect(linkView({ kind: "franka", connected: true, address: "a:1", status: "Reflex" }).text).toBe("arm in a reflex");
+    const reflex = linkView({ kind: "franka", connected: true, address: "a:1", status: "Reflex" });
+    expect(reflex).toMatchObject({ text: "arm in a reflex", state: "warning" });
+    expect(reflex.title).toContain("the next trial recovers it");
     const lost = linkView({ kind: "franka", connected: false, address: "a:1", status: "the arm at a:1: UDP receive: Timeout" });
     expect(lost).toMatchObject({ text: "arm not answering", state: "disconnected" });
     expect(lost.title).toContain("UDP receive");
+  });
+
+  it("tells silc's own stops from the robot's faults", async () => {
+    const { robotState } = await import("./robot");
+    const ended = (abort_reason: string | null, status = "aborted") => ({ number: 3, status, abort_reason });
+    expect(robotState(true, undefined).state).toBe("running");
+    expect(robotState(false, undefined)).toMatchObject({ state: "idle", text: "idle" });
+    expect(robotState(false, ended(null, "completed")).state).toBe("idle");
+    expect(robotState(false, ended("stopped by the operator"))).toMatchObject({ state: "holding", text: "holding" });
+    const limit = robotState(false, ended("speed limit exceeded: 0.5031 m/s > 0.5000 m/s at s = 0.2889 m, t = 1.5950 s"));
+    expect(limit).toMatchObject({ state: "holding", text: "held at a limit" });
+    expect(limit.why).toContain("0.5031 m/s");
+    expect(robotState(false, ended("robot fault: the arm stopped: libfranka: reflex"))).toMatchObject({ state: "fault", text: "fault" });
+    expect(robotState(false, ended("link lost: no state from the arm for 100 ms")).state).toBe("fault");
+    expect(robotState(false, ended(null, "interrupted")).state).toBe("fault");
   });
 });

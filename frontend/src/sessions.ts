@@ -2,7 +2,7 @@
 // stream), the robot's state, the trials with their figures and replay,
 // accept and reset, the export form; the empty state without a session.
 
-import { api, ApiError, toApiError, type Accepted, type Change, type Session, type Trial } from "./api";
+import { api, ApiError, toApiError, type Accepted, type Change, type Robot, type Session } from "./api";
 import { ask } from "./ask";
 import { chartClear, chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
@@ -12,7 +12,7 @@ import { renderParamsForm } from "./params";
 import { exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
-import { isSimulated, linkView } from "./robot";
+import { isSimulated, linkView, robotState } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 
 /** Fills the session list and shows `select`, the one shown, or the latest. */
@@ -39,6 +39,9 @@ export async function loadSessions(select?: number): Promise<void> {
   }
 }
 
+/** A trial started and its first sample has not come yet (a real robot on its way to the start). */
+let awaitingFirstSample = false;
+
 /** No session yet: nothing to start, and the page says how to begin. */
 function renderEmpty(): void {
   $("empty").hidden = false;
@@ -50,13 +53,6 @@ function renderEmpty(): void {
   renderRobot();
 }
 
-/** The robot's state as the operator reads it: idle, running, holding (stopped) or fault (aborted). */
-export function robotState(running: boolean, last: Trial | undefined): { state: "idle" | "running" | "holding" | "fault"; why: string } {
-  if (running) return { state: "running", why: "a trial runs" };
-  if (last && last.status === "aborted" && /stop/i.test(last.abort_reason ?? "")) return { state: "holding", why: `trial ${last.number} stopped: the robot holds` };
-  if (last && (last.status === "aborted" || last.status === "interrupted")) return { state: "fault", why: `trial ${last.number} ${last.status}: ${last.abort_reason ?? "no reason given"}` };
-  return { state: "idle", why: "ready for a trial" };
-}
 
 /** The robot's chips in the header: its name and kind, its driver, its state. */
 export function renderRobot(): void {
@@ -92,7 +88,7 @@ export function renderRobot(): void {
   }
   const counting = state.trials.filter((t) => t.epoch === state.session!.epoch && t.status !== "running");
   const rs = robotState(state.running !== null, counting[counting.length - 1]);
-  st.textContent = rs.state;
+  st.textContent = rs.text;
   st.dataset.state = rs.state;
   st.title = rs.why;
 }
@@ -211,6 +207,16 @@ function renderControls(): void {
   $("start-hint").textContent = blocked || silent;
 }
 
+/** A Franka arm's placement and force dead band (how it is driven), for the parameters panel. */
+function armRows(r: Robot | null): [string, string][] {
+  if (r?.kind !== "franka") return [];
+  const p = r.placement;
+  const at = p
+    ? `path at (${p.translation_m.map((v) => v.toFixed(3)).join(", ")}) m, turned (${p.rotation_rpy_rad.map((v) => v.toFixed(3)).join(", ")}) rad in the arm's base frame`
+    : "each path centred 45 cm in front of the arm, 35 cm up, its normal up";
+  return [["arm", `${at}; force dead band ${r.force_deadband_n ?? "–"} N`]];
+}
+
 /** The robot, the session's learner and robustness parameters and the limits in force. */
 function renderParams(s: Session): void {
   const sc = s.scenario;
@@ -219,7 +225,9 @@ function renderParams(s: Session): void {
   const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
   const rate = l.reference_rate ? `${l.reference_rate.speed_m_s} m/s, ${l.reference_rate.accel_m_s2} m/s²` : "none";
   const rows: [string, string][] = [
-    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${linkView(state.robot).text}` : state.robotKind],
+    // The link's reason in words, not only in a tooltip (a tablet has no hover).
+    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${linkView(state.robot).text}${isSimulated(state.robot.kind) ? "" : `: ${linkView(state.robot).title}`}` : state.robotKind],
+    ...armRows(state.robot),
     ["λ", `${sc.learning_rate_m_n} m/N`],
     ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
     ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}, in-trial feedback ${r.in_trial_feedback == null ? "off (1, the paper's)" : r.in_trial_feedback}, lead ${off(r.learning_lead_s, "s")}, tare ${off(r.force_tare_s, "s")}, gain decay after ${r.gain_decay_after_trials == null ? "off" : `${r.gain_decay_after_trials} trials`}`],
@@ -395,7 +403,12 @@ export function onLive(m: LiveMessage): void {
       $("suggest").hidden = true;
       chartTrialStarted();
       renderRobot();
-      say(`trial ${m.trial} running`);
+      // A real robot first moves to the start pose and reads its force
+      // bias at rest: the person beside it is told to keep off until then.
+      say(state.robot && !isSimulated(state.robot.kind)
+        ? `trial ${m.trial}: the robot moves to its start pose and reads its force bias at rest: keep hands off until it moves along the path`
+        : `trial ${m.trial} running`);
+      awaitingFirstSample = true;
       break;
     case "samples":
       {
@@ -415,11 +428,16 @@ export function onLive(m: LiveMessage): void {
         }
         document.body.dataset.trailPoints = String(state.trail.length);
       }
+      if (awaitingFirstSample && m.samples.length > 0) {
+        awaitingFirstSample = false;
+        say(`trial ${state.running ?? ""} running: along the path`);
+      }
       // For the browser tests: how much the live view has received.
       document.body.dataset.liveSamples = String(Number(document.body.dataset.liveSamples ?? 0) + m.samples.length);
       break;
     case "trial_ended": {
       state.running = null;
+      awaitingFirstSample = false;
       const t = m.trial;
       if (t.status !== "completed") {
         say(`trial ${t.number} ${t.status}: ${t.abort_reason ?? ""}`, "error");
