@@ -406,7 +406,7 @@ export function onLive(m: LiveMessage): void {
       // A real robot first moves to the start pose and reads its force
       // bias at rest: the person beside it is told to keep off until then.
       say(state.robot && !isSimulated(state.robot.kind)
-        ? `trial ${m.trial}: the robot moves to its start pose and reads its force bias at rest: keep hands off until it moves along the path`
+        ? `trial ${m.trial}: to its start, then its force bias: hands off`
         : `trial ${m.trial} running`);
       awaitingFirstSample = true;
       break;
