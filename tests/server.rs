@@ -710,6 +710,46 @@ fn robots_registered_through_the_api_are_opened_again_after_a_restart() {
 }
 
 #[test]
+fn a_session_whose_path_leaves_its_own_workspace_is_refused() {
+    let dir = Dir::new("workspace");
+    let server = serve(&dir.0.join("silc.db"), &["--robot", "sim"]);
+    let a = server.addr.as_str();
+    let far = json!({"workspace": {"min_m": [5.0, 5.0, 5.0], "max_m": [6.0, 6.0, 6.0]}});
+    let (status, e) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "w", "robot_id": 1, "preset": "teach-one-obstacle", "safety": far}),
+    );
+    assert_eq!(
+        (status, e["error"]["field"].as_str()),
+        (422, Some("safety.workspace")),
+        "{e}"
+    );
+    assert_eq!(get(a, "/api/v1/sessions").1, json!([]), "nothing stored");
+    let (status, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "w", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    let (status, e) = http(
+        a,
+        "PATCH",
+        &format!("/api/v1/sessions/{id}"),
+        &[("Content-Type", "application/json")],
+        json!({"safety": far}).to_string().as_bytes(),
+    );
+    assert_eq!(status, 422, "{}", String::from_utf8_lossy(&e));
+    assert!(String::from_utf8_lossy(&e).contains("safety.workspace"));
+    let (_, after) = get(a, &format!("/api/v1/sessions/{id}"));
+    assert_eq!(
+        after["updated_at"], session["updated_at"],
+        "nothing changed"
+    );
+}
+
+#[test]
 fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
     // Inside a tagged object (a robot's kind, a speed profile, an
     // environment, a function) and where a field is missing, too.

@@ -199,6 +199,32 @@ fn check_safety(value: Option<Value>, base: &SafetyConfig, kind: &str) -> ApiRes
     Ok(safety)
 }
 
+/// A session's path lies inside its own workspace box, where it sets one:
+/// a trial would be refused at its start otherwise, so the session is.
+fn check_path_within(
+    config: &silc_learner::TeachingSession,
+    safety: &SafetyConfig,
+) -> ApiResult<()> {
+    let Some(box_) = safety.workspace else {
+        return Ok(());
+    };
+    let path = silc_learner::NominalPath::new(&config.path)
+        .map_err(|e| ApiError::invalid(format!("scenario.{}", e.field()), e.to_string()))?;
+    for (k, p) in path.points().iter().enumerate() {
+        if !box_.contains(&[p.x, p.y, p.z]) {
+            return Err(ApiError::invalid(
+                "safety.workspace",
+                format!(
+                    "the path's point {k} ({:.3}, {:.3}, {:.3}) m lies outside the workspace box \
+                     ({:?} to {:?} m): every trial would be refused",
+                    p.x, p.y, p.z, box_.min_m, box_.max_m
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The limits in force for a session: its own, within what its robot
 /// declares (a connected bridge robot's driver says; a simulated robot's
 /// own limits are wider than any session's).
@@ -329,6 +355,7 @@ pub async fn create_session(
         &SafetyConfig::for_kind(&robot.kind),
         &robot.kind,
     )?;
+    check_path_within(&checked.session, &safety)?;
     let threshold = check_threshold(input.accept_threshold_n)?;
     let world = checked.world_value()?;
     let obstacles = checked
@@ -410,6 +437,7 @@ pub async fn patch_session(
         s.accept_threshold_n = check_threshold(p.accept_threshold_n)?;
         changed.push("accept_threshold_n");
     }
+    check_path_within(&s.config, &s.safety)?;
     let detail = serde_json::json!({ "changed": changed }).to_string();
     let s = state.storage.update_session(&s, &detail).await?;
     Ok(Json(session_out(&state, s).await?))
