@@ -85,8 +85,7 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
     assert!(!robots.to_string().contains("fr3"), "{robots}");
 
     // A path the arm cannot reach (surface-fd0's 6.28 m) is refused before
-    // anything moves: the trial ends with no samples, and no figures (none
-    // reads as a perfect trial).
+    // anything moves, and before a trial is stored.
     let (status, far) = post(
         a,
         "/api/v1/sessions",
@@ -94,25 +93,41 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
     );
     assert_eq!(status, 201, "{far}");
     let far = far["id"].as_i64().unwrap();
-    let (status, t) = post(a, &format!("/api/v1/sessions/{far}/trials"), &json!({}));
-    assert_eq!(status, 202, "{t}");
-    let refused = wait_trial(a, far, 1);
-    assert_eq!(refused["status"], "aborted", "{refused}");
-    assert!(
-        refused["abort_reason"]
-            .as_str()
-            .unwrap()
-            .contains("cannot reach"),
-        "{refused}"
+    let (status, e) = post(a, &format!("/api/v1/sessions/{far}/trials"), &json!({}));
+    assert_eq!(status, 409, "{e}");
+    assert!(e.to_string().contains("cannot reach"), "{e}");
+    assert_eq!(
+        get(a, &format!("/api/v1/sessions/{far}/trials")).1,
+        json!([])
     );
-    assert_eq!(refused["samples"], 0, "{refused}");
+
+    // A trial stopped on its way to the start has no samples, and no
+    // figures (none reads as a perfect trial).
+    let (status, stopped) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "stopped", "robot_id": robot_id, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{stopped}");
+    let stopped = stopped["id"].as_i64().unwrap();
+    let (status, t) = post(a, &format!("/api/v1/sessions/{stopped}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    let (status, _) = post(
+        a,
+        &format!("/api/v1/sessions/{stopped}/trials/1/stop"),
+        &json!({}),
+    );
+    assert_eq!(status, 202);
+    let ended = wait_trial(a, stopped, 1);
+    assert_eq!(ended["status"], "aborted", "{ended}");
+    assert_eq!(ended["samples"], 0, "{ended}");
     for figure in [
         "speed_m_s",
         "mean_abs_force_error_n",
         "rms_force_error_n",
         "max_abs_force_error_n",
     ] {
-        assert!(refused[figure].is_null(), "{figure}: {refused}");
+        assert!(ended[figure].is_null(), "{figure}: {ended}");
     }
 
     // A teaching preset, started without touching anything.

@@ -114,6 +114,19 @@ impl FrankaArm {
         )))
     }
 
+    /// Whether the arm can take `plan` for a robot of `axes` normal axes
+    /// (connected, its model loaded, the path within reach from the start
+    /// pose on, as the trial's start checks it), before anything is lent
+    /// or moves.
+    ///
+    /// # Errors
+    /// As [`FrankaRobot`]'s start would refuse it: `path` out of reach
+    /// (the point, how far short), the link.
+    pub fn check_start(&self, plan: &silc_robot::TrialPlan, axes: usize) -> Result<(), RobotError> {
+        let (path, _) = plan.path_and_impedance(axes)?;
+        crate::robot::start_of(&self.inner, plan, path).map(|_| ())
+    }
+
     /// A robot for one trial with `axes` normal axes.
     ///
     /// # Errors

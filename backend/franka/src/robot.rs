@@ -103,40 +103,8 @@ impl Robot for FrankaRobot {
         if plan.start_offsets.iter().any(|o| !o.is_finite()) {
             return Err(RobotError::invalid("start_offsets", "must be finite"));
         }
-        let kinematics = {
-            let status = self.arm.status.lock().expect("arm status");
-            if !status.connected {
-                return Err(RobotError::LinkLost(format!(
-                    "no connection to the arm at {}: {}",
-                    self.arm.address,
-                    status
-                        .last_error
-                        .clone()
-                        .unwrap_or_else(|| "not yet".into())
-                )));
-            }
-            status
-                .kinematics
-                .clone()
-                .ok_or_else(|| RobotError::LinkLost("the arm's model is not loaded yet".into()))?
-        };
-        let placement = self
-            .arm
-            .options
-            .placement
-            .unwrap_or_else(|| Placement::centred(&path));
-        let placed = PlacedPath::new(path, &placement);
-        let rotation = Self::tool_rotation(&kinematics);
+        let (placed, rotation, q_start) = start_of(&self.arm, plan, path)?;
         let axes = self.info.axes;
-        let q_start = kinematics
-            .check_reach(
-                &placed,
-                &plan.start_offsets[..axes],
-                &rotation,
-                &READY,
-                0.01,
-            )
-            .map_err(|m| RobotError::invalid("path", m))?;
         self.motion = self.arm.motions.fetch_add(1, Ordering::SeqCst) + 1;
         let options = &self.arm.options;
         let setup = Setup {
@@ -235,4 +203,51 @@ impl Robot for FrankaRobot {
             }
         }
     }
+}
+
+/// Where `plan`'s trial starts on the arm: its path placed in the base
+/// frame, the tool's orientation, and the joints at the start pose.
+///
+/// # Errors
+/// The arm is not connected or its model not loaded (link lost), or it
+/// cannot reach the path (`path`, with the point and how far short).
+pub(crate) fn start_of(
+    arm: &Inner,
+    plan: &TrialPlan,
+    path: silc_learner::NominalPath,
+) -> Result<(PlacedPath, Matrix3<f64>, [f64; 7]), RobotError> {
+    let kinematics = {
+        let status = arm.status.lock().expect("arm status");
+        if !status.connected {
+            return Err(RobotError::LinkLost(format!(
+                "no connection to the arm at {}: {}",
+                arm.address,
+                status
+                    .last_error
+                    .clone()
+                    .unwrap_or_else(|| "not yet".into())
+            )));
+        }
+        status
+            .kinematics
+            .clone()
+            .ok_or_else(|| RobotError::LinkLost("the arm's model is not loaded yet".into()))?
+    };
+    let placement = arm
+        .options
+        .placement
+        .unwrap_or_else(|| Placement::centred(&path));
+    let axes = path.normal_axes();
+    let placed = PlacedPath::new(path, &placement);
+    let rotation = FrankaRobot::tool_rotation(&kinematics);
+    let q_start = kinematics
+        .check_reach(
+            &placed,
+            &plan.start_offsets[..axes],
+            &rotation,
+            &READY,
+            0.01,
+        )
+        .map_err(|m| RobotError::invalid("path", m))?;
+    Ok((placed, rotation, q_start))
 }

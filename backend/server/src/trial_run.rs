@@ -180,6 +180,17 @@ pub async fn start_trial(
         index,
         learned,
     )?;
+    // An arm that cannot reach the path refuses it now, before a trial is
+    // stored (its start would refuse it the same way, nothing moved).
+    if let Some(arm) = &franka {
+        arm.check_start(&spec.plan, silc_robot::Robot::info(&robot).axes)
+            .map_err(|e| match e {
+                silc_robot::RobotError::Invalid { message, .. } => ApiError::conflict(format!(
+                    "the arm cannot take this session's path where it is placed: {message}"
+                )),
+                other => ApiError::conflict(other.to_string()),
+            })?;
+    }
     let trial = state.storage.begin_trial(session_id, kind.kind()).await?;
     claim.set_trial(trial.number);
     let job = TrialJob {
