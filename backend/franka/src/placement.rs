@@ -68,6 +68,17 @@ impl Placement {
                 "more than 10 m from the arm's base".into(),
             ));
         }
+        // An angle of more than a turn is a unit slip (degrees), not a pose.
+        if let Some(i) = self
+            .rotation_rpy_rad
+            .iter()
+            .position(|v| v.abs() > std::f64::consts::TAU)
+        {
+            return Err((
+                format!("placement.rotation_rpy_rad[{i}]"),
+                "more than a turn (2π rad): radians, not degrees".into(),
+            ));
+        }
         Ok(())
     }
 
@@ -190,5 +201,13 @@ mod tests {
             rotation_rpy_rad: [0.0; 3],
         };
         assert_eq!(far.validate().unwrap_err().0, "placement.translation_m[2]");
+        let degrees = Placement {
+            translation_m: [0.5, 0.0, 0.3],
+            rotation_rpy_rad: [0.0, 0.0, 90.0],
+        };
+        assert_eq!(
+            degrees.validate().unwrap_err().0,
+            "placement.rotation_rpy_rad[2]"
+        );
     }
 }

@@ -150,7 +150,7 @@ pub enum RobotIn {
 pub struct PlacementIn {
     /// Metres, each within 10 m of the base.
     pub translation_m: [f64; 3],
-    /// Radians.
+    /// Radians, each within a turn (±2π).
     pub rotation_rpy_rad: [f64; 3],
 }
 
