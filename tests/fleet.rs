@@ -29,15 +29,7 @@ fn cell(db: &str, name: &str, extra: &[&str]) -> Server {
 }
 
 fn robot_id(a: &str, name: &str) -> i64 {
-    let (_, robots) = get(a, "/api/v1/robots");
-    robots
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["name"] == name)
-        .unwrap_or_else(|| panic!("no robot {name} in {robots}"))["id"]
-        .as_i64()
-        .unwrap()
+    robot_named(a, name)["id"].as_i64().unwrap()
 }
 
 fn session_on(a: &str, robot: i64) -> i64 {

@@ -15,17 +15,10 @@ use std::time::{Duration, Instant};
 
 use franka_sim::{Sim, sim_lock, teacher_push};
 use serde_json::json;
-use support::{Dir, get, http, post, serve, wait_trial};
+use support::{Dir, get, http, post, robot_named, serve, wait_trial};
 
 fn robot(addr: &str) -> serde_json::Value {
-    let (_, robots) = get(addr, "/api/v1/robots");
-    robots
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["kind"] == "franka")
-        .unwrap_or_else(|| panic!("no franka robot in {robots}"))
-        .clone()
+    robot_named(addr, "franka-1")
 }
 
 #[test]

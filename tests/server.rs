@@ -649,16 +649,7 @@ fn robots_registered_through_the_api_are_opened_again_after_a_restart() {
 
     let server = serve(&db, &["--robot", "sim"]);
     let a = server.addr.as_str();
-    let named = |name: &str| {
-        let (_, robots) = get(a, "/api/v1/robots");
-        robots
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["name"] == name)
-            .unwrap_or_else(|| panic!("no robot {name} in {robots}"))
-            .clone()
-    };
+    let named = |name: &str| robot_named(a, name);
     // Each is this server's again (once the killed server's leases have
     // expired, in a fleet's database), as it was registered.
     let until = Instant::now() + Duration::from_secs(20);

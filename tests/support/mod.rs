@@ -146,6 +146,18 @@ pub fn get(addr: &str, path: &str) -> (u16, Value) {
     (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
 }
 
+/// The robot `name` of the server at `addr`, as `GET /robots` lists it.
+pub fn robot_named(addr: &str, name: &str) -> Value {
+    let (_, robots) = get(addr, "/api/v1/robots");
+    robots
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == name)
+        .unwrap_or_else(|| panic!("no robot {name} in {robots}"))
+        .clone()
+}
+
 pub fn post(addr: &str, path: &str, body: &Value) -> (u16, Value) {
     let (status, body) = http(
         addr,

@@ -142,6 +142,7 @@ fn lacking(body: &Value, to: &[Step], name: &str, probe: Probe<'_>) -> Option<St
         value,
         &mut Vec::new(),
         &|v| v.as_object().is_some_and(|o| !o.contains_key(name)),
+        MAX_PROBES + 1,
         &mut candidates,
     );
     if candidates.len() <= 1 {
@@ -176,14 +177,15 @@ fn lacking(body: &Value, to: &[Step], name: &str, probe: Probe<'_>) -> Option<St
 }
 
 /// Every place under `value` (itself included) where `is` holds, as steps
-/// from it; at most [`MAX_PROBES`] + 1 of them.
+/// from it; at most `limit` of them (then the walk stops).
 fn collect(
     value: &Value,
     here: &mut Vec<Step>,
     is: &dyn Fn(&Value) -> bool,
+    limit: usize,
     found: &mut Vec<Vec<Step>>,
 ) {
-    if found.len() > MAX_PROBES {
+    if found.len() >= limit {
         return;
     }
     if is(value) {
@@ -193,14 +195,14 @@ fn collect(
         Value::Array(items) => {
             for (i, item) in items.iter().enumerate() {
                 here.push(Step::Index(i));
-                collect(item, here, is, found);
+                collect(item, here, is, limit, found);
                 here.pop();
             }
         }
         Value::Object(fields) => {
             for (key, item) in fields {
                 here.push(Step::Key(key.clone()));
-                collect(item, here, is, found);
+                collect(item, here, is, limit, found);
                 here.pop();
             }
         }
@@ -293,30 +295,8 @@ fn unexpected(v: &Value) -> Vec<String> {
 /// as paths relative to it; at most a few, enough to tell one from many.
 fn places(value: &Value, is: &dyn Fn(&Value) -> bool) -> Vec<String> {
     let mut found = Vec::new();
-    walk(value, String::new(), is, &mut found);
-    found
-}
-
-fn walk(value: &Value, here: String, is: &dyn Fn(&Value) -> bool, found: &mut Vec<String>) {
-    if found.len() > 1 {
-        return;
-    }
-    if is(value) {
-        found.push(here.clone());
-    }
-    match value {
-        Value::Array(items) => {
-            for (i, item) in items.iter().enumerate() {
-                walk(item, format!("{here}[{i}]"), is, found);
-            }
-        }
-        Value::Object(fields) => {
-            for (key, item) in fields {
-                walk(item, join(&here, key), is, found);
-            }
-        }
-        _ => {}
-    }
+    collect(value, &mut Vec::new(), is, 2, &mut found);
+    found.iter().map(|steps| steps_string(steps)).collect()
 }
 
 fn only(mut places: Vec<String>) -> Option<String> {
