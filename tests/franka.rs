@@ -94,8 +94,8 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
         json!([])
     );
 
-    // A trial stopped on its way to the start has no samples, and no
-    // figures (none reads as a perfect trial).
+    // A trial stopped on its way to the start (the arm holds where it is)
+    // has no samples, and no figures (none reads as a perfect trial).
     let (status, stopped) = post(
         a,
         "/api/v1/sessions",
@@ -113,6 +113,7 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
     assert_eq!(status, 202);
     let ended = wait_trial(a, stopped, 1);
     assert_eq!(ended["status"], "aborted", "{ended}");
+    assert_eq!(ended["abort_reason"], "stopped by the operator", "{ended}");
     assert_eq!(ended["samples"], 0, "{ended}");
     for figure in [
         "speed_m_s",

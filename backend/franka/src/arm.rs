@@ -114,6 +114,13 @@ impl FrankaArm {
         )))
     }
 
+    /// Stops the arm's trial where it is, whatever it is doing: on its way
+    /// to the start pose too, where the trial's runner has no say yet (the
+    /// operator's stop). The arm holds.
+    pub fn request_stop(&self) {
+        self.inner.shared.request_hold();
+    }
+
     /// Whether the arm can take `plan` for a robot of `axes` normal axes
     /// (connected, its model loaded, the path within reach from the start
     /// pose on, as the trial's start checks it), before anything is lent

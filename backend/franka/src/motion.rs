@@ -278,6 +278,18 @@ impl Motion {
             );
             return franka::motion_finished(Torques::new(tau.unwrap_or([0.0; 7])));
         }
+        // Stopped on the way to the start (the operator's stop, before the
+        // runner has the arm): it holds where it is, now.
+        if matches!(self.phase, Phase::Approach { .. } | Phase::Rest { .. })
+            && self.shared.hold.load(Ordering::SeqCst)
+        {
+            self.fail(
+                RobotError::Fault(
+                    "stopped before the start pose: the arm holds where it is".into(),
+                ),
+                measured.pose.position,
+            );
+        }
         let tau = match self.phase {
             Phase::Approach { from, duration_s } => {
                 let (from, duration_s) = if duration_s < 0.0 {

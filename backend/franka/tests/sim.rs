@@ -157,6 +157,83 @@ fn connects_reads_the_state_and_refuses_a_path_out_of_reach() {
 }
 
 #[test]
+fn a_stop_on_the_way_to_the_start_holds_the_arm_where_it_is() {
+    let Some(_sim) = sim_lock() else {
+        return;
+    };
+    let sim = Sim::start(&[]);
+    let arm = FrankaArm::open(&sim.address(), FrankaOptions::default()).unwrap();
+    arm.wait_connected(Duration::from_secs(20)).unwrap();
+    let before = arm.joints().unwrap();
+    let plan = TrialPlan {
+        trial: 1,
+        path: silc_learner::PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
+        start_offsets: [0.0; 2],
+        speed_m_s: Some(0.1),
+        impedance: Some(silc_learner::Impedance::PAPER_TEACHING),
+    };
+    let distance = |a: &[f64; 7], b: &[f64; 7]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    // Where the start pose is: reached once, undisturbed.
+    let mut robot = arm.robot("franka", 1).unwrap();
+    robot.start_trial(&plan).unwrap();
+    robot.end_trial(false).unwrap();
+    drop(robot);
+    std::thread::sleep(Duration::from_millis(300));
+    let start = arm.joints().unwrap();
+    // To the line's other end (the start of the line drawn the other way).
+    let far_end = TrialPlan {
+        path: silc_learner::PathSpec::line(&[0.4, 0.0], &[0.0, 0.0]),
+        ..plan.clone()
+    };
+    let mut robot = arm.robot("franka", 1).unwrap();
+    robot.start_trial(&far_end).unwrap();
+    robot.end_trial(false).unwrap();
+    drop(robot);
+    std::thread::sleep(Duration::from_millis(300));
+    let away = arm.joints().unwrap();
+    let span = distance(&away, &start);
+    eprintln!(
+        "from the far end to the start: {span:.3} rad (first pose {:.3} rad off)",
+        distance(&before, &start)
+    );
+    assert!(span > 0.2, "{span}");
+
+    // The operator stops the trial 0.2 s into the arm's way back.
+    let mut robot = arm.robot("franka", 1).unwrap();
+    let stopper = {
+        let arm = arm.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(200));
+            arm.request_stop();
+        })
+    };
+    match robot.start_trial(&plan) {
+        Err(e) => assert!(
+            e.to_string().contains("stopped before the start pose"),
+            "{e}"
+        ),
+        Ok(()) => panic!("the arm went on to its start pose"),
+    }
+    stopper.join().unwrap();
+    robot.end_trial(false).unwrap();
+    drop(robot);
+    std::thread::sleep(Duration::from_millis(300));
+    let held = arm.joints().unwrap();
+    // It held on the way: short of the start pose.
+    let short = distance(&held, &start);
+    eprintln!("held {short:.3} rad short of the start pose");
+    assert!(
+        short > 0.25 * span,
+        "held {short} rad short of a {span} rad way"
+    );
+}
+
+#[test]
 fn a_teaching_preset_learns_the_persons_path_over_five_trials() {
     let Some(_sim) = sim_lock() else {
         return;

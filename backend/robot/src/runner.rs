@@ -156,6 +156,10 @@ impl<R: Robot> Runner<R> {
         let mut run = TrialRun::new(trial, axes, spec, self.controller.is_demonstration());
         sink.started(trial);
         let status = match self.robot.start_trial(&spec.plan) {
+            // Stopped while the robot was getting ready: the operator's.
+            Err(_) if self.stop.load(Ordering::Relaxed) => TrialStatus::Aborted {
+                reason: AbortReason::Operator,
+            },
             Err(e) => TrialStatus::Aborted { reason: e.into() },
             Ok(()) => {
                 self.controller

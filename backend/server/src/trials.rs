@@ -162,11 +162,26 @@ pub async fn stop_trial(
     let stopped = {
         let running = state.running.lock().expect("running lock");
         running
-            .values()
-            .find(|r| r.session_id == id && r.trial == n)
-            .map(|r| r.stop.store(true, Ordering::SeqCst))
-            .is_some()
+            .iter()
+            .find(|(_, r)| r.session_id == id && r.trial == n)
+            .map(|(robot_id, r)| {
+                r.stop.store(true, Ordering::SeqCst);
+                *robot_id
+            })
     };
+    // A Franka arm is told at once: on its way to the start pose the
+    // runner does not have it yet, and it must not go on moving.
+    if let Some(robot_id) = stopped
+        && let Some(arm) = state
+            .robots
+            .lock()
+            .expect("robots lock")
+            .get(&robot_id)
+            .and_then(|slot| slot.franka.as_ref())
+    {
+        arm.request_stop();
+    }
+    let stopped = stopped.is_some();
     if !stopped {
         return Err(ApiError::conflict(format!(
             "trial {n} is not running (it is {})",
