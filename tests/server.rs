@@ -639,6 +639,15 @@ fn robots_registered_through_the_api_are_opened_again_after_a_restart() {
         e["error"]["message"].as_str().unwrap().contains("\"fr3\""),
         "{e}"
     );
+    // Loopback is one machine (a simulator's); "any address" is no arm's.
+    for (address, answer) in [("[::1]:1", 409), ("127.0.0.2:1", 409), ("0.0.0.0:1", 422)] {
+        let (status, e) = post(
+            a,
+            "/api/v1/robots",
+            &json!({"kind": "franka", "name": "fr3-again", "address": address}),
+        );
+        assert_eq!(status, answer, "{address}: {e}");
+    }
     let (status, bridge) = post(a, "/api/v1/robots", &json!({"kind": "bridge", "name": "b"}));
     assert_eq!(status, 201, "{bridge}");
     let listen = bridge["address"].as_str().unwrap().to_owned();

@@ -94,10 +94,11 @@ pub fn parse_address(text: &str) -> Result<String, String> {
     }
     // A bare IPv6 address (more than one colon, no brackets) has no port.
     if text.matches(':').count() > 1 && !text.starts_with('[') {
-        return text
+        let ip = text
             .parse::<std::net::Ipv6Addr>()
-            .map(|ip| format!("[{ip}]:{DEFAULT_PORT}"))
-            .map_err(|_| format!("{text:?} is not HOST[:PORT] ([IPv6]:PORT for IPv6)"));
+            .map_err(|_| format!("{text:?} is not HOST[:PORT] ([IPv6]:PORT for IPv6)"))?;
+        one_host(std::net::IpAddr::V6(ip)).map_err(|why| format!("{text:?}: {why}"))?;
+        return Ok(format!("[{ip}]:{DEFAULT_PORT}"));
     }
     let (host, port) = match text.rsplit_once(':') {
         Some((h, p)) if !h.contains(':') || h.starts_with('[') => {
@@ -115,18 +116,34 @@ pub fn parse_address(text: &str) -> Result<String, String> {
             .strip_suffix(']')
             .and_then(|ip| ip.parse::<std::net::Ipv6Addr>().ok())
             .ok_or_else(|| format!("{host:?} is not an IPv6 address in brackets"))?;
+        one_host(std::net::IpAddr::V6(ip)).map_err(|why| format!("{text:?}: {why}"))?;
         return Ok(format!("[{ip}]:{port}"));
     }
     check_host(host).map_err(|why| format!("{text:?} is not HOST[:PORT]: {why}"))?;
     Ok(format!("{host}:{port}"))
 }
 
+/// An address one arm can have: not "any" (`0.0.0.0`, `::`, which reach
+/// whatever listens on this machine), not a broadcast or multicast group.
+fn one_host(ip: std::net::IpAddr) -> Result<(), String> {
+    let v4_broadcast = matches!(ip, std::net::IpAddr::V4(v4) if v4.is_broadcast());
+    if ip.is_unspecified() {
+        Err(format!(
+            "{ip} is any address, not an arm's: give the arm's own"
+        ))
+    } else if ip.is_multicast() || v4_broadcast {
+        Err(format!("{ip} is a group of hosts, not an arm"))
+    } else {
+        Ok(())
+    }
+}
+
 /// An IPv4 address or a host name: dot-separated labels of 1–63 letters,
 /// digits and hyphens, no hyphen at either end, 253 characters at most,
 /// the last label not all digits (that is a malformed IPv4 address).
 fn check_host(host: &str) -> Result<(), String> {
-    if host.parse::<std::net::Ipv4Addr>().is_ok() {
-        return Ok(());
+    if let Ok(ip) = host.parse::<std::net::Ipv4Addr>() {
+        return one_host(std::net::IpAddr::V4(ip));
     }
     if host.is_empty() {
         return Err("the host is empty".into());
@@ -194,6 +211,11 @@ mod tests {
             ("h_st", "label"),
             ("[fe80::1", "IPv6"),
             ("[::1]x:5", "IPv6"),
+            ("0.0.0.0:1337", "any address"),
+            ("[::]:1337", "any address"),
+            ("::", "any address"),
+            ("255.255.255.255", "group"),
+            ("224.0.0.1", "group"),
         ] {
             let e = parse_address(bad).unwrap_err();
             assert!(e.contains(why), "{bad}: {e}");

@@ -341,7 +341,7 @@ impl AppState {
                     let same = at == address
                         || resolve(&at)
                             .await
-                            .is_ok_and(|theirs| theirs.iter().any(|a| ours.contains(a)));
+                            .is_ok_and(|theirs| same_arm(&ours, &theirs));
                     if same {
                         let other = self.storage.robot(other).await?.name;
                         return Err(ApiError::conflict(format!(
@@ -463,6 +463,17 @@ impl AppState {
             }
         }
     }
+}
+
+/// Whether two arms' resolved addresses lead to one arm: an address in
+/// common, or this machine's loopback at one port (`127.0.0.1`, `[::1]`,
+/// `127.0.0.2`: a simulator; a real arm is never on loopback).
+fn same_arm(ours: &[std::net::SocketAddr], theirs: &[std::net::SocketAddr]) -> bool {
+    ours.iter().any(|a| {
+        theirs.iter().any(|b| {
+            a == b || (a.ip().is_loopback() && b.ip().is_loopback() && a.port() == b.port())
+        })
+    })
 }
 
 /// How long a Franka arm's host name may take to resolve.
