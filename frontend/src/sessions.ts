@@ -486,6 +486,9 @@ async function start(kind: "learning" | "demonstration"): Promise<void> {
     renderTrials(await api.accepted(s.id));
   } catch (e) {
     showError(e);
+    // A refused start says why in full, where it stays until read (the
+    // header's line is cut short: an arm's reach, its link).
+    if (e instanceof ApiError) alarm(`No trial started: ${errorText(e)}`);
   }
 }
 
