@@ -697,6 +697,58 @@ fn robots_registered_through_the_api_are_opened_again_after_a_restart() {
         after.as_array().unwrap().len(),
         before.as_array().unwrap().len()
     );
+    // An arm placed wrongly is placed again (from its next trial on); a
+    // bad change names its field and changes nothing; a simulated robot
+    // has nothing of the sort.
+    let fr3 = named("fr3")["id"].as_i64().unwrap();
+    let patch = |id: i64, body: Value| {
+        let (status, out) = http(
+            a,
+            "PATCH",
+            &format!("/api/v1/robots/{id}"),
+            &[("Content-Type", "application/json")],
+            body.to_string().as_bytes(),
+        );
+        (status, serde_json::from_slice::<Value>(&out).unwrap())
+    };
+    for (body, field) in [
+        (
+            json!({"placement": {"translation_m": [0.5, 0.0, 0.3], "rotation_rpy_rad": [0.0, 0.0, 90.0]}}),
+            "placement.rotation_rpy_rad[2]",
+        ),
+        (json!({"force_deadband_n": -1}), "force_deadband_n"),
+        (json!({"force_deadband": 1}), "force_deadband"),
+    ] {
+        let (status, e) = patch(fr3, body.clone());
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{body}: {e}"
+        );
+    }
+    assert_eq!(named("fr3")["placement"], placement, "nothing changed");
+    let (status, e) = patch(
+        named("s2")["id"].as_i64().unwrap(),
+        json!({"force_deadband_n": 1}),
+    );
+    assert_eq!(
+        (status, e["error"]["field"].as_str()),
+        (422, Some("force_deadband_n")),
+        "{e}"
+    );
+    let (status, arm) = patch(fr3, json!({"placement": null, "force_deadband_n": 0.4}));
+    assert_eq!(status, 200, "{arm}");
+    assert_eq!(
+        (&arm["placement"], &arm["force_deadband_n"]),
+        (&Value::Null, &json!(0.4))
+    );
+    let (status, again) = get(a, &format!("/api/v1/robots/{fr3}"));
+    assert_eq!(
+        (status, &again["force_deadband_n"]),
+        (200, &json!(0.4)),
+        "{again}"
+    );
+
     // A trial on the second simulated robot starts.
     let (status, session) = post(
         a,

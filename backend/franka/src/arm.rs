@@ -45,9 +45,14 @@ impl FrankaArm {
         options.validate()?;
         let (cmd_tx, cmd_rx) = mpsc::channel();
         let (msg_tx, msg_rx) = mpsc::sync_channel(STATE_QUEUE);
+        let driving = Mutex::new(crate::Driving {
+            placement: options.placement,
+            force_deadband_n: options.force_deadband_n,
+        });
         let inner = Arc::new(Inner {
             address,
             options,
+            driving,
             status: Mutex::new(Status::default()),
             commands: Mutex::new(cmd_tx),
             messages: Mutex::new(Some(msg_rx)),
@@ -68,6 +73,35 @@ impl FrankaArm {
 
     pub fn options(&self) -> &FrankaOptions {
         &self.inner.options
+    }
+
+    /// Where paths lie and how forces are read now.
+    pub fn driving(&self) -> crate::Driving {
+        *self.inner.driving.lock().expect("arm driving")
+    }
+
+    /// Places paths elsewhere or reads forces otherwise from the next trial
+    /// on, the arm staying connected.
+    ///
+    /// # Errors
+    /// A placement or dead band out of range, named (nothing changes).
+    pub fn set_driving(&self, driving: crate::Driving) -> Result<(), RobotError> {
+        self.check_driving(driving)?;
+        *self.inner.driving.lock().expect("arm driving") = driving;
+        Ok(())
+    }
+
+    /// Whether [`FrankaArm::set_driving`] would take `driving`.
+    ///
+    /// # Errors
+    /// A placement or dead band out of range, named.
+    pub fn check_driving(&self, driving: crate::Driving) -> Result<(), RobotError> {
+        FrankaOptions {
+            placement: driving.placement,
+            force_deadband_n: driving.force_deadband_n,
+            ..self.inner.options.clone()
+        }
+        .validate()
     }
 
     /// Whether the FCI connection is up.

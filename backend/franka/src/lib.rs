@@ -27,6 +27,7 @@ pub mod robot;
 
 pub use arm::FrankaArm;
 pub use law::Gains;
+pub use link::Driving;
 pub use options::{DEFAULT_PORT, FrankaOptions, parse_address};
 pub use placement::{PlacedPath, Placement};
 pub use robot::FrankaRobot;

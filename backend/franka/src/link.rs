@@ -26,11 +26,23 @@ pub(crate) enum Command {
     Start(Box<Setup>),
 }
 
+/// What may change between trials without reconnecting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Driving {
+    /// The path frame in the arm's base frame; `None`: centred.
+    pub placement: Option<crate::Placement>,
+    /// Forces within this of zero count as none (N).
+    pub force_deadband_n: f64,
+}
+
 /// The arm, as its handles ([`crate::FrankaArm`], a trial's
 /// [`crate::FrankaRobot`]) and its thread see it.
 pub(crate) struct Inner {
     pub(crate) address: String,
     pub(crate) options: FrankaOptions,
+    /// Where paths lie and how forces are read, as the next trial takes
+    /// them (changed while the arm stays connected).
+    pub(crate) driving: Mutex<Driving>,
     pub(crate) status: Mutex<Status>,
     pub(crate) commands: Mutex<Sender<Command>>,
     pub(crate) messages: Mutex<Option<Receiver<Msg>>>,

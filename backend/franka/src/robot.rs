@@ -107,6 +107,7 @@ impl Robot for FrankaRobot {
         let axes = self.info.axes;
         self.motion = self.arm.motions.fetch_add(1, Ordering::SeqCst) + 1;
         let options = &self.arm.options;
+        let driving = *self.arm.driving.lock().expect("arm driving");
         let setup = Setup {
             motion: self.motion,
             path: placed,
@@ -116,7 +117,7 @@ impl Robot for FrankaRobot {
             impedance,
             rotation,
             q_start,
-            force_deadband_n: options.force_deadband_n,
+            force_deadband_n: driving.force_deadband_n,
             gains: options.gains,
             approach_rad_s: options.approach_rad_s,
         };
@@ -234,7 +235,9 @@ pub(crate) fn start_of(
             .ok_or_else(|| RobotError::LinkLost("the arm's model is not loaded yet".into()))?
     };
     let placement = arm
-        .options
+        .driving
+        .lock()
+        .expect("arm driving")
         .placement
         .unwrap_or_else(|| Placement::centred(&path));
     let axes = path.normal_axes();

@@ -17,6 +17,7 @@ mod field;
 pub mod fleet;
 pub mod json;
 pub mod library;
+pub mod listener;
 pub mod live;
 pub mod login;
 pub mod model;

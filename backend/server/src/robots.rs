@@ -1,22 +1,21 @@
 //! `/robots`: the robots a server drives, registered from the command line
 //! or the API; a bridge robot's listener for its driver.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use axum::Json;
 use axum::Router;
-use axum::extract::State;
+use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::routing::get;
 use serde::{Deserialize, Serialize};
-use silc_robot::{BridgeConfig, BridgeListener};
 use utoipa::ToSchema;
 
 use silc_franka::FrankaOptions;
 pub use silc_robot::RobotSpec;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
-use crate::state::{AppRef, AppState, BridgeCell, BridgeSlot, RobotSlot};
+use crate::state::{AppRef, AppState, RobotSlot};
 
 /// A robot.
 #[derive(Debug, Serialize, ToSchema)]
@@ -316,7 +315,11 @@ impl AppState {
     ) -> Result<silc_storage::Robot, ApiError> {
         // Listen first: an address that cannot be bound stores nothing.
         let bridge = match spec {
-            RobotSpec::Bridge(addr) => Some(listen_for_driver(name, addr, self.token.clone())?),
+            RobotSpec::Bridge(addr) => Some(crate::listener::listen_for_driver(
+                name,
+                addr,
+                self.token.clone(),
+            )?),
             _ => None,
         };
         // An arm's address and options checked before anything is stored;
@@ -499,100 +502,115 @@ async fn resolve(address: &str) -> Result<Vec<std::net::SocketAddr>, ApiError> {
     Ok(found.collect())
 }
 
-/// Listens at `addr` for a bridge robot's driver, on a thread of its own;
-/// returns the cell the connected driver waits in and the bound address.
-///
-/// # Errors
-/// The address cannot be bound (422, naming `address`), no thread.
-fn listen_for_driver(
-    name: &str,
-    addr: &str,
-    key: Option<String>,
-) -> Result<(BridgeCell, String), ApiError> {
-    let config = BridgeConfig {
-        key,
-        ..BridgeConfig::default()
-    };
-    let listener = BridgeListener::bind(addr, config)
-        .map_err(|e| ApiError::invalid("address", format!("cannot listen at {addr}: {e}")))?;
-    let bound = listener
-        .local_addr()
-        .map_or_else(|_| addr.to_owned(), |a| a.to_string());
-    tracing::info!(robot = name, "listening for the robot's driver at {bound}");
-    let cell: BridgeCell = Arc::new(Mutex::new(BridgeSlot::default()));
-    let held = Arc::clone(&cell);
-    std::thread::Builder::new()
-        .name("silc-bridge".into())
-        .spawn(move || {
-            loop {
-                match listener.accept() {
-                    Ok(robot) => {
-                        let mut slot = held.lock().expect("bridge lock");
-                        // One driver per robot: a second is refused while
-                        // the first lives, in a trial or waiting.
-                        if slot.in_trial {
-                            tracing::warn!(
-                                "robot driver {} refused: a trial runs on this robot",
-                                robot.peer()
-                            );
-                            robot.refuse("another driver is in a trial on this robot");
-                            continue;
-                        }
-                        if let Some(first) = slot.idle.as_mut()
-                            && first.check_idle().is_ok()
-                        {
-                            tracing::warn!(
-                                "robot driver {} refused: {} drives this robot",
-                                robot.peer(),
-                                first.peer()
-                            );
-                            robot.refuse("another driver is connected for this robot");
-                            continue;
-                        }
-                        tracing::info!("robot driver {} connected", robot.peer());
-                        slot.idle = Some(robot);
-                    }
-                    Err(e) => {
-                        tracing::error!("bridge listener failed: {e}");
-                        return;
-                    }
-                }
-            }
-        })
-        .map_err(|e| ApiError::internal(e.to_string()))?;
-    watch_idle_driver(Arc::clone(&cell))?;
-    Ok((cell, bound))
+/// Changes how a Franka arm is driven, from its next trial on: where paths
+/// lie in its base frame, how its force estimate is read. A field left out
+/// stays; `"placement": null` centres each path again.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RobotPatch {
+    /// The path frame in the arm's base frame; null: each path centred in
+    /// front of the arm, its normal up.
+    #[serde(default, deserialize_with = "present")]
+    #[schema(value_type = Option<PlacementIn>, nullable)]
+    pub placement: Option<Option<PlacementIn>>,
+    /// Forces within this of zero count as none (N, 0 to 20).
+    #[schema(minimum = 0, maximum = 20)]
+    pub force_deadband_n: Option<f64>,
 }
 
-/// How often an idle driver's link is looked at.
-const IDLE_CHECK: std::time::Duration = std::time::Duration::from_millis(20);
+/// A field that is there (`null` included) as `Some`, one left out as `None`.
+fn present<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    T::deserialize(d).map(Some)
+}
 
-/// Reads an idle driver's heartbeats on a thread of its own: a driver that
-/// died or went silent between trials is marked disconnected within the
-/// link timeout (past one heartbeat), not found out by the next trial.
-fn watch_idle_driver(cell: BridgeCell) -> Result<(), ApiError> {
-    std::thread::Builder::new()
-        .name("silc-bridge-watch".into())
-        .spawn(move || {
-            // The server keeps the cell as long as the robot is registered.
-            while Arc::strong_count(&cell) > 1 {
-                {
-                    let mut slot = cell.lock().expect("bridge lock");
-                    if let Some(robot) = slot.idle.as_mut()
-                        && let Err(e) = robot.check_idle()
-                    {
-                        tracing::warn!("robot driver {} lost while idle: {e}", robot.peer());
-                        slot.idle = None;
-                    }
-                }
-                std::thread::sleep(IDLE_CHECK);
-            }
-        })
-        .map_err(|e| ApiError::internal(e.to_string()))?;
-    Ok(())
+#[utoipa::path(get, path = "/api/v1/robots/{id}", params(("id" = i64, Path)),
+    responses((status = 200, body = RobotOut), (status = 404, body = ErrorBody)))]
+pub async fn get_robot(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<RobotOut>> {
+    let row = state.storage.robot(id).await?;
+    let elsewhere = if state.drives(id) {
+        None
+    } else {
+        state
+            .storage
+            .lease_holder(id)
+            .await?
+            .map(|(holder, _)| holder)
+    };
+    Ok(Json(robot_out(&state, row, elsewhere)))
+}
+
+#[utoipa::path(patch, path = "/api/v1/robots/{id}", params(("id" = i64, Path)), request_body = RobotPatch,
+    responses((status = 200, body = RobotOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn update_robot(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    Body(patch): Body<RobotPatch>,
+) -> ApiResult<Json<RobotOut>> {
+    let row = state.storage.robot(id).await?;
+    if row.kind != "franka" {
+        let field = if patch.placement.is_some() {
+            "placement"
+        } else {
+            "force_deadband_n"
+        };
+        return Err(ApiError::invalid(
+            field,
+            format!(
+                "a {} robot has no placement or force dead band to change",
+                row.kind
+            ),
+        ));
+    }
+    let arm = {
+        let robots = state.robots.lock().expect("robots lock");
+        robots.get(&id).and_then(|slot| slot.franka.clone())
+    }
+    .ok_or_else(|| {
+        ApiError::conflict("this server does not drive this arm: change it on the one that does")
+    })?;
+    if state
+        .running
+        .lock()
+        .expect("running lock")
+        .contains_key(&id)
+    {
+        return Err(ApiError::conflict(
+            "a trial runs on this arm: stop it first",
+        ));
+    }
+    let now = arm.driving();
+    let next = silc_franka::Driving {
+        placement: patch.placement.map_or(now.placement, |p| p.map(Into::into)),
+        force_deadband_n: patch.force_deadband_n.unwrap_or(now.force_deadband_n),
+    };
+    // Checked, then stored, then in force: nothing half-way.
+    arm.check_driving(next)?;
+    let registration = Registration {
+        placement: next.placement,
+        force_deadband_n: Some(next.force_deadband_n),
+        ..Registration::of(&row)
+    };
+    let options = serde_json::to_value(&registration).expect("a registration serialises");
+    let row = state
+        .storage
+        .update_robot(id, row.address.as_deref(), Some(&options))
+        .await?;
+    arm.set_driving(next)?;
+    tracing::info!(
+        robot = row.name,
+        ?next,
+        "the arm is driven otherwise from its next trial"
+    );
+    Ok(Json(robot_out(&state, row, None)))
 }
 
 /// The routes of this resource, under `/api/v1`.
 pub fn router() -> axum::Router<Arc<AppState>> {
-    Router::new().route("/robots", get(list_robots).post(create_robot))
+    Router::new()
+        .route("/robots", get(list_robots).post(create_robot))
+        .route("/robots/{id}", get(get_robot).patch(update_robot))
 }
