@@ -295,6 +295,8 @@ try {
   assert.equal((await post({ kind: "sim", name: hostile })).status, 201);
   assert.equal((await post({ kind: "franka", name: "fr3", address: "127.0.0.1:1" })).status, 201);
   await page.getByRole("button", { name: /New session/ }).click();
+  await page.locator("#session-dialog").waitFor({ state: "visible" });
+  await form.getByLabel("Robot").locator("option", { hasText: "fr3 (franka)" }).waitFor({ state: "attached" });
   const offered = await form.getByLabel("Robot").locator("option").allTextContents();
   assert.ok(offered.includes(`${hostile} (sim)`), offered.join(" | "));
   assert.equal(await page.evaluate(() => window.__xss), undefined, "a robot's name ran as markup");
