@@ -109,22 +109,40 @@ fn play(
     reports
 }
 
+/// The first trial of a 0.4 m line at 0.1 m/s, on the paper's teaching
+/// impedance.
+fn line_plan() -> TrialPlan {
+    TrialPlan {
+        trial: 1,
+        path: silc_learner::PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
+        start_offsets: [0.0; 2],
+        speed_m_s: Some(0.1),
+        impedance: Some(silc_learner::Impedance::PAPER_TEACHING),
+    }
+}
+
+/// The simulated arm, driven with `options`, once it answers.
+fn connected(sim: &Sim, options: FrankaOptions) -> FrankaArm {
+    let arm = FrankaArm::open(&sim.address(), options).unwrap();
+    arm.wait_connected(Duration::from_secs(20)).unwrap();
+    arm
+}
+
 #[test]
 fn connects_reads_the_state_and_refuses_a_path_out_of_reach() {
     let Some(_sim) = sim_lock() else {
         return;
     };
     let sim = Sim::start(&[]);
-    let arm = FrankaArm::open(&sim.address(), FrankaOptions::default()).unwrap();
-    arm.wait_connected(Duration::from_secs(20)).unwrap();
+    let arm = connected(&sim, FrankaOptions::default());
     let q = arm.joints().expect("the joints are read");
     assert!(q.iter().all(|v| v.is_finite()));
     assert_eq!(arm.mode().as_deref(), Some("Idle"));
     drop(arm);
 
     // A path placed out of the arm's reach is refused before anything moves.
-    let far = FrankaArm::open(
-        &sim.address(),
+    let far = connected(
+        &sim,
         FrankaOptions {
             placement: Some(Placement {
                 translation_m: [1.2, 0.0, 0.3],
@@ -132,17 +150,9 @@ fn connects_reads_the_state_and_refuses_a_path_out_of_reach() {
             }),
             ..FrankaOptions::default()
         },
-    )
-    .unwrap();
-    far.wait_connected(Duration::from_secs(20)).unwrap();
+    );
     let mut robot = far.robot("franka", 1).unwrap();
-    let plan = TrialPlan {
-        trial: 1,
-        path: silc_learner::PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
-        start_offsets: [0.0; 2],
-        speed_m_s: Some(0.1),
-        impedance: Some(silc_learner::Impedance::PAPER_TEACHING),
-    };
+    let plan = line_plan();
     match robot.start_trial(&plan) {
         Err(RobotError::Invalid { field, message }) => {
             assert_eq!(field, "path");
@@ -162,16 +172,9 @@ fn a_stop_on_the_way_to_the_start_holds_the_arm_where_it_is() {
         return;
     };
     let sim = Sim::start(&[]);
-    let arm = FrankaArm::open(&sim.address(), FrankaOptions::default()).unwrap();
-    arm.wait_connected(Duration::from_secs(20)).unwrap();
+    let arm = connected(&sim, FrankaOptions::default());
     let before = arm.joints().unwrap();
-    let plan = TrialPlan {
-        trial: 1,
-        path: silc_learner::PathSpec::line(&[0.0, 0.0], &[0.4, 0.0]),
-        start_offsets: [0.0; 2],
-        speed_m_s: Some(0.1),
-        impedance: Some(silc_learner::Impedance::PAPER_TEACHING),
-    };
+    let plan = line_plan();
     let distance = |a: &[f64; 7], b: &[f64; 7]| {
         a.iter()
             .zip(b)
