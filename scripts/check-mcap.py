@@ -20,7 +20,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 STATE_FIELDS = ["t_s", "s_m", "speed_m_s", "x_m", "x2_m", "v_m_s", "v2_m_s",
-                "f_n", "f2_n", "reference_m", "reference2_m"]
+                "f_n", "f2_n", "reference_m", "reference2_m", "ef_n", "ef2_n"]
 SCHEMAS = {"/silc/state": "SilcState", "/silc/robot": "foxglove.PoseInFrame",
            "/silc/profile": "SilcProfile", "/silc/scene": "foxglove.SceneUpdate",
            "/silc/events": "foxglove.Log"}

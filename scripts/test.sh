@@ -82,13 +82,16 @@ cargo test --workspace --locked
 source scripts/pg.sh
 pg_start
 trap pg_stop EXIT
-SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test server --test fleet
+SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test server --test fleet --test robots --test version
 pg_stop
 trap - EXIT
 
 # The operator's UI in a browser, against the server the tests just built.
 node frontend/e2e/ui.e2e.mjs
 node frontend/e2e/login.e2e.mjs
+# The live view that follows the robot: Stop from another session's view,
+# the learner's figure, a held push, two tabs, Back, a reload mid-trial.
+node frontend/e2e/follow.e2e.mjs
 
 # The MCAP recordings read by another implementation: PyPI's `mcap` reader
 # and its Protobuf decoder, in a venv under target/.

@@ -46,6 +46,8 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
                     last_t = f64::NEG_INFINITY;
                 }
                 "trial_ended" => ended += 1,
+                // What the robot does, told to every session's clients.
+                "robot" => {}
                 "samples" => {
                     for s in v["samples"].as_array().unwrap() {
                         let t = s["t_s"].as_f64().unwrap();
@@ -589,7 +591,7 @@ fn a_bridge_robot_killed_mid_trial_aborts_the_trial_with_the_reason() {
         };
         let v: Value = serde_json::from_str(&t).unwrap();
         if v["type"] == "error" {
-            assert_eq!(v["code"], "refused", "{v}");
+            assert_eq!(v["error"]["code"], "refused", "{v}");
             break;
         }
     }
@@ -1280,7 +1282,7 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
         "the push, clamped to the force limit"
     );
     // The unknown field was refused, naming it (the reply may come later).
-    while !errors.iter().any(|e| e["code"] == "invalid") {
+    while !errors.iter().any(|e| e["error"]["code"] == "invalid") {
         let tungstenite::Message::Text(t) = ws.read().unwrap() else {
             continue;
         };

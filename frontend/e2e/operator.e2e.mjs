@@ -140,7 +140,9 @@ try {
   assert.equal(edited.scenario.learning_rate_m_n, 0.1);
   assert.equal(edited.scenario.robustness.force_deadband_n, null);
   assert.equal(edited.scenario.robustness.q_filter_m, 0.3, "the other robustness options kept");
-  await page.locator("#changes li").filter({ hasText: "changed scenario" }).first().waitFor({ state: "attached" });
+  // The history says every field changed, old → new.
+  await page.locator("#changes li").filter({ hasText: "λ (m/N) 0.08 → 0.1" }).first().waitFor({ state: "attached" });
+  assert.match(await page.locator("#changes li").first().textContent(), /deadband \(N\) [\d.]+ → off/);
   await page.getByRole("button", { name: /Undo change/ }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone"));
   assert.equal((await get("/sessions/1")).scenario.learning_rate_m_n, 0.08, "undone");
@@ -229,7 +231,7 @@ try {
     await form.getByLabel("Preset").selectOption(preset);
     await form.getByRole("button", { name: "Create" }).click();
     await page.locator("#session-dialog").waitFor({ state: "hidden" });
-    await page.waitForFunction((n) => document.getElementById("session-select").selectedOptions[0]?.textContent === n, name);
+    await page.waitForFunction((n) => document.getElementById("session-select").selectedOptions[0]?.dataset.name === n, name);
   };
   await create("pressing", "sim (sim)", "surface-fd1");
   await page.waitForFunction(() => document.getElementById("workspace").dataset.surface === "drawn");

@@ -173,7 +173,8 @@ try {
 
   // Undo the last change: the λ the lab applied goes back.
   await page.getByRole("button", { name: "↶ Undo change" }).click();
-  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone: changed scenario"));
+  // The undo says what it took back, old → new.
+  await page.waitForFunction(() => /^undone: λ \(m\/N\) 0\.08 → [\d.]+/.test(document.getElementById("status").textContent));
   const undone = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
   assert.equal(undone.scenario.learning_rate_m_n, 0.08, "λ back to the preset's");
 

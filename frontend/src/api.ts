@@ -65,7 +65,7 @@ export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above
 export type Session = With<Schemas["SessionOut"], { scenario: Scenario; safety: Safety; limits_in_force: Safety; safety_ceiling: Safety; obstacles: Obstacle[] }>;
 export type Trial = Schemas["TrialOut"];
 /** A parameter or obstacle change (`what` is an object in the document). */
-export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; added?: number; moved?: number; removed?: number } }>;
+export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; fields?: { field: string; from: unknown; to: unknown }[]; added?: number; moved?: number; removed?: number } }>;
 export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: ProfileData[] }>;
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
 export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
@@ -108,13 +108,38 @@ export const base = "/api/v1";
 /** What to do when the server asks for its token (the login dialog). */
 let unauthorized: (() => Promise<void>) | null = null;
 
+/** What to do when an edit is refused as made against a stale view (412): show the session as it is. */
+let stale: ((sessionId: number) => void) | null = null;
+
+export function whenStale(f: (sessionId: number) => void): void {
+  stale = f;
+}
+
 /** Sets what to do when a request is answered 401: log in, then it is asked again. */
 export function whenUnauthorized(f: () => Promise<void>): void {
   unauthorized = f;
 }
 
+/**
+ * Each session's version as last read (its ETag): an edit of it carries it
+ * as `If-Match`, so the server refuses (412 `stale`) what was made against
+ * a view another tab, station or script has changed since.
+ */
+const versions = new Map<number, string>();
+
+/** The session a path is about, if it is one's. */
+function sessionOf(path: string): number | null {
+  const m = path.match(/^\/sessions\/(\d+)/);
+  return m ? Number(m[1]) : null;
+}
+
 export async function request<T>(method: string, path: string, body?: unknown, fetcher: typeof fetch = fetch): Promise<T> {
   const init: RequestInit = { method, headers: {} };
+  const sid = sessionOf(path);
+  // An edit of a session (not a trial's start or stop: those follow the robot).
+  const edit = method !== "GET" && sid !== null && !/\/trials(\/\d+\/stop)?$/.test(path) && !/\/(accept|sweeps|live)/.test(path);
+  const known = sid !== null ? versions.get(sid) : undefined;
+  if (edit && known) (init.headers as Record<string, string>)["If-Match"] = known;
   if (body !== undefined) {
     init.body = JSON.stringify(body);
     (init.headers as Record<string, string>)["Content-Type"] = "application/json";
@@ -125,9 +150,24 @@ export async function request<T>(method: string, path: string, body?: unknown, f
     await unauthorized();
     res = await fetcher(base + path, init);
   }
+  const tag = res.headers.get("ETag");
+  if (sid !== null && tag && res.ok) versions.set(sid, tag);
+  if (res.status === 412 && sid !== null) {
+    // Made against a stale view: nothing was applied; the page shows the
+    // session as it is now.
+    const err = await toApiError(res);
+    stale?.(sid);
+    throw err;
+  }
   if (!res.ok) throw await toApiError(res);
   if (res.status === 204) return undefined as T;
   return (await res.json()) as T;
+}
+
+/** The version of session `id` as last read, for the live stream's `changed` (newer: read it again). */
+export function knownVersion(id: number): number | null {
+  const tag = versions.get(id);
+  return tag ? Number(tag.replace(/[^\d]/g, "")) : null;
 }
 
 export const api = {
@@ -141,6 +181,7 @@ export const api = {
   trials: (id: number) => request<Trial[]>("GET", `/sessions/${id}/trials`),
   startTrial: (id: number, body: TrialIn = {}) => request<Trial>("POST", `/sessions/${id}/trials`, body),
   stopTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/stop`, {}),
+  stopRobot: (robotId: number) => request<Schemas["RobotStopOut"]>("POST", `/robots/${robotId}/stop`, {}),
   undo: (id: number) => request<{ undone: Change; session: Session }>("POST", `/sessions/${id}/undo`, {}),
   changes: (id: number) => request<Change[]>("GET", `/sessions/${id}/changes`),
   discardTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/discard`, {}),

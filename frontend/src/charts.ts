@@ -1,5 +1,8 @@
 // The force charts (uPlot): the live force against time and against s, the
-// previous trial faint behind, each as wide as its column; units on the axes
+// previous trial faint behind. The bold line is the force as the learner
+// takes it (fd + ef: the measurement less its tare's bias, within the dead
+// band), so its gap to fd is the error the learner acts on; the measured
+// force is the faint line beside it. Then each as wide as its column; units on the axes
 // and in the hover values; the cursor's s marked on the workspace; a
 // replayed trial scrubbed. And mean |force error| per trial as bars.
 
@@ -15,6 +18,7 @@ let sChart: uPlot | null = null;
 /** Every sample of the trial shown (a trial at 1 kHz for two minutes: none dropped). */
 const CAPACITY = 120_000;
 const forceNow = new Series(CAPACITY);
+const measuredNow = new Series(CAPACITY);
 const desiredNow = new Series(CAPACITY);
 const sNow = new Series(CAPACITY);
 const xNow = new Series(CAPACITY);
@@ -60,11 +64,11 @@ export function initCharts(): void {
     {
       width: chartWidth(te), height: HEIGHT,
       scales: { x: { time: false } },
-      series: [{ label: "t", value: unit("s", 2) }, { label: "force f against t", stroke: "#c0392b", width: 1.5, value: unit("N") }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4], value: unit("N") }],
+      series: [{ label: "t", value: unit("s", 2) }, { label: "force as learned from (fd + ef)", stroke: "#c0392b", width: 1.5, value: unit("N") }, { label: "desired fd", stroke: "#27ae60", width: 1, dash: [6, 4], value: unit("N") }, { label: "measured f", stroke: "rgba(192,57,43,0.35)", width: 1, value: unit("N") }],
       axes: [{ label: "t (s)", size: 34, labelSize: 16 }, { label: "force (N)", size: 54, labelSize: 16 }],
       hooks: { setCursor: [(u) => markFromCursor(u, "t")] },
     },
-    [[], [], []],
+    [[], [], [], []],
     te,
   );
   sChart = new uPlot(
@@ -97,7 +101,8 @@ export function redrawCharts(now: number): void {
   drawnAt = now;
   const [t, f] = forceNow.arrays();
   const [, fdt] = desiredNow.arrays();
-  timeChart.setData(envelope(t, [f, fdt], timeChart.width) as uPlot.AlignedData);
+  const [, fm] = measuredNow.arrays();
+  timeChart.setData(envelope(t, [f, fdt, fm], timeChart.width) as uPlot.AlignedData);
   // uPlot needs one x for all series: the previous trial on this trial's s.
   const { s, f: fs, fd, prevS, prevF } = forceS;
   const [xs, ys, yd] = envelope(s, [fs, fd], sChart.width);
@@ -110,44 +115,61 @@ export function chartSampleCount(): number {
   return forceNow.length;
 }
 
-/** Empties every chart (another session is shown). */
+/** Empties every chart (another session is shown): its axes start again from its own data. */
 export function chartClear(): void {
   forceS = { s: [], f: [], fd: [], prevS: [], prevF: [] };
-  for (const b of [forceNow, desiredNow, sNow, xNow]) b.clear();
+  for (const b of [forceNow, measuredNow, desiredNow, sNow, xNow]) b.clear();
   showScrub(null);
+  timeChart?.setData([[], [], [], []], true);
+  sChart?.setData([[], [], [], []], true);
   dirty = true;
 }
 
 /** A trial starts: the last one becomes the faint one. */
 export function chartTrialStarted(): void {
   forceS = { s: [], f: [], fd: [], prevS: forceS.s, prevF: forceS.f };
-  for (const b of [forceNow, desiredNow, sNow, xNow]) b.clear();
+  for (const b of [forceNow, measuredNow, desiredNow, sNow, xNow]) b.clear();
   showScrub(null);
   dirty = true;
 }
 
-/** One live sample: time, s, the offset, the force and the desired force. */
-export function chartSample(t: number, s: number, x: number, f: number, fd: number): void {
-  forceNow.push(t, f);
+/**
+ * The force as the learner takes it: `fd + ef` (its error from fd is the
+ * one it learns from); the measured force where `ef` was not recorded
+ * (samples stored before silc kept it).
+ */
+export function learnedForce(f: number, fd: number, ef: number | null | undefined): number {
+  return ef == null || !Number.isFinite(ef) ? f : fd + ef;
+}
+
+/** One live sample: time, s, the offset, the measured force, the learner's error and the desired force. */
+export function chartSample(t: number, s: number, x: number, f: number, ef: number | null | undefined, fd: number): void {
+  const learned = learnedForce(f, fd, ef);
+  forceNow.push(t, learned);
+  measuredNow.push(t, f);
   desiredNow.push(t, fd);
   sNow.push(t, s);
   xNow.push(t, x);
   forceS.s.push(s);
-  forceS.f.push(f);
+  forceS.f.push(learned);
   forceS.fd.push(fd);
   dirty = true;
 }
 
 /** A recorded trial's force, in place of the live one; the scrubber set on it. */
 export function chartReplay(d: Samples): void {
-  for (const b of [forceNow, desiredNow, sNow, xNow]) b.clear();
+  for (const b of [forceNow, measuredNow, desiredNow, sNow, xNow]) b.clear();
+  const learned: number[] = [];
   for (let i = 0; i < d.count; i++) {
-    forceNow.push(d.t_s[i], d.f_n[i]);
-    desiredNow.push(d.t_s[i], desired(d.s_m[i]));
+    const fd = desired(d.s_m[i]);
+    learned.push(learnedForce(d.f_n[i], fd, d.ef_n?.[i]));
+    forceNow.push(d.t_s[i], learned[i]);
+    measuredNow.push(d.t_s[i], d.f_n[i]);
+    desiredNow.push(d.t_s[i], fd);
     sNow.push(d.t_s[i], d.s_m[i]);
     xNow.push(d.t_s[i], d.x_m[i]);
   }
-  forceS = { s: d.s_m, f: d.f_n, fd: d.s_m.map(desired), prevS: forceS.prevS, prevF: forceS.prevF };
+  forceS = { s: d.s_m, f: learned, fd: d.s_m.map(desired), prevS: forceS.prevS, prevF: forceS.prevF };
   showScrub(d);
   dirty = true;
 }
@@ -169,14 +191,16 @@ function scrubTo(i: number): void {
   const d = replayed;
   if (!d || !timeChart) return;
   const k = Math.max(0, Math.min(d.count - 1, i));
-  $("scrub-at").textContent = `t ${d.t_s[k].toFixed(2)} s, s ${d.s_m[k].toFixed(3)} m, f ${d.f_n[k].toFixed(3)} N`;
-  timeChart.setCursor({ left: timeChart.valToPos(d.t_s[k], "x"), top: timeChart.valToPos(d.f_n[k], "y") }, false);
+  const ef = d.ef_n?.[k];
+  const learned = ef == null ? "" : `, ef ${ef.toFixed(3)} N as learned from`;
+  $("scrub-at").textContent = `t ${d.t_s[k].toFixed(2)} s, s ${d.s_m[k].toFixed(3)} m, f ${d.f_n[k].toFixed(3)} N measured${learned}`;
+  timeChart.setCursor({ left: timeChart.valToPos(d.t_s[k], "x"), top: timeChart.valToPos(learnedForce(d.f_n[k], desired(d.s_m[k]), ef), "y") }, false);
   // After the cursor: its hook would mark the chart's nearest point instead.
   state.mark = { s: d.s_m[k], x: d.x_m[k] };
   state.redraw = true;
 }
 
-/** Mean |force error| per trial, with the accept threshold. */
+/** Mean |force error| per trial as the learner took it, with the accept threshold. */
 export function showBars(bars: Bar[], threshold: number): void {
   lastBars = { bars, threshold };
   drawBars($<HTMLCanvasElement>("bars"), bars, threshold);

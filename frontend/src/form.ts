@@ -4,7 +4,7 @@
 // field.
 
 import { api, ApiError, type Preset } from "./api";
-import { NEW_SESSION_RULES, checkInputs, inputFor, newSessionBody, plainMessage, presetInputs, type Rule } from "./requests";
+import { NEW_SESSION_RULES, checkInputs, inputFor, newSessionBody, plainMessage, presetInputs, proposeName, type Rule } from "./requests";
 import { clearFieldErrors, fieldError } from "./params";
 import { $ } from "./state";
 import { loadSessions } from "./sessions";
@@ -106,6 +106,17 @@ function rulesFor(v: (n: string) => string): Record<string, Rule> {
   return rules;
 }
 
+/** The operator typed a name: it is kept when the preset changes. */
+let nameTouched = false;
+
+/** A name no session has yet, from the preset and the time, unless the operator typed one. */
+async function proposeNameFor(form: HTMLFormElement): Promise<void> {
+  if (nameTouched) return;
+  const preset = (form.elements.namedItem("preset") as HTMLSelectElement).value;
+  const taken = (await api.sessions()).map((s) => s.name);
+  (form.elements.namedItem("name") as HTMLInputElement).value = proposeName(preset, taken, new Date());
+}
+
 /** Wires the "New session…" button and the form. */
 export function initForm(): void {
   const dialog = $<HTMLDialogElement>("session-dialog");
@@ -125,6 +136,8 @@ export function initForm(): void {
     try {
       await fillPresets(form);
       suitPreset(form);
+      nameTouched = false;
+      await proposeNameFor(form);
     } catch (err) {
       (form.querySelector(".error") as HTMLElement).textContent = `the server offers no presets: ${err instanceof Error ? err.message : String(err)}`;
     }
@@ -134,7 +147,9 @@ export function initForm(): void {
   (form.elements.namedItem("preset") as HTMLSelectElement).addEventListener("change", () => {
     applyPreset(form);
     describePreset(form);
+    proposeNameFor(form).catch(() => {});
   });
+  (form.elements.namedItem("name") as HTMLInputElement).addEventListener("input", () => (nameTouched = true));
   (form.elements.namedItem("robot_id") as HTMLSelectElement).addEventListener("change", () => suitPreset(form));
 
   form.addEventListener("submit", async (e) => {

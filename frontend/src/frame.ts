@@ -41,7 +41,7 @@ export async function frameBench(seconds: number): Promise<{ intervals: number[]
     id: 0, name: "bench", robot_id: 0, status: "active", epoch: 0,
     scenario: { path: { points: [[0.5, 0], [0.9, 0]] } }, session: { path: { points: [[0.5, 0], [0.9, 0]] } }, world: null, safety: {}, limits_in_force: {}, safety_ceiling: {}, accept_threshold_n: 0.05,
     obstacles: [{ id: 1, shape: { kind: "rectangle", center_m: [0.7, 0], size_m: [0.08, 0.12] }, pass: "above" }],
-    trials: 20, trial_running: true, created_at: "", updated_at: "",
+    trials: 20, trial_running: true, created_at: "", updated_at: "", version: 0,
   };
   state.session = session;
   state.trials = [];

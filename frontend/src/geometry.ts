@@ -43,9 +43,15 @@ export function niceStep(raw: number): number {
   return 10 * p;
 }
 
-/** The push a drag means: 100 N per metre of drag along the normal, clamped to ± `limit`. */
-export function pushForce(normalOffset: number, limit: number): number {
-  return Math.max(-limit, Math.min(limit, normalOffset * 100));
+/**
+ * The push a drag means: the hand pulls the robot the way the mouse was
+ * dragged, 1 N per centimetre of drag along the normal (from where the
+ * button went down), clamped to ± `limit`. The force is the one the robot
+ * measures: a pull towards positive offsets reads negative (as a surface
+ * below it pressing up reads positive).
+ */
+export function pushForce(dragAlongNormal: number, limit: number): number {
+  return Math.max(-limit, Math.min(limit, -dragAlongNormal * 100));
 }
 
 /** A 2-D polyline parameterised by arc length, with a normal per segment. */

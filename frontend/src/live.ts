@@ -14,8 +14,10 @@ export type LiveMessage =
   | { type: "samples"; trial: number; sent_unix_ms: number; samples: LiveSample[] }
   | { type: "trial_ended"; trial: Trial }
   | { type: "accepted"; version: number }
-  | { type: "lagged"; dropped: number }
-  | { type: "error"; code: string; message: string; field?: string };
+  | { type: "changed"; kind: string; event: number }
+  | { type: "robot"; robot_id: number; session_id: number; trial: number; running: boolean }
+  | { type: "lagged"; dropped: number; trial: number; after_t_s: number | null; before_t_s: number; missed_samples: number | null; samples_url: string }
+  | { type: "error"; error: { code: string; message: string; field?: string | null } };
 
 /** The delay before reconnect attempt `n` (ms): doubling, at most 5 s. */
 export function backoff(n: number): number {
@@ -52,11 +54,11 @@ export class LiveClient {
     };
   }
 
-  /** Pushes the simulated robot (N per axis), at most 100 times a second. */
-  push(force: number[]): void {
-    const now = performance.now();
-    if (now - this.lastPush < 10 || this.ws?.readyState !== WebSocket.OPEN) return;
-    this.lastPush = now;
+  /** Pushes the simulated robot (N per axis, held 250 ms by the server), at most 100 times a second; `now` sends it even sooner (a release). */
+  push(force: number[], now = false): void {
+    const t = performance.now();
+    if ((!now && t - this.lastPush < 10) || this.ws?.readyState !== WebSocket.OPEN) return;
+    this.lastPush = t;
     this.ws.send(JSON.stringify({ type: "push", force_n: force }));
   }
 

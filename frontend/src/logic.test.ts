@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce, clampPx } from "./geometry";
 import { Series, envelope, interpolate } from "./buffer";
-import { inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
+import { describeFields, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
 import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
@@ -58,9 +58,10 @@ describe("grid and push", () => {
     expect(niceStep(7)).toBeCloseTo(10);
   });
   it("pushes 100 N per metre of drag, clamped to the limit", () => {
-    expect(pushForce(0.05, 40)).toBeCloseTo(5);
-    expect(pushForce(-1, 40)).toBe(-40);
-    expect(pushForce(1, 10)).toBe(10);
+    // Dragging 5 cm towards positive offsets pulls the robot that way: −5 N measured.
+    expect(pushForce(0.05, 40)).toBeCloseTo(-5);
+    expect(pushForce(-1, 40)).toBe(40);
+    expect(pushForce(1, 10)).toBe(-10);
   });
 });
 
@@ -248,6 +249,10 @@ describe("export names and refusals", () => {
     expect(exportFileName(1, 1, "ros2-path")).toBe("silc-session1-v1-path.yaml");
     expect(exportFileName(1, 1, "ros2-joint-trajectory")).toBe("silc-session1-v1-joints.yaml");
     expect(exportFileName(2, 3, "json")).toBe("silc-session2-v3.json");
+    expect(exportFileName(1, 1, "ros2-joint-trajectory", "ur5")).toBe("silc-session1-v1-joints-ur5.yaml");
+    expect(exportFileName(1, 1, "ros2-joint-trajectory", "panda")).toBe("silc-session1-v1-joints-panda.yaml");
+    expect(exportFileName(1, 1, "urscript", "../x y")).toBe("silc-session1-v1-urscript-x-y.script");
+    expect(exportFileName(1, 1, "csv", "ur5")).toBe("silc-session1-v1.csv");
   });
   it("read the unreachable points from the message", () => {
     expect(unreachable("frame: 252 point(s) the URDF arm cannot reach within its joint limits, the first at s = 0.0100 m (beyond the arm's reach)")).toEqual({ count: 252, firstS: 0.01 });
@@ -312,5 +317,23 @@ describe("robot link", () => {
     expect(robotState(false, ended("robot fault: the arm stopped: libfranka: reflex"))).toMatchObject({ state: "fault", text: "fault" });
     expect(robotState(false, ended("link lost: no state from the arm for 100 ms")).state).toBe("fault");
     expect(robotState(false, ended(null, "interrupted")).state).toBe("fault");
+  });
+});
+
+describe("a change in words", () => {
+  it("says every field old → new", () => {
+    expect(describeFields([{ field: "learning_rate_m_n", from: 0.08, to: 0.12 }], ["scenario"])).toBe("λ (m/N) 0.08 → 0.12");
+    expect(describeFields([{ field: "robustness.force_deadband_n", from: null, to: 0.3 }, { field: "impedance.mass_kg", from: 1, to: 2 }])).toBe("deadband (N) off → 0.3, m (kg) 1 → 2");
+    expect(describeFields(undefined, ["scenario", "safety"])).toBe("changed scenario, safety");
+  });
+});
+
+describe("a new session's name", () => {
+  it("is the preset and the time, numbered where taken", () => {
+    const at = new Date(2026, 11, 23, 9, 5);
+    expect(proposeName("teach-one-obstacle", [], at)).toBe("teach-one-obstacle 09:05");
+    expect(proposeName("teach-one-obstacle", ["teach-one-obstacle 09:05"], at)).toBe("teach-one-obstacle 09:05 (2)");
+    expect(proposeName("teach-one-obstacle", ["teach-one-obstacle 09:05", "teach-one-obstacle 09:05 (2)"], at)).toBe("teach-one-obstacle 09:05 (3)");
+    expect(proposeName("", [], at)).toBe("session 09:05");
   });
 });

@@ -126,6 +126,38 @@ export function fieldLabel(field: string): string {
 }
 
 /**
+ * A name for a new session that no other has: the preset and the time
+ * (`teach-one-obstacle 14:05`), numbered on where that is taken too.
+ */
+export function proposeName(preset: string, taken: Iterable<string>, now: Date): string {
+  const names = new Set(taken);
+  const hh = String(now.getHours()).padStart(2, "0");
+  const mm = String(now.getMinutes()).padStart(2, "0");
+  const base = `${preset || "session"} ${hh}:${mm}`;
+  if (!names.has(base)) return base;
+  for (let k = 2; ; k++) if (!names.has(`${base} (${k})`)) return `${base} (${k})`;
+}
+
+/** A value of a changed field as read: numbers short, `off` for none, anything long summarised. */
+function changedValue(v: unknown): string {
+  if (v === null || v === undefined) return "off";
+  if (typeof v === "number") return String(Number(v.toPrecision(4)));
+  if (typeof v === "boolean" || typeof v === "string") return String(v);
+  const text = JSON.stringify(v);
+  return text.length <= 24 ? text : Array.isArray(v) ? `${v.length} values` : "…";
+}
+
+/**
+ * A change of parameters in words, every field old → new: `λ (m/N) 0.08 →
+ * 0.12, deadband (N) off → 0.3`; the changed parts only where the server
+ * listed no fields (changes stored before it did).
+ */
+export function describeFields(fields: { field: string; from: unknown; to: unknown }[] | undefined, changed: string[] = []): string {
+  if (!fields || fields.length === 0) return `changed ${changed.join(", ") || "nothing"}`;
+  return fields.map((f) => `${fieldLabel(f.field)} ${changedValue(f.from)} → ${changedValue(f.to)}`).join(", ");
+}
+
+/**
  * A server's message in plain words: `learning_rate_m_n = -1 is out of
  * range: must be > 0` → `λ (m/N) must be greater than 0 (it was -1)`; a
  * serde message (`invalid type: null, expected f64 at line 1 column 85`) →
@@ -264,9 +296,12 @@ export function paramInputFor(field: string): string | null {
  * so that the two ROS 2 files differ (`silc-session1-v1-path.yaml`,
  * `silc-session1-v1-joints.yaml`).
  */
-export function exportFileName(session: number, version: number, format: string): string {
+export function exportFileName(session: number, version: number, format: string, arm = ""): string {
   const what: Record<string, string> = { "ros2-path": "-path", "ros2-joint-trajectory": "-joints", urscript: "-urscript" };
-  return `silc-session${session}-v${version}${what[format] ?? ""}.${EXPORT_EXTENSION[format] ?? "txt"}`;
+  // The arm a file was solved for is in its name: two arms' files never share one.
+  const safe = arm.replace(/[^A-Za-z0-9_-]+/g, "-").replace(/^-+|-+$/g, "");
+  const forArm = safe && (format === "ros2-joint-trajectory" || format === "urscript") ? `-${safe}` : "";
+  return `silc-session${session}-v${version}${what[format] ?? ""}${forArm}.${EXPORT_EXTENSION[format] ?? "txt"}`;
 }
 
 /** What an export's refusal says of unreachable points: how many, and the first `s` (m). */

@@ -42,3 +42,11 @@ export function robotState(running: boolean, last: Pick<Trial, "number" | "statu
   if (last && (last.status === "aborted" || last.status === "interrupted")) return { state: "fault", text: "fault", why: `trial ${last.number} ${last.status}: ${reason || "no reason given"}` };
   return { state: "idle", text: "idle", why: "ready for a trial" };
 }
+
+/** What the robot runs now, as the header says it: nothing, a trial of the session shown, or one of another session. */
+export function robotActivity(r: Pick<Robot, "running"> | null, shownSession: number | null): { busy: boolean; here: boolean; text: string } {
+  const t = r?.running;
+  if (!t) return { busy: false, here: false, text: "" };
+  if (t.session_id === shownSession) return { busy: true, here: true, text: `trial ${t.trial} runs` };
+  return { busy: true, here: false, text: `busy: trial ${t.trial} of “${t.session_name}”` };
+}

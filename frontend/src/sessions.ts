@@ -2,30 +2,43 @@
 // stream), the robot's state, the trials with their figures and replay,
 // accept and reset, the export form; the empty state without a session.
 
-import { api, ApiError, toApiError, type Accepted, type Change, type Robot, type Session } from "./api";
+import { api, ApiError, knownVersion, toApiError, whenStale, type Accepted, type Change, type Robot, type Sample, type Samples, type Session } from "./api";
 import { ask } from "./ask";
-import { chartClear, chartReplay, chartSample, chartTrialStarted, showBars } from "./charts";
+import { chartClear, chartReplay, chartSample, chartSampleCount, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
-import { exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
+import { describeFields, exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
-import { isSimulated, linkView, robotState } from "./robot";
+import { isSimulated, linkView, robotActivity, robotState } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 
-/** Fills the session list and shows `select`, the one shown, or the latest. */
-export async function loadSessions(select?: number): Promise<void> {
-  const sessions = await api.sessions();
+/** The session list: each with its name, robot and trials (sessions of one preset are told apart). */
+async function renderSessionList(): Promise<Session[]> {
+  const [sessions, robots] = await Promise.all([api.sessions(), api.robots()]);
   const sel = $<HTMLSelectElement>("session-select");
+  const shown = String(wanted ?? state.session?.id ?? sel.value);
   sel.innerHTML = "";
   for (const s of sessions) {
     const o = document.createElement("option");
     o.value = String(s.id);
-    o.textContent = `${s.name}${s.status === "archived" ? " (archived)" : ""}`;
+    // Name, robot and trials: sessions of one preset are told apart.
+    const robot = robots.find((r) => r.id === s.robot_id)?.name ?? `robot ${s.robot_id}`;
+    o.textContent = `${s.name} · ${robot} · ${s.trials} trial${s.trials === 1 ? "" : "s"}${s.status === "archived" ? " (archived)" : ""}`;
+    o.dataset.name = s.name;
     sel.append(o);
   }
+  if (sessions.some((x) => String(x.id) === shown)) sel.value = shown;
+  return sessions;
+}
+
+/** Fills the session list and shows `select`, the one shown, or the latest. */
+export async function loadSessions(select?: number): Promise<void> {
+  const sessions = await renderSessionList();
+  const sel = $<HTMLSelectElement>("session-select");
+
   // The session asked for, the one shown, the one in the URL (a reload),
   // else the newest.
   const fromUrl = Number(new URLSearchParams(location.search).get("session"));
@@ -33,6 +46,12 @@ export async function loadSessions(select?: number): Promise<void> {
   const id = select ?? state.session?.id ?? inUrl ?? sessions[sessions.length - 1]?.id;
   if (id !== undefined) {
     sel.value = String(id);
+    // A session just created is a new page: Back returns to the one before.
+    if (select !== undefined && state.session && select !== state.session.id) {
+      const url = new URL(location.href);
+      url.searchParams.set("session", String(select));
+      history.pushState(null, "", url);
+    }
     await loadSession(id, true);
   } else {
     renderEmpty();
@@ -87,10 +106,22 @@ export function renderRobot(): void {
     link.title = view.title;
   }
   const counting = state.trials.filter((t) => t.epoch === state.session!.epoch && t.status !== "running");
-  const rs = robotState(state.running !== null, counting[counting.length - 1]);
+  const act = robotActivity(r, state.session.id);
+  const rs = robotState(state.running !== null || act.busy, counting[counting.length - 1]);
   st.textContent = rs.text;
   st.dataset.state = rs.state;
   st.title = rs.why;
+  // Busy in another session: which, with a way there.
+  const busy = $<HTMLAnchorElement>("robot-busy");
+  busy.hidden = !(act.busy && !act.here);
+  busy.textContent = act.busy && !act.here ? act.text : "";
+  if (r.running) busy.href = `?session=${r.running.session_id}`;
+}
+
+/** Whether Stop has something to stop: the robot runs a trial (of any session) that this server drives. */
+function robotBusyHere(): boolean {
+  const r = state.robot;
+  return state.running !== null || (r !== null && r.driven_here && r.running != null);
 }
 
 /** The robot's driver may connect or drop at any time: asked every 2 s. */
@@ -105,10 +136,16 @@ async function pollRobot(): Promise<void> {
 }
 
 /** Loads a session, its trials and profiles; another one gets a new live socket. */
+/** The session the latest `loadSession` was asked for: an older load that ends later gives way. */
+let wanted: number | null = null;
+
 export async function loadSession(id: number, refit = false): Promise<void> {
-  const changed = state.session?.id !== id;
-  state.session = await api.session(id);
+  wanted = id;
+  const session = await api.session(id);
   const robots = await api.robots();
+  if (wanted !== id) return;
+  const changed = state.session?.id !== id;
+  state.session = session;
   state.robot = robots.find((r) => r.id === state.session!.robot_id) ?? null;
   state.robotKind = state.robot?.kind ?? "sim";
   $("empty").hidden = true;
@@ -124,24 +161,36 @@ export async function loadSession(id: number, refit = false): Promise<void> {
     state.unreachable = null;
     $("export-error").textContent = "";
     chartClear();
+    // Another session: its controls from the top (Start in sight), the page too.
+    document.querySelector(".panel.side")?.scrollTo({ top: 0 });
+    window.scrollTo({ top: 0 });
     // The session in the URL: a reload or a shared link opens it again.
     const url = new URL(location.href);
-    url.searchParams.set("session", String(id));
-    history.replaceState(null, "", url);
+    if (url.searchParams.get("session") !== String(id)) {
+      url.searchParams.set("session", String(id));
+      history.replaceState(null, "", url);
+    }
     state.link?.close();
     let wasDown = false;
     state.link = new LiveClient(`/api/v1/sessions/${id}/live?rate_hz=1000`, onLive, (up) => {
-      say(up ? "connected" : "the server is not answering: reconnecting…", up ? "info" : "error");
+      if (!up) say("the server is not answering: reconnecting…", "error");
+      else if (state.running === null) say("connected");
       // Back after a restart: what happened meanwhile is in the database.
       if (up && wasDown && state.session) loadSession(state.session.id).catch(showError);
       wasDown = !up;
     });
   }
   await loadTrials();
+  if (wanted !== id) return;
   if (changed) {
-    // The last trial's force on the charts, as it was when it ended.
+    // The last trial's force on the charts, as it was when it ended; or
+    // the trial running now, from its start.
     const last = [...state.trials].reverse().find((t) => t.status !== "running" && t.samples > 0);
-    if (last && state.running === null) await replayTrial(last.number, true).catch(showError);
+    if (state.running !== null) {
+      const n = state.running;
+      say(`trial ${n} running: joined it, every sample from its start`);
+      joinRunningTrial(id, n).catch(showError);
+    } else if (last) await replayTrial(last.number, true).catch(showError);
   }
   if (refit || changed) fit();
   if (changed) loadLatestSweep().catch(showError);
@@ -192,9 +241,11 @@ function renderControls(): void {
   if (!s) return;
   const r = state.robot;
   const elsewhere = r && !r.driven_here ? (r.driven_by ? r.driven_by.split(" (")[0] : "") : null;
+  const act = robotActivity(r, s.id);
   const blocked = elsewhere !== null
     ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start and stop there; here they are watched` : "no server drives this robot now")
     : state.running !== null ? "a trial is running: stop it first (Escape)"
+    : act.busy && !act.here ? `the robot runs ${act.text.replace(/^busy: /, "")}: stop it (Escape) or wait for its end`
     : s.status !== "active" ? "the session is archived"
     : "";
   // A real robot that does not answer takes no trial; its session may
@@ -202,9 +253,17 @@ function renderControls(): void {
   const silent = r && !isSimulated(r.kind) && !r.connected ? `${linkView(r).text}: a trial starts once it answers` : "";
   for (const b of ["start", "demo"]) $<HTMLButtonElement>(b).disabled = (blocked || silent) !== "";
   $<HTMLButtonElement>("reset").disabled = blocked !== "";
-  $<HTMLButtonElement>("accept").disabled = state.running !== null;
+  // A path to accept: a completed learning trial since the last reset.
+  const learned = state.trials.some((t) => t.epoch === s.epoch && t.kind === "learning" && t.status === "completed" && !t.discarded_at);
+  $<HTMLButtonElement>("accept").disabled = state.running !== null || !learned;
+  $("accept").title = !learned ? "Nothing learned to accept yet: run a learning trial first" : state.running !== null ? "Between trials only" : "Keep the learned path as a version to export (A)";
   $("start").title = blocked || silent || "Start a learning trial (S)";
   $("start-hint").textContent = blocked || silent;
+  const stopBtn = $<HTMLButtonElement>("stop");
+  stopBtn.disabled = !robotBusyHere();
+  stopBtn.title = stopBtn.disabled
+    ? elsewhere ? `The robot is driven by ${elsewhere}: stop it there` : "Nothing runs on the robot"
+    : act.busy && !act.here ? `Stop the robot: it runs ${act.text.replace(/^busy: /, "")} (Escape)` : "Stop the robot's trial (Escape)";
 }
 
 /** A Franka arm's placement and force dead band (how it is driven), for the parameters panel. */
@@ -223,6 +282,9 @@ function renderParams(s: Session): void {
   const r = sc.robustness ?? {};
   const l = s.limits_in_force;
   const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
+  // A simulated robot's own ceiling is no limit of a real one's kind.
+  const sim = state.robot ? isSimulated(state.robot.kind) : isSimulated(state.robotKind);
+  const lim = (v: number | null | undefined, unit: string) => (v == null ? "–" : sim && v >= 1000 ? "no limit (simulated)" : `${v} ${unit}`);
   const rate = l.reference_rate ? `${l.reference_rate.speed_m_s} m/s, ${l.reference_rate.accel_m_s2} m/s²` : "none";
   const rows: [string, string][] = [
     // The link's reason in words, not only in a tooltip (a tablet has no hover).
@@ -231,7 +293,7 @@ function renderParams(s: Session): void {
     ["λ", `${sc.learning_rate_m_n} m/N`],
     ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
     ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}, in-trial feedback ${r.in_trial_feedback == null ? "off (1, the paper's)" : r.in_trial_feedback}, lead ${off(r.learning_lead_s, "s")}, tare ${off(r.force_tare_s, "s")}, gain decay after ${r.gain_decay_after_trials == null ? "off" : `${r.gain_decay_after_trials} trials`}`],
-    ["limits in force", `force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m, reference rate ${rate}`],
+    ["limits in force", `force ${lim(l.force_n?.value, "N")}, speed ${lim(l.speed_m_s?.value, "m/s")}, reference step ${lim(l.reference_step_m?.value, "m")}, off the path ${lim(l.deviation_m?.value, "m")}, reference rate ${rate}`],
     ["accept below", `${s.accept_threshold_n} N`],
   ];
   const dl = $("session-params");
@@ -248,7 +310,7 @@ function renderParams(s: Session): void {
 /** A change in words. */
 export function describeChange(c: Change): string {
   const w = c.what;
-  if (w.changed) return `changed ${w.changed.join(", ")}`;
+  if (w.changed) return describeFields(w.fields, w.changed);
   if (w.added !== undefined) return `added obstacle ${w.added}`;
   if (w.moved !== undefined) return `moved obstacle ${w.moved}`;
   if (w.removed !== undefined) return `removed obstacle ${w.removed}`;
@@ -309,6 +371,7 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
     const li = document.createElement("li");
     const f = t.mean_abs_force_error_n;
     li.textContent = `#${t.number} ${t.kind} — ${t.status}${t.abort_reason ? `: ${t.abort_reason}` : ""}${f != null ? ` — mean |ef| ${f.toPrecision(3)} N` : ""}${t.epoch < s.epoch ? " (before a reset)" : ""}${t.discarded_at ? " (discarded)" : ""}`;
+    li.title = "mean |ef|: the force error as the learner took it (after its tare and dead band); measured: |f − fd| as the sensor gave it";
     if (t.discarded_at) li.className = "discarded";
     const profile = state.profiles.get(t.number);
     if (profile) li.append(sparkline(profile.profiles[0].values));
@@ -317,10 +380,13 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
     const parts = [
       t.rms_force_error_n != null ? `rms ${formatForce(t.rms_force_error_n)} N` : "",
       t.max_abs_force_error_n != null ? `max ${formatForce(t.max_abs_force_error_n)} N` : "",
+      // The measured figure beside the learner's, where they differ (a tare, a dead band).
+      t.measured_mean_abs_force_error_n != null && f != null && Math.abs(t.measured_mean_abs_force_error_n - f) > 5e-4 ? `measured ${formatForce(t.measured_mean_abs_force_error_n)} N` : "",
       t.rms_path_error_m != null ? `path rms ${(t.rms_path_error_m * 1000).toFixed(1)} mm` : "",
       t.speed_m_s != null ? `${t.speed_m_s.toFixed(3)} m/s` : "",
-      `${t.samples} samples`,
-      t.deadline_misses ? `${t.deadline_misses} late ticks` : "",
+      // A running trial's count is known once it ends: what came so far.
+      t.status === "running" ? `${chartSampleCount()} samples so far` : `${t.samples} samples`,
+      t.deadline_misses ? `${t.deadline_misses} late tick${t.deadline_misses === 1 ? "" : "s"}` : "",
     ].filter(Boolean);
     figs.textContent = parts.join(" · ");
     li.append(figs);
@@ -390,6 +456,66 @@ async function replayTrial(n: number, quiet = false): Promise<void> {
   if (!quiet) say(`replaying trial ${n}: its force on the charts, its path in black on the workspace; scrub it under the charts`);
 }
 
+/** The samples of the live trial on the charts and the trail. */
+function drawSamples(samples: Sample[]): void {
+  const p = path();
+  // The trail keeps a point every 0.3 mm: its line stays short at 1 kHz.
+  let last = state.trail[state.trail.length - 1];
+  for (const smp of samples) {
+    chartSample(smp.t_s, smp.s_m, smp.x_m, smp.f_n, smp.ef_n, desired(smp.s_m));
+    state.live = { s: smp.s_m, x: smp.x_m, f: smp.f_n };
+    if (p) {
+      const q = p.at(smp.s_m, smp.x_m);
+      if (!last || Math.abs(q[0] - last[0]) + Math.abs(q[1] - last[1]) > 3e-4) {
+        state.trail.push(q);
+        last = q;
+      }
+    }
+  }
+  document.body.dataset.trailPoints = String(state.trail.length);
+  document.body.dataset.chartSamples = String(chartSampleCount());
+}
+
+/** A trial that was running when the page loaded: its live samples wait here until the stored ones are drawn. */
+let joining: { trial: number; buffered: Sample[]; firstLive: number | null } | null = null;
+
+/**
+ * Joins trial `n`, running since before the page loaded: draws every
+ * sample stored so far, then the live ones from where they end, with no
+ * gap. The stored ones are asked for again until they reach the first live
+ * sample (the server commits in batches), for at most 3 s.
+ */
+async function joinRunningTrial(sessionId: number, n: number): Promise<void> {
+  joining = { trial: n, buffered: [], firstLive: null };
+  chartTrialStarted();
+  state.trail = [];
+  let stored: Samples | null = null;
+  const until = performance.now() + 3000;
+  for (;;) {
+    // The first live batch says where the stored ones must reach.
+    if (joining.firstLive === null && performance.now() < until - 2500) {
+      await new Promise((r) => setTimeout(r, 100));
+      continue;
+    }
+    stored = await api.samples(sessionId, n);
+    const end = stored.count > 0 ? stored.t_s[stored.count - 1] : -Infinity;
+    const first = joining.firstLive;
+    if (state.session?.id !== sessionId || state.running !== n || first === null || end >= first - 0.005 || performance.now() > until) break;
+    await new Promise((r) => setTimeout(r, 150));
+  }
+  const held = joining;
+  joining = null;
+  if (state.session?.id !== sessionId) return;
+  const firstLive = held.firstLive ?? Infinity;
+  const before: Sample[] = [];
+  for (let i = 0; i < stored.count; i++) {
+    if (stored.t_s[i] >= firstLive - 1e-9) break;
+    before.push({ t_s: stored.t_s[i], s_m: stored.s_m[i], speed_m_s: stored.speed_m_s[i], x_m: stored.x_m[i], x2_m: stored.x2_m[i], v_m_s: stored.v_m_s[i], v2_m_s: stored.v2_m_s[i], f_n: stored.f_n[i], f2_n: stored.f2_n[i], reference_m: stored.reference_m[i], reference2_m: stored.reference2_m[i], ef_n: stored.ef_n[i], ef2_n: stored.ef2_n[i] });
+  }
+  drawSamples([...before, ...held.buffered]);
+  state.redraw = true;
+}
+
 /** A message of the session's live stream. */
 export function onLive(m: LiveMessage): void {
   switch (m.type) {
@@ -411,23 +537,14 @@ export function onLive(m: LiveMessage): void {
       awaitingFirstSample = true;
       break;
     case "samples":
-      {
-        const p = path();
-        // The trail keeps a point every 0.3 mm: its line stays short at 1 kHz.
-        let last = state.trail[state.trail.length - 1];
-        for (const smp of m.samples) {
-          chartSample(smp.t_s, smp.s_m, smp.x_m, smp.f_n, desired(smp.s_m));
-          state.live = { s: smp.s_m, x: smp.x_m, f: smp.f_n };
-          if (p) {
-            const q = p.at(smp.s_m, smp.x_m);
-            if (!last || Math.abs(q[0] - last[0]) + Math.abs(q[1] - last[1]) > 3e-4) {
-              state.trail.push(q);
-              last = q;
-            }
-          }
-        }
-        document.body.dataset.trailPoints = String(state.trail.length);
+      if (joining && joining.trial === m.trial) {
+        // Joining a trial already running (a reload): held until what is
+        // stored before them is drawn.
+        joining.buffered.push(...m.samples);
+        joining.firstLive ??= m.samples[0]?.t_s ?? null;
+        break;
       }
+      drawSamples(m.samples);
       if (awaitingFirstSample && m.samples.length > 0) {
         awaitingFirstSample = false;
         say(`trial ${state.running ?? ""} running: along the path`);
@@ -449,6 +566,7 @@ export function onLive(m: LiveMessage): void {
         say(`trial ${t.number} done: mean |ef| ${t.mean_abs_force_error_n?.toPrecision(3)} N`);
       }
       state.live = null;
+      renderSessionList().catch(() => {});
       // Its path is the latest trial's now, drawn bold.
       state.trail = [];
       state.redraw = true;
@@ -456,14 +574,42 @@ export function onLive(m: LiveMessage): void {
       break;
     }
     case "accepted":
-      // Any server of the fleet accepted a path of this session.
-      say(`path version ${m.version} accepted`);
+      // Any server of the fleet accepted a path of this session (this tab
+      // said its own already).
+      if (acceptedHere !== m.version) say(`path version ${m.version} accepted`);
+      $("export-error").textContent = "";
       if (state.session) loadSession(state.session.id).catch(showError);
       break;
+    case "changed":
+      // The session changed (this tab, another, another station): shown as it is now.
+      if (state.session && (knownVersion(state.session.id) ?? 0) < m.event) {
+        const id = state.session.id;
+        loadSession(id)
+          .then(() => say(`the session changed elsewhere (${m.kind}): shown as it is now`))
+          .catch(showError);
+      }
+      break;
+    case "robot":
+      // Any robot's trial started or ended, whatever session: the header
+      // follows the session's robot.
+      if (state.robot && m.robot_id === state.robot.id) {
+        const name = [...$<HTMLSelectElement>("session-select").options].find((o) => o.value === String(m.session_id))?.dataset.name ?? `session ${m.session_id}`;
+        state.robot = { ...state.robot, busy: m.running, running: m.running ? { session_id: m.session_id, session_name: name, trial: m.trial } : null };
+        renderRobot();
+        renderControls();
+      }
+      break;
     case "lagged":
+      // Fell behind (a busy tab): the charts take the stored trial so far,
+      // then the stream on from where it is.
+      if (state.session && state.running === m.trial && !joining) {
+        say(`the live view fell behind (${m.missed_samples ?? "some"} samples): catching up from the stored trial`);
+        joinRunningTrial(state.session.id, m.trial).catch(showError);
+      }
       break;
     case "error":
-      say(m.message, "error");
+      // A push that outlasted its trial just ends.
+      if (m.error.code !== "not_running") say(m.error.message, "error");
       break;
   }
 }
@@ -492,17 +638,20 @@ async function start(kind: "learning" | "demonstration"): Promise<void> {
   }
 }
 
+/** Stops the robot: the trial it runs, whatever session it is of (the page may show another). */
 async function stop(): Promise<void> {
-  const s = state.session;
-  if (!s || state.running === null) return;
-  const n = state.running;
+  const r = state.robot;
+  if (!state.session || !r || !robotBusyHere()) return;
   try {
-    await api.stopTrial(s.id, n);
+    const out = await api.stopRobot(r.id);
+    const other = out.session_id !== state.session?.id ? ` (trial ${out.trial.number} of another session)` : "";
     // The trial's end may have arrived on the live stream meanwhile: its
     // message stays.
-    if (state.running === n) say("stopping: the robot holds");
+    if (state.running === null || state.running === out.trial.number) say(`stopping${other}: the robot holds`);
   } catch (e) {
     showError(e);
+    // Perhaps it ended meanwhile: ask again what the robot does.
+    pollRobot().catch(() => {});
   }
 }
 
@@ -539,7 +688,7 @@ async function exportAccepted(f: HTMLFormElement): Promise<void> {
   const blob = await res.blob();
   const link = document.createElement("a");
   link.href = URL.createObjectURL(blob);
-  link.download = exportFileName(s.id, last.version, v("format"));
+  link.download = exportFileName(s.id, last.version, v("format"), v("arm"));
   link.click();
   URL.revokeObjectURL(link.href);
   say(`exported accepted path v${last.version} as ${v("format")} (${link.download})`);
@@ -568,8 +717,18 @@ export async function loadArms(): Promise<void> {
   offer();
 }
 
+/** The version this tab accepted last: the live stream's word of it is not said again. */
+let acceptedHere: number | null = null;
+
 /** Wires the trial controls, accept, reset, export and the session list. */
 export function initSessions(): void {
+  whenStale((id) => {
+    if (state.session?.id === id) {
+      loadSession(id)
+        .then(() => say("the session changed elsewhere meanwhile: nothing was applied; it is shown as it is now — edit again", "error"))
+        .catch(showError);
+    }
+  });
   $("start").addEventListener("click", () => start("learning"));
   $("demo").addEventListener("click", () => start("demonstration"));
   $("stop").addEventListener("click", stop);
@@ -598,6 +757,9 @@ export function initSessions(): void {
     try {
       const a = await api.accept(s.id, { name: field("name") || undefined, comment: field("comment") || undefined });
       acceptDialog.close();
+      // "Accept a path first" is answered now.
+      $("export-error").textContent = "";
+      acceptedHere = a.version;
       say(`accepted as version ${a.version}${a.name ? ` (${a.name})` : ""}`);
       await loadSession(s.id);
     } catch (err) {
@@ -626,5 +788,30 @@ export function initSessions(): void {
     e.preventDefault();
     exportAccepted(e.target as HTMLFormElement).catch((err) => ($("export-error").textContent = errorText(err)));
   });
-  $<HTMLSelectElement>("session-select").addEventListener("change", (e) => loadSession(Number((e.target as HTMLSelectElement).value), true));
+  $<HTMLSelectElement>("session-select").addEventListener("change", (e) => showSession(Number((e.target as HTMLSelectElement).value)).catch(showError));
+  // The robot busy in another session: a link there.
+  $<HTMLAnchorElement>("robot-busy").addEventListener("click", (e) => {
+    e.preventDefault();
+    const id = state.robot?.running?.session_id;
+    if (id !== undefined) showSession(id).catch(showError);
+  });
+  // Back and Forward go through the sessions shown.
+  window.addEventListener("popstate", () => {
+    const id = Number(new URLSearchParams(location.search).get("session"));
+    // Against the session asked for last: it may still be loading.
+    if (id && id !== (wanted ?? state.session?.id)) {
+      $<HTMLSelectElement>("session-select").value = String(id);
+      loadSession(id, true).catch(showError);
+    }
+  });
+}
+
+/** Shows session `id` as a new history entry: Back returns to the one shown before. */
+export async function showSession(id: number): Promise<void> {
+  if (id === (wanted ?? state.session?.id)) return;
+  const url = new URL(location.href);
+  url.searchParams.set("session", String(id));
+  history.pushState(null, "", url);
+  $<HTMLSelectElement>("session-select").value = String(id);
+  await loadSession(id, true);
 }

@@ -53,20 +53,48 @@ export function canvasPoint(clientX: number, clientY: number): Point {
   return [((clientX - r.left) * canvas.width) / Math.max(r.width, 1), ((clientY - r.top) * canvas.height) / Math.max(r.height, 1)];
 }
 
-/** Shows the whole path and its obstacles. */
-export function fit(): void {
+/** Every point drawn on the workspace: the path, its obstacles, every trial's path shown, the accepted path, a surface's rest line, the replayed trial and the trail. */
+function drawnPoints(): Point[] {
   const p = path();
-  if (!p) return;
-  const xs = p.points.map((q) => q[0]);
-  const ys = p.points.map((q) => q[1]);
+  if (!p) return [];
+  const pts: Point[] = [...p.points];
   for (const o of state.session?.obstacles ?? []) {
     const r = o.shape.radius_m ?? Math.max(...(o.shape.size_m ?? [0, 0])) / 2;
-    xs.push(o.shape.center_m[0] - r, o.shape.center_m[0] + r);
-    ys.push(o.shape.center_m[1] - r, o.shape.center_m[1] + r);
+    pts.push([o.shape.center_m[0] - r, o.shape.center_m[1] - r], [o.shape.center_m[0] + r, o.shape.center_m[1] + r]);
   }
-  ys.push(-0.1, 0.1);
-  view.fit([Math.min(...xs), Math.min(...ys)], [Math.max(...xs), Math.max(...ys)], canvas.width, canvas.height);
+  for (const [n, pr] of state.profiles) {
+    if (!state.hidden.has(n)) pts.push(...profilePoints(p, pr.profiles[0].grid.cell, pr.profiles[0].values));
+  }
+  if (state.accepted) pts.push(...profilePoints(p, state.accepted[0].grid.cell, state.accepted[0].values));
+  const rest = surfaceRest();
+  if (rest) for (let i = 0; i <= 60; i++) pts.push(p.at((p.length * i) / 60, evaluate(rest, (p.length * i) / 60)));
+  pts.push(...(state.replay ?? []), ...state.trail);
+  return pts.filter((q) => Number.isFinite(q[0]) && Number.isFinite(q[1]));
+}
+
+/** Shows everything drawn (the path, obstacles, trial paths, the surface), with a margin. */
+export function fit(): void {
+  const pts = drawnPoints();
+  if (pts.length === 0) return;
+  const xs = pts.map((q) => q[0]);
+  const ys = pts.map((q) => q[1]);
+  // A straight path still gets room to either side for what it will learn.
+  const [y0, y1] = [Math.min(...ys), Math.max(...ys)];
+  const pad = Math.max(0.1 - (y1 - y0) / 2, 0);
+  view.fit([Math.min(...xs), y0 - pad], [Math.max(...xs), y1 + pad], canvas.width, canvas.height);
+  // For the browser tests: how many drawn points the view leaves out (none).
+  canvas.dataset.outside = String(pts.filter((q) => {
+    const [px, py] = view.toPx(q);
+    return px < 0 || py < 0 || px > canvas.width || py > canvas.height;
+  }).length);
   draw();
+}
+
+/** A simulated surface's rest position x0(s) along the first normal, if the session has one. */
+function surfaceRest(): SpatialFunction | null {
+  const s = state.session;
+  const env = s?.world ? (s.scenario.environment as { kind?: string; rest_position_m?: SpatialFunction[] } | undefined) : undefined;
+  return env?.kind === "surface" && env.rest_position_m?.[0] ? env.rest_position_m[0] : null;
 }
 
 function staticKey(): string {
@@ -224,19 +252,51 @@ export function draw(): void {
   if (state.unreachable) drawUnreachable(g);
   // What the mouse is doing.
   if (drag?.kind === "draw" && tool !== "select") drawShape(g, shapeFromDrag(tool, drag.from, drag.at), "rgba(0,0,0,0.1)", true);
-  if (drag?.kind === "push" && state.live) {
-    const robot = view.toPx(p.at(state.live.s, state.live.x));
-    const to = view.toPx(drag.at);
-    g.strokeStyle = "#d35400";
-    g.lineWidth = 3;
-    g.beginPath();
-    g.moveTo(robot[0], robot[1]);
-    g.lineTo(to[0], to[1]);
-    g.stroke();
-    g.fillStyle = "#d35400";
-    g.font = `${14 * devicePixelRatio}px sans-serif`;
-    g.fillText(`${push(drag.at).toFixed(1)} N`, to[0] + 8, to[1] - 8);
-  }
+  if (drag?.kind === "push" && state.live) drawPush(g, p);
+}
+
+/** The hand's pull now: an arrow from the robot the way it pulls, as long as the force, with its value, and the drag that makes it. */
+function drawPush(g: CanvasRenderingContext2D, p: NonNullable<ReturnType<typeof path>>): void {
+  if (!drag || !state.live) return;
+  const f = push(drag.at);
+  const robot = p.at(state.live.s, state.live.x);
+  const robotPx = view.toPx(robot);
+  // The drag itself, faint: from where the button went down to the cursor.
+  const [a, b] = [view.toPx(drag.from), view.toPx(drag.at)];
+  g.strokeStyle = "rgba(211,84,0,0.35)";
+  g.lineWidth = 1.5;
+  g.setLineDash([4, 4]);
+  g.beginPath();
+  g.moveTo(a[0], a[1]);
+  g.lineTo(b[0], b[1]);
+  g.stroke();
+  g.setLineDash([]);
+  if (Math.abs(f) < 0.05) return;
+  // The pull moves the robot towards positive offsets when f < 0.
+  const ahead = view.toPx(p.at(state.live.s, state.live.x + (f < 0 ? 1e-3 : -1e-3)));
+  const dx = ahead[0] - robotPx[0];
+  const dy = ahead[1] - robotPx[1];
+  const norm = Math.hypot(dx, dy) || 1;
+  const len = Math.min(160, 6 * Math.abs(f)) * devicePixelRatio + 12 * devicePixelRatio;
+  const tip: Point = [robotPx[0] + (dx / norm) * len, robotPx[1] + (dy / norm) * len];
+  g.strokeStyle = "#d35400";
+  g.fillStyle = "#d35400";
+  g.lineWidth = 3 * devicePixelRatio;
+  g.beginPath();
+  g.moveTo(robotPx[0], robotPx[1]);
+  g.lineTo(tip[0], tip[1]);
+  g.stroke();
+  const head = 9 * devicePixelRatio;
+  const [ux, uy] = [dx / norm, dy / norm];
+  g.beginPath();
+  g.moveTo(tip[0] + ux * head, tip[1] + uy * head);
+  g.lineTo(tip[0] - uy * head * 0.6, tip[1] + ux * head * 0.6);
+  g.lineTo(tip[0] + uy * head * 0.6, tip[1] - ux * head * 0.6);
+  g.closePath();
+  g.fill();
+  g.font = `${13 * devicePixelRatio}px sans-serif`;
+  g.fillText(`pulling ${Math.abs(f).toFixed(1)} N this way`, tip[0] + 10 * devicePixelRatio, tip[1]);
+  canvas.dataset.push = f.toFixed(2);
 }
 
 /** The points an export could not reach: every one dotted on the accepted path, the first ringed, with how many there are. */
@@ -337,12 +397,34 @@ export function renderTrialToggles(): void {
 
 // --- the mouse and the keyboard ---
 
-/** The push a drag to `at` means, from the robot's place now. */
+/** The push a drag from where the button went down to `at` means: its length along the path's normal at the robot. */
 function push(at: Point): number {
   const p = path();
-  if (!p || !state.live) return 0;
-  const robot = p.at(state.live.s, state.live.x);
-  return pushForce(at[1] - robot[1], state.session?.limits_in_force.force_n?.value ?? 40);
+  if (!p || !state.live || !drag) return 0;
+  const o = p.at(state.live.s, 0);
+  const n1 = p.at(state.live.s, 1);
+  const along = (at[0] - drag.from[0]) * (n1[0] - o[0]) + (at[1] - drag.from[1]) * (n1[1] - o[1]);
+  return pushForce(along, state.session?.limits_in_force.force_n?.value ?? 40);
+}
+
+/** While the button is held, the push is sent again before the server's 250 ms hold runs out: held still, it goes on. */
+let pushTimer: number | undefined;
+
+function holdPush(): void {
+  if (drag?.kind !== "push") return endPush();
+  if (state.running === null) {
+    // The trial ended under the hand: the push just ends.
+    drag = null;
+    return endPush();
+  }
+  state.link?.push([push(drag.at)]);
+}
+
+function endPush(): void {
+  if (pushTimer !== undefined) clearInterval(pushTimer);
+  pushTimer = undefined;
+  delete canvas.dataset.push;
+  state.redraw = true;
 }
 
 function eventPoint(e: PointerEvent): Point {
@@ -379,6 +461,8 @@ export function initWorkspace(reloadSession: Reload): void {
     const p = eventPoint(e);
     if (state.running !== null && isSimulated(state.robotKind) && tool === "select") {
       drag = { kind: "push", from: p, at: p };
+      endPush();
+      pushTimer = window.setInterval(holdPush, 100);
       return;
     }
     if (tool !== "select") {
@@ -404,7 +488,7 @@ export function initWorkspace(reloadSession: Reload): void {
       drag.at = p;
     } else {
       drag.at = p;
-      if (drag.kind === "push") state.link?.push([push(p)]);
+      if (drag.kind === "push") holdPush();
     }
     draw();
   });
@@ -412,6 +496,11 @@ export function initWorkspace(reloadSession: Reload): void {
   canvas.addEventListener("pointerup", async () => {
     const d = drag;
     drag = null;
+    if (d?.kind === "push") {
+      // Let go: the hand's force is gone at once, not 250 ms later.
+      endPush();
+      if (state.running !== null) state.link?.push([0], true);
+    }
     const s = state.session;
     if (!d || !s) return draw();
     try {

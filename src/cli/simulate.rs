@@ -196,21 +196,39 @@ pub fn table(report: &RunReport) -> String {
         "scenario {}  method {}  rate {} Hz\n",
         report.scenario, report.method, report.rate_hz
     );
-    // Where the sensor lies (noise, bias, lag), the true error beside it.
-    let sensed = report
-        .iterations
-        .iter()
-        .any(|it| (it.true_mean_abs_force_error_n - it.mean_abs_force_error_n).abs() > 1e-12);
+    // The learner's figure first; where its tare or dead band changed it,
+    // the measured one beside it; where the sensor lies (noise, bias,
+    // lag), the true error too.
+    let differs = |a: f64, b: f64| (a - b).abs() > 1e-12;
+    let conditioned = report.iterations.iter().any(|it| {
+        differs(
+            it.measured_mean_abs_force_error_n,
+            it.mean_abs_force_error_n,
+        )
+    });
+    let sensed = report.iterations.iter().any(|it| {
+        differs(
+            it.true_mean_abs_force_error_n,
+            it.measured_mean_abs_force_error_n,
+        )
+    });
     out.push_str(&format!(
-        "trial  speed m/s  mean|ef| N{}  rms ef N  max|ef| N  rms path err m  status\n",
+        "trial  speed m/s  mean|ef| N{}{}  rms ef N  max|ef| N  rms path err m  status\n",
+        if conditioned {
+            "  measured mean|f-fd| N"
+        } else {
+            ""
+        },
         if sensed { "  true mean|ef| N" } else { "" }
     ));
     for it in &report.iterations {
-        let true_error = if sensed {
-            format!("  {:>15.4}", it.true_mean_abs_force_error_n)
-        } else {
-            String::new()
-        };
+        let mut true_error = String::new();
+        if conditioned {
+            true_error.push_str(&format!("  {:>21.4}", it.measured_mean_abs_force_error_n));
+        }
+        if sensed {
+            true_error.push_str(&format!("  {:>15.4}", it.true_mean_abs_force_error_n));
+        }
         out.push_str(&format!(
             "{:>5}  {:>9.3}  {:>10.4}{true_error}  {:>8.4}  {:>9.4}  {:>14.5}  {}{}\n",
             it.iteration,

@@ -94,6 +94,18 @@ pub fn http(
     headers: &[(&str, &str)],
     body: &[u8],
 ) -> (u16, Vec<u8>) {
+    let (status, _, body) = http_with_headers(addr, method, path, headers, body);
+    (status, body)
+}
+
+/// As [`http`], with the response's head too (its lines lowercased).
+pub fn http_with_headers(
+    addr: &str,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> (u16, String, Vec<u8>) {
     let mut s = TcpStream::connect(addr).unwrap();
     let mut req = format!(
         "{method} {path} HTTP/1.1\r\nConnection: close\r\nContent-Length: {}\r\n",
@@ -124,7 +136,7 @@ pub fn http(
     {
         body = dechunk(&body);
     }
-    (status, body)
+    (status, head.to_ascii_lowercase(), body)
 }
 
 pub fn dechunk(mut b: &[u8]) -> Vec<u8> {

@@ -5,7 +5,7 @@
 //!
 //! | topic | schema | what |
 //! |---|---|---|
-//! | `/silc/state` | `SilcState` (ours) | every sample: `trial`, `t_s`, `s_m`, `speed_m_s`, `x_m`, `x2_m`, `v_m_s`, `v2_m_s`, `f_n`, `f2_n`, `reference_m`, `reference2_m` |
+//! | `/silc/state` | `SilcState` (ours) | every sample: `trial`, `t_s`, `s_m`, `speed_m_s`, `x_m`, `x2_m`, `v_m_s`, `v2_m_s`, `f_n`, `f2_n`, `reference_m`, `reference2_m`, `ef_n`, `ef2_n` (the force error as the learner acted on it) |
 //! | `/silc/robot` | `foxglove.PoseInFrame` | the robot's point in 3-D, every sample |
 //! | `/silc/profile` | `SilcProfile` (ours) | the learned offsets after each trial, per grid node |
 //! | `/silc/scene` | `foxglove.SceneUpdate` | the nominal, initial, learned and accepted paths, the obstacles |
@@ -41,6 +41,10 @@ pub struct SilcState {
     pub f2_n: f64,
     pub reference_m: f64,
     pub reference2_m: f64,
+    /// The force error as the learner acted on it (after its tare and
+    /// dead band); NaN where it was not recorded.
+    pub ef_n: f64,
+    pub ef2_n: f64,
 }
 
 impl SilcState {
@@ -58,6 +62,8 @@ impl SilcState {
             f2_n: s.force_n[1],
             reference_m: s.reference_m[0],
             reference2_m: s.reference_m[1],
+            ef_n: s.force_error_n[0],
+            ef2_n: s.force_error_n[1],
         }
     }
 }

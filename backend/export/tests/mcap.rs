@@ -33,6 +33,10 @@ struct State {
     reference_m: f64,
     #[prost(double, tag = "12")]
     reference2_m: f64,
+    #[prost(double, tag = "13")]
+    ef_n: f64,
+    #[prost(double, tag = "14")]
+    ef2_n: f64,
 }
 
 fn samples(n: usize, k: f64) -> Vec<TrialSample> {
@@ -47,6 +51,7 @@ fn samples(n: usize, k: f64) -> Vec<TrialSample> {
                 velocity_m_s: [k * 1e-17 * i as f64, -0.0],
                 force_n: [-(t * 3.0).cos() / 3.0, 0.0],
                 reference_m: [f64::MIN_POSITIVE * i as f64, 0.0],
+                force_error_n: [(t * 5.0).sin() / 5.0, f64::NAN],
             }
         })
         .collect()
@@ -131,6 +136,8 @@ fn every_sample_comes_back_bit_for_bit() {
             (got.f2_n, s.force_n[1]),
             (got.reference_m, s.reference_m[0]),
             (got.reference2_m, s.reference_m[1]),
+            (got.ef_n, s.force_error_n[0]),
+            (got.ef2_n, s.force_error_n[1]),
         ] {
             assert_eq!(g.to_bits(), w.to_bits(), "trial {trial} at {}", s.t_s);
         }

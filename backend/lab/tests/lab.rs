@@ -292,8 +292,10 @@ fn the_robustness_tools_are_swept_on_the_cpu_path_as_the_simulator_runs_them() {
     let model = SessionModel::from_scenario(&config, 4, 0.05, None).unwrap();
     assert_eq!(model.robustness, silc_learner::Robustness::RECOMMENDED);
     let robust = cpu::run(&model, &[model.nominal], &silc_lab::Progress::default());
+    // The lab measures |f − fd| as the sensor gives it (its verdicts, the
+    // GPU path's likewise), not through the learner's dead band.
     for (it, lab) in report.iterations.iter().zip(&robust[0].mean_force_n) {
-        let sim = it.mean_abs_force_error_n;
+        let sim = it.measured_mean_abs_force_error_n;
         assert!(
             (sim - lab).abs() <= 1e-9 * sim.abs().max(1e-3),
             "{sim} vs {lab}"

@@ -36,6 +36,14 @@ pub trait Controller: Send + CloneController {
         dt_s: f64,
     ) -> Result<&[f64], LearnerError>;
 
+    /// The force error `f − fd` per axis (`force_error`) as this method
+    /// acts on it now, into `out`: for the learner eq. (21)'s `ef`, after
+    /// its tare and dead band; for the others `force_error` itself. The
+    /// trial's headline figures are of it, the measured force beside them.
+    fn acted_force_error(&self, force_error: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(force_error);
+    }
+
     /// The trial reached the end of the path: keep what it learned.
     fn end_trial(&mut self);
 
@@ -97,6 +105,11 @@ impl Controller for Learner {
         _dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
         self.tick_with_force_error(sample, force_error)
+    }
+
+    #[inline]
+    fn acted_force_error(&self, force_error: &[f64], out: &mut [f64]) {
+        self.learned_force_error(force_error, out);
     }
 
     fn end_trial(&mut self) {

@@ -63,7 +63,13 @@ pub struct Learner {
     config: LearnerConfig,
     axes: Vec<AxisState>,
     references: Vec<f64>,
+    /// `f − fd` per axis at the last tick, as measured.
     force_errors: Vec<f64>,
+    /// The last tick's `ef` per axis as eq. (21) took it: after the tare
+    /// and the dead band (0 while taring). The learner's figures are of it.
+    learned_errors: Vec<f64>,
+    /// The last tick was within the tare window.
+    taring: bool,
     in_trial: bool,
     trial_t0: f64,
     last_t: f64,
@@ -168,6 +174,8 @@ impl Learner {
             axes,
             references: vec![0.0; n_axes],
             force_errors: vec![0.0; n_axes],
+            learned_errors: vec![0.0; n_axes],
+            taring: false,
             in_trial: false,
             trial_t0: 0.0,
             last_t: f64::NEG_INFINITY,
@@ -233,6 +241,7 @@ impl Learner {
         self.last_s = None;
         self.tare.fill((0.0, 0));
         self.bias = None;
+        self.taring = self.config.robustness.force_tare_s.is_some();
         self.trial_t0 = t0_s;
         self.last_t = f64::NEG_INFINITY;
         self.gain = self
@@ -291,6 +300,18 @@ impl Learner {
         }
         crate::error::finite_forces(force_error)?;
         self.tick_inner(sample, Some(force_error))
+    }
+
+    /// The force error `f − fd` per axis (`measured`) as the last tick's
+    /// eq. (21) takes it, into `out`: less the tare's bias and within the
+    /// dead band, 0 while taring. After a tick with the same `measured`,
+    /// the `ef` that tick learned from; before a trial's first tick, as
+    /// its start (0 where the session tares).
+    pub fn learned_force_error(&self, measured: &[f64], out: &mut [f64]) {
+        let robust = self.config.robustness;
+        for (i, (o, m)) in out.iter_mut().zip(measured).enumerate() {
+            *o = learned_error(&robust, self.taring, self.bias.as_deref(), i, *m);
+        }
     }
 
     fn tick_inner(
@@ -361,12 +382,8 @@ impl Learner {
                 t.1 += 1;
             }
             // While taring nothing is learned; afterwards the bias is taken off.
-            let ef = if taring {
-                0.0
-            } else {
-                let bias = self.bias.as_ref().map_or(0.0, |b| b[i]);
-                robust.deadband(measured - bias)
-            };
+            let ef = learned_error(&robust, taring, self.bias.as_deref(), i, measured);
+            self.learned_errors[i] = ef;
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
             // instead would differentiate the reference and feed it back at
@@ -459,7 +476,8 @@ impl Learner {
                 }
             }
         }
-        self.stats.push(norm(&self.force_errors));
+        self.taring = taring;
+        self.stats.push(norm(&self.learned_errors));
         self.last_t = sample.t_s;
         Ok(&self.references)
     }
@@ -550,7 +568,8 @@ impl Learner {
         metrics
     }
 
-    /// The figures of the trial so far.
+    /// The figures of the trial so far, of the force error as the learner
+    /// took it (after the tare and the dead band).
     pub fn metrics(&self) -> TrialMetrics {
         let change_sq: f64 = self
             .axes
@@ -608,3 +627,20 @@ impl Learner {
 #[cfg(test)]
 #[path = "learner_tests.rs"]
 mod tests;
+
+/// eq. (21)'s `ef` on axis `i` from the measured `f − fd`: 0 while taring,
+/// else less the tare's bias (where there is one) and within the dead band.
+#[inline]
+fn learned_error(
+    robust: &crate::Robustness,
+    taring: bool,
+    bias: Option<&[f64]>,
+    i: usize,
+    measured: f64,
+) -> f64 {
+    if taring {
+        0.0
+    } else {
+        robust.deadband(measured - bias.map_or(0.0, |b| b[i]))
+    }
+}

@@ -26,6 +26,12 @@ pub struct TrialSample {
     pub force_n: [f64; AXES],
     /// Reference offset commanded along each normal (m).
     pub reference_m: [f64; AXES],
+    /// The force error along each normal as the controller acted on it
+    /// (N): for the learner eq. (21)'s `ef`, `f − fd(s)` less the tare's
+    /// bias and within the dead band (0 while taring). The headline force
+    /// figure; `force_n` is the measurement beside it. NaN (null in JSON)
+    /// for samples stored before silc recorded it.
+    pub force_error_n: [f64; AXES],
 }
 
 /// [`TrialSample`] as its named columns, to read the serialised form.
@@ -47,6 +53,11 @@ struct SampleRow {
     reference_m: f64,
     #[serde(default)]
     reference2_m: f64,
+    /// Absent or null: not recorded (NaN).
+    #[serde(default)]
+    ef_n: Option<f64>,
+    #[serde(default)]
+    ef2_n: Option<f64>,
 }
 
 impl From<SampleRow> for TrialSample {
@@ -63,6 +74,8 @@ impl From<SampleRow> for TrialSample {
             r.f2_n,
             r.reference_m,
             r.reference2_m,
+            r.ef_n.unwrap_or(f64::NAN),
+            r.ef2_n.unwrap_or(f64::NAN),
         ])
     }
 }
@@ -81,10 +94,15 @@ impl Serialize for TrialSample {
 
 impl TrialSample {
     /// The number of fields.
-    pub const FIELDS: usize = 11;
+    pub const FIELDS: usize = 13;
+
+    /// The number of fields stored before the force error as acted on
+    /// (`ef_n`, `ef2_n`) was: such a sample is a prefix of today's.
+    pub const FIELDS_BEFORE_EF: usize = 11;
 
     /// The fields' names in storage order, with their units: the JSON keys
-    /// of a sample, the columns of the samples route and of its CSV.
+    /// of a sample, the columns of the samples route and of its CSV. New
+    /// fields are appended, so a sample stored earlier is a prefix.
     pub const COLUMNS: [&'static str; Self::FIELDS] = [
         "t_s",
         "s_m",
@@ -97,6 +115,8 @@ impl TrialSample {
         "f2_n",
         "reference_m",
         "reference2_m",
+        "ef_n",
+        "ef2_n",
     ];
 
     /// The fields in the order of [`COLUMNS`](Self::COLUMNS).
@@ -113,6 +133,8 @@ impl TrialSample {
             self.force_n[1],
             self.reference_m[0],
             self.reference_m[1],
+            self.force_error_n[0],
+            self.force_error_n[1],
         ]
     }
 
@@ -126,6 +148,7 @@ impl TrialSample {
             velocity_m_s: [v[5], v[6]],
             force_n: [v[7], v[8]],
             reference_m: [v[9], v[10]],
+            force_error_n: [v[11], v[12]],
         }
     }
 
@@ -154,5 +177,16 @@ mod tests {
         }
         let back: TrialSample = serde_json::from_value(json).unwrap();
         assert_eq!(back, s);
+    }
+
+    #[test]
+    fn a_sample_without_the_acted_force_error_reads_as_unknown() {
+        let mut json =
+            serde_json::to_value(TrialSample::from_array([1.0; TrialSample::FIELDS])).unwrap();
+        json.as_object_mut().unwrap().remove("ef_n");
+        json["ef2_n"] = serde_json::Value::Null;
+        let back: TrialSample = serde_json::from_value(json).unwrap();
+        assert!(back.force_error_n.iter().all(|e| e.is_nan()));
+        assert_eq!(back.force_n, [1.0; 2]);
     }
 }

@@ -83,9 +83,15 @@ pub struct TrialReport {
     pub duration_s: f64,
     /// Mean speed along the path (m/s).
     pub speed_m_s: f64,
+    /// Mean |ef| of the force error as the controller acted on it (for the
+    /// learner: after its tare and dead band, eq. (21)'s `ef`): the
+    /// headline figure, and what the accept suggestion reads (N).
     pub mean_abs_force_error_n: f64,
     pub rms_force_error_n: f64,
     pub max_abs_force_error_n: f64,
+    /// Mean |f − fd| of the force as measured (N): with a tare, it keeps
+    /// the sensor's bias the learner removed.
+    pub measured_mean_abs_force_error_n: f64,
     /// RMS of `x − xd` where the robot knows `xd` (simulators).
     pub rms_path_error_m: Option<f64>,
     /// Mean |f − fd| of the force as it is, before the sensor, where the
@@ -115,6 +121,7 @@ impl TrialReport {
             mean_abs_force_error_n: 0.0,
             rms_force_error_n: 0.0,
             max_abs_force_error_n: 0.0,
+            measured_mean_abs_force_error_n: 0.0,
             rms_path_error_m: None,
             true_mean_abs_force_error_n: None,
             deadline_misses: 0,

@@ -201,6 +201,8 @@ impl<R: Robot> Runner<R> {
             },
         );
         let mut force_error = [0.0; MAX_AXES];
+        // The force error as the controller acted on it (the learner's ef).
+        let mut acted = [0.0; MAX_AXES];
         // What the robot was last sent: a refused state is kept with it.
         let mut sent_reference = spec.plan.start_offsets;
         loop {
@@ -216,7 +218,9 @@ impl<R: Robot> Runner<R> {
                     // sample: what ended it is in the data.
                     if let Some(refused) = self.robot.refused_state() {
                         force_errors(&refused, spec, axes, &mut force_error);
-                        run.record(&refused, &force_error, sent_reference, sink);
+                        self.controller
+                            .acted_force_error(&force_error[..axes], &mut acted[..axes]);
+                        run.record(&refused, [&force_error, &acted], sent_reference, sink);
                     }
                     return TrialStatus::Aborted { reason: e.into() };
                 }
@@ -249,8 +253,10 @@ impl<R: Robot> Runner<R> {
             };
             let mut reference = [0.0; MAX_AXES];
             reference[..axes].copy_from_slice(references);
+            self.controller
+                .acted_force_error(&force_error[..axes], &mut acted[..axes]);
             let sent = self.robot.send_reference(&mut reference[..axes]);
-            run.record(&state, &force_error, reference, sink);
+            run.record(&state, [&force_error, &acted], reference, sink);
             sent_reference = reference;
             if let (Some(stats), Some(f)) = (&mut run.true_force, state.true_force_n) {
                 let mut e = [0.0; MAX_AXES];
@@ -283,7 +289,10 @@ fn force_errors(state: &State, spec: &TrialSpec, axes: usize, out: &mut [f64; MA
 struct TrialRun {
     trial: u32,
     axes: usize,
+    /// Of the force error as the controller acted on it (the headline).
     force: ErrorStats,
+    /// Of the force error as measured, `f − fd`.
+    measured: ErrorStats,
     /// Of the force before the sensor, while every state has it.
     true_force: Option<ErrorStats>,
     path_sq: f64,
@@ -306,6 +315,7 @@ impl TrialRun {
             trial,
             axes,
             force: ErrorStats::default(),
+            measured: ErrorStats::default(),
             true_force: Some(ErrorStats::default()),
             path_sq: 0.0,
             path_known: true,
@@ -327,16 +337,19 @@ impl TrialRun {
         }
     }
 
+    /// Records one tick: `measured` is `f − fd`, `acted` the force error
+    /// as the controller acted on it, per axis.
     fn record(
         &mut self,
         state: &State,
-        force_error: &[f64; MAX_AXES],
+        [measured, acted]: [&[f64; MAX_AXES]; 2],
         reference: [f64; MAX_AXES],
         sink: &mut dyn Sink,
     ) {
         let n = self.axes;
-        self.force
-            .push(silc_learner::metrics::norm(&force_error[..n]));
+        self.force.push(silc_learner::metrics::norm(&acted[..n]));
+        self.measured
+            .push(silc_learner::metrics::norm(&measured[..n]));
         match state.target_m {
             Some(t) => {
                 self.path_sq += (0..n)
@@ -363,6 +376,7 @@ impl TrialRun {
             velocity_m_s: state.velocity_m_s,
             force_n: state.force_n,
             reference_m: reference,
+            force_error_n: *acted,
         };
         sink.record(&sample, state);
     }
@@ -404,6 +418,7 @@ impl TrialRun {
             mean_abs_force_error_n: self.force.mean_abs(),
             rms_force_error_n: self.force.rms(),
             max_abs_force_error_n: self.force.max_abs(),
+            measured_mean_abs_force_error_n: self.measured.mean_abs(),
             rms_path_error_m: (self.path_known && self.samples > 0)
                 .then(|| (self.path_sq / (self.samples as usize * self.axes) as f64).sqrt()),
             true_mean_abs_force_error_n: self

@@ -1,7 +1,8 @@
 //! Where a trial's ticks go: in memory for a simulation ([`MemorySink`]),
 //! or in batches through bounded channels to storage and the live view
-//! ([`ChannelSink`]: the live view's may drop, counted; storage's never do,
-//! the runner waits and counts the waits).
+//! ([`ChannelSink`]: storage's never drop, the runner waits and counts the
+//! waits; the live view's hold back what it cannot take yet and send it with
+//! the next batch, dropping only past [`LIVE_HOLD_SAMPLES`], counted).
 
 use std::sync::Arc;
 use std::sync::mpsc::{SyncSender, TrySendError};
@@ -50,6 +51,12 @@ pub trait Sink {
 const BATCH_SAMPLES: usize = 10;
 const BATCH_MAX_AGE: Duration = Duration::from_millis(10);
 
+/// Samples held back for a live view that cannot take them yet (its
+/// forwarder is not scheduled: a busy machine, a simulation at full speed):
+/// they go with the next batch it takes. Past this many (10 s at 1 kHz) the
+/// oldest held batch is dropped and counted.
+pub const LIVE_HOLD_SAMPLES: usize = 10_000;
+
 /// The sink of a server's trial: batches of samples to storage (never lost:
 /// the runner waits when the channel is full) and to the live view (which
 /// takes what it can).
@@ -60,6 +67,9 @@ pub struct ChannelSink {
     trial: u32,
     batch: Vec<TrialSample>,
     batch_started: Instant,
+    /// Batches the live view could not take yet, oldest first.
+    live_held: std::collections::VecDeque<Arc<Vec<TrialSample>>>,
+    live_held_samples: usize,
     counts: SinkCounts,
 }
 
@@ -71,7 +81,39 @@ impl ChannelSink {
             trial: 0,
             batch: Vec::with_capacity(BATCH_SAMPLES),
             batch_started: Instant::now(),
+            live_held: std::collections::VecDeque::new(),
+            live_held_samples: 0,
             counts: SinkCounts::default(),
+        }
+    }
+
+    /// Offers `samples` to the live view, after whatever it could not take
+    /// before: all of it in one batch when it has room, else held back.
+    fn send_live_samples(&mut self, samples: Arc<Vec<TrialSample>>) {
+        if self.live.is_none() {
+            return;
+        }
+        self.live_held_samples += samples.len();
+        self.live_held.push_back(samples);
+        while self.live_held_samples > LIVE_HOLD_SAMPLES
+            && let Some(oldest) = self.live_held.pop_front()
+        {
+            self.live_held_samples -= oldest.len();
+            self.counts.live_dropped += 1;
+        }
+        let samples = if self.live_held.len() == 1 {
+            Arc::clone(&self.live_held[0])
+        } else {
+            let mut all = Vec::with_capacity(self.live_held_samples);
+            for b in &self.live_held {
+                all.extend_from_slice(b);
+            }
+            Arc::new(all)
+        };
+        let trial = self.trial;
+        if self.send_live(Event::Samples { trial, samples }) {
+            self.live_held.clear();
+            self.live_held_samples = 0;
         }
     }
 
@@ -109,13 +151,41 @@ impl ChannelSink {
         ));
         self.batch_started = Instant::now();
         let trial = self.trial;
-        if !self.send_live(Event::Samples {
-            trial,
-            samples: Arc::clone(&samples),
-        }) {
+        self.send_live_samples(Arc::clone(&samples));
+        self.send_storage(Event::Samples { trial, samples });
+    }
+}
+
+impl ChannelSink {
+    /// What the live view could not take yet goes before the trial's end:
+    /// it waits a little (10 ms, under a driver's watchdog) rather than
+    /// losing the trial's last samples.
+    fn flush_live(&mut self) {
+        let Some(live) = &self.live else { return };
+        if self.live_held.is_empty() {
+            return;
+        }
+        let mut all = Vec::with_capacity(self.live_held_samples);
+        for b in self.live_held.drain(..) {
+            all.extend_from_slice(&b);
+        }
+        self.live_held_samples = 0;
+        let mut event = Some(Event::Samples {
+            trial: self.trial,
+            samples: Arc::new(all),
+        });
+        for _ in 0..10 {
+            match live.try_send(event.take().expect("an event to send")) {
+                Err(TrySendError::Full(back)) => {
+                    event = Some(back);
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+                _ => break,
+            }
+        }
+        if event.is_some() {
             self.counts.live_dropped += 1;
         }
-        self.send_storage(Event::Samples { trial, samples });
     }
 }
 
@@ -123,6 +193,8 @@ impl Sink for ChannelSink {
     fn started(&mut self, trial: u32) {
         self.trial = trial;
         self.counts = SinkCounts::default();
+        self.live_held.clear();
+        self.live_held_samples = 0;
         self.batch_started = Instant::now();
         self.send_storage(Event::Started { trial });
         self.send_live(Event::Started { trial });
@@ -137,6 +209,7 @@ impl Sink for ChannelSink {
 
     fn flush(&mut self) -> SinkCounts {
         self.send_batch();
+        self.flush_live();
         self.counts
     }
 

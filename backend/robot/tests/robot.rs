@@ -61,8 +61,11 @@ fn play<R: Robot>(robot: R, p: &Prepared) -> (Vec<TrialReport>, Vec<u64>) {
 
 /// One trial's figures from the reference loop.
 struct Direct {
+    /// Of the force error as the learner acted on it.
     mean_abs_force_error_n: f64,
     max_abs_force_error_n: f64,
+    /// Of `f − fd` as measured.
+    measured_mean_abs_force_error_n: f64,
     rms_path_error_m: f64,
 }
 
@@ -82,14 +85,18 @@ fn direct(p: &Prepared) -> Vec<Direct> {
         world.begin_trial(j, plan.clone(), &start).unwrap();
         controller.begin_trial(0.0);
         let mut stats = silc_learner::ErrorStats::default();
+        let mut measured = silc_learner::ErrorStats::default();
         let (mut path_sq, mut ticks) = (0.0, 0usize);
+        let mut acted = vec![0.0; p.axes];
         while !world.finished() && world.time() < limit {
             world.sense();
             let refs = controller
                 .tick(&world.sample(), world.force_error(), dt)
                 .unwrap()
                 .to_vec();
-            stats.push(silc_learner::metrics::norm(world.force_error()));
+            controller.acted_force_error(world.force_error(), &mut acted);
+            stats.push(silc_learner::metrics::norm(&acted));
+            measured.push(silc_learner::metrics::norm(world.force_error()));
             for i in 0..p.axes {
                 path_sq += (world.position()[i] - world.target(i)).powi(2);
             }
@@ -100,6 +107,7 @@ fn direct(p: &Prepared) -> Vec<Direct> {
         out.push(Direct {
             mean_abs_force_error_n: stats.mean_abs(),
             max_abs_force_error_n: stats.max_abs(),
+            measured_mean_abs_force_error_n: measured.mean_abs(),
             rms_path_error_m: (path_sq / (ticks.max(1) * p.axes) as f64).sqrt(),
         });
     }
@@ -136,6 +144,10 @@ fn adapter_interface_gives_the_simulators_results() {
                 d.mean_abs_force_error_n
             );
             assert!(close(r.max_abs_force_error_n, d.max_abs_force_error_n));
+            assert!(close(
+                r.measured_mean_abs_force_error_n,
+                d.measured_mean_abs_force_error_n
+            ));
             assert!(close(r.rms_path_error_m.unwrap(), d.rms_path_error_m));
         }
         for (r, k) in reports.iter().zip(kept) {
@@ -382,7 +394,15 @@ fn force_limit_aborts_holds_and_says_where() {
     // The state that crossed it is the trial's last sample: what ended the
     // trial is in its data and its figures.
     assert_eq!((report.samples, kept), (20, 20));
-    assert_eq!(report.max_abs_force_error_n, 55.0);
+    // The learner's figure: the 55 N less its dead band.
+    let deadband = silc_learner::Robustness::RECOMMENDED
+        .force_deadband_n
+        .unwrap_or(0.0);
+    assert!(
+        (report.max_abs_force_error_n - (55.0 - deadband)).abs() < 1e-9,
+        "{}",
+        report.max_abs_force_error_n
+    );
 }
 
 /// The robot side: when the server stops answering, the robot holds after
@@ -555,7 +575,48 @@ fn demonstration_traces_the_teachers_path() {
     assert!(traced.at(0.02).abs() < 1e-3, "{}", traced.at(0.02));
 }
 
-/// A live view that never reads loses batches (counted); storage loses none.
+/// A live view that reads slower than batches come gets every sample, once
+/// and in order: what it could not take yet goes with the next batch.
+#[test]
+fn a_slow_live_view_gets_every_sample_in_order() {
+    let p = prepare("teach-one-obstacle", 1000.0, 1);
+    let robot = Guarded::new(
+        SimRobot::new(&p, "sim").unwrap(),
+        SafetyConfig::simulation(),
+    )
+    .unwrap();
+    let (storage, stored) = mpsc::sync_channel(4096);
+    let (live, read) = mpsc::sync_channel(2);
+    let reader = std::thread::spawn(move || {
+        let mut times = Vec::new();
+        let mut batches = 0;
+        for e in read {
+            if let Event::Samples { samples, .. } = e {
+                times.extend(samples.iter().map(|s| s.t_s));
+                batches += 1;
+                std::thread::sleep(Duration::from_millis(3));
+            }
+        }
+        (times, batches)
+    });
+    let keeper = std::thread::spawn(move || stored.iter().count());
+    let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
+    let report = runner.run_trial(
+        &spec(&p, 1, &[0.0]),
+        &mut ChannelSink::new(storage, Some(live)),
+    );
+    drop(runner);
+    let (times, batches) = reader.join().unwrap();
+    keeper.join().unwrap();
+    assert_eq!(report.live_dropped, 0);
+    assert_eq!(times.len() as u64, report.samples, "every sample, once");
+    assert!(times.windows(2).all(|w| w[1] > w[0]), "in order");
+    // It read fewer, larger batches than were made.
+    assert!((batches as u64) < report.samples / 10, "{batches} batches");
+}
+
+/// A live view that never reads loses what it cannot hold (counted);
+/// storage loses none.
 #[test]
 fn slow_live_view_drops_and_storage_keeps_everything() {
     let p = prepare("teach-one-obstacle", 1000.0, 1);

@@ -85,6 +85,7 @@ async fn storage(dir: &std::path::Path) {
                 velocity_m_s: [t.cos() * 0.01, 0.0],
                 force_n: [0.1 * t.cos(), 0.0],
                 reference_m: [t.sin() * 0.011, 0.0],
+                force_error_n: [0.0; 2],
             }
         })
         .collect();
@@ -116,6 +117,7 @@ async fn storage(dir: &std::path::Path) {
         mean_abs_force_error_n: Some(0.1),
         rms_force_error_n: Some(0.1),
         max_abs_force_error_n: Some(0.1),
+        measured_mean_abs_force_error_n: Some(0.1),
         rms_path_error_m: None,
         deadline_misses: 0,
         live_dropped: 0,

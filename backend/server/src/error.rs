@@ -29,7 +29,9 @@ pub struct ErrorBody {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ErrorDetail {
     /// Machine-readable: `malformed_json`, `invalid`, `not_found`,
-    /// `conflict`, `too_large`, `unsupported_media_type`, `unauthorized`,
+    /// `conflict`, `not_running` (nothing runs to stop),
+    /// `driven_elsewhere` (another server of the fleet drives the robot),
+    /// `too_large`, `unsupported_media_type`, `unauthorized`,
     /// `internal`.
     pub code: String,
     pub message: String,

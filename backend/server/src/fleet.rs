@@ -131,8 +131,9 @@ pub fn spawn_lease_keeper(state: &Arc<AppState>) {
 
 /// Relays to this server's live clients what other servers wrote: the
 /// trial starts and ends of sessions whose robot another server drives,
-/// and every accepted path (this server's too: the accept handler leaves it
-/// to the relay, so that every server tells it the same way).
+/// and every accepted path and change to a session (this server's too:
+/// the handlers leave it to the relay, so that every server tells it the
+/// same way).
 pub fn spawn_event_relay(state: &Arc<AppState>) {
     let weak = Arc::downgrade(state);
     tokio::spawn(async move {
@@ -157,11 +158,22 @@ pub fn spawn_event_relay(state: &Arc<AppState>) {
 }
 
 async fn relay(state: &AppState, e: &silc_storage::Event) {
+    if matches!(e.kind.as_str(), "trial_started" | "trial_ended") {
+        relay_robot(state, e).await;
+    }
     if !state.has_live_clients(e.session_id) {
         return;
     }
     let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
     let msg = match e.kind.as_str() {
+        // Every change to the session, whoever made it where: each client
+        // shows the session as it is now (two tabs, one truth).
+        "parameters" | "obstacle" | "reset" | "undo" | "trial_discarded" | "demonstration" => {
+            Live::Changed {
+                kind: e.kind.clone(),
+                event: e.id,
+            }
+        }
         "accept" => {
             let Some(version) = detail["version"].as_i64() else {
                 return;
@@ -201,4 +213,23 @@ async fn relay(state: &AppState, e: &silc_storage::Event) {
         _ => return,
     };
     let _ = state.live(e.session_id).send(Arc::new(msg));
+}
+
+/// Another server's trial started or ended: every live client here learns
+/// what that robot does (the live view follows the robot).
+async fn relay_robot(state: &AppState, e: &silc_storage::Event) {
+    if state.live.lock().expect("live lock").is_empty() {
+        return;
+    }
+    let Ok(session) = state.storage.session(e.session_id).await else {
+        return;
+    };
+    if state.drives(session.robot_id) {
+        return;
+    }
+    let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
+    let Some(n) = detail["trial"].as_i64() else {
+        return;
+    };
+    state.tell_robot(session.robot_id, e.session_id, n, e.kind == "trial_started");
 }

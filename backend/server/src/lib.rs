@@ -33,6 +33,7 @@ pub mod sweeps;
 pub mod trial_run;
 pub mod trials;
 pub mod urdf;
+pub mod version;
 
 use std::collections::HashMap;
 use std::net::SocketAddr;

@@ -54,8 +54,23 @@ enum ClientMessage {
 /// "progress": 0–1}` while a sweep of the session runs, the same with
 /// `"type": "export", "accepted_path": id` (`running`, `done`, `failed`)
 /// while an export of its accepted paths is computed, `{"type":
-/// "lagged", "dropped": k}` when the client fell behind, `{"type": "error",
-/// …}` for a refused client message. Client messages: `{"type": "push",
+/// "changed", "kind": k, "event": id}` within about 250 ms of any change
+/// to the session (its parameters, obstacles, a discard, a reset, an undo,
+/// a demonstration kept; by any client, on any server of the fleet: read
+/// it again), `{"type": "robot",
+/// "robot_id": r, "session_id": s, "trial": n, "running": true|false}`
+/// when any robot of the server (or, in a fleet, of another server) starts
+/// or ends a trial, whatever session this stream is of (the live view
+/// follows the robot: a page showing another session learns its robot is
+/// busy, and where), `{"type":
+/// "lagged", "dropped": k, "trial": n, "after_t_s": t0, "before_t_s": t1,
+/// "missed_samples": m, "samples_url": "…/trials/{n}/samples"}` before the
+/// next batch of a client that fell behind (k messages lost; the samples
+/// between t0 and t1 on the robot's clock are in the stored trial: fetch
+/// them there), `{"type": "error", "error": {"code", "message", "field"}}`
+/// (the API's error shape) for a refused client message (`not_running`: a
+/// push after the trial's end). No sample is dropped for a client that
+/// keeps up, or for a trial without clients. Client messages: `{"type": "push",
 /// "force_n": [f], "mode": "add"|"replace"}` (simulated robots only).
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/live", params(("id" = i64, Path), ("rate_hz" = Option<f64>, Query)),
     responses((status = 101, description = "WebSocket"), (status = 404, body = crate::error::ErrorBody), (status = 422, body = crate::error::ErrorBody)))]
@@ -88,6 +103,9 @@ async fn run(
 ) {
     let every = 1.0 / rate_hz;
     let mut next_t = f64::NEG_INFINITY;
+    // The last sample sent (its trial and time), and messages missed since.
+    let mut last_sent: Option<(i64, f64)> = None;
+    let mut lagged: Option<u64> = None;
     let mut pushes = 0u32;
     let mut window = Instant::now();
     loop {
@@ -97,6 +115,7 @@ async fn run(
                     Ok(m) => match &*m {
                         Live::Started { trial } => {
                             next_t = f64::NEG_INFINITY;
+                            last_sent = None;
                             json!({"type": "trial_started", "trial": trial}).to_string()
                         }
                         Live::Samples { trial, samples, full_rate, sent_unix_ms } => {
@@ -107,6 +126,15 @@ async fn run(
                             } else {
                                 f64::INFINITY
                             };
+                            // Behind: told first what it missed, and where it is.
+                            if let Some(dropped) = lagged.take() {
+                                let after = last_sent.filter(|(t, _)| t == trial).map(|(_, t)| t);
+                                let text = lagged_message(session_id, *trial, dropped, after, &samples[0], if spacing.is_finite() { every.max(spacing) } else { every });
+                                if socket.send(Message::Text(text.into())).await.is_err() {
+                                    return;
+                                }
+                            }
+                            last_sent = Some((*trial, last.t_s));
                             if every <= spacing + 1e-12 && first + 1e-9 >= next_t {
                                 // Every sample: the shared message.
                                 next_t = last.t_s + every;
@@ -138,11 +166,21 @@ async fn run(
                         Live::Accepted { version } => {
                             json!({"type": "accepted", "version": version}).to_string()
                         }
+                        Live::Changed { kind, event } => {
+                            json!({"type": "changed", "kind": kind, "event": event}).to_string()
+                        }
+                        Live::Robot { robot_id, session_id, trial, running } => {
+                            json!({"type": "robot", "robot_id": robot_id, "session_id": session_id, "trial": trial, "running": running}).to_string()
+                        }
                         Live::Export { accepted_path, status, progress } => {
                             json!({"type": "export", "accepted_path": accepted_path, "status": status, "progress": progress}).to_string()
                         }
                     },
-                    Err(RecvError::Lagged(n)) => json!({"type": "lagged", "dropped": n}).to_string(),
+                    Err(RecvError::Lagged(n)) => {
+                        // Said with the next batch, which shows what was missed.
+                        *lagged.get_or_insert(0) += n;
+                        continue;
+                    }
                     Err(RecvError::Closed) => return,
                 };
                 // A client that cannot take it within a second is dropped.
@@ -161,12 +199,12 @@ async fn run(
                         }
                         pushes += 1;
                         if pushes > PUSHES_PER_SECOND {
-                            Some(json!({"type": "error", "code": "rate_limited", "message": format!("at most {PUSHES_PER_SECOND} pushes a second")}))
+                            Some(error_message("rate_limited", None, &format!("at most {PUSHES_PER_SECOND} pushes a second")))
                         } else {
                             handle(&state, session_id, t.as_str()).err()
                         }
                     }
-                    Message::Binary(_) => Some(json!({"type": "error", "code": "invalid", "message": "send JSON text"})),
+                    Message::Binary(_) => Some(error_message("invalid", None, "send JSON text")),
                     Message::Close(_) => return,
                     _ => None,
                 };
@@ -180,7 +218,43 @@ async fn run(
     }
 }
 
-/// A `samples` message.
+/// An error on the stream, in the API's one shape: `{"type": "error",
+/// "error": {"code", "message", "field"}}`.
+fn error_message(code: &str, field: Option<&str>, message: &str) -> serde_json::Value {
+    json!({"type": "error", "error": {"code": code, "message": message, "field": field}})
+}
+
+/// What a client that fell behind is told, at the next batch it gets: how
+/// many messages it missed, which samples (by time on the robot's clock,
+/// and about how many) and where to fetch them.
+fn lagged_message(
+    session_id: i64,
+    trial: i64,
+    dropped: u64,
+    after_t_s: Option<f64>,
+    first: &TrialSample,
+    spacing_s: f64,
+) -> String {
+    let missed = after_t_s.map(|a| {
+        let gap = first.t_s - a;
+        if spacing_s.is_finite() && spacing_s > 0.0 {
+            (gap / spacing_s).round().max(1.0) - 1.0
+        } else {
+            0.0
+        }
+    });
+    json!({
+        "type": "lagged",
+        "dropped": dropped,
+        "trial": trial,
+        "after_t_s": after_t_s,
+        "before_t_s": first.t_s,
+        "missed_samples": missed,
+        "samples_url": format!("/api/v1/sessions/{session_id}/trials/{trial}/samples"),
+    })
+    .to_string()
+}
+
 /// A `samples` message: each sample with the fields of
 /// [`TrialSample::COLUMNS`], the names the samples route and storage use.
 fn samples_message<'a>(
@@ -195,7 +269,8 @@ fn samples_message<'a>(
 
 /// Applies one client message, or says why not.
 fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_json::Value> {
-    let err = |code: &str, field: Option<&str>, message: String| json!({"type": "error", "code": code, "field": field, "message": message});
+    let err =
+        |code: &str, field: Option<&str>, message: String| error_message(code, field, &message);
     let msg: ClientMessage = crate::error::parse(text.as_bytes())
         .map_err(|e| err(e.code, e.field.as_deref(), e.message))?;
     let ClientMessage::Push { force_n, mode } = msg;
@@ -226,8 +301,9 @@ fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_jso
     }
     let running = state.running.lock().expect("running lock");
     let Some(r) = running.values().find(|r| r.session_id == session_id) else {
+        // A push that outlasts its trial: the client lets go quietly.
         return Err(err(
-            "conflict",
+            "not_running",
             None,
             "no trial is running on this session".into(),
         ));

@@ -92,15 +92,17 @@ async fn session_obstacles(
         .collect())
 }
 
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/obstacles", params(("id" = i64, Path)),
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/obstacles", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
     request_body(content = Object, description = "{\"shape\": …, \"pass\": \"above\"|\"below\"}"),
-    responses((status = 201, body = ObstacleOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 201, body = ObstacleOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn create_obstacle(
     State(state): AppRef,
     Path(id): Path<i64>,
+    headers: axum::http::HeaderMap,
     Body(v): Body<Value>,
-) -> ApiResult<(StatusCode, Json<ObstacleOut>)> {
+) -> ApiResult<impl axum::response::IntoResponse> {
     let s = state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "a trial is running: obstacles change between trials",
@@ -117,18 +119,25 @@ pub async fn create_obstacle(
             &serde_json::to_value(o).map_err(|e| ApiError::internal(e.to_string()))?,
         )
         .await?;
-    Ok((StatusCode::CREATED, Json(obstacle_out(row.id, &o))))
+    let v = state.storage.session_version(id).await?;
+    Ok((
+        StatusCode::CREATED,
+        crate::version::etag_header(v),
+        Json(obstacle_out(row.id, &o)),
+    ))
 }
 
-#[utoipa::path(patch, path = "/api/v1/sessions/{id}/obstacles/{oid}", params(("id" = i64, Path), ("oid" = i64, Path)),
+#[utoipa::path(patch, path = "/api/v1/sessions/{id}/obstacles/{oid}", params(("id" = i64, Path), ("oid" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
     request_body(content = Object, description = "the whole obstacle, or the fields to change"),
-    responses((status = 200, body = ObstacleOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, body = ObstacleOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn patch_obstacle(
     State(state): AppRef,
     Path((id, oid)): Path<(i64, i64)>,
+    headers: axum::http::HeaderMap,
     Body(v): Body<Value>,
-) -> ApiResult<Json<ObstacleOut>> {
+) -> ApiResult<impl axum::response::IntoResponse> {
     let s = state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "a trial is running: obstacles change between trials",
@@ -159,23 +168,27 @@ pub async fn patch_obstacle(
             &serde_json::to_value(o).map_err(|e| ApiError::internal(e.to_string()))?,
         )
         .await?;
-    Ok(Json(obstacle_out(oid, &o)))
+    let v = state.storage.session_version(id).await?;
+    Ok((crate::version::etag_header(v), Json(obstacle_out(oid, &o))))
 }
 
-#[utoipa::path(delete, path = "/api/v1/sessions/{id}/obstacles/{oid}", params(("id" = i64, Path), ("oid" = i64, Path)),
-    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+#[utoipa::path(delete, path = "/api/v1/sessions/{id}/obstacles/{oid}", params(("id" = i64, Path), ("oid" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
+    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn delete_obstacle(
     State(state): AppRef,
     Path((id, oid)): Path<(i64, i64)>,
-) -> ApiResult<StatusCode> {
+    headers: axum::http::HeaderMap,
+) -> ApiResult<impl axum::response::IntoResponse> {
     state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "a trial is running: obstacles change between trials",
         ));
     }
     state.storage.delete_obstacle(id, oid).await?;
-    Ok(StatusCode::NO_CONTENT)
+    let v = state.storage.session_version(id).await?;
+    Ok((StatusCode::NO_CONTENT, crate::version::etag_header(v)))
 }
 
 pub async fn load_obstacles(state: &AppState, session_id: i64) -> Result<Vec<Obstacle>, ApiError> {

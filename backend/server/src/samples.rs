@@ -39,6 +39,11 @@ pub struct Sample {
     /// Reference offset commanded along each normal (m).
     reference_m: f64,
     reference2_m: f64,
+    /// The force error along each normal as the learner acted on it (N):
+    /// `f − fd` less the tare's bias, within the dead band, 0 while taring
+    /// (eq. (21)'s `ef`). Null for samples stored before silc kept it.
+    ef_n: Option<f64>,
+    ef2_n: Option<f64>,
 }
 
 /// Every sample of a trial as columns: `count`, then one array per field of
@@ -58,12 +63,15 @@ pub struct SampleColumns {
     f2_n: Vec<f64>,
     reference_m: Vec<f64>,
     reference2_m: Vec<f64>,
+    /// Null entries: not recorded (samples stored before silc kept it).
+    ef_n: Vec<Option<f64>>,
+    ef2_n: Vec<Option<f64>>,
 }
 
 /// Every sample of a trial, by columns: `{"count": n, "t_s": […], "s_m":
 /// […], …}` (JSON, the default), or CSV with a header row (`Accept:
-/// text/csv`). Columns: time, progress, speed, offset, its rate, force and
-/// reference per normal axis (the second axis is 0 on a 2-D path).
+/// text/csv`). Columns: time, progress, speed, offset, its rate, force,
+/// reference and force error as the learner acted on it per normal axis (the second axis is 0 on a 2-D path).
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/trials/{n}/samples", params(("id" = i64, Path), ("n" = i64, Path)),
     responses((status = 200, description = "JSON columns, or CSV with a header row", body = SampleColumns), (status = 404, body = ErrorBody)))]
 pub async fn trial_samples(
@@ -106,7 +114,10 @@ fn samples_csv(samples: &[TrialSample]) -> Vec<u8> {
             if k > 0 {
                 out.push(b',');
             }
-            out.extend_from_slice(buf.format(*v).as_bytes());
+            // Not recorded (a sample stored before `ef_n` was): empty.
+            if v.is_finite() {
+                out.extend_from_slice(buf.format(*v).as_bytes());
+            }
         }
         out.push(b'\n');
     }
@@ -122,8 +133,14 @@ fn json_column(samples: &[TrialSample], k: usize) -> Vec<u8> {
         if i > 0 {
             out.push(b',');
         }
-        // Stored samples are finite (the runner refuses others).
-        out.extend_from_slice(buf.format(s.to_array()[k]).as_bytes());
+        // Stored samples are finite (the runner refuses others), but for
+        // what was not recorded then (`ef_n` before silc kept it): null.
+        let v = s.to_array()[k];
+        if v.is_finite() {
+            out.extend_from_slice(buf.format(v).as_bytes());
+        } else {
+            out.extend_from_slice(b"null");
+        }
     }
     out.push(b']');
     out

@@ -63,6 +63,11 @@ pub struct SessionOut {
     pub trial_running: bool,
     pub created_at: String,
     pub updated_at: String,
+    /// The session's version: it grows with every change to it (by any
+    /// client, on any server). Also its `ETag` (`"v{version}"`); an edit
+    /// that sends it back as `If-Match` is refused with 412 `stale` when
+    /// the session changed meanwhile.
+    pub version: i64,
 }
 
 /// Creates a session: from a preset (a built-in scenario of `silc
@@ -266,6 +271,7 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
     let scenario = document(&s, &parsed)?;
     let trials = state.storage.trials(s.id).await?.len();
     let kind = state.storage.robot(s.robot_id).await?.kind;
+    let version = state.storage.session_version(s.id).await?;
     let running = state
         .running
         .lock()
@@ -296,6 +302,7 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         trial_running: running,
         created_at: s.created_at,
         updated_at: s.updated_at,
+        version,
     })
 }
 
@@ -382,20 +389,31 @@ pub async fn create_session(
 }
 
 #[utoipa::path(get, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),
-    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody)))]
-pub async fn get_session(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<SessionOut>> {
+    responses((status = 200, body = SessionOut, headers(("ETag" = String, description = "the session's version, `\"v{version}\"`: send it as `If-Match` with an edit"))), (status = 404, body = ErrorBody)))]
+pub async fn get_session(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<impl axum::response::IntoResponse> {
     let s = state.storage.session(id).await?;
-    Ok(Json(session_out(&state, s).await?))
+    let out = session_out(&state, s).await?;
+    Ok((crate::version::etag_header(out.version), Json(out)))
 }
 
-#[utoipa::path(patch, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)), request_body = SessionPatch,
-    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+#[utoipa::path(patch, path = "/api/v1/sessions/{id}", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the version the edit was made against (`\"v{version}\"`)")), request_body = SessionPatch,
+    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn patch_session(
     State(state): AppRef,
     Path(id): Path<i64>,
+    headers: axum::http::HeaderMap,
     Body(p): Body<SessionPatch>,
-) -> ApiResult<Json<SessionOut>> {
+) -> ApiResult<impl axum::response::IntoResponse> {
     let mut s = state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
+    let before = (
+        document(&s, &[])?,
+        serde_json::to_value(s.safety).ok(),
+        s.accept_threshold_n,
+    );
     if state.session_busy(id) && (p.overrides.is_some() || p.safety.is_some() || p.status.is_some())
     {
         return Err(ApiError::conflict("a trial is running: stop it first"));
@@ -438,9 +456,19 @@ pub async fn patch_session(
         changed.push("accept_threshold_n");
     }
     check_path_within(&s.config, &s.safety)?;
-    let detail = serde_json::json!({ "changed": changed }).to_string();
+    // Every field changed, old → new, for the history and Undo's label.
+    let mut fields = Vec::new();
+    crate::changes::diff("", &before.0, &document(&s, &[])?, &mut fields);
+    if let (Some(old), Ok(new)) = (&before.1, serde_json::to_value(s.safety)) {
+        crate::changes::diff("safety", old, &new, &mut fields);
+    }
+    if before.2 != s.accept_threshold_n {
+        fields.push(serde_json::json!({"field": "accept_threshold_n", "from": before.2, "to": s.accept_threshold_n}));
+    }
+    let detail = serde_json::json!({ "changed": changed, "fields": fields }).to_string();
     let s = state.storage.update_session(&s, &detail).await?;
-    Ok(Json(session_out(&state, s).await?))
+    let out = session_out(&state, s).await?;
+    Ok((crate::version::etag_header(out.version), Json(out)))
 }
 
 #[utoipa::path(delete, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),
@@ -453,17 +481,23 @@ pub async fn delete_session(State(state): AppRef, Path(id): Path<i64>) -> ApiRes
     Ok(StatusCode::NO_CONTENT)
 }
 
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/reset", params(("id" = i64, Path)),
-    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
-pub async fn reset(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<SessionOut>> {
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/reset", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
+    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
+pub async fn reset(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    headers: axum::http::HeaderMap,
+) -> ApiResult<impl axum::response::IntoResponse> {
     state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "a trial is running: reset between trials",
         ));
     }
     let s = state.storage.reset_session(id).await?;
-    Ok(Json(session_out(&state, s).await?))
+    let out = session_out(&state, s).await?;
+    Ok((crate::version::etag_header(out.version), Json(out)))
 }
 
 /// The routes of this resource, under `/api/v1`.

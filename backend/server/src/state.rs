@@ -44,6 +44,23 @@ pub enum Live {
     Accepted {
         version: i64,
     },
+    /// The session was changed (by any server of the fleet, through any
+    /// route): `kind` as its event says it (`parameters`, `obstacle`,
+    /// `reset`, `undo`, `trial_discarded`, `demonstration`), `event` its id.
+    /// Every client shows the session as it is now.
+    Changed {
+        kind: String,
+        event: i64,
+    },
+    /// What a robot does now, told to every client whatever session it
+    /// shows: it started trial `trial` of session `session_id`
+    /// (`running`), or that trial ended and the robot is free.
+    Robot {
+        robot_id: i64,
+        session_id: i64,
+        trial: i64,
+        running: bool,
+    },
     /// An export of one of the session's accepted paths, likewise.
     Export {
         accepted_path: i64,
@@ -189,6 +206,43 @@ impl AppState {
                 );
             }
         }
+    }
+
+    /// Tells every live client, whatever session it shows, what robot
+    /// `robot_id` does now: the live view follows the robot, not the page.
+    pub fn tell_robot(&self, robot_id: i64, session_id: i64, trial: i64, running: bool) {
+        let msg = Arc::new(Live::Robot {
+            robot_id,
+            session_id,
+            trial,
+            running,
+        });
+        for tx in self.live.lock().expect("live lock").values() {
+            let _ = tx.send(Arc::clone(&msg));
+        }
+    }
+
+    /// Stops the trial running on robot `robot_id` here, if one is: the
+    /// runner sees the flag at its next tick (a Franka arm is told at once:
+    /// on its way to the start pose the runner does not have it yet). The
+    /// session and number of the trial stopped.
+    pub fn stop_robot(&self, robot_id: i64) -> Option<(i64, i64)> {
+        let stopped = {
+            let running = self.running.lock().expect("running lock");
+            let r = running.get(&robot_id)?;
+            r.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+            (r.session_id, r.trial)
+        };
+        if let Some(arm) = self
+            .robots
+            .lock()
+            .expect("robots lock")
+            .get(&robot_id)
+            .and_then(|slot| slot.franka.as_ref())
+        {
+            arm.request_stop();
+        }
+        Some(stopped)
     }
 
     /// Whether this server drives robot `id` (holds its lease).

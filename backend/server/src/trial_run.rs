@@ -84,16 +84,22 @@ impl RobotClaim {
         })
     }
 
-    /// Records the trial's number once its row exists.
+    /// Records the trial's number once its row exists, and tells every
+    /// live client that the robot runs it.
     fn set_trial(&self, number: i64) {
-        if let Some(r) = self
+        let session = self
             .state
             .running
             .lock()
             .expect("running lock")
             .get_mut(&self.robot_id)
-        {
-            r.trial = number;
+            .map(|r| {
+                r.trial = number;
+                r.session_id
+            });
+        if let Some(session_id) = session {
+            self.state
+                .tell_robot(self.robot_id, session_id, number, true);
         }
     }
 }
@@ -108,8 +114,16 @@ impl Drop for RobotClaim {
         {
             slot.in_trial = false;
         }
-        if let Ok(mut running) = self.state.running.lock() {
-            running.remove(&self.robot_id);
+        let ended = self
+            .state
+            .running
+            .lock()
+            .ok()
+            .and_then(|mut running| running.remove(&self.robot_id));
+        // A trial that had its row: every client learns the robot is free.
+        if let Some(r) = ended.filter(|r| r.trial > 0) {
+            self.state
+                .tell_robot(self.robot_id, r.session_id, r.trial, false);
         }
     }
 }
@@ -624,6 +638,7 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         mean_abs_force_error_n: figure(report.mean_abs_force_error_n),
         rms_force_error_n: figure(report.rms_force_error_n),
         max_abs_force_error_n: figure(report.max_abs_force_error_n),
+        measured_mean_abs_force_error_n: figure(report.measured_mean_abs_force_error_n),
         rms_path_error_m: report.rms_path_error_m,
         deadline_misses: report.deadline_misses,
         live_dropped: report.live_dropped,

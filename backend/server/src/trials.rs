@@ -1,7 +1,6 @@
 //! `/sessions/{id}/trials`: start the next trial, list, read, stop.
 
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 
 use axum::Json;
 use axum::Router;
@@ -31,9 +30,18 @@ pub struct TrialOut {
     pub ended_at: Option<String>,
     pub samples: i64,
     pub speed_m_s: Option<f64>,
+    /// Mean |ef| of the force error as the learner acted on it: `f − fd`
+    /// less the tare's bias and within the dead band (eq. (21)'s `ef`, the
+    /// samples' `ef_n`). The headline figure: the bars and the accept
+    /// suggestion read it.
     pub mean_abs_force_error_n: Option<f64>,
+    /// RMS of the same.
     pub rms_force_error_n: Option<f64>,
+    /// Largest |ef| of the same.
     pub max_abs_force_error_n: Option<f64>,
+    /// Mean |f − fd| of the force as measured (the samples' `f_n`): with a
+    /// tare, the sensor's bias the learner removed is in it.
+    pub measured_mean_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
     /// Ticks that missed their deadline (simulated robots, paced by the server).
     pub deadline_misses: Option<i64>,
@@ -63,6 +71,7 @@ pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
         mean_abs_force_error_n: t.mean_abs_force_error_n,
         rms_force_error_n: t.rms_force_error_n,
         max_abs_force_error_n: t.max_abs_force_error_n,
+        measured_mean_abs_force_error_n: t.measured_mean_abs_force_error_n,
         rms_path_error_m: t.rms_path_error_m,
         deadline_misses: t.deadline_misses,
         live_dropped: t.live_dropped,
@@ -159,34 +168,21 @@ pub async fn stop_trial(
 ) -> ApiResult<(StatusCode, Json<TrialOut>)> {
     let s = state.storage.session(id).await?;
     let t = state.storage.trial(id, n).await?;
-    let stopped = {
+    let robot_id = {
         let running = state.running.lock().expect("running lock");
         running
             .iter()
             .find(|(_, r)| r.session_id == id && r.trial == n)
-            .map(|(robot_id, r)| {
-                r.stop.store(true, Ordering::SeqCst);
-                *robot_id
-            })
+            .map(|(robot_id, _)| *robot_id)
     };
-    // A Franka arm is told at once: on its way to the start pose the
-    // runner does not have it yet, and it must not go on moving.
-    if let Some(robot_id) = stopped
-        && let Some(arm) = state
-            .robots
-            .lock()
-            .expect("robots lock")
-            .get(&robot_id)
-            .and_then(|slot| slot.franka.as_ref())
-    {
-        arm.request_stop();
-    }
+    let stopped = robot_id.and_then(|r| state.stop_robot(r));
     let stopped = stopped.is_some();
     if !stopped {
-        return Err(ApiError::conflict(format!(
-            "trial {n} is not running (it is {})",
-            t.status
-        )));
+        return Err(ApiError::new(
+            StatusCode::CONFLICT,
+            "not_running",
+            format!("trial {n} is not running (it is {})", t.status),
+        ));
     }
     Ok((
         StatusCode::ACCEPTED,
@@ -198,20 +194,26 @@ pub async fn stop_trial(
 /// and the next trial learns on from the profile of before it (a trial a
 /// person pushed wrongly, a sensor glitch). Refused while any trial of the
 /// session runs, and for any trial but the latest one that counts.
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials/{n}/discard", params(("id" = i64, Path), ("n" = i64, Path)),
-    responses((status = 200, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials/{n}/discard", params(("id" = i64, Path), ("n" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
+    responses((status = 200, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn discard_trial(
     State(state): AppRef,
     Path((id, n)): Path<(i64, i64)>,
-) -> ApiResult<Json<TrialOut>> {
+    headers: HeaderMap,
+) -> ApiResult<impl axum::response::IntoResponse> {
     let s = state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "a trial is running: discard between trials",
         ));
     }
     let t = state.storage.discard_trial(id, n).await?;
-    Ok(Json(trial_out(t, s.accept_threshold_n)))
+    let v = state.storage.session_version(id).await?;
+    Ok((
+        crate::version::etag_header(v),
+        Json(trial_out(t, s.accept_threshold_n)),
+    ))
 }
 
 /// The routes of this resource, under `/api/v1`.

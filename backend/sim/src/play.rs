@@ -22,9 +22,13 @@ pub struct IterationReport {
     pub iteration: usize,
     /// Mean speed along the path over the trial (m/s).
     pub speed_m_s: f64,
+    /// Mean |ef| as the learner acted on it (after its tare and dead band;
+    /// for the other methods `f − fd` as measured) (N).
     pub mean_abs_force_error_n: f64,
     pub rms_force_error_n: f64,
     pub max_abs_force_error_n: f64,
+    /// Mean |f − fd| as measured, the sensor's bias and noise in it (N).
+    pub measured_mean_abs_force_error_n: f64,
     /// RMS of `x − xd` over the trial (m).
     pub rms_path_error_m: f64,
     /// Mean |f − fd| of the force as it is, before the sensor's noise, bias
@@ -192,10 +196,11 @@ pub fn play<P: Plant + Send>(
             mean_abs_force_error_n: report.mean_abs_force_error_n,
             rms_force_error_n: report.rms_force_error_n,
             max_abs_force_error_n: report.max_abs_force_error_n,
+            measured_mean_abs_force_error_n: report.measured_mean_abs_force_error_n,
             rms_path_error_m: report.rms_path_error_m.unwrap_or(0.0),
             true_mean_abs_force_error_n: report
                 .true_mean_abs_force_error_n
-                .unwrap_or(report.mean_abs_force_error_n),
+                .unwrap_or(report.measured_mean_abs_force_error_n),
             status,
             abort_reason: abort_reason.as_ref().map(AbortReason::to_string),
             diverged_at_tick,

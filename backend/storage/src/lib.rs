@@ -67,7 +67,8 @@ pub use copy::CopyReport;
 pub use leases::Lease;
 pub use library::{AuditEntry, LibraryEntry, Search};
 pub use rows::{
-    AcceptedPath, Event, NewSession, Obstacle, Robot, Session, SweepDone, SweepRow, Trial, TrialEnd,
+    AcceptedPath, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone, SweepRow,
+    Trial, TrialEnd,
 };
 
 /// Why a storage call failed.

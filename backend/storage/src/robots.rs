@@ -2,7 +2,7 @@
 
 use sqlx::types::Json;
 
-use crate::rows::Robot;
+use crate::rows::{Robot, RunningTrial};
 use crate::{Result, Storage, not_found};
 
 impl Storage {
@@ -35,6 +35,24 @@ impl Storage {
             Ok(sqlx::query_as("SELECT * FROM robots ORDER BY id")
                 .fetch_all(pool)
                 .await?)
+        })
+    }
+
+    /// The trials stored as running, each with its robot and session:
+    /// `(robot_id, session_id, session name, trial number)`, the newest of
+    /// each robot first. What a robot that another server drives does now.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn running_trials(&self) -> Result<Vec<RunningTrial>> {
+        crate::on!(self, pool => {
+            Ok(sqlx::query_as(
+                "SELECT s.robot_id, s.id AS session_id, s.name AS session_name, t.number
+                 FROM trials t JOIN sessions s ON s.id = t.session_id
+                 WHERE t.status = 'running' ORDER BY t.id DESC",
+            )
+            .fetch_all(pool)
+            .await?)
         })
     }
 

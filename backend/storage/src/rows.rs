@@ -76,6 +76,8 @@ pub struct Trial {
     pub ended_at: Option<String>,
     pub samples: i64,
     pub speed_m_s: Option<f64>,
+    /// Of the force error as the learner acted on it (after its tare and
+    /// dead band): the headline.
     pub mean_abs_force_error_n: Option<f64>,
     pub rms_force_error_n: Option<f64>,
     pub max_abs_force_error_n: Option<f64>,
@@ -84,6 +86,17 @@ pub struct Trial {
     pub live_dropped: Option<i64>,
     /// When the operator discarded it (its learning no longer counts).
     pub discarded_at: Option<String>,
+    /// Mean |f − fd| as measured, the sensor's bias in it.
+    pub measured_mean_abs_force_error_n: Option<f64>,
+}
+
+/// A trial stored as running, with its robot and session.
+#[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
+pub struct RunningTrial {
+    pub robot_id: i64,
+    pub session_id: i64,
+    pub session_name: String,
+    pub number: i64,
 }
 
 /// How a trial ended, with its figures.
@@ -95,9 +108,12 @@ pub struct TrialEnd<'a> {
     /// The figures of its samples; none for a trial that ended before its
     /// first (a refused start: no figure reads as a perfect trial).
     pub speed_m_s: Option<f64>,
+    /// Of the force error as the learner acted on it.
     pub mean_abs_force_error_n: Option<f64>,
     pub rms_force_error_n: Option<f64>,
     pub max_abs_force_error_n: Option<f64>,
+    /// Of `f − fd` as measured.
+    pub measured_mean_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
     /// Ticks that missed their deadline (runner-paced robots).
     pub deadline_misses: u64,

@@ -19,20 +19,29 @@ pub fn pack(samples: &[TrialSample], out: &mut Vec<u8>) {
     }
 }
 
-/// Unpacks a batch of `count` samples, appending them to `out`.
+/// The bytes of one sample stored before the force error as acted on was
+/// (its first [`TrialSample::FIELDS_BEFORE_EF`] fields).
+const SAMPLE_BYTES_BEFORE_EF: usize = TrialSample::FIELDS_BEFORE_EF * 8;
+
+/// Unpacks a batch of `count` samples, appending them to `out`. A batch
+/// stored before `ef_n` was reads with it unknown (NaN).
 ///
 /// # Errors
 /// `data` is not `count` samples long.
 pub fn unpack(trial_id: i64, count: i64, data: &[u8], out: &mut Vec<TrialSample>) -> Result<()> {
-    if data.len()
-        != usize::try_from(count)
-            .unwrap_or(usize::MAX)
-            .saturating_mul(SAMPLE_BYTES)
-    {
+    let count = usize::try_from(count).unwrap_or(usize::MAX);
+    let stride = if data.len() == count.saturating_mul(SAMPLE_BYTES) {
+        SAMPLE_BYTES
+    } else if data.len() == count.saturating_mul(SAMPLE_BYTES_BEFORE_EF) {
+        SAMPLE_BYTES_BEFORE_EF
+    } else {
         return Err(StorageError::Corrupt { trial_id });
+    };
+    if count == 0 {
+        return Ok(());
     }
-    for chunk in data.chunks_exact(SAMPLE_BYTES) {
-        let mut v = [0.0; TrialSample::FIELDS];
+    for chunk in data.chunks_exact(stride) {
+        let mut v = [f64::NAN; TrialSample::FIELDS];
         for (k, b) in chunk.chunks_exact(8).enumerate() {
             v[k] = f64::from_le_bytes(b.try_into().expect("8 bytes"));
         }
@@ -142,5 +151,24 @@ mod tests {
             unpack(1, 6, &data, &mut back),
             Err(StorageError::Corrupt { trial_id: 1 })
         ));
+    }
+
+    #[test]
+    fn a_batch_stored_before_ef_reads_with_it_unknown() {
+        let mut data = Vec::new();
+        for k in 0..2 * TrialSample::FIELDS_BEFORE_EF {
+            data.extend_from_slice(&(k as f64).to_le_bytes());
+        }
+        let mut out = Vec::new();
+        unpack(1, 2, &data, &mut out).unwrap();
+        assert_eq!(out.len(), 2);
+        assert_eq!(out[1].t_s, TrialSample::FIELDS_BEFORE_EF as f64);
+        assert_eq!(
+            out[1].reference_m[1],
+            2.0 * TrialSample::FIELDS_BEFORE_EF as f64 - 1.0
+        );
+        assert!(out[1].force_error_n.iter().all(|e| e.is_nan()));
+        // Neither length: corrupt.
+        assert!(unpack(1, 3, &data, &mut Vec::new()).is_err());
     }
 }

@@ -78,6 +78,26 @@ impl Storage {
         })
     }
 
+    /// The session's version: the id of its latest change (its parameters,
+    /// obstacles, a reset, an undo, a discard, a demonstration kept, its
+    /// creation), by any server. It grows with every change, so an edit
+    /// made against an older one was made against a stale view.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn session_version(&self, id: i64) -> Result<i64> {
+        crate::on!(self, pool => {
+            let (v,): (i64,) = sqlx::query_as(
+                "SELECT CAST(COALESCE(MAX(id), 0) AS BIGINT) FROM session_events WHERE session_id = $1
+                 AND kind IN ('created', 'parameters', 'obstacle', 'reset', 'undo', 'trial_discarded', 'demonstration')",
+            )
+            .bind(id)
+            .fetch_one(pool)
+            .await?;
+            Ok(v)
+        })
+    }
+
     /// Changes a session's name, status, model, world, limits or threshold, and
     /// records an event saying what changed.
     ///

@@ -1,0 +1,80 @@
+//! A session's version, for edits that must not be made against a stale
+//! view: what reads a session says its version (`version` in the body,
+//! `ETag: "v{n}"`), an edit may carry it back (`If-Match: "v{n}"`) and is
+//! refused with 412 `stale` when the session changed meanwhile (another tab,
+//! another station, a script), so that nothing is applied silently over a
+//! change its author never saw. Without `If-Match` an edit applies as
+//! before (scripts that read and write at once).
+
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+
+use crate::error::{ApiError, ApiResult};
+use crate::state::AppState;
+
+/// The entity tag of version `v`.
+pub fn etag(v: i64) -> HeaderValue {
+    HeaderValue::from_str(&format!("\"v{v}\"")).expect("an ASCII tag")
+}
+
+/// The `ETag` header of version `v`.
+pub fn etag_header(v: i64) -> [(header::HeaderName, HeaderValue); 1] {
+    [(header::ETAG, etag(v))]
+}
+
+/// Whether `If-Match` (as sent: `*`, or tags separated by commas) admits
+/// version `v`. Strong comparison (RFC 9110 §13.1.1): a weak tag never
+/// matches.
+fn admits(if_match: &str, v: i64) -> bool {
+    let want = format!("\"v{v}\"");
+    if_match
+        .split(',')
+        .map(str::trim)
+        .any(|tag| tag == "*" || tag == want)
+}
+
+/// Refuses the edit of session `id` when `headers` carry an `If-Match`
+/// that its current version does not match.
+///
+/// # Errors
+/// 412 `stale` (the session changed since that version was read), 400 for
+/// an `If-Match` that is not text.
+pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> ApiResult<()> {
+    let Some(raw) = headers.get(header::IF_MATCH) else {
+        return Ok(());
+    };
+    let text = raw.to_str().map_err(|_| {
+        ApiError::new(
+            StatusCode::BAD_REQUEST,
+            "bad_request",
+            "If-Match must be an entity tag such as \"v12\"",
+        )
+    })?;
+    let now = state.storage.session_version(id).await?;
+    if admits(text, now) {
+        return Ok(());
+    }
+    let mut e = ApiError::new(
+        StatusCode::PRECONDITION_FAILED,
+        "stale",
+        format!(
+            "the session changed since it was read (it is at \"v{now}\", the edit was made against {text}): read it again, then edit"
+        ),
+    );
+    e.field = Some("If-Match".into());
+    Err(e)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::admits;
+
+    #[test]
+    fn if_match_admits_the_current_version_or_any() {
+        assert!(admits("\"v7\"", 7));
+        assert!(admits("\"v3\", \"v7\"", 7));
+        assert!(admits("*", 7));
+        assert!(!admits("\"v6\"", 7));
+        assert!(!admits("W/\"v7\"", 7), "weak tags never match");
+        assert!(!admits("v7", 7), "a tag is quoted");
+    }
+}

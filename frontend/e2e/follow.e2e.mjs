@@ -1,0 +1,253 @@
+// Browser tests of the live view that follows the robot (the operator's UI,
+// third version): Stop stops the robot whatever session is shown; the
+// headline figure is the learner's; a held push lasts as long as it is
+// held; Back returns to the session shown before; a reload mid-trial shows
+// every sample from the trial's start. Screenshots of each state under
+// target/ui-screenshots/.
+//
+//   node frontend/e2e/follow.e2e.mjs            (from the repository root)
+
+import { launchBrowser, startServer } from "./harness.mjs";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join } from "node:path";
+import assert from "node:assert/strict";
+
+const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
+mkdirSync(shots, { recursive: true });
+const dir = mkdtempSync(join(tmpdir(), "silc-follow-"));
+
+// Real time: trials last seconds, long enough to stop, push and reload.
+const live = startServer("127.0.0.1:0", ["--db", join(dir, "live.db"), "--ui", "frontend/dist"]);
+// As fast as it goes: five trials of a realistic robot in a moment.
+const fast = startServer("127.0.0.1:0", ["--db", join(dir, "fast.db"), "--sim-time-scale", "max", "--ui", "frontend/dist"]);
+const [addr, fastAddr] = await Promise.all([live.ready, fast.ready]);
+
+const json = async (base, path, method = "GET", body) => {
+  const res = await fetch(`${base}/api/v1${path}`, { method, headers: body ? { "Content-Type": "application/json" } : {}, body: body ? JSON.stringify(body) : undefined });
+  return { status: res.status, body: await res.json().catch(() => null) };
+};
+const newSession = async (base, name, preset) => (await json(base, "/sessions", "POST", { name, robot_id: 1, preset })).body.id;
+const waitTrial = async (base, s, n, within = 60000) => {
+  const until = Date.now() + within;
+  for (;;) {
+    const t = (await json(base, `/sessions/${s}/trials/${n}`)).body;
+    if (t.status !== "running") return t;
+    assert.ok(Date.now() < until, `trial ${n} of session ${s} never ended`);
+    await new Promise((r) => setTimeout(r, 50));
+  }
+};
+const statusText = (page) => page.locator("#status").textContent();
+
+const browser = await launchBrowser();
+let failed = false;
+const step = async (name, f) => {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
+  const page = await context.newPage();
+  page.on("pageerror", (e) => { console.error(`${name}: page error:`, e); failed = true; });
+  try {
+    await f(page);
+    console.log(`follow e2e: ${name}: ok`);
+  } catch (e) {
+    console.error(`follow e2e: ${name}: FAILED`, e);
+    console.error("status:", await statusText(page).catch(() => "?"));
+    await page.screenshot({ path: join(shots, `failure-${name.replace(/\W+/g, "-")}.png`) }).catch(() => {});
+    failed = true;
+  } finally {
+    await context.close();
+  }
+};
+
+try {
+  const one = await newSession(addr, "one obstacle", "teach-one-obstacle");
+  const two = await newSession(addr, "two obstacles", "teach-two-obstacles");
+
+  await step("stop from another session's view", async (page) => {
+    await page.goto(`${addr}/?session=${one}`);
+    await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+    // Nothing runs: Stop is there but has nothing to stop.
+    assert.ok(await page.locator("#stop").isDisabled(), "Stop is enabled with nothing running");
+    // The robot starts a trial of the other session.
+    const started = await json(addr, `/sessions/${two}/trials`, "POST", {});
+    assert.equal(started.status, 202, JSON.stringify(started.body));
+    const n = started.body.number;
+    const busy = page.locator("#robot-busy");
+    await busy.waitFor({ state: "visible", timeout: 3000 });
+    assert.match(await busy.textContent(), new RegExp(`trial ${n} of “two obstacles”`));
+    assert.ok(await page.locator("#start").isDisabled(), "Start is offered while the robot is busy elsewhere");
+    assert.match(await page.locator("#start-hint").textContent(), /stop it|wait/);
+    await page.locator("#stop").waitFor({ state: "visible" });
+    assert.ok(await page.locator("#stop").isEnabled(), "Stop is disabled while the robot runs another session's trial");
+    await page.screenshot({ path: join(shots, "robot-busy-in-another-session.png") });
+    // Escape stops the robot: the other session's trial ends within 1 s.
+    const asked = Date.now();
+    await page.keyboard.press("Escape");
+    const t = await waitTrial(addr, two, n, 5000);
+    const took = Date.now() - asked;
+    assert.equal(t.status, "aborted");
+    assert.equal(t.abort_reason, "stopped by the operator");
+    assert.ok(took < 1000, `the trial ended ${took} ms after Escape`);
+    // The header follows: the robot is free, Start is back.
+    await busy.waitFor({ state: "hidden", timeout: 3000 });
+    await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
+    // And the link to the busy session opens it, as a page Back returns from.
+    await json(addr, `/sessions/${two}/trials`, "POST", {});
+    await busy.waitFor({ state: "visible", timeout: 3000 });
+    await busy.click();
+    await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), two);
+    await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running");
+    await page.getByRole("button", { name: "■ Stop" }).click();
+    await page.waitForFunction(() => document.getElementById("robot-state").textContent === "holding", null, { timeout: 5000 });
+    await page.goBack();
+    await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  });
+
+  await step("Back returns to the previous session", async (page) => {
+    await page.goto(`${addr}/?session=${one}`);
+    await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+    await page.locator("#session-select").selectOption(String(two));
+    await page.waitForFunction((id) => new URL(location.href).searchParams.get("session") === String(id), two);
+    await page.goBack();
+    await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+    assert.equal(new URL(page.url()).searchParams.get("session"), String(one));
+    await page.goForward();
+    await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), two);
+  });
+
+  await step("two tabs, one truth", async (page) => {
+    const other = await page.context().newPage();
+    try {
+      await page.goto(`${addr}/?session=${one}`);
+      await other.goto(`${addr}/?session=${one}`);
+      for (const p of [page, other]) await p.waitForFunction(() => document.getElementById("last-change").textContent !== "", null, { timeout: 5000 });
+      const lambda = (p) => p.locator("#params-form").locator('input[name="learning_rate_m_n"]');
+      const was = Number(await lambda(other).inputValue());
+      const now = Number((was * 1.5).toPrecision(3));
+      // Tab A changes λ from its form.
+      await lambda(page).fill(String(now));
+      const answered = page.waitForResponse((r) => r.request().method() === "PATCH");
+      await page.locator("#params-apply").click();
+      assert.equal((await answered).status(), 200);
+      const sent = Date.now();
+      // Tab B shows it within 1 s, and says what changed, old → new.
+      await other.waitForFunction((v) => Number(document.querySelector('#params-form input[name="learning_rate_m_n"]').value) === v, now, { timeout: 1000 });
+      const took = Date.now() - sent;
+      await other.waitForFunction(() => /λ \(m\/N\) [\d.]+ → [\d.]+/.test(document.getElementById("last-change").textContent), null, { timeout: 2000 });
+      await other.screenshot({ path: join(shots, "two-tabs-change-seen.png") });
+      console.log(`follow e2e: tab B showed the change ${took} ms after the server took it from tab A`);
+      assert.ok(took < 1000, `${took} ms`);
+      // Undo in tab B: tab A follows back.
+      await other.getByRole("button", { name: "↶ Undo change" }).click();
+      await page.waitForFunction((v) => Number(document.querySelector('#params-form input[name="learning_rate_m_n"]').value) === v, was, { timeout: 1000 });
+    } finally {
+      await other.close();
+    }
+  });
+
+  await step("a reload mid-trial shows every sample from the start", async (page) => {
+    await page.goto(`${addr}/?session=${one}`);
+    await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+    await page.getByRole("button", { name: "▶ Start trial" }).click();
+    await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 500, null, { timeout: 10000 });
+    await page.reload();
+    await page.waitForFunction(() => /running: joined it/.test(document.getElementById("status").textContent), null, { timeout: 5000 });
+    // The charts hold the trial from its start, and go on growing.
+    await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 1500, null, { timeout: 10000 });
+    const first = await page.evaluate(() => Number(document.body.dataset.chartSamples));
+    await page.screenshot({ path: join(shots, "reload-mid-trial.png") });
+    const trials = (await json(addr, `/sessions/${one}/trials`)).body;
+    const n = trials.find((t) => t.status === "running").number;
+    assert.match(await page.locator("#history").textContent(), /samples so far/);
+    const t = await waitTrial(addr, one, n);
+    await page.waitForFunction(() => document.getElementById("status").textContent.includes("done"), null, { timeout: 5000 });
+    const charted = await page.evaluate(() => Number(document.body.dataset.chartSamples));
+    assert.ok(charted >= first, `${charted} after ${first}`);
+    assert.equal(charted, t.samples, `the charts hold ${charted} of the trial's ${t.samples} samples`);
+  });
+
+  await step("a held push lasts as long as it is held", async (page) => {
+    const pushes = [];
+    page.on("websocket", (ws) => ws.on("framesent", (f) => {
+      const m = JSON.parse(f.payload);
+      if (m.type === "push") pushes.push({ at: Date.now(), f: m.force_n[0] });
+    }));
+    await page.goto(`${addr}/?session=${one}`);
+    await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+    await page.getByRole("button", { name: "▶ Start trial" }).click();
+    await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 300, null, { timeout: 10000 });
+    const box = await page.locator("#workspace").boundingBox();
+    const [x, y] = [box.x + box.width * 0.5, box.y + box.height * 0.5];
+    await page.mouse.move(x, y);
+    await page.mouse.down();
+    // Dragged up, then held still for 1.5 s.
+    await page.mouse.move(x, y - 10, { steps: 3 });
+    const heldFrom = Date.now();
+    await new Promise((r) => setTimeout(r, 1500));
+    const heldTo = Date.now();
+    const shown = await page.evaluate(() => Number(document.getElementById("workspace").dataset.push));
+    await page.screenshot({ path: join(shots, "held-push.png") });
+    await page.mouse.up();
+    const held = pushes.filter((p) => p.at >= heldFrom && p.at <= heldTo);
+    assert.ok(held.length >= 10, `${held.length} pushes sent while held`);
+    const gaps = held.slice(1).map((p, i) => p.at - held[i].at);
+    assert.ok(Math.max(...gaps) < 250, `a gap of ${Math.max(...gaps)} ms: the server's 250 ms hold ran out`);
+    assert.ok(held.every((p) => p.f === held[0].f && p.f < 0), `the same pull all along: ${held.map((p) => p.f).join(" ")}`);
+    assert.ok(Math.abs(shown - held[0].f) < 0.006, `the arrow says ${shown} N, the robot gets ${held[0].f} N`);
+    // Let go: a zero push at once.
+    await page.waitForFunction(() => document.getElementById("workspace").dataset.push === undefined);
+    assert.equal(pushes[pushes.length - 1].f, 0, "the release ends the push at once");
+    // A push that outlasts the trial just ends: no error.
+    await page.mouse.move(x, y);
+    await page.mouse.down();
+    await page.mouse.move(x, y - 5, { steps: 2 });
+    const n = (await json(addr, `/sessions/${one}/trials`)).body.find((t) => t.status === "running")?.number;
+    if (n !== undefined) await waitTrial(addr, one, n);
+    await new Promise((r) => setTimeout(r, 500));
+    await page.mouse.up();
+    assert.doesNotMatch(await statusText(page), /no trial is running/);
+  });
+
+  await step("Fit view holds every path and the surface", async (page) => {
+    const s = await newSession(fastAddr, "surface", "surface-fd1");
+    for (let n = 1; n <= 3; n++) {
+      assert.equal((await json(fastAddr, `/sessions/${s}/trials`, "POST", {})).status, 202);
+      await waitTrial(fastAddr, s, n);
+    }
+    await page.goto(`${fastAddr}/?session=${s}`);
+    await page.waitForFunction(() => document.querySelectorAll("#trial-toggles li").length >= 3, null, { timeout: 10000 });
+    // Zoomed away first, then Fit view.
+    const box = await page.locator("#workspace").boundingBox();
+    await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+    for (let i = 0; i < 8; i++) await page.mouse.wheel(0, -200);
+    await page.getByRole("button", { name: "Fit view" }).click();
+    assert.equal(await page.locator("#workspace").getAttribute("data-outside"), "0", "every drawn point in view");
+    // The words under the charts say which side the surface pushes from, as drawn.
+    assert.match(await page.locator(".chart-hint").textContent(), /as by a surface shaded above the path/);
+    await page.screenshot({ path: join(shots, "surface-fit.png") });
+  });
+
+  await step("the headline figure is the learner's", async (page) => {
+    const s = await newSession(fastAddr, "realistic", "teach-realistic");
+    await page.goto(`${fastAddr}/?session=${s}`);
+    for (let n = 1; n <= 5; n++) {
+      await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 10000 });
+      await page.getByRole("button", { name: "▶ Start trial" }).click();
+      await page.waitForFunction((k) => document.getElementById("status").textContent.startsWith(`trial ${k} done`), n, { timeout: 30000 });
+    }
+    // The history's figures, as the operator reads them.
+    await page.waitForFunction(() => [...document.querySelectorAll("#history li")].filter((li) => li.textContent.includes("mean |ef|")).length === 5);
+    const figures = await page.$$eval("#history li", (lis) => lis.map((li) => Number(li.textContent.match(/mean \|ef\| ([\d.e-]+) N/)?.[1])).filter((f) => Number.isFinite(f)));
+    assert.equal(figures.length, 5, figures.join(" "));
+    assert.ok(figures[4] <= 0.2 * figures[0], `the headline falls ≥ 80 % by trial 5: ${figures.join(" ")}`);
+    // The measured figure, bias and all, beside it.
+    assert.match(await page.locator("#history").textContent(), /measured 0\.[3-9]/);
+    await page.locator("#suggest").waitFor({ state: "visible", timeout: 5000 });
+    await page.screenshot({ path: join(shots, "learners-figure.png") });
+  });
+} finally {
+  await browser.close();
+  live.child.kill();
+  fast.child.kill();
+  rmSync(dir, { recursive: true, force: true });
+}
+process.exit(failed ? 1 : 0);

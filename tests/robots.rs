@@ -1,0 +1,182 @@
+//! The robot is the unit of the live view: what it runs (in which session)
+//! is said by `GET /robots` and on every session's live stream, and
+//! `POST /robots/{id}/stop` stops it whatever session its trial is of.
+
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+mod support;
+use support::*;
+
+fn session(a: &str, name: &str, preset: &str) -> i64 {
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": name, "robot_id": 1, "preset": preset}),
+    );
+    assert_eq!(status, 201, "{s}");
+    s["id"].as_i64().unwrap()
+}
+
+/// Reads `ws` until `pick` takes a message, for at most `within`.
+fn read_until(
+    ws: &mut tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>,
+    within: Duration,
+    mut pick: impl FnMut(&Value) -> bool,
+) -> Value {
+    let until = Instant::now() + within;
+    loop {
+        assert!(Instant::now() < until, "the message never came");
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&t).unwrap();
+        if pick(&v) {
+            return v;
+        }
+    }
+}
+
+#[test]
+fn stop_from_the_robot_ends_the_trial_of_another_session() {
+    let dir = Dir::new("robot-stop");
+    // Real time: the trial runs for seconds.
+    let server = serve(&dir.0.join("silc.db"), &[]);
+    let a = server.addr.as_str();
+    let shown = session(a, "shown", "teach-one-obstacle");
+    let other = session(a, "running elsewhere", "teach-two-obstacles");
+
+    // Nothing runs: 409 naming the robot; an unknown robot is 404.
+    let (status, e) = post(a, "/api/v1/robots/1/stop", &json!({}));
+    assert_eq!(
+        (status, e["error"]["code"].as_str()),
+        (409, Some("not_running")),
+        "{e}"
+    );
+    assert!(
+        e["error"]["message"].as_str().unwrap().contains("sim"),
+        "{e}"
+    );
+    assert_eq!(post(a, "/api/v1/robots/99/stop", &json!({})).0, 404);
+    assert!(get(a, "/api/v1/robots/1").1["running"].is_null());
+
+    // A page showing `shown` hears what the robot does in `other`.
+    let (mut ws, _) =
+        tungstenite::connect(format!("ws://{a}/api/v1/sessions/{shown}/live")).unwrap();
+    let (status, t) = post(a, &format!("/api/v1/sessions/{other}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    let busy = read_until(&mut ws, Duration::from_secs(5), |v| v["type"] == "robot");
+    assert_eq!(
+        (
+            &busy["robot_id"],
+            &busy["session_id"],
+            &busy["trial"],
+            &busy["running"]
+        ),
+        (&json!(1), &json!(other), &json!(1), &json!(true)),
+        "{busy}"
+    );
+    let (_, robot) = get(a, "/api/v1/robots/1");
+    assert_eq!(
+        robot["running"],
+        json!({"session_id": other, "session_name": "running elsewhere", "trial": 1}),
+        "{robot}"
+    );
+    // The shown session's own start is refused while the robot is busy.
+    assert_eq!(
+        post(a, &format!("/api/v1/sessions/{shown}/trials"), &json!({})).0,
+        409
+    );
+
+    // Stop from the robot: the other session's trial ends, the robot holds.
+    let asked = Instant::now();
+    let (status, out) = post(a, "/api/v1/robots/1/stop", &json!({}));
+    assert_eq!(status, 202, "{out}");
+    assert_eq!(
+        (&out["session_id"], &out["trial"]["number"]),
+        (&json!(other), &json!(1))
+    );
+    let free = read_until(&mut ws, Duration::from_secs(5), |v| {
+        v["type"] == "robot" && v["running"] == false
+    });
+    assert_eq!(free["session_id"], json!(other));
+    let ended_in = asked.elapsed();
+    assert!(ended_in < Duration::from_secs(1), "{ended_in:?}");
+    let t = wait_trial(a, other, 1);
+    assert_eq!(t["status"], "aborted");
+    assert_eq!(t["abort_reason"], "stopped by the operator");
+    assert!(get(a, "/api/v1/robots/1").1["running"].is_null());
+    // Stopped once: nothing runs now.
+    let (status, e) = post(a, "/api/v1/robots/1/stop", &json!({}));
+    assert_eq!(
+        (status, e["error"]["code"].as_str()),
+        (409, Some("not_running"))
+    );
+
+    // The next trial starts, on either session.
+    let (status, _) = post(a, &format!("/api/v1/sessions/{shown}/trials"), &json!({}));
+    assert_eq!(status, 202);
+    assert_eq!(
+        post(a, "/api/v1/robots/1/stop", &json!({})).0,
+        202,
+        "the shown session's own trial stops the same way"
+    );
+    assert_eq!(wait_trial(a, shown, 1)["status"], "aborted");
+}
+
+#[test]
+fn the_figures_are_the_learners_and_the_measured_one_is_beside_them() {
+    let dir = Dir::new("robot-figures");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    // teach-realistic: the simulated sensor has a bias its tare removes.
+    let id = session(a, "realistic", "teach-realistic");
+    let mut learned = Vec::new();
+    for n in 1..=5 {
+        assert_eq!(
+            post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({})).0,
+            202
+        );
+        let t = wait_trial(a, id, n);
+        assert_eq!(t["status"], "completed", "{t}");
+        let headline = t["mean_abs_force_error_n"].as_f64().unwrap();
+        let measured = t["measured_mean_abs_force_error_n"].as_f64().unwrap();
+        // The bias is in the measured figure, not in the learner's (in
+        // the first trials the person's push and the bias partly cancel).
+        assert!(
+            n < 3 || measured > headline + 0.2,
+            "trial {n}: {measured} vs {headline}"
+        );
+        learned.push(headline);
+
+        // The headline is the mean of the samples' ef (what eq. 21 took).
+        let (status, d) = get(a, &format!("/api/v1/sessions/{id}/trials/{n}/samples"));
+        assert_eq!(status, 200);
+        let ef: Vec<f64> = d["ef_n"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().expect("every sample has its ef"))
+            .collect();
+        let mean = ef.iter().map(|e| e.abs()).sum::<f64>() / ef.len() as f64;
+        assert!(
+            (mean - headline).abs() < 1e-9,
+            "trial {n}: {mean} vs {headline}"
+        );
+    }
+    // What the operator judges by falls as the learner learns.
+    assert!(
+        learned[4] < 0.2 * learned[0],
+        "the learner's figure falls ≥ 80 % by trial 5: {learned:?}"
+    );
+    let (_, trials) = get(a, &format!("/api/v1/sessions/{id}/trials"));
+    assert!(
+        trials
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|t| t["suggest_accept"] == true),
+        "the accept suggestion comes: {learned:?}"
+    );
+}
