@@ -65,14 +65,15 @@ response_headers_conformance.enabled = false
 # finer than the path allows, a teacher that cannot pass an obstacle, limits
 # looser than the robot's kind), an export (a point out of the arm's reach,
 # a URDF that does not parse, a plan too long), a bridge address that cannot
-# be bound, a sweep of more ticks than the lab runs.
+# be bound, a sweep of more ticks than the lab runs; and the edits that
+# carry the session's version (If-Match: any other tag is refused, 412).
 [[operations]]
 include-path-regex = '^/api/v1/sessions(/\\{id\\})?$'
 include-method = ["POST", "PATCH"]
 checks.positive_data_acceptance.enabled = false
 
 [[operations]]
-include-path-regex = '/obstacles|/export$|^/api/v1/robots$|/sweeps$'
+include-path-regex = '/obstacles|/export$|^/api/v1/robots$|/sweeps$|/undo$|/reset$|/discard$'
 checks.positive_data_acceptance.enabled = false
 TOML
 

@@ -144,6 +144,34 @@ try {
     }
   });
 
+  await step("a demonstration is drawn as it is recorded", async (page) => {
+    const s = await newSession(addr, "demonstrate", "teach-two-obstacles");
+    await page.goto(`${addr}/?session=${s}`);
+    await page.waitForFunction(() => !document.getElementById("demo").disabled, null, { timeout: 5000 });
+    await page.getByRole("button", { name: "Demonstrate (follow me)" }).click();
+    await page.locator("dialog.ask").getByRole("button", { name: "Demonstrate only" }).click();
+    // Drawn while it is recorded …
+    await page.waitForFunction(() => Number(document.body.dataset.trailPoints ?? 0) > 50, null, { timeout: 10000 });
+    await page.screenshot({ path: join(shots, "demonstration-live.png") });
+    // … and kept drawn once it ends.
+    await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("demonstration"), null, { timeout: 15000 });
+    await page.waitForFunction(() => Number(document.body.dataset.replayPoints ?? 0) > 50, null, { timeout: 5000 });
+    await page.screenshot({ path: join(shots, "demonstration.png") });
+    // Within its obstacles' clearance: never through either (the samples, as stored).
+    const t = (await json(addr, `/sessions/${s}/trials/1`)).body;
+    assert.equal(t.status, "completed");
+    const d = (await json(addr, `/sessions/${s}/trials/1/samples`)).body;
+    const obstacles = (await json(addr, `/sessions/${s}`)).body.obstacles;
+    for (let i = 0; i < d.count; i += 10) {
+      const [x, y] = [0.5 + d.s_m[i], d.x_m[i]];
+      for (const o of obstacles) {
+        const c = o.shape.center_m;
+        const inside = o.shape.kind === "circle" ? Math.hypot(x - c[0], y - c[1]) <= o.shape.radius_m : Math.abs(x - c[0]) <= o.shape.size_m[0] / 2 && Math.abs(y - c[1]) <= o.shape.size_m[1] / 2;
+        assert.ok(!inside, `through obstacle ${o.id} at s = ${d.s_m[i]}`);
+      }
+    }
+  });
+
   await step("a reload mid-trial shows every sample from the start", async (page) => {
     await page.goto(`${addr}/?session=${one}`);
     await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });

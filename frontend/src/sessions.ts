@@ -451,6 +451,7 @@ async function replayTrial(n: number, quiet = false): Promise<void> {
     const step = Math.max(1, Math.floor(d.count / 4000));
     state.replay = [];
     for (let i = 0; i < d.count; i += step) state.replay.push(p.at(d.s_m[i], d.x_m[i]));
+    document.body.dataset.replayPoints = String(state.replay.length);
   }
   draw();
   if (!quiet) say(`replaying trial ${n}: its force on the charts, its path in black on the workspace; scrub it under the charts`);
@@ -562,6 +563,8 @@ export function onLive(m: LiveMessage): void {
         alarm(`${lost}Trial ${t.number} was ${t.status}: ${t.abort_reason ?? "no reason given"}. The robot holds.`);
         const p = path();
         if (p && state.live && t.abort_reason?.includes("limit")) state.trip = p.at(state.live.s, state.live.x);
+      } else if (t.kind === "demonstration") {
+        say(`demonstration ${t.number} done: the path it traced is drawn in black`);
       } else {
         say(`trial ${t.number} done: mean |ef| ${t.mean_abs_force_error_n?.toPrecision(3)} N`);
       }
@@ -570,7 +573,13 @@ export function onLive(m: LiveMessage): void {
       // Its path is the latest trial's now, drawn bold.
       state.trail = [];
       state.redraw = true;
-      if (state.session) loadSession(state.session.id).catch(showError);
+      if (state.session) {
+        const id = state.session.id;
+        // A demonstration's path stays drawn as it was recorded.
+        const shown = loadSession(id);
+        if (t.kind === "demonstration" && t.samples > 0) shown.then(() => replayTrial(t.number, true)).catch(showError);
+        else shown.catch(showError);
+      }
       break;
     }
     case "accepted":

@@ -133,28 +133,53 @@ impl Controller for Learner {
     }
 }
 
-/// A demonstration: the robot follows the push with no learning, its
-/// reference a mass and damper without stiffness (zero-gravity guidance),
-/// `m·ÿ + c·ẏ = −ef` per axis from where the trial starts.
+/// A demonstration's guidance: the mass the person feels (kg). Light, so
+/// that the robot follows a push within [`GUIDANCE_MASS_KG`] /
+/// [`GUIDANCE_DAMPING_N_S_M`] = 50 ms, well inside a person's reaction.
+pub const GUIDANCE_MASS_KG: f64 = 0.1;
+/// A demonstration's guidance: its damping (N·s/m). A push of 1 N moves the
+/// robot at 0.5 m/s; a soft grip (30 N/m) guiding it along a path as steep
+/// as it is long at 0.1 m/s lags by under a centimetre.
+pub const GUIDANCE_DAMPING_N_S_M: f64 = 2.0;
+
+/// A demonstration: the robot follows the push with no learning, as a light
+/// mass and a damper without stiffness (zero-gravity guidance, `M·ÿ + D·ẏ =
+/// −ef` per axis from where the trial starts, [`GUIDANCE_MASS_KG`],
+/// [`GUIDANCE_DAMPING_N_S_M`]). The reference also carries the robot's own
+/// deflection under the push, cancelled as eq. (18) does (`e0f`, through the
+/// target impedance eq. (10) the robot realises): so the robot's spring and
+/// its speed-scaled damping (`v·c`, light at a person's pace) do not ring,
+/// and the robot goes where the guidance takes it, `x = y`.
 #[derive(Debug, Clone)]
 pub struct Demonstration {
+    /// The guidance: a mass and a damper.
     model: Impedance,
+    /// The target impedance the robot realises (eq. 10), and the speed its
+    /// damping is scaled with at the least.
+    robot: Impedance,
+    min_speed_m_s: f64,
     start: Vec<f64>,
     motion: Vec<SecondOrder>,
+    /// eq. (15): the robot's deflection under the push, per axis.
+    deflection: Vec<SecondOrder>,
     references: Vec<f64>,
 }
 
 impl Demonstration {
-    /// The reference moves as a mass `m` with damping `c` (not scaled by
-    /// the speed) under the push; `model`'s stiffness is ignored.
-    pub fn new(model: Impedance, axes: usize) -> Self {
+    /// A demonstration on a robot that realises `robot` (eq. 10, its
+    /// damping scaled by the speed, at least `min_speed_m_s`).
+    pub fn new(robot: Impedance, axes: usize, min_speed_m_s: f64) -> Self {
         Self {
             model: Impedance {
+                mass_kg: GUIDANCE_MASS_KG,
+                damping_n_s_m: GUIDANCE_DAMPING_N_S_M,
                 stiffness_n_m: 0.0,
-                ..model
             },
+            robot,
+            min_speed_m_s,
             start: vec![0.0; axes],
             motion: vec![SecondOrder::default(); axes],
+            deflection: vec![SecondOrder::default(); axes],
             references: vec![0.0; axes],
         }
     }
@@ -174,18 +199,26 @@ impl Controller for Demonstration {
     fn begin_trial(&mut self, _t0_s: f64) {
         self.references.clone_from(&self.start);
         self.motion.fill(SecondOrder::default());
+        self.deflection.fill(SecondOrder::default());
     }
 
     fn tick(
         &mut self,
-        _sample: &Sample<'_>,
+        sample: &Sample<'_>,
         force_error: &[f64],
         dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
         finite_forces(force_error)?;
-        for (i, m) in self.motion.iter_mut().enumerate() {
+        if !sample.speed_m_s.is_finite() {
+            return Err(LearnerError::invalid("speed_m_s", "must be finite"));
+        }
+        let v = sample.speed_m_s.abs().max(self.min_speed_m_s);
+        for (i, (m, d)) in self.motion.iter_mut().zip(&mut self.deflection).enumerate() {
             m.step(&self.model, 1.0, -force_error[i], dt_s);
-            self.references[i] = self.start[i] + m.y;
+            // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
+            d.step(&self.robot, v, force_error[i], dt_s);
+            // eq. (18)'s cancellation: xr = y + e0f, so that x = y.
+            self.references[i] = self.start[i] + m.y + d.y;
         }
         Ok(&self.references)
     }

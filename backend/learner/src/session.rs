@@ -274,7 +274,11 @@ impl TeachingSession {
         let axes = self.axes(&path)?;
         let config = self.learner_config(&path, Indexing::Space, None)?;
         if demonstration {
-            return Ok(Box::new(Demonstration::new(self.impedance, axes)));
+            return Ok(Box::new(Demonstration::new(
+                self.impedance,
+                axes,
+                self.min_speed_m_s,
+            )));
         }
         let initial = self.initial_profiles(self.space_grid(&path)?, axes)?;
         Ok(Box::new(Learner::with_initial(config, initial)?))

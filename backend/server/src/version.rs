@@ -36,19 +36,14 @@ fn admits(if_match: &str, v: i64) -> bool {
 /// that its current version does not match.
 ///
 /// # Errors
-/// 412 `stale` (the session changed since that version was read), 400 for
-/// an `If-Match` that is not text.
+/// 412 `stale`: the session changed since that version was read (or the
+/// tag is none of its versions).
 pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> ApiResult<()> {
     let Some(raw) = headers.get(header::IF_MATCH) else {
         return Ok(());
     };
-    let text = raw.to_str().map_err(|_| {
-        ApiError::new(
-            StatusCode::BAD_REQUEST,
-            "bad_request",
-            "If-Match must be an entity tag such as \"v12\"",
-        )
-    })?;
+    // Bytes that are no text match no tag.
+    let text = raw.to_str().unwrap_or("(not text)");
     let now = state.storage.session_version(id).await?;
     if admits(text, now) {
         return Ok(());

@@ -331,7 +331,11 @@ impl ScenarioConfig {
             }
             Method::Passive => {
                 session.learner_config(&path, Indexing::Space, None)?;
-                Box::new(Demonstration::new(config.impedance, axes))
+                Box::new(Demonstration::new(
+                    config.impedance,
+                    axes,
+                    config.min_speed_m_s,
+                ))
             }
         };
         Ok(Prepared {
