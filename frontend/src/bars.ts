@@ -43,8 +43,9 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
   const g = canvas.getContext("2d");
   if (!g) return;
   const left = 44 * dpr;
-  const pad = 16 * dpr;
-  const h = canvas.height - 2 * pad - 4 * dpr;
+  // A row on top for the threshold's legend, clear of every bar's value.
+  const pad = 28 * dpr;
+  const h = canvas.height - pad - 20 * dpr;
   const w = canvas.width - left - pad;
   g.clearRect(0, 0, canvas.width, canvas.height);
   g.font = `${11 * dpr}px sans-serif`;
@@ -69,7 +70,7 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
     g.beginPath(); g.moveTo(left, ty); g.lineTo(left + w, ty); g.stroke();
     g.fillText(formatForce(t), 2 * dpr, ty + 4 * dpr);
   }
-  g.fillText(log ? "N (log)" : "N", 2 * dpr, pad - 4 * dpr);
+  g.fillText(log ? "N (log)" : "N", 2 * dpr, 11 * dpr);
   const bw = bars.length ? Math.min(w / bars.length, 60 * dpr) : 0;
   heights.forEach((bh, i) => {
     const x = left + i * bw;
@@ -80,7 +81,7 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
     const label = aborted ? `${bars[i].label}✕` : bars[i].label;
     g.fillText(label, x + bw / 2 - g.measureText(label).width / 2, canvas.height - 4 * dpr);
     g.fillStyle = "#333";
-    g.fillText(formatForce(bars[i].value), x + 2, Math.max(pad + h - bh - 3, 11 * dpr));
+    g.fillText(formatForce(bars[i].value), x + 2, Math.max(pad + h - bh - 3, 24 * dpr));
   });
   const ty = pad + h - y(threshold);
   g.strokeStyle = "#c0392b";
@@ -90,9 +91,17 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
   g.lineTo(left + w, ty);
   g.stroke();
   g.setLineDash([]);
+  // Its legend in the top row: a dashed sample and the words.
   g.fillStyle = "#c0392b";
   const label = `accept below ${threshold} N`;
-  g.fillText(label, left + w - g.measureText(label).width - 2, ty - 4);
+  const lx = left + w - g.measureText(label).width - 2;
+  g.fillText(label, lx, 11 * dpr);
+  g.setLineDash([5, 4]);
+  g.beginPath();
+  g.moveTo(lx - 28 * dpr, 7 * dpr);
+  g.lineTo(lx - 6 * dpr, 7 * dpr);
+  g.stroke();
+  g.setLineDash([]);
   canvas.dataset.scale = log ? "log" : "linear";
   canvas.dataset.values = bars.map((b) => formatForce(b.value)).join(" ");
   canvas.dataset.labels = bars.map((b) => b.label).join(" ");

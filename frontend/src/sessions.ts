@@ -158,6 +158,7 @@ export async function loadSession(id: number, refit = false): Promise<void> {
     state.live = null;
     state.trail = [];
     state.mark = null;
+    state.held = null;
     state.unreachable = null;
     $("export-error").textContent = "";
     chartClear();
@@ -523,6 +524,7 @@ export function onLive(m: LiveMessage): void {
     case "trial_started":
       state.running = m.trial;
       state.trip = null;
+      state.held = null;
       state.replay = null;
       state.trail = [];
       state.mark = null;
@@ -568,6 +570,8 @@ export function onLive(m: LiveMessage): void {
       } else {
         say(`trial ${t.number} done: mean |ef| ${t.mean_abs_force_error_n?.toPrecision(3)} N`);
       }
+      // Stopped short: the robot holds where it was (drawn there).
+      state.held = t.status !== "completed" && state.live ? { s: state.live.s, x: state.live.x } : null;
       state.live = null;
       renderSessionList().catch(() => {});
       // Its path is the latest trial's now, drawn bold.

@@ -26,6 +26,8 @@ export interface State {
   live: { s: number; x: number; f: number } | null;
   /** Where a limit tripped. */
   trip: Point | null;
+  /** Where the robot holds after a trial stopped short (until the next one starts). */
+  held: { s: number; x: number } | null;
   /** The path of the trial being replayed. */
   replay: Point[] | null;
   /** The session's live socket. */
@@ -45,7 +47,7 @@ export interface State {
 
 export const state: State = {
   session: null, trials: [], profiles: new Map(), hidden: new Set(), accepted: null,
-  running: null, robotKind: "sim", live: null, trip: null, replay: null, link: null,
+  running: null, robotKind: "sim", live: null, trip: null, held: null, replay: null, link: null,
   robot: null, trail: [], mark: null, unreachable: null, redraw: false,
 };
 

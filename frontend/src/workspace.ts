@@ -221,7 +221,21 @@ export function draw(): void {
     g.beginPath();
     g.arc(px, py, 7 * devicePixelRatio, 0, Math.PI * 2);
     g.fill();
+  } else if (state.held) {
+    // Stopped short: the robot holds where it was, drawn there, said so.
+    const [px, py] = view.toPx(p.at(state.held.s, state.held.x));
+    g.strokeStyle = "#7d3c98";
+    g.fillStyle = "rgba(125,60,152,0.25)";
+    g.lineWidth = 3 * devicePixelRatio;
+    g.beginPath();
+    g.arc(px, py, 8 * devicePixelRatio, 0, Math.PI * 2);
+    g.fill();
+    g.stroke();
+    g.fillStyle = "#7d3c98";
+    g.font = `${12 * devicePixelRatio}px sans-serif`;
+    g.fillText("holding here", px + 12 * devicePixelRatio, py - 8 * devicePixelRatio);
   }
+  canvas.dataset.held = state.held && !state.live ? "1" : "";
   if (state.trip) {
     const [px, py] = view.toPx(state.trip);
     g.strokeStyle = "#c0392b";
