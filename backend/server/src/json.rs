@@ -74,3 +74,61 @@ pub fn check_name(raw: &str, max: usize) -> ApiResult<&str> {
     }
     Ok(name)
 }
+
+/// The most fields one change lists (a whole new path is one field).
+const MAX_FIELDS: usize = 64;
+
+/// Appends to `out` every field where `old` and `new` differ, by its path
+/// under `at` (`robustness.force_deadband_n`), old → new: objects field by
+/// field, anything else (numbers, arrays, text) whole.
+pub fn diff(at: &str, old: &Value, new: &Value, out: &mut Vec<Value>) {
+    if out.len() >= MAX_FIELDS || old == new {
+        return;
+    }
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                diff(
+                    &path,
+                    a.get(k).unwrap_or(&Value::Null),
+                    b.get(k).unwrap_or(&Value::Null),
+                    out,
+                );
+            }
+        }
+        _ => out.push(serde_json::json!({"field": at, "from": old, "to": new})),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::diff;
+    use serde_json::json;
+
+    #[test]
+    fn a_change_lists_every_field_old_to_new() {
+        let old = json!({"learning_rate_m_n": 0.08, "robustness": {"force_deadband_n": 0.02, "q_filter_m": null}, "path": [1, 2]});
+        let new = json!({"learning_rate_m_n": 0.12, "robustness": {"force_deadband_n": 0.02, "q_filter_m": 0.01}, "path": [1, 3]});
+        let mut out = Vec::new();
+        diff("", &old, &new, &mut out);
+        assert_eq!(
+            out,
+            vec![
+                json!({"field": "learning_rate_m_n", "from": 0.08, "to": 0.12}),
+                json!({"field": "path", "from": [1, 2], "to": [1, 3]}),
+                json!({"field": "robustness.q_filter_m", "from": null, "to": 0.01}),
+            ]
+        );
+        let mut none = Vec::new();
+        diff("", &old, &old, &mut none);
+        assert!(none.is_empty());
+    }
+}

@@ -3,13 +3,14 @@
 //! WebSocket per session.
 //!
 //! One module per resource, each with its own `router()`, merged here:
-//! [`robots`], [`sessions`], [`obstacles`], [`trials`], [`samples`],
+//! [`robots`] (and [`activity`]: what each runs, stopping it), [`sessions`], [`obstacles`], [`trials`], [`samples`],
 //! [`accepted`] (profiles and accepted paths), [`export`], [`presets`],
 //! [`live`], [`sweeps`], [`openapi`]. Below them: [`state`] (the shared
 //! state), [`trial_run`] (a trial from its start to its storage), [`json`]
 //! and [`error`] (bodies in, errors out), [`urdf`] (the URDF library).
 
 pub mod accepted;
+pub mod activity;
 pub mod changes;
 pub mod error;
 pub mod export;
@@ -227,6 +228,7 @@ pub struct Access {
 pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>) -> Router {
     let api = Router::new()
         .merge(robots::router())
+        .merge(activity::router())
         .merge(sessions::router())
         .merge(changes::router())
         .merge(obstacles::router())

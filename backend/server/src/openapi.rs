@@ -7,6 +7,7 @@ use axum::response::IntoResponse;
 use axum::routing::get;
 
 use crate::accepted::*;
+use crate::activity::*;
 use crate::changes::*;
 use crate::error::ErrorBody;
 use crate::export::*;

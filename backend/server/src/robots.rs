@@ -48,26 +48,8 @@ pub struct RobotOut {
     /// The trial it runs now and in which session, whatever session asked
     /// (on this server, or in a fleet on the server that drives it); null
     /// when it runs none. Stop it with `POST /robots/{id}/stop`.
-    pub running: Option<RobotTrialOut>,
+    pub running: Option<crate::activity::RobotTrialOut>,
     pub created_at: String,
-}
-
-/// The trial a robot runs now.
-#[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct RobotTrialOut {
-    pub session_id: i64,
-    pub session_name: String,
-    /// The trial's number in its session.
-    pub trial: i64,
-}
-
-/// A robot's trial stopped.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct RobotStopOut {
-    pub session_id: i64,
-    /// The trial as it was when asked to stop (`running`): its end comes
-    /// on the live stream, and `GET …/trials/{n}` says it.
-    pub trial: crate::trials::TrialOut,
 }
 
 /// How a robot was registered, stored with it (`robots.options`) so that
@@ -230,47 +212,13 @@ impl RobotIn {
     }
 }
 
-/// What robot `robot_id` runs now: on this server, the trial it has
-/// claimed; driven elsewhere, the one the database says runs.
-fn running_on(
-    state: &AppState,
-    robot_id: i64,
-    elsewhere: bool,
-    stored: &[silc_storage::RunningTrial],
-) -> Option<RobotTrialOut> {
-    let here = state
-        .running
-        .lock()
-        .expect("running lock")
-        .get(&robot_id)
-        .map(|r| (r.session_id, r.trial))
-        .filter(|&(_, trial)| trial > 0);
-    let row = |session_id: Option<i64>, trial: Option<i64>| {
-        stored.iter().find(|t| {
-            t.robot_id == robot_id
-                && session_id.is_none_or(|s| s == t.session_id)
-                && trial.is_none_or(|n| n == t.number)
-        })
-    };
-    let found = match here {
-        Some((session_id, trial)) => row(Some(session_id), Some(trial)),
-        None if elsewhere => row(None, None),
-        None => None,
-    }?;
-    Some(RobotTrialOut {
-        session_id: found.session_id,
-        session_name: found.session_name.clone(),
-        trial: found.number,
-    })
-}
-
 fn robot_out(
     state: &AppState,
     r: silc_storage::Robot,
     driven_by: Option<String>,
     stored: &[silc_storage::RunningTrial],
 ) -> RobotOut {
-    let running = running_on(state, r.id, driven_by.is_some(), stored);
+    let running = crate::activity::running_on(state, r.id, driven_by.is_some(), stored);
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&r.id);
     let franka = slot.and_then(|s| s.franka.as_ref());
@@ -608,54 +556,6 @@ pub async fn get_robot(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<J
     Ok(Json(robot_out(&state, row, elsewhere, &stored)))
 }
 
-/// Stops the trial robot `id` runs, whatever session it is of: the robot
-/// holds where it is and the trial ends `stopped by the operator` (as
-/// `POST /sessions/{s}/trials/{n}/stop`). What a Stop button next to the
-/// robot means. 409 `not_running` when it runs none, `driven_elsewhere`
-/// when another server of the fleet drives it (stop it there).
-#[utoipa::path(post, path = "/api/v1/robots/{id}/stop", params(("id" = i64, Path)),
-    responses((status = 202, body = RobotStopOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
-pub async fn stop_robot(
-    State(state): AppRef,
-    Path(id): Path<i64>,
-) -> ApiResult<(StatusCode, Json<RobotStopOut>)> {
-    let row = state.storage.robot(id).await?;
-    if let Some((session_id, n)) = state.stop_robot(id) {
-        let session = state.storage.session(session_id).await?;
-        let trial = state.storage.trial(session_id, n).await?;
-        tracing::info!(
-            robot = row.name,
-            session = session_id,
-            trial = n,
-            "stopped from the robot"
-        );
-        return Ok((
-            StatusCode::ACCEPTED,
-            Json(RobotStopOut {
-                session_id,
-                trial: crate::trials::trial_out(trial, session.accept_threshold_n),
-            }),
-        ));
-    }
-    if !state.drives(id)
-        && let Some((holder, _)) = state.storage.lease_holder(id).await?
-    {
-        return Err(ApiError::new(
-            StatusCode::CONFLICT,
-            "driven_elsewhere",
-            format!(
-                "robot {} is driven by {holder}: stop its trial there",
-                row.name
-            ),
-        ));
-    }
-    Err(ApiError::new(
-        StatusCode::CONFLICT,
-        "not_running",
-        format!("robot {} runs no trial", row.name),
-    ))
-}
-
 #[utoipa::path(patch, path = "/api/v1/robots/{id}", params(("id" = i64, Path)), request_body = RobotPatch,
     responses((status = 200, body = RobotOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn update_robot(
@@ -727,5 +627,4 @@ pub fn router() -> axum::Router<Arc<AppState>> {
     Router::new()
         .route("/robots", get(list_robots).post(create_robot))
         .route("/robots/{id}", get(get_robot).patch(update_robot))
-        .route("/robots/{id}/stop", axum::routing::post(stop_robot))
 }

@@ -458,9 +458,9 @@ pub async fn patch_session(
     check_path_within(&s.config, &s.safety)?;
     // Every field changed, old → new, for the history and Undo's label.
     let mut fields = Vec::new();
-    crate::changes::diff("", &before.0, &document(&s, &[])?, &mut fields);
+    crate::json::diff("", &before.0, &document(&s, &[])?, &mut fields);
     if let (Some(old), Ok(new)) = (&before.1, serde_json::to_value(s.safety)) {
-        crate::changes::diff("safety", old, &new, &mut fields);
+        crate::json::diff("safety", old, &new, &mut fields);
     }
     if before.2 != s.accept_threshold_n {
         fields.push(serde_json::json!({"field": "accept_threshold_n", "from": before.2, "to": s.accept_threshold_n}));
