@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce, clampPx } from "./geometry";
 import { Series, envelope, interpolate } from "./buffer";
-import { describeFields, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
+import { describeFields, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
 import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
@@ -214,6 +214,11 @@ describe("forms", () => {
     const arm = exportQuery((n) => ({ ...values, end: " tool0 ", orientation: "normal" })[n] ?? "");
     expect([arm.get("end_joint"), arm.get("orientation")]).toEqual(["tool0", "normal"]);
     expect(exportQuery((n) => ({ ...values, arm: "", end: "tool0", orientation: "normal" })[n] ?? "").has("orientation")).toBe(false);
+    // URScript is solved with the arm chosen, as the joint export is.
+    expect(exportQuery((n) => ({ ...values, format: "urscript", arm: "ur5" })[n] ?? "").get("urdf_name")).toBe("ur5");
+    expect(exportQuery((n) => ({ ...values, format: "urscript", arm: "" })[n] ?? "").has("urdf_name")).toBe(false);
+    expect(exportUses("csv", "ur5")).not.toMatch(/arm/);
+    expect(exportUses("urscript", "ur5")).toMatch(/the arm ur5/);
   });
 });
 

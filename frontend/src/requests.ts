@@ -95,13 +95,38 @@ export function newSessionBody(v: Read, filled: Record<string, string> = {}): Se
 export function exportQuery(v: Read): URLSearchParams {
   const q = new URLSearchParams({ format: v("format"), max_velocity_m_s: v("v"), max_acceleration_m_s2: v("a"), sample_period_s: v("dt") });
   if (v("j").trim() !== "") q.set("max_jerk_m_s3", v("j"));
-  if (v("format") === "ros2-joint-trajectory" && v("arm") !== "") {
+  // The arm goes with a joint trajectory, and with URScript (solved with it,
+  // on the same branch); the built-in two-link arm is the joint export's own.
+  if (EXPORT_FIELDS[v("format")]?.includes("arm") && v("arm") !== "") {
     q.set("urdf_name", v("arm"));
     if (v("end").trim() !== "") q.set("end_joint", v("end").trim());
     if (v("orientation") !== "") q.set("orientation", v("orientation"));
   }
   for (const k of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]) if (v(k).trim() !== "") q.set(k, v(k));
   return q;
+}
+
+/**
+ * The export form's fields each format uses: the others are shown off
+ * (disabled, and the form says which it takes). The frame places every
+ * format; an arm solves a joint trajectory, and URScript for a UR arm.
+ */
+export const EXPORT_FIELDS: Record<string, string[]> = {
+  json: ["v", "a", "j", "dt", "frame"],
+  csv: ["v", "a", "j", "dt", "frame"],
+  "ros2-path": ["v", "a", "j", "dt", "frame"],
+  urscript: ["arm", "end", "orientation", "v", "a", "j", "dt", "frame"],
+  "ros2-joint-trajectory": ["arm", "end", "orientation", "v", "a", "j", "dt", "frame"],
+};
+
+/** What a format's export uses, in words, for the form. */
+export function exportUses(format: string, arm: string): string {
+  const uses = EXPORT_FIELDS[format] ?? [];
+  const parts = ["the limits (v, a, j, period)", "the target frame"];
+  if (uses.includes("arm")) {
+    parts.push(format === "urscript" ? (arm ? `the arm ${arm} (solved on one branch; a UR arm)` : "an arm if one is chosen (else the controller solves it)") : arm ? `the arm ${arm}, its end and tool` : "the built-in two-link arm");
+  }
+  return `${format === "urscript" ? "URScript" : format} uses ${parts.join(", ")}`;
 }
 
 /** The file extension of each export format. */

@@ -9,7 +9,7 @@ import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
-import { describeFields, exportFileName, exportQuery, plainMessage, unreachable } from "./requests";
+import { EXPORT_FIELDS, describeFields, exportFileName, exportQuery, exportUses, plainMessage, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
 import { isSimulated, linkView, robotActivity, robotState } from "./robot";
@@ -719,14 +719,22 @@ export async function loadArms(): Promise<void> {
     o.textContent = `${u.name} (${u.joints.length} joints)`;
     sel.append(o);
   }
-  // The chosen arm's links to end at, its tool frame by default.
+  // The chosen arm's links to end at, its tool frame by default; the
+  // fields the format uses (the others shown off) and what it takes.
+  const format = form.elements.namedItem("format") as HTMLSelectElement;
   const offer = () => {
     const u = arms.find((a) => a.name === sel.value);
     $("arm-links").replaceChildren(...(u?.links ?? []).map((l) => Object.assign(document.createElement("option"), { value: l })));
     end.placeholder = u?.end_joint ? `tool frame (${u.end_joint})` : "the tool frame";
-    end.disabled = !u;
+    const uses = EXPORT_FIELDS[format.value] ?? [];
+    for (const name of ["arm", "end", "orientation"]) {
+      const el = form.elements.namedItem(name) as HTMLInputElement | HTMLSelectElement;
+      el.disabled = !uses.includes(name) || (name !== "arm" && !u);
+    }
+    $("export-uses").textContent = `${exportUses(format.value, u?.name ?? "")}.`;
   };
   sel.addEventListener("change", offer);
+  format.addEventListener("change", offer);
   offer();
 }
 

@@ -74,7 +74,11 @@ pub struct ExportRequest {
     /// For `ros2-joint-trajectory` on another arm: its URDF (POST), or the
     /// name of one the server has (`GET /api/v1/urdfs`), and the last joint
     /// of the chain (default: the last movable one); without either, the
-    /// built-in two-link arm.
+    /// built-in two-link arm. For `urscript`, a Universal Robots arm's: the
+    /// program is then solved with it as the joint export is (refused
+    /// where that would be), its joint targets on the same branch (`movej`
+    /// to the first, `servoj` through them when timed, else `movel` through
+    /// their poses); without one, the controller solves the poses.
     pub urdf: Option<String>,
     pub urdf_name: Option<String>,
     pub end_joint: Option<String>,
@@ -293,7 +297,9 @@ pub fn render_with_progress(
             format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
         ));
     }
-    if format == Format::Ros2JointTrajectory && canonical.samples.len() > MAX_JOINT_SAMPLES {
+    let solving =
+        format == Format::Ros2JointTrajectory || (format == Format::Urscript && urdf.is_some());
+    if solving && canonical.samples.len() > MAX_JOINT_SAMPLES {
         return Err(ExportError::invalid(
             "sample_period_s",
             format!(
@@ -315,8 +321,24 @@ pub fn render_with_progress(
         ));
     }
     let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
-        (Format::Ros2JointTrajectory, Some(urdf)) => {
+        // An arm named: its joints solved on one branch, for the joint
+        // trajectory and for URScript alike (refused where either would be).
+        (Format::Ros2JointTrajectory | Format::Urscript, Some(urdf)) => {
             let mut arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
+            if format == Format::Urscript && arm.base_frame != "base" {
+                let field = if request.urdf.is_some() {
+                    "urdf"
+                } else {
+                    "urdf_name"
+                };
+                return Err(ExportError::invalid(
+                    field,
+                    format!(
+                        "URScript runs on a Universal Robots controller: {} has no UR base frame (a link `base`)",
+                        arm.robot_name
+                    ),
+                ));
+            }
             if let Some(text) = &request.start_rad {
                 let q = text
                     .split(',')

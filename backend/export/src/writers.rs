@@ -61,7 +61,7 @@ pub fn write(
         Format::Json => serde_json::to_string_pretty(c).unwrap_or_default(),
         Format::Csv => csv(c),
         Format::Ros2Path => ros2_path(c),
-        Format::Urscript => urscript(c, blend_radius_m),
+        Format::Urscript => urscript(c, blend_radius_m, joints),
         Format::Ros2JointTrajectory => joints.map(|j| joint_trajectory(c, j)).unwrap_or_default(),
     }
 }
@@ -158,22 +158,61 @@ const MOVEL_WAYPOINTS: usize = 200;
 /// that their differences keep the limits), else `movel` through at most
 /// 200 waypoints with blends that fit between them (each at most 0.4 of
 /// the shorter neighbouring segment, none at the last).
-fn urscript(c: &Canonical, blend: f64) -> String {
+///
+/// With `joints` (the export named the arm: its URDF's solution, on the
+/// branch the joint export takes) the program is that solution: the
+/// `movej` goes to its first joint target, the stream is `servoj` of its
+/// joint targets, and the `movel` waypoints are its poses
+/// (`get_forward_kin`), so the controller cannot take another branch.
+fn urscript(c: &Canonical, blend: f64, joints: Option<&Joints<'_>>) -> String {
+    // The arm's solution, where the export named the arm: one joint target
+    // per sample.
+    let solved = joints.filter(|j| j.positions.len() == c.samples.len() && !j.positions.is_empty());
+    let how = match solved {
+        Some(j) => format!(
+            "Joint targets (rad) of {}, solved for this arm on one branch; positions in metres in the robot's base frame.",
+            comment_safe(&j.names.join(", "))
+        ),
+        None => {
+            "Positions in metres in the robot's base frame; the tool keeps its start orientation."
+                .to_owned()
+        }
+    };
     let mut out = format!(
-        "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# Positions in metres in the robot's base frame; the tool keeps its start orientation.\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
+        "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# {how}\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
         c.about.session_id,
         comment_safe(&c.about.session_name),
         c.about.version
     );
-    let pose = |p: &PathSample| {
-        let [x, y, z] = p.position_m;
-        format!("p[{x}, {y}, {z}, start[3], start[4], start[5]]")
+    let q = |i: usize| {
+        let q = &solved.expect("joint targets").positions[i];
+        format!(
+            "[{}]",
+            q.iter().map(f64::to_string).collect::<Vec<_>>().join(", ")
+        )
     };
-    if let Some(first) = c.samples.first() {
+    // Sample `i`'s pose, and what a joint move to it is told.
+    let pose = |i: usize| match solved {
+        Some(_) => format!("get_forward_kin({})", q(i)),
+        None => {
+            let [x, y, z] = c.samples[i].position_m;
+            format!("p[{x}, {y}, {z}, start[3], start[4], start[5]]")
+        }
+    };
+    let target = |i: usize| match solved {
+        Some(_) => q(i),
+        None => format!("get_inverse_kin({})", pose(i)),
+    };
+    if !c.samples.is_empty() {
         let _ = writeln!(
             out,
-            "  # to the first pose, slowly\n  movej(get_inverse_kin({}), a={APPROACH_JOINT_ACCELERATION}, v={APPROACH_JOINT_SPEED})",
-            pose(first)
+            "  # to the first pose, slowly{}\n  movej({}, a={APPROACH_JOINT_ACCELERATION}, v={APPROACH_JOINT_SPEED})",
+            if solved.is_some() {
+                " (the joint target of the branch the joint export takes)"
+            } else {
+                ""
+            },
+            target(0)
         );
     }
     match (&c.limits, c.samples.first().and_then(|s| s.t_s)) {
@@ -184,11 +223,11 @@ fn urscript(c: &Canonical, blend: f64) -> String {
                 c.samples.len(),
                 l.sample_period_s
             );
-            for s in &c.samples {
+            for i in 0..c.samples.len() {
                 let _ = writeln!(
                     out,
-                    "  servoj(get_inverse_kin({}), t={}, lookahead_time=0.1, gain=300)",
-                    pose(s),
+                    "  servoj({}, t={}, lookahead_time=0.1, gain=300)",
+                    target(i),
                     l.sample_period_s
                 );
             }
@@ -210,7 +249,7 @@ fn urscript(c: &Canonical, blend: f64) -> String {
                 "  # movel through {} points, blend radius up to {blend} m",
                 picked.len()
             );
-            for (i, s) in picked.iter().enumerate() {
+            for (i, &sample) in idx.iter().enumerate() {
                 // A blend may not reach past half of either segment it joins.
                 let r = if i == 0 || i + 1 == picked.len() {
                     0.0
@@ -220,7 +259,7 @@ fn urscript(c: &Canonical, blend: f64) -> String {
                 let _ = writeln!(
                     out,
                     "  movel({}, a={MOVEL_ACCELERATION_M_S2}, v={MOVEL_SPEED_M_S}, r={r})",
-                    pose(s)
+                    pose(sample)
                 );
             }
         }
