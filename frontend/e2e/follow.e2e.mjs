@@ -254,6 +254,42 @@ try {
     await page.screenshot({ path: join(shots, "surface-fit.png") });
   });
 
+  await step("each arm's export from the form's own placement", async (page) => {
+    const s = await newSession(fastAddr, "to export", "teach-one-obstacle");
+    for (let n = 1; n <= 3; n++) {
+      assert.equal((await json(fastAddr, `/sessions/${s}/trials`, "POST", {})).status, 202);
+      await waitTrial(fastAddr, s, n);
+    }
+    assert.equal((await json(fastAddr, `/sessions/${s}/accept`, "POST", {})).status, 201);
+    await page.goto(`${fastAddr}/?session=${s}`);
+    await page.locator("#history li.accepted").first().waitFor();
+    const ex = page.locator("#export-form");
+    // A format that takes no arm says so, the arm shown off.
+    await ex.getByLabel("Export format").selectOption("csv");
+    assert.ok(await ex.getByLabel("Arm for the joint trajectory").isDisabled());
+    assert.doesNotMatch(await page.locator("#export-uses").textContent(), /arm/);
+    const names = new Set();
+    for (const [format, arm] of [["ros2-joint-trajectory", "panda"], ["ros2-joint-trajectory", "ur5"], ["ros2-joint-trajectory", "ur10"], ["urscript", "ur5"]]) {
+      await ex.getByLabel("Export format").selectOption(format);
+      await ex.getByLabel("Arm for the joint trajectory").selectOption(arm);
+      const [d] = await Promise.all([page.waitForEvent("download", { timeout: 20000 }), ex.getByRole("button", { name: "Download" }).click()]);
+      assert.equal(await page.locator("#export-error").textContent(), "", `${format} for ${arm} refused`);
+      names.add(d.suggestedFilename());
+      assert.match(d.suggestedFilename(), new RegExp(arm));
+      if (format === "urscript") {
+        const text = await (await import("node:fs/promises")).readFile(await d.path(), "utf8");
+        assert.match(text, /movej\(\[-?[\d.]+(, -?[\d.e-]+){5}\]/, "the first movej is a joint target");
+      }
+    }
+    assert.equal(names.size, 4, [...names].join(" "));
+    // Out of the arm's reach: URScript is refused as the joint export is.
+    await ex.getByText("target frame").click();
+    await ex.getByLabel("x (m)").fill("3");
+    await ex.getByRole("button", { name: "Download" }).click();
+    await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
+    await page.locator("#export-form").screenshot({ path: join(shots, "export-form.png") });
+  });
+
   await step("the headline figure is the learner's", async (page) => {
     const s = await newSession(fastAddr, "realistic", "teach-realistic");
     await page.goto(`${fastAddr}/?session=${s}`);

@@ -14,6 +14,7 @@ import { $, alarm, desired, errorText, path, say, showError, state } from "./sta
 import { renderObstacleList } from "./obstacles";
 import { isSimulated, linkView, robotActivity, robotState } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
+import { profilePoints } from "./geometry";
 
 /** The session list: each with its name, robot and trials (sessions of one preset are told apart). */
 async function renderSessionList(): Promise<Session[]> {
@@ -733,7 +734,26 @@ export async function loadArms(): Promise<void> {
     }
     $("export-uses").textContent = `${exportUses(format.value, u?.name ?? "")}.`;
   };
-  sel.addEventListener("change", offer);
+  // A chosen arm with a comfortable place: the accepted path centred there.
+  const place = () => {
+    const c = arms.find((a) => a.name === sel.value)?.comfortable_center_m;
+    const p = path();
+    if (!c || !p) return;
+    const pts = state.accepted ? profilePoints(p, state.accepted[0].grid.cell, state.accepted[0].values) : p.points;
+    const xs = pts.map((q) => q[0]);
+    const ys = pts.map((q) => q[1]);
+    const mid = [(Math.min(...xs) + Math.max(...xs)) / 2, (Math.min(...ys) + Math.max(...ys)) / 2];
+    const set = (n: string, v: number) => ((form.elements.namedItem(n) as HTMLInputElement).value = String(Math.round(v * 1000) / 1000));
+    set("x_m", c[0] - mid[0]);
+    set("y_m", c[1] - mid[1]);
+    set("z_m", c[2]);
+    for (const n of ["roll_rad", "pitch_rad", "yaw_rad"]) set(n, 0);
+    say(`the path placed where ${sel.value} reaches it comfortably: centred at (${c.join(", ")}) m in its base frame (target frame)`);
+  };
+  sel.addEventListener("change", () => {
+    offer();
+    place();
+  });
   format.addEventListener("change", offer);
   offer();
 }

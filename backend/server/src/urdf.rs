@@ -30,8 +30,20 @@ pub struct UrdfEntry {
     pub end_joint: Option<String>,
     /// Every link: `end_joint` takes any of them (or any joint's name).
     pub links: Vec<String>,
+    /// Where a taught path is best centred in front of the arm, in the
+    /// export's base frame (m), from `NAME.placement.json` beside the URDF;
+    /// null where none is given. The UI places the accepted path there.
+    pub comfortable_center_m: Option<[f64; 3]>,
     /// Why the file cannot be used, where it cannot.
     pub error: Option<String>,
+}
+
+/// `NAME.placement.json`: where a path is best centred for the arm.
+#[derive(Debug, serde::Deserialize)]
+struct PlacementFile {
+    center_m: [f64; 3],
+    #[allow(dead_code)]
+    why: Option<String>,
 }
 
 impl UrdfLibrary {
@@ -60,6 +72,7 @@ impl UrdfLibrary {
             .map(|name| match self.load(&name) {
                 Ok(text) => match silc_export::UrdfArm::new(&text, None) {
                     Ok(arm) => UrdfEntry {
+                        comfortable_center_m: self.comfortable_center(&name),
                         name,
                         robot: Some(arm.robot_name),
                         joints: arm.joint_names,
@@ -73,6 +86,7 @@ impl UrdfLibrary {
                         joints: Vec::new(),
                         end_joint: None,
                         links: Vec::new(),
+                        comfortable_center_m: None,
                         error: Some(e.to_string()),
                     },
                 },
@@ -82,10 +96,34 @@ impl UrdfLibrary {
                     joints: Vec::new(),
                     end_joint: None,
                     links: Vec::new(),
+                    comfortable_center_m: None,
                     error: Some(e.message),
                 },
             })
             .collect()
+    }
+
+    /// The arm's comfortable centre from `NAME.placement.json`, if there is
+    /// a readable one with finite numbers (a broken one is said in the log).
+    fn comfortable_center(&self, name: &str) -> Option<[f64; 3]> {
+        let path = self.dir.as_ref()?.join(format!("{name}.placement.json"));
+        let text = std::fs::read_to_string(&path).ok()?;
+        match serde_json::from_str::<PlacementFile>(&text) {
+            Ok(p) if p.center_m.iter().all(|v| v.is_finite() && v.abs() < 100.0) => {
+                Some(p.center_m)
+            }
+            Ok(_) => {
+                tracing::warn!(
+                    "{}: center_m must be three finite numbers (m)",
+                    path.display()
+                );
+                None
+            }
+            Err(e) => {
+                tracing::warn!("{}: {e}", path.display());
+                None
+            }
+        }
     }
 
     /// An export, a URDF named in it read from this library.

@@ -1,0 +1,73 @@
+//! Each shipped arm's comfortable place (`urdf/NAME.placement.json`): a
+//! session's path centred there exports as a timed joint trajectory, the
+//! tool fixed and along the normal.
+
+use silc_export::{About, ExportRequest, StoredPath, render};
+use silc_learner::{Grid, PathSpec, Profile};
+
+/// The shape of a taught path: 0.4 m long, a 9 cm detour over an obstacle
+/// (teach-one-obstacle's), from x = 0.5 m as the presets have it.
+fn taught() -> StoredPath {
+    let grid = Grid::new(0.4, 0.002).unwrap();
+    StoredPath {
+        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
+        profiles: vec![Profile::from_fn(grid, |s| {
+            0.09 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
+        })],
+    }
+}
+
+/// Exports the taught path centred at `center` for `urdf`'s arm.
+fn export_at(urdf: &str, center: [f64; 3], orientation: &str) -> Result<String, String> {
+    // The path's own centre, (0.7, 0.045): the frame puts it at `center`.
+    let r = ExportRequest {
+        format: "ros2-joint-trajectory".into(),
+        urdf: Some(urdf.to_owned()),
+        x_m: Some(center[0] - 0.7),
+        y_m: Some(center[1] - 0.045),
+        z_m: Some(center[2]),
+        orientation: Some(orientation.into()),
+        max_velocity_m_s: Some(0.25),
+        max_acceleration_m_s2: Some(1.0),
+        sample_period_s: Some(0.008),
+        ..ExportRequest::default()
+    };
+    let about = About {
+        session_id: 1,
+        session_name: "p".into(),
+        accepted_path_id: 1,
+        version: 1,
+        scenario: serde_json::Value::Null,
+    };
+    render(&r, taught(), about, |_| unreachable!())
+        .map(|(_, text)| text)
+        .map_err(|e| format!("{orientation}: {e}"))
+}
+
+#[test]
+fn every_shipped_arm_takes_a_taught_path_at_its_comfortable_place() {
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf"));
+    let mut arms = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "urdf") {
+            continue;
+        }
+        let name = path.file_stem().unwrap().to_str().unwrap().to_owned();
+        let placement = dir.join(format!("{name}.placement.json"));
+        let text = std::fs::read_to_string(&placement)
+            .unwrap_or_else(|_| panic!("{name} ships without {}", placement.display()));
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let center: [f64; 3] = serde_json::from_value(v["center_m"].clone()).unwrap();
+        let why = v["why"].as_str().unwrap_or_default();
+        let urdf = std::fs::read_to_string(&path).unwrap();
+        export_at(&urdf, center, "fixed").unwrap_or_else(|e| panic!("{name} at {center:?}: {e}"));
+        // Surface work too, where the placement says the arm can.
+        if !why.contains("along the normal its") {
+            export_at(&urdf, center, "normal")
+                .unwrap_or_else(|e| panic!("{name} at {center:?}: {e}"));
+        }
+        arms += 1;
+    }
+    assert!(arms >= 5, "{arms} arms");
+}
