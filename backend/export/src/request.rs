@@ -286,14 +286,15 @@ pub fn render_with_progress(
         (None, Some(name)) => Some(named_urdf(name)?.into()),
         (None, None) => None,
     };
+    // The field that gave the URDF: the text itself, or its name.
+    let urdf_field = if request.urdf.is_some() {
+        "urdf"
+    } else {
+        "urdf_name"
+    };
     if urdf.as_ref().is_some_and(|u| u.len() > MAX_URDF_BYTES) {
-        let field = if request.urdf.is_some() {
-            "urdf"
-        } else {
-            "urdf_name"
-        };
         return Err(ExportError::invalid(
-            field,
+            urdf_field,
             format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
         ));
     }
@@ -326,13 +327,8 @@ pub fn render_with_progress(
         (Format::Ros2JointTrajectory | Format::Urscript, Some(urdf)) => {
             let mut arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
             if format == Format::Urscript && arm.base_frame != "base" {
-                let field = if request.urdf.is_some() {
-                    "urdf"
-                } else {
-                    "urdf_name"
-                };
                 return Err(ExportError::invalid(
-                    field,
+                    urdf_field,
                     format!(
                         "URScript runs on a Universal Robots controller: {} has no UR base frame (a link `base`)",
                         arm.robot_name

@@ -11,7 +11,7 @@ use serde::Serialize;
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::error::{ApiResult, ErrorBody};
 use crate::sessions::{SessionOut, session_out};
 use crate::state::{AppRef, AppState};
 
@@ -81,13 +81,7 @@ pub async fn undo(
     Path(id): Path<i64>,
     headers: axum::http::HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
-    if state.session_busy(id) {
-        return Err(ApiError::conflict(
-            "a trial is running: undo between trials",
-        ));
-    }
+    crate::version::editable(&state, id, &headers, "undo between trials").await?;
     let event = state.storage.undo_last_change(id).await?;
     let s = state.storage.session(id).await?;
     let session = session_out(&state, s).await?;

@@ -101,13 +101,8 @@ pub async fn create_obstacle(
     headers: axum::http::HeaderMap,
     Body(v): Body<Value>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let s = state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
-    if state.session_busy(id) {
-        return Err(ApiError::conflict(
-            "a trial is running: obstacles change between trials",
-        ));
-    }
+    let s =
+        crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
     let o = check_obstacle(v)?;
     let mut all = session_obstacles(&state, id, None).await?;
     all.push(o);
@@ -136,13 +131,8 @@ pub async fn patch_obstacle(
     headers: axum::http::HeaderMap,
     Body(v): Body<Value>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let s = state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
-    if state.session_busy(id) {
-        return Err(ApiError::conflict(
-            "a trial is running: obstacles change between trials",
-        ));
-    }
+    let s =
+        crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
     let row = state
         .storage
         .obstacles(id)
@@ -179,13 +169,7 @@ pub async fn delete_obstacle(
     Path((id, oid)): Path<(i64, i64)>,
     headers: axum::http::HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
-    if state.session_busy(id) {
-        return Err(ApiError::conflict(
-            "a trial is running: obstacles change between trials",
-        ));
-    }
+    crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
     state.storage.delete_obstacle(id, oid).await?;
     let v = state.storage.session_version(id).await?;
     Ok((StatusCode::NO_CONTENT, crate::version::etag_header(v)))

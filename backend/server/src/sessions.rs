@@ -488,13 +488,7 @@ pub async fn reset(
     Path(id): Path<i64>,
     headers: axum::http::HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
-    if state.session_busy(id) {
-        return Err(ApiError::conflict(
-            "a trial is running: reset between trials",
-        ));
-    }
+    crate::version::editable(&state, id, &headers, "reset between trials").await?;
     let s = state.storage.reset_session(id).await?;
     let out = session_out(&state, s).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))

@@ -201,13 +201,7 @@ pub async fn discard_trial(
     Path((id, n)): Path<(i64, i64)>,
     headers: HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let s = state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
-    if state.session_busy(id) {
-        return Err(ApiError::conflict(
-            "a trial is running: discard between trials",
-        ));
-    }
+    let s = crate::version::editable(&state, id, &headers, "discard between trials").await?;
     let t = state.storage.discard_trial(id, n).await?;
     let v = state.storage.session_version(id).await?;
     Ok((

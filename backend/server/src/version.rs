@@ -59,6 +59,27 @@ pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> A
     Err(e)
 }
 
+/// What every edit between trials checks first: the session exists, the
+/// edit was made against its current version (`If-Match`, where sent), and
+/// no trial of it runs (409 saying `what` waits for the trial's end: `undo
+/// between trials`). The session as it is.
+///
+/// # Errors
+/// 404, 412 `stale`, 409.
+pub async fn editable(
+    state: &AppState,
+    id: i64,
+    headers: &HeaderMap,
+    what: &str,
+) -> ApiResult<silc_storage::Session> {
+    let s = state.storage.session(id).await?;
+    check_if_match(state, id, headers).await?;
+    if state.session_busy(id) {
+        return Err(ApiError::conflict(format!("a trial is running: {what}")));
+    }
+    Ok(s)
+}
+
 #[cfg(test)]
 mod tests {
     use super::admits;
