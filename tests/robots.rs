@@ -180,3 +180,121 @@ fn the_figures_are_the_learners_and_the_measured_one_is_beside_them() {
         "the accept suggestion comes: {learned:?}"
     );
 }
+
+#[test]
+fn a_live_client_gets_every_sample_or_is_told_which_it_missed_and_a_trial_without_one_drops_none() {
+    let dir = Dir::new("robot-live-all");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let id = session(a, "fast", "surface-fd0");
+    // No client: nothing is dropped.
+    assert_eq!(
+        post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({})).0,
+        202
+    );
+    let t = wait_trial(a, id, 1);
+    assert_eq!(t["live_dropped"], 0, "{t}");
+    // A client at the robot's full rate while the simulation runs as fast
+    // as it can (about a hundred times real time here): what it does not
+    // get, it is told of, with where to fetch it.
+    let (mut ws, _) =
+        tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live?rate_hz=100000")).unwrap();
+    assert_eq!(
+        post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({})).0,
+        202
+    );
+    let mut got: Vec<f64> = Vec::new();
+    let mut missed: Vec<(f64, f64)> = Vec::new();
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        assert!(Instant::now() < until, "the trial never ended");
+        let tungstenite::Message::Text(text) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&text).unwrap();
+        match v["type"].as_str().unwrap() {
+            "samples" if v["trial"] == 2 => got.extend(
+                v["samples"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|s| s["t_s"].as_f64().unwrap()),
+            ),
+            "lagged" => {
+                assert_eq!(
+                    v["samples_url"],
+                    format!("/api/v1/sessions/{id}/trials/2/samples")
+                );
+                missed.push((
+                    v["after_t_s"].as_f64().unwrap_or(f64::NEG_INFINITY),
+                    v["before_t_s"].as_f64().unwrap(),
+                ));
+            }
+            "trial_ended" if v["trial"]["number"] == 2 => break,
+            _ => {}
+        }
+    }
+    let t = wait_trial(a, id, 2);
+    assert_eq!(
+        t["live_dropped"], 0,
+        "the server kept every batch for it: {t}"
+    );
+    assert!(got.windows(2).all(|w| w[1] > w[0]), "in order, none twice");
+    // Every stored sample was sent, or lies where a `lagged` said.
+    let (_, stored) = get(a, &format!("/api/v1/sessions/{id}/trials/2/samples"));
+    let mut k = 0;
+    for t in stored["t_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+    {
+        while k < got.len() && got[k] < t - 1e-12 {
+            k += 1;
+        }
+        let sent = k < got.len() && (got[k] - t).abs() <= 1e-12;
+        let told = missed
+            .iter()
+            .any(|(after, before)| t > *after && t < *before);
+        assert!(sent || told, "sample at {t} s neither sent nor said missed");
+    }
+    eprintln!(
+        "{} of {} samples sent live, {} gaps said",
+        got.len(),
+        stored["count"],
+        missed.len()
+    );
+}
+
+#[test]
+fn a_live_client_that_keeps_up_gets_every_sample() {
+    let dir = Dir::new("robot-live-pace");
+    // Twenty times real time: 20 000 samples a second to one client.
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "20"]);
+    let a = server.addr.as_str();
+    let id = session(a, "paced", "teach-one-obstacle");
+    let (mut ws, _) =
+        tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live?rate_hz=100000")).unwrap();
+    assert_eq!(
+        post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({})).0,
+        202
+    );
+    let (mut got, mut lagged) = (0usize, 0usize);
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        assert!(Instant::now() < until, "the trial never ended");
+        let tungstenite::Message::Text(text) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&text).unwrap();
+        match v["type"].as_str().unwrap() {
+            "samples" => got += v["samples"].as_array().unwrap().len(),
+            "lagged" => lagged += 1,
+            "trial_ended" => break,
+            _ => {}
+        }
+    }
+    let t = wait_trial(a, id, 1);
+    assert_eq!((t["live_dropped"].as_i64(), lagged), (Some(0), 0), "{t}");
+    assert_eq!(got as i64, t["samples"].as_i64().unwrap(), "every sample");
+}

@@ -52,10 +52,11 @@ const BATCH_SAMPLES: usize = 10;
 const BATCH_MAX_AGE: Duration = Duration::from_millis(10);
 
 /// Samples held back for a live view that cannot take them yet (its
-/// forwarder is not scheduled: a busy machine, a simulation at full speed):
-/// they go with the next batch it takes. Past this many (10 s at 1 kHz) the
-/// oldest held batch is dropped and counted.
-pub const LIVE_HOLD_SAMPLES: usize = 10_000;
+/// forwarder is not scheduled: a busy machine, the control loop at
+/// real-time priority running a simulation at full speed): they go with the
+/// next batch it takes. Past this many (2 min at 1 kHz, about 12 MB, what
+/// the browser's charts hold) the oldest held batch is dropped and counted.
+pub const LIVE_HOLD_SAMPLES: usize = 120_000;
 
 /// The sink of a server's trial: batches of samples to storage (never lost:
 /// the runner waits when the channel is full) and to the live view (which

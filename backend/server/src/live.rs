@@ -108,9 +108,11 @@ async fn run(
     let mut lagged: Option<u64> = None;
     let mut pushes = 0u32;
     let mut window = Instant::now();
+    // A message taken from the stream while gathering sample batches.
+    let mut pending: Option<Result<Arc<Live>, RecvError>> = None;
     loop {
         tokio::select! {
-            msg = rx.recv() => {
+            msg = next_message(&mut pending, &mut rx) => {
                 let text = match msg {
                     Ok(m) => match &*m {
                         Live::Started { trial } => {
@@ -119,6 +121,15 @@ async fn run(
                             json!({"type": "trial_started", "trial": trial}).to_string()
                         }
                         Live::Samples { trial, samples, full_rate, sent_unix_ms } => {
+                            // What else waits of this trial goes in the same message.
+                            let batches = coalesce(&mut rx, &mut pending, *trial, samples);
+                            let merged: Vec<TrialSample>;
+                            let (samples, cache) = if batches.len() == 1 {
+                                (&samples[..], Some(full_rate))
+                            } else {
+                                merged = batches.iter().flat_map(|b| b.iter().copied()).collect();
+                                (&merged[..], None)
+                            };
                             let Some(last) = samples.last() else { continue };
                             let first = samples[0].t_s;
                             let spacing = if samples.len() > 1 {
@@ -136,9 +147,12 @@ async fn run(
                             }
                             last_sent = Some((*trial, last.t_s));
                             if every <= spacing + 1e-12 && first + 1e-9 >= next_t {
-                                // Every sample: the shared message.
+                                // Every sample: the shared message, where it is one batch.
                                 next_t = last.t_s + every;
-                                full_rate.get_or_init(|| samples_message(*trial, *sent_unix_ms, samples.iter()).into()).to_string()
+                                match cache {
+                                    Some(c) => c.get_or_init(|| samples_message(*trial, *sent_unix_ms, samples.iter()).into()).to_string(),
+                                    None => samples_message(*trial, *sent_unix_ms, samples.iter()),
+                                }
                             } else {
                                 let picked: Vec<_> = samples
                                     .iter()
@@ -216,6 +230,53 @@ async fn run(
             }
         }
     }
+}
+
+/// The most samples one message gathers.
+const COALESCE_SAMPLES: usize = 5000;
+
+/// The next message: one taken aside while gathering batches, else the
+/// stream's next.
+async fn next_message(
+    pending: &mut Option<Result<Arc<Live>, RecvError>>,
+    rx: &mut tokio::sync::broadcast::Receiver<Arc<Live>>,
+) -> Result<Arc<Live>, RecvError> {
+    match pending.take() {
+        Some(m) => m,
+        None => rx.recv().await,
+    }
+}
+
+/// `first` and the batches of `trial` already waiting behind it (up to
+/// [`COALESCE_SAMPLES`]): a client a little behind catches up in one
+/// message instead of one per 10 ms batch, so a fast reader keeps up with a
+/// simulation at full speed. A message of another kind, or a lag, is kept
+/// in `pending` for the next turn.
+fn coalesce(
+    rx: &mut tokio::sync::broadcast::Receiver<Arc<Live>>,
+    pending: &mut Option<Result<Arc<Live>, RecvError>>,
+    trial: i64,
+    first: &Arc<Vec<TrialSample>>,
+) -> Vec<Arc<Vec<TrialSample>>> {
+    use tokio::sync::broadcast::error::TryRecvError;
+    let mut batches = vec![Arc::clone(first)];
+    let mut count = first.len();
+    while count < COALESCE_SAMPLES && pending.is_none() {
+        match rx.try_recv() {
+            Ok(m) => match &*m {
+                Live::Samples {
+                    trial: t, samples, ..
+                } if *t == trial => {
+                    count += samples.len();
+                    batches.push(Arc::clone(samples));
+                }
+                _ => *pending = Some(Ok(m)),
+            },
+            Err(TryRecvError::Lagged(n)) => *pending = Some(Err(RecvError::Lagged(n))),
+            Err(_) => break,
+        }
+    }
+    batches
 }
 
 /// An error on the stream, in the API's one shape: `{"type": "error",
