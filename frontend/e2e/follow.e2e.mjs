@@ -102,6 +102,31 @@ try {
     await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
   });
 
+  await step("a new session opens with Start in sight and charts of its own", async (page) => {
+    await page.setViewportSize({ width: 1024, height: 768 });
+    await page.goto(`${addr}/?session=${one}`);
+    await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+    // The right column scrolled down to the export form, as after an export.
+    await page.locator(".panel.side").evaluate((e) => e.scrollTo(0, e.scrollHeight));
+    await page.getByRole("button", { name: "New session…" }).click();
+    const form = page.locator("#session-form");
+    // The form proposes a name no session has, after the preset chosen.
+    await form.getByLabel("Preset").selectOption("surface-fd1");
+    await page.waitForFunction(() => /^surface-fd1 \d\d:\d\d/.test(document.querySelector("#session-form [name=name]").value));
+    const proposed = await form.getByLabel("Name").inputValue();
+    const names = (await json(addr, "/sessions")).body.map((x) => x.name);
+    assert.ok(!names.includes(proposed), `proposed ${proposed} among ${names.join(", ")}`);
+    await form.getByRole("button", { name: "Create" }).click();
+    await page.locator("#session-dialog").waitFor({ state: "hidden" });
+    await page.waitForFunction((n) => document.getElementById("session-select").selectedOptions[0]?.dataset.name === n, proposed);
+    const start = await page.locator("#start").boundingBox();
+    const side = await page.locator(".panel.side").boundingBox();
+    assert.ok(start && start.y >= side.y && start.y + start.height <= side.y + side.height, `Start out of sight: ${JSON.stringify({ start, side })}`);
+    // The list tells sessions apart: name, robot, trials.
+    assert.match(await page.locator("#session-select").locator("option:checked").textContent(), / · sim · 0 trials$/);
+    await page.screenshot({ path: join(shots, "new-session-start-in-sight.png") });
+  });
+
   await step("Back returns to the previous session", async (page) => {
     await page.goto(`${addr}/?session=${one}`);
     await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);

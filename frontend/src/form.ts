@@ -112,9 +112,10 @@ let nameTouched = false;
 /** A name no session has yet, from the preset and the time, unless the operator typed one. */
 async function proposeNameFor(form: HTMLFormElement): Promise<void> {
   if (nameTouched) return;
-  const preset = (form.elements.namedItem("preset") as HTMLSelectElement).value;
   const taken = (await api.sessions()).map((s) => s.name);
-  (form.elements.namedItem("name") as HTMLInputElement).value = proposeName(preset, taken, new Date());
+  // The preset as it is once the list came (it may have changed meanwhile).
+  const preset = (form.elements.namedItem("preset") as HTMLSelectElement).value;
+  if (!nameTouched) (form.elements.namedItem("name") as HTMLInputElement).value = proposeName(preset, taken, new Date());
 }
 
 /** Wires the "New session…" button and the form. */

@@ -116,6 +116,7 @@ export function renderRobot(): void {
   const busy = $<HTMLAnchorElement>("robot-busy");
   busy.hidden = !(act.busy && !act.here);
   busy.textContent = act.busy && !act.here ? act.text : "";
+  busy.title = act.busy && !act.here ? `The robot ${act.text.replace(/^busy: /, "runs ")}: open that session (Stop stops it from here too)` : "";
   if (r.running) busy.href = `?session=${r.running.session_id}`;
 }
 
