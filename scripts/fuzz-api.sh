@@ -43,6 +43,7 @@ cat >"$dir/schemathesis.toml" <<TOML
 "path.pid" = 1
 "path.oid" = 1
 "path.sid" = 1
+"path.name" = "ur5"
 
 # What is checked (the rest of what Schemathesis can check is off).
 [checks]
@@ -66,14 +67,15 @@ response_headers_conformance.enabled = false
 # looser than the robot's kind), an export (a point out of the arm's reach,
 # a URDF that does not parse, a plan too long), a bridge address that cannot
 # be bound, a sweep of more ticks than the lab runs; and the edits that
-# carry the session's version (If-Match: any other tag is refused, 412).
+# carry the session's version (If-Match: any other tag is refused, 412);
+# an arm's reach of a path (its name and the path are the data's).
 [[operations]]
 include-path-regex = '^/api/v1/sessions(/\\{id\\})?$'
 include-method = ["POST", "PATCH"]
 checks.positive_data_acceptance.enabled = false
 
 [[operations]]
-include-path-regex = '/obstacles|/export$|^/api/v1/robots$|/sweeps$|/undo$|/reset$|/discard$'
+include-path-regex = '/obstacles|/export$|^/api/v1/robots$|/sweeps$|/undo$|/reset$|/discard$|/reach$'
 checks.positive_data_acceptance.enabled = false
 TOML
 

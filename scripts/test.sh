@@ -82,7 +82,7 @@ cargo test --workspace --locked
 source scripts/pg.sh
 pg_start
 trap pg_stop EXIT
-SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test server --test fleet --test robots --test version
+SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test server --test fleet --test robots --test version --test reach
 pg_stop
 trap - EXIT
 

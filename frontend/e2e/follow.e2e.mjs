@@ -297,6 +297,8 @@ try {
     for (const [format, arm] of [["ros2-joint-trajectory", "panda"], ["ros2-joint-trajectory", "ur5"], ["ros2-joint-trajectory", "ur10"], ["urscript", "ur5"]]) {
       await ex.getByLabel("Export format").selectOption(format);
       await ex.getByLabel("Arm for the joint trajectory").selectOption(arm);
+      // Placed where the arm reaches it comfortably, and the form says so.
+      await page.waitForFunction(() => /^reach: all of the path, [\d.]+ rad from the nearest joint limit/.test(document.getElementById("export-reach").textContent), null, { timeout: 10000 });
       const [d] = await Promise.all([page.waitForEvent("download", { timeout: 20000 }), ex.getByRole("button", { name: "Download" }).click()]);
       assert.equal(await page.locator("#export-error").textContent(), "", `${format} for ${arm} refused`);
       names.add(d.suggestedFilename());
@@ -310,6 +312,8 @@ try {
     // Out of the arm's reach: URScript is refused as the joint export is.
     await ex.getByText("target frame").click();
     await ex.getByLabel("x (m)").fill("3");
+    // The reach follows the frame as it is edited.
+    await page.waitForFunction(() => /^reach: 0 % of the path/.test(document.getElementById("export-reach").textContent), null, { timeout: 10000 });
     await ex.getByRole("button", { name: "Download" }).click();
     await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
     await page.locator("#export-form").screenshot({ path: join(shots, "export-form.png") });

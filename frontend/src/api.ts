@@ -194,6 +194,7 @@ export const api = {
   moveObstacle: (id: number, oid: number, shape: Partial<Shape>) => request<Obstacle>("PATCH", `/sessions/${id}/obstacles/${oid}`, { shape }),
   deleteObstacle: (id: number, oid: number) => request<void>("DELETE", `/sessions/${id}/obstacles/${oid}`),
   urdfs: () => request<UrdfEntry[]>("GET", "/urdfs"),
+  reach: (arm: string, q: URLSearchParams) => request<Schemas["ReachReport"]>("GET", `/urdfs/${encodeURIComponent(arm)}/reach?${q}`),
   sweeps: (id: number) => request<SweepOut[]>("GET", `/sessions/${id}/sweeps`),
   sweep: (id: number, sid: number) => request<SweepOut>("GET", `/sessions/${id}/sweeps/${sid}`),
   startSweep: (id: number, body: SweepIn) => request<SweepOut>("POST", `/sessions/${id}/sweeps`, body),

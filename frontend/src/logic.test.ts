@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce, clampPx } from "./geometry";
 import { Series, envelope, interpolate } from "./buffer";
-import { describeFields, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
+import { describeFields, describeReach, reachQuery, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
 import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
@@ -340,5 +340,15 @@ describe("a new session's name", () => {
     expect(proposeName("teach-one-obstacle", ["teach-one-obstacle 09:05"], at)).toBe("teach-one-obstacle 09:05 (2)");
     expect(proposeName("teach-one-obstacle", ["teach-one-obstacle 09:05", "teach-one-obstacle 09:05 (2)"], at)).toBe("teach-one-obstacle 09:05 (3)");
     expect(proposeName("", [], at)).toBe("session 09:05");
+  });
+});
+
+describe("an arm's reach", () => {
+  it("is asked for the form's frame and tool, and said in words", () => {
+    const v = (n: string) => ({ x_m: "-0.3", y_m: " ", z_m: "0.3", orientation: "normal", end: "" } as Record<string, string>)[n] ?? "";
+    const q = reachQuery(v, 7);
+    expect([q.get("accepted_path"), q.get("x_m"), q.has("y_m"), q.get("orientation"), q.has("end_joint")]).toEqual(["7", "-0.3", false, "normal", false]);
+    expect(describeReach({ share: 1, reachable: 200, samples: 200, margin_rad: 0.4213, limiting_joint: "wrist_2_joint" })).toBe("reach: all of the path, 0.42 rad from the nearest joint limit (wrist_2_joint)");
+    expect(describeReach({ share: 0.826, reachable: 165, samples: 200, first_unreachable_s_m: 0.2301 })).toBe("reach: 82 % of the path (165 of 200 points); the first point out at s = 0.230 m");
   });
 });

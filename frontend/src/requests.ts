@@ -119,6 +119,25 @@ export const EXPORT_FIELDS: Record<string, string[]> = {
   "ros2-joint-trajectory": ["arm", "end", "orientation", "v", "a", "j", "dt", "frame"],
 };
 
+/** The reach query of the export form: the accepted path, the frame and the tool (`v` reads a field). */
+export function reachQuery(v: Read, acceptedPath: number): URLSearchParams {
+  const q = new URLSearchParams({ accepted_path: String(acceptedPath) });
+  for (const k of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]) if (v(k).trim() !== "") q.set(k, v(k).trim());
+  if (v("end").trim() !== "") q.set("end_joint", v("end").trim());
+  if (v("orientation") !== "") q.set("orientation", v("orientation"));
+  return q;
+}
+
+/** A reach answer in words: how much of the path, and how close to a joint's limit. */
+export function describeReach(r: { share: number; reachable: number; samples: number; first_unreachable_s_m?: number | null; margin_rad?: number | null; limiting_joint?: string | null }): string {
+  if (r.share >= 1) {
+    const margin = r.margin_rad != null ? `, ${r.margin_rad.toFixed(2)} rad from the nearest joint limit${r.limiting_joint ? ` (${r.limiting_joint})` : ""}` : "";
+    return `reach: all of the path${margin}`;
+  }
+  const first = r.first_unreachable_s_m != null ? `; the first point out at s = ${r.first_unreachable_s_m.toFixed(3)} m` : "";
+  return `reach: ${Math.floor(r.share * 100)} % of the path (${r.reachable} of ${r.samples} points)${first}`;
+}
+
 /** What a format's export uses, in words, for the form. */
 export function exportUses(format: string, arm: string): string {
   const uses = EXPORT_FIELDS[format] ?? [];

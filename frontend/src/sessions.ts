@@ -9,7 +9,7 @@ import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
-import { EXPORT_FIELDS, describeFields, exportFileName, exportQuery, exportUses, plainMessage, unreachable } from "./requests";
+import { EXPORT_FIELDS, describeFields, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
 import { isSimulated, linkView, robotActivity, robotState } from "./robot";
@@ -751,11 +751,53 @@ export async function loadArms(): Promise<void> {
     for (const n of ["roll_rad", "pitch_rad", "yaw_rad"]) set(n, 0);
     say(`the path placed where ${sel.value} reaches it comfortably: centred at (${c.join(", ")}) m in its base frame (target frame)`);
   };
+  // The chosen arm's reach of the accepted path where the frame puts it,
+  // asked again a moment after each edit.
+  let asked = 0;
+  let timer: number | undefined;
+  const showReach = async () => {
+    const out = $("export-reach");
+    const s = state.session;
+    if (!s || sel.value === "" || !(EXPORT_FIELDS[format.value] ?? []).includes("arm")) {
+      out.textContent = "";
+      return;
+    }
+    const mine = ++asked;
+    const accepted = await api.accepted(s.id);
+    const last = accepted[accepted.length - 1];
+    if (mine !== asked) return;
+    if (!last) {
+      out.textContent = "reach: accept a path first";
+      return;
+    }
+    const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement).value;
+    try {
+      const r = await api.reach(sel.value, reachQuery(v, last.id));
+      if (mine !== asked) return;
+      out.textContent = describeReach(r);
+      out.title = r.why ?? "";
+      out.dataset.share = String(r.share);
+    } catch (e) {
+      if (mine === asked) out.textContent = `reach: ${errorText(e)}`;
+    }
+  };
+  const reachSoon = () => {
+    if (timer !== undefined) clearTimeout(timer);
+    timer = window.setTimeout(() => showReach().catch(() => {}), 300);
+  };
   sel.addEventListener("change", () => {
     offer();
     place();
+    reachSoon();
   });
-  format.addEventListener("change", offer);
+  format.addEventListener("change", () => {
+    offer();
+    reachSoon();
+  });
+  for (const n of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "end", "orientation"]) {
+    (form.elements.namedItem(n) as HTMLElement).addEventListener("input", reachSoon);
+    (form.elements.namedItem(n) as HTMLElement).addEventListener("change", reachSoon);
+  }
   offer();
 }
 

@@ -238,6 +238,28 @@ impl UrdfArm {
         Err(refused)
     }
 
+    /// The least distance of any joint to its position limits over `q`
+    /// (one posture per sample), in rad, and that joint's name; none where
+    /// no joint has limits.
+    pub fn limit_margin(&self, q: &[Vec<f64>]) -> Option<(f64, String)> {
+        let limits: Vec<(String, Option<(f64, f64)>)> = self
+            .arm
+            .iter_joints()
+            .map(|j| (j.name.clone(), j.limits.as_ref().map(|r| (r.min, r.max))))
+            .collect();
+        let mut least: Option<(f64, String)> = None;
+        for posture in q {
+            for ((name, range), v) in limits.iter().zip(posture) {
+                let Some((lo, hi)) = range else { continue };
+                let m = (v - lo).min(hi - v);
+                if least.as_ref().is_none_or(|(l, _)| m < *l) {
+                    least = Some((m, name.clone()));
+                }
+            }
+        }
+        least
+    }
+
     /// Where the first sample's solve may start: the middle of every
     /// joint's range (a bent, ready posture, not the stretched zero of
     /// many arms), zero where it is within the limits, and the middle with

@@ -13,7 +13,8 @@ mod timing;
 mod writers;
 pub use joints::{Aim, Joints, ORIENTATION_TOLERANCE_RAD, UrdfArm, two_link_joints};
 pub use request::{
-    ExportRequest, Rendered, StoredPath, render, render_with_progress, tool_along_normals,
+    ExportRequest, ReachReport, Rendered, StoredPath, reach, render, render_with_progress,
+    tool_along_normals,
 };
 
 /// How far an export is (0–1), for whoever shows it: set by the pipeline

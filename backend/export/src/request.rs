@@ -185,6 +185,23 @@ impl ExportRequest {
         Ok(limits)
     }
 
+    /// Where the arm is now (`start_rad`), if given.
+    ///
+    /// # Errors
+    /// Not comma-separated finite angles.
+    pub fn start_angles(&self) -> Result<Option<Vec<f64>>, ExportError> {
+        let Some(text) = &self.start_rad else {
+            return Ok(None);
+        };
+        text.split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<Vec<_>, _>>()
+            .ok()
+            .filter(|q| q.iter().all(|v| v.is_finite()))
+            .map(Some)
+            .ok_or_else(|| ExportError::invalid("start_rad", "comma-separated finite angles (rad)"))
+    }
+
     /// The URScript blend radius.
     ///
     /// # Errors
@@ -335,16 +352,7 @@ pub fn render_with_progress(
                     ),
                 ));
             }
-            if let Some(text) = &request.start_rad {
-                let q = text
-                    .split(',')
-                    .map(|x| x.trim().parse::<f64>())
-                    .collect::<Result<Vec<_>, _>>()
-                    .ok()
-                    .filter(|q| q.iter().all(|v| v.is_finite()))
-                    .ok_or_else(|| {
-                        ExportError::invalid("start_rad", "comma-separated finite angles (rad)")
-                    })?;
+            if let Some(q) = request.start_angles()? {
                 arm = arm.starting_at(q)?;
             }
             let normals;
@@ -401,11 +409,20 @@ pub fn render_with_progress(
 /// normal (against the first normal: pressing on the surface) and its x
 /// axis along the nominal path, in the target's frame.
 pub fn tool_along_normals(c: &Canonical) -> Result<Vec<[f64; 4]>, ExportError> {
-    let path = silc_learner::NominalPath::new(&c.nominal_path)
+    normals_of(&c.nominal_path, &c.frame, &c.samples)
+}
+
+/// [`tool_along_normals`] of `samples` along `nominal`, placed by `frame`.
+fn normals_of(
+    nominal: &PathSpec,
+    frame: &Placement,
+    samples: &[crate::PathSample],
+) -> Result<Vec<[f64; 4]>, ExportError> {
+    let path = silc_learner::NominalPath::new(nominal)
         .map_err(|e| ExportError::invalid(e.field().to_owned(), e.to_string()))?;
-    let [r, p, y] = c.frame.rotation_rpy_rad;
+    let [r, p, y] = frame.rotation_rpy_rad;
     let rot = nalgebra::Rotation3::from_euler_angles(r, p, y);
-    Ok(c.samples
+    Ok(samples
         .iter()
         .map(|s| {
             let f = path.frame_at(s.s_m);
@@ -418,4 +435,113 @@ pub fn tool_along_normals(c: &Canonical) -> Result<Vec<[f64; 4]>, ExportError> {
             [q.w, q.i, q.j, q.k]
         })
         .collect())
+}
+
+/// How much of a path an arm reaches where it is placed, and how close it
+/// comes to its joints' limits: what an operator wants to see while the
+/// target frame is edited.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ReachReport {
+    /// The path's samples (every grid cell, untimed).
+    pub samples: usize,
+    /// Those the arm reaches within its joint limits.
+    pub reachable: usize,
+    /// `reachable / samples` (0–1).
+    pub share: f64,
+    /// The first sample it cannot reach (`s`, m), and why.
+    pub first_unreachable_s_m: Option<f64>,
+    pub why: Option<String>,
+    /// Where every sample is reached: the least distance of a joint to its
+    /// position limits over the path (rad), and which joint.
+    pub margin_rad: Option<f64>,
+    pub limiting_joint: Option<String>,
+}
+
+/// How much of `stored` the arm of `request` (`urdf` or `urdf_name`, its
+/// end joint, orientation and start) reaches at `request`'s placement.
+///
+/// # Errors
+/// No arm named; any field out of range, naming it (as [`render`]).
+pub fn reach(
+    request: &ExportRequest,
+    stored: StoredPath,
+    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+) -> Result<ReachReport, ExportError> {
+    let urdf = match (&request.urdf, &request.urdf_name) {
+        (Some(text), None) => text.clone(),
+        (None, Some(name)) => named_urdf(name)?,
+        (Some(_), Some(_)) => {
+            return Err(ExportError::invalid(
+                "urdf_name",
+                "give a URDF or the name of one, not both",
+            ));
+        }
+        (None, None) => return Err(ExportError::invalid("urdf_name", "name the arm")),
+    };
+    if urdf.len() > MAX_URDF_BYTES {
+        return Err(ExportError::invalid(
+            "urdf",
+            format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
+        ));
+    }
+    let path = stored.path.clone();
+    let mut samples = sample_path(&stored.path, &stored.profiles)?;
+    if samples.len() > MAX_JOINT_SAMPLES {
+        return Err(ExportError::invalid(
+            "accepted_path",
+            "a path of more samples than an arm is solved for",
+        ));
+    }
+    place(&mut samples, &request.placement(), None)?;
+    let mut arm = UrdfArm::new(&urdf, request.end_joint.as_deref())?;
+    if let Some(q) = request.start_angles()? {
+        arm = arm.starting_at(q)?;
+    }
+    let canonical_normals;
+    let aim = match request.orientation.as_deref().unwrap_or("fixed") {
+        "free" => Aim::Free,
+        "fixed" => Aim::AsAtFirst,
+        "normal" => {
+            canonical_normals = normals_of(&path, &request.placement(), &samples)?;
+            Aim::Given(&canonical_normals)
+        }
+        other => {
+            return Err(ExportError::invalid(
+                "orientation",
+                format!("{other:?} is none of free, fixed, normal"),
+            ));
+        }
+    };
+    let n = samples.len();
+    Ok(match arm.joints_aimed(&samples, aim, |_| {}) {
+        Ok(q) => {
+            let margin = arm.limit_margin(&q);
+            ReachReport {
+                samples: n,
+                reachable: n,
+                share: 1.0,
+                first_unreachable_s_m: None,
+                why: None,
+                margin_rad: margin.as_ref().map(|(m, _)| *m),
+                limiting_joint: margin.map(|(_, j)| j),
+            }
+        }
+        Err(ExportError::Unreachable {
+            message,
+            points_s_m,
+        }) => {
+            let reachable = n.saturating_sub(points_s_m.len());
+            ReachReport {
+                samples: n,
+                reachable,
+                share: reachable as f64 / n.max(1) as f64,
+                first_unreachable_s_m: points_s_m.first().copied(),
+                why: Some(message),
+                margin_rad: None,
+                limiting_joint: None,
+            }
+        }
+        Err(e) => return Err(e),
+    })
 }

@@ -71,3 +71,44 @@ fn every_shipped_arm_takes_a_taught_path_at_its_comfortable_place() {
     }
     assert!(arms >= 5, "{arms} arms");
 }
+
+#[test]
+fn the_reach_of_a_placement_says_how_much_and_how_close_to_the_limits() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
+    let urdf = std::fs::read_to_string(format!("{dir}ur5.urdf")).unwrap();
+    let at = |x: f64| ExportRequest {
+        format: "ros2-joint-trajectory".into(),
+        urdf: Some(urdf.clone()),
+        x_m: Some(x - 0.7),
+        y_m: Some(0.2 - 0.045),
+        z_m: Some(0.3),
+        ..ExportRequest::default()
+    };
+    // At its comfortable place: all of it, with room to every limit.
+    let r = silc_export::reach(&at(0.4), taught(), |_| unreachable!()).unwrap();
+    assert_eq!((r.reachable, r.share), (r.samples, 1.0));
+    assert!(r.samples > 100);
+    let margin = r.margin_rad.unwrap();
+    assert!(
+        margin > 0.0 && margin < 2.0 * std::f64::consts::PI,
+        "{margin}"
+    );
+    assert!(r.limiting_joint.is_some() && r.why.is_none());
+    // 3 m away: none of it, said why and where.
+    let far = silc_export::reach(&at(3.4), taught(), |_| unreachable!()).unwrap();
+    assert_eq!(far.reachable, 0);
+    assert_eq!(far.share, 0.0);
+    assert_eq!(far.first_unreachable_s_m, Some(0.0));
+    assert!(
+        far.why.as_deref().unwrap().contains("cannot reach"),
+        "{far:?}"
+    );
+    assert!(far.margin_rad.is_none());
+    // No arm: refused naming the field.
+    let none = ExportRequest {
+        urdf: None,
+        ..at(0.4)
+    };
+    let e = silc_export::reach(&none, taught(), |_| unreachable!()).unwrap_err();
+    assert_eq!(e.field(), Some("urdf_name"));
+}

@@ -1,5 +1,6 @@
 //! `/accepted-paths/{pid}/export` and `/urdfs`: an accepted path for
-//! another robot, through the export pipeline of `silc-export`.
+//! another robot, through the export pipeline of `silc-export`; and
+//! `/urdfs/{name}/reach`: how much of it an arm reaches where it is placed.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -173,6 +174,92 @@ pub async fn render_export(
     }
 }
 
+/// Where an arm reaches an accepted path: the placement and the tool as an
+/// export takes them.
+#[derive(Debug, serde::Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub struct ReachQuery {
+    /// The accepted path to place.
+    pub accepted_path: i64,
+    /// The target's base frame: translation (m) and roll/pitch/yaw (rad).
+    pub x_m: Option<f64>,
+    pub y_m: Option<f64>,
+    pub z_m: Option<f64>,
+    pub roll_rad: Option<f64>,
+    pub pitch_rad: Option<f64>,
+    pub yaw_rad: Option<f64>,
+    /// The last joint of the chain (default: the URDF's tool frame).
+    pub end_joint: Option<String>,
+    /// `fixed` (default), `normal` or `free`, as for an export.
+    #[param(pattern = "^(free|fixed|normal)$")]
+    pub orientation: Option<String>,
+    /// Where the arm is now (rad, comma-separated).
+    pub start_rad: Option<String>,
+}
+
+/// How much of an accepted path the arm `name` reaches at a placement, and
+/// how close it comes to its joints' limits there: what the export form
+/// shows while its frame is edited. Solved as the joint export is (the same
+/// branches), untimed, one posture per grid cell.
+#[utoipa::path(get, path = "/api/v1/urdfs/{name}/reach", params(("name" = String, Path), ReachQuery),
+    responses((status = 200, body = silc_export::ReachReport), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+pub async fn reach(
+    State(state): AppRef,
+    Path(name): Path<String>,
+    q: Result<axum::extract::Query<ReachQuery>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<Json<silc_export::ReachReport>> {
+    let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let a = state
+        .storage
+        .accepted_path(q.accepted_path)
+        .await
+        .map_err(|_| ApiError::not_found(format!("no accepted path {}", q.accepted_path)))?;
+    let stored: silc_export::StoredPath = serde_json::from_value(a.path)
+        .map_err(|e| ApiError::internal(format!("stored path unreadable: {e}")))?;
+    let request = ExportQuery {
+        format: "ros2-joint-trajectory".into(),
+        urdf_name: Some(name),
+        x_m: q.x_m,
+        y_m: q.y_m,
+        z_m: q.z_m,
+        roll_rad: q.roll_rad,
+        pitch_rad: q.pitch_rad,
+        yaw_rad: q.yaw_rad,
+        end_joint: q.end_joint,
+        orientation: q.orientation,
+        start_rad: q.start_rad,
+        ..ExportQuery::default()
+    };
+    let permit = Arc::clone(&state.exports)
+        .try_acquire_owned()
+        .map_err(|_| {
+            ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "busy",
+                format!("{EXPORTS_AT_ONCE} exports are being computed: try again shortly"),
+            )
+        })?;
+    let urdfs = state.urdfs.clone();
+    let job = tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        silc_export::reach(&request, stored, |n| {
+            urdfs
+                .load(n)
+                .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+        })
+    });
+    match tokio::time::timeout(EXPORT_TIMEOUT, job).await {
+        Ok(Ok(report)) => report.map(Json).map_err(export_error),
+        Ok(Err(e)) => Err(ApiError::internal(format!("reach failed: {e}"))),
+        Err(_) => Err(ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "timeout",
+            format!("the reach took longer than {} s", EXPORT_TIMEOUT.as_secs()),
+        )),
+    }
+}
+
 /// The routes of this resource, under `/api/v1`.
 pub fn router() -> axum::Router<Arc<AppState>> {
     Router::new()
@@ -181,4 +268,5 @@ pub fn router() -> axum::Router<Arc<AppState>> {
             get(export).post(export_post),
         )
         .route("/urdfs", get(list_urdfs))
+        .route("/urdfs/{name}/reach", get(reach))
 }

@@ -60,6 +60,7 @@ use crate::trials::*;
         export,
         export_post,
         list_urdfs,
+        reach,
         crate::sweeps::create_sweep,
         crate::sweeps::list_sweeps,
         crate::sweeps::get_sweep,
@@ -94,6 +95,7 @@ use crate::trials::*;
         crate::sweeps::SweepOut,
         crate::export::ExportQuery,
         silc_export::Format,
+        silc_export::ReachReport,
         silc_learner::TrialKind,
         silc_learner::SessionStatus
     )),
