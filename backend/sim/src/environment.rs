@@ -86,6 +86,15 @@ impl Environment {
         }
     }
 
+    /// The person guides the robot (a demonstration, `true`) rather than
+    /// correcting it; nothing for other environments.
+    pub fn guiding(mut self, guiding: bool) -> Self {
+        if let Self::Teacher(t) = &mut self {
+            t.set_guiding(guiding);
+        }
+        self
+    }
+
     /// A new trial begins.
     pub fn reset(&mut self) {
         if let Self::Teacher(t) = self {

@@ -353,7 +353,10 @@ impl Prepared {
     fn setup<P>(&self, robot: P) -> Result<WorldSetup<P>, SimError> {
         Ok(WorldSetup {
             path: self.path.clone(),
-            environment: Environment::new(&self.config.environment, &self.path, self.axes)?,
+            environment: Environment::new(&self.config.environment, &self.path, self.axes)?
+                // A demonstration: the person guides the robot along the path
+                // they want, rather than correcting a robot that moves itself.
+                .guiding(self.method == Method::Passive),
             robot,
             desired_force: self.config.desired_forces(self.axes),
             dt_s: 1.0 / self.config.rate_hz,

@@ -172,6 +172,12 @@ pub struct Teacher {
     wanted: Profile,
     /// The push the person applies now, per axis (N).
     push: Vec<f64>,
+    /// The person guides the robot (a demonstration): they lead, aiming at
+    /// where they want it a reaction time ahead, as a person moving a
+    /// robot's handle along a path they have in mind does; else they
+    /// correct a robot that moves along the path by itself, a reaction time
+    /// late.
+    guiding: bool,
 }
 
 impl Teacher {
@@ -187,7 +193,13 @@ impl Teacher {
             spec,
             wanted,
             push: vec![0.0; axes],
+            guiding: false,
         })
+    }
+
+    /// See [`Teacher::guiding`](Self): a demonstration's person leads.
+    pub fn set_guiding(&mut self, guiding: bool) {
+        self.guiding = guiding;
     }
 
     /// The wanted offset at `s` (the unknown target `xd` for `fd = 0`).
@@ -223,11 +235,17 @@ impl Teacher {
         out: &mut [f64],
     ) {
         let spec = &self.spec;
+        // Guiding, the person aims where the path goes a reaction ahead.
+        let aim = if self.guiding {
+            s + speed * spec.reaction_lag_s
+        } else {
+            s
+        };
         for (i, push) in self.push.iter_mut().enumerate() {
             let (target, target_rate) = if i == 0 {
                 let h = 1e-3;
-                let slope = (self.wanted.at(s + h) - self.wanted.at(s - h)) / (2.0 * h);
-                (self.wanted.at(s), slope * speed)
+                let slope = (self.wanted.at(aim + h) - self.wanted.at(aim - h)) / (2.0 * h);
+                (self.wanted.at(aim), slope * speed)
             } else {
                 (0.0, 0.0)
             };

@@ -21,10 +21,9 @@ fn a_demonstration_follows_the_guided_path_well_damped_and_clear_of_the_obstacle
     let it = &r.iterations[0];
     assert_eq!(it.status, "completed");
     // The robot starts on the nominal, 9 mm below where the person wants
-    // it on a path rising as steeply as it advances; the simulated person
-    // reacts 100 ms late, which on the steepest stretch (0.14 m/s across)
-    // alone is 1.4 cm: from the first 3 cm on the robot is within 1.6 cm
-    // of the wanted path, and within 1 cm rms.
+    // it on a path rising as steeply as it advances; from the first 3 cm
+    // on it stays within 1 cm of the path the person guides it along (who
+    // leads, aiming a reaction time ahead), and within 5 mm rms.
     let errors: Vec<(f64, f64)> = it
         .samples
         .iter()
@@ -36,8 +35,8 @@ fn a_demonstration_follows_the_guided_path_well_damped_and_clear_of_the_obstacle
         .filter(|(s, _)| *s >= 0.03)
         .map(|(_, e)| e.abs())
         .fold(0.0, f64::max);
-    assert!(worst < 0.016, "{worst} m off the wanted path");
-    assert!(it.rms_path_error_m < 0.01, "{} m rms", it.rms_path_error_m);
+    assert!(worst < 0.01, "{worst} m off the wanted path");
+    assert!(it.rms_path_error_m < 0.005, "{} m rms", it.rms_path_error_m);
     // Well damped: past where the wanted path levels off over the first
     // obstacle, the robot overshoots it by under 5 mm and settles.
     let over = errors
