@@ -336,7 +336,12 @@ function drawUnreachable(g: CanvasRenderingContext2D): void {
   g.stroke();
   g.fillStyle = "#c0392b";
   g.font = `bold ${12 * devicePixelRatio}px sans-serif`;
-  g.fillText(`unreachable: ${u.count} point(s), the first at s = ${u.firstS.toFixed(3)} m`, px + r + 4, py + r + 14 * devicePixelRatio);
+  // The words beside the ring, kept inside the canvas (left of it near the right edge).
+  const label = `unreachable: ${u.count} point(s), the first at s = ${u.firstS.toFixed(3)} m`;
+  const w = g.measureText(label).width;
+  const lx = px + r + 4 + w <= canvas.width - 4 ? px + r + 4 : Math.max(4, px - r - 4 - w);
+  const ly = Math.min(Math.max(py + r + 14 * devicePixelRatio, 14 * devicePixelRatio), canvas.height - 4);
+  g.fillText(label, lx, ly);
 }
 
 function drawGrid(g: CanvasRenderingContext2D): void {
