@@ -149,6 +149,12 @@ fn the_figures_are_the_learners_and_the_measured_one_is_beside_them() {
             "trial {n}: {measured} vs {headline}"
         );
         learned.push(headline);
+        // The force before the simulated sensor, known only here: beside them.
+        let truth = t["true_mean_abs_force_error_n"].as_f64().unwrap();
+        assert!(
+            truth > 0.0 && (truth - measured).abs() > 1e-6,
+            "trial {n}: {t}"
+        );
 
         // The headline is the mean of the samples' ef (what eq. 21 took).
         let (status, d) = get(a, &format!("/api/v1/sessions/{id}/trials/{n}/samples"));

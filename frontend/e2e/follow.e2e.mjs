@@ -334,6 +334,8 @@ try {
     assert.ok(figures[4] <= 0.2 * figures[0], `the headline falls ≥ 80 % by trial 5: ${figures.join(" ")}`);
     // The measured figure, bias and all, beside it.
     assert.match(await page.locator("#history").textContent(), /measured 0\.[3-9]/);
+    // And the force before the simulated sensor, said to be known only here.
+    assert.match(await page.locator("#history").textContent(), /true 0\.\d+ N \(simulation only\)/);
     await page.locator("#suggest").waitFor({ state: "visible", timeout: 5000 });
     await page.screenshot({ path: join(shots, "learners-figure.png") });
   });

@@ -387,6 +387,8 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
       t.max_abs_force_error_n != null ? `max ${formatForce(t.max_abs_force_error_n)} N` : "",
       // The measured figure beside the learner's, where they differ (a tare, a dead band).
       t.measured_mean_abs_force_error_n != null && f != null && Math.abs(t.measured_mean_abs_force_error_n - f) > 5e-4 ? `measured ${formatForce(t.measured_mean_abs_force_error_n)} N` : "",
+      // Before the sensor: known only to a simulation.
+      t.true_mean_abs_force_error_n != null && t.measured_mean_abs_force_error_n != null && Math.abs(t.true_mean_abs_force_error_n - t.measured_mean_abs_force_error_n) > 5e-4 ? `true ${formatForce(t.true_mean_abs_force_error_n)} N (simulation only)` : "",
       t.rms_path_error_m != null ? `path rms ${(t.rms_path_error_m * 1000).toFixed(1)} mm` : "",
       t.speed_m_s != null ? `${t.speed_m_s.toFixed(3)} m/s` : "",
       // A running trial's count is known once it ends: what came so far.

@@ -118,6 +118,7 @@ async fn storage(dir: &std::path::Path) {
         rms_force_error_n: Some(0.1),
         max_abs_force_error_n: Some(0.1),
         measured_mean_abs_force_error_n: Some(0.1),
+        true_mean_abs_force_error_n: None,
         rms_path_error_m: None,
         deadline_misses: 0,
         live_dropped: 0,

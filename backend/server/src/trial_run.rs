@@ -639,6 +639,9 @@ fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
         rms_force_error_n: figure(report.rms_force_error_n),
         max_abs_force_error_n: figure(report.max_abs_force_error_n),
         measured_mean_abs_force_error_n: figure(report.measured_mean_abs_force_error_n),
+        true_mean_abs_force_error_n: report
+            .true_mean_abs_force_error_n
+            .filter(|_| report.samples > 0),
         rms_path_error_m: report.rms_path_error_m,
         deadline_misses: report.deadline_misses,
         live_dropped: report.live_dropped,

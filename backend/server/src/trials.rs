@@ -42,6 +42,9 @@ pub struct TrialOut {
     /// Mean |f − fd| of the force as measured (the samples' `f_n`): with a
     /// tare, the sensor's bias the learner removed is in it.
     pub measured_mean_abs_force_error_n: Option<f64>,
+    /// Mean |f − fd| of the force before the sensor (its noise, bias and
+    /// lag left out): known only on a simulated robot, null otherwise.
+    pub true_mean_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
     /// Ticks that missed their deadline (simulated robots, paced by the server).
     pub deadline_misses: Option<i64>,
@@ -72,6 +75,7 @@ pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
         rms_force_error_n: t.rms_force_error_n,
         max_abs_force_error_n: t.max_abs_force_error_n,
         measured_mean_abs_force_error_n: t.measured_mean_abs_force_error_n,
+        true_mean_abs_force_error_n: t.true_mean_abs_force_error_n,
         rms_path_error_m: t.rms_path_error_m,
         deadline_misses: t.deadline_misses,
         live_dropped: t.live_dropped,

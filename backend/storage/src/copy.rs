@@ -202,8 +202,8 @@ impl Storage {
                     "INSERT INTO trials (session_id, number, kind, epoch, status, abort_reason, started_at,
                          ended_at, samples, speed_m_s, mean_abs_force_error_n, rms_force_error_n,
                          max_abs_force_error_n, rms_path_error_m, deadline_misses, live_dropped, discarded_at,
-                         measured_mean_abs_force_error_n)
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18)
+                         measured_mean_abs_force_error_n, true_mean_abs_force_error_n)
+                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19)
                      RETURNING id",
                 )
                 .bind(sid)
@@ -224,6 +224,7 @@ impl Storage {
                 .bind(t.live_dropped)
                 .bind(&t.discarded_at)
                 .bind(t.measured_mean_abs_force_error_n)
+                .bind(t.true_mean_abs_force_error_n)
                 .fetch_one(&mut *tx)
                 .await?;
                 for (first, count, data) in batches {

@@ -88,6 +88,9 @@ pub struct Trial {
     pub discarded_at: Option<String>,
     /// Mean |f − fd| as measured, the sensor's bias in it.
     pub measured_mean_abs_force_error_n: Option<f64>,
+    /// Mean |f − fd| of the force before the sensor: known only on a
+    /// simulated robot.
+    pub true_mean_abs_force_error_n: Option<f64>,
 }
 
 /// A trial stored as running, with its robot and session.
@@ -114,6 +117,8 @@ pub struct TrialEnd<'a> {
     pub max_abs_force_error_n: Option<f64>,
     /// Of `f − fd` as measured.
     pub measured_mean_abs_force_error_n: Option<f64>,
+    /// Of the force before the sensor (simulated robots only).
+    pub true_mean_abs_force_error_n: Option<f64>,
     pub rms_path_error_m: Option<f64>,
     /// Ticks that missed their deadline (runner-paced robots).
     pub deadline_misses: u64,

@@ -152,6 +152,7 @@ pub(crate) fn ended(status: TrialState, profile: &[Profile]) -> TrialEnd<'_> {
         rms_force_error_n: Some(0.6),
         max_abs_force_error_n: Some(1.0),
         measured_mean_abs_force_error_n: Some(0.55),
+        true_mean_abs_force_error_n: None,
         rms_path_error_m: None,
         deadline_misses: 0,
         live_dropped: 0,

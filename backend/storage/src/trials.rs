@@ -45,7 +45,7 @@ impl Storage {
                  samples = (SELECT CAST(COALESCE(SUM(count), 0) AS BIGINT) FROM sample_batches WHERE trial_id = $3),
                  speed_m_s = $4, mean_abs_force_error_n = $5, rms_force_error_n = $6,
                  max_abs_force_error_n = $7, rms_path_error_m = $8, deadline_misses = $9, live_dropped = $10,
-                 measured_mean_abs_force_error_n = $13
+                 measured_mean_abs_force_error_n = $13, true_mean_abs_force_error_n = $14
              WHERE id = $11 RETURNING *",
             )
             .bind(end.status.as_str())
@@ -61,6 +61,7 @@ impl Storage {
             .bind(trial_id)
             .bind(crate::now())
             .bind(end.measured_mean_abs_force_error_n)
+            .bind(end.true_mean_abs_force_error_n)
             .fetch_optional(&mut *tx)
             .await?
             .ok_or_else(|| not_found("trial", trial_id))?;
