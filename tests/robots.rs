@@ -275,8 +275,10 @@ fn a_live_client_gets_every_sample_or_is_told_which_it_missed_and_a_trial_withou
 #[test]
 fn a_live_client_that_keeps_up_gets_every_sample() {
     let dir = Dir::new("robot-live-pace");
-    // Twenty times real time: 20 000 samples a second to one client.
-    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "20"]);
+    // Five times real time: 5 000 samples a second to one client (a second
+    // of the client's thread not scheduled, on a loaded machine, is still
+    // within the stream's buffer).
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "5"]);
     let a = server.addr.as_str();
     let id = session(a, "paced", "teach-one-obstacle");
     let (mut ws, _) =

@@ -181,6 +181,8 @@ impl<R: Robot> Runner<R> {
         if let Err(e) = self.robot.end_trial(status == TrialStatus::Completed) {
             tracing::warn!("ending the trial on the robot failed: {e}");
         }
+        // The robot is done: what the live view still waits for may go now.
+        let counts = sink.settle().unwrap_or(counts);
         self.stop.store(false, Ordering::SeqCst);
         let report = run.report(status, counts, self.controller.as_ref());
         sink.ended(&report);

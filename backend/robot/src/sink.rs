@@ -41,6 +41,13 @@ pub trait Sink {
         SinkCounts::default()
     }
 
+    /// After the robot's trial has ended (no deadline any more): what is
+    /// still held back may wait a while to go; the counts then, where they
+    /// changed.
+    fn settle(&mut self) -> Option<SinkCounts> {
+        None
+    }
+
     /// The trial ended with `report`.
     fn ended(&mut self, _report: &TrialReport) {}
 }
@@ -158,10 +165,10 @@ impl ChannelSink {
 }
 
 impl ChannelSink {
-    /// What the live view could not take yet goes before the trial's end:
-    /// it waits a little (10 ms, under a driver's watchdog) rather than
-    /// losing the trial's last samples.
-    fn flush_live(&mut self) {
+    /// What the live view could not take yet goes before the trial's end,
+    /// waiting for room up to `patience_ms` (1 ms steps) rather than losing
+    /// the trial's last samples; counted as dropped only past that.
+    fn flush_live(&mut self, patience_ms: u32) {
         let Some(live) = &self.live else { return };
         if self.live_held.is_empty() {
             return;
@@ -175,17 +182,21 @@ impl ChannelSink {
             trial: self.trial,
             samples: Arc::new(all),
         });
-        for _ in 0..10 {
+        for k in 0..=patience_ms {
             match live.try_send(event.take().expect("an event to send")) {
                 Err(TrySendError::Full(back)) => {
                     event = Some(back);
-                    std::thread::sleep(Duration::from_millis(1));
+                    if k < patience_ms {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
                 }
                 _ => break,
             }
         }
-        if event.is_some() {
-            self.counts.live_dropped += 1;
+        // Not taken: held again (a later call may wait longer).
+        if let Some(Event::Samples { samples, .. }) = event {
+            self.live_held_samples = samples.len();
+            self.live_held.push_back(samples);
         }
     }
 }
@@ -210,8 +221,20 @@ impl Sink for ChannelSink {
 
     fn flush(&mut self) -> SinkCounts {
         self.send_batch();
-        self.flush_live();
+        // Inside the trial's deadline: no wait (a driver's watchdog).
+        self.flush_live(0);
         self.counts
+    }
+
+    fn settle(&mut self) -> Option<SinkCounts> {
+        // The robot's trial has ended: up to a second for the live view.
+        self.flush_live(1000);
+        if !self.live_held.is_empty() {
+            self.counts.live_dropped += self.live_held.len() as u64;
+            self.live_held.clear();
+            self.live_held_samples = 0;
+        }
+        Some(self.counts)
     }
 
     fn ended(&mut self, report: &TrialReport) {
