@@ -125,7 +125,7 @@ export function whenUnauthorized(f: () => Promise<void>): void {
  * as `If-Match`, so the server refuses (412 `stale`) what was made against
  * a view another tab, station or script has changed since.
  */
-const versions = new Map<number, string>();
+const versions = new Map<number, number>();
 
 /** The session a path is about, if it is one's. */
 function sessionOf(path: string): number | null {
@@ -139,7 +139,7 @@ export async function request<T>(method: string, path: string, body?: unknown, f
   // An edit of a session (not a trial's start or stop: those follow the robot).
   const edit = method !== "GET" && sid !== null && !/\/trials(\/\d+\/stop)?$/.test(path) && !/\/(accept|sweeps|live)/.test(path);
   const known = sid !== null ? versions.get(sid) : undefined;
-  if (edit && known) (init.headers as Record<string, string>)["If-Match"] = known;
+  if (edit && known !== undefined) (init.headers as Record<string, string>)["If-Match"] = `"v${known}"`;
   if (body !== undefined) {
     init.body = JSON.stringify(body);
     (init.headers as Record<string, string>)["Content-Type"] = "application/json";
@@ -151,7 +151,8 @@ export async function request<T>(method: string, path: string, body?: unknown, f
     res = await fetcher(base + path, init);
   }
   const tag = res.headers.get("ETag");
-  if (sid !== null && tag && res.ok) versions.set(sid, tag);
+  const version = tag?.match(/^"v(\d+)"$/)?.[1];
+  if (sid !== null && version !== undefined && res.ok) versions.set(sid, Number(version));
   if (res.status === 412 && sid !== null) {
     // Made against a stale view: nothing was applied; the page shows the
     // session as it is now.
@@ -166,8 +167,7 @@ export async function request<T>(method: string, path: string, body?: unknown, f
 
 /** The version of session `id` as last read, for the live stream's `changed` (newer: read it again). */
 export function knownVersion(id: number): number | null {
-  const tag = versions.get(id);
-  return tag ? Number(tag.replace(/[^\d]/g, "")) : null;
+  return versions.get(id) ?? null;
 }
 
 export const api = {

@@ -44,9 +44,10 @@ export function robotState(running: boolean, last: Pick<Trial, "number" | "statu
 }
 
 /** What the robot runs now, as the header says it: nothing, a trial of the session shown, or one of another session. */
-export function robotActivity(r: Pick<Robot, "running"> | null, shownSession: number | null): { busy: boolean; here: boolean; text: string } {
+export function robotActivity(r: Pick<Robot, "running"> | null, shownSession: number | null): { busy: boolean; here: boolean; text: string; what: string } {
   const t = r?.running;
-  if (!t) return { busy: false, here: false, text: "" };
-  if (t.session_id === shownSession) return { busy: true, here: true, text: `trial ${t.trial} runs` };
-  return { busy: true, here: false, text: `busy: trial ${t.trial} of “${t.session_name}”` };
+  if (!t) return { busy: false, here: false, text: "", what: "" };
+  if (t.session_id === shownSession) return { busy: true, here: true, text: `trial ${t.trial} runs`, what: `trial ${t.trial}` };
+  const what = `trial ${t.trial} of “${t.session_name}”`;
+  return { busy: true, here: false, text: `busy: ${what}`, what };
 }

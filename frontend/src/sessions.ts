@@ -118,7 +118,7 @@ export function renderRobot(): void {
   const busy = $<HTMLAnchorElement>("robot-busy");
   busy.hidden = !(act.busy && !act.here);
   busy.textContent = act.busy && !act.here ? act.text : "";
-  busy.title = act.busy && !act.here ? `The robot ${act.text.replace(/^busy: /, "runs ")}: open that session (Stop stops it from here too)` : "";
+  busy.title = act.busy && !act.here ? `The robot runs ${act.what}: open that session (Stop stops it from here too)` : "";
   if (r.running) busy.href = `?session=${r.running.session_id}`;
 }
 
@@ -250,7 +250,7 @@ function renderControls(): void {
   const blocked = elsewhere !== null
     ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start and stop there; here they are watched` : "no server drives this robot now")
     : state.running !== null ? "a trial is running: stop it first (Escape)"
-    : act.busy && !act.here ? `the robot runs ${act.text.replace(/^busy: /, "")}: stop it (Escape) or wait for its end`
+    : act.busy && !act.here ? `the robot runs ${act.what}: stop it (Escape) or wait for its end`
     : s.status !== "active" ? "the session is archived"
     : "";
   // A real robot that does not answer takes no trial; its session may
@@ -268,7 +268,7 @@ function renderControls(): void {
   stopBtn.disabled = !robotBusyHere();
   stopBtn.title = stopBtn.disabled
     ? elsewhere ? `The robot is driven by ${elsewhere}: stop it there` : "Nothing runs on the robot"
-    : act.busy && !act.here ? `Stop the robot: it runs ${act.text.replace(/^busy: /, "")} (Escape)` : "Stop the robot's trial (Escape)";
+    : act.busy && !act.here ? `Stop the robot: it runs ${act.what} (Escape)` : "Stop the robot's trial (Escape)";
 }
 
 /** A Franka arm's placement and force dead band (how it is driven), for the parameters panel. */
@@ -515,10 +515,13 @@ async function joinRunningTrial(sessionId: number, n: number): Promise<void> {
   joining = null;
   if (state.session?.id !== sessionId) return;
   const firstLive = held.firstLive ?? Infinity;
+  // Each stored sample from the columns (every column but the count).
+  const columns = Object.keys(stored).filter((k) => k !== "count") as (keyof Sample)[];
+  const table = stored as unknown as Record<keyof Sample, (number | null)[]>;
   const before: Sample[] = [];
   for (let i = 0; i < stored.count; i++) {
     if (stored.t_s[i] >= firstLive - 1e-9) break;
-    before.push({ t_s: stored.t_s[i], s_m: stored.s_m[i], speed_m_s: stored.speed_m_s[i], x_m: stored.x_m[i], x2_m: stored.x2_m[i], v_m_s: stored.v_m_s[i], v2_m_s: stored.v2_m_s[i], f_n: stored.f_n[i], f2_n: stored.f2_n[i], reference_m: stored.reference_m[i], reference2_m: stored.reference2_m[i], ef_n: stored.ef_n[i], ef2_n: stored.ef2_n[i] });
+    before.push(Object.fromEntries(columns.map((k) => [k, table[k][i]])) as unknown as Sample);
   }
   drawSamples([...before, ...held.buffered]);
   state.redraw = true;

@@ -119,16 +119,7 @@ pub async fn render_export(
         version: a.version,
         scenario,
     };
-    let busy = || {
-        ApiError::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "busy",
-            format!("{EXPORTS_AT_ONCE} exports are being computed: try again shortly"),
-        )
-    };
-    let permit = Arc::clone(&state.exports)
-        .try_acquire_owned()
-        .map_err(|_| busy())?;
+    let permit = export_permit(state)?;
     let urdfs = state.urdfs.clone();
     let progress = Arc::new(silc_export::Progress::default());
     let working = Arc::clone(&progress);
@@ -154,14 +145,31 @@ pub async fn render_export(
             }
         })
     };
-    let outcome = tokio::time::timeout(EXPORT_TIMEOUT, job).await;
+    let outcome = within_export_time(job).await;
     ticker.abort();
     match &outcome {
-        Ok(Ok(Ok(_))) => tell("done", 1.0),
+        Ok(Ok(_)) => tell("done", 1.0),
         _ => tell("failed", progress.fraction()),
     }
-    match outcome {
-        Ok(Ok(rendered)) => rendered.map_err(export_error),
+    outcome?.map_err(export_error)
+}
+
+/// One of the [`EXPORTS_AT_ONCE`] places for an export's work, else 503.
+fn export_permit(state: &AppState) -> ApiResult<tokio::sync::OwnedSemaphorePermit> {
+    Arc::clone(&state.exports).try_acquire_owned().map_err(|_| {
+        ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "busy",
+            format!("{EXPORTS_AT_ONCE} exports are being computed: try again shortly"),
+        )
+    })
+}
+
+/// An export's work on the blocking pool, given [`EXPORT_TIMEOUT`] (503
+/// past it).
+async fn within_export_time<T>(job: tokio::task::JoinHandle<T>) -> ApiResult<T> {
+    match tokio::time::timeout(EXPORT_TIMEOUT, job).await {
+        Ok(Ok(done)) => Ok(done),
         Ok(Err(e)) => Err(ApiError::internal(format!("export failed: {e}"))),
         Err(_) => Err(ApiError::new(
             StatusCode::SERVICE_UNAVAILABLE,
@@ -231,33 +239,16 @@ pub async fn reach(
         start_rad: q.start_rad,
         ..ExportQuery::default()
     };
-    let permit = Arc::clone(&state.exports)
-        .try_acquire_owned()
-        .map_err(|_| {
-            ApiError::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "busy",
-                format!("{EXPORTS_AT_ONCE} exports are being computed: try again shortly"),
-            )
-        })?;
+    let permit = export_permit(&state)?;
     let urdfs = state.urdfs.clone();
     let job = tokio::task::spawn_blocking(move || {
         let _permit = permit;
-        silc_export::reach(&request, stored, |n| {
-            urdfs
-                .load(n)
-                .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-        })
+        urdfs.reach(&request, stored)
     });
-    match tokio::time::timeout(EXPORT_TIMEOUT, job).await {
-        Ok(Ok(report)) => report.map(Json).map_err(export_error),
-        Ok(Err(e)) => Err(ApiError::internal(format!("reach failed: {e}"))),
-        Err(_) => Err(ApiError::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "timeout",
-            format!("the reach took longer than {} s", EXPORT_TIMEOUT.as_secs()),
-        )),
-    }
+    within_export_time(job)
+        .await?
+        .map(Json)
+        .map_err(export_error)
 }
 
 /// The routes of this resource, under `/api/v1`.

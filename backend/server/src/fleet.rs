@@ -159,12 +159,11 @@ pub fn spawn_event_relay(state: &Arc<AppState>) {
 
 async fn relay(state: &AppState, e: &silc_storage::Event) {
     if matches!(e.kind.as_str(), "trial_started" | "trial_ended") {
-        relay_robot(state, e).await;
+        return relay_trial(state, e).await;
     }
     if !state.has_live_clients(e.session_id) {
         return;
     }
-    let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
     let msg = match e.kind.as_str() {
         // Every change to the session, whoever made it where: each client
         // shows the session as it is now (two tabs, one truth).
@@ -175,40 +174,11 @@ async fn relay(state: &AppState, e: &silc_storage::Event) {
             }
         }
         "accept" => {
+            let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
             let Some(version) = detail["version"].as_i64() else {
                 return;
             };
             Live::Accepted { version }
-        }
-        "trial_started" | "trial_ended" => {
-            // This server tells its own trials as they run.
-            let Ok(session) = state.storage.session(e.session_id).await else {
-                return;
-            };
-            if state.drives(session.robot_id) {
-                return;
-            }
-            let Some(n) = detail["trial"].as_i64() else {
-                return;
-            };
-            if e.kind == "trial_started" {
-                Live::Started { trial: n }
-            } else {
-                let Ok(trial) = state.storage.trial(e.session_id, n).await else {
-                    return;
-                };
-                let suggest_accept = trial.discarded_at.is_none()
-                    && silc_learner::suggest_accept(
-                        trial.kind,
-                        trial.status,
-                        trial.mean_abs_force_error_n,
-                        session.accept_threshold_n,
-                    );
-                Live::Ended {
-                    trial: Box::new(trial),
-                    suggest_accept,
-                }
-            }
         }
         _ => return,
     };
@@ -216,8 +186,10 @@ async fn relay(state: &AppState, e: &silc_storage::Event) {
 }
 
 /// Another server's trial started or ended: every live client here learns
-/// what that robot does (the live view follows the robot).
-async fn relay_robot(state: &AppState, e: &silc_storage::Event) {
+/// what that robot does (the live view follows the robot), and the
+/// session's clients get the trial's start or end. This server tells its
+/// own trials as they run.
+async fn relay_trial(state: &AppState, e: &silc_storage::Event) {
     if state.live.lock().expect("live lock").is_empty() {
         return;
     }
@@ -231,5 +203,28 @@ async fn relay_robot(state: &AppState, e: &silc_storage::Event) {
     let Some(n) = detail["trial"].as_i64() else {
         return;
     };
-    state.tell_robot(session.robot_id, e.session_id, n, e.kind == "trial_started");
+    let started = e.kind == "trial_started";
+    state.tell_robot(session.robot_id, e.session_id, n, started);
+    if !state.has_live_clients(e.session_id) {
+        return;
+    }
+    let msg = if started {
+        Live::Started { trial: n }
+    } else {
+        let Ok(trial) = state.storage.trial(e.session_id, n).await else {
+            return;
+        };
+        let suggest_accept = trial.discarded_at.is_none()
+            && silc_learner::suggest_accept(
+                trial.kind,
+                trial.status,
+                trial.mean_abs_force_error_n,
+                session.accept_threshold_n,
+            );
+        Live::Ended {
+            trial: Box::new(trial),
+            suggest_accept,
+        }
+    };
+    let _ = state.live(e.session_id).send(Arc::new(msg));
 }

@@ -137,16 +137,26 @@ impl UrdfLibrary {
         about: silc_export::About,
         progress: &silc_export::Progress,
     ) -> Result<silc_export::Rendered, silc_export::ExportError> {
-        silc_export::render_with_progress(
-            request,
-            stored,
-            about,
-            |name| {
-                self.load(name)
-                    .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
-            },
-            progress,
-        )
+        silc_export::render_with_progress(request, stored, about, |n| self.named(n), progress)
+    }
+
+    /// How much of `stored` the arm `request` names reaches where it is
+    /// placed, the URDF read from this library.
+    ///
+    /// # Errors
+    /// As [`silc_export::reach`]; an unknown URDF name (`urdf_name`).
+    pub fn reach(
+        &self,
+        request: &silc_export::ExportRequest,
+        stored: silc_export::StoredPath,
+    ) -> Result<silc_export::ReachReport, silc_export::ExportError> {
+        silc_export::reach(request, stored, |n| self.named(n))
+    }
+
+    /// The URDF named `name`, as the export pipeline asks for it.
+    fn named(&self, name: &str) -> Result<String, silc_export::ExportError> {
+        self.load(name)
+            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
     }
 
     /// The text of the URDF named `name`.

@@ -37,9 +37,6 @@ pub fn unpack(trial_id: i64, count: i64, data: &[u8], out: &mut Vec<TrialSample>
     } else {
         return Err(StorageError::Corrupt { trial_id });
     };
-    if count == 0 {
-        return Ok(());
-    }
     for chunk in data.chunks_exact(stride) {
         let mut v = [f64::NAN; TrialSample::FIELDS];
         for (k, b) in chunk.chunks_exact(8).enumerate() {
