@@ -1147,7 +1147,10 @@ fn patch(addr: &str, path: &str, body: &Value) -> (u16, Value) {
 #[test]
 fn obstacles_parameters_demonstrations_and_the_operators_push() {
     let dir = Dir::new("ops");
-    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "10"]);
+    // Real time: a person demonstrates and pushes at their own pace (a
+    // trial of a few seconds, long enough on a busy machine for the live
+    // stream to reach the test while the trial runs).
+    let server = serve(&dir.0.join("silc.db"), &[]);
     let a = server.addr.as_str();
     let (_, s) = post(
         a,
@@ -1236,45 +1239,66 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
     };
     assert_eq!(s3["epoch"], 1);
 
-    // The operator pushes the simulated robot through the live socket.
+    // The operator pushes the simulated robot through the live socket,
+    // holding it as the page does (resent while held); should the stream
+    // reach the test only after a trial's end, the next one is pushed (at
+    // most three). Once the push shows, the operator stops the trial.
     let (mut ws, _) =
         tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live?rate_hz=1000")).unwrap();
-    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
-    assert_eq!(status, 202);
+    if let tungstenite::stream::MaybeTlsStream::Plain(s) = ws.get_mut() {
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    }
     let push = |ws: &mut tungstenite::WebSocket<_>, v: Value| {
         ws.send(tungstenite::Message::Text(v.to_string().into()))
             .unwrap()
     };
+    // Far over the limit: clamped to it (the simulation's 1000 N).
+    let hold = json!({"type": "push", "force_n": [1e308], "mode": "replace"});
     let mut pushed_force = None;
     let mut errors = Vec::new();
-    let mut sent = false;
+    let mut trial = 1;
     while pushed_force.is_none() {
-        let msg = ws.read().unwrap();
-        let tungstenite::Message::Text(t) = msg else {
-            continue;
-        };
-        let v: Value = serde_json::from_str(&t).unwrap();
-        match v["type"].as_str().unwrap() {
-            "samples" if !sent => {
-                // Far over the limit: clamped to it (the simulation's 1000 N).
-                push(
-                    &mut ws,
-                    json!({"type": "push", "force_n": [1e308], "mode": "replace"}),
-                );
-                push(&mut ws, json!({"type": "push", "force": [1.0]}));
-                sent = true;
-            }
-            "samples" => {
-                for s in v["samples"].as_array().unwrap() {
-                    if s["f_n"].as_f64().unwrap() > 1.0 {
-                        pushed_force = s["f_n"].as_f64();
+        trial += 1;
+        assert!(trial <= 4, "the push never showed: {errors:?}");
+        let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202);
+        let mut last_push: Option<Instant> = None;
+        loop {
+            let msg = ws.read().unwrap();
+            let tungstenite::Message::Text(t) = msg else {
+                continue;
+            };
+            let v: Value = serde_json::from_str(&t).unwrap();
+            match v["type"].as_str().unwrap() {
+                "trial_started" | "samples"
+                    if v["trial"]["number"] == trial || v["trial"] == trial =>
+                {
+                    if last_push.is_none() {
+                        // An unknown field: refused, naming it.
+                        push(&mut ws, json!({"type": "push", "force": [1.0]}));
+                    }
+                    if last_push.is_none_or(|t| t.elapsed() >= Duration::from_millis(100)) {
+                        push(&mut ws, hold.clone());
+                        last_push = Some(Instant::now());
+                    }
+                    for s in v["samples"].as_array().into_iter().flatten() {
+                        if s["f_n"].as_f64().unwrap() > 1.0 {
+                            pushed_force = s["f_n"].as_f64();
+                        }
+                    }
+                    if pushed_force.is_some() {
+                        let stop = format!("/api/v1/sessions/{id}/trials/{trial}/stop");
+                        let (status, _) = post(a, &stop, &json!({}));
+                        assert!(matches!(status, 202 | 409), "stop: {status}");
+                        break;
                     }
                 }
+                "error" => errors.push(v),
+                "trial_ended" if v["trial"]["number"] == trial => break,
+                _ => {}
             }
-            "error" => errors.push(v),
-            "trial_ended" => panic!("the push never showed: {errors:?} {v}"),
-            _ => {}
         }
+        let _ = wait_trial(a, id, trial);
     }
     assert_eq!(
         pushed_force,
@@ -1287,13 +1311,15 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
             continue;
         };
         let v: Value = serde_json::from_str(&t).unwrap();
-        match v["type"].as_str().unwrap() {
-            "error" => errors.push(v),
-            "trial_ended" => panic!("the refusal never came: {errors:?}"),
-            _ => {}
+        if v["type"] == "error" {
+            errors.push(v);
         }
     }
-    let _ = wait_trial(a, id, 2);
+    let invalid = errors
+        .iter()
+        .find(|e| e["error"]["code"] == "invalid")
+        .unwrap();
+    assert_eq!(invalid["error"]["field"], "force", "{invalid}");
 
     // Archive, then no more trials; delete.
     let (status, s4) = patch(
