@@ -292,133 +292,13 @@ impl Motion {
         }
         let tau = match self.phase {
             Phase::Approach { from, duration_s } => {
-                let (from, duration_s) = if duration_s < 0.0 {
-                    let d = law::joint_motion_duration(
-                        &state.q,
-                        &self.setup.q_start,
-                        self.setup.approach_rad_s,
-                        1.0,
-                    );
-                    self.phase = Phase::Approach {
-                        from: state.q,
-                        duration_s: d,
-                    };
-                    (state.q, d)
-                } else {
-                    (from, duration_s)
-                };
-                // The profile waits for an arm that falls behind it.
-                let (x, _) = law::min_jerk(self.phase_s, duration_s);
-                let behind = (0..7)
-                    .map(|j| (from[j] + (self.setup.q_start[j] - from[j]) * x - state.q[j]).abs())
-                    .fold(0.0, f64::max);
-                let paused = behind > APPROACH_LAG_RAD;
-                if paused {
-                    self.phase_s -= dt;
-                    self.approach_paused_s += dt;
-                    if self.approach_paused_s > APPROACH_PAUSE_LIMIT_S {
-                        let here = measured.pose.position;
-                        self.fail(
-                            RobotError::Fault(format!(
-                                "the arm does not follow its motion to the start pose ({behind:.3} rad behind for {APPROACH_PAUSE_LIMIT_S} s): is something holding it?"
-                            )),
-                            here,
-                        );
-                    }
-                }
-                // Paused, the profile stands still: its rate too.
-                let (x, rate) = law::min_jerk(self.phase_s, duration_s);
-                let rate = if paused { 0.0 } else { rate };
-                let mut q_d = [0.0; 7];
-                let mut dq_d = [0.0; 7];
-                for j in 0..7 {
-                    let span = self.setup.q_start[j] - from[j];
-                    q_d[j] = from[j] + span * x;
-                    dq_d[j] = span * rate;
-                }
-                if self.phase_s >= duration_s && matches!(self.phase, Phase::Approach { .. }) {
-                    self.enter(Phase::Rest {
-                        bias_sum: Vector3::zeros(),
-                        square_sum: 0.0,
-                        samples: 0,
-                    });
-                }
-                law::joint_torques(&model, state, &q_d, &dq_d)
+                self.approach(&model, state, &measured, dt, (from, duration_s))
             }
             Phase::Rest {
-                ref mut bias_sum,
-                ref mut square_sum,
-                ref mut samples,
-            } => {
-                // At rest means at the start pose and still; the bias is
-                // read over the last TARE_S of it.
-                let off = (0..7)
-                    .map(|j| (state.q[j] - self.setup.q_start[j]).abs())
-                    .fold(0.0, f64::max);
-                let moving = state.dq.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                if off > REST_JOINT_RAD || moving > REST_SPEED_RAD_S {
-                    *bias_sum = Vector3::zeros();
-                    *square_sum = 0.0;
-                    *samples = 0;
-                } else {
-                    let f = force_of(state);
-                    *bias_sum += f;
-                    *square_sum += f.norm_squared();
-                    *samples += 1;
-                }
-                let (sum, squares, n) = (*bias_sum, *square_sum, *samples);
-                let tau = law::joint_torques(&model, state, &self.setup.q_start, &[0.0; 7]);
-                if self.phase_s >= REST_S && f64::from(n) * 1e-3 >= TARE_S {
-                    let mean = sum / f64::from(n);
-                    let spread = (squares / f64::from(n) - mean.norm_squared())
-                        .max(0.0)
-                        .sqrt();
-                    if mean.norm() > MAX_REST_FORCE_N || spread > MAX_REST_SPREAD_N {
-                        // Taken as the bias, a hand on the arm now would
-                        // read as a force the other way once it lets go.
-                        self.fail(
-                            RobotError::Fault(format!(
-                                "the arm's force estimate reads {:.1} N (±{spread:.1} N) at rest at the start pose, \
-                                 more than the {MAX_REST_FORCE_N} N (±{MAX_REST_SPREAD_N} N) a bias may be: \
-                                 is someone touching the arm, or is the tool's load in Desk wrong? The trial does not start",
-                                mean.norm()
-                            )),
-                            measured.pose.position,
-                        );
-                        return franka::Torques::new(tau.unwrap_or([0.0; 7]));
-                    }
-                    self.bias = mean;
-                    self.send(Msg::Reached {
-                        motion: self.setup.motion,
-                        bias_n: self.bias.into(),
-                    });
-                    self.trial_s = 0.0;
-                    self.s_ref = 0.0;
-                    self.last_seq = self.shared.reference(&mut self.reference);
-                    self.enter(Phase::Run);
-                } else if self.phase_s > SETTLE_LIMIT_S {
-                    // Still but off the pose: held there (a hand, a cable,
-                    // an obstacle); else still moving.
-                    let why = if moving <= REST_SPEED_RAD_S {
-                        format!(
-                            "held {off:.3} rad off it, still, with {:.1} N on the arm: is something or someone holding it?",
-                            force_of(state).norm()
-                        )
-                    } else {
-                        format!(
-                            "{off:.3} rad off it, moving at {moving:.2} rad/s: is something pushing it?"
-                        )
-                    };
-                    self.fail(
-                        RobotError::Fault(format!(
-                            "the arm did not come to rest at the start pose within {SETTLE_LIMIT_S} s ({why}). \
-                             The trial does not start"
-                        )),
-                        measured.pose.position,
-                    );
-                }
-                tau
-            }
+                bias_sum,
+                square_sum,
+                samples,
+            } => self.rest(&model, state, &measured, (bias_sum, square_sum, samples)),
             Phase::Run => self.run(&model, state, &measured, dt),
             Phase::Hold { position } => self.hold_torques(&model, state, &measured, position),
         };
@@ -434,6 +314,157 @@ impl Motion {
                 )
             }
         }
+    }
+
+    /// To the start pose: a minimum-jerk joint motion of `duration_s` from
+    /// `from` (timed at the first cycle), which waits for an arm that falls
+    /// behind it and gives up on one held back for too long.
+    fn approach(
+        &mut self,
+        model: &franka::Model,
+        state: &RobotState,
+        measured: &Measured,
+        dt: f64,
+        (from, duration_s): (Joints, f64),
+    ) -> Option<Joints> {
+        let (from, duration_s) = if duration_s < 0.0 {
+            let d = law::joint_motion_duration(
+                &state.q,
+                &self.setup.q_start,
+                self.setup.approach_rad_s,
+                1.0,
+            );
+            self.phase = Phase::Approach {
+                from: state.q,
+                duration_s: d,
+            };
+            (state.q, d)
+        } else {
+            (from, duration_s)
+        };
+        // The profile waits for an arm that falls behind it.
+        let (x, _) = law::min_jerk(self.phase_s, duration_s);
+        let behind = (0..7)
+            .map(|j| (from[j] + (self.setup.q_start[j] - from[j]) * x - state.q[j]).abs())
+            .fold(0.0, f64::max);
+        let paused = behind > APPROACH_LAG_RAD;
+        if paused {
+            self.phase_s -= dt;
+            self.approach_paused_s += dt;
+            if self.approach_paused_s > APPROACH_PAUSE_LIMIT_S {
+                let here = measured.pose.position;
+                self.fail(
+                    RobotError::Fault(format!(
+                        "the arm does not follow its motion to the start pose ({behind:.3} rad behind for {APPROACH_PAUSE_LIMIT_S} s): is something holding it?"
+                    )),
+                    here,
+                );
+            }
+        }
+        // Paused, the profile stands still: its rate too.
+        let (x, rate) = law::min_jerk(self.phase_s, duration_s);
+        let rate = if paused { 0.0 } else { rate };
+        let mut q_d = [0.0; 7];
+        let mut dq_d = [0.0; 7];
+        for j in 0..7 {
+            let span = self.setup.q_start[j] - from[j];
+            q_d[j] = from[j] + span * x;
+            dq_d[j] = span * rate;
+        }
+        if self.phase_s >= duration_s && matches!(self.phase, Phase::Approach { .. }) {
+            self.enter(Phase::Rest {
+                bias_sum: Vector3::zeros(),
+                square_sum: 0.0,
+                samples: 0,
+            });
+        }
+        law::joint_torques(model, state, &q_d, &dq_d)
+    }
+
+    /// At the start pose: still there and still for long enough, the force
+    /// estimate's bias is read (refused where it says someone touches the
+    /// arm) and the run begins; else, after a while, the trial does not.
+    fn rest(
+        &mut self,
+        model: &franka::Model,
+        state: &RobotState,
+        measured: &Measured,
+        accumulated: (Vector3<f64>, f64, u32),
+    ) -> Option<Joints> {
+        // At rest means at the start pose and still; the bias is
+        // read over the last TARE_S of it.
+        let (mut bias_sum, mut square_sum, mut samples) = accumulated;
+        let off = (0..7)
+            .map(|j| (state.q[j] - self.setup.q_start[j]).abs())
+            .fold(0.0, f64::max);
+        let moving = state.dq.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        if off > REST_JOINT_RAD || moving > REST_SPEED_RAD_S {
+            bias_sum = Vector3::zeros();
+            square_sum = 0.0;
+            samples = 0;
+        } else {
+            let f = force_of(state);
+            bias_sum += f;
+            square_sum += f.norm_squared();
+            samples += 1;
+        }
+        let (sum, squares, n) = (bias_sum, square_sum, samples);
+        self.phase = Phase::Rest {
+            bias_sum,
+            square_sum,
+            samples,
+        };
+        let tau = law::joint_torques(model, state, &self.setup.q_start, &[0.0; 7]);
+        if self.phase_s >= REST_S && f64::from(n) * 1e-3 >= TARE_S {
+            let mean = sum / f64::from(n);
+            let spread = (squares / f64::from(n) - mean.norm_squared())
+                .max(0.0)
+                .sqrt();
+            if mean.norm() > MAX_REST_FORCE_N || spread > MAX_REST_SPREAD_N {
+                // Taken as the bias, a hand on the arm now would
+                // read as a force the other way once it lets go.
+                self.fail(
+                    RobotError::Fault(format!(
+                        "the arm's force estimate reads {:.1} N (±{spread:.1} N) at rest at the start pose, \
+                         more than the {MAX_REST_FORCE_N} N (±{MAX_REST_SPREAD_N} N) a bias may be: \
+                         is someone touching the arm, or is the tool's load in Desk wrong? The trial does not start",
+                        mean.norm()
+                    )),
+                    measured.pose.position,
+                );
+                return tau;
+            }
+            self.bias = mean;
+            self.send(Msg::Reached {
+                motion: self.setup.motion,
+                bias_n: self.bias.into(),
+            });
+            self.trial_s = 0.0;
+            self.s_ref = 0.0;
+            self.last_seq = self.shared.reference(&mut self.reference);
+            self.enter(Phase::Run);
+        } else if self.phase_s > SETTLE_LIMIT_S {
+            // Still but off the pose: held there (a hand, a cable,
+            // an obstacle); else still moving.
+            let why = if moving <= REST_SPEED_RAD_S {
+                format!(
+                    "held {off:.3} rad off it, still, with {:.1} N on the arm: is something or someone holding it?",
+                    force_of(state).norm()
+                )
+            } else {
+                format!(
+                    "{off:.3} rad off it, moving at {moving:.2} rad/s: is something pushing it?"
+                )
+            };
+            self.fail(
+                RobotError::Fault(format!(
+                    "the arm did not come to rest at the start pose within {SETTLE_LIMIT_S} s ({why}). \
+                     The trial does not start"
+                )),
+                measured.pose.position,
+            );
+        }
+        tau
     }
 
     fn run(

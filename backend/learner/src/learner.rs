@@ -92,7 +92,159 @@ pub struct Learner {
     gain: f64,
 }
 
+/// What one tick of the law needs, the same for every axis.
+struct Tick {
+    /// Where on the profile the tick is: `s` (or the time since the start).
+    index: f64,
+    moving: bool,
+    /// `max(|v|, v_min)`: the speed the filter and `ev/v` use.
+    v_eff: f64,
+    dt: f64,
+    /// `λ` of this trial (the learning rate times its decay).
+    lambda: f64,
+    /// The weight of `ev/v`: the decay, the in-trial feedback's share and
+    /// the soft start.
+    kick: f64,
+    /// The in-trial feedback's share of `e0f` in the reference.
+    share: f64,
+    /// The reference's first-order lag, per tick.
+    follow: f64,
+    /// With a phase lead: how many moving ticks behind the update goes.
+    lead: Option<usize>,
+}
+
+impl Tick {
+    fn new(
+        cfg: &LearnerConfig,
+        sample: &Sample<'_>,
+        index: f64,
+        travelled_m: f64,
+        gain: f64,
+    ) -> Self {
+        let robust = &cfg.robustness;
+        let dt = cfg.control_period_s;
+        let share = robust.feedback_share();
+        Self {
+            index,
+            moving: sample.speed_m_s.abs() >= cfg.stop_speed_m_s,
+            v_eff: sample.speed_m_s.abs().max(cfg.min_speed_m_s),
+            dt,
+            lambda: cfg.learning_rate_m_n * gain,
+            kick: gain * share * robust.start_weight(travelled_m),
+            share,
+            follow: dt / (cfg.reference_time_constant_s + dt),
+            lead: robust.learning_lead_s.map(|_| cfg.lead_ticks()),
+        }
+    }
+}
+
 impl AxisState {
+    /// eq. (21): `x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v`, the `ev/v`
+    /// term (the kick from rest) eased in at the start, the whole within
+    /// the per-trial bound from `start`. Stopped: no update, the value of
+    /// the previous moment is kept.
+    fn learn(
+        &mut self,
+        tick: &Tick,
+        robust: &crate::Robustness,
+        start: f64,
+        ef: f64,
+        ev: f64,
+    ) -> f64 {
+        if !tick.moving {
+            return *self
+                .held
+                .get_or_insert_with(|| self.previous.at(tick.index));
+        }
+        // Within the deadband nothing is learned, the ev/v term neither: it
+        // carries the noise the deadband holds back (its derivative, 1/v).
+        let quiet = ef == 0.0 && robust.force_deadband_n.is_some();
+        let (learn, kick) = if quiet {
+            (0.0, 0.0)
+        } else {
+            (-tick.lambda * ef, tick.kick * ev / tick.v_eff)
+        };
+        if tick.lead.is_some() {
+            // The learning term goes behind the robot (in `write`, once
+            // this tick's point is written).
+            self.last_learn = learn;
+            robust.bound(start, self.previous.at(tick.index) + kick)
+        } else {
+            robust.bound(start, self.previous.at(tick.index) + learn + kick)
+        }
+    }
+
+    /// eq. (18): `xr = e0f + x̂d_j(s)`, the reference following `x̂d`
+    /// through a first-order lag and within the rate limit. Where the limit
+    /// holds it back, `xd_hat` becomes what was commanded (anti-windup).
+    fn command(
+        &mut self,
+        tick: &Tick,
+        robust: &crate::Robustness,
+        cfg: &LearnerConfig,
+        start: f64,
+        xd_hat: &mut f64,
+    ) -> f64 {
+        // The lag: x̂d depends on ef, which depends on where the robot is,
+        // which is x̂d. In continuous time the robot's dynamics resolve that
+        // loop; at a tick rate it needs λ·ke < 2τ/dt + 1 to stay stable.
+        let share = tick.share;
+        let smoothed = self.smoothed.get_or_insert_with(|| {
+            // The first tick: the reference starts where the robot is.
+            let at = self.previous.at(tick.index);
+            self.limiter.start_at(at + share * self.filter.y);
+            at
+        });
+        *smoothed += tick.follow * (*xd_hat - *smoothed);
+        let reference = share * self.filter.y + *smoothed;
+        let Some(limit) = &cfg.reference_rate else {
+            return reference;
+        };
+        let (commanded, held_back) = self.limiter.step(limit, reference, tick.dt);
+        if held_back {
+            // Learn the learned part actually commanded, and follow on from it.
+            let learned = commanded - share * self.filter.y;
+            *smoothed = learned;
+            if tick.moving {
+                *xd_hat = robust.bound(start, learned);
+            }
+        }
+        commanded
+    }
+
+    /// Writes `x̂d_j` at this tick's point (the segment from the last one,
+    /// marking the nodes it covers); with a phase lead, the learning term
+    /// onto the point passed a lead ago.
+    fn write(
+        &mut self,
+        tick: &Tick,
+        robust: &crate::Robustness,
+        xd_hat: f64,
+        mark: &mut impl FnMut(usize),
+    ) {
+        let index = tick.index;
+        match self.last_point {
+            Some(from) => self
+                .current
+                .write_segment(from, (index, xd_hat), &mut *mark),
+            None => {
+                if let Some(node) = self.current.write_if_node(index, xd_hat) {
+                    mark(node);
+                }
+            }
+        }
+        self.last_point = Some((index, xd_hat));
+        self.held = Some(xd_hat);
+        if let Some(lead) = tick.lead {
+            self.behind.push_back((index, xd_hat));
+            if self.behind.len() > lead
+                && let Some(point) = self.behind.pop_front()
+            {
+                self.learn_behind(robust, point, self.last_learn);
+            }
+        }
+    }
+
     /// With a phase lead, the stretch between the last point written behind
     /// the robot and where the pass ended takes the last update (no error
     /// was measured a lead after it).
@@ -321,53 +473,24 @@ impl Learner {
     ) -> Result<&[f64], LearnerError> {
         self.check(sample)?;
         let cfg = &self.config;
-        let dt = cfg.control_period_s;
-        let speed = sample.speed_m_s;
-        let moving = speed.abs() >= cfg.stop_speed_m_s;
-        let v_eff = speed.abs().max(cfg.min_speed_m_s);
-        let index = match cfg.indexing {
-            Indexing::Space => sample.s_m,
-            Indexing::Time => sample.t_s - self.trial_t0,
-        };
-
+        let moving = sample.speed_m_s.abs() >= cfg.stop_speed_m_s;
         if moving && cfg.indexing == Indexing::Space {
-            let direction = if speed > 0.0 { 1 } else { -1 };
-            if self.direction != 0 && direction != self.direction {
-                // A reversal starts a new pass, which learns from the last one.
-                let robust = self.config.robustness;
-                for axis in &mut self.axes {
-                    axis.finish_lead(&robust);
-                    axis.previous.copy_from(&axis.current);
-                    axis.last_point = None;
-                }
-            }
-            self.direction = direction;
+            self.follow_direction(sample.speed_m_s);
         }
-
         if let Some(last) = self.last_s {
             self.travelled_m += (sample.s_m - last).abs();
         }
         self.last_s = Some(sample.s_m);
-        let robust = cfg.robustness;
-        let taring = robust
-            .force_tare_s
-            .is_some_and(|w| sample.t_s - self.trial_t0 < w);
-        if !taring && robust.force_tare_s.is_some() && self.bias.is_none() {
-            self.bias = Some(
-                self.tare
-                    .iter()
-                    .map(|&(sum, n)| if n > 0 { sum / f64::from(n) } else { 0.0 })
-                    .collect(),
-            );
-        }
-        let weight = robust.start_weight(self.travelled_m);
-        let share = robust.feedback_share();
-        // With a phase lead the update goes to where the robot was this many
-        // moving ticks ago, from the error measured now.
-        let lead = robust.learning_lead_s.map(|_| cfg.lead_ticks());
-        let lambda = cfg.learning_rate_m_n * self.gain;
-        let gain = self.gain;
-        let follow = dt / (cfg.reference_time_constant_s + dt);
+        let taring = self.tare_window(sample.t_s);
+        let tick = Tick::new(
+            &self.config,
+            sample,
+            self.index_of(sample.s_m, sample.t_s),
+            self.travelled_m,
+            self.gain,
+        );
+        let cfg = &self.config;
+        let robust = &cfg.robustness;
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
         for (i, axis) in self.axes.iter_mut().enumerate() {
@@ -382,7 +505,7 @@ impl Learner {
                 t.1 += 1;
             }
             // While taring nothing is learned; afterwards the bias is taken off.
-            let ef = learned_error(&robust, taring, self.bias.as_deref(), i, measured);
+            let ef = learned_error(robust, taring, self.bias.as_deref(), i, measured);
             self.learned_errors[i] = ef;
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
@@ -391,95 +514,59 @@ impl Learner {
             // run away. The estimate has no such loop.
             let ev = -axis.filter.ydot;
             // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
-            axis.filter.step(&cfg.impedance, v_eff, ef, dt);
+            axis.filter.step(&cfg.impedance, tick.v_eff, ef, tick.dt);
             let start = if robust.max_change_per_trial_m.is_some() {
-                axis.at_trial_start.at(index)
+                axis.at_trial_start.at(tick.index)
             } else {
                 0.0
             };
-            let mut xd_hat = if moving {
-                // eq. (21): x̂d_j(s) = x̂d_{j−1}(s) − λ·ef(s) + ev(s)/v, the
-                // ev/v term (the kick from rest) eased in at the start, the
-                // whole within the per-trial bound.
-                // Within the deadband nothing is learned, the ev/v term
-                // neither: it carries the noise the deadband holds back
-                // (its derivative, times 1/v).
-                let quiet = ef == 0.0 && robust.force_deadband_n.is_some();
-                let (learn, kick) = if quiet {
-                    (0.0, 0.0)
-                } else {
-                    (-lambda * ef, gain * share * weight * ev / v_eff)
-                };
-                if lead.is_some() {
-                    // The learning term goes behind the robot (below, once
-                    // this tick's point is written).
-                    axis.last_learn = learn;
-                    robust.bound(start, axis.previous.at(index) + kick)
-                } else {
-                    robust.bound(start, axis.previous.at(index) + learn + kick)
-                }
-            } else {
-                // Stopped: no update; keep the value of the previous moment.
-                *axis.held.get_or_insert_with(|| axis.previous.at(index))
-            };
-            // The reference follows x̂d through a first-order lag: x̂d depends
-            // on ef, which depends on where the robot is, which is x̂d. In
-            // continuous time the robot's dynamics resolve that loop; at a
-            // tick rate it needs λ·ke < 2τ/dt + 1 to stay stable.
-            let smoothed = axis.smoothed.get_or_insert_with(|| {
-                // The first tick: the reference starts where the robot is.
-                let at = axis.previous.at(index);
-                axis.limiter.start_at(at + share * axis.filter.y);
-                at
-            });
-            *smoothed += follow * (xd_hat - *smoothed);
-            // eq. (18): xr = e0f + x̂d_j(s)
-            let mut reference = share * axis.filter.y + *smoothed;
-            if let Some(limit) = &cfg.reference_rate {
-                let (commanded, held_back) = axis.limiter.step(limit, reference, dt);
-                if held_back {
-                    // Anti-windup: learn the learned part actually
-                    // commanded, and follow on from it.
-                    let learned = commanded - share * axis.filter.y;
-                    *smoothed = learned;
-                    if moving {
-                        xd_hat = robust.bound(start, learned);
-                    }
-                }
-                reference = commanded;
-            }
-            self.references[i] = reference;
-            if moving {
+            let mut xd_hat = axis.learn(&tick, robust, start, ef, ev);
+            self.references[i] = axis.command(&tick, robust, cfg, start, &mut xd_hat);
+            if tick.moving {
                 let mut mark = |node: usize| {
                     if i == 0 && !visited[node] {
                         visited[node] = true;
                         *visited_count += 1;
                     }
                 };
-                match axis.last_point {
-                    Some(from) => axis.current.write_segment(from, (index, xd_hat), &mut mark),
-                    None => {
-                        if let Some(node) = axis.current.write_if_node(index, xd_hat) {
-                            mark(node);
-                        }
-                    }
-                }
-                axis.last_point = Some((index, xd_hat));
-                axis.held = Some(xd_hat);
-                if let Some(lead) = lead {
-                    axis.behind.push_back((index, xd_hat));
-                    if axis.behind.len() > lead
-                        && let Some(point) = axis.behind.pop_front()
-                    {
-                        axis.learn_behind(&robust, point, axis.last_learn);
-                    }
-                }
+                axis.write(&tick, robust, xd_hat, &mut mark);
             }
         }
         self.taring = taring;
         self.stats.push(norm(&self.learned_errors));
         self.last_t = sample.t_s;
         Ok(&self.references)
+    }
+
+    /// Moving along the path: a reversal starts a new pass, which learns
+    /// from the last one.
+    fn follow_direction(&mut self, speed_m_s: f64) {
+        let direction = if speed_m_s > 0.0 { 1 } else { -1 };
+        if self.direction != 0 && direction != self.direction {
+            let robust = self.config.robustness;
+            for axis in &mut self.axes {
+                axis.finish_lead(&robust);
+                axis.previous.copy_from(&axis.current);
+                axis.last_point = None;
+            }
+        }
+        self.direction = direction;
+    }
+
+    /// Whether `t_s` lies within the force tare's window; the bias is taken
+    /// at the window's end.
+    fn tare_window(&mut self, t_s: f64) -> bool {
+        let window = self.config.robustness.force_tare_s;
+        let taring = window.is_some_and(|w| t_s - self.trial_t0 < w);
+        if !taring && window.is_some() && self.bias.is_none() {
+            self.bias = Some(
+                self.tare
+                    .iter()
+                    .map(|&(sum, n)| if n > 0 { sum / f64::from(n) } else { 0.0 })
+                    .collect(),
+            );
+        }
+        taring
     }
 
     fn check(&self, sample: &Sample<'_>) -> Result<(), LearnerError> {
