@@ -272,8 +272,16 @@ impl Gpu {
         part: &[Variant],
         progress: &Progress,
     ) -> Result<Vec<Trace>, LabError> {
+        let plan = self.plan(model, part);
+        let buffers = self.buffers(model, tables, part, &plan.params);
+        self.dispatch(&buffers, &plan, progress)?;
+        self.read_traces(&buffers.readback, part.len(), model.trials as usize)
+    }
+
+    /// The chunk's parameters, and how many dispatches its longest variant
+    /// takes within the loop budget.
+    fn plan(&self, model: &SessionModel, part: &[Variant]) -> ChunkPlan {
         let nodes = model.grid.nodes();
-        let trials = model.trials as usize;
         let count = part.len();
         let dt = 1.0 / model.rate_hz;
         // Each tick takes one iteration, and one more per node it crosses
@@ -305,10 +313,28 @@ impl Gpu {
             min_trial_speed: MIN_TRIAL_SPEED_M_S as f32,
             blow_up: BLOW_UP_N as f32,
         };
+        ChunkPlan {
+            params,
+            ticks,
+            dispatches,
+        }
+    }
+
+    /// The chunk's buffers (parameters, variants, their profiles and states,
+    /// results and their read-back copy) bound to the pipeline.
+    fn buffers(
+        &self,
+        model: &SessionModel,
+        tables: &wgpu::Buffer,
+        part: &[Variant],
+        params: &Params,
+    ) -> ChunkBuffers {
+        let count = part.len();
+        let trials = model.trials as usize;
         let d = &self.device;
         let uniform = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
+            contents: bytemuck::bytes_of(params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
         let gv: Vec<GpuVariant> = part.iter().map(GpuVariant::from).collect();
@@ -383,8 +409,28 @@ impl Gpu {
                 },
             ],
         });
-        let groups = (count as u32).div_ceil(WORKGROUP);
-        let mut remaining = ticks;
+        ChunkBuffers {
+            bind,
+            results,
+            readback,
+            out_len,
+        }
+    }
+
+    /// Runs the chunk's dispatches, a few per submission, telling the
+    /// progress as the variants' ticks advance; the results are copied for
+    /// reading after the last.
+    fn dispatch(
+        &self,
+        buffers: &ChunkBuffers,
+        plan: &ChunkPlan,
+        progress: &Progress,
+    ) -> Result<(), LabError> {
+        let d = &self.device;
+        let count = plan.params.count;
+        let (dispatches, budget) = (plan.dispatches, plan.params.budget);
+        let groups = count.div_ceil(WORKGROUP);
+        let mut remaining = plan.ticks.clone();
         let mut sent = 0;
         while sent < dispatches {
             let n = DISPATCHES_PER_SUBMIT.min(dispatches - sent);
@@ -397,14 +443,20 @@ impl Gpu {
                     timestamp_writes: None,
                 });
                 pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &bind, &[]);
+                pass.set_bind_group(0, &buffers.bind, &[]);
                 for _ in 0..n {
                     pass.dispatch_workgroups(groups, 1, 1);
                 }
             }
             sent += n;
             if sent == dispatches {
-                encoder.copy_buffer_to_buffer(&results, 0, &readback, 0, out_len);
+                encoder.copy_buffer_to_buffer(
+                    &buffers.results,
+                    0,
+                    &buffers.readback,
+                    0,
+                    buffers.out_len,
+                );
             }
             self.queue.submit([encoder.finish()]);
             self.device
@@ -421,6 +473,17 @@ impl Gpu {
                 .sum();
             progress.add(advanced);
         }
+        Ok(())
+    }
+
+    /// The traces the shader wrote: per variant, each trial's mean and peak
+    /// force error and the trial it blew up in (0: none).
+    fn read_traces(
+        &self,
+        readback: &wgpu::Buffer,
+        count: usize,
+        trials: usize,
+    ) -> Result<Vec<Trace>, LabError> {
         let (tx, rx) = std::sync::mpsc::channel();
         readback.slice(..).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -453,4 +516,19 @@ impl Gpu {
         readback.unmap();
         Ok(traces)
     }
+}
+
+/// What a chunk runs: its parameters, each variant's ticks, the dispatches.
+struct ChunkPlan {
+    params: Params,
+    ticks: Vec<f64>,
+    dispatches: u32,
+}
+
+/// A chunk's buffers bound to the pipeline.
+struct ChunkBuffers {
+    bind: wgpu::BindGroup,
+    results: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    out_len: u64,
 }
