@@ -278,25 +278,9 @@ fn run_trial<R: Robot>(
     start_offsets: [f64; MAX_AXES],
     report: &mut DriverReport,
 ) -> Result<(), DriverError> {
-    let axes = robot.info().axes;
     let period = Duration::from_secs_f64(1.0 / robot.info().rate_hz);
-    let hold_after = Duration::from_micros(u64::from(welcome.hold_after_us));
-    // The watchdog counts ticks without a reference, so a robot that itself
-    // ran late does not blame the server for it.
-    let hold_ticks = (hold_after.as_secs_f64() / period.as_secs_f64())
-        .ceil()
-        .max(1.0) as u32;
-    let mut unanswered = 0u32;
+    let mut trial = TrialLoop::new(robot.info().axes, period, welcome, start_offsets);
     let mut next_tick = Instant::now();
-    // The reference until the first one comes: the start (a robot at rest
-    // there), and its rate per tick, for the ticks a reference misses.
-    let mut reference = start_offsets;
-    let mut received = start_offsets;
-    let mut step = [0.0; MAX_AXES];
-    let mut holding = false;
-    let mut seq = 0u32;
-    let mut ended = false;
-    let fault = |e: RobotError| DriverError::Protocol(format!("the robot failed: {e}"));
     loop {
         if options.real_time && Instant::now() > next_tick + period {
             // Woken late: start the schedule again from now.
@@ -313,11 +297,11 @@ fn run_trial<R: Robot>(
                 return Err(fault(e));
             }
         };
-        seq += 1;
+        trial.seq += 1;
         // Timed from before the send: on one CPU the server may answer
         // before the send returns.
         let sent = Instant::now();
-        link.send(&Frame::State(state_frame(seq, &state, holding)))?;
+        link.send(&Frame::State(state_frame(trial.seq, &state, trial.holding)))?;
         report.ticks += 1;
         // Wait for the answer until the next tick (real time), or up to a
         // second (lockstep: a simulated robot's time stands still meanwhile).
@@ -326,44 +310,131 @@ fn run_trial<R: Robot>(
         } else {
             sent + LOCKSTEP_WAIT
         };
-        let mut answered = false;
-        while !answered {
+        let answered = match trial.answer(robot, link, deadline, sent, report)? {
+            Answer::Reference => true,
+            Answer::Missed => false,
+            Answer::Ended => {
+                let _ = robot.hold();
+                robot.end_trial(false).map_err(fault)?;
+                return Ok(());
+            }
+        };
+        trial.keep_on(robot, answered, report)?;
+        // The physics goes on, with the last reference.
+        let mut command = trial.reference;
+        robot
+            .send_reference(&mut command[..trial.axes])
+            .map_err(fault)?;
+        if state.at_end && answered {
+            return wait_for_trial_end(robot, link);
+        }
+        if options.real_time {
+            next_tick = sleep_until(next_tick + period);
+        }
+    }
+}
+
+fn fault(e: RobotError) -> DriverError {
+    DriverError::Protocol(format!("the robot failed: {e}"))
+}
+
+/// What came for a state within its deadline.
+enum Answer {
+    /// Its reference (or a hold).
+    Reference,
+    /// Nothing in time.
+    Missed,
+    /// The server ended the trial.
+    Ended,
+}
+
+/// The driver's side of a trial: the reference it commands, and the
+/// watchdog that holds the robot when the server falls silent.
+struct TrialLoop {
+    axes: usize,
+    /// The watchdog counts ticks without a reference, so a robot that
+    /// itself ran late does not blame the server for it.
+    hold_ticks: u32,
+    hold_after: Duration,
+    unanswered: u32,
+    /// The reference commanded, the last one received, and its rate per
+    /// tick (for the ticks a reference misses).
+    reference: [f64; MAX_AXES],
+    received: [f64; MAX_AXES],
+    step: [f64; MAX_AXES],
+    holding: bool,
+    seq: u32,
+}
+
+impl TrialLoop {
+    /// The reference until the first one comes: the start (a robot at rest
+    /// there).
+    fn new(
+        axes: usize,
+        period: Duration,
+        welcome: &Welcome,
+        start_offsets: [f64; MAX_AXES],
+    ) -> Self {
+        let hold_after = Duration::from_micros(u64::from(welcome.hold_after_us));
+        let hold_ticks = (hold_after.as_secs_f64() / period.as_secs_f64())
+            .ceil()
+            .max(1.0) as u32;
+        Self {
+            axes,
+            hold_ticks,
+            hold_after,
+            unanswered: 0,
+            reference: start_offsets,
+            received: start_offsets,
+            step: [0.0; MAX_AXES],
+            holding: false,
+            seq: 0,
+        }
+    }
+
+    /// Reads the link until the reference for this tick's state comes, the
+    /// trial ends, or `deadline` passes.
+    fn answer<R: Robot>(
+        &mut self,
+        robot: &mut R,
+        link: &mut Link,
+        deadline: Instant,
+        sent: Instant,
+        report: &mut DriverReport,
+    ) -> Result<Answer, DriverError> {
+        loop {
             match link.receive(deadline)? {
                 // HOLD is honoured whatever its seq: stop where it is.
                 Some(Frame::Reference(r)) if r.flags & reference_flags::HOLD != 0 => {
-                    holding = true;
+                    self.holding = true;
                     robot.hold().map_err(fault)?;
-                    answered = r.seq == seq;
+                    if r.seq == self.seq {
+                        return Ok(Answer::Reference);
+                    }
                 }
-                Some(Frame::Reference(r)) if r.seq == seq => {
+                Some(Frame::Reference(r)) if r.seq == self.seq => {
                     report
                         .round_trip_us
                         .push(u32::try_from(sent.elapsed().as_micros()).unwrap_or(u32::MAX));
-                    answered = true;
-                    if r.flags & reference_flags::HOLD != 0 {
-                        holding = true;
-                        robot.hold().map_err(fault)?;
-                    } else if !holding {
+                    if !self.holding {
                         // Its rate over the ticks since the last one came.
-                        let ticks = f64::from(unanswered + 1);
-                        for i in 0..axes {
-                            step[i] = (r.offsets_m[i] - received[i]) / ticks;
-                            received[i] = r.offsets_m[i];
-                            reference[i] = r.offsets_m[i];
+                        let ticks = f64::from(self.unanswered + 1);
+                        for i in 0..self.axes {
+                            self.step[i] = (r.offsets_m[i] - self.received[i]) / ticks;
+                            self.received[i] = r.offsets_m[i];
+                            self.reference[i] = r.offsets_m[i];
                         }
                     }
+                    return Ok(Answer::Reference);
                 }
-                Some(Frame::Reference(r)) if r.seq < seq => {} // late: superseded
+                Some(Frame::Reference(r)) if r.seq < self.seq => {} // late: superseded
                 Some(Frame::Reference(r)) => {
                     return Err(DriverError::Protocol(format!(
-                        "reference for state {} before state {} was sent",
-                        r.seq, r.seq
+                        "a reference for state {}, which was not sent yet (the last was {})",
+                        r.seq, self.seq
                     )));
                 }
-                Some(Frame::TrialEnd { .. }) => {
-                    ended = true;
-                    break;
-                }
+                Some(Frame::TrialEnd { .. }) => return Ok(Answer::Ended),
                 Some(Frame::Heartbeat { .. }) => {}
                 Some(other) => {
                     return Err(DriverError::Protocol(format!(
@@ -371,74 +442,83 @@ fn run_trial<R: Robot>(
                         other.kind()
                     )));
                 }
-                None => break,
-            }
-        }
-        if ended {
-            let _ = robot.hold();
-            robot.end_trial(false).map_err(fault)?;
-            return Ok(());
-        }
-        if answered {
-            unanswered = 0;
-        } else {
-            report.missed += 1;
-            unanswered += 1;
-            // A missed reference is extrapolated at its rate for a few
-            // ticks (as FCI does a motion generator's), so that the robot
-            // neither stops dead nor jumps when the next one comes.
-            if !holding && unanswered <= EXTRAPOLATE_TICKS {
-                for i in 0..axes {
-                    reference[i] += step[i];
-                }
-            }
-        }
-        if !holding && unanswered >= hold_ticks {
-            holding = true;
-            report.holds += 1;
-            tracing::warn!("no reference for {unanswered} ticks ({hold_after:?}): holding");
-            robot.hold().map_err(fault)?;
-        }
-        // The physics goes on, with the last reference.
-        let mut command = reference;
-        robot.send_reference(&mut command[..axes]).map_err(fault)?;
-        if state.at_end && answered {
-            // Wait for the server to close the trial.
-            let until = Instant::now() + Duration::from_secs(1);
-            loop {
-                match link.receive(until)? {
-                    Some(Frame::TrialEnd { completed, .. }) => {
-                        robot.end_trial(completed).map_err(fault)?;
-                        return Ok(());
-                    }
-                    Some(Frame::Heartbeat { .. } | Frame::Reference(_)) => {}
-                    Some(other) => {
-                        return Err(DriverError::Protocol(format!(
-                            "unexpected frame kind {} after the last state",
-                            other.kind()
-                        )));
-                    }
-                    None => {
-                        robot.end_trial(false).map_err(fault)?;
-                        return Ok(());
-                    }
-                }
-            }
-        }
-        if options.real_time {
-            next_tick += period;
-            let now = Instant::now();
-            if next_tick > now {
-                let wait = next_tick - now;
-                if let Some(sleep) = wait.checked_sub(Duration::from_micros(150)) {
-                    std::thread::sleep(sleep);
-                }
-                while Instant::now() < next_tick {
-                    std::hint::spin_loop();
-                }
-            } else {
-                next_tick = now;
+                None => return Ok(Answer::Missed),
             }
         }
     }
+
+    /// After a tick's wait: a missed reference is extrapolated at its rate
+    /// for a few ticks (as FCI does a motion generator's), so that the
+    /// robot neither stops dead nor jumps when the next one comes; too many
+    /// missed and the robot holds.
+    fn keep_on<R: Robot>(
+        &mut self,
+        robot: &mut R,
+        answered: bool,
+        report: &mut DriverReport,
+    ) -> Result<(), DriverError> {
+        if answered {
+            self.unanswered = 0;
+        } else {
+            report.missed += 1;
+            self.unanswered += 1;
+            if !self.holding && self.unanswered <= EXTRAPOLATE_TICKS {
+                for i in 0..self.axes {
+                    self.reference[i] += self.step[i];
+                }
+            }
+        }
+        if !self.holding && self.unanswered >= self.hold_ticks {
+            self.holding = true;
+            report.holds += 1;
+            tracing::warn!(
+                "no reference for {} ticks ({:?}): holding",
+                self.unanswered,
+                self.hold_after
+            );
+            robot.hold().map_err(fault)?;
+        }
+        Ok(())
+    }
+}
+
+/// At the path's end: waits (up to a second) for the server to close the
+/// trial.
+fn wait_for_trial_end<R: Robot>(robot: &mut R, link: &mut Link) -> Result<(), DriverError> {
+    let until = Instant::now() + Duration::from_secs(1);
+    loop {
+        match link.receive(until)? {
+            Some(Frame::TrialEnd { completed, .. }) => {
+                robot.end_trial(completed).map_err(fault)?;
+                return Ok(());
+            }
+            Some(Frame::Heartbeat { .. } | Frame::Reference(_)) => {}
+            Some(other) => {
+                return Err(DriverError::Protocol(format!(
+                    "unexpected frame kind {} after the last state",
+                    other.kind()
+                )));
+            }
+            None => {
+                robot.end_trial(false).map_err(fault)?;
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// Sleeps until `next_tick` (the last 150 µs spinning), which it returns;
+/// already past, the schedule starts again from now.
+fn sleep_until(next_tick: Instant) -> Instant {
+    let now = Instant::now();
+    if next_tick <= now {
+        return now;
+    }
+    if let Some(sleep) = (next_tick - now).checked_sub(Duration::from_micros(150)) {
+        std::thread::sleep(sleep);
+    }
+    while Instant::now() < next_tick {
+        std::hint::spin_loop();
+    }
+    next_tick
 }

@@ -318,142 +318,15 @@ impl Frame {
             bytes: payload,
         };
         let frame = match kind {
-            kind::HELLO => {
-                let axes = c.u8()?;
-                let dims = c.u8()?;
-                let name_len = c.u16()? as usize;
-                let rate_hz = c.f64("rate_hz")?;
-                let max_force_n = c.f64("max_force_n")?;
-                let max_speed_m_s = c.f64("max_speed_m_s")?;
-                let workspace_min_m = [
-                    c.f64("workspace")?,
-                    c.f64("workspace")?,
-                    c.f64("workspace")?,
-                ];
-                let workspace_max_m = [
-                    c.f64("workspace")?,
-                    c.f64("workspace")?,
-                    c.f64("workspace")?,
-                ];
-                if name_len > MAX_NAME {
-                    return Err(
-                        c.malformed(format!("name of {name_len} bytes, at most {MAX_NAME}"))
-                    );
-                }
-                let name = std::str::from_utf8(c.take(name_len)?)
-                    .map_err(|_| c.malformed("name is not UTF-8"))?
-                    .to_owned();
-                let key_len = c.u16()? as usize;
-                if key_len > MAX_KEY {
-                    return Err(c.malformed(format!("key of {key_len} bytes, at most {MAX_KEY}")));
-                }
-                let key = std::str::from_utf8(c.take(key_len)?)
-                    .map_err(|_| c.malformed("key is not UTF-8"))?
-                    .to_owned();
-                if !(1..=2).contains(&axes)
-                    || !(2..=3).contains(&dims)
-                    || usize::from(axes) > usize::from(dims) - 1
-                {
-                    return Err(c.malformed(format!(
-                        "{axes} axes in {dims}-D: a 2-D path has 1 normal axis, a 3-D one 1 or 2"
-                    )));
-                }
-                if !(rate_hz > 0.0 && rate_hz <= 10_000.0) {
-                    return Err(c.malformed(format!("rate_hz {rate_hz} outside (0, 10000]")));
-                }
-                if max_force_n <= 0.0 || max_speed_m_s <= 0.0 {
-                    return Err(c.malformed("max_force_n and max_speed_m_s must be > 0"));
-                }
-                if (0..3).any(|k| workspace_min_m[k] > workspace_max_m[k]) {
-                    return Err(c.malformed("workspace minimum above its maximum"));
-                }
-                Self::Hello(Hello {
-                    axes,
-                    dims,
-                    rate_hz,
-                    max_force_n,
-                    max_speed_m_s,
-                    workspace_min_m,
-                    workspace_max_m,
-                    name,
-                    key,
-                })
-            }
+            kind::HELLO => Self::Hello(decode_hello(&mut c)?),
             kind::WELCOME => Self::Welcome(Welcome {
                 hold_after_us: c.u32()?,
                 link_timeout_us: c.u32()?,
                 heartbeat_us: c.u32()?,
             }),
-            kind::TRIAL_START => {
-                let trial = c.u32()?;
-                let axes = c.u8()?;
-                let dims = c.u8()?;
-                let n = c.u16()? as usize;
-                let speed_m_s = c.f64("speed_m_s")?;
-                let start_offsets_m = [c.f64("start_offsets_m")?, c.f64("start_offsets_m")?];
-                let impedance = [
-                    c.f64("impedance")?,
-                    c.f64("impedance")?,
-                    c.f64("impedance")?,
-                ];
-                if impedance.iter().any(|v| *v <= 0.0) {
-                    return Err(c.malformed("impedance: mass, damping and stiffness must be > 0"));
-                }
-                if !(2..=3).contains(&dims) || !(1..=2).contains(&axes) {
-                    return Err(c.malformed(format!("{axes} axes in {dims}-D")));
-                }
-                if !(2..=MAX_POINTS).contains(&n) {
-                    return Err(c.malformed(format!("{n} points, need 2 to {MAX_POINTS}")));
-                }
-                if speed_m_s < 0.0 {
-                    return Err(c.malformed("negative speed_m_s"));
-                }
-                let mut points = Vec::with_capacity(n);
-                for _ in 0..n {
-                    let mut p = [0.0; 3];
-                    for v in p.iter_mut().take(dims as usize) {
-                        *v = c.f64("points")?;
-                    }
-                    points.push(p);
-                }
-                Self::TrialStart(TrialStart {
-                    trial,
-                    axes,
-                    dims,
-                    speed_m_s,
-                    start_offsets_m,
-                    impedance,
-                    points,
-                })
-            }
+            kind::TRIAL_START => Self::TrialStart(decode_trial_start(&mut c)?),
             kind::READY => Self::Ready { trial: c.u32()? },
-            kind::STATE => {
-                c.exact(STATE_PAYLOAD)?;
-                let seq = c.u32()?;
-                let flags = c.u32()?;
-                if flags & !state_flags::ALL != 0 {
-                    return Err(c.malformed(format!("unknown flags {flags:#x}")));
-                }
-                let mut s = StateFrame {
-                    seq,
-                    flags,
-                    t_s: c.f64("t_s")?,
-                    s_m: c.f64("s_m")?,
-                    speed_m_s: c.f64("speed_m_s")?,
-                    ..StateFrame::default()
-                };
-                for (field, arr) in [
-                    ("position_m", &mut s.position_m),
-                    ("velocity_m_s", &mut s.velocity_m_s),
-                    ("force_n", &mut s.force_n),
-                    ("target_m", &mut s.target_m),
-                ] {
-                    for v in arr.iter_mut() {
-                        *v = c.f64(field)?;
-                    }
-                }
-                Self::State(s)
-            }
+            kind::STATE => Self::State(decode_state(&mut c)?),
             kind::REFERENCE => {
                 c.exact(REFERENCE_PAYLOAD)?;
                 let seq = c.u32()?;
@@ -488,6 +361,140 @@ impl Frame {
         }
         Ok(frame)
     }
+}
+
+/// A HELLO payload: the driver's robot, checked.
+fn decode_hello(c: &mut Cursor<'_>) -> Result<Hello, ProtocolError> {
+    let axes = c.u8()?;
+    let dims = c.u8()?;
+    let name_len = c.u16()? as usize;
+    let rate_hz = c.f64("rate_hz")?;
+    let max_force_n = c.f64("max_force_n")?;
+    let max_speed_m_s = c.f64("max_speed_m_s")?;
+    let workspace_min_m = [
+        c.f64("workspace")?,
+        c.f64("workspace")?,
+        c.f64("workspace")?,
+    ];
+    let workspace_max_m = [
+        c.f64("workspace")?,
+        c.f64("workspace")?,
+        c.f64("workspace")?,
+    ];
+    if name_len > MAX_NAME {
+        return Err(c.malformed(format!("name of {name_len} bytes, at most {MAX_NAME}")));
+    }
+    let name = std::str::from_utf8(c.take(name_len)?)
+        .map_err(|_| c.malformed("name is not UTF-8"))?
+        .to_owned();
+    let key_len = c.u16()? as usize;
+    if key_len > MAX_KEY {
+        return Err(c.malformed(format!("key of {key_len} bytes, at most {MAX_KEY}")));
+    }
+    let key = std::str::from_utf8(c.take(key_len)?)
+        .map_err(|_| c.malformed("key is not UTF-8"))?
+        .to_owned();
+    if !(1..=2).contains(&axes)
+        || !(2..=3).contains(&dims)
+        || usize::from(axes) > usize::from(dims) - 1
+    {
+        return Err(c.malformed(format!(
+            "{axes} axes in {dims}-D: a 2-D path has 1 normal axis, a 3-D one 1 or 2"
+        )));
+    }
+    if !(rate_hz > 0.0 && rate_hz <= 10_000.0) {
+        return Err(c.malformed(format!("rate_hz {rate_hz} outside (0, 10000]")));
+    }
+    if max_force_n <= 0.0 || max_speed_m_s <= 0.0 {
+        return Err(c.malformed("max_force_n and max_speed_m_s must be > 0"));
+    }
+    if (0..3).any(|k| workspace_min_m[k] > workspace_max_m[k]) {
+        return Err(c.malformed("workspace minimum above its maximum"));
+    }
+    Ok(Hello {
+        axes,
+        dims,
+        rate_hz,
+        max_force_n,
+        max_speed_m_s,
+        workspace_min_m,
+        workspace_max_m,
+        name,
+        key,
+    })
+}
+
+/// A TRIAL_START payload: the trial's path and impedance, checked.
+fn decode_trial_start(c: &mut Cursor<'_>) -> Result<TrialStart, ProtocolError> {
+    let trial = c.u32()?;
+    let axes = c.u8()?;
+    let dims = c.u8()?;
+    let n = c.u16()? as usize;
+    let speed_m_s = c.f64("speed_m_s")?;
+    let start_offsets_m = [c.f64("start_offsets_m")?, c.f64("start_offsets_m")?];
+    let impedance = [
+        c.f64("impedance")?,
+        c.f64("impedance")?,
+        c.f64("impedance")?,
+    ];
+    if impedance.iter().any(|v| *v <= 0.0) {
+        return Err(c.malformed("impedance: mass, damping and stiffness must be > 0"));
+    }
+    if !(2..=3).contains(&dims) || !(1..=2).contains(&axes) {
+        return Err(c.malformed(format!("{axes} axes in {dims}-D")));
+    }
+    if !(2..=MAX_POINTS).contains(&n) {
+        return Err(c.malformed(format!("{n} points, need 2 to {MAX_POINTS}")));
+    }
+    if speed_m_s < 0.0 {
+        return Err(c.malformed("negative speed_m_s"));
+    }
+    let mut points = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut p = [0.0; 3];
+        for v in p.iter_mut().take(dims as usize) {
+            *v = c.f64("points")?;
+        }
+        points.push(p);
+    }
+    Ok(TrialStart {
+        trial,
+        axes,
+        dims,
+        speed_m_s,
+        start_offsets_m,
+        impedance,
+        points,
+    })
+}
+
+/// A STATE payload: one measurement of the robot, of its fixed size.
+fn decode_state(c: &mut Cursor<'_>) -> Result<StateFrame, ProtocolError> {
+    c.exact(STATE_PAYLOAD)?;
+    let seq = c.u32()?;
+    let flags = c.u32()?;
+    if flags & !state_flags::ALL != 0 {
+        return Err(c.malformed(format!("unknown flags {flags:#x}")));
+    }
+    let mut s = StateFrame {
+        seq,
+        flags,
+        t_s: c.f64("t_s")?,
+        s_m: c.f64("s_m")?,
+        speed_m_s: c.f64("speed_m_s")?,
+        ..StateFrame::default()
+    };
+    for (field, arr) in [
+        ("position_m", &mut s.position_m),
+        ("velocity_m_s", &mut s.velocity_m_s),
+        ("force_n", &mut s.force_n),
+        ("target_m", &mut s.target_m),
+    ] {
+        for v in arr.iter_mut() {
+            *v = c.f64(field)?;
+        }
+    }
+    Ok(s)
 }
 
 fn truncate(s: &str, max: usize) -> &str {
