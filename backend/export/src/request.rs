@@ -292,29 +292,7 @@ pub fn render_with_progress(
         limits,
         samples,
     };
-    let urdf: Option<std::borrow::Cow<'_, str>> = match (&request.urdf, &request.urdf_name) {
-        (Some(_), Some(_)) => {
-            return Err(ExportError::invalid(
-                "urdf_name",
-                "give a URDF or the name of one, not both",
-            ));
-        }
-        (Some(text), None) => Some(text.as_str().into()),
-        (None, Some(name)) => Some(named_urdf(name)?.into()),
-        (None, None) => None,
-    };
-    // The field that gave the URDF: the text itself, or its name.
-    let urdf_field = if request.urdf.is_some() {
-        "urdf"
-    } else {
-        "urdf_name"
-    };
-    if urdf.as_ref().is_some_and(|u| u.len() > MAX_URDF_BYTES) {
-        return Err(ExportError::invalid(
-            urdf_field,
-            format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
-        ));
-    }
+    let urdf = request_urdf(request, named_urdf)?;
     let solving =
         format == Format::Ros2JointTrajectory || (format == Format::Urscript && urdf.is_some());
     if solving && canonical.samples.len() > MAX_JOINT_SAMPLES {
@@ -338,42 +316,11 @@ pub fn render_with_progress(
             "only for an arm from a URDF (urdf or urdf_name)",
         ));
     }
-    let (names, positions): (Vec<String>, Vec<Vec<f64>>) = match (format, &urdf) {
+    let (names, positions) = match (format, &urdf) {
         // An arm named: its joints solved on one branch, for the joint
         // trajectory and for URScript alike (refused where either would be).
         (Format::Ros2JointTrajectory | Format::Urscript, Some(urdf)) => {
-            let mut arm = UrdfArm::new(urdf, request.end_joint.as_deref())?;
-            if format == Format::Urscript && arm.base_frame != "base" {
-                return Err(ExportError::invalid(
-                    urdf_field,
-                    format!(
-                        "URScript runs on a Universal Robots controller: {} has no UR base frame (a link `base`)",
-                        arm.robot_name
-                    ),
-                ));
-            }
-            if let Some(q) = request.start_angles()? {
-                arm = arm.starting_at(q)?;
-            }
-            let normals;
-            let aim = match request.orientation.as_deref().unwrap_or("fixed") {
-                "free" => Aim::Free,
-                "fixed" => Aim::AsAtFirst,
-                "normal" => {
-                    normals = tool_along_normals(&canonical)?;
-                    Aim::Given(&normals)
-                }
-                other => {
-                    return Err(ExportError::invalid(
-                        "orientation",
-                        format!("{other:?} is none of free, fixed, normal"),
-                    ));
-                }
-            };
-            let positions = arm.joints_aimed(&canonical.samples, aim, |f| {
-                progress.set(0.2 + 0.75 * f);
-            })?;
-            (arm.joint_names.clone(), positions)
+            solve_on_arm(request, format, urdf, &canonical, progress)?
         }
         (Format::Ros2JointTrajectory, None) => {
             let q2 = two_link_joints(&canonical.samples, &ArmSpec::default())?;
@@ -390,19 +337,99 @@ pub fn render_with_progress(
     };
     let text = write(format, &canonical, blend, Some(&joints));
     progress.set(1.0);
+    Ok(Rendered {
+        format,
+        text,
+        bounds_m: bounds_of(&canonical.samples),
+    })
+}
+
+/// The arm's URDF a request gives (its text, or the name of one), within
+/// the size bound, and the field that gave it.
+fn request_urdf(
+    request: &ExportRequest,
+    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+) -> Result<Option<ArmUrdf<'_>>, ExportError> {
+    let (text, field): (std::borrow::Cow<'_, str>, _) = match (&request.urdf, &request.urdf_name) {
+        (Some(_), Some(_)) => {
+            return Err(ExportError::invalid(
+                "urdf_name",
+                "give a URDF or the name of one, not both",
+            ));
+        }
+        (Some(text), None) => (text.as_str().into(), "urdf"),
+        (None, Some(name)) => (named_urdf(name)?.into(), "urdf_name"),
+        (None, None) => return Ok(None),
+    };
+    if text.len() > MAX_URDF_BYTES {
+        return Err(ExportError::invalid(
+            field,
+            format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
+        ));
+    }
+    Ok(Some(ArmUrdf { text, field }))
+}
+
+/// An arm's URDF for an export, and the request's field that gave it.
+struct ArmUrdf<'a> {
+    text: std::borrow::Cow<'a, str>,
+    field: &'static str,
+}
+
+/// The joint names and positions of `canonical`'s samples on the arm of
+/// `urdf`, on one branch from the request's start angles, the tool aimed
+/// as the request says.
+fn solve_on_arm(
+    request: &ExportRequest,
+    format: Format,
+    urdf: &ArmUrdf<'_>,
+    canonical: &Canonical,
+    progress: &crate::Progress,
+) -> Result<(Vec<String>, Vec<Vec<f64>>), ExportError> {
+    let mut arm = UrdfArm::new(&urdf.text, request.end_joint.as_deref())?;
+    if format == Format::Urscript && arm.base_frame != "base" {
+        return Err(ExportError::invalid(
+            urdf.field,
+            format!(
+                "URScript runs on a Universal Robots controller: {} has no UR base frame (a link `base`)",
+                arm.robot_name
+            ),
+        ));
+    }
+    if let Some(q) = request.start_angles()? {
+        arm = arm.starting_at(q)?;
+    }
+    let normals;
+    let aim = match request.orientation.as_deref().unwrap_or("fixed") {
+        "free" => Aim::Free,
+        "fixed" => Aim::AsAtFirst,
+        "normal" => {
+            normals = tool_along_normals(canonical)?;
+            Aim::Given(&normals)
+        }
+        other => {
+            return Err(ExportError::invalid(
+                "orientation",
+                format!("{other:?} is none of free, fixed, normal"),
+            ));
+        }
+    };
+    let positions = arm.joints_aimed(&canonical.samples, aim, |f| {
+        progress.set(0.2 + 0.75 * f);
+    })?;
+    Ok((arm.joint_names.clone(), positions))
+}
+
+/// The box the samples span: `[min x, y, z, max x, y, z]` (m).
+fn bounds_of(samples: &[crate::PathSample]) -> [f64; 6] {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for s in &canonical.samples {
+    for s in samples {
         for k in 0..3 {
             lo[k] = lo[k].min(s.position_m[k]);
             hi[k] = hi[k].max(s.position_m[k]);
         }
     }
-    let bounds_m = [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]];
-    Ok(Rendered {
-        format,
-        text,
-        bounds_m,
-    })
+    [lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]]
 }
 
 /// The tool's orientation at every sample with its z axis into the path's
