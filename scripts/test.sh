@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Runs every test of the project: formatting, lints, and the Rust tests of
-# every crate (unit, property, scenario and bridge tests), the storage and
-# server tests again on a throwaway PostgreSQL with the fleet test. Installs what it
-# needs when missing: python3 (the example driver), chromium and the npm
+# Runs every test of the project: the book (docs/, built with mdBook, its
+# links and tables checked with the README's), formatting, lints, and the
+# Rust tests of every crate (unit, property, scenario and bridge tests), the
+# storage and server tests again on a throwaway PostgreSQL with the fleet
+# test. Installs what it needs when missing: python3 (the example driver and
+# the docs check), mdBook in target/mdbook (the book), chromium and the npm
 # packages (the frontend and its browser tests), Mesa's software Vulkan
 # (the tuning lab's GPU tests, where the machine has no GPU), and
 # Schemathesis, the MCAP reader and franka-sim in venvs (the API fuzzer, the
@@ -65,6 +67,17 @@ fi
 # The frontend: type check, unit tests, build (the server serves the build).
 npm --prefix frontend test
 npm --prefix frontend run build
+
+# The book (docs/, what the README points to): built with mdBook into
+# target/book, then its links, anchors, chapters and tables checked with the
+# README's (scripts/check-docs.py), so that a renamed heading or a moved page
+# breaks no link. mdBook is installed into target/mdbook the first time (a
+# few minutes to compile).
+if [ ! -x target/mdbook/bin/mdbook ]; then
+  cargo install mdbook --version 0.5.4 --locked --root target/mdbook
+fi
+target/mdbook/bin/mdbook build docs
+python3 scripts/check-docs.py
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
