@@ -32,6 +32,7 @@ pub mod sessions;
 pub mod state;
 pub mod sweeps;
 pub mod trial_run;
+mod trial_store;
 pub mod trials;
 pub mod urdf;
 pub mod version;

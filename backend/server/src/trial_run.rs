@@ -3,30 +3,23 @@
 //! the live forwarder and the storage writer.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::mpsc::{Receiver, sync_channel};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use crate::trial_store::Writer;
 use silc_learner::kinematics::ArmSpec;
-use silc_learner::{
-    Controller, NominalPath, Profile, SessionStatus, TeachingSession, TrialKind, TrialSample,
-    TrialState, suggest_accept,
-};
+use silc_learner::{Controller, NominalPath, Profile, SessionStatus, TeachingSession, TrialKind};
 use silc_robot::{
-    BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner, SafetyConfig, TrialReport,
-    TrialSpec, TrialStatus,
+    BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner, SafetyConfig, TrialSpec,
 };
 use silc_sim::{HandInput, Method, Prepared, RunOptions, ScenarioConfig, SimRobot};
-use silc_storage::TrialEnd;
 use tokio::sync::broadcast;
 
 use crate::error::ApiError;
 use crate::model::{scenario_of, simulated};
 use crate::obstacles::load_obstacles;
 use crate::state::{AppState, BridgeCell, Live, Running, unix_ms};
-
-/// Samples are stored at least this often while a trial runs.
-const STORE_EVERY: Duration = Duration::from_millis(250);
 
 /// What a new trial is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -217,7 +210,7 @@ pub async fn start_trial(
     let writer = Writer {
         trial: trial.clone(),
         threshold: session.accept_threshold_n,
-        kind,
+        keep_demonstration: kind == (NewTrial::Demonstration { keep: true }),
         model: session.config.clone(),
         stop: Arc::clone(&job.stop),
     };
@@ -247,16 +240,6 @@ struct TrialJob {
     bridge_cell: Option<BridgeCell>,
 }
 
-/// What the storage writer needs to know of the trial.
-struct Writer {
-    trial: silc_storage::Trial,
-    threshold: f64,
-    kind: NewTrial,
-    model: TeachingSession,
-    /// Stops the trial when its samples have had nowhere to go for too long.
-    stop: Arc<AtomicBool>,
-}
-
 /// How long a trial runs on while the database does not answer, unless
 /// the server is told otherwise (`--storage-outage-s`): its samples wait
 /// in memory (30 s at 1 kHz: about 6 MB) and are written when it answers
@@ -281,7 +264,7 @@ fn spawn_trial(
     std::thread::Builder::new()
         .name(format!("silc-store-{trial_id}"))
         .spawn(move || {
-            store_trial(&writer_state, &writer, store_rx);
+            crate::trial_store::store_trial(&writer_state, &writer, store_rx);
             drop(claim);
         })
         .map_err(|e| ApiError::internal(e.to_string()))?;
@@ -520,177 +503,5 @@ fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial
         };
         // No subscriber is fine; a slow one lags on its own.
         let _ = live.send(Arc::new(msg));
-    }
-}
-
-/// Stores a trial's samples in batches (at least every 250 ms) and its end.
-fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
-    let Writer {
-        trial,
-        threshold,
-        kind,
-        model,
-        stop,
-    } = writer;
-    let (threshold, kind) = (*threshold, *kind);
-    let rt = state.runtime.clone();
-    let bound = state.storage_outage_bound;
-    let mut pending: Vec<TrialSample> = Vec::new();
-    let mut seq = 0i64;
-    let mut last_flush = Instant::now();
-    // Since when the database has refused the samples, and whether the
-    // trial was stopped for it.
-    let mut down_since: Option<Instant> = None;
-    let mut gave_up = false;
-    let flush = |pending: &mut Vec<TrialSample>, seq: &mut i64, down: &mut Option<Instant>| {
-        if pending.is_empty() {
-            return;
-        }
-        match rt.block_on(state.storage.append_samples(trial.id, *seq, pending)) {
-            Ok(()) => {
-                if let Some(t) = down.take() {
-                    tracing::info!(
-                        "trial {}: the database answers again; {} samples kept in memory for {:.1} s written",
-                        trial.id,
-                        pending.len(),
-                        t.elapsed().as_secs_f64()
-                    );
-                }
-                *seq += pending.len() as i64;
-                pending.clear();
-            }
-            Err(e) => {
-                if down.is_none() {
-                    tracing::warn!(
-                        "storing samples of trial {} failed ({e}): keeping them in memory for up to {} s",
-                        trial.id,
-                        bound.as_secs_f64()
-                    );
-                    *down = Some(Instant::now());
-                }
-            }
-        }
-    };
-    let mut report: Option<TrialReport> = None;
-    loop {
-        match rx.recv_timeout(STORE_EVERY) {
-            Ok(Event::Samples { samples, .. }) => pending.extend_from_slice(&samples),
-            Ok(Event::Ended(r)) => report = Some(*r),
-            Ok(Event::Started { .. }) => {}
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
-            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
-        }
-        if last_flush.elapsed() >= STORE_EVERY || pending.len() >= 2000 {
-            flush(&mut pending, &mut seq, &mut down_since);
-            last_flush = Instant::now();
-        }
-        if !gave_up && down_since.is_some_and(|t| t.elapsed() > bound) {
-            tracing::error!(
-                "trial {}: the database has not answered for {} s: stopping the trial",
-                trial.id,
-                bound.as_secs_f64()
-            );
-            stop.store(true, Ordering::Relaxed);
-            gave_up = true;
-        }
-    }
-    // The end: what is left, written once the database answers (the trial
-    // is over, the robot holds; this thread keeps the robot's claim until
-    // then, and the database being down refuses new trials anyway).
-    while !pending.is_empty() {
-        flush(&mut pending, &mut seq, &mut down_since);
-        if !pending.is_empty() {
-            std::thread::sleep(STORE_EVERY);
-        }
-    }
-    let report = report.unwrap_or_else(|| {
-        // The control loop never ran (its thread could not start): the
-        // trial is kept, aborted, rather than left running.
-        tracing::error!("trial {} ended without a report", trial.id);
-        TrialReport::never_ran(
-            trial.number as u32,
-            silc_robot::AbortReason::Fault {
-                message: "the trial's control loop could not start".into(),
-            },
-        )
-    });
-    let (status, reason) = match &report.status {
-        _ if gave_up => (
-            TrialState::Aborted,
-            Some(format!(
-                "storage unavailable: the database did not answer for {} s; the trial was stopped, its samples kept",
-                bound.as_secs_f64()
-            )),
-        ),
-        TrialStatus::Completed => (TrialState::Completed, None),
-        TrialStatus::Aborted { reason } => (TrialState::Aborted, Some(reason.to_string())),
-    };
-    let profile = report
-        .profile
-        .as_deref()
-        .filter(|_| status == TrialState::Completed);
-    // A trial that ended before its first sample has no figures.
-    let figure = |x: f64| (report.samples > 0).then_some(x);
-    let end = TrialEnd {
-        status,
-        abort_reason: reason.as_deref(),
-        speed_m_s: figure(report.speed_m_s),
-        mean_abs_force_error_n: figure(report.mean_abs_force_error_n),
-        rms_force_error_n: figure(report.rms_force_error_n),
-        max_abs_force_error_n: figure(report.max_abs_force_error_n),
-        measured_mean_abs_force_error_n: figure(report.measured_mean_abs_force_error_n),
-        true_mean_abs_force_error_n: report
-            .true_mean_abs_force_error_n
-            .filter(|_| report.samples > 0),
-        rms_path_error_m: report.rms_path_error_m,
-        deadline_misses: report.deadline_misses,
-        live_dropped: report.live_dropped,
-        profile,
-    };
-    let stored = loop {
-        match rt.block_on(state.storage.finish_trial(trial.id, &end)) {
-            Ok(t) => break t,
-            Err(e) if e.is_unavailable() => std::thread::sleep(STORE_EVERY),
-            Err(e) => {
-                tracing::error!("storing the end of trial {} failed: {e}", trial.id);
-                return;
-            }
-        }
-    };
-    if let (NewTrial::Demonstration { keep: true }, TrialStatus::Completed, Some(traced)) =
-        (kind, &report.status, &report.traced)
-    {
-        keep_demonstration(state, trial.session_id, trial.number, model, traced);
-    }
-    let suggest = suggest_accept(
-        stored.kind,
-        stored.status,
-        stored.mean_abs_force_error_n,
-        threshold,
-    );
-    let _ = state.live(trial.session_id).send(Arc::new(Live::Ended {
-        trial: Box::new(stored),
-        suggest_accept: suggest,
-    }));
-}
-
-/// The traced path of a demonstration as the session's initial path.
-fn keep_demonstration(
-    state: &Arc<AppState>,
-    session_id: i64,
-    number: i64,
-    model: &TeachingSession,
-    traced: &[Profile],
-) {
-    let mut model = model.clone();
-    model.initial_path_m = Some(traced.iter().map(Profile::to_function).collect());
-    let rt = state.runtime.clone();
-    let result = rt.block_on(state.storage.replace_initial_path(
-        session_id,
-        &model,
-        &format!("{{\"initial_path_from_trial\": {number}}}"),
-    ));
-    if let Err(e) = result {
-        tracing::error!("keeping demonstration {number} failed: {e}");
     }
 }
