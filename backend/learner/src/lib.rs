@@ -13,6 +13,7 @@
 //!   the [`Controller`] trait (sILC, the baselines, [`Demonstration`]), the
 //!   safety [`limits`] as data.
 
+mod axis;
 pub mod config;
 pub mod controller;
 pub mod error;
