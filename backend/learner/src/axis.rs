@@ -7,7 +7,6 @@ use std::collections::VecDeque;
 use crate::config::LearnerConfig;
 use crate::filter::SecondOrder;
 use crate::grid::Profile;
-use crate::learner::Sample;
 use crate::robust::RateLimiter;
 
 #[derive(Debug, Clone)]
@@ -61,7 +60,7 @@ pub(crate) struct Tick {
 impl Tick {
     pub(crate) fn new(
         cfg: &LearnerConfig,
-        sample: &Sample<'_>,
+        speed_m_s: f64,
         index: f64,
         travelled_m: f64,
         gain: f64,
@@ -71,8 +70,8 @@ impl Tick {
         let share = robust.feedback_share();
         Self {
             index,
-            moving: sample.speed_m_s.abs() >= cfg.stop_speed_m_s,
-            v_eff: sample.speed_m_s.abs().max(cfg.min_speed_m_s),
+            moving: speed_m_s.abs() >= cfg.stop_speed_m_s,
+            v_eff: speed_m_s.abs().max(cfg.min_speed_m_s),
             dt,
             lambda: cfg.learning_rate_m_n * gain,
             kick: gain * share * robust.start_weight(travelled_m),

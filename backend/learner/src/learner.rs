@@ -281,7 +281,7 @@ impl Learner {
         let taring = self.tare_window(sample.t_s);
         let tick = Tick::new(
             &self.config,
-            sample,
+            sample.speed_m_s,
             self.index_of(sample.s_m, sample.t_s),
             self.travelled_m,
             self.gain,
