@@ -101,11 +101,14 @@ async fn run(
     threshold: f64,
     mut rx: tokio::sync::broadcast::Receiver<Arc<Live>>,
 ) {
-    let every = 1.0 / rate_hz;
-    let mut next_t = f64::NEG_INFINITY;
-    // The last sample sent (its trial and time), and messages missed since.
-    let mut last_sent: Option<(i64, f64)> = None;
-    let mut lagged: Option<u64> = None;
+    let mut follower = Follower {
+        session_id,
+        every: 1.0 / rate_hz,
+        threshold,
+        next_t: f64::NEG_INFINITY,
+        last_sent: None,
+        lagged: None,
+    };
     let mut pushes = 0u32;
     let mut window = Instant::now();
     // A message taken from the stream while gathering sample batches.
@@ -113,94 +116,21 @@ async fn run(
     loop {
         tokio::select! {
             msg = next_message(&mut pending, &mut rx) => {
-                let text = match msg {
-                    Ok(m) => match &*m {
-                        Live::Started { trial } => {
-                            next_t = f64::NEG_INFINITY;
-                            last_sent = None;
-                            json!({"type": "trial_started", "trial": trial}).to_string()
-                        }
-                        Live::Samples { trial, samples, full_rate, sent_unix_ms } => {
-                            // What else waits of this trial goes in the same message.
-                            let batches = coalesce(&mut rx, &mut pending, *trial, samples);
-                            let merged: Vec<TrialSample>;
-                            let (samples, cache) = if batches.len() == 1 {
-                                (&samples[..], Some(full_rate))
-                            } else {
-                                merged = batches.iter().flat_map(|b| b.iter().copied()).collect();
-                                (&merged[..], None)
-                            };
-                            let Some(last) = samples.last() else { continue };
-                            let first = samples[0].t_s;
-                            let spacing = if samples.len() > 1 {
-                                (last.t_s - first) / (samples.len() - 1) as f64
-                            } else {
-                                f64::INFINITY
-                            };
-                            // Behind: told first what it missed, and where it is.
-                            if let Some(dropped) = lagged.take() {
-                                let after = last_sent.filter(|(t, _)| t == trial).map(|(_, t)| t);
-                                let text = lagged_message(session_id, *trial, dropped, after, &samples[0], if spacing.is_finite() { every.max(spacing) } else { every });
-                                if socket.send(Message::Text(text.into())).await.is_err() {
-                                    return;
-                                }
-                            }
-                            last_sent = Some((*trial, last.t_s));
-                            if every <= spacing + 1e-12 && first + 1e-9 >= next_t {
-                                // Every sample: the shared message, where it is one batch.
-                                next_t = last.t_s + every;
-                                match cache {
-                                    Some(c) => c.get_or_init(|| samples_message(*trial, *sent_unix_ms, samples.iter()).into()).to_string(),
-                                    None => samples_message(*trial, *sent_unix_ms, samples.iter()),
-                                }
-                            } else {
-                                let picked: Vec<_> = samples
-                                    .iter()
-                                    .filter(|s| {
-                                        if s.t_s + 1e-9 >= next_t {
-                                            next_t = s.t_s + every;
-                                            true
-                                        } else {
-                                            false
-                                        }
-                                    })
-                                    .collect();
-                                if picked.is_empty() {
-                                    continue;
-                                }
-                                samples_message(*trial, *sent_unix_ms, picked.into_iter())
-                            }
-                        }
-                        Live::Ended { trial, .. } => {
-                            json!({"type": "trial_ended", "trial": trial_out((**trial).clone(), threshold)}).to_string()
-                        }
-                        Live::Sweep { sweep, status, progress } => {
-                            json!({"type": "sweep", "sweep": sweep, "status": status, "progress": progress}).to_string()
-                        }
-                        Live::Accepted { version } => {
-                            json!({"type": "accepted", "version": version}).to_string()
-                        }
-                        Live::Changed { kind, event } => {
-                            json!({"type": "changed", "kind": kind, "event": event}).to_string()
-                        }
-                        Live::Robot { robot_id, session_id, trial, running } => {
-                            json!({"type": "robot", "robot_id": robot_id, "session_id": session_id, "trial": trial, "running": running}).to_string()
-                        }
-                        Live::Export { accepted_path, status, progress } => {
-                            json!({"type": "export", "accepted_path": accepted_path, "status": status, "progress": progress}).to_string()
-                        }
-                    },
+                let texts = match msg {
+                    Ok(m) => follower.texts(&m, &mut rx, &mut pending),
                     Err(RecvError::Lagged(n)) => {
                         // Said with the next batch, which shows what was missed.
-                        *lagged.get_or_insert(0) += n;
+                        *follower.lagged.get_or_insert(0) += n;
                         continue;
                     }
                     Err(RecvError::Closed) => return,
                 };
-                // A client that cannot take it within a second is dropped.
-                match tokio::time::timeout(Duration::from_secs(1), socket.send(Message::Text(text.into()))).await {
-                    Ok(Ok(())) => {}
-                    _ => return,
+                for text in texts {
+                    // A client that cannot take it within a second is dropped.
+                    match tokio::time::timeout(Duration::from_secs(1), socket.send(Message::Text(text.into()))).await {
+                        Ok(Ok(())) => {}
+                        _ => return,
+                    }
                 }
             }
             incoming = socket.recv() => {
@@ -229,6 +159,152 @@ async fn run(
                 }
             }
         }
+    }
+}
+
+/// One client's view of the stream: the rate it asked for, the last sample
+/// it was sent (its trial and time), and the messages it missed since.
+struct Follower {
+    session_id: i64,
+    /// The spacing of the samples it asked for (s).
+    every: f64,
+    threshold: f64,
+    /// The robot's time from which the next sample is sent.
+    next_t: f64,
+    last_sent: Option<(i64, f64)>,
+    lagged: Option<u64>,
+}
+
+impl Follower {
+    /// What the client is sent for `m`: nothing (no sample due), one
+    /// message, or after a lag what it missed first.
+    fn texts(
+        &mut self,
+        m: &Live,
+        rx: &mut tokio::sync::broadcast::Receiver<Arc<Live>>,
+        pending: &mut Option<Result<Arc<Live>, RecvError>>,
+    ) -> Vec<String> {
+        let text = match m {
+            Live::Started { trial } => {
+                self.next_t = f64::NEG_INFINITY;
+                self.last_sent = None;
+                json!({"type": "trial_started", "trial": trial}).to_string()
+            }
+            Live::Samples {
+                trial,
+                samples,
+                full_rate,
+                sent_unix_ms,
+            } => {
+                // What else waits of this trial goes in the same message.
+                let batches = coalesce(rx, pending, *trial, samples);
+                return if batches.len() == 1 {
+                    self.samples(*trial, samples, Some(full_rate), *sent_unix_ms)
+                } else {
+                    let merged: Vec<TrialSample> =
+                        batches.iter().flat_map(|b| b.iter().copied()).collect();
+                    self.samples(*trial, &merged, None, *sent_unix_ms)
+                };
+            }
+            Live::Ended {
+                trial,
+                suggest_accept: _,
+            } => {
+                json!({"type": "trial_ended", "trial": trial_out((**trial).clone(), self.threshold)})
+                    .to_string()
+            }
+            Live::Sweep {
+                sweep,
+                status,
+                progress,
+            } => json!({"type": "sweep", "sweep": sweep, "status": status, "progress": progress})
+                .to_string(),
+            Live::Accepted { version } => json!({"type": "accepted", "version": version}).to_string(),
+            Live::Changed { kind, event } => {
+                json!({"type": "changed", "kind": kind, "event": event}).to_string()
+            }
+            Live::Robot {
+                robot_id,
+                session_id,
+                trial,
+                running,
+            } => json!({"type": "robot", "robot_id": robot_id, "session_id": session_id, "trial": trial, "running": running})
+                .to_string(),
+            Live::Export {
+                accepted_path,
+                status,
+                progress,
+            } => json!({"type": "export", "accepted_path": accepted_path, "status": status, "progress": progress})
+                .to_string(),
+        };
+        vec![text]
+    }
+
+    /// A batch of `trial`'s samples at the client's rate (every sample: the
+    /// message shared by every client at full rate, `cache`), told first
+    /// what it missed after a lag.
+    fn samples(
+        &mut self,
+        trial: i64,
+        samples: &[TrialSample],
+        cache: Option<&std::sync::OnceLock<Arc<str>>>,
+        sent_unix_ms: f64,
+    ) -> Vec<String> {
+        let Some(last) = samples.last() else {
+            return Vec::new();
+        };
+        let first = samples[0].t_s;
+        let spacing = if samples.len() > 1 {
+            (last.t_s - first) / (samples.len() - 1) as f64
+        } else {
+            f64::INFINITY
+        };
+        let mut out = Vec::with_capacity(2);
+        if let Some(dropped) = self.lagged.take() {
+            let after = self.last_sent.filter(|(t, _)| *t == trial).map(|(_, t)| t);
+            let spacing = if spacing.is_finite() {
+                self.every.max(spacing)
+            } else {
+                self.every
+            };
+            out.push(lagged_message(
+                self.session_id,
+                trial,
+                dropped,
+                after,
+                &samples[0],
+                spacing,
+            ));
+        }
+        self.last_sent = Some((trial, last.t_s));
+        if self.every <= spacing + 1e-12 && first + 1e-9 >= self.next_t {
+            // Every sample: the shared message, where it is one batch.
+            self.next_t = last.t_s + self.every;
+            out.push(match cache {
+                Some(c) => c
+                    .get_or_init(|| samples_message(trial, sent_unix_ms, samples.iter()).into())
+                    .to_string(),
+                None => samples_message(trial, sent_unix_ms, samples.iter()),
+            });
+            return out;
+        }
+        let every = self.every;
+        let next_t = &mut self.next_t;
+        let picked: Vec<_> = samples
+            .iter()
+            .filter(|s| {
+                if s.t_s + 1e-9 >= *next_t {
+                    *next_t = s.t_s + every;
+                    true
+                } else {
+                    false
+                }
+            })
+            .collect();
+        if !picked.is_empty() {
+            out.push(samples_message(trial, sent_unix_ms, picked.into_iter()));
+        }
+        out
     }
 }
 
