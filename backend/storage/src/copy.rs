@@ -51,6 +51,61 @@ type SweepData = (
     Option<String>,
 );
 
+/// Inserts one trial of a copied session (its row, its sample batches as
+/// stored, its profile) into session `$sid`, inside the transaction `$tx`.
+macro_rules! copy_trial {
+    ($tx:ident, $sid:expr, $t:expr, $batches:expr, $profile:expr) => {{
+        let (t, batches, profile) = ($t, $batches, $profile);
+        let (tid,): (i64,) = sqlx::query_as(
+            "INSERT INTO trials (session_id, number, kind, epoch, status, abort_reason, started_at,
+                 ended_at, samples, speed_m_s, mean_abs_force_error_n, rms_force_error_n,
+                 max_abs_force_error_n, rms_path_error_m, deadline_misses, live_dropped, discarded_at,
+                 measured_mean_abs_force_error_n, true_mean_abs_force_error_n)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19)
+             RETURNING id",
+        )
+        .bind($sid)
+        .bind(t.number)
+        .bind(t.kind.as_str())
+        .bind(t.epoch)
+        .bind(t.status.as_str())
+        .bind(&t.abort_reason)
+        .bind(&t.started_at)
+        .bind(&t.ended_at)
+        .bind(t.samples)
+        .bind(t.speed_m_s)
+        .bind(t.mean_abs_force_error_n)
+        .bind(t.rms_force_error_n)
+        .bind(t.max_abs_force_error_n)
+        .bind(t.rms_path_error_m)
+        .bind(t.deadline_misses)
+        .bind(t.live_dropped)
+        .bind(&t.discarded_at)
+        .bind(t.measured_mean_abs_force_error_n)
+        .bind(t.true_mean_abs_force_error_n)
+        .fetch_one(&mut *$tx)
+        .await?;
+        for (first, count, data) in batches {
+            sqlx::query("INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES ($1, $2, $3, $4)")
+                .bind(tid)
+                .bind(first)
+                .bind(count)
+                .bind(&data[..])
+                .execute(&mut *$tx)
+                .await?;
+        }
+        if let Some(p) = profile {
+            let value: serde_json::Value = serde_json::from_str(p)
+                .map_err(|_| StorageError::Corrupt { trial_id: t.id })?;
+            sqlx::query("INSERT INTO profiles (trial_id, profile) VALUES ($1, $2)")
+                .bind(tid)
+                .bind(Json(value))
+                .execute(&mut *$tx)
+                .await?;
+        }
+    }};
+}
+
 impl Storage {
     /// Copies every session of this database (with its robot, obstacles,
     /// trials, samples, profiles, accepted paths, events and sweeps) into
@@ -198,53 +253,7 @@ impl Storage {
                     .await?;
             }
             for (t, batches, profile) in &d.trials {
-                let (tid,): (i64,) = sqlx::query_as(
-                    "INSERT INTO trials (session_id, number, kind, epoch, status, abort_reason, started_at,
-                         ended_at, samples, speed_m_s, mean_abs_force_error_n, rms_force_error_n,
-                         max_abs_force_error_n, rms_path_error_m, deadline_misses, live_dropped, discarded_at,
-                         measured_mean_abs_force_error_n, true_mean_abs_force_error_n)
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19)
-                     RETURNING id",
-                )
-                .bind(sid)
-                .bind(t.number)
-                .bind(t.kind.as_str())
-                .bind(t.epoch)
-                .bind(t.status.as_str())
-                .bind(&t.abort_reason)
-                .bind(&t.started_at)
-                .bind(&t.ended_at)
-                .bind(t.samples)
-                .bind(t.speed_m_s)
-                .bind(t.mean_abs_force_error_n)
-                .bind(t.rms_force_error_n)
-                .bind(t.max_abs_force_error_n)
-                .bind(t.rms_path_error_m)
-                .bind(t.deadline_misses)
-                .bind(t.live_dropped)
-                .bind(&t.discarded_at)
-                .bind(t.measured_mean_abs_force_error_n)
-                .bind(t.true_mean_abs_force_error_n)
-                .fetch_one(&mut *tx)
-                .await?;
-                for (first, count, data) in batches {
-                    sqlx::query("INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES ($1, $2, $3, $4)")
-                        .bind(tid)
-                        .bind(first)
-                        .bind(count)
-                        .bind(&data[..])
-                        .execute(&mut *tx)
-                        .await?;
-                }
-                if let Some(p) = profile {
-                    let value: serde_json::Value = serde_json::from_str(p)
-                        .map_err(|_| StorageError::Corrupt { trial_id: t.id })?;
-                    sqlx::query("INSERT INTO profiles (trial_id, profile) VALUES ($1, $2)")
-                        .bind(tid)
-                        .bind(Json(value))
-                        .execute(&mut *tx)
-                        .await?;
-                }
+                copy_trial!(tx, sid, t, batches, profile);
             }
             for a in &d.accepted {
                 sqlx::query(
