@@ -181,6 +181,80 @@ fn estimate_from_two_trials(config: &silc_sim::ScenarioConfig) -> anyhow::Result
     Estimate::from_columns(grid, &trials).map_err(|e| anyhow::anyhow!("--estimate: {e}"))
 }
 
+/// A cell's colour: red where most replicates go unstable, orange where
+/// most oscillate, green (1 trial) to yellow (all of them) by the median
+/// trials to converge, grey for not within the trials.
+fn cell_colour(c: &silc_lab::sweep::Cell, trials: f64) -> RGBColor {
+    if c.unstable_fraction >= 0.5 {
+        RGBColor(200, 40, 40)
+    } else if c.oscillating_fraction >= 0.5 {
+        RGBColor(240, 140, 30)
+    } else if let Some(m) = c.median_trials {
+        let w = if trials > 1.0 {
+            (m - 1.0) / (trials - 1.0)
+        } else {
+            0.0
+        };
+        RGBColor(
+            (26.0 + 228.0 * w) as u8,
+            (150.0 + 74.0 * w) as u8,
+            (65.0 + 15.0 * w) as u8,
+        )
+    } else {
+        RGBColor(170, 170, 170)
+    }
+}
+
+/// Where the scenario's own λ (on the log axis) and speed change fall on
+/// the map, in cells.
+fn nominal_cell(report: &SweepReport) -> (f64, f64) {
+    let n = &report.nominal.variant;
+    let at = |values: &[f64], v: f64, log: bool| {
+        let f = |x: f64| if log { x.ln() } else { x };
+        let (a, b) = (f(values[0]), f(values[values.len() - 1]));
+        if values.len() == 1 || a == b {
+            0.5
+        } else {
+            (f(v) - a) / (b - a) * (values.len() - 1) as f64 + 0.5
+        }
+    };
+    (
+        at(&report.learning_rates_m_n, n.learning_rate_m_n, true),
+        at(&report.speed_changes_m_s, n.speed_change_m_s, false),
+    )
+}
+
+/// The legend beside the map: what each colour says.
+fn draw_legend(
+    legend: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    trials: u32,
+) -> anyhow::Result<()> {
+    let items: [(&str, RGBColor); 6] = [
+        ("1 trial", RGBColor(26, 150, 65)),
+        (&format!("{} trials", trials), RGBColor(254, 224, 80)),
+        ("not within", RGBColor(170, 170, 170)),
+        ("oscillating", RGBColor(240, 140, 30)),
+        ("unstable", RGBColor(200, 40, 40)),
+        ("session (dot)", WHITE),
+    ];
+    for (i, (label, colour)) in items.iter().enumerate() {
+        let y = 60 + 34 * i as i32;
+        legend.draw(&Rectangle::new([(8, y), (30, y + 20)], colour.filled()))?;
+        legend.draw(&Rectangle::new([(8, y), (30, y + 20)], BLACK))?;
+        legend.draw(&Text::new(
+            label.to_string(),
+            (36, y + 3),
+            ("sans-serif", 14),
+        ))?;
+    }
+    legend.draw(&Text::new(
+        "framed: recommended λ",
+        (8, 60 + 34 * 6),
+        ("sans-serif", 13),
+    ))?;
+    Ok(())
+}
+
 /// The heat map: λ across, the speed change per trial down; green for few
 /// trials to converge, yellow for many, grey for not within the trials,
 /// orange where most replicates oscillate, red where most go unstable; the
@@ -227,24 +301,7 @@ fn draw_png(report: &SweepReport, name: &str, path: &std::path::Path) -> anyhow:
     let trials = f64::from(report.trials);
     chart.draw_series(report.cells.iter().enumerate().map(|(k, c)| {
         let (row, col) = (k / nl, k % nl);
-        let colour = if c.unstable_fraction >= 0.5 {
-            RGBColor(200, 40, 40)
-        } else if c.oscillating_fraction >= 0.5 {
-            RGBColor(240, 140, 30)
-        } else if let Some(m) = c.median_trials {
-            let w = if trials > 1.0 {
-                (m - 1.0) / (trials - 1.0)
-            } else {
-                0.0
-            };
-            RGBColor(
-                (26.0 + 228.0 * w) as u8,
-                (150.0 + 74.0 * w) as u8,
-                (65.0 + 15.0 * w) as u8,
-            )
-        } else {
-            RGBColor(170, 170, 170)
-        };
+        let colour = cell_colour(c, trials);
         Rectangle::new(
             [
                 (col as f64, row as f64),
@@ -265,50 +322,14 @@ fn draw_png(report: &SweepReport, name: &str, path: &std::path::Path) -> anyhow:
         )))?;
     }
     // The scenario's own λ and speed change, where they fall on the map.
-    let n = &report.nominal.variant;
-    let at = |values: &[f64], v: f64, log: bool| {
-        let f = |x: f64| if log { x.ln() } else { x };
-        let (a, b) = (f(values[0]), f(values[values.len() - 1]));
-        if values.len() == 1 || a == b {
-            0.5
-        } else {
-            (f(v) - a) / (b - a) * (values.len() - 1) as f64 + 0.5
-        }
-    };
-    let (x, y) = (
-        at(&report.learning_rates_m_n, n.learning_rate_m_n, true),
-        at(&report.speed_changes_m_s, n.speed_change_m_s, false),
-    );
+    let (x, y) = nominal_cell(report);
     chart.draw_series(std::iter::once(Circle::new((x, y), 7, WHITE.filled())))?;
     chart.draw_series(std::iter::once(Circle::new(
         (x, y),
         7,
         BLACK.stroke_width(2),
     )))?;
-    // The legend.
-    let items: [(&str, RGBColor); 6] = [
-        ("1 trial", RGBColor(26, 150, 65)),
-        (&format!("{} trials", report.trials), RGBColor(254, 224, 80)),
-        ("not within", RGBColor(170, 170, 170)),
-        ("oscillating", RGBColor(240, 140, 30)),
-        ("unstable", RGBColor(200, 40, 40)),
-        ("session (dot)", WHITE),
-    ];
-    for (i, (label, colour)) in items.iter().enumerate() {
-        let y = 60 + 34 * i as i32;
-        legend.draw(&Rectangle::new([(8, y), (30, y + 20)], colour.filled()))?;
-        legend.draw(&Rectangle::new([(8, y), (30, y + 20)], BLACK))?;
-        legend.draw(&Text::new(
-            label.to_string(),
-            (36, y + 3),
-            ("sans-serif", 14),
-        ))?;
-    }
-    legend.draw(&Text::new(
-        "framed: recommended λ",
-        (8, 60 + 34 * 6),
-        ("sans-serif", 13),
-    ))?;
+    draw_legend(&legend, report.trials)?;
     root.present()
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
