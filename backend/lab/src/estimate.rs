@@ -92,34 +92,7 @@ impl Estimate {
     /// trials so alike that no cell has a slope.
     pub fn from_trials(grid: Grid, trials: &[TrialSamples<'_>]) -> Result<Self, LabError> {
         let n = grid.nodes();
-        // Per trial and node: Σx, Σf, count.
-        let mut bins = vec![[0.0f64; 3]; n * trials.len()];
-        let mut used = 0;
-        for (k, t) in trials.iter().enumerate() {
-            if t.s_m.len() != t.x_m.len() || t.s_m.len() != t.f_n.len() {
-                return Err(LabError::invalid(
-                    format!("trials[{k}]"),
-                    "s, x and f must have one value per sample",
-                ));
-            }
-            if t.s_m.is_empty() {
-                continue;
-            }
-            used += 1;
-            for ((&s, &x), &f) in t.s_m.iter().zip(t.x_m).zip(t.f_n) {
-                if !(s.is_finite() && x.is_finite() && f.is_finite()) {
-                    return Err(LabError::invalid(
-                        format!("trials[{k}]"),
-                        "samples must be finite",
-                    ));
-                }
-                let i = (s / grid.cell).round().clamp(0.0, (n - 1) as f64) as usize;
-                let b = &mut bins[k * n + i];
-                b[0] += x;
-                b[1] += f;
-                b[2] += 1.0;
-            }
-        }
+        let (bins, used) = bin_trials(&grid, trials)?;
         if used < 2 {
             return Err(LabError::invalid(
                 "trials",
@@ -239,4 +212,42 @@ fn fill_gaps(values: &mut [f64]) {
             values[before] + w * (values[after] - values[before])
         };
     }
+}
+
+/// Each trial's samples binned by grid node: per trial and node, `[Σx, Σf,
+/// count]` (trial-major), and how many trials had samples.
+fn bin_trials(
+    grid: &Grid,
+    trials: &[TrialSamples<'_>],
+) -> Result<(Vec<[f64; 3]>, usize), LabError> {
+    let n = grid.nodes();
+    // Per trial and node: Σx, Σf, count.
+    let mut bins = vec![[0.0f64; 3]; n * trials.len()];
+    let mut used = 0;
+    for (k, t) in trials.iter().enumerate() {
+        if t.s_m.len() != t.x_m.len() || t.s_m.len() != t.f_n.len() {
+            return Err(LabError::invalid(
+                format!("trials[{k}]"),
+                "s, x and f must have one value per sample",
+            ));
+        }
+        if t.s_m.is_empty() {
+            continue;
+        }
+        used += 1;
+        for ((&s, &x), &f) in t.s_m.iter().zip(t.x_m).zip(t.f_n) {
+            if !(s.is_finite() && x.is_finite() && f.is_finite()) {
+                return Err(LabError::invalid(
+                    format!("trials[{k}]"),
+                    "samples must be finite",
+                ));
+            }
+            let i = (s / grid.cell).round().clamp(0.0, (n - 1) as f64) as usize;
+            let b = &mut bins[k * n + i];
+            b[0] += x;
+            b[1] += f;
+            b[2] += 1.0;
+        }
+    }
+    Ok((bins, used))
 }

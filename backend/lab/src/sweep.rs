@@ -77,6 +77,122 @@ pub struct Sweep {
     pub variants: Vec<Variant>,
 }
 
+/// The map's size checked: its steps, the variants (at least one per
+/// cell), the spreads; the number of cells.
+fn check_counts(spec: &SweepSpec) -> Result<usize, LabError> {
+    let (nl, nb) = (spec.learning_rate_steps, spec.speed_change_steps);
+    for (field, n) in [("learning_rate_steps", nl), ("speed_change_steps", nb)] {
+        if !(1..=200).contains(&n) {
+            return Err(LabError::invalid(field, "must be 1 to 200"));
+        }
+    }
+    let cells = nl * nb;
+    if spec.variants < cells || spec.variants > MAX_VARIANTS {
+        return Err(LabError::invalid(
+            "variants",
+            format!(
+                "must be {cells} (learning_rate_steps × speed_change_steps) to {MAX_VARIANTS}, got {}",
+                spec.variants
+            ),
+        ));
+    }
+    for (field, v, max) in [
+        ("impedance_spread", spec.impedance_spread, 0.9),
+        ("environment_spread", spec.environment_spread, 0.9),
+        ("noise_n", spec.noise_n, 1e3),
+    ] {
+        if !(v.is_finite() && (0.0..=max).contains(&v)) {
+            return Err(LabError::invalid(field, format!("must be 0 to {max}")));
+        }
+    }
+    Ok(cells)
+}
+
+/// The ranges of λ and of the speed change the map spans: the spec's, or
+/// around the session's own.
+fn ranges(
+    spec: &SweepSpec,
+    nominal: &Variant,
+    trials: f64,
+) -> Result<([f64; 2], [f64; 2]), LabError> {
+    // A range is the same range whichever end comes first.
+    let ordered = |[a, b]: [f64; 2]| if b < a { [b, a] } else { [a, b] };
+    let lr = match spec.learning_rate_range_m_n {
+        Some(r) => ordered(r),
+        None => [
+            nominal.learning_rate_m_n / 10.0,
+            nominal.learning_rate_m_n * 100.0,
+        ],
+    };
+    if !(lr[0].is_finite() && lr[1].is_finite() && lr[0] > 0.0 && lr[1] >= lr[0]) {
+        return Err(LabError::invalid(
+            "learning_rate_range_m_n",
+            "needs two finite numbers > 0",
+        ));
+    }
+    let sc = match spec.speed_change_range_m_s {
+        Some(r) => ordered(r),
+        None => {
+            let w = (2.0 * nominal.speed_change_m_s.abs()).max(0.5 * nominal.speed_m_s / trials);
+            [-w, w]
+        }
+    };
+    if !(sc[0].is_finite() && sc[1].is_finite() && sc[1] >= sc[0]) {
+        return Err(LabError::invalid(
+            "speed_change_range_m_s",
+            "needs two finite numbers",
+        ));
+    }
+    Ok((lr, sc))
+}
+
+/// Every cell's replicates (the first as the session is, the others with
+/// its impedance, environment and noise jittered), then the session itself.
+fn variants_of(
+    spec: &SweepSpec,
+    nominal: &Variant,
+    learning_rates: &[f64],
+    speed_changes: &[f64],
+    replicates: usize,
+) -> Vec<Variant> {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut jitter = |spread: f64| {
+        if spread > 0.0 {
+            1.0 + spread * (2.0 * rng.random::<f64>() - 1.0)
+        } else {
+            1.0
+        }
+    };
+    let mut variants =
+        Vec::with_capacity(learning_rates.len() * speed_changes.len() * replicates + 1);
+    for &b in speed_changes {
+        for &l in learning_rates {
+            for r in 0..replicates {
+                let mut v = Variant {
+                    learning_rate_m_n: l,
+                    speed_change_m_s: b,
+                    seed: variants.len() as u32,
+                    ..*nominal
+                };
+                if r > 0 {
+                    v.mass_kg *= jitter(spec.impedance_spread);
+                    v.damping_n_s_m *= jitter(spec.impedance_spread);
+                    v.stiffness_n_m *= jitter(spec.impedance_spread);
+                    v.environment_scale *= jitter(spec.environment_spread);
+                    v.rest_scale *= jitter(spec.environment_spread);
+                    v.noise_n += spec.noise_n * (jitter(1.0) - 1.0).abs();
+                }
+                variants.push(v);
+            }
+        }
+    }
+    variants.push(Variant {
+        seed: variants.len() as u32,
+        ..*nominal
+    });
+    variants
+}
+
 impl Sweep {
     /// The variants of `model` that `spec` asks for.
     ///
@@ -97,98 +213,14 @@ impl Sweep {
         }
         model.validate()?;
         let nominal = model.nominal;
-        let (nl, nb) = (spec.learning_rate_steps, spec.speed_change_steps);
-        for (field, n) in [("learning_rate_steps", nl), ("speed_change_steps", nb)] {
-            if !(1..=200).contains(&n) {
-                return Err(LabError::invalid(field, "must be 1 to 200"));
-            }
-        }
-        let cells = nl * nb;
-        if spec.variants < cells || spec.variants > MAX_VARIANTS {
-            return Err(LabError::invalid(
-                "variants",
-                format!(
-                    "must be {cells} (learning_rate_steps × speed_change_steps) to {MAX_VARIANTS}, got {}",
-                    spec.variants
-                ),
-            ));
-        }
-        for (field, v, max) in [
-            ("impedance_spread", spec.impedance_spread, 0.9),
-            ("environment_spread", spec.environment_spread, 0.9),
-            ("noise_n", spec.noise_n, 1e3),
-        ] {
-            if !(v.is_finite() && (0.0..=max).contains(&v)) {
-                return Err(LabError::invalid(field, format!("must be 0 to {max}")));
-            }
-        }
-        // A range is the same range whichever end comes first.
-        let ordered = |[a, b]: [f64; 2]| if b < a { [b, a] } else { [a, b] };
-        let lr = match spec.learning_rate_range_m_n {
-            Some(r) => ordered(r),
-            None => [
-                nominal.learning_rate_m_n / 10.0,
-                nominal.learning_rate_m_n * 100.0,
-            ],
-        };
-        if !(lr[0].is_finite() && lr[1].is_finite() && lr[0] > 0.0 && lr[1] >= lr[0]) {
-            return Err(LabError::invalid(
-                "learning_rate_range_m_n",
-                "needs two finite numbers > 0",
-            ));
-        }
-        let trials = f64::from(model.trials);
-        let sc = match spec.speed_change_range_m_s {
-            Some(r) => ordered(r),
-            None => {
-                let w =
-                    (2.0 * nominal.speed_change_m_s.abs()).max(0.5 * nominal.speed_m_s / trials);
-                [-w, w]
-            }
-        };
-        if !(sc[0].is_finite() && sc[1].is_finite() && sc[1] >= sc[0]) {
-            return Err(LabError::invalid(
-                "speed_change_range_m_s",
-                "needs two finite numbers",
-            ));
-        }
-        let learning_rates: Vec<f64> = spaced(nl, lr[0].ln(), lr[1].ln()).map(f64::exp).collect();
-        let speed_changes: Vec<f64> = spaced(nb, sc[0], sc[1]).collect();
+        let cells = check_counts(spec)?;
+        let (lr, sc) = ranges(spec, &nominal, f64::from(model.trials))?;
+        let learning_rates: Vec<f64> = spaced(spec.learning_rate_steps, lr[0].ln(), lr[1].ln())
+            .map(f64::exp)
+            .collect();
+        let speed_changes: Vec<f64> = spaced(spec.speed_change_steps, sc[0], sc[1]).collect();
         let replicates = spec.variants / cells;
-        let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-        let mut jitter = |spread: f64| {
-            if spread > 0.0 {
-                1.0 + spread * (2.0 * rng.random::<f64>() - 1.0)
-            } else {
-                1.0
-            }
-        };
-        let mut variants = Vec::with_capacity(cells * replicates + 1);
-        for &b in &speed_changes {
-            for &l in &learning_rates {
-                for r in 0..replicates {
-                    let mut v = Variant {
-                        learning_rate_m_n: l,
-                        speed_change_m_s: b,
-                        seed: variants.len() as u32,
-                        ..nominal
-                    };
-                    if r > 0 {
-                        v.mass_kg *= jitter(spec.impedance_spread);
-                        v.damping_n_s_m *= jitter(spec.impedance_spread);
-                        v.stiffness_n_m *= jitter(spec.impedance_spread);
-                        v.environment_scale *= jitter(spec.environment_spread);
-                        v.rest_scale *= jitter(spec.environment_spread);
-                        v.noise_n += spec.noise_n * (jitter(1.0) - 1.0).abs();
-                    }
-                    variants.push(v);
-                }
-            }
-        }
-        variants.push(Variant {
-            seed: variants.len() as u32,
-            ..nominal
-        });
+        let variants = variants_of(spec, &nominal, &learning_rates, &speed_changes, replicates);
         let ticks: f64 = variants.iter().map(|v| model.ticks(v)).sum();
         if ticks > MAX_TICKS {
             return Err(LabError::invalid(
