@@ -231,3 +231,193 @@ fn no_source_file_is_a_grab_bag() {
     }
     assert!(long.is_empty(), "over 700 lines: {long:?}");
 }
+
+/// The most lines a function may span, outside tests and generated code.
+const MAX_FUNCTION_LINES: usize = 120;
+
+/// `src` with comments, string and character literals blanked (their line
+/// breaks kept): what is left is code, where braces are braces.
+fn code_only(src: &str) -> String {
+    let b = src.as_bytes();
+    let mut out = String::with_capacity(src.len());
+    let keep_lines = |out: &mut String, text: &str| {
+        out.push(' ');
+        out.extend(text.chars().filter(|&c| c == '\n'));
+    };
+    let mut i = 0;
+    while i < b.len() {
+        let rest = &src[i..];
+        if rest.starts_with("//") {
+            i += rest.find('\n').unwrap_or(rest.len());
+        } else if rest.starts_with("/*") {
+            let mut depth = 0;
+            let mut j = 0;
+            while j < rest.len() {
+                if rest[j..].starts_with("/*") {
+                    depth += 1;
+                    j += 2;
+                } else if rest[j..].starts_with("*/") {
+                    depth -= 1;
+                    j += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    j += rest[j..].chars().next().unwrap().len_utf8();
+                }
+            }
+            keep_lines(&mut out, &rest[..j]);
+            i += j;
+        } else if let Some(len) = raw_string_len(rest, i == 0 || !is_ident(b[i - 1])) {
+            keep_lines(&mut out, &rest[..len]);
+            i += len;
+        } else if b[i] == b'"' {
+            let mut j = 1;
+            while j < rest.len() && rest.as_bytes()[j] != b'"' {
+                j += if rest.as_bytes()[j] == b'\\' { 2 } else { 1 };
+            }
+            keep_lines(&mut out, &rest[..(j + 1).min(rest.len())]);
+            i += j + 1;
+        } else if b[i] == b'\'' && char_literal_len(rest).is_some() {
+            out.push_str("' '");
+            i += char_literal_len(rest).unwrap();
+        } else {
+            let c = rest.chars().next().unwrap();
+            out.push(c);
+            i += c.len_utf8();
+        }
+    }
+    out
+}
+
+fn is_ident(c: u8) -> bool {
+    c.is_ascii_alphanumeric() || c == b'_'
+}
+
+/// The length of a raw (byte) string literal at the start of `s`.
+fn raw_string_len(s: &str, at_token_start: bool) -> Option<usize> {
+    let body = s.strip_prefix("br").or_else(|| s.strip_prefix('r'))?;
+    if !at_token_start {
+        return None;
+    }
+    let hashes = body.len() - body.trim_start_matches('#').len();
+    let body = body[hashes..].strip_prefix('"')?;
+    let close = format!("\"{}", "#".repeat(hashes));
+    let end = body.find(&close)?;
+    Some(s.len() - body.len() + end + close.len())
+}
+
+/// The length of a character literal at the start of `s` (not a lifetime).
+fn char_literal_len(s: &str) -> Option<usize> {
+    let mut chars = s.char_indices().skip(1);
+    let (_, c) = chars.next()?;
+    if c == '\\' {
+        let close = s[2..].find('\'')?;
+        return Some(close + 3);
+    }
+    let (at, next) = chars.next()?;
+    (next == '\'').then_some(at + 1)
+}
+
+/// Every function with a body in `code` (as [`code_only`] leaves it): its
+/// name and the lines from `fn` to its closing brace.
+fn function_lengths(code: &str) -> Vec<(String, usize)> {
+    let b = code.as_bytes();
+    let mut out = Vec::new();
+    let mut at = 0;
+    while let Some(found) = code[at..].find("fn ") {
+        let start = at + found;
+        at = start + 3;
+        if start > 0 && is_ident(b[start - 1]) {
+            continue;
+        }
+        let name: String = code[at..]
+            .trim_start()
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        if name.is_empty() {
+            continue;
+        }
+        // The signature ends at its body's brace, or at `;` (no body).
+        let mut parens = 0i32;
+        let mut j = at;
+        while j < b.len() {
+            match b[j] {
+                b'(' | b'[' => parens += 1,
+                b')' | b']' => parens -= 1,
+                b'{' | b';' if parens == 0 => break,
+                _ => {}
+            }
+            j += 1;
+        }
+        if j >= b.len() || b[j] == b';' {
+            continue;
+        }
+        let mut depth = 0;
+        let mut k = j;
+        while k < b.len() {
+            match b[k] {
+                b'{' => depth += 1,
+                b'}' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        break;
+                    }
+                }
+                _ => {}
+            }
+            k += 1;
+        }
+        let lines = code[start..k.min(b.len())].matches('\n').count() + 1;
+        out.push((name, lines));
+    }
+    out
+}
+
+#[test]
+fn the_function_counter_sees_through_strings_comments_and_lifetimes() {
+    let body: String = (0..130).map(|i| format!("    let x{i} = 1;\n")).collect();
+    let src = format!(
+        "fn short<'a>(s: &'a str) -> char {{\n    let _ = \"}}\"; // }}\n    '}}'\n}}\n\
+         /* fn hidden() {{ }} */\n\
+         fn long(x: [u8; 2]) {{\n    let r = r#\"{{\"#;\n{body}}}\n\
+         fn declared();\n"
+    );
+    let found = function_lengths(&code_only(&src));
+    assert_eq!(
+        found,
+        vec![("short".to_owned(), 4), ("long".to_owned(), 133)],
+        "{src}"
+    );
+}
+
+#[test]
+fn no_function_is_over_120_lines() {
+    let mut long = Vec::new();
+    let mut counted = 0;
+    for src in crate_sources() {
+        let mut files = Vec::new();
+        sources(&src, &mut files);
+        for f in files {
+            let file = f.file_name().unwrap().to_str().unwrap();
+            // Test modules are tests.
+            if file == "tests.rs" || file.ends_with("_tests.rs") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&f).unwrap();
+            let code = code_only(text.split("#[cfg(test)]").next().unwrap());
+            for (name, lines) in function_lengths(&code) {
+                counted += 1;
+                if lines > MAX_FUNCTION_LINES {
+                    long.push(format!("{}: {name} ({lines} lines)", f.display()));
+                }
+            }
+        }
+    }
+    assert!(counted > 500, "only {counted} functions found: the counter is broken");
+    assert!(
+        long.is_empty(),
+        "over {MAX_FUNCTION_LINES} lines (split it where its steps are): {long:?}"
+    );
+}
