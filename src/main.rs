@@ -1,5 +1,5 @@
 //! `silc`: teach a robot a path, or a force on a surface, by spatial
-//! iterative learning control. See `silc --help` and the README.
+//! iterative learning control. See `silc --help` and the book (docs/).
 
 mod cli;
 

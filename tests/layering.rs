@@ -1,4 +1,4 @@
-//! The layering the README's architecture table promises, checked on the
+//! The layering docs/src/architecture.md promises, checked on the
 //! sources: which crate may depend on which, no import cycle between the
 //! modules of a crate, no source file past 700 lines unless it says at its
 //! top why it is one cohesive thing.
@@ -415,7 +415,10 @@ fn no_function_is_over_120_lines() {
             }
         }
     }
-    assert!(counted > 500, "only {counted} functions found: the counter is broken");
+    assert!(
+        counted > 500,
+        "only {counted} functions found: the counter is broken"
+    );
     assert!(
         long.is_empty(),
         "over {MAX_FUNCTION_LINES} lines (split it where its steps are): {long:?}"

@@ -1831,7 +1831,7 @@ fn a_page_of_another_origin_cannot_change_anything_or_listen() {
         &json!({"name": "y", "robot_id": 1, "preset": "surface-fd0"}),
     );
     assert_eq!(status, 201);
-    // Reads stay open to any page without a token (the README's threat model).
+    // Reads stay open to any page without a token (the threat model, docs/src/server.md).
     let (status, _) = http(
         a,
         "GET",

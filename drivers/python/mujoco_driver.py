@@ -343,7 +343,7 @@ class Twin:
             ref = self.ref
         # The robot's reference filter (a first-order low-pass, as a robot's interpolator smooths an external
         # reference): the learner moves its reference by λ·(f − fd) within a tick, so a robot that answered a
-        # reference step at once with force would close a loop at the tick rate (README: λ·ke < 2τ/dt + 1).
+        # reference step at once with force would close a loop at the tick rate (docs/src/method.md: λ·ke < 2τ/dt + 1).
         alpha = dt / (self.ref_filter_s + dt)
         filtered = self.ref_f + alpha * (ref - self.ref_f) if self.tick > 0 else ref
         self.ref_rate = 0.0 if self.holding or self.tick == 0 else (filtered - self.ref_f) / dt

@@ -42,7 +42,7 @@ function onSurface(p: Preset): boolean {
 
 /**
  * For a Franka arm, a teaching preset: a surface task's start is reached
- * stiffly, inside the surface (the README: not for the arm yet). The
+ * stiffly, inside the surface (docs/src/franka.md: not for the arm yet). The
  * operator may still pick one; the description says why it was changed.
  */
 function suitPreset(form: HTMLFormElement): void {
@@ -56,7 +56,7 @@ function suitPreset(form: HTMLFormElement): void {
   psel.value = teaching.name;
   applyPreset(form);
   describePreset(form);
-  $("preset-description").textContent += ` (Picked for the Franka arm: surface presets are not for it yet, see the README.)`;
+  $("preset-description").textContent += ` (Picked for the Franka arm: surface presets are not for it yet, see the book's Franka chapter.)`;
 }
 
 /** The picked preset's description next to the select. */

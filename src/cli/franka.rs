@@ -19,8 +19,8 @@ pub struct FrankaArgs {
     franka_placement: Option<String>,
     /// Forces from a Franka arm's estimate within this of zero count as
     /// none (N, 0 to 20): its estimate is noisy, and the arm sways under a
-    /// soft teaching impedance. Keep it for a simulator too (see the
-    /// README).
+    /// soft teaching impedance. Keep it for a simulator too (see
+    /// docs/src/franka.md).
     #[arg(
         long,
         env = "SILC_FRANKA_DEADBAND_N",
@@ -29,7 +29,7 @@ pub struct FrankaArgs {
     )]
     franka_deadband_n: f64,
     /// Require a real-time kernel for a Franka arm's control loop, as
-    /// libfranka does (SCHED_FIFO; see the README). Without it the loop
+    /// libfranka does (SCHED_FIFO; see docs/src/franka.md). Without it the loop
     /// runs under the normal scheduler.
     #[arg(long, env = "SILC_FRANKA_REALTIME")]
     franka_realtime: bool,

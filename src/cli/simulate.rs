@@ -15,7 +15,7 @@ pub struct ScenarioArgs {
     /// (a real cell: latency, a slow controller, a noisy sensor).
     #[arg(long, required_unless_present = "config", conflicts_with = "config")]
     pub scenario: Option<String>,
-    /// A scenario file in JSON (.json) or TOML (.toml); see the README.
+    /// A scenario file in JSON (.json) or TOML (.toml); see docs/src/scenarios.md.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// silc, time-ilc, impedance, rbfnn, or passive (a demonstration: the

@@ -36,7 +36,7 @@ pub struct Args {
     #[arg(long, default_value = "max")]
     time_scale: String,
     /// Safety limits: collaborative, simulation, or a JSON or TOML file with
-    /// every limit (see the README). Default: collaborative, or simulation
+    /// every limit (docs/src/teach.md). Default: collaborative, or simulation
     /// for the ideal simulated robot.
     #[arg(long)]
     safety: Option<String>,

@@ -135,7 +135,7 @@ impl Robustness {
         gain_decay_after_trials: None,
     };
 
-    /// The defaults of a teaching session (see the README's table for the
+    /// The defaults of a teaching session (see docs/src/robustness.md for the
     /// evidence): a 30 cm Q-filter, at most 4 cm of change per trial, a
     /// 0.02 N deadband (below the default accept threshold, 0.05 N), a 2 cm
     /// soft start. With them, the change a 40 N drag leaves has a slope

@@ -148,7 +148,7 @@ fn teach_realistic() -> ScenarioConfig {
     // A real cell's hand guiding is damped: the paper's 6 N·s/m (times v)
     // leaves the 1 Hz mode of the soft impedance ringing through the
     // latency; 300 (30 N·s/m at 0.1 m/s, 3 N to guide the tool at that
-    // speed) settles it (see the README's table).
+    // speed) settles it (see docs/src/robustness.md, on a real cell).
     c.impedance.damping_n_s_m = 300.0;
     c.robustness = Robustness {
         force_deadband_n: Some(0.2),
