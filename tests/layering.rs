@@ -424,3 +424,127 @@ fn no_function_is_over_120_lines() {
         "over {MAX_FUNCTION_LINES} lines (split it where its steps are): {long:?}"
     );
 }
+
+/// The files that may name robot kinds to tell them apart: the registry
+/// and each kind's own module.
+const KIND_MODULES: [&str; 5] = [
+    "backend/robot/src/kind.rs",
+    "backend/robot/src/bridge_kind.rs",
+    "backend/sim/src/kinds.rs",
+    "backend/franka/src/kind.rs",
+    "backend/server/src/kinds.rs",
+];
+
+/// Where `line` (code, in a Rust or TypeScript source) tells kind `name`
+/// apart by its name: a match arm, a comparison, a `matches!`.
+fn tells_kind_apart(line: &str, name: &str, typescript: bool) -> bool {
+    let quoted = format!("\"{name}\"");
+    if !line.contains(&quoted) {
+        return false;
+    }
+    if typescript {
+        return line.contains("kind")
+            && [
+                format!("=== {quoted}"),
+                format!("!== {quoted}"),
+                format!("case {quoted}"),
+            ]
+            .iter()
+            .any(|p| line.contains(p.as_str()));
+    }
+    line.contains("matches!(")
+        || [
+            format!("{quoted} =>"),
+            format!("{quoted} |"),
+            format!("| {quoted}"),
+            format!("== {quoted}"),
+            format!("!= {quoted}"),
+            format!("{quoted} =="),
+            format!("{quoted} !="),
+        ]
+        .iter()
+        .any(|p| line.contains(p.as_str()))
+}
+
+#[test]
+fn robot_kinds_are_told_apart_only_in_the_registry() {
+    let names = silc_server::kinds::registry(Default::default()).names();
+    assert!(names.len() >= 4, "{names:?}");
+    let mut files = Vec::new();
+    for src in crate_sources() {
+        sources(&src, &mut files);
+    }
+    let ui = root().join("frontend/src");
+    for entry in std::fs::read_dir(&ui).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_str().unwrap().to_owned();
+        if name.ends_with(".ts") && !name.ends_with(".test.ts") && name != "api-types.ts" {
+            files.push(path);
+        }
+    }
+    let mut found = Vec::new();
+    for f in files {
+        let rel = f.strip_prefix(root()).unwrap().to_str().unwrap().to_owned();
+        let file = f.file_name().unwrap().to_str().unwrap();
+        if KIND_MODULES.contains(&rel.as_str()) || file == "tests.rs" || file.ends_with("_tests.rs")
+        {
+            continue;
+        }
+        let typescript = rel.ends_with(".ts");
+        let text = std::fs::read_to_string(&f).unwrap();
+        let code = if typescript {
+            text.as_str()
+        } else {
+            text.split("#[cfg(test)]").next().unwrap()
+        };
+        for (n, line) in code.lines().enumerate() {
+            let line = line.trim_start();
+            if line.starts_with("//") || line.starts_with('*') || line.starts_with("/*") {
+                continue;
+            }
+            for name in &names {
+                if tells_kind_apart(line, name, typescript) {
+                    found.push(format!("{rel}:{}: {line}", n + 1));
+                }
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "a robot kind told apart by its name outside the registry (ask its kind instead): {found:#?}"
+    );
+}
+
+#[test]
+fn the_kind_name_check_sees_a_match_arm_and_a_comparison() {
+    assert!(tells_kind_apart(
+        r#"    "sim" => RobotSpec::Sim,"#,
+        "sim",
+        false
+    ));
+    assert!(tells_kind_apart(
+        r#"matches!(kind, "sim" | "arm")"#,
+        "arm",
+        false
+    ));
+    assert!(tells_kind_apart(
+        r#"if row.kind != "franka" {"#,
+        "franka",
+        false
+    ));
+    assert!(tells_kind_apart(
+        r#"return kind === "sim" || kind === "arm";"#,
+        "sim",
+        true
+    ));
+    assert!(!tells_kind_apart(
+        r#"SimRobot::new(&prepared, "sim")?"#,
+        "sim",
+        false
+    ));
+    assert!(!tells_kind_apart(
+        r#"el.disabled = name !== "arm";"#,
+        "arm",
+        true
+    ));
+}

@@ -306,7 +306,7 @@ try {
   await form.getByLabel("Robot").selectOption({ label: "fr3 (franka)" });
   const picked = await form.getByLabel("Preset").inputValue();
   assert.ok(!picked.startsWith("surface"), `a Franka arm got ${picked}`);
-  assert.match(await page.locator("#preset-description").textContent(), /Picked for the Franka arm/);
+  assert.match(await page.locator("#preset-description").textContent(), /Picked for fr3: surface presets are not for a franka robot yet/);
   await page.locator("#session-cancel").click();
   console.log("operator e2e: ok");
 } catch (e) {

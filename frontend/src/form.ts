@@ -3,7 +3,7 @@
 // (every wrong field at once, in plain words), a refused value shown at its
 // field.
 
-import { api, ApiError, type Preset } from "./api";
+import { api, ApiError, type Preset, type Robot } from "./api";
 import { NEW_SESSION_RULES, checkInputs, inputFor, newSessionBody, plainMessage, presetInputs, proposeName, type Rule } from "./requests";
 import { clearFieldErrors, fieldError } from "./params";
 import { $ } from "./state";
@@ -32,7 +32,7 @@ async function fillPresets(form: HTMLFormElement): Promise<void> {
 }
 
 /** The robots offered in the form. */
-let robots: { id: number; name: string; kind: string }[] = [];
+let robots: Pick<Robot, "id" | "name" | "kind" | "surface_tasks">[] = [];
 
 /** A surface task (the preset presses on a surface). */
 function onSurface(p: Preset): boolean {
@@ -41,22 +41,23 @@ function onSurface(p: Preset): boolean {
 }
 
 /**
- * For a Franka arm, a teaching preset: a surface task's start is reached
- * stiffly, inside the surface (docs/src/franka.md: not for the arm yet). The
- * operator may still pick one; the description says why it was changed.
+ * For a robot whose kind takes no surface tasks yet (a Franka arm reaches a
+ * surface task's start stiffly, inside the surface: docs/src/franka.md), a
+ * teaching preset. The operator may still pick one; the description says
+ * why it was changed.
  */
 function suitPreset(form: HTMLFormElement): void {
   const rsel = form.elements.namedItem("robot_id") as HTMLSelectElement;
   const psel = form.elements.namedItem("preset") as HTMLSelectElement;
   const robot = robots.find((r) => String(r.id) === rsel.value);
   const picked = presets.find((p) => p.name === psel.value);
-  if (robot?.kind !== "franka" || !picked || !onSurface(picked)) return;
+  if (!robot || robot.surface_tasks || !picked || !onSurface(picked)) return;
   const teaching = presets.find((p) => !onSurface(p));
   if (!teaching) return;
   psel.value = teaching.name;
   applyPreset(form);
   describePreset(form);
-  $("preset-description").textContent += ` (Picked for the Franka arm: surface presets are not for it yet, see the book's Franka chapter.)`;
+  $("preset-description").textContent += ` (Picked for ${robot.name}: surface presets are not for a ${robot.kind} robot yet, see the book's chapter on it.)`;
 }
 
 /** The picked preset's description next to the select. */

@@ -292,21 +292,12 @@ describe("spikes", () => {
 });
 
 describe("robot link", () => {
-  it("says what each kind of robot's link is", async () => {
-    const { isSimulated, linkView } = await import("./robot");
-    expect(isSimulated("sim") && isSimulated("arm")).toBe(true);
-    expect(isSimulated("bridge") || isSimulated("franka")).toBe(false);
-    expect(linkView({ kind: "sim", connected: true, address: null, status: null }).text).toBe("simulated");
-    expect(linkView({ kind: "bridge", connected: false, address: "127.0.0.1:9000", status: null })).toMatchObject({ text: "driver not connected", state: "disconnected" });
-    const idle = linkView({ kind: "franka", connected: true, address: "172.16.0.2:1337", status: "Idle" });
-    expect(idle).toMatchObject({ text: "arm connected", state: "connected" });
-    expect(idle.title).toContain("172.16.0.2:1337");
-    const reflex = linkView({ kind: "franka", connected: true, address: "a:1", status: "Reflex" });
-    expect(reflex).toMatchObject({ text: "arm in a reflex", state: "warning" });
-    expect(reflex.title).toContain("the next trial recovers it");
-    const lost = linkView({ kind: "franka", connected: false, address: "a:1", status: "the arm at a:1: UDP receive: Timeout" });
-    expect(lost).toMatchObject({ text: "arm not answering", state: "disconnected" });
-    expect(lost.title).toContain("UDP receive");
+  it("shows the link its kind describes, and one another server drives", async () => {
+    const { linkView } = await import("./robot");
+    const link = { text: "arm in a reflex", state: "warning" as const, title: "The Franka arm at a:1 stopped in a reflex" };
+    expect(linkView({ link, driven_by: null })).toEqual(link);
+    expect(linkView({ link: null, driven_by: "cell-2 (host b, pid 7)" })).toMatchObject({ text: "driven elsewhere", state: "warning" });
+    expect(linkView({ link: null, driven_by: null })).toMatchObject({ state: "disconnected" });
   });
 
   it("tells silc's own stops from the robot's faults", async () => {

@@ -1,10 +1,5 @@
-/** What the robot panel says of a robot's link, by kind. */
+/** What the robot panel says of a robot's link: its kind says (the server's `link`). */
 import type { Robot, Trial } from "./api";
-
-/** The simulated robots: always there, pushed from the browser. */
-export function isSimulated(kind: string): boolean {
-  return kind === "sim" || kind === "arm";
-}
 
 export interface LinkView {
   text: string;
@@ -13,20 +8,12 @@ export interface LinkView {
   title: string;
 }
 
-/** A robot driven here: simulated, a bridge driver, or a Franka arm. */
-export function linkView(r: Pick<Robot, "kind" | "connected" | "address" | "status">): LinkView {
-  if (isSimulated(r.kind)) return { text: "simulated", state: "connected", title: "A simulated robot: always there" };
-  if (r.kind === "franka") {
-    const at = r.address ?? "its FCI address";
-    if (r.connected && r.status === "Reflex")
-      return { text: "arm in a reflex", state: "warning", title: `The Franka arm at ${at} stopped in a reflex (a contact above its thresholds); the next trial recovers it first` };
-    return r.connected
-      ? { text: "arm connected", state: "connected", title: `The Franka arm at ${at} answers${r.status ? ` (mode ${r.status})` : ""}` }
-      : { text: "arm not answering", state: "disconnected", title: `The Franka arm at ${at} does not answer${r.status ? `: ${r.status.replace(/\.+$/, "")}` : ""}. silc tries again every second.` };
-  }
-  return r.connected
-    ? { text: "driver connected", state: "connected", title: `The robot's driver is connected to ${r.address ?? "its bridge"}` }
-    : { text: "driver not connected", state: "disconnected", title: `The robot's driver has not connected to ${r.address ?? "its bridge"}` };
+/** A robot's link as its kind describes it; a robot another server drives has none here. */
+export function linkView(r: Pick<Robot, "link" | "driven_by">): LinkView {
+  if (r.link) return r.link;
+  return r.driven_by
+    ? { text: "driven elsewhere", state: "warning", title: `The robot is driven by ${r.driven_by}` }
+    : { text: "not driven here", state: "disconnected", title: "No server of this fleet drives the robot now" };
 }
 
 /**

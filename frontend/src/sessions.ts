@@ -12,7 +12,7 @@ import { renderParamsForm } from "./params";
 import { EXPORT_FIELDS, describeFields, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
-import { isSimulated, linkView, robotActivity, robotState } from "./robot";
+import { linkView, robotActivity, robotState } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 import { profilePoints } from "./geometry";
 
@@ -92,7 +92,7 @@ export function renderRobot(): void {
   }
   name.textContent = `${r.name} (${r.kind})`;
   // Only a simulated robot can be pushed from the browser.
-  document.getElementById("push-hint")?.toggleAttribute("hidden", !isSimulated(r.kind));
+  document.getElementById("push-hint")?.toggleAttribute("hidden", !r.simulated);
   const l = state.session.limits_in_force;
   name.title = `limits in force: force ${l.force_n?.value} N, speed ${l.speed_m_s?.value} m/s, reference step ${l.reference_step_m?.value} m, off the path ${l.deviation_m?.value} m`;
   if (!r.driven_here) {
@@ -151,7 +151,7 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   const changed = state.session?.id !== id;
   state.session = session;
   state.robot = robots.find((r) => r.id === state.session!.robot_id) ?? null;
-  state.robotKind = state.robot?.kind ?? "sim";
+  state.robotSimulated = state.robot?.simulated ?? true;
   $("empty").hidden = true;
   document.body.classList.remove("no-session");
   $("session-select").parentElement!.hidden = false;
@@ -255,7 +255,7 @@ function renderControls(): void {
     : "";
   // A real robot that does not answer takes no trial; its session may
   // still be reset (that touches only the learned path).
-  const silent = r && !isSimulated(r.kind) && !r.connected ? `${linkView(r).text}: a trial starts once it answers` : "";
+  const silent = r && !r.simulated && !r.connected ? `${linkView(r).text}: a trial starts once it answers` : "";
   for (const b of ["start", "demo"]) $<HTMLButtonElement>(b).disabled = (blocked || silent) !== "";
   $<HTMLButtonElement>("reset").disabled = blocked !== "";
   // A path to accept: a completed learning trial since the last reset.
@@ -271,9 +271,9 @@ function renderControls(): void {
     : act.busy && !act.here ? `Stop the robot: it runs ${act.what} (Escape)` : "Stop the robot's trial (Escape)";
 }
 
-/** A Franka arm's placement and force dead band (how it is driven), for the parameters panel. */
+/** A robot's placement and force dead band where its kind has them (a Franka arm: how it is driven), for the parameters panel. */
 function armRows(r: Robot | null): [string, string][] {
-  if (r?.kind !== "franka") return [];
+  if (!r || !("force_deadband_n" in (r.options as object))) return [];
   const p = r.placement;
   const at = p
     ? `path at (${p.translation_m.map((v) => v.toFixed(3)).join(", ")}) m, turned (${p.rotation_rpy_rad.map((v) => v.toFixed(3)).join(", ")}) rad in the arm's base frame`
@@ -288,12 +288,12 @@ function renderParams(s: Session): void {
   const l = s.limits_in_force;
   const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
   // A simulated robot's own ceiling is no limit of a real one's kind.
-  const sim = state.robot ? isSimulated(state.robot.kind) : isSimulated(state.robotKind);
+  const sim = state.robot ? state.robot.simulated : state.robotSimulated;
   const lim = (v: number | null | undefined, unit: string) => (v == null ? "–" : sim && v >= 1000 ? "no limit (simulated)" : `${v} ${unit}`);
   const rate = l.reference_rate ? `${l.reference_rate.speed_m_s} m/s, ${l.reference_rate.accel_m_s2} m/s²` : "none";
   const rows: [string, string][] = [
     // The link's reason in words, not only in a tooltip (a tablet has no hover).
-    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${linkView(state.robot).text}${isSimulated(state.robot.kind) ? "" : `: ${linkView(state.robot).title}`}` : state.robotKind],
+    ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${linkView(state.robot).text}${state.robot.simulated ? "" : `: ${linkView(state.robot).title}`}` : "–"],
     ...armRows(state.robot),
     ["λ", `${sc.learning_rate_m_n} m/N`],
     ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
@@ -543,7 +543,7 @@ export function onLive(m: LiveMessage): void {
       renderRobot();
       // A real robot first moves to the start pose and reads its force
       // bias at rest: the person beside it is told to keep off until then.
-      say(state.robot && !isSimulated(state.robot.kind)
+      say(state.robot && !state.robot.simulated
         ? `trial ${m.trial}: to its start, then its force bias: hands off`
         : `trial ${m.trial} running`);
       awaitingFirstSample = true;

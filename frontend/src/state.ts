@@ -21,7 +21,8 @@ export interface State {
   /** The number of the running trial. */
   running: number | null;
   /** The session's robot kind: `sim` can be pushed, `bridge` not. */
-  robotKind: string;
+  /** The shown session's robot is simulated (pushed from the browser). */
+  robotSimulated: boolean;
   /** The robot now: where along the path, off it, the force. */
   live: { s: number; x: number; f: number } | null;
   /** Where a limit tripped. */
@@ -47,7 +48,7 @@ export interface State {
 
 export const state: State = {
   session: null, trials: [], profiles: new Map(), hidden: new Set(), accepted: null,
-  running: null, robotKind: "sim", live: null, trip: null, held: null, replay: null, link: null,
+  running: null, robotSimulated: true, live: null, trip: null, held: null, replay: null, link: null,
   robot: null, trail: [], mark: null, unreachable: null, redraw: false,
 };
 

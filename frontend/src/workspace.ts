@@ -10,7 +10,6 @@
 import { api, type Obstacle } from "./api";
 import { View, clampPx, evaluate, hit, niceStep, profilePoints, pushForce, ramp, shapeFromDrag, type Point, type ShapeLike, type SpatialFunction } from "./geometry";
 import { $, path, showError, state } from "./state";
-import { isSimulated } from "./robot";
 
 /** Reloads a session from the server (sessions.ts's, handed in by main). */
 export type Reload = (id: number) => Promise<void>;
@@ -478,7 +477,7 @@ export function initWorkspace(reloadSession: Reload): void {
   canvas.addEventListener("pointerdown", (e) => {
     canvas.setPointerCapture(e.pointerId);
     const p = eventPoint(e);
-    if (state.running !== null && isSimulated(state.robotKind) && tool === "select") {
+    if (state.running !== null && state.robotSimulated && tool === "select") {
       drag = { kind: "push", from: p, at: p };
       endPush();
       pushTimer = window.setInterval(holdPush, 100);

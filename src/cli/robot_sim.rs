@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
-use silc_robot::{DriverOptions, drive};
-use silc_sim::{ArmSpec, Method, RunOptions, SimRobot};
+use silc_robot::{DriverOptions, Lending, OpenEnv, drive};
+use silc_sim::{Method, RunOptions};
 
 use super::simulate::load_scenario;
 
@@ -20,7 +20,8 @@ pub struct Args {
     /// A scenario file in JSON or TOML instead.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// sim (the ideal closed loop) or arm (the two-link arm).
+    /// A simulated kind of robot: sim (the ideal closed loop) or arm (the
+    /// two-link arm).
     #[arg(long, default_value = "sim")]
     robot: String,
     /// Control rate (Hz; default: the scenario's).
@@ -60,19 +61,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         key: args.key.unwrap_or_default(),
         ..DriverOptions::default()
     };
-    let report = match args.robot.as_str() {
-        "sim" => drive(
-            &mut SimRobot::new(&prepared, "robot-sim")?,
-            args.connect.as_str(),
-            driver,
-        )?,
-        "arm" => drive(
-            &mut SimRobot::arm(&prepared, ArmSpec::default(), "robot-sim arm")?,
-            args.connect.as_str(),
-            driver,
-        )?,
-        other => bail!("--robot: {other:?} is neither sim nor arm"),
-    };
+    let kinds = silc_server::kinds::registry(silc_franka::FrankaOptions::default());
+    let kind = kinds
+        .kind(&args.robot, "robot")
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    if !kind.simulated() {
+        bail!("--robot: {} is not a simulated robot", kind.name());
+    }
+    let document = serde_json::to_value(&prepared.config)?;
+    let mut robot = kind
+        .open("robot-sim", &serde_json::json!({}), &OpenEnv::default())
+        .and_then(|handle| {
+            handle.lend(&Lending {
+                axes: prepared.axes,
+                scenario: Some(&document),
+                method: Method::Silc.name(),
+                hand: None,
+            })
+        })
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    let report = drive(&mut robot, args.connect.as_str(), driver)?;
     if args.stats {
         let q = |p| report.round_trip_quantile(p).unwrap_or(0);
         eprintln!(

@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use silc_server::{RobotSpec, Server, ServerConfig};
+use silc_server::{Server, ServerConfig};
 
 use super::teach::parse_pace;
 
@@ -70,13 +70,17 @@ impl Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let kinds = silc_server::kinds::registry(args.franka.options()?);
     let robots = args
         .robot
         .iter()
-        .map(|r| RobotSpec::parse(r).map_err(|e| anyhow::anyhow!("--robot: {e}")))
+        .map(|r| {
+            kinds
+                .parse_cli(r)
+                .map_err(|e| anyhow::anyhow!("--robot: {e}"))
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let pace = parse_pace(&args.sim_time_scale).context("--sim-time-scale")?;
-    let franka = args.franka.options()?;
     let db = silc_storage::Address::parse(&args.db).map_err(|e| anyhow::anyhow!("--db: {e}"))?;
     if !(1.0..=600.0).contains(&args.storage_outage_s) {
         anyhow::bail!(
@@ -111,7 +115,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             pace,
             ui: Some(args.ui.clone()),
             urdf_dir: Some(args.urdf_dir.clone()),
-            franka,
+            kinds,
         })
         .await?;
         eprintln!(

@@ -9,10 +9,10 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 use silc_learner::{Profile, SafetyConfig, SpatialFunction};
 use silc_robot::{
-    BridgeConfig, BridgeListener, ChannelSink, Event, Guarded, Pace, Robot, RobotSpec, Runner,
-    TrialReport, TrialStatus,
+    ChannelSink, Event, Guarded, Lending, OpenEnv, Pace, Robot, RobotHandle, Runner, TrialReport,
+    TrialStatus,
 };
-use silc_sim::{ArmSpec, Method, Prepared, RunOptions, SimRobot};
+use silc_sim::{Method, Prepared, RunOptions};
 
 use super::simulate::ScenarioArgs;
 
@@ -120,59 +120,45 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         ..RunOptions::default()
     };
-    let spec = RobotSpec::parse(&args.robot).map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
-    let (robot, prepared): (Box<dyn Robot>, Prepared) = match &spec {
-        RobotSpec::Sim => {
-            let prepared = scenario.prepare(method, options)?;
-            (Box::new(SimRobot::new(&prepared, "sim")?), prepared)
-        }
-        RobotSpec::Arm => {
-            let prepared = scenario.prepare(method, options)?;
-            let arm = SimRobot::arm(&prepared, ArmSpec::default(), "arm")?;
-            (Box::new(arm), prepared)
-        }
-        RobotSpec::Bridge(addr) => {
-            if args.rate_hz.is_some() {
-                bail!("--rate-hz: a bridge robot declares its own rate");
-            }
-            let config = BridgeConfig {
-                key: args.key.clone(),
-                ..BridgeConfig::default()
-            };
-            let listener = BridgeListener::bind(addr, config)
-                .with_context(|| format!("--robot: cannot listen at {addr}"))?;
-            eprintln!("listening for a robot driver at {}", listener.local_addr()?);
-            let robot = listener.accept()?;
-            // The learner runs at the robot's rate.
-            let prepared = scenario.prepare(
-                method,
-                RunOptions {
-                    rate_hz: Some(robot.info().rate_hz),
-                    ..options
-                },
-            )?;
-            (Box::new(robot), prepared)
-        }
-        RobotSpec::Franka(addr) => {
-            if args.rate_hz.is_some() {
-                bail!("--rate-hz: a Franka arm runs at 1 kHz");
-            }
-            let arm = silc_franka::FrankaArm::open(addr, args.franka.options()?)
-                .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
-            eprintln!("connecting to the arm at {}", arm.address());
-            arm.wait_connected(std::time::Duration::from_secs(30))?;
-            let prepared = scenario.prepare(
-                method,
-                RunOptions {
-                    rate_hz: Some(1000.0),
-                    ..options
-                },
-            )?;
-            let robot = arm.robot(&format!("franka at {}", arm.address()), prepared.axes)?;
-            (Box::new(robot), prepared)
-        }
+    let kinds = silc_server::kinds::registry(args.franka.options()?);
+    let request = kinds
+        .parse_cli(&args.robot)
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    let kind = kinds
+        .kind(&request.kind, "robot")
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    if !kind.simulated() && args.rate_hz.is_some() {
+        bail!("--rate-hz: a {} robot runs at its own rate", kind.name());
+    }
+    let robot_options = kind
+        .check_options(&request.options)
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    let env = OpenEnv {
+        key: args.key.clone(),
     };
-    let safety = safety.unwrap_or_else(|| prepared.safety(&robot.info().kind));
+    let handle = kind
+        .open(&args.robot, &robot_options, &env)
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    // A real robot: once it answers (its driver connected, the arm
+    // reached), the learner runs at its rate.
+    let rate_hz = wait_ready(&*handle, kind.connect_timeout())?;
+    let prepared = scenario.prepare(
+        method,
+        RunOptions {
+            rate_hz: rate_hz.or(options.rate_hz),
+            ..options
+        },
+    )?;
+    let document = serde_json::to_value(&prepared.config)?;
+    let robot = handle
+        .lend(&Lending {
+            axes: prepared.axes,
+            scenario: Some(&document),
+            method: method.name(),
+            hand: None,
+        })
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    let safety = safety.unwrap_or_else(|| prepared.safety(kind.safety()));
     let robot = Guarded::new(robot, safety)?;
     let reports = play(robot, &prepared, pace)?;
 
@@ -192,6 +178,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         print!("{}", table(&output));
     }
     Ok(())
+}
+
+/// Waits until `robot` can run a trial (within `timeout` where its kind
+/// has one), saying where it is reached; its control rate, if it has one.
+fn wait_ready(
+    robot: &dyn RobotHandle,
+    timeout: Option<std::time::Duration>,
+) -> anyhow::Result<Option<f64>> {
+    let started = std::time::Instant::now();
+    let mut said = false;
+    loop {
+        match robot.ready() {
+            Ok(rate) => return Ok(rate),
+            Err(e) => {
+                if !said {
+                    if let Some(what) = robot.waiting() {
+                        eprintln!("{what}");
+                    }
+                    said = true;
+                }
+                if timeout.is_some_and(|t| started.elapsed() > t) {
+                    bail!("--robot: {e}");
+                }
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
 }
 
 /// Runs the trials on the real-time thread; this thread keeps the samples.

@@ -17,6 +17,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod arm;
+pub mod kind;
 pub mod kinematics;
 pub mod law;
 mod link;
@@ -26,6 +27,7 @@ pub mod placement;
 pub mod robot;
 
 pub use arm::FrankaArm;
+pub use kind::{FrankaKind, FrankaPatch, FrankaRegistration};
 pub use law::Gains;
 pub use link::Driving;
 pub use options::{DEFAULT_PORT, FrankaOptions, parse_address};

@@ -11,12 +11,16 @@ use serde::{Deserialize, Serialize};
 use silc_learner::NominalPath;
 
 /// The path frame in the arm's base frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Placement {
-    /// Where the path's origin is (m, base frame).
+    /// Where the path's origin is (m, base frame), each within 10 m of
+    /// the base.
+    #[schema(min_items = 3, max_items = 3)]
     pub translation_m: [f64; 3],
-    /// Roll, pitch, yaw about the base's x, y, z (rad): `R = Rz·Ry·Rx`.
+    /// Roll, pitch, yaw about the base's x, y, z (rad): `R = Rz·Ry·Rx`,
+    /// each within a turn (±2π).
+    #[schema(min_items = 3, max_items = 3)]
     pub rotation_rpy_rad: [f64; 3],
 }
 

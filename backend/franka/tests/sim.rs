@@ -91,7 +91,9 @@ fn play(
     let arm = FrankaArm::open(address, FrankaOptions::default()).unwrap();
     arm.wait_connected(Duration::from_secs(20)).unwrap();
     let robot = arm.robot("franka", prepared.axes).unwrap();
-    let safety = prepared.safety(&robot.info().kind);
+    let safety = prepared.safety(silc_robot::RobotKind::safety(
+        &silc_franka::FrankaKind::default(),
+    ));
     let robot = Guarded::new(robot, safety).unwrap();
     let mut runner = Runner::new(robot, prepared.controller.clone(), Pace::AsFastAsPossible);
     let mut reports = Vec::new();

@@ -151,8 +151,8 @@ impl std::fmt::Display for Violation {
 }
 
 /// Every limit. [`SafetyConfig::collaborative`] is safe for a small
-/// collaborative arm; [`SafetyConfig::for_kind`] picks the defaults for a
-/// kind of robot; [`SafetyConfig::within`] keeps within what the robot itself declares.
+/// collaborative arm (a robot kind says which it gets by default:
+/// `silc_robot::RobotKind::safety`); [`SafetyConfig::within`] keeps within what the robot itself declares.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SafetyConfig {
@@ -218,22 +218,6 @@ impl SafetyConfig {
             deviation_m: Limit::abort(10.0),
             reference_rate: None,
         }
-    }
-
-    /// The defaults for a kind of robot: the simulation limits for the
-    /// ideal simulated robot (`sim`), the collaborative ones for any other.
-    pub fn for_kind(kind: &str) -> Self {
-        if kind == "sim" {
-            Self::simulation()
-        } else {
-            Self::collaborative()
-        }
-    }
-
-    /// The most a session on a robot of `kind` may allow: its defaults. A
-    /// session may tighten them, never loosen them.
-    pub fn ceiling_for_kind(kind: &str) -> Self {
-        Self::for_kind(kind)
     }
 
     /// The first limit of `self` looser than `ceiling`: a higher bound, a

@@ -217,54 +217,6 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
 }
 
-/// What `--robot` and `POST /robots` register.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum RobotSpec {
-    Sim,
-    Arm,
-    Bridge(String),
-    /// A Franka arm at its FCI address (`HOST` or `HOST:PORT`).
-    Franka(String),
-}
-
-impl RobotSpec {
-    /// Parses `sim`, `arm`, `bridge:ADDR` or `franka:HOST[:PORT]`.
-    ///
-    /// # Errors
-    /// Anything else.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        match text {
-            "sim" => Ok(Self::Sim),
-            "arm" => Ok(Self::Arm),
-            t => match (t.strip_prefix("bridge:"), t.strip_prefix("franka:")) {
-                (Some(a), _) if !a.is_empty() => Ok(Self::Bridge(a.to_owned())),
-                (_, Some(a)) if !a.is_empty() => Ok(Self::Franka(a.to_owned())),
-                _ => Err(format!(
-                    "{t:?} is none of sim, arm, bridge:ADDR, franka:HOST[:PORT]"
-                )),
-            },
-        }
-    }
-
-    /// The kind's name: `sim`, `arm`, `bridge` or `franka`.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Sim => "sim",
-            Self::Arm => "arm",
-            Self::Bridge(_) => "bridge",
-            Self::Franka(_) => "franka",
-        }
-    }
-
-    /// Where it is reached: a bridge's listening address, an arm's FCI.
-    pub fn address(&self) -> Option<&str> {
-        match self {
-            Self::Bridge(a) | Self::Franka(a) => Some(a),
-            Self::Sim | Self::Arm => None,
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

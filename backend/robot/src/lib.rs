@@ -6,8 +6,10 @@
 
 pub mod adapter;
 pub mod bridge;
+pub mod bridge_kind;
 pub mod driver;
 pub mod error;
+pub mod kind;
 pub mod protocol;
 pub mod realtime;
 pub mod report;
@@ -15,12 +17,15 @@ pub mod runner;
 pub mod safety;
 pub mod sink;
 
-pub use adapter::{
-    Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, RobotSpec, State, TrialPlan, Workspace,
-};
+pub use adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
 pub use bridge::{BridgeConfig, BridgeListener, BridgeRobot};
+pub use bridge_kind::{BridgeKind, BridgeOptions, DEFAULT_BRIDGE_ADDRESS};
 pub use driver::{DriverError, DriverOptions, DriverReport, drive};
 pub use error::RobotError;
+pub use kind::{
+    HandInput, HandPush, KindError, Lending, Link, LinkState, OpenEnv, Registry, RobotHandle,
+    RobotKind, RobotRequest,
+};
 pub use runner::{
     AbortReason, ChannelSink, Event, MemorySink, Pace, Runner, Sink, SinkCounts, TrialReport,
     TrialSample, TrialSpec, TrialStatus,

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 use silc_robot::{Pace, TrialSample};
-use silc_server::{RobotSpec, Server, ServerConfig};
+use silc_server::{Server, ServerConfig};
 use silc_storage::{NewSession, TrialEnd};
 
 fn http(addr: &str, method: &str, path: &str, body: &str) -> (u16, Vec<u8>) {
@@ -31,17 +31,18 @@ async fn start(
     pace: Pace,
 ) -> (String, std::sync::Arc<silc_server::AppState>) {
     std::fs::create_dir_all(dir).unwrap();
+    let kinds = silc_server::kinds::registry(silc_franka::FrankaOptions::default());
     let server = Server::start(ServerConfig {
         addr: "127.0.0.1:0".parse().unwrap(),
         db: silc_storage::Address::Sqlite(dir.join("bench.db")),
         cell: None,
         storage_outage_bound: silc_server::trial_run::STORAGE_OUTAGE_BOUND,
-        robots: vec![RobotSpec::Sim],
+        robots: vec![kinds.parse_cli("sim").expect("the simulated robot")],
         token: None,
         pace,
         ui: None,
         urdf_dir: None,
-        franka: silc_franka::FrankaOptions::default(),
+        kinds,
     })
     .await
     .unwrap();

@@ -238,6 +238,18 @@ fn shape_error<T: DeserializeOwned>(
     err
 }
 
+/// A robot kind's refusal as the API says it: a field at fault 422, a robot
+/// that cannot now 409.
+impl From<silc_robot::KindError> for ApiError {
+    fn from(e: silc_robot::KindError) -> Self {
+        match e {
+            silc_robot::KindError::Invalid { field, message } => Self::invalid(field, message),
+            silc_robot::KindError::Refused(message) => Self::conflict(message),
+            silc_robot::KindError::Failed(message) => Self::internal(message),
+        }
+    }
+}
+
 /// Axum's own JSON rejections in the same shape (for extractors not ours).
 impl From<JsonRejection> for ApiError {
     fn from(e: JsonRejection) -> Self {

@@ -55,12 +55,19 @@ pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
     }
 }
 
+/// A name's rule ([`check_name`]) as a JSON Schema pattern: not only spaces,
+/// no control characters.
+pub const NAME_PATTERN: &str =
+    r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$";
+
 /// A name a person gives (a robot's, a session's): trimmed, 1 to `max`
 /// characters, no control characters (they would reach logs, thread names
 /// and exported files' comments).
 ///
 /// # Errors
 /// 422 naming `name`.
+///
+/// The same rule as a JSON Schema pattern: [`NAME_PATTERN`].
 pub fn check_name(raw: &str, max: usize) -> ApiResult<&str> {
     let name = raw.trim();
     if name.is_empty() || name.chars().count() > max {

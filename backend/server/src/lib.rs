@@ -17,8 +17,8 @@ pub mod export;
 mod field;
 pub mod fleet;
 pub mod json;
+pub mod kinds;
 pub mod library;
-pub mod listener;
 pub mod live;
 pub mod login;
 pub mod model;
@@ -53,7 +53,7 @@ use silc_storage::{Address, Storage};
 use tower_http::timeout::TimeoutLayer;
 
 use error::ApiError;
-pub use robots::RobotSpec;
+pub use silc_robot::{Registry, RobotRequest};
 pub use state::AppState;
 
 /// The largest request body (bytes).
@@ -71,9 +71,10 @@ pub struct ServerConfig {
     /// `CELL/sim`, `CELL/bridge-1`, …, so that a fleet's servers do not
     /// share them. None: `sim`, `bridge-1`, … (one station).
     pub cell: Option<String>,
-    /// Robots to register at start (`--robot`), named `sim`, `arm`,
-    /// `bridge-1`, …
-    pub robots: Vec<RobotSpec>,
+    /// Robots to register at start (`--robot`), named after their kind
+    /// (`sim`), or numbered where the command line gave an address
+    /// (`bridge-1`).
+    pub robots: Vec<RobotRequest>,
     /// Required on every state-changing request when set; must be set to
     /// bind anything but loopback.
     pub token: Option<String>,
@@ -86,9 +87,8 @@ pub struct ServerConfig {
     pub ui: Option<PathBuf>,
     /// Named URDFs for joint-space exports (`NAME.urdf` files).
     pub urdf_dir: Option<PathBuf>,
-    /// How the Franka arms of `robots` are driven (placement, force dead
-    /// band, real-time check).
-    pub franka: silc_franka::FrankaOptions,
+    /// The robot kinds it knows ([`kinds::registry`]).
+    pub kinds: Registry,
 }
 
 /// Why the server cannot start.
@@ -144,36 +144,37 @@ impl Server {
             sweep: state::SweepSlot::default(),
             exports: Arc::new(tokio::sync::Semaphore::new(export::EXPORTS_AT_ONCE)),
             token: config.token.clone(),
-            franka: config.franka.clone(),
+            kinds: config.kinds.clone(),
             holder,
             cell: config.cell.clone(),
             database_reachable: std::sync::atomic::AtomicBool::new(true),
             storage_outage_bound: config.storage_outage_bound,
         });
-        let (mut bridges, mut frankas) = (0, 0);
-        for spec in &config.robots {
-            let name = match spec {
-                RobotSpec::Bridge(_) => {
-                    bridges += 1;
-                    format!("bridge-{bridges}")
-                }
-                RobotSpec::Franka(_) => {
-                    frankas += 1;
-                    format!("franka-{frankas}")
-                }
-                other => other.kind().to_owned(),
+        let mut numbered: HashMap<&str, usize> = HashMap::new();
+        for request in &config.robots {
+            let name = if request.numbered {
+                let n = numbered.entry(request.kind.as_str()).or_default();
+                *n += 1;
+                format!("{}-{n}", request.kind)
+            } else {
+                request.kind.clone()
             };
             let name = match &config.cell {
                 Some(cell) => format!("{cell}/{name}"),
                 None => name,
             };
+            let refused = |message: String| StartError::Robot {
+                name: name.clone(),
+                message,
+            };
+            let kind = state
+                .kinds
+                .kind(&request.kind, "kind")
+                .map_err(|e| refused(e.to_string()))?;
             state
-                .register_robot(&name, spec, &config.franka, false)
+                .register_robot(&name, Arc::clone(kind), request.options.clone(), false)
                 .await
-                .map_err(|e| StartError::Robot {
-                    name: name.clone(),
-                    message: e.message,
-                })?;
+                .map_err(|e| refused(e.message))?;
         }
         state.restore_robots().await;
         let listener = tokio::net::TcpListener::bind(config.addr)

@@ -13,11 +13,6 @@ use silc_sim::{
 
 use crate::error::{ApiError, ApiResult};
 
-/// Whether a robot of `kind` is simulated in-process (and so has a world).
-pub fn simulated(kind: &str) -> bool {
-    matches!(kind, "sim" | "arm")
-}
-
 /// A session's parameters, checked: its model, a simulated robot's world,
 /// the obstacles the document carried in its teacher.
 #[derive(Debug)]
@@ -110,19 +105,20 @@ fn is_persons_pace(speed: Option<&Value>) -> bool {
     speed.and_then(|s| s.get("kind")).and_then(Value::as_str) == Some("human_like")
 }
 
-/// Checks the overrides a client gives for a robot of `kind`: an object,
-/// and on a robot with no simulated world none of the world's fields.
+/// Checks the overrides a client gives for a robot of `kind` (`simulated`
+/// or not): an object, and on a robot with no simulated world none of the
+/// world's fields.
 ///
 /// # Errors
 /// 422 naming the field.
-pub fn check_overrides(overrides: &Value, kind: &str) -> ApiResult<()> {
+pub fn check_overrides(overrides: &Value, kind: &str, simulated: bool) -> ApiResult<()> {
     let Some(map) = overrides.as_object() else {
         return Err(ApiError::invalid(
             "overrides",
             "must be an object of scenario fields",
         ));
     };
-    if simulated(kind) {
+    if simulated {
         return Ok(());
     }
     if let Some(key) = WORLD_FIELDS.iter().find(|k| map.contains_key(**k)) {

@@ -196,18 +196,83 @@ pub fn document() -> serde_json::Value {
     use utoipa::OpenApi;
     let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap_or_default();
     let schemas = &mut doc["components"]["schemas"];
-    // Tagged enums of ours refuse unknown fields in every variant.
-    if let Some(variants) = schemas["RobotIn"]["oneOf"].as_array_mut() {
-        for v in variants {
-            v["additionalProperties"] = false.into();
-        }
-    }
+    // A robot's registration and change: one object per kind, from the
+    // registry (its options beside `kind` and `name`).
+    let kinds = crate::kinds::registry(silc_franka::FrankaOptions::default());
+    let description = schemas["RobotIn"]["description"].clone();
+    schemas["RobotIn"] = robot_in_schema(&kinds, description);
+    let description = schemas["RobotPatch"]["description"].clone();
+    schemas["RobotPatch"] = robot_patch_schema(&kinds, description);
     // λ is positive at both ends of the range a sweep spans.
     let lr = &mut schemas["SweepIn"]["properties"]["learning_rate_range_m_n"];
     if lr.is_object() {
         lr["items"]["exclusiveMinimum"] = 0.into();
     }
     doc
+}
+
+/// `POST /robots`'s body: for each kind, an object of `kind` (that name),
+/// `name`, and the kind's options, nothing else.
+fn robot_in_schema(
+    kinds: &silc_robot::Registry,
+    description: serde_json::Value,
+) -> serde_json::Value {
+    let name = serde_json::json!({
+        "type": "string",
+        "description": "1 to 64 characters, not only spaces, no control characters.",
+        "minLength": 1,
+        "maxLength": 64,
+        "pattern": crate::json::NAME_PATTERN,
+    });
+    let variants: Vec<serde_json::Value> = kinds
+        .kinds()
+        .map(|k| {
+            let options = k.options_schema();
+            let mut properties = options["properties"]
+                .as_object()
+                .cloned()
+                .unwrap_or_default();
+            properties.insert(
+                "kind".into(),
+                serde_json::json!({"type": "string", "enum": [k.name()]}),
+            );
+            properties.insert("name".into(), name.clone());
+            let mut required = vec![serde_json::json!("name"), serde_json::json!("kind")];
+            required.extend(options["required"].as_array().cloned().unwrap_or_default());
+            serde_json::json!({
+                "type": "object",
+                "description": k.summary(),
+                "properties": properties,
+                "required": required,
+                "additionalProperties": false,
+            })
+        })
+        .collect();
+    serde_json::json!({"description": description, "oneOf": variants})
+}
+
+/// `PATCH /robots/{id}`'s body: the changeable options of any kind that
+/// has some.
+fn robot_patch_schema(
+    kinds: &silc_robot::Registry,
+    description: serde_json::Value,
+) -> serde_json::Value {
+    let mut variants: Vec<serde_json::Value> = kinds
+        .kinds()
+        .filter_map(|k| k.patch_schema())
+        .map(|mut p| {
+            p["additionalProperties"] = false.into();
+            p
+        })
+        .collect();
+    match variants.len() {
+        1 => {
+            let mut only = variants.remove(0);
+            only["description"] = description;
+            only
+        }
+        _ => serde_json::json!({"description": description, "anyOf": variants}),
+    }
 }
 
 pub async fn openapi() -> impl IntoResponse {

@@ -11,8 +11,8 @@ use axum::routing::get;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use silc_franka::FrankaOptions;
-pub use silc_robot::RobotSpec;
+use serde_json::Value;
+use silc_robot::{KindError, Link, RobotKind};
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::state::{AppRef, AppState, RobotSlot};
@@ -22,8 +22,21 @@ use crate::state::{AppRef, AppState, RobotSlot};
 pub struct RobotOut {
     pub id: i64,
     pub name: String,
-    /// `sim`, `arm`, `bridge` or `franka`.
+    /// Its kind (`GET /robot-kinds`: `sim`, `arm`, `bridge`, `franka`).
     pub kind: String,
+    /// Simulated in-process: its sessions carry a simulated world, and
+    /// the operator's browser may push it.
+    pub simulated: bool,
+    /// Its kind takes surface tasks (a Franka arm not yet: it reaches a
+    /// surface task's start stiffly, inside the surface).
+    pub surface_tasks: bool,
+    /// Its link as the operator's page shows it (null for a robot this
+    /// server does not drive).
+    pub link: Option<Link>,
+    /// Its kind's options as they stand (`{}` for a robot this server does
+    /// not drive: see the server that does).
+    #[schema(value_type = Object)]
+    pub options: Value,
     /// Where a bridge robot's driver connects; a Franka arm's FCI address.
     pub address: Option<String>,
     /// A bridge robot's driver is connected, a Franka arm answers (always
@@ -64,12 +77,11 @@ pub struct Registration {
     /// The cell of the server that registered it.
     #[serde(default)]
     pub cell: Option<String>,
-    /// A Franka arm's placement (none: centred).
-    #[serde(default)]
-    pub placement: Option<silc_franka::Placement>,
-    /// A Franka arm's force dead band (N).
-    #[serde(default)]
-    pub force_deadband_n: Option<f64>,
+    /// Its kind's options (the address apart: the row's column), as its
+    /// kind gave them back once opened (an arm's placement and force dead
+    /// band).
+    #[serde(flatten)]
+    pub options: serde_json::Map<String, Value>,
 }
 
 impl Registration {
@@ -79,70 +91,31 @@ impl Registration {
             .and_then(|v| serde_json::from_value(v).ok())
             .unwrap_or_default()
     }
+
+    /// The options a robot of this row opens with again: its stored ones
+    /// and its address.
+    fn reopening(&self, row: &silc_storage::Robot) -> Value {
+        let mut options = self.options.clone();
+        if let Some(address) = &row.address {
+            options.insert("address".into(), address.clone().into());
+        }
+        Value::Object(options)
+    }
 }
 
-/// Registers a robot: a simulated one, or a real one whose driver
-/// connects to its bridge.
+/// Registers a robot: its `kind`, its name, and its kind's options beside
+/// them (`GET /robot-kinds` lists each kind's; this document's schema is
+/// one object per kind).
 #[derive(Debug, Deserialize, ToSchema)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum RobotIn {
-    /// The ideal simulated robot.
-    Sim {
-        /// 1 to 64 characters, not only spaces, no control characters.
-        #[schema(
-            min_length = 1,
-            max_length = 64,
-            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
-        )]
-        name: String,
-    },
-    /// The simulated two-link arm.
-    Arm {
-        /// 1 to 64 characters, not only spaces, no control characters.
-        #[schema(
-            min_length = 1,
-            max_length = 64,
-            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
-        )]
-        name: String,
-    },
-    /// A real robot over the bridge.
-    Bridge {
-        /// 1 to 64 characters, not only spaces, no control characters.
-        #[schema(
-            min_length = 1,
-            max_length = 64,
-            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
-        )]
-        name: String,
-        /// `HOST:PORT` to listen at for the driver; default `127.0.0.1:0`
-        /// (loopback, a free port: the answer says which). Off loopback
-        /// only with a token.
-        #[schema(pattern = r"^\S+:[0-9]{1,5}$")]
-        address: Option<String>,
-    },
-    /// A Franka arm (FR3, FER) over its own protocol, FCI: the server
-    /// connects to it (and again whenever the connection is lost).
-    Franka {
-        /// 1 to 64 characters, not only spaces, no control characters.
-        #[schema(
-            min_length = 1,
-            max_length = 64,
-            pattern = r"^[^\u0000-\u001F\u007F]*[^\s\u0000-\u001F\u007F][^\u0000-\u001F\u007F]*$"
-        )]
-        name: String,
-        /// The arm's FCI address, `HOST` or `HOST:PORT` (port 1337 when
-        /// none is given).
-        #[schema(min_length = 1, max_length = 255, pattern = r"^[^\s/]+$")]
-        address: String,
-        /// Where session paths lie in the arm's base frame; default: each
-        /// path centred in front of the arm, its normal up.
-        placement: Option<PlacementIn>,
-        /// Forces within this of zero count as none (N, 0 to 20; default
-        /// 0.3): the arm's estimate is noisy.
-        #[schema(minimum = 0, maximum = 20)]
-        force_deadband_n: Option<f64>,
-    },
+pub struct RobotIn {
+    /// The kind's name.
+    pub kind: String,
+    /// 1 to 64 characters, not only spaces, no control characters.
+    pub name: String,
+    /// The kind's own fields.
+    #[serde(flatten)]
+    #[schema(value_type = Object)]
+    pub options: serde_json::Map<String, Value>,
 }
 
 /// A path frame in a robot's base frame: the path's point `p` goes to
@@ -152,65 +125,16 @@ pub enum RobotIn {
 #[serde(deny_unknown_fields)]
 pub struct PlacementIn {
     /// Metres, each within 10 m of the base.
+    #[schema(min_items = 3, max_items = 3)]
     pub translation_m: [f64; 3],
     /// Radians, each within a turn (±2π).
+    #[schema(min_items = 3, max_items = 3)]
     pub rotation_rpy_rad: [f64; 3],
-}
-
-impl From<silc_franka::Placement> for PlacementIn {
-    fn from(p: silc_franka::Placement) -> Self {
-        Self {
-            translation_m: p.translation_m,
-            rotation_rpy_rad: p.rotation_rpy_rad,
-        }
-    }
-}
-
-impl From<PlacementIn> for silc_franka::Placement {
-    fn from(p: PlacementIn) -> Self {
-        Self {
-            translation_m: p.translation_m,
-            rotation_rpy_rad: p.rotation_rpy_rad,
-        }
-    }
 }
 
 /// The most robots one server registers (one server per cell; a fleet
 /// shares a database, not a server).
 pub const MAX_ROBOTS: usize = 64;
-
-/// Where a bridge robot listens when the client does not say.
-pub const DEFAULT_BRIDGE_ADDRESS: &str = "127.0.0.1:0";
-
-impl RobotIn {
-    /// Its name, what it is, and how a Franka arm is driven (`defaults`
-    /// with what the request set).
-    fn into_parts(self, defaults: &FrankaOptions) -> (String, RobotSpec, FrankaOptions) {
-        match self {
-            Self::Sim { name } => (name, RobotSpec::Sim, defaults.clone()),
-            Self::Arm { name } => (name, RobotSpec::Arm, defaults.clone()),
-            Self::Bridge { name, address } => (
-                name,
-                RobotSpec::Bridge(address.unwrap_or_else(|| DEFAULT_BRIDGE_ADDRESS.to_owned())),
-                defaults.clone(),
-            ),
-            Self::Franka {
-                name,
-                address,
-                placement,
-                force_deadband_n,
-            } => (
-                name,
-                RobotSpec::Franka(address),
-                FrankaOptions {
-                    placement: placement.map(Into::into).or(defaults.placement),
-                    force_deadband_n: force_deadband_n.unwrap_or(defaults.force_deadband_n),
-                    ..defaults.clone()
-                },
-            ),
-        }
-    }
-}
 
 fn robot_out(
     state: &AppState,
@@ -219,41 +143,46 @@ fn robot_out(
     stored: &[silc_storage::RunningTrial],
 ) -> RobotOut {
     let running = crate::activity::running_on(state, r.id, driven_by.is_some(), stored);
-    let robots = state.robots.lock().expect("robots lock");
-    let slot = robots.get(&r.id);
-    let franka = slot.and_then(|s| s.franka.as_ref());
-    let connected = match (slot.and_then(|s| s.bridge.as_ref()), franka) {
-        (Some(cell), _) => cell.lock().expect("bridge lock").connected(),
-        (None, Some(arm)) => arm.connected(),
-        (None, None) => slot.is_some(),
-    };
-    let status = franka.and_then(|arm| {
-        if arm.connected() {
-            arm.mode()
-        } else {
-            arm.last_error()
-        }
-    });
     let busy = state
         .running
         .lock()
         .expect("running lock")
         .contains_key(&r.id);
+    let robots = state.robots.lock().expect("robots lock");
+    let slot = robots.get(&r.id);
     let registration = Registration::of(&r);
+    // A robot driven here says what it is now; another's, what was stored.
+    let options = slot.map_or_else(
+        || Value::Object(registration.options.clone()),
+        |s| s.handle.options(),
+    );
+    // An arm's placement and dead band, where its kind has them.
+    let placement = options
+        .get("placement")
+        .and_then(|p| serde_json::from_value(p.clone()).ok());
+    let force_deadband_n = options.get("force_deadband_n").and_then(Value::as_f64);
     RobotOut {
         id: r.id,
-        name: r.name,
+        simulated: state.kinds.simulated(&r.kind),
+        surface_tasks: state.kinds.get(&r.kind).is_none_or(|k| k.surface_tasks()),
         kind: r.kind,
-        address: slot.and_then(|s| s.bridge_addr.clone()).or(r.address),
-        connected: connected || busy,
-        status,
+        address: slot.and_then(|s| s.handle.address()).or(r.address),
+        connected: slot.is_some_and(|s| s.handle.connected()) || busy,
+        status: slot.and_then(|s| s.handle.status()),
+        link: slot.map(|s| s.handle.link()),
+        options: if slot.is_some() {
+            options
+        } else {
+            Value::Object(Default::default())
+        },
         busy,
         driven_here: slot.is_some_and(|s| s.held),
         driven_by,
-        placement: registration.placement.map(Into::into),
-        force_deadband_n: registration.force_deadband_n,
+        placement,
+        force_deadband_n,
         running,
         created_at: r.created_at,
+        name: r.name,
     }
 }
 
@@ -283,8 +212,13 @@ pub async fn create_robot(
     State(state): AppRef,
     Body(input): Body<RobotIn>,
 ) -> ApiResult<(StatusCode, Json<RobotOut>)> {
-    let (name, spec, franka) = input.into_parts(&state.franka);
-    let name = crate::json::check_name(&name, 64)?;
+    let name = crate::json::check_name(&input.name, 64)?;
+    let kind = Arc::clone(
+        state
+            .kinds
+            .kind(&input.kind, "kind")
+            .map_err(ApiError::from)?,
+    );
     // A name that is a robot here, or another server's, is taken; one
     // that no server opens any more (a restart could not open it again)
     // is registered anew, of the same kind, where the request says.
@@ -295,7 +229,7 @@ pub async fn create_robot(
             .expect("robots lock")
             .contains_key(&r.id);
         let elsewhere = state.storage.lease_holder(r.id).await?;
-        if here || elsewhere.is_some() || r.kind != spec.kind() {
+        if here || elsewhere.is_some() || r.kind != kind.name() {
             return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
         }
     }
@@ -306,93 +240,135 @@ pub async fn create_robot(
             "this server drives at most {MAX_ROBOTS} robots, and has as many"
         )));
     }
-    let row = state.register_robot(name, &spec, &franka, true).await?;
+    let options = Value::Object(input.options);
+    let row = state.register_robot(name, kind, options, true).await?;
     Ok((StatusCode::CREATED, Json(robot_out(&state, row, None, &[]))))
 }
 
+/// `work` off the async workers (a kind may resolve a host name, bind a
+/// socket, start threads).
+async fn blocking<T: Send + 'static>(
+    work: impl FnOnce() -> Result<T, KindError> + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(work)
+        .await
+        .map_err(|e| ApiError::internal(e.to_string()))?
+        .map_err(ApiError::from)
+}
+
 impl AppState {
-    /// Registers a robot (and for a bridge, starts listening for its
-    /// driver), through the API (`api`) or from the command line. Returns
-    /// its row.
+    /// Registers a robot of `kind` (its options checked, then opened: a
+    /// bridge listens for its driver, an arm is connected to), through the
+    /// API (`api`) or from the command line. Returns its row.
     ///
     /// # Errors
-    /// A duplicate name, an address that cannot be bound, an arm that is
-    /// this server's already or whose host does not resolve.
+    /// A field of the options at fault, a duplicate name, an address that
+    /// cannot be bound, a device this server has already by another name.
     pub async fn register_robot(
         self: &Arc<Self>,
         name: &str,
-        spec: &RobotSpec,
-        franka: &FrankaOptions,
+        kind: Arc<dyn RobotKind>,
+        options: Value,
         api: bool,
     ) -> Result<silc_storage::Robot, ApiError> {
-        // Listen first: an address that cannot be bound stores nothing.
-        let bridge = match spec {
-            RobotSpec::Bridge(addr) => Some(crate::listener::listen_for_driver(
-                name,
-                addr,
-                self.token.clone(),
-            )?),
-            _ => None,
-        };
-        // An arm's address and options checked before anything is stored;
-        // it is connected to from now on, whether it answers yet or not.
-        let arm = match spec {
-            RobotSpec::Franka(addr) => {
-                // One robot per arm: a second connection to it would wait
-                // in the arm's queue, and take it over from the first.
-                let address = silc_franka::parse_address(addr)
-                    .map_err(|m| ApiError::invalid("address", m))?;
-                let ours = resolve(&address).await?;
-                let others: Vec<(i64, String)> = self
-                    .robots
-                    .lock()
-                    .expect("robots lock")
-                    .iter()
-                    .filter_map(|(id, s)| Some((*id, s.franka.as_ref()?.address().to_owned())))
-                    .collect();
-                for (other, at) in others {
-                    // The same arm by another name (`localhost` and
-                    // `127.0.0.1`): compared where they lead.
-                    let same = at == address
-                        || resolve(&at)
-                            .await
-                            .is_ok_and(|theirs| same_arm(&ours, &theirs));
-                    if same {
-                        let other = self.storage.robot(other).await?.name;
-                        return Err(ApiError::conflict(format!(
-                            "the robot {other:?} of this server is the arm at {address} already (as {at})"
-                        )));
-                    }
-                }
-                Some(silc_franka::FrankaArm::open(addr, franka.clone())?)
-            }
-            _ => None,
-        };
+        // Checked before anything is stored or opened.
+        let checking = Arc::clone(&kind);
+        let options = blocking(move || checking.check_options(&options)).await?;
+        self.refuse_same_device(&kind, &options).await?;
+        // Opened first: an address that cannot be bound stores nothing.
+        let (opening, robot, env) = (
+            Arc::clone(&kind),
+            name.to_owned(),
+            silc_robot::OpenEnv {
+                key: self.token.clone(),
+            },
+        );
+        let handle = blocking(move || opening.open(&robot, &options, &env)).await?;
         // A bridge's address is where it listens (the port bound for `:0`):
         // where its driver connects, again after a restart.
-        let address = arm
-            .as_ref()
-            .map(|a| a.address())
-            .or(bridge.as_ref().map(|(_, bound)| bound.as_str()))
-            .or(spec.address());
+        let address = handle.address();
+        let mut stored = match handle.options() {
+            Value::Object(m) => m,
+            _ => serde_json::Map::new(),
+        };
+        stored.remove("address");
         let registration = Registration {
             api,
             cell: self.cell.clone(),
-            placement: arm.as_ref().and(franka.placement),
-            force_deadband_n: arm.as_ref().map(|_| franka.force_deadband_n),
+            options: stored,
         };
-        let options = serde_json::to_value(&registration).expect("a registration serialises");
-        let row = match self.storage.robot_by_name(name).await? {
+        let row = self
+            .store_robot(name, kind.name(), address.as_deref(), &registration)
+            .await?;
+        let slot = RobotSlot {
+            kind,
+            handle: Arc::from(handle),
+            held: false,
+        };
+        self.robots
+            .lock()
+            .expect("robots lock")
+            .insert(row.id, slot);
+        // Driven from here once its lease is this server's (at once, unless
+        // another server of the fleet drives it: then when that one stops).
+        self.renew_lease(row.id).await?;
+        Ok(row)
+    }
+
+    /// One registration per device: a second (an arm by another name of
+    /// its host) would take it over from the first.
+    async fn refuse_same_device(
+        &self,
+        kind: &Arc<dyn RobotKind>,
+        options: &Value,
+    ) -> Result<(), ApiError> {
+        let Some(address) = options.get("address").and_then(Value::as_str) else {
+            return Ok(());
+        };
+        let others: Vec<(i64, String)> = self
+            .robots
+            .lock()
+            .expect("robots lock")
+            .iter()
+            .filter(|(_, s)| s.kind.name() == kind.name())
+            .filter_map(|(id, s)| Some((*id, s.handle.address()?)))
+            .collect();
+        for (other, at) in others {
+            let (k, a, b) = (Arc::clone(kind), address.to_owned(), at.clone());
+            let same = tokio::task::spawn_blocking(move || k.same_device(&a, &b))
+                .await
+                .unwrap_or(false);
+            if same {
+                let other = self.storage.robot(other).await?.name;
+                return Err(ApiError::conflict(format!(
+                    "the robot {other:?} of this server is the {} at {address} already (as {at})",
+                    kind.name()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The robot's row: as stored where nothing changed, its address and
+    /// options updated where they did (a bridge listening elsewhere now, an
+    /// arm placed otherwise), new where there is none.
+    async fn store_robot(
+        &self,
+        name: &str,
+        kind: &str,
+        address: Option<&str>,
+        registration: &Registration,
+    ) -> Result<silc_storage::Robot, ApiError> {
+        let options = serde_json::to_value(registration).expect("a registration serialises");
+        Ok(match self.storage.robot_by_name(name).await? {
             Some(r)
-                if r.kind == spec.kind()
+                if r.kind == kind
                     && r.address.as_deref() == address
-                    && Registration::of(&r) == registration =>
+                    && Registration::of(&r) == *registration =>
             {
                 r
             }
-            // The same robot, its bridge listening elsewhere now, or the
-            // arm placed otherwise.
-            Some(r) if r.kind == spec.kind() => {
+            Some(r) if r.kind == kind => {
                 self.storage
                     .update_robot(r.id, address, Some(&options))
                     .await?
@@ -405,34 +381,17 @@ impl AppState {
             }
             None => {
                 self.storage
-                    .insert_robot(name, spec.kind(), address, Some(&options))
+                    .insert_robot(name, kind, address, Some(&options))
                     .await?
             }
-        };
-        let (bridge, bridge_addr) = bridge.unzip();
-        let slot = RobotSlot {
-            kind: spec.kind().into(),
-            bridge,
-            bridge_addr,
-            franka: arm,
-            held: false,
-        };
-        self.robots
-            .lock()
-            .expect("robots lock")
-            .insert(row.id, slot);
-        // Driven from here once its lease is this server's (at once, unless
-        // another server of the fleet drives it: then when that one stops).
-        self.renew_lease(row.id).await?;
-        Ok(row)
+        })
     }
-}
 
-impl AppState {
     /// Opens again the robots this server's cell registered through the
     /// API before it last stopped (a bridge listening where it listened, an
     /// arm placed as it was); one that cannot be opened now (its port
-    /// taken, its host gone) is said in the log and left as it is.
+    /// taken, its host gone, its kind unknown here) is said in the log and
+    /// left as it is.
     pub async fn restore_robots(self: &Arc<Self>) {
         let rows = match self.storage.robots().await {
             Ok(rows) => rows,
@@ -447,28 +406,16 @@ impl AppState {
             if here || !registration.api || registration.cell != self.cell {
                 continue;
             }
-            let address = r.address.clone().unwrap_or_default();
-            let spec = match r.kind.as_str() {
-                "sim" => RobotSpec::Sim,
-                "arm" => RobotSpec::Arm,
-                "bridge" => RobotSpec::Bridge(address),
-                "franka" => RobotSpec::Franka(address),
-                other => {
-                    tracing::warn!(
-                        robot = r.name,
-                        "a robot of kind {other} is not opened again"
-                    );
-                    continue;
-                }
+            let Some(kind) = self.kinds.get(&r.kind).cloned() else {
+                tracing::warn!(
+                    robot = r.name,
+                    "a robot of kind {} is not opened again: this server knows no such kind",
+                    r.kind
+                );
+                continue;
             };
-            let franka = FrankaOptions {
-                placement: registration.placement,
-                force_deadband_n: registration
-                    .force_deadband_n
-                    .unwrap_or(self.franka.force_deadband_n),
-                ..self.franka.clone()
-            };
-            match self.register_robot(&r.name, &spec, &franka, true).await {
+            let options = registration.reopening(&r);
+            match self.register_robot(&r.name, kind, options, true).await {
                 Ok(_) => tracing::info!(robot = r.name, "registered again, as it was"),
                 Err(e) => tracing::warn!(
                     robot = r.name,
@@ -480,64 +427,13 @@ impl AppState {
     }
 }
 
-/// Whether two arms' resolved addresses lead to one arm: an address in
-/// common, or this machine's loopback at one port (`127.0.0.1`, `[::1]`,
-/// `127.0.0.2`: a simulator; a real arm is never on loopback).
-fn same_arm(ours: &[std::net::SocketAddr], theirs: &[std::net::SocketAddr]) -> bool {
-    ours.iter().any(|a| {
-        theirs.iter().any(|b| {
-            a == b || (a.ip().is_loopback() && b.ip().is_loopback() && a.port() == b.port())
-        })
-    })
-}
-
-/// How long a Franka arm's host name may take to resolve.
-const RESOLVE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
-
-/// Where an arm's `HOST:PORT` leads (the host name looked up).
-///
-/// # Errors
-/// It does not resolve, or not in time (422, naming `address`).
-async fn resolve(address: &str) -> Result<Vec<std::net::SocketAddr>, ApiError> {
-    let found = tokio::time::timeout(RESOLVE_TIMEOUT, tokio::net::lookup_host(address))
-        .await
-        .map_err(|_| {
-            ApiError::invalid(
-                "address",
-                format!(
-                    "{address} did not resolve within {} s",
-                    RESOLVE_TIMEOUT.as_secs()
-                ),
-            )
-        })?
-        .map_err(|e| ApiError::invalid("address", format!("{address} does not resolve: {e}")))?;
-    Ok(found.collect())
-}
-
-/// Changes how a Franka arm is driven, from its next trial on: where paths
-/// lie in its base frame, how its force estimate is read. A field left out
-/// stays; `"placement": null` centres each path again.
+/// What `PATCH /robots/{id}` changes, from the robot's next trial on: the
+/// fields of its kind's options that may change (a Franka arm's placement
+/// and force dead band). A field left out stays; `null` goes back to the
+/// kind's default.
 #[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RobotPatch {
-    /// The path frame in the arm's base frame; null: each path centred in
-    /// front of the arm, its normal up.
-    #[serde(default, deserialize_with = "present")]
-    #[schema(value_type = Option<PlacementIn>, nullable)]
-    pub placement: Option<Option<PlacementIn>>,
-    /// Forces within this of zero count as none (N, 0 to 20).
-    #[schema(minimum = 0, maximum = 20)]
-    pub force_deadband_n: Option<f64>,
-}
-
-/// A field that is there (`null` included) as `Some`, one left out as `None`.
-fn present<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
-where
-    D: serde::Deserializer<'de>,
-    T: Deserialize<'de>,
-{
-    T::deserialize(d).map(Some)
-}
+#[schema(value_type = Object)]
+pub struct RobotPatch(pub serde_json::Map<String, Value>);
 
 #[utoipa::path(get, path = "/api/v1/robots/{id}", params(("id" = i64, Path)),
     responses((status = 200, body = RobotOut), (status = 404, body = ErrorBody)))]
@@ -564,27 +460,21 @@ pub async fn update_robot(
     Body(patch): Body<RobotPatch>,
 ) -> ApiResult<Json<RobotOut>> {
     let row = state.storage.robot(id).await?;
-    if row.kind != "franka" {
-        let field = if patch.placement.is_some() {
-            "placement"
-        } else {
-            "force_deadband_n"
-        };
+    let patch = Value::Object(patch.0);
+    let changeable = state
+        .kinds
+        .get(&row.kind)
+        .is_some_and(|k| k.patch_schema().is_some());
+    if !changeable {
+        let field = patch
+            .as_object()
+            .and_then(|m| m.keys().next().cloned())
+            .unwrap_or_default();
         return Err(ApiError::invalid(
             field,
-            format!(
-                "a {} robot has no placement or force dead band to change",
-                row.kind
-            ),
+            format!("a {} robot has no option to change", row.kind),
         ));
     }
-    let arm = {
-        let robots = state.robots.lock().expect("robots lock");
-        robots.get(&id).and_then(|slot| slot.franka.clone())
-    }
-    .ok_or_else(|| {
-        ApiError::conflict("this server does not drive this arm: change it on the one that does")
-    })?;
     if state
         .running
         .lock()
@@ -592,32 +482,33 @@ pub async fn update_robot(
         .contains_key(&id)
     {
         return Err(ApiError::conflict(
-            "a trial runs on this arm: stop it first",
+            "a trial runs on this robot: stop it first",
         ));
     }
-    let now = arm.driving();
-    let next = silc_franka::Driving {
-        placement: patch.placement.map_or(now.placement, |p| p.map(Into::into)),
-        force_deadband_n: patch.force_deadband_n.unwrap_or(now.force_deadband_n),
-    };
     // Checked, then stored, then in force: nothing half-way.
-    arm.check_driving(next)?;
-    let registration = Registration {
-        placement: next.placement,
-        force_deadband_n: Some(next.force_deadband_n),
-        ..Registration::of(&row)
+    let next = {
+        let robots = state.robots.lock().expect("robots lock");
+        let slot = robots.get(&id).ok_or_else(|| {
+            ApiError::conflict(
+                "this server does not drive this robot: change it on the one that does",
+            )
+        })?;
+        slot.handle.plan_change(&patch).map_err(ApiError::from)?
     };
-    let options = serde_json::to_value(&registration).expect("a registration serialises");
+    let mut stored = Registration::of(&row);
+    if let Value::Object(m) = &next {
+        stored.options = m.clone();
+        stored.options.remove("address");
+    }
+    let options = serde_json::to_value(&stored).expect("a registration serialises");
     let row = state
         .storage
         .update_robot(id, row.address.as_deref(), Some(&options))
         .await?;
-    arm.set_driving(next)?;
-    tracing::info!(
-        robot = row.name,
-        ?next,
-        "the arm is driven otherwise from its next trial"
-    );
+    if let Some(slot) = state.robots.lock().expect("robots lock").get(&id) {
+        slot.handle.apply(&next).map_err(ApiError::from)?;
+    }
+    tracing::info!(robot = row.name, %next, "driven otherwise from its next trial");
     let stored = state.storage.running_trials().await?;
     Ok(Json(robot_out(&state, row, None, &stored)))
 }

@@ -17,7 +17,7 @@ use utoipa::ToSchema;
 
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::json::merge;
-use crate::model::{check_document, check_overrides, document, simulated};
+use crate::model::{check_document, check_overrides, document};
 use crate::obstacles::{ObstacleOut, obstacle_out};
 use crate::state::{AppRef, AppState};
 
@@ -175,7 +175,12 @@ fn scenario_from_export(export: Value) -> ApiResult<Value> {
 /// robot kind's defaults for a new session, the session's own for a
 /// change). A session may tighten a limit of its robot's kind, never loosen
 /// it: a looser value is refused, naming the field.
-fn check_safety(value: Option<Value>, base: &SafetyConfig, kind: &str) -> ApiResult<SafetyConfig> {
+fn check_safety(
+    state: &AppState,
+    value: Option<Value>,
+    base: &SafetyConfig,
+    kind: &str,
+) -> ApiResult<SafetyConfig> {
     let Some(value) = value else {
         return Ok(*base);
     };
@@ -195,7 +200,7 @@ fn check_safety(value: Option<Value>, base: &SafetyConfig, kind: &str) -> ApiRes
         e
     })?;
     safety.validate()?;
-    if let Some(l) = safety.loosens(&SafetyConfig::ceiling_for_kind(kind)) {
+    if let Some(l) = safety.loosens(&state.kinds.safety(kind)) {
         return Err(ApiError::invalid(
             l.field,
             format!("{} (a {kind} robot)", l.message),
@@ -237,14 +242,7 @@ fn limits_in_force(state: &AppState, robot_id: i64, safety: SafetyConfig) -> Saf
     let robots = state.robots.lock().expect("robots lock");
     let declared = robots
         .get(&robot_id)
-        .and_then(|slot| slot.bridge.as_ref())
-        .and_then(|cell| {
-            cell.lock()
-                .expect("bridge lock")
-                .idle
-                .as_ref()
-                .map(|r| silc_robot::Robot::info(r).limits)
-        });
+        .and_then(|slot| slot.handle.declared_limits());
     match declared {
         Some(limits) => safety.within(&limits),
         None => safety,
@@ -289,7 +287,7 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
         safety: serde_json::to_value(s.safety).map_err(|e| ApiError::internal(e.to_string()))?,
         limits_in_force: serde_json::to_value(limits_in_force(state, s.robot_id, s.safety))
             .map_err(|e| ApiError::internal(e.to_string()))?,
-        safety_ceiling: serde_json::to_value(SafetyConfig::ceiling_for_kind(&kind))
+        safety_ceiling: serde_json::to_value(state.kinds.safety(&kind))
             .map_err(|e| ApiError::internal(e.to_string()))?,
         accept_threshold_n: s.accept_threshold_n,
         epoch: s.epoch,
@@ -353,13 +351,14 @@ pub async fn create_session(
         }
     };
     if let Some(o) = &input.overrides {
-        check_overrides(o, &robot.kind)?;
+        check_overrides(o, &robot.kind, state.kinds.simulated(&robot.kind))?;
         merge(&mut scenario, o);
     }
-    let checked = check_document(scenario, simulated(&robot.kind), "scenario")?;
+    let checked = check_document(scenario, state.kinds.simulated(&robot.kind), "scenario")?;
     let safety = check_safety(
+        &state,
         input.safety,
-        &SafetyConfig::for_kind(&robot.kind),
+        &state.kinds.safety(&robot.kind),
         &robot.kind,
     )?;
     check_path_within(&checked.session, &safety)?;
@@ -432,7 +431,7 @@ pub async fn patch_session(
     }
     if let Some(o) = &p.overrides {
         let kind = state.storage.robot(s.robot_id).await?.kind;
-        check_overrides(o, &kind)?;
+        check_overrides(o, &kind, state.kinds.simulated(&kind))?;
         let mut scenario = document(&s, &[])?;
         merge(&mut scenario, o);
         let checked = check_document(scenario, s.world.is_some(), "overrides")?;
@@ -448,7 +447,7 @@ pub async fn patch_session(
     }
     if p.safety.is_some() {
         let robot = state.storage.robot(s.robot_id).await?;
-        s.safety = check_safety(p.safety, &s.safety, &robot.kind)?;
+        s.safety = check_safety(&state, p.safety, &s.safety, &robot.kind)?;
         changed.push("safety");
     }
     if p.accept_threshold_n.is_some() {

@@ -6,8 +6,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use silc_learner::TrialSample;
-use silc_robot::{BridgeRobot, Pace};
-use silc_sim::HandInput;
+use silc_robot::HandInput;
+use silc_robot::Pace;
 use silc_storage::Storage;
 use tokio::sync::broadcast;
 
@@ -69,14 +69,10 @@ pub enum Live {
     },
 }
 
-/// A robot the server knows.
+/// A robot the server knows: its kind, and the robot opened.
 pub struct RobotSlot {
-    pub kind: String,
-    /// A bridge robot's driver, while connected and not in a trial.
-    pub bridge: Option<BridgeCell>,
-    pub bridge_addr: Option<String>,
-    /// A Franka arm: its connection, kept by a thread of its own.
-    pub franka: Option<silc_franka::FrankaArm>,
+    pub kind: Arc<dyn silc_robot::RobotKind>,
+    pub handle: Arc<dyn silc_robot::RobotHandle>,
     /// This server holds the robot's lease: it may drive it.
     pub held: bool,
 }
@@ -105,8 +101,8 @@ pub struct AppState {
     pub exports: Arc<tokio::sync::Semaphore>,
     /// The server's token, when it has one (`POST /login` checks it).
     pub token: Option<String>,
-    /// How Franka arms registered without options of their own are driven.
-    pub franka: silc_franka::FrankaOptions,
+    /// The robot kinds this server knows.
+    pub kinds: silc_robot::Registry,
     /// Who this server is, as its leases name it: its cell, host and
     /// process.
     pub holder: String,
@@ -120,41 +116,6 @@ pub struct AppState {
 
 /// Messages kept for a slow live client before it lags.
 const LIVE_BUFFER: usize = 1024;
-
-/// A bridge robot's driver: waiting between trials, or lent to one.
-#[derive(Default)]
-pub struct BridgeSlot {
-    /// The connected driver while no trial has it.
-    pub idle: Option<BridgeRobot>,
-    /// A trial has the driver: another driver is refused meanwhile, and
-    /// the driver comes back here when the trial ends.
-    pub in_trial: bool,
-}
-
-impl BridgeSlot {
-    /// A driver is connected (waiting, or in a trial).
-    pub fn connected(&self) -> bool {
-        self.in_trial || self.idle.is_some()
-    }
-
-    /// The waiting driver, lent to a trial.
-    pub fn lend(&mut self) -> Option<BridgeRobot> {
-        let robot = self.idle.take()?;
-        self.in_trial = true;
-        Some(robot)
-    }
-
-    /// The trial's end: its driver back, if its link still lives.
-    pub fn give_back(&mut self, robot: Option<BridgeRobot>) {
-        self.in_trial = false;
-        if self.idle.is_none() {
-            self.idle = robot.filter(BridgeRobot::connected);
-        }
-    }
-}
-
-/// A bridge robot's slot, shared by its listener, its watcher and trials.
-pub type BridgeCell = Arc<Mutex<BridgeSlot>>;
 
 /// Now, in ms since the Unix epoch.
 pub fn unix_ms() -> f64 {
@@ -233,14 +194,8 @@ impl AppState {
             r.stop.store(true, std::sync::atomic::Ordering::SeqCst);
             (r.session_id, r.trial)
         };
-        if let Some(arm) = self
-            .robots
-            .lock()
-            .expect("robots lock")
-            .get(&robot_id)
-            .and_then(|slot| slot.franka.as_ref())
-        {
-            arm.request_stop();
+        if let Some(slot) = self.robots.lock().expect("robots lock").get(&robot_id) {
+            slot.handle.request_stop();
         }
         Some(stopped)
     }

@@ -8,18 +8,18 @@ use std::sync::mpsc::{Receiver, sync_channel};
 use std::time::Duration;
 
 use crate::trial_store::Writer;
-use silc_learner::kinematics::ArmSpec;
 use silc_learner::{Controller, NominalPath, Profile, SessionStatus, TeachingSession, TrialKind};
 use silc_robot::{
-    BridgeRobot, ChannelSink, Event, Guarded, Pace, Robot, Runner, SafetyConfig, TrialSpec,
+    ChannelSink, Event, Guarded, HandInput, Lending, Pace, Robot, RobotHandle, RobotKind, Runner,
+    SafetyConfig, TrialSpec,
 };
-use silc_sim::{HandInput, Method, Prepared, RunOptions, ScenarioConfig, SimRobot};
+use silc_sim::{Method, Prepared, RunOptions, ScenarioConfig};
 use tokio::sync::broadcast;
 
 use crate::error::ApiError;
-use crate::model::{scenario_of, simulated};
+use crate::model::scenario_of;
 use crate::obstacles::load_obstacles;
-use crate::state::{AppState, BridgeCell, Live, Running, unix_ms};
+use crate::state::{AppState, Live, Running, unix_ms};
 
 /// What a new trial is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,14 +99,6 @@ impl RobotClaim {
 
 impl Drop for RobotClaim {
     fn drop(&mut self) {
-        // A bridge robot's driver lent to a trial that never ran (or whose
-        // control loop could not give it back) is not in a trial any more.
-        if let Ok(robots) = self.state.robots.lock()
-            && let Some(cell) = robots.get(&self.robot_id).and_then(|s| s.bridge.as_ref())
-            && let Ok(mut slot) = cell.lock()
-        {
-            slot.in_trial = false;
-        }
         let ended = self
             .state
             .running
@@ -149,9 +141,11 @@ pub async fn start_trial(
             "the database does not answer: a trial would have nowhere to keep its samples",
         ));
     }
-    let (slot_kind, bridge_cell, franka) = robot_slot(state, session.robot_id)?;
+    let (robot_kind, handle) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
-    let hand = simulated(&slot_kind).then(|| Arc::new(HandInput::default()));
+    let hand = robot_kind
+        .simulated()
+        .then(|| Arc::new(HandInput::default()));
     let claim = RobotClaim::take(
         state,
         session.robot_id,
@@ -172,32 +166,19 @@ pub async fn start_trial(
         },
         NewTrial::Demonstration { .. } => None,
     };
-    let place = Placement {
-        kind: &slot_kind,
-        bridge: bridge_cell.as_ref(),
-        franka: franka.as_ref(),
-        hand,
+    let site = TrialSite {
+        handle: &*handle,
+        hand: hand.as_ref(),
         safety,
-    };
-    let (robot, controller, spec) = build_trial(
-        &session.config,
-        scenario.as_ref(),
-        kind,
-        place,
         index,
-        learned,
-    )?;
-    // An arm that cannot reach the path refuses it now, before a trial is
-    // stored (its start would refuse it the same way, nothing moved).
-    if let Some(arm) = &franka {
-        arm.check_start(&spec.plan, silc_robot::Robot::info(&robot).axes)
-            .map_err(|e| match e {
-                silc_robot::RobotError::Invalid { message, .. } => ApiError::conflict(format!(
-                    "the arm cannot take this session's path where it is placed: {message}"
-                )),
-                other => ApiError::conflict(other.to_string()),
-            })?;
-    }
+    };
+    let (robot, controller, spec) =
+        build_trial(&session.config, scenario.as_ref(), kind, &site, learned)?;
+    // A robot that cannot take the path (an arm that cannot reach it where
+    // it is placed) refuses it now, before a trial is stored.
+    handle
+        .check_plan(&spec.plan, silc_robot::Robot::info(&robot).axes)
+        .map_err(ApiError::from)?;
     let trial = state.storage.begin_trial(session_id, kind.kind()).await?;
     claim.set_trial(trial.number);
     let job = TrialJob {
@@ -205,7 +186,6 @@ pub async fn start_trial(
         controller,
         spec,
         stop,
-        bridge_cell,
     };
     let writer = Writer {
         trial: trial.clone(),
@@ -218,16 +198,16 @@ pub async fn start_trial(
     Ok(trial)
 }
 
-/// The robot's slot: its kind and, for a bridge robot, its driver's
-/// cell, for a Franka arm, the arm.
-type SlotParts = (String, Option<BridgeCell>, Option<silc_franka::FrankaArm>);
+/// A robot's kind and the robot opened.
+type KindAndHandle = (Arc<dyn RobotKind>, Arc<dyn RobotHandle>);
 
-fn robot_slot(state: &AppState, robot_id: i64) -> Result<SlotParts, ApiError> {
+/// The robot's kind and the robot opened, for a trial.
+fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError> {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&robot_id).ok_or_else(|| {
         ApiError::conflict("the session's robot is not registered with this server")
     })?;
-    Ok((slot.kind.clone(), slot.bridge.clone(), slot.franka.clone()))
+    Ok((Arc::clone(&slot.kind), Arc::clone(&slot.handle)))
 }
 
 /// What the control thread runs.
@@ -236,8 +216,6 @@ struct TrialJob {
     controller: Box<dyn Controller>,
     spec: TrialSpec,
     stop: Arc<AtomicBool>,
-    /// Where a bridge robot goes back to after the trial.
-    bridge_cell: Option<BridgeCell>,
 }
 
 /// How long a trial runs on while the database does not answer, unless
@@ -280,8 +258,8 @@ fn spawn_trial(
     Ok(())
 }
 
-/// The control thread: one trial through the runner, then a bridge robot
-/// goes back to its slot for the next trial.
+/// The control thread: one trial through the runner; the robot lent to it
+/// goes back as the runner drops it.
 fn run_control_loop(job: TrialJob, pace: Pace, mut sink: ChannelSink) {
     // Real-time priority where the system grants it (root or an rtprio
     // limit): the loop keeps its period under load.
@@ -290,66 +268,18 @@ fn run_control_loop(job: TrialJob, pace: Pace, mut sink: ChannelSink) {
     }
     let mut runner = Runner::with_stop(job.robot, job.controller, pace, job.stop);
     runner.run_trial(&job.spec, &mut sink);
-    if let Some(cell) = job.bridge_cell {
-        let robot = match runner.into_robot().into_inner() {
-            AnyRobot::Bridge(robot) => Some(*robot),
-            _ => None,
-        };
-        cell.lock().expect("bridge lock").give_back(robot);
-    }
-}
-
-/// Any of the server's robots, so a bridge robot can be given back.
-enum AnyRobot {
-    Sim(Box<SimRobot>),
-    Arm(Box<SimRobot<silc_sim::ArmPlant>>),
-    Bridge(Box<BridgeRobot>),
-    Franka(Box<silc_franka::FrankaRobot>),
-}
-
-macro_rules! each {
-    ($self:ident, $r:ident => $e:expr) => {
-        match $self {
-            AnyRobot::Sim($r) => $e,
-            AnyRobot::Arm($r) => $e,
-            AnyRobot::Bridge($r) => $e,
-            AnyRobot::Franka($r) => $e,
-        }
-    };
-}
-
-impl Robot for AnyRobot {
-    fn info(&self) -> &silc_robot::RobotInfo {
-        each!(self, r => r.info())
-    }
-    fn start_trial(&mut self, plan: &silc_robot::TrialPlan) -> Result<(), silc_robot::RobotError> {
-        each!(self, r => r.start_trial(plan))
-    }
-    fn read_state(&mut self) -> Result<silc_robot::State, silc_robot::RobotError> {
-        each!(self, r => r.read_state())
-    }
-    fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), silc_robot::RobotError> {
-        each!(self, r => r.send_reference(reference))
-    }
-    fn hold(&mut self) -> Result<(), silc_robot::RobotError> {
-        each!(self, r => r.hold())
-    }
-    fn end_trial(&mut self, completed: bool) -> Result<(), silc_robot::RobotError> {
-        each!(self, r => r.end_trial(completed))
-    }
 }
 
 /// A robot behind its safety limits.
-type BoxedRobot = Guarded<AnyRobot>;
+type BoxedRobot = Guarded<Box<dyn Robot + Send>>;
 
-/// Where a trial runs: the robot's kind, a bridge robot's slot, the hand
-/// input of a simulated one, the limits around it.
-struct Placement<'a> {
-    kind: &'a str,
-    bridge: Option<&'a BridgeCell>,
-    franka: Option<&'a silc_franka::FrankaArm>,
-    hand: Option<Arc<HandInput>>,
+/// Where a trial runs: the robot opened, the operator's hand on a
+/// simulated one, the limits around it, the trial's index in its epoch.
+struct TrialSite<'a> {
+    handle: &'a dyn RobotHandle,
+    hand: Option<&'a Arc<HandInput>>,
     safety: SafetyConfig,
+    index: usize,
 }
 
 /// The robot (behind its limits), the controller (from the learned
@@ -360,56 +290,57 @@ fn build_trial(
     model: &TeachingSession,
     scenario: Option<&ScenarioConfig>,
     kind: NewTrial,
-    place: Placement<'_>,
-    index: usize,
+    site: &TrialSite<'_>,
     learned: Option<(Vec<Profile>, u32)>,
 ) -> Result<(BoxedRobot, Box<dyn Controller>, TrialSpec), ApiError> {
-    let (robot, mut controller, axes, spec_of): (AnyRobot, Box<dyn Controller>, usize, SpecOf) =
-        if simulated(place.kind) {
-            let scenario = scenario.ok_or_else(|| {
-                ApiError::internal("a session on a simulated robot has no stored world")
-            })?;
-            let prepared = scenario.prepare(kind.method(), RunOptions::default())?;
-            let robot = if place.kind == "sim" {
-                let mut r = SimRobot::new(&prepared, "sim")?;
-                if let Some(h) = place.hand {
-                    r = r.with_hand(h);
-                }
-                AnyRobot::Sim(Box::new(r))
-            } else {
-                let mut r = SimRobot::arm(&prepared, ArmSpec::default(), "arm")?;
-                if let Some(h) = place.hand {
-                    r = r.with_hand(h);
-                }
-                AnyRobot::Arm(Box::new(r))
-            };
-            let Prepared {
-                config,
-                path,
-                axes,
-                plans,
-                controller,
-                ..
-            } = prepared;
-            let spec_of: SpecOf = Box::new(move |start: &[f64]| {
-                silc_sim::trial_spec(&config, &path, axes, &plans, index, start)
-            });
-            (robot, controller, axes, spec_of)
-        } else {
+    let demonstration = matches!(kind, NewTrial::Demonstration { .. });
+    let index = site.index;
+    let (mut controller, axes, spec_of, document) =
+        match site.handle.ready().map_err(ApiError::from)? {
+            // A simulated robot: the session's scenario, its world and all.
+            None => {
+                let scenario = scenario.ok_or_else(|| {
+                    ApiError::internal("a session on a simulated robot has no stored world")
+                })?;
+                let prepared = scenario.prepare(kind.method(), RunOptions::default())?;
+                let document = serde_json::to_value(&prepared.config)
+                    .map_err(|e| ApiError::internal(e.to_string()))?;
+                let Prepared {
+                    config,
+                    path,
+                    axes,
+                    plans,
+                    controller,
+                    ..
+                } = prepared;
+                let spec_of: SpecOf = Box::new(move |start: &[f64]| {
+                    silc_sim::trial_spec(&config, &path, axes, &plans, index, start)
+                });
+                (controller, axes, spec_of, Some(document))
+            }
             // A real robot: the session's model alone, at the robot's rate.
-            let real = RealRobot::of(&place)?;
-            place.safety.validate()?;
-            let mut model = model.clone();
-            model.rate_hz = real.rate_hz();
-            let demonstration = matches!(kind, NewTrial::Demonstration { .. });
-            let controller = model.controller(demonstration)?;
-            let path = NominalPath::new(&model.path)?;
-            let axes = model.axes(&path)?;
-            let spec_of: SpecOf = Box::new(move |start: &[f64]| {
-                TrialSpec::planned(&model, &path, axes, index as u32, start)
-            });
-            (real.lend(axes)?, controller, axes, spec_of)
+            Some(rate_hz) => {
+                site.safety.validate()?;
+                let mut model = model.clone();
+                model.rate_hz = rate_hz;
+                let controller = model.controller(demonstration)?;
+                let path = NominalPath::new(&model.path)?;
+                let axes = model.axes(&path)?;
+                let spec_of: SpecOf = Box::new(move |start: &[f64]| {
+                    TrialSpec::planned(&model, &path, axes, index as u32, start)
+                });
+                (controller, axes, spec_of, None)
+            }
         };
+    let robot = site
+        .handle
+        .lend(&Lending {
+            axes,
+            scenario: document.as_ref(),
+            method: kind.method().name(),
+            hand: site.hand,
+        })
+        .map_err(ApiError::from)?;
     if let Some((profiles, trials)) = learned
         && let Some(learner) = controller.learner_mut()
     {
@@ -419,70 +350,8 @@ fn build_trial(
         learner.set_trials_learned(trials);
     }
     let spec = spec_of(&controller.start_offsets(axes));
-    let guarded = Guarded::new(robot, place.safety)?;
+    let guarded = Guarded::new(robot, site.safety)?;
     Ok((guarded, controller, spec))
-}
-
-/// A real robot about to be lent to a trial: a bridge robot's connected
-/// driver, or a Franka arm that answers.
-enum RealRobot<'a> {
-    Bridge { cell: &'a BridgeCell, rate_hz: f64 },
-    Franka(&'a silc_franka::FrankaArm),
-}
-
-impl<'a> RealRobot<'a> {
-    /// Everything that can refuse the trial first: the robot is lent to
-    /// it only when it will run.
-    fn of(place: &Placement<'a>) -> Result<Self, ApiError> {
-        if let Some(arm) = place.franka {
-            if !arm.connected() {
-                return Err(ApiError::conflict(format!(
-                    "the arm at {} does not answer: {}",
-                    arm.address(),
-                    arm.last_error()
-                        .unwrap_or_else(|| "not connected yet".into())
-                )));
-            }
-            return Ok(Self::Franka(arm));
-        }
-        let cell = place.bridge.ok_or_else(no_driver)?;
-        let rate_hz = {
-            let slot = cell.lock().expect("bridge lock");
-            slot.idle.as_ref().ok_or_else(no_driver)?.info().rate_hz
-        };
-        Ok(Self::Bridge { cell, rate_hz })
-    }
-
-    /// The control rate the learner runs at.
-    fn rate_hz(&self) -> f64 {
-        match self {
-            Self::Bridge { rate_hz, .. } => *rate_hz,
-            Self::Franka(_) => 1000.0,
-        }
-    }
-
-    fn lend(self, axes: usize) -> Result<AnyRobot, ApiError> {
-        match self {
-            Self::Bridge { cell, .. } => {
-                let robot = cell
-                    .lock()
-                    .expect("bridge lock")
-                    .lend()
-                    .ok_or_else(no_driver)?;
-                Ok(AnyRobot::Bridge(Box::new(robot)))
-            }
-            Self::Franka(arm) => {
-                let robot = arm
-                    .robot(&format!("franka at {}", arm.address()), axes)
-                    .map_err(|e| ApiError::conflict(e.to_string()))?;
-                Ok(AnyRobot::Franka(Box::new(robot)))
-            }
-        }
-    }
-}
-
-fn no_driver() -> ApiError {
-    ApiError::conflict("no robot driver is connected to this robot's bridge")
 }
 
 /// How a trial's spec follows from where the robot starts.

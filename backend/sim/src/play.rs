@@ -6,7 +6,7 @@ use serde::Serialize;
 use silc_learner::Profile;
 use silc_learner::{NominalPath, SafetyConfig, SpatialFunction, TrialSample};
 use silc_robot::{
-    AbortReason, Guarded, MAX_AXES, MemorySink, Pace, Robot, Runner, TrialSpec, TrialStatus,
+    AbortReason, Guarded, MAX_AXES, MemorySink, Pace, Runner, TrialSpec, TrialStatus,
 };
 
 use crate::error::SimError;
@@ -112,21 +112,19 @@ impl Prepared {
         trial_spec(&self.config, &self.path, self.axes, &self.plans, j, start)
     }
 
-    /// The scenario's safety limits, or the defaults for `kind` of robot.
-    pub fn safety(&self, kind: &str) -> SafetyConfig {
-        self.config
-            .safety
-            .unwrap_or_else(|| SafetyConfig::for_kind(kind))
+    /// The scenario's safety limits, or `defaults` (its robot kind's).
+    pub fn safety(&self, defaults: SafetyConfig) -> SafetyConfig {
+        self.config.safety.unwrap_or(defaults)
     }
 }
 
-/// Whether a trial that ended for `reason` on a robot of `kind` diverged:
-/// the ideal loop's default limits only catch numbers running away, so any
-/// of them tripping (or a state no longer finite) is a verdict on the
-/// method, not a stop of the robot. A limit the scenario set itself
-/// (`own_limits`) is an abort like any other.
-fn diverged(kind: &str, own_limits: bool, reason: &AbortReason) -> bool {
-    kind == "sim"
+/// Whether a trial that ended for `reason` on the `ideal` loop diverged:
+/// its default limits only catch numbers running away, so any of them
+/// tripping (or a state no longer finite) is a verdict on the method, not a
+/// stop of the robot. A limit the scenario set itself (`own_limits`) is an
+/// abort like any other.
+fn diverged(ideal: bool, own_limits: bool, reason: &AbortReason) -> bool {
+    ideal
         && match reason {
             AbortReason::Limit(_) => !own_limits,
             AbortReason::Fault { message } => message.starts_with("non-finite"),
@@ -161,9 +159,12 @@ pub fn play<P: Plant + Send>(
     robot: SimRobot<P>,
     options: RunOptions,
 ) -> Result<RunReport, SimError> {
-    let kind = robot.info().kind.clone();
     let own_limits = prepared.config.safety.is_some();
-    let safety = prepared.safety(&kind);
+    let safety = prepared.safety(if P::IDEAL {
+        SafetyConfig::simulation()
+    } else {
+        SafetyConfig::collaborative()
+    });
     let robot = Guarded::new(robot, safety)?;
     let Prepared {
         config,
@@ -184,7 +185,7 @@ pub fn play<P: Plant + Send>(
         let (samples, targets_m) = sink.take();
         let (status, abort_reason) = match report.status {
             TrialStatus::Completed => ("completed", None),
-            TrialStatus::Aborted { reason } if diverged(&kind, own_limits, &reason) => {
+            TrialStatus::Aborted { reason } if diverged(P::IDEAL, own_limits, &reason) => {
                 ("diverged", Some(reason))
             }
             TrialStatus::Aborted { reason } => ("aborted", Some(reason)),

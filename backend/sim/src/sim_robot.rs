@@ -3,50 +3,14 @@
 
 use silc_learner::{NominalPath, PathSpec};
 use silc_robot::{
-    Clock, MAX_AXES, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan, Workspace,
+    Clock, HandInput, MAX_AXES, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan,
+    Workspace,
 };
 
 use crate::arm::{Arm, ArmPlant, ArmSpec};
 use crate::scenario::Prepared;
 use crate::speed::{SpeedPlan, SpeedProfile};
 use crate::world::{Plant, World};
-
-/// A hand pushing a simulated robot from outside (the operator's browser):
-/// the latest push per axis, which lapses when not renewed.
-#[derive(Debug, Default)]
-pub struct HandInput {
-    push: std::sync::Mutex<Option<HandPush>>,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct HandPush {
-    force_n: [f64; MAX_AXES],
-    replace: bool,
-    at: std::time::Instant,
-}
-
-/// A push lapses this long after it was given.
-const HAND_HOLD: std::time::Duration = std::time::Duration::from_millis(250);
-
-impl HandInput {
-    /// Pushes with `force_n` per axis (already checked and clamped by the
-    /// caller), on top of the scenario's environment or instead of it.
-    pub fn push(&self, force_n: [f64; MAX_AXES], replace: bool) {
-        if let Ok(mut p) = self.push.lock() {
-            *p = Some(HandPush {
-                force_n,
-                replace,
-                at: std::time::Instant::now(),
-            });
-        }
-    }
-
-    /// The push in force now, if any.
-    fn current(&self) -> Option<HandPush> {
-        let p = (*self.push.lock().ok()?)?;
-        (p.at.elapsed() <= HAND_HOLD).then_some(p)
-    }
-}
 
 /// A simulated robot in a simulated world.
 #[derive(Debug)]

@@ -42,6 +42,10 @@ pub struct Measured {
 /// ([`ClosedLoopRobot`]) or the arm with full dynamics
 /// (`ArmPlant`, in `arm`).
 pub trait Plant {
+    /// The ideal loop eq. (10), not a machine: its default limits only
+    /// catch numbers running away, and one tripping is a verdict on the
+    /// method.
+    const IDEAL: bool = false;
     /// Puts the robot at rest at `s = 0` with the reference on `offsets`.
     ///
     /// # Errors
@@ -62,6 +66,8 @@ pub trait Plant {
 }
 
 impl Plant for ClosedLoopRobot {
+    const IDEAL: bool = true;
+
     fn reset(&mut self, _path: &NominalPath, offsets: &[f64]) -> Result<(), SimError> {
         ClosedLoopRobot::reset(self, offsets.iter().copied());
         Ok(())

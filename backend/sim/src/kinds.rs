@@ -1,0 +1,127 @@
+//! The simulated kinds of robot as the registry knows them: `sim`, the
+//! ideal closed loop eq. (10), and what every simulated kind shares — a
+//! robot lent from the session's scenario, pushed by the operator's hand.
+
+use std::sync::Arc;
+
+use serde_json::{Value, json};
+use silc_learner::SafetyConfig;
+use silc_robot::{
+    HandInput, KindError, Lending, Link, LinkState, OpenEnv, Robot, RobotError, RobotHandle,
+    RobotKind,
+};
+
+use crate::method::Method;
+use crate::scenario::{Prepared, RunOptions, ScenarioConfig};
+use crate::sim_robot::SimRobot;
+
+/// The options of a kind that takes none: an empty object.
+pub fn no_options_schema() -> Value {
+    json!({"type": "object", "properties": {}, "additionalProperties": false})
+}
+
+/// Options checked to be none.
+///
+/// # Errors
+/// Any field, named.
+pub fn check_no_options(options: &Value) -> Result<Value, KindError> {
+    match options.as_object() {
+        Some(m) if m.is_empty() => Ok(json!({})),
+        Some(m) => {
+            let field = m.keys().next().cloned().unwrap_or_default();
+            let message = format!("unknown field `{field}`: a simulated robot takes no options");
+            Err(KindError::invalid(field, message))
+        }
+        None => Err(KindError::invalid("options", "must be an object")),
+    }
+}
+
+/// How a simulated kind builds its robot from a prepared scenario (named,
+/// pushed by the hand where there is one).
+pub type BuildSimulated =
+    fn(&Prepared, &str, Option<Arc<HandInput>>) -> Result<Box<dyn Robot + Send>, RobotError>;
+
+/// An opened simulated robot: always there, lent from each trial's scenario.
+pub struct SimulatedHandle {
+    name: String,
+    build: BuildSimulated,
+}
+
+impl SimulatedHandle {
+    /// A robot named `name`, built by `build`.
+    pub fn new(name: &str, build: BuildSimulated) -> Self {
+        Self {
+            name: name.to_owned(),
+            build,
+        }
+    }
+}
+
+impl RobotHandle for SimulatedHandle {
+    fn link(&self) -> Link {
+        Link {
+            text: "simulated".into(),
+            state: LinkState::Connected,
+            title: "A simulated robot: always there".into(),
+        }
+    }
+    fn ready(&self) -> Result<Option<f64>, KindError> {
+        Ok(None)
+    }
+    fn lend(&self, lending: &Lending<'_>) -> Result<Box<dyn Robot + Send>, KindError> {
+        let doc = lending.scenario.ok_or_else(|| {
+            KindError::Failed("a session on a simulated robot has no simulated world".into())
+        })?;
+        let scenario: ScenarioConfig = serde_json::from_value(doc.clone())
+            .map_err(|e| KindError::invalid("scenario", e.to_string()))?;
+        // A demonstration's person guides the robot; the impedance
+        // baseline's robot has no stiffness.
+        let method: Method = serde_json::from_value(Value::String(lending.method.to_owned()))
+            .map_err(|e| KindError::invalid("method", e.to_string()))?;
+        let prepared = scenario
+            .prepare(method, RunOptions::default())
+            .map_err(|e| KindError::invalid("scenario", e.to_string()))?;
+        (self.build)(&prepared, &self.name, lending.hand.cloned())
+            .map_err(|e| KindError::Refused(e.to_string()))
+    }
+}
+
+/// The `sim` kind: the ideal closed loop eq. (10), the robot matching the
+/// target impedance exactly.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SimKind;
+
+impl RobotKind for SimKind {
+    fn name(&self) -> &'static str {
+        "sim"
+    }
+    fn summary(&self) -> &'static str {
+        "The ideal simulated robot."
+    }
+    fn simulated(&self) -> bool {
+        true
+    }
+    fn options_schema(&self) -> Value {
+        no_options_schema()
+    }
+    fn check_options(&self, options: &Value) -> Result<Value, KindError> {
+        check_no_options(options)
+    }
+    /// The ideal loop is not a machine: its limits only catch numbers
+    /// running away.
+    fn safety(&self) -> SafetyConfig {
+        SafetyConfig::simulation()
+    }
+    fn open(&self, name: &str, _: &Value, _: &OpenEnv) -> Result<Box<dyn RobotHandle>, KindError> {
+        Ok(Box::new(SimulatedHandle::new(
+            name,
+            |prepared, name, hand| {
+                let mut robot = SimRobot::new(prepared, name)?;
+                if let Some(h) = hand {
+                    robot = robot.with_hand(h);
+                }
+                Ok(Box::new(robot))
+            },
+        )))
+    }
+}
