@@ -11,6 +11,7 @@ use silc_robot::{
     RobotKind,
 };
 
+use crate::arm::ArmSpec;
 use crate::method::Method;
 use crate::scenario::{Prepared, RunOptions, ScenarioConfig};
 use crate::sim_robot::SimRobot;
@@ -117,6 +118,44 @@ impl RobotKind for SimKind {
             name,
             |prepared, name, hand| {
                 let mut robot = SimRobot::new(prepared, name)?;
+                if let Some(h) = hand {
+                    robot = robot.with_hand(h);
+                }
+                Ok(Box::new(robot))
+            },
+        )))
+    }
+}
+
+/// The `arm` kind: the simulated two-link arm driven by controller eq. (8).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ArmKind;
+
+impl RobotKind for ArmKind {
+    fn name(&self) -> &'static str {
+        "arm"
+    }
+    fn summary(&self) -> &'static str {
+        "The simulated two-link arm."
+    }
+    fn simulated(&self) -> bool {
+        true
+    }
+    fn options_schema(&self) -> Value {
+        no_options_schema()
+    }
+    fn check_options(&self, options: &Value) -> Result<Value, KindError> {
+        check_no_options(options)
+    }
+    /// A machine with its joints' limits: a collaborative arm's defaults.
+    fn safety(&self) -> SafetyConfig {
+        SafetyConfig::collaborative()
+    }
+    fn open(&self, name: &str, _: &Value, _: &OpenEnv) -> Result<Box<dyn RobotHandle>, KindError> {
+        Ok(Box::new(SimulatedHandle::new(
+            name,
+            |prepared, name, hand| {
+                let mut robot = SimRobot::arm(prepared, ArmSpec::default(), name)?;
                 if let Some(h) = hand {
                     robot = robot.with_hand(h);
                 }
