@@ -7,8 +7,10 @@
 # the docs check), mdBook in target/mdbook (the book), chromium and the npm
 # packages (the frontend and its browser tests), Mesa's software Vulkan
 # (the tuning lab's GPU tests, where the machine has no GPU), and
-# Schemathesis, the MCAP reader and franka-sim in venvs (the API fuzzer, the
-# recordings' read-back, the simulated Franka arm).
+# Schemathesis, openapi-spec-validator with openapi-python-client, the MCAP
+# reader and franka-sim in venvs (the API fuzzer, the OpenAPI document's
+# check and a client generated from it, the recordings' read-back, the
+# simulated Franka arm).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -119,6 +121,11 @@ fi
 # Panda learning a contact force; the fault cases): venv under target/,
 # SKIP where mujoco cannot be installed.
 bash scripts/test-mujoco.sh
+
+# The OpenAPI document as a scripting user meets it: valid
+# (openapi-spec-validator), and a Python client generated from it alone
+# (openapi-python-client) creates a session, runs a trial, reads its samples.
+bash scripts/openapi-client.sh
 
 # The HTTP API against its own OpenAPI document: a property-based fuzzer
 # (Schemathesis, in a venv under target/), about two minutes.

@@ -1422,7 +1422,7 @@ fn a_sweep_of_a_session_estimates_its_environment_and_recommends_a_learning_rate
     let (status, e) = post(a, &format!("/api/v1/sessions/{id}/sweeps"), &small);
     assert_eq!(
         (status, e["error"]["code"].as_str()),
-        (409, Some("conflict")),
+        (409, Some("sweep_running")),
         "{e}"
     );
     assert_eq!(

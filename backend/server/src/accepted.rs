@@ -112,11 +112,15 @@ pub async fn accept(
     let s = state.storage.session(id).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
+            "trial_running",
             "a trial is running: accept between trials",
         ));
     }
     let (trial, profiles) = state.storage.current_profile(id).await?.ok_or_else(|| {
-        ApiError::conflict("nothing learned since the last reset: run a trial first")
+        ApiError::conflict(
+            "nothing_learned",
+            "nothing learned since the last reset: run a trial first",
+        )
     })?;
     let path = serde_json::json!({
         "path": s.config.path,

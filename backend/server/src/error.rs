@@ -9,6 +9,120 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use utoipa::ToSchema;
 
+/// Every error code the API sends (`error.code`), with what it means.
+pub const CODES: &[(&str, &str)] = &[
+    (
+        "bad_request",
+        "400: the request itself is malformed (a path or query that does not parse)",
+    ),
+    ("malformed_json", "400: the body is not JSON"),
+    ("malformed_body", "400: the body could not be read"),
+    ("unauthorized", "401: no token, or a wrong one"),
+    (
+        "host",
+        "403: the request names a host this server does not answer for",
+    ),
+    (
+        "cross_origin",
+        "403: a state-changing request from another origin",
+    ),
+    ("not_found", "404: no such resource"),
+    (
+        "method_not_allowed",
+        "405: the route does not take this method",
+    ),
+    ("timeout", "408: the request took too long"),
+    ("too_large", "413: the body is over the limit"),
+    (
+        "stale",
+        "412: If-Match names another version of the session: read it again",
+    ),
+    ("unsupported_media_type", "415: send application/json"),
+    ("upgrade_required", "426: the live stream is a WebSocket"),
+    ("invalid", "422: a field is at fault (`field` names it)"),
+    (
+        "trial_running",
+        "409: a trial runs: stop it, or wait for its end",
+    ),
+    (
+        "robot_busy",
+        "409: a trial of another session runs on the robot",
+    ),
+    ("archived", "409: the session is archived"),
+    (
+        "nothing_learned",
+        "409: nothing learned since the last reset: run a trial first",
+    ),
+    (
+        "sweep_running",
+        "409: a sweep runs (one at a time), or has no variants yet",
+    ),
+    ("already_discarded", "409: the trial is discarded already"),
+    ("not_latest", "409: only the latest trial can be discarded"),
+    (
+        "earlier_epoch",
+        "409: the trial belongs to an earlier epoch (before a reset)",
+    ),
+    (
+        "nothing_to_undo",
+        "409: no parameter or obstacle change is left to undo",
+    ),
+    (
+        "not_undoable",
+        "409: the change was recorded before undo existed",
+    ),
+    ("name_taken", "409: a robot of that name exists"),
+    (
+        "too_many_robots",
+        "409: the server drives as many robots as it may",
+    ),
+    (
+        "same_device",
+        "409: this server has the device already, by another name",
+    ),
+    (
+        "not_registered",
+        "409: the robot is not registered with this server",
+    ),
+    (
+        "lease_pending",
+        "409: the server is taking the robot's lease: try again in a second",
+    ),
+    (
+        "driven_elsewhere",
+        "409: another server of the fleet drives the robot",
+    ),
+    (
+        "robot_unavailable",
+        "409: the robot cannot now (no driver connected, an arm that does not answer)",
+    ),
+    (
+        "no_world",
+        "409: it needs a simulated world, and the session is on a real robot",
+    ),
+    ("not_running", "409: nothing runs to stop, or to push"),
+    (
+        "kind_differs",
+        "409: a robot of that name is of another kind there",
+    ),
+    ("rate_limited", "live stream: too many pushes a second"),
+    (
+        "refused",
+        "live stream: a real robot cannot be pushed from the browser",
+    ),
+    ("internal", "500: the server failed (its log says more)"),
+    (
+        "unavailable",
+        "503: the database does not answer: the same request may succeed later",
+    ),
+    ("robot", "503: the robot failed"),
+    (
+        "busy",
+        "503: as many exports as the server computes at once run now",
+    ),
+    ("error", "another status, said in the message"),
+];
+
 /// An API error.
 #[derive(Debug, Clone)]
 pub struct ApiError {
@@ -28,11 +142,8 @@ pub struct ErrorBody {
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ErrorDetail {
-    /// Machine-readable: `malformed_json`, `invalid`, `not_found`,
-    /// `conflict`, `not_running` (nothing runs to stop),
-    /// `driven_elsewhere` (another server of the fleet drives the robot),
-    /// `too_large`, `unsupported_media_type`, `unauthorized`,
-    /// `internal`.
+    /// Machine-readable, one of the codes listed (each said in the
+    /// document's `x-codes`): a 409's says which state refuses it.
     pub code: String,
     pub message: String,
     /// The field at fault, where there is one (`scenario.learning_rate_m_n`).
@@ -45,6 +156,10 @@ pub struct ErrorDetail {
 
 impl ApiError {
     pub fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        debug_assert!(
+            CODES.iter().any(|(c, _)| *c == code),
+            "error code {code:?} is not in CODES"
+        );
         Self {
             status,
             code,
@@ -65,8 +180,10 @@ impl ApiError {
         Self::new(StatusCode::NOT_FOUND, "not_found", message)
     }
 
-    pub fn conflict(message: impl Into<String>) -> Self {
-        Self::new(StatusCode::CONFLICT, "conflict", message)
+    /// 409: the stored state refuses the request; `code` says why (one of
+    /// [`CODES`]: `trial_running`, `archived`, `nothing_learned`, …).
+    pub fn conflict(code: &'static str, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::CONFLICT, code, message)
     }
 
     /// 503: a resource the request needs (the database) does not answer
@@ -108,7 +225,7 @@ impl From<silc_storage::StorageError> for ApiError {
     fn from(e: silc_storage::StorageError) -> Self {
         match e {
             silc_storage::StorageError::NotFound { .. } => Self::not_found(e.to_string()),
-            silc_storage::StorageError::Conflict(m) => Self::conflict(m),
+            silc_storage::StorageError::Conflict { code, message } => Self::conflict(code, message),
             e if e.is_unavailable() => Self::unavailable(format!("storage unavailable: {e}")),
             e => Self::internal(e.to_string()),
         }
@@ -244,7 +361,7 @@ impl From<silc_robot::KindError> for ApiError {
     fn from(e: silc_robot::KindError) -> Self {
         match e {
             silc_robot::KindError::Invalid { field, message } => Self::invalid(field, message),
-            silc_robot::KindError::Refused(message) => Self::conflict(message),
+            silc_robot::KindError::Refused(message) => Self::conflict("robot_unavailable", message),
             silc_robot::KindError::Failed(message) => Self::internal(message),
         }
     }

@@ -42,7 +42,7 @@ pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry
 /// The same export with the options in a JSON body (which may carry a URDF).
 #[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
     request_body(content = ExportQuery, description = "the query's fields, and `urdf` with `end_joint`"),
-    responses((status = 200, description = "the export", headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+    responses((status = 200, description = "the export, in the format's media type", content((serde_json::Value = "application/json"), (String = "text/csv"), (serde_json::Value = "application/yaml"), (String = "text/plain")), headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export_post(
     State(state): AppRef,
     Path(pid): Path<i64>,
@@ -76,7 +76,7 @@ fn rendered_response(r: silc_export::Rendered) -> Response {
 /// An accepted path for another robot: placed in its base frame, timed for
 /// its limits when given, in one of the export formats.
 #[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path), ExportQuery),
-    responses((status = 200, description = "the export, in the format's media type", headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+    responses((status = 200, description = "the export, in the format's media type", content((serde_json::Value = "application/json"), (String = "text/csv"), (serde_json::Value = "application/yaml"), (String = "text/plain")), headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export(
     State(state): AppRef,
     Path(pid): Path<i64>,

@@ -64,7 +64,13 @@ impl AppState {
             return None;
         }
         let holder = self.storage.lease_holder(robot_id).await.ok().flatten();
+        let code = match (registered, &holder) {
+            (_, Some(_)) => "driven_elsewhere",
+            (true, None) => "lease_pending",
+            (false, None) => "not_registered",
+        };
         Some(crate::error::ApiError::conflict(
+            code,
             match (registered, holder) {
                 (_, Some((holder, until))) => {
                     format!("the robot is driven by {holder} (its lease runs until {until})")

@@ -170,10 +170,13 @@ pub fn simulated_scenario(
     what: &str,
 ) -> ApiResult<ScenarioConfig> {
     scenario_of(s, obstacles)?.ok_or_else(|| {
-        ApiError::conflict(format!(
-            "{what} needs a simulated world, and session {} is on a real robot",
-            s.id
-        ))
+        ApiError::conflict(
+            "no_world",
+            format!(
+                "{what} needs a simulated world, and session {} is on a real robot",
+                s.id
+            ),
+        )
     })
 }
 

@@ -203,12 +203,139 @@ pub fn document() -> serde_json::Value {
     schemas["RobotIn"] = robot_in_schema(&kinds, description);
     let description = schemas["RobotPatch"]["description"].clone();
     schemas["RobotPatch"] = robot_patch_schema(&kinds, description);
+    // Every error code, and what it means, where the codes are.
+    let code = &mut schemas["ErrorDetail"]["properties"]["code"];
+    code["enum"] = crate::error::CODES.iter().map(|(c, _)| *c).collect();
+    code["x-codes"] = crate::error::CODES
+        .iter()
+        .map(|(c, what)| ((*c).to_owned(), serde_json::Value::from(*what)))
+        .collect::<serde_json::Map<_, _>>()
+        .into();
+    describe_and_tag(&mut doc);
+    let schemas = &mut doc["components"]["schemas"];
     // λ is positive at both ends of the range a sweep spans.
     let lr = &mut schemas["SweepIn"]["properties"]["learning_rate_range_m_n"];
     if lr.is_object() {
         lr["items"]["exclusiveMinimum"] = 0.into();
     }
     doc
+}
+
+/// The resource an operation is of, as its tag: the path's first segment
+/// under `/api/v1`, and what follows a session's id.
+fn tag_of(path: &str) -> &'static str {
+    let rest = path.trim_start_matches("/api/v1/");
+    let mut parts = rest.split('/');
+    match (parts.next(), parts.nth(1)) {
+        (Some("sessions"), Some("trials")) => {
+            if path.ends_with("/export") {
+                "recordings"
+            } else {
+                "trials"
+            }
+        }
+        (Some("sessions"), Some("obstacles")) => "obstacles",
+        (Some("sessions"), Some("sweeps")) => "tuning lab",
+        (Some("sessions"), Some("live")) => "live",
+        (Some("sessions"), Some("export")) => "recordings",
+        (Some("sessions"), Some("accept" | "accepted-paths")) => "accepted paths",
+        (Some("sessions"), _) => "sessions",
+        (Some("accepted-paths"), _) if path.ends_with("/export") => "exports",
+        (Some("accepted-paths" | "audit"), _) => "library",
+        (Some("robots"), _) => "robots",
+        (Some("urdfs"), _) => "exports",
+        (Some("presets"), _) => "presets",
+        (Some("events"), _) => "library",
+        (Some("login" | "logout"), _) => "access",
+        _ => "document",
+    }
+}
+
+/// What each tag is.
+const TAGS: &[(&str, &str)] = &[
+    (
+        "robots",
+        "The robots a server drives, of the kinds it knows",
+    ),
+    (
+        "sessions",
+        "Teaching sessions: a robot, a path, the learner's parameters",
+    ),
+    (
+        "trials",
+        "Trials of a session: started, stopped, discarded, their samples",
+    ),
+    ("obstacles", "The obstacles of a session's simulated world"),
+    ("accepted paths", "Paths accepted from a session's learning"),
+    (
+        "exports",
+        "An accepted path for another robot: formats, arms, reach",
+    ),
+    ("recordings", "Trials as MCAP recordings"),
+    ("live", "The live stream of a session (WebSocket)"),
+    (
+        "tuning lab",
+        "Sweeps of a session's parameters in simulation",
+    ),
+    (
+        "library",
+        "Accepted paths and changes across sessions, robots and cells",
+    ),
+    ("presets", "The built-in scenarios"),
+    ("access", "The token, as a cookie for the browser"),
+    ("document", "This document"),
+];
+
+/// Every response has a description (what its status means where the
+/// operation does not say), every operation a tag (its resource); the
+/// token is a bearer scheme, optional where the server has none.
+fn describe_and_tag(doc: &mut serde_json::Value) {
+    let meaning = |code: &str| match code {
+        "200" => "OK",
+        "201" => "Created: the new resource (its URL in `Location`)",
+        "202" => "Accepted: started; follow it on the live stream or by polling",
+        "204" => "Done: no content",
+        "412" => "Stale: `If-Match` names another version of the session",
+        "409" => "Conflict: the stored state refuses it (`error.code` says why)",
+        "404" => "No such resource",
+        "422" => "Invalid: `error.field` names the field at fault",
+        "503" => "Unavailable now: the database, the robot, or the server's capacity",
+        _ => "See `error.code`",
+    };
+    if let Some(paths) = doc["paths"].as_object_mut() {
+        for (path, item) in paths.iter_mut() {
+            let Some(ops) = item.as_object_mut() else {
+                continue;
+            };
+            for op in ops.values_mut() {
+                let Some(op) = op.as_object_mut() else {
+                    continue;
+                };
+                op.insert("tags".into(), serde_json::json!([tag_of(path)]));
+                let Some(responses) = op.get_mut("responses").and_then(|r| r.as_object_mut())
+                else {
+                    continue;
+                };
+                for (code, response) in responses.iter_mut() {
+                    if response.get("description").is_none_or(|d| d == "") {
+                        response["description"] = meaning(code).into();
+                    }
+                }
+            }
+        }
+    }
+    doc["tags"] = TAGS
+        .iter()
+        .map(|(name, description)| serde_json::json!({"name": name, "description": description}))
+        .collect();
+    doc["components"]["securitySchemes"] = serde_json::json!({
+        "bearer": {
+            "type": "http",
+            "scheme": "bearer",
+            "description": "The server's token (`--token`), where it has one: every request carries it, the live stream too (or the UI's cookie, from `POST /login`)"
+        }
+    });
+    doc["security"] = serde_json::json!([{}, {"bearer": []}]);
 }
 
 /// `POST /robots`'s body: for each kind, an object of `kind` (that name),
@@ -297,6 +424,51 @@ mod tests {
             .collect();
         keys.sort();
         keys
+    }
+
+    #[test]
+    fn every_response_is_described_every_operation_tagged_and_every_code_listed() {
+        let doc = super::document();
+        let tags: Vec<&str> = super::TAGS.iter().map(|(t, _)| *t).collect();
+        let mut operations = 0;
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                operations += 1;
+                let tag = op["tags"][0].as_str().unwrap_or_default();
+                assert!(tags.contains(&tag), "{method} {path}: tag {tag:?}");
+                for (code, r) in op["responses"].as_object().unwrap() {
+                    assert!(
+                        r["description"].as_str().is_some_and(|d| !d.is_empty()),
+                        "{method} {path} {code}: no description"
+                    );
+                }
+                // Path parameters are the path's own.
+                for p in op["parameters"].as_array().into_iter().flatten() {
+                    if p["in"] == "path" {
+                        let name = p["name"].as_str().unwrap();
+                        assert!(
+                            path.contains(&format!("{{{name}}}")),
+                            "{method} {path}: {name}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(operations > 30, "{operations}");
+        let codes = &doc["components"]["schemas"]["ErrorDetail"]["properties"]["code"]["enum"];
+        for code in [
+            "invalid",
+            "trial_running",
+            "stale",
+            "method_not_allowed",
+            "cross_origin",
+        ] {
+            assert!(codes.as_array().unwrap().contains(&code.into()), "{code}");
+        }
+        assert_eq!(
+            doc["components"]["securitySchemes"]["bearer"]["scheme"],
+            "bearer"
+        );
     }
 
     #[test]

@@ -230,15 +230,19 @@ pub async fn create_robot(
             .contains_key(&r.id);
         let elsewhere = state.storage.lease_holder(r.id).await?;
         if here || elsewhere.is_some() || r.kind != kind.name() {
-            return Err(ApiError::conflict(format!("a robot named {name:?} exists")));
+            return Err(ApiError::conflict(
+                "name_taken",
+                format!("a robot named {name:?} exists"),
+            ));
         }
     }
     // Each robot holds its slot (a bridge robot two threads and a socket)
     // for as long as the server runs.
     if state.robots.lock().expect("robots lock").len() >= MAX_ROBOTS {
-        return Err(ApiError::conflict(format!(
-            "this server drives at most {MAX_ROBOTS} robots, and has as many"
-        )));
+        return Err(ApiError::conflict(
+            "too_many_robots",
+            format!("this server drives at most {MAX_ROBOTS} robots, and has as many"),
+        ));
     }
     let options = Value::Object(input.options);
     let row = state.register_robot(name, kind, options, true).await?;
@@ -340,10 +344,13 @@ impl AppState {
                 .unwrap_or(false);
             if same {
                 let other = self.storage.robot(other).await?.name;
-                return Err(ApiError::conflict(format!(
-                    "the robot {other:?} of this server is the {} at {address} already (as {at})",
-                    kind.name()
-                )));
+                return Err(ApiError::conflict(
+                    "same_device",
+                    format!(
+                        "the robot {other:?} of this server is the {} at {address} already (as {at})",
+                        kind.name()
+                    ),
+                ));
             }
         }
         Ok(())
@@ -374,10 +381,10 @@ impl AppState {
                     .await?
             }
             Some(r) => {
-                return Err(ApiError::conflict(format!(
-                    "a robot named {name:?} exists, of kind {}",
-                    r.kind
-                )));
+                return Err(ApiError::conflict(
+                    "name_taken",
+                    format!("a robot named {name:?} exists, of kind {}", r.kind),
+                ));
             }
             None => {
                 self.storage
@@ -482,6 +489,7 @@ pub async fn update_robot(
         .contains_key(&id)
     {
         return Err(ApiError::conflict(
+            "trial_running",
             "a trial runs on this robot: stop it first",
         ));
     }
@@ -490,6 +498,7 @@ pub async fn update_robot(
         let robots = state.robots.lock().expect("robots lock");
         let slot = robots.get(&id).ok_or_else(|| {
             ApiError::conflict(
+                "driven_elsewhere",
                 "this server does not drive this robot: change it on the one that does",
             )
         })?;

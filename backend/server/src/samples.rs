@@ -73,7 +73,7 @@ pub struct SampleColumns {
 /// text/csv`). Columns: time, progress, speed, offset, its rate, force,
 /// reference and force error as the learner acted on it per normal axis (the second axis is 0 on a 2-D path).
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/trials/{n}/samples", params(("id" = i64, Path), ("n" = i64, Path)),
-    responses((status = 200, description = "JSON columns, or CSV with a header row", body = SampleColumns), (status = 404, body = ErrorBody)))]
+    responses((status = 200, description = "JSON columns, or CSV with a header row (`Accept: text/csv`)", content((SampleColumns = "application/json"), (String = "text/csv"))), (status = 404, body = ErrorBody)))]
 pub async fn trial_samples(
     State(state): AppRef,
     Path((id, n)): Path<(i64, i64)>,

@@ -415,7 +415,10 @@ pub async fn patch_session(
     );
     if state.session_busy(id) && (p.overrides.is_some() || p.safety.is_some() || p.status.is_some())
     {
-        return Err(ApiError::conflict("a trial is running: stop it first"));
+        return Err(ApiError::conflict(
+            "trial_running",
+            "a trial is running: stop it first",
+        ));
     }
     let mut changed = Vec::new();
     if let Some(name) = &p.name {
@@ -474,7 +477,10 @@ pub async fn patch_session(
     responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn delete_session(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<StatusCode> {
     if state.session_busy(id) {
-        return Err(ApiError::conflict("a trial is running: stop it first"));
+        return Err(ApiError::conflict(
+            "trial_running",
+            "a trial is running: stop it first",
+        ));
     }
     state.storage.delete_session(id).await?;
     Ok(StatusCode::NO_CONTENT)

@@ -175,7 +175,7 @@ pub async fn create_sweep(
             estimate,
         ),
         (None, None) => {
-            return Err(ApiError::conflict(format!(
+            return Err(ApiError::conflict("no_world", format!(
                 "session {id} is on a real robot: the lab models its environment from its trials, \
                  and needs at least two finished trials with samples that differ enough ({})",
                 environment["reason"].as_str().unwrap_or("none yet")
@@ -190,9 +190,10 @@ pub async fn create_sweep(
     {
         let mut slot = state.sweep.running.lock().expect("sweep lock");
         if let Some((other, _)) = slot.as_ref() {
-            return Err(ApiError::conflict(format!(
-                "sweep {other} is running: one at a time"
-            )));
+            return Err(ApiError::conflict(
+                "sweep_running",
+                format!("sweep {other} is running: one at a time"),
+            ));
         }
         *slot = Some((0, Arc::clone(&progress)));
     }
@@ -417,16 +418,18 @@ pub async fn list_sweeps(
 
 /// `?format=csv`: a row per variant instead.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct SweepQuery {
     /// `json` (default) or `csv`.
+    #[param(pattern = "^(json|csv)$")]
     pub format: Option<String>,
 }
 
 /// A sweep: its progress while running; its heat map, recommendation and
 /// environment once completed; `?format=csv` for a row per variant.
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/sweeps/{sid}", params(("id" = i64, Path), ("sid" = i64, Path), SweepQuery),
-    responses((status = 200, body = SweepOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, description = "the sweep (JSON), or a row per variant (`?format=csv`)", content((SweepOut = "application/json"), (String = "text/csv"))), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn get_sweep(
     State(state): AppRef,
     Path((id, sid)): Path<(i64, i64)>,
@@ -438,7 +441,10 @@ pub async fn get_sweep(
         None | Some("json") => Ok(Json(sweep_out(&state, row)).into_response()),
         Some("csv") => {
             let csv = state.storage.sweep_csv(id, sid).await?.ok_or_else(|| {
-                ApiError::conflict(format!("sweep {sid} is {}: no variants yet", row.status))
+                ApiError::conflict(
+                    "sweep_running",
+                    format!("sweep {sid} is {}: no variants yet", row.status),
+                )
             })?;
             Ok((
                 [

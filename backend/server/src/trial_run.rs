@@ -67,6 +67,7 @@ impl RobotClaim {
         let mut all = state.running.lock().expect("running lock");
         if all.contains_key(&robot_id) {
             return Err(ApiError::conflict(
+                "robot_busy",
                 "a trial is already running on this robot",
             ));
         }
@@ -125,7 +126,7 @@ pub async fn start_trial(
 ) -> Result<silc_storage::Trial, ApiError> {
     let session = state.storage.session(session_id).await?;
     if session.status != SessionStatus::Active {
-        return Err(ApiError::conflict("the session is archived"));
+        return Err(ApiError::conflict("archived", "the session is archived"));
     }
     let obstacles = load_obstacles(state, session_id).await?;
     let scenario = scenario_of(&session, &obstacles)?;
@@ -205,7 +206,10 @@ type KindAndHandle = (Arc<dyn RobotKind>, Arc<dyn RobotHandle>);
 fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError> {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&robot_id).ok_or_else(|| {
-        ApiError::conflict("the session's robot is not registered with this server")
+        ApiError::conflict(
+            "not_registered",
+            "the session's robot is not registered with this server",
+        )
     })?;
     Ok((Arc::clone(&slot.kind), Arc::clone(&slot.handle)))
 }

@@ -75,7 +75,10 @@ pub async fn editable(
     let s = state.storage.session(id).await?;
     check_if_match(state, id, headers).await?;
     if state.session_busy(id) {
-        return Err(ApiError::conflict(format!("a trial is running: {what}")));
+        return Err(ApiError::conflict(
+            "trial_running",
+            format!("a trial is running: {what}"),
+        ));
     }
     Ok(s)
 }

@@ -128,10 +128,13 @@ impl Storage {
             let id = match target_robots.iter().find(|t| t.name == r.name) {
                 Some(t) if t.kind == r.kind => t.id,
                 Some(t) => {
-                    return Err(StorageError::Conflict(format!(
-                        "robot {:?} is a {} here and a {} there: rename one first",
-                        r.name, r.kind, t.kind
-                    )));
+                    return Err(StorageError::Conflict {
+                        code: "kind_differs",
+                        message: format!(
+                            "robot {:?} is a {} here and a {} there: rename one first",
+                            r.name, r.kind, t.kind
+                        ),
+                    });
                 }
                 None => {
                     report.robots_created += 1;

@@ -83,9 +83,10 @@ pub enum StorageError {
     #[error("corrupt sample batch of trial {trial_id}")]
     Corrupt { trial_id: i64 },
     /// The request does not fit the stored state (a trial that is not the
-    /// latest, one already discarded).
-    #[error("{0}")]
-    Conflict(String),
+    /// latest, one already discarded): `code` says which, as the API's
+    /// error codes do.
+    #[error("{message}")]
+    Conflict { code: &'static str, message: String },
     /// A database address that names no engine silc speaks.
     #[error("{0}")]
     Address(String),

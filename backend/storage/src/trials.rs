@@ -196,17 +196,18 @@ impl Storage {
                 .bind(session_id)
                 .fetch_one(&mut *tx)
                 .await?;
-            let conflict = |m: String| Err(StorageError::Conflict(m));
+            let conflict = |code, message: String| Err(StorageError::Conflict { code, message });
             if t.discarded_at.is_some() {
-                return conflict(format!("trial {number} is discarded already"));
+                return conflict("already_discarded", format!("trial {number} is discarded already"));
             }
             if t.status == TrialState::Running {
-                return conflict(format!("trial {number} is running: stop it first"));
+                return conflict("trial_running", format!("trial {number} is running: stop it first"));
             }
             if t.epoch != epoch {
-                return conflict(format!(
-                    "trial {number} belongs to an earlier epoch (before a reset)"
-                ));
+                return conflict(
+                    "earlier_epoch",
+                    format!("trial {number} belongs to an earlier epoch (before a reset)"),
+                );
             }
             let (later,): (i64,) = sqlx::query_as(
                 "SELECT COUNT(*) FROM trials WHERE session_id = $1 AND number > $2 AND discarded_at IS NULL",
@@ -217,6 +218,7 @@ impl Storage {
             .await?;
             if later > 0 {
                 return conflict(
+                    "not_latest",
                     "only the latest trial can be discarded; discard the later ones first".into(),
                 );
             }

@@ -68,16 +68,20 @@ impl Storage {
             .fetch_all(&mut *tx)
             .await?;
             let Some(last) = changes.into_iter().find(|e| !undone.contains(&e.id)) else {
-                return Err(StorageError::Conflict(
-                    "nothing to undo: no parameter or obstacle change left".into(),
-                ));
+                return Err(StorageError::Conflict {
+                    code: "nothing_to_undo",
+                    message: "nothing to undo: no parameter or obstacle change left".into(),
+                });
             };
             let detail: serde_json::Value = serde_json::from_str(&last.detail).unwrap_or_default();
             let old = || {
-                StorageError::Conflict(format!(
-                    "change {} was recorded before undo existed: it cannot be undone",
-                    last.id
-                ))
+                StorageError::Conflict {
+                    code: "not_undoable",
+                    message: format!(
+                        "change {} was recorded before undo existed: it cannot be undone",
+                        last.id
+                    ),
+                }
             };
             let before = &detail["before"];
             match last.kind.as_str() {

@@ -1,0 +1,54 @@
+"""A scripting user's check of the OpenAPI document: a Python client
+generated from it alone (openapi-python-client) creates a session, runs a
+trial to its end, reads its samples and the session's changes.
+
+    python scripts/openapi-client.py API_URL   (the generated client importable)
+"""
+
+import sys
+import time
+
+from silc_client import Client
+from silc_client.api.robots import list_robots
+from silc_client.api.sessions import create_session, get_session
+from silc_client.api.trials import create_trial, get_trial, trial_samples
+from silc_client.models import ErrorBody, SessionIn, TrialIn
+
+base = sys.argv[1]
+client = Client(base_url=base, raise_on_unexpected_status=True)
+
+robots = list_robots.sync(client=client)
+sim = next(r for r in robots if r.simulated)
+session = create_session.sync(
+    client=client,
+    body=SessionIn(name="from python", robot_id=sim.id, preset="teach-one-obstacle"),
+)
+assert not isinstance(session, ErrorBody), session
+assert session.name == "from python" and session.version >= 1, session
+
+# A bad one is refused, naming the field, in the document's error shape.
+refused = create_session.sync(
+    client=client,
+    body=SessionIn(name="bad", robot_id=sim.id, preset="no-such-preset"),
+)
+assert isinstance(refused, ErrorBody) and refused.error.field == "preset", refused
+
+trial = create_trial.sync(id=session.id, client=client, body=TrialIn())
+assert not isinstance(trial, ErrorBody), trial
+deadline = time.monotonic() + 120
+while True:
+    t = get_trial.sync(id=session.id, n=trial.number, client=client)
+    if t.status != "running":
+        break
+    assert time.monotonic() < deadline, "the trial never ended"
+    time.sleep(0.2)
+assert t.status == "completed", t
+columns = trial_samples.sync(id=session.id, n=trial.number, client=client)
+assert columns.count == t.samples and columns.count > 100, (columns.count, t.samples)
+assert len(columns.t_s) == columns.count and len(columns.f_n) == columns.count
+again = get_session.sync(id=session.id, client=client)
+assert again.id == session.id
+print(
+    f"openapi client: ok (session {session.id}, trial {t.number}: {columns.count} samples, "
+    f"mean |ef| {t.mean_abs_force_error_n:.4f} N)"
+)
