@@ -92,7 +92,11 @@ pub async fn accept(
     Path(id): Path<i64>,
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
-) -> ApiResult<(StatusCode, Json<AcceptedOut>)> {
+) -> ApiResult<(
+    StatusCode,
+    [(axum::http::HeaderName, String); 1],
+    Json<AcceptedOut>,
+)> {
     let input: AcceptIn = optional_body(&headers, body)?;
     let name = input
         .name
@@ -130,7 +134,8 @@ pub async fn accept(
         .storage
         .accept(id, Some(trial), &path, name, input.comment.as_deref())
         .await?;
-    Ok((StatusCode::CREATED, Json(accepted_out(a))))
+    let at = crate::json::location(format!("/api/v1/accepted-paths/{}", a.id));
+    Ok((StatusCode::CREATED, at, Json(accepted_out(a))))
 }
 
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/accepted-paths", params(("id" = i64, Path)),

@@ -55,6 +55,11 @@ pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
     }
 }
 
+/// `Location: path`, for a response that created what is at `path`.
+pub fn location(path: String) -> [(axum::http::HeaderName, String); 1] {
+    [(axum::http::header::LOCATION, path)]
+}
+
 /// A name's rule ([`check_name`]) as a JSON Schema pattern: not only spaces,
 /// no control characters.
 pub const NAME_PATTERN: &str =

@@ -24,7 +24,9 @@ pub mod login;
 pub mod model;
 pub mod obstacles;
 pub mod openapi;
+pub mod page;
 pub mod presets;
+mod query;
 pub mod recordings;
 pub mod robots;
 pub mod samples;
@@ -245,6 +247,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(recordings::router())
         .merge(openapi::router())
         .merge(login::router())
+        .route_layer(middleware::from_fn(query::known_query))
         .fallback(|| async { ApiError::not_found("no such route") });
     let ui_service = match ui {
         Some(dir) if dir.join("index.html").is_file() => {

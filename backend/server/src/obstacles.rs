@@ -118,6 +118,7 @@ pub async fn create_obstacle(
     Ok((
         StatusCode::CREATED,
         crate::version::etag_header(v),
+        crate::json::location(format!("/api/v1/sessions/{id}/obstacles/{}", row.id)),
         Json(obstacle_out(row.id, &o)),
     ))
 }

@@ -316,9 +316,17 @@ fn describe_and_tag(doc: &mut serde_json::Value) {
                 else {
                     continue;
                 };
+                // What a creation created is at its `Location`.
+                let creates = path.ends_with("/trials") || path.ends_with("/sweeps");
                 for (code, response) in responses.iter_mut() {
                     if response.get("description").is_none_or(|d| d == "") {
                         response["description"] = meaning(code).into();
+                    }
+                    if code == "201" || (code == "202" && creates) {
+                        response["headers"]["Location"] = serde_json::json!({
+                            "description": "where what was created is (its URL under the server)",
+                            "schema": {"type": "string"}
+                        });
                     }
                 }
             }

@@ -211,7 +211,11 @@ pub async fn list_robots(State(state): AppRef) -> ApiResult<Json<Vec<RobotOut>>>
 pub async fn create_robot(
     State(state): AppRef,
     Body(input): Body<RobotIn>,
-) -> ApiResult<(StatusCode, Json<RobotOut>)> {
+) -> ApiResult<(
+    StatusCode,
+    [(axum::http::HeaderName, String); 1],
+    Json<RobotOut>,
+)> {
     let name = crate::json::check_name(&input.name, 64)?;
     let kind = Arc::clone(
         state
@@ -246,7 +250,12 @@ pub async fn create_robot(
     }
     let options = Value::Object(input.options);
     let row = state.register_robot(name, kind, options, true).await?;
-    Ok((StatusCode::CREATED, Json(robot_out(&state, row, None, &[]))))
+    let at = crate::json::location(format!("/api/v1/robots/{}", row.id));
+    Ok((
+        StatusCode::CREATED,
+        at,
+        Json(robot_out(&state, row, None, &[])),
+    ))
 }
 
 /// `work` off the async workers (a kind may resolve a host name, bind a

@@ -304,13 +304,24 @@ pub async fn session_out(state: &AppState, s: silc_storage::Session) -> ApiResul
     })
 }
 
-#[utoipa::path(get, path = "/api/v1/sessions", responses((status = 200, body = Vec<SessionOut>)))]
-pub async fn list_sessions(State(state): AppRef) -> ApiResult<Json<Vec<SessionOut>>> {
-    let mut out = Vec::new();
-    for s in state.storage.sessions().await? {
+/// The sessions, by id; a page of them with `limit` and `after`.
+#[utoipa::path(get, path = "/api/v1/sessions", params(crate::page::Page),
+    responses((status = 200, body = Vec<SessionOut>, headers(("link" = String, description = "the next page, while there is one: `<…?limit=N&after=ID>; rel=\"next\"`"))), (status = 422, body = ErrorBody)))]
+pub async fn list_sessions(
+    State(state): AppRef,
+    q: Result<axum::extract::Query<crate::page::Page>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<(axum::http::HeaderMap, Json<Vec<SessionOut>>)> {
+    let page = crate::page::Page::of(q)?;
+    let (headers, sessions) = page.cut(
+        state.storage.sessions().await?,
+        |s| s.id,
+        "/api/v1/sessions",
+    );
+    let mut out = Vec::with_capacity(sessions.len());
+    for s in sessions {
         out.push(session_out(&state, s).await?);
     }
-    Ok(Json(out))
+    Ok((headers, Json(out)))
 }
 
 #[utoipa::path(post, path = "/api/v1/sessions", request_body = SessionIn,
@@ -319,7 +330,11 @@ pub async fn list_sessions(State(state): AppRef) -> ApiResult<Json<Vec<SessionOu
 pub async fn create_session(
     State(state): AppRef,
     Body(input): Body<SessionIn>,
-) -> ApiResult<(StatusCode, Json<SessionOut>)> {
+) -> ApiResult<(
+    StatusCode,
+    [(axum::http::HeaderName, String); 1],
+    Json<SessionOut>,
+)> {
     let name = crate::json::check_name(&input.name, 200)?;
     let robot = state.storage.robot(input.robot_id).await.map_err(|_| {
         let mut e = ApiError::invalid("robot_id", format!("no robot {}", input.robot_id));
@@ -384,7 +399,8 @@ pub async fn create_session(
             &obstacles,
         )
         .await?;
-    Ok((StatusCode::CREATED, Json(session_out(&state, s).await?)))
+    let at = crate::json::location(format!("/api/v1/sessions/{}", s.id));
+    Ok((StatusCode::CREATED, at, Json(session_out(&state, s).await?)))
 }
 
 #[utoipa::path(get, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),

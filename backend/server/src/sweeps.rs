@@ -129,7 +129,11 @@ pub async fn create_sweep(
     State(state): AppRef,
     Path(id): Path<i64>,
     Body(input): Body<SweepIn>,
-) -> ApiResult<(StatusCode, Json<SweepOut>)> {
+) -> ApiResult<(
+    StatusCode,
+    [(axum::http::HeaderName, String); 1],
+    Json<SweepOut>,
+)> {
     let session = state.storage.session(id).await?;
     let backend = Backend::parse(input.backend.as_deref().unwrap_or("auto")).map_err(lab_error)?;
     let obstacles: Vec<silc_sim::Obstacle> = state
@@ -220,7 +224,8 @@ pub async fn create_sweep(
             )
         })
         .map_err(|e| ApiError::internal(format!("cannot start the sweep: {e}")))?;
-    Ok((StatusCode::ACCEPTED, Json(sweep_out(&state, row))))
+    let at = crate::json::location(format!("/api/v1/sessions/{id}/sweeps/{sweep_id}"));
+    Ok((StatusCode::ACCEPTED, at, Json(sweep_out(&state, row))))
 }
 
 /// Simulates, reports, stores; frees the slot.

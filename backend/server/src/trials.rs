@@ -105,7 +105,11 @@ pub async fn create_trial(
     Path(id): Path<i64>,
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
-) -> ApiResult<(StatusCode, Json<TrialOut>)> {
+) -> ApiResult<(
+    StatusCode,
+    [(axum::http::HeaderName, String); 1],
+    Json<TrialOut>,
+)> {
     let input: TrialIn = optional_body(&headers, body)?;
     let kind = match (input.kind.as_deref(), input.use_as_initial_path) {
         (None | Some("learning"), None | Some(false)) => NewTrial::Learning,
@@ -131,23 +135,35 @@ pub async fn create_trial(
     let t = start_trial(&state, id, kind).await?;
     Ok((
         StatusCode::ACCEPTED,
+        crate::json::location(format!("/api/v1/sessions/{id}/trials/{}", t.number)),
         Json(trial_out(t, s.accept_threshold_n)),
     ))
 }
 
-#[utoipa::path(get, path = "/api/v1/sessions/{id}/trials", params(("id" = i64, Path)),
-    responses((status = 200, body = Vec<TrialOut>), (status = 404, body = ErrorBody)))]
+/// A session's trials, by number; a page of them with `limit` and `after`
+/// (a trial's number).
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/trials", params(("id" = i64, Path), crate::page::Page),
+    responses((status = 200, body = Vec<TrialOut>, headers(("link" = String, description = "the next page, while there is one"))), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn list_trials(
     State(state): AppRef,
     Path(id): Path<i64>,
-) -> ApiResult<Json<Vec<TrialOut>>> {
+    q: Result<axum::extract::Query<crate::page::Page>, axum::extract::rejection::QueryRejection>,
+) -> ApiResult<(axum::http::HeaderMap, Json<Vec<TrialOut>>)> {
+    let page = crate::page::Page::of(q)?;
     let s = state.storage.session(id).await?;
-    let trials = state.storage.trials(id).await?;
-    Ok(Json(
-        trials
-            .into_iter()
-            .map(|t| trial_out(t, s.accept_threshold_n))
-            .collect(),
+    let (headers, trials) = page.cut(
+        state.storage.trials(id).await?,
+        |t| t.number,
+        &format!("/api/v1/sessions/{id}/trials"),
+    );
+    Ok((
+        headers,
+        Json(
+            trials
+                .into_iter()
+                .map(|t| trial_out(t, s.accept_threshold_n))
+                .collect(),
+        ),
     ))
 }
 

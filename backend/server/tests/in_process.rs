@@ -1,0 +1,197 @@
+//! The API's rules in-process, through the router (no server process, no
+//! socket): query parameters only as documented, pages of the lists that
+//! grow, `Location` on what a request created.
+
+use std::sync::Arc;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use serde_json::{Value, json};
+use silc_server::{Access, Server, ServerConfig};
+use tower::ServiceExt;
+
+/// A server on a throwaway SQLite file with the simulated robot, and its
+/// router to send requests through.
+async fn app(name: &str) -> (axum::Router, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("silc-in-process-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let kinds = silc_server::kinds::registry(Default::default());
+    let server = Server::start(ServerConfig {
+        addr: "127.0.0.1:0".parse().unwrap(),
+        db: silc_storage::Address::parse(dir.join("silc.db").to_str().unwrap()).unwrap(),
+        cell: None,
+        robots: vec![kinds.parse_cli("sim").unwrap()],
+        token: None,
+        pace: silc_robot::Pace::AsFastAsPossible,
+        storage_outage_bound: std::time::Duration::from_secs(30),
+        ui: None,
+        urdf_dir: None,
+        kinds,
+    })
+    .await
+    .unwrap();
+    let access = Access {
+        token: None,
+        loopback_only: true,
+    };
+    (
+        silc_server::router(Arc::clone(&server.state), access, None),
+        dir,
+    )
+}
+
+/// `method path` with a JSON `body` (or none): the status, the headers and
+/// the body as JSON.
+async fn send(
+    app: &axum::Router,
+    method: &str,
+    path: &str,
+    body: Option<Value>,
+) -> (StatusCode, axum::http::HeaderMap, Value) {
+    let mut request = Request::builder()
+        .method(method)
+        .uri(path)
+        .header(header::HOST, "127.0.0.1");
+    let body = match body {
+        Some(b) => {
+            request = request.header(header::CONTENT_TYPE, "application/json");
+            Body::from(b.to_string())
+        }
+        None => Body::empty(),
+    };
+    let response = app
+        .clone()
+        .oneshot(request.body(body).unwrap())
+        .await
+        .unwrap();
+    let (parts, body) = response.into_parts();
+    let bytes = axum::body::to_bytes(body, 1 << 24).await.unwrap();
+    let value = serde_json::from_slice(&bytes).unwrap_or(Value::Null);
+    (parts.status, parts.headers, value)
+}
+
+#[tokio::test]
+async fn only_documented_query_parameters_are_taken_on_every_route() {
+    let (app, dir) = app("query").await;
+    for path in [
+        "/api/v1/sessions?limt=1",
+        "/api/v1/robots?limit=1",
+        "/api/v1/presets?x=1",
+        "/api/v1/sessions/1/trials?page=2",
+        "/api/v1/urdfs?name=ur5",
+    ] {
+        let (status, _, e) = send(&app, "GET", path, None).await;
+        let key = path.split('?').nth(1).unwrap().split('=').next().unwrap();
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (StatusCode::UNPROCESSABLE_ENTITY, Some(key)),
+            "{path}: {e}"
+        );
+        assert!(
+            e["error"]["message"]
+                .as_str()
+                .unwrap()
+                .contains("unknown query parameter"),
+            "{e}"
+        );
+    }
+    // A change with a query it does not take is refused before it is made.
+    let (status, _, _) = send(
+        &app,
+        "POST",
+        "/api/v1/sessions?dry_run=1",
+        Some(json!({"name": "q", "robot_id": 1, "preset": "teach-one-obstacle"})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+    let (_, _, sessions) = send(&app, "GET", "/api/v1/sessions", None).await;
+    assert_eq!(sessions, json!([]), "nothing stored");
+    // What the document lists passes.
+    let (status, _, _) = send(&app, "GET", "/api/v1/sessions?limit=1&after=0", None).await;
+    assert_eq!(status, StatusCode::OK);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[tokio::test]
+async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
+    let (app, dir) = app("pages").await;
+    let mut ids = Vec::new();
+    for n in 0..5 {
+        let (status, headers, s) = send(
+            &app,
+            "POST",
+            "/api/v1/sessions",
+            Some(
+                json!({"name": format!("page {n}"), "robot_id": 1, "preset": "teach-one-obstacle"}),
+            ),
+        )
+        .await;
+        assert_eq!(status, StatusCode::CREATED, "{s}");
+        let id = s["id"].as_i64().unwrap();
+        assert_eq!(headers[header::LOCATION], format!("/api/v1/sessions/{id}"));
+        ids.push(id);
+    }
+    // Page by page, each the next page's address, the last none.
+    let mut seen = Vec::new();
+    let mut next = Some("/api/v1/sessions?limit=2".to_owned());
+    while let Some(path) = next.take() {
+        let (status, headers, page) = send(&app, "GET", &path, None).await;
+        assert_eq!(status, StatusCode::OK, "{page}");
+        let page = page.as_array().unwrap();
+        assert!(page.len() <= 2);
+        seen.extend(page.iter().map(|s| s["id"].as_i64().unwrap()));
+        next = headers.get(header::LINK).map(|l| {
+            let l = l.to_str().unwrap();
+            assert!(l.ends_with("; rel=\"next\""), "{l}");
+            l[1..l.find('>').unwrap()].to_owned()
+        });
+    }
+    assert_eq!(seen, ids);
+    let (_, headers, all) = send(&app, "GET", "/api/v1/sessions", None).await;
+    assert_eq!(
+        (all.as_array().unwrap().len(), headers.get(header::LINK)),
+        (5, None)
+    );
+    for (path, field) in [
+        ("/api/v1/sessions?limit=0", "limit"),
+        ("/api/v1/sessions?limit=1001", "limit"),
+        ("/api/v1/sessions?after=-1", "after"),
+        ("/api/v1/sessions?limit=two", "limit"),
+    ] {
+        let (status, _, e) = send(&app, "GET", path, None).await;
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (StatusCode::UNPROCESSABLE_ENTITY, Some(field)),
+            "{path}: {e}"
+        );
+    }
+    // A trial started is where the answer says.
+    let id = ids[0];
+    let (status, headers, t) = send(
+        &app,
+        "POST",
+        &format!("/api/v1/sessions/{id}/trials"),
+        Some(json!({})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::ACCEPTED, "{t}");
+    let at = headers[header::LOCATION].to_str().unwrap().to_owned();
+    assert_eq!(at, format!("/api/v1/sessions/{id}/trials/1"));
+    let (status, _, again) = send(&app, "GET", &at, None).await;
+    assert_eq!((status, &again["number"]), (StatusCode::OK, &json!(1)));
+    // A robot registered likewise.
+    let (status, headers, r) = send(
+        &app,
+        "POST",
+        "/api/v1/robots",
+        Some(json!({"kind": "sim", "name": "second"})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{r}");
+    assert_eq!(
+        headers[header::LOCATION],
+        format!("/api/v1/robots/{}", r["id"])
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
