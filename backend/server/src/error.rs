@@ -324,18 +324,59 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
         ));
     }
     let de = &mut serde_json::Deserializer::from_slice(bytes);
-    serde_path_to_error::deserialize(de).map_err(|e| {
+    serde_path_to_error::deserialize(de).or_else(|e| {
         // Only on the way out: the body again, as a value, to name the
         // field from (it is well-formed: checked above).
         let body = serde_json::from_slice(bytes).unwrap_or(serde_json::Value::Null);
-        shape_error::<T>(&body, &e)
+        integral_retry(body, &e)
     })
+}
+
+/// JSON Schema's integers include `36172.0`: a body refused only for an
+/// integral float where an integer belongs is read again with such floats
+/// as integers; else the first error stands.
+fn integral_retry<T: DeserializeOwned>(
+    mut body: serde_json::Value,
+    e: &serde_path_to_error::Error<serde_json::Error>,
+) -> Result<T, ApiError> {
+    if e.inner()
+        .to_string()
+        .starts_with("invalid type: floating point")
+        && integral_floats(&mut body)
+        && let Ok(v) = serde_json::from_value(body.clone())
+    {
+        return Ok(v);
+    }
+    Err(shape_error::<T>(&body, e))
+}
+
+/// Every float in `v` with no fraction (within ±2^53) as an integer;
+/// whether there was one.
+fn integral_floats(v: &mut serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x.fract() == 0.0 && x.abs() <= 9_007_199_254_740_992.0 {
+                *v = (x as i64).into();
+                true
+            } else {
+                false
+            }
+        }
+        serde_json::Value::Array(items) => items
+            .iter_mut()
+            .fold(false, |any, i| integral_floats(i) | any),
+        serde_json::Value::Object(map) => map
+            .values_mut()
+            .fold(false, |any, i| integral_floats(i) | any),
+        _ => false,
+    }
 }
 
 /// A JSON value already parsed, as `T`: a wrong shape answers 422 naming the
 /// field (as [`parse`] does for bytes).
 pub fn parse_value<T: DeserializeOwned>(value: serde_json::Value) -> Result<T, ApiError> {
-    serde_path_to_error::deserialize(&value).map_err(|e| shape_error::<T>(&value, &e))
+    serde_path_to_error::deserialize(&value).or_else(|e| integral_retry(value.clone(), &e))
 }
 
 /// 422 for a body of the wrong shape, naming the field down to the leaf
@@ -371,5 +412,24 @@ impl From<silc_robot::KindError> for ApiError {
 impl From<JsonRejection> for ApiError {
     fn from(e: JsonRejection) -> Self {
         Self::new(e.status(), "invalid", e.body_text())
+    }
+}
+
+#[cfg(test)]
+mod integral_tests {
+    #[test]
+    fn an_integral_float_is_an_integer_where_one_belongs() {
+        #[derive(serde::Deserialize, Debug)]
+        #[allow(dead_code)]
+        struct S {
+            variants: usize,
+            rate: f64,
+        }
+        let s: S = super::parse(br#"{"variants": 36172.0, "rate": 2.5}"#).unwrap();
+        assert_eq!(s.variants, 36172);
+        let e = super::parse::<S>(br#"{"variants": 36172.5, "rate": 2.5}"#).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("variants"), "{e:?}");
+        let e = super::parse::<S>(br#"{"variants": -1.0, "rate": 2.5}"#).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("variants"), "{e:?}");
     }
 }

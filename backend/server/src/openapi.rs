@@ -213,6 +213,11 @@ pub fn document() -> serde_json::Value {
         .into();
     describe_and_tag(&mut doc);
     let schemas = &mut doc["components"]["schemas"];
+    // Only a demonstration traces a path to keep.
+    schemas["TrialIn"]["not"] = serde_json::json!({
+        "required": ["kind", "use_as_initial_path"],
+        "properties": {"kind": {"const": "learning"}, "use_as_initial_path": {"const": true}}
+    });
     // λ is positive at both ends of the range a sweep spans.
     let lr = &mut schemas["SweepIn"]["properties"]["learning_rate_range_m_n"];
     if lr.is_object() {
