@@ -98,7 +98,7 @@ fn an_arm_says_how_much_of_a_path_it_reaches_where_it_is_placed() {
     refused(
         &format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&bogus=1"),
         422,
-        Some("query"),
+        Some("bogus"),
     );
     refused(
         &format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&x_m=NaN"),

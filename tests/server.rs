@@ -451,7 +451,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
             "format=json&max_velocity_m_s=1&max_acceleration_m_s2=1&sample_period_s=0.01&max_jerk_m_s3=inf",
             "max_jerk_m_s3",
         ),
-        ("format=json&colour=red", "query"),
+        ("format=json&colour=red", "colour"),
         ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
         ("format=json&reach_m=0,-1,-1,0.7,1,1", "frame"),
         ("format=json&reach_m=1,2", "reach_m"),

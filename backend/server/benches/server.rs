@@ -36,7 +36,7 @@ async fn start(
         addr: "127.0.0.1:0".parse().unwrap(),
         db: silc_storage::Address::Sqlite(dir.join("bench.db")),
         cell: None,
-        storage_outage_bound: silc_server::trial_run::STORAGE_OUTAGE_BOUND,
+        storage_outage_bound: silc_server::trial_pipeline::STORAGE_OUTAGE_BOUND,
         robots: vec![kinds.parse_cli("sim").expect("the simulated robot")],
         token: None,
         pace,

@@ -12,6 +12,7 @@
 pub mod accepted;
 pub mod activity;
 pub mod changes;
+mod claim;
 pub mod error;
 pub mod export;
 mod field;
@@ -33,6 +34,7 @@ pub mod samples;
 pub mod sessions;
 pub mod state;
 pub mod sweeps;
+pub mod trial_pipeline;
 pub mod trial_run;
 mod trial_store;
 pub mod trials;
@@ -83,7 +85,7 @@ pub struct ServerConfig {
     /// How fast simulated robots run.
     pub pace: Pace,
     /// How long a trial runs on while the database does not answer
-    /// ([`trial_run::STORAGE_OUTAGE_BOUND`] by default).
+    /// ([`trial_pipeline::STORAGE_OUTAGE_BOUND`] by default).
     pub storage_outage_bound: Duration,
     /// The operator's UI (the built `frontend/dist`), served at `/`.
     pub ui: Option<PathBuf>,

@@ -4,22 +4,18 @@
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::sync::mpsc::{Receiver, sync_channel};
-use std::time::Duration;
 
+use crate::claim::RobotClaim;
+use crate::trial_pipeline::BoxedRobot;
 use crate::trial_store::Writer;
 use silc_learner::{Controller, NominalPath, Profile, SessionStatus, TeachingSession, TrialKind};
-use silc_robot::{
-    ChannelSink, Event, Guarded, HandInput, Lending, Pace, Robot, RobotHandle, RobotKind, Runner,
-    SafetyConfig, TrialSpec,
-};
+use silc_robot::{Guarded, HandInput, Lending, RobotHandle, RobotKind, SafetyConfig, TrialSpec};
 use silc_sim::{Method, Prepared, RunOptions, ScenarioConfig};
-use tokio::sync::broadcast;
 
 use crate::error::ApiError;
 use crate::model::scenario_of;
 use crate::obstacles::load_obstacles;
-use crate::state::{AppState, Live, Running, unix_ms};
+use crate::state::{AppState, Running};
 
 /// What a new trial is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,70 +42,6 @@ impl NewTrial {
         match self {
             Self::Learning => TrialKind::Learning,
             Self::Demonstration { .. } => TrialKind::Demonstration,
-        }
-    }
-}
-
-/// A robot claimed for one trial: while it lives, the robot answers 409 to
-/// any other start. Dropping it releases the robot, whatever way the start
-/// or the trial ends (an error, a failed thread spawn, the writer's end).
-pub struct RobotClaim {
-    state: Arc<AppState>,
-    robot_id: i64,
-}
-
-impl RobotClaim {
-    /// Claims `robot_id` for a trial of `session_id`.
-    ///
-    /// # Errors
-    /// 409 when a trial is already running on the robot.
-    pub fn take(state: &Arc<AppState>, robot_id: i64, running: Running) -> Result<Self, ApiError> {
-        let mut all = state.running.lock().expect("running lock");
-        if all.contains_key(&robot_id) {
-            return Err(ApiError::conflict(
-                "robot_busy",
-                "a trial is already running on this robot",
-            ));
-        }
-        all.insert(robot_id, running);
-        Ok(Self {
-            state: Arc::clone(state),
-            robot_id,
-        })
-    }
-
-    /// Records the trial's number once its row exists, and tells every
-    /// live client that the robot runs it.
-    fn set_trial(&self, number: i64) {
-        let session = self
-            .state
-            .running
-            .lock()
-            .expect("running lock")
-            .get_mut(&self.robot_id)
-            .map(|r| {
-                r.trial = number;
-                r.session_id
-            });
-        if let Some(session_id) = session {
-            self.state
-                .tell_robot(self.robot_id, session_id, number, true);
-        }
-    }
-}
-
-impl Drop for RobotClaim {
-    fn drop(&mut self) {
-        let ended = self
-            .state
-            .running
-            .lock()
-            .ok()
-            .and_then(|mut running| running.remove(&self.robot_id));
-        // A trial that had its row: every client learns the robot is free.
-        if let Some(r) = ended.filter(|r| r.trial > 0) {
-            self.state
-                .tell_robot(self.robot_id, r.session_id, r.trial, false);
         }
     }
 }
@@ -182,7 +114,7 @@ pub async fn start_trial(
         .map_err(ApiError::from)?;
     let trial = state.storage.begin_trial(session_id, kind.kind()).await?;
     claim.set_trial(trial.number);
-    let job = TrialJob {
+    let job = crate::trial_pipeline::TrialJob {
         robot,
         controller,
         spec,
@@ -195,7 +127,7 @@ pub async fn start_trial(
         model: session.config.clone(),
         stop: Arc::clone(&job.stop),
     };
-    spawn_trial(state, job, writer, claim)?;
+    crate::trial_pipeline::TrialPipeline::new(state, job, writer, claim).start()?;
     Ok(trial)
 }
 
@@ -213,69 +145,6 @@ fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError
     })?;
     Ok((Arc::clone(&slot.kind), Arc::clone(&slot.handle)))
 }
-
-/// What the control thread runs.
-struct TrialJob {
-    robot: BoxedRobot,
-    controller: Box<dyn Controller>,
-    spec: TrialSpec,
-    stop: Arc<AtomicBool>,
-}
-
-/// How long a trial runs on while the database does not answer, unless
-/// the server is told otherwise (`--storage-outage-s`): its samples wait
-/// in memory (30 s at 1 kHz: about 6 MB) and are written when it answers
-/// again; past this the trial is stopped, `storage unavailable`, and what
-/// it has is written when the database is back.
-pub const STORAGE_OUTAGE_BOUND: Duration = Duration::from_secs(30);
-
-/// Starts the trial's three threads: the writer (which holds the robot's
-/// claim until the trial is stored), the live forwarder, the control loop.
-fn spawn_trial(
-    state: &Arc<AppState>,
-    job: TrialJob,
-    writer: Writer,
-    claim: RobotClaim,
-) -> Result<(), ApiError> {
-    let live = state.live(writer.trial.session_id);
-    let (store_tx, store_rx) = sync_channel::<Event>(4096);
-    let (live_tx, live_rx) = sync_channel::<Event>(256);
-    let writer_state = Arc::clone(state);
-    let trial_id = writer.trial.id;
-    let number = writer.trial.number;
-    std::thread::Builder::new()
-        .name(format!("silc-store-{trial_id}"))
-        .spawn(move || {
-            crate::trial_store::store_trial(&writer_state, &writer, store_rx);
-            drop(claim);
-        })
-        .map_err(|e| ApiError::internal(e.to_string()))?;
-    std::thread::Builder::new()
-        .name(format!("silc-live-{trial_id}"))
-        .spawn(move || forward_live(&live_rx, &live, number))
-        .map_err(|e| ApiError::internal(e.to_string()))?;
-    let pace = state.pace;
-    std::thread::Builder::new()
-        .name(format!("silc-rt-{trial_id}"))
-        .spawn(move || run_control_loop(job, pace, ChannelSink::new(store_tx, Some(live_tx))))
-        .map_err(|e| ApiError::internal(e.to_string()))?;
-    Ok(())
-}
-
-/// The control thread: one trial through the runner; the robot lent to it
-/// goes back as the runner drops it.
-fn run_control_loop(job: TrialJob, pace: Pace, mut sink: ChannelSink) {
-    // Real-time priority where the system grants it (root or an rtprio
-    // limit): the loop keeps its period under load.
-    if let Err(e) = silc_robot::realtime::promote_current_thread(70) {
-        tracing::debug!("the control thread keeps normal priority: {e}");
-    }
-    let mut runner = Runner::with_stop(job.robot, job.controller, pace, job.stop);
-    runner.run_trial(&job.spec, &mut sink);
-}
-
-/// A robot behind its safety limits.
-type BoxedRobot = Guarded<Box<dyn Robot + Send>>;
 
 /// Where a trial runs: the robot opened, the operator's hand on a
 /// simulated one, the limits around it, the trial's index in its epoch.
@@ -360,21 +229,3 @@ fn build_trial(
 
 /// How a trial's spec follows from where the robot starts.
 type SpecOf = Box<dyn FnOnce(&[f64]) -> TrialSpec>;
-
-fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial: i64) {
-    for e in rx {
-        let msg = match e {
-            Event::Started { .. } => Live::Started { trial },
-            Event::Samples { samples, .. } => Live::Samples {
-                trial,
-                samples,
-                full_rate: std::sync::OnceLock::new(),
-                sent_unix_ms: unix_ms(),
-            },
-            // The writer announces the end, with the stored figures.
-            Event::Ended(_) => continue,
-        };
-        // No subscriber is fine; a slow one lags on its own.
-        let _ = live.send(Arc::new(msg));
-    }
-}

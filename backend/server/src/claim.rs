@@ -1,0 +1,72 @@
+//! A robot claimed for one trial: the claim is taken before anything of
+//! the trial is stored, and let go when the trial's pipeline has joined
+//! every stage (or the start failed), whatever way it ends.
+
+use std::sync::Arc;
+
+use crate::error::ApiError;
+use crate::state::{AppState, Running};
+
+/// A robot claimed for one trial: while it lives, the robot answers 409 to
+/// any other start. Dropping it releases the robot, whatever way the start
+/// or the trial ends (an error, a failed thread spawn, the writer's end).
+pub struct RobotClaim {
+    state: Arc<AppState>,
+    robot_id: i64,
+}
+
+impl RobotClaim {
+    /// Claims `robot_id` for a trial of `session_id`.
+    ///
+    /// # Errors
+    /// 409 when a trial is already running on the robot.
+    pub fn take(state: &Arc<AppState>, robot_id: i64, running: Running) -> Result<Self, ApiError> {
+        let mut all = state.running.lock().expect("running lock");
+        if all.contains_key(&robot_id) {
+            return Err(ApiError::conflict(
+                "robot_busy",
+                "a trial is already running on this robot",
+            ));
+        }
+        all.insert(robot_id, running);
+        Ok(Self {
+            state: Arc::clone(state),
+            robot_id,
+        })
+    }
+
+    /// Records the trial's number once its row exists, and tells every
+    /// live client that the robot runs it.
+    pub(crate) fn set_trial(&self, number: i64) {
+        let session = self
+            .state
+            .running
+            .lock()
+            .expect("running lock")
+            .get_mut(&self.robot_id)
+            .map(|r| {
+                r.trial = number;
+                r.session_id
+            });
+        if let Some(session_id) = session {
+            self.state
+                .tell_robot(self.robot_id, session_id, number, true);
+        }
+    }
+}
+
+impl Drop for RobotClaim {
+    fn drop(&mut self) {
+        let ended = self
+            .state
+            .running
+            .lock()
+            .ok()
+            .and_then(|mut running| running.remove(&self.robot_id));
+        // A trial that had its row: every client learns the robot is free.
+        if let Some(r) = ended.filter(|r| r.trial > 0) {
+            self.state
+                .tell_robot(self.robot_id, r.session_id, r.trial, false);
+        }
+    }
+}
