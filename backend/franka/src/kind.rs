@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use silc_robot::kind::{options_of, schema_of};
+use silc_robot::kind::{address_options, options_of, schema_of};
 use silc_robot::{
     KindError, Lending, Link, LinkState, OpenEnv, Robot, RobotError, RobotHandle, RobotKind,
     TrialPlan,
@@ -101,13 +101,10 @@ impl RobotKind for FrankaKind {
         Some(schema_of::<FrankaPatch>())
     }
     fn options_from_cli(&self, address: Option<&str>) -> Result<Value, KindError> {
-        match address {
-            Some(a) => Ok(serde_json::json!({ "address": a })),
-            None => Err(KindError::invalid(
-                "address",
-                "an arm is reached at its FCI address: franka:HOST[:PORT]",
-            )),
-        }
+        address_options(
+            address,
+            "an arm is reached at its FCI address: franka:HOST[:PORT]",
+        )
     }
     fn check_options(&self, options: &Value) -> Result<Value, KindError> {
         let mut r: FrankaRegistration = options_of(options)?;

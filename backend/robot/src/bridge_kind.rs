@@ -10,7 +10,8 @@ use crate::adapter::{Robot, RobotInfo, RobotLimits, State, TrialPlan};
 use crate::bridge::{BridgeConfig, BridgeListener, BridgeRobot};
 use crate::error::RobotError;
 use crate::kind::{
-    KindError, Lending, Link, LinkState, OpenEnv, RobotHandle, RobotKind, options_of, schema_of,
+    KindError, Lending, Link, LinkState, OpenEnv, RobotHandle, RobotKind, address_options,
+    options_of, schema_of,
 };
 
 /// Where a bridge robot listens when its options do not say.
@@ -43,13 +44,10 @@ impl RobotKind for BridgeKind {
         schema_of::<BridgeOptions>()
     }
     fn options_from_cli(&self, address: Option<&str>) -> Result<Value, KindError> {
-        match address {
-            Some(a) => Ok(json!({ "address": a })),
-            None => Err(KindError::invalid(
-                "address",
-                "a bridge robot listens at an address: bridge:HOST:PORT",
-            )),
-        }
+        address_options(
+            address,
+            "a bridge robot listens at an address: bridge:HOST:PORT",
+        )
     }
     fn check_options(&self, options: &Value) -> Result<Value, KindError> {
         let mut o: BridgeOptions = options_of(options)?;

@@ -397,6 +397,18 @@ pub fn options_of<T: serde::de::DeserializeOwned>(options: &Value) -> Result<T, 
     })
 }
 
+/// `--robot KIND:ADDRESS` for a kind reached at an address: its options
+/// `{"address": ADDRESS}`; without one, refused with `usage`.
+///
+/// # Errors
+/// No address.
+pub fn address_options(address: Option<&str>, usage: &str) -> Result<Value, KindError> {
+    match address {
+        Some(a) => Ok(serde_json::json!({ "address": a })),
+        None => Err(KindError::invalid("address", usage)),
+    }
+}
+
 /// The JSON Schema of `T` (a kind's options), inlined.
 pub fn schema_of<T: utoipa::ToSchema>() -> Value {
     serde_json::to_value(T::schema()).unwrap_or(Value::Null)

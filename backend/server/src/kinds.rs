@@ -8,8 +8,8 @@ use silc_robot::Registry;
 /// not say otherwise.
 pub fn registry(franka: silc_franka::FrankaOptions) -> Registry {
     Registry::new()
-        .with(silc_sim::SimKind)
-        .with(silc_sim::kinds::ArmKind)
+        .with(silc_sim::SIM_KIND)
+        .with(silc_sim::ARM_KIND)
         .with(silc_robot::BridgeKind)
         .with(silc_franka::FrankaKind::new(franka))
 }

@@ -87,56 +87,52 @@ impl RobotHandle for SimulatedHandle {
     }
 }
 
-/// The `sim` kind: the ideal closed loop eq. (10), the robot matching the
-/// target impedance exactly.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct SimKind;
+/// A simulated kind: its name and summary, its default limits, how its
+/// robot is built from a trial's prepared scenario.
+#[derive(Debug, Clone, Copy)]
+pub struct SimulatedKind {
+    name: &'static str,
+    summary: &'static str,
+    safety: fn() -> SafetyConfig,
+    build: BuildSimulated,
+}
 
-impl RobotKind for SimKind {
-    fn name(&self) -> &'static str {
-        "sim"
-    }
-    fn summary(&self) -> &'static str {
-        "The ideal simulated robot."
-    }
-    fn simulated(&self) -> bool {
-        true
-    }
-    fn options_schema(&self) -> Value {
-        no_options_schema()
-    }
-    fn check_options(&self, options: &Value) -> Result<Value, KindError> {
-        check_no_options(options)
-    }
-    /// The ideal loop is not a machine: its limits only catch numbers
-    /// running away.
-    fn safety(&self) -> SafetyConfig {
-        SafetyConfig::simulation()
-    }
-    fn open(&self, name: &str, _: &Value, _: &OpenEnv) -> Result<Box<dyn RobotHandle>, KindError> {
-        Ok(Box::new(SimulatedHandle::new(
-            name,
-            |prepared, name, hand| {
-                let mut robot = SimRobot::new(prepared, name)?;
-                if let Some(h) = hand {
-                    robot = robot.with_hand(h);
-                }
-                Ok(Box::new(robot))
-            },
-        )))
+/// The `sim` kind: the ideal closed loop eq. (10), the robot matching the
+/// target impedance exactly. Not a machine: its limits only catch numbers
+/// running away.
+pub const SIM_KIND: SimulatedKind = SimulatedKind {
+    name: "sim",
+    summary: "The ideal simulated robot.",
+    safety: SafetyConfig::simulation,
+    build: |prepared, name, hand| Ok(Box::new(handed(SimRobot::new(prepared, name)?, hand))),
+};
+
+/// The `arm` kind: the simulated two-link arm driven by controller eq. (8);
+/// a machine with its joints' limits, a collaborative arm's defaults.
+pub const ARM_KIND: SimulatedKind = SimulatedKind {
+    name: "arm",
+    summary: "The simulated two-link arm.",
+    safety: SafetyConfig::collaborative,
+    build: |prepared, name, hand| {
+        let arm = SimRobot::arm(prepared, ArmSpec::default(), name)?;
+        Ok(Box::new(handed(arm, hand)))
+    },
+};
+
+/// `robot`, pushed by `hand` where there is one.
+fn handed<P: crate::world::Plant>(robot: SimRobot<P>, hand: Option<Arc<HandInput>>) -> SimRobot<P> {
+    match hand {
+        Some(h) => robot.with_hand(h),
+        None => robot,
     }
 }
 
-/// The `arm` kind: the simulated two-link arm driven by controller eq. (8).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ArmKind;
-
-impl RobotKind for ArmKind {
+impl RobotKind for SimulatedKind {
     fn name(&self) -> &'static str {
-        "arm"
+        self.name
     }
     fn summary(&self) -> &'static str {
-        "The simulated two-link arm."
+        self.summary
     }
     fn simulated(&self) -> bool {
         true
@@ -147,20 +143,10 @@ impl RobotKind for ArmKind {
     fn check_options(&self, options: &Value) -> Result<Value, KindError> {
         check_no_options(options)
     }
-    /// A machine with its joints' limits: a collaborative arm's defaults.
     fn safety(&self) -> SafetyConfig {
-        SafetyConfig::collaborative()
+        (self.safety)()
     }
     fn open(&self, name: &str, _: &Value, _: &OpenEnv) -> Result<Box<dyn RobotHandle>, KindError> {
-        Ok(Box::new(SimulatedHandle::new(
-            name,
-            |prepared, name, hand| {
-                let mut robot = SimRobot::arm(prepared, ArmSpec::default(), name)?;
-                if let Some(h) = hand {
-                    robot = robot.with_hand(h);
-                }
-                Ok(Box::new(robot))
-            },
-        )))
+        Ok(Box::new(SimulatedHandle::new(name, self.build)))
     }
 }

@@ -26,7 +26,7 @@ pub mod world;
 pub use arm::{Arm, ArmPlant, ArmSpec};
 pub use environment::{Environment, EnvironmentSpec};
 pub use error::SimError;
-pub use kinds::{SimKind, SimulatedHandle};
+pub use kinds::{ARM_KIND, SIM_KIND, SimulatedHandle, SimulatedKind};
 pub use method::{Method, RbfnnSpec};
 pub use obstacle::{Obstacle, Pass, Shape};
 pub use play::{IterationReport, RunReport, play, run, trial_spec};
