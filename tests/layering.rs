@@ -548,3 +548,22 @@ fn the_kind_name_check_sees_a_match_arm_and_a_comparison() {
         true
     ));
 }
+
+#[test]
+fn the_server_tests_are_split_by_resource_each_under_700_lines() {
+    let mut files = Vec::new();
+    sources(&root().join("tests"), &mut files);
+    let server: Vec<_> = files
+        .iter()
+        .filter(|f| f.starts_with(root().join("tests/server")))
+        .collect();
+    assert!(server.len() >= 6, "tests/server/ by resource: {server:?}");
+    let long: Vec<String> = files
+        .iter()
+        .filter_map(|f| {
+            let n = std::fs::read_to_string(f).unwrap().lines().count();
+            (n > 700).then(|| format!("{} ({n} lines)", f.display()))
+        })
+        .collect();
+    assert!(long.is_empty(), "test files over 700 lines: {long:?}");
+}
