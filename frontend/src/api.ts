@@ -9,7 +9,7 @@ import type { components } from "./api-types";
 import type { SweepReport } from "./heatmap";
 import type { SpatialFunction } from "./geometry";
 
-type Schemas = components["schemas"];
+export type Schemas = components["schemas"];
 /** A generated schema with the fields it leaves as bare objects narrowed. */
 type With<T, K> = Omit<T, keyof K> & K;
 

@@ -1,23 +1,13 @@
 // The session's live stream, reconnecting by itself.
 
-import type { Sample, Trial } from "./api";
+import type { Sample, Schemas } from "./api";
 
 /** One sample: the document's `Sample` schema. */
 export type LiveSample = Sample;
-/**
- * A server message. By hand: the document describes the WebSocket's
- * messages in words only (`GET /sessions/{id}/live`); their parts are its
- * schemas (`Sample`, `TrialOut`).
- */
-export type LiveMessage =
-  | { type: "trial_started"; trial: number }
-  | { type: "samples"; trial: number; sent_unix_ms: number; samples: LiveSample[] }
-  | { type: "trial_ended"; trial: Trial }
-  | { type: "accepted"; version: number }
-  | { type: "changed"; kind: string; event: number }
-  | { type: "robot"; robot_id: number; session_id: number; trial: number; running: boolean }
-  | { type: "lagged"; dropped: number; trial: number; after_t_s: number | null; before_t_s: number; missed_samples: number | null; samples_url: string }
-  | { type: "error"; error: { code: string; message: string; field?: string | null } };
+/** A server message: the document's `LiveMessage` schema (one object per `type`). */
+export type LiveMessage = Schemas["LiveMessage"];
+/** A client message: the document's `LiveClientMessage` schema. */
+export type LiveClientMessage = Schemas["LiveClientMessage"];
 
 /** The delay before reconnect attempt `n` (ms): doubling, at most 5 s. */
 export function backoff(n: number): number {
@@ -59,7 +49,8 @@ export class LiveClient {
     const t = performance.now();
     if ((!now && t - this.lastPush < 10) || this.ws?.readyState !== WebSocket.OPEN) return;
     this.lastPush = t;
-    this.ws.send(JSON.stringify({ type: "push", force_n: force }));
+    const push: LiveClientMessage = { type: "push", force_n: force };
+    this.ws.send(JSON.stringify(push));
   }
 
   close(): void {

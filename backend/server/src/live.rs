@@ -8,8 +8,7 @@ use std::time::{Duration, Instant};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, Query, State};
 use axum::response::Response;
-use serde::Deserialize;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 use tokio::sync::broadcast::error::RecvError;
 
 use silc_learner::TrialSample;
@@ -30,16 +29,83 @@ pub struct LiveQuery {
     pub rate_hz: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+/// A message of the live stream, client to server.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-enum ClientMessage {
+pub enum LiveClientMessage {
     /// Push the simulated robot: force per normal axis (N), held for 250 ms.
     Push {
+        /// One or two forces (N), finite; clamped to the session's force limit.
+        #[schema(min_items = 1, max_items = 2)]
         force_n: Vec<f64>,
         /// `add` (on top of the simulated teacher, default) or `replace`.
         #[serde(default)]
+        #[schema(pattern = "^(add|replace)$")]
         mode: Option<String>,
     },
+}
+
+/// A message of the live stream, server to client (JSON text, its `type`
+/// saying which).
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum LiveMessage {
+    /// A trial of the session started.
+    TrialStarted { trial: i64 },
+    /// A batch of the trial's samples, at the rate the client asked for.
+    Samples {
+        trial: i64,
+        /// When the batch left the control loop (ms since the Unix epoch).
+        sent_unix_ms: f64,
+        #[schema(value_type = Vec<crate::samples::Sample>)]
+        samples: Vec<TrialSample>,
+    },
+    /// A trial ended: as `GET …/trials/{n}` answers it.
+    TrialEnded { trial: Box<crate::trials::TrialOut> },
+    /// A sweep of the session runs (`running`, `completed`, `failed`).
+    Sweep {
+        sweep: i64,
+        status: String,
+        progress: f64,
+    },
+    /// An export of one of the session's accepted paths is computed
+    /// (`running`, `done`, `failed`).
+    Export {
+        accepted_path: i64,
+        status: String,
+        progress: f64,
+    },
+    /// A path of the session was accepted.
+    Accepted { version: i64 },
+    /// The session changed (by any client, on any server of the fleet):
+    /// read it again.
+    Changed { kind: String, event: i64 },
+    /// Any robot of the server (or the fleet) started or ended a trial.
+    Robot {
+        robot_id: i64,
+        session_id: i64,
+        trial: i64,
+        running: bool,
+    },
+    /// The client fell behind: `dropped` messages lost, the samples between
+    /// `after_t_s` and `before_t_s` (the robot's clock) in the stored trial.
+    Lagged {
+        dropped: u64,
+        trial: i64,
+        after_t_s: Option<f64>,
+        before_t_s: f64,
+        missed_samples: Option<f64>,
+        samples_url: String,
+    },
+    /// A client message refused, in the API's error shape.
+    Error { error: crate::error::ErrorDetail },
+}
+
+impl LiveMessage {
+    /// As JSON text.
+    pub fn text(&self) -> String {
+        serde_json::to_string(self).unwrap_or_default()
+    }
 }
 
 /// The live stream of a session.
@@ -153,7 +219,7 @@ async fn run(
                     _ => None,
                 };
                 if let Some(r) = reply
-                    && socket.send(Message::Text(r.to_string().into())).await.is_err()
+                    && socket.send(Message::Text(r.into())).await.is_err()
                 {
                     return;
                 }
@@ -184,11 +250,11 @@ impl Follower {
         rx: &mut tokio::sync::broadcast::Receiver<Arc<Live>>,
         pending: &mut Option<Result<Arc<Live>, RecvError>>,
     ) -> Vec<String> {
-        let text = match m {
+        let message = match m {
             Live::Started { trial } => {
                 self.next_t = f64::NEG_INFINITY;
                 self.last_sent = None;
-                json!({"type": "trial_started", "trial": trial}).to_string()
+                LiveMessage::TrialStarted { trial: *trial }
             }
             Live::Samples {
                 trial,
@@ -206,37 +272,45 @@ impl Follower {
                     self.samples(*trial, &merged, None, *sent_unix_ms)
                 };
             }
-            Live::Ended {
-                trial,
-                suggest_accept: _,
-            } => {
-                json!({"type": "trial_ended", "trial": trial_out((**trial).clone(), self.threshold)})
-                    .to_string()
-            }
+            Live::Ended { trial, .. } => LiveMessage::TrialEnded {
+                trial: Box::new(trial_out((**trial).clone(), self.threshold)),
+            },
             Live::Sweep {
                 sweep,
                 status,
                 progress,
-            } => json!({"type": "sweep", "sweep": sweep, "status": status, "progress": progress})
-                .to_string(),
-            Live::Accepted { version } => json!({"type": "accepted", "version": version}).to_string(),
-            Live::Changed { kind, event } => {
-                json!({"type": "changed", "kind": kind, "event": event}).to_string()
-            }
+            } => LiveMessage::Sweep {
+                sweep: *sweep,
+                status: (*status).to_owned(),
+                progress: *progress,
+            },
+            Live::Accepted { version } => LiveMessage::Accepted { version: *version },
+            Live::Changed { kind, event } => LiveMessage::Changed {
+                kind: kind.to_string(),
+                event: *event,
+            },
             Live::Robot {
                 robot_id,
                 session_id,
                 trial,
                 running,
-            } => json!({"type": "robot", "robot_id": robot_id, "session_id": session_id, "trial": trial, "running": running})
-                .to_string(),
+            } => LiveMessage::Robot {
+                robot_id: *robot_id,
+                session_id: *session_id,
+                trial: *trial,
+                running: *running,
+            },
             Live::Export {
                 accepted_path,
                 status,
                 progress,
-            } => json!({"type": "export", "accepted_path": accepted_path, "status": status, "progress": progress})
-                .to_string(),
+            } => LiveMessage::Export {
+                accepted_path: *accepted_path,
+                status: (*status).to_owned(),
+                progress: *progress,
+            },
         };
+        let text = message.text();
         vec![text]
     }
 
@@ -357,8 +431,16 @@ fn coalesce(
 
 /// An error on the stream, in the API's one shape: `{"type": "error",
 /// "error": {"code", "message", "field"}}`.
-fn error_message(code: &str, field: Option<&str>, message: &str) -> serde_json::Value {
-    json!({"type": "error", "error": {"code": code, "message": message, "field": field}})
+fn error_message(code: &str, field: Option<&str>, message: &str) -> String {
+    LiveMessage::Error {
+        error: crate::error::ErrorDetail {
+            code: code.to_owned(),
+            message: message.to_owned(),
+            field: field.map(str::to_owned),
+            points_s_m: None,
+        },
+    }
+    .text()
 }
 
 /// What a client that fell behind is told, at the next batch it gets: how
@@ -380,16 +462,15 @@ fn lagged_message(
             0.0
         }
     });
-    json!({
-        "type": "lagged",
-        "dropped": dropped,
-        "trial": trial,
-        "after_t_s": after_t_s,
-        "before_t_s": first.t_s,
-        "missed_samples": missed,
-        "samples_url": format!("/api/v1/sessions/{session_id}/trials/{trial}/samples"),
-    })
-    .to_string()
+    LiveMessage::Lagged {
+        dropped,
+        trial,
+        after_t_s,
+        before_t_s: first.t_s,
+        missed_samples: missed,
+        samples_url: format!("/api/v1/sessions/{session_id}/trials/{trial}/samples"),
+    }
+    .text()
 }
 
 /// A `samples` message: each sample with the fields of
@@ -399,18 +480,21 @@ fn samples_message<'a>(
     sent_unix_ms: f64,
     samples: impl Iterator<Item = &'a TrialSample>,
 ) -> String {
-    let list: Vec<TrialSample> = samples.copied().collect();
-    json!({"type": "samples", "trial": trial, "sent_unix_ms": sent_unix_ms, "samples": list})
-        .to_string()
+    LiveMessage::Samples {
+        trial,
+        sent_unix_ms,
+        samples: samples.copied().collect(),
+    }
+    .text()
 }
 
 /// Applies one client message, or says why not.
-fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), serde_json::Value> {
+fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), String> {
     let err =
         |code: &str, field: Option<&str>, message: String| error_message(code, field, &message);
-    let msg: ClientMessage = crate::error::parse(text.as_bytes())
+    let msg: LiveClientMessage = crate::error::parse(text.as_bytes())
         .map_err(|e| err(e.code, e.field.as_deref(), e.message))?;
-    let ClientMessage::Push { force_n, mode } = msg;
+    let LiveClientMessage::Push { force_n, mode } = msg;
     let replace = match mode.as_deref() {
         None | Some("add") => false,
         Some("replace") => true,

@@ -72,6 +72,8 @@ use crate::trials::*;
         ErrorBody,
         crate::presets::PresetOut,
         crate::login::LoginIn,
+        crate::live::LiveMessage,
+        crate::live::LiveClientMessage,
         crate::samples::Sample,
         crate::samples::SampleColumns,
         RobotOut,
