@@ -29,23 +29,10 @@ export interface Scenario {
   robustness?: Robustness;
   [k: string]: unknown;
 }
-/** The learner's robustness tools (`null`: off). */
-export interface Robustness {
-  q_filter_m?: number | null; max_change_per_trial_m?: number | null;
-  force_deadband_n?: number | null; soft_start_m?: number | null; force_tare_s?: number | null;
-  /** The share (0 to 1) of eq. (18)'s force filter the reference takes within a trial (`null`: 1, the paper's law; 0: between trials only). */
-  in_trial_feedback?: number | null;
-  /** The learning's phase lead (s): the update at s from the force error measured this long after s. */
-  learning_lead_s?: number | null;
-  /** After this many trials the learning rate decays as n/j (`null`: never). */
-  gain_decay_after_trials?: number | null;
-}
-/** A session's safety limits (the document: an object): the one the UI reads. */
-export interface Safety {
-  force_n?: { value: number; action?: string }; speed_m_s?: { value: number; action?: string };
-  reference_step_m?: { value: number; action?: string }; deviation_m?: { value: number; action?: string };
-  reference_rate?: { speed_m_s: number; accel_m_s2: number } | null; [k: string]: unknown;
-}
+/** The learner's robustness tools (`null`: off): the document's `Robustness`. */
+export type Robustness = Schemas["Robustness"];
+/** A session's safety limits: the document's `SafetyConfig`. */
+export type Safety = Schemas["SafetyConfig"];
 /** An obstacle's shape (the document: an object, described in words). */
 export interface Shape { kind: "rectangle" | "circle"; center_m: [number, number]; size_m?: [number, number]; radius_m?: number }
 /** One axis of a learned profile (the document: an object, described in words). */
@@ -62,7 +49,7 @@ export interface SweepEnvironment {
 export type Robot = Schemas["RobotOut"];
 /** `pass` is a string in the document, "`above` or `below`". */
 export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above" | "below" }>;
-export type Session = With<Schemas["SessionOut"], { scenario: Scenario; safety: Safety; limits_in_force: Safety; safety_ceiling: Safety; obstacles: Obstacle[] }>;
+export type Session = With<Schemas["SessionOut"], { scenario: Scenario; obstacles: Obstacle[] }>;
 export type Trial = Schemas["TrialOut"];
 /** A parameter or obstacle change (`what` is an object in the document). */
 export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; fields?: { field: string; from: unknown; to: unknown }[]; added?: number; moved?: number; removed?: number } }>;

@@ -10,6 +10,7 @@ use crate::robust::RateLimit;
 
 /// An axis-aligned box in the robot's base frame (m).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Workspace {
     pub min_m: [f64; 3],
@@ -49,6 +50,7 @@ pub struct RobotLimits {
 
 /// What to do when a limit is exceeded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Action {
     /// Keep the value within the bound and go on.
@@ -59,6 +61,7 @@ pub enum Action {
 
 /// One limit: a bound and what to do past it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Limit {
     pub value: f64,
@@ -154,6 +157,7 @@ impl std::fmt::Display for Violation {
 /// collaborative arm (a robot kind says which it gets by default:
 /// `silc_robot::RobotKind::safety`); [`SafetyConfig::within`] keeps within what the robot itself declares.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SafetyConfig {
     pub force_n: Limit,

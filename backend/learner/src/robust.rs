@@ -57,6 +57,7 @@ use crate::grid::Profile;
 /// The robustness options of a session. A field left out of the JSON takes
 /// the recommended value ([`Robustness::RECOMMENDED`]); `null` turns it off.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Robustness {
     /// The Q-filter's cut-off wavelength (m): parts of a trial's update
@@ -328,6 +329,7 @@ pub fn gaussian_smooth(values: &[f64], sigma: f64, out: &mut Vec<f64>) {
 
 /// A limit on how fast the commanded reference may move along a normal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct RateLimit {
     /// The highest rate of the reference offset (m/s).

@@ -99,6 +99,12 @@ use crate::trials::*;
         silc_export::Format,
         silc_export::ReachReport,
         silc_learner::TrialKind,
+        silc_learner::SafetyConfig,
+        silc_learner::Limit,
+        silc_learner::Action,
+        silc_learner::Workspace,
+        silc_learner::RateLimit,
+        silc_learner::Robustness,
         silc_learner::SessionStatus
     )),
     modifiers(&CommonResponses)

@@ -45,14 +45,14 @@ pub struct SessionOut {
     pub world: Option<Value>,
     /// The session's limits (the robot kind's defaults, tightened where
     /// the session asked).
-    #[schema(value_type = Object)]
+    #[schema(value_type = silc_learner::SafetyConfig)]
     pub safety: Value,
     /// The limits a trial runs under now: the session's, within what the
     /// robot declares, with which the reference's rate is limited.
-    #[schema(value_type = Object)]
+    #[schema(value_type = silc_learner::SafetyConfig)]
     pub limits_in_force: Value,
     /// The most the robot's kind allows; a session may only tighten it.
-    #[schema(value_type = Object)]
+    #[schema(value_type = silc_learner::SafetyConfig)]
     pub safety_ceiling: Value,
     /// Below this mean |force error| (N) a trial suggests accepting.
     pub accept_threshold_n: f64,

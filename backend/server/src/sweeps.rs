@@ -66,7 +66,7 @@ pub struct SweepIn {
     /// The learner's robustness tools for every variant (as a session's
     /// `robustness`; a field left out: recommended, `null`: off); absent:
     /// the session's own. With any tool on, the sweep runs on the CPU.
-    #[schema(value_type = Option<Object>)]
+    #[schema(nullable)]
     pub robustness: Option<silc_learner::Robustness>,
 }
 
