@@ -50,19 +50,24 @@ pub trait Controller: Send + CloneController {
     /// The trial was cut short: forget what it learned.
     fn abort_trial(&mut self);
 
-    /// The learner, for the learning methods (the learned profile is theirs).
-    fn learner(&self) -> Option<&Learner> {
+    /// What it learned so far, one profile per axis: the learning methods'
+    /// result (none for a method that learns nothing).
+    fn learned_profiles(&self) -> Option<Vec<Profile>> {
         None
     }
 
-    /// The learner, to load a stored profile into.
-    fn learner_mut(&mut self) -> Option<&mut Learner> {
-        None
-    }
-
-    /// Whether the trial is a demonstration whose traced path is the result.
-    fn is_demonstration(&self) -> bool {
-        false
+    /// Goes on from what was learned before (stored profiles, and the
+    /// trials kept since the learning began, for the gain's decay); a
+    /// method that learns nothing has nothing to go on from.
+    ///
+    /// # Errors
+    /// Profiles that do not fit (another grid, other axes).
+    fn resume(
+        &mut self,
+        _profiles: Vec<Profile>,
+        _trials_learned: u32,
+    ) -> Result<(), LearnerError> {
+        Ok(())
     }
 
     /// Keeps the commanded reference within `limit` from the next trial on
@@ -120,12 +125,14 @@ impl Controller for Learner {
         self.discard_trial();
     }
 
-    fn learner(&self) -> Option<&Learner> {
-        Some(self)
+    fn learned_profiles(&self) -> Option<Vec<Profile>> {
+        Some(self.profiles().cloned().collect())
     }
 
-    fn learner_mut(&mut self) -> Option<&mut Learner> {
-        Some(self)
+    fn resume(&mut self, profiles: Vec<Profile>, trials_learned: u32) -> Result<(), LearnerError> {
+        self.set_profiles(profiles)?;
+        self.set_trials_learned(trials_learned);
+        Ok(())
     }
 
     fn limit_reference_rate(&mut self, limit: Option<RateLimit>) {
@@ -226,15 +233,4 @@ impl Controller for Demonstration {
     fn end_trial(&mut self) {}
 
     fn abort_trial(&mut self) {}
-
-    fn is_demonstration(&self) -> bool {
-        true
-    }
-}
-
-/// The profiles a controller learned, if it learns.
-pub fn learned_profiles(controller: &dyn Controller) -> Option<Vec<Profile>> {
-    controller
-        .learner()
-        .map(|l| l.profiles().cloned().collect())
 }

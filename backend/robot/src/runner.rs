@@ -6,7 +6,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 pub use silc_learner::TrialSample;
-use silc_learner::controller::learned_profiles;
 use silc_learner::{
     Controller, ErrorStats, Grid, NominalPath, Profile, Sample, SpatialFunction, TeachingSession,
 };
@@ -153,7 +152,7 @@ impl<R: Robot> Runner<R> {
     pub fn run_trial(&mut self, spec: &TrialSpec, sink: &mut dyn Sink) -> TrialReport {
         let trial = spec.plan.trial;
         let axes = self.robot.info().axes;
-        let mut run = TrialRun::new(trial, axes, spec, self.controller.is_demonstration());
+        let mut run = TrialRun::new(trial, axes, spec);
         sink.started(trial);
         let status = match self.robot.start_trial(&spec.plan) {
             // Stopped while the robot was getting ready: the operator's.
@@ -305,14 +304,14 @@ struct TrialRun {
     first_s: f64,
     last_s: f64,
     deadline_misses: u64,
-    /// The path the robot traced (demonstrations only).
+    /// The path the robot traced: a demonstration's result, kept by
+    /// whoever asked for one.
     traced: Vec<Profile>,
     traced_last: Option<(f64, [f64; MAX_AXES])>,
-    trace: bool,
 }
 
 impl TrialRun {
-    fn new(trial: u32, axes: usize, spec: &TrialSpec, trace: bool) -> Self {
+    fn new(trial: u32, axes: usize, spec: &TrialSpec) -> Self {
         Self {
             trial,
             axes,
@@ -327,15 +326,10 @@ impl TrialRun {
             first_s: 0.0,
             last_s: 0.0,
             deadline_misses: 0,
-            traced: if trace {
-                (0..axes)
-                    .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
-                    .collect()
-            } else {
-                Vec::new()
-            },
+            traced: (0..axes)
+                .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
+                .collect(),
             traced_last: None,
-            trace,
         }
     }
 
@@ -367,9 +361,7 @@ impl TrialRun {
         self.last_t = state.t_s;
         self.last_s = state.s_m;
         self.samples += 1;
-        if self.trace {
-            self.trace_path(state);
-        }
+        self.trace_path(state);
         let sample = TrialSample {
             t_s: state.t_s,
             s_m: state.s_m,
@@ -430,8 +422,8 @@ impl TrialRun {
             deadline_misses: self.deadline_misses,
             live_dropped: counts.live_dropped,
             storage_waits: counts.storage_waits,
-            profile: learned_profiles(controller),
-            traced: controller.is_demonstration().then_some(self.traced),
+            profile: controller.learned_profiles(),
+            traced: Some(self.traced),
         }
     }
 }

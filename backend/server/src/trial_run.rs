@@ -214,13 +214,10 @@ fn build_trial(
             hand: site.hand,
         })
         .map_err(ApiError::from)?;
-    if let Some((profiles, trials)) = learned
-        && let Some(learner) = controller.learner_mut()
-    {
-        learner
-            .set_profiles(profiles)
+    if let Some((profiles, trials)) = learned {
+        controller
+            .resume(profiles, trials)
             .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
-        learner.set_trials_learned(trials);
     }
     let spec = spec_of(&controller.start_offsets(axes));
     let guarded = Guarded::new(robot, site.safety)?;
