@@ -209,7 +209,7 @@ fn wait_ready(
 
 /// Runs the trials on the real-time thread; this thread keeps the samples.
 fn play<R: Robot + 'static>(
-    robot: R,
+    robot: Guarded<R>,
     prepared: &Prepared,
     pace: Pace,
 ) -> anyhow::Result<Vec<TrialReport>> {

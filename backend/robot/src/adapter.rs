@@ -181,13 +181,6 @@ pub trait Robot: Send {
     fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
         None
     }
-
-    /// The state the last [`Robot::read_state`] refused because it crossed
-    /// a limit (the safety decorator's): the trial keeps it among its
-    /// samples, so that what ended it is in the data. `None` otherwise.
-    fn refused_state(&self) -> Option<State> {
-        None
-    }
 }
 
 impl<R: Robot + ?Sized> Robot for Box<R> {
@@ -199,9 +192,6 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn read_state(&mut self) -> Result<State, RobotError> {
         (**self).read_state()
-    }
-    fn refused_state(&self) -> Option<State> {
-        (**self).refused_state()
     }
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
         (**self).send_reference(reference)

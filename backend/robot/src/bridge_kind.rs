@@ -184,9 +184,6 @@ impl Robot for LentDriver {
     fn read_state(&mut self) -> Result<State, RobotError> {
         self.robot_mut().read_state()
     }
-    fn refused_state(&self) -> Option<State> {
-        self.robot().refused_state()
-    }
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
         self.robot_mut().send_reference(reference)
     }

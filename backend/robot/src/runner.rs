@@ -12,6 +12,7 @@ use silc_learner::{
 
 use crate::adapter::{Clock, MAX_AXES, Robot, State, TrialPlan};
 pub use crate::report::{AbortReason, Event, TrialReport, TrialStatus};
+use crate::safety::Guarded;
 pub use crate::sink::{ChannelSink, MemorySink, Sink, SinkCounts};
 
 /// How fast a runner-paced robot runs.
@@ -94,21 +95,24 @@ impl TrialSpec {
 }
 
 /// Runs trials of one robot with one controller.
+/// Trials at the control rate on a robot behind its safety limits (the
+/// runner takes no other: what ended a trial at a limit, the limit's own
+/// reference rate, are the decorator's to say).
 pub struct Runner<R> {
-    robot: R,
+    robot: Guarded<R>,
     controller: Box<dyn Controller>,
     pace: Pace,
     stop: Arc<AtomicBool>,
 }
 
 impl<R: Robot> Runner<R> {
-    pub fn new(robot: R, controller: Box<dyn Controller>, pace: Pace) -> Self {
+    pub fn new(robot: Guarded<R>, controller: Box<dyn Controller>, pace: Pace) -> Self {
         Self::with_stop(robot, controller, pace, Arc::new(AtomicBool::new(false)))
     }
 
     /// A runner stopped by `stop` (set it to stop the running trial).
     pub fn with_stop(
-        robot: R,
+        robot: Guarded<R>,
         controller: Box<dyn Controller>,
         pace: Pace,
         stop: Arc<AtomicBool>,
@@ -127,16 +131,16 @@ impl<R: Robot> Runner<R> {
         Arc::clone(&self.stop)
     }
 
-    pub fn robot(&self) -> &R {
+    pub fn robot(&self) -> &Guarded<R> {
         &self.robot
     }
 
-    pub fn robot_mut(&mut self) -> &mut R {
+    pub fn robot_mut(&mut self) -> &mut Guarded<R> {
         &mut self.robot
     }
 
     /// The robot back, for its next runner.
-    pub fn into_robot(self) -> R {
+    pub fn into_robot(self) -> Guarded<R> {
         self.robot
     }
 

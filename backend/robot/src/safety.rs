@@ -45,6 +45,13 @@ pub struct Guarded<R> {
 }
 
 impl<R: Robot> Guarded<R> {
+    /// The state the last `read_state` refused because it crossed a limit:
+    /// the trial keeps it among its samples, so that what ended it is in
+    /// the data. `None` otherwise.
+    pub fn refused_state(&self) -> Option<State> {
+        self.refused
+    }
+
     /// `robot` behind `config`, tightened to the robot's own limits.
     ///
     /// # Errors
@@ -260,10 +267,6 @@ impl<R: Robot> Robot for Guarded<R> {
             self.refused = Some(state);
         }
         checked
-    }
-
-    fn refused_state(&self) -> Option<State> {
-        self.refused
     }
 
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {

@@ -35,7 +35,7 @@ fn spec(p: &Prepared, j: usize, start: &[f64]) -> TrialSpec {
 
 /// Plays every trial of `p` on `robot`; returns the reports and, per trial,
 /// the samples storage received.
-fn play<R: Robot>(robot: R, p: &Prepared) -> (Vec<TrialReport>, Vec<u64>) {
+fn play<R: Robot>(robot: Guarded<R>, p: &Prepared) -> (Vec<TrialReport>, Vec<u64>) {
     let (tx, rx) = mpsc::sync_channel(100_000);
     let mut out = ChannelSink::new(tx, None);
     let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible);
