@@ -351,7 +351,15 @@ pub async fn create_session(
                 silc_sim::built_in(p).map_err(|e| ApiError::invalid("preset", e.to_string()))?;
             serde_json::to_value(&s).map_err(|e| ApiError::internal(e.to_string()))?
         }
-        (None, Some(s)) => s,
+        // A whole scenario names itself; where it does not, the session's
+        // name does (the schema leaves it optional).
+        (None, Some(mut s)) => {
+            if let Some(map) = s.as_object_mut() {
+                map.entry("name")
+                    .or_insert_with(|| input.name.clone().into());
+            }
+            s
+        }
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
                 "scenario",

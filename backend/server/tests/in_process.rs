@@ -195,3 +195,27 @@ async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[tokio::test]
+async fn a_whole_scenario_without_a_name_takes_the_sessions() {
+    let (app, dir) = app("unnamed").await;
+    let (_, _, presets) = send(&app, "GET", "/api/v1/presets", None).await;
+    let mut scenario = presets
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "teach-one-obstacle")
+        .unwrap()["scenario"]
+        .clone();
+    scenario.as_object_mut().unwrap().remove("name");
+    let (status, _, s) = send(
+        &app,
+        "POST",
+        "/api/v1/sessions",
+        Some(json!({"name": "mine", "robot_id": 1, "scenario": scenario})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{s}");
+    assert_eq!(s["scenario"]["name"], "mine", "{s}");
+    let _ = std::fs::remove_dir_all(dir);
+}
