@@ -34,6 +34,9 @@ pub struct TrialSpec {
     pub grid: Grid,
     /// Give up if the end is not reached within this time on the robot's clock.
     pub max_duration_s: f64,
+    /// Trace the robot's path on `grid` (a demonstration: its result).
+    /// Off by default: a learning trial's loop does not pay for it.
+    pub trace_path: bool,
 }
 
 impl TrialSpec {
@@ -67,6 +70,7 @@ impl TrialSpec {
                 cell: session.grid_cell_m,
             },
             max_duration_s: silc_learner::trial_time_limit_s(planned_s),
+            trace_path: false,
         }
     }
 
@@ -308,9 +312,8 @@ struct TrialRun {
     first_s: f64,
     last_s: f64,
     deadline_misses: u64,
-    /// The path the robot traced: a demonstration's result, kept by
-    /// whoever asked for one.
-    traced: Vec<Profile>,
+    /// The path the robot traced, where the spec asks for it.
+    traced: Option<Vec<Profile>>,
     traced_last: Option<(f64, [f64; MAX_AXES])>,
 }
 
@@ -330,9 +333,11 @@ impl TrialRun {
             first_s: 0.0,
             last_s: 0.0,
             deadline_misses: 0,
-            traced: (0..axes)
-                .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
-                .collect(),
+            traced: spec.trace_path.then(|| {
+                (0..axes)
+                    .map(|i| Profile::constant(spec.grid, spec.plan.start_offsets[i]))
+                    .collect()
+            }),
             traced_last: None,
         }
     }
@@ -381,15 +386,16 @@ impl TrialRun {
 
     /// The traced path of a demonstration: every node the robot crossed.
     fn trace_path(&mut self, state: &State) {
-        match self.traced_last {
-            Some((s0, x0)) => {
-                for (i, traced) in self.traced.iter_mut().enumerate() {
-                    traced.write_segment((s0, x0[i]), (state.s_m, state.position_m[i]), |_| {});
+        let Some(traced) = self.traced.as_mut() else {
+            return;
+        };
+        for (i, profile) in traced.iter_mut().enumerate() {
+            match self.traced_last {
+                Some((s0, x0)) => {
+                    profile.write_segment((s0, x0[i]), (state.s_m, state.position_m[i]), |_| {});
                 }
-            }
-            None => {
-                for (i, traced) in self.traced.iter_mut().enumerate() {
-                    traced.write_if_node(state.s_m, state.position_m[i]);
+                None => {
+                    profile.write_if_node(state.s_m, state.position_m[i]);
                 }
             }
         }
@@ -427,7 +433,7 @@ impl TrialRun {
             live_dropped: counts.live_dropped,
             storage_waits: counts.storage_waits,
             profile: controller.learned_profiles(),
-            traced: Some(self.traced),
+            traced: self.traced,
         }
     }
 }

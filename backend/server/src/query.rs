@@ -33,29 +33,27 @@ static DOCUMENTED: LazyLock<HashMap<(String, String), Vec<String>>> = LazyLock::
     out
 });
 
-/// The query parameters of `query` (its keys, percent-decoded) that the
-/// operation at `method` `path` does not document, the first of them.
-fn unknown(method: &str, path: &str, query: &str) -> Option<String> {
+/// The first query parameter of `query` (its keys, percent-decoded) that
+/// the operation at `method` `path` does not document, and those it does.
+fn unknown(method: &str, path: &str, query: &str) -> Option<(String, &'static [String])> {
     let allowed = DOCUMENTED.get(&(method.to_owned(), path.to_owned()))?;
     form_urlencoded::parse(query.as_bytes())
         .map(|(k, _)| k.into_owned())
         .find(|k| !allowed.contains(k))
+        .map(|k| (k, allowed.as_slice()))
 }
 
 /// The middleware: refuses a documented operation's request with a query
 /// parameter it does not take.
 pub async fn known_query(matched: Option<MatchedPath>, request: Request, next: Next) -> Response {
     if let (Some(path), Some(query)) = (matched.as_ref(), request.uri().query())
-        && let Some(key) = unknown(request.method().as_str(), path.as_str(), query)
+        && let Some((key, allowed)) = unknown(request.method().as_str(), path.as_str(), query)
     {
-        let allowed = DOCUMENTED
-            .get(&(
-                request.method().as_str().to_owned(),
-                path.as_str().to_owned(),
-            ))
-            .map(|a| a.join(", "))
-            .filter(|a| !a.is_empty())
-            .unwrap_or_else(|| "none".into());
+        let allowed = if allowed.is_empty() {
+            "none".to_owned()
+        } else {
+            allowed.join(", ")
+        };
         return ApiError::invalid(
             key.clone(),
             format!("unknown query parameter {key:?}: this route takes {allowed}"),
@@ -74,7 +72,9 @@ mod tests {
             None
         );
         assert_eq!(
-            super::unknown("GET", "/api/v1/robots", "limit=1").as_deref(),
+            super::unknown("GET", "/api/v1/robots", "limit=1")
+                .map(|u| u.0)
+                .as_deref(),
             Some("limit")
         );
         assert_eq!(
@@ -82,11 +82,15 @@ mod tests {
             None
         );
         assert_eq!(
-            super::unknown("GET", "/api/v1/sessions/{id}/live", "rate=10").as_deref(),
+            super::unknown("GET", "/api/v1/sessions/{id}/live", "rate=10")
+                .map(|u| u.0)
+                .as_deref(),
             Some("rate")
         );
         assert_eq!(
-            super::unknown("GET", "/api/v1/robots", "x%20y=1").as_deref(),
+            super::unknown("GET", "/api/v1/robots", "x%20y=1")
+                .map(|u| u.0)
+                .as_deref(),
             Some("x y")
         );
         assert_eq!(super::unknown("GET", "/no/such/route", "x=1"), None);

@@ -92,6 +92,14 @@ impl Registration {
             .unwrap_or_default()
     }
 
+    /// With the kind's `options` as its handle gives them, the address
+    /// apart (the row's column).
+    fn with_options(mut self, options: &Value) -> Self {
+        self.options = options.as_object().cloned().unwrap_or_default();
+        self.options.remove("address");
+        self
+    }
+
     /// The options a robot of this row opens with again: its stored ones
     /// and its address.
     fn reopening(&self, row: &silc_storage::Robot) -> Value {
@@ -300,16 +308,12 @@ impl AppState {
         // A bridge's address is where it listens (the port bound for `:0`):
         // where its driver connects, again after a restart.
         let address = handle.address();
-        let mut stored = match handle.options() {
-            Value::Object(m) => m,
-            _ => serde_json::Map::new(),
-        };
-        stored.remove("address");
         let registration = Registration {
             api,
             cell: self.cell.clone(),
-            options: stored,
-        };
+            options: Default::default(),
+        }
+        .with_options(&handle.options());
         let row = self
             .store_robot(name, kind.name(), address.as_deref(), &registration)
             .await?;
@@ -513,11 +517,7 @@ pub async fn update_robot(
         })?;
         slot.handle.plan_change(&patch).map_err(ApiError::from)?
     };
-    let mut stored = Registration::of(&row);
-    if let Value::Object(m) = &next {
-        stored.options = m.clone();
-        stored.options.remove("address");
-    }
+    let stored = Registration::of(&row).with_options(&next);
     let options = serde_json::to_value(&stored).expect("a registration serialises");
     let row = state
         .storage

@@ -219,7 +219,10 @@ fn build_trial(
             .resume(profiles, trials)
             .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
     }
-    let spec = spec_of(&controller.start_offsets(axes));
+    let spec = TrialSpec {
+        trace_path: demonstration,
+        ..spec_of(&controller.start_offsets(axes))
+    };
     let guarded = Guarded::new(robot, site.safety)?;
     Ok((guarded, controller, spec))
 }

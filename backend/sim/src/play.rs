@@ -107,9 +107,13 @@ pub fn trial_spec(
 }
 
 impl Prepared {
-    /// Trial `j` (from 1), starting at `start`: see [`trial_spec`].
+    /// Trial `j` (from 1), starting at `start`: see [`trial_spec`]; a
+    /// demonstration's traces the robot's path.
     pub fn trial_spec(&self, j: usize, start: &[f64]) -> TrialSpec {
-        trial_spec(&self.config, &self.path, self.axes, &self.plans, j, start)
+        TrialSpec {
+            trace_path: self.method == Method::Passive,
+            ..trial_spec(&self.config, &self.path, self.axes, &self.plans, j, start)
+        }
     }
 
     /// The scenario's safety limits, or `defaults` (its robot kind's).
