@@ -129,7 +129,7 @@ try {
   await pf.getByLabel("c (N·s/m)").fill("-2");
   await pf.getByRole("button", { name: "Apply changes" }).click();
   await pf.locator(".field-error").nth(1).waitFor();
-  assert.deepEqual(await pf.locator(".field-error").allTextContents(), ["m (kg) needs a number", "c (N·s/m) must be 0 or more"]);
+  assert.deepEqual(await pf.locator(".field-error").allTextContents(), ["m (kg) needs a number", "c (N·s/m) must be greater than 0"]);
   assert.equal((await get("/sessions/1")).scenario.learning_rate_m_n, 0.08, "nothing sent");
   await pf.getByLabel("m (kg)").fill("1");
   await pf.getByLabel("c (N·s/m)").fill("6");

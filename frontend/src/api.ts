@@ -1,13 +1,12 @@
 // The server's REST API, typed from its OpenAPI document: the schemas are
 // generated into api-types.ts (`npm run gen:api`, from openapi.json), and
 // the types here are their aliases. Written by hand only what the document
-// calls a bare JSON object (the scenario, a shape, a profile, a sweep's
-// result): there the document has no schema, so the fields the UI reads are
-// declared here, on top of the generated type.
+// calls a bare JSON object (a shape, a profile, a sweep's result): there
+// the document has no schema, so the fields the UI reads are declared here,
+// on top of the generated type.
 
 import type { components } from "./api-types";
 import type { SweepReport } from "./heatmap";
-import type { SpatialFunction } from "./geometry";
 
 export type Schemas = components["schemas"];
 /** A generated schema with the fields it leaves as bare objects narrowed. */
@@ -15,20 +14,6 @@ type With<T, K> = Omit<T, keyof K> & K;
 
 // --- by hand: what the document leaves as bare objects ---
 
-/** A nominal path (the document: an object). */
-export interface PathSpec { points: number[][] }
-/**
- * A scenario (the document: an object, "as `silc simulate --print-config`"):
- * the fields the UI reads; the rest passes through.
- */
-export interface Scenario {
-  path: PathSpec;
-  learning_rate_m_n?: number;
-  impedance?: { mass_kg: number; damping_n_s_m: number; stiffness_n_m: number };
-  desired_force_n?: SpatialFunction[];
-  robustness?: Robustness;
-  [k: string]: unknown;
-}
 /** The learner's robustness tools (`null`: off): the document's `Robustness`. */
 export type Robustness = Schemas["Robustness"];
 /** A session's safety limits: the document's `SafetyConfig`. */
@@ -46,10 +31,17 @@ export interface SweepEnvironment {
 
 // --- the document's schemas ---
 
+/** A nominal path. */
+export type PathSpec = Schemas["PathSpec"];
+/** A session's parameters as one flat document: a simulated robot's scenario, or a real robot's model alone. */
+export type Scenario = Schemas["ScenarioConfig"] | Schemas["TeachingSession"];
+/** A function of `s` (`fd(s)`, `ke(s)`, `x0(s)`). */
+export type SpatialFunction = Schemas["SpatialFunction"];
+
 export type Robot = Schemas["RobotOut"];
 /** `pass` is a string in the document, "`above` or `below`". */
 export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above" | "below" }>;
-export type Session = With<Schemas["SessionOut"], { scenario: Scenario; obstacles: Obstacle[] }>;
+export type Session = With<Schemas["SessionOut"], { obstacles: Obstacle[] }>;
 export type Trial = Schemas["TrialOut"];
 /** A parameter or obstacle change (`what` is an object in the document). */
 export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; fields?: { field: string; from: unknown; to: unknown }[]; added?: number; moved?: number; removed?: number } }>;
@@ -62,7 +54,7 @@ export type Samples = Schemas["SampleColumns"];
 /** One sample, as the live stream sends it. */
 export type Sample = Schemas["Sample"];
 /** A built-in scenario a session can start from. */
-export type Preset = With<Schemas["PresetOut"], { scenario: Scenario }>;
+export type Preset = Schemas["PresetOut"];
 export type SessionIn = Schemas["SessionIn"];
 export type SessionPatch = Schemas["SessionPatch"];
 export type TrialIn = Schemas["TrialIn"];

@@ -4,7 +4,7 @@
 // field.
 
 import { api, ApiError, type Preset, type Robot } from "./api";
-import { NEW_SESSION_RULES, checkInputs, inputFor, newSessionBody, plainMessage, presetInputs, proposeName, type Rule } from "./requests";
+import { checkInputs, formFields, inputFor, newSessionBody, plainMessage, presetInputs, proposeName } from "./requests";
 import { clearFieldErrors, fieldError } from "./params";
 import { $ } from "./state";
 import { loadSessions } from "./sessions";
@@ -71,7 +71,7 @@ function applyPreset(form: HTMLFormElement): void {
   const name = (form.elements.namedItem("preset") as HTMLSelectElement).value;
   const p = presets.find((q) => q.name === name);
   if (!p) return;
-  filled = presetInputs(p);
+  filled = presetInputs(p, formFields(form));
   for (const [field, value] of Object.entries(filled)) {
     const input = form.elements.namedItem(field) as HTMLInputElement | null;
     if (!input) continue;
@@ -86,7 +86,7 @@ function showRefusal(form: HTMLFormElement, err: unknown): void {
     (form.querySelector(".error") as HTMLElement).textContent = String(err);
     return;
   }
-  const name = err.field ? inputFor(err.field) : null;
+  const name = err.field ? inputFor(err.field, formFields(form)) : null;
   const text = plainMessage(err.message, err.field);
   if (name && form.elements.namedItem(name)) {
     fieldError(form, name, text);
@@ -96,15 +96,13 @@ function showRefusal(form: HTMLFormElement, err: unknown): void {
   }
 }
 
-/** The form's checks: the learner's numbers where the preset gave them (an empty one is the preset's own). */
-function rulesFor(v: (n: string) => string): Record<string, Rule> {
-  const rules: Record<string, Rule> = {};
-  for (const [name, rule] of Object.entries(NEW_SESSION_RULES)) {
-    if (v(name).trim() === "" && (filled[name] ?? "") === "" && !rule.endsWith("-or-off")) continue;
-    rules[name] = rule;
-  }
-  if (v("force_limit_n").trim() !== "") rules.force_limit_n = "positive";
-  return rules;
+/**
+ * The inputs the form may leave empty: a field the preset gave no value for
+ * (a longer path, a varying force: the preset's own is kept), the force
+ * limit (the robot's).
+ */
+function mayBeEmpty(name: string): boolean {
+  return name === "force_limit_n" || (filled[name] ?? "") === "";
 }
 
 /** The operator typed a name: it is kept when the preset changes. */
@@ -158,7 +156,7 @@ export function initForm(): void {
     e.preventDefault();
     clearFieldErrors(form);
     const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement).value;
-    const errors = checkInputs(v, rulesFor(v));
+    const errors = checkInputs(v, formFields(form), mayBeEmpty);
     if (Object.keys(errors).length > 0) {
       for (const [name, message] of Object.entries(errors)) fieldError(form, name, message);
       (form.querySelector(".error") as HTMLElement).textContent = `${Object.keys(errors).length} field(s) to correct: nothing was sent.`;
@@ -166,7 +164,7 @@ export function initForm(): void {
       return;
     }
     try {
-      const s = await api.createSession(newSessionBody(v, filled));
+      const s = await api.createSession(newSessionBody(v, formFields(form), filled));
       dialog.close();
       await loadSessions(s.id);
     } catch (err) {

@@ -39,9 +39,10 @@ export async function frameBench(seconds: number): Promise<{ intervals: number[]
   const length = 0.4;
   const limit = { value: 1000, action: "abort" as const };
   const safety = { force_n: limit, reference_step_m: limit, speed_m_s: limit, deviation_m: limit, workspace_action: "abort" as const };
+  const model = { path: { points: [[0.5, 0], [0.9, 0]] }, impedance: { mass_kg: 1, damping_n_s_m: 6, stiffness_n_m: 9 }, learning_rate_m_n: 0.08 };
   const session: Session = {
     id: 0, name: "bench", robot_id: 0, status: "active", epoch: 0,
-    scenario: { path: { points: [[0.5, 0], [0.9, 0]] } }, session: { path: { points: [[0.5, 0], [0.9, 0]] } }, world: null, safety, limits_in_force: safety, safety_ceiling: safety, accept_threshold_n: 0.05,
+    scenario: model, session: model, world: null, safety, limits_in_force: safety, safety_ceiling: safety, accept_threshold_n: 0.05,
     obstacles: [{ id: 1, shape: { kind: "rectangle", center_m: [0.7, 0], size_m: [0.08, 0.12] }, pass: "above" }],
     trials: 20, trial_running: true, created_at: "", updated_at: "", version: 0,
   };

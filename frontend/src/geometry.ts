@@ -1,6 +1,8 @@
 // The path's plane: world (m) to canvas (px), the nominal path's frames,
 // hit tests.
 
+import type { components } from "./api-types";
+
 export type Point = [number, number];
 
 /** A view: world = (px − offset) / scale, y up. */
@@ -115,12 +117,8 @@ export function ramp(i: number, n: number): string {
   return `hsl(${hue.toFixed(0)} 70% ${(70 - 25 * t).toFixed(0)}%)`;
 }
 
-/** A function of s as the server describes one (`desired_force_n`, …). */
-export type SpatialFunction =
-  | { kind: "constant"; value: number }
-  | { kind: "linear"; intercept: number; slope: number }
-  | { kind: "table"; points: [number, number][] }
-  | { kind: "sines"; offset?: number; terms: { amplitude: number; wavenumber: number; phase?: number }[] };
+/** A function of s as the server describes one (`desired_force_n`, …): the document's. */
+export type SpatialFunction = components["schemas"]["SpatialFunction"];
 
 /** Its value at `s` (a table is interpolated and held at its ends). */
 export function evaluate(f: SpatialFunction | undefined, s: number): number {

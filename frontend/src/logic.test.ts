@@ -1,7 +1,8 @@
 import { describe, expect, it } from "vitest";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce, clampPx } from "./geometry";
 import { Series, envelope, interpolate } from "./buffer";
-import { describeFields, describeReach, reachQuery, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, paramInputFor, exportFileName, unreachable } from "./requests";
+import { describeFields, describeReach, reachQuery, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, exportFileName, unreachable } from "./requests";
+import { PARAMS_FORM, SESSION_FORM } from "./forms.test-support";
 import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
@@ -166,18 +167,23 @@ describe("forms", () => {
     scenario: { path: { points: [[0.5, 0], [0.9, 0]] }, learning_rate_m_n: 0.08, impedance: { mass_kg: 1, damping_n_s_m: 6, stiffness_n_m: 9 }, desired_force_n: [{ kind: "constant", value: 0 }] },
   };
   it("map the server's fields onto the form's inputs", () => {
-    expect(inputFor("scenario.learning_rate_m_n")).toBe("learning_rate_m_n");
-    expect(inputFor("scenario.path.points[1]")).toBe("x0");
-    expect(inputFor("scenario.desired_force_n[0].value")).toBe("desired_force_n");
-    expect(inputFor("safety.force_n.value")).toBe("force_limit_n");
-    expect(inputFor("nothing.here")).toBeNull();
+    expect(inputFor("scenario.learning_rate_m_n", SESSION_FORM)).toBe("learning_rate_m_n");
+    // A point of the path: its first input; the path as a whole: the start.
+    expect(inputFor("scenario.path.points[1]", SESSION_FORM)).toBe("x1");
+    expect(inputFor("scenario.path", SESSION_FORM)).toBe("x0");
+    expect(inputFor("scenario.desired_force_n[0].value", SESSION_FORM)).toBe("desired_force_n");
+    expect(inputFor("scenario.desired_force_n", SESSION_FORM)).toBe("desired_force_n");
+    expect(inputFor("scenario.impedance", SESSION_FORM)).toBe("mass_kg");
+    expect(inputFor("safety.force_n.value", SESSION_FORM)).toBe("force_limit_n");
+    expect(inputFor("nothing.here", SESSION_FORM)).toBeNull();
+    expect(inputFor("scenario.environment.stiffness_n_m", SESSION_FORM)).toBeNull();
   });
   it("fill in a preset's scenario", () => {
-    expect(presetInputs(teach as never)).toEqual({
+    expect(presetInputs(teach as never, SESSION_FORM)).toEqual({
       x0: "0.5", y0: "0", x1: "0.9", y1: "0", learning_rate_m_n: "0.08", mass_kg: "1", damping_n_s_m: "6", stiffness_n_m: "9", desired_force_n: "0",
     });
     const ramp = { ...teach, scenario: { path: { points: [[0, 0], [1, 0], [2, 1]] }, desired_force_n: [{ kind: "linear", intercept: 1, slope: -0.1 }] } };
-    expect(presetInputs(ramp as never)).toEqual({ x0: "", y0: "", x1: "", y1: "", desired_force_n: "" });
+    expect(presetInputs(ramp as never, SESSION_FORM)).toEqual({ x0: "", y0: "", x1: "", y1: "", desired_force_n: "" });
   });
   it("send only what the operator changed, and no limits unless typed", () => {
     const filled: Record<string, string> = {
@@ -186,20 +192,20 @@ describe("forms", () => {
     };
     const values: Record<string, string> = { ...filled, name: "UI teaching", robot_id: "1", preset: "surface-fd1", force_limit_n: "", accept_threshold_n: "0.05" };
     // Untouched: the preset's experiment, the robot's limits.
-    const body = newSessionBody((n) => values[n] ?? "", filled);
+    const body = newSessionBody((n) => values[n] ?? "", SESSION_FORM, filled);
     expect(body.robot_id).toBe(1);
     expect(body.preset).toBe("surface-fd1");
     expect(body.overrides).toBeUndefined();
     expect(body.safety).toBeUndefined();
     // Changed: only those fields; a typed force limit alone.
-    const edited = newSessionBody((n) => ({ ...values, learning_rate_m_n: "0.2", x1: "1.0", q_filter_m: "0.2", deadband_n: "off", force_limit_n: "30" })[n] ?? "", filled);
+    const edited = newSessionBody((n) => ({ ...values, learning_rate_m_n: "0.2", x1: "1.0", q_filter_m: "0.2", deadband_n: "off", force_limit_n: "30" })[n] ?? "", SESSION_FORM, filled);
     expect(edited.overrides).toEqual({ learning_rate_m_n: 0.2, path: { points: [[0.5, 0], [1.0, 0]] }, robustness: { q_filter_m: 0.2 } });
     expect(edited.safety).toEqual({ force_n: { value: 30 } });
-    const on = newSessionBody((n) => ({ ...values, soft_start_m: "0.02", max_change_m: "0.04" })[n] ?? "", { ...filled });
+    const on = newSessionBody((n) => ({ ...values, soft_start_m: "0.02", max_change_m: "0.04" })[n] ?? "", SESSION_FORM, { ...filled });
     expect(on.overrides?.robustness).toEqual({ max_change_per_trial_m: 0.04, soft_start_m: 0.02 });
   });
   it("map a refused robustness field to its input", () => {
-    expect(inputFor("scenario.robustness.force_deadband_n")).toBe("deadband_n");
+    expect(inputFor("scenario.robustness.force_deadband_n", SESSION_FORM)).toBe("deadband_n");
   });
   it("ask for an export with only the limits given", () => {
     const values: Record<string, string> = { format: "ros2-joint-trajectory", v: "0.25", a: "1", dt: "0.008", j: "", arm: "six-joint-demo", x_m: "-0.2", y_m: "" };
@@ -229,23 +235,29 @@ describe("plain errors and checks", () => {
     expect(plainMessage("something else at line 1 column 3", null)).toBe("something else");
   });
   it("find every wrong field at once", () => {
-    const v = (n: string) => ({ learning_rate_m_n: "", mass_kg: "-1", damping_n_s_m: "0", q_filter_m: "abc", deadband_n: "off" } as Record<string, string>)[n] ?? "1";
-    const e = checkInputs(v, { learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", q_filter_m: "positive-or-off", deadband_n: "positive-or-off" });
-    expect(e).toEqual({ learning_rate_m_n: "λ (m/N) needs a number", mass_kg: "m (kg) must be greater than 0", q_filter_m: "Q-filter (m) needs a number, or off" });
+    const wrong: Record<string, string> = { learning_rate_m_n: "", mass_kg: "-1", damping_n_s_m: "0", q_filter_m: "abc", deadband_n: "off", y0: "x" };
+    const v = (n: string) => wrong[n] ?? "0.1";
+    // The document's rules: c > 0 as the server checks it, a point a number.
+    expect(checkInputs(v, SESSION_FORM)).toEqual({
+      learning_rate_m_n: "λ (m/N) needs a number", mass_kg: "m (kg) must be greater than 0", damping_n_s_m: "c (N·s/m) must be greater than 0",
+      q_filter_m: "Q-filter (m) needs a number, or off", y0: "start y needs a number",
+    });
+    // Empty where the form may leave it so (the preset's own kept).
+    expect(checkInputs((n) => (n === "learning_rate_m_n" ? "" : "0.1"), SESSION_FORM, (n) => n === "learning_rate_m_n")).toEqual({});
   });
   it("send only the parameters changed, the robustness whole", () => {
     const session = { scenario: { path: { points: [] }, learning_rate_m_n: 0.08, impedance: { mass_kg: 1, damping_n_s_m: 6, stiffness_n_m: 9 },
       desired_force_n: [{ kind: "constant" as const, value: 0 }], robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: 0.02, soft_start_m: 0.02, force_tare_s: null } }, accept_threshold_n: 0.05 };
-    const was = paramInputs(session);
+    const was = paramInputs(session, PARAMS_FORM);
     expect(was.tare_s).toBe("off");
-    expect(paramsPatch((n) => was[n], was)).toBeNull();
+    expect(paramsPatch((n) => was[n], was, PARAMS_FORM)).toBeNull();
     const now: Record<string, string> = { ...was, learning_rate_m_n: "0.1", deadband_n: "off" };
-    expect(paramsPatch((n) => now[n], was, session.scenario.robustness)).toEqual({ overrides: {
+    expect(paramsPatch((n) => now[n], was, PARAMS_FORM, session.scenario.robustness)).toEqual({ overrides: {
       learning_rate_m_n: 0.1, robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: null, soft_start_m: 0.02, force_tare_s: null, in_trial_feedback: null, learning_lead_s: null, gain_decay_after_trials: null } } });
     const threshold: Record<string, string> = { ...was, accept_threshold_n: "0.1" };
-    expect(paramsPatch((n) => threshold[n], was)).toEqual({ accept_threshold_n: 0.1 });
-    expect(paramInputFor("overrides.impedance.mass_kg")).toBe("mass_kg");
-    expect(paramInputFor("overrides.robustness.force_tare_s")).toBe("tare_s");
+    expect(paramsPatch((n) => threshold[n], was, PARAMS_FORM)).toEqual({ accept_threshold_n: 0.1 });
+    expect(inputFor("overrides.impedance.mass_kg", PARAMS_FORM)).toBe("mass_kg");
+    expect(inputFor("overrides.robustness.force_tare_s", PARAMS_FORM)).toBe("tare_s");
   });
 });
 
@@ -341,5 +353,21 @@ describe("an arm's reach", () => {
     expect([q.get("accepted_path"), q.get("x_m"), q.has("y_m"), q.get("orientation"), q.has("end_joint")]).toEqual(["7", "-0.3", false, "normal", false]);
     expect(describeReach({ share: 1, reachable: 200, samples: 200, margin_rad: 0.4213, limiting_joint: "wrist_2_joint" })).toBe("reach: all of the path, 0.42 rad from the nearest joint limit (wrist_2_joint)");
     expect(describeReach({ share: 0.826, reachable: 165, samples: 200, first_unreachable_s_m: 0.2301 })).toBe("reach: 82 % of the path (165 of 200 points); the first point out at s = 0.230 m");
+  });
+});
+
+describe("the forms' fields", () => {
+  it("each set a number the OpenAPI document describes, with the rule the form checks", async () => {
+    const { numberRule } = await import("./schema");
+    for (const [form, fields] of [["session-form", SESSION_FORM], ["params-form", PARAMS_FORM]] as const) {
+      expect(Object.keys(fields).length, form).toBeGreaterThan(10);
+      for (const [input, path] of Object.entries(fields)) expect(numberRule(path), `${form}: ${input} sets ${path}`).toBeDefined();
+    }
+    expect(numberRule("scenario.impedance.mass_kg")).toMatchObject({ exclusiveMinimum: 0, nullable: false });
+    expect(numberRule("scenario.robustness.in_trial_feedback")).toMatchObject({ minimum: 0, maximum: 1, nullable: true });
+    expect(numberRule("overrides.rate_hz")).toMatchObject({ minimum: 10, maximum: 100000 });
+    expect(numberRule("scenario.iterations")).toMatchObject({ integer: true, minimum: 1 });
+    expect(numberRule("scenario.path")).toBeUndefined();
+    expect(numberRule("scenario.no_such_field")).toBeUndefined();
   });
 });

@@ -5,7 +5,7 @@
 // the server names. Undo and the change history are beside it (sessions.ts).
 
 import { api, ApiError, type Session } from "./api";
-import { PARAM_RULES, checkInputs, paramInputFor, paramInputs, paramsPatch, plainMessage } from "./requests";
+import { checkInputs, formFields, inputFor, paramInputs, paramsPatch, plainMessage } from "./requests";
 import { $, say, state } from "./state";
 
 /** What the form was filled with, and for which version of the session. */
@@ -41,7 +41,7 @@ export function renderParamsForm(s: Session): void {
   $("params-apply").title = state.running !== null ? "Between trials only: the running trial keeps its parameters" : "Send the changed parameters (the next trial uses them)";
   if (key === filledFor) return;
   filledFor = key;
-  filled = paramInputs(s);
+  filled = paramInputs(s, formFields(form));
   clearFieldErrors(form);
   for (const [name, value] of Object.entries(filled)) {
     const input = form.elements.namedItem(name) as HTMLInputElement | null;
@@ -60,15 +60,15 @@ export function initParams(reload: (id: number) => Promise<void>): void {
     if (!s) return;
     clearFieldErrors(form);
     const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement).value;
-    const rules = { ...PARAM_RULES };
-    if (filled.desired_force_n === "" && v("desired_force_n").trim() === "") delete rules.desired_force_n;
-    const errors = checkInputs(v, rules);
+    const fields = formFields(form);
+    // A force that varies along the path shows empty, and stays as it is.
+    const errors = checkInputs(v, fields, (name) => name === "desired_force_n" && filled.desired_force_n === "");
     if (Object.keys(errors).length > 0) {
       for (const [name, message] of Object.entries(errors)) fieldError(form, name, message);
       (form.querySelector(".error") as HTMLElement).textContent = `${Object.keys(errors).length} field(s) to correct: nothing was sent.`;
       return;
     }
-    const body = paramsPatch(v, filled, s.scenario.robustness ?? {});
+    const body = paramsPatch(v, filled, fields, s.scenario.robustness ?? {});
     if (!body) {
       say("nothing changed in the parameters");
       return;
@@ -80,7 +80,7 @@ export function initParams(reload: (id: number) => Promise<void>): void {
       say("parameters changed: the next trial uses them (↶ Undo change takes them back)");
     } catch (err) {
       if (err instanceof ApiError) {
-        const name = err.field ? paramInputFor(err.field) : null;
+        const name = err.field ? inputFor(err.field, fields) : null;
         if (name) fieldError(form, name, plainMessage(err.message, err.field));
         else (form.querySelector(".error") as HTMLElement).textContent = plainMessage(err.message, err.field);
       } else {

@@ -2,32 +2,54 @@
 // logic, unit-tested in logic.test.ts.
 
 import type { Preset, Robustness, Scenario, SessionIn, SessionPatch } from "./api";
+import { numberRule, outOfRule } from "./schema";
 
 /** A form's value by input name. */
 export type Read = (name: string) => string;
 
-/** The form input a server field names (`scenario.learning_rate_m_n` → λ). */
-export function inputFor(field: string): string | null {
-  const map: Record<string, string> = {
-    name: "name", robot_id: "robot_id", preset: "preset",
-    "scenario.learning_rate_m_n": "learning_rate_m_n", "scenario.impedance.mass_kg": "mass_kg",
-    "scenario.impedance.damping_n_s_m": "damping_n_s_m", "scenario.impedance.stiffness_n_m": "stiffness_n_m",
-    "safety.force_n.value": "force_limit_n", accept_threshold_n: "accept_threshold_n",
-  };
-  for (const [input, key] of ROBUSTNESS) map[`scenario.robustness.${key}`] = input;
-  if (map[field]) return map[field];
-  if (field.startsWith("scenario.path")) return "x0";
-  if (field.startsWith("scenario.desired_force_n")) return "desired_force_n";
-  return null;
+/**
+ * A form's inputs by name and the request field each sets, its path as the
+ * server names it (`scenario.impedance.mass_kg`): what the form's
+ * `data-field` attributes say (see `formFields`). The rules of the fields
+ * are the OpenAPI document's (`schema.ts`).
+ */
+export type Fields = Record<string, string>;
+
+/** A form's `data-field`s: input name → request field. */
+export function formFields(form: HTMLFormElement): Fields {
+  const out: Fields = {};
+  form.querySelectorAll<HTMLInputElement>("[data-field]").forEach((e) => (out[e.name] = e.dataset.field ?? ""));
+  return out;
 }
 
-/** The form's robustness inputs and the scenario fields they set. */
-export const ROBUSTNESS: [string, keyof Robustness][] = [
-  ["q_filter_m", "q_filter_m"], ["max_change_m", "max_change_per_trial_m"],
-  ["deadband_n", "force_deadband_n"], ["soft_start_m", "soft_start_m"],
-  ["in_trial_feedback", "in_trial_feedback"], ["lead_s", "learning_lead_s"],
-  ["decay_after", "gain_decay_after_trials"],
-];
+/** A field as the forms name it: a change's `overrides.…` is the document's `scenario.…`. */
+const asDocument = (field: string): string => field.replace(/^overrides(?=[.[]|$)/, "scenario");
+
+/** Whether `path` is `within` or a field inside it (`a.b` is within `a`, `a[0]` too). */
+const isWithin = (path: string, within: string): boolean =>
+  path === within || path.startsWith(`${within}.`) || path.startsWith(`${within}[`);
+
+/**
+ * The form input a server field names (`scenario.learning_rate_m_n` → λ):
+ * the input that sets it, or the one that sets the nearest field around it
+ * (`scenario.impedance.mass_kg[…]` → m), or the first inside it
+ * (`scenario.path` → start x).
+ */
+export function inputFor(field: string, fields: Fields): string | null {
+  const f = asDocument(field);
+  const entries = Object.entries(fields);
+  const around = entries.filter(([, path]) => isWithin(f, path)).sort((a, b) => b[1].length - a[1].length);
+  if (around.length > 0) return around[0][0];
+  return entries.find(([, path]) => isWithin(path, f))?.[0] ?? null;
+}
+
+/** The form's robustness inputs and the scenario's robustness fields they set. */
+export function robustnessInputs(fields: Fields): [string, keyof Robustness][] {
+  const prefix = "scenario.robustness.";
+  return Object.entries(fields)
+    .filter(([, path]) => path.startsWith(prefix))
+    .map(([input, path]) => [input, path.slice(prefix.length) as keyof Robustness]);
+}
 
 /**
  * The new-session form's inputs from a preset's scenario: its path's ends,
@@ -35,7 +57,7 @@ export const ROBUSTNESS: [string, keyof Robustness][] = [
  * empty where the preset's is not a two-point line or one constant (the
  * preset's own is kept then). Only what the scenario has.
  */
-export function presetInputs(p: Preset): Record<string, string> {
+export function presetInputs(p: Preset, fields: Fields): Record<string, string> {
   const sc = p.scenario;
   const out: Record<string, string> = {};
   const pts = sc.path?.points;
@@ -54,7 +76,7 @@ export function presetInputs(p: Preset): Record<string, string> {
     out.desired_force_n = fd.length === 1 && fd[0].kind === "constant" ? String(fd[0].value) : "";
   }
   const r = sc.robustness;
-  if (r) for (const [input, key] of ROBUSTNESS) out[input] = r[key] == null ? "off" : String(r[key]);
+  if (r) for (const [input, key] of robustnessInputs(fields)) out[input] = r[key] == null ? "off" : String(r[key]);
   return out;
 }
 
@@ -66,7 +88,7 @@ export function presetInputs(p: Preset): Record<string, string> {
  * operator typed a force limit: the robot's kind sets them, a session may
  * only tighten them.
  */
-export function newSessionBody(v: Read, filled: Record<string, string> = {}): SessionIn {
+export function newSessionBody(v: Read, fields: Fields, filled: Record<string, string> = {}): SessionIn {
   const num = (n: string) => (v(n) === "" ? NaN : Number(v(n)));
   const changed = (n: string) => v(n).trim() !== "" && v(n).trim() !== (filled[n] ?? "").trim();
   const overrides: Record<string, unknown> = {};
@@ -80,7 +102,7 @@ export function newSessionBody(v: Read, filled: Record<string, string> = {}): Se
     overrides.path = { points: [[num("x0"), num("y0")], [num("x1"), num("y1")]] };
   }
   const robustness: Record<string, number | null> = {};
-  for (const [input, key] of ROBUSTNESS) {
+  for (const [input, key] of robustnessInputs(fields)) {
     if (changed(input)) robustness[key] = v(input).trim() === "off" ? null : num(input);
   }
   if (Object.keys(robustness).length > 0) overrides.robustness = robustness;
@@ -221,69 +243,31 @@ export function plainMessage(message: string, field: string | null): string {
 }
 
 /**
- * What a number field must be: given, positive, or at least 0; or, with
- * `off` (or empty) allowed, positive or a share from 0 to 1 (0 included).
- */
-export type Rule = "number" | "positive" | "non-negative" | "positive-or-off" | "share-or-off";
-
-/** The largest value an input takes (as the server checks it), by input name. */
-export const AT_MOST: Record<string, number> = { lead_s: 1 };
-
-/**
  * The errors of a form before it is sent, every one at once: input name →
- * plain message. Empty: nothing wrong.
+ * plain message; empty: nothing wrong. Each input is checked by the rule
+ * the OpenAPI document states for the field it sets (`fields`): a number,
+ * its bounds, `off` (or empty) where the field may be `null`. An empty
+ * input is also taken where `mayBeEmpty` says so (the preset's own value
+ * is kept, the robot's limit applies).
  */
-export function checkInputs(v: Read, rules: Record<string, Rule>): Record<string, string> {
+export function checkInputs(v: Read, fields: Fields, mayBeEmpty: (input: string) => boolean = () => false): Record<string, string> {
   const errors: Record<string, string> = {};
-  for (const [name, rule] of Object.entries(rules)) {
+  for (const [name, path] of Object.entries(fields)) {
+    const rule = numberRule(path);
+    if (!rule) continue;
     const raw = v(name).trim();
     const label = fieldLabel(name);
-    if (rule === "positive-or-off") {
-      if (raw === "" || raw === "off") continue;
-      const x = Number(raw);
-      if (!Number.isFinite(x)) errors[name] = `${label} needs a number, or off`;
-      else if (x <= 0) errors[name] = `${label} must be greater than 0, or off`;
-      else if (AT_MOST[name] !== undefined && x > AT_MOST[name]) errors[name] = `${label} must be at most ${AT_MOST[name]}, or off`;
-      continue;
-    }
-    if (rule === "share-or-off") {
-      if (raw === "" || raw === "off") continue;
-      const x = Number(raw);
-      if (!Number.isFinite(x) || x < 0 || x > 1) errors[name] = `${label} must be a number from 0 to 1, or off`;
-      continue;
-    }
-    if (raw === "") { errors[name] = `${label} needs a number`; continue; }
-    const x = Number(raw);
-    if (!Number.isFinite(x)) errors[name] = `${label} needs a number`;
-    else if (rule === "positive" && x <= 0) errors[name] = `${label} must be greater than 0`;
-    else if (rule === "non-negative" && x < 0) errors[name] = `${label} must be 0 or more`;
+    const off = rule.nullable ? ", or off" : "";
+    if (raw === "" && (rule.nullable || mayBeEmpty(name))) continue;
+    if (raw === "off" && rule.nullable) continue;
+    const wrong = raw === "" ? "needs a number" : outOfRule(Number(raw), rule);
+    if (wrong) errors[name] = `${label} ${wrong}${off}`;
   }
   return errors;
 }
 
-/**
- * The new-session form's rules (the robustness fields a number or `off`, the
- * in-trial feedback a share from 0 to 1; an empty force limit is the robot's).
- */
-export const NEW_SESSION_RULES: Record<string, Rule> = {
-  learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", stiffness_n_m: "non-negative",
-  accept_threshold_n: "positive", q_filter_m: "positive-or-off", max_change_m: "positive-or-off", deadband_n: "positive-or-off",
-  soft_start_m: "positive-or-off", in_trial_feedback: "share-or-off", lead_s: "positive-or-off", decay_after: "positive-or-off",
-};
-
-/** The session-parameters form: the inputs, their rules and where they go. */
-export const PARAM_RULES: Record<string, Rule> = {
-  learning_rate_m_n: "positive", mass_kg: "positive", damping_n_s_m: "non-negative", stiffness_n_m: "non-negative",
-  desired_force_n: "number", accept_threshold_n: "positive",
-  q_filter_m: "positive-or-off", max_change_m: "positive-or-off", deadband_n: "positive-or-off", soft_start_m: "positive-or-off", tare_s: "positive-or-off",
-  in_trial_feedback: "share-or-off", lead_s: "positive-or-off", decay_after: "positive-or-off",
-};
-
-/** The parameters form's robustness inputs and the scenario fields they set. */
-export const PARAM_ROBUSTNESS: [string, keyof Robustness][] = [...ROBUSTNESS, ["tare_s", "force_tare_s"]];
-
 /** The parameters form's inputs from a session (desired force empty when it is not one constant). */
-export function paramInputs(s: { scenario: Scenario; accept_threshold_n: number }): Record<string, string> {
+export function paramInputs(s: { scenario: Scenario; accept_threshold_n: number }, fields: Fields): Record<string, string> {
   const sc = s.scenario;
   const out: Record<string, string> = {
     learning_rate_m_n: String(sc.learning_rate_m_n ?? ""), accept_threshold_n: String(s.accept_threshold_n),
@@ -292,7 +276,7 @@ export function paramInputs(s: { scenario: Scenario; accept_threshold_n: number 
   const fd = sc.desired_force_n;
   out.desired_force_n = fd && fd.length === 1 && fd[0].kind === "constant" ? String(fd[0].value) : "";
   const r = sc.robustness ?? {};
-  for (const [input, key] of PARAM_ROBUSTNESS) out[input] = r[key] == null ? "off" : String(r[key]);
+  for (const [input, key] of robustnessInputs(fields)) out[input] = r[key] == null ? "off" : String(r[key]);
   return out;
 }
 
@@ -302,7 +286,7 @@ export function paramInputs(s: { scenario: Scenario; accept_threshold_n: number 
  * the robustness options as a whole when any of them changed (a robustness
  * field left out would take its recommended value). Null: nothing changed.
  */
-export function paramsPatch(v: Read, was: Record<string, string>, robustness: Robustness = {}): SessionPatch | null {
+export function paramsPatch(v: Read, was: Record<string, string>, fields: Fields, robustness: Robustness = {}): SessionPatch | null {
   const changed = (n: string) => v(n).trim() !== (was[n] ?? "").trim();
   const num = (n: string) => Number(v(n));
   const overrides: Record<string, unknown> = {};
@@ -311,9 +295,10 @@ export function paramsPatch(v: Read, was: Record<string, string>, robustness: Ro
     overrides.impedance = { mass_kg: num("mass_kg"), damping_n_s_m: num("damping_n_s_m"), stiffness_n_m: num("stiffness_n_m") };
   }
   if (changed("desired_force_n") && v("desired_force_n").trim() !== "") overrides.desired_force_n = [{ kind: "constant", value: num("desired_force_n") }];
-  if (PARAM_ROBUSTNESS.some(([input]) => changed(input))) {
+  const tools = robustnessInputs(fields);
+  if (tools.some(([input]) => changed(input))) {
     const r: Record<string, number | null> = { ...robustness } as Record<string, number | null>;
-    for (const [input, key] of PARAM_ROBUSTNESS) {
+    for (const [input, key] of tools) {
       const raw = v(input).trim();
       r[key] = raw === "off" || raw === "" ? null : Number(raw);
     }
@@ -323,14 +308,6 @@ export function paramsPatch(v: Read, was: Record<string, string>, robustness: Ro
   if (Object.keys(overrides).length > 0) body.overrides = overrides;
   if (changed("accept_threshold_n")) body.accept_threshold_n = num("accept_threshold_n");
   return Object.keys(body).length > 0 ? body : null;
-}
-
-/** The parameters form's input a server field names (`overrides.impedance.mass_kg` → `mass_kg`). */
-export function paramInputFor(field: string): string | null {
-  const f = field.replace(/^overrides\./, "scenario.");
-  if (f === "scenario.robustness.force_tare_s") return "tare_s";
-  const name = inputFor(f);
-  return name && name in PARAM_RULES ? name : null;
 }
 
 // --- the export ---

@@ -2,10 +2,11 @@
 // checks, where a refusal naming them goes, and the bodies sent.
 
 import { describe, expect, it } from "vitest";
-import {
-  NEW_SESSION_RULES, PARAM_RULES, checkInputs, fieldLabel, inputFor, newSessionBody, paramInputFor, paramInputs, paramsPatch,
-  plainMessage, presetInputs,
-} from "./requests";
+import { checkInputs, fieldLabel, inputFor, newSessionBody, paramInputs, paramsPatch, plainMessage, presetInputs } from "./requests";
+import { PARAMS_FORM, SESSION_FORM } from "./forms.test-support";
+
+/** The message of the one input `name` of the form `fields` given `raw`. */
+const checkOne = (fields: Record<string, string>, name: string, raw: string) => checkInputs(() => raw, { [name]: fields[name] })[name];
 
 /** The surface-realistic preset, as the server sends it (the fields the form reads). */
 const realistic = {
@@ -18,7 +19,7 @@ const realistic = {
 };
 
 describe("the in-trial feedback share", () => {
-  const check = (raw: string) => checkInputs(() => raw, { in_trial_feedback: "share-or-off" }).in_trial_feedback;
+  const check = (raw: string) => checkOne(SESSION_FORM, "in_trial_feedback", raw);
   it("takes 0 to 1 (0 and 1 included), off or empty", () => {
     for (const ok of ["0", "0.5", "1", " 1 ", "off", "", "0.0"]) expect(check(ok), ok).toBeUndefined();
   });
@@ -27,16 +28,17 @@ describe("the in-trial feedback share", () => {
       expect(check(bad), bad).toBe("in-trial feedback (0–1) must be a number from 0 to 1, or off");
     }
   });
-  it("is checked in both forms, the lead as a positive number or off", () => {
-    expect(NEW_SESSION_RULES.in_trial_feedback).toBe("share-or-off");
-    expect(PARAM_RULES.in_trial_feedback).toBe("share-or-off");
-    expect(NEW_SESSION_RULES.lead_s).toBe("positive-or-off");
-    expect(PARAM_RULES.lead_s).toBe("positive-or-off");
+  it("is checked in both forms alike, the lead as a positive number or off", () => {
+    for (const raw of ["1.5", "0.5", "off", "x"]) {
+      expect(checkOne(PARAMS_FORM, "in_trial_feedback", raw), raw).toBe(checkOne(SESSION_FORM, "in_trial_feedback", raw));
+      expect(checkOne(PARAMS_FORM, "lead_s", raw), raw).toBe(checkOne(SESSION_FORM, "lead_s", raw));
+    }
+    expect(checkOne(PARAMS_FORM, "lead_s", "0")).toBe("lead (s) must be greater than 0, or off");
   });
 });
 
 describe("the learning lead", () => {
-  const check = (raw: string) => checkInputs(() => raw, { lead_s: "positive-or-off" }).lead_s;
+  const check = (raw: string) => checkOne(SESSION_FORM, "lead_s", raw);
   it("takes seconds above 0 up to 1, or off", () => {
     for (const ok of ["0.02", "1", "off", ""]) expect(check(ok), ok).toBeUndefined();
     expect(check("0")).toBe("lead (s) must be greater than 0, or off");
@@ -48,11 +50,11 @@ describe("the learning lead", () => {
 
 describe("a refusal naming them", () => {
   it("goes to their inputs in both forms", () => {
-    expect(inputFor("scenario.robustness.in_trial_feedback")).toBe("in_trial_feedback");
-    expect(inputFor("scenario.robustness.learning_lead_s")).toBe("lead_s");
-    expect(paramInputFor("overrides.robustness.in_trial_feedback")).toBe("in_trial_feedback");
-    expect(paramInputFor("overrides.robustness.learning_lead_s")).toBe("lead_s");
-    expect(paramInputFor("scenario.robustness.learning_lead_s")).toBe("lead_s");
+    expect(inputFor("scenario.robustness.in_trial_feedback", SESSION_FORM)).toBe("in_trial_feedback");
+    expect(inputFor("scenario.robustness.learning_lead_s", SESSION_FORM)).toBe("lead_s");
+    expect(inputFor("overrides.robustness.in_trial_feedback", PARAMS_FORM)).toBe("in_trial_feedback");
+    expect(inputFor("overrides.robustness.learning_lead_s", PARAMS_FORM)).toBe("lead_s");
+    expect(inputFor("scenario.robustness.learning_lead_s", PARAMS_FORM)).toBe("lead_s");
   });
   it("is said with the field's label", () => {
     expect(fieldLabel("scenario.robustness.in_trial_feedback")).toBe("in-trial feedback (0–1)");
@@ -65,13 +67,13 @@ describe("a refusal naming them", () => {
 });
 
 describe("the new-session form", () => {
-  const filled = presetInputs(realistic as never);
+  const filled = presetInputs(realistic as never, SESSION_FORM);
   const base: Record<string, string> = { ...filled, name: "pressing", robot_id: "1", preset: "surface-realistic", force_limit_n: "", accept_threshold_n: "" };
-  const body = (edits: Record<string, string>) => newSessionBody((n) => ({ ...base, ...edits })[n] ?? "", filled);
+  const body = (edits: Record<string, string>) => newSessionBody((n) => ({ ...base, ...edits })[n] ?? "", SESSION_FORM, filled);
   it("fills in the preset's share (0 kept as 0) and lead", () => {
     expect(filled.in_trial_feedback).toBe("0");
     expect(filled.lead_s).toBe("0.02");
-    const plain = presetInputs({ ...realistic, scenario: { ...realistic.scenario, robustness: { ...realistic.scenario.robustness, in_trial_feedback: null, learning_lead_s: null } } } as never);
+    const plain = presetInputs({ ...realistic, scenario: { ...realistic.scenario, robustness: { ...realistic.scenario.robustness, in_trial_feedback: null, learning_lead_s: null } } } as never, SESSION_FORM);
     expect([plain.in_trial_feedback, plain.lead_s]).toEqual(["off", "off"]);
   });
   it("sends nothing of them untouched: the preset's own stay", () => {
@@ -84,37 +86,36 @@ describe("the new-session form", () => {
     expect(body({ lead_s: "off", deadband_n: "0.2" }).overrides).toEqual({ robustness: { force_deadband_n: 0.2, learning_lead_s: null } });
     // From a preset whose share is off, 0 is a change, sent as 0.
     const off = { ...filled, in_trial_feedback: "off" };
-    expect(newSessionBody((n) => ({ ...base, in_trial_feedback: "0" })[n] ?? "", off).overrides).toEqual({ robustness: { in_trial_feedback: 0 } });
+    expect(newSessionBody((n) => ({ ...base, in_trial_feedback: "0" })[n] ?? "", SESSION_FORM, off).overrides).toEqual({ robustness: { in_trial_feedback: 0 } });
   });
 });
 
 describe("the parameters form", () => {
   const session = { scenario: realistic.scenario as never, accept_threshold_n: 0.05 };
-  const was = paramInputs(session);
+  const was = paramInputs(session, PARAMS_FORM);
   it("shows the session's share and lead", () => {
     expect(was.in_trial_feedback).toBe("0");
     expect(was.lead_s).toBe("0.02");
-    expect(paramsPatch((n) => was[n], was, realistic.scenario.robustness)).toBeNull();
+    expect(paramsPatch((n) => was[n], was, PARAMS_FORM, realistic.scenario.robustness)).toBeNull();
   });
   it("sends the robustness whole when the share or the lead changed", () => {
     const whole = { ...realistic.scenario.robustness };
     const share: Record<string, string> = { ...was, in_trial_feedback: "1" };
-    expect(paramsPatch((n) => share[n], was, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, in_trial_feedback: 1 } } });
+    expect(paramsPatch((n) => share[n], was, PARAMS_FORM, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, in_trial_feedback: 1 } } });
     const lead: Record<string, string> = { ...was, lead_s: "off" };
-    expect(paramsPatch((n) => lead[n], was, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, learning_lead_s: null } } });
+    expect(paramsPatch((n) => lead[n], was, PARAMS_FORM, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, learning_lead_s: null } } });
     // Another tool changed: the share's 0 and the lead go along unchanged.
     const other: Record<string, string> = { ...was, deadband_n: "off" };
-    expect(paramsPatch((n) => other[n], was, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, force_deadband_n: null } } });
+    expect(paramsPatch((n) => other[n], was, PARAMS_FORM, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, force_deadband_n: null } } });
   });
 });
 
 describe("the gain decay", () => {
   it("is a positive number of trials or off, in both forms, and maps back from the server's field", () => {
-    expect(NEW_SESSION_RULES.decay_after).toBe("positive-or-off");
-    expect(PARAM_RULES.decay_after).toBe("positive-or-off");
-    expect(paramInputFor("overrides.robustness.gain_decay_after_trials")).toBe("decay_after");
+    expect(checkOne(SESSION_FORM, "decay_after", "off")).toBeUndefined();
+    expect(checkOne(PARAMS_FORM, "decay_after", "-2")).toMatch(/must be greater than 0, or off/);
+    expect(inputFor("overrides.robustness.gain_decay_after_trials", PARAMS_FORM)).toBe("decay_after");
     expect(fieldLabel("overrides.robustness.gain_decay_after_trials")).toBe("gain decay after (trials)");
-    const errs = checkInputs((n) => ({ decay_after: "0" })[n] ?? "", { decay_after: "positive-or-off" });
-    expect(errs.decay_after).toMatch(/gain decay after \(trials\) must be greater than 0/);
+    expect(checkOne(PARAMS_FORM, "decay_after", "0")).toMatch(/gain decay after \(trials\) must be greater than 0/);
   });
 });

@@ -28,7 +28,8 @@ async function renderSessionList(): Promise<Session[]> {
     // Name, robot and trials: sessions of one preset are told apart.
     const robot = robots.find((r) => r.id === s.robot_id)?.name ?? `robot ${s.robot_id}`;
     // The preset it came from (its scenario's name), where the name does not say it.
-    const preset = typeof s.scenario.name === "string" && !s.name.startsWith(s.scenario.name) ? ` · ${s.scenario.name}` : "";
+    const from = s.world?.name ?? "";
+    const preset = from !== "" && !s.name.startsWith(from) ? ` · ${from}` : "";
     o.textContent = `${s.name}${preset} · ${robot} · ${s.trials} trial${s.trials === 1 ? "" : "s"}${s.status === "archived" ? " (archived)" : ""}`;
     o.dataset.name = s.name;
     sel.append(o);

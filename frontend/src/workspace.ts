@@ -92,8 +92,8 @@ export function fit(): void {
 /** A simulated surface's rest position x0(s) along the first normal, if the session has one. */
 function surfaceRest(): SpatialFunction | null {
   const s = state.session;
-  const env = s?.world ? (s.scenario.environment as { kind?: string; rest_position_m?: SpatialFunction[] } | undefined) : undefined;
-  return env?.kind === "surface" && env.rest_position_m?.[0] ? env.rest_position_m[0] : null;
+  const env = s?.world?.environment;
+  return env?.kind === "surface" && env.rest_position_m[0] ? env.rest_position_m[0] : null;
 }
 
 function staticKey(): string {
@@ -140,9 +140,9 @@ function drawStatic(): void {
  */
 function drawSurface(g: CanvasRenderingContext2D): void {
   const s = state.session;
-  const env = s?.world ? (s.scenario.environment as { kind?: string; rest_position_m?: SpatialFunction[]; stiffness_n_m?: SpatialFunction } | undefined) : undefined;
+  const env = s?.world?.environment;
   const p = path();
-  if (!p || env?.kind !== "surface" || !env.rest_position_m?.[0]) return;
+  if (!p || env?.kind !== "surface" || !env.rest_position_m[0]) return;
   const rest = env.rest_position_m[0];
   const n = 240;
   const edge: Point[] = [];
@@ -188,7 +188,7 @@ function renderLegend(trials: number): void {
   }
   if (state.accepted) parts.push(sw("border-top:3px dashed #1e8449", "accepted path"));
   parts.push(sw("border-top:2px solid #000", "replayed trial"), sw("border-top:3px solid #e67e22", "robot and its trail"));
-  if (state.session?.world && (state.session.scenario.environment as { kind?: string } | undefined)?.kind === "surface") parts.push(sw("height:8px;background:rgba(120,100,80,0.35)", "surface"));
+  if (state.session?.world?.environment.kind === "surface") parts.push(sw("height:8px;background:rgba(120,100,80,0.35)", "surface"));
   el.innerHTML = parts.join(" ");
 }
 

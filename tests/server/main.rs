@@ -14,7 +14,6 @@ mod support;
 use support::*;
 
 mod auth;
-mod errors;
 mod lab;
 mod recordings;
 mod robots;
@@ -81,25 +80,6 @@ pub(crate) fn damage(db: &Path, sql: &str) -> bool {
             .await
             .is_ok_and(|r| r.rows_affected() > 0)
     })
-}
-
-/// A session with one trial run and its path accepted; returns the accepted
-/// path's id.
-pub(crate) fn accepted_path(a: &str) -> i64 {
-    let (_, robots) = get(a, "/api/v1/robots");
-    let robot = robots[0]["id"].as_i64().unwrap();
-    let (_, session) = post(
-        a,
-        "/api/v1/sessions",
-        &json!({"name": "to export", "robot_id": robot, "preset": "teach-one-obstacle"}),
-    );
-    let id = session["id"].as_i64().unwrap();
-    let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
-    assert_eq!(status, 202);
-    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
-    let (status, accepted) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
-    assert_eq!(status, 201, "{accepted}");
-    accepted["id"].as_i64().unwrap()
 }
 
 pub(crate) fn delete(addr: &str, path: &str) -> u16 {

@@ -1,9 +1,8 @@
 //! What the server's end-to-end tests share: a temporary folder, a
-//! `silc serve` process on port 0, HTTP/1.1 by hand, polling a trial.
+//! `silc serve` process on port 0, HTTP through `ureq`, polling a trial.
 #![allow(dead_code)]
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -98,7 +97,22 @@ pub fn http(
     (status, body)
 }
 
-/// As [`http`], with the response's head too (its lines lowercased).
+/// The client of the tests: no status is an error (the tests read them
+/// all), no retries, no redirects followed.
+fn agent() -> &'static ureq::Agent {
+    static AGENT: std::sync::OnceLock<ureq::Agent> = std::sync::OnceLock::new();
+    AGENT.get_or_init(|| {
+        ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .max_redirects(0)
+            .timeout_global(Some(Duration::from_secs(120)))
+            .build()
+            .into()
+    })
+}
+
+/// As [`http`], with the response's head too: `name: value` lines,
+/// lowercased.
 pub fn http_with_headers(
     addr: &str,
     method: &str,
@@ -106,51 +120,29 @@ pub fn http_with_headers(
     headers: &[(&str, &str)],
     body: &[u8],
 ) -> (u16, String, Vec<u8>) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    let mut req = format!(
-        "{method} {path} HTTP/1.1\r\nConnection: close\r\nContent-Length: {}\r\n",
-        body.len()
-    );
-    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
-        req.push_str(&format!("Host: {addr}\r\n"));
-    }
+    let mut request = ureq::http::Request::builder()
+        .method(method)
+        .uri(format!("http://{addr}{path}"));
     for (k, v) in headers {
-        req.push_str(&format!("{k}: {v}\r\n"));
+        request = request.header(*k, *v);
     }
-    req.push_str("\r\n");
-    s.write_all(req.as_bytes()).unwrap();
-    // A server may answer (413) and close before taking the whole body.
-    let _ = s.write_all(body);
-    let mut raw = Vec::new();
-    let _ = s.read_to_end(&mut raw);
-    let split = raw
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a response");
-    let head = String::from_utf8_lossy(&raw[..split]).to_string();
-    let status: u16 = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-    let mut body = raw[split + 4..].to_vec();
-    if head
-        .to_ascii_lowercase()
-        .contains("transfer-encoding: chunked")
-    {
-        body = dechunk(&body);
-    }
-    (status, head.to_ascii_lowercase(), body)
-}
-
-pub fn dechunk(mut b: &[u8]) -> Vec<u8> {
+    let request = request.body(body.to_vec()).unwrap();
+    let mut response = agent()
+        .run(request)
+        .unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+    let status = response.status().as_u16();
+    let head: String = response
+        .headers()
+        .iter()
+        .map(|(k, v)| format!("{}: {}\n", k, v.to_str().unwrap_or_default()))
+        .collect();
     let mut out = Vec::new();
-    loop {
-        let line_end = b.windows(2).position(|w| w == b"\r\n").unwrap();
-        let n =
-            usize::from_str_radix(std::str::from_utf8(&b[..line_end]).unwrap().trim(), 16).unwrap();
-        if n == 0 {
-            return out;
-        }
-        out.extend_from_slice(&b[line_end + 2..line_end + 2 + n]);
-        b = &b[line_end + 4 + n..];
-    }
+    response
+        .body_mut()
+        .as_reader()
+        .read_to_end(&mut out)
+        .unwrap_or_else(|e| panic!("{method} {path}: the body: {e}"));
+    (status, head.to_ascii_lowercase(), out)
 }
 
 pub fn get(addr: &str, path: &str) -> (u16, Value) {

@@ -9,7 +9,7 @@
 //! one constant speed per trial.
 
 use serde::{Deserialize, Serialize};
-use silc_learner::{Grid, NominalPath, Profile, Robustness, TeachingSession};
+use silc_learner::{Grid, NominalPath, PlannedSpeed, Profile, Robustness, TeachingSession};
 use silc_sim::{EnvironmentSpec, ScenarioConfig, SpeedProfile};
 
 use crate::LabError;
@@ -341,12 +341,12 @@ struct Tables {
 /// profiles, the mean speed (and no change) otherwise.
 fn linear_speed(profile: &SpeedProfile, length_m: f64) -> (f64, f64) {
     match profile {
-        SpeedProfile::Linear { a_m_s, b_m_s } => (*a_m_s, *b_m_s),
-        SpeedProfile::Constant { speed_m_s } => (*speed_m_s, 0.0),
-        SpeedProfile::Table { speeds_m_s } => (
+        SpeedProfile::Planned(PlannedSpeed::Linear { a_m_s, b_m_s }) => (*a_m_s, *b_m_s),
+        SpeedProfile::Planned(PlannedSpeed::Constant { speed_m_s }) => (*speed_m_s, 0.0),
+        SpeedProfile::Planned(PlannedSpeed::Table { speeds_m_s }) => (
             speeds_m_s.iter().sum::<f64>() / speeds_m_s.len() as f64,
             0.0,
         ),
-        SpeedProfile::HumanLike { .. } => (profile.plan(1, length_m).mean_speed(length_m), 0.0),
+        SpeedProfile::HumanLike(_) => (profile.plan(1, length_m).mean_speed(length_m), 0.0),
     }
 }

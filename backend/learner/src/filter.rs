@@ -10,14 +10,18 @@ use serde::{Deserialize, Serialize};
 use crate::error::{LearnerError, positive};
 
 /// The target impedance: mass, damping and stiffness of eq. (10).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Impedance {
     /// `m` (kg).
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub mass_kg: f64,
     /// `c` (N·s/m); eq. (10) scales it by the path speed `v`.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub damping_n_s_m: f64,
     /// `k` (N/m).
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub stiffness_n_m: f64,
 }
 

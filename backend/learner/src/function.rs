@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{LearnerError, finite};
 
 /// One term `amplitude · sin(wavenumber · s + phase)`.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SineTerm {
@@ -17,6 +18,7 @@ pub struct SineTerm {
 }
 
 /// A scalar function of `s` (metres along the path).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SpatialFunction {
@@ -26,13 +28,35 @@ pub enum SpatialFunction {
     Linear { intercept: f64, slope: f64 },
     /// Points `(s, value)` with strictly increasing `s`, linearly interpolated;
     /// held constant before the first and after the last point.
-    Table { points: Vec<(f64, f64)> },
+    Table {
+        #[cfg_attr(feature = "openapi", schema(schema_with = pairs_schema))]
+        points: Vec<(f64, f64)>,
+    },
     /// `offset + Σ amplitude · sin(wavenumber · s + phase)`.
     Sines {
         #[serde(default)]
         offset: f64,
         terms: Vec<SineTerm>,
     },
+}
+
+/// The schema of a table's points: pairs `[s, value]` (two numbers each,
+/// said without JSON Schema's boolean `items: false`, which code
+/// generators do not all read).
+#[cfg(feature = "openapi")]
+fn pairs_schema() -> utoipa::openapi::schema::Array {
+    use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+    let number = ObjectBuilder::new().schema_type(Type::Number).format(Some(
+        utoipa::openapi::SchemaFormat::KnownFormat(utoipa::openapi::KnownFormat::Double),
+    ));
+    let pair = ArrayBuilder::new()
+        .items(number)
+        .min_items(Some(2))
+        .max_items(Some(2))
+        .description(Some(
+            "`[s, value]`: s (m) along the path, and the value there",
+        ));
+    ArrayBuilder::new().items(pair).build()
 }
 
 impl Default for SpatialFunction {

@@ -13,6 +13,9 @@
 //!   the [`Controller`] trait (sILC, the baselines, [`Demonstration`]), the
 //!   safety [`limits`] as data.
 
+// The crate by its own name, as the paths of its exported macros say it.
+extern crate self as silc_learner;
+
 mod axis;
 pub mod config;
 pub mod controller;
@@ -44,7 +47,7 @@ pub use pace::PlannedSpeed;
 pub use path::{Frame, NominalPath, PathSpec};
 pub use robust::{RateLimit, Robustness};
 pub use sample::TrialSample;
-pub use session::TeachingSession;
+pub use session::{SESSION_FIELDS, TeachingSession};
 pub use trial::{SessionStatus, TrialKind, TrialState, suggest_accept};
 
 /// How many times its plan a trial may take (see [`trial_time_limit_s`]).

@@ -64,6 +64,7 @@ pub enum Action {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Limit {
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub value: f64,
     pub action: Action,
 }

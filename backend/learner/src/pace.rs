@@ -11,6 +11,7 @@ use crate::error::{LearnerError, finite, positive};
 pub const PAPER_MIN_SPEED_M_S: f64 = 0.05;
 
 /// The planned speed along the path, trial by trial.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum PlannedSpeed {

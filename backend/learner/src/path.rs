@@ -17,6 +17,7 @@ pub struct Frame {
 }
 
 /// The serialisable description of a nominal path.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PathSpec {

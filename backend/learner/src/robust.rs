@@ -63,15 +63,19 @@ pub struct Robustness {
     /// The Q-filter's cut-off wavelength (m): parts of a trial's update
     /// shorter than this along `s` are attenuated (to 1/√2 at the cut-off).
     #[serde(default = "recommended::q_filter")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 100))]
     pub q_filter_m: Option<f64>,
     /// The most a trial may change the learned path anywhere (m).
     #[serde(default = "recommended::max_change")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 100))]
     pub max_change_per_trial_m: Option<f64>,
     /// Force errors within ± this (N) are not learned from.
     #[serde(default = "recommended::deadband")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 10000))]
     pub force_deadband_n: Option<f64>,
     /// The distance (m) over which a trial's update is eased in.
     #[serde(default = "recommended::soft_start")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 100))]
     pub soft_start_m: Option<f64>,
     /// Tares the force sensor over the first this-many seconds of each
     /// trial: their mean force error is taken as the sensor's bias and
@@ -79,6 +83,7 @@ pub struct Robustness {
     /// sessions that start out of contact with nobody touching the robot
     /// (teaching with `fd = 0`); off by default.
     #[serde(default)]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 10))]
     pub force_tare_s: Option<f64>,
     /// The share (0 to 1) of the current trial's force filter `e0f` the
     /// reference takes, and of its rate `ev/v` the update: 1 or absent is
@@ -86,12 +91,14 @@ pub struct Robustness {
     /// robots that do not realise the impedance at once: latency, a slow
     /// controller, a contact stiffer than the impedance). Off by default.
     #[serde(default)]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0, maximum = 1))]
     pub in_trial_feedback: Option<f64>,
     /// The phase lead of the update (s): the learned path at `s` is
     /// corrected by the force error measured this long after the robot
     /// passed `s` (its latency, its controller's lag, the contact's
     /// response). Off by default (the update at `s` from the error at `s`).
     #[serde(default)]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 1))]
     pub learning_lead_s: Option<f64>,
     /// After this many trials at the full learning rate, trial `j` learns
     /// with `λ·n/j`: what a noisy sensor adds to each trial averages out
@@ -99,6 +106,7 @@ pub struct Robustness {
     /// stochastic ILC). Counted from the session's start, its last reset
     /// and its last change of parameters or obstacles. Off by default.
     #[serde(default)]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 1000000))]
     pub gain_decay_after_trials: Option<f64>,
 }
 

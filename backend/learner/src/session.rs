@@ -16,7 +16,6 @@ use crate::filter::Impedance;
 use crate::function::SpatialFunction;
 use crate::grid::{Grid, Profile};
 use crate::learner::Learner;
-use crate::limits::SafetyConfig;
 use crate::pace::PlannedSpeed;
 use crate::path::{NominalPath, PathSpec};
 use crate::robust::Robustness;
@@ -47,49 +46,88 @@ pub mod defaults {
     }
 }
 
-/// A teaching session's model, in SI units; a field left out of its JSON
-/// takes the default a scenario would.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TeachingSession {
-    /// The nominal path (2-D: one normal axis; 3-D: two).
-    pub path: PathSpec,
-    /// The target impedance and force filter `m, c, k`.
-    pub impedance: Impedance,
-    /// `λ` (m/N).
-    pub learning_rate_m_n: f64,
-    #[serde(default = "defaults::min_speed")]
-    pub min_speed_m_s: f64,
-    #[serde(default = "defaults::stop_speed")]
-    pub stop_speed_m_s: f64,
-    /// How quickly the reference follows the learned profile (s).
-    #[serde(default = "defaults::reference_time_constant")]
-    pub reference_time_constant_s: f64,
-    /// `Δs` of the learned profile (m).
-    #[serde(default = "defaults::grid_cell")]
-    pub grid_cell_m: f64,
-    /// `fd(s)` per normal axis (N); missing axes get 0.
-    #[serde(default)]
-    pub desired_force_n: Vec<SpatialFunction>,
-    /// The initial path as an offset from the nominal per axis (m); a
-    /// straight line (zero) when absent.
-    #[serde(default)]
-    pub initial_path_m: Option<Vec<SpatialFunction>>,
-    /// The control rate (Hz); a real robot's own rate replaces it.
-    #[serde(default = "defaults::rate")]
-    pub rate_hz: f64,
-    /// The limits around the robot; absent: the defaults for its kind.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub safety: Option<SafetyConfig>,
-    /// The robustness tools of the learner (Q-filter, per-trial bound,
-    /// deadband, soft start); [`Robustness::PLAIN`] is the paper's law.
-    #[serde(default)]
-    pub robustness: Robustness,
-    /// The pace planned for each trial, told to a robot that moves along
-    /// the path by itself; absent: the robot's (or the person's) own.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub speed: Option<PlannedSpeed>,
+/// The fields of a teaching session, each defined once (its doc, its
+/// type, its default): [`TeachingSession`] is made of them, and so is every
+/// flat document that carries a session beside other fields (a simulator's
+/// scenario). `session_fields!(then args…)` calls `then! { args… { … } }`
+/// with the fields as `name: Type` under their attributes; `speed` is not
+/// among them (each document says what its pace is).
+#[macro_export]
+macro_rules! session_fields {
+    ($then:ident $($args:tt)*) => {
+        $then! { $($args)* {
+            /// The nominal path (2-D: one normal axis; 3-D: two).
+            path: $crate::PathSpec,
+            /// The target impedance and force filter `m, c, k`.
+            impedance: $crate::Impedance,
+            /// `λ` (m/N), the learning rate of eq. (21).
+            #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
+            learning_rate_m_n: f64,
+            /// `v_min` (m/s): `1/v` and the damping `v·c` use
+            /// `max(|v|, v_min)`.
+            #[serde(default = "silc_learner::session::defaults::min_speed")]
+            #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
+            min_speed_m_s: f64,
+            /// Below this `|v|` (m/s) the robot counts as stopped: no
+            /// update, the previous value is held.
+            #[serde(default = "silc_learner::session::defaults::stop_speed")]
+            #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
+            stop_speed_m_s: f64,
+            /// How quickly the reference follows the learned profile (s).
+            #[serde(default = "silc_learner::session::defaults::reference_time_constant")]
+            #[cfg_attr(feature = "openapi", schema(minimum = 0, maximum = 10))]
+            reference_time_constant_s: f64,
+            /// `Δs` of the learned profile (m).
+            #[serde(default = "silc_learner::session::defaults::grid_cell")]
+            #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
+            grid_cell_m: f64,
+            /// `fd(s)` per normal axis (N); missing axes get 0.
+            #[serde(default)]
+            desired_force_n: Vec<$crate::SpatialFunction>,
+            /// The initial path as an offset from the nominal per axis (m);
+            /// a straight line (zero) when absent.
+            #[serde(default)]
+            initial_path_m: Option<Vec<$crate::SpatialFunction>>,
+            /// The control rate (Hz); a real robot's own rate replaces it.
+            #[serde(default = "silc_learner::session::defaults::rate")]
+            #[cfg_attr(feature = "openapi", schema(minimum = 10, maximum = 100000))]
+            rate_hz: f64,
+            /// The limits around the robot; absent: the defaults for its
+            /// kind.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            safety: Option<$crate::SafetyConfig>,
+            /// The robustness tools of the learner (Q-filter, per-trial
+            /// bound, deadband, soft start); left out: the recommended
+            /// ones; `Robustness::PLAIN` is the paper's law.
+            #[serde(default)]
+            robustness: $crate::Robustness,
+        } }
+    };
 }
+
+/// [`TeachingSession`] from [`session_fields!`] and a planned pace.
+macro_rules! teaching_session {
+    ({ $( $(#[$m:meta])* $field:ident : $ty:ty, )* }) => {
+        /// A teaching session's model, in SI units; a field left out of
+        /// its JSON takes the default a scenario would.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+        #[serde(deny_unknown_fields)]
+        pub struct TeachingSession {
+            $( $(#[$m])* pub $field: $ty, )*
+            /// The pace planned for each trial, told to a robot that moves
+            /// along the path by itself; absent: the robot's (or the
+            /// person's) own.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub speed: Option<PlannedSpeed>,
+        }
+
+        /// The names of a session's fields in its JSON, `speed` with them.
+        pub const SESSION_FIELDS: &[&str] = &[$(stringify!($field),)* "speed"];
+    };
+}
+
+session_fields!(teaching_session);
 
 impl TeachingSession {
     /// A session along `path` with the paper's speed handling, a 1 mm grid

@@ -10,6 +10,7 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 
+use silc_learner::PlannedSpeed;
 use silc_robot::{
     BridgeConfig, BridgeListener, ChannelSink, DriverOptions, DriverReport, Guarded, Pace, Robot,
     Runner, SafetyConfig, drive,
@@ -19,9 +20,9 @@ use silc_sim::{Method, Prepared, RunOptions, SimRobot, SpeedProfile, built_in};
 /// `surface-fd0` at one constant speed so that its one trial lasts `seconds`.
 fn scenario(rate_hz: f64, seconds: f64) -> Prepared {
     let mut s = built_in("surface-fd0").unwrap();
-    s.speed = SpeedProfile::Constant {
+    s.speed = SpeedProfile::Planned(PlannedSpeed::Constant {
         speed_m_s: std::f64::consts::TAU / seconds,
-    };
+    });
     s.prepare(
         Method::Silc,
         RunOptions {

@@ -13,6 +13,42 @@ use silc_sim::{
 
 use crate::error::{ApiError, ApiResult};
 
+/// A session's parameters as one flat document, as the OpenAPI document
+/// describes it: a simulated robot's scenario (the model and its world),
+/// or a real robot's model alone. Its serde form is the two types'; this
+/// type is the schema only.
+pub struct SessionDocument;
+
+impl utoipa::PartialSchema for SessionDocument {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::ToSchema;
+        use utoipa::openapi::{Ref, schema::OneOfBuilder};
+        OneOfBuilder::new()
+            .item(Ref::from_schema_name(ScenarioConfig::name()))
+            .item(Ref::from_schema_name(TeachingSession::name()))
+            .description(Some(
+                "A session's parameters, flat: on a simulated robot its scenario (the model and \
+                 its world), on a real robot the model alone.",
+            ))
+            .into()
+    }
+}
+
+impl utoipa::ToSchema for SessionDocument {
+    fn schemas(
+        schemas: &mut Vec<(
+            String,
+            utoipa::openapi::RefOr<utoipa::openapi::schema::Schema>,
+        )>,
+    ) {
+        use utoipa::PartialSchema;
+        schemas.push((ScenarioConfig::name().into(), ScenarioConfig::schema()));
+        ScenarioConfig::schemas(schemas);
+        schemas.push((TeachingSession::name().into(), TeachingSession::schema()));
+        TeachingSession::schemas(schemas);
+    }
+}
+
 /// A session's parameters, checked: its model, a simulated robot's world,
 /// the obstacles the document carried in its teacher.
 #[derive(Debug)]
@@ -83,7 +119,7 @@ pub fn check_document(mut doc: Value, simulated: bool, field: &str) -> ApiResult
     }
     if let Some(map) = doc.as_object_mut() {
         for key in WORLD_FIELDS {
-            map.remove(key);
+            map.remove(*key);
         }
         if is_persons_pace(map.get("speed")) {
             map.remove("speed");
@@ -102,7 +138,7 @@ pub fn check_document(mut doc: Value, simulated: bool, field: &str) -> ApiResult
 
 /// A pace that only a simulated person walks.
 fn is_persons_pace(speed: Option<&Value>) -> bool {
-    speed.and_then(|s| s.get("kind")).and_then(Value::as_str) == Some("human_like")
+    speed.and_then(|s| s.get("kind")).and_then(Value::as_str) == Some(silc_sim::speed::HUMAN_LIKE)
 }
 
 /// Checks the overrides a client gives for a robot of `kind` (`simulated`

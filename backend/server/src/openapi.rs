@@ -220,6 +220,7 @@ pub fn document() -> serde_json::Value {
         .collect::<serde_json::Map<_, _>>()
         .into();
     describe_and_tag(&mut doc);
+    inline_tagged_variants(&mut doc);
     let schemas = &mut doc["components"]["schemas"];
     // Only a demonstration traces a path to keep.
     schemas["TrialIn"]["not"] = serde_json::json!({
@@ -232,6 +233,56 @@ pub fn document() -> serde_json::Value {
         lr["items"]["exclusiveMinimum"] = 0.into();
     }
     doc
+}
+
+/// An internally tagged enum's variant that holds a struct (serde's
+/// `Teacher(TeacherSpec)` under `"kind": "teacher"`) is derived as
+/// `allOf: [$ref, {kind}]`: a contradiction where the struct refuses
+/// unknown fields (its `additionalProperties: false` refuses the `kind`),
+/// and a union that client generators do not read. Each becomes the
+/// struct's own object with the `kind` in it, as serde reads it.
+fn inline_tagged_variants(doc: &mut serde_json::Value) {
+    use serde_json::Value;
+    let schemas = doc["components"]["schemas"].clone();
+    fn walk(v: &mut Value, schemas: &Value) {
+        match v {
+            Value::Object(map) => {
+                if let Some(inlined) = map.get("allOf").and_then(|all| tagged(all, schemas)) {
+                    let description = map.get("description").cloned();
+                    *v = inlined;
+                    if let (Some(d), Value::Object(o)) = (description, &mut *v) {
+                        o.insert("description".into(), d);
+                    }
+                    return;
+                }
+                map.values_mut().for_each(|x| walk(x, schemas));
+            }
+            Value::Array(items) => items.iter_mut().for_each(|x| walk(x, schemas)),
+            _ => {}
+        }
+    }
+    /// `[{$ref}, {properties: {kind}, required: [kind]}]` as one object.
+    fn tagged(all: &Value, schemas: &Value) -> Option<Value> {
+        let [a, b] = all.as_array()?.as_slice() else {
+            return None;
+        };
+        let name = a["$ref"].as_str()?.strip_prefix("#/components/schemas/")?;
+        let tag = b["properties"].as_object().filter(|p| p.len() == 1)?;
+        let mut out = schemas.get(name)?.clone();
+        let out_map = out.as_object_mut()?;
+        out_map.get("properties")?;
+        for (key, schema) in tag {
+            out_map["properties"][key.as_str()] = schema.clone();
+            match out_map.get_mut("required").and_then(Value::as_array_mut) {
+                Some(required) => required.insert(0, Value::from(key.as_str())),
+                None => {
+                    out_map.insert("required".into(), Value::from(vec![key.as_str()]));
+                }
+            }
+        }
+        Some(out)
+    }
+    walk(doc, &schemas);
 }
 
 /// The resource an operation is of, as its tag: the path's first segment

@@ -22,7 +22,7 @@ pub struct PresetOut {
     pub description: String,
     /// The whole default scenario, as a session created from the preset
     /// without overrides has it.
-    #[schema(value_type = Object)]
+    #[schema(value_type = silc_sim::ScenarioConfig)]
     pub scenario: Value,
 }
 

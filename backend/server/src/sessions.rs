@@ -33,15 +33,15 @@ pub struct SessionOut {
     /// names, as `silc simulate --print-config`): the model and, on a
     /// simulated robot, its world with the obstacles in its teacher. What
     /// `overrides` change.
-    #[schema(value_type = Object)]
+    #[schema(value_type = crate::model::SessionDocument)]
     pub scenario: Value,
     /// The teaching model alone: path, impedance, λ, fd(s), grid, initial
     /// path, rate, robustness, the planned pace.
-    #[schema(value_type = Object)]
+    #[schema(value_type = silc_learner::TeachingSession)]
     pub session: Value,
     /// The simulated world a simulated robot adds (environment, a person's
     /// pace, noise, the simulated robot's model); `null` on a real robot.
-    #[schema(value_type = Option<Object>)]
+    #[schema(value_type = Option<silc_sim::WorldSpec>)]
     pub world: Option<Value>,
     /// The session's limits (the robot kind's defaults, tightened where
     /// the session asked).
@@ -92,7 +92,7 @@ pub struct SessionIn {
     pub overrides: Option<Value>,
     /// A whole scenario instead of a preset (its world dropped on a robot
     /// with no simulated world).
-    #[schema(value_type = Option<Object>)]
+    #[schema(value_type = Option<crate::model::SessionDocument>)]
     pub scenario: Option<Value>,
     /// A canonical JSON export (`GET /accepted-paths/{pid}/export?format=json`):
     /// its session's scenario, with the exported path as the initial path.

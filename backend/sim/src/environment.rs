@@ -7,6 +7,7 @@ use crate::error::SimError;
 use crate::teacher::{Teacher, TeacherSpec};
 
 /// The simulated environment, as a scenario describes it.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum EnvironmentSpec {
@@ -19,6 +20,7 @@ pub enum EnvironmentSpec {
         /// The contact's damping `c` (N·s/m): `f` gains `c·(ẋ − ẋ0)`, as
         /// a physics engine's soft contact has. 0: a pure spring.
         #[serde(default, skip_serializing_if = "is_zero")]
+        #[cfg_attr(feature = "openapi", schema(minimum = 0))]
         damping_n_s_m: f64,
     },
     /// A simulated human teacher.

@@ -35,6 +35,6 @@ pub use realism::{Realism, ScriptedPush};
 pub use scenario::{Prepared, RunOptions, ScenarioConfig, WORLD_FIELDS, WorldSpec};
 pub use silc_robot::HandInput;
 pub use sim_robot::SimRobot;
-pub use speed::{SpeedPlan, SpeedProfile};
+pub use speed::{HumanPace, SpeedPlan, SpeedProfile};
 pub use teacher::TeacherSpec;
 pub use world::{Command, Measured, Plant, World, WorldSetup};

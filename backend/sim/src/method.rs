@@ -75,17 +75,21 @@ impl std::fmt::Display for Method {
 /// offset is estimated as `x̂h = Σ wᵢ·exp(−‖z − μᵢ‖²/η²)` with the input
 /// `z = (x, ẋ)` of the axis, and the weights adapt in time as
 /// `ẇᵢ = −α·Sᵢ(z)·ef`, so that the estimate moves against the push.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RbfnnSpec {
     #[serde(default = "rbf_defaults::nodes")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 1024))]
     pub nodes: usize,
     #[serde(default)]
     pub centre: f64,
     #[serde(default = "rbf_defaults::width")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub width: f64,
     /// `α`, the adaptation rate.
     #[serde(default = "rbf_defaults::rate")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub adaptation_rate: f64,
 }
 

@@ -7,6 +7,7 @@ use silc_learner::error::finite;
 use crate::error::{SimError, positive};
 
 /// Which side of an obstacle the path must pass, along the path's normal.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Pass {
@@ -17,6 +18,7 @@ pub enum Pass {
 }
 
 /// The outline of an obstacle, in the path's plane (m).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Shape {
@@ -32,6 +34,7 @@ pub enum Shape {
 }
 
 /// An obstacle the simulated teacher steers the robot around.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {

@@ -1,7 +1,7 @@
 //! The paper's set-ups as built-in scenarios (`silc simulate --scenario`,
 //! the server's presets), and the methods the paper compares on each.
 
-use silc_learner::{Impedance, PathSpec, Robustness, SineTerm, SpatialFunction};
+use silc_learner::{Impedance, PathSpec, PlannedSpeed, Robustness, SineTerm, SpatialFunction};
 
 use crate::environment::EnvironmentSpec;
 use crate::error::SimError;
@@ -100,10 +100,10 @@ fn teaching(name: &str, description: &str, obstacles: Vec<Obstacle>) -> Scenario
             obstacles,
             ..TeacherSpec::default()
         }),
-        speed: SpeedProfile::Linear {
+        speed: SpeedProfile::Planned(PlannedSpeed::Linear {
             a_m_s: 0.1,
             b_m_s: 0.01,
-        },
+        }),
         iterations: 5,
         rate_hz: 1000.0,
         force_noise_n: 0.0,
@@ -144,7 +144,7 @@ fn teach_realistic() -> ScenarioConfig {
     c.realism = real_cell(0.5);
     c.force_noise_n = 0.3;
     c.iterations = 20;
-    c.speed = SpeedProfile::Constant { speed_m_s: 0.1 };
+    c.speed = SpeedProfile::Planned(PlannedSpeed::Constant { speed_m_s: 0.1 });
     // A real cell's hand guiding is damped: the paper's 6 N·s/m (times v)
     // leaves the 1 Hz mode of the soft impedance ringing through the
     // latency; 300 (30 N·s/m at 0.1 m/s, 3 N to guide the tool at that
@@ -197,7 +197,7 @@ fn surface_realistic() -> ScenarioConfig {
             }],
             damping_n_s_m: 30.0,
         },
-        speed: SpeedProfile::Constant { speed_m_s: 0.1 },
+        speed: SpeedProfile::Planned(PlannedSpeed::Constant { speed_m_s: 0.1 }),
         iterations: 20,
         rate_hz: 1000.0,
         force_noise_n: 0.3,
@@ -253,10 +253,10 @@ pub fn two_obstacles() -> Vec<Obstacle> {
 /// # Errors
 /// An unknown name.
 pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
-    let paper_speed = SpeedProfile::Linear {
+    let paper_speed = SpeedProfile::Planned(PlannedSpeed::Linear {
         a_m_s: 0.1,
         b_m_s: 0.01,
-    };
+    });
     let zero = SpatialFunction::constant(0.0);
     Ok(match name {
         "surface-fd0" => surface(
@@ -288,20 +288,20 @@ pub fn built_in(name: &str) -> Result<ScenarioConfig, SimError> {
             "Speed rising from trial to trial, v = 1 + j/50 (Fig. 6)",
             1.0,
             zero,
-            SpeedProfile::Linear {
+            SpeedProfile::Planned(PlannedSpeed::Linear {
                 a_m_s: 1.0,
                 b_m_s: 0.02,
-            },
+            }),
         ),
         "speed-down" => surface(
             name,
             "Speed falling from trial to trial, v = 1 - j/50 (Fig. 7)",
             1.0,
             zero,
-            SpeedProfile::Linear {
+            SpeedProfile::Planned(PlannedSpeed::Linear {
                 a_m_s: 1.0,
                 b_m_s: -0.02,
-            },
+            }),
         ),
         "impedance-ke5" => surface(
             name,

@@ -14,19 +14,24 @@ const AXES: usize = 2;
 /// How far the simulated robot is from the ideal closed loop: what a real
 /// cell adds between the controller and the contact. All zero or absent:
 /// the ideal loop of the paper.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Realism {
     /// Loop latency (s, 0 to 0.05): a reference reaches the robot this
     /// long after it was computed.
+    #[cfg_attr(feature = "openapi", schema(minimum = 0, maximum = 0.05))]
     pub latency_s: f64,
     /// The position controller's bandwidth (Hz): the robot follows its
     /// reference through a critically damped second-order lag. Absent: at
     /// once.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 10000))]
     pub controller_bandwidth_hz: Option<f64>,
     /// A constant bias of the force sensor (N).
+    #[cfg_attr(feature = "openapi", schema(minimum = -100, maximum = 100))]
     pub force_bias_n: f64,
     /// The force sensor's low-pass (Hz, first order). Absent: none.
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0, maximum = 10000))]
     pub force_lowpass_hz: Option<f64>,
 }
 
@@ -39,14 +44,19 @@ pub struct Realism {
 ///
 /// The ones a person gives: [`tap`](Self::tap), [`drag`](Self::drag),
 /// [`wrong_way`](Self::wrong_way), [`stops_early`](Self::stops_early).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScriptedPush {
     /// The trial (from 1).
+    #[cfg_attr(feature = "openapi", schema(minimum = 1))]
     pub trial: usize,
     /// Where along the path it begins (m).
+    #[cfg_attr(feature = "openapi", schema(minimum = 0))]
     pub at_s_m: f64,
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub duration_s: f64,
+    #[cfg_attr(feature = "openapi", schema(minimum = -10000, maximum = 10000))]
     pub force_n: f64,
     #[serde(default)]
     pub replace: bool,

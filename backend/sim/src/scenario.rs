@@ -5,8 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 use silc_learner::{
-    Controller, Demonstration, Impedance, Indexing, Learner, NominalPath, PathSpec, Profile,
-    Robustness, SafetyConfig, SpatialFunction, TeachingSession,
+    Controller, Demonstration, Impedance, Indexing, Learner, NominalPath, Profile, SpatialFunction,
+    TeachingSession,
 };
 
 use crate::arm::{ArmPlant, ArmSpec};
@@ -18,117 +18,132 @@ use crate::robot::ClosedLoopRobot;
 use crate::speed::{SpeedPlan, SpeedProfile};
 use crate::world::{World, WorldSetup};
 
-/// A whole simulated experiment, as a JSON or TOML file describes it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ScenarioConfig {
-    pub name: String,
-    #[serde(default)]
-    pub description: String,
-    /// The nominal path (2-D: one normal axis; 3-D: two).
-    pub path: PathSpec,
-    /// The target impedance and force filter `m, c, k`.
-    pub impedance: Impedance,
-    /// `λ` (m/N).
-    pub learning_rate_m_n: f64,
-    #[serde(default = "defaults::min_speed")]
-    pub min_speed_m_s: f64,
-    #[serde(default = "defaults::stop_speed")]
-    pub stop_speed_m_s: f64,
-    /// How quickly the reference follows the learned profile (s).
-    #[serde(default = "defaults::reference_time_constant")]
-    pub reference_time_constant_s: f64,
-    /// `Δs` of the learned profile (m).
-    #[serde(default = "defaults::grid_cell")]
-    pub grid_cell_m: f64,
-    /// `fd(s)` per normal axis (N); missing axes get 0.
-    #[serde(default)]
-    pub desired_force_n: Vec<SpatialFunction>,
-    /// The initial path as an offset from the nominal per axis (m); a
-    /// straight line (zero) when absent.
-    #[serde(default)]
-    pub initial_path_m: Option<Vec<SpatialFunction>>,
-    pub environment: EnvironmentSpec,
-    pub speed: SpeedProfile,
-    #[serde(default = "defaults::iterations")]
-    pub iterations: usize,
-    #[serde(default = "defaults::rate")]
-    pub rate_hz: f64,
-    /// Standard deviation of the force sensor's noise (N).
-    #[serde(default)]
-    pub force_noise_n: f64,
-    #[serde(default)]
-    pub seed: u64,
-    /// The simulated robot's own impedance, if it differs from the target.
-    #[serde(default)]
-    pub robot_impedance: Option<Impedance>,
-    /// Parameters of the RBF-network baseline.
-    #[serde(default)]
-    pub rbfnn: RbfnnSpec,
-    /// The session's safety limits around the simulated robot; absent: the
-    /// defaults for the robot's kind.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub safety: Option<SafetyConfig>,
-    /// The learner's robustness tools; left out: the recommended ones
-    /// (the paper's presets set them off: the plain law).
-    #[serde(default)]
-    pub robustness: Robustness,
-    /// How real the simulated robot is: loop latency, the position
-    /// controller's bandwidth, the force sensor's bias and low-pass.
-    #[serde(default, skip_serializing_if = "Realism::is_ideal")]
-    pub realism: Realism,
-    /// Pushes a person gives during the trials (a tap, a long drag, a push
-    /// the wrong way, a teacher who lets go).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub pushes: Vec<ScriptedPush>,
+/// The fields of a simulated world, each defined once: [`WorldSpec`] is
+/// made of them, and so is [`ScenarioConfig`] (with a session's). As
+/// [`silc_learner::session_fields!`]: `world_fields!(then args…)` calls
+/// `then! { args… { … } }`; `speed` is not among them.
+macro_rules! world_fields {
+    ($then:ident $($args:tt)*) => {
+        $then! { $($args)* {
+            /// The scenario's name (a preset's); a session's is its own.
+            #[serde(default)]
+            name: String,
+            #[serde(default)]
+            description: String,
+            /// What the robot touches: a surface, or a person.
+            environment: EnvironmentSpec,
+            /// How many trials a run of the scenario has.
+            #[serde(default = "defaults::iterations")]
+            #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 1000))]
+            iterations: usize,
+            /// Standard deviation of the force sensor's noise (N).
+            #[serde(default)]
+            #[cfg_attr(feature = "openapi", schema(minimum = 0))]
+            force_noise_n: f64,
+            /// The seed of the sensor's noise.
+            #[serde(default)]
+            seed: u64,
+            /// The simulated robot's own impedance, if it differs from the
+            /// target.
+            #[serde(default)]
+            robot_impedance: Option<Impedance>,
+            /// Parameters of the RBF-network baseline.
+            #[serde(default)]
+            rbfnn: RbfnnSpec,
+            /// How real the simulated robot is: loop latency, the position
+            /// controller's bandwidth, the force sensor's bias and low-pass.
+            #[serde(default, skip_serializing_if = "Realism::is_ideal")]
+            realism: Realism,
+            /// Pushes a person gives during the trials (a tap, a long drag,
+            /// a push the wrong way, a teacher who lets go).
+            #[serde(default, skip_serializing_if = "Vec::is_empty")]
+            pushes: Vec<ScriptedPush>,
+        } }
+    };
 }
 
-/// A simulated world that a scenario adds to a teaching session: what
-/// pushes on the robot, a person's pace, the sensor's noise, the simulated
-/// robot's own model, the baselines' parameters. The fields of a scenario
-/// that are not the session's, under the same names.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WorldSpec {
-    /// The scenario the world comes from.
-    #[serde(default)]
-    pub name: String,
-    #[serde(default)]
-    pub description: String,
-    pub environment: EnvironmentSpec,
-    /// A person's pace, where the world has one; absent: the session's plan.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub speed: Option<SpeedProfile>,
-    #[serde(default = "defaults::iterations")]
-    pub iterations: usize,
-    #[serde(default)]
-    pub force_noise_n: f64,
-    #[serde(default)]
-    pub seed: u64,
-    #[serde(default)]
-    pub robot_impedance: Option<Impedance>,
-    #[serde(default)]
-    pub rbfnn: RbfnnSpec,
-    #[serde(default, skip_serializing_if = "Realism::is_ideal")]
-    pub realism: Realism,
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub pushes: Vec<ScriptedPush>,
+/// [`WorldSpec`] from [`world_fields!`] and a person's pace.
+macro_rules! world_spec {
+    ({ $( $(#[$m:meta])* $field:ident : $ty:ty, )* }) => {
+        /// A simulated world that a scenario adds to a teaching session:
+        /// what pushes on the robot, a person's pace, the sensor's noise,
+        /// the simulated robot's own model, the baselines' parameters, the
+        /// run's name and length. The fields of a scenario that are not the
+        /// session's, under the same names.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+        #[serde(deny_unknown_fields)]
+        pub struct WorldSpec {
+            $( $(#[$m])* pub $field: $ty, )*
+            /// A person's pace, where the world has one (`human_like`);
+            /// absent: the session's plan.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub speed: Option<SpeedProfile>,
+        }
+
+        /// The fields of a scenario that belong to its world alone
+        /// (`speed` is the session's where it is a plan, the world's where
+        /// it is a person's).
+        pub const WORLD_FIELDS: &[&str] = &[$(stringify!($field),)*];
+    };
 }
 
-/// The fields of a scenario that belong to its world alone (`speed` is
-/// the session's where it is a plan, the world's where it is a person's).
-pub const WORLD_FIELDS: [&str; 10] = [
-    "name",
-    "description",
-    "environment",
-    "iterations",
-    "force_noise_n",
-    "seed",
-    "robot_impedance",
-    "rbfnn",
-    "realism",
-    "pushes",
-];
+world_fields!(world_spec);
+
+/// [`ScenarioConfig`] from the world's fields and the session's, and the
+/// split into its parts and the join back, field by field.
+macro_rules! scenario_config {
+    ({ $( $(#[$sm:meta])* $sf:ident : $st:ty, )* }
+     { $( $(#[$wm:meta])* $wf:ident : $wt:ty, )* }) => {
+        /// A whole simulated experiment, as a JSON or TOML file describes
+        /// it: a world's fields and a teaching session's, flat, and the
+        /// pace (a plan, or a person's).
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+        #[serde(deny_unknown_fields)]
+        pub struct ScenarioConfig {
+            $( $(#[$wm])* pub $wf: $wt, )*
+            $( $(#[$sm])* pub $sf: $st, )*
+            /// The speed along the path, trial by trial: the session's plan
+            /// or a simulated person's pace.
+            pub speed: SpeedProfile,
+        }
+
+        impl ScenarioConfig {
+            /// The teaching session and the simulated world, apart.
+            pub fn into_parts(self) -> (TeachingSession, WorldSpec) {
+                let (planned, persons) = match self.speed {
+                    SpeedProfile::Planned(p) => (Some(p), None),
+                    h @ SpeedProfile::HumanLike(_) => (None, Some(h)),
+                };
+                (
+                    TeachingSession { $($sf: self.$sf,)* speed: planned },
+                    WorldSpec { $($wf: self.$wf,)* speed: persons },
+                )
+            }
+
+            /// A session in a simulated world, as one scenario.
+            ///
+            /// # Errors
+            /// Neither the session nor the world has a pace.
+            pub fn from_parts(session: TeachingSession, world: WorldSpec) -> Result<Self, SimError> {
+                let speed = match (world.speed, session.speed) {
+                    (Some(s), _) => s,
+                    (None, Some(p)) => SpeedProfile::Planned(p),
+                    (None, None) => {
+                        return Err(SimError::invalid(
+                            "speed",
+                            "a simulated world needs a pace: the session's plan or a person's",
+                        ));
+                    }
+                };
+                Ok(Self { $($wf: world.$wf,)* $($sf: session.$sf,)* speed })
+            }
+        }
+    };
+}
+
+silc_learner::session_fields!(world_fields scenario_config);
 
 pub(crate) mod defaults {
     pub use silc_learner::session::defaults::*;
@@ -171,81 +186,13 @@ impl ScenarioConfig {
 
     /// The teaching session in this scenario: everything but the world.
     pub fn session(&self) -> TeachingSession {
-        TeachingSession {
-            path: self.path.clone(),
-            impedance: self.impedance,
-            learning_rate_m_n: self.learning_rate_m_n,
-            min_speed_m_s: self.min_speed_m_s,
-            stop_speed_m_s: self.stop_speed_m_s,
-            reference_time_constant_s: self.reference_time_constant_s,
-            grid_cell_m: self.grid_cell_m,
-            desired_force_n: self.desired_force_n.clone(),
-            initial_path_m: self.initial_path_m.clone(),
-            rate_hz: self.rate_hz,
-            safety: self.safety,
-            robustness: self.robustness,
-            speed: self.speed.planned(),
-        }
+        self.clone().into_parts().0
     }
 
     /// The simulated world in this scenario: everything but the session.
     /// Its pace is the world's only where it is not a plan (a person's).
     pub fn world_spec(&self) -> WorldSpec {
-        WorldSpec {
-            name: self.name.clone(),
-            description: self.description.clone(),
-            environment: self.environment.clone(),
-            speed: self.speed.planned().is_none().then(|| self.speed.clone()),
-            iterations: self.iterations,
-            force_noise_n: self.force_noise_n,
-            seed: self.seed,
-            robot_impedance: self.robot_impedance,
-            rbfnn: self.rbfnn,
-            realism: self.realism,
-            pushes: self.pushes.clone(),
-        }
-    }
-
-    /// A session in a simulated world, as one scenario.
-    ///
-    /// # Errors
-    /// Neither the session nor the world has a pace.
-    pub fn from_parts(session: TeachingSession, world: WorldSpec) -> Result<Self, SimError> {
-        let speed = match (world.speed, session.speed) {
-            (Some(s), _) => s,
-            (None, Some(p)) => p.into(),
-            (None, None) => {
-                return Err(SimError::invalid(
-                    "speed",
-                    "a simulated world needs a pace: the session's plan or a person's",
-                ));
-            }
-        };
-        Ok(Self {
-            name: world.name,
-            description: world.description,
-            path: session.path,
-            impedance: session.impedance,
-            learning_rate_m_n: session.learning_rate_m_n,
-            min_speed_m_s: session.min_speed_m_s,
-            stop_speed_m_s: session.stop_speed_m_s,
-            reference_time_constant_s: session.reference_time_constant_s,
-            grid_cell_m: session.grid_cell_m,
-            desired_force_n: session.desired_force_n,
-            initial_path_m: session.initial_path_m,
-            environment: world.environment,
-            speed,
-            iterations: world.iterations,
-            rate_hz: session.rate_hz,
-            force_noise_n: world.force_noise_n,
-            seed: world.seed,
-            robot_impedance: world.robot_impedance,
-            rbfnn: world.rbfnn,
-            safety: session.safety,
-            robustness: session.robustness,
-            realism: world.realism,
-            pushes: world.pushes,
-        })
+        self.clone().into_parts().1
     }
 
     /// `fd(s)` per axis (the missing ones zero).

@@ -9,31 +9,71 @@ use crate::error::{SimError, non_negative, positive};
 use silc_learner::PlannedSpeed;
 pub use silc_learner::pace::PAPER_MIN_SPEED_M_S;
 
-/// The speed along the path, trial by trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// The speed along the path, trial by trial: a session's plan (the
+/// paper's linear profile, a constant, a table), or a simulated person's
+/// own pace, which is no plan. One `kind` names either (`linear`,
+/// `constant`, `table`, `human_like`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum SpeedProfile {
-    /// The paper's `v_j = a + b·j` for trial `j = 1, 2, …`, clamped at
-    /// 0.05 m/s from below.
-    Linear { a_m_s: f64, b_m_s: f64 },
-    /// The same speed in every trial.
-    Constant { speed_m_s: f64 },
-    /// One speed per trial; the last one repeats.
-    Table { speeds_m_s: Vec<f64> },
-    /// A person's pace: a random walk around a nominal speed, with speed
-    /// changes every 0.4–1.2 s and short pauses, starting from rest.
-    /// Deterministic for a given seed and trial.
-    HumanLike {
-        nominal_m_s: f64,
-        /// Relative spread of the speed around the nominal (0–0.9).
-        #[serde(default = "default_variation")]
-        variation: f64,
-        /// Chance of a pause at each speed change (0–1).
-        #[serde(default = "default_pause_probability")]
-        pause_probability: f64,
-        #[serde(default)]
-        seed: u64,
-    },
+    /// A person's pace (see [`HumanPace`]).
+    HumanLike(HumanPace),
+    /// The session's plan, as a robot that moves along the path by itself
+    /// is told it.
+    #[serde(untagged)]
+    Planned(PlannedSpeed),
+}
+
+/// A person's pace: a random walk around a nominal speed, with speed
+/// changes every 0.4–1.2 s and short pauses, starting from rest.
+/// Deterministic for a given seed and trial.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HumanPace {
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
+    pub nominal_m_s: f64,
+    /// Relative spread of the speed around the nominal (0–0.9).
+    #[serde(default = "default_variation")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0, maximum = 0.9))]
+    pub variation: f64,
+    /// Chance of a pause at each speed change (0–1).
+    #[serde(default = "default_pause_probability")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0, maximum = 1))]
+    pub pause_probability: f64,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// The `kind` of a person's pace.
+pub const HUMAN_LIKE: &str = "human_like";
+
+/// A person's pace as the document tags it (`{"kind": "human_like", …}`).
+#[derive(Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+enum Tagged {
+    HumanLike(HumanPace),
+}
+
+/// The `kind` tells a person's pace from a plan; everything else is the
+/// plan's to read (its variants, its fields, its errors).
+impl<'de> Deserialize<'de> for SpeedProfile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let value = serde_json::Value::deserialize(d)?;
+        if value.get("kind").and_then(serde_json::Value::as_str) == Some(HUMAN_LIKE) {
+            let Tagged::HumanLike(pace) = Tagged::deserialize(value).map_err(D::Error::custom)?;
+            return Ok(Self::HumanLike(pace));
+        }
+        PlannedSpeed::deserialize(value)
+            .map(Self::Planned)
+            .map_err(|e| match e.to_string() {
+                m if m.starts_with("unknown variant") => {
+                    D::Error::custom(format!("{m}, or a person's pace `{HUMAN_LIKE}`"))
+                }
+                m => D::Error::custom(m),
+            })
+    }
 }
 
 fn default_variation() -> f64 {
@@ -44,6 +84,34 @@ fn default_pause_probability() -> f64 {
     0.1
 }
 
+impl HumanPace {
+    /// Checks the numbers.
+    ///
+    /// # Errors
+    /// A nominal speed that is not positive, fractions out of range.
+    pub fn validate(&self, field: &str) -> Result<(), SimError> {
+        positive(&format!("{field}.nominal_m_s"), self.nominal_m_s)?;
+        non_negative(&format!("{field}.variation"), self.variation)?;
+        if self.variation > 0.9 {
+            return Err(SimError::invalid(
+                format!("{field}.variation"),
+                "must be at most 0.9",
+            ));
+        }
+        non_negative(
+            &format!("{field}.pause_probability"),
+            self.pause_probability,
+        )?;
+        if self.pause_probability > 1.0 {
+            return Err(SimError::invalid(
+                format!("{field}.pause_probability"),
+                "must be at most 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl SpeedProfile {
     /// Checks the numbers.
     ///
@@ -51,83 +119,87 @@ impl SpeedProfile {
     /// Speeds that are not finite and positive, fractions out of range.
     pub fn validate(&self, field: &str) -> Result<(), SimError> {
         match self {
-            Self::Linear { .. } | Self::Constant { .. } | Self::Table { .. } => {
-                if let Some(planned) = self.planned() {
-                    planned.validate(field)?;
-                }
-            }
-            Self::HumanLike {
-                nominal_m_s,
-                variation,
-                pause_probability,
-                ..
-            } => {
-                positive(&format!("{field}.nominal_m_s"), *nominal_m_s)?;
-                non_negative(&format!("{field}.variation"), *variation)?;
-                if *variation > 0.9 {
-                    return Err(SimError::invalid(
-                        format!("{field}.variation"),
-                        "must be at most 0.9",
-                    ));
-                }
-                non_negative(&format!("{field}.pause_probability"), *pause_probability)?;
-                if *pause_probability > 1.0 {
-                    return Err(SimError::invalid(
-                        format!("{field}.pause_probability"),
-                        "must be at most 1",
-                    ));
-                }
-            }
+            Self::Planned(p) => Ok(p.validate(field)?),
+            Self::HumanLike(h) => h.validate(field),
         }
-        Ok(())
     }
 
     /// The pace as a plan, where it is one (all but a person's).
-    pub fn planned(&self) -> Option<PlannedSpeed> {
+    pub fn planned(&self) -> Option<&PlannedSpeed> {
         match self {
-            Self::Linear { a_m_s, b_m_s } => Some(PlannedSpeed::Linear {
-                a_m_s: *a_m_s,
-                b_m_s: *b_m_s,
-            }),
-            Self::Constant { speed_m_s } => Some(PlannedSpeed::Constant {
-                speed_m_s: *speed_m_s,
-            }),
-            Self::Table { speeds_m_s } => Some(PlannedSpeed::Table {
-                speeds_m_s: speeds_m_s.clone(),
-            }),
-            Self::HumanLike { .. } => None,
+            Self::Planned(p) => Some(p),
+            Self::HumanLike(_) => None,
+        }
+    }
+
+    /// A person's pace, where it is one.
+    pub fn persons(&self) -> Option<&HumanPace> {
+        match self {
+            Self::HumanLike(h) => Some(h),
+            Self::Planned(_) => None,
         }
     }
 
     /// The plan for trial `j` (1-based) over a path of `length_m`.
     pub fn plan(&self, j: usize, length_m: f64) -> SpeedPlan {
         match self {
-            Self::Linear { .. } | Self::Constant { .. } | Self::Table { .. } => {
-                SpeedPlan::Constant(self.planned().map_or(PAPER_MIN_SPEED_M_S, |p| p.speed(j)))
-            }
-            Self::HumanLike {
-                nominal_m_s,
-                variation,
-                pause_probability,
-                seed,
-            } => human_like(
-                *nominal_m_s,
-                *variation,
-                *pause_probability,
-                *seed,
-                j,
-                length_m,
-            ),
+            Self::Planned(p) => SpeedPlan::Constant(p.speed(j)),
+            Self::HumanLike(h) => human_like(h, j, length_m),
         }
     }
 }
 
 impl From<PlannedSpeed> for SpeedProfile {
     fn from(p: PlannedSpeed) -> Self {
-        match p {
-            PlannedSpeed::Linear { a_m_s, b_m_s } => Self::Linear { a_m_s, b_m_s },
-            PlannedSpeed::Constant { speed_m_s } => Self::Constant { speed_m_s },
-            PlannedSpeed::Table { speeds_m_s } => Self::Table { speeds_m_s },
+        Self::Planned(p)
+    }
+}
+
+impl From<HumanPace> for SpeedProfile {
+    fn from(h: HumanPace) -> Self {
+        Self::HumanLike(h)
+    }
+}
+
+/// The document's schema of a pace: one of the session's plans, or a
+/// person's pace with its `kind` (what [`SpeedProfile`]'s serde reads).
+#[cfg(feature = "openapi")]
+mod schema {
+    use silc_learner::PlannedSpeed;
+    use utoipa::openapi::schema::{ObjectBuilder, OneOfBuilder, Schema, Type};
+    use utoipa::openapi::{Ref, RefOr};
+    use utoipa::{PartialSchema, ToSchema};
+
+    use super::{HUMAN_LIKE, HumanPace, SpeedProfile};
+
+    impl PartialSchema for SpeedProfile {
+        fn schema() -> RefOr<Schema> {
+            let mut human = match HumanPace::schema() {
+                RefOr::T(Schema::Object(o)) => o,
+                other => return other,
+            };
+            let kind = ObjectBuilder::new()
+                .schema_type(Type::String)
+                .enum_values(Some([HUMAN_LIKE]));
+            human.properties.insert("kind".into(), kind.into());
+            human.required.insert(0, "kind".into());
+            human.description =
+                Some("A simulated person's pace (a simulated robot's alone).".into());
+            OneOfBuilder::new()
+                .item(Ref::from_schema_name(PlannedSpeed::name()))
+                .item(human)
+                .description(Some(
+                    "The speed along the path, trial by trial: the session's plan (`linear`, \
+                     `constant`, `table`) or a simulated person's pace (`human_like`).",
+                ))
+                .into()
+        }
+    }
+
+    impl ToSchema for SpeedProfile {
+        fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+            schemas.push((PlannedSpeed::name().into(), PlannedSpeed::schema()));
+            PlannedSpeed::schemas(schemas);
         }
     }
 }
@@ -187,14 +259,13 @@ impl SpeedPlan {
     }
 }
 
-fn human_like(
-    nominal: f64,
-    variation: f64,
-    pause_probability: f64,
-    seed: u64,
-    j: usize,
-    length_m: f64,
-) -> SpeedPlan {
+fn human_like(pace: &HumanPace, j: usize, length_m: f64) -> SpeedPlan {
+    let HumanPace {
+        nominal_m_s: nominal,
+        variation,
+        pause_probability,
+        seed,
+    } = *pace;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (j as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
     let mut points = vec![(0.0, 0.0)];
     let mut t = 0.0;
@@ -227,22 +298,22 @@ mod tests {
 
     #[test]
     fn paper_profile_is_clamped_at_five_centimetres_per_second() {
-        let p = SpeedProfile::Linear {
+        let p = SpeedProfile::Planned(PlannedSpeed::Linear {
             a_m_s: 1.0,
             b_m_s: -0.02,
-        };
+        });
         assert_eq!(p.plan(10, 1.0), SpeedPlan::Constant(0.8));
         assert_eq!(p.plan(60, 1.0), SpeedPlan::Constant(PAPER_MIN_SPEED_M_S));
     }
 
     #[test]
     fn human_like_profile_is_deterministic_and_covers_the_path() {
-        let p = SpeedProfile::HumanLike {
+        let p = SpeedProfile::HumanLike(HumanPace {
             nominal_m_s: 0.1,
             variation: 0.4,
             pause_probability: 0.3,
             seed: 7,
-        };
+        });
         let a = p.plan(3, 0.4);
         assert_eq!(a, p.plan(3, 0.4));
         assert_ne!(a, p.plan(4, 0.4));

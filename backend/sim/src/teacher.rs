@@ -8,6 +8,7 @@ use crate::error::{SimError, non_negative, positive};
 use crate::obstacle::{Obstacle, Pass};
 
 /// How the simulated person behaves.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TeacherSpec {
@@ -16,21 +17,27 @@ pub struct TeacherSpec {
     pub obstacles: Vec<Obstacle>,
     /// How far the person keeps the tool from an obstacle (m).
     #[serde(default = "defaults::clearance")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0))]
     pub clearance_m: f64,
     /// Length over which the person eases onto and off a detour (m).
     #[serde(default = "defaults::ramp")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub ramp_length_m: f64,
     /// Arm stiffness: push per metre off the wanted path (N/m).
     #[serde(default = "defaults::stiffness")]
+    #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0))]
     pub stiffness_n_m: f64,
     /// Arm damping against the relative velocity (N·s/m).
     #[serde(default = "defaults::damping")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0))]
     pub damping_n_s_m: f64,
     /// Reaction time constant: the push follows the intention with this lag (s).
     #[serde(default = "defaults::lag")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0))]
     pub reaction_lag_s: f64,
     /// Closer than this to the wanted path, the person stops pushing (m).
     #[serde(default = "defaults::dead_band")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0))]
     pub dead_band_m: f64,
 }
 

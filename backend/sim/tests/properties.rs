@@ -1,7 +1,7 @@
 //! Laws that must hold for every speed profile a person might walk at.
 
 use proptest::prelude::*;
-use silc_sim::{Method, RunOptions, SpeedProfile, built_in, run};
+use silc_sim::{HumanPace, Method, RunOptions, SpeedProfile, built_in, run};
 
 /// Trials for the invariance test: enough that the first trial's error has
 /// shrunk to a millimetre (0.74^24 of it) whatever the speeds were.
@@ -14,12 +14,12 @@ const INVARIANCE_RMS_TOLERANCE_M: f64 = 0.005;
 const INVARIANCE_MAX_TOLERANCE_M: f64 = 0.03;
 
 fn human_like(seed: u64) -> SpeedProfile {
-    SpeedProfile::HumanLike {
+    SpeedProfile::HumanLike(HumanPace {
         nominal_m_s: 0.3,
         variation: 0.5,
         pause_probability: 0.2,
         seed,
-    }
+    })
 }
 
 fn learned_after(speed: SpeedProfile, trials: usize) -> (Vec<f64>, Vec<f64>) {

@@ -134,7 +134,9 @@ fn discarding_the_pushed_trial_gives_the_run_that_was_never_pushed() {
     // change the speed).
     let r = Robustness::RECOMMENDED;
     let at_one_pace = |mut c: ScenarioConfig| {
-        c.speed = silc_sim::SpeedProfile::Constant { speed_m_s: 0.1 };
+        c.speed = silc_sim::SpeedProfile::Planned(silc_learner::PlannedSpeed::Constant {
+            speed_m_s: 0.1,
+        });
         c
     };
     let pushed_run = run(

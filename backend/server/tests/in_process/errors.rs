@@ -1,62 +1,56 @@
-//! Errors: shapes, statuses, fields down to the leaf, nothing stored half-way.
+//! Errors: shapes, statuses, fields down to the leaf, nothing stored
+//! half-way.
 
 use super::*;
 
-#[test]
-fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
+/// `(status, error.field)` of an answer.
+fn refusal(status: StatusCode, e: &Value) -> (u16, Option<&str>) {
+    (status.as_u16(), e["error"]["field"].as_str())
+}
+
+#[tokio::test]
+async fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
     // Inside a tagged object (a robot's kind, a speed profile, an
     // environment, a function) and where a field is missing, too.
-    let dir = Dir::new("shape");
-    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "1"]);
-    let a = server.addr.as_str();
-    let (_, robots_before) = get(a, "/api/v1/robots");
+    let app = app("shape").await;
+    let (_, robots_before) = get(&app, "/api/v1/robots").await;
+    let franka = |extra: Value| {
+        let mut body = json!({"kind": "franka", "name": "f", "address": "10.0.0.2"});
+        body.as_object_mut()
+            .unwrap()
+            .extend(extra.as_object().unwrap().clone());
+        body
+    };
     for (body, field) in [
         (json!({"name": "x"}), "kind"),
         (json!({"kind": "sim", "name": 7}), "name"),
-        (
-            json!({"kind": "franka", "name": "f", "address": 5}),
-            "address",
-        ),
+        (franka(json!({"address": 5})), "address"),
         (
             json!({"kind": "bridge", "name": "b", "adress": "127.0.0.1:0"}),
             "adress",
         ),
         (
-            json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
-                   "placement": {"translation_m": "here"}}),
+            franka(json!({"placement": {"translation_m": "here"}})),
+            "placement.translation_m",
+        ),
+        (franka(json!({"placement": {}})), "placement.translation_m"),
+        (
+            franka(
+                json!({"placement": {"translation_m": [0.5, 0.0], "rotation_rpy_rad": [0.0, 0.0, 0.0]}}),
+            ),
             "placement.translation_m",
         ),
         (
-            json!({"kind": "franka", "name": "f", "address": "10.0.0.2", "placement": {}}),
-            "placement.translation_m",
-        ),
-        (
-            json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
-                   "placement": {"translation_m": [0.5, 0.0], "rotation_rpy_rad": [0.0, 0.0, 0.0]}}),
-            "placement.translation_m",
-        ),
-        (
-            json!({"kind": "franka", "name": "f", "address": "10.0.0.2",
-                   "placement": {"translation_m": [0.5, 0.0, 0.1]}}),
+            franka(json!({"placement": {"translation_m": [0.5, 0.0, 0.1]}})),
             "placement.rotation_rpy_rad",
         ),
-        (
-            json!({"kind": "franka", "name": "f", "address": "http://10.0.0.2"}),
-            "address",
-        ),
-        (
-            json!({"kind": "franka", "name": "f", "address": "256.1.1.1"}),
-            "address",
-        ),
+        (franka(json!({"address": "http://10.0.0.2"})), "address"),
+        (franka(json!({"address": "256.1.1.1"})), "address"),
     ] {
-        let (status, e) = post(a, "/api/v1/robots", &body);
-        assert_eq!(
-            (status, e["error"]["field"].as_str()),
-            (422, Some(field)),
-            "{body}: {e}"
-        );
+        let (status, e) = post(&app, "/api/v1/robots", body.clone()).await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{body}: {e}");
     }
-    let (_, robots) = get(a, "/api/v1/robots");
+    let (_, robots) = get(&app, "/api/v1/robots").await;
     assert_eq!(robots, robots_before, "nothing stored");
     let session = |overrides: Value| json!({"name": "x", "robot_id": 1, "preset": "surface-fd0", "overrides": overrides});
     for (body, field) in [
@@ -75,6 +69,14 @@ fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
             "scenario.speed.b",
         ),
         (
+            session(json!({"speed": {"kind": "human_like", "nominal_m_s": 0.1, "pace": 1}})),
+            "scenario.speed.pace",
+        ),
+        (
+            session(json!({"speed": {"kind": "walking"}})),
+            "scenario.speed",
+        ),
+        (
             session(json!({"environment": {"stiffness_n_m": {"kind": "constant", "value": "q"}}})),
             "scenario.environment.stiffness_n_m.value",
         ),
@@ -83,23 +85,17 @@ fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
             "scenario.desired_force_n[0].value",
         ),
     ] {
-        let (status, e) = post(a, "/api/v1/sessions", &body);
-        assert_eq!(
-            (status, e["error"]["field"].as_str()),
-            (422, Some(field)),
-            "{body}: {e}"
-        );
+        let (status, e) = post(&app, "/api/v1/sessions", body.clone()).await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{body}: {e}");
     }
-    let (_, sessions) = get(a, "/api/v1/sessions");
-    assert_eq!(sessions.as_array().unwrap().len(), 0, "nothing stored");
+    let (_, sessions) = get(&app, "/api/v1/sessions").await;
+    assert_eq!(sessions, json!([]), "nothing stored");
 }
 
-#[test]
-fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
-    let dir = Dir::new("bad");
-    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "1"]);
-    let a = server.addr.as_str();
-    let json_h = [("Content-Type", "application/json")];
+#[tokio::test]
+async fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
+    let app = app_at("bad", silc_robot::Pace::Scaled(1.0)).await;
+    let json_h = [("content-type", "application/json")];
     // (what, body, headers, status, field named)
     type Case<'a> = (
         &'a str,
@@ -118,7 +114,7 @@ fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
         ("unknown scenario field", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"lambda": 1}}"#.to_vec(), &json_h, 422, Some("scenario")),
         ("unknown preset", br#"{"name": "x", "robot_id": 1, "preset": "nope"}"#.to_vec(), &json_h, 422, Some("preset")),
         ("no robot", br#"{"name": "x", "robot_id": 99, "preset": "teach-one-obstacle"}"#.to_vec(), &json_h, 422, Some("robot_id")),
-        ("not json", b"name=x".to_vec(), &[("Content-Type", "application/x-www-form-urlencoded")], 415, None),
+        ("not json", b"name=x".to_vec(), &[("content-type", "application/x-www-form-urlencoded")], 415, None),
         ("oversized", {
             let mut b = b"{\"name\": \"".to_vec();
             b.extend(std::iter::repeat_n(b'x', 2 << 20));
@@ -127,8 +123,13 @@ fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
         }, &json_h, 413, None),
     ];
     for (name, body, headers, want, field) in cases {
-        let (status, body) = http(a, "POST", "/api/v1/sessions", headers, &body);
-        assert_eq!(status, want, "{name}: {}", String::from_utf8_lossy(&body));
+        let (status, _, body) = raw(&app, "POST", "/api/v1/sessions", headers, body).await;
+        assert_eq!(
+            status.as_u16(),
+            want,
+            "{name}: {}",
+            String::from_utf8_lossy(&body)
+        );
         let v: Value =
             serde_json::from_slice(&body).unwrap_or_else(|_| panic!("{name}: the error shape"));
         assert!(
@@ -136,59 +137,70 @@ fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
             "{name}: {v}"
         );
         if let Some(f) = field {
-            assert!(
-                v["error"]["field"]
-                    .as_str()
-                    .unwrap_or_default()
-                    .starts_with(f),
-                "{name}: {v}"
-            );
+            let named = v["error"]["field"].as_str().unwrap_or_default();
+            assert!(named.starts_with(f), "{name}: {v}");
         }
     }
-    let (_, sessions) = get(a, "/api/v1/sessions");
-    assert_eq!(sessions.as_array().unwrap().len(), 0, "nothing stored");
+    let (_, sessions) = get(&app, "/api/v1/sessions").await;
+    assert_eq!(sessions, json!([]), "nothing stored");
 
     // Not found, in the same shape.
-    let (status, v) = get(a, "/api/v1/sessions/42");
+    let (status, v) = get(&app, "/api/v1/sessions/42").await;
     assert_eq!(
         (status, v["error"]["code"].as_str()),
-        (404, Some("not_found"))
+        (StatusCode::NOT_FOUND, Some("not_found"))
     );
 
-    // Concurrent starts: one runs, the other is refused.
+    // Concurrent starts: one runs, the others are refused, each its code.
     let (_, s) = post(
-        a,
+        &app,
         "/api/v1/sessions",
-        &json!({"name": "c", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    );
+        json!({"name": "c", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    )
+    .await;
     let id = s["id"].as_i64().unwrap();
     let path = format!("/api/v1/sessions/{id}/trials");
+    let app = Arc::new(app);
     let starts: Vec<_> = (0..4)
         .map(|_| {
-            let (a, p) = (a.to_owned(), path.clone());
-            std::thread::spawn(move || post(&a, &p, &json!({})).0)
+            let (app, path) = (Arc::clone(&app), path.clone());
+            tokio::spawn(async move { post(&app, &path, json!({})).await })
         })
         .collect();
-    let mut codes: Vec<u16> = starts.into_iter().map(|h| h.join().unwrap()).collect();
-    codes.sort_unstable();
-    assert_eq!(codes, [202, 409, 409, 409]);
+    let mut answers = Vec::new();
+    for start in starts {
+        let (status, v) = start.await.unwrap();
+        answers.push((
+            status.as_u16(),
+            v["error"]["code"].as_str().map(str::to_owned),
+        ));
+    }
+    answers.sort();
+    assert_eq!(answers[0], (202, None), "{answers:?}");
+    for refused in &answers[1..] {
+        // The robot is taken, or the session's trial runs: each its code.
+        let busy = matches!(refused.1.as_deref(), Some("robot_busy" | "trial_running"));
+        assert!(refused.0 == 409 && busy, "{answers:?}");
+    }
     // While it runs: no obstacle changes; then stop it.
     let (status, _) = post(
-        a,
+        &app,
         &format!("/api/v1/sessions/{id}/obstacles"),
-        &json!({"shape": {"kind": "circle", "center_m": [0.6, 0.0], "radius_m": 0.02}, "pass": "below"}),
-    );
-    assert_eq!(status, 409);
+        json!({"shape": {"kind": "circle", "center_m": [0.6, 0.0], "radius_m": 0.02}, "pass": "below"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CONFLICT);
     let (status, _) = post(
-        a,
+        &app,
         &format!("/api/v1/sessions/{id}/trials/1/stop"),
-        &json!({}),
-    );
-    assert_eq!(status, 202);
-    let t = wait_trial(a, id, 1);
+        json!({}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::ACCEPTED);
+    let t = ended_trial(&app, id, 1).await;
     assert_eq!(t["status"], "aborted");
     assert_eq!(t["abort_reason"], "stopped by the operator");
-    let (_, trials) = get(a, &path);
+    let (_, trials) = get(&app, &path).await;
     assert_eq!(
         trials.as_array().unwrap().len(),
         1,
@@ -196,44 +208,37 @@ fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
     );
 }
 
-#[test]
-fn every_error_of_the_api_has_the_json_shape() {
-    let dir = Dir::new("shape");
-    let server = serve(&dir.0.join("silc.db"), &[]);
-    let a = server.addr.as_str();
+#[tokio::test]
+async fn every_error_of_the_api_has_the_json_shape() {
+    let app = app("shape").await;
+    let json_h: &[(&str, &str)] = &[("content-type", "application/json")];
     for (method, path, headers, body, status) in [
         // A path segment that does not parse.
-        ("GET", "/api/v1/sessions/abc", vec![], &b""[..], 400),
-        ("GET", "/api/v1/sessions/1/trials/-x", vec![], &b""[..], 400),
+        ("GET", "/api/v1/sessions/abc", &[][..], &b""[..], 400),
+        ("GET", "/api/v1/sessions/1/trials/-x", &[], b"", 400),
         // A method the route does not take.
-        ("DELETE", "/api/v1/robots", vec![], &b""[..], 405),
-        (
-            "PUT",
-            "/api/v1/sessions",
-            vec![("Content-Type", "application/json")],
-            &b"{}"[..],
-            405,
-        ),
+        ("DELETE", "/api/v1/robots", &[], b"", 405),
+        ("PUT", "/api/v1/sessions", json_h, b"{}", 405),
         // Not JSON where JSON is read.
         (
             "POST",
             "/api/v1/sessions",
-            vec![("Content-Type", "text/plain")],
-            &b"{}"[..],
+            &[("content-type", "text/plain")],
+            b"{}",
             415,
         ),
         // The live route without the WebSocket upgrade.
-        ("GET", "/api/v1/sessions/1/live", vec![], &b""[..], 400),
-        ("GET", "/api/v1/no/such/route", vec![], &b""[..], 404),
+        ("GET", "/api/v1/sessions/1/live", &[], b"", 400),
+        ("GET", "/api/v1/no/such/route", &[], b"", 404),
     ] {
-        let (got, raw) = http(a, method, path, &headers, body);
-        let v: Value = serde_json::from_slice(&raw).unwrap_or_else(|_| {
+        let (got, _, bytes) = raw(&app, method, path, headers, body.to_vec()).await;
+        let v: Value = serde_json::from_slice(&bytes).unwrap_or_else(|_| {
             panic!(
                 "{method} {path}: not JSON: {}",
-                String::from_utf8_lossy(&raw)
+                String::from_utf8_lossy(&bytes)
             )
         });
-        assert_eq!(got, status, "{method} {path}: {v}");
+        assert_eq!(got.as_u16(), status, "{method} {path}: {v}");
         assert!(v["error"]["code"].is_string(), "{method} {path}: {v}");
         assert!(
             !v["error"]["message"].as_str().unwrap().is_empty(),
@@ -242,18 +247,17 @@ fn every_error_of_the_api_has_the_json_shape() {
     }
 }
 
-#[test]
-fn a_body_the_api_gets_is_json_on_every_route() {
+#[tokio::test]
+async fn a_body_the_api_gets_is_json_on_every_route() {
     // A page of any origin may send text/plain or a form without asking
     // first: no route takes one, also those that read no body.
-    let dir = Dir::new("plain");
-    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
-    let a = server.addr.as_str();
+    let app = app("plain").await;
     let (_, s) = post(
-        a,
+        &app,
         "/api/v1/sessions",
-        &json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    );
+        json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    )
+    .await;
     let id = s["id"].as_i64().unwrap();
     for path in [
         format!("/api/v1/sessions/{id}/reset"),
@@ -266,34 +270,34 @@ fn a_body_the_api_gets_is_json_on_every_route() {
             "application/x-www-form-urlencoded",
             "multipart/form-data; boundary=x",
         ] {
-            let (status, raw) = http(
-                a,
-                "POST",
-                &path,
-                &[("Content-Type", ct)],
-                b"{\"kind\": \"learning\"}",
-            );
+            let body = b"{\"kind\": \"learning\"}".to_vec();
+            let (status, _, bytes) = raw(&app, "POST", &path, &[("content-type", ct)], body).await;
             assert_eq!(
                 status,
-                415,
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
                 "{path} {ct}: {}",
-                String::from_utf8_lossy(&raw)
+                String::from_utf8_lossy(&bytes)
             );
         }
     }
     // Nothing started; without a body the same routes answer as they do.
-    let (_, trials) = get(a, &format!("/api/v1/sessions/{id}/trials"));
-    assert_eq!(trials.as_array().unwrap().len(), 0);
-    let (status, _) = http(a, "POST", &format!("/api/v1/sessions/{id}/reset"), &[], b"");
-    assert_eq!(status, 200);
+    let (_, trials) = get(&app, &format!("/api/v1/sessions/{id}/trials")).await;
+    assert_eq!(trials, json!([]));
+    let (status, _, _) = raw(
+        &app,
+        "POST",
+        &format!("/api/v1/sessions/{id}/reset"),
+        &[],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
 }
 
-#[test]
-fn an_export_that_would_be_unbounded_is_refused_naming_the_field() {
-    let dir = Dir::new("bounds");
-    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
-    let a = server.addr.as_str();
-    let pid = accepted_path(a);
+#[tokio::test]
+async fn an_export_that_would_be_unbounded_is_refused_naming_the_field() {
+    let app = app("bounds").await;
+    let pid = accepted_path(&app).await;
     for (query, field) in [
         // 31 PB of samples, as a fuzzer found: 0.4 m at 1 nm/s every µs.
         (
@@ -310,19 +314,24 @@ fn an_export_that_would_be_unbounded_is_refused_naming_the_field() {
             "sample_period_s",
         ),
     ] {
-        let (status, body) = get(a, &format!("/api/v1/accepted-paths/{pid}/export?{query}"));
-        assert_eq!(status, 422, "{query}: {body}");
+        let (status, body) = get(
+            &app,
+            &format!("/api/v1/accepted-paths/{pid}/export?{query}"),
+        )
+        .await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{query}: {body}");
         assert_eq!(body["error"]["field"], field, "{query}: {body}");
     }
-    // The server is still there, and a sensible export still works.
-    let (status, _) = http(
-        a,
+    // A sensible export still works.
+    let (status, _, _) = raw(
+        &app,
         "GET",
         &format!(
             "/api/v1/accepted-paths/{pid}/export?format=csv&max_velocity_m_s=0.25&max_acceleration_m_s2=1&sample_period_s=0.008"
         ),
         &[],
-        b"",
-    );
-    assert_eq!(status, 200);
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
 }

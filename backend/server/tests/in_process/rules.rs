@@ -1,79 +1,12 @@
-//! The API's rules in-process, through the router (no server process, no
-//! socket): query parameters only as documented, pages of the lists that
-//! grow, `Location` on what a request created.
+//! The API's general rules: query parameters only as documented, pages of
+//! the lists that grow, `Location` on what a request created, a whole
+//! scenario's name.
 
-use std::sync::Arc;
-
-use axum::body::Body;
-use axum::http::{Request, StatusCode, header};
-use serde_json::{Value, json};
-use silc_server::{Access, Server, ServerConfig};
-use tower::ServiceExt;
-
-/// A server on a throwaway SQLite file with the simulated robot, and its
-/// router to send requests through.
-async fn app(name: &str) -> (axum::Router, std::path::PathBuf) {
-    let dir = std::env::temp_dir().join(format!("silc-in-process-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let kinds = silc_server::kinds::registry(Default::default());
-    let server = Server::start(ServerConfig {
-        addr: "127.0.0.1:0".parse().unwrap(),
-        db: silc_storage::Address::parse(dir.join("silc.db").to_str().unwrap()).unwrap(),
-        cell: None,
-        robots: vec![kinds.parse_cli("sim").unwrap()],
-        token: None,
-        pace: silc_robot::Pace::AsFastAsPossible,
-        storage_outage_bound: std::time::Duration::from_secs(30),
-        ui: None,
-        urdf_dir: None,
-        kinds,
-    })
-    .await
-    .unwrap();
-    let access = Access {
-        token: None,
-        loopback_only: true,
-    };
-    (
-        silc_server::router(Arc::clone(&server.state), access, None),
-        dir,
-    )
-}
-
-/// `method path` with a JSON `body` (or none): the status, the headers and
-/// the body as JSON.
-async fn send(
-    app: &axum::Router,
-    method: &str,
-    path: &str,
-    body: Option<Value>,
-) -> (StatusCode, axum::http::HeaderMap, Value) {
-    let mut request = Request::builder()
-        .method(method)
-        .uri(path)
-        .header(header::HOST, "127.0.0.1");
-    let body = match body {
-        Some(b) => {
-            request = request.header(header::CONTENT_TYPE, "application/json");
-            Body::from(b.to_string())
-        }
-        None => Body::empty(),
-    };
-    let response = app
-        .clone()
-        .oneshot(request.body(body).unwrap())
-        .await
-        .unwrap();
-    let (parts, body) = response.into_parts();
-    let bytes = axum::body::to_bytes(body, 1 << 24).await.unwrap();
-    let value = serde_json::from_slice(&bytes).unwrap_or(Value::Null);
-    (parts.status, parts.headers, value)
-}
+use super::*;
 
 #[tokio::test]
 async fn only_documented_query_parameters_are_taken_on_every_route() {
-    let (app, dir) = app("query").await;
+    let app = app("query").await;
     for path in [
         "/api/v1/sessions?limt=1",
         "/api/v1/robots?limit=1",
@@ -110,12 +43,11 @@ async fn only_documented_query_parameters_are_taken_on_every_route() {
     // What the document lists passes.
     let (status, _, _) = send(&app, "GET", "/api/v1/sessions?limit=1&after=0", None).await;
     assert_eq!(status, StatusCode::OK);
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[tokio::test]
 async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
-    let (app, dir) = app("pages").await;
+    let app = app("pages").await;
     let mut ids = Vec::new();
     for n in 0..5 {
         let (status, headers, s) = send(
@@ -193,12 +125,11 @@ async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
         headers[header::LOCATION],
         format!("/api/v1/robots/{}", r["id"])
     );
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[tokio::test]
 async fn a_whole_scenario_without_a_name_takes_the_sessions() {
-    let (app, dir) = app("unnamed").await;
+    let app = app("unnamed").await;
     let (_, _, presets) = send(&app, "GET", "/api/v1/presets", None).await;
     let mut scenario = presets
         .as_array()
@@ -217,5 +148,4 @@ async fn a_whole_scenario_without_a_name_takes_the_sessions() {
     .await;
     assert_eq!(status, StatusCode::CREATED, "{s}");
     assert_eq!(s["scenario"]["name"], "mine", "{s}");
-    let _ = std::fs::remove_dir_all(dir);
 }
