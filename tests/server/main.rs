@@ -14,6 +14,7 @@ mod support;
 use support::*;
 
 mod auth;
+mod export;
 mod lab;
 mod recordings;
 mod robots;
@@ -80,6 +81,25 @@ pub(crate) fn damage(db: &Path, sql: &str) -> bool {
             .await
             .is_ok_and(|r| r.rows_affected() > 0)
     })
+}
+
+/// A new session around one obstacle taught over `trials` trials and its
+/// path accepted: the accepted path's id.
+pub(crate) fn accepted_after(a: &str, trials: i64) -> i64 {
+    let (_, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "to export", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = session["id"].as_i64().unwrap();
+    for n in 1..=trials {
+        let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202);
+        assert_eq!(wait_trial(a, id, n)["status"], "completed");
+    }
+    let (status, accepted) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
+    assert_eq!(status, 201, "{accepted}");
+    accepted["id"].as_i64().unwrap()
 }
 
 pub(crate) fn delete(addr: &str, path: &str) -> u16 {
