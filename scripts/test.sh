@@ -101,12 +101,12 @@ SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test s
 pg_stop
 trap - EXIT
 
-# The operator's UI in a browser, against the server the tests just built.
-node frontend/e2e/ui.e2e.mjs
-node frontend/e2e/login.e2e.mjs
-# The live view that follows the robot: Stop from another session's view,
-# the learner's figure, a held push, two tabs, Back, a reload mid-trial.
-node frontend/e2e/follow.e2e.mjs
+# The operator's UI in a browser, against the server the tests just built:
+# @playwright/test on Debian's chromium, each step a named test (ui: the
+# whole story of a session; operator: the page at the robot's side; login;
+# follow: the live view that follows the robot, Stop from another session's
+# view, the learner's figure, a held push, two tabs, Back, a reload).
+frontend/node_modules/.bin/playwright test --config frontend/playwright.config.mjs
 
 # The MCAP recordings read by another implementation: PyPI's `mcap` reader
 # and its Protobuf decoder, in a venv under target/.

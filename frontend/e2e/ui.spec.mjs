@@ -1,44 +1,46 @@
 // Browser end-to-end test of the operator's UI: a real server (the debug
 // `silc` binary, a fresh SQLite file), Debian's chromium through
-// playwright-core. Saves a screenshot of each main view.
+// @playwright/test, one page through the steps in order. Saves a
+// screenshot of each main view under target/ui-screenshots/.
 //
-//   node frontend/e2e/ui.e2e.mjs            (from the repository root)
-//
-// Then it runs operator.e2e.mjs (the page at the robot's side: robot state,
-// parameters edited between trials, trail, layout at 1024×768 and 1440×900,
-// field errors, the export's unreachable points, shortcuts) as a child.
+//   frontend/node_modules/.bin/playwright test -c frontend/playwright.config.mjs ui
 
-import { launchBrowser, startServer as startWith } from "./harness.mjs";
-import { spawnSync } from "node:child_process";
-import { fileURLToPath } from "node:url";
+import { test } from "@playwright/test";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { readFile } from "node:fs/promises";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import assert from "node:assert/strict";
+import { sharedPage, shots, startServer as startWith } from "./harness.mjs";
 
-const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
+test.describe.configure({ mode: "serial" });
 mkdirSync(shots, { recursive: true });
-const dir = mkdtempSync(join(tmpdir(), "silc-ui-"));
 
-const serverArgs = ["--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"];
-const startServer = (listen) => startWith(listen, serverArgs);
-let server = startServer("127.0.0.1:0");
-const addr = await server.ready;
+let dir, server, addr, page, form, received, forces;
+const startServer = (listen) => startWith(listen, ["--db", join(dir, "silc.db"), "--sim-time-scale", "10", "--ui", "frontend/dist"]);
 
-const browser = await launchBrowser();
-let failed = false;
-try {
-  const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
+const shared = sharedPage(test);
+
+test.beforeAll(async ({ browser }) => {
+  dir = mkdtempSync(join(tmpdir(), "silc-ui-"));
+  server = startServer("127.0.0.1:0");
+  addr = await server.ready;
+  page = await shared.open(browser, { viewport: { width: 1280, height: 800 } });
   page.on("dialog", (d) => d.accept());
-  page.on("pageerror", (e) => { console.error("page error:", e); failed = true; });
-  page.on("console", (m) => console.error("console:", m.text()));
-  globalThis.page = page;
   await page.goto(addr);
+});
 
+test.afterAll(async () => {
+  console.log(`ui e2e: ${received ?? "?"} live samples, forces ${forces?.map((f) => f.toFixed(4)).join(" ") ?? "?"}`);
+  await page?.close();
+  server?.child.kill();
+  if (dir) rmSync(dir, { recursive: true, force: true });
+});
+
+test("a session from the form; a bad value shown at its field first", async () => {
   // Create a session from the form; a bad value is shown at its field first.
   await page.getByRole("button", { name: "New session…" }).click();
-  const form = page.locator("#session-form");
+  form = page.locator("#session-form");
   await form.getByLabel("Name").fill("UI teaching");
   await form.getByLabel("Preset").selectOption("teach-one-obstacle");
   await form.getByLabel("λ (m/N)").fill("-1");
@@ -49,7 +51,9 @@ try {
   await form.getByLabel("λ (m/N)").fill("0.08");
   await form.getByRole("button", { name: "Create" }).click();
   await page.locator("#session-dialog").waitFor({ state: "hidden" });
+});
 
+test("an obstacle drawn with the mouse, and one refused by numbers", async () => {
   // Draw an obstacle below the path with the mouse.
   await page.getByRole("button", { name: "Rectangle", exact: true }).click();
   await page.getByLabel("Pass the new obstacle").selectOption("above");
@@ -74,22 +78,26 @@ try {
   await of.getByRole("button", { name: "Add" }).click();
   await of.locator(".error").filter({ hasText: "radius" }).waitFor();
   await of.getByRole("button", { name: "Cancel" }).click();
+});
 
+test("five trials with the simulated teacher: live data, falling bars", async () => {
   // Five trials with the simulated teacher; the live view receives data.
   for (let n = 1; n <= 5; n++) {
     await page.getByRole("button", { name: "▶ Start trial" }).click();
     await page.waitForFunction((k) => document.getElementById("status").textContent.startsWith(`trial ${k} done`), n, { timeout: 30000 });
     if (n === 3) await page.screenshot({ path: join(shots, "workspace-trials.png") });
   }
-  const received = Number(await page.evaluate(() => document.body.dataset.liveSamples ?? "0"));
+  received = Number(await page.evaluate(() => document.body.dataset.liveSamples ?? "0"));
   assert.ok(received > 1000, `live samples received: ${received}`);
   await page.waitForFunction(() => [...document.querySelectorAll("#history li")].filter((li) => li.textContent.includes("mean |ef|")).length === 5);
   const means = await page.locator("#history li").allTextContents();
-  const forces = means.map((t) => Number(t.match(/mean \|ef\| ([\d.e+-]+)/)?.[1])).filter((x) => !Number.isNaN(x));
+  forces = means.map((t) => Number(t.match(/mean \|ef\| ([\d.e+-]+)/)?.[1])).filter((x) => !Number.isNaN(x));
   assert.equal(forces.length, 5);
   assert.ok(forces[4] < forces[0] * 0.2, `the bars fall: ${forces}`);
   await page.screenshot({ path: join(shots, "bars-and-force.png") });
+});
 
+test("the tuning lab: a sweep, its heat map, the recommended λ applied", async () => {
   // The tuning lab: a sweep on the environment these trials show, its heat
   // map, and the recommended λ applied to the session.
   const sweepForm = page.locator("#sweep-form");
@@ -117,7 +125,9 @@ try {
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("λ set to"));
   const patched = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
   assert.ok(Math.abs(patched.scenario.learning_rate_m_n - recommended) / recommended < 0.01, `λ now ${patched.scenario.learning_rate_m_n}`);
+});
 
+test("accept; after a reload the accepted path is in the history", async () => {
   // Accept; after a reload the accepted path is in the history.
   await page.getByRole("button", { name: "Accept path…" }).click();
   await page.locator("#accept-form").getByLabel("Name").fill("around the block");
@@ -129,7 +139,9 @@ try {
   assert.match(await page.locator("#history li.accepted").first().textContent(), /accepted path v1 “around the block”/);
   await page.waitForFunction(() => document.getElementById("sweep-summary").textContent.startsWith("Sweep 1:"));
   await page.screenshot({ path: join(shots, "history.png") });
+});
 
+test("the server restarts: the page reconnects by itself", async () => {
   // The server restarts: the page reconnects by itself and shows it all.
   server.child.kill("SIGKILL");
   await page.waitForFunction(() => document.getElementById("status").textContent.includes("reconnecting"));
@@ -137,7 +149,9 @@ try {
   await server.ready;
   await page.waitForFunction(() => document.getElementById("status").textContent === "connected", null, { timeout: 20000 });
   await page.locator("#history li.accepted").first().waitFor();
+});
 
+test("exports: URScript, joints for the demo arm, out of its reach refused", async () => {
   // Export the accepted path as URScript, timed.
   const [download] = await Promise.all([
     page.waitForEvent("download"),
@@ -161,7 +175,9 @@ try {
   await page.getByRole("button", { name: "Download" }).click();
   await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
   await exportForm.getByLabel("x (m)").fill("0");
+});
 
+test("a replay, and the tablet size", async () => {
   // Replay trial 2: its path drawn, its force charted.
   await page.getByRole("button", { name: "replay trial 2" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("replaying trial 2"));
@@ -170,14 +186,18 @@ try {
   await page.getByRole("button", { name: "■ Stop" }).waitFor();
   await page.screenshot({ path: join(shots, "tablet.png"), fullPage: true });
   await page.setViewportSize({ width: 1280, height: 800 });
+});
 
+test("undo takes the lab's λ back", async () => {
   // Undo the last change: the λ the lab applied goes back.
   await page.getByRole("button", { name: "↶ Undo change" }).click();
   // The undo says what it took back, old → new.
   await page.waitForFunction(() => /^undone: λ \(m\/N\) 0\.08 → [\d.]+/.test(document.getElementById("status").textContent));
   const undone = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
   assert.equal(undone.scenario.learning_rate_m_n, 0.08, "λ back to the preset's");
+});
 
+test("discard the last trial", async () => {
   // Discard the last trial: it stays in the history, marked, and the
   // session's profile is the one before it.
   await page.getByRole("button", { name: "discard trial 5" }).click();
@@ -186,7 +206,9 @@ try {
   assert.ok(t5.discarded_at, `trial 5 discarded: ${JSON.stringify(t5)}`);
   await page.locator("#history li.discarded").first().waitFor();
   assert.ok(await page.getByRole("button", { name: "discard trial 4" }).isVisible(), "now trial 4 is the latest that counts");
+});
 
+test("reset, and a cancelled demonstration starts nothing", async () => {
   // Reset (confirmed): learning starts again.
   // Cancel cancels: a demonstration asked about and cancelled starts nothing.
   const trialsBefore = (await (await fetch(`${addr}/api/v1/sessions/1/trials`)).json()).length;
@@ -200,7 +222,9 @@ try {
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("reset"));
   const session = await (await fetch(`${addr}/api/v1/sessions/1`)).json();
   assert.equal(session.epoch, 1);
+});
 
+test("a bridge robot's session from an untouched form; the URL names the session", async () => {
   // A session on a bridge robot from an untouched form: the preset's
   // experiment as it is, and the robot kind's collaborative limits.
   const cell = await (await fetch(`${addr}/api/v1/robots`, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ name: "cell", kind: "bridge", address: "127.0.0.1:0" }) })).json();
@@ -226,21 +250,4 @@ try {
   await page.waitForFunction(() => new URL(location.href).searchParams.get("session") === "1");
   await page.reload();
   await page.waitForFunction(() => document.getElementById("session-select").value === "1");
-  console.log(`ui e2e: ok (${received} live samples, forces ${forces.map((f) => f.toFixed(4)).join(" ")})`);
-} catch (e) {
-  console.error(e);
-  const trials = await (await fetch(`${addr}/api/v1/sessions/1/trials`)).json().catch(() => null);
-  console.error("trials:", JSON.stringify(trials));
-  console.error("status:", await globalThis.page?.locator("#status").textContent());
-  await globalThis.page?.screenshot({ path: join(shots, "failure.png") });
-  failed = true;
-} finally {
-  await browser.close();
-  server.child.kill();
-  rmSync(dir, { recursive: true, force: true });
-}
-if (!failed) {
-  const op = spawnSync(process.execPath, [fileURLToPath(new URL("./operator.e2e.mjs", import.meta.url))], { stdio: "inherit" });
-  failed = op.status !== 0;
-}
-process.exit(failed ? 1 : 0);
+});

@@ -6,36 +6,37 @@
 // point marked, distinct ROS 2 file names, the shortcuts' help, a surface
 // drawn (and none on a bridge robot), the realistic surface preset's
 // in-trial feedback and lead kept from an untouched form and a share out of
-// 0–1 refused beside its field. Screenshots at 1440×900 and 1024×768
-// of the empty state, a running trial, five trials, the export error and
-// the lab go to target/ui-screenshots/ (see frontend/README.md).
+// 0–1 refused beside its field. One page through the steps in order.
+// Screenshots at 1440×900 and 1024×768 of the empty state, a running trial,
+// five trials, the export error and the lab go to target/ui-screenshots/
+// (see frontend/README.md).
 //
-//   node frontend/e2e/operator.e2e.mjs      (from the repository root; ui.e2e.mjs runs it too)
+//   frontend/node_modules/.bin/playwright test -c frontend/playwright.config.mjs operator
 
-import { launchBrowser, startServer, bin } from "./harness.mjs";
+import { test } from "@playwright/test";
 import { spawn } from "node:child_process";
 import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import assert from "node:assert/strict";
+import { bin, sharedPage, shots, startServer } from "./harness.mjs";
 
-const shots = process.env.SILC_SCREENSHOTS ?? "target/ui-screenshots";
+test.describe.configure({ mode: "serial" });
 mkdirSync(shots, { recursive: true });
-const dir = mkdtempSync(join(tmpdir(), "silc-op-"));
-const server = startServer("127.0.0.1:0", ["--db", join(dir, "silc.db"), "--sim-time-scale", "2", "--robot", "sim,bridge:127.0.0.1:0", "--ui", "frontend/dist"]);
-const addr = await server.ready;
-const get = async (p) => (await fetch(`${addr}/api/v1${p}`)).json();
-const sizes = { wide: { width: 1440, height: 900 }, tablet: { width: 1024, height: 768 } };
 
-const browser = await launchBrowser();
-let failed = false;
-let driver = null;
-try {
-  const page = await browser.newPage({ viewport: sizes.wide, acceptDownloads: true });
-  page.on("pageerror", (e) => { console.error("page error:", e); failed = true; });
-  globalThis.page = page;
+const sizes = { wide: { width: 1440, height: 900 }, tablet: { width: 1024, height: 768 } };
+let dir, server, addr, page, driver, form, pf, create, both, status, realistic;
+const get = async (p) => (await fetch(`${addr}/api/v1${p}`)).json();
+
+const shared = sharedPage(test);
+
+test.beforeAll(async ({ browser }) => {
+  dir = mkdtempSync(join(tmpdir(), "silc-op-"));
+  server = startServer("127.0.0.1:0", ["--db", join(dir, "silc.db"), "--sim-time-scale", "2", "--robot", "sim,bridge:127.0.0.1:0", "--ui", "frontend/dist"]);
+  addr = await server.ready;
+  page = await shared.open(browser, { viewport: sizes.wide, acceptDownloads: true });
   /** Both sizes' screenshots of what is shown now; `scroll` puts an element in view first. */
-  const both = async (name, scroll) => {
+  both = async (name, scroll) => {
     for (const [size, vp] of Object.entries(sizes)) {
       await page.setViewportSize(vp);
       if (scroll) await page.locator(scroll).scrollIntoViewIfNeeded();
@@ -45,18 +46,29 @@ try {
     }
     await page.setViewportSize(sizes.wide);
   };
-  const status = () => page.locator("#status").textContent();
+  status = () => page.locator("#status").textContent();
   await page.goto(addr);
+});
 
+test.afterAll(async () => {
+  driver?.kill();
+  await page?.close();
+  server?.child.kill();
+  if (dir) rmSync(dir, { recursive: true, force: true });
+});
+
+test("the empty state: nothing to start, and the page says how to begin", async () => {
   // 9. The empty state: nothing to start, and the page says how to begin.
   await page.locator("#empty").waitFor();
   assert.ok(await page.locator("#start").isDisabled(), "Start is disabled without a session");
   assert.match(await page.locator("#start-hint").textContent(), /No session yet/);
   await both("empty");
+});
 
+test("several plain field errors at once; nothing is sent", async () => {
   // 9. Several plain field errors at once; nothing is sent.
   await page.keyboard.press("n");
-  const form = page.locator("#session-form");
+  form = page.locator("#session-form");
   await form.waitFor();
   await form.getByLabel("Preset").selectOption("teach-one-obstacle");
   await form.getByLabel("λ (m/N)").fill("");
@@ -80,7 +92,9 @@ try {
   await page.waitForFunction(() => !document.getElementById("start").disabled);
   assert.equal(await page.locator("#robot-link").textContent(), "simulated");
   assert.equal(await page.locator("#robot-state").textContent(), "idle");
+});
 
+test("a trial from its shortcut: the robot running, its trail drawn", async () => {
   // 4 and 7. A trial started with its shortcut: the robot is running, its trail is drawn.
   await page.locator("body").press("s");
   await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running");
@@ -94,6 +108,9 @@ try {
   });
   assert.ok(orange > 200, `the trail is drawn (${orange} orange pixels)`);
   await both("running");
+});
+
+test("at 1024×768 Stop is on screen and on top; Escape stops; a banner keeps the layout", async () => {
   // 6. At 1024×768, after scrolling the page and the side panel, Stop is on screen and on top; the force chart is beside the workspace.
   await page.setViewportSize(sizes.tablet);
   await page.mouse.wheel(0, 2000);
@@ -120,10 +137,12 @@ try {
   assert.deepEqual(await page.locator("#workspace").boundingBox(), wsBefore, "banners overlay, the layout stays");
   await page.evaluate(() => { document.getElementById("alert").hidden = true; document.getElementById("suggest").hidden = true; });
   await page.setViewportSize(sizes.wide);
+});
 
+test("a parameter edit between trials: checked, stored, in the history, undone", async () => {
   // 4. A parameter edit between trials: checked in the page (two errors at
   // once), then stored, in the change history, and undone.
-  const pf = page.locator("#params-form");
+  pf = page.locator("#params-form");
   await pf.getByLabel("λ (m/N)").fill("0.1");
   await pf.getByLabel("m (kg)").fill("");
   await pf.getByLabel("c (N·s/m)").fill("-2");
@@ -147,7 +166,9 @@ try {
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone"));
   assert.equal((await get("/sessions/1")).scenario.learning_rate_m_n, 0.08, "undone");
   await page.waitForFunction(() => document.querySelector("#params-form [name=learning_rate_m_n]").value === "0.08");
+});
 
+test("five trials: the bars read apart, every sample charted, the hover mark, a replay scrubbed", async () => {
   // Five trials.
   for (let n = 2; n <= 6; n++) {
     await page.getByRole("button", { name: "▶ Start trial" }).click();
@@ -179,7 +200,9 @@ try {
   await page.locator("#scrub").fill("1500");
   await page.waitForFunction(() => document.getElementById("scrub-at").textContent.startsWith("t "));
   await page.waitForFunction(() => Number(document.getElementById("workspace").dataset.mark) > 0);
+});
 
+test("accept; distinct ROS 2 file names; an export out of reach marked", async () => {
   // 10. Accept (its shortcut), then the ROS 2 files get distinct names.
   await page.evaluate(() => document.activeElement?.blur());
   await page.keyboard.press("a");
@@ -206,7 +229,9 @@ try {
   const said = Number((await page.locator("#export-error").textContent()).match(/cannot reach (\d+) point/)[1]);
   assert.ok(ringed > 1 && ringed === said, `${ringed} marked, ${said} said`);
   await both("export-error", "#export-error");
+});
 
+test("the shortcuts' help", async () => {
   // 10. The shortcuts' help.
   await page.evaluate(() => document.activeElement?.blur());
   await page.keyboard.press("?");
@@ -214,7 +239,9 @@ try {
   assert.match(await page.locator("#help-dialog").textContent(), /Start a trial/);
   await page.keyboard.press("Escape");
   await page.locator("#help-dialog").waitFor({ state: "hidden" });
+});
 
+test("the lab: a sweep, its heat map and summary", async () => {
   // The lab: a sweep, its heat map and summary.
   const sf = page.locator("#sweep-form");
   await sf.getByLabel("variants").fill("500");
@@ -222,9 +249,11 @@ try {
   await sf.getByRole("button", { name: "Run sweep" }).click();
   await page.waitForFunction(() => document.getElementById("sweep-summary").textContent.includes("Recommended λ"), null, { timeout: 90000 });
   await both("lab", "#heatmap");
+});
 
+test("a surface drawn on the simulated robot", async () => {
   // 7. A surface preset on the simulated robot: the surface is drawn; on a bridge robot (no world) nothing.
-  const create = async (name, robot, preset) => {
+  create = async (name, robot, preset) => {
     await page.getByRole("button", { name: /New session/ }).click();
     await form.getByLabel("Name").fill(name);
     await form.getByLabel("Robot").selectOption({ label: robot });
@@ -237,15 +266,21 @@ try {
   await page.waitForFunction(() => document.getElementById("workspace").dataset.surface === "drawn");
   assert.match(await page.locator("#ws-legend").textContent(), /surface/);
   await page.screenshot({ path: join(shots, "surface.png") });
+});
+
+test("the realistic surface preset from an untouched form keeps its share and lead", async () => {
   // 9. The realistic surface preset from an untouched form: its learning
   // between trials (share 0) and its phase lead kept, shown in the summary.
   await create("realistic cell", "sim (sim)", "surface-realistic");
-  const realistic = (await get("/sessions")).find((x) => x.name === "realistic cell");
+  realistic = (await get("/sessions")).find((x) => x.name === "realistic cell");
   assert.equal(realistic.scenario.robustness.in_trial_feedback, 0, JSON.stringify(realistic.scenario.robustness));
   assert.equal(realistic.scenario.robustness.learning_lead_s, 0.02, JSON.stringify(realistic.scenario.robustness));
   await page.waitForFunction(() => document.getElementById("session-params").textContent.includes("in-trial feedback 0, lead 0.02 s"));
   await page.waitForFunction(() => document.querySelector("#params-form [name=in_trial_feedback]").value === "0");
   assert.equal(await pf.getByLabel("lead (s)").inputValue(), "0.02");
+});
+
+test("a share above 1 refused beside its field in both forms; the form fits at 1024×768", async () => {
   // A share above 1: the error beside the field, nothing sent (in both forms).
   const sessionsBefore = (await get("/sessions")).length;
   await page.getByRole("button", { name: /New session/ }).click();
@@ -277,6 +312,9 @@ try {
   await both("params-form", "#params-form");
   assert.equal((await get(`/sessions/${realistic.id}`)).updated_at, realistic.updated_at, "nothing was sent");
   await pf.getByLabel("in-trial feedback (0–1)").fill("0");
+});
+
+test("a bridge robot: no surface, no start until its driver connects", async () => {
   await create("on the cell", "bridge-1 (bridge)", "surface-fd1");
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver not connected");
   assert.equal(await page.locator("#workspace").getAttribute("data-surface"), "", "no surface without a world");
@@ -290,6 +328,9 @@ try {
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver connected", null, { timeout: 15000 });
   assert.equal(await page.locator("#robot-link").getAttribute("data-state"), "connected");
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+});
+
+test("a robot's name is text, never markup; a Franka arm is offered a teaching preset", async () => {
   // 5. A robot's name is text, never markup; a Franka arm is offered a
   // teaching preset (a surface task is not for it yet).
   const post = (body) => fetch(`${addr}/api/v1/robots`, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
@@ -308,16 +349,4 @@ try {
   assert.ok(!picked.startsWith("surface"), `a Franka arm got ${picked}`);
   assert.match(await page.locator("#preset-description").textContent(), /Picked for fr3: surface presets are not for a franka robot yet/);
   await page.locator("#session-cancel").click();
-  console.log("operator e2e: ok");
-} catch (e) {
-  console.error(e);
-  console.error("status:", await globalThis.page?.locator("#status").textContent().catch(() => ""));
-  await globalThis.page?.screenshot({ path: join(shots, "operator-failure.png") }).catch(() => {});
-  failed = true;
-} finally {
-  driver?.kill();
-  await browser.close();
-  server.child.kill();
-  rmSync(dir, { recursive: true, force: true });
-}
-process.exit(failed ? 1 : 0);
+});

@@ -1,0 +1,333 @@
+// Browser tests of the live view that follows the robot (the operator's UI,
+// third version): Stop stops the robot whatever session is shown; the
+// headline figure is the learner's; a held push lasts as long as it is
+// held; Back returns to the session shown before; a reload mid-trial shows
+// every sample from the trial's start. Screenshots of each state under
+// target/ui-screenshots/. Each test its own page, in order.
+//
+//   frontend/node_modules/.bin/playwright test -c frontend/playwright.config.mjs follow
+
+import { test } from "@playwright/test";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join } from "node:path";
+import assert from "node:assert/strict";
+import { shots, startServer, watchPage } from "./harness.mjs";
+
+test.describe.configure({ mode: "serial" });
+mkdirSync(shots, { recursive: true });
+
+let dir, live, fast, addr, fastAddr, one, two;
+
+const json = async (base, path, method = "GET", body) => {
+  const res = await fetch(`${base}/api/v1${path}`, { method, headers: body ? { "Content-Type": "application/json" } : {}, body: body ? JSON.stringify(body) : undefined });
+  return { status: res.status, body: await res.json().catch(() => null) };
+};
+const newSession = async (base, name, preset) => (await json(base, "/sessions", "POST", { name, robot_id: 1, preset })).body.id;
+const waitTrial = async (base, s, n, within = 60000) => {
+  const until = Date.now() + within;
+  for (;;) {
+    const t = (await json(base, `/sessions/${s}/trials/${n}`)).body;
+    if (t.status !== "running") return t;
+    assert.ok(Date.now() < until, `trial ${n} of session ${s} never ended`);
+    await new Promise((r) => setTimeout(r, 50));
+  }
+};
+const statusText = (page) => page.locator("#status").textContent();
+
+test.beforeAll(async () => {
+  dir = mkdtempSync(join(tmpdir(), "silc-follow-"));
+  // Real time: trials last seconds, long enough to stop, push and reload.
+  live = startServer("127.0.0.1:0", ["--db", join(dir, "live.db"), "--ui", "frontend/dist"]);
+  // As fast as it goes: five trials of a realistic robot in a moment.
+  fast = startServer("127.0.0.1:0", ["--db", join(dir, "fast.db"), "--sim-time-scale", "max", "--ui", "frontend/dist"]);
+  [addr, fastAddr] = await Promise.all([live.ready, fast.ready]);
+  one = await newSession(addr, "one obstacle", "teach-one-obstacle");
+  two = await newSession(addr, "two obstacles", "teach-two-obstacles");
+});
+
+test.afterAll(() => {
+  live?.child.kill();
+  fast?.child.kill();
+  if (dir) rmSync(dir, { recursive: true, force: true });
+});
+
+watchPage(test);
+
+test("stop from another session's view", async ({ page }) => {
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  // Nothing runs: Stop is there but has nothing to stop.
+  assert.ok(await page.locator("#stop").isDisabled(), "Stop is enabled with nothing running");
+  // The robot starts a trial of the other session.
+  const started = await json(addr, `/sessions/${two}/trials`, "POST", {});
+  assert.equal(started.status, 202, JSON.stringify(started.body));
+  const n = started.body.number;
+  const busy = page.locator("#robot-busy");
+  await busy.waitFor({ state: "visible", timeout: 3000 });
+  assert.match(await busy.textContent(), new RegExp(`trial ${n} of “two obstacles”`));
+  assert.ok(await page.locator("#start").isDisabled(), "Start is offered while the robot is busy elsewhere");
+  assert.match(await page.locator("#start-hint").textContent(), /stop it|wait/);
+  await page.locator("#stop").waitFor({ state: "visible" });
+  assert.ok(await page.locator("#stop").isEnabled(), "Stop is disabled while the robot runs another session's trial");
+  await page.screenshot({ path: join(shots, "robot-busy-in-another-session.png") });
+  // Escape stops the robot: the other session's trial ends within 1 s.
+  const asked = Date.now();
+  await page.keyboard.press("Escape");
+  const t = await waitTrial(addr, two, n, 5000);
+  const took = Date.now() - asked;
+  assert.equal(t.status, "aborted");
+  assert.equal(t.abort_reason, "stopped by the operator");
+  assert.ok(took < 1000, `the trial ended ${took} ms after Escape`);
+  // The header follows: the robot is free, Start is back.
+  await busy.waitFor({ state: "hidden", timeout: 3000 });
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
+  // And the link to the busy session opens it, as a page Back returns from.
+  await json(addr, `/sessions/${two}/trials`, "POST", {});
+  await busy.waitFor({ state: "visible", timeout: 3000 });
+  await busy.click();
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), two);
+  await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running");
+  await page.getByRole("button", { name: "■ Stop" }).click();
+  await page.waitForFunction(() => document.getElementById("robot-state").textContent === "holding", null, { timeout: 5000 });
+  await page.goBack();
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+});
+
+test("a new session opens with Start in sight and charts of its own", async ({ page }) => {
+  await page.setViewportSize({ width: 1024, height: 768 });
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  // The right column scrolled down to the export form, as after an export.
+  await page.locator(".panel.side").evaluate((e) => e.scrollTo(0, e.scrollHeight));
+  await page.getByRole("button", { name: "New session…" }).click();
+  const form = page.locator("#session-form");
+  // The form proposes a name no session has, after the preset chosen.
+  await form.getByLabel("Preset").selectOption("surface-fd1");
+  await page.waitForFunction(() => /^surface-fd1 \d\d:\d\d/.test(document.querySelector("#session-form [name=name]").value));
+  const proposed = await form.getByLabel("Name").inputValue();
+  const names = (await json(addr, "/sessions")).body.map((x) => x.name);
+  assert.ok(!names.includes(proposed), `proposed ${proposed} among ${names.join(", ")}`);
+  await form.getByRole("button", { name: "Create" }).click();
+  await page.locator("#session-dialog").waitFor({ state: "hidden" });
+  await page.waitForFunction((n) => document.getElementById("session-select").selectedOptions[0]?.dataset.name === n, proposed);
+  const start = await page.locator("#start").boundingBox();
+  const side = await page.locator(".panel.side").boundingBox();
+  assert.ok(start && start.y >= side.y && start.y + start.height <= side.y + side.height, `Start out of sight: ${JSON.stringify({ start, side })}`);
+  // The list tells sessions apart: name, robot, trials.
+  assert.match(await page.locator("#session-select").locator("option:checked").textContent(), / · sim · 0 trials$/);
+  await page.screenshot({ path: join(shots, "new-session-start-in-sight.png") });
+});
+
+test("Back returns to the previous session", async ({ page }) => {
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  await page.locator("#session-select").selectOption(String(two));
+  await page.waitForFunction((id) => new URL(location.href).searchParams.get("session") === String(id), two);
+  await page.goBack();
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  assert.equal(new URL(page.url()).searchParams.get("session"), String(one));
+  await page.goForward();
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), two);
+});
+
+test("two tabs, one truth", async ({ page }) => {
+  const other = await page.context().newPage();
+  try {
+    await page.goto(`${addr}/?session=${one}`);
+    await other.goto(`${addr}/?session=${one}`);
+    for (const p of [page, other]) await p.waitForFunction(() => document.getElementById("last-change").textContent !== "", null, { timeout: 5000 });
+    const lambda = (p) => p.locator("#params-form").locator('input[name="learning_rate_m_n"]');
+    const was = Number(await lambda(other).inputValue());
+    const now = Number((was * 1.5).toPrecision(3));
+    // Tab A changes λ from its form.
+    await lambda(page).fill(String(now));
+    const answered = page.waitForResponse((r) => r.request().method() === "PATCH");
+    await page.locator("#params-apply").click();
+    assert.equal((await answered).status(), 200);
+    const sent = Date.now();
+    // Tab B shows it within 1 s, and says what changed, old → new.
+    await other.waitForFunction((v) => Number(document.querySelector('#params-form input[name="learning_rate_m_n"]').value) === v, now, { timeout: 1000 });
+    const took = Date.now() - sent;
+    await other.waitForFunction(() => /λ \(m\/N\) [\d.]+ → [\d.]+/.test(document.getElementById("last-change").textContent), null, { timeout: 2000 });
+    await other.screenshot({ path: join(shots, "two-tabs-change-seen.png") });
+    console.log(`follow e2e: tab B showed the change ${took} ms after the server took it from tab A`);
+    assert.ok(took < 1000, `${took} ms`);
+    // Undo in tab B: tab A follows back.
+    await other.getByRole("button", { name: "↶ Undo change" }).click();
+    await page.waitForFunction((v) => Number(document.querySelector('#params-form input[name="learning_rate_m_n"]').value) === v, was, { timeout: 1000 });
+  } finally {
+    await other.close();
+  }
+});
+
+test("a demonstration is drawn as it is recorded", async ({ page }) => {
+  const s = await newSession(addr, "demonstrate", "teach-two-obstacles");
+  await page.goto(`${addr}/?session=${s}`);
+  await page.waitForFunction(() => !document.getElementById("demo").disabled, null, { timeout: 5000 });
+  await page.getByRole("button", { name: "Demonstrate (follow me)" }).click();
+  await page.locator("dialog.ask").getByRole("button", { name: "Demonstrate only" }).click();
+  // Drawn while it is recorded …
+  await page.waitForFunction(() => Number(document.body.dataset.trailPoints ?? 0) > 50, null, { timeout: 10000 });
+  await page.screenshot({ path: join(shots, "demonstration-live.png") });
+  // … and kept drawn once it ends.
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("demonstration"), null, { timeout: 15000 });
+  await page.waitForFunction(() => Number(document.body.dataset.replayPoints ?? 0) > 50, null, { timeout: 5000 });
+  await page.screenshot({ path: join(shots, "demonstration.png") });
+  // Within its obstacles' clearance: never through either (the samples, as stored).
+  const t = (await json(addr, `/sessions/${s}/trials/1`)).body;
+  assert.equal(t.status, "completed");
+  const d = (await json(addr, `/sessions/${s}/trials/1/samples`)).body;
+  const obstacles = (await json(addr, `/sessions/${s}`)).body.obstacles;
+  for (let i = 0; i < d.count; i += 10) {
+    const [x, y] = [0.5 + d.s_m[i], d.x_m[i]];
+    for (const o of obstacles) {
+      const c = o.shape.center_m;
+      const inside = o.shape.kind === "circle" ? Math.hypot(x - c[0], y - c[1]) <= o.shape.radius_m : Math.abs(x - c[0]) <= o.shape.size_m[0] / 2 && Math.abs(y - c[1]) <= o.shape.size_m[1] / 2;
+      assert.ok(!inside, `through obstacle ${o.id} at s = ${d.s_m[i]}`);
+    }
+  }
+});
+
+test("a reload mid-trial shows every sample from the start", async ({ page }) => {
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  await page.getByRole("button", { name: "▶ Start trial" }).click();
+  await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 500, null, { timeout: 10000 });
+  await page.reload();
+  await page.waitForFunction(() => /running: joined it/.test(document.getElementById("status").textContent), null, { timeout: 5000 });
+  // The charts hold the trial from its start, and go on growing.
+  await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 1500, null, { timeout: 10000 });
+  const first = await page.evaluate(() => Number(document.body.dataset.chartSamples));
+  await page.screenshot({ path: join(shots, "reload-mid-trial.png") });
+  const trials = (await json(addr, `/sessions/${one}/trials`)).body;
+  const n = trials.find((t) => t.status === "running").number;
+  assert.match(await page.locator("#history").textContent(), /samples so far/);
+  const t = await waitTrial(addr, one, n);
+  await page.waitForFunction(() => document.getElementById("status").textContent.includes("done"), null, { timeout: 5000 });
+  const charted = await page.evaluate(() => Number(document.body.dataset.chartSamples));
+  assert.ok(charted >= first, `${charted} after ${first}`);
+  assert.equal(charted, t.samples, `the charts hold ${charted} of the trial's ${t.samples} samples`);
+});
+
+test("a held push lasts as long as it is held", async ({ page }) => {
+  const pushes = [];
+  page.on("websocket", (ws) => ws.on("framesent", (f) => {
+    const m = JSON.parse(f.payload);
+    if (m.type === "push") pushes.push({ at: Date.now(), f: m.force_n[0] });
+  }));
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  await page.getByRole("button", { name: "▶ Start trial" }).click();
+  await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 300, null, { timeout: 10000 });
+  const box = await page.locator("#workspace").boundingBox();
+  const [x, y] = [box.x + box.width * 0.5, box.y + box.height * 0.5];
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  // Dragged up, then held still for 1.5 s.
+  await page.mouse.move(x, y - 10, { steps: 3 });
+  const heldFrom = Date.now();
+  await new Promise((r) => setTimeout(r, 1500));
+  const heldTo = Date.now();
+  const shown = await page.evaluate(() => Number(document.getElementById("workspace").dataset.push));
+  await page.screenshot({ path: join(shots, "held-push.png") });
+  await page.mouse.up();
+  const held = pushes.filter((p) => p.at >= heldFrom && p.at <= heldTo);
+  assert.ok(held.length >= 10, `${held.length} pushes sent while held`);
+  const gaps = held.slice(1).map((p, i) => p.at - held[i].at);
+  assert.ok(Math.max(...gaps) < 250, `a gap of ${Math.max(...gaps)} ms: the server's 250 ms hold ran out`);
+  assert.ok(held.every((p) => p.f === held[0].f && p.f < 0), `the same pull all along: ${held.map((p) => p.f).join(" ")}`);
+  assert.ok(Math.abs(shown - held[0].f) < 0.006, `the arrow says ${shown} N, the robot gets ${held[0].f} N`);
+  // Let go: a zero push at once.
+  await page.waitForFunction(() => document.getElementById("workspace").dataset.push === undefined);
+  assert.equal(pushes[pushes.length - 1].f, 0, "the release ends the push at once");
+  // A push that outlasts the trial just ends: no error.
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  await page.mouse.move(x, y - 5, { steps: 2 });
+  const n = (await json(addr, `/sessions/${one}/trials`)).body.find((t) => t.status === "running")?.number;
+  if (n !== undefined) await waitTrial(addr, one, n);
+  await new Promise((r) => setTimeout(r, 500));
+  await page.mouse.up();
+  assert.doesNotMatch(await statusText(page), /no trial is running/);
+});
+
+test("Fit view holds every path and the surface", async ({ page }) => {
+  const s = await newSession(fastAddr, "surface", "surface-fd1");
+  for (let n = 1; n <= 3; n++) {
+    assert.equal((await json(fastAddr, `/sessions/${s}/trials`, "POST", {})).status, 202);
+    await waitTrial(fastAddr, s, n);
+  }
+  await page.goto(`${fastAddr}/?session=${s}`);
+  await page.waitForFunction(() => document.querySelectorAll("#trial-toggles li").length >= 3, null, { timeout: 10000 });
+  // Zoomed away first, then Fit view.
+  const box = await page.locator("#workspace").boundingBox();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  for (let i = 0; i < 8; i++) await page.mouse.wheel(0, -200);
+  await page.getByRole("button", { name: "Fit view" }).click();
+  assert.equal(await page.locator("#workspace").getAttribute("data-outside"), "0", "every drawn point in view");
+  // The words under the charts say which side the surface pushes from, as drawn.
+  assert.match(await page.locator(".chart-hint").textContent(), /as by a surface shaded above the path/);
+  await page.screenshot({ path: join(shots, "surface-fit.png") });
+});
+
+test("each arm's export from the form's own placement", async ({ page }) => {
+  const s = await newSession(fastAddr, "to export", "teach-one-obstacle");
+  for (let n = 1; n <= 3; n++) {
+    assert.equal((await json(fastAddr, `/sessions/${s}/trials`, "POST", {})).status, 202);
+    await waitTrial(fastAddr, s, n);
+  }
+  assert.equal((await json(fastAddr, `/sessions/${s}/accept`, "POST", {})).status, 201);
+  await page.goto(`${fastAddr}/?session=${s}`);
+  await page.locator("#history li.accepted").first().waitFor();
+  const ex = page.locator("#export-form");
+  // A format that takes no arm says so, the arm shown off.
+  await ex.getByLabel("Export format").selectOption("csv");
+  assert.ok(await ex.getByLabel("Arm for the joint trajectory").isDisabled());
+  assert.doesNotMatch(await page.locator("#export-uses").textContent(), /arm/);
+  const names = new Set();
+  for (const [format, arm] of [["ros2-joint-trajectory", "panda"], ["ros2-joint-trajectory", "ur5"], ["ros2-joint-trajectory", "ur10"], ["urscript", "ur5"]]) {
+    await ex.getByLabel("Export format").selectOption(format);
+    await ex.getByLabel("Arm for the joint trajectory").selectOption(arm);
+    // Placed where the arm reaches it comfortably, and the form says so.
+    await page.waitForFunction(() => /^reach: all of the path, [\d.]+ rad from the nearest joint limit/.test(document.getElementById("export-reach").textContent), null, { timeout: 10000 });
+    const [d] = await Promise.all([page.waitForEvent("download", { timeout: 20000 }), ex.getByRole("button", { name: "Download" }).click()]);
+    assert.equal(await page.locator("#export-error").textContent(), "", `${format} for ${arm} refused`);
+    names.add(d.suggestedFilename());
+    assert.match(d.suggestedFilename(), new RegExp(arm));
+    if (format === "urscript") {
+      const text = await (await import("node:fs/promises")).readFile(await d.path(), "utf8");
+      assert.match(text, /movej\(\[-?[\d.]+(, -?[\d.e-]+){5}\]/, "the first movej is a joint target");
+    }
+  }
+  assert.equal(names.size, 4, [...names].join(" "));
+  // Out of the arm's reach: URScript is refused as the joint export is.
+  await ex.getByText("target frame").click();
+  await ex.getByLabel("x (m)").fill("3");
+  // The reach follows the frame as it is edited.
+  await page.waitForFunction(() => /^reach: 0 % of the path/.test(document.getElementById("export-reach").textContent), null, { timeout: 10000 });
+  await ex.getByRole("button", { name: "Download" }).click();
+  await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
+  await page.locator("#export-form").screenshot({ path: join(shots, "export-form.png") });
+});
+
+test("the headline figure is the learner's", async ({ page }) => {
+  const s = await newSession(fastAddr, "realistic", "teach-realistic");
+  await page.goto(`${fastAddr}/?session=${s}`);
+  for (let n = 1; n <= 5; n++) {
+    await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 10000 });
+    await page.getByRole("button", { name: "▶ Start trial" }).click();
+    await page.waitForFunction((k) => document.getElementById("status").textContent.startsWith(`trial ${k} done`), n, { timeout: 30000 });
+  }
+  // The history's figures, as the operator reads them.
+  await page.waitForFunction(() => [...document.querySelectorAll("#history li")].filter((li) => li.textContent.includes("mean |ef|")).length === 5);
+  const figures = await page.$$eval("#history li", (lis) => lis.map((li) => Number(li.textContent.match(/mean \|ef\| ([\d.e-]+) N/)?.[1])).filter((f) => Number.isFinite(f)));
+  assert.equal(figures.length, 5, figures.join(" "));
+  assert.ok(figures[4] <= 0.2 * figures[0], `the headline falls ≥ 80 % by trial 5: ${figures.join(" ")}`);
+  // The measured figure, bias and all, beside it.
+  assert.match(await page.locator("#history").textContent(), /measured 0\.[3-9]/);
+  // And the force before the simulated sensor, said to be known only here.
+  assert.match(await page.locator("#history").textContent(), /true 0\.\d+ N \(simulation only\)/);
+  await page.locator("#suggest").waitFor({ state: "visible", timeout: 5000 });
+  await page.screenshot({ path: join(shots, "learners-figure.png") });
+});
