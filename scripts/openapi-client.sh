@@ -32,4 +32,11 @@ for _ in $(seq 100); do curl -sf "$api/api/v1/openapi.json" -o "$dir/openapi.jso
   cat "$dir/generate.log" >&2
   exit 1
 }
+# Every schema of the document made it into the client (binary downloads,
+# MCAP, are the generator's to leave out: it reads JSON bodies only).
+if grep -E "Unable to (parse|process)" "$dir/generate.log" >&2; then
+  echo "openapi-python-client left parts of the document out:" >&2
+  cat "$dir/generate.log" >&2
+  exit 1
+fi
 PYTHONPATH="$dir/client" "$venv/bin/python" scripts/openapi-client.py "$api"

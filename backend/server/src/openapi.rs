@@ -211,6 +211,7 @@ pub fn document() -> serde_json::Value {
     schemas["RobotIn"] = robot_in_schema(&kinds, description);
     let description = schemas["RobotPatch"]["description"].clone();
     schemas["RobotPatch"] = robot_patch_schema(&kinds, description);
+    name_options_objects(schemas);
     // Every error code, and what it means, where the codes are.
     let code = &mut schemas["ErrorDetail"]["properties"]["code"];
     code["enum"] = crate::error::CODES.iter().map(|(c, _)| *c).collect();
@@ -471,6 +472,71 @@ fn robot_patch_schema(
             only
         }
         _ => serde_json::json!({"description": description, "anyOf": variants}),
+    }
+}
+
+/// An object among a kind's options (a Franka arm's `placement`) becomes a
+/// schema of its own, `{Kind}{Option}` (`FrankaPlacement`), referred to
+/// where it is used: a union of inline objects inside an inline object is
+/// what client generators do not read (openapi-python-client leaves the
+/// whole kind out).
+fn name_options_objects(schemas: &mut serde_json::Value) {
+    use serde_json::Value;
+    let pascal = |s: &str| -> String {
+        s.split(['_', '-'])
+            .map(|w| {
+                let mut c = w.chars();
+                c.next()
+                    .map(|f| f.to_uppercase().chain(c).collect::<String>())
+                    .unwrap_or_default()
+            })
+            .collect()
+    };
+    let mut named = serde_json::Map::new();
+    for body in ["RobotIn", "RobotPatch"] {
+        let union = ["oneOf", "anyOf"]
+            .into_iter()
+            .find(|u| schemas[body].get(*u).is_some());
+        let variants: Vec<&mut Value> = match union {
+            Some(u) => schemas[body][u]
+                .as_array_mut()
+                .map(|v| v.iter_mut().collect())
+                .unwrap_or_default(),
+            None => vec![&mut schemas[body]],
+        };
+        for variant in variants {
+            // A registration names its kind; a change's options are named
+            // after the body where they are not a registration's too.
+            let owner = variant["properties"]["kind"]["enum"][0]
+                .as_str()
+                .unwrap_or(body)
+                .to_owned();
+            let Some(properties) = variant["properties"].as_object_mut() else {
+                continue;
+            };
+            for (option, schema) in properties.iter_mut() {
+                let members: Vec<&mut Value> = match schema.get_mut("oneOf") {
+                    Some(Value::Array(m)) => m.iter_mut().collect(),
+                    _ => vec![schema],
+                };
+                for member in members {
+                    if member["type"] != "object" || member.get("properties").is_none() {
+                        continue;
+                    }
+                    let name = named
+                        .iter()
+                        .find(|(_, v)| *v == member)
+                        .map(|(k, _)| k.clone())
+                        .unwrap_or_else(|| format!("{}{}", pascal(&owner), pascal(option)));
+                    let reference =
+                        serde_json::json!({"$ref": format!("#/components/schemas/{name}")});
+                    named.insert(name, std::mem::replace(member, reference));
+                }
+            }
+        }
+    }
+    if let Value::Object(all) = schemas {
+        all.extend(named);
     }
 }
 
