@@ -21,6 +21,8 @@ export default defineConfig({
   reporter: [["list"]],
   outputDir: "../target/playwright",
   use: {
+    // A wait without a timeout of its own fails after a minute, naming its step.
+    actionTimeout: 60_000,
     viewport: { width: 1280, height: 800 },
     screenshot: "only-on-failure",
     launchOptions: {

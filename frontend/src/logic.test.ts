@@ -245,15 +245,17 @@ describe("plain errors and checks", () => {
     // Empty where the form may leave it so (the preset's own kept).
     expect(checkInputs((n) => (n === "learning_rate_m_n" ? "" : "0.1"), SESSION_FORM, (n) => n === "learning_rate_m_n")).toEqual({});
   });
-  it("send only the parameters changed, the robustness whole", () => {
+  it("send only the parameters changed, each at its field", () => {
     const session = { scenario: { path: { points: [] }, learning_rate_m_n: 0.08, impedance: { mass_kg: 1, damping_n_s_m: 6, stiffness_n_m: 9 },
       desired_force_n: [{ kind: "constant" as const, value: 0 }], robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: 0.02, soft_start_m: 0.02, force_tare_s: null } }, accept_threshold_n: 0.05 };
     const was = paramInputs(session, PARAMS_FORM);
     expect(was.tare_s).toBe("off");
     expect(paramsPatch((n) => was[n], was, PARAMS_FORM)).toBeNull();
     const now: Record<string, string> = { ...was, learning_rate_m_n: "0.1", deadband_n: "off" };
-    expect(paramsPatch((n) => now[n], was, PARAMS_FORM, session.scenario.robustness)).toEqual({ overrides: {
-      learning_rate_m_n: 0.1, robustness: { q_filter_m: 0.3, max_change_per_trial_m: 0.04, force_deadband_n: null, soft_start_m: 0.02, force_tare_s: null, in_trial_feedback: null, learning_lead_s: null, gain_decay_after_trials: null } } });
+    expect(paramsPatch((n) => now[n], was, PARAMS_FORM)).toEqual({ overrides: { learning_rate_m_n: 0.1, robustness: { force_deadband_n: null } } });
+    // The impedance's one field changed; a constant force with its kind, as the document's alternatives say.
+    const more: Record<string, string> = { ...was, damping_n_s_m: "7", desired_force_n: "0.5" };
+    expect(paramsPatch((n) => more[n], was, PARAMS_FORM)).toEqual({ overrides: { impedance: { damping_n_s_m: 7 }, desired_force_n: [{ kind: "constant", value: 0.5 }] } });
     const threshold: Record<string, string> = { ...was, accept_threshold_n: "0.1" };
     expect(paramsPatch((n) => threshold[n], was, PARAMS_FORM)).toEqual({ accept_threshold_n: 0.1 });
     expect(inputFor("overrides.impedance.mass_kg", PARAMS_FORM)).toBe("mass_kg");

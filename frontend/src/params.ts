@@ -68,7 +68,7 @@ export function initParams(reload: (id: number) => Promise<void>): void {
       (form.querySelector(".error") as HTMLElement).textContent = `${Object.keys(errors).length} field(s) to correct: nothing was sent.`;
       return;
     }
-    const body = paramsPatch(v, filled, fields, s.scenario.robustness ?? {});
+    const body = paramsPatch(v, filled, fields);
     if (!body) {
       say("nothing changed in the parameters");
       return;

@@ -1,24 +1,19 @@
 // What the forms send and how the server's answers map back onto them: pure
 // logic, unit-tested in logic.test.ts.
 
-import type { Preset, Robustness, Scenario, SessionIn, SessionPatch } from "./api";
+import type { Preset, Scenario, SessionIn, SessionPatch } from "./api";
+import { bodyOf, inputsFrom, type Fields, type Read } from "./document";
 import { numberRule, outOfRule } from "./schema";
 
-/** A form's value by input name. */
-export type Read = (name: string) => string;
+export type { Fields, Read } from "./document";
 
-/**
- * A form's inputs by name and the request field each sets, its path as the
- * server names it (`scenario.impedance.mass_kg`): what the form's
- * `data-field` attributes say (see `formFields`). The rules of the fields
- * are the OpenAPI document's (`schema.ts`).
- */
-export type Fields = Record<string, string>;
 
 /** A form's `data-field`s: input name → request field. */
 export function formFields(form: HTMLFormElement): Fields {
   const out: Fields = {};
-  form.querySelectorAll<HTMLInputElement>("[data-field]").forEach((e) => (out[e.name] = e.dataset.field ?? ""));
+  form.querySelectorAll<HTMLInputElement>("input[data-field], select[data-field]").forEach((e) => {
+    if (e.name && e.dataset.field) out[e.name] = e.dataset.field;
+  });
   return out;
 }
 
@@ -43,74 +38,39 @@ export function inputFor(field: string, fields: Fields): string | null {
   return entries.find(([, path]) => isWithin(path, f))?.[0] ?? null;
 }
 
-/** The form's robustness inputs and the scenario's robustness fields they set. */
-export function robustnessInputs(fields: Fields): [string, keyof Robustness][] {
-  const prefix = "scenario.robustness.";
-  return Object.entries(fields)
-    .filter(([, path]) => path.startsWith(prefix))
-    .map(([input, path]) => [input, path.slice(prefix.length) as keyof Robustness]);
-}
-
 /**
- * The new-session form's inputs from a preset's scenario: its path's ends,
- * λ, the impedance and the desired force; the path's and the force's fields
- * empty where the preset's is not a two-point line or one constant (the
- * preset's own is kept then). Only what the scenario has.
+ * The new-session form's inputs from a preset's scenario (what its fields
+ * hold); the path's and the force's empty where the preset's is not a
+ * two-point line or one constant (the preset's own is kept then). Only
+ * what the scenario has.
  */
 export function presetInputs(p: Preset, fields: Fields): Record<string, string> {
-  const sc = p.scenario;
-  const out: Record<string, string> = {};
-  const pts = sc.path?.points;
-  if (pts) {
-    // A longer path is not the form's to edit: its fields empty, it is kept.
-    const [a, b] = pts.length === 2 ? pts.map((q) => q.map(String)) : [["", ""], ["", ""]];
-    Object.assign(out, { x0: a[0], y0: a[1], x1: b[0], y1: b[1] });
-  }
-  if (sc.learning_rate_m_n !== undefined) out.learning_rate_m_n = String(sc.learning_rate_m_n);
-  const imp = sc.impedance;
-  if (imp?.mass_kg !== undefined) out.mass_kg = String(imp.mass_kg);
-  if (imp?.damping_n_s_m !== undefined) out.damping_n_s_m = String(imp.damping_n_s_m);
-  if (imp?.stiffness_n_m !== undefined) out.stiffness_n_m = String(imp.stiffness_n_m);
-  if (sc.desired_force_n) {
-    const fd = sc.desired_force_n;
-    out.desired_force_n = fd.length === 1 && fd[0].kind === "constant" ? String(fd[0].value) : "";
-  }
-  const r = sc.robustness;
-  if (r) for (const [input, key] of robustnessInputs(fields)) out[input] = r[key] == null ? "off" : String(r[key]);
-  return out;
+  return inputsFrom({ scenario: p.scenario }, fields);
+}
+
+/** The inputs of `fields` that set the session's document (`scenario.…`), and the others. */
+function byDocument(fields: Fields): [Fields, Fields] {
+  const entries = Object.entries(fields);
+  const inDoc = (p: string) => p === "scenario" || p.startsWith("scenario.") || p.startsWith("scenario[");
+  return [Object.fromEntries(entries.filter(([, p]) => inDoc(p))), Object.fromEntries(entries.filter(([, p]) => !inDoc(p)))];
 }
 
 /**
  * The body of `POST /sessions` from the new-session form: the preset, and
  * as overrides of its scenario only the fields the operator changed from
- * what the preset filled in (`filled`, from `presetInputs`): an untouched
- * form creates the preset's experiment. No safety limits unless the
- * operator typed a force limit: the robot's kind sets them, a session may
- * only tighten them.
+ * what the preset filled in (`filled`, from `presetInputs`; an empty input
+ * keeps the preset's): an untouched form creates the preset's experiment.
+ * The fields beside the document (the accept threshold, a force limit) as
+ * given; no safety limits unless the operator typed one: the robot's kind
+ * sets them, a session may only tighten them.
  */
 export function newSessionBody(v: Read, fields: Fields, filled: Record<string, string> = {}): SessionIn {
-  const num = (n: string) => (v(n) === "" ? NaN : Number(v(n)));
+  const [doc, others] = byDocument(fields);
   const changed = (n: string) => v(n).trim() !== "" && v(n).trim() !== (filled[n] ?? "").trim();
-  const overrides: Record<string, unknown> = {};
-  if (changed("learning_rate_m_n")) overrides.learning_rate_m_n = num("learning_rate_m_n");
-  if (["mass_kg", "damping_n_s_m", "stiffness_n_m"].some(changed)) {
-    overrides.impedance = { mass_kg: num("mass_kg"), damping_n_s_m: num("damping_n_s_m"), stiffness_n_m: num("stiffness_n_m") };
-  }
-  if (changed("desired_force_n")) overrides.desired_force_n = [{ kind: "constant", value: num("desired_force_n") }];
-  const ends = ["x0", "y0", "x1", "y1"];
-  if (ends.every((n) => v(n).trim() !== "") && ends.some(changed)) {
-    overrides.path = { points: [[num("x0"), num("y0")], [num("x1"), num("y1")]] };
-  }
-  const robustness: Record<string, number | null> = {};
-  for (const [input, key] of robustnessInputs(fields)) {
-    if (changed(input)) robustness[key] = v(input).trim() === "off" ? null : num(input);
-  }
-  if (Object.keys(robustness).length > 0) overrides.robustness = robustness;
+  const { scenario } = bodyOf(v, doc, changed);
   const body: SessionIn = { name: v("name"), robot_id: Number(v("robot_id")), preset: v("preset") };
-  if (Object.keys(overrides).length > 0) body.overrides = overrides;
-  if (v("accept_threshold_n").trim() !== "") body.accept_threshold_n = num("accept_threshold_n");
-  if (v("force_limit_n").trim() !== "") body.safety = { force_n: { value: num("force_limit_n") } };
-  return body;
+  if (scenario) body.overrides = scenario as Record<string, unknown>;
+  return { ...body, ...bodyOf(v, others, (n) => v(n).trim() !== "") };
 }
 
 /** The query of `GET /accepted-paths/{id}/export` from the export form. */
@@ -266,47 +226,22 @@ export function checkInputs(v: Read, fields: Fields, mayBeEmpty: (input: string)
   return errors;
 }
 
-/** The parameters form's inputs from a session (desired force empty when it is not one constant). */
+/** The parameters form's inputs from a session (the desired force empty when it is not one constant). */
 export function paramInputs(s: { scenario: Scenario; accept_threshold_n: number }, fields: Fields): Record<string, string> {
-  const sc = s.scenario;
-  const out: Record<string, string> = {
-    learning_rate_m_n: String(sc.learning_rate_m_n ?? ""), accept_threshold_n: String(s.accept_threshold_n),
-    mass_kg: String(sc.impedance?.mass_kg ?? ""), damping_n_s_m: String(sc.impedance?.damping_n_s_m ?? ""), stiffness_n_m: String(sc.impedance?.stiffness_n_m ?? ""),
-  };
-  const fd = sc.desired_force_n;
-  out.desired_force_n = fd && fd.length === 1 && fd[0].kind === "constant" ? String(fd[0].value) : "";
-  const r = sc.robustness ?? {};
-  for (const [input, key] of robustnessInputs(fields)) out[input] = r[key] == null ? "off" : String(r[key]);
-  return out;
+  return inputsFrom(s, fields);
 }
 
 /**
  * The body of `PATCH /sessions/{id}` from the parameters form: only what
- * differs from `was` (`paramInputs` of the session shown); the impedance and
- * the robustness options as a whole when any of them changed (a robustness
- * field left out would take its recommended value). Null: nothing changed.
+ * differs from `was` (`paramInputs` of the session shown), each at its
+ * field (the server merges them into the session's document). Null:
+ * nothing changed.
  */
-export function paramsPatch(v: Read, was: Record<string, string>, fields: Fields, robustness: Robustness = {}): SessionPatch | null {
+export function paramsPatch(v: Read, was: Record<string, string>, fields: Fields): SessionPatch | null {
   const changed = (n: string) => v(n).trim() !== (was[n] ?? "").trim();
-  const num = (n: string) => Number(v(n));
-  const overrides: Record<string, unknown> = {};
-  if (changed("learning_rate_m_n")) overrides.learning_rate_m_n = num("learning_rate_m_n");
-  if (["mass_kg", "damping_n_s_m", "stiffness_n_m"].some(changed)) {
-    overrides.impedance = { mass_kg: num("mass_kg"), damping_n_s_m: num("damping_n_s_m"), stiffness_n_m: num("stiffness_n_m") };
-  }
-  if (changed("desired_force_n") && v("desired_force_n").trim() !== "") overrides.desired_force_n = [{ kind: "constant", value: num("desired_force_n") }];
-  const tools = robustnessInputs(fields);
-  if (tools.some(([input]) => changed(input))) {
-    const r: Record<string, number | null> = { ...robustness } as Record<string, number | null>;
-    for (const [input, key] of tools) {
-      const raw = v(input).trim();
-      r[key] = raw === "off" || raw === "" ? null : Number(raw);
-    }
-    overrides.robustness = r;
-  }
-  const body: SessionPatch = {};
-  if (Object.keys(overrides).length > 0) body.overrides = overrides;
-  if (changed("accept_threshold_n")) body.accept_threshold_n = num("accept_threshold_n");
+  const { scenario, ...rest } = bodyOf(v, fields, changed);
+  const body: SessionPatch = { ...rest };
+  if (scenario) body.overrides = scenario as Record<string, unknown>;
   return Object.keys(body).length > 0 ? body : null;
 }
 

@@ -96,17 +96,16 @@ describe("the parameters form", () => {
   it("shows the session's share and lead", () => {
     expect(was.in_trial_feedback).toBe("0");
     expect(was.lead_s).toBe("0.02");
-    expect(paramsPatch((n) => was[n], was, PARAMS_FORM, realistic.scenario.robustness)).toBeNull();
+    expect(paramsPatch((n) => was[n], was, PARAMS_FORM)).toBeNull();
   });
-  it("sends the robustness whole when the share or the lead changed", () => {
-    const whole = { ...realistic.scenario.robustness };
+  it("sends the share or the lead alone when it changed (the server keeps the others)", () => {
     const share: Record<string, string> = { ...was, in_trial_feedback: "1" };
-    expect(paramsPatch((n) => share[n], was, PARAMS_FORM, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, in_trial_feedback: 1 } } });
+    expect(paramsPatch((n) => share[n], was, PARAMS_FORM)).toEqual({ overrides: { robustness: { in_trial_feedback: 1 } } });
     const lead: Record<string, string> = { ...was, lead_s: "off" };
-    expect(paramsPatch((n) => lead[n], was, PARAMS_FORM, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, learning_lead_s: null } } });
-    // Another tool changed: the share's 0 and the lead go along unchanged.
+    expect(paramsPatch((n) => lead[n], was, PARAMS_FORM)).toEqual({ overrides: { robustness: { learning_lead_s: null } } });
+    // Another tool changed: the share's 0 and the lead are not sent.
     const other: Record<string, string> = { ...was, deadband_n: "off" };
-    expect(paramsPatch((n) => other[n], was, PARAMS_FORM, realistic.scenario.robustness)).toEqual({ overrides: { robustness: { ...whole, force_deadband_n: null } } });
+    expect(paramsPatch((n) => other[n], was, PARAMS_FORM)).toEqual({ overrides: { robustness: { force_deadband_n: null } } });
   });
 });
 

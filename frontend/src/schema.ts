@@ -126,3 +126,20 @@ export function outOfRule(x: number, rule: NumberRule): string | null {
   if (above) return hi !== undefined ? `must be at most ${hi}` : `must be less than ${xhi}`;
   return null;
 }
+
+/**
+ * The `kind` an object at `path` takes to have the field `key`: of the
+ * alternatives the document allows there (`SpatialFunction`: constant,
+ * linear, …), the one that has `key` (`value` → `constant`); `undefined`
+ * where the object has no kind.
+ */
+export function kindFor(path: string, key: string): string | undefined {
+  const s = schemaAt(path);
+  const alternatives = s?.properties ? [s] : (s?.oneOf ?? []).map(resolve);
+  for (const alt of alternatives) {
+    if (!alt?.properties?.[key]) continue;
+    const kind = resolve(alt.properties.kind) as { enum?: unknown[] } | undefined;
+    return typeof kind?.enum?.[0] === "string" ? kind.enum[0] : undefined;
+  }
+  return undefined;
+}

@@ -149,3 +149,35 @@ async fn a_whole_scenario_without_a_name_takes_the_sessions() {
     assert_eq!(status, StatusCode::CREATED, "{s}");
     assert_eq!(s["scenario"]["name"], "mine", "{s}");
 }
+
+#[tokio::test]
+async fn a_change_merges_field_by_field_into_the_sessions_document() {
+    // What the parameters form sends: only the fields changed, each at its
+    // place; the rest of each object stays as the session had it.
+    let app = app("merge").await;
+    let (status, s) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "m", "robot_id": 1, "preset": "surface-realistic"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{s}");
+    let id = s["id"].as_i64().unwrap();
+    let before = s["scenario"].clone();
+    let (status, _, after) = send(
+        &app,
+        "PATCH",
+        &format!("/api/v1/sessions/{id}"),
+        Some(json!({"overrides": {"robustness": {"force_deadband_n": null}, "impedance": {"damping_n_s_m": 301.0}}})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{after}");
+    let mut expected = before.clone();
+    expected["robustness"]["force_deadband_n"] = Value::Null;
+    expected["impedance"]["damping_n_s_m"] = json!(301.0);
+    assert_eq!(after["scenario"], expected, "only the two fields changed");
+    assert_eq!(
+        after["scenario"]["robustness"]["in_trial_feedback"],
+        json!(0.0)
+    );
+}
