@@ -174,13 +174,6 @@ pub trait Robot: Send {
     /// # Errors
     /// A lost link.
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError>;
-
-    /// How fast the commanded reference may move (the safety decorator
-    /// says; a bare robot sets no limit). The runner hands it to the
-    /// controller, which keeps to it.
-    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
-        None
-    }
 }
 
 impl<R: Robot + ?Sized> Robot for Box<R> {
@@ -201,9 +194,6 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     }
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         (**self).end_trial(completed)
-    }
-    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
-        (**self).reference_rate()
     }
 }
 

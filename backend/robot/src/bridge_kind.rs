@@ -193,9 +193,6 @@ impl Robot for LentDriver {
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         self.robot_mut().end_trial(completed)
     }
-    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
-        self.robot().reference_rate()
-    }
 }
 
 /// Listens at `addr` for a bridge robot's driver, on a thread of its own;

@@ -45,6 +45,13 @@ pub struct Guarded<R> {
 }
 
 impl<R: Robot> Guarded<R> {
+    /// How fast the commanded reference may move under these limits, at
+    /// the robot's rate (`None`: no limit). The runner hands it to the
+    /// controller, which keeps to it.
+    pub fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
+        self.config.reference_rate_at(self.inner.info().rate_hz)
+    }
+
     /// The state the last `read_state` refused because it crossed a limit:
     /// the trial keeps it among its samples, so that what ended it is in
     /// the data. `None` otherwise.
@@ -360,13 +367,5 @@ impl<R: Robot> Robot for Guarded<R> {
 
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         self.inner.end_trial(completed)
-    }
-
-    fn reference_rate(&self) -> Option<silc_learner::RateLimit> {
-        let own = self.config.reference_rate_at(self.inner.info().rate_hz);
-        match (own, self.inner.reference_rate()) {
-            (Some(a), Some(b)) => Some(a.tighter(b)),
-            (a, b) => a.or(b),
-        }
     }
 }
