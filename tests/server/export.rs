@@ -1,7 +1,7 @@
 //! Exports of an accepted path: every format, timed and jerk-limited;
 //! back in as a new session's initial path; joint trajectories from a URDF,
-//! posted or by name; the command line on the server's database; a bad
-//! query refused, naming its field.
+//! posted or by name; the command line on the server's database. (A bad
+//! query refused: in-process, `backend/server/tests/in_process/errors.rs`.)
 
 use super::*;
 
@@ -345,34 +345,4 @@ fn the_command_line_exports_what_the_api_does_and_names_its_flags() {
         said.contains("x 0.300…0.700") && said.contains("z 0.300…0.300"),
         "{said}"
     );
-}
-
-#[test]
-fn an_export_with_a_bad_query_is_refused_naming_the_field() {
-    let (server, _dir, pid) = accepted("export-query");
-    let a = server.addr.as_str();
-    for (query, field) in [
-        ("format=pdf", "format"),
-        (
-            "format=json&max_velocity_m_s=-1&max_acceleration_m_s2=1&sample_period_s=0.01",
-            "max_velocity_m_s",
-        ),
-        ("format=json&max_velocity_m_s=1", "max_velocity_m_s"),
-        ("format=json&max_jerk_m_s3=5", "max_jerk_m_s3"),
-        (
-            "format=json&max_velocity_m_s=1&max_acceleration_m_s2=1&sample_period_s=0.01&max_jerk_m_s3=inf",
-            "max_jerk_m_s3",
-        ),
-        ("format=json&colour=red", "colour"),
-        ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
-        ("format=json&reach_m=0,-1,-1,0.7,1,1", "frame"),
-        ("format=json&reach_m=1,2", "reach_m"),
-    ] {
-        let (status, e) = get(a, &format!("/api/v1/accepted-paths/{pid}/export?{query}"));
-        assert_eq!(
-            (status, e["error"]["field"].as_str()),
-            (422, Some(field)),
-            "{query}: {e}"
-        );
-    }
 }

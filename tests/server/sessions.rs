@@ -1,5 +1,6 @@
-//! Sessions: a scripted session learns, is accepted and watched live; the
-//! workspace check; a session on a real robot. Its exports: `export.rs`.
+//! Sessions: a scripted session learns, is accepted and watched live; a
+//! session on a real robot. Its exports: `export.rs`; what a session's
+//! body may not be: in-process (`backend/server/tests/in_process/`).
 
 use super::*;
 
@@ -148,46 +149,6 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     assert_eq!(status, 200);
     assert!(doc["openapi"].as_str().unwrap().starts_with('3'));
     assert!(doc["paths"]["/api/v1/sessions/{id}/trials"]["post"].is_object());
-}
-
-#[test]
-fn a_session_whose_path_leaves_its_own_workspace_is_refused() {
-    let dir = Dir::new("workspace");
-    let server = serve(&dir.0.join("silc.db"), &["--robot", "sim"]);
-    let a = server.addr.as_str();
-    let far = json!({"workspace": {"min_m": [5.0, 5.0, 5.0], "max_m": [6.0, 6.0, 6.0]}});
-    let (status, e) = post(
-        a,
-        "/api/v1/sessions",
-        &json!({"name": "w", "robot_id": 1, "preset": "teach-one-obstacle", "safety": far}),
-    );
-    assert_eq!(
-        (status, e["error"]["field"].as_str()),
-        (422, Some("safety.workspace")),
-        "{e}"
-    );
-    assert_eq!(get(a, "/api/v1/sessions").1, json!([]), "nothing stored");
-    let (status, session) = post(
-        a,
-        "/api/v1/sessions",
-        &json!({"name": "w", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    );
-    assert_eq!(status, 201, "{session}");
-    let id = session["id"].as_i64().unwrap();
-    let (status, e) = http(
-        a,
-        "PATCH",
-        &format!("/api/v1/sessions/{id}"),
-        &[("Content-Type", "application/json")],
-        json!({"safety": far}).to_string().as_bytes(),
-    );
-    assert_eq!(status, 422, "{}", String::from_utf8_lossy(&e));
-    assert!(String::from_utf8_lossy(&e).contains("safety.workspace"));
-    let (_, after) = get(a, &format!("/api/v1/sessions/{id}"));
-    assert_eq!(
-        after["updated_at"], session["updated_at"],
-        "nothing changed"
-    );
 }
 
 #[test]

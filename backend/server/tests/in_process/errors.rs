@@ -335,3 +335,154 @@ async fn an_export_that_would_be_unbounded_is_refused_naming_the_field() {
     .await;
     assert_eq!(status, StatusCode::OK);
 }
+
+#[tokio::test]
+async fn a_session_whose_path_leaves_its_own_workspace_is_refused() {
+    let app = app("workspace").await;
+    let far = json!({"workspace": {"min_m": [5.0, 5.0, 5.0], "max_m": [6.0, 6.0, 6.0]}});
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "preset": "teach-one-obstacle", "safety": far}),
+    )
+    .await;
+    assert_eq!(refusal(status, &e), (422, Some("safety.workspace")), "{e}");
+    assert_eq!(
+        get(&app, "/api/v1/sessions").await.1,
+        json!([]),
+        "nothing stored"
+    );
+    let (status, session) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{session}");
+    let id = session["id"].as_i64().unwrap();
+    let (status, _, e) = send(
+        &app,
+        "PATCH",
+        &format!("/api/v1/sessions/{id}"),
+        Some(json!({"safety": far})),
+    )
+    .await;
+    assert_eq!(refusal(status, &e), (422, Some("safety.workspace")), "{e}");
+    let (_, after) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    assert_eq!(
+        after["updated_at"], session["updated_at"],
+        "nothing changed"
+    );
+}
+
+#[tokio::test]
+async fn robots_are_registered_with_their_kinds_own_fields_and_within_a_bound() {
+    let app = app("robots").await;
+    // A bridge robot without an address listens on loopback, a free port.
+    let (status, r) = post(
+        &app,
+        "/api/v1/robots",
+        json!({"name": "cell", "kind": "bridge"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{r}");
+    let address = r["address"].as_str().unwrap();
+    assert!(
+        address.starts_with("127.0.0.1:") && !address.ends_with(":0"),
+        "{r}"
+    );
+    // Only a bridge robot has an address; an unknown kind is named.
+    let (status, e) = post(
+        &app,
+        "/api/v1/robots",
+        json!({"name": "x", "kind": "sim", "address": "127.0.0.1:0"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{e}");
+    assert!(
+        e["error"]["message"].as_str().unwrap().contains("address"),
+        "{e}"
+    );
+    let (status, e) = post(&app, "/api/v1/robots", json!({"name": "x", "kind": "ur5"})).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{e}");
+    // Names are text a person reads: no control characters (a NUL in a
+    // bridge robot's name once took down the thread that listens for it).
+    for name in ["a\u{0}b", "tab\there", "   "] {
+        let (status, e) = post(
+            &app,
+            "/api/v1/robots",
+            json!({"name": name, "kind": "bridge"}),
+        )
+        .await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{name:?}: {e}");
+        assert_eq!(e["error"]["field"], "name", "{e}");
+        let (status, e) = post(
+            &app,
+            "/api/v1/sessions",
+            json!({"name": name, "robot_id": 1, "preset": "surface-fd0"}),
+        )
+        .await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{name:?}: {e}");
+        assert_eq!(e["error"]["field"], "name", "{e}");
+    }
+    // A server holds every robot it registers for as long as it runs: there
+    // is a bound, answered as a conflict with what it holds.
+    let mut n = 2;
+    loop {
+        let (status, r) = post(
+            &app,
+            "/api/v1/robots",
+            json!({"name": format!("sim-{n}"), "kind": "sim"}),
+        )
+        .await;
+        if status == StatusCode::CONFLICT {
+            assert!(
+                r["error"]["message"].as_str().unwrap().contains("at most"),
+                "{r}"
+            );
+            break;
+        }
+        assert_eq!(status, StatusCode::CREATED, "{r}");
+        n += 1;
+        assert!(n <= 1000, "no bound on robots");
+    }
+    assert_eq!(
+        get(&app, "/api/v1/robots")
+            .await
+            .1
+            .as_array()
+            .unwrap()
+            .len(),
+        64
+    );
+}
+
+#[tokio::test]
+async fn an_export_with_a_bad_query_is_refused_naming_the_field() {
+    let app = app("export-query").await;
+    let pid = accepted_path(&app).await;
+    for (query, field) in [
+        ("format=pdf", "format"),
+        (
+            "format=json&max_velocity_m_s=-1&max_acceleration_m_s2=1&sample_period_s=0.01",
+            "max_velocity_m_s",
+        ),
+        ("format=json&max_velocity_m_s=1", "max_velocity_m_s"),
+        ("format=json&max_jerk_m_s3=5", "max_jerk_m_s3"),
+        (
+            "format=json&max_velocity_m_s=1&max_acceleration_m_s2=1&sample_period_s=0.01&max_jerk_m_s3=inf",
+            "max_jerk_m_s3",
+        ),
+        ("format=json&colour=red", "colour"),
+        ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
+        ("format=json&reach_m=0,-1,-1,0.7,1,1", "frame"),
+        ("format=json&reach_m=1,2", "reach_m"),
+    ] {
+        let (status, e) = get(
+            &app,
+            &format!("/api/v1/accepted-paths/{pid}/export?{query}"),
+        )
+        .await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{query}: {e}");
+    }
+}
