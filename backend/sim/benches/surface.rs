@@ -1,23 +1,66 @@
-//! A whole `surface-fd0` run: 10 trials at 1 kHz (about 450 000 ticks).
+//! A whole `surface-fd0` run: 10 trials at 1 kHz (about 420 000 ticks),
+//! through the one `Runner` with `Guarded` around the simulated robot, and
+//! beside it the learner alone over the same ticks (the run's recorded
+//! samples replayed into a fresh learner): what the loop around the
+//! learning costs is the difference.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use silc_learner::{Indexing, Learner, NominalPath, Sample, TrialSample};
 use silc_sim::{Method, RunOptions, built_in, run};
 use std::hint::black_box;
 
 fn surface(c: &mut Criterion) {
     let scenario = built_in("surface-fd0").unwrap();
-    let ticks: usize = run(&scenario, Method::Silc, RunOptions::default())
-        .unwrap()
-        .iterations
-        .iter()
-        .map(|i| (i.duration_s * scenario.rate_hz).round() as usize)
-        .sum();
+    let recorded = run(
+        &scenario,
+        Method::Silc,
+        RunOptions {
+            record_every: Some(1),
+            ..RunOptions::default()
+        },
+    )
+    .unwrap();
+    let trials: Vec<Vec<TrialSample>> =
+        recorded.iterations.into_iter().map(|i| i.samples).collect();
+    let ticks: usize = trials.iter().map(Vec::len).sum();
     eprintln!("surface-fd0: {ticks} ticks per run");
+    let session = scenario.session();
+    let path = NominalPath::new(&scenario.path).unwrap();
+    let config = session
+        .learner_config(&path, Indexing::Space, None)
+        .unwrap();
+
     let mut group = c.benchmark_group("simulation");
     group.sample_size(20);
-    group.bench_function("surface-fd0, 10 trials at 1 kHz", |b| {
+    group.throughput(criterion::Throughput::Elements(ticks as u64));
+    group.bench_function(
+        "surface-fd0, 10 trials at 1 kHz (Runner, Guarded, simulator)",
+        |b| {
+            b.iter(|| {
+                black_box(run(black_box(&scenario), Method::Silc, RunOptions::default()).unwrap())
+            })
+        },
+    );
+    group.bench_function("surface-fd0, the learner alone over the same ticks", |b| {
         b.iter(|| {
-            black_box(run(black_box(&scenario), Method::Silc, RunOptions::default()).unwrap())
+            let mut learner = Learner::new(config.clone()).unwrap();
+            let mut sum = 0.0;
+            for trial in &trials {
+                learner.begin_trial(0.0);
+                for t in trial {
+                    let sample = Sample {
+                        t_s: t.t_s,
+                        s_m: t.s_m,
+                        speed_m_s: t.speed_m_s,
+                        position_m: &t.position_m[..1],
+                        velocity_m_s: &t.velocity_m_s[..1],
+                        force_n: &t.force_n[..1],
+                    };
+                    sum += learner.tick(black_box(&sample)).unwrap()[0];
+                }
+                learner.end_trial();
+            }
+            black_box(sum)
         })
     });
     group.finish();
