@@ -98,13 +98,17 @@ pub fn http(
 }
 
 /// The client of the tests: no status is an error (the tests read them
-/// all), no retries, no redirects followed.
+/// all), no redirects followed, and a connection of its own for each
+/// request (a server that answers before it read a body — a refusal —
+/// closes the connection, which a pool would hand to the next request).
 fn agent() -> &'static ureq::Agent {
     static AGENT: std::sync::OnceLock<ureq::Agent> = std::sync::OnceLock::new();
     AGENT.get_or_init(|| {
         ureq::Agent::config_builder()
             .http_status_as_error(false)
             .max_redirects(0)
+            .max_idle_connections(0)
+            .max_idle_connections_per_host(0)
             .timeout_global(Some(Duration::from_secs(120)))
             .build()
             .into()
