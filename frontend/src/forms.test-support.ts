@@ -2,7 +2,7 @@
 // (index.html), what `formFields` reads from them in the browser.
 
 import html from "../index.html?raw";
-import type { Fields } from "./requests";
+import { setLabels, type Fields, type Labels } from "./requests";
 
 /** The inputs of the form `id` of the page and the request fields they set. */
 export function fieldsOf(id: string): Fields {
@@ -18,3 +18,18 @@ export function fieldsOf(id: string): Fields {
 export const SESSION_FORM = fieldsOf("session-form");
 /** The session-parameters form's fields. */
 export const PARAMS_FORM = fieldsOf("params-form");
+
+/** The page's labels as `pageLabels` reads them in the browser: each `<label>`'s text before its control. */
+export function labelsOf(page: string): Labels {
+  const out: Labels = { byField: {}, byName: {} };
+  for (const m of page.matchAll(/<label[^>]*>([^<]*)<(?:input|select) name="(\w+)"(?: data-field="([^"]+)")?/g)) {
+    const text = m[1].replace(/\s+/g, " ").trim();
+    if (text === "") continue;
+    out.byName[m[2]] ??= text;
+    if (m[3]) out.byField[m[3]] = text;
+  }
+  return out;
+}
+
+// The tests read the page's words, as the page does.
+setLabels(labelsOf(html));

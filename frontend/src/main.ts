@@ -27,9 +27,12 @@ import { askToken } from "./login";
 import { initObstacleDialog } from "./obstacles";
 import { initParams } from "./params";
 import { initSessions, loadArms, loadSession, loadSessions } from "./sessions";
+import { pageLabels, setLabels } from "./requests";
 import { showError } from "./state";
 import { initWorkspace, resizeWorkspace } from "./workspace";
 
+// The words for each field are the page's own labels.
+setLabels(pageLabels(document));
 whenUnauthorized(askToken);
 initCharts();
 initWorkspace(loadSession);

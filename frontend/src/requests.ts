@@ -135,20 +135,52 @@ export const EXPORT_EXTENSION: Record<string, string> = { json: "json", csv: "cs
 
 // --- plain-language errors and checks before sending ---
 
-/** The label an operator reads for a field a server or a check names. */
-const FIELD_LABELS: Record<string, string> = {
-  learning_rate_m_n: "λ (m/N)", mass_kg: "m (kg)", damping_n_s_m: "c (N·s/m)", stiffness_n_m: "k (N/m)",
-  desired_force_n: "desired force (N)", accept_threshold_n: "accept below (N)", force_limit_n: "force limit (N)",
-  q_filter_m: "Q-filter (m)", max_change_m: "change per trial (m)", max_change_per_trial_m: "change per trial (m)",
-  deadband_n: "deadband (N)", force_deadband_n: "deadband (N)", soft_start_m: "soft start (m)", force_tare_s: "tare (s)",
-  tare_s: "tare (s)", in_trial_feedback: "in-trial feedback (0–1)", lead_s: "lead (s)", learning_lead_s: "lead (s)", decay_after: "gain decay after (trials)", gain_decay_after_trials: "gain decay after (trials)", x0: "start x", y0: "start y", x1: "end x", y1: "end y", name: "Name",
-  frame: "target frame", radius_m: "radius (m)", size_m: "size (m)", center_m: "centre (m)", v: "v max", a: "a max", dt: "period", j: "j max",
-};
+/**
+ * The words an operator reads for each field: the page's own labels, by
+ * the request field an input sets (`data-field`) and by the input's name
+ * (see `pageLabels`); set once when the page starts (`setLabels`).
+ */
+export interface Labels {
+  byField: Record<string, string>;
+  byName: Record<string, string>;
+}
 
-/** The label of a field path (`overrides.impedance.mass_kg` → `m (kg)`). */
+let labels: Labels = { byField: {}, byName: {} };
+
+/** The labels `fieldLabel` reads from now on. */
+export function setLabels(l: Labels): void {
+  labels = l;
+}
+
+/** The page's labels: each input's or select's `<label>` text (without the control's own). */
+export function pageLabels(root: ParentNode): Labels {
+  const out: Labels = { byField: {}, byName: {} };
+  root.querySelectorAll("label").forEach((label) => {
+    const control = label.querySelector<HTMLInputElement>("input[name], select[name]");
+    if (!control) return;
+    const text = [...label.childNodes].filter((n) => n.nodeType === 3).map((n) => n.textContent ?? "").join(" ").replace(/\s+/g, " ").trim();
+    if (text === "") return;
+    out.byName[control.name] ??= text;
+    if (control.dataset.field) out.byField[control.dataset.field] = text;
+  });
+  return out;
+}
+
+/**
+ * The label of a field a server or a check names: the page's label of the
+ * input that sets it or the nearest field around it
+ * (`overrides.impedance.mass_kg` → `m (kg)`; a change's
+ * `robustness.force_deadband_n` → `deadband (N)`), or of the input of that
+ * name (`y0` → `start y`); else the field's own name in words.
+ */
 export function fieldLabel(field: string): string {
-  const last = field.split(".").pop() ?? field;
-  return FIELD_LABELS[last] ?? last.replace(/_/g, " ");
+  const f = asDocument(field);
+  for (const path of [f, `scenario.${f}`]) {
+    const around = Object.keys(labels.byField).filter((k) => isWithin(path, k)).sort((a, b) => b.length - a.length);
+    if (around.length > 0) return labels.byField[around[0]];
+  }
+  const last = f.split(".").pop()?.replace(/\[\d+\]/g, "") ?? f;
+  return labels.byName[last] ?? last.replace(/_/g, " ");
 }
 
 /**
