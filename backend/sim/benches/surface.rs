@@ -1,8 +1,10 @@
 //! A whole `surface-fd0` run: 10 trials at 1 kHz (about 420 000 ticks),
 //! through the one `Runner` with `Guarded` around the simulated robot, and
 //! beside it the learner alone over the same ticks (the run's recorded
-//! samples replayed into a fresh learner): what the loop around the
-//! learning costs is the difference.
+//! samples replayed into a fresh learner), and the simulated world alone
+//! over the same trials (sensed and stepped with the recorded references,
+//! no learner, no runner): what the runner and the limits add is what is
+//! left.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use silc_learner::{Indexing, Learner, NominalPath, Sample, TrialSample};
@@ -63,6 +65,29 @@ fn surface(c: &mut Criterion) {
             black_box(sum)
         })
     });
+    let prepared = scenario
+        .prepare(Method::Silc, RunOptions::default())
+        .unwrap();
+    group.bench_function(
+        "surface-fd0, the simulated world alone over the same trials",
+        |b| {
+            b.iter(|| {
+                let mut world = prepared.world().unwrap();
+                let mut sum = 0.0;
+                for (j, trial) in trials.iter().enumerate() {
+                    world
+                        .begin_trial(j + 1, prepared.plans[j].clone(), &[0.0])
+                        .unwrap();
+                    for t in trial {
+                        world.sense();
+                        sum += world.force()[0];
+                        world.actuate(&t.reference_m[..1]).unwrap();
+                    }
+                }
+                black_box(sum)
+            })
+        },
+    );
     group.finish();
 }
 
