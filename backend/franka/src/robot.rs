@@ -150,9 +150,12 @@ impl Robot for FrankaRobot {
         }
     }
 
-    fn read_state(&mut self) -> Result<State, RobotError> {
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         match self.next(Instant::now() + LINK_TIMEOUT) {
-            Some(Msg::State { state, .. }) => Ok(state),
+            Some(Msg::State { state: s, .. }) => {
+                *state = s;
+                Ok(())
+            }
             Some(Msg::Failed { error, .. }) => Err(error),
             Some(Msg::Finished { .. }) => Err(RobotError::Fault("the arm's motion ended".into())),
             Some(Msg::Reached { .. }) => Err(RobotError::Protocol("the arm started twice".into())),

@@ -150,11 +150,13 @@ pub trait Robot: Send {
     /// A plan the robot cannot follow, a lost link, a fault.
     fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError>;
 
-    /// The state at the next tick.
+    /// The state at the next tick, written into `state` (every field of
+    /// it: the caller keeps one state for the whole trial, and nothing is
+    /// moved between the layers).
     ///
     /// # Errors
     /// A lost link, a fault, a limit (behind the safety decorator).
-    fn read_state(&mut self) -> Result<State, RobotError>;
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError>;
 
     /// The reference offset per normal axis for this tick (m). A safety
     /// decorator may clamp it in place: afterwards it holds what was sent.
@@ -183,8 +185,8 @@ impl<R: Robot + ?Sized> Robot for Box<R> {
     fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
         (**self).start_trial(plan)
     }
-    fn read_state(&mut self) -> Result<State, RobotError> {
-        (**self).read_state()
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
+        (**self).read_state(state)
     }
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
         (**self).send_reference(reference)

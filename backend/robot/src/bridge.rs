@@ -439,7 +439,7 @@ impl Robot for BridgeRobot {
         }
     }
 
-    fn read_state(&mut self) -> Result<State, RobotError> {
+    fn read_state(&mut self, out: &mut State) -> Result<(), RobotError> {
         let deadline = Instant::now() + self.config.link_timeout;
         loop {
             let frame = match self.receive(deadline)? {
@@ -496,7 +496,8 @@ impl Robot for BridgeRobot {
                             self.config.hold_after.as_millis()
                         )));
                     }
-                    return Ok(state);
+                    *out = state;
+                    return Ok(());
                 }
                 Frame::Heartbeat { .. } => {}
                 Frame::Error { message, .. } => {

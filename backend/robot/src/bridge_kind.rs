@@ -181,8 +181,8 @@ impl Robot for LentDriver {
     fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
         self.robot_mut().start_trial(plan)
     }
-    fn read_state(&mut self) -> Result<State, RobotError> {
-        self.robot_mut().read_state()
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
+        self.robot_mut().read_state(state)
     }
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
         self.robot_mut().send_reference(reference)

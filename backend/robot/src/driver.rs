@@ -281,13 +281,14 @@ fn run_trial<R: Robot>(
     let period = Duration::from_secs_f64(1.0 / robot.info().rate_hz);
     let mut trial = TrialLoop::new(robot.info().axes, period, welcome, start_offsets);
     let mut next_tick = Instant::now();
+    let mut state = State::default();
     loop {
         if options.real_time && Instant::now() > next_tick + period {
             // Woken late: start the schedule again from now.
             next_tick = Instant::now();
         }
-        let state = match robot.read_state() {
-            Ok(s) => s,
+        match robot.read_state(&mut state) {
+            Ok(()) => {}
             Err(e) => {
                 let _ = robot.hold();
                 link.send(&Frame::Error {
@@ -296,7 +297,7 @@ fn run_trial<R: Robot>(
                 })?;
                 return Err(fault(e));
             }
-        };
+        }
         trial.seq += 1;
         // Timed from before the send: on one CPU the server may answer
         // before the send returns.

@@ -214,14 +214,16 @@ impl<R: Robot> Runner<R> {
         let mut acted = [0.0; MAX_AXES];
         // What the robot was last sent: a refused state is kept with it.
         let mut sent_reference = spec.plan.start_offsets;
+        // One state for the trial, which the robot writes each tick.
+        let mut state = State::default();
         loop {
             if self.stop.load(Ordering::Relaxed) {
                 return TrialStatus::Aborted {
                     reason: AbortReason::Operator,
                 };
             }
-            let state = match self.robot.read_state() {
-                Ok(s) => s,
+            match self.robot.read_state(&mut state) {
+                Ok(()) => {}
                 Err(e) => {
                     // The state that crossed a limit is the trial's last
                     // sample: what ended it is in the data.
@@ -233,7 +235,7 @@ impl<R: Robot> Runner<R> {
                     }
                     return TrialStatus::Aborted { reason: e.into() };
                 }
-            };
+            }
             if state.t_s > spec.max_duration_s {
                 return TrialStatus::Aborted {
                     reason: AbortReason::TooLong {

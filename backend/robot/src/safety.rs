@@ -179,7 +179,7 @@ fn tool_speed(state: &State, axes: usize) -> f64 {
 impl<R: Robot> Guarded<R> {
     /// `state` within every limit (a force clamped where that is the
     /// action), or the limit it crosses (the robot then holds).
-    fn check_state(&mut self, mut state: State) -> Result<State, RobotError> {
+    fn check_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         if !state.is_finite() {
             if let Err(e) = self.inner.hold() {
                 tracing::warn!("hold after a non-finite state failed: {e}");
@@ -189,7 +189,7 @@ impl<R: Robot> Guarded<R> {
                 state.s_m, state.t_s
             )));
         }
-        self.last = state;
+        self.last = *state;
         let n = self.axes();
         let force = norm(&state.force_n[..n]);
         let c = self.config;
@@ -203,7 +203,7 @@ impl<R: Robot> Guarded<R> {
                 }
             }
         }
-        let speed = tool_speed(&state, n);
+        let speed = tool_speed(state, n);
         if speed > c.speed_m_s.value && c.speed_m_s.action == Action::Abort {
             return Err(self.abort(LimitKind::Speed, speed, c.speed_m_s.value));
         }
@@ -223,8 +223,8 @@ impl<R: Robot> Guarded<R> {
         if c.deviation_m.action == Action::Abort && deviation > c.deviation_m.value {
             return Err(self.abort(LimitKind::Deviation, deviation, c.deviation_m.value));
         }
-        self.last = state;
-        Ok(state)
+        self.last = *state;
+        Ok(())
     }
 }
 
@@ -266,12 +266,15 @@ impl<R: Robot> Robot for Guarded<R> {
         self.inner.start_trial(plan)
     }
 
-    fn read_state(&mut self) -> Result<State, RobotError> {
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         self.refused = None;
-        let state = self.inner.read_state()?;
+        self.inner.read_state(state)?;
+        // As the robot gave it: a clamped force is the limits' own.
+        let measured_force = state.force_n;
         let checked = self.check_state(state);
         if matches!(checked, Err(RobotError::LimitViolated(_))) {
-            self.refused = Some(state);
+            state.force_n = measured_force;
+            self.refused = Some(*state);
         }
         checked
     }

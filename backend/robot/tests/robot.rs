@@ -678,9 +678,10 @@ fn robot_sim_carries_a_missed_reference_on_at_its_rate_instead_of_jumping() {
     for k in 1..=600 {
         // (A machine so busy that the robot's own watchdog trips ends it
         // early: what came is judged.)
-        let Ok(state) = robot.read_state() else {
+        let mut state = silc_robot::State::default();
+        if robot.read_state(&mut state).is_err() {
             break;
-        };
+        }
         velocities.push(state.velocity_m_s[0]);
         reference += 1e-4;
         if k % 10 != 5 {

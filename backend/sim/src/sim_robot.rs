@@ -173,7 +173,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         Ok(())
     }
 
-    fn read_state(&mut self) -> Result<State, RobotError> {
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         if !self.in_trial {
             return Err(RobotError::invalid("trial", "no trial is running"));
         }
@@ -187,7 +187,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         }
         self.world.sense();
         let sample = self.world.sample();
-        let mut state = State {
+        *state = State {
             t_s: sample.t_s,
             s_m: sample.s_m,
             speed_m_s: sample.speed_m_s,
@@ -206,7 +206,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         let mut true_force = [0.0; MAX_AXES];
         true_force[..n].copy_from_slice(self.world.true_force());
         state.true_force_n = Some(true_force);
-        Ok(state)
+        Ok(())
     }
 
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
