@@ -134,7 +134,7 @@ fn with_a_token_every_route_and_the_live_stream_refuse_without_it() {
         "the live stream with the cookie"
     );
     // The UI's files load without it (they show the login).
-    let (status, _) = http(a, "GET", "/", &[], b"");
+    let (status, _) = get_bytes(a, "/");
     assert_ne!(status, 401);
 }
 

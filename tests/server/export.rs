@@ -87,12 +87,9 @@ fn an_accepted_path_exports_in_every_format_timed_and_jerk_limited() {
         ("urscript", "def silc_path():"),
         ("ros2-joint-trajectory", "joint_names: [joint1, joint2]"),
     ] {
-        let (status, body) = http(
+        let (status, body) = get_bytes(
             a,
-            "GET",
             &format!("/api/v1/accepted-paths/{pid}/export?format={format}&{timed_q}"),
-            &[],
-            b"",
         );
         assert_eq!(status, 200);
         assert!(String::from_utf8_lossy(&body).contains(needle), "{format}");
@@ -191,14 +188,11 @@ fn joint_trajectories_come_from_a_urdf_posted_or_named() {
             .unwrap()
             .contains(&json!("tool0"))
     );
-    let (status, named) = http(
+    let (status, named) = get_bytes(
         a,
-        "GET",
         &format!(
             "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=six-joint-demo&x_m=-0.2&z_m=0.3"
         ),
-        &[],
-        b"",
     );
     assert_eq!(status, 200, "{}", String::from_utf8_lossy(&named));
     assert!(String::from_utf8_lossy(&named).contains("joint_names: [j1, j2, j3, j4, j5, j6]"));
@@ -206,14 +200,11 @@ fn joint_trajectories_come_from_a_urdf_posted_or_named() {
     // fourth joint's range), the path on a table in front of it; an end
     // link by its name.
     for end in ["", "&end_joint=panda_hand_tcp", "&end_joint=panda_link8"] {
-        let (status, panda) = http(
+        let (status, panda) = get_bytes(
             a,
-            "GET",
             &format!(
                 "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=panda&x_m=-0.2&z_m=0.3{end}"
             ),
-            &[],
-            b"",
         );
         let text = String::from_utf8_lossy(&panda);
         assert_eq!(status, 200, "{end}: {text}");

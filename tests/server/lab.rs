@@ -57,13 +57,7 @@ fn a_sweep_of_a_session_estimates_its_environment_and_recommends_a_learning_rate
     );
     assert_eq!(report["nominal"]["variant"]["learning_rate_m_n"], 0.08);
     // A row per variant (and the session's own) as CSV.
-    let (status, csv) = http(
-        a,
-        "GET",
-        &format!("/api/v1/sessions/{id}/sweeps/{sid}?format=csv"),
-        &[],
-        b"",
-    );
+    let (status, csv) = get_bytes(a, &format!("/api/v1/sessions/{id}/sweeps/{sid}?format=csv"));
     assert_eq!(status, 200);
     let csv = String::from_utf8(csv).unwrap();
     assert!(csv.starts_with("variant,learning_rate_m_n,"));

@@ -82,22 +82,13 @@ fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
         assert_eq!(status, 202);
         wait_trial(a, id, n);
     }
-    let (status, trial) = http(
+    let (status, trial) = get_bytes(
         a,
-        "GET",
         &format!("/api/v1/sessions/{id}/trials/1/export?format=mcap"),
-        &[],
-        b"",
     );
     assert_eq!(status, 200);
     assert!(trial.starts_with(b"\x89MCAP0\r\n"), "not an MCAP file");
-    let (status, whole) = http(
-        a,
-        "GET",
-        &format!("/api/v1/sessions/{id}/export?format=mcap"),
-        &[],
-        b"",
-    );
+    let (status, whole) = get_bytes(a, &format!("/api/v1/sessions/{id}/export?format=mcap"));
     assert_eq!(status, 200);
     assert!(
         whole.len() > trial.len() * 3 / 2,
@@ -170,14 +161,11 @@ fn an_export_tells_the_live_clients_how_far_it_is() {
     assert_eq!(status, 201, "{accepted}");
     let pid = accepted["id"].as_i64().unwrap();
     let (mut ws, _) = tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live")).unwrap();
-    let (status, _) = http(
+    let (status, _) = get_bytes(
         a,
-        "GET",
         &format!(
             "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=six-joint-demo&x_m=-0.2&z_m=0.3&max_velocity_m_s=0.2&max_acceleration_m_s2=1&sample_period_s=0.002"
         ),
-        &[],
-        b"",
     );
     assert_eq!(status, 200);
     heard_progress(&mut ws, ("export", "accepted_path", &json!(pid)), "done");

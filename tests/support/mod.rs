@@ -149,8 +149,13 @@ pub fn http_with_headers(
     (status, head.to_ascii_lowercase(), out)
 }
 
+/// `GET path`: the status and the body's bytes (a file, CSV, YAML).
+pub fn get_bytes(addr: &str, path: &str) -> (u16, Vec<u8>) {
+    http(addr, "GET", path, &[], b"")
+}
+
 pub fn get(addr: &str, path: &str) -> (u16, Value) {
-    let (status, body) = http(addr, "GET", path, &[], b"");
+    let (status, body) = get_bytes(addr, path);
     (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
 }
 
