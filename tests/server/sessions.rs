@@ -159,26 +159,7 @@ fn a_session_on_a_real_robot_has_no_simulated_world() {
         &["--robot", "sim,bridge:127.0.0.1:0"],
     );
     let a = server.addr.as_str();
-    let (_, robots) = get(a, "/api/v1/robots");
-    let id_of = |kind: &str| {
-        robots
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["kind"] == kind)
-            .unwrap()["id"]
-            .clone()
-    };
-    let world_fields = [
-        "environment",
-        "seed",
-        "rbfnn",
-        "force_noise_n",
-        "iterations",
-        "robot_impedance",
-        "realism",
-        "pushes",
-    ];
+    let id_of = |kind: &str| robot_of_kind(a, kind);
     for preset in ["teach-one-obstacle", "surface-fd1", "teach-realistic"] {
         let (status, b) = post(
             a,
@@ -188,7 +169,7 @@ fn a_session_on_a_real_robot_has_no_simulated_world() {
         assert_eq!(status, 201, "{b}");
         assert!(b["world"].is_null(), "{b}");
         for doc in [&b["scenario"], &b["session"]] {
-            for f in world_fields {
+            for f in silc_sim::WORLD_FIELDS {
                 assert!(doc.get(f).is_none(), "{preset}: {f} in {doc}");
             }
             assert!(doc["path"]["points"].is_array(), "{doc}");

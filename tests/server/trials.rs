@@ -201,17 +201,7 @@ fn limits_belong_to_the_robot_and_the_latest_trial_can_be_discarded() {
         &["--robot", "sim,arm", "--sim-time-scale", "max"],
     );
     let a = server.addr.as_str();
-    let (_, robots) = get(a, "/api/v1/robots");
-    let id_of = |kind: &str| {
-        robots
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["kind"] == kind)
-            .unwrap()["id"]
-            .as_i64()
-            .unwrap()
-    };
+    let id_of = |kind: &str| robot_of_kind(a, kind);
     let (sim, arm) = (id_of("sim"), id_of("arm"));
 
     // No limits sent: the kind's. The arm is collaborative, its reference

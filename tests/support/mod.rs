@@ -159,16 +159,27 @@ pub fn get(addr: &str, path: &str) -> (u16, Value) {
     (status, serde_json::from_slice(&body).unwrap_or(Value::Null))
 }
 
-/// The robot `name` of the server at `addr`, as `GET /robots` lists it.
-pub fn robot_named(addr: &str, name: &str) -> Value {
+/// The first robot of the server at `addr` whose `key` is `value`, as
+/// `GET /robots` lists it.
+fn robot_where(addr: &str, key: &str, value: &str) -> Value {
     let (_, robots) = get(addr, "/api/v1/robots");
     robots
         .as_array()
         .unwrap()
         .iter()
-        .find(|r| r["name"] == name)
-        .unwrap_or_else(|| panic!("no robot {name} in {robots}"))
+        .find(|r| r[key] == value)
+        .unwrap_or_else(|| panic!("no robot of {key} {value} in {robots}"))
         .clone()
+}
+
+/// The robot `name` of the server at `addr`.
+pub fn robot_named(addr: &str, name: &str) -> Value {
+    robot_where(addr, "name", name)
+}
+
+/// The id of the first robot of `kind` of the server at `addr`.
+pub fn robot_of_kind(addr: &str, kind: &str) -> i64 {
+    robot_where(addr, "kind", kind)["id"].as_i64().unwrap()
 }
 
 pub fn post(addr: &str, path: &str, body: &Value) -> (u16, Value) {

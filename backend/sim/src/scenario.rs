@@ -110,6 +110,25 @@ macro_rules! scenario_config {
         }
 
         impl ScenarioConfig {
+            /// The teaching session in this scenario: everything but the
+            /// world (its fields copied, the world's left alone).
+            pub fn session(&self) -> TeachingSession {
+                TeachingSession {
+                    $($sf: Clone::clone(&self.$sf),)*
+                    speed: self.speed.planned().cloned(),
+                }
+            }
+
+            /// The simulated world in this scenario: everything but the
+            /// session. Its pace is the world's only where it is not a plan
+            /// (a person's).
+            pub fn world_spec(&self) -> WorldSpec {
+                WorldSpec {
+                    $($wf: Clone::clone(&self.$wf),)*
+                    speed: self.speed.persons().map(|_| self.speed.clone()),
+                }
+            }
+
             /// The teaching session and the simulated world, apart.
             pub fn into_parts(self) -> (TeachingSession, WorldSpec) {
                 let (planned, persons) = match self.speed {
@@ -182,17 +201,6 @@ impl ScenarioConfig {
         self.realism.validate("realism")?;
         validate_pushes(&self.pushes, "pushes")?;
         Ok(())
-    }
-
-    /// The teaching session in this scenario: everything but the world.
-    pub fn session(&self) -> TeachingSession {
-        self.clone().into_parts().0
-    }
-
-    /// The simulated world in this scenario: everything but the session.
-    /// Its pace is the world's only where it is not a plan (a person's).
-    pub fn world_spec(&self) -> WorldSpec {
-        self.clone().into_parts().1
     }
 
     /// `fd(s)` per axis (the missing ones zero).
