@@ -72,6 +72,16 @@ pub struct Args {
     /// (rad, comma-separated); the solve starts there first.
     #[arg(long, allow_hyphen_values = true)]
     start_rad: Option<String>,
+    /// For a joint trajectory: every joint's acceleration limit (rad/s²),
+    /// one for all or one per joint, comma-separated (default: the arm's
+    /// datasheet in --urdf-dir's NAME.arm.json, else 1 rad/s²).
+    #[arg(long)]
+    max_joint_acceleration_rad_s2: Option<String>,
+    /// For a timed joint trajectory: the slowest the tool may be made (m/s)
+    /// where a joint's limit asks for slowing; below it the export is
+    /// refused.
+    #[arg(long)]
+    min_velocity_m_s: Option<f64>,
     /// Write here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -128,6 +138,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         end_joint: args.end_joint.clone(),
         orientation: args.orientation.clone(),
         start_rad: args.start_rad.clone(),
+        max_joint_acceleration_rad_s2: args.max_joint_acceleration_rad_s2.clone(),
+        min_velocity_m_s: args.min_velocity_m_s,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -175,6 +187,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     eprintln!(
         "the path lies in x {x0:.3}…{x1:.3}, y {y0:.3}…{y1:.3}, z {z0:.3}…{z1:.3} m of the target frame"
     );
+    if let Some(t) = &rendered.joint_timing {
+        eprintln!("{}", t.summary());
+    }
     let text = rendered.text;
     match &args.out {
         Some(p) => std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?,
@@ -197,8 +212,10 @@ fn flag(field: &str) -> String {
 
 /// `text` with the API's field names said as this command's flags.
 fn in_flags(text: &str) -> String {
-    const FIELDS: [&str; 11] = [
+    const FIELDS: [&str; 13] = [
         "start_rad",
+        "max_joint_acceleration_rad_s2",
+        "min_velocity_m_s",
         "max_velocity_m_s",
         "max_acceleration_m_s2",
         "sample_period_s",

@@ -78,7 +78,18 @@ pub struct UrdfArm {
     pub base_frame: String,
     /// Where the arm is now, if the request says: the first start.
     start: Option<Vec<f64>>,
+    /// Every joint's position limits as the URDF gives them (the solve keeps
+    /// [`POSITION_MARGIN_RAD`] inside them), none for a continuous joint.
+    limits: Vec<Option<(f64, f64)>>,
+    /// Every joint's velocity limit from the URDF (rad/s; 0 where it gives
+    /// none).
+    pub velocity_limits: Vec<f64>,
 }
+
+/// How far inside its URDF's position limits a solved joint stays (rad): a
+/// trajectory never starts or runs on a limit, where the arm's own limit
+/// supervision would stop it.
+pub const POSITION_MARGIN_RAD: f64 = 0.01;
 
 impl UrdfArm {
     /// Parses `urdf` and takes the chain ending at `end_joint`, by default
@@ -94,9 +105,40 @@ impl UrdfArm {
         let end = chain.find(&end_joint).ok_or_else(|| {
             ExportError::invalid("end_joint", format!("no joint {end_joint:?} in the URDF"))
         })?;
-        let arm = k::SerialChain::from_end(end);
+        let full = k::SerialChain::from_end(end);
+        let joint_names: Vec<String> = full.iter_joints().map(|j| j.name.clone()).collect();
+        let limits: Vec<Option<(f64, f64)>> = full
+            .iter_joints()
+            .map(|j| j.limits.as_ref().map(|r| (r.min, r.max)))
+            .collect();
+        let velocity_limits = joint_names
+            .iter()
+            .map(|name| {
+                robot
+                    .joints
+                    .iter()
+                    .find(|j| &j.name == name)
+                    .map_or(0.0, |j| j.limit.velocity)
+            })
+            .collect();
+        // The chain the solve uses keeps inside every position limit.
+        let mut kept = robot.clone();
+        for j in &mut kept.joints {
+            let range = j.limit.upper - j.limit.lower;
+            if matches!(j.joint_type, urdf_rs::JointType::Revolute)
+                && range > 4.0 * POSITION_MARGIN_RAD
+            {
+                j.limit.lower += POSITION_MARGIN_RAD;
+                j.limit.upper -= POSITION_MARGIN_RAD;
+            }
+        }
+        let kept_chain: k::Chain<f64> = (&kept).into();
+        let arm = k::SerialChain::from_end(
+            kept_chain
+                .find(&end_joint)
+                .ok_or_else(|| ExportError::invalid("end_joint", "lost inside the limits"))?,
+        );
         let (base, base_frame) = controller_base(&robot);
-        let joint_names = arm.iter_joints().map(|j| j.name.clone()).collect();
         let mut unlimited = robot.clone();
         for j in &mut unlimited.joints {
             (j.limit.lower, j.limit.upper) = (-1e6, 1e6);
@@ -117,6 +159,8 @@ impl UrdfArm {
             base,
             base_frame,
             start: None,
+            limits,
+            velocity_limits,
         })
     }
 
@@ -127,11 +171,7 @@ impl UrdfArm {
     /// # Errors
     /// The wrong number of angles, or one outside its joint's limits.
     pub fn starting_at(mut self, q: Vec<f64>) -> Result<Self, ExportError> {
-        let joints: Vec<_> = self
-            .arm
-            .iter_joints()
-            .map(|j| (j.name.clone(), j.limits))
-            .collect();
+        let joints: Vec<_> = self.joint_names.iter().zip(&self.limits).collect();
         if q.len() != joints.len() {
             return Err(ExportError::invalid(
                 "start_rad",
@@ -143,15 +183,12 @@ impl UrdfArm {
             ));
         }
         for ((name, limits), v) in joints.iter().zip(&q) {
-            if let Some(r) = limits
-                && !(r.min..=r.max).contains(v)
+            if let Some((lo, hi)) = limits
+                && !(lo..=hi).contains(&v)
             {
                 return Err(ExportError::invalid(
                     "start_rad",
-                    format!(
-                        "{name} at {v:.4} rad is outside its limits {:.4}…{:.4}",
-                        r.min, r.max
-                    ),
+                    format!("{name} at {v:.4} rad is outside its limits {lo:.4}…{hi:.4}"),
                 ));
             }
         }
@@ -242,18 +279,13 @@ impl UrdfArm {
     /// (one posture per sample), in rad, and that joint's name; none where
     /// no joint has limits.
     pub fn limit_margin(&self, q: &[Vec<f64>]) -> Option<(f64, String)> {
-        let limits: Vec<(String, Option<(f64, f64)>)> = self
-            .arm
-            .iter_joints()
-            .map(|j| (j.name.clone(), j.limits.as_ref().map(|r| (r.min, r.max))))
-            .collect();
         let mut least: Option<(f64, String)> = None;
         for posture in q {
-            for ((name, range), v) in limits.iter().zip(posture) {
+            for ((name, range), v) in self.joint_names.iter().zip(&self.limits).zip(posture) {
                 let Some((lo, hi)) = range else { continue };
                 let m = (v - lo).min(hi - v);
                 if least.as_ref().is_none_or(|(l, _)| m < *l) {
-                    least = Some((m, name.clone()));
+                    least = Some((m, (*name).clone()));
                 }
             }
         }
@@ -296,6 +328,21 @@ impl UrdfArm {
             }
         }
         seeds
+    }
+
+    /// Joint angles for every sample, the first solved from `seed` (a
+    /// posture of the same path: the branch it is on is kept), each next one
+    /// from the previous, the tool turned as `aim` says.
+    ///
+    /// # Errors
+    /// As [`Self::joints`].
+    pub fn joints_from(
+        &self,
+        samples: &[PathSample],
+        seed: &[f64],
+        aim: Aim<'_>,
+    ) -> Result<Vec<Vec<f64>>, ExportError> {
+        self.track(samples, seed, aim, false, &|_| {})
     }
 
     /// Tracks the samples from `seed`, each solved from the previous one;
@@ -359,11 +406,21 @@ impl UrdfArm {
                 )
                 .is_ok()
             };
-            let reached = if out.is_empty() {
-                solve(&cold)
-            } else {
-                solve(&warm) || (bad.is_empty() && solve(&cold))
-            };
+            // A posture already on the target within the solver's own
+            // tolerance (the seed a re-timed path starts from) is kept as
+            // it is: the solver would step from it all the same.
+            let there = self.pose_at(&self.arm.joint_positions()).is_ok_and(|pose| {
+                let p = pose.translation.vector;
+                ((p.x - x).powi(2) + (p.y - y).powi(2) + (p.z - z).powi(2)).sqrt() < 1e-8
+                    && wanted
+                        .is_none_or(|w| pose.rotation.angle_to(&w) <= ORIENTATION_TOLERANCE_RAD)
+            });
+            let reached = there
+                || if out.is_empty() {
+                    solve(&cold)
+                } else {
+                    solve(&warm) || (bad.is_empty() && solve(&cold))
+                };
             let q = self.arm.joint_positions();
             // Checked again: within every joint's limits (the forward pass
             // refuses positions outside them), on the point and, aimed, in
@@ -546,8 +603,10 @@ impl UrdfArm {
     }
 }
 
-/// Joint names and angles per sample, for the joint trajectory.
+/// Joint names and angles per sample, for the joint trajectory, and how
+/// its timing holds the joints' limits.
 pub struct Joints<'a> {
     pub names: &'a [String],
     pub positions: &'a [Vec<f64>],
+    pub timing: Option<&'a crate::JointTiming>,
 }

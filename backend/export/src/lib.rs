@@ -6,15 +6,24 @@ use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use silc_learner::{NominalPath, PathSpec, Profile};
 
+mod joint_timing;
 mod joints;
 pub mod mcap;
 mod request;
+mod solve;
 mod timing;
 mod writers;
-pub use joints::{Aim, Joints, ORIENTATION_TOLERANCE_RAD, UrdfArm, two_link_joints};
+pub use joint_timing::{DEFAULT_JOINT_PERIOD_S, JointLimit, JointTiming};
+pub use joints::{
+    Aim, Joints, ORIENTATION_TOLERANCE_RAD, POSITION_MARGIN_RAD, UrdfArm, two_link_joints,
+};
 pub use request::{
-    ExportRequest, ReachReport, Rendered, StoredPath, reach, render, render_with_progress,
-    tool_along_normals,
+    ArmNotes, ExportRequest, NamedArm, ReachReport, Rendered, StoredPath, reach, render,
+    render_with_progress, tool_along_normals,
+};
+pub use solve::{
+    DEFAULT_JOINT_ACCELERATION_RAD_S2, TWO_LINK_MAX_ACCELERATION_RAD_S2,
+    TWO_LINK_MAX_VELOCITY_RAD_S,
 };
 
 /// How far an export is (0–1), for whoever shows it: set by the pipeline

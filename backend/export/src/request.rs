@@ -5,21 +5,18 @@
 //! joints → write).
 
 use serde::Deserialize;
-use silc_learner::kinematics::ArmSpec;
 use silc_learner::{PathSpec, Profile};
 
 use crate::{
     About, Canonical, ExportError, FORMAT_VERSION, Format, Joints, Limits, Placement, Reach, Units,
-    UrdfArm, joints::Aim, place, sample_path, time_path, two_link_joints, within_reach, write,
+    UrdfArm, joints::Aim, place, sample_path, time_path, within_reach, write,
 };
 
 /// The default URScript `movel` blend radius (m).
 pub const DEFAULT_BLEND_RADIUS_M: f64 = 0.005;
 /// The largest URDF an export takes (bytes).
 pub const MAX_URDF_BYTES: usize = 512 * 1024;
-/// The most samples a joint trajectory is solved for (inverse kinematics
-/// sample by sample).
-pub const MAX_JOINT_SAMPLES: usize = 100_000;
+pub use crate::solve::MAX_JOINT_SAMPLES;
 
 /// What to export, as a client says it. Every field but `format` may be
 /// left out.
@@ -97,6 +94,85 @@ pub struct ExportRequest {
     /// joint of the chain (rad, comma-separated); the solve starts there
     /// first, then from the arm's ready posture and its other branches.
     pub start_rad: Option<String>,
+    /// For a joint trajectory: every joint's acceleration limit (rad/s²),
+    /// one number for all or one per movable joint of the chain
+    /// (comma-separated). Default: the arm's datasheet where the server's
+    /// library has one (`urdf/NAME.arm.json`), else a cautious
+    /// 1 rad/s². The velocity limits are the URDF's.
+    pub max_joint_acceleration_rad_s2: Option<String>,
+    /// For a joint trajectory of a timed path: the slowest the tool may be
+    /// made (m/s) where the Cartesian plan goes faster, when a joint's
+    /// limit asks for slowing; below it the export is refused.
+    #[cfg_attr(
+        feature = "openapi",
+        param(exclusive_minimum = 0),
+        schema(exclusive_minimum = 0)
+    )]
+    pub min_velocity_m_s: Option<f64>,
+}
+
+/// An arm's URDF from a library by name, with what a URDF does not say.
+#[derive(Debug, Clone, Default)]
+pub struct NamedArm {
+    pub urdf: String,
+    /// The joints' acceleration limits from the arm's datasheet (rad/s², by
+    /// joint name), and where they are from.
+    pub acceleration: Option<(std::collections::BTreeMap<String, f64>, String)>,
+}
+
+impl NamedArm {
+    /// The arm of `urdf` with what its `NAME.arm.json` (`notes`) says.
+    pub fn new(urdf: String, notes: Option<&ArmNotes>) -> Self {
+        let acceleration = notes
+            .filter(|n| !n.max_joint_acceleration_rad_s2.is_empty())
+            .map(|n| {
+                (
+                    n.max_joint_acceleration_rad_s2.clone(),
+                    n.acceleration_source
+                        .clone()
+                        .unwrap_or_else(|| "the arm's notes".into()),
+                )
+            });
+        Self { urdf, acceleration }
+    }
+}
+
+/// `NAME.arm.json` beside a library's URDF: what a URDF does not say about
+/// its arm — where a taught path is best centred (in the export's base
+/// frame, m, and why), and the joints' acceleration limits from its
+/// datasheet (rad/s², by joint name) with where they are from.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmNotes {
+    pub center_m: Option<[f64; 3]>,
+    pub why: Option<String>,
+    #[serde(default)]
+    pub max_joint_acceleration_rad_s2: std::collections::BTreeMap<String, f64>,
+    pub acceleration_source: Option<String>,
+}
+
+impl ArmNotes {
+    /// # Errors
+    /// Not the file's JSON; a centre that is not three finite numbers
+    /// within 100 m, an acceleration that is not finite and > 0.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let notes: Self = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        if let Some(c) = notes.center_m
+            && !c.iter().all(|v| v.is_finite() && v.abs() < 100.0)
+        {
+            return Err("center_m: three finite numbers within 100 m".into());
+        }
+        if let Some((joint, _)) = notes
+            .max_joint_acceleration_rad_s2
+            .iter()
+            .find(|(_, a)| !(a.is_finite() && **a > 0.0))
+        {
+            return Err(format!(
+                "max_joint_acceleration_rad_s2.{joint}: must be finite and > 0 (rad/s²)"
+            ));
+        }
+        Ok(notes)
+    }
 }
 
 /// An accepted path as stored: the nominal path and the learned offsets
@@ -228,7 +304,7 @@ pub fn render(
     request: &ExportRequest,
     stored: StoredPath,
     about: About,
-    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+    named_urdf: impl FnOnce(&str) -> Result<NamedArm, ExportError>,
 ) -> Result<(Format, String), ExportError> {
     render_with_progress(
         request,
@@ -248,6 +324,8 @@ pub struct Rendered {
     /// The path's bounding box in the target's frame, `[xmin, ymin, zmin,
     /// xmax, ymax, zmax]` (m): a placement can be checked against it.
     pub bounds_m: [f64; 6],
+    /// For a joint trajectory: how the joints' limits are held.
+    pub joint_timing: Option<crate::JointTiming>,
 }
 
 /// [`render`], saying how far it is in `progress`.
@@ -258,7 +336,7 @@ pub fn render_with_progress(
     request: &ExportRequest,
     stored: StoredPath,
     about: About,
-    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+    named_urdf: impl FnOnce(&str) -> Result<NamedArm, ExportError>,
     progress: &crate::Progress,
 ) -> Result<Rendered, ExportError> {
     let format = Format::parse(&request.format)?;
@@ -268,6 +346,9 @@ pub fn render_with_progress(
     place(&mut samples, &placement, None)?;
     let limits = request.limits()?;
     progress.set(0.05);
+    // The path's own samples, placed: what a joint trajectory is re-timed
+    // along.
+    let untimed = samples.clone();
     if let Some(l) = &limits {
         samples = time_path(&samples, l)?;
     }
@@ -278,7 +359,7 @@ pub fn render_with_progress(
         within_reach(&samples, reach)?;
     }
     let blend = request.blend_radius()?;
-    let canonical = Canonical {
+    let mut canonical = Canonical {
         format: "silc-path".into(),
         format_version: FORMAT_VERSION,
         units: Units {
@@ -316,24 +397,34 @@ pub fn render_with_progress(
             "only for an arm from a URDF (urdf or urdf_name)",
         ));
     }
-    let (names, positions) = match (format, &urdf) {
+    let solved = match (format, &urdf) {
         // An arm named: its joints solved on one branch, for the joint
         // trajectory and for URScript alike (refused where either would be).
         (Format::Ros2JointTrajectory | Format::Urscript, Some(urdf)) => {
-            solve_on_arm(request, format, urdf, &canonical, progress)?
+            Some(crate::solve::on_urdf_arm(
+                &joint_request(request)?,
+                format,
+                urdf,
+                &canonical,
+                &untimed,
+                progress,
+            )?)
         }
-        (Format::Ros2JointTrajectory, None) => {
-            let q2 = two_link_joints(&canonical.samples, &ArmSpec::default())?;
-            (
-                vec!["joint1".into(), "joint2".into()],
-                q2.iter().map(|q| q.to_vec()).collect(),
-            )
-        }
-        _ => (Vec::new(), Vec::new()),
-    };
+        (Format::Ros2JointTrajectory, None) => Some(crate::solve::on_two_link_arm(
+            &joint_request(request)?,
+            &canonical,
+            &untimed,
+        )?),
+        _ => None,
+    }
+    .unwrap_or_default();
+    if let Some(samples) = solved.samples {
+        canonical.samples = samples;
+    }
     let joints = Joints {
-        names: &names,
-        positions: &positions,
+        names: &solved.names,
+        positions: &solved.positions,
+        timing: solved.timing.as_ref(),
     };
     let text = write(format, &canonical, blend, Some(&joints));
     progress.set(1.0);
@@ -341,6 +432,7 @@ pub fn render_with_progress(
         format,
         text,
         bounds_m: bounds_of(&canonical.samples),
+        joint_timing: solved.timing,
     })
 }
 
@@ -348,76 +440,45 @@ pub fn render_with_progress(
 /// the size bound, and the field that gave it.
 fn request_urdf(
     request: &ExportRequest,
-    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
-) -> Result<Option<ArmUrdf<'_>>, ExportError> {
-    let (text, field): (std::borrow::Cow<'_, str>, _) = match (&request.urdf, &request.urdf_name) {
-        (Some(_), Some(_)) => {
-            return Err(ExportError::invalid(
-                "urdf_name",
-                "give a URDF or the name of one, not both",
-            ));
-        }
-        (Some(text), None) => (text.as_str().into(), "urdf"),
-        (None, Some(name)) => (named_urdf(name)?.into(), "urdf_name"),
-        (None, None) => return Ok(None),
-    };
+    named_urdf: impl FnOnce(&str) -> Result<NamedArm, ExportError>,
+) -> Result<Option<crate::solve::ArmUrdf<'_>>, ExportError> {
+    let (text, field, datasheet): (std::borrow::Cow<'_, str>, _, _) =
+        match (&request.urdf, &request.urdf_name) {
+            (Some(_), Some(_)) => {
+                return Err(ExportError::invalid(
+                    "urdf_name",
+                    "give a URDF or the name of one, not both",
+                ));
+            }
+            (Some(text), None) => (text.as_str().into(), "urdf", None),
+            (None, Some(name)) => {
+                let named = named_urdf(name)?;
+                (named.urdf.into(), "urdf_name", named.acceleration)
+            }
+            (None, None) => return Ok(None),
+        };
     if text.len() > MAX_URDF_BYTES {
         return Err(ExportError::invalid(
             field,
             format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
         ));
     }
-    Ok(Some(ArmUrdf { text, field }))
+    Ok(Some(crate::solve::ArmUrdf {
+        text,
+        field,
+        datasheet,
+    }))
 }
 
-/// An arm's URDF for an export, and the request's field that gave it.
-struct ArmUrdf<'a> {
-    text: std::borrow::Cow<'a, str>,
-    field: &'static str,
-}
-
-/// The joint names and positions of `canonical`'s samples on the arm of
-/// `urdf`, on one branch from the request's start angles, the tool aimed
-/// as the request says.
-fn solve_on_arm(
-    request: &ExportRequest,
-    format: Format,
-    urdf: &ArmUrdf<'_>,
-    canonical: &Canonical,
-    progress: &crate::Progress,
-) -> Result<(Vec<String>, Vec<Vec<f64>>), ExportError> {
-    let mut arm = UrdfArm::new(&urdf.text, request.end_joint.as_deref())?;
-    if format == Format::Urscript && arm.base_frame != "base" {
-        return Err(ExportError::invalid(
-            urdf.field,
-            format!(
-                "URScript runs on a Universal Robots controller: {} has no UR base frame (a link `base`)",
-                arm.robot_name
-            ),
-        ));
-    }
-    if let Some(q) = request.start_angles()? {
-        arm = arm.starting_at(q)?;
-    }
-    let normals;
-    let aim = match request.orientation.as_deref().unwrap_or("fixed") {
-        "free" => Aim::Free,
-        "fixed" => Aim::AsAtFirst,
-        "normal" => {
-            normals = tool_along_normals(canonical)?;
-            Aim::Given(&normals)
-        }
-        other => {
-            return Err(ExportError::invalid(
-                "orientation",
-                format!("{other:?} is none of free, fixed, normal"),
-            ));
-        }
-    };
-    let positions = arm.joints_aimed(&canonical.samples, aim, |f| {
-        progress.set(0.2 + 0.75 * f);
-    })?;
-    Ok((arm.joint_names.clone(), positions))
+/// What the joint step takes of a request.
+fn joint_request(request: &ExportRequest) -> Result<crate::solve::JointRequest<'_>, ExportError> {
+    Ok(crate::solve::JointRequest {
+        end_joint: request.end_joint.as_deref(),
+        orientation: request.orientation.as_deref().unwrap_or("fixed"),
+        start_rad: request.start_angles()?,
+        max_joint_acceleration_rad_s2: request.max_joint_acceleration_rad_s2.as_deref(),
+        min_velocity_m_s: request.min_velocity_m_s,
+    })
 }
 
 /// The box the samples span: `[min x, y, z, max x, y, z]` (m).
@@ -436,32 +497,7 @@ fn bounds_of(samples: &[crate::PathSample]) -> [f64; 6] {
 /// normal (against the first normal: pressing on the surface) and its x
 /// axis along the nominal path, in the target's frame.
 pub fn tool_along_normals(c: &Canonical) -> Result<Vec<[f64; 4]>, ExportError> {
-    normals_of(&c.nominal_path, &c.frame, &c.samples)
-}
-
-/// [`tool_along_normals`] of `samples` along `nominal`, placed by `frame`.
-fn normals_of(
-    nominal: &PathSpec,
-    frame: &Placement,
-    samples: &[crate::PathSample],
-) -> Result<Vec<[f64; 4]>, ExportError> {
-    let path = silc_learner::NominalPath::new(nominal)
-        .map_err(|e| ExportError::invalid(e.field().to_owned(), e.to_string()))?;
-    let [r, p, y] = frame.rotation_rpy_rad;
-    let rot = nalgebra::Rotation3::from_euler_angles(r, p, y);
-    Ok(samples
-        .iter()
-        .map(|s| {
-            let f = path.frame_at(s.s_m);
-            let x = rot * f.tangent;
-            let z = -(rot * f.normals[0]);
-            let y = z.cross(&x);
-            let q = nalgebra::UnitQuaternion::from_rotation_matrix(
-                &nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]),
-            );
-            [q.w, q.i, q.j, q.k]
-        })
-        .collect())
+    crate::solve::normals_of(&c.nominal_path, &c.frame, &c.samples)
 }
 
 /// How much of a path an arm reaches where it is placed, and how close it
@@ -493,11 +529,11 @@ pub struct ReachReport {
 pub fn reach(
     request: &ExportRequest,
     stored: StoredPath,
-    named_urdf: impl FnOnce(&str) -> Result<String, ExportError>,
+    named_urdf: impl FnOnce(&str) -> Result<NamedArm, ExportError>,
 ) -> Result<ReachReport, ExportError> {
     let urdf = match (&request.urdf, &request.urdf_name) {
         (Some(text), None) => text.clone(),
-        (None, Some(name)) => named_urdf(name)?,
+        (None, Some(name)) => named_urdf(name)?.urdf,
         (Some(_), Some(_)) => {
             return Err(ExportError::invalid(
                 "urdf_name",
@@ -530,7 +566,7 @@ pub fn reach(
         "free" => Aim::Free,
         "fixed" => Aim::AsAtFirst,
         "normal" => {
-            canonical_normals = normals_of(&path, &request.placement(), &samples)?;
+            canonical_normals = crate::solve::normals_of(&path, &request.placement(), &samples)?;
             Aim::Given(&canonical_normals)
         }
         other => {

@@ -32,7 +32,7 @@ pub const MAX_TIMED_SAMPLES: usize = 1_000_000;
 
 /// Refuses a plan whose duration or sample count is past the bounds, naming
 /// the limit that makes it so.
-fn check_size(duration_s: f64, dt: f64) -> Result<(), ExportError> {
+pub(crate) fn check_size(duration_s: f64, dt: f64) -> Result<(), ExportError> {
     if duration_s.is_nan() || duration_s > MAX_DURATION_S {
         return Err(ExportError::invalid(
             "max_velocity_m_s",
@@ -61,6 +61,14 @@ fn check_size(duration_s: f64, dt: f64) -> Result<(), ExportError> {
 /// # Errors
 /// Invalid limits, a path of fewer than two distinct points.
 pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSample>, ExportError> {
+    plan_path(samples, limits).map(|(_, _, timed)| timed)
+}
+
+/// [`time_path`], with the geometry and the speed law it planned.
+pub(crate) fn plan_path(
+    samples: &[PathSample],
+    limits: &Limits,
+) -> Result<(Geometry, SpeedLaw, Vec<PathSample>), ExportError> {
     limits.validate()?;
     let geo = Geometry::new(samples)?;
     let dt = limits.sample_period_s;
@@ -117,7 +125,7 @@ pub fn time_path(samples: &[PathSample], limits: &Limits) -> Result<Vec<PathSamp
         (best, timed, seen) = (candidate, candidate_timed, c);
         (a_budget, j_budget) = (a2, j2);
     }
-    Ok(timed)
+    Ok((geo, best, timed))
 }
 
 /// The period the motion is also checked at between exported samples (s).
@@ -170,17 +178,17 @@ impl Measured {
 /// samples, parameterised by chord length, so position, tangent and
 /// curvature are continuous everywhere (a polyline's corners would be
 /// acceleration spikes, a C¹ spline's curvature steps jerk spikes).
-struct Geometry {
+pub(crate) struct Geometry {
     /// The samples kept (consecutive duplicates dropped).
-    idx: Vec<usize>,
+    pub(crate) idx: Vec<usize>,
     pts: Vec<Vector3<f64>>,
     /// Chord length at each point.
-    arc: Vec<f64>,
+    pub(crate) arc: Vec<f64>,
     /// The spline's second derivative at each point.
     m: Vec<Vector3<f64>>,
     /// The largest `|P'|` (chord length is a little shorter than the
     /// spline's own length), which scales every speed.
-    stretch: f64,
+    pub(crate) stretch: f64,
     /// The largest `|P''|` (about the curvature) and `|P'''|` on the
     /// segments either side of each point.
     k2: Vec<f64>,
@@ -188,7 +196,7 @@ struct Geometry {
 }
 
 impl Geometry {
-    fn new(samples: &[PathSample]) -> Result<Self, ExportError> {
+    pub(crate) fn new(samples: &[PathSample]) -> Result<Self, ExportError> {
         let mut idx = Vec::with_capacity(samples.len());
         let mut pts: Vec<Vector3<f64>> = Vec::with_capacity(samples.len());
         for (i, s) in samples.iter().enumerate() {
@@ -253,7 +261,7 @@ impl Geometry {
         Ok(geo)
     }
 
-    fn len(&self) -> f64 {
+    pub(crate) fn len(&self) -> f64 {
         self.arc[self.arc.len() - 1]
     }
 
@@ -307,16 +315,28 @@ impl Geometry {
 
 /// Second derivatives of the natural cubic spline through `pts` at chord
 /// lengths `arc`: zero at both ends, the tridiagonal system solved by the
-/// Thomas algorithm.
-fn natural_spline(pts: &[Vector3<f64>], arc: &[f64]) -> Vec<Vector3<f64>> {
+/// Thomas algorithm. `T`: a point (`Vector3`) or one coordinate (`f64`).
+pub(crate) fn natural_spline<T>(pts: &[T], arc: &[f64]) -> Vec<T>
+where
+    T: Copy
+        + std::ops::Add<Output = T>
+        + std::ops::Sub<Output = T>
+        + std::ops::Mul<f64, Output = T>
+        + std::ops::Div<f64, Output = T>
+        + std::ops::SubAssign,
+{
     let n = pts.len();
-    let mut m = vec![Vector3::zeros(); n];
+    let zero = |p: T| p * 0.0;
+    let Some(&first) = pts.first() else {
+        return Vec::new();
+    };
+    let mut m = vec![zero(first); n];
     if n < 3 {
         return m;
     }
     let h = |i: usize| arc[i] - arc[i - 1];
     let mut diag = vec![0.0; n];
-    let mut rhs = vec![Vector3::zeros(); n];
+    let mut rhs = vec![zero(first); n];
     for i in 1..n - 1 {
         let (h0, h1) = (h(i), h(i + 1));
         diag[i] = 2.0 * (h0 + h1);
@@ -332,20 +352,20 @@ fn natural_spline(pts: &[Vector3<f64>], arc: &[f64]) -> Vec<Vector3<f64>> {
         let next = if i + 1 < n - 1 {
             m[i + 1] * h(i + 1)
         } else {
-            Vector3::zeros()
+            zero(first)
         };
         m[i] = (rhs[i] - next) / diag[i];
     }
     m
 }
 
-enum SpeedLaw {
+pub(crate) enum SpeedLaw {
     Accel(AccelLaw),
     Jerk(JerkLaw),
 }
 
 impl SpeedLaw {
-    fn duration(&self) -> f64 {
+    pub(crate) fn duration(&self) -> f64 {
         match self {
             Self::Accel(l) => l.t[l.t.len() - 1],
             Self::Jerk(l) => l.starts.last().copied().unwrap_or(0.0),
@@ -353,7 +373,7 @@ impl SpeedLaw {
     }
 
     /// Arc length and speed at time `t`.
-    fn at(&self, t: f64) -> (f64, f64) {
+    pub(crate) fn at(&self, t: f64) -> (f64, f64) {
         match self {
             Self::Accel(l) => l.at(t),
             Self::Jerk(l) => l.at(t),
@@ -363,7 +383,7 @@ impl SpeedLaw {
 
 /// The fastest profile under v and a: constant acceleration between the
 /// geometric samples.
-struct AccelLaw {
+pub(crate) struct AccelLaw {
     arc: Vec<f64>,
     v: Vec<f64>,
     t: Vec<f64>,
@@ -385,6 +405,13 @@ impl AccelLaw {
             let ds = arc[i + 1] - arc[i];
             v[i] = v[i].min((v[i + 1] * v[i + 1] + 2.0 * along * ds).sqrt());
         }
+        Self::from_speeds(arc, v)
+    }
+
+    /// The law with speed `v[i]` at chord length `arc[i]`, the acceleration
+    /// constant between.
+    pub(crate) fn from_speeds(arc: Vec<f64>, v: Vec<f64>) -> Self {
+        let n = arc.len();
         let mut t = vec![0.0; n];
         for i in 1..n {
             let vm = v[i] + v[i - 1];
@@ -418,7 +445,7 @@ impl AccelLaw {
 }
 
 /// Ruckig segments between knots, at zero acceleration at every knot.
-struct JerkLaw {
+pub(crate) struct JerkLaw {
     /// Arc length at each knot.
     knots: Vec<f64>,
     /// Time at each knot.
@@ -585,7 +612,12 @@ fn reachable(v0: f64, d: f64, a: f64, j: f64) -> f64 {
 
 /// The samples every `dt`; the first at or after the motion's end is the
 /// end point at rest, so every step is one period.
-fn resample(samples: &[PathSample], geo: &Geometry, law: &SpeedLaw, dt: f64) -> Vec<PathSample> {
+pub(crate) fn resample(
+    samples: &[PathSample],
+    geo: &Geometry,
+    law: &SpeedLaw,
+    dt: f64,
+) -> Vec<PathSample> {
     let end = law.duration();
     let steps = (end / dt).ceil().max(1.0) as usize;
     let mut out = Vec::with_capacity(steps + 1);

@@ -68,8 +68,12 @@ pub fn write(
 
 /// `trajectory_msgs/msg/JointTrajectory` (YAML, as `ros2 topic pub` takes it).
 fn joint_trajectory(c: &Canonical, joints: &Joints<'_>) -> String {
+    let timing = joints
+        .timing
+        .map(|t| format!("# {}\n", t.summary()))
+        .unwrap_or_default();
     let mut out = format!(
-        "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{})\njoint_names: [{}]\npoints:\n",
+        "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{})\n{timing}joint_names: [{}]\npoints:\n",
         c.about.session_id,
         comment_safe(&c.about.session_name),
         c.about.version,
@@ -178,8 +182,12 @@ fn urscript(c: &Canonical, blend: f64, joints: Option<&Joints<'_>>) -> String {
                 .to_owned()
         }
     };
+    let timing = solved
+        .and_then(|j| j.timing)
+        .map(|t| format!("# {}\n", t.summary()))
+        .unwrap_or_default();
     let mut out = format!(
-        "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# {how}\ndef silc_path():\n  start = get_actual_tcp_pose()\n",
+        "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# {how}\n{timing}def silc_path():\n  start = get_actual_tcp_pose()\n",
         c.about.session_id,
         comment_safe(&c.about.session_name),
         c.about.version

@@ -1,4 +1,4 @@
-//! Each shipped arm's comfortable place (`urdf/NAME.placement.json`): a
+//! Each shipped arm's comfortable place (`urdf/NAME.arm.json`): a
 //! session's path centred there exports as a timed joint trajectory, the
 //! tool fixed and along the normal.
 
@@ -54,7 +54,7 @@ fn every_shipped_arm_takes_a_taught_path_at_its_comfortable_place() {
             continue;
         }
         let name = path.file_stem().unwrap().to_str().unwrap().to_owned();
-        let placement = dir.join(format!("{name}.placement.json"));
+        let placement = dir.join(format!("{name}.arm.json"));
         let text = std::fs::read_to_string(&placement)
             .unwrap_or_else(|_| panic!("{name} ships without {}", placement.display()));
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();

@@ -139,6 +139,7 @@ fn ros2_joint_trajectory_timed() {
     let joints = silc_export::Joints {
         names: &names,
         positions: &q,
+        timing: None,
     };
     insta::assert_snapshot!(rounded(&write(
         Format::Ros2JointTrajectory,
@@ -161,6 +162,7 @@ fn a_hostile_session_name_stays_inside_its_comment_in_every_format() {
         let joints = silc_export::Joints {
             names: &names,
             positions: &q,
+            timing: None,
         };
         for format in [
             Format::Json,
@@ -213,6 +215,7 @@ fn a_hostile_joint_name_stays_a_name_in_the_yaml() {
     let joints = silc_export::Joints {
         names: &names,
         positions: &q,
+        timing: None,
     };
     let text = write(Format::Ros2JointTrajectory, &c, 0.005, Some(&joints));
     assert!(

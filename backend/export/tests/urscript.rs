@@ -39,9 +39,13 @@ fn request(format: &str, urdf: &str, x_m: f64, timed: bool) -> ExportRequest {
     }
 }
 
-fn arms(name: &str) -> Result<String, silc_export::ExportError> {
+fn arms(name: &str) -> Result<silc_export::NamedArm, silc_export::ExportError> {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
-    Ok(std::fs::read_to_string(format!("{dir}{name}.urdf")).unwrap())
+    let urdf = std::fs::read_to_string(format!("{dir}{name}.urdf")).unwrap();
+    let notes = std::fs::read_to_string(format!("{dir}{name}.arm.json"))
+        .ok()
+        .map(|t| silc_export::ArmNotes::parse(&t).unwrap());
+    Ok(silc_export::NamedArm::new(urdf, notes.as_ref()))
 }
 
 /// The numbers in `[…]` after `prefix` on the first line that has it.

@@ -42,7 +42,7 @@ pub async fn list_urdfs(State(state): AppRef) -> Json<Vec<crate::urdf::UrdfEntry
 /// The same export with the options in a JSON body (which may carry a URDF).
 #[utoipa::path(post, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path)),
     request_body(content = ExportQuery, description = "the query's fields, and `urdf` with `end_joint`"),
-    responses((status = 200, description = "the export, in the format's media type", content((serde_json::Value = "application/json"), (String = "text/csv"), (serde_json::Value = "application/yaml"), (String = "text/plain")), headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+    responses((status = 200, description = "the export, in the format's media type", content((serde_json::Value = "application/json"), (String = "text/csv"), (serde_json::Value = "application/yaml"), (String = "text/plain")), headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"), ("x-silc-joint-timing" = String, description = "a joint trajectory's JointTiming as JSON: the limiting joint and where, the peak shares of the joints' limits, how much the path was slowed"))), (status = 404, body = ErrorBody), (status = 415, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export_post(
     State(state): AppRef,
     Path(pid): Path<i64>,
@@ -63,20 +63,52 @@ fn rendered_response(r: silc_export::Rendered) -> Response {
         .map(|v| format!("{v:.6}"))
         .collect::<Vec<_>>()
         .join(",");
-    (
+    let mut response = (
         [
             (header::CONTENT_TYPE, r.format.media_type().to_owned()),
             (header::HeaderName::from_static(BOUNDS_HEADER), bounds),
         ],
         r.text,
     )
-        .into_response()
+        .into_response();
+    if let Some(value) = r
+        .joint_timing
+        .as_ref()
+        .and_then(|t| serde_json::to_string(t).ok())
+        .and_then(|json| header::HeaderValue::from_str(&ascii_only(&json)).ok())
+    {
+        response
+            .headers_mut()
+            .insert(header::HeaderName::from_static(JOINT_TIMING_HEADER), value);
+    }
+    response
+}
+
+/// The header that says how a joint trajectory holds the arm's joint
+/// limits: [`silc_export::JointTiming`] as compact JSON.
+pub const JOINT_TIMING_HEADER: &str = "x-silc-joint-timing";
+
+/// JSON text with every character outside visible ASCII written as a
+/// `\u` escape (a header value carries visible ASCII only).
+fn ascii_only(json: &str) -> String {
+    let mut out = String::with_capacity(json.len());
+    for c in json.chars() {
+        if c.is_ascii_graphic() || c == ' ' {
+            out.push(c);
+        } else {
+            let mut units = [0u16; 2];
+            for u in c.encode_utf16(&mut units) {
+                out.push_str(&format!("\\u{u:04x}"));
+            }
+        }
+    }
+    out
 }
 
 /// An accepted path for another robot: placed in its base frame, timed for
 /// its limits when given, in one of the export formats.
 #[utoipa::path(get, path = "/api/v1/accepted-paths/{pid}/export", params(("pid" = i64, Path), ExportQuery),
-    responses((status = 200, description = "the export, in the format's media type", content((serde_json::Value = "application/json"), (String = "text/csv"), (serde_json::Value = "application/yaml"), (String = "text/plain")), headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"))), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
+    responses((status = 200, description = "the export, in the format's media type", content((serde_json::Value = "application/json"), (String = "text/csv"), (serde_json::Value = "application/yaml"), (String = "text/plain")), headers(("x-silc-bounds-m" = String, description = "the path's bounding box in the target frame: xmin,ymin,zmin,xmax,ymax,zmax (m)"), ("x-silc-joint-timing" = String, description = "a joint trajectory's JointTiming as JSON: the limiting joint and where, the peak shares of the joints' limits, how much the path was slowed"))), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 503, body = ErrorBody, description = "too many exports at once, or one that took too long")))]
 pub async fn export(
     State(state): AppRef,
     Path(pid): Path<i64>,

@@ -98,6 +98,7 @@ use crate::trials::*;
         crate::export::ExportQuery,
         silc_export::Format,
         silc_export::ReachReport,
+        silc_export::JointTiming,
         silc_learner::TrialKind,
         silc_learner::SafetyConfig,
         silc_learner::Limit,

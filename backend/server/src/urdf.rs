@@ -31,19 +31,11 @@ pub struct UrdfEntry {
     /// Every link: `end_joint` takes any of them (or any joint's name).
     pub links: Vec<String>,
     /// Where a taught path is best centred in front of the arm, in the
-    /// export's base frame (m), from `NAME.placement.json` beside the URDF;
+    /// export's base frame (m), from `NAME.arm.json` beside the URDF;
     /// null where none is given. The UI places the accepted path there.
     pub comfortable_center_m: Option<[f64; 3]>,
     /// Why the file cannot be used, where it cannot.
     pub error: Option<String>,
-}
-
-/// `NAME.placement.json`: where a path is best centred for the arm.
-#[derive(Debug, serde::Deserialize)]
-struct PlacementFile {
-    center_m: [f64; 3],
-    #[allow(dead_code)]
-    why: Option<String>,
 }
 
 impl UrdfLibrary {
@@ -72,7 +64,7 @@ impl UrdfLibrary {
             .map(|name| match self.load(&name) {
                 Ok(text) => match silc_export::UrdfArm::new(&text, None) {
                     Ok(arm) => UrdfEntry {
-                        comfortable_center_m: self.comfortable_center(&name),
+                        comfortable_center_m: self.notes(&name).and_then(|n| n.center_m),
                         name,
                         robot: Some(arm.robot_name),
                         joints: arm.joint_names,
@@ -103,27 +95,14 @@ impl UrdfLibrary {
             .collect()
     }
 
-    /// The arm's comfortable centre from `NAME.placement.json`, if there is
-    /// a readable one with finite numbers (a broken one is said in the log).
-    fn comfortable_center(&self, name: &str) -> Option<[f64; 3]> {
-        let path = self.dir.as_ref()?.join(format!("{name}.placement.json"));
+    /// `NAME.arm.json` beside the URDF, if there is a readable one (a
+    /// broken one is said in the log).
+    fn notes(&self, name: &str) -> Option<silc_export::ArmNotes> {
+        let path = self.dir.as_ref()?.join(format!("{name}.arm.json"));
         let text = std::fs::read_to_string(&path).ok()?;
-        match serde_json::from_str::<PlacementFile>(&text) {
-            Ok(p) if p.center_m.iter().all(|v| v.is_finite() && v.abs() < 100.0) => {
-                Some(p.center_m)
-            }
-            Ok(_) => {
-                tracing::warn!(
-                    "{}: center_m must be three finite numbers (m)",
-                    path.display()
-                );
-                None
-            }
-            Err(e) => {
-                tracing::warn!("{}: {e}", path.display());
-                None
-            }
-        }
+        silc_export::ArmNotes::parse(&text)
+            .map_err(|e| tracing::warn!("{}: {e}", path.display()))
+            .ok()
     }
 
     /// An export, a URDF named in it read from this library.
@@ -153,10 +132,13 @@ impl UrdfLibrary {
         silc_export::reach(request, stored, |n| self.named(n))
     }
 
-    /// The URDF named `name`, as the export pipeline asks for it.
-    fn named(&self, name: &str) -> Result<String, silc_export::ExportError> {
-        self.load(name)
-            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))
+    /// The URDF named `name` and its datasheet, as the export pipeline
+    /// asks for them.
+    fn named(&self, name: &str) -> Result<silc_export::NamedArm, silc_export::ExportError> {
+        let urdf = self
+            .load(name)
+            .map_err(|e| silc_export::ExportError::invalid("urdf_name", e.message))?;
+        Ok(silc_export::NamedArm::new(urdf, self.notes(name).as_ref()))
     }
 
     /// The text of the URDF named `name`.

@@ -1,0 +1,376 @@
+//! Every joint trajectory holds every joint's velocity and acceleration
+//! limit (by finite differences of what is exported) and keeps off the
+//! position limits: every shipped arm, the tool fixed, along the normal and
+//! free, timed and untimed, at placements in front of each arm, the two a
+//! scripting user found breaking the limits and near the wrist
+//! singularities; what cannot be met is refused naming the field and the
+//! joint.
+
+use std::collections::BTreeMap;
+
+use silc_export::{
+    About, ArmNotes, ExportError, ExportRequest, NamedArm, POSITION_MARGIN_RAD, Rendered,
+    StoredPath, render_with_progress,
+};
+use silc_learner::{Grid, PathSpec, Profile};
+
+const URDF_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
+
+/// A taught path: 0.4 m long with a 9 cm detour, from x = 0.5 m.
+fn taught() -> StoredPath {
+    let grid = Grid::new(0.4, 0.002).unwrap();
+    StoredPath {
+        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
+        profiles: vec![Profile::from_fn(grid, |s| {
+            0.09 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
+        })],
+    }
+}
+
+fn about() -> About {
+    About {
+        session_id: 1,
+        session_name: "limits".into(),
+        accepted_path_id: 1,
+        version: 1,
+        scenario: serde_json::Value::Null,
+    }
+}
+
+fn library(name: &str) -> Result<NamedArm, ExportError> {
+    let urdf = std::fs::read_to_string(format!("{URDF_DIR}{name}.urdf")).unwrap();
+    let notes = std::fs::read_to_string(format!("{URDF_DIR}{name}.arm.json"))
+        .ok()
+        .map(|t| ArmNotes::parse(&t).unwrap());
+    Ok(NamedArm::new(urdf, notes.as_ref()))
+}
+
+/// An arm's joints as the URDF and its notes give their limits: position
+/// range (none for a continuous joint), velocity, acceleration.
+struct ArmLimits {
+    range: BTreeMap<String, Option<(f64, f64)>>,
+    velocity: BTreeMap<String, f64>,
+    acceleration: BTreeMap<String, f64>,
+}
+
+fn limits_of(name: &str) -> ArmLimits {
+    let robot = urdf_rs::read_from_string(
+        &std::fs::read_to_string(format!("{URDF_DIR}{name}.urdf")).unwrap(),
+    )
+    .unwrap();
+    let notes = library(name).unwrap();
+    let mut l = ArmLimits {
+        range: BTreeMap::new(),
+        velocity: BTreeMap::new(),
+        acceleration: notes.acceleration.map(|(a, _)| a).unwrap_or_default(),
+    };
+    for j in &robot.joints {
+        let range = match j.joint_type {
+            urdf_rs::JointType::Revolute => Some((j.limit.lower, j.limit.upper)),
+            _ => None,
+        };
+        l.range.insert(j.name.clone(), range);
+        l.velocity.insert(j.name.clone(), j.limit.velocity);
+    }
+    l
+}
+
+/// The joint trajectory's names, and its points: time and positions.
+fn points(yaml: &str) -> (Vec<String>, Vec<(f64, Vec<f64>)>) {
+    let names_line = yaml
+        .lines()
+        .find(|l| l.starts_with("joint_names: ["))
+        .unwrap();
+    let names = names_line["joint_names: [".len()..names_line.len() - 1]
+        .split(", ")
+        .map(str::to_owned)
+        .collect();
+    let mut out = Vec::new();
+    let mut lines = yaml.lines();
+    while let Some(line) = lines.next() {
+        let Some(rest) = line.strip_prefix("- positions: [") else {
+            continue;
+        };
+        let q = rest
+            .trim_end_matches(']')
+            .split(", ")
+            .map(|v| v.parse::<f64>().unwrap())
+            .collect();
+        let t = lines.next().unwrap();
+        let sec: f64 = t
+            .split("sec: ")
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let nanosec: f64 = t
+            .split("nanosec: ")
+            .nth(1)
+            .unwrap()
+            .trim_end_matches('}')
+            .parse()
+            .unwrap();
+        out.push((sec + nanosec * 1e-9, q));
+    }
+    (names, out)
+}
+
+/// Checks an exported joint trajectory against the arm's limits: timed,
+/// at rest before and after, every joint within its velocity and
+/// acceleration limit by finite differences, never within the margin of
+/// a position limit. Returns the largest shares seen.
+fn assert_within(arm: &str, yaml: &str, what: &str) -> (f64, f64) {
+    let limits = limits_of(arm);
+    let (names, pts) = points(yaml);
+    assert!(pts.len() > 2, "{what}: {} points", pts.len());
+    assert_eq!(pts[0].0, 0.0, "{what}");
+    let dt = pts[1].0 - pts[0].0;
+    assert!(dt > 0.0, "{what}: a joint trajectory is timed");
+    for w in pts.windows(2) {
+        assert!(((w[1].0 - w[0].0) - dt).abs() < 1e-6, "{what}: one period");
+    }
+    let n = pts.len();
+    let at = |k: isize| &pts[k.clamp(0, n as isize - 1) as usize].1;
+    let (mut peak_v, mut peak_a) = (0.0f64, 0.0f64);
+    for (j, name) in names.iter().enumerate() {
+        let vmax = limits.velocity[name];
+        let amax = limits.acceleration.get(name).copied().unwrap_or(1.0);
+        if let Some((lo, hi)) = limits.range[name] {
+            for (k, (_, q)) in pts.iter().enumerate() {
+                let margin = (q[j] - lo).min(hi - q[j]);
+                assert!(
+                    margin >= 0.99 * POSITION_MARGIN_RAD,
+                    "{what}: {name} at {} rad, {margin:.2e} rad from its limits {lo}…{hi} (point {k})",
+                    q[j]
+                );
+            }
+        }
+        for k in 0..n as isize {
+            let v = (at(k + 1)[j] - at(k)[j]).abs() / dt;
+            let a = (at(k + 1)[j] - 2.0 * at(k)[j] + at(k - 1)[j]).abs() / (dt * dt);
+            assert!(
+                v <= vmax * (1.0 + 1e-9),
+                "{what}: {name} at {v} rad/s, limit {vmax} (point {k})"
+            );
+            assert!(
+                a <= amax * (1.0 + 1e-9),
+                "{what}: {name} at {a} rad/s², limit {amax} (point {k})"
+            );
+            peak_v = peak_v.max(v / vmax);
+            peak_a = peak_a.max(a / amax);
+        }
+    }
+    (peak_v, peak_a)
+}
+
+fn request(arm: &str, at: [f64; 3], orientation: &str, timed: bool) -> ExportRequest {
+    ExportRequest {
+        format: "ros2-joint-trajectory".into(),
+        urdf_name: Some(arm.into()),
+        x_m: Some(at[0]),
+        y_m: Some(at[1]),
+        z_m: Some(at[2]),
+        orientation: Some(orientation.into()),
+        max_velocity_m_s: timed.then_some(0.25),
+        max_acceleration_m_s2: timed.then_some(1.0),
+        sample_period_s: timed.then_some(0.008),
+        ..ExportRequest::default()
+    }
+}
+
+fn export(r: &ExportRequest) -> Result<Rendered, ExportError> {
+    render_with_progress(
+        r,
+        taught(),
+        about(),
+        library,
+        &silc_export::Progress::default(),
+    )
+}
+
+#[test]
+fn where_a_joint_would_pass_its_limit_the_path_is_slowed_to_it() {
+    // The Panda at (−0.2, −0.15, 0.3) along the normal (a scripting user saw
+    // joints 5 and 7 at 7.8–8 rad/s against 2.61 there, tool fixed); the UR5
+    // over its base, its wrist 3 turning fast near the wrist singularity.
+    for (arm, at, orientation) in [
+        ("panda", [-0.2, -0.15, 0.3], "normal"),
+        ("ur5", [-0.5, 0.1, 0.5], "fixed"),
+        ("ur10", [-0.2, 0.2, 0.2], "fixed"),
+    ] {
+        let r = export(&request(arm, at, orientation, true)).unwrap();
+        let (v, a) = assert_within(arm, &r.text, arm);
+        let t = r
+            .joint_timing
+            .expect("a joint trajectory says how it is timed");
+        assert!(t.retimed, "{arm}: {t:?}");
+        assert!(t.least_speed_share.unwrap() < 0.8, "{arm}: {t:?}");
+        assert!(t.duration_s > 2.1, "{arm}: {t:?}");
+        assert!(
+            (t.peak_velocity_share - v).abs() < 1e-9
+                && (t.peak_acceleration_share - a).abs() < 1e-9,
+            "{arm}: {t:?} vs {v} {a}"
+        );
+        assert!(
+            r.text.contains(&format!(
+                "# joint limits held, re-timed in joint space: {} at",
+                t.limiting_joint
+            )),
+            "{arm}"
+        );
+        let source = if arm == "panda" {
+            "Franka"
+        } else {
+            "ur_moveit_config"
+        };
+        assert!(t.acceleration_source.contains(source), "{arm}: {t:?}");
+    }
+    // Tool fixed there, the Panda would have to run its first joint within
+    // the margin of its limit: refused, saying which joint.
+    let e = export(&request("panda", [-0.2, -0.15, 0.3], "fixed", true)).unwrap_err();
+    assert_eq!(e.field(), Some("frame"));
+    assert!(e.to_string().contains("panda_joint1"), "{e}");
+}
+
+#[test]
+fn a_path_within_the_joint_limits_keeps_its_cartesian_plan() {
+    let r = export(&request("ur10", [-0.3, 0.2, 0.3], "fixed", true)).unwrap();
+    let t = r.joint_timing.unwrap();
+    assert!(!t.retimed, "{t:?}");
+    assert!(r.text.contains("joint limits held by the Cartesian plan"));
+    assert_within("ur10", &r.text, "ur10");
+}
+
+#[test]
+fn every_shipped_arm_holds_its_joint_limits_wherever_it_follows_the_path() {
+    let arms = [
+        "panda",
+        "ur5",
+        "ur10",
+        "ur5-joint-limited",
+        "six-joint-demo",
+    ];
+    let placements = [
+        [-0.2, -0.15, 0.3],
+        [-0.2, 0.2, 0.2],
+        [-0.3, 0.2, 0.3],
+        [-0.4, -0.3, 0.1],
+        // Straight over the base: the UR wrist singularities.
+        [-0.7, -0.045, 0.4],
+        [-0.5, 0.1, 0.5],
+    ];
+    let mut followed = 0;
+    for arm in arms {
+        for at in placements {
+            for orientation in ["fixed", "normal", "free"] {
+                for timed in [true, false] {
+                    let what = format!("{arm} at {at:?}, {orientation}, timed {timed}");
+                    match export(&request(arm, at, orientation, timed)) {
+                        Ok(r) => {
+                            assert_within(arm, &r.text, &what);
+                            followed += 1;
+                        }
+                        // Out of reach or past a limit: said, naming the field.
+                        Err(e) => assert!(
+                            matches!(e.field(), Some("frame" | "min_velocity_m_s")),
+                            "{what}: {e}"
+                        ),
+                    }
+                }
+            }
+        }
+    }
+    assert!(followed >= 60, "only {followed} of the exports were made");
+}
+
+#[test]
+fn a_slowing_below_the_requested_floor_is_refused_naming_the_joint() {
+    let mut r = request("ur5", [-0.5, 0.1, 0.5], "fixed", true);
+    r.min_velocity_m_s = Some(0.2);
+    let e = export(&r).unwrap_err();
+    assert_eq!(e.field(), Some("min_velocity_m_s"), "{e}");
+    assert!(e.to_string().contains("wrist_"), "{e}");
+    // A floor the joints allow: exported.
+    r.min_velocity_m_s = Some(0.001);
+    export(&r).unwrap();
+    // Without timing there is no plan to keep up with.
+    let mut untimed = request("ur5", [-0.5, 0.1, 0.5], "fixed", false);
+    untimed.min_velocity_m_s = Some(0.1);
+    assert_eq!(
+        export(&untimed).unwrap_err().field(),
+        Some("min_velocity_m_s")
+    );
+}
+
+#[test]
+fn the_joint_accelerations_come_from_the_request_the_datasheet_or_a_cautious_default() {
+    let mut r = request("ur5", [-0.3, 0.2, 0.3], "fixed", false);
+    let datasheet = export(&r).unwrap();
+    r.max_joint_acceleration_rad_s2 = Some("1.5".into());
+    let slower = export(&r).unwrap();
+    let (t0, t1) = (
+        datasheet.joint_timing.unwrap(),
+        slower.joint_timing.unwrap(),
+    );
+    assert!(t1.duration_s > t0.duration_s, "{t0:?} {t1:?}");
+    assert!(
+        t1.acceleration_source
+            .contains("max_joint_acceleration_rad_s2")
+    );
+    for bad in ["0", "-1", "nan", "1,2", "x"] {
+        r.max_joint_acceleration_rad_s2 = Some(bad.into());
+        let e = export(&r).unwrap_err();
+        assert_eq!(
+            e.field(),
+            Some("max_joint_acceleration_rad_s2"),
+            "{bad}: {e}"
+        );
+    }
+    r.max_joint_acceleration_rad_s2 = Some("5,5,5,5,5,2".into());
+    export(&r).unwrap();
+    // A URDF posted without a datasheet: the cautious default, said.
+    let posted = ExportRequest {
+        urdf: Some(library("ur5").unwrap().urdf),
+        urdf_name: None,
+        max_joint_acceleration_rad_s2: None,
+        ..r
+    };
+    let t = export(&posted).unwrap().joint_timing.unwrap();
+    assert!(t.acceleration_source.contains("cautious"), "{t:?}");
+}
+
+#[test]
+fn the_built_in_arm_is_timed_within_its_joint_limits_too() {
+    let r = ExportRequest {
+        format: "ros2-joint-trajectory".into(),
+        ..ExportRequest::default()
+    };
+    let path = StoredPath {
+        path: PathSpec::line(&[0.3, 0.2], &[0.6, 0.3]),
+        profiles: vec![Profile::from_fn(
+            Grid::new(0.1f64.hypot(0.3), 0.002).unwrap(),
+            |_| 0.0,
+        )],
+    };
+    let done = render_with_progress(
+        &r,
+        path,
+        about(),
+        library,
+        &silc_export::Progress::default(),
+    )
+    .unwrap();
+    let (names, pts) = points(&done.text);
+    assert_eq!(names, ["joint1", "joint2"]);
+    let dt = pts[1].0;
+    assert!(dt > 0.0);
+    for w in pts.windows(2) {
+        for j in 0..2 {
+            let v = (w[1].1[j] - w[0].1[j]).abs() / dt;
+            assert!(v <= silc_export::TWO_LINK_MAX_VELOCITY_RAD_S * (1.0 + 1e-9));
+        }
+    }
+}
