@@ -1,15 +1,20 @@
-"""Reads silc's MCAP recordings with another implementation: the `mcap`
-reader from PyPI with its Protobuf decoder (what Foxglove's and rerun's
-users script with). Starts `silc serve` on a fresh database, runs two
-trials, downloads a trial's and the session's recordings and checks that
-every sample of the samples route is in them, value for value, on channels
-with the documented schemas.
+"""Reads silc's recordings with other implementations: the MCAP files with
+the `mcap` reader from PyPI and its Protobuf decoder (what Foxglove's and
+rerun's users script with), the rosbag2 bags with PyPI's `rosbags` (its
+rosbag2 `Reader` and CDR deserialiser, what ROS 2 users script with, no ROS
+installed). Starts `silc serve` on a fresh database, runs two trials,
+downloads a trial's and the session's recordings in both formats and checks
+that every sample of the samples route is in them, value for value, on
+channels with the documented schemas and ROS types; `silc export --format
+rosbag2 --out DIR` writes the same bag as a folder.
 
     target/mcap-venv/bin/python scripts/check-mcap.py target/debug/silc
 """
 
+import io
 import json
 import os
+import tarfile
 import subprocess
 import sys
 import tempfile
@@ -40,11 +45,28 @@ def main(binary):
                     break
             if base is None:
                 sys.exit("the server did not start")
-            check(base, tmp)
+            sid, columns = check(base, tmp)
+            for name, url, trials in [
+                ("trial", f"{base}/sessions/{sid}/trials/1/export?format=rosbag2", (1,)),
+                ("session", f"{base}/sessions/{sid}/export?format=rosbag2", (1, 2)),
+            ]:
+                raw = call(url)
+                folder = os.path.join(tmp, f"bag-{name}")
+                with tarfile.open(fileobj=io.BytesIO(raw)) as t:
+                    names = t.getnames()
+                    t.extractall(folder, filter="data")
+                (top,) = {n.split("/")[0] for n in names}
+                check_bag(os.path.join(folder, top), columns, trials, name)
+            # The command line writes the same bag as a folder.
+            folder = os.path.join(tmp, "bag-cli")
+            subprocess.run([binary, "export", "--db", os.path.join(tmp, "silc.db"),
+                            "--session", str(sid), "--format", "rosbag2", "--out", folder],
+                           check=True)
+            check_bag(folder, columns, (1, 2), "silc export")
         finally:
             server.terminate()
             server.wait()
-    print("mcap read back with the Python reader: ok")
+    print("mcap read back with the Python reader, rosbag2 with rosbags: ok")
 
 
 def call(url, body=None):
@@ -90,6 +112,55 @@ def check(base, tmp):
                     assert getattr(m, field) == want[field][i], (name, n, i, field)
         print(f"{name}: {sum(len(v) for v in got.values())} samples, every one as stored; "
               f"channels {sorted(topics)}")
+    return sid, columns
+
+
+BAG_TYPES = {"/silc/force": "geometry_msgs/msg/WrenchStamped",
+             "/silc/pose": "geometry_msgs/msg/PoseStamped",
+             "/silc/state": "std_msgs/msg/Float64MultiArray",
+             "/silc/learned_path": "nav_msgs/msg/Path"}
+
+
+def check_bag(folder, columns, trials, name):
+    """The bag opens with rosbags as a rosbag2 folder; every sample is in
+    its force, pose and state topics value for value, each trial's learned
+    path after it."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    state = {n: [] for n in trials}
+    forces, poses, paths = [], [], []
+    with Reader(folder) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types == BAG_TYPES, types
+        assert reader.message_count == sum(c.msgcount for c in reader.connections)
+        for c, stamp, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, c.msgtype)
+            if c.topic == "/silc/state":
+                labels = msg.layout.dim[0].label.split(",")
+                row = dict(zip(labels, msg.data))
+                state[int(row["trial"])].append(row)
+            elif c.topic == "/silc/force":
+                forces.append((msg.wrench.force.x, msg.wrench.force.y))
+                assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
+            elif c.topic == "/silc/pose":
+                poses.append(msg.pose.position)
+            else:
+                paths.append(len(msg.poses))
+    i = 0
+    for n in trials:
+        want = columns[n]
+        assert len(state[n]) == want["count"], (name, n, len(state[n]), want["count"])
+        for k, row in enumerate(state[n]):
+            for field in STATE_FIELDS:
+                assert row[field] == want[field][k], (name, n, k, field, row[field])
+            assert forces[i] == (want["f_n"][k], want["f2_n"][k]), (name, n, k)
+            i += 1
+    assert len(forces) == len(poses) == i, (len(forces), len(poses), i)
+    assert len(paths) == len(trials) and all(p > 1 for p in paths), paths
+    print(f"rosbag2 {name}: {i} samples on {sorted(types)}, every one as stored; "
+          f"{len(paths)} learned paths")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@
 # packages (the frontend and its browser tests), Mesa's software Vulkan
 # (the tuning lab's GPU tests, where the machine has no GPU), and
 # Schemathesis, openapi-spec-validator with openapi-python-client, the MCAP
-# reader and franka-sim in venvs (the API fuzzer, the OpenAPI document's
+# and rosbag2 readers and franka-sim in venvs (the API fuzzer, the OpenAPI document's
 # check and a client generated from it, the recordings' read-back, the
 # simulated Franka arm).
 set -euo pipefail
@@ -108,12 +108,13 @@ trap - EXIT
 # view, the learner's figure, a held push, two tabs, Back, a reload).
 frontend/node_modules/.bin/playwright test --config frontend/playwright.config.mjs
 
-# The MCAP recordings read by another implementation: PyPI's `mcap` reader
-# and its Protobuf decoder, in a venv under target/.
+# The recordings read by other implementations: the MCAP files by PyPI's
+# `mcap` reader and its Protobuf decoder, the rosbag2 bags by PyPI's
+# `rosbags` (rosbag2 Reader, CDR), in a venv under target/.
 mcap_venv=target/mcap-venv
-if [ ! -x "$mcap_venv/bin/python" ] || ! "$mcap_venv/bin/python" -c 'import mcap_protobuf' 2>/dev/null; then
+if [ ! -x "$mcap_venv/bin/python" ] || ! "$mcap_venv/bin/python" -c 'import mcap_protobuf, rosbags' 2>/dev/null; then
   python3 -m venv "$mcap_venv"
-  "$mcap_venv/bin/pip" install -q "mcap==1.6.0" "mcap-protobuf-support==0.6.0"
+  "$mcap_venv/bin/pip" install -q "mcap==1.6.0" "mcap-protobuf-support==0.6.0" "rosbags==0.11.9"
 fi
 "$mcap_venv/bin/python" scripts/check-mcap.py target/debug/silc
 

@@ -15,7 +15,7 @@ pub struct Args {
     /// The accepted path's id (`GET /api/v1/sessions/{id}/accepted-paths`).
     #[arg(long, required_unless_present = "session", conflicts_with = "session")]
     accepted_path: Option<i64>,
-    /// With --format mcap: the session whose trials to record (all of them,
+    /// With --format mcap or rosbag2: the session whose trials to record (all of them,
     /// or --trial's).
     #[arg(long)]
     session: Option<i64>,
@@ -24,7 +24,8 @@ pub struct Args {
     trial: Option<i64>,
     /// json, csv, ros2-path, urscript or ros2-joint-trajectory (joint
     /// angles: the built-in two-link arm's, or an arm's from --urdf) for an
-    /// accepted path; mcap for a session's trials (Foxglove, rerun).
+    /// accepted path; mcap (Foxglove, rerun) or rosbag2 (ros2 bag play; a
+    /// folder at --out, else a tar of it) for a session's trials.
     #[arg(long, default_value = "json")]
     format: String,
     /// Time the path for the target: all three together.
@@ -95,15 +96,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         anyhow::bail!("--db: {} does not exist", path.display());
     }
     let accepted_path = match (args.accepted_path, args.session, args.format.as_str()) {
-        (None, Some(session), "mcap") => return record(&args, session),
+        (None, Some(session), "mcap" | "rosbag2") => return record(&args, session),
         (_, Some(_), other) => {
-            anyhow::bail!("--format: {other:?}; a session's trials are written as mcap")
+            anyhow::bail!("--format: {other:?}; a session's trials are written as mcap or rosbag2")
         }
-        (Some(_), None, "mcap") => {
-            anyhow::bail!("--format mcap records a session's trials: give --session")
+        (Some(_), None, "mcap" | "rosbag2") => {
+            anyhow::bail!("--format mcap and rosbag2 record a session's trials: give --session")
         }
         (Some(id), None, _) => id,
-        (None, None, _) => anyhow::bail!("give --accepted-path (or --session with --format mcap)"),
+        (None, None, _) => {
+            anyhow::bail!("give --accepted-path (or --session with --format mcap or rosbag2)")
+        }
     };
     let t = args.translation_m.unwrap_or_else(|| vec![0.0; 3]);
     let r = args.rotation_rpy_rad.unwrap_or_else(|| vec![0.0; 3]);
@@ -232,25 +235,53 @@ fn in_flags(text: &str) -> String {
         .fold(text.to_owned(), |t, f| t.replace(f, &flag(f)))
 }
 
-/// `--format mcap`: session `id`'s trials (or `--trial`'s) as a recording.
+/// `--format mcap` or `rosbag2`: session `id`'s trials (or `--trial`'s)
+/// as a recording; a rosbag2 bag is written as its folder at `--out`, or
+/// as a tar of it to stdout.
 fn record(args: &Args, id: i64) -> anyhow::Result<()> {
+    let format = silc_server::recordings::RecordingFormat::parse(&args.format)
+        .map_err(|e| anyhow::anyhow!("--format: {}", e.message))?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    let bytes = runtime.block_on(async {
+    let stem = match args.trial {
+        Some(n) => format!("silc-session{id}-trial{n}"),
+        None => format!("silc-session{id}"),
+    };
+    let collected = runtime.block_on(async {
         let storage = Storage::connect(&database(&args.db)?).await?;
-        let collected = silc_server::recordings::recording(&storage, id, args.trial)
+        silc_server::recordings::recording(&storage, id, args.trial)
             .await
-            .map_err(|e| anyhow::anyhow!("{}", in_flags(&e.message)))?;
-        collected
-            .encode()
-            .map_err(|e| anyhow::anyhow!("{}", e.message))
+            .map_err(|e| anyhow::anyhow!("{}", in_flags(&e.message)))
     })?;
-    match &args.out {
-        Some(p) => std::fs::write(p, bytes).with_context(|| format!("writing {}", p.display()))?,
-        None => {
-            use std::io::Write as _;
-            std::io::stdout().write_all(&bytes)?;
+    let failed = |e: silc_server::error::ApiError| anyhow::anyhow!("{}", e.message);
+    match (format, &args.out) {
+        (silc_server::recordings::RecordingFormat::Rosbag2, Some(dir)) => {
+            let bag = collected
+                .written(|r| silc_export::rosbag::write_rosbag2(r, &stem))
+                .map_err(failed)?;
+            if dir.exists() {
+                anyhow::bail!(
+                    "--out: {} exists; a bag is written as a new folder",
+                    dir.display()
+                );
+            }
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            std::fs::write(dir.join("metadata.yaml"), &bag.metadata_yaml)?;
+            std::fs::write(dir.join(&bag.mcap_name), &bag.mcap)?;
+            eprintln!("{}: a rosbag2 folder ({})", dir.display(), bag.mcap_name);
+        }
+        (_, out) => {
+            let bytes = collected.encode(format, &stem).map_err(failed)?;
+            match out {
+                Some(p) => {
+                    std::fs::write(p, bytes).with_context(|| format!("writing {}", p.display()))?;
+                }
+                None => {
+                    use std::io::Write as _;
+                    std::io::stdout().write_all(&bytes)?;
+                }
+            }
         }
     }
     Ok(())

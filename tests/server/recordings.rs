@@ -96,8 +96,30 @@ fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
         whole.len(),
         trial.len()
     );
+    // A ROS 2 bag: the folder as a tar, its metadata and its MCAP file of
+    // CDR messages (read value for value by `rosbags` in
+    // scripts/check-mcap.py).
+    let (status, bag) = get_bytes(a, &format!("/api/v1/sessions/{id}/export?format=rosbag2"));
+    assert_eq!(status, 200);
+    let folder = format!("silc-session{id}/");
+    let metadata = tar_entry(&bag, &format!("{folder}metadata.yaml"));
+    let metadata = String::from_utf8(metadata).unwrap();
+    for needed in [
+        "storage_identifier: mcap",
+        "geometry_msgs/msg/WrenchStamped",
+        "nav_msgs/msg/Path",
+        "serialization_format: cdr",
+    ] {
+        assert!(metadata.contains(needed), "{needed}: {metadata}");
+    }
+    let storage = tar_entry(&bag, &format!("{folder}silc-session{id}_0.mcap"));
+    assert!(storage.starts_with(b"\x89MCAP0\r\n"), "not an MCAP file");
     for (path, field) in [
         (format!("/api/v1/sessions/{id}/export?format=csv"), "format"),
+        (
+            format!("/api/v1/sessions/{id}/export?format=rosbag"),
+            "format",
+        ),
         (
             format!("/api/v1/sessions/{id}/trials/9/export?format=mcap"),
             "",
@@ -169,4 +191,19 @@ fn an_export_tells_the_live_clients_how_far_it_is() {
     );
     assert_eq!(status, 200);
     heard_progress(&mut ws, ("export", "accepted_path", &json!(pid)), "done");
+}
+
+/// The file `name` of a tar archive.
+fn tar_entry(tar: &[u8], name: &str) -> Vec<u8> {
+    use std::io::Read as _;
+    let mut archive = tar::Archive::new(tar);
+    for entry in archive.entries().unwrap() {
+        let mut entry = entry.unwrap();
+        if entry.path().unwrap().to_str() == Some(name) {
+            let mut data = Vec::new();
+            entry.read_to_end(&mut data).unwrap();
+            return data;
+        }
+    }
+    panic!("no {name} in the tar");
 }

@@ -10,6 +10,7 @@ mod joint_timing;
 mod joints;
 pub mod mcap;
 mod request;
+pub mod rosbag;
 mod solve;
 mod timing;
 mod writers;

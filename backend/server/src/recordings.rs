@@ -1,6 +1,9 @@
 //! Trials as recordings for the tools robotics people use: `GET
-//! …/trials/{n}/export?format=mcap` and `GET …/sessions/{id}/export?format=mcap`
-//! (Foxglove, rerun, `ros2 bag`), written by `silc_export::mcap`.
+//! …/trials/{n}/export?format=…` and `GET …/sessions/{id}/export?format=…`,
+//! as MCAP with Protobuf messages (`mcap`: Foxglove, rerun; written by
+//! `silc_export::mcap`) or as a ROS 2 bag (`rosbag2`: a tar of the bag's
+//! folder, CDR messages of standard ROS types, for `ros2 bag play` and the
+//! `rosbags` reader; written by `silc_export::rosbag`).
 
 use std::sync::Arc;
 
@@ -10,6 +13,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use serde::Deserialize;
 use silc_export::mcap::{EventRecord, Recording, Solid, TrialRecord, write_mcap};
+use silc_export::rosbag::{tar, write_rosbag2};
 use silc_learner::Profile;
 use silc_sim::{Obstacle, Shape};
 use silc_storage::Storage;
@@ -21,71 +25,107 @@ use crate::state::{AppRef, AppState};
 /// size is bounded.
 pub const MAX_RECORDED_SAMPLES: i64 = 3_600_000;
 
-/// `?format=mcap`, the one recording format.
+/// `?format=mcap` or `?format=rosbag2`.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct RecordingQuery {
-    /// `mcap`.
-    #[param(pattern = "^mcap$")]
+    /// `mcap` (Protobuf messages: Foxglove, rerun) or `rosbag2` (a tar of a
+    /// rosbag2 folder: `metadata.yaml` and an MCAP file of CDR-encoded ROS 2
+    /// messages, for `ros2 bag play`).
+    #[param(pattern = "^(mcap|rosbag2)$")]
     pub format: String,
 }
 
 /// The media type of MCAP files.
 pub const MCAP_MEDIA_TYPE: &str = "application/x-mcap";
+/// The media type of a rosbag2 folder in a tar archive.
+pub const TAR_MEDIA_TYPE: &str = "application/x-tar";
+
+/// A recording's format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RecordingFormat {
+    Mcap,
+    Rosbag2,
+}
+
+impl RecordingFormat {
+    /// # Errors
+    /// A name that is neither (422 naming `format`).
+    pub fn parse(name: &str) -> ApiResult<Self> {
+        match name {
+            "mcap" => Ok(Self::Mcap),
+            "rosbag2" => Ok(Self::Rosbag2),
+            other => Err(ApiError::invalid(
+                "format",
+                format!("{other:?}: a recording is written as mcap or rosbag2"),
+            )),
+        }
+    }
+
+    /// The file's name for `stem`, and its media type.
+    pub fn file(self, stem: &str) -> (String, &'static str) {
+        match self {
+            Self::Mcap => (format!("{stem}.mcap"), MCAP_MEDIA_TYPE),
+            Self::Rosbag2 => (format!("{stem}.tar"), TAR_MEDIA_TYPE),
+        }
+    }
+}
 
 /// A trial as an MCAP file: its samples, its learned profile, the session's
 /// paths and obstacles and events up to it.
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/trials/{n}/export",
     params(("id" = i64, Path), ("n" = i64, Path), RecordingQuery),
-    responses((status = 200, description = "the MCAP file", content_type = "application/x-mcap"),
+    responses((status = 200, description = "the MCAP file, or the rosbag2 folder as a tar", content((Vec<u8> = "application/x-mcap"), (Vec<u8> = "application/x-tar"))),
               (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn trial_recording(
     State(state): AppRef,
     Path((id, n)): Path<(i64, i64)>,
     q: Result<Query<RecordingQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
-    check_format(q)?;
-    let bytes = encoded(recording(&state.storage, id, Some(n)).await?).await?;
-    Ok(mcap_response(
-        bytes,
-        &format!("silc-session{id}-trial{n}.mcap"),
-    ))
+    let format = check_format(q)?;
+    let stem = format!("silc-session{id}-trial{n}");
+    let c = recording(&state.storage, id, Some(n)).await?;
+    recording_response(c, format, stem).await
 }
 
 /// A whole session as an MCAP file: every trial (history too), each on
 /// the robot's clock from its start.
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/export",
     params(("id" = i64, Path), RecordingQuery),
-    responses((status = 200, description = "the MCAP file", content_type = "application/x-mcap"),
+    responses((status = 200, description = "the MCAP file, or the rosbag2 folder as a tar", content((Vec<u8> = "application/x-mcap"), (Vec<u8> = "application/x-tar"))),
               (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn session_recording(
     State(state): AppRef,
     Path(id): Path<i64>,
     q: Result<Query<RecordingQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
-    check_format(q)?;
-    let bytes = encoded(recording(&state.storage, id, None).await?).await?;
-    Ok(mcap_response(bytes, &format!("silc-session{id}.mcap")))
+    let format = check_format(q)?;
+    let c = recording(&state.storage, id, None).await?;
+    recording_response(c, format, format!("silc-session{id}")).await
 }
 
 fn check_format(
     q: Result<Query<RecordingQuery>, axum::extract::rejection::QueryRejection>,
-) -> ApiResult<()> {
+) -> ApiResult<RecordingFormat> {
     let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
-    if q.format != "mcap" {
-        return Err(ApiError::invalid(
-            "format",
-            format!("{:?}: a recording is written as mcap", q.format),
-        ));
-    }
-    Ok(())
+    RecordingFormat::parse(&q.format)
 }
 
-fn mcap_response(bytes: Vec<u8>, name: &str) -> Response {
-    (
+/// The recording as a download: encoded on the blocking pool (a long
+/// session is work), named `stem` with the format's extension.
+async fn recording_response(
+    c: Collected,
+    format: RecordingFormat,
+    stem: String,
+) -> ApiResult<Response> {
+    let (name, media) = format.file(&stem);
+    let bytes = tokio::task::spawn_blocking(move || c.encode(format, &stem))
+        .await
+        .map_err(|e| ApiError::internal(e.to_string()))??;
+    Ok((
         [
-            (header::CONTENT_TYPE, MCAP_MEDIA_TYPE.to_owned()),
+            (header::CONTENT_TYPE, media.to_owned()),
             (
                 header::CONTENT_DISPOSITION,
                 format!("attachment; filename=\"{name}\""),
@@ -93,14 +133,7 @@ fn mcap_response(bytes: Vec<u8>, name: &str) -> Response {
         ],
         bytes,
     )
-        .into_response()
-}
-
-/// Encoding a long session is work: on the blocking pool.
-async fn encoded(c: Collected) -> ApiResult<Vec<u8>> {
-    tokio::task::spawn_blocking(move || c.encode())
-        .await
-        .map_err(|e| ApiError::internal(e.to_string()))?
+        .into_response())
 }
 
 /// What a recording is written from, read from the storage.
@@ -204,11 +237,26 @@ pub async fn recording(storage: &Storage, id: i64, only: Option<i64>) -> ApiResu
 }
 
 impl Collected {
-    /// The MCAP file.
+    /// The recording's file in `format`: the MCAP file, or the rosbag2
+    /// folder `stem` as a tar.
     ///
     /// # Errors
     /// A stored path that cannot be built, the writer failing.
-    pub fn encode(self) -> ApiResult<Vec<u8>> {
+    pub fn encode(self, format: RecordingFormat, stem: &str) -> ApiResult<Vec<u8>> {
+        self.written(|r| match format {
+            RecordingFormat::Mcap => write_mcap(r),
+            RecordingFormat::Rosbag2 => write_rosbag2(r, stem).and_then(|bag| tar(&bag)),
+        })
+    }
+
+    /// What `write` makes of the recording (a writer of `silc_export`).
+    ///
+    /// # Errors
+    /// As [`Self::encode`].
+    pub fn written<T>(
+        self,
+        write: impl FnOnce(&Recording<'_>) -> Result<T, silc_export::ExportError>,
+    ) -> ApiResult<T> {
         let Self {
             session,
             trials,
@@ -244,7 +292,7 @@ impl Collected {
             trials: records,
             events,
         };
-        write_mcap(&r).map_err(|e| ApiError::internal(e.to_string()))
+        write(&r).map_err(|e| ApiError::internal(e.to_string()))
     }
 }
 
