@@ -43,11 +43,12 @@ pub struct JointLimit {
 /// none (s): a Universal Robots controller's 125 Hz.
 pub const DEFAULT_JOINT_PERIOD_S: f64 = 0.008;
 
-/// The share of every joint limit a re-timed plan is made for at first:
-/// the rest is room for what lies between the samples.
+/// The share of every joint limit a re-timed plan is made for: the rest is
+/// room for what lies between the samples.
 const FIRST_SHARE: f64 = 0.95;
-/// Plans made at most, each further inside the limits than the last.
-const PLAN_ROUNDS: usize = 6;
+/// Plans made at most, each slower than the last where the samples before
+/// showed a joint past a limit.
+const PLAN_ROUNDS: usize = 12;
 /// Below this `|q'|` (rad/m) a joint does not bound the speed through its
 /// velocity limit.
 const STILL: f64 = 1e-9;
@@ -151,7 +152,7 @@ pub(crate) fn hold_joint_limits(
 ) -> Result<HeldTrajectory, ExportError> {
     let dt = timed.map_or(dt, |(_, l)| l.sample_period_s);
     if let Some((samples, _)) = timed {
-        let peaks = Peaks::of(&q, dt, bounds.joints);
+        let peaks = Peaks::of(&shares(&q, dt, bounds.joints));
         if peaks.within() {
             return Ok(HeldTrajectory {
                 timing: peaks.report(samples, bounds, false, None, dt),
@@ -170,10 +171,14 @@ pub(crate) fn hold_joint_limits(
         Some((_, limits)) => Some(Plan::of(untimed, limits, &geo)?),
         None => None,
     };
-    let mut share = FIRST_SHARE;
+    // Where the exported samples show a joint past a limit (the path's
+    // samples too far apart for how fast a joint turns there, near a
+    // singularity), the speed there is capped further, round by round.
+    let knot_s: Vec<f64> = geo.idx.iter().map(|&i| untimed[i].s_m).collect();
+    let mut extra = vec![f64::INFINITY; knot_s.len()];
     let mut last = None;
     for _ in 0..PLAN_ROUNDS {
-        let v = channels.fastest(&geo, share, plan.as_ref());
+        let v = channels.fastest(&geo, FIRST_SHARE, plan.as_ref(), &extra);
         if let (Some(floor), Some(p)) = (bounds.min_velocity_m_s, plan.as_ref())
             && let Some((i, planned, speed)) = p.below(&v, floor, &geo)
         {
@@ -188,7 +193,7 @@ pub(crate) fn hold_joint_limits(
         }
         let slowest = plan.as_ref().map(|p| p.slowest(&v, untimed, &geo));
         let slowest = slowest.map(|(kept, at, speed, _)| (kept, at, speed));
-        let law = crawl_checked(&geo, v, untimed, &channels, bounds.joints)?;
+        let law = crawl_checked(&geo, v.clone(), untimed, &channels, bounds.joints)?;
         check_size(law.duration(), dt)?;
         let samples = resample(untimed, &geo, &law, dt);
         if samples.len() > bounds.max_samples {
@@ -202,7 +207,8 @@ pub(crate) fn hold_joint_limits(
             ));
         }
         let positions = solve(&samples)?;
-        let peaks = Peaks::of(&positions, dt, bounds.joints);
+        let shares = shares(&positions, dt, bounds.joints);
+        let peaks = Peaks::of(&shares);
         if peaks.within() {
             return Ok(HeldTrajectory {
                 timing: peaks.report(&samples, bounds, true, slowest, dt),
@@ -210,7 +216,17 @@ pub(crate) fn hold_joint_limits(
                 positions,
             });
         }
-        share *= (0.97 / peaks.worst()).clamp(0.5, 0.99);
+        for (k, (sv, sa)) in shares.iter().enumerate() {
+            let over = (sv.0 * sv.0).max(sa.0);
+            if over > 0.98 {
+                let i = knot_s
+                    .partition_point(|&s| s < samples[k].s_m)
+                    .min(v.len() - 1);
+                for j in i.saturating_sub(1)..=(i + 1).min(v.len() - 1) {
+                    extra[j] = extra[j].min(v[j] * v[j] * 0.95 / over);
+                }
+            }
+        }
         last = Some((peaks, samples));
     }
     let (peaks, samples) = last.expect("at least one plan");
@@ -356,12 +372,12 @@ impl Channels {
     /// The fastest speed (chord length per second) at every sample under
     /// the joints' limits at `share` and the plan's, at rest at both ends:
     /// TOPP-RA's backward (controllable sets) and forward passes.
-    fn fastest(&self, geo: &Geometry, share: f64, plan: Option<&Plan>) -> Vec<f64> {
+    fn fastest(&self, geo: &Geometry, share: f64, plan: Option<&Plan>, extra: &[f64]) -> Vec<f64> {
         let n = geo.arc.len();
         // Without a plan, a bound on x all the same (100 m/s): the speed is
-        // the joints' to set.
+        // the joints' to set; `extra`: caps of the rounds before.
         let cap = |i: usize| {
-            let c = self.speed_cap(i, share).min(1e4);
+            let c = self.speed_cap(i, share).min(1e4).min(extra[i]);
             plan.map_or(c, |p| c.min(p.x[i]))
         };
         let bounds = |i: usize, x: f64| {
@@ -470,8 +486,38 @@ impl Plan {
     }
 }
 
-/// The largest share of each limit the postures `q`, every `dt`, use: by
-/// finite differences, at rest before the first and after the last.
+/// A sample's largest share of a joint's velocity limit and of its
+/// acceleration limit, each with the joint's index.
+type SampleShare = ((f64, usize), (f64, usize));
+
+/// At every sample of the postures `q`, every `dt`, the largest share of a
+/// joint's velocity limit (the step to the next sample) and of its
+/// acceleration limit, each with its joint: by finite differences, at rest
+/// before the first and after the last.
+fn shares(q: &[Vec<f64>], dt: f64, joints: &[JointLimit]) -> Vec<SampleShare> {
+    let n = q.len();
+    let at = |k: isize| &q[k.clamp(0, n as isize - 1) as usize];
+    (0..n as isize)
+        .map(|k| {
+            let (mut v, mut a) = ((0.0, 0), (0.0, 0));
+            for (j, limit) in joints.iter().enumerate() {
+                let vj = (at(k + 1)[j] - at(k)[j]).abs() / dt / limit.max_velocity_rad_s;
+                let aj = (at(k + 1)[j] - 2.0 * at(k)[j] + at(k - 1)[j]).abs()
+                    / (dt * dt)
+                    / limit.max_acceleration_rad_s2;
+                if vj > v.0 {
+                    v = (vj, j);
+                }
+                if aj > a.0 {
+                    a = (aj, j);
+                }
+            }
+            (v, a)
+        })
+        .collect()
+}
+
+/// The largest share of each limit over the samples, where and which joint.
 struct Peaks {
     velocity: Peak,
     acceleration: Peak,
@@ -485,35 +531,27 @@ struct Peak {
 }
 
 impl Peaks {
-    fn of(q: &[Vec<f64>], dt: f64, joints: &[JointLimit]) -> Self {
+    fn of(shares: &[SampleShare]) -> Self {
         let mut velocity = Peak {
             share: 0.0,
             joint: 0,
             sample: 0,
         };
         let mut acceleration = velocity;
-        let n = q.len();
-        let at = |k: isize| &q[k.clamp(0, n as isize - 1) as usize];
-        for k in 0..n as isize {
-            for (j, limit) in joints.iter().enumerate() {
-                let v = (at(k + 1)[j] - at(k)[j]).abs() / dt / limit.max_velocity_rad_s;
-                if v > velocity.share {
-                    velocity = Peak {
-                        share: v,
-                        joint: j,
-                        sample: k as usize,
-                    };
-                }
-                let a = (at(k + 1)[j] - 2.0 * at(k)[j] + at(k - 1)[j]).abs()
-                    / (dt * dt)
-                    / limit.max_acceleration_rad_s2;
-                if a > acceleration.share {
-                    acceleration = Peak {
-                        share: a,
-                        joint: j,
-                        sample: k as usize,
-                    };
-                }
+        for (k, ((v, jv), (a, ja))) in shares.iter().enumerate() {
+            if *v > velocity.share {
+                velocity = Peak {
+                    share: *v,
+                    joint: *jv,
+                    sample: k,
+                };
+            }
+            if *a > acceleration.share {
+                acceleration = Peak {
+                    share: *a,
+                    joint: *ja,
+                    sample: k,
+                };
             }
         }
         Self {

@@ -6,6 +6,7 @@ use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use silc_learner::{NominalPath, PathSpec, Profile};
 
+mod branches;
 mod joint_timing;
 mod joints;
 pub mod mcap;
@@ -13,6 +14,7 @@ mod request;
 pub mod rosbag;
 mod solve;
 mod timing;
+pub mod ur;
 mod writers;
 pub use joint_timing::{DEFAULT_JOINT_PERIOD_S, JointLimit, JointTiming};
 pub use joints::{

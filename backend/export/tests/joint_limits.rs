@@ -292,7 +292,7 @@ fn a_slowing_below_the_requested_floor_is_refused_naming_the_joint() {
     r.min_velocity_m_s = Some(0.2);
     let e = export(&r).unwrap_err();
     assert_eq!(e.field(), Some("min_velocity_m_s"), "{e}");
-    assert!(e.to_string().contains("wrist_"), "{e}");
+    assert!(e.to_string().contains("_joint's"), "which joint: {e}");
     // A floor the joints allow: exported.
     r.min_velocity_m_s = Some(0.001);
     export(&r).unwrap();

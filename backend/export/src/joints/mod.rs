@@ -1,7 +1,13 @@
 //! Joint angles for an exported path: the built-in two-link arm (closed
 //! form) and any arm from its URDF (`urdf-rs` and `k`, warm-started
-//! numerical IK, checked by forward kinematics).
+//! numerical IK, checked by forward kinematics; the UR family in closed
+//! form, on the branch sequence that works over the whole path).
 
+mod closed;
+
+use std::f64::consts::PI;
+
+use crate::ur::UrKinematics;
 use crate::{ExportError, PathSample};
 
 /// Joint angles of the built-in two-link arm (`silc teach --robot arm`) for
@@ -84,6 +90,8 @@ pub struct UrdfArm {
     /// Every joint's velocity limit from the URDF (rad/s; 0 where it gives
     /// none).
     pub velocity_limits: Vec<f64>,
+    /// The arm's closed-form kinematics, where it is one of the UR family.
+    ur: Option<UrKinematics>,
 }
 
 /// How far inside its URDF's position limits a solved joint stays (rad): a
@@ -149,7 +157,7 @@ impl UrdfArm {
                 .find(&end_joint)
                 .ok_or_else(|| ExportError::invalid("end_joint", "lost without limits"))?,
         );
-        Ok(Self {
+        let mut arm = Self {
             arm,
             free,
             robot_name: robot.name.clone(),
@@ -161,7 +169,22 @@ impl UrdfArm {
             start: None,
             limits,
             velocity_limits,
-        })
+            ur: None,
+        };
+        arm.ur = arm.fit_ur();
+        Ok(arm)
+    }
+
+    /// Every joint's range as the solve keeps it (the margin inside the
+    /// URDF's limits; a turn either way for a continuous joint).
+    fn ranges(&self) -> Vec<(f64, f64)> {
+        self.arm
+            .iter_joints()
+            .map(|j| match &j.limits {
+                Some(r) => (r.min, r.max),
+                None => (-PI, PI),
+            })
+            .collect()
     }
 
     /// The same arm, its solve starting from `q` (where the arm is now: one
@@ -204,22 +227,33 @@ impl UrdfArm {
         Ok(self.base.inverse() * self.arm.end_transform())
     }
 
-    /// Where the end of the chain is for joint angles `q` (m).
+    /// Where the end of the chain is for joint angles `q` (m), within the
+    /// joints' limits or not.
     ///
     /// # Errors
     /// `q` of the wrong length.
     pub fn forward(&self, q: &[f64]) -> Result<[f64; 3], ExportError> {
-        let t = self.pose_at(q)?.translation.vector;
+        let t = self.any_pose_at(q)?.translation.vector;
         Ok([t.x, t.y, t.z])
     }
 
+    /// The end of the chain in the targets' frame for any joint angles `q`
+    /// (the limits not checked).
+    fn any_pose_at(&self, q: &[f64]) -> Result<k::Isometry3<f64>, ExportError> {
+        self.free
+            .set_joint_positions(q)
+            .map_err(|e| ExportError::invalid("joints", e.to_string()))?;
+        Ok(self.base.inverse() * self.free.end_transform())
+    }
+
     /// Where the end of the chain is and how it is turned (a quaternion
-    /// `[w, x, y, z]`) for joint angles `q`.
+    /// `[w, x, y, z]`) for joint angles `q`, within the joints' limits or
+    /// not.
     ///
     /// # Errors
-    /// `q` of the wrong length or outside the joints' limits.
+    /// `q` of the wrong length.
     pub fn forward_pose(&self, q: &[f64]) -> Result<([f64; 3], [f64; 4]), ExportError> {
-        let pose = self.pose_at(q)?;
+        let pose = self.any_pose_at(q)?;
         let (t, r) = (pose.translation.vector, pose.rotation);
         Ok(([t.x, t.y, t.z], [r.w, r.i, r.j, r.k]))
     }
@@ -257,10 +291,23 @@ impl UrdfArm {
         aim: Aim<'_>,
         done: impl Fn(f64),
     ) -> Result<Vec<Vec<f64>>, ExportError> {
+        let mut seeds = self.seeds();
+        if let Some(ur) = &self.ur {
+            match aim {
+                // The tool turned as the path says: every sample's branches
+                // in closed form, and the sequence over them that works.
+                Aim::Given(_) | Aim::AsAtFirst => {
+                    let rotations = self.rotations(samples, aim, &seeds)?;
+                    return self.on_branches(ur, samples, &rotations, &seeds[0]);
+                }
+                // Position only: every branch of the first sample's pose is
+                // a start of its own.
+                Aim::Free => seeds.extend(self.branch_seeds(ur, samples, &seeds[0])),
+            }
+        }
         // Several starts (the arm's posture branches: elbow up or down, the
         // shoulder turned either way); a path is refused only when it fails
         // from every one, with the last start's full count and reason.
-        let seeds = self.seeds();
         let last = seeds.len() - 1;
         let mut refused = ExportError::invalid("frame", "no posture found");
         for (k, seed) in seeds.iter().enumerate() {
@@ -297,14 +344,7 @@ impl UrdfArm {
     /// many arms), zero where it is within the limits, and the middle with
     /// the joints turned a quarter of their range each way, alternately.
     fn seeds(&self) -> Vec<Vec<f64>> {
-        let ranges: Vec<(f64, f64)> = self
-            .arm
-            .iter_joints()
-            .map(|j| match &j.limits {
-                Some(r) => (r.min, r.max),
-                None => (-std::f64::consts::PI, std::f64::consts::PI),
-            })
-            .collect();
+        let ranges = self.ranges();
         let mid: Vec<f64> = ranges.iter().map(|(a, b)| 0.5 * (a + b)).collect();
         let mut seeds: Vec<Vec<f64>> = self.start.iter().cloned().collect();
         seeds.push(mid.clone());
@@ -342,7 +382,13 @@ impl UrdfArm {
         seed: &[f64],
         aim: Aim<'_>,
     ) -> Result<Vec<Vec<f64>>, ExportError> {
-        self.track(samples, seed, aim, false, &|_| {})
+        match (&self.ur, aim) {
+            (Some(ur), Aim::Given(_) | Aim::AsAtFirst) => {
+                let rotations = self.rotations(samples, aim, &[seed.to_vec()])?;
+                self.on_branches(ur, samples, &rotations, seed)
+            }
+            _ => self.track(samples, seed, aim, false, &|_| {}),
+        }
     }
 
     /// Tracks the samples from `seed`, each solved from the previous one;
@@ -357,10 +403,12 @@ impl UrdfArm {
     ) -> Result<Vec<Vec<f64>>, ExportError> {
         self.arm.set_joint_positions_clamped(seed);
         // From far away (the first sample, or to be sure of a first miss)
-        // it may take hundreds of steps; from the neighbouring sample's
-        // posture a few.
+        // it may take hundreds of damped steps; from the neighbouring
+        // sample's posture a few full Gauss–Newton steps (a damped step
+        // there took ten times as many: the Panda's 60 s export 1.05 s →
+        // 0.13 s).
         let cold = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 500);
-        let warm = k::JacobianIkSolver::new(1e-8, 1.0, 0.5, 60);
+        let warm = k::JacobianIkSolver::new(1e-8, 1.0, 1.0, 60);
         let position_only = k::Constraints {
             rotation_x: false,
             rotation_y: false,
