@@ -51,12 +51,32 @@ impl JointRange {
 }
 
 /// The names of the UR family's eight branches, by label.
-pub fn branch_name(label: u8) -> String {
+pub fn ur_branch(label: u8) -> String {
     format!(
         "shoulder {}, wrist {}, elbow {}",
         if label & 4 == 0 { "left" } else { "right" },
         if label & 2 == 0 { "up" } else { "down" },
         if label & 1 == 0 { "up" } else { "down" }
+    )
+}
+
+/// An arm's branches: how many labels, and each one's name.
+pub struct Branches<'a> {
+    pub count: u8,
+    pub name: &'a dyn Fn(u8) -> String,
+}
+
+/// The names of the Panda's four branches (for one seventh joint), by
+/// label.
+pub fn panda_branch(label: u8) -> String {
+    format!(
+        "joint 6's {} solution, shoulder {}",
+        if label & 2 == 0 { "first" } else { "second" },
+        if label & 1 == 0 {
+            "forward"
+        } else {
+            "turned over"
+        }
     )
 }
 
@@ -77,19 +97,20 @@ pub struct NoSequence {
 ///
 /// # Errors
 /// No sequence: per branch, where it fails and why; `s` names each sample.
-pub fn sequence(
-    solutions: &[Vec<(u8, [f64; 6])>],
+pub fn sequence<const N: usize>(
+    solutions: &[Vec<(u8, [f64; N])>],
     joints: &[JointRange],
     reference: &[f64],
+    branches: &Branches<'_>,
     s: &dyn Fn(usize) -> f64,
 ) -> Result<Vec<Vec<f64>>, NoSequence> {
     // The candidates: solutions every joint can hold.
-    let held: Vec<Vec<(u8, [f64; 6])>> = solutions
+    let held: Vec<Vec<(u8, [f64; N])>> = solutions
         .iter()
         .map(|sols| {
             sols.iter()
                 .filter_map(|(label, q)| {
-                    let mut h = [0.0; 6];
+                    let mut h = [0.0; N];
                     for (j, r) in joints.iter().enumerate() {
                         h[j] = r.held(q[j])?;
                     }
@@ -98,7 +119,7 @@ pub fn sequence(
                 .collect()
         })
         .collect();
-    let step = |a: &[f64; 6], b: &[f64; 6]| {
+    let step = |a: &[f64; N], b: &[f64; N]| {
         joints
             .iter()
             .enumerate()
@@ -135,19 +156,19 @@ pub fn sequence(
             }
         }
         if c_i.iter().all(|c| c.is_infinite()) {
-            return Err(diagnose(solutions, &held, joints, s, i));
+            return Err(diagnose(solutions, &held, joints, branches, s, i));
         }
         cost.push(c_i);
         from.push(f_i);
     }
     if n == 0 || held[0].is_empty() {
-        return Err(diagnose(solutions, &held, joints, s, 0));
+        return Err(diagnose(solutions, &held, joints, branches, s, 0));
     }
     // Back from the cheapest end.
     let mut c = (0..cost[n - 1].len())
         .min_by(|&a, &b| cost[n - 1][a].total_cmp(&cost[n - 1][b]))
         .unwrap_or(0);
-    let mut picked = vec![[0.0; 6]; n];
+    let mut picked = vec![[0.0; N]; n];
     for i in (0..n).rev() {
         picked[i] = held[i][c].1;
         c = from[i][c];
@@ -168,8 +189,8 @@ pub fn sequence(
 ///
 /// # Errors
 /// The name of a joint no number of turns puts within its range.
-fn unwrap_within(
-    q: &mut [[f64; 6]],
+fn unwrap_within<const N: usize>(
+    q: &mut [[f64; N]],
     joints: &[JointRange],
     reference: &[f64],
 ) -> Result<(), String> {
@@ -203,17 +224,18 @@ fn unwrap_within(
 
 /// What became of each branch followed on its own from the first sample:
 /// where it leaves the arm's reach, passes a limit or flips.
-fn diagnose(
-    solutions: &[Vec<(u8, [f64; 6])>],
-    held: &[Vec<(u8, [f64; 6])>],
+fn diagnose<const N: usize>(
+    solutions: &[Vec<(u8, [f64; N])>],
+    held: &[Vec<(u8, [f64; N])>],
     joints: &[JointRange],
+    names: &Branches<'_>,
     s: &dyn Fn(usize) -> f64,
     stuck_at: usize,
 ) -> NoSequence {
     let unreachable: Vec<usize> = (0..held.len()).filter(|&i| held[i].is_empty()).collect();
     let mut branches = Vec::new();
-    for label in 0..8u8 {
-        let mut prev: Option<[f64; 6]> = None;
+    for label in 0..names.count {
+        let mut prev: Option<[f64; N]> = None;
         let mut why = None;
         for (i, sols) in solutions.iter().enumerate() {
             let Some((_, q)) = sols.iter().find(|(l, _)| *l == label) else {
@@ -235,7 +257,7 @@ fn diagnose(
                 ));
                 break;
             }
-            let h: [f64; 6] = std::array::from_fn(|j| joints[j].held(q[j]).unwrap_or(q[j]));
+            let h: [f64; N] = std::array::from_fn(|j| joints[j].held(q[j]).unwrap_or(q[j]));
             if let Some(p) = prev
                 && let Some((j, r)) = joints
                     .iter()
@@ -254,7 +276,7 @@ fn diagnose(
         }
         branches.push(format!(
             "{}: {}",
-            branch_name(label),
+            (names.name)(label),
             why.unwrap_or_else(|| "follows the path".into())
         ));
     }

@@ -10,6 +10,7 @@ mod branches;
 mod joint_timing;
 mod joints;
 pub mod mcap;
+pub mod panda;
 mod request;
 pub mod rosbag;
 mod solve;
@@ -18,7 +19,8 @@ pub mod ur;
 mod writers;
 pub use joint_timing::{DEFAULT_JOINT_PERIOD_S, JointLimit, JointTiming};
 pub use joints::{
-    Aim, Joints, ORIENTATION_TOLERANCE_RAD, POSITION_MARGIN_RAD, UrdfArm, two_link_joints,
+    Aim, ClosedForm, Joints, ORIENTATION_TOLERANCE_RAD, POSITION_MARGIN_RAD, UrdfArm,
+    two_link_joints,
 };
 pub use request::{
     ArmNotes, ExportRequest, NamedArm, ReachReport, Rendered, StoredPath, reach, render,

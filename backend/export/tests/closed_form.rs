@@ -6,7 +6,7 @@
 
 use std::f64::consts::PI;
 
-use silc_export::{About, ExportRequest, StoredPath, UrdfArm, render};
+use silc_export::{About, ClosedForm, ExportRequest, StoredPath, UrdfArm, render};
 use silc_learner::{Grid, PathSpec, Profile};
 
 const URDF_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
@@ -36,9 +36,9 @@ fn wrapped_distance(a: f64, b: f64) -> f64 {
 fn every_solution_reproduces_the_urdfs_pose_and_all_eight_branches_are_found() {
     for name in ["ur5", "ur10", "ur5-joint-limited"] {
         let arm = UrdfArm::new(&urdf(name), None).unwrap();
-        let ur = arm
-            .closed_form()
-            .unwrap_or_else(|| panic!("{name}: no closed form"));
+        let Some(ClosedForm::Ur(ur)) = arm.closed_form() else {
+            panic!("{name}: no closed form of the UR family");
+        };
         let mut rng = Stream(0x9e37_79b9_7f4a_7c15);
         let mut eight = 0;
         for _ in 0..1000 {
@@ -102,7 +102,9 @@ fn no_branch_exists_that_the_closed_form_misses() {
     for name in ["ur5", "ur10"] {
         let text = urdf(name);
         let arm = UrdfArm::new(&text, None).unwrap();
-        let ur = arm.closed_form().unwrap();
+        let Some(ClosedForm::Ur(ur)) = arm.closed_form() else {
+            panic!("{name}: no closed form");
+        };
         let mut robot = urdf_rs::read_from_string(&text).unwrap();
         for j in &mut robot.joints {
             (j.limit.lower, j.limit.upper) = (-1e6, 1e6);
@@ -148,11 +150,69 @@ fn no_branch_exists_that_the_closed_form_misses() {
 }
 
 #[test]
-fn an_arm_that_is_not_a_ur_keeps_the_numerical_solver() {
-    for name in ["panda", "six-joint-demo"] {
-        let arm = UrdfArm::new(&urdf(name), None).unwrap();
-        assert!(arm.closed_form().is_none(), "{name}");
+fn an_arm_of_neither_family_keeps_the_numerical_solver() {
+    let arm = UrdfArm::new(&urdf("six-joint-demo"), None).unwrap();
+    assert!(arm.closed_form().is_none());
+}
+
+fn pose_of(p: [f64; 3], r: [f64; 4]) -> k::Isometry3<f64> {
+    k::Isometry3::from_parts(
+        k::Translation3::new(p[0], p[1], p[2]),
+        k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(r[0], r[1], r[2], r[3])),
+    )
+}
+
+#[test]
+fn the_pandas_solutions_over_its_seventh_joint_reproduce_the_urdfs_pose() {
+    let arm = UrdfArm::new(&urdf("panda"), None).unwrap();
+    let Some(ClosedForm::Panda(panda)) = arm.closed_form() else {
+        panic!("the Panda has no closed form");
+    };
+    let (lo, hi) = (
+        [
+            -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+        ],
+        [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+    );
+    let mut rng = Stream(0x0123_4567_89ab_cdef);
+    let mut four = 0;
+    for _ in 0..1000 {
+        // The elbow bent past 0.467 rad short of stretched: the closed form's
+        // elbow (its mirror, q4 in −0.467…−0.07 rad, is left to the
+        // numerical solve).
+        let mut q: [f64; 7] = std::array::from_fn(|j| lo[j] + (hi[j] - lo[j]) * rng.next());
+        q[3] = lo[3] + (-0.47 - lo[3]) * rng.next();
+        let (p, r) = arm.forward_pose(&q).unwrap();
+        let pose = pose_of(p, r);
+        let solutions = panda.solutions(&pose, q[6], q[0]);
+        if solutions.len() == 4 {
+            four += 1;
+        }
+        for (label, s) in &solutions {
+            let (sp, sr) = arm.forward_pose(s).unwrap();
+            let dp = (0..3).map(|k| (sp[k] - p[k]).powi(2)).sum::<f64>().sqrt();
+            assert!(dp <= 1e-9, "branch {label}: {dp:e} m off");
+            assert!(pose_of(sp, sr).rotation.angle_to(&pose.rotation) <= 1e-8);
+            assert_eq!(s[6], q[6], "the seventh joint as given");
+        }
+        assert!(
+            solutions.iter().any(|(_, s)| s
+                .iter()
+                .zip(&q)
+                .all(|(a, b)| wrapped_distance(*a, *b) < 1e-7)),
+            "the posture {q:?} is not among its pose's solutions"
+        );
+        // Over the seventh joint: every solution found at another angle is
+        // the same pose too.
+        for q7 in [-2.5, -1.0, 0.0, 1.0, 2.5] {
+            for (_, s) in panda.solutions(&pose, q7, q[0]) {
+                let (sp, _) = arm.forward_pose(&s).unwrap();
+                let dp = (0..3).map(|k| (sp[k] - p[k]).powi(2)).sum::<f64>().sqrt();
+                assert!(dp <= 1e-9, "q7 {q7}: {dp:e} m off");
+            }
+        }
     }
+    assert!(four > 500, "four branches at only {four} of 1000 postures");
 }
 
 /// A tangential path behind the UR5's `base_link` (azimuths `from`…`to` in

@@ -193,11 +193,9 @@ fn export(r: &ExportRequest) -> Result<Rendered, ExportError> {
 
 #[test]
 fn where_a_joint_would_pass_its_limit_the_path_is_slowed_to_it() {
-    // The Panda at (−0.2, −0.15, 0.3) along the normal (a scripting user saw
-    // joints 5 and 7 at 7.8–8 rad/s against 2.61 there, tool fixed); the UR5
-    // over its base, its wrist 3 turning fast near the wrist singularity.
+    // The UR5 over its base, its wrist turning fast near the wrist
+    // singularity; the UR10 near its own.
     for (arm, at, orientation) in [
-        ("panda", [-0.2, -0.15, 0.3], "normal"),
         ("ur5", [-0.5, 0.1, 0.5], "fixed"),
         ("ur10", [-0.2, 0.2, 0.2], "fixed"),
     ] {
@@ -228,11 +226,25 @@ fn where_a_joint_would_pass_its_limit_the_path_is_slowed_to_it() {
         };
         assert!(t.acceleration_source.contains(source), "{arm}: {t:?}");
     }
-    // Tool fixed there, the Panda would have to run its first joint within
-    // the margin of its limit: refused, saying which joint.
+    // The Panda at (−0.2, −0.15, 0.3), where a scripting user saw joints 5
+    // and 7 at 7.8–8 rad/s against 2.61 and joint 6 on its limit: along the
+    // normal solved in closed form (its seventh joint held), within every
+    // limit; the tool fixed as at the first point, it would have to run its
+    // first joint within the margin of its limit on the one branch that
+    // gets that far: refused, saying what became of each branch.
+    let r = export(&request("panda", [-0.2, -0.15, 0.3], "normal", true)).unwrap();
+    assert_within("panda", &r.text, "panda along the normal");
     let e = export(&request("panda", [-0.2, -0.15, 0.3], "fixed", true)).unwrap_err();
     assert_eq!(e.field(), Some("frame"));
-    assert!(e.to_string().contains("panda_joint1"), "{e}");
+    let text = e.to_string();
+    assert!(
+        text.contains("joint 6's second solution, shoulder forward: panda_joint1 would need"),
+        "{text}"
+    );
+    assert!(
+        text.contains("the seventh joint tried at every 0.05 rad"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -1,29 +1,56 @@
-//! The UR family's arms in closed form: the chain fitted to the URDF, the
-//! tool's orientation along the path, every sample's branches and the
-//! sequence over them that works (`crate::branches`).
+//! The arms with closed-form kinematics — the UR family, the Panda — the
+//! chain fitted to the URDF, the tool's orientation along the path, every
+//! sample's branches and the sequence over them that works
+//! (`crate::branches`); for the Panda, the seventh joint held at one angle
+//! over the path, scanned from where the arm is.
 
 use std::f64::consts::PI;
 
 use super::{Aim, UrdfArm};
-use crate::branches::{self, JointRange};
+use crate::branches::{self, Branches, JointRange, NoSequence};
+use crate::panda::PandaKinematics;
 use crate::ur::UrKinematics;
 use crate::{ExportError, PathSample};
 
-impl UrdfArm {
-    /// The arm's closed-form kinematics, where it is one of the UR family:
-    /// fitted to the URDF and checked against it at many postures.
-    pub fn closed_form(&self) -> Option<&UrKinematics> {
-        self.ur.as_ref()
-    }
+/// An arm's closed-form kinematics, where it has one.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClosedForm {
+    /// The UR family: eight branches.
+    Ur(UrKinematics),
+    /// The Panda (FR3): four branches for each angle of its seventh joint.
+    Panda(PandaKinematics),
+}
 
-    /// Fits the UR family's chain to this arm, if it has six joints.
-    pub(super) fn fit_ur(&self) -> Option<UrKinematics> {
-        if self.joint_names.len() != 6 {
-            return None;
-        }
-        let ranges = self.ranges();
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut posture = || -> [f64; 6] {
+/// The step between the seventh joint's angles the Panda's solve scans (rad).
+const Q7_STEP_RAD: f64 = 0.05;
+
+/// A Panda sequence whose joints turn at most this fast along the path
+/// (rad/m) is taken at once; else the seventh joint's other angles are
+/// tried and the smoothest kept.
+const SMOOTH_RAD_PER_M: f64 = 20.0;
+
+/// The fastest any joint of `q` turns per metre of the path (`samples`):
+/// the largest step between neighbours over the path between them (at
+/// least 0.1 mm, so that samples at rest do not count).
+fn turn_rate(q: &[Vec<f64>], samples: &[PathSample]) -> f64 {
+    q.windows(2)
+        .zip(samples.windows(2))
+        .map(|(w, s)| {
+            let step = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f64, f64::max);
+            step / (s[1].s_m - s[0].s_m).abs().max(1e-4)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Deterministic postures spread over `ranges` (within a turn).
+fn postures<const N: usize>(ranges: &[(f64, f64)], count: usize, seed: u64) -> Vec<[f64; N]> {
+    let mut state = seed;
+    (0..count)
+        .map(|_| {
             std::array::from_fn(|j| {
                 state ^= state << 13;
                 state ^= state >> 7;
@@ -32,10 +59,35 @@ impl UrdfArm {
                 let (lo, hi) = (ranges[j].0.max(-PI), ranges[j].1.min(PI));
                 lo + (hi - lo) * u
             })
-        };
-        let fit: Vec<[f64; 6]> = (0..12).map(|_| posture()).collect();
-        let check: Vec<[f64; 6]> = (0..40).map(|_| posture()).collect();
-        UrKinematics::fit(|q| self.pose_at(q).ok(), &fit, &check)
+        })
+        .collect()
+}
+
+impl UrdfArm {
+    /// The arm's closed-form kinematics, where it is one of the UR family
+    /// or a Panda: fitted to the URDF and checked against it at many
+    /// postures.
+    pub fn closed_form(&self) -> Option<&ClosedForm> {
+        self.closed.as_ref()
+    }
+
+    /// Fits the UR family's chain (six joints) or the Panda's (seven).
+    pub(super) fn fit_closed_form(&self) -> Option<ClosedForm> {
+        let ranges = self.ranges();
+        match self.joint_names.len() {
+            6 => UrKinematics::fit(
+                |q| self.pose_at(q).ok(),
+                &postures(&ranges, 12, 0x2545_f491_4f6c_dd1d),
+                &postures(&ranges, 40, 0x9e37_79b9_7f4a_7c15),
+            )
+            .map(ClosedForm::Ur),
+            7 => PandaKinematics::fit(
+                |q| self.pose_at(q).ok(),
+                &postures(&ranges, 40, 0x2545_f491_4f6c_dd1d),
+            )
+            .map(ClosedForm::Panda),
+            _ => None,
+        }
     }
 
     /// The tool's orientation at every sample: as given, or as the first
@@ -90,7 +142,7 @@ impl UrdfArm {
     /// closed form.
     pub(super) fn branch_seeds(
         &self,
-        ur: &UrKinematics,
+        closed: &ClosedForm,
         samples: &[PathSample],
         seed: &[f64],
     ) -> Vec<Vec<f64>> {
@@ -106,9 +158,21 @@ impl UrdfArm {
             return Vec::new();
         };
         let ranges = self.ranges();
-        ur.solutions(&pose, q[5])
+        let solutions: Vec<Vec<f64>> = match closed {
+            ClosedForm::Ur(ur) => ur
+                .solutions(&pose, q[5])
+                .into_iter()
+                .map(|(_, s)| s.to_vec())
+                .collect(),
+            ClosedForm::Panda(panda) => panda
+                .solutions(&pose, q[6], q[0])
+                .into_iter()
+                .map(|(_, s)| s.to_vec())
+                .collect(),
+        };
+        solutions
             .into_iter()
-            .map(|(_, s)| {
+            .map(|s| {
                 s.iter()
                     .zip(&ranges)
                     .map(|(v, (lo, hi))| {
@@ -124,29 +188,24 @@ impl UrdfArm {
 
     /// Joint angles for every sample in closed form, the tool turned by
     /// `rotations`: the branch sequence over the whole path that stays
-    /// within the limits with no flip, beginning nearest `reference`.
+    /// within the limits with no flip, beginning nearest `reference`; for
+    /// the Panda with its seventh joint at one angle over the path, the
+    /// angles scanned from `reference`'s outwards.
     ///
     /// # Errors
     /// No such sequence: the points no branch reaches, and what became of
-    /// each branch.
+    /// each branch (for the Panda, at the seventh joint's angle nearest
+    /// `reference`'s).
     pub(super) fn on_branches(
         &self,
-        ur: &UrKinematics,
+        closed: &ClosedForm,
         samples: &[PathSample],
         rotations: &[k::UnitQuaternion<f64>],
         reference: &[f64],
     ) -> Result<Vec<Vec<f64>>, ExportError> {
-        let solutions: Vec<_> = samples
-            .iter()
-            .zip(rotations)
-            .map(|(s, r)| {
-                let [x, y, z] = s.position_m;
-                ur.solutions(
-                    &k::Isometry3::from_parts(k::Translation3::new(x, y, z), *r),
-                    reference[5],
-                )
-            })
-            .collect();
+        if samples.is_empty() {
+            return Ok(Vec::new());
+        }
         let joints: Vec<JointRange> = self
             .joint_names
             .iter()
@@ -157,31 +216,112 @@ impl UrdfArm {
                 hi,
             })
             .collect();
-        branches::sequence(&solutions, &joints, reference, &|i| samples[i].s_m).map_err(|no| {
-            let points: Vec<f64> = if no.unreachable.is_empty() {
-                vec![samples[no.stuck_at.min(samples.len() - 1)].s_m]
-            } else {
-                no.unreachable.iter().map(|&i| samples[i].s_m).collect()
-            };
-            let message = if no.unreachable.is_empty() {
-                format!(
-                    "frame: no branch of {} follows the path within its joint limits without a flip, stuck at s = {:.4} m ({})",
-                    self.robot_name,
-                    points[0],
-                    no.branches.join("; ")
-                )
-            } else {
-                format!(
-                    "frame: {} point(s) the URDF arm cannot reach within its joint limits on any branch, the first at s = {:.4} m ({})",
-                    points.len(),
-                    points[0],
-                    no.branches.join("; ")
-                )
-            };
-            ExportError::Unreachable {
-                message,
-                points_s_m: points,
+        let pose = |i: usize| {
+            let [x, y, z] = samples[i].position_m;
+            k::Isometry3::from_parts(k::Translation3::new(x, y, z), rotations[i])
+        };
+        let s = |i: usize| samples[i].s_m;
+        let refused = match closed {
+            ClosedForm::Ur(ur) => {
+                let solutions: Vec<_> = (0..samples.len())
+                    .map(|i| ur.solutions(&pose(i), reference[5]))
+                    .collect();
+                let names = Branches {
+                    count: 8,
+                    name: &branches::ur_branch,
+                };
+                match branches::sequence(&solutions, &joints, reference, &names, &s) {
+                    Ok(q) => return Ok(q),
+                    Err(no) => (no, String::new()),
+                }
             }
-        })
+            ClosedForm::Panda(panda) => {
+                let (lo, hi) = (joints[6].lo, joints[6].hi);
+                let steps = ((hi - lo) / Q7_STEP_RAD).floor() as usize;
+                let mut angles: Vec<f64> = (0..=steps)
+                    .map(|k| lo + k as f64 * Q7_STEP_RAD)
+                    .chain([reference[6].clamp(lo, hi)])
+                    .collect();
+                angles.sort_by(|a, b| {
+                    (a - reference[6])
+                        .abs()
+                        .total_cmp(&(b - reference[6]).abs())
+                });
+                let names = Branches {
+                    count: 4,
+                    name: &branches::panda_branch,
+                };
+                let mut first: Option<NoSequence> = None;
+                // The smoothest sequence found, by its fastest turn per metre.
+                let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
+                for q7 in &angles {
+                    // A quick look at every 32nd sample before them all.
+                    let coarse = (0..samples.len())
+                        .step_by(32)
+                        .all(|i| !panda.solutions(&pose(i), *q7, reference[0]).is_empty());
+                    if !coarse && first.is_some() {
+                        continue;
+                    }
+                    let solutions: Vec<_> = (0..samples.len())
+                        .map(|i| panda.solutions(&pose(i), *q7, reference[0]))
+                        .collect();
+                    match branches::sequence(&solutions, &joints, reference, &names, &s) {
+                        Ok(q) => {
+                            let rate = turn_rate(&q, samples);
+                            if rate <= SMOOTH_RAD_PER_M {
+                                return Ok(q);
+                            }
+                            if best.as_ref().is_none_or(|(r, _)| rate < *r) {
+                                best = Some((rate, q));
+                            }
+                        }
+                        Err(no) => {
+                            first.get_or_insert(no);
+                        }
+                    }
+                }
+                if let Some((_, q)) = best {
+                    return Ok(q);
+                }
+                let no = first.expect("at least one angle of the seventh joint");
+                let nearest = angles.first().copied().unwrap_or(reference[6]);
+                (
+                    no,
+                    format!(
+                        "; the seventh joint tried at every {Q7_STEP_RAD} rad of its range, the branches said at {nearest:.3} rad"
+                    ),
+                )
+            }
+        };
+        Err(self.no_sequence(refused.0, &refused.1, samples))
+    }
+
+    /// A branch sequence's refusal as an export's: the points no branch
+    /// reaches (or where every sequence stops), and what became of each.
+    fn no_sequence(&self, no: NoSequence, also: &str, samples: &[PathSample]) -> ExportError {
+        let points: Vec<f64> = if no.unreachable.is_empty() {
+            vec![samples[no.stuck_at.min(samples.len() - 1)].s_m]
+        } else {
+            no.unreachable.iter().map(|&i| samples[i].s_m).collect()
+        };
+        let message = if no.unreachable.is_empty() {
+            format!(
+                "frame: no branch of {} follows the path within its joint limits without a flip, stuck at s = {:.4} m ({}{also})",
+                self.robot_name,
+                points[0],
+                no.branches.join("; ")
+            )
+        } else {
+            format!(
+                "frame: {} point(s) the URDF arm cannot reach within its joint limits on any branch, the first at s = {:.4} m ({}{also})",
+                points.len(),
+                points[0],
+                no.branches.join("; ")
+            )
+        };
+        ExportError::Unreachable {
+            message,
+            points_s_m: points,
+        }
     }
 }

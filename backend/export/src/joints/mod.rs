@@ -5,9 +5,10 @@
 
 mod closed;
 
+pub use closed::ClosedForm;
+
 use std::f64::consts::PI;
 
-use crate::ur::UrKinematics;
 use crate::{ExportError, PathSample};
 
 /// Joint angles of the built-in two-link arm (`silc teach --robot arm`) for
@@ -90,8 +91,8 @@ pub struct UrdfArm {
     /// Every joint's velocity limit from the URDF (rad/s; 0 where it gives
     /// none).
     pub velocity_limits: Vec<f64>,
-    /// The arm's closed-form kinematics, where it is one of the UR family.
-    ur: Option<UrKinematics>,
+    /// The arm's closed-form kinematics, where it has one.
+    closed: Option<ClosedForm>,
 }
 
 /// How far inside its URDF's position limits a solved joint stays (rad): a
@@ -169,9 +170,9 @@ impl UrdfArm {
             start: None,
             limits,
             velocity_limits,
-            ur: None,
+            closed: None,
         };
-        arm.ur = arm.fit_ur();
+        arm.closed = arm.fit_closed_form();
         Ok(arm)
     }
 
@@ -292,17 +293,28 @@ impl UrdfArm {
         done: impl Fn(f64),
     ) -> Result<Vec<Vec<f64>>, ExportError> {
         let mut seeds = self.seeds();
-        if let Some(ur) = &self.ur {
+        // The closed form's refusal, where the numerical solve is tried
+        // after it (the Panda's seventh joint held at one angle may not
+        // follow a path the numerical solve, turning it, does).
+        let mut closed_refusal = None;
+        if let Some(closed) = &self.closed {
             match aim {
                 // The tool turned as the path says: every sample's branches
                 // in closed form, and the sequence over them that works.
                 Aim::Given(_) | Aim::AsAtFirst => {
                     let rotations = self.rotations(samples, aim, &seeds)?;
-                    return self.on_branches(ur, samples, &rotations, &seeds[0]);
+                    match (
+                        self.on_branches(closed, samples, &rotations, &seeds[0]),
+                        closed,
+                    ) {
+                        (Ok(q), _) => return Ok(q),
+                        (Err(e), ClosedForm::Ur(_)) => return Err(e),
+                        (Err(e), ClosedForm::Panda(_)) => closed_refusal = Some(e),
+                    }
                 }
                 // Position only: every branch of the first sample's pose is
                 // a start of its own.
-                Aim::Free => seeds.extend(self.branch_seeds(ur, samples, &seeds[0])),
+                Aim::Free => seeds.extend(self.branch_seeds(closed, samples, &seeds[0])),
             }
         }
         // Several starts (the arm's posture branches: elbow up or down, the
@@ -319,7 +331,7 @@ impl UrdfArm {
                 Err(_) => {}
             }
         }
-        Err(refused)
+        Err(closed_refusal.unwrap_or(refused))
     }
 
     /// The least distance of any joint to its position limits over `q`
@@ -382,10 +394,10 @@ impl UrdfArm {
         seed: &[f64],
         aim: Aim<'_>,
     ) -> Result<Vec<Vec<f64>>, ExportError> {
-        match (&self.ur, aim) {
-            (Some(ur), Aim::Given(_) | Aim::AsAtFirst) => {
+        match (&self.closed, aim) {
+            (Some(closed), Aim::Given(_) | Aim::AsAtFirst) => {
                 let rotations = self.rotations(samples, aim, &[seed.to_vec()])?;
-                self.on_branches(ur, samples, &rotations, seed)
+                self.on_branches(closed, samples, &rotations, seed)
             }
             _ => self.track(samples, seed, aim, false, &|_| {}),
         }
