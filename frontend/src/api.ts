@@ -49,6 +49,8 @@ export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: Pr
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
 export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
 export type UrdfEntry = Schemas["UrdfEntry"];
+/** How a joint trajectory holds the arm's joint limits (the export's `x-silc-joint-timing` header). */
+export type JointTiming = Schemas["JointTiming"];
 /** Every sample of a trial, by columns. */
 export type Samples = Schemas["SampleColumns"];
 /** One sample, as the live stream sends it. */

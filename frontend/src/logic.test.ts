@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import { View, Polyline, profilePoints, hit, shapeFromDrag, evaluate, niceStep, pushForce, clampPx } from "./geometry";
 import { Series, envelope, interpolate } from "./buffer";
-import { describeFields, describeReach, reachQuery, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, exportFileName, unreachable } from "./requests";
+import { describeFields, describeReach, reachQuery, exportUses, proposeName, inputFor, presetInputs, newSessionBody, exportQuery, EXPORT_EXTENSION, plainMessage, checkInputs, paramInputs, paramsPatch, exportFileName, unreachable, describeJointTiming } from "./requests";
 import { PARAMS_FORM, SESSION_FORM } from "./forms.test-support";
 import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
@@ -277,6 +277,19 @@ describe("export names and refusals", () => {
     expect(unreachable("frame: 252 point(s) the URDF arm cannot reach within its joint limits, the first at s = 0.0100 m (beyond the arm's reach)")).toEqual({ count: 252, firstS: 0.01 });
     expect(unreachable("200 point(s) outside the target's workspace, the first at s = 0.2010 m")).toEqual({ count: 200, firstS: 0.201 });
     expect(unreachable("max_velocity_m_s must be > 0")).toBeNull();
+    // The closed form's refusal says what became of each branch after it.
+    expect(unreachable("frame: 76 point(s) the URDF arm cannot reach within its joint limits on any branch, the first at s = 0.3001 m (shoulder left, wrist up, elbow up: out of reach at s = 0.3001 m; …)")).toEqual({ count: 76, firstS: 0.3001 });
+  });
+  it("say how a joint export holds the joints' limits", () => {
+    const header = JSON.stringify({
+      retimed: true, limiting_joint: "wrist_3_joint", limit: "acceleration", at_s_m: 0.1234, peak_velocity_share: 0.61, peak_acceleration_share: 0.963,
+      least_speed_share: 0.17, slowest_at_s_m: 0.25, duration_s: 3.18, sample_period_s: 0.008, acceleration_source: "ur_moveit_config",
+    });
+    expect(describeJointTiming(header)).toBe("re-timed for the joints' limits: wrist_3_joint at 96 % of its acceleration limit at s = 0.123 m, slowed to 17 % of the planned speed at s = 0.250 m; 3.18 s");
+    const kept = JSON.stringify({ retimed: false, limiting_joint: "elbow_joint", limit: "velocity", at_s_m: 0.4, peak_velocity_share: 0.2, peak_acceleration_share: 0.1, least_speed_share: null, slowest_at_s_m: null, duration_s: 2.09, sample_period_s: 0.008, acceleration_source: "x" });
+    expect(describeJointTiming(kept)).toBe("the joints within their limits as planned: elbow_joint at 20 % of its velocity limit at s = 0.400 m; 2.09 s");
+    expect(describeJointTiming(null)).toBe("");
+    expect(describeJointTiming("not json")).toBe("");
   });
 });
 

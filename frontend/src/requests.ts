@@ -1,7 +1,7 @@
 // What the forms send and how the server's answers map back onto them: pure
 // logic, unit-tested in logic.test.ts.
 
-import type { Preset, Scenario, SessionIn, SessionPatch } from "./api";
+import type { JointTiming, Preset, Scenario, SessionIn, SessionPatch } from "./api";
 import { bodyOf, inputsFrom, type Fields, type Read } from "./document";
 import { numberRule, outOfRule } from "./schema";
 
@@ -118,6 +118,30 @@ export function describeReach(r: { share: number; reachable: number; samples: nu
   }
   const first = r.first_unreachable_s_m != null ? `; the first point out at s = ${r.first_unreachable_s_m.toFixed(3)} m` : "";
   return `reach: ${Math.floor(r.share * 100)} % of the path (${r.reachable} of ${r.samples} points)${first}`;
+}
+
+/**
+ * How a joint export holds the arm's joint limits, in words: kept as the
+ * Cartesian plan, or re-timed in joint space (slowed where a joint would
+ * pass a limit), the joint that comes closest and where. `header`: the
+ * export's `x-silc-joint-timing` (JSON); none for other formats.
+ */
+export function describeJointTiming(header: string | null): string {
+  if (!header) return "";
+  let t: JointTiming;
+  try {
+    t = JSON.parse(header) as JointTiming;
+  } catch {
+    return "";
+  }
+  const pct = (x: number) => `${Math.round(100 * x)} %`;
+  const peak = Math.max(t.peak_velocity_share, t.peak_acceleration_share);
+  const how = t.retimed ? "re-timed for the joints' limits" : "the joints within their limits as planned";
+  const slowed =
+    t.retimed && t.least_speed_share != null && t.least_speed_share < 1 && t.slowest_at_s_m != null
+      ? `, slowed to ${pct(t.least_speed_share)} of the planned speed at s = ${t.slowest_at_s_m.toFixed(3)} m`
+      : "";
+  return `${how}: ${t.limiting_joint} at ${pct(peak)} of its ${t.limit} limit at s = ${t.at_s_m.toFixed(3)} m${slowed}; ${t.duration_s.toFixed(2)} s`;
 }
 
 /** What a format's export uses, in words, for the form. */

@@ -9,7 +9,7 @@ import { loadLatestSweep } from "./lab";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
-import { EXPORT_FIELDS, describeFields, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
+import { EXPORT_FIELDS, describeFields, describeJointTiming, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
 import { linkView, robotActivity, robotState } from "./robot";
@@ -714,7 +714,8 @@ async function exportAccepted(f: HTMLFormElement): Promise<void> {
   link.download = exportFileName(s.id, last.version, v("format"), v("arm"));
   link.click();
   URL.revokeObjectURL(link.href);
-  say(`exported accepted path v${last.version} as ${v("format")} (${link.download})`);
+  const timing = describeJointTiming(res.headers.get("x-silc-joint-timing"));
+  say(`exported accepted path v${last.version} as ${v("format")} (${link.download})${timing ? `; ${timing}` : ""}`);
 }
 
 /** The arms the server has URDFs for, offered for the joint trajectory. */

@@ -196,6 +196,40 @@ fn joint_trajectories_come_from_a_urdf_posted_or_named() {
     );
     assert_eq!(status, 200, "{}", String::from_utf8_lossy(&named));
     assert!(String::from_utf8_lossy(&named).contains("joint_names: [j1, j2, j3, j4, j5, j6]"));
+    // How the joints' limits are held: a header of JSON, and the file's
+    // comment; an untimed joint export is timed all the same.
+    let (status, head, body) = http_with_headers(
+        a,
+        "GET",
+        &format!(
+            "/api/v1/accepted-paths/{pid}/export?format=ros2-joint-trajectory&urdf_name=ur5&x_m=-0.3&y_m=0.155&z_m=0.3"
+        ),
+        &[],
+        b"",
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&body));
+    let timing = head
+        .lines()
+        .find_map(|l| l.strip_prefix("x-silc-joint-timing: "))
+        .expect("the joint timing header");
+    let timing: Value = serde_json::from_str(timing).unwrap();
+    assert!(
+        timing["limiting_joint"]
+            .as_str()
+            .unwrap()
+            .ends_with("_joint"),
+        "{timing}"
+    );
+    assert!(
+        timing["peak_velocity_share"].as_f64().unwrap() <= 1.0,
+        "{timing}"
+    );
+    assert!(timing["duration_s"].as_f64().unwrap() > 0.0, "{timing}");
+    assert!(String::from_utf8_lossy(&body).contains("# joint limits held"));
+    let at_zero = String::from_utf8_lossy(&body)
+        .matches("time_from_start: {sec: 0, nanosec: 0}")
+        .count();
+    assert_eq!(at_zero, 1, "only the first point at time 0");
     // The Panda from its ready posture (not the stretched zero, outside its
     // fourth joint's range), the path on a table in front of it; an end
     // link by its name.

@@ -4,39 +4,15 @@
 //! inverse kinematics, the joint limits held, the YAML written.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use silc_export::{About, ArmNotes, ExportRequest, NamedArm, StoredPath, render};
-use silc_learner::{Grid, PathSpec, Profile};
+use silc_export::{About, ExportRequest, render};
 use std::hint::black_box;
 
-const URDF_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
-
-fn library(name: &str) -> Result<NamedArm, silc_export::ExportError> {
-    let urdf = std::fs::read_to_string(format!("{URDF_DIR}{name}.urdf")).unwrap();
-    let notes = std::fs::read_to_string(format!("{URDF_DIR}{name}.arm.json"))
-        .ok()
-        .map(|t| ArmNotes::parse(&t).unwrap());
-    Ok(NamedArm::new(urdf, notes.as_ref()))
-}
-
-/// A taught path, 0.4 m with a 9 cm detour, from x = 0.5 m.
-fn taught() -> StoredPath {
-    let grid = Grid::new(0.4, 0.002).unwrap();
-    StoredPath {
-        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
-        profiles: vec![Profile::from_fn(grid, |s| {
-            0.09 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
-        })],
-    }
-}
+#[path = "../tests/support/mod.rs"]
+mod support;
+use support::{library, taught};
 
 fn about() -> About {
-    About {
-        session_id: 1,
-        session_name: "bench".into(),
-        accepted_path_id: 1,
-        version: 1,
-        scenario: serde_json::Value::Null,
-    }
+    support::about("bench")
 }
 
 fn export(c: &mut Criterion) {

@@ -25,23 +25,14 @@ use silc_learner::{NominalPath, TrialSample};
 use crate::ExportError;
 use crate::mcap::{FRAME, Recording};
 
-/// The fields of `/silc/state`, in order (the layout's labels).
-pub const STATE_FIELDS: [&str; 14] = [
-    "trial",
-    "t_s",
-    "s_m",
-    "speed_m_s",
-    "x_m",
-    "x2_m",
-    "v_m_s",
-    "v2_m_s",
-    "f_n",
-    "f2_n",
-    "reference_m",
-    "reference2_m",
-    "ef_n",
-    "ef2_n",
-];
+/// The labels of `/silc/state`'s values, in order: the trial, then the
+/// sample's columns (`TrialSample::COLUMNS`).
+pub fn state_labels() -> String {
+    std::iter::once("trial")
+        .chain(TrialSample::COLUMNS)
+        .collect::<Vec<_>>()
+        .join(",")
+}
 
 /// A rosbag2 folder's files: `metadata.yaml` and the MCAP file, by name.
 #[derive(Debug, Clone)]
@@ -190,30 +181,18 @@ fn pose_stamped(unix_ns: u64, p: [f64; 3]) -> Vec<u8> {
     c.0
 }
 
-fn state(trial: u32, s: &TrialSample) -> Vec<u8> {
+fn state(trial: u32, s: &TrialSample, labels: &str) -> Vec<u8> {
+    let values: Vec<f64> = std::iter::once(f64::from(trial))
+        .chain(s.to_array())
+        .collect();
+    let n = u32::try_from(values.len()).unwrap_or(u32::MAX);
     let mut c = Cdr::new();
     c.u32(1);
-    c.string(&STATE_FIELDS.join(","));
-    c.u32(STATE_FIELDS.len() as u32);
-    c.u32(STATE_FIELDS.len() as u32);
+    c.string(labels);
+    c.u32(n);
+    c.u32(n);
     c.u32(0);
-    let values = [
-        f64::from(trial),
-        s.t_s,
-        s.s_m,
-        s.speed_m_s,
-        s.position_m[0],
-        s.position_m[1],
-        s.velocity_m_s[0],
-        s.velocity_m_s[1],
-        s.force_n[0],
-        s.force_n[1],
-        s.reference_m[0],
-        s.reference_m[1],
-        s.force_error_n[0],
-        s.force_error_n[1],
-    ];
-    c.u32(values.len() as u32);
+    c.u32(n);
     for v in values {
         c.f64(v);
     }
@@ -268,6 +247,7 @@ pub fn write_rosbag2(r: &Recording<'_>, name: &str) -> Result<Bag, ExportError> 
             data,
         )
     };
+    let labels = state_labels();
     let mut previous_end: Option<u64> = None;
     for t in &r.trials {
         let base = previous_end.map_or(t.started_unix_ns, |end| {
@@ -280,7 +260,7 @@ pub fn write_rosbag2(r: &Recording<'_>, name: &str) -> Result<Bag, ExportError> 
             let p = path.to_cartesian(s.s_m, &s.position_m[..path.normal_axes()]);
             put(&mut w, 0, when, &wrench_stamped(when, s)).map_err(fail)?;
             put(&mut w, 1, when, &pose_stamped(when, [p.x, p.y, p.z])).map_err(fail)?;
-            put(&mut w, 2, when, &state(t.number, s)).map_err(fail)?;
+            put(&mut w, 2, when, &state(t.number, s, &labels)).map_err(fail)?;
         }
         if let Some(learned) = t.profile {
             let end = at(t.samples.last().map_or(0.0, |s| s.t_s));

@@ -9,11 +9,8 @@ use std::f64::consts::PI;
 use silc_export::{About, ClosedForm, ExportRequest, StoredPath, UrdfArm, render};
 use silc_learner::{Grid, PathSpec, Profile};
 
-const URDF_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
-
-fn urdf(name: &str) -> String {
-    std::fs::read_to_string(format!("{URDF_DIR}{name}.urdf")).unwrap()
-}
+mod support;
+use support::urdf;
 
 /// A deterministic stream of numbers in [0, 1).
 struct Stream(u64);
@@ -50,12 +47,7 @@ fn every_solution_reproduces_the_urdfs_pose_and_all_eight_branches_are_found() {
                 _ => -3.0 + 6.0 * rng.next(),
             });
             let (p, r) = arm.forward_pose(&q).unwrap();
-            let pose = k::Isometry3::from_parts(
-                k::Translation3::new(p[0], p[1], p[2]),
-                k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
-                    r[0], r[1], r[2], r[3],
-                )),
-            );
+            let pose = pose_of(p, r);
             let solutions = ur.solutions(&pose, q[5]);
             let labels: std::collections::BTreeSet<u8> =
                 solutions.iter().map(|(l, _)| *l).collect();
@@ -119,12 +111,7 @@ fn no_branch_exists_that_the_closed_form_misses() {
             serial.set_joint_positions(&q).unwrap();
             let target = serial.end_transform();
             let (p, r) = arm.forward_pose(&q).unwrap();
-            let pose = k::Isometry3::from_parts(
-                k::Translation3::new(p[0], p[1], p[2]),
-                k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
-                    r[0], r[1], r[2], r[3],
-                )),
-            );
+            let pose = pose_of(p, r);
             let closed = ur.solutions(&pose, q[5]);
             if closed.len() < 8 {
                 fewer += 1;
@@ -240,13 +227,7 @@ fn behind(from_deg: f64, to_deg: f64) -> (StoredPath, ExportRequest) {
 }
 
 fn about() -> About {
-    About {
-        session_id: 1,
-        session_name: "behind".into(),
-        accepted_path_id: 1,
-        version: 1,
-        scenario: serde_json::Value::Null,
-    }
+    support::about("behind")
 }
 
 #[test]

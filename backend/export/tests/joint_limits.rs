@@ -9,40 +9,16 @@
 use std::collections::BTreeMap;
 
 use silc_export::{
-    About, ArmNotes, ExportError, ExportRequest, NamedArm, POSITION_MARGIN_RAD, Rendered,
-    StoredPath, render_with_progress,
+    About, ExportError, ExportRequest, POSITION_MARGIN_RAD, Rendered, StoredPath,
+    render_with_progress,
 };
 use silc_learner::{Grid, PathSpec, Profile};
 
-const URDF_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
-
-/// A taught path: 0.4 m long with a 9 cm detour, from x = 0.5 m.
-fn taught() -> StoredPath {
-    let grid = Grid::new(0.4, 0.002).unwrap();
-    StoredPath {
-        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
-        profiles: vec![Profile::from_fn(grid, |s| {
-            0.09 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
-        })],
-    }
-}
+mod support;
+use support::{URDF_DIR, library, taught};
 
 fn about() -> About {
-    About {
-        session_id: 1,
-        session_name: "limits".into(),
-        accepted_path_id: 1,
-        version: 1,
-        scenario: serde_json::Value::Null,
-    }
-}
-
-fn library(name: &str) -> Result<NamedArm, ExportError> {
-    let urdf = std::fs::read_to_string(format!("{URDF_DIR}{name}.urdf")).unwrap();
-    let notes = std::fs::read_to_string(format!("{URDF_DIR}{name}.arm.json"))
-        .ok()
-        .map(|t| ArmNotes::parse(&t).unwrap());
-    Ok(NamedArm::new(urdf, notes.as_ref()))
+    support::about("limits")
 }
 
 /// An arm's joints as the URDF and its notes give their limits: position

@@ -2,20 +2,10 @@
 //! session's path centred there exports as a timed joint trajectory, the
 //! tool fixed and along the normal.
 
-use silc_export::{About, ExportRequest, StoredPath, render};
-use silc_learner::{Grid, PathSpec, Profile};
+use silc_export::{ExportRequest, render};
 
-/// The shape of a taught path: 0.4 m long, a 9 cm detour over an obstacle
-/// (teach-one-obstacle's), from x = 0.5 m as the presets have it.
-fn taught() -> StoredPath {
-    let grid = Grid::new(0.4, 0.002).unwrap();
-    StoredPath {
-        path: PathSpec::line(&[0.5, 0.0], &[0.9, 0.0]),
-        profiles: vec![Profile::from_fn(grid, |s| {
-            0.09 * (std::f64::consts::PI * s / 0.4).sin().powi(2)
-        })],
-    }
-}
+mod support;
+use support::taught;
 
 /// Exports the taught path centred at `center` for `urdf`'s arm.
 fn export_at(urdf: &str, center: [f64; 3], orientation: &str) -> Result<String, String> {
@@ -32,14 +22,7 @@ fn export_at(urdf: &str, center: [f64; 3], orientation: &str) -> Result<String, 
         sample_period_s: Some(0.008),
         ..ExportRequest::default()
     };
-    let about = About {
-        session_id: 1,
-        session_name: "p".into(),
-        accepted_path_id: 1,
-        version: 1,
-        scenario: serde_json::Value::Null,
-    };
-    render(&r, taught(), about, |_| unreachable!())
+    render(&r, taught(), support::about("p"), |_| unreachable!())
         .map(|(_, text)| text)
         .map_err(|e| format!("{orientation}: {e}"))
 }

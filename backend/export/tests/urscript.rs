@@ -16,13 +16,7 @@ fn stored() -> StoredPath {
 }
 
 fn about() -> About {
-    About {
-        session_id: 1,
-        session_name: "s".into(),
-        accepted_path_id: 1,
-        version: 1,
-        scenario: serde_json::Value::Null,
-    }
+    support::about("s")
 }
 
 fn request(format: &str, urdf: &str, x_m: f64, timed: bool) -> ExportRequest {
@@ -39,14 +33,8 @@ fn request(format: &str, urdf: &str, x_m: f64, timed: bool) -> ExportRequest {
     }
 }
 
-fn arms(name: &str) -> Result<silc_export::NamedArm, silc_export::ExportError> {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../urdf/");
-    let urdf = std::fs::read_to_string(format!("{dir}{name}.urdf")).unwrap();
-    let notes = std::fs::read_to_string(format!("{dir}{name}.arm.json"))
-        .ok()
-        .map(|t| silc_export::ArmNotes::parse(&t).unwrap());
-    Ok(silc_export::NamedArm::new(urdf, notes.as_ref()))
-}
+mod support;
+use support::library as arms;
 
 /// The numbers in `[…]` after `prefix` on the first line that has it.
 fn vector_after(text: &str, prefix: &str) -> Vec<f64> {

@@ -395,7 +395,11 @@ impl UrdfArm {
         aim: Aim<'_>,
     ) -> Result<Vec<Vec<f64>>, ExportError> {
         match (&self.closed, aim) {
-            (Some(closed), Aim::Given(_) | Aim::AsAtFirst) => {
+            // The UR family's branch is the seed's, in closed form. (A
+            // Panda is tracked numerically from the seed: its seventh joint
+            // may be held or turning, and the tracking keeps either the same
+            // on every set of samples of the path.)
+            (Some(closed @ ClosedForm::Ur(_)), Aim::Given(_) | Aim::AsAtFirst) => {
                 let rotations = self.rotations(samples, aim, &[seed.to_vec()])?;
                 self.on_branches(closed, samples, &rotations, seed)
             }
