@@ -43,12 +43,13 @@ pub struct JointLimit {
 /// none (s): a Universal Robots controller's 125 Hz.
 pub const DEFAULT_JOINT_PERIOD_S: f64 = 0.008;
 
-/// The share of every joint limit a re-timed plan is made for: the rest is
-/// room for what lies between the samples.
+/// The share of every joint limit a re-timed plan is first made for: the
+/// rest is room for what lies between the samples.
 const FIRST_SHARE: f64 = 0.95;
 /// Plans made at most, each slower than the last where the samples before
-/// showed a joint past a limit.
-const PLAN_ROUNDS: usize = 12;
+/// showed a joint past a limit (and, after the first few, everywhere a
+/// little).
+const PLAN_ROUNDS: usize = 16;
 /// Below this `|q'|` (rad/m) a joint does not bound the speed through its
 /// velocity limit.
 const STILL: f64 = 1e-9;
@@ -176,9 +177,10 @@ pub(crate) fn hold_joint_limits(
     // singularity), the speed there is capped further, round by round.
     let knot_s: Vec<f64> = geo.idx.iter().map(|&i| untimed[i].s_m).collect();
     let mut extra = vec![f64::INFINITY; knot_s.len()];
+    let mut share = FIRST_SHARE;
     let mut last = None;
-    for _ in 0..PLAN_ROUNDS {
-        let v = channels.fastest(&geo, FIRST_SHARE, plan.as_ref(), &extra);
+    for round in 0..PLAN_ROUNDS {
+        let v = channels.fastest(&geo, share, plan.as_ref(), &extra);
         if let (Some(floor), Some(p)) = (bounds.min_velocity_m_s, plan.as_ref())
             && let Some((i, planned, speed)) = p.below(&v, floor, &geo)
         {
@@ -194,7 +196,20 @@ pub(crate) fn hold_joint_limits(
         let slowest = plan.as_ref().map(|p| p.slowest(&v, untimed, &geo));
         let slowest = slowest.map(|(kept, at, speed, _)| (kept, at, speed));
         let law = crawl_checked(&geo, v.clone(), untimed, &channels, bounds.joints)?;
-        check_size(law.duration(), dt)?;
+        check_size(law.duration(), dt).map_err(|e| match e {
+            // Slow because of the joints, not of the Cartesian limits.
+            ExportError::Invalid { field, message } if field == "max_velocity_m_s" => {
+                ExportError::invalid(
+                    "max_joint_acceleration_rad_s2",
+                    format!(
+                        "held within the joints' limits (their velocities from the URDF, accelerations from {}), {}",
+                        bounds.acceleration_source,
+                        message.split("; ").next().unwrap_or(&message)
+                    ),
+                )
+            }
+            other => other,
+        })?;
         let samples = resample(untimed, &geo, &law, dt);
         if samples.len() > bounds.max_samples {
             return Err(ExportError::invalid(
@@ -226,6 +241,11 @@ pub(crate) fn hold_joint_limits(
                     extra[j] = extra[j].min(v[j] * v[j] * 0.95 / over);
                 }
             }
+        }
+        // Where capping locally is not enough (at the ends, at rest, it
+        // cannot slow anything), every limit a little further inside.
+        if round >= 2 {
+            share *= (0.97 / peaks.worst()).clamp(0.5, 0.97);
         }
         last = Some((peaks, samples));
     }

@@ -215,10 +215,19 @@ fn held(
                 format!("must be finite and > 0, got {floor}"),
             ));
         }
-        if timed.is_none() {
+        let Some((_, limits)) = timed else {
             return Err(ExportError::invalid(
                 "min_velocity_m_s",
                 "only for a timed path (with max_velocity_m_s, max_acceleration_m_s2 and sample_period_s)",
+            ));
+        };
+        if floor > limits.max_velocity_m_s {
+            return Err(ExportError::invalid(
+                "min_velocity_m_s",
+                format!(
+                    "{floor} m/s is above max_velocity_m_s = {} m/s: the path never goes that fast",
+                    limits.max_velocity_m_s
+                ),
             ));
         }
     }

@@ -284,6 +284,9 @@ fn a_slowing_below_the_requested_floor_is_refused_naming_the_joint() {
     // A floor the joints allow: exported.
     r.min_velocity_m_s = Some(0.001);
     export(&r).unwrap();
+    // Above the plan's own top speed: it never goes that fast.
+    r.min_velocity_m_s = Some(0.3);
+    assert_eq!(export(&r).unwrap_err().field(), Some("min_velocity_m_s"));
     // Without timing there is no plan to keep up with.
     let mut untimed = request("ur5", [-0.5, 0.1, 0.5], "fixed", false);
     untimed.min_velocity_m_s = Some(0.1);
@@ -361,4 +364,36 @@ fn the_built_in_arm_is_timed_within_its_joint_limits_too() {
             assert!(v <= silc_export::TWO_LINK_MAX_VELOCITY_RAD_S * (1.0 + 1e-9));
         }
     }
+}
+
+#[test]
+fn small_joint_accelerations_slow_the_path_until_they_hold() {
+    // Found by an independent check: 0.05 rad/s² gave up at 101 % (the
+    // samples at rest at both ends cannot be slowed locally).
+    for a in ["0.05", "0.01"] {
+        let mut r = request("ur5", [-0.2, -0.15, 0.3], "free", true);
+        r.max_joint_acceleration_rad_s2 = Some(a.into());
+        let done = export(&r).unwrap_or_else(|e| panic!("{a}: {e}"));
+        let (names, pts) = points(&done.text);
+        let amax: f64 = a.parse().unwrap();
+        let dt = pts[1].0 - pts[0].0;
+        let n = pts.len() as isize;
+        let at = |k: isize| &pts[k.clamp(0, n - 1) as usize].1;
+        for j in 0..names.len() {
+            for k in 0..n {
+                let acc = (at(k + 1)[j] - 2.0 * at(k)[j] + at(k - 1)[j]).abs() / (dt * dt);
+                assert!(
+                    acc <= amax * (1.0 + 1e-9),
+                    "{a}: {} at {acc} (point {k})",
+                    names[j]
+                );
+            }
+        }
+    }
+    // So small that the path would take over an hour: refused naming the
+    // joints' accelerations, not the Cartesian limits.
+    let mut r = request("ur5", [-0.2, -0.15, 0.3], "free", true);
+    r.max_joint_acceleration_rad_s2 = Some("1e-9".into());
+    let e = export(&r).unwrap_err();
+    assert_eq!(e.field(), Some("max_joint_acceleration_rad_s2"), "{e}");
 }
