@@ -379,13 +379,12 @@ fn small_joint_accelerations_slow_the_path_until_they_hold() {
         let dt = pts[1].0 - pts[0].0;
         let n = pts.len() as isize;
         let at = |k: isize| &pts[k.clamp(0, n - 1) as usize].1;
-        for j in 0..names.len() {
+        for (j, name) in names.iter().enumerate() {
             for k in 0..n {
                 let acc = (at(k + 1)[j] - 2.0 * at(k)[j] + at(k - 1)[j]).abs() / (dt * dt);
                 assert!(
                     acc <= amax * (1.0 + 1e-9),
-                    "{a}: {} at {acc} (point {k})",
-                    names[j]
+                    "{a}: {name} at {acc} (point {k})"
                 );
             }
         }
