@@ -32,7 +32,7 @@ impl JointRange {
     /// `v` (in (−π, π]) as this joint holds it: itself where the joint is
     /// wide, else the one angle a whole number of turns away within the
     /// range, if any.
-    fn held(&self, v: f64) -> Option<f64> {
+    pub fn held(&self, v: f64) -> Option<f64> {
         if self.wide() {
             return Some(v);
         }

@@ -531,23 +531,9 @@ pub fn reach(
     stored: StoredPath,
     named_urdf: impl FnOnce(&str) -> Result<NamedArm, ExportError>,
 ) -> Result<ReachReport, ExportError> {
-    let urdf = match (&request.urdf, &request.urdf_name) {
-        (Some(text), None) => text.clone(),
-        (None, Some(name)) => named_urdf(name)?.urdf,
-        (Some(_), Some(_)) => {
-            return Err(ExportError::invalid(
-                "urdf_name",
-                "give a URDF or the name of one, not both",
-            ));
-        }
-        (None, None) => return Err(ExportError::invalid("urdf_name", "name the arm")),
-    };
-    if urdf.len() > MAX_URDF_BYTES {
-        return Err(ExportError::invalid(
-            "urdf",
-            format!("the URDF is over {} KiB", MAX_URDF_BYTES / 1024),
-        ));
-    }
+    // The arm as an export takes it (its text or name, within the bound).
+    let urdf = request_urdf(request, named_urdf)?
+        .ok_or_else(|| ExportError::invalid("urdf_name", "name the arm"))?;
     let path = stored.path.clone();
     let mut samples = sample_path(&stored.path, &stored.profiles)?;
     if samples.len() > MAX_JOINT_SAMPLES {
@@ -557,7 +543,7 @@ pub fn reach(
         ));
     }
     place(&mut samples, &request.placement(), None)?;
-    let mut arm = UrdfArm::new(&urdf, request.end_joint.as_deref())?;
+    let mut arm = UrdfArm::new(&urdf.text, request.end_joint.as_deref())?;
     if let Some(q) = request.start_angles()? {
         arm = arm.starting_at(q)?;
     }

@@ -157,7 +157,7 @@ impl UrdfArm {
         let Ok(pose) = self.pose_at(&q) else {
             return Vec::new();
         };
-        let ranges = self.ranges();
+        let joints = self.joint_ranges();
         let solutions: Vec<Vec<f64>> = match closed {
             ClosedForm::Ur(ur) => ur
                 .solutions(&pose, q[5])
@@ -170,18 +170,28 @@ impl UrdfArm {
                 .map(|(_, s)| s.to_vec())
                 .collect(),
         };
+        // Each as the joints hold it (a turn either way into a narrow
+        // joint's range, where one does).
         solutions
             .into_iter()
             .map(|s| {
                 s.iter()
-                    .zip(&ranges)
-                    .map(|(v, (lo, hi))| {
-                        [*v, v - 2.0 * PI, v + 2.0 * PI]
-                            .into_iter()
-                            .find(|x| (*lo..=*hi).contains(x))
-                            .unwrap_or(*v)
-                    })
+                    .zip(&joints)
+                    .map(|(v, r)| r.held(*v).unwrap_or(*v))
                     .collect()
+            })
+            .collect()
+    }
+
+    /// Every joint's range as the branch sequence holds it.
+    fn joint_ranges(&self) -> Vec<JointRange> {
+        self.joint_names
+            .iter()
+            .zip(self.ranges())
+            .map(|(name, (lo, hi))| JointRange {
+                name: name.clone(),
+                lo,
+                hi,
             })
             .collect()
     }
@@ -206,16 +216,7 @@ impl UrdfArm {
         if samples.is_empty() {
             return Ok(Vec::new());
         }
-        let joints: Vec<JointRange> = self
-            .joint_names
-            .iter()
-            .zip(self.ranges())
-            .map(|(name, (lo, hi))| JointRange {
-                name: name.clone(),
-                lo,
-                hi,
-            })
-            .collect();
+        let joints = self.joint_ranges();
         let pose = |i: usize| {
             let [x, y, z] = samples[i].position_m;
             k::Isometry3::from_parts(k::Translation3::new(x, y, z), rotations[i])
