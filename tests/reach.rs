@@ -75,7 +75,38 @@ fn an_arm_says_how_much_of_a_path_it_reaches_where_it_is_placed() {
         far["why"].as_str().unwrap().contains("cannot reach"),
         "{far}"
     );
+    // Where the exact normal pose leaves a joint's limits, a tilt
+    // tolerance reaches all of it, the tool leaning at most that far, and
+    // says how far at every sample.
+    let normal = |tilt: &str| {
+        get(
+            a,
+            &format!(
+                "/api/v1/urdfs/ur5/reach?accepted_path={pid}&x_m=-0.1&y_m=-0.3&z_m=0.3&orientation=normal{tilt}"
+            ),
+        )
+    };
+    let (status, exact) = normal("");
+    assert_eq!(status, 200, "{exact}");
+    assert!(exact["share"].as_f64().unwrap() < 1.0, "{exact}");
+    assert!(exact["tilt_deg"].is_null(), "{exact}");
+    let (status, leaned) = normal("&tilt_tolerance_deg=10");
+    assert_eq!(status, 200, "{leaned}");
+    assert_eq!(leaned["share"], 1.0, "{leaned}");
+    let tilts: Vec<f64> = serde_json::from_value(leaned["tilt_deg"].clone()).unwrap();
+    assert_eq!(tilts.len() as i64, leaned["samples"].as_i64().unwrap());
+    let max = leaned["max_tilt_deg"].as_f64().unwrap();
+    assert!(max > 0.0 && max <= 10.0 + 1e-9, "{max}");
+    assert_eq!(tilts.iter().copied().fold(0.0, f64::max), max);
     // What it refuses, naming the field.
+    for tilt in ["&tilt_tolerance_deg=90", "&tilt_tolerance_deg=0"] {
+        let (status, e) = normal(tilt);
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some("tilt_tolerance_deg")),
+            "{e}"
+        );
+    }
     let refused = |path: &str, code: u16, field: Option<&str>| {
         let (status, e): (u16, Value) = get(a, path);
         assert_eq!(
@@ -104,5 +135,11 @@ fn an_arm_says_how_much_of_a_path_it_reaches_where_it_is_placed() {
         &format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&x_m=NaN"),
         422,
         Some("frame.translation_m"),
+    );
+    // A tilt from the normal needs the tool along it.
+    refused(
+        &format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&tilt_tolerance_deg=5"),
+        422,
+        Some("tilt_tolerance_deg"),
     );
 }

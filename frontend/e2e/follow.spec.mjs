@@ -309,6 +309,21 @@ test("each arm's export from the form's own placement", async ({ page }) => {
   await ex.getByRole("button", { name: "Download" }).click();
   await page.waitForFunction(() => document.getElementById("export-error").textContent.includes("cannot reach"));
   await page.locator("#export-form").screenshot({ path: join(shots, "export-form.png") });
+  // Along the normal where the exact pose leaves the UR5's joint limits: a
+  // tilt tolerance (offered only along the normal) reaches all of it, the
+  // tool leaning, and the export says how far.
+  await ex.getByLabel("Export format").selectOption("ros2-joint-trajectory");
+  for (const [label, value] of [["x (m)", "-0.1"], ["y (m)", "-0.3"], ["z (m)", "0.3"]]) await ex.getByLabel(label, { exact: true }).fill(value);
+  const tilt = ex.getByLabel("Tilt tolerance from the normal (degrees)");
+  assert.ok(await tilt.isDisabled(), "a tilt only along the normal");
+  await ex.getByLabel("Tool orientation").selectOption("normal");
+  await page.waitForFunction(() => /^reach: \d+ % of the path/.test(document.getElementById("export-reach").textContent), null, { timeout: 10000 });
+  assert.ok(await tilt.isEnabled());
+  await tilt.fill("10");
+  await page.waitForFunction(() => /^reach: all of the path, .*the tool leaning up to [\d.]+° from the normal/.test(document.getElementById("export-reach").textContent), null, { timeout: 10000 });
+  await Promise.all([page.waitForEvent("download", { timeout: 20000 }), ex.getByRole("button", { name: "Download" }).click()]);
+  await page.waitForFunction(() => /the tool leaning from the normal at \d+ of \d+ points, up to [\d.]+°/.test(document.getElementById("status").textContent), null, { timeout: 20000 });
+  await page.locator("#export-form").screenshot({ path: join(shots, "export-form-tilt.png") });
 });
 
 test("the headline figure is the learner's", async ({ page }) => {

@@ -219,6 +219,8 @@ describe("forms", () => {
     // The end link and the tool's orientation go with an arm from a URDF.
     const arm = exportQuery((n) => ({ ...values, end: " tool0 ", orientation: "normal" })[n] ?? "");
     expect([arm.get("end_joint"), arm.get("orientation")]).toEqual(["tool0", "normal"]);
+    expect(exportQuery((n) => ({ ...values, orientation: "normal", tilt: "10" })[n] ?? "").get("tilt_tolerance_deg")).toBe("10");
+    expect(exportQuery((n) => ({ ...values, orientation: "fixed", tilt: "10" })[n] ?? "").has("tilt_tolerance_deg")).toBe(false);
     expect(exportQuery((n) => ({ ...values, arm: "", end: "tool0", orientation: "normal" })[n] ?? "").has("orientation")).toBe(false);
     // URScript is solved with the arm chosen, as the joint export is.
     expect(exportQuery((n) => ({ ...values, format: "urscript", arm: "ur5" })[n] ?? "").get("urdf_name")).toBe("ur5");
@@ -288,6 +290,8 @@ describe("export names and refusals", () => {
     expect(describeJointTiming(header)).toBe("re-timed for the joints' limits: wrist_3_joint at 96 % of its acceleration limit at s = 0.123 m, slowed to 17 % of the planned speed at s = 0.250 m; 3.18 s");
     const kept = JSON.stringify({ retimed: false, limiting_joint: "elbow_joint", limit: "velocity", at_s_m: 0.4, peak_velocity_share: 0.2, peak_acceleration_share: 0.1, least_speed_share: null, slowest_at_s_m: null, duration_s: 2.09, sample_period_s: 0.008, acceleration_source: "x" });
     expect(describeJointTiming(kept)).toBe("the joints within their limits as planned: elbow_joint at 20 % of its velocity limit at s = 0.400 m; 2.09 s");
+    const leaned = JSON.stringify({ ...JSON.parse(kept), tilt: { tolerance_deg: 10, max_deg: 2.5, at_s_m: 0.38, tilted_samples: 113, samples: 341 } });
+    expect(describeJointTiming(leaned)).toBe("the joints within their limits as planned: elbow_joint at 20 % of its velocity limit at s = 0.400 m; the tool leaning from the normal at 113 of 341 points, up to 2.5° at s = 0.380 m; 2.09 s");
     expect(describeJointTiming(null)).toBe("");
     expect(describeJointTiming("not json")).toBe("");
   });
@@ -368,6 +372,14 @@ describe("an arm's reach", () => {
     expect([q.get("accepted_path"), q.get("x_m"), q.has("y_m"), q.get("orientation"), q.has("end_joint")]).toEqual(["7", "-0.3", false, "normal", false]);
     expect(describeReach({ share: 1, reachable: 200, samples: 200, margin_rad: 0.4213, limiting_joint: "wrist_2_joint" })).toBe("reach: all of the path, 0.42 rad from the nearest joint limit (wrist_2_joint)");
     expect(describeReach({ share: 0.826, reachable: 165, samples: 200, first_unreachable_s_m: 0.2301 })).toBe("reach: 82 % of the path (165 of 200 points); the first point out at s = 0.230 m");
+    // A tilt tolerance goes with the tool along the normal only, and the
+    // lean it took is said.
+    const tilted = (o: string, t: string) => reachQuery((n) => ({ orientation: o, tilt: t } as Record<string, string>)[n] ?? "", 7);
+    expect(tilted("normal", " 10 ").get("tilt_tolerance_deg")).toBe("10");
+    expect(tilted("fixed", "10").has("tilt_tolerance_deg")).toBe(false);
+    expect(tilted("normal", "").has("tilt_tolerance_deg")).toBe(false);
+    expect(describeReach({ share: 1, reachable: 200, samples: 200, margin_rad: 0.1, limiting_joint: "elbow_joint", max_tilt_deg: 2.5, max_tilt_at_s_m: 0.3817 })).toBe("reach: all of the path, 0.10 rad from the nearest joint limit (elbow_joint), the tool leaning up to 2.5° from the normal (at s = 0.382 m)");
+    expect(describeReach({ share: 1, reachable: 200, samples: 200, max_tilt_deg: 0, max_tilt_at_s_m: 0 })).toBe("reach: all of the path");
   });
 });
 

@@ -83,9 +83,15 @@ export function exportQuery(v: Read): URLSearchParams {
     q.set("urdf_name", v("arm"));
     if (v("end").trim() !== "") q.set("end_joint", v("end").trim());
     if (v("orientation") !== "") q.set("orientation", v("orientation"));
+    setTilt(q, v);
   }
   for (const k of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]) if (v(k).trim() !== "") q.set(k, v(k));
   return q;
+}
+
+/** The tilt tolerance, where the tool is along the normal and one is typed. */
+function setTilt(q: URLSearchParams, v: Read): void {
+  if (v("orientation") === "normal" && v("tilt").trim() !== "") q.set("tilt_tolerance_deg", v("tilt").trim());
 }
 
 /**
@@ -97,8 +103,8 @@ export const EXPORT_FIELDS: Record<string, string[]> = {
   json: ["v", "a", "j", "dt", "frame"],
   csv: ["v", "a", "j", "dt", "frame"],
   "ros2-path": ["v", "a", "j", "dt", "frame"],
-  urscript: ["arm", "end", "orientation", "v", "a", "j", "dt", "frame"],
-  "ros2-joint-trajectory": ["arm", "end", "orientation", "v", "a", "j", "dt", "frame"],
+  urscript: ["arm", "end", "orientation", "tilt", "v", "a", "j", "dt", "frame"],
+  "ros2-joint-trajectory": ["arm", "end", "orientation", "tilt", "v", "a", "j", "dt", "frame"],
 };
 
 /** The reach query of the export form: the accepted path, the frame and the tool (`v` reads a field). */
@@ -107,14 +113,16 @@ export function reachQuery(v: Read, acceptedPath: number): URLSearchParams {
   for (const k of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"]) if (v(k).trim() !== "") q.set(k, v(k).trim());
   if (v("end").trim() !== "") q.set("end_joint", v("end").trim());
   if (v("orientation") !== "") q.set("orientation", v("orientation"));
+  setTilt(q, v);
   return q;
 }
 
 /** A reach answer in words: how much of the path, and how close to a joint's limit. */
-export function describeReach(r: { share: number; reachable: number; samples: number; first_unreachable_s_m?: number | null; margin_rad?: number | null; limiting_joint?: string | null }): string {
+export function describeReach(r: { share: number; reachable: number; samples: number; first_unreachable_s_m?: number | null; margin_rad?: number | null; limiting_joint?: string | null; max_tilt_deg?: number | null; max_tilt_at_s_m?: number | null }): string {
   if (r.share >= 1) {
     const margin = r.margin_rad != null ? `, ${r.margin_rad.toFixed(2)} rad from the nearest joint limit${r.limiting_joint ? ` (${r.limiting_joint})` : ""}` : "";
-    return `reach: all of the path${margin}`;
+    const tilt = r.max_tilt_deg != null && r.max_tilt_deg > 0.005 && r.max_tilt_at_s_m != null ? `, the tool leaning up to ${r.max_tilt_deg.toFixed(1)}° from the normal (at s = ${r.max_tilt_at_s_m.toFixed(3)} m)` : "";
+    return `reach: all of the path${margin}${tilt}`;
   }
   const first = r.first_unreachable_s_m != null ? `; the first point out at s = ${r.first_unreachable_s_m.toFixed(3)} m` : "";
   return `reach: ${Math.floor(r.share * 100)} % of the path (${r.reachable} of ${r.samples} points)${first}`;
@@ -141,7 +149,8 @@ export function describeJointTiming(header: string | null): string {
     t.retimed && t.least_speed_share != null && t.least_speed_share < 1 && t.slowest_at_s_m != null
       ? `, slowed to ${pct(t.least_speed_share)} of the planned speed at s = ${t.slowest_at_s_m.toFixed(3)} m`
       : "";
-  return `${how}: ${t.limiting_joint} at ${pct(peak)} of its ${t.limit} limit at s = ${t.at_s_m.toFixed(3)} m${slowed}; ${t.duration_s.toFixed(2)} s`;
+  const tilt = t.tilt && t.tilt.tilted_samples > 0 ? `; the tool leaning from the normal at ${t.tilt.tilted_samples} of ${t.tilt.samples} points, up to ${t.tilt.max_deg.toFixed(1)}° at s = ${t.tilt.at_s_m.toFixed(3)} m` : "";
+  return `${how}: ${t.limiting_joint} at ${pct(peak)} of its ${t.limit} limit at s = ${t.at_s_m.toFixed(3)} m${slowed}${tilt}; ${t.duration_s.toFixed(2)} s`;
 }
 
 /** What a format's export uses, in words, for the form. */

@@ -733,14 +733,15 @@ export async function loadArms(): Promise<void> {
   // The chosen arm's links to end at, its tool frame by default; the
   // fields the format uses (the others shown off) and what it takes.
   const format = form.elements.namedItem("format") as HTMLSelectElement;
+  const orientation = form.elements.namedItem("orientation") as HTMLSelectElement;
   const offer = () => {
     const u = arms.find((a) => a.name === sel.value);
     $("arm-links").replaceChildren(...(u?.links ?? []).map((l) => Object.assign(document.createElement("option"), { value: l })));
     end.placeholder = u?.end_joint ? `tool frame (${u.end_joint})` : "the tool frame";
     const uses = EXPORT_FIELDS[format.value] ?? [];
-    for (const name of ["arm", "end", "orientation"]) {
+    for (const name of ["arm", "end", "orientation", "tilt"]) {
       const el = form.elements.namedItem(name) as HTMLInputElement | HTMLSelectElement;
-      el.disabled = !uses.includes(name) || (name !== "arm" && !u);
+      el.disabled = !uses.includes(name) || (name !== "arm" && !u) || (name === "tilt" && orientation.value !== "normal");
     }
     $("export-uses").textContent = `${exportUses(format.value, u?.name ?? "")}.`;
   };
@@ -799,11 +800,13 @@ export async function loadArms(): Promise<void> {
     place();
     reachSoon();
   });
-  format.addEventListener("change", () => {
-    offer();
-    reachSoon();
-  });
-  for (const n of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "end", "orientation"]) {
+  for (const control of [format, orientation]) {
+    control.addEventListener("change", () => {
+      offer();
+      reachSoon();
+    });
+  }
+  for (const n of ["x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "end", "orientation", "tilt"]) {
     (form.elements.namedItem(n) as HTMLElement).addEventListener("input", reachSoon);
     (form.elements.namedItem(n) as HTMLElement).addEventListener("change", reachSoon);
   }

@@ -83,6 +83,11 @@ pub struct Args {
     /// refused.
     #[arg(long)]
     min_velocity_m_s: Option<f64>,
+    /// With --orientation normal, on an arm solved in closed form (the UR
+    /// family, the Panda): how far the tool may tilt from the normal (deg)
+    /// where the exact pose is out of reach or past a limit.
+    #[arg(long)]
+    tilt_tolerance_deg: Option<f64>,
     /// Write here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -143,6 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         start_rad: args.start_rad.clone(),
         max_joint_acceleration_rad_s2: args.max_joint_acceleration_rad_s2.clone(),
         min_velocity_m_s: args.min_velocity_m_s,
+        tilt_tolerance_deg: args.tilt_tolerance_deg,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -215,8 +221,9 @@ fn flag(field: &str) -> String {
 
 /// `text` with the API's field names said as this command's flags.
 fn in_flags(text: &str) -> String {
-    const FIELDS: [&str; 13] = [
+    const FIELDS: [&str; 14] = [
         "start_rad",
+        "tilt_tolerance_deg",
         "max_joint_acceleration_rad_s2",
         "min_velocity_m_s",
         "max_velocity_m_s",

@@ -337,6 +337,17 @@ fn the_command_line_exports_what_the_api_does_and_names_its_flags() {
             ],
             "--translation-m",
         ),
+        (
+            vec![
+                "--format",
+                "ros2-joint-trajectory",
+                "--urdf",
+                "ur5",
+                "--tilt-tolerance-deg",
+                "10",
+            ],
+            "--tilt-tolerance-deg: a tilt from the normal: give orientation=normal",
+        ),
     ] {
         let out = export(&extra);
         let stderr = String::from_utf8_lossy(&out.stderr);

@@ -83,6 +83,40 @@ pub struct JointTiming {
     pub sample_period_s: f64,
     /// Where the joints' acceleration limits come from.
     pub acceleration_source: String,
+    /// With a tilt tolerance: how far the tool was tilted from the normal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tilt: Option<TiltReport>,
+}
+
+/// How far the tool was tilted from the path's normal (a tilt tolerance).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct TiltReport {
+    /// The tolerance asked for (deg).
+    pub tolerance_deg: f64,
+    /// The largest tilt used (deg) and where (m along the path).
+    pub max_deg: f64,
+    pub at_s_m: f64,
+    /// Samples tilted at all, of all.
+    pub tilted_samples: usize,
+    pub samples: usize,
+    /// The tilt at every sample (deg).
+    #[serde(skip)]
+    pub tilt_deg: Vec<f64>,
+}
+
+impl TiltReport {
+    /// A comment line with every point's tilt (deg, to 0.01°), where any
+    /// point is tilted.
+    pub fn per_point(&self) -> Option<String> {
+        (self.tilted_samples > 0).then(|| {
+            let list: Vec<String> = self.tilt_deg.iter().map(|t| format!("{t:.2}")).collect();
+            format!(
+                "# tilt from the normal at each point (deg): {}\n",
+                list.join(", ")
+            )
+        })
+    }
 }
 
 impl JointTiming {
@@ -95,8 +129,21 @@ impl JointTiming {
             ),
             _ => String::new(),
         };
+        let tilted = self.tilt.as_ref().map_or(String::new(), |t| {
+            if t.tilted_samples == 0 {
+                format!(
+                    "; the tool along the exact normal at every point (a tilt of up to {}° allowed)",
+                    t.tolerance_deg
+                )
+            } else {
+                format!(
+                    "; the tool tilted from the normal at {} of {} samples, at most {:.2}° (of {}°) at s = {:.4} m",
+                    t.tilted_samples, t.samples, t.max_deg, t.tolerance_deg, t.at_s_m
+                )
+            }
+        });
         format!(
-            "joint limits held{}: {} at {:.0} % of its {} limit at s = {:.4} m (peaks: velocity {:.0} %, acceleration {:.0} %){slowed}; accelerations from {}",
+            "joint limits held{}: {} at {:.0} % of its {} limit at s = {:.4} m (peaks: velocity {:.0} %, acceleration {:.0} %){slowed}{tilted}; accelerations from {}",
             if self.retimed {
                 ", re-timed in joint space"
             } else {
@@ -613,6 +660,7 @@ impl Peaks {
             duration_s: samples.last().and_then(|s| s.t_s).unwrap_or(0.0),
             sample_period_s: dt,
             acceleration_source: bounds.acceleration_source.to_owned(),
+            tilt: None,
         }
     }
 }

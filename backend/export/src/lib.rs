@@ -17,9 +17,9 @@ mod solve;
 mod timing;
 pub mod ur;
 mod writers;
-pub use joint_timing::{DEFAULT_JOINT_PERIOD_S, JointLimit, JointTiming};
+pub use joint_timing::{DEFAULT_JOINT_PERIOD_S, JointLimit, JointTiming, TiltReport};
 pub use joints::{
-    Aim, ClosedForm, Joints, ORIENTATION_TOLERANCE_RAD, POSITION_MARGIN_RAD, UrdfArm,
+    Aim, ClosedForm, Joints, ORIENTATION_TOLERANCE_RAD, POSITION_MARGIN_RAD, Tilt, UrdfArm,
     two_link_joints,
 };
 pub use request::{

@@ -109,6 +109,16 @@ pub struct ExportRequest {
         schema(exclusive_minimum = 0)
     )]
     pub min_velocity_m_s: Option<f64>,
+    /// With `orientation=normal`, for an arm solved in closed form (the UR
+    /// family, the Panda): how far the tool may tilt from the normal (deg,
+    /// a cone about it) where the exact pose is out of reach or past a
+    /// limit; the export reports the tilt it used, the largest and where.
+    #[cfg_attr(
+        feature = "openapi",
+        param(exclusive_minimum = 0, maximum = 45),
+        schema(exclusive_minimum = 0, maximum = 45)
+    )]
+    pub tilt_tolerance_deg: Option<f64>,
 }
 
 /// An arm's URDF from a library by name, with what a URDF does not say.
@@ -276,6 +286,21 @@ impl ExportRequest {
             .filter(|q| q.iter().all(|v| v.is_finite()))
             .map(Some)
             .ok_or_else(|| ExportError::invalid("start_rad", "comma-separated finite angles (rad)"))
+    }
+
+    /// The tilt tolerance (rad), if given.
+    ///
+    /// # Errors
+    /// Not finite, not above 0 or above 45°.
+    pub fn tilt_tolerance(&self) -> Result<Option<f64>, ExportError> {
+        match self.tilt_tolerance_deg {
+            None => Ok(None),
+            Some(t) if t.is_finite() && t > 0.0 && t <= 45.0 => Ok(Some(t.to_radians())),
+            Some(t) => Err(ExportError::invalid(
+                "tilt_tolerance_deg",
+                format!("degrees, above 0 and at most 45, got {t}"),
+            )),
+        }
     }
 
     /// The URScript blend radius.
@@ -478,6 +503,7 @@ fn joint_request(request: &ExportRequest) -> Result<crate::solve::JointRequest<'
         start_rad: request.start_angles()?,
         max_joint_acceleration_rad_s2: request.max_joint_acceleration_rad_s2.as_deref(),
         min_velocity_m_s: request.min_velocity_m_s,
+        tilt_tolerance_rad: request.tilt_tolerance()?,
     })
 }
 
@@ -519,6 +545,11 @@ pub struct ReachReport {
     /// position limits over the path (rad), and which joint.
     pub margin_rad: Option<f64>,
     pub limiting_joint: Option<String>,
+    /// With a tilt tolerance, where every sample is reached: the tool's
+    /// tilt from the normal at every sample (deg), the largest and where.
+    pub tilt_deg: Option<Vec<f64>>,
+    pub max_tilt_deg: Option<f64>,
+    pub max_tilt_at_s_m: Option<f64>,
 }
 
 /// How much of `stored` the arm of `request` (`urdf` or `urdf_name`, its
@@ -547,6 +578,13 @@ pub fn reach(
     if let Some(q) = request.start_angles()? {
         arm = arm.starting_at(q)?;
     }
+    let tolerance = request.tilt_tolerance()?;
+    if tolerance.is_some() && request.orientation.as_deref() != Some("normal") {
+        return Err(ExportError::invalid(
+            "tilt_tolerance_deg",
+            "a tilt from the normal: give orientation=normal",
+        ));
+    }
     let canonical_normals;
     let aim = match request.orientation.as_deref().unwrap_or("fixed") {
         "free" => Aim::Free,
@@ -563,10 +601,23 @@ pub fn reach(
         }
     };
     let n = samples.len();
-    Ok(match arm.joints_aimed(&samples, aim, |_| {}) {
+    let solved = match (tolerance, aim) {
+        (Some(t), Aim::Given(normals)) => arm.tilt_for(&samples, normals, t).map(|(_, q)| q),
+        _ => arm.joints_aimed(&samples, aim, |_| {}),
+    };
+    Ok(match solved {
         Ok(q) => {
             let margin = arm.limit_margin(&q);
+            let tilt = match (tolerance, aim) {
+                (Some(t), Aim::Given(normals)) => {
+                    Some(crate::solve::tilt_report(&arm, &samples, &q, normals, t)?)
+                }
+                _ => None,
+            };
             ReachReport {
+                max_tilt_deg: tilt.as_ref().map(|t| t.max_deg),
+                max_tilt_at_s_m: tilt.as_ref().map(|t| t.at_s_m),
+                tilt_deg: tilt.map(|t| t.tilt_deg),
                 samples: n,
                 reachable: n,
                 share: 1.0,
@@ -589,6 +640,9 @@ pub fn reach(
                 why: Some(message),
                 margin_rad: None,
                 limiting_joint: None,
+                tilt_deg: None,
+                max_tilt_deg: None,
+                max_tilt_at_s_m: None,
             }
         }
         Err(e) => return Err(e),

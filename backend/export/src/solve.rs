@@ -11,8 +11,9 @@ use crate::joint_timing::{
 };
 use silc_learner::PathSpec;
 
+use crate::joint_timing::TiltReport;
 use crate::{
-    Aim, Canonical, ExportError, Format, JointTiming, PathSample, Placement, UrdfArm,
+    Aim, Canonical, ExportError, Format, JointTiming, PathSample, Placement, Tilt, UrdfArm,
     two_link_joints,
 };
 
@@ -25,6 +26,7 @@ pub(crate) struct JointRequest<'a> {
     pub start_rad: Option<Vec<f64>>,
     pub max_joint_acceleration_rad_s2: Option<&'a str>,
     pub min_velocity_m_s: Option<f64>,
+    pub tilt_tolerance_rad: Option<f64>,
 }
 
 /// An arm's URDF for an export, the request's field that gave it, and the
@@ -138,16 +140,36 @@ pub(crate) fn on_urdf_arm(
             format!("{orientation:?} is none of free, fixed, normal"),
         ));
     }
-    let normals = normals_for(orientation, canonical, &canonical.samples)?;
-    let positions = arm.joints_aimed(
-        &canonical.samples,
-        aim(orientation, normals.as_deref()),
-        |f| progress.set(0.2 + 0.7 * f),
-    )?;
+    if request.tilt_tolerance_rad.is_some() && orientation != "normal" {
+        return Err(ExportError::invalid(
+            "tilt_tolerance_deg",
+            "a tilt from the normal: give orientation=normal",
+        ));
+    }
+    let exact = normals_for(orientation, canonical, &canonical.samples)?;
+    let (tilt, positions) = match (request.tilt_tolerance_rad, &exact) {
+        (Some(t), Some(n)) => arm.tilt_for(&canonical.samples, n, t)?,
+        _ => (
+            Tilt::NONE,
+            arm.joints_aimed(
+                &canonical.samples,
+                aim(orientation, exact.as_deref()),
+                |f| {
+                    progress.set(0.2 + 0.7 * f);
+                },
+            )?,
+        ),
+    };
     let names = arm.joint_names.clone();
     // URScript's `movel` through poses is timed by the controller, for its
     // own limits.
     if format == Format::Urscript && canonical.limits.is_none() {
+        if request.tilt_tolerance_rad.is_some() {
+            return Err(ExportError::invalid(
+                "tilt_tolerance_deg",
+                "a tilted URScript is a timed one (max_velocity_m_s, max_acceleration_m_s2, sample_period_s), where the tilt is reported",
+            ));
+        }
         return Ok(Solved {
             names,
             positions,
@@ -157,12 +179,64 @@ pub(crate) fn on_urdf_arm(
     let joints = urdf_joint_limits(&arm, request, urdf)?;
     let first = positions.first().cloned().unwrap_or_default();
     let mut solve = |samples: &[PathSample]| {
-        let normals = normals_for(orientation, canonical, samples)?;
+        let normals =
+            normals_for(orientation, canonical, samples)?.map(|n| tilt.apply(samples, &n));
         arm.joints_from(samples, &first, aim(orientation, normals.as_deref()))
     };
-    held(
+    let mut solved = held(
         request, canonical, untimed, names, positions, &joints, &mut solve,
-    )
+    )?;
+    if let (Some(t), Some(timing), Some(samples)) = (
+        request.tilt_tolerance_rad,
+        solved.timing.as_mut(),
+        solved.samples.as_ref(),
+    ) {
+        let normals = normals_for(orientation, canonical, samples)?.unwrap_or_default();
+        timing.tilt = Some(tilt_report(&arm, samples, &solved.positions, &normals, t)?);
+    }
+    Ok(solved)
+}
+
+/// How far the tool of `arm` at `positions` is tilted from `normals` along
+/// `samples`.
+///
+/// # Errors
+/// A posture forward kinematics cannot take.
+pub(crate) fn tilt_report(
+    arm: &UrdfArm,
+    samples: &[PathSample],
+    positions: &[Vec<f64>],
+    normals: &[[f64; 4]],
+    tolerance_rad: f64,
+) -> Result<TiltReport, ExportError> {
+    let z_of = |q: [f64; 4]| {
+        let r = k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
+            q[0], q[1], q[2], q[3],
+        ));
+        r * k::nalgebra::Vector3::z()
+    };
+    let mut tilt_deg = Vec::with_capacity(samples.len());
+    for (q, n) in positions.iter().zip(normals) {
+        let (_, r) = arm.forward_pose(q)?;
+        let cos = z_of(r).dot(&z_of(*n)).clamp(-1.0, 1.0);
+        tilt_deg.push(cos.acos().to_degrees());
+    }
+    let (at, max) =
+        tilt_deg.iter().enumerate().fold(
+            (0, 0.0f64),
+            |(i, m), (k, t)| if *t > m { (k, *t) } else { (i, m) },
+        );
+    Ok(TiltReport {
+        // As asked (degrees to radians and back, without the round-off).
+        tolerance_deg: (tolerance_rad.to_degrees() * 1e9).round() / 1e9,
+        max_deg: max,
+        at_s_m: samples.get(at).map_or(0.0, |s| s.s_m),
+        // A tenth of a millidegree: what forward kinematics cannot tell
+        // from none.
+        tilted_samples: tilt_deg.iter().filter(|t| **t > 1e-4).count(),
+        samples: samples.len(),
+        tilt_deg,
+    })
 }
 
 /// The two-link arm's joint angles of `canonical`'s samples, held within

@@ -66,11 +66,19 @@ pub fn write(
     }
 }
 
+/// Every point's tilt from the normal, where the export leaned the tool.
+fn tilt_per_point(t: &crate::JointTiming) -> String {
+    t.tilt
+        .as_ref()
+        .and_then(crate::TiltReport::per_point)
+        .unwrap_or_default()
+}
+
 /// `trajectory_msgs/msg/JointTrajectory` (YAML, as `ros2 topic pub` takes it).
 fn joint_trajectory(c: &Canonical, joints: &Joints<'_>) -> String {
     let timing = joints
         .timing
-        .map(|t| format!("# {}\n", t.summary()))
+        .map(|t| format!("# {}\n{}", t.summary(), tilt_per_point(t)))
         .unwrap_or_default();
     let mut out = format!(
         "# trajectory_msgs/msg/JointTrajectory exported by silc (session {} \"{}\", accepted path v{})\n{timing}joint_names: [{}]\npoints:\n",
@@ -184,7 +192,7 @@ fn urscript(c: &Canonical, blend: f64, joints: Option<&Joints<'_>>) -> String {
     };
     let timing = solved
         .and_then(|j| j.timing)
-        .map(|t| format!("# {}\n", t.summary()))
+        .map(|t| format!("# {}\n{}", t.summary(), tilt_per_point(t)))
         .unwrap_or_default();
     let mut out = format!(
         "# URScript exported by silc: session {} \"{}\", accepted path v{}\n# {how}\n{timing}def silc_path():\n  start = get_actual_tcp_pose()\n",

@@ -236,6 +236,10 @@ pub struct ReachQuery {
     pub orientation: Option<String>,
     /// Where the arm is now (rad, comma-separated).
     pub start_rad: Option<String>,
+    /// With `orientation=normal`: how far the tool may tilt from the normal
+    /// (deg), as for an export; the report then gives the tilt per sample.
+    #[param(exclusive_minimum = 0, maximum = 45)]
+    pub tilt_tolerance_deg: Option<f64>,
 }
 
 /// How much of an accepted path the arm `name` reaches at a placement, and
@@ -269,6 +273,7 @@ pub async fn reach(
         end_joint: q.end_joint,
         orientation: q.orientation,
         start_rad: q.start_rad,
+        tilt_tolerance_deg: q.tilt_tolerance_deg,
         ..ExportQuery::default()
     };
     let permit = export_permit(&state)?;

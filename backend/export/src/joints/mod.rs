@@ -4,8 +4,10 @@
 //! form, on the branch sequence that works over the whole path).
 
 mod closed;
+mod tilt;
 
 pub use closed::ClosedForm;
+pub use tilt::Tilt;
 
 use std::f64::consts::PI;
 
