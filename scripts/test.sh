@@ -101,6 +101,13 @@ SILC_TEST_POSTGRES="$SILC_PG_URL" cargo test --workspace --locked --lib --test s
 pg_stop
 trap - EXIT
 
+# The chaos soak, short: two minutes of seeded faults on a fleet of three
+# cells and a SQLite station (its own throwaway PostgreSQL), the checker
+# after it; and the checker's own tests (it catches each planted
+# violation). The long run is in the README.
+python3 -m unittest scripts/test_soak_check.py
+bash scripts/soak.sh --minutes 2 --seed 7
+
 # The operator's UI in a browser, against the server the tests just built:
 # @playwright/test on Debian's chromium, each step a named test (ui: the
 # whole story of a session; operator: the page at the robot's side; login;

@@ -43,6 +43,12 @@ pub struct Args {
     /// `SILC_TOKEN`).
     #[arg(long, env = "SILC_TOKEN", hide_env_values = true)]
     key: Option<String>,
+    /// Append what the driver sent and saw to this file, a line each
+    /// (connect, trial start, every state's seq and time, trial end,
+    /// close): what `scripts/soak.sh`'s checker compares with what the
+    /// server stored.
+    #[arg(long)]
+    log: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -59,6 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         real_time: !args.lockstep,
         max_trials: args.trials,
         key: args.key.unwrap_or_default(),
+        log: args.log,
         ..DriverOptions::default()
     };
     let kinds = silc_server::kinds::registry(silc_franka::FrankaOptions::default());

@@ -451,7 +451,7 @@ fn kill_9_during_a_trial_leaves_it_interrupted_with_its_samples() {
     server.child.wait().unwrap();
     let server = serve(&db, &[]);
     // On a station's file at once; on a fleet's database once the killed
-    // server's lease of the robot has expired (5 s) and this one takes it.
+    // server's lease of the robot has expired (10 s) and this one takes it.
     let t = wait_done(
         &server.addr,
         &format!("/api/v1/sessions/{id}/trials/1"),

@@ -30,6 +30,10 @@ pub struct DriverOptions {
     pub connect_timeout: Duration,
     /// The key to authenticate with (the server's token), if it has one.
     pub key: String,
+    /// A file the driver appends what it sent and saw to, a line each
+    /// (see [`DriverLog`]): what a checker compares with what the server
+    /// stored.
+    pub log: Option<std::path::PathBuf>,
 }
 
 impl Default for DriverOptions {
@@ -39,7 +43,58 @@ impl Default for DriverOptions {
             max_trials: None,
             connect_timeout: Duration::from_secs(10),
             key: String::new(),
+            log: None,
         }
+    }
+}
+
+/// The driver's own record, a line per event, written as it happens (no
+/// buffer: what was written survives the driver being killed):
+///
+/// - `connect WALL` — connected to the server (`WALL`: Unix time, s);
+/// - `start TRIAL WALL` — the server started trial `TRIAL` (the session's
+///   trial number);
+/// - `state TRIAL SEQ T_S` — a state sent (its `t_s` as Rust prints an
+///   `f64`: exactly the number sent);
+/// - `end TRIAL COMPLETED WALL` — the server ended the trial (`1`
+///   completed, `0` not);
+/// - `close WALL WHY` — the driver stopped serving (`ok` or the error).
+#[derive(Debug, Default)]
+pub struct DriverLog {
+    file: Option<std::fs::File>,
+}
+
+impl DriverLog {
+    /// Appends to `path` (created if missing); none: a log that writes
+    /// nothing.
+    ///
+    /// # Errors
+    /// The file cannot be opened.
+    pub fn open(path: Option<&std::path::Path>) -> std::io::Result<Self> {
+        let file = match path {
+            Some(p) => Some(
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(p)?,
+            ),
+            None => None,
+        };
+        Ok(Self { file })
+    }
+
+    fn line(&mut self, text: std::fmt::Arguments<'_>) {
+        use std::io::Write;
+        if let Some(f) = &mut self.file {
+            // A log that cannot be written is not a reason to stop a robot.
+            let _ = f.write_all(format!("{text}\n").as_bytes());
+        }
+    }
+
+    fn wall() -> f64 {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64())
     }
 }
 
@@ -86,6 +141,7 @@ struct Link {
     stream: TcpStream,
     reader: FrameReader,
     scratch: Vec<u8>,
+    log: DriverLog,
 }
 
 impl Link {
@@ -124,10 +180,21 @@ pub fn drive<R: Robot>(
     options: DriverOptions,
 ) -> Result<DriverReport, DriverError> {
     let mut report = DriverReport::default();
-    let result = serve(robot, addr, options, &mut report);
+    let mut log = DriverLog::open(options.log.as_deref())
+        .map_err(|e| DriverError::Connect(format!("the driver's log: {e}")))?;
+    let result = serve(robot, addr, options, &mut report, &mut log);
     if result.is_err() {
         let _ = robot.hold();
     }
+    let why = result
+        .as_ref()
+        .err()
+        .map_or("ok".to_owned(), ToString::to_string);
+    log.line(format_args!(
+        "close {} {}",
+        DriverLog::wall(),
+        why.replace('\n', " ")
+    ));
     result.map(|()| report)
 }
 
@@ -147,6 +214,7 @@ fn serve<R: Robot>(
     addr: impl ToSocketAddrs + Clone,
     options: DriverOptions,
     report: &mut DriverReport,
+    log: &mut DriverLog,
 ) -> Result<(), DriverError> {
     let stream = connect(addr, options.connect_timeout)?;
     stream
@@ -156,7 +224,20 @@ fn serve<R: Robot>(
         stream,
         reader: FrameReader::default(),
         scratch: Vec::with_capacity(256),
+        log: std::mem::take(log),
     };
+    link.log.line(format_args!("connect {}", DriverLog::wall()));
+    let result = serve_link(robot, &mut link, &options, report);
+    *log = std::mem::take(&mut link.log);
+    result
+}
+
+fn serve_link<R: Robot>(
+    robot: &mut R,
+    link: &mut Link,
+    options: &DriverOptions,
+    report: &mut DriverReport,
+) -> Result<(), DriverError> {
     let info = robot.info().clone();
     let w = info.limits.workspace;
     link.send(&Frame::Hello(Hello {
@@ -190,6 +271,8 @@ fn serve<R: Robot>(
                 link.send(&Frame::Heartbeat { seq: beat })?;
             }
             Ok(Some(Frame::TrialStart(start))) => {
+                link.log
+                    .line(format_args!("start {} {}", start.trial, DriverLog::wall()));
                 let plan = plan_of(&start);
                 if let Err(e) = robot.start_trial(&plan) {
                     link.send(&Frame::Error {
@@ -201,10 +284,10 @@ fn serve<R: Robot>(
                 link.send(&Frame::Ready { trial: start.trial })?;
                 run_trial(
                     robot,
-                    &mut link,
+                    link,
                     &welcome,
-                    &options,
-                    start.start_offsets_m,
+                    options,
+                    (start.trial, start.start_offsets_m),
                     report,
                 )?;
                 report.trials += 1;
@@ -275,7 +358,7 @@ fn run_trial<R: Robot>(
     link: &mut Link,
     welcome: &Welcome,
     options: &DriverOptions,
-    start_offsets: [f64; MAX_AXES],
+    (number, start_offsets): (u32, [f64; MAX_AXES]),
     report: &mut DriverReport,
 ) -> Result<(), DriverError> {
     let period = Duration::from_secs_f64(1.0 / robot.info().rate_hz);
@@ -299,6 +382,10 @@ fn run_trial<R: Robot>(
             }
         }
         trial.seq += 1;
+        // Logged before it is sent: a driver killed between the two has
+        // logged a state the server may not have, never the other way.
+        link.log
+            .line(format_args!("state {number} {} {:?}", trial.seq, state.t_s));
         // Timed from before the send: on one CPU the server may answer
         // before the send returns.
         let sent = Instant::now();
@@ -314,9 +401,14 @@ fn run_trial<R: Robot>(
         let answered = match trial.answer(robot, link, deadline, sent, report)? {
             Answer::Reference => true,
             Answer::Missed => false,
-            Answer::Ended => {
+            Answer::Ended { completed } => {
+                link.log.line(format_args!(
+                    "end {number} {} {}",
+                    u8::from(completed),
+                    DriverLog::wall()
+                ));
                 let _ = robot.hold();
-                robot.end_trial(false).map_err(fault)?;
+                robot.end_trial(completed).map_err(fault)?;
                 return Ok(());
             }
         };
@@ -326,8 +418,11 @@ fn run_trial<R: Robot>(
         robot
             .send_reference(&mut command[..trial.axes])
             .map_err(fault)?;
-        if state.at_end && answered {
-            return wait_for_trial_end(robot, link);
+        // The state flagged END was the trial's last: its reference, if
+        // it missed its tick, and the TRIAL_END are waited for, no state
+        // sent after it.
+        if state.at_end {
+            return wait_for_trial_end(robot, link, number);
         }
         if options.real_time {
             next_tick = sleep_until(next_tick + period);
@@ -345,8 +440,8 @@ enum Answer {
     Reference,
     /// Nothing in time.
     Missed,
-    /// The server ended the trial.
-    Ended,
+    /// The server ended the trial (`completed`: at the path's end).
+    Ended { completed: bool },
 }
 
 /// The driver's side of a trial: the reference it commands, and the
@@ -435,7 +530,9 @@ impl TrialLoop {
                         r.seq, self.seq
                     )));
                 }
-                Some(Frame::TrialEnd { .. }) => return Ok(Answer::Ended),
+                Some(Frame::TrialEnd { completed, .. }) => {
+                    return Ok(Answer::Ended { completed });
+                }
                 Some(Frame::Heartbeat { .. }) => {}
                 Some(other) => {
                     return Err(DriverError::Protocol(format!(
@@ -485,11 +582,20 @@ impl TrialLoop {
 
 /// At the path's end: waits (up to a second) for the server to close the
 /// trial.
-fn wait_for_trial_end<R: Robot>(robot: &mut R, link: &mut Link) -> Result<(), DriverError> {
+fn wait_for_trial_end<R: Robot>(
+    robot: &mut R,
+    link: &mut Link,
+    number: u32,
+) -> Result<(), DriverError> {
     let until = Instant::now() + Duration::from_secs(1);
     loop {
         match link.receive(until)? {
             Some(Frame::TrialEnd { completed, .. }) => {
+                link.log.line(format_args!(
+                    "end {number} {} {}",
+                    u8::from(completed),
+                    DriverLog::wall()
+                ));
                 robot.end_trial(completed).map_err(fault)?;
                 return Ok(());
             }

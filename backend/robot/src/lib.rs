@@ -20,7 +20,7 @@ pub mod sink;
 pub use adapter::{Clock, MAX_AXES, Robot, RobotInfo, RobotLimits, State, TrialPlan, Workspace};
 pub use bridge::{BridgeConfig, BridgeListener, BridgeRobot};
 pub use bridge_kind::{BridgeKind, BridgeOptions, DEFAULT_BRIDGE_ADDRESS};
-pub use driver::{DriverError, DriverOptions, DriverReport, drive};
+pub use driver::{DriverError, DriverLog, DriverOptions, DriverReport, drive};
 pub use error::RobotError;
 pub use kind::{
     HandInput, HandPush, KindError, Lending, Link, LinkState, OpenEnv, Registry, RobotHandle,

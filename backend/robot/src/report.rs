@@ -33,6 +33,12 @@ pub enum AbortReason {
     TooLong {
         limit_s: f64,
     },
+    /// The robot's lease (a fleet's: which server drives it) ran out
+    /// while the trial ran, `late_ms` ago: this server stalled, and
+    /// another one may drive the robot now.
+    LeaseLost {
+        late_ms: u64,
+    },
 }
 
 impl std::fmt::Display for AbortReason {
@@ -47,6 +53,11 @@ impl std::fmt::Display for AbortReason {
             Self::TooLong { limit_s } => {
                 write!(f, "did not reach the end of the path within {limit_s:.1} s")
             }
+            Self::LeaseLost { late_ms } => write!(
+                f,
+                "the robot's lease ran out {:.1} s ago (this server stalled; another server may drive the robot): holding",
+                *late_ms as f64 / 1000.0
+            ),
         }
     }
 }

@@ -2,7 +2,7 @@
 //! robot, at the control rate. Every tick goes to a [`Sink`] (see `sink`).
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 pub use silc_learner::TrialSample;
@@ -107,6 +107,9 @@ pub struct Runner<R> {
     controller: Box<dyn Controller>,
     pace: Pace,
     stop: Arc<AtomicBool>,
+    /// Until when (ms since the Unix epoch) the robot's lease lets this
+    /// runner drive it, where a fleet shares it.
+    lease_until_ms: Option<Arc<AtomicU64>>,
 }
 
 impl<R: Robot> Runner<R> {
@@ -126,7 +129,18 @@ impl<R: Robot> Runner<R> {
             controller,
             pace,
             stop,
+            lease_until_ms: None,
         }
+    }
+
+    /// The same runner, fenced by the robot's lease: a tick after
+    /// `until_ms` (ms since the Unix epoch; renewed by the lease's keeper)
+    /// ends the trial, the robot holding — a server that stalled past its
+    /// lease must assume another drives the robot now.
+    #[must_use]
+    pub fn with_lease(mut self, until_ms: Arc<AtomicU64>) -> Self {
+        self.lease_until_ms = Some(until_ms);
+        self
     }
 
     /// Set it to stop the running trial (the robot holds; the trial is
@@ -196,6 +210,15 @@ impl<R: Robot> Runner<R> {
         report
     }
 
+    /// How long ago the robot's lease ran out, where it did.
+    fn lease_lapsed_ms(&self) -> Option<u64> {
+        let until = self.lease_until_ms.as_ref()?.load(Ordering::Relaxed);
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX));
+        (now > until).then(|| now - until)
+    }
+
     fn ticks(&mut self, spec: &TrialSpec, run: &mut TrialRun, sink: &mut dyn Sink) -> TrialStatus {
         let info = self.robot.info();
         let axes = info.axes;
@@ -220,6 +243,11 @@ impl<R: Robot> Runner<R> {
             if self.stop.load(Ordering::Relaxed) {
                 return TrialStatus::Aborted {
                     reason: AbortReason::Operator,
+                };
+            }
+            if let Some(late_ms) = self.lease_lapsed_ms() {
+                return TrialStatus::Aborted {
+                    reason: AbortReason::LeaseLost { late_ms },
                 };
             }
             match self.robot.read_state(&mut state) {

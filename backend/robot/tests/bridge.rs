@@ -393,3 +393,92 @@ fn the_trial_start_tells_the_robot_its_impedance_and_pace() {
         start.speed_m_s
     );
 }
+
+#[test]
+fn after_its_last_state_the_driver_waits_and_its_log_holds_every_state_it_sent() {
+    // The reference of the state flagged END comes late (after the next
+    // tick was due): the driver sends no state after the END one, waits
+    // for the TRIAL_END, and its log (`--log`) lists exactly the states
+    // the server read, in order, and the trial's end as the server said.
+    let dir = std::env::temp_dir().join(format!("silc-driver-log-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("driver.log");
+    let _ = std::fs::remove_file(&log);
+    let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = tcp.local_addr().unwrap();
+    let p = teach(1);
+    let driver = common::serve_sim_robot(
+        &p,
+        addr,
+        DriverOptions {
+            max_trials: Some(1),
+            log: Some(log.clone()),
+            ..DriverOptions::default()
+        },
+    );
+    let mut server = common::FakeServer::start_trial(&tcp, &p.config.path.points);
+    let mut read = Vec::new();
+    let mut after_end = 0;
+    while let Some(frame) = server.recv() {
+        let Frame::State(s) = frame else { continue };
+        if read
+            .last()
+            .is_some_and(|l: &StateFrame| l.flags & state_flags::END != 0)
+        {
+            after_end += 1;
+            continue;
+        }
+        read.push(s);
+        if s.flags & state_flags::END != 0 {
+            // Late: ten periods after it was due (the robot holds after 20).
+            std::thread::sleep(Duration::from_millis(10));
+            server.send(&Frame::Reference(ReferenceFrame {
+                seq: s.seq,
+                ..ReferenceFrame::default()
+            }));
+            server.send(&Frame::TrialEnd {
+                trial: 1,
+                completed: true,
+            });
+            // Whatever comes within a few periods more is counted.
+            std::thread::sleep(Duration::from_millis(20));
+            server
+                .stream
+                .set_read_timeout(Some(Duration::from_millis(50)))
+                .unwrap();
+            continue;
+        }
+        server.send(&Frame::Reference(ReferenceFrame {
+            seq: s.seq,
+            ..ReferenceFrame::default()
+        }));
+    }
+    drop(server);
+    let report = driver.join().unwrap().unwrap();
+    assert!(report.missed >= 1, "the last reference came late");
+    assert_eq!(after_end, 0, "states sent after the END one");
+    assert_eq!(report.trials, 1);
+    let text = std::fs::read_to_string(&log).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("connect "), "{}", lines[0]);
+    assert!(lines[1].starts_with("start 1 "), "{}", lines[1]);
+    let states: Vec<(u32, f64)> = lines
+        .iter()
+        .filter_map(|l| l.strip_prefix("state 1 "))
+        .map(|r| {
+            let mut it = r.split(' ');
+            (
+                it.next().unwrap().parse().unwrap(),
+                it.next().unwrap().parse().unwrap(),
+            )
+        })
+        .collect();
+    let sent: Vec<(u32, f64)> = read.iter().map(|s| (s.seq, s.t_s)).collect();
+    assert_eq!(
+        states, sent,
+        "the log's states are the ones the server read"
+    );
+    assert!(lines.iter().any(|l| l.starts_with("end 1 1 ")), "{text}");
+    assert!(lines.last().unwrap().starts_with("close "), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -705,3 +705,55 @@ fn robot_sim_carries_a_missed_reference_on_at_its_rate_instead_of_jumping() {
         .count();
     assert!(jumps <= 10, "{jumps} jumps in {} states", velocities.len());
 }
+
+/// A runner fenced by its robot's lease drives while the lease lasts and
+/// stops, the robot holding, at a tick past it: a server that stalled
+/// beyond its lease drives nothing another server may hold by now.
+#[test]
+fn a_runner_stops_at_a_tick_past_its_robots_lease() {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicU64;
+    let p = prepare("teach-one-obstacle", 1000.0, 1);
+    let now_ms = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_millis() as u64
+    };
+    let run = |until_ms: u64| {
+        let robot = Guarded::new(
+            SimRobot::new(&p, "sim").unwrap(),
+            SafetyConfig::simulation(),
+        )
+        .unwrap();
+        let (tx, rx) = mpsc::sync_channel(100_000);
+        let mut runner = Runner::new(robot, p.controller.clone(), Pace::AsFastAsPossible)
+            .with_lease(Arc::new(AtomicU64::new(until_ms)));
+        let report = runner.run_trial(&spec(&p, 1, &[0.0]), &mut ChannelSink::new(tx, None));
+        drop(runner);
+        let kept: usize = rx
+            .try_iter()
+            .map(|e| match e {
+                Event::Samples { samples, .. } => samples.len(),
+                _ => 0,
+            })
+            .sum();
+        (report, kept)
+    };
+    let (held, _) = run(now_ms() + 60_000);
+    assert_eq!(held.status, TrialStatus::Completed);
+    let (lapsed, kept) = run(now_ms().saturating_sub(2_500));
+    let TrialStatus::Aborted {
+        reason: AbortReason::LeaseLost { late_ms },
+    } = lapsed.status
+    else {
+        panic!("{:?}", lapsed.status)
+    };
+    assert!((2_500..60_000).contains(&late_ms), "{late_ms}");
+    assert_eq!((lapsed.samples, kept), (0, 0), "not a tick past the lease");
+    assert!(
+        AbortReason::LeaseLost { late_ms: 2_500 }
+            .to_string()
+            .contains("lease ran out 2.5 s ago"),
+    );
+}

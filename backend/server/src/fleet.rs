@@ -13,7 +13,7 @@ use silc_storage::{Engine, Lease};
 use crate::state::{AppState, Live};
 
 /// How long a lease lasts unless renewed.
-pub const LEASE_TTL: Duration = Duration::from_secs(5);
+pub const LEASE_TTL: Duration = Duration::from_secs(10);
 /// How often a server renews its leases (and retries those it waits for).
 pub const LEASE_RENEW: Duration = Duration::from_secs(1);
 /// How often a server reads the events other servers wrote.
@@ -25,12 +25,23 @@ impl AppState {
     /// server's (one server per file).
     pub async fn renew_lease(&self, robot_id: i64) -> Result<Lease, silc_storage::StorageError> {
         let one_station = self.storage.engine() == Engine::Sqlite;
+        // The lease counts from before it was asked for: the database may
+        // answer late, never the lease last longer here than there.
+        let asked_ms = unix_ms();
         let lease = self
             .storage
             .take_lease(robot_id, &self.holder, LEASE_TTL, one_station)
             .await?;
         let held = matches!(lease, Lease::Held { .. });
         if let Some(slot) = self.robots.lock().expect("robots lock").get_mut(&robot_id) {
+            let until = match (held, one_station) {
+                (false, _) => 0,
+                // One station's file: the lease is always its own.
+                (true, true) => u64::MAX,
+                (true, false) => asked_ms + LEASE_TTL.as_millis() as u64,
+            };
+            slot.lease_until_ms
+                .store(until, std::sync::atomic::Ordering::Relaxed);
             if slot.held != held {
                 match &lease {
                     Lease::Held { taken_over } => tracing::info!(
@@ -98,6 +109,13 @@ impl AppState {
             }
         }
     }
+}
+
+/// Now, in ms since the Unix epoch.
+fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
 }
 
 /// Renews this server's leases every [`LEASE_RENEW`], for as long as the

@@ -321,6 +321,7 @@ impl AppState {
             kind,
             handle: Arc::from(handle),
             held: false,
+            lease_until_ms: Arc::default(),
         };
         self.robots
             .lock()

@@ -75,6 +75,9 @@ pub struct RobotSlot {
     pub handle: Arc<dyn silc_robot::RobotHandle>,
     /// This server holds the robot's lease: it may drive it.
     pub held: bool,
+    /// Until when the lease lets this server drive it (ms since the Unix
+    /// epoch; 0: not held): a trial's runner stops at a tick past it.
+    pub lease_until_ms: Arc<std::sync::atomic::AtomicU64>,
 }
 
 /// A trial in progress on a robot.

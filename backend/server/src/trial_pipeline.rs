@@ -27,6 +27,9 @@ pub(crate) struct TrialJob {
     pub controller: Box<dyn Controller>,
     pub spec: TrialSpec,
     pub stop: Arc<AtomicBool>,
+    /// Until when the robot's lease is this server's: the runner stops
+    /// past it.
+    pub lease_until_ms: Arc<std::sync::atomic::AtomicU64>,
 }
 
 /// How long a trial runs on while the database does not answer, unless
@@ -64,7 +67,8 @@ impl Control {
             pace,
             mut sink,
         } = self;
-        let mut runner = Runner::with_stop(job.robot, job.controller, pace, job.stop);
+        let mut runner = Runner::with_stop(job.robot, job.controller, pace, job.stop)
+            .with_lease(job.lease_until_ms);
         runner.run_trial(&job.spec, &mut sink);
     }
 }

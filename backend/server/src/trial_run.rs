@@ -74,7 +74,7 @@ pub async fn start_trial(
             "the database does not answer: a trial would have nowhere to keep its samples",
         ));
     }
-    let (robot_kind, handle) = robot_slot(state, session.robot_id)?;
+    let (robot_kind, handle, lease_until_ms) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
     let hand = robot_kind
         .simulated()
@@ -119,6 +119,7 @@ pub async fn start_trial(
         controller,
         spec,
         stop,
+        lease_until_ms,
     };
     let writer = Writer {
         trial: trial.clone(),
@@ -131,8 +132,13 @@ pub async fn start_trial(
     Ok(trial)
 }
 
-/// A robot's kind and the robot opened.
-type KindAndHandle = (Arc<dyn RobotKind>, Arc<dyn RobotHandle>);
+/// A robot's kind, the robot opened, and until when its lease is this
+/// server's (ms since the Unix epoch).
+type KindAndHandle = (
+    Arc<dyn RobotKind>,
+    Arc<dyn RobotHandle>,
+    Arc<std::sync::atomic::AtomicU64>,
+);
 
 /// The robot's kind and the robot opened, for a trial.
 fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError> {
@@ -143,7 +149,11 @@ fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError
             "the session's robot is not registered with this server",
         )
     })?;
-    Ok((Arc::clone(&slot.kind), Arc::clone(&slot.handle)))
+    Ok((
+        Arc::clone(&slot.kind),
+        Arc::clone(&slot.handle),
+        Arc::clone(&slot.lease_until_ms),
+    ))
 }
 
 /// Where a trial runs: the robot opened, the operator's hand on a

@@ -27,6 +27,25 @@ pub(crate) struct Writer {
 /// Samples are stored at least this often while a trial runs.
 pub(crate) const STORE_EVERY: Duration = Duration::from_millis(250);
 
+/// A storage call of the trial's writer that does not answer within this
+/// long counts as the database down: it is dropped (its connection with
+/// it) and tried again, so that a connection whose packets are lost does
+/// not keep a trial from ending.
+pub(crate) const STORAGE_CALL_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// `call` on the server's runtime, within [`STORAGE_CALL_TIMEOUT`].
+fn within<T>(
+    state: &AppState,
+    call: impl std::future::Future<Output = silc_storage::Result<T>>,
+) -> silc_storage::Result<T> {
+    state
+        .runtime
+        .block_on(async { tokio::time::timeout(STORAGE_CALL_TIMEOUT, call).await })
+        .unwrap_or(Err(silc_storage::StorageError::TimedOut(
+            STORAGE_CALL_TIMEOUT,
+        )))
+}
+
 /// Stores a trial's samples in batches (at least every 250 ms) and its end.
 pub(crate) fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
     let mut batches = Batches::new(state, writer.trial.id);
@@ -40,7 +59,7 @@ pub(crate) fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<E
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
         batches.flush_when_due();
-        if batches.outage_past_bound() {
+        if batches.outage_past_bound() || batches.fenced {
             writer.stop.store(true, Ordering::Relaxed);
         }
     }
@@ -79,6 +98,10 @@ struct Batches<'a> {
     last_flush: Instant,
     down_since: Option<Instant>,
     gave_up: bool,
+    /// The trial no longer runs in the database (another server took the
+    /// robot over and interrupted it, or it is gone): nothing more is
+    /// stored, and the trial is stopped.
+    fenced: bool,
 }
 
 impl<'a> Batches<'a> {
@@ -92,6 +115,7 @@ impl<'a> Batches<'a> {
             last_flush: Instant::now(),
             down_since: None,
             gave_up: false,
+            fenced: false,
         }
     }
 
@@ -132,15 +156,25 @@ impl<'a> Batches<'a> {
         if self.pending.is_empty() {
             return;
         }
-        let stored = self
-            .state
-            .runtime
-            .block_on(
-                self.state
-                    .storage
-                    .append_samples(self.trial_id, self.seq, &self.pending),
-            );
+        let stored = within(
+            self.state,
+            self.state
+                .storage
+                .append_samples(self.trial_id, self.seq, &self.pending),
+        );
         match stored {
+            Err(
+                e @ (silc_storage::StorageError::Conflict { .. }
+                | silc_storage::StorageError::NotFound { .. }),
+            ) => {
+                tracing::warn!(
+                    "trial {}: {e}; {} samples dropped, the trial stopped",
+                    self.trial_id,
+                    self.pending.len()
+                );
+                self.fenced = true;
+                self.pending.clear();
+            }
             Ok(()) => {
                 if let Some(t) = self.down_since.take() {
                     tracing::info!(
@@ -211,10 +245,7 @@ fn finish_trial(
         profile,
     };
     let stored = loop {
-        match state
-            .runtime
-            .block_on(state.storage.finish_trial(trial.id, &end))
-        {
+        match within(state, state.storage.finish_trial(trial.id, &end)) {
             Ok(t) => break t,
             Err(e) if e.is_unavailable() => std::thread::sleep(STORE_EVERY),
             Err(e) => {

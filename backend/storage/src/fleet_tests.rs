@@ -276,3 +276,70 @@ async fn the_library_and_the_audit_search_across_sessions_robots_and_cells() {
         .unwrap();
     assert_eq!(accepts.len(), 3);
 }
+
+#[tokio::test]
+async fn a_trial_taken_over_stores_no_more_samples_and_keeps_its_interruption() {
+    // A server frozen past its lease comes back: the trial it ran was
+    // interrupted by the server that took the robot over. Its next batch
+    // is refused, naming why, and stored nowhere; its end does not
+    // overwrite the interruption. A batch written again (its commit's
+    // answer lost) is stored once.
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    let all: Vec<_> = (0..600).map(sample).collect();
+    db.append_samples(t.id, 0, &all[..300]).await.unwrap();
+    db.append_samples(t.id, 0, &all[..300]).await.unwrap();
+    assert_eq!(db.samples(t.id).await.unwrap(), all[..300].to_vec());
+    let lease = db
+        .take_lease(
+            s.robot_id,
+            "another server",
+            std::time::Duration::from_secs(5),
+            true,
+        )
+        .await
+        .unwrap();
+    assert_eq!(
+        lease,
+        crate::Lease::Held {
+            taken_over: Some(1)
+        }
+    );
+    let e = db.append_samples(t.id, 300, &all[300..]).await.unwrap_err();
+    assert!(
+        matches!(
+            e,
+            crate::StorageError::Conflict {
+                code: "trial_not_running",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("is interrupted"), "{e}");
+    let profile = vec![Profile::constant(Grid::new(0.4, 0.1).unwrap(), 0.02)];
+    let stored = db
+        .finish_trial(t.id, &ended(TrialState::Completed, &profile))
+        .await
+        .unwrap();
+    assert_eq!(
+        (stored.status.as_str(), stored.samples),
+        ("interrupted", 300)
+    );
+    assert_eq!(db.samples(t.id).await.unwrap(), all[..300].to_vec());
+    assert!(db.profile(s.id, 1).await.is_err(), "no profile kept");
+    // Ending a trial twice (the first answer lost) answers the first end.
+    let t2 = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    db.append_samples(t2.id, 0, &all).await.unwrap();
+    let first = db
+        .finish_trial(t2.id, &ended(TrialState::Completed, &profile))
+        .await
+        .unwrap();
+    let again = db
+        .finish_trial(t2.id, &ended(TrialState::Aborted, &profile))
+        .await
+        .unwrap();
+    assert_eq!(first, again);
+    assert_eq!(again.status.as_str(), "completed");
+}

@@ -90,6 +90,10 @@ pub enum StorageError {
     /// A database address that names no engine silc speaks.
     #[error("{0}")]
     Address(String),
+    /// A call the database did not answer within its time (packets lost
+    /// on the way): the database counts as down.
+    #[error("the database did not answer within {} s", .0.as_secs_f64())]
+    TimedOut(Duration),
 }
 
 pub type Result<T> = std::result::Result<T, StorageError>;
@@ -98,15 +102,17 @@ impl StorageError {
     /// The database could not be reached (down, restarting, the network):
     /// the same call may succeed later.
     pub fn is_unavailable(&self) -> bool {
-        matches!(
-            self,
-            Self::Database(
-                sqlx::Error::Io(_)
-                    | sqlx::Error::PoolTimedOut
-                    | sqlx::Error::PoolClosed
-                    | sqlx::Error::Tls(_)
+        matches!(self, Self::TimedOut(_))
+            || matches!(
+                self,
+                Self::Database(
+                    sqlx::Error::Io(_)
+                        | sqlx::Error::PoolTimedOut
+                        | sqlx::Error::PoolClosed
+                        | sqlx::Error::Tls(_)
+                )
             )
-        ) || matches!(self, Self::Database(sqlx::Error::Database(e)) if e.code().is_some_and(|c| c.starts_with("57P") || c.starts_with("08")))
+            || matches!(self, Self::Database(sqlx::Error::Database(e)) if e.code().is_some_and(|c| c.starts_with("57P") || c.starts_with("08")))
     }
 }
 

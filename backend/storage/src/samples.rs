@@ -49,10 +49,14 @@ pub fn unpack(trial_id: i64, count: i64, data: &[u8], out: &mut Vec<TrialSample>
 
 impl Storage {
     /// Appends a batch of samples (`first_seq` is the index of its first
-    /// sample in the trial), committed before it returns.
+    /// sample in the trial), committed before it returns; only to a trial
+    /// still running. The same batch again (a retry whose first commit's
+    /// answer was lost) is stored once.
     ///
     /// # Errors
-    /// A database error.
+    /// A database error; `Conflict` (`trial_not_running`) where the trial
+    /// is no longer running — another server took its robot over and
+    /// interrupted it, its samples kept up to then — and nothing is stored.
     pub async fn append_samples(
         &self,
         trial_id: i64,
@@ -62,15 +66,42 @@ impl Storage {
         crate::on!(self, pool => {
             let mut data = Vec::new();
             pack(samples, &mut data);
+            let mut tx = crate::Begin::write(pool).await?;
+            // The trial's row locked while it runs (PostgreSQL: a takeover
+            // that interrupts it waits for this batch, or this batch sees
+            // it interrupted; SQLite: the write transaction is the lock).
+            let running = sqlx::query("UPDATE trials SET status = status WHERE id = $1 AND status = 'running'")
+                .bind(trial_id)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected()
+                == 1;
+            if !running {
+                let status: Option<(String,)> = sqlx::query_as("SELECT status FROM trials WHERE id = $1")
+                    .bind(trial_id)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+                return Err(match status {
+                    Some((s,)) => StorageError::Conflict {
+                        code: "trial_not_running",
+                        message: format!(
+                            "trial {trial_id} is {s}: its samples after that are not stored"
+                        ),
+                    },
+                    None => crate::not_found("trial", trial_id),
+                });
+            }
             sqlx::query(
-                "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES ($1, $2, $3, $4)",
+                "INSERT INTO sample_batches (trial_id, first_seq, count, data) VALUES ($1, $2, $3, $4)
+                 ON CONFLICT (trial_id, first_seq) DO NOTHING",
             )
             .bind(trial_id)
             .bind(first_seq)
             .bind(samples.len() as i64)
             .bind(data)
-            .execute(pool)
+            .execute(&mut *tx)
             .await?;
+            tx.commit().await?;
             Ok(())
         })
     }

@@ -33,20 +33,22 @@ impl Storage {
     }
 
     /// Ends trial `trial_id` with its figures (and its learned profile),
-    /// in one transaction.
+    /// in one transaction, if it still runs. A trial already ended — by an
+    /// earlier call whose answer was lost, or interrupted by the server
+    /// that took its robot over — is answered as it is stored, unchanged.
     ///
     /// # Errors
     /// No such trial, a database error.
     pub async fn finish_trial(&self, trial_id: i64, end: &TrialEnd<'_>) -> Result<Trial> {
         crate::on!(self, pool => {
             let mut tx = crate::Begin::write(pool).await?;
-            let t: Trial = sqlx::query_as(
+            let updated: Option<Trial> = sqlx::query_as(
                 "UPDATE trials SET status = $1, abort_reason = $2, ended_at = $12,
                  samples = (SELECT CAST(COALESCE(SUM(count), 0) AS BIGINT) FROM sample_batches WHERE trial_id = $3),
                  speed_m_s = $4, mean_abs_force_error_n = $5, rms_force_error_n = $6,
                  max_abs_force_error_n = $7, rms_path_error_m = $8, deadline_misses = $9, live_dropped = $10,
                  measured_mean_abs_force_error_n = $13, true_mean_abs_force_error_n = $14
-             WHERE id = $11 RETURNING *",
+             WHERE id = $11 AND status = 'running' RETURNING *",
             )
             .bind(end.status.as_str())
             .bind(end.abort_reason)
@@ -63,8 +65,15 @@ impl Storage {
             .bind(end.measured_mean_abs_force_error_n)
             .bind(end.true_mean_abs_force_error_n)
             .fetch_optional(&mut *tx)
-            .await?
-            .ok_or_else(|| not_found("trial", trial_id))?;
+            .await?;
+            let Some(t) = updated else {
+                // Not running (or no such trial): as it is stored.
+                return sqlx::query_as("SELECT * FROM trials WHERE id = $1")
+                    .bind(trial_id)
+                    .fetch_optional(&mut *tx)
+                    .await?
+                    .ok_or_else(|| not_found("trial", trial_id));
+            };
             if let Some(p) = end.profile {
                 sqlx::query("INSERT INTO profiles (trial_id, profile) VALUES ($1, $2)")
                     .bind(trial_id)
