@@ -527,6 +527,11 @@ def schedule(rng, seconds, short):
     return out
 
 
+def who(p):
+    """A process as a fault report names it."""
+    return p.name if isinstance(p, Server) else f"the driver of {p.name}"
+
+
 class Chaos:
     def __init__(self, fleet_servers, all_servers, drivers, relays, pg_relay, disk, pg_env):
         self.fleet_servers, self.all_servers = fleet_servers, all_servers
@@ -546,34 +551,20 @@ class Chaos:
         kind, pick, length = fault["kind"], fault["pick"], fault["length_s"]
         pick_of = lambda xs: xs[int(pick * len(xs)) % len(xs)]  # noqa: E731
         what = kind
-        if kind == "kill9_server":
-            s = pick_of(self.all_servers)
-            s.down = True
-            s.kill9()
+        if kind in ("kill9_server", "kill_driver"):
+            p = pick_of(self.all_servers if kind == "kill9_server" else self.drivers)
+            p.down = True
+            p.kill9()
             time.sleep(length)
-            s.down = False
-            s.start()
-            what = f"kill -9 {s.name}, restarted after {length} s"
-        elif kind == "stop_server":
-            s = pick_of(self.all_servers)
-            s.signal(signal.SIGSTOP)
+            p.down = False
+            p.start()
+            what = f"kill -9 {who(p)}, started again after {length} s"
+        elif kind in ("stop_server", "stop_driver"):
+            p = pick_of(self.all_servers if kind == "stop_server" else self.drivers)
+            p.signal(signal.SIGSTOP)
             time.sleep(length)
-            s.signal(signal.SIGCONT)
-            what = f"SIGSTOP {s.name} for {length} s"
-        elif kind == "stop_driver":
-            d = pick_of(self.drivers)
-            d.signal(signal.SIGSTOP)
-            time.sleep(length)
-            d.signal(signal.SIGCONT)
-            what = f"SIGSTOP the driver of {d.name} for {length} s"
-        elif kind == "kill_driver":
-            d = pick_of(self.drivers)
-            d.down = True
-            d.kill9()
-            time.sleep(length)
-            d.down = False
-            d.start()
-            what = f"kill -9 the driver of {d.name}, started again after {length} s"
+            p.signal(signal.SIGCONT)
+            what = f"SIGSTOP {who(p)} for {length} s"
         elif kind in ("pg_stop", "pg_restart"):
             if not self.pg_lock.acquire(blocking=False):
                 return None
@@ -647,6 +638,10 @@ class Chaos:
 
 
 def main():
+    # Stopped from outside (Ctrl-C, a CI's timeout): everything it started
+    # is stopped on the way out.
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, lambda n, _f: sys.exit(128 + n))
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=2.0)
     ap.add_argument("--seed", type=int, default=1)
@@ -682,7 +677,7 @@ def main():
         # The SQLite station in a small file system of its own.
         disk = os.path.join(out, "disk")
         os.makedirs(disk, exist_ok=True)
-        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24m", "tmpfs", disk],
+        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512m", "tmpfs", disk],
                                  stderr=subprocess.DEVNULL).returncode == 0
         if not mounted:
             log("no tmpfs here (not root?): the disk-full fault is left out")

@@ -27,4 +27,8 @@ fi
 source scripts/pg.sh
 pg_start
 trap 'pg_stop' EXIT
-python3 scripts/soak.py "$@"
+# A signal to this script reaches the soak, which stops what it started.
+python3 scripts/soak.py "$@" &
+soak=$!
+trap 'kill -TERM "$soak" 2>/dev/null; wait "$soak"; exit 143' TERM INT HUP
+wait "$soak"

@@ -548,3 +548,44 @@ fn every_parameter_and_obstacle_change_can_be_undone_in_turn() {
         "{changes}"
     );
 }
+
+#[test]
+fn a_trial_planned_past_the_speed_limit_is_refused_before_it_starts() {
+    // A session whose pace would meet its speed limit: the trial would stop
+    // at its first tick. Refused (409, saying which limit and what to do),
+    // nothing stored; a slower pace starts and runs.
+    let dir = Dir::new("speed-plan");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "fast", "robot_id": 1, "preset": "teach-one-obstacle",
+                "safety": {"speed_m_s": {"value": 0.5}},
+                "overrides": {"speed": {"kind": "constant", "speed_m_s": 0.5}}}),
+    );
+    assert_eq!(status, 201, "{s}");
+    let id = s["id"].as_i64().unwrap();
+    let (status, e) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 409, "{e}");
+    assert_eq!(e["error"]["code"], "speed_above_limit", "{e}");
+    let message = e["error"]["message"].as_str().unwrap();
+    assert!(
+        message.contains("0.500 m/s") && message.contains("safety.speed_m_s"),
+        "{message}"
+    );
+    let (_, trials) = get(a, &format!("/api/v1/sessions/{id}/trials"));
+    assert_eq!(trials.as_array().unwrap().len(), 0, "{trials}");
+    let (status, s) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"overrides": {"speed": {"kind": "constant", "speed_m_s": 0.1}}}),
+    );
+    assert_eq!(status, 200, "{s}");
+    let (status, t) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{t}");
+    // It runs (what the session learns on its way may meet the limit
+    // later: that is the limit's to stop).
+    let t = wait_trial(a, id, 1);
+    assert!(t["samples"].as_i64().unwrap() > 1000, "{t}");
+}

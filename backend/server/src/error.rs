@@ -50,6 +50,14 @@ pub const CODES: &[(&str, &str)] = &[
     ),
     ("archived", "409: the session is archived"),
     (
+        "speed_above_limit",
+        "409: the next trial is planned at or above the speed limit that stops a trial: it would stop at its first tick",
+    ),
+    (
+        "trial_not_running",
+        "409: the trial no longer runs (another server took its robot over)",
+    ),
+    (
         "nothing_learned",
         "409: nothing learned since the last reset: run a trial first",
     ),

@@ -234,7 +234,27 @@ fn build_trial(
         ..spec_of(&controller.start_offsets(axes))
     };
     let guarded = Guarded::new(robot, site.safety)?;
+    refuse_plan_past_speed_limit(&spec, guarded.config())?;
     Ok((guarded, controller, spec))
+}
+
+/// A trial planned at or above the speed limit that stops a trial would
+/// stop at its first tick (a session whose pace rises trial by trial
+/// reaches it): refused before it is stored, saying so.
+fn refuse_plan_past_speed_limit(spec: &TrialSpec, safety: &SafetyConfig) -> Result<(), ApiError> {
+    let limit = safety.speed_m_s;
+    match spec.plan.speed_m_s {
+        Some(v) if limit.action == silc_learner::Action::Abort && v >= limit.value => {
+            Err(ApiError::conflict(
+                "speed_above_limit",
+                format!(
+                    "the next trial is planned at {v:.3} m/s along the path, at or above the speed limit of {:.3} m/s that stops a trial (safety.speed_m_s): it would stop at once; accept the path, reset the session, or plan a slower pace (scenario.speed)",
+                    limit.value
+                ),
+            ))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// How a trial's spec follows from where the robot starts.

@@ -74,6 +74,17 @@ impl Storage {
             let taken_over = if renewed {
                 None
             } else {
+                // The trials' rows locked first (waiting for a batch being
+                // written to them), so that the count below, a statement
+                // of its own, sees every batch committed.
+                sqlx::query(
+                    "UPDATE trials SET status = status
+                     WHERE status = 'running'
+                       AND session_id IN (SELECT id FROM sessions WHERE robot_id = $1)",
+                )
+                .bind(robot_id)
+                .execute(&mut *tx)
+                .await?;
                 let r = sqlx::query(
                     "UPDATE trials SET status = 'interrupted',
                          abort_reason = 'the server driving the robot stopped while the trial ran',

@@ -112,7 +112,15 @@ impl StorageError {
                         | sqlx::Error::Tls(_)
                 )
             )
-            || matches!(self, Self::Database(sqlx::Error::Database(e)) if e.code().is_some_and(|c| c.starts_with("57P") || c.starts_with("08")))
+            || matches!(self, Self::Database(sqlx::Error::Database(e)) if e.code().is_some_and(|c| {
+                // PostgreSQL: the server shutting down (57P), the
+                // connection (08). SQLite: the disk full (13) or failing
+                // to write (10), with their extended codes: space may
+                // come back.
+                c.starts_with("57P")
+                    || c.starts_with("08")
+                    || c.parse::<u32>().is_ok_and(|n| matches!(n & 0xff, 10 | 13))
+            }))
     }
 }
 
@@ -317,7 +325,12 @@ impl Storage {
             }
             Address::Postgres(url) => {
                 let options: PgConnectOptions = url.parse()?;
-                let options = options.log_statements(tracing::log::LevelFilter::Trace);
+                // A server that freezes inside a transaction (stopped, its
+                // VM paused) holds its row locks no longer than this: the
+                // database ends its session, and a takeover goes on.
+                let options = options
+                    .log_statements(tracing::log::LevelFilter::Trace)
+                    .options([("idle_in_transaction_session_timeout", "5s")]);
                 let connect = || {
                     PgPoolOptions::new()
                         .max_connections(8)
