@@ -677,6 +677,8 @@ def main():
         # The SQLite station in a small file system of its own.
         disk = os.path.join(out, "disk")
         os.makedirs(disk, exist_ok=True)
+        if os.path.ismount(disk):  # left by a run that was killed
+            subprocess.run(["umount", "-l", disk], stderr=subprocess.DEVNULL)
         mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512m", "tmpfs", disk],
                                  stderr=subprocess.DEVNULL).returncode == 0
         if not mounted:
