@@ -223,6 +223,7 @@ class Api:
     def __init__(self):
         self.lock = threading.Lock()
         self.responses = []  # every 5xx, and a count of the rest
+        self.unanswered = []  # no answer (a server killed, stopped, or slow)
         self.counts = {}
 
     def call(self, server, method, path, body=None, timeout=10):
@@ -243,6 +244,8 @@ class Api:
             status, raw = 0, b""
         with self.lock:
             self.counts[status] = self.counts.get(status, 0) + 1
+            if status == 0:
+                self.unanswered.append({"server": server.name, "method": method, "path": path, "at": time.time()})
             if status >= 500:
                 self.responses.append(
                     {
@@ -724,10 +727,19 @@ def main():
 
         # Supervisors: a driver or server that exits is started again
         # (unless a fault holds it down); memory is sampled every second.
+        crashes = []
+
         def supervise():
             while not stopping.is_set():
                 for p in procs:
                     if not p.down and not p.alive():
+                        # A driver exits when its server goes, a server when
+                        # the database is down as it starts: started again.
+                        # A panic (101) or a signal not ours is a crash.
+                        code = p.p.returncode if p.p is not None else None
+                        if code is not None and (code == 101 or code < 0):
+                            crashes.append({"process": p.name, "code": code, "at": time.time()})
+                            log(f"{p.name} crashed (exit {code}): see {p.log_path}")
                         p.start()
                     p.peak_kib = max(p.peak_kib, p.rss_kib()) if isinstance(p, Server) else 0
                 stopping.wait(0.5)
@@ -801,6 +813,8 @@ def main():
                 history["driver_logs"][d.name] = f.read()
         history["acks"] = verify(api, acks, servers, station, fleet)
         history["responses"] = api.responses
+        history["unanswered"] = api.unanswered
+        history["crashes"] = crashes
         history["live_ends"] = seen
         history["memory_bound_kib"] = MEMORY_BOUND_KIB
         history["memory_peak_kib"] = {s.name: s.peak_kib for s in servers.values()}
@@ -898,6 +912,8 @@ def collect(api, servers, station, fleet, workers):
                     "period_s": None if "bridge" in robot else period,
                 })
         st, paths = api.call(source, "GET", "/accepted-paths?limit=1000", timeout=30)
+        if st != 200:
+            raise RuntimeError(f"{source.name}: GET /accepted-paths answered {st}")
         for p in paths or []:
             st, body = api.call(source, "GET", f"/accepted-paths/{p['id']}/export?format=json", timeout=60)
             exports.append({"id": p["id"] if source is not station else f"d{p['id']}", "status": st,

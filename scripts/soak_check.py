@@ -6,8 +6,7 @@ lists every violation of what silc promises under faults:
 
 - every sample a driver sent for a stored trial is stored exactly once, in
   order: all of them for a completed trial, else a prefix of them (what was
-  committed before the fault) and the trial `interrupted`, `aborted` or
-  `stopped` with a reason;
+  committed before the fault) and the trial ended otherwise with a reason;
 - a simulated robot's samples one period apart from the first, none lost
   or twice;
 - no trial left `running`;
@@ -15,9 +14,10 @@ lists every violation of what silc promises under faults:
   overlap in time (a trial lasts from its start to the later of its end and
   its last sample), and no driver given a trial while its last one ran;
 - every acknowledged write (2xx) is there after the run;
-- no 5xx other than 503 (storage unavailable) during an outage;
+- no 5xx other than 503 (storage unavailable);
 - what a live client saw end is what is stored;
-- every accepted path exports;
+- every accepted path exports (as JSON);
+- no process crashed (a panic, a signal not the soak's);
 - every server's memory within its bound.
 
 Pure functions of the history (a dict, as `soak.py` writes it as JSON):
@@ -175,6 +175,8 @@ def check(history):
     for ack in history.get("acks", []):
         if not ack.get("found"):
             out.append(f"acknowledged write lost: {ack['what']} ({ack.get('why', 'not there after the run')})")
+    for c in history.get("crashes", []):
+        out.append(f"{c['process']} crashed (exit {c['code']}) outside any fault")
     for r in history.get("responses", []):
         if r["status"] >= 500 and r["status"] != 503:
             out.append(f"{r['method']} {r['path']} on {r['server']} answered {r['status']}: {r.get('body', '')[:200]}")

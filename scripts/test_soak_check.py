@@ -187,6 +187,11 @@ class Checker(unittest.TestCase):
         h["memory_peak_kib"]["cell-b"] = 2 * 1024 * 1024
         self.caught(h, "cell-b: memory peaked at 2048 MiB")
 
+    def test_a_crash_is_caught(self):
+        h = clean()
+        h["crashes"] = [{"process": "cell-b", "code": 101, "at": 1000.0}]
+        self.caught(h, "cell-b crashed (exit 101)")
+
     def test_the_history_is_not_changed(self):
         h = clean()
         before = copy.deepcopy(h)

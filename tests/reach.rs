@@ -136,6 +136,25 @@ fn an_arm_says_how_much_of_a_path_it_reaches_where_it_is_placed() {
         422,
         Some("frame.translation_m"),
     );
+    // A value that does not parse names its parameter, on every route
+    // that takes a query.
+    for (path, field) in [
+        (
+            format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&tilt_tolerance_deg=abc"),
+            "tilt_tolerance_deg",
+        ),
+        (
+            format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&x_m=1&x_m=2"),
+            "x_m",
+        ),
+        (
+            format!("/api/v1/accepted-paths/{pid}/export?format=json&max_velocity_m_s=fast"),
+            "max_velocity_m_s",
+        ),
+        ("/api/v1/sessions?limit=many".to_owned(), "limit"),
+    ] {
+        refused(&path, 422, Some(field));
+    }
     // A tilt from the normal needs the tool along it.
     refused(
         &format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&tilt_tolerance_deg=5"),

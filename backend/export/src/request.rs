@@ -422,6 +422,13 @@ pub fn render_with_progress(
             "only for an arm from a URDF (urdf or urdf_name)",
         ));
     }
+    // Checked whatever the format; taken only where joints are solved.
+    if request.tilt_tolerance()?.is_some() && !(solving && urdf.is_some()) {
+        return Err(ExportError::invalid(
+            "tilt_tolerance_deg",
+            "only where an arm from a URDF (urdf or urdf_name) is solved along the normal: format ros2-joint-trajectory or urscript, orientation=normal",
+        ));
+    }
     let solved = match (format, &urdf) {
         // An arm named: its joints solved on one branch, for the joint
         // trajectory and for URScript alike (refused where either would be).

@@ -231,9 +231,8 @@ pub(crate) fn tilt_report(
         tolerance_deg: (tolerance_rad.to_degrees() * 1e9).round() / 1e9,
         max_deg: max,
         at_s_m: samples.get(at).map_or(0.0, |s| s.s_m),
-        // A tenth of a millidegree: what forward kinematics cannot tell
-        // from none.
-        tilted_samples: tilt_deg.iter().filter(|t| **t > 1e-4).count(),
+        // Leaning by what the per-point line shows (0.01°, rounded).
+        tilted_samples: tilt_deg.iter().filter(|t| **t >= 0.005).count(),
         samples: samples.len(),
         tilt_deg,
     })

@@ -94,6 +94,20 @@ fn where_the_exact_normal_leaves_a_limit_the_tool_leans_within_the_cone() {
 }
 
 #[test]
+fn the_lean_is_the_least_that_works_whatever_the_tolerance() {
+    let lean = |t: f64| {
+        let r = export(&request("ur5", [-0.1, -0.3, 0.3], Some(t))).unwrap();
+        r.joint_timing.unwrap().tilt.unwrap().max_deg
+    };
+    let (ten, wide) = (lean(10.0), lean(45.0));
+    assert!(
+        (ten - wide).abs() < 1e-9,
+        "{ten}° with 10°, {wide}° with 45°"
+    );
+    assert!(ten <= 2.5 + 1e-6, "{ten}");
+}
+
+#[test]
 fn where_the_exact_normal_works_nothing_leans() {
     let exact = export(&request("ur10", [-0.3, 0.2, 0.3], None)).unwrap();
     let r = export(&request("ur10", [-0.3, 0.2, 0.3], Some(10.0))).unwrap();
@@ -116,7 +130,32 @@ fn a_tilt_beyond_what_helps_is_refused_saying_so() {
     // Far out of the UR5's reach: no lean helps.
     let e = export(&request("ur5", [3.0, 0.0, 0.3], Some(10.0))).unwrap_err();
     assert_eq!(e.field(), Some("frame"));
-    assert!(e.to_string().contains("no tilt within 10.0°"), "{e}");
+    assert!(e.to_string().contains("no tilt within 10°"), "{e}");
+    // Checked whatever the format, taken only where an arm is solved.
+    for (format, arm) in [
+        ("json", Some("ur5")),
+        ("csv", None),
+        ("ros2-path", None),
+        ("ros2-joint-trajectory", None),
+    ] {
+        for tolerance in [10.0, f64::NAN, -5.0] {
+            let r = ExportRequest {
+                format: format.into(),
+                urdf_name: arm.map(Into::into),
+                ..request("ur5", [-0.3, 0.2, 0.3], Some(tolerance))
+            };
+            let r = ExportRequest {
+                orientation: arm.map(|_| "normal".into()),
+                ..r
+            };
+            let e = export(&r).unwrap_err();
+            assert_eq!(
+                e.field(),
+                Some("tilt_tolerance_deg"),
+                "{format} {tolerance}: {e}"
+            );
+        }
+    }
     for (orientation, tolerance, field) in [
         ("fixed", 10.0, "tilt_tolerance_deg"),
         ("normal", 0.0, "tilt_tolerance_deg"),

@@ -177,6 +177,26 @@ impl ApiError {
         }
     }
 
+    /// A query string that does not parse (axum's rejection): 422 naming
+    /// the parameter at fault where the parser says which (`tilt: invalid
+    /// float literal`, ``duplicate field `tilt` ``), else `query`.
+    pub fn from_query(e: &axum::extract::rejection::QueryRejection) -> Self {
+        let text = e.body_text();
+        let detail = text
+            .strip_prefix("Failed to deserialize query string: ")
+            .unwrap_or(&text);
+        let is_name =
+            |f: &&str| !f.is_empty() && f.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let field = detail
+            .split_once(": ")
+            .map(|(f, _)| f)
+            .filter(is_name)
+            .or_else(|| detail.split('`').nth(1).filter(is_name))
+            .unwrap_or("query")
+            .to_owned();
+        Self::invalid(field, text)
+    }
+
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             field: Some(field.into()),

@@ -114,7 +114,7 @@ pub async fn export(
     Path(pid): Path<i64>,
     q: Result<axum::extract::Query<ExportQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
-    let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let axum::extract::Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     Ok(rendered_response(render_export(&state, pid, q).await?))
 }
 
@@ -253,7 +253,7 @@ pub async fn reach(
     Path(name): Path<String>,
     q: Result<axum::extract::Query<ReachQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Json<silc_export::ReachReport>> {
-    let axum::extract::Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let axum::extract::Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     let a = state
         .storage
         .accepted_path(q.accepted_path)

@@ -210,7 +210,7 @@ pub async fn library(
     State(state): AppRef,
     q: Result<Query<LibraryQuery>, QueryRejection>,
 ) -> ApiResult<Json<Vec<LibraryOut>>> {
-    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     check(
         &[("q", &q.q, 200), ("robot", &q.robot, 200)],
         q.cell.as_deref(),
@@ -257,7 +257,7 @@ pub async fn audit(
     State(state): AppRef,
     q: Result<Query<AuditQuery>, QueryRejection>,
 ) -> ApiResult<Json<Vec<AuditOut>>> {
-    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     check(
         &[("robot", &q.robot, 200), ("kind", &q.kind, 64)],
         q.cell.as_deref(),

@@ -143,9 +143,10 @@ impl LiveMessage {
 pub async fn live(
     State(state): State<Arc<AppState>>,
     Path(id): Path<i64>,
-    Query(q): Query<LiveQuery>,
+    q: Result<Query<LiveQuery>, axum::extract::rejection::QueryRejection>,
     ws: WebSocketUpgrade,
 ) -> Result<Response, ApiError> {
+    let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     let session = state.storage.session(id).await?;
     let rate = q.rate_hz.unwrap_or(100.0);
     if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {

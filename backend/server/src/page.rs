@@ -32,14 +32,7 @@ impl Page {
     pub fn of(
         q: Result<axum::extract::Query<Page>, axum::extract::rejection::QueryRejection>,
     ) -> ApiResult<Self> {
-        let axum::extract::Query(page) = q.map_err(|e| {
-            let text = e.body_text();
-            let field = ["limit", "after"]
-                .into_iter()
-                .find(|f| text.contains(f))
-                .unwrap_or("query");
-            ApiError::invalid(field, text)
-        })?;
+        let axum::extract::Query(page) = q.map_err(|e| ApiError::from_query(&e))?;
         if page.limit.is_some_and(|l| !(1..=MAX_LIMIT).contains(&l)) {
             return Err(ApiError::invalid("limit", format!("from 1 to {MAX_LIMIT}")));
         }

@@ -108,7 +108,7 @@ pub async fn session_recording(
 fn check_format(
     q: Result<Query<RecordingQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<RecordingFormat> {
-    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     RecordingFormat::parse(&q.format)
 }
 

@@ -440,7 +440,7 @@ pub async fn get_sweep(
     Path((id, sid)): Path<(i64, i64)>,
     q: Result<Query<SweepQuery>, axum::extract::rejection::QueryRejection>,
 ) -> ApiResult<Response> {
-    let Query(q) = q.map_err(|e| ApiError::invalid("query", e.body_text()))?;
+    let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     let row = state.storage.sweep(id, sid).await?;
     match q.format.as_deref() {
         None | Some("json") => Ok(Json(sweep_out(&state, row)).into_response()),

@@ -18,8 +18,21 @@ const HELD_BEYOND_M: f64 = 0.01;
 /// turns the wrist at 3.5 rad per metre of path.
 const RAMP_M: f64 = 0.05;
 
-/// The tilt's magnitudes tried, as shares of the tolerance, smallest first.
-const SHARES: [f64; 4] = [0.25, 0.5, 0.75, 1.0];
+/// The tilt's magnitudes tried (deg), smallest first, up to the
+/// tolerance (and the tolerance itself): the lean is the least of these
+/// that works, whatever the tolerance.
+const ANGLES_DEG: [f64; 9] = [1.0, 2.5, 5.0, 7.5, 10.0, 15.0, 20.0, 30.0, 45.0];
+
+/// The magnitudes tried for `tolerance_rad` (rad), smallest first.
+fn magnitudes(tolerance_rad: f64) -> Vec<f64> {
+    let mut out: Vec<f64> = ANGLES_DEG
+        .iter()
+        .map(|d| d.to_radians())
+        .filter(|a| *a < tolerance_rad - 1e-12)
+        .collect();
+    out.push(tolerance_rad);
+    out
+}
 
 /// The directions tried in the tool's plane (every 45°).
 const DIRECTIONS: usize = 8;
@@ -133,12 +146,12 @@ impl UrdfArm {
             .map(|(lo, hi)| (lo - HELD_BEYOND_M, hi + HELD_BEYOND_M));
         let reference = self.seeds().swap_remove(0);
         let regions: Vec<Option<(f64, f64)>> = local.map(Some).into_iter().chain([None]).collect();
-        for share in SHARES {
+        for angle_rad in magnitudes(tolerance_rad) {
             for d in 0..DIRECTIONS {
                 for &region in &regions {
                     let tilt = Tilt {
                         azimuth_rad: 2.0 * PI * d as f64 / DIRECTIONS as f64,
-                        angle_rad: share * tolerance_rad,
+                        angle_rad,
                         region,
                     };
                     let leaned = tilt.apply(samples, normals);
@@ -150,8 +163,8 @@ impl UrdfArm {
             }
         }
         let also = format!(
-            "; no tilt within {:.1}° of the normal ({} directions, ramped in where the pose fails or held over the path) holds it either",
-            tolerance_rad.to_degrees(),
+            "; no tilt within {}° of the normal ({} directions, ramped in where the pose fails or held over the path) holds it either",
+            (tolerance_rad.to_degrees() * 1e6).round() / 1e6,
             DIRECTIONS
         );
         Err(match refused {
