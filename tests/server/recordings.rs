@@ -124,7 +124,8 @@ fn trials_are_recorded_as_mcap_over_http_and_from_the_command_line() {
             format!("/api/v1/sessions/{id}/trials/9/export?format=mcap"),
             "",
         ),
-        (format!("/api/v1/sessions/{id}/export"), "query"),
+        // A missing parameter is named too.
+        (format!("/api/v1/sessions/{id}/export"), "format"),
     ] {
         let (status, e) = get(a, &path);
         if field.is_empty() {
