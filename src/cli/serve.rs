@@ -123,6 +123,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             server.addr,
             db.redacted()
         );
+        // The arms are read from a folder relative to where silc runs:
+        // said at once where it finds none.
+        let arms = std::fs::read_dir(&args.urdf_dir).map_or(0, |entries| {
+            entries
+                .filter_map(Result::ok)
+                .filter(|e| e.path().extension().is_some_and(|x| x == "urdf"))
+                .count()
+        });
+        if arms == 0 {
+            eprintln!(
+                "note: {} holds no .urdf file: no arm to solve joint trajectories for (--urdf-dir)",
+                args.urdf_dir.display()
+            );
+        }
         server
             .run(async {
                 let _ = tokio::signal::ctrl_c().await;
