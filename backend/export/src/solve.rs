@@ -209,12 +209,7 @@ pub(crate) fn tilt_report(
     normals: &[[f64; 4]],
     tolerance_rad: f64,
 ) -> Result<TiltReport, ExportError> {
-    let z_of = |q: [f64; 4]| {
-        let r = k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
-            q[0], q[1], q[2], q[3],
-        ));
-        r * k::nalgebra::Vector3::z()
-    };
+    let z_of = |q: [f64; 4]| crate::joints::quaternion(q) * k::nalgebra::Vector3::z();
     let mut tilt_deg = Vec::with_capacity(samples.len());
     for (q, n) in positions.iter().zip(normals) {
         let (_, r) = arm.forward_pose(q)?;

@@ -28,6 +28,6 @@ pub use kind::{
 };
 pub use runner::{
     AbortReason, ChannelSink, Event, MemorySink, Pace, Runner, Sink, SinkCounts, TrialReport,
-    TrialSample, TrialSpec, TrialStatus,
+    TrialSample, TrialSpec, TrialStatus, unix_ms,
 };
 pub use safety::{Action, Guarded, Limit, LimitKind, SafetyConfig, Violation};

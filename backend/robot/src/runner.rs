@@ -98,6 +98,13 @@ impl TrialSpec {
     }
 }
 
+/// Now, in ms since the Unix epoch: the clock a robot's lease is kept by.
+pub fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
+}
+
 /// Runs trials of one robot with one controller.
 /// Trials at the control rate on a robot behind its safety limits (the
 /// runner takes no other: what ended a trial at a limit, the limit's own
@@ -213,9 +220,7 @@ impl<R: Robot> Runner<R> {
     /// How long ago the robot's lease ran out, where it did.
     fn lease_lapsed_ms(&self) -> Option<u64> {
         let until = self.lease_until_ms.as_ref()?.load(Ordering::Relaxed);
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX));
+        let now = unix_ms();
         (now > until).then(|| now - until)
     }
 

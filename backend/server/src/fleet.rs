@@ -27,7 +27,7 @@ impl AppState {
         let one_station = self.storage.engine() == Engine::Sqlite;
         // The lease counts from before it was asked for: the database may
         // answer late, never the lease last longer here than there.
-        let asked_ms = unix_ms();
+        let asked_ms = silc_robot::unix_ms();
         let lease = self
             .storage
             .take_lease(robot_id, &self.holder, LEASE_TTL, one_station)
@@ -109,13 +109,6 @@ impl AppState {
             }
         }
     }
-}
-
-/// Now, in ms since the Unix epoch.
-fn unix_ms() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
 }
 
 /// Renews this server's leases every [`LEASE_RENEW`], for as long as the

@@ -99,14 +99,7 @@ impl UrdfArm {
         seeds: &[Vec<f64>],
     ) -> Result<Vec<k::UnitQuaternion<f64>>, ExportError> {
         match aim {
-            Aim::Given(q) => Ok(q
-                .iter()
-                .map(|q| {
-                    k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
-                        q[0], q[1], q[2], q[3],
-                    ))
-                })
-                .collect()),
+            Aim::Given(q) => Ok(q.iter().map(|q| super::quaternion(*q)).collect()),
             _ => {
                 let first = &samples[..samples.len().min(1)];
                 let posture = seeds

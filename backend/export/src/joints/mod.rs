@@ -97,6 +97,11 @@ pub struct UrdfArm {
     closed: Option<ClosedForm>,
 }
 
+/// An orientation as the exports write it (`[w, x, y, z]`).
+pub(crate) fn quaternion(q: [f64; 4]) -> k::UnitQuaternion<f64> {
+    k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
 /// How far inside its URDF's position limits a solved joint stays (rad): a
 /// trajectory never starts or runs on a limit, where the arm's own limit
 /// supervision would stop it.
@@ -447,11 +452,7 @@ impl UrdfArm {
             let wanted = match aim {
                 Aim::Free => None,
                 Aim::AsAtFirst => held,
-                Aim::Given(q) => q.get(i).map(|q| {
-                    k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
-                        q[0], q[1], q[2], q[3],
-                    ))
-                }),
+                Aim::Given(q) => q.get(i).map(|q| quaternion(*q)),
             };
             let constraints = if wanted.is_some() {
                 &full

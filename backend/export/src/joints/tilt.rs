@@ -96,10 +96,8 @@ impl Tilt {
             .iter()
             .zip(normals)
             .map(|(s, q)| {
-                let r = k::UnitQuaternion::from_quaternion(k::nalgebra::Quaternion::new(
-                    q[0], q[1], q[2], q[3],
-                ));
-                let t = r * k::UnitQuaternion::from_axis_angle(&axis, self.angle_at(s.s_m));
+                let t = super::quaternion(*q)
+                    * k::UnitQuaternion::from_axis_angle(&axis, self.angle_at(s.s_m));
                 [t.w, t.i, t.j, t.k]
             })
             .collect()
