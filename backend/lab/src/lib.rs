@@ -11,6 +11,7 @@
 pub mod cpu;
 pub mod estimate;
 pub mod gpu;
+pub mod lanes;
 pub mod model;
 pub mod outcome;
 pub mod rng;
@@ -117,7 +118,8 @@ impl Progress {
         }
     }
 
-    pub(crate) fn start(&self, ticks: f64) {
+    /// Starts counting towards `ticks` in all.
+    pub fn start(&self, ticks: f64) {
         self.total.store(ticks as u64, Ordering::Relaxed);
         self.done.store(0, Ordering::Relaxed);
     }

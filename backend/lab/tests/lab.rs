@@ -115,6 +115,54 @@ fn the_gpu_path_computes_what_the_cpu_path_does() {
 }
 
 #[test]
+fn the_lanes_compute_what_the_learner_does_bit_for_bit() {
+    use silc_lab::cpu::Kernel;
+    let sweep = small_sweep();
+    // A ragged count (groups of a speed schedule that do not fill the
+    // lanes), every speed change of the map, noise, and λ from converging
+    // to blowing up in the first trials.
+    let variants: Vec<_> = sweep.variants.iter().copied().take(93).collect();
+    let progress = silc_lab::Progress::default();
+    let learner = cpu::run_with(&sweep.model, &variants, &progress, Kernel::Learner);
+    assert!(learner.iter().any(|t| t.blew_up_at.is_some()));
+    assert!(learner.iter().any(|t| t.blew_up_at.is_none()));
+    assert!(variants.iter().any(|v| v.noise_n > 0.0));
+    for width in [1, 2, 4, 8] {
+        for avx2 in [false, true] {
+            let kernel = Kernel::Lanes { width, avx2 };
+            let progress = silc_lab::Progress::default();
+            progress_started(&progress, &sweep.model, &variants);
+            let lanes = cpu::run_with(&sweep.model, &variants, &progress, kernel);
+            for (i, (a, b)) in lanes.iter().zip(&learner).enumerate() {
+                assert_eq!(a, b, "{kernel:?}: variant {i}");
+            }
+            assert!((progress.fraction() - 1.0).abs() < 1e-9, "{kernel:?}");
+            let (report, reference) =
+                (sweep_report(&sweep, &lanes), sweep_report(&sweep, &learner));
+            assert_eq!(report, reference, "{kernel:?}: the verdicts");
+        }
+    }
+    // The default CPU path is the widest lanes.
+    assert_eq!(cpu::run(&sweep.model, &variants, &progress), learner);
+}
+
+/// The statuses and convergence of every variant.
+fn sweep_report(sweep: &Sweep, traces: &[silc_lab::Trace]) -> Vec<silc_lab::Outcome> {
+    traces
+        .iter()
+        .map(|t| silc_lab::Outcome::of(t, sweep.model.threshold_n))
+        .collect()
+}
+
+fn progress_started(
+    progress: &silc_lab::Progress,
+    model: &SessionModel,
+    variants: &[silc_lab::Variant],
+) {
+    progress.start(variants.iter().map(|v| model.ticks(v)).sum());
+}
+
+#[test]
 fn a_sweep_finds_the_unstable_learning_rates_and_recommends_one_below() {
     let sweep = small_sweep();
     let (traces, ran) = silc_lab::simulate(

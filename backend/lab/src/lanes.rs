@@ -1,0 +1,374 @@
+//! The CPU path's batched kernel: `L` variants of the plain law at once,
+//! one per SIMD lane, in f64 and in the learner's own order of operations,
+//! so that every lane computes bit for bit what [`crate::cpu::simulate`]
+//! (the learner itself) computes for its variant.
+//!
+//! The lanes of a group share the speed of every trial, so they share
+//! everything that depends on where the robot is along the path: the grid
+//! lookup, the tabulated environment, the nodes a tick writes and when a
+//! trial ends. What differs per lane — the impedance, λ, the environment's
+//! scale, the noise — is an array of `L` numbers that the compiler keeps in
+//! vector registers (the loops over lanes are written for LLVM's
+//! vectoriser; on x86-64 the group runs in a copy compiled for AVX2 where
+//! the CPU has it, chosen at run time).
+//!
+//! Profiles are node-major (`[node][lane]`), so a tick reads and writes
+//! one contiguous run of `L` values per node.
+
+// Loops over the lanes index several arrays at once: the form LLVM
+// vectorises.
+#![allow(clippy::needless_range_loop)]
+
+use silc_learner::Grid;
+
+use crate::cpu::Tables;
+use crate::model::{SessionModel, Variant};
+use crate::outcome::{BLOW_UP_N, Trace};
+use crate::rng;
+
+/// The widest group: 8 f64 lanes are two AVX2 registers per quantity.
+pub const MAX_LANES: usize = 8;
+
+/// Where `s` falls on the grid, as `silc_learner::Profile::at` has it: a
+/// node's value, or between nodes `i` and `i + 1` at weight `w`.
+#[derive(Debug, Clone, Copy)]
+enum Lookup {
+    Node(usize),
+    Between(usize, f64),
+}
+
+impl Lookup {
+    #[inline(always)]
+    fn of(grid: &Grid, inv_cell: f64, nodes: usize, s: f64) -> Self {
+        if nodes == 1 || s <= 0.0 {
+            return Self::Node(0);
+        }
+        let x = s * inv_cell;
+        let i = x as usize;
+        if i >= nodes - 1 {
+            return Self::Node(nodes - 1);
+        }
+        let w = if i + 2 == nodes {
+            let s0 = i as f64 * grid.cell;
+            ((s - s0) / (grid.length - s0)).min(1.0)
+        } else {
+            x - i as f64
+        };
+        Self::Between(i, w)
+    }
+
+    /// The value of a scalar table here.
+    #[inline(always)]
+    fn at(self, values: &[f64]) -> f64 {
+        match self {
+            Self::Node(i) => values[i],
+            Self::Between(i, w) => {
+                let (a, b) = (values[i], values[i + 1]);
+                a + w * (b - a)
+            }
+        }
+    }
+
+    /// The value of every lane of a node-major profile here.
+    #[inline(always)]
+    fn lanes<const L: usize>(self, profile: &[[f64; L]]) -> [f64; L] {
+        match self {
+            Self::Node(i) => profile[i],
+            Self::Between(i, w) => {
+                let (a, b) = (&profile[i], &profile[i + 1]);
+                std::array::from_fn(|k| a[k] + w * (b[k] - a[k]))
+            }
+        }
+    }
+}
+
+/// The nodes `Profile::write_segment` writes for the segment from `s0` to
+/// `s1` (forward: `s0 < s_i ≤ s1`), as a range; empty for none.
+#[inline(always)]
+fn segment_nodes(grid: &Grid, inv_cell: f64, nodes: usize, s0: f64, s1: f64) -> (usize, usize) {
+    if s1 == s0 {
+        return (1, 0);
+    }
+    let last = nodes - 1;
+    let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
+    let (x_lo, x_hi) = (lo * inv_cell, hi * inv_cell);
+    let cell = x_lo.floor();
+    if cell >= 0.0
+        && x_hi.floor() == cell
+        && (cell as usize) + 2 < last + 1
+        && x_lo > cell
+        && x_hi > cell
+    {
+        return (1, 0);
+    }
+    let mut first = (x_lo.floor().max(0.0) as usize).min(last);
+    let forward = s0 < s1;
+    while first <= last {
+        let si = grid.node_s(first);
+        if si > hi {
+            return (1, 0);
+        }
+        let inside = if forward {
+            si > lo && si <= hi
+        } else {
+            si >= lo && si < hi
+        };
+        if inside {
+            break;
+        }
+        first += 1;
+    }
+    let mut end = first;
+    while end <= last {
+        let si = grid.node_s(end);
+        let inside = if forward {
+            si > lo && si <= hi
+        } else {
+            si >= lo && si < hi
+        };
+        if si > hi || !inside {
+            break;
+        }
+        end += 1;
+    }
+    (first, end.saturating_sub(1))
+}
+
+/// The integrator's coefficients of one trial, per lane (as
+/// `silc_learner::SecondOrder::step` caches them).
+struct Coefficients<const L: usize> {
+    a: [f64; L],
+    b: [f64; L],
+    inv_mass: [f64; L],
+    inv_det: [f64; L],
+}
+
+impl<const L: usize> Coefficients<L> {
+    fn new(vs: &[Variant; L], v_eff: f64, h: f64) -> Self {
+        let a: [f64; L] = std::array::from_fn(|k| vs[k].stiffness_n_m / vs[k].mass_kg);
+        let b: [f64; L] = std::array::from_fn(|k| v_eff * vs[k].damping_n_s_m / vs[k].mass_kg);
+        Self {
+            a,
+            b,
+            inv_mass: std::array::from_fn(|k| 1.0 / vs[k].mass_kg),
+            inv_det: std::array::from_fn(|k| 1.0 / (1.0 + 0.5 * h * b[k] + 0.25 * h * h * a[k])),
+        }
+    }
+
+    /// One trapezoidal step of `(y, ẏ)` with input `u`, every lane.
+    #[inline(always)]
+    fn step(&self, y: &mut [f64; L], ydot: &mut [f64; L], u: &[f64; L], h: f64) {
+        for k in 0..L {
+            let r0 = y[k] + 0.5 * h * ydot[k];
+            let r1 = ydot[k]
+                + 0.5 * h * (-self.a[k] * y[k] - self.b[k] * ydot[k])
+                + h * u[k] * self.inv_mass[k];
+            y[k] = (r0 * (1.0 + 0.5 * h * self.b[k]) + 0.5 * h * r1) * self.inv_det[k];
+            ydot[k] = (r1 - 0.5 * h * self.a[k] * r0) * self.inv_det[k];
+        }
+    }
+}
+
+/// A force error the variant stops at, as the learner's path has it.
+#[inline(always)]
+fn blown(a: f64) -> bool {
+    a.is_nan() || a >= BLOW_UP_N
+}
+
+/// Whether the lanes kernel computes `variant` of `model` as the learner
+/// does: the plain law, moving on every trial.
+pub(crate) fn fits(model: &SessionModel, v: &Variant) -> bool {
+    let stop = model
+        .min_speed_m_s
+        .min(silc_learner::config::DEFAULT_STOP_SPEED_M_S);
+    model.robustness.is_plain() && (1..=model.trials).all(|j| v.trial_speed(j).abs() >= stop)
+}
+
+/// The per-lane state of a trial.
+struct LaneState<const L: usize> {
+    filt_y: [f64; L],
+    filt_ydot: [f64; L],
+    error_y: [f64; L],
+    error_ydot: [f64; L],
+    reference: [f64; L],
+    smoothed: [f64; L],
+    last_value: [f64; L],
+    sum: [f64; L],
+    peak: [f64; L],
+}
+
+/// Simulates `vs` (all with the same speed of every trial, all fitting the
+/// kernel), every trial, into one trace per lane.
+#[inline(always)]
+pub(crate) fn simulate<const L: usize>(
+    model: &SessionModel,
+    t: &Tables,
+    vs: &[Variant; L],
+) -> [Trace; L] {
+    let grid = model.grid;
+    let length = grid.length;
+    let nodes = grid.nodes();
+    let inv_cell = 1.0 / grid.cell;
+    let dt = 1.0 / model.rate_hz;
+    let follow = dt / (model.reference_time_constant_s + dt);
+    let (stiffness, rest, desired) = (t.stiffness.values(), t.rest.values(), t.desired.values());
+    let initial = t.initial.values();
+    let mut current: Vec<[f64; L]> = initial.iter().map(|&x| [x; L]).collect();
+    let mut previous = current.clone();
+    let mut traces: [Trace; L] = std::array::from_fn(|_| Trace::default());
+    let mut alive = [true; L];
+    let learning_rate: [f64; L] = std::array::from_fn(|k| vs[k].learning_rate_m_n);
+    let environment_scale: [f64; L] = std::array::from_fn(|k| vs[k].environment_scale);
+    let rest_scale: [f64; L] = std::array::from_fn(|k| vs[k].rest_scale);
+    let noisy = vs.iter().any(|v| v.noise_n > 0.0);
+    for j in 1..=model.trials {
+        let speed = vs[0].trial_speed(j);
+        let v_eff = speed.max(model.min_speed_m_s);
+        let limit = silc_learner::trial_time_limit_s(length / speed);
+        let c = Coefficients::new(vs, v_eff, dt);
+        previous.copy_from_slice(&current);
+        let zero = [0.0; L];
+        let mut st = LaneState {
+            filt_y: zero,
+            filt_ydot: zero,
+            error_y: zero,
+            error_ydot: zero,
+            // At rest on the current profile's start.
+            reference: current[0],
+            smoothed: zero,
+            last_value: zero,
+            sum: zero,
+            peak: zero,
+        };
+        let (mut plan_s, mut time, mut last_s) = (0.0f64, 0.0f64, 0.0f64);
+        let mut count = 0u64;
+        let mut tick = 0u32;
+        loop {
+            let s = plan_s;
+            let at = Lookup::of(&grid, inv_cell, nodes, s);
+            let (ke, x0, fd) = (at.at(stiffness), at.at(rest), at.at(desired));
+            // Sense: the surface pushes back.
+            let mut ef = [0.0; L];
+            let mut mag = [0.0; L];
+            let mut bad = false;
+            for k in 0..L {
+                let x = st.reference[k] + st.error_y[k];
+                let mut force = ke * environment_scale[k] * (x - x0 * rest_scale[k]);
+                if noisy && vs[k].noise_n > 0.0 {
+                    force += vs[k].noise_n * rng::gaussian(vs[k].seed, j, tick);
+                }
+                ef[k] = force - fd;
+                mag[k] = ef[k].abs();
+                bad |= alive[k] & blown(mag[k]);
+            }
+            if bad {
+                for k in 0..L {
+                    if alive[k] && blown(mag[k]) {
+                        traces[k].push_trial(st.sum[k], count, mag[k]);
+                        traces[k].blew_up_at = Some(j);
+                        alive[k] = false;
+                    }
+                }
+                if !alive.contains(&true) {
+                    return traces;
+                }
+            }
+            for k in 0..L {
+                st.sum[k] += mag[k];
+                st.peak[k] = st.peak[k].max(mag[k]);
+            }
+            count += 1;
+            // Learn: eq. (15), (21), (18), as the learner's tick.
+            let before = at.lanes(&previous);
+            let ev: [f64; L] = std::array::from_fn(|k| -st.filt_ydot[k]);
+            c.step(&mut st.filt_y, &mut st.filt_ydot, &ef, dt);
+            let mut value = [0.0; L];
+            for k in 0..L {
+                // The plain law's gain, share and start weight are 1.
+                let learn = -learning_rate[k] * ef[k];
+                value[k] = before[k] + learn + ev[k] / v_eff;
+            }
+            if tick == 0 {
+                st.smoothed = before;
+            }
+            let mut next_reference = [0.0; L];
+            for k in 0..L {
+                st.smoothed[k] += follow * (value[k] - st.smoothed[k]);
+                next_reference[k] = st.filt_y[k] + st.smoothed[k];
+            }
+            let place = Place {
+                grid: &grid,
+                inv_cell,
+                nodes,
+            };
+            if tick == 0 {
+                place.write_if_node(&mut current, s, &value);
+            } else {
+                place.write_segment(&mut current, (last_s, &st.last_value), (s, &value));
+            }
+            last_s = s;
+            st.last_value = value;
+            // Act: the closed loop eq. (10) over the period.
+            let u: [f64; L] = std::array::from_fn(|k| -ef[k]);
+            c.step(&mut st.error_y, &mut st.error_ydot, &u, dt);
+            st.reference = next_reference;
+            let at_end = plan_s >= length;
+            plan_s = (plan_s + speed * dt).min(length);
+            time += dt;
+            tick += 1;
+            if at_end || time >= limit {
+                break;
+            }
+        }
+        for k in 0..L {
+            if alive[k] {
+                traces[k].push_trial(st.sum[k], count, st.peak[k]);
+            }
+        }
+    }
+    traces
+}
+
+/// The grid as a tick writes onto it.
+struct Place<'a> {
+    grid: &'a Grid,
+    inv_cell: f64,
+    nodes: usize,
+}
+
+impl Place<'_> {
+    /// `Profile::write_if_node`: `y` into the node at `s`, if `s` is one.
+    #[inline(always)]
+    fn write_if_node<const L: usize>(&self, profile: &mut [[f64; L]], s: f64, y: &[f64; L]) {
+        let i = (s / self.grid.cell).round();
+        if i < 0.0 || i as usize >= self.nodes {
+            return;
+        }
+        let i = i as usize;
+        if (self.grid.node_s(i) - s).abs() <= 1e-9 * self.grid.cell.max(1.0) {
+            profile[i] = *y;
+        }
+    }
+
+    /// `Profile::write_segment`: the straight segment from `(s0, y0)` to
+    /// `(s1, y1)` into every node it crosses, every lane.
+    #[inline(always)]
+    fn write_segment<const L: usize>(
+        &self,
+        profile: &mut [[f64; L]],
+        (s0, y0): (f64, &[f64; L]),
+        (s1, y1): (f64, &[f64; L]),
+    ) {
+        let (from, to) = segment_nodes(self.grid, self.inv_cell, self.nodes, s0, s1);
+        if from > to {
+            return;
+        }
+        let slope: [f64; L] = std::array::from_fn(|k| (y1[k] - y0[k]) / (s1 - s0));
+        for (i, node) in profile.iter_mut().enumerate().take(to + 1).skip(from) {
+            let si = self.grid.node_s(i);
+            for k in 0..L {
+                node[k] = y0[k] + slope[k] * (si - s0);
+            }
+        }
+    }
+}
