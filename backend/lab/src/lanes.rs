@@ -19,7 +19,7 @@
 // vectorises.
 #![allow(clippy::needless_range_loop)]
 
-use silc_learner::Grid;
+use silc_learner::At;
 
 use crate::cpu::Tables;
 use crate::model::{SessionModel, Variant};
@@ -29,109 +29,16 @@ use crate::rng;
 /// The widest group: 8 f64 lanes are two AVX2 registers per quantity.
 pub const MAX_LANES: usize = 8;
 
-/// Where `s` falls on the grid, as `silc_learner::Profile::at` has it: a
-/// node's value, or between nodes `i` and `i + 1` at weight `w`.
-#[derive(Debug, Clone, Copy)]
-enum Lookup {
-    Node(usize),
-    Between(usize, f64),
-}
-
-impl Lookup {
-    #[inline(always)]
-    fn of(grid: &Grid, inv_cell: f64, nodes: usize, s: f64) -> Self {
-        if nodes == 1 || s <= 0.0 {
-            return Self::Node(0);
-        }
-        let x = s * inv_cell;
-        let i = x as usize;
-        if i >= nodes - 1 {
-            return Self::Node(nodes - 1);
-        }
-        let w = if i + 2 == nodes {
-            let s0 = i as f64 * grid.cell;
-            ((s - s0) / (grid.length - s0)).min(1.0)
-        } else {
-            x - i as f64
-        };
-        Self::Between(i, w)
-    }
-
-    /// The value of a scalar table here.
-    #[inline(always)]
-    fn at(self, values: &[f64]) -> f64 {
-        match self {
-            Self::Node(i) => values[i],
-            Self::Between(i, w) => {
-                let (a, b) = (values[i], values[i + 1]);
-                a + w * (b - a)
-            }
-        }
-    }
-
-    /// The value of every lane of a node-major profile here.
-    #[inline(always)]
-    fn lanes<const L: usize>(self, profile: &[[f64; L]]) -> [f64; L] {
-        match self {
-            Self::Node(i) => profile[i],
-            Self::Between(i, w) => {
-                let (a, b) = (&profile[i], &profile[i + 1]);
-                std::array::from_fn(|k| a[k] + w * (b[k] - a[k]))
-            }
-        }
-    }
-}
-
-/// The nodes `Profile::write_segment` writes for the segment from `s0` to
-/// `s1` (forward: `s0 < s_i ≤ s1`), as a range; empty for none.
+/// The value of every lane of a node-major profile at `at`.
 #[inline(always)]
-fn segment_nodes(grid: &Grid, inv_cell: f64, nodes: usize, s0: f64, s1: f64) -> (usize, usize) {
-    if s1 == s0 {
-        return (1, 0);
-    }
-    let last = nodes - 1;
-    let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
-    let (x_lo, x_hi) = (lo * inv_cell, hi * inv_cell);
-    let cell = x_lo.floor();
-    if cell >= 0.0
-        && x_hi.floor() == cell
-        && (cell as usize) + 2 < last + 1
-        && x_lo > cell
-        && x_hi > cell
-    {
-        return (1, 0);
-    }
-    let mut first = (x_lo.floor().max(0.0) as usize).min(last);
-    let forward = s0 < s1;
-    while first <= last {
-        let si = grid.node_s(first);
-        if si > hi {
-            return (1, 0);
+fn lanes_at<const L: usize>(at: At, profile: &[[f64; L]]) -> [f64; L] {
+    match at {
+        At::Node(i) => profile[i],
+        At::Between(i, w) => {
+            let (a, b) = (&profile[i], &profile[i + 1]);
+            std::array::from_fn(|k| a[k] + w * (b[k] - a[k]))
         }
-        let inside = if forward {
-            si > lo && si <= hi
-        } else {
-            si >= lo && si < hi
-        };
-        if inside {
-            break;
-        }
-        first += 1;
     }
-    let mut end = first;
-    while end <= last {
-        let si = grid.node_s(end);
-        let inside = if forward {
-            si > lo && si <= hi
-        } else {
-            si >= lo && si < hi
-        };
-        if si > hi || !inside {
-            break;
-        }
-        end += 1;
-    }
-    (first, end.saturating_sub(1))
 }
 
 /// The integrator's coefficients of one trial, per lane (as
@@ -207,8 +114,6 @@ pub(crate) fn simulate<const L: usize>(
 ) -> [Trace; L] {
     let grid = model.grid;
     let length = grid.length;
-    let nodes = grid.nodes();
-    let inv_cell = 1.0 / grid.cell;
     let dt = 1.0 / model.rate_hz;
     let follow = dt / (model.reference_time_constant_s + dt);
     let (stiffness, rest, desired) = (t.stiffness.values(), t.rest.values(), t.desired.values());
@@ -245,8 +150,9 @@ pub(crate) fn simulate<const L: usize>(
         let mut tick = 0u32;
         loop {
             let s = plan_s;
-            let at = Lookup::of(&grid, inv_cell, nodes, s);
-            let (ke, x0, fd) = (at.at(stiffness), at.at(rest), at.at(desired));
+            // Every table lies on the grid: one lookup for all.
+            let at = t.stiffness.locate(s);
+            let (ke, x0, fd) = (at.of(stiffness), at.of(rest), at.of(desired));
             // Sense: the surface pushes back.
             let mut ef = [0.0; L];
             let mut mag = [0.0; L];
@@ -279,7 +185,7 @@ pub(crate) fn simulate<const L: usize>(
             }
             count += 1;
             // Learn: eq. (15), (21), (18), as the learner's tick.
-            let before = at.lanes(&previous);
+            let before = lanes_at(at, &previous);
             let ev: [f64; L] = std::array::from_fn(|k| -st.filt_ydot[k]);
             c.step(&mut st.filt_y, &mut st.filt_ydot, &ef, dt);
             let mut value = [0.0; L];
@@ -296,15 +202,22 @@ pub(crate) fn simulate<const L: usize>(
                 st.smoothed[k] += follow * (value[k] - st.smoothed[k]);
                 next_reference[k] = st.filt_y[k] + st.smoothed[k];
             }
-            let place = Place {
-                grid: &grid,
-                inv_cell,
-                nodes,
-            };
             if tick == 0 {
-                place.write_if_node(&mut current, s, &value);
+                if let Some(i) = t.initial.node_at(s) {
+                    current[i] = value;
+                }
             } else {
-                place.write_segment(&mut current, (last_s, &st.last_value), (s, &value));
+                let nodes = t.initial.segment_nodes(last_s, s);
+                if !nodes.is_empty() {
+                    let slope: [f64; L] =
+                        std::array::from_fn(|k| (value[k] - st.last_value[k]) / (s - last_s));
+                    for i in nodes {
+                        let si = grid.node_s(i);
+                        for k in 0..L {
+                            current[i][k] = st.last_value[k] + slope[k] * (si - last_s);
+                        }
+                    }
+                }
             }
             last_s = s;
             st.last_value = value;
@@ -327,48 +240,4 @@ pub(crate) fn simulate<const L: usize>(
         }
     }
     traces
-}
-
-/// The grid as a tick writes onto it.
-struct Place<'a> {
-    grid: &'a Grid,
-    inv_cell: f64,
-    nodes: usize,
-}
-
-impl Place<'_> {
-    /// `Profile::write_if_node`: `y` into the node at `s`, if `s` is one.
-    #[inline(always)]
-    fn write_if_node<const L: usize>(&self, profile: &mut [[f64; L]], s: f64, y: &[f64; L]) {
-        let i = (s / self.grid.cell).round();
-        if i < 0.0 || i as usize >= self.nodes {
-            return;
-        }
-        let i = i as usize;
-        if (self.grid.node_s(i) - s).abs() <= 1e-9 * self.grid.cell.max(1.0) {
-            profile[i] = *y;
-        }
-    }
-
-    /// `Profile::write_segment`: the straight segment from `(s0, y0)` to
-    /// `(s1, y1)` into every node it crosses, every lane.
-    #[inline(always)]
-    fn write_segment<const L: usize>(
-        &self,
-        profile: &mut [[f64; L]],
-        (s0, y0): (f64, &[f64; L]),
-        (s1, y1): (f64, &[f64; L]),
-    ) {
-        let (from, to) = segment_nodes(self.grid, self.inv_cell, self.nodes, s0, s1);
-        if from > to {
-            return;
-        }
-        let slope: [f64; L] = std::array::from_fn(|k| (y1[k] - y0[k]) / (s1 - s0));
-        for (i, node) in profile.iter_mut().enumerate().take(to + 1).skip(from) {
-            let si = self.grid.node_s(i);
-            for k in 0..L {
-                node[k] = y0[k] + slope[k] * (si - s0);
-            }
-        }
-    }
 }

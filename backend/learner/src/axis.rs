@@ -57,27 +57,58 @@ pub(crate) struct Tick {
     pub(crate) lead: Option<usize>,
 }
 
-impl Tick {
-    pub(crate) fn new(
-        cfg: &LearnerConfig,
-        speed_m_s: f64,
-        index: f64,
-        travelled_m: f64,
-        gain: f64,
-    ) -> Self {
+/// What a tick takes from the configuration and the trial's gain, worked
+/// out once a trial (a division, a rounding) rather than every tick.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Steady {
+    dt: f64,
+    stop_speed: f64,
+    min_speed: f64,
+    lambda: f64,
+    gain_share: f64,
+    share: f64,
+    follow: f64,
+    lead: Option<usize>,
+}
+
+impl Steady {
+    /// For a trial of `cfg` at learning-rate factor `gain`.
+    pub(crate) fn new(cfg: &LearnerConfig, gain: f64) -> Self {
         let robust = &cfg.robustness;
         let dt = cfg.control_period_s;
         let share = robust.feedback_share();
         Self {
-            index,
-            moving: speed_m_s.abs() >= cfg.stop_speed_m_s,
-            v_eff: speed_m_s.abs().max(cfg.min_speed_m_s),
             dt,
+            stop_speed: cfg.stop_speed_m_s,
+            min_speed: cfg.min_speed_m_s,
             lambda: cfg.learning_rate_m_n * gain,
-            kick: gain * share * robust.start_weight(travelled_m),
+            gain_share: gain * share,
             share,
             follow: dt / (cfg.reference_time_constant_s + dt),
             lead: robust.learning_lead_s.map(|_| cfg.lead_ticks()),
+        }
+    }
+}
+
+impl Tick {
+    #[inline]
+    pub(crate) fn new(
+        steady: &Steady,
+        robust: &crate::Robustness,
+        speed_m_s: f64,
+        index: f64,
+        travelled_m: f64,
+    ) -> Self {
+        Self {
+            index,
+            moving: speed_m_s.abs() >= steady.stop_speed,
+            v_eff: speed_m_s.abs().max(steady.min_speed),
+            dt: steady.dt,
+            lambda: steady.lambda,
+            kick: steady.gain_share * robust.start_weight(travelled_m),
+            share: steady.share,
+            follow: steady.follow,
+            lead: steady.lead,
         }
     }
 }
@@ -87,6 +118,7 @@ impl AxisState {
     /// term (the kick from rest) eased in at the start, the whole within
     /// the per-trial bound from `start`. Stopped: no update, the value of
     /// the previous moment is kept.
+    #[inline(always)]
     pub(crate) fn learn(
         &mut self,
         tick: &Tick,
@@ -121,6 +153,7 @@ impl AxisState {
     /// eq. (18): `xr = e0f + x̂d_j(s)`, the reference following `x̂d`
     /// through a first-order lag and within the rate limit. Where the limit
     /// holds it back, `xd_hat` becomes what was commanded (anti-windup).
+    #[inline(always)]
     pub(crate) fn command(
         &mut self,
         tick: &Tick,
@@ -159,6 +192,7 @@ impl AxisState {
     /// Writes `x̂d_j` at this tick's point (the segment from the last one,
     /// marking the nodes it covers); with a phase lead, the learning term
     /// onto the point passed a lead ago.
+    #[inline(always)]
     pub(crate) fn write(
         &mut self,
         tick: &Tick,

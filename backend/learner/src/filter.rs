@@ -59,16 +59,34 @@ impl Impedance {
 pub struct SecondOrder {
     pub y: f64,
     pub ydot: f64,
-    cache: Option<StepCoefficients>,
+    cache: Option<(f64, f64, Impedance, Coefficients)>,
 }
 
+/// The trapezoidal step's coefficients for one model, damping scale and
+/// period: worked out once, shared by every state stepped with them.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct StepCoefficients {
-    key: (f64, f64, Impedance),
+pub struct Coefficients {
     a: f64,
     b: f64,
     inv_mass: f64,
     inv_det: f64,
+    h: f64,
+}
+
+impl Coefficients {
+    /// For `m·ÿ + damping_scale·c·ẏ + k·y = u` stepped by `dt_s`.
+    pub fn new(model: &Impedance, damping_scale: f64, dt_s: f64) -> Self {
+        let h = dt_s;
+        let a = model.stiffness_n_m / model.mass_kg;
+        let b = damping_scale * model.damping_n_s_m / model.mass_kg;
+        Self {
+            a,
+            b,
+            inv_mass: 1.0 / model.mass_kg,
+            inv_det: 1.0 / (1.0 + 0.5 * h * b + 0.25 * h * h * a),
+            h,
+        }
+    }
 }
 
 impl SecondOrder {
@@ -86,24 +104,21 @@ impl SecondOrder {
     /// environment nor a vanishing damping makes it blow up.
     #[inline]
     pub fn step(&mut self, model: &Impedance, damping_scale: f64, u: f64, dt_s: f64) {
-        let h = dt_s;
-        let key = (damping_scale, dt_s, *model);
         let c = match self.cache {
-            Some(c) if c.key == key => c,
+            Some((scale, dt, m, c)) if scale == damping_scale && dt == dt_s && m == *model => c,
             _ => {
-                let a = model.stiffness_n_m / model.mass_kg;
-                let b = damping_scale * model.damping_n_s_m / model.mass_kg;
-                let c = StepCoefficients {
-                    key,
-                    a,
-                    b,
-                    inv_mass: 1.0 / model.mass_kg,
-                    inv_det: 1.0 / (1.0 + 0.5 * h * b + 0.25 * h * h * a),
-                };
-                self.cache = Some(c);
+                let c = Coefficients::new(model, damping_scale, dt_s);
+                self.cache = Some((damping_scale, dt_s, *model, c));
                 c
             }
         };
+        self.advance(&c, u);
+    }
+
+    /// [`step`](Self::step) with the coefficients at hand.
+    #[inline]
+    pub fn advance(&mut self, c: &Coefficients, u: f64) {
+        let h = c.h;
         let r0 = self.y + 0.5 * h * self.ydot;
         let r1 = self.ydot + 0.5 * h * (-c.a * self.y - c.b * self.ydot) + h * u * c.inv_mass;
         self.y = (r0 * (1.0 + 0.5 * h * c.b) + 0.5 * h * r1) * c.inv_det;

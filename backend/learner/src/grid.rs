@@ -114,6 +114,28 @@ impl From<Profile> for ProfileData {
     }
 }
 
+/// Where an `s` falls among a grid's nodes: on one, or between node `i`
+/// and the next at weight `w` (0 at `i`, 1 at `i + 1`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum At {
+    Node(usize),
+    Between(usize, f64),
+}
+
+impl At {
+    /// The value here of `values`, one per node.
+    #[inline(always)]
+    pub fn of(self, values: &[f64]) -> f64 {
+        match self {
+            Self::Node(i) => values[i],
+            Self::Between(i, w) => {
+                let (a, b) = (values[i], values[i + 1]);
+                a + w * (b - a)
+            }
+        }
+    }
+}
+
 impl Profile {
     /// A profile equal to `value` everywhere.
     pub fn constant(grid: Grid, value: f64) -> Self {
@@ -171,17 +193,19 @@ impl Profile {
         &self.values
     }
 
-    /// The value at `s` by linear interpolation, clamped to `[0, L]`.
-    #[inline]
-    pub fn at(&self, s: f64) -> f64 {
+    /// Where `s` falls among the nodes, clamped to `[0, L]`.
+    #[inline(always)]
+    pub fn locate(&self, s: f64) -> At {
         let n = self.values.len();
         if n == 1 || s <= 0.0 {
-            return self.values[0];
+            return At::Node(0);
         }
         let x = s * self.inv_cell;
-        let i = x as usize; // floor for x ≥ 0; saturates for huge values
+        // The floor for x ≥ 0 (saturating for huge values); through i64,
+        // which x86-64 converts in one instruction.
+        let i = (x as i64) as usize;
         if i >= n - 1 {
-            return self.values[n - 1];
+            return At::Node(n - 1);
         }
         let w = if i + 2 == n {
             // The last cell may be shorter.
@@ -190,8 +214,13 @@ impl Profile {
         } else {
             x - i as f64
         };
-        let (a, b) = (self.values[i], self.values[i + 1]);
-        a + w * (b - a)
+        At::Between(i, w)
+    }
+
+    /// The value at `s` by linear interpolation, clamped to `[0, L]`.
+    #[inline(always)]
+    pub fn at(&self, s: f64) -> f64 {
+        self.locate(s).of(&self.values)
     }
 
     /// Copies the values of `other` (same grid) into `self` without allocating.
@@ -234,59 +263,92 @@ impl Profile {
         (s1, y1): (f64, f64),
         mut visited: impl FnMut(usize),
     ) {
-        if s1 == s0 {
+        let nodes = self.segment_nodes(s0, s1);
+        if nodes.is_empty() {
             return;
+        }
+        let slope = (y1 - y0) / (s1 - s0);
+        for i in nodes {
+            self.values[i] = y0 + slope * (self.grid.node_s(i) - s0);
+            visited(i);
+        }
+    }
+
+    /// The nodes [`write_segment`](Self::write_segment) writes for the
+    /// segment from `s0` to `s1`: `s0 < s_i ≤ s1` forward, `s1 ≤ s_i < s0`
+    /// backward.
+    #[inline]
+    pub fn segment_nodes(&self, s0: f64, s1: f64) -> std::ops::Range<usize> {
+        if s1 == s0 {
+            return 0..0;
         }
         let last = self.values.len() - 1;
         let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
-        // Fast path: both ends inside one uniform cell, away from its nodes.
+        // Fast path: both ends inside one uniform cell, away from its nodes
+        // (in integers where the cell's index is exact).
         let (x_lo, x_hi) = (lo * self.inv_cell, hi * self.inv_cell);
-        let cell = x_lo.floor();
-        if cell >= 0.0
-            && x_hi.floor() == cell
-            && (cell as usize) + 2 < last + 1
-            && x_lo > cell
-            && x_hi > cell
-        {
-            return;
-        }
-        // Nodes with lo < s_i ≤ hi (forward) or lo ≤ s_i < hi (backward).
-        let first = ((lo * self.inv_cell).floor().max(0.0) as usize).min(last);
-        let slope = (y1 - y0) / (s1 - s0);
-        let mut i = first;
-        while i <= last {
-            let si = self.grid.node_s(i);
-            if si > hi {
-                break;
+        if x_lo >= 0.0 && x_hi < 9_007_199_254_740_992.0 {
+            let cell = x_lo as i64;
+            if x_hi as i64 == cell
+                && (cell as usize) + 2 < last + 1
+                && x_lo > cell as f64
+                && x_hi > cell as f64
+            {
+                return 0..0;
             }
-            let inside = if s0 < s1 {
+        }
+        let inside = |i: usize| {
+            let si = self.grid.node_s(i);
+            if s0 < s1 {
                 si > lo && si <= hi
             } else {
                 si >= lo && si < hi
-            };
-            if inside {
-                self.values[i] = y0 + slope * (si - s0);
-                visited(i);
             }
-            i += 1;
+        };
+        // The nodes inside are consecutive: from the first at or after the
+        // cell of `lo` that is, up to the first after it that is not.
+        let mut first = (floor(x_lo).max(0.0) as usize).min(last);
+        while first <= last && !inside(first) {
+            if self.grid.node_s(first) > hi {
+                return 0..0;
+            }
+            first += 1;
         }
+        let mut end = first;
+        while end <= last && inside(end) {
+            end += 1;
+        }
+        first..end
     }
 
     /// Writes `y` into the node at `s` if `s` is a node (within 1e-9 of a
     /// cell). Returns the index written.
     pub fn write_if_node(&mut self, s: f64, y: f64) -> Option<usize> {
-        let x = s / self.grid.cell;
-        let i = x.round();
+        let i = self.node_at(s)?;
+        self.values[i] = y;
+        Some(i)
+    }
+
+    /// The node at `s`, if `s` is one (within 1e-9 of a cell).
+    pub fn node_at(&self, s: f64) -> Option<usize> {
+        let i = (s / self.grid.cell).round();
         if i < 0.0 || i as usize >= self.values.len() {
             return None;
         }
         let i = i as usize;
-        if (self.grid.node_s(i) - s).abs() <= 1e-9 * self.grid.cell.max(1.0) {
-            self.values[i] = y;
-            Some(i)
-        } else {
-            None
-        }
+        ((self.grid.node_s(i) - s).abs() <= 1e-9 * self.grid.cell.max(1.0)).then_some(i)
+    }
+}
+
+/// `x.floor()` without a call into libm where `x` is a non-negative number
+/// below 2⁵³ (there truncation is the floor, and exact): x86-64's baseline
+/// has no rounding instruction, and a tick floors twice.
+#[inline]
+pub fn floor(x: f64) -> f64 {
+    if (0.0..9_007_199_254_740_992.0).contains(&x) {
+        (x as i64) as f64
+    } else {
+        x.floor()
     }
 }
 

@@ -1,9 +1,9 @@
 //! The spatial iterative learning law: samples in, references out.
 
-use crate::axis::{AxisState, Tick};
-use crate::config::{Indexing, LearnerConfig};
+use crate::axis::{AxisState, Steady, Tick};
+use crate::config::{Indexing, LearnerConfig, MAX_AXES};
 use crate::error::LearnerError;
-use crate::filter::SecondOrder;
+use crate::filter::{Coefficients, SecondOrder};
 use crate::grid::Profile;
 use crate::metrics::{ErrorStats, TrialMetrics, norm};
 use crate::robust::RateLimiter;
@@ -62,8 +62,11 @@ pub struct Learner {
     bias: Option<Vec<f64>>,
     /// Trials kept since the learning began (for the gain's decay).
     trials_learned: u32,
-    /// The learning rate of this trial.
-    gain: f64,
+    /// What every tick of this trial takes from the configuration.
+    steady: Steady,
+    /// The force filter's coefficients at the speed `v_eff` of the last
+    /// tick (the same for every axis).
+    coefficients: Option<(f64, Coefficients)>,
 }
 
 impl Learner {
@@ -119,7 +122,6 @@ impl Learner {
         let n_axes = axes.len();
         Ok(Self {
             visited: vec![false; config.grid.nodes()],
-            config,
             axes,
             references: vec![0.0; n_axes],
             force_errors: vec![0.0; n_axes],
@@ -137,7 +139,9 @@ impl Learner {
             tare: vec![(0.0, 0); n_axes],
             bias: None,
             trials_learned: 0,
-            gain: 1.0,
+            steady: Steady::new(&config, 1.0),
+            coefficients: None,
+            config,
         })
     }
 
@@ -193,10 +197,11 @@ impl Learner {
         self.taring = self.config.robustness.force_tare_s.is_some();
         self.trial_t0 = t0_s;
         self.last_t = f64::NEG_INFINITY;
-        self.gain = self
+        let gain = self
             .config
             .robustness
             .gain_factor(self.trials_learned.saturating_add(1));
+        self.steady = Steady::new(&self.config, gain);
         self.in_trial = true;
     }
 
@@ -263,47 +268,78 @@ impl Learner {
         }
     }
 
+    /// The tick, compiled for the number of axes (1 or 2), so that every
+    /// loop over them unrolls.
+    #[inline]
     fn tick_inner(
         &mut self,
         sample: &Sample<'_>,
         force_error: Option<&[f64]>,
     ) -> Result<&[f64], LearnerError> {
-        self.check(sample)?;
+        match self.axes.len() {
+            1 => self.tick_axes::<1>(sample, force_error),
+            _ => self.tick_axes::<MAX_AXES>(sample, force_error),
+        }
+    }
+
+    fn tick_axes<const N: usize>(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: Option<&[f64]>,
+    ) -> Result<&[f64], LearnerError> {
+        self.check::<N>(sample)?;
         let cfg = &self.config;
         let moving = sample.speed_m_s.abs() >= cfg.stop_speed_m_s;
         if moving && cfg.indexing == Indexing::Space {
             self.follow_direction(sample.speed_m_s);
         }
-        if let Some(last) = self.last_s {
+        // The path travelled is the soft start's only.
+        if let Some(last) = self.last_s
+            && self.config.robustness.soft_start_m.is_some()
+        {
             self.travelled_m += (sample.s_m - last).abs();
         }
         self.last_s = Some(sample.s_m);
         let taring = self.tare_window(sample.t_s);
         let tick = Tick::new(
-            &self.config,
+            &self.steady,
+            &self.config.robustness,
             sample.speed_m_s,
             self.index_of(sample.s_m, sample.t_s),
             self.travelled_m,
-            self.gain,
         );
         let cfg = &self.config;
+        let c = match self.coefficients {
+            Some((v, c)) if v == tick.v_eff => c,
+            _ => {
+                let c = Coefficients::new(&cfg.impedance, tick.v_eff, tick.dt);
+                self.coefficients = Some((tick.v_eff, c));
+                c
+            }
+        };
         let robust = &cfg.robustness;
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
-        for (i, axis) in self.axes.iter_mut().enumerate() {
+        // N of each: the configuration's axes (checked: the sample's too).
+        let axes: &mut [AxisState; N] = as_axes(&mut self.axes);
+        let force_errors: &mut [f64; N] = as_axes(&mut self.force_errors);
+        let learned_errors: &mut [f64; N] = as_axes(&mut self.learned_errors);
+        let references: &mut [f64; N] = as_axes(&mut self.references);
+        let tare: &mut [(f64, u32); N] = as_axes(&mut self.tare);
+        for (i, axis) in axes.iter_mut().enumerate() {
             let measured = match force_error {
                 Some(e) => e[i],
                 None => sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m),
             };
-            self.force_errors[i] = measured;
+            force_errors[i] = measured;
             if taring {
-                let t = &mut self.tare[i];
+                let t = &mut tare[i];
                 t.0 += measured;
                 t.1 += 1;
             }
             // While taring nothing is learned; afterwards the bias is taken off.
             let ef = learned_error(robust, taring, self.bias.as_deref(), i, measured);
-            self.learned_errors[i] = ef;
+            learned_errors[i] = ef;
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
             // instead would differentiate the reference and feed it back at
@@ -311,14 +347,14 @@ impl Learner {
             // run away. The estimate has no such loop.
             let ev = -axis.filter.ydot;
             // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
-            axis.filter.step(&cfg.impedance, tick.v_eff, ef, tick.dt);
+            axis.filter.advance(&c, ef);
             let start = if robust.max_change_per_trial_m.is_some() {
                 axis.at_trial_start.at(tick.index)
             } else {
                 0.0
             };
             let mut xd_hat = axis.learn(&tick, robust, start, ef, ev);
-            self.references[i] = axis.command(&tick, robust, cfg, start, &mut xd_hat);
+            references[i] = axis.command(&tick, robust, cfg, start, &mut xd_hat);
             if tick.moving {
                 let mut mark = |node: usize| {
                     if i == 0 && !visited[node] {
@@ -366,9 +402,35 @@ impl Learner {
         taring
     }
 
-    fn check(&self, sample: &Sample<'_>) -> Result<(), LearnerError> {
+    /// Refuses a sample outside a trial, of the wrong axes, with a value
+    /// that is not finite or a time running backwards: one test of all of
+    /// it each tick, the error worked out only for a sample refused.
+    #[inline]
+    fn check<const N: usize>(&self, sample: &Sample<'_>) -> Result<(), LearnerError> {
+        let finite = |values: &[f64]| {
+            <&[f64; N]>::try_from(values).is_ok_and(|v| v.iter().all(|x| x.is_finite()))
+        };
+        if self.in_trial
+            && sample.t_s.is_finite()
+            && sample.s_m.is_finite()
+            && sample.speed_m_s.is_finite()
+            && finite(sample.position_m)
+            && finite(sample.velocity_m_s)
+            && finite(sample.force_n)
+            && sample.t_s >= self.last_t
+        {
+            Ok(())
+        } else {
+            Err(self.refusal(sample))
+        }
+    }
+
+    /// Why [`check`](Self::check) refuses `sample`: the first of its faults.
+    #[cold]
+    #[inline(never)]
+    fn refusal(&self, sample: &Sample<'_>) -> LearnerError {
         if !self.in_trial {
-            return Err(LearnerError::invalid("trial", "no trial is running"));
+            return LearnerError::invalid("trial", "no trial is running");
         }
         let n = self.axes.len();
         for (field, len) in [
@@ -377,23 +439,19 @@ impl Learner {
             ("force_n", sample.force_n.len()),
         ] {
             if len != n {
-                return Err(LearnerError::invalid(
-                    field,
-                    format!("expected {n} axes, got {len}"),
-                ));
+                return LearnerError::invalid(field, format!("expected {n} axes, got {len}"));
             }
         }
-        let scalars = [
+        for (field, value) in [
             ("t_s", sample.t_s),
             ("s_m", sample.s_m),
             ("speed_m_s", sample.speed_m_s),
-        ];
-        for (field, value) in scalars {
+        ] {
             if !value.is_finite() {
-                return Err(LearnerError::NotFinite {
+                return LearnerError::NotFinite {
                     field: field.to_owned(),
                     value,
-                });
+                };
             }
         }
         for (field, values) in [
@@ -402,13 +460,16 @@ impl Learner {
             ("force_n", sample.force_n),
         ] {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-                return Err(LearnerError::NotFinite {
+                return LearnerError::NotFinite {
                     field: format!("{field}[{i}]"),
                     value: values[i],
-                });
+                };
             }
         }
-        self.check_time(sample.t_s)
+        match self.check_time(sample.t_s) {
+            Err(e) => e,
+            Ok(()) => LearnerError::invalid("sample", "refused"),
+        }
     }
 
     fn check_time(&self, t_s: f64) -> Result<(), LearnerError> {
@@ -511,6 +572,14 @@ impl Learner {
 #[cfg(test)]
 #[path = "learner_tests.rs"]
 mod tests;
+
+/// `values`, one per axis, as the array of the `N` axes they are.
+#[inline]
+fn as_axes<T, const N: usize>(values: &mut [T]) -> &mut [T; N] {
+    values
+        .try_into()
+        .expect("one value per axis of the configuration")
+}
 
 /// eq. (21)'s `ef` on axis `i` from the measured `f − fd`: 0 while taring,
 /// else less the tare's bias (where there is one) and within the dead band.
