@@ -217,6 +217,46 @@ impl Tables {
     }
 }
 
+/// A trial's progress along the path at one speed, tick by tick, and the
+/// time limit that ends it (both paths step it the same).
+pub(crate) struct TrialClock {
+    length: f64,
+    speed: f64,
+    dt: f64,
+    limit: f64,
+    /// Where the plan is (m), the time (s) and the tick (from 0).
+    pub(crate) s: f64,
+    pub(crate) time: f64,
+    pub(crate) tick: u32,
+}
+
+impl TrialClock {
+    /// Trial of `model` at `speed`, from its start.
+    pub(crate) fn new(model: &SessionModel, speed: f64) -> Self {
+        let length = model.grid.length;
+        Self {
+            length,
+            speed,
+            dt: 1.0 / model.rate_hz,
+            limit: silc_learner::trial_time_limit_s(length / speed),
+            s: 0.0,
+            time: 0.0,
+            tick: 0,
+        }
+    }
+
+    /// On to the next tick; `false` where the one just taken was the
+    /// trial's last (at the path's end, or at the time limit).
+    #[inline(always)]
+    pub(crate) fn advance(&mut self) -> bool {
+        let at_end = self.s >= self.length;
+        self.s = (self.s + self.speed * self.dt).min(self.length);
+        self.time += self.dt;
+        self.tick += 1;
+        !(at_end || self.time >= self.limit)
+    }
+}
+
 /// The learner of variant `v`.
 fn learner_config(model: &SessionModel, v: &Variant) -> LearnerConfig {
     LearnerConfig {
@@ -245,7 +285,6 @@ fn learner_config(model: &SessionModel, v: &Variant) -> LearnerConfig {
 
 /// One variant, all its trials, on the learner.
 pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
-    let length = model.grid.length;
     let dt = 1.0 / model.rate_hz;
     let config = learner_config(model, v);
     let imp = config.impedance;
@@ -258,16 +297,14 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
     'trials: for j in 1..=model.trials {
         let speed = v.trial_speed(j);
         let v_eff = speed.max(model.min_speed_m_s);
-        let limit = silc_learner::trial_time_limit_s(length / speed);
         learner.begin_trial(0.0);
         let mut error = SecondOrder::default();
         // At rest on the current profile's start.
         let mut reference = learner.start_offset(0, 0.0);
-        let (mut plan_s, mut time) = (0.0f64, 0.0f64);
+        let mut clock = TrialClock::new(model, speed);
         let (mut sum, mut count, mut peak) = (0.0f64, 0u64, 0.0f64);
-        let mut tick = 0u32;
         loop {
-            let s = plan_s;
+            let (s, tick) = (clock.s, clock.tick);
             // Sense: the surface pushes back.
             let x = reference + error.y;
             let ke = t.stiffness.at(s) * v.environment_scale;
@@ -287,7 +324,7 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
             peak = peak.max(a);
             // Learn: the learner's tick, eq. (15), (21), (18).
             let sample = Sample {
-                t_s: time,
+                t_s: clock.time,
                 s_m: s,
                 speed_m_s: speed,
                 position_m: &[x],
@@ -305,11 +342,7 @@ pub(crate) fn simulate(model: &SessionModel, t: &Tables, v: &Variant) -> Trace {
             // Act: the closed loop eq. (10) over the period.
             error.step(&imp, v_eff, -ef, dt);
             reference = next_reference;
-            let at_end = plan_s >= length;
-            plan_s = (plan_s + speed * dt).min(length);
-            time += dt;
-            tick += 1;
-            if at_end || time >= limit {
+            if !clock.advance() {
                 break;
             }
         }

@@ -21,7 +21,7 @@
 
 use silc_learner::At;
 
-use crate::cpu::Tables;
+use crate::cpu::{Tables, TrialClock};
 use crate::model::{SessionModel, Variant};
 use crate::outcome::{BLOW_UP_N, Trace};
 use crate::rng;
@@ -113,7 +113,6 @@ pub(crate) fn simulate<const L: usize>(
     vs: &[Variant; L],
 ) -> [Trace; L] {
     let grid = model.grid;
-    let length = grid.length;
     let dt = 1.0 / model.rate_hz;
     let follow = dt / (model.reference_time_constant_s + dt);
     let (stiffness, rest, desired) = (t.stiffness.values(), t.rest.values(), t.desired.values());
@@ -129,7 +128,6 @@ pub(crate) fn simulate<const L: usize>(
     for j in 1..=model.trials {
         let speed = vs[0].trial_speed(j);
         let v_eff = speed.max(model.min_speed_m_s);
-        let limit = silc_learner::trial_time_limit_s(length / speed);
         let c = Coefficients::new(vs, v_eff, dt);
         previous.copy_from_slice(&current);
         let zero = [0.0; L];
@@ -145,11 +143,11 @@ pub(crate) fn simulate<const L: usize>(
             sum: zero,
             peak: zero,
         };
-        let (mut plan_s, mut time, mut last_s) = (0.0f64, 0.0f64, 0.0f64);
+        let mut clock = TrialClock::new(model, speed);
+        let mut last_s = 0.0f64;
         let mut count = 0u64;
-        let mut tick = 0u32;
         loop {
-            let s = plan_s;
+            let (s, tick) = (clock.s, clock.tick);
             // Every table lies on the grid: one lookup for all.
             let at = t.stiffness.locate(s);
             let (ke, x0, fd) = (at.of(stiffness), at.of(rest), at.of(desired));
@@ -225,11 +223,7 @@ pub(crate) fn simulate<const L: usize>(
             let u: [f64; L] = std::array::from_fn(|k| -ef[k]);
             c.step(&mut st.error_y, &mut st.error_ydot, &u, dt);
             st.reference = next_reference;
-            let at_end = plan_s >= length;
-            plan_s = (plan_s + speed * dt).min(length);
-            time += dt;
-            tick += 1;
-            if at_end || time >= limit {
+            if !clock.advance() {
                 break;
             }
         }

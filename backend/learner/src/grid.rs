@@ -68,7 +68,9 @@ impl Grid {
     /// The coordinate of node `i`.
     #[inline]
     pub fn node_s(&self, i: usize) -> f64 {
-        (i as f64 * self.cell).min(self.length)
+        // Through i64 (nodes are far fewer than 2⁶³): x86-64 converts a
+        // signed integer in one instruction, an unsigned one in several.
+        ((i as i64) as f64 * self.cell).min(self.length)
     }
 
     /// The coordinate of every node.
@@ -203,16 +205,17 @@ impl Profile {
         let x = s * self.inv_cell;
         // The floor for x ≥ 0 (saturating for huge values); through i64,
         // which x86-64 converts in one instruction.
-        let i = (x as i64) as usize;
+        let floor = x as i64;
+        let i = floor as usize;
         if i >= n - 1 {
             return At::Node(n - 1);
         }
         let w = if i + 2 == n {
             // The last cell may be shorter.
-            let s0 = i as f64 * self.grid.cell;
+            let s0 = floor as f64 * self.grid.cell;
             ((s - s0) / (self.grid.length - s0)).min(1.0)
         } else {
-            x - i as f64
+            x - floor as f64
         };
         At::Between(i, w)
     }
@@ -277,15 +280,15 @@ impl Profile {
     /// The nodes [`write_segment`](Self::write_segment) writes for the
     /// segment from `s0` to `s1`: `s0 < s_i ≤ s1` forward, `s1 ≤ s_i < s0`
     /// backward.
-    #[inline]
+    #[inline(always)]
     pub fn segment_nodes(&self, s0: f64, s1: f64) -> std::ops::Range<usize> {
         if s1 == s0 {
             return 0..0;
         }
         let last = self.values.len() - 1;
         let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
-        // Fast path: both ends inside one uniform cell, away from its nodes
-        // (in integers where the cell's index is exact).
+        // Fast path (most ticks): both ends inside one uniform cell, away
+        // from its nodes (in integers where the cell's index is exact).
         let (x_lo, x_hi) = (lo * self.inv_cell, hi * self.inv_cell);
         if x_lo >= 0.0 && x_hi < 9_007_199_254_740_992.0 {
             let cell = x_lo as i64;
@@ -297,6 +300,15 @@ impl Profile {
                 return 0..0;
             }
         }
+        self.nodes_crossed(s0, s1)
+    }
+
+    /// [`segment_nodes`](Self::segment_nodes) past its fast path.
+    #[inline(never)]
+    fn nodes_crossed(&self, s0: f64, s1: f64) -> std::ops::Range<usize> {
+        let last = self.values.len() - 1;
+        let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
+        let x_lo = lo * self.inv_cell;
         let inside = |i: usize| {
             let si = self.grid.node_s(i);
             if s0 < s1 {
@@ -307,7 +319,7 @@ impl Profile {
         };
         // The nodes inside are consecutive: from the first at or after the
         // cell of `lo` that is, up to the first after it that is not.
-        let mut first = (floor(x_lo).max(0.0) as usize).min(last);
+        let mut first = (floor(x_lo).max(0.0) as i64 as usize).min(last);
         while first <= last && !inside(first) {
             if self.grid.node_s(first) > hi {
                 return 0..0;

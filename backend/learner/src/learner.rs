@@ -262,9 +262,9 @@ impl Learner {
     /// the `ef` that tick learned from; before a trial's first tick, as
     /// its start (0 where the session tares).
     pub fn learned_force_error(&self, measured: &[f64], out: &mut [f64]) {
-        let robust = self.config.robustness;
+        let robust = &self.config.robustness;
         for (i, (o, m)) in out.iter_mut().zip(measured).enumerate() {
-            *o = learned_error(&robust, self.taring, self.bias.as_deref(), i, *m);
+            *o = learned_error(robust, self.taring, self.bias.as_deref(), i, *m);
         }
     }
 

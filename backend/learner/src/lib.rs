@@ -46,7 +46,7 @@ pub use metrics::{ErrorStats, TrialMetrics};
 pub use pace::PlannedSpeed;
 pub use path::{Frame, NominalPath, PathSpec};
 pub use robust::{RateLimit, Robustness};
-pub use sample::TrialSample;
+pub use sample::{TrialSample, axes_array, copy_axes};
 pub use session::{SESSION_FIELDS, TeachingSession};
 pub use trial::{SessionStatus, TrialKind, TrialState, suggest_accept};
 

@@ -7,6 +7,25 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::MAX_AXES as AXES;
 
+/// `values` (one per axis, at most [`MAX_AXES`](crate::config::MAX_AXES))
+/// as a fixed array, zero beyond them: two loads, where a copy into a
+/// slice of the same length is a call to `memcpy`.
+#[inline]
+pub fn axes_array(values: &[f64]) -> [f64; AXES] {
+    std::array::from_fn(|i| values.get(i).copied().unwrap_or(0.0))
+}
+
+/// Copies the per-axis values `src` into `dst` (as many as both have),
+/// unrolled over the most axes there are rather than a call to `memcpy`.
+#[inline]
+pub fn copy_axes(dst: &mut [f64], src: &[f64]) {
+    for i in 0..AXES {
+        if let (Some(d), Some(s)) = (dst.get_mut(i), src.get(i)) {
+            *d = *s;
+        }
+    }
+}
+
 /// One tick of a trial, as stored and streamed. Serialised with the names of
 /// [`TrialSample::COLUMNS`] (`x_m`, `x2_m`, …), one number each.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]

@@ -295,8 +295,17 @@ impl<R: Robot> Runner<R> {
                     };
                 }
             };
-            let mut reference = [0.0; MAX_AXES];
-            reference[..axes].copy_from_slice(references);
+            if references.len() != axes {
+                return TrialStatus::Aborted {
+                    reason: AbortReason::Refused {
+                        message: format!(
+                            "the controller gave {} references for {axes} axes",
+                            references.len()
+                        ),
+                    },
+                };
+            }
+            let mut reference = silc_learner::axes_array(references);
             self.controller
                 .acted_force_error(&force_error[..axes], &mut acted[..axes]);
             let sent = self.robot.send_reference(&mut reference[..axes]);

@@ -5,6 +5,7 @@
 use serde::Serialize;
 use silc_learner::NominalPath;
 pub use silc_learner::limits::{Action, Limit, LimitKind, SafetyConfig, Violation};
+use silc_learner::metrics::norm;
 
 use crate::adapter::{MAX_AXES, Robot, RobotInfo, State, TrialPlan, Workspace};
 use crate::error::RobotError;
@@ -27,6 +28,14 @@ struct NominalAt {
     normals: [nalgebra::Vector3<f64>; 2],
 }
 
+/// Of the last state read: where and when, and how fast the tool went.
+#[derive(Debug, Clone, Copy, Default)]
+struct Last {
+    s_m: f64,
+    t_s: f64,
+    tool_speed_m_s: f64,
+}
+
 /// A robot behind safety limits.
 #[derive(Debug)]
 pub struct Guarded<R> {
@@ -37,7 +46,11 @@ pub struct Guarded<R> {
     /// The nominal point and normals at the last state's `s`: both checks
     /// of a tick (the tool's, the reference's) place offsets there.
     at: Option<NominalAt>,
-    last: State,
+    last: Last,
+    /// How far inside the workspace box the trial's nominal path keeps at
+    /// its closest (m, less a rounding margin): an offset shorter than this
+    /// cannot leave the box, so no point is placed to check it.
+    clear_m: f64,
     /// The state the last read refused (a limit it crossed).
     refused: Option<State>,
     last_reference: [f64; MAX_AXES],
@@ -73,7 +86,8 @@ impl<R: Robot> Guarded<R> {
             workspace,
             path: None,
             at: None,
-            last: State::default(),
+            last: Last::default(),
+            clear_m: 0.0,
             refused: None,
             last_reference: [0.0; MAX_AXES],
             clamps: Clamps::default(),
@@ -162,10 +176,9 @@ impl<R: Robot> Guarded<R> {
     }
 }
 
-#[inline]
-fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
+/// What rounding may move a placed point (m): the clearance is this much
+/// smaller than the path keeps.
+const CLEAR_MARGIN_M: f64 = 1e-9;
 
 /// The tool's speed: along the path and across it.
 #[inline]
@@ -189,8 +202,13 @@ impl<R: Robot> Guarded<R> {
                 state.s_m, state.t_s
             )));
         }
-        self.last = *state;
         let n = self.axes();
+        let speed = tool_speed(state, n);
+        self.last = Last {
+            s_m: state.s_m,
+            t_s: state.t_s,
+            tool_speed_m_s: speed,
+        };
         let force = norm(&state.force_n[..n]);
         let c = self.config;
         if force > c.force_n.value {
@@ -203,27 +221,25 @@ impl<R: Robot> Guarded<R> {
                 }
             }
         }
-        let speed = tool_speed(state, n);
         if speed > c.speed_m_s.value && c.speed_m_s.action == Action::Abort {
             return Err(self.abort(LimitKind::Speed, speed, c.speed_m_s.value));
         }
         // Where the tool is: with "abort" a position past the limit ends the
         // trial; with "clamp" only the reference is kept within (a person may
         // push a compliant robot past it).
-        self.locate(state.s_m);
-        if c.workspace_action == Action::Abort
-            && let Some(p) = self.point(&state.position_m[..n])
-        {
-            let out = self.outside(&p);
-            if out > 0.0 {
-                return Err(self.abort(LimitKind::Workspace, out, 0.0));
+        let deviation = norm(&state.position_m[..n]);
+        if c.workspace_action == Action::Abort && deviation >= self.clear_m {
+            self.locate(state.s_m);
+            if let Some(p) = self.point(&state.position_m[..n]) {
+                let out = self.outside(&p);
+                if out > 0.0 {
+                    return Err(self.abort(LimitKind::Workspace, out, 0.0));
+                }
             }
         }
-        let deviation = norm(&state.position_m[..n]);
         if c.deviation_m.action == Action::Abort && deviation > c.deviation_m.value {
             return Err(self.abort(LimitKind::Deviation, deviation, c.deviation_m.value));
         }
-        self.last = *state;
         Ok(())
     }
 }
@@ -238,7 +254,7 @@ impl<R: Robot> Robot for Guarded<R> {
             .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
         let n = self.axes();
         let start = &plan.start_offsets[..n];
-        self.last = State::default();
+        self.last = Last::default();
         self.clamps = Clamps::default();
         let deviation = norm(start);
         if deviation > self.config.deviation_m.value {
@@ -250,6 +266,7 @@ impl<R: Robot> Robot for Guarded<R> {
                 ),
             ));
         }
+        let mut clear = f64::INFINITY;
         for (k, p) in path.points().iter().enumerate() {
             let c = [p.x, p.y, p.z];
             if self.outside(&c) > 0.0 {
@@ -258,7 +275,15 @@ impl<R: Robot> Robot for Guarded<R> {
                     "outside the workspace box",
                 ));
             }
+            let w = &self.workspace;
+            clear = (0..3).fold(clear, |m, axis| {
+                m.min(c[axis] - w.min_m[axis]).min(w.max_m[axis] - c[axis])
+            });
         }
+        // The nominal point lies on a segment between two points (no nearer
+        // a face than the nearer of them), and offsets go along orthonormal
+        // normals: an offset of length |o| moves the tool |o|.
+        self.clear_m = (clear - CLEAR_MARGIN_M).max(0.0);
         self.path = Some(path);
         self.at = None;
         self.refused = None;
@@ -291,13 +316,11 @@ impl<R: Robot> Robot for Guarded<R> {
             ));
         }
         let c = self.config;
-        let mut r = [0.0; MAX_AXES];
-        r[..n].copy_from_slice(reference);
+        let mut r = silc_learner::axes_array(reference);
         let last = self.last_reference;
 
         // Too fast: clamp means no further commanded motion this tick.
-        let speed = tool_speed(&self.last, n);
-        if speed > c.speed_m_s.value {
+        if self.last.tool_speed_m_s > c.speed_m_s.value {
             r = last;
             self.clamps.speed += 1;
         }
@@ -336,8 +359,13 @@ impl<R: Robot> Robot for Guarded<R> {
             }
         }
 
-        self.locate(self.last.s_m);
-        if let Some(p) = self.point(&r[..n]) {
+        let placed = if norm(&r[..n]) >= self.clear_m {
+            self.locate(self.last.s_m);
+            self.point(&r[..n])
+        } else {
+            None
+        };
+        if let Some(p) = placed {
             let out = self.outside(&p);
             if out > 0.0 {
                 match c.workspace_action {
@@ -360,7 +388,7 @@ impl<R: Robot> Robot for Guarded<R> {
             }
         }
         self.last_reference = r;
-        reference.copy_from_slice(&r[..n]);
+        silc_learner::copy_axes(reference, &r[..n]);
         self.inner.send_reference(reference)
     }
 
@@ -370,5 +398,137 @@ impl<R: Robot> Robot for Guarded<R> {
 
     fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
         self.inner.end_trial(completed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::adapter::{Clock, RobotLimits};
+    use silc_learner::PathSpec;
+
+    /// A robot that gives one scripted state and takes any reference.
+    struct Scripted {
+        info: RobotInfo,
+        state: State,
+    }
+
+    impl Robot for Scripted {
+        fn info(&self) -> &RobotInfo {
+            &self.info
+        }
+        fn start_trial(&mut self, _plan: &TrialPlan) -> Result<(), RobotError> {
+            Ok(())
+        }
+        fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
+            *state = self.state;
+            Ok(())
+        }
+        fn send_reference(&mut self, _reference: &mut [f64]) -> Result<(), RobotError> {
+            Ok(())
+        }
+        fn hold(&mut self) -> Result<(), RobotError> {
+            Ok(())
+        }
+        fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
+            Ok(())
+        }
+    }
+
+    fn workspace_violated(r: Result<(), RobotError>) -> bool {
+        match r {
+            Ok(()) => false,
+            Err(RobotError::LimitViolated(v)) => {
+                assert_eq!(v.limit, LimitKind::Workspace, "{v}");
+                true
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// The clearance only spares placing a point that cannot be outside:
+    /// on a path with a corner, 5 cm inside the box at its closest, every
+    /// offset of a tool's state or of a reference trips the workspace limit
+    /// exactly where the point it puts the tool at is outside the box.
+    #[test]
+    fn the_workspace_limit_trips_exactly_where_the_point_is_outside() {
+        let spec = PathSpec {
+            points: vec![vec![0.0, 0.0], vec![0.5, 0.0], vec![0.5, 0.4]],
+        };
+        let path = NominalPath::new(&spec).unwrap();
+        let workspace = Workspace {
+            min_m: [-0.05, -0.05, -1.0],
+            max_m: [0.6, 0.45, 1.0],
+        };
+        let info = RobotInfo {
+            name: "scripted".into(),
+            kind: "sim".into(),
+            axes: 1,
+            rate_hz: 1000.0,
+            limits: RobotLimits {
+                max_force_n: 1e3,
+                max_speed_m_s: 1e3,
+                workspace,
+            },
+            clock: Clock::Robot,
+            simulated: true,
+        };
+        let plan = TrialPlan {
+            trial: 1,
+            path: spec.clone(),
+            start_offsets: [0.0; MAX_AXES],
+            speed_m_s: None,
+            impedance: None,
+        };
+        let config = SafetyConfig {
+            reference_step_m: Limit::clamp(10.0),
+            deviation_m: Limit::abort(10.0),
+            ..SafetyConfig::simulation()
+        };
+        let (mut tripped, mut passed) = (0, 0);
+        for i in 0..=90 {
+            for j in 0..=60 {
+                let s = path.length() * f64::from(i) / 90.0;
+                let offset = -0.15 + 0.3 * f64::from(j) / 60.0;
+                let p = path.to_cartesian(s, &[offset]);
+                let outside = !workspace.contains(&[p.x, p.y, p.z]);
+                let mut state = State {
+                    s_m: s,
+                    ..State::default()
+                };
+                state.position_m[0] = offset;
+                let robot = Scripted {
+                    info: info.clone(),
+                    state,
+                };
+                let mut guarded = Guarded::new(robot, config).unwrap();
+                guarded.start_trial(&plan).unwrap();
+                assert!((guarded.clear_m - 0.05).abs() < 1e-8, "{}", guarded.clear_m);
+                let mut read = State::default();
+                assert_eq!(
+                    workspace_violated(guarded.read_state(&mut read)),
+                    outside,
+                    "state at s = {s}, offset {offset}"
+                );
+                // The reference: read a state on the path, then send it.
+                let robot = Scripted {
+                    info: info.clone(),
+                    state: State {
+                        s_m: s,
+                        ..State::default()
+                    },
+                };
+                let mut guarded = Guarded::new(robot, config).unwrap();
+                guarded.start_trial(&plan).unwrap();
+                guarded.read_state(&mut read).unwrap();
+                let violated = workspace_violated(guarded.send_reference(&mut [offset]));
+                assert_eq!(violated, outside, "reference at s = {s}, offset {offset}");
+                if outside { tripped += 1 } else { passed += 1 }
+            }
+        }
+        assert!(
+            tripped > 100 && passed > 100,
+            "{tripped} outside, {passed} inside"
+        );
     }
 }

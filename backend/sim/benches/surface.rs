@@ -1,15 +1,88 @@
 //! A whole `surface-fd0` run: 10 trials at 1 kHz (about 420 000 ticks),
-//! through the one `Runner` with `Guarded` around the simulated robot, and
-//! beside it the learner alone over the same ticks (the run's recorded
-//! samples replayed into a fresh learner), and the simulated world alone
-//! over the same trials (sensed and stepped with the recorded references,
-//! no learner, no runner): what the runner and the limits add is what is
-//! left.
+//! through the one `Runner` with `Guarded` around the simulated robot; the
+//! same through the `Runner` with `Guarded` around a robot that replays the
+//! run's recorded states (the trial loop without the simulator's cost: a
+//! real robot's is on the robot); beside them the learner alone over the
+//! same ticks (the recorded samples replayed into a fresh learner), and the
+//! simulated world alone over the same trials (sensed and stepped with the
+//! recorded references, no learner, no runner).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use silc_learner::{Indexing, Learner, NominalPath, Sample, TrialSample};
+use silc_learner::{Indexing, Learner, NominalPath, SafetyConfig, Sample, TrialSample};
+use silc_robot::{
+    Clock, Guarded, MAX_AXES, MemorySink, Pace, Robot, RobotError, RobotInfo, RobotLimits, Runner,
+    State, TrialPlan, TrialSpec, Workspace,
+};
 use silc_sim::{Method, RunOptions, built_in, run};
 use std::hint::black_box;
+
+/// A robot that plays back recorded states, one per tick, and takes any
+/// reference: it costs next to nothing.
+struct Replayed<'a> {
+    info: RobotInfo,
+    trials: &'a [Vec<State>],
+    trial: usize,
+    tick: usize,
+}
+
+impl Robot for Replayed<'_> {
+    fn info(&self) -> &RobotInfo {
+        &self.info
+    }
+
+    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
+        self.trial = plan.trial as usize - 1;
+        self.tick = 0;
+        Ok(())
+    }
+
+    #[inline]
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
+        *state = self.trials[self.trial][self.tick];
+        self.tick += 1;
+        Ok(())
+    }
+
+    #[inline]
+    fn send_reference(&mut self, _reference: &mut [f64]) -> Result<(), RobotError> {
+        Ok(())
+    }
+
+    fn hold(&mut self) -> Result<(), RobotError> {
+        Ok(())
+    }
+
+    fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
+        Ok(())
+    }
+}
+
+/// The recorded ticks as the states a robot gives, the last of each trial
+/// at its end.
+fn states(trials: &[Vec<TrialSample>], targets: &[Vec<[f64; MAX_AXES]>]) -> Vec<Vec<State>> {
+    trials
+        .iter()
+        .zip(targets)
+        .map(|(trial, targets)| {
+            trial
+                .iter()
+                .zip(targets)
+                .enumerate()
+                .map(|(k, (t, target))| State {
+                    t_s: t.t_s,
+                    s_m: t.s_m,
+                    speed_m_s: t.speed_m_s,
+                    position_m: t.position_m,
+                    velocity_m_s: t.velocity_m_s,
+                    force_n: t.force_n,
+                    target_m: Some(*target),
+                    true_force_n: None,
+                    at_end: k + 1 == trial.len(),
+                })
+                .collect()
+        })
+        .collect()
+}
 
 fn surface(c: &mut Criterion) {
     let scenario = built_in("surface-fd0").unwrap();
@@ -22,8 +95,14 @@ fn surface(c: &mut Criterion) {
         },
     )
     .unwrap();
+    let targets: Vec<Vec<[f64; MAX_AXES]>> = recorded
+        .iterations
+        .iter()
+        .map(|i| i.targets_m.clone())
+        .collect();
     let trials: Vec<Vec<TrialSample>> =
         recorded.iterations.into_iter().map(|i| i.samples).collect();
+    let replayed = states(&trials, &targets);
     let ticks: usize = trials.iter().map(Vec::len).sum();
     eprintln!("surface-fd0: {ticks} ticks per run");
     let session = scenario.session();
@@ -40,6 +119,45 @@ fn surface(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 black_box(run(black_box(&scenario), Method::Silc, RunOptions::default()).unwrap())
+            })
+        },
+    );
+    let prepared = scenario
+        .prepare(Method::Silc, RunOptions::default())
+        .unwrap();
+    let sim = silc_sim::SimRobot::new(&prepared, "sim").unwrap();
+    let info = RobotInfo {
+        name: "replayed".into(),
+        kind: "sim".into(),
+        limits: RobotLimits {
+            workspace: Workspace::around(path.points().iter().map(|p| [p.x, p.y, p.z]), 10.0),
+            ..sim.info().limits
+        },
+        clock: Clock::Robot,
+        ..sim.info().clone()
+    };
+    let specs: Vec<TrialSpec> = (1..=trials.len())
+        .map(|j| prepared.trial_spec(j, &[0.0]))
+        .collect();
+    group.bench_function(
+        "surface-fd0, the same ticks through the Runner with Guarded, robot replayed",
+        |b| {
+            b.iter(|| {
+                let robot = Replayed {
+                    info: info.clone(),
+                    trials: &replayed,
+                    trial: 0,
+                    tick: 0,
+                };
+                let guarded = Guarded::new(robot, SafetyConfig::simulation()).unwrap();
+                let controller = Box::new(Learner::new(config.clone()).unwrap());
+                let mut runner = Runner::new(guarded, controller, Pace::AsFastAsPossible);
+                let mut sink = MemorySink::new(None);
+                let mut sum = 0.0;
+                for spec in &specs {
+                    sum += runner.run_trial(spec, &mut sink).mean_abs_force_error_n;
+                }
+                black_box(sum)
             })
         },
     );
@@ -65,9 +183,6 @@ fn surface(c: &mut Criterion) {
             black_box(sum)
         })
     });
-    let prepared = scenario
-        .prepare(Method::Silc, RunOptions::default())
-        .unwrap();
     group.bench_function(
         "surface-fd0, the simulated world alone over the same trials",
         |b| {

@@ -1,7 +1,7 @@
 //! The simulated robots as adapters: the ideal closed loop eq. (10) and the
 //! two-link arm, each with the scenario's surface or simulated teacher.
 
-use silc_learner::{NominalPath, PathSpec};
+use silc_learner::{NominalPath, PathSpec, axes_array, copy_axes};
 use silc_robot::{
     Clock, HandInput, MAX_AXES, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan,
     Workspace,
@@ -187,25 +187,19 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         }
         self.world.sense();
         let sample = self.world.sample();
-        *state = State {
-            t_s: sample.t_s,
-            s_m: sample.s_m,
-            speed_m_s: sample.speed_m_s,
-            at_end: self.world.at_end(),
-            ..State::default()
-        };
         let n = self.axes;
-        state.position_m[..n].copy_from_slice(sample.position_m);
-        state.velocity_m_s[..n].copy_from_slice(sample.velocity_m_s);
-        state.force_n[..n].copy_from_slice(sample.force_n);
-        let mut target = [0.0; MAX_AXES];
-        for (i, t) in target.iter_mut().enumerate().take(n) {
-            *t = self.world.target(i);
-        }
-        state.target_m = Some(target);
-        let mut true_force = [0.0; MAX_AXES];
-        true_force[..n].copy_from_slice(self.world.true_force());
-        state.true_force_n = Some(true_force);
+        // Every field written in place: the state is the runner's, reused.
+        state.t_s = sample.t_s;
+        state.s_m = sample.s_m;
+        state.speed_m_s = sample.speed_m_s;
+        state.at_end = self.world.at_end();
+        state.position_m = axes_array(sample.position_m);
+        state.velocity_m_s = axes_array(sample.velocity_m_s);
+        state.force_n = axes_array(sample.force_n);
+        state.target_m = Some(std::array::from_fn(|i| {
+            if i < n { self.world.target(i) } else { 0.0 }
+        }));
+        state.true_force_n = Some(axes_array(self.world.true_force()));
         Ok(())
     }
 
@@ -216,7 +210,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
                 format!("expected {} axes, got {}", self.axes, reference.len()),
             ));
         }
-        self.reference[..self.axes].copy_from_slice(reference);
+        copy_axes(&mut self.reference[..self.axes], reference);
         self.world.actuate(reference).map_err(sim_error)?;
         Ok(())
     }
