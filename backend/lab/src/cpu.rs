@@ -8,8 +8,7 @@ use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 use silc_learner::{
-    AxisConfig, Impedance, Indexing, Learner, LearnerConfig, Profile, Sample, SecondOrder,
-    SpatialFunction,
+    AxisConfig, Impedance, Indexing, Learner, LearnerConfig, Sample, SecondOrder, SpatialFunction,
 };
 
 use crate::Progress;
@@ -17,6 +16,7 @@ use crate::lanes::{self, MAX_LANES};
 use crate::model::{SessionModel, Variant};
 use crate::outcome::{BLOW_UP_N, Trace};
 use crate::rng;
+use crate::trial::{Tables, TrialClock};
 
 /// How the CPU path runs a batch (the benchmark compares them; a sweep
 /// takes [`Kernel::best`]).
@@ -196,65 +196,6 @@ fn lanes_avx2<const L: usize>(
     vs: &[Variant; L],
 ) -> [Trace; L] {
     lanes::simulate::<L>(model, tables, vs)
-}
-
-/// The environment and desired force as profiles, shared by all variants.
-pub(crate) struct Tables {
-    pub(crate) stiffness: Profile,
-    pub(crate) rest: Profile,
-    pub(crate) desired: Profile,
-    pub(crate) initial: Profile,
-}
-
-impl Tables {
-    pub(crate) fn new(model: &SessionModel) -> Self {
-        Self {
-            stiffness: model.profile(&model.stiffness_n_m),
-            rest: model.profile(&model.rest_m),
-            desired: model.profile(&model.desired_n),
-            initial: model.profile(&model.initial_m),
-        }
-    }
-}
-
-/// A trial's progress along the path at one speed, tick by tick, and the
-/// time limit that ends it (both paths step it the same).
-pub(crate) struct TrialClock {
-    length: f64,
-    speed: f64,
-    dt: f64,
-    limit: f64,
-    /// Where the plan is (m), the time (s) and the tick (from 0).
-    pub(crate) s: f64,
-    pub(crate) time: f64,
-    pub(crate) tick: u32,
-}
-
-impl TrialClock {
-    /// Trial of `model` at `speed`, from its start.
-    pub(crate) fn new(model: &SessionModel, speed: f64) -> Self {
-        let length = model.grid.length;
-        Self {
-            length,
-            speed,
-            dt: 1.0 / model.rate_hz,
-            limit: silc_learner::trial_time_limit_s(length / speed),
-            s: 0.0,
-            time: 0.0,
-            tick: 0,
-        }
-    }
-
-    /// On to the next tick; `false` where the one just taken was the
-    /// trial's last (at the path's end, or at the time limit).
-    #[inline(always)]
-    pub(crate) fn advance(&mut self) -> bool {
-        let at_end = self.s >= self.length;
-        self.s = (self.s + self.speed * self.dt).min(self.length);
-        self.time += self.dt;
-        self.tick += 1;
-        !(at_end || self.time >= self.limit)
-    }
 }
 
 /// The learner of variant `v`.

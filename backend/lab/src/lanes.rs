@@ -19,12 +19,12 @@
 // vectorises.
 #![allow(clippy::needless_range_loop)]
 
-use silc_learner::At;
+use silc_learner::{At, Profile};
 
-use crate::cpu::{Tables, TrialClock};
 use crate::model::{SessionModel, Variant};
 use crate::outcome::{BLOW_UP_N, Trace};
 use crate::rng;
+use crate::trial::{Tables, TrialClock};
 
 /// The widest group: 8 f64 lanes are two AVX2 registers per quantity.
 pub const MAX_LANES: usize = 8;
@@ -91,6 +91,37 @@ pub(crate) fn fits(model: &SessionModel, v: &Variant) -> bool {
     model.robustness.is_plain() && (1..=model.trials).all(|j| v.trial_speed(j).abs() >= stop)
 }
 
+/// Writes this tick's value of every lane as the learner's `write` does:
+/// at the first tick into the node at `s` (if it is one), then the segment
+/// from the last tick's point into every node it crosses (`grid` names the
+/// grid's nodes: any profile on it).
+#[inline(always)]
+fn write<const L: usize>(
+    grid: &Profile,
+    current: &mut [[f64; L]],
+    first: bool,
+    (s0, y0): (f64, &[f64; L]),
+    (s1, y1): (f64, &[f64; L]),
+) {
+    if first {
+        if let Some(i) = grid.node_at(s1) {
+            current[i] = *y1;
+        }
+        return;
+    }
+    let nodes = grid.segment_nodes(s0, s1);
+    if nodes.is_empty() {
+        return;
+    }
+    let slope: [f64; L] = std::array::from_fn(|k| (y1[k] - y0[k]) / (s1 - s0));
+    for i in nodes {
+        let si = grid.grid().node_s(i);
+        for k in 0..L {
+            current[i][k] = y0[k] + slope[k] * (si - s0);
+        }
+    }
+}
+
 /// The per-lane state of a trial.
 struct LaneState<const L: usize> {
     filt_y: [f64; L],
@@ -112,7 +143,6 @@ pub(crate) fn simulate<const L: usize>(
     t: &Tables,
     vs: &[Variant; L],
 ) -> [Trace; L] {
-    let grid = model.grid;
     let dt = 1.0 / model.rate_hz;
     let follow = dt / (model.reference_time_constant_s + dt);
     let (stiffness, rest, desired) = (t.stiffness.values(), t.rest.values(), t.desired.values());
@@ -200,23 +230,13 @@ pub(crate) fn simulate<const L: usize>(
                 st.smoothed[k] += follow * (value[k] - st.smoothed[k]);
                 next_reference[k] = st.filt_y[k] + st.smoothed[k];
             }
-            if tick == 0 {
-                if let Some(i) = t.initial.node_at(s) {
-                    current[i] = value;
-                }
-            } else {
-                let nodes = t.initial.segment_nodes(last_s, s);
-                if !nodes.is_empty() {
-                    let slope: [f64; L] =
-                        std::array::from_fn(|k| (value[k] - st.last_value[k]) / (s - last_s));
-                    for i in nodes {
-                        let si = grid.node_s(i);
-                        for k in 0..L {
-                            current[i][k] = st.last_value[k] + slope[k] * (si - last_s);
-                        }
-                    }
-                }
-            }
+            write(
+                &t.initial,
+                &mut current,
+                tick == 0,
+                (last_s, &st.last_value),
+                (s, &value),
+            );
             last_s = s;
             st.last_value = value;
             // Act: the closed loop eq. (10) over the period.

@@ -16,6 +16,7 @@ pub mod model;
 pub mod outcome;
 pub mod rng;
 pub mod sweep;
+mod trial;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
