@@ -339,3 +339,47 @@ fn a_stations_history_moves_into_the_fleet_database_once() {
     assert_eq!(t["status"], "completed");
     assert_eq!(assert_continuous(&fleet.addr, id, 1), samples);
 }
+
+#[test]
+fn a_sweep_whose_server_dies_is_interrupted_within_the_lease_time() {
+    let Some(db) = fleet_database().map(|u| format!("{u}_sweep")) else {
+        eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
+        return;
+    };
+    let mut a = cell(&db, "cell-a", &[]);
+    let b = cell(&db, "cell-b", &[]);
+    let session = session_on(&a.addr, robot_id(&a.addr, "cell-a/sim"));
+    // Long enough to be running when its server dies (a minute or more).
+    let (status, sweep) = post(
+        &a.addr,
+        &format!("/api/v1/sessions/{session}/sweeps"),
+        &json!({"variants": 5000, "backend": "cpu"}),
+    );
+    assert_eq!(status, 202, "{sweep}");
+    let path = format!("/api/v1/sessions/{session}/sweeps/{}", sweep["id"]);
+    std::thread::sleep(Duration::from_millis(2500));
+    let (_, seen) = get(&b.addr, &path);
+    assert_eq!(seen["status"], "running", "{seen}");
+    a.child.kill().unwrap();
+    a.child.wait().unwrap();
+    let killed = Instant::now();
+    let seen = loop {
+        let (_, s) = get(&b.addr, &path);
+        if s["status"] != "running" {
+            break s;
+        }
+        assert!(killed.elapsed() < Duration::from_secs(30), "still {s}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let took = killed.elapsed();
+    eprintln!(
+        "a sweep whose server was killed: interrupted {took:.1?} later, seen from another server"
+    );
+    assert_eq!(seen["status"], "interrupted", "{seen}");
+    assert!(
+        seen["error"].as_str().unwrap().contains("heartbeat"),
+        "{seen}"
+    );
+    // Within a robot's lease time (10 s), though nobody took cell-a's.
+    assert!(took <= Duration::from_secs(10), "{took:?}");
+}

@@ -16,6 +16,11 @@ use crate::state::{AppState, Live};
 pub const LEASE_TTL: Duration = Duration::from_secs(10);
 /// How often a server renews its leases (and retries those it waits for).
 pub const LEASE_RENEW: Duration = Duration::from_secs(1);
+/// How long a sweep's heartbeat holds unless renewed (every
+/// [`LEASE_RENEW`] while it runs): a sweep whose server died is marked
+/// interrupted by any server of the fleet within this and a renewal,
+/// inside a robot's lease time.
+pub const SWEEP_TTL: Duration = Duration::from_secs(5);
 /// How often a server reads the events other servers wrote.
 pub const EVENT_POLL: Duration = Duration::from_millis(250);
 
@@ -112,7 +117,8 @@ impl AppState {
 }
 
 /// Renews this server's leases every [`LEASE_RENEW`], for as long as the
-/// state lives (on PostgreSQL); a database that does not answer is noted
+/// state lives (on PostgreSQL), and marks interrupted the sweeps whose
+/// server's heartbeat lapsed; a database that does not answer is noted
 /// (new trials are refused meanwhile) and tried again.
 pub fn spawn_lease_keeper(state: &Arc<AppState>) {
     // One station's file has one server: its leases were taken at
@@ -138,6 +144,17 @@ pub fn spawn_lease_keeper(state: &Arc<AppState>) {
             for id in ids {
                 if let Err(e) = state.renew_lease(id).await {
                     tracing::debug!(robot = id, "lease not renewed: {e}");
+                    reachable = false;
+                }
+            }
+            // Any server's sweep whose heartbeat lapsed: its server died.
+            match state.storage.interrupt_lapsed_sweeps().await {
+                Ok(0) => {}
+                Ok(n) => tracing::warn!(
+                    "{n} sweep(s) of a server that stopped (heartbeat lapsed): marked interrupted"
+                ),
+                Err(e) => {
+                    tracing::debug!("lapsed sweeps not looked for: {e}");
                     reachable = false;
                 }
             }

@@ -19,6 +19,7 @@ use utoipa::ToSchema;
 
 use crate::error::ApiResult;
 use crate::error::{ApiError, Body, ErrorBody};
+use crate::fleet::{LEASE_RENEW, SWEEP_TTL};
 use crate::model::scenario_of;
 use crate::state::{AppRef, AppState, Live};
 
@@ -201,7 +202,11 @@ pub async fn create_sweep(
         }
         *slot = Some((0, Arc::clone(&progress)));
     }
-    let row = match state.storage.insert_sweep(id, &request.to_string()).await {
+    let row = match state
+        .storage
+        .insert_sweep(id, &request.to_string(), &state.holder, SWEEP_TTL)
+        .await
+    {
         Ok(row) => row,
         Err(e) => {
             *state.sweep.running.lock().expect("sweep lock") = None;
@@ -249,10 +254,23 @@ fn run_sweep(
     };
     let done = std::sync::atomic::AtomicBool::new(false);
     let result = std::thread::scope(|scope| {
-        // How far it is, to the session's live clients, while it runs.
+        // How far it is, to the session's live clients, while it runs; and
+        // its heartbeat, so that the fleet knows its server lives.
         let _ = std::thread::Builder::new().spawn_scoped(scope, || {
+            let mut beat = Instant::now();
             while !done.load(std::sync::atomic::Ordering::Relaxed) {
                 tell("running", progress.fraction());
+                if beat.elapsed() >= LEASE_RENEW {
+                    beat = Instant::now();
+                    let renewed = state.runtime.block_on(state.storage.renew_sweep(
+                        id,
+                        &state.holder,
+                        SWEEP_TTL,
+                    ));
+                    if let Err(e) = renewed {
+                        tracing::debug!("sweep {id}: heartbeat not renewed: {e}");
+                    }
+                }
                 std::thread::sleep(SWEEP_PROGRESS_EVERY);
             }
         });

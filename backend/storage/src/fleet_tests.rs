@@ -57,6 +57,49 @@ async fn a_lease_is_one_holders_until_it_expires() {
 }
 
 #[tokio::test]
+async fn a_sweep_whose_heartbeat_lapses_is_interrupted_by_any_server() {
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let ttl = std::time::Duration::from_millis(300);
+    let a = db.insert_sweep(s.id, "{}", "server-a", ttl).await.unwrap();
+    let b = db.insert_sweep(s.id, "{}", "server-b", ttl).await.unwrap();
+    assert_eq!(db.interrupt_lapsed_sweeps().await.unwrap(), 0, "both beat");
+    // b's server lives and renews its heartbeat (only its holder can);
+    // a's died.
+    for _ in 0..4 {
+        tokio::time::sleep(std::time::Duration::from_millis(150)).await;
+        assert!(db.renew_sweep(b.id, "server-b", ttl).await.unwrap());
+        assert!(!db.renew_sweep(b.id, "server-a", ttl).await.unwrap());
+    }
+    assert_eq!(db.interrupt_lapsed_sweeps().await.unwrap(), 1);
+    let gone = db.sweep(s.id, a.id).await.unwrap();
+    assert_eq!(gone.status, "interrupted");
+    assert!(gone.error.unwrap().contains("heartbeat"));
+    assert!(gone.finished_at.is_some());
+    assert_eq!(db.sweep(s.id, b.id).await.unwrap().status, "running");
+    assert!(!db.renew_sweep(a.id, "server-a", ttl).await.unwrap());
+    // A server that stalled past its heartbeat and finished after all
+    // keeps its result; an ended sweep is not ended again.
+    let done = crate::SweepDone {
+        backend: "cpu",
+        device: "2 threads",
+        report: "{}",
+        variants_csv: "variant\n",
+        seconds: 1.0,
+    };
+    assert_eq!(
+        db.finish_sweep(a.id, &done).await.unwrap().status,
+        "completed"
+    );
+    assert!(db.fail_sweep(a.id, "late").await.is_err());
+    assert_eq!(db.interrupt_lapsed_sweeps().await.unwrap(), 0);
+    // b's server stops too.
+    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    assert_eq!(db.interrupt_lapsed_sweeps().await.unwrap(), 1);
+    assert_eq!(db.sweep(s.id, b.id).await.unwrap().status, "interrupted");
+}
+
+#[tokio::test]
 async fn a_copy_takes_every_session_once() {
     let (src, _a) = fresh().await;
     let (dst, _b) = fresh().await;

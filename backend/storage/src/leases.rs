@@ -98,17 +98,8 @@ impl Storage {
                 .bind(&now)
                 .execute(&mut *tx)
                 .await?;
-                // The lab's sweeps of the robot's sessions, likewise.
-                sqlx::query(
-                    "UPDATE sweeps SET status = 'interrupted',
-                         error = 'the server driving the robot stopped while the sweep ran', finished_at = $2
-                     WHERE status = 'running'
-                       AND session_id IN (SELECT id FROM sessions WHERE robot_id = $1)",
-                )
-                .bind(robot_id)
-                .bind(&now)
-                .execute(&mut *tx)
-                .await?;
+                // (A sweep is not the robot's: any server may run one, and
+                // its own heartbeat says whether its server lives.)
                 Some(r.rows_affected())
             };
             tx.commit().await?;

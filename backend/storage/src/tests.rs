@@ -54,6 +54,9 @@ pub(crate) async fn reopened(address: &Address) -> Storage {
             ),
             "{lease:?}"
         );
+        // And a sweep whose server died: its heartbeat lapses.
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+        db.interrupt_lapsed_sweeps().await.unwrap();
     }
     db
 }
@@ -281,7 +284,11 @@ async fn sweeps_keep_their_report_and_are_interrupted_on_reopen() {
     {
         let db = Storage::connect(&file).await.unwrap();
         let s = one_session(&db).await;
-        let a = db.insert_sweep(s.id, r#"{"variants": 10}"#).await.unwrap();
+        let beat = std::time::Duration::ZERO;
+        let a = db
+            .insert_sweep(s.id, r#"{"variants": 10}"#, "here", beat)
+            .await
+            .unwrap();
         assert_eq!(a.status, "running");
         let done = db
             .finish_sweep(
@@ -304,11 +311,14 @@ async fn sweeps_keep_their_report_and_are_interrupted_on_reopen() {
             db.sweep_csv(s.id, a.id).await.unwrap().as_deref(),
             Some("variant\n0\n")
         );
-        let failed = db.insert_sweep(s.id, "{}").await.unwrap();
+        let failed = db.insert_sweep(s.id, "{}", "here", beat).await.unwrap();
         let f = db.fail_sweep(failed.id, "no adapter").await.unwrap();
         assert_eq!(f.error.as_deref(), Some("no adapter"));
-        db.insert_sweep(s.id, "{}").await.unwrap();
-        assert!(db.insert_sweep(99, "{}").await.is_err(), "no such session");
+        db.insert_sweep(s.id, "{}", "here", beat).await.unwrap();
+        assert!(
+            db.insert_sweep(99, "{}", "here", beat).await.is_err(),
+            "no such session"
+        );
         // The process dies with the third running.
     }
     let db = reopened(&file).await;
