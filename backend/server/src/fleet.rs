@@ -153,10 +153,8 @@ pub fn spawn_lease_keeper(state: &Arc<AppState>) {
                 Ok(n) => tracing::warn!(
                     "{n} sweep(s) of a server that stopped (heartbeat lapsed): marked interrupted"
                 ),
-                Err(e) => {
-                    tracing::debug!("lapsed sweeps not looked for: {e}");
-                    reachable = false;
-                }
+                // The leases say whether the database answers.
+                Err(e) => tracing::debug!("lapsed sweeps not looked for: {e}"),
             }
             state.set_database_reachable(reachable);
         }

@@ -233,6 +233,34 @@ pub async fn create_sweep(
     Ok((StatusCode::ACCEPTED, at, Json(sweep_out(&state, row))))
 }
 
+/// Stores a sweep's result (or why it failed).
+fn store(
+    state: &AppState,
+    id: i64,
+    sweep: &Sweep,
+    result: Result<&(Vec<silc_lab::Trace>, silc_lab::Ran), &String>,
+    (environment, started): (&Value, Instant),
+) -> Result<silc_storage::SweepRow, silc_storage::StorageError> {
+    match result {
+        Ok((traces, ran)) => {
+            let report = sweep.report(traces);
+            let result = serde_json::json!({ "report": report, "environment": environment });
+            let csv = sweep.csv(traces);
+            state.runtime.block_on(state.storage.finish_sweep(
+                id,
+                &silc_storage::SweepDone {
+                    backend: &ran.backend,
+                    device: &ran.device,
+                    report: &result.to_string(),
+                    variants_csv: &csv,
+                    seconds: started.elapsed().as_secs_f64(),
+                },
+            ))
+        }
+        Err(e) => state.runtime.block_on(state.storage.fail_sweep(id, e)),
+    }
+}
+
 /// Simulates, reports, stores; frees the slot.
 fn run_sweep(
     state: &Arc<AppState>,
@@ -253,9 +281,10 @@ fn run_sweep(
         }));
     };
     let done = std::sync::atomic::AtomicBool::new(false);
-    let result = std::thread::scope(|scope| {
+    let (ok, stored) = std::thread::scope(|scope| {
         // How far it is, to the session's live clients, while it runs; and
-        // its heartbeat, so that the fleet knows its server lives.
+        // its heartbeat, so that the fleet knows its server lives, until
+        // its result is stored.
         let _ = std::thread::Builder::new().spawn_scoped(scope, || {
             let mut beat = Instant::now();
             while !done.load(std::sync::atomic::Ordering::Relaxed) {
@@ -278,28 +307,12 @@ fn run_sweep(
             pool.install(|| silc_lab::simulate(&sweep.model, &sweep.variants, backend, progress))
                 .map_err(|e| e.to_string())
         });
+        let stored = store(state, id, sweep, result.as_ref(), (&environment, started));
+        // Stored, then free: a client told the end may start the next.
+        *state.sweep.running.lock().expect("sweep lock") = None;
         done.store(true, std::sync::atomic::Ordering::Relaxed);
-        result
+        (result.is_ok(), stored)
     });
-    let ok = result.is_ok();
-    let stored = match result {
-        Ok((traces, ran)) => {
-            let report = sweep.report(&traces);
-            let result = serde_json::json!({ "report": report, "environment": environment });
-            let csv = sweep.csv(&traces);
-            state.runtime.block_on(state.storage.finish_sweep(
-                id,
-                &silc_storage::SweepDone {
-                    backend: &ran.backend,
-                    device: &ran.device,
-                    report: &result.to_string(),
-                    variants_csv: &csv,
-                    seconds: started.elapsed().as_secs_f64(),
-                },
-            ))
-        }
-        Err(e) => state.runtime.block_on(state.storage.fail_sweep(id, &e)),
-    };
     match stored {
         Ok(_) => {}
         // Its session was deleted while it ran (the sweep with it).
@@ -308,7 +321,6 @@ fn run_sweep(
         }
         Err(e) => tracing::error!("sweep {id}: cannot store the result: {e}"),
     }
-    *state.sweep.running.lock().expect("sweep lock") = None;
     // Stored first: a client told the end finds the result.
     if ok {
         tell("completed", 1.0);

@@ -87,10 +87,8 @@ async fn a_sweep_whose_heartbeat_lapses_is_interrupted_by_any_server() {
         variants_csv: "variant\n",
         seconds: 1.0,
     };
-    assert_eq!(
-        db.finish_sweep(a.id, &done).await.unwrap().status,
-        "completed"
-    );
+    let late = db.finish_sweep(a.id, &done).await.unwrap();
+    assert_eq!((late.status.as_str(), late.error), ("completed", None));
     assert!(db.fail_sweep(a.id, "late").await.is_err());
     assert_eq!(db.interrupt_lapsed_sweeps().await.unwrap(), 0);
     // b's server stops too.

@@ -89,7 +89,7 @@ impl Storage {
     pub async fn finish_sweep(&self, id: i64, done: &SweepDone<'_>) -> Result<SweepRow> {
         crate::on!(self, pool => {
             sqlx::query_as(concat!("UPDATE sweeps SET status = 'completed', backend = $1, device = $2, report = $3, variants_csv = $4,
-                 seconds = $5, finished_at = $7
+                 seconds = $5, finished_at = $7, error = NULL
              WHERE id = $6 AND status IN ('running', 'interrupted') RETURNING ", sweep_columns!()))
             .bind(done.backend)
             .bind(done.device)
