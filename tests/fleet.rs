@@ -71,6 +71,10 @@ fn assert_continuous(a: &str, session: i64, n: i64) -> usize {
     t.len()
 }
 
+/// Held by the tests that need the database up throughout and by the one
+/// that stops it: they take turns.
+static DATABASE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn pg(cmd: &str) {
     let ok = Command::new("bash")
         .args(["scripts/pg.sh", cmd])
@@ -86,6 +90,7 @@ fn three_cells_on_one_database() {
         eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
         return;
     };
+    let _turn = DATABASE.lock().unwrap_or_else(|e| e.into_inner());
     // Cell C waits for the database 1 s at most (the default: 30 s).
     let servers: Vec<Server> = [
         ("cell-a", &[][..]),
@@ -346,6 +351,7 @@ fn a_sweep_whose_server_dies_is_interrupted_within_the_lease_time() {
         eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
         return;
     };
+    let _turn = DATABASE.lock().unwrap_or_else(|e| e.into_inner());
     let mut a = cell(&db, "cell-a", &[]);
     let b = cell(&db, "cell-b", &[]);
     let session = session_on(&a.addr, robot_id(&a.addr, "cell-a/sim"));
@@ -364,8 +370,8 @@ fn a_sweep_whose_server_dies_is_interrupted_within_the_lease_time() {
     a.child.wait().unwrap();
     let killed = Instant::now();
     let seen = loop {
-        let (_, s) = get(&b.addr, &path);
-        if s["status"] != "running" {
+        let (status, s) = get(&b.addr, &path);
+        if status == 200 && s["status"] != "running" {
             break s;
         }
         assert!(killed.elapsed() < Duration::from_secs(30), "still {s}");
