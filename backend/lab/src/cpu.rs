@@ -161,28 +161,19 @@ fn on_lanes<const L: usize>(
     indices.iter().copied().zip(traces).collect()
 }
 
-#[cfg(target_arch = "x86_64")]
+/// The lanes, in the AVX2 copy where `avx2` (the CPU was asked).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn lanes_dispatch<const L: usize>(
     model: &SessionModel,
     tables: &Tables,
     vs: &[Variant; L],
     avx2: bool,
 ) -> [Trace; L] {
+    #[cfg(target_arch = "x86_64")]
     if avx2 {
         // SAFETY: `run_with` asked the CPU: it runs AVX2.
-        unsafe { lanes_avx2::<L>(model, tables, vs) }
-    } else {
-        lanes::simulate::<L>(model, tables, vs)
+        return unsafe { lanes_avx2::<L>(model, tables, vs) };
     }
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-fn lanes_dispatch<const L: usize>(
-    model: &SessionModel,
-    tables: &Tables,
-    vs: &[Variant; L],
-    _avx2: bool,
-) -> [Trace; L] {
     lanes::simulate::<L>(model, tables, vs)
 }
 

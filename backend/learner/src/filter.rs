@@ -59,7 +59,7 @@ impl Impedance {
 pub struct SecondOrder {
     pub y: f64,
     pub ydot: f64,
-    cache: Option<(f64, f64, Impedance, Coefficients)>,
+    cache: CachedCoefficients,
 }
 
 /// The trapezoidal step's coefficients for one model, damping scale and
@@ -89,13 +89,33 @@ impl Coefficients {
     }
 }
 
+/// The [`Coefficients`] of the last model, damping scale and period asked
+/// for, worked out again only when one of them changes.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CachedCoefficients(Option<(f64, f64, Impedance, Coefficients)>);
+
+impl CachedCoefficients {
+    /// The coefficients for `model`, `damping_scale` and `dt_s`.
+    #[inline]
+    pub fn get(&mut self, model: &Impedance, damping_scale: f64, dt_s: f64) -> Coefficients {
+        match self.0 {
+            Some((scale, dt, m, c)) if scale == damping_scale && dt == dt_s && m == *model => c,
+            _ => {
+                let c = Coefficients::new(model, damping_scale, dt_s);
+                self.0 = Some((damping_scale, dt_s, *model, c));
+                c
+            }
+        }
+    }
+}
+
 impl SecondOrder {
     /// A state at `y` with rate `ydot`.
     pub fn new(y: f64, ydot: f64) -> Self {
         Self {
             y,
             ydot,
-            cache: None,
+            cache: CachedCoefficients::default(),
         }
     }
 
@@ -104,14 +124,7 @@ impl SecondOrder {
     /// environment nor a vanishing damping makes it blow up.
     #[inline]
     pub fn step(&mut self, model: &Impedance, damping_scale: f64, u: f64, dt_s: f64) {
-        let c = match self.cache {
-            Some((scale, dt, m, c)) if scale == damping_scale && dt == dt_s && m == *model => c,
-            _ => {
-                let c = Coefficients::new(model, damping_scale, dt_s);
-                self.cache = Some((damping_scale, dt_s, *model, c));
-                c
-            }
-        };
+        let c = self.cache.get(model, damping_scale, dt_s);
         self.advance(&c, u);
     }
 

@@ -3,7 +3,7 @@
 use crate::axis::{AxisState, Steady, Tick};
 use crate::config::{Indexing, LearnerConfig, MAX_AXES};
 use crate::error::LearnerError;
-use crate::filter::{Coefficients, SecondOrder};
+use crate::filter::{CachedCoefficients, SecondOrder};
 use crate::grid::Profile;
 use crate::metrics::{ErrorStats, TrialMetrics, norm};
 use crate::robust::RateLimiter;
@@ -66,7 +66,7 @@ pub struct Learner {
     steady: Steady,
     /// The force filter's coefficients at the speed `v_eff` of the last
     /// tick (the same for every axis).
-    coefficients: Option<(f64, Coefficients)>,
+    coefficients: CachedCoefficients,
 }
 
 impl Learner {
@@ -140,7 +140,7 @@ impl Learner {
             bias: None,
             trials_learned: 0,
             steady: Steady::new(&config, 1.0),
-            coefficients: None,
+            coefficients: CachedCoefficients::default(),
             config,
         })
     }
@@ -309,14 +309,7 @@ impl Learner {
             self.travelled_m,
         );
         let cfg = &self.config;
-        let c = match self.coefficients {
-            Some((v, c)) if v == tick.v_eff => c,
-            _ => {
-                let c = Coefficients::new(&cfg.impedance, tick.v_eff, tick.dt);
-                self.coefficients = Some((tick.v_eff, c));
-                c
-            }
-        };
+        let c = self.coefficients.get(&cfg.impedance, tick.v_eff, tick.dt);
         let robust = &cfg.robustness;
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;

@@ -37,7 +37,7 @@ pub mod trial;
 pub use config::{AxisConfig, Indexing, LearnerConfig};
 pub use controller::{Controller, Demonstration};
 pub use error::LearnerError;
-pub use filter::{Coefficients, Impedance, SecondOrder};
+pub use filter::{CachedCoefficients, Coefficients, Impedance, SecondOrder};
 pub use function::{SineTerm, SpatialFunction};
 pub use grid::{At, Grid, Profile};
 pub use learner::{Learner, Sample};

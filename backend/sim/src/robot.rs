@@ -1,6 +1,6 @@
 //! The simulated robot: its closed loop under impedance control.
 
-use silc_learner::{Coefficients, Impedance, SecondOrder};
+use silc_learner::{CachedCoefficients, Impedance, SecondOrder};
 
 /// The closed loop of an impedance-controlled robot along each normal,
 /// eq. (10): `m·ë + v·c·ė + k·e = −ef` with `e = x − xr`. With the reference's
@@ -19,7 +19,7 @@ pub struct ClosedLoopRobot {
     error: Vec<SecondOrder>,
     /// The integrator's coefficients for the last damping scale and period
     /// (the same for every axis).
-    coefficients: Option<(f64, f64, Coefficients)>,
+    coefficients: CachedCoefficients,
 }
 
 impl ClosedLoopRobot {
@@ -31,7 +31,7 @@ impl ClosedLoopRobot {
             reference: vec![0.0; axes],
             reference_rate: vec![0.0; axes],
             error: vec![SecondOrder::default(); axes],
-            coefficients: None,
+            coefficients: CachedCoefficients::default(),
         }
     }
 
@@ -77,14 +77,7 @@ impl ClosedLoopRobot {
         } else {
             1.0
         };
-        let c = match self.coefficients {
-            Some((k, h, c)) if k == scale && h == dt_s => c,
-            _ => {
-                let c = Coefficients::new(&self.model, scale, dt_s);
-                self.coefficients = Some((scale, dt_s, c));
-                c
-            }
-        };
+        let c = self.coefficients.get(&self.model, scale, dt_s);
         for (i, &xr) in references.iter().enumerate() {
             self.reference_rate[i] = (xr - self.reference[i]) / dt_s;
             self.reference[i] = xr;
