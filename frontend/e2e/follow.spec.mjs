@@ -111,6 +111,15 @@ test("a new session opens with Start in sight and charts of its own", async ({ p
   await form.getByRole("button", { name: "Create" }).click();
   await page.locator("#session-dialog").waitFor({ state: "hidden" });
   await page.waitForFunction((n) => document.getElementById("session-select").selectedOptions[0]?.dataset.name === n, proposed);
+  // The list shows the new session before the session itself has loaded
+  // (and the column scrolled back up): give the load its moment.
+  await page
+    .waitForFunction(() => {
+      const s = document.getElementById("start").getBoundingClientRect();
+      const p = document.querySelector(".panel.side").getBoundingClientRect();
+      return s.top >= p.top && s.bottom <= p.bottom;
+    }, null, { timeout: 5000 })
+    .catch(() => {});
   const start = await page.locator("#start").boundingBox();
   const side = await page.locator(".panel.side").boundingBox();
   assert.ok(start && start.y >= side.y && start.y + start.height <= side.y + side.height, `Start out of sight: ${JSON.stringify({ start, side })}`);
