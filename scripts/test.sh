@@ -14,6 +14,16 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# One build of the tests, without incremental caches: on a fresh clone they
+# gain nothing and about double what the debug build takes on disk (a set
+# CARGO_INCREMENTAL is kept). What the build needs is said before it starts,
+# and what it took after the Rust tests.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
+disk_free_gb() { df -Pk . | awk 'NR == 2 { print int($4 / 1048576) }'; }
+if [ "$(disk_free_gb)" -lt 6 ]; then
+  echo "test.sh: $(disk_free_gb) GB free here; a clean build of the tests takes about 4 GB (target/), the venvs and the soak 1.5 GB more" >&2
+fi
+
 if ! command -v cargo >/dev/null 2>&1; then
   echo "cargo is needed (Rust stable 1.95 or newer)" >&2
   exit 1
@@ -89,6 +99,7 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 # setup says SKIP (status 77) and so do those tests.
 bash scripts/franka-sim.sh setup || [ $? -eq 77 ]
 cargo test --workspace --locked
+echo "test.sh: target/ holds $(du -sh target 2>/dev/null | cut -f1), $(disk_free_gb) GB free" >&2
 
 # Every storage and server test again on PostgreSQL, and the fleet test
 # (three servers on one database, one of them killed, the database stopped
