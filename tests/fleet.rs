@@ -389,3 +389,148 @@ fn a_sweep_whose_server_dies_is_interrupted_within_the_lease_time() {
     // Within a robot's lease time (10 s), though nobody took cell-a's.
     assert!(took <= Duration::from_secs(10), "{took:?}");
 }
+
+/// What a live stream of `session` at `addr` heard until the end of trial
+/// `n`: for each batch of samples, its last sample's time and when it came;
+/// and the trial as its end said it.
+fn watch(
+    addr: &str,
+    session: i64,
+    n: i64,
+) -> std::thread::JoinHandle<(Vec<(f64, Instant)>, Value)> {
+    let (mut ws, _) = tungstenite::connect(format!(
+        "ws://{addr}/api/v1/sessions/{session}/live?rate_hz=100"
+    ))
+    .unwrap();
+    std::thread::spawn(move || {
+        let mut heard = Vec::new();
+        loop {
+            let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+                continue;
+            };
+            let m: Value = serde_json::from_str(&t).unwrap();
+            match m["type"].as_str() {
+                Some("samples") if m["trial"] == n => {
+                    if let Some(last) = m["samples"].as_array().unwrap().last() {
+                        heard.push((last["t_s"].as_f64().unwrap(), Instant::now()));
+                    }
+                }
+                Some("trial_ended") if m["trial"]["number"] == n => {
+                    return (heard, m["trial"].clone());
+                }
+                _ => {}
+            }
+        }
+    })
+}
+
+/// How long after the robot-side stream (`near`) the other stream had each
+/// of its batches: the median and the most, over the batches.
+fn lag_behind(near: &[(f64, Instant)], far: &[(f64, Instant)]) -> (Duration, Duration) {
+    let mut lags: Vec<Duration> = far
+        .iter()
+        .filter_map(|&(t, at)| {
+            let first = near.iter().find(|&&(tn, _)| tn >= t - 1e-9)?;
+            Some(at.saturating_duration_since(first.1))
+        })
+        .collect();
+    assert!(lags.len() >= 4, "only {} batches relayed", lags.len());
+    lags.sort();
+    (lags[lags.len() / 2], *lags.last().unwrap())
+}
+
+/// Waits until trial `n` at `addr` no longer runs: how long that took.
+fn until_ended(addr: &str, session: i64, n: i64, since: Instant) -> (Duration, Value) {
+    loop {
+        let (_, t) = get(addr, &format!("/api/v1/sessions/{session}/trials/{n}"));
+        if t["status"] != "running" {
+            return (since.elapsed(), t);
+        }
+        assert!(since.elapsed() < Duration::from_secs(10), "still {t}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_trial_is_watched_and_stopped_from_another_cell() {
+    let Some(db) = fleet_database().map(|u| format!("{u}_stop")) else {
+        eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
+        return;
+    };
+    let _turn = DATABASE.lock().unwrap_or_else(|e| e.into_inner());
+    let a = cell(&db, "cell-a", &[]);
+    let b = cell(&db, "cell-b", &[]);
+    let robot = robot_id(&a.addr, "cell-a/sim");
+    let session = session_on(&a.addr, robot);
+
+    // Cell B watches cell A's trial: its samples come through the database,
+    // within a second of cell A's own live view (the robot's, near enough).
+    let near = watch(&a.addr, session, 1);
+    let far = watch(&b.addr, session, 1);
+    start(&a.addr, session);
+    std::thread::sleep(Duration::from_millis(2000));
+    // An operator at cell B stops it (the UI's Stop: the robot's route).
+    let asked = Instant::now();
+    let (status, out) = post(&b.addr, &format!("/api/v1/robots/{robot}/stop"), &json!({}));
+    assert_eq!(status, 202, "{out}");
+    assert_eq!(
+        (out["session_id"].as_i64(), out["trial"]["number"].as_i64()),
+        (Some(session), Some(1))
+    );
+    let (held, t) = until_ended(&a.addr, session, 1, asked);
+    eprintln!(
+        "stopped from cell-b: cell-a's trial ended (the robot holding, its end stored) {held:?} after the request"
+    );
+    assert!(held < Duration::from_millis(300), "{held:?}");
+    assert_eq!(t["status"], "aborted", "{t}");
+    assert_eq!(
+        t["abort_reason"], "stopped by the operator at cell-b",
+        "{t}"
+    );
+    let (near, _) = near.join().unwrap();
+    let (far, ended) = far.join().unwrap();
+    assert_eq!(ended["abort_reason"], "stopped by the operator at cell-b");
+    let (median, most) = lag_behind(&near, &far);
+    eprintln!(
+        "cell-b's live view of cell-a's trial: {median:?} behind cell-a's (at most {most:?})"
+    );
+    assert!(most < Duration::from_secs(1), "{most:?}");
+    // To the robot's stop (the samples at the viewing rate: the
+    // decimation's own test).
+    let last = far.last().unwrap().0;
+    assert!((last - near.last().unwrap().0).abs() < 0.02, "{last}");
+    assert!(last > 1.5, "{last}");
+
+    // The session's own route from cell B too; a trial that ended is not
+    // stopped again, from either cell.
+    start(&a.addr, session);
+    std::thread::sleep(Duration::from_millis(500));
+    let asked = Instant::now();
+    let (status, out) = post(
+        &b.addr,
+        &format!("/api/v1/sessions/{session}/trials/2/stop"),
+        &json!({}),
+    );
+    assert_eq!(status, 202, "{out}");
+    let (held, t) = until_ended(&a.addr, session, 2, asked);
+    eprintln!("stopped from cell-b by its session's route: {held:?}");
+    assert!(held < Duration::from_millis(300), "{held:?}");
+    assert_eq!(
+        t["abort_reason"], "stopped by the operator at cell-b",
+        "{t}"
+    );
+    for addr in [&a.addr, &b.addr] {
+        let (status, e) = post(
+            addr,
+            &format!("/api/v1/sessions/{session}/trials/2/stop"),
+            &json!({}),
+        );
+        assert_eq!(
+            (status, e["error"]["code"].as_str()),
+            (409, Some("not_running")),
+            "{e}"
+        );
+    }
+    let (_, events) = get(&a.addr, "/api/v1/events?kind=stop_requested");
+    assert_eq!(events.as_array().unwrap().len(), 2, "{events}");
+}

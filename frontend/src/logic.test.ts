@@ -338,6 +338,8 @@ describe("robot link", () => {
     expect(robotState(false, undefined)).toMatchObject({ state: "idle", text: "idle" });
     expect(robotState(false, ended(null, "completed")).state).toBe("idle");
     expect(robotState(false, ended("stopped by the operator"))).toMatchObject({ state: "holding", text: "holding" });
+    // Stopped from another cell of the fleet: held too, and who says it.
+    expect(robotState(false, ended("stopped by the operator at cell-b"))).toMatchObject({ state: "holding", why: expect.stringContaining("at cell-b") });
     const limit = robotState(false, ended("speed limit exceeded: 0.5031 m/s > 0.5000 m/s at s = 0.2889 m, t = 1.5950 s"));
     expect(limit).toMatchObject({ state: "holding", text: "held at a limit" });
     expect(limit.why).toContain("0.5031 m/s");

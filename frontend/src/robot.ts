@@ -24,7 +24,7 @@ export function linkView(r: Pick<Robot, "link" | "driven_by">): LinkView {
 export function robotState(running: boolean, last: Pick<Trial, "number" | "status" | "abort_reason"> | undefined): { state: "idle" | "running" | "holding" | "fault"; text: string; why: string } {
   if (running) return { state: "running", text: "running", why: "a trial runs" };
   const reason = last?.abort_reason ?? "";
-  if (last && last.status === "aborted" && /stopped by the operator/i.test(reason)) return { state: "holding", text: "holding", why: `trial ${last.number} stopped: the robot holds; the next trial starts from its start pose` };
+  if (last && last.status === "aborted" && /^stopped by /i.test(reason)) return { state: "holding", text: "holding", why: `trial ${last.number} ${reason}: the robot holds; the next trial starts from its start pose` };
   if (last && last.status === "aborted" && /limit exceeded/i.test(reason)) return { state: "holding", text: "held at a limit", why: `trial ${last.number} stopped at silc's limit (${reason}); the robot holds, and the next trial may start` };
   if (last && (last.status === "aborted" || last.status === "interrupted")) return { state: "fault", text: "fault", why: `trial ${last.number} ${last.status}: ${reason || "no reason given"}` };
   return { state: "idle", text: "idle", why: "ready for a trial" };

@@ -123,10 +123,10 @@ export function renderRobot(): void {
   if (r.running) busy.href = `?session=${r.running.session_id}`;
 }
 
-/** Whether Stop has something to stop: the robot runs a trial (of any session) that this server drives. */
-function robotBusyHere(): boolean {
+/** Whether Stop has something to stop: the robot runs a trial (of any session), driven here or by another server of the fleet (then the stop is asked of it through the database). */
+function robotBusy(): boolean {
   const r = state.robot;
-  return state.running !== null || (r !== null && r.driven_here && r.running != null);
+  return state.running !== null || (r !== null && r.running != null);
 }
 
 /** The robot's driver may connect or drop at any time: asked every 2 s. */
@@ -249,7 +249,7 @@ function renderControls(): void {
   const elsewhere = r && !r.driven_here ? (r.driven_by ? r.driven_by.split(" (")[0] : "") : null;
   const act = robotActivity(r, s.id);
   const blocked = elsewhere !== null
-    ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start and stop there; here they are watched` : "no server drives this robot now")
+    ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start there; here they are watched, and Stop stops them` : "no server drives this robot now")
     : state.running !== null ? "a trial is running: stop it first (Escape)"
     : act.busy && !act.here ? `the robot runs ${act.what}: stop it (Escape) or wait for its end`
     : s.status !== "active" ? "the session is archived"
@@ -266,9 +266,10 @@ function renderControls(): void {
   $("start").title = blocked || silent || "Start a learning trial (S)";
   $("start-hint").textContent = blocked || silent;
   const stopBtn = $<HTMLButtonElement>("stop");
-  stopBtn.disabled = !robotBusyHere();
+  stopBtn.disabled = !robotBusy();
   stopBtn.title = stopBtn.disabled
-    ? elsewhere ? `The robot is driven by ${elsewhere}: stop it there` : "Nothing runs on the robot"
+    ? "Nothing runs on the robot"
+    : elsewhere ? `Stop the robot: ${elsewhere} drives it and is asked through the database; it holds within 300 ms (Escape). Not an emergency stop: that is the cell's own.`
     : act.busy && !act.here ? `Stop the robot: it runs ${act.what} (Escape)` : "Stop the robot's trial (Escape)";
 }
 
@@ -664,13 +665,14 @@ async function start(kind: "learning" | "demonstration"): Promise<void> {
 /** Stops the robot: the trial it runs, whatever session it is of (the page may show another). */
 async function stop(): Promise<void> {
   const r = state.robot;
-  if (!state.session || !r || !robotBusyHere()) return;
+  if (!state.session || !r || !robotBusy()) return;
   try {
     const out = await api.stopRobot(r.id);
     const other = out.session_id !== state.session?.id ? ` (trial ${out.trial.number} of another session)` : "";
+    const by = r.driven_here ? "" : ` (asked of ${r.driven_by?.split(" (")[0] ?? "the server driving it"})`;
     // The trial's end may have arrived on the live stream meanwhile: its
     // message stays.
-    if (state.running === null || state.running === out.trial.number) say(`stopping${other}: the robot holds`);
+    if (state.running === null || state.running === out.trial.number) say(`stopping${other}${by}: the robot holds`);
   } catch (e) {
     showError(e);
     // Perhaps it ended meanwhile: ask again what the robot does.

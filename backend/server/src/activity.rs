@@ -70,8 +70,10 @@ pub(crate) fn running_on(
 /// Stops the trial robot `id` runs, whatever session it is of: the robot
 /// holds where it is and the trial ends `stopped by the operator` (as
 /// `POST /sessions/{s}/trials/{n}/stop`). What a Stop button next to the
-/// robot means. 409 `not_running` when it runs none, `driven_elsewhere`
-/// when another server of the fleet drives it (stop it there).
+/// robot means. Where another server of the fleet drives the robot, the
+/// stop is asked of that server through the database: it holds the robot
+/// within 300 ms, and the trial ends `stopped by the operator at {this
+/// station}`. 409 `not_running` when it runs none.
 #[utoipa::path(post, path = "/api/v1/robots/{id}/stop", params(("id" = i64, Path)),
     responses((status = 202, body = RobotStopOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn stop_robot(
@@ -96,16 +98,25 @@ pub async fn stop_robot(
             }),
         ));
     }
+    // Driven by another server of the fleet: the trial the database says
+    // it runs is asked to stop there, through the database.
     if !state.drives(id)
-        && let Some((holder, _)) = state.storage.lease_holder(id).await?
+        && let Some(t) = state
+            .storage
+            .running_trials()
+            .await?
+            .into_iter()
+            .find(|t| t.robot_id == id)
     {
-        return Err(ApiError::new(
-            StatusCode::CONFLICT,
-            "driven_elsewhere",
-            format!(
-                "robot {} is driven by {holder}: stop its trial there",
-                row.name
-            ),
+        state.request_remote_stop(t.session_id, t.number).await?;
+        let session = state.storage.session(t.session_id).await?;
+        let trial = state.storage.trial(t.session_id, t.number).await?;
+        return Ok((
+            StatusCode::ACCEPTED,
+            Json(RobotStopOut {
+                session_id: t.session_id,
+                trial: crate::trials::trial_out(trial, session.accept_threshold_n),
+            }),
         ));
     }
     Err(ApiError::new(

@@ -3,12 +3,14 @@
 //! while the server lives ([`LEASE_RENEW`]) and valid for [`LEASE_TTL`];
 //! what other servers do reaches this server's live clients by polling the
 //! session events ([`EVENT_POLL`]): their trial starts and ends, and every
-//! accepted path.
+//! accepted path. A trial is stopped from any station: a server that does
+//! not drive its robot asks through the database, and the server that does
+//! looks for such requests every [`STOP_POLL`] while it runs a trial.
 
 use std::sync::Arc;
 use std::time::Duration;
 
-use silc_storage::{Engine, Lease};
+use silc_storage::{Engine, Lease, StopRequest};
 
 use crate::state::{AppState, Live};
 
@@ -23,6 +25,13 @@ pub const LEASE_RENEW: Duration = Duration::from_secs(1);
 pub const SWEEP_TTL: Duration = Duration::from_secs(5);
 /// How often a server reads the events other servers wrote.
 pub const EVENT_POLL: Duration = Duration::from_millis(250);
+/// How often a server running a trial looks for requests to stop it made
+/// at other stations: a stop from another cell holds the robot within this,
+/// the database's answer and a control tick.
+pub const STOP_POLL: Duration = Duration::from_millis(50);
+
+/// Who asks for a stop where no person is named (no accounts).
+pub const ANONYMOUS_OPERATOR: &str = "the operator";
 
 impl AppState {
     /// Takes or renews robot `robot_id`'s lease; records whether this server
@@ -99,6 +108,31 @@ impl AppState {
         ))
     }
 
+    /// Asks the server driving the robot of session `session_id` to stop
+    /// its trial `n`, through the database: a person at this station
+    /// stopping a trial another server drives.
+    ///
+    /// # Errors
+    /// No such trial, 409 `not_running` where it does not run, the
+    /// database.
+    pub async fn request_remote_stop(
+        &self,
+        session_id: i64,
+        n: i64,
+    ) -> Result<StopRequest, crate::error::ApiError> {
+        let request = self
+            .storage
+            .request_stop(session_id, n, ANONYMOUS_OPERATOR, self.station())
+            .await?;
+        tracing::info!(
+            session = session_id,
+            trial = n,
+            robot = request.robot_id,
+            "stop asked of the server driving the robot (through the database)"
+        );
+        Ok(request)
+    }
+
     /// Gives every lease back (a clean stop).
     pub async fn release_leases(&self) {
         let ids: Vec<i64> = self
@@ -161,6 +195,66 @@ pub fn spawn_lease_keeper(state: &Arc<AppState>) {
     });
 }
 
+/// Looks every [`STOP_POLL`], while this server runs a trial (on
+/// PostgreSQL), for requests made at other stations to stop it, and acts
+/// on them: the robot holds at its next tick and the trial ends `stopped by
+/// {who} at {station}`. One station's file has one server: it stops its
+/// trials itself.
+pub fn spawn_stop_watcher(state: &Arc<AppState>) {
+    if state.storage.engine() == Engine::Sqlite {
+        return;
+    }
+    let weak = Arc::downgrade(state);
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(STOP_POLL);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        loop {
+            tick.tick().await;
+            let Some(state) = weak.upgrade() else { return };
+            let robots: Vec<i64> = state
+                .running
+                .lock()
+                .expect("running lock")
+                .keys()
+                .copied()
+                .collect();
+            if robots.is_empty() {
+                continue;
+            }
+            match state.storage.pending_stops(&robots).await {
+                Ok(requests) => {
+                    for r in &requests {
+                        act_on_stop(&state, r).await;
+                    }
+                }
+                Err(e) => tracing::debug!("stop requests not looked for: {e}"),
+            }
+        }
+    });
+}
+
+/// Stops the trial a request names if it runs here, and settles the
+/// request (again, where the database missed the first answer). A request
+/// for a trial not yet numbered here waits for the next look.
+async fn act_on_stop(state: &AppState, r: &StopRequest) {
+    let by = format!("{} at {}", r.by_whom, r.station);
+    if !state.stop_for(r.robot_id, r.session_id, r.trial, by) {
+        return;
+    }
+    tracing::warn!(
+        robot = r.robot_id,
+        session = r.session_id,
+        trial = r.trial,
+        "stopped by {} at {} (asked at {})",
+        r.by_whom,
+        r.station,
+        r.requested_at
+    );
+    if let Err(e) = state.storage.settle_stop(r.id, "stopped").await {
+        tracing::debug!("stop request {} not settled yet: {e}", r.id);
+    }
+}
+
 /// Relays to this server's live clients what other servers wrote: the
 /// trial starts and ends of sessions whose robot another server drives,
 /// and every accepted path and change to a session (this server's too:
@@ -173,6 +267,7 @@ pub fn spawn_event_relay(state: &Arc<AppState>) {
             Some(s) => s.storage.last_event_id().await.unwrap_or(0),
             None => return,
         };
+        let mut watched = crate::relay::Watched::default();
         let mut tick = tokio::time::interval(EVENT_POLL);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
@@ -181,17 +276,20 @@ pub fn spawn_event_relay(state: &Arc<AppState>) {
             let Ok(events) = state.storage.events_after(last, 500).await else {
                 continue;
             };
+            // The samples stored so far of the trials followed: before the
+            // events, so that an end among them comes after its samples.
+            watched.poll(&state).await;
             for e in events {
                 last = last.max(e.id);
-                relay(&state, &e).await;
+                relay(&state, &e, &mut watched).await;
             }
         }
     });
 }
 
-async fn relay(state: &AppState, e: &silc_storage::Event) {
+async fn relay(state: &AppState, e: &silc_storage::Event, watched: &mut crate::relay::Watched) {
     if matches!(e.kind.as_str(), "trial_started" | "trial_ended") {
-        return relay_trial(state, e).await;
+        return relay_trial(state, e, watched).await;
     }
     if !state.has_live_clients(e.session_id) {
         return;
@@ -219,10 +317,24 @@ async fn relay(state: &AppState, e: &silc_storage::Event) {
 
 /// Another server's trial started or ended: every live client here learns
 /// what that robot does (the live view follows the robot), and the
-/// session's clients get the trial's start or end. This server tells its
-/// own trials as they run.
-async fn relay_trial(state: &AppState, e: &silc_storage::Event) {
-    if state.live.lock().expect("live lock").is_empty() {
+/// session's clients get the trial's start, its samples as its server
+/// stores them ([`crate::relay`]) and its end. This server tells its own
+/// trials as they run.
+async fn relay_trial(
+    state: &AppState,
+    e: &silc_storage::Event,
+    watched: &mut crate::relay::Watched,
+) {
+    let started = e.kind == "trial_started";
+    let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
+    let Some(n) = detail["trial"].as_i64() else {
+        return;
+    };
+    if !started {
+        watched.end(e.session_id, n);
+    }
+    // A start is followed (its samples) even with nobody watching yet.
+    if !started && state.live.lock().expect("live lock").is_empty() {
         return;
     }
     let Ok(session) = state.storage.session(e.session_id).await else {
@@ -231,18 +343,20 @@ async fn relay_trial(state: &AppState, e: &silc_storage::Event) {
     if state.drives(session.robot_id) {
         return;
     }
-    let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
-    let Some(n) = detail["trial"].as_i64() else {
-        return;
-    };
-    let started = e.kind == "trial_started";
     state.tell_robot(session.robot_id, e.session_id, n, started);
+    if started {
+        watched.start(state, e.session_id, n).await;
+        if state.has_live_clients(e.session_id) {
+            let _ = state
+                .live(e.session_id)
+                .send(Arc::new(Live::Started { trial: n }));
+        }
+        return;
+    }
     if !state.has_live_clients(e.session_id) {
         return;
     }
-    let msg = if started {
-        Live::Started { trial: n }
-    } else {
+    let msg = {
         let Ok(trial) = state.storage.trial(e.session_id, n).await else {
             return;
         };

@@ -29,6 +29,7 @@ pub mod page;
 pub mod presets;
 mod query;
 pub mod recordings;
+mod relay;
 pub mod robots;
 pub mod samples;
 pub mod sessions;
@@ -197,6 +198,7 @@ impl Server {
         };
         fleet::spawn_lease_keeper(&state);
         fleet::spawn_event_relay(&state);
+        fleet::spawn_stop_watcher(&state);
         let router = router(Arc::clone(&state), access, config.ui.as_deref());
         Ok(Self {
             addr,

@@ -64,7 +64,8 @@ pub struct AuditQuery {
     pub cell: Option<String>,
     /// The event's kind: `accept`, `reset`, `trial_discarded`,
     /// `parameters`, `obstacle`, `undo`, `created`, `demonstration`,
-    /// `trial_started`, `trial_ended`.
+    /// `trial_started`, `trial_ended`, `stop_requested` (a stop asked at
+    /// another station than the one driving the robot).
     #[param(max_length = 64)]
     pub kind: Option<String>,
     /// From this time on (UTC): `2026-12-18` or `2026-12-18T09:30:00Z`.

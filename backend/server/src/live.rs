@@ -52,10 +52,14 @@ pub enum LiveClientMessage {
 pub enum LiveMessage {
     /// A trial of the session started.
     TrialStarted { trial: i64 },
-    /// A batch of the trial's samples, at the rate the client asked for.
+    /// A batch of the trial's samples, at the rate the client asked for (a
+    /// trial another server of the fleet drives: at most 100 a second of
+    /// trial time, read from the batches it stores, about half a second
+    /// behind the robot).
     Samples {
         trial: i64,
-        /// When the batch left the control loop (ms since the Unix epoch).
+        /// When the batch left the control loop (ms since the Unix epoch);
+        /// of another server's trial, when this server read it.
         sent_unix_ms: f64,
         #[schema(value_type = Vec<crate::samples::Sample>)]
         samples: Vec<TrialSample>,
@@ -112,7 +116,8 @@ impl LiveMessage {
 ///
 /// Server messages (JSON text): `{"type": "trial_started", "trial": n}`,
 /// `{"type": "samples", "trial": n, "sent_unix_ms": when the batch left the
-/// control loop, "samples": [Sample, …]}` (the `Sample` schema: `t_s`,
+/// control loop, "samples": [Sample, …]}` (of a trial another server of the
+/// fleet drives: relayed from the database, at most 100 a second) (the `Sample` schema: `t_s`,
 /// `s_m`, `speed_m_s`, `x_m`, `x2_m`, `v_m_s`, `v2_m_s`, `f_n`, `f2_n`,
 /// `reference_m`, `reference2_m`, the names of the samples route),
 /// `{"type": "trial_ended", "trial": {…as GET trials/{n}…}}`, `{"type":

@@ -88,6 +88,9 @@ pub struct Running {
     /// For simulated robots: the browser's hand.
     pub hand: Option<Arc<HandInput>>,
     pub force_limit_n: f64,
+    /// Who stopped it from another station (`NAME at cell-b`), set before
+    /// its stop flag: the trial's end says so.
+    pub stopped_by: Arc<std::sync::OnceLock<String>>,
 }
 
 pub struct AppState {
@@ -191,16 +194,44 @@ impl AppState {
     /// on its way to the start pose the runner does not have it yet). The
     /// session and number of the trial stopped.
     pub fn stop_robot(&self, robot_id: i64) -> Option<(i64, i64)> {
+        self.stop_on(robot_id, None)
+    }
+
+    /// Stops trial `trial` of session `session_id` on robot `robot_id`, if
+    /// that trial runs here, for a person at another station: its end says
+    /// `stopped by {by}`. Whether it ran here.
+    pub fn stop_for(&self, robot_id: i64, session_id: i64, trial: i64, by: String) -> bool {
+        self.stop_on(robot_id, Some(((session_id, trial), by)))
+            .is_some()
+    }
+
+    fn stop_on(&self, robot_id: i64, only: Option<((i64, i64), String)>) -> Option<(i64, i64)> {
+        use std::sync::atomic::Ordering;
         let stopped = {
             let running = self.running.lock().expect("running lock");
             let r = running.get(&robot_id)?;
-            r.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+            if let Some((which, by)) = only {
+                if (r.session_id, r.trial) != which {
+                    return None;
+                }
+                // Stopped here already: that stop is the one its end says.
+                if !r.stop.load(Ordering::SeqCst) {
+                    let _ = r.stopped_by.set(by);
+                }
+            }
+            r.stop.store(true, Ordering::SeqCst);
             (r.session_id, r.trial)
         };
         if let Some(slot) = self.robots.lock().expect("robots lock").get(&robot_id) {
             slot.handle.request_stop();
         }
         Some(stopped)
+    }
+
+    /// Where this server is, as a stop made here names it: its cell, or
+    /// its holder name where it has none.
+    pub fn station(&self) -> &str {
+        self.cell.as_deref().unwrap_or(&self.holder)
     }
 
     /// Whether this server drives robot `id` (holds its lease).

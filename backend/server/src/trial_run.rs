@@ -76,6 +76,7 @@ pub async fn start_trial(
     }
     let (robot_kind, handle, lease_until_ms) = robot_slot(state, session.robot_id)?;
     let stop = Arc::new(AtomicBool::new(false));
+    let stopped_by = Arc::new(std::sync::OnceLock::new());
     let hand = robot_kind
         .simulated()
         .then(|| Arc::new(HandInput::default()));
@@ -88,6 +89,7 @@ pub async fn start_trial(
             stop: Arc::clone(&stop),
             hand: hand.clone(),
             force_limit_n: safety.force_n.value,
+            stopped_by: Arc::clone(&stopped_by),
         },
     )?;
 
@@ -127,6 +129,7 @@ pub async fn start_trial(
         keep_demonstration: kind == (NewTrial::Demonstration { keep: true }),
         model: session.config.clone(),
         stop: Arc::clone(&job.stop),
+        stopped_by,
     };
     crate::trial_pipeline::TrialPipeline::new(state, job, writer, claim).start()?;
     Ok(trial)

@@ -22,6 +22,8 @@ pub(crate) struct Writer {
     pub model: TeachingSession,
     /// Stops the trial when its samples have had nowhere to go for too long.
     pub stop: Arc<AtomicBool>,
+    /// Who stopped it from another station, if someone did.
+    pub stopped_by: Arc<std::sync::OnceLock<String>>,
 }
 
 /// Samples are stored at least this often while a trial runs.
@@ -220,6 +222,16 @@ fn finish_trial(
             )),
         ),
         (TrialStatus::Completed, None) => (TrialState::Completed, None),
+        // Stopped from another station: who and where.
+        (
+            TrialStatus::Aborted {
+                reason: silc_robot::AbortReason::Operator,
+            },
+            None,
+        ) if writer.stopped_by.get().is_some() => (
+            TrialState::Aborted,
+            writer.stopped_by.get().map(|by| format!("stopped by {by}")),
+        ),
         (TrialStatus::Aborted { reason }, None) => (TrialState::Aborted, Some(reason.to_string())),
     };
     let profile = report

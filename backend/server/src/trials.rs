@@ -195,9 +195,12 @@ pub async fn stop_trial(
             .find(|(_, r)| r.session_id == id && r.trial == n)
             .map(|(robot_id, _)| *robot_id)
     };
-    let stopped = robot_id.and_then(|r| state.stop_robot(r));
-    let stopped = stopped.is_some();
-    if !stopped {
+    let stopped = robot_id.and_then(|r| state.stop_robot(r)).is_some();
+    // Running on a robot another server drives: asked of it through the
+    // database (it holds the robot within 300 ms); its end comes as any.
+    if !stopped && t.status == silc_learner::TrialState::Running && !state.drives(s.robot_id) {
+        state.request_remote_stop(id, n).await?;
+    } else if !stopped {
         return Err(ApiError::new(
             StatusCode::CONFLICT,
             "not_running",

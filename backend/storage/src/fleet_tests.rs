@@ -384,3 +384,95 @@ async fn a_trial_taken_over_stores_no_more_samples_and_keeps_its_interruption() 
     assert_eq!(first, again);
     assert_eq!(again.status.as_str(), "completed");
 }
+
+#[tokio::test]
+async fn a_stop_asked_at_another_station_reaches_only_the_trial_it_names() {
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let other = db.insert_robot("other", "sim", None, None).await.unwrap();
+    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    let r = db
+        .request_stop(s.id, t.number, "the operator", "cell-b")
+        .await
+        .unwrap();
+    assert_eq!((r.robot_id, r.session_id, r.trial), (s.robot_id, s.id, 1));
+    // The server driving the robot sees it; a server driving another does not.
+    assert_eq!(
+        db.pending_stops(&[s.robot_id]).await.unwrap(),
+        vec![r.clone()]
+    );
+    assert!(db.pending_stops(&[other.id]).await.unwrap().is_empty());
+    // Asked twice (two stations), both wait; settled once, the first
+    // outcome stays.
+    let r2 = db
+        .request_stop(s.id, t.number, "ana", "cell-c")
+        .await
+        .unwrap();
+    db.settle_stop(r.id, "stopped").await.unwrap();
+    db.settle_stop(r.id, "again").await.unwrap();
+    let (_, settled) = db.stop_request(r.id).await.unwrap();
+    assert_eq!(settled.map(|(_, o)| o).as_deref(), Some("stopped"));
+    assert_eq!(
+        db.pending_stops(&[s.robot_id]).await.unwrap(),
+        vec![r2.clone()]
+    );
+    // The history says who asked, and where.
+    let events = db.events(s.id).await.unwrap();
+    let asked: Vec<_> = events
+        .iter()
+        .filter(|e| e.kind == "stop_requested")
+        .collect();
+    assert_eq!(asked.len(), 2);
+    assert!(
+        asked[1].detail.contains("cell-c") && asked[1].detail.contains("ana"),
+        "{}",
+        asked[1].detail
+    );
+    // The trial ends: what still waits is settled as such, and never stops
+    // the next trial.
+    db.finish_trial(t.id, &ended(TrialState::Aborted, &[]))
+        .await
+        .unwrap();
+    let next = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    assert!(db.pending_stops(&[s.robot_id]).await.unwrap().is_empty());
+    let (_, settled) = db.stop_request(r2.id).await.unwrap();
+    assert_eq!(
+        settled.map(|(_, o)| o).as_deref(),
+        Some("the trial had ended")
+    );
+    // Only a running trial may be asked to stop.
+    match db
+        .request_stop(s.id, t.number, "the operator", "cell-b")
+        .await
+    {
+        Err(crate::StorageError::Conflict { code, .. }) => assert_eq!(code, "not_running"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        db.request_stop(s.id, 99, "the operator", "cell-b").await,
+        Err(crate::StorageError::NotFound { .. })
+    ));
+    assert!(
+        db.request_stop(s.id, next.number, "the operator", "cell-b")
+            .await
+            .is_ok()
+    );
+}
+
+#[tokio::test]
+async fn a_watched_trials_samples_are_read_from_where_the_last_read_ended() {
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    let t = db.begin_trial(s.id, TrialKind::Learning).await.unwrap();
+    assert_eq!(db.samples_end(t.id).await.unwrap(), 0);
+    let all: Vec<_> = (0..25).map(sample).collect();
+    db.append_samples(t.id, 0, &all[..10]).await.unwrap();
+    db.append_samples(t.id, 10, &all[10..25]).await.unwrap();
+    assert_eq!(db.samples_end(t.id).await.unwrap(), 25);
+    let (first, next) = db.samples_from(t.id, 0).await.unwrap();
+    assert_eq!((first.len(), next), (25, 25));
+    let (rest, next) = db.samples_from(t.id, 10).await.unwrap();
+    assert_eq!((rest.as_slice(), next), (&all[10..], 25));
+    let (none, next) = db.samples_from(t.id, 25).await.unwrap();
+    assert_eq!((none.len(), next), (0, 25));
+}

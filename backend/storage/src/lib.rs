@@ -47,6 +47,7 @@ mod robots;
 mod rows;
 pub mod samples;
 mod sessions;
+mod stops;
 mod sweeps;
 mod trials;
 mod undo;
@@ -70,6 +71,7 @@ pub use rows::{
     AcceptedPath, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone, SweepRow,
     Trial, TrialEnd,
 };
+pub use stops::StopRequest;
 
 /// Why a storage call failed.
 #[derive(Debug, thiserror::Error)]

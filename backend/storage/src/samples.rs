@@ -138,6 +138,52 @@ impl Storage {
         })
     }
 
+    /// The samples of a trial stored from sample `from_seq` on (whole
+    /// batches, in order), and the index after the last of them: what a
+    /// server watching another server's trial reads as it runs.
+    ///
+    /// # Errors
+    /// A database error, a corrupt batch.
+    pub async fn samples_from(
+        &self,
+        trial_id: i64,
+        from_seq: i64,
+    ) -> Result<(Vec<TrialSample>, i64)> {
+        crate::on!(self, pool => {
+            let rows: Vec<(i64, i64, Vec<u8>)> = sqlx::query_as(
+                "SELECT first_seq, count, data FROM sample_batches
+                 WHERE trial_id = $1 AND first_seq >= $2 ORDER BY first_seq",
+            )
+            .bind(trial_id)
+            .bind(from_seq)
+            .fetch_all(pool)
+            .await?;
+            let mut out = Vec::new();
+            let mut next = from_seq;
+            for (first, count, data) in rows {
+                unpack(trial_id, count, &data, &mut out)?;
+                next = next.max(first + count);
+            }
+            Ok((out, next))
+        })
+    }
+
+    /// The index after a trial's last stored sample (0: none yet).
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn samples_end(&self, trial_id: i64) -> Result<i64> {
+        crate::on!(self, pool => {
+            let (end,): (i64,) = sqlx::query_as(
+                "SELECT CAST(COALESCE(MAX(first_seq + count), 0) AS BIGINT) FROM sample_batches WHERE trial_id = $1",
+            )
+            .bind(trial_id)
+            .fetch_one(pool)
+            .await?;
+            Ok(end)
+        })
+    }
+
     /// Every sample of a trial, in order.
     ///
     /// # Errors
