@@ -391,17 +391,20 @@ fn a_sweep_whose_server_dies_is_interrupted_within_the_lease_time() {
 }
 
 /// What a live stream of `session` at `addr` heard until the end of trial
-/// `n`: for each batch of samples, its last sample's time and when it came;
-/// and the trial as its end said it.
+/// `n`, opened as `auth` (a cookie's pair): for each batch of samples, its
+/// last sample's time and when it came; and the trial as its end said it.
 fn watch(
     addr: &str,
     session: i64,
     n: i64,
+    auth: &str,
 ) -> std::thread::JoinHandle<(Vec<(f64, Instant)>, Value)> {
-    let (mut ws, _) = tungstenite::connect(format!(
+    let mut req = tungstenite::client::IntoClientRequest::into_client_request(format!(
         "ws://{addr}/api/v1/sessions/{session}/live?rate_hz=100"
     ))
     .unwrap();
+    req.headers_mut().insert("Cookie", auth.parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
     std::thread::spawn(move || {
         let mut heard = Vec::new();
         loop {
@@ -439,10 +442,28 @@ fn lag_behind(near: &[(f64, Instant)], far: &[(f64, Instant)]) -> (Duration, Dur
     (lags[lags.len() / 2], *lags.last().unwrap())
 }
 
+/// `method path` as `auth` (a cookie's pair), a JSON body: the status and
+/// the answer.
+fn call(a: &str, method: &str, path: &str, auth: &str) -> (u16, Value) {
+    let (status, raw) = http(
+        a,
+        method,
+        path,
+        &[("Content-Type", "application/json"), ("Cookie", auth)],
+        if method == "GET" { b"" } else { b"{}" },
+    );
+    (status, serde_json::from_slice(&raw).unwrap_or(Value::Null))
+}
+
 /// Waits until trial `n` at `addr` no longer runs: how long that took.
-fn until_ended(addr: &str, session: i64, n: i64, since: Instant) -> (Duration, Value) {
+fn until_ended(addr: &str, session: i64, n: i64, since: Instant, auth: &str) -> (Duration, Value) {
     loop {
-        let (_, t) = get(addr, &format!("/api/v1/sessions/{session}/trials/{n}"));
+        let (_, t) = call(
+            addr,
+            "GET",
+            &format!("/api/v1/sessions/{session}/trials/{n}"),
+            auth,
+        );
         if t["status"] != "running" {
             return (since.elapsed(), t);
         }
@@ -451,8 +472,44 @@ fn until_ended(addr: &str, session: i64, n: i64, since: Instant) -> (Duration, V
     }
 }
 
+/// Adds `name` with `role` to the fleet's database (`silc user add`).
+fn add_person(db: &str, name: &str, role: &str) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["user", "add", name, "--role", role, "--db", db])
+        .stdin(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"a good password\n")
+        .unwrap();
+    assert!(child.wait().unwrap().success());
+}
+
+/// Logs `name` in at `a`: the cookie's pair.
+fn login(a: &str, name: &str) -> String {
+    let (status, head, raw) = http_with_headers(
+        a,
+        "POST",
+        "/api/v1/login",
+        &[("Content-Type", "application/json")],
+        json!({"name": name, "password": "a good password"})
+            .to_string()
+            .as_bytes(),
+    );
+    assert_eq!(status, 204, "{}", String::from_utf8_lossy(&raw));
+    head.lines()
+        .find_map(|l| l.strip_prefix("set-cookie: "))
+        .and_then(|c| c.split(';').next())
+        .unwrap()
+        .to_owned()
+}
+
 #[test]
-fn a_trial_is_watched_and_stopped_from_another_cell() {
+fn an_operator_at_another_cell_watches_and_stops_a_trial() {
     let Some(db) = fleet_database().map(|u| format!("{u}_stop")) else {
         eprintln!("SKIP fleet test: no SILC_TEST_POSTGRES (the test command starts one)");
         return;
@@ -462,34 +519,49 @@ fn a_trial_is_watched_and_stopped_from_another_cell() {
     let b = cell(&db, "cell-b", &[]);
     let robot = robot_id(&a.addr, "cell-a/sim");
     let session = session_on(&a.addr, robot);
+    // People: from now on every server asks who a request is.
+    add_person(&db, "ana", "operator");
+    add_person(&db, "bo", "operator");
+    assert_eq!(get(&b.addr, "/api/v1/sessions").0, 401);
+    let ana_at_a = login(&a.addr, "ana");
+    let bo_at_b = login(&b.addr, "bo");
 
-    // Cell B watches cell A's trial: its samples come through the database,
-    // within a second of cell A's own live view (the robot's, near enough).
-    let near = watch(&a.addr, session, 1);
-    let far = watch(&b.addr, session, 1);
-    start(&a.addr, session);
+    // Bo at cell B watches cell A's trial: its samples come through the
+    // database, within a second of cell A's own live view (the robot's,
+    // near enough).
+    let near = watch(&a.addr, session, 1, &ana_at_a);
+    let far = watch(&b.addr, session, 1, &bo_at_b);
+    let (status, t) = call(
+        &a.addr,
+        "POST",
+        &format!("/api/v1/sessions/{session}/trials"),
+        &ana_at_a,
+    );
+    assert_eq!(status, 202, "{t}");
     std::thread::sleep(Duration::from_millis(2000));
-    // An operator at cell B stops it (the UI's Stop: the robot's route).
+    // And stops it (the UI's Stop: the robot's route).
     let asked = Instant::now();
-    let (status, out) = post(&b.addr, &format!("/api/v1/robots/{robot}/stop"), &json!({}));
+    let (status, out) = call(
+        &b.addr,
+        "POST",
+        &format!("/api/v1/robots/{robot}/stop"),
+        &bo_at_b,
+    );
     assert_eq!(status, 202, "{out}");
     assert_eq!(
         (out["session_id"].as_i64(), out["trial"]["number"].as_i64()),
         (Some(session), Some(1))
     );
-    let (held, t) = until_ended(&a.addr, session, 1, asked);
+    let (held, t) = until_ended(&a.addr, session, 1, asked, &ana_at_a);
     eprintln!(
         "stopped from cell-b: cell-a's trial ended (the robot holding, its end stored) {held:?} after the request"
     );
     assert!(held < Duration::from_millis(300), "{held:?}");
     assert_eq!(t["status"], "aborted", "{t}");
-    assert_eq!(
-        t["abort_reason"], "stopped by the operator at cell-b",
-        "{t}"
-    );
+    assert_eq!(t["abort_reason"], "stopped by bo at cell-b", "{t}");
     let (near, _) = near.join().unwrap();
     let (far, ended) = far.join().unwrap();
-    assert_eq!(ended["abort_reason"], "stopped by the operator at cell-b");
+    assert_eq!(ended["abort_reason"], "stopped by bo at cell-b");
     let (median, most) = lag_behind(&near, &far);
     eprintln!(
         "cell-b's live view of cell-a's trial: {median:?} behind cell-a's (at most {most:?})"
@@ -503,27 +575,31 @@ fn a_trial_is_watched_and_stopped_from_another_cell() {
 
     // The session's own route from cell B too; a trial that ended is not
     // stopped again, from either cell.
-    start(&a.addr, session);
+    call(
+        &a.addr,
+        "POST",
+        &format!("/api/v1/sessions/{session}/trials"),
+        &ana_at_a,
+    );
     std::thread::sleep(Duration::from_millis(500));
     let asked = Instant::now();
-    let (status, out) = post(
+    let (status, out) = call(
         &b.addr,
+        "POST",
         &format!("/api/v1/sessions/{session}/trials/2/stop"),
-        &json!({}),
+        &bo_at_b,
     );
     assert_eq!(status, 202, "{out}");
-    let (held, t) = until_ended(&a.addr, session, 2, asked);
+    let (held, t) = until_ended(&a.addr, session, 2, asked, &ana_at_a);
     eprintln!("stopped from cell-b by its session's route: {held:?}");
     assert!(held < Duration::from_millis(300), "{held:?}");
-    assert_eq!(
-        t["abort_reason"], "stopped by the operator at cell-b",
-        "{t}"
-    );
-    for addr in [&a.addr, &b.addr] {
-        let (status, e) = post(
+    assert_eq!(t["abort_reason"], "stopped by bo at cell-b", "{t}");
+    for (addr, auth) in [(&a.addr, &ana_at_a), (&b.addr, &bo_at_b)] {
+        let (status, e) = call(
             addr,
+            "POST",
             &format!("/api/v1/sessions/{session}/trials/2/stop"),
-            &json!({}),
+            auth,
         );
         assert_eq!(
             (status, e["error"]["code"].as_str()),
@@ -531,6 +607,25 @@ fn a_trial_is_watched_and_stopped_from_another_cell() {
             "{e}"
         );
     }
-    let (_, events) = get(&a.addr, "/api/v1/events?kind=stop_requested");
-    assert_eq!(events.as_array().unwrap().len(), 2, "{events}");
+    let (_, events) = call(
+        &a.addr,
+        "GET",
+        "/api/v1/events?kind=stop_requested",
+        &ana_at_a,
+    );
+    let events = events.as_array().unwrap();
+    assert_eq!(events.len(), 2, "{events:?}");
+    assert!(events.iter().all(|e| e["person"] == "bo"), "{events:?}");
+
+    // Bo disabled: his logins at both cells refused at once.
+    let bo_at_a = login(&a.addr, "bo");
+    assert_eq!(call(&a.addr, "GET", "/api/v1/me", &bo_at_a).0, 200);
+    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["user", "disable", "bo", "--db", &db])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(call(&a.addr, "GET", "/api/v1/me", &bo_at_a).0, 401);
+    assert_eq!(call(&b.addr, "GET", "/api/v1/me", &bo_at_b).0, 401);
+    assert_eq!(call(&a.addr, "GET", "/api/v1/me", &ana_at_a).0, 200);
 }

@@ -57,6 +57,8 @@ export type Samples = Schemas["SampleColumns"];
 export type Sample = Schemas["Sample"];
 /** A built-in scenario a session can start from. */
 export type Preset = Schemas["PresetOut"];
+/** Who the page is logged in as, and with which role. */
+export type Me = With<Schemas["MeOut"], { role: "viewer" | "operator" | "engineer" | "admin" }>;
 export type SessionIn = Schemas["SessionIn"];
 export type SessionPatch = Schemas["SessionPatch"];
 export type TrialIn = Schemas["TrialIn"];
@@ -86,8 +88,8 @@ export async function toApiError(res: Response): Promise<ApiError> {
 
 export const base = "/api/v1";
 
-/** What to do when the server asks for its token (the login dialog). */
-let unauthorized: (() => Promise<void>) | null = null;
+/** What to do when the server asks who is there (the login dialog). */
+let unauthorized: ((needs: "name" | "token") => Promise<void>) | null = null;
 
 /** What to do when an edit is refused as made against a stale view (412): show the session as it is. */
 let stale: ((sessionId: number) => void) | null = null;
@@ -96,8 +98,8 @@ export function whenStale(f: (sessionId: number) => void): void {
   stale = f;
 }
 
-/** Sets what to do when a request is answered 401: log in, then it is asked again. */
-export function whenUnauthorized(f: () => Promise<void>): void {
+/** Sets what to do when a request is answered 401: log in (with a name and password, or the server's token, as the answer's field says), then it is asked again. */
+export function whenUnauthorized(f: (needs: "name" | "token") => Promise<void>): void {
   unauthorized = f;
 }
 
@@ -126,9 +128,10 @@ export async function request<T>(method: string, path: string, body?: unknown, f
     (init.headers as Record<string, string>)["Content-Type"] = "application/json";
   }
   let res = await fetcher(base + path, init);
-  if (res.status === 401 && unauthorized && path !== "/login") {
-    // The server has a token: log in once, then ask again.
-    await unauthorized();
+  if (res.status === 401 && unauthorized && path !== "/login" && path !== "/logout") {
+    // The server has accounts or a token: log in once, then ask again.
+    const err = await toApiError(res.clone());
+    await unauthorized(err.field === "token" ? "token" : "name");
     res = await fetcher(base + path, init);
   }
   const tag = res.headers.get("ETag");
@@ -152,7 +155,9 @@ export function knownVersion(id: number): number | null {
 }
 
 export const api = {
-  login: (token: string) => request<void>("POST", "/login", { token }),
+  login: (body: { token: string } | { name: string; password: string }) => request<void>("POST", "/login", body),
+  logout: () => request<void>("POST", "/logout", {}),
+  me: () => request<Me>("GET", "/me"),
   presets: () => request<Preset[]>("GET", "/presets"),
   robots: () => request<Robot[]>("GET", "/robots"),
   sessions: () => request<Session[]>("GET", "/sessions"),

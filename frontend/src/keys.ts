@@ -2,6 +2,7 @@
 // the help overlay (`?`) that lists them. Escape stops a trial anywhere
 // (sessions.ts); the workspace's own keys are workspace.ts's.
 
+import { permitted } from "./roles";
 import { $ } from "./state";
 
 /** The action of each key: the button it presses. */
@@ -29,7 +30,7 @@ export function initKeys(): void {
     const id = KEYS[e.key.toLowerCase()];
     if (!id) return;
     const b = $<HTMLButtonElement>(id);
-    if (b && !b.disabled) {
+    if (b && !b.disabled && permitted(b)) {
       e.preventDefault();
       b.click();
     }

@@ -7,6 +7,7 @@ import { barHeights, formatForce, useLog } from "./bars";
 import { backoff } from "./live";
 import { request, ApiError } from "./api";
 import { cellColour, axisPosition, cellAt, describeCell, edgeNote, layout, runs, type SweepReport } from "./heatmap";
+import { allows } from "./roles";
 
 describe("view", () => {
   it("round-trips world and canvas points and fits a box", () => {
@@ -398,5 +399,17 @@ describe("the forms' fields", () => {
     expect(numberRule("scenario.iterations")).toMatchObject({ integer: true, minimum: 1 });
     expect(numberRule("scenario.path")).toBeUndefined();
     expect(numberRule("scenario.no_such_field")).toBeUndefined();
+  });
+});
+
+describe("roles", () => {
+  it("each role may do what the one before it may, and no more", () => {
+    expect(allows("viewer", undefined)).toBe(true);
+    expect(allows("viewer", "operator")).toBe(false);
+    expect(allows("operator", "operator")).toBe(true);
+    expect(allows("operator", "engineer")).toBe(false);
+    expect(allows("admin", "engineer")).toBe(true);
+    expect(allows("engineer", "admin")).toBe(false);
+    expect(allows("admin", "superuser")).toBe(false);
   });
 });

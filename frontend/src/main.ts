@@ -9,11 +9,11 @@
 //   sessions.ts     sessions, trials live, history/replay, accept/reset/export
 //   form.ts         the new-session form
 //   frame.ts        the frame loop and its benchmark (`?bench`)
-//   login.ts        the token dialog, when the server has a token
+//   login.ts        the login dialog (a name and password, or the server's token), who is logged in
 //   keys.ts         the keyboard shortcuts and their help overlay
 //
 // Each imports only the ones above it in this list (and the pure logic:
-// api, geometry, buffer, bars, heatmap, live, requests); the panels above
+// api, geometry, buffer, bars, heatmap, live, requests, roles); the panels above
 // sessions.ts that must reload the session get `loadSession` handed in here.
 
 import "./style.css";
@@ -23,7 +23,7 @@ import { frameBench, startFrames } from "./frame";
 import { whenUnauthorized } from "./api";
 import { initKeys } from "./keys";
 import { initLab, resizeLab } from "./lab";
-import { askToken } from "./login";
+import { askLogin, initLogin, showWho } from "./login";
 import { initObstacleDialog } from "./obstacles";
 import { initParams } from "./params";
 import { initSessions, loadArms, loadSession, loadSessions } from "./sessions";
@@ -33,7 +33,8 @@ import { initWorkspace, resizeWorkspace } from "./workspace";
 
 // The words for each field are the page's own labels.
 setLabels(pageLabels(document));
-whenUnauthorized(askToken);
+whenUnauthorized(askLogin);
+initLogin();
 initCharts();
 initWorkspace(loadSession);
 initObstacleDialog(loadSession);
@@ -54,6 +55,12 @@ startFrames();
 
 (window as unknown as { silcFrameBench: typeof frameBench }).silcFrameBench = frameBench;
 if (!new URLSearchParams(location.search).has("bench")) {
-  loadSessions().catch(showError);
-  loadArms().catch(showError);
+  // Who is there first (a login, if the server asks): the page shows what
+  // their role may do.
+  showWho()
+    .catch(showError)
+    .finally(() => {
+      loadSessions().catch(showError);
+      loadArms().catch(showError);
+    });
 }

@@ -12,6 +12,7 @@ import { renderParamsForm } from "./params";
 import { EXPORT_FIELDS, describeFields, describeJointTiming, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
+import { permitted } from "./roles";
 import { linkView, robotActivity, robotState } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 import { profilePoints } from "./geometry";
@@ -411,6 +412,7 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
       discard.textContent = "discard";
       discard.title = "Forget what this trial learned (it stays in the history)";
       discard.setAttribute("aria-label", `discard trial ${t.number}`);
+      discard.dataset.needs = "operator";
       discard.addEventListener("click", () => discardTrial(t.number));
       li.append(" ", discard);
     }
@@ -832,7 +834,7 @@ export function initSessions(): void {
   $("stop").addEventListener("click", stop);
   $("undo").addEventListener("click", undoChange);
   document.addEventListener("keydown", (e) => {
-    if (e.key === "Escape") stop();
+    if (e.key === "Escape" && permitted($("stop"))) stop();
   });
   $("alert-close").addEventListener("click", () => ($("alert").hidden = true));
   $("suggest-close").addEventListener("click", () => ($("suggest").hidden = true));

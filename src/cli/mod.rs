@@ -11,6 +11,7 @@ mod serve;
 mod simulate;
 mod sweep;
 mod teach;
+mod user;
 
 use clap::{Parser, Subcommand};
 
@@ -45,6 +46,9 @@ enum Command {
     Sweep(sweep::Args),
     /// The database: copy a station's history into the fleet's.
     Db(db::Args),
+    /// The people who may use the server: accounts, roles, passwords and
+    /// API tokens.
+    User(user::Args),
     /// Print the server's OpenAPI document (what /api/v1/openapi.json
     /// serves), e.g. to generate a client; the UI's TypeScript types are
     /// generated from it.
@@ -73,6 +77,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::RobotSim(args) => robot_sim::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Db(args) => db::run(args),
+        Command::User(args) => user::run(args),
         Command::Openapi => {
             println!("{}", silc_server::openapi::document_json());
             Ok(())

@@ -13,6 +13,7 @@ use serde_json::{Value, json};
 mod support;
 use support::*;
 
+mod accounts;
 mod auth;
 mod export;
 mod lab;

@@ -17,7 +17,10 @@ pub const CODES: &[(&str, &str)] = &[
     ),
     ("malformed_json", "400: the body is not JSON"),
     ("malformed_body", "400: the body could not be read"),
-    ("unauthorized", "401: no token, or a wrong one"),
+    (
+        "unauthorized",
+        "401: no token or login, a wrong one, or one that ended (logged out, expired, revoked, its account disabled)",
+    ),
     (
         "host",
         "403: the request names a host this server does not answer for",
@@ -25,6 +28,10 @@ pub const CODES: &[(&str, &str)] = &[
     (
         "cross_origin",
         "403: a state-changing request from another origin",
+    ),
+    (
+        "forbidden",
+        "403: the person's role may not do this (the message names the role needed)",
     ),
     ("not_found", "404: no such resource"),
     (
@@ -113,7 +120,10 @@ pub const CODES: &[(&str, &str)] = &[
         "kind_differs",
         "409: a robot of that name is of another kind there",
     ),
-    ("rate_limited", "live stream: too many pushes a second"),
+    (
+        "rate_limited",
+        "429: too many failed logins for a name or from an address (Retry-After says when to try again); live stream: too many pushes a second",
+    ),
     (
         "refused",
         "live stream: a real robot cannot be pushed from the browser",
@@ -140,6 +150,8 @@ pub struct ApiError {
     pub field: Option<String>,
     /// Every point at fault by `s` (m), where the error is about points.
     pub points_s_m: Option<Vec<f64>>,
+    /// When to try again (s), sent as `Retry-After` (a 429).
+    pub retry_after_s: Option<u64>,
 }
 
 /// The body of every error response.
@@ -174,6 +186,7 @@ impl ApiError {
             message: message.into(),
             field: None,
             points_s_m: None,
+            retry_after_s: None,
         }
     }
 
@@ -245,7 +258,14 @@ impl IntoResponse for ApiError {
                 points_s_m: self.points_s_m,
             },
         };
-        (self.status, axum::Json(body)).into_response()
+        let mut response = (self.status, axum::Json(body)).into_response();
+        if let Some(s) = self.retry_after_s {
+            response.headers_mut().insert(
+                axum::http::header::RETRY_AFTER,
+                axum::http::HeaderValue::from(s),
+            );
+        }
+        response
     }
 }
 

@@ -122,7 +122,14 @@ impl AppState {
     ) -> Result<StopRequest, crate::error::ApiError> {
         let request = self
             .storage
-            .request_stop(session_id, n, ANONYMOUS_OPERATOR, self.station())
+            .request_stop(
+                session_id,
+                n,
+                silc_storage::person()
+                    .as_deref()
+                    .unwrap_or(ANONYMOUS_OPERATOR),
+                self.station(),
+            )
             .await?;
         tracing::info!(
             session = session_id,

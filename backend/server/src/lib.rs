@@ -10,6 +10,7 @@
 //! and [`error`] (bodies in, errors out), [`urdf`] (the URDF library).
 
 pub mod accepted;
+pub mod accounts;
 pub mod activity;
 pub mod changes;
 mod claim;
@@ -31,6 +32,7 @@ mod query;
 pub mod recordings;
 mod relay;
 pub mod robots;
+pub mod roles;
 pub mod samples;
 pub mod sessions;
 pub mod state;
@@ -99,7 +101,9 @@ pub struct ServerConfig {
 /// Why the server cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
-    #[error("refusing to listen on {0} without a token: set --token or SILC_TOKEN")]
+    #[error(
+        "refusing to listen on {0} without a token or accounts: set --token or SILC_TOKEN, or add a user (silc user add NAME --role admin)"
+    )]
     NoToken(SocketAddr),
     #[error("{0}")]
     Storage(#[from] silc_storage::StorageError),
@@ -126,9 +130,6 @@ impl Server {
     /// # Errors
     /// No token for a non-loopback address, the database, the address, a robot.
     pub async fn start(config: ServerConfig) -> Result<Self, StartError> {
-        if !config.addr.ip().is_loopback() && config.token.is_none() {
-            return Err(StartError::NoToken(config.addr));
-        }
         let holder = format!(
             "{} (host {}, pid {})",
             config.cell.as_deref().unwrap_or("silc"),
@@ -138,6 +139,10 @@ impl Server {
         let storage = Storage::connect(&config.db)
             .await?
             .with_actor(holder.clone());
+        if !config.addr.ip().is_loopback() && config.token.is_none() && !storage.any_users().await?
+        {
+            return Err(StartError::NoToken(config.addr));
+        }
         let state = Arc::new(AppState {
             storage,
             robots: Mutex::new(HashMap::new()),
@@ -154,6 +159,7 @@ impl Server {
             cell: config.cell.clone(),
             database_reachable: std::sync::atomic::AtomicBool::new(true),
             storage_outage_bound: config.storage_outage_bound,
+            throttle: login::Throttle::default(),
         });
         let mut numbered: HashMap<&str, usize> = HashMap::new();
         for request in &config.robots {
@@ -216,9 +222,13 @@ impl Server {
         self,
         shutdown: impl std::future::Future<Output = ()> + Send + 'static,
     ) -> std::io::Result<()> {
-        let served = axum::serve(self.listener, self.router)
-            .with_graceful_shutdown(shutdown)
-            .await;
+        let served = axum::serve(
+            self.listener,
+            self.router
+                .into_make_service_with_connect_info::<SocketAddr>(),
+        )
+        .with_graceful_shutdown(shutdown)
+        .await;
         self.state.release_leases().await;
         served
     }
@@ -252,6 +262,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(openapi::router())
         .merge(login::router())
         .route_layer(middleware::from_fn(query::known_query))
+        .route_layer(middleware::from_fn(roles::authorize))
         .fallback(|| async { ApiError::not_found("no such route") });
     let ui_service = match ui {
         Some(dir) if dir.join("index.html").is_file() => {
@@ -282,7 +293,13 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
     Router::new()
         .nest("/api/v1", api)
         .merge(ui_service)
-        .layer(middleware::from_fn_with_state(Arc::new(access), auth))
+        .layer(middleware::from_fn_with_state(
+            Arc::new(Gate {
+                access,
+                state: Arc::clone(&state),
+            }),
+            auth,
+        ))
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
@@ -291,11 +308,21 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .with_state(state)
 }
 
+/// What the gate needs: who may use the server, and its state (the
+/// accounts).
+struct Gate {
+    access: Access,
+    state: Arc<AppState>,
+}
+
 /// The API's gate: loopback hosts only where the server listens there, no
-/// change from a page of another origin, JSON bodies only, and with a
-/// token set every request of the API carries it (`Authorization: Bearer
-/// TOKEN` or the login's cookie).
-async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Response {
+/// change from a page of another origin, JSON bodies only, and who the
+/// request is ([`login::principal`]: the server's token, a person's token
+/// or login, or anyone on an open station), put in the request for the
+/// role's check ([`roles::authorize`]) and the audit (every event the
+/// request records names the person).
+async fn auth(State(gate): State<Arc<Gate>>, mut req: Request, next: Next) -> Response {
+    let access = &gate.access;
     if access.loopback_only && !loopback_host(req.headers()) {
         // A name that resolves here by DNS rebinding is not this server's.
         return ApiError::new(
@@ -305,7 +332,6 @@ async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Re
         )
         .into_response();
     }
-    let token = &access.token;
     let changes = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     let upgrade = req.headers().contains_key(header::UPGRADE);
     if (changes || upgrade) && !same_origin(req.headers()) {
@@ -328,27 +354,30 @@ async fn auth(State(access): State<Arc<Access>>, req: Request, next: Next) -> Re
         )
         .into_response();
     }
-    // With a token, every request of the API needs it (reads and the live
-    // stream too), as `Authorization: Bearer` or the cookie that
-    // `POST /api/v1/login` sets; only the login itself and the UI's files
-    // (which show the login) go without.
-    let open = req.uri().path() == login::LOGIN_PATH;
-    if let (true, false, Some(token)) = (api, open, token.as_ref())
-        && !login::carries_token(req.headers(), token)
-    {
-        return ApiError::new(
-            StatusCode::UNAUTHORIZED,
-            "unauthorized",
-            "this request needs the server's token (Authorization: Bearer …, or log in at POST /api/v1/login)",
-        )
-        .into_response();
+    let addr = req
+        .extensions()
+        .get::<axum::extract::ConnectInfo<SocketAddr>>()
+        .map(|c| c.0.ip());
+    req.extensions_mut().insert(login::ClientAddr(addr));
+    // Every request of the API says who it is (reads and the live stream
+    // too) but the login itself; the UI's files (which show the login) go
+    // without.
+    if !api || req.uri().path() == login::LOGIN_PATH {
+        let response = next.run(req).await;
+        return if api {
+            json_error(response).await
+        } else {
+            response
+        };
     }
-    let response = next.run(req).await;
-    if api {
-        json_error(response).await
-    } else {
-        response
-    }
+    let principal =
+        match login::principal(&gate.state, access.token.as_deref(), req.headers()).await {
+            Ok(p) => p,
+            Err(e) => return json_error(e.into_response()).await,
+        };
+    let person = principal.name.clone();
+    req.extensions_mut().insert(principal);
+    json_error(silc_storage::as_person(person, next.run(req)).await).await
 }
 
 /// Whether a request carries a body (a length above zero, or chunked).

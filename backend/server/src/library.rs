@@ -68,6 +68,9 @@ pub struct AuditQuery {
     /// another station than the one driving the robot).
     #[param(max_length = 64)]
     pub kind: Option<String>,
+    /// The person who did it (a user's name).
+    #[param(max_length = 64)]
+    pub person: Option<String>,
     /// From this time on (UTC): `2026-12-18` or `2026-12-18T09:30:00Z`.
     #[param(
         pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}(T[0-9]{2}:[0-9]{2}(:[0-9]{2}(\\.[0-9]{1,3})?)?Z?)?$"
@@ -111,6 +114,9 @@ pub struct AuditOut {
     pub at: String,
     /// The server that did it: its cell, host and process.
     pub by: Option<String>,
+    /// The person it did it for (a logged-in user); null where nobody was
+    /// named (an open station, the server's token, the server itself).
+    pub person: Option<String>,
     pub session_name: String,
     pub robot_name: String,
 }
@@ -226,6 +232,7 @@ pub async fn library(
             robot: q.robot.as_deref(),
             cell: q.cell.as_deref(),
             kind: None,
+            person: None,
             since: q.since.as_deref(),
             until: q.until.as_deref(),
             limit: q.limit.unwrap_or(100),
@@ -260,7 +267,11 @@ pub async fn audit(
 ) -> ApiResult<Json<Vec<AuditOut>>> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     check(
-        &[("robot", &q.robot, 200), ("kind", &q.kind, 64)],
+        &[
+            ("robot", &q.robot, 200),
+            ("kind", &q.kind, 64),
+            ("person", &q.person, 64),
+        ],
         q.cell.as_deref(),
         [("since", &q.since), ("until", &q.until)],
         q.limit,
@@ -273,6 +284,7 @@ pub async fn audit(
             robot: q.robot.as_deref(),
             cell: q.cell.as_deref(),
             kind: q.kind.as_deref(),
+            person: q.person.as_deref(),
             since: q.since.as_deref(),
             until: q.until.as_deref(),
             limit: q.limit.unwrap_or(100),
@@ -288,6 +300,7 @@ pub async fn audit(
                 kind: e.kind,
                 at: e.at,
                 by: e.by_whom,
+                person: e.person,
                 session_name: e.session_name,
                 robot_name: e.robot_name,
             })

@@ -150,8 +150,14 @@ pub async fn live(
     Path(id): Path<i64>,
     q: Result<Query<LiveQuery>, axum::extract::rejection::QueryRejection>,
     ws: WebSocketUpgrade,
+    axum::Extension(principal): axum::Extension<crate::roles::Principal>,
 ) -> Result<Response, ApiError> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
+    // Watching is a viewer's; pushing the robot an operator's.
+    let pushes = principal
+        .require(crate::roles::Role::Operator, "pushing the robot")
+        .err()
+        .map(|e| e.message);
     let session = state.storage.session(id).await?;
     let rate = q.rate_hz.unwrap_or(100.0);
     if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
@@ -162,15 +168,15 @@ pub async fn live(
     Ok(ws
         .max_message_size(MAX_MESSAGE)
         .max_frame_size(MAX_MESSAGE)
-        .on_upgrade(move |socket| run(socket, state, id, rate, threshold, rx)))
+        .on_upgrade(move |socket| run(socket, state, id, (rate, threshold), pushes, rx)))
 }
 
 async fn run(
     mut socket: WebSocket,
     state: Arc<AppState>,
     session_id: i64,
-    rate_hz: f64,
-    threshold: f64,
+    (rate_hz, threshold): (f64, f64),
+    refused_push: Option<String>,
     mut rx: tokio::sync::broadcast::Receiver<Arc<Live>>,
 ) {
     let mut follower = Follower {
@@ -214,7 +220,9 @@ async fn run(
                             pushes = 0;
                         }
                         pushes += 1;
-                        if pushes > PUSHES_PER_SECOND {
+                        if let Some(why) = &refused_push {
+                            Some(error_message("forbidden", None, why))
+                        } else if pushes > PUSHES_PER_SECOND {
                             Some(error_message("rate_limited", None, &format!("at most {PUSHES_PER_SECOND} pushes a second")))
                         } else {
                             handle(&state, session_id, t.as_str()).err()

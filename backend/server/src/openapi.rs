@@ -28,6 +28,7 @@ use crate::trials::*;
         crate::presets::list_presets,
         crate::login::login,
         crate::login::logout,
+        crate::login::me,
         list_robots,
         create_robot,
         get_robot,
@@ -72,6 +73,8 @@ use crate::trials::*;
         ErrorBody,
         crate::presets::PresetOut,
         crate::login::LoginIn,
+        crate::login::MeOut,
+        crate::roles::Via,
         crate::live::LiveMessage,
         crate::live::LiveClientMessage,
         crate::samples::Sample,
@@ -312,7 +315,7 @@ fn tag_of(path: &str) -> &'static str {
         (Some("urdfs"), _) => "exports",
         (Some("presets"), _) => "presets",
         (Some("events"), _) => "library",
-        (Some("login" | "logout"), _) => "access",
+        (Some("login" | "logout" | "me"), _) => "access",
         _ => "document",
     }
 }

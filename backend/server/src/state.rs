@@ -118,6 +118,8 @@ pub struct AppState {
     pub database_reachable: AtomicBool,
     /// How long a trial runs on while the database does not answer.
     pub storage_outage_bound: std::time::Duration,
+    /// Failed logins per name and address.
+    pub throttle: crate::login::Throttle,
 }
 
 /// Messages kept for a slow live client before it lags.

@@ -275,13 +275,14 @@ impl Storage {
             }
             for e in &d.events {
                 sqlx::query(
-                    "INSERT INTO session_events (session_id, kind, detail, at, by_whom) VALUES ($1, $2, $3, $4, $5)",
+                    "INSERT INTO session_events (session_id, kind, detail, at, by_whom, person) VALUES ($1, $2, $3, $4, $5, $6)",
                 )
                     .bind(sid)
                     .bind(&e.kind)
                     .bind(&e.detail)
                     .bind(&e.at)
                     .bind(&e.by_whom)
+                    .bind(&e.person)
                     .execute(&mut *tx)
                     .await?;
             }

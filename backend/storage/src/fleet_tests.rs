@@ -476,3 +476,86 @@ async fn a_watched_trials_samples_are_read_from_where_the_last_read_ended() {
     let (none, next) = db.samples_from(t.id, 25).await.unwrap();
     assert_eq!((none.len(), next), (0, 25));
 }
+
+#[tokio::test]
+async fn people_their_logins_and_tokens_end_when_disabled_or_revoked() {
+    use crate::Role;
+    let (db, _dir) = fresh().await;
+    assert!(!db.any_users().await.unwrap());
+    let ana = db
+        .add_user("ana", Role::Operator, "$argon2id$h1")
+        .await
+        .unwrap();
+    assert!(db.any_users().await.unwrap());
+    assert!(matches!(
+        db.add_user("ana", Role::Viewer, "$argon2id$h2").await,
+        Err(crate::StorageError::Conflict {
+            code: "name_taken",
+            ..
+        })
+    ));
+    db.begin_login(ana.id, "login-hash", std::time::Duration::from_secs(60))
+        .await
+        .unwrap();
+    db.begin_login(ana.id, "expired", std::time::Duration::ZERO)
+        .await
+        .unwrap();
+    let token = db.add_token("ana", "token-hash", "cron").await.unwrap();
+    assert_eq!(
+        db.login_user("login-hash").await.unwrap().map(|u| u.name),
+        Some("ana".into())
+    );
+    assert_eq!(db.login_user("expired").await.unwrap(), None);
+    assert_eq!(
+        db.token_user("token-hash").await.unwrap().map(|u| u.role),
+        Some(Role::Operator)
+    );
+    assert_eq!(db.token_user("other").await.unwrap(), None);
+    assert_eq!(
+        db.password_hash("ana")
+            .await
+            .unwrap()
+            .map(|(_, h)| h)
+            .as_deref(),
+        Some("$argon2id$h1")
+    );
+    // Disabled: nothing of theirs works; enabled again, it does.
+    db.set_disabled("ana", true).await.unwrap();
+    assert_eq!(db.login_user("login-hash").await.unwrap(), None);
+    assert_eq!(db.token_user("token-hash").await.unwrap(), None);
+    assert_eq!(db.password_hash("ana").await.unwrap(), None);
+    db.set_disabled("ana", false).await.unwrap();
+    assert!(db.token_user("token-hash").await.unwrap().is_some());
+    // A new role; a new password ends the logins; a revoked token stays so.
+    assert_eq!(
+        db.set_role("ana", Role::Engineer).await.unwrap().role,
+        Role::Engineer
+    );
+    db.set_password("ana", "$argon2id$h3").await.unwrap();
+    assert_eq!(db.login_user("login-hash").await.unwrap(), None);
+    let revoked = db.revoke_token("ana", token.id).await.unwrap();
+    assert!(revoked.revoked_at.is_some());
+    assert_eq!(db.token_user("token-hash").await.unwrap(), None);
+    assert_eq!(db.tokens("ana").await.unwrap(), vec![revoked]);
+    db.end_login("login-hash").await.unwrap();
+    assert!(matches!(
+        db.revoke_token("ana", 999).await,
+        Err(crate::StorageError::NotFound { .. })
+    ));
+    assert!(matches!(
+        db.user("bo").await,
+        Err(crate::StorageError::NotFound { .. })
+    ));
+    // The events of a request name its person; of the server, nobody.
+    let s = one_session(&db).await;
+    crate::as_person(
+        Some("ana".into()),
+        db.begin_trial(s.id, TrialKind::Learning),
+    )
+    .await
+    .unwrap();
+    let events = db.events(s.id).await.unwrap();
+    assert_eq!(events[0].person, None, "created by nobody named");
+    assert_eq!(events.last().unwrap().person.as_deref(), Some("ana"));
+    assert_eq!(crate::person(), None);
+}

@@ -24,20 +24,41 @@ macro_rules! on {
 pub(crate) use on;
 
 /// Records a session event inside the transaction `$tx`, by `$by` (the
-/// storage's actor).
+/// storage's actor, the server) for the person acting now, if any
+/// ([`as_person`]).
 macro_rules! event {
     ($by:expr, $tx:expr, $session_id:expr, $kind:expr, $detail:expr $(,)?) => {
-        sqlx::query("INSERT INTO session_events (session_id, kind, detail, by_whom) VALUES ($1, $2, $3, $4)")
+        sqlx::query("INSERT INTO session_events (session_id, kind, detail, by_whom, person) VALUES ($1, $2, $3, $4, $5)")
             .bind($session_id)
             .bind($kind)
             .bind($detail)
             .bind($by)
+            .bind($crate::person())
             .execute(&mut *$tx)
             .await
             .map(|_| ())
     };
 }
 pub(crate) use event;
+
+tokio::task_local! {
+    /// The person a request acts for (its logged-in user).
+    static PERSON: String;
+}
+
+/// Runs `work` with every event the storage records in it as `person`'s
+/// (a request of a logged-in user; `None`: nobody named).
+pub async fn as_person<F: std::future::Future>(person: Option<String>, work: F) -> F::Output {
+    match person {
+        Some(p) => PERSON.scope(p, work).await,
+        None => work.await,
+    }
+}
+
+/// The person the current request acts for, if one is named.
+pub fn person() -> Option<String> {
+    PERSON.try_with(Clone::clone).ok()
+}
 
 mod accepted;
 mod copy;
@@ -51,6 +72,7 @@ mod stops;
 mod sweeps;
 mod trials;
 mod undo;
+mod users;
 
 #[cfg(test)]
 mod fleet_tests;
@@ -72,6 +94,7 @@ pub use rows::{
     Trial, TrialEnd,
 };
 pub use stops::StopRequest;
+pub use users::{Role, TokenRow, User};
 
 /// Why a storage call failed.
 #[derive(Debug, thiserror::Error)]

@@ -18,6 +18,8 @@ pub struct Search<'a> {
     pub cell: Option<&'a str>,
     /// The event's kind (audit only).
     pub kind: Option<&'a str>,
+    /// The person it was recorded for (audit only).
+    pub person: Option<&'a str>,
     /// From this time on (a stored timestamp or its prefix: `2026-12-18`).
     pub since: Option<&'a str>,
     /// Before this time.
@@ -52,6 +54,8 @@ pub struct AuditEntry {
     pub detail: String,
     pub at: String,
     pub by_whom: Option<String>,
+    /// The person (a logged-in user), where one was named.
+    pub person: Option<String>,
     pub session_name: String,
     pub robot_name: String,
 }
@@ -119,7 +123,7 @@ impl Storage {
     pub async fn audit(&self, q: &Search<'_>) -> Result<Vec<AuditEntry>> {
         let cell = q.cell.map(in_cell);
         crate::on!(self, pool => Ok(sqlx::query_as(
-            "SELECT e.id, e.session_id, e.kind, e.detail, e.at, e.by_whom,
+            "SELECT e.id, e.session_id, e.kind, e.detail, e.at, e.by_whom, e.person,
                     s.name AS session_name, r.name AS robot_name
              FROM session_events e JOIN sessions s ON s.id = e.session_id JOIN robots r ON r.id = s.robot_id
              WHERE ($1 IS NULL OR r.name LIKE $1 ESCAPE '\\')
@@ -128,6 +132,7 @@ impl Storage {
                AND ($4 IS NULL OR e.at >= $4)
                AND ($5 IS NULL OR e.at < $5)
                AND ($6 IS NULL OR r.name = $6)
+               AND ($8 IS NULL OR e.person = $8)
              ORDER BY e.id DESC LIMIT $7",
         )
         .bind(cell.as_deref())
@@ -137,6 +142,7 @@ impl Storage {
         .bind(q.until)
         .bind(q.robot)
         .bind(q.limit)
+        .bind(q.person)
         .fetch_all(pool)
         .await?))
     }

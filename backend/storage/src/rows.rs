@@ -153,6 +153,9 @@ pub struct Event {
     /// The server that recorded it (its cell, host and process); none
     /// before the fleet existed.
     pub by_whom: Option<String>,
+    /// The person it was recorded for (a logged-in user); none where
+    /// nobody logged in.
+    pub person: Option<String>,
 }
 
 /// A tuning-lab sweep (without its per-variant CSV).
