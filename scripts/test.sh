@@ -123,8 +123,11 @@ bash scripts/soak.sh --minutes 2 --seed 7
 # @playwright/test on Debian's chromium, each step a named test (ui: the
 # whole story of a session; operator: the page at the robot's side; login;
 # follow: the live view that follows the robot, Stop from another session's
-# view, the learner's figure, a held push, two tabs, Back, a reload).
-frontend/node_modules/.bin/playwright test --config frontend/playwright.config.mjs
+# view, the learner's figure, a held push, two tabs, Back, a reload;
+# library: the library and audit pages on two cells of a fleet, on a
+# throwaway PostgreSQL of their own (scripts/pg.sh gives SILC_PG_URL);
+# people: logins by name and password, what each role is shown.
+bash scripts/pg.sh frontend/node_modules/.bin/playwright test --config frontend/playwright.config.mjs
 
 # The recordings read by other implementations: the MCAP files by PyPI's
 # `mcap` reader and its Protobuf decoder, the rosbag2 bags by PyPI's

@@ -57,6 +57,10 @@ export type Samples = Schemas["SampleColumns"];
 export type Sample = Schemas["Sample"];
 /** A built-in scenario a session can start from. */
 export type Preset = Schemas["PresetOut"];
+/** An accepted path of the fleet's library. */
+export type LibraryEntry = Schemas["LibraryOut"];
+/** An event of the audit. */
+export type AuditEntry = With<Schemas["AuditOut"], { detail: Record<string, unknown> | null }>;
 /** Who the page is logged in as, and with which role. */
 export type Me = With<Schemas["MeOut"], { role: "viewer" | "operator" | "engineer" | "admin" }>;
 export type SessionIn = Schemas["SessionIn"];
@@ -158,6 +162,8 @@ export const api = {
   login: (body: { token: string } | { name: string; password: string }) => request<void>("POST", "/login", body),
   logout: () => request<void>("POST", "/logout", {}),
   me: () => request<Me>("GET", "/me"),
+  library: (q: URLSearchParams) => request<LibraryEntry[]>("GET", `/accepted-paths?${q}`),
+  audit: (q: URLSearchParams) => request<AuditEntry[]>("GET", `/events?${q}`),
   presets: () => request<Preset[]>("GET", "/presets"),
   robots: () => request<Robot[]>("GET", "/robots"),
   sessions: () => request<Session[]>("GET", "/sessions"),

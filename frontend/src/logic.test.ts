@@ -8,6 +8,7 @@ import { backoff } from "./live";
 import { request, ApiError } from "./api";
 import { cellColour, axisPosition, cellAt, describeCell, edgeNote, layout, runs, type SweepReport } from "./heatmap";
 import { allows } from "./roles";
+import { currentView, describeEvent } from "./library";
 
 describe("view", () => {
   it("round-trips world and canvas points and fits a box", () => {
@@ -411,5 +412,20 @@ describe("roles", () => {
     expect(allows("admin", "engineer")).toBe(true);
     expect(allows("engineer", "admin")).toBe(false);
     expect(allows("admin", "superuser")).toBe(false);
+  });
+});
+
+describe("library and audit", () => {
+  it("the URL names the page", () => {
+    expect(currentView("?view=library&q=glue")).toBe("library");
+    expect(currentView("?view=audit")).toBe("audit");
+    expect(currentView("?session=3")).toBe("session");
+    expect(currentView("?view=../../etc")).toBe("session");
+  });
+  it("an event says what was done", () => {
+    expect(describeEvent({ kind: "accept", detail: { version: 2, trial: 5 } })).toBe("accepted path v2");
+    expect(describeEvent({ kind: "stop_requested", detail: { trial: 3, station: "cell-b", by: "ana" } })).toBe("stopped trial 3 from cell-b");
+    expect(describeEvent({ kind: "trial_ended", detail: { trial: 1, status: "aborted" } })).toBe("trial 1 ended (aborted)");
+    expect(describeEvent({ kind: "something_new", detail: null })).toBe("something new");
   });
 });

@@ -9,6 +9,7 @@
 //   sessions.ts     sessions, trials live, history/replay, accept/reset/export
 //   form.ts         the new-session form
 //   frame.ts        the frame loop and its benchmark (`?bench`)
+//   library.ts      the library and the audit pages (?view=library, ?view=audit)
 //   login.ts        the login dialog (a name and password, or the server's token), who is logged in
 //   keys.ts         the keyboard shortcuts and their help overlay
 //
@@ -23,6 +24,7 @@ import { frameBench, startFrames } from "./frame";
 import { whenUnauthorized } from "./api";
 import { initKeys } from "./keys";
 import { initLab, resizeLab } from "./lab";
+import { currentView, initViews } from "./library";
 import { askLogin, initLogin, showWho } from "./login";
 import { initObstacleDialog } from "./obstacles";
 import { initParams } from "./params";
@@ -60,7 +62,10 @@ if (!new URLSearchParams(location.search).has("bench")) {
   showWho()
     .catch(showError)
     .finally(() => {
-      loadSessions().catch(showError);
+      // The library's and the audit's pages read their own lists; the
+      // export settings (the arms) serve the library's exports too.
+      if (currentView() === "session") loadSessions().catch(showError);
+      else initViews();
       loadArms().catch(showError);
     });
 }

@@ -30,9 +30,6 @@ pub const EVENT_POLL: Duration = Duration::from_millis(250);
 /// the database's answer and a control tick.
 pub const STOP_POLL: Duration = Duration::from_millis(50);
 
-/// Who asks for a stop where no person is named (no accounts).
-pub const ANONYMOUS_OPERATOR: &str = "the operator";
-
 impl AppState {
     /// Takes or renews robot `robot_id`'s lease; records whether this server
     /// holds it. On one station's SQLite file the lease is always this
@@ -127,7 +124,7 @@ impl AppState {
                 n,
                 silc_storage::person()
                     .as_deref()
-                    .unwrap_or(ANONYMOUS_OPERATOR),
+                    .unwrap_or(crate::roles::ANONYMOUS_OPERATOR),
                 self.station(),
             )
             .await?;

@@ -37,6 +37,7 @@ pub mod samples;
 pub mod sessions;
 pub mod state;
 pub mod sweeps;
+mod throttle;
 pub mod trial_pipeline;
 pub mod trial_run;
 mod trial_store;
@@ -159,7 +160,7 @@ impl Server {
             cell: config.cell.clone(),
             database_reachable: std::sync::atomic::AtomicBool::new(true),
             storage_outage_bound: config.storage_outage_bound,
-            throttle: login::Throttle::default(),
+            throttle: throttle::Throttle::default(),
         });
         let mut numbered: HashMap<&str, usize> = HashMap::new();
         for request in &config.robots {

@@ -8,10 +8,9 @@
 //! admin's, for one station. Failed logins are limited per name and per
 //! address.
 
-use std::collections::HashMap;
 use std::net::IpAddr;
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::time::Duration;
 
 use axum::extract::State;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
@@ -25,6 +24,7 @@ use crate::accounts::{self, LOGIN_PREFIX};
 use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::roles::{Principal, Role, Via};
 use crate::state::{AppRef, AppState};
+use crate::throttle::{FAILURES_PER_ADDRESS, FAILURES_PER_NAME};
 
 /// The one route of the API that answers without the token.
 pub const LOGIN_PATH: &str = "/api/v1/login";
@@ -34,15 +34,6 @@ pub const COOKIE: &str = "silc_token";
 pub const LOGIN_COOKIE: &str = "silc_login";
 /// How long a login lasts (a shift and some): log in again after it.
 pub const LOGIN_TTL: Duration = Duration::from_secs(12 * 3600);
-
-/// Failed logins allowed per name within [`FAILURE_WINDOW`].
-pub const FAILURES_PER_NAME: u32 = 5;
-/// Failed logins allowed per address within [`FAILURE_WINDOW`].
-pub const FAILURES_PER_ADDRESS: u32 = 20;
-/// The window the failures are counted in.
-pub const FAILURE_WINDOW: Duration = Duration::from_secs(60);
-/// The most names and addresses the limiter remembers (its memory bound).
-const THROTTLE_KEYS: usize = 10_000;
 
 /// Logging in: a person's name and password, or the server's token.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -76,41 +67,6 @@ pub struct MeOut {
 /// The address a request came from (the gate puts it in the request).
 #[derive(Debug, Clone, Copy)]
 pub struct ClientAddr(pub Option<IpAddr>);
-
-/// Failed logins per name and per address, within a window.
-#[derive(Debug, Default)]
-pub struct Throttle {
-    failures: Mutex<HashMap<String, (Instant, u32)>>,
-}
-
-impl Throttle {
-    /// How long `key` must wait before it may try again, if it must.
-    fn wait(&self, key: &str, allowed: u32) -> Option<Duration> {
-        let failures = self.failures.lock().expect("throttle lock");
-        let (since, n) = failures.get(key)?;
-        let left = FAILURE_WINDOW.checked_sub(since.elapsed())?;
-        (*n >= allowed).then_some(left)
-    }
-
-    fn fail(&self, key: String) {
-        let mut failures = self.failures.lock().expect("throttle lock");
-        if failures.len() >= THROTTLE_KEYS {
-            failures.retain(|_, (since, _)| since.elapsed() < FAILURE_WINDOW);
-            if failures.len() >= THROTTLE_KEYS {
-                failures.clear();
-            }
-        }
-        let entry = failures.entry(key).or_insert((Instant::now(), 0));
-        if entry.0.elapsed() >= FAILURE_WINDOW {
-            *entry = (Instant::now(), 0);
-        }
-        entry.1 += 1;
-    }
-
-    fn clear(&self, key: &str) {
-        self.failures.lock().expect("throttle lock").remove(key);
-    }
-}
 
 /// Whether `a` and `b` are equal, in time that does not depend on where
 /// they differ.

@@ -11,6 +11,9 @@ pub use silc_storage::Role;
 
 use crate::error::ApiError;
 
+/// Who asks where no person is named (no accounts, the server's token).
+pub const ANONYMOUS_OPERATOR: &str = "the operator";
+
 /// Who a request acts for.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Principal {
@@ -57,9 +60,7 @@ impl Principal {
 
     /// Who the audit and a stop name: the person, or `the operator`.
     pub fn who(&self) -> &str {
-        self.name
-            .as_deref()
-            .unwrap_or(crate::fleet::ANONYMOUS_OPERATOR)
+        self.name.as_deref().unwrap_or(ANONYMOUS_OPERATOR)
     }
 
     /// Refused unless this principal has `needed`: 403 naming it.

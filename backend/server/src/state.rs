@@ -119,7 +119,7 @@ pub struct AppState {
     /// How long a trial runs on while the database does not answer.
     pub storage_outage_bound: std::time::Duration,
     /// Failed logins per name and address.
-    pub throttle: crate::login::Throttle,
+    pub throttle: crate::throttle::Throttle,
 }
 
 /// Messages kept for a slow live client before it lags.

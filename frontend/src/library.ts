@@ -1,0 +1,190 @@
+// The library and the audit, each a page of its own (`?view=library`,
+// `?view=audit`): the fleet's accepted paths searched by name, cell, robot
+// and date, each linking to its session (its trials) and exported from
+// here; and who did what, where and when, filterable, each linking to the
+// session. Their filters are in the URL, so a search can be sent on.
+
+import { api, ApiError, type LibraryEntry, type AuditEntry } from "./api";
+import { exportFileName, exportQuery, plainMessage } from "./requests";
+import { $, say, showError } from "./state";
+
+/** The page the URL asks for: the session's (the default), the library or the audit. */
+export function currentView(search: string = location.search): "session" | "library" | "audit" {
+  const v = new URLSearchParams(search).get("view");
+  return v === "library" || v === "audit" ? v : "session";
+}
+
+/** The filters of `form` that are set, as a query (the URL's and the API's). */
+export function filterQuery(form: HTMLFormElement): URLSearchParams {
+  const q = new URLSearchParams();
+  for (const el of Array.from(form.elements) as HTMLInputElement[]) {
+    if (!el.name || el.value.trim() === "") continue;
+    q.set(el.name, el.value.trim());
+  }
+  return q;
+}
+
+/** Fills `form` from the URL's query. */
+function fillFrom(form: HTMLFormElement, q: URLSearchParams): void {
+  for (const el of Array.from(form.elements) as HTMLInputElement[]) {
+    if (el.name && q.has(el.name)) el.value = q.get(el.name)!;
+  }
+}
+
+function cell(text: string, title?: string): HTMLTableCellElement {
+  const td = document.createElement("td");
+  td.textContent = text;
+  if (title) td.title = title;
+  return td;
+}
+
+function sessionLink(id: number, name: string): HTMLTableCellElement {
+  const td = document.createElement("td");
+  const a = document.createElement("a");
+  a.href = `?session=${id}`;
+  a.textContent = name;
+  a.title = `Open session ${id}: its trials, its accepted paths`;
+  td.append(a);
+  return td;
+}
+
+/** Shows the page the URL asks for, and fills it. */
+export function initViews(): void {
+  const view = currentView();
+  document.body.dataset.view = view;
+  $("library-view").hidden = view !== "library";
+  $("audit-view").hidden = view !== "audit";
+  for (const m of document.querySelectorAll<HTMLElement>("main.layout")) m.hidden = view !== "session";
+  const search = (id: string, run: (q: URLSearchParams) => Promise<void>) => {
+    const form = $<HTMLFormElement>(id);
+    fillFrom(form, new URLSearchParams(location.search));
+    form.addEventListener("submit", (e) => {
+      e.preventDefault();
+      const q = filterQuery(form);
+      history.replaceState(null, "", `?view=${view}${q.size ? `&${q}` : ""}`);
+      run(q).catch(showError);
+    });
+    run(filterQuery(form)).catch(showError);
+  };
+  if (view === "library") search("library-form", showLibrary);
+  if (view === "audit") search("audit-form", showAudit);
+}
+
+async function showLibrary(q: URLSearchParams): Promise<void> {
+  const error = $("library-error");
+  error.textContent = "";
+  let found: LibraryEntry[];
+  try {
+    found = await api.library(q);
+  } catch (e) {
+    if (e instanceof ApiError) error.textContent = plainMessage(e.message, e.field);
+    throw e;
+  }
+  const body = $<HTMLTableElement>("library-table").tBodies[0];
+  body.replaceChildren(
+    ...found.map((p) => {
+      const tr = document.createElement("tr");
+      tr.dataset.path = String(p.id);
+      const name = p.name ? `“${p.name}” v${p.version}` : `v${p.version}`;
+      tr.append(
+        cell(p.created_at.replace("T", " ").replace(/\.\d+Z$/, "")),
+        cell(name, p.comment ?? undefined),
+        sessionLink(p.session_id, p.session_name),
+        cell(p.robot_name),
+        cell(p.trial_number != null ? `#${p.trial_number}` : "–"),
+        exportCell(p),
+      );
+      return tr;
+    }),
+  );
+  $("library-count").textContent = found.length === 0 ? "No accepted path matches." : `${found.length} accepted path(s), newest first.`;
+}
+
+/** A format and a Download for one accepted path (the export form's other settings: speed, frame, arm). */
+function exportCell(p: LibraryEntry): HTMLTableCellElement {
+  const td = document.createElement("td");
+  td.dataset.needs = "engineer";
+  const format = document.createElement("select");
+  format.setAttribute("aria-label", `Export format of accepted path ${p.id}`);
+  for (const [v, label] of [["json", "JSON"], ["csv", "CSV"], ["ros2-path", "ROS 2 path"], ["urscript", "URScript"]]) {
+    format.append(Object.assign(document.createElement("option"), { value: v, textContent: label }));
+  }
+  const go = document.createElement("button");
+  go.type = "button";
+  go.textContent = "Download";
+  go.addEventListener("click", () => exportPath(p, format.value).catch(showError));
+  td.append(format, " ", go);
+  return td;
+}
+
+async function exportPath(p: LibraryEntry, format: string): Promise<void> {
+  const form = $<HTMLFormElement>("export-form");
+  const v = (n: string) => (n === "format" ? format : ((form.elements.namedItem(n) as HTMLInputElement | null)?.value ?? ""));
+  const res = await fetch(`/api/v1/accepted-paths/${p.id}/export?${exportQuery(v)}`);
+  if (!res.ok) {
+    const body = await res.json().catch(() => null);
+    $("library-error").textContent = body?.error?.message ?? `export refused (${res.status})`;
+    return;
+  }
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(await res.blob());
+  link.download = exportFileName(p.session_id, p.version, format, v("arm"));
+  link.click();
+  URL.revokeObjectURL(link.href);
+  say(`exported accepted path ${p.name ?? ""} v${p.version} of ${p.session_name} as ${format} (${link.download})`);
+}
+
+/** What an audit entry says was done, in words. */
+export function describeEvent(e: Pick<AuditEntry, "kind" | "detail">): string {
+  const d = (e.detail ?? {}) as Record<string, unknown>;
+  const n = d.trial ?? d.number;
+  switch (e.kind) {
+    case "accept":
+      return `accepted path v${d.version ?? "?"}${d.name ? ` “${d.name}”` : ""}`;
+    case "trial_started":
+      return `started trial ${n ?? "?"}`;
+    case "trial_ended":
+      return `trial ${n ?? "?"} ended${d.status ? ` (${d.status})` : ""}`;
+    case "trial_discarded":
+      return `discarded trial ${n ?? "?"}`;
+    case "stop_requested":
+      return `stopped trial ${n ?? "?"} from ${d.station ?? "another cell"}`;
+    case "parameters":
+      return "changed the parameters";
+    case "obstacle":
+      return "changed the obstacles";
+    case "created":
+      return "created the session";
+    default:
+      return e.kind.replace(/_/g, " ");
+  }
+}
+
+async function showAudit(q: URLSearchParams): Promise<void> {
+  const error = $("audit-error");
+  error.textContent = "";
+  let found: AuditEntry[];
+  try {
+    found = await api.audit(q);
+  } catch (e) {
+    if (e instanceof ApiError) error.textContent = plainMessage(e.message, e.field);
+    throw e;
+  }
+  const body = $<HTMLTableElement>("audit-table").tBodies[0];
+  body.replaceChildren(
+    ...found.map((e) => {
+      const tr = document.createElement("tr");
+      tr.dataset.event = String(e.id);
+      tr.append(
+        cell(e.at.replace("T", " ").replace(/Z$/, "")),
+        cell(e.person ?? "–", e.person ? undefined : "nobody logged in (an open station, the server's token, or the server itself)"),
+        cell(describeEvent(e), JSON.stringify(e.detail)),
+        sessionLink(e.session_id, e.session_name),
+        cell(e.robot_name),
+        cell((e.by ?? "–").split(" (")[0], e.by ?? undefined),
+      );
+      return tr;
+    }),
+  );
+  $("audit-count").textContent = found.length === 0 ? "Nothing matches." : `${found.length} event(s), newest first.`;
+}
