@@ -119,7 +119,7 @@ test("at 1024×768 Stop is on screen and on top; Escape stops; a banner keeps th
   const onTop = await page.evaluate(() => {
     const b = document.getElementById("stop").getBoundingClientRect();
     const el = document.elementFromPoint(b.left + b.width / 2, b.top + b.height / 2);
-    return b.top >= 0 && b.bottom <= innerHeight && !!el?.closest("#stop");
+    return b.top >= 0 && b.bottom <= innerHeight && b.left >= 0 && b.right <= innerWidth && !!el?.closest("#stop");
   });
   assert.ok(onTop, "Stop is visible and on top after scrolling at 1024×768");
   const chart = await page.locator("#force-time").boundingBox();

@@ -265,11 +265,33 @@ fn logins_and_tokens_name_the_person_and_end_when_the_account_is_disabled() {
         &json!({"name": "erin", "password": "a good password"}),
     );
     assert_eq!(status, 401);
+    // A live view opened by oscar's login ends when his account is
+    // disabled (within its recheck, 2 s).
+    let mut req = tungstenite::client::IntoClientRequest::into_client_request(format!(
+        "ws://{a}/api/v1/sessions/{sid}/live"
+    ))
+    .unwrap();
+    req.headers_mut().insert("Cookie", cookie.parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
     let (ok, _, _) = silc_user(&db, &["disable", "oscar"], "");
     assert!(ok);
     assert_eq!(
         http_json(a, "GET", "/api/v1/me", &[("Cookie", &cookie)]).0,
         401
+    );
+    let disabled = Instant::now();
+    let said = loop {
+        match ws.read() {
+            Ok(tungstenite::Message::Text(t)) if t.contains("\"error\"") => break t.to_string(),
+            Ok(_) => {}
+            Err(e) => panic!("the stream ended without a word: {e}"),
+        }
+    };
+    assert!(said.contains("unauthorized"), "{said}");
+    assert!(
+        disabled.elapsed() < Duration::from_secs(4),
+        "{:?}",
+        disabled.elapsed()
     );
     silc_user(&db, &["enable", "oscar"], "");
     // Enabled again, an ended login stays ended; a revoked token too.

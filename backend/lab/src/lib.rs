@@ -5,12 +5,15 @@
 //!
 //! - [`model`]: the session and its variants;
 //! - [`estimate`]: the environment `ke(s)`, `x0(s)` from a session's trials;
+//! - [`identify`]: how a robot realises its reference (delay, lag) and its
+//!   force sensor at rest (bias, noise, drift);
 //! - [`cpu`], [`gpu`]: the two paths, which compute the same thing;
 //! - [`sweep`]: a sweep's variants, its heat map and its recommendation.
 
 pub mod cpu;
 pub mod estimate;
 pub mod gpu;
+pub mod identify;
 pub mod lanes;
 pub mod model;
 pub mod outcome;

@@ -151,13 +151,10 @@ pub async fn live(
     q: Result<Query<LiveQuery>, axum::extract::rejection::QueryRejection>,
     ws: WebSocketUpgrade,
     axum::Extension(principal): axum::Extension<crate::roles::Principal>,
+    headers: axum::http::HeaderMap,
 ) -> Result<Response, ApiError> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
-    // Watching is a viewer's; pushing the robot an operator's.
-    let pushes = principal
-        .require(crate::roles::Role::Operator, "pushing the robot")
-        .err()
-        .map(|e| e.message);
+    let who = Who::of(principal, &headers);
     let session = state.storage.session(id).await?;
     let rate = q.rate_hz.unwrap_or(100.0);
     if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
@@ -168,7 +165,60 @@ pub async fn live(
     Ok(ws
         .max_message_size(MAX_MESSAGE)
         .max_frame_size(MAX_MESSAGE)
-        .on_upgrade(move |socket| run(socket, state, id, (rate, threshold), pushes, rx)))
+        .on_upgrade(move |socket| run(socket, state, id, (rate, threshold), who, rx)))
+}
+
+/// How often a stream opened by a person's login or token asks whether it
+/// still holds (disabled, logged out, revoked: the stream ends).
+const LOGIN_RECHECK: Duration = Duration::from_secs(2);
+
+/// Who opened a stream: whether they may push, and the login or token to
+/// check again while it lasts.
+struct Who {
+    /// Why a push is refused (watching is a viewer's, pushing an
+    /// operator's).
+    refused_push: Option<String>,
+    /// The credentials a person opened it with, and their name.
+    person: Option<(axum::http::HeaderMap, Option<String>)>,
+}
+
+impl Who {
+    fn of(principal: crate::roles::Principal, headers: &axum::http::HeaderMap) -> Self {
+        use crate::roles::Via;
+        let refused_push = principal
+            .require(crate::roles::Role::Operator, "pushing the robot")
+            .err()
+            .map(|e| e.message);
+        let person = matches!(principal.via, Via::Login | Via::UserToken).then(|| {
+            let mut kept = axum::http::HeaderMap::new();
+            for name in [
+                axum::http::header::AUTHORIZATION,
+                axum::http::header::COOKIE,
+            ] {
+                for v in headers.get_all(&name) {
+                    kept.append(name.clone(), v.clone());
+                }
+            }
+            (kept, principal.name)
+        });
+        Self {
+            refused_push,
+            person,
+        }
+    }
+
+    /// Why the stream must end now, if it must: the person's login or
+    /// token no longer holds (a database that does not answer ends
+    /// nothing).
+    async fn ended(&self, state: &AppState) -> Option<String> {
+        let (headers, name) = self.person.as_ref()?;
+        match crate::login::principal(state, state.token.as_deref(), headers).await {
+            Ok(p) if &p.name == name => None,
+            Err(e) if e.status == axum::http::StatusCode::SERVICE_UNAVAILABLE => None,
+            Ok(_) => Some("the login changed: open the live view again".into()),
+            Err(e) => Some(e.message),
+        }
+    }
 }
 
 async fn run(
@@ -176,7 +226,7 @@ async fn run(
     state: Arc<AppState>,
     session_id: i64,
     (rate_hz, threshold): (f64, f64),
-    refused_push: Option<String>,
+    who: Who,
     mut rx: tokio::sync::broadcast::Receiver<Arc<Live>>,
 ) {
     let mut follower = Follower {
@@ -189,6 +239,8 @@ async fn run(
     };
     let mut pushes = 0u32;
     let mut window = Instant::now();
+    let mut recheck = tokio::time::interval(LOGIN_RECHECK);
+    recheck.tick().await;
     // A message taken from the stream while gathering sample batches.
     let mut pending: Option<Result<Arc<Live>, RecvError>> = None;
     loop {
@@ -211,6 +263,13 @@ async fn run(
                     }
                 }
             }
+            _ = recheck.tick(), if who.person.is_some() => {
+                if let Some(why) = who.ended(&state).await {
+                    let _ = socket.send(Message::Text(error_message("unauthorized", None, &why).into())).await;
+                    let _ = socket.send(Message::Close(None)).await;
+                    return;
+                }
+            }
             incoming = socket.recv() => {
                 let Some(Ok(msg)) = incoming else { return };
                 let reply = match msg {
@@ -220,7 +279,7 @@ async fn run(
                             pushes = 0;
                         }
                         pushes += 1;
-                        if let Some(why) = &refused_push {
+                        if let Some(why) = &who.refused_push {
                             Some(error_message("forbidden", None, why))
                         } else if pushes > PUSHES_PER_SECOND {
                             Some(error_message("rate_limited", None, &format!("at most {PUSHES_PER_SECOND} pushes a second")))
