@@ -376,3 +376,56 @@ fn a_sweep_draws_its_progress_on_a_terminal_and_none_on_a_pipe() {
     assert!(shown.contains("sweep [") && shown.contains('%'), "{shown}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
+    let out = silc(&[
+        "tune",
+        "--scenario",
+        "teach-one-obstacle",
+        "--delay-ms",
+        "40",
+        "--lag-ms",
+        "30",
+        "--bias-n",
+        "0.5",
+        "--noise-n",
+        "0.3",
+        "--trials",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = &v["report"];
+    assert!(report["candidates"].as_u64().unwrap() > 50, "{report}");
+    assert_eq!(report["model"]["delay_s"], 0.04);
+    let tuned = &v["scenario"];
+    assert_eq!(
+        tuned["name"], "teach-one-obstacle",
+        "the scenario, tuned: {v}"
+    );
+    let lr = tuned["learning_rate_m_n"].as_f64().unwrap();
+    assert_eq!(
+        lr,
+        report["recommended"]["candidate"]["learning_rate_m_n"]
+            .as_f64()
+            .unwrap()
+    );
+    for (flag, value) in [
+        ("--delay-ms", "90"),
+        ("--noise-n", "-1"),
+        ("--trials", "1"),
+        ("--bandwidth-hz", "0"),
+    ] {
+        let given = format!("{flag}={value}");
+        let out = silc(&["tune", "--scenario", "teach-one-obstacle", &given]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{flag}: {err}");
+    }
+}

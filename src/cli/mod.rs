@@ -11,6 +11,7 @@ mod serve;
 mod simulate;
 mod sweep;
 mod teach;
+mod tune;
 mod user;
 
 use clap::{Parser, Subcommand};
@@ -44,6 +45,10 @@ enum Command {
     /// The tuning lab: thousands of variants of a scenario at once (GPU or
     /// CPU); sweep.csv, the heat map sweep.png and a recommended λ.
     Sweep(sweep::Args),
+    /// The learner's parameters for a robot as it responds (delay, lag,
+    /// force sensor): tried on the simulator's model of it and on models
+    /// 30 % off; the recommendation beside the scenario's own.
+    Tune(tune::Args),
     /// The database: copy a station's history into the fleet's.
     Db(db::Args),
     /// The people who may use the server: accounts, roles, passwords and
@@ -76,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Teach(args) => teach::run(args),
         Command::RobotSim(args) => robot_sim::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Tune(args) => tune::run(args),
         Command::Db(args) => db::run(args),
         Command::User(args) => user::run(args),
         Command::Openapi => {

@@ -6,7 +6,8 @@
 //! - [`model`]: the session and its variants;
 //! - [`estimate`]: the environment `ke(s)`, `x0(s)` from a session's trials;
 //! - [`identify`]: how a robot realises its reference (delay, lag) and its
-//!   force sensor at rest (bias, noise, drift);
+//!   force sensor at rest (bias, noise, drift); [`tune`]: the learner's
+//!   parameters for the robot so identified;
 //! - [`cpu`], [`gpu`]: the two paths, which compute the same thing;
 //! - [`sweep`]: a sweep's variants, its heat map and its recommendation.
 
@@ -20,6 +21,7 @@ pub mod outcome;
 pub mod rng;
 pub mod sweep;
 mod trial;
+pub mod tune;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 

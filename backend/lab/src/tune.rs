@@ -1,0 +1,363 @@
+//! Tuning a session for the robot as identified ([`crate::identify`]):
+//! its delay, its position controller's lag and its force sensor put into
+//! the simulator's model of a real cell (`Realism`), the learner's
+//! parameters that matter for them — λ, the phase lead, the in-trial
+//! share, the dead band, the gain decay (and a tare of a biased sensor) —
+//! tried on a grid, each on the
+//! model and on models ±30 % off in delay and lag; the recommendation is
+//! the set whose true force error falls furthest fastest with none of those
+//! models oscillating, diverging or tripping a limit. The second step of
+//! auto-tuning (the session's option and its UI are the third).
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use silc_sim::{Method, Realism, RunOptions, ScenarioConfig};
+
+use crate::LabError;
+use crate::identify::{Lag, Sensor};
+
+/// The robot as identified: what the tuner's model of it is made of.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotModel {
+    pub delay_s: f64,
+    pub lag: Lag,
+    /// The force sensor at rest, where it was read.
+    pub sensor: Option<Sensor>,
+}
+
+impl RobotModel {
+    /// The simulator's real cell for this robot, its delay and lag scaled
+    /// (a model error), on top of `base` (its sensor's low-pass kept). The
+    /// lag becomes the simulator's critically damped controller with the
+    /// same whole time constant (`2/ω`). The delay is held to the
+    /// simulator's bound.
+    fn realism(&self, base: &Realism, delay_scale: f64, lag_scale: f64) -> Realism {
+        let lag = self.lag.time_constant_s() * lag_scale;
+        Realism {
+            latency_s: (self.delay_s * delay_scale).min(silc_sim::realism::MAX_LATENCY_S),
+            controller_bandwidth_hz: (lag > 0.0).then(|| 2.0 / lag / std::f64::consts::TAU),
+            force_bias_n: self.sensor.map_or(base.force_bias_n, |s| s.bias_n),
+            force_lowpass_hz: base.force_lowpass_hz,
+        }
+    }
+}
+
+/// One set of the learner's parameters the tuner tries.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    pub learning_rate_m_n: f64,
+    /// The target impedance's damping (N·s/m): through a delay, a soft
+    /// impedance's own mode rings unless damped.
+    pub damping_n_s_m: f64,
+    pub learning_lead_s: Option<f64>,
+    pub in_trial_feedback: Option<f64>,
+    pub force_deadband_n: Option<f64>,
+    pub gain_decay_after_trials: Option<f64>,
+    /// The sensor tared at each trial's start (s of it), where the robot
+    /// showed a bias at rest.
+    pub force_tare_s: Option<f64>,
+}
+
+impl Candidate {
+    /// `config` with this candidate's parameters.
+    pub fn apply(&self, config: &ScenarioConfig) -> ScenarioConfig {
+        let mut c = config.clone();
+        c.learning_rate_m_n = self.learning_rate_m_n;
+        c.impedance.damping_n_s_m = self.damping_n_s_m;
+        c.robustness.learning_lead_s = self.learning_lead_s;
+        c.robustness.in_trial_feedback = self.in_trial_feedback;
+        c.robustness.force_deadband_n = self.force_deadband_n;
+        c.robustness.gain_decay_after_trials = self.gain_decay_after_trials;
+        c.robustness.force_tare_s = self.force_tare_s;
+        c
+    }
+}
+
+/// How one candidate did on the model and on the models off by ±30 %.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scored {
+    pub candidate: Candidate,
+    /// The true mean |f − fd| of each trial on the model itself (N).
+    pub true_error_n: Vec<f64>,
+    /// The worst, over the models, of trial `k`'s error over trial 1's.
+    pub worst_ratio: Vec<f64>,
+    /// Whether every model learned without oscillating, diverging or
+    /// stopping at a limit.
+    pub safe: bool,
+    /// Why not, where it is not.
+    pub why_not: Option<String>,
+}
+
+/// What the tuner found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TuneReport {
+    pub model: RobotModel,
+    /// The recommended set, and how it did; `None` where no candidate was
+    /// safe on every model.
+    pub recommended: Option<Scored>,
+    /// The session's own parameters on the same models.
+    pub current: Scored,
+    /// Every candidate tried.
+    pub candidates: usize,
+}
+
+/// The models a candidate must learn on: the identified one, and its delay
+/// and lag each 30 % short and long.
+const MODEL_ERRORS: [(f64, f64); 5] = [(1.0, 1.0), (0.7, 1.0), (1.3, 1.0), (1.0, 0.7), (1.0, 1.3)];
+
+/// A bias at rest above this (N) is tared at each trial's start: learned
+/// from, it would be pushed against for ever.
+const TARE_ABOVE_N: f64 = 0.05;
+/// How long the tare averages at a trial's start (s).
+const TARE_S: f64 = 0.2;
+
+/// A trial's error may rise above the last by this share at most, past
+/// the first trials, before the learning counts as oscillating.
+const RISE: f64 = 0.1;
+
+/// The session's own parameters, as a candidate.
+fn current(config: &ScenarioConfig) -> Candidate {
+    let r = &config.robustness;
+    Candidate {
+        learning_rate_m_n: config.learning_rate_m_n,
+        damping_n_s_m: config.impedance.damping_n_s_m,
+        learning_lead_s: r.learning_lead_s,
+        in_trial_feedback: r.in_trial_feedback,
+        force_deadband_n: r.force_deadband_n,
+        gain_decay_after_trials: r.gain_decay_after_trials,
+        force_tare_s: r.force_tare_s,
+    }
+}
+
+/// The first stage's candidates: λ a quarter to four times the session's,
+/// the damping the session's or 10 or 50 times it, the session's
+/// robustness with the sensor tared where it showed a bias.
+pub fn stage_one(config: &ScenarioConfig, model: &RobotModel) -> Vec<Candidate> {
+    let biased = model.sensor.is_some_and(|s| s.bias_n.abs() > TARE_ABOVE_N);
+    let own = current(config);
+    let tare = own.force_tare_s.or(biased.then_some(TARE_S));
+    let mut out = Vec::new();
+    for scale in [0.25, 0.5, 1.0, 2.0, 4.0] {
+        for damping in [1.0, 10.0, 50.0] {
+            out.push(Candidate {
+                learning_rate_m_n: own.learning_rate_m_n * scale,
+                damping_n_s_m: own.damping_n_s_m * damping,
+                force_tare_s: tare,
+                ..own
+            });
+        }
+    }
+    out
+}
+
+/// The second stage's, around `best` of the first: λ half to twice it;
+/// the lead none or the robot's delay and lag; the in-trial share the
+/// paper's, half, or none; the dead band the session's or one that covers
+/// the sensor's noise and drift; the gain decay off or after 5 trials.
+pub fn stage_two(config: &ScenarioConfig, model: &RobotModel, best: &Candidate) -> Vec<Candidate> {
+    let lead = model.delay_s + model.lag.time_constant_s();
+    let leads = [None, (lead > 0.0).then_some(lead.min(1.0))];
+    let noise_band = model.sensor.map(|s| 2.5 * s.noise_n + s.drift_n);
+    let own_band = config.robustness.force_deadband_n;
+    let bands = [own_band, noise_band.or(own_band)];
+    let mut out = Vec::new();
+    for scale in [0.5, 1.0, 2.0] {
+        for lead in leads {
+            for share in [None, Some(0.5), Some(0.0)] {
+                for band in bands {
+                    for decay in [None, Some(5.0)] {
+                        let c = Candidate {
+                            learning_rate_m_n: best.learning_rate_m_n * scale,
+                            learning_lead_s: lead,
+                            in_trial_feedback: share,
+                            force_deadband_n: band,
+                            gain_decay_after_trials: decay,
+                            ..*best
+                        };
+                        if !out.contains(&c) {
+                            out.push(c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Tunes `config` (a session's scenario: its world, path and parameters)
+/// for the robot `model`, over `trials` trials.
+///
+/// # Errors
+/// The scenario cannot be run.
+pub fn tune(
+    config: &ScenarioConfig,
+    model: &RobotModel,
+    trials: usize,
+) -> Result<TuneReport, LabError> {
+    let run = |all: &[Candidate]| -> Result<Vec<Scored>, LabError> {
+        all.par_iter()
+            .map(|c| score(config, model, c, trials))
+            .collect()
+    };
+    let best = |scored: &[Scored]| {
+        scored
+            .iter()
+            .filter(|s| s.safe)
+            .min_by(|a, b| rank(a).total_cmp(&rank(b)))
+            .cloned()
+    };
+    // λ and the damping first, then the robustness tools around the best.
+    let first = run(&stage_one(config, model))?;
+    let own = current(config);
+    let around = best(&first).map_or(own, |s| s.candidate);
+    let second = run(&stage_two(config, model, &around))?;
+    let candidates = first.len() + second.len();
+    let mut all = first;
+    all.extend(second);
+    Ok(TuneReport {
+        model: *model,
+        recommended: best(&all),
+        current: score(config, model, &own, trials)?,
+        candidates,
+    })
+}
+
+/// How good a safe candidate is (lower is better): the sum of the worst
+/// model's error ratio over the trials after the first — fast and far.
+fn rank(s: &Scored) -> f64 {
+    s.worst_ratio.iter().skip(1).sum()
+}
+
+/// `candidate` on every model.
+fn score(
+    config: &ScenarioConfig,
+    model: &RobotModel,
+    candidate: &Candidate,
+    trials: usize,
+) -> Result<Scored, LabError> {
+    let mut true_error_n = Vec::new();
+    let mut worst_ratio = vec![0.0f64; trials];
+    let mut why_not = None;
+    for (k, &(delay, lag)) in MODEL_ERRORS.iter().enumerate() {
+        let mut c = candidate.apply(config);
+        c.realism = model.realism(&config.realism, delay, lag);
+        if let Some(s) = model.sensor {
+            c.force_noise_n = s.noise_n;
+        }
+        let report = silc_sim::run(
+            &c,
+            Method::Silc,
+            RunOptions {
+                iterations: Some(trials),
+                ..RunOptions::default()
+            },
+        )?;
+        let errors: Vec<f64> = report
+            .iterations
+            .iter()
+            .map(|i| i.true_mean_abs_force_error_n)
+            .collect();
+        if let Some(i) = report.iterations.iter().find(|i| i.status != "completed") {
+            why_not.get_or_insert_with(|| {
+                format!(
+                    "trial {} {} on the model with {:.0} % of the delay and {:.0} % of the lag: {}",
+                    i.iteration,
+                    i.status,
+                    delay * 100.0,
+                    lag * 100.0,
+                    i.abort_reason.as_deref().unwrap_or("")
+                )
+            });
+        }
+        if let Some(j) = rises(&errors) {
+            why_not.get_or_insert_with(|| {
+                format!(
+                    "the error rose again at trial {j} on the model with {:.0} % of the delay and {:.0} % of the lag",
+                    delay * 100.0,
+                    lag * 100.0
+                )
+            });
+        }
+        let first = errors.first().copied().unwrap_or(f64::NAN).max(1e-12);
+        for (w, e) in worst_ratio.iter_mut().zip(&errors) {
+            *w = w.max(e / first);
+        }
+        if k == 0 {
+            true_error_n = errors;
+        }
+    }
+    Ok(Scored {
+        candidate: *candidate,
+        true_error_n,
+        worst_ratio,
+        safe: why_not.is_none(),
+        why_not,
+    })
+}
+
+/// The first trial (from 1) whose error rose above the one before by more
+/// than [`RISE`] of trial 1's, past the first two: learning that rings.
+fn rises(errors: &[f64]) -> Option<usize> {
+    let first = *errors.first()?;
+    errors
+        .windows(2)
+        .enumerate()
+        .skip(1)
+        .find(|(_, w)| !w[1].is_finite() || w[1] - w[0] > RISE * first)
+        .map(|(j, _)| j + 2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rise_past_the_start_counts_and_a_fall_does_not() {
+        assert_eq!(rises(&[1.0, 0.5, 0.3, 0.2]), None);
+        assert_eq!(rises(&[1.0, 0.5, 0.7, 0.2]), Some(3));
+        assert_eq!(rises(&[1.0, 0.5, 0.55, 0.2]), None);
+        assert_eq!(rises(&[1.0, 0.5, f64::NAN]), Some(3));
+    }
+
+    #[test]
+    fn the_candidates_cover_the_robot_and_none_twice() {
+        let config = silc_sim::built_in("teach-one-obstacle").unwrap();
+        let model = RobotModel {
+            delay_s: 0.04,
+            lag: Lag::First { tau_s: 0.03 },
+            sensor: Some(Sensor {
+                bias_n: 0.5,
+                noise_n: 0.3,
+                drift_n: 0.0,
+            }),
+        };
+        let one = stage_one(&config, &model);
+        assert_eq!(one.len(), 15);
+        assert!(
+            one.iter().all(|c| c.force_tare_s == Some(0.2)),
+            "a bias is tared"
+        );
+        assert!(
+            one.iter()
+                .any(|c| c.damping_n_s_m == 50.0 * config.impedance.damping_n_s_m)
+        );
+        let two = stage_two(&config, &model, &one[7]);
+        assert!(two.len() >= 48, "{}", two.len());
+        assert!(two.iter().any(|c| c.learning_lead_s == Some(0.07)));
+        assert!(two.iter().any(|c| c.force_deadband_n == Some(0.75)));
+        assert!(two.iter().all(|c| c.damping_n_s_m == one[7].damping_n_s_m));
+        for (i, a) in two.iter().enumerate() {
+            assert!(!two[i + 1..].contains(a));
+        }
+        let r = model.realism(&config.realism, 1.3, 1.0);
+        assert!(
+            (r.latency_s - 0.05).abs() < 1e-12,
+            "held to the simulator's bound"
+        );
+        // The same whole time constant: 2/ω = 30 ms.
+        let w = std::f64::consts::TAU * r.controller_bandwidth_hz.unwrap();
+        assert!((2.0 / w - 0.03).abs() < 1e-12);
+        assert_eq!(r.force_bias_n, 0.5);
+    }
+}

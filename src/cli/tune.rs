@@ -1,0 +1,136 @@
+//! `silc tune`: the learner's parameters for a robot as it responds (its
+//! delay, its position controller's lag, its force sensor), tried on the
+//! simulator's model of it and on models 30 % off; what is recommended,
+//! beside the scenario's own, and the scenario with it applied.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use silc_lab::identify::{Lag, Sensor};
+use silc_lab::tune::{RobotModel, Scored, tune};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A built-in scenario (see `silc simulate --help`).
+    #[arg(long, required_unless_present = "config", conflicts_with = "config")]
+    scenario: Option<String>,
+    /// A scenario file in JSON (.json) or TOML (.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The robot's loop delay (ms, 0 to 50).
+    #[arg(long, default_value = "0")]
+    delay_ms: f64,
+    /// Its position controller's lag as a first-order time constant (ms).
+    #[arg(long, default_value = "0", conflicts_with = "bandwidth_hz")]
+    lag_ms: f64,
+    /// Or as a critically damped controller's bandwidth (Hz).
+    #[arg(long)]
+    bandwidth_hz: Option<f64>,
+    /// The force sensor's bias at rest (N).
+    #[arg(long, default_value = "0")]
+    bias_n: f64,
+    /// The force sensor's noise at rest (N, a standard deviation).
+    #[arg(long, default_value = "0")]
+    noise_n: f64,
+    /// Trials to judge each candidate over (2 to 30).
+    #[arg(long, default_value = "8")]
+    trials: usize,
+    /// Print the report as JSON (with the scenario, tuned, under `scenario`).
+    #[arg(long)]
+    json: bool,
+}
+
+fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> anyhow::Result<f64> {
+    if !(v.is_finite() && (lo..=hi).contains(&v)) {
+        bail!("--{name}: must be within {lo} to {hi}, got {v}");
+    }
+    Ok(v)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let config = super::simulate::load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    let delay_s = finite_in("delay-ms", args.delay_ms, 0.0, 50.0)? / 1e3;
+    let lag = match args.bandwidth_hz {
+        Some(f) => {
+            let tau = 1.0 / (std::f64::consts::TAU * finite_in("bandwidth-hz", f, 0.1, 1000.0)?);
+            Lag::Second {
+                tau1_s: tau,
+                tau2_s: tau,
+            }
+        }
+        None if args.lag_ms > 0.0 => Lag::First {
+            tau_s: finite_in("lag-ms", args.lag_ms, 0.0, 1000.0)? / 1e3,
+        },
+        None => Lag::None,
+    };
+    let bias = finite_in("bias-n", args.bias_n, -100.0, 100.0)?;
+    let noise = finite_in("noise-n", args.noise_n, 0.0, 100.0)?;
+    if !(2..=30).contains(&args.trials) {
+        bail!("--trials: 2 to 30, got {}", args.trials);
+    }
+    let model = RobotModel {
+        delay_s,
+        lag,
+        sensor: (bias != 0.0 || noise != 0.0).then_some(Sensor {
+            bias_n: bias,
+            noise_n: noise,
+            drift_n: 0.0,
+        }),
+    };
+    eprintln!(
+        "tuning on the robot's model: about 90 candidates, each on five models, {} trials each…",
+        args.trials
+    );
+    let report = tune(&config, &model, args.trials)?;
+    if args.json {
+        let tuned = report
+            .recommended
+            .as_ref()
+            .map(|r| r.candidate.apply(&config));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({"report": report, "scenario": tuned})
+            )?
+        );
+        return Ok(());
+    }
+    println!(
+        "{} candidates on the model and four models 30 % off (delay, lag)",
+        report.candidates
+    );
+    line("the scenario's own", &report.current);
+    match &report.recommended {
+        Some(r) => {
+            line("recommended", r);
+            let c = &r.candidate;
+            let opt = |v: Option<f64>| v.map_or_else(|| "off".to_owned(), |v| format!("{v}"));
+            println!(
+                "  λ {} m/N, damping {} N·s/m, lead {} s, in-trial share {}, dead band {} N, gain decay after {} trials, tare {} s",
+                c.learning_rate_m_n,
+                c.damping_n_s_m,
+                opt(c.learning_lead_s),
+                opt(c.in_trial_feedback),
+                opt(c.force_deadband_n),
+                opt(c.gain_decay_after_trials),
+                opt(c.force_tare_s)
+            );
+        }
+        None => println!(
+            "no candidate learned on every model without ringing or a limit: nothing recommended"
+        ),
+    }
+    Ok(())
+}
+
+fn line(what: &str, s: &Scored) {
+    let e = &s.true_error_n;
+    let fall = e.get(4).map_or(f64::NAN, |e5| 100.0 * (1.0 - e5 / e[0]));
+    println!(
+        "{what:<20} true |f − fd| {:.3} N → {:.3} N (trial {}), {fall:.0} % by trial 5; {}",
+        e[0],
+        e[e.len() - 1],
+        e.len(),
+        s.why_not.as_deref().unwrap_or("safe on every model")
+    );
+}
