@@ -474,19 +474,8 @@ fn until_ended(addr: &str, session: i64, n: i64, since: Instant, auth: &str) -> 
 
 /// Adds `name` with `role` to the fleet's database (`silc user add`).
 fn add_person(db: &str, name: &str, role: &str) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_silc"))
-        .args(["user", "add", name, "--role", role, "--db", db])
-        .stdin(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    use std::io::Write;
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"a good password\n")
-        .unwrap();
-    assert!(child.wait().unwrap().success());
+    let (ok, _, err) = silc_user(db, &["add", name, "--role", role], "a good password\n");
+    assert!(ok, "{err}");
 }
 
 /// Logs `name` in at `a`: the cookie's pair.
@@ -620,11 +609,8 @@ fn an_operator_at_another_cell_watches_and_stops_a_trial() {
     // Bo disabled: his logins at both cells refused at once.
     let bo_at_a = login(&a.addr, "bo");
     assert_eq!(call(&a.addr, "GET", "/api/v1/me", &bo_at_a).0, 200);
-    let out = Command::new(env!("CARGO_BIN_EXE_silc"))
-        .args(["user", "disable", "bo", "--db", &db])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    let (ok, _, err) = silc_user(&db, &["disable", "bo"], "");
+    assert!(ok, "{err}");
     assert_eq!(call(&a.addr, "GET", "/api/v1/me", &bo_at_a).0, 401);
     assert_eq!(call(&b.addr, "GET", "/api/v1/me", &bo_at_b).0, 401);
     assert_eq!(call(&a.addr, "GET", "/api/v1/me", &ana_at_a).0, 200);

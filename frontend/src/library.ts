@@ -70,19 +70,26 @@ export function initViews(): void {
   if (view === "audit") search("audit-form", showAudit);
 }
 
-async function showLibrary(q: URLSearchParams): Promise<void> {
-  const error = $("library-error");
+/** Fills table `table` with a row per entry `fetch` finds, and `count` under it; a refusal beside the form. */
+async function listInto<T>(view: "library" | "audit", fetch: () => Promise<T[]>, row: (x: T) => HTMLTableRowElement, count: (n: number) => string): Promise<void> {
+  const error = $(`${view}-error`);
   error.textContent = "";
-  let found: LibraryEntry[];
+  let found: T[];
   try {
-    found = await api.library(q);
+    found = await fetch();
   } catch (e) {
     if (e instanceof ApiError) error.textContent = plainMessage(e.message, e.field);
     throw e;
   }
-  const body = $<HTMLTableElement>("library-table").tBodies[0];
-  body.replaceChildren(
-    ...found.map((p) => {
+  $<HTMLTableElement>(`${view}-table`).tBodies[0].replaceChildren(...found.map(row));
+  $(`${view}-count`).textContent = count(found.length);
+}
+
+function showLibrary(q: URLSearchParams): Promise<void> {
+  return listInto(
+    "library",
+    () => api.library(q),
+    (p: LibraryEntry) => {
       const tr = document.createElement("tr");
       tr.dataset.path = String(p.id);
       const name = p.name ? `“${p.name}” v${p.version}` : `v${p.version}`;
@@ -95,9 +102,9 @@ async function showLibrary(q: URLSearchParams): Promise<void> {
         exportCell(p),
       );
       return tr;
-    }),
+    },
+    (n) => (n === 0 ? "No accepted path matches." : `${n} accepted path(s), newest first.`),
   );
-  $("library-count").textContent = found.length === 0 ? "No accepted path matches." : `${found.length} accepted path(s), newest first.`;
 }
 
 /** A format and a Download for one accepted path (the export form's other settings: speed, frame, arm). */
@@ -160,19 +167,11 @@ export function describeEvent(e: Pick<AuditEntry, "kind" | "detail">): string {
   }
 }
 
-async function showAudit(q: URLSearchParams): Promise<void> {
-  const error = $("audit-error");
-  error.textContent = "";
-  let found: AuditEntry[];
-  try {
-    found = await api.audit(q);
-  } catch (e) {
-    if (e instanceof ApiError) error.textContent = plainMessage(e.message, e.field);
-    throw e;
-  }
-  const body = $<HTMLTableElement>("audit-table").tBodies[0];
-  body.replaceChildren(
-    ...found.map((e) => {
+function showAudit(q: URLSearchParams): Promise<void> {
+  return listInto(
+    "audit",
+    () => api.audit(q),
+    (e: AuditEntry) => {
       const tr = document.createElement("tr");
       tr.dataset.event = String(e.id);
       tr.append(
@@ -184,7 +183,7 @@ async function showAudit(q: URLSearchParams): Promise<void> {
         cell((e.by ?? "–").split(" (")[0], e.by ?? undefined),
       );
       return tr;
-    }),
+    },
+    (n) => (n === 0 ? "Nothing matches." : `${n} event(s), newest first.`),
   );
-  $("audit-count").textContent = found.length === 0 ? "Nothing matches." : `${found.length} event(s), newest first.`;
 }

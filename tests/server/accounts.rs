@@ -3,32 +3,6 @@
 
 use super::*;
 
-/// `silc user ARGS… --db DB`, `input` on its standard input: its status,
-/// standard output and standard error.
-pub(crate) fn silc_user(db: &str, args: &[&str], input: &str) -> (bool, String, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_silc"))
-        .arg("user")
-        .args(args)
-        .args(["--db", db])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 /// A person with `role` and a token of theirs (printed once).
 pub(crate) fn person_with_token(db: &str, name: &str, role: &str) -> String {
     let (ok, _, err) = silc_user(db, &["add", name, "--role", role], "a good password\n");

@@ -2,7 +2,7 @@
 //! `silc serve` process on port 0, HTTP through `ureq`, polling a trial.
 #![allow(dead_code)]
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -212,5 +212,31 @@ pub fn wait_trial(addr: &str, session: i64, n: i64) -> Value {
         addr,
         &format!("/api/v1/sessions/{session}/trials/{n}"),
         Duration::from_secs(60),
+    )
+}
+
+/// `silc user ARGS… --db DB`, `input` on its standard input: its status,
+/// standard output and standard error.
+pub fn silc_user(db: &str, args: &[&str], input: &str) -> (bool, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_silc"))
+        .arg("user")
+        .args(args)
+        .args(["--db", db])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }

@@ -139,13 +139,7 @@ impl AppState {
 
     /// Gives every lease back (a clean stop).
     pub async fn release_leases(&self) {
-        let ids: Vec<i64> = self
-            .robots
-            .lock()
-            .expect("robots lock")
-            .keys()
-            .copied()
-            .collect();
+        let ids = self.robot_ids();
         for id in ids {
             if let Err(e) = self.storage.release_lease(id, &self.holder).await {
                 tracing::warn!(robot = id, "could not give the robot's lease back: {e}");
@@ -164,37 +158,43 @@ pub fn spawn_lease_keeper(state: &Arc<AppState>) {
     if state.storage.engine() == Engine::Sqlite {
         return;
     }
+    every(state, LEASE_RENEW, |state| async move {
+        let ids = state.robot_ids();
+        let mut reachable = true;
+        for id in ids {
+            if let Err(e) = state.renew_lease(id).await {
+                tracing::debug!(robot = id, "lease not renewed: {e}");
+                reachable = false;
+            }
+        }
+        // Any server's sweep whose heartbeat lapsed: its server died.
+        match state.storage.interrupt_lapsed_sweeps().await {
+            Ok(0) => {}
+            Ok(n) => tracing::warn!(
+                "{n} sweep(s) of a server that stopped (heartbeat lapsed): marked interrupted"
+            ),
+            // The leases say whether the database answers.
+            Err(e) => tracing::debug!("lapsed sweeps not looked for: {e}"),
+        }
+        state.set_database_reachable(reachable);
+    });
+}
+
+/// Runs `work` every `period` (a late turn delays the next), for as long
+/// as the state lives.
+fn every<F, Fut>(state: &Arc<AppState>, period: Duration, work: F)
+where
+    F: Fn(Arc<AppState>) -> Fut + Send + 'static,
+    Fut: std::future::Future<Output = ()> + Send,
+{
     let weak = Arc::downgrade(state);
     tokio::spawn(async move {
-        let mut tick = tokio::time::interval(LEASE_RENEW);
+        let mut tick = tokio::time::interval(period);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
             tick.tick().await;
             let Some(state) = weak.upgrade() else { return };
-            let ids: Vec<i64> = state
-                .robots
-                .lock()
-                .expect("robots lock")
-                .keys()
-                .copied()
-                .collect();
-            let mut reachable = true;
-            for id in ids {
-                if let Err(e) = state.renew_lease(id).await {
-                    tracing::debug!(robot = id, "lease not renewed: {e}");
-                    reachable = false;
-                }
-            }
-            // Any server's sweep whose heartbeat lapsed: its server died.
-            match state.storage.interrupt_lapsed_sweeps().await {
-                Ok(0) => {}
-                Ok(n) => tracing::warn!(
-                    "{n} sweep(s) of a server that stopped (heartbeat lapsed): marked interrupted"
-                ),
-                // The leases say whether the database answers.
-                Err(e) => tracing::debug!("lapsed sweeps not looked for: {e}"),
-            }
-            state.set_database_reachable(reachable);
+            work(state).await;
         }
     });
 }
@@ -208,31 +208,18 @@ pub fn spawn_stop_watcher(state: &Arc<AppState>) {
     if state.storage.engine() == Engine::Sqlite {
         return;
     }
-    let weak = Arc::downgrade(state);
-    tokio::spawn(async move {
-        let mut tick = tokio::time::interval(STOP_POLL);
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        loop {
-            tick.tick().await;
-            let Some(state) = weak.upgrade() else { return };
-            let robots: Vec<i64> = state
-                .running
-                .lock()
-                .expect("running lock")
-                .keys()
-                .copied()
-                .collect();
-            if robots.is_empty() {
-                continue;
-            }
-            match state.storage.pending_stops(&robots).await {
-                Ok(requests) => {
-                    for r in &requests {
-                        act_on_stop(&state, r).await;
-                    }
+    every(state, STOP_POLL, |state| async move {
+        let robots = state.running_robot_ids();
+        if robots.is_empty() {
+            return;
+        }
+        match state.storage.pending_stops(&robots).await {
+            Ok(requests) => {
+                for r in &requests {
+                    act_on_stop(&state, r).await;
                 }
-                Err(e) => tracing::debug!("stop requests not looked for: {e}"),
             }
+            Err(e) => tracing::debug!("stop requests not looked for: {e}"),
         }
     });
 }

@@ -236,6 +236,26 @@ impl AppState {
         self.cell.as_deref().unwrap_or(&self.holder)
     }
 
+    /// The robots this server knows.
+    pub fn robot_ids(&self) -> Vec<i64> {
+        self.robots
+            .lock()
+            .expect("robots lock")
+            .keys()
+            .copied()
+            .collect()
+    }
+
+    /// The robots that run a trial here now.
+    pub fn running_robot_ids(&self) -> Vec<i64> {
+        self.running
+            .lock()
+            .expect("running lock")
+            .keys()
+            .copied()
+            .collect()
+    }
+
     /// Whether this server drives robot `id` (holds its lease).
     pub fn drives(&self, id: i64) -> bool {
         self.robots
