@@ -66,7 +66,10 @@ export function initViews(): void {
     });
     run(filterQuery(form)).catch(showError);
   };
-  if (view === "library") search("library-form", showLibrary);
+  if (view === "library") {
+    $("library-export-settings").textContent = exportSettings();
+    search("library-form", showLibrary);
+  }
   if (view === "audit") search("audit-form", showAudit);
 }
 
@@ -105,6 +108,16 @@ function showLibrary(q: URLSearchParams): Promise<void> {
     },
     (n) => (n === 0 ? "No accepted path matches." : `${n} accepted path(s), newest first.`),
   );
+}
+
+/** What an export from the library is made with: the session page's export settings, said. */
+function exportSettings(): string {
+  const form = $<HTMLFormElement>("export-form");
+  const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement | null)?.value.trim() ?? "";
+  const frame = ["x_m", "y_m", "z_m"].map(v);
+  const placed = frame.some((x) => x !== "") ? `, the path placed at (${frame.map((x) => x || "0").join(", ")}) m` : "";
+  const arm = v("arm") ? `, URScript solved for ${v("arm")}` : "";
+  return `Exports are timed with the session page's export settings: v max ${v("v") || "–"} m/s, a max ${v("a") || "–"} m/s², j max ${v("j") || "none"}, a sample every ${v("dt") || "–"} s${placed}${arm}.`;
 }
 
 /** A format and a Download for one accepted path (the export form's other settings: speed, frame, arm). */

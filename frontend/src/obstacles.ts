@@ -16,6 +16,7 @@ export function renderObstacleList(obstacles: Obstacle[]): void {
     const del = document.createElement("button");
     del.type = "button";
     del.textContent = "delete";
+    del.dataset.needs = "engineer";
     del.setAttribute("aria-label", `delete the ${o.shape.kind} at ${c[0].toFixed(2)}, ${c[1].toFixed(2)}`);
     del.addEventListener("click", () => deleteObstacle(o.id));
     li.append(del);

@@ -9,6 +9,7 @@
 
 import { api, type Obstacle } from "./api";
 import { View, clampPx, evaluate, hit, niceStep, profilePoints, pushForce, ramp, shapeFromDrag, type Point, type ShapeLike, type SpatialFunction } from "./geometry";
+import { allows, pageRole } from "./roles";
 import { $, path, showError, state } from "./state";
 
 /** Reloads a session from the server (sessions.ts's, handed in by main). */
@@ -477,7 +478,7 @@ export function initWorkspace(reloadSession: Reload): void {
   canvas.addEventListener("pointerdown", (e) => {
     canvas.setPointerCapture(e.pointerId);
     const p = eventPoint(e);
-    if (state.running !== null && state.robotSimulated && tool === "select") {
+    if (state.running !== null && state.robotSimulated && tool === "select" && allows(pageRole(), "operator")) {
       drag = { kind: "push", from: p, at: p };
       endPush();
       pushTimer = window.setInterval(holdPush, 100);
@@ -487,7 +488,9 @@ export function initWorkspace(reloadSession: Reload): void {
       drag = { kind: "draw", from: p, at: p };
       return;
     }
-    const o = (state.session?.obstacles ?? []).find((q) => hit(q.shape, p, 0.005));
+    // Obstacles are an engineer's to move: for the others, a drag pans.
+    const mayEdit = allows(pageRole(), "engineer");
+    const o = mayEdit ? (state.session?.obstacles ?? []).find((q) => hit(q.shape, p, 0.005)) : undefined;
     selected = o?.id ?? null;
     $<HTMLButtonElement>("delete-obstacle").disabled = selected === null;
     drag = o ? { kind: "move", from: p, at: p, start: [...o.shape.center_m] as Point } : { kind: "pan", from: p, at: p };

@@ -30,7 +30,8 @@ enum UserCommand {
     },
     /// Every person: name, role, since when, disabled or not.
     List,
-    /// A new password for a person (asked as for `add`); their logins end.
+    /// A new password for a person (asked as for `add`); their logins end
+    /// (their API tokens stay: revoke them apart).
     Passwd { name: String },
     /// A new role for a person.
     Role {
@@ -38,10 +39,11 @@ enum UserCommand {
         #[arg(value_parser = parse_role)]
         role: Role,
     },
-    /// Disable a person: their logins and tokens stop working at once, on
-    /// every server.
+    /// Disable a person: their logins end and their tokens stop working at
+    /// once, on every server.
     Disable { name: String },
-    /// Enable a disabled person again (their old logins stay ended).
+    /// Enable a disabled person again (their tokens work again; their old
+    /// logins stay ended).
     Enable { name: String },
     /// A new API token for a person's scripts, printed once (only its hash
     /// is kept): send it as `Authorization: Bearer …`.
@@ -140,8 +142,19 @@ async fn command(db: &Storage, command: UserCommand) -> anyhow::Result<()> {
             }
         }
         UserCommand::Revoke { name, id } => {
-            db.revoke_token(&name, id).await?;
-            eprintln!("token {id} of {name} revoked");
+            let before = db.tokens(&name).await?;
+            let t = db.revoke_token(&name, id).await?;
+            match before
+                .iter()
+                .find(|b| b.id == id)
+                .and_then(|b| b.revoked_at.clone())
+            {
+                Some(at) => eprintln!("token {id} of {name} was revoked already, at {at}"),
+                None => eprintln!(
+                    "token {id} of {name} revoked at {}",
+                    t.revoked_at.unwrap_or_default()
+                ),
+            }
         }
     }
     Ok(())

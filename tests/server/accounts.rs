@@ -122,8 +122,10 @@ fn logins_and_tokens_name_the_person_and_end_when_the_account_is_disabled() {
     assert!(!ok && err.contains("8 to 256"), "{err}");
     let (ok, _, err) = silc_user(&db, &["add", "<b>", "--role", "viewer"], "long enough\n");
     assert!(!ok && err.contains("NAME"), "{err}");
-    let (ok, _, err) = silc_user(&db, &["add", "erin", "--role", "viewer"], "long enough\n");
-    assert!(!ok && err.contains("already"), "{err}");
+    for taken in ["erin", "Erin"] {
+        let (ok, _, err) = silc_user(&db, &["add", taken, "--role", "viewer"], "long enough\n");
+        assert!(!ok && err.contains("already"), "{taken}: {err}");
+    }
     let log_file = dir.0.join("server.log");
     let server = serve_logged(
         &db,
@@ -268,6 +270,11 @@ fn logins_and_tokens_name_the_person_and_end_when_the_account_is_disabled() {
         disabled.elapsed()
     );
     silc_user(&db, &["enable", "oscar"], "");
+    assert_eq!(
+        http_json(a, "GET", "/api/v1/me", &[("Cookie", &cookie)]).0,
+        401,
+        "enabled again, the login from before stays ended"
+    );
     // Enabled again, an ended login stays ended; a revoked token too.
     let cookie = login(a, "oscar", "oscar's password");
     let (status, _) = post_as(a, "/api/v1/logout", &cookie, &json!({}));
@@ -367,12 +374,36 @@ fn failed_logins_are_limited_per_name() {
         &json!({"name": "someone", "password": "not the password"}),
     );
     assert_eq!(status, 401);
-    // A body that is neither says which field.
+    // A body that is neither says which field, limited or not.
     let (status, e) = post(a, "/api/v1/login", &json!({"name": "vic"}));
     assert_eq!(
         (status, e["error"]["field"].as_str()),
         (422, Some("password"))
     );
+    // Logging out needs no login (it ends what there is); every answer
+    // refuses to be framed, and the API's to be cached.
+    let (status, head, _) = http_with_headers(
+        a,
+        "POST",
+        "/api/v1/logout",
+        &[("Content-Type", "application/json")],
+        b"{}",
+    );
+    assert_eq!(status, 204);
+    assert_eq!(header(&head, "cache-control").as_deref(), Some("no-store"));
+    for path in ["/api/v1/sessions", "/"] {
+        let (_, head, _) = http_with_headers(a, "GET", path, &[], b"");
+        assert_eq!(
+            header(&head, "x-frame-options").as_deref(),
+            Some("deny"),
+            "{path}: {head}"
+        );
+        assert!(
+            header(&head, "content-security-policy")
+                .is_some_and(|c| c.contains("frame-ancestors 'none'")),
+            "{path}: {head}"
+        );
+    }
     let (status, e) = post(a, "/api/v1/login", &json!({"name": "a b", "password": "x"}));
     assert_eq!((status, e["error"]["field"].as_str()), (422, Some("name")));
 }

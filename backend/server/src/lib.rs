@@ -322,7 +322,35 @@ struct Gate {
 /// or login, or anyone on an open station), put in the request for the
 /// role's check ([`roles::authorize`]) and the audit (every event the
 /// request records names the person).
-async fn auth(State(gate): State<Arc<Gate>>, mut req: Request, next: Next) -> Response {
+async fn auth(State(gate): State<Arc<Gate>>, req: Request, next: Next) -> Response {
+    let api = req.uri().path().starts_with("/api/");
+    harden(check(&gate, req, next).await, api)
+}
+
+/// What every answer says to the browser: never framed by another page
+/// (a page of another site cannot overlay this one and steer a click on
+/// Start), its type taken as sent, and the API's answers (sessions,
+/// samples, exports) not kept in a shared tablet's cache.
+fn harden(mut response: Response, api: bool) -> Response {
+    use axum::http::HeaderValue;
+    let h = response.headers_mut();
+    h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    h.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static("frame-ancestors 'none'"),
+    );
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    if api && !h.contains_key(header::CACHE_CONTROL) {
+        h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    }
+    response
+}
+
+/// The gate's checks, in order (see [`auth`]).
+async fn check(gate: &Gate, mut req: Request, next: Next) -> Response {
     let access = &gate.access;
     if access.loopback_only && !loopback_host(req.headers()) {
         // A name that resolves here by DNS rebinding is not this server's.
@@ -363,7 +391,7 @@ async fn auth(State(gate): State<Arc<Gate>>, mut req: Request, next: Next) -> Re
     // Every request of the API says who it is (reads and the live stream
     // too) but the login itself; the UI's files (which show the login) go
     // without.
-    if !api || req.uri().path() == login::LOGIN_PATH {
+    if !api || req.uri().path() == login::LOGIN_PATH || req.uri().path() == login::LOGOUT_PATH {
         let response = next.run(req).await;
         return if api {
             json_error(response).await

@@ -279,12 +279,10 @@ async fn run(
                             pushes = 0;
                         }
                         pushes += 1;
-                        if let Some(why) = &who.refused_push {
-                            Some(error_message("forbidden", None, why))
-                        } else if pushes > PUSHES_PER_SECOND {
+                        if pushes > PUSHES_PER_SECOND {
                             Some(error_message("rate_limited", None, &format!("at most {PUSHES_PER_SECOND} pushes a second")))
                         } else {
-                            handle(&state, session_id, t.as_str()).err()
+                            handle(&state, session_id, t.as_str(), who.refused_push.as_deref()).err()
                         }
                     }
                     Message::Binary(_) => Some(error_message("invalid", None, "send JSON text")),
@@ -561,8 +559,14 @@ fn samples_message<'a>(
     .text()
 }
 
-/// Applies one client message, or says why not.
-fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), String> {
+/// Applies one client message, or says why not (`refused`: why this
+/// client may not push, said once its message is read as a push).
+fn handle(
+    state: &AppState,
+    session_id: i64,
+    text: &str,
+    refused: Option<&str>,
+) -> Result<(), String> {
     let err =
         |code: &str, field: Option<&str>, message: String| error_message(code, field, &message);
     let msg: LiveClientMessage = crate::error::parse(text.as_bytes())
@@ -592,6 +596,9 @@ fn handle(state: &AppState, session_id: i64, text: &str) -> Result<(), String> {
             Some("force_n"),
             "forces must be finite".into(),
         ));
+    }
+    if let Some(why) = refused {
+        return Err(err("forbidden", None, why.to_owned()));
     }
     let running = state.running.lock().expect("running lock");
     let Some(r) = running.values().find(|r| r.session_id == session_id) else {

@@ -26,8 +26,10 @@ use crate::roles::{Principal, Role, Via};
 use crate::state::{AppRef, AppState};
 use crate::throttle::{FAILURES_PER_ADDRESS, FAILURES_PER_NAME};
 
-/// The one route of the API that answers without the token.
+/// The route of the API that answers without a login or a token.
 pub const LOGIN_PATH: &str = "/api/v1/login";
+/// And the logout: it ends what login the request carries, if any.
+pub const LOGOUT_PATH: &str = "/api/v1/logout";
 /// The cookie that carries the server's token for the browser.
 pub const COOKIE: &str = "silc_token";
 /// The cookie that carries a person's login.
@@ -132,7 +134,7 @@ pub async fn principal(
     for secret in cookies(headers, LOGIN_COOKIE) {
         match state
             .storage
-            .login_user(&accounts::secret_hash(secret))
+            .login_user(&accounts::secret_hash(secret), LOGIN_TTL)
             .await?
         {
             Some(u) => return Ok(person(u, Via::Login)),
@@ -207,6 +209,25 @@ pub async fn login(
     Extension(ClientAddr(addr)): Extension<ClientAddr>,
     Body(input): Body<LoginIn>,
 ) -> ApiResult<Response> {
+    // A malformed login is told so, whatever the limiter says.
+    match (&input.token, &input.name, &input.password) {
+        (Some(_), None, None) | (None, Some(_), Some(_)) => {}
+        (None, None, Some(_)) => {
+            return Err(ApiError::invalid("name", "a password goes with a name"));
+        }
+        (None, Some(_), None) => {
+            return Err(ApiError::invalid(
+                "password",
+                "a name goes with its password",
+            ));
+        }
+        _ => {
+            return Err(ApiError::invalid(
+                "token",
+                "either a name and password, or the server's token",
+            ));
+        }
+    }
     let addr_key = format!(
         "addr:{}",
         addr.map_or_else(|| "-".into(), |a| a.to_string())
@@ -264,21 +285,8 @@ pub async fn login(
                 cookie(LOGIN_COOKIE, &secret, LOGIN_TTL.as_secs())?,
             )
         }
-        (None, None, Some(_)) => {
-            return Err(ApiError::invalid("name", "a password goes with a name"));
-        }
-        (None, Some(_), None) => {
-            return Err(ApiError::invalid(
-                "password",
-                "a name goes with its password",
-            ));
-        }
-        _ => {
-            return Err(ApiError::invalid(
-                "token",
-                "either a name and password, or the server's token",
-            ));
-        }
+        // The fields were checked above.
+        _ => unreachable!("a login is a token, or a name and a password"),
     };
     if let Some(key) = name_key {
         state.throttle.clear(&key);

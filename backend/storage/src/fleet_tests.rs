@@ -481,6 +481,7 @@ async fn a_watched_trials_samples_are_read_from_where_the_last_read_ended() {
 async fn people_their_logins_and_tokens_end_when_disabled_or_revoked() {
     use crate::Role;
     let (db, _dir) = fresh().await;
+    let hour = std::time::Duration::from_secs(3600);
     assert!(!db.any_users().await.unwrap());
     let ana = db
         .add_user("ana", Role::Operator, "$argon2id$h1")
@@ -502,10 +503,13 @@ async fn people_their_logins_and_tokens_end_when_disabled_or_revoked() {
         .unwrap();
     let token = db.add_token("ana", "token-hash", "cron").await.unwrap();
     assert_eq!(
-        db.login_user("login-hash").await.unwrap().map(|u| u.name),
+        db.login_user("login-hash", hour)
+            .await
+            .unwrap()
+            .map(|u| u.name),
         Some("ana".into())
     );
-    assert_eq!(db.login_user("expired").await.unwrap(), None);
+    assert_eq!(db.login_user("expired", hour).await.unwrap(), None);
     assert_eq!(
         db.token_user("token-hash").await.unwrap().map(|u| u.role),
         Some(Role::Operator)
@@ -521,18 +525,38 @@ async fn people_their_logins_and_tokens_end_when_disabled_or_revoked() {
     );
     // Disabled: nothing of theirs works; enabled again, it does.
     db.set_disabled("ana", true).await.unwrap();
-    assert_eq!(db.login_user("login-hash").await.unwrap(), None);
+    assert_eq!(db.login_user("login-hash", hour).await.unwrap(), None);
     assert_eq!(db.token_user("token-hash").await.unwrap(), None);
     assert_eq!(db.password_hash("ana").await.unwrap(), None);
     db.set_disabled("ana", false).await.unwrap();
     assert!(db.token_user("token-hash").await.unwrap().is_some());
+    assert_eq!(
+        db.login_user("login-hash", hour).await.unwrap(),
+        None,
+        "enabled again, a login from before stays ended"
+    );
+    // A login in use is kept: its expiry moves on.
+    db.begin_login(ana.id, "short", std::time::Duration::from_millis(300))
+        .await
+        .unwrap();
+    assert!(db.login_user("short", hour).await.unwrap().is_some());
+    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    assert!(
+        db.login_user("short", hour).await.unwrap().is_some(),
+        "past its first expiry, renewed for the hour by its use"
+    );
+    db.begin_login(ana.id, "unused", std::time::Duration::from_millis(300))
+        .await
+        .unwrap();
+    tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+    assert_eq!(db.login_user("unused", hour).await.unwrap(), None);
     // A new role; a new password ends the logins; a revoked token stays so.
     assert_eq!(
         db.set_role("ana", Role::Engineer).await.unwrap().role,
         Role::Engineer
     );
     db.set_password("ana", "$argon2id$h3").await.unwrap();
-    assert_eq!(db.login_user("login-hash").await.unwrap(), None);
+    assert_eq!(db.login_user("login-hash", hour).await.unwrap(), None);
     let revoked = db.revoke_token("ana", token.id).await.unwrap();
     assert!(revoked.revoked_at.is_some());
     assert_eq!(db.token_user("token-hash").await.unwrap(), None);

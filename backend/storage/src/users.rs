@@ -76,6 +76,14 @@ struct UserRow {
     disabled_at: Option<String>,
 }
 
+/// A login's account, with when the login expires.
+#[derive(FromRow)]
+struct LoginRow {
+    #[sqlx(flatten)]
+    user: UserRow,
+    expires_at: String,
+}
+
 impl TryFrom<UserRow> for User {
     type Error = StorageError;
     fn try_from(r: UserRow) -> Result<Self> {
@@ -105,6 +113,20 @@ impl Storage {
     /// `Conflict` (`name_taken`) where the name is someone's; a database
     /// error.
     pub async fn add_user(&self, name: &str, role: Role, password_hash: &str) -> Result<User> {
+        // Names are told apart whatever their case: `Ana` beside `ana`
+        // would be two people the audit cannot tell apart.
+        let taken: Option<(String,)> = crate::on!(self, pool => sqlx::query_as(
+            "SELECT name FROM users WHERE LOWER(name) = LOWER($1)",
+        )
+        .bind(name)
+        .fetch_optional(pool)
+        .await?);
+        if let Some((other,)) = taken {
+            return Err(StorageError::Conflict {
+                code: "name_taken",
+                message: format!("there is already a user named {other:?}"),
+            });
+        }
         let row: Option<UserRow> = crate::on!(self, pool => sqlx::query_as(
             "INSERT INTO users (name, role, password_hash, created_at) VALUES ($1, $2, $3, $4)
              ON CONFLICT (name) DO NOTHING
@@ -218,20 +240,31 @@ impl Storage {
         self.user(name).await
     }
 
-    /// Disables account `name` (its logins and tokens refused from now on,
-    /// on every server), or enables it again.
+    /// Disables account `name` (its logins ended, its tokens refused from
+    /// now on, on every server), or enables it again: its tokens work
+    /// again, its old logins stay ended.
     ///
     /// # Errors
     /// No such user, a database error.
     pub async fn set_disabled(&self, name: &str, disabled: bool) -> Result<User> {
         let user = self.user(name).await?;
         let at = disabled.then(crate::now);
-        crate::on!(self, pool => sqlx::query("UPDATE users SET disabled_at = $1 WHERE id = $2")
-            .bind(at)
-            .bind(user.id)
-            .execute(pool)
-            .await
-            .map(|_| ()))?;
+        crate::on!(self, pool => {
+            let mut tx = crate::Begin::write(pool).await?;
+            sqlx::query("UPDATE users SET disabled_at = $1 WHERE id = $2")
+                .bind(&at)
+                .bind(user.id)
+                .execute(&mut *tx)
+                .await?;
+            if disabled {
+                sqlx::query("UPDATE user_logins SET ended_at = $1 WHERE user_id = $2 AND ended_at IS NULL")
+                    .bind(&at)
+                    .bind(user.id)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            tx.commit().await?;
+        });
         self.user(name).await
     }
 
@@ -271,22 +304,37 @@ impl Storage {
     }
 
     /// The enabled account whose login (not ended, not expired) has the
-    /// secret hashing to `secret_hash`.
+    /// secret hashing to `secret_hash`. A login in use is kept: its expiry
+    /// moves to `ttl` from now (written at most once a minute), so that a
+    /// page open at the robot never finds its login ended mid-shift.
     ///
     /// # Errors
     /// A database error.
-    pub async fn login_user(&self, secret_hash: &str) -> Result<Option<User>> {
-        let row: Option<UserRow> = crate::on!(self, pool => sqlx::query_as(
-            "SELECT u.id, u.name, u.role, u.created_at, u.disabled_at
+    pub async fn login_user(&self, secret_hash: &str, ttl: Duration) -> Result<Option<User>> {
+        let now = crate::now();
+        let row: Option<LoginRow> = crate::on!(self, pool => sqlx::query_as(
+            "SELECT u.id, u.name, u.role, u.created_at, u.disabled_at, l.expires_at
              FROM user_logins l JOIN users u ON u.id = l.user_id
              WHERE l.secret_hash = $1 AND l.ended_at IS NULL AND l.expires_at > $2
                AND u.disabled_at IS NULL",
         )
         .bind(secret_hash)
-        .bind(crate::now())
+        .bind(&now)
         .fetch_optional(pool)
         .await?);
-        row.map(User::try_from).transpose()
+        let Some(row) = row else { return Ok(None) };
+        let renewed = timestamp_after(ttl.saturating_sub(Duration::from_secs(60)));
+        if row.expires_at < renewed {
+            crate::on!(self, pool => sqlx::query(
+                "UPDATE user_logins SET expires_at = $1 WHERE secret_hash = $2 AND ended_at IS NULL",
+            )
+            .bind(timestamp_after(ttl))
+            .bind(secret_hash)
+            .execute(pool)
+            .await
+            .map(|_| ()))?;
+        }
+        row.user.try_into().map(Some)
     }
 
     /// The enabled account whose token (not revoked) has the secret hashing
@@ -338,7 +386,8 @@ impl Storage {
         .await?))
     }
 
-    /// Revokes token `id` of `name` (refused from now on, everywhere).
+    /// Revokes token `id` of `name` (refused from now on, everywhere). A
+    /// token revoked before keeps its first revocation's time.
     ///
     /// # Errors
     /// No such user or token of theirs, a database error.
