@@ -380,8 +380,8 @@ fn failed_logins_are_limited_per_name() {
         (status, e["error"]["field"].as_str()),
         (422, Some("password"))
     );
-    // Logging out needs no login (it ends what there is); every answer
-    // refuses to be framed, and the API's to be cached.
+    // Logging out needs the login it ends; every answer refuses to be
+    // framed, and the API's to be cached.
     let (status, head, _) = http_with_headers(
         a,
         "POST",
@@ -389,7 +389,7 @@ fn failed_logins_are_limited_per_name() {
         &[("Content-Type", "application/json")],
         b"{}",
     );
-    assert_eq!(status, 204);
+    assert_eq!(status, 401);
     assert_eq!(header(&head, "cache-control").as_deref(), Some("no-store"));
     for path in ["/api/v1/sessions", "/"] {
         let (_, head, _) = http_with_headers(a, "GET", path, &[], b"");

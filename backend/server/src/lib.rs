@@ -391,7 +391,7 @@ async fn check(gate: &Gate, mut req: Request, next: Next) -> Response {
     // Every request of the API says who it is (reads and the live stream
     // too) but the login itself; the UI's files (which show the login) go
     // without.
-    if !api || req.uri().path() == login::LOGIN_PATH || req.uri().path() == login::LOGOUT_PATH {
+    if !api || req.uri().path() == login::LOGIN_PATH {
         let response = next.run(req).await;
         return if api {
             json_error(response).await

@@ -26,10 +26,9 @@ use crate::roles::{Principal, Role, Via};
 use crate::state::{AppRef, AppState};
 use crate::throttle::{FAILURES_PER_ADDRESS, FAILURES_PER_NAME};
 
-/// The route of the API that answers without a login or a token.
+/// The one route of the API that answers without a login or a token (a
+/// logout needs the login it ends).
 pub const LOGIN_PATH: &str = "/api/v1/login";
-/// And the logout: it ends what login the request carries, if any.
-pub const LOGOUT_PATH: &str = "/api/v1/logout";
 /// The cookie that carries the server's token for the browser.
 pub const COOKIE: &str = "silc_token";
 /// The cookie that carries a person's login.
