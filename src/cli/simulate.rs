@@ -6,9 +6,10 @@ use anyhow::{Context, bail};
 use silc_learner::Robustness;
 use silc_sim::{Method, RunOptions, RunReport, ScenarioConfig};
 
-/// Which scenario, and how much of it: shared by `simulate` and `teach`.
+/// Which scenario: a built-in one or a file (`simulate`, `teach`, `sweep`,
+/// `tune`).
 #[derive(Debug, clap::Args)]
-pub struct ScenarioArgs {
+pub struct ScenarioSource {
     /// A built-in scenario: surface-fd0, surface-fd1, surface-fd-ramp,
     /// speed-up, speed-down, impedance-ke5, teach-one-obstacle,
     /// teach-two-obstacles (the paper's), teach-realistic, surface-realistic
@@ -18,6 +19,23 @@ pub struct ScenarioArgs {
     /// A scenario file in JSON (.json) or TOML (.toml); see docs/src/scenarios.md.
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+impl ScenarioSource {
+    /// The scenario named or read.
+    ///
+    /// # Errors
+    /// An unknown name, an unreadable or invalid file.
+    pub fn load(&self) -> anyhow::Result<ScenarioConfig> {
+        load_scenario(self.scenario.as_deref(), self.config.as_deref())
+    }
+}
+
+/// Which scenario, and how much of it: shared by `simulate` and `teach`.
+#[derive(Debug, clap::Args)]
+pub struct ScenarioArgs {
+    #[command(flatten)]
+    pub source: ScenarioSource,
     /// silc, time-ilc, impedance, rbfnn, or passive (a demonstration: the
     /// robot follows the push, nothing is learned).
     #[arg(long, default_value = "silc")]
@@ -120,7 +138,7 @@ impl ScenarioArgs {
     /// # Errors
     /// An unknown scenario or method, an unreadable file, zero trials.
     pub fn load(&self) -> anyhow::Result<(ScenarioConfig, Method)> {
-        let mut scenario = load_scenario(self.scenario.as_deref(), self.config.as_deref())?;
+        let mut scenario = self.source.load()?;
         let method = Method::parse(&self.method)?;
         if let Some(0) = self.iterations {
             bail!("--iterations must be at least 1");

@@ -11,16 +11,10 @@ use silc_lab::estimate::TrialColumns;
 use silc_lab::{Backend, Estimate, Progress, SessionModel, Sweep, SweepReport, SweepSpec};
 use silc_sim::{Method, RunOptions};
 
-use super::simulate::load_scenario;
-
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A built-in scenario (see `silc simulate --help`).
-    #[arg(long, required_unless_present = "config", conflicts_with = "config")]
-    scenario: Option<String>,
-    /// A scenario file (JSON or TOML).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    scenario: super::simulate::ScenarioSource,
     /// Variants in all (whole replicates of the λ × speed-change grid).
     #[arg(long, default_value_t = 2000)]
     variants: usize,
@@ -53,7 +47,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut config = load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    let mut config = args.scenario.load()?;
     args.robustness.apply(&mut config.robustness);
     let backend = Backend::parse(&args.backend).map_err(|e| anyhow::anyhow!("--{e}"))?;
     if !(args.threshold_n.is_finite() && args.threshold_n > 0.0) {

@@ -3,20 +3,14 @@
 //! simulator's model of it and on models 30 % off; what is recommended,
 //! beside the scenario's own, and the scenario with it applied.
 
-use std::path::PathBuf;
-
 use anyhow::bail;
 use silc_lab::identify::{Lag, Sensor};
 use silc_lab::tune::{RobotModel, Scored, tune};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A built-in scenario (see `silc simulate --help`).
-    #[arg(long, required_unless_present = "config", conflicts_with = "config")]
-    scenario: Option<String>,
-    /// A scenario file in JSON (.json) or TOML (.toml).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    scenario: super::simulate::ScenarioSource,
     /// The robot's loop delay (ms, 0 to 50).
     #[arg(long, default_value = "0")]
     delay_ms: f64,
@@ -48,7 +42,7 @@ fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> anyhow::Result<f64> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let config = super::simulate::load_scenario(args.scenario.as_deref(), args.config.as_deref())?;
+    let config = args.scenario.load()?;
     let delay_s = finite_in("delay-ms", args.delay_ms, 0.0, 50.0)? / 1e3;
     let lag = match args.bandwidth_hz {
         Some(f) => {

@@ -209,90 +209,106 @@ pub async fn login(
     Body(input): Body<LoginIn>,
 ) -> ApiResult<Response> {
     // A malformed login is told so, whatever the limiter says.
-    match (&input.token, &input.name, &input.password) {
-        (Some(_), None, None) | (None, Some(_), Some(_)) => {}
-        (None, None, Some(_)) => {
-            return Err(ApiError::invalid("name", "a password goes with a name"));
-        }
-        (None, Some(_), None) => {
-            return Err(ApiError::invalid(
-                "password",
-                "a name goes with its password",
-            ));
-        }
-        _ => {
-            return Err(ApiError::invalid(
-                "token",
-                "either a name and password, or the server's token",
-            ));
-        }
-    }
+    let credentials = input.credentials()?;
     let addr_key = format!(
         "addr:{}",
         addr.map_or_else(|| "-".into(), |a| a.to_string())
     );
     throttled(&state, &addr_key, FAILURES_PER_ADDRESS, "from this address")?;
-    let (name_key, set) = match (&input.token, &input.name, &input.password) {
-        (Some(given), None, None) => {
-            let Some(token) = &state.token else {
-                return Err(ApiError::not_found(
-                    "this server has no token: log in with a name and password",
-                ));
-            };
-            if !same_secret(given.as_bytes(), token.as_bytes()) {
-                state.throttle.fail(addr_key);
-                return Err(unauthorized("that is not the server's token"));
-            }
-            (None, cookie(COOKIE, token, 7 * 24 * 3600)?)
+    let set = match credentials {
+        Credentials::Token(given) => token_login(&state, given, addr_key)?,
+        Credentials::Person { name, password } => {
+            person_login(&state, name, password, addr_key).await?
         }
-        (None, Some(name), Some(password)) => {
-            if accounts::check_name(name).is_err() || name.is_empty() {
-                return Err(ApiError::invalid(
-                    "name",
-                    accounts::AccountError::Name.to_string(),
-                ));
-            }
-            let name_key = format!("name:{name}");
-            throttled(&state, &name_key, FAILURES_PER_NAME, "for this name")?;
-            let found = state.storage.password_hash(name).await?;
-            // The hash is checked even for no such account: the answer's
-            // time does not say which names exist.
-            let (user, hash) = match found {
-                Some((u, h)) => (Some(u), h),
-                None => (None, dummy_hash().to_owned()),
-            };
-            let password = password.clone();
-            let matches =
-                tokio::task::spawn_blocking(move || accounts::verify_password(&password, &hash))
-                    .await
-                    .unwrap_or(false);
-            let Some(user) = user.filter(|_| matches) else {
-                state.throttle.fail(name_key);
-                state.throttle.fail(addr_key);
-                return Err(unauthorized(
-                    "wrong name or password (or the account is disabled)",
-                ));
-            };
-            let secret = accounts::new_secret(LOGIN_PREFIX);
-            state
-                .storage
-                .begin_login(user.id, &accounts::secret_hash(&secret), LOGIN_TTL)
-                .await?;
-            tracing::info!(user = user.name, role = %user.role, "logged in");
-            (
-                Some(name_key),
-                cookie(LOGIN_COOKIE, &secret, LOGIN_TTL.as_secs())?,
-            )
-        }
-        // The fields were checked above.
-        _ => unreachable!("a login is a token, or a name and a password"),
     };
-    if let Some(key) = name_key {
-        state.throttle.clear(&key);
-    }
     let mut response = StatusCode::NO_CONTENT.into_response();
     response.headers_mut().insert(header::SET_COOKIE, set);
     Ok(response)
+}
+
+/// What a login gives: the server's token, or a person's name and
+/// password.
+enum Credentials<'a> {
+    Token(&'a str),
+    Person { name: &'a str, password: &'a str },
+}
+
+impl LoginIn {
+    /// The credentials it gives, checked.
+    ///
+    /// # Errors
+    /// Neither or both kinds, a name without its password or a password
+    /// without its name, a name that is not plain: 422 naming the field.
+    fn credentials(&self) -> ApiResult<Credentials<'_>> {
+        match (&self.token, &self.name, &self.password) {
+            (Some(token), None, None) => Ok(Credentials::Token(token)),
+            (None, Some(name), Some(password)) => {
+                accounts::check_name(name).map_err(|e| ApiError::invalid("name", e.to_string()))?;
+                Ok(Credentials::Person { name, password })
+            }
+            (None, None, Some(_)) => Err(ApiError::invalid("name", "a password goes with a name")),
+            (None, Some(_), None) => Err(ApiError::invalid(
+                "password",
+                "a name goes with its password",
+            )),
+            _ => Err(ApiError::invalid(
+                "token",
+                "either a name and password, or the server's token",
+            )),
+        }
+    }
+}
+
+/// The server's token: its cookie, or 401 (a failure from `addr_key`).
+fn token_login(state: &AppState, given: &str, addr_key: String) -> ApiResult<HeaderValue> {
+    let Some(token) = &state.token else {
+        return Err(ApiError::not_found(
+            "this server has no token: log in with a name and password",
+        ));
+    };
+    if !same_secret(given.as_bytes(), token.as_bytes()) {
+        state.throttle.fail(addr_key);
+        return Err(unauthorized("that is not the server's token"));
+    }
+    cookie(COOKIE, token, 7 * 24 * 3600)
+}
+
+/// A person's name and password: a new login and its cookie, or 401 (a
+/// failure for the name and from `addr_key`).
+async fn person_login(
+    state: &AppState,
+    name: &str,
+    password: &str,
+    addr_key: String,
+) -> ApiResult<HeaderValue> {
+    let name_key = format!("name:{name}");
+    throttled(state, &name_key, FAILURES_PER_NAME, "for this name")?;
+    let found = state.storage.password_hash(name).await?;
+    // The hash is checked even for no such account: the answer's time
+    // does not say which names exist.
+    let (user, hash) = match found {
+        Some((u, h)) => (Some(u), h),
+        None => (None, dummy_hash().to_owned()),
+    };
+    let password = password.to_owned();
+    let matches = tokio::task::spawn_blocking(move || accounts::verify_password(&password, &hash))
+        .await
+        .unwrap_or(false);
+    let Some(user) = user.filter(|_| matches) else {
+        state.throttle.fail(name_key);
+        state.throttle.fail(addr_key);
+        return Err(unauthorized(
+            "wrong name or password (or the account is disabled)",
+        ));
+    };
+    let secret = accounts::new_secret(LOGIN_PREFIX);
+    state
+        .storage
+        .begin_login(user.id, &accounts::secret_hash(&secret), LOGIN_TTL)
+        .await?;
+    tracing::info!(user = user.name, role = %user.role, "logged in");
+    state.throttle.clear(&name_key);
+    cookie(LOGIN_COOKIE, &secret, LOGIN_TTL.as_secs())
 }
 
 /// An Argon2id hash of nothing anyone's password is: what a login for a
