@@ -589,3 +589,47 @@ fn a_trial_planned_past_the_speed_limit_is_refused_before_it_starts() {
     let t = wait_trial(a, id, 1);
     assert!(t["samples"].as_i64().unwrap() > 1000, "{t}");
 }
+
+#[test]
+fn a_trial_whose_end_the_database_refuses_is_not_left_running() {
+    let dir = Dir::new("refused-end");
+    let db = dir.0.join("silc.db");
+    let server = serve(&db, &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let robot = get(a, "/api/v1/robots").1[0]["id"].as_i64().unwrap();
+    let (_, session) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "refused", "robot_id": robot, "preset": "surface-fd0"}),
+    );
+    let id = session["id"].as_i64().unwrap();
+    // Behind the server's back, the database refuses every completed end
+    // (a fault no retry cures, unlike the database being down).
+    let refuse = if database(&db).starts_with("postgres") {
+        "CREATE FUNCTION refuse_end() RETURNS trigger LANGUAGE plpgsql AS \
+         $$ BEGIN RAISE EXCEPTION 'refused by the test'; END $$; \
+         CREATE TRIGGER refuse_end BEFORE UPDATE ON trials FOR EACH ROW \
+         WHEN (NEW.status = 'completed') EXECUTE FUNCTION refuse_end();"
+    } else {
+        "CREATE TRIGGER refuse_end BEFORE UPDATE ON trials \
+         WHEN NEW.status = 'completed' BEGIN SELECT RAISE(ABORT, 'refused by the test'); END;"
+    };
+    damage(&db, refuse);
+    let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    let trial = wait_trial(a, id, 1);
+    assert_eq!(trial["status"], "aborted", "{trial}");
+    let reason = trial["abort_reason"].as_str().unwrap();
+    assert!(
+        reason.contains("could not be stored") && reason.contains("refused by the test"),
+        "{reason}"
+    );
+    // Its samples are kept, and the robot is free for the next trial.
+    let (_, samples) = get(a, &format!("/api/v1/sessions/{id}/trials/1/samples"));
+    assert!(
+        samples["count"].as_u64().is_some_and(|n| n > 100),
+        "{samples}"
+    );
+    let (_, robots) = get(a, "/api/v1/robots");
+    assert_eq!(robots[0]["busy"], false, "{robots}");
+}

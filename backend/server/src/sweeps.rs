@@ -22,6 +22,7 @@ use crate::error::{ApiError, Body, ErrorBody};
 use crate::fleet::{LEASE_RENEW, SWEEP_TTL};
 use crate::model::scenario_of;
 use crate::state::{AppRef, AppState, Live};
+use crate::trial_store::until_stored;
 
 /// The trials (the latest) the environment estimate reads.
 const ESTIMATE_TRIALS: usize = 8;
@@ -233,7 +234,8 @@ pub async fn create_sweep(
     Ok((StatusCode::ACCEPTED, at, Json(sweep_out(&state, row))))
 }
 
-/// Stores a sweep's result (or why it failed).
+/// Stores a sweep's result (or why it failed), waiting for the database
+/// while it is down.
 fn store(
     state: &AppState,
     id: i64,
@@ -241,23 +243,23 @@ fn store(
     result: Result<&(Vec<silc_lab::Trace>, silc_lab::Ran), &String>,
     (environment, started): (&Value, Instant),
 ) -> Result<silc_storage::SweepRow, silc_storage::StorageError> {
+    let what = format_args!("the result of sweep {id}");
     match result {
         Ok((traces, ran)) => {
             let report = sweep.report(traces);
             let result = serde_json::json!({ "report": report, "environment": environment });
             let csv = sweep.csv(traces);
-            state.runtime.block_on(state.storage.finish_sweep(
-                id,
-                &silc_storage::SweepDone {
-                    backend: &ran.backend,
-                    device: &ran.device,
-                    report: &result.to_string(),
-                    variants_csv: &csv,
-                    seconds: started.elapsed().as_secs_f64(),
-                },
-            ))
+            let seconds = started.elapsed().as_secs_f64();
+            let done = silc_storage::SweepDone {
+                backend: &ran.backend,
+                device: &ran.device,
+                report: &result.to_string(),
+                variants_csv: &csv,
+                seconds,
+            };
+            until_stored(state, &what, || state.storage.finish_sweep(id, &done))
         }
-        Err(e) => state.runtime.block_on(state.storage.fail_sweep(id, e)),
+        Err(e) => until_stored(state, &what, || state.storage.fail_sweep(id, e)),
     }
 }
 

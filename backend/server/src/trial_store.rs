@@ -48,6 +48,48 @@ fn within<T>(
         )))
 }
 
+/// How often a call that failed for another reason than the database
+/// being down is tried, a second apart, before its failure is taken.
+const TRIES_PAST_A_FAULT: u32 = 3;
+
+/// Stores with `call` (on the server's runtime, each try within
+/// [`STORAGE_CALL_TIMEOUT`]) until it is stored: while the database is
+/// down, as long as it takes, since what must be stored (a trial's end, a
+/// sweep's result) is not dropped for an outage; a failure of another kind
+/// a few times, then it is returned.
+pub(crate) fn until_stored<T, F>(
+    state: &AppState,
+    what: &dyn std::fmt::Display,
+    mut call: impl FnMut() -> F,
+) -> silc_storage::Result<T>
+where
+    F: std::future::Future<Output = silc_storage::Result<T>>,
+{
+    let mut faults = 0;
+    let mut said = false;
+    loop {
+        match within(state, call()) {
+            Err(e) if e.is_unavailable() => {
+                if !said {
+                    tracing::warn!("storing {what}: {e}; waiting for the database");
+                    said = true;
+                }
+                std::thread::sleep(STORE_EVERY);
+            }
+            Err(
+                e @ (silc_storage::StorageError::NotFound { .. }
+                | silc_storage::StorageError::Conflict { .. }),
+            ) => return Err(e),
+            Err(e) if faults + 1 < TRIES_PAST_A_FAULT => {
+                faults += 1;
+                tracing::warn!("storing {what} failed ({e}): trying again");
+                std::thread::sleep(Duration::from_secs(1));
+            }
+            other => return other,
+        }
+    }
+}
+
 /// Stores a trial's samples in batches (at least every 250 ms) and its end.
 pub(crate) fn store_trial(state: &Arc<AppState>, writer: &Writer, rx: Receiver<Event>) {
     let mut batches = Batches::new(state, writer.trial.id);
@@ -129,10 +171,20 @@ impl<'a> Batches<'a> {
         }
     }
 
-    /// Writes everything left, waiting for the database as long as it takes.
+    /// Writes everything left, waiting for the database as long as it is
+    /// down; a batch it refuses for another reason is tried a few times.
     fn flush_all(&mut self) {
+        let mut faults = 0;
         while !self.pending.is_empty() {
-            self.flush();
+            faults += u32::from(self.flush() == Flushed::Fault);
+            if faults >= TRIES_PAST_A_FAULT {
+                tracing::error!(
+                    "trial {}: {} samples refused {faults} times are dropped",
+                    self.trial_id,
+                    self.pending.len()
+                );
+                self.pending.clear();
+            }
             if !self.pending.is_empty() {
                 std::thread::sleep(STORE_EVERY);
             }
@@ -154,9 +206,9 @@ impl<'a> Batches<'a> {
         true
     }
 
-    fn flush(&mut self) {
+    fn flush(&mut self) -> Flushed {
         if self.pending.is_empty() {
-            return;
+            return Flushed::Done;
         }
         let stored = within(
             self.state,
@@ -176,6 +228,7 @@ impl<'a> Batches<'a> {
                 );
                 self.fenced = true;
                 self.pending.clear();
+                Flushed::Done
             }
             Ok(()) => {
                 if let Some(t) = self.down_since.take() {
@@ -188,6 +241,7 @@ impl<'a> Batches<'a> {
                 }
                 self.seq += self.pending.len() as i64;
                 self.pending.clear();
+                Flushed::Done
             }
             Err(e) => {
                 if self.down_since.is_none() {
@@ -198,9 +252,23 @@ impl<'a> Batches<'a> {
                     );
                     self.down_since = Some(Instant::now());
                 }
+                if e.is_unavailable() {
+                    Flushed::Down
+                } else {
+                    Flushed::Fault
+                }
             }
         }
     }
+}
+
+/// What became of a batch: stored (or dropped for a trial that no longer
+/// runs), kept for the database being down, kept after another failure.
+#[derive(Debug, PartialEq, Eq)]
+enum Flushed {
+    Done,
+    Down,
+    Fault,
 }
 
 /// Stores a trial's end (waiting for the database), keeps a demonstration's
@@ -256,13 +324,33 @@ fn finish_trial(
         live_dropped: report.live_dropped,
         profile,
     };
-    let stored = loop {
-        match within(state, state.storage.finish_trial(trial.id, &end)) {
-            Ok(t) => break t,
-            Err(e) if e.is_unavailable() => std::thread::sleep(STORE_EVERY),
-            Err(e) => {
-                tracing::error!("storing the end of trial {} failed: {e}", trial.id);
-                return;
+    let what = format_args!("the end of trial {}", trial.id);
+    let stored = match until_stored(state, &what, || state.storage.finish_trial(trial.id, &end)) {
+        Ok(t) => t,
+        Err(e) => {
+            // Not left running: the trial ends aborted without its
+            // figures, saying why.
+            tracing::error!("storing the end of trial {} failed: {e}", trial.id);
+            let reason = format!("the end of the trial could not be stored: {e}");
+            let bare = TrialEnd {
+                status: TrialState::Aborted,
+                abort_reason: Some(&reason),
+                speed_m_s: None,
+                mean_abs_force_error_n: None,
+                rms_force_error_n: None,
+                max_abs_force_error_n: None,
+                measured_mean_abs_force_error_n: None,
+                true_mean_abs_force_error_n: None,
+                rms_path_error_m: None,
+                profile: None,
+                ..end
+            };
+            match until_stored(state, &what, || state.storage.finish_trial(trial.id, &bare)) {
+                Ok(t) => t,
+                Err(e) => {
+                    tracing::error!("trial {} is left as stored: {e}", trial.id);
+                    return;
+                }
             }
         }
     };

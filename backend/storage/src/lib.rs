@@ -124,29 +124,51 @@ pub enum StorageError {
 pub type Result<T> = std::result::Result<T, StorageError>;
 
 impl StorageError {
-    /// The database could not be reached (down, restarting, the network):
-    /// the same call may succeed later.
+    /// The database could not do it now, and the same call may succeed
+    /// later: it is down, restarting or out of reach; it ended the call's
+    /// connection or transaction (a timeout, an administrator); it rolled
+    /// the transaction back to let another through; it has no space. Every
+    /// such call leaves nothing stored, so it is safe to try again.
     pub fn is_unavailable(&self) -> bool {
-        matches!(self, Self::TimedOut(_))
-            || matches!(
-                self,
-                Self::Database(
-                    sqlx::Error::Io(_)
-                        | sqlx::Error::PoolTimedOut
-                        | sqlx::Error::PoolClosed
-                        | sqlx::Error::Tls(_)
-                )
-            )
-            || matches!(self, Self::Database(sqlx::Error::Database(e)) if e.code().is_some_and(|c| {
-                // PostgreSQL: the server shutting down (57P), the
-                // connection (08). SQLite: the disk full (13) or failing
-                // to write (10), with their extended codes: space may
-                // come back.
-                c.starts_with("57P")
-                    || c.starts_with("08")
-                    || c.parse::<u32>().is_ok_and(|n| matches!(n & 0xff, 10 | 13))
-            }))
+        match self {
+            Self::TimedOut(_) => true,
+            Self::Database(
+                sqlx::Error::Io(_)
+                | sqlx::Error::PoolTimedOut
+                | sqlx::Error::PoolClosed
+                | sqlx::Error::Tls(_)
+                | sqlx::Error::WorkerCrashed,
+            ) => true,
+            Self::Database(sqlx::Error::Database(e)) => {
+                let sqlite = e.try_downcast_ref::<sqlx::sqlite::SqliteError>().is_some();
+                e.code().is_some_and(|c| transient(sqlite, &c))
+            }
+            _ => false,
+        }
     }
+}
+
+/// Whether a database's error code (`sqlite`: SQLite's, else PostgreSQL's)
+/// says "not now" rather than "never".
+///
+/// PostgreSQL's SQLSTATE: the connection (class 08); an operator or a
+/// timeout ending the call or the connection (57: shutdown, restart,
+/// `statement_timeout`, `idle_session_timeout`); a transaction ended for
+/// idling (25P03, `idle_in_transaction_session_timeout`); a transaction
+/// rolled back for another (40001 serialization, 40P01 deadlock, 40003
+/// completion unknown); resources (53: disk full, memory, connections);
+/// the system (58: I/O). SQLite's result codes, with their extended codes
+/// in the high bits: busy past the busy timeout (5), locked (6), failing
+/// to write (10), the disk full (13).
+fn transient(sqlite: bool, code: &str) -> bool {
+    const CLASSES: [&str; 5] = ["08", "57", "53", "58", "25P03"];
+    const ROLLED_BACK: [&str; 3] = ["40001", "40P01", "40003"];
+    if sqlite {
+        return code
+            .parse::<u32>()
+            .is_ok_and(|n| matches!(n & 0xff, 5 | 6 | 10 | 13));
+    }
+    CLASSES.iter().any(|class| code.starts_with(class)) || ROLLED_BACK.contains(&code)
 }
 
 /// Which database engine holds the data.
@@ -467,5 +489,32 @@ mod time_tests {
             "2026-12-18T00:00:00.123Z"
         );
         assert_eq!(super::timestamp(-1), "1969-12-31T23:59:59.999Z");
+    }
+}
+
+#[cfg(test)]
+mod error_tests {
+    use super::transient;
+
+    #[test]
+    fn not_now_is_told_from_never_by_each_engines_codes() {
+        for code in [
+            "08006", "57P01", "57P03", "57014", "57P05", "25P03", "40001", "40P01", "53100",
+            "53300", "58030",
+        ] {
+            assert!(transient(false, code), "PostgreSQL {code}");
+        }
+        for code in [
+            "23505", "23503", "22P02", "42P01", "40002", "25P02", "5", "13",
+        ] {
+            assert!(!transient(false, code), "PostgreSQL {code}");
+        }
+        // SQLite: busy (and BUSY_SNAPSHOT 517), locked, I/O, full.
+        for code in ["5", "517", "6", "10", "266", "13"] {
+            assert!(transient(true, code), "SQLite {code}");
+        }
+        for code in ["19", "2067", "1", "11", "57P01"] {
+            assert!(!transient(true, code), "SQLite {code}");
+        }
     }
 }

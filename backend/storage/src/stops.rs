@@ -103,32 +103,36 @@ impl Storage {
     /// The unsettled stop requests for the robots in `robot_ids` whose
     /// trial still runs, oldest first. Requests whose trial ended meanwhile
     /// (stopped here, at a limit, interrupted) are settled as such first.
+    /// A read while nothing waits: it is asked every few tens of
+    /// milliseconds while a trial runs, and writes only what it settles.
     ///
     /// # Errors
     /// A database error.
     pub async fn pending_stops(&self, robot_ids: &[i64]) -> Result<Vec<StopRequest>> {
-        crate::on!(self, pool => {
-            sqlx::query(
-                "UPDATE stop_requests SET settled_at = $1, outcome = 'the trial had ended'
-                 WHERE settled_at IS NULL
-                   AND trial_id IN (SELECT id FROM trials WHERE status <> 'running')",
-            )
-            .bind(crate::now())
-            .execute(pool)
-            .await?;
-            let all: Vec<StopRequest> = sqlx::query_as(concat!(
-                "SELECT ",
-                stop_columns!(),
-                " FROM stop_requests r JOIN trials t ON t.id = r.trial_id
-                 WHERE r.settled_at IS NULL ORDER BY r.id"
-            ))
-            .fetch_all(pool)
-            .await?;
-            Ok(all
-                .into_iter()
-                .filter(|r| robot_ids.contains(&r.robot_id))
-                .collect())
-        })
+        #[derive(FromRow)]
+        struct Unsettled {
+            #[sqlx(flatten)]
+            request: StopRequest,
+            status: String,
+        }
+        let unsettled: Vec<Unsettled> = crate::on!(self, pool => sqlx::query_as(concat!(
+            "SELECT ",
+            stop_columns!(),
+            ", t.status FROM stop_requests r JOIN trials t ON t.id = r.trial_id
+             WHERE r.settled_at IS NULL ORDER BY r.id"
+        ))
+        .fetch_all(pool)
+        .await?);
+        let mut pending = Vec::new();
+        for u in unsettled {
+            if u.status != "running" {
+                self.settle_stop(u.request.id, "the trial had ended")
+                    .await?;
+            } else if robot_ids.contains(&u.request.robot_id) {
+                pending.push(u.request);
+            }
+        }
+        Ok(pending)
     }
 
     /// Settles stop request `id`: what came of it (`stopped`, or why not).

@@ -546,3 +546,68 @@ async fn the_trials_learned_count_from_the_last_change() {
     db.reset_session(s.id).await.unwrap();
     assert_eq!(db.trials_learned(s.id).await.unwrap(), 0);
 }
+
+/// What a database ends a call with "for now" (a timeout, another writer
+/// holding the lock) counts as unavailable, so that the server answers
+/// 503 and a trial's writer waits instead of dropping what it holds.
+#[tokio::test]
+async fn a_call_the_database_ends_for_now_is_unavailable() {
+    use sqlx::Connection;
+    let (db, dir) = fresh().await;
+    let unavailable = |e: sqlx::Error| StorageError::from(e).is_unavailable();
+    match &db.pool {
+        crate::Pool::Postgres(pool) => {
+            // A transaction left idle past its timeout (a server frozen
+            // mid-transaction); a statement past its timeout.
+            let mut tx = pool.begin().await.unwrap();
+            sqlx::query("SET LOCAL idle_in_transaction_session_timeout = '100ms'")
+                .execute(&mut *tx)
+                .await
+                .unwrap();
+            tokio::time::sleep(std::time::Duration::from_millis(400)).await;
+            let ended = sqlx::query("SELECT 1").execute(&mut *tx).await.unwrap_err();
+            assert!(unavailable(ended), "idle in transaction");
+            let mut tx = pool.begin().await.unwrap();
+            sqlx::query("SET LOCAL statement_timeout = '50ms'")
+                .execute(&mut *tx)
+                .await
+                .unwrap();
+            let ended = sqlx::query("SELECT pg_sleep(2)")
+                .execute(&mut *tx)
+                .await
+                .unwrap_err();
+            assert!(unavailable(ended), "statement timeout");
+        }
+        crate::Pool::Sqlite(_) => {
+            // Another connection holds the write lock past the busy timeout.
+            let options = sqlx::sqlite::SqliteConnectOptions::new()
+                .filename(dir.path.join("silc.db"))
+                .busy_timeout(std::time::Duration::ZERO);
+            let mut holder = sqlx::SqliteConnection::connect_with(&options)
+                .await
+                .unwrap();
+            let mut other = sqlx::SqliteConnection::connect_with(&options)
+                .await
+                .unwrap();
+            sqlx::query("BEGIN IMMEDIATE")
+                .execute(&mut holder)
+                .await
+                .unwrap();
+            let busy = sqlx::query("BEGIN IMMEDIATE")
+                .execute(&mut other)
+                .await
+                .unwrap_err();
+            assert!(unavailable(busy), "busy");
+            sqlx::query("ROLLBACK").execute(&mut holder).await.unwrap();
+        }
+    }
+    // What a retry cannot cure is not.
+    let s = one_session(&db).await;
+    let never = crate::on!(db, pool => sqlx::query("INSERT INTO sessions (id) VALUES ($1)")
+        .bind(s.id)
+        .execute(pool)
+        .await
+        .unwrap_err());
+    let said = never.to_string();
+    assert!(!unavailable(never), "{said}");
+}
