@@ -247,28 +247,70 @@ impl Order {
     }
 }
 
+/// The model of the response stepped one sample at a time: the reference
+/// delayed by `d` samples through the lag's stages, from rest at `r[0]`.
+struct Model<'a> {
+    r: &'a [f64],
+    d: usize,
+    a1: f64,
+    a2: f64,
+    two: bool,
+    y: f64,
+    z: f64,
+}
+
+impl<'a> Model<'a> {
+    fn new(r: &'a [f64], d: usize, dt: f64, lag: Lag) -> Self {
+        let stage = |tau: f64| if tau <= 0.0 { 0.0 } else { (-dt / tau).exp() };
+        let (a1, a2, two) = match lag {
+            Lag::None => (0.0, 0.0, false),
+            Lag::First { tau_s } => (stage(tau_s), 0.0, false),
+            Lag::Second { tau1_s, tau2_s } => (stage(tau1_s), stage(tau2_s), true),
+        };
+        Self {
+            r,
+            d,
+            a1,
+            a2,
+            two,
+            y: r[0],
+            z: r[0],
+        }
+    }
+
+    /// The modelled position at sample `k` (called for k = 0, 1, 2, …).
+    #[inline]
+    fn at(&mut self, k: usize) -> f64 {
+        let u = self.r[k.saturating_sub(self.d)];
+        self.y = self.a1 * self.y + (1.0 - self.a1) * u;
+        if self.two {
+            self.z = self.a2 * self.z + (1.0 - self.a2) * self.y;
+            self.z
+        } else {
+            self.y
+        }
+    }
+}
+
+/// The position `response` predicts for `reference` (one value per
+/// `dt_s`), before the offset the fit adds.
+pub fn predict(dt_s: f64, reference: &[f64], response: &Response) -> Vec<f64> {
+    if reference.is_empty() {
+        return Vec::new();
+    }
+    let d = (response.delay_s / dt_s).round() as usize;
+    let mut model = Model::new(reference, d, dt_s, response.lag);
+    (0..reference.len()).map(|k| model.at(k)).collect()
+}
+
 /// The squared error of the model (`d` samples of delay, then `lag`, plus
 /// the offset that fits best) against the position, over the record.
 fn sse(r: &[f64], x: &[f64], d: usize, dt: f64, lag: Lag) -> f64 {
-    let stage = |tau: f64| if tau <= 0.0 { 0.0 } else { (-dt / tau).exp() };
-    let (a1, a2, two) = match lag {
-        Lag::None => (0.0, 0.0, false),
-        Lag::First { tau_s } => (stage(tau_s), 0.0, false),
-        Lag::Second { tau1_s, tau2_s } => (stage(tau1_s), stage(tau2_s), true),
-    };
-    let (mut y, mut z) = (r[0], r[0]);
+    let mut model = Model::new(r, d, dt, lag);
     // Sums for the offset c = mean(x − m) and the error Σ(x − m − c)².
     let (mut sum, mut sum2) = (0.0, 0.0);
-    for k in 0..x.len() {
-        let u = r[k.saturating_sub(d)];
-        y = a1 * y + (1.0 - a1) * u;
-        let m = if two {
-            z = a2 * z + (1.0 - a2) * y;
-            z
-        } else {
-            y
-        };
-        let e = x[k] - m;
+    for (k, x) in x.iter().enumerate() {
+        let e = x - model.at(k);
         sum += e;
         sum2 += e * e;
     }

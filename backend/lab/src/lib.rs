@@ -17,6 +17,7 @@ pub mod gpu;
 pub mod identify;
 pub mod lanes;
 pub mod model;
+pub mod observe;
 pub mod outcome;
 pub mod rng;
 pub mod sweep;

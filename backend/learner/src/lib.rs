@@ -33,6 +33,7 @@ pub mod robust;
 pub mod sample;
 pub mod session;
 pub mod trial;
+pub mod tuning;
 
 pub use config::{AxisConfig, Indexing, LearnerConfig};
 pub use controller::{Controller, Demonstration};
@@ -49,6 +50,7 @@ pub use robust::{RateLimit, Robustness};
 pub use sample::{TrialSample, axes_array, copy_axes};
 pub use session::{SESSION_FIELDS, TeachingSession};
 pub use trial::{SessionStatus, TrialKind, TrialState, suggest_accept};
+pub use tuning::Tuning;
 
 /// How many times its plan a trial may take (see [`trial_time_limit_s`]).
 pub const TRIAL_TIME_FACTOR: f64 = 2.0;

@@ -101,6 +101,11 @@ macro_rules! session_fields {
             /// ones; `Robustness::PLAIN` is the paper's law.
             #[serde(default)]
             robustness: $crate::Robustness,
+            /// Whether the session tunes itself to its robot after a trial
+            /// (`advise`: recommends, `auto`: applies, `off`); left out:
+            /// `advise`.
+            #[serde(default)]
+            tuning: $crate::Tuning,
         } }
     };
 }
@@ -146,6 +151,7 @@ impl TeachingSession {
             rate_hz: DEFAULT_RATE_HZ,
             safety: None,
             robustness: Robustness::RECOMMENDED,
+            tuning: crate::Tuning::default(),
             speed: None,
         }
     }

@@ -1,7 +1,9 @@
 //! The paper's set-ups as built-in scenarios (`silc simulate --scenario`,
 //! the server's presets), and the methods the paper compares on each.
 
-use silc_learner::{Impedance, PathSpec, PlannedSpeed, Robustness, SineTerm, SpatialFunction};
+use silc_learner::{
+    Impedance, PathSpec, PlannedSpeed, Robustness, SineTerm, SpatialFunction, Tuning,
+};
 
 use crate::environment::EnvironmentSpec;
 use crate::error::SimError;
@@ -76,8 +78,9 @@ fn surface(
         robot_impedance: None,
         rbfnn: RbfnnSpec::default(),
         safety: None,
-        // The paper's figures: its law as it stands.
+        // The paper's figures: its law as it stands, untuned.
         robustness: Robustness::PLAIN,
+        tuning: Tuning::Off,
         realism: Realism::default(),
         pushes: Vec::new(),
     }
@@ -112,6 +115,8 @@ fn teaching(name: &str, description: &str, obstacles: Vec<Obstacle>) -> Scenario
         rbfnn: RbfnnSpec::default(),
         safety: None,
         robustness: Robustness::RECOMMENDED,
+        // The paper's set-up: tuned by a person only.
+        tuning: Tuning::Off,
         realism: Realism::default(),
         pushes: Vec::new(),
     }
@@ -144,6 +149,7 @@ fn teach_realistic() -> ScenarioConfig {
     c.realism = real_cell(0.5);
     c.force_noise_n = 0.3;
     c.iterations = 20;
+    c.tuning = Tuning::Advise;
     c.speed = SpeedProfile::Planned(PlannedSpeed::Constant { speed_m_s: 0.1 });
     // A real cell's hand guiding is damped: the paper's 6 N·s/m (times v)
     // leaves the 1 Hz mode of the soft impedance ringing through the
@@ -212,6 +218,7 @@ fn surface_realistic() -> ScenarioConfig {
             gain_decay_after_trials: Some(5.0),
             ..Robustness::RECOMMENDED
         },
+        tuning: Tuning::Advise,
         realism: real_cell(0.0),
         pushes: Vec::new(),
     }

@@ -1,0 +1,206 @@
+//! Identifying a robot from one of its trials, as it ran: the samples of
+//! reference, position and force along the first normal, tick by tick.
+//!
+//! In a trial the robot is not free: a surface or a person pushes it, and
+//! its impedance gives way by `e = x − xr`, `m·ë + v·c·ė + k·e = −(f − fd)`
+//! (eq. 10, the session's target impedance). That part of the motion is
+//! worked out from the measured force and taken off the position; what is
+//! left is how the robot realises its reference (the loop's delay, its
+//! position controller's lag), fitted as [`identify_response`] does. The
+//! force sensor's noise is read from the force's tick-to-tick change
+//! (robust to the contact's slower force); its bias cannot be told in a
+//! trial (there is no moment at rest and out of contact the data can
+//! vouch for), so it is left unknown.
+
+use serde::Serialize;
+use silc_learner::{TeachingSession, TrialSample};
+use silc_sim::robot::ClosedLoopRobot;
+
+use crate::identify::{NotIdentifiable, Response, Sensor, identify_response, predict};
+use crate::tune::RobotModel;
+
+/// The most points of the measured and modelled traces kept for a plot.
+pub const TRACE_POINTS: usize = 600;
+
+/// A robot identified from a trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Observed {
+    /// How it realises its reference, with the fit's quality.
+    pub response: Response,
+    /// The force sensor's noise (N, a standard deviation).
+    pub noise_n: f64,
+    /// The model the tuner is given: the response, the sensor's noise
+    /// (its bias unknown, taken as none).
+    pub model: RobotModel,
+    /// The position along the first normal as measured and as the model
+    /// gives it, at up to [`TRACE_POINTS`] instants.
+    pub trace: Trace,
+}
+
+/// The position measured and modelled, for a plot.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trace {
+    pub t_s: Vec<f64>,
+    pub measured_m: Vec<f64>,
+    pub modelled_m: Vec<f64>,
+}
+
+/// Identifies the robot that ran `samples` (a trial of `session`).
+///
+/// # Errors
+/// What [`identify_response`] refuses (too short, too little excitation, a
+/// poor fit, a value not finite), and samples not one tick apart.
+pub fn identify_trial(
+    session: &TeachingSession,
+    samples: &[TrialSample],
+) -> Result<Observed, NotIdentifiable> {
+    let dt = match samples {
+        [a, b, ..] => b.t_s - a.t_s,
+        _ => return Err(NotIdentifiable::TooShort(samples.len(), 2)),
+    };
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(NotIdentifiable::NotFinite(1));
+    }
+    // The impedance's give under the measured force, taken off the
+    // position: what the reference alone made of it.
+    let mut give = ClosedLoopRobot::new(session.impedance, true, 1);
+    give.reset([0.0]);
+    let fd = session.desired_force_n.first();
+    let mut reference = Vec::with_capacity(samples.len());
+    let mut free = Vec::with_capacity(samples.len());
+    let mut gave = Vec::with_capacity(samples.len());
+    for s in samples {
+        let e = give.position(0);
+        gave.push(e);
+        reference.push(s.reference_m[0]);
+        free.push(s.position_m[0] - e);
+        let error = s.force_n[0] - fd.map_or(0.0, |f| f.eval(s.s_m));
+        if !error.is_finite() {
+            return Err(NotIdentifiable::NotFinite(reference.len() - 1));
+        }
+        give.step(&[0.0], &[error], s.speed_m_s, session.min_speed_m_s, dt);
+    }
+    let response = identify_response(dt, &reference, &free)?;
+    let noise_n = tick_noise(samples);
+    let model = RobotModel {
+        delay_s: response.delay_s,
+        lag: response.lag,
+        sensor: Some(Sensor {
+            bias_n: 0.0,
+            noise_n,
+            drift_n: 0.0,
+        }),
+    };
+    let modelled = predict(dt, &reference, &response);
+    let offset = free.iter().zip(&modelled).map(|(x, m)| x - m).sum::<f64>() / free.len() as f64;
+    let every = samples.len().div_ceil(TRACE_POINTS).max(1);
+    let picked = (0..samples.len()).step_by(every);
+    Ok(Observed {
+        response,
+        noise_n,
+        model,
+        trace: Trace {
+            t_s: picked
+                .clone()
+                .map(|k| samples[k].t_s - samples[0].t_s)
+                .collect(),
+            measured_m: picked.clone().map(|k| samples[k].position_m[0]).collect(),
+            modelled_m: picked.map(|k| modelled[k] + offset + gave[k]).collect(),
+        },
+    })
+}
+
+/// The sensor's noise from the force's change from one tick to the next:
+/// white noise of σ changes by σ·√2; a contact's force, far slower, hardly
+/// at all. The median absolute change, robust to a few jumps.
+fn tick_noise(samples: &[TrialSample]) -> f64 {
+    let mut changes: Vec<f64> = samples
+        .windows(2)
+        .map(|w| (w[1].force_n[0] - w[0].force_n[0]).abs())
+        .collect();
+    if changes.is_empty() {
+        return 0.0;
+    }
+    let mid = changes.len() / 2;
+    let (_, median, _) = changes.select_nth_unstable_by(mid, f64::total_cmp);
+    // The median of |N(0, 2σ²)| is 0.6745·√2·σ.
+    *median / (0.6745 * std::f64::consts::SQRT_2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use silc_sim::{Method, RunOptions};
+
+    /// A preset's first trial on a robot with `delay_s` and a critically
+    /// damped controller of whole time constant `tau_s`, its sensor 0.5 N
+    /// off and 0.3 N noisy.
+    fn first_trial(preset: &str, delay_s: f64, tau_s: f64) -> (TeachingSession, Vec<TrialSample>) {
+        let mut c = silc_sim::built_in(preset).unwrap();
+        c.realism.latency_s = delay_s;
+        c.realism.controller_bandwidth_hz = Some(2.0 / tau_s / std::f64::consts::TAU);
+        c.realism.force_bias_n = 0.5;
+        c.force_noise_n = 0.3;
+        let options = RunOptions {
+            iterations: Some(1),
+            record_every: Some(1),
+            ..RunOptions::default()
+        };
+        let mut report = silc_sim::run(&c, Method::Silc, options).unwrap();
+        (c.session(), report.iterations.remove(0).samples)
+    }
+
+    #[test]
+    fn a_robot_in_contact_is_identified_from_its_first_trial() {
+        for preset in ["teach-one-obstacle", "surface-fd1"] {
+            for (delay, tau) in [(0.04, 0.03), (0.01, 0.01), (0.025, 0.06)] {
+                let (session, samples) = first_trial(preset, delay, tau);
+                let o = identify_trial(&session, &samples).unwrap();
+                let r = &o.response;
+                assert!(
+                    (r.delay_s - delay).abs() <= 0.005,
+                    "{preset} {delay} {tau}: {r:?}"
+                );
+                let lag = r.lag.time_constant_s();
+                assert!(
+                    (lag / tau - 1.0).abs() <= 0.2,
+                    "{preset} {delay} {tau}: {r:?}"
+                );
+                assert!(
+                    (o.noise_n - 0.3).abs() < 0.05,
+                    "{preset}: noise {}",
+                    o.noise_n
+                );
+                assert!(o.trace.t_s.len() <= TRACE_POINTS && o.trace.t_s.len() > 100);
+                let worst = o
+                    .trace
+                    .measured_m
+                    .iter()
+                    .zip(&o.trace.modelled_m)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                let (lo, hi) = o
+                    .trace
+                    .measured_m
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), x| (lo.min(*x), hi.max(*x)));
+                assert!(
+                    worst < 0.05 * (hi - lo),
+                    "{preset}: the trace is off by {worst} m of {} m",
+                    hi - lo
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_trial_whose_reference_did_not_move_says_so() {
+        // The realistic surface's first trial holds its reference (no
+        // in-trial feedback, nothing learned yet).
+        let (session, samples) = first_trial("surface-realistic", 0.02, 0.04);
+        match identify_trial(&session, &samples) {
+            Err(NotIdentifiable::TooLittleExcitation { .. }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+}
