@@ -21,6 +21,7 @@ mod recordings;
 mod robots;
 mod sessions;
 mod trials;
+mod tuning;
 
 pub(crate) fn patch(addr: &str, path: &str, body: &Value) -> (u16, Value) {
     let (status, body) = http(

@@ -115,8 +115,28 @@ const TARE_S: f64 = 0.2;
 /// the first trials, before the learning counts as oscillating.
 const RISE: f64 = 0.1;
 
+impl Candidate {
+    /// This candidate as the fields of a session it changes, in the
+    /// session's JSON (a merge into it, `null` turning a tool off): what
+    /// applying it to a stored session sends, as [`apply`](Self::apply)
+    /// does to a scenario.
+    pub fn overrides(&self) -> serde_json::Value {
+        serde_json::json!({
+            "learning_rate_m_n": self.learning_rate_m_n,
+            "impedance": {"damping_n_s_m": self.damping_n_s_m},
+            "robustness": {
+                "learning_lead_s": self.learning_lead_s,
+                "in_trial_feedback": self.in_trial_feedback,
+                "force_deadband_n": self.force_deadband_n,
+                "gain_decay_after_trials": self.gain_decay_after_trials,
+                "force_tare_s": self.force_tare_s,
+            },
+        })
+    }
+}
+
 /// The session's own parameters, as a candidate.
-fn current(config: &ScenarioConfig) -> Candidate {
+pub fn current(config: &ScenarioConfig) -> Candidate {
     let r = &config.robustness;
     Candidate {
         learning_rate_m_n: config.learning_rate_m_n,

@@ -72,6 +72,18 @@ pub const CODES: &[(&str, &str)] = &[
         "sweep_running",
         "409: a sweep runs (one at a time), or has no variants yet",
     ),
+    (
+        "tuning_running",
+        "409: the tuner is working on a trial's data (in `auto`, the next trial waits for it)",
+    ),
+    (
+        "nothing_to_apply",
+        "409: no tuning is ready to apply (none yet, refused, no recommendation, applied already)",
+    ),
+    (
+        "no_trial",
+        "409: the tuner needs a completed trial to identify the robot from",
+    ),
     ("already_discarded", "409: the trial is discarded already"),
     ("not_latest", "409: only the latest trial can be discarded"),
     (

@@ -288,12 +288,11 @@ async fn relay(state: &AppState, e: &silc_storage::Event, watched: &mut crate::r
     let msg = match e.kind.as_str() {
         // Every change to the session, whoever made it where: each client
         // shows the session as it is now (two tabs, one truth).
-        "parameters" | "obstacle" | "reset" | "undo" | "trial_discarded" | "demonstration" => {
-            Live::Changed {
-                kind: e.kind.clone(),
-                event: e.id,
-            }
-        }
+        "parameters" | "obstacle" | "reset" | "undo" | "trial_discarded" | "demonstration"
+        | "tuning" => Live::Changed {
+            kind: e.kind.clone(),
+            event: e.id,
+        },
         "accept" => {
             let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
             let Some(version) = detail["version"].as_i64() else {

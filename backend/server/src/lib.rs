@@ -42,6 +42,7 @@ pub mod trial_pipeline;
 pub mod trial_run;
 mod trial_store;
 pub mod trials;
+pub mod tuning;
 pub mod urdf;
 pub mod version;
 
@@ -259,6 +260,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(presets::router())
         .merge(live::router())
         .merge(sweeps::router())
+        .merge(tuning::router())
         .merge(recordings::router())
         .merge(openapi::router())
         .merge(login::router())

@@ -116,6 +116,8 @@ pub fn required(method: &Method, route: &str) -> Option<Role> {
         | ("POST", "/sessions/{id}/reset")
         | ("POST", "/sessions/{id}/undo")
         | ("POST", "/sessions/{id}/sweeps")
+        | ("POST", "/sessions/{id}/tuning")
+        | ("POST", "/sessions/{id}/tuning/apply")
         | ("POST", "/sessions/{id}/obstacles")
         | ("PATCH" | "DELETE", "/sessions/{id}/obstacles/{oid}") => Role::Engineer,
         _ => Role::Admin,

@@ -108,7 +108,7 @@ pub struct SessionIn {
 }
 
 /// Changes a session.
-#[derive(Debug, Deserialize, ToSchema)]
+#[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SessionPatch {
     /// 1 to 200 characters, not only spaces, no control characters.
@@ -430,8 +430,28 @@ pub async fn patch_session(
     headers: axum::http::HeaderMap,
     Body(p): Body<SessionPatch>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
+    let out = change_session(&state, id, Some(&headers), &p, None).await?;
+    Ok((crate::version::etag_header(out.version), Json(out)))
+}
+
+/// Changes session `id` as `p` says (against the version in `headers`'
+/// If-Match, where given), recorded in its history with every field old →
+/// new, and `origin` beside them where the change is not a person's edit
+/// (the tuner's: which tuning, from which trial).
+///
+/// # Errors
+/// As `PATCH /sessions/{id}`.
+pub(crate) async fn change_session(
+    state: &AppState,
+    id: i64,
+    headers: Option<&axum::http::HeaderMap>,
+    p: &SessionPatch,
+    origin: Option<Value>,
+) -> ApiResult<SessionOut> {
     let mut s = state.storage.session(id).await?;
-    crate::version::check_if_match(&state, id, &headers).await?;
+    if let Some(headers) = headers {
+        crate::version::check_if_match(state, id, headers).await?;
+    }
     let before = (
         document(&s, &[])?,
         serde_json::to_value(s.safety).ok(),
@@ -474,7 +494,7 @@ pub async fn patch_session(
     }
     if p.safety.is_some() {
         let robot = state.storage.robot(s.robot_id).await?;
-        s.safety = check_safety(&state, p.safety, &s.safety, &robot.kind)?;
+        s.safety = check_safety(state, p.safety.clone(), &s.safety, &robot.kind)?;
         changed.push("safety");
     }
     if p.accept_threshold_n.is_some() {
@@ -491,10 +511,15 @@ pub async fn patch_session(
     if before.2 != s.accept_threshold_n {
         fields.push(serde_json::json!({"field": "accept_threshold_n", "from": before.2, "to": s.accept_threshold_n}));
     }
-    let detail = serde_json::json!({ "changed": changed, "fields": fields }).to_string();
-    let s = state.storage.update_session(&s, &detail).await?;
-    let out = session_out(&state, s).await?;
-    Ok((crate::version::etag_header(out.version), Json(out)))
+    let mut detail = serde_json::json!({ "changed": changed, "fields": fields });
+    if let Some(origin) = origin {
+        detail["by"] = origin;
+    }
+    let s = state
+        .storage
+        .update_session(&s, &detail.to_string())
+        .await?;
+    session_out(state, s).await
 }
 
 #[utoipa::path(delete, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),

@@ -305,7 +305,7 @@ fn run_sweep(
                 std::thread::sleep(SWEEP_PROGRESS_EVERY);
             }
         });
-        let result = low_priority_pool().and_then(|pool| {
+        let result = low_priority_pool("sweep").and_then(|pool| {
             pool.install(|| silc_lab::simulate(&sweep.model, &sweep.variants, backend, progress))
                 .map_err(|e| e.to_string())
         });
@@ -331,13 +331,14 @@ fn run_sweep(
     }
 }
 
-/// The CPU path's threads: all cores but one, at the lowest priority, so
-/// that a sweep never takes time from a trial's real-time loop.
-fn low_priority_pool() -> Result<rayon::ThreadPool, String> {
+/// The CPU path's threads (`name-cpu-i`): all cores but one, at the lowest
+/// priority, so that a sweep or a tuning never takes time from a trial's
+/// real-time loop.
+pub(crate) fn low_priority_pool(name: &'static str) -> Result<rayon::ThreadPool, String> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     rayon::ThreadPoolBuilder::new()
         .num_threads(cores.saturating_sub(1).max(1))
-        .thread_name(|i| format!("sweep-cpu-{i}"))
+        .thread_name(move |i| format!("{name}-cpu-{i}"))
         .start_handler(|_| {
             // SAFETY: setpriority on the calling thread (who = 0) only
             // changes its nice value.

@@ -60,6 +60,9 @@ pub async fn start_trial(
     if session.status != SessionStatus::Active {
         return Err(ApiError::conflict("archived", "the session is archived"));
     }
+    if session.config.tuning == silc_learner::Tuning::Auto {
+        crate::tuning::refuse_while_tuning(state, session_id).await?;
+    }
     let obstacles = load_obstacles(state, session_id).await?;
     let scenario = scenario_of(&session, &obstacles)?;
     let safety = session.safety;

@@ -324,6 +324,11 @@ fn finish_trial(
         live_dropped: report.live_dropped,
         profile,
     };
+    // Begun before the end is stored: in `auto`, a client told the end
+    // finds the next trial waiting for the tuning.
+    let tuning = (status == TrialState::Completed && report.samples > 0)
+        .then(|| crate::tuning::begin(state, trial))
+        .flatten();
     let what = format_args!("the end of trial {}", trial.id);
     let stored = match until_stored(state, &what, || state.storage.finish_trial(trial.id, &end)) {
         Ok(t) => t,
@@ -349,6 +354,13 @@ fn finish_trial(
                 Ok(t) => t,
                 Err(e) => {
                     tracing::error!("trial {} is left as stored: {e}", trial.id);
+                    if let Some(begun) = tuning {
+                        crate::tuning::abandon(
+                            state,
+                            begun,
+                            &format!("trial {}'s end could not be stored", trial.number),
+                        );
+                    }
                     return;
                 }
             }
@@ -365,10 +377,14 @@ fn finish_trial(
         stored.mean_abs_force_error_n,
         writer.threshold,
     );
+    let ended = tuning.map(|t| (t, stored.clone()));
     let _ = state.live(trial.session_id).send(Arc::new(Live::Ended {
         trial: Box::new(stored),
         suggest_accept: suggest,
     }));
+    if let Some((begun, trial)) = ended {
+        crate::tuning::spawn(state, begun, trial);
+    }
 }
 
 /// The traced path of a demonstration as the session's initial path.

@@ -71,6 +71,7 @@ mod sessions;
 mod stops;
 mod sweeps;
 mod trials;
+mod tunings;
 mod undo;
 mod users;
 
@@ -94,6 +95,7 @@ pub use rows::{
     Trial, TrialEnd,
 };
 pub use stops::StopRequest;
+pub use tunings::{TUNING_LAPSE, TuningRow};
 pub use users::{Role, TokenRow, User};
 
 /// Why a storage call failed.
@@ -300,6 +302,15 @@ fn not_found(what: &'static str, id: impl ToString) -> StorageError {
 /// Now, in UTC, as every timestamp is stored (`YYYY-MM-DDTHH:MM:SS.mmmZ`).
 pub(crate) fn now() -> String {
     timestamp_after(Duration::ZERO)
+}
+
+/// `before` now, as a stored timestamp.
+pub(crate) fn timestamp_before(before: Duration) -> String {
+    let ms = std::time::SystemTime::now()
+        .checked_sub(before)
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_millis());
+    timestamp(i64::try_from(ms).unwrap_or(i64::MAX))
 }
 
 /// `after` from now, as a stored timestamp.

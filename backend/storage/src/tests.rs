@@ -611,3 +611,48 @@ async fn a_call_the_database_ends_for_now_is_unavailable() {
     let said = never.to_string();
     assert!(!unavailable(never), "{said}");
 }
+
+#[tokio::test]
+async fn a_sessions_tunings_run_one_at_a_time_and_are_applied_once() {
+    let (db, _dir) = fresh().await;
+    let s = one_session(&db).await;
+    assert!(db.latest_tuning(s.id).await.unwrap().is_none());
+    let id = db.begin_tuning(s.id, 1, "a").await.unwrap();
+    match db.begin_tuning(s.id, 2, "b").await {
+        Err(StorageError::Conflict { code, .. }) => assert_eq!(code, "tuning_running"),
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        !db.mark_tuning_applied(id, "ada").await.unwrap(),
+        "not ready"
+    );
+    db.finish_tuning(id, "ready", Some("{}"), None)
+        .await
+        .unwrap();
+    // Ended once: a late second end changes nothing.
+    db.finish_tuning(id, "failed", None, Some("late"))
+        .await
+        .unwrap();
+    let t = db.latest_tuning(s.id).await.unwrap().unwrap();
+    assert_eq!(
+        (t.trial, t.status.as_str(), t.report.as_deref()),
+        (1, "ready", Some("{}"))
+    );
+    assert!(db.mark_tuning_applied(id, "ada").await.unwrap());
+    assert!(
+        !db.mark_tuning_applied(id, "bob").await.unwrap(),
+        "applied once"
+    );
+    let t = db.latest_tuning(s.id).await.unwrap().unwrap();
+    assert_eq!(t.applied_by.as_deref(), Some("ada"));
+    // The next one may start; the latest is the newest.
+    let next = db.begin_tuning(s.id, 2, "a").await.unwrap();
+    db.finish_tuning(next, "refused", None, Some("too little excitation"))
+        .await
+        .unwrap();
+    let t = db.latest_tuning(s.id).await.unwrap().unwrap();
+    assert_eq!((t.trial, t.status.as_str()), (2, "refused"));
+    // Deleting the session takes its tunings.
+    db.delete_session(s.id).await.unwrap();
+    assert!(db.latest_tuning(s.id).await.unwrap().is_none());
+}

@@ -1,0 +1,465 @@
+//! The tuner in a session: after a completed trial of a session whose
+//! `tuning` is not `off`, the robot is identified from that trial's
+//! samples ([`silc_lab::observe`]) and the learner's parameters are tuned
+//! on the lab's model of it ([`silc_lab::tune`]), on low-priority threads.
+//! `advise` keeps the recommendation for a person to apply
+//! (`POST …/tuning/apply`, a change in the session's history, undoable);
+//! `auto` applies it before the next trial may start, as the tuner's
+//! change, and tunes again every [`RECHECK_EVERY`] trials. A recommendation
+//! changes the learning rate, the impedance's damping and the robustness
+//! tools only, never a safety limit.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use serde::Serialize;
+use serde_json::Value;
+use silc_learner::{TrialState, Tuning};
+use utoipa::ToSchema;
+
+use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::sessions::{SessionOut, SessionPatch, change_session};
+use crate::state::{AppRef, AppState};
+
+/// `auto`: the tuner identifies and tunes again after this many trials
+/// since its last tuning (the robot's response may drift).
+pub const RECHECK_EVERY: i64 = 3;
+
+/// Trials each candidate is judged over on the model.
+const TUNE_TRIALS: usize = 8;
+
+/// Who applies a tuning in `auto`.
+const TUNER: &str = "the tuner";
+
+/// A session's latest tuning.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TuningOut {
+    pub id: i64,
+    /// The trial (its number) the robot was identified from.
+    pub trial: i64,
+    /// `running`, `ready`, `refused` (the trial could not tell: `reason`
+    /// says what is missing), `failed` or `interrupted`.
+    pub status: String,
+    pub reason: Option<String>,
+    pub created_at: String,
+    pub finished_at: Option<String>,
+    /// When, and by whom (a person, or `the tuner`), it was applied.
+    pub applied_at: Option<String>,
+    pub applied_by: Option<String>,
+    /// Once ready: `identified` (the response: delay, lag, the fit's
+    /// residual and the share of the motion it explains; the sensor's
+    /// noise), `trace` (the position measured and modelled), `current` and
+    /// `recommended` (the parameters with their simulated true force error
+    /// per trial), `changes` (each field, from → to) and `overrides` (what
+    /// applying it merges into the session).
+    #[schema(value_type = Option<Object>)]
+    pub report: Option<Value>,
+}
+
+impl From<silc_storage::TuningRow> for TuningOut {
+    fn from(t: silc_storage::TuningRow) -> Self {
+        Self {
+            id: t.id,
+            trial: t.trial,
+            status: t.status,
+            reason: t.reason,
+            created_at: t.created_at,
+            finished_at: t.finished_at,
+            applied_at: t.applied_at,
+            applied_by: t.applied_by,
+            report: t.report.and_then(|r| serde_json::from_str(&r).ok()),
+        }
+    }
+}
+
+/// A tuning begun (stored as running) for a trial whose end is being
+/// stored: from then on, in `auto`, the next trial waits for it.
+pub(crate) struct Begun {
+    id: i64,
+    mode: Tuning,
+}
+
+/// Before a completed trial's end is stored (on its writer's thread):
+/// begins a tuning where the session asks for one and it is due.
+pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial) -> Option<Begun> {
+    state.runtime.block_on(async {
+        let session = state.storage.session(trial.session_id).await.ok()?;
+        let mode = session.config.tuning;
+        let latest = state.storage.latest_tuning(trial.session_id).await.ok()?;
+        if !due(mode, latest.as_ref(), trial.number) {
+            return None;
+        }
+        match state
+            .storage
+            .begin_tuning(trial.session_id, trial.number, &state.holder)
+            .await
+        {
+            Ok(id) => Some(Begun { id, mode }),
+            Err(e) => {
+                tracing::debug!(
+                    "session {}: no tuning from trial {}: {e}",
+                    trial.session_id,
+                    trial.number
+                );
+                None
+            }
+        }
+    })
+}
+
+/// Whether a trial numbered `number` is to be tuned from, given the
+/// session's mode and its latest tuning: the first completed trial; the
+/// next one while the data could not tell; in `auto`, every
+/// [`RECHECK_EVERY`] trials after.
+fn due(mode: Tuning, latest: Option<&silc_storage::TuningRow>, number: i64) -> bool {
+    match (mode, latest) {
+        (Tuning::Off, _) => false,
+        (_, None) => true,
+        (_, Some(t)) if t.status == "running" => false,
+        (_, Some(t)) if t.status != "ready" => true,
+        (Tuning::Auto, Some(t)) => number >= t.trial + RECHECK_EVERY,
+        (Tuning::Advise, Some(_)) => false,
+    }
+}
+
+/// Runs `begun` on a thread of its own, from `trial` as stored: a trial
+/// that did not end completed after all ends the tuning as failed.
+pub(crate) fn spawn(state: &Arc<AppState>, begun: Begun, trial: silc_storage::Trial) {
+    if trial.status != TrialState::Completed {
+        let why = format!("trial {} ended {}", trial.number, trial.status.as_str());
+        return abandon(state, begun, &why);
+    }
+    let state = Arc::clone(state);
+    let started = std::thread::Builder::new()
+        .name(format!("tuner-{}", trial.session_id))
+        .spawn(move || {
+            let outcome = tune_from(&state, &trial);
+            finish(&state, &begun, &trial, outcome);
+        });
+    if let Err(e) = started {
+        tracing::error!("the tuner could not start: {e}");
+    }
+}
+
+/// Ends `begun` as failed, for `why`, without tuning.
+pub(crate) fn abandon(state: &AppState, begun: Begun, why: &str) {
+    let ended = state.runtime.block_on(state.storage.finish_tuning(
+        begun.id,
+        "failed",
+        None,
+        Some(why),
+    ));
+    if let Err(e) = ended {
+        tracing::warn!("tuning {}: {e}", begun.id);
+    }
+}
+
+/// Stores a tuning's end; in `auto`, its recommendation applied first, so
+/// that the next trial starts with it.
+fn finish(
+    state: &AppState,
+    begun: &Begun,
+    trial: &silc_storage::Trial,
+    outcome: Result<Value, Outcome>,
+) {
+    let (id, session_id) = (begun.id, trial.session_id);
+    let (status, report, reason) = match outcome {
+        Ok(report) => ("ready", Some(report), None),
+        Err(Outcome::Refused(why)) => ("refused", None, Some(why)),
+        Err(Outcome::Failed(why)) => ("failed", None, Some(why)),
+    };
+    let applied = match (&report, begun.mode) {
+        (Some(r), Tuning::Auto) if !r["changes"].as_array().is_none_or(Vec::is_empty) => {
+            let origin = serde_json::json!({"tuner": {"tuning": id, "trial": trial.number}});
+            let patch = SessionPatch {
+                overrides: Some(r["overrides"].clone()),
+                ..SessionPatch::default()
+            };
+            match state.runtime.block_on(change_session(
+                state,
+                session_id,
+                None,
+                &patch,
+                Some(origin),
+            )) {
+                Ok(_) => true,
+                Err(e) => {
+                    tracing::warn!(
+                        "session {session_id}: the tuning was not applied: {}",
+                        e.message
+                    );
+                    false
+                }
+            }
+        }
+        _ => false,
+    };
+    let text = report.as_ref().map(Value::to_string);
+    let stored = crate::trial_store::until_stored(state, &format_args!("tuning {id}"), || {
+        state
+            .storage
+            .finish_tuning(id, status, text.as_deref(), reason.as_deref())
+    });
+    if let Err(e) = stored {
+        tracing::error!("session {session_id}: tuning {id} not stored: {e}");
+    }
+    if applied {
+        let _ = state
+            .runtime
+            .block_on(state.storage.mark_tuning_applied(id, TUNER));
+    }
+}
+
+/// Why a tuning has no recommendation.
+enum Outcome {
+    /// The data could not tell (said to the person).
+    Refused(String),
+    /// Something else went wrong.
+    Failed(String),
+}
+
+/// Identifies the robot from `trial` and tunes the session for it.
+fn tune_from(state: &AppState, trial: &silc_storage::Trial) -> Result<Value, Outcome> {
+    let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
+    let (session, obstacles, samples) = state
+        .runtime
+        .block_on(async {
+            let session = state.storage.session(trial.session_id).await?;
+            let obstacles = crate::obstacles::load_obstacles(state, trial.session_id).await?;
+            let samples = state.storage.samples(trial.id).await?;
+            Ok::<_, ApiError>((session, obstacles, samples))
+        })
+        .map_err(|e| Outcome::Failed(e.message))?;
+    let Some(config) =
+        crate::model::scenario_of(&session, &obstacles).map_err(|e| Outcome::Failed(e.message))?
+    else {
+        return Err(Outcome::Refused(
+            "the session has no model of its environment (a robot that is not simulated): \
+             the tuner simulates the robot in the session's world"
+                .into(),
+        ));
+    };
+    let observed = silc_lab::observe::identify_trial(&session.config, &samples)
+        .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
+    let pool = crate::sweeps::low_priority_pool("tuner").map_err(|e| failed(&e))?;
+    let tuned = pool
+        .install(|| silc_lab::tune::tune(&config, &observed.model, TUNE_TRIALS))
+        .map_err(|e| failed(&e))?;
+    let current = silc_lab::tune::current(&config);
+    let changes = tuned
+        .recommended
+        .as_ref()
+        .map(|r| changes(&current.overrides(), &r.candidate.overrides()))
+        .unwrap_or_default();
+    Ok(serde_json::json!({
+        "trial": trial.number,
+        "identified": {
+            "response": observed.response,
+            "noise_n": observed.noise_n,
+            "bias_n": null,
+            "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
+        },
+        "trace": observed.trace,
+        "current": tuned.current,
+        "recommended": tuned.recommended,
+        "candidates": tuned.candidates,
+        "changes": changes,
+        "overrides": tuned.recommended.as_ref().map(|r| r.candidate.overrides()),
+    }))
+}
+
+/// Each field the recommendation changes, `{field, from, to}`.
+fn changes(current: &Value, recommended: &Value) -> Vec<Value> {
+    let mut out = Vec::new();
+    crate::json::diff("", current, recommended, &mut out);
+    out
+}
+
+/// The session's latest tuning.
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/tuning", params(("id" = i64, Path)),
+    responses((status = 200, body = TuningOut), (status = 404, description = "no such session, or no tuning yet", body = ErrorBody)))]
+pub async fn get_tuning(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<Json<TuningOut>> {
+    state.storage.session(id).await?;
+    let latest = state.storage.latest_tuning(id).await?;
+    latest.map(|t| Json(t.into())).ok_or_else(|| {
+        ApiError::not_found(format!(
+            "session {id} has no tuning yet: the tuner runs after a completed trial (its `tuning` not off), or POST here"
+        ))
+    })
+}
+
+/// Tunes the session from its latest completed trial now (whatever its
+/// `tuning`), on the server's spare cores; the result in `GET …/tuning`.
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/tuning", params(("id" = i64, Path)),
+    responses((status = 202, description = "the tuner started; poll GET …/tuning", body = TuningOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn start_tuning(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<(StatusCode, Json<TuningOut>)> {
+    let session = state.storage.session(id).await?;
+    let trials = state.storage.trials(id).await?;
+    let Some(trial) = trials
+        .into_iter()
+        .filter(|t| t.status == TrialState::Completed && t.samples > 0 && t.epoch == session.epoch)
+        .max_by_key(|t| t.number)
+    else {
+        return Err(ApiError::conflict(
+            "no_trial",
+            "the tuner identifies the robot from a completed trial: run one first",
+        ));
+    };
+    let mode = match session.config.tuning {
+        Tuning::Auto => Tuning::Auto,
+        _ => Tuning::Advise,
+    };
+    let id = state
+        .storage
+        .begin_tuning(session.id, trial.number, &state.holder)
+        .await?;
+    spawn(&state, Begun { id, mode }, trial);
+    let t = state.storage.latest_tuning(session.id).await?;
+    let out = t
+        .map(TuningOut::from)
+        .ok_or_else(|| ApiError::internal("the tuning just begun is gone"))?;
+    Ok((StatusCode::ACCEPTED, Json(out)))
+}
+
+/// Applies the latest tuning's recommendation: its `overrides` merged into
+/// the session, a change in its history (undo takes it back).
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/tuning/apply", params(("id" = i64, Path)),
+    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, description = "nothing to apply (none ready, no recommendation, applied already) or a trial running", body = ErrorBody)))]
+pub async fn apply_tuning(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<SessionOut>> {
+    state.storage.session(id).await?;
+    let nothing = |why: String| ApiError::conflict("nothing_to_apply", why);
+    let t = state
+        .storage
+        .latest_tuning(id)
+        .await?
+        .ok_or_else(|| nothing(format!("session {id} has no tuning yet")))?;
+    if t.status != "ready" {
+        return Err(nothing(format!(
+            "the tuning from trial {} is {}{}",
+            t.trial,
+            t.status,
+            t.reason
+                .as_deref()
+                .map(|r| format!(": {r}"))
+                .unwrap_or_default()
+        )));
+    }
+    if let Some(by) = &t.applied_by {
+        return Err(nothing(format!(
+            "the tuning from trial {} was applied by {by}",
+            t.trial
+        )));
+    }
+    let report: Value = t
+        .report
+        .as_deref()
+        .and_then(|r| serde_json::from_str(r).ok())
+        .unwrap_or_default();
+    let overrides = report["overrides"].clone();
+    if overrides.is_null() {
+        return Err(nothing(format!(
+            "no candidate learned on every model of the robot without ringing or a limit: the tuning from trial {} recommends nothing",
+            t.trial
+        )));
+    }
+    let patch = SessionPatch {
+        overrides: Some(overrides),
+        ..SessionPatch::default()
+    };
+    let origin = serde_json::json!({"tuning": {"tuning": t.id, "trial": t.trial}});
+    let out = change_session(&state, id, None, &patch, Some(origin)).await?;
+    let by = silc_storage::person().unwrap_or_else(|| "the operator".into());
+    state.storage.mark_tuning_applied(t.id, &by).await?;
+    Ok(Json(out))
+}
+
+/// In `auto`, a trial waits for the tuning of the one before: refused
+/// while it runs.
+pub(crate) async fn refuse_while_tuning(state: &AppState, session_id: i64) -> ApiResult<()> {
+    match state.storage.latest_tuning(session_id).await? {
+        Some(t) if t.status == "running" => Err(ApiError::conflict(
+            "tuning_running",
+            format!(
+                "the tuner is working on trial {}'s data (about ten seconds): the next trial starts with what it finds",
+                t.trial
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The routes of this resource, under `/api/v1`.
+pub fn router() -> axum::Router<Arc<AppState>> {
+    axum::Router::new()
+        .route(
+            "/sessions/{id}/tuning",
+            axum::routing::get(get_tuning).post(start_tuning),
+        )
+        .route(
+            "/sessions/{id}/tuning/apply",
+            axum::routing::post(apply_tuning),
+        )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(trial: i64, status: &str) -> silc_storage::TuningRow {
+        silc_storage::TuningRow {
+            id: 1,
+            session_id: 1,
+            trial,
+            status: status.into(),
+            holder: "a".into(),
+            report: None,
+            reason: None,
+            created_at: String::new(),
+            finished_at: None,
+            applied_at: None,
+            applied_by: None,
+        }
+    }
+
+    #[test]
+    fn a_tuning_is_due_after_the_first_trial_again_while_it_could_not_tell_and_in_auto_every_few() {
+        assert!(!due(Tuning::Off, None, 1));
+        assert!(due(Tuning::Advise, None, 1));
+        assert!(due(Tuning::Auto, None, 4));
+        assert!(!due(Tuning::Auto, Some(&row(1, "running")), 2));
+        assert!(due(Tuning::Advise, Some(&row(1, "refused")), 2));
+        assert!(!due(Tuning::Advise, Some(&row(1, "ready")), 9));
+        assert!(!due(
+            Tuning::Auto,
+            Some(&row(1, "ready")),
+            1 + RECHECK_EVERY - 1
+        ));
+        assert!(due(Tuning::Auto, Some(&row(1, "ready")), 1 + RECHECK_EVERY));
+    }
+
+    #[test]
+    fn a_candidates_overrides_merged_into_a_session_are_the_candidate_applied() {
+        let config = silc_sim::built_in("teach-realistic").unwrap();
+        let candidate = silc_lab::tune::Candidate {
+            learning_rate_m_n: 0.05,
+            damping_n_s_m: 120.0,
+            learning_lead_s: None,
+            in_trial_feedback: Some(0.5),
+            force_deadband_n: None,
+            gain_decay_after_trials: Some(5.0),
+            force_tare_s: Some(0.2),
+        };
+        let mut doc = serde_json::to_value(&config).unwrap();
+        crate::json::merge(&mut doc, &candidate.overrides());
+        let merged: silc_sim::ScenarioConfig = serde_json::from_value(doc).unwrap();
+        assert_eq!(merged, candidate.apply(&config));
+    }
+}

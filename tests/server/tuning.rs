@@ -1,0 +1,183 @@
+//! The tuner in a session: the robot identified from its first trial, a
+//! recommendation shown (`advise`) or applied before the next trial
+//! (`auto`), as a change in the history that undo takes back; the paper's
+//! presets left alone.
+
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+use crate::support::*;
+
+/// The session's tuning once it is no longer running.
+fn tuned(a: &str, id: i64) -> Value {
+    let since = Instant::now();
+    loop {
+        let (status, t) = get(a, &format!("/api/v1/sessions/{id}/tuning"));
+        if status == 200 && t["status"] != "running" {
+            return t;
+        }
+        assert!(
+            since.elapsed() < Duration::from_secs(240),
+            "still {status}: {t}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// A session of the realistic teaching preset (20 ms of latency, an 8 Hz
+/// controller: a robot the paper's parameters ring on), with the paper's
+/// soft damping and a high learning rate, as a person new to the robot
+/// might set it.
+fn session(a: &str, tuning: Option<&str>) -> i64 {
+    let robot = robot_of_kind(a, "sim");
+    let mut overrides = json!({"learning_rate_m_n": 0.2, "impedance": {"damping_n_s_m": 6.0}});
+    if let Some(t) = tuning {
+        overrides["tuning"] = json!(t);
+    }
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "new robot", "robot_id": robot, "preset": "teach-realistic", "overrides": overrides}),
+    );
+    assert_eq!(status, 201, "{s}");
+    s["id"].as_i64().unwrap()
+}
+
+fn learning_rate(a: &str, id: i64) -> f64 {
+    get(a, &format!("/api/v1/sessions/{id}")).1["scenario"]["learning_rate_m_n"]
+        .as_f64()
+        .unwrap()
+}
+
+#[test]
+fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_takes_back() {
+    let dir = Dir::new("tuning-advise");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let id = session(a, None);
+    let (_, s) = get(a, &format!("/api/v1/sessions/{id}"));
+    assert_eq!(
+        s["scenario"]["tuning"], "advise",
+        "the default of a new session"
+    );
+    let (status, none) = get(a, &format!("/api/v1/sessions/{id}/tuning"));
+    assert_eq!(status, 404, "{none}");
+    let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    let t = tuned(a, id);
+    assert_eq!(t["status"], "ready", "{t}");
+    assert_eq!(t["trial"], 1);
+    // The preset's robot: 20 ms late, a critically damped 8 Hz controller
+    // (2/ω ≈ 40 ms as one time constant).
+    let r = &t["report"]["identified"]["response"];
+    let delay = r["delay_s"].as_f64().unwrap();
+    assert!((delay - 0.02).abs() <= 0.005, "{r}");
+    let lag = match r["lag"]["order"].as_str() {
+        Some("second") => {
+            r["lag"]["tau1_s"].as_f64().unwrap() + r["lag"]["tau2_s"].as_f64().unwrap()
+        }
+        Some("first") => r["lag"]["tau_s"].as_f64().unwrap(),
+        _ => 0.0,
+    };
+    let tau = 2.0 / (std::f64::consts::TAU * 8.0);
+    assert!((lag / tau - 1.0).abs() <= 0.2, "{r}");
+    let trace = &t["report"]["trace"];
+    let n = trace["t_s"].as_array().unwrap().len();
+    assert!(
+        n > 100 && trace["modelled_m"].as_array().unwrap().len() == n,
+        "{trace}"
+    );
+    let recommended = &t["report"]["recommended"]["candidate"];
+    assert!(recommended.is_object(), "{t}");
+    assert!(
+        !t["report"]["changes"].as_array().unwrap().is_empty(),
+        "{t}"
+    );
+    // Nothing changed until a person applies it.
+    assert_eq!(learning_rate(a, id), 0.2);
+    let (status, applied) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/tuning/apply"),
+        &json!({}),
+    );
+    assert_eq!(status, 200, "{applied}");
+    assert_eq!(
+        applied["scenario"]["learning_rate_m_n"], recommended["learning_rate_m_n"],
+        "{applied}"
+    );
+    assert_eq!(
+        applied["scenario"]["impedance"]["damping_n_s_m"],
+        recommended["damping_n_s_m"]
+    );
+    let (status, again) = post(
+        a,
+        &format!("/api/v1/sessions/{id}/tuning/apply"),
+        &json!({}),
+    );
+    assert_eq!(
+        (status, again["error"]["code"].as_str()),
+        (409, Some("nothing_to_apply"))
+    );
+    assert!(get(a, &format!("/api/v1/sessions/{id}/tuning")).1["applied_at"].is_string());
+    // In the history, as the tuning's; undone, the person's values return.
+    let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
+    let last = changes.as_array().unwrap().last().unwrap().clone();
+    assert_eq!(last["what"]["by"]["tuning"]["trial"], 1, "{last}");
+    let (status, u) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
+    assert_eq!(status, 200, "{u}");
+    assert_eq!(learning_rate(a, id), 0.2);
+}
+
+#[test]
+fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
+    let dir = Dir::new("tuning-auto");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let id = session(a, Some("auto"));
+    let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    // Told the end, the next trial waits for the tuner.
+    let (status, wait) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(
+        (status, wait["error"]["code"].as_str()),
+        (409, Some("tuning_running")),
+        "{wait}"
+    );
+    let t = tuned(a, id);
+    assert_eq!(
+        (t["status"].as_str(), t["applied_by"].as_str()),
+        (Some("ready"), Some("the tuner")),
+        "{t}"
+    );
+    let recommended = &t["report"]["recommended"]["candidate"];
+    assert_eq!(
+        json!(learning_rate(a, id)),
+        recommended["learning_rate_m_n"]
+    );
+    let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
+    let last = changes.as_array().unwrap().last().unwrap().clone();
+    assert_eq!(last["what"]["by"]["tuner"]["trial"], 1, "{last}");
+    let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 2)["status"], "completed");
+
+    // The paper's teaching preset: off, nothing tuned.
+    let robot = robot_of_kind(a, "sim");
+    let (_, paper) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "paper", "robot_id": robot, "preset": "teach-one-obstacle"}),
+    );
+    let paper = paper["id"].as_i64().unwrap();
+    assert_eq!(
+        get(a, &format!("/api/v1/sessions/{paper}")).1["scenario"]["tuning"],
+        "off"
+    );
+    post(a, &format!("/api/v1/sessions/{paper}/trials"), &json!({}));
+    assert_eq!(wait_trial(a, paper, 1)["status"], "completed");
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(get(a, &format!("/api/v1/sessions/{paper}/tuning")).0, 404);
+}
