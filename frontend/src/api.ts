@@ -29,6 +29,23 @@ export interface SweepEnvironment {
   s_m?: number[]; stiffness_n_m?: number[]; confident?: boolean[];
 }
 
+/** How a robot realises its reference, as the tuner identified it. */
+export interface TunedResponse {
+  delay_s: number; explained: number; residual_m: number; samples: number;
+  lag: { order: "none" | "first" | "second"; tau_s?: number; tau1_s?: number; tau2_s?: number };
+}
+/** Parameters the tuner tried, with the true force error per trial on the model. */
+export interface Scored { candidate: Record<string, number | null>; true_error_n: number[]; safe: boolean; why_not?: string | null }
+/** A ready tuning's report (an object in the document). */
+export interface TuningReport {
+  trial: number;
+  identified: { response: TunedResponse; noise_n: number; bias_n: number | null; bias_note: string };
+  trace: { t_s: number[]; measured_m: number[]; modelled_m: number[] };
+  current: Scored; recommended: Scored | null; candidates: number;
+  changes: { field: string; from: unknown; to: unknown }[];
+  overrides: Record<string, unknown> | null;
+}
+
 // --- the document's schemas ---
 
 /** A nominal path. */
@@ -49,6 +66,7 @@ export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: Pr
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
 export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
 export type UrdfEntry = Schemas["UrdfEntry"];
+export type Tuning = With<Schemas["TuningOut"], { report?: TuningReport | null }>;
 /** How a joint trajectory holds the arm's joint limits (the export's `x-silc-joint-timing` header). */
 export type JointTiming = Schemas["JointTiming"];
 /** Every sample of a trial, by columns. */
@@ -190,4 +208,7 @@ export const api = {
   sweeps: (id: number) => request<SweepOut[]>("GET", `/sessions/${id}/sweeps`),
   sweep: (id: number, sid: number) => request<SweepOut>("GET", `/sessions/${id}/sweeps/${sid}`),
   startSweep: (id: number, body: SweepIn) => request<SweepOut>("POST", `/sessions/${id}/sweeps`, body),
+  tuning: (id: number) => request<Tuning>("GET", `/sessions/${id}/tuning`),
+  startTuning: (id: number) => request<Tuning>("POST", `/sessions/${id}/tuning`, {}),
+  applyTuning: (id: number) => request<Session>("POST", `/sessions/${id}/tuning/apply`, {}),
 };

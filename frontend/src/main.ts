@@ -24,6 +24,7 @@ import { frameBench, startFrames } from "./frame";
 import { whenUnauthorized } from "./api";
 import { initKeys } from "./keys";
 import { initLab, resizeLab } from "./lab";
+import { initTuner, resizeTuner } from "./tuner";
 import { currentView, initViews } from "./library";
 import { askLogin, initLogin, showWho } from "./login";
 import { initObstacleDialog } from "./obstacles";
@@ -41,6 +42,7 @@ initCharts();
 initWorkspace(loadSession);
 initObstacleDialog(loadSession);
 initLab(loadSession);
+initTuner(loadSession);
 initParams(loadSession);
 initSessions();
 initForm();
@@ -49,6 +51,7 @@ initKeys();
 function resize(): void {
   resizeBars();
   resizeLab();
+  resizeTuner();
   resizeWorkspace();
 }
 window.addEventListener("resize", resize);

@@ -6,6 +6,7 @@ import { api, ApiError, knownVersion, toApiError, whenStale, type Accepted, type
 import { ask } from "./ask";
 import { chartClear, chartReplay, chartSample, chartSampleCount, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
+import { loadTuning } from "./tuner";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
@@ -201,6 +202,7 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   }
   if (refit || changed) fit();
   if (changed) loadLatestSweep().catch(showError);
+  loadTuning().catch(showError);
   draw();
 }
 

@@ -1,0 +1,81 @@
+// Browser test of the tuner (advise): after the first trial on a robot the
+// session's parameters were not chosen for (20 ms late, an 8 Hz
+// controller; the paper's soft damping and a high λ), the page shows the
+// identified robot (its position measured and modelled) and the
+// recommended parameters beside the current ones; Apply changes them, in
+// the change history, and Undo takes them back.
+//
+//   frontend/node_modules/.bin/playwright test -c frontend/playwright.config.mjs tuner
+
+import { test } from "@playwright/test";
+import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { join } from "node:path";
+import assert from "node:assert/strict";
+import { sharedPage, shots, startServer } from "./harness.mjs";
+
+test.describe.configure({ mode: "serial" });
+mkdirSync(shots, { recursive: true });
+
+let dir, server, addr, page, id;
+const shared = sharedPage(test);
+const api = async (method, path, body) => {
+  const r = await fetch(`${addr}/api/v1${path}`, { method, headers: { "Content-Type": "application/json" }, body: body && JSON.stringify(body) });
+  return { status: r.status, body: await r.json().catch(() => null) };
+};
+
+test.beforeAll(async ({ browser }) => {
+  dir = mkdtempSync(join(tmpdir(), "silc-tuner-"));
+  server = startServer("127.0.0.1:0", ["--db", join(dir, "silc.db"), "--sim-time-scale", "max", "--ui", "frontend/dist"]);
+  addr = await server.ready;
+  const robots = (await api("GET", "/robots")).body;
+  const robot = robots.find((r) => r.kind === "sim").id;
+  const created = await api("POST", "/sessions", {
+    name: "a new robot", robot_id: robot, preset: "teach-realistic",
+    overrides: { learning_rate_m_n: 0.2, impedance: { damping_n_s_m: 6 } },
+  });
+  assert.equal(created.status, 201, JSON.stringify(created.body));
+  id = created.body.id;
+  page = await shared.open(browser, { viewport: { width: 1280, height: 800 } });
+  await page.goto(`${addr}/?session=${id}`);
+});
+
+test.afterAll(async () => {
+  await page?.close();
+  server?.child.kill();
+  if (dir) rmSync(dir, { recursive: true, force: true });
+});
+
+test("before a trial the tuner says what it will do", async () => {
+  await page.waitForFunction(() => document.body.dataset.tuning === "none");
+  assert.equal(await page.locator("#tuning-mode").inputValue(), "advise");
+  assert.match(await page.locator("#tuning-summary").textContent(), /After the first completed trial the tuner identifies the robot/);
+});
+
+test("after trial 1: the identified robot, its plot and the recommendation", async () => {
+  await page.getByRole("button", { name: "▶ Start trial" }).click();
+  await page.waitForFunction(() => document.body.dataset.tuning === "ready", null, { timeout: 150_000 });
+  const summary = await page.locator("#tuning-summary").textContent();
+  assert.match(summary, /From trial 1: The robot answers (1[5-9]|2[0-5]) ms late with a \d+ ms (second-order )?lag/);
+  assert.match(summary, /Recommended \(\d+ candidates/);
+  assert.ok(await page.locator("#tuning-plot canvas").first().isVisible(), "the measured and modelled position are plotted");
+  const rows = page.locator("#tuning-changes tbody tr");
+  assert.ok((await rows.count()) > 0, "the changed parameters are listed");
+  assert.match((await rows.allTextContents()).join(" "), /c \(N·s\/m\)6\d/, "the damping the person chose is among them");
+  await page.locator("#tuner").scrollIntoViewIfNeeded();
+  await page.locator("#tuner").screenshot({ path: join(shots, "tuner.png") });
+});
+
+test("Apply changes the parameters, in the history; Undo takes them back", async () => {
+  const tuning = (await api("GET", `/sessions/${id}/tuning`)).body;
+  const recommended = tuning.report.recommended.candidate.learning_rate_m_n;
+  await page.getByRole("button", { name: "Apply the recommendation" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.includes("recommendation from trial 1 applied"));
+  assert.equal((await api("GET", `/sessions/${id}`)).body.scenario.learning_rate_m_n, recommended);
+  await page.waitForFunction((v) => Number(document.querySelector('[data-field="scenario.learning_rate_m_n"]').value) === v, recommended);
+  assert.ok(await page.locator("#tuning-apply").isHidden(), "applied once");
+  assert.match(await page.locator("#tuning-summary").textContent(), /Applied by the operator/);
+  await page.getByRole("button", { name: "↶ Undo change" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone:"));
+  assert.equal((await api("GET", `/sessions/${id}`)).body.scenario.learning_rate_m_n, 0.2);
+});

@@ -1,0 +1,160 @@
+// The tuner: how the session's robot was identified from a trial (its
+// delay and lag, with the measured and modelled position on a plot), the
+// parameters it recommends beside the current ones, and Apply (a change in
+// the history, undoable). The session's `tuning` says whether it advises,
+// applies by itself (auto) or stays off.
+
+import uPlot from "uplot";
+import { api, type Tuning, type TuningReport } from "./api";
+import { $, say, showError, state } from "./state";
+
+let plot: uPlot | null = null;
+let shown: Tuning | null = null;
+
+/** What the tuner's fields are called on the page. */
+const NAMES: Record<string, string> = {
+  learning_rate_m_n: "λ (m/N)",
+  "impedance.damping_n_s_m": "c (N·s/m)",
+  "robustness.learning_lead_s": "lead (s)",
+  "robustness.in_trial_feedback": "in-trial feedback",
+  "robustness.force_deadband_n": "deadband (N)",
+  "robustness.gain_decay_after_trials": "gain decay after",
+  "robustness.force_tare_s": "tare (s)",
+};
+
+const value = (v: unknown): string => (v === null || v === undefined ? "off" : typeof v === "number" ? String(Number(v.toPrecision(4))) : String(v));
+
+/** The share the error falls by trial 5 (or the last), in per cent. */
+function fall(errors: number[]): string {
+  const k = Math.min(4, errors.length - 1);
+  return k > 0 && errors[0] > 0 ? `${Math.round(100 * (1 - errors[k] / errors[0]))} % by trial ${k + 1}` : "–";
+}
+
+/** The identified response in words. */
+function describe(r: TuningReport): string {
+  const resp = r.identified.response;
+  const lag = resp.lag.order === "none" ? "no lag" : resp.lag.order === "first" ? `a ${ms(resp.lag.tau_s)} lag` : `a ${ms((resp.lag.tau1_s ?? 0) + (resp.lag.tau2_s ?? 0))} second-order lag`;
+  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N.`;
+}
+
+function ms(s: number | undefined): string {
+  return `${Math.round(1000 * (s ?? 0))} ms`;
+}
+
+function drawTrace(r: TuningReport | null): void {
+  const el = $("tuning-plot");
+  el.hidden = !r;
+  if (!r) return;
+  const data: uPlot.AlignedData = [r.trace.t_s, r.trace.measured_m, r.trace.modelled_m];
+  const width = Math.max(240, Math.floor(el.getBoundingClientRect().width || 320));
+  if (!plot) {
+    plot = new uPlot(
+      {
+        width, height: 130,
+        scales: { x: { time: false } },
+        series: [{ label: "t (s)" }, { label: "position measured", stroke: "#2c3e50", width: 1.5 }, { label: "modelled", stroke: "#e67e22", width: 1.5, dash: [5, 3] }],
+        axes: [{ label: "t (s)", size: 30, labelSize: 14 }, { label: "offset (m)", size: 58, labelSize: 14 }],
+      },
+      data,
+      el,
+    );
+  } else {
+    plot.setSize({ width, height: 130 });
+    plot.setData(data);
+  }
+}
+
+function showTuning(t: Tuning | null): void {
+  shown = t;
+  const summary = $("tuning-summary");
+  const table = $<HTMLTableElement>("tuning-changes");
+  const apply = $<HTMLButtonElement>("tuning-apply");
+  const mode = state.session?.scenario.tuning ?? "advise";
+  $<HTMLSelectElement>("tuning-mode").value = mode;
+  table.hidden = true;
+  apply.hidden = true;
+  document.body.dataset.tuning = t?.status ?? "none";
+  const r = t?.status === "ready" ? (t.report as TuningReport | null) : null;
+  drawTrace(r);
+  if (!t) {
+    summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : "After the first completed trial the tuner identifies the robot and recommends parameters for it.";
+    return;
+  }
+  if (t.status === "running") {
+    summary.textContent = `The tuner is identifying the robot from trial ${t.trial} and simulating candidates on its model…`;
+    return;
+  }
+  if (!r) {
+    summary.textContent = `Trial ${t.trial}: ${t.status}${t.reason ? ` — ${t.reason}` : ""}.`;
+    return;
+  }
+  const rec = r.recommended;
+  const current = `current parameters on the model: ${fall(r.current.true_error_n)}`;
+  const applied = t.applied_by ? ` Applied by ${t.applied_by}.` : "";
+  summary.textContent = `From trial ${t.trial}: ${describe(r)} ` +
+    (rec ? `Recommended (${r.candidates} candidates, each on the model and four 30 % off): ${fall(rec.true_error_n)}; ${current}.` : `No candidate learned on every model without ringing or a limit; ${current}.`) + applied;
+  const body = table.tBodies[0];
+  body.replaceChildren();
+  for (const c of r.changes) {
+    const row = body.insertRow();
+    row.insertCell().textContent = NAMES[c.field] ?? c.field;
+    row.insertCell().textContent = value(c.from);
+    row.insertCell().textContent = value(c.to);
+  }
+  table.hidden = r.changes.length === 0;
+  apply.hidden = !rec || r.changes.length === 0 || !!t.applied_by;
+}
+
+/** Shows the session's latest tuning. */
+export async function loadTuning(): Promise<void> {
+  const s = state.session;
+  if (!s) return;
+  try {
+    showTuning(await api.tuning(s.id));
+  } catch (e) {
+    // None yet: said so.
+    if ((e as { status?: number }).status === 404) showTuning(null);
+    else throw e;
+  }
+}
+
+/** Redraws the plot at its new width. */
+export function resizeTuner(): void {
+  if (shown) showTuning(shown);
+}
+
+/** Wires the mode, Apply and "tune now". */
+export function initTuner(reload: (id: number) => Promise<void>): void {
+  $("tuning-mode").addEventListener("change", async (e) => {
+    const s = state.session;
+    if (!s) return;
+    const tuning = (e.target as HTMLSelectElement).value;
+    try {
+      await api.patchSession(s.id, { overrides: { tuning } });
+      await reload(s.id);
+      say(`tuning ${tuning}`);
+    } catch (err) {
+      showError(err);
+    }
+  });
+  $("tuning-apply").addEventListener("click", async () => {
+    const s = state.session;
+    if (!s || !shown) return;
+    try {
+      await api.applyTuning(s.id);
+      await reload(s.id);
+      say(`the tuner's recommendation from trial ${shown.trial} applied: Undo takes it back`);
+    } catch (err) {
+      showError(err);
+    }
+  });
+  $("tuning-run").addEventListener("click", async () => {
+    const s = state.session;
+    if (!s) return;
+    try {
+      showTuning(await api.startTuning(s.id));
+    } catch (err) {
+      showError(err);
+    }
+  });
+}
