@@ -181,3 +181,65 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
     std::thread::sleep(Duration::from_millis(500));
     assert_eq!(get(a, &format!("/api/v1/sessions/{paper}/tuning")).0, 404);
 }
+
+#[test]
+fn a_robot_over_the_bridge_is_tuned_once_two_trials_show_its_world() {
+    let dir = Dir::new("tuning-bridge");
+    let server = serve(&dir.0.join("silc.db"), &["--robot", "bridge:127.0.0.1:0"]);
+    let a = server.addr.as_str();
+    let bridge = robot_named(a, "bridge-1");
+    let listen = bridge["address"].as_str().unwrap().to_owned();
+    // The driver simulates the realistic cell (20 ms, an 8 Hz controller);
+    // the server knows only what its trials show.
+    let mut driver = std::process::Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args([
+            "robot-sim",
+            "--connect",
+            &listen,
+            "--scenario",
+            "teach-realistic",
+            "--lockstep",
+        ])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(20);
+    while robot_named(a, "bridge-1")["connected"] != true {
+        assert!(Instant::now() < until, "the driver never connected");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "over the bridge", "robot_id": bridge["id"], "preset": "teach-realistic"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    let id = s["id"].as_i64().unwrap();
+    assert!(s["world"].is_null(), "a real robot's session has no world");
+    for n in 1..=2 {
+        let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202, "{v}");
+        assert_eq!(wait_trial(a, id, n)["status"], "completed");
+        let t = tuned(a, id);
+        assert_eq!(t["trial"], n, "{t}");
+        if n == 1 {
+            assert_eq!(t["status"], "refused", "{t}");
+            assert!(
+                t["reason"]
+                    .as_str()
+                    .unwrap()
+                    .contains("needs two completed"),
+                "{t}"
+            );
+        } else {
+            assert_eq!(t["status"], "ready", "{t}");
+            let delay = t["report"]["identified"]["response"]["delay_s"]
+                .as_f64()
+                .unwrap();
+            eprintln!("over the bridge: {}", t["report"]["identified"]);
+            assert!((delay - 0.02).abs() <= 0.005, "{t}");
+        }
+    }
+    driver.kill().unwrap();
+    driver.wait().unwrap();
+}

@@ -110,6 +110,51 @@ pub fn identify_trial(
     })
 }
 
+/// A world for a session on a robot that is not simulated: the surface
+/// (or the person, as the spring they are about where they want the
+/// robot) its trials showed ([`Estimate`](crate::Estimate), along the
+/// first normal), at the session's planned pace or `speed_m_s` in every
+/// trial; what the tuner simulates the robot's model in.
+///
+/// # Errors
+/// The session and the estimate do not make a scenario (a bad pace, an
+/// estimate on another grid).
+pub fn world_of(
+    session: &TeachingSession,
+    estimate: &crate::Estimate,
+    speed_m_s: f64,
+) -> Result<silc_sim::ScenarioConfig, crate::LabError> {
+    use silc_learner::{PlannedSpeed, SpatialFunction};
+    let table = |values: &[f64]| SpatialFunction::Table {
+        points: estimate
+            .grid
+            .node_positions()
+            .zip(values.iter().copied())
+            .collect(),
+    };
+    let mut session = session.clone();
+    session.speed = session.speed.or(Some(PlannedSpeed::Constant { speed_m_s }));
+    let world = silc_sim::WorldSpec {
+        name: "estimated from the session's trials".into(),
+        description: String::new(),
+        environment: silc_sim::EnvironmentSpec::Surface {
+            stiffness_n_m: table(&estimate.stiffness_n_m),
+            rest_position_m: vec![table(&estimate.rest_m)],
+            damping_n_s_m: 0.0,
+        },
+        iterations: 10,
+        force_noise_n: 0.0,
+        seed: 0,
+        robot_impedance: None,
+        rbfnn: silc_sim::RbfnnSpec::default(),
+        realism: silc_sim::Realism::default(),
+        pushes: Vec::new(),
+        speed: None,
+    };
+    silc_sim::ScenarioConfig::from_parts(session, world)
+        .map_err(|e| crate::LabError::invalid("estimate", e.to_string()))
+}
+
 /// The sensor's noise from the force's change from one tick to the next:
 /// white noise of σ changes by σ·√2; a contact's force, far slower, hardly
 /// at all. The median absolute change, robust to a few jumps.

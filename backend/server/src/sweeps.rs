@@ -360,7 +360,10 @@ const DEFAULT_TRIALS: u32 = 5;
 
 /// The pace of a session with no simulated world as `a + b·j`: its
 /// planned pace where it has one, else the mean speed its trials went at.
-async fn pace_of(state: &AppState, session: &silc_storage::Session) -> ApiResult<(f64, f64)> {
+pub(crate) async fn pace_of(
+    state: &AppState,
+    session: &silc_storage::Session,
+) -> ApiResult<(f64, f64)> {
     Ok(match &session.config.speed {
         Some(PlannedSpeed::Linear { a_m_s, b_m_s }) => (*a_m_s, *b_m_s),
         Some(p @ (PlannedSpeed::Constant { .. } | PlannedSpeed::Table { .. })) => (p.speed(1), 0.0),
@@ -379,7 +382,7 @@ async fn pace_of(state: &AppState, session: &silc_storage::Session) -> ApiResult
     })
 }
 
-async fn estimate_of(
+pub(crate) async fn estimate_of(
     state: &AppState,
     session_id: i64,
     scenario: &TeachingSession,

@@ -232,14 +232,11 @@ fn tune_from(state: &AppState, trial: &silc_storage::Trial) -> Result<Value, Out
             Ok::<_, ApiError>((session, obstacles, samples))
         })
         .map_err(|e| Outcome::Failed(e.message))?;
-    let Some(config) =
-        crate::model::scenario_of(&session, &obstacles).map_err(|e| Outcome::Failed(e.message))?
-    else {
-        return Err(Outcome::Refused(
-            "the session has no model of its environment (a robot that is not simulated): \
-             the tuner simulates the robot in the session's world"
-                .into(),
-        ));
+    let config = match crate::model::scenario_of(&session, &obstacles)
+        .map_err(|e| Outcome::Failed(e.message))?
+    {
+        Some(config) => config,
+        None => estimated_world(state, &session)?,
     };
     let observed = silc_lab::observe::identify_trial(&session.config, &samples)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
@@ -268,6 +265,32 @@ fn tune_from(state: &AppState, trial: &silc_storage::Trial) -> Result<Value, Out
         "changes": changes,
         "overrides": tuned.recommended.as_ref().map(|r| r.candidate.overrides()),
     }))
+}
+
+/// The world of a session on a robot that is not simulated, as its trials
+/// showed it (the lab's estimate): from two completed trials on.
+fn estimated_world(
+    state: &AppState,
+    session: &silc_storage::Session,
+) -> Result<silc_sim::ScenarioConfig, Outcome> {
+    let (estimate, environment, speed) = state
+        .runtime
+        .block_on(async {
+            let (estimate, environment) =
+                crate::sweeps::estimate_of(state, session.id, &session.config).await?;
+            let (speed, _) = crate::sweeps::pace_of(state, session).await?;
+            Ok::<_, ApiError>((estimate, environment, speed))
+        })
+        .map_err(|e| Outcome::Failed(e.message))?;
+    let Some(estimate) = estimate else {
+        return Err(Outcome::Refused(format!(
+            "the robot is not simulated: the tuner models its environment from the session's trials, \
+             and needs two completed ones ({})",
+            environment["reason"].as_str().unwrap_or("none yet")
+        )));
+    };
+    silc_lab::observe::world_of(&session.config, &estimate, speed)
+        .map_err(|e| Outcome::Failed(e.to_string()))
 }
 
 /// Each field the recommendation changes, `{field, from, to}`.
