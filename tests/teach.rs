@@ -437,3 +437,51 @@ deviation_m = { value = 0.5, action = "abort" }
     assert!(String::from_utf8_lossy(&out.stderr).contains("safety.force_n.value"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
+    // The realistic cell with the paper's soft damping and a high λ, as a
+    // person new to the robot might set them.
+    let dir = std::env::temp_dir().join(format!("silc-teach-tuning-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut config = json(
+        &silc()
+            .args([
+                "simulate",
+                "--scenario",
+                "teach-realistic",
+                "--print-config",
+            ])
+            .output()
+            .unwrap(),
+    );
+    config["learning_rate_m_n"] = 0.2.into();
+    config["impedance"]["damping_n_s_m"] = 6.0.into();
+    let file = dir.join("new-robot.json");
+    std::fs::write(&file, config.to_string()).unwrap();
+    let out = silc()
+        .args(["teach", "--robot", "sim", "--config"])
+        .arg(&file)
+        .args(["--iterations", "4", "--tuning", "auto", "--json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    let v = json(&out);
+    assert!(
+        err.contains("tuner: from trial 1: 2") && err.contains("ms late"),
+        "{err}"
+    );
+    assert!(err.contains("tuner: applied from trial 2 on"), "{err}");
+    let f = forces(&v);
+    assert_eq!(f.len(), 4, "{v}");
+    assert!(
+        v["iterations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|i| i["status"] == "completed"),
+        "{v}"
+    );
+    assert!(f[3] < 0.5 * f[0], "{f:?}\n{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -7,7 +7,7 @@ use std::sync::mpsc;
 
 use anyhow::{Context, bail};
 use serde::Serialize;
-use silc_learner::{Profile, SafetyConfig, SpatialFunction};
+use silc_learner::{Profile, SafetyConfig, SpatialFunction, TrialSample, Tuning};
 use silc_robot::{
     ChannelSink, Event, Guarded, Lending, OpenEnv, Pace, Robot, RobotHandle, Runner, TrialReport,
     TrialStatus,
@@ -51,6 +51,13 @@ pub struct Args {
     /// Print one JSON object on stdout instead of a table.
     #[arg(long)]
     json: bool,
+    /// advise: after the first trial the robot is identified from it and
+    /// the learner's parameters tuned for it, the recommendation printed;
+    /// auto: the same, applied from the next trial on (and re-checked
+    /// every 3 trials); off: the scenario's parameters throughout. Default:
+    /// the scenario's `tuning` (off for the paper's presets).
+    #[arg(long, value_parser = ["off", "advise", "auto"])]
+    tuning: Option<String>,
     #[command(flatten)]
     franka: super::franka::FrankaArgs,
 }
@@ -149,19 +156,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..options
         },
     )?;
-    let document = serde_json::to_value(&prepared.config)?;
-    let robot = handle
-        .lend(&Lending {
-            axes: prepared.axes,
-            scenario: Some(&document),
-            method: method.name(),
-            hand: None,
-        })
-        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
-    let safety = safety.unwrap_or_else(|| prepared.safety(kind.safety()));
-    let robot = Guarded::new(robot, safety)?;
-    let reports = play(robot, &prepared, pace)?;
-
+    let mode = match args.tuning.as_deref() {
+        Some("auto") => Tuning::Auto,
+        Some("advise") => Tuning::Advise,
+        Some(_) => Tuning::Off,
+        None => scenario.tuning,
+    };
+    let lend = |prepared: &Prepared| -> anyhow::Result<Lent> {
+        let document = serde_json::to_value(&prepared.config)?;
+        let robot = handle
+            .lend(&Lending {
+                axes: prepared.axes,
+                scenario: Some(&document),
+                method: method.name(),
+                hand: None,
+            })
+            .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+        let limits = safety.unwrap_or_else(|| prepared.safety(kind.safety()));
+        Ok(Guarded::new(robot, limits)?)
+    };
+    let reports = if mode == Tuning::Off {
+        play(
+            lend(&prepared)?,
+            &prepared,
+            pace,
+            1..=prepared.plans.len(),
+            None,
+        )?
+        .reports
+    } else {
+        tuned_play(&prepared, method, pace, mode, &lend)?
+    };
     if let Some(path) = &args.save_path {
         save_traced(path, &reports)?;
     }
@@ -207,15 +232,32 @@ fn wait_ready(
     }
 }
 
-/// Runs the trials on the real-time thread; this thread keeps the samples.
+/// A robot lent for a run of trials, its limits around it.
+type Lent = Guarded<Box<dyn Robot + Send>>;
+
+/// What [`play`] ran: each trial's report, and the last trial's samples.
+struct Played {
+    reports: Vec<TrialReport>,
+    last: Vec<TrialSample>,
+}
+
+/// Runs trials `trials` on the real-time thread, the controller resumed
+/// from `resume` (profiles, trials learned) where given; this thread keeps
+/// the samples.
 fn play<R: Robot + 'static>(
     robot: Guarded<R>,
     prepared: &Prepared,
     pace: Pace,
-) -> anyhow::Result<Vec<TrialReport>> {
+    trials: std::ops::RangeInclusive<usize>,
+    resume: Option<(Vec<Profile>, u32)>,
+) -> anyhow::Result<Played> {
     let (tx, rx) = mpsc::sync_channel::<Event>(1024);
     let prepared = prepared.clone();
-    let mut runner = Runner::new(robot, prepared.controller.clone(), pace);
+    let mut controller = prepared.controller.clone();
+    if let Some((profiles, learned)) = resume {
+        controller.resume(profiles, learned)?;
+    }
+    let mut runner = Runner::new(robot, controller, pace);
     let worker = std::thread::Builder::new()
         .name("silc-rt".into())
         .spawn(move || {
@@ -224,7 +266,7 @@ fn play<R: Robot + 'static>(
                 tracing::debug!("the control thread keeps normal priority: {e}");
             }
             let mut out = ChannelSink::new(tx, None);
-            for j in 1..=prepared.plans.len() {
+            for j in trials {
                 let start = runner.controller().start_offsets(prepared.axes);
                 let report = runner.run_trial(&prepared.trial_spec(j, &start), &mut out);
                 if report.status != TrialStatus::Completed {
@@ -233,19 +275,21 @@ fn play<R: Robot + 'static>(
             }
         })?;
     let mut reports = Vec::new();
-    let mut kept = 0u64;
+    let mut last = Vec::new();
+    let mut kept = Vec::new();
     for event in rx {
         match event {
-            Event::Samples { samples, .. } => kept += samples.len() as u64,
+            Event::Samples { samples, .. } => kept.extend_from_slice(&samples),
             Event::Ended(report) => {
-                if report.samples != kept {
+                if report.samples != kept.len() as u64 {
                     bail!(
-                        "trial {}: {} samples ran, {kept} reached storage",
+                        "trial {}: {} samples ran, {} reached storage",
                         report.trial,
-                        report.samples
+                        report.samples,
+                        kept.len()
                     );
                 }
-                kept = 0;
+                last = std::mem::take(&mut kept);
                 reports.push(*report);
             }
             Event::Started { .. } => {}
@@ -254,7 +298,112 @@ fn play<R: Robot + 'static>(
     worker
         .join()
         .map_err(|_| anyhow::anyhow!("the real-time thread panicked"))?;
+    Ok(Played { reports, last })
+}
+
+/// The trials with the tuner: the first (and the next while it cannot
+/// tell) with the scenario's parameters; the robot identified from it and
+/// the parameters tuned on the lab's model of it, said on stderr; in
+/// `auto` applied from the next trial on, what was learned kept, and tuned
+/// again every few trials.
+fn tuned_play(
+    prepared: &Prepared,
+    method: Method,
+    pace: Pace,
+    mode: Tuning,
+    lend: &dyn Fn(&Prepared) -> anyhow::Result<Lent>,
+) -> anyhow::Result<Vec<TrialReport>> {
+    let total = prepared.plans.len();
+    let recheck = usize::try_from(silc_server::tuning::RECHECK_EVERY).unwrap_or(3);
+    let mut current = prepared.clone();
+    let mut reports: Vec<TrialReport> = Vec::new();
+    let mut resume = None;
+    let (mut from, mut check) = (1, 1);
+    while from <= total {
+        let until = check.clamp(from, total);
+        let played = play(lend(&current)?, &current, pace, from..=until, resume.take())?;
+        let ran = played.reports.len();
+        let completed = played
+            .reports
+            .last()
+            .is_some_and(|r| r.status == TrialStatus::Completed);
+        reports.extend(played.reports);
+        if ran < until - from + 1 || !completed || until == total {
+            break;
+        }
+        let learned = u32::try_from(until).unwrap_or(u32::MAX);
+        resume = reports
+            .last()
+            .and_then(|r| r.profile.clone())
+            .map(|p| (p, learned));
+        from = until + 1;
+        check = match (tune_from(&current.config, until, &played.last), mode) {
+            (Tuned::CannotTell, _) => until + 1,
+            (Tuned::Changed(tuned), Tuning::Auto) => {
+                eprintln!("tuner: applied from trial {from} on");
+                current = tuned.prepare(method, RunOptions::default())?;
+                until + recheck
+            }
+            (_, Tuning::Auto) => until + recheck,
+            // Advised once.
+            _ => total,
+        };
+    }
     Ok(reports)
+}
+
+/// What the tuner made of a trial.
+enum Tuned {
+    /// The trial could not tell: the next one is tried.
+    CannotTell,
+    /// Nothing to change (the parameters are the best found, or none is
+    /// safe on every model).
+    Stays,
+    /// The scenario with the recommendation applied.
+    Changed(Box<silc_sim::ScenarioConfig>),
+}
+
+/// The scenario tuned for the robot that ran `samples` (trial `n`), what
+/// was found said on stderr.
+fn tune_from(config: &silc_sim::ScenarioConfig, n: usize, samples: &[TrialSample]) -> Tuned {
+    let observed = match silc_lab::observe::identify_trial(&config.session(), samples) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("tuner: trial {n} cannot tell ({e}); the next trial is tried");
+            return Tuned::CannotTell;
+        }
+    };
+    let r = &observed.response;
+    eprintln!(
+        "tuner: from trial {n}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion), sensor noise {:.2} N; tuning on its model…",
+        1e3 * r.delay_s,
+        1e3 * r.lag.time_constant_s(),
+        100.0 * r.explained,
+        observed.noise_n
+    );
+    let report = match silc_lab::tune::tune(config, &observed.model, 8) {
+        Ok(report) => report,
+        Err(e) => {
+            eprintln!("tuner: {e}");
+            return Tuned::Stays;
+        }
+    };
+    let Some(best) = report.recommended else {
+        eprintln!("tuner: no candidate learned on every model without ringing or a limit");
+        return Tuned::Stays;
+    };
+    if best.candidate == silc_lab::tune::current(config) {
+        eprintln!("tuner: the parameters now are the best found: they stay");
+        return Tuned::Stays;
+    }
+    let fall = |e: &[f64]| e.get(4).map_or(f64::NAN, |e5| 100.0 * (1.0 - e5 / e[0]));
+    eprintln!(
+        "tuner: recommended {} ({:.0} % by trial 5 on the model; the scenario's own {:.0} %)",
+        best.candidate.overrides(),
+        fall(&best.true_error_n),
+        fall(&report.current.true_error_n)
+    );
+    Tuned::Changed(Box::new(best.candidate.apply(config)))
 }
 
 fn row(r: &TrialReport) -> Row {
