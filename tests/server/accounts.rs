@@ -15,7 +15,7 @@ pub(crate) fn person_with_token(db: &str, name: &str, role: &str) -> String {
 /// What each operation of the API needs, as the roles are defined: a
 /// viewer reads; an operator also runs, stops, pushes and discards trials;
 /// an engineer also creates and changes sessions and obstacles, accepts,
-/// exports and runs sweeps; an admin also registers robots. `None`: open.
+/// exports, runs sweeps and the tuner; an admin also registers robots. `None`: open.
 fn needs(method: &str, path: &str) -> Option<&'static str> {
     let p = path.strip_prefix("/api/v1").unwrap();
     Some(match (method, p) {
@@ -29,6 +29,7 @@ fn needs(method: &str, path: &str) -> Option<&'static str> {
         | ("POST", "/sessions/{id}/trials/{n}/discard") => "operator",
         ("POST", "/sessions" | "/sessions/{id}/accept" | "/sessions/{id}/reset")
         | ("POST", "/sessions/{id}/undo" | "/sessions/{id}/sweeps" | "/sessions/{id}/obstacles")
+        | ("POST", "/sessions/{id}/tuning" | "/sessions/{id}/tuning/apply")
         | ("PATCH" | "DELETE", "/sessions/{id}" | "/sessions/{id}/obstacles/{oid}") => "engineer",
         ("POST", "/robots") | ("PATCH", "/robots/{id}") => "admin",
         _ => panic!("{method} {path}: which role may do it? (add it to this table)"),

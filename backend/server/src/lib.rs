@@ -27,6 +27,7 @@ pub mod model;
 pub mod obstacles;
 pub mod openapi;
 pub mod page;
+mod persist;
 pub mod presets;
 mod query;
 pub mod recordings;

@@ -21,8 +21,8 @@ use crate::error::ApiResult;
 use crate::error::{ApiError, Body, ErrorBody};
 use crate::fleet::{LEASE_RENEW, SWEEP_TTL};
 use crate::model::scenario_of;
+use crate::persist::until_stored;
 use crate::state::{AppRef, AppState, Live};
-use crate::trial_store::until_stored;
 
 /// The trials (the latest) the environment estimate reads.
 const ESTIMATE_TRIALS: usize = 8;

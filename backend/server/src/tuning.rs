@@ -197,7 +197,7 @@ fn finish(
         _ => false,
     };
     let text = report.as_ref().map(Value::to_string);
-    let stored = crate::trial_store::until_stored(state, &format_args!("tuning {id}"), || {
+    let stored = crate::persist::until_stored(state, &format_args!("tuning {id}"), || {
         state
             .storage
             .finish_tuning(id, status, text.as_deref(), reason.as_deref())
