@@ -41,9 +41,11 @@ export interface TuningReport {
   trial: number;
   identified: { response: TunedResponse; noise_n: number; bias_n: number | null; bias_note: string };
   trace: { t_s: number[]; measured_m: number[]; modelled_m: number[] };
-  current: Scored; recommended: Scored | null; candidates: number;
+  current?: Scored; recommended: Scored | null; candidates?: number;
   changes: { field: string; from: unknown; to: unknown }[];
   overrides: Record<string, unknown> | null;
+  /** A re-check (auto) that found the robot as before: nothing tuned. */
+  unchanged?: { since_trial: number; response: TunedResponse };
 }
 
 // --- the document's schemas ---

@@ -74,7 +74,7 @@ function showTuning(t: Tuning | null): void {
   table.hidden = true;
   apply.hidden = true;
   document.body.dataset.tuning = t?.status ?? "none";
-  const r = t?.status === "ready" ? (t.report as TuningReport | null) : null;
+  const r = t?.status === "ready" || t?.status === "unchanged" ? (t.report as TuningReport | null) : null;
   drawTrace(r);
   if (!t) {
     summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : "After the first completed trial the tuner identifies the robot and recommends parameters for it.";
@@ -88,8 +88,12 @@ function showTuning(t: Tuning | null): void {
     summary.textContent = `Trial ${t.trial}: ${t.status}${t.reason ? ` — ${t.reason}` : ""}.`;
     return;
   }
+  if (r.unchanged) {
+    summary.textContent = `Re-checked from trial ${t.trial}: ${describe(r)} As at trial ${r.unchanged.since_trial}: the parameters stay.`;
+    return;
+  }
   const rec = r.recommended;
-  const current = `current parameters on the model: ${fall(r.current.true_error_n)}`;
+  const current = `current parameters on the model: ${r.current ? fall(r.current.true_error_n) : "–"}`;
   const applied = t.applied_by ? ` Applied by ${t.applied_by}.` : "";
   summary.textContent = `From trial ${t.trial}: ${describe(r)} ` +
     (rec ? `Recommended (${r.candidates} candidates, each on the model and four 30 % off): ${fall(rec.true_error_n)}; ${current}.` : `No candidate learned on every model without ringing or a limit; ${current}.`) + applied;

@@ -318,6 +318,7 @@ fn tuned_play(
     let mut current = prepared.clone();
     let mut reports: Vec<TrialReport> = Vec::new();
     let mut resume = None;
+    let mut before = None;
     let (mut from, mut check) = (1, 1);
     while from <= total {
         let until = check.clamp(from, total);
@@ -337,7 +338,10 @@ fn tuned_play(
             .and_then(|r| r.profile.clone())
             .map(|p| (p, learned));
         from = until + 1;
-        check = match (tune_from(&current.config, until, &played.last), mode) {
+        check = match (
+            tune_from(&current.config, until, &played.last, &mut before),
+            mode,
+        ) {
             (Tuned::CannotTell, _) => until + 1,
             (Tuned::Changed(tuned), Tuning::Auto) => {
                 eprintln!("tuner: applied from trial {from} on");
@@ -364,8 +368,14 @@ enum Tuned {
 }
 
 /// The scenario tuned for the robot that ran `samples` (trial `n`), what
-/// was found said on stderr.
-fn tune_from(config: &silc_sim::ScenarioConfig, n: usize, samples: &[TrialSample]) -> Tuned {
+/// was found said on stderr. `before`: the response identified last (a
+/// re-check tunes only where the robot drifted from it), then this one.
+fn tune_from(
+    config: &silc_sim::ScenarioConfig,
+    n: usize,
+    samples: &[TrialSample],
+    before: &mut Option<silc_lab::identify::Response>,
+) -> Tuned {
     let observed = match silc_lab::observe::identify_trial(&config.session(), samples) {
         Ok(o) => o,
         Err(e) => {
@@ -373,6 +383,12 @@ fn tune_from(config: &silc_sim::ScenarioConfig, n: usize, samples: &[TrialSample
             return Tuned::CannotTell;
         }
     };
+    let was = before.replace(observed.response);
+    if was.is_some_and(|was| !silc_lab::observe::drifted(&was, &observed.response)) {
+        *before = was;
+        eprintln!("tuner: trial {n}: the robot responds as before: nothing to tune");
+        return Tuned::Stays;
+    }
     let r = &observed.response;
     eprintln!(
         "tuner: from trial {n}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion), sensor noise {:.2} N; tuning on its model…",

@@ -160,9 +160,19 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
     let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
     let last = changes.as_array().unwrap().last().unwrap().clone();
     assert_eq!(last["what"]["by"]["tuner"]["trial"], 1, "{last}");
-    let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
-    assert_eq!(status, 202, "{v}");
-    assert_eq!(wait_trial(a, id, 2)["status"], "completed");
+    for n in 2..=4 {
+        let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+        assert_eq!(status, 202, "{v}");
+        assert_eq!(wait_trial(a, id, n)["status"], "completed");
+    }
+    // Re-checked after trial 4: the robot responds as it did.
+    let t = tuned(a, id);
+    assert_eq!(
+        (t["trial"].as_i64(), t["status"].as_str()),
+        (Some(4), Some("unchanged")),
+        "{t}"
+    );
+    assert_eq!(t["report"]["unchanged"]["since_trial"], 1, "{t}");
 
     // The paper's teaching preset: off, nothing tuned.
     let robot = robot_of_kind(a, "sim");

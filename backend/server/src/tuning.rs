@@ -39,8 +39,10 @@ pub struct TuningOut {
     pub id: i64,
     /// The trial (its number) the robot was identified from.
     pub trial: i64,
-    /// `running`, `ready`, `refused` (the trial could not tell: `reason`
-    /// says what is missing), `failed` or `interrupted`.
+    /// `running`, `ready`, `unchanged` (`auto`'s re-check: the robot
+    /// responds as before, within 5 ms and 20 % of its lag; nothing tuned),
+    /// `refused` (the trial could not tell: `reason` says what is missing),
+    /// `failed` or `interrupted`.
     pub status: String,
     pub reason: Option<String>,
     pub created_at: String,
@@ -79,6 +81,9 @@ impl From<silc_storage::TuningRow> for TuningOut {
 pub(crate) struct Begun {
     id: i64,
     mode: Tuning,
+    /// `auto`'s re-check: the response identified last, and from which
+    /// trial; unchanged, nothing is tuned again.
+    before: Option<(i64, silc_lab::identify::Response)>,
 }
 
 /// Before a completed trial's end is stored (on its writer's thread):
@@ -91,12 +96,17 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial) -> Option<Beg
         if !due(mode, latest.as_ref(), trial.number) {
             return None;
         }
+        let before = latest.as_ref().filter(|t| settled(t)).and_then(|t| {
+            let report: Value = serde_json::from_str(t.report.as_deref()?).ok()?;
+            let response = serde_json::from_value(report["identified"]["response"].clone()).ok()?;
+            Some((t.trial, response))
+        });
         match state
             .storage
             .begin_tuning(trial.session_id, trial.number, &state.holder)
             .await
         {
-            Ok(id) => Some(Begun { id, mode }),
+            Ok(id) => Some(Begun { id, mode, before }),
             Err(e) => {
                 tracing::debug!(
                     "session {}: no tuning from trial {}: {e}",
@@ -118,10 +128,16 @@ fn due(mode: Tuning, latest: Option<&silc_storage::TuningRow>, number: i64) -> b
         (Tuning::Off, _) => false,
         (_, None) => true,
         (_, Some(t)) if t.status == "running" => false,
-        (_, Some(t)) if t.status != "ready" => true,
+        (_, Some(t)) if !settled(t) => true,
         (Tuning::Auto, Some(t)) => number >= t.trial + RECHECK_EVERY,
         (Tuning::Advise, Some(_)) => false,
     }
+}
+
+/// A tuning that identified the robot: `ready`, or `unchanged` (a
+/// re-check that found the robot responding as before).
+fn settled(t: &silc_storage::TuningRow) -> bool {
+    matches!(t.status.as_str(), "ready" | "unchanged")
 }
 
 /// Runs `begun` on a thread of its own, from `trial` as stored: a trial
@@ -135,7 +151,7 @@ pub(crate) fn spawn(state: &Arc<AppState>, begun: Begun, trial: silc_storage::Tr
     let started = std::thread::Builder::new()
         .name(format!("tuner-{}", trial.session_id))
         .spawn(move || {
-            let outcome = tune_from(&state, &trial);
+            let outcome = tune_from(&state, &trial, begun.before);
             finish(&state, &begun, &trial, outcome);
         });
     if let Err(e) = started {
@@ -166,6 +182,7 @@ fn finish(
 ) {
     let (id, session_id) = (begun.id, trial.session_id);
     let (status, report, reason) = match outcome {
+        Ok(report) if report["unchanged"].is_object() => ("unchanged", Some(report), None),
         Ok(report) => ("ready", Some(report), None),
         Err(Outcome::Refused(why)) => ("refused", None, Some(why)),
         Err(Outcome::Failed(why)) => ("failed", None, Some(why)),
@@ -221,7 +238,11 @@ enum Outcome {
 }
 
 /// Identifies the robot from `trial` and tunes the session for it.
-fn tune_from(state: &AppState, trial: &silc_storage::Trial) -> Result<Value, Outcome> {
+fn tune_from(
+    state: &AppState,
+    trial: &silc_storage::Trial,
+    before: Option<(i64, silc_lab::identify::Response)>,
+) -> Result<Value, Outcome> {
     let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
     let (session, obstacles, samples) = state
         .runtime
@@ -240,6 +261,26 @@ fn tune_from(state: &AppState, trial: &silc_storage::Trial) -> Result<Value, Out
     };
     let observed = silc_lab::observe::identify_trial(&session.config, &samples)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
+    let identified = serde_json::json!({
+        "response": observed.response,
+        "noise_n": observed.noise_n,
+        "bias_n": null,
+        "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
+    });
+    if let Some((since, was)) = before
+        && !silc_lab::observe::drifted(&was, &observed.response)
+    {
+        // Re-checked: the robot responds as it did; nothing to tune.
+        return Ok(serde_json::json!({
+            "trial": trial.number,
+            "identified": identified,
+            "trace": observed.trace,
+            "unchanged": {"since_trial": since, "response": was},
+            "changes": [],
+            "recommended": null,
+            "overrides": null,
+        }));
+    }
     let pool = crate::sweeps::low_priority_pool("tuner").map_err(|e| failed(&e))?;
     let tuned = pool
         .install(|| silc_lab::tune::tune(&config, &observed.model, TUNE_TRIALS))
@@ -252,12 +293,7 @@ fn tune_from(state: &AppState, trial: &silc_storage::Trial) -> Result<Value, Out
         .unwrap_or_default();
     Ok(serde_json::json!({
         "trial": trial.number,
-        "identified": {
-            "response": observed.response,
-            "noise_n": observed.noise_n,
-            "bias_n": null,
-            "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
-        },
+        "identified": identified,
         "trace": observed.trace,
         "current": tuned.current,
         "recommended": tuned.recommended,
@@ -341,7 +377,15 @@ pub async fn start_tuning(
         .storage
         .begin_tuning(session.id, trial.number, &state.holder)
         .await?;
-    spawn(&state, Begun { id, mode }, trial);
+    spawn(
+        &state,
+        Begun {
+            id,
+            mode,
+            before: None,
+        },
+        trial,
+    );
     let t = state.storage.latest_tuning(session.id).await?;
     let out = t
         .map(TuningOut::from)
@@ -466,6 +510,12 @@ mod tests {
             1 + RECHECK_EVERY - 1
         ));
         assert!(due(Tuning::Auto, Some(&row(1, "ready")), 1 + RECHECK_EVERY));
+        assert!(!due(Tuning::Auto, Some(&row(4, "unchanged")), 5));
+        assert!(due(
+            Tuning::Auto,
+            Some(&row(4, "unchanged")),
+            4 + RECHECK_EVERY
+        ));
     }
 
     #[test]

@@ -19,7 +19,8 @@ pub struct TuningRow {
     pub session_id: i64,
     /// The trial (its number) the robot was identified from.
     pub trial: i64,
-    /// `running`, `ready`, `refused`, `failed` or `interrupted`.
+    /// `running`, `ready`, `unchanged` (a re-check: the robot as before),
+    /// `refused`, `failed` or `interrupted`.
     pub status: String,
     /// The server that ran it.
     pub holder: String,
