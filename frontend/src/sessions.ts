@@ -609,6 +609,12 @@ export function onLive(m: LiveMessage): void {
       if (state.session) loadSession(state.session.id).catch(showError);
       break;
     case "changed":
+      // The tuner started or ended: its section shows it (the session's
+      // parameters change only by a change of their own).
+      if (m.kind === "tuning") {
+        loadTuning().catch(showError);
+        break;
+      }
       // The session changed (this tab, another, another station): shown as it is now.
       if (state.session && (knownVersion(state.session.id) ?? 0) < m.event) {
         const id = state.session.id;

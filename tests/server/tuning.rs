@@ -97,11 +97,36 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     );
     // Nothing changed until a person applies it.
     assert_eq!(learning_rate(a, id), 0.2);
-    let (status, applied) = post(
-        a,
-        &format!("/api/v1/sessions/{id}/tuning/apply"),
-        &json!({}),
+    let apply = format!("/api/v1/sessions/{id}/tuning/apply");
+    // Not over a person's edit made since, nor against a stale version,
+    // nor with a body it does not take.
+    let edit = json!({"overrides": {"learning_rate_m_n": 0.15}});
+    assert_eq!(
+        crate::patch(a, &format!("/api/v1/sessions/{id}"), &edit).0,
+        200
     );
+    let (status, stale) = post(a, &apply, &json!({}));
+    assert_eq!(
+        (status, stale["error"]["code"].as_str()),
+        (409, Some("tuning_stale")),
+        "{stale}"
+    );
+    assert_eq!(
+        post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({})).0,
+        200
+    );
+    let json_type = ("Content-Type", "application/json");
+    let (status, _, _) = http_with_headers(
+        a,
+        "POST",
+        &apply,
+        &[("If-Match", "\"v1\""), json_type],
+        b"{}",
+    );
+    assert_eq!(status, 412);
+    let (status, junk) = post(a, &apply, &json!({"a": 1}));
+    assert_eq!(status, 422, "{junk}");
+    let (status, applied) = post(a, &apply, &json!({}));
     assert_eq!(status, 200, "{applied}");
     assert_eq!(
         applied["scenario"]["learning_rate_m_n"], recommended["learning_rate_m_n"],
@@ -128,6 +153,9 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     let (status, u) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
     assert_eq!(status, 200, "{u}");
     assert_eq!(learning_rate(a, id), 0.2);
+    // Undone, it may be applied again.
+    assert!(get(a, &format!("/api/v1/sessions/{id}/tuning")).1["applied_at"].is_null());
+    assert_eq!(post(a, &apply, &json!({})).0, 200);
 }
 
 #[test]

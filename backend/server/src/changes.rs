@@ -83,6 +83,14 @@ pub async fn undo(
 ) -> ApiResult<impl axum::response::IntoResponse> {
     crate::version::editable(&state, id, &headers, "undo between trials").await?;
     let event = state.storage.undo_last_change(id).await?;
+    // A tuning's recommendation undone may be applied again.
+    let what: Value = serde_json::from_str(&event.detail).unwrap_or_default();
+    if let Some(tuning) = ["tuning", "tuner"]
+        .iter()
+        .find_map(|k| what["by"][k]["tuning"].as_i64())
+    {
+        state.storage.unmark_tuning_applied(tuning).await?;
+    }
     let s = state.storage.session(id).await?;
     let session = session_out(&state, s).await?;
     Ok((

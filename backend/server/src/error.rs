@@ -81,6 +81,10 @@ pub const CODES: &[(&str, &str)] = &[
         "409: no tuning is ready to apply (none yet, refused, no recommendation, applied already)",
     ),
     (
+        "tuning_stale",
+        "409: the parameters a tuning would change were changed since it ran: tune again",
+    ),
+    (
         "no_trial",
         "409: the tuner needs a completed trial to identify the robot from",
     ),

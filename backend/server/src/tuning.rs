@@ -13,13 +13,14 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::{Path, State};
-use axum::http::StatusCode;
+use axum::http::{HeaderMap, StatusCode};
 use serde::Serialize;
 use serde_json::Value;
 use silc_learner::{TrialState, Tuning};
 use utoipa::ToSchema;
 
 use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::json::optional_body;
 use crate::sessions::{SessionOut, SessionPatch, change_session};
 use crate::state::{AppRef, AppState};
 
@@ -352,11 +353,15 @@ pub async fn get_tuning(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<
 /// Tunes the session from its latest completed trial now (whatever its
 /// `tuning`), on the server's spare cores; the result in `GET …/tuning`.
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/tuning", params(("id" = i64, Path)),
-    responses((status = 202, description = "the tuner started; poll GET …/tuning", body = TuningOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+    request_body(content = Option<Object>, description = "nothing, `null` or `{}`"),
+    responses((status = 202, description = "the tuner started; poll GET …/tuning", body = TuningOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn start_tuning(
     State(state): AppRef,
     Path(id): Path<i64>,
+    headers: HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<(StatusCode, Json<TuningOut>)> {
+    let NoFields {} = optional_body(&headers, body)?;
     let session = state.storage.session(id).await?;
     let trials = state.storage.trials(id).await?;
     let Some(trial) = trials
@@ -396,12 +401,17 @@ pub async fn start_tuning(
 /// Applies the latest tuning's recommendation: its `overrides` merged into
 /// the session, a change in its history (undo takes it back).
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/tuning/apply", params(("id" = i64, Path)),
-    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, description = "nothing to apply (none ready, no recommendation, applied already) or a trial running", body = ErrorBody)))]
+    request_body(content = Option<Object>, description = "nothing, `null` or `{}`"),
+    params(("If-Match" = Option<String>, Header, description = "the version the recommendation is applied against (`\"v{version}\"`)")),
+    responses((status = 200, body = SessionOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, description = "nothing to apply (none ready, no recommendation, applied already), the parameters changed since the tuning (`tuning_stale`), or a trial running", body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn apply_tuning(
     State(state): AppRef,
     Path(id): Path<i64>,
-) -> ApiResult<Json<SessionOut>> {
-    state.storage.session(id).await?;
+    headers: HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> ApiResult<impl axum::response::IntoResponse> {
+    let NoFields {} = optional_body(&headers, body)?;
+    let session = state.storage.session(id).await?;
     let nothing = |why: String| ApiError::conflict("nothing_to_apply", why);
     let t = state
         .storage
@@ -437,16 +447,46 @@ pub async fn apply_tuning(
             t.trial
         )));
     }
+    // Made against the parameters as they were: a person's change since
+    // then is not overwritten unseen.
+    let now = crate::model::stored_document(&state.storage, &session).await?;
+    if let Some(c) = report["changes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .find(|c| at_path(&now, c["field"].as_str().unwrap_or_default()) != &c["from"])
+    {
+        return Err(ApiError::conflict(
+            "tuning_stale",
+            format!(
+                "{} changed since the tuning from trial {} ({} then, {} now): tune again (POST …/tuning)",
+                c["field"].as_str().unwrap_or_default(),
+                t.trial,
+                c["from"],
+                at_path(&now, c["field"].as_str().unwrap_or_default())
+            ),
+        ));
+    }
     let patch = SessionPatch {
         overrides: Some(overrides),
         ..SessionPatch::default()
     };
     let origin = serde_json::json!({"tuning": {"tuning": t.id, "trial": t.trial}});
-    let out = change_session(&state, id, None, &patch, Some(origin)).await?;
+    let out = change_session(&state, id, Some(&headers), &patch, Some(origin)).await?;
     let by = silc_storage::person().unwrap_or_else(|| "the operator".into());
     state.storage.mark_tuning_applied(t.id, &by).await?;
-    Ok(Json(out))
+    Ok((crate::version::etag_header(out.version), Json(out)))
 }
+
+/// The value at a dotted `path` of a document (`null` where there is none).
+fn at_path<'a>(doc: &'a Value, path: &str) -> &'a Value {
+    path.split('.').fold(doc, |v, k| &v[k])
+}
+
+/// A body that must be empty, `null` or `{}`.
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NoFields {}
 
 /// In `auto`, a trial waits for the tuning of the one before: refused
 /// while it runs.
@@ -455,7 +495,7 @@ pub(crate) async fn refuse_while_tuning(state: &AppState, session_id: i64) -> Ap
         Some(t) if t.status == "running" => Err(ApiError::conflict(
             "tuning_running",
             format!(
-                "the tuner is working on trial {}'s data (about ten seconds): the next trial starts with what it finds",
+                "the tuner is working on trial {}'s data (ten to twenty seconds): the next trial starts with what it finds",
                 t.trial
             ),
         )),

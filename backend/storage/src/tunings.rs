@@ -158,6 +158,22 @@ impl Storage {
         .rows_affected())
             > 0)
     }
+
+    /// Tuning `id` no longer applied (the change that applied it undone):
+    /// it may be applied again.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn unmark_tuning_applied(&self, id: i64) -> Result<()> {
+        crate::on!(self, pool => sqlx::query(
+            "UPDATE tunings SET applied_at = NULL, applied_by = NULL WHERE id = $1",
+        )
+        .bind(id)
+        .execute(pool)
+        .await
+        .map(|_| ()))?;
+        Ok(())
+    }
 }
 
 /// A tuning running past [`TUNING_LAPSE`] lost its server: it reads as
