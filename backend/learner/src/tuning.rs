@@ -22,14 +22,3 @@ pub enum Tuning {
     /// so that they stay bit for bit).
     Off,
 }
-
-impl Tuning {
-    /// Its name in the API.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Advise => "advise",
-            Self::Auto => "auto",
-            Self::Off => "off",
-        }
-    }
-}

@@ -267,7 +267,7 @@ fn finish_trial(
     // Begun before the end is stored: in `auto`, a client told the end
     // finds the next trial waiting for the tuning.
     let tuning = (status == TrialState::Completed && report.samples > 0)
-        .then(|| crate::tuning::begin(state, trial))
+        .then(|| crate::tuning::begin(state, trial, writer.model.tuning))
         .flatten();
     let what = format_args!("the end of trial {}", trial.id);
     let stored = match until_stored(state, &what, || state.storage.finish_trial(trial.id, &end)) {

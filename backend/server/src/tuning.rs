@@ -88,11 +88,13 @@ pub(crate) struct Begun {
 }
 
 /// Before a completed trial's end is stored (on its writer's thread):
-/// begins a tuning where the session asks for one and it is due.
-pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial) -> Option<Begun> {
+/// begins a tuning where the session's `mode` (its parameters as the trial
+/// ran: they do not change during one) asks for one and it is due.
+pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning) -> Option<Begun> {
+    if mode == Tuning::Off {
+        return None;
+    }
     state.runtime.block_on(async {
-        let session = state.storage.session(trial.session_id).await.ok()?;
-        let mode = session.config.tuning;
         let latest = state.storage.latest_tuning(trial.session_id).await.ok()?;
         if !due(mode, latest.as_ref(), trial.number) {
             return None;
