@@ -462,18 +462,25 @@ fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
     let out = silc()
         .args(["teach", "--robot", "sim", "--config"])
         .arg(&file)
-        .args(["--iterations", "4", "--tuning", "auto", "--json"])
+        .args(["--iterations", "5", "--tuning", "auto", "--json"])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     let v = json(&out);
+    // The robot unknown, trial 1 learns between trials only: its
+    // reference stands still, and cannot tell; trial 2's can.
+    assert!(err.contains("learn between trials only"), "{err}");
     assert!(
-        err.contains("tuner: from trial 1: 2") && err.contains("ms late"),
+        err.contains("tuner: trial 1 cannot tell (too little excitation"),
         "{err}"
     );
-    assert!(err.contains("tuner: applied from trial 2 on"), "{err}");
+    assert!(
+        err.contains("tuner: from trial 2: 2") && err.contains("ms late"),
+        "{err}"
+    );
+    assert!(err.contains("tuner: applied from trial 3 on"), "{err}");
     let f = forces(&v);
-    assert_eq!(f.len(), 4, "{v}");
+    assert_eq!(f.len(), 5, "{v}");
     assert!(
         v["iterations"]
             .as_array()
@@ -482,6 +489,81 @@ fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
             .all(|i| i["status"] == "completed"),
         "{v}"
     );
-    assert!(f[3] < 0.5 * f[0], "{f:?}\n{err}");
+    assert!(f[4] < 0.5 * f[0], "{f:?}\n{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A robot slower than every preset (40 ms late, a 30 ms lag, a 0.5 N
+/// biased and 0.3 N noisy sensor behind a 30 Hz low-pass), as `silc
+/// robot-sim` over the bridge, and the paper's teaching preset unmodified:
+/// its in-trial feedback rings through that delay and trips the speed
+/// limit in trial 1. In `auto` the first trial learns between trials only
+/// and the tuner, from it, finds the delay and lag and parameters that
+/// learn on that robot (realised by it: the damping travels in
+/// TRIAL_START): no limit trips, and the error falls.
+#[test]
+fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
+    let dir = std::env::temp_dir().join(format!("silc-teach-unknown-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut robot = json(
+        &silc()
+            .args([
+                "simulate",
+                "--scenario",
+                "teach-one-obstacle",
+                "--print-config",
+            ])
+            .output()
+            .unwrap(),
+    );
+    robot["realism"] = serde_json::json!({
+        "latency_s": 0.04,
+        "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
+        "force_bias_n": 0.5,
+        "force_lowpass_hz": 30.0,
+    });
+    robot["force_noise_n"] = 0.3.into();
+    let file = dir.join("slow-robot.json");
+    std::fs::write(&file, robot.to_string()).unwrap();
+    let run = |tuning: &str| {
+        let (server, addr) = bridge_server(&[
+            "--scenario",
+            "teach-one-obstacle",
+            "--iterations",
+            "5",
+            "--seed",
+            "3",
+            "--tuning",
+            tuning,
+        ]);
+        let sim = silc()
+            .args(["robot-sim", "--connect", &addr, "--lockstep", "--seed", "3"])
+            .arg("--config")
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(
+            sim.status.success(),
+            "{}",
+            String::from_utf8_lossy(&sim.stderr)
+        );
+        finish(server)
+    };
+    let off = run("off");
+    let first = &off["iterations"][0];
+    assert_eq!(first["status"], "aborted", "{off}");
+    assert!(
+        first["abort_reason"]
+            .as_str()
+            .unwrap()
+            .contains("speed limit"),
+        "{off}"
+    );
+    let auto = run("auto");
+    let trials = auto["iterations"].as_array().unwrap();
+    assert_eq!(trials.len(), 5, "{auto}");
+    assert!(trials.iter().all(|t| t["status"] == "completed"), "{auto}");
+    let f = forces(&auto);
+    assert!(f[4] < 0.4 * f[0], "{f:?}");
     std::fs::remove_dir_all(&dir).ok();
 }

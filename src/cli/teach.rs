@@ -162,6 +162,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(_) => Tuning::Off,
         None => scenario.tuning,
     };
+    let limits = |prepared: &Prepared| safety.unwrap_or_else(|| prepared.safety(kind.safety()));
     let lend = |prepared: &Prepared| -> anyhow::Result<Lent> {
         let document = serde_json::to_value(&prepared.config)?;
         let robot = handle
@@ -172,8 +173,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 hand: None,
             })
             .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
-        let limits = safety.unwrap_or_else(|| prepared.safety(kind.safety()));
-        Ok(Guarded::new(robot, limits)?)
+        Ok(Guarded::new(robot, limits(prepared))?)
     };
     let reports = if mode == Tuning::Off {
         play(
@@ -185,7 +185,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?
         .reports
     } else {
-        tuned_play(&prepared, method, pace, mode, &lend)?
+        tuned_play(&prepared, method, pace, mode, &lend, &limits)?
     };
     if let Some(path) = &args.save_path {
         save_traced(path, &reports)?;
@@ -302,27 +302,47 @@ fn play<R: Robot + 'static>(
 }
 
 /// The trials with the tuner: the first (and the next while it cannot
-/// tell) with the scenario's parameters; the robot identified from it and
-/// the parameters tuned on the lab's model of it, said on stderr; in
-/// `auto` applied from the next trial on, what was learned kept, and tuned
-/// again every few trials.
+/// tell) with the scenario's parameters — in `auto`, learning between
+/// trials only while the robot is unknown ([`Robustness::cautious`]); the
+/// robot identified from it and the parameters tuned on the lab's model
+/// of it under the limits it runs with, said on stderr; in `auto` applied
+/// from the next trial on, what was learned kept, and tuned again every
+/// few trials.
+///
+/// [`Robustness::cautious`]: silc_learner::Robustness::cautious
 fn tuned_play(
     prepared: &Prepared,
     method: Method,
     pace: Pace,
     mode: Tuning,
     lend: &dyn Fn(&Prepared) -> anyhow::Result<Lent>,
+    limits: &dyn Fn(&Prepared) -> SafetyConfig,
 ) -> anyhow::Result<Vec<TrialReport>> {
     let total = prepared.plans.len();
     let recheck = usize::try_from(silc_server::tuning::RECHECK_EVERY).unwrap_or(3);
+    let cautious = |p: &Prepared| -> anyhow::Result<Prepared> {
+        let mut config = p.config.clone();
+        config.robustness = config.robustness.cautious();
+        if config == p.config {
+            return Ok(p.clone());
+        }
+        eprintln!("tuner: until the robot is identified, its trials learn between trials only");
+        Ok(config.prepare(method, RunOptions::default())?)
+    };
+    // The parameters the tuner tunes, and the ones the trials run with.
     let mut current = prepared.clone();
+    let mut running = if mode == Tuning::Auto {
+        cautious(prepared)?
+    } else {
+        prepared.clone()
+    };
     let mut reports: Vec<TrialReport> = Vec::new();
     let mut resume = None;
     let mut before = None;
     let (mut from, mut check) = (1, 1);
     while from <= total {
         let until = check.clamp(from, total);
-        let played = play(lend(&current)?, &current, pace, from..=until, resume.take())?;
+        let played = play(lend(&running)?, &running, pace, from..=until, resume.take())?;
         let ran = played.reports.len();
         let completed = played
             .reports
@@ -338,17 +358,29 @@ fn tuned_play(
             .and_then(|r| r.profile.clone())
             .map(|p| (p, learned));
         from = until + 1;
-        check = match (
-            tune_from(&current.config, until, &played.last, &mut before),
-            mode,
-        ) {
+        let mut config = current.config.clone();
+        config.safety = Some(limits(&current));
+        let tuned = tune_from(&config, until, &played.last, &mut before);
+        check = match (tuned, mode) {
             (Tuned::CannotTell, _) => until + 1,
-            (Tuned::Changed(tuned), Tuning::Auto) => {
+            (Tuned::Changed(mut tuned), Tuning::Auto) => {
                 eprintln!("tuner: applied from trial {from} on");
+                tuned.safety = current.config.safety;
                 current = tuned.prepare(method, RunOptions::default())?;
+                running = current.clone();
                 until + recheck
             }
-            (_, Tuning::Auto) => until + recheck,
+            (Tuned::Stays, Tuning::Auto) => {
+                running = current.clone();
+                until + recheck
+            }
+            // Nothing learned safely on the model: between trials only.
+            (Tuned::NothingSafe, Tuning::Auto) => {
+                running = cautious(&current)?;
+                until + recheck
+            }
+            // The robot as before: the trials stay as they run.
+            (Tuned::AsBefore, Tuning::Auto) => until + recheck,
             // Advised once.
             _ => total,
         };
@@ -360,9 +392,12 @@ fn tuned_play(
 enum Tuned {
     /// The trial could not tell: the next one is tried.
     CannotTell,
-    /// Nothing to change (the parameters are the best found, or none is
-    /// safe on every model).
+    /// Nothing to change: the parameters are the best found.
     Stays,
+    /// No candidate was safe on every model (or the tuner failed).
+    NothingSafe,
+    /// Re-checked: the robot responds as when it was tuned.
+    AsBefore,
     /// The scenario with the recommendation applied.
     Changed(Box<silc_sim::ScenarioConfig>),
 }
@@ -387,7 +422,7 @@ fn tune_from(
     if was.is_some_and(|was| !silc_lab::observe::drifted(&was, &observed.response)) {
         *before = was;
         eprintln!("tuner: trial {n}: the robot responds as before: nothing to tune");
-        return Tuned::Stays;
+        return Tuned::AsBefore;
     }
     let r = &observed.response;
     eprintln!(
@@ -401,12 +436,12 @@ fn tune_from(
         Ok(report) => report,
         Err(e) => {
             eprintln!("tuner: {e}");
-            return Tuned::Stays;
+            return Tuned::NothingSafe;
         }
     };
     let Some(best) = report.recommended else {
         eprintln!("tuner: no candidate learned on every model without ringing or a limit");
-        return Tuned::Stays;
+        return Tuned::NothingSafe;
     };
     if best.candidate == silc_lab::tune::current(config) {
         eprintln!("tuner: the parameters now are the best found: they stay");

@@ -69,6 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             bias_n: bias,
             noise_n: noise,
             drift_n: 0.0,
+            lowpass_hz: None,
         }),
     };
     eprintln!(

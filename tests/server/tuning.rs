@@ -167,6 +167,20 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
     let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
     assert_eq!(status, 202, "{v}");
     assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    // The robot unknown, trial 1 learned between trials only: its
+    // reference stood still, and the tuner says it cannot tell from it.
+    let t = tuned(a, id);
+    assert_eq!(t["status"], "refused", "{t}");
+    assert!(
+        t["reason"]
+            .as_str()
+            .unwrap()
+            .contains("too little excitation"),
+        "{t}"
+    );
+    let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 2)["status"], "completed");
     // Told the end, the next trial waits for the tuner.
     let (status, wait) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
     assert_eq!(
@@ -176,8 +190,12 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
     );
     let t = tuned(a, id);
     assert_eq!(
-        (t["status"].as_str(), t["applied_by"].as_str()),
-        (Some("ready"), Some("the tuner")),
+        (
+            t["trial"].as_i64(),
+            t["status"].as_str(),
+            t["applied_by"].as_str()
+        ),
+        (Some(2), Some("ready"), Some("the tuner")),
         "{t}"
     );
     let recommended = &t["report"]["recommended"]["candidate"];
@@ -187,20 +205,20 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
     );
     let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
     let last = changes.as_array().unwrap().last().unwrap().clone();
-    assert_eq!(last["what"]["by"]["tuner"]["trial"], 1, "{last}");
-    for n in 2..=4 {
+    assert_eq!(last["what"]["by"]["tuner"]["trial"], 2, "{last}");
+    for n in 3..=5 {
         let (status, v) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
         assert_eq!(status, 202, "{v}");
         assert_eq!(wait_trial(a, id, n)["status"], "completed");
     }
-    // Re-checked after trial 4: the robot responds as it did.
+    // Re-checked after trial 5: the robot responds as it did.
     let t = tuned(a, id);
     assert_eq!(
         (t["trial"].as_i64(), t["status"].as_str()),
-        (Some(4), Some("unchanged")),
+        (Some(5), Some("unchanged")),
         "{t}"
     );
-    assert_eq!(t["report"]["unchanged"]["since_trial"], 1, "{t}");
+    assert_eq!(t["report"]["unchanged"]["since_trial"], 2, "{t}");
 
     // The paper's teaching preset: off, nothing tuned.
     let robot = robot_of_kind(a, "sim");

@@ -327,6 +327,26 @@ pub struct Sensor {
     /// How far its mean moved from the first half to the second (N): a
     /// drift a dead band should cover too.
     pub drift_n: f64,
+    /// The first-order low-pass its readings show (Hz), where they show
+    /// one: `noise_n` is the noise behind it, as the learner reads it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lowpass_hz: Option<f64>,
+}
+
+impl Sensor {
+    /// The white noise (N) that reads as `noise_n` behind the sensor's
+    /// low-pass at `rate_hz`: what a simulator adds before its low-pass.
+    /// A first-order low-pass of gain `α = dt/(τ + dt)` a tick passes
+    /// `σ·√(α/(2 − α))`.
+    pub fn white_noise_n(&self, rate_hz: f64) -> f64 {
+        let Some(hz) = self.lowpass_hz else {
+            return self.noise_n;
+        };
+        let dt = 1.0 / rate_hz;
+        let tau = 1.0 / (std::f64::consts::TAU * hz);
+        let alpha = dt / (tau + dt);
+        self.noise_n * ((2.0 - alpha) / alpha).sqrt()
+    }
 }
 
 /// The bias, noise and drift of a force sensor read at rest.
@@ -348,6 +368,7 @@ pub fn identify_sensor(force_n: &[f64]) -> Result<Sensor, NotIdentifiable> {
         bias_n: bias,
         noise_n: var.sqrt(),
         drift_n: (mean(b) - mean(a)).abs(),
+        lowpass_hz: None,
     })
 }
 

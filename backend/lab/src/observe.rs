@@ -94,7 +94,7 @@ pub fn identify_trial(
         give.step(&[0.0], &[error], s.speed_m_s, session.min_speed_m_s, dt);
     }
     let response = identify_response(dt, &reference, &free)?;
-    let noise_n = tick_noise(samples);
+    let (noise_n, lowpass_hz) = tick_noise(samples, dt);
     let model = RobotModel {
         delay_s: response.delay_s,
         lag: response.lag,
@@ -102,6 +102,7 @@ pub fn identify_trial(
             bias_n: 0.0,
             noise_n,
             drift_n: 0.0,
+            lowpass_hz,
         }),
     };
     let modelled = predict(dt, &reference, &response);
@@ -168,21 +169,60 @@ pub fn world_of(
         .map_err(|e| crate::LabError::invalid("estimate", e.to_string()))
 }
 
-/// The sensor's noise from the force's change from one tick to the next:
-/// white noise of σ changes by σ·√2; a contact's force, far slower, hardly
-/// at all. The median absolute change, robust to a few jumps.
-fn tick_noise(samples: &[TrialSample]) -> f64 {
-    let mut changes: Vec<f64> = samples
+/// The sensor's noise as the learner reads it (a standard deviation, N),
+/// from the force's change from one tick to the next: a contact's force,
+/// far slower than the noise, hardly changes in a tick. White noise of σ
+/// changes by σ·√2, and one change is anti-correlated with the next by
+/// −½; noise behind a sensor's low-pass (an AR(1) of coefficient `a`)
+/// changes less, by `σ·√(2(1 − a))`, correlated by `−(1 − a)/2`, so that
+/// `σ² = var(Δ)/(−4ρ)`, and the low-pass's gain a tick is `α = 1 − a =
+/// −2ρ` (a cut-off of `α/((1 − α)·2π·dt)`; none where `α` is near 1: white
+/// noise). The contact's slow change is taken off each change first, and
+/// changes past 6 median deviations (a tap, a jump) are left out.
+fn tick_noise(samples: &[TrialSample], dt: f64) -> (f64, Option<f64>) {
+    let raw: Vec<f64> = samples
         .windows(2)
-        .map(|w| (w[1].force_n[0] - w[0].force_n[0]).abs())
+        .map(|w| w[1].force_n[0] - w[0].force_n[0])
         .collect();
-    if changes.is_empty() {
-        return 0.0;
+    if raw.len() < 3 {
+        return (0.0, None);
     }
-    let mid = changes.len() / 2;
-    let (_, median, _) = changes.select_nth_unstable_by(mid, f64::total_cmp);
-    // The median of |N(0, 2σ²)| is 0.6745·√2·σ.
-    *median / (0.6745 * std::f64::consts::SQRT_2)
+    // The contact's own change, slow, is the local mean of the changes
+    // (over ±TREND ticks): taken off, what is left is the noise's.
+    const TREND: usize = 10;
+    let mut sums = vec![0.0; raw.len() + 1];
+    for (k, d) in raw.iter().enumerate() {
+        sums[k + 1] = sums[k] + d;
+    }
+    let changes: Vec<f64> = (0..raw.len())
+        .map(|k| {
+            let (lo, hi) = (k.saturating_sub(TREND), (k + TREND + 1).min(raw.len()));
+            raw[k] - (sums[hi] - sums[lo]) / (hi - lo) as f64
+        })
+        .collect();
+    let mut spread: Vec<f64> = changes.iter().map(|d| d.abs()).collect();
+    let mid = spread.len() / 2;
+    let (_, median, _) = spread.select_nth_unstable_by(mid, f64::total_cmp);
+    let cut = 6.0 * *median / 0.6745;
+    let kept = |d: f64| d.abs() <= cut;
+    let (mut var, mut cov, mut n) = (0.0, 0.0, 0usize);
+    for w in changes.windows(2) {
+        if kept(w[0]) && kept(w[1]) {
+            var += w[0] * w[0];
+            cov += w[0] * w[1];
+            n += 1;
+        }
+    }
+    if n == 0 || var <= 0.0 {
+        return (0.0, None);
+    }
+    // The correlation lies in [−½, 0) for noise, white to slowly filtered;
+    // a contact's slow change pulls it towards 0: held where it says a
+    // filter slower than 0.05 of a tick's change.
+    let rho = (cov / var).clamp(-0.5, -0.025);
+    let alpha = -2.0 * rho;
+    let lowpass_hz = (alpha < 0.8).then(|| alpha / ((1.0 - alpha) * std::f64::consts::TAU * dt));
+    ((var / n as f64 / (-4.0 * rho)).sqrt(), lowpass_hz)
 }
 
 #[cfg(test)]
@@ -194,7 +234,19 @@ mod tests {
     /// damped controller of whole time constant `tau_s`, its sensor 0.5 N
     /// off and 0.3 N noisy.
     fn first_trial(preset: &str, delay_s: f64, tau_s: f64) -> (TeachingSession, Vec<TrialSample>) {
+        first_trial_behind(preset, delay_s, tau_s, None)
+    }
+
+    /// [`first_trial`] with the sensor read through a low-pass of
+    /// `lowpass_hz`.
+    fn first_trial_behind(
+        preset: &str,
+        delay_s: f64,
+        tau_s: f64,
+        lowpass_hz: Option<f64>,
+    ) -> (TeachingSession, Vec<TrialSample>) {
         let mut c = silc_sim::built_in(preset).unwrap();
+        c.realism.force_lowpass_hz = lowpass_hz;
         c.realism.latency_s = delay_s;
         c.realism.controller_bandwidth_hz = Some(2.0 / tau_s / std::f64::consts::TAU);
         c.realism.force_bias_n = 0.5;
@@ -229,6 +281,7 @@ mod tests {
                     "{preset}: noise {}",
                     o.noise_n
                 );
+                assert_eq!(o.model.sensor.unwrap().lowpass_hz, None, "white noise");
                 assert!(o.trace.t_s.len() <= TRACE_POINTS && o.trace.t_s.len() > 100);
                 let worst = o
                     .trace
@@ -246,6 +299,32 @@ mod tests {
                     worst < 0.05 * (hi - lo),
                     "{preset}: the trace is off by {worst} m of {} m",
                     hi - lo
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_noise_is_the_noise_the_learner_reads_behind_a_sensors_low_pass() {
+        for preset in ["teach-one-obstacle", "surface-fd1"] {
+            for hz in [30.0, 100.0] {
+                let (session, samples) = first_trial_behind(preset, 0.04, 0.03, Some(hz));
+                let o = identify_trial(&session, &samples).unwrap();
+                // An AR(1) of a = τ/(τ + dt) passes σ·√((1 − a)/(1 + a)).
+                let tau = 1.0 / (std::f64::consts::TAU * hz);
+                let a = tau / (tau + 1e-3);
+                let read = 0.3 * ((1.0 - a) / (1.0 + a)).sqrt();
+                // A contact's slow change reads as a little more noise
+                // behind a slow low-pass: within a quarter.
+                assert!(
+                    (o.noise_n / read - 1.0).abs() < 0.25,
+                    "{preset} {hz} Hz: noise {} against {read}",
+                    o.noise_n
+                );
+                let seen = o.model.sensor.and_then(|s| s.lowpass_hz).unwrap();
+                assert!(
+                    (seen / hz - 1.0).abs() < 0.3,
+                    "{preset}: {seen} Hz for {hz}"
                 );
             }
         }

@@ -27,7 +27,8 @@ pub struct RobotModel {
 
 impl RobotModel {
     /// The simulator's real cell for this robot, its delay and lag scaled
-    /// (a model error), on top of `base` (its sensor's low-pass kept). The
+    /// (a model error), on top of `base` (its sensor's low-pass kept where
+    /// the robot's readings showed none). The
     /// lag becomes the simulator's critically damped controller with the
     /// same whole time constant (`2/ω`). The delay is held to the
     /// simulator's bound.
@@ -37,7 +38,10 @@ impl RobotModel {
             latency_s: (self.delay_s * delay_scale).min(silc_sim::realism::MAX_LATENCY_S),
             controller_bandwidth_hz: (lag > 0.0).then(|| 2.0 / lag / std::f64::consts::TAU),
             force_bias_n: self.sensor.map_or(base.force_bias_n, |s| s.bias_n),
-            force_lowpass_hz: base.force_lowpass_hz,
+            force_lowpass_hz: self
+                .sensor
+                .and_then(|s| s.lowpass_hz)
+                .or(base.force_lowpass_hz),
         }
     }
 }
@@ -149,20 +153,61 @@ pub fn current(config: &ScenarioConfig) -> Candidate {
     }
 }
 
+/// The damping ratios of the target impedance the first stage tries
+/// beside the session's own: critically damped, and over-damped three and
+/// ten times. Through a delay an under-damped soft impedance rings; past
+/// ten, guiding the tool is a push against treacle, and a robot's own
+/// controller cannot realise it.
+const DAMPING_RATIOS: [f64; 3] = [1.0, 3.0, 10.0];
+
+/// The impedance's damping (N·s/m, the session's `c` of eq. 10, which the
+/// speed along the path multiplies) that gives it damping ratio `zeta` at
+/// the session's pace of its first trial.
+fn damping_for(config: &ScenarioConfig, zeta: f64) -> f64 {
+    let imp = &config.impedance;
+    let speed = match &config.speed {
+        silc_sim::SpeedProfile::Planned(p) => p.speed(1),
+        silc_sim::SpeedProfile::HumanLike(h) => h.nominal_m_s,
+    }
+    .max(config.min_speed_m_s);
+    zeta * 2.0 * (imp.mass_kg * imp.stiffness_n_m).sqrt() / speed
+}
+
 /// The first stage's candidates: λ a quarter to four times the session's,
-/// the damping the session's or 10 or 50 times it, the session's
-/// robustness with the sensor tared where it showed a bias.
+/// the damping the session's or one of [`DAMPING_RATIOS`] (absolute, so
+/// that tuning a tuned session again does not compound it), the session's
+/// robustness with the sensor tared where it showed a bias or the session
+/// teaches, and a dead band
+/// that covers its noise ([`dead_band`]).
 pub fn stage_one(config: &ScenarioConfig, model: &RobotModel) -> Vec<Candidate> {
     let biased = model.sensor.is_some_and(|s| s.bias_n.abs() > TARE_ABOVE_N);
+    // A session that teaches (fd = 0 everywhere) starts out of contact,
+    // nobody touching the robot: its sensor is tared there, whatever bias
+    // it has — a trial cannot tell one, and one learned from moves the
+    // path for ever.
+    let teaching = config
+        .desired_force_n
+        .iter()
+        .all(|f| matches!(f, silc_learner::SpatialFunction::Constant { value } if *value == 0.0));
+    let biased = biased || teaching;
     let own = current(config);
     let tare = own.force_tare_s.or(biased.then_some(TARE_S));
+    let band = dead_band(config, model);
+    let mut dampings = vec![own.damping_n_s_m];
+    for zeta in DAMPING_RATIOS {
+        let c = damping_for(config, zeta);
+        if !dampings.iter().any(|d| (d / c - 1.0).abs() < 0.05) {
+            dampings.push(c);
+        }
+    }
     let mut out = Vec::new();
     for scale in [0.25, 0.5, 1.0, 2.0, 4.0] {
-        for damping in [1.0, 10.0, 50.0] {
+        for &damping in &dampings {
             out.push(Candidate {
                 learning_rate_m_n: own.learning_rate_m_n * scale,
-                damping_n_s_m: own.damping_n_s_m * damping,
+                damping_n_s_m: damping,
                 force_tare_s: tare,
+                force_deadband_n: band,
                 ..own
             });
         }
@@ -170,33 +215,42 @@ pub fn stage_one(config: &ScenarioConfig, model: &RobotModel) -> Vec<Candidate> 
     out
 }
 
+/// The dead band a session on a robot with `model`'s sensor needs: the
+/// session's, or where that is narrower than the sensor's noise and drift
+/// (2.5 σ of the noise as the learner reads it), one that covers them — a
+/// band inside the noise learns the noise, trial after trial.
+fn dead_band(config: &ScenarioConfig, model: &RobotModel) -> Option<f64> {
+    let own = config.robustness.force_deadband_n;
+    let noise = model
+        .sensor
+        .map(|s| 2.5 * s.noise_n + s.drift_n)
+        .filter(|b| *b > own.unwrap_or(0.0));
+    noise.or(own)
+}
+
 /// The second stage's, around `best` of the first: λ half to twice it;
 /// the lead none or the robot's delay and lag; the in-trial share the
-/// paper's, half, or none; the dead band the session's or one that covers
-/// the sensor's noise and drift; the gain decay off or after 5 trials.
+/// paper's, half, or none; the dead band one that covers the sensor's
+/// noise ([`dead_band`]); the gain decay off or after 5 trials.
 pub fn stage_two(config: &ScenarioConfig, model: &RobotModel, best: &Candidate) -> Vec<Candidate> {
     let lead = model.delay_s + model.lag.time_constant_s();
     let leads = [None, (lead > 0.0).then_some(lead.min(1.0))];
-    let noise_band = model.sensor.map(|s| 2.5 * s.noise_n + s.drift_n);
-    let own_band = config.robustness.force_deadband_n;
-    let bands = [own_band, noise_band.or(own_band)];
+    let band = dead_band(config, model);
     let mut out = Vec::new();
     for scale in [0.5, 1.0, 2.0] {
         for lead in leads {
             for share in [None, Some(0.5), Some(0.0)] {
-                for band in bands {
-                    for decay in [None, Some(5.0)] {
-                        let c = Candidate {
-                            learning_rate_m_n: best.learning_rate_m_n * scale,
-                            learning_lead_s: lead,
-                            in_trial_feedback: share,
-                            force_deadband_n: band,
-                            gain_decay_after_trials: decay,
-                            ..*best
-                        };
-                        if !out.contains(&c) {
-                            out.push(c);
-                        }
+                for decay in [None, Some(5.0)] {
+                    let c = Candidate {
+                        learning_rate_m_n: best.learning_rate_m_n * scale,
+                        learning_lead_s: lead,
+                        in_trial_feedback: share,
+                        force_deadband_n: band,
+                        gain_decay_after_trials: decay,
+                        ..*best
+                    };
+                    if !out.contains(&c) {
+                        out.push(c);
                     }
                 }
             }
@@ -215,10 +269,14 @@ pub fn tune(
     model: &RobotModel,
     trials: usize,
 ) -> Result<TuneReport, LabError> {
+    // The limits' warnings of the variants tried are not the robot's.
+    let quiet = |c: &Candidate| {
+        tracing::subscriber::with_default(tracing::subscriber::NoSubscriber::default(), || {
+            score(config, model, c, trials)
+        })
+    };
     let run = |all: &[Candidate]| -> Result<Vec<Scored>, LabError> {
-        all.par_iter()
-            .map(|c| score(config, model, c, trials))
-            .collect()
+        all.par_iter().map(quiet).collect()
     };
     let best = |scored: &[Scored]| {
         scored
@@ -238,7 +296,7 @@ pub fn tune(
     Ok(TuneReport {
         model: *model,
         recommended: best(&all),
-        current: score(config, model, &own, trials)?,
+        current: quiet(&own)?,
         candidates,
     })
 }
@@ -263,7 +321,7 @@ fn score(
         let mut c = candidate.apply(config);
         c.realism = model.realism(&config.realism, delay, lag);
         if let Some(s) = model.sensor {
-            c.force_noise_n = s.noise_n;
+            c.force_noise_n = s.white_noise_n(c.rate_hz);
         }
         let report = silc_sim::run(
             &c,
@@ -350,20 +408,34 @@ mod tests {
                 bias_n: 0.5,
                 noise_n: 0.3,
                 drift_n: 0.0,
+                lowpass_hz: None,
             }),
         };
         let one = stage_one(&config, &model);
-        assert_eq!(one.len(), 15);
+        // The paper's 6 N·s/m at its first trial's 0.11 m/s (ζ 0.11), and
+        // ζ 1, 3 and 10.
+        assert_eq!(one.len(), 20);
         assert!(
             one.iter().all(|c| c.force_tare_s == Some(0.2)),
             "a bias is tared"
         );
-        assert!(
-            one.iter()
-                .any(|c| c.damping_n_s_m == 50.0 * config.impedance.damping_n_s_m)
-        );
+        let dampings = |one: &[Candidate]| {
+            let mut d: Vec<f64> = one.iter().map(|c| c.damping_n_s_m).collect();
+            d.sort_by(f64::total_cmp);
+            d.dedup();
+            d
+        };
+        let critical = 2.0 * (1.0f64 * 9.0).sqrt() / 0.11;
+        let expected = [6.0, critical, 3.0 * critical, 10.0 * critical];
+        for (d, e) in dampings(&one).iter().zip(expected) {
+            assert!((d - e).abs() < 1e-9, "{:?}", dampings(&one));
+        }
+        // Tuned again from the most damped, the grid stays where it was.
+        let mut tuned = config.clone();
+        tuned.impedance.damping_n_s_m = 10.0 * critical;
+        assert_eq!(dampings(&stage_one(&tuned, &model)), dampings(&one)[1..]);
         let two = stage_two(&config, &model, &one[7]);
-        assert!(two.len() >= 48, "{}", two.len());
+        assert!(two.len() >= 36, "{}", two.len());
         assert!(two.iter().any(|c| c.learning_lead_s == Some(0.07)));
         assert!(two.iter().any(|c| c.force_deadband_n == Some(0.75)));
         assert!(two.iter().all(|c| c.damping_n_s_m == one[7].damping_n_s_m));

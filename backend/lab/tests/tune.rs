@@ -15,6 +15,7 @@ fn the_tuner_finds_parameters_that_learn_on_a_robot_no_preset_was_tuned_for() {
             bias_n: 0.5,
             noise_n: 0.3,
             drift_n: 0.0,
+            lowpass_hz: None,
         }),
     };
     let report = tune(&config, &model, 8).unwrap();

@@ -132,6 +132,21 @@ impl Default for Robustness {
 }
 
 impl Robustness {
+    /// These tools for a trial on a robot whose response is not known yet
+    /// (a session in [`Tuning::Auto`](crate::Tuning::Auto) before the tuner
+    /// has identified it): learning between trials only. The force does
+    /// not feed back into the reference within the trial, so an unknown
+    /// latency or a slow controller cannot set that loop ringing; the
+    /// robot's own impedance takes the contact or the person's push, and
+    /// what the trial learns is learned after it.
+    #[must_use]
+    pub fn cautious(&self) -> Self {
+        Self {
+            in_trial_feedback: Some(0.0),
+            ..*self
+        }
+    }
+
     /// Every tool off: the paper's law eq. (21) as it stands.
     pub const PLAIN: Self = Self {
         q_filter_m: None,

@@ -56,12 +56,15 @@ pub async fn start_trial(
     session_id: i64,
     kind: NewTrial,
 ) -> Result<silc_storage::Trial, ApiError> {
-    let session = state.storage.session(session_id).await?;
+    let mut session = state.storage.session(session_id).await?;
     if session.status != SessionStatus::Active {
         return Err(ApiError::conflict("archived", "the session is archived"));
     }
     if session.config.tuning == silc_learner::Tuning::Auto {
         crate::tuning::refuse_while_tuning(state, session_id).await?;
+        if kind == NewTrial::Learning && crate::tuning::robot_unknown(state, session_id).await? {
+            session.config.robustness = session.config.robustness.cautious();
+        }
     }
     let obstacles = load_obstacles(state, session_id).await?;
     let scenario = scenario_of(&session, &obstacles)?;

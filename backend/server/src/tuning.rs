@@ -256,12 +256,15 @@ fn tune_from(
             Ok::<_, ApiError>((session, obstacles, samples))
         })
         .map_err(|e| Outcome::Failed(e.message))?;
-    let config = match crate::model::scenario_of(&session, &obstacles)
+    let mut config = match crate::model::scenario_of(&session, &obstacles)
         .map_err(|e| Outcome::Failed(e.message))?
     {
         Some(config) => config,
         None => estimated_world(state, &session)?,
     };
+    // Tuned under the limits the robot runs with: a candidate that would
+    // trip one is not safe.
+    config.safety = Some(session.safety);
     let observed = silc_lab::observe::identify_trial(&session.config, &samples)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
     let identified = serde_json::json!({
@@ -503,6 +506,26 @@ pub(crate) async fn refuse_while_tuning(state: &AppState, session_id: i64) -> Ap
         )),
         _ => Ok(()),
     }
+}
+
+/// Whether a session in `auto` does not know its robot yet: no tuning has
+/// identified it and found parameters that learn safely on its model. Its
+/// learning trials then learn between trials only
+/// ([`Robustness::cautious`](silc_learner::Robustness::cautious)): an
+/// unknown latency cannot set the in-trial loop ringing.
+///
+/// # Errors
+/// A database error.
+pub(crate) async fn robot_unknown(state: &AppState, session_id: i64) -> ApiResult<bool> {
+    let Some(t) = state.storage.latest_ready_tuning(session_id).await? else {
+        return Ok(true);
+    };
+    let report: Value = t
+        .report
+        .as_deref()
+        .and_then(|r| serde_json::from_str(r).ok())
+        .unwrap_or(Value::Null);
+    Ok(report["recommended"].is_null())
 }
 
 /// The routes of this resource, under `/api/v1`.

@@ -304,6 +304,10 @@ impl Plant for ArmPlant {
         m
     }
 
+    fn realise(&mut self, target: Impedance) {
+        self.model = target;
+    }
+
     fn step(&mut self, path: &NominalPath, c: &Command<'_>, dt_s: f64) -> Result<(), SimError> {
         let arm = self
             .arm

@@ -35,6 +35,19 @@ impl ClosedLoopRobot {
         }
     }
 
+    /// Realises `target` from now on. The plain impedance model eq. (32)
+    /// (no speed-scaled damping) keeps its shape: no stiffness.
+    pub fn realise(&mut self, target: Impedance) {
+        self.model = if self.speed_scaled_damping {
+            target
+        } else {
+            Impedance {
+                stiffness_n_m: 0.0,
+                ..target
+            }
+        };
+    }
+
     /// Puts the robot at rest at `offsets` with the reference on it.
     pub fn reset(&mut self, offsets: impl IntoIterator<Item = f64>) {
         for (i, o) in offsets.into_iter().enumerate() {

@@ -24,6 +24,10 @@ pub struct SimRobot<P = crate::robot::ClosedLoopRobot> {
     in_trial: bool,
     reference: [f64; MAX_AXES],
     hand: Option<std::sync::Arc<HandInput>>,
+    /// Whether it realises the impedance a trial's plan asks for: unless
+    /// the scenario gives the robot one of its own (`robot_impedance`, a
+    /// robot that does not realise what it is told, on purpose).
+    realises_plan: bool,
 }
 
 impl SimRobot {
@@ -125,6 +129,7 @@ impl<P: Plant> SimRobot<P> {
             in_trial: false,
             reference: [0.0; MAX_AXES],
             hand: None,
+            realises_plan: prepared.config.robot_impedance.is_none(),
         }
     }
 
@@ -165,6 +170,14 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
             }
             None => self.speed.plan(plan.trial as usize, self.length_m),
         };
+        if self.realises_plan
+            && let Some(target) = plan.impedance
+        {
+            target
+                .validate("impedance")
+                .map_err(|e| RobotError::invalid(e.field().to_owned(), e.to_string()))?;
+            self.world.realise(target);
+        }
         self.world
             .begin_trial(plan.trial as usize, speed, &plan.start_offsets[..self.axes])
             .map_err(sim_error)?;

@@ -3,7 +3,7 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use silc_learner::{NominalPath, Sample, SpatialFunction};
+use silc_learner::{Impedance, NominalPath, Sample, SpatialFunction};
 
 use crate::environment::Environment;
 use crate::error::SimError;
@@ -63,6 +63,9 @@ pub trait Plant {
         command: &Command<'_>,
         dt_s: f64,
     ) -> Result<(), SimError>;
+    /// Realises `target` along the normal from now on: the target
+    /// impedance a trial's plan asks for (a bridge robot's TRIAL_START).
+    fn realise(&mut self, target: Impedance);
 }
 
 impl Plant for ClosedLoopRobot {
@@ -98,6 +101,10 @@ impl Plant for ClosedLoopRobot {
             dt_s,
         );
         Ok(())
+    }
+
+    fn realise(&mut self, target: Impedance) {
+        ClosedLoopRobot::realise(self, target);
     }
 }
 
@@ -238,6 +245,11 @@ impl<P: Plant> World<P> {
     /// The robot.
     pub fn robot(&self) -> &P {
         &self.robot
+    }
+
+    /// Has the robot realise `target` along the normal from now on.
+    pub fn realise(&mut self, target: Impedance) {
+        self.robot.realise(target);
     }
 
     /// Starts trial `trial` (from 1) at `s = 0`, the robot at rest at

@@ -140,6 +140,21 @@ impl Storage {
         Ok(row.map(lapsed))
     }
 
+    /// The session's latest tuning that identified its robot and tuned for
+    /// it (`ready`; a re-check that found the robot as before is not one).
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn latest_ready_tuning(&self, session_id: i64) -> Result<Option<TuningRow>> {
+        Ok(crate::on!(self, pool => sqlx::query_as(concat!(
+            "SELECT ", tuning_columns!(),
+            " FROM tunings WHERE session_id = $1 AND status = 'ready' ORDER BY id DESC LIMIT 1"
+        ))
+        .bind(session_id)
+        .fetch_optional(pool)
+        .await?))
+    }
+
     /// Marks tuning `id` applied by `by`; `false` where it is not ready or
     /// was applied already.
     ///
