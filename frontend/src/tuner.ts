@@ -76,8 +76,11 @@ function showTuning(t: Tuning | null): void {
   document.body.dataset.tuning = t?.status ?? "none";
   const r = t?.status === "ready" || t?.status === "unchanged" ? (t.report as TuningReport | null) : null;
   drawTrace(r);
+  // In auto, until a tuning has found parameters for the robot, its trials
+  // learn between trials only (the server's rule: tuning::robot_unknown).
+  const cautious = mode === "auto" ? " Until then the trials learn between trials only: the force does not feed back within a trial, so a delay nobody knows yet cannot set it ringing." : "";
   if (!t) {
-    summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : "After the first completed trial the tuner identifies the robot and recommends parameters for it.";
+    summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : `After the first completed trial the tuner identifies the robot and recommends parameters for it.${cautious}`;
     return;
   }
   if (t.status === "running") {
@@ -85,7 +88,7 @@ function showTuning(t: Tuning | null): void {
     return;
   }
   if (!r) {
-    summary.textContent = `Trial ${t.trial}: ${t.status}${t.reason ? ` — ${t.reason}` : ""}.`;
+    summary.textContent = `Trial ${t.trial}: ${t.status}${t.reason ? ` — ${t.reason}` : ""}.${cautious}`;
     return;
   }
   if (r.unchanged) {
