@@ -438,27 +438,35 @@ deviation_m = { value = 0.5, action = "abort" }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A scenario file in a fresh directory: `preset` as `silc simulate
+/// --print-config` prints it, changed by `edit`.
+fn preset_file(
+    name: &str,
+    preset: &str,
+    edit: impl FnOnce(&mut Value),
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut config = json(
+        &silc()
+            .args(["simulate", "--scenario", preset, "--print-config"])
+            .output()
+            .unwrap(),
+    );
+    edit(&mut config);
+    let file = dir.join("scenario.json");
+    std::fs::write(&file, config.to_string()).unwrap();
+    (dir, file)
+}
+
 #[test]
 fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
     // The realistic cell with the paper's soft damping and a high λ, as a
     // person new to the robot might set them.
-    let dir = std::env::temp_dir().join(format!("silc-teach-tuning-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut config = json(
-        &silc()
-            .args([
-                "simulate",
-                "--scenario",
-                "teach-realistic",
-                "--print-config",
-            ])
-            .output()
-            .unwrap(),
-    );
-    config["learning_rate_m_n"] = 0.2.into();
-    config["impedance"]["damping_n_s_m"] = 6.0.into();
-    let file = dir.join("new-robot.json");
-    std::fs::write(&file, config.to_string()).unwrap();
+    let (dir, file) = preset_file("silc-teach-tuning", "teach-realistic", |config| {
+        config["learning_rate_m_n"] = 0.2.into();
+        config["impedance"]["damping_n_s_m"] = 6.0.into();
+    });
     let out = silc()
         .args(["teach", "--robot", "sim", "--config"])
         .arg(&file)
@@ -503,28 +511,15 @@ fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
 /// TRIAL_START): no limit trips, and the error falls.
 #[test]
 fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
-    let dir = std::env::temp_dir().join(format!("silc-teach-unknown-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut robot = json(
-        &silc()
-            .args([
-                "simulate",
-                "--scenario",
-                "teach-one-obstacle",
-                "--print-config",
-            ])
-            .output()
-            .unwrap(),
-    );
-    robot["realism"] = serde_json::json!({
-        "latency_s": 0.04,
-        "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
-        "force_bias_n": 0.5,
-        "force_lowpass_hz": 30.0,
+    let (dir, file) = preset_file("silc-teach-unknown", "teach-one-obstacle", |robot| {
+        robot["realism"] = serde_json::json!({
+            "latency_s": 0.04,
+            "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
+            "force_bias_n": 0.5,
+            "force_lowpass_hz": 30.0,
+        });
+        robot["force_noise_n"] = 0.3.into();
     });
-    robot["force_noise_n"] = 0.3.into();
-    let file = dir.join("slow-robot.json");
-    std::fs::write(&file, robot.to_string()).unwrap();
     let run = |tuning: &str| {
         let (server, addr) = bridge_server(&[
             "--scenario",

@@ -228,6 +228,8 @@ test("a held push lasts as long as it is held", async ({ page }) => {
   await page.goto(`${addr}/?session=${one}`);
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
   await page.getByRole("button", { name: "▶ Start trial" }).click();
+  // The page opens on the last trial's samples: wait for this one to run.
+  await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running", null, { timeout: 10000 });
   await page.waitForFunction(() => Number(document.body.dataset.chartSamples ?? 0) > 300, null, { timeout: 10000 });
   const box = await page.locator("#workspace").boundingBox();
   const [x, y] = [box.x + box.width * 0.5, box.y + box.height * 0.5];
