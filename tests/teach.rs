@@ -55,6 +55,21 @@ fn bridge_server(args: &[&str]) -> (Child, String) {
     (child, addr)
 }
 
+/// `silc robot-sim --connect ADDR ARGS…` run to its end, which must be a
+/// success.
+fn robot_sim<S: AsRef<std::ffi::OsStr>>(addr: &str, args: impl IntoIterator<Item = S>) {
+    let sim = silc()
+        .args(["robot-sim", "--connect", addr])
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+}
+
 fn finish(child: Child) -> Value {
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "the server failed");
@@ -149,23 +164,17 @@ fn bridge_with_robot_sim_gives_the_simulators_results() {
             "--robustness",
             "plain",
         ]);
-        let sim = silc()
-            .args([
-                "robot-sim",
-                "--connect",
-                &addr,
+        robot_sim(
+            &addr,
+            [
                 "--scenario",
                 scenario,
                 "--robot",
                 robot,
-            ])
-            .args(["--lockstep", "--rate-hz", "250"])
-            .output()
-            .unwrap();
-        assert!(
-            sim.status.success(),
-            "{}",
-            String::from_utf8_lossy(&sim.stderr)
+                "--lockstep",
+                "--rate-hz",
+                "250",
+            ],
         );
         let over_bridge = finish(server);
         let direct = json(
@@ -208,16 +217,7 @@ fn surface_realistic_over_the_bridge_is_the_simulators_run() {
     // backend/sim/tests/realistic.rs).
     let scenario = "surface-realistic";
     let (server, addr) = bridge_server(&["--scenario", scenario, "--iterations", "20"]);
-    let sim = silc()
-        .args(["robot-sim", "--connect", &addr, "--scenario", scenario])
-        .arg("--lockstep")
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
+    robot_sim(&addr, ["--scenario", scenario, "--lockstep"]);
     let over_bridge = finish(server);
     let statuses: Vec<_> = over_bridge["iterations"]
         .as_array()
@@ -531,17 +531,8 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
             "--tuning",
             tuning,
         ]);
-        let sim = silc()
-            .args(["robot-sim", "--connect", &addr, "--lockstep", "--seed", "3"])
-            .arg("--config")
-            .arg(&file)
-            .output()
-            .unwrap();
-        assert!(
-            sim.status.success(),
-            "{}",
-            String::from_utf8_lossy(&sim.stderr)
-        );
+        let config = file.to_str().unwrap();
+        robot_sim(&addr, ["--lockstep", "--seed", "3", "--config", config]);
         finish(server)
     };
     let off = run("off");

@@ -162,14 +162,15 @@ const DAMPING_RATIOS: [f64; 3] = [1.0, 3.0, 10.0];
 
 /// The impedance's damping (N·s/m, the session's `c` of eq. 10, which the
 /// speed along the path multiplies) that gives it damping ratio `zeta` at
-/// the session's pace of its first trial.
+/// the mean speed of the session's first trial.
 fn damping_for(config: &ScenarioConfig, zeta: f64) -> f64 {
     let imp = &config.impedance;
-    let speed = match &config.speed {
-        silc_sim::SpeedProfile::Planned(p) => p.speed(1),
-        silc_sim::SpeedProfile::HumanLike(h) => h.nominal_m_s,
-    }
-    .max(config.min_speed_m_s);
+    let length = silc_learner::NominalPath::new(&config.path).map_or(1.0, |p| p.length());
+    let speed = config
+        .speed
+        .plan(1, length)
+        .mean_speed(length)
+        .max(config.min_speed_m_s);
     zeta * 2.0 * (imp.mass_kg * imp.stiffness_n_m).sqrt() / speed
 }
 
