@@ -122,16 +122,15 @@ def connected():
 d1 = driver("driver1.log", "--log-every", "100", "--reconnect", *os.environ.get("SILC_TEST_DRIVER_ARGS", "").split())
 wait(connected, 30, "the driver to connect")
 
-# A session from the surface preset. On a bridge robot its world (the simulated surface) is dropped: the
-# surface is the twin's (a plate on a 100 N/m spring mount, tilted so that its rest offset rises 4 mm over
-# the path). The preset learns between trials (the robot's own impedance takes the contact), so its λ is
-# about 1/(series stiffness of the impedance and the contact): the preset's 4 mm/N suits its 2 kN/m
-# surface (about 260 N/m in series with the 300 N/m impedance); against this twin's 100 N/m mount the
-# series stiffness is 75 N/m, and the one override is λ = 0.012 m/N (0.9 of the error per trial). Unmodified,
-# the preset learns here too, steadily but at 0.3 of the error per trial (72 % by trial 5).
-overrides = {"learning_rate_m_n": 0.012}
+# A session from the surface preset, unmodified but for `tuning: auto`. On a bridge robot its world (the
+# simulated surface) is dropped: the surface is the twin's (a plate on a 100 N/m spring mount, tilted so that
+# its rest offset rises 4 mm over the path). The preset learns between trials, its λ of 4 mm/N about 1/(the
+# series stiffness of its impedance and its own 2 kN/m surface); against this twin's mount the series stiffness
+# is 75 N/m, and unmodified it learns 0.3 of the error per trial (72 % by trial 5). In auto the tuner
+# identifies the robot after trial 2 (trial 1's reference stands still; the world is estimated from two
+# trials), finds it giving way to the measured force (the bridge's law), and raises λ from trial 3 on.
 status, sess = http("POST", API + "/sessions",
-                    {"name": "mujoco panda", "robot_id": bridge["id"], "preset": "surface-realistic", "overrides": overrides})
+                    {"name": "mujoco panda", "robot_id": bridge["id"], "preset": "surface-realistic", "overrides": {"tuning": "auto"}})
 if status not in (200, 201):
     fail("creating the session: %s %s" % (status, sess))
 sid = sess["id"]
@@ -139,6 +138,11 @@ sid = sess["id"]
 
 def trial(n, expect_running=True):
     status, body = http("POST", API + "/sessions/%d/trials" % sid, {})
+    # In auto a trial starts once the tuner has done with the last one's data.
+    deadline = time.monotonic() + 120
+    while status == 409 and "tuning_running" in body and time.monotonic() < deadline:
+        time.sleep(0.3)
+        status, body = http("POST", API + "/sessions/%d/trials" % sid, {})
     if status != 202:
         fail("starting trial %d: %s %s" % (n, status, body))
     return body["number"]
@@ -174,10 +178,20 @@ while n <= 5:
     if b["status"] != "completed":
         fail("trial %d ended %s: %s" % (num, b["status"], b.get("abort_reason")))
     errors.append(b["mean_abs_force_error_n"])
-    print("learning trial %d (trial %d): %s, mean |f - fd| %.3f N, rms %.3f N, max %.3f N, %d samples, "
-          "%d deadline misses (%.1f s)" % (n, num, b["status"], b["mean_abs_force_error_n"], b["rms_force_error_n"], b["max_abs_force_error_n"], b["samples"],
+    print("learning trial %d (trial %d): %s, mean |f - fd| %.3f N (as measured %.3f N), rms %.3f N, max %.3f N, %d samples, "
+          "%d deadline misses (%.1f s)" % (n, num, b["status"], b["mean_abs_force_error_n"], b["measured_mean_abs_force_error_n"], b["rms_force_error_n"], b["max_abs_force_error_n"], b["samples"],
         b["deadline_misses"], time.monotonic() - t0))
     n += 1
+status, changes = http("GET", API + "/sessions/%d/changes" % sid)
+tuned = [c for c in changes if "tuner" in c["what"].get("by", {})] if status == 200 else []
+if not tuned:
+    fail("the tuner changed nothing in 5 trials: %s" % (http("GET", API + "/sessions/%d/tuning" % sid),))
+tuning = wait(lambda: (lambda r: r[1] if r[0] == 200 and r[1]["status"] != "running" else None)(
+    http("GET", API + "/sessions/%d/tuning" % sid)), 120, "the tuner's re-check")
+found = (tuning["report"] or {}).get("identified") or {"response": {"delay_s": float("nan"), "explained": float("nan")}}
+print("the tuner, from trial %d: %.0f ms late, explains %.2f %% of the motion, law %s; applied: %s" % (
+    tuned[0]["what"]["by"]["tuner"]["trial"], 1e3 * found["response"]["delay_s"], 100 * found["response"]["explained"],
+    found.get("law"), json.dumps(tuned[0]["what"].get("changes", tuned[0]["what"]))[:300]))
 drop = 1.0 - errors[-1] / errors[0]
 print("mean |f - fd| from learning trial 1 to 5: %.3f N -> %.3f N (%.0f %% less)" % (errors[0], errors[-1], 100 * drop))
 if not drop >= 0.8:

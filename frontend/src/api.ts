@@ -39,7 +39,14 @@ export interface Scored { candidate: Record<string, number | null>; true_error_n
 /** A ready tuning's report (an object in the document). */
 export interface TuningReport {
   trial: number;
-  identified: { response: TunedResponse; noise_n: number; bias_n: number | null; bias_note: string };
+  identified: {
+    response: TunedResponse;
+    noise_n: number;
+    bias_n: number | null;
+    bias_note: string;
+    /** The impedance law the robot realises: against the force error (eq. 10) or the measured force (the bridge's). */
+    law?: "force_error" | "force";
+  };
   trace: { t_s: number[]; measured_m: number[]; modelled_m: number[] };
   current?: Scored; recommended: Scored | null; candidates?: number;
   changes: { field: string; from: unknown; to: unknown }[];

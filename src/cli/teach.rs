@@ -426,10 +426,14 @@ fn tune_from(
     }
     let r = &observed.response;
     eprintln!(
-        "tuner: from trial {n}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion), sensor noise {:.2} N; tuning on its model…",
+        "tuner: from trial {n}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion){}, sensor noise {:.2} N; tuning on its model…",
         1e3 * r.delay_s,
         1e3 * r.lag.time_constant_s(),
         100.0 * r.explained,
+        match observed.law {
+            silc_lab::observe::Law::ForceError => "",
+            silc_lab::observe::Law::Force => ", giving way to the measured force",
+        },
         observed.noise_n
     );
     let report = match silc_lab::tune::tune(config, &observed.model, 8) {

@@ -27,6 +27,8 @@ pub const TRACE_POINTS: usize = 600;
 pub struct Observed {
     /// How it realises its reference, with the fit's quality.
     pub response: Response,
+    /// The impedance law it realises.
+    pub law: Law,
     /// The force sensor's noise (N, a standard deviation).
     pub noise_n: f64,
     /// The model the tuner is given: the response, the sensor's noise
@@ -35,6 +37,58 @@ pub struct Observed {
     /// The position along the first normal as measured and as the model
     /// gives it, at up to [`TRACE_POINTS`] instants.
     pub trace: Trace,
+}
+
+/// What a robot's target impedance gives way to: eq. (10)'s force error
+/// `m·ë + v·c·ė + k·e = −(f − fd)`, as silc's simulated robots realise
+/// it, or the measured force `… = −f`, as the bridge's protocol asks of a
+/// driver (which is not told `fd`). The two differ by `fd/k` and the
+/// transient of `fd`'s change; the learner learns either, and the
+/// identification takes the one the robot shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Law {
+    ForceError,
+    Force,
+}
+
+/// The impedance's give `e` under the measured force at each sample, by
+/// `law`: what is taken off the position to leave what the reference
+/// made of it. It starts where the robot was: at rest, settled under the
+/// first tick's force (a robot that settled in contact before the trial,
+/// as a bridge robot does) or on its reference (as the simulator puts it),
+/// whichever the first tick's position is nearer.
+fn give(
+    session: &TeachingSession,
+    samples: &[TrialSample],
+    dt: f64,
+    law: Law,
+) -> Result<Vec<f64>, NotIdentifiable> {
+    let fd = session
+        .desired_force_n
+        .first()
+        .filter(|_| law == Law::ForceError);
+    let pushed = |s: &TrialSample| s.force_n[0] - fd.map_or(0.0, |f| f.eval(s.s_m));
+    let mut give = ClosedLoopRobot::new(session.impedance, true, 1);
+    give.reset([0.0]);
+    // Settled under the first force by this law, or on its reference:
+    // whichever is nearer what the first tick showed.
+    let first = &samples[0];
+    let shown = first.position_m[0] - first.reference_m[0];
+    let settled = -pushed(first) / session.impedance.stiffness_n_m;
+    if (shown - settled).abs() < shown.abs() {
+        give.settle_at(0, settled);
+    }
+    let mut gave = Vec::with_capacity(samples.len());
+    for (k, s) in samples.iter().enumerate() {
+        gave.push(give.position(0));
+        let error = pushed(s);
+        if !error.is_finite() {
+            return Err(NotIdentifiable::NotFinite(k));
+        }
+        give.step(&[0.0], &[error], s.speed_m_s, session.min_speed_m_s, dt);
+    }
+    Ok(gave)
 }
 
 /// The position measured and modelled, for a plot.
@@ -74,26 +128,25 @@ pub fn identify_trial(
     if !(dt.is_finite() && dt > 0.0) {
         return Err(NotIdentifiable::NotFinite(1));
     }
-    // The impedance's give under the measured force, taken off the
-    // position: what the reference alone made of it.
-    let mut give = ClosedLoopRobot::new(session.impedance, true, 1);
-    give.reset([0.0]);
-    let fd = session.desired_force_n.first();
-    let mut reference = Vec::with_capacity(samples.len());
-    let mut free = Vec::with_capacity(samples.len());
-    let mut gave = Vec::with_capacity(samples.len());
-    for s in samples {
-        let e = give.position(0);
-        gave.push(e);
-        reference.push(s.reference_m[0]);
-        free.push(s.position_m[0] - e);
-        let error = s.force_n[0] - fd.map_or(0.0, |f| f.eval(s.s_m));
-        if !error.is_finite() {
-            return Err(NotIdentifiable::NotFinite(reference.len() - 1));
-        }
-        give.step(&[0.0], &[error], s.speed_m_s, session.min_speed_m_s, dt);
-    }
-    let response = identify_response(dt, &reference, &free)?;
+    let reference: Vec<f64> = samples.iter().map(|s| s.reference_m[0]).collect();
+    // The give taken off the position, and what is left.
+    let fit = |law: Law| -> Result<(Response, Vec<f64>, Vec<f64>), NotIdentifiable> {
+        let gave = give(session, samples, dt, law)?;
+        let free: Vec<f64> = samples
+            .iter()
+            .zip(&gave)
+            .map(|(s, e)| s.position_m[0] - e)
+            .collect();
+        Ok((identify_response(dt, &reference, &free)?, gave, free))
+    };
+    // The law the robot realises is the one that explains its motion
+    // better; eq. (10)'s where they explain it alike (fd = 0).
+    let (law, (response, gave, free)) = match (fit(Law::ForceError), fit(Law::Force)) {
+        (Ok(a), Ok(b)) if b.0.explained > a.0.explained => (Law::Force, b),
+        (Ok(a), _) => (Law::ForceError, a),
+        (Err(_), Ok(b)) => (Law::Force, b),
+        (Err(e), Err(_)) => return Err(e),
+    };
     let (noise_n, lowpass_hz) = tick_noise(samples, dt);
     let model = RobotModel {
         delay_s: response.delay_s,
@@ -111,6 +164,7 @@ pub fn identify_trial(
     let picked = (0..samples.len()).step_by(every);
     Ok(Observed {
         response,
+        law,
         noise_n,
         model,
         trace: Trace {

@@ -270,6 +270,7 @@ fn tune_from(
     let identified = serde_json::json!({
         "response": observed.response,
         "noise_n": observed.noise_n,
+        "law": observed.law,
         "bias_n": null,
         "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
     });

@@ -48,6 +48,13 @@ impl ClosedLoopRobot {
         };
     }
 
+    /// Holds axis `i` at rest with its error `e = x − xr` at `error_m`: a
+    /// robot that settled under a force before it was started.
+    pub fn settle_at(&mut self, i: usize, error_m: f64) {
+        self.error[i].y = error_m;
+        self.error[i].ydot = 0.0;
+    }
+
     /// Puts the robot at rest at `offsets` with the reference on it.
     pub fn reset(&mut self, offsets: impl IntoIterator<Item = f64>) {
         for (i, o) in offsets.into_iter().enumerate() {
