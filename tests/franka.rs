@@ -208,3 +208,39 @@ fn a_franka_arm_teaches_through_the_server_and_keeps_a_lost_trials_samples() {
         "{e}"
     );
 }
+
+/// `silc teach --tuning auto` on the simulated arm with its person: the
+/// teaching preset unmodified, the tuner identifying the arm from its
+/// trials (its world estimated from two, as for any robot that is not
+/// simulated) and the person's path learned by trial 5 with the default
+/// dead band.
+#[test]
+fn auto_tuning_on_the_arm_learns_the_persons_path() {
+    let Some(_sim) = sim_lock() else {
+        return;
+    };
+    let config = silc_sim::presets::built_in("teach-one-obstacle").unwrap();
+    let sim = Sim::start(&[teacher_push(&config)]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["teach", "--robot", &format!("franka:{}", sim.address())])
+        .args(["--scenario", "teach-one-obstacle", "--iterations", "5"])
+        .args(["--tuning", "auto", "--json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let trials = v["iterations"].as_array().unwrap();
+    assert_eq!(trials.len(), 5, "{v}\n{err}");
+    assert!(
+        trials.iter().all(|t| t["status"] == "completed"),
+        "{v}\n{err}"
+    );
+    let f: Vec<f64> = trials
+        .iter()
+        .map(|t| t["mean_abs_force_error_n"].as_f64().unwrap())
+        .collect();
+    eprintln!("{err}\n{f:?}");
+    assert!(err.contains("tuner: from trial"), "{err}");
+    assert!(f[4] <= 0.2 * f[0], "{f:?}\n{err}");
+}
