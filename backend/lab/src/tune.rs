@@ -186,11 +186,7 @@ pub fn stage_one(config: &ScenarioConfig, model: &RobotModel) -> Vec<Candidate> 
     // nobody touching the robot: its sensor is tared there, whatever bias
     // it has — a trial cannot tell one, and one learned from moves the
     // path for ever.
-    let teaching = config
-        .desired_force_n
-        .iter()
-        .all(|f| matches!(f, silc_learner::SpatialFunction::Constant { value } if *value == 0.0));
-    let biased = biased || teaching;
+    let biased = biased || config.session().teaches();
     let own = current(config);
     let tare = own.force_tare_s.or(biased.then_some(TARE_S));
     let band = dead_band(config, model);

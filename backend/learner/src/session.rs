@@ -156,6 +156,15 @@ impl TeachingSession {
         }
     }
 
+    /// Whether the session teaches: no desired force anywhere (`fd = 0`).
+    /// Its trials start out of contact, nobody touching the robot — where
+    /// the force tare reads the sensor's bias.
+    pub fn teaches(&self) -> bool {
+        self.desired_force_n
+            .iter()
+            .all(|f| matches!(f, crate::SpatialFunction::Constant { value } if *value == 0.0))
+    }
+
     /// Checks everything a trial would refuse: the rate, the path, the
     /// learner's parameters, the initial path, the limits, the pace.
     ///
