@@ -225,19 +225,42 @@ fn dead_band(config: &ScenarioConfig, model: &RobotModel) -> Option<f64> {
     noise.or(own)
 }
 
+/// Whether the session's trials repeat one task over `trials` trials: the
+/// same planned pace in each (a person's pace varies around one nominal,
+/// and counts). A gain decay assumes so: it averages out what differs from
+/// one trial to the next, and a pace that rises trial by trial differs in
+/// each, which a decayed gain no longer follows.
+fn repeats(config: &ScenarioConfig, trials: usize) -> bool {
+    config
+        .speed
+        .planned()
+        .is_none_or(|p| (p.speed(1) - p.speed(trials.max(2))).abs() <= 1e-9)
+}
+
 /// The second stage's, around `best` of the first: λ half to twice it;
 /// the lead none or the robot's delay and lag; the in-trial share the
 /// paper's, half, or none; the dead band one that covers the sensor's
-/// noise ([`dead_band`]); the gain decay off or after 5 trials.
-pub fn stage_two(config: &ScenarioConfig, model: &RobotModel, best: &Candidate) -> Vec<Candidate> {
+/// noise ([`dead_band`]); the gain decay off or, where the trials repeat
+/// one task ([`repeats`]) over `trials`, after 5 trials.
+pub fn stage_two(
+    config: &ScenarioConfig,
+    model: &RobotModel,
+    best: &Candidate,
+    trials: usize,
+) -> Vec<Candidate> {
     let lead = model.delay_s + model.lag.time_constant_s();
     let leads = [None, (lead > 0.0).then_some(lead.min(1.0))];
     let band = dead_band(config, model);
+    let decays: &[Option<f64>] = if repeats(config, trials) {
+        &[None, Some(5.0)]
+    } else {
+        &[None]
+    };
     let mut out = Vec::new();
     for scale in [0.5, 1.0, 2.0] {
         for lead in leads {
             for share in [None, Some(0.5), Some(0.0)] {
-                for decay in [None, Some(5.0)] {
+                for &decay in decays {
                     let c = Candidate {
                         learning_rate_m_n: best.learning_rate_m_n * scale,
                         learning_lead_s: lead,
@@ -286,7 +309,7 @@ pub fn tune(
     let first = run(&stage_one(config, model))?;
     let own = current(config);
     let around = best(&first).map_or(own, |s| s.candidate);
-    let second = run(&stage_two(config, model, &around))?;
+    let second = run(&stage_two(config, model, &around, trials))?;
     let candidates = first.len() + second.len();
     let mut all = first;
     all.extend(second);
@@ -431,8 +454,16 @@ mod tests {
         let mut tuned = config.clone();
         tuned.impedance.damping_n_s_m = 10.0 * critical;
         assert_eq!(dampings(&stage_one(&tuned, &model)), dampings(&one)[1..]);
-        let two = stage_two(&config, &model, &one[7]);
-        assert!(two.len() >= 36, "{}", two.len());
+        // teach-one-obstacle's pace rises trial by trial: no gain decay.
+        let two = stage_two(&config, &model, &one[7], 8);
+        assert!(two.len() >= 18, "{}", two.len());
+        assert!(two.iter().all(|c| c.gain_decay_after_trials.is_none()));
+        let mut steady = config.clone();
+        steady.speed = silc_sim::SpeedProfile::Planned(silc_learner::PlannedSpeed::Constant {
+            speed_m_s: 0.1,
+        });
+        let decays = stage_two(&steady, &model, &one[7], 8);
+        assert!(decays.iter().any(|c| c.gain_decay_after_trials == Some(5.0)));
         assert!(two.iter().any(|c| c.learning_lead_s == Some(0.07)));
         assert!(two.iter().any(|c| c.force_deadband_n == Some(0.75)));
         assert!(two.iter().all(|c| c.damping_n_s_m == one[7].damping_n_s_m));
