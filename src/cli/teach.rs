@@ -436,13 +436,14 @@ fn tune_from(
         },
         observed.noise_n
     );
-    let report = match silc_lab::tune::tune(config, &observed.model, 8) {
-        Ok(report) => report,
-        Err(e) => {
-            eprintln!("tuner: {e}");
-            return Tuned::NothingSafe;
-        }
-    };
+    let report =
+        match silc_lab::tune::tune(config, &observed.model, silc_server::tuning::TUNE_TRIALS) {
+            Ok(report) => report,
+            Err(e) => {
+                eprintln!("tuner: {e}");
+                return Tuned::NothingSafe;
+            }
+        };
     let Some(best) = report.recommended else {
         eprintln!("tuner: no candidate learned on every model without ringing or a limit");
         return Tuned::NothingSafe;

@@ -463,7 +463,11 @@ mod tests {
             speed_m_s: 0.1,
         });
         let decays = stage_two(&steady, &model, &one[7], 8);
-        assert!(decays.iter().any(|c| c.gain_decay_after_trials == Some(5.0)));
+        assert!(
+            decays
+                .iter()
+                .any(|c| c.gain_decay_after_trials == Some(5.0))
+        );
         assert!(two.iter().any(|c| c.learning_lead_s == Some(0.07)));
         assert!(two.iter().any(|c| c.force_deadband_n == Some(0.75)));
         assert!(two.iter().all(|c| c.damping_n_s_m == one[7].damping_n_s_m));

@@ -29,7 +29,7 @@ use crate::state::{AppRef, AppState};
 pub const RECHECK_EVERY: i64 = 3;
 
 /// Trials each candidate is judged over on the model.
-const TUNE_TRIALS: usize = 8;
+pub const TUNE_TRIALS: usize = 8;
 
 /// Who applies a tuning in `auto`.
 const TUNER: &str = "the tuner";
