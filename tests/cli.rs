@@ -402,7 +402,9 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let report = &v["report"];
-    assert!(report["candidates"].as_u64().unwrap() > 50, "{report}");
+    // Two stages: λ with the damping, then the robustness tools around
+    // the best (no gain decay for teach-one-obstacle's rising pace).
+    assert!(report["candidates"].as_u64().unwrap() > 30, "{report}");
     assert_eq!(report["model"]["delay_s"], 0.04);
     let tuned = &v["scenario"];
     assert_eq!(

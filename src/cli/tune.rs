@@ -73,7 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }),
     };
     eprintln!(
-        "tuning on the robot's model: about 90 candidates, each on five models, {} trials each…",
+        "tuning on the robot's model: 30 to 60 candidates, each on five models, {} trials each…",
         args.trials
     );
     let report = tune(&config, &model, args.trials)?;
@@ -99,16 +99,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(r) => {
             line("recommended", r);
             let c = &r.candidate;
-            let opt = |v: Option<f64>| v.map_or_else(|| "off".to_owned(), |v| format!("{v}"));
+            let opt = |v: Option<f64>, what: &dyn Fn(f64) -> String| {
+                v.map_or_else(|| "off".to_owned(), what)
+            };
             println!(
-                "  λ {} m/N, damping {} N·s/m, lead {} s, in-trial share {}, dead band {} N, gain decay after {} trials, tare {} s",
+                "  λ {:.3} m/N, damping {:.1} N·s/m, lead {}, in-trial share {}, dead band {}, gain decay {}, tare {}",
                 c.learning_rate_m_n,
                 c.damping_n_s_m,
-                opt(c.learning_lead_s),
-                opt(c.in_trial_feedback),
-                opt(c.force_deadband_n),
-                opt(c.gain_decay_after_trials),
-                opt(c.force_tare_s)
+                opt(c.learning_lead_s, &|v| format!("{v:.3} s")),
+                opt(c.in_trial_feedback, &|v| format!("{v:.2}")),
+                opt(c.force_deadband_n, &|v| format!("{v:.3} N")),
+                opt(c.gain_decay_after_trials, &|v| format!("after {v} trials")),
+                opt(c.force_tare_s, &|v| format!("{v:.3} s"))
             );
         }
         None => println!(
