@@ -169,6 +169,7 @@ pub(crate) fn abandon(state: &AppState, begun: Begun, why: &str) {
         "failed",
         None,
         Some(why),
+        None,
     ));
     if let Err(e) = ended {
         tracing::warn!("tuning {}: {e}", begun.id);
@@ -218,17 +219,16 @@ fn finish(
     };
     let text = report.as_ref().map(Value::to_string);
     let stored = crate::persist::until_stored(state, &format_args!("tuning {id}"), || {
-        state
-            .storage
-            .finish_tuning(id, status, text.as_deref(), reason.as_deref())
+        state.storage.finish_tuning(
+            id,
+            status,
+            text.as_deref(),
+            reason.as_deref(),
+            applied.then_some(TUNER),
+        )
     });
     if let Err(e) = stored {
         tracing::error!("session {session_id}: tuning {id} not stored: {e}");
-    }
-    if applied {
-        let _ = state
-            .runtime
-            .block_on(state.storage.mark_tuning_applied(id, TUNER));
     }
 }
 

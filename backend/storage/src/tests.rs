@@ -626,11 +626,11 @@ async fn a_sessions_tunings_run_one_at_a_time_and_are_applied_once() {
         !db.mark_tuning_applied(id, "ada").await.unwrap(),
         "not ready"
     );
-    db.finish_tuning(id, "ready", Some("{}"), None)
+    db.finish_tuning(id, "ready", Some("{}"), None, None)
         .await
         .unwrap();
     // Ended once: a late second end changes nothing.
-    db.finish_tuning(id, "failed", None, Some("late"))
+    db.finish_tuning(id, "failed", None, Some("late"), None)
         .await
         .unwrap();
     let t = db.latest_tuning(s.id).await.unwrap().unwrap();
@@ -647,11 +647,22 @@ async fn a_sessions_tunings_run_one_at_a_time_and_are_applied_once() {
     assert_eq!(t.applied_by.as_deref(), Some("ada"));
     // The next one may start; the latest is the newest.
     let next = db.begin_tuning(s.id, 2, "a").await.unwrap();
-    db.finish_tuning(next, "refused", None, Some("too little excitation"))
+    db.finish_tuning(next, "refused", None, Some("too little excitation"), None)
         .await
         .unwrap();
     let t = db.latest_tuning(s.id).await.unwrap().unwrap();
     assert_eq!((t.trial, t.status.as_str()), (2, "refused"));
+    // Applied as it ends (auto): ready and applied in one write, and the
+    // latest ready one.
+    let auto = db.begin_tuning(s.id, 3, "a").await.unwrap();
+    db.finish_tuning(auto, "ready", Some("{}"), None, Some("the tuner"))
+        .await
+        .unwrap();
+    let t = db.latest_ready_tuning(s.id).await.unwrap().unwrap();
+    assert_eq!(
+        (t.id, t.applied_by.as_deref(), t.applied_at.is_some()),
+        (auto, Some("the tuner"), true)
+    );
     // Deleting the session takes its tunings.
     db.delete_session(s.id).await.unwrap();
     assert!(db.latest_tuning(s.id).await.unwrap().is_none());

@@ -92,7 +92,9 @@ impl Storage {
 
     /// Ends tuning `id`: `ready` with its `report`, or `refused`/`failed`
     /// with the `reason`; recorded in the session's history (`tuning`). A
-    /// tuning no longer running keeps its end.
+    /// tuning no longer running keeps its end. `applied_by`: who applied it
+    /// as it ended (the tuner, in `auto`), in the same write — no reader
+    /// sees it ready and not yet applied.
     ///
     /// # Errors
     /// A database error.
@@ -102,17 +104,22 @@ impl Storage {
         status: &str,
         report: Option<&str>,
         reason: Option<&str>,
+        applied_by: Option<&str>,
     ) -> Result<()> {
         crate::on!(self, pool => {
             let mut tx = crate::Begin::write(pool).await?;
+            let now = crate::now();
             let ended: Option<(i64, i64)> = sqlx::query_as(
-                "UPDATE tunings SET status = $1, report = $2, reason = $3, finished_at = $4
-                 WHERE id = $5 AND status = 'running' RETURNING session_id, trial",
+                "UPDATE tunings SET status = $1, report = $2, reason = $3, finished_at = $4,
+                        applied_at = $5, applied_by = $6
+                 WHERE id = $7 AND status = 'running' RETURNING session_id, trial",
             )
             .bind(status)
             .bind(report)
             .bind(reason)
-            .bind(crate::now())
+            .bind(&now)
+            .bind(applied_by.map(|_| now.clone()))
+            .bind(applied_by)
             .bind(id)
             .fetch_optional(&mut *tx)
             .await?;
