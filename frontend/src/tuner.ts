@@ -16,13 +16,19 @@ const NAMES: Record<string, string> = {
   learning_rate_m_n: "λ (m/N)",
   "impedance.damping_n_s_m": "c (N·s/m)",
   "robustness.learning_lead_s": "lead (s)",
-  "robustness.in_trial_feedback": "in-trial feedback",
+  "robustness.in_trial_feedback": "in-trial share",
   "robustness.force_deadband_n": "deadband (N)",
   "robustness.gain_decay_after_trials": "gain decay after",
   "robustness.force_tare_s": "tare (s)",
 };
 
-const value = (v: unknown): string => (v === null || v === undefined ? "off" : typeof v === "number" ? String(Number(v.toPrecision(4))) : String(v));
+/** What a field left unset means, where it is not "off". */
+const UNSET: Record<string, string> = {
+  "robustness.in_trial_feedback": "1 (the paper's)",
+};
+
+const value = (field: string, v: unknown): string =>
+  v === null || v === undefined ? (UNSET[field] ?? "off") : typeof v === "number" ? String(Number(v.toPrecision(4))) : String(v);
 
 /** The share the error falls by trial 5 (or the last), in per cent. */
 function fall(errors: number[]): string {
@@ -106,8 +112,8 @@ function showTuning(t: Tuning | null): void {
   for (const c of r.changes) {
     const row = body.insertRow();
     row.insertCell().textContent = NAMES[c.field] ?? c.field;
-    row.insertCell().textContent = value(c.from);
-    row.insertCell().textContent = value(c.to);
+    row.insertCell().textContent = value(c.field, c.from);
+    row.insertCell().textContent = value(c.field, c.to);
   }
   table.hidden = r.changes.length === 0;
   apply.hidden = !rec || r.changes.length === 0 || !!t.applied_by;
