@@ -463,14 +463,20 @@ fn preset_file(
 fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
     // The realistic cell with the paper's soft damping and a high λ, as a
     // person new to the robot might set them.
+    // Its pace 0.1 m/s for ten trials, then 0.12: the tuning from trial 2
+    // judges trials 3–10; the check after trial 5 finds nothing new, the
+    // one after trial 8 that trial 11 goes at a pace not judged.
     let (dir, file) = preset_file("silc-teach-tuning", "teach-realistic", |config| {
         config["learning_rate_m_n"] = 0.2.into();
         config["impedance"]["damping_n_s_m"] = 6.0.into();
+        let mut paces = vec![0.1; 10];
+        paces.push(0.12);
+        config["speed"] = serde_json::json!({"kind": "table", "speeds_m_s": paces});
     });
     let out = silc()
         .args(["teach", "--robot", "sim", "--config"])
         .arg(&file)
-        .args(["--iterations", "5", "--tuning", "auto", "--json"])
+        .args(["--iterations", "9", "--tuning", "auto", "--json"])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -487,8 +493,17 @@ fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
         "{err}"
     );
     assert!(err.contains("tuner: applied from trial 3 on"), "{err}");
+    assert!(
+        err.contains("tuner: trial 5: the robot responds as before: nothing to tune"),
+        "{err}"
+    );
+    assert!(
+        err.contains("tuner: trial 8: the robot responds as before, and the next trials go at paces not judged yet"),
+        "{err}"
+    );
+    assert!(err.contains("tuner: from trial 8: "), "{err}");
     let f = forces(&v);
-    assert_eq!(f.len(), 5, "{v}");
+    assert_eq!(f.len(), 9, "{v}");
     assert!(
         v["iterations"]
             .as_array()

@@ -49,6 +49,8 @@ export interface TuningReport {
   };
   trace: { t_s: number[]; measured_m: number[]; modelled_m: number[] };
   current?: Scored; recommended: Scored | null; candidates?: number;
+  /** The trials the candidates were judged over, each at its planned pace (absent in a report stored before it was said: from trial 1). */
+  judged?: { from_trial: number; trials: number };
   changes: { field: string; from: unknown; to: unknown }[];
   overrides: Record<string, unknown> | null;
   /** A re-check (auto) that found the robot as before: nothing tuned. */

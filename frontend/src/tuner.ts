@@ -30,10 +30,10 @@ const UNSET: Record<string, string> = {
 const value = (field: string, v: unknown): string =>
   v === null || v === undefined ? (UNSET[field] ?? "off") : typeof v === "number" ? String(Number(v.toPrecision(4))) : String(v);
 
-/** The share the error falls by trial 5 (or the last), in per cent. */
+/** The share the error falls by the fifth trial judged (or the last), in per cent. */
 function fall(errors: number[]): string {
   const k = Math.min(4, errors.length - 1);
-  return k > 0 && errors[0] > 0 ? `${Math.round(100 * (1 - errors[k] / errors[0]))} % by trial ${k + 1}` : "–";
+  return k > 0 && errors[0] > 0 ? `${Math.round(100 * (1 - errors[k] / errors[0]))} % in ${k + 1} trials` : "–";
 }
 
 /** The identified response in words. */
@@ -42,6 +42,12 @@ function describe(r: TuningReport): string {
   const lag = resp.lag.order === "none" ? "no lag" : resp.lag.order === "first" ? `a ${ms(resp.lag.tau_s)} lag` : `a ${ms((resp.lag.tau1_s ?? 0) + (resp.lag.tau2_s ?? 0))} second-order lag`;
   const law = r.identified.law === "force" ? " Its impedance gives way to the measured force (not the force error)." : "";
   return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N.${law}`;
+}
+
+/** The trials a tuning judged its candidates over, each at its planned pace. */
+function over(r: TuningReport): string {
+  const j = r.judged ?? { from_trial: 1, trials: r.current?.true_error_n.length ?? 8 };
+  return `over trials ${j.from_trial}–${j.from_trial + j.trials - 1} at their planned paces`;
 }
 
 function ms(s: number | undefined): string {
@@ -85,7 +91,9 @@ function showTuning(t: Tuning | null): void {
   drawTrace(r);
   // In auto, until a tuning has found parameters for the robot, its trials
   // learn between trials only (the server's rule: tuning::robot_unknown).
-  const cautious = mode === "auto" ? " Until then the trials learn between trials only: the force does not feed back within a trial, so a delay nobody knows yet cannot set it ringing." : "";
+  const teaches = (state.session?.scenario.desired_force_n ?? []).every((f) => f.kind === "constant" && f.value === 0);
+  const tared = teaches ? " A teaching session's sensor is tared at each trial's start meanwhile, so that no bias nobody knows is learned into the path." : "";
+  const cautious = mode === "auto" ? ` Until then the trials learn between trials only: the force does not feed back within a trial, so a delay nobody knows yet cannot set it ringing.${tared}` : "";
   if (!t) {
     summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : `After the first completed trial the tuner identifies the robot and recommends parameters for it.${cautious}`;
     return;
@@ -99,14 +107,14 @@ function showTuning(t: Tuning | null): void {
     return;
   }
   if (r.unchanged) {
-    summary.textContent = `Re-checked from trial ${t.trial}: ${describe(r)} As at trial ${r.unchanged.since_trial}: the parameters stay.`;
+    summary.textContent = `Re-checked from trial ${t.trial}: ${describe(r)} As at trial ${r.unchanged.since_trial}, and the next trials go at paces judged then (${over(r)}): the parameters stay.`;
     return;
   }
   const rec = r.recommended;
   const current = `current parameters on the model: ${r.current ? fall(r.current.true_error_n) : "–"}`;
   const applied = t.applied_by ? ` Applied by ${t.applied_by}.` : "";
   summary.textContent = `From trial ${t.trial}: ${describe(r)} ` +
-    (rec ? `Recommended (${r.candidates} candidates, each on the model and four 30 % off): ${fall(rec.true_error_n)}; ${current}.` : `No candidate learned on every model without ringing or a limit; ${current}.`) + applied;
+    (rec ? `Recommended (${r.candidates} candidates, each on the model and four 30 % off, ${over(r)}): ${fall(rec.true_error_n)}; ${current}.` : `No candidate learned on every model without ringing or a limit (${over(r)}); ${current}.`) + applied;
   const body = table.tBodies[0];
   body.replaceChildren();
   for (const c of r.changes) {

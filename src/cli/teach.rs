@@ -322,11 +322,18 @@ fn tuned_play(
     let recheck = usize::try_from(silc_server::tuning::RECHECK_EVERY).unwrap_or(3);
     let cautious = |p: &Prepared| -> anyhow::Result<Prepared> {
         let mut config = p.config.clone();
-        config.robustness = config.robustness.cautious();
+        config.robustness = config.robustness.cautious(config.session().teaches());
         if config == p.config {
             return Ok(p.clone());
         }
-        eprintln!("tuner: until the robot is identified, its trials learn between trials only");
+        eprintln!(
+            "tuner: until the robot is identified, its trials learn between trials only{}",
+            if config.robustness.force_tare_s != p.config.robustness.force_tare_s {
+                ", the sensor tared at each trial's start"
+            } else {
+                ""
+            }
+        );
         Ok(config.prepare(method, RunOptions::default())?)
     };
     // The parameters the tuner tunes, and the ones the trials run with.
@@ -402,14 +409,23 @@ enum Tuned {
     Changed(Box<silc_sim::ScenarioConfig>),
 }
 
+/// What the tuner found last: the robot's response, and the first of the
+/// trials it judged the parameters over.
+#[derive(Clone, Copy)]
+struct Before {
+    response: silc_lab::identify::Response,
+    judged_from: usize,
+}
+
 /// The scenario tuned for the robot that ran `samples` (trial `n`), what
-/// was found said on stderr. `before`: the response identified last (a
-/// re-check tunes only where the robot drifted from it), then this one.
+/// was found said on stderr. `before`: what the tuner found last (a
+/// re-check tunes only where the robot drifted from it or the trials
+/// until the next re-check go at paces it did not judge), then this.
 fn tune_from(
     config: &silc_sim::ScenarioConfig,
     n: usize,
     samples: &[TrialSample],
-    before: &mut Option<silc_lab::identify::Response>,
+    before: &mut Option<Before>,
 ) -> Tuned {
     let observed = match silc_lab::observe::identify_trial(&config.session(), samples) {
         Ok(o) => o,
@@ -418,11 +434,23 @@ fn tune_from(
             return Tuned::CannotTell;
         }
     };
-    let was = before.replace(observed.response);
-    if was.is_some_and(|was| !silc_lab::observe::drifted(&was, &observed.response)) {
-        *before = was;
-        eprintln!("tuner: trial {n}: the robot responds as before: nothing to tune");
-        return Tuned::AsBefore;
+    let trials = silc_server::tuning::TUNE_TRIALS;
+    let recheck = usize::try_from(silc_server::tuning::RECHECK_EVERY).unwrap_or(3);
+    let was = before.replace(Before {
+        response: observed.response,
+        judged_from: n + 1,
+    });
+    if let Some(was) = was
+        && !silc_lab::observe::drifted(&was.response, &observed.response)
+    {
+        if silc_lab::tune::paces_judged(config, was.judged_from, trials, n + 1..=n + recheck) {
+            *before = Some(was);
+            eprintln!("tuner: trial {n}: the robot responds as before: nothing to tune");
+            return Tuned::AsBefore;
+        }
+        eprintln!(
+            "tuner: trial {n}: the robot responds as before, and the next trials go at paces not judged yet"
+        );
     }
     let r = &observed.response;
     eprintln!(
@@ -436,14 +464,13 @@ fn tune_from(
         },
         observed.noise_n
     );
-    let report =
-        match silc_lab::tune::tune(config, &observed.model, silc_server::tuning::TUNE_TRIALS) {
-            Ok(report) => report,
-            Err(e) => {
-                eprintln!("tuner: {e}");
-                return Tuned::NothingSafe;
-            }
-        };
+    let report = match silc_lab::tune::tune(config, &observed.model, n + 1, trials) {
+        Ok(report) => report,
+        Err(e) => {
+            eprintln!("tuner: {e}");
+            return Tuned::NothingSafe;
+        }
+    };
     let Some(best) = report.recommended else {
         eprintln!("tuner: no candidate learned on every model without ringing or a limit");
         return Tuned::NothingSafe;

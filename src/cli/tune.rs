@@ -29,6 +29,10 @@ pub struct Args {
     /// Trials to judge each candidate over (2 to 30).
     #[arg(long, default_value = "8")]
     trials: usize,
+    /// The first of them: each is judged at the pace the scenario plans
+    /// for it (1 to 10 000; a session tuned again judges from its next).
+    #[arg(long, default_value = "1")]
+    from_trial: usize,
     /// Print the report as JSON (with the scenario, tuned, under `scenario`).
     #[arg(long)]
     json: bool,
@@ -62,6 +66,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(2..=30).contains(&args.trials) {
         bail!("--trials: 2 to 30, got {}", args.trials);
     }
+    if !(1..=10_000).contains(&args.from_trial) {
+        bail!("--from-trial: 1 to 10000, got {}", args.from_trial);
+    }
     let model = RobotModel {
         delay_s,
         lag,
@@ -73,10 +80,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }),
     };
     eprintln!(
-        "tuning on the robot's model: 30 to 60 candidates, each on five models, {} trials each…",
-        args.trials
+        "tuning on the robot's model: 30 to 60 candidates, each on five models, trials {} to {} each…",
+        args.from_trial,
+        args.from_trial + args.trials - 1
     );
-    let report = tune(&config, &model, args.trials)?;
+    let report = tune(&config, &model, args.from_trial, args.trials)?;
     if args.json {
         let tuned = report
             .recommended

@@ -89,6 +89,12 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
         n > 100 && trace["modelled_m"].as_array().unwrap().len() == n,
         "{trace}"
     );
+    // Judged over the 8 trials after it, each at its planned pace.
+    assert_eq!(
+        t["report"]["judged"],
+        json!({"from_trial": 3, "trials": 8}),
+        "{t}"
+    );
     let recommended = &t["report"]["recommended"]["candidate"];
     assert!(recommended.is_object(), "{t}");
     assert!(
@@ -219,6 +225,8 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
         "{t}"
     );
     assert_eq!(t["report"]["unchanged"]["since_trial"], 2, "{t}");
+    // The preset's one pace: trials 6–8 go at the pace judged then.
+    assert_eq!(t["report"]["judged"]["from_trial"], 3, "{t}");
 
     // The paper's teaching preset: off, nothing tuned.
     let robot = robot_of_kind(a, "sim");

@@ -112,8 +112,6 @@ const MODEL_ERRORS: [(f64, f64); 5] = [(1.0, 1.0), (0.7, 1.0), (1.3, 1.0), (1.0,
 /// A bias at rest above this (N) is tared at each trial's start: learned
 /// from, it would be pushed against for ever.
 const TARE_ABOVE_N: f64 = 0.05;
-/// How long the tare averages at a trial's start (s).
-const TARE_S: f64 = 0.2;
 
 /// A trial's error may rise above the last by this share at most, past
 /// the first trials, before the learning counts as oscillating.
@@ -188,7 +186,9 @@ pub fn stage_one(config: &ScenarioConfig, model: &RobotModel) -> Vec<Candidate> 
     // path for ever.
     let biased = biased || config.session().teaches();
     let own = current(config);
-    let tare = own.force_tare_s.or(biased.then_some(TARE_S));
+    let tare = own
+        .force_tare_s
+        .or(biased.then_some(silc_learner::Robustness::TARE_S));
     let band = dead_band(config, model);
     let mut dampings = vec![own.damping_n_s_m];
     for zeta in DAMPING_RATIOS {
@@ -280,15 +280,25 @@ pub fn stage_two(
 }
 
 /// Tunes `config` (a session's scenario: its world, path and parameters)
-/// for the robot `model`, over `trials` trials.
+/// for the robot `model`, judged over `trials` trials at the paces the
+/// session plans for its trials from `from_trial` on (the next to run):
+/// a pace that rises trial by trial damps the impedance's mode more
+/// (`v·c`, eq. 10) and asks the learner to follow a task that changes, so
+/// the parameters that hold at trial 1's pace may not at trial 12's.
 ///
 /// # Errors
 /// The scenario cannot be run.
 pub fn tune(
     config: &ScenarioConfig,
     model: &RobotModel,
+    from_trial: usize,
     trials: usize,
 ) -> Result<TuneReport, LabError> {
+    let ahead = ScenarioConfig {
+        speed: config.speed.from_trial(from_trial),
+        ..config.clone()
+    };
+    let config = &ahead;
     // The limits' warnings of the variants tried are not the robot's.
     let quiet = |c: &Candidate| {
         tracing::subscriber::with_default(tracing::subscriber::NoSubscriber::default(), || {
@@ -319,6 +329,29 @@ pub fn tune(
         current: quiet(&own)?,
         candidates,
     })
+}
+
+/// Whether the session's trials `ahead` are planned to go at paces within
+/// those of the trials a tuning judged (`trials` from `judged_from`, see
+/// [`tune`]): where they are not, the tuning is to be made again at the
+/// paces ahead. A person's pace, and a plan of one pace, always are.
+pub fn paces_judged(
+    config: &ScenarioConfig,
+    judged_from: usize,
+    trials: usize,
+    ahead: std::ops::RangeInclusive<usize>,
+) -> bool {
+    let Some(plan) = config.speed.planned() else {
+        return true;
+    };
+    let (lo, hi) = (judged_from..judged_from + trials.max(1))
+        .map(|j| plan.speed(j))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    ahead
+        .map(|j| plan.speed(j))
+        .all(|v| v >= lo - 1e-9 && v <= hi + 1e-9)
 }
 
 /// How good a safe candidate is (lower is better): the sum of the worst
@@ -416,6 +449,27 @@ mod tests {
         assert_eq!(rises(&[1.0, 0.5, 0.7, 0.2]), Some(3));
         assert_eq!(rises(&[1.0, 0.5, 0.55, 0.2]), None);
         assert_eq!(rises(&[1.0, 0.5, f64::NAN]), Some(3));
+    }
+
+    #[test]
+    fn a_pace_that_rises_past_the_trials_judged_asks_for_a_tuning_again() {
+        // teach-one-obstacle: 0.1 + 0.01·j m/s.
+        let rising = silc_sim::built_in("teach-one-obstacle").unwrap();
+        // Judged over trials 3–10: trials 6–8 go at paces among them, 9–11 not.
+        assert!(paces_judged(&rising, 3, 8, 6..=8));
+        assert!(paces_judged(&rising, 3, 8, 8..=10));
+        assert!(!paces_judged(&rising, 3, 8, 9..=11));
+        // One pace in every trial, or a person's: always judged.
+        let mut steady = rising.clone();
+        steady.speed = silc_sim::SpeedProfile::Planned(silc_learner::PlannedSpeed::Constant {
+            speed_m_s: 0.1,
+        });
+        assert!(paces_judged(&steady, 3, 8, 30..=40));
+        let mut person = rising;
+        person.speed = silc_sim::SpeedProfile::HumanLike(
+            serde_json::from_value(serde_json::json!({"nominal_m_s": 0.1})).unwrap(),
+        );
+        assert!(paces_judged(&person, 3, 8, 30..=40));
     }
 
     #[test]

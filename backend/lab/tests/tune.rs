@@ -18,7 +18,7 @@ fn the_tuner_finds_parameters_that_learn_on_a_robot_no_preset_was_tuned_for() {
             lowpass_hz: None,
         }),
     };
-    let report = tune(&config, &model, 8).unwrap();
+    let report = tune(&config, &model, 1, 8).unwrap();
     let fall = |e: &[f64]| 1.0 - e[4] / e[0];
     let current = &report.current;
     let best = report.recommended.expect("a safe candidate");

@@ -64,6 +64,24 @@ impl PlannedSpeed {
             Self::Table { speeds_m_s } => speeds_m_s[(j.max(1) - 1).min(speeds_m_s.len() - 1)],
         }
     }
+
+    /// The plan from trial `first` (from 1) on: its trial `j` is this
+    /// one's trial `first + j − 1` (what a session's next trials are
+    /// planned to go at, from the one after those already run).
+    #[must_use]
+    pub fn from_trial(&self, first: usize) -> Self {
+        let skip = first.max(1) - 1;
+        match self {
+            Self::Linear { a_m_s, b_m_s } => Self::Linear {
+                a_m_s: a_m_s + b_m_s * skip as f64,
+                b_m_s: *b_m_s,
+            },
+            Self::Constant { .. } => self.clone(),
+            Self::Table { speeds_m_s } => Self::Table {
+                speeds_m_s: speeds_m_s[skip.min(speeds_m_s.len() - 1)..].to_vec(),
+            },
+        }
+    }
 }
 
 #[cfg(test)]
@@ -91,5 +109,36 @@ mod tests {
             .validate("speed")
             .unwrap_err();
         assert_eq!(e.field(), "speed.speed_m_s");
+    }
+
+    #[test]
+    fn a_plan_from_a_later_trial_is_the_same_plan_shifted() {
+        let plans = [
+            PlannedSpeed::Linear {
+                a_m_s: 0.1,
+                b_m_s: 0.01,
+            },
+            PlannedSpeed::Linear {
+                a_m_s: 1.0,
+                b_m_s: -0.02,
+            },
+            PlannedSpeed::Constant { speed_m_s: 0.2 },
+            PlannedSpeed::Table {
+                speeds_m_s: vec![0.1, 0.2, 0.3],
+            },
+        ];
+        for p in &plans {
+            for first in [1, 2, 7, 60] {
+                let later = p.from_trial(first);
+                for j in 1..=80 {
+                    let (got, want) = (later.speed(j), p.speed(first + j - 1));
+                    assert!(
+                        (got - want).abs() < 1e-12,
+                        "{p:?} from {first}, trial {j}: {got} {want}"
+                    );
+                }
+            }
+            assert_eq!(&p.from_trial(0), p);
+        }
     }
 }

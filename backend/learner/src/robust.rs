@@ -132,17 +132,28 @@ impl Default for Robustness {
 }
 
 impl Robustness {
+    /// How long a force tare averages at a trial's start (s), where a
+    /// sensor is tared because its bias is not known: the tuner's, and a
+    /// cautious trial's ([`cautious`](Self::cautious)).
+    pub const TARE_S: f64 = 0.2;
+
     /// These tools for a trial on a robot whose response is not known yet
     /// (a session in [`Tuning::Auto`](crate::Tuning::Auto) before the tuner
     /// has identified it): learning between trials only. The force does
     /// not feed back into the reference within the trial, so an unknown
     /// latency or a slow controller cannot set that loop ringing; the
     /// robot's own impedance takes the contact or the person's push, and
-    /// what the trial learns is learned after it.
+    /// what the trial learns is learned after it. A session that `teaches`
+    /// ([`TeachingSession::teaches`](crate::TeachingSession::teaches):
+    /// its trials start out of contact, nobody touching the robot) has its
+    /// sensor tared at each trial's start too, where it is not already: a
+    /// bias nobody knows yet, learned from, moves the path for ever — and
+    /// the person pushes against it in every trial after.
     #[must_use]
-    pub fn cautious(&self) -> Self {
+    pub fn cautious(&self, teaches: bool) -> Self {
         Self {
             in_trial_feedback: Some(0.0),
+            force_tare_s: self.force_tare_s.or(teaches.then_some(Self::TARE_S)),
             ..*self
         }
     }

@@ -18,7 +18,8 @@ pub enum Tuning {
     /// trial, re-checked every few trials (the robot's response
     /// identified again): recorded in the change history as the tuner's.
     /// Until the tuner has identified the robot, its trials learn between
-    /// trials only ([`Robustness::cautious`](crate::Robustness::cautious)).
+    /// trials only, a teaching session's sensor tared at each trial's
+    /// start ([`Robustness::cautious`](crate::Robustness::cautious)).
     Auto,
     /// No tuning: the parameters are only a person's (the paper's presets,
     /// so that they stay bit for bit).

@@ -63,7 +63,8 @@ pub async fn start_trial(
     if session.config.tuning == silc_learner::Tuning::Auto {
         crate::tuning::refuse_while_tuning(state, session_id).await?;
         if kind == NewTrial::Learning && crate::tuning::robot_unknown(state, session_id).await? {
-            session.config.robustness = session.config.robustness.cautious();
+            let teaches = session.config.teaches();
+            session.config.robustness = session.config.robustness.cautious(teaches);
         }
     }
     let obstacles = load_obstacles(state, session_id).await?;

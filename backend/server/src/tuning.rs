@@ -41,7 +41,9 @@ pub struct TuningOut {
     /// The trial (its number) the robot was identified from.
     pub trial: i64,
     /// `running`, `ready`, `unchanged` (`auto`'s re-check: the robot
-    /// responds as before, within 5 ms and 20 % of its lag; nothing tuned),
+    /// responds as before, within 5 ms and 20 % of its lag, and the trials
+    /// until the next re-check go at paces the last tuning judged; nothing
+    /// tuned),
     /// `refused` (the trial could not tell: `reason` says what is missing),
     /// `failed` or `interrupted`.
     pub status: String,
@@ -55,8 +57,10 @@ pub struct TuningOut {
     /// residual and the share of the motion it explains; the sensor's
     /// noise), `trace` (the position measured and modelled), `current` and
     /// `recommended` (the parameters with their simulated true force error
-    /// per trial), `changes` (each field, from → to) and `overrides` (what
-    /// applying it merges into the session).
+    /// per trial), `judged` (the trials they were judged over: `trials`
+    /// from `from_trial`, each at the pace the session plans for it),
+    /// `changes` (each field, from → to) and `overrides` (what applying it
+    /// merges into the session).
     #[schema(value_type = Option<Object>)]
     pub report: Option<Value>,
 }
@@ -82,9 +86,41 @@ impl From<silc_storage::TuningRow> for TuningOut {
 pub(crate) struct Begun {
     id: i64,
     mode: Tuning,
-    /// `auto`'s re-check: the response identified last, and from which
-    /// trial; unchanged, nothing is tuned again.
-    before: Option<(i64, silc_lab::identify::Response)>,
+    /// `auto`'s re-check: what the tuner found last; the robot unchanged
+    /// and the next trials at paces it judged, nothing is tuned again.
+    before: Option<Before>,
+}
+
+/// What the tuner found last: the response identified, from which trial,
+/// and the first of the trials it judged the parameters over.
+#[derive(Clone, Copy)]
+pub(crate) struct Before {
+    trial: i64,
+    response: silc_lab::identify::Response,
+    judged_from: usize,
+}
+
+impl Before {
+    /// From a settled tuning's report (one stored before reports said
+    /// what they judged judged from trial 1).
+    fn of(t: &silc_storage::TuningRow) -> Option<Self> {
+        let report: Value = serde_json::from_str(t.report.as_deref()?).ok()?;
+        let response = serde_json::from_value(report["identified"]["response"].clone()).ok()?;
+        let judged_from = report["judged"]["from_trial"]
+            .as_u64()
+            .and_then(|j| usize::try_from(j).ok())
+            .unwrap_or(1);
+        Some(Self {
+            trial: t.trial,
+            response,
+            judged_from,
+        })
+    }
+}
+
+/// What a report says the tuning judged: `TUNE_TRIALS` trials from `from`.
+fn judged(from: usize) -> Value {
+    serde_json::json!({"from_trial": from, "trials": TUNE_TRIALS})
 }
 
 /// Before a completed trial's end is stored (on its writer's thread):
@@ -99,11 +135,7 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
         if !due(mode, latest.as_ref(), trial.number) {
             return None;
         }
-        let before = latest.as_ref().filter(|t| settled(t)).and_then(|t| {
-            let report: Value = serde_json::from_str(t.report.as_deref()?).ok()?;
-            let response = serde_json::from_value(report["identified"]["response"].clone()).ok()?;
-            Some((t.trial, response))
-        });
+        let before = latest.as_ref().filter(|t| settled(t)).and_then(Before::of);
         match state
             .storage
             .begin_tuning(trial.session_id, trial.number, &state.holder)
@@ -240,11 +272,12 @@ enum Outcome {
     Failed(String),
 }
 
-/// Identifies the robot from `trial` and tunes the session for it.
+/// Identifies the robot from `trial` and tunes the session for it, over
+/// the trials after it at their planned paces.
 fn tune_from(
     state: &AppState,
     trial: &silc_storage::Trial,
-    before: Option<(i64, silc_lab::identify::Response)>,
+    before: Option<Before>,
 ) -> Result<Value, Outcome> {
     let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
     let (session, obstacles, samples) = state
@@ -274,15 +307,20 @@ fn tune_from(
         "bias_n": null,
         "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
     });
-    if let Some((since, was)) = before
-        && !silc_lab::observe::drifted(&was, &observed.response)
+    let next = usize::try_from(trial.number).unwrap_or(0) + 1;
+    let ahead = next..=next + usize::try_from(RECHECK_EVERY).unwrap_or(3) - 1;
+    if let Some(was) = before
+        && !silc_lab::observe::drifted(&was.response, &observed.response)
+        && silc_lab::tune::paces_judged(&config, was.judged_from, TUNE_TRIALS, ahead)
     {
-        // Re-checked: the robot responds as it did; nothing to tune.
+        // Re-checked: the robot responds as it did, and the trials until
+        // the next re-check go at paces judged then; nothing to tune.
         return Ok(serde_json::json!({
             "trial": trial.number,
             "identified": identified,
             "trace": observed.trace,
-            "unchanged": {"since_trial": since, "response": was},
+            "unchanged": {"since_trial": was.trial, "response": was.response},
+            "judged": judged(was.judged_from),
             "changes": [],
             "recommended": null,
             "overrides": null,
@@ -290,7 +328,7 @@ fn tune_from(
     }
     let pool = crate::sweeps::low_priority_pool("tuner").map_err(|e| failed(&e))?;
     let tuned = pool
-        .install(|| silc_lab::tune::tune(&config, &observed.model, TUNE_TRIALS))
+        .install(|| silc_lab::tune::tune(&config, &observed.model, next, TUNE_TRIALS))
         .map_err(|e| failed(&e))?;
     let current = silc_lab::tune::current(&config);
     let changes = tuned
@@ -305,6 +343,7 @@ fn tune_from(
         "current": tuned.current,
         "recommended": tuned.recommended,
         "candidates": tuned.candidates,
+        "judged": judged(next),
         "changes": changes,
         "overrides": tuned.recommended.as_ref().map(|r| r.candidate.overrides()),
     }))
@@ -513,7 +552,9 @@ pub(crate) async fn refuse_while_tuning(state: &AppState, session_id: i64) -> Ap
 /// identified it and found parameters that learn safely on its model. Its
 /// learning trials then learn between trials only
 /// ([`Robustness::cautious`](silc_learner::Robustness::cautious)): an
-/// unknown latency cannot set the in-trial loop ringing.
+/// unknown latency cannot set the in-trial loop ringing; a teaching
+/// session's sensor is tared at each trial's start, so that no unknown
+/// bias is learned into the path.
 ///
 /// # Errors
 /// A database error.

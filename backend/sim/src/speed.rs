@@ -140,6 +140,18 @@ impl SpeedProfile {
         }
     }
 
+    /// The pace from trial `first` (from 1) on: a plan shifted so that its
+    /// trial 1 is this one's trial `first` ([`PlannedSpeed::from_trial`]);
+    /// a person's pace as it is (it varies around one nominal in every
+    /// trial).
+    #[must_use]
+    pub fn from_trial(&self, first: usize) -> Self {
+        match self {
+            Self::Planned(p) => Self::Planned(p.from_trial(first)),
+            Self::HumanLike(_) => self.clone(),
+        }
+    }
+
     /// The plan for trial `j` (1-based) over a path of `length_m`.
     pub fn plan(&self, j: usize, length_m: f64) -> SpeedPlan {
         match self {
