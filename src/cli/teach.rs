@@ -319,7 +319,7 @@ fn tuned_play(
     limits: &dyn Fn(&Prepared) -> SafetyConfig,
 ) -> anyhow::Result<Vec<TrialReport>> {
     let total = prepared.plans.len();
-    let recheck = usize::try_from(silc_server::tuning::RECHECK_EVERY).unwrap_or(3);
+    let recheck = silc_lab::tune::RECHECK_EVERY;
     let cautious = |p: &Prepared| -> anyhow::Result<Prepared> {
         let mut config = p.config.clone();
         config.robustness = config.robustness.cautious(config.session().teaches());
@@ -409,14 +409,6 @@ enum Tuned {
     Changed(Box<silc_sim::ScenarioConfig>),
 }
 
-/// What the tuner found last: the robot's response, and the first of the
-/// trials it judged the parameters over.
-#[derive(Clone, Copy)]
-struct Before {
-    response: silc_lab::identify::Response,
-    judged_from: usize,
-}
-
 /// The scenario tuned for the robot that ran `samples` (trial `n`), what
 /// was found said on stderr. `before`: what the tuner found last (a
 /// re-check tunes only where the robot drifted from it or the trials
@@ -425,7 +417,7 @@ fn tune_from(
     config: &silc_sim::ScenarioConfig,
     n: usize,
     samples: &[TrialSample],
-    before: &mut Option<Before>,
+    before: &mut Option<silc_lab::tune::Last>,
 ) -> Tuned {
     let observed = match silc_lab::observe::identify_trial(&config.session(), samples) {
         Ok(o) => o,
@@ -434,24 +426,20 @@ fn tune_from(
             return Tuned::CannotTell;
         }
     };
-    let trials = silc_server::tuning::TUNE_TRIALS;
-    let recheck = usize::try_from(silc_server::tuning::RECHECK_EVERY).unwrap_or(3);
-    let was = before.replace(Before {
-        response: observed.response,
-        judged_from: n + 1,
-    });
-    if let Some(was) = was
-        && !silc_lab::observe::drifted(&was.response, &observed.response)
-    {
-        if silc_lab::tune::paces_judged(config, was.judged_from, trials, n + 1..=n + recheck) {
-            *before = Some(was);
+    match silc_lab::tune::why_tune(config, before.as_ref(), &observed.response, n) {
+        None => {
             eprintln!("tuner: trial {n}: the robot responds as before: nothing to tune");
             return Tuned::AsBefore;
         }
-        eprintln!(
+        Some(silc_lab::tune::Why::NewPaces) => eprintln!(
             "tuner: trial {n}: the robot responds as before, and the next trials go at paces not judged yet"
-        );
+        ),
+        Some(_) => {}
     }
+    *before = Some(silc_lab::tune::Last {
+        response: observed.response,
+        judged_from: n + 1,
+    });
     let r = &observed.response;
     eprintln!(
         "tuner: from trial {n}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion){}, sensor noise {:.2} N; tuning on its model…",
@@ -464,7 +452,8 @@ fn tune_from(
         },
         observed.noise_n
     );
-    let report = match silc_lab::tune::tune(config, &observed.model, n + 1, trials) {
+    let report = match silc_lab::tune::tune(config, &observed.model, n + 1, silc_lab::tune::TRIALS)
+    {
         Ok(report) => report,
         Err(e) => {
             eprintln!("tuner: {e}");

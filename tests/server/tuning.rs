@@ -92,7 +92,7 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     // Judged over the 8 trials after it, each at its planned pace.
     assert_eq!(
         t["report"]["judged"],
-        json!({"from_trial": 3, "trials": 8}),
+        json!({"from_trial": 2, "trials": 8}),
         "{t}"
     );
     let recommended = &t["report"]["recommended"]["candidate"];
@@ -204,6 +204,7 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
         (Some(2), Some("ready"), Some("the tuner")),
         "{t}"
     );
+    assert_eq!(t["report"]["judged"]["from_trial"], 3, "{t}");
     let recommended = &t["report"]["recommended"]["candidate"];
     assert_eq!(
         json!(learning_rate(a, id)),

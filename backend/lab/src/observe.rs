@@ -99,19 +99,6 @@ pub struct Trace {
     pub modelled_m: Vec<f64>,
 }
 
-/// A response identified again differs from an earlier one by more than
-/// this delay (s) or this share of its lag: the robot drifted, and is tuned
-/// for again. The identification's own accuracy on a trial.
-pub const DRIFT_DELAY_S: f64 = 0.005;
-pub const DRIFT_LAG: f64 = 0.2;
-
-/// Whether the robot's response `now` drifted from `before`.
-pub fn drifted(before: &Response, now: &Response) -> bool {
-    let (a, b) = (before.lag.time_constant_s(), now.lag.time_constant_s());
-    (now.delay_s - before.delay_s).abs() > DRIFT_DELAY_S
-        || (a.max(b) > 0.0 && ((b - a).abs() / a.max(1e-3)) > DRIFT_LAG)
-}
-
 /// Identifies the robot that ran `samples` (a trial of `session`).
 ///
 /// # Errors
@@ -382,27 +369,6 @@ mod tests {
                 );
             }
         }
-    }
-
-    #[test]
-    fn a_drift_is_a_change_past_the_identifications_own_accuracy() {
-        let r = |delay_s, tau_s| Response {
-            delay_s,
-            lag: crate::identify::Lag::First { tau_s },
-            residual_m: 0.0,
-            explained: 1.0,
-            samples: 1000,
-        };
-        assert!(!drifted(&r(0.040, 0.030), &r(0.043, 0.034)));
-        assert!(
-            drifted(&r(0.040, 0.030), &r(0.047, 0.030)),
-            "a delay 7 ms longer"
-        );
-        assert!(
-            drifted(&r(0.040, 0.030), &r(0.040, 0.040)),
-            "a lag a third longer"
-        );
-        assert!(!drifted(&r(0.0, 0.0), &r(0.0, 0.0)));
     }
 
     #[test]

@@ -14,7 +14,13 @@ use serde::{Deserialize, Serialize};
 use silc_sim::{Method, Realism, RunOptions, ScenarioConfig};
 
 use crate::LabError;
-use crate::identify::{Lag, Sensor};
+use crate::identify::{Lag, Response, Sensor};
+
+/// Trials each candidate is judged over on the model.
+pub const TRIALS: usize = 8;
+
+/// `auto` checks the robot again this many trials after its last tuning.
+pub const RECHECK_EVERY: usize = 3;
 
 /// The robot as identified: what the tuner's model of it is made of.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -354,6 +360,62 @@ pub fn paces_judged(
         .all(|v| v >= lo - 1e-9 && v <= hi + 1e-9)
 }
 
+/// A response identified again differs from an earlier one by more than
+/// this delay (s) or this share of its lag: the robot drifted, and is tuned
+/// for again. The identification's own accuracy on a trial.
+pub const DRIFT_DELAY_S: f64 = 0.005;
+pub const DRIFT_LAG: f64 = 0.2;
+
+/// Whether the robot's response `now` drifted from `before`.
+pub fn drifted(before: &Response, now: &Response) -> bool {
+    let (a, b) = (before.lag.time_constant_s(), now.lag.time_constant_s());
+    (now.delay_s - before.delay_s).abs() > DRIFT_DELAY_S
+        || (a.max(b) > 0.0 && ((b - a).abs() / a.max(1e-3)) > DRIFT_LAG)
+}
+
+/// What the tuner found last: the robot's response, and the first of the
+/// [`TRIALS`] trials it judged the parameters over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Last {
+    pub response: Response,
+    pub judged_from: usize,
+}
+
+/// Why a check tunes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Why {
+    /// Nothing was tuned before.
+    First,
+    /// The robot's response drifted from the last tuning's
+    /// ([`drifted`]).
+    Drifted,
+    /// The robot responds as before, and the trials until the next check
+    /// go at paces the last tuning did not judge ([`paces_judged`]).
+    NewPaces,
+}
+
+/// Whether the check after trial `n`, the robot responding `now`, tunes
+/// (and why), given what the tuner found `last`; `None`: the robot
+/// responds as then and the trials until the next check go at paces it
+/// judged, so nothing is tuned.
+pub fn why_tune(
+    config: &ScenarioConfig,
+    last: Option<&Last>,
+    now: &Response,
+    n: usize,
+) -> Option<Why> {
+    let Some(last) = last else {
+        return Some(Why::First);
+    };
+    if drifted(&last.response, now) {
+        Some(Why::Drifted)
+    } else if !paces_judged(config, last.judged_from, TRIALS, n + 1..=n + RECHECK_EVERY) {
+        Some(Why::NewPaces)
+    } else {
+        None
+    }
+}
+
 /// How good a safe candidate is (lower is better): the sum of the worst
 /// model's error ratio over the trials after the first — fast and far.
 fn rank(s: &Scored) -> f64 {
@@ -452,6 +514,27 @@ mod tests {
     }
 
     #[test]
+    fn a_drift_is_a_change_past_the_identifications_own_accuracy() {
+        let r = |delay_s, tau_s| Response {
+            delay_s,
+            lag: crate::identify::Lag::First { tau_s },
+            residual_m: 0.0,
+            explained: 1.0,
+            samples: 1000,
+        };
+        assert!(!drifted(&r(0.040, 0.030), &r(0.043, 0.034)));
+        assert!(
+            drifted(&r(0.040, 0.030), &r(0.047, 0.030)),
+            "a delay 7 ms longer"
+        );
+        assert!(
+            drifted(&r(0.040, 0.030), &r(0.040, 0.040)),
+            "a lag a third longer"
+        );
+        assert!(!drifted(&r(0.0, 0.0), &r(0.0, 0.0)));
+    }
+
+    #[test]
     fn a_pace_that_rises_past_the_trials_judged_asks_for_a_tuning_again() {
         // teach-one-obstacle: 0.1 + 0.01·j m/s.
         let rising = silc_sim::built_in("teach-one-obstacle").unwrap();
@@ -459,6 +542,26 @@ mod tests {
         assert!(paces_judged(&rising, 3, 8, 6..=8));
         assert!(paces_judged(&rising, 3, 8, 8..=10));
         assert!(!paces_judged(&rising, 3, 8, 9..=11));
+        // So a check after trial 5 tunes nothing, one after trial 8 again.
+        let r = Response {
+            delay_s: 0.04,
+            lag: Lag::First { tau_s: 0.03 },
+            residual_m: 0.0,
+            explained: 1.0,
+            samples: 1000,
+        };
+        let last = Last {
+            response: r,
+            judged_from: 3,
+        };
+        assert_eq!(why_tune(&rising, None, &r, 2), Some(Why::First));
+        assert_eq!(why_tune(&rising, Some(&last), &r, 5), None);
+        assert_eq!(why_tune(&rising, Some(&last), &r, 8), Some(Why::NewPaces));
+        let slower = Response { delay_s: 0.05, ..r };
+        assert_eq!(
+            why_tune(&rising, Some(&last), &slower, 5),
+            Some(Why::Drifted)
+        );
         // One pace in every trial, or a person's: always judged.
         let mut steady = rising.clone();
         steady.speed = silc_sim::SpeedProfile::Planned(silc_learner::PlannedSpeed::Constant {

@@ -24,12 +24,12 @@ use crate::json::optional_body;
 use crate::sessions::{SessionOut, SessionPatch, change_session};
 use crate::state::{AppRef, AppState};
 
-/// `auto`: the tuner identifies and tunes again after this many trials
-/// since its last tuning (the robot's response may drift).
-pub const RECHECK_EVERY: i64 = 3;
+/// `auto`: the tuner identifies the robot again after this many trials
+/// since its last tuning (the robot's response may drift, the pace change).
+pub const RECHECK_EVERY: i64 = silc_lab::tune::RECHECK_EVERY as i64;
 
 /// Trials each candidate is judged over on the model.
-pub const TUNE_TRIALS: usize = 8;
+pub const TUNE_TRIALS: usize = silc_lab::tune::TRIALS;
 
 /// Who applies a tuning in `auto`.
 const TUNER: &str = "the tuner";
@@ -86,36 +86,27 @@ impl From<silc_storage::TuningRow> for TuningOut {
 pub(crate) struct Begun {
     id: i64,
     mode: Tuning,
-    /// `auto`'s re-check: what the tuner found last; the robot unchanged
-    /// and the next trials at paces it judged, nothing is tuned again.
-    before: Option<Before>,
+    /// `auto`'s re-check: what the tuner found last, and from which
+    /// trial ([`silc_lab::tune::why_tune`] says whether to tune again).
+    before: Option<(i64, silc_lab::tune::Last)>,
 }
 
-/// What the tuner found last: the response identified, from which trial,
-/// and the first of the trials it judged the parameters over.
-#[derive(Clone, Copy)]
-pub(crate) struct Before {
-    trial: i64,
-    response: silc_lab::identify::Response,
-    judged_from: usize,
-}
-
-impl Before {
-    /// From a settled tuning's report (one stored before reports said
-    /// what they judged judged from trial 1).
-    fn of(t: &silc_storage::TuningRow) -> Option<Self> {
-        let report: Value = serde_json::from_str(t.report.as_deref()?).ok()?;
-        let response = serde_json::from_value(report["identified"]["response"].clone()).ok()?;
-        let judged_from = report["judged"]["from_trial"]
-            .as_u64()
-            .and_then(|j| usize::try_from(j).ok())
-            .unwrap_or(1);
-        Some(Self {
-            trial: t.trial,
+/// What a settled tuning found (a report stored before reports said what
+/// they judged judged from trial 1).
+fn last_of(t: &silc_storage::TuningRow) -> Option<(i64, silc_lab::tune::Last)> {
+    let report: Value = serde_json::from_str(t.report.as_deref()?).ok()?;
+    let response = serde_json::from_value(report["identified"]["response"].clone()).ok()?;
+    let judged_from = report["judged"]["from_trial"]
+        .as_u64()
+        .and_then(|j| usize::try_from(j).ok())
+        .unwrap_or(1);
+    Some((
+        t.trial,
+        silc_lab::tune::Last {
             response,
             judged_from,
-        })
-    }
+        },
+    ))
 }
 
 /// What a report says the tuning judged: `TUNE_TRIALS` trials from `from`.
@@ -135,7 +126,7 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
         if !due(mode, latest.as_ref(), trial.number) {
             return None;
         }
-        let before = latest.as_ref().filter(|t| settled(t)).and_then(Before::of);
+        let before = latest.as_ref().filter(|t| settled(t)).and_then(last_of);
         match state
             .storage
             .begin_tuning(trial.session_id, trial.number, &state.holder)
@@ -277,7 +268,7 @@ enum Outcome {
 fn tune_from(
     state: &AppState,
     trial: &silc_storage::Trial,
-    before: Option<Before>,
+    before: Option<(i64, silc_lab::tune::Last)>,
 ) -> Result<Value, Outcome> {
     let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
     let (session, obstacles, samples) = state
@@ -307,11 +298,10 @@ fn tune_from(
         "bias_n": null,
         "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
     });
-    let next = usize::try_from(trial.number).unwrap_or(0) + 1;
-    let ahead = next..=next + usize::try_from(RECHECK_EVERY).unwrap_or(3) - 1;
-    if let Some(was) = before
-        && !silc_lab::observe::drifted(&was.response, &observed.response)
-        && silc_lab::tune::paces_judged(&config, was.judged_from, TUNE_TRIALS, ahead)
+    let n = usize::try_from(trial.number).unwrap_or(0);
+    let next = n + 1;
+    if let Some((since, was)) = before
+        && silc_lab::tune::why_tune(&config, Some(&was), &observed.response, n).is_none()
     {
         // Re-checked: the robot responds as it did, and the trials until
         // the next re-check go at paces judged then; nothing to tune.
@@ -319,7 +309,7 @@ fn tune_from(
             "trial": trial.number,
             "identified": identified,
             "trace": observed.trace,
-            "unchanged": {"since_trial": was.trial, "response": was.response},
+            "unchanged": {"since_trial": since, "response": was.response},
             "judged": judged(was.judged_from),
             "changes": [],
             "recommended": null,
