@@ -418,11 +418,32 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
             .as_f64()
             .unwrap()
     );
+    // Judged from a later trial, at its pace: the trials are the session's.
+    let later = silc(&[
+        "tune",
+        "--scenario",
+        "teach-one-obstacle",
+        "--delay-ms",
+        "40",
+        "--lag-ms",
+        "30",
+        "--trials",
+        "3",
+        "--from-trial",
+        "12",
+    ]);
+    let text = String::from_utf8_lossy(&later.stdout);
+    assert!(later.status.success(), "{text}");
+    assert!(
+        text.contains("(trial 12) →") && text.contains("(trial 14)"),
+        "{text}"
+    );
     for (flag, value) in [
         ("--delay-ms", "90"),
         ("--noise-n", "-1"),
         ("--trials", "1"),
         ("--bandwidth-hz", "0"),
+        ("--from-trial", "0"),
     ] {
         let given = format!("{flag}={value}");
         let out = silc(&["tune", "--scenario", "teach-one-obstacle", &given]);

@@ -102,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "{} candidates on the model and four models 30 % off (delay, lag)",
         report.candidates
     );
+    let line = |what: &str, s: &Scored| line(what, s, args.from_trial);
     line("the scenario's own", &report.current);
     match &report.recommended {
         Some(r) => {
@@ -115,7 +116,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 c.learning_rate_m_n,
                 c.damping_n_s_m,
                 opt(c.learning_lead_s, &|v| format!("{v:.3} s")),
-                opt(c.in_trial_feedback, &|v| format!("{v:.2}")),
+                c.in_trial_feedback
+                    .map_or_else(|| "1 (the paper's)".to_owned(), |v| format!("{v:.2}")),
                 opt(c.force_deadband_n, &|v| format!("{v:.3} N")),
                 opt(c.gain_decay_after_trials, &|v| format!("after {v} trials")),
                 opt(c.force_tare_s, &|v| format!("{v:.3} s"))
@@ -128,14 +130,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn line(what: &str, s: &Scored) {
+/// How `s` did over the trials judged, from trial `from`.
+fn line(what: &str, s: &Scored, from: usize) {
     let e = &s.true_error_n;
-    let fall = e.get(4).map_or(f64::NAN, |e5| 100.0 * (1.0 - e5 / e[0]));
+    // The fall by the fifth trial judged (or the last, of fewer).
+    let k = e.len().clamp(1, 5) - 1;
+    let fall = 100.0 * (1.0 - e[k] / e[0]);
     println!(
-        "{what:<20} true |f − fd| {:.3} N → {:.3} N (trial {}), {fall:.0} % by trial 5; {}",
+        "{what:<20} true |f − fd| {:.3} N (trial {from}) → {:.3} N (trial {}), {fall:.0} % by trial {}; {}",
         e[0],
         e[e.len() - 1],
-        e.len(),
+        from + e.len() - 1,
+        from + k,
         s.why_not.as_deref().unwrap_or("safe on every model")
     );
 }

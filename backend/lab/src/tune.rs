@@ -308,7 +308,7 @@ pub fn tune(
     // The limits' warnings of the variants tried are not the robot's.
     let quiet = |c: &Candidate| {
         tracing::subscriber::with_default(tracing::subscriber::NoSubscriber::default(), || {
-            score(config, model, c, trials)
+            score(config, model, c, from_trial, trials)
         })
     };
     let run = |all: &[Candidate]| -> Result<Vec<Scored>, LabError> {
@@ -422,13 +422,17 @@ fn rank(s: &Scored) -> f64 {
     s.worst_ratio.iter().skip(1).sum()
 }
 
-/// `candidate` on every model.
+/// `candidate` on every model, over `trials` trials from the session's
+/// `from_trial` (`config`'s pace already from it; what is said of a trial
+/// names the session's).
 fn score(
     config: &ScenarioConfig,
     model: &RobotModel,
     candidate: &Candidate,
+    from_trial: usize,
     trials: usize,
 ) -> Result<Scored, LabError> {
+    let session_trial = |j: usize| j + from_trial.max(1) - 1;
     let mut true_error_n = Vec::new();
     let mut worst_ratio = vec![0.0f64; trials];
     let mut why_not = None;
@@ -455,7 +459,7 @@ fn score(
             why_not.get_or_insert_with(|| {
                 format!(
                     "trial {} {} on the model with {:.0} % of the delay and {:.0} % of the lag: {}",
-                    i.iteration,
+                    session_trial(i.iteration),
                     i.status,
                     delay * 100.0,
                     lag * 100.0,
@@ -466,7 +470,8 @@ fn score(
         if let Some(j) = rises(&errors) {
             why_not.get_or_insert_with(|| {
                 format!(
-                    "the error rose again at trial {j} on the model with {:.0} % of the delay and {:.0} % of the lag",
+                    "the error rose again at trial {} on the model with {:.0} % of the delay and {:.0} % of the lag",
+                    session_trial(j),
                     delay * 100.0,
                     lag * 100.0
                 )
