@@ -379,22 +379,23 @@ fn a_sweep_draws_its_progress_on_a_terminal_and_none_on_a_pipe() {
 
 #[test]
 fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
-    let out = silc(&[
-        "tune",
-        "--scenario",
-        "teach-one-obstacle",
-        "--delay-ms",
-        "40",
-        "--lag-ms",
-        "30",
-        "--bias-n",
-        "0.5",
-        "--noise-n",
-        "0.3",
-        "--trials",
-        "3",
-        "--json",
-    ]);
+    // A robot 40 ms late with a 30 ms lag, judged over 3 trials.
+    let robot = |more: &[&str]| {
+        let mut args = vec![
+            "tune",
+            "--scenario",
+            "teach-one-obstacle",
+            "--delay-ms",
+            "40",
+            "--lag-ms",
+            "30",
+            "--trials",
+            "3",
+        ];
+        args.extend_from_slice(more);
+        silc(&args)
+    };
+    let out = robot(&["--bias-n", "0.5", "--noise-n", "0.3", "--json"]);
     assert!(
         out.status.success(),
         "{}",
@@ -419,19 +420,7 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
             .unwrap()
     );
     // Judged from a later trial, at its pace: the trials are the session's.
-    let later = silc(&[
-        "tune",
-        "--scenario",
-        "teach-one-obstacle",
-        "--delay-ms",
-        "40",
-        "--lag-ms",
-        "30",
-        "--trials",
-        "3",
-        "--from-trial",
-        "12",
-    ]);
+    let later = robot(&["--from-trial", "12"]);
     let text = String::from_utf8_lossy(&later.stdout);
     assert!(later.status.success(), "{text}");
     assert!(
