@@ -407,6 +407,10 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
     // the best (no gain decay for teach-one-obstacle's rising pace).
     assert!(report["candidates"].as_u64().unwrap() > 30, "{report}");
     assert_eq!(report["model"]["delay_s"], 0.04);
+    assert_eq!(
+        v["judged"],
+        serde_json::json!({"from_trial": 1, "trials": 3})
+    );
     let tuned = &v["scenario"];
     assert_eq!(
         tuned["name"], "teach-one-obstacle",
@@ -420,7 +424,8 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
             .unwrap()
     );
     // Judged from a later trial, at its pace: the trials are the session's.
-    let later = robot(&["--from-trial", "12"]);
+    // (and a negative bias, as a person types it)
+    let later = robot(&["--from-trial", "12", "--bias-n", "-0.5"]);
     let text = String::from_utf8_lossy(&later.stdout);
     assert!(later.status.success(), "{text}");
     assert!(
@@ -433,6 +438,7 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
         ("--trials", "1"),
         ("--bandwidth-hz", "0"),
         ("--from-trial", "0"),
+        ("--lag-ms", "-5"),
     ] {
         let given = format!("{flag}={value}");
         let out = silc(&["tune", "--scenario", "teach-one-obstacle", &given]);

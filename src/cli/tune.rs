@@ -20,8 +20,8 @@ pub struct Args {
     /// Or as a critically damped controller's bandwidth (Hz).
     #[arg(long)]
     bandwidth_hz: Option<f64>,
-    /// The force sensor's bias at rest (N).
-    #[arg(long, default_value = "0")]
+    /// The force sensor's bias at rest (N; negative too: `--bias-n -0.5`).
+    #[arg(long, default_value = "0", allow_negative_numbers = true)]
     bias_n: f64,
     /// The force sensor's noise at rest (N, a standard deviation).
     #[arg(long, default_value = "0")]
@@ -33,7 +33,8 @@ pub struct Args {
     /// for it (1 to 10 000; a session tuned again judges from its next).
     #[arg(long, default_value = "1")]
     from_trial: usize,
-    /// Print the report as JSON (with the scenario, tuned, under `scenario`).
+    /// Print the report as JSON (the trials judged under `judged`, the
+    /// scenario, tuned, under `scenario`).
     #[arg(long)]
     json: bool,
 }
@@ -56,10 +57,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 tau2_s: tau,
             }
         }
-        None if args.lag_ms > 0.0 => Lag::First {
-            tau_s: finite_in("lag-ms", args.lag_ms, 0.0, 1000.0)? / 1e3,
+        None => match finite_in("lag-ms", args.lag_ms, 0.0, 1000.0)? {
+            0.0 => Lag::None,
+            ms => Lag::First { tau_s: ms / 1e3 },
         },
-        None => Lag::None,
     };
     let bias = finite_in("bias-n", args.bias_n, -100.0, 100.0)?;
     let noise = finite_in("noise-n", args.noise_n, 0.0, 100.0)?;
@@ -92,9 +93,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|r| r.candidate.apply(&config));
         println!(
             "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({"report": report, "scenario": tuned})
-            )?
+            serde_json::to_string_pretty(&serde_json::json!({
+                "report": report,
+                "judged": {"from_trial": args.from_trial, "trials": args.trials},
+                "scenario": tuned,
+            }))?
         );
         return Ok(());
     }
@@ -136,8 +139,10 @@ fn line(what: &str, s: &Scored, from: usize) {
     // The fall by the fifth trial judged (or the last, of fewer).
     let k = e.len().clamp(1, 5) - 1;
     let fall = 100.0 * (1.0 - e[k] / e[0]);
+    // What it is ranked by: the worst of the five models.
+    let worst = s.worst_ratio.get(k).map_or(f64::NAN, |r| 100.0 * (1.0 - r));
     println!(
-        "{what:<20} true |f − fd| {:.3} N (trial {from}) → {:.3} N (trial {}), {fall:.0} % by trial {}; {}",
+        "{what:<20} true |f − fd| {:.3} N (trial {from}) → {:.3} N (trial {}), {fall:.0} % by trial {} ({worst:.0} % on the worst model); {}",
         e[0],
         e[e.len() - 1],
         from + e.len() - 1,

@@ -162,6 +162,35 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     // Undone, it may be applied again.
     assert!(get(a, &format!("/api/v1/sessions/{id}/tuning")).1["applied_at"].is_null());
     assert_eq!(post(a, &apply, &json!({})).0, 200);
+    // Tuning again now would identify the robot from trial 1 with the
+    // parameters applied since, which it did not run with: refused.
+    let now = format!("/api/v1/sessions/{id}/tuning");
+    let (status, refused) = post(a, &now, &json!({}));
+    assert_eq!(
+        (status, refused["error"]["code"].as_str()),
+        (409, Some("no_trial")),
+        "{refused}"
+    );
+    assert!(
+        refused["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("the parameters changed after trial 1 started"),
+        "{refused}"
+    );
+    // A list is no empty body; an archived session is not tuned.
+    assert_eq!(post(a, &now, &json!([])).0, 422);
+    let archive = json!({"status": "archived"});
+    assert_eq!(
+        crate::patch(a, &format!("/api/v1/sessions/{id}"), &archive).0,
+        200
+    );
+    let (status, archived) = post(a, &now, &json!({}));
+    assert_eq!(
+        (status, archived["error"]["code"].as_str()),
+        (409, Some("archived")),
+        "{archived}"
+    );
 }
 
 #[test]

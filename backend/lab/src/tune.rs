@@ -224,9 +224,11 @@ pub fn stage_one(config: &ScenarioConfig, model: &RobotModel) -> Vec<Candidate> 
 /// band inside the noise learns the noise, trial after trial.
 fn dead_band(config: &ScenarioConfig, model: &RobotModel) -> Option<f64> {
     let own = config.robustness.force_deadband_n;
+    // Up to the next 0.01 N: a noise identified again a little apart is
+    // no change to make.
     let noise = model
         .sensor
-        .map(|s| 2.5 * s.noise_n + s.drift_n)
+        .map(|s| ((2.5 * s.noise_n + s.drift_n) * 100.0 - 1e-9).ceil() / 100.0)
         .filter(|b| *b > own.unwrap_or(0.0));
     noise.or(own)
 }
@@ -254,7 +256,8 @@ pub fn stage_two(
     best: &Candidate,
     trials: usize,
 ) -> Vec<Candidate> {
-    let lead = model.delay_s + model.lag.time_constant_s();
+    // To the millisecond (the identification's own accuracy is 5 ms).
+    let lead = ((model.delay_s + model.lag.time_constant_s()) * 1e3).round() / 1e3;
     let leads = [None, (lead > 0.0).then_some(lead.min(1.0))];
     let band = dead_band(config, model);
     let decays: &[Option<f64>] = if repeats(config, trials) {

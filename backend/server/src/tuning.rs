@@ -389,15 +389,18 @@ pub async fn get_tuning(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<
 /// `tuning`), on the server's spare cores; the result in `GET …/tuning`.
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/tuning", params(("id" = i64, Path)),
     request_body(content = Option<Object>, description = "nothing, `null` or `{}`"),
-    responses((status = 202, description = "the tuner started; poll GET …/tuning", body = TuningOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+    responses((status = 202, description = "the tuner started; poll GET …/tuning", body = TuningOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, description = "a tuning runs (`tuning_running`), no completed trial run with the parameters as they are (`no_trial`), or the session is archived", body = ErrorBody)))]
 pub async fn start_tuning(
     State(state): AppRef,
     Path(id): Path<i64>,
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<(StatusCode, Json<TuningOut>)> {
-    let NoFields {} = optional_body(&headers, body)?;
+    let NoFields = optional_body(&headers, body)?;
     let session = state.storage.session(id).await?;
+    if session.status != silc_learner::SessionStatus::Active {
+        return Err(ApiError::conflict("archived", "the session is archived"));
+    }
     let trials = state.storage.trials(id).await?;
     let Some(trial) = trials
         .into_iter()
@@ -409,6 +412,22 @@ pub async fn start_tuning(
             "the tuner identifies the robot from a completed trial: run one first",
         ));
     };
+    // The robot is identified with the parameters its trial ran with,
+    // which are the session's only where none changed since it started.
+    if state
+        .storage
+        .last_parameter_change(id)
+        .await?
+        .is_some_and(|at| at > trial.started_at)
+    {
+        return Err(ApiError::conflict(
+            "no_trial",
+            format!(
+                "the parameters changed after trial {} started: the tuner identifies the robot from a trial run with the session's parameters as they are; run one first",
+                trial.number
+            ),
+        ));
+    }
     let mode = match session.config.tuning {
         Tuning::Auto => Tuning::Auto,
         _ => Tuning::Advise,
@@ -445,7 +464,7 @@ pub async fn apply_tuning(
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let NoFields {} = optional_body(&headers, body)?;
+    let NoFields = optional_body(&headers, body)?;
     let session = state.storage.session(id).await?;
     let nothing = |why: String| ApiError::conflict("nothing_to_apply", why);
     let t = state
@@ -518,10 +537,22 @@ fn at_path<'a>(doc: &'a Value, path: &str) -> &'a Value {
     path.split('.').fold(doc, |v, k| &v[k])
 }
 
-/// A body that must be empty, `null` or `{}`.
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct NoFields {}
+/// A body that must be empty, `null` or `{}` (an object without fields:
+/// not a list, nor anything else a field-less struct would take).
+#[derive(Debug, Default)]
+struct NoFields;
+
+impl<'de> serde::Deserialize<'de> for NoFields {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let fields = serde_json::Map::<String, Value>::deserialize(d)?;
+        match fields.keys().next() {
+            Some(k) => Err(serde::de::Error::custom(format!(
+                "unknown field `{k}`: this request takes no fields"
+            ))),
+            None => Ok(Self),
+        }
+    }
+}
 
 /// In `auto`, a trial waits for the tuning of the one before: refused
 /// while it runs.
