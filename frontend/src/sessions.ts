@@ -291,7 +291,9 @@ function renderParams(s: Session): void {
   const sc = s.scenario;
   const r = sc.robustness ?? {};
   const l = s.limits_in_force;
-  const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${v} ${unit}`);
+  // Four significant digits: a tuned value (a damping for a damping ratio) is no longer than that is meaningful.
+  const n = (v: number) => String(Number(v.toPrecision(4)));
+  const off = (v: number | null | undefined, unit: string) => (v == null ? "off" : `${n(v)} ${unit}`);
   // A simulated robot's own ceiling is no limit of a real one's kind.
   const sim = state.robot ? state.robot.simulated : state.robotSimulated;
   const lim = (v: number | null | undefined, unit: string) => (v == null ? "–" : sim && v >= 1000 ? "no limit (simulated)" : `${v} ${unit}`);
@@ -300,9 +302,9 @@ function renderParams(s: Session): void {
     // The link's reason in words, not only in a tooltip (a tablet has no hover).
     ["robot", state.robot ? `${state.robot.name} (${state.robot.kind}), ${linkView(state.robot).text}${state.robot.simulated ? "" : `: ${linkView(state.robot).title}`}` : "–"],
     ...armRows(state.robot),
-    ["λ", `${sc.learning_rate_m_n} m/N`],
-    ["impedance", sc.impedance ? `m ${sc.impedance.mass_kg} kg, c ${sc.impedance.damping_n_s_m} N·s/m, k ${sc.impedance.stiffness_n_m} N/m` : "–"],
-    ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}, in-trial feedback ${r.in_trial_feedback == null ? "off (1, the paper's)" : r.in_trial_feedback}, lead ${off(r.learning_lead_s, "s")}, tare ${off(r.force_tare_s, "s")}, gain decay after ${r.gain_decay_after_trials == null ? "off" : `${r.gain_decay_after_trials} trials`}`],
+    ["λ", `${n(sc.learning_rate_m_n)} m/N`],
+    ["impedance", sc.impedance ? `m ${n(sc.impedance.mass_kg)} kg, c ${n(sc.impedance.damping_n_s_m)} N·s/m, k ${n(sc.impedance.stiffness_n_m)} N/m` : "–"],
+    ["robustness", `Q-filter ${off(r.q_filter_m, "m")}, change per trial ${off(r.max_change_per_trial_m, "m")}, deadband ${off(r.force_deadband_n, "N")}, soft start ${off(r.soft_start_m, "m")}, in-trial feedback ${r.in_trial_feedback == null ? "1 (the paper's)" : n(r.in_trial_feedback)}, lead ${off(r.learning_lead_s, "s")}, tare ${off(r.force_tare_s, "s")}, gain decay after ${r.gain_decay_after_trials == null ? "off" : `${r.gain_decay_after_trials} trials`}`],
     ["limits in force", `force ${lim(l.force_n?.value, "N")}, speed ${lim(l.speed_m_s?.value, "m/s")}, reference step ${lim(l.reference_step_m?.value, "m")}, off the path ${lim(l.deviation_m?.value, "m")}, reference rate ${rate}`],
     ["accept below", `${s.accept_threshold_n} N`],
   ];

@@ -107,7 +107,7 @@ function showTuning(t: Tuning | null): void {
     return;
   }
   if (r.unchanged) {
-    summary.textContent = `Re-checked from trial ${t.trial}: ${describe(r)} As at trial ${r.unchanged.since_trial}, and the next trials go at paces judged then (${over(r)}): the parameters stay.`;
+    summary.textContent = `Re-checked after trial ${t.trial}: ${describe(r)} As at trial ${r.unchanged.since_trial}, and the next trials go at paces judged then (${over(r)}): the parameters stay.`;
     return;
   }
   const rec = r.recommended;
