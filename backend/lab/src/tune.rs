@@ -239,10 +239,7 @@ fn dead_band(config: &ScenarioConfig, model: &RobotModel) -> Option<f64> {
 /// one trial to the next, and a pace that rises trial by trial differs in
 /// each, which a decayed gain no longer follows.
 fn repeats(config: &ScenarioConfig, trials: usize) -> bool {
-    config
-        .speed
-        .planned()
-        .is_none_or(|p| (p.speed(1) - p.speed(trials.max(2))).abs() <= 1e-9)
+    paces_judged(config, 1, 1, 1..=trials.max(2))
 }
 
 /// The second stage's, around `best` of the first: λ half to twice it;

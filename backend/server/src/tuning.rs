@@ -28,9 +28,6 @@ use crate::state::{AppRef, AppState};
 /// since its last tuning (the robot's response may drift, the pace change).
 pub const RECHECK_EVERY: i64 = silc_lab::tune::RECHECK_EVERY as i64;
 
-/// Trials each candidate is judged over on the model.
-pub const TUNE_TRIALS: usize = silc_lab::tune::TRIALS;
-
 /// Who applies a tuning in `auto`.
 const TUNER: &str = "the tuner";
 
@@ -92,7 +89,7 @@ pub(crate) struct Begun {
 }
 
 /// What a settled tuning found (a report stored before reports said what
-/// they judged judged from trial 1).
+/// they judged is taken as judged from trial 1).
 fn last_of(t: &silc_storage::TuningRow) -> Option<(i64, silc_lab::tune::Last)> {
     let report: Value = serde_json::from_str(t.report.as_deref()?).ok()?;
     let response = serde_json::from_value(report["identified"]["response"].clone()).ok()?;
@@ -109,9 +106,10 @@ fn last_of(t: &silc_storage::TuningRow) -> Option<(i64, silc_lab::tune::Last)> {
     ))
 }
 
-/// What a report says the tuning judged: `TUNE_TRIALS` trials from `from`.
+/// What a report says the tuning judged: [`silc_lab::tune::TRIALS`]
+/// trials from `from`.
 fn judged(from: usize) -> Value {
-    serde_json::json!({"from_trial": from, "trials": TUNE_TRIALS})
+    serde_json::json!({"from_trial": from, "trials": silc_lab::tune::TRIALS})
 }
 
 /// Before a completed trial's end is stored (on its writer's thread):
@@ -318,7 +316,7 @@ fn tune_from(
     }
     let pool = crate::sweeps::low_priority_pool("tuner").map_err(|e| failed(&e))?;
     let tuned = pool
-        .install(|| silc_lab::tune::tune(&config, &observed.model, next, TUNE_TRIALS))
+        .install(|| silc_lab::tune::tune(&config, &observed.model, next, silc_lab::tune::TRIALS))
         .map_err(|e| failed(&e))?;
     let current = silc_lab::tune::current(&config);
     let changes = tuned
