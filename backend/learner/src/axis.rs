@@ -36,39 +36,36 @@ pub(crate) struct AxisState {
     pub(crate) last_learn: f64,
 }
 
-/// What one tick of the law needs, the same for every axis.
-pub(crate) struct Tick {
+/// What one tick of the law needs, the same for every axis: where it is,
+/// and the trial's [`Steady`] part (borrowed, not copied, every tick).
+pub(crate) struct Tick<'a> {
     /// Where on the profile the tick is: `s` (or the time since the start).
     pub(crate) index: f64,
     pub(crate) moving: bool,
     /// `max(|v|, v_min)`: the speed the filter and `ev/v` use.
     pub(crate) v_eff: f64,
-    pub(crate) dt: f64,
-    /// `λ` of this trial (the learning rate times its decay).
-    pub(crate) lambda: f64,
     /// The weight of `ev/v`: the decay, the in-trial feedback's share and
     /// the soft start.
     pub(crate) kick: f64,
-    /// The in-trial feedback's share of `e0f` in the reference.
-    pub(crate) share: f64,
-    /// The reference's first-order lag, per tick.
-    pub(crate) follow: f64,
-    /// With a phase lead: how many moving ticks behind the update goes.
-    pub(crate) lead: Option<usize>,
+    pub(crate) steady: &'a Steady,
 }
 
 /// What a tick takes from the configuration and the trial's gain, worked
 /// out once a trial (a division, a rounding) rather than every tick.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Steady {
-    dt: f64,
+    pub(crate) dt: f64,
     stop_speed: f64,
     min_speed: f64,
-    lambda: f64,
+    /// `λ` of this trial (the learning rate times its decay).
+    pub(crate) lambda: f64,
     gain_share: f64,
-    share: f64,
-    follow: f64,
-    lead: Option<usize>,
+    /// The in-trial feedback's share of `e0f` in the reference.
+    pub(crate) share: f64,
+    /// The reference's first-order lag, per tick.
+    pub(crate) follow: f64,
+    /// With a phase lead: how many moving ticks behind the update goes.
+    pub(crate) lead: Option<usize>,
 }
 
 impl Steady {
@@ -90,10 +87,10 @@ impl Steady {
     }
 }
 
-impl Tick {
+impl<'a> Tick<'a> {
     #[inline]
     pub(crate) fn new(
-        steady: &Steady,
+        steady: &'a Steady,
         robust: &crate::Robustness,
         speed_m_s: f64,
         index: f64,
@@ -103,12 +100,8 @@ impl Tick {
             index,
             moving: speed_m_s.abs() >= steady.stop_speed,
             v_eff: speed_m_s.abs().max(steady.min_speed),
-            dt: steady.dt,
-            lambda: steady.lambda,
             kick: steady.gain_share * robust.start_weight(travelled_m),
-            share: steady.share,
-            follow: steady.follow,
-            lead: steady.lead,
+            steady,
         }
     }
 }
@@ -138,9 +131,9 @@ impl AxisState {
         let (learn, kick) = if quiet {
             (0.0, 0.0)
         } else {
-            (-tick.lambda * ef, tick.kick * ev / tick.v_eff)
+            (-tick.steady.lambda * ef, tick.kick * ev / tick.v_eff)
         };
-        if tick.lead.is_some() {
+        if tick.steady.lead.is_some() {
             // The learning term goes behind the robot (in `write`, once
             // this tick's point is written).
             self.last_learn = learn;
@@ -165,28 +158,37 @@ impl AxisState {
         // The lag: x̂d depends on ef, which depends on where the robot is,
         // which is x̂d. In continuous time the robot's dynamics resolve that
         // loop; at a tick rate it needs λ·ke < 2τ/dt + 1 to stay stable.
-        let share = tick.share;
-        let smoothed = self.smoothed.get_or_insert_with(|| {
-            // The first tick: the reference starts where the robot is.
-            let at = self.previous.at(tick.index);
-            self.limiter.start_at(at + share * self.filter.y);
-            at
-        });
-        *smoothed += tick.follow * (*xd_hat - *smoothed);
-        let reference = share * self.filter.y + *smoothed;
+        let share = tick.steady.share;
+        let last = match self.smoothed {
+            Some(last) => last,
+            None => self.start_smoothed(tick, share),
+        };
+        let smoothed = last + tick.steady.follow * (*xd_hat - last);
+        self.smoothed = Some(smoothed);
+        let reference = share * self.filter.y + smoothed;
         let Some(limit) = &cfg.reference_rate else {
             return reference;
         };
-        let (commanded, held_back) = self.limiter.step(limit, reference, tick.dt);
+        let (commanded, held_back) = self.limiter.step(limit, reference, tick.steady.dt);
         if held_back {
             // Learn the learned part actually commanded, and follow on from it.
             let learned = commanded - share * self.filter.y;
-            *smoothed = learned;
+            self.smoothed = Some(learned);
             if tick.moving {
                 *xd_hat = robust.bound(start, learned);
             }
         }
         commanded
+    }
+
+    /// The trial's first tick: the reference starts where the robot is.
+    #[cold]
+    #[inline(never)]
+    fn start_smoothed(&mut self, tick: &Tick, share: f64) -> f64 {
+        let at = self.previous.at(tick.index);
+        self.limiter.start_at(at + share * self.filter.y);
+        self.smoothed = Some(at);
+        at
     }
 
     /// Writes `x̂d_j` at this tick's point (the segment from the last one,
@@ -213,7 +215,7 @@ impl AxisState {
         }
         self.last_point = Some((index, xd_hat));
         self.held = Some(xd_hat);
-        if let Some(lead) = tick.lead {
+        if let Some(lead) = tick.steady.lead {
             self.behind.push_back((index, xd_hat));
             if self.behind.len() > lead
                 && let Some(point) = self.behind.pop_front()

@@ -287,15 +287,16 @@ impl Profile {
         }
         let last = self.values.len() - 1;
         let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
-        // Fast path (most ticks): both ends inside one uniform cell, away
-        // from its nodes (in integers where the cell's index is exact).
-        let (x_lo, x_hi) = (lo * self.inv_cell, hi * self.inv_cell);
-        if x_lo >= 0.0 && x_hi < 9_007_199_254_740_992.0 {
+        // Fast path (most ticks): both ends strictly between the nodes of
+        // one uniform cell. The cell is a guess (`s / cell` rounds); the
+        // test against the nodes' own `s` is exact, so a guess off by one
+        // only sends the segment to the slow path.
+        let x_lo = lo * self.inv_cell;
+        if (0.0..9_007_199_254_740_992.0).contains(&x_lo) {
             let cell = x_lo as i64;
-            if x_hi as i64 == cell
-                && (cell as usize) + 2 < last + 1
-                && x_lo > cell as f64
-                && x_hi > cell as f64
+            if (cell as usize) < last
+                && self.grid.node_s(cell as usize) < lo
+                && hi < self.grid.node_s(cell as usize + 1)
             {
                 return 0..0;
             }
@@ -303,32 +304,44 @@ impl Profile {
         self.nodes_crossed(s0, s1)
     }
 
-    /// [`segment_nodes`](Self::segment_nodes) past its fast path.
+    /// [`segment_nodes`](Self::segment_nodes) past its fast path. The
+    /// nodes inside are consecutive (the nodes' `s` never decrease): the
+    /// run is found from the cells of both ends, each corrected for the
+    /// rounding, not by walking the nodes between them.
     #[inline(never)]
     fn nodes_crossed(&self, s0: f64, s1: f64) -> std::ops::Range<usize> {
-        let last = self.values.len() - 1;
-        let (lo, hi) = if s0 < s1 { (s0, s1) } else { (s1, s0) };
-        let x_lo = lo * self.inv_cell;
+        let n = self.values.len();
+        let forward = s0 < s1;
+        let (lo, hi) = if forward { (s0, s1) } else { (s1, s0) };
         let inside = |i: usize| {
             let si = self.grid.node_s(i);
-            if s0 < s1 {
+            if forward {
                 si > lo && si <= hi
             } else {
                 si >= lo && si < hi
             }
         };
-        // The nodes inside are consecutive: from the first at or after the
-        // cell of `lo` that is, up to the first after it that is not.
-        let mut first = (floor(x_lo).max(0.0) as i64 as usize).min(last);
-        while first <= last && !inside(first) {
-            if self.grid.node_s(first) > hi {
+        let cell_of = |s: f64| (floor(s * self.inv_cell).max(0.0) as i64 as usize).min(n - 1);
+        let mut first = cell_of(lo);
+        while !inside(first) {
+            if first + 1 == n || self.grid.node_s(first) > hi {
                 return 0..0;
             }
             first += 1;
         }
-        let mut end = first;
-        while end <= last && inside(end) {
-            end += 1;
+        // `s / cell` and `i·cell` round once each, so the guess is at most
+        // a node off: two steps either way reach the end (fixed steps, not
+        // a loop to the end, which the compiler unrolls into a search).
+        let mut end = (cell_of(hi) + 1).max(first + 1);
+        for _ in 0..2 {
+            if end > first + 1 && !inside(end - 1) {
+                end -= 1;
+            }
+        }
+        for _ in 0..2 {
+            if end < n && inside(end) {
+                end += 1;
+            }
         }
         first..end
     }
@@ -424,6 +437,40 @@ mod tests {
         p.write_segment((0.0, 0.0), (0.1, 1.0), |i| seen.push(i));
         p.write_segment((0.1, 1.0), (0.2, 2.0), |i| seen.push(i));
         assert_eq!(seen, vec![1, 2]);
+    }
+
+    /// The nodes a segment writes are exactly those its definition names
+    /// (every node tested), for segments short and long, either way, on
+    /// and off the nodes, past the ends, on grids with a short last cell.
+    #[test]
+    fn segment_nodes_are_the_nodes_inside_the_segment() {
+        use proptest::prelude::*;
+        let segment = (
+            1.0f64..7.0,
+            1e-3f64..0.2,
+            -0.5f64..7.5,
+            -2.0f64..2.0,
+            0u8..3,
+        );
+        proptest!(ProptestConfig::with_cases(4000), |((length, cell, s0, ds, snap) in segment)| {
+            let p = Profile::constant(grid(length, cell), 0.0);
+            let g = p.grid();
+            // Ends on a node (the rounding's edge cases) a third of the time.
+            let on_node = |s: f64| (s / cell).round() * cell;
+            let (s0, s1) = match snap {
+                0 => (s0, s0 + ds),
+                1 => (on_node(s0), s0 + ds),
+                _ => (s0, on_node(s0 + ds)),
+            };
+            let want: Vec<usize> = (0..g.nodes())
+                .filter(|&i| {
+                    let si = g.node_s(i);
+                    if s0 < s1 { si > s0 && si <= s1 } else { si >= s1 && si < s0 }
+                })
+                .collect();
+            let got: Vec<usize> = p.segment_nodes(s0, s1).collect();
+            prop_assert_eq!(got, want, "{} → {} on {} / {}", s0, s1, length, cell);
+        });
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use crate::axis::{AxisState, Steady, Tick};
 use crate::config::{Indexing, LearnerConfig, MAX_AXES};
 use crate::error::LearnerError;
-use crate::filter::{CachedCoefficients, SecondOrder};
+use crate::filter::{Coefficients, SecondOrder};
 use crate::grid::Profile;
 use crate::metrics::{ErrorStats, TrialMetrics, norm};
 use crate::robust::RateLimiter;
@@ -65,8 +65,10 @@ pub struct Learner {
     /// What every tick of this trial takes from the configuration.
     steady: Steady,
     /// The force filter's coefficients at the speed `v_eff` of the last
-    /// tick (the same for every axis).
-    coefficients: CachedCoefficients,
+    /// tick (the same for every axis). The impedance and the period are
+    /// the configuration's, fixed for the learner's life: the speed is the
+    /// key.
+    coefficients: Option<(f64, Coefficients)>,
 }
 
 impl Learner {
@@ -140,7 +142,7 @@ impl Learner {
             bias: None,
             trials_learned: 0,
             steady: Steady::new(&config, 1.0),
-            coefficients: CachedCoefficients::default(),
+            coefficients: None,
             config,
         })
     }
@@ -287,7 +289,9 @@ impl Learner {
         sample: &Sample<'_>,
         force_error: Option<&[f64]>,
     ) -> Result<&[f64], LearnerError> {
-        self.check::<N>(sample)?;
+        if !self.takes::<N>(sample) {
+            return Err(self.refusal(sample));
+        }
         let cfg = &self.config;
         let moving = sample.speed_m_s.abs() >= cfg.stop_speed_m_s;
         if moving && cfg.indexing == Indexing::Space {
@@ -308,8 +312,11 @@ impl Learner {
             self.index_of(sample.s_m, sample.t_s),
             self.travelled_m,
         );
+        let c = match self.coefficients {
+            Some((v, c)) if v == tick.v_eff => c,
+            _ => coefficients_at(&mut self.coefficients, &self.config, tick.v_eff),
+        };
         let cfg = &self.config;
-        let c = self.coefficients.get(&cfg.impedance, tick.v_eff, tick.dt);
         let robust = &cfg.robustness;
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
@@ -395,15 +402,16 @@ impl Learner {
         taring
     }
 
-    /// Refuses a sample outside a trial, of the wrong axes, with a value
-    /// that is not finite or a time running backwards: one test of all of
-    /// it each tick, the error worked out only for a sample refused.
+    /// Whether the learner takes `sample`: in a trial, of the
+    /// configuration's axes, every value finite, the time not running
+    /// backwards. One test of all of it each tick; why a sample is refused
+    /// is worked out only for one refused ([`refusal`](Self::refusal)).
     #[inline]
-    fn check<const N: usize>(&self, sample: &Sample<'_>) -> Result<(), LearnerError> {
+    fn takes<const N: usize>(&self, sample: &Sample<'_>) -> bool {
         let finite = |values: &[f64]| {
             <&[f64; N]>::try_from(values).is_ok_and(|v| v.iter().all(|x| x.is_finite()))
         };
-        if self.in_trial
+        self.in_trial
             && sample.t_s.is_finite()
             && sample.s_m.is_finite()
             && sample.speed_m_s.is_finite()
@@ -411,14 +419,9 @@ impl Learner {
             && finite(sample.velocity_m_s)
             && finite(sample.force_n)
             && sample.t_s >= self.last_t
-        {
-            Ok(())
-        } else {
-            Err(self.refusal(sample))
-        }
     }
 
-    /// Why [`check`](Self::check) refuses `sample`: the first of its faults.
+    /// Why [`takes`](Self::takes) refuses `sample`: the first of its faults.
     #[cold]
     #[inline(never)]
     fn refusal(&self, sample: &Sample<'_>) -> LearnerError {
@@ -565,6 +568,20 @@ impl Learner {
 #[cfg(test)]
 #[path = "learner_tests.rs"]
 mod tests;
+
+/// The force filter's coefficients at `v_eff`, kept in `cache` for the
+/// ticks after (out of the tick's line: at a steady speed it is seldom
+/// called).
+#[inline(never)]
+fn coefficients_at(
+    cache: &mut Option<(f64, Coefficients)>,
+    cfg: &LearnerConfig,
+    v_eff: f64,
+) -> Coefficients {
+    let c = Coefficients::new(&cfg.impedance, v_eff, cfg.control_period_s);
+    *cache = Some((v_eff, c));
+    c
+}
 
 /// `values`, one per axis, as the array of the `N` axes they are.
 #[inline]
