@@ -492,6 +492,12 @@ fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
         err.contains("tuner: from trial 2: 2") && err.contains("ms late"),
         "{err}"
     );
+    // Its robot realises the impedance it is told.
+    assert!(
+        err.contains("tuner: it realises a stiffness of")
+            && err.contains("within 20 % of the session's, which is kept"),
+        "{err}"
+    );
     assert!(err.contains("tuner: applied from trial 3 on"), "{err}");
     assert!(
         err.contains("tuner: trial 5: the robot responds as before: nothing to tune"),

@@ -34,6 +34,17 @@ export interface TunedResponse {
   delay_s: number; explained: number; residual_m: number; samples: number;
   lag: { order: "none" | "first" | "second"; tau_s?: number; tau1_s?: number; tau2_s?: number };
 }
+/** The impedance a robot showed in a trial, against the session's, or why the trial cannot tell. */
+export type RealisedImpedance =
+  | {
+      status: "identified";
+      impedance: { mass_kg: number; damping_n_s_m: number; stiffness_n_m: number };
+      stiffness_scale: number; damping_scale: number; mass_scale: number;
+      shape_told: boolean; explained: number; residual_m: number;
+      /** Off the session's by more than 20 % in one of m, c, k: the tuner models the robot with it. */
+      material: boolean;
+    }
+  | { status: "not_identified"; reason: string };
 /** Parameters the tuner tried, with the true force error per trial on the model. */
 export interface Scored { candidate: Record<string, number | null>; true_error_n: number[]; safe: boolean; why_not?: string | null }
 /** A ready tuning's report (an object in the document). */
@@ -46,6 +57,8 @@ export interface TuningReport {
     bias_note: string;
     /** The impedance law the robot realises: against the force error (eq. 10) or the measured force (the bridge's). */
     law?: "force_error" | "force";
+    /** The impedance the robot realises (absent in a report stored before it was identified). */
+    impedance?: RealisedImpedance;
   };
   trace: { t_s: number[]; measured_m: number[]; modelled_m: number[] };
   current?: Scored; recommended: Scored | null; candidates?: number;

@@ -5,7 +5,7 @@
 // applies by itself (auto) or stays off.
 
 import uPlot from "uplot";
-import { api, type Tuning, type TuningReport } from "./api";
+import { api, type RealisedImpedance, type Tuning, type TuningReport } from "./api";
 import { $, say, showError, state } from "./state";
 
 let plot: uPlot | null = null;
@@ -41,7 +41,19 @@ function describe(r: TuningReport): string {
   const resp = r.identified.response;
   const lag = resp.lag.order === "none" ? "no lag" : resp.lag.order === "first" ? `a ${ms(resp.lag.tau_s)} lag` : `a ${ms((resp.lag.tau1_s ?? 0) + (resp.lag.tau2_s ?? 0))} second-order lag`;
   const law = r.identified.law === "force" ? " Its impedance gives way to the measured force (not the force error)." : "";
-  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N.${law}`;
+  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N.${law}${impedance(r.identified.impedance)}`;
+}
+
+/** The impedance the robot realises, in words: against the session's, as the tuner models it. */
+function impedance(z: RealisedImpedance | undefined): string {
+  if (!z) return "";
+  if (z.status === "not_identified") return ` Its impedance: ${z.reason}.`;
+  const times = (s: number) => `${s.toFixed(2)}×`;
+  const k = `stiffness of ${Number(z.impedance.stiffness_n_m.toPrecision(3))} N/m, ${times(z.stiffness_scale)} the session's`;
+  const shape = z.shape_told
+    ? `, ${times(z.damping_scale)} its damping and ${times(z.mass_scale)} its mass`
+    : " (its mass and damping cannot be told: the session's are assumed)";
+  return ` It realises a ${k}${shape}; ${z.material ? "the tuner models the robot with it" : "within 20 % of the session's, which the tuner keeps"}.`;
 }
 
 /** The trials a tuning judged its candidates over, each at its planned pace. */

@@ -79,6 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             drift_n: 0.0,
             lowpass_hz: None,
         }),
+        impedance: None,
     };
     eprintln!(
         "tuning on the robot's model: 30 to 60 candidates, each on five models, trials {} to {} each…",

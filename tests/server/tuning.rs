@@ -83,6 +83,13 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     };
     let tau = 2.0 / (std::f64::consts::TAU * 8.0);
     assert!((lag / tau - 1.0).abs() <= 0.2, "{r}");
+    // The simulated robot realises the impedance it is told: found so,
+    // and the tuner keeps the session's.
+    let z = &t["report"]["identified"]["impedance"];
+    assert_eq!(z["status"], "identified", "{z}");
+    let k = z["stiffness_scale"].as_f64().unwrap();
+    assert!((k - 1.0).abs() <= 0.2, "{z}");
+    assert_eq!(z["material"], false, "{z}");
     let trace = &t["report"]["trace"];
     let n = trace["t_s"].as_array().unwrap().len();
     assert!(

@@ -101,6 +101,27 @@ pub fn identify_response(
     reference: &[f64],
     position: &[f64],
 ) -> Result<Response, NotIdentifiable> {
+    let response = fit_response(dt_s, reference, position)?;
+    if response.explained < MIN_EXPLAINED {
+        return Err(NotIdentifiable::PoorFit {
+            explained: response.explained * 100.0,
+            needed: MIN_EXPLAINED * 100.0,
+        });
+    }
+    Ok(response)
+}
+
+/// [`identify_response`]'s best fit, however little it explains (a first
+/// guess to improve on: the trial's impedance taken off, then fitted
+/// again).
+///
+/// # Errors
+/// As [`identify_response`], but a poor fit.
+pub fn fit_response(
+    dt_s: f64,
+    reference: &[f64],
+    position: &[f64],
+) -> Result<Response, NotIdentifiable> {
     if reference.len() != position.len() {
         return Err(NotIdentifiable::Lengths(reference.len(), position.len()));
     }
@@ -159,12 +180,6 @@ pub fn identify_response(
         .sum::<f64>()
         .max(f64::MIN_POSITIVE);
     let explained = (1.0 - chosen.sse / total).clamp(0.0, 1.0);
-    if explained < MIN_EXPLAINED {
-        return Err(NotIdentifiable::PoorFit {
-            explained: explained * 100.0,
-            needed: MIN_EXPLAINED * 100.0,
-        });
-    }
     Ok(Response {
         delay_s: chosen.d as f64 * dt_s,
         lag: chosen.lag,

@@ -6,8 +6,10 @@
 //! - [`model`]: the session and its variants;
 //! - [`estimate`]: the environment `ke(s)`, `x0(s)` from a session's trials;
 //! - [`identify`]: how a robot realises its reference (delay, lag) and its
-//!   force sensor at rest (bias, noise, drift); [`tune`]: the learner's
-//!   parameters for the robot so identified;
+//!   force sensor at rest (bias, noise, drift); [`observe`], [`realised`]:
+//!   the same from a trial as it ran, with the impedance the robot
+//!   realises; [`tune`]: the learner's parameters for the robot so
+//!   identified;
 //! - [`cpu`], [`gpu`]: the two paths, which compute the same thing;
 //! - [`sweep`]: a sweep's variants, its heat map and its recommendation.
 
@@ -19,6 +21,7 @@ pub mod lanes;
 pub mod model;
 pub mod observe;
 pub mod outcome;
+pub mod realised;
 pub mod rng;
 pub mod sweep;
 mod trial;

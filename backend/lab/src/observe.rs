@@ -6,17 +6,18 @@
 //! (eq. 10, the session's target impedance). That part of the motion is
 //! worked out from the measured force and taken off the position; what is
 //! left is how the robot realises its reference (the loop's delay, its
-//! position controller's lag), fitted as [`identify_response`] does. The
+//! position controller's lag), fitted as [`identify_response`](crate::identify::identify_response) does. The
 //! force sensor's noise is read from the force's tick-to-tick change
 //! (robust to the contact's slower force); its bias cannot be told in a
 //! trial (there is no moment at rest and out of contact the data can
 //! vouch for), so it is left unknown.
 
 use serde::Serialize;
-use silc_learner::{TeachingSession, TrialSample};
-use silc_sim::robot::ClosedLoopRobot;
+use silc_learner::{Impedance, TeachingSession, TrialSample};
 
-use crate::identify::{NotIdentifiable, Response, Sensor, identify_response, predict};
+use crate::identify::{MIN_EXPLAINED, NotIdentifiable, Response, Sensor, fit_response, predict};
+pub use crate::realised::Law;
+use crate::realised::{Told, give, identify_impedance, pushed};
 use crate::tune::RobotModel;
 
 /// The most points of the measured and modelled traces kept for a plot.
@@ -29,66 +30,33 @@ pub struct Observed {
     pub response: Response,
     /// The impedance law it realises.
     pub law: Law,
+    /// The impedance it realises (its `m, c, k`), or why the trial
+    /// cannot tell.
+    pub impedance: Told,
     /// The force sensor's noise (N, a standard deviation).
     pub noise_n: f64,
     /// The model the tuner is given: the response, the sensor's noise
-    /// (its bias unknown, taken as none).
+    /// (its bias unknown, taken as none), the impedance where it is not
+    /// the commanded one.
     pub model: RobotModel,
     /// The position along the first normal as measured and as the model
     /// gives it, at up to [`TRACE_POINTS`] instants.
     pub trace: Trace,
 }
 
-/// What a robot's target impedance gives way to: eq. (10)'s force error
-/// `m·ë + v·c·ė + k·e = −(f − fd)`, as silc's simulated robots realise
-/// it, or the measured force `… = −f`, as the bridge's protocol asks of a
-/// driver (which is not told `fd`). The two differ by `fd/k` and the
-/// transient of `fd`'s change; the learner learns either, and the
-/// identification takes the one the robot shows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Law {
-    ForceError,
-    Force,
-}
+/// The most times the response and the impedance are fitted in turn.
+const ALTERNATIONS: usize = 4;
 
-/// The impedance's give `e` under the measured force at each sample, by
-/// `law`: what is taken off the position to leave what the reference
-/// made of it. It starts where the robot was: at rest, settled under the
-/// first tick's force (a robot that settled in contact before the trial,
-/// as a bridge robot does) or on its reference (as the simulator puts it),
-/// whichever the first tick's position is nearer.
-fn give(
-    session: &TeachingSession,
-    samples: &[TrialSample],
-    dt: f64,
-    law: Law,
-) -> Result<Vec<f64>, NotIdentifiable> {
-    let fd = session
-        .desired_force_n
-        .first()
-        .filter(|_| law == Law::ForceError);
-    let pushed = |s: &TrialSample| s.force_n[0] - fd.map_or(0.0, |f| f.eval(s.s_m));
-    let mut give = ClosedLoopRobot::new(session.impedance, true, 1);
-    give.reset([0.0]);
-    // Settled under the first force by this law, or on its reference:
-    // whichever is nearer what the first tick showed.
-    let first = &samples[0];
-    let shown = first.position_m[0] - first.reference_m[0];
-    let settled = -pushed(first) / session.impedance.stiffness_n_m;
-    if (shown - settled).abs() < shown.abs() {
-        give.settle_at(0, settled);
-    }
-    let mut gave = Vec::with_capacity(samples.len());
-    for (k, s) in samples.iter().enumerate() {
-        gave.push(give.position(0));
-        let error = pushed(s);
-        if !error.is_finite() {
-            return Err(NotIdentifiable::NotFinite(k));
-        }
-        give.step(&[0.0], &[error], s.speed_m_s, session.min_speed_m_s, dt);
-    }
-    Ok(gave)
+/// Whether the impedance moved less than 2 % (each of `m, c, k`) between
+/// two turns of the fit.
+fn settled(a: &Impedance, b: &Impedance) -> bool {
+    [
+        a.mass_kg / b.mass_kg,
+        a.damping_n_s_m / b.damping_n_s_m,
+        a.stiffness_n_m / b.stiffness_n_m,
+    ]
+    .iter()
+    .all(|r| (r - 1.0).abs() < 0.02)
 }
 
 /// The position measured and modelled, for a plot.
@@ -102,7 +70,7 @@ pub struct Trace {
 /// Identifies the robot that ran `samples` (a trial of `session`).
 ///
 /// # Errors
-/// What [`identify_response`] refuses (too short, too little excitation, a
+/// What [`identify_response`](crate::identify::identify_response) refuses (too short, too little excitation, a
 /// poor fit, a value not finite), and samples not one tick apart.
 pub fn identify_trial(
     session: &TeachingSession,
@@ -117,27 +85,80 @@ pub fn identify_trial(
     }
     let reference: Vec<f64> = samples.iter().map(|s| s.reference_m[0]).collect();
     // The give taken off the position, and what is left.
-    let fit = |law: Law| -> Result<(Response, Vec<f64>, Vec<f64>), NotIdentifiable> {
-        let gave = give(session, samples, dt, law)?;
+    // The motion less the give of `impedance` under the force, by `law`,
+    // and the response fitted to it (however poorly).
+    let force_error =
+        pushed(session, samples, Law::ForceError).map_err(NotIdentifiable::NotFinite)?;
+    let force = pushed(session, samples, Law::Force).map_err(NotIdentifiable::NotFinite)?;
+    let pushed_by = |law: Law| match law {
+        Law::ForceError => &force_error,
+        Law::Force => &force,
+    };
+    let fit = |law: Law, impedance| -> Result<(Response, Vec<f64>, Vec<f64>), NotIdentifiable> {
+        let gave = give(session, impedance, samples, pushed_by(law), dt);
         let free: Vec<f64> = samples
             .iter()
             .zip(&gave)
             .map(|(s, e)| s.position_m[0] - e)
             .collect();
-        Ok((identify_response(dt, &reference, &free)?, gave, free))
+        Ok((fit_response(dt, &reference, &free)?, gave, free))
     };
+    let commanded = session.impedance;
     // The law the robot realises is the one that explains its motion
     // better; eq. (10)'s where they explain it alike (fd = 0).
-    let (law, (response, gave, free)) = match (fit(Law::ForceError), fit(Law::Force)) {
-        (Ok(a), Ok(b)) if b.0.explained > a.0.explained => (Law::Force, b),
-        (Ok(a), _) => (Law::ForceError, a),
-        (Err(_), Ok(b)) => (Law::Force, b),
-        (Err(e), Err(_)) => return Err(e),
+    let (law, (response, gave, free)) =
+        match (fit(Law::ForceError, commanded), fit(Law::Force, commanded)) {
+            (Ok(a), Ok(b)) if b.0.explained > a.0.explained => (Law::Force, b),
+            (Ok(a), _) => (Law::ForceError, a),
+            (Err(_), Ok(b)) => (Law::Force, b),
+            (Err(e), Err(_)) => return Err(e),
+        };
+    // What the reference does not explain of the motion is the give: the
+    // impedance the robot realises. Where it is not the commanded one, the
+    // response is fitted again on the motion less the give it showed.
+    // The two are fitted in turn until the impedance settles (or comes
+    // back within reach of the commanded one).
+    let left_by = |response: &Response| -> Vec<f64> {
+        let modelled = predict(dt, &reference, response);
+        samples
+            .iter()
+            .zip(&modelled)
+            .map(|(s, m)| s.position_m[0] - m)
+            .collect()
     };
+    let mut impedance =
+        identify_impedance(session, samples, pushed_by(law), dt, &left_by(&response));
+    let commanded_fit = (response, gave, free);
+    let (mut response, mut gave, mut free) = commanded_fit.clone();
+    let mut realised = None;
+    for _ in 0..ALTERNATIONS {
+        let now = match &impedance {
+            Told::Identified(r) if r.material => r.impedance,
+            _ => {
+                // Back within reach of the commanded one: its fit stands.
+                (response, gave, free) = commanded_fit;
+                realised = None;
+                break;
+            }
+        };
+        if realised.is_some_and(|was: Impedance| settled(&was, &now)) {
+            break;
+        }
+        realised = Some(now);
+        (response, gave, free) = fit(law, now)?;
+        impedance = identify_impedance(session, samples, pushed_by(law), dt, &left_by(&response));
+    }
+    if response.explained < MIN_EXPLAINED {
+        return Err(NotIdentifiable::PoorFit {
+            explained: response.explained * 100.0,
+            needed: MIN_EXPLAINED * 100.0,
+        });
+    }
     let (noise_n, lowpass_hz) = tick_noise(samples, dt);
     let model = RobotModel {
         delay_s: response.delay_s,
         lag: response.lag,
+        impedance: realised,
         sensor: Some(Sensor {
             bias_n: 0.0,
             noise_n,
@@ -152,6 +173,7 @@ pub fn identify_trial(
     Ok(Observed {
         response,
         law,
+        impedance,
         noise_n,
         model,
         trace: Trace {
@@ -286,7 +308,26 @@ mod tests {
         tau_s: f64,
         lowpass_hz: Option<f64>,
     ) -> (TeachingSession, Vec<TrialSample>) {
+        first_trial_of(preset, delay_s, tau_s, lowpass_hz, [1.0; 3])
+    }
+
+    /// [`first_trial_behind`] on a robot that realises the commanded
+    /// impedance's `m, c, k` times `scales`.
+    fn first_trial_of(
+        preset: &str,
+        delay_s: f64,
+        tau_s: f64,
+        lowpass_hz: Option<f64>,
+        [sm, sc, sk]: [f64; 3],
+    ) -> (TeachingSession, Vec<TrialSample>) {
         let mut c = silc_sim::built_in(preset).unwrap();
+        if [sm, sc, sk] != [1.0; 3] {
+            c.robot_impedance = Some(silc_learner::Impedance {
+                mass_kg: c.impedance.mass_kg * sm,
+                damping_n_s_m: c.impedance.damping_n_s_m * sc,
+                stiffness_n_m: c.impedance.stiffness_n_m * sk,
+            });
+        }
         c.realism.force_lowpass_hz = lowpass_hz;
         c.realism.latency_s = delay_s;
         c.realism.controller_bandwidth_hz = Some(2.0 / tau_s / std::f64::consts::TAU);
@@ -342,6 +383,69 @@ mod tests {
                     hi - lo
                 );
             }
+        }
+    }
+
+    /// A robot that realises another impedance than the session commands
+    /// (its `m, c, k` scaled): the stiffness is recovered within 20 % on
+    /// both presets, the mass and the damping within 20 % on the surface
+    /// (on the person's soft session they move the robot little: within a
+    /// half), the response as well as on a robot that realises what it is
+    /// told on the surface, and the tuner's model given the impedance
+    /// where it is not the commanded one.
+    #[test]
+    fn the_impedance_a_robot_realises_is_identified() {
+        let cases: [(&str, [f64; 3]); 7] = [
+            ("teach-one-obstacle", [1.0, 1.0, 1.0]),
+            ("teach-one-obstacle", [1.0, 1.0, 2.0]),
+            ("teach-one-obstacle", [1.0, 1.0, 0.5]),
+            ("teach-one-obstacle", [2.0, 2.0, 2.0]),
+            ("teach-one-obstacle", [1.0, 3.0, 1.0]),
+            ("surface-fd1", [1.0, 1.0, 0.5]),
+            ("surface-fd1", [2.0, 2.0, 2.0]),
+        ];
+        for (preset, [sm, sc, sk]) in cases {
+            let (session, samples) = first_trial_of(preset, 0.04, 0.03, None, [sm, sc, sk]);
+            let o = identify_trial(&session, &samples).unwrap();
+            let what = format!("{preset} at {sm}, {sc}, {sk}: {:?}", o.impedance);
+            let Told::Identified(r) = o.impedance else {
+                panic!("{what}");
+            };
+            let near = |got: f64, want: f64, within: f64| (got / want - 1.0).abs() <= within;
+            assert!(near(r.stiffness_scale, sk, 0.2), "{what}");
+            let within = if preset == "surface-fd1" { 0.2 } else { 0.5 };
+            assert!(near(r.damping_scale, sc, within), "{what}");
+            assert!(near(r.mass_scale, sm, within), "{what}");
+            assert_eq!(o.model.impedance.is_some(), r.material, "{what}");
+            assert_eq!(r.material, [sm, sc, sk] != [1.0; 3], "{what}");
+            // On the surface the response is told as well as on a robot
+            // that realises the commanded impedance. On the person's soft
+            // session a stiffer robot gives way less, and the fit trades
+            // the delay against the lag: the sum within a third.
+            let (delay, lag) = (o.response.delay_s, o.response.lag.time_constant_s());
+            if preset == "surface-fd1" {
+                assert!((delay - 0.04).abs() <= 0.005, "{what}: {:?}", o.response);
+                assert!(near(lag, 0.03, 0.2), "{what}: {:?}", o.response);
+            } else {
+                assert!(near(delay + lag, 0.07, 0.34), "{what}: {:?}", o.response);
+            }
+        }
+    }
+
+    /// Motion the force does not explain (here: a wobble unrelated to it)
+    /// tells no impedance, and says why.
+    #[test]
+    fn motion_the_force_does_not_explain_tells_no_impedance() {
+        let (session, samples) = first_trial("surface-fd1", 0.04, 0.03);
+        let force = pushed(&session, &samples, Law::ForceError).unwrap();
+        let wobble: Vec<f64> = (0..samples.len())
+            .map(|k| 1e-3 * (k as f64 * 0.37).sin())
+            .collect();
+        match identify_impedance(&session, &samples, &force, 1e-3, &wobble) {
+            Told::NotIdentified { reason } => {
+                assert!(reason.contains("too little to tell"), "{reason}")
+            }
+            other => panic!("{other:?}"),
         }
     }
 

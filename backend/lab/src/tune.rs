@@ -29,6 +29,10 @@ pub struct RobotModel {
     pub lag: Lag,
     /// The force sensor at rest, where it was read.
     pub sensor: Option<Sensor>,
+    /// The impedance the robot realises where it is not the commanded
+    /// one (identified from a trial); `None`: the commanded.
+    #[serde(default)]
+    pub impedance: Option<silc_learner::Impedance>,
 }
 
 impl RobotModel {
@@ -439,6 +443,7 @@ fn score(
     for (k, &(delay, lag)) in MODEL_ERRORS.iter().enumerate() {
         let mut c = candidate.apply(config);
         c.realism = model.realism(&config.realism, delay, lag);
+        c.robot_impedance = model.impedance.or(c.robot_impedance);
         if let Some(s) = model.sensor {
             c.force_noise_n = s.white_noise_n(c.rate_hz);
         }
@@ -592,6 +597,7 @@ mod tests {
                 drift_n: 0.0,
                 lowpass_hz: None,
             }),
+            impedance: None,
         };
         let one = stage_one(&config, &model);
         // The paper's 6 N·s/m at its first trial's 0.11 m/s (ζ 0.11), and

@@ -17,6 +17,7 @@ fn the_tuner_finds_parameters_that_learn_on_a_robot_no_preset_was_tuned_for() {
             drift_n: 0.0,
             lowpass_hz: None,
         }),
+        impedance: None,
     };
     let report = tune(&config, &model, 1, 8).unwrap();
     let fall = |e: &[f64]| 1.0 - e[4] / e[0];

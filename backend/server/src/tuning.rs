@@ -293,6 +293,7 @@ fn tune_from(
         "response": observed.response,
         "noise_n": observed.noise_n,
         "law": observed.law,
+        "impedance": observed.impedance,
         "bias_n": null,
         "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
     });
