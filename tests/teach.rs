@@ -32,6 +32,13 @@ fn forces(v: &Value) -> Vec<f64> {
 /// `silc teach --robot bridge:127.0.0.1:0 ARGS…`, started; returns the
 /// child and the address it listens at.
 fn bridge_server(args: &[&str]) -> (Child, String) {
+    let (child, addr, _) = bridge_server_logged(args);
+    (child, addr)
+}
+
+/// [`bridge_server`], and what the server writes to stderr after it
+/// listens (once it ends).
+fn bridge_server_logged(args: &[&str]) -> (Child, String, std::thread::JoinHandle<String>) {
     let mut child = silc()
         .args(["teach", "--robot", "bridge:127.0.0.1:0", "--json"])
         .args(args)
@@ -51,8 +58,12 @@ fn bridge_server(args: &[&str]) -> (Child, String) {
         }
     };
     // Keep draining stderr so the server never blocks on it.
-    std::thread::spawn(move || for _ in lines {});
-    (child, addr)
+    let log = std::thread::spawn(move || {
+        lines
+            .map_while(Result::ok)
+            .fold(String::new(), |log, line| log + &line + "\n")
+    });
+    (child, addr, log)
 }
 
 /// `silc robot-sim --connect ADDR ARGS…` run to its end, which must be a
@@ -436,6 +447,60 @@ deviation_m = { value = 0.5, action = "abort" }
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("safety.force_n.value"));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The same slow robot, realising twice the stiffness it is told (its
+/// controller stiffer than the session asks): the tuner finds the
+/// stiffness from trial 1 and judges its candidates on a model that
+/// realises it and on one that realises the session's; no limit trips,
+/// and the error falls by 80 % in five trials.
+#[test]
+fn auto_tuning_models_a_robot_that_realises_another_stiffness() {
+    let (dir, file) = preset_file("silc-teach-stiffer", "teach-one-obstacle", |robot| {
+        robot["realism"] = serde_json::json!({
+            "latency_s": 0.04,
+            "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
+            "force_bias_n": 0.5,
+            "force_lowpass_hz": 30.0,
+        });
+        robot["force_noise_n"] = 0.3.into();
+        let mut z = robot["impedance"].clone();
+        z["stiffness_n_m"] = (2.0 * z["stiffness_n_m"].as_f64().unwrap()).into();
+        robot["robot_impedance"] = z;
+    });
+    let (server, addr, log) = bridge_server_logged(&[
+        "--scenario",
+        "teach-one-obstacle",
+        "--iterations",
+        "5",
+        "--seed",
+        "3",
+        "--tuning",
+        "auto",
+    ]);
+    robot_sim(
+        &addr,
+        [
+            "--lockstep",
+            "--seed",
+            "3",
+            "--config",
+            file.to_str().unwrap(),
+        ],
+    );
+    let v = finish(server);
+    let err = log.join().unwrap();
+    assert!(
+        err.contains("2.00× the session's")
+            && err.contains("modelled with it, and with the session's"),
+        "{err}"
+    );
+    let trials = v["iterations"].as_array().unwrap();
+    assert_eq!(trials.len(), 5, "{v}");
+    assert!(trials.iter().all(|t| t["status"] == "completed"), "{v}");
+    let f = forces(&v);
+    assert!(f[4] < 0.2 * f[0], "{f:?}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// A scenario file in a fresh directory: `preset` as `silc simulate

@@ -53,7 +53,7 @@ function impedance(z: RealisedImpedance | undefined): string {
   const shape = z.shape_told
     ? `, ${times(z.damping_scale)} its damping and ${times(z.mass_scale)} its mass`
     : " (its mass and damping cannot be told: the session's are assumed)";
-  return ` It realises a ${k}${shape}; ${z.material ? "the tuner models the robot with it" : "within 20 % of the session's, which the tuner keeps"}.`;
+  return ` It realises a ${k}${shape}; ${z.material ? "the tuner models the robot with it, and with the session's (a candidate must be safe on both)" : "within 20 % of the session's, which the tuner keeps"}.`;
 }
 
 /** The trials a tuning judged its candidates over, each at its planned pace. */

@@ -21,8 +21,9 @@ use silc_sim::robot::ClosedLoopRobot;
 
 /// The stiffness scales looked for: `1/8` to `8` times the commanded.
 pub const STIFFNESS_RANGE: (f64, f64) = (0.125, 8.0);
-/// The mass and damping scales looked for (against the commanded).
-pub const SHAPE_RANGE: (f64, f64) = (0.25, 4.0);
+/// The mass and damping scales looked for (against the commanded): a
+/// scale found at an edge is not told.
+pub const SHAPE_RANGE: (f64, f64) = (1.0 / 16.0, 16.0);
 /// The turns of the search over damping, mass and stiffness.
 const SHAPE_ROUNDS: usize = 2;
 /// The give must explain this share of the motion the response leaves.
@@ -76,7 +77,7 @@ impl std::fmt::Display for Told {
             Self::Identified(r) => {
                 write!(
                     f,
-                    "it realises a stiffness of {:.3} N/m ({:.2}× the session's)",
+                    "it realises a stiffness of {:.3} N/m, {:.2}× the session's",
                     r.impedance.stiffness_n_m, r.stiffness_scale
                 )?;
                 if r.shape_told {
@@ -86,10 +87,13 @@ impl std::fmt::Display for Told {
                         r.damping_scale, r.mass_scale
                     )?;
                 } else {
-                    write!(f, " (its mass and damping cannot be told: the session's)")?;
+                    write!(
+                        f,
+                        " (its mass and damping cannot be told: the session's are assumed)"
+                    )?;
                 }
                 if r.material {
-                    write!(f, "; modelled with it")
+                    write!(f, "; modelled with it, and with the session's")
                 } else {
                     write!(f, "; within 20 % of the session's, which is kept")
                 }
@@ -200,7 +204,7 @@ pub fn identify_impedance(
             } else {
                 SHAPE_RANGE
             };
-            let (v, e) = golden_log((lo, hi), 12, |v| {
+            let (v, e) = golden_log((lo, hi), 14, |v| {
                 let mut scales = best.0;
                 scales[axis] = v;
                 error_of(scales)
@@ -211,7 +215,10 @@ pub fn identify_impedance(
             }
         }
     }
-    let shape_told = best.1 <= SHAPE_GAIN * plain;
+    let edge = |s: f64, (lo, hi): (f64, f64)| s <= lo * 1.01 || s >= hi / 1.01;
+    let shape_told = best.1 <= SHAPE_GAIN * plain
+        && !edge(best.0[0], SHAPE_RANGE)
+        && !edge(best.0[1], SHAPE_RANGE);
     let ([sm, sc, sk], e) = if shape_told {
         best
     } else {
@@ -229,8 +236,7 @@ pub fn identify_impedance(
             ),
         };
     }
-    let edge = |s: f64| s <= STIFFNESS_RANGE.0 * 1.01 || s >= STIFFNESS_RANGE.1 / 1.01;
-    if edge(sk) {
+    if edge(sk, STIFFNESS_RANGE) {
         return Told::NotIdentified {
             reason: format!(
                 "the stiffness fits at {sk:.2} times the commanded, at the edge of what is looked for ({} to {}): the commanded impedance is assumed",

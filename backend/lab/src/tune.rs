@@ -440,10 +440,24 @@ fn score(
     let mut true_error_n = Vec::new();
     let mut worst_ratio = vec![0.0f64; trials];
     let mut why_not = None;
-    for (k, &(delay, lag)) in MODEL_ERRORS.iter().enumerate() {
+    // A robot found to realise another impedance is modelled with it, and
+    // with the commanded one too: each is a model error the other may be.
+    let impedances: &[Option<silc_learner::Impedance>] = match model.impedance {
+        Some(z) => &[Some(z), None],
+        None => &[None],
+    };
+    let models = impedances
+        .iter()
+        .flat_map(|z| MODEL_ERRORS.iter().map(move |&(d, l)| (d, l, *z)));
+    for (k, (delay, lag, impedance)) in models.enumerate() {
         let mut c = candidate.apply(config);
         c.realism = model.realism(&config.realism, delay, lag);
-        c.robot_impedance = model.impedance.or(c.robot_impedance);
+        c.robot_impedance = impedance.or(c.robot_impedance);
+        let which = if model.impedance.is_some() && impedance.is_none() {
+            " and the session's impedance"
+        } else {
+            ""
+        };
         if let Some(s) = model.sensor {
             c.force_noise_n = s.white_noise_n(c.rate_hz);
         }
@@ -463,7 +477,7 @@ fn score(
         if let Some(i) = report.iterations.iter().find(|i| i.status != "completed") {
             why_not.get_or_insert_with(|| {
                 format!(
-                    "trial {} {} on the model with {:.0} % of the delay and {:.0} % of the lag: {}",
+                    "trial {} {} on the model with {:.0} % of the delay and {:.0} % of the lag{which}: {}",
                     session_trial(i.iteration),
                     i.status,
                     delay * 100.0,
@@ -475,7 +489,7 @@ fn score(
         if let Some(j) = rises(&errors) {
             why_not.get_or_insert_with(|| {
                 format!(
-                    "the error rose again at trial {} on the model with {:.0} % of the delay and {:.0} % of the lag",
+                    "the error rose again at trial {} on the model with {:.0} % of the delay and {:.0} % of the lag{which}",
                     session_trial(j),
                     delay * 100.0,
                     lag * 100.0
