@@ -1,0 +1,170 @@
+//! `surface-fd0`'s recorded ticks through the `Runner` with `Guarded`
+//! around a robot that replays them, and through the learner alone (the
+//! pair `benches/surface.rs` times): a harness to count the instructions
+//! each executes, which on a shared machine vary far less than its time.
+//!
+//! ```sh
+//! cargo build --profile bench --example replay -p silc-sim
+//! valgrind --tool=callgrind --toggle-collect='replay::through_the_runner' target/release/examples/replay
+//! valgrind --tool=callgrind --toggle-collect='replay::the_learner_alone' target/release/examples/replay
+//! ```
+
+use silc_learner::{
+    Indexing, Learner, LearnerConfig, NominalPath, SafetyConfig, Sample, TrialSample,
+};
+use silc_robot::{
+    Clock, Guarded, MAX_AXES, MemorySink, Pace, Robot, RobotError, RobotInfo, RobotLimits, Runner,
+    State, TrialPlan, TrialSpec, Workspace,
+};
+use silc_sim::{Method, RunOptions, built_in, run};
+use std::hint::black_box;
+
+/// A robot that plays back recorded states, one per tick, and takes any
+/// reference.
+struct Replayed<'a> {
+    info: RobotInfo,
+    trials: &'a [Vec<State>],
+    trial: usize,
+    tick: usize,
+}
+
+impl Robot for Replayed<'_> {
+    fn info(&self) -> &RobotInfo {
+        &self.info
+    }
+
+    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
+        self.trial = plan.trial as usize - 1;
+        self.tick = 0;
+        Ok(())
+    }
+
+    #[inline]
+    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
+        *state = self.trials[self.trial][self.tick];
+        self.tick += 1;
+        Ok(())
+    }
+
+    #[inline]
+    fn send_reference(&mut self, _reference: &mut [f64]) -> Result<(), RobotError> {
+        Ok(())
+    }
+
+    fn hold(&mut self) -> Result<(), RobotError> {
+        Ok(())
+    }
+
+    fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
+        Ok(())
+    }
+}
+
+#[inline(never)]
+fn through_the_runner(
+    info: &RobotInfo,
+    replayed: &[Vec<State>],
+    config: &LearnerConfig,
+    specs: &[TrialSpec],
+) -> f64 {
+    let robot = Replayed {
+        info: info.clone(),
+        trials: replayed,
+        trial: 0,
+        tick: 0,
+    };
+    let guarded = Guarded::new(robot, SafetyConfig::simulation()).expect("valid limits");
+    let controller = Box::new(Learner::new(config.clone()).expect("a valid configuration"));
+    let mut runner = Runner::new(guarded, controller, Pace::AsFastAsPossible);
+    let mut sink = MemorySink::new(None);
+    specs
+        .iter()
+        .map(|spec| runner.run_trial(spec, &mut sink).mean_abs_force_error_n)
+        .sum()
+}
+
+#[inline(never)]
+fn the_learner_alone(config: &LearnerConfig, trials: &[Vec<TrialSample>]) -> f64 {
+    let mut learner = Learner::new(config.clone()).expect("a valid configuration");
+    let mut sum = 0.0;
+    for trial in trials {
+        learner.begin_trial(0.0);
+        for t in trial {
+            let sample = Sample {
+                t_s: t.t_s,
+                s_m: t.s_m,
+                speed_m_s: t.speed_m_s,
+                position_m: &t.position_m[..1],
+                velocity_m_s: &t.velocity_m_s[..1],
+                force_n: &t.force_n[..1],
+            };
+            sum += learner.tick(black_box(&sample)).expect("a sample taken")[0];
+        }
+        learner.end_trial();
+    }
+    sum
+}
+
+fn main() {
+    let scenario = built_in("surface-fd0").expect("a preset");
+    let options = RunOptions {
+        record_every: Some(1),
+        ..RunOptions::default()
+    };
+    let recorded = run(&scenario, Method::Silc, options).expect("the run");
+    let targets: Vec<Vec<[f64; MAX_AXES]>> = recorded
+        .iterations
+        .iter()
+        .map(|i| i.targets_m.clone())
+        .collect();
+    let trials: Vec<Vec<TrialSample>> =
+        recorded.iterations.into_iter().map(|i| i.samples).collect();
+    let replayed: Vec<Vec<State>> = trials
+        .iter()
+        .zip(&targets)
+        .map(|(trial, targets)| {
+            trial
+                .iter()
+                .zip(targets)
+                .enumerate()
+                .map(|(k, (t, target))| State {
+                    t_s: t.t_s,
+                    s_m: t.s_m,
+                    speed_m_s: t.speed_m_s,
+                    position_m: t.position_m,
+                    velocity_m_s: t.velocity_m_s,
+                    force_n: t.force_n,
+                    target_m: Some(*target),
+                    true_force_n: None,
+                    at_end: k + 1 == trial.len(),
+                })
+                .collect()
+        })
+        .collect();
+    let ticks: usize = trials.iter().map(Vec::len).sum();
+    let session = scenario.session();
+    let path = NominalPath::new(&scenario.path).expect("a valid path");
+    let config = session
+        .learner_config(&path, Indexing::Space, None)
+        .expect("a valid configuration");
+    let prepared = scenario
+        .prepare(Method::Silc, RunOptions::default())
+        .expect("prepared");
+    let sim = silc_sim::SimRobot::new(&prepared, "sim").expect("the simulated robot");
+    let info = RobotInfo {
+        name: "replayed".into(),
+        kind: "sim".into(),
+        limits: RobotLimits {
+            workspace: Workspace::around(path.points().iter().map(|p| [p.x, p.y, p.z]), 10.0),
+            ..sim.info().limits
+        },
+        clock: Clock::Robot,
+        ..sim.info().clone()
+    };
+    let specs: Vec<TrialSpec> = (1..=trials.len())
+        .map(|j| prepared.trial_spec(j, &[0.0]))
+        .collect();
+    let a = through_the_runner(&info, &replayed, &config, &specs);
+    let b = the_learner_alone(&config, &trials);
+    println!("{ticks} ticks: through the runner {a}, the learner alone {b}");
+}
