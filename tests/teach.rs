@@ -449,21 +449,16 @@ deviation_m = { value = 0.5, action = "abort" }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The same slow robot, realising twice the stiffness it is told (its
-/// controller stiffer than the session asks): the tuner finds the
-/// stiffness from trial 1 and judges its candidates on a model that
-/// realises it and on one that realises the session's; no limit trips,
-/// and the error falls by 80 % in five trials.
+/// The same slow robot, realising twice the stiffness it is told and its
+/// own damping whatever it is told: the tuner finds the stiffness from
+/// trial 1 and judges its candidates on a model that realises it and on
+/// one that realises the session's; re-checked once it changed the
+/// session's damping, it finds the robot about the impedance found
+/// before; no limit trips, and the error falls by 80 % in five trials.
 #[test]
 fn auto_tuning_models_a_robot_that_realises_another_stiffness() {
     let (dir, file) = preset_file("silc-teach-stiffer", "teach-one-obstacle", |robot| {
-        robot["realism"] = serde_json::json!({
-            "latency_s": 0.04,
-            "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
-            "force_bias_n": 0.5,
-            "force_lowpass_hz": 30.0,
-        });
-        robot["force_noise_n"] = 0.3.into();
+        slow_robot(robot);
         let mut z = robot["impedance"].clone();
         z["stiffness_n_m"] = (2.0 * z["stiffness_n_m"].as_f64().unwrap()).into();
         robot["robot_impedance"] = z;
@@ -495,12 +490,28 @@ fn auto_tuning_models_a_robot_that_realises_another_stiffness() {
             && err.contains("modelled with it, and with the session's"),
         "{err}"
     );
+    // Re-checked after trial 4, the damping the tuner gave the session
+    // not realised by this robot: told from the impedance found before.
+    assert!(err.contains("tuner: from trial 4: "), "{err}");
+    assert!(!err.contains("cannot tell"), "{err}");
     let trials = v["iterations"].as_array().unwrap();
     assert_eq!(trials.len(), 5, "{v}");
     assert!(trials.iter().all(|t| t["status"] == "completed"), "{v}");
     let f = forces(&v);
     assert!(f[4] < 0.2 * f[0], "{f:?}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A robot slower than every preset: 40 ms late, a 30 ms lag, a 0.5 N
+/// biased and 0.3 N noisy sensor behind a 30 Hz low-pass.
+fn slow_robot(robot: &mut Value) {
+    robot["realism"] = serde_json::json!({
+        "latency_s": 0.04,
+        "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
+        "force_bias_n": 0.5,
+        "force_lowpass_hz": 30.0,
+    });
+    robot["force_noise_n"] = 0.3.into();
 }
 
 /// A scenario file in a fresh directory: `preset` as `silc simulate
@@ -598,13 +609,7 @@ fn teach_with_tuning_auto_applies_what_the_tuner_finds_after_the_first_trial() {
 #[test]
 fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     let (dir, file) = preset_file("silc-teach-unknown", "teach-one-obstacle", |robot| {
-        robot["realism"] = serde_json::json!({
-            "latency_s": 0.04,
-            "controller_bandwidth_hz": 2.0 / 0.03 / std::f64::consts::TAU,
-            "force_bias_n": 0.5,
-            "force_lowpass_hz": 30.0,
-        });
-        robot["force_noise_n"] = 0.3.into();
+        slow_robot(robot);
     });
     let run = |tuning: &str| {
         let (server, addr) = bridge_server(&[

@@ -58,7 +58,7 @@ test("after trial 1: the identified robot, its plot and the recommendation", asy
   const summary = await page.locator("#tuning-summary").textContent();
   assert.match(summary, /From trial 1: The robot answers (1[5-9]|2[0-5]) ms late with a \d+ ms (second-order )?lag/);
   // The simulated robot realises the impedance it is told: found so.
-  assert.match(summary, /It realises a stiffness of [\d.]+ N\/m, (0\.[89]\d|1\.[01]\d)× the session's[^;]*; within 20 % of the session's, which the tuner keeps/);
+  assert.match(summary, /It realises a stiffness of [\d.]+ N\/m \((0\.[89]\d|1\.[01]\d)× the session's\)(, a damping[^;]*|; its damping and mass cannot be told[^;]*); within 20 % of the session's, which the tuner keeps/);
   assert.match(summary, /Recommended \(\d+ candidates/);
   assert.ok(await page.locator("#tuning-plot canvas").first().isVisible(), "the measured and modelled position are plotted");
   const rows = page.locator("#tuning-changes tbody tr");

@@ -48,12 +48,13 @@ function describe(r: TuningReport): string {
 function impedance(z: RealisedImpedance | undefined): string {
   if (!z) return "";
   if (z.status === "not_identified") return ` Its impedance: ${z.reason}.`;
+  const num = (v: number) => Number(v.toPrecision(3));
   const times = (s: number) => `${s.toFixed(2)}×`;
-  const k = `stiffness of ${Number(z.impedance.stiffness_n_m.toPrecision(3))} N/m, ${times(z.stiffness_scale)} the session's`;
+  const k = `a stiffness of ${num(z.impedance.stiffness_n_m)} N/m (${times(z.stiffness_scale)} the session's)`;
   const shape = z.shape_told
-    ? `, ${times(z.damping_scale)} its damping and ${times(z.mass_scale)} its mass`
-    : " (its mass and damping cannot be told: the session's are assumed)";
-  return ` It realises a ${k}${shape}; ${z.material ? "the tuner models the robot with it, and with the session's (a candidate must be safe on both)" : "within 20 % of the session's, which the tuner keeps"}.`;
+    ? `, a damping of ${num(z.impedance.damping_n_s_m)} N·s/m (${times(z.damping_scale)}) and a mass of ${num(z.impedance.mass_kg)} kg (${times(z.mass_scale)})`
+    : `; its damping and mass cannot be told: ${num(z.impedance.damping_n_s_m)} N·s/m and ${num(z.impedance.mass_kg)} kg are assumed`;
+  return ` It realises ${k}${shape}; ${z.material ? "the tuner models the robot with it, and with the session's (a candidate must be safe on both)" : "within 20 % of the session's, which the tuner keeps"}.`;
 }
 
 /** The trials a tuning judged its candidates over, each at its planned pace. */

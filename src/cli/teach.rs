@@ -419,7 +419,8 @@ fn tune_from(
     samples: &[TrialSample],
     before: &mut Option<silc_lab::tune::Last>,
 ) -> Tuned {
-    let observed = match silc_lab::observe::identify_trial(&config.session(), samples) {
+    let last = before.as_ref().and_then(|b| b.impedance);
+    let observed = match silc_lab::observe::identify_trial_near(&config.session(), samples, last) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("tuner: trial {n} cannot tell ({e}); the next trial is tried");
@@ -439,6 +440,7 @@ fn tune_from(
     *before = Some(silc_lab::tune::Last {
         response: observed.response,
         judged_from: n + 1,
+        impedance: observed.model.impedance,
     });
     let r = &observed.response;
     eprintln!(

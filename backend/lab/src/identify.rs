@@ -81,7 +81,7 @@ pub enum NotIdentifiable {
     )]
     TooLittleExcitation { moved_m: f64, needed_m: f64 },
     #[error(
-        "the fit explains only {explained:.0} % of the position's motion (at least {needed:.0} % needed): the robot does not follow its reference in a way a delay and a lag describe (a contact, a push, a fault)"
+        "the fit explains only {explained:.0} % of the position's motion (at least {needed:.0} % needed): the robot does not follow its reference in a way a delay and a lag describe (a contact, a push, a fault, or an impedance far from the one looked about)"
     )]
     PoorFit { explained: f64, needed: f64 },
     #[error("the reference and the position differ in length ({0} and {1} samples)")]

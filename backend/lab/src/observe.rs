@@ -17,7 +17,7 @@ use silc_learner::{Impedance, TeachingSession, TrialSample};
 
 use crate::identify::{MIN_EXPLAINED, NotIdentifiable, Response, Sensor, fit_response, predict};
 pub use crate::realised::Law;
-use crate::realised::{Told, give, identify_impedance, pushed};
+use crate::realised::{Told, give, identify_impedance_about, pushed};
 use crate::tune::RobotModel;
 
 /// The most points of the measured and modelled traces kept for a plot.
@@ -76,6 +76,41 @@ pub fn identify_trial(
     session: &TeachingSession,
     samples: &[TrialSample],
 ) -> Result<Observed, NotIdentifiable> {
+    identify_trial_near(session, samples, None)
+}
+
+/// [`identify_trial`] of a robot last found to realise `last` (an
+/// impedance off the session's): its impedance is looked for about the
+/// session's and about that one, and the fit that explains the motion
+/// better is taken. A robot may realise an impedance of its own whatever
+/// it is told, or one in proportion to what it is told: after the tuner
+/// changed the session's damping, only one of the two searches reaches it.
+///
+/// # Errors
+/// As [`identify_trial`], where neither search can tell.
+pub fn identify_trial_near(
+    session: &TeachingSession,
+    samples: &[TrialSample],
+    last: Option<Impedance>,
+) -> Result<Observed, NotIdentifiable> {
+    let own = identify_about(session, samples, session.impedance);
+    let Some(last) = last.filter(|z| *z != session.impedance) else {
+        return own;
+    };
+    match (own, identify_about(session, samples, last)) {
+        (Ok(a), Ok(b)) if b.response.explained > a.response.explained => Ok(b),
+        (Ok(a), _) => Ok(a),
+        (Err(_), Ok(b)) => Ok(b),
+        (Err(e), Err(_)) => Err(e),
+    }
+}
+
+/// [`identify_trial`] with the impedance looked for about `about`.
+fn identify_about(
+    session: &TeachingSession,
+    samples: &[TrialSample],
+    about: Impedance,
+) -> Result<Observed, NotIdentifiable> {
     let dt = match samples {
         [a, b, ..] => b.t_s - a.t_s,
         _ => return Err(NotIdentifiable::TooShort(samples.len(), 2)),
@@ -103,16 +138,15 @@ pub fn identify_trial(
             .collect();
         Ok((fit_response(dt, &reference, &free)?, gave, free))
     };
-    let commanded = session.impedance;
     // The law the robot realises is the one that explains its motion
     // better; eq. (10)'s where they explain it alike (fd = 0).
-    let (law, (response, gave, free)) =
-        match (fit(Law::ForceError, commanded), fit(Law::Force, commanded)) {
-            (Ok(a), Ok(b)) if b.0.explained > a.0.explained => (Law::Force, b),
-            (Ok(a), _) => (Law::ForceError, a),
-            (Err(_), Ok(b)) => (Law::Force, b),
-            (Err(e), Err(_)) => return Err(e),
-        };
+    let (law, (response, gave, free)) = match (fit(Law::ForceError, about), fit(Law::Force, about))
+    {
+        (Ok(a), Ok(b)) if b.0.explained > a.0.explained => (Law::Force, b),
+        (Ok(a), _) => (Law::ForceError, a),
+        (Err(_), Ok(b)) => (Law::Force, b),
+        (Err(e), Err(_)) => return Err(e),
+    };
     // What the reference does not explain of the motion is the give: the
     // impedance the robot realises. Where it is not the commanded one, the
     // response is fitted again on the motion less the give it showed.
@@ -126,8 +160,9 @@ pub fn identify_trial(
             .map(|(s, m)| s.position_m[0] - m)
             .collect()
     };
-    let mut impedance =
-        identify_impedance(session, samples, pushed_by(law), dt, &left_by(&response));
+    let search =
+        |left: &[f64]| identify_impedance_about(session, about, samples, pushed_by(law), dt, left);
+    let mut impedance = search(&left_by(&response));
     let commanded_fit = (response, gave, free);
     let (mut response, mut gave, mut free) = commanded_fit.clone();
     let mut realised = None;
@@ -146,7 +181,7 @@ pub fn identify_trial(
         }
         realised = Some(now);
         (response, gave, free) = fit(law, now)?;
-        impedance = identify_impedance(session, samples, pushed_by(law), dt, &left_by(&response));
+        impedance = search(&left_by(&response));
     }
     if response.explained < MIN_EXPLAINED {
         return Err(NotIdentifiable::PoorFit {
@@ -291,6 +326,7 @@ fn tick_noise(samples: &[TrialSample], dt: f64) -> (f64, Option<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::realised::identify_impedance;
     use silc_sim::{Method, RunOptions};
 
     /// A preset's first trial on a robot with `delay_s` and a critically
@@ -333,13 +369,60 @@ mod tests {
         c.realism.controller_bandwidth_hz = Some(2.0 / tau_s / std::f64::consts::TAU);
         c.realism.force_bias_n = 0.5;
         c.force_noise_n = 0.3;
+        trial_of(&c)
+    }
+
+    /// The first trial of `c`, every sample recorded.
+    fn trial_of(c: &silc_sim::ScenarioConfig) -> (TeachingSession, Vec<TrialSample>) {
         let options = RunOptions {
             iterations: Some(1),
             record_every: Some(1),
             ..RunOptions::default()
         };
-        let mut report = silc_sim::run(&c, Method::Silc, options).unwrap();
+        let mut report = silc_sim::run(c, Method::Silc, options).unwrap();
         (c.session(), report.iterations.remove(0).samples)
+    }
+
+    /// A robot that realises an impedance of its own whatever it is told
+    /// (twice the stiffness the person's session asked), after the tuner
+    /// raised the session's damping 25-fold: about the session's, the
+    /// robot cannot be told; about the impedance found before, it is, and
+    /// its response as well.
+    #[test]
+    fn a_robot_found_before_is_looked_for_about_what_it_realised() {
+        let mut c = silc_sim::built_in("teach-one-obstacle").unwrap();
+        let own = Impedance {
+            stiffness_n_m: 2.0 * c.impedance.stiffness_n_m,
+            ..c.impedance
+        };
+        c.robot_impedance = Some(own);
+        c.impedance.damping_n_s_m *= 25.0;
+        c.realism.latency_s = 0.04;
+        c.realism.controller_bandwidth_hz = Some(2.0 / 0.03 / std::f64::consts::TAU);
+        c.force_noise_n = 0.3;
+        let (session, samples) = trial_of(&c);
+        let about_session = identify_trial(&session, &samples);
+        let o = identify_trial_near(&session, &samples, Some(own)).unwrap();
+        let Told::Identified(r) = &o.impedance else {
+            panic!("{:?}", o.impedance);
+        };
+        let near = |got: f64, want: f64| (got / want - 1.0).abs() <= 0.1;
+        assert!(near(r.impedance.stiffness_n_m, own.stiffness_n_m), "{r:?}");
+        assert!(near(r.impedance.damping_n_s_m, own.damping_n_s_m), "{r:?}");
+        assert_eq!(o.model.impedance, Some(r.impedance));
+        assert!(
+            (o.response.delay_s - 0.04).abs() <= 0.005,
+            "{:?}",
+            o.response
+        );
+        // About the session's alone the fit is worse, where it fits at all.
+        if let Ok(a) = about_session {
+            assert!(
+                a.response.explained < o.response.explained,
+                "{:?}",
+                a.response
+            );
+        }
     }
 
     #[test]

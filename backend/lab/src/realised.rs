@@ -72,32 +72,35 @@ pub enum Told {
 impl std::fmt::Display for Told {
     /// In words, as `silc teach` prints it.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::NotIdentified { reason } => write!(f, "its impedance cannot be told: {reason}"),
-            Self::Identified(r) => {
-                write!(
-                    f,
-                    "it realises a stiffness of {:.3} N/m, {:.2}× the session's",
-                    r.impedance.stiffness_n_m, r.stiffness_scale
-                )?;
-                if r.shape_told {
-                    write!(
-                        f,
-                        ", {:.2}× its damping and {:.2}× its mass",
-                        r.damping_scale, r.mass_scale
-                    )?;
-                } else {
-                    write!(
-                        f,
-                        " (its mass and damping cannot be told: the session's are assumed)"
-                    )?;
-                }
-                if r.material {
-                    write!(f, "; modelled with it, and with the session's")
-                } else {
-                    write!(f, "; within 20 % of the session's, which is kept")
-                }
+        let r = match self {
+            Self::NotIdentified { reason } => {
+                return write!(f, "its impedance cannot be told: {reason}");
             }
+            Self::Identified(r) => r,
+        };
+        let z = &r.impedance;
+        write!(
+            f,
+            "it realises a stiffness of {:.3} N/m ({:.2}× the session's)",
+            z.stiffness_n_m, r.stiffness_scale
+        )?;
+        if r.shape_told {
+            write!(
+                f,
+                ", a damping of {:.3} N·s/m ({:.2}×) and a mass of {:.3} kg ({:.2}×)",
+                z.damping_n_s_m, r.damping_scale, z.mass_kg, r.mass_scale
+            )?;
+        } else {
+            write!(
+                f,
+                "; its damping and mass cannot be told: {:.3} N·s/m and {:.3} kg are assumed",
+                z.damping_n_s_m, z.mass_kg
+            )?;
+        }
+        if r.material {
+            write!(f, "; modelled with it, and with the session's")
+        } else {
+            write!(f, "; within 20 % of the session's, which is kept")
         }
     }
 }
@@ -182,11 +185,25 @@ pub fn identify_impedance(
     dt: f64,
     left: &[f64],
 ) -> Told {
+    identify_impedance_about(session, session.impedance, samples, pushed, dt, left)
+}
+
+/// [`identify_impedance`], searched about `about` (the session's
+/// impedance, or the one the robot was last found to realise); the scales
+/// reported are against the session's.
+pub fn identify_impedance_about(
+    session: &TeachingSession,
+    about: Impedance,
+    samples: &[TrialSample],
+    pushed: &[f64],
+    dt: f64,
+    left: &[f64],
+) -> Told {
     let commanded = session.impedance;
     let scaled = |[sm, sc, sk]: [f64; 3]| Impedance {
-        mass_kg: commanded.mass_kg * sm,
-        damping_n_s_m: commanded.damping_n_s_m * sc,
-        stiffness_n_m: commanded.stiffness_n_m * sk,
+        mass_kg: about.mass_kg * sm,
+        damping_n_s_m: about.damping_n_s_m * sc,
+        stiffness_n_m: about.stiffness_n_m * sk,
     };
     let error_of =
         |scales: [f64; 3]| sse(left, &give(session, scaled(scales), samples, pushed, dt));
@@ -237,16 +254,27 @@ pub fn identify_impedance(
         };
     }
     if edge(sk, STIFFNESS_RANGE) {
+        let what = if about == commanded {
+            "the session's"
+        } else {
+            "the one last found"
+        };
         return Told::NotIdentified {
             reason: format!(
-                "the stiffness fits at {sk:.2} times the commanded, at the edge of what is looked for ({} to {}): the commanded impedance is assumed",
+                "the stiffness fits at {sk:.2} times {what}, at the edge of what is looked for ({} to {} times): the session's impedance is assumed",
                 STIFFNESS_RANGE.0, STIFFNESS_RANGE.1
             ),
         };
     }
+    let impedance = scaled([sm, sc, sk]);
+    let [sm, sc, sk] = [
+        impedance.mass_kg / commanded.mass_kg,
+        impedance.damping_n_s_m / commanded.damping_n_s_m,
+        impedance.stiffness_n_m / commanded.stiffness_n_m,
+    ];
     Told::Identified(Realised {
         material: [sm, sc, sk].iter().any(|s| (s - 1.0).abs() > MATERIAL),
-        impedance: scaled([sm, sc, sk]),
+        impedance,
         stiffness_scale: sk,
         damping_scale: sc,
         mass_scale: sm,

@@ -383,6 +383,9 @@ pub fn drifted(before: &Response, now: &Response) -> bool {
 pub struct Last {
     pub response: Response,
     pub judged_from: usize,
+    /// The impedance the robot was found to realise, where it was not the
+    /// session's (the next identification looks about it too).
+    pub impedance: Option<silc_learner::Impedance>,
 }
 
 /// Why a check tunes.
@@ -577,6 +580,7 @@ mod tests {
         let last = Last {
             response: r,
             judged_from: 3,
+            impedance: None,
         };
         assert_eq!(why_tune(&rising, None, &r, 2), Some(Why::First));
         assert_eq!(why_tune(&rising, Some(&last), &r, 5), None);

@@ -83,9 +83,12 @@ impl From<silc_storage::TuningRow> for TuningOut {
 pub(crate) struct Begun {
     id: i64,
     mode: Tuning,
-    /// `auto`'s re-check: what the tuner found last, and from which
-    /// trial ([`silc_lab::tune::why_tune`] says whether to tune again).
+    /// What the tuner found last, and from which trial: the impedance the
+    /// robot realised, and for `auto`'s re-check whether to tune again
+    /// ([`silc_lab::tune::why_tune`]).
     before: Option<(i64, silc_lab::tune::Last)>,
+    /// A re-check (it may find nothing to tune); not a person's tune-now.
+    recheck: bool,
 }
 
 /// What a settled tuning found (a report stored before reports said what
@@ -97,11 +100,18 @@ fn last_of(t: &silc_storage::TuningRow) -> Option<(i64, silc_lab::tune::Last)> {
         .as_u64()
         .and_then(|j| usize::try_from(j).ok())
         .unwrap_or(1);
+    // The impedance the robot was found to realise, where the tuner
+    // modelled it (off the session's).
+    let found = &report["identified"]["impedance"];
+    let impedance = (found["material"] == true)
+        .then(|| serde_json::from_value(found["impedance"].clone()).ok())
+        .flatten();
     Some((
         t.trial,
         silc_lab::tune::Last {
             response,
             judged_from,
+            impedance,
         },
     ))
 }
@@ -130,7 +140,12 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
             .begin_tuning(trial.session_id, trial.number, &state.holder)
             .await
         {
-            Ok(id) => Some(Begun { id, mode, before }),
+            Ok(id) => Some(Begun {
+                id,
+                mode,
+                before,
+                recheck: true,
+            }),
             Err(e) => {
                 tracing::debug!(
                     "session {}: no tuning from trial {}: {e}",
@@ -175,7 +190,7 @@ pub(crate) fn spawn(state: &Arc<AppState>, begun: Begun, trial: silc_storage::Tr
     let started = std::thread::Builder::new()
         .name(format!("tuner-{}", trial.session_id))
         .spawn(move || {
-            let outcome = tune_from(&state, &trial, begun.before);
+            let outcome = tune_from(&state, &trial, begun.before, begun.recheck);
             finish(&state, &begun, &trial, outcome);
         });
     if let Err(e) = started {
@@ -267,6 +282,7 @@ fn tune_from(
     state: &AppState,
     trial: &silc_storage::Trial,
     before: Option<(i64, silc_lab::tune::Last)>,
+    recheck: bool,
 ) -> Result<Value, Outcome> {
     let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
     let (session, obstacles, samples) = state
@@ -287,7 +303,8 @@ fn tune_from(
     // Tuned under the limits the robot runs with: a candidate that would
     // trip one is not safe.
     config.safety = Some(session.safety);
-    let observed = silc_lab::observe::identify_trial(&session.config, &samples)
+    let last = before.as_ref().and_then(|(_, was)| was.impedance);
+    let observed = silc_lab::observe::identify_trial_near(&session.config, &samples, last)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
     let identified = serde_json::json!({
         "response": observed.response,
@@ -299,7 +316,8 @@ fn tune_from(
     });
     let n = usize::try_from(trial.number).unwrap_or(0);
     let next = n + 1;
-    if let Some((since, was)) = before
+    if recheck
+        && let Some((since, was)) = before
         && silc_lab::tune::why_tune(&config, Some(&was), &observed.response, n).is_none()
     {
         // Re-checked: the robot responds as it did, and the trials until
@@ -431,6 +449,12 @@ pub async fn start_tuning(
         Tuning::Auto => Tuning::Auto,
         _ => Tuning::Advise,
     };
+    let before = state
+        .storage
+        .latest_tuning(session.id)
+        .await?
+        .filter(settled)
+        .and_then(|t| last_of(&t));
     let id = state
         .storage
         .begin_tuning(session.id, trial.number, &state.holder)
@@ -440,7 +464,8 @@ pub async fn start_tuning(
         Begun {
             id,
             mode,
-            before: None,
+            before,
+            recheck: false,
         },
         trial,
     );

@@ -8,81 +8,15 @@
 //! recorded references, no learner, no runner).
 
 use criterion::{Criterion, criterion_group, criterion_main};
+
+mod support {
+    pub mod replayed;
+}
 use silc_learner::{Indexing, Learner, NominalPath, SafetyConfig, Sample, TrialSample};
-use silc_robot::{
-    Clock, Guarded, MAX_AXES, MemorySink, Pace, Robot, RobotError, RobotInfo, RobotLimits, Runner,
-    State, TrialPlan, TrialSpec, Workspace,
-};
+use silc_robot::{Guarded, MAX_AXES, MemorySink, Pace, Runner, TrialSpec};
 use silc_sim::{Method, RunOptions, built_in, run};
 use std::hint::black_box;
-
-/// A robot that plays back recorded states, one per tick, and takes any
-/// reference: it costs next to nothing.
-struct Replayed<'a> {
-    info: RobotInfo,
-    trials: &'a [Vec<State>],
-    trial: usize,
-    tick: usize,
-}
-
-impl Robot for Replayed<'_> {
-    fn info(&self) -> &RobotInfo {
-        &self.info
-    }
-
-    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
-        self.trial = plan.trial as usize - 1;
-        self.tick = 0;
-        Ok(())
-    }
-
-    #[inline]
-    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
-        *state = self.trials[self.trial][self.tick];
-        self.tick += 1;
-        Ok(())
-    }
-
-    #[inline]
-    fn send_reference(&mut self, _reference: &mut [f64]) -> Result<(), RobotError> {
-        Ok(())
-    }
-
-    fn hold(&mut self) -> Result<(), RobotError> {
-        Ok(())
-    }
-
-    fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
-        Ok(())
-    }
-}
-
-/// The recorded ticks as the states a robot gives, the last of each trial
-/// at its end.
-fn states(trials: &[Vec<TrialSample>], targets: &[Vec<[f64; MAX_AXES]>]) -> Vec<Vec<State>> {
-    trials
-        .iter()
-        .zip(targets)
-        .map(|(trial, targets)| {
-            trial
-                .iter()
-                .zip(targets)
-                .enumerate()
-                .map(|(k, (t, target))| State {
-                    t_s: t.t_s,
-                    s_m: t.s_m,
-                    speed_m_s: t.speed_m_s,
-                    position_m: t.position_m,
-                    velocity_m_s: t.velocity_m_s,
-                    force_n: t.force_n,
-                    target_m: Some(*target),
-                    true_force_n: None,
-                    at_end: k + 1 == trial.len(),
-                })
-                .collect()
-        })
-        .collect()
-}
+use support::replayed::{Replayed, replayed_info, states};
 
 fn surface(c: &mut Criterion) {
     let scenario = built_in("surface-fd0").unwrap();
@@ -125,17 +59,7 @@ fn surface(c: &mut Criterion) {
     let prepared = scenario
         .prepare(Method::Silc, RunOptions::default())
         .unwrap();
-    let sim = silc_sim::SimRobot::new(&prepared, "sim").unwrap();
-    let info = RobotInfo {
-        name: "replayed".into(),
-        kind: "sim".into(),
-        limits: RobotLimits {
-            workspace: Workspace::around(path.points().iter().map(|p| [p.x, p.y, p.z]), 10.0),
-            ..sim.info().limits
-        },
-        clock: Clock::Robot,
-        ..sim.info().clone()
-    };
+    let info = replayed_info(&prepared, &path);
     let specs: Vec<TrialSpec> = (1..=trials.len())
         .map(|j| prepared.trial_spec(j, &[0.0]))
         .collect();

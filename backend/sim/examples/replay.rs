@@ -12,53 +12,13 @@
 use silc_learner::{
     Indexing, Learner, LearnerConfig, NominalPath, SafetyConfig, Sample, TrialSample,
 };
-use silc_robot::{
-    Clock, Guarded, MAX_AXES, MemorySink, Pace, Robot, RobotError, RobotInfo, RobotLimits, Runner,
-    State, TrialPlan, TrialSpec, Workspace,
-};
+use silc_robot::{Guarded, MAX_AXES, MemorySink, Pace, RobotInfo, Runner, State, TrialSpec};
 use silc_sim::{Method, RunOptions, built_in, run};
 use std::hint::black_box;
 
-/// A robot that plays back recorded states, one per tick, and takes any
-/// reference.
-struct Replayed<'a> {
-    info: RobotInfo,
-    trials: &'a [Vec<State>],
-    trial: usize,
-    tick: usize,
-}
-
-impl Robot for Replayed<'_> {
-    fn info(&self) -> &RobotInfo {
-        &self.info
-    }
-
-    fn start_trial(&mut self, plan: &TrialPlan) -> Result<(), RobotError> {
-        self.trial = plan.trial as usize - 1;
-        self.tick = 0;
-        Ok(())
-    }
-
-    #[inline]
-    fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
-        *state = self.trials[self.trial][self.tick];
-        self.tick += 1;
-        Ok(())
-    }
-
-    #[inline]
-    fn send_reference(&mut self, _reference: &mut [f64]) -> Result<(), RobotError> {
-        Ok(())
-    }
-
-    fn hold(&mut self) -> Result<(), RobotError> {
-        Ok(())
-    }
-
-    fn end_trial(&mut self, _completed: bool) -> Result<(), RobotError> {
-        Ok(())
-    }
-}
+#[path = "../benches/support/replayed.rs"]
+mod replayed;
+use replayed::{Replayed, replayed_info, states};
 
 #[inline(never)]
 fn through_the_runner(
@@ -119,28 +79,7 @@ fn main() {
         .collect();
     let trials: Vec<Vec<TrialSample>> =
         recorded.iterations.into_iter().map(|i| i.samples).collect();
-    let replayed: Vec<Vec<State>> = trials
-        .iter()
-        .zip(&targets)
-        .map(|(trial, targets)| {
-            trial
-                .iter()
-                .zip(targets)
-                .enumerate()
-                .map(|(k, (t, target))| State {
-                    t_s: t.t_s,
-                    s_m: t.s_m,
-                    speed_m_s: t.speed_m_s,
-                    position_m: t.position_m,
-                    velocity_m_s: t.velocity_m_s,
-                    force_n: t.force_n,
-                    target_m: Some(*target),
-                    true_force_n: None,
-                    at_end: k + 1 == trial.len(),
-                })
-                .collect()
-        })
-        .collect();
+    let replayed = states(&trials, &targets);
     let ticks: usize = trials.iter().map(Vec::len).sum();
     let session = scenario.session();
     let path = NominalPath::new(&scenario.path).expect("a valid path");
@@ -150,17 +89,7 @@ fn main() {
     let prepared = scenario
         .prepare(Method::Silc, RunOptions::default())
         .expect("prepared");
-    let sim = silc_sim::SimRobot::new(&prepared, "sim").expect("the simulated robot");
-    let info = RobotInfo {
-        name: "replayed".into(),
-        kind: "sim".into(),
-        limits: RobotLimits {
-            workspace: Workspace::around(path.points().iter().map(|p| [p.x, p.y, p.z]), 10.0),
-            ..sim.info().limits
-        },
-        clock: Clock::Robot,
-        ..sim.info().clone()
-    };
+    let info = replayed_info(&prepared, &path);
     let specs: Vec<TrialSpec> = (1..=trials.len())
         .map(|j| prepared.trial_spec(j, &[0.0]))
         .collect();
