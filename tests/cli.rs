@@ -432,7 +432,23 @@ fn tune_recommends_for_a_robot_and_refuses_what_it_cannot_model() {
         text.contains("(trial 12) →") && text.contains("(trial 14)"),
         "{text}"
     );
+    // A robot that realises another impedance: judged with it and with
+    // the scenario's.
+    let stiffer = robot(&["--robot-impedance", "1,6,18", "--json"]);
+    assert!(
+        stiffer.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stiffer.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&stiffer.stdout).unwrap();
+    assert_eq!(
+        v["report"]["model"]["impedance"],
+        serde_json::json!({"mass_kg": 1.0, "damping_n_s_m": 6.0, "stiffness_n_m": 18.0})
+    );
     for (flag, value) in [
+        ("--robot-impedance", "1,6"),
+        ("--robot-impedance", "1,-6,18"),
+        ("--robot-impedance", "1,x,18"),
         ("--delay-ms", "90"),
         ("--noise-n", "-1"),
         ("--trials", "1"),

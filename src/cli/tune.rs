@@ -26,6 +26,12 @@ pub struct Args {
     /// The force sensor's noise at rest (N, a standard deviation).
     #[arg(long, default_value = "0")]
     noise_n: f64,
+    /// The impedance the robot realises where it is not the scenario's,
+    /// as `silc teach` or a session's tuner identified it: `M,C,K` (kg,
+    /// N·s/m, N/m). The candidates are then judged on models that realise
+    /// it and on models that realise the scenario's.
+    #[arg(long, value_name = "M,C,K")]
+    robot_impedance: Option<String>,
     /// Trials to judge each candidate over (2 to 30).
     #[arg(long, default_value = "8")]
     trials: usize,
@@ -37,6 +43,29 @@ pub struct Args {
     /// scenario, tuned, under `scenario`).
     #[arg(long)]
     json: bool,
+}
+
+/// `M,C,K` as an impedance: three positive, finite numbers.
+fn impedance_of(text: &str) -> anyhow::Result<silc_learner::Impedance> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("--robot-impedance: `M,C,K` (kg, N·s/m, N/m): {e}"))?;
+    let &[mass_kg, damping_n_s_m, stiffness_n_m] = values.as_slice() else {
+        bail!(
+            "--robot-impedance: `M,C,K` (kg, N·s/m, N/m): three numbers, got {}",
+            values.len()
+        );
+    };
+    let z = silc_learner::Impedance {
+        mass_kg,
+        damping_n_s_m,
+        stiffness_n_m,
+    };
+    z.validate("robot-impedance")
+        .map_err(|e| anyhow::anyhow!("--{e}"))?;
+    Ok(z)
 }
 
 fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> anyhow::Result<f64> {
@@ -79,10 +108,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             drift_n: 0.0,
             lowpass_hz: None,
         }),
-        impedance: None,
+        impedance: args
+            .robot_impedance
+            .as_deref()
+            .map(impedance_of)
+            .transpose()?,
     };
     eprintln!(
-        "tuning on the robot's model: 30 to 60 candidates, each on five models, trials {} to {} each…",
+        "tuning on the robot's model: 30 to 60 candidates, each on {} models, trials {} to {} each…",
+        if model.impedance.is_some() {
+            "ten"
+        } else {
+            "five"
+        },
         args.from_trial,
         args.from_trial + args.trials - 1
     );
@@ -102,10 +140,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    println!(
-        "{} candidates on the model and four models 30 % off (delay, lag)",
-        report.candidates
-    );
+    match model.impedance {
+        None => println!(
+            "{} candidates on the model and four models 30 % off (delay, lag)",
+            report.candidates
+        ),
+        Some(_) => println!(
+            "{} candidates on the model, four models 30 % off (delay, lag), and the five again with the scenario's impedance",
+            report.candidates
+        ),
+    }
     let line = |what: &str, s: &Scored| line(what, s, args.from_trial);
     line("the scenario's own", &report.current);
     match &report.recommended {
@@ -140,7 +184,7 @@ fn line(what: &str, s: &Scored, from: usize) {
     // The fall by the fifth trial judged (or the last, of fewer).
     let k = e.len().clamp(1, 5) - 1;
     let fall = 100.0 * (1.0 - e[k] / e[0]);
-    // What it is ranked by: the worst of the five models.
+    // What it is ranked by: the worst of the models.
     let worst = s.worst_ratio.get(k).map_or(f64::NAN, |r| 100.0 * (1.0 - r));
     println!(
         "{what:<20} true |f − fd| {:.3} N (trial {from}) → {:.3} N (trial {}), {fall:.0} % by trial {} ({worst:.0} % on the worst model); {}",
