@@ -53,7 +53,9 @@ export interface TuningReport {
   identified: {
     response: TunedResponse;
     noise_n: number;
+    /** The sensor's bias read over the trial's first ticks, before the robot moved (a session that teaches); null where the trial cannot tell. */
     bias_n: number | null;
+    /** The bias in words: its uncertainty and the ticks read, or why it is not identified. */
     bias_note: string;
     /** The impedance law the robot realises: against the force error (eq. 10) or the measured force (the bridge's). */
     law?: "force_error" | "force";

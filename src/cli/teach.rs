@@ -455,6 +455,7 @@ fn tune_from(
         observed.noise_n
     );
     eprintln!("tuner: {}", observed.impedance);
+    eprintln!("tuner: {}", observed.bias);
     let report = match silc_lab::tune::tune(config, &observed.model, n + 1, silc_lab::tune::TRIALS)
     {
         Ok(report) => report,

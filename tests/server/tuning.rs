@@ -90,6 +90,18 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     let k = z["stiffness_scale"].as_f64().unwrap();
     assert!((k - 1.0).abs() <= 0.2, "{z}");
     assert_eq!(z["material"], false, "{z}");
+    // A teaching session starts out of contact: its sensor's bias is read
+    // over the first ticks.
+    let identified = &t["report"]["identified"];
+    assert_eq!(identified["bias"]["status"], "identified", "{identified}");
+    assert!(identified["bias_n"].is_f64(), "{identified}");
+    assert!(
+        identified["bias_note"]
+            .as_str()
+            .unwrap()
+            .contains("before the robot moved"),
+        "{identified}"
+    );
     let trace = &t["report"]["trace"];
     let n = trace["t_s"].as_array().unwrap().len();
     assert!(

@@ -8,9 +8,11 @@
 //! left is how the robot realises its reference (the loop's delay, its
 //! position controller's lag), fitted as [`identify_response`](crate::identify::identify_response) does. The
 //! force sensor's noise is read from the force's tick-to-tick change
-//! (robust to the contact's slower force); its bias cannot be told in a
-//! trial (there is no moment at rest and out of contact the data can
-//! vouch for), so it is left unknown.
+//! (robust to the contact's slower force). Its bias can be told only
+//! where the trial starts out of contact, nobody touching the robot (a
+//! session that teaches, `fd = 0`): it is the force read over the first
+//! ticks, before the robot has moved ([`Bias`]); a trial that starts in
+//! contact cannot tell it.
 
 use serde::Serialize;
 use silc_learner::{Impedance, TeachingSession, TrialSample};
@@ -35,6 +37,8 @@ pub struct Observed {
     pub impedance: Told,
     /// The force sensor's noise (N, a standard deviation).
     pub noise_n: f64,
+    /// The force sensor's bias, or why the trial cannot tell it.
+    pub bias: Bias,
     /// The model the tuner is given: the response, the sensor's noise
     /// (its bias unknown, taken as none), the impedance where it is not
     /// the commanded one.
@@ -42,6 +46,109 @@ pub struct Observed {
     /// The position along the first normal as measured and as the model
     /// gives it, at up to [`TRACE_POINTS`] instants.
     pub trace: Trace,
+}
+
+/// The force sensor's bias as a trial's first ticks read it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum Bias {
+    Identified {
+        /// The mean force read (N).
+        bias_n: f64,
+        /// Its standard error (N): the noise over the ticks read.
+        uncertainty_n: f64,
+        /// The ticks read.
+        samples: usize,
+    },
+    NotIdentified {
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for Bias {
+    /// In words, as `silc teach` and a tuning's report say it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Identified {
+                bias_n,
+                uncertainty_n,
+                samples,
+            } => write!(
+                f,
+                "the sensor's bias {bias_n:.2} ± {uncertainty_n:.2} N, read over the trial's first {samples} ticks, before the robot moved"
+            ),
+            Self::NotIdentified { reason } => {
+                write!(f, "the sensor's bias is not identified: {reason}")
+            }
+        }
+    }
+}
+
+/// The ticks of a trial's start the bias is read over: up to
+/// [`BIAS_WINDOW_S`], while the robot is within [`BIAS_STILL_M`] of where
+/// it started (a person's push, or the robot giving way under the bias
+/// itself, follows its motion).
+pub const BIAS_WINDOW_S: f64 = 0.1;
+pub const BIAS_STILL_M: f64 = 5e-4;
+/// The fewest ticks a bias is read from.
+pub const BIAS_MIN_SAMPLES: usize = 10;
+
+/// The sensor's bias from the first ticks of a trial of `session` that
+/// starts out of contact (a session that teaches): the force read while
+/// the robot has not yet moved. Its uncertainty is the standard error of
+/// a mean of `noise_n` (as the learner reads it) over the ticks read,
+/// fewer in effect behind the sensor's low-pass (`lowpass` its cut-off
+/// times the tick: the readings an AR(1) of `a`, their mean's variance
+/// `(1 + a)/(1 − a)` times that of independent ones).
+fn start_bias(
+    session: &TeachingSession,
+    samples: &[TrialSample],
+    noise_n: f64,
+    lowpass: Option<f64>,
+) -> Bias {
+    if !session.teaches() {
+        return Bias::NotIdentified {
+            reason: "the trial starts in contact (fd is not 0): the force at its start is the contact's as much as the sensor's".into(),
+        };
+    }
+    let Some(first) = samples.first() else {
+        return Bias::NotIdentified {
+            reason: "no samples".into(),
+        };
+    };
+    // Behind a low-pass the first readings are its start, not yet the
+    // sensor's: three time constants are left out.
+    let settle = lowpass.map_or(0, |w| (3.0 / (std::f64::consts::TAU * w)).ceil() as usize);
+    let still: Vec<f64> = samples
+        .iter()
+        .take_while(|s| {
+            s.t_s - first.t_s < BIAS_WINDOW_S
+                && (s.position_m[0] - first.position_m[0]).abs() < BIAS_STILL_M
+        })
+        .skip(settle)
+        .map(|s| s.force_n[0])
+        .collect();
+    let n = still.len();
+    if n < BIAS_MIN_SAMPLES {
+        return Bias::NotIdentified {
+            reason: format!(
+                "the robot moved {} mm within {} ticks of the start: at least {} before it moves are needed",
+                BIAS_STILL_M * 1e3,
+                n + settle,
+                BIAS_MIN_SAMPLES + settle
+            ),
+        };
+    }
+    let mean = still.iter().sum::<f64>() / n as f64;
+    let a = lowpass.map_or(0.0, |w| {
+        let alpha = std::f64::consts::TAU * w / (1.0 + std::f64::consts::TAU * w);
+        1.0 - alpha
+    });
+    Bias::Identified {
+        bias_n: mean,
+        uncertainty_n: noise_n * ((1.0 + a) / ((1.0 - a) * n as f64)).sqrt(),
+        samples: n,
+    }
 }
 
 /// The most times the response and the impedance are fitted in turn.
@@ -190,6 +297,11 @@ fn identify_about(
         });
     }
     let (noise_n, lowpass_hz) = tick_noise(samples, dt);
+    let bias = start_bias(session, samples, noise_n, lowpass_hz.map(|f| f * dt));
+    // The bias is reported, not modelled: a session that teaches is tared
+    // at each trial's start whatever it is (with it in the model, the
+    // tuner's choices on the slow robot rose later, by up to a quarter of
+    // trial 1, on five seeds of ten).
     let model = RobotModel {
         delay_s: response.delay_s,
         lag: response.lag,
@@ -210,6 +322,7 @@ fn identify_about(
         law,
         impedance,
         noise_n,
+        bias,
         model,
         trace: Trace {
             t_s: picked
@@ -513,6 +626,60 @@ mod tests {
                 assert!(near(delay + lag, 0.07, 0.34), "{what}: {:?}", o.response);
             }
         }
+    }
+
+    /// A teaching trial starts out of contact: its first ticks read the
+    /// sensor's 0.5 N bias (within three standard errors of the 0.3 N
+    /// noise over the ticks read, white or behind the realistic presets'
+    /// 30 Hz low-pass); a trial that starts in contact cannot tell it.
+    #[test]
+    fn the_bias_is_read_where_the_trial_starts_out_of_contact() {
+        for (delay, tau) in [(0.04, 0.03), (0.01, 0.01)] {
+            let (session, samples) = first_trial("teach-one-obstacle", delay, tau);
+            let o = identify_trial(&session, &samples).unwrap();
+            let Bias::Identified {
+                bias_n,
+                uncertainty_n,
+                samples: n,
+            } = o.bias
+            else {
+                panic!("{:?}", o.bias);
+            };
+            assert!(n >= BIAS_MIN_SAMPLES, "{n}");
+            assert!(
+                (uncertainty_n - 0.3 / (n as f64).sqrt()).abs() < 0.05,
+                "{uncertainty_n}"
+            );
+            assert!(
+                (bias_n - 0.5).abs() < 3.0 * uncertainty_n,
+                "{bias_n} ± {uncertainty_n}"
+            );
+            // Reported, not modelled: the session is tared.
+            assert_eq!(o.model.sensor.unwrap().bias_n, 0.0);
+        }
+        // Behind a 30 Hz low-pass, as the realistic presets' sensor.
+        for seed in 1..=6 {
+            let mut c = silc_sim::built_in("teach-realistic").unwrap();
+            c.seed = seed;
+            let (session, samples) = trial_of(&c);
+            let o = identify_trial(&session, &samples).unwrap();
+            let Bias::Identified {
+                bias_n,
+                uncertainty_n,
+                ..
+            } = o.bias
+            else {
+                panic!("seed {seed}: {:?}", o.bias);
+            };
+            assert!(
+                (bias_n - 0.5).abs() <= (3.0 * uncertainty_n).max(0.06),
+                "seed {seed}: {bias_n} ± {uncertainty_n}"
+            );
+        }
+        let (session, samples) = first_trial("surface-fd1", 0.04, 0.03);
+        let o = identify_trial(&session, &samples).unwrap();
+        assert!(matches!(o.bias, Bias::NotIdentified { .. }), "{:?}", o.bias);
+        assert_eq!(o.model.sensor.unwrap().bias_n, 0.0);
     }
 
     /// Motion the force does not explain (here: a wobble unrelated to it)

@@ -311,8 +311,12 @@ fn tune_from(
         "noise_n": observed.noise_n,
         "law": observed.law,
         "impedance": observed.impedance,
-        "bias_n": null,
-        "bias_note": "a trial has no moment at rest out of contact: the sensor's bias is not identified",
+        "bias_n": match observed.bias {
+            silc_lab::observe::Bias::Identified { bias_n, .. } => Some(bias_n),
+            silc_lab::observe::Bias::NotIdentified { .. } => None,
+        },
+        "bias_note": observed.bias.to_string(),
+        "bias": observed.bias,
     });
     let n = usize::try_from(trial.number).unwrap_or(0);
     let next = n + 1;
