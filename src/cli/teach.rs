@@ -472,12 +472,23 @@ fn tune_from(
         eprintln!("tuner: the parameters now are the best found: they stay");
         return Tuned::Stays;
     }
-    let fall = |e: &[f64]| e.get(4).map_or(f64::NAN, |e5| 100.0 * (1.0 - e5 / e[0]));
+    // How far the error falls by the fifth trial judged, in words (a
+    // rise said as one: "-0 %" read as nothing).
+    let fall = |e: &[f64]| match e.get(4).map(|e5| 100.0 * (1.0 - e5 / e[0])) {
+        Some(f) if f >= 0.5 => format!("falls {f:.0} %"),
+        Some(f) if f > -0.5 => "stays".to_owned(),
+        Some(f) => format!("rises {:.0} %", -f),
+        None => "–".to_owned(),
+    };
+    let now = &report.current;
     eprintln!(
-        "tuner: recommended {} ({:.0} % by trial 5 on the model; the scenario's own {:.0} %)",
+        "tuner: recommended {} (on the model the error {} by trial 5; with the parameters now it {}{})",
         best.candidate.overrides(),
         fall(&best.true_error_n),
-        fall(&report.current.true_error_n)
+        fall(&now.true_error_n),
+        now.why_not
+            .as_deref()
+            .map_or_else(String::new, |why| format!(", and they are not safe: {why}"))
     );
     Tuned::Changed(Box::new(best.candidate.apply(config)))
 }

@@ -18,6 +18,7 @@
 //! — is refused, saying what is missing.
 
 use serde::{Deserialize, Serialize};
+use silc_learner::{TeachingSession, TrialSample};
 
 /// The longest loop delay looked for (s).
 pub const MAX_DELAY_S: f64 = 0.2;
@@ -406,6 +407,109 @@ pub fn identification_motion(amplitude_m: f64, chirp_s: f64, dt_s: f64) -> Vec<f
     }
     r.extend(std::iter::repeat_n(0.0, n(0.25)));
     r
+}
+
+/// The force sensor's bias as a trial's first ticks read it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum Bias {
+    Identified {
+        /// The mean force read (N).
+        bias_n: f64,
+        /// Its standard error (N): the noise over the ticks read.
+        uncertainty_n: f64,
+        /// The ticks read.
+        samples: usize,
+    },
+    NotIdentified {
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for Bias {
+    /// In words, as `silc teach` and a tuning's report say it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Identified {
+                bias_n,
+                uncertainty_n,
+                samples,
+            } => write!(
+                f,
+                "the sensor's bias {bias_n:.2} ± {uncertainty_n:.2} N, read over the trial's first {samples} ticks, before the robot moved"
+            ),
+            Self::NotIdentified { reason } => {
+                write!(f, "the sensor's bias is not identified: {reason}")
+            }
+        }
+    }
+}
+
+/// The ticks of a trial's start the bias is read over: up to
+/// [`BIAS_WINDOW_S`], while the robot is within [`BIAS_STILL_M`] of where
+/// it started (a person's push, or the robot giving way under the bias
+/// itself, follows its motion).
+pub const BIAS_WINDOW_S: f64 = 0.1;
+pub const BIAS_STILL_M: f64 = 5e-4;
+/// The fewest ticks a bias is read from.
+pub const BIAS_MIN_SAMPLES: usize = 10;
+
+/// The sensor's bias from the first ticks of a trial of `session` that
+/// starts out of contact (a session that teaches): the force read while
+/// the robot has not yet moved. Its uncertainty is the standard error of
+/// a mean of `noise_n` (as the learner reads it) over the ticks read,
+/// fewer in effect behind the sensor's low-pass (`lowpass` its cut-off
+/// times the tick: the readings an AR(1) of `a`, their mean's variance
+/// `(1 + a)/(1 − a)` times that of independent ones).
+pub fn start_bias(
+    session: &TeachingSession,
+    samples: &[TrialSample],
+    noise_n: f64,
+    lowpass: Option<f64>,
+) -> Bias {
+    if !session.teaches() {
+        return Bias::NotIdentified {
+            reason: "the trial starts in contact (fd is not 0): the force at its start is the contact's as much as the sensor's".into(),
+        };
+    }
+    let Some(first) = samples.first() else {
+        return Bias::NotIdentified {
+            reason: "no samples".into(),
+        };
+    };
+    // Behind a low-pass the first readings are its start, not yet the
+    // sensor's: three time constants are left out.
+    let settle = lowpass.map_or(0, |w| (3.0 / (std::f64::consts::TAU * w)).ceil() as usize);
+    let still: Vec<f64> = samples
+        .iter()
+        .take_while(|s| {
+            s.t_s - first.t_s < BIAS_WINDOW_S
+                && (s.position_m[0] - first.position_m[0]).abs() < BIAS_STILL_M
+        })
+        .skip(settle)
+        .map(|s| s.force_n[0])
+        .collect();
+    let n = still.len();
+    if n < BIAS_MIN_SAMPLES {
+        return Bias::NotIdentified {
+            reason: format!(
+                "the robot moved {} mm within {} ticks of the start: at least {} before it moves are needed",
+                BIAS_STILL_M * 1e3,
+                n + settle,
+                BIAS_MIN_SAMPLES + settle
+            ),
+        };
+    }
+    let mean = still.iter().sum::<f64>() / n as f64;
+    let a = lowpass.map_or(0.0, |w| {
+        let alpha = std::f64::consts::TAU * w / (1.0 + std::f64::consts::TAU * w);
+        1.0 - alpha
+    });
+    Bias::Identified {
+        bias_n: mean,
+        uncertainty_n: noise_n * ((1.0 + a) / ((1.0 - a) * n as f64)).sqrt(),
+        samples: n,
+    }
 }
 
 #[cfg(test)]

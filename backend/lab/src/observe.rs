@@ -11,13 +11,15 @@
 //! (robust to the contact's slower force). Its bias can be told only
 //! where the trial starts out of contact, nobody touching the robot (a
 //! session that teaches, `fd = 0`): it is the force read over the first
-//! ticks, before the robot has moved ([`Bias`]); a trial that starts in
-//! contact cannot tell it.
+//! ticks, before the robot has moved ([`Bias`], [`start_bias`]); a trial
+//! that starts in contact cannot tell it.
 
 use serde::Serialize;
 use silc_learner::{Impedance, TeachingSession, TrialSample};
 
-use crate::identify::{MIN_EXPLAINED, NotIdentifiable, Response, Sensor, fit_response, predict};
+use crate::identify::{
+    Bias, MIN_EXPLAINED, NotIdentifiable, Response, Sensor, fit_response, predict, start_bias,
+};
 pub use crate::realised::Law;
 use crate::realised::{Told, give, identify_impedance_about, pushed};
 use crate::tune::RobotModel;
@@ -46,109 +48,6 @@ pub struct Observed {
     /// The position along the first normal as measured and as the model
     /// gives it, at up to [`TRACE_POINTS`] instants.
     pub trace: Trace,
-}
-
-/// The force sensor's bias as a trial's first ticks read it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(tag = "status", rename_all = "snake_case")]
-pub enum Bias {
-    Identified {
-        /// The mean force read (N).
-        bias_n: f64,
-        /// Its standard error (N): the noise over the ticks read.
-        uncertainty_n: f64,
-        /// The ticks read.
-        samples: usize,
-    },
-    NotIdentified {
-        reason: String,
-    },
-}
-
-impl std::fmt::Display for Bias {
-    /// In words, as `silc teach` and a tuning's report say it.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Identified {
-                bias_n,
-                uncertainty_n,
-                samples,
-            } => write!(
-                f,
-                "the sensor's bias {bias_n:.2} ± {uncertainty_n:.2} N, read over the trial's first {samples} ticks, before the robot moved"
-            ),
-            Self::NotIdentified { reason } => {
-                write!(f, "the sensor's bias is not identified: {reason}")
-            }
-        }
-    }
-}
-
-/// The ticks of a trial's start the bias is read over: up to
-/// [`BIAS_WINDOW_S`], while the robot is within [`BIAS_STILL_M`] of where
-/// it started (a person's push, or the robot giving way under the bias
-/// itself, follows its motion).
-pub const BIAS_WINDOW_S: f64 = 0.1;
-pub const BIAS_STILL_M: f64 = 5e-4;
-/// The fewest ticks a bias is read from.
-pub const BIAS_MIN_SAMPLES: usize = 10;
-
-/// The sensor's bias from the first ticks of a trial of `session` that
-/// starts out of contact (a session that teaches): the force read while
-/// the robot has not yet moved. Its uncertainty is the standard error of
-/// a mean of `noise_n` (as the learner reads it) over the ticks read,
-/// fewer in effect behind the sensor's low-pass (`lowpass` its cut-off
-/// times the tick: the readings an AR(1) of `a`, their mean's variance
-/// `(1 + a)/(1 − a)` times that of independent ones).
-fn start_bias(
-    session: &TeachingSession,
-    samples: &[TrialSample],
-    noise_n: f64,
-    lowpass: Option<f64>,
-) -> Bias {
-    if !session.teaches() {
-        return Bias::NotIdentified {
-            reason: "the trial starts in contact (fd is not 0): the force at its start is the contact's as much as the sensor's".into(),
-        };
-    }
-    let Some(first) = samples.first() else {
-        return Bias::NotIdentified {
-            reason: "no samples".into(),
-        };
-    };
-    // Behind a low-pass the first readings are its start, not yet the
-    // sensor's: three time constants are left out.
-    let settle = lowpass.map_or(0, |w| (3.0 / (std::f64::consts::TAU * w)).ceil() as usize);
-    let still: Vec<f64> = samples
-        .iter()
-        .take_while(|s| {
-            s.t_s - first.t_s < BIAS_WINDOW_S
-                && (s.position_m[0] - first.position_m[0]).abs() < BIAS_STILL_M
-        })
-        .skip(settle)
-        .map(|s| s.force_n[0])
-        .collect();
-    let n = still.len();
-    if n < BIAS_MIN_SAMPLES {
-        return Bias::NotIdentified {
-            reason: format!(
-                "the robot moved {} mm within {} ticks of the start: at least {} before it moves are needed",
-                BIAS_STILL_M * 1e3,
-                n + settle,
-                BIAS_MIN_SAMPLES + settle
-            ),
-        };
-    }
-    let mean = still.iter().sum::<f64>() / n as f64;
-    let a = lowpass.map_or(0.0, |w| {
-        let alpha = std::f64::consts::TAU * w / (1.0 + std::f64::consts::TAU * w);
-        1.0 - alpha
-    });
-    Bias::Identified {
-        bias_n: mean,
-        uncertainty_n: noise_n * ((1.0 + a) / ((1.0 - a) * n as f64)).sqrt(),
-        samples: n,
-    }
 }
 
 /// The most times the response and the impedance are fitted in turn.
@@ -313,10 +212,7 @@ fn identify_about(
             lowpass_hz,
         }),
     };
-    let modelled = predict(dt, &reference, &response);
-    let offset = free.iter().zip(&modelled).map(|(x, m)| x - m).sum::<f64>() / free.len() as f64;
-    let every = samples.len().div_ceil(TRACE_POINTS).max(1);
-    let picked = (0..samples.len()).step_by(every);
+    let trace = trace_of(samples, &predict(dt, &reference, &response), &free, &gave);
     Ok(Observed {
         response,
         law,
@@ -324,15 +220,25 @@ fn identify_about(
         noise_n,
         bias,
         model,
-        trace: Trace {
-            t_s: picked
-                .clone()
-                .map(|k| samples[k].t_s - samples[0].t_s)
-                .collect(),
-            measured_m: picked.clone().map(|k| samples[k].position_m[0]).collect(),
-            modelled_m: picked.map(|k| modelled[k] + offset + gave[k]).collect(),
-        },
+        trace,
     })
+}
+
+/// The position measured and as the model gives it (`modelled` by the
+/// response, with the offset that fits the `free` motion best, and the
+/// give `gave`), at up to [`TRACE_POINTS`] instants.
+fn trace_of(samples: &[TrialSample], modelled: &[f64], free: &[f64], gave: &[f64]) -> Trace {
+    let offset = free.iter().zip(modelled).map(|(x, m)| x - m).sum::<f64>() / free.len() as f64;
+    let every = samples.len().div_ceil(TRACE_POINTS).max(1);
+    let picked = (0..samples.len()).step_by(every);
+    Trace {
+        t_s: picked
+            .clone()
+            .map(|k| samples[k].t_s - samples[0].t_s)
+            .collect(),
+        measured_m: picked.clone().map(|k| samples[k].position_m[0]).collect(),
+        modelled_m: picked.map(|k| modelled[k] + offset + gave[k]).collect(),
+    }
 }
 
 /// A world for a session on a robot that is not simulated: the surface
@@ -439,6 +345,7 @@ fn tick_noise(samples: &[TrialSample], dt: f64) -> (f64, Option<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::identify::BIAS_MIN_SAMPLES;
     use crate::realised::identify_impedance;
     use silc_sim::{Method, RunOptions};
 

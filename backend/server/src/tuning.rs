@@ -312,8 +312,8 @@ fn tune_from(
         "law": observed.law,
         "impedance": observed.impedance,
         "bias_n": match observed.bias {
-            silc_lab::observe::Bias::Identified { bias_n, .. } => Some(bias_n),
-            silc_lab::observe::Bias::NotIdentified { .. } => None,
+            silc_lab::identify::Bias::Identified { bias_n, .. } => Some(bias_n),
+            silc_lab::identify::Bias::NotIdentified { .. } => None,
         },
         "bias_note": observed.bias.to_string(),
         "bias": observed.bias,
