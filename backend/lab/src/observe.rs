@@ -125,7 +125,6 @@ fn identify_about(
         return Err(NotIdentifiable::NotFinite(1));
     }
     let reference: Vec<f64> = samples.iter().map(|s| s.reference_m[0]).collect();
-    // The give taken off the position, and what is left.
     // The motion less the give of `impedance` under the force, by `law`,
     // and the response fitted to it (however poorly).
     let force_error =
