@@ -229,29 +229,14 @@ impl Order {
             sse: sse(r, x, d, dt, Lag::None),
         };
         for &ratio in ratios {
-            // Golden section on ln τ, the whole time constant, from a
-            // quarter tick to a second.
-            let f = |ln_tau: f64| sse(r, x, d, dt, lag_of(ln_tau.exp(), ratio));
-            let (mut a, mut b) = ((dt / 4.0).ln(), 1.0f64.ln());
-            let g = 0.5 * (5f64.sqrt() - 1.0);
-            let (mut c, mut e) = (b - g * (b - a), a + g * (b - a));
-            let (mut fc, mut fe) = (f(c), f(e));
-            for _ in 0..40 {
-                if fc < fe {
-                    (b, e, fe) = (e, c, fc);
-                    c = b - g * (b - a);
-                    fc = f(c);
-                } else {
-                    (a, c, fc) = (c, e, fe);
-                    e = a + g * (b - a);
-                    fe = f(e);
-                }
-            }
-            let (ln_tau, s) = if fc < fe { (c, fc) } else { (e, fe) };
+            // The whole time constant, from a quarter tick to a second.
+            let (tau, s) = golden_log((dt / 4.0, 1.0), 40, |tau| {
+                sse(r, x, d, dt, lag_of(tau, ratio))
+            });
             if s < best.sse {
                 best = Fit {
                     d,
-                    lag: lag_of(ln_tau.exp(), ratio),
+                    lag: lag_of(tau, ratio),
                     sse: s,
                 };
             }
@@ -260,6 +245,40 @@ impl Order {
             best.lag = Lag::None;
         }
         best
+    }
+}
+
+/// The scale in `range` (searched on a log scale, `iterations` steps of a
+/// golden section) where `f` is least, and `f` there.
+pub(crate) fn golden_log(
+    (lo, hi): (f64, f64),
+    iterations: usize,
+    f: impl Fn(f64) -> f64,
+) -> (f64, f64) {
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut a, mut b) = (lo.ln(), hi.ln());
+    let mut c = b - g * (b - a);
+    let mut d = a + g * (b - a);
+    let (mut fc, mut fd) = (f(c.exp()), f(d.exp()));
+    for _ in 0..iterations {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = f(c.exp());
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = f(d.exp());
+        }
+    }
+    if fc < fd {
+        (c.exp(), fc)
+    } else {
+        (d.exp(), fd)
     }
 }
 

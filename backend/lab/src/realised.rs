@@ -19,6 +19,8 @@ use serde::Serialize;
 use silc_learner::{Impedance, TeachingSession, TrialSample};
 use silc_sim::robot::ClosedLoopRobot;
 
+use crate::identify::golden_log;
+
 /// The stiffness scales looked for: `1/8` to `8` times the commanded.
 pub const STIFFNESS_RANGE: (f64, f64) = (0.125, 8.0);
 /// The mass and damping scales looked for (against the commanded): a
@@ -282,34 +284,4 @@ pub fn identify_impedance_about(
         explained,
         residual_m: (e / left.len().max(1) as f64).sqrt(),
     })
-}
-
-/// The scale in `range` (searched on a log scale, `iterations` steps of a
-/// golden section) where `f` is least, and `f` there.
-fn golden_log((lo, hi): (f64, f64), iterations: usize, f: impl Fn(f64) -> f64) -> (f64, f64) {
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut a, mut b) = (lo.ln(), hi.ln());
-    let mut c = b - g * (b - a);
-    let mut d = a + g * (b - a);
-    let (mut fc, mut fd) = (f(c.exp()), f(d.exp()));
-    for _ in 0..iterations {
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = f(c.exp());
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = f(d.exp());
-        }
-    }
-    if fc < fd {
-        (c.exp(), fc)
-    } else {
-        (d.exp(), fd)
-    }
 }
