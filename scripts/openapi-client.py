@@ -1,6 +1,8 @@
 """A scripting user's check of the OpenAPI document: a Python client
 generated from it alone (openapi-python-client) creates a session, runs a
-trial to its end, reads its samples and the session's changes.
+trial to its end, reads its samples, the session's changes and the tuner's
+report (parsed into the document's types: a field the document requires
+and the server leaves out fails here).
 
     python scripts/openapi-client.py API_URL   (the generated client importable)
 """
@@ -10,7 +12,7 @@ import time
 
 from silc_client import Client
 from silc_client.api.robots import list_robots
-from silc_client.api.sessions import create_session, get_session
+from silc_client.api.sessions import create_session, get_session, get_tuning
 from silc_client.api.trials import create_trial, get_trial, trial_samples
 from silc_client.models import ErrorBody, SessionIn, TrialIn
 
@@ -21,7 +23,7 @@ robots = list_robots.sync(client=client)
 sim = next(r for r in robots if r.simulated)
 session = create_session.sync(
     client=client,
-    body=SessionIn(name="from python", robot_id=sim.id, preset="teach-one-obstacle"),
+    body=SessionIn(name="from python", robot_id=sim.id, preset="teach-realistic"),
 )
 assert not isinstance(session, ErrorBody), session
 assert session.name == "from python" and session.version >= 1, session
@@ -48,7 +50,26 @@ assert columns.count == t.samples and columns.count > 100, (columns.count, t.sam
 assert len(columns.t_s) == columns.count and len(columns.f_n) == columns.count
 again = get_session.sync(id=session.id, client=client)
 assert again.id == session.id
+
+# The session advises (a preset not of the paper's): after its first trial
+# the tuner reports the robot it identified and what it recommends.
+deadline = time.monotonic() + 300
+while True:
+    tuning = get_tuning.sync(id=session.id, client=client)
+    if not isinstance(tuning, ErrorBody) and tuning.status != "running":
+        break
+    assert time.monotonic() < deadline, "the tuner never settled"
+    time.sleep(0.5)
+assert tuning.status == "ready", (tuning.status, tuning.reason)
+report = tuning.report
+response = report.identified.response
+assert report.trial == t.number and 0.0 <= response.delay_s < 0.1, report
+assert len(report.trace.t_s) == len(report.trace.measured_m) == len(report.trace.modelled_m) > 0
+assert report.recommended is not None and report.recommended.safe, report.recommended
+assert all(c.field for c in report.changes), report.changes
+assert report.identified.impedance.status == "identified", report.identified.impedance
 print(
     f"openapi client: ok (session {session.id}, trial {t.number}: {columns.count} samples, "
-    f"mean |ef| {t.mean_abs_force_error_n:.4f} N)"
+    f"mean |ef| {t.mean_abs_force_error_n:.4f} N; tuned: {response.delay_s * 1e3:.0f} ms late, "
+    f"{len(report.changes)} parameters recommended)"
 )

@@ -29,49 +29,6 @@ export interface SweepEnvironment {
   s_m?: number[]; stiffness_n_m?: number[]; confident?: boolean[];
 }
 
-/** How a robot realises its reference, as the tuner identified it. */
-export interface TunedResponse {
-  delay_s: number; explained: number; residual_m: number; samples: number;
-  lag: { order: "none" | "first" | "second"; tau_s?: number; tau1_s?: number; tau2_s?: number };
-}
-/** The impedance a robot showed in a trial, against the session's, or why the trial cannot tell. */
-export type RealisedImpedance =
-  | {
-      status: "identified";
-      impedance: { mass_kg: number; damping_n_s_m: number; stiffness_n_m: number };
-      stiffness_scale: number; damping_scale: number; mass_scale: number;
-      shape_told: boolean; explained: number; residual_m: number;
-      /** Off the session's by more than 20 % in one of m, c, k: the tuner models the robot with it. */
-      material: boolean;
-    }
-  | { status: "not_identified"; reason: string };
-/** Parameters the tuner tried, with the true force error per trial on the model. */
-export interface Scored { candidate: Record<string, number | null>; true_error_n: number[]; safe: boolean; why_not?: string | null }
-/** A ready tuning's report (an object in the document). */
-export interface TuningReport {
-  trial: number;
-  identified: {
-    response: TunedResponse;
-    noise_n: number;
-    /** The sensor's bias read over the trial's first ticks, before the robot moved (a session that teaches); null where the trial cannot tell. */
-    bias_n: number | null;
-    /** The bias in words: its uncertainty and the ticks read, or why it is not identified. */
-    bias_note: string;
-    /** The impedance law the robot realises: against the force error (eq. 10) or the measured force (the bridge's). */
-    law?: "force_error" | "force";
-    /** The impedance the robot realises (absent in a report stored before it was identified). */
-    impedance?: RealisedImpedance;
-  };
-  trace: { t_s: number[]; measured_m: number[]; modelled_m: number[] };
-  current?: Scored; recommended: Scored | null; candidates?: number;
-  /** The trials the candidates were judged over, each at its planned pace (absent in a report stored before it was said: from trial 1). */
-  judged?: { from_trial: number; trials: number };
-  changes: { field: string; from: unknown; to: unknown }[];
-  overrides: Record<string, unknown> | null;
-  /** A re-check (auto) that found the robot as before: nothing tuned. */
-  unchanged?: { since_trial: number; response: TunedResponse };
-}
-
 // --- the document's schemas ---
 
 /** A nominal path. */
@@ -92,7 +49,15 @@ export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: Pr
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
 export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
 export type UrdfEntry = Schemas["UrdfEntry"];
-export type Tuning = With<Schemas["TuningOut"], { report?: TuningReport | null }>;
+export type Tuning = Schemas["TuningOut"];
+/** A settled tuning's report: the robot as identified, the parameters recommended. */
+export type TuningReport = Schemas["TuningReport"];
+/** How a robot realises its reference, as the tuner identified it. */
+export type TunedResponse = Schemas["Response"];
+/** The impedance a robot showed in a trial, against the session's, or why the trial cannot tell. */
+export type RealisedImpedance = Schemas["Told"];
+/** Parameters the tuner tried, with the true force error per trial on the model. */
+export type Scored = Schemas["Scored"];
 /** How a joint trajectory holds the arm's joint limits (the export's `x-silc-joint-timing` header). */
 export type JointTiming = Schemas["JointTiming"];
 /** Every sample of a trial, by columns. */

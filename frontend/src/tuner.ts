@@ -41,11 +41,11 @@ function describe(r: TuningReport): string {
   const resp = r.identified.response;
   const lag = resp.lag.order === "none" ? "no lag" : resp.lag.order === "first" ? `a ${ms(resp.lag.tau_s)} lag` : `a ${ms((resp.lag.tau1_s ?? 0) + (resp.lag.tau2_s ?? 0))} second-order lag`;
   const law = r.identified.law === "force" ? " Its impedance gives way to the measured force (not the force error)." : "";
-  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N${r.identified.bias_n === null ? "" : `, ${r.identified.bias_note}`}.${law}${impedance(r.identified.impedance)}`;
+  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N${r.identified.bias_n === null || !r.identified.bias_note ? "" : `, ${r.identified.bias_note}`}.${law}${impedance(r.identified.impedance)}`;
 }
 
 /** The impedance the robot realises, in words: against the session's, as the tuner models it. */
-function impedance(z: RealisedImpedance | undefined): string {
+function impedance(z: RealisedImpedance | null | undefined): string {
   if (!z) return "";
   if (z.status === "not_identified") return ` Its impedance: ${z.reason}.`;
   const num = (v: number) => Number(v.toPrecision(3));
@@ -100,7 +100,7 @@ function showTuning(t: Tuning | null): void {
   table.hidden = true;
   apply.hidden = true;
   document.body.dataset.tuning = t?.status ?? "none";
-  const r = t?.status === "ready" || t?.status === "unchanged" ? (t.report as TuningReport | null) : null;
+  const r = t?.status === "ready" || t?.status === "unchanged" ? (t.report ?? null) : null;
   drawTrace(r);
   // In auto, until a tuning has found parameters for the robot, its trials
   // learn between trials only (the server's rule: tuning::robot_unknown).

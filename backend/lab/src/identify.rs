@@ -32,6 +32,7 @@ pub const MIN_EXPLAINED: f64 = 0.9;
 pub const ORDER_GAIN: f64 = 0.7;
 
 /// How the robot's position follows its reference.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "order", rename_all = "snake_case")]
 pub enum Lag {
@@ -58,6 +59,7 @@ impl Lag {
 }
 
 /// The identified response, with how well it fits.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Response {
     /// The loop's delay (s).
@@ -429,6 +431,7 @@ pub fn identification_motion(amplitude_m: f64, chirp_s: f64, dt_s: f64) -> Vec<f
 }
 
 /// The force sensor's bias as a trial's first ticks read it.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "status", rename_all = "snake_case")]
 pub enum Bias {

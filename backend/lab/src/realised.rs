@@ -39,6 +39,7 @@ pub const SHAPE_GAIN: f64 = 0.8;
 pub const MATERIAL: f64 = 0.2;
 
 /// The impedance identified, against the one commanded.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Realised {
     /// The effective `m, c, k`.
@@ -54,13 +55,14 @@ pub struct Realised {
     pub explained: f64,
     /// The root mean square of what is left (m).
     pub residual_m: f64,
-    /// Whether it differs from the commanded impedance by more than
-    /// [`MATERIAL`] in any of `m, c, k`: the tuner then models the robot
-    /// with it.
+    /// Whether it differs from the commanded impedance by more than 20 %
+    /// ([`MATERIAL`]) in any of `m, c, k`: the tuner then models the
+    /// robot with it.
     pub material: bool,
 }
 
 /// What the identification of the impedance found.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "status", rename_all = "snake_case")]
 pub enum Told {
@@ -109,6 +111,7 @@ impl std::fmt::Display for Told {
 
 /// What the impedance gives way to: eq. (10)'s force error, or the
 /// measured force (a bridge driver, which is not told `fd`).
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Law {

@@ -57,6 +57,7 @@ impl RobotModel {
 }
 
 /// One set of the learner's parameters the tuner tries.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Candidate {
     pub learning_rate_m_n: f64,
@@ -88,6 +89,7 @@ impl Candidate {
 }
 
 /// How one candidate did on the model and on the models off by ±30 %.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scored {
     pub candidate: Candidate,

@@ -87,13 +87,25 @@ pub fn check_name(raw: &str, max: usize) -> ApiResult<&str> {
     Ok(name)
 }
 
+/// One field a change made to a session's parameters, old → new.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
+pub struct FieldChange {
+    /// Its path in the session's document, dotted
+    /// (`robustness.force_deadband_n`).
+    pub field: String,
+    /// Its value before (`null`: none); any JSON value.
+    pub from: Value,
+    /// Its value after (`null`: none); any JSON value.
+    pub to: Value,
+}
+
 /// The most fields one change lists (a whole new path is one field).
 const MAX_FIELDS: usize = 64;
 
 /// Appends to `out` every field where `old` and `new` differ, by its path
 /// under `at` (`robustness.force_deadband_n`), old → new: objects field by
 /// field, anything else (numbers, arrays, text) whole.
-pub fn diff(at: &str, old: &Value, new: &Value, out: &mut Vec<Value>) {
+pub fn diff(at: &str, old: &Value, new: &Value, out: &mut Vec<FieldChange>) {
     if out.len() >= MAX_FIELDS || old == new {
         return;
     }
@@ -116,13 +128,17 @@ pub fn diff(at: &str, old: &Value, new: &Value, out: &mut Vec<Value>) {
                 );
             }
         }
-        _ => out.push(serde_json::json!({"field": at, "from": old, "to": new})),
+        _ => out.push(FieldChange {
+            field: at.to_owned(),
+            from: old.clone(),
+            to: new.clone(),
+        }),
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::diff;
+    use super::{FieldChange, diff};
     use serde_json::json;
 
     #[test]
@@ -131,6 +147,7 @@ mod tests {
         let new = json!({"learning_rate_m_n": 0.12, "robustness": {"force_deadband_n": 0.02, "q_filter_m": 0.01}, "path": [1, 3]});
         let mut out = Vec::new();
         diff("", &old, &new, &mut out);
+        let out: Vec<_> = out.iter().map(|c: &FieldChange| json!(c)).collect();
         assert_eq!(
             out,
             vec![

@@ -44,6 +44,7 @@ pub mod trial_run;
 mod trial_store;
 pub mod trials;
 pub mod tuning;
+pub mod tuning_report;
 pub mod urdf;
 pub mod version;
 

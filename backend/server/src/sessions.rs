@@ -509,7 +509,11 @@ pub(crate) async fn change_session(
         crate::json::diff("safety", old, &new, &mut fields);
     }
     if before.2 != s.accept_threshold_n {
-        fields.push(serde_json::json!({"field": "accept_threshold_n", "from": before.2, "to": s.accept_threshold_n}));
+        fields.push(crate::json::FieldChange {
+            field: "accept_threshold_n".into(),
+            from: serde_json::json!(before.2),
+            to: serde_json::json!(s.accept_threshold_n),
+        });
     }
     let mut detail = serde_json::json!({ "changed": changed, "fields": fields });
     if let Some(origin) = origin {

@@ -23,6 +23,7 @@ use crate::error::{ApiError, ApiResult, ErrorBody};
 use crate::json::optional_body;
 use crate::sessions::{SessionOut, SessionPatch, change_session};
 use crate::state::{AppRef, AppState};
+use crate::tuning_report::{Identified, Judged, TuningReport, Unchanged};
 
 /// `auto`: the tuner identifies the robot again after this many trials
 /// since its last tuning (the robot's response may drift, the pace change).
@@ -50,15 +51,10 @@ pub struct TuningOut {
     /// When, and by whom (a person, or `the tuner`), it was applied.
     pub applied_at: Option<String>,
     pub applied_by: Option<String>,
-    /// Once ready: `identified` (the response: delay, lag, the fit's
-    /// residual and the share of the motion it explains; the sensor's
-    /// noise), `trace` (the position measured and modelled), `current` and
-    /// `recommended` (the parameters with their simulated true force error
-    /// per trial), `judged` (the trials they were judged over: `trials`
-    /// from `from_trial`, each at the pace the session plans for it),
-    /// `changes` (each field, from → to) and `overrides` (what applying it
-    /// merges into the session).
-    #[schema(value_type = Option<Object>)]
+    /// Once settled (`ready` or `unchanged`): what the tuner identified and
+    /// recommends. Served as it was stored: a report of an earlier version
+    /// lacks the fields added since (marked optional).
+    #[schema(value_type = Option<TuningReport>)]
     pub report: Option<Value>,
 }
 
@@ -114,12 +110,6 @@ fn last_of(t: &silc_storage::TuningRow) -> Option<(i64, silc_lab::tune::Last)> {
             impedance,
         },
     ))
-}
-
-/// What a report says the tuning judged: [`silc_lab::tune::TRIALS`]
-/// trials from `from`.
-fn judged(from: usize) -> Value {
-    serde_json::json!({"from_trial": from, "trials": silc_lab::tune::TRIALS})
 }
 
 /// Before a completed trial's end is stored (on its writer's thread):
@@ -218,20 +208,20 @@ fn finish(
     state: &AppState,
     begun: &Begun,
     trial: &silc_storage::Trial,
-    outcome: Result<Value, Outcome>,
+    outcome: Result<TuningReport, Outcome>,
 ) {
     let (id, session_id) = (begun.id, trial.session_id);
     let (status, report, reason) = match outcome {
-        Ok(report) if report["unchanged"].is_object() => ("unchanged", Some(report), None),
+        Ok(report) if report.unchanged.is_some() => ("unchanged", Some(report), None),
         Ok(report) => ("ready", Some(report), None),
         Err(Outcome::Refused(why)) => ("refused", None, Some(why)),
         Err(Outcome::Failed(why)) => ("failed", None, Some(why)),
     };
     let applied = match (&report, begun.mode) {
-        (Some(r), Tuning::Auto) if !r["changes"].as_array().is_none_or(Vec::is_empty) => {
+        (Some(r), Tuning::Auto) if !r.changes.is_empty() && r.overrides.is_some() => {
             let origin = serde_json::json!({"tuner": {"tuning": id, "trial": trial.number}});
             let patch = SessionPatch {
-                overrides: Some(r["overrides"].clone()),
+                overrides: r.overrides.clone(),
                 ..SessionPatch::default()
             };
             match state.runtime.block_on(change_session(
@@ -253,7 +243,9 @@ fn finish(
         }
         _ => false,
     };
-    let text = report.as_ref().map(Value::to_string);
+    let text = report
+        .as_ref()
+        .map(|r| serde_json::to_string(r).expect("a report is plain data"));
     let stored = crate::persist::until_stored(state, &format_args!("tuning {id}"), || {
         state.storage.finish_tuning(
             id,
@@ -283,7 +275,7 @@ fn tune_from(
     trial: &silc_storage::Trial,
     before: Option<(i64, silc_lab::tune::Last)>,
     recheck: bool,
-) -> Result<Value, Outcome> {
+) -> Result<TuningReport, Outcome> {
     let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
     let (session, obstacles, samples) = state
         .runtime
@@ -306,18 +298,7 @@ fn tune_from(
     let last = before.as_ref().and_then(|(_, was)| was.impedance);
     let observed = silc_lab::observe::identify_trial_near(&session.config, &samples, last)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
-    let identified = serde_json::json!({
-        "response": observed.response,
-        "noise_n": observed.noise_n,
-        "law": observed.law,
-        "impedance": observed.impedance,
-        "bias_n": match observed.bias {
-            silc_lab::identify::Bias::Identified { bias_n, .. } => Some(bias_n),
-            silc_lab::identify::Bias::NotIdentified { .. } => None,
-        },
-        "bias_note": observed.bias.to_string(),
-        "bias": observed.bias,
-    });
+    let identified = Identified::of(&observed);
     let n = usize::try_from(trial.number).unwrap_or(0);
     let next = n + 1;
     if recheck
@@ -326,16 +307,21 @@ fn tune_from(
     {
         // Re-checked: the robot responds as it did, and the trials until
         // the next re-check go at paces judged then; nothing to tune.
-        return Ok(serde_json::json!({
-            "trial": trial.number,
-            "identified": identified,
-            "trace": observed.trace,
-            "unchanged": {"since_trial": since, "response": was.response},
-            "judged": judged(was.judged_from),
-            "changes": [],
-            "recommended": null,
-            "overrides": null,
-        }));
+        return Ok(TuningReport {
+            trial: trial.number,
+            identified,
+            trace: observed.trace,
+            current: None,
+            recommended: None,
+            candidates: None,
+            judged: Some(Judged::from(was.judged_from)),
+            changes: Vec::new(),
+            overrides: None,
+            unchanged: Some(Unchanged {
+                since_trial: since,
+                response: was.response,
+            }),
+        });
     }
     let pool = crate::sweeps::low_priority_pool("tuner").map_err(|e| failed(&e))?;
     let tuned = pool
@@ -347,17 +333,18 @@ fn tune_from(
         .as_ref()
         .map(|r| changes(&current.overrides(), &r.candidate.overrides()))
         .unwrap_or_default();
-    Ok(serde_json::json!({
-        "trial": trial.number,
-        "identified": identified,
-        "trace": observed.trace,
-        "current": tuned.current,
-        "recommended": tuned.recommended,
-        "candidates": tuned.candidates,
-        "judged": judged(next),
-        "changes": changes,
-        "overrides": tuned.recommended.as_ref().map(|r| r.candidate.overrides()),
-    }))
+    Ok(TuningReport {
+        trial: trial.number,
+        identified,
+        trace: observed.trace,
+        current: Some(tuned.current),
+        overrides: tuned.recommended.as_ref().map(|r| r.candidate.overrides()),
+        recommended: tuned.recommended,
+        candidates: Some(tuned.candidates),
+        judged: Some(Judged::from(next)),
+        changes,
+        unchanged: None,
+    })
 }
 
 /// The world of a session on a robot that is not simulated, as its trials
@@ -387,7 +374,7 @@ fn estimated_world(
 }
 
 /// Each field the recommendation changes, `{field, from, to}`.
-fn changes(current: &Value, recommended: &Value) -> Vec<Value> {
+fn changes(current: &Value, recommended: &Value) -> Vec<crate::json::FieldChange> {
     let mut out = Vec::new();
     crate::json::diff("", current, recommended, &mut out);
     out
