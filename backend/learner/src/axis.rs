@@ -23,6 +23,9 @@ pub(crate) struct AxisState {
     pub(crate) held: Option<f64>,
     /// The last point written in this pass, `(index, value)`.
     pub(crate) last_point: Option<(f64, f64)>,
+    /// The cell (between two nodes, open) the last point lay in: a segment
+    /// from it that stays inside writes no node, and is not looked at.
+    pub(crate) cell: (f64, f64),
     /// The learned value as the reference follows it (first-order smoothed).
     pub(crate) smoothed: Option<f64>,
     /// The rate limit of the commanded reference.
@@ -99,7 +102,12 @@ impl<'a> Tick<'a> {
         Self {
             index,
             moving: speed_m_s.abs() >= steady.stop_speed,
-            v_eff: speed_m_s.abs().max(steady.min_speed),
+            // Not `f64::max` (its NaN handling): the speed is checked finite.
+            v_eff: if speed_m_s.abs() > steady.min_speed {
+                speed_m_s.abs()
+            } else {
+                steady.min_speed
+            },
             kick: steady.gain_share * robust.start_weight(travelled_m),
             steady,
         }
@@ -161,7 +169,7 @@ impl AxisState {
         let share = tick.steady.share;
         let last = match self.smoothed {
             Some(last) => last,
-            None => self.start_smoothed(tick, share),
+            None => self.start_smoothed(tick.index, share),
         };
         let smoothed = last + tick.steady.follow * (*xd_hat - last);
         self.smoothed = Some(smoothed);
@@ -184,8 +192,8 @@ impl AxisState {
     /// The trial's first tick: the reference starts where the robot is.
     #[cold]
     #[inline(never)]
-    fn start_smoothed(&mut self, tick: &Tick, share: f64) -> f64 {
-        let at = self.previous.at(tick.index);
+    fn start_smoothed(&mut self, index: f64, share: f64) -> f64 {
+        let at = self.previous.at(index);
         self.limiter.start_at(at + share * self.filter.y);
         self.smoothed = Some(at);
         at
@@ -204,13 +212,17 @@ impl AxisState {
     ) {
         let index = tick.index;
         match self.last_point {
-            Some(from) => self
-                .current
-                .write_segment(from, (index, xd_hat), &mut *mark),
+            Some((from, _)) if within(self.cell, from, index) => {}
+            Some(from) => {
+                self.current
+                    .write_segment(from, (index, xd_hat), &mut *mark);
+                self.cell = self.current.cell_around(index);
+            }
             None => {
                 if let Some(node) = self.current.write_if_node(index, xd_hat) {
                     mark(node);
                 }
+                self.cell = self.current.cell_around(index);
             }
         }
         self.last_point = Some((index, xd_hat));
@@ -252,4 +264,12 @@ impl AxisState {
         }
         self.lead_point = Some((index, at));
     }
+}
+
+/// Whether the segment from `a` to `b` lies strictly inside the open
+/// interval `cell` (plain comparisons: no value is NaN but an empty cell's).
+#[inline(always)]
+fn within(cell: (f64, f64), a: f64, b: f64) -> bool {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    cell.0 < lo && hi < cell.1
 }

@@ -70,7 +70,11 @@ impl Grid {
     pub fn node_s(&self, i: usize) -> f64 {
         // Through i64 (nodes are far fewer than 2⁶³): x86-64 converts a
         // signed integer in one instruction, an unsigned one in several.
-        ((i as i64) as f64 * self.cell).min(self.length)
+        // A plain comparison rather than `f64::min`, whose NaN handling
+        // costs six instructions: neither side is ever NaN (a grid's cell
+        // and length are checked finite).
+        let s = (i as i64) as f64 * self.cell;
+        if s < self.length { s } else { self.length }
     }
 
     /// The coordinate of every node.
@@ -302,6 +306,23 @@ impl Profile {
             }
         }
         self.nodes_crossed(s0, s1)
+    }
+
+    /// The open interval between the two nodes around `s` (a cell), for
+    /// a caller that keeps it: a segment with both ends strictly inside it
+    /// crosses no node. `(NaN, NaN)` (which holds nothing) past the last
+    /// node or before the first. The cell is a guess from `s / cell`; the
+    /// interval is always between consecutive nodes, so a test against it
+    /// is exact.
+    pub fn cell_around(&self, s: f64) -> (f64, f64) {
+        let x = s * self.inv_cell;
+        if (0.0..9_007_199_254_740_992.0).contains(&x) {
+            let cell = x as i64 as usize;
+            if cell + 1 < self.values.len() {
+                return (self.grid.node_s(cell), self.grid.node_s(cell + 1));
+            }
+        }
+        (f64::NAN, f64::NAN)
     }
 
     /// [`segment_nodes`](Self::segment_nodes) past its fast path. The

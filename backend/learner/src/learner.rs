@@ -36,12 +36,12 @@ pub struct Sample<'a> {
 pub struct Learner {
     config: LearnerConfig,
     axes: Vec<AxisState>,
-    references: Vec<f64>,
-    /// `f − fd` per axis at the last tick, as measured.
-    force_errors: Vec<f64>,
+    /// The per-axis values of a tick, in place (the axes past the
+    /// configuration's stay 0): no length to check, no pointer to follow.
+    references: [f64; MAX_AXES],
     /// The last tick's `ef` per axis as eq. (21) took it: after the tare
     /// and the dead band (0 while taring). The learner's figures are of it.
-    learned_errors: Vec<f64>,
+    learned_errors: [f64; MAX_AXES],
     /// The last tick was within the tare window.
     taring: bool,
     in_trial: bool,
@@ -56,10 +56,13 @@ pub struct Learner {
     last_s: Option<f64>,
     /// Reused by the Q-filter.
     scratch: Vec<f64>,
+    /// `fd` of each axis where it is a constant (most sessions): read
+    /// rather than evaluated each tick.
+    fd_constant: [Option<f64>; MAX_AXES],
     /// The force tare: the sum and count of the force errors seen within
     /// the tare window, per axis, and the bias once it is over.
-    tare: Vec<(f64, u32)>,
-    bias: Option<Vec<f64>>,
+    tare: [(f64, u32); MAX_AXES],
+    bias: Option<[f64; MAX_AXES]>,
     /// Trials kept since the learning began (for the gain's decay).
     trials_learned: u32,
     /// What every tick of this trial takes from the configuration.
@@ -67,8 +70,8 @@ pub struct Learner {
     /// The force filter's coefficients at the speed `v_eff` of the last
     /// tick (the same for every axis). The impedance and the period are
     /// the configuration's, fixed for the learner's life: the speed is the
-    /// key.
-    coefficients: Option<(f64, Coefficients)>,
+    /// key (NaN before the first tick: equal to no speed).
+    coefficients: (f64, Coefficients),
 }
 
 impl Learner {
@@ -114,6 +117,7 @@ impl Learner {
                 filter: SecondOrder::default(),
                 held: None,
                 last_point: None,
+                cell: (f64::NAN, f64::NAN),
                 smoothed: None,
                 limiter: RateLimiter::default(),
                 behind: VecDeque::with_capacity(lead_ticks + 1),
@@ -121,13 +125,11 @@ impl Learner {
                 last_learn: 0.0,
             })
             .collect::<Vec<_>>();
-        let n_axes = axes.len();
         Ok(Self {
             visited: vec![false; config.grid.nodes()],
             axes,
-            references: vec![0.0; n_axes],
-            force_errors: vec![0.0; n_axes],
-            learned_errors: vec![0.0; n_axes],
+            references: [0.0; MAX_AXES],
+            learned_errors: [0.0; MAX_AXES],
             taring: false,
             in_trial: false,
             trial_t0: 0.0,
@@ -138,11 +140,21 @@ impl Learner {
             travelled_m: 0.0,
             last_s: None,
             scratch: Vec::new(),
-            tare: vec![(0.0, 0); n_axes],
+            tare: [(0.0, 0); MAX_AXES],
+            fd_constant: std::array::from_fn(|i| match config.axes.get(i) {
+                Some(axis) => match axis.desired_force_n {
+                    crate::SpatialFunction::Constant { value } => Some(value),
+                    _ => None,
+                },
+                None => None,
+            }),
             bias: None,
             trials_learned: 0,
             steady: Steady::new(&config, 1.0),
-            coefficients: None,
+            coefficients: (
+                f64::NAN,
+                Coefficients::new(&config.impedance, 1.0, config.control_period_s),
+            ),
             config,
         })
     }
@@ -266,7 +278,7 @@ impl Learner {
     pub fn learned_force_error(&self, measured: &[f64], out: &mut [f64]) {
         let robust = &self.config.robustness;
         for (i, (o, m)) in out.iter_mut().zip(measured).enumerate() {
-            *o = learned_error(robust, self.taring, self.bias.as_deref(), i, *m);
+            *o = learned_error(robust, self.taring, self.bias.as_ref(), i, *m);
         }
     }
 
@@ -312,33 +324,37 @@ impl Learner {
             self.index_of(sample.s_m, sample.t_s),
             self.travelled_m,
         );
-        let c = match self.coefficients {
-            Some((v, c)) if v == tick.v_eff => c,
-            _ => coefficients_at(&mut self.coefficients, &self.config, tick.v_eff),
-        };
+        if self.coefficients.0 != tick.v_eff {
+            coefficients_at(&mut self.coefficients, &self.config, tick.v_eff);
+        }
+        let c = &self.coefficients.1;
         let cfg = &self.config;
         let robust = &cfg.robustness;
         let visited = &mut self.visited;
         let visited_count = &mut self.visited_count;
         // N of each: the configuration's axes (checked: the sample's too).
         let axes: &mut [AxisState; N] = as_axes(&mut self.axes);
-        let force_errors: &mut [f64; N] = as_axes(&mut self.force_errors);
-        let learned_errors: &mut [f64; N] = as_axes(&mut self.learned_errors);
-        let references: &mut [f64; N] = as_axes(&mut self.references);
-        let tare: &mut [(f64, u32); N] = as_axes(&mut self.tare);
+        let learned_errors = &mut self.learned_errors;
+        let references = &mut self.references;
+        let tare = &mut self.tare;
         for (i, axis) in axes.iter_mut().enumerate() {
             let measured = match force_error {
                 Some(e) => e[i],
-                None => sample.force_n[i] - cfg.axes[i].desired_force_n.eval(sample.s_m),
+                None => {
+                    sample.force_n[i]
+                        - match self.fd_constant[i] {
+                            Some(fd) => fd,
+                            None => cfg.axes[i].desired_force_n.eval(sample.s_m),
+                        }
+                }
             };
-            force_errors[i] = measured;
             if taring {
                 let t = &mut tare[i];
                 t.0 += measured;
                 t.1 += 1;
             }
             // While taring nothing is learned; afterwards the bias is taken off.
-            let ef = learned_error(robust, taring, self.bias.as_deref(), i, measured);
+            let ef = learned_error(robust, taring, self.bias.as_ref(), i, measured);
             learned_errors[i] = ef;
             // ev = ė, estimated by the filter: when the robot matches the
             // target impedance e = −e0f, so ė = −ė0f. Measuring ė = ẋ − ẋr
@@ -347,7 +363,7 @@ impl Learner {
             // run away. The estimate has no such loop.
             let ev = -axis.filter.ydot;
             // eq. (15): m·ë0f + v·c·ė0f + k·e0f = ef
-            axis.filter.advance(&c, ef);
+            axis.filter.advance(c, ef);
             let start = if robust.max_change_per_trial_m.is_some() {
                 axis.at_trial_start.at(tick.index)
             } else {
@@ -366,24 +382,34 @@ impl Learner {
             }
         }
         self.taring = taring;
-        self.stats.push(norm(&self.learned_errors));
+        self.stats.push(norm(&self.learned_errors[..N]));
         self.last_t = sample.t_s;
-        Ok(&self.references)
+        Ok(&self.references[..N])
     }
 
     /// Moving along the path: a reversal starts a new pass, which learns
     /// from the last one.
+    #[inline]
     fn follow_direction(&mut self, speed_m_s: f64) {
         let direction = if speed_m_s > 0.0 { 1 } else { -1 };
-        if self.direction != 0 && direction != self.direction {
-            let robust = self.config.robustness;
-            for axis in &mut self.axes {
-                axis.finish_lead(&robust);
-                axis.previous.copy_from(&axis.current);
-                axis.last_point = None;
+        if direction != self.direction {
+            if self.direction != 0 {
+                self.reverse();
             }
+            self.direction = direction;
         }
-        self.direction = direction;
+    }
+
+    /// A reversal: the pass ends, and the next reads what it wrote.
+    #[cold]
+    #[inline(never)]
+    fn reverse(&mut self) {
+        let robust = self.config.robustness;
+        for axis in &mut self.axes {
+            axis.finish_lead(&robust);
+            axis.previous.copy_from(&axis.current);
+            axis.last_point = None;
+        }
     }
 
     /// Whether `t_s` lies within the force tare's window; the bias is taken
@@ -394,9 +420,7 @@ impl Learner {
         if !taring && window.is_some() && self.bias.is_none() {
             self.bias = Some(
                 self.tare
-                    .iter()
-                    .map(|&(sum, n)| if n > 0 { sum / f64::from(n) } else { 0.0 })
-                    .collect(),
+                    .map(|(sum, n)| if n > 0 { sum / f64::from(n) } else { 0.0 }),
             );
         }
         taring
@@ -408,17 +432,22 @@ impl Learner {
     /// is worked out only for one refused ([`refusal`](Self::refusal)).
     #[inline]
     fn takes<const N: usize>(&self, sample: &Sample<'_>) -> bool {
-        let finite = |values: &[f64]| {
-            <&[f64; N]>::try_from(values).is_ok_and(|v| v.iter().all(|x| x.is_finite()))
+        let axes = |values| <&[f64; N]>::try_from(values);
+        let (Ok(p), Ok(v), Ok(f)) = (
+            axes(sample.position_m),
+            axes(sample.velocity_m_s),
+            axes(sample.force_n),
+        ) else {
+            return false;
         };
-        self.in_trial
-            && sample.t_s.is_finite()
-            && sample.s_m.is_finite()
-            && sample.speed_m_s.is_finite()
-            && finite(sample.position_m)
-            && finite(sample.velocity_m_s)
-            && finite(sample.force_n)
-            && sample.t_s >= self.last_t
+        // A sum is finite where every value is (a NaN or an infinity
+        // anywhere makes it NaN or infinite): one test for all of them, and
+        // only a sum of finite values that overflowed looks at each.
+        let mut sum = sample.t_s + sample.s_m + sample.speed_m_s;
+        for i in 0..N {
+            sum += p[i] + v[i] + f[i];
+        }
+        self.in_trial && sample.t_s >= self.last_t && (sum.is_finite() || each_finite(sample))
     }
 
     /// Why [`takes`](Self::takes) refuses `sample`: the first of its faults.
@@ -573,14 +602,23 @@ mod tests;
 /// ticks after (out of the tick's line: at a steady speed it is seldom
 /// called).
 #[inline(never)]
-fn coefficients_at(
-    cache: &mut Option<(f64, Coefficients)>,
-    cfg: &LearnerConfig,
-    v_eff: f64,
-) -> Coefficients {
-    let c = Coefficients::new(&cfg.impedance, v_eff, cfg.control_period_s);
-    *cache = Some((v_eff, c));
-    c
+fn coefficients_at(cache: &mut (f64, Coefficients), cfg: &LearnerConfig, v_eff: f64) {
+    *cache = (
+        v_eff,
+        Coefficients::new(&cfg.impedance, v_eff, cfg.control_period_s),
+    );
+}
+
+/// Whether every value of `sample` is finite, one by one.
+#[cold]
+#[inline(never)]
+fn each_finite(sample: &Sample<'_>) -> bool {
+    [sample.t_s, sample.s_m, sample.speed_m_s]
+        .iter()
+        .chain(sample.position_m)
+        .chain(sample.velocity_m_s)
+        .chain(sample.force_n)
+        .all(|x| x.is_finite())
 }
 
 /// `values`, one per axis, as the array of the `N` axes they are.
@@ -597,7 +635,7 @@ fn as_axes<T, const N: usize>(values: &mut [T]) -> &mut [T; N] {
 fn learned_error(
     robust: &crate::Robustness,
     taring: bool,
-    bias: Option<&[f64]>,
+    bias: Option<&[f64; MAX_AXES]>,
     i: usize,
     measured: f64,
 ) -> f64 {

@@ -114,6 +114,29 @@ fn non_finite_samples_are_refused_and_change_nothing() {
 }
 
 #[test]
+fn finite_values_whose_sum_overflows_are_taken() {
+    // The learner tests a sample's values by their sum first: finite ones
+    // that overflow it (to an infinity, or to NaN as +inf − inf) are looked
+    // at one by one, and taken.
+    let mut l = learner();
+    l.begin_trial(0.0);
+    assert!(
+        l.tick(&sample(0.0, 0.0, 0.1, &[f64::MAX], &[f64::MAX]))
+            .is_ok()
+    );
+    assert!(
+        l.tick(&sample(1e-3, 0.01, 0.1, &[f64::MAX], &[-f64::MAX]))
+            .is_ok()
+    );
+    assert_eq!(
+        l.tick(&sample(2e-3, 0.02, 0.1, &[f64::MAX], &[f64::INFINITY]))
+            .unwrap_err()
+            .field(),
+        "force_n[0]"
+    );
+}
+
+#[test]
 fn a_return_pass_learns_from_the_forward_pass() {
     let mut l = learner();
     l.begin_trial(0.0);
