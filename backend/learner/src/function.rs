@@ -71,6 +71,15 @@ impl SpatialFunction {
         Self::Constant { value }
     }
 
+    /// Its value where it is the same everywhere (a loop that evaluates
+    /// it each tick reads this once instead).
+    pub fn as_constant(&self) -> Option<f64> {
+        match self {
+            Self::Constant { value } => Some(*value),
+            _ => None,
+        }
+    }
+
     /// The value at `s`.
     #[inline]
     pub fn eval(&self, s: f64) -> f64 {

@@ -141,12 +141,11 @@ impl Learner {
             last_s: None,
             scratch: Vec::new(),
             tare: [(0.0, 0); MAX_AXES],
-            fd_constant: std::array::from_fn(|i| match config.axes.get(i) {
-                Some(axis) => match axis.desired_force_n {
-                    crate::SpatialFunction::Constant { value } => Some(value),
-                    _ => None,
-                },
-                None => None,
+            fd_constant: std::array::from_fn(|i| {
+                config
+                    .axes
+                    .get(i)
+                    .and_then(|axis| axis.desired_force_n.as_constant())
             }),
             bias: None,
             trials_learned: 0,
@@ -266,7 +265,6 @@ impl Learner {
                 ),
             ));
         }
-        crate::error::finite_forces(force_error)?;
         self.tick_inner(sample, Some(force_error))
     }
 
@@ -301,8 +299,8 @@ impl Learner {
         sample: &Sample<'_>,
         force_error: Option<&[f64]>,
     ) -> Result<&[f64], LearnerError> {
-        if !self.takes::<N>(sample) {
-            return Err(self.refusal(sample));
+        if !self.takes::<N>(sample, force_error) {
+            return Err(self.refusal(sample, force_error));
         }
         let cfg = &self.config;
         let moving = sample.speed_m_s.abs() >= cfg.stop_speed_m_s;
@@ -431,7 +429,7 @@ impl Learner {
     /// backwards. One test of all of it each tick; why a sample is refused
     /// is worked out only for one refused ([`refusal`](Self::refusal)).
     #[inline]
-    fn takes<const N: usize>(&self, sample: &Sample<'_>) -> bool {
+    fn takes<const N: usize>(&self, sample: &Sample<'_>, force_error: Option<&[f64]>) -> bool {
         let axes = |values| <&[f64; N]>::try_from(values);
         let (Ok(p), Ok(v), Ok(f)) = (
             axes(sample.position_m),
@@ -447,13 +445,24 @@ impl Learner {
         for i in 0..N {
             sum += p[i] + v[i] + f[i];
         }
-        self.in_trial && sample.t_s >= self.last_t && (sum.is_finite() || each_finite(sample))
+        if let Some(e) = force_error {
+            let Ok(e) = axes(e) else { return false };
+            sum += e.iter().sum::<f64>();
+        }
+        self.in_trial
+            && sample.t_s >= self.last_t
+            && (sum.is_finite() || each_finite(sample, force_error))
     }
 
     /// Why [`takes`](Self::takes) refuses `sample`: the first of its faults.
     #[cold]
     #[inline(never)]
-    fn refusal(&self, sample: &Sample<'_>) -> LearnerError {
+    fn refusal(&self, sample: &Sample<'_>, force_error: Option<&[f64]>) -> LearnerError {
+        // A force error handed in is looked at first (the runner's `f − fd`:
+        // a non-finite one is the force's).
+        if let Some(Err(e)) = force_error.map(crate::error::finite_forces) {
+            return e;
+        }
         if !self.in_trial {
             return LearnerError::invalid("trial", "no trial is running");
         }
@@ -612,12 +621,13 @@ fn coefficients_at(cache: &mut (f64, Coefficients), cfg: &LearnerConfig, v_eff: 
 /// Whether every value of `sample` is finite, one by one.
 #[cold]
 #[inline(never)]
-fn each_finite(sample: &Sample<'_>) -> bool {
+fn each_finite(sample: &Sample<'_>, force_error: Option<&[f64]>) -> bool {
     [sample.t_s, sample.s_m, sample.speed_m_s]
         .iter()
         .chain(sample.position_m)
         .chain(sample.velocity_m_s)
         .chain(sample.force_n)
+        .chain(force_error.unwrap_or_default())
         .all(|x| x.is_finite())
 }
 

@@ -134,6 +134,21 @@ fn finite_values_whose_sum_overflows_are_taken() {
             .field(),
         "force_n[0]"
     );
+    // A force error handed in is tested with the sample, and named first.
+    let ok = sample(3e-3, 0.03, 0.1, &[0.0], &[0.0]);
+    assert_eq!(
+        l.tick_with_force_error(&ok, &[f64::NAN])
+            .unwrap_err()
+            .field(),
+        "force_n[0]"
+    );
+    assert!(l.tick_with_force_error(&ok, &[f64::MAX]).is_ok());
+    assert_eq!(
+        l.tick_with_force_error(&ok, &[0.0, 0.0])
+            .unwrap_err()
+            .field(),
+        "force_error"
+    );
 }
 
 #[test]

@@ -238,6 +238,7 @@ impl<R: Robot> Runner<R> {
             },
         );
         let mut force_error = [0.0; MAX_AXES];
+        let fd = DesiredForce::of(spec);
         // The force error as the controller acted on it (the learner's ef).
         let mut acted = [0.0; MAX_AXES];
         // What the robot was last sent: a refused state is kept with it.
@@ -261,7 +262,7 @@ impl<R: Robot> Runner<R> {
                     // The state that crossed a limit is the trial's last
                     // sample: what ended it is in the data.
                     if let Some(refused) = self.robot.refused_state() {
-                        force_errors(&refused, spec, axes, &mut force_error);
+                        fd.errors(&refused, axes, &mut force_error);
                         self.controller
                             .acted_force_error(&force_error[..axes], &mut acted[..axes]);
                         run.record(&refused, [&force_error, &acted], sent_reference, sink);
@@ -276,7 +277,7 @@ impl<R: Robot> Runner<R> {
                     },
                 };
             }
-            force_errors(&state, spec, axes, &mut force_error);
+            fd.errors(&state, axes, &mut force_error);
             let sample = Sample {
                 t_s: state.t_s,
                 s_m: state.s_m,
@@ -331,10 +332,35 @@ impl<R: Robot> Runner<R> {
     }
 }
 
-/// The force error along each of `axes` normals at `state`.
-fn force_errors(state: &State, spec: &TrialSpec, axes: usize, out: &mut [f64; MAX_AXES]) {
-    for (i, e) in out.iter_mut().enumerate().take(axes) {
-        *e = state.force_n[i] - spec.desired_force[i].eval(state.s_m);
+/// A trial's desired force `fd(s)` along each normal, its constants read
+/// once (most sessions') rather than evaluated each tick.
+struct DesiredForce<'a> {
+    functions: &'a [SpatialFunction],
+    constant: [Option<f64>; MAX_AXES],
+}
+
+impl<'a> DesiredForce<'a> {
+    fn of(spec: &'a TrialSpec) -> Self {
+        Self {
+            functions: &spec.desired_force,
+            constant: std::array::from_fn(|i| {
+                spec.desired_force
+                    .get(i)
+                    .and_then(SpatialFunction::as_constant)
+            }),
+        }
+    }
+
+    /// The force error `f − fd` along each of `axes` normals at `state`.
+    #[inline]
+    fn errors(&self, state: &State, axes: usize, out: &mut [f64; MAX_AXES]) {
+        for (i, e) in out.iter_mut().enumerate().take(axes) {
+            let fd = match self.constant[i] {
+                Some(fd) => fd,
+                None => self.functions[i].eval(state.s_m),
+            };
+            *e = state.force_n[i] - fd;
+        }
     }
 }
 
