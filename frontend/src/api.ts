@@ -1,12 +1,11 @@
 // The server's REST API, typed from its OpenAPI document: the schemas are
 // generated into api-types.ts (`npm run gen:api`, from openapi.json), and
 // the types here are their aliases. Written by hand only what the document
-// calls a bare JSON object (a shape, a profile, a sweep's result): there
-// the document has no schema, so the fields the UI reads are declared here,
-// on top of the generated type.
+// calls a bare JSON object (a shape, a profile): there the document has no
+// schema, so the fields the UI reads are declared here, on top of the
+// generated type.
 
 import type { components } from "./api-types";
-import type { SweepReport } from "./heatmap";
 
 export type Schemas = components["schemas"];
 /** A generated schema with the fields it leaves as bare objects narrowed. */
@@ -22,12 +21,6 @@ export type Safety = Schemas["SafetyConfig"];
 export interface Shape { kind: "rectangle" | "circle"; center_m: [number, number]; size_m?: [number, number]; radius_m?: number }
 /** One axis of a learned profile (the document: an object, described in words). */
 export interface ProfileData { grid: { length: number; cell: number }; values: number[] }
-/** The stiffness estimated from the trials, or why none (part of a sweep's result, an object). */
-export interface SweepEnvironment {
-  source: "estimate" | "scenario"; reason?: string; trials?: number[];
-  summary?: { confident_fraction: number; stiffness_median_n_m: number; stiffness_min_n_m: number; stiffness_max_n_m: number };
-  s_m?: number[]; stiffness_n_m?: number[]; confident?: boolean[];
-}
 
 // --- the document's schemas ---
 
@@ -47,7 +40,9 @@ export type Trial = Schemas["TrialOut"];
 export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; fields?: { field: string; from: unknown; to: unknown }[]; added?: number; moved?: number; removed?: number } }>;
 export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: ProfileData[] }>;
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
-export type SweepOut = With<Schemas["SweepOut"], { result?: { report: SweepReport; environment: SweepEnvironment } | null }>;
+export type SweepOut = Schemas["SweepOut"];
+/** The stiffness estimated from the trials, or why none (part of a sweep's result). */
+export type SweepEnvironment = Schemas["SweepEnvironment"];
 export type UrdfEntry = Schemas["UrdfEntry"];
 export type Tuning = Schemas["TuningOut"];
 /** A settled tuning's report: the robot as identified, the parameters recommended. */

@@ -3,34 +3,12 @@
 // its variants took to converge, or flagged where they oscillate or go
 // unstable. The recommended λ is framed, the session's own λ marked.
 
-export interface SweepCell {
-  median_trials: number | null;
-  converged_fraction: number;
-  oscillating_fraction: number;
-  unstable_fraction: number;
-  peak_force_n: number;
-}
+import type { components } from "./api-types";
 
-export interface SweepReport {
-  learning_rates_m_n: number[];
-  speed_changes_m_s: number[];
-  replicates: number;
-  trials: number;
-  threshold_n: number;
-  cells: SweepCell[];
-  nominal: {
-    variant: { learning_rate_m_n: number; speed_change_m_s: number };
-    outcome: { trials_to_converge: number | null; status: string; peak_force_n: number };
-    mean_force_n: number[];
-  };
-  counts: { converged: number; slow: number; oscillating: number; unstable: number };
-  recommended: {
-    learning_rate_m_n: number;
-    trials_p90: number;
-    reason: string;
-    largest_safe_m_n: number | null;
-  } | null;
-}
+/** One cell of the heat map (the document's `SweepCell`). */
+export type SweepCell = components["schemas"]["SweepCell"];
+/** What a sweep found (the document's `SweepReport`). */
+export type SweepReport = components["schemas"]["SweepReport"];
 
 /** The colour of a cell: green (1 trial) to yellow (all trials), grey when
  * most did not converge, orange when most oscillate, red when most go

@@ -63,6 +63,7 @@ pub struct Estimate {
 }
 
 /// The estimate in a few numbers.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EstimateSummary {
     /// Share of the nodes with their own stiffness (0–1).

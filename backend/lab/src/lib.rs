@@ -31,7 +31,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use serde::{Deserialize, Serialize};
 
-pub use estimate::Estimate;
+pub use estimate::{Estimate, EstimateSummary};
 pub use model::{SessionModel, Variant};
 pub use outcome::{Outcome, Status, Trace};
 pub use sweep::{Sweep, SweepReport, SweepSpec};

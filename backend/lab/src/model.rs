@@ -50,6 +50,7 @@ fn plain() -> Robustness {
 
 /// One variant of the session: the learner's parameters, the environment's
 /// scale, the speed of each trial and the sensor's noise.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Variant {
     /// `λ` (m/N).

@@ -66,7 +66,7 @@ fn settled(a: &Impedance, b: &Impedance) -> bool {
 }
 
 /// The position measured and modelled, for a plot.
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = ResponseTrace))]
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Trace {
     pub t_s: Vec<f64>,

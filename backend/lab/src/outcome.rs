@@ -31,6 +31,7 @@ impl Trace {
 }
 
 /// How learning went.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = VariantStatus))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
@@ -56,10 +57,12 @@ impl Status {
 }
 
 /// One variant's result.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = VariantOutcome))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     /// The first trial from which the mean force error stays below the
     /// threshold.
+    #[cfg_attr(feature = "openapi", schema(required = true))]
     pub trials_to_converge: Option<u32>,
     /// The largest |f − fd| of all its trials (N).
     pub peak_force_n: f64,

@@ -335,9 +335,11 @@ impl Sweep {
 }
 
 /// One cell of the heat map: a λ at a speed change, over its replicates.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = SweepCell))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Cell {
     /// The median trials to converge, where at least half converged.
+    #[cfg_attr(feature = "openapi", schema(required = true))]
     pub median_trials: Option<f64>,
     pub converged_fraction: f64,
     pub oscillating_fraction: f64,
@@ -422,6 +424,7 @@ impl Column {
 }
 
 /// The λ to use, and why.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = SweepRecommendation))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Recommendation {
     pub learning_rate_m_n: f64,
@@ -430,6 +433,7 @@ pub struct Recommendation {
     pub converged_fraction: f64,
     pub flagged_fraction: f64,
     /// The largest λ swept that nothing oscillated or went unstable at.
+    #[cfg_attr(feature = "openapi", schema(required = true))]
     pub largest_safe_m_n: Option<f64>,
     pub reason: String,
 }
@@ -500,6 +504,7 @@ fn recommend(columns: &[Column]) -> Option<Recommendation> {
 }
 
 /// Variants by status.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = SweepCounts))]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counts {
     pub converged: usize,
@@ -520,6 +525,7 @@ impl Counts {
 }
 
 /// The session's own parameters and what they did.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(as = SweepNominal))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NominalResult {
     pub variant: Variant,
@@ -528,6 +534,7 @@ pub struct NominalResult {
 }
 
 /// What a sweep found.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepReport {
     /// The heat map's axes: λ (columns) and speed change per trial (rows).
@@ -540,6 +547,7 @@ pub struct SweepReport {
     pub cells: Vec<Cell>,
     pub nominal: NominalResult,
     pub counts: Counts,
+    #[cfg_attr(feature = "openapi", schema(required = true))]
     pub recommended: Option<Recommendation>,
     /// The robustness tools every variant learned with.
     pub robustness: Robustness,

@@ -90,10 +90,66 @@ pub struct SweepOut {
     pub seconds: Option<f64>,
     pub created_at: String,
     pub finished_at: Option<String>,
-    /// Once completed: `{"report": {heat map axes, cells, counts,
-    /// nominal, recommended}, "environment": {the estimate or why none}}`.
-    #[schema(value_type = Option<Object>)]
+    /// Once completed: the heat map and its recommendation, and the
+    /// environment the variants were simulated in.
+    #[schema(value_type = Option<SweepResult>)]
     pub result: Option<Value>,
+}
+
+/// A completed sweep's result.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SweepResult {
+    pub report: silc_lab::SweepReport,
+    pub environment: SweepEnvironment,
+}
+
+/// Where the environment a sweep (or the tuner) simulates comes from: the
+/// stiffness estimated from the session's trials, or the session's
+/// configured scenario, and why.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct SweepEnvironment {
+    /// `estimate` (from the trials) or `scenario` (the configured one).
+    #[schema(pattern = "^(estimate|scenario)$")]
+    pub source: &'static str,
+    /// Why the scenario's is used (absent with an estimate).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// The trials (their numbers) read (absent before two).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trials: Option<Vec<i64>>,
+    /// With an estimate: its summary, and the stiffness and rest position
+    /// at up to 200 points along the path (`s_m`), each confident or not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub summary: Option<silc_lab::EstimateSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub s_m: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stiffness_n_m: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest_m: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub confident: Option<Vec<bool>>,
+}
+
+impl SweepEnvironment {
+    /// The scenario's, because of `reason` (`trials` read, where any).
+    fn scenario(reason: String, trials: Option<Vec<i64>>) -> Self {
+        Self {
+            source: "scenario",
+            reason: Some(reason),
+            trials,
+            summary: None,
+            s_m: None,
+            stiffness_n_m: None,
+            rest_m: None,
+            confident: None,
+        }
+    }
+
+    /// Why there is no estimate (`none yet` with one).
+    pub fn reason(&self) -> &str {
+        self.reason.as_deref().unwrap_or("none yet")
+    }
 }
 
 fn sweep_out(state: &AppState, row: silc_storage::SweepRow) -> SweepOut {
@@ -184,7 +240,7 @@ pub async fn create_sweep(
             return Err(ApiError::conflict("no_world", format!(
                 "session {id} is on a real robot: the lab models its environment from its trials, \
                  and needs at least two finished trials with samples that differ enough ({})",
-                environment["reason"].as_str().unwrap_or("none yet")
+                environment.reason()
             )));
         }
     }
@@ -241,13 +297,17 @@ fn store(
     id: i64,
     sweep: &Sweep,
     result: Result<&(Vec<silc_lab::Trace>, silc_lab::Ran), &String>,
-    (environment, started): (&Value, Instant),
+    (environment, started): (&SweepEnvironment, Instant),
 ) -> Result<silc_storage::SweepRow, silc_storage::StorageError> {
     let what = format_args!("the result of sweep {id}");
     match result {
         Ok((traces, ran)) => {
             let report = sweep.report(traces);
-            let result = serde_json::json!({ "report": report, "environment": environment });
+            let result = serde_json::to_value(SweepResult {
+                report,
+                environment: environment.clone(),
+            })
+            .expect("a sweep's result is plain data");
             let csv = sweep.csv(traces);
             let seconds = started.elapsed().as_secs_f64();
             let done = silc_storage::SweepDone {
@@ -270,7 +330,7 @@ fn run_sweep(
     sweep: &Sweep,
     backend: Backend,
     progress: &Progress,
-    environment: Value,
+    environment: SweepEnvironment,
 ) {
     let started = Instant::now();
     let live = state.live(session_id);
@@ -386,7 +446,7 @@ pub(crate) async fn estimate_of(
     state: &AppState,
     session_id: i64,
     scenario: &TeachingSession,
-) -> ApiResult<(Option<Estimate>, Value)> {
+) -> ApiResult<(Option<Estimate>, SweepEnvironment)> {
     let path = NominalPath::new(&scenario.path)
         .map_err(|e| ApiError::invalid("scenario.path", e.to_string()))?;
     let grid = Grid::new(path.length(), scenario.grid_cell_m)
@@ -409,10 +469,10 @@ pub(crate) async fn estimate_of(
     if columns.len() < 2 {
         return Ok((
             None,
-            serde_json::json!({
-                "source": "scenario",
-                "reason": "fewer than two trials: the session's configured environment is used",
-            }),
+            SweepEnvironment::scenario(
+                "fewer than two trials: the session's configured environment is used".into(),
+                None,
+            ),
         ));
     }
     match Estimate::from_columns(grid, &columns) {
@@ -421,24 +481,24 @@ pub(crate) async fn estimate_of(
             let pick = |v: &[f64]| v.iter().step_by(step).copied().collect::<Vec<_>>();
             let s: Vec<f64> = grid.node_positions().step_by(step).collect();
             let confident: Vec<bool> = e.confident.iter().step_by(step).copied().collect();
-            let value = serde_json::json!({
-                "source": "estimate",
-                "trials": numbers,
-                "summary": e.summary,
-                "s_m": s,
-                "stiffness_n_m": pick(&e.stiffness_n_m),
-                "rest_m": pick(&e.rest_m),
-                "confident": confident,
-            });
+            let value = SweepEnvironment {
+                source: "estimate",
+                reason: None,
+                trials: Some(numbers),
+                summary: Some(e.summary.clone()),
+                s_m: Some(s),
+                stiffness_n_m: Some(pick(&e.stiffness_n_m)),
+                rest_m: Some(pick(&e.rest_m)),
+                confident: Some(confident),
+            };
             Ok((Some(e), value))
         }
         Err(err) => Ok((
             None,
-            serde_json::json!({
-                "source": "scenario",
-                "trials": numbers,
-                "reason": format!("{err}; the session's configured environment is used"),
-            }),
+            SweepEnvironment::scenario(
+                format!("{err}; the session's configured environment is used"),
+                Some(numbers),
+            ),
         )),
     }
 }

@@ -366,7 +366,7 @@ fn estimated_world(
         return Err(Outcome::Refused(format!(
             "the robot is not simulated: the tuner models its environment from the session's trials, \
              and needs two completed ones ({})",
-            environment["reason"].as_str().unwrap_or("none yet")
+            environment.reason()
         )));
     };
     silc_lab::observe::world_of(&session.config, &estimate, speed)
