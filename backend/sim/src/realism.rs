@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, non_negative, positive};
 
-/// The most normal axes (3-D path).
-const AXES: usize = 2;
+// The most axes of any robot: the learner's.
+use silc_learner::config::MAX_AXES as AXES;
 
 /// How far the simulated robot is from the ideal closed loop: what a real
 /// cell adds between the controller and the contact. All zero or absent:

@@ -1,7 +1,7 @@
 //! The simulated robots as adapters: the ideal closed loop eq. (10) and the
 //! two-link arm, each with the scenario's surface or simulated teacher.
 
-use silc_learner::{NominalPath, PathSpec, axes_array, copy_axes};
+use silc_learner::{NominalPath, PathSpec, copy_axes};
 use silc_robot::{
     Clock, HandInput, MAX_AXES, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan,
     Workspace,
@@ -199,20 +199,18 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
             }
         }
         self.world.sense();
-        let sample = self.world.sample();
-        let n = self.axes;
+        let (s_m, speed_m_s) = self.world.progress();
+        let [position, velocity, force, target, true_force] = self.world.axes_sensed();
         // Every field written in place: the state is the runner's, reused.
-        state.t_s = sample.t_s;
-        state.s_m = sample.s_m;
-        state.speed_m_s = sample.speed_m_s;
+        state.t_s = self.world.time();
+        state.s_m = s_m;
+        state.speed_m_s = speed_m_s;
         state.at_end = self.world.at_end();
-        state.position_m = axes_array(sample.position_m);
-        state.velocity_m_s = axes_array(sample.velocity_m_s);
-        state.force_n = axes_array(sample.force_n);
-        state.target_m = Some(std::array::from_fn(|i| {
-            if i < n { self.world.target(i) } else { 0.0 }
-        }));
-        state.true_force_n = Some(axes_array(self.world.true_force()));
+        state.position_m = position;
+        state.velocity_m_s = velocity;
+        state.force_n = force;
+        state.target_m = Some(target);
+        state.true_force_n = Some(true_force);
         Ok(())
     }
 

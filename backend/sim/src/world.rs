@@ -11,8 +11,8 @@ use crate::realism::{Actuation, Realism, ScriptedPush};
 use crate::robot::ClosedLoopRobot;
 use crate::speed::SpeedPlan;
 
-/// The most normal axes (3-D path).
-const AXES: usize = 2;
+// The most axes of any robot: the learner's.
+use silc_learner::config::MAX_AXES as AXES;
 
 /// What a plant is told each control period.
 #[derive(Debug, Clone, Copy)]
@@ -433,6 +433,22 @@ impl<P: Plant> World<P> {
     /// `xd` of axis `i` at the last [`sense`](Self::sense).
     pub fn target(&self, axis: usize) -> f64 {
         self.target[axis]
+    }
+
+    /// The last [`sense`](Self::sense)'s position, velocity, force, target
+    /// and true force, each as the whole array of [`AXES`] (the axes past
+    /// the world's 0): copied whole, not axis by axis through a slice.
+    #[inline]
+    pub fn axes_sensed(&self) -> [[f64; AXES]; 5] {
+        let n = self.axes;
+        let only = |a: &[f64; AXES]| std::array::from_fn(|i| if i < n { a[i] } else { 0.0 });
+        [
+            only(&self.position),
+            only(&self.velocity),
+            only(&self.force),
+            only(&self.target),
+            only(&self.true_force),
+        ]
     }
 
     /// `fd` of axis `i` at the last [`sense`](Self::sense).
