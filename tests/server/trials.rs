@@ -494,6 +494,14 @@ fn every_parameter_and_obstacle_change_can_be_undone_in_turn() {
         &json!({"overrides": {"learning_rate_m_n": 0.05}}),
     );
     assert_eq!(status, 200);
+    // A rename is not a change of the parameters: not in the history, and
+    // not taken back by an undo.
+    let (status, _) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"name": "renamed"}),
+    );
+    assert_eq!(status, 200);
     let (status, added) = post(
         a,
         &format!("/api/v1/sessions/{id}/obstacles"),
@@ -536,8 +544,23 @@ fn every_parameter_and_obstacle_change_can_be_undone_in_turn() {
     let u = undo();
     assert_eq!(u["undone"]["kind"], "parameters");
     assert_eq!(u["session"]["scenario"], original["scenario"]);
+    assert_eq!(u["session"]["name"], "renamed", "{u}");
     let (status, _) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
     assert_eq!(status, 409);
+    // Nor is an archive: an undo after it finds nothing, and the session
+    // stays archived.
+    let (status, _) = patch(
+        a,
+        &format!("/api/v1/sessions/{id}"),
+        &json!({"status": "archived"}),
+    );
+    assert_eq!(status, 200);
+    let (status, e) = post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({}));
+    assert_eq!(status, 409, "{e}");
+    assert_eq!(
+        get(a, &format!("/api/v1/sessions/{id}")).1["status"],
+        "archived"
+    );
     let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
     assert!(
         changes

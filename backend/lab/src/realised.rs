@@ -44,9 +44,11 @@ pub const MATERIAL: f64 = 0.2;
 pub struct Realised {
     /// The effective `m, c, k`.
     pub impedance: Impedance,
-    /// Each of them over the commanded one.
+    /// The stiffness over the commanded one.
     pub stiffness_scale: f64,
+    /// The damping over the commanded one.
     pub damping_scale: f64,
+    /// The mass over the commanded one.
     pub mass_scale: f64,
     /// Whether the mass and the damping were told from the data (else the
     /// commanded ones stand and only the stiffness is fitted).
@@ -56,8 +58,8 @@ pub struct Realised {
     /// The root mean square of what is left (m).
     pub residual_m: f64,
     /// Whether it differs from the commanded impedance by more than 20 %
-    /// ([`MATERIAL`]) in any of `m, c, k`: the tuner then models the
-    /// robot with it.
+    /// in any of `m, c, k`: the tuner then models the robot with it (and
+    /// with the commanded one).
     pub material: bool,
 }
 

@@ -103,7 +103,8 @@ macro_rules! session_fields {
             robustness: $crate::Robustness,
             /// Whether the session tunes itself to its robot after a trial
             /// (`advise`: recommends, `auto`: applies, `off`); left out:
-            /// `advise`.
+            /// the preset's (`off` for the paper's, `advise` for the
+            /// others), `advise` without a preset.
             #[serde(default)]
             tuning: $crate::Tuning,
         } }

@@ -75,13 +75,16 @@ pub async fn list_changes(
 /// Undoes the latest parameter or obstacle change not undone yet (again:
 /// the one before). Refused while a trial runs.
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/undo", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
-    responses((status = 200, body = UndoOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
+    request_body(content = Option<Object>, description = "nothing, `null` or `{}`"),
+    responses((status = 200, body = UndoOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn undo(
     State(state): AppRef,
     Path(id): Path<i64>,
     headers: axum::http::HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
     crate::version::editable(&state, id, &headers, "undo between trials").await?;
+    let crate::json::NoFields = crate::json::optional_body(&headers, body)?;
     let event = state.storage.undo_last_change(id).await?;
     // A tuning's recommendation undone may be applied again.
     let what: Value = serde_json::from_str(&event.detail).unwrap_or_default();

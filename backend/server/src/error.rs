@@ -78,7 +78,7 @@ pub const CODES: &[(&str, &str)] = &[
     ),
     (
         "nothing_to_apply",
-        "409: no tuning is ready to apply (none yet, refused, no recommendation, applied already)",
+        "409: no tuning is ready to apply (none yet, one running, refused, no recommendation, applied already)",
     ),
     (
         "tuning_stale",

@@ -55,6 +55,35 @@ pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
     }
 }
 
+/// A body that must be empty, `null` or `{}` (an object without fields:
+/// not a list, nor anything else a field-less struct would take), for a
+/// request that takes none (read with [`optional_body`]).
+#[derive(Debug, Default)]
+pub struct NoFields;
+
+impl<'de> serde::Deserialize<'de> for NoFields {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match <Value as serde::Deserialize>::deserialize(d)? {
+            Value::Null => Ok(Self),
+            Value::Object(fields) => match fields.keys().next() {
+                Some(k) => Err(serde::de::Error::custom(format!(
+                    "unknown field `{k}`: this request takes no fields"
+                ))),
+                None => Ok(Self),
+            },
+            other => Err(serde::de::Error::custom(format!(
+                "this request takes no fields: send no body, `null` or `{{}}`, not {}",
+                match other {
+                    Value::Array(_) => "a list",
+                    Value::String(_) => "a string",
+                    Value::Number(_) => "a number",
+                    _ => "a boolean",
+                }
+            ))),
+        }
+    }
+}
+
 /// `Location: path`, for a response that created what is at `path`.
 pub fn location(path: String) -> [(axum::http::HeaderName, String); 1] {
     [(axum::http::header::LOCATION, path)]

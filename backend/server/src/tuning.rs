@@ -20,7 +20,7 @@ use silc_learner::{TrialState, Tuning};
 use utoipa::ToSchema;
 
 use crate::error::{ApiError, ApiResult, ErrorBody};
-use crate::json::optional_body;
+use crate::json::{NoFields, optional_body};
 use crate::sessions::{SessionOut, SessionPatch, change_session};
 use crate::state::{AppRef, AppState};
 use crate::tuning_report::{Identified, Judged, TuningReport, Unchanged};
@@ -48,8 +48,10 @@ pub struct TuningOut {
     pub reason: Option<String>,
     pub created_at: String,
     pub finished_at: Option<String>,
-    /// When, and by whom (a person, or `the tuner`), it was applied.
+    /// When it was applied (`null`: not applied, or applied and undone).
     pub applied_at: Option<String>,
+    /// Who applied it: a person (their name; `the operator` on a station
+    /// without accounts), or `the tuner` (`auto`).
     pub applied_by: Option<String>,
     /// Once settled (`ready` or `unchanged`): what the tuner identified and
     /// recommends. Served as it was stored: a report of an earlier version
@@ -550,23 +552,6 @@ pub async fn apply_tuning(
 /// The value at a dotted `path` of a document (`null` where there is none).
 fn at_path<'a>(doc: &'a Value, path: &str) -> &'a Value {
     path.split('.').fold(doc, |v, k| &v[k])
-}
-
-/// A body that must be empty, `null` or `{}` (an object without fields:
-/// not a list, nor anything else a field-less struct would take).
-#[derive(Debug, Default)]
-struct NoFields;
-
-impl<'de> serde::Deserialize<'de> for NoFields {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let fields = serde_json::Map::<String, Value>::deserialize(d)?;
-        match fields.keys().next() {
-            Some(k) => Err(serde::de::Error::custom(format!(
-                "unknown field `{k}`: this request takes no fields"
-            ))),
-            None => Ok(Self),
-        }
-    }
 }
 
 /// In `auto`, a trial waits for the tuning of the one before: refused

@@ -32,6 +32,19 @@ fn admits(if_match: &str, v: i64) -> bool {
         .any(|tag| tag == "*" || tag == want)
 }
 
+/// Whether `if_match` is `*` or a list of entity tags (`"…"` or `W/"…"`,
+/// separated by commas), as RFC 9110 §13.1.1 has it.
+fn well_formed(if_match: &str) -> bool {
+    if_match.trim() == "*"
+        || if_match.split(',').map(str::trim).all(|tag| {
+            let quoted = tag.strip_prefix("W/").unwrap_or(tag);
+            quoted.len() >= 2
+                && quoted.starts_with('"')
+                && quoted.ends_with('"')
+                && !quoted[1..quoted.len() - 1].contains('"')
+        })
+}
+
 /// Refuses the edit of session `id` when `headers` carry an `If-Match`
 /// that its current version does not match.
 ///
@@ -44,6 +57,14 @@ pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> A
     };
     // Bytes that are no text match no tag.
     let text = raw.to_str().unwrap_or("(not text)");
+    if !well_formed(text) {
+        return Err(ApiError::invalid(
+            "If-Match",
+            format!(
+                "takes the session's ETag as it was sent, quoted (`If-Match: \"v7\"`), or `*`; got {text}"
+            ),
+        ));
+    }
     let now = state.storage.session_version(id).await?;
     if admits(text, now) {
         return Ok(());
@@ -95,5 +116,16 @@ mod tests {
         assert!(!admits("\"v6\"", 7));
         assert!(!admits("W/\"v7\"", 7), "weak tags never match");
         assert!(!admits("v7", 7), "a tag is quoted");
+    }
+
+    #[test]
+    fn if_match_is_told_apart_when_it_is_not_a_list_of_tags() {
+        use super::well_formed;
+        for ok in ["\"v7\"", "*", " \"v3\", \"v7\" ", "W/\"v7\""] {
+            assert!(well_formed(ok), "{ok}");
+        }
+        for bad in ["v7", "", "\"v7", "\"v\"7\"", "\"v3\", v7", "banana"] {
+            assert!(!well_formed(bad), "{bad}");
+        }
     }
 }

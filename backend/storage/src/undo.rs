@@ -1,6 +1,9 @@
 //! The change history of a session's parameters and obstacles, and undo:
 //! every change is an event carrying what it replaced; undo reverses the
-//! latest one not undone yet (again and again, back to the first).
+//! latest one not undone yet (again and again, back to the first). A
+//! rename or an archive is not a change of the parameters: it is neither in
+//! the history nor undone (an undo leaves the name and the status as they
+//! are).
 
 use silc_learner::{SafetyConfig, SessionStatus, TeachingSession};
 use sqlx::types::Json;
@@ -26,6 +29,7 @@ impl Storage {
             let undone = self.undone(session_id).await?;
             Ok(rows
                 .into_iter()
+                .filter(changes_parameters)
                 .map(|e| {
                     let u = undone.contains(&e.id);
                     (e, u)
@@ -67,7 +71,10 @@ impl Storage {
             .bind(session_id)
             .fetch_all(&mut *tx)
             .await?;
-            let Some(last) = changes.into_iter().find(|e| !undone.contains(&e.id)) else {
+            let Some(last) = changes
+                .into_iter()
+                .find(|e| !undone.contains(&e.id) && changes_parameters(e))
+            else {
                 return Err(StorageError::Conflict {
                     code: "nothing_to_undo",
                     message: "nothing to undo: no parameter or obstacle change left".into(),
@@ -86,10 +93,14 @@ impl Storage {
             let before = &detail["before"];
             match last.kind.as_str() {
                 "parameters" => {
-                    let status: SessionStatus = before["status"]
+                    // What it replaced was recorded whole; its name and
+                    // status are not put back (a later rename or archive
+                    // stands), but a change without them is an old one.
+                    before["status"]
                         .as_str()
-                        .and_then(|s| s.parse().ok())
+                        .and_then(|s| s.parse::<SessionStatus>().ok())
                         .ok_or_else(old)?;
+                    before["name"].as_str().ok_or_else(old)?;
                     let safety: SafetyConfig =
                         serde_json::from_value(before["safety"].clone()).map_err(|_| old())?;
                     // A change recorded before sessions and worlds were split
@@ -98,12 +109,10 @@ impl Storage {
                         serde_json::from_value(before["config"].clone()).map_err(|_| old())?;
                     let world = before.get("world").ok_or_else(old)?;
                     sqlx::query(
-                        "UPDATE sessions SET name = $1, status = $2, config = $3, world = $4, safety = $5,
-                         accept_threshold_n = $6, updated_at = $8
-                     WHERE id = $7",
+                        "UPDATE sessions SET config = $1, world = $2, safety = $3,
+                         accept_threshold_n = $4, updated_at = $6
+                     WHERE id = $5",
                     )
-                    .bind(before["name"].as_str().ok_or_else(old)?)
-                    .bind(status.as_str())
                     .bind(Json(&config))
                     .bind((!world.is_null()).then_some(Json(world)))
                     .bind(Json(&safety))
@@ -156,5 +165,21 @@ impl Storage {
             tx.commit().await?;
             Ok(last)
         })
+    }
+}
+
+/// Whether `e` changed the session's parameters or obstacles: not a
+/// rename or an archive alone (a change recorded before it said what it
+/// changed counts).
+fn changes_parameters(e: &Event) -> bool {
+    if e.kind != "parameters" {
+        return true;
+    }
+    let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
+    match detail["changed"].as_array() {
+        Some(changed) => changed
+            .iter()
+            .any(|c| !matches!(c.as_str(), Some("name" | "status"))),
+        None => true,
     }
 }
