@@ -197,6 +197,36 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
             .contains("the parameters changed after trial 1 started"),
         "{refused}"
     );
+    // A rename changes no parameter: still refused, for the apply.
+    let rename = json!({"name": "renamed"});
+    assert_eq!(
+        crate::patch(a, &format!("/api/v1/sessions/{id}"), &rename).0,
+        200
+    );
+    assert_eq!(post(a, &now, &json!({})).0, 409);
+    // The apply undone, the parameters are trial 1's again: tuned from it.
+    assert_eq!(
+        post(a, &format!("/api/v1/sessions/{id}/undo"), &json!({})).0,
+        200
+    );
+    let (status, head, again) = http_with_headers(
+        a,
+        "POST",
+        &now,
+        &[("Content-Type", "application/json")],
+        b"{}",
+    );
+    assert_eq!(status, 202, "{}", String::from_utf8_lossy(&again));
+    assert!(
+        head.lines().any(|l| l == format!("location: {now}")),
+        "{head}"
+    );
+    let t = tuned(a, id);
+    assert_eq!(
+        (t["trial"].as_i64(), t["status"].as_str()),
+        (Some(1), Some("ready")),
+        "{t}"
+    );
     // A list is no empty body; an archived session is not tuned.
     assert_eq!(post(a, &now, &json!([])).0, 422);
     let archive = json!({"status": "archived"});

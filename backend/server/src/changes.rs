@@ -25,7 +25,10 @@ pub struct ChangeOut {
     /// [{"field": "learning_rate_m_n", "from": 0.08, "to": 0.12}, …]}` for
     /// parameters (every field changed, old → new, by its path in the
     /// session's document), `{"added" | "moved" | "removed": obstacle id}`
-    /// for an obstacle.
+    /// for an obstacle. A change a tuning made says so in `by`:
+    /// `{"tuning": {"tuning": id, "trial": n}}` where a person applied
+    /// tuning `id` (identified from trial `n`), `{"tuner": {…}}` where the
+    /// tuner applied it itself (`tuning: auto`).
     #[schema(value_type = Object)]
     pub what: Value,
     pub at: String,

@@ -399,13 +399,13 @@ pub async fn get_tuning(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<
 /// `tuning`), on the server's spare cores; the result in `GET …/tuning`.
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/tuning", params(("id" = i64, Path)),
     request_body(content = Option<Object>, description = "nothing, `null` or `{}`"),
-    responses((status = 202, description = "the tuner started; poll GET …/tuning", body = TuningOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, description = "a tuning runs (`tuning_running`), no completed trial run with the parameters as they are (`no_trial`), or the session is archived", body = ErrorBody)))]
+    responses((status = 202, description = "the tuner started; poll GET …/tuning (its `Location`)", body = TuningOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, description = "a tuning runs (`tuning_running`), no completed trial run with the parameters as they are (`no_trial`), or the session is archived", body = ErrorBody)))]
 pub async fn start_tuning(
     State(state): AppRef,
     Path(id): Path<i64>,
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
-) -> ApiResult<(StatusCode, Json<TuningOut>)> {
+) -> ApiResult<impl axum::response::IntoResponse> {
     let NoFields = optional_body(&headers, body)?;
     let session = state.storage.session(id).await?;
     if session.status != silc_learner::SessionStatus::Active {
@@ -426,9 +426,8 @@ pub async fn start_tuning(
     // which are the session's only where none changed since it started.
     if state
         .storage
-        .last_parameter_change(id)
+        .parameters_changed_since(id, &trial.started_at)
         .await?
-        .is_some_and(|at| at > trial.started_at)
     {
         return Err(ApiError::conflict(
             "no_trial",
@@ -466,7 +465,9 @@ pub async fn start_tuning(
     let out = t
         .map(TuningOut::from)
         .ok_or_else(|| ApiError::internal("the tuning just begun is gone"))?;
-    Ok((StatusCode::ACCEPTED, Json(out)))
+    // Where its progress and its report are read.
+    let at = crate::json::location(format!("/api/v1/sessions/{}/tuning", session.id));
+    Ok((StatusCode::ACCEPTED, at, Json(out)))
 }
 
 /// Applies the latest tuning's recommendation: its `overrides` merged into

@@ -115,17 +115,7 @@ impl Storage {
             let mut detail: serde_json::Value =
                 serde_json::from_str(event_detail).unwrap_or_else(|_| serde_json::json!({}));
             if let Some(d) = detail.as_object_mut() {
-                d.insert(
-                    "before".into(),
-                    serde_json::json!({
-                        "name": before.name,
-                        "status": before.status.as_str(),
-                        "config": before.config,
-                        "world": before.world,
-                        "safety": before.safety,
-                        "accept_threshold_n": before.accept_threshold_n,
-                    }),
-                );
+                d.insert("before".into(), crate::undo::snapshot(&before));
             }
             let event_detail = detail.to_string();
             let updated: Session = sqlx::query_as(

@@ -184,23 +184,6 @@ impl Storage {
         })
     }
 
-    /// When the session's parameters last changed (a change or an undo of
-    /// one), if ever: a trial started before it ran with others.
-    ///
-    /// # Errors
-    /// A database error.
-    pub async fn last_parameter_change(&self, session_id: i64) -> Result<Option<String>> {
-        crate::on!(self, pool => {
-            let (at,): (Option<String>,) = sqlx::query_as(
-                "SELECT MAX(at) FROM session_events WHERE session_id = $1 AND kind IN ('parameters', 'undo')",
-            )
-            .bind(session_id)
-            .fetch_one(pool)
-            .await?;
-            Ok(at)
-        })
-    }
-
     /// Discards trial `number`: it stays in the history, marked discarded,
     /// and the session learns on from the profile of before it. Only the
     /// latest trial of the current epoch not yet discarded, once it ended.

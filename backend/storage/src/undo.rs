@@ -38,6 +38,47 @@ impl Storage {
         })
     }
 
+    /// Whether the session's parameters (its model, world and limits) are
+    /// other than they were at `since` (a trial's start: then it ran with
+    /// others). What the first change or undo of them after `since`
+    /// recorded it found is compared with the session as it is, so a
+    /// rename, or a change undone since, leaves them as they were.
+    ///
+    /// # Errors
+    /// No such session, a database error.
+    pub async fn parameters_changed_since(&self, session_id: i64, since: &str) -> Result<bool> {
+        let rows: Vec<Event> = crate::on!(self, pool => {
+            sqlx::query_as(
+                "SELECT * FROM session_events WHERE session_id = $1 AND kind IN ('parameters', 'undo')
+                 AND at > $2 ORDER BY id",
+            )
+            .bind(session_id)
+            .bind(since)
+            .fetch_all(pool)
+            .await?
+        });
+        let first = rows.iter().find_map(|e| {
+            let detail: serde_json::Value = serde_json::from_str(&e.detail).unwrap_or_default();
+            let relevant = match e.kind.as_str() {
+                "undo" => detail["kind"] == "parameters",
+                _ => changes_parameters(e),
+            };
+            relevant.then_some(detail)
+        });
+        let Some(first) = first else {
+            return Ok(false);
+        };
+        let then = &first["before"];
+        if then.is_null() {
+            // Recorded before changes said what they found.
+            return Ok(true);
+        }
+        let now = snapshot(&self.session(session_id).await?);
+        Ok(["config", "world", "safety"]
+            .iter()
+            .any(|k| then[*k] != now[*k]))
+    }
+
     async fn undone(&self, session_id: i64) -> Result<Vec<i64>> {
         crate::on!(self, pool => {
             let rows: Vec<(String,)> = sqlx::query_as(
@@ -91,8 +132,18 @@ impl Storage {
                 }
             };
             let before = &detail["before"];
+            let mut undo_before = serde_json::Value::Null;
             match last.kind.as_str() {
                 "parameters" => {
+                    // The session as the undo found it, as a change records
+                    // what it replaced (what a trial started before it ran
+                    // with: `parameters_changed_since`).
+                    let current: crate::rows::Session =
+                        sqlx::query_as("SELECT * FROM sessions WHERE id = $1")
+                            .bind(session_id)
+                            .fetch_one(&mut *tx)
+                            .await?;
+                    undo_before = snapshot(&current);
                     // What it replaced was recorded whole; its name and
                     // status are not put back (a later rename or archive
                     // stands), but a change without them is an old one.
@@ -158,10 +209,11 @@ impl Storage {
                     }
                 }
             }
-            crate::event!(self.actor.as_deref(), tx, session_id,
-                "undo",
-                &serde_json::json!({ "event": last.id, "kind": last.kind }).to_string(),
-            )?;
+            let mut detail = serde_json::json!({ "event": last.id, "kind": last.kind });
+            if !undo_before.is_null() {
+                detail["before"] = undo_before;
+            }
+            crate::event!(self.actor.as_deref(), tx, session_id, "undo", &detail.to_string())?;
             tx.commit().await?;
             Ok(last)
         })
@@ -182,4 +234,18 @@ fn changes_parameters(e: &Event) -> bool {
             .any(|c| !matches!(c.as_str(), Some("name" | "status"))),
         None => true,
     }
+}
+
+/// What a change of `s`'s parameters records it replaced (and an undo of
+/// one, what it found): its name, status, model, world, limits and
+/// threshold.
+pub(crate) fn snapshot(s: &crate::rows::Session) -> serde_json::Value {
+    serde_json::json!({
+        "name": s.name,
+        "status": s.status.as_str(),
+        "config": s.config,
+        "world": s.world,
+        "safety": s.safety,
+        "accept_threshold_n": s.accept_threshold_n,
+    })
 }
