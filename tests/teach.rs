@@ -644,3 +644,56 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     assert!(f[4] < 0.4 * f[0], "{f:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--identify` over the bridge on the robot slower than every preset, in
+/// the realistic teaching cell: before trial 1 an identification trial
+/// makes its step and chirp, the tuner tells the robot's 40 ms from it and
+/// its parameters run from trial 1 on, which no limit stops. (On the
+/// paper's soft teaching impedance, 9 N/m and 6 N·s/m, that robot swings
+/// against the person's hand by itself, a 4 mm motion or none: the
+/// identification trial trips the speed limit there as trial 1 may.)
+#[test]
+fn an_identification_trial_tells_the_tuner_the_robot_before_trial_1() {
+    let (dir, file) = preset_file("silc-teach-identify", "teach-realistic", slow_robot);
+    let (server, addr, log) = bridge_server_logged(&[
+        "--scenario",
+        "teach-realistic",
+        "--iterations",
+        "3",
+        "--seed",
+        "3",
+        "--tuning",
+        "auto",
+        "--identify",
+    ]);
+    robot_sim(
+        &addr,
+        [
+            "--lockstep",
+            "--seed",
+            "3",
+            "--config",
+            file.to_str().unwrap(),
+        ],
+    );
+    let v = finish(server);
+    let err = log.join().unwrap();
+    assert!(
+        err.contains("identification: before trial 1, the reference moves"),
+        "{err}"
+    );
+    let late: f64 = err
+        .split("tuner: from the identification trial: ")
+        .nth(1)
+        .and_then(|r| r.split(" ms late").next())
+        .and_then(|ms| ms.parse().ok())
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!((late - 40.0).abs() <= 5.0, "{err}");
+    assert!(err.contains("tuner: applied from trial 1 on"), "{err}");
+    let trials = v["iterations"].as_array().unwrap();
+    assert_eq!(trials.len(), 3, "{v}");
+    assert!(trials.iter().all(|t| t["status"] == "completed"), "{v}");
+    let f = forces(&v);
+    assert!(f[2] < f[0], "{f:?}\n{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -81,3 +81,19 @@ test("Apply changes the parameters, in the history; Undo takes them back", async
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone:"));
   assert.equal((await api("GET", `/sessions/${id}`)).body.scenario.learning_rate_m_n, 0.2);
 });
+
+test("Identify the robot… says what the robot will do first, and the tuner identifies it from that trial", async () => {
+  await page.getByRole("button", { name: "Identify the robot…" }).click();
+  const dialog = page.locator("dialog.ask");
+  await dialog.waitFor();
+  const said = await dialog.textContent();
+  assert.match(said, /moves [\d.]+ mm along the first normal and back \(a step held for 1 s\), then a chirp of [\d.]+ mm from 0.5 to [\d.]+ Hz/);
+  assert.match(said, /Nothing is learned/);
+  await dialog.screenshot({ path: join(shots, "identify.png") });
+  await dialog.getByRole("button", { name: "Identify", exact: true }).click();
+  await page.waitForFunction(() => /#2 identification — completed/.test(document.getElementById("history").textContent), null, { timeout: 150_000 });
+  const trial = (await api("GET", `/sessions/${id}/trials/2`)).body;
+  assert.equal(trial.kind, "identification");
+  await page.waitForFunction(() => document.body.dataset.tuning === "ready" && document.getElementById("tuning-summary").textContent.startsWith("From trial 2:"), null, { timeout: 150_000 });
+  assert.match(await page.locator("#tuning-summary").textContent(), /From trial 2: The robot answers (1[5-9]|2[0-5]) ms late/);
+});

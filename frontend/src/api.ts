@@ -47,6 +47,8 @@ export type UrdfEntry = Schemas["UrdfEntry"];
 export type Tuning = Schemas["TuningOut"];
 /** A settled tuning's report: the robot as identified, the parameters recommended. */
 export type TuningReport = Schemas["TuningReport"];
+/** What an identification trial would make the robot do. */
+export type Identification = Schemas["IdentificationOut"];
 /** How a robot realises its reference, as the tuner identified it. */
 export type TunedResponse = Schemas["Response"];
 /** The impedance a robot showed in a trial, against the session's, or why the trial cannot tell. */
@@ -197,4 +199,5 @@ export const api = {
   tuning: (id: number) => request<Tuning>("GET", `/sessions/${id}/tuning`),
   startTuning: (id: number) => request<Tuning>("POST", `/sessions/${id}/tuning`, {}),
   applyTuning: (id: number) => request<Session>("POST", `/sessions/${id}/tuning/apply`, {}),
+  identification: (id: number) => request<Identification>("GET", `/sessions/${id}/identification`),
 };

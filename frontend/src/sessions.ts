@@ -71,7 +71,7 @@ let awaitingFirstSample = false;
 function renderEmpty(): void {
   $("empty").hidden = false;
   document.body.classList.add("no-session");
-  for (const b of ["start", "demo", "accept", "reset", "undo", "params-apply"]) $<HTMLButtonElement>(b).disabled = true;
+  for (const b of ["start", "demo", "identify", "accept", "reset", "undo", "params-apply"]) $<HTMLButtonElement>(b).disabled = true;
   $("session-select").parentElement!.hidden = true;
   $("start-hint").textContent = "No session yet: create one with New session… (N) to start a trial.";
   $("start").title = "Create a session first (New session…)";
@@ -260,7 +260,7 @@ function renderControls(): void {
   // A real robot that does not answer takes no trial; its session may
   // still be reset (that touches only the learned path).
   const silent = r && !r.simulated && !r.connected ? `${linkView(r).text}: a trial starts once it answers` : "";
-  for (const b of ["start", "demo"]) $<HTMLButtonElement>(b).disabled = (blocked || silent) !== "";
+  for (const b of ["start", "demo", "identify"]) $<HTMLButtonElement>(b).disabled = (blocked || silent) !== "";
   $<HTMLButtonElement>("reset").disabled = blocked !== "";
   // A path to accept: a completed learning trial since the last reset.
   const learned = state.trials.some((t) => t.epoch === s.epoch && t.kind === "learning" && t.status === "completed" && !t.discarded_at);
@@ -584,6 +584,8 @@ export function onLive(m: LiveMessage): void {
         if (p && state.live && t.abort_reason?.includes("limit")) state.trip = p.at(state.live.s, state.live.x);
       } else if (t.kind === "demonstration") {
         say(`demonstration ${t.number} done: the path it traced is drawn in black`);
+      } else if (t.kind === "identification") {
+        say(`identification ${t.number} done: nothing learned${tuningMode() === "off" ? " (tuning is off: Tune from the latest trial identifies the robot from it)" : "; the tuner identifies the robot from it"}`);
       } else {
         say(`trial ${t.number} done: mean |ef| ${t.mean_abs_force_error_n?.toPrecision(3)} N`);
       }
@@ -650,11 +652,25 @@ export function onLive(m: LiveMessage): void {
   }
 }
 
-async function start(kind: "learning" | "demonstration"): Promise<void> {
+/** The session's tuning mode. */
+function tuningMode(): string {
+  return state.session?.scenario.tuning ?? "advise";
+}
+
+async function start(kind: "learning" | "demonstration" | "identification"): Promise<void> {
   const s = state.session;
   if (!s) return;
   try {
     let body = {};
+    if (kind === "identification") {
+      // Said before the robot moves: what it will do, sized by the server to the limits.
+      const m = await api.identification(s.id);
+      const go = await ask("Identify the robot", `An identification trial: the robot goes along the path at the next trial's pace, from where that trial starts, while ${m.description}. Nothing is learned; ${tuningMode() === "off" ? "tuning is off: Tune from the latest trial then identifies the robot from it" : "the tuner identifies the robot's delay, lag and sensor from it and recommends parameters"}. The session's limits stay in force.`, [
+        { label: "Identify", value: true, primary: true },
+      ]);
+      if (!go) return; // cancelled: nothing starts
+      body = { kind };
+    }
     if (kind === "demonstration") {
       const keep = await ask("Demonstrate", "Guide the robot along the path by hand. Use the demonstrated path as the session's initial path afterwards?", [
         { label: "Demonstrate only", value: false },
@@ -841,6 +857,7 @@ export function initSessions(): void {
   });
   $("start").addEventListener("click", () => start("learning"));
   $("demo").addEventListener("click", () => start("demonstration"));
+  $("identify").addEventListener("click", () => start("identification"));
   $("stop").addEventListener("click", stop);
   $("undo").addEventListener("click", undoChange);
   document.addEventListener("keydown", (e) => {

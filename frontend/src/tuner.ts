@@ -108,7 +108,7 @@ function showTuning(t: Tuning | null): void {
   const tared = teaches ? " A teaching session's sensor is tared at each trial's start meanwhile, so that no bias nobody knows is learned into the path." : "";
   const cautious = mode === "auto" ? ` Until then the trials learn between trials only: the force does not feed back within a trial, so a delay nobody knows yet cannot set it ringing.${tared}` : "";
   if (!t) {
-    summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : `After the first completed trial the tuner identifies the robot and recommends parameters for it.${cautious}`;
+    summary.textContent = mode === "off" ? "Tuning is off: the parameters are a person's." : `After the first completed trial the tuner identifies the robot and recommends parameters for it; Identify the robot… runs a short identification trial for it first (nothing learned).${cautious}`;
     return;
   }
   if (t.status === "running") {

@@ -58,6 +58,13 @@ pub struct Args {
     /// the scenario's `tuning` (off for the paper's presets).
     #[arg(long, value_parser = ["off", "advise", "auto"])]
     tuning: Option<String>,
+    /// Before trial 1, an identification trial (with --tuning advise or
+    /// auto): the robot goes along the path at trial 1's pace while its
+    /// reference makes a step and a chirp of a few millimetres along the
+    /// first normal, within the limits; nothing is learned, and the tuner
+    /// identifies the robot from it.
+    #[arg(long)]
+    identify: bool,
     #[command(flatten)]
     franka: super::franka::FrankaArgs,
 }
@@ -175,6 +182,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
         Ok(Guarded::new(robot, limits(prepared))?)
     };
+    if args.identify && mode == Tuning::Off {
+        bail!("--identify: the identification trial is the tuner's; give --tuning advise or auto");
+    }
     let reports = if mode == Tuning::Off {
         play(
             lend(&prepared)?,
@@ -185,7 +195,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?
         .reports
     } else {
-        tuned_play(&prepared, method, pace, mode, &lend, &limits)?
+        tuned_play(&prepared, method, pace, mode, args.identify, &lend, &limits)?
     };
     if let Some(path) = &args.save_path {
         save_traced(path, &reports)?;
@@ -307,7 +317,8 @@ fn play<R: Robot + 'static>(
 /// robot identified from it and the parameters tuned on the lab's model
 /// of it under the limits it runs with, said on stderr; in `auto` applied
 /// from the next trial on, what was learned kept, and tuned again every
-/// few trials.
+/// few trials. With `identify`, an identification trial before trial 1
+/// is tuned from first.
 ///
 /// [`Robustness::cautious`]: silc_learner::Robustness::cautious
 fn tuned_play(
@@ -315,6 +326,7 @@ fn tuned_play(
     method: Method,
     pace: Pace,
     mode: Tuning,
+    identify: bool,
     lend: &dyn Fn(&Prepared) -> anyhow::Result<Lent>,
     limits: &dyn Fn(&Prepared) -> SafetyConfig,
 ) -> anyhow::Result<Vec<TrialReport>> {
@@ -346,7 +358,68 @@ fn tuned_play(
     let mut reports: Vec<TrialReport> = Vec::new();
     let mut resume = None;
     let mut before = None;
+    // What a tuning after trial `until` makes of the trials after it: the
+    // trial the next check follows.
+    let settle = |tuned: Tuned,
+                  until: usize,
+                  current: &mut Prepared,
+                  running: &mut Prepared|
+     -> anyhow::Result<usize> {
+        Ok(match (tuned, mode) {
+            (Tuned::CannotTell, _) => until + 1,
+            (Tuned::Changed(mut tuned), Tuning::Auto) => {
+                eprintln!("tuner: applied from trial {} on", until + 1);
+                tuned.safety = current.config.safety;
+                *current = tuned.prepare(method, RunOptions::default())?;
+                *running = current.clone();
+                until + recheck
+            }
+            (Tuned::Stays, Tuning::Auto) => {
+                *running = current.clone();
+                until + recheck
+            }
+            // Nothing learned safely on the model: between trials only.
+            (Tuned::NothingSafe, Tuning::Auto) => {
+                *running = cautious(current)?;
+                until + recheck
+            }
+            // The robot as before: the trials stay as they run.
+            (Tuned::AsBefore, Tuning::Auto) => until + recheck,
+            // Advised once.
+            _ => total,
+        })
+    };
     let (mut from, mut check) = (1, 1);
+    if identify {
+        let lent = lend(&running)?;
+        let motion = silc_lab::identify::IdentificationMotion::within(
+            lent.config(),
+            silc_robot::Robot::info(&lent).rate_hz,
+        )?;
+        eprintln!("identification: before trial 1, {motion}; nothing is learned");
+        let mut identifying = running.clone();
+        let start = identifying.controller.start_offsets(identifying.axes);
+        identifying.controller = Box::new(motion.controller(start));
+        let played = play(lent, &identifying, pace, 1..=1, None)?;
+        match played.reports.last().map(|r| &r.status) {
+            Some(TrialStatus::Completed) => {
+                let mut config = current.config.clone();
+                config.safety = Some(limits(&current));
+                let tuned = tune_from(
+                    &config,
+                    0,
+                    "the identification trial",
+                    &played.last,
+                    &mut before,
+                );
+                check = settle(tuned, 0, &mut current, &mut running)?.max(1);
+            }
+            Some(TrialStatus::Aborted { reason }) => {
+                eprintln!("identification: aborted ({reason}); the tuner goes on from trial 1");
+            }
+            None => eprintln!("identification: it did not run; the tuner goes on from trial 1"),
+        }
+    }
     while from <= total {
         let until = check.clamp(from, total);
         let played = play(lend(&running)?, &running, pace, from..=until, resume.take())?;
@@ -367,30 +440,14 @@ fn tuned_play(
         from = until + 1;
         let mut config = current.config.clone();
         config.safety = Some(limits(&current));
-        let tuned = tune_from(&config, until, &played.last, &mut before);
-        check = match (tuned, mode) {
-            (Tuned::CannotTell, _) => until + 1,
-            (Tuned::Changed(mut tuned), Tuning::Auto) => {
-                eprintln!("tuner: applied from trial {from} on");
-                tuned.safety = current.config.safety;
-                current = tuned.prepare(method, RunOptions::default())?;
-                running = current.clone();
-                until + recheck
-            }
-            (Tuned::Stays, Tuning::Auto) => {
-                running = current.clone();
-                until + recheck
-            }
-            // Nothing learned safely on the model: between trials only.
-            (Tuned::NothingSafe, Tuning::Auto) => {
-                running = cautious(&current)?;
-                until + recheck
-            }
-            // The robot as before: the trials stay as they run.
-            (Tuned::AsBefore, Tuning::Auto) => until + recheck,
-            // Advised once.
-            _ => total,
-        };
+        let tuned = tune_from(
+            &config,
+            until,
+            &format!("trial {until}"),
+            &played.last,
+            &mut before,
+        );
+        check = settle(tuned, until, &mut current, &mut running)?;
     }
     Ok(reports)
 }
@@ -409,13 +466,15 @@ enum Tuned {
     Changed(Box<silc_sim::ScenarioConfig>),
 }
 
-/// The scenario tuned for the robot that ran `samples` (trial `n`), what
-/// was found said on stderr. `before`: what the tuner found last (a
+/// The scenario tuned for the robot that ran `samples` (trial `n`, 0 for
+/// an identification before trial 1; `name` in words), what was found
+/// said on stderr. `before`: what the tuner found last (a
 /// re-check tunes only where the robot drifted from it or the trials
 /// until the next re-check go at paces it did not judge), then this.
 fn tune_from(
     config: &silc_sim::ScenarioConfig,
     n: usize,
+    name: &str,
     samples: &[TrialSample],
     before: &mut Option<silc_lab::tune::Last>,
 ) -> Tuned {
@@ -423,17 +482,17 @@ fn tune_from(
     let observed = match silc_lab::observe::identify_trial_near(&config.session(), samples, last) {
         Ok(o) => o,
         Err(e) => {
-            eprintln!("tuner: trial {n} cannot tell ({e}); the next trial is tried");
+            eprintln!("tuner: {name} cannot tell ({e}); the next trial is tried");
             return Tuned::CannotTell;
         }
     };
     match silc_lab::tune::why_tune(config, before.as_ref(), &observed.response, n) {
         None => {
-            eprintln!("tuner: trial {n}: the robot responds as before: nothing to tune");
+            eprintln!("tuner: {name}: the robot responds as before: nothing to tune");
             return Tuned::AsBefore;
         }
         Some(silc_lab::tune::Why::NewPaces) => eprintln!(
-            "tuner: trial {n}: the robot responds as before, and the next trials go at paces not judged yet"
+            "tuner: {name}: the robot responds as before, and the next trials go at paces not judged yet"
         ),
         Some(_) => {}
     }
@@ -444,7 +503,7 @@ fn tune_from(
     });
     let r = &observed.response;
     eprintln!(
-        "tuner: from trial {n}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion){}, sensor noise {:.2} N; tuning on its model…",
+        "tuner: from {name}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion){}, sensor noise {:.2} N; tuning on its model…",
         1e3 * r.delay_s,
         1e3 * r.lag.time_constant_s(),
         100.0 * r.explained,

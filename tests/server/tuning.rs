@@ -326,6 +326,108 @@ fn auto_applies_before_the_next_trial_and_the_papers_presets_are_left_alone() {
 }
 
 #[test]
+fn an_identification_trial_before_the_first_tunes_an_unknown_robot_and_learns_nothing() {
+    let dir = Dir::new("tuning-identification");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let id = session(a, Some("auto"));
+    let trials = format!("/api/v1/sessions/{id}/trials");
+    // Only a demonstration traces a path; a kind it does not know is named.
+    for (body, field) in [
+        (
+            json!({"kind": "identification", "use_as_initial_path": true}),
+            "use_as_initial_path",
+        ),
+        (json!({"kind": "identify"}), "kind"),
+    ] {
+        let (status, e) = post(a, &trials, &body);
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{e}"
+        );
+    }
+    assert_eq!(get(a, &trials).1, json!([]), "nothing stored");
+    // What it will make the robot do, said before it starts.
+    let (status, m) = get(a, &format!("/api/v1/sessions/{id}/identification"));
+    assert_eq!(status, 200, "{m}");
+    let amplitude = m["amplitude_m"].as_f64().unwrap();
+    assert!((0.001..=0.004).contains(&amplitude), "{m}");
+    assert!(m["duration_s"].as_f64().unwrap() > 4.0, "{m}");
+    assert!(m["description"].as_str().unwrap().contains("chirp"), "{m}");
+    assert!(m.get("offsets_m").is_none(), "{m}");
+    assert_eq!(get(a, "/api/v1/sessions/999/identification").0, 404);
+    let (status, v) = post(a, &trials, &json!({"kind": "identification"}));
+    assert_eq!(
+        (status, v["kind"].as_str()),
+        (202, Some("identification")),
+        "{v}"
+    );
+    let t1 = wait_trial(a, id, 1);
+    assert_eq!(
+        (
+            t1["status"].as_str(),
+            t1["kind"].as_str(),
+            t1["suggest_accept"].as_bool()
+        ),
+        (Some("completed"), Some("identification"), Some(false)),
+        "{t1}"
+    );
+    // The reference made the motion along the first normal: a step and a
+    // chirp of a few millimetres, within the limits (never a step of more
+    // than half the per-tick limit).
+    let (_, samples) = get(a, &format!("{trials}/1/samples"));
+    let r: Vec<f64> = samples["reference_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let range =
+        r.iter().cloned().fold(f64::MIN, f64::max) - r.iter().cloned().fold(f64::MAX, f64::min);
+    assert!((0.002..=0.0081).contains(&range), "moved {range} m");
+    let safety = &get(a, &format!("/api/v1/sessions/{id}")).1["safety"];
+    let step = safety["reference_step_m"]["value"].as_f64().unwrap();
+    assert!(
+        r.windows(2)
+            .all(|w| (w[1] - w[0]).abs() <= 0.5 * step + 1e-12)
+    );
+    // Nothing learned from it: no profile.
+    assert_eq!(get(a, &format!("/api/v1/sessions/{id}/profiles/1")).0, 404);
+    // Tuned from it, applied by the tuner before the first learning trial,
+    // judged from that trial's pace on.
+    let t = tuned(a, id);
+    assert_eq!(
+        (
+            t["trial"].as_i64(),
+            t["status"].as_str(),
+            t["applied_by"].as_str()
+        ),
+        (Some(1), Some("ready"), Some("the tuner")),
+        "{t}"
+    );
+    assert_eq!(t["report"]["judged"]["from_trial"], 1, "{t}");
+    let delay = t["report"]["identified"]["response"]["delay_s"]
+        .as_f64()
+        .unwrap();
+    assert!((delay - 0.02).abs() <= 0.005, "{t}");
+    assert_eq!(
+        json!(learning_rate(a, id)),
+        t["report"]["recommended"]["candidate"]["learning_rate_m_n"]
+    );
+    // The first learning trial runs with the tuned parameters, and learns.
+    let (status, v) = post(a, &trials, &json!({}));
+    assert_eq!(status, 202, "{v}");
+    let t2 = wait_trial(a, id, 2);
+    assert_eq!(
+        (t2["status"].as_str(), t2["kind"].as_str()),
+        (Some("completed"), Some("learning")),
+        "{t2}"
+    );
+    assert_eq!(get(a, &format!("/api/v1/sessions/{id}/profiles/2")).0, 200);
+}
+
+#[test]
 fn a_robot_over_the_bridge_is_tuned_once_two_trials_show_its_world() {
     let dir = Dir::new("tuning-bridge");
     let server = serve(&dir.0.join("silc.db"), &["--robot", "bridge:127.0.0.1:0"]);

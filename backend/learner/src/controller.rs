@@ -1,13 +1,14 @@
 //! What turns a robot's state into references: the [`Controller`] trait,
 //! which the learner (sILC, and the time-indexed baseline) and every other
-//! method implement, and [`Demonstration`], the passive controller with
-//! which a teacher shows a path.
+//! method implement, [`Demonstration`], the passive controller with which
+//! a teacher shows a path, and [`Identification`], the reference program
+//! the tuner identifies a robot from.
 
 use crate::error::{LearnerError, finite_forces};
 use crate::filter::{Impedance, SecondOrder};
 use crate::grid::Profile;
 use crate::learner::{Learner, Sample};
-use crate::robust::RateLimit;
+use crate::robust::{RateLimit, RateLimiter};
 
 /// A method that turns the robot's state into references, trial by trial.
 ///
@@ -233,4 +234,245 @@ impl Controller for Demonstration {
     fn end_trial(&mut self) {}
 
     fn abort_trial(&mut self) {}
+}
+
+/// An identification trial: the reference holds the trial's start offsets
+/// but for the first normal, which makes a given motion about its start
+/// (one offset per tick, held at its last value after its end), never
+/// faster than its own rate limit nor the robot's. Nothing is learned; the
+/// tuner identifies from the trial's samples how the robot follows its
+/// reference. Where the robot moves along that normal faster than
+/// `ringing_m_s` — faster than the motion asks: it rings against
+/// something, a person's hand or a contact the motion excites — the
+/// motion ends there, the reference going back to its start at its rate.
+#[derive(Debug, Clone)]
+pub struct Identification {
+    start: Vec<f64>,
+    motion: Vec<f64>,
+    /// The motion's own rate limit, and the robot's where it has one.
+    own: RateLimit,
+    limit: RateLimit,
+    ringing_m_s: f64,
+    /// The ticks of this trial so far.
+    ticks: usize,
+    /// The tick the motion was ended at, where it rang.
+    ended_at: Option<usize>,
+    limiter: RateLimiter,
+    references: Vec<f64>,
+}
+
+impl Identification {
+    /// The `motion` (m along the first normal, per tick) from `start` (per
+    /// axis), kept to `limit`, ended where the robot moves along the first
+    /// normal faster than `ringing_m_s`.
+    pub fn new(start: Vec<f64>, motion: Vec<f64>, limit: RateLimit, ringing_m_s: f64) -> Self {
+        Self {
+            references: start.clone(),
+            start,
+            motion,
+            own: limit,
+            limit,
+            ringing_m_s,
+            ticks: 0,
+            ended_at: None,
+            limiter: RateLimiter::default(),
+        }
+    }
+
+    /// The tick of the last trial its motion was ended at (the robot rang),
+    /// if it was.
+    pub fn ended_at(&self) -> Option<usize> {
+        self.ended_at
+    }
+
+    /// The motion's offset at tick `k` (its last after its end, and none
+    /// once ended; none of an empty motion).
+    fn motion_at(&self, k: usize) -> f64 {
+        if self.ended_at.is_some() {
+            return 0.0;
+        }
+        self.motion
+            .get(k)
+            .or(self.motion.last())
+            .copied()
+            .unwrap_or(0.0)
+    }
+}
+
+impl Controller for Identification {
+    fn start_offsets(&self, _axes: usize) -> Vec<f64> {
+        self.start.clone()
+    }
+
+    fn begin_trial(&mut self, _t0_s: f64) {
+        self.ticks = 0;
+        self.ended_at = None;
+        self.references.clone_from(&self.start);
+        if let Some(x) = self.start.first() {
+            self.limiter.start_at(*x);
+        }
+    }
+
+    fn tick(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: &[f64],
+        dt_s: f64,
+    ) -> Result<&[f64], LearnerError> {
+        finite_forces(force_error)?;
+        if sample.position_m.len() != self.start.len()
+            || sample.velocity_m_s.len() != self.start.len()
+        {
+            return Err(LearnerError::invalid(
+                "position_m",
+                format!(
+                    "{} axes, the trial has {}",
+                    sample.position_m.len(),
+                    self.start.len()
+                ),
+            ));
+        }
+        if let (Some(start), Some(v)) = (self.start.first(), sample.velocity_m_s.first()) {
+            if !v.is_finite() {
+                return Err(LearnerError::invalid("velocity_m_s", "must be finite"));
+            }
+            if self.ended_at.is_none() && v.abs() > self.ringing_m_s {
+                self.ended_at = Some(self.ticks);
+            }
+            let target = start + self.motion_at(self.ticks);
+            self.references[0] = self.limiter.step(&self.limit, target, dt_s).0;
+        }
+        self.ticks += 1;
+        Ok(&self.references)
+    }
+
+    fn end_trial(&mut self) {}
+
+    fn abort_trial(&mut self) {}
+
+    fn limit_reference_rate(&mut self, limit: Option<RateLimit>) {
+        self.limit = limit.map_or(self.own, |l| l.tighter(self.own));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tick(c: &mut dyn Controller, k: usize) -> Vec<f64> {
+        let zero = [0.0; 2];
+        let sample = Sample {
+            t_s: k as f64 * 1e-3,
+            s_m: 0.0,
+            speed_m_s: 0.1,
+            position_m: &zero,
+            velocity_m_s: &zero,
+            force_n: &zero,
+        };
+        c.tick(&sample, &zero, 1e-3).unwrap().to_vec()
+    }
+
+    #[test]
+    fn an_identification_makes_its_motion_on_the_first_normal_from_the_start_and_learns_nothing() {
+        let motion = vec![0.0, 1e-4, 2e-4, 1e-4];
+        let free = RateLimit {
+            speed_m_s: 1.0,
+            accel_m_s2: 1e4,
+        };
+        let mut c = Identification::new(vec![0.01, -0.02], motion.clone(), free, 1.0);
+        assert_eq!(c.start_offsets(2), vec![0.01, -0.02]);
+        for trial in 0..2 {
+            c.begin_trial(0.0);
+            let got: Vec<Vec<f64>> = (0..6).map(|k| tick(&mut c, k)).collect();
+            for (k, r) in got.iter().enumerate() {
+                let m = motion[k.min(motion.len() - 1)];
+                assert!(
+                    (r[0] - (0.01 + m)).abs() < 1e-15,
+                    "trial {trial}, tick {k}: {r:?}"
+                );
+                assert_eq!(r[1], -0.02);
+            }
+            c.end_trial();
+        }
+        assert!(c.learned_profiles().is_none());
+        // A non-finite force is refused, as every controller refuses it.
+        let zero = [0.0; 2];
+        let sample = Sample {
+            t_s: 0.0,
+            s_m: 0.0,
+            speed_m_s: 0.1,
+            position_m: &zero,
+            velocity_m_s: &zero,
+            force_n: &zero,
+        };
+        assert!(c.tick(&sample, &[f64::NAN, 0.0], 1e-3).is_err());
+    }
+
+    #[test]
+    fn an_identification_keeps_to_the_robots_reference_rate() {
+        let own = RateLimit {
+            speed_m_s: 1.0,
+            accel_m_s2: 1e4,
+        };
+        let mut c = Identification::new(vec![0.0], vec![0.0, 0.01, 0.01, 0.01], own, 1.0);
+        c.limit_reference_rate(Some(RateLimit {
+            speed_m_s: 0.25,
+            accel_m_s2: 25.0,
+        }));
+        c.begin_trial(0.0);
+        let zero = [0.0];
+        let mut last = 0.0;
+        for k in 0..4 {
+            let sample = Sample {
+                t_s: k as f64 * 1e-3,
+                s_m: 0.0,
+                speed_m_s: 0.1,
+                position_m: &zero,
+                velocity_m_s: &zero,
+                force_n: &zero,
+            };
+            let r = c.tick(&sample, &zero, 1e-3).unwrap()[0];
+            assert!((r - last).abs() <= 0.25e-3 + 1e-15, "tick {k}: {r}");
+            last = r;
+        }
+        assert!(last < 0.01);
+    }
+
+    #[test]
+    fn an_identification_that_rings_ends_its_motion_and_goes_back_to_its_start() {
+        let limit = RateLimit {
+            speed_m_s: 0.1,
+            accel_m_s2: 100.0,
+        };
+        let mut c = Identification::new(vec![0.0], vec![0.001; 100], limit, 0.05);
+        c.begin_trial(0.0);
+        let zero = [0.0];
+        let mut r = 0.0;
+        for k in 0..60 {
+            // The robot moves faster than the motion asks from tick 20 on.
+            let v = [if k >= 20 { 0.2 } else { 0.0 }];
+            let sample = Sample {
+                t_s: k as f64 * 1e-3,
+                s_m: 0.0,
+                speed_m_s: 0.1,
+                position_m: &zero,
+                velocity_m_s: &v,
+                force_n: &zero,
+            };
+            let next = c.tick(&sample, &zero, 1e-3).unwrap()[0];
+            assert!(
+                (next - r).abs() <= 0.1e-3 + 1e-15,
+                "tick {k}: within its rate"
+            );
+            r = next;
+            if k == 19 {
+                assert!(r > 0.0009, "the motion made: {r}");
+            }
+        }
+        assert_eq!(c.ended_at(), Some(20));
+        assert!(r.abs() < 1e-12, "back at its start: {r}");
+        // The next trial makes its motion again.
+        c.begin_trial(0.0);
+        assert_eq!(c.ended_at(), None);
+    }
 }

@@ -36,7 +36,7 @@ pub mod trial;
 pub mod tuning;
 
 pub use config::{AxisConfig, Indexing, LearnerConfig};
-pub use controller::{Controller, Demonstration};
+pub use controller::{Controller, Demonstration, Identification};
 pub use error::LearnerError;
 pub use filter::{CachedCoefficients, Coefficients, Impedance, SecondOrder};
 pub use function::{SineTerm, SpatialFunction};
@@ -46,7 +46,7 @@ pub use limits::{Action, Limit, LimitKind, RobotLimits, SafetyConfig, Violation,
 pub use metrics::{ErrorStats, TrialMetrics};
 pub use pace::PlannedSpeed;
 pub use path::{Frame, NominalPath, PathSpec};
-pub use robust::{RateLimit, Robustness};
+pub use robust::{RateLimit, RateLimiter, Robustness};
 pub use sample::{TrialSample, axes_array, copy_axes};
 pub use session::{SESSION_FIELDS, TeachingSession};
 pub use trial::{SessionStatus, TrialKind, TrialState, suggest_accept};

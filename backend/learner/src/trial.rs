@@ -58,9 +58,17 @@ pub enum TrialKind {
     Learning,
     /// The robot follows the teacher; nothing is learned, the path is traced.
     Demonstration,
+    /// The robot's reference makes the identification motion (a step and a
+    /// chirp along the first normal) for the tuner to identify the robot
+    /// from; nothing is learned.
+    Identification,
 }
 
-named!(TrialKind { Learning => "learning", Demonstration => "demonstration" });
+named!(TrialKind {
+    Learning => "learning",
+    Demonstration => "demonstration",
+    Identification => "identification",
+});
 
 /// Where a trial stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

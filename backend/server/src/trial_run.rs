@@ -26,13 +26,19 @@ pub enum NewTrial {
     Demonstration {
         keep: bool,
     },
+    /// The robot's reference makes the identification motion, sized to
+    /// the limits it runs under ([`silc_lab::identify::IdentificationMotion`]),
+    /// from where the next learning trial starts and at its pace; nothing
+    /// is learned. The tuner identifies the robot from it.
+    Identification,
 }
 
 impl NewTrial {
-    /// The method its controller runs: sILC, or following the push.
+    /// The method its controller runs: sILC, or following the push (an
+    /// identification runs in sILC's world, its controller replaced).
     fn method(self) -> Method {
         match self {
-            Self::Learning => Method::Silc,
+            Self::Learning | Self::Identification => Method::Silc,
             Self::Demonstration { .. } => Method::Passive,
         }
     }
@@ -42,8 +48,22 @@ impl NewTrial {
         match self {
             Self::Learning => TrialKind::Learning,
             Self::Demonstration { .. } => TrialKind::Demonstration,
+            Self::Identification => TrialKind::Identification,
         }
     }
+}
+
+/// The index in its epoch (from 1) of the trial after those of `trials`
+/// numbered below `before` (all of them: `None`): what its plan and its
+/// pace are read at. An identification trial does not count: it runs at
+/// the pace of the learning trial after it.
+pub fn pace_index(trials: &[silc_storage::Trial], epoch: i64, before: Option<i64>) -> usize {
+    trials
+        .iter()
+        .filter(|t| t.epoch == epoch && t.kind != TrialKind::Identification)
+        .filter(|t| before.is_none_or(|n| t.number < n))
+        .count()
+        + 1
 }
 
 /// Everything checked; the trial row created; the threads started.
@@ -71,7 +91,7 @@ pub async fn start_trial(
     let scenario = scenario_of(&session, &obstacles)?;
     let safety = session.safety;
     let trials = state.storage.trials(session_id).await?;
-    let index = trials.iter().filter(|t| t.epoch == session.epoch).count() + 1;
+    let index = pace_index(&trials, session.epoch, None);
 
     if let Some(refusal) = state.refuse_undriven(session.robot_id).await {
         return Err(refusal);
@@ -101,11 +121,14 @@ pub async fn start_trial(
     )?;
 
     // From here on an error drops the claim, which frees the robot.
+    // An identification starts where the next learning trial would.
     let learned = match kind {
-        NewTrial::Learning => match state.storage.current_profile(session_id).await? {
-            Some((_, p)) => Some((p, state.storage.trials_learned(session_id).await?)),
-            None => None,
-        },
+        NewTrial::Learning | NewTrial::Identification => {
+            match state.storage.current_profile(session_id).await? {
+                Some((_, p)) => Some((p, state.storage.trials_learned(session_id).await?)),
+                None => None,
+            }
+        }
         NewTrial::Demonstration { .. } => None,
     };
     let site = TrialSite {
@@ -239,12 +262,21 @@ fn build_trial(
             .resume(profiles, trials)
             .map_err(|e| ApiError::internal(format!("stored profile refused: {e}")))?;
     }
+    let start = controller.start_offsets(axes);
     let spec = TrialSpec {
         trace_path: demonstration,
-        ..spec_of(&controller.start_offsets(axes))
+        ..spec_of(&start)
     };
     let guarded = Guarded::new(robot, site.safety)?;
     refuse_plan_past_speed_limit(&spec, guarded.config())?;
+    if kind == NewTrial::Identification {
+        // Sized to the limits as the robot tightened them, at its rate.
+        let motion = silc_lab::identify::IdentificationMotion::within(
+            guarded.config(),
+            silc_robot::Robot::info(&guarded).rate_hz,
+        )?;
+        controller = Box::new(motion.controller(start));
+    }
     Ok((guarded, controller, spec))
 }
 

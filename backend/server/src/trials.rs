@@ -19,7 +19,7 @@ use crate::trial_run::{NewTrial, start_trial};
 #[derive(Debug, Serialize, ToSchema)]
 pub struct TrialOut {
     pub number: i64,
-    /// `learning` or `demonstration`.
+    /// `learning`, `demonstration` or `identification`.
     pub kind: String,
     /// `running`, `completed`, `aborted` or `interrupted`.
     pub status: String,
@@ -88,8 +88,13 @@ pub fn trial_out(t: silc_storage::Trial, threshold: f64) -> TrialOut {
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrialIn {
-    /// `learning` (default) or `demonstration` (the robot follows the
-    /// teacher passively; nothing is learned).
+    /// `learning` (default), `demonstration` (the robot follows the
+    /// teacher passively; nothing is learned) or `identification` (the
+    /// robot's reference makes the identification motion, a step and a
+    /// chirp of a few millimetres along the first normal within the
+    /// session's limits, from where the next learning trial starts and at
+    /// its pace; nothing is learned; a session whose `tuning` is not off
+    /// is tuned from it).
     #[schema(value_type = Option<silc_learner::TrialKind>)]
     pub kind: Option<String>,
     /// For a demonstration: make the traced path the session's initial path
@@ -124,10 +129,17 @@ pub async fn create_trial(
         (Some("demonstration"), keep) => NewTrial::Demonstration {
             keep: keep.unwrap_or(false),
         },
+        (Some("identification"), None | Some(false)) => NewTrial::Identification,
+        (Some("identification"), Some(true)) => {
+            return Err(ApiError::invalid(
+                "use_as_initial_path",
+                "only a demonstration traces a path",
+            ));
+        }
         (Some(other), _) => {
             return Err(ApiError::invalid(
                 "kind",
-                format!("{other:?} is neither learning nor demonstration"),
+                format!("{other:?} is none of learning, demonstration, identification"),
             ));
         }
     };

@@ -123,7 +123,8 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
     }
     state.runtime.block_on(async {
         let latest = state.storage.latest_tuning(trial.session_id).await.ok()?;
-        if !due(mode, latest.as_ref(), trial.number) {
+        let identification = trial.kind == silc_learner::TrialKind::Identification;
+        if !due(mode, latest.as_ref(), trial.number, identification) {
             return None;
         }
         let before = latest.as_ref().filter(|t| settled(t)).and_then(last_of);
@@ -132,11 +133,13 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
             .begin_tuning(trial.session_id, trial.number, &state.holder)
             .await
         {
+            // An identification is run to be tuned from: tuned in full,
+            // as a person's tune-now, where a later trial is re-checked.
             Ok(id) => Some(Begun {
                 id,
                 mode,
                 before,
-                recheck: true,
+                recheck: !identification,
             }),
             Err(e) => {
                 tracing::debug!(
@@ -153,12 +156,19 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
 /// Whether a trial numbered `number` is to be tuned from, given the
 /// session's mode and its latest tuning: the first completed trial; the
 /// next one while the data could not tell; in `auto`, every
-/// [`RECHECK_EVERY`] trials after.
-fn due(mode: Tuning, latest: Option<&silc_storage::TuningRow>, number: i64) -> bool {
+/// [`RECHECK_EVERY`] trials after; an `identification` trial always (it
+/// is run for it).
+fn due(
+    mode: Tuning,
+    latest: Option<&silc_storage::TuningRow>,
+    number: i64,
+    identification: bool,
+) -> bool {
     match (mode, latest) {
         (Tuning::Off, _) => false,
         (_, None) => true,
         (_, Some(t)) if t.status == "running" => false,
+        _ if identification => true,
         (_, Some(t)) if !settled(t) => true,
         (Tuning::Auto, Some(t)) => number >= t.trial + RECHECK_EVERY,
         (Tuning::Advise, Some(_)) => false,
@@ -279,13 +289,14 @@ fn tune_from(
     recheck: bool,
 ) -> Result<TuningReport, Outcome> {
     let failed = |e: &dyn std::fmt::Display| Outcome::Failed(e.to_string());
-    let (session, obstacles, samples) = state
+    let (session, obstacles, samples, trials) = state
         .runtime
         .block_on(async {
             let session = state.storage.session(trial.session_id).await?;
             let obstacles = crate::obstacles::load_obstacles(state, trial.session_id).await?;
             let samples = state.storage.samples(trial.id).await?;
-            Ok::<_, ApiError>((session, obstacles, samples))
+            let trials = state.storage.trials(trial.session_id).await?;
+            Ok::<_, ApiError>((session, obstacles, samples, trials))
         })
         .map_err(|e| Outcome::Failed(e.message))?;
     let mut config = match crate::model::scenario_of(&session, &obstacles)
@@ -301,8 +312,13 @@ fn tune_from(
     let observed = silc_lab::observe::identify_trial_near(&session.config, &samples, last)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
     let identified = Identified::of(&observed);
-    let n = usize::try_from(trial.number).unwrap_or(0);
-    let next = n + 1;
+    // The pace index of the trial identified from, and of the next
+    // learning trial: an identification runs at that one's pace.
+    let at = crate::trial_run::pace_index(&trials, trial.epoch, Some(trial.number));
+    let (n, next) = match trial.kind {
+        silc_learner::TrialKind::Identification => (at - 1, at),
+        _ => (at, at + 1),
+    };
     if recheck
         && let Some((since, was)) = before
         && silc_lab::tune::why_tune(&config, Some(&was), &observed.response, n).is_none()
@@ -592,6 +608,58 @@ pub(crate) async fn robot_unknown(state: &AppState, session_id: i64) -> ApiResul
     Ok(report["recommended"].is_null())
 }
 
+/// What an identification trial of the session would make its robot do
+/// now: the motion sized to the session's limits at the robot's rate.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct IdentificationOut {
+    #[serde(flatten)]
+    pub motion: silc_lab::identify::IdentificationMotion,
+    /// The chirp's lowest frequency (Hz).
+    pub chirp_from_hz: f64,
+    /// The control rate it is made at (Hz): the robot's, or the session's
+    /// on a simulated robot.
+    pub rate_hz: f64,
+    /// In words, as the page says it before the trial starts.
+    pub description: String,
+}
+
+/// What an identification trial (`POST …/trials` with `kind:
+/// identification`) would make the robot do: a step and a chirp of the
+/// reference along the first normal, sized to the session's limits (a
+/// robot's own tighter limits may make it smaller still), at the robot's
+/// rate, from where the next learning trial starts and at its pace.
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/identification", params(("id" = i64, Path)),
+    responses((status = 200, body = IdentificationOut), (status = 404, body = ErrorBody), (status = 409, description = "the robot does not answer (its rate unknown) or is not registered", body = ErrorBody)))]
+pub async fn get_identification(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<IdentificationOut>> {
+    let session = state.storage.session(id).await?;
+    let handle = {
+        let robots = state.robots.lock().expect("robots lock");
+        robots
+            .get(&session.robot_id)
+            .map(|slot| Arc::clone(&slot.handle))
+            .ok_or_else(|| {
+                ApiError::conflict(
+                    "not_registered",
+                    "the session's robot is not registered with this server",
+                )
+            })?
+    };
+    let rate_hz = handle
+        .ready()
+        .map_err(ApiError::from)?
+        .unwrap_or(session.config.rate_hz);
+    let motion = silc_lab::identify::IdentificationMotion::within(&session.safety, rate_hz)?;
+    Ok(Json(IdentificationOut {
+        description: motion.to_string(),
+        motion,
+        chirp_from_hz: silc_lab::identify::MOTION_CHIRP_FROM_HZ,
+        rate_hz,
+    }))
+}
+
 /// The routes of this resource, under `/api/v1`.
 pub fn router() -> axum::Router<Arc<AppState>> {
     axum::Router::new()
@@ -602,6 +670,10 @@ pub fn router() -> axum::Router<Arc<AppState>> {
         .route(
             "/sessions/{id}/tuning/apply",
             axum::routing::post(apply_tuning),
+        )
+        .route(
+            "/sessions/{id}/identification",
+            axum::routing::get(get_identification),
         )
 }
 
@@ -627,24 +699,36 @@ mod tests {
 
     #[test]
     fn a_tuning_is_due_after_the_first_trial_again_while_it_could_not_tell_and_in_auto_every_few() {
-        assert!(!due(Tuning::Off, None, 1));
-        assert!(due(Tuning::Advise, None, 1));
-        assert!(due(Tuning::Auto, None, 4));
-        assert!(!due(Tuning::Auto, Some(&row(1, "running")), 2));
-        assert!(due(Tuning::Advise, Some(&row(1, "refused")), 2));
-        assert!(!due(Tuning::Advise, Some(&row(1, "ready")), 9));
+        assert!(!due(Tuning::Off, None, 1, false));
+        assert!(due(Tuning::Advise, None, 1, false));
+        assert!(due(Tuning::Auto, None, 4, false));
+        assert!(!due(Tuning::Auto, Some(&row(1, "running")), 2, false));
+        assert!(due(Tuning::Advise, Some(&row(1, "refused")), 2, false));
+        assert!(!due(Tuning::Advise, Some(&row(1, "ready")), 9, false));
         assert!(!due(
             Tuning::Auto,
             Some(&row(1, "ready")),
-            1 + RECHECK_EVERY - 1
+            1 + RECHECK_EVERY - 1,
+            false
         ));
-        assert!(due(Tuning::Auto, Some(&row(1, "ready")), 1 + RECHECK_EVERY));
-        assert!(!due(Tuning::Auto, Some(&row(4, "unchanged")), 5));
+        assert!(due(
+            Tuning::Auto,
+            Some(&row(1, "ready")),
+            1 + RECHECK_EVERY,
+            false
+        ));
+        assert!(!due(Tuning::Auto, Some(&row(4, "unchanged")), 5, false));
         assert!(due(
             Tuning::Auto,
             Some(&row(4, "unchanged")),
-            4 + RECHECK_EVERY
+            4 + RECHECK_EVERY,
+            false
         ));
+        // An identification trial is run to be tuned from.
+        assert!(due(Tuning::Advise, Some(&row(1, "ready")), 9, true));
+        assert!(due(Tuning::Auto, Some(&row(4, "unchanged")), 5, true));
+        assert!(!due(Tuning::Auto, Some(&row(4, "running")), 5, true));
+        assert!(!due(Tuning::Off, None, 1, true));
     }
 
     #[test]

@@ -260,6 +260,43 @@ async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
 }
 
 #[tokio::test]
+async fn every_kind_of_trial_is_kept_and_read_back_as_itself() {
+    let (db, _dir) = fresh().await;
+    let robot = db.insert_robot("sim", "sim", None, None).await.unwrap();
+    let s = db
+        .insert_session(
+            &NewSession {
+                name: "kinds",
+                robot_id: robot.id,
+                config: &model(),
+                world: None,
+                safety: &SafetyConfig::simulation(),
+                accept_threshold_n: 0.1,
+            },
+            &[],
+        )
+        .await
+        .unwrap();
+    for kind in TrialKind::ALL {
+        let t = db.begin_trial(s.id, *kind).await.unwrap();
+        let t = db
+            .finish_trial(
+                t.id,
+                &TrialEnd {
+                    profile: None,
+                    ..ended(TrialState::Completed, &[])
+                },
+            )
+            .await
+            .unwrap();
+        assert_eq!(t.kind, *kind);
+        assert_eq!(db.trial(s.id, t.number).await.unwrap().kind, *kind);
+    }
+    // Only a learning trial counts as learned.
+    assert_eq!(db.trials_learned(s.id).await.unwrap(), 1);
+}
+
+#[tokio::test]
 async fn running_trials_are_interrupted_on_reopen_with_their_samples() {
     let dir = tempdir::Dir::new();
     let file = address(&dir);
