@@ -332,21 +332,12 @@ fn tuned_play(
 ) -> anyhow::Result<Vec<TrialReport>> {
     let total = prepared.plans.len();
     let recheck = silc_lab::tune::RECHECK_EVERY;
-    let cautious = |p: &Prepared| -> anyhow::Result<Prepared> {
-        let mut config = p.config.clone();
-        config.robustness = config.robustness.cautious(config.session().teaches());
-        if config == p.config {
-            return Ok(p.clone());
-        }
-        eprintln!(
-            "tuner: until the robot is identified, its trials learn between trials only{}",
-            if config.robustness.force_tare_s != p.config.robustness.force_tare_s {
-                ", the sensor tared at each trial's start"
-            } else {
-                ""
-            }
-        );
-        Ok(config.prepare(method, RunOptions::default())?)
+    let cautious = |p: &Prepared| cautious(p, method);
+    // The scenario the tuner tunes: the parameters as they are, under the
+    // limits the robot runs with.
+    let tuned_config = |p: &Prepared| silc_sim::ScenarioConfig {
+        safety: Some(limits(p)),
+        ..p.config.clone()
     };
     // The parameters the tuner tunes, and the ones the trials run with.
     let mut current = prepared.clone();
@@ -390,35 +381,10 @@ fn tuned_play(
         })
     };
     let (mut from, mut check) = (1, 1);
-    if identify {
-        let lent = lend(&running)?;
-        let motion = silc_lab::identify::IdentificationMotion::within(
-            lent.config(),
-            silc_robot::Robot::info(&lent).rate_hz,
-        )?;
-        eprintln!("identification: before trial 1, {motion}; nothing is learned");
-        let mut identifying = running.clone();
-        let start = identifying.controller.start_offsets(identifying.axes);
-        identifying.controller = Box::new(motion.controller(start));
-        let played = play(lent, &identifying, pace, 1..=1, None)?;
-        match played.reports.last().map(|r| &r.status) {
-            Some(TrialStatus::Completed) => {
-                let mut config = current.config.clone();
-                config.safety = Some(limits(&current));
-                let tuned = tune_from(
-                    &config,
-                    0,
-                    "the identification trial",
-                    &played.last,
-                    &mut before,
-                );
-                check = settle(tuned, 0, &mut current, &mut running)?.max(1);
-            }
-            Some(TrialStatus::Aborted { reason }) => {
-                eprintln!("identification: aborted ({reason}); the tuner goes on from trial 1");
-            }
-            None => eprintln!("identification: it did not run; the tuner goes on from trial 1"),
-        }
+    if identify && let Some(samples) = identification_trial(lend(&running)?, &running, pace)? {
+        let name = "the identification trial";
+        let tuned = tune_from(&tuned_config(&current), 0, name, &samples, &mut before);
+        check = settle(tuned, 0, &mut current, &mut running)?.max(1);
     }
     while from <= total {
         let until = check.clamp(from, total);
@@ -438,18 +404,67 @@ fn tuned_play(
             .and_then(|r| r.profile.clone())
             .map(|p| (p, learned));
         from = until + 1;
-        let mut config = current.config.clone();
-        config.safety = Some(limits(&current));
+        let name = format!("trial {until}");
         let tuned = tune_from(
-            &config,
+            &tuned_config(&current),
             until,
-            &format!("trial {until}"),
+            &name,
             &played.last,
             &mut before,
         );
         check = settle(tuned, until, &mut current, &mut running)?;
     }
     Ok(reports)
+}
+
+/// `prepared` learning between trials only while the robot is unknown
+/// ([`Robustness::cautious`](silc_learner::Robustness::cautious)), said on
+/// stderr where that changes it.
+fn cautious(p: &Prepared, method: Method) -> anyhow::Result<Prepared> {
+    let mut config = p.config.clone();
+    config.robustness = config.robustness.cautious(config.session().teaches());
+    if config == p.config {
+        return Ok(p.clone());
+    }
+    eprintln!(
+        "tuner: until the robot is identified, its trials learn between trials only{}",
+        if config.robustness.force_tare_s != p.config.robustness.force_tare_s {
+            ", the sensor tared at each trial's start"
+        } else {
+            ""
+        }
+    );
+    Ok(config.prepare(method, RunOptions::default())?)
+}
+
+/// An identification trial on `lent` before trial 1 of `running`, at its
+/// pace and from its start: the motion sized to the limits the robot runs
+/// under, said on stderr first. Its samples where it completed.
+fn identification_trial(
+    lent: Lent,
+    running: &Prepared,
+    pace: Pace,
+) -> anyhow::Result<Option<Vec<TrialSample>>> {
+    let motion = silc_lab::motion::IdentificationMotion::within(
+        lent.config(),
+        silc_robot::Robot::info(&lent).rate_hz,
+    )?;
+    eprintln!("identification: before trial 1, {motion}; nothing is learned");
+    let mut identifying = running.clone();
+    let start = identifying.controller.start_offsets(identifying.axes);
+    identifying.controller = Box::new(motion.controller(start));
+    let played = play(lent, &identifying, pace, 1..=1, None)?;
+    Ok(match played.reports.last().map(|r| &r.status) {
+        Some(TrialStatus::Completed) => Some(played.last),
+        Some(TrialStatus::Aborted { reason }) => {
+            eprintln!("identification: aborted ({reason}); the tuner goes on from trial 1");
+            None
+        }
+        None => {
+            eprintln!("identification: it did not run; the tuner goes on from trial 1");
+            None
+        }
+    })
 }
 
 /// What the tuner made of a trial.

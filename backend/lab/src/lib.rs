@@ -19,6 +19,7 @@ pub mod gpu;
 pub mod identify;
 pub mod lanes;
 pub mod model;
+pub mod motion;
 pub mod observe;
 pub mod outcome;
 pub mod realised;

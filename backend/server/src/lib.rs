@@ -18,6 +18,7 @@ pub mod error;
 pub mod export;
 mod field;
 pub mod fleet;
+pub mod identification;
 pub mod json;
 pub mod kinds;
 pub mod library;
@@ -263,6 +264,7 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
         .merge(live::router())
         .merge(sweeps::router())
         .merge(tuning::router())
+        .merge(identification::router())
         .merge(recordings::router())
         .merge(openapi::router())
         .merge(login::router())

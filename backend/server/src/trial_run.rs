@@ -27,7 +27,7 @@ pub enum NewTrial {
         keep: bool,
     },
     /// The robot's reference makes the identification motion, sized to
-    /// the limits it runs under ([`silc_lab::identify::IdentificationMotion`]),
+    /// the limits it runs under ([`silc_lab::motion::IdentificationMotion`]),
     /// from where the next learning trial starts and at its pace; nothing
     /// is learned. The tuner identifies the robot from it.
     Identification,
@@ -51,19 +51,6 @@ impl NewTrial {
             Self::Identification => TrialKind::Identification,
         }
     }
-}
-
-/// The index in its epoch (from 1) of the trial after those of `trials`
-/// numbered below `before` (all of them: `None`): what its plan and its
-/// pace are read at. An identification trial does not count: it runs at
-/// the pace of the learning trial after it.
-pub fn pace_index(trials: &[silc_storage::Trial], epoch: i64, before: Option<i64>) -> usize {
-    trials
-        .iter()
-        .filter(|t| t.epoch == epoch && t.kind != TrialKind::Identification)
-        .filter(|t| before.is_none_or(|n| t.number < n))
-        .count()
-        + 1
 }
 
 /// Everything checked; the trial row created; the threads started.
@@ -91,7 +78,7 @@ pub async fn start_trial(
     let scenario = scenario_of(&session, &obstacles)?;
     let safety = session.safety;
     let trials = state.storage.trials(session_id).await?;
-    let index = pace_index(&trials, session.epoch, None);
+    let index = silc_storage::pace_index(&trials, session.epoch, None);
 
     if let Some(refusal) = state.refuse_undriven(session.robot_id).await {
         return Err(refusal);
@@ -271,7 +258,7 @@ fn build_trial(
     refuse_plan_past_speed_limit(&spec, guarded.config())?;
     if kind == NewTrial::Identification {
         // Sized to the limits as the robot tightened them, at its rate.
-        let motion = silc_lab::identify::IdentificationMotion::within(
+        let motion = silc_lab::motion::IdentificationMotion::within(
             guarded.config(),
             silc_robot::Robot::info(&guarded).rate_hz,
         )?;

@@ -314,7 +314,7 @@ fn tune_from(
     let identified = Identified::of(&observed);
     // The pace index of the trial identified from, and of the next
     // learning trial: an identification runs at that one's pace.
-    let at = crate::trial_run::pace_index(&trials, trial.epoch, Some(trial.number));
+    let at = silc_storage::pace_index(&trials, trial.epoch, Some(trial.number));
     let (n, next) = match trial.kind {
         silc_learner::TrialKind::Identification => (at - 1, at),
         _ => (at, at + 1),
@@ -608,58 +608,6 @@ pub(crate) async fn robot_unknown(state: &AppState, session_id: i64) -> ApiResul
     Ok(report["recommended"].is_null())
 }
 
-/// What an identification trial of the session would make its robot do
-/// now: the motion sized to the session's limits at the robot's rate.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct IdentificationOut {
-    #[serde(flatten)]
-    pub motion: silc_lab::identify::IdentificationMotion,
-    /// The chirp's lowest frequency (Hz).
-    pub chirp_from_hz: f64,
-    /// The control rate it is made at (Hz): the robot's, or the session's
-    /// on a simulated robot.
-    pub rate_hz: f64,
-    /// In words, as the page says it before the trial starts.
-    pub description: String,
-}
-
-/// What an identification trial (`POST …/trials` with `kind:
-/// identification`) would make the robot do: a step and a chirp of the
-/// reference along the first normal, sized to the session's limits (a
-/// robot's own tighter limits may make it smaller still), at the robot's
-/// rate, from where the next learning trial starts and at its pace.
-#[utoipa::path(get, path = "/api/v1/sessions/{id}/identification", params(("id" = i64, Path)),
-    responses((status = 200, body = IdentificationOut), (status = 404, body = ErrorBody), (status = 409, description = "the robot does not answer (its rate unknown) or is not registered", body = ErrorBody)))]
-pub async fn get_identification(
-    State(state): AppRef,
-    Path(id): Path<i64>,
-) -> ApiResult<Json<IdentificationOut>> {
-    let session = state.storage.session(id).await?;
-    let handle = {
-        let robots = state.robots.lock().expect("robots lock");
-        robots
-            .get(&session.robot_id)
-            .map(|slot| Arc::clone(&slot.handle))
-            .ok_or_else(|| {
-                ApiError::conflict(
-                    "not_registered",
-                    "the session's robot is not registered with this server",
-                )
-            })?
-    };
-    let rate_hz = handle
-        .ready()
-        .map_err(ApiError::from)?
-        .unwrap_or(session.config.rate_hz);
-    let motion = silc_lab::identify::IdentificationMotion::within(&session.safety, rate_hz)?;
-    Ok(Json(IdentificationOut {
-        description: motion.to_string(),
-        motion,
-        chirp_from_hz: silc_lab::identify::MOTION_CHIRP_FROM_HZ,
-        rate_hz,
-    }))
-}
-
 /// The routes of this resource, under `/api/v1`.
 pub fn router() -> axum::Router<Arc<AppState>> {
     axum::Router::new()
@@ -670,10 +618,6 @@ pub fn router() -> axum::Router<Arc<AppState>> {
         .route(
             "/sessions/{id}/tuning/apply",
             axum::routing::post(apply_tuning),
-        )
-        .route(
-            "/sessions/{id}/identification",
-            axum::routing::get(get_identification),
         )
 }
 

@@ -92,7 +92,7 @@ pub use leases::Lease;
 pub use library::{AuditEntry, LibraryEntry, Search};
 pub use rows::{
     AcceptedPath, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone, SweepRow,
-    Trial, TrialEnd,
+    Trial, TrialEnd, pace_index,
 };
 pub use stops::StopRequest;
 pub use tunings::{TUNING_LAPSE, TuningRow};

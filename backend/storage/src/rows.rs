@@ -93,6 +93,19 @@ pub struct Trial {
     pub true_mean_abs_force_error_n: Option<f64>,
 }
 
+/// The index in its epoch (from 1) of the trial after those of `trials`
+/// numbered below `before` (all of them: `None`): what its plan and its
+/// pace are read at. An identification trial does not count: it runs at
+/// the pace of the learning trial after it.
+pub fn pace_index(trials: &[Trial], epoch: i64, before: Option<i64>) -> usize {
+    trials
+        .iter()
+        .filter(|t| t.epoch == epoch && t.kind != TrialKind::Identification)
+        .filter(|t| before.is_none_or(|n| t.number < n))
+        .count()
+        + 1
+}
+
 /// A trial stored as running, with its robot and session.
 #[derive(Debug, Clone, PartialEq, Serialize, FromRow)]
 pub struct RunningTrial {

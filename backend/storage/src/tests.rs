@@ -262,21 +262,7 @@ async fn a_session_keeps_its_trials_samples_profiles_and_paths() {
 #[tokio::test]
 async fn every_kind_of_trial_is_kept_and_read_back_as_itself() {
     let (db, _dir) = fresh().await;
-    let robot = db.insert_robot("sim", "sim", None, None).await.unwrap();
-    let s = db
-        .insert_session(
-            &NewSession {
-                name: "kinds",
-                robot_id: robot.id,
-                config: &model(),
-                world: None,
-                safety: &SafetyConfig::simulation(),
-                accept_threshold_n: 0.1,
-            },
-            &[],
-        )
-        .await
-        .unwrap();
+    let s = one_session(&db).await;
     for kind in TrialKind::ALL {
         let t = db.begin_trial(s.id, *kind).await.unwrap();
         let t = db
