@@ -645,19 +645,19 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// `--identify` over the bridge on the robot slower than every preset, in
-/// the realistic teaching cell: before trial 1 an identification trial
-/// makes its step and chirp, the tuner tells the robot's 40 ms from it and
-/// its parameters run from trial 1 on, which no limit stops. (On the
-/// paper's soft teaching impedance, 9 N/m and 6 N·s/m, that robot swings
-/// against the person's hand by itself, a 4 mm motion or none: the
-/// identification trial trips the speed limit there as trial 1 may.)
+/// `--identify` over the bridge on the robot slower than every preset, on
+/// the paper's teaching preset: before trial 1 an identification trial
+/// makes its step and chirp — under a damped impedance: on the paper's
+/// soft one (9 N/m, 6 N·s/m) that robot swings against the person's hand
+/// by itself, and the motion tripped the speed limit —, the tuner tells
+/// the robot's 40 ms from it and its parameters run from trial 1 on,
+/// which no limit stops.
 #[test]
 fn an_identification_trial_tells_the_tuner_the_robot_before_trial_1() {
-    let (dir, file) = preset_file("silc-teach-identify", "teach-realistic", slow_robot);
+    let (dir, file) = preset_file("silc-teach-identify", "teach-one-obstacle", slow_robot);
     let (server, addr, log) = bridge_server_logged(&[
         "--scenario",
-        "teach-realistic",
+        "teach-one-obstacle",
         "--iterations",
         "3",
         "--seed",
@@ -679,7 +679,8 @@ fn an_identification_trial_tells_the_tuner_the_robot_before_trial_1() {
     let v = finish(server);
     let err = log.join().unwrap();
     assert!(
-        err.contains("identification: before trial 1, the reference moves"),
+        err.contains("identification: before trial 1, the reference moves")
+            && err.contains("the impedance's damping 55 N·s/m"),
         "{err}"
     );
     let late: f64 = err

@@ -381,9 +381,16 @@ fn tuned_play(
         })
     };
     let (mut from, mut check) = (1, 1);
-    if identify && let Some(samples) = identification_trial(lend(&running)?, &running, pace)? {
+    if identify && let Some((ran, samples)) = identification_trial(lend, &running, method, pace)? {
         let name = "the identification trial";
-        let tuned = tune_from(&tuned_config(&current), 0, name, &samples, &mut before);
+        let tuned = tune_from(
+            &tuned_config(&current),
+            &ran,
+            0,
+            name,
+            &samples,
+            &mut before,
+        );
         check = settle(tuned, 0, &mut current, &mut running)?.max(1);
     }
     while from <= total {
@@ -405,13 +412,9 @@ fn tuned_play(
             .map(|p| (p, learned));
         from = until + 1;
         let name = format!("trial {until}");
-        let tuned = tune_from(
-            &tuned_config(&current),
-            until,
-            &name,
-            &played.last,
-            &mut before,
-        );
+        let config = tuned_config(&current);
+        let ran = config.session();
+        let tuned = tune_from(&config, &ran, until, &name, &played.last, &mut before);
         check = settle(tuned, until, &mut current, &mut running)?;
     }
     Ok(reports)
@@ -437,25 +440,35 @@ fn cautious(p: &Prepared, method: Method) -> anyhow::Result<Prepared> {
     Ok(config.prepare(method, RunOptions::default())?)
 }
 
-/// An identification trial on `lent` before trial 1 of `running`, at its
-/// pace and from its start: the motion sized to the limits the robot runs
-/// under, said on stderr first. Its samples where it completed.
+/// An identification trial before trial 1 of `running`, at its pace and
+/// from its start, under its impedance damped
+/// ([`identification_impedance`](silc_lab::motion::identification_impedance)):
+/// the motion sized to the limits the robot runs under, said on stderr
+/// first. The session as it ran and its samples, where it completed.
 fn identification_trial(
-    lent: Lent,
+    lend: &dyn Fn(&Prepared) -> anyhow::Result<Lent>,
     running: &Prepared,
+    method: Method,
     pace: Pace,
-) -> anyhow::Result<Option<Vec<TrialSample>>> {
+) -> anyhow::Result<Option<(silc_learner::TeachingSession, Vec<TrialSample>)>> {
+    let mut config = running.config.clone();
+    config.impedance = silc_lab::motion::identification_impedance(&config.session(), 1);
+    let ran = config.session();
+    let mut identifying = config.prepare(method, RunOptions::default())?;
+    let lent = lend(&identifying)?;
     let motion = silc_lab::motion::IdentificationMotion::within(
         lent.config(),
         silc_robot::Robot::info(&lent).rate_hz,
     )?;
-    eprintln!("identification: before trial 1, {motion}; nothing is learned");
-    let mut identifying = running.clone();
+    eprintln!(
+        "identification: before trial 1, {motion}, the impedance's damping {:.0} N·s/m; nothing is learned",
+        ran.impedance.damping_n_s_m
+    );
     let start = identifying.controller.start_offsets(identifying.axes);
     identifying.controller = Box::new(motion.controller(start));
     let played = play(lent, &identifying, pace, 1..=1, None)?;
     Ok(match played.reports.last().map(|r| &r.status) {
-        Some(TrialStatus::Completed) => Some(played.last),
+        Some(TrialStatus::Completed) => Some((ran, played.last)),
         Some(TrialStatus::Aborted { reason }) => {
             eprintln!("identification: aborted ({reason}); the tuner goes on from trial 1");
             None
@@ -482,19 +495,21 @@ enum Tuned {
 }
 
 /// The scenario tuned for the robot that ran `samples` (trial `n`, 0 for
-/// an identification before trial 1; `name` in words), what was found
-/// said on stderr. `before`: what the tuner found last (a
+/// an identification before trial 1; `name` in words) as the session
+/// `ran` (an identification's impedance is its own), what was found said
+/// on stderr. `before`: what the tuner found last (a
 /// re-check tunes only where the robot drifted from it or the trials
 /// until the next re-check go at paces it did not judge), then this.
 fn tune_from(
     config: &silc_sim::ScenarioConfig,
+    ran: &silc_learner::TeachingSession,
     n: usize,
     name: &str,
     samples: &[TrialSample],
     before: &mut Option<silc_lab::tune::Last>,
 ) -> Tuned {
     let last = before.as_ref().and_then(|b| b.impedance);
-    let observed = match silc_lab::observe::identify_trial_near(&config.session(), samples, last) {
+    let observed = match silc_lab::observe::identify_trial_near(ran, samples, last) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("tuner: {name} cannot tell ({e}); the next trial is tried");

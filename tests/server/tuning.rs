@@ -356,6 +356,16 @@ fn an_identification_trial_before_the_first_tunes_an_unknown_robot_and_learns_no
     assert!(m["duration_s"].as_f64().unwrap() > 4.0, "{m}");
     assert!(m["description"].as_str().unwrap().contains("chirp"), "{m}");
     assert!(m.get("offsets_m").is_none(), "{m}");
+    // The session's soft damping (6 N·s/m) raised for it: critical at its pace.
+    let c = m["impedance"]["damping_n_s_m"].as_f64().unwrap();
+    assert!(c > 6.0 * 5.0, "{m}");
+    assert!(
+        m["description"]
+            .as_str()
+            .unwrap()
+            .contains("damping raised from 6"),
+        "{m}"
+    );
     assert_eq!(get(a, "/api/v1/sessions/999/identification").0, 404);
     let (status, v) = post(a, &trials, &json!({"kind": "identification"}));
     assert_eq!(

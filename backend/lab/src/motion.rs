@@ -5,6 +5,7 @@
 //! delay and lag from.
 
 use serde::Serialize;
+use silc_learner::{Impedance, TeachingSession};
 
 /// The identification motion: the reference's offset along the normal
 /// (m), one value per `dt_s`: at rest for a quarter second, a step of
@@ -166,6 +167,42 @@ impl IdentificationMotion {
     }
 }
 
+/// The least damping ratio of an identification trial's target impedance
+/// at its pace.
+pub const MOTION_DAMPING_RATIO: f64 = 1.0;
+
+/// The target impedance identification trial `index` of `session` has the
+/// robot realise (eq. 10, `m·ë + v·c·ė + k·e`): the session's, its damping
+/// raised where the impedance's mode would be damped less than
+/// [`MOTION_DAMPING_RATIO`] at the trial's planned pace (the slowest its
+/// damping is scaled by, `min_speed_m_s`, where none is planned). On a
+/// soft teaching impedance a robot late on its force swings against a
+/// person's hand or a contact by itself, and the motion sets it going;
+/// the delay and the lag it is run for do not depend on the impedance (its
+/// give is taken off before they are fitted).
+pub fn identification_impedance(session: &TeachingSession, index: usize) -> Impedance {
+    let pace = session
+        .speed
+        .as_ref()
+        .map_or(session.min_speed_m_s, |p| p.speed(index))
+        .max(session.min_speed_m_s);
+    let z = session.impedance;
+    let critical = 2.0 * MOTION_DAMPING_RATIO * (z.stiffness_n_m * z.mass_kg).sqrt() / pace;
+    Impedance {
+        damping_n_s_m: z.damping_n_s_m.max(critical),
+        ..z
+    }
+}
+
+/// `session` as its identification trial `index` runs: under
+/// [`identification_impedance`].
+pub fn as_identified(session: &TeachingSession, index: usize) -> TeachingSession {
+    TeachingSession {
+        impedance: identification_impedance(session, index),
+        ..session.clone()
+    }
+}
+
 /// How many times the motion's own highest rate the robot may move along
 /// the normal before the motion is ended as ringing: a robot that follows
 /// its reference with a lag never moves faster than it; one a person's
@@ -190,6 +227,31 @@ impl std::fmt::Display for IdentificationMotion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_identification_runs_damped_at_least_critically_at_its_pace() {
+        let mut session = silc_sim::built_in("teach-one-obstacle").unwrap().session();
+        session.speed = Some(silc_learner::PlannedSpeed::Constant { speed_m_s: 0.1 });
+        // 9 N/m, 1 kg, 6 N·s/m: at 0.1 m/s, 0.6 N·s/m against 6 critical.
+        let z = identification_impedance(&session, 1);
+        assert!((z.damping_n_s_m - 60.0).abs() < 1e-9, "{z:?}");
+        assert_eq!(
+            (z.mass_kg, z.stiffness_n_m),
+            (session.impedance.mass_kg, session.impedance.stiffness_n_m)
+        );
+        assert_eq!(as_identified(&session, 1).impedance, z);
+        // Damped enough already: kept.
+        session.impedance.damping_n_s_m = 300.0;
+        assert_eq!(identification_impedance(&session, 1), session.impedance);
+        // No planned pace: the slowest the damping is scaled by.
+        session.impedance.damping_n_s_m = 6.0;
+        session.speed = None;
+        let z = identification_impedance(&session, 1);
+        assert!(
+            (z.damping_n_s_m - 6.0 / session.min_speed_m_s).abs() < 1e-9,
+            "{z:?}"
+        );
+    }
     use crate::identify::tests::robot;
     use crate::identify::{Lag, MIN_EXCITATION_M, identify_response};
 

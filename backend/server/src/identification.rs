@@ -23,6 +23,10 @@ pub struct IdentificationOut {
     /// The control rate it is made at (Hz): the robot's, or the session's
     /// on a simulated robot.
     pub rate_hz: f64,
+    /// The target impedance it runs under: the session's, its damping
+    /// raised where the impedance's mode would be damped less than
+    /// critically at the trial's pace.
+    pub impedance: silc_learner::Impedance,
     /// In words, as the page says it before the trial starts.
     pub description: String,
 }
@@ -56,8 +60,20 @@ pub async fn get_identification(
         .map_err(ApiError::from)?
         .unwrap_or(session.config.rate_hz);
     let motion = silc_lab::motion::IdentificationMotion::within(&session.safety, rate_hz)?;
+    let trials = state.storage.trials(id).await?;
+    let index = silc_storage::pace_index(&trials, session.epoch, None);
+    let impedance = silc_lab::motion::identification_impedance(&session.config, index);
+    let damped = if impedance == session.config.impedance {
+        String::new()
+    } else {
+        format!(
+            ", under the session's impedance with its damping raised from {:.0} to {:.0} N·s/m (damped critically at the trial's pace, so that the robot does not swing)",
+            session.config.impedance.damping_n_s_m, impedance.damping_n_s_m
+        )
+    };
     Ok(Json(IdentificationOut {
-        description: motion.to_string(),
+        description: format!("{motion}{damped}"),
+        impedance,
         motion,
         chirp_from_hz: silc_lab::motion::MOTION_CHIRP_FROM_HZ,
         rate_hz,

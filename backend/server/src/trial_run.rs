@@ -198,6 +198,20 @@ fn build_trial(
 ) -> Result<(BoxedRobot, Box<dyn Controller>, TrialSpec), ApiError> {
     let demonstration = matches!(kind, NewTrial::Demonstration { .. });
     let index = site.index;
+    // An identification runs under an impedance damped enough that its
+    // motion does not set the robot swinging (the tuner identifies the
+    // robot with it).
+    let damped = (kind == NewTrial::Identification)
+        .then(|| silc_lab::motion::identification_impedance(model, index));
+    let model = &TeachingSession {
+        impedance: damped.unwrap_or(model.impedance),
+        ..model.clone()
+    };
+    let scenario = scenario.map(|s| ScenarioConfig {
+        impedance: damped.unwrap_or(s.impedance),
+        ..s.clone()
+    });
+    let scenario = scenario.as_ref();
     let (mut controller, axes, spec_of, document) =
         match site.handle.ready().map_err(ApiError::from)? {
             // A simulated robot: the session's scenario, its world and all.

@@ -309,16 +309,21 @@ fn tune_from(
     // trip one is not safe.
     config.safety = Some(session.safety);
     let last = before.as_ref().and_then(|(_, was)| was.impedance);
-    let observed = silc_lab::observe::identify_trial_near(&session.config, &samples, last)
+    // The pace index of the trial identified from, and of the next
+    // learning trial: an identification runs at that one's pace, under
+    // its own impedance.
+    let at = silc_storage::pace_index(&trials, trial.epoch, Some(trial.number));
+    let (n, next, ran) = match trial.kind {
+        silc_learner::TrialKind::Identification => (
+            at - 1,
+            at,
+            silc_lab::motion::as_identified(&session.config, at),
+        ),
+        _ => (at, at + 1, session.config.clone()),
+    };
+    let observed = silc_lab::observe::identify_trial_near(&ran, &samples, last)
         .map_err(|e| Outcome::Refused(format!("trial {}: {e}", trial.number)))?;
     let identified = Identified::of(&observed);
-    // The pace index of the trial identified from, and of the next
-    // learning trial: an identification runs at that one's pace.
-    let at = silc_storage::pace_index(&trials, trial.epoch, Some(trial.number));
-    let (n, next) = match trial.kind {
-        silc_learner::TrialKind::Identification => (at - 1, at),
-        _ => (at, at + 1),
-    };
     if recheck
         && let Some((since, was)) = before
         && silc_lab::tune::why_tune(&config, Some(&was), &observed.response, n).is_none()
