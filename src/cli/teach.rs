@@ -456,15 +456,19 @@ fn identification_trial(
     let ran = config.session();
     let mut identifying = config.prepare(method, RunOptions::default())?;
     let lent = lend(&identifying)?;
+    let start = identifying.controller.start_offsets(identifying.axes);
+    let spec = identifying.trial_spec(1, &start);
+    let speed = spec.plan.speed_m_s;
+    let speed = speed.unwrap_or_else(|| silc_lab::motion::identification_pace(&ran, 1));
     let motion = silc_lab::motion::IdentificationMotion::within(
         lent.config(),
         silc_robot::Robot::info(&lent).rate_hz,
+        spec.grid.length / speed,
     )?;
     eprintln!(
         "identification: before trial 1, {motion}, the impedance's damping {:.0} N·s/m; nothing is learned",
         ran.impedance.damping_n_s_m
     );
-    let start = identifying.controller.start_offsets(identifying.axes);
     identifying.controller = Box::new(motion.controller(start));
     let played = play(lent, &identifying, pace, 1..=1, None)?;
     Ok(match played.reports.last().map(|r| &r.status) {

@@ -353,7 +353,9 @@ fn an_identification_trial_before_the_first_tunes_an_unknown_robot_and_learns_no
     assert_eq!(status, 200, "{m}");
     let amplitude = m["amplitude_m"].as_f64().unwrap();
     assert!((0.001..=0.004).contains(&amplitude), "{m}");
-    assert!(m["duration_s"].as_f64().unwrap() > 4.0, "{m}");
+    // Its path takes 4 s: the chirp shortened so that it ends before.
+    let lasts = m["duration_s"].as_f64().unwrap();
+    assert!((3.0..=3.5).contains(&lasts), "{m}");
     assert!(m["description"].as_str().unwrap().contains("chirp"), "{m}");
     assert!(m.get("offsets_m").is_none(), "{m}");
     // The session's soft damping (6 N·s/m) raised for it: critical at its pace.
@@ -396,6 +398,11 @@ fn an_identification_trial_before_the_first_tunes_an_unknown_robot_and_learns_no
     let range =
         r.iter().cloned().fold(f64::MIN, f64::max) - r.iter().cloned().fold(f64::MAX, f64::min);
     assert!((0.002..=0.0081).contains(&range), "moved {range} m");
+    assert!(
+        (r[r.len() - 1] - r[0]).abs() < 1e-9,
+        "back at its start: {}",
+        r[r.len() - 1]
+    );
     let safety = &get(a, &format!("/api/v1/sessions/{id}")).1["safety"];
     let step = safety["reference_step_m"]["value"].as_f64().unwrap();
     assert!(

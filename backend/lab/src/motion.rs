@@ -44,8 +44,15 @@ pub const MOTION_CHIRP_FROM_HZ: f64 = 0.5;
 pub const MOTION_CHIRP_TO_HZ: f64 = 5.0;
 /// Its chirp's lowest top frequency (Hz).
 pub const MOTION_CHIRP_TO_MIN_HZ: f64 = 1.0;
-/// Its chirp's length (s).
+/// Its chirp's length (s), where the trial is long enough.
 pub const MOTION_CHIRP_S: f64 = 3.0;
+/// Its chirp's least length (s), in a short trial.
+pub const MOTION_CHIRP_MIN_S: f64 = 1.0;
+/// The motion less its chirp (s): at rest, the step held, back, at rest.
+const MOTION_FRAME_S: f64 = 0.25 + 1.0 + 0.5 + 0.25;
+/// The time a trial goes on at rest after the motion, at the least (s):
+/// the path's end is planned, not certain.
+const MOTION_MARGIN_S: f64 = 0.5;
 /// The share of each limit on the reference's rate (and per-tick step)
 /// it uses at most.
 pub const MOTION_LIMIT_SHARE: f64 = 0.5;
@@ -85,20 +92,29 @@ impl IdentificationMotion {
     /// limit and of the speed limit; [`MOTION_AMPLITUDE_M`] and a chirp to
     /// [`MOTION_CHIRP_TO_HZ`] where that allows, otherwise a lower chirp
     /// first, then a smaller amplitude. The step is taken at the limits'
-    /// rate, never at once.
+    /// rate, never at once. Its chirp is [`MOTION_CHIRP_S`] long where the
+    /// trial, planned to take `planned_s`, is long enough, shorter where
+    /// not (down to [`MOTION_CHIRP_MIN_S`]), so that the motion ends before
+    /// the path does.
     ///
     /// # Errors
-    /// A rate that is not finite and positive (a field `rate_hz`).
+    /// A rate or a planned time that is not finite and positive (the field
+    /// `rate_hz` or `planned_s`).
     pub fn within(
         safety: &silc_learner::SafetyConfig,
         rate_hz: f64,
+        planned_s: f64,
     ) -> Result<Self, silc_learner::LearnerError> {
-        if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(silc_learner::LearnerError::invalid(
-                "rate_hz",
-                format!("must be finite and > 0, got {rate_hz}"),
-            ));
+        for (field, v) in [("rate_hz", rate_hz), ("planned_s", planned_s)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(silc_learner::LearnerError::invalid(
+                    field,
+                    format!("must be finite and > 0, got {v}"),
+                ));
+            }
         }
+        let chirp_s = (planned_s - MOTION_FRAME_S - MOTION_MARGIN_S)
+            .clamp(MOTION_CHIRP_MIN_S, MOTION_CHIRP_S);
         let share = MOTION_LIMIT_SHARE;
         let mut speed = (safety.reference_step_m.value * rate_hz).min(safety.speed_m_s.value);
         let mut accel = MOTION_ACCEL_M_S2;
@@ -126,7 +142,7 @@ impl IdentificationMotion {
         };
         let mut limiter = silc_learner::RateLimiter::default();
         limiter.start_at(0.0);
-        let offsets: Vec<f64> = motion(amplitude, f1, MOTION_CHIRP_S, dt)
+        let offsets: Vec<f64> = motion(amplitude, f1, chirp_s, dt)
             .into_iter()
             .map(|r| limiter.step(&limit, r, dt).0)
             .collect();
@@ -181,17 +197,24 @@ pub const MOTION_DAMPING_RATIO: f64 = 1.0;
 /// the delay and the lag it is run for do not depend on the impedance (its
 /// give is taken off before they are fitted).
 pub fn identification_impedance(session: &TeachingSession, index: usize) -> Impedance {
-    let pace = session
-        .speed
-        .as_ref()
-        .map_or(session.min_speed_m_s, |p| p.speed(index))
-        .max(session.min_speed_m_s);
+    let pace = identification_pace(session, index);
     let z = session.impedance;
     let critical = 2.0 * MOTION_DAMPING_RATIO * (z.stiffness_n_m * z.mass_kg).sqrt() / pace;
     Impedance {
         damping_n_s_m: z.damping_n_s_m.max(critical),
         ..z
     }
+}
+
+/// The pace identification trial `index` of `session` is planned at
+/// (m/s): the session's planned pace for it, or the slowest its damping is
+/// scaled by (`min_speed_m_s`) where none is planned.
+pub fn identification_pace(session: &TeachingSession, index: usize) -> f64 {
+    session
+        .speed
+        .as_ref()
+        .map_or(session.min_speed_m_s, |p| p.speed(index))
+        .max(session.min_speed_m_s)
 }
 
 /// `session` as its identification trial `index` runs: under
@@ -227,6 +250,21 @@ impl std::fmt::Display for IdentificationMotion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn in_a_short_trial_the_motion_is_shorter_and_ends_before_the_path() {
+        let safety = silc_learner::SafetyConfig::collaborative();
+        let long = IdentificationMotion::within(&safety, 1000.0, 20.0).unwrap();
+        assert!((long.duration_s - (MOTION_FRAME_S + MOTION_CHIRP_S)).abs() < 1e-9);
+        // teach-realistic: 0.4 m at 0.1 m/s.
+        let short = IdentificationMotion::within(&safety, 1000.0, 4.0).unwrap();
+        assert!(short.duration_s <= 4.0 - MOTION_MARGIN_S + 1e-9, "{short}");
+        assert!(short.offsets_m.last().unwrap().abs() < 1e-9);
+        assert_eq!(short.chirp_to_hz, long.chirp_to_hz);
+        let shortest = IdentificationMotion::within(&safety, 1000.0, 1.0).unwrap();
+        assert!((shortest.duration_s - (MOTION_FRAME_S + MOTION_CHIRP_MIN_S)).abs() < 1e-9);
+        assert!(IdentificationMotion::within(&safety, 1000.0, 0.0).is_err());
+    }
 
     #[test]
     fn an_identification_runs_damped_at_least_critically_at_its_pace() {
@@ -279,7 +317,7 @@ mod tests {
             (no_rate, 50.0),
             (tight, 100.0),
         ] {
-            let m = IdentificationMotion::within(&safety, rate_hz).unwrap();
+            let m = IdentificationMotion::within(&safety, rate_hz, 20.0).unwrap();
             let dt = 1.0 / rate_hz;
             if let Some(r) = &safety.reference_rate {
                 assert!(m.speed_m_s <= MOTION_LIMIT_SHARE * r.speed_m_s + 1e-9);
@@ -358,9 +396,9 @@ mod tests {
                 "{said}: {got:?}"
             );
         }
-        assert!(IdentificationMotion::within(&collaborative, 0.0).is_err());
-        assert!(IdentificationMotion::within(&collaborative, f64::NAN).is_err());
-        let said = IdentificationMotion::within(&collaborative, 1000.0)
+        assert!(IdentificationMotion::within(&collaborative, 0.0, 20.0).is_err());
+        assert!(IdentificationMotion::within(&collaborative, f64::NAN, 20.0).is_err());
+        let said = IdentificationMotion::within(&collaborative, 1000.0, 20.0)
             .unwrap()
             .to_string();
         assert!(said.contains("4.0 mm") && said.contains("5.0 Hz"), "{said}");

@@ -59,9 +59,14 @@ pub async fn get_identification(
         .ready()
         .map_err(ApiError::from)?
         .unwrap_or(session.config.rate_hz);
-    let motion = silc_lab::motion::IdentificationMotion::within(&session.safety, rate_hz)?;
     let trials = state.storage.trials(id).await?;
     let index = silc_storage::pace_index(&trials, session.epoch, None);
+    let length = silc_learner::NominalPath::new(&session.config.path)
+        .map_err(|e| ApiError::invalid("scenario.path", e.to_string()))?
+        .length();
+    let planned_s = length / silc_lab::motion::identification_pace(&session.config, index);
+    let motion =
+        silc_lab::motion::IdentificationMotion::within(&session.safety, rate_hz, planned_s)?;
     let impedance = silc_lab::motion::identification_impedance(&session.config, index);
     let damped = if impedance == session.config.impedance {
         String::new()

@@ -272,9 +272,12 @@ fn build_trial(
     refuse_plan_past_speed_limit(&spec, guarded.config())?;
     if kind == NewTrial::Identification {
         // Sized to the limits as the robot tightened them, at its rate.
+        let pace = spec.plan.speed_m_s;
+        let pace = pace.unwrap_or_else(|| silc_lab::motion::identification_pace(model, index));
         let motion = silc_lab::motion::IdentificationMotion::within(
             guarded.config(),
             silc_robot::Robot::info(&guarded).rate_hz,
+            spec.grid.length / pace,
         )?;
         controller = Box::new(motion.controller(start));
     }
