@@ -51,7 +51,7 @@ export function drawBars(canvas: HTMLCanvasElement, bars: Bar[], threshold: numb
   g.font = `${11 * dpr}px sans-serif`;
   if (bars.length === 0) {
     g.fillStyle = "#777";
-    g.fillText("No trial yet: each trial's mean |force error| appears here.", left, canvas.height / 2);
+    g.fillText("No learning trial yet: each one's mean |force error| appears here.", left, canvas.height / 2);
     canvas.dataset.values = "";
     return;
   }

@@ -552,8 +552,8 @@ export function onLive(m: LiveMessage): void {
       // A real robot first moves to the start pose and reads its force
       // bias at rest: the person beside it is told to keep off until then.
       say(state.robot && !state.robot.simulated
-        ? `trial ${m.trial}: to its start, then its force bias: hands off`
-        : `trial ${m.trial} running`);
+        ? `${trialName(m.trial)}: to its start, then its force bias: hands off`
+        : `${trialName(m.trial)} running`);
       awaitingFirstSample = true;
       break;
     case "samples":
@@ -567,7 +567,7 @@ export function onLive(m: LiveMessage): void {
       drawSamples(m.samples);
       if (awaitingFirstSample && m.samples.length > 0) {
         awaitingFirstSample = false;
-        say(`trial ${state.running ?? ""} running: along the path`);
+        say(`${state.running === null ? "trial" : trialName(state.running)} running: along the path`);
       }
       // For the browser tests: how much the live view has received.
       document.body.dataset.liveSamples = String(Number(document.body.dataset.liveSamples ?? 0) + m.samples.length);
@@ -652,6 +652,12 @@ export function onLive(m: LiveMessage): void {
   }
 }
 
+/** Trial `n` as the status line names it: by its kind where it is not a learning trial. */
+function trialName(n: number): string {
+  const kind = state.trials.find((t) => t.number === n)?.kind;
+  return kind === "identification" || kind === "demonstration" ? `${kind} ${n}` : `trial ${n}`;
+}
+
 /** The session's tuning mode. */
 function tuningMode(): string {
   return state.session?.scenario.tuning ?? "advise";
@@ -681,6 +687,8 @@ async function start(kind: "learning" | "demonstration" | "identification"): Pro
     }
     const t = await api.startTrial(s.id, body);
     state.running = t.number;
+    // Known before the list is read again: the status line names its kind.
+    if (!state.trials.some((x) => x.number === t.number)) state.trials.push(t);
     renderTrials(await api.accepted(s.id));
   } catch (e) {
     showError(e);

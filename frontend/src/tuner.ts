@@ -33,7 +33,7 @@ const value = (field: string, v: unknown): string =>
 /** The share the error falls by the fifth trial judged (or the last), in per cent. */
 function fall(errors: number[]): string {
   const k = Math.min(4, errors.length - 1);
-  return k > 0 && errors[0] > 0 ? `${Math.round(100 * (1 - errors[k] / errors[0]))} % in ${k + 1} trials` : "–";
+  return k > 0 && errors[0] > 0 ? `the error falls ${Math.round(100 * (1 - errors[k] / errors[0]))} % in ${k + 1} trials` : "–";
 }
 
 /** The identified response in words. */

@@ -237,7 +237,7 @@ impl std::fmt::Display for IdentificationMotion {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "the reference moves {:.1} mm along the first normal and back (a step held for 1 s), then a chirp of {:.1} mm from {MOTION_CHIRP_FROM_HZ} to {:.1} Hz: {:.1} s in all, at most {:.0} mm/s, ended early (the reference back at its start) where the robot moves along the normal more than {MOTION_RINGING} times as fast (it rings against something)",
+            "the reference moves {:.1} mm along the first normal and back (a step held for 1 s), then a chirp of {:.1} mm from {MOTION_CHIRP_FROM_HZ} to {:.1} Hz, over the first {:.1} s of the trial (the reference then holds its start to the path's end), at most {:.0} mm/s; ended early, the reference back at its start, where the robot moves along the normal faster than {MOTION_RINGING} times that (it rings against something)",
             1e3 * self.amplitude_m,
             1e3 * self.amplitude_m,
             self.chirp_to_hz,
