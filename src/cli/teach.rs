@@ -458,12 +458,13 @@ fn identification_trial(
     let lent = lend(&identifying)?;
     let start = identifying.controller.start_offsets(identifying.axes);
     let spec = identifying.trial_spec(1, &start);
-    let speed = spec.plan.speed_m_s;
-    let speed = speed.unwrap_or_else(|| silc_lab::motion::identification_pace(&ran, 1));
-    let motion = silc_lab::motion::IdentificationMotion::within(
+    let motion = silc_lab::motion::IdentificationMotion::for_trial(
+        &ran,
+        1,
+        spec.grid.length,
+        spec.plan.speed_m_s,
         lent.config(),
         silc_robot::Robot::info(&lent).rate_hz,
-        spec.grid.length / speed,
     )?;
     eprintln!(
         "identification: before trial 1, {motion}, the impedance's damping {:.0} N·s/m; nothing is learned",

@@ -161,6 +161,26 @@ impl IdentificationMotion {
 }
 
 impl IdentificationMotion {
+    /// The motion of identification trial `index` of `session`, along a
+    /// path `length_m` long planned at `speed_m_s` (where the robot keeps
+    /// its own pace, `None`: [`identification_pace`]), for a robot at
+    /// `rate_hz` under `safety`: [`within`](Self::within) for the time the
+    /// trial is planned to take.
+    ///
+    /// # Errors
+    /// As [`within`](Self::within).
+    pub fn for_trial(
+        session: &TeachingSession,
+        index: usize,
+        length_m: f64,
+        speed_m_s: Option<f64>,
+        safety: &silc_learner::SafetyConfig,
+        rate_hz: f64,
+    ) -> Result<Self, silc_learner::LearnerError> {
+        let pace = speed_m_s.unwrap_or_else(|| identification_pace(session, index));
+        Self::within(safety, rate_hz, length_m / pace)
+    }
+
     /// The robot's speed along the first normal above which it rings
     /// against something (m/s): [`MOTION_RINGING`] times the motion's own
     /// highest rate. The motion ends there.

@@ -43,18 +43,7 @@ pub async fn get_identification(
     Path(id): Path<i64>,
 ) -> ApiResult<Json<IdentificationOut>> {
     let session = state.storage.session(id).await?;
-    let handle = {
-        let robots = state.robots.lock().expect("robots lock");
-        robots
-            .get(&session.robot_id)
-            .map(|slot| Arc::clone(&slot.handle))
-            .ok_or_else(|| {
-                ApiError::conflict(
-                    "not_registered",
-                    "the session's robot is not registered with this server",
-                )
-            })?
-    };
+    let (_, handle, _) = crate::trial_run::robot_slot(&state, session.robot_id)?;
     let rate_hz = handle
         .ready()
         .map_err(ApiError::from)?
@@ -64,9 +53,14 @@ pub async fn get_identification(
     let length = silc_learner::NominalPath::new(&session.config.path)
         .map_err(|e| ApiError::invalid("scenario.path", e.to_string()))?
         .length();
-    let planned_s = length / silc_lab::motion::identification_pace(&session.config, index);
-    let motion =
-        silc_lab::motion::IdentificationMotion::within(&session.safety, rate_hz, planned_s)?;
+    let motion = silc_lab::motion::IdentificationMotion::for_trial(
+        &session.config,
+        index,
+        length,
+        None,
+        &session.safety,
+        rate_hz,
+    )?;
     let impedance = silc_lab::motion::identification_impedance(&session.config, index);
     let damped = if impedance == session.config.impedance {
         String::new()

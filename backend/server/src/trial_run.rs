@@ -160,8 +160,9 @@ type KindAndHandle = (
     Arc<std::sync::atomic::AtomicU64>,
 );
 
-/// The robot's kind and the robot opened, for a trial.
-fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError> {
+/// The robot's kind and the robot opened, for a trial (or for what one
+/// would do).
+pub(crate) fn robot_slot(state: &AppState, robot_id: i64) -> Result<KindAndHandle, ApiError> {
     let robots = state.robots.lock().expect("robots lock");
     let slot = robots.get(&robot_id).ok_or_else(|| {
         ApiError::conflict(
@@ -272,12 +273,13 @@ fn build_trial(
     refuse_plan_past_speed_limit(&spec, guarded.config())?;
     if kind == NewTrial::Identification {
         // Sized to the limits as the robot tightened them, at its rate.
-        let pace = spec.plan.speed_m_s;
-        let pace = pace.unwrap_or_else(|| silc_lab::motion::identification_pace(model, index));
-        let motion = silc_lab::motion::IdentificationMotion::within(
+        let motion = silc_lab::motion::IdentificationMotion::for_trial(
+            model,
+            index,
+            spec.grid.length,
+            spec.plan.speed_m_s,
             guarded.config(),
             silc_robot::Robot::info(&guarded).rate_hz,
-            spec.grid.length / pace,
         )?;
         controller = Box::new(motion.controller(start));
     }
