@@ -79,8 +79,10 @@ test("stop from another session's view", async ({ page }) => {
   assert.equal(t.status, "aborted");
   assert.equal(t.abort_reason, "stopped by the operator");
   assert.ok(took < 1000, `the trial ended ${took} ms after Escape`);
-  // The header follows: the robot is free, Start is back.
+  // The header follows: the robot is free, Start is back, and the status
+  // line no longer says it is stopping.
   await busy.waitFor({ state: "hidden", timeout: 3000 });
+  await page.waitForFunction((n) => document.getElementById("status").textContent === `trial ${n} of another session stopped: the robot holds`, n, { timeout: 3000 });
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
   // And the link to the busy session opens it, as a page Back returns from.
   await json(addr, `/sessions/${two}/trials`, "POST", {});
@@ -90,6 +92,10 @@ test("stop from another session's view", async ({ page }) => {
   await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running");
   await page.getByRole("button", { name: "■ Stop" }).click();
   await page.waitForFunction(() => document.getElementById("robot-state").textContent === "holding", null, { timeout: 5000 });
+  // Its own session's trial: the end says it, and stays (a second later too).
+  await page.waitForFunction(() => /^trial \d+ aborted: stopped by the operator$/.test(document.getElementById("status").textContent), null, { timeout: 3000 });
+  await page.waitForTimeout(1000);
+  assert.match(await statusText(page), /^trial \d+ aborted: stopped by the operator$/);
   await page.goBack();
   await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
 });

@@ -140,6 +140,34 @@ async function pollRobot(): Promise<void> {
   state.robot = r;
   renderRobot();
   renderControls();
+  settleStop();
+}
+
+/** A stop asked of the robot and not yet seen done: the status line says "stopping" until it is. */
+let stopping: { session: number; trial: number; what: string } | null = null;
+
+/** Once the stopped trial is over, the status line says so (its own session's end says it from the live stream). */
+function settleStop(): void {
+  const asked = stopping;
+  if (!asked) return;
+  const r = state.robot;
+  const own = asked.session === state.session?.id;
+  const still = own ? state.running === asked.trial : r?.running?.session_id === asked.session && r.running.trial === asked.trial;
+  if (still) return;
+  stopping = null;
+  if (!own) say(`${asked.what} stopped: the robot holds`);
+}
+
+/** After a stop: the robot asked again every 250 ms for 10 s, until the trial is seen to end. */
+function followStop(): void {
+  let left = 40;
+  const tick = () => {
+    if (!stopping || left-- <= 0) return;
+    pollRobot()
+      .catch(() => {})
+      .finally(() => setTimeout(tick, 250));
+  };
+  setTimeout(tick, 250);
 }
 
 /** Loads a session, its trials and profiles; another one gets a new live socket. */
@@ -574,6 +602,7 @@ export function onLive(m: LiveMessage): void {
       break;
     case "trial_ended": {
       state.running = null;
+      if (stopping?.session === state.session?.id && stopping?.trial === m.trial.number) stopping = null;
       awaitingFirstSample = false;
       const t = m.trial;
       if (t.status !== "completed") {
@@ -635,6 +664,7 @@ export function onLive(m: LiveMessage): void {
         state.robot = { ...state.robot, busy: m.running, running: m.running ? { session_id: m.session_id, session_name: name, trial: m.trial } : null };
         renderRobot();
         renderControls();
+        settleStop();
       }
       break;
     case "lagged":
@@ -704,11 +734,16 @@ async function stop(): Promise<void> {
   if (!state.session || !r || !robotBusy()) return;
   try {
     const out = await api.stopRobot(r.id);
-    const other = out.session_id !== state.session?.id ? ` (trial ${out.trial.number} of another session)` : "";
+    const own = out.session_id === state.session?.id;
+    const n = out.trial.number;
+    // This session's trial whose end arrived on the live stream meanwhile:
+    // its message stays.
+    if (own && state.running !== n) return;
+    const other = own ? "" : ` (trial ${n} of another session)`;
     const by = r.driven_here ? "" : ` (asked of ${r.driven_by?.split(" (")[0] ?? "the server driving it"})`;
-    // The trial's end may have arrived on the live stream meanwhile: its
-    // message stays.
-    if (state.running === null || state.running === out.trial.number) say(`stopping${other}${by}: the robot holds`);
+    say(`stopping${other}${by}: the robot holds`);
+    stopping = { session: out.session_id, trial: n, what: own ? `trial ${n}` : `trial ${n} of another session` };
+    followStop();
   } catch (e) {
     showError(e);
     // Perhaps it ended meanwhile: ask again what the robot does.
