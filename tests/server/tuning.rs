@@ -445,6 +445,58 @@ fn an_identification_trial_before_the_first_tunes_an_unknown_robot_and_learns_no
 }
 
 #[test]
+fn a_demonstration_is_not_tuned_from_the_first_learning_trial_is() {
+    let dir = Dir::new("tuning-demonstration");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let id = session(a, None);
+    let trials = format!("/api/v1/sessions/{id}/trials");
+    let tuning = format!("/api/v1/sessions/{id}/tuning");
+    // The person guides the robot: its motion is theirs, not how the robot
+    // realises what it is told.
+    let (status, v) = post(
+        a,
+        &trials,
+        &json!({"kind": "demonstration", "use_as_initial_path": false}),
+    );
+    assert_eq!(status, 202, "{v}");
+    let t1 = wait_trial(a, id, 1);
+    assert_eq!(
+        (t1["status"].as_str(), t1["kind"].as_str()),
+        (Some("completed"), Some("demonstration")),
+        "{t1}"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let (status, none) = get(a, &tuning);
+    assert_eq!(status, 404, "tuned from a demonstration: {none}");
+    // Nor when asked: the latest trial the tuner can tell from is missing.
+    let (status, e) = post(a, &tuning, &json!({}));
+    assert_eq!(
+        (status, e["error"]["code"].as_str()),
+        (409, Some("no_trial")),
+        "{e}"
+    );
+    assert!(
+        e["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("demonstration"),
+        "{e}"
+    );
+    assert_eq!(get(a, &tuning).0, 404, "nothing stored");
+    // The first learning trial after it is the one the tuner identifies from.
+    let (status, v) = post(a, &trials, &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 2)["status"], "completed");
+    let t = tuned(a, id);
+    assert_eq!(
+        (t["trial"].as_i64(), t["status"].as_str()),
+        (Some(2), Some("ready")),
+        "{t}"
+    );
+}
+
+#[test]
 fn a_robot_over_the_bridge_is_tuned_once_two_trials_show_its_world() {
     let dir = Dir::new("tuning-bridge");
     let server = serve(&dir.0.join("silc.db"), &["--robot", "bridge:127.0.0.1:0"]);

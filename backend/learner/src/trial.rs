@@ -70,6 +70,16 @@ named!(TrialKind {
     Identification => "identification",
 });
 
+impl TrialKind {
+    /// Whether silc's controller commanded the robot in a trial of this
+    /// kind, so that how the robot moved tells how it realises what it is
+    /// told (the tuner identifies it from such a trial; a demonstration's
+    /// motion is the person's).
+    pub fn commanded(self) -> bool {
+        self != Self::Demonstration
+    }
+}
+
 /// Where a trial stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
