@@ -146,6 +146,24 @@ test("Back returns to the previous session", async ({ page }) => {
   await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), two);
 });
 
+test("an archived session is kept as it is until it is made active again", async ({ page }) => {
+  const archived = await json(addr, `/sessions/${one}`, "PATCH", { status: "archived" });
+  assert.equal(archived.status, 200, JSON.stringify(archived.body));
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  const again = page.getByRole("button", { name: "Make active again" });
+  await again.waitFor({ state: "visible", timeout: 3000 });
+  assert.ok(await page.locator("#start").isDisabled(), "Start is offered on an archived session");
+  assert.ok(await page.locator("#reset").isDisabled(), "Reset is offered on an archived session");
+  assert.match(await page.locator("#start-hint").textContent(), /archived: kept as it is/);
+  await page.screenshot({ path: join(shots, "archived-session.png") });
+  await again.click();
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
+  assert.equal((await json(addr, `/sessions/${one}`)).body.status, "active");
+  assert.ok(await again.isHidden(), "Make active again stays on an active session");
+  assert.equal(await statusText(page), "the session is active again");
+});
+
 test("two tabs, one truth", async ({ page }) => {
   const other = await page.context().newPage();
   try {

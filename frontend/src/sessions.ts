@@ -283,7 +283,7 @@ function renderControls(): void {
     ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start there; here they are watched, and Stop stops them` : "no server drives this robot now")
     : state.running !== null ? "a trial is running: stop it first (Escape)"
     : act.busy && !act.here ? `the robot runs ${act.what}: stop it (Escape) or wait for its end`
-    : s.status !== "active" ? "the session is archived"
+    : s.status !== "active" ? "the session is archived: kept as it is (Make active again to run trials or change it)"
     : "";
   // A real robot that does not answer takes no trial; its session may
   // still be reset (that touches only the learned path).
@@ -292,8 +292,10 @@ function renderControls(): void {
   $<HTMLButtonElement>("reset").disabled = blocked !== "";
   // A path to accept: a completed learning trial since the last reset.
   const learned = state.trials.some((t) => t.epoch === s.epoch && t.kind === "learning" && t.status === "completed" && !t.discarded_at);
-  $<HTMLButtonElement>("accept").disabled = state.running !== null || !learned;
-  $("accept").title = !learned ? "Nothing learned to accept yet: run a learning trial first" : state.running !== null ? "Between trials only" : "Keep the learned path as a version to export (A)";
+  const archived = s.status !== "active";
+  $("archived-row").hidden = !archived;
+  $<HTMLButtonElement>("accept").disabled = state.running !== null || !learned || archived;
+  $("accept").title = archived ? "The session is archived: make it active again first" : !learned ? "Nothing learned to accept yet: run a learning trial first" : state.running !== null ? "Between trials only" : "Keep the learned path as a version to export (A)";
   $("start").title = blocked || silent || "Start a learning trial (S)";
   $("start-hint").textContent = blocked || silent;
   const stopBtn = $<HTMLButtonElement>("stop");
@@ -934,6 +936,19 @@ export function initSessions(): void {
       await loadSession(s.id);
     } catch (err) {
       (acceptForm.querySelector(".error") as HTMLElement).textContent = err instanceof ApiError ? err.message : String(err);
+    }
+  });
+
+  $("unarchive").addEventListener("click", async () => {
+    const s = state.session;
+    if (!s) return;
+    try {
+      await api.patchSession(s.id, { status: "active" });
+      await loadSession(s.id);
+      renderSessionList().catch(() => {});
+      say("the session is active again");
+    } catch (e) {
+      showError(e);
     }
   });
 

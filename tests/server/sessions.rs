@@ -249,3 +249,103 @@ fn a_session_on_a_real_robot_has_no_simulated_world() {
         "{e}"
     );
 }
+
+#[test]
+fn an_archived_session_is_kept_as_it_is_until_it_is_made_active_again() {
+    let dir = Dir::new("archived");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let robot = robot_of_kind(a, "sim");
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "done", "robot_id": robot, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    let id = s["id"].as_i64().unwrap();
+    let base = format!("/api/v1/sessions/{id}");
+    let (status, v) = post(a, &format!("{base}/trials"), &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    let (status, archived) = patch(a, &base, &json!({"status": "archived"}));
+    assert_eq!((status, archived["status"].as_str()), (200, Some("archived")));
+    let obstacle = archived["obstacles"][0]["id"].as_i64().unwrap();
+    let learning_rate = archived["scenario"]["learning_rate_m_n"].clone();
+    // Whatever would change what it keeps is refused, naming why and how
+    // to change it after all; nothing is stored.
+    let obstacles = format!("{base}/obstacles");
+    let one = format!("{obstacles}/{obstacle}");
+    let circle = json!({"shape": {"kind": "circle", "center_m": [0.55, 0.0], "radius_m": 0.01}, "pass": "above"});
+    let refused: Vec<(&str, String, Value)> = vec![
+        ("PATCH", base.clone(), json!({"overrides": {"learning_rate_m_n": 0.05}})),
+        ("PATCH", base.clone(), json!({"safety": {}})),
+        ("PATCH", base.clone(), json!({"accept_threshold_n": 0.1})),
+        ("POST", obstacles.clone(), circle),
+        ("PATCH", one.clone(), json!({"pass": "below"})),
+        ("DELETE", one.clone(), Value::Null),
+        ("POST", format!("{base}/undo"), json!({})),
+        ("POST", format!("{base}/reset"), json!({})),
+        ("POST", format!("{base}/trials"), json!({})),
+        ("POST", format!("{base}/trials/1/discard"), json!({})),
+        ("POST", format!("{base}/accept"), json!({})),
+        ("POST", format!("{base}/tuning"), json!({})),
+        ("POST", format!("{base}/tuning/apply"), json!({})),
+    ];
+    for (method, path, body) in &refused {
+        let bytes = if body.is_null() {
+            Vec::new()
+        } else {
+            body.to_string().into_bytes()
+        };
+        let (status, e) = http(
+            a,
+            method,
+            path,
+            &[("Content-Type", "application/json")],
+            &bytes,
+        );
+        let e: Value = serde_json::from_slice(&e).unwrap_or(Value::Null);
+        assert_eq!(
+            (status, e["error"]["code"].as_str()),
+            (409, Some("archived")),
+            "{method} {path}: {e}"
+        );
+        assert!(
+            e["error"]["message"]
+                .as_str()
+                .unwrap()
+                .contains("make it active again"),
+            "{e}"
+        );
+    }
+    let (_, kept) = get(a, &base);
+    assert_eq!(kept["version"], archived["version"], "{kept}");
+    assert_eq!(kept["scenario"]["learning_rate_m_n"], learning_rate);
+    assert_eq!(kept["obstacles"], archived["obstacles"]);
+    let (_, trials) = get(a, &format!("{base}/trials"));
+    assert!(trials[0]["discarded_at"].is_null(), "{trials}");
+    assert_eq!(get(a, &format!("{base}/accepted-paths")).1, json!([]));
+    // Its name may change; and made active again, so may the rest, in
+    // the same patch.
+    let (status, renamed) = patch(a, &base, &json!({"name": "done, kept"}));
+    assert_eq!((status, renamed["status"].as_str()), (200, Some("archived")));
+    let (status, active) = patch(
+        a,
+        &base,
+        &json!({"status": "active", "overrides": {"learning_rate_m_n": 0.05}}),
+    );
+    assert_eq!(status, 200, "{active}");
+    assert_eq!(
+        (
+            active["status"].as_str(),
+            active["scenario"]["learning_rate_m_n"].as_f64()
+        ),
+        (Some("active"), Some(0.05))
+    );
+    let (status, added) = post(
+        a,
+        &obstacles,
+        &json!({"shape": {"kind": "circle", "center_m": [0.55, 0.0], "radius_m": 0.01}, "pass": "above"}),
+    );
+    assert_eq!(status, 201, "{added}");
+}

@@ -114,6 +114,7 @@ pub async fn accept(
         return Err(ApiError::invalid("comment", "at most 2000 characters"));
     }
     let s = state.storage.session(id).await?;
+    crate::version::refuse_archived(&s, "to accept its path")?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "trial_running",

@@ -464,6 +464,13 @@ pub(crate) async fn change_session(
             "a trial is running: stop it first",
         ));
     }
+    // Archived, only its name and status change; a patch that makes it
+    // active may change the rest with it.
+    let activates = p.status.as_deref() == Some(SessionStatus::Active.as_str());
+    if !activates && (p.overrides.is_some() || p.safety.is_some() || p.accept_threshold_n.is_some())
+    {
+        crate::version::refuse_archived(&s, "to change its parameters")?;
+    }
     let mut changed = Vec::new();
     if let Some(name) = &p.name {
         let name = crate::json::check_name(name, 200)?;

@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 use crate::claim::RobotClaim;
 use crate::trial_pipeline::BoxedRobot;
 use crate::trial_store::Writer;
-use silc_learner::{Controller, NominalPath, Profile, SessionStatus, TeachingSession, TrialKind};
+use silc_learner::{Controller, NominalPath, Profile, TeachingSession, TrialKind};
 use silc_robot::{Guarded, HandInput, Lending, RobotHandle, RobotKind, SafetyConfig, TrialSpec};
 use silc_sim::{Method, Prepared, RunOptions, ScenarioConfig};
 
@@ -64,9 +64,7 @@ pub async fn start_trial(
     kind: NewTrial,
 ) -> Result<silc_storage::Trial, ApiError> {
     let mut session = state.storage.session(session_id).await?;
-    if session.status != SessionStatus::Active {
-        return Err(ApiError::conflict("archived", "the session is archived"));
-    }
+    crate::version::refuse_archived(&session, "to run a trial")?;
     if session.config.tuning == silc_learner::Tuning::Auto {
         crate::tuning::refuse_while_tuning(state, session_id).await?;
         if kind == NewTrial::Learning && crate::tuning::robot_unknown(state, session_id).await? {

@@ -429,9 +429,7 @@ pub async fn start_tuning(
 ) -> ApiResult<impl axum::response::IntoResponse> {
     let NoFields = optional_body(&headers, body)?;
     let session = state.storage.session(id).await?;
-    if session.status != silc_learner::SessionStatus::Active {
-        return Err(ApiError::conflict("archived", "the session is archived"));
-    }
+    crate::version::refuse_archived(&session, "to tune it")?;
     let trials = state.storage.trials(id).await?;
     let Some(trial) = trials
         .into_iter()
@@ -510,6 +508,7 @@ pub async fn apply_tuning(
 ) -> ApiResult<impl axum::response::IntoResponse> {
     let NoFields = optional_body(&headers, body)?;
     let session = state.storage.session(id).await?;
+    crate::version::refuse_archived(&session, "to apply a tuning")?;
     let nothing = |why: String| ApiError::conflict("nothing_to_apply", why);
     let t = state
         .storage

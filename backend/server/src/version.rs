@@ -7,6 +7,7 @@
 //! before (scripts that read and write at once).
 
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use silc_learner::SessionStatus;
 
 use crate::error::{ApiError, ApiResult};
 use crate::state::AppState;
@@ -80,10 +81,29 @@ pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> A
     Err(e)
 }
 
-/// What every edit between trials checks first: the session exists, the
-/// edit was made against its current version (`If-Match`, where sent), and
-/// no trial of it runs (409 saying `what` waits for the trial's end: `undo
-/// between trials`). The session as it is.
+/// Refuses what would change an archived session `s` (`doing` says what,
+/// as "to run a trial"): it is kept as it was archived — its parameters,
+/// obstacles, trials and accepted paths — and only its name and status
+/// change, until it is made active again.
+///
+/// # Errors
+/// 409 `archived`.
+pub fn refuse_archived(s: &silc_storage::Session, doing: &str) -> ApiResult<()> {
+    if s.status == SessionStatus::Active {
+        return Ok(());
+    }
+    Err(ApiError::conflict(
+        "archived",
+        format!(
+            "the session is archived (kept as it is): make it active again (PATCH its status to \"active\") {doing}"
+        ),
+    ))
+}
+
+/// What every edit between trials checks first: the session exists and is
+/// not archived, the edit was made against its current version
+/// (`If-Match`, where sent), and no trial of it runs (409 saying `what`
+/// waits for the trial's end: `undo between trials`). The session as it is.
 ///
 /// # Errors
 /// 404, 412 `stale`, 409.
@@ -94,6 +114,7 @@ pub async fn editable(
     what: &str,
 ) -> ApiResult<silc_storage::Session> {
     let s = state.storage.session(id).await?;
+    refuse_archived(&s, "to change it")?;
     check_if_match(state, id, headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
