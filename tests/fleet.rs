@@ -161,7 +161,11 @@ fn three_cells_on_one_database() {
         };
         let m: Value = serde_json::from_str(&t).unwrap();
         if m["type"] == "trial_started" {
-            assert_eq!(m["trial"], 1);
+            assert_eq!(
+                (&m["trial"], &m["kind"]),
+                (&json!(1), &json!("learning")),
+                "{m}"
+            );
             break;
         }
     }

@@ -55,7 +55,7 @@ export async function frameBench(seconds: number): Promise<{ intervals: number[]
     state.profiles.set(n, { trial: n, path: session.scenario.path, profiles: [{ grid: { length, cell: length / (points - 1) }, values }] });
   }
   fit();
-  onLive({ type: "trial_started", trial: 21 });
+  onLive({ type: "trial_started", trial: 21, kind: "learning" });
   let t = 0;
   let sent = 0;
   const feed = setInterval(() => {

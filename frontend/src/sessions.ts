@@ -570,6 +570,7 @@ export function onLive(m: LiveMessage): void {
   switch (m.type) {
     case "trial_started":
       state.running = m.trial;
+      runningKind = m.kind;
       state.trip = null;
       state.held = null;
       state.replay = null;
@@ -686,9 +687,12 @@ export function onLive(m: LiveMessage): void {
 
 /** Trial `n` as the status line names it: by its kind where it is not a learning trial. */
 function trialName(n: number): string {
-  const kind = state.trials.find((t) => t.number === n)?.kind;
+  const kind = (n === state.running ? runningKind : null) ?? state.trials.find((t) => t.number === n)?.kind;
   return kind === "identification" || kind === "demonstration" ? `${kind} ${n}` : `trial ${n}`;
 }
+
+/** The kind of the trial running now, as the live stream's start said. */
+let runningKind: string | null = null;
 
 /** The session's tuning mode. */
 function tuningMode(): string {

@@ -34,6 +34,7 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
             let v: Value = serde_json::from_str(&t).unwrap();
             match v["type"].as_str().unwrap() {
                 "trial_started" => {
+                    assert_eq!(v["kind"], "learning", "{v}");
                     started += 1;
                     last_t = f64::NEG_INFINITY;
                 }
@@ -268,7 +269,10 @@ fn an_archived_session_is_kept_as_it_is_until_it_is_made_active_again() {
     assert_eq!(status, 202, "{v}");
     assert_eq!(wait_trial(a, id, 1)["status"], "completed");
     let (status, archived) = patch(a, &base, &json!({"status": "archived"}));
-    assert_eq!((status, archived["status"].as_str()), (200, Some("archived")));
+    assert_eq!(
+        (status, archived["status"].as_str()),
+        (200, Some("archived"))
+    );
     let obstacle = archived["obstacles"][0]["id"].as_i64().unwrap();
     let learning_rate = archived["scenario"]["learning_rate_m_n"].clone();
     // Whatever would change what it keeps is refused, naming why and how
@@ -277,7 +281,11 @@ fn an_archived_session_is_kept_as_it_is_until_it_is_made_active_again() {
     let one = format!("{obstacles}/{obstacle}");
     let circle = json!({"shape": {"kind": "circle", "center_m": [0.55, 0.0], "radius_m": 0.01}, "pass": "above"});
     let refused: Vec<(&str, String, Value)> = vec![
-        ("PATCH", base.clone(), json!({"overrides": {"learning_rate_m_n": 0.05}})),
+        (
+            "PATCH",
+            base.clone(),
+            json!({"overrides": {"learning_rate_m_n": 0.05}}),
+        ),
         ("PATCH", base.clone(), json!({"safety": {}})),
         ("PATCH", base.clone(), json!({"accept_threshold_n": 0.1})),
         ("POST", obstacles.clone(), circle),
@@ -328,7 +336,10 @@ fn an_archived_session_is_kept_as_it_is_until_it_is_made_active_again() {
     // Its name may change; and made active again, so may the rest, in
     // the same patch.
     let (status, renamed) = patch(a, &base, &json!({"name": "done, kept"}));
-    assert_eq!((status, renamed["status"].as_str()), (200, Some("archived")));
+    assert_eq!(
+        (status, renamed["status"].as_str()),
+        (200, Some("archived"))
+    );
     let (status, active) = patch(
         a,
         &base,

@@ -336,10 +336,13 @@ async fn relay_trial(
     state.tell_robot(session.robot_id, e.session_id, n, started);
     if started {
         watched.start(state, e.session_id, n).await;
-        if state.has_live_clients(e.session_id) {
-            let _ = state
-                .live(e.session_id)
-                .send(Arc::new(Live::Started { trial: n }));
+        if state.has_live_clients(e.session_id)
+            && let Ok(trial) = state.storage.trial(e.session_id, n).await
+        {
+            let _ = state.live(e.session_id).send(Arc::new(Live::Started {
+                trial: n,
+                kind: trial.kind,
+            }));
         }
         return;
     }

@@ -50,8 +50,12 @@ pub enum LiveClientMessage {
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum LiveMessage {
-    /// A trial of the session started.
-    TrialStarted { trial: i64 },
+    /// A trial of the session started: its number and kind (`learning`,
+    /// `demonstration`, `identification`).
+    TrialStarted {
+        trial: i64,
+        kind: silc_learner::TrialKind,
+    },
     /// A batch of the trial's samples, at the rate the client asked for (a
     /// trial another server of the fleet drives: at most 100 a second of
     /// trial time, read from the batches it stores, about half a second
@@ -114,7 +118,8 @@ impl LiveMessage {
 
 /// The live stream of a session.
 ///
-/// Server messages (JSON text): `{"type": "trial_started", "trial": n}`,
+/// Server messages (JSON text): `{"type": "trial_started", "trial": n,
+/// "kind": "learning"|"demonstration"|"identification"}`,
 /// `{"type": "samples", "trial": n, "sent_unix_ms": when the batch left the
 /// control loop, "samples": [Sample, …]}` (of a trial another server of the
 /// fleet drives: relayed from the database, at most 100 a second) (the `Sample` schema: `t_s`,
@@ -322,10 +327,13 @@ impl Follower {
         pending: &mut Option<Result<Arc<Live>, RecvError>>,
     ) -> Vec<String> {
         let message = match m {
-            Live::Started { trial } => {
+            Live::Started { trial, kind } => {
                 self.next_t = f64::NEG_INFINITY;
                 self.last_sent = None;
-                LiveMessage::TrialStarted { trial: *trial }
+                LiveMessage::TrialStarted {
+                    trial: *trial,
+                    kind: *kind,
+                }
             }
             Live::Samples {
                 trial,

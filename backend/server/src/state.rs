@@ -19,6 +19,7 @@ pub type AppRef = axum::extract::State<Arc<AppState>>;
 pub enum Live {
     Started {
         trial: i64,
+        kind: silc_learner::TrialKind,
     },
     Samples {
         trial: i64,
@@ -41,17 +42,12 @@ pub enum Live {
         progress: f64,
     },
     /// A path of the session's was accepted (by any server of the fleet).
-    Accepted {
-        version: i64,
-    },
+    Accepted { version: i64 },
     /// The session was changed (by any server of the fleet, through any
     /// route): `kind` as its event says it (`parameters`, `obstacle`,
     /// `reset`, `undo`, `trial_discarded`, `demonstration`), `event` its id.
     /// Every client shows the session as it is now.
-    Changed {
-        kind: String,
-        event: i64,
-    },
+    Changed { kind: String, event: i64 },
     /// What a robot does now, told to every client whatever session it
     /// shows: it started trial `trial` of session `session_id`
     /// (`running`), or that trial ended and the robot is free.

@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::mpsc::{Receiver, sync_channel};
 use std::time::Duration;
 
-use silc_learner::Controller;
+use silc_learner::{Controller, TrialKind};
 use silc_robot::{ChannelSink, Event, Guarded, Pace, Robot, Runner, TrialSpec};
 use tokio::sync::broadcast;
 
@@ -78,11 +78,12 @@ struct Forward {
     rx: Receiver<Event>,
     live: broadcast::Sender<Arc<Live>>,
     trial: i64,
+    kind: TrialKind,
 }
 
 impl Forward {
     fn run(self) {
-        forward_live(&self.rx, &self.live, self.trial);
+        forward_live(&self.rx, &self.live, self.trial, self.kind);
     }
 }
 
@@ -118,6 +119,7 @@ impl TrialPipeline {
                 rx: live_rx,
                 live: state.live(writer.trial.session_id),
                 trial: writer.trial.number,
+                kind: writer.trial.kind,
             },
             control: Control {
                 job,
@@ -176,10 +178,15 @@ impl TrialPipeline {
     }
 }
 
-fn forward_live(rx: &Receiver<Event>, live: &broadcast::Sender<Arc<Live>>, trial: i64) {
+fn forward_live(
+    rx: &Receiver<Event>,
+    live: &broadcast::Sender<Arc<Live>>,
+    trial: i64,
+    kind: TrialKind,
+) {
     for e in rx {
         let msg = match e {
-            Event::Started { .. } => Live::Started { trial },
+            Event::Started { .. } => Live::Started { trial, kind },
             Event::Samples { samples, .. } => Live::Samples {
                 trial,
                 samples,
