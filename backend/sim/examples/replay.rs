@@ -7,6 +7,7 @@
 //! cargo build --profile bench --example replay -p silc-sim
 //! valgrind --tool=callgrind --toggle-collect='replay::through_the_runner' target/release/examples/replay
 //! valgrind --tool=callgrind --toggle-collect='replay::the_learner_alone' target/release/examples/replay
+//! target/release/examples/replay --time 30   # each 30 times: the fastest, the median, their ratio
 //! ```
 
 use silc_learner::{
@@ -96,4 +97,29 @@ fn main() {
     let a = through_the_runner(&info, &replayed, &config, &specs);
     let b = the_learner_alone(&config, &trials);
     println!("{ticks} ticks: through the runner {a}, the learner alone {b}");
+    // `--time N`: each N times, in turn, and the fastest and the median of
+    // each (ms), with their ratio.
+    let mut args = std::env::args().skip(1);
+    if args.next().as_deref() == Some("--time") {
+        let n: usize = args.next().and_then(|n| n.parse().ok()).unwrap_or(30);
+        let (mut runner, mut alone) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            let t = std::time::Instant::now();
+            black_box(through_the_runner(&info, &replayed, &config, &specs));
+            runner.push(t.elapsed().as_secs_f64() * 1e3);
+            let t = std::time::Instant::now();
+            black_box(the_learner_alone(&config, &trials));
+            alone.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let figures = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            (v[0], v[v.len() / 2])
+        };
+        let ((r_min, r_med), (l_min, l_med)) = (figures(&mut runner), figures(&mut alone));
+        println!(
+            "through the runner {r_min:.2} ms fastest, {r_med:.2} median; the learner alone {l_min:.2}, {l_med:.2}; {:.2}× fastest, {:.2}× median",
+            r_min / l_min,
+            r_med / l_med
+        );
+    }
 }
