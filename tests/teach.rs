@@ -611,21 +611,7 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     let (dir, file) = preset_file("silc-teach-unknown", "teach-one-obstacle", |robot| {
         slow_robot(robot);
     });
-    let run = |tuning: &str| {
-        let (server, addr) = bridge_server(&[
-            "--scenario",
-            "teach-one-obstacle",
-            "--iterations",
-            "5",
-            "--seed",
-            "3",
-            "--tuning",
-            tuning,
-        ]);
-        let config = file.to_str().unwrap();
-        robot_sim(&addr, ["--lockstep", "--seed", "3", "--config", config]);
-        finish(server)
-    };
+    let run = |tuning: &str| slow_robot_run("teach-one-obstacle", &file, tuning).0;
     let off = run("off");
     let first = &off["iterations"][0];
     assert_eq!(first["status"], "aborted", "{off}");
@@ -642,6 +628,50 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     assert!(trials.iter().all(|t| t["status"] == "completed"), "{auto}");
     let f = forces(&auto);
     assert!(f[4] < 0.4 * f[0], "{f:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Five trials of `preset` (seed 3), tuning `tuning`, over the bridge to
+/// `silc robot-sim` running the robot of `file`: the run's JSON and the
+/// server's log.
+fn slow_robot_run(preset: &str, file: &std::path::Path, tuning: &str) -> (Value, String) {
+    let (server, addr, log) = bridge_server_logged(&[
+        "--scenario",
+        preset,
+        "--iterations",
+        "5",
+        "--seed",
+        "3",
+        "--tuning",
+        tuning,
+    ]);
+    let config = file.to_str().unwrap();
+    robot_sim(&addr, ["--lockstep", "--seed", "3", "--config", config]);
+    (finish(server), log.join().unwrap())
+}
+
+/// The force-holding preset at a robot's scale (`surface-realistic`,
+/// unmodified: 5 N on a stiff surface) on the robot slower than every
+/// preset, over the bridge, in `auto`: the tuner finds its 40 ms and 30 ms
+/// from trial 2 (trial 1's reference stands still: it learns between
+/// trials only) and the force error falls, no limit tripped.
+#[test]
+fn auto_tuning_holds_a_force_on_a_robot_slower_than_every_preset() {
+    let (dir, file) = preset_file("silc-teach-surface", "surface-realistic", slow_robot);
+    let (v, log) = slow_robot_run("surface-realistic", &file, "auto");
+    let trials = v["iterations"].as_array().unwrap();
+    assert_eq!(trials.len(), 5, "{v}");
+    assert!(trials.iter().all(|t| t["status"] == "completed"), "{v}");
+    let late: f64 = log
+        .split("tuner: from trial 2: ")
+        .nth(1)
+        .and_then(|l| l.split(" ms late").next())
+        .and_then(|ms| ms.parse().ok())
+        .unwrap_or_else(|| panic!("no delay found from trial 2:\n{log}"));
+    assert!((late - 40.0).abs() <= 5.0, "{log}");
+    assert!(log.contains("tuner: applied from trial 3 on"), "{log}");
+    let f = forces(&v);
+    assert!(f[4] < 0.2 * f[0], "{f:?}\n{log}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
