@@ -6,7 +6,7 @@ import { api, ApiError, knownVersion, toApiError, whenStale, type Accepted, type
 import { ask } from "./ask";
 import { chartClear, chartReplay, chartSample, chartSampleCount, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
-import { loadTuning } from "./tuner";
+import { loadTuning, neverTuned } from "./tuner";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
@@ -230,7 +230,7 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   }
   if (refit || changed) fit();
   if (changed) loadLatestSweep().catch(showError);
-  loadTuning().catch(showError);
+  loadTuning().then(renderControls).catch(showError);
   draw();
 }
 
@@ -296,8 +296,16 @@ function renderControls(): void {
   $("archived-row").hidden = !archived;
   $<HTMLButtonElement>("accept").disabled = state.running !== null || !learned || archived;
   $("accept").title = archived ? "The session is archived: make it active again first" : !learned ? "Nothing learned to accept yet: run a learning trial first" : state.running !== null ? "Between trials only" : "Keep the learned path as a version to export (A)";
+  // A robot behind the bridge or the arm that the tuner has not met yet
+  // (none of the session's trials tuned from; nothing learned yet): the
+  // preset was made for another robot, and may ring on this one.
+  const fresh = !state.trials.some((t) => t.epoch === s.epoch && t.status === "completed" && t.kind !== "demonstration");
+  const meet = r !== null && !r.simulated && tuningMode() !== "off" && fresh && neverTuned(s.id) && !blocked && !silent
+    ? "The tuner has not met this robot: Identify the robot… first, and it fits the session to the robot before trial 1 (a preset made for another robot may ring on this one)."
+    : "";
+  $("identify").classList.toggle("primary", meet !== "");
   $("start").title = blocked || silent || "Start a learning trial (S)";
-  $("start-hint").textContent = blocked || silent;
+  $("start-hint").textContent = blocked || silent || meet;
   const stopBtn = $<HTMLButtonElement>("stop");
   stopBtn.disabled = !robotBusy();
   stopBtn.title = stopBtn.disabled
@@ -648,7 +656,7 @@ export function onLive(m: LiveMessage): void {
       // The tuner started or ended: its section shows it (the session's
       // parameters change only by a change of their own).
       if (m.kind === "tuning") {
-        loadTuning().catch(showError);
+        loadTuning().then(renderControls).catch(showError);
         break;
       }
       // The session changed (this tab, another, another station): shown as it is now.
