@@ -94,6 +94,8 @@ test("Identify the robot… says what the robot will do first, and the tuner ide
   await page.waitForFunction(() => /#2 identification — completed/.test(document.getElementById("history").textContent), null, { timeout: 150_000 });
   const trial = (await api("GET", `/sessions/${id}/trials/2`)).body;
   assert.equal(trial.kind, "identification");
+  // Nothing learned, so no profile of its own: its recorded path stays drawn.
+  await page.waitForFunction(() => Number(document.body.dataset.replayPoints ?? 0) > 0, null, { timeout: 5000 });
   await page.waitForFunction(() => document.body.dataset.tuning === "ready" && document.getElementById("tuning-summary").textContent.startsWith("From trial 2:"), null, { timeout: 150_000 });
   assert.match(await page.locator("#tuning-summary").textContent(), /From trial 2: The robot answers (1[5-9]|2[0-5]) ms late/);
 });

@@ -638,9 +638,10 @@ export function onLive(m: LiveMessage): void {
       state.redraw = true;
       if (state.session) {
         const id = state.session.id;
-        // A demonstration's path stays drawn as it was recorded.
+        // A demonstration's or an identification's path (no learned
+        // profile of its own to draw) stays drawn as it was recorded.
         const shown = loadSession(id);
-        if (t.kind === "demonstration" && t.samples > 0) shown.then(() => replayTrial(t.number, true)).catch(showError);
+        if (t.kind !== "learning" && t.samples > 0) shown.then(() => replayTrial(t.number, true)).catch(showError);
         else shown.catch(showError);
       }
       break;
