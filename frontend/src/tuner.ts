@@ -41,7 +41,7 @@ function describe(r: TuningReport): string {
   const resp = r.identified.response;
   const lag = resp.lag.order === "none" ? "no lag" : resp.lag.order === "first" ? `a ${ms(resp.lag.tau_s)} lag` : `a ${ms((resp.lag.tau1_s ?? 0) + (resp.lag.tau2_s ?? 0))} second-order lag`;
   const law = r.identified.law === "force" ? " Its impedance gives way to the measured force (not the force error)." : "";
-  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N${r.identified.bias_n === null || !r.identified.bias_note ? "" : `, ${r.identified.bias_note}`}.${law}${impedance(r.identified.impedance)}`;
+  return `The robot answers ${ms(resp.delay_s)} late with ${lag} (the model explains ${(100 * resp.explained).toFixed(2)} % of its motion); its force sensor's noise ${r.identified.noise_n.toFixed(2)} N as read (after the sensor's own filter, where it has one)${r.identified.bias_n === null || !r.identified.bias_note ? "" : `, ${r.identified.bias_note}`}.${law}${impedance(r.identified.impedance)}`;
 }
 
 /** The impedance the robot realises, in words: against the session's, as the tuner models it. */

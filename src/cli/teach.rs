@@ -538,7 +538,7 @@ fn tune_from(
     });
     let r = &observed.response;
     eprintln!(
-        "tuner: from {name}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion){}, sensor noise {:.2} N; tuning on its model…",
+        "tuner: from {name}: {:.0} ms late, a {:.0} ms lag (explains {:.2} % of the motion){}, sensor noise {:.2} N as read; tuning on its model…",
         1e3 * r.delay_s,
         1e3 * r.lag.time_constant_s(),
         100.0 * r.explained,

@@ -58,7 +58,9 @@ pub struct Identified {
     /// How its position follows its reference: delay, lag, the fit's
     /// residual and the share of the motion it explains.
     pub response: Response,
-    /// The force sensor's noise (N), as the learner reads it.
+    /// The force sensor's noise (N), as the learner reads it: after the
+    /// sensor's own filter, where it has one (a low-pass of 30 Hz at 1 kHz
+    /// reads 0.3 N of noise as about 0.09 N).
     pub noise_n: f64,
     /// What the robot's impedance gives way to (absent in a report stored
     /// before it was identified).
