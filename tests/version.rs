@@ -121,3 +121,141 @@ fn an_edit_against_a_stale_version_is_refused_and_every_change_is_told() {
     assert_eq!(told[1].0, "parameters");
     assert_eq!(version(a, id), told[1].1);
 }
+
+/// `n` requests at once, each made by `request(k)`: their statuses and
+/// bodies, in `k`'s order.
+fn at_once(n: usize, request: impl Fn(usize) -> (u16, Value) + Sync) -> Vec<(u16, Value)> {
+    let barrier = std::sync::Barrier::new(n);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..n)
+            .map(|k| {
+                let (barrier, request) = (&barrier, &request);
+                scope.spawn(move || {
+                    barrier.wait();
+                    request(k)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+#[test]
+fn edits_at_once_take_turns_and_none_is_lost() {
+    let dir = Dir::new("version-at-once");
+    let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "at once", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    let path = format!("/api/v1/sessions/{id}");
+    // Eight edits against one version: one is stored, seven are stale.
+    let tag = format!("\"v{}\"", version(a, id));
+    let out = at_once(8, |k| {
+        patch_if(
+            a,
+            &path,
+            &tag,
+            &json!({"accept_threshold_n": 0.2 + k as f64 * 0.01}),
+        )
+    });
+    let stored: Vec<_> = out.iter().filter(|(s, _)| *s == 200).collect();
+    let stale = out
+        .iter()
+        .filter(|(s, e)| *s == 412 && e["error"]["code"] == "stale");
+    assert_eq!((stored.len(), stale.count()), (1, 7), "{out:?}");
+    let (_, now) = get(a, &path);
+    assert_eq!(now["accept_threshold_n"], stored[0].1["accept_threshold_n"]);
+    // Two edits of different fields at once, against no version: both kept.
+    let out = at_once(2, |k| {
+        let body = if k == 0 {
+            json!({"overrides": {"learning_rate_m_n": 0.05}})
+        } else {
+            json!({"accept_threshold_n": 0.3})
+        };
+        patch(a, &path, &body)
+    });
+    assert!(out.iter().all(|(s, _)| *s == 200), "{out:?}");
+    let (_, now) = get(a, &path);
+    assert_eq!(
+        (
+            now["scenario"]["learning_rate_m_n"].as_f64(),
+            now["accept_threshold_n"].as_f64()
+        ),
+        (Some(0.05), Some(0.3)),
+        "{now}"
+    );
+    // A patch that changes nothing stores nothing.
+    let v = version(a, id);
+    for body in [
+        json!({}),
+        json!({"name": null}),
+        json!({"accept_threshold_n": 0.3}),
+    ] {
+        let (status, same) = patch(a, &path, &body);
+        assert_eq!((status, same["version"].as_i64()), (200, Some(v)), "{body}");
+    }
+    // Two undos at once: each takes back a change of its own.
+    let out = at_once(2, |_| post(a, &format!("{path}/undo"), &json!({})));
+    assert!(out.iter().all(|(s, _)| *s == 200), "{out:?}");
+    assert_ne!(
+        out[0].1["undone"]["id"], out[1].1["undone"]["id"],
+        "{out:?}"
+    );
+    let (_, now) = get(a, &path);
+    assert_eq!(
+        now["scenario"]["learning_rate_m_n"],
+        s["scenario"]["learning_rate_m_n"]
+    );
+}
+
+fn patch(a: &str, path: &str, body: &Value) -> (u16, Value) {
+    let (status, out) = http(
+        a,
+        "PATCH",
+        path,
+        &[("Content-Type", "application/json")],
+        body.to_string().as_bytes(),
+    );
+    (status, serde_json::from_slice(&out).unwrap_or(Value::Null))
+}
+
+/// An archive and a trial's start at once: one of them, never an archived
+/// session with a trial running.
+#[test]
+fn an_archive_and_a_start_at_once_are_one_or_the_other() {
+    let dir = Dir::new("version-archive-start");
+    let server = serve(&dir.0.join("silc.db"), &[]);
+    let a = server.addr.as_str();
+    let (_, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "archive or start", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    let path = format!("/api/v1/sessions/{id}");
+    for round in 0..6 {
+        let out = at_once(2, |k| {
+            if k == 0 {
+                patch(a, &path, &json!({"status": "archived"}))
+            } else {
+                post(a, &format!("{path}/trials"), &json!({}))
+            }
+        });
+        let (archived, started) = (out[0].0 == 200, out[1].0 == 202);
+        assert!(archived != started, "round {round}: {out:?}");
+        if started {
+            assert_eq!(out[0].1["error"]["code"], "trial_running", "{out:?}");
+            let n = out[1].1["number"].as_i64().unwrap();
+            let stop = post(a, &format!("{path}/trials/{n}/stop"), &json!({}));
+            assert_eq!(stop.0, 202, "{stop:?}");
+            wait_trial(a, id, n);
+        } else {
+            assert_eq!(out[1].1["error"]["code"], "archived", "{out:?}");
+            assert_eq!(patch(a, &path, &json!({"status": "active"})).0, 200);
+        }
+    }
+}

@@ -328,14 +328,6 @@ test("a bridge robot: no surface, no start until its driver connects", async () 
   await page.waitForFunction(() => document.getElementById("robot-link").textContent === "driver connected", null, { timeout: 15000 });
   assert.equal(await page.locator("#robot-link").getAttribute("data-state"), "connected");
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
-  // A session that tunes itself, on a robot the tuner has not met: the page
-  // suggests identifying it before trial 1 (a paper preset, tuning off, not).
-  assert.equal(await page.locator("#start-hint").textContent(), "");
-  await create("a new cell", "bridge-1 (bridge)", "surface-realistic");
-  await page.waitForFunction(() => /The tuner has not met this robot: Identify the robot… first/.test(document.getElementById("start-hint").textContent), null, { timeout: 5000 });
-  assert.match(await page.locator("#identify").getAttribute("class"), /primary/);
-  assert.ok(await page.locator("#start").isEnabled(), "Start stays offered: the suggestion does not block");
-  await page.locator(".panel.side").screenshot({ path: join(shots, "identify-suggested.png") });
 });
 
 test("a robot's name is text, never markup; a Franka arm is offered a teaching preset", async () => {

@@ -6,7 +6,7 @@ import { api, ApiError, knownVersion, toApiError, whenStale, type Accepted, type
 import { ask } from "./ask";
 import { chartClear, chartReplay, chartSample, chartSampleCount, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
-import { loadTuning, neverTuned } from "./tuner";
+import { loadTuning } from "./tuner";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
@@ -230,7 +230,7 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   }
   if (refit || changed) fit();
   if (changed) loadLatestSweep().catch(showError);
-  loadTuning().then(renderControls).catch(showError);
+  loadTuning().catch(showError);
   draw();
 }
 
@@ -296,16 +296,8 @@ function renderControls(): void {
   $("archived-row").hidden = !archived;
   $<HTMLButtonElement>("accept").disabled = state.running !== null || !learned || archived;
   $("accept").title = archived ? "The session is archived: make it active again first" : !learned ? "Nothing learned to accept yet: run a learning trial first" : state.running !== null ? "Between trials only" : "Keep the learned path as a version to export (A)";
-  // A robot behind the bridge or the arm that the tuner has not met yet
-  // (none of the session's trials tuned from; nothing learned yet): the
-  // preset was made for another robot, and may ring on this one.
-  const fresh = !state.trials.some((t) => t.epoch === s.epoch && t.status === "completed" && t.kind !== "demonstration");
-  const meet = r !== null && !r.simulated && tuningMode() !== "off" && fresh && neverTuned(s.id) && !blocked && !silent
-    ? "The tuner has not met this robot: Identify the robot… first, and it fits the session to the robot before trial 1 (a preset made for another robot may ring on this one)."
-    : "";
-  $("identify").classList.toggle("primary", meet !== "");
   $("start").title = blocked || silent || "Start a learning trial (S)";
-  $("start-hint").textContent = blocked || silent || meet;
+  $("start-hint").textContent = blocked || silent;
   const stopBtn = $<HTMLButtonElement>("stop");
   stopBtn.disabled = !robotBusy();
   stopBtn.title = stopBtn.disabled
@@ -657,7 +649,7 @@ export function onLive(m: LiveMessage): void {
       // The tuner started or ended: its section shows it (the session's
       // parameters change only by a change of their own).
       if (m.kind === "tuning") {
-        loadTuning().then(renderControls).catch(showError);
+        loadTuning().catch(showError);
         break;
       }
       // The session changed (this tab, another, another station): shown as it is now.
@@ -716,7 +708,10 @@ async function start(kind: "learning" | "demonstration" | "identification"): Pro
     if (kind === "identification") {
       // Said before the robot moves: what it will do, sized by the server to the limits.
       const m = await api.identification(s.id);
-      const go = await ask("Identify the robot", `An identification trial: the robot goes along the path at the next trial's pace, from where that trial starts, while ${m.description}. Nothing is learned; ${tuningMode() === "off" ? "tuning is off: Tune from the latest trial then identifies the robot from it" : "the tuner identifies the robot's delay, lag and sensor from it and recommends parameters"}. The session's limits stay in force.`, [
+      // A robot with no world here: its environment is modelled from two trials.
+      const withTrials = state.trials.filter((t) => t.status !== "running" && t.samples > 0).length;
+      const later = state.robot && !state.robot.simulated && withTrials < 1 ? " once the next trial has run too (the robot is not simulated: its environment is modelled from two trials)" : "";
+      const go = await ask("Identify the robot", `An identification trial: the robot goes along the path at the next trial's pace, from where that trial starts, while ${m.description}. Nothing is learned; ${tuningMode() === "off" ? "tuning is off: Tune from the latest trial then identifies the robot from it" : `the tuner identifies the robot's delay, lag and sensor from it and recommends parameters${later}`}. The session's limits stay in force.`, [
         { label: "Identify", value: true, primary: true },
       ]);
       if (!go) return; // cancelled: nothing starts

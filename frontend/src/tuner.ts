@@ -140,9 +140,6 @@ function showTuning(t: Tuning | null): void {
   apply.hidden = !rec || r.changes.length === 0 || !!t.applied_by;
 }
 
-/** The session whose tuning is shown (`shown` is its latest, null for none yet). */
-let shownFor: number | null = null;
-
 /** Shows the session's latest tuning. */
 export async function loadTuning(): Promise<void> {
   const s = state.session;
@@ -154,12 +151,6 @@ export async function loadTuning(): Promise<void> {
     if ((e as { status?: number }).status === 404) showTuning(null);
     else throw e;
   }
-  shownFor = s.id;
-}
-
-/** Whether session `id` has never been tuned (known once its tuning was read). */
-export function neverTuned(id: number): boolean {
-  return shownFor === id && shown === null;
 }
 
 /** Redraws the plot at its new width. */

@@ -538,11 +538,11 @@ fn a_robot_over_the_bridge_is_tuned_once_two_trials_show_its_world() {
         assert_eq!(t["trial"], n, "{t}");
         if n == 1 {
             assert_eq!(t["status"], "refused", "{t}");
+            let why = t["reason"].as_str().unwrap();
             assert!(
-                t["reason"]
-                    .as_str()
-                    .unwrap()
-                    .contains("needs two completed"),
+                why.contains("1 finished trial(s) with samples, of the two it takes")
+                    && why.ends_with("it tries again after the next trial")
+                    && !why.contains("configured environment is used"),
                 "{t}"
             );
         } else {
@@ -554,6 +554,43 @@ fn a_robot_over_the_bridge_is_tuned_once_two_trials_show_its_world() {
             assert!((delay - 0.02).abs() <= 0.005, "{t}");
         }
     }
+    // A session that begins with an identification trial: refused for
+    // want of its world, then identified from it once the next trial
+    // gives the second trial its environment is modelled from.
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "identified first", "robot_id": bridge["id"], "preset": "teach-realistic"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    let id = s["id"].as_i64().unwrap();
+    let trials = format!("/api/v1/sessions/{id}/trials");
+    let (status, v) = post(a, &trials, &json!({"kind": "identification"}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 1)["status"], "completed");
+    let t = tuned(a, id);
+    assert_eq!(
+        (t["trial"].as_i64(), t["status"].as_str()),
+        (Some(1), Some("refused")),
+        "{t}"
+    );
+    let (status, v) = post(a, &trials, &json!({}));
+    assert_eq!(status, 202, "{v}");
+    assert_eq!(wait_trial(a, id, 2)["status"], "completed");
+    let t = tuned(a, id);
+    assert_eq!(
+        (
+            t["trial"].as_i64(),
+            t["status"].as_str(),
+            t["report"]["trial"].as_i64()
+        ),
+        (Some(1), Some("ready"), Some(1)),
+        "identified from the identification trial: {t}"
+    );
+    let delay = t["report"]["identified"]["response"]["delay_s"]
+        .as_f64()
+        .unwrap();
+    assert!((delay - 0.02).abs() <= 0.005, "{t}");
     driver.kill().unwrap();
     driver.wait().unwrap();
 }

@@ -113,6 +113,7 @@ pub async fn accept(
     {
         return Err(ApiError::invalid("comment", "at most 2000 characters"));
     }
+    let _edit = state.edits.of(id).await;
     let s = state.storage.session(id).await?;
     crate::version::refuse_archived(&s, "to accept its path")?;
     if state.session_busy(id) {

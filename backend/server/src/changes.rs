@@ -86,7 +86,7 @@ pub async fn undo(
     headers: axum::http::HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    crate::version::editable(&state, id, &headers, "undo between trials").await?;
+    let (_, _edit) = crate::version::editable(&state, id, &headers, "undo between trials").await?;
     let crate::json::NoFields = crate::json::optional_body(&headers, body)?;
     let event = state.storage.undo_last_change(id).await?;
     // A tuning's recommendation undone may be applied again.

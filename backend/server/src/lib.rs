@@ -14,6 +14,7 @@ pub mod accounts;
 pub mod activity;
 pub mod changes;
 mod claim;
+pub mod edits;
 pub mod error;
 pub mod export;
 mod field;
@@ -165,6 +166,7 @@ impl Server {
             database_reachable: std::sync::atomic::AtomicBool::new(true),
             storage_outage_bound: config.storage_outage_bound,
             throttle: throttle::Throttle::default(),
+            edits: edits::Edits::default(),
         });
         let mut numbered: HashMap<&str, usize> = HashMap::new();
         for request in &config.robots {

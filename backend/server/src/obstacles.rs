@@ -101,7 +101,7 @@ pub async fn create_obstacle(
     headers: axum::http::HeaderMap,
     Body(v): Body<Value>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let s =
+    let (s, _edit) =
         crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
     let o = check_obstacle(v)?;
     let mut all = session_obstacles(&state, id, None).await?;
@@ -132,7 +132,7 @@ pub async fn patch_obstacle(
     headers: axum::http::HeaderMap,
     Body(v): Body<Value>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let s =
+    let (s, _edit) =
         crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
     let row = state
         .storage
@@ -170,7 +170,8 @@ pub async fn delete_obstacle(
     Path((id, oid)): Path<(i64, i64)>,
     headers: axum::http::HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
+    let (_, _edit) =
+        crate::version::editable(&state, id, &headers, "obstacles change between trials").await?;
     state.storage.delete_obstacle(id, oid).await?;
     let v = state.storage.session_version(id).await?;
     Ok((StatusCode::NO_CONTENT, crate::version::etag_header(v)))

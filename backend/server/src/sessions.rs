@@ -430,14 +430,19 @@ pub async fn patch_session(
     headers: axum::http::HeaderMap,
     Body(p): Body<SessionPatch>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let out = change_session(&state, id, Some(&headers), &p, None).await?;
+    let edit = state.edits.of(id).await;
+    let out = change_session(&state, id, Some(&headers), &p, None, &edit).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))
 }
 
 /// Changes session `id` as `p` says (against the version in `headers`'
 /// If-Match, where given), recorded in its history with every field old →
 /// new, and `origin` beside them where the change is not a person's edit
-/// (the tuner's: which tuning, from which trial).
+/// (the tuner's: which tuning, from which trial). The session's edit lock
+/// is held (`_edit`); a change another server stored meanwhile is read and
+/// `p` applied to it again, where `p` was not made against a version.
+/// A patch that changes nothing stores nothing (the session's version
+/// stays).
 ///
 /// # Errors
 /// As `PATCH /sessions/{id}`.
@@ -447,11 +452,34 @@ pub(crate) async fn change_session(
     headers: Option<&axum::http::HeaderMap>,
     p: &SessionPatch,
     origin: Option<Value>,
+    _edit: &crate::edits::Edit<'_>,
 ) -> ApiResult<SessionOut> {
+    let pinned = headers.is_some_and(|h| h.contains_key(axum::http::header::IF_MATCH));
+    let mut tries = 0;
+    loop {
+        match change_once(state, id, headers, p, origin.clone()).await {
+            Err(e) if e.code == "stale" && !pinned && tries < 3 => tries += 1,
+            done => return done,
+        }
+    }
+}
+
+/// [`change_session`] once, from the session as it is read now.
+async fn change_once(
+    state: &AppState,
+    id: i64,
+    headers: Option<&axum::http::HeaderMap>,
+    p: &SessionPatch,
+    origin: Option<Value>,
+) -> ApiResult<SessionOut> {
+    // The version first: a change stored after it is one this one must
+    // not overwrite (the database refuses it as `stale`).
+    let read_at = state.storage.session_version(id).await?;
     let mut s = state.storage.session(id).await?;
     if let Some(headers) = headers {
-        crate::version::check_if_match(state, id, headers).await?;
+        crate::version::check_if_match_at(headers, read_at)?;
     }
+    let was = (s.name.clone(), s.status);
     let before = (
         document(&s, &[])?,
         serde_json::to_value(s.safety).ok(),
@@ -522,14 +550,32 @@ pub(crate) async fn change_session(
             to: serde_json::json!(s.accept_threshold_n),
         });
     }
+    if fields.is_empty() && was == (s.name.clone(), s.status) {
+        return session_out(state, s).await;
+    }
     let mut detail = serde_json::json!({ "changed": changed, "fields": fields });
     if let Some(origin) = origin {
         detail["by"] = origin;
     }
-    let s = state
+    let s = match state
         .storage
-        .update_session(&s, &detail.to_string())
-        .await?;
+        .update_session(&s, &detail.to_string(), Some(read_at))
+        .await
+    {
+        Err(silc_storage::StorageError::Conflict {
+            code: "stale",
+            message,
+        }) => {
+            let mut e = ApiError::new(
+                axum::http::StatusCode::PRECONDITION_FAILED,
+                "stale",
+                format!("{message}: read it again, then edit"),
+            );
+            e.field = headers.map(|_| "If-Match".to_owned());
+            return Err(e);
+        }
+        stored => stored?,
+    };
     session_out(state, s).await
 }
 
@@ -553,7 +599,7 @@ pub async fn reset(
     Path(id): Path<i64>,
     headers: axum::http::HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    crate::version::editable(&state, id, &headers, "reset between trials").await?;
+    let (_, _edit) = crate::version::editable(&state, id, &headers, "reset between trials").await?;
     let s = state.storage.reset_session(id).await?;
     let out = session_out(&state, s).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))

@@ -116,6 +116,8 @@ pub struct AppState {
     pub storage_outage_bound: std::time::Duration,
     /// Failed logins per name and address.
     pub throttle: crate::throttle::Throttle,
+    /// One edit of a session at a time ([`crate::edits`]).
+    pub edits: crate::edits::Edits,
 }
 
 /// Messages kept for a slow live client before it lags.

@@ -129,14 +129,23 @@ pub struct SweepEnvironment {
     pub rest_m: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub confident: Option<Vec<bool>>,
+    /// Why there is no estimate, without what is used instead (for a
+    /// session with no configured environment: a robot's that is not
+    /// simulated).
+    #[serde(skip)]
+    pub missing: Option<String>,
 }
 
 impl SweepEnvironment {
-    /// The scenario's, because of `reason` (`trials` read, where any).
-    fn scenario(reason: String, trials: Option<Vec<i64>>) -> Self {
+    /// The scenario's, because there is no estimate: `missing` says why
+    /// (`trials` read, where any).
+    fn scenario(missing: String, trials: Option<Vec<i64>>) -> Self {
         Self {
             source: "scenario",
-            reason: Some(reason),
+            reason: Some(format!(
+                "{missing}; the session's configured environment is used"
+            )),
+            missing: Some(missing),
             trials,
             summary: None,
             s_m: None,
@@ -470,7 +479,10 @@ pub(crate) async fn estimate_of(
         return Ok((
             None,
             SweepEnvironment::scenario(
-                "fewer than two trials: the session's configured environment is used".into(),
+                format!(
+                    "{} finished trial(s) with samples, of the two it takes",
+                    columns.len()
+                ),
                 None,
             ),
         ));
@@ -490,15 +502,13 @@ pub(crate) async fn estimate_of(
                 stiffness_n_m: Some(pick(&e.stiffness_n_m)),
                 rest_m: Some(pick(&e.rest_m)),
                 confident: Some(confident),
+                missing: None,
             };
             Ok((Some(e), value))
         }
         Err(err) => Ok((
             None,
-            SweepEnvironment::scenario(
-                format!("{err}; the session's configured environment is used"),
-                Some(numbers),
-            ),
+            SweepEnvironment::scenario(err.to_string(), Some(numbers)),
         )),
     }
 }

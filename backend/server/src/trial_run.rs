@@ -63,6 +63,9 @@ pub async fn start_trial(
     session_id: i64,
     kind: NewTrial,
 ) -> Result<silc_storage::Trial, ApiError> {
+    // Until the trial is stored and its robot claimed: an archive or an
+    // edit at once waits, and then finds it running.
+    let _edit = state.edits.of(session_id).await;
     let mut session = state.storage.session(session_id).await?;
     crate::version::refuse_archived(&session, "to run a trial")?;
     if session.config.tuning == silc_learner::Tuning::Auto {

@@ -236,7 +236,8 @@ pub async fn discard_trial(
     Path((id, n)): Path<(i64, i64)>,
     headers: HeaderMap,
 ) -> ApiResult<impl axum::response::IntoResponse> {
-    let s = crate::version::editable(&state, id, &headers, "discard between trials").await?;
+    let (s, _edit) =
+        crate::version::editable(&state, id, &headers, "discard between trials").await?;
     let t = state.storage.discard_trial(id, n).await?;
     let v = state.storage.session_version(id).await?;
     Ok((

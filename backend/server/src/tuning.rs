@@ -32,6 +32,12 @@ pub const RECHECK_EVERY: i64 = silc_lab::tune::RECHECK_EVERY as i64;
 /// Who applies a tuning in `auto`.
 const TUNER: &str = "the tuner";
 
+/// How a tuning refused for want of a model of the robot's environment
+/// begins its reason (a robot with no world on the server, before two of
+/// its trials).
+const NO_WORLD: &str =
+    "the robot is not simulated: the tuner models its environment from the session's trials";
+
 /// A session's latest tuning.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct TuningOut {
@@ -87,6 +93,9 @@ pub(crate) struct Begun {
     before: Option<(i64, silc_lab::tune::Last)>,
     /// A re-check (it may find nothing to tune); not a person's tune-now.
     recheck: bool,
+    /// The trial the robot is identified from where it is not the one just
+    /// ended: an identification trial tried again ([`again_from`]).
+    from: Option<silc_storage::Trial>,
 }
 
 /// What a settled tuning found (a report stored before reports said what
@@ -128,9 +137,11 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
             return None;
         }
         let before = latest.as_ref().filter(|t| settled(t)).and_then(last_of);
+        let from = again_from(state, trial, latest.as_ref()).await;
+        let number = from.as_ref().map_or(trial.number, |f| f.number);
         match state
             .storage
-            .begin_tuning(trial.session_id, trial.number, &state.holder)
+            .begin_tuning(trial.session_id, number, &state.holder)
             .await
         {
             // An identification is run to be tuned from: tuned in full,
@@ -139,7 +150,8 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
                 id,
                 mode,
                 before,
-                recheck: !identification,
+                recheck: !identification && from.is_none(),
+                from,
             }),
             Err(e) => {
                 tracing::debug!(
@@ -151,6 +163,39 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
             }
         }
     })
+}
+
+/// The identification trial to tune from again after `trial`, where the
+/// latest tuning (`latest`) was of it and refused (a robot with no world
+/// on the server: its environment is modelled from two trials, which
+/// `trial` now makes): tried once more, and only where the parameters it
+/// ran with are still the session's and it is of the same epoch.
+async fn again_from(
+    state: &AppState,
+    trial: &silc_storage::Trial,
+    latest: Option<&silc_storage::TuningRow>,
+) -> Option<silc_storage::Trial> {
+    let latest = latest.filter(|t| {
+        t.status == "refused"
+            && t.trial < trial.number
+            && t.reason.as_deref().is_some_and(|r| r.starts_with(NO_WORLD))
+    })?;
+    let before = state
+        .storage
+        .trial(trial.session_id, latest.trial)
+        .await
+        .ok()
+        .filter(|t| {
+            t.kind == silc_learner::TrialKind::Identification
+                && t.status == TrialState::Completed
+                && t.epoch == trial.epoch
+        })?;
+    let changed = state
+        .storage
+        .parameters_changed_since(trial.session_id, &before.started_at)
+        .await
+        .unwrap_or(true);
+    (!changed).then_some(before)
 }
 
 /// Whether a trial numbered `number` is to be tuned from, given the
@@ -192,8 +237,9 @@ pub(crate) fn spawn(state: &Arc<AppState>, begun: Begun, trial: silc_storage::Tr
     let started = std::thread::Builder::new()
         .name(format!("tuner-{}", trial.session_id))
         .spawn(move || {
-            let outcome = tune_from(&state, &trial, begun.before, begun.recheck);
-            finish(&state, &begun, &trial, outcome);
+            let from = begun.from.clone().unwrap_or(trial);
+            let outcome = tune_from(&state, &from, begun.before, begun.recheck);
+            finish(&state, &begun, &from, outcome);
         });
     if let Err(e) = started {
         tracing::error!("the tuner could not start: {e}");
@@ -236,13 +282,10 @@ fn finish(
                 overrides: r.overrides.clone(),
                 ..SessionPatch::default()
             };
-            match state.runtime.block_on(change_session(
-                state,
-                session_id,
-                None,
-                &patch,
-                Some(origin),
-            )) {
+            match state.runtime.block_on(async {
+                let edit = state.edits.of(session_id).await;
+                change_session(state, session_id, None, &patch, Some(origin), &edit).await
+            }) {
                 Ok(_) => true,
                 Err(e) => {
                     tracing::warn!(
@@ -387,9 +430,8 @@ fn estimated_world(
         .map_err(|e| Outcome::Failed(e.message))?;
     let Some(estimate) = estimate else {
         return Err(Outcome::Refused(format!(
-            "the robot is not simulated: the tuner models its environment from the session's trials, \
-             and needs two completed ones ({})",
-            environment.reason()
+            "{NO_WORLD} ({}); it tries again after the next trial",
+            environment.missing.as_deref().unwrap_or("none yet")
         )));
     };
     silc_lab::observe::world_of(&session.config, &estimate, speed)
@@ -482,6 +524,7 @@ pub async fn start_tuning(
             mode,
             before,
             recheck: false,
+            from: None,
         },
         trial,
     );
@@ -507,6 +550,9 @@ pub async fn apply_tuning(
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
     let NoFields = optional_body(&headers, body)?;
+    // Read, checked and applied in one turn: a second Apply at once finds
+    // it applied.
+    let edit = state.edits.of(id).await;
     let session = state.storage.session(id).await?;
     crate::version::refuse_archived(&session, "to apply a tuning")?;
     let nothing = |why: String| ApiError::conflict("nothing_to_apply", why);
@@ -569,7 +615,7 @@ pub async fn apply_tuning(
         ..SessionPatch::default()
     };
     let origin = serde_json::json!({"tuning": {"tuning": t.id, "trial": t.trial}});
-    let out = change_session(&state, id, Some(&headers), &patch, Some(origin)).await?;
+    let out = change_session(&state, id, Some(&headers), &patch, Some(origin), &edit).await?;
     let by = silc_storage::person().unwrap_or_else(|| "the operator".into());
     state.storage.mark_tuning_applied(t.id, &by).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))

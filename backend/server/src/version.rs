@@ -53,6 +53,18 @@ fn well_formed(if_match: &str) -> bool {
 /// 412 `stale`: the session changed since that version was read (or the
 /// tag is none of its versions).
 pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> ApiResult<()> {
+    if headers.get(header::IF_MATCH).is_none() {
+        return Ok(());
+    }
+    let now = state.storage.session_version(id).await?;
+    check_if_match_at(headers, now)
+}
+
+/// As [`check_if_match`], the session's version `now` known.
+///
+/// # Errors
+/// As [`check_if_match`].
+pub fn check_if_match_at(headers: &HeaderMap, now: i64) -> ApiResult<()> {
     let Some(raw) = headers.get(header::IF_MATCH) else {
         return Ok(());
     };
@@ -66,7 +78,6 @@ pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> A
             ),
         ));
     }
-    let now = state.storage.session_version(id).await?;
     if admits(text, now) {
         return Ok(());
     }
@@ -100,19 +111,22 @@ pub fn refuse_archived(s: &silc_storage::Session, doing: &str) -> ApiResult<()> 
     ))
 }
 
-/// What every edit between trials checks first: the session exists and is
-/// not archived, the edit was made against its current version
-/// (`If-Match`, where sent), and no trial of it runs (409 saying `what`
-/// waits for the trial's end: `undo between trials`). The session as it is.
+/// What every edit between trials checks first, its session's edit lock
+/// held ([`crate::edits`]): the session exists and is not archived, the
+/// edit was made against its current version (`If-Match`, where sent), and
+/// no trial of it runs (409 saying `what` waits for the trial's end: `undo
+/// between trials`). The session as it is, and the lock, to hold until the
+/// edit is stored.
 ///
 /// # Errors
 /// 404, 412 `stale`, 409.
-pub async fn editable(
-    state: &AppState,
+pub async fn editable<'a>(
+    state: &'a AppState,
     id: i64,
     headers: &HeaderMap,
     what: &str,
-) -> ApiResult<silc_storage::Session> {
+) -> ApiResult<(silc_storage::Session, crate::edits::Edit<'a>)> {
+    let edit = state.edits.of(id).await;
     let s = state.storage.session(id).await?;
     refuse_archived(&s, "to change it")?;
     check_if_match(state, id, headers).await?;
@@ -122,7 +136,7 @@ pub async fn editable(
             format!("a trial is running: {what}"),
         ));
     }
-    Ok(s)
+    Ok((s, edit))
 }
 
 #[cfg(test)]

@@ -1,10 +1,10 @@
 //! Sessions, their obstacles and their events.
 
-use silc_learner::TeachingSession;
+use silc_learner::{SessionStatus, TeachingSession};
 use sqlx::types::Json;
 
 use crate::rows::{Event, NewSession, Obstacle, Session};
-use crate::{Result, Storage, not_found};
+use crate::{Result, Storage, StorageError, not_found};
 
 /// The obstacle `$id` of session `$session_id`, read inside `$tx`.
 macro_rules! obstacle_in {
@@ -17,6 +17,11 @@ macro_rules! obstacle_in {
             .ok_or_else(|| not_found("obstacle", $id))
     };
 }
+
+/// A session's version: its latest event of a change (SQL, the session's
+/// id bound as `$1`).
+const VERSION: &str = "SELECT CAST(COALESCE(MAX(id), 0) AS BIGINT) FROM session_events WHERE session_id = $1
+     AND kind IN ('created', 'parameters', 'obstacle', 'reset', 'undo', 'trial_discarded', 'demonstration')";
 
 impl Storage {
     /// Creates a session with its obstacles and a `created` event, all or
@@ -87,30 +92,63 @@ impl Storage {
     /// A database error.
     pub async fn session_version(&self, id: i64) -> Result<i64> {
         crate::on!(self, pool => {
-            let (v,): (i64,) = sqlx::query_as(
-                "SELECT CAST(COALESCE(MAX(id), 0) AS BIGINT) FROM session_events WHERE session_id = $1
-                 AND kind IN ('created', 'parameters', 'obstacle', 'reset', 'undo', 'trial_discarded', 'demonstration')",
-            )
-            .bind(id)
-            .fetch_one(pool)
-            .await?;
+            let (v,): (i64,) = sqlx::query_as(VERSION).bind(id).fetch_one(pool).await?;
             Ok(v)
         })
     }
 
     /// Changes a session's name, status, model, world, limits or threshold, and
-    /// records an event saying what changed.
+    /// records an event saying what changed. `read_at`: the version the
+    /// change was made from, where it must still be the session's (a change
+    /// stored meanwhile, by another request or server, is not overwritten).
     ///
     /// # Errors
-    /// No such session, a database error (nothing changes).
-    pub async fn update_session(&self, s: &Session, event_detail: &str) -> Result<Session> {
+    /// No such session; `stale` (409) where the session is no longer at
+    /// `read_at`; `trial_running` where it would be archived while one of
+    /// its trials runs; a database error (nothing changes).
+    pub async fn update_session(
+        &self,
+        s: &Session,
+        event_detail: &str,
+        read_at: Option<i64>,
+    ) -> Result<Session> {
         crate::on!(self, pool => {
             let mut tx = crate::Begin::write(pool).await?;
+            // The row locked until the transaction ends (PostgreSQL; SQLite's
+            // write transaction holds the whole database), so that what is
+            // read next is what this change replaces.
+            sqlx::query("UPDATE sessions SET updated_at = updated_at WHERE id = $1")
+                .bind(s.id)
+                .execute(&mut *tx)
+                .await?;
             let before: Session = sqlx::query_as("SELECT * FROM sessions WHERE id = $1")
                 .bind(s.id)
                 .fetch_optional(&mut *tx)
                 .await?
                 .ok_or_else(|| not_found("session", s.id))?;
+            if let Some(read_at) = read_at {
+                let (now,): (i64,) = sqlx::query_as(VERSION).bind(s.id).fetch_one(&mut *tx).await?;
+                if now != read_at {
+                    return Err(StorageError::Conflict {
+                        code: "stale",
+                        message: format!("the session changed meanwhile (it is at \"v{now}\", the change was made from \"v{read_at}\")"),
+                    });
+                }
+            }
+            if s.status == SessionStatus::Archived && before.status != SessionStatus::Archived {
+                let (running,): (i64,) = sqlx::query_as(
+                    "SELECT COUNT(*) FROM trials WHERE session_id = $1 AND status = 'running'",
+                )
+                .bind(s.id)
+                .fetch_one(&mut *tx)
+                .await?;
+                if running > 0 {
+                    return Err(StorageError::Conflict {
+                        code: "trial_running",
+                        message: "a trial is running: stop it first".into(),
+                    });
+                }
+            }
             // What it was, so that the change can be undone.
             let mut detail: serde_json::Value =
                 serde_json::from_str(event_detail).unwrap_or_else(|_| serde_json::json!({}));

@@ -10,10 +10,25 @@ impl Storage {
     /// Creates the session's next trial, running.
     ///
     /// # Errors
-    /// A database error.
+    /// `archived` (409) where the session is (archived meanwhile, by
+    /// another request or server); a database error.
     pub async fn begin_trial(&self, session_id: i64, kind: TrialKind) -> Result<Trial> {
         crate::on!(self, pool => {
             let mut tx = crate::Begin::write(pool).await?;
+            // The session's row locked until the trial is stored (an archive
+            // waits for it, and then sees it running), and active.
+            let active = sqlx::query(
+                "UPDATE sessions SET updated_at = updated_at WHERE id = $1 AND status = 'active'",
+            )
+            .bind(session_id)
+            .execute(&mut *tx)
+            .await?;
+            if active.rows_affected() == 0 {
+                return Err(StorageError::Conflict {
+                    code: "archived",
+                    message: format!("session {session_id} is archived (or gone): no trial starts"),
+                });
+            }
             let t: Trial = sqlx::query_as(
                 "INSERT INTO trials (session_id, number, kind, epoch, status)
                  SELECT $1, COALESCE((SELECT MAX(number) FROM trials WHERE session_id = $2), 0) + 1, $3,
