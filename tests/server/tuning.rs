@@ -151,8 +151,26 @@ fn advise_identifies_the_robot_after_its_first_trial_and_apply_is_a_change_undo_
     assert_eq!(status, 412);
     let (status, junk) = post(a, &apply, &json!({"a": 1}));
     assert_eq!(status, 422, "{junk}");
-    let (status, applied) = post(a, &apply, &json!({}));
-    assert_eq!(status, 200, "{applied}");
+    // Two at once (a double click, two tabs): applied once.
+    let both = std::thread::scope(|scope| {
+        let one = scope.spawn(|| post(a, &apply, &json!({})));
+        let two = scope.spawn(|| post(a, &apply, &json!({})));
+        [one.join().unwrap(), two.join().unwrap()]
+    });
+    let statuses: Vec<u16> = both.iter().map(|(s, _)| *s).collect();
+    assert!(
+        statuses.contains(&200) && statuses.contains(&409),
+        "{both:?}"
+    );
+    let (_, applied) = both.into_iter().find(|(s, _)| *s == 200).unwrap();
+    let (_, changes) = get(a, &format!("/api/v1/sessions/{id}/changes"));
+    let by_tuning = changes
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| !c["what"]["by"]["tuning"].is_null())
+        .count();
+    assert_eq!(by_tuning, 1, "{changes}");
     assert_eq!(
         applied["scenario"]["learning_rate_m_n"], recommended["learning_rate_m_n"],
         "{applied}"
