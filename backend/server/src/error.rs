@@ -380,11 +380,38 @@ pub fn body_rejection(e: BytesRejection) -> ApiError {
 /// 400 for JSON that is not well-formed, 422 naming the field otherwise.
 pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     // Well-formed at all? (NaN, Infinity and trailing garbage are not.)
-    if let Err(e) = serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
-        return Err(ApiError::new(
-            StatusCode::BAD_REQUEST,
-            "malformed_json",
-            e.to_string(),
+    // Each key once in each object?
+    let shape = match serde_json::from_slice::<Document>(bytes) {
+        Ok(shape) => shape,
+        Err(e) if e.is_data() => {
+            // A key twice in one object: which one was meant is not told.
+            let (field, message) = e.to_string().split_once(" at line ").map_or_else(
+                || (None, e.to_string()),
+                |(m, _)| (m.strip_prefix(DUPLICATE).map(str::to_owned), m.to_owned()),
+            );
+            let mut err = ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid", message);
+            err.field = field;
+            return Err(err);
+        }
+        // Not well-formed, or a number past f64 (which the field it is in
+        // is refused for below, naming it).
+        Err(e) => match serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+            Ok(_) => Document::Other,
+            Err(_) => {
+                return Err(ApiError::new(
+                    StatusCode::BAD_REQUEST,
+                    "malformed_json",
+                    e.to_string(),
+                ));
+            }
+        },
+    };
+    // Every body is an object of named fields (or `null` where there may
+    // be none): a list would fill a struct's fields by their order.
+    if shape == Document::List {
+        return Err(ApiError::invalid(
+            "body",
+            "a JSON object, its fields by name, not a list",
         ));
     }
     let de = &mut serde_json::Deserializer::from_slice(bytes);
@@ -394,6 +421,100 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
         let body = serde_json::from_slice(bytes).unwrap_or(serde_json::Value::Null);
         integral_retry(body, &e)
     })
+}
+
+/// What a well-formed JSON document is at its top: a list or anything
+/// else. Read, it refuses a key given twice in any object of it (the
+/// message [`DUPLICATE`] then the key's path).
+#[derive(Debug, PartialEq)]
+enum Document {
+    List,
+    Other,
+}
+
+/// How the refusal of a key given twice begins.
+const DUPLICATE: &str = "a field given twice: ";
+
+impl<'de> serde::Deserialize<'de> for Document {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(Walk {
+            path: String::new(),
+        })
+    }
+}
+
+/// Walks a value, `path` the dotted path to it.
+struct Walk {
+    path: String,
+}
+
+impl Walk {
+    fn at(&self, key: &str) -> Self {
+        Self {
+            path: if self.path.is_empty() {
+                key.to_owned()
+            } else {
+                format!("{}.{key}", self.path)
+            },
+        }
+    }
+}
+
+impl<'de> serde::de::DeserializeSeed<'de> for Walk {
+    type Value = Document;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Document, D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for Walk {
+    type Value = Document;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("any JSON value")
+    }
+
+    fn visit_bool<E>(self, _: bool) -> Result<Document, E> {
+        Ok(Document::Other)
+    }
+    fn visit_i64<E>(self, _: i64) -> Result<Document, E> {
+        Ok(Document::Other)
+    }
+    fn visit_u64<E>(self, _: u64) -> Result<Document, E> {
+        Ok(Document::Other)
+    }
+    fn visit_f64<E>(self, _: f64) -> Result<Document, E> {
+        Ok(Document::Other)
+    }
+    fn visit_str<E>(self, _: &str) -> Result<Document, E> {
+        Ok(Document::Other)
+    }
+    fn visit_unit<E>(self) -> Result<Document, E> {
+        Ok(Document::Other)
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Document, A::Error> {
+        let mut k = 0usize;
+        while seq.next_element_seed(self.at(&k.to_string()))?.is_some() {
+            k += 1;
+        }
+        Ok(Document::List)
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Document, A::Error> {
+        let mut seen = std::collections::HashSet::new();
+        while let Some(key) = map.next_key::<String>()? {
+            let inner = self.at(&key);
+            if !seen.insert(key) {
+                return Err(serde::de::Error::custom(format!(
+                    "{DUPLICATE}{}",
+                    inner.path
+                )));
+            }
+            map.next_value_seed(inner)?;
+        }
+        Ok(Document::Other)
+    }
 }
 
 /// JSON Schema's integers include `36172.0`: a body refused only for an

@@ -248,6 +248,64 @@ async fn every_error_of_the_api_has_the_json_shape() {
 }
 
 #[tokio::test]
+async fn a_body_is_an_object_of_fields_each_given_once() {
+    // A list would fill a struct's fields by their order; a key given
+    // twice leaves which one was meant untold: both refused, nothing stored.
+    let app = app("fields-once").await;
+    let (_, s) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    )
+    .await;
+    let id = s["id"].as_i64().unwrap();
+    let json_type = [("content-type", "application/json")];
+    for (method, path, body, field) in [
+        (
+            "PATCH",
+            format!("/api/v1/sessions/{id}"),
+            r#"["renamed", "archived", null, null, null]"#,
+            "body",
+        ),
+        (
+            "POST",
+            format!("/api/v1/sessions/{id}/trials"),
+            r#"["demonstration", false]"#,
+            "body",
+        ),
+        (
+            "POST",
+            format!("/api/v1/sessions/{id}/trials"),
+            r#"{"kind": "learning", "kind": "demonstration"}"#,
+            "kind",
+        ),
+        (
+            "PATCH",
+            format!("/api/v1/sessions/{id}"),
+            r#"{"overrides": {"impedance": {"mass_kg": 1, "mass_kg": 2}}}"#,
+            "overrides.impedance.mass_kg",
+        ),
+        ("POST", format!("/api/v1/sessions/{id}/undo"), "[]", "body"),
+    ] {
+        let (status, _, bytes) =
+            raw(&app, method, &path, &json_type, body.as_bytes().to_vec()).await;
+        let e: Value = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(
+            refusal(status, &e),
+            (422, Some(field)),
+            "{method} {path} {body}: {e}"
+        );
+    }
+    let (_, trials) = get(&app, &format!("/api/v1/sessions/{id}/trials")).await;
+    assert_eq!(trials, json!([]));
+    let (_, now) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    assert_eq!(
+        (&now["name"], &now["status"], &now["version"]),
+        (&s["name"], &s["status"], &s["version"])
+    );
+}
+
+#[tokio::test]
 async fn a_body_the_api_gets_is_json_on_every_route() {
     // A page of any origin may send text/plain or a form without asking
     // first: no route takes one, also those that read no body.
