@@ -5,6 +5,7 @@
 // field is named here; the paths are the page's, the rules the document's.
 
 import { kindFor, numberRule, steps } from "./schema";
+import { unsetMeaning } from "./unset";
 
 /** A form's inputs by name and the request field each sets. */
 export type Fields = Record<string, string>;
@@ -71,15 +72,22 @@ export function inputsFrom(root: unknown, fields: Fields): Record<string, string
     const value = valueAt(root, path);
     const parent = path.replace(/(\.[^.[\]]+|\[\d+\])$/, "");
     if (typeof value === "number") out[input] = String(value);
-    else if (value == null && numberRule(path)?.nullable && valueAt(root, parent) != null) out[input] = "off";
+    else if (value == null && numberRule(path)?.nullable && valueAt(root, parent) != null) out[input] = unset(path);
     else if (list) out[input] = "";
   }
   return out;
 }
 
-/** An input's value as its field takes it: a number, or `null` for `off` (or empty) where the field may be `null`. */
+/** How an input shows a field's `null`: `off`, or what it means where that is a number ([`unsetMeaning`]). */
+function unset(path: string): string {
+  const means = unsetMeaning(path);
+  return means === undefined ? "off" : String(means.value);
+}
+
+/** An input's value as its field takes it: a number, or `null` for `off` (or empty) where the field may be `null`; where `null` means a number, `off` is 0. */
 function valueOf(raw: string, path: string): number | null {
   const r = raw.trim();
+  if (r === "off" && unsetMeaning(path) !== undefined) return 0;
   return (r === "off" || r === "") && numberRule(path)?.nullable ? null : r === "" ? NaN : Number(r);
 }
 

@@ -4,6 +4,7 @@
 import type { JointTiming, Preset, Scenario, SessionIn, SessionPatch } from "./api";
 import { bodyOf, inputsFrom, type Fields, type Read } from "./document";
 import { numberRule, outOfRule } from "./schema";
+import { unsetMeaning } from "./unset";
 
 export type { Fields, Read } from "./document";
 
@@ -229,9 +230,9 @@ export function proposeName(preset: string, taken: Iterable<string>, now: Date):
   for (let k = 2; ; k++) if (!names.has(`${base} (${k})`)) return `${base} (${k})`;
 }
 
-/** A value of a changed field as read: numbers short, `off` for none, anything long summarised. */
-function changedValue(v: unknown): string {
-  if (v === null || v === undefined) return "off";
+/** A value of changed field `field` as read: numbers short, `off` for none (or what none means there), anything long summarised. */
+function changedValue(field: string, v: unknown): string {
+  if (v === null || v === undefined) return unsetMeaning(field)?.words ?? "off";
   if (typeof v === "number") return String(Number(v.toPrecision(4)));
   if (typeof v === "boolean" || typeof v === "string") return String(v);
   const text = JSON.stringify(v);
@@ -245,7 +246,7 @@ function changedValue(v: unknown): string {
  */
 export function describeFields(fields: { field: string; from: unknown; to: unknown }[] | undefined, changed: string[] = []): string {
   if (!fields || fields.length === 0) return `changed ${changed.join(", ") || "nothing"}`;
-  return fields.map((f) => `${fieldLabel(f.field)} ${changedValue(f.from)} → ${changedValue(f.to)}`).join(", ");
+  return fields.map((f) => `${fieldLabel(f.field)} ${changedValue(f.field, f.from)} → ${changedValue(f.field, f.to)}`).join(", ");
 }
 
 /**

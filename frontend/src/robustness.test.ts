@@ -2,7 +2,7 @@
 // checks, where a refusal naming them goes, and the bodies sent.
 
 import { describe, expect, it } from "vitest";
-import { checkInputs, fieldLabel, inputFor, newSessionBody, paramInputs, paramsPatch, plainMessage, presetInputs } from "./requests";
+import { checkInputs, describeFields, fieldLabel, inputFor, newSessionBody, paramInputs, paramsPatch, plainMessage, presetInputs } from "./requests";
 import { PARAMS_FORM, SESSION_FORM } from "./forms.test-support";
 
 /** The message of the one input `name` of the form `fields` given `raw`. */
@@ -74,18 +74,20 @@ describe("the new-session form", () => {
     expect(filled.in_trial_feedback).toBe("0");
     expect(filled.lead_s).toBe("0.02");
     const plain = presetInputs({ ...realistic, scenario: { ...realistic.scenario, robustness: { ...realistic.scenario.robustness, in_trial_feedback: null, learning_lead_s: null } } } as never, SESSION_FORM);
-    expect([plain.in_trial_feedback, plain.lead_s]).toEqual(["off", "off"]);
+    // Unset, the share is the paper's (all of it), shown as 1; the lead off.
+    expect([plain.in_trial_feedback, plain.lead_s]).toEqual(["1", "off"]);
   });
   it("sends nothing of them untouched: the preset's own stay", () => {
     expect(body({}).overrides).toBeUndefined();
   });
   it("sends only the one changed, off as null, 0 as 0", () => {
     expect(body({ in_trial_feedback: "0.5" }).overrides).toEqual({ robustness: { in_trial_feedback: 0.5 } });
-    expect(body({ in_trial_feedback: "off" }).overrides).toEqual({ robustness: { in_trial_feedback: null } });
+    // Its off is none of it, 0.
+    expect(body({ in_trial_feedback: "off" }).overrides).toEqual({ robustness: { in_trial_feedback: 0 } });
     expect(body({ lead_s: "0.05" }).overrides).toEqual({ robustness: { learning_lead_s: 0.05 } });
     expect(body({ lead_s: "off", deadband_n: "0.2" }).overrides).toEqual({ robustness: { force_deadband_n: 0.2, learning_lead_s: null } });
-    // From a preset whose share is off, 0 is a change, sent as 0.
-    const off = { ...filled, in_trial_feedback: "off" };
+    // From a preset whose share is unset (1), 0 is a change, sent as 0.
+    const off = { ...filled, in_trial_feedback: "1" };
     expect(newSessionBody((n) => ({ ...base, in_trial_feedback: "0" })[n] ?? "", SESSION_FORM, off).overrides).toEqual({ robustness: { in_trial_feedback: 0 } });
   });
 });
@@ -116,5 +118,12 @@ describe("the gain decay", () => {
     expect(inputFor("overrides.robustness.gain_decay_after_trials", PARAMS_FORM)).toBe("decay_after");
     expect(fieldLabel("overrides.robustness.gain_decay_after_trials")).toBe("gain decay after (trials)");
     expect(checkOne(PARAMS_FORM, "decay_after", "0")).toMatch(/gain decay after \(trials\) must be greater than 0/);
+  });
+});
+
+describe("the history", () => {
+  it("names what an unset share means: the paper's 1, not off", () => {
+    expect(describeFields([{ field: "robustness.in_trial_feedback", from: null, to: 0 }])).toBe("in-trial feedback (0–1) 1 (the paper's) → 0");
+    expect(describeFields([{ field: "robustness.learning_lead_s", from: 0.02, to: null }])).toMatch(/ 0\.02 → off$/);
   });
 });

@@ -7,6 +7,7 @@
 import uPlot from "uplot";
 import { api, type RealisedImpedance, type Tuning, type TuningReport } from "./api";
 import { $, say, showError, state } from "./state";
+import { unsetMeaning } from "./unset";
 
 let plot: uPlot | null = null;
 let shown: Tuning | null = null;
@@ -22,13 +23,8 @@ const NAMES: Record<string, string> = {
   "robustness.force_tare_s": "tare (s)",
 };
 
-/** What a field left unset means, where it is not "off". */
-const UNSET: Record<string, string> = {
-  "robustness.in_trial_feedback": "1 (the paper's)",
-};
-
 const value = (field: string, v: unknown): string =>
-  v === null || v === undefined ? (UNSET[field] ?? "off") : typeof v === "number" ? String(Number(v.toPrecision(4))) : String(v);
+  v === null || v === undefined ? (unsetMeaning(field)?.words ?? "off") : typeof v === "number" ? String(Number(v.toPrecision(4))) : String(v);
 
 /** The share the error falls by the fifth trial judged (or the last), in per cent. */
 function fall(errors: number[]): string {
