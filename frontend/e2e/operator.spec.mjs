@@ -206,6 +206,9 @@ test("accept; distinct ROS 2 file names; an export out of reach marked", async (
   // 10. Accept (its shortcut), then the ROS 2 files get distinct names.
   await page.evaluate(() => document.activeElement?.blur());
   await page.keyboard.press("a");
+  // The dialog says which trial's path it keeps, and how well it did.
+  const latest = (await get(`/sessions/${Number(await page.locator("#session-select").inputValue())}/trials`)).filter((t) => t.kind === "learning" && t.status === "completed").pop();
+  assert.match(await page.locator("#accept-from").textContent(), new RegExp(`^The path trial ${latest.number} learned: its mean \\|force error\\| [\\d.e-]+ N, (above|within) the accept threshold`));
   await page.locator("#accept-form").getByRole("button", { name: "Accept" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("accepted as version 1"));
   const ex = page.locator("#export-form");

@@ -924,8 +924,19 @@ export function initSessions(): void {
   const acceptDialog = $<HTMLDialogElement>("accept-dialog");
   const acceptForm = $<HTMLFormElement>("accept-form");
   $("accept").addEventListener("click", () => {
-    if (!state.session) return;
+    const s = state.session;
+    if (!s) return;
     (acceptForm.querySelector(".error") as HTMLElement).textContent = "";
+    // What is kept: the path the latest completed learning trial since the
+    // reset learned (the server's rule), with how well it did.
+    const from = [...state.trials].reverse().find((t) => t.epoch === s.epoch && t.kind === "learning" && t.status === "completed" && !t.discarded_at);
+    const said = $("accept-from");
+    const ef = from?.mean_abs_force_error_n;
+    const above = ef != null && ef > s.accept_threshold_n;
+    said.textContent = from
+      ? `The path trial ${from.number} learned${ef == null ? "" : `: its mean |force error| ${ef.toPrecision(3)} N, ${above ? "above" : "within"} the accept threshold ${s.accept_threshold_n} N`}.${above ? " It is kept as it is; to keep an earlier one, discard the later trials first." : ""}`
+      : "";
+    said.className = above ? "hint warn" : "hint";
     acceptDialog.showModal();
   });
   $("accept-cancel").addEventListener("click", () => acceptDialog.close());
