@@ -83,6 +83,14 @@ test("stop from another session's view", async ({ page }) => {
   // line no longer says it is stopping.
   await busy.waitFor({ state: "hidden", timeout: 3000 });
   await page.waitForFunction((n) => document.getElementById("status").textContent === `trial ${n} of another session stopped: the robot holds`, n, { timeout: 3000 });
+  // The robot's state is the robot's: it holds, on this session's page too.
+  await page.waitForFunction(() => document.getElementById("robot-state").textContent === "holding", null, { timeout: 3000 });
+  assert.match(await page.locator("#robot-state").getAttribute("title"), new RegExp(`^trial ${n} of “two obstacles” stopped by the operator`));
+  const robot = (await json(addr, "/robots")).body.find((r) => r.id === 1);
+  assert.deepEqual(
+    [robot.last_trial.session_id, robot.last_trial.trial, robot.last_trial.status, robot.last_trial.abort_reason],
+    [two, n, "aborted", "stopped by the operator"],
+  );
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
   // And the link to the busy session opens it, as a page Back returns from.
   await json(addr, `/sessions/${two}/trials`, "POST", {});

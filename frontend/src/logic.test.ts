@@ -348,6 +348,8 @@ describe("robot link", () => {
     expect(robotState(false, ended("robot fault: the arm stopped: libfranka: reflex"))).toMatchObject({ state: "fault", text: "fault" });
     expect(robotState(false, ended("link lost: no state from the arm for 100 ms")).state).toBe("fault");
     expect(robotState(false, ended(null, "interrupted")).state).toBe("fault");
+    // The robot's own latest trial, of another session: held there too, and which.
+    expect(robotState(false, { ...ended("stopped by the operator"), of: "two obstacles" })).toMatchObject({ state: "holding", why: expect.stringMatching(/^trial 3 of “two obstacles” stopped by the operator/) });
   });
 });
 

@@ -21,12 +21,14 @@ export function linkView(r: Pick<Robot, "link" | "driven_by">): LinkView {
  * operator stopped it, or silc's own limit did: the robot is fine) or fault
  * (the robot, its link or the server ended the trial). `text` is the chip's.
  */
-export function robotState(running: boolean, last: Pick<Trial, "number" | "status" | "abort_reason"> | undefined): { state: "idle" | "running" | "holding" | "fault"; text: string; why: string } {
+export function robotState(running: boolean, last: (Pick<Trial, "number" | "status" | "abort_reason"> & { of?: string }) | undefined): { state: "idle" | "running" | "holding" | "fault"; text: string; why: string } {
   if (running) return { state: "running", text: "running", why: "a trial runs" };
   const reason = last?.abort_reason ?? "";
-  if (last && last.status === "aborted" && /^stopped by /i.test(reason)) return { state: "holding", text: "holding", why: `trial ${last.number} ${reason}: the robot holds; the next trial starts from its start pose` };
-  if (last && last.status === "aborted" && /limit exceeded/i.test(reason)) return { state: "holding", text: "held at a limit", why: `trial ${last.number} stopped at silc's limit (${reason}); the robot holds, and the next trial may start` };
-  if (last && (last.status === "aborted" || last.status === "interrupted")) return { state: "fault", text: "fault", why: `trial ${last.number} ${last.status}: ${reason || "no reason given"}` };
+  // The trial, named with its session where it is another's.
+  const trial = last ? `trial ${last.number}${last.of === undefined ? "" : ` of “${last.of}”`}` : "";
+  if (last && last.status === "aborted" && /^stopped by /i.test(reason)) return { state: "holding", text: "holding", why: `${trial} ${reason}: the robot holds; the next trial starts from its start pose` };
+  if (last && last.status === "aborted" && /limit exceeded/i.test(reason)) return { state: "holding", text: "held at a limit", why: `${trial} stopped at silc's limit (${reason}); the robot holds, and the next trial may start` };
+  if (last && (last.status === "aborted" || last.status === "interrupted")) return { state: "fault", text: "fault", why: `${trial} ${last.status}: ${reason || "no reason given"}` };
   return { state: "idle", text: "idle", why: "ready for a trial" };
 }
 

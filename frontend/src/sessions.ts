@@ -2,7 +2,7 @@
 // stream), the robot's state, the trials with their figures and replay,
 // accept and reset, the export form; the empty state without a session.
 
-import { api, ApiError, knownVersion, toApiError, whenStale, type Accepted, type Change, type Robot, type Sample, type Samples, type Session } from "./api";
+import { api, ApiError, knownVersion, toApiError, whenStale, type Accepted, type Change, type Robot, type Sample, type Samples, type Session, type Trial } from "./api";
 import { ask } from "./ask";
 import { chartClear, chartReplay, chartSample, chartSampleCount, chartTrialStarted, showBars } from "./charts";
 import { loadLatestSweep } from "./lab";
@@ -111,9 +111,15 @@ export function renderRobot(): void {
     link.dataset.state = view.state;
     link.title = view.title;
   }
+  // The robot's own latest trial, whatever session it was of: a robot
+  // stopped from another session's page holds on this one's too.
+  const ended = r.last_trial;
   const counting = state.trials.filter((t) => t.epoch === state.session!.epoch && t.status !== "running");
+  const last = ended
+    ? { number: ended.trial, status: ended.status as Trial["status"], abort_reason: ended.abort_reason ?? null, of: ended.session_id === state.session.id ? undefined : ended.session_name }
+    : counting[counting.length - 1];
   const act = robotActivity(r, state.session.id);
-  const rs = robotState(state.running !== null || act.busy, counting[counting.length - 1]);
+  const rs = robotState(state.running !== null || act.busy, last);
   st.textContent = rs.text;
   st.dataset.state = rs.state;
   st.title = rs.why;
@@ -669,6 +675,8 @@ export function onLive(m: LiveMessage): void {
         renderRobot();
         renderControls();
         settleStop();
+        // Its trial ended: how (it may hold), as the robot's list says.
+        if (!m.running) pollRobot().catch(() => {});
       }
       break;
     case "lagged":

@@ -85,6 +85,7 @@ use crate::trials::*;
         crate::samples::SampleColumns,
         RobotOut,
         RobotTrialOut,
+        RobotEndedOut,
         RobotStopOut,
         RobotIn,
         RobotPatch,

@@ -62,7 +62,40 @@ pub struct RobotOut {
     /// (on this server, or in a fleet on the server that drives it); null
     /// when it runs none. Stop it with `POST /robots/{id}/stop`.
     pub running: Option<crate::activity::RobotTrialOut>,
+    /// The latest trial it ended, of whatever session: after a stop or a
+    /// limit the robot holds where that trial left it until the next
+    /// starts. Null before its first.
+    pub last_trial: Option<RobotEndedOut>,
     pub created_at: String,
+}
+
+/// The latest trial a robot ended.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct RobotEndedOut {
+    pub session_id: i64,
+    pub session_name: String,
+    /// The trial's number in its session.
+    pub trial: i64,
+    /// `completed`, `aborted` or `interrupted`.
+    #[schema(pattern = "^(completed|aborted|interrupted)$")]
+    pub status: String,
+    pub abort_reason: Option<String>,
+}
+
+/// The robots' trials as stored: those running, each one's latest ended.
+#[derive(Default)]
+struct Seen {
+    running: Vec<silc_storage::RunningTrial>,
+    ended: Vec<silc_storage::EndedTrial>,
+}
+
+impl Seen {
+    async fn read(state: &AppState) -> ApiResult<Self> {
+        Ok(Self {
+            running: state.storage.running_trials().await?,
+            ended: state.storage.ended_trials().await?,
+        })
+    }
 }
 
 /// How a robot was registered, stored with it (`robots.options`) so that
@@ -148,9 +181,20 @@ fn robot_out(
     state: &AppState,
     r: silc_storage::Robot,
     driven_by: Option<String>,
-    stored: &[silc_storage::RunningTrial],
+    seen: &Seen,
 ) -> RobotOut {
-    let running = crate::activity::running_on(state, r.id, driven_by.is_some(), stored);
+    let running = crate::activity::running_on(state, r.id, driven_by.is_some(), &seen.running);
+    let last_trial = seen
+        .ended
+        .iter()
+        .find(|t| t.robot_id == r.id)
+        .map(|t| RobotEndedOut {
+            session_id: t.session_id,
+            session_name: t.session_name.clone(),
+            trial: t.number,
+            status: t.status.clone(),
+            abort_reason: t.abort_reason.clone(),
+        });
     let busy = state
         .running
         .lock()
@@ -189,6 +233,7 @@ fn robot_out(
         placement,
         force_deadband_n,
         running,
+        last_trial,
         created_at: r.created_at,
         name: r.name,
     }
@@ -197,7 +242,7 @@ fn robot_out(
 #[utoipa::path(get, path = "/api/v1/robots", responses((status = 200, body = Vec<RobotOut>)))]
 pub async fn list_robots(State(state): AppRef) -> ApiResult<Json<Vec<RobotOut>>> {
     let rows = state.storage.robots().await?;
-    let stored = state.storage.running_trials().await?;
+    let seen = Seen::read(&state).await?;
     let mut out = Vec::with_capacity(rows.len());
     for r in rows {
         let elsewhere = if state.drives(r.id) {
@@ -209,7 +254,7 @@ pub async fn list_robots(State(state): AppRef) -> ApiResult<Json<Vec<RobotOut>>>
                 .await?
                 .map(|(holder, _)| holder)
         };
-        out.push(robot_out(&state, r, elsewhere, &stored));
+        out.push(robot_out(&state, r, elsewhere, &seen));
     }
     Ok(Json(out))
 }
@@ -262,7 +307,7 @@ pub async fn create_robot(
     Ok((
         StatusCode::CREATED,
         at,
-        Json(robot_out(&state, row, None, &[])),
+        Json(robot_out(&state, row, None, &Seen::default())),
     ))
 }
 
@@ -469,8 +514,7 @@ pub async fn get_robot(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<J
             .await?
             .map(|(holder, _)| holder)
     };
-    let stored = state.storage.running_trials().await?;
-    Ok(Json(robot_out(&state, row, elsewhere, &stored)))
+    Ok(Json(robot_out(&state, row, elsewhere, &Seen::read(&state).await?)))
 }
 
 #[utoipa::path(patch, path = "/api/v1/robots/{id}", params(("id" = i64, Path)), request_body = RobotPatch,
@@ -528,8 +572,7 @@ pub async fn update_robot(
         slot.handle.apply(&next).map_err(ApiError::from)?;
     }
     tracing::info!(robot = row.name, %next, "driven otherwise from its next trial");
-    let stored = state.storage.running_trials().await?;
-    Ok(Json(robot_out(&state, row, None, &stored)))
+    Ok(Json(robot_out(&state, row, None, &Seen::read(&state).await?)))
 }
 
 /// The routes of this resource, under `/api/v1`.

@@ -91,7 +91,7 @@ pub use copy::CopyReport;
 pub use leases::Lease;
 pub use library::{AuditEntry, LibraryEntry, Search};
 pub use rows::{
-    AcceptedPath, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone, SweepRow,
+    AcceptedPath, EndedTrial, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone, SweepRow,
     Trial, TrialEnd, pace_index,
 };
 pub use stops::StopRequest;

@@ -2,7 +2,7 @@
 
 use sqlx::types::Json;
 
-use crate::rows::{Robot, RunningTrial};
+use crate::rows::{EndedTrial, Robot, RunningTrial};
 use crate::{Result, Storage, not_found};
 
 impl Storage {
@@ -50,6 +50,26 @@ impl Storage {
                 "SELECT s.robot_id, s.id AS session_id, s.name AS session_name, t.number
                  FROM trials t JOIN sessions s ON s.id = t.session_id
                  WHERE t.status = 'running' ORDER BY t.id DESC",
+            )
+            .fetch_all(pool)
+            .await?)
+        })
+    }
+
+    /// The latest trial each robot ended (of any session): whether it
+    /// holds after a stop or a limit, whatever session a page shows.
+    ///
+    /// # Errors
+    /// A database error.
+    pub async fn ended_trials(&self) -> Result<Vec<EndedTrial>> {
+        crate::on!(self, pool => {
+            // A robot runs one trial at a time: its latest started of those
+            // ended is its latest ended.
+            Ok(sqlx::query_as(
+                "SELECT s.robot_id, s.id AS session_id, s.name AS session_name, t.number, t.status, t.abort_reason
+                 FROM trials t JOIN sessions s ON s.id = t.session_id
+                 WHERE t.id IN (SELECT MAX(t2.id) FROM trials t2 JOIN sessions s2 ON s2.id = t2.session_id
+                                WHERE t2.status <> 'running' GROUP BY s2.robot_id)",
             )
             .fetch_all(pool)
             .await?)

@@ -115,6 +115,18 @@ pub struct RunningTrial {
     pub number: i64,
 }
 
+/// The latest trial a robot ended, whatever its session.
+#[derive(Debug, Clone, PartialEq, FromRow)]
+pub struct EndedTrial {
+    pub robot_id: i64,
+    pub session_id: i64,
+    pub session_name: String,
+    pub number: i64,
+    /// `completed`, `aborted` or `interrupted`.
+    pub status: String,
+    pub abort_reason: Option<String>,
+}
+
 /// How a trial ended, with its figures.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialEnd<'a> {
