@@ -165,6 +165,9 @@ test("an archived session is kept as it is until it is made active again", async
   assert.ok(await page.locator("#reset").isDisabled(), "Reset is offered on an archived session");
   assert.match(await page.locator("#start-hint").textContent(), /archived: kept as it is/);
   await page.screenshot({ path: join(shots, "archived-session.png") });
+  // What would change it is refused in the page's words, not the API's.
+  await page.getByRole("button", { name: "Tune from the latest trial" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent === "the session is archived (kept as it is): Make active again to change it", null, { timeout: 3000 });
   await again.click();
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
   assert.equal((await json(addr, `/sessions/${one}`)).body.status, "active");

@@ -77,6 +77,8 @@ test("Apply changes the parameters, in the history; Undo takes them back", async
   await page.waitForFunction((v) => Number(document.querySelector('[data-field="scenario.learning_rate_m_n"]').value) === v, recommended);
   assert.ok(await page.locator("#tuning-apply").isHidden(), "applied once");
   assert.match(await page.locator("#tuning-summary").textContent(), /Applied by the operator/);
+  // The table says what was and what is now, no longer a recommendation.
+  assert.deepEqual(await page.locator("#tuning-changes thead th").allTextContents(), ["parameter", "before", "applied"]);
   await page.getByRole("button", { name: "↶ Undo change" }).click();
   await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("undone:"));
   assert.equal((await api("GET", `/sessions/${id}`)).body.scenario.learning_rate_m_n, 0.2);

@@ -69,6 +69,8 @@ export function showError(e: unknown): void {
 
 /** An error as the operator reads it. */
 export function errorText(e: unknown): string {
+  // The server says how over HTTP; the page has its button.
+  if (e instanceof ApiError && e.code === "archived") return "the session is archived (kept as it is): Make active again to change it";
   return e instanceof ApiError ? plainMessage(e.message, e.field) : String(e);
 }
 

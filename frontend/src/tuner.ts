@@ -133,6 +133,10 @@ function showTuning(t: Tuning | null): void {
     row.insertCell().textContent = value(c.field, c.to);
   }
   table.hidden = r.changes.length === 0;
+  // Applied, the columns are what was and what is now.
+  const [, was, to] = table.tHead!.rows[0].cells;
+  was.textContent = t.applied_by ? "before" : "now";
+  to.textContent = t.applied_by ? "applied" : "recommended";
   apply.hidden = !rec || r.changes.length === 0 || !!t.applied_by;
 }
 
