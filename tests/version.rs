@@ -237,6 +237,23 @@ fn an_archive_and_a_start_at_once_are_one_or_the_other() {
     );
     let id = s["id"].as_i64().unwrap();
     let path = format!("/api/v1/sessions/{id}");
+    // Two starts at once: one runs, the other is told this session's runs.
+    let out = at_once(2, |_| post(a, &format!("{path}/trials"), &json!({})));
+    let mut statuses: Vec<u16> = out.iter().map(|(s, _)| *s).collect();
+    statuses.sort_unstable();
+    assert_eq!(statuses, [202, 409], "{out:?}");
+    let (started, refused) = if out[0].0 == 202 {
+        (&out[0].1, &out[1].1)
+    } else {
+        (&out[1].1, &out[0].1)
+    };
+    assert_eq!(refused["error"]["code"], "trial_running", "{refused}");
+    let n = started["number"].as_i64().unwrap();
+    assert_eq!(
+        post(a, &format!("{path}/trials/{n}/stop"), &json!({})).0,
+        202
+    );
+    wait_trial(a, id, n);
     for round in 0..6 {
         let out = at_once(2, |k| {
             if k == 0 {

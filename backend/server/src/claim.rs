@@ -19,14 +19,25 @@ impl RobotClaim {
     /// Claims `robot_id` for a trial of `session_id`.
     ///
     /// # Errors
-    /// 409 when a trial is already running on the robot.
+    /// 409 when a trial is already running on the robot: `trial_running`
+    /// where it is of the same session, `robot_busy` where of another.
     pub fn take(state: &Arc<AppState>, robot_id: i64, running: Running) -> Result<Self, ApiError> {
         let mut all = state.running.lock().expect("running lock");
-        if all.contains_key(&robot_id) {
-            return Err(ApiError::conflict(
-                "robot_busy",
-                "a trial is already running on this robot",
-            ));
+        if let Some(other) = all.get(&robot_id) {
+            return Err(if other.session_id == running.session_id {
+                ApiError::conflict(
+                    "trial_running",
+                    "a trial of this session is running: stop it, or wait for its end",
+                )
+            } else {
+                ApiError::conflict(
+                    "robot_busy",
+                    format!(
+                        "the robot runs a trial of session {}: stop it, or wait for its end",
+                        other.session_id
+                    ),
+                )
+            });
         }
         all.insert(robot_id, running);
         Ok(Self {

@@ -514,7 +514,12 @@ pub async fn get_robot(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<J
             .await?
             .map(|(holder, _)| holder)
     };
-    Ok(Json(robot_out(&state, row, elsewhere, &Seen::read(&state).await?)))
+    Ok(Json(robot_out(
+        &state,
+        row,
+        elsewhere,
+        &Seen::read(&state).await?,
+    )))
 }
 
 #[utoipa::path(patch, path = "/api/v1/robots/{id}", params(("id" = i64, Path)), request_body = RobotPatch,
@@ -572,7 +577,12 @@ pub async fn update_robot(
         slot.handle.apply(&next).map_err(ApiError::from)?;
     }
     tracing::info!(robot = row.name, %next, "driven otherwise from its next trial");
-    Ok(Json(robot_out(&state, row, None, &Seen::read(&state).await?)))
+    Ok(Json(robot_out(
+        &state,
+        row,
+        None,
+        &Seen::read(&state).await?,
+    )))
 }
 
 /// The routes of this resource, under `/api/v1`.

@@ -91,8 +91,8 @@ pub use copy::CopyReport;
 pub use leases::Lease;
 pub use library::{AuditEntry, LibraryEntry, Search};
 pub use rows::{
-    AcceptedPath, EndedTrial, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone, SweepRow,
-    Trial, TrialEnd, pace_index,
+    AcceptedPath, EndedTrial, Event, NewSession, Obstacle, Robot, RunningTrial, Session, SweepDone,
+    SweepRow, Trial, TrialEnd, pace_index,
 };
 pub use stops::StopRequest;
 pub use tunings::{TUNING_LAPSE, TuningRow};
