@@ -473,19 +473,25 @@ pub async fn start_tuning(
     let session = state.storage.session(id).await?;
     crate::version::refuse_archived(&session, "to tune it")?;
     let trials = state.storage.trials(id).await?;
+    let told = |t: &silc_storage::Trial| {
+        t.status == TrialState::Completed && t.samples > 0 && t.kind.commanded()
+    };
+    let earlier = trials.iter().any(|t| told(t) && t.epoch != session.epoch);
     let Some(trial) = trials
         .into_iter()
-        .filter(|t| {
-            t.status == TrialState::Completed
-                && t.samples > 0
-                && t.epoch == session.epoch
-                && t.kind.commanded()
-        })
+        .filter(|t| told(t) && t.epoch == session.epoch)
         .max_by_key(|t| t.number)
     else {
+        let since = if earlier {
+            " since the initial path last changed (a reset, or a demonstration made the initial path)"
+        } else {
+            ""
+        };
         return Err(ApiError::conflict(
             "no_trial",
-            "the tuner identifies the robot from a completed learning or identification trial (a demonstration moves it by hand): run one first",
+            format!(
+                "the tuner identifies the robot from a completed learning or identification trial (a demonstration moves it by hand), and there is none{since}: run one first"
+            ),
         ));
     };
     // The robot is identified with the parameters its trial ran with,
