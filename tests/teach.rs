@@ -463,28 +463,7 @@ fn auto_tuning_models_a_robot_that_realises_another_stiffness() {
         z["stiffness_n_m"] = (2.0 * z["stiffness_n_m"].as_f64().unwrap()).into();
         robot["robot_impedance"] = z;
     });
-    let (server, addr, log) = bridge_server_logged(&[
-        "--scenario",
-        "teach-one-obstacle",
-        "--iterations",
-        "5",
-        "--seed",
-        "3",
-        "--tuning",
-        "auto",
-    ]);
-    robot_sim(
-        &addr,
-        [
-            "--lockstep",
-            "--seed",
-            "3",
-            "--config",
-            file.to_str().unwrap(),
-        ],
-    );
-    let v = finish(server);
-    let err = log.join().unwrap();
+    let (v, err) = slow_robot_run("teach-one-obstacle", &file, 5, &["--tuning", "auto"]);
     assert!(
         err.contains("2.00× the session's")
             && err.contains("modelled with it, and with the session's"),
@@ -611,7 +590,8 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     let (dir, file) = preset_file("silc-teach-unknown", "teach-one-obstacle", |robot| {
         slow_robot(robot);
     });
-    let run = |tuning: &str| slow_robot_run("teach-one-obstacle", &file, tuning).0;
+    let run =
+        |tuning: &str| slow_robot_run("teach-one-obstacle", &file, 5, &["--tuning", tuning]).0;
     let off = run("off");
     let first = &off["iterations"][0];
     assert_eq!(first["status"], "aborted", "{off}");
@@ -631,20 +611,26 @@ fn auto_tuning_learns_on_a_robot_the_preset_rings_on() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Five trials of `preset` (seed 3), tuning `tuning`, over the bridge to
-/// `silc robot-sim` running the robot of `file`: the run's JSON and the
-/// server's log.
-fn slow_robot_run(preset: &str, file: &std::path::Path, tuning: &str) -> (Value, String) {
-    let (server, addr, log) = bridge_server_logged(&[
+/// `iterations` trials of `preset` (seed 3), `silc teach`'s `args` beside,
+/// over the bridge to `silc robot-sim` running the robot of `file`: the
+/// run's JSON and the server's log.
+fn slow_robot_run(
+    preset: &str,
+    file: &std::path::Path,
+    iterations: u32,
+    args: &[&str],
+) -> (Value, String) {
+    let iterations = iterations.to_string();
+    let mut all = vec![
         "--scenario",
         preset,
         "--iterations",
-        "5",
+        &iterations,
         "--seed",
         "3",
-        "--tuning",
-        tuning,
-    ]);
+    ];
+    all.extend_from_slice(args);
+    let (server, addr, log) = bridge_server_logged(&all);
     let config = file.to_str().unwrap();
     robot_sim(&addr, ["--lockstep", "--seed", "3", "--config", config]);
     (finish(server), log.join().unwrap())
@@ -658,7 +644,7 @@ fn slow_robot_run(preset: &str, file: &std::path::Path, tuning: &str) -> (Value,
 #[test]
 fn auto_tuning_holds_a_force_on_a_robot_slower_than_every_preset() {
     let (dir, file) = preset_file("silc-teach-surface", "surface-realistic", slow_robot);
-    let (v, log) = slow_robot_run("surface-realistic", &file, "auto");
+    let (v, log) = slow_robot_run("surface-realistic", &file, 5, &["--tuning", "auto"]);
     let trials = v["iterations"].as_array().unwrap();
     assert_eq!(trials.len(), 5, "{v}");
     assert!(trials.iter().all(|t| t["status"] == "completed"), "{v}");
@@ -685,29 +671,12 @@ fn auto_tuning_holds_a_force_on_a_robot_slower_than_every_preset() {
 #[test]
 fn an_identification_trial_tells_the_tuner_the_robot_before_trial_1() {
     let (dir, file) = preset_file("silc-teach-identify", "teach-one-obstacle", slow_robot);
-    let (server, addr, log) = bridge_server_logged(&[
-        "--scenario",
+    let (v, err) = slow_robot_run(
         "teach-one-obstacle",
-        "--iterations",
-        "3",
-        "--seed",
-        "3",
-        "--tuning",
-        "auto",
-        "--identify",
-    ]);
-    robot_sim(
-        &addr,
-        [
-            "--lockstep",
-            "--seed",
-            "3",
-            "--config",
-            file.to_str().unwrap(),
-        ],
+        &file,
+        3,
+        &["--tuning", "auto", "--identify"],
     );
-    let v = finish(server);
-    let err = log.join().unwrap();
     assert!(
         err.contains("identification: before trial 1, the reference moves")
             && err.contains("the impedance's damping 55 N·s/m"),

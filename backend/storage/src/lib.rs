@@ -76,6 +76,8 @@ mod undo;
 mod users;
 
 #[cfg(test)]
+mod edit_tests;
+#[cfg(test)]
 mod fleet_tests;
 #[cfg(test)]
 mod tests;
