@@ -382,8 +382,11 @@ async fn check(gate: &Gate, mut req: Request, next: Next) -> Response {
     let api = req.uri().path().starts_with("/api/");
     // A body the API gets is JSON, on every route (those that take none
     // too): the bodies a page of any origin may send without asking first
-    // (text/plain, forms) are refused before any route sees them.
-    if api && changes && has_body(req.headers()) && !json_content(req.headers()) {
+    // (text/plain, forms) are refused before any route sees them. But a
+    // stop, which reads none: it is taken whatever comes with it (its
+    // origin checked above).
+    let stop = api && req.uri().path().ends_with("/stop");
+    if api && changes && !stop && has_body(req.headers()) && !json_content(req.headers()) {
         return ApiError::new(
             StatusCode::UNSUPPORTED_MEDIA_TYPE,
             "unsupported_media_type",

@@ -341,6 +341,24 @@ async fn a_body_the_api_gets_is_json_on_every_route() {
     // Nothing started; without a body the same routes answer as they do.
     let (_, trials) = get(&app, &format!("/api/v1/sessions/{id}/trials")).await;
     assert_eq!(trials, json!([]));
+    // But a stop is taken whatever comes with it (it reads no body): here
+    // the robot runs nothing, and says so.
+    for ct in ["text/plain", "application/x-www-form-urlencoded"] {
+        let (status, _, bytes) = raw(
+            &app,
+            "POST",
+            "/api/v1/robots/1/stop",
+            &[("content-type", ct)],
+            b"stop".to_vec(),
+        )
+        .await;
+        let e: Value = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(
+            (status, e["error"]["code"].as_str()),
+            (StatusCode::CONFLICT, Some("not_running")),
+            "{ct}: {e}"
+        );
+    }
     let (status, _, _) = raw(
         &app,
         "POST",
