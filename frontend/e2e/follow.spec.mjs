@@ -173,6 +173,12 @@ test("an archived session is kept as it is until it is made active again", async
   assert.equal((await json(addr, `/sessions/${one}`)).body.status, "active");
   assert.ok(await again.isHidden(), "Make active again stays on an active session");
   assert.equal(await statusText(page), "the session is active again");
+  // Archived from elsewhere while shown: said as such, the list too.
+  assert.equal((await json(addr, `/sessions/${one}`, "PATCH", { status: "archived" })).status, 200);
+  await page.waitForFunction(() => document.getElementById("status").textContent === "the session was archived elsewhere: it is kept as it is", null, { timeout: 3000 });
+  await page.waitForFunction(() => / \(archived\)$/.test(document.getElementById("session-select").selectedOptions[0]?.textContent ?? ""), null, { timeout: 3000 });
+  assert.equal((await json(addr, `/sessions/${one}`, "PATCH", { status: "active" })).status, 200);
+  await page.waitForFunction(() => document.getElementById("status").textContent === "the session was made active again elsewhere", null, { timeout: 3000 });
 });
 
 test("two tabs, one truth", async ({ page }) => {

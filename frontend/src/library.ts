@@ -169,8 +169,17 @@ export function describeEvent(e: Pick<AuditEntry, "kind" | "detail">): string {
       return `discarded trial ${n ?? "?"}`;
     case "stop_requested":
       return `stopped trial ${n ?? "?"} from ${d.station ?? "another cell"}`;
-    case "parameters":
-      return "changed the parameters";
+    case "parameters": {
+      // A rename or an archive is stored as a change of the session too:
+      // said as what it was, the parameters only where they changed.
+      const changed = Array.isArray(d.changed) ? (d.changed as string[]) : [];
+      const before = (d.before ?? {}) as Record<string, unknown>;
+      const words: string[] = [];
+      if (changed.includes("status")) words.push(before.status === "active" ? "archived the session" : "made the session active again");
+      if (changed.includes("name")) words.push(`renamed it (was “${String(before.name ?? "?")}”)`);
+      if (changed.length === 0 || changed.some((c) => c !== "status" && c !== "name")) words.push("changed the parameters");
+      return words.join("; ");
+    }
     case "obstacle":
       return "changed the obstacles";
     case "created":

@@ -429,5 +429,12 @@ describe("library and audit", () => {
     expect(describeEvent({ kind: "stop_requested", detail: { trial: 3, station: "cell-b", by: "ana" } })).toBe("stopped trial 3 from cell-b");
     expect(describeEvent({ kind: "trial_ended", detail: { trial: 1, status: "aborted" } })).toBe("trial 1 ended (aborted)");
     expect(describeEvent({ kind: "something_new", detail: null })).toBe("something new");
+    // A rename or an archive is said as what it was, not as parameters.
+    const change = (changed: string[], status = "active") => describeEvent({ kind: "parameters", detail: { changed, before: { status, name: "old" } } });
+    expect(change(["status"])).toBe("archived the session");
+    expect(change(["status"], "archived")).toBe("made the session active again");
+    expect(change(["name"])).toBe("renamed it (was “old”)");
+    expect(change(["status", "scenario"], "archived")).toBe("made the session active again; changed the parameters");
+    expect(change(["scenario"])).toBe("changed the parameters");
   });
 });

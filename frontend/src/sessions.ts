@@ -661,8 +661,16 @@ export function onLive(m: LiveMessage): void {
       // The session changed (this tab, another, another station): shown as it is now.
       if (state.session && (knownVersion(state.session.id) ?? 0) < m.event) {
         const id = state.session.id;
+        const was = state.session.status;
         loadSession(id)
-          .then(() => say(`the session changed elsewhere (${m.kind}): shown as it is now`))
+          .then(() => {
+            const now = state.session?.status;
+            // An archive (or its end) is said as what it is; the list too.
+            if (now !== was) renderSessionList().catch(() => {});
+            say(now !== was
+              ? now === "archived" ? "the session was archived elsewhere: it is kept as it is" : "the session was made active again elsewhere"
+              : `the session changed elsewhere (${m.kind}): shown as it is now`);
+          })
           .catch(showError);
       }
       break;
