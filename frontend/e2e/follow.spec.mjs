@@ -237,6 +237,10 @@ test("a demonstration is drawn as it is recorded", async ({ page }) => {
       assert.ok(!inside, `through obstacle ${o.id} at s = ${d.s_m[i]}`);
     }
   }
+  // Used as the initial path: said so, not as a change made elsewhere.
+  await page.getByRole("button", { name: "Demonstrate (follow me)" }).click();
+  await page.locator("dialog.ask").getByRole("button", { name: "Demonstrate and use it" }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent === "the demonstrated path is the session's initial path now: learning starts again from it", null, { timeout: 20000 });
 });
 
 test("a reload mid-trial shows every sample from the start", async ({ page }) => {

@@ -636,9 +636,13 @@ export function onLive(m: LiveMessage): void {
       state.redraw = true;
       if (state.session) {
         const id = state.session.id;
+        const epoch = state.session.epoch;
         // A demonstration's or an identification's path (no learned
         // profile of its own to draw) stays drawn as it was recorded.
-        const shown = loadSession(id);
+        const shown = loadSession(id).then(() => {
+          // A demonstration kept as the initial path began a new epoch.
+          if (t.kind === "demonstration" && state.session?.id === id && state.session.epoch !== epoch) say(DEMONSTRATION_KEPT);
+        });
         if (t.kind !== "learning" && t.samples > 0) shown.then(() => replayTrial(t.number, true)).catch(showError);
         else shown.catch(showError);
       }
@@ -669,7 +673,9 @@ export function onLive(m: LiveMessage): void {
             if (now !== was) renderSessionList().catch(() => {});
             say(now !== was
               ? now === "archived" ? "the session was archived elsewhere: it is kept as it is" : "the session was made active again elsewhere"
-              : `the session changed elsewhere (${m.kind}): shown as it is now`);
+              : m.kind === "demonstration"
+                ? DEMONSTRATION_KEPT
+                : `the session changed elsewhere (${m.kind}): shown as it is now`);
           })
           .catch(showError);
       }
@@ -707,6 +713,9 @@ function trialName(n: number): string {
   const kind = (n === state.running ? runningKind : null) ?? state.trials.find((t) => t.number === n)?.kind;
   return kind === "identification" || kind === "demonstration" ? `${kind} ${n}` : `trial ${n}`;
 }
+
+/** What the page says once a demonstration became the initial path. */
+const DEMONSTRATION_KEPT = "the demonstrated path is the session's initial path now: learning starts again from it";
 
 /** The kind of the trial running now, as the live stream's start said. */
 let runningKind: string | null = null;
