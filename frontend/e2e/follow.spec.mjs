@@ -165,9 +165,12 @@ test("an archived session is kept as it is until it is made active again", async
   assert.ok(await page.locator("#reset").isDisabled(), "Reset is offered on an archived session");
   assert.match(await page.locator("#start-hint").textContent(), /archived: kept as it is/);
   await page.screenshot({ path: join(shots, "archived-session.png") });
-  // What would change it is refused in the page's words, not the API's.
-  await page.getByRole("button", { name: "Tune from the latest trial" }).click();
-  await page.waitForFunction(() => document.getElementById("status").textContent === "the session is archived (kept as it is): Make active again to change it", null, { timeout: 3000 });
+  // What would change it is not offered; refused, in the page's words.
+  for (const sel of ['[data-tool="rectangle"]', '[data-tool="circle"]', "#add-obstacle", "#tuning-run"]) assert.ok(await page.locator(`.layout ${sel}`).first().isDisabled(), `${sel} offered on an archived session`);
+  await page.locator('#params-form [data-field="scenario.learning_rate_m_n"]').fill("0.05");
+  assert.ok(await page.locator("#params-apply").isDisabled(), "Apply changes offered on an archived session");
+  const refused = await page.evaluate(async (id) => (await fetch(`/api/v1/sessions/${id}/tuning`, { method: "POST" })).status, one);
+  assert.equal(refused, 409);
   await again.click();
   await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 3000 });
   assert.equal((await json(addr, `/sessions/${one}`)).body.status, "active");

@@ -300,6 +300,8 @@ function renderControls(): void {
   const learned = state.trials.some((t) => t.epoch === s.epoch && t.kind === "learning" && t.status === "completed" && !t.discarded_at);
   const archived = s.status !== "active";
   $("archived-row").hidden = !archived;
+  // Kept as it is: no obstacle drawn, no tuning asked for.
+  for (const b of document.querySelectorAll<HTMLButtonElement>('[data-tool="rectangle"], [data-tool="circle"], #add-obstacle, #tuning-run')) b.disabled = archived;
   $<HTMLButtonElement>("accept").disabled = state.running !== null || !learned || archived;
   $("accept").title = archived ? "The session is archived: make it active again first" : !learned ? "Nothing learned to accept yet: run a learning trial first" : state.running !== null ? "Between trials only" : "Keep the learned path as a version to export (A)";
   $("start").title = blocked || silent || "Start a learning trial (S)";
