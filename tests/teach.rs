@@ -678,8 +678,8 @@ fn an_identification_trial_tells_the_tuner_the_robot_before_trial_1() {
         &["--tuning", "auto", "--identify"],
     );
     assert!(
-        err.contains("identification: before trial 1, the reference moves")
-            && err.contains("the impedance's damping 55 N·s/m"),
+        err.contains("identification: before trial 1: the reference moves")
+            && err.contains("The impedance's damping 55 N·s/m"),
         "{err}"
     );
     let late: f64 = err

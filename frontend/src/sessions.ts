@@ -738,7 +738,7 @@ async function start(kind: "learning" | "demonstration" | "identification"): Pro
       // A robot with no world here: its environment is modelled from two trials.
       const withTrials = state.trials.filter((t) => t.status !== "running" && t.samples > 0).length;
       const later = state.robot && !state.robot.simulated && withTrials < 1 ? " once the next trial has run too (the robot is not simulated: its environment is modelled from two trials)" : "";
-      const go = await ask("Identify the robot", `An identification trial: the robot goes along the path at the next trial's pace, from where that trial starts, while ${m.description}. Nothing is learned; ${tuningMode() === "off" ? "tuning is off: Tune from the latest trial then identifies the robot from it" : `the tuner identifies the robot's delay, lag and sensor from it and recommends parameters${later}`}. The session's limits stay in force.`, [
+      const go = await ask("Identify the robot", `An identification trial: the robot goes along the path at the next trial's pace, from where that trial starts. Meanwhile ${m.description}. Nothing is learned; ${tuningMode() === "off" ? "tuning is off: Tune from the latest trial then identifies the robot from it" : `the tuner identifies the robot's delay, lag and sensor from it and recommends parameters${later}`}. The session's limits stay in force.`, [
         { label: "Identify", value: true, primary: true },
       ]);
       if (!go) return; // cancelled: nothing starts

@@ -467,7 +467,7 @@ fn identification_trial(
         silc_robot::Robot::info(&lent).rate_hz,
     )?;
     eprintln!(
-        "identification: before trial 1, {motion}, the impedance's damping {:.0} N·s/m; nothing is learned",
+        "identification: before trial 1: {motion}. The impedance's damping {:.0} N·s/m; nothing is learned",
         ran.impedance.damping_n_s_m
     );
     identifying.controller = Box::new(motion.controller(start));

@@ -257,7 +257,7 @@ impl std::fmt::Display for IdentificationMotion {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "the reference moves {:.1} mm along the first normal and back (a step held for 1 s), then a chirp of {:.1} mm from {MOTION_CHIRP_FROM_HZ} to {:.1} Hz, over the first {:.1} s of the trial (the reference then holds its start to the path's end), at most {:.0} mm/s; ended early, the reference back at its start, where the robot moves along the normal faster than {MOTION_RINGING} times that (it rings against something)",
+            "the reference moves {:.1} mm along the first normal and back (a step held for 1 s), then a chirp of {:.1} mm from {MOTION_CHIRP_FROM_HZ} to {:.1} Hz: over the first {:.1} s of the trial, at most {:.0} mm/s. Then it holds its start to the path's end. Should the robot move along the normal faster than {MOTION_RINGING} times that (ringing against something), the motion stops there, the reference back at its start",
             1e3 * self.amplitude_m,
             1e3 * self.amplitude_m,
             self.chirp_to_hz,

@@ -66,7 +66,7 @@ pub async fn get_identification(
         String::new()
     } else {
         format!(
-            ", under the session's impedance with its damping raised from {:.0} to {:.0} N·s/m (damped critically at the trial's pace, so that the robot does not swing)",
+            ". It runs under the session's impedance with its damping raised from {:.0} to {:.0} N·s/m (damped critically at the trial's pace, so that the robot does not swing)",
             session.config.impedance.damping_n_s_m, impedance.damping_n_s_m
         )
     };
