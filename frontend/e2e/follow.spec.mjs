@@ -259,7 +259,10 @@ test("a reload mid-trial shows every sample from the start", async ({ page }) =>
   await page.screenshot({ path: join(shots, "reload-mid-trial.png") });
   const trials = (await json(addr, `/sessions/${one}/trials`)).body;
   const n = trials.find((t) => t.status === "running").number;
-  assert.match(await page.locator("#history").textContent(), /samples so far/);
+  // Its row counts the samples as they come.
+  const counted = async () => Number((await page.locator("#history [data-live-count]").textContent()).match(/(\d+) samples so far/)[1]);
+  const before = await counted();
+  await page.waitForFunction((b) => Number(document.querySelector("#history [data-live-count]")?.textContent.match(/(\d+) samples so far/)?.[1] ?? 0) > b, before, { timeout: 5000 });
   const t = await waitTrial(addr, one, n);
   await page.waitForFunction(() => document.getElementById("status").textContent.includes("done"), null, { timeout: 5000 });
   const charted = await page.evaluate(() => Number(document.body.dataset.chartSamples));

@@ -436,12 +436,20 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
       t.true_mean_abs_force_error_n != null && t.measured_mean_abs_force_error_n != null && Math.abs(t.true_mean_abs_force_error_n - t.measured_mean_abs_force_error_n) > 5e-4 ? `true ${formatForce(t.true_mean_abs_force_error_n)} N (simulation only)` : "",
       t.rms_path_error_m != null ? `path rms ${(t.rms_path_error_m * 1000).toFixed(1)} mm` : "",
       t.speed_m_s != null ? `${t.speed_m_s.toFixed(3)} m/s` : "",
-      // A running trial's count is known once it ends: what came so far.
-      t.status === "running" ? `${chartSampleCount()} samples so far` : `${t.samples} samples`,
+      t.status === "running" ? "" : `${t.samples} samples`,
       t.deadline_misses ? `${t.deadline_misses} late tick${t.deadline_misses === 1 ? "" : "s"}` : "",
     ].filter(Boolean);
     figs.textContent = parts.join(" · ");
     li.append(figs);
+    // A running trial's count is known once it ends: what came so far,
+    // counted as it comes.
+    if (t.status === "running") {
+      const live = document.createElement("span");
+      // Its separator from the figures before it, kept for each update.
+      live.dataset.liveCount = figs.textContent ? " · " : "";
+      live.textContent = live.dataset.liveCount + liveCount();
+      li.append(live);
+    }
     const replay = document.createElement("button");
     replay.type = "button";
     replay.textContent = "replay";
@@ -604,6 +612,8 @@ export function onLive(m: LiveMessage): void {
         break;
       }
       drawSamples(m.samples);
+      const counted = document.querySelector<HTMLElement>("#history [data-live-count]");
+      if (counted) counted.textContent = (counted.dataset.liveCount ?? "") + liveCount();
       if (awaitingFirstSample && m.samples.length > 0) {
         awaitingFirstSample = false;
         say(`${state.running === null ? "trial" : trialName(state.running)} running: along the path`);
@@ -714,6 +724,11 @@ export function onLive(m: LiveMessage): void {
 function trialName(n: number): string {
   const kind = (n === state.running ? runningKind : null) ?? state.trials.find((t) => t.number === n)?.kind;
   return kind === "identification" || kind === "demonstration" ? `${kind} ${n}` : `trial ${n}`;
+}
+
+/** How many samples of the running trial came so far, as its row says. */
+function liveCount(): string {
+  return `${chartSampleCount()} samples so far`;
 }
 
 /** What the page says once a demonstration became the initial path. */
