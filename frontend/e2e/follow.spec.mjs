@@ -137,6 +137,9 @@ test("a new session opens with Start in sight and charts of its own", async ({ p
   const start = await page.locator("#start").boundingBox();
   const side = await page.locator(".panel.side").boundingBox();
   assert.ok(start && start.y >= side.y && start.y + start.height <= side.y + side.height, `Start out of sight: ${JSON.stringify({ start, side })}`);
+  // Its charts are its own: the s axis along its path (2π m), not the
+  // 0.4 m of the session shown before.
+  await page.waitForFunction(() => Math.abs(Number(document.body.dataset.chartSMax) - 2 * Math.PI) < 1e-6, null, { timeout: 5000 }).catch(async (e) => { throw new Error(`s chart ends at ${await page.evaluate(() => document.body.dataset.chartSMax)}: ${e}`); });
   // The list tells sessions apart: name, robot, trials.
   assert.match(await page.locator("#session-select").locator("option:checked").textContent(), / · sim · 0 trials$/);
   await page.screenshot({ path: join(shots, "new-session-start-in-sight.png") });

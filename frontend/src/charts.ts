@@ -15,6 +15,8 @@ import { $, desired, state } from "./state";
 
 let timeChart: uPlot | null = null;
 let sChart: uPlot | null = null;
+/** How far the s chart spans while it has no data (m): the session's path. */
+let emptyS = 1;
 /** Every sample of the trial shown (a trial at 1 kHz for two minutes: none dropped). */
 const CAPACITY = 120_000;
 const forceNow = new Series(CAPACITY);
@@ -102,12 +104,20 @@ export function redrawCharts(now: number): void {
   const [t, f] = forceNow.arrays();
   const [, fdt] = desiredNow.arrays();
   const [, fm] = measuredNow.arrays();
-  timeChart.setData(envelope(t, [f, fdt, fm], timeChart.width) as uPlot.AlignedData);
+  // Without data a chart keeps the scales it had (another session's): an
+  // empty one spans 1 s and the session's path, no point drawn.
+  const none = (to: number) => [[0, to], [null, null], [null, null], [null, null]] as uPlot.AlignedData;
+  timeChart.setData(t.length > 0 ? (envelope(t, [f, fdt, fm], timeChart.width) as uPlot.AlignedData) : none(1));
+  if (t.length === 0) timeChart.setScale("x", { min: 0, max: 1 });
   // uPlot needs one x for all series: the previous trial on this trial's s.
   const { s, f: fs, fd, prevS, prevF } = forceS;
   const [xs, ys, yd] = envelope(s, [fs, fd], sChart.width);
   const prev = xs.map((x) => interpolate(prevS, prevF, x));
-  sChart.setData([xs, ys, yd, prev] as uPlot.AlignedData);
+  sChart.setData(xs.length > 0 ? ([xs, ys, yd, prev] as uPlot.AlignedData) : none(emptyS));
+  if (xs.length === 0) sChart.setScale("x", { min: 0, max: emptyS });
+  // For the browser tests: where the s chart ends now (uPlot commits its
+  // scales later).
+  document.body.dataset.chartSMax = String(xs.length > 0 ? xs[xs.length - 1] : emptyS);
 }
 
 /** How many samples the charts hold for the trial shown (every one received). */
@@ -115,13 +125,12 @@ export function chartSampleCount(): number {
   return forceNow.length;
 }
 
-/** Empties every chart (another session is shown): its axes start again from its own data. */
-export function chartClear(): void {
+/** Empties every chart (another session is shown): its axes start again from its own data, `s` along its path of `length` (m) until then. */
+export function chartClear(length?: number): void {
   forceS = { s: [], f: [], fd: [], prevS: [], prevF: [] };
   for (const b of [forceNow, measuredNow, desiredNow, sNow, xNow]) b.clear();
   showScrub(null);
-  timeChart?.setData([[], [], [], []], true);
-  sChart?.setData([[], [], [], []], true);
+  emptyS = length && length > 0 ? length : 1;
   dirty = true;
 }
 

@@ -202,7 +202,7 @@ export async function loadSession(id: number, refit = false): Promise<void> {
     state.held = null;
     state.unreachable = null;
     $("export-error").textContent = "";
-    chartClear();
+    chartClear(path()?.length);
     // Another session: its controls from the top (Start in sight), the page too.
     document.querySelector(".panel.side")?.scrollTo({ top: 0 });
     window.scrollTo({ top: 0 });
@@ -506,6 +506,8 @@ async function replayTrial(n: number, quiet = false): Promise<void> {
   const s = state.session;
   if (!s) return;
   const d = await api.samples(s.id, n);
+  // Another session shown meanwhile: its charts are its own.
+  if (state.session?.id !== s.id) return;
   chartReplay(d);
   const p = path();
   if (p) {
