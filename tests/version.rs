@@ -20,6 +20,17 @@ fn patch_if(a: &str, path: &str, tag: &str, body: &Value) -> (u16, Value) {
     (status, serde_json::from_slice(&out).unwrap_or(Value::Null))
 }
 
+/// A session `name` of `teach-one-obstacle` on the simulated robot, as created.
+fn one_obstacle(a: &str, name: &str) -> Value {
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": name, "robot_id": 1, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    s
+}
+
 fn version(a: &str, id: i64) -> i64 {
     get(a, &format!("/api/v1/sessions/{id}")).1["version"]
         .as_i64()
@@ -31,11 +42,7 @@ fn an_edit_against_a_stale_version_is_refused_and_every_change_is_told() {
     let dir = Dir::new("version");
     let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
     let a = server.addr.as_str();
-    let (_, s) = post(
-        a,
-        "/api/v1/sessions",
-        &json!({"name": "v", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    );
+    let s = one_obstacle(a, "v");
     let id = s["id"].as_i64().unwrap();
     let v1 = s["version"].as_i64().unwrap();
     let path = format!("/api/v1/sessions/{id}");
@@ -145,11 +152,7 @@ fn edits_at_once_take_turns_and_none_is_lost() {
     let dir = Dir::new("version-at-once");
     let server = serve(&dir.0.join("silc.db"), &["--sim-time-scale", "max"]);
     let a = server.addr.as_str();
-    let (_, s) = post(
-        a,
-        "/api/v1/sessions",
-        &json!({"name": "at once", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    );
+    let s = one_obstacle(a, "at once");
     let id = s["id"].as_i64().unwrap();
     let path = format!("/api/v1/sessions/{id}");
     // Eight edits against one version: one is stored, seven are stale.
@@ -230,11 +233,7 @@ fn an_archive_and_a_start_at_once_are_one_or_the_other() {
     let dir = Dir::new("version-archive-start");
     let server = serve(&dir.0.join("silc.db"), &[]);
     let a = server.addr.as_str();
-    let (_, s) = post(
-        a,
-        "/api/v1/sessions",
-        &json!({"name": "archive or start", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    );
+    let s = one_obstacle(a, "archive or start");
     let id = s["id"].as_i64().unwrap();
     let path = format!("/api/v1/sessions/{id}");
     // Two starts at once: one runs, the other is told this session's runs.

@@ -247,17 +247,24 @@ async fn every_error_of_the_api_has_the_json_shape() {
     }
 }
 
+/// A session of `teach-one-obstacle` on the simulated robot, as created.
+async fn one_obstacle(app: &App) -> Value {
+    let (status, s) = post(
+        app,
+        "/api/v1/sessions",
+        json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{s}");
+    s
+}
+
 #[tokio::test]
 async fn a_body_is_an_object_of_fields_each_given_once() {
     // A list would fill a struct's fields by their order; a key given
     // twice leaves which one was meant untold: both refused, nothing stored.
     let app = app("fields-once").await;
-    let (_, s) = post(
-        &app,
-        "/api/v1/sessions",
-        json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    )
-    .await;
+    let s = one_obstacle(&app).await;
     let id = s["id"].as_i64().unwrap();
     let json_type = [("content-type", "application/json")];
     for (method, path, body, field) in [
@@ -310,12 +317,7 @@ async fn a_body_the_api_gets_is_json_on_every_route() {
     // A page of any origin may send text/plain or a form without asking
     // first: no route takes one, also those that read no body.
     let app = app("plain").await;
-    let (_, s) = post(
-        &app,
-        "/api/v1/sessions",
-        json!({"name": "p", "robot_id": 1, "preset": "teach-one-obstacle"}),
-    )
-    .await;
+    let s = one_obstacle(&app).await;
     let id = s["id"].as_i64().unwrap();
     for path in [
         format!("/api/v1/sessions/{id}/reset"),
