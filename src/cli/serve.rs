@@ -123,6 +123,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             server.addr,
             db.redacted()
         );
+        // Where each robot that has an address is reached (a bridge's
+        // port 0 is chosen now): a driver is pointed at it.
+        for r in server.state.storage.robots().await? {
+            let address = server
+                .state
+                .robots
+                .lock()
+                .expect("robots lock")
+                .get(&r.id)
+                .and_then(|slot| slot.handle.address());
+            if let Some(address) = address {
+                eprintln!("robot {} ({}) at {address}", r.name, r.kind);
+            }
+        }
         // The arms are read from a folder relative to where silc runs:
         // said at once where it finds none.
         let arms = std::fs::read_dir(&args.urdf_dir).map_or(0, |entries| {

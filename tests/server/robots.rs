@@ -383,3 +383,41 @@ fn one_driver_per_bridge_robot_and_an_idle_driver_that_dies_is_noticed() {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+#[test]
+fn the_server_says_where_each_robot_with_an_address_is_reached() {
+    // A bridge on port 0: the port chosen is printed beside the server's
+    // own address, as `GET /robots` says it.
+    let dir = Dir::new("robot-addresses");
+    let db = database(&dir.0.join("silc.db"));
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_silc"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--db", &db])
+        .args(["--robot", "sim,bridge:127.0.0.1:0"])
+        .env_remove("SILC_TOKEN")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(child.stderr.take().unwrap()));
+    let mut next = || lines.next().expect("the server says more").unwrap();
+    let a = loop {
+        if let Some(rest) = next().strip_prefix("silc listening on http://") {
+            break rest.split_whitespace().next().unwrap().to_owned();
+        }
+    };
+    let said = loop {
+        let line = next();
+        if line.starts_with("robot ") {
+            break line;
+        }
+    };
+    let bridge = robot_named(&a, "bridge-1");
+    assert_eq!(
+        said,
+        format!(
+            "robot bridge-1 (bridge) at {}",
+            bridge["address"].as_str().unwrap()
+        ),
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
