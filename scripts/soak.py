@@ -559,8 +559,11 @@ class Chaos:
             p.down = True
             p.kill9()
             time.sleep(length)
-            p.down = False
+            # Started before it is no longer held down: the supervisor,
+            # seeing it down and dead of our -9 in between, took it for a
+            # crash.
             p.start()
+            p.down = False
             what = f"kill -9 {who(p)}, started again after {length} s"
         elif kind in ("stop_server", "stop_driver"):
             p = pick_of(self.all_servers if kind == "stop_server" else self.drivers)
