@@ -92,6 +92,23 @@ fn an_edit_against_a_stale_version_is_refused_and_every_change_is_told() {
         );
         assert_eq!(status, 412, "{method} {route}");
     }
+    // A trial's start and an accept made from the stale view too: no
+    // trial runs with parameters its starter never saw.
+    for route in [format!("{path}/trials"), format!("{path}/accept")] {
+        let (status, e) = http(
+            a,
+            "POST",
+            &route,
+            &[("Content-Type", "application/json"), ("If-Match", &tab_a)],
+            b"{}",
+        );
+        assert_eq!(status, 412, "{route}: {}", String::from_utf8_lossy(&e));
+    }
+    assert_eq!(
+        get(a, &format!("{path}/trials")).1.as_array().map(Vec::len),
+        Some(0),
+        "no trial was started from the stale view"
+    );
     assert_eq!(version(a, id), v2, "nothing was changed by a stale edit");
     // `*` and no If-Match apply (a script that reads and writes at once).
     assert_eq!(
@@ -127,6 +144,17 @@ fn an_edit_against_a_stale_version_is_refused_and_every_change_is_told() {
     assert_eq!(told[0], ("parameters".to_owned(), v2));
     assert_eq!(told[1].0, "parameters");
     assert_eq!(version(a, id), told[1].1);
+
+    // Started from the session as it is: it runs.
+    let now = format!("\"v{}\"", version(a, id));
+    let (status, t) = http(
+        a,
+        "POST",
+        &format!("{path}/trials"),
+        &[("Content-Type", "application/json"), ("If-Match", &now)],
+        b"{}",
+    );
+    assert_eq!(status, 202, "{}", String::from_utf8_lossy(&t));
 }
 
 /// `n` requests at once, each made by `request(k)`: their statuses and

@@ -178,6 +178,18 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
         .find(|e| e["error"]["code"] == "invalid")
         .unwrap();
     assert_eq!(invalid["error"]["field"], "force", "{invalid}");
+    // A message over 4 KiB is answered with a close frame saying so (1009).
+    push(&mut ws, json!({"type": "push", "note": "x".repeat(5000)}));
+    let close = loop {
+        match ws.read() {
+            Ok(tungstenite::Message::Close(frame)) => break frame,
+            Ok(_) => {}
+            Err(e) => panic!("closed without a close frame: {e}"),
+        }
+    };
+    let close = close.expect("a close frame with a code");
+    assert_eq!(u16::from(close.code), 1009, "{close:?}");
+    assert!(close.reason.contains("4096"), "{close:?}");
 
     // Archive, then no more trials; delete.
     let (status, s4) = patch(

@@ -85,8 +85,8 @@ fn accepted_out(a: silc_storage::AcceptedPath) -> AcceptedOut {
     }
 }
 
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/accept", params(("id" = i64, Path)), request_body(content = Option<AcceptIn>),
-    responses((status = 201, body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/accept", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the path was accepted from (`\"v{version}\"`, its ETag)")), request_body(content = Option<AcceptIn>),
+    responses((status = 201, body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn accept(
     State(state): AppRef,
     Path(id): Path<i64>,
@@ -116,6 +116,8 @@ pub async fn accept(
     let _edit = state.edits.of(id).await;
     let s = state.storage.session(id).await?;
     crate::version::refuse_archived(&s, "to accept its path")?;
+    // Accepted from a view of the session: the path it showed.
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "trial_running",

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade, close_code};
 use axum::extract::{Path, Query, State};
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
@@ -17,8 +17,12 @@ use crate::error::ApiError;
 use crate::state::{AppState, Live};
 use crate::trials::trial_out;
 
-/// A client message may be at most this long (bytes).
+/// A client message may be at most this long (bytes): a longer one is
+/// answered with a close frame 1009 (too big).
 pub const MAX_MESSAGE: usize = 4096;
+/// A message or frame longer than this is not even read: the connection is
+/// dropped (no close frame), its bytes never buffered.
+const MAX_READ: usize = 16 * MAX_MESSAGE;
 /// At most this many pushes per second per connection.
 const PUSHES_PER_SECOND: u32 = 200;
 
@@ -168,8 +172,8 @@ pub async fn live(
     let rx = state.live(id).subscribe();
     let threshold = session.accept_threshold_n;
     Ok(ws
-        .max_message_size(MAX_MESSAGE)
-        .max_frame_size(MAX_MESSAGE)
+        .max_message_size(MAX_READ)
+        .max_frame_size(MAX_READ)
         .on_upgrade(move |socket| run(socket, state, id, (rate, threshold), who, rx)))
 }
 
@@ -277,6 +281,18 @@ async fn run(
             }
             incoming = socket.recv() => {
                 let Some(Ok(msg)) = incoming else { return };
+                let len = match &msg {
+                    Message::Text(t) => t.len(),
+                    Message::Binary(b) => b.len(),
+                    _ => 0,
+                };
+                if len > MAX_MESSAGE {
+                    let _ = socket.send(Message::Close(Some(CloseFrame {
+                        code: close_code::SIZE,
+                        reason: format!("a message is at most {MAX_MESSAGE} bytes, this one {len}").into(),
+                    }))).await;
+                    return;
+                }
                 let reply = match msg {
                     Message::Text(t) => {
                         if window.elapsed() >= Duration::from_secs(1) {

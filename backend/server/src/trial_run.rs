@@ -62,12 +62,15 @@ pub async fn start_trial(
     state: &Arc<AppState>,
     session_id: i64,
     kind: NewTrial,
+    headers: &axum::http::HeaderMap,
 ) -> Result<silc_storage::Trial, ApiError> {
     // Until the trial is stored and its robot claimed: an archive or an
     // edit at once waits, and then finds it running.
     let _edit = state.edits.of(session_id).await;
     let mut session = state.storage.session(session_id).await?;
     crate::version::refuse_archived(&session, "to run a trial")?;
+    // Started from a view of the session: with the parameters it showed.
+    crate::version::check_if_match(state, session_id, headers).await?;
     if session.config.tuning == silc_learner::Tuning::Auto {
         crate::tuning::refuse_while_tuning(state, session_id).await?;
         if kind == NewTrial::Learning && crate::tuning::robot_unknown(state, session_id).await? {

@@ -103,8 +103,8 @@ pub struct TrialIn {
     pub use_as_initial_path: Option<bool>,
 }
 
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials", params(("id" = i64, Path)), request_body(content = Option<TrialIn>),
-    responses((status = 202, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/trials", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the trial was started from (`\"v{version}\"`, its ETag): refused where its parameters changed since")), request_body(content = Option<TrialIn>),
+    responses((status = 202, body = TrialOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn create_trial(
     State(state): AppRef,
     Path(id): Path<i64>,
@@ -144,7 +144,7 @@ pub async fn create_trial(
         }
     };
     let s = state.storage.session(id).await?;
-    let t = start_trial(&state, id, kind).await?;
+    let t = start_trial(&state, id, kind, &headers).await?;
     Ok((
         StatusCode::ACCEPTED,
         crate::json::location(format!("/api/v1/sessions/{id}/trials/{}", t.number)),
