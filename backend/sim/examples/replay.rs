@@ -7,6 +7,7 @@
 //! cargo build --profile bench --example replay -p silc-sim
 //! valgrind --tool=callgrind --toggle-collect='replay::through_the_runner' target/release/examples/replay
 //! valgrind --tool=callgrind --toggle-collect='replay::the_learner_alone' target/release/examples/replay
+//! valgrind --tool=callgrind --toggle-collect='replay::the_whole_simulation' target/release/examples/replay
 //! target/release/examples/replay --time 30   # each 30 times: the fastest, the median, their ratio
 //! ```
 
@@ -66,8 +67,21 @@ fn the_learner_alone(config: &LearnerConfig, trials: &[Vec<TrialSample>]) -> f64
     sum
 }
 
+/// The whole run as `silc simulate` makes it: the simulated world, the
+/// `Runner`, `Guarded`, the learner.
+#[inline(never)]
+fn the_whole_simulation(scenario: &silc_sim::ScenarioConfig) -> f64 {
+    run(scenario, Method::Silc, RunOptions::default())
+        .expect("the run")
+        .iterations
+        .iter()
+        .map(|i| i.mean_abs_force_error_n)
+        .sum()
+}
+
 fn main() {
     let scenario = built_in("surface-fd0").expect("a preset");
+    println!("the whole simulation {}", the_whole_simulation(&scenario));
     let options = RunOptions {
         record_every: Some(1),
         ..RunOptions::default()
