@@ -225,6 +225,7 @@ fn edits_at_once_take_turns_and_none_is_lost() {
         json!({}),
         json!({"name": null}),
         json!({"accept_threshold_n": 0.3}),
+        json!({"name": s["name"], "status": "active", "overrides": {"learning_rate_m_n": 0.05}}),
     ] {
         let (status, same) = patch(a, &path, &body);
         assert_eq!((status, same["version"].as_i64()), (200, Some(v)), "{body}");
@@ -240,6 +241,34 @@ fn edits_at_once_take_turns_and_none_is_lost() {
     assert_eq!(
         now["scenario"]["learning_rate_m_n"],
         s["scenario"]["learning_rate_m_n"]
+    );
+
+    // A rename sent with a change of the parameters: the audit says both,
+    // the history (what undo takes back) the parameters alone; the status
+    // sent as it was is no change at all.
+    let (status, _) = patch(
+        a,
+        &path,
+        &json!({"name": "renamed", "status": "active", "overrides": {"learning_rate_m_n": 0.06}}),
+    );
+    assert_eq!(status, 200);
+    let (_, changes) = get(a, &format!("{path}/changes"));
+    let last = changes.as_array().unwrap().last().unwrap().clone();
+    assert_eq!(last["what"]["changed"], json!(["scenario"]), "{last}");
+    let (_, events) = get(
+        a,
+        &format!("/api/v1/events?session_id={id}&kind=parameters"),
+    );
+    let event = events
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == last["id"])
+        .unwrap_or_else(|| panic!("{events}"));
+    assert_eq!(
+        event["detail"]["changed"],
+        json!(["name", "scenario"]),
+        "{event}"
     );
 }
 

@@ -21,7 +21,8 @@ pub struct ChangeOut {
     pub id: i64,
     /// `parameters` or `obstacle`.
     pub kind: String,
-    /// What changed: `{"changed": ["scenario", "safety", …], "fields":
+    /// What changed: `{"changed": ["scenario", "safety",
+    /// "accept_threshold_n"] (those that differ), "fields":
     /// [{"field": "learning_rate_m_n", "from": 0.08, "to": 0.12}, …]}` for
     /// parameters (every field changed, old → new, by its path in the
     /// session's document), `{"added" | "moved" | "removed": obstacle id}`
@@ -40,6 +41,12 @@ fn change_out(e: silc_storage::Event, undone: bool) -> ChangeOut {
     let mut what: Value = serde_json::from_str(&e.detail).unwrap_or_default();
     if let Some(o) = what.as_object_mut() {
         o.remove("before");
+        // A rename or an archive sent with parameters is not part of the
+        // change of them (undo leaves the name and status): the audit
+        // (`GET /events`) says it.
+        if let Some(Value::Array(changed)) = o.get_mut("changed") {
+            changed.retain(|c| !matches!(c.as_str(), Some("name" | "status")));
+        }
     }
     ChangeOut {
         id: e.id,

@@ -499,17 +499,14 @@ async fn change_once(
     {
         crate::version::refuse_archived(&s, "to change its parameters")?;
     }
-    let mut changed = Vec::new();
     if let Some(name) = &p.name {
         let name = crate::json::check_name(name, 200)?;
         s.name = name.to_owned();
-        changed.push("name");
     }
     if let Some(status) = &p.status {
         s.status = status
             .parse::<SessionStatus>()
             .map_err(|_| ApiError::invalid("status", "active or archived"))?;
-        changed.push("status");
     }
     if let Some(o) = &p.overrides {
         let kind = state.storage.robot(s.robot_id).await?.kind;
@@ -525,23 +522,36 @@ async fn change_once(
         }
         s.world = checked.world_value()?;
         s.config = checked.session;
-        changed.push("scenario");
     }
     if p.safety.is_some() {
         let robot = state.storage.robot(s.robot_id).await?;
         s.safety = check_safety(state, p.safety.clone(), &s.safety, &robot.kind)?;
-        changed.push("safety");
     }
     if p.accept_threshold_n.is_some() {
         s.accept_threshold_n = check_threshold(p.accept_threshold_n)?;
-        changed.push("accept_threshold_n");
     }
     check_path_within(&s.config, &s.safety)?;
-    // Every field changed, old → new, for the history and Undo's label.
+    // What changed — only what differs from before, whatever was sent (a
+    // name sent as it was is no rename) — and every field old → new, for
+    // the history and Undo's label.
+    let after = (document(&s, &[])?, serde_json::to_value(s.safety).ok());
+    let changed: Vec<&str> = [
+        ("name", s.name != was.0),
+        ("status", s.status != was.1),
+        ("scenario", after.0 != before.0),
+        ("safety", after.1 != before.1),
+        ("accept_threshold_n", s.accept_threshold_n != before.2),
+    ]
+    .into_iter()
+    .filter_map(|(what, differs)| differs.then_some(what))
+    .collect();
+    if changed.is_empty() {
+        return session_out(state, s).await;
+    }
     let mut fields = Vec::new();
-    crate::json::diff("", &before.0, &document(&s, &[])?, &mut fields);
-    if let (Some(old), Ok(new)) = (&before.1, serde_json::to_value(s.safety)) {
-        crate::json::diff("safety", old, &new, &mut fields);
+    crate::json::diff("", &before.0, &after.0, &mut fields);
+    if let (Some(old), Some(new)) = (&before.1, &after.1) {
+        crate::json::diff("safety", old, new, &mut fields);
     }
     if before.2 != s.accept_threshold_n {
         fields.push(crate::json::FieldChange {
@@ -549,9 +559,6 @@ async fn change_once(
             from: serde_json::json!(before.2),
             to: serde_json::json!(s.accept_threshold_n),
         });
-    }
-    if fields.is_empty() && was == (s.name.clone(), s.status) {
-        return session_out(state, s).await;
     }
     let mut detail = serde_json::json!({ "changed": changed, "fields": fields });
     if let Some(origin) = origin {
