@@ -146,6 +146,30 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     let (status, _) = post(a, &format!("/api/v1/sessions/{id}/accept"), &json!({}));
     assert_eq!(status, 409, "nothing learned since the reset");
 
+    // Its accepted path is the library's: the session is not deleted
+    // (nor it with it), whatever If-Match; archived, it is kept.
+    for headers in [vec![], vec![("If-Match", "*")]] {
+        let (status, e) = http(
+            a,
+            "DELETE",
+            &format!("/api/v1/sessions/{id}"),
+            &headers,
+            b"",
+        );
+        let e: Value = serde_json::from_slice(&e).unwrap();
+        assert_eq!(
+            (status, e["error"]["code"].as_str()),
+            (409, Some("accepted_paths")),
+            "{e}"
+        );
+    }
+    assert_eq!(
+        get(a, &format!("/api/v1/accepted-paths/{}", accepted["id"])).0,
+        200
+    );
+    let (_, audit) = get(a, &format!("/api/v1/events?session_id={id}&kind=accept"));
+    assert_eq!(audit.as_array().map(Vec::len), Some(1), "{audit}");
+
     let (status, doc) = get(a, "/api/v1/openapi.json");
     assert_eq!(status, 200);
     assert!(doc["openapi"].as_str().unwrap().starts_with('3'));

@@ -200,6 +200,15 @@ fn obstacles_parameters_demonstrations_and_the_operators_push() {
     assert_eq!((status, s4["status"].as_str()), (200, Some("archived")));
     let (status, _) = post(a, &format!("/api/v1/sessions/{id}/trials"), &json!({}));
     assert_eq!(status, 409);
+    // Deleted against a version it no longer has: refused, kept.
+    let (status, _) = http(
+        a,
+        "DELETE",
+        &format!("/api/v1/sessions/{id}"),
+        &[("If-Match", "\"v1\"")],
+        b"",
+    );
+    assert_eq!(status, 412);
     let (status, _) = http(a, "DELETE", &format!("/api/v1/sessions/{id}"), &[], b"");
     assert_eq!(status, 204);
     assert_eq!(get(a, &format!("/api/v1/sessions/{id}")).0, 404);

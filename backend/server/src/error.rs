@@ -23,7 +23,7 @@ pub const CODES: &[(&str, &str)] = &[
     ),
     (
         "host",
-        "403: the request names a host this server does not answer for",
+        "421: the request names a host this server does not answer for",
     ),
     (
         "cross_origin",
@@ -56,6 +56,10 @@ pub const CODES: &[(&str, &str)] = &[
         "409: a trial of another session runs on the robot",
     ),
     ("archived", "409: the session is archived"),
+    (
+        "accepted_paths",
+        "409: the session has accepted paths (the library's, kept for good): archive it instead of deleting it",
+    ),
     (
         "speed_above_limit",
         "409: the next trial is planned at or above the speed limit that stops a trial: it would stop at its first tick",

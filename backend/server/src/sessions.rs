@@ -586,9 +586,20 @@ async fn change_once(
     session_out(state, s).await
 }
 
-#[utoipa::path(delete, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),
-    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
-pub async fn delete_session(State(state): AppRef, Path(id): Path<i64>) -> ApiResult<StatusCode> {
+/// Deletes a session with its trials, obstacles and history: not while a
+/// trial of it runs, not one with accepted paths (the library's, kept for
+/// good), not against a stale `If-Match`.
+#[utoipa::path(delete, path = "/api/v1/sessions/{id}", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the delete was decided on (`\"v{version}\"`, its ETag)")),
+    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, description = "a trial of it runs (`trial_running`), or it has accepted paths (`accepted_paths`: archive it instead)", body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
+pub async fn delete_session(
+    State(state): AppRef,
+    Path(id): Path<i64>,
+    headers: axum::http::HeaderMap,
+) -> ApiResult<StatusCode> {
+    // A start, an accept or an edit at once waits, then finds it gone.
+    let _edit = state.edits.of(id).await;
+    state.storage.session(id).await?;
+    crate::version::check_if_match(&state, id, &headers).await?;
     if state.session_busy(id) {
         return Err(ApiError::conflict(
             "trial_running",

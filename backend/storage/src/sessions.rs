@@ -208,19 +208,41 @@ impl Storage {
         })
     }
 
-    /// Deletes a session and everything it holds.
+    /// Deletes a session and everything it holds — unless it has accepted
+    /// paths: those are the library's, immutable, and are never deleted
+    /// with it (archive the session instead).
     ///
     /// # Errors
-    /// No such session, a database error.
+    /// No such session; `accepted_paths` (409) where it has some; a
+    /// database error (nothing is deleted).
     pub async fn delete_session(&self, id: i64) -> Result<()> {
         crate::on!(self, pool => {
-            let r = sqlx::query("DELETE FROM sessions WHERE id = $1")
-                .bind(id)
-                .execute(pool)
-                .await?;
+            let mut tx = crate::Begin::write(pool).await?;
+            let r = sqlx::query(
+                "DELETE FROM sessions WHERE id = $1
+                 AND NOT EXISTS (SELECT 1 FROM accepted_paths WHERE session_id = $1)",
+            )
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
             if r.rows_affected() == 0 {
+                let (accepted,): (i64,) =
+                    sqlx::query_as("SELECT COUNT(*) FROM accepted_paths WHERE session_id = $1")
+                        .bind(id)
+                        .fetch_one(&mut *tx)
+                        .await?;
+                if accepted > 0 {
+                    return Err(StorageError::Conflict {
+                        code: "accepted_paths",
+                        message: format!(
+                            "the session has {accepted} accepted path{}: they are the library's, kept for good, and so is the session they came from (archive it instead)",
+                            if accepted == 1 { "" } else { "s" }
+                        ),
+                    });
+                }
                 return Err(not_found("session", id));
             }
+            tx.commit().await?;
             Ok(())
         })
     }
