@@ -194,20 +194,47 @@ pub struct StoredPath {
 }
 
 impl ExportRequest {
-    /// The target's base frame.
-    pub fn placement(&self) -> Placement {
-        Placement {
+    /// The target's base frame, each number checked under its query
+    /// name.
+    ///
+    /// # Errors
+    /// An offset that is not finite or lies beyond 1000 m, an angle that
+    /// is not finite.
+    pub fn placement(&self) -> Result<Placement, ExportError> {
+        let offset = |name: &str, v: Option<f64>| {
+            let v = v.unwrap_or(0.0);
+            if v.is_finite() && v.abs() <= silc_learner::error::MAX_EXTENT_M {
+                Ok(v)
+            } else {
+                Err(ExportError::invalid(
+                    name,
+                    format!("must be a finite offset within ±1000 m, got {v}"),
+                ))
+            }
+        };
+        let angle = |name: &str, v: Option<f64>| {
+            let v = v.unwrap_or(0.0);
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(ExportError::invalid(
+                    name,
+                    format!("must be a finite angle, got {v}"),
+                ))
+            }
+        };
+        Ok(Placement {
             translation_m: [
-                self.x_m.unwrap_or(0.0),
-                self.y_m.unwrap_or(0.0),
-                self.z_m.unwrap_or(0.0),
+                offset("x_m", self.x_m)?,
+                offset("y_m", self.y_m)?,
+                offset("z_m", self.z_m)?,
             ],
             rotation_rpy_rad: [
-                self.roll_rad.unwrap_or(0.0),
-                self.pitch_rad.unwrap_or(0.0),
-                self.yaw_rad.unwrap_or(0.0),
+                angle("roll_rad", self.roll_rad)?,
+                angle("pitch_rad", self.pitch_rad)?,
+                angle("yaw_rad", self.yaw_rad)?,
             ],
-        }
+        })
     }
 
     /// The reach box, if given.
@@ -366,7 +393,7 @@ pub fn render_with_progress(
 ) -> Result<Rendered, ExportError> {
     let format = Format::parse(&request.format)?;
     let mut samples = sample_path(&stored.path, &stored.profiles)?;
-    let placement = request.placement();
+    let placement = request.placement()?;
     let reach = request.reach()?;
     place(&mut samples, &placement, None)?;
     let limits = request.limits()?;
@@ -580,7 +607,7 @@ pub fn reach(
             "a path of more samples than an arm is solved for",
         ));
     }
-    place(&mut samples, &request.placement(), None)?;
+    place(&mut samples, &request.placement()?, None)?;
     let mut arm = UrdfArm::new(&urdf.text, request.end_joint.as_deref())?;
     if let Some(q) = request.start_angles()? {
         arm = arm.starting_at(q)?;
@@ -597,7 +624,7 @@ pub fn reach(
         "free" => Aim::Free,
         "fixed" => Aim::AsAtFirst,
         "normal" => {
-            canonical_normals = crate::solve::normals_of(&path, &request.placement(), &samples)?;
+            canonical_normals = crate::solve::normals_of(&path, &request.placement()?, &samples)?;
             Aim::Given(&canonical_normals)
         }
         other => {

@@ -11,7 +11,7 @@ pub enum LearnerError {
     #[error("{field} must be a finite number, got {value}")]
     NotFinite { field: String, value: f64 },
     /// A number outside the range it must lie in.
-    #[error("{field} = {value} is out of range: {expected}")]
+    #[error("{field} = {} is out of range: {expected}", Short(*value))]
     OutOfRange {
         field: String,
         value: f64,
@@ -20,6 +20,20 @@ pub enum LearnerError {
     /// A collection of the wrong size (axes, table points, polyline vertices).
     #[error("{field}: {message}")]
     Invalid { field: String, message: String },
+}
+
+/// A number as a person reads it: `1e308`, not its 309 digits.
+struct Short(f64);
+
+impl std::fmt::Display for Short {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v}")
+        }
+    }
 }
 
 impl LearnerError {
@@ -71,6 +85,26 @@ pub fn finite(field: &str, value: f64) -> Result<f64, LearnerError> {
     }
 }
 
+/// The farthest a point of a robot's cell lies from its origin, and the
+/// largest thing in it (m): no cell is a kilometre across, and a number
+/// beyond it (`1e308`) would overflow what is computed from it.
+pub const MAX_EXTENT_M: f64 = 1e3;
+
+/// Checks a coordinate or a length in a robot's cell: finite and within
+/// [`MAX_EXTENT_M`] of zero.
+pub fn within_cell(field: &str, value: f64) -> Result<f64, LearnerError> {
+    finite(field, value)?;
+    if value.abs() <= MAX_EXTENT_M {
+        Ok(value)
+    } else {
+        Err(LearnerError::out_of_range(
+            field,
+            value,
+            "must be within ±1000 m (a robot's cell)",
+        ))
+    }
+}
+
 /// Checks that `value` is finite and strictly positive.
 pub fn positive(field: &str, value: f64) -> Result<f64, LearnerError> {
     finite(field, value)?;
@@ -102,5 +136,21 @@ pub fn finite_forces(force_error: &[f64]) -> Result<(), LearnerError> {
             value: force_error[i],
         }),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_number_out_of_range_is_said_short() {
+        let said = |v: f64| LearnerError::out_of_range("x", v, "must be small").to_string();
+        assert_eq!(said(1e308), "x = 1e308 is out of range: must be small");
+        assert_eq!(said(-2.5e-9), "x = -2.5e-9 is out of range: must be small");
+        assert_eq!(said(0.35), "x = 0.35 is out of range: must be small");
+        assert_eq!(said(-1.0), "x = -1 is out of range: must be small");
+        assert_eq!(within_cell("p", 1e4).unwrap_err().field(), "p");
+        assert!(within_cell("p", -999.0).is_ok());
     }
 }

@@ -5,7 +5,7 @@
 use nalgebra::{Rotation3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{LearnerError, finite};
+use crate::error::{LearnerError, within_cell};
 
 /// A tangent and the normals at one place on the path.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,7 +22,8 @@ pub struct Frame {
 #[serde(deny_unknown_fields)]
 pub struct PathSpec {
     /// Vertices in the robot's base frame (m): `[x, y]` for a 2-D path,
-    /// `[x, y, z]` for a 3-D one; all of the same length.
+    /// `[x, y, z]` for a 3-D one; all of the same length, each coordinate
+    /// within ±1000 m.
     pub points: Vec<Vec<f64>>,
 }
 
@@ -79,7 +80,7 @@ impl NominalPath {
                 ));
             }
             for (k, c) in p.iter().enumerate() {
-                finite(&format!("path.points[{i}][{k}]"), *c)?;
+                within_cell(&format!("path.points[{i}][{k}]"), *c)?;
             }
             points.push(Vector3::new(p[0], p[1], if dims == 3 { p[2] } else { 0.0 }));
         }

@@ -59,7 +59,10 @@ pub async fn list_obstacles(
 
 fn check_obstacle(value: Value) -> ApiResult<Obstacle> {
     let o: Obstacle = crate::error::parse_value(value)?;
-    o.shape.validate("shape")?;
+    // Named as the body has it (`shape.radius_m`), not as a scenario's.
+    o.shape
+        .validate("shape")
+        .map_err(|e| ApiError::invalid(e.field().unwrap_or("shape"), e.to_string()))?;
     Ok(o)
 }
 

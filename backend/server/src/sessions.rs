@@ -345,6 +345,11 @@ pub async fn create_session(
         Some(export) => Some(scenario_from_export(export)?),
         None => None,
     };
+    let whole = if input.scenario.is_some() {
+        "scenario"
+    } else {
+        "from_export"
+    };
     let mut scenario = match (&input.preset, input.scenario.or(imported)) {
         (Some(p), None) => {
             let s =
@@ -362,8 +367,8 @@ pub async fn create_session(
         }
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
-                "scenario",
-                "give a preset or a scenario, not both",
+                whole,
+                format!("give a preset or {whole}, not both"),
             ));
         }
         (None, None) => {
@@ -377,7 +382,8 @@ pub async fn create_session(
         check_overrides(o, &robot.kind, state.kinds.simulated(&robot.kind))?;
         merge(&mut scenario, o);
     }
-    let checked = check_document(scenario, state.kinds.simulated(&robot.kind), "scenario")?;
+    let checked = check_document(scenario, state.kinds.simulated(&robot.kind), "scenario")
+        .map_err(|e| named_as_sent(e, input.overrides.as_ref()))?;
     let safety = check_safety(
         &state,
         input.safety,
@@ -621,6 +627,19 @@ pub async fn reset(
     let s = state.storage.reset_session(id).await?;
     let out = session_out(&state, s).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))
+}
+
+/// `e`, a field of the merged document at fault, named where the client
+/// sent it: `overrides.…` where the overrides set its first key.
+fn named_as_sent(mut e: ApiError, overrides: Option<&Value>) -> ApiError {
+    let Some(rest) = e.field.as_deref().and_then(|f| f.strip_prefix("scenario.")) else {
+        return e;
+    };
+    let key = rest.split(['.', '[']).next().unwrap_or(rest);
+    if overrides.is_some_and(|o| o.get(key).is_some()) {
+        e.field = Some(format!("overrides.{rest}"));
+    }
+    e
 }
 
 /// The routes of this resource, under `/api/v1`.

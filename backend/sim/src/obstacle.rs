@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use silc_learner::error::finite;
+use silc_learner::error::within_cell;
 
 use crate::error::{SimError, positive};
 
@@ -17,7 +17,8 @@ pub enum Pass {
     Below,
 }
 
-/// The outline of an obstacle, in the path's plane (m).
+/// The outline of an obstacle, in the path's plane (m): its centre within
+/// ±1000 m, its size or radius > 0 and at most 1000 m.
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -46,20 +47,23 @@ impl Shape {
     /// Checks the numbers.
     ///
     /// # Errors
-    /// Non-finite coordinates, or sizes that are not positive.
+    /// Coordinates that are not finite or lie outside a robot's cell
+    /// ([`silc_learner::error::MAX_EXTENT_M`]), sizes that are not positive or larger than it.
     pub fn validate(&self, field: &str) -> Result<(), SimError> {
-        match self {
-            Self::Rectangle { center_m, size_m } => {
-                finite(&format!("{field}.center_m[0]"), center_m[0])?;
-                finite(&format!("{field}.center_m[1]"), center_m[1])?;
-                positive(&format!("{field}.size_m[0]"), size_m[0])?;
-                positive(&format!("{field}.size_m[1]"), size_m[1])?;
-            }
-            Self::Circle { center_m, radius_m } => {
-                finite(&format!("{field}.center_m[0]"), center_m[0])?;
-                finite(&format!("{field}.center_m[1]"), center_m[1])?;
-                positive(&format!("{field}.radius_m"), *radius_m)?;
-            }
+        let (center_m, sizes) = match self {
+            Self::Rectangle { center_m, size_m } => (
+                center_m,
+                vec![("size_m[0]", size_m[0]), ("size_m[1]", size_m[1])],
+            ),
+            Self::Circle { center_m, radius_m } => (center_m, vec![("radius_m", *radius_m)]),
+        };
+        for (k, c) in center_m.iter().enumerate() {
+            within_cell(&format!("{field}.center_m[{k}]"), *c)?;
+        }
+        for (name, size) in sizes {
+            let name = format!("{field}.{name}");
+            positive(&name, size)?;
+            within_cell(&name, size)?;
         }
         Ok(())
     }

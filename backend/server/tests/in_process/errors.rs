@@ -59,30 +59,30 @@ async fn a_body_of_the_wrong_shape_names_its_field_down_to_the_leaf() {
             json!({"name": "x", "robot_id": 1, "preset": "surface-fd0", "colour": "red"}),
             "colour",
         ),
-        (session(json!({"lambda": 1})), "scenario.lambda"),
+        (session(json!({"lambda": 1})), "overrides.lambda"),
         (
             session(json!({"speed": {"kind": "linear", "a_m_s": "fast"}})),
-            "scenario.speed.a_m_s",
+            "overrides.speed.a_m_s",
         ),
         (
             session(json!({"speed": {"kind": "linear", "a_m_s": 0.1, "b": 1}})),
-            "scenario.speed.b",
+            "overrides.speed.b",
         ),
         (
             session(json!({"speed": {"kind": "human_like", "nominal_m_s": 0.1, "pace": 1}})),
-            "scenario.speed.pace",
+            "overrides.speed.pace",
         ),
         (
             session(json!({"speed": {"kind": "walking"}})),
-            "scenario.speed",
+            "overrides.speed",
         ),
         (
             session(json!({"environment": {"stiffness_n_m": {"kind": "constant", "value": "q"}}})),
-            "scenario.environment.stiffness_n_m.value",
+            "overrides.environment.stiffness_n_m.value",
         ),
         (
             session(json!({"desired_force_n": [{"kind": "constant", "value": [1]}]})),
-            "scenario.desired_force_n[0].value",
+            "overrides.desired_force_n[0].value",
         ),
     ] {
         let (status, e) = post(&app, "/api/v1/sessions", body.clone()).await;
@@ -110,8 +110,8 @@ async fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
         ("infinity", b"{\"name\": \"x\", \"robot_id\": 1, \"preset\": \"teach-one-obstacle\", \"accept_threshold_n\": 1e999}".to_vec(), &json_h, 422, Some("accept_threshold_n")),
         ("wrong type", br#"{"name": "x", "robot_id": "one", "preset": "teach-one-obstacle"}"#.to_vec(), &json_h, 422, Some("robot_id")),
         ("unknown field", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "colour": "red"}"#.to_vec(), &json_h, 422, None),
-        ("negative lambda", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"learning_rate_m_n": -0.1}}"#.to_vec(), &json_h, 422, Some("scenario.learning_rate_m_n")),
-        ("unknown scenario field", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"lambda": 1}}"#.to_vec(), &json_h, 422, Some("scenario")),
+        ("negative lambda", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"learning_rate_m_n": -0.1}}"#.to_vec(), &json_h, 422, Some("overrides.learning_rate_m_n")),
+        ("unknown scenario field", br#"{"name": "x", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"lambda": 1}}"#.to_vec(), &json_h, 422, Some("overrides.lambda")),
         ("unknown preset", br#"{"name": "x", "robot_id": 1, "preset": "nope"}"#.to_vec(), &json_h, 422, Some("preset")),
         ("no robot", br#"{"name": "x", "robot_id": 99, "preset": "teach-one-obstacle"}"#.to_vec(), &json_h, 422, Some("robot_id")),
         ("not json", b"name=x".to_vec(), &[("content-type", "application/x-www-form-urlencoded")], 415, None),
@@ -555,6 +555,10 @@ async fn an_export_with_a_bad_query_is_refused_naming_the_field() {
         ("format=ros2-joint-trajectory&x_m=0.5", "frame"),
         ("format=json&reach_m=0,-1,-1,0.7,1,1", "frame"),
         ("format=json&reach_m=1,2", "reach_m"),
+        // Named as the query has them, not as the frame they make.
+        ("format=json&x_m=nan", "x_m"),
+        ("format=json&z_m=1e308", "z_m"),
+        ("format=json&yaw_rad=inf", "yaw_rad"),
     ] {
         let (status, e) = get(
             &app,
@@ -563,4 +567,64 @@ async fn an_export_with_a_bad_query_is_refused_naming_the_field() {
         .await;
         assert_eq!(refusal(status, &e), (422, Some(field)), "{query}: {e}");
     }
+}
+
+#[tokio::test]
+async fn an_obstacle_is_named_as_its_body_has_it_and_lies_within_a_cell() {
+    let app = app("obstacle-fields").await;
+    let id = one_obstacle(&app).await["id"].as_i64().unwrap();
+    let (_, before) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    let rect = |center: Value, size: Value| json!({"shape": {"kind": "rectangle", "center_m": center, "size_m": size}, "pass": "above"});
+    let circle = |center: Value, radius: f64| json!({"shape": {"kind": "circle", "center_m": center, "radius_m": radius}, "pass": "above"});
+    for (body, field) in [
+        (
+            rect(json!([0.7, 0.0]), json!([0.0, -1.0])),
+            "shape.size_m[0]",
+        ),
+        (
+            rect(json!([0.7, 0.0]), json!([1e308, 1e308])),
+            "shape.size_m[0]",
+        ),
+        (circle(json!([1e308, 0.0]), 1e308), "shape.center_m[0]"),
+        (circle(json!([0.7, 0.0]), -1.0), "shape.radius_m"),
+        (circle(json!([0.7, 2e3]), 0.01), "shape.center_m[1]"),
+    ] {
+        let (status, e) = post(
+            &app,
+            &format!("/api/v1/sessions/{id}/obstacles"),
+            body.clone(),
+        )
+        .await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{body}: {e}");
+        let message = e["error"]["message"].as_str().unwrap();
+        assert!(message.len() < 200, "a number said short: {message}");
+    }
+    let (_, after) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    assert_eq!(before, after, "nothing stored");
+    // A whole scenario's field is named as the scenario's, an override's
+    // as the override's.
+    let mut scenario = before["scenario"].clone();
+    scenario["learning_rate_m_n"] = json!(-1);
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "scenario": scenario}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("scenario.learning_rate_m_n")),
+        "{e}"
+    );
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "preset": "surface-fd0", "overrides": {"path": {"points": [[0.0, 0.0], [5e3, 0.0]]}}}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("overrides.path.points[1][0]")),
+        "{e}"
+    );
 }
