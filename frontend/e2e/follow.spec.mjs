@@ -108,6 +108,52 @@ test("stop from another session's view", async ({ page }) => {
   await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
 });
 
+test("stop from the library's and the audit's pages", async ({ page }) => {
+  for (const view of ["library", "audit"]) {
+    await page.goto(`${addr}/?view=${view}`);
+    // Nothing runs: the header names the robot, idle, and Stop waits.
+    await page.waitForFunction(() => document.getElementById("robot-state").textContent === "idle", null, { timeout: 3000 });
+    assert.match(await page.locator("#robot-name").textContent(), /sim/);
+    assert.ok(await page.locator("#stop").isDisabled(), `${view}: Stop is enabled with nothing running`);
+    const started = await json(addr, `/sessions/${two}/trials`, "POST", {});
+    assert.equal(started.status, 202, JSON.stringify(started.body));
+    const n = started.body.number;
+    // Seen within a poll: running, which trial of which session, Stop offered.
+    await page.waitForFunction(() => !document.getElementById("stop").disabled, null, { timeout: 3000 });
+    assert.equal(await page.locator("#robot-state").textContent(), "running");
+    assert.match(await page.locator("#robot-busy").textContent(), new RegExp(`trial ${n} of “two obstacles”`));
+    await page.screenshot({ path: join(shots, `stop-from-the-${view}.png`) });
+    const asked = Date.now();
+    if (view === "library") await page.keyboard.press("Escape");
+    else await page.getByRole("button", { name: "■ Stop" }).click();
+    const t = await waitTrial(addr, two, n, 5000);
+    assert.equal(t.status, "aborted", `${view}: the trial went on`);
+    assert.equal(t.abort_reason, "stopped by the operator");
+    assert.ok(Date.now() - asked < 1000, `${view}: the trial ended ${Date.now() - asked} ms after the stop`);
+    assert.match(await statusText(page), new RegExp(`stopping trial ${n} of “two obstacles” on sim`));
+    await page.waitForFunction(() => document.getElementById("stop").disabled, null, { timeout: 3000 });
+  }
+});
+
+test("a double click on Start starts one trial and says nothing went wrong", async ({ page }) => {
+  await page.goto(`${addr}/?session=${one}`);
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  const before = (await json(addr, `/sessions/${one}/trials`)).body.length;
+  await page.locator("#start").dblclick();
+  // And S pressed after it, as a hurried operator does.
+  await page.waitForTimeout(100);
+  await page.keyboard.press("s");
+  await page.waitForFunction(() => document.getElementById("robot-state").textContent === "running", null, { timeout: 5000 });
+  await page.waitForTimeout(500);
+  assert.ok(await page.locator("#alert").isHidden(), `an alarm: ${await page.locator("#alert").textContent()}`);
+  assert.match(await statusText(page), /^trial \d+ running/);
+  const trials = (await json(addr, `/sessions/${one}/trials`)).body;
+  assert.equal(trials.length, before + 1, "one trial started");
+  await page.keyboard.press("Escape");
+  await waitTrial(addr, one, trials[trials.length - 1].number, 5000);
+});
+
 test("a new session opens with Start in sight and charts of its own", async ({ page }) => {
   await page.setViewportSize({ width: 1024, height: 768 });
   await page.goto(`${addr}/?session=${one}`);

@@ -351,6 +351,19 @@ describe("robot link", () => {
     // The robot's own latest trial, of another session: held there too, and which.
     expect(robotState(false, { ...ended("stopped by the operator"), of: "two obstacles" })).toMatchObject({ state: "holding", why: expect.stringMatching(/^trial 3 of “two obstacles” stopped by the operator/) });
   });
+
+  it("where no session is shown, says every robot and stops those that run", async () => {
+    const { robotsAtAGlance } = await import("./robot");
+    const run = (trial: number, session_name: string) => ({ session_id: 1, trial, session_name });
+    expect(robotsAtAGlance([])).toMatchObject({ name: "no robot", state: "none", busy: [] });
+    expect(robotsAtAGlance([{ name: "sim", kind: "sim", running: null }])).toMatchObject({ name: "sim (sim)", state: "idle", busy: [] });
+    const two = robotsAtAGlance([
+      { name: "sim", kind: "sim", running: null },
+      { name: "arm", kind: "arm", running: run(4, "door seal") },
+    ] as never);
+    expect(two).toMatchObject({ name: "2 robots", state: "running", text: "running", busy: [1] });
+    expect(two.why).toBe("arm runs trial 4 of “door seal”");
+  });
 });
 
 describe("a change in words", () => {

@@ -40,3 +40,26 @@ export function robotActivity(r: Pick<Robot, "running"> | null, shownSession: nu
   const what = `trial ${t.trial} of “${t.session_name}”`;
   return { busy: true, here: false, text: `busy: ${what}`, what };
 }
+
+/**
+ * Where no session is shown (the library, the audit, a page with none yet):
+ * the robots as the header says them, and those Stop stops (every one that
+ * runs a trial: the page has no robot of its own).
+ */
+export function robotsAtAGlance(robots: Pick<Robot, "name" | "kind" | "running">[]): {
+  name: string;
+  state: "none" | "idle" | "running";
+  text: string;
+  why: string;
+  busy: number[];
+} {
+  const busy = robots.map((r, i) => (r.running ? i : -1)).filter((i) => i >= 0);
+  const name = robots.length === 0 ? "no robot" : robots.length === 1 ? `${robots[0].name} (${robots[0].kind})` : `${robots.length} robots`;
+  if (busy.length === 0) {
+    return robots.length === 0
+      ? { name, state: "none", text: "–", why: "no robot is registered", busy }
+      : { name, state: "idle", text: "idle", why: "no robot runs a trial", busy };
+  }
+  const what = busy.map((i) => `${robots[i].name} runs trial ${robots[i].running!.trial} of “${robots[i].running!.session_name}”`).join("; ");
+  return { name, state: "running", text: busy.length === 1 ? "running" : `${busy.length} running`, why: what, busy };
+}

@@ -14,7 +14,7 @@ import { EXPORT_FIELDS, describeFields, describeJointTiming, describeReach, expo
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
 import { permitted } from "./roles";
-import { linkView, robotActivity, robotState } from "./robot";
+import { linkView, robotActivity, robotsAtAGlance, robotState } from "./robot";
 import { draw, fit, renderTrialToggles } from "./workspace";
 import { profilePoints } from "./geometry";
 
@@ -86,11 +86,25 @@ export function renderRobot(): void {
   const link = $("robot-link");
   const st = $("robot-state");
   if (!r || !state.session) {
-    name.textContent = "no robot";
+    // No session's robot: every robot at a glance, and what Stop would stop.
+    const glance = robotsAtAGlance(state.session ? [] : robots);
+    name.textContent = glance.name;
     link.textContent = "–";
     link.dataset.state = "none";
-    st.textContent = "–";
-    st.dataset.state = "none";
+    st.textContent = glance.text;
+    st.dataset.state = glance.state;
+    st.title = glance.why;
+    const busy = $<HTMLAnchorElement>("robot-busy");
+    const first = glance.busy.length > 0 ? robots[glance.busy[0]] : null;
+    busy.hidden = first === null;
+    busy.textContent = first?.running ? `busy: trial ${first.running.trial} of “${first.running.session_name}”` : "";
+    busy.title = first ? `${glance.why}: open that session (Stop stops it from here too)` : "";
+    if (first?.running) busy.href = `?session=${first.running.session_id}`;
+    if (!state.session) {
+      const stopBtn = $<HTMLButtonElement>("stop");
+      stopBtn.disabled = glance.busy.length === 0;
+      stopBtn.title = stopBtn.disabled ? "Nothing runs on any robot" : `Stop: ${glance.why} (Escape)`;
+    }
     return;
   }
   name.textContent = `${r.name} (${r.kind})`;
@@ -137,11 +151,18 @@ function robotBusy(): boolean {
   return state.running !== null || (r !== null && r.running != null);
 }
 
-/** The robot's driver may connect or drop at any time: asked every 2 s. */
+/** Every robot as last asked: what the header shows, and Stop stops, where no session is shown. */
+let robots: Robot[] = [];
+
+/** The robot's driver may connect or drop at any time: asked every 2 s (every robot, where no session is shown). */
 async function pollRobot(): Promise<void> {
   const s = state.session;
-  if (!s) return;
-  const r = (await api.robots()).find((x) => x.id === s.robot_id) ?? null;
+  robots = await api.robots();
+  if (!s) {
+    if (!state.session) renderRobot();
+    return;
+  }
+  const r = robots.find((x) => x.id === s.robot_id) ?? null;
   if (state.session?.id !== s.id) return;
   state.robot = r;
   renderRobot();
@@ -744,9 +765,13 @@ function tuningMode(): string {
   return state.session?.scenario.tuning ?? "advise";
 }
 
+/** A start asked and not answered yet: a second click (a double click, S pressed after it) starts nothing more. */
+let starting = false;
+
 async function start(kind: "learning" | "demonstration" | "identification"): Promise<void> {
   const s = state.session;
-  if (!s) return;
+  // This page's trial runs already (its button not yet drawn disabled).
+  if (!s || starting || state.running !== null) return;
   try {
     let body = {};
     if (kind === "identification") {
@@ -769,10 +794,14 @@ async function start(kind: "learning" | "demonstration" | "identification"): Pro
       if (keep === null) return; // cancelled: nothing starts
       body = { kind, use_as_initial_path: keep };
     }
-    const t = await api.startTrial(s.id, body);
+    if (starting || state.running !== null) return; // another start was answered while a dialog asked
+    starting = true;
+    const t = await api.startTrial(s.id, body).finally(() => (starting = false));
     state.running = t.number;
     // Known before the list is read again: the status line names its kind.
     if (!state.trials.some((x) => x.number === t.number)) state.trials.push(t);
+    // Start is no longer offered from now, not once the list is read again.
+    renderControls();
     renderTrials(await api.accepted(s.id));
   } catch (e) {
     showError(e);
@@ -784,8 +813,9 @@ async function start(kind: "learning" | "demonstration" | "identification"): Pro
 
 /** Stops the robot: the trial it runs, whatever session it is of (the page may show another). */
 async function stop(): Promise<void> {
+  if (!state.session) return stopEvery();
   const r = state.robot;
-  if (!state.session || !r || !robotBusy()) return;
+  if (!r || !robotBusy()) return;
   try {
     const out = await api.stopRobot(r.id);
     const own = out.session_id === state.session?.id;
@@ -803,6 +833,19 @@ async function stop(): Promise<void> {
     // Perhaps it ended meanwhile: ask again what the robot does.
     pollRobot().catch(() => {});
   }
+}
+
+/** Where no session is shown: stops every robot that runs a trial, each said as it is asked. */
+async function stopEvery(): Promise<void> {
+  const busy = robots.filter((r) => r.running);
+  const asked = await Promise.allSettled(busy.map((r) => api.stopRobot(r.id)));
+  const words = asked.map((a, i) =>
+    a.status === "fulfilled" ? `trial ${a.value.trial.number} of “${busy[i].running?.session_name ?? "?"}” on ${busy[i].name}` : null,
+  );
+  const failed = asked.find((a): a is PromiseRejectedResult => a.status === "rejected");
+  if (words.some((w) => w !== null)) say(`stopping ${words.filter((w) => w !== null).join(", ")}: the robot holds`);
+  if (failed) showError(failed.reason);
+  pollRobot().catch(() => {});
 }
 
 /** Downloads the latest accepted path in the export form's format; a refusal shown beside the form, unreachable points on the workspace. */
@@ -964,6 +1007,9 @@ export function initSessions(): void {
   $("suggest-close").addEventListener("click", () => ($("suggest").hidden = true));
   $("suggest-accept").addEventListener("click", () => $("accept").click());
   setInterval(() => pollRobot().catch(() => {}), 2000);
+  // At once too: a page opened while a robot runs (the library's, the
+  // audit's) can stop it from its first second.
+  pollRobot().catch(() => {});
 
   const acceptDialog = $<HTMLDialogElement>("accept-dialog");
   const acceptForm = $<HTMLFormElement>("accept-form");
