@@ -45,6 +45,16 @@ fn an_edit_against_a_stale_version_is_refused_and_every_change_is_told() {
     let s = one_obstacle(a, "v");
     let id = s["id"].as_i64().unwrap();
     let v1 = s["version"].as_i64().unwrap();
+    // Created, it says its version as a read does.
+    let (status, headers, _) = http_with_headers(
+        a,
+        "POST",
+        "/api/v1/sessions",
+        &[("Content-Type", "application/json")],
+        br#"{"name": "tagged", "robot_id": 1, "preset": "teach-one-obstacle"}"#,
+    );
+    assert_eq!(status, 201);
+    assert!(headers.contains("etag: \"v"), "{headers}");
     let path = format!("/api/v1/sessions/{id}");
     let (mut ws, _) = tungstenite::connect(format!("ws://{a}/api/v1/sessions/{id}/live")).unwrap();
 
@@ -145,6 +155,20 @@ fn an_edit_against_a_stale_version_is_refused_and_every_change_is_told() {
     assert_eq!(told[1].0, "parameters");
     assert_eq!(version(a, id), told[1].1);
 
+    // Two If-Match headers are one list: the current version among them applies.
+    let current = format!("\"v{}\"", version(a, id));
+    let (status, out) = http(
+        a,
+        "PATCH",
+        &path,
+        &[
+            ("Content-Type", "application/json"),
+            ("If-Match", &tab_a),
+            ("If-Match", &current),
+        ],
+        br#"{"accept_threshold_n": 0.07}"#,
+    );
+    assert_eq!(status, 200, "{}", String::from_utf8_lossy(&out));
     // Started from the session as it is: it runs.
     let now = format!("\"v{}\"", version(a, id));
     let (status, t) = http(
@@ -229,6 +253,18 @@ fn edits_at_once_take_turns_and_none_is_lost() {
     ] {
         let (status, same) = patch(a, &path, &body);
         assert_eq!((status, same["version"].as_i64()), (200, Some(v)), "{body}");
+    }
+    // An obstacle moved to where it is, or patched with nothing, too.
+    let obstacle = s["obstacles"][0].clone();
+    let at = format!("{path}/obstacles/{}", obstacle["id"]);
+    for body in [
+        json!({}),
+        json!({"pass": obstacle["pass"]}),
+        json!({"shape": obstacle["shape"]}),
+    ] {
+        let (status, same) = patch(a, &at, &body);
+        assert_eq!(status, 200, "{body}: {same}");
+        assert_eq!(version(a, id), v, "{body}");
     }
     // Two undos at once: each takes back a change of its own.
     let out = at_once(2, |_| post(a, &format!("{path}/undo"), &json!({})));

@@ -38,6 +38,44 @@ fn a_token_guards_every_change_and_non_loopback_needs_one() {
     assert_eq!(status, 201);
     // With a token, reading needs it too.
     assert_eq!(get(a, "/api/v1/sessions").0, 401);
+    // The scheme is case-insensitive; a wrong token says the token is at fault.
+    for scheme in ["bearer s3cret", "BEARER  s3cret"] {
+        let (status, _) = http(
+            a,
+            "GET",
+            "/api/v1/sessions",
+            &[("Authorization", scheme)],
+            b"",
+        );
+        assert_eq!(status, 200, "{scheme}");
+    }
+    let (status, e) = http(
+        a,
+        "GET",
+        "/api/v1/sessions",
+        &[("Authorization", "Bearer wrong")],
+        b"",
+    );
+    let e: serde_json::Value = serde_json::from_slice(&e).unwrap();
+    assert_eq!(
+        (status, e["error"]["field"].as_str()),
+        (401, Some("token")),
+        "{e}"
+    );
+    // The live stream asked as a plain GET: it is a WebSocket (426).
+    let (status, e) = http(
+        a,
+        "GET",
+        "/api/v1/sessions/1/live",
+        &[("Authorization", "Bearer s3cret")],
+        b"",
+    );
+    let e: serde_json::Value = serde_json::from_slice(&e).unwrap();
+    assert_eq!(
+        (status, e["error"]["code"].as_str()),
+        (426, Some("upgrade_required")),
+        "{e}"
+    );
     let (status, _) = http(
         a,
         "GET",

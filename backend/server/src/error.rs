@@ -249,8 +249,12 @@ impl ApiError {
 
     /// 503: a resource the request needs (the database) does not answer
     /// now; the same request may succeed later.
+    /// 503 `unavailable` (the database, the robot's link): asked again
+    /// after a few seconds (`Retry-After`), it may answer.
     pub fn unavailable(message: impl Into<String>) -> Self {
-        Self::new(StatusCode::SERVICE_UNAVAILABLE, "unavailable", message)
+        let mut e = Self::new(StatusCode::SERVICE_UNAVAILABLE, "unavailable", message);
+        e.retry_after_s = Some(5);
+        e
     }
 
     pub fn internal(message: impl Into<String>) -> Self {

@@ -189,11 +189,13 @@ pub async fn render_export(
 /// One of the [`EXPORTS_AT_ONCE`] places for an export's work, else 503.
 fn export_permit(state: &AppState) -> ApiResult<tokio::sync::OwnedSemaphorePermit> {
     Arc::clone(&state.exports).try_acquire_owned().map_err(|_| {
-        ApiError::new(
+        let mut e = ApiError::new(
             StatusCode::SERVICE_UNAVAILABLE,
             "busy",
             format!("{EXPORTS_AT_ONCE} exports are being computed: try again shortly"),
-        )
+        );
+        e.retry_after_s = Some(2);
+        e
     })
 }
 

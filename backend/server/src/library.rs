@@ -65,7 +65,8 @@ pub struct AuditQuery {
     /// The event's kind: `accept`, `reset`, `trial_discarded`,
     /// `parameters`, `obstacle`, `undo`, `created`, `demonstration`,
     /// `trial_started`, `trial_ended`, `stop_requested` (a stop asked at
-    /// another station than the one driving the robot).
+    /// another station than the one driving the robot), `tuning` (a
+    /// tuning's end: ready, refused, unchanged, failed). Another is 422.
     #[param(max_length = 64)]
     pub kind: Option<String>,
     /// The person who did it (a user's name).
@@ -276,6 +277,17 @@ pub async fn audit(
         [("since", &q.since), ("until", &q.until)],
         q.limit,
     )?;
+    if let Some(kind) = q.kind.as_deref()
+        && !silc_storage::EVENT_KINDS.contains(&kind)
+    {
+        return Err(ApiError::invalid(
+            "kind",
+            format!(
+                "{kind:?} is no kind of event: one of {}",
+                silc_storage::EVENT_KINDS.join(", ")
+            ),
+        ));
+    }
     let found = state
         .storage
         .audit(&silc_storage::Search {

@@ -153,16 +153,28 @@ impl LiveMessage {
 /// keeps up, or for a trial without clients. Client messages: `{"type": "push",
 /// "force_n": [f], "mode": "add"|"replace"}` (simulated robots only).
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/live", params(("id" = i64, Path), ("rate_hz" = Option<f64>, Query)),
-    responses((status = 101, description = "WebSocket"), (status = 404, body = crate::error::ErrorBody), (status = 422, body = crate::error::ErrorBody)))]
+    responses((status = 101, description = "WebSocket"), (status = 404, body = crate::error::ErrorBody), (status = 422, body = crate::error::ErrorBody), (status = 426, description = "not a WebSocket request", body = crate::error::ErrorBody)))]
 pub async fn live(
     State(state): State<Arc<AppState>>,
     Path(id): Path<i64>,
     q: Result<Query<LiveQuery>, axum::extract::rejection::QueryRejection>,
-    ws: WebSocketUpgrade,
+    ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
     axum::Extension(principal): axum::Extension<crate::roles::Principal>,
     headers: axum::http::HeaderMap,
 ) -> Result<Response, ApiError> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
+    // A plain GET (no Upgrade, no key): the stream is a WebSocket, 426
+    // as the document says, whichever header is missing.
+    let ws = ws.map_err(|e| {
+        ApiError::new(
+            axum::http::StatusCode::UPGRADE_REQUIRED,
+            "upgrade_required",
+            format!(
+                "the live stream is a WebSocket: connect with `Upgrade: websocket` ({})",
+                e.body_text()
+            ),
+        )
+    })?;
     let who = Who::of(principal, &headers);
     let session = state.storage.session(id).await?;
     let rate = q.rate_hz.unwrap_or(100.0);

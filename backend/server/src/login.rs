@@ -89,12 +89,15 @@ fn cookies<'a>(headers: &'a HeaderMap, name: &'a str) -> impl Iterator<Item = &'
         .filter_map(move |c| c.trim().strip_prefix(name)?.strip_prefix('='))
 }
 
-/// The bearer token the request carries, if any.
+/// The bearer token the request carries, if any. The scheme's name is
+/// case-insensitive (RFC 9110 §11.1: `bearer`, `BEARER`), the space after
+/// it may be several.
 fn bearer(headers: &HeaderMap) -> Option<&str> {
-    headers
-        .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "))
+    let v = headers.get(header::AUTHORIZATION)?.to_str().ok()?;
+    let (scheme, token) = v.split_once(' ')?;
+    scheme
+        .eq_ignore_ascii_case("bearer")
+        .then(|| token.trim_start_matches(' '))
 }
 
 /// Whether the request carries `token`: as a bearer token or the cookie.
@@ -124,9 +127,13 @@ pub async fn principal(
         }
         return match state.storage.token_user(&accounts::secret_hash(b)).await? {
             Some(u) => Ok(person(u, Via::UserToken)),
-            None => Err(unauthorized(
-                "that token is not valid: not this server's, revoked, or its account disabled",
-            )),
+            None => {
+                let mut e = unauthorized(
+                    "that token is not valid: not this server's, revoked, or its account disabled",
+                );
+                e.field = Some("token".into());
+                Err(e)
+            }
         };
     }
     let mut ended = false;

@@ -151,6 +151,12 @@ pub async fn patch_obstacle(
     }
     merge(&mut current, &v);
     let o = check_obstacle(current)?;
+    // A patch that moves nothing stores nothing (no new version, no
+    // history entry for undo to take back).
+    if serde_json::from_value::<Obstacle>(row.obstacle.clone()).ok() == Some(o) {
+        let v = state.storage.session_version(id).await?;
+        return Ok((crate::version::etag_header(v), Json(obstacle_out(oid, &o))));
+    }
     let mut all = session_obstacles(&state, id, Some(oid)).await?;
     all.push(o);
     check_all_obstacles(&s, &all)?;

@@ -22,7 +22,8 @@ use crate::state::{AppRef, AppState, RobotSlot};
 pub struct RobotOut {
     pub id: i64,
     pub name: String,
-    /// Its kind (`GET /robot-kinds`: `sim`, `arm`, `bridge`, `franka`).
+    /// Its kind: `sim`, `arm`, `bridge`, `franka` (what each takes to be
+    /// registered: `POST /robots`'s schema, one object per kind).
     pub kind: String,
     /// Simulated in-process: its sessions carry a simulated world, and
     /// the operator's browser may push it.
@@ -145,8 +146,8 @@ impl Registration {
 }
 
 /// Registers a robot: its `kind`, its name, and its kind's options beside
-/// them (`GET /robot-kinds` lists each kind's; this document's schema is
-/// one object per kind).
+/// them (this document's schema of the request is one object per kind,
+/// each with its own fields).
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct RobotIn {
     /// The kind's name.

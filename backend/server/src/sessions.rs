@@ -333,6 +333,7 @@ pub async fn create_session(
 ) -> ApiResult<(
     StatusCode,
     [(axum::http::HeaderName, String); 1],
+    [(axum::http::HeaderName, axum::http::HeaderValue); 1],
     Json<SessionOut>,
 )> {
     let name = crate::json::check_name(&input.name, 200)?;
@@ -414,7 +415,10 @@ pub async fn create_session(
         )
         .await?;
     let at = crate::json::location(format!("/api/v1/sessions/{}", s.id));
-    Ok((StatusCode::CREATED, at, Json(session_out(&state, s).await?)))
+    let out = session_out(&state, s).await?;
+    // Its version as a read says it: the first edit may carry it back.
+    let tag = crate::version::etag_header(out.version);
+    Ok((StatusCode::CREATED, at, tag, Json(out)))
 }
 
 #[utoipa::path(get, path = "/api/v1/sessions/{id}", params(("id" = i64, Path)),

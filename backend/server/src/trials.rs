@@ -28,6 +28,8 @@ pub struct TrialOut {
     pub epoch: i64,
     pub started_at: String,
     pub ended_at: Option<String>,
+    /// Its samples: a running trial's, those stored so far (they reach the
+    /// database in batches, a fraction of a second behind the robot).
     pub samples: i64,
     pub speed_m_s: Option<f64>,
     /// Mean |ef| of the force error as the learner acted on it: `f − fd`

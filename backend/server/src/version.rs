@@ -65,11 +65,18 @@ pub async fn check_if_match(state: &AppState, id: i64, headers: &HeaderMap) -> A
 /// # Errors
 /// As [`check_if_match`].
 pub fn check_if_match_at(headers: &HeaderMap, now: i64) -> ApiResult<()> {
-    let Some(raw) = headers.get(header::IF_MATCH) else {
+    if headers.get(header::IF_MATCH).is_none() {
         return Ok(());
-    };
-    // Bytes that are no text match no tag.
-    let text = raw.to_str().unwrap_or("(not text)");
+    }
+    // Several If-Match headers are one list (RFC 9110 §5.3); bytes that
+    // are no text match no tag.
+    let joined: Vec<&str> = headers
+        .get_all(header::IF_MATCH)
+        .iter()
+        .map(|v| v.to_str().unwrap_or("(not text)"))
+        .collect();
+    let text = joined.join(", ");
+    let text = text.as_str();
     if !well_formed(text) {
         return Err(ApiError::invalid(
             "If-Match",

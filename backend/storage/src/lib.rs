@@ -23,11 +23,33 @@ macro_rules! on {
 }
 pub(crate) use on;
 
+/// Every kind of event a session's history and the audit hold (what
+/// [`event!`] writes; `GET /events?kind=` takes one of them).
+pub const EVENT_KINDS: &[&str] = &[
+    "created",
+    "parameters",
+    "obstacle",
+    "undo",
+    "reset",
+    "demonstration",
+    "trial_started",
+    "trial_ended",
+    "trial_discarded",
+    "stop_requested",
+    "accept",
+    "tuning",
+];
+
 /// Records a session event inside the transaction `$tx`, by `$by` (the
 /// storage's actor, the server) for the person acting now, if any
 /// ([`as_person`]).
 macro_rules! event {
-    ($by:expr, $tx:expr, $session_id:expr, $kind:expr, $detail:expr $(,)?) => {
+    ($by:expr, $tx:expr, $session_id:expr, $kind:expr, $detail:expr $(,)?) => {{
+        debug_assert!(
+            $crate::EVENT_KINDS.contains(&AsRef::<str>::as_ref(&$kind)),
+            "event kind {:?} is not in EVENT_KINDS",
+            AsRef::<str>::as_ref(&$kind)
+        );
         sqlx::query("INSERT INTO session_events (session_id, kind, detail, by_whom, person) VALUES ($1, $2, $3, $4, $5)")
             .bind($session_id)
             .bind($kind)
@@ -37,7 +59,7 @@ macro_rules! event {
             .execute(&mut *$tx)
             .await
             .map(|_| ())
-    };
+    }};
 }
 pub(crate) use event;
 

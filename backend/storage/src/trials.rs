@@ -111,27 +111,50 @@ impl Storage {
     /// # Errors
     /// A database error.
     pub async fn trials(&self, session_id: i64) -> Result<Vec<Trial>> {
+        let mut trials: Vec<Trial> = crate::on!(self, pool => {
+            sqlx::query_as("SELECT * FROM trials WHERE session_id = $1 ORDER BY number")
+                .bind(session_id)
+                .fetch_all(pool)
+                .await?
+        });
+        for t in trials
+            .iter_mut()
+            .filter(|t| t.status == TrialState::Running)
+        {
+            t.samples = self.stored_samples(t.id).await?;
+        }
+        Ok(trials)
+    }
+
+    /// How many samples of trial `trial_id` are stored so far: a running
+    /// trial's count (its row says it at its end).
+    async fn stored_samples(&self, trial_id: i64) -> Result<i64> {
         crate::on!(self, pool => {
-            Ok(
-                sqlx::query_as("SELECT * FROM trials WHERE session_id = $1 ORDER BY number")
-                    .bind(session_id)
-                    .fetch_all(pool)
-                    .await?,
+            let (n,): (i64,) = sqlx::query_as(
+                "SELECT CAST(COALESCE(SUM(count), 0) AS BIGINT) FROM sample_batches WHERE trial_id = $1",
             )
+            .bind(trial_id)
+            .fetch_one(pool)
+            .await?;
+            Ok(n)
         })
     }
 
     /// # Errors
     /// No such trial, a database error.
     pub async fn trial(&self, session_id: i64, number: i64) -> Result<Trial> {
-        crate::on!(self, pool => {
+        let mut t: Trial = crate::on!(self, pool => {
             sqlx::query_as("SELECT * FROM trials WHERE session_id = $1 AND number = $2")
                 .bind(session_id)
                 .bind(number)
                 .fetch_optional(pool)
                 .await?
-                .ok_or_else(|| not_found("trial", number))
-        })
+                .ok_or_else(|| not_found("trial", number))?
+        });
+        if t.status == TrialState::Running {
+            t.samples = self.stored_samples(t.id).await?;
+        }
+        Ok(t)
     }
 
     /// The learned profile after trial `number`, one per normal axis.

@@ -190,6 +190,22 @@ async fn bad_input_is_answered_with_the_right_status_and_nothing_is_stored() {
     )
     .await;
     assert_eq!(status, StatusCode::CONFLICT);
+    // The running trial counts the samples stored so far, wherever it is
+    // read (its row says them at its end).
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let (_, t) = get(&app, &format!("{path}/1")).await;
+        let (_, list) = get(&app, &path).await;
+        let (_, stored) = get(&app, &format!("{path}/1/samples")).await;
+        if t["samples"].as_i64() > Some(0) {
+            assert_eq!(t["status"], "running", "{t}");
+            assert!(list[0]["samples"].as_i64() > Some(0), "{list}");
+            assert!(stored["count"].as_i64() > Some(0), "{stored}");
+            break;
+        }
+        assert!(std::time::Instant::now() < until, "still no samples: {t}");
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
     let (status, _) = post(
         &app,
         &format!("/api/v1/sessions/{id}/trials/1/stop"),
@@ -228,7 +244,7 @@ async fn every_error_of_the_api_has_the_json_shape() {
             415,
         ),
         // The live route without the WebSocket upgrade.
-        ("GET", "/api/v1/sessions/1/live", &[], b"", 400),
+        ("GET", "/api/v1/sessions/1/live", &[], b"", 426),
         ("GET", "/api/v1/no/such/route", &[], b"", 404),
     ] {
         let (got, _, bytes) = raw(&app, method, path, headers, body.to_vec()).await;
@@ -627,4 +643,18 @@ async fn an_obstacle_is_named_as_its_body_has_it_and_lies_within_a_cell() {
         (422, Some("overrides.path.points[1][0]")),
         "{e}"
     );
+}
+
+#[tokio::test]
+async fn the_audit_takes_the_kinds_of_event_there_are() {
+    let app = app("audit-kinds").await;
+    one_obstacle(&app).await;
+    let (status, e) = get(&app, "/api/v1/events?kind=bogus").await;
+    assert_eq!(refusal(status, &e), (422, Some("kind")), "{e}");
+    for kind in silc_storage::EVENT_KINDS {
+        let (status, found) = get(&app, &format!("/api/v1/events?kind={kind}")).await;
+        assert_eq!(status, StatusCode::OK, "{kind}: {found}");
+    }
+    let (_, created) = get(&app, "/api/v1/events?kind=created").await;
+    assert_eq!(created.as_array().map(Vec::len), Some(1), "{created}");
 }
