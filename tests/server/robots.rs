@@ -421,3 +421,51 @@ fn the_server_says_where_each_robot_with_an_address_is_reached() {
     child.kill().unwrap();
     child.wait().unwrap();
 }
+
+#[test]
+fn a_session_the_arm_could_never_run_is_not_stored() {
+    let dir = Dir::new("arm-reach");
+    let server = serve(&dir.0.join("silc.db"), &["--robot", "sim,arm"]);
+    let a = server.addr.as_str();
+    let arm = robot_of_kind(a, "arm");
+    let (status, s) = post(
+        a,
+        "/api/v1/sessions",
+        &json!({"name": "arm", "robot_id": arm, "preset": "teach-one-obstacle"}),
+    );
+    assert_eq!(status, 201, "{s}");
+    let arm_session = s["id"].as_i64().unwrap();
+    // A path the arm can never follow is refused when the session is made
+    // or changed so, as its first start would refuse it; nothing stored.
+    let (_, before) = get(a, "/api/v1/sessions");
+    for (body, field) in [
+        (
+            json!({"name": "far", "robot_id": arm, "preset": "surface-fd0"}),
+            "scenario.path.points",
+        ),
+        (
+            json!({"name": "far", "robot_id": arm, "preset": "teach-one-obstacle", "overrides": {"path": {"points": [[0.5, 0.0], [5.0, 0.0]]}}}),
+            "overrides.path.points",
+        ),
+    ] {
+        let (status, e) = post(a, "/api/v1/sessions", &body);
+        assert_eq!(
+            (status, e["error"]["field"].as_str()),
+            (422, Some(field)),
+            "{e}"
+        );
+        let message = e["error"]["message"].as_str().unwrap();
+        assert!(message.starts_with("the arm cannot follow"), "{message}");
+    }
+    assert_eq!(get(a, "/api/v1/sessions").1, before, "nothing stored");
+    let (status, e) = patch(
+        a,
+        &format!("/api/v1/sessions/{arm_session}"),
+        &json!({"overrides": {"path": {"points": [[0.5, 0.0], [5.0, 0.0]]}}}),
+    );
+    assert_eq!(
+        (status, e["error"]["field"].as_str()),
+        (422, Some("overrides.path.points")),
+        "{e}"
+    );
+}

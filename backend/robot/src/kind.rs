@@ -122,6 +122,17 @@ pub trait RobotKind: Send + Sync {
     /// # Errors
     /// 422 naming the field.
     fn check_options(&self, options: &Value) -> Result<Value, KindError>;
+    /// Refuses a session its robots could never run, before it is stored:
+    /// what a trial's start would refuse of its scenario (a simulated
+    /// arm's reach), said when the session is created or changed.
+    /// `scenario`: the session's whole scenario document, as
+    /// [`Lending::scenario`] has it.
+    ///
+    /// # Errors
+    /// 422 naming the field (a scenario's, `path.points`).
+    fn check_scenario(&self, _scenario: &Value) -> Result<(), KindError> {
+        Ok(())
+    }
     /// Whether robots of this kind at addresses `a` and `b` are one device
     /// (two registrations of it would take it from each other).
     fn same_device(&self, _a: &str, _b: &str) -> bool {
@@ -318,6 +329,16 @@ impl Registry {
     /// Whether robots of kind `name` are simulated (an unknown kind is not).
     pub fn simulated(&self, name: &str) -> bool {
         self.get(name).is_some_and(|k| k.simulated())
+    }
+
+    /// [`RobotKind::check_scenario`] of kind `name` (none for an unknown
+    /// kind: its trials are refused as it is).
+    ///
+    /// # Errors
+    /// As [`RobotKind::check_scenario`].
+    pub fn check_scenario(&self, name: &str, scenario: &Value) -> Result<(), KindError> {
+        self.get(name)
+            .map_or(Ok(()), |k| k.check_scenario(scenario))
     }
 
     /// A kind's safety limits (the collaborative ones for an unknown kind:

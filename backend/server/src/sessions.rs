@@ -383,8 +383,14 @@ pub async fn create_session(
         check_overrides(o, &robot.kind, state.kinds.simulated(&robot.kind))?;
         merge(&mut scenario, o);
     }
-    let checked = check_document(scenario, state.kinds.simulated(&robot.kind), "scenario")
+    let simulated = state.kinds.simulated(&robot.kind);
+    let doc = simulated.then(|| scenario.clone());
+    let checked = check_document(scenario, simulated, "scenario")
         .map_err(|e| named_as_sent(e, input.overrides.as_ref()))?;
+    if let Some(doc) = &doc {
+        runnable_on(&state, &robot.kind, doc, "scenario")
+            .map_err(|e| named_as_sent(e, input.overrides.as_ref()))?;
+    }
     let safety = check_safety(
         &state,
         input.safety,
@@ -519,19 +525,7 @@ async fn change_once(
             .map_err(|_| ApiError::invalid("status", "active or archived"))?;
     }
     if let Some(o) = &p.overrides {
-        let kind = state.storage.robot(s.robot_id).await?.kind;
-        check_overrides(o, &kind, state.kinds.simulated(&kind))?;
-        let mut scenario = document(&s, &[])?;
-        merge(&mut scenario, o);
-        let checked = check_document(scenario, s.world.is_some(), "overrides")?;
-        if !checked.obstacles.is_empty() {
-            return Err(ApiError::invalid(
-                "overrides.environment.obstacles",
-                "change obstacles through /obstacles",
-            ));
-        }
-        s.world = checked.world_value()?;
-        s.config = checked.session;
+        overridden(state, &mut s, o).await?;
     }
     if p.safety.is_some() {
         let robot = state.storage.robot(s.robot_id).await?;
@@ -631,6 +625,49 @@ pub async fn reset(
     let s = state.storage.reset_session(id).await?;
     let out = session_out(&state, s).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))
+}
+
+/// Session `s` with `overrides` merged into its document, checked as a
+/// trial's start would check it.
+///
+/// # Errors
+/// 422 naming the override at fault.
+async fn overridden(
+    state: &AppState,
+    s: &mut silc_storage::Session,
+    overrides: &Value,
+) -> ApiResult<()> {
+    let kind = state.storage.robot(s.robot_id).await?.kind;
+    check_overrides(overrides, &kind, state.kinds.simulated(&kind))?;
+    let mut scenario = document(s, &[])?;
+    merge(&mut scenario, overrides);
+    let checked = check_document(scenario.clone(), s.world.is_some(), "overrides")?;
+    if s.world.is_some() {
+        runnable_on(state, &kind, &scenario, "overrides")?;
+    }
+    if !checked.obstacles.is_empty() {
+        return Err(ApiError::invalid(
+            "overrides.environment.obstacles",
+            "change obstacles through /obstacles",
+        ));
+    }
+    s.world = checked.world_value()?;
+    s.config = checked.session;
+    Ok(())
+}
+
+/// Refuses scenario document `doc` where robots of `kind` could never run
+/// it (a simulated arm's reach): a trial's start would, so the session is
+/// not stored so. The field is named under `field` (`scenario.path.points`).
+fn runnable_on(state: &AppState, kind: &str, doc: &Value, field: &str) -> ApiResult<()> {
+    state.kinds.check_scenario(kind, doc).map_err(|e| {
+        let mut e = ApiError::from(e);
+        e.field = Some(match e.field.as_deref() {
+            None | Some("" | "scenario") => field.to_owned(),
+            Some(f) => format!("{field}.{f}"),
+        });
+        e
+    })
 }
 
 /// `e`, a field of the merged document at fault, named where the client

@@ -73,18 +73,36 @@ impl RobotHandle for SimulatedHandle {
         let doc = lending.scenario.ok_or_else(|| {
             KindError::Failed("a session on a simulated robot has no simulated world".into())
         })?;
-        let scenario: ScenarioConfig = serde_json::from_value(doc.clone())
-            .map_err(|e| KindError::invalid("scenario", e.to_string()))?;
-        // A demonstration's person guides the robot; the impedance
-        // baseline's robot has no stiffness.
-        let method: Method = serde_json::from_value(Value::String(lending.method.to_owned()))
-            .map_err(|e| KindError::invalid("method", e.to_string()))?;
-        let prepared = scenario
-            .prepare(method, RunOptions::default())
-            .map_err(|e| KindError::invalid("scenario", e.to_string()))?;
-        (self.build)(&prepared, &self.name, lending.hand.cloned())
-            .map_err(|e| KindError::Refused(e.to_string()))
+        built(
+            self.build,
+            &self.name,
+            doc,
+            lending.method,
+            lending.hand.cloned(),
+        )
+        .map_err(|e| KindError::Refused(e.to_string()))
     }
+}
+
+/// The robot `build` makes of scenario document `doc` for `method` (as
+/// scenario files name it).
+fn built(
+    build: BuildSimulated,
+    name: &str,
+    doc: &Value,
+    method: &str,
+    hand: Option<Arc<HandInput>>,
+) -> Result<Box<dyn Robot + Send>, KindError> {
+    let scenario: ScenarioConfig = serde_json::from_value(doc.clone())
+        .map_err(|e| KindError::invalid("scenario", e.to_string()))?;
+    // A demonstration's person guides the robot; the impedance
+    // baseline's robot has no stiffness.
+    let method: Method = serde_json::from_value(Value::String(method.to_owned()))
+        .map_err(|e| KindError::invalid("method", e.to_string()))?;
+    let prepared = scenario
+        .prepare(method, RunOptions::default())
+        .map_err(|e| KindError::invalid("scenario", e.to_string()))?;
+    Ok(build(&prepared, name, hand)?)
 }
 
 /// A simulated kind: its name and summary, its default limits, how its
@@ -142,6 +160,11 @@ impl RobotKind for SimulatedKind {
     }
     fn check_options(&self, options: &Value) -> Result<Value, KindError> {
         check_no_options(options)
+    }
+    /// The robot a learning trial would be lent, built and dropped: a
+    /// path out of the arm's reach is refused now, not at the first start.
+    fn check_scenario(&self, scenario: &Value) -> Result<(), KindError> {
+        built(self.build, self.name, scenario, "silc", None).map(drop)
     }
     fn safety(&self) -> SafetyConfig {
         (self.safety)()

@@ -92,10 +92,13 @@ impl SimRobot<ArmPlant> {
 
 /// A simulator error as the robot's: a fault of the arm, or a bad request.
 fn sim_error(e: crate::SimError) -> RobotError {
-    match e.field() {
-        Some("arm") => RobotError::Fault(e.to_string()),
-        Some(field) => RobotError::invalid(field, e.to_string()),
-        None => RobotError::Fault(e.to_string()),
+    match (e.field(), &e) {
+        (Some("arm"), _) | (None, _) => RobotError::Fault(e.to_string()),
+        // The field once: a refusal's own message does not repeat it.
+        (Some(field), crate::SimError::Invalid { message, .. }) => {
+            RobotError::invalid(field, message.clone())
+        }
+        (Some(field), _) => RobotError::invalid(field, e.to_string()),
     }
 }
 
