@@ -101,3 +101,22 @@ test("Identify the robot… says what the robot will do first, and the tuner ide
   await page.waitForFunction(() => document.body.dataset.tuning === "ready" && document.getElementById("tuning-summary").textContent.startsWith("From trial 2:"), null, { timeout: 150_000 });
   assert.match(await page.locator("#tuning-summary").textContent(), /From trial 2: The robot answers (1[5-9]|2[0-5]) ms late/);
 });
+
+test("auto: Start waits for the tuner, whose change is said as the tuner's", async () => {
+  await page.locator("#tuning-mode").selectOption("auto");
+  await page.waitForFunction(() => document.getElementById("status").textContent === "tuning auto");
+  await page.getByRole("button", { name: "▶ Start trial" }).click();
+  // The trial ends; the tuner works on it: no trial is offered meanwhile.
+  await page.waitForFunction(() => document.body.dataset.tuning === "running", null, { timeout: 150_000 });
+  assert.ok(await page.locator("#start").isDisabled(), "Start is offered while the tuner works (the server would refuse it)");
+  assert.match(await page.locator("#start-hint").textContent(), /the tuner is working/);
+  // Applied by itself: said as the tuner's, in the status line, the history and the audit.
+  await page.waitForFunction(() => /^the tuner, from trial \d+ applied its recommendation: /.test(document.getElementById("status").textContent), null, { timeout: 150_000 });
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  assert.match(await page.locator("#last-change").textContent(), /^last: the tuner, from trial \d+: /);
+  await page.goto(`${addr}/?view=audit`);
+  const row = page.locator("#audit-table tr", { hasText: "applied its recommendation from trial" }).first();
+  await row.waitFor({ timeout: 10_000 });
+  assert.match(await row.textContent(), /the tuner/);
+  await page.screenshot({ path: join(shots, "audit-the-tuner.png") });
+});

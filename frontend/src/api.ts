@@ -37,7 +37,9 @@ export type Obstacle = With<Schemas["ObstacleOut"], { shape: Shape; pass: "above
 export type Session = With<Schemas["SessionOut"], { obstacles: Obstacle[] }>;
 export type Trial = Schemas["TrialOut"];
 /** A parameter or obstacle change (`what` is an object in the document). */
-export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; fields?: { field: string; from: unknown; to: unknown }[]; added?: number; moved?: number; removed?: number } }>;
+/** Who made a change where it was not a person's edit: a tuning a person applied, or the tuner itself (`auto`). */
+export type ChangeBy = { tuning?: { tuning: number; trial: number }; tuner?: { tuning: number; trial: number } };
+export type Change = With<Schemas["ChangeOut"], { what: { changed?: string[]; fields?: { field: string; from: unknown; to: unknown }[]; added?: number; moved?: number; removed?: number; by?: ChangeBy } }>;
 export type Profile = With<Schemas["ProfileOut"], { path: PathSpec; profiles: ProfileData[] }>;
 export type Accepted = With<Schemas["AcceptedOut"], { path: { path: PathSpec; profiles: ProfileData[] } }>;
 export type SweepOut = Schemas["SweepOut"];

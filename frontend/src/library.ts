@@ -164,7 +164,8 @@ export function describeEvent(e: Pick<AuditEntry, "kind" | "detail">): string {
     case "trial_started":
       return `started trial ${n ?? "?"}`;
     case "trial_ended":
-      return `trial ${n ?? "?"} ended${d.status ? ` (${d.status})` : ""}`;
+      // An abort says why (stopped by the operator, a limit, a lost link).
+      return `trial ${n ?? "?"} ended${d.status ? ` (${d.status}${d.reason ? `: ${String(d.reason)}` : ""})` : ""}`;
     case "trial_discarded":
       return `discarded trial ${n ?? "?"}`;
     case "stop_requested":
@@ -177,16 +178,29 @@ export function describeEvent(e: Pick<AuditEntry, "kind" | "detail">): string {
       const words: string[] = [];
       if (changed.includes("status")) words.push(before.status === "active" ? "archived the session" : "made the session active again");
       if (changed.includes("name")) words.push(`renamed it (was “${String(before.name ?? "?")}”)`);
-      if (changed.length === 0 || changed.some((c) => c !== "status" && c !== "name")) words.push("changed the parameters");
+      const by = d.by as { tuner?: { trial?: number }; tuning?: { trial?: number } } | undefined;
+      const what = by?.tuner ? `applied its recommendation from trial ${by.tuner.trial ?? "?"}` : by?.tuning ? `applied the tuning from trial ${by.tuning.trial ?? "?"}` : "changed the parameters";
+      if (changed.length === 0 || changed.some((c) => c !== "status" && c !== "name")) words.push(what);
       return words.join("; ");
     }
     case "obstacle":
       return "changed the obstacles";
+    case "undo":
+      return `undid a change${d.kind === "obstacle" ? " of the obstacles" : d.kind === "parameters" ? " of the parameters" : ""}`;
+    case "tuning":
+      // A tuning's end: what the tuner made of the trial.
+      return `the tuner on trial ${d.trial ?? "?"}: ${String(d.status ?? "?")}${d.reason ? ` (${String(d.reason)})` : ""}`;
     case "created":
       return "created the session";
     default:
       return e.kind.replace(/_/g, " ");
   }
+}
+
+/** A change the tuner made itself (`tuning: auto`), not a person. */
+function tunersOwn(e: Pick<AuditEntry, "kind" | "detail">): boolean {
+  const by = (e.detail as { by?: { tuner?: unknown } } | null)?.by;
+  return e.kind === "parameters" && by?.tuner !== undefined;
 }
 
 function showAudit(q: URLSearchParams): Promise<void> {
@@ -198,7 +212,7 @@ function showAudit(q: URLSearchParams): Promise<void> {
       tr.dataset.event = String(e.id);
       tr.append(
         cell(e.at.replace("T", " ").replace(/Z$/, "")),
-        cell(e.person ?? "–", e.person ? undefined : "nobody logged in (an open station, the server's token, or the server itself)"),
+        cell(e.person ?? (tunersOwn(e) ? "the tuner" : "–"), e.person ? undefined : tunersOwn(e) ? "the tuner applied its recommendation itself (tuning: auto)" : "nobody logged in (an open station, the server's token, or the server itself)"),
         cell(describeEvent(e), JSON.stringify(e.detail)),
         sessionLink(e.session_id, e.session_name),
         cell(e.robot_name),

@@ -449,5 +449,10 @@ describe("library and audit", () => {
     expect(change(["name"])).toBe("renamed it (was “old”)");
     expect(change(["status", "scenario"], "archived")).toBe("made the session active again; changed the parameters");
     expect(change(["scenario"])).toBe("changed the parameters");
+    expect(describeEvent({ kind: "trial_ended", detail: { trial: 3, status: "aborted", reason: "stopped by the operator" } })).toBe("trial 3 ended (aborted: stopped by the operator)");
+    // The tuner's own change (auto), and a tuning a person applied.
+    expect(describeEvent({ kind: "parameters", detail: { changed: ["scenario"], by: { tuner: { tuning: 2, trial: 1 } } } })).toBe("applied its recommendation from trial 1");
+    expect(describeEvent({ kind: "parameters", detail: { changed: ["scenario"], by: { tuning: { tuning: 2, trial: 4 } } } })).toBe("applied the tuning from trial 4");
+    expect(describeEvent({ kind: "tuning", detail: { tuning: 2, trial: 1, status: "refused", reason: "too little excitation" } })).toBe("the tuner on trial 1: refused (too little excitation)");
   });
 });

@@ -244,6 +244,13 @@ function changedValue(field: string, v: unknown): string {
  * 0.12, deadband (N) off → 0.3`; the changed parts only where the server
  * listed no fields (changes stored before it did).
  */
+/** Who made a change, in words, where it was not a person's own edit ("" where it was). */
+export function changedBy(by: { tuning?: { trial: number }; tuner?: { trial: number } } | undefined): string {
+  if (by?.tuner) return `the tuner, from trial ${by.tuner.trial}`;
+  if (by?.tuning) return `the tuning from trial ${by.tuning.trial}, applied`;
+  return "";
+}
+
 export function describeFields(fields: { field: string; from: unknown; to: unknown }[] | undefined, changed: string[] = []): string {
   if (!fields || fields.length === 0) return `changed ${changed.join(", ") || "nothing"}`;
   return fields.map((f) => `${fieldLabel(f.field)} ${changedValue(f.field, f.from)} → ${changedValue(f.field, f.to)}`).join(", ");

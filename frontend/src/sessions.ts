@@ -10,7 +10,7 @@ import { loadTuning } from "./tuner";
 import { LiveClient, type LiveMessage } from "./live";
 import { formatForce } from "./bars";
 import { renderParamsForm } from "./params";
-import { EXPORT_FIELDS, describeFields, describeJointTiming, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
+import { EXPORT_FIELDS, changedBy, describeFields, describeJointTiming, describeReach, exportFileName, exportQuery, exportUses, plainMessage, reachQuery, unreachable } from "./requests";
 import { $, alarm, desired, errorText, path, say, showError, state } from "./state";
 import { renderObstacleList } from "./obstacles";
 import { permitted } from "./roles";
@@ -257,7 +257,8 @@ export async function loadSession(id: number, refit = false): Promise<void> {
   }
   if (refit || changed) fit();
   if (changed) loadLatestSweep().catch(showError);
-  loadTuning().catch(showError);
+  // Whether the tuner works now decides whether Start is offered (auto).
+  loadTuning().then(renderControls).catch(showError);
   draw();
 }
 
@@ -310,6 +311,8 @@ function renderControls(): void {
     ? (elsewhere ? `the robot is driven by ${elsewhere}: its trials start there; here they are watched, and Stop stops them` : "no server drives this robot now")
     : state.running !== null ? "a trial is running: stop it first (Escape)"
     : act.busy && !act.here ? `the robot runs ${act.what}: stop it (Escape) or wait for its end`
+    // In auto the next trial waits for the tuner (the server's rule: 409 tuning_running).
+    : s.scenario.tuning === "auto" && document.body.dataset.tuning === "running" ? "the tuner is working on the last trial's data: the next trial can start once it is done"
     : s.status !== "active" ? "the session is archived: kept as it is (Make active again to run trials or change it)"
     : "";
   // A real robot that does not answer takes no trial; its session may
@@ -381,7 +384,10 @@ function renderParams(s: Session): void {
 /** A change in words. */
 export function describeChange(c: Change): string {
   const w = c.what;
-  if (w.changed) return describeFields(w.fields, w.changed);
+  if (w.changed) {
+    const by = changedBy(w.by);
+    return `${by ? `${by}: ` : ""}${describeFields(w.fields, w.changed)}`;
+  }
   if (w.added !== undefined) return `added obstacle ${w.added}`;
   if (w.moved !== undefined) return `moved obstacle ${w.moved}`;
   if (w.removed !== undefined) return `removed obstacle ${w.removed}`;
@@ -694,7 +700,7 @@ export function onLive(m: LiveMessage): void {
       // The tuner started or ended: its section shows it (the session's
       // parameters change only by a change of their own).
       if (m.kind === "tuning") {
-        loadTuning().catch(showError);
+        loadTuning().then(renderControls).catch(showError);
         break;
       }
       // The session changed (this tab, another, another station): shown as it is now.
@@ -706,11 +712,9 @@ export function onLive(m: LiveMessage): void {
             const now = state.session?.status;
             // An archive (or its end) is said as what it is; the list too.
             if (now !== was) renderSessionList().catch(() => {});
-            say(now !== was
-              ? now === "archived" ? "the session was archived elsewhere: it is kept as it is" : "the session was made active again elsewhere"
-              : m.kind === "demonstration"
-                ? DEMONSTRATION_KEPT
-                : `the session changed elsewhere (${m.kind}): shown as it is now`);
+            if (now !== was) say(now === "archived" ? "the session was archived elsewhere: it is kept as it is" : "the session was made active again elsewhere");
+            else if (m.kind === "demonstration") say(DEMONSTRATION_KEPT);
+            else return sayWhoChanged(id, m.event, m.kind);
           })
           .catch(showError);
       }
@@ -759,6 +763,16 @@ const DEMONSTRATION_KEPT = "the demonstrated path is the session's initial path 
 
 /** The kind of the trial running now, as the live stream's start said. */
 let runningKind: string | null = null;
+
+/** A change of session `id` made elsewhere (event `event`), said as whose: the tuner's own (auto), a tuning applied, or another tab's, station's or script's. */
+async function sayWhoChanged(id: number, event: number, kind: string): Promise<void> {
+  const change = kind === "parameters" ? (await api.changes(id)).find((c) => c.id === event) : undefined;
+  if (state.session?.id !== id) return;
+  const by = changedBy(change?.what.by);
+  say(change?.what.by?.tuner
+    ? `${by} applied its recommendation: ${describeChange(change)} (Undo takes it back)`
+    : by ? `${by} elsewhere: shown as it is now` : `the session changed elsewhere (${kind}): shown as it is now`);
+}
 
 /** The session's tuning mode. */
 function tuningMode(): string {

@@ -138,6 +138,9 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
         }
         let before = latest.as_ref().filter(|t| settled(t)).and_then(last_of);
         let from = again_from(state, trial, latest.as_ref()).await;
+        // A recommendation nobody applied is tuned again in full (and so
+        // applied), not re-checked as the robot's response alone.
+        let pending = latest.as_ref().is_some_and(unapplied);
         let number = from.as_ref().map_or(trial.number, |f| f.number);
         match state
             .storage
@@ -150,7 +153,7 @@ pub(crate) fn begin(state: &AppState, trial: &silc_storage::Trial, mode: Tuning)
                 id,
                 mode,
                 before,
-                recheck: !identification && from.is_none(),
+                recheck: !identification && from.is_none() && !pending,
                 from,
             }),
             Err(e) => {
@@ -215,9 +218,21 @@ fn due(
         (_, Some(t)) if t.status == "running" => false,
         _ if identification => true,
         (_, Some(t)) if !settled(t) => true,
-        (Tuning::Auto, Some(t)) => number >= t.trial + RECHECK_EVERY,
+        (Tuning::Auto, Some(t)) => number >= t.trial + RECHECK_EVERY || unapplied(t),
         (Tuning::Advise, Some(_)) => false,
     }
+}
+
+/// A ready tuning with changes nobody applied: advised before the session
+/// was set to `auto`, which tunes again from its next trial and applies.
+fn unapplied(t: &silc_storage::TuningRow) -> bool {
+    t.status == "ready"
+        && t.applied_at.is_none()
+        && t.report
+            .as_deref()
+            .and_then(|r| serde_json::from_str::<Value>(r).ok())
+            .and_then(|r| r["changes"].as_array().map(|c| !c.is_empty()))
+            .unwrap_or(false)
 }
 
 /// A tuning that identified the robot: `ready`, or `unchanged` (a

@@ -45,6 +45,23 @@ fn a_tuning_is_due_after_the_first_trial_again_while_it_could_not_tell_and_in_au
         4 + RECHECK_EVERY,
         false
     ));
+    // Advised, then set to auto: what nobody applied is tuned again from
+    // the next trial (and applied); one applied, or without changes, not.
+    let advised = |applied: bool, changes: &str| silc_storage::TuningRow {
+        report: Some(format!(r#"{{"changes": {changes}}}"#)),
+        applied_at: applied.then(String::new),
+        ..row(2, "ready")
+    };
+    let change = r#"[{"field": "learning_rate_m_n", "from": 0.2, "to": 0.1}]"#;
+    assert!(due(Tuning::Auto, Some(&advised(false, change)), 3, false));
+    assert!(!due(Tuning::Auto, Some(&advised(true, change)), 3, false));
+    assert!(!due(Tuning::Auto, Some(&advised(false, "[]")), 3, false));
+    assert!(!due(
+        Tuning::Advise,
+        Some(&advised(false, change)),
+        3,
+        false
+    ));
     // An identification trial is run to be tuned from.
     assert!(due(Tuning::Advise, Some(&row(1, "ready")), 9, true));
     assert!(due(Tuning::Auto, Some(&row(4, "unchanged")), 5, true));

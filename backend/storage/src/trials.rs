@@ -101,7 +101,7 @@ impl Storage {
                 tx,
                 t.session_id,
                 "trial_ended",
-                serde_json::json!({"trial": t.number, "status": t.status.as_str()}).to_string()
+                serde_json::json!({"trial": t.number, "status": t.status.as_str(), "reason": t.abort_reason}).to_string()
             )?;
             tx.commit().await?;
             Ok(t)
