@@ -258,6 +258,35 @@ test("two tabs, one truth", async ({ page }) => {
     // Undo in tab B: tab A follows back.
     await other.getByRole("button", { name: "↶ Undo change" }).click();
     await page.waitForFunction((v) => Number(document.querySelector('#params-form input[name="learning_rate_m_n"]').value) === v, was, { timeout: 1000 });
+    // Tab B types m and has not applied it when tab A changes k: B keeps
+    // its m (and says so), shows A's k, and Apply sends its m.
+    const field = (p, name) => p.locator("#params-form").locator(`input[name="${name}"]`);
+    const k = Number(await field(page, "stiffness_n_m").inputValue());
+    await field(other, "mass_kg").fill("2");
+    await field(page, "stiffness_n_m").fill(String(k + 1));
+    await page.locator("#params-apply").click();
+    await other.waitForFunction((v) => Number(document.querySelector('#params-form input[name="stiffness_n_m"]').value) === v, k + 1, { timeout: 2000 });
+    assert.equal(await field(other, "mass_kg").inputValue(), "2", "tab B's typing was thrown away");
+    assert.match(await other.locator("#params-form .error").textContent(), /Not applied yet, kept: m \(kg\)/);
+    const patched = other.waitForResponse((r) => r.request().method() === "PATCH");
+    await other.locator("#params-apply").click();
+    assert.equal((await patched).status(), 200);
+    const s = (await json(addr, `/sessions/${one}`)).body;
+    assert.deepEqual([s.scenario.impedance.mass_kg, s.scenario.impedance.stiffness_n_m], [2, k + 1]);
+    // A trial started in tab A: tab B lists it running and offers no Start.
+    const started = page.waitForResponse((r) => r.request().method() === "POST" && /\/trials$/.test(r.url()));
+    await page.locator("#start").click();
+    const n = (await (await started).json()).number;
+    await other.waitForFunction((n) => new RegExp(`#${n} learning — running`).test(document.getElementById("history").textContent), n, { timeout: 2000 });
+    assert.ok(await other.locator("#start").isDisabled(), "tab B offers Start while tab A's trial runs");
+    // The newest trial is in sight at the end of the list.
+    const inSight = await other.evaluate(() => {
+      const h = document.getElementById("history");
+      return h.scrollTop + h.clientHeight >= h.scrollHeight - 4;
+    });
+    assert.ok(inSight, "the list does not show its newest trial");
+    await page.keyboard.press("Escape");
+    await waitTrial(addr, one, n, 5000);
   } finally {
     await other.close();
   }

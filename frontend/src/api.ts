@@ -179,6 +179,7 @@ export const api = {
   createSession: (body: SessionIn) => request<Session>("POST", "/sessions", body),
   patchSession: (id: number, body: SessionPatch) => request<Session>("PATCH", `/sessions/${id}`, body),
   trials: (id: number) => request<Trial[]>("GET", `/sessions/${id}/trials`),
+  trial: (id: number, n: number) => request<Trial>("GET", `/sessions/${id}/trials/${n}`),
   startTrial: (id: number, body: TrialIn = {}) => request<Trial>("POST", `/sessions/${id}/trials`, body),
   stopTrial: (id: number, n: number) => request<Trial>("POST", `/sessions/${id}/trials/${n}/stop`, {}),
   stopRobot: (robotId: number) => request<Schemas["RobotStopOut"]>("POST", `/robots/${robotId}/stop`, {}),

@@ -40,13 +40,34 @@ export function renderParamsForm(s: Session): void {
   $<HTMLButtonElement>("params-apply").disabled = state.running !== null || s.status !== "active";
   $("params-apply").title = state.running !== null ? "Between trials only: the running trial keeps its parameters" : "Send the changed parameters (the next trial uses them)";
   if (key === filledFor) return;
+  // The same session changed elsewhere (another tab, a station, the
+  // tuner): what this page typed and did not apply yet stays where the
+  // change left that field as it was; where it changed that field too,
+  // the change is shown and the page says the typing was replaced.
+  const sameSession = filledFor.startsWith(`${s.id}|`);
+  const before = filled;
   filledFor = key;
   filled = paramInputs(s, formFields(form));
   clearFieldErrors(form);
+  const kept: string[] = [];
+  const replaced: string[] = [];
   for (const [name, value] of Object.entries(filled)) {
     const input = form.elements.namedItem(name) as HTMLInputElement | null;
-    if (input) input.value = value;
+    if (!input) continue;
+    const typed = sameSession && before[name] !== undefined && input.value !== before[name];
+    const label = (input.closest("label")?.firstChild?.textContent ?? name).trim();
+    if (typed && value === before[name]) {
+      kept.push(label);
+      continue;
+    }
+    if (typed) replaced.push(label);
+    input.value = value;
   }
+  const note = [
+    kept.length ? `Not applied yet, kept: ${kept.join(", ")} (Apply sends it).` : "",
+    replaced.length ? `Changed elsewhere meanwhile, your typing replaced: ${replaced.join(", ")}.` : "",
+  ].filter(Boolean).join(" ");
+  (form.querySelector(".error") as HTMLElement).textContent = note;
   const fd = form.elements.namedItem("desired_force_n") as HTMLInputElement;
   fd.placeholder = filled.desired_force_n === "" ? "varies" : "";
 }

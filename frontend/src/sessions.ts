@@ -441,6 +441,10 @@ async function discardTrial(n: number): Promise<void> {
 /** Every trial with a replay button (the latest that counts: discard too), then the accepted paths. */
 function renderHistory(s: Session, accepted: Accepted[]): void {
   const hist = $("history");
+  // The newest trial stays in sight: a list read at its end (or grown)
+  // is scrolled to it, one scrolled up to an older trial stays there.
+  const atEnd = hist.scrollTop + hist.clientHeight >= hist.scrollHeight - 4;
+  const grew = hist.dataset.trials !== `${s.id}:${state.trials.length}`;
   hist.innerHTML = "";
   const counting = state.trials.filter((t) => t.epoch === s.epoch && !t.discarded_at && t.status !== "running");
   const latest = counting.length > 0 && state.running === null ? counting[counting.length - 1].number : null;
@@ -501,6 +505,8 @@ function renderHistory(s: Session, accepted: Accepted[]): void {
     li.className = "accepted";
     hist.append(li);
   }
+  hist.dataset.trials = `${s.id}:${state.trials.length}`;
+  if (atEnd || grew) hist.scrollTop = hist.scrollHeight;
 }
 
 /** A learned path's offset along s, as a small line (the trial's shape at a glance). */
@@ -625,6 +631,10 @@ export function onLive(m: LiveMessage): void {
       $("suggest").hidden = true;
       chartTrialStarted();
       renderRobot();
+      // Started elsewhere (another tab, a script): no Start offered from
+      // now, and the trial's row in the list at once.
+      renderControls();
+      listStarted(m.trial);
       // A real robot first moves to the start pose and reads its force
       // bias at rest: the person beside it is told to keep off until then.
       say(state.robot && !state.robot.simulated
@@ -763,6 +773,19 @@ const DEMONSTRATION_KEPT = "the demonstrated path is the session's initial path 
 
 /** The kind of the trial running now, as the live stream's start said. */
 let runningKind: string | null = null;
+
+/** Trial `n` of the session shown, started elsewhere: its row read and listed (this tab's own start lists it from its answer). */
+function listStarted(n: number): void {
+  const s = state.session;
+  if (!s || state.trials.some((t) => t.number === n)) return;
+  Promise.all([api.trial(s.id, n), api.accepted(s.id)])
+    .then(([t, accepted]) => {
+      if (state.session?.id !== s.id || state.trials.some((x) => x.number === t.number)) return;
+      state.trials.push(t);
+      renderTrials(accepted);
+    })
+    .catch(() => {});
+}
 
 /** A change of session `id` made elsewhere (event `event`), said as whose: the tuner's own (auto), a tuning applied, or another tab's, station's or script's. */
 async function sayWhoChanged(id: number, event: number, kind: string): Promise<void> {
