@@ -204,12 +204,20 @@ test("Back returns to the previous session", async ({ page }) => {
 });
 
 test("an archived session is kept as it is until it is made active again", async ({ page }) => {
-  const archived = await json(addr, `/sessions/${one}`, "PATCH", { status: "archived" });
-  assert.equal(archived.status, 200, JSON.stringify(archived.body));
+  // Archived from the page, asked first.
   await page.goto(`${addr}/?session=${one}`);
   await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), one);
+  await page.waitForFunction(() => !document.getElementById("archive").disabled, null, { timeout: 5000 });
+  await page.getByRole("button", { name: "Archive…" }).click();
+  await page.locator("dialog.ask").getByRole("button", { name: "Archive", exact: true }).click();
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("the session is archived"), null, { timeout: 3000 });
+  assert.equal((await json(addr, `/sessions/${one}`)).body.status, "archived");
+  assert.ok(await page.locator("#archive").isDisabled(), "Archive offered on an archived session");
   const again = page.getByRole("button", { name: "Make active again" });
   await again.waitFor({ state: "visible", timeout: 3000 });
+  // Its obstacles stay as they are, and no accept is suggested.
+  for (const del of await page.locator("#obstacle-list button").all()) assert.ok(await del.isDisabled(), "an obstacle's delete offered on an archived session");
+  assert.ok(await page.locator("#suggest").isHidden(), "accept suggested on an archived session");
   assert.ok(await page.locator("#start").isDisabled(), "Start is offered on an archived session");
   assert.ok(await page.locator("#reset").isDisabled(), "Reset is offered on an archived session");
   assert.match(await page.locator("#start-hint").textContent(), /archived: kept as it is/);

@@ -18,6 +18,10 @@ export function renderObstacleList(obstacles: Obstacle[]): void {
     del.textContent = "delete";
     del.dataset.needs = "engineer";
     del.setAttribute("aria-label", `delete the ${o.shape.kind} at ${c[0].toFixed(2)}, ${c[1].toFixed(2)}`);
+    // An archived session is kept as it is; obstacles change between trials.
+    const archived = state.session?.status !== "active";
+    del.disabled = archived || state.running !== null;
+    del.title = archived ? "The session is archived: make it active again first" : state.running !== null ? "Between trials only" : "";
     del.addEventListener("click", () => deleteObstacle(o.id));
     li.append(del);
     olist.append(li);

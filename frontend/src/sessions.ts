@@ -289,7 +289,8 @@ function renderTrials(accepted: Accepted[]): void {
   const last = state.trials[state.trials.length - 1];
   // Suggested until the path it suggests is accepted.
   const acceptedLast = accepted[accepted.length - 1]?.trial_number ?? -1;
-  $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch && acceptedLast < last.number);
+  // An archived session offers no accept (it is kept as it is).
+  $("suggest").hidden = !(last && last.suggest_accept && last.epoch === s.epoch && acceptedLast < last.number && s.status === "active");
   renderTrialToggles();
   renderObstacleList(s.obstacles);
   renderHistory(s, accepted);
@@ -320,6 +321,8 @@ function renderControls(): void {
   const silent = r && !r.simulated && !r.connected ? `${linkView(r).text}: a trial starts once it answers` : "";
   for (const b of ["start", "demo", "identify"]) $<HTMLButtonElement>(b).disabled = (blocked || silent) !== "";
   $<HTMLButtonElement>("reset").disabled = blocked !== "";
+  // Not while one of its trials runs (the server refuses it: trial_running).
+  $<HTMLButtonElement>("archive").disabled = s.status !== "active" || state.running !== null || (act.busy && act.here);
   // A path to accept: a completed learning trial since the last reset.
   const learned = state.trials.some((t) => t.epoch === s.epoch && t.kind === "learning" && t.status === "completed" && !t.discarded_at);
   const archived = s.status !== "active";
@@ -1093,6 +1096,23 @@ export function initSessions(): void {
       await loadSession(s.id);
       renderSessionList().catch(() => {});
       say("the session is active again");
+    } catch (e) {
+      showError(e);
+    }
+  });
+
+  $("archive").addEventListener("click", async () => {
+    const s = state.session;
+    if (!s) return;
+    const sure = await ask("Archive", `Keep “${s.name}” as it is? Its trials, obstacles and accepted paths stay; no trial runs and nothing changes until it is made active again.`, [
+      { label: "Archive", value: true, primary: true },
+    ]);
+    if (!sure) return;
+    try {
+      await api.patchSession(s.id, { status: "archived" });
+      await loadSession(s.id);
+      renderSessionList().catch(() => {});
+      say("the session is archived: kept as it is (Make active again to change it)");
     } catch (e) {
       showError(e);
     }
