@@ -144,10 +144,19 @@ impl SpatialFunction {
     /// The smallest value over `[0, length]`, sampled at `samples` points
     /// (exact for constant and linear functions).
     pub fn min_over(&self, length: f64, samples: usize) -> f64 {
+        self.over(length, samples).fold(f64::INFINITY, f64::min)
+    }
+
+    /// The largest magnitude over `[0, length]`, sampled as
+    /// [`min_over`](Self::min_over).
+    pub fn max_abs_over(&self, length: f64, samples: usize) -> f64 {
+        self.over(length, samples).map(f64::abs).fold(0.0, f64::max)
+    }
+
+    /// Its values at `samples` evenly spaced points of `[0, length]`.
+    fn over(&self, length: f64, samples: usize) -> impl Iterator<Item = f64> + '_ {
         let n = samples.max(2);
-        (0..n)
-            .map(|i| self.eval(length * i as f64 / (n - 1) as f64))
-            .fold(f64::INFINITY, f64::min)
+        (0..n).map(move |i| self.eval(length * i as f64 / (n - 1) as f64))
     }
 }
 

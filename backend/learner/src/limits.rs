@@ -142,6 +142,15 @@ pub struct Violation {
 impl std::fmt::Display for Violation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let u = self.limit.unit();
+        if self.limit == LimitKind::Workspace {
+            // Its value is how far outside the box the point is; the box
+            // itself has no one number to compare with.
+            return write!(
+                f,
+                "workspace limit exceeded: {:.4} m outside the workspace box at s = {:.4} m, t = {:.4} s",
+                self.value, self.s_m, self.t_s
+            );
+        }
         write!(
             f,
             "{} limit exceeded: {:.4} {u} > {:.4} {u} at s = {:.4} m, t = {:.4} s",
@@ -330,5 +339,32 @@ impl SafetyConfig {
         }
         self.workspace = Some(both);
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_violation_says_its_value_against_its_bound_and_the_workspace_how_far_out() {
+        let at = |limit, value, bound| {
+            Violation {
+                limit,
+                value,
+                bound,
+                s_m: 0.25,
+                t_s: 1.5,
+            }
+            .to_string()
+        };
+        assert_eq!(
+            at(LimitKind::Speed, 0.5031, 0.5),
+            "speed limit exceeded: 0.5031 m/s > 0.5000 m/s at s = 0.2500 m, t = 1.5000 s"
+        );
+        assert_eq!(
+            at(LimitKind::Workspace, 0.044, 0.0),
+            "workspace limit exceeded: 0.0440 m outside the workspace box at s = 0.2500 m, t = 1.5000 s"
+        );
     }
 }

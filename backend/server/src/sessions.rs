@@ -19,6 +19,7 @@ use crate::error::{ApiError, ApiResult, Body, ErrorBody};
 use crate::json::merge;
 use crate::model::{check_document, check_overrides, document};
 use crate::obstacles::{ObstacleOut, obstacle_out};
+use crate::session_checks::{check_force_within, check_path_within, named_as_sent, runnable_on};
 use crate::state::{AppRef, AppState};
 
 /// A teaching session.
@@ -209,32 +210,6 @@ fn check_safety(
     Ok(safety)
 }
 
-/// A session's path lies inside its own workspace box, where it sets one:
-/// a trial would be refused at its start otherwise, so the session is.
-fn check_path_within(
-    config: &silc_learner::TeachingSession,
-    safety: &SafetyConfig,
-) -> ApiResult<()> {
-    let Some(box_) = safety.workspace else {
-        return Ok(());
-    };
-    let path = silc_learner::NominalPath::new(&config.path)
-        .map_err(|e| ApiError::invalid(format!("scenario.{}", e.field()), e.to_string()))?;
-    for (k, p) in path.points().iter().enumerate() {
-        if !box_.contains(&[p.x, p.y, p.z]) {
-            return Err(ApiError::invalid(
-                "safety.workspace",
-                format!(
-                    "the path's point {k} ({:.3}, {:.3}, {:.3}) m lies outside the workspace box \
-                     ({:?} to {:?} m): every trial would be refused",
-                    p.x, p.y, p.z, box_.min_m, box_.max_m
-                ),
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// The limits in force for a session: its own, within what its robot
 /// declares (a connected bridge robot's driver says; a simulated robot's
 /// own limits are wider than any session's).
@@ -398,6 +373,8 @@ pub async fn create_session(
         &robot.kind,
     )?;
     check_path_within(&checked.session, &safety)?;
+    check_force_within(&checked.session, &safety, Some("scenario"))
+        .map_err(|e| named_as_sent(e, input.overrides.as_ref()))?;
     let threshold = check_threshold(input.accept_threshold_n)?;
     let world = checked.world_value()?;
     let obstacles = checked
@@ -535,6 +512,13 @@ async fn change_once(
         s.accept_threshold_n = check_threshold(p.accept_threshold_n)?;
     }
     check_path_within(&s.config, &s.safety)?;
+    if p.overrides.is_some() || p.safety.is_some() {
+        let force_sent = p
+            .overrides
+            .as_ref()
+            .is_some_and(|o| o.get("desired_force_n").is_some());
+        check_force_within(&s.config, &s.safety, force_sent.then_some("overrides"))?;
+    }
     // What changed — only what differs from before, whatever was sent (a
     // name sent as it was is no rename) — and every field old → new, for
     // the history and Undo's label.
@@ -654,33 +638,6 @@ async fn overridden(
     s.world = checked.world_value()?;
     s.config = checked.session;
     Ok(())
-}
-
-/// Refuses scenario document `doc` where robots of `kind` could never run
-/// it (a simulated arm's reach): a trial's start would, so the session is
-/// not stored so. The field is named under `field` (`scenario.path.points`).
-fn runnable_on(state: &AppState, kind: &str, doc: &Value, field: &str) -> ApiResult<()> {
-    state.kinds.check_scenario(kind, doc).map_err(|e| {
-        let mut e = ApiError::from(e);
-        e.field = Some(match e.field.as_deref() {
-            None | Some("" | "scenario") => field.to_owned(),
-            Some(f) => format!("{field}.{f}"),
-        });
-        e
-    })
-}
-
-/// `e`, a field of the merged document at fault, named where the client
-/// sent it: `overrides.…` where the overrides set its first key.
-fn named_as_sent(mut e: ApiError, overrides: Option<&Value>) -> ApiError {
-    let Some(rest) = e.field.as_deref().and_then(|f| f.strip_prefix("scenario.")) else {
-        return e;
-    };
-    let key = rest.split(['.', '[']).next().unwrap_or(rest);
-    if overrides.is_some_and(|o| o.get(key).is_some()) {
-        e.field = Some(format!("overrides.{rest}"));
-    }
-    e
 }
 
 /// The routes of this resource, under `/api/v1`.

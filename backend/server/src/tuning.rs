@@ -23,7 +23,7 @@ use crate::error::{ApiError, ApiResult, ErrorBody};
 use crate::json::{NoFields, optional_body};
 use crate::sessions::{SessionOut, SessionPatch, change_session};
 use crate::state::{AppRef, AppState};
-use crate::tuning_report::{Identified, Judged, TuningReport, Unchanged};
+use crate::tuning_report::{Identified, Judged, TuningReport, Unchanged, unapplied};
 
 /// `auto`: the tuner identifies the robot again after this many trials
 /// since its last tuning (the robot's response may drift, the pace change).
@@ -221,18 +221,6 @@ fn due(
         (Tuning::Auto, Some(t)) => number >= t.trial + RECHECK_EVERY || unapplied(t),
         (Tuning::Advise, Some(_)) => false,
     }
-}
-
-/// A ready tuning with changes nobody applied: advised before the session
-/// was set to `auto`, which tunes again from its next trial and applies.
-fn unapplied(t: &silc_storage::TuningRow) -> bool {
-    t.status == "ready"
-        && t.applied_at.is_none()
-        && t.report
-            .as_deref()
-            .and_then(|r| serde_json::from_str::<Value>(r).ok())
-            .and_then(|r| r["changes"].as_array().map(|c| !c.is_empty()))
-            .unwrap_or(false)
 }
 
 /// A tuning that identified the robot: `ready`, or `unchanged` (a

@@ -128,3 +128,15 @@ impl Identified {
         }
     }
 }
+
+/// A ready tuning with changes nobody applied: advised before the session
+/// was set to `auto`, which tunes again from its next trial and applies.
+pub(crate) fn unapplied(t: &silc_storage::TuningRow) -> bool {
+    t.status == "ready"
+        && t.applied_at.is_none()
+        && t.report
+            .as_deref()
+            .and_then(|r| serde_json::from_str::<serde_json::Value>(r).ok())
+            .and_then(|r| r["changes"].as_array().map(|c| !c.is_empty()))
+            .unwrap_or(false)
+}

@@ -4,7 +4,7 @@
 use super::*;
 
 /// `(status, error.field)` of an answer.
-fn refusal(status: StatusCode, e: &Value) -> (u16, Option<&str>) {
+pub(super) fn refusal(status: StatusCode, e: &Value) -> (u16, Option<&str>) {
     (status.as_u16(), e["error"]["field"].as_str())
 }
 
@@ -264,7 +264,7 @@ async fn every_error_of_the_api_has_the_json_shape() {
 }
 
 /// A session of `teach-one-obstacle` on the simulated robot, as created.
-async fn one_obstacle(app: &App) -> Value {
+pub(super) async fn one_obstacle(app: &App) -> Value {
     let (status, s) = post(
         app,
         "/api/v1/sessions",
@@ -583,78 +583,4 @@ async fn an_export_with_a_bad_query_is_refused_naming_the_field() {
         .await;
         assert_eq!(refusal(status, &e), (422, Some(field)), "{query}: {e}");
     }
-}
-
-#[tokio::test]
-async fn an_obstacle_is_named_as_its_body_has_it_and_lies_within_a_cell() {
-    let app = app("obstacle-fields").await;
-    let id = one_obstacle(&app).await["id"].as_i64().unwrap();
-    let (_, before) = get(&app, &format!("/api/v1/sessions/{id}")).await;
-    let rect = |center: Value, size: Value| json!({"shape": {"kind": "rectangle", "center_m": center, "size_m": size}, "pass": "above"});
-    let circle = |center: Value, radius: f64| json!({"shape": {"kind": "circle", "center_m": center, "radius_m": radius}, "pass": "above"});
-    for (body, field) in [
-        (
-            rect(json!([0.7, 0.0]), json!([0.0, -1.0])),
-            "shape.size_m[0]",
-        ),
-        (
-            rect(json!([0.7, 0.0]), json!([1e308, 1e308])),
-            "shape.size_m[0]",
-        ),
-        (circle(json!([1e308, 0.0]), 1e308), "shape.center_m[0]"),
-        (circle(json!([0.7, 0.0]), -1.0), "shape.radius_m"),
-        (circle(json!([0.7, 2e3]), 0.01), "shape.center_m[1]"),
-    ] {
-        let (status, e) = post(
-            &app,
-            &format!("/api/v1/sessions/{id}/obstacles"),
-            body.clone(),
-        )
-        .await;
-        assert_eq!(refusal(status, &e), (422, Some(field)), "{body}: {e}");
-        let message = e["error"]["message"].as_str().unwrap();
-        assert!(message.len() < 200, "a number said short: {message}");
-    }
-    let (_, after) = get(&app, &format!("/api/v1/sessions/{id}")).await;
-    assert_eq!(before, after, "nothing stored");
-    // A whole scenario's field is named as the scenario's, an override's
-    // as the override's.
-    let mut scenario = before["scenario"].clone();
-    scenario["learning_rate_m_n"] = json!(-1);
-    let (status, e) = post(
-        &app,
-        "/api/v1/sessions",
-        json!({"name": "w", "robot_id": 1, "scenario": scenario}),
-    )
-    .await;
-    assert_eq!(
-        refusal(status, &e),
-        (422, Some("scenario.learning_rate_m_n")),
-        "{e}"
-    );
-    let (status, e) = post(
-        &app,
-        "/api/v1/sessions",
-        json!({"name": "w", "robot_id": 1, "preset": "surface-fd0", "overrides": {"path": {"points": [[0.0, 0.0], [5e3, 0.0]]}}}),
-    )
-    .await;
-    assert_eq!(
-        refusal(status, &e),
-        (422, Some("overrides.path.points[1][0]")),
-        "{e}"
-    );
-}
-
-#[tokio::test]
-async fn the_audit_takes_the_kinds_of_event_there_are() {
-    let app = app("audit-kinds").await;
-    one_obstacle(&app).await;
-    let (status, e) = get(&app, "/api/v1/events?kind=bogus").await;
-    assert_eq!(refusal(status, &e), (422, Some("kind")), "{e}");
-    for kind in silc_storage::EVENT_KINDS {
-        let (status, found) = get(&app, &format!("/api/v1/events?kind={kind}")).await;
-        assert_eq!(status, StatusCode::OK, "{kind}: {found}");
-    }
-    let (_, created) = get(&app, "/api/v1/events?kind=created").await;
-    assert_eq!(created.as_array().map(Vec::len), Some(1), "{created}");
 }

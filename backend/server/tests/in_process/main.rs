@@ -14,6 +14,7 @@ use tower::ServiceExt;
 
 mod bounds;
 mod errors;
+mod fields;
 mod rules;
 
 /// A server on a throwaway SQLite file with the simulated robot, its

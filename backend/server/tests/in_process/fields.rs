@@ -1,0 +1,129 @@
+//! Fields named as the request has them, and values a robot's cell or
+//! its limits would refuse at a trial's start refused when they are set.
+
+use super::errors::{one_obstacle, refusal};
+use super::*;
+
+#[tokio::test]
+async fn an_obstacle_is_named_as_its_body_has_it_and_lies_within_a_cell() {
+    let app = app("obstacle-fields").await;
+    let id = one_obstacle(&app).await["id"].as_i64().unwrap();
+    let (_, before) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    let rect = |center: Value, size: Value| json!({"shape": {"kind": "rectangle", "center_m": center, "size_m": size}, "pass": "above"});
+    let circle = |center: Value, radius: f64| json!({"shape": {"kind": "circle", "center_m": center, "radius_m": radius}, "pass": "above"});
+    for (body, field) in [
+        (
+            rect(json!([0.7, 0.0]), json!([0.0, -1.0])),
+            "shape.size_m[0]",
+        ),
+        (
+            rect(json!([0.7, 0.0]), json!([1e308, 1e308])),
+            "shape.size_m[0]",
+        ),
+        (circle(json!([1e308, 0.0]), 1e308), "shape.center_m[0]"),
+        (circle(json!([0.7, 0.0]), -1.0), "shape.radius_m"),
+        (circle(json!([0.7, 2e3]), 0.01), "shape.center_m[1]"),
+    ] {
+        let (status, e) = post(
+            &app,
+            &format!("/api/v1/sessions/{id}/obstacles"),
+            body.clone(),
+        )
+        .await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{body}: {e}");
+        let message = e["error"]["message"].as_str().unwrap();
+        assert!(message.len() < 200, "a number said short: {message}");
+    }
+    let (_, after) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    assert_eq!(before, after, "nothing stored");
+    // A whole scenario's field is named as the scenario's, an override's
+    // as the override's.
+    let mut scenario = before["scenario"].clone();
+    scenario["learning_rate_m_n"] = json!(-1);
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "scenario": scenario}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("scenario.learning_rate_m_n")),
+        "{e}"
+    );
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "preset": "surface-fd0", "overrides": {"path": {"points": [[0.0, 0.0], [5e3, 0.0]]}}}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("overrides.path.points[1][0]")),
+        "{e}"
+    );
+}
+
+#[tokio::test]
+async fn the_audit_takes_the_kinds_of_event_there_are() {
+    let app = app("audit-kinds").await;
+    one_obstacle(&app).await;
+    let (status, e) = get(&app, "/api/v1/events?kind=bogus").await;
+    assert_eq!(refusal(status, &e), (422, Some("kind")), "{e}");
+    for kind in silc_storage::EVENT_KINDS {
+        let (status, found) = get(&app, &format!("/api/v1/events?kind={kind}")).await;
+        assert_eq!(status, StatusCode::OK, "{kind}: {found}");
+    }
+    let (_, created) = get(&app, "/api/v1/events?kind=created").await;
+    assert_eq!(created.as_array().map(Vec::len), Some(1), "{created}");
+}
+
+#[tokio::test]
+async fn a_desired_force_at_the_force_limit_is_refused_where_it_was_set() {
+    let app = app("force-within").await;
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "f", "robot_id": 1, "preset": "surface-fd1",
+               "overrides": {"desired_force_n": [{"kind": "constant", "value": 1e9}]}}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("overrides.desired_force_n[0]")),
+        "{e}"
+    );
+    let (status, s) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "f", "robot_id": 1, "preset": "surface-fd1"}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "{s}");
+    let at = format!("/api/v1/sessions/{}", s["id"]);
+    // The limit lowered under the force the session holds: the limit is at fault.
+    let patch = |body: Value| {
+        let (app, at) = (&app, &at);
+        async move {
+            let (status, _, v) = send(app, "PATCH", at, Some(body)).await;
+            (status, v)
+        }
+    };
+    let (status, e) = patch(json!({"safety": {"force_n": {"value": 0.5}}})).await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("safety.force_n.value")),
+        "{e}"
+    );
+    let (status, e) = patch(
+        json!({"overrides": {"desired_force_n": [{"kind": "linear", "intercept": 0.0, "slope": 1e6}]}}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("overrides.desired_force_n[0]")),
+        "{e}"
+    );
+    let (_, after) = get(&app, &at).await;
+    assert_eq!(after["version"], s["version"], "nothing stored");
+}
