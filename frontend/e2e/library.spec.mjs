@@ -92,6 +92,11 @@ test("the library at cell B finds the path accepted at cell A", async ({ browser
 
 test("exported from there; its session opens with its trials", async () => {
   const row = page.locator("#library-table tbody tr").first();
+  // The formats are the session page's export form's, a joint trajectory too.
+  const offered = await row.getByLabel(/Export format/).locator("option").evaluateAll((os) => os.map((o) => o.value));
+  const form = await page.locator('#export-form select[name="format"] option').evaluateAll((os) => os.map((o) => o.value));
+  assert.deepEqual(offered, form);
+  assert.ok(offered.includes("ros2-joint-trajectory"), offered.join(", "));
   await row.getByLabel(/Export format/).selectOption("csv");
   const [download] = await Promise.all([page.waitForEvent("download"), row.getByRole("button", { name: "Download" }).click()]);
   assert.match(download.suggestedFilename(), /-v1\.csv$/);

@@ -116,7 +116,7 @@ function exportSettings(): string {
   const v = (n: string) => (form.elements.namedItem(n) as HTMLInputElement | null)?.value.trim() ?? "";
   const frame = ["x_m", "y_m", "z_m"].map(v);
   const placed = frame.some((x) => x !== "") ? `, the path placed at (${frame.map((x) => x || "0").join(", ")}) m` : "";
-  const arm = v("arm") ? `, URScript solved for ${v("arm")}` : "";
+  const arm = `, joint trajectories (and URScript) solved for ${v("arm") || "the built-in two-link arm"}`;
   return `Exports are timed with the session page's export settings: v max ${v("v") || "–"} m/s, a max ${v("a") || "–"} m/s², j max ${v("j") || "none"}, a sample every ${v("dt") || "–"} s${placed}${arm}.`;
 }
 
@@ -126,9 +126,10 @@ function exportCell(p: LibraryEntry): HTMLTableCellElement {
   td.dataset.needs = "engineer";
   const format = document.createElement("select");
   format.setAttribute("aria-label", `Export format of accepted path ${p.id}`);
-  for (const [v, label] of [["json", "JSON"], ["csv", "CSV"], ["ros2-path", "ROS 2 path"], ["urscript", "URScript"]]) {
-    format.append(Object.assign(document.createElement("option"), { value: v, textContent: label }));
-  }
+  // The formats are the export form's own (one list: a joint trajectory
+  // too, solved for the arm that form chose).
+  const formats = $<HTMLFormElement>("export-form").elements.namedItem("format") as HTMLSelectElement;
+  for (const o of formats.options) format.append(Object.assign(document.createElement("option"), { value: o.value, textContent: o.textContent }));
   const go = document.createElement("button");
   go.type = "button";
   go.textContent = "Download";

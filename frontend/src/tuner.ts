@@ -56,7 +56,9 @@ function impedance(z: RealisedImpedance | null | undefined): string {
 /** The trials a tuning judged its candidates over, each at its planned pace. */
 function over(r: TuningReport): string {
   const j = r.judged ?? { from_trial: 1, trials: r.current?.true_error_n.length ?? 8 };
-  return `over trials ${j.from_trial}–${j.from_trial + j.trials - 1} at their planned paces`;
+  // Counted as the pace counts them: learning trials since the reset (a
+  // demonstration or an identification between them is not one).
+  return `over learning trials ${j.from_trial}–${j.from_trial + j.trials - 1} since the reset, at their planned paces`;
 }
 
 function ms(s: number | undefined): string {
