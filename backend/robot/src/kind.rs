@@ -112,7 +112,7 @@ pub trait RobotKind: Send + Sync {
             None => Ok(Value::Object(serde_json::Map::new())),
             Some(_) => Err(KindError::invalid(
                 "address",
-                format!("a {} robot has no address", self.name()),
+                format!("{} has no address", a_robot_of(self.name())),
             )),
         }
     }
@@ -160,6 +160,15 @@ pub trait RobotKind: Send + Sync {
         options: &Value,
         env: &OpenEnv,
     ) -> Result<Box<dyn RobotHandle>, KindError>;
+}
+
+/// "a sim robot", "an arm robot": a robot of kind `kind`, in words.
+pub fn a_robot_of(kind: &str) -> String {
+    let an = kind
+        .chars()
+        .next()
+        .is_some_and(|c| "aeiouAEIOU".contains(c));
+    format!("{} {kind} robot", if an { "an" } else { "a" })
 }
 
 /// What a robot needs to be lent: the trial's axes, and for a simulated
@@ -477,6 +486,13 @@ impl HandInput {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_of_a_kind_is_said_with_its_article() {
+        assert_eq!(a_robot_of("arm"), "an arm robot");
+        assert_eq!(a_robot_of("sim"), "a sim robot");
+        assert_eq!(a_robot_of("franka"), "a franka robot");
+    }
 
     struct Plain;
     impl RobotKind for Plain {

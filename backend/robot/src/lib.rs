@@ -24,7 +24,7 @@ pub use driver::{DriverError, DriverLog, DriverOptions, DriverReport, drive};
 pub use error::RobotError;
 pub use kind::{
     HandInput, HandPush, KindError, Lending, Link, LinkState, OpenEnv, Registry, RobotHandle,
-    RobotKind, RobotRequest,
+    RobotKind, RobotRequest, a_robot_of,
 };
 pub use runner::{
     AbortReason, ChannelSink, Event, MemorySink, Pace, Runner, Sink, SinkCounts, TrialReport,

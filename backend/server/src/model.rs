@@ -160,14 +160,18 @@ pub fn check_overrides(overrides: &Value, kind: &str, simulated: bool) -> ApiRes
     if let Some(key) = WORLD_FIELDS.iter().find(|k| map.contains_key(**k)) {
         return Err(ApiError::invalid(
             format!("overrides.{key}"),
-            format!("a {kind} robot has no simulated world: this field is the simulator's"),
+            format!(
+                "{} has no simulated world: this field is the simulator's",
+                silc_robot::a_robot_of(kind)
+            ),
         ));
     }
     if is_persons_pace(map.get("speed")) {
         return Err(ApiError::invalid(
             "overrides.speed",
             format!(
-                "a person's pace is simulated; a {kind} robot is told a planned pace (linear, constant or table)"
+                "a person's pace is simulated; {} is told a planned pace (linear, constant or table)",
+                silc_robot::a_robot_of(kind)
             ),
         ));
     }

@@ -543,7 +543,10 @@ pub async fn update_robot(
             .unwrap_or_default();
         return Err(ApiError::invalid(
             field,
-            format!("a {} robot has no option to change", row.kind),
+            format!(
+                "{} has no option to change",
+                silc_robot::a_robot_of(&row.kind)
+            ),
         ));
     }
     if state

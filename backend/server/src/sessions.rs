@@ -204,7 +204,7 @@ fn check_safety(
     if let Some(l) = safety.loosens(&state.kinds.safety(kind)) {
         return Err(ApiError::invalid(
             l.field,
-            format!("{} (a {kind} robot)", l.message),
+            format!("{} ({})", l.message, silc_robot::a_robot_of(kind)),
         ));
     }
     Ok(safety)
