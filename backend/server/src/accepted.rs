@@ -86,7 +86,7 @@ fn accepted_out(a: silc_storage::AcceptedPath) -> AcceptedOut {
 }
 
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/accept", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the path was accepted from (`\"v{version}\"`, its ETag)")), request_body(content = Option<AcceptIn>),
-    responses((status = 201, body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 201, body = AcceptedOut), (status = 200, description = "the same path accepted again with the same name and comment (a retry): the version it made", body = AcceptedOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn accept(
     State(state): AppRef,
     Path(id): Path<i64>,
@@ -134,6 +134,28 @@ pub async fn accept(
         "path": s.config.path,
         "profiles": profiles,
     });
+    // A retry (its answer lost on the way) is the version it made, not a
+    // second one of the same path; the same path under other words is
+    // refused: it is accepted already.
+    if let Some(last) = state
+        .storage
+        .accepted_paths(id)
+        .await?
+        .pop()
+        .filter(|a| a.trial_number == Some(trial) && a.path == path)
+    {
+        if last.name.as_deref() == name && last.comment.as_deref() == input.comment.as_deref() {
+            let at = crate::json::location(format!("/api/v1/accepted-paths/{}", last.id));
+            return Ok((StatusCode::OK, at, Json(accepted_out(last))));
+        }
+        return Err(ApiError::conflict(
+            "already_accepted",
+            format!(
+                "trial {trial}'s path is accepted already, as version {} (accepted path {}): run a trial to accept another",
+                last.version, last.id
+            ),
+        ));
+    }
     let a = state
         .storage
         .accept(id, Some(trial), &path, name, input.comment.as_deref())
