@@ -1088,34 +1088,27 @@ export function initSessions(): void {
     }
   });
 
-  $("unarchive").addEventListener("click", async () => {
+  /** The shown session archived or made active again, said so; the list too. */
+  const setStatus = async (status: "active" | "archived", said: string): Promise<void> => {
     const s = state.session;
     if (!s) return;
     try {
-      await api.patchSession(s.id, { status: "active" });
+      await api.patchSession(s.id, { status });
       await loadSession(s.id);
       renderSessionList().catch(() => {});
-      say("the session is active again");
+      say(said);
     } catch (e) {
       showError(e);
     }
-  });
-
+  };
+  $("unarchive").addEventListener("click", () => setStatus("active", "the session is active again"));
   $("archive").addEventListener("click", async () => {
     const s = state.session;
     if (!s) return;
     const sure = await ask("Archive", `Keep “${s.name}” as it is? Its trials, obstacles and accepted paths stay; no trial runs and nothing changes until it is made active again.`, [
       { label: "Archive", value: true, primary: true },
     ]);
-    if (!sure) return;
-    try {
-      await api.patchSession(s.id, { status: "archived" });
-      await loadSession(s.id);
-      renderSessionList().catch(() => {});
-      say("the session is archived: kept as it is (Make active again to change it)");
-    } catch (e) {
-      showError(e);
-    }
+    if (sure) await setStatus("archived", "the session is archived: kept as it is (Make active again to change it)");
   });
 
   $("reset").addEventListener("click", async () => {
