@@ -370,7 +370,9 @@ fn describe_and_tag(doc: &mut serde_json::Value) {
     let meaning = |code: &str| match code {
         "200" => "OK",
         "201" => "Created: the new resource (its URL in `Location`)",
-        "202" => "Accepted: started; follow it on the live stream or by polling",
+        "202" => {
+            "Accepted: under way (a trial started, a stop asked, a sweep begun); follow it on the live stream or by polling"
+        }
         "204" => "Done: no content",
         "412" => "Stale: `If-Match` names another version of the session",
         "409" => "Conflict: the stored state refuses it (`error.code` says why)",
