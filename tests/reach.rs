@@ -134,7 +134,7 @@ fn an_arm_says_how_much_of_a_path_it_reaches_where_it_is_placed() {
     refused(
         &format!("/api/v1/urdfs/ur5/reach?accepted_path={pid}&x_m=NaN"),
         422,
-        Some("frame.translation_m"),
+        Some("x_m"),
     );
     // A value that does not parse names its parameter, on every route
     // that takes a query.

@@ -132,20 +132,13 @@ fn a_scripted_session_learns_accepts_and_is_watched_live() {
     let (status, again) = get(a, &format!("/api/v1/accepted-paths/{}", accepted["id"]));
     assert_eq!(status, 200);
     assert_eq!(again["path"], accepted["path"]);
-    // A retry is the version it made; the same path under other words is
-    // accepted already.
+    // A retry is the version it made, not a second one.
     let accept = |body: Value| post(a, &format!("/api/v1/sessions/{id}/accept"), &body);
     let (status, retried) = accept(json!({"name": "around the block", "comment": "five trials"}));
     assert_eq!(
         (status, &retried["id"]),
         (200, &accepted["id"]),
         "{retried}"
-    );
-    let (status, e) = accept(json!({"name": "another name"}));
-    assert_eq!(
-        (status, e["error"]["code"].as_str()),
-        (409, Some("already_accepted")),
-        "{e}"
     );
     let (_, list) = get(a, &format!("/api/v1/sessions/{id}/accepted-paths"));
     assert_eq!(list.as_array().unwrap().len(), 1);

@@ -135,26 +135,16 @@ pub async fn accept(
         "profiles": profiles,
     });
     // A retry (its answer lost on the way) is the version it made, not a
-    // second one of the same path; the same path under other words is
-    // refused: it is accepted already.
-    if let Some(last) = state
-        .storage
-        .accepted_paths(id)
-        .await?
-        .pop()
-        .filter(|a| a.trial_number == Some(trial) && a.path == path)
-    {
-        if last.name.as_deref() == name && last.comment.as_deref() == input.comment.as_deref() {
-            let at = crate::json::location(format!("/api/v1/accepted-paths/{}", last.id));
-            return Ok((StatusCode::OK, at, Json(accepted_out(last))));
-        }
-        return Err(ApiError::conflict(
-            "already_accepted",
-            format!(
-                "trial {trial}'s path is accepted already, as version {} (accepted path {}): run a trial to accept another",
-                last.version, last.id
-            ),
-        ));
+    // second one of the same path; the same path under other words is a
+    // new version, as a person who names it again means.
+    if let Some(last) = state.storage.accepted_paths(id).await?.pop().filter(|a| {
+        a.trial_number == Some(trial)
+            && a.path == path
+            && a.name.as_deref() == name
+            && a.comment.as_deref() == input.comment.as_deref()
+    }) {
+        let at = crate::json::location(format!("/api/v1/accepted-paths/{}", last.id));
+        return Ok((StatusCode::OK, at, Json(accepted_out(last))));
     }
     let a = state
         .storage

@@ -93,10 +93,6 @@ pub const CODES: &[(&str, &str)] = &[
         "409: the tuner needs a completed trial to identify the robot from",
     ),
     ("already_discarded", "409: the trial is discarded already"),
-    (
-        "already_accepted",
-        "409: the latest trial's path is accepted already (under another name or comment)",
-    ),
     ("not_latest", "409: only the latest trial can be discarded"),
     (
         "earlier_epoch",
