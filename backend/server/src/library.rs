@@ -67,7 +67,9 @@ pub struct AuditQuery {
     /// `trial_started`, `trial_ended`, `stop_requested` (a stop asked at
     /// another station than the one driving the robot), `tuning` (a
     /// tuning's end: ready, refused, unchanged, failed). Another is 422.
-    #[param(max_length = 64)]
+    #[param(
+        pattern = "^(created|parameters|obstacle|undo|reset|demonstration|trial_started|trial_ended|trial_discarded|stop_requested|accept|tuning)$"
+    )]
     pub kind: Option<String>,
     /// The person who did it (a user's name).
     #[param(max_length = 64)]
@@ -350,5 +352,22 @@ mod tests {
         ] {
             assert!(!super::is_time(bad), "{bad}");
         }
+    }
+
+    /// The document's pattern of `kind` is the kinds there are.
+    #[test]
+    fn the_audits_kinds_in_the_document_are_the_stores() {
+        let doc = crate::openapi::document();
+        let params = doc["paths"]["/api/v1/events"]["get"]["parameters"]
+            .as_array()
+            .unwrap();
+        let kind = params.iter().find(|p| p["name"] == "kind").unwrap();
+        let pattern = kind["schema"]["pattern"].as_str().unwrap();
+        let listed: Vec<&str> = pattern
+            .trim_start_matches("^(")
+            .trim_end_matches(")$")
+            .split('|')
+            .collect();
+        assert_eq!(listed, silc_storage::EVENT_KINDS, "{pattern}");
     }
 }

@@ -391,10 +391,25 @@ fn describe_and_tag(doc: &mut serde_json::Value) {
                     continue;
                 };
                 op.insert("tags".into(), serde_json::json!([tag_of(path)]));
+                // An If-Match that is no list of tags is refused (422) on
+                // every operation that takes one, as `version` checks it.
+                let takes_if_match = op
+                    .get("parameters")
+                    .and_then(|p| p.as_array())
+                    .is_some_and(|ps| ps.iter().any(|p| p["name"] == "If-Match"));
                 let Some(responses) = op.get_mut("responses").and_then(|r| r.as_object_mut())
                 else {
                     continue;
                 };
+                if takes_if_match && !responses.contains_key("422") {
+                    responses.insert(
+                        "422".into(),
+                        serde_json::json!({
+                            "description": "an If-Match that is no list of entity tags (`field`: `If-Match`)",
+                            "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
+                        }),
+                    );
+                }
                 // What a creation created is at its `Location`.
                 let creates = path.ends_with("/trials") || path.ends_with("/sweeps");
                 for (code, response) in responses.iter_mut() {
