@@ -97,7 +97,7 @@ export function renderRobot(): void {
     const busy = $<HTMLAnchorElement>("robot-busy");
     const first = glance.busy.length > 0 ? robots[glance.busy[0]] : null;
     busy.hidden = first === null;
-    busy.textContent = first?.running ? `busy: trial ${first.running.trial} of “${first.running.session_name}”` : "";
+    busy.textContent = robotActivity(first, null).text;
     busy.title = first ? `${glance.why}: open that session (Stop stops it from here too)` : "";
     if (first?.running) busy.href = `?session=${first.running.session_id}`;
     if (!state.session) {

@@ -72,7 +72,7 @@ impl Checked {
 }
 
 /// Prefixes the field of an error with `field` (`scenario`, `overrides`).
-fn under(field: &str) -> impl Fn(ApiError) -> ApiError + '_ {
+pub(crate) fn under(field: &str) -> impl Fn(ApiError) -> ApiError + '_ {
     move |mut e| {
         e.field = Some(match e.field.as_deref() {
             None | Some("") => field.to_owned(),

@@ -70,14 +70,10 @@ pub(crate) fn check_force_within(
 /// it (a simulated arm's reach): a trial's start would, so the session is
 /// not stored so. The field is named under `field` (`scenario.path.points`).
 pub(crate) fn runnable_on(state: &AppState, kind: &str, doc: &Value, field: &str) -> ApiResult<()> {
-    state.kinds.check_scenario(kind, doc).map_err(|e| {
-        let mut e = ApiError::from(e);
-        e.field = Some(match e.field.as_deref() {
-            None | Some("" | "scenario") => field.to_owned(),
-            Some(f) => format!("{field}.{f}"),
-        });
-        e
-    })
+    state
+        .kinds
+        .check_scenario(kind, doc)
+        .map_err(|e| crate::model::under(field)(ApiError::from(e)))
 }
 
 /// `e`, a field of the merged document at fault, named where the client
