@@ -127,3 +127,30 @@ async fn a_desired_force_at_the_force_limit_is_refused_where_it_was_set() {
     let (_, after) = get(&app, &at).await;
     assert_eq!(after["version"], s["version"], "nothing stored");
 }
+
+/// A tagged variant (`{"kind": "circle", …}`) takes no field it does not
+/// know, as the document says of it (`additionalProperties: false`): the
+/// extra field is named, nothing is stored.
+#[tokio::test]
+async fn a_tagged_variant_refuses_a_field_it_does_not_know() {
+    let app = app("tagged-extra").await;
+    let id = one_obstacle(&app).await["id"].as_i64().unwrap();
+    let (_, before) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    let circle = json!({"shape": {"kind": "circle", "center_m": [0.7, 0.0], "radius_m": 0.01, "colour": "red"}, "pass": "above"});
+    let (status, e) = post(&app, &format!("/api/v1/sessions/{id}/obstacles"), circle).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{e}");
+    assert!(e.to_string().contains("colour"), "the field named: {e}");
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "preset": "surface-fd0",
+               "overrides": {"desired_force_n": [{"kind": "constant", "value": 1.0, "unit": "N"}]}}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{e}");
+    assert!(e.to_string().contains("unit"), "the field named: {e}");
+    let (_, after) = get(&app, &format!("/api/v1/sessions/{id}")).await;
+    assert_eq!(before, after, "nothing stored");
+    let (_, sessions) = get(&app, "/api/v1/sessions").await;
+    assert_eq!(sessions.as_array().map(Vec::len), Some(1), "{sessions}");
+}
