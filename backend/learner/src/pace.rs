@@ -56,6 +56,51 @@ impl PlannedSpeed {
         Ok(())
     }
 
+    /// Every trial of the plan fast enough to learn from: at or above
+    /// `stop_speed_m_s`, below which the learner holds (a trial would run
+    /// and learn nothing).
+    ///
+    /// # Errors
+    /// The slowest speed, named, where it is below.
+    pub fn check_learnable(&self, field: &str, stop_speed_m_s: f64) -> Result<(), LearnerError> {
+        let (slowest, field) = self.slowest(field);
+        if slowest < stop_speed_m_s {
+            return Err(LearnerError::out_of_range(
+                field,
+                slowest,
+                &format!(
+                    "must be at least stop_speed_m_s ({stop_speed_m_s} m/s), below which the learner holds: a trial would learn nothing"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The slowest speed the plan asks of any trial, and the field that
+    /// asks it (under `field`): a linear plan that slows reaches its
+    /// clamp.
+    pub fn slowest(&self, field: &str) -> (f64, String) {
+        match self {
+            Self::Linear { a_m_s, b_m_s } => {
+                let first = (a_m_s + b_m_s).max(PAPER_MIN_SPEED_M_S);
+                let v = if *b_m_s < 0.0 {
+                    PAPER_MIN_SPEED_M_S
+                } else {
+                    first
+                };
+                (v, format!("{field}.a_m_s"))
+            }
+            Self::Constant { speed_m_s } => (*speed_m_s, format!("{field}.speed_m_s")),
+            Self::Table { speeds_m_s } => speeds_m_s
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(b.1))
+                .map_or((f64::INFINITY, format!("{field}.speeds_m_s")), |(i, v)| {
+                    (*v, format!("{field}.speeds_m_s[{i}]"))
+                }),
+        }
+    }
+
     /// The speed of trial `j` (from 1) (m/s).
     pub fn speed(&self, j: usize) -> f64 {
         match self {
@@ -109,6 +154,26 @@ mod tests {
             .validate("speed")
             .unwrap_err();
         assert_eq!(e.field(), "speed.speed_m_s");
+    }
+
+    #[test]
+    fn the_slowest_speed_is_named_where_the_plan_asks_it() {
+        let table = PlannedSpeed::Table {
+            speeds_m_s: vec![0.2, 0.01, 0.3],
+        };
+        assert_eq!(table.slowest("speed"), (0.01, "speed.speeds_m_s[1]".into()));
+        let constant = PlannedSpeed::Constant { speed_m_s: 0.1 };
+        assert_eq!(constant.slowest("speed"), (0.1, "speed.speed_m_s".into()));
+        let slowing = PlannedSpeed::Linear {
+            a_m_s: 1.0,
+            b_m_s: -0.02,
+        };
+        assert_eq!(slowing.slowest("speed").0, PAPER_MIN_SPEED_M_S);
+        let rising = PlannedSpeed::Linear {
+            a_m_s: 0.1,
+            b_m_s: 0.02,
+        };
+        assert!((rising.slowest("speed").0 - 0.12).abs() < 1e-12);
     }
 
     #[test]

@@ -179,6 +179,7 @@ impl TeachingSession {
         self.robustness.validate("robustness")?;
         if let Some(speed) = &self.speed {
             speed.validate("speed")?;
+            speed.check_learnable("speed", self.stop_speed_m_s)?;
         }
         Ok(())
     }

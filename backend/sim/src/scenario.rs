@@ -190,6 +190,9 @@ impl ScenarioConfig {
         self.session().check_rate()?;
         non_negative("force_noise_n", self.force_noise_n)?;
         self.speed.validate("speed")?;
+        if let Some(plan) = self.speed.planned() {
+            plan.check_learnable("speed", self.stop_speed_m_s)?;
+        }
         self.rbfnn.validate("rbfnn")?;
         if let Some(r) = &self.robot_impedance {
             r.validate("robot_impedance")?;

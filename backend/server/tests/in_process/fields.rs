@@ -154,3 +154,37 @@ async fn a_tagged_variant_refuses_a_field_it_does_not_know() {
     let (_, sessions) = get(&app, "/api/v1/sessions").await;
     assert_eq!(sessions.as_array().map(Vec::len), Some(1), "{sessions}");
 }
+
+/// A planned speed below the stop speed (where the learner holds, so that
+/// a trial runs and learns nothing) is refused where it is set.
+#[tokio::test]
+async fn a_pace_below_the_stop_speed_is_refused() {
+    let app = app("pace-stop").await;
+    for (speed, field) in [
+        (
+            json!({"kind": "constant", "speed_m_s": 0.0002}),
+            "overrides.speed.speed_m_s",
+        ),
+        (
+            json!({"kind": "table", "speeds_m_s": [0.05, 0.0005]}),
+            "overrides.speed.speeds_m_s[1]",
+        ),
+    ] {
+        let (status, e) = post(
+            &app,
+            "/api/v1/sessions",
+            json!({"name": "slow", "robot_id": 1, "preset": "teach-one-obstacle", "overrides": {"speed": speed}}),
+        )
+        .await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{e}");
+        assert!(e.to_string().contains("stop_speed_m_s"), "{e}");
+    }
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "slow", "robot_id": 1, "preset": "teach-one-obstacle",
+               "overrides": {"speed": {"kind": "constant", "speed_m_s": 0.002}}}),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CREATED, "at twice the stop speed: {e}");
+}
