@@ -400,7 +400,7 @@ test("a held push lasts as long as it is held", async ({ page }) => {
   assert.doesNotMatch(await statusText(page), /no trial is running/);
 });
 
-test("Fit view holds every path and the surface", async ({ page }) => {
+test("a session opened shows its last trial over the one before; Fit view holds every path and the surface", async ({ page }) => {
   const s = await newSession(fastAddr, "surface", "surface-fd1");
   for (let n = 1; n <= 3; n++) {
     assert.equal((await json(fastAddr, `/sessions/${s}/trials`, "POST", {})).status, 202);
@@ -408,6 +408,10 @@ test("Fit view holds every path and the surface", async ({ page }) => {
   }
   await page.goto(`${fastAddr}/?session=${s}`);
   await page.waitForFunction(() => document.querySelectorAll("#trial-toggles li").length >= 3, null, { timeout: 10000 });
+  // Opened afresh, the s chart has trial 3 and trial 2 faint behind it, as
+  // after a live trial (it had no previous trial until one ran here).
+  await page.waitForFunction(() => Number(document.body.dataset.chartPrevious ?? 0) > 50, null, { timeout: 5000 }).catch(async (e) => { throw new Error(`previous trial on the s chart: ${await page.evaluate(() => document.body.dataset.chartPrevious)} points: ${e}`); });
+  await page.screenshot({ path: join(shots, "opened-with-previous-trial.png") });
   // Zoomed away first, then Fit view.
   const box = await page.locator("#workspace").boundingBox();
   await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);

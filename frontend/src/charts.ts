@@ -118,6 +118,7 @@ export function redrawCharts(now: number): void {
   // For the browser tests: where the s chart ends now (uPlot commits its
   // scales later).
   document.body.dataset.chartSMax = String(xs.length > 0 ? xs[xs.length - 1] : emptyS);
+  document.body.dataset.chartPrevious = String(prev.filter((v) => v != null).length);
 }
 
 /** How many samples the charts hold for the trial shown (every one received). */
@@ -165,20 +166,30 @@ export function chartSample(t: number, s: number, x: number, f: number, ef: numb
   dirty = true;
 }
 
-/** A recorded trial's force, in place of the live one; the scrubber set on it. */
-export function chartReplay(d: Samples): void {
-  for (const b of [forceNow, measuredNow, desiredNow, sNow, xNow]) b.clear();
+/** A recorded trial's force as the learner took it, sample by sample. */
+function learnedOf(d: Samples): number[] {
   const learned: number[] = [];
+  for (let i = 0; i < d.count; i++) learned.push(learnedForce(d.f_n[i], desired(d.s_m[i]), d.ef_n?.[i]));
+  return learned;
+}
+
+/**
+ * A recorded trial's force, in place of the live one; the scrubber set on
+ * it. `previous`: the trial before it, faint behind it on the s chart (a
+ * page opened on a session shows its last two trials as a live trial
+ * would have); `null` where it has none.
+ */
+export function chartReplay(d: Samples, previous: Samples | null): void {
+  for (const b of [forceNow, measuredNow, desiredNow, sNow, xNow]) b.clear();
+  const learned = learnedOf(d);
   for (let i = 0; i < d.count; i++) {
-    const fd = desired(d.s_m[i]);
-    learned.push(learnedForce(d.f_n[i], fd, d.ef_n?.[i]));
     forceNow.push(d.t_s[i], learned[i]);
     measuredNow.push(d.t_s[i], d.f_n[i]);
-    desiredNow.push(d.t_s[i], fd);
+    desiredNow.push(d.t_s[i], desired(d.s_m[i]));
     sNow.push(d.t_s[i], d.s_m[i]);
     xNow.push(d.t_s[i], d.x_m[i]);
   }
-  forceS = { s: d.s_m, f: learned, fd: d.s_m.map(desired), prevS: forceS.prevS, prevF: forceS.prevF };
+  forceS = { s: d.s_m, f: learned, fd: d.s_m.map(desired), prevS: previous?.s_m ?? [], prevF: previous ? learnedOf(previous) : [] };
   showScrub(d);
   dirty = true;
 }

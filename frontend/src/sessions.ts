@@ -541,10 +541,12 @@ function sparkline(values: number[]): HTMLCanvasElement {
 async function replayTrial(n: number, quiet = false): Promise<void> {
   const s = state.session;
   if (!s) return;
-  const d = await api.samples(s.id, n);
+  // The trial before it, faint behind it (as a live trial has its predecessor).
+  const before = state.trials.filter((t) => t.number < n && t.status !== "running" && t.samples > 0).at(-1);
+  const [d, previous] = await Promise.all([api.samples(s.id, n), before ? api.samples(s.id, before.number).catch(() => null) : Promise.resolve(null)]);
   // Another session shown meanwhile: its charts are its own.
   if (state.session?.id !== s.id) return;
-  chartReplay(d);
+  chartReplay(d, previous);
   const p = path();
   if (p) {
     const step = Math.max(1, Math.floor(d.count / 4000));
