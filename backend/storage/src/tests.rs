@@ -458,6 +458,13 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
         .await
         .unwrap();
     }
+    sqlx::query(
+        "INSERT INTO obstacles (session_id, obstacle) VALUES ((SELECT id FROM sessions WHERE name = 'sim'), $1)",
+    )
+    .bind(r#"{"shape": {"kind": "circle", "center_m": [0.1, 0.0], "radius_m": 0.01}, "pass": "above"}"#)
+    .execute(&pool)
+    .await
+    .unwrap();
     pool.close().await;
 
     let db = Storage::open(&path).await.unwrap();
@@ -492,6 +499,10 @@ async fn sessions_stored_as_whole_scenarios_are_split_into_model_and_world() {
     ] {
         assert!(world.get(f).is_none(), "{f} in {world}");
     }
+    // The tables made again so that no id is reused kept every row under
+    // its id: the obstacle is still its session's.
+    let obstacles = db.obstacles(sim.id).await.unwrap();
+    assert_eq!(obstacles.len(), 1, "{obstacles:?}");
     // A real robot's session keeps its model and its planned pace, no world.
     assert!(bridge.world.is_none());
     assert_eq!(bridge.config.speed, sim.config.speed);
@@ -689,4 +700,51 @@ async fn a_sessions_tunings_run_one_at_a_time_and_are_applied_once() {
     // Deleting the session takes its tunings.
     db.delete_session(s.id).await.unwrap();
     assert!(db.latest_tuning(s.id).await.unwrap().is_none());
+}
+
+/// An id given out is never given to another row, on either engine: the
+/// newest session, obstacle and audit event deleted leave their ids
+/// retired (SQLite's plain `INTEGER PRIMARY KEY` handed the newest
+/// deleted row's id to the next: a tab still on deleted session 2 drove
+/// the new session 2, and a follower of the events after the last id it
+/// had seen missed the new ones).
+#[tokio::test]
+async fn an_id_given_out_is_never_given_again() {
+    let (db, _dir) = fresh().await;
+    let first = one_session(&db).await;
+    let safety = SafetyConfig::simulation();
+    let new = |name| NewSession {
+        name,
+        robot_id: first.robot_id,
+        config: &first.config,
+        world: None,
+        safety: &safety,
+        accept_threshold_n: 0.1,
+    };
+    let second = db.insert_session(&new("second"), &[]).await.unwrap();
+    let last_event = db.last_event_id().await.unwrap();
+    let obstacle = serde_json::json!({"shape": {"kind": "circle", "center_m": [0.1, 0.0], "radius_m": 0.01}, "pass": "above"});
+    let a = db.insert_obstacle(first.id, &obstacle).await.unwrap();
+    let b = db.insert_obstacle(first.id, &obstacle).await.unwrap();
+    db.delete_obstacle(first.id, b.id).await.unwrap();
+    let c = db.insert_obstacle(first.id, &obstacle).await.unwrap();
+    assert!(
+        c.id > b.id && b.id > a.id,
+        "obstacles {} {} {}",
+        a.id,
+        b.id,
+        c.id
+    );
+    // The newest session and, with it, the newest events.
+    let seen = db.last_event_id().await.unwrap();
+    db.delete_session(second.id).await.unwrap();
+    let third = db.insert_session(&new("third"), &[]).await.unwrap();
+    assert!(third.id > second.id, "sessions {} {}", second.id, third.id);
+    let after = db.events_after(seen, 10).await.unwrap();
+    assert!(
+        after
+            .iter()
+            .any(|e| e.session_id == third.id && e.kind == "created"),
+        "the new session's event follows the last one seen ({seen}, {last_event}): {after:?}"
+    );
 }
