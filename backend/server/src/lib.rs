@@ -37,6 +37,7 @@ mod relay;
 pub mod robots;
 pub mod roles;
 pub mod samples;
+mod schema_passes;
 pub mod session_checks;
 pub mod sessions;
 pub mod state;

@@ -102,6 +102,8 @@ mod edit_tests;
 #[cfg(test)]
 mod fleet_tests;
 #[cfg(test)]
+mod migration_tests;
+#[cfg(test)]
 mod tests;
 
 use std::path::Path;
