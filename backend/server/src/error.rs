@@ -387,6 +387,15 @@ pub fn body_rejection(e: BytesRejection) -> ApiError {
 /// # Errors
 /// 400 for JSON that is not well-formed, 422 naming the field otherwise.
 pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    // JSON is UTF-8 (RFC 8259): other bytes are no JSON at all, wherever
+    // they are (serde skips an unread string's bytes unchecked).
+    if let Err(e) = std::str::from_utf8(bytes) {
+        return Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            "malformed_json",
+            format!("the body is not UTF-8: {e}"),
+        ));
+    }
     // Well-formed at all? (NaN, Infinity and trailing garbage are not.)
     // Each key once in each object?
     let shape = match serde_json::from_slice::<Document>(bytes) {

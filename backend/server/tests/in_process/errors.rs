@@ -319,6 +319,24 @@ async fn a_body_is_an_object_of_fields_each_given_once() {
             "{method} {path} {body}: {e}"
         );
     }
+    // Bytes that are not UTF-8 are no JSON (RFC 8259), in a value the
+    // body's type reads or one it would not: malformed, not a field's fault.
+    for body in [
+        b"{\"name\": \"caf\xe9\"}".to_vec(),
+        b"{\"name\": \"x\", \"unknown\": \"\xff\xfe\"}".to_vec(),
+    ] {
+        let (status, _, bytes) = raw(
+            &app,
+            "PATCH",
+            &format!("/api/v1/sessions/{id}"),
+            &json_type,
+            body.clone(),
+        )
+        .await;
+        let e: Value = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{e}");
+        assert_eq!(e["error"]["code"], "malformed_json", "{e}");
+    }
     let (_, trials) = get(&app, &format!("/api/v1/sessions/{id}/trials")).await;
     assert_eq!(trials, json!([]));
     let (_, now) = get(&app, &format!("/api/v1/sessions/{id}")).await;
