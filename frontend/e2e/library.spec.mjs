@@ -121,3 +121,22 @@ test("the audit lists it with the person's name, linking to the session", async 
   await page.locator("#audit-form").getByRole("button", { name: "Show" }).click();
   await page.waitForFunction(() => [...document.querySelectorAll("#audit-table tbody tr")].every((r) => r.textContent.includes("started trial")));
 });
+
+test("an audit longer than a page shows its older events on Show older", async () => {
+  // 110 renames of one session: more than a page (100) of its events.
+  const s = await call(a, "POST", "/sessions", { name: "renamed often", robot_id: 1, preset: "surface-fd0" });
+  assert.equal(s.status, 201, JSON.stringify(s.body));
+  for (let k = 0; k < 110; k++) assert.equal((await call(a, "PATCH", `/sessions/${s.body.id}`, { name: `renamed ${k}` })).status, 200);
+  const every = (await call(b, "GET", "/events?limit=1000")).body.map((e) => e.id);
+  assert.ok(every.length > 110 && every.length < 200, `${every.length} events`);
+  await page.goto(`${b}/?view=audit`);
+  const rows = page.locator("#audit-table tbody tr");
+  await page.waitForFunction(() => document.querySelectorAll("#audit-table tbody tr").length === 100);
+  assert.match(await page.locator("#audit-count").textContent(), /100 event\(s\), newest first; there may be older ones/);
+  await page.getByRole("button", { name: "Show older" }).click();
+  await page.waitForFunction((n) => document.querySelectorAll("#audit-table tbody tr").length === n, every.length);
+  assert.ok(await page.getByRole("button", { name: "Show older" }).isHidden(), "nothing older");
+  const ids = await rows.evaluateAll((trs) => trs.map((tr) => Number(tr.dataset.event)));
+  assert.deepEqual(ids, every, "every event once, newest first");
+  await page.screenshot({ path: join(shots, "audit-older.png") });
+});

@@ -73,25 +73,50 @@ export function initViews(): void {
   if (view === "audit") search("audit-form", showAudit);
 }
 
-/** Fills table `table` with a row per entry `fetch` finds, and `count` under it; a refusal beside the form. */
-async function listInto<T>(view: "library" | "audit", fetch: () => Promise<T[]>, row: (x: T) => HTMLTableRowElement, count: (n: number) => string): Promise<void> {
+/** Entries a page holds (the server's default `limit`): a full page may have older ones after it. */
+const PAGE = 100;
+
+/**
+ * Fills table `table` with a row per entry `fetch` finds (newest first),
+ * and `count` under it; a refusal beside the form. A full page offers
+ * Show older: the page after its last entry (`before` its id), appended.
+ */
+async function listInto<T extends { id: number }>(view: "library" | "audit", fetch: (before?: number) => Promise<T[]>, row: (x: T) => HTMLTableRowElement, count: (n: number, more: boolean) => string): Promise<void> {
   const error = $(`${view}-error`);
-  error.textContent = "";
-  let found: T[];
-  try {
-    found = await fetch();
-  } catch (e) {
-    if (e instanceof ApiError) error.textContent = plainMessage(e.message, e.field);
-    throw e;
-  }
-  $<HTMLTableElement>(`${view}-table`).tBodies[0].replaceChildren(...found.map(row));
-  $(`${view}-count`).textContent = count(found.length);
+  const older = $<HTMLButtonElement>(`${view}-older`);
+  const body = $<HTMLTableElement>(`${view}-table`).tBodies[0];
+  let shown = 0;
+  const page = async (before?: number): Promise<void> => {
+    error.textContent = "";
+    let found: T[];
+    try {
+      found = await fetch(before);
+    } catch (e) {
+      if (e instanceof ApiError) error.textContent = plainMessage(e.message, e.field);
+      throw e;
+    }
+    if (before === undefined) body.replaceChildren(...found.map(row));
+    else body.append(...found.map(row));
+    shown += found.length;
+    const more = found.length >= PAGE;
+    older.hidden = !more;
+    older.onclick = more ? () => void page(found[found.length - 1].id).catch(showError) : null;
+    $(`${view}-count`).textContent = count(shown, more);
+  };
+  await page();
+}
+
+/** The search `q`, its entries older than the one of id `before` where given. */
+function withBefore(q: URLSearchParams, before?: number): URLSearchParams {
+  const next = new URLSearchParams(q);
+  if (before !== undefined) next.set("before", String(before));
+  return next;
 }
 
 function showLibrary(q: URLSearchParams): Promise<void> {
   return listInto(
     "library",
-    () => api.library(q),
+    (before) => api.library(withBefore(q, before)),
     (p: LibraryEntry) => {
       const tr = document.createElement("tr");
       tr.dataset.path = String(p.id);
@@ -106,7 +131,7 @@ function showLibrary(q: URLSearchParams): Promise<void> {
       );
       return tr;
     },
-    (n) => (n === 0 ? "No accepted path matches." : `${n} accepted path(s), newest first.`),
+    (n, more) => (n === 0 ? "No accepted path matches." : `${n} accepted path(s), newest first${more ? "; there may be older ones" : ""}.`),
   );
 }
 
@@ -207,7 +232,7 @@ function tunersOwn(e: Pick<AuditEntry, "kind" | "detail">): boolean {
 function showAudit(q: URLSearchParams): Promise<void> {
   return listInto(
     "audit",
-    () => api.audit(q),
+    (before) => api.audit(withBefore(q, before)),
     (e: AuditEntry) => {
       const tr = document.createElement("tr");
       tr.dataset.event = String(e.id);
@@ -221,6 +246,6 @@ function showAudit(q: URLSearchParams): Promise<void> {
       );
       return tr;
     },
-    (n) => (n === 0 ? "Nothing matches." : `${n} event(s), newest first.`),
+    (n, more) => (n === 0 ? "Nothing matches." : `${n} event(s), newest first${more ? "; there may be older ones" : ""}.`),
   );
 }

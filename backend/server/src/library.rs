@@ -7,7 +7,8 @@ use std::sync::Arc;
 use axum::Json;
 use axum::Router;
 use axum::extract::rejection::QueryRejection;
-use axum::extract::{Query, State};
+use axum::extract::{Query, RawQuery, State};
+use axum::response::{AppendHeaders, IntoResponse};
 use axum::routing::get;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
@@ -47,6 +48,10 @@ pub struct LibraryQuery {
     /// At most this many (1–1000, default 100).
     #[param(minimum = 1, maximum = 1000)]
     pub limit: Option<i64>,
+    /// Only those older than the one of this id: the next page after it
+    /// (a full page's `Link: <…>; rel="next"` has it).
+    #[param(minimum = 1)]
+    pub before: Option<i64>,
 }
 
 /// A search of the audit: every field optional, all given ones must hold;
@@ -87,6 +92,10 @@ pub struct AuditQuery {
     /// At most this many (1–1000, default 100).
     #[param(minimum = 1, maximum = 1000)]
     pub limit: Option<i64>,
+    /// Only those older than the one of this id: the next page after it
+    /// (a full page's `Link: <…>; rel="next"` has it).
+    #[param(minimum = 1)]
+    pub before: Option<i64>,
 }
 
 /// An accepted path of the library (its path: `GET /accepted-paths/{pid}`,
@@ -124,6 +133,36 @@ pub struct AuditOut {
     pub robot_name: String,
 }
 
+/// A full page's link to the next (`Link: <…>; rel="next"`): the same
+/// search, its entries older than the page's last (`before`). `None` for
+/// a page that is not full (there is no next).
+fn next_page(
+    path: &str,
+    query: Option<&str>,
+    shown: usize,
+    limit: Option<i64>,
+    last_id: Option<i64>,
+) -> Option<[(axum::http::HeaderName, String); 1]> {
+    let last = last_id?;
+    if i64::try_from(shown).ok()? < limit.unwrap_or(DEFAULT_LIMIT) {
+        return None;
+    }
+    let mut next = form_urlencoded::Serializer::new(String::new());
+    for (k, v) in form_urlencoded::parse(query.unwrap_or_default().as_bytes()) {
+        if k != "before" {
+            next.append_pair(&k, &v);
+        }
+    }
+    next.append_pair("before", &last.to_string());
+    Some([(
+        axum::http::header::LINK,
+        format!("<{path}?{}>; rel=\"next\"", next.finish()),
+    )])
+}
+
+/// The entries one answer holds unless `limit` says.
+const DEFAULT_LIMIT: i64 = 100;
+
 /// The checks both searches share: lengths (as documented), the cell's
 /// characters, the times, the limit. Search text is only ever a bound
 /// parameter: any character is fine.
@@ -131,7 +170,7 @@ fn check(
     texts: &[(&str, &Option<String>, usize)],
     cell: Option<&str>,
     times: [(&str, &Option<String>); 2],
-    limit: Option<i64>,
+    (limit, before): (Option<i64>, Option<i64>),
 ) -> ApiResult<()> {
     for (field, value, max) in texts {
         if let Some(v) = value
@@ -171,6 +210,14 @@ fn check(
         return Err(ApiError::invalid(
             "limit",
             format!("from 1 to {MAX_LIMIT}, got {l}"),
+        ));
+    }
+    if let Some(b) = before
+        && b < 1
+    {
+        return Err(ApiError::invalid(
+            "before",
+            format!("an id, from 1, got {b}"),
         ));
     }
     Ok(())
@@ -215,17 +262,18 @@ fn is_time(v: &str) -> bool {
 
 /// The library: accepted paths of every session, robot and cell.
 #[utoipa::path(get, path = "/api/v1/accepted-paths", params(LibraryQuery),
-    responses((status = 200, body = Vec<LibraryOut>), (status = 422, body = ErrorBody)))]
+    responses((status = 200, body = Vec<LibraryOut>, headers(("Link" = String, description = "on a full page: the next one, `<…&before=ID>; rel=\"next\"`"))), (status = 422, body = ErrorBody)))]
 pub async fn library(
     State(state): AppRef,
     q: Result<Query<LibraryQuery>, QueryRejection>,
-) -> ApiResult<Json<Vec<LibraryOut>>> {
+    RawQuery(raw): RawQuery,
+) -> ApiResult<impl IntoResponse> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     check(
         &[("q", &q.q, 200), ("robot", &q.robot, 200)],
         q.cell.as_deref(),
         [("since", &q.since), ("until", &q.until)],
-        q.limit,
+        (q.limit, q.before),
     )?;
     let found = state
         .storage
@@ -238,36 +286,48 @@ pub async fn library(
             person: None,
             since: q.since.as_deref(),
             until: q.until.as_deref(),
-            limit: q.limit.unwrap_or(100),
+            limit: q.limit.unwrap_or(DEFAULT_LIMIT),
+            before: q.before,
         })
         .await?;
-    Ok(Json(
-        found
-            .into_iter()
-            .map(|e| LibraryOut {
-                id: e.id,
-                session_id: e.session_id,
-                version: e.version,
-                trial_number: e.trial_number,
-                name: e.name,
-                comment: e.comment,
-                created_at: e.created_at,
-                session_name: e.session_name,
-                robot_id: e.robot_id,
-                robot_name: e.robot_name,
-            })
-            .collect(),
+    let next = next_page(
+        "/api/v1/accepted-paths",
+        raw.as_deref(),
+        found.len(),
+        q.limit,
+        found.last().map(|e| e.id),
+    );
+    Ok((
+        AppendHeaders(next.into_iter().flatten()),
+        Json(
+            found
+                .into_iter()
+                .map(|e| LibraryOut {
+                    id: e.id,
+                    session_id: e.session_id,
+                    version: e.version,
+                    trial_number: e.trial_number,
+                    name: e.name,
+                    comment: e.comment,
+                    created_at: e.created_at,
+                    session_name: e.session_name,
+                    robot_id: e.robot_id,
+                    robot_name: e.robot_name,
+                })
+                .collect::<Vec<_>>(),
+        ),
     ))
 }
 
 /// The audit: who accepted, reset, discarded, changed what, and when — for
 /// a session, a robot, a cell or the whole fleet.
 #[utoipa::path(get, path = "/api/v1/events", params(AuditQuery),
-    responses((status = 200, body = Vec<AuditOut>), (status = 422, body = ErrorBody)))]
+    responses((status = 200, body = Vec<AuditOut>, headers(("Link" = String, description = "on a full page: the next one, `<…&before=ID>; rel=\"next\"`"))), (status = 422, body = ErrorBody)))]
 pub async fn audit(
     State(state): AppRef,
     q: Result<Query<AuditQuery>, QueryRejection>,
-) -> ApiResult<Json<Vec<AuditOut>>> {
+    RawQuery(raw): RawQuery,
+) -> ApiResult<impl IntoResponse> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
     check(
         &[
@@ -277,7 +337,7 @@ pub async fn audit(
         ],
         q.cell.as_deref(),
         [("since", &q.since), ("until", &q.until)],
-        q.limit,
+        (q.limit, q.before),
     )?;
     if let Some(kind) = q.kind.as_deref()
         && !silc_storage::EVENT_KINDS.contains(&kind)
@@ -301,24 +361,35 @@ pub async fn audit(
             person: q.person.as_deref(),
             since: q.since.as_deref(),
             until: q.until.as_deref(),
-            limit: q.limit.unwrap_or(100),
+            limit: q.limit.unwrap_or(DEFAULT_LIMIT),
+            before: q.before,
         })
         .await?;
-    Ok(Json(
-        found
-            .into_iter()
-            .map(|e| AuditOut {
-                id: e.id,
-                session_id: e.session_id,
-                detail: serde_json::from_str(&e.detail).unwrap_or(serde_json::Value::Null),
-                kind: e.kind,
-                at: e.at,
-                by: e.by_whom,
-                person: e.person,
-                session_name: e.session_name,
-                robot_name: e.robot_name,
-            })
-            .collect(),
+    let next = next_page(
+        "/api/v1/events",
+        raw.as_deref(),
+        found.len(),
+        q.limit,
+        found.last().map(|e| e.id),
+    );
+    Ok((
+        AppendHeaders(next.into_iter().flatten()),
+        Json(
+            found
+                .into_iter()
+                .map(|e| AuditOut {
+                    id: e.id,
+                    session_id: e.session_id,
+                    detail: serde_json::from_str(&e.detail).unwrap_or(serde_json::Value::Null),
+                    kind: e.kind,
+                    at: e.at,
+                    by: e.by_whom,
+                    person: e.person,
+                    session_name: e.session_name,
+                    robot_name: e.robot_name,
+                })
+                .collect::<Vec<_>>(),
+        ),
     ))
 }
 

@@ -24,6 +24,8 @@ pub struct Search<'a> {
     pub since: Option<&'a str>,
     /// Before this time.
     pub until: Option<&'a str>,
+    /// Older than the entry of this id (the next page after it).
+    pub before: Option<i64>,
     /// At most this many, newest first.
     pub limit: i64,
 }
@@ -102,7 +104,8 @@ impl Storage {
                AND ($4 IS NULL OR r.name LIKE $4 ESCAPE '\\')
                AND ($5 IS NULL OR a.created_at >= $5)
                AND ($6 IS NULL OR a.created_at < $6)
-             ORDER BY a.created_at DESC, a.id DESC LIMIT $7",
+               AND ($8 IS NULL OR a.id < $8)
+             ORDER BY a.id DESC LIMIT $7",
         )
         .bind(text.as_deref())
         .bind(q.session_id)
@@ -111,6 +114,7 @@ impl Storage {
         .bind(q.since)
         .bind(q.until)
         .bind(q.limit)
+        .bind(q.before)
         .fetch_all(pool)
         .await?))
     }
@@ -133,6 +137,7 @@ impl Storage {
                AND ($5 IS NULL OR e.at < $5)
                AND ($6 IS NULL OR r.name = $6)
                AND ($8 IS NULL OR e.person = $8)
+               AND ($9 IS NULL OR e.id < $9)
              ORDER BY e.id DESC LIMIT $7",
         )
         .bind(cell.as_deref())
@@ -143,6 +148,7 @@ impl Storage {
         .bind(q.robot)
         .bind(q.limit)
         .bind(q.person)
+        .bind(q.before)
         .fetch_all(pool)
         .await?))
     }

@@ -188,3 +188,66 @@ async fn a_pace_below_the_stop_speed_is_refused() {
     .await;
     assert_eq!(status, StatusCode::CREATED, "at twice the stop speed: {e}");
 }
+
+/// The audit and the library page by id: a full page links to the next
+/// (`Link: <…&before=ID>; rel="next"`, the search as it was asked), the
+/// pages together are every entry once, newest first, and the last page
+/// links to none.
+#[tokio::test]
+async fn the_audit_pages_by_its_link_to_the_next() {
+    let app = app("audit-pages").await;
+    let id = one_obstacle(&app).await["id"].as_i64().unwrap();
+    for k in 0..4 {
+        let (status, _, e) = send(
+            &app,
+            "PATCH",
+            &format!("/api/v1/sessions/{id}"),
+            Some(json!({"name": format!("renamed {k}")})),
+        )
+        .await;
+        assert_eq!(status, StatusCode::OK, "{e}");
+    }
+    let (_, all) = get(&app, &format!("/api/v1/events?session_id={id}")).await;
+    let all: Vec<i64> = all
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["id"].as_i64().unwrap())
+        .collect();
+    assert!(all.len() >= 5, "{all:?}");
+    let mut paged = Vec::new();
+    let mut next = Some(format!("/api/v1/events?session_id={id}&limit=2"));
+    while let Some(url) = next.take() {
+        let (status, headers, bytes) = raw(&app, "GET", &url, &[], Vec::new()).await;
+        assert_eq!(status, StatusCode::OK, "{url}");
+        let page: Value = serde_json::from_slice(&bytes).unwrap();
+        let page = page.as_array().unwrap();
+        assert!(page.len() <= 2, "{url}: {page:?}");
+        paged.extend(page.iter().map(|e| e["id"].as_i64().unwrap()));
+        next = headers.get("link").map(|l| {
+            let l = l.to_str().unwrap();
+            assert!(l.ends_with("; rel=\"next\""), "{l}");
+            assert!(
+                l.contains(&format!("session_id={id}")) && l.contains("limit=2"),
+                "the search kept: {l}"
+            );
+            l.trim_start_matches('<')
+                .split('>')
+                .next()
+                .unwrap()
+                .to_owned()
+        });
+    }
+    assert_eq!(paged, all, "every event once, newest first");
+    let (status, e) = get(&app, "/api/v1/events?before=0").await;
+    assert_eq!(refusal(status, &e), (422, Some("before")), "{e}");
+    let (status, _, _) = raw(
+        &app,
+        "GET",
+        "/api/v1/accepted-paths?limit=1",
+        &[],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
+}
