@@ -352,7 +352,7 @@ impl<'a> DesiredForce<'a> {
     }
 
     /// The force error `f − fd` along each of `axes` normals at `state`.
-    #[inline]
+    #[inline(always)]
     fn errors(&self, state: &State, axes: usize, out: &mut [f64; MAX_AXES]) {
         for (i, e) in out.iter_mut().enumerate().take(axes) {
             let fd = match self.constant[i] {
@@ -414,6 +414,7 @@ impl TrialRun {
 
     /// Records one tick: `measured` is `f − fd`, `acted` the force error
     /// as the controller acted on it, per axis.
+    #[inline(always)]
     fn record(
         &mut self,
         state: &State,

@@ -192,6 +192,7 @@ fn tool_speed(state: &State, axes: usize) -> f64 {
 impl<R: Robot> Guarded<R> {
     /// `state` within every limit (a force clamped where that is the
     /// action), or the limit it crosses (the robot then holds).
+    #[inline(always)]
     fn check_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         if !state.is_finite() {
             if let Err(e) = self.inner.hold() {
@@ -291,6 +292,7 @@ impl<R: Robot> Robot for Guarded<R> {
         self.inner.start_trial(plan)
     }
 
+    #[inline(always)]
     fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         self.refused = None;
         self.inner.read_state(state)?;
@@ -304,6 +306,7 @@ impl<R: Robot> Robot for Guarded<R> {
         checked
     }
 
+    #[inline(always)]
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
         let n = self.axes();
         if reference.len() != n || reference.iter().any(|r| !r.is_finite()) {

@@ -189,6 +189,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         Ok(())
     }
 
+    #[inline(always)]
     fn read_state(&mut self, state: &mut State) -> Result<(), RobotError> {
         if !self.in_trial {
             return Err(RobotError::invalid("trial", "no trial is running"));
@@ -217,6 +218,7 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         Ok(())
     }
 
+    #[inline(always)]
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
         if reference.len() != self.axes {
             return Err(RobotError::invalid(
