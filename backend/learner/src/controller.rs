@@ -37,6 +37,27 @@ pub trait Controller: Send + CloneController {
         dt_s: f64,
     ) -> Result<&[f64], LearnerError>;
 
+    /// [`tick`](Self::tick), with the force error as it acted on it in
+    /// that tick written into `acted` ([`acted_force_error`](Self::acted_force_error)
+    /// after it): the control loop's one call a tick. The default asks
+    /// `acted_force_error` first, which is the same for a method that acts
+    /// on the measured error; one whose acted error the tick changes (the
+    /// learner's tare) says it after.
+    ///
+    /// # Errors
+    /// As `tick`.
+    #[inline]
+    fn tick_acting(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: &[f64],
+        dt_s: f64,
+        acted: &mut [f64],
+    ) -> Result<&[f64], LearnerError> {
+        self.acted_force_error(force_error, acted);
+        self.tick(sample, force_error, dt_s)
+    }
+
     /// The force error `f − fd` per axis (`force_error`) as this method
     /// acts on it now, into `out`: for the learner eq. (21)'s `ef`, after
     /// its tare and dead band; for the others `force_error` itself. The
@@ -111,6 +132,17 @@ impl Controller for Learner {
         _dt_s: f64,
     ) -> Result<&[f64], LearnerError> {
         self.tick_with_force_error(sample, force_error)
+    }
+
+    #[inline]
+    fn tick_acting(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: &[f64],
+        _dt_s: f64,
+        acted: &mut [f64],
+    ) -> Result<&[f64], LearnerError> {
+        self.tick_learning_from(sample, force_error, acted)
     }
 
     #[inline]

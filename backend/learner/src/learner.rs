@@ -268,6 +268,25 @@ impl Learner {
         self.tick_inner(sample, Some(force_error))
     }
 
+    /// [`tick_with_force_error`](Self::tick_with_force_error), and the
+    /// `ef` it learned from per axis into `learned` (what
+    /// [`learned_force_error`](Self::learned_force_error) says after it).
+    ///
+    /// # Errors
+    /// As `tick_with_force_error`; `learned` is then left as it was.
+    #[inline]
+    pub fn tick_learning_from(
+        &mut self,
+        sample: &Sample<'_>,
+        force_error: &[f64],
+        learned: &mut [f64],
+    ) -> Result<&[f64], LearnerError> {
+        let n = self.axes.len();
+        self.tick_with_force_error(sample, force_error)?;
+        crate::copy_axes(learned, &self.learned_errors[..n]);
+        Ok(&self.references[..n])
+    }
+
     /// The force error `f − fd` per axis (`measured`) as the last tick's
     /// eq. (21) takes it, into `out`: less the tare's bias and within the
     /// dead band, 0 while taring. After a tick with the same `measured`,

@@ -313,3 +313,30 @@ fn the_phase_lead_writes_each_error_where_the_robot_was_a_lead_before() {
     );
     assert!((led.at(1.0) + 0.35).abs() < 1e-12 && (led.at(0.7) + 0.35).abs() < 1e-12);
 }
+
+/// The control loop's one call a tick says the `ef` the tick learned from
+/// as `learned_force_error` says it after the tick: while taring (0), at
+/// the tare's end (the bias taken off), within the dead band.
+#[test]
+fn a_tick_says_the_error_it_learned_from() {
+    let mut l = learner();
+    l.config.robustness.force_tare_s = Some(0.01);
+    l.config.robustness.force_deadband_n = Some(0.05);
+    l.begin_trial(0.0);
+    for k in 0..40 {
+        let t = k as f64 * 1e-3;
+        let measured = [0.3 + 0.02 * (k as f64).sin()];
+        let (mut said, mut after) = ([f64::NAN], [f64::NAN]);
+        let s = sample(t, 0.01 * t, 0.1, &[0.0], &[0.0]);
+        let r = l
+            .tick_learning_from(&s, &measured, &mut said)
+            .unwrap()
+            .to_vec();
+        l.learned_force_error(&measured, &mut after);
+        assert_eq!(said[0].to_bits(), after[0].to_bits(), "tick {k}");
+        assert_eq!(r.len(), 1);
+        if t < 0.01 {
+            assert_eq!(said[0], 0.0, "taring at tick {k}");
+        }
+    }
+}

@@ -286,7 +286,12 @@ impl<R: Robot> Runner<R> {
                 velocity_m_s: &state.velocity_m_s[..axes],
                 force_n: &state.force_n[..axes],
             };
-            let references = match self.controller.tick(&sample, &force_error[..axes], dt) {
+            let references = match self.controller.tick_acting(
+                &sample,
+                &force_error[..axes],
+                dt,
+                &mut acted[..axes],
+            ) {
                 Ok(r) => r,
                 Err(e) => {
                     return TrialStatus::Aborted {
@@ -307,8 +312,6 @@ impl<R: Robot> Runner<R> {
                 };
             }
             let mut reference = silc_learner::axes_array(references);
-            self.controller
-                .acted_force_error(&force_error[..axes], &mut acted[..axes]);
             let sent = self.robot.send_reference(&mut reference[..axes]);
             run.record(&state, [&force_error, &acted], reference, sink);
             sent_reference = reference;

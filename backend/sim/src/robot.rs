@@ -1,6 +1,6 @@
 //! The simulated robot: its closed loop under impedance control.
 
-use silc_learner::{CachedCoefficients, Impedance, SecondOrder};
+use silc_learner::{Coefficients, Impedance, SecondOrder};
 
 /// The closed loop of an impedance-controlled robot along each normal,
 /// eq. (10): `m·ë + v·c·ė + k·e = −ef` with `e = x − xr`. With the reference's
@@ -17,9 +17,10 @@ pub struct ClosedLoopRobot {
     reference: Vec<f64>,
     reference_rate: Vec<f64>,
     error: Vec<SecondOrder>,
-    /// The integrator's coefficients for the last damping scale and period
-    /// (the same for every axis).
-    coefficients: CachedCoefficients,
+    /// The integrator's coefficients for the model, the last damping scale
+    /// and period (the same for every axis): worked out again when the
+    /// scale or the period changes, forgotten when the model does.
+    coefficients: Option<(f64, f64, Coefficients)>,
 }
 
 impl ClosedLoopRobot {
@@ -31,13 +32,14 @@ impl ClosedLoopRobot {
             reference: vec![0.0; axes],
             reference_rate: vec![0.0; axes],
             error: vec![SecondOrder::default(); axes],
-            coefficients: CachedCoefficients::default(),
+            coefficients: None,
         }
     }
 
     /// Realises `target` from now on. The plain impedance model eq. (32)
     /// (no speed-scaled damping) keeps its shape: no stiffness.
     pub fn realise(&mut self, target: Impedance) {
+        self.coefficients = None;
         self.model = if self.speed_scaled_damping {
             target
         } else {
@@ -97,7 +99,14 @@ impl ClosedLoopRobot {
         } else {
             1.0
         };
-        let c = self.coefficients.get(&self.model, scale, dt_s);
+        let c = match self.coefficients {
+            Some((s, dt, c)) if s == scale && dt == dt_s => c,
+            _ => {
+                let c = Coefficients::new(&self.model, scale, dt_s);
+                self.coefficients = Some((scale, dt_s, c));
+                c
+            }
+        };
         for (i, &xr) in references.iter().enumerate() {
             self.reference_rate[i] = (xr - self.reference[i]) / dt_s;
             self.reference[i] = xr;

@@ -1,10 +1,9 @@
 //! The simulated robots as adapters: the ideal closed loop eq. (10) and the
 //! two-link arm, each with the scenario's surface or simulated teacher.
 
-use silc_learner::{NominalPath, PathSpec, copy_axes};
+use silc_learner::{NominalPath, PathSpec};
 use silc_robot::{
-    Clock, HandInput, MAX_AXES, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan,
-    Workspace,
+    Clock, HandInput, Robot, RobotError, RobotInfo, RobotLimits, State, TrialPlan, Workspace,
 };
 
 use crate::arm::{Arm, ArmPlant, ArmSpec};
@@ -22,7 +21,6 @@ pub struct SimRobot<P = crate::robot::ClosedLoopRobot> {
     length_m: f64,
     axes: usize,
     in_trial: bool,
-    reference: [f64; MAX_AXES],
     hand: Option<std::sync::Arc<HandInput>>,
     /// Whether it realises the impedance a trial's plan asks for: unless
     /// the scenario gives the robot one of its own (`robot_impedance`, a
@@ -130,7 +128,6 @@ impl<P: Plant> SimRobot<P> {
             length_m: prepared.path.length(),
             axes: prepared.axes,
             in_trial: false,
-            reference: [0.0; MAX_AXES],
             hand: None,
             realises_plan: prepared.config.robot_impedance.is_none(),
         }
@@ -184,7 +181,6 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
         self.world
             .begin_trial(plan.trial as usize, speed, &plan.start_offsets[..self.axes])
             .map_err(sim_error)?;
-        self.reference = plan.start_offsets;
         self.in_trial = true;
         Ok(())
     }
@@ -226,7 +222,6 @@ impl<P: Plant + Send> Robot for SimRobot<P> {
                 format!("expected {} axes, got {}", self.axes, reference.len()),
             ));
         }
-        copy_axes(&mut self.reference[..self.axes], reference);
         self.world.actuate(reference).map_err(sim_error)?;
         Ok(())
     }
