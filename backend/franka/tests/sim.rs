@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 use common::{Sim, post, sim_lock, teacher_push, wanted_path};
 use silc_franka::{FrankaArm, FrankaOptions, Placement};
 use silc_robot::{
-    AbortReason, Guarded, MemorySink, Pace, Robot, RobotError, Runner, Sink, SinkCounts, State,
-    TrialPlan, TrialReport, TrialSample, TrialStatus,
+    AbortReason, Guarded, MemorySink, Pace, Robot, RobotError, Runner, Sink, SinkCounts, Tick,
+    TrialPlan, TrialReport, TrialStatus,
 };
 use silc_sim::{Method, RunOptions, ScenarioConfig};
 
@@ -45,8 +45,9 @@ impl<F: FnMut()> Trigger<F> {
 }
 
 impl<F: FnMut()> Sink for Trigger<F> {
-    fn record(&mut self, sample: &TrialSample, state: &State) {
-        self.inner.record(sample, state);
+    fn record(&mut self, tick: &Tick<'_>) {
+        self.inner.record(tick);
+        let state = tick.state;
         self.seen += 1;
         if let Some(t) = &self.traced {
             t.lock().unwrap().push([state.s_m, state.position_m[0]]);
@@ -61,7 +62,7 @@ impl<F: FnMut()> Sink for Trigger<F> {
                 state.position_m[0],
                 state.velocity_m_s[0],
                 state.force_n[0],
-                sample.reference_m
+                tick.reference_m
             );
         }
         if self.seen == self.at

@@ -110,6 +110,7 @@ pub struct State {
 
 impl State {
     /// Whether every number is finite.
+    #[inline]
     pub fn is_finite(&self) -> bool {
         let target = self.target_m.unwrap_or_default();
         let true_force = self.true_force_n.unwrap_or_default();

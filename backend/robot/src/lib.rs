@@ -27,7 +27,7 @@ pub use kind::{
     RobotKind, RobotRequest, a_robot_of,
 };
 pub use runner::{
-    AbortReason, ChannelSink, Event, MemorySink, Pace, Runner, Sink, SinkCounts, TrialReport,
+    AbortReason, ChannelSink, Event, MemorySink, Pace, Runner, Sink, SinkCounts, Tick, TrialReport,
     TrialSample, TrialSpec, TrialStatus, unix_ms,
 };
 pub use safety::{Action, Guarded, Limit, LimitKind, SafetyConfig, Violation};

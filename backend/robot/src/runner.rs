@@ -13,7 +13,7 @@ use silc_learner::{
 use crate::adapter::{Clock, MAX_AXES, Robot, State, TrialPlan};
 pub use crate::report::{AbortReason, Event, TrialReport, TrialStatus};
 use crate::safety::Guarded;
-pub use crate::sink::{ChannelSink, MemorySink, Sink, SinkCounts};
+pub use crate::sink::{ChannelSink, MemorySink, Sink, SinkCounts, Tick};
 
 /// How fast a runner-paced robot runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -444,18 +444,14 @@ impl TrialRun {
         self.last_t = state.t_s;
         self.last_s = state.s_m;
         self.samples += 1;
-        self.trace_path(state);
-        let sample = TrialSample {
-            t_s: state.t_s,
-            s_m: state.s_m,
-            speed_m_s: state.speed_m_s,
-            position_m: state.position_m,
-            velocity_m_s: state.velocity_m_s,
-            force_n: state.force_n,
-            reference_m: reference,
-            force_error_n: *acted,
-        };
-        sink.record(&sample, state);
+        if self.traced.is_some() {
+            self.trace_path(state);
+        }
+        sink.record(&Tick {
+            state,
+            reference_m: &reference,
+            force_error_n: acted,
+        });
     }
 
     /// The traced path of a demonstration: every node the robot crossed.

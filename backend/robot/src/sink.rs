@@ -32,9 +32,11 @@ pub trait Sink {
     /// Trial `trial` begins.
     fn started(&mut self, _trial: u32) {}
 
-    /// One tick: the sample as recorded, and the robot's state it came from
-    /// (for what a sample does not hold, such as a simulator's target path).
-    fn record(&mut self, sample: &TrialSample, state: &State);
+    /// One tick: the robot's state, the reference sent, the force error
+    /// acted on ([`Tick::sample`] the sample as recorded, built where a
+    /// sink keeps it; the state has what a sample does not hold, such as a
+    /// simulator's target path).
+    fn record(&mut self, tick: &Tick<'_>);
 
     /// Sends on whatever is held back; says what was counted in the trial.
     fn flush(&mut self) -> SinkCounts {
@@ -50,6 +52,36 @@ pub trait Sink {
 
     /// The trial ended with `report`.
     fn ended(&mut self, _report: &TrialReport) {}
+}
+
+/// One tick as the runner hands it to its sink, by reference: nothing is
+/// copied for a sink that keeps nothing of it.
+#[derive(Debug, Clone, Copy)]
+pub struct Tick<'a> {
+    /// The robot's state as read (and checked by its limits).
+    pub state: &'a State,
+    /// The reference sent, per axis.
+    pub reference_m: &'a [f64; MAX_AXES],
+    /// The force error as the controller acted on it, per axis.
+    pub force_error_n: &'a [f64; MAX_AXES],
+}
+
+impl Tick<'_> {
+    /// The sample as it is stored and streamed.
+    #[inline]
+    pub fn sample(&self) -> TrialSample {
+        let s = self.state;
+        TrialSample {
+            t_s: s.t_s,
+            s_m: s.s_m,
+            speed_m_s: s.speed_m_s,
+            position_m: s.position_m,
+            velocity_m_s: s.velocity_m_s,
+            force_n: s.force_n,
+            reference_m: *self.reference_m,
+            force_error_n: *self.force_error_n,
+        }
+    }
 }
 
 /// Samples per batch (10 ms at 1 kHz, so that the live view lags little);
@@ -212,8 +244,8 @@ impl Sink for ChannelSink {
         self.send_live(Event::Started { trial });
     }
 
-    fn record(&mut self, sample: &TrialSample, _state: &State) {
-        self.batch.push(*sample);
+    fn record(&mut self, tick: &Tick<'_>) {
+        self.batch.push(tick.sample());
         if self.batch.len() >= BATCH_SAMPLES || self.batch_started.elapsed() >= BATCH_MAX_AGE {
             self.send_batch();
         }
@@ -283,12 +315,12 @@ impl Sink for MemorySink {
     }
 
     #[inline]
-    fn record(&mut self, sample: &TrialSample, state: &State) {
+    fn record(&mut self, tick: &Tick<'_>) {
         if let Some(every) = self.every
             && self.tick.is_multiple_of(every.max(1))
         {
-            self.samples.push(*sample);
-            self.targets_m.push(state.target_m.unwrap_or_default());
+            self.samples.push(tick.sample());
+            self.targets_m.push(tick.state.target_m.unwrap_or_default());
         }
         self.tick += 1;
     }
