@@ -193,7 +193,19 @@ impl<R: Robot> Runner<R> {
                 self.controller
                     .limit_reference_rate(self.robot.reference_rate());
                 self.controller.begin_trial(0.0);
-                let status = self.ticks(spec, &mut run, sink);
+                // Compiled for the robot's axes, so that every loop over
+                // them unrolls.
+                let status = match axes {
+                    1 => self.ticks::<1>(spec, &mut run, sink),
+                    MAX_AXES => self.ticks::<MAX_AXES>(spec, &mut run, sink),
+                    n => TrialStatus::Aborted {
+                        reason: AbortReason::Refused {
+                            message: format!(
+                                "the robot has {n} axes: a trial drives 1 to {MAX_AXES}"
+                            ),
+                        },
+                    },
+                };
                 if status == TrialStatus::Completed {
                     self.controller.end_trial();
                 } else {
@@ -224,9 +236,14 @@ impl<R: Robot> Runner<R> {
         (now > until).then(|| now - until)
     }
 
-    fn ticks(&mut self, spec: &TrialSpec, run: &mut TrialRun, sink: &mut dyn Sink) -> TrialStatus {
+    fn ticks<const N: usize>(
+        &mut self,
+        spec: &TrialSpec,
+        run: &mut TrialRun,
+        sink: &mut dyn Sink,
+    ) -> TrialStatus {
         let info = self.robot.info();
-        let axes = info.axes;
+        let axes = N;
         let dt = 1.0 / info.rate_hz;
         let paced = info.clock == Clock::Runner;
         let mut pacer = Pacer::new(
@@ -265,7 +282,7 @@ impl<R: Robot> Runner<R> {
                         fd.errors(&refused, axes, &mut force_error);
                         self.controller
                             .acted_force_error(&force_error[..axes], &mut acted[..axes]);
-                        run.record(&refused, [&force_error, &acted], sent_reference, sink);
+                        run.record::<N>(&refused, [&force_error, &acted], sent_reference, sink);
                     }
                     return TrialStatus::Aborted { reason: e.into() };
                 }
@@ -313,7 +330,7 @@ impl<R: Robot> Runner<R> {
             }
             let mut reference = silc_learner::axes_array(references);
             let sent = self.robot.send_reference(&mut reference[..axes]);
-            run.record(&state, [&force_error, &acted], reference, sink);
+            run.record::<N>(&state, [&force_error, &acted], reference, sink);
             sent_reference = reference;
             if let (Some(stats), Some(f)) = (&mut run.true_force, state.true_force_n) {
                 let mut e = [0.0; MAX_AXES];
@@ -418,14 +435,14 @@ impl TrialRun {
     /// Records one tick: `measured` is `f − fd`, `acted` the force error
     /// as the controller acted on it, per axis.
     #[inline(always)]
-    fn record(
+    fn record<const N: usize>(
         &mut self,
         state: &State,
         [measured, acted]: [&[f64; MAX_AXES]; 2],
         reference: [f64; MAX_AXES],
         sink: &mut dyn Sink,
     ) {
-        let n = self.axes;
+        let n = N;
         self.force.push(silc_learner::metrics::norm(&acted[..n]));
         self.measured
             .push(silc_learner::metrics::norm(&measured[..n]));

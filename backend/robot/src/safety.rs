@@ -40,6 +40,8 @@ struct Last {
 #[derive(Debug)]
 pub struct Guarded<R> {
     inner: R,
+    /// The robot's normal axes.
+    axes: usize,
     config: SafetyConfig,
     workspace: Workspace,
     path: Option<NominalPath>,
@@ -81,6 +83,7 @@ impl<R: Robot> Guarded<R> {
         let config = config.within(&robot.info().limits);
         let workspace = config.workspace.unwrap_or(robot.info().limits.workspace);
         Ok(Self {
+            axes: robot.info().axes,
             inner: robot,
             config,
             workspace,
@@ -118,7 +121,7 @@ impl<R: Robot> Guarded<R> {
     }
 
     fn axes(&self) -> usize {
-        self.inner.info().axes
+        self.axes
     }
 
     /// Holds the robot and reports the violation.
@@ -193,7 +196,7 @@ impl<R: Robot> Guarded<R> {
     /// `state` within every limit (a force clamped where that is the
     /// action), or the limit it crosses (the robot then holds).
     #[inline(always)]
-    fn check_state(&mut self, state: &mut State) -> Result<(), RobotError> {
+    fn check_state<const N: usize>(&mut self, state: &mut State) -> Result<(), RobotError> {
         if !state.is_finite() {
             if let Err(e) = self.inner.hold() {
                 tracing::warn!("hold after a non-finite state failed: {e}");
@@ -203,7 +206,7 @@ impl<R: Robot> Guarded<R> {
                 state.s_m, state.t_s
             )));
         }
-        let n = self.axes();
+        let n = N;
         let speed = tool_speed(state, n);
         self.last = Last {
             s_m: state.s_m,
@@ -298,7 +301,11 @@ impl<R: Robot> Robot for Guarded<R> {
         self.inner.read_state(state)?;
         // As the robot gave it: a clamped force is the limits' own.
         let measured_force = state.force_n;
-        let checked = self.check_state(state);
+        // Compiled for the robot's axes, so that the loops unroll.
+        let checked = match self.axes {
+            1 => self.check_state::<1>(state),
+            _ => self.check_state::<MAX_AXES>(state),
+        };
         if matches!(checked, Err(RobotError::LimitViolated(_))) {
             state.force_n = measured_force;
             self.refused = Some(*state);
@@ -308,7 +315,28 @@ impl<R: Robot> Robot for Guarded<R> {
 
     #[inline(always)]
     fn send_reference(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
-        let n = self.axes();
+        match self.axes {
+            1 => self.send::<1>(reference),
+            _ => self.send::<MAX_AXES>(reference),
+        }
+    }
+
+    fn hold(&mut self) -> Result<(), RobotError> {
+        self.inner.hold()
+    }
+
+    fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
+        self.inner.end_trial(completed)
+    }
+}
+
+impl<R: Robot> Guarded<R> {
+    /// `reference` within every limit (clamped where that is the action),
+    /// sent; or the limit it crosses (the robot then holds). Compiled for
+    /// the robot's `N` axes.
+    #[inline(always)]
+    fn send<const N: usize>(&mut self, reference: &mut [f64]) -> Result<(), RobotError> {
+        let n = N;
         if reference.len() != n || reference.iter().any(|r| !r.is_finite()) {
             if let Err(e) = self.inner.hold() {
                 tracing::warn!("hold after a bad reference failed: {e}");
@@ -393,14 +421,6 @@ impl<R: Robot> Robot for Guarded<R> {
         self.last_reference = r;
         silc_learner::copy_axes(reference, &r[..n]);
         self.inner.send_reference(reference)
-    }
-
-    fn hold(&mut self) -> Result<(), RobotError> {
-        self.inner.hold()
-    }
-
-    fn end_trial(&mut self, completed: bool) -> Result<(), RobotError> {
-        self.inner.end_trial(completed)
     }
 }
 

@@ -1,5 +1,6 @@
 //! The simulated robot: its closed loop under impedance control.
 
+use silc_learner::config::MAX_AXES;
 use silc_learner::{Coefficients, Impedance, SecondOrder};
 
 /// The closed loop of an impedance-controlled robot along each normal,
@@ -13,10 +14,12 @@ use silc_learner::{Coefficients, Impedance, SecondOrder};
 pub struct ClosedLoopRobot {
     model: Impedance,
     speed_scaled_damping: bool,
-    /// Per axis: the reference in force, its rate, and the error state.
-    reference: Vec<f64>,
-    reference_rate: Vec<f64>,
-    error: Vec<SecondOrder>,
+    axes: usize,
+    /// Per axis (the first `axes`): the reference in force, its rate, and
+    /// the error state.
+    reference: [f64; MAX_AXES],
+    reference_rate: [f64; MAX_AXES],
+    error: [SecondOrder; MAX_AXES],
     /// The integrator's coefficients for the model, the last damping scale
     /// and period (the same for every axis): worked out again when the
     /// scale or the period changes, forgotten when the model does.
@@ -24,14 +27,15 @@ pub struct ClosedLoopRobot {
 }
 
 impl ClosedLoopRobot {
-    /// A robot with `axes` normal axes.
+    /// A robot with `axes` normal axes (1 or 2).
     pub fn new(model: Impedance, speed_scaled_damping: bool, axes: usize) -> Self {
         Self {
             model,
             speed_scaled_damping,
-            reference: vec![0.0; axes],
-            reference_rate: vec![0.0; axes],
-            error: vec![SecondOrder::default(); axes],
+            axes: axes.clamp(1, MAX_AXES),
+            reference: [0.0; MAX_AXES],
+            reference_rate: [0.0; MAX_AXES],
+            error: [SecondOrder::default(); MAX_AXES],
             coefficients: None,
         }
     }
@@ -59,7 +63,7 @@ impl ClosedLoopRobot {
 
     /// Puts the robot at rest at `offsets` with the reference on it.
     pub fn reset(&mut self, offsets: impl IntoIterator<Item = f64>) {
-        for (i, o) in offsets.into_iter().enumerate() {
+        for (i, o) in offsets.into_iter().enumerate().take(self.axes) {
             self.reference[i] = o;
             self.reference_rate[i] = 0.0;
             self.error[i] = SecondOrder::default();
@@ -68,7 +72,7 @@ impl ClosedLoopRobot {
 
     /// How many normal axes.
     pub fn axes(&self) -> usize {
-        self.reference.len()
+        self.axes
     }
 
     /// The offset `x` of axis `i` (m).
@@ -107,7 +111,9 @@ impl ClosedLoopRobot {
                 c
             }
         };
-        for (i, &xr) in references.iter().enumerate() {
+        let n = references.len().min(force_error.len()).min(MAX_AXES);
+        for i in 0..n {
+            let xr = references[i];
             self.reference_rate[i] = (xr - self.reference[i]) / dt_s;
             self.reference[i] = xr;
             self.error[i].advance(&c, -force_error[i]);

@@ -311,7 +311,17 @@ impl<P: Plant> World<P> {
     /// [`sample`](Self::sample).
     #[inline]
     pub fn sense(&mut self) {
-        let n = self.axes;
+        match self.axes {
+            1 => self.sense_axes::<1>(),
+            _ => self.sense_axes::<AXES>(),
+        }
+    }
+
+    /// [`sense`](Self::sense) compiled for `N` axes (the world's), so that
+    /// its loops over them unroll.
+    #[inline(always)]
+    fn sense_axes<const N: usize>(&mut self) {
+        let n = N;
         let m = self
             .robot
             .measure(&self.path, self.plan_s_m, self.plan_speed_m_s);
@@ -319,8 +329,8 @@ impl<P: Plant> World<P> {
         self.speed_m_s = m.speed_m_s;
         self.position = m.position;
         self.velocity = m.velocity;
-        for i in 0..n {
-            self.desired[i] = self.desired_force[i].eval(self.s_m);
+        for (d, f) in self.desired[..n].iter_mut().zip(&self.desired_force[..n]) {
+            *d = f.eval(self.s_m);
         }
         self.environment.sense(
             self.s_m,
@@ -370,7 +380,11 @@ impl<P: Plant> World<P> {
 
     /// The scripted push in force now along the first normal, and whether
     /// it replaces the environment's force.
+    #[inline]
     fn scripted_push(&mut self) -> (Option<f64>, bool) {
+        if self.pushes.is_empty() {
+            return (None, false);
+        }
         let (mut sum, mut replaces, mut any) = (0.0, false, false);
         for (p, began) in self.pushes.iter().zip(self.push_began.iter_mut()) {
             if p.trial != self.trial {
@@ -440,8 +454,8 @@ impl<P: Plant> World<P> {
     /// the world's 0): copied whole, not axis by axis through a slice.
     #[inline]
     pub fn axes_sensed(&self) -> [[f64; AXES]; 5] {
-        let n = self.axes;
-        let only = |a: &[f64; AXES]| std::array::from_fn(|i| if i < n { a[i] } else { 0.0 });
+        // Past the world's axes every array is 0 (never written).
+        let only = |a: &[f64; AXES]| *a;
         [
             only(&self.position),
             only(&self.velocity),
@@ -463,7 +477,16 @@ impl<P: Plant> World<P> {
     /// The robot faulted.
     #[inline]
     pub fn actuate(&mut self, references: &[f64]) -> Result<(), SimError> {
-        let n = self.axes;
+        match self.axes {
+            1 => self.actuate_axes::<1>(references),
+            _ => self.actuate_axes::<AXES>(references),
+        }
+    }
+
+    /// [`actuate`](Self::actuate) compiled for `N` axes (the world's).
+    #[inline(always)]
+    fn actuate_axes<const N: usize>(&mut self, references: &[f64]) -> Result<(), SimError> {
+        let n = N;
         let references = if self.realism.is_ideal() {
             references
         } else {
