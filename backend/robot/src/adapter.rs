@@ -109,31 +109,41 @@ pub struct State {
 }
 
 impl State {
-    /// Whether every number is finite.
+    /// Whether every number a trial of `N` axes reads is finite: the time,
+    /// `s` and the speed, and the first `N` of each per-axis array (the
+    /// others are not read, and a robot leaves them 0).
     #[inline]
-    pub fn is_finite(&self) -> bool {
-        let target = self.target_m.unwrap_or_default();
-        let true_force = self.true_force_n.unwrap_or_default();
+    pub fn is_finite<const N: usize>(&self) -> bool {
         // A sum of the values is finite exactly when each is (a NaN or an
         // infinity survives any sum; finite values can only overflow it, so
         // that case looks again, value by value).
-        let sum = self.t_s
-            + self.s_m
-            + self.speed_m_s
-            + self.position_m.iter().sum::<f64>()
-            + self.velocity_m_s.iter().sum::<f64>()
-            + self.force_n.iter().sum::<f64>()
-            + target.iter().sum::<f64>()
-            + true_force.iter().sum::<f64>();
-        sum.is_finite()
-            || [self.t_s, self.s_m, self.speed_m_s]
-                .iter()
-                .chain(&self.position_m)
-                .chain(&self.velocity_m_s)
-                .chain(&self.force_n)
-                .chain(&target)
-                .chain(&true_force)
-                .all(|v| v.is_finite())
+        let mut sum = self.t_s + self.s_m + self.speed_m_s;
+        for i in 0..N {
+            sum += self.position_m[i] + self.velocity_m_s[i] + self.force_n[i];
+        }
+        for a in [&self.target_m, &self.true_force_n].into_iter().flatten() {
+            for v in &a[..N] {
+                sum += v;
+            }
+        }
+        sum.is_finite() || self.each_finite::<N>()
+    }
+
+    /// [`is_finite`](Self::is_finite) value by value (where the sum
+    /// overflowed).
+    #[cold]
+    fn each_finite<const N: usize>(&self) -> bool {
+        let arrays = [
+            Some(&self.position_m),
+            Some(&self.velocity_m_s),
+            Some(&self.force_n),
+            self.target_m.as_ref(),
+            self.true_force_n.as_ref(),
+        ];
+        [self.t_s, self.s_m, self.speed_m_s]
+            .iter()
+            .chain(arrays.into_iter().flatten().flat_map(|a| &a[..N]))
+            .all(|v| v.is_finite())
     }
 }
 
@@ -232,5 +242,52 @@ mod tests {
         let mut soft = plan();
         soft.impedance.as_mut().unwrap().mass_kg = 0.0;
         assert_eq!(field(&soft, 1), "impedance.mass_kg");
+    }
+
+    /// A state is finite where a trial of its axes reads it: a NaN or an
+    /// infinity anywhere there is caught (in the simulator's target and
+    /// true force too), one past the trial's axes is not read; values that
+    /// are each finite but whose sum overflows are finite.
+    #[test]
+    fn a_state_is_finite_where_a_trial_reads_it() {
+        let base = State {
+            t_s: 1.0,
+            s_m: 0.2,
+            speed_m_s: 0.1,
+            target_m: Some([0.0; MAX_AXES]),
+            true_force_n: Some([0.0; MAX_AXES]),
+            ..State::default()
+        };
+        assert!(base.is_finite::<1>() && base.is_finite::<2>());
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let fields: [fn(&mut State, usize, f64); 5] = [
+                |s, i, v| s.position_m[i] = v,
+                |s, i, v| s.velocity_m_s[i] = v,
+                |s, i, v| s.force_n[i] = v,
+                |s, i, v| s.target_m.as_mut().unwrap()[i] = v,
+                |s, i, v| s.true_force_n.as_mut().unwrap()[i] = v,
+            ];
+            for (k, set) in fields.iter().enumerate() {
+                let mut first = base;
+                set(&mut first, 0, bad);
+                assert!(
+                    !first.is_finite::<1>() && !first.is_finite::<2>(),
+                    "field {k}"
+                );
+                let mut second = base;
+                set(&mut second, 1, bad);
+                assert!(
+                    second.is_finite::<1>() && !second.is_finite::<2>(),
+                    "field {k}"
+                );
+            }
+            let mut t = base;
+            t.t_s = bad;
+            assert!(!t.is_finite::<1>());
+        }
+        let mut huge = base;
+        huge.position_m = [f64::MAX; MAX_AXES];
+        huge.force_n = [f64::MAX; MAX_AXES];
+        assert!(huge.is_finite::<2>(), "each finite, their sum overflows");
     }
 }

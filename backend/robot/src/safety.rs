@@ -197,7 +197,7 @@ impl<R: Robot> Guarded<R> {
     /// action), or the limit it crosses (the robot then holds).
     #[inline(always)]
     fn check_state<const N: usize>(&mut self, state: &mut State) -> Result<(), RobotError> {
-        if !state.is_finite() {
+        if !state.is_finite::<N>() {
             if let Err(e) = self.inner.hold() {
                 tracing::warn!("hold after a non-finite state failed: {e}");
             }
