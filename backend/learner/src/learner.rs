@@ -250,6 +250,7 @@ impl Learner {
     /// # Errors
     /// As [`tick`](Self::tick), and a force error of the wrong length or
     /// not finite.
+    #[inline]
     pub fn tick_with_force_error(
         &mut self,
         sample: &Sample<'_>,
@@ -274,7 +275,7 @@ impl Learner {
     ///
     /// # Errors
     /// As `tick_with_force_error`; `learned` is then left as it was.
-    #[inline]
+    #[inline(always)]
     pub fn tick_learning_from(
         &mut self,
         sample: &Sample<'_>,

@@ -214,25 +214,31 @@ impl<R: Robot> Guarded<R> {
             tool_speed_m_s: speed,
         };
         let force = norm(&state.force_n[..n]);
-        let c = self.config;
-        if force > c.force_n.value {
-            match c.force_n.action {
-                Action::Abort => return Err(self.abort(LimitKind::Force, force, c.force_n.value)),
+        let SafetyConfig {
+            force_n,
+            speed_m_s,
+            deviation_m,
+            workspace_action,
+            ..
+        } = self.config;
+        if force > force_n.value {
+            match force_n.action {
+                Action::Abort => return Err(self.abort(LimitKind::Force, force, force_n.value)),
                 Action::Clamp => {
-                    let k = c.force_n.value / force;
+                    let k = force_n.value / force;
                     state.force_n.iter_mut().for_each(|f| *f *= k);
                     self.clamps.force += 1;
                 }
             }
         }
-        if speed > c.speed_m_s.value && c.speed_m_s.action == Action::Abort {
-            return Err(self.abort(LimitKind::Speed, speed, c.speed_m_s.value));
+        if speed > speed_m_s.value && speed_m_s.action == Action::Abort {
+            return Err(self.abort(LimitKind::Speed, speed, speed_m_s.value));
         }
         // Where the tool is: with "abort" a position past the limit ends the
         // trial; with "clamp" only the reference is kept within (a person may
         // push a compliant robot past it).
         let deviation = norm(&state.position_m[..n]);
-        if c.workspace_action == Action::Abort && deviation >= self.clear_m {
+        if workspace_action == Action::Abort && deviation >= self.clear_m {
             self.locate(state.s_m);
             if let Some(p) = self.point(&state.position_m[..n]) {
                 let out = self.outside(&p);
@@ -241,8 +247,8 @@ impl<R: Robot> Guarded<R> {
                 }
             }
         }
-        if c.deviation_m.action == Action::Abort && deviation > c.deviation_m.value {
-            return Err(self.abort(LimitKind::Deviation, deviation, c.deviation_m.value));
+        if deviation_m.action == Action::Abort && deviation > deviation_m.value {
+            return Err(self.abort(LimitKind::Deviation, deviation, deviation_m.value));
         }
         Ok(())
     }
@@ -346,24 +352,30 @@ impl<R: Robot> Guarded<R> {
                 format!("needs {n} finite offsets, got {reference:?}"),
             ));
         }
-        let c = self.config;
+        let SafetyConfig {
+            speed_m_s,
+            deviation_m,
+            reference_step_m,
+            workspace_action,
+            ..
+        } = self.config;
         let mut r = silc_learner::axes_array(reference);
         let last = self.last_reference;
 
         // Too fast: clamp means no further commanded motion this tick.
-        if self.last.tool_speed_m_s > c.speed_m_s.value {
+        if self.last.tool_speed_m_s > speed_m_s.value {
             r = last;
             self.clamps.speed += 1;
         }
 
         let deviation = norm(&r[..n]);
-        if deviation > c.deviation_m.value {
-            match c.deviation_m.action {
+        if deviation > deviation_m.value {
+            match deviation_m.action {
                 Action::Abort => {
-                    return Err(self.abort(LimitKind::Deviation, deviation, c.deviation_m.value));
+                    return Err(self.abort(LimitKind::Deviation, deviation, deviation_m.value));
                 }
                 Action::Clamp => {
-                    let k = c.deviation_m.value / deviation;
+                    let k = deviation_m.value / deviation;
                     r.iter_mut().for_each(|x| *x *= k);
                     self.clamps.deviation += 1;
                 }
@@ -371,17 +383,13 @@ impl<R: Robot> Guarded<R> {
         }
 
         let step: f64 = (0..n).map(|i| (r[i] - last[i]).powi(2)).sum::<f64>().sqrt();
-        if step > c.reference_step_m.value {
-            match c.reference_step_m.action {
+        if step > reference_step_m.value {
+            match reference_step_m.action {
                 Action::Abort => {
-                    return Err(self.abort(
-                        LimitKind::ReferenceStep,
-                        step,
-                        c.reference_step_m.value,
-                    ));
+                    return Err(self.abort(LimitKind::ReferenceStep, step, reference_step_m.value));
                 }
                 Action::Clamp => {
-                    let k = c.reference_step_m.value / step;
+                    let k = reference_step_m.value / step;
                     for i in 0..n {
                         r[i] = last[i] + (r[i] - last[i]) * k;
                     }
@@ -399,7 +407,7 @@ impl<R: Robot> Guarded<R> {
         if let Some(p) = placed {
             let out = self.outside(&p);
             if out > 0.0 {
-                match c.workspace_action {
+                match workspace_action {
                     Action::Abort => return Err(self.abort(LimitKind::Workspace, out, 0.0)),
                     Action::Clamp => {
                         // Pull the reference towards the nominal path (inside
