@@ -498,3 +498,14 @@ test("the headline figure is the learner's", async ({ page }) => {
   await page.locator("#suggest").waitFor({ state: "visible", timeout: 5000 });
   await page.screenshot({ path: join(shots, "learners-figure.png") });
 });
+
+test("a rename elsewhere is said as a rename and shown in the session menu", async ({ page }) => {
+  const s = await newSession(addr, "door seal", "teach-one-obstacle");
+  await page.goto(`${addr}/?session=${s}`);
+  await page.waitForFunction((id) => document.getElementById("session-select").value === String(id), s);
+  assert.equal((await json(addr, `/sessions/${s}`, "PATCH", { name: "door seal, left" })).status, 200);
+  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("renamed elsewhere"), null, { timeout: 5000 }).catch(async (e) => { throw new Error(`${await statusText(page)}: ${e}`); });
+  assert.equal(await statusText(page), "renamed elsewhere: “door seal, left” (was “door seal”)");
+  const shown = await page.locator("#session-select option:checked").textContent();
+  assert.match(shown, /door seal, left/);
+});

@@ -722,14 +722,17 @@ export function onLive(m: LiveMessage): void {
       if (state.session && (knownVersion(state.session.id) ?? 0) < m.event) {
         const id = state.session.id;
         const was = state.session.status;
+        const wasName = state.session.name;
         loadSession(id)
           .then(() => {
             const now = state.session?.status;
-            // An archive (or its end) is said as what it is; the list too.
-            if (now !== was) renderSessionList().catch(() => {});
+            const renamed = state.session !== null && state.session.name !== wasName;
+            // An archive (or its end) and a rename are said as what they
+            // are; the session menu shows them too.
+            if (now !== was || renamed) renderSessionList().catch(() => {});
             if (now !== was) say(now === "archived" ? "the session was archived elsewhere: it is kept as it is" : "the session was made active again elsewhere");
             else if (m.kind === "demonstration") say(DEMONSTRATION_KEPT);
-            else return sayWhoChanged(id, m.event, m.kind);
+            else return sayWhoChanged(id, m.event, m.kind, renamed ? wasName : undefined);
           })
           .catch(showError);
       }
@@ -793,9 +796,11 @@ function listStarted(n: number): void {
 }
 
 /** A change of session `id` made elsewhere (event `event`), said as whose: the tuner's own (auto), a tuning applied, or another tab's, station's or script's. */
-async function sayWhoChanged(id: number, event: number, kind: string): Promise<void> {
+async function sayWhoChanged(id: number, event: number, kind: string, renamedFrom?: string): Promise<void> {
   const change = kind === "parameters" ? (await api.changes(id)).find((c) => c.id === event) : undefined;
   if (state.session?.id !== id) return;
+  // A rename alone is no change of the parameters (the history has none).
+  if (!change && renamedFrom !== undefined) return say(`renamed elsewhere: “${state.session.name}” (was “${renamedFrom}”)`);
   const by = changedBy(change?.what.by);
   say(change?.what.by?.tuner
     ? `${by} applied its recommendation: ${describeChange(change)} (Undo takes it back)`
