@@ -509,3 +509,14 @@ test("a rename elsewhere is said as a rename and shown in the session menu", asy
   const shown = await page.locator("#session-select option:checked").textContent();
   assert.match(shown, /door seal, left/);
 });
+
+test("a new session opens without a failed request", async ({ page }) => {
+  const failed = [];
+  page.on("console", (m) => { if (m.type() === "error") failed.push(m.text()); });
+  page.on("response", (r) => { if (r.status() >= 400) failed.push(`${r.status()} ${r.url()}`); });
+  const s = await newSession(addr, "fresh", "teach-one-obstacle");
+  await page.goto(`${addr}/?session=${s}`);
+  await page.waitForFunction(() => !document.getElementById("start").disabled, null, { timeout: 5000 });
+  await page.waitForTimeout(500);
+  assert.deepEqual(failed, [], "no request answered 4xx/5xx, nothing in the console");
+});

@@ -146,6 +146,13 @@ function showTuning(t: Tuning | null): void {
 export async function loadTuning(): Promise<void> {
   const s = state.session;
   if (!s) return;
+  // The tuner tunes from a trial: before the first there is nothing to
+  // ask for (the server's answer would be a 404). A trial started here or
+  // elsewhere is listed at once, so a tuning after it is asked for.
+  if (state.trials.length === 0) {
+    showTuning(null);
+    return;
+  }
   try {
     showTuning(await api.tuning(s.id));
   } catch (e) {
