@@ -277,6 +277,23 @@ pub async fn create_robot(
             .kind(&input.kind, "kind")
             .map_err(ApiError::from)?,
     );
+    // Names are told apart as a person reads them: one that differs from a
+    // robot's only in case (`SIM2` beside `sim2`) is taken too.
+    if let Some(alike) = state
+        .storage
+        .robots()
+        .await?
+        .into_iter()
+        .find(|r| r.name != name && r.name.to_lowercase() == name.to_lowercase())
+    {
+        return Err(ApiError::conflict(
+            "name_taken",
+            format!(
+                "a robot named {:?} exists: a name must differ from it by more than case",
+                alike.name
+            ),
+        ));
+    }
     // A name that is a robot here, or another server's, is taken; one
     // that no server opens any more (a restart could not open it again)
     // is registered anew, of the same kind, where the request says.

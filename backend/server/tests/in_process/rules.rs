@@ -125,6 +125,27 @@ async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
         headers[header::LOCATION],
         format!("/api/v1/robots/{}", r["id"])
     );
+    // A name as a person reads it: one that differs only in case is taken,
+    // the robot it would be told from named; nothing is registered.
+    let (_, _, before) = send(&app, "GET", "/api/v1/robots", None).await;
+    let (status, _, e) = send(
+        &app,
+        "POST",
+        "/api/v1/robots",
+        Some(json!({"kind": "sim", "name": "Second"})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CONFLICT, "{e}");
+    assert_eq!(e["error"]["code"], "name_taken", "{e}");
+    assert!(
+        e["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("\"second\""),
+        "{e}"
+    );
+    let (_, _, after) = send(&app, "GET", "/api/v1/robots", None).await;
+    assert_eq!(before, after, "nothing registered");
 }
 
 #[tokio::test]
