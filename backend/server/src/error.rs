@@ -106,7 +106,10 @@ pub const CODES: &[(&str, &str)] = &[
         "not_undoable",
         "409: the change was recorded before undo existed",
     ),
-    ("name_taken", "409: a robot of that name exists (names that differ only in case are one name)"),
+    (
+        "name_taken",
+        "409: a robot of that name exists (names that differ only in case are one name)",
+    ),
     (
         "too_many_robots",
         "409: the server drives as many robots as it may",

@@ -133,31 +133,43 @@ pub struct AuditOut {
     pub robot_name: String,
 }
 
-/// A full page's link to the next (`Link: <…>; rel="next"`): the same
-/// search, its entries older than the page's last (`before`). `None` for
-/// a page that is not full (there is no next).
-fn next_page(
+/// A page's answer: the link to the next, where there is one, and the
+/// entries.
+type Page<O> = (
+    AppendHeaders<Option<(axum::http::HeaderName, String)>>,
+    Json<Vec<O>>,
+);
+
+/// One page of a search, newest first, as JSON: each entry `found` as
+/// `out` makes it; a full page links to the next (`Link: <…>;
+/// rel="next"`: the same search, `path?query`, its entries older than the
+/// page's last, `before` its `id`).
+fn page<T, O: Serialize>(
     path: &str,
     query: Option<&str>,
-    shown: usize,
     limit: Option<i64>,
-    last_id: Option<i64>,
-) -> Option<[(axum::http::HeaderName, String); 1]> {
-    let last = last_id?;
-    if i64::try_from(shown).ok()? < limit.unwrap_or(DEFAULT_LIMIT) {
-        return None;
-    }
-    let mut next = form_urlencoded::Serializer::new(String::new());
-    for (k, v) in form_urlencoded::parse(query.unwrap_or_default().as_bytes()) {
-        if k != "before" {
-            next.append_pair(&k, &v);
+    found: Vec<T>,
+    id: impl Fn(&T) -> i64,
+    out: impl FnMut(T) -> O,
+) -> Page<O> {
+    let full = i64::try_from(found.len()).is_ok_and(|n| n >= limit.unwrap_or(DEFAULT_LIMIT));
+    let next = found.last().filter(|_| full).map(|last| {
+        let mut next = form_urlencoded::Serializer::new(String::new());
+        for (k, v) in form_urlencoded::parse(query.unwrap_or_default().as_bytes()) {
+            if k != "before" {
+                next.append_pair(&k, &v);
+            }
         }
-    }
-    next.append_pair("before", &last.to_string());
-    Some([(
-        axum::http::header::LINK,
-        format!("<{path}?{}>; rel=\"next\"", next.finish()),
-    )])
+        next.append_pair("before", &id(last).to_string());
+        (
+            axum::http::header::LINK,
+            format!("<{path}?{}>; rel=\"next\"", next.finish()),
+        )
+    });
+    (
+        AppendHeaders(next),
+        Json(found.into_iter().map(out).collect::<Vec<_>>()),
+    )
 }
 
 /// The entries one answer holds unless `limit` says.
@@ -290,32 +302,24 @@ pub async fn library(
             before: q.before,
         })
         .await?;
-    let next = next_page(
+    Ok(page(
         "/api/v1/accepted-paths",
         raw.as_deref(),
-        found.len(),
         q.limit,
-        found.last().map(|e| e.id),
-    );
-    Ok((
-        AppendHeaders(next.into_iter().flatten()),
-        Json(
-            found
-                .into_iter()
-                .map(|e| LibraryOut {
-                    id: e.id,
-                    session_id: e.session_id,
-                    version: e.version,
-                    trial_number: e.trial_number,
-                    name: e.name,
-                    comment: e.comment,
-                    created_at: e.created_at,
-                    session_name: e.session_name,
-                    robot_id: e.robot_id,
-                    robot_name: e.robot_name,
-                })
-                .collect::<Vec<_>>(),
-        ),
+        found,
+        |e| e.id,
+        |e| LibraryOut {
+            id: e.id,
+            session_id: e.session_id,
+            version: e.version,
+            trial_number: e.trial_number,
+            name: e.name,
+            comment: e.comment,
+            created_at: e.created_at,
+            session_name: e.session_name,
+            robot_id: e.robot_id,
+            robot_name: e.robot_name,
+        },
     ))
 }
 
@@ -365,31 +369,23 @@ pub async fn audit(
             before: q.before,
         })
         .await?;
-    let next = next_page(
+    Ok(page(
         "/api/v1/events",
         raw.as_deref(),
-        found.len(),
         q.limit,
-        found.last().map(|e| e.id),
-    );
-    Ok((
-        AppendHeaders(next.into_iter().flatten()),
-        Json(
-            found
-                .into_iter()
-                .map(|e| AuditOut {
-                    id: e.id,
-                    session_id: e.session_id,
-                    detail: serde_json::from_str(&e.detail).unwrap_or(serde_json::Value::Null),
-                    kind: e.kind,
-                    at: e.at,
-                    by: e.by_whom,
-                    person: e.person,
-                    session_name: e.session_name,
-                    robot_name: e.robot_name,
-                })
-                .collect::<Vec<_>>(),
-        ),
+        found,
+        |e| e.id,
+        |e| AuditOut {
+            id: e.id,
+            session_id: e.session_id,
+            detail: serde_json::from_str(&e.detail).unwrap_or(serde_json::Value::Null),
+            kind: e.kind,
+            at: e.at,
+            by: e.by_whom,
+            person: e.person,
+            session_name: e.session_name,
+            robot_name: e.robot_name,
+        },
     ))
 }
 
