@@ -388,7 +388,7 @@ async fn check(gate: &Gate, mut req: Request, next: Next) -> Response {
     // stop, which reads none: it is taken whatever comes with it (its
     // origin checked above).
     let stop = api && req.uri().path().ends_with("/stop");
-    if api && changes && !stop && has_body(req.headers()) && !json_content(req.headers()) {
+    if api && changes && !stop && has_body(req.headers()) && !json::is_json(req.headers()) {
         return ApiError::new(
             StatusCode::UNSUPPORTED_MEDIA_TYPE,
             "unsupported_media_type",
@@ -430,15 +430,6 @@ fn has_body(headers: &axum::http::HeaderMap) -> bool {
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.trim().parse::<u64>().ok())
             .is_some_and(|n| n > 0)
-}
-
-/// Whether the body is declared `application/json` (parameters allowed).
-fn json_content(headers: &axum::http::HeaderMap) -> bool {
-    headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"))
 }
 
 /// Whether the request's `Host` names this machine's loopback (or is

@@ -377,6 +377,38 @@ async fn a_body_the_api_gets_is_json_on_every_route() {
     // Nothing started; without a body the same routes answer as they do.
     let (_, trials) = get(&app, &format!("/api/v1/sessions/{id}/trials")).await;
     assert_eq!(trials, json!([]));
+    // A media type is told in any case, with its parameters: JSON is JSON
+    // on a route that reads a whole body, one that may take none, and one
+    // that reads a change.
+    for ct in ["APPLICATION/JSON", "Application/Json; charset=UTF-8"] {
+        for (method, path, body) in [
+            (
+                "POST",
+                format!("/api/v1/sessions/{id}/obstacles"),
+                r#"{"shape": {"kind": "circle", "center_m": [0.6, 0.05], "radius_m": 0.01}, "pass": "above"}"#,
+            ),
+            ("POST", format!("/api/v1/sessions/{id}/reset"), "{}"),
+            (
+                "PATCH",
+                format!("/api/v1/sessions/{id}"),
+                r#"{"name": "shouted"}"#,
+            ),
+        ] {
+            let (status, _, bytes) = raw(
+                &app,
+                method,
+                &path,
+                &[("content-type", ct)],
+                body.as_bytes().to_vec(),
+            )
+            .await;
+            assert!(
+                status.is_success(),
+                "{method} {path} as {ct}: {status} {}",
+                String::from_utf8_lossy(&bytes)
+            );
+        }
+    }
     // But a stop is taken whatever comes with it (it reads no body): here
     // the robot runs nothing, and says so.
     for ct in ["text/plain", "application/x-www-form-urlencoded"] {
