@@ -183,7 +183,7 @@ fn check(
     cell: Option<&str>,
     times: [(&str, &Option<String>); 2],
     (limit, before): (Option<i64>, Option<i64>),
-) -> ApiResult<()> {
+) -> ApiResult<[Option<String>; 2]> {
     for (field, value, max) in texts {
         if let Some(v) = value
             && v.chars().count() > *max
@@ -206,14 +206,17 @@ fn check(
             "1 to 64 letters, digits, '.', '_' or '-'",
         ));
     }
-    for (field, value) in times {
-        if let Some(v) = value
-            && !is_time(v)
-        {
-            return Err(ApiError::invalid(
-                field,
-                format!("{v:?}: a UTC date or time, 2026-12-18 or 2026-12-18T09:30:00Z"),
-            ));
+    let mut instants = [None, None];
+    for ((field, value), out) in times.into_iter().zip(&mut instants) {
+        if let Some(v) = value {
+            *out = Some(instant(v).ok_or_else(|| {
+                ApiError::invalid(
+                    field,
+                    format!(
+                        "{v:?}: a UTC date or time there is, 2026-12-18 or 2026-12-18T09:30:00Z"
+                    ),
+                )
+            })?);
         }
     }
     if let Some(l) = limit
@@ -232,44 +235,82 @@ fn check(
             format!("an id, from 1, got {b}"),
         ));
     }
-    Ok(())
+    Ok(instants)
 }
 
-/// `YYYY-MM-DD`, optionally `THH:MM`, `:SS`, `.mmm`, `Z`: a prefix of a
-/// stored timestamp, which sorts as text.
-fn is_time(v: &str) -> bool {
+/// `YYYY-MM-DD`, optionally `THH:MM`, `:SS`, `.m` to `.mmm`, `Z` (UTC
+/// either way), a date and time there is, as the instant it names in the
+/// stored form `YYYY-MM-DDTHH:MM:SS.mmmZ` — which sorts as text in time
+/// order, as a shorter form does not (`…:49Z` sorted after `…:49.067Z`).
+fn instant(v: &str) -> Option<String> {
     let b = v.as_bytes();
-    let digits =
-        |r: std::ops::Range<usize>| r.clone().all(|i| b.get(i).is_some_and(u8::is_ascii_digit));
-    if b.len() < 10
-        || !digits(0..4)
-        || b[4] != b'-'
-        || !digits(5..7)
-        || b[7] != b'-'
-        || !digits(8..10)
-    {
-        return false;
+    let number = |r: std::ops::Range<usize>| -> Option<u32> {
+        let digits = b.get(r)?;
+        digits
+            .iter()
+            .all(u8::is_ascii_digit)
+            .then(|| digits.iter().fold(0, |n, d| n * 10 + u32::from(d - b'0')))
+    };
+    let (year, month, day) = (number(0..4)?, number(5..7)?, number(8..10)?);
+    if b.get(4) != Some(&b'-') || b.get(7) != Some(&b'-') {
+        return None;
+    }
+    let leap = year % 4 == 0 && (year % 100 != 0 || year % 400 == 0);
+    let days = match month {
+        1 | 3 | 5 | 7 | 8 | 10 | 12 => 31,
+        4 | 6 | 9 | 11 => 30,
+        2 if leap => 29,
+        2 => 28,
+        _ => return None,
+    };
+    if !(1..=days).contains(&day) {
+        return None;
     }
     let rest = v[10..].strip_suffix('Z').unwrap_or(&v[10..]);
-    match rest.len() {
-        0 => v.len() == 10,
-        6 | 9 | 11..=13 => {
-            let r = rest.as_bytes();
-            let d = |i: usize| r.get(i).is_some_and(u8::is_ascii_digit);
-            r[0] == b'T'
-                && d(1)
-                && d(2)
-                && r[3] == b':'
-                && d(4)
-                && d(5)
-                && (r.len() == 6
-                    || (r[6] == b':'
-                        && d(7)
-                        && d(8)
-                        && (r.len() == 9 || (r[9] == b'.' && (10..r.len()).all(d)))))
+    let r = rest.as_bytes();
+    let (mut hour, mut minute, mut second, mut millis) = (0, 0, 0, 0);
+    if !r.is_empty() {
+        let field = |at: usize| -> Option<u32> {
+            let d = r.get(at..at + 2)?;
+            d.iter()
+                .all(u8::is_ascii_digit)
+                .then(|| u32::from(d[0] - b'0') * 10 + u32::from(d[1] - b'0'))
+        };
+        if r[0] != b'T' || r.get(3) != Some(&b':') {
+            return None;
         }
-        _ => false,
+        (hour, minute) = (field(1)?, field(4)?);
+        match r.len() {
+            6 => {}
+            9.. if r[6] == b':' => {
+                second = field(7)?;
+                match &r[9..] {
+                    [] => {}
+                    [b'.', frac @ ..] if (1..=3).contains(&frac.len()) => {
+                        if !frac.iter().all(u8::is_ascii_digit) {
+                            return None;
+                        }
+                        // `.5` is 500 ms.
+                        millis = frac
+                            .iter()
+                            .chain([b'0', b'0'].iter())
+                            .take(3)
+                            .fold(0, |n, d| n * 10 + u32::from(d - b'0'));
+                    }
+                    _ => return None,
+                }
+            }
+            _ => return None,
+        }
+        if hour > 23 || minute > 59 || second > 59 {
+            return None;
+        }
+    } else if v.len() != 10 {
+        return None;
     }
+    Some(format!(
+        "{year:04}-{month:02}-{day:02}T{hour:02}:{minute:02}:{second:02}.{millis:03}Z"
+    ))
 }
 
 /// The library: accepted paths of every session, robot and cell.
@@ -281,7 +322,7 @@ pub async fn library(
     RawQuery(raw): RawQuery,
 ) -> ApiResult<impl IntoResponse> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
-    check(
+    let [since, until] = check(
         &[("q", &q.q, 200), ("robot", &q.robot, 200)],
         q.cell.as_deref(),
         [("since", &q.since), ("until", &q.until)],
@@ -296,8 +337,8 @@ pub async fn library(
             cell: q.cell.as_deref(),
             kind: None,
             person: None,
-            since: q.since.as_deref(),
-            until: q.until.as_deref(),
+            since: since.as_deref(),
+            until: until.as_deref(),
             limit: q.limit.unwrap_or(DEFAULT_LIMIT),
             before: q.before,
         })
@@ -333,7 +374,7 @@ pub async fn audit(
     RawQuery(raw): RawQuery,
 ) -> ApiResult<impl IntoResponse> {
     let Query(q) = q.map_err(|e| ApiError::from_query(&e))?;
-    check(
+    let [since, until] = check(
         &[
             ("robot", &q.robot, 200),
             ("kind", &q.kind, 64),
@@ -363,8 +404,8 @@ pub async fn audit(
             cell: q.cell.as_deref(),
             kind: q.kind.as_deref(),
             person: q.person.as_deref(),
-            since: q.since.as_deref(),
-            until: q.until.as_deref(),
+            since: since.as_deref(),
+            until: until.as_deref(),
             limit: q.limit.unwrap_or(DEFAULT_LIMIT),
             before: q.before,
         })
@@ -398,17 +439,26 @@ pub fn router() -> axum::Router<Arc<AppState>> {
 
 #[cfg(test)]
 mod tests {
+    /// A time asked for is the instant it names, in the stored form (which
+    /// sorts in time order as text); a date or time there is not is none.
     #[test]
-    fn times_are_utc_dates_or_their_stored_prefixes() {
-        for ok in [
-            "2026-12-18",
-            "2026-12-18T09:30",
-            "2026-12-18T09:30Z",
-            "2026-12-18T09:30:00Z",
-            "2026-12-18T09:30:00.123Z",
+    fn times_are_utc_instants_in_the_stored_form() {
+        for (given, stored) in [
+            ("2026-12-18", "2026-12-18T00:00:00.000Z"),
+            ("2026-12-18T09:30", "2026-12-18T09:30:00.000Z"),
+            ("2026-12-18T09:30Z", "2026-12-18T09:30:00.000Z"),
+            ("2026-12-18T09:30:49Z", "2026-12-18T09:30:49.000Z"),
+            ("2026-12-18T09:30:49.5Z", "2026-12-18T09:30:49.500Z"),
+            ("2026-12-18T09:30:00.123Z", "2026-12-18T09:30:00.123Z"),
+            ("2024-02-29", "2024-02-29T00:00:00.000Z"),
+            ("2000-02-29T23:59:59.999", "2000-02-29T23:59:59.999Z"),
         ] {
-            assert!(super::is_time(ok), "{ok}");
+            assert_eq!(super::instant(given).as_deref(), Some(stored), "{given}");
         }
+        // `…:49Z` is before `…:49.067Z`, as their stored forms sort.
+        assert!(
+            super::instant("2026-12-25T15:10:49Z").unwrap().as_str() < "2026-12-25T15:10:49.067Z"
+        );
         for bad in [
             "",
             "2026-1-18",
@@ -416,8 +466,22 @@ mod tests {
             "2026-12-18T9:30",
             "yesterday",
             "2026-12-18T09:30:00.Z",
+            "2026-12-18T09:30:00.1234Z",
+            "2026-13-01",
+            "2026-00-10",
+            "2026-02-30",
+            "2026-02-29",
+            "1900-02-29",
+            "2026-12-32",
+            "2026-12-00",
+            "2026-12-18T25:00:00Z",
+            "2026-12-18T09:60",
+            "2026-12-18T09:30:60Z",
+            "2026-12-18T09:30:00ZZ",
+            "2026-12-18Z",
+            "2026-12-18T",
         ] {
-            assert!(!super::is_time(bad), "{bad}");
+            assert_eq!(super::instant(bad), None, "{bad}");
         }
     }
 

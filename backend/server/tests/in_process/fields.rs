@@ -251,3 +251,55 @@ async fn the_audit_pages_by_its_link_to_the_next() {
     .await;
     assert_eq!(status, StatusCode::OK);
 }
+
+/// `since` and `until` name instants: a time in whole seconds takes every
+/// entry from that second on (as stored, `…:49.067Z`, it sorted before
+/// `…:49Z` as text); a date that does not exist is refused, named.
+#[tokio::test]
+async fn the_audit_is_searched_by_the_instant_a_time_names() {
+    let app = app("audit-since").await;
+    let id = one_obstacle(&app).await["id"].as_i64().unwrap();
+    let (_, all) = get(&app, &format!("/api/v1/events?session_id={id}")).await;
+    let all = all.as_array().unwrap().clone();
+    let first = all.last().unwrap()["at"].as_str().unwrap().to_owned();
+    // The first event's second, and its minute, name instants before it.
+    for since in [
+        format!("{}Z", &first[..19]),
+        first[..16].to_owned(),
+        first[..10].to_owned(),
+    ] {
+        let (status, found) = get(
+            &app,
+            &format!("/api/v1/events?session_id={id}&since={since}"),
+        )
+        .await;
+        assert_eq!(status, StatusCode::OK, "{found}");
+        assert_eq!(
+            found.as_array().unwrap().len(),
+            all.len(),
+            "since {since} ({first})"
+        );
+        let (_, none) = get(
+            &app,
+            &format!("/api/v1/events?session_id={id}&until={since}"),
+        )
+        .await;
+        assert_eq!(none, json!([]), "until {since} ({first})");
+    }
+    for bad in ["2026-02-30", "2026-13-01", "2026-12-18T25:00:00Z"] {
+        for field in ["since", "until"] {
+            let (status, e) = get(&app, &format!("/api/v1/events?{field}={bad}")).await;
+            assert_eq!(
+                refusal(status, &e),
+                (422, Some(field)),
+                "{field}={bad}: {e}"
+            );
+            let (status, e) = get(&app, &format!("/api/v1/accepted-paths?{field}={bad}")).await;
+            assert_eq!(
+                refusal(status, &e),
+                (422, Some(field)),
+                "{field}={bad}: {e}"
+            );
+        }
+    }
+}
