@@ -78,6 +78,9 @@ fn a_sweep_of_a_session_estimates_its_environment_and_recommends_a_learning_rate
         (409, Some("sweep_running")),
         "{e}"
     );
+    // Nor is the session deleted under its running sweep (which would run
+    // on for a row that is gone).
+    assert_eq!(delete(a, &format!("/api/v1/sessions/{id}")), 409);
     assert_eq!(
         wait_sweep(a, id, big["id"].as_i64().unwrap())["status"],
         "completed"

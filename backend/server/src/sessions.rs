@@ -575,10 +575,11 @@ async fn change_once(
 }
 
 /// Deletes a session with its trials, obstacles and history: not while a
-/// trial of it runs, not one with accepted paths (the library's, kept for
-/// good), not against a stale `If-Match`.
+/// trial of it runs, nor while a sweep or the tuner works on it, not one
+/// with accepted paths (the library's, kept for good), not against a stale
+/// `If-Match`.
 #[utoipa::path(delete, path = "/api/v1/sessions/{id}", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the delete was decided on (`\"v{version}\"`, its ETag)")),
-    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, description = "a trial of it runs (`trial_running`), or it has accepted paths (`accepted_paths`: archive it instead)", body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
+    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, description = "a trial of it runs (`trial_running`), a sweep (`sweep_running`) or the tuner (`tuning_running`) works on it, or it has accepted paths (`accepted_paths`: archive it instead)", body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn delete_session(
     State(state): AppRef,
     Path(id): Path<i64>,
@@ -592,6 +593,31 @@ pub async fn delete_session(
         return Err(ApiError::conflict(
             "trial_running",
             "a trial is running: stop it first",
+        ));
+    }
+    // Work of the session still running (on this server's spare cores or
+    // another's) would go on for a row that is gone.
+    if state
+        .storage
+        .sweeps(id)
+        .await?
+        .iter()
+        .any(|w| w.status == "running")
+    {
+        return Err(ApiError::conflict(
+            "sweep_running",
+            "a sweep of this session runs: delete the session once it has ended",
+        ));
+    }
+    if state
+        .storage
+        .latest_tuning(id)
+        .await?
+        .is_some_and(|t| t.status == "running")
+    {
+        return Err(ApiError::conflict(
+            "tuning_running",
+            "the tuner works on this session: delete it once the tuning has ended",
         ));
     }
     state.storage.delete_session(id).await?;
