@@ -131,6 +131,48 @@ fn an_export_comes_back_as_a_new_sessions_initial_path() {
             .starts_with("from_export"),
         "{e}"
     );
+    // The file as silc writes it, nothing else: a field it does not have,
+    // anywhere in it, is named; numbers in other units are not read as
+    // metres. Nothing is stored.
+    let (_, before) = get(a, "/api/v1/sessions");
+    let changed = |at: &[&str], key: &str, value: Value| {
+        let mut e = json.clone();
+        let mut o = &mut e;
+        for k in at {
+            o = &mut o[*k];
+        }
+        o[key] = value;
+        e
+    };
+    for (export, field) in [
+        (changed(&[], "zz", json!(1)), "from_export"),
+        (changed(&["about"], "zz", json!(1)), "from_export.about"),
+        (changed(&["units"], "zz", json!(1)), "from_export.units"),
+        (
+            changed(&["units"], "length", json!("mm")),
+            "from_export.units.length",
+        ),
+        (
+            changed(&["units"], "time", json!("ms")),
+            "from_export.units.time",
+        ),
+    ] {
+        let (status, e) = post(
+            a,
+            "/api/v1/sessions",
+            &json!({"name": "bad", "robot_id": robot, "from_export": export}),
+        );
+        assert_eq!(status, 422, "{field}: {e}");
+        let named = e["error"]["field"].as_str().unwrap_or_default();
+        assert!(named.starts_with(field), "{field}: {e}");
+        let said = e.to_string();
+        assert!(
+            field.ends_with("length") || field.ends_with("time") || said.contains("zz"),
+            "{e}"
+        );
+    }
+    let (_, after) = get(a, "/api/v1/sessions");
+    assert_eq!(before, after, "nothing stored");
 }
 
 #[test]

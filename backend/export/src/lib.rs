@@ -212,6 +212,7 @@ impl Limits {
 
 /// One point of the path, with its time where the path is timed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PathSample {
     pub s_m: f64,
     pub position_m: [f64; 3],
@@ -223,6 +224,7 @@ pub struct PathSample {
 
 /// What an export describes besides the samples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct About {
     pub session_id: i64,
     pub session_name: String,
@@ -234,6 +236,7 @@ pub struct About {
 
 /// The canonical export (JSON).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Canonical {
     pub format: String,
     pub format_version: u32,
@@ -250,7 +253,9 @@ pub struct Canonical {
     pub samples: Vec<PathSample>,
 }
 
+/// The units an export's numbers are in: `m` and `s`, always.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Units {
     pub length: String,
     pub time: String,

@@ -150,6 +150,20 @@ fn scenario_from_export(export: Value) -> ApiResult<Value> {
             ),
         ));
     }
+    // Its numbers are read as they are written: metres and seconds.
+    for (field, unit, ours) in [
+        ("length", &c.units.length, "m"),
+        ("time", &c.units.time, "s"),
+    ] {
+        if unit != ours {
+            return Err(ApiError::invalid(
+                format!("from_export.units.{field}"),
+                format!(
+                    "{unit:?}: a silc-path export's numbers are in {ours}, as silc writes them"
+                ),
+            ));
+        }
+    }
     let mut scenario = c.about.scenario;
     if !scenario.is_object() {
         return Err(ApiError::invalid(
