@@ -301,8 +301,14 @@ pub fn router(state: Arc<AppState>, access: Access, ui: Option<&std::path::Path>
             })
         }
     };
+    // A path under /api that is no route of this version is the API's 404
+    // (JSON), not the UI's page (a script asking /api/v2/… got HTML, 200).
+    let no_route = || async { ApiError::not_found("no such route: this server's API is /api/v1") };
     Router::new()
         .nest("/api/v1", api)
+        .route("/api", axum::routing::any(no_route))
+        .route("/api/", axum::routing::any(no_route))
+        .route("/api/{*rest}", axum::routing::any(no_route))
         .merge(ui_service)
         .layer(middleware::from_fn_with_state(
             Arc::new(Gate {

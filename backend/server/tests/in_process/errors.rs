@@ -634,3 +634,34 @@ async fn an_export_with_a_bad_query_is_refused_naming_the_field() {
         assert_eq!(refusal(status, &e), (422, Some(field)), "{query}: {e}");
     }
 }
+
+/// A path under `/api` that is no route is the API's 404 in JSON, also
+/// where the UI is served (whose page answers every other path): a script
+/// that asks another version gets an error, not the UI's page.
+#[tokio::test]
+async fn a_path_under_the_api_that_is_no_route_is_a_json_404() {
+    let with_ui = app_with_ui("api-404").await;
+    for path in [
+        "/api",
+        "/api/",
+        "/api/v2/sessions",
+        "/api/v1/nope",
+        "/api/v1",
+    ] {
+        let (status, headers, bytes) = raw(&with_ui, "GET", path, &[], Vec::new()).await;
+        assert_eq!(status, StatusCode::NOT_FOUND, "{path}");
+        assert!(
+            headers[header::CONTENT_TYPE]
+                .to_str()
+                .unwrap()
+                .starts_with("application/json"),
+            "{path}: {headers:?}"
+        );
+        let e: Value = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(e["error"]["code"], "not_found", "{path}: {e}");
+    }
+    // Any other path is the UI's page (a link into it).
+    let (status, _, bytes) = raw(&with_ui, "GET", "/library", &[], Vec::new()).await;
+    assert_eq!(status, StatusCode::OK);
+    assert!(String::from_utf8_lossy(&bytes).contains("<title>silc</title>"));
+}

@@ -38,9 +38,23 @@ pub async fn app(name: &str) -> App {
 /// [`App`] whose simulated robot keeps `pace` (real time: a trial lasts
 /// long enough to be stopped).
 pub async fn app_at(name: &str, pace: silc_robot::Pace) -> App {
+    app_with(name, pace, false).await
+}
+
+/// [`App`] that serves a UI too (a page of its own, in its folder's `ui`).
+pub async fn app_with_ui(name: &str) -> App {
+    app_with(name, silc_robot::Pace::AsFastAsPossible, true).await
+}
+
+async fn app_with(name: &str, pace: silc_robot::Pace, with_ui: bool) -> App {
     let dir = std::env::temp_dir().join(format!("silc-in-process-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
+    let ui = dir.join("ui");
+    if with_ui {
+        std::fs::create_dir_all(&ui).unwrap();
+        std::fs::write(ui.join("index.html"), "<!doctype html><title>silc</title>").unwrap();
+    }
     let kinds = silc_server::kinds::registry(Default::default());
     let server = Server::start(ServerConfig {
         addr: "127.0.0.1:0".parse().unwrap(),
@@ -61,7 +75,11 @@ pub async fn app_at(name: &str, pace: silc_robot::Pace) -> App {
         loopback_only: true,
     };
     App {
-        router: silc_server::router(Arc::clone(&server.state), access, None),
+        router: silc_server::router(
+            Arc::clone(&server.state),
+            access,
+            with_ui.then_some(ui.as_path()),
+        ),
         dir,
     }
 }
