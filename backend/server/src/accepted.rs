@@ -106,6 +106,19 @@ pub async fn accept(
     if name.is_some_and(|n| n.chars().count() > 200) {
         return Err(ApiError::invalid("name", "at most 200 characters"));
     }
+    // A name is one line of text, as a session's; a comment may have lines.
+    if name.is_some_and(|n| n.chars().any(char::is_control)) {
+        return Err(ApiError::invalid("name", "no control characters"));
+    }
+    if input.comment.as_ref().is_some_and(|c| {
+        c.chars()
+            .any(|ch| ch.is_control() && !matches!(ch, '\n' | '\r' | '\t'))
+    }) {
+        return Err(ApiError::invalid(
+            "comment",
+            "no control characters but line breaks and tabs",
+        ));
+    }
     if input
         .comment
         .as_ref()

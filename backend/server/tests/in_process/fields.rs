@@ -303,3 +303,32 @@ async fn the_audit_is_searched_by_the_instant_a_time_names() {
         }
     }
 }
+
+/// An accepted path's name is one line of text (a control character is
+/// refused, as in a session's name); its comment may have lines, nothing
+/// else of the kind. Nothing is stored from a refusal.
+#[tokio::test]
+async fn an_accepted_paths_name_is_a_line_of_text() {
+    let app = app("accept-names").await;
+    let pid = accepted_path(&app).await;
+    let (_, path) = get(&app, &format!("/api/v1/accepted-paths/{pid}")).await;
+    let id = path["session_id"].as_i64().unwrap();
+    let (_, before) = get(&app, &format!("/api/v1/sessions/{id}/accepted-paths")).await;
+    for (body, field) in [
+        (json!({"name": "a\u{0}b"}), "name"),
+        (json!({"name": "seal\u{1b}[31m"}), "name"),
+        (json!({"comment": "ok\u{0}"}), "comment"),
+    ] {
+        let (status, e) = post(&app, &format!("/api/v1/sessions/{id}/accept"), body.clone()).await;
+        assert_eq!(refusal(status, &e), (422, Some(field)), "{body}: {e}");
+    }
+    let (_, after) = get(&app, &format!("/api/v1/sessions/{id}/accepted-paths")).await;
+    assert_eq!(before, after, "nothing stored");
+    let (status, e) = post(
+        &app,
+        &format!("/api/v1/sessions/{id}/accept"),
+        json!({"name": "door seal", "comment": "line one\r\n\tline two"}),
+    )
+    .await;
+    assert!(status.is_success(), "{e}");
+}
