@@ -437,11 +437,17 @@ pub fn render_with_progress(
             ),
         ));
     }
-    if (request.orientation.is_some() || request.start_rad.is_some()) && urdf.is_none() {
-        return Err(ExportError::invalid(
-            "orientation",
-            "only for an arm from a URDF (urdf or urdf_name): the built-in arm has two joints",
-        ));
+    // Each named as the request has it.
+    for (field, given) in [
+        ("orientation", request.orientation.is_some()),
+        ("start_rad", request.start_rad.is_some()),
+    ] {
+        if given && urdf.is_none() {
+            return Err(ExportError::invalid(
+                field,
+                "only for an arm from a URDF (urdf or urdf_name): the built-in arm has two joints",
+            ));
+        }
     }
     if request.end_joint.is_some() && urdf.is_none() {
         return Err(ExportError::invalid(

@@ -118,12 +118,13 @@ impl SpatialFunction {
                         "needs at least one point",
                     ));
                 }
+                // Named as the JSON has a point: `[s, value]`.
                 for (i, (s, v)) in points.iter().enumerate() {
-                    finite(&format!("{field}.points[{i}].s"), *s)?;
-                    finite(&format!("{field}.points[{i}].value"), *v)?;
+                    finite(&format!("{field}.points[{i}][0]"), *s)?;
+                    finite(&format!("{field}.points[{i}][1]"), *v)?;
                     if i > 0 && *s <= points[i - 1].0 {
                         return Err(LearnerError::invalid(
-                            format!("{field}.points[{i}].s"),
+                            format!("{field}.points[{i}][0]"),
                             "s must strictly increase from point to point",
                         ));
                     }
@@ -222,7 +223,7 @@ mod tests {
             points: vec![(0.0, 1.0), (0.0, 2.0)],
         };
         let err = f.validate("desired_force").unwrap_err();
-        assert_eq!(err.field(), "desired_force.points[1].s");
+        assert_eq!(err.field(), "desired_force.points[1][0]");
     }
 
     #[test]

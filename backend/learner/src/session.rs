@@ -172,6 +172,7 @@ impl TeachingSession {
     /// # Errors
     /// The first field at fault.
     pub fn validate(&self) -> Result<(), LearnerError> {
+        self.check_desired_forces()?;
         self.controller(false)?;
         if let Some(safety) = &self.safety {
             safety.validate()?;
@@ -180,6 +181,19 @@ impl TeachingSession {
         if let Some(speed) = &self.speed {
             speed.validate("speed")?;
             speed.check_learnable("speed", self.stop_speed_m_s)?;
+        }
+        Ok(())
+    }
+
+    /// Each desired force checked, named as the session has it
+    /// (`desired_force_n[0]…`; the learner's configuration holds them per
+    /// axis, under other names).
+    ///
+    /// # Errors
+    /// The first function at fault.
+    pub fn check_desired_forces(&self) -> Result<(), LearnerError> {
+        for (i, f) in self.desired_force_n.iter().enumerate() {
+            f.validate(&format!("desired_force_n[{i}]"))?;
         }
         Ok(())
     }

@@ -187,7 +187,9 @@ impl ScenarioConfig {
                 format!("must be between 1 and {MAX_ITERATIONS}"),
             ));
         }
-        self.session().check_rate()?;
+        let session = self.session();
+        session.check_rate()?;
+        session.check_desired_forces()?;
         non_negative("force_noise_n", self.force_noise_n)?;
         self.speed.validate("speed")?;
         if let Some(plan) = self.speed.planned() {

@@ -625,6 +625,12 @@ async fn an_export_with_a_bad_query_is_refused_naming_the_field() {
         ("format=json&x_m=nan", "x_m"),
         ("format=json&z_m=1e308", "z_m"),
         ("format=json&yaw_rad=inf", "yaw_rad"),
+        // Each option of a URDF's arm named where it comes without one.
+        ("format=ros2-joint-trajectory&start_rad=1,2,3", "start_rad"),
+        (
+            "format=ros2-joint-trajectory&orientation=normal",
+            "orientation",
+        ),
     ] {
         let (status, e) = get(
             &app,

@@ -62,6 +62,20 @@ async fn an_obstacle_is_named_as_its_body_has_it_and_lies_within_a_cell() {
         (422, Some("overrides.path.points[1][0]")),
         "{e}"
     );
+    // A desired force's table named as the session has it, a point as the
+    // JSON has it (`[s, value]`), not as the learner holds it per axis.
+    let (status, e) = post(
+        &app,
+        "/api/v1/sessions",
+        json!({"name": "w", "robot_id": 1, "preset": "surface-fd0",
+               "overrides": {"desired_force_n": [{"kind": "table", "points": [[0.0, 1.0], [0.0, 2.0]]}]}}),
+    )
+    .await;
+    assert_eq!(
+        refusal(status, &e),
+        (422, Some("overrides.desired_force_n[0].points[1][0]")),
+        "{e}"
+    );
 }
 
 #[tokio::test]
