@@ -286,13 +286,15 @@ pub async fn create_robot(
         .into_iter()
         .find(|r| r.name != name && r.name.to_lowercase() == name.to_lowercase())
     {
-        return Err(ApiError::conflict(
+        let mut e = ApiError::conflict(
             "name_taken",
             format!(
                 "a robot named {:?} exists: a name must differ from it by more than case",
                 alike.name
             ),
-        ));
+        );
+        e.field = Some("name".into());
+        return Err(e);
     }
     // A name that is a robot here, or another server's, is taken; one
     // that no server opens any more (a restart could not open it again)
@@ -305,10 +307,9 @@ pub async fn create_robot(
             .contains_key(&r.id);
         let elsewhere = state.storage.lease_holder(r.id).await?;
         if here || elsewhere.is_some() || r.kind != kind.name() {
-            return Err(ApiError::conflict(
-                "name_taken",
-                format!("a robot named {name:?} exists"),
-            ));
+            let mut e = ApiError::conflict("name_taken", format!("a robot named {name:?} exists"));
+            e.field = Some("name".into());
+            return Err(e);
         }
     }
     // Each robot holds its slot (a bridge robot two threads and a socket)
@@ -554,10 +555,11 @@ pub async fn update_robot(
         .get(&row.kind)
         .is_some_and(|k| k.patch_schema().is_some());
     if !changeable {
+        // The first option asked for, or the body where it asks none.
         let field = patch
             .as_object()
             .and_then(|m| m.keys().next().cloned())
-            .unwrap_or_default();
+            .unwrap_or_else(|| "body".into());
         return Err(ApiError::invalid(
             field,
             format!(

@@ -639,12 +639,16 @@ pub async fn delete_session(
 }
 
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/reset", params(("id" = i64, Path), ("If-Match" = Option<String>, Header, description = "the session version the edit was made against (`\"v{version}\"`, its ETag)")),
-    responses((status = 200, body = SessionOut), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
+    request_body(content = Option<Object>, description = "nothing, `null` or `{}`"),
+    responses((status = 200, body = SessionOut), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody), (status = 412, description = "the session changed since the version in If-Match", body = ErrorBody)))]
 pub async fn reset(
     State(state): AppRef,
     Path(id): Path<i64>,
     headers: axum::http::HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
+    // No fields, as undo: a body that is something else is refused.
+    let crate::json::NoFields = crate::json::optional_body(&headers, body)?;
     let (_, _edit) = crate::version::editable(&state, id, &headers, "reset between trials").await?;
     let s = state.storage.reset_session(id).await?;
     let out = session_out(&state, s).await?;

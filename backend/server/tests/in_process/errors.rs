@@ -309,6 +309,8 @@ async fn a_body_is_an_object_of_fields_each_given_once() {
             "overrides.impedance.mass_kg",
         ),
         ("POST", format!("/api/v1/sessions/{id}/undo"), "[]", "body"),
+        ("POST", format!("/api/v1/sessions/{id}/reset"), "[]", "body"),
+        ("PATCH", "/api/v1/robots/1".to_owned(), "{}", "body"),
     ] {
         let (status, _, bytes) =
             raw(&app, method, &path, &json_type, body.as_bytes().to_vec()).await;

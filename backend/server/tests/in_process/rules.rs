@@ -136,7 +136,11 @@ async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
     )
     .await;
     assert_eq!(status, StatusCode::CONFLICT, "{e}");
-    assert_eq!(e["error"]["code"], "name_taken", "{e}");
+    assert_eq!(
+        (e["error"]["code"].as_str(), e["error"]["field"].as_str()),
+        (Some("name_taken"), Some("name")),
+        "{e}"
+    );
     assert!(
         e["error"]["message"]
             .as_str()
