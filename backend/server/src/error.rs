@@ -336,6 +336,17 @@ impl From<silc_robot::RobotError> for ApiError {
 /// What a handler answers.
 pub type ApiResult<T> = Result<T, ApiError>;
 
+/// Whether the body is declared `application/json` (the media type in any
+/// case, as media types are; parameters such as `charset` allowed): the
+/// one test of every body the API reads.
+pub fn is_json(headers: &axum::http::HeaderMap) -> bool {
+    headers
+        .get(axum::http::header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"))
+}
+
 /// A JSON body, read strictly: `Content-Type: application/json` (else 415),
 /// well-formed (else 400), of the right shape (else 422, naming the field).
 #[derive(Debug)]
@@ -349,7 +360,7 @@ where
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        if !crate::json::is_json(req.headers()) {
+        if !is_json(req.headers()) {
             return Err(ApiError::new(
                 StatusCode::UNSUPPORTED_MEDIA_TYPE,
                 "unsupported_media_type",

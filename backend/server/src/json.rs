@@ -1,7 +1,7 @@
 //! Request bodies beyond the strict JSON extractor: optional bodies, and
 //! merging a partial object into a stored one.
 
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::http::{HeaderMap, StatusCode};
 use serde_json::Value;
 
 use crate::error::{ApiError, ApiResult};
@@ -27,17 +27,6 @@ pub fn merge(base: &mut Value, over: &Value) {
     }
 }
 
-/// Whether the body is declared `application/json` (the media type in any
-/// case, as media types are; parameters such as `charset` allowed): the
-/// one test of every body the API reads.
-pub fn is_json(headers: &HeaderMap) -> bool {
-    headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"))
-}
-
 /// A body that may be empty or `null` (the defaults) or JSON, read strictly.
 pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
     headers: &HeaderMap,
@@ -47,7 +36,7 @@ pub fn optional_body<T: serde::de::DeserializeOwned + Default>(
     if body.is_empty() {
         return Ok(T::default());
     }
-    if !is_json(headers) {
+    if !crate::error::is_json(headers) {
         return Err(ApiError::new(
             StatusCode::UNSUPPORTED_MEDIA_TYPE,
             "unsupported_media_type",

@@ -394,7 +394,7 @@ async fn check(gate: &Gate, mut req: Request, next: Next) -> Response {
     // stop, which reads none: it is taken whatever comes with it (its
     // origin checked above).
     let stop = api && req.uri().path().ends_with("/stop");
-    if api && changes && !stop && has_body(req.headers()) && !json::is_json(req.headers()) {
+    if api && changes && !stop && has_body(req.headers()) && !error::is_json(req.headers()) {
         return ApiError::new(
             StatusCode::UNSUPPORTED_MEDIA_TYPE,
             "unsupported_media_type",
