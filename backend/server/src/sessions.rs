@@ -647,9 +647,9 @@ pub async fn reset(
     headers: axum::http::HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> ApiResult<impl axum::response::IntoResponse> {
+    let (_, _edit) = crate::version::editable(&state, id, &headers, "reset between trials").await?;
     // No fields, as undo: a body that is something else is refused.
     let crate::json::NoFields = crate::json::optional_body(&headers, body)?;
-    let (_, _edit) = crate::version::editable(&state, id, &headers, "reset between trials").await?;
     let s = state.storage.reset_session(id).await?;
     let out = session_out(&state, s).await?;
     Ok((crate::version::etag_header(out.version), Json(out)))
