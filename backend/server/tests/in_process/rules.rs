@@ -127,6 +127,15 @@ async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
     );
     // A name as a person reads it: one that differs only in case is taken,
     // the robot it would be told from named; nothing is registered.
+    // (By name: the robot's trial above may still be ending meanwhile.)
+    let names = |robots: Value| -> Vec<String> {
+        robots
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["name"].as_str().unwrap().to_owned())
+            .collect()
+    };
     let (_, _, before) = send(&app, "GET", "/api/v1/robots", None).await;
     let (status, _, e) = send(
         &app,
@@ -149,7 +158,7 @@ async fn lists_that_grow_come_in_pages_and_creations_say_where_they_are() {
         "{e}"
     );
     let (_, _, after) = send(&app, "GET", "/api/v1/robots", None).await;
-    assert_eq!(before, after, "nothing registered");
+    assert_eq!(names(before), names(after), "nothing registered");
 }
 
 #[tokio::test]
