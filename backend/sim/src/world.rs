@@ -455,13 +455,12 @@ impl<P: Plant> World<P> {
     #[inline]
     pub fn axes_sensed(&self) -> [[f64; AXES]; 5] {
         // Past the world's axes every array is 0 (never written).
-        let only = |a: &[f64; AXES]| *a;
         [
-            only(&self.position),
-            only(&self.velocity),
-            only(&self.force),
-            only(&self.target),
-            only(&self.true_force),
+            self.position,
+            self.velocity,
+            self.force,
+            self.target,
+            self.true_force,
         ]
     }
 
